@@ -1,0 +1,13 @@
+"""pssynth: robust decentralized power system stabilizer synthesis.
+
+Layers (dependencies point down): ``cli`` → ``assess`` → ``powersys`` and
+``synthesis`` (which never imports ``powersys``) → ``cases``.
+"""
+
+from pssynth.errors import (CaseDataError, CertificateError, ConvergenceError,
+                            InfeasibleError, PssynthError)
+
+__version__ = "0.1.0"
+
+__all__ = ["PssynthError", "CaseDataError", "ConvergenceError", "InfeasibleError",
+           "CertificateError", "__version__"]

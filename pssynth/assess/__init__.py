@@ -1,0 +1,1 @@
+"""Assessment: scenarios, sweeps, indices, baselines, report."""

@@ -1,0 +1,74 @@
+"""The error hierarchy of pssynth.
+
+Every failure that pssynth reports to a user is one of these types. Each message says
+what was expected, what was found and what to try.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+
+class PssynthError(Exception):
+    """Base class of every error raised on purpose by pssynth."""
+
+
+class CaseDataError(PssynthError, ValueError):
+    """Invalid case data: a missing or malformed field, a bad reference, a bad value.
+
+    Parameters
+    ----------
+    message : str
+        One line: what was expected, what was found, what to try.
+    field : str, optional
+        Dotted path of the offending field, e.g. ``"line[3].x_pu"``.
+    value : Any, optional
+        The offending value.
+    """
+
+    def __init__(self, message: str, *, field: str | None = None, value: Any = None):
+        super().__init__(message)
+        self.field = field
+        self.value = value
+
+
+class ConvergenceError(PssynthError, RuntimeError):
+    """An iterative computation (power flow, Newton step, design iteration) failed.
+
+    Parameters
+    ----------
+    message : str
+        What failed and where.
+    partial : Any, optional
+        The partial result reached before the failure (e.g. a mismatch history).
+    """
+
+    def __init__(self, message: str, *, partial: Any = None, **details: Any):
+        super().__init__(message)
+        self.partial = partial
+        self.details = details
+
+
+class InfeasibleError(PssynthError, RuntimeError):
+    """A matrix-inequality problem was infeasible or the solver failed.
+
+    Parameters
+    ----------
+    message : str
+        What was infeasible and what to relax.
+    status : str, optional
+        The solver status string.
+    binding : str, optional
+        The constraint family judged to bind (e.g. ``"gain_bounds"``).
+    """
+
+    def __init__(self, message: str, *, status: str | None = None,
+                 binding: str | None = None, partial: Any = None):
+        super().__init__(message)
+        self.status = status
+        self.binding = binding
+        self.partial = partial
+
+
+class CertificateError(PssynthError, RuntimeError):
+    """An a-posteriori certificate failed (a design is not what the solver claimed)."""

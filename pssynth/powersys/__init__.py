@@ -1,0 +1,1 @@
+"""Power-system modelling: case data, power flow, devices, DAE, simulation, linearization."""

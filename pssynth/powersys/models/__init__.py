@@ -1,0 +1,1 @@
+"""Device models: one family per module, pure array functions."""
