@@ -1,0 +1,248 @@
+"""The pssynth case file format (TOML, or the same tables as JSON), version 1.
+
+Layout (one table or array of tables per component; units in the field names)::
+
+    format = "pssynth-case"
+    version = 1
+    name = "two-area"
+    base_mva = 100.0
+    f_hz = 50.0
+    description = "..."
+
+    [study]                 # defaults of the standard study (optional)
+    fault_bus = 6
+    ...
+
+    [[bus]]                 # number, name, base_kv, area, v_pu, va_deg
+    [[line]]                # name, from_bus, to_bus and one set of impedance fields
+    [[transformer]]         # name, from_bus, to_bus, r_pu, x_pu, mva_base, tap_ratio ...
+    [[generator]]           # name, bus, mva_base, p_mw, v_set_pu, slack, q limits
+    [generator.machine]     # model = "fifth_order" | "genrou" | "classical", parameters
+    [generator.exciter]     # model = "dc1a" | "st1a" | "none", parameters
+    [generator.governor]    # model = "thermal" | "tgov1" | "none", parameters
+    [generator.pss]         # model = "leadlag" | "none", parameters
+    [[load]]                # name, bus, p_mw, q_mvar, ZIP shares
+    [[shunt]]               # name, bus, g_mw, b_mvar
+
+:func:`load_case` and :func:`save_case` round-trip exactly: ``load_case(save_case(c))
+== c``. Every error names the file, the field and the value.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+import tempfile
+import tomllib
+from pathlib import Path
+from typing import Any
+
+import tomli_w
+
+from pssynth.errors import CaseDataError
+from pssynth.powersys.case import (FORMAT_NAME, FORMAT_VERSION, Bus, Case, Device,
+                                   Generator, Line, Load, Shunt, Study, Transformer)
+
+_TOP = {"format", "version", "name", "description", "base_mva", "f_hz", "study", "bus",
+        "line", "transformer", "generator", "load", "shunt"}
+_TABLES = (("bus", Bus), ("line", Line), ("transformer", Transformer), ("load", Load),
+           ("shunt", Shunt))
+_DEVICES = ("machine", "exciter", "governor", "pss")
+
+
+def _build(cls: type, record: Any, where: str, **extra: Any):
+    if not isinstance(record, dict):
+        raise CaseDataError(f"{where}: expected a table, got {type(record).__name__}",
+                            field=where, value=record)
+    names = {f.name for f in dataclasses.fields(cls)}
+    for key in record:
+        if key not in names:
+            raise CaseDataError(f"{where}.{key}: unknown field (or unit); expected one of "
+                                f"{sorted(names - set(extra))}", field=f"{where}.{key}",
+                                value=record[key])
+    required = [f.name for f in dataclasses.fields(cls)
+                if f.default is dataclasses.MISSING and f.default_factory is dataclasses.MISSING
+                and f.name not in extra]
+    for key in required:
+        if key not in record:
+            raise CaseDataError(f"{where}.{key}: required field missing", field=f"{where}.{key}",
+                                value=None)
+    return cls(**record, **extra)
+
+
+def case_from_dict(data: Any, *, source: str = "case") -> Case:
+    """Build a validated :class:`Case` from the tables of a case file.
+
+    Parameters
+    ----------
+    data : dict
+        The parsed file.
+    source : str
+        Name used in error messages (the file path).
+
+    Raises
+    ------
+    CaseDataError
+        For any missing, unknown or invalid field, naming it.
+    """
+    try:
+        return _case_from_dict(data)
+    except CaseDataError as exc:
+        raise CaseDataError(f"{source}: {exc}", field=exc.field, value=exc.value) from None
+
+
+def _case_from_dict(data: Any) -> Case:
+    if not isinstance(data, dict):
+        raise CaseDataError(f"expected a table at top level, got {type(data).__name__}")
+    for key in data:
+        if key not in _TOP:
+            raise CaseDataError(f"{key}: unknown top-level field; expected one of "
+                                f"{sorted(_TOP)}", field=key, value=data[key])
+    if data.get("format") != FORMAT_NAME:
+        raise CaseDataError(f"format: expected {FORMAT_NAME!r}, got {data.get('format')!r}",
+                            field="format", value=data.get("format"))
+    if data.get("version") != FORMAT_VERSION:
+        raise CaseDataError(f"version: this pssynth reads case format version "
+                            f"{FORMAT_VERSION}, got {data.get('version')!r}", field="version",
+                            value=data.get("version"))
+    for key in ("name", "base_mva", "f_hz"):
+        if key not in data:
+            raise CaseDataError(f"{key}: required field missing", field=key, value=None)
+    lists: dict[str, list] = {}
+    for key, cls in _TABLES:
+        raw = data.get(key, [])
+        if not isinstance(raw, list):
+            raise CaseDataError(f"{key}: expected an array of tables ([[{key}]]), got "
+                                f"{type(raw).__name__}", field=key, value=raw)
+        lists[key] = [_build(cls, rec, f"{key}[{k}]") for k, rec in enumerate(raw)]
+    gens_raw = data.get("generator", [])
+    if not isinstance(gens_raw, list):
+        raise CaseDataError("generator: expected an array of tables ([[generator]])",
+                            field="generator", value=gens_raw)
+    gens = []
+    for k, rec in enumerate(gens_raw):
+        where = f"generator[{k}]"
+        if not isinstance(rec, dict):
+            raise CaseDataError(f"{where}: expected a table", field=where, value=rec)
+        label = f"generator[{rec.get('name', k)!r}]"
+        devs = {}
+        body = dict(rec)
+        for fam in _DEVICES:
+            dev = body.pop(fam, {"model": "none"} if fam != "machine" else None)
+            if dev is None:
+                raise CaseDataError(f"{label}.machine: required table missing",
+                                    field=f"{label}.machine", value=None)
+            if not isinstance(dev, dict):
+                raise CaseDataError(f"{label}.{fam}: expected a table", field=f"{label}.{fam}",
+                                    value=dev)
+            dev = dict(dev)
+            model = dev.pop("model", None)
+            if not isinstance(model, str):
+                raise CaseDataError(f"{label}.{fam}.model: expected a model name, got "
+                                    f"{model!r}", field=f"{label}.{fam}.model", value=model)
+            devs[fam] = Device(fam, model, dev, label=f"{label}.{fam}")
+        gens.append(_build(Generator, body, where, **devs))
+    study_raw = data.get("study", {})
+    if not isinstance(study_raw, dict):
+        raise CaseDataError("study: expected a table", field="study", value=study_raw)
+    study_raw = dict(study_raw)
+    for key in ("sweep_loads", "tie_circuits"):
+        if key in study_raw:
+            if not isinstance(study_raw[key], list) or not all(
+                    isinstance(s, str) for s in study_raw[key]):
+                raise CaseDataError(f"study.{key}: expected a list of names",
+                                    field=f"study.{key}", value=study_raw[key])
+            study_raw[key] = tuple(study_raw[key])
+    study = _build(Study, study_raw, "study")
+    return Case(name=data["name"], base_mva=data["base_mva"], f_hz=data["f_hz"],
+                description=data.get("description", ""), buses=tuple(lists["bus"]),
+                lines=tuple(lists["line"]), transformers=tuple(lists["transformer"]),
+                generators=tuple(gens), loads=tuple(lists["load"]),
+                shunts=tuple(lists["shunt"]), study=study)
+
+
+def _record(obj: Any) -> dict[str, Any]:
+    out = {}
+    for f in dataclasses.fields(obj):
+        v = getattr(obj, f.name)
+        if v is None:
+            continue
+        if isinstance(v, Device):
+            v = v.to_dict()
+        elif isinstance(v, tuple):
+            v = list(v)
+        out[f.name] = v
+    return out
+
+
+def case_to_dict(case: Case) -> dict[str, Any]:
+    """The tables of the case file for ``case`` (inverse of :func:`case_from_dict`)."""
+    data: dict[str, Any] = {"format": FORMAT_NAME, "version": FORMAT_VERSION,
+                            "name": case.name, "description": case.description,
+                            "base_mva": case.base_mva, "f_hz": case.f_hz,
+                            "study": _record(case.study)}
+    for key, attr in (("bus", "buses"), ("line", "lines"), ("transformer", "transformers"),
+                      ("generator", "generators"), ("load", "loads"), ("shunt", "shunts")):
+        data[key] = [_record(x) for x in getattr(case, attr)]
+    return data
+
+
+def load_case(path: str | os.PathLike) -> Case:
+    """Read a case file (``.toml`` or ``.json``).
+
+    Raises
+    ------
+    CaseDataError
+        Unreadable file, syntax error (with its line), or invalid content.
+    """
+    p = Path(path)
+    try:
+        text = p.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as exc:
+        raise CaseDataError(f"{p}: cannot read case file ({exc}); give a readable TOML or "
+                            "JSON case file or a built-in case name (see 'pssynth cases')",
+                            field="path", value=str(p)) from None
+    if p.suffix.lower() == ".json":
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise CaseDataError(f"{p}: invalid JSON at line {exc.lineno}: {exc.msg}",
+                                field="path", value=str(p)) from None
+    else:
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise CaseDataError(f"{p}: invalid TOML: {exc}", field="path",
+                                value=str(p)) from None
+    return case_from_dict(data, source=str(p))
+
+
+def atomic_write_text(path: str | os.PathLike, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file and a rename (never half-written)."""
+    p = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=p.parent if str(p.parent) else ".", prefix=f".{p.name}.",
+                               suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as fh:
+            fh.write(text)
+        os.replace(tmp, p)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def dumps_case(case: Case, *, fmt: str = "toml") -> str:
+    """The text of the case file of ``case`` (``fmt`` "toml" or "json")."""
+    data = case_to_dict(case)
+    if fmt == "json":
+        return json.dumps(data, indent=2)
+    return tomli_w.dumps(data)
+
+
+def save_case(case: Case, path: str | os.PathLike) -> Path:
+    """Write ``case`` to ``path`` (TOML, or JSON for a ``.json`` suffix), atomically."""
+    p = Path(path)
+    atomic_write_text(p, dumps_case(case, fmt="json" if p.suffix.lower() == ".json" else "toml"))
+    return p
