@@ -95,7 +95,7 @@ class Device:
     family: str
     model: str
     params: Mapping[str, float]
-    label: str = ""
+    label: str = field(default="", compare=False, repr=False)
 
     def __post_init__(self) -> None:
         where = self.label or self.family
@@ -427,6 +427,22 @@ class Study:
     tie_circuits: tuple[str, ...] = ()
     observed_generator: str = ""
     notes: str = ""
+
+    def __post_init__(self) -> None:
+        if self.fault_bus is not None:
+            _int(self.fault_bus, "study.fault_bus")
+        _finite(self.fault_t_s, "study.fault_t_s", sign="nonnegative")
+        _finite(self.fault_duration_s, "study.fault_duration_s", sign="positive")
+        _finite(self.t_end_s, "study.t_end_s", sign="positive")
+        for key in ("observed_generator", "notes"):
+            if not isinstance(getattr(self, key), str):
+                raise CaseDataError(f"study.{key}: expected text, got {getattr(self, key)!r}",
+                                    field=f"study.{key}", value=getattr(self, key))
+        for key in ("sweep_loads", "tie_circuits"):
+            val = getattr(self, key)
+            if not isinstance(val, tuple) or not all(isinstance(x, str) for x in val):
+                raise CaseDataError(f"study.{key}: expected a list of names, got {val!r}",
+                                    field=f"study.{key}", value=val)
 
 
 @dataclass(frozen=True)
