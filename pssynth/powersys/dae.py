@@ -1,0 +1,484 @@
+"""Assembly of the whole DAE  x' = f(x, y, u),  0 = g(x, y, u)  (dissertation eq. 3.1).
+
+The global vector is ``w = [x; y; u]``: differential states, algebraic variables (device
+algebraics such as stator currents, then the bus voltages in rectangular form), inputs.
+The equation rows are ``F = [f; g]`` and row k defines variable k (so the rows of a
+device's equations carry the names of its variables).
+
+Names
+-----
+- machine: ``G2.delta``, ``G2.omega``, ``G2.eq_p``, ``G2.eq_pp``, ``G2.ed_pp`` (5th order),
+  ``G2.ed_p``, ``G2.psi_kd``, ``G2.psi_kq`` (GENROU), stator currents ``G2.id``, ``G2.iq``;
+- exciter ``G2.exc.<var>`` (DC1A: vm, xll, vr, efd, xf; ST1A: vm, xll, efd), governor
+  ``G2.gov.<var>`` (thermal: xg, pm; TGOV1: valve, xr, tm), PSS slot ``G2.pss.xw``,
+  ``G2.pss.x1`` …, ``G2.pss.vs``;
+- bus voltages ``bus6.vr``, ``bus6.vi``;
+- inputs per generator: ``G2.vref`` (voltage reference; the field voltage Efd when the
+  exciter is ``none``), ``G2.vs`` (added to the PSS output at the exciter summing junction),
+  ``G2.pref`` (governor reference; the mechanical torque when the governor is ``none``),
+  ``G2.dtm`` (mechanical torque disturbance, added at the shaft).
+
+A variable whose time constant is 0 for a device (e.g. the DC1A transducer with TR = 0)
+is algebraic for that device. The Jacobian is analytic and sparse; :meth:`DaeModel.blocks`
+gives ``fx, fy, fu, gx, gy, gu`` for the linearization (eqs. 3.2–3.5).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field, replace
+from types import MappingProxyType
+from typing import Any, Mapping
+
+import numpy as np
+import scipy.sparse as sp
+
+from pssynth.errors import CaseDataError
+from pssynth.powersys.case import Case
+from pssynth.powersys.models import exciter as exc_mod
+from pssynth.powersys.models import governor as gov_mod
+from pssynth.powersys.models import load as load_mod
+from pssynth.powersys.models import machine as mach_mod
+from pssynth.powersys.models.base import Kernel
+from pssynth.powersys.models.pss import PssController, slot_controllers
+
+INPUT_KINDS = ("vref", "vs", "pref", "dtm")
+
+
+@dataclass(frozen=True)
+class Block:
+    """All devices of one model, with their parameters and global indices."""
+
+    family: str                 # "machine", "exciter", "governor", "load"
+    kernel: Kernel
+    labels: tuple[str, ...]     # owning generator (or load) names
+    prefixes: tuple[str, ...]   # variable-name prefix per device, e.g. "G1.exc."
+    params: Mapping[str, np.ndarray]
+    var_idx: np.ndarray         # (len(kernel.variables), n_dev) indices into w
+    row_idx: np.ndarray         # (len(kernel.equations), n_dev) rows of F
+    jac_keys: tuple[tuple[str, str], ...] = ()
+    jac_rows: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    jac_cols: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+
+    def values(self, w: np.ndarray) -> dict[str, np.ndarray]:
+        """Local variables gathered from ``w`` (1-D, or 2-D time × variables)."""
+        if w.ndim == 1:
+            W = w[self.var_idx]
+        else:
+            W = np.moveaxis(w[:, self.var_idx], 0, 1)   # (nv, nt, nd)
+        return dict(zip(self.kernel.variables, W))
+
+
+@dataclass(frozen=True)
+class JacobianBlocks:
+    """The partitioned Jacobian at a point: fx, fy, fu, gx, gy, gu (scipy.sparse CSC)."""
+
+    fx: sp.csc_matrix
+    fy: sp.csc_matrix
+    fu: sp.csc_matrix
+    gx: sp.csc_matrix
+    gy: sp.csc_matrix
+    gu: sp.csc_matrix
+
+
+@dataclass(frozen=True)
+class DaeModel:
+    """The assembled DAE of a case (frozen; events give new models with :meth:`replace`).
+
+    Attributes
+    ----------
+    case : Case
+    names : tuple of str
+        Names of ``w = [x; y; u]``.
+    nx, ny, nu : int
+    index : Mapping[str, int]
+    blocks : tuple of Block
+    generators : tuple of str
+        In-service generators, in case order.
+    controllers : Mapping[str, PssController or None]
+        The PSS slot of every generator.
+    inv_t : ndarray
+        1/T of each differential row, 1 for algebraic rows (F = R·inv_t).
+    lin_pss, lin_net : scipy.sparse.csr_matrix
+        Constant linear rows (PSS slots; network −Y·V) and ``lin_c`` their constants.
+    y_net : scipy.sparse.csr_matrix
+        The complex admittance matrix in use (base network, switching, fault shunts).
+    limit_idx, limit_lo, limit_hi : ndarray
+        Variables with non-windup limits (or clamps) and their bounds.
+    """
+
+    case: Case
+    names: tuple[str, ...]
+    nx: int
+    ny: int
+    nu: int
+    index: Mapping[str, int]
+    blocks: tuple[Block, ...]
+    generators: tuple[str, ...]
+    controllers: Mapping[str, PssController | None]
+    inv_t: np.ndarray
+    lin_pss: sp.csr_matrix
+    lin_c: np.ndarray
+    y_net: sp.csr_matrix
+    lin_net: sp.csr_matrix
+    limit_idx: np.ndarray
+    limit_lo: np.ndarray
+    limit_hi: np.ndarray
+    bus_vr: np.ndarray          # index of busK.vr in w, bus-ordered as case.buses
+    bus_vi: np.ndarray
+    _rows_all: np.ndarray = field(repr=False, default=None)
+    _lin: sp.csr_matrix = field(repr=False, default=None)
+
+    # ------------------------------------------------------------------ sizes and names
+    @property
+    def n(self) -> int:
+        """Number of equations (= nx + ny)."""
+        return self.nx + self.ny
+
+    @property
+    def state_names(self) -> tuple[str, ...]:
+        return self.names[:self.nx]
+
+    @property
+    def algebraic_names(self) -> tuple[str, ...]:
+        return self.names[self.nx:self.n]
+
+    @property
+    def input_names(self) -> tuple[str, ...]:
+        return self.names[self.n:]
+
+    def idx(self, *names: str) -> np.ndarray:
+        """Indices in ``w`` of the named variables.
+
+        Raises
+        ------
+        CaseDataError
+            An unknown name.
+        """
+        try:
+            return np.array([self.index[n] for n in names], dtype=np.int64)
+        except KeyError as exc:
+            raise CaseDataError(f"unknown variable {exc.args[0]!r}; e.g. "
+                                f"{list(self.names[:4])} …", field="variable",
+                                value=exc.args[0]) from None
+
+    def owner(self, k: int) -> str:
+        """The device that owns variable / equation ``k`` (e.g. ``"G2.exc"``, ``"bus6"``)."""
+        name = self.names[k]
+        parts = name.split(".")
+        if len(parts) >= 3 and parts[1] in ("exc", "gov", "pss"):
+            return ".".join(parts[:2])
+        return parts[0] if len(parts) > 1 else name
+
+    def state_partition(self) -> dict[str, tuple[int, ...]]:
+        """State indices (into x) grouped by generator, in generator order."""
+        out: dict[str, list[int]] = {g: [] for g in self.generators}
+        for k, nm in enumerate(self.state_names):
+            out[nm.split(".")[0]].append(k)
+        return {g: tuple(v) for g, v in out.items()}
+
+    # ------------------------------------------------------------------ evaluation
+    def raw_residual(self, w: np.ndarray) -> np.ndarray:
+        """Right-hand sides R (time-constant form) of all equations at ``w``."""
+        vals = []
+        for b in self.blocks:
+            vals.extend(b.kernel.residual(b.values(w), b.params))
+        r = np.bincount(self._rows_all, weights=np.concatenate(vals), minlength=self.n)
+        return r + self._lin @ w + self.lin_c
+
+    def residual(self, w: np.ndarray) -> np.ndarray:
+        """F(w) = [f; g] (f in units per second)."""
+        return self.raw_residual(w) * self.inv_t
+
+    def jacobian(self, w: np.ndarray) -> sp.csc_matrix:
+        """Analytic sparse Jacobian dF/dw, shape (nx + ny) × (nx + ny + nu)."""
+        rows, cols, vals = [], [], []
+        for b in self.blocks:
+            entries = b.kernel.jacobian(b.values(w), b.params)
+            nd = b.var_idx.shape[1]
+            vals.extend(np.broadcast_to(np.asarray(entries[k], dtype=float), (nd,))
+                        for k in b.jac_keys)
+            rows.append(b.jac_rows)
+            cols.append(b.jac_cols)
+        lin = self._lin.tocoo()
+        rows.append(lin.row)
+        cols.append(lin.col)
+        vals.append(lin.data)
+        J = sp.coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+                          shape=(self.n, len(self.names))).tocsr()
+        return sp.csc_matrix(sp.diags(self.inv_t) @ J)
+
+    def jacobian_blocks(self, w: np.ndarray) -> JacobianBlocks:
+        """fx, fy, fu, gx, gy, gu at ``w`` (eqs. 3.2–3.5 of the dissertation)."""
+        J = self.jacobian(w).tocsr()
+        nx, n = self.nx, self.n
+        f, g = J[:nx], J[nx:]
+        return JacobianBlocks(fx=f[:, :nx].tocsc(), fy=f[:, nx:n].tocsc(),
+                              fu=f[:, n:].tocsc(), gx=g[:, :nx].tocsc(),
+                              gy=g[:, nx:n].tocsc(), gu=g[:, n:].tocsc())
+
+    # ------------------------------------------------------------------ changes (events)
+    def with_network(self, y_net: sp.spmatrix) -> "DaeModel":
+        """The model with another complex admittance matrix (switching, faults)."""
+        lin_net = _network_rows(sp.csr_matrix(y_net), self.bus_vr, self.bus_vi, self.n,
+                                len(self.names))
+        return replace(self, y_net=sp.csr_matrix(y_net), lin_net=lin_net,
+                       _lin=(self.lin_pss + lin_net).tocsr())
+
+    def with_params(self, family: str, model: str, label: str, **values: float) -> "DaeModel":
+        """The model with some parameters of one device changed."""
+        blocks = list(self.blocks)
+        for k, b in enumerate(blocks):
+            if b.family == family and b.kernel.model == model and label in b.labels:
+                pos = b.labels.index(label)
+                params = dict(b.params)
+                for name, val in values.items():
+                    arr = np.array(params[name], dtype=float)
+                    arr[pos] = val
+                    params[name] = arr
+                blocks[k] = replace(b, params=MappingProxyType(params))
+                return replace(self, blocks=tuple(blocks))
+        raise CaseDataError(f"no {family} device {label!r} of model {model!r} in the model",
+                            field=family, value=label)
+
+    def block_of(self, family: str, label: str) -> tuple[Block, int]:
+        for b in self.blocks:
+            if b.family == family and label in b.labels:
+                return b, b.labels.index(label)
+        raise CaseDataError(f"no {family} device {label!r}", field=family, value=label)
+
+
+# ---------------------------------------------------------------------------- assembly
+def _network_rows(y: sp.csr_matrix, vr: np.ndarray, vi: np.ndarray, n_eq: int, n_w: int
+                  ) -> sp.csr_matrix:
+    """Rows −[G −B; B G]·[Vr; Vi] of the bus current balances."""
+    coo = y.tocoo()
+    G, B = coo.data.real, coo.data.imag
+    ri, ci = coo.row, coo.col
+    rows = np.concatenate([vr[ri], vr[ri], vi[ri], vi[ri]])
+    cols = np.concatenate([vr[ci], vi[ci], vr[ci], vi[ci]])
+    vals = np.concatenate([-G, B, -B, -G])
+    return sp.coo_matrix((vals, (rows, cols)), shape=(n_eq, n_w)).tocsr()
+
+
+def _check_devices(case: Case) -> None:
+    for g in case.generators:
+        if not g.in_service:
+            continue
+        if g.machine.model == "classical" and g.exciter.model != "none":
+            raise CaseDataError(f"generator[{g.name!r}].exciter: a classical machine has a "
+                                "constant EMF and takes no exciter; use exciter model 'none'",
+                                field=f"generator[{g.name!r}].exciter.model",
+                                value=g.exciter.model)
+
+
+def assemble(case: Case, *, pss: Mapping[str, PssController | None] | None = None,
+             v0_load: np.ndarray | None = None) -> DaeModel:
+    """Assemble the DAE of ``case`` (parameters not yet initialised).
+
+    Parameters
+    ----------
+    case : Case
+    pss : mapping of generator name to PssController or None, optional
+        Overrides the case's PSS slots.
+    v0_load : ndarray, optional
+        Bus-ordered power-flow voltage magnitudes (the loads' V0); default 1.0.
+
+    Returns
+    -------
+    DaeModel
+        Use :func:`pssynth.powersys.initialize.initialize` to obtain the equilibrium.
+    """
+    _check_devices(case)
+    controllers = slot_controllers(case, pss)
+    gens = [g for g in case.generators if g.in_service]
+    bidx = case.bus_index
+    specs: list[dict[str, Any]] = []   # one per block
+
+    def group(family: str, attr: str, kernels: Mapping[str, Kernel], params_fn) -> None:
+        models: dict[str, list] = {}
+        for g in gens:
+            m = getattr(g, attr).model
+            if m != "none":
+                models.setdefault(m, []).append(g)
+        for m, members in models.items():
+            specs.append(dict(family=family, kernel=kernels[m], gens=members,
+                              params=params_fn(m, members)))
+
+    group("machine", "machine", mach_mod.KERNELS,
+          lambda m, gs: mach_mod.machine_params(m, gs, case.base_mva, case.f_hz))
+    group("exciter", "exciter", exc_mod.KERNELS, exc_mod.exciter_params)
+    group("governor", "governor", gov_mod.KERNELS, gov_mod.governor_params)
+    prefix_of = {"machine": "", "exciter": "exc.", "governor": "gov."}
+    for sp_ in specs:
+        if sp_["family"] == "exciter":
+            sp_["params"]["has_pss"] = np.array(
+                [1.0 if controllers[g.name] is not None else 0.0 for g in sp_["gens"]])
+
+    # --- variables, generator by generator (states then algebraics kept per generator)
+    states: list[tuple[str, float]] = []
+    algebs: list[str] = []
+    for g in gens:
+        for sp_ in specs:
+            if g not in sp_["gens"]:
+                continue
+            pos = sp_["gens"].index(g)
+            tc = sp_["kernel"].time_constants(sp_["params"])
+            pre = f"{g.name}.{prefix_of[sp_['family']]}"
+            for var in sp_["kernel"].own:
+                t = float(np.asarray(tc[var])[pos])
+                if t < 0.0:
+                    raise CaseDataError(f"{pre}{var}: negative time constant {t}",
+                                        field=f"{pre}{var}", value=t)
+                if t > 0.0:
+                    states.append((pre + var, 1.0 / t))
+                else:
+                    algebs.append(pre + var)
+        ctrl = controllers[g.name]
+        if ctrl is not None:
+            states.append((f"{g.name}.pss.xw", 1.0))
+            states.extend((f"{g.name}.pss.x{k + 1}", 1.0) for k in range(ctrl.order))
+            algebs.append(f"{g.name}.pss.vs")
+    bus_names = [f"bus{b.number}" for b in case.buses]
+    for bn in bus_names:
+        algebs += [f"{bn}.vr", f"{bn}.vi"]
+    inputs = [f"{g.name}.{k}" for g in gens for k in INPUT_KINDS]
+    names = tuple([s for s, _ in states] + algebs + inputs)
+    index = {nm: k for k, nm in enumerate(names)}
+    if len(index) != len(names):
+        raise CaseDataError("duplicate variable names (generator names must be unique)",
+                            field="generator.name", value=None)
+    nx, ny, nu = len(states), len(algebs), len(inputs)
+    n = nx + ny
+    inv_t = np.ones(n)
+    inv_t[:nx] = [it for _, it in states]
+    bus_vr = np.array([index[f"{bn}.vr"] for bn in bus_names], dtype=np.int64)
+    bus_vi = np.array([index[f"{bn}.vi"] for bn in bus_names], dtype=np.int64)
+
+    # --- ports
+    def port(g, family: str, name: str) -> str:
+        b = f"bus{g.bus}"
+        if name == "v_re":
+            return f"{b}.vr"
+        if name == "v_im":
+            return f"{b}.vi"
+        if family == "machine":
+            if name == "efd":
+                return f"{g.name}.exc.efd" if g.exciter.model != "none" else f"{g.name}.vref"
+            if name == "tm":
+                if g.governor.model == "none":
+                    return f"{g.name}.pref"
+                return f"{g.name}.gov.{gov_mod.KERNELS[g.governor.model].output}"
+            if name == "dtm":
+                return f"{g.name}.dtm"
+        if family == "exciter":
+            if name == "vref":
+                return f"{g.name}.vref"
+            if name == "vs_pss":
+                return f"{g.name}.pss.vs" if controllers[g.name] is not None else f"{g.name}.vs"
+            if name == "vs_in":
+                return f"{g.name}.vs"
+        if family == "governor":
+            if name == "omega":
+                return f"{g.name}.omega"
+            if name == "pref":
+                return f"{g.name}.pref"
+        raise AssertionError(f"unresolved port {family}.{name}")  # pragma: no cover
+
+    blocks: list[Block] = []
+    lim_idx, lim_lo, lim_hi = [], [], []
+    for sp_ in specs:
+        k: Kernel = sp_["kernel"]
+        fam = sp_["family"]
+        pre = [f"{g.name}.{prefix_of[fam]}" for g in sp_["gens"]]
+        var_idx = np.array([[index[p + v] for p in pre] for v in k.own]
+                           + [[index[port(g, fam, v)] for g in sp_["gens"]] for v in k.ports],
+                           dtype=np.int64).reshape(len(k.variables), len(pre))
+        ext_rows = {"ir": [index[f"bus{g.bus}.vr"] for g in sp_["gens"]],
+                    "ii": [index[f"bus{g.bus}.vi"] for g in sp_["gens"]]}
+        row_idx = np.array([[index[p + v] for p in pre] for v in k.own]
+                           + [ext_rows[e] for e in k.ext],
+                           dtype=np.int64).reshape(len(k.equations), len(pre))
+        blocks.append(Block(family=fam, kernel=k, labels=tuple(g.name for g in sp_["gens"]),
+                            prefixes=tuple(pre), params=MappingProxyType(dict(sp_["params"])),
+                            var_idx=var_idx, row_idx=row_idx))
+        for var, (lo, hi) in k.limits(sp_["params"]).items():
+            lim_idx.extend(index[p + var] for p in pre)
+            lim_lo.extend(np.broadcast_to(lo, (len(pre),)))
+            lim_hi.extend(np.broadcast_to(hi, (len(pre),)))
+    loads = [ld for ld in case.loads if ld.in_service]
+    if loads:
+        v0 = np.ones(len(case.buses)) if v0_load is None else np.asarray(v0_load, float)
+        lk = load_mod.KERNEL
+        lvr = [index[f"bus{ld.bus}.vr"] for ld in loads]
+        lvi = [index[f"bus{ld.bus}.vi"] for ld in loads]
+        blocks.append(Block(family="load", kernel=lk, labels=tuple(ld.name for ld in loads),
+                            prefixes=tuple(f"{ld.name}." for ld in loads),
+                            params=MappingProxyType(load_mod.load_params(
+                                loads, case.base_mva, v0[[bidx[ld.bus] for ld in loads]])),
+                            var_idx=np.array([lvr, lvi], dtype=np.int64),
+                            row_idx=np.array([lvr, lvi], dtype=np.int64)))
+
+    # --- PSS slots: constant linear rows
+    rows, cols, vals = [], [], []
+    lin_c = np.zeros(n)
+
+    def put(r: int, c: int, v: float) -> None:
+        rows.append(r)
+        cols.append(c)
+        vals.append(v)
+
+    for g in gens:
+        ctrl = controllers[g.name]
+        if ctrl is None:
+            continue
+        iw, ixw, ivs = index[f"{g.name}.omega"], index[f"{g.name}.pss.xw"], index[f"{g.name}.pss.vs"]
+        tw = ctrl.tw_s
+        put(ixw, iw, 1.0 / tw)
+        put(ixw, ixw, -1.0 / tw)
+        lin_c[ixw] = -1.0 / tw
+        xc = [index[f"{g.name}.pss.x{k + 1}"] for k in range(ctrl.order)]
+        for i, ri in enumerate(xc):
+            for j, cj in enumerate(xc):
+                if ctrl.A[i, j] != 0.0:
+                    put(ri, cj, ctrl.A[i, j])
+            put(ri, iw, ctrl.B[i, 0])
+            put(ri, ixw, -ctrl.B[i, 0])
+            lin_c[ri] = -ctrl.B[i, 0]
+        put(ivs, ivs, 1.0)
+        for j, cj in enumerate(xc):
+            put(ivs, cj, -ctrl.C[0, j])
+        d = ctrl.D[0, 0]
+        put(ivs, iw, -d)
+        put(ivs, ixw, d)
+        lin_c[ivs] = d
+        if np.isfinite(ctrl.vs_min) or np.isfinite(ctrl.vs_max):
+            lim_idx.append(ivs)
+            lim_lo.append(ctrl.vs_min)
+            lim_hi.append(ctrl.vs_max)
+    lin_pss = sp.coo_matrix((vals, (rows, cols)), shape=(n, len(names))).tocsr()
+    y_net = case.ybus()
+    lin_net = _network_rows(y_net, bus_vr, bus_vi, n, len(names))
+
+    # --- fixed sparsity pattern of the device Jacobians
+    final = []
+    probe = np.ones(len(names))
+    probe[bus_vi] = 0.1
+    for b in blocks:
+        keys = tuple(b.kernel.jacobian(b.values(probe), b.params).keys())
+        vpos = {v: i for i, v in enumerate(b.kernel.variables)}
+        epos = {e: i for i, e in enumerate(b.kernel.equations)}
+        jr = np.concatenate([b.row_idx[epos[e]] for e, _ in keys]) if keys else np.zeros(0, int)
+        jc = np.concatenate([b.var_idx[vpos[v]] for _, v in keys]) if keys else np.zeros(0, int)
+        final.append(replace(b, jac_keys=keys, jac_rows=jr, jac_cols=jc))
+    rows_all = np.concatenate([b.row_idx.ravel() for b in final]) if final else np.zeros(0, int)
+    order = np.argsort(np.array(lim_idx, dtype=np.int64), kind="stable")
+    return DaeModel(
+        case=case, names=names, nx=nx, ny=ny, nu=nu, index=MappingProxyType(index),
+        blocks=tuple(final), generators=tuple(g.name for g in gens),
+        controllers=MappingProxyType(dict(controllers)), inv_t=inv_t, lin_pss=lin_pss,
+        lin_c=lin_c, y_net=y_net, lin_net=lin_net,
+        limit_idx=np.array(lim_idx, dtype=np.int64)[order],
+        limit_lo=np.array(lim_lo, dtype=float)[order],
+        limit_hi=np.array(lim_hi, dtype=float)[order],
+        bus_vr=bus_vr, bus_vi=bus_vi, _rows_all=rows_all.astype(np.int64),
+        _lin=(lin_pss + lin_net).tocsr())

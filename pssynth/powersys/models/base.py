@@ -1,0 +1,106 @@
+"""The kernel protocol shared by the device families.
+
+A *kernel* is the set of equations of one device model, written once for all devices of
+that model: every function takes a mapping of local variable names to arrays (one entry
+per device) and a mapping of parameter names to arrays, and returns arrays. Kernels
+never hold state and never see global indices; the assembly (:mod:`pssynth.powersys.dae`)
+gathers their variables from the global vector and scatters their equations back.
+
+Every own equation is written in *time-constant form*
+
+    T · dz/dt = r(z, ...)
+
+with one equation per own variable z; a device whose time constant ``T`` is 0 turns that
+variable into an algebraic one (0 = r). This is how a DC1A with TR = 0 or a lead-lag with
+TB = 0 lose their state without a second code path.
+
+External equations (``ext``) are contributions added to equations owned by somebody
+else, e.g. a machine's current injection into its bus's current balance.
+"""
+
+from __future__ import annotations
+
+from typing import Mapping
+
+import numpy as np
+
+Arrays = Mapping[str, np.ndarray]
+
+
+class Kernel:
+    """Base class of device kernels (pure functions of arrays).
+
+    Attributes
+    ----------
+    model : str
+        ``"<family>.<model>"``, e.g. ``"machine.fifth_order"``.
+    own : tuple of str
+        Variables the device owns; equation k of :meth:`residual` defines ``own[k]``.
+    ports : tuple of str
+        Variables the device reads but does not own (bus voltages, other devices'
+        outputs, inputs).
+    ext : tuple of str
+        External equations the device contributes to (added after ``own``).
+    """
+
+    model: str = ""
+    own: tuple[str, ...] = ()
+    ports: tuple[str, ...] = ()
+    ext: tuple[str, ...] = ()
+
+    @property
+    def variables(self) -> tuple[str, ...]:
+        return self.own + self.ports
+
+    @property
+    def equations(self) -> tuple[str, ...]:
+        return self.own + self.ext
+
+    def time_constants(self, p: Arrays) -> dict[str, np.ndarray]:
+        """Time constant (s) of each own equation; 0 makes it algebraic."""
+        raise NotImplementedError
+
+    def residual(self, v: Arrays, p: Arrays) -> list[np.ndarray]:
+        """Right-hand sides r of ``own + ext`` in that order (arrays over devices)."""
+        raise NotImplementedError
+
+    def jacobian(self, v: Arrays, p: Arrays) -> dict[tuple[str, str], np.ndarray]:
+        """Analytic partial derivatives ``{(equation, variable): array}``.
+
+        The set of keys must not depend on the values (the sparsity pattern is fixed
+        when the model is assembled).
+        """
+        raise NotImplementedError
+
+    def limits(self, p: Arrays) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """Non-windup limits ``{own variable: (lower, upper)}`` (arrays over devices)."""
+        return {}
+
+
+class JacobianBuilder:
+    """Collects ``{(eq, var): value}``, summing repeated keys (for chain rules)."""
+
+    def __init__(self) -> None:
+        self.entries: dict[tuple[str, str], np.ndarray] = {}
+
+    def add(self, eq: str, var: str, value) -> None:
+        key = (eq, var)
+        if key in self.entries:
+            self.entries[key] = self.entries[key] + value
+        else:
+            self.entries[key] = value
+
+    def add_row(self, eq: str, derivs: Mapping[str, np.ndarray], scale=1.0) -> None:
+        for var, val in derivs.items():
+            self.add(eq, var, scale * val)
+
+
+def lead_ratio(t_lead: np.ndarray, t_lag: np.ndarray) -> np.ndarray:
+    """T_lead / T_lag of a lead-lag (1 + sT_lead)/(1 + sT_lag); 0 when T_lag = 0.
+
+    With T_lag = 0 the block's state becomes algebraic (equal to its input), so the
+    output equals the input whatever the ratio.
+    """
+    t_lag = np.asarray(t_lag, dtype=float)
+    safe = np.where(t_lag > 0.0, t_lag, 1.0)
+    return np.where(t_lag > 0.0, np.asarray(t_lead, dtype=float) / safe, 0.0)

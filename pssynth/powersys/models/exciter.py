@@ -1,0 +1,227 @@
+"""Exciter kernels: IEEE DC1A and a static ST1A-type (PST "type 0") exciter.
+
+Ports of both: ``v_re``, ``v_im`` (terminal bus voltage), ``vref`` (input),
+``vs_pss`` (the PSS output, weighted by the parameter ``has_pss``), ``vs_in`` (an
+additive stabilizing-signal input, the PSS slot of the linear model). Per unit on the
+machine base.
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+
+from pssynth.errors import CaseDataError
+from pssynth.powersys.models.base import JacobianBuilder, Kernel, lead_ratio
+
+_PORTS = ("v_re", "v_im", "vref", "vs_pss", "vs_in")
+
+
+def _vt(v):
+    vt = np.sqrt(v["v_re"] ** 2 + v["v_im"] ** 2)
+    return vt, {"v_re": v["v_re"] / vt, "v_im": v["v_im"] / vt}
+
+
+def _vs(v, p):
+    return p["has_pss"] * v["vs_pss"] + v["vs_in"]
+
+
+class DC1A(Kernel):
+    """IEEE DC1A (IEEE 421.5) with exponential saturation and a non-windup VR limit.
+
+    Notes
+    -----
+    See ``/spec/models.md``::
+
+        TR vm' = Vt − vm
+        verr = Vref − vm + VS − VF,   VF = (KF/TF)(Efd − xf)   (= sKF/(1+sTF) Efd)
+        TB xll' = verr − xll,         yll = xll + (TC/TB)(verr − xll)
+        TA VR' = KA yll − VR,         VRmin ≤ VR ≤ VRmax (non-windup)
+        TE Efd' = VR − (KE + SE(Efd)) Efd,   SE = AEX exp(BEX Efd)
+        TF xf' = Efd − xf
+    """
+
+    model = "exciter.dc1a"
+    own = ("vm", "xll", "vr", "efd", "xf")
+    ports = _PORTS
+
+    def time_constants(self, p):
+        return {"vm": p["tr_s"], "xll": p["tb_s"], "vr": p["ta_s"], "efd": p["te_s"],
+                "xf": p["tf_s"]}
+
+    def limits(self, p):
+        return {"vr": (p["vr_min_pu"], p["vr_max_pu"])}
+
+    @staticmethod
+    def _verr(v, p):
+        kf = p["kf"] / p["tf_s"]
+        return v["vref"] - v["vm"] + _vs(v, p) - kf * (v["efd"] - v["xf"])
+
+    def residual(self, v, p):
+        vt, _ = _vt(v)
+        verr = self._verr(v, p)
+        r = p["ratio"]
+        yll = v["xll"] + r * (verr - v["xll"])
+        se = p["aex"] * np.exp(p["bex"] * v["efd"])
+        return [vt - v["vm"], verr - v["xll"], p["ka"] * yll - v["vr"],
+                v["vr"] - (p["ke"] + se) * v["efd"], v["efd"] - v["xf"]]
+
+    def jacobian(self, v, p):
+        _, dvt = _vt(v)
+        one = np.ones_like(p["ka"])
+        kf = p["kf"] / p["tf_s"]
+        dverr = {"vref": one, "vm": -one, "vs_pss": p["has_pss"], "vs_in": one,
+                 "efd": -kf, "xf": kf}
+        r = p["ratio"]
+        se = p["aex"] * np.exp(p["bex"] * v["efd"])
+        jb = JacobianBuilder()
+        jb.add_row("vm", dvt)
+        jb.add("vm", "vm", -one)
+        jb.add_row("xll", dverr)
+        jb.add("xll", "xll", -one)
+        jb.add_row("vr", dverr, p["ka"] * r)
+        jb.add("vr", "xll", p["ka"] * (1.0 - r))
+        jb.add("vr", "vr", -one)
+        jb.add("efd", "vr", one)
+        jb.add("efd", "efd", -(p["ke"] + se) - p["bex"] * se * v["efd"])
+        jb.add("xf", "efd", one)
+        jb.add("xf", "xf", -one)
+        return jb.entries
+
+    def verr(self, v, p):
+        """Voltage error at the regulator input (output ``verr`` of the linear model)."""
+        return self._verr(v, p)
+
+
+class ST1A(Kernel):
+    """Static exciter, ST1A type (PST exciter "type 0").
+
+    Notes
+    -----
+    See ``/spec/models.md``::
+
+        TR vm' = Vt − vm
+        verr = Vref − vm + VS
+        TB xll' = verr − xll,  yll = xll + (TC/TB)(verr − xll)   (transient gain reduction)
+        TA Efd' = KA yll − Efd,   Efdmin ≤ Efd ≤ Efdmax (non-windup; TA = 0: a clamp)
+    """
+
+    model = "exciter.st1a"
+    own = ("vm", "xll", "efd")
+    ports = _PORTS
+
+    def time_constants(self, p):
+        return {"vm": p["tr_s"], "xll": p["tb_s"], "efd": p["ta_s"]}
+
+    def limits(self, p):
+        return {"efd": (p["efd_min_pu"], p["efd_max_pu"])}
+
+    @staticmethod
+    def _verr(v, p):
+        return v["vref"] - v["vm"] + _vs(v, p)
+
+    def residual(self, v, p):
+        vt, _ = _vt(v)
+        verr = self._verr(v, p)
+        r = p["ratio"]
+        yll = v["xll"] + r * (verr - v["xll"])
+        return [vt - v["vm"], verr - v["xll"], p["ka"] * yll - v["efd"]]
+
+    def jacobian(self, v, p):
+        _, dvt = _vt(v)
+        one = np.ones_like(p["ka"])
+        dverr = {"vref": one, "vm": -one, "vs_pss": p["has_pss"], "vs_in": one}
+        r = p["ratio"]
+        jb = JacobianBuilder()
+        jb.add_row("vm", dvt)
+        jb.add("vm", "vm", -one)
+        jb.add_row("xll", dverr)
+        jb.add("xll", "xll", -one)
+        jb.add_row("efd", dverr, p["ka"] * r)
+        jb.add("efd", "xll", p["ka"] * (1.0 - r))
+        jb.add("efd", "efd", -one)
+        return jb.entries
+
+    def verr(self, v, p):
+        return self._verr(v, p)
+
+
+KERNELS: dict[str, Kernel] = {"dc1a": DC1A(), "st1a": ST1A()}
+
+
+def exciter_params(model: str, gens: Sequence) -> dict[str, np.ndarray]:
+    """Parameter arrays of the exciters of ``gens`` (all of one ``model``).
+
+    ``has_pss`` is set by the assembly; ``ke`` of a DC1A with ``ke_computed`` is set at
+    initialisation.
+
+    Raises
+    ------
+    CaseDataError
+        A lead without a lag (TC > 0 with TB = 0 is improper).
+    """
+    rows = []
+    for g in gens:
+        v = dict(g.exciter.values)
+        where = f"generator[{g.name!r}].exciter"
+        if v["tb_s"] == 0.0 and v["tc_s"] > 0.0:
+            raise CaseDataError(f"{where}.tb_s: a lead TC = {v['tc_s']} needs a lag TB > 0 "
+                                "(the block would be improper)", field=f"{where}.tb_s",
+                                value=v["tb_s"])
+        if model == "st1a" and v["efd_max_pu"] <= v["efd_min_pu"]:
+            raise CaseDataError(f"{where}.efd_max_pu: must exceed efd_min_pu",
+                                field=f"{where}.efd_max_pu", value=v["efd_max_pu"])
+        v["has_pss"] = 0.0
+        rows.append(v)
+    out = {k: np.array([r[k] for r in rows], dtype=float) for k in rows[0]}
+    out["ratio"] = lead_ratio(out["tc_s"], out["tb_s"])
+    return out
+
+
+def initial_state(model: str, p, vt0: np.ndarray, efd0: np.ndarray, vs0: np.ndarray
+                  ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray], np.ndarray]:
+    """Steady state of exciters holding ``efd0`` at terminal voltage ``vt0``.
+
+    Returns
+    -------
+    values : dict
+        Own variables.
+    param_updates : dict
+        ``ke`` of DC1A exciters with ``ke_computed`` (KE = −SE(Efd0), so VR = 0).
+    vref : ndarray
+        The voltage reference that holds the equilibrium.
+
+    Raises
+    ------
+    CaseDataError
+        When the steady state violates a limit (VR or Efd outside its range).
+    """
+    updates: dict[str, np.ndarray] = {}
+    if model == "dc1a":
+        se = p["aex"] * np.exp(p["bex"] * efd0)
+        ke = np.where(p["ke_computed"] > 0.0, -se, p["ke"])
+        updates["ke"] = ke
+        vr = (ke + se) * efd0
+        lo, hi = p["vr_min_pu"], p["vr_max_pu"]
+        bad = (vr < lo - 1e-9) | (vr > hi + 1e-9)
+        if np.any(bad):
+            raise CaseDataError(f"exciter dc1a: steady-state VR = {vr[bad]} outside its "
+                                f"limits [{lo[bad]}, {hi[bad]}]; check KE or the operating point",
+                                field="exciter.vr_max_pu", value=vr[bad])
+        yll = vr / p["ka"]
+        vals = {"vm": vt0.copy(), "xll": yll, "vr": vr, "efd": efd0.copy(), "xf": efd0.copy()}
+        vref = yll + vt0 - vs0
+        return vals, updates, vref
+    if model == "st1a":
+        lo, hi = p["efd_min_pu"], p["efd_max_pu"]
+        bad = (efd0 < lo - 1e-9) | (efd0 > hi + 1e-9)
+        if np.any(bad):
+            raise CaseDataError(f"exciter st1a: steady-state Efd = {efd0[bad]} outside its "
+                                f"limits [{lo[bad]}, {hi[bad]}]", field="exciter.efd_max_pu",
+                                value=efd0[bad])
+        yll = efd0 / p["ka"]
+        vals = {"vm": vt0.copy(), "xll": yll, "efd": efd0.copy()}
+        return vals, updates, yll + vt0 - vs0
+    raise CaseDataError(f"exciter model {model!r}: no dynamic model", field="exciter.model",
+                        value=model)

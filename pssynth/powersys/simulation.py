@@ -1,0 +1,478 @@
+"""Time-domain simulation: implicit trapezoidal rule with Newton on the whole DAE.
+
+The method of PSS/E- and PSD-class tools (``models.md``, "Time-domain integration"):
+
+- each step solves  x₁ − x₀ − h/2·(f(z₁) + f₀) = 0,  g(z₁) = 0  for z₁ = [x₁; y₁] by
+  Newton with the sparse LU (``scipy.sparse.linalg.splu``) of
+  [[I − h/2·fx, −h/2·fy], [gx, gy]], reused from step to step while Newton converges
+  fast and refreshed when it slows down;
+- fixed step by default (5 ms); optional step control from the difference between a
+  quadratic predictor and the corrector (a local error estimate of the trapezoidal rule);
+- events at exact times: the integrator steps to the event, applies it, re-solves the
+  algebraic variables with the states fixed (Newton on g with gy), and goes on;
+- non-windup limits and output clamps: a limited variable that crosses its bound is
+  held at the bound (its equation replaced by z = bound, the step repeated) and released
+  when its unconstrained derivative points back inside; the status changes only between
+  steps, so limits cannot chatter inside a Newton iteration;
+- a Newton failure (after a Jacobian refresh and step halving) raises
+  :class:`~pssynth.errors.ConvergenceError` naming the time, the equation and the device
+  with the largest mismatch; its ``partial`` is the trajectory up to the failure.
+"""
+
+from __future__ import annotations
+
+import math
+import time as _time
+from typing import Callable, Iterable, Mapping
+
+import numpy as np
+import scipy.sparse as sp
+from scipy.sparse.linalg import splu
+
+from pssynth.errors import CaseDataError, ConvergenceError
+from pssynth.powersys.case import Case
+from pssynth.powersys.dae import DaeModel
+from pssynth.powersys.events import Action, NetworkState, expand
+from pssynth.powersys.initialize import initialize
+from pssynth.powersys.models import machine as mach_mod
+from pssynth.powersys.models.pss import PssController
+from pssynth.powersys.powerflow import PowerFlowResult
+from pssynth.powersys.trajectory import Trajectory
+
+
+_EMPTY = np.zeros(0, dtype=np.int64)
+
+
+class _NewtonFailure(Exception):
+    def __init__(self, residual: np.ndarray):
+        super().__init__("newton failed")
+        self.residual = residual
+
+
+class _Integrator:
+    """Mutable working state of one simulation (never leaves :func:`simulate`)."""
+
+    def __init__(self, model: DaeModel, w0: np.ndarray, *, tol: float, max_newton: int):
+        self.model = model
+        self.n, self.nx = model.n, model.nx
+        self.w = np.array(w0, dtype=float)
+        self.tol = tol
+        self.max_newton = max_newton
+        self.flags = np.zeros(len(model.limit_idx), dtype=np.int8)
+        self.lim_state = model.limit_idx < model.nx
+        self.Jz: sp.csc_matrix | None = None
+        self.lu = None
+        self.lu_h: float | None = None
+        self.fresh = False
+        self.stats = dict(steps=0, rejected_steps=0, newton_iterations=0, factorizations=0,
+                          jacobian_evaluations=0, limit_switches=0)
+        self._flags_changed()
+
+    def _flags_changed(self) -> None:
+        """Cache what depends on the limit flags (they change rarely)."""
+        m = self.model
+        on = self.flags != 0
+        self.any_clamped = bool(np.any(on))
+        self.clamp_rows = m.limit_idx[on]
+        self.clamp_vals = np.where(self.flags[on] > 0, m.limit_hi[on], m.limit_lo[on])
+        self.clamp_state_rows = self.clamp_rows[self.clamp_rows < self.nx]
+        self.hi_eff = np.where(on, np.inf, m.limit_hi + 1e-8)
+        self.lo_eff = np.where(on, -np.inf, m.limit_lo - 1e-8)
+        self.lu_h = None
+
+    # ------------------------------------------------------------------ linear algebra
+    def F(self, z: np.ndarray) -> np.ndarray:
+        self.w[:self.n] = z
+        return self.model.residual(self.w)
+
+    def refresh(self, z: np.ndarray, h: float) -> None:
+        self.w[:self.n] = z
+        self.Jz = self.model.jacobian(self.w)[:, :self.n].tocsc()
+        self.stats["jacobian_evaluations"] += 1
+        self.fresh = True
+        self.factor(h)
+
+    def factor(self, h: float) -> None:
+        n, nx = self.n, self.nx
+        s = np.ones(n)
+        s[:nx] = -0.5 * h
+        e = np.zeros(n)
+        e[:nx] = 1.0
+        M = sp.diags(s) @ self.Jz + sp.diags(e)
+        if np.any(self.flags):
+            rows = self.model.limit_idx[self.flags != 0]
+            keep = np.ones(n)
+            keep[rows] = 0.0
+            M = sp.diags(keep) @ M + sp.diags(1.0 - keep)
+        try:
+            self.lu = splu(sp.csc_matrix(M))
+        except RuntimeError as exc:  # exactly singular
+            raise _NewtonFailure(np.full(n, np.nan)) from exc
+        self.lu_h = h
+        self.stats["factorizations"] += 1
+
+    def clamp_values(self) -> tuple[np.ndarray, np.ndarray]:
+        return self.clamp_rows, self.clamp_vals
+
+    # ------------------------------------------------------------------ one step
+    def newton(self, z: np.ndarray, x0: np.ndarray, f0: np.ndarray, h: float,
+               max_it: int | None = None) -> tuple[np.ndarray, np.ndarray]:
+        if self.lu is None or self.lu_h is None or abs(self.lu_h - h) > 1e-9 * h:
+            self.factor(h)
+        rows, vals = self.clamp_values()
+        nx = self.nx
+        hh = 0.5 * h
+        prev = math.inf
+        z = z.copy()
+        R = None
+        for it in range(max_it or self.max_newton):
+            F = self.F(z)
+            R = F.copy()
+            R[:nx] = z[:nx] - x0 - hh * (F[:nx] + f0)
+            if rows.size:
+                R[rows] = z[rows] - vals
+            dz = self.lu.solve(-R)
+            self.stats["newton_iterations"] += 1
+            if not np.all(np.isfinite(dz)):
+                raise _NewtonFailure(R)
+            z += dz
+            nrm = float(np.max(np.abs(dz)))
+            # converged: the update, or the remaining error it implies under linear
+            # convergence with ratio rho (rho/(1 − rho)·|dz|), is below the tolerance
+            rho = nrm / prev if it else 1.0
+            if nrm < self.tol or (rho < 0.5 and rho / (1.0 - rho) * nrm < 0.1 * self.tol):
+                return z, F
+            if (it and rho > 0.5) or it >= 4:
+                if not self.fresh:
+                    self.refresh(z, h)
+                elif nrm > 2.0 * prev:
+                    raise _NewtonFailure(R)
+            prev = nrm
+        raise _NewtonFailure(R if R is not None else np.full(self.n, np.nan))
+
+    def limit_violations(self, z: np.ndarray) -> bool:
+        """Clamp limited variables that left their range; True if any was clamped."""
+        if not self.flags.size:
+            return False
+        v = z[self.model.limit_idx]
+        over = v > self.hi_eff
+        under = v < self.lo_eff
+        if over.any() or under.any():
+            self.flags[over] = 1
+            self.flags[under] = -1
+            self.stats["limit_switches"] += int(np.sum(over) + np.sum(under))
+            self._flags_changed()
+            return True
+        return False
+
+    def limit_releases(self, F: np.ndarray) -> np.ndarray:
+        """Release clamped variables whose unconstrained motion points inside."""
+        if not self.any_clamped:
+            return _EMPTY
+        m = self.model
+        d = np.where(self.lim_state, F[m.limit_idx], -F[m.limit_idx])
+        rel = ((self.flags > 0) & (d < 0)) | ((self.flags < 0) & (d > 0))
+        if np.any(rel):
+            self.flags[rel] = 0
+            self.stats["limit_switches"] += int(np.sum(rel))
+            self._flags_changed()
+        return m.limit_idx[rel]
+
+    def derivative(self, F: np.ndarray) -> np.ndarray:
+        f = F[:self.nx].copy()
+        f[self.clamp_state_rows] = 0.0
+        return f
+
+
+def _largest_mismatch(model: DaeModel, R: np.ndarray) -> tuple[str, str, float]:
+    if R is None or not np.any(np.isfinite(R)):
+        return "(not finite)", "(unknown)", float("nan")
+    a = np.abs(np.where(np.isfinite(R), R, np.inf))
+    k = int(np.argmax(a))
+    return model.names[k], model.owner(k), float(a[k])
+
+
+def _predict(hist: list[tuple[float, np.ndarray]], t1: float) -> np.ndarray:
+    """Lagrange extrapolation through the last (up to three) accepted points."""
+    if len(hist) == 1:
+        return hist[-1][1].copy()
+    if len(hist) == 2:
+        (ta, za), (tb, zb) = hist[-2], hist[-1]
+        return zb + (zb - za) * ((t1 - tb) / (tb - ta))
+    (ta, za), (tb, zb), (tc, zc) = hist[-3], hist[-2], hist[-1]
+    la = (t1 - tb) * (t1 - tc) / ((ta - tb) * (ta - tc))
+    lb = (t1 - ta) * (t1 - tc) / ((tb - ta) * (tb - tc))
+    lc = (t1 - ta) * (t1 - tb) / ((tc - ta) * (tc - tb))
+    return la * za + lb * zb + lc * zc
+
+
+def simulate(case: Case, pf: PowerFlowResult, *, events: Iterable = (),
+             t_end_s: float = 30.0, step_s: float = 0.005,
+             pss: Mapping[str, PssController | None] | None = None,
+             step_control: bool = False, max_step_s: float | None = None,
+             rtol: float = 1e-4, atol: float = 1e-6, newton_tol: float = 1e-8,
+             max_newton: int = 12, init_tol: float = 1e-8,
+             progress: Callable[[float], None] | None = None) -> Trajectory:
+    """Simulate ``case`` from the equilibrium at ``pf`` through ``events``.
+
+    Parameters
+    ----------
+    case : Case
+    pf : PowerFlowResult
+        Converged power flow of ``case`` (the initial operating point).
+    events : iterable of Fault, BranchTrip, LoadStep, GeneratorTrip
+    t_end_s : float
+        End time (s).
+    step_s : float
+        Integration step (s); with ``step_control`` the first step.
+    pss : mapping of generator name to PssController or None, optional
+        Controllers in the PSS slots, overriding the case's (``None`` empties a slot);
+        e.g. ``pss={"G1": PssController.lead_lag(tw_s=1.4, k=5, t1_s=0.154, t2_s=0.033)}``.
+    step_control : bool
+        Vary the step from a local error estimate (``rtol``, ``atol`` on the states), up to
+        ``max_step_s`` (default 10·``step_s``).
+    newton_tol : float
+        Newton stops when the largest update is below this (pu).
+    max_newton : int
+        Newton iterations per step before the step is halved.
+    init_tol : float
+        Largest admissible residual of the initial equilibrium.
+    progress : callable, optional
+        Called with the simulated time after every accepted step (for progress bars).
+
+    Returns
+    -------
+    Trajectory
+
+    Raises
+    ------
+    CaseDataError
+        Bad events or options, or an operating point that violates a control limit.
+    ConvergenceError
+        Newton failed; the message names time, equation and device; ``partial`` holds
+        the trajectory up to the failure.
+
+    Examples
+    --------
+    >>> from pssynth import cases
+    >>> from pssynth.powersys import solve_power_flow, Fault
+    >>> c = cases.load("two-area")
+    >>> tr = simulate(c, solve_power_flow(c), events=[Fault(6, 1.0, 0.15)], t_end_s=2.0)
+    >>> float(tr.t_s[-1])
+    2.0
+    """
+    for nm, val in (("t_end_s", t_end_s), ("step_s", step_s)):
+        if isinstance(val, bool) or not isinstance(val, (int, float)) or not math.isfinite(val) \
+                or val <= 0:
+            raise CaseDataError(f"simulate: {nm} must be a positive number of seconds, got "
+                                f"{val!r}", field=nm, value=val)
+    if step_s > t_end_s:
+        raise CaseDataError(f"simulate: step_s = {step_s} exceeds t_end_s = {t_end_s}",
+                            field="step_s", value=step_s)
+    wall0 = _time.perf_counter()
+    actions = [a for a in expand(events, case) if a.t_s <= t_end_s]
+    eq = initialize(case, pf, pss=pss, tol=init_tol)
+    model = eq.model
+    integ = _Integrator(model, eq.w0, tol=newton_tol, max_newton=max_newton)
+    network = NetworkState.of(case)
+    h_max = float(max_step_s) if max_step_s is not None else 10.0 * step_s
+    h_min = step_s / 64.0
+
+    n, nx = model.n, model.nx
+    z = np.array(eq.w0[:n], dtype=float)
+    F = integ.F(z)
+    f = integ.derivative(F)
+    t = 0.0
+    ts: list[float] = [0.0]
+    zs: list[np.ndarray] = [z.copy()]
+    segments: list[tuple[int, DaeModel]] = [(0, model)]
+    log: list[str] = []
+    hist: list[tuple[float, np.ndarray]] = [(0.0, z.copy())]
+    integ.refresh(z, step_s)
+    h = step_s
+    ai = 0
+
+    def partial() -> Trajectory:
+        return _trajectory(case, np.array(ts), np.array(zs), eq.w0[n:], segments, log,
+                           dict(integ.stats, wall_time_s=_time.perf_counter() - wall0,
+                                step_s=step_s, init_f_max=eq.f_max, init_g_max=eq.g_max),
+                           status="failed")
+
+    def fail(t_fail: float, R: np.ndarray, what: str) -> ConvergenceError:
+        eqn, dev, mag = _largest_mismatch(integ.model, R)
+        return ConvergenceError(
+            f"simulation of {case.name!r}: {what} at t = {t_fail:.6g} s; largest mismatch "
+            f"{mag:.3g} in equation {eqn!r} (device {dev!r}); try a smaller step_s, check "
+            "the disturbance (a fault too long, a system that loses synchronism) or the data",
+            partial=partial(), t_s=t_fail, equation=eqn, device=dev)
+
+    while t < t_end_s - 1e-12:
+        # ---- events due now
+        while ai < len(actions) and actions[ai].t_s <= t + 1e-9:
+            batch_t = actions[ai].t_s
+            while ai < len(actions) and actions[ai].t_s <= batch_t + 1e-9:
+                model = _apply(model, network, actions[ai], case)
+                log.append(f"{actions[ai].t_s:.6g} s: {actions[ai].label}")
+                ai += 1
+            integ.model = model
+            integ.refresh(z, 0.0)
+            try:
+                z, F = integ.newton(z, z[:nx].copy(), np.zeros(nx), 0.0,
+                                    max_it=4 * max_newton)
+            except _NewtonFailure as exc:
+                raise fail(t, exc.residual, "re-solving the network after an event failed") \
+                    from None
+            F = integ.F(z)
+            f = integ.derivative(F)
+            ts.append(t)
+            zs.append(z.copy())
+            segments.append((len(ts) - 1, model))
+            hist = [(t, z.copy())]
+            integ.refresh(z, step_s)
+            h = step_s if not step_control else min(h, step_s)
+        # ---- one step
+        t_next_event = actions[ai].t_s if ai < len(actions) else math.inf
+        t1 = t + h
+        if t1 > t_next_event - 1e-9:
+            t1 = t_next_event
+        if t1 > t_end_s - 1e-9:
+            t1 = t_end_s
+        hk = t1 - t
+        integ.fresh = False
+        halvings = 0
+        while True:
+            z_pred = _predict(hist, t1)
+            try:
+                z1, F1 = integ.newton(z_pred, z[:nx], f, hk)
+                if integ.limit_violations(z1):
+                    z1, F1 = integ.newton(z_pred, z[:nx], f, hk)
+                    if integ.limit_violations(z1):
+                        z1, F1 = integ.newton(z_pred, z[:nx], f, hk)
+            except _NewtonFailure as exc:
+                if not integ.fresh:
+                    integ.refresh(z_pred, hk)
+                    continue
+                halvings += 1
+                integ.stats["rejected_steps"] += 1
+                if halvings > 6 or hk / 2 < h_min / 4:
+                    raise fail(t1, exc.residual, "Newton did not converge") from None
+                hk *= 0.5
+                t1 = t + hk
+                integ.refresh(z, hk)
+                continue
+            if step_control and len(hist) >= 3:
+                scale = atol + rtol * np.abs(z1[:nx])
+                est = float(np.max(np.abs(z1[:nx] - z_pred[:nx]) / scale)) / 13.0
+                if est > 1.0 and hk > h_min:
+                    integ.stats["rejected_steps"] += 1
+                    hk = max(h_min, hk * max(0.2, 0.9 * est ** (-1.0 / 3.0)))
+                    t1 = t + hk
+                    continue
+                fac = 2.0 if est == 0 else min(2.0, max(0.5, 0.9 * est ** (-1.0 / 3.0)))
+                h = min(h_max, max(h_min, hk * fac))
+            break
+        f1 = 2.0 / hk * (z1[:nx] - z[:nx]) - f
+        if integ.any_clamped:
+            released = integ.limit_releases(F1)
+            f1[integ.clamp_state_rows] = 0.0
+            rel = released[released < nx]
+            f1[rel] = F1[rel]
+        z, f, t = z1, f1, t1
+        integ.stats["steps"] += 1
+        ts.append(t)
+        zs.append(z.copy())
+        hist.append((t, z.copy()))
+        if len(hist) > 3:
+            hist.pop(0)
+        if progress is not None:
+            progress(t)
+    stats = dict(integ.stats, wall_time_s=_time.perf_counter() - wall0, step_s=step_s,
+                 init_f_max=eq.f_max, init_g_max=eq.g_max)
+    return _trajectory(case, np.array(ts), np.array(zs), eq.w0[n:], segments, log, stats)
+
+
+def _apply(model: DaeModel, network: NetworkState, a: Action, case: Case) -> DaeModel:
+    if a.kind in ("fault_on", "fault_off", "branch_open", "branch_close"):
+        network.apply(a)
+        if a.kind == "branch_open":
+            isl = network.islanded()
+            if isl:
+                raise CaseDataError(f"BranchTrip {a.target!r} at {a.t_s} s islands buses {isl}; "
+                                    "islanding is not supported", field="BranchTrip.name",
+                                    value=a.target)
+        return model.with_network(network.matrix())
+    if a.kind == "load_step":
+        b, pos = model.block_of("load", a.target)
+        dp, dq = a.value
+        return model.with_params("load", b.kernel.model, a.target,
+                                 p0=b.params["p0"][pos] + dp / case.base_mva,
+                                 q0=b.params["q0"][pos] + dq / case.base_mva)
+    if a.kind == "gen_trip":
+        b, _ = model.block_of("machine", a.target)
+        return model.with_params("machine", b.kernel.model, a.target, on=0.0)
+    raise AssertionError(a.kind)  # pragma: no cover
+
+
+def generator_quantities(model: DaeModel, W: np.ndarray) -> dict[str, np.ndarray]:
+    """Per generator ``Pg``, ``Qg``, ``Vt``, ``Efd``, ``omega``, ``delta`` over rows of W."""
+    out: dict[str, np.ndarray] = {}
+    for b in model.blocks:
+        if b.family != "machine":
+            continue
+        v = b.values(W)
+        tq = mach_mod.terminal_quantities(b.kernel.model, b.params, v)
+        for j, g in enumerate(b.labels):
+            out[f"{g}.Pg"] = tq["pg"][..., j]
+            out[f"{g}.Qg"] = tq["qg"][..., j]
+            out[f"{g}.omega"] = v["omega"][..., j]
+            out[f"{g}.delta"] = v["delta"][..., j]
+            out[f"{g}.Vt"] = tq["vt"][..., j]
+            out[f"{g}.Efd"] = v["efd"][..., j]
+    return out
+
+
+def network_quantities(model: DaeModel, W: np.ndarray) -> dict[str, np.ndarray]:
+    """Bus voltages, load powers, losses and totals (system base) over rows of W."""
+    case = model.case
+    V = W[:, model.bus_vr] + 1j * W[:, model.bus_vi]
+    out: dict[str, np.ndarray] = {}
+    for k, b in enumerate(case.buses):
+        out[f"bus{b.number}.v"] = np.abs(V[:, k])
+        out[f"bus{b.number}.va"] = np.angle(V[:, k])
+    p_load = np.zeros(W.shape[0])
+    for b in model.blocks:
+        if b.family != "load":
+            continue
+        v = b.values(W)
+        ir, ii = b.kernel.current(v, b.params)
+        s = (v["v_re"] + 1j * v["v_im"]) * np.conj(ir + 1j * ii)
+        for j, nm in enumerate(b.labels):
+            out[f"{nm}.P"] = s[:, j].real
+            out[f"{nm}.Q"] = s[:, j].imag
+        p_load = p_load + s.real.sum(axis=1)
+    i_net = (model.y_net @ V.T).T
+    out["losses"] = np.sum(V * np.conj(i_net), axis=1).real
+    out["p_load_total"] = p_load
+    return out
+
+
+def _trajectory(case: Case, t: np.ndarray, Z: np.ndarray, u: np.ndarray, segments, log,
+                stats, status: str = "completed") -> Trajectory:
+    model0 = segments[0][1]
+    W = np.hstack([Z, np.broadcast_to(u, (Z.shape[0], u.size))]) if Z.size else \
+        np.zeros((0, len(model0.names)))
+    quantities: dict[str, list[np.ndarray]] = {}
+    bounds = [s[0] for s in segments] + [len(t)]
+    for (i0, m), i1 in zip(segments, bounds[1:]):
+        if i1 <= i0:
+            continue
+        part = generator_quantities(m, W[i0:i1])
+        part.update(network_quantities(m, W[i0:i1]))
+        for k, v in part.items():
+            quantities.setdefault(k, []).append(np.asarray(v))
+    q = {k: np.concatenate(v) for k, v in quantities.items()}
+    if q:
+        q["p_gen_total"] = sum(q[f"{g}.Pg"] for g in model0.generators)
+    return Trajectory(case_name=case.name, t_s=t, w=W, names=model0.names, nx=model0.nx,
+                      ny=model0.ny, generators=model0.generators, quantities=q,
+                      events=tuple(log), stats=stats, status=status)

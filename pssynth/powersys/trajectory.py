@@ -1,0 +1,196 @@
+"""The frozen result of a time-domain simulation, with tables and a plot helper.
+
+Quantities are per unit: generator ``Pg``, ``Qg`` on the **system** base (``case.base_mva``),
+``omega`` (pu speed), ``delta`` (rad), ``Vt`` (pu), ``Efd`` (pu on the machine base);
+bus voltage magnitude ``busK.v`` (pu) and angle ``busK.va`` (rad); load ``<load>.P``,
+``<load>.Q`` (system base); ``losses``, ``p_gen_total``, ``p_load_total`` (system base).
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass, field
+from pathlib import Path
+from types import MappingProxyType
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from pssynth.errors import CaseDataError
+
+GENERATOR_QUANTITIES = ("Pg", "Qg", "omega", "delta", "Vt", "Efd")
+
+
+def _frozen(a: np.ndarray) -> np.ndarray:
+    a = np.asarray(a)
+    a.setflags(write=False)
+    return a
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """A simulated trajectory.
+
+    Attributes
+    ----------
+    case_name : str
+    t_s : ndarray
+        Times (s). At an event the time appears twice: the state just before and just
+        after the change (the algebraic variables jump).
+    w : ndarray
+        ``[x; y; u]`` at every time (rows), named by :attr:`names`.
+    names : tuple of str
+        Variable names (see :mod:`pssynth.powersys.dae`).
+    nx, ny : int
+        Numbers of states and algebraic variables.
+    generators : tuple of str
+    quantities : Mapping[str, ndarray]
+        Named quantities (module docstring), each over time.
+    events : tuple of str
+        What happened, with times: ``"1.000 s: fault at bus 6 on"``.
+    stats : Mapping[str, Any]
+        ``steps``, ``rejected_steps``, ``newton_iterations``, ``factorizations``,
+        ``jacobian_evaluations``, ``wall_time_s``, ``step_s``, ``init_f_max``,
+        ``init_g_max``.
+    status : str
+        ``"completed"``.
+    """
+
+    case_name: str
+    t_s: np.ndarray
+    w: np.ndarray
+    names: tuple[str, ...]
+    nx: int
+    ny: int
+    generators: tuple[str, ...]
+    quantities: Mapping[str, np.ndarray]
+    events: tuple[str, ...] = ()
+    stats: Mapping[str, Any] = field(default_factory=dict)
+    status: str = "completed"
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "t_s", _frozen(self.t_s))
+        object.__setattr__(self, "w", _frozen(self.w))
+        object.__setattr__(self, "quantities",
+                           MappingProxyType({k: _frozen(v) for k, v in self.quantities.items()}))
+        object.__setattr__(self, "stats", MappingProxyType(dict(self.stats)))
+
+    @property
+    def x(self) -> np.ndarray:
+        """States over time (rows)."""
+        return self.w[:, :self.nx]
+
+    @property
+    def state_names(self) -> tuple[str, ...]:
+        return self.names[:self.nx]
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        """A named quantity (``"G2.Pg"``) or variable (``"G2.exc.vr"``) over time."""
+        if name in self.quantities:
+            return self.quantities[name]
+        try:
+            k = self.names.index(name)
+        except ValueError:
+            raise CaseDataError(f"trajectory: no quantity or variable {name!r}; quantities "
+                                f"are e.g. {list(self.quantities)[:6]}", field="name",
+                                value=name) from None
+        return self.w[:, k]
+
+    def delta_of(self, name: str) -> np.ndarray:
+        """Deviation of a quantity from its initial value (e.g. ΔPg)."""
+        v = self[name]
+        return v - v[0]
+
+    def to_dataframe(self, *, variables: bool = False):
+        """A pandas DataFrame: ``t``, the generator quantities (``G1.Pg`` …), the bus
+        voltages and the system totals; with ``variables=True`` also every variable."""
+        import pandas as pd
+
+        cols: dict[str, np.ndarray] = {"t": self.t_s}
+        for g in self.generators:
+            for q in GENERATOR_QUANTITIES:
+                cols[f"{g}.{q}"] = self.quantities[f"{g}.{q}"]
+        for k, v in self.quantities.items():
+            if k not in cols:
+                cols[k] = v
+        if variables:
+            for k, nm in enumerate(self.names):
+                if nm not in cols:
+                    cols[nm] = self.w[:, k]
+        return pd.DataFrame(cols)
+
+    def to_csv(self, path: str | os.PathLike) -> Path:
+        """Write ``t`` then ``G1.Pg, G1.Qg, G1.omega, G1.delta, G1.Vt, G1.Efd`` … for
+        every generator (pu; see the module docstring) to a CSV file, atomically."""
+        import tempfile
+
+        cols = ["t"] + [f"{g}.{q}" for g in self.generators for q in GENERATOR_QUANTITIES]
+        df = self.to_dataframe()[cols]
+        p = Path(path)
+        fd, tmp = tempfile.mkstemp(dir=p.parent if str(p.parent) else ".", suffix=".tmp")
+        os.close(fd)
+        try:
+            df.to_csv(tmp, index=False, float_format="%.10g")
+            os.replace(tmp, p)
+        finally:
+            if os.path.exists(tmp):
+                os.remove(tmp)
+        return p
+
+    def plot(self, quantity: str = "Pg", *, generators: Sequence[str] | None = None,
+             deviation: bool = True, ax=None, title: str | None = None):
+        """Plot a generator quantity (default ΔPg) over time; returns the Figure.
+
+        Uses the Agg backend when no figure is given (no display needed).
+        """
+        return plot_trajectory(self, quantity, generators=generators, deviation=deviation,
+                               ax=ax, title=title)
+
+
+def plot_trajectory(traj: Trajectory, quantity: str = "Pg", *,
+                    generators: Sequence[str] | None = None, deviation: bool = True,
+                    ax=None, title: str | None = None, path: str | os.PathLike | None = None):
+    """Plot ``quantity`` (``Pg``, ``Qg``, ``omega``, ``delta``, ``Vt``, ``Efd``) of generators.
+
+    Parameters
+    ----------
+    deviation : bool
+        Plot the deviation from t = 0 (ΔPg …).
+    path : path, optional
+        Save the figure there (PNG at 150 dpi).
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    import matplotlib
+
+    if ax is None:
+        matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    if quantity not in GENERATOR_QUANTITIES:
+        raise CaseDataError(f"plot: quantity must be one of {GENERATOR_QUANTITIES}, got "
+                            f"{quantity!r}", field="quantity", value=quantity)
+    gens = list(generators) if generators is not None else list(traj.generators)
+    if ax is None:
+        fig, ax = plt.subplots(figsize=(8, 4.2))
+    else:
+        fig = ax.figure
+    units = {"Pg": "pu (system base)", "Qg": "pu (system base)", "omega": "pu",
+             "delta": "rad", "Vt": "pu", "Efd": "pu (machine base)"}
+    sym = {"Pg": "P_g", "Qg": "Q_g", "omega": r"\omega", "delta": r"\delta", "Vt": "V_t",
+           "Efd": "E_{fd}"}[quantity]
+    for g in gens:
+        y = traj.delta_of(f"{g}.{quantity}") if deviation else traj[f"{g}.{quantity}"]
+        ax.plot(traj.t_s, y, lw=1.2, label=g)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel(("$\\Delta " if deviation else "$") + sym + "$ (" + units[quantity] + ")")
+    ax.grid(True, alpha=0.3)
+    ax.legend(loc="best")
+    ax.set_xlim(traj.t_s[0], traj.t_s[-1])
+    ax.set_title(title or f"{traj.case_name}: " + ("Δ" if deviation else "") + quantity)
+    fig.tight_layout()
+    if path is not None:
+        fig.savefig(path, dpi=150)
+    return fig
