@@ -121,6 +121,119 @@ def powerflow_cmd(
     console.print(b)
 
 
+def _parse_fault(spec: str):
+    from pssynth.powersys import Fault
+
+    parts = spec.split(":")
+    try:
+        if len(parts) not in (3, 4):
+            raise ValueError
+        bus, t_on, dur = int(parts[0]), float(parts[1]), float(parts[2])
+        z = complex(parts[3].replace(" ", "")) if len(parts) == 4 else 0.0
+    except ValueError:
+        raise CaseDataError(f"--fault: expected BUS:T_ON:DURATION[:Z_PU] (e.g. 6:1.0:0.15), "
+                            f"got {spec!r}", field="fault", value=spec) from None
+    return Fault(bus=bus, t_on_s=t_on, duration_s=dur, z_pu=z)
+
+
+def _parse_outage_at(spec: str):
+    from pssynth.powersys import BranchTrip
+
+    name, sep, t = spec.rpartition(":")
+    try:
+        if not sep or not name:
+            raise ValueError
+        return BranchTrip(name=name, t_s=float(t))
+    except ValueError:
+        raise CaseDataError(f"--outage-at: expected BRANCH:T (e.g. L7-8b:1.0), got {spec!r}",
+                            field="outage-at", value=spec) from None
+
+
+def load_design_arg(path: Optional[str], case):
+    """Read a design file and check it fits the case; ``None`` passes through."""
+    if path is None:
+        return None
+    from pssynth.assess.design import Design
+
+    d = Design.load(path)
+    d.check_generators([g.name for g in case.generators])
+    return d
+
+
+def _progress_simulation(t_end: float):
+    """A rich progress bar driven by the simulator's time callback."""
+    from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
+
+    prog = Progress(TextColumn("simulating"), BarColumn(), TextColumn("t = {task.fields[t]:.2f} s"),
+                    TimeElapsedColumn(), console=Console(stderr=True), transient=True)
+    task = prog.add_task("sim", total=t_end, t=0.0)
+
+    def cb(t: float) -> None:
+        prog.update(task, completed=min(t, t_end), t=t)
+
+    return prog, cb
+
+
+@app.command("simulate")
+@_handled
+def simulate_cmd(
+    case: str = typer.Argument(..., help="built-in case name or case file path"),
+    fault: Optional[list[str]] = typer.Option(
+        None, "--fault", help="BUS:T_ON:DURATION[:Z_PU] three-phase fault; repeatable. "
+        "Default: the case's standard fault"),
+    outage_at: Optional[list[str]] = typer.Option(
+        None, "--outage-at", help="BRANCH:T trip a branch at time T; repeatable"),
+    no_fault: bool = typer.Option(False, "--no-fault", help="no disturbance (a flat run)"),
+    t_end: Optional[float] = typer.Option(None, "--t-end", help="end time (s); default the "
+                                          "case's study length"),
+    step: float = typer.Option(0.005, "--step", help="integration step (s)"),
+    design: Optional[str] = typer.Option(None, "--design", help="design JSON file"),
+    load_share: Optional[float] = typer.Option(None, "--load-share"),
+    outage: Optional[list[str]] = typer.Option(None, "--outage",
+                                               help="branch out before the run ('tie')"),
+    csv: Optional[str] = typer.Option(None, "--csv", help="write t, G1.Pg, G1.omega, ... here"),
+    plot: Optional[str] = typer.Option(None, "--plot", help="write a PNG of ΔPg here"),
+) -> None:
+    """Simulate CASE through a fault (nonlinear DAE, trapezoidal rule)."""
+    from pssynth.powersys import simulate, solve_power_flow
+
+    c = load_case_arg(case, load_share=load_share, outage=outage)
+    d = load_design_arg(design, c)
+    events = [_parse_fault(f) for f in fault or []]
+    events += [_parse_outage_at(o) for o in outage_at or []]
+    if not events and not no_fault:
+        st = c.study
+        if st.fault_bus is None:
+            raise CaseDataError(f"case {c.name!r} has no standard fault (study.fault_bus); "
+                                "give --fault BUS:T_ON:DURATION or --no-fault", field="fault",
+                                value=None)
+        events = [_parse_fault(f"{st.fault_bus}:{st.fault_t_s}:{st.fault_duration_s}")]
+    t_end_s = t_end if t_end is not None else c.study.t_end_s
+    pf = solve_power_flow(c)
+    prog, cb = _progress_simulation(t_end_s)
+    with prog:
+        tr = simulate(c, pf, events=events, t_end_s=t_end_s, step_s=step,
+                      pss=dict(d.controllers) if d else None, progress=cb)
+    if csv:
+        tr.to_csv(csv)
+    if plot:
+        label = f" with {d.name} PSS" if d else " (case PSS settings)"
+        fig = tr.plot("Pg", title=f"{c.name}: ΔPg after {', '.join(tr.events) or 'no event'}"
+                      f"{label}")
+        from pssynth.powersys.casefile import atomic_write_bytes_via
+        atomic_write_bytes_via(plot, lambda fh: fig.savefig(fh, format="png", dpi=150))
+    gens = list(tr.generators)
+    t = Table(title=f"{c.name}: simulated {tr.t_s[-1]:.2f} s in {tr.stats.get('wall_time_s', float('nan')):.2f} s"
+              f" ({tr.status})")
+    for col in ("generator", "max |ΔPg| (pu)", "max |Δω| (pu)", "final ΔPg (pu)"):
+        t.add_column(col, justify="right")
+    for g in gens:
+        dp = tr.delta_of(f"{g}.Pg")
+        dw = tr.delta_of(f"{g}.omega")
+        t.add_row(g, f"{abs(dp).max():.4f}", f"{abs(dw).max():.2e}", f"{dp[-1]:.2e}")
+    console.print(t)
+
+
 def main() -> None:  # pragma: no cover - entry point
     app()
 

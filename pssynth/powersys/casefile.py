@@ -246,3 +246,22 @@ def save_case(case: Case, path: str | os.PathLike) -> Path:
     p = Path(path)
     atomic_write_text(p, dumps_case(case, fmt="json" if p.suffix.lower() == ".json" else "toml"))
     return p
+
+
+def atomic_write_bytes_via(path: str | os.PathLike, writer) -> Path:
+    """Call ``writer(fh)`` on a temporary binary file, then rename it to ``path``.
+
+    Used for figures and tables so that a failed write never leaves a half file.
+    """
+    p = Path(path)
+    fd, tmp = tempfile.mkstemp(dir=p.parent if str(p.parent) else ".", prefix=f".{p.name}.",
+                               suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            writer(fh)
+        os.replace(tmp, p)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return p

@@ -1,0 +1,47 @@
+"""CLI simulate: CSV columns, plot, design option, bad input."""
+
+from __future__ import annotations
+
+import pandas as pd
+from typer.testing import CliRunner
+
+from pssynth.cli import app
+
+runner = CliRunner()
+
+
+def test_simulate_writes_csv_and_png(tmp_path):
+    csv, png = tmp_path / "t.csv", tmp_path / "t.png"
+    res = runner.invoke(app, ["simulate", "two-area", "--fault", "6:0.5:0.1", "--t-end", "2",
+                              "--csv", str(csv), "--plot", str(png)])
+    assert res.exit_code == 0, res.output
+    df = pd.read_csv(csv)
+    assert list(df.columns[:5]) == ["t", "G1.Pg", "G1.Qg", "G1.omega", "G1.delta"]
+    for g in ("G1", "G2", "G3", "G4"):
+        for q in ("Pg", "omega", "Vt", "Efd"):
+            assert f"{g}.{q}" in df.columns
+    assert df["t"].iloc[-1] == 2.0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_simulate_with_a_design_file(tmp_path):
+    from pssynth.assess.design import Design
+    from pssynth.powersys.models.pss import PssController
+
+    k = {g: PssController.lead_lag(tw_s=1.4, k=2.0, t1_s=0.154, t2_s=0.033)
+         for g in ("G1", "G2", "G3", "G4")}
+    p = Design(method="manual", case="two-area", controllers=k).save(tmp_path / "d.json")
+    res = runner.invoke(app, ["simulate", "two-area", "--t-end", "2", "--design", str(p),
+                              "--csv", str(tmp_path / "x.csv")])
+    assert res.exit_code == 0, res.output
+
+
+def test_simulate_bad_input():
+    for args in (["simulate", "two-area", "--fault", "six"],
+                 ["simulate", "two-area", "--outage-at", "L7-8b"],
+                 ["simulate", "two-area", "--design", "/no/such/file.json"],
+                 ["simulate", "two-area", "--fault", "99:1:0.1", "--t-end", "1"]):
+        res = runner.invoke(app, args)
+        assert res.exit_code == 2, (args, res.output)
+        assert res.stderr.strip().startswith("error:")
+        assert len(res.stderr.strip().splitlines()) == 1
