@@ -13,10 +13,12 @@ from pssynth.powersys.dae import DaeModel, JacobianBlocks, assemble
 from pssynth.powersys.initialize import Equilibrium, initialize
 from pssynth.powersys.trajectory import Trajectory, plot_trajectory
 from pssynth.powersys.simulation import simulate
+from pssynth.powersys.linearize import LinearModel, linearize, linearize_equilibrium
 
 __all__ = [
     "PowerFlowResult", "solve_power_flow",
     "Fault", "BranchTrip", "LoadStep", "GeneratorTrip",
     "PssController", "DaeModel", "JacobianBlocks", "assemble",
     "Equilibrium", "initialize", "Trajectory", "plot_trajectory", "simulate",
+    "LinearModel", "linearize", "linearize_equilibrium",
 ]

@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import math
 import time as _time
+from dataclasses import dataclass
 from typing import Callable, Iterable, Mapping
 
 import numpy as np
@@ -140,7 +141,7 @@ class _Integrator:
             # converged: the update, or the remaining error it implies under linear
             # convergence with ratio rho (rho/(1 − rho)·|dz|), is below the tolerance
             rho = nrm / prev if it else 1.0
-            if nrm < self.tol or (rho < 0.5 and rho / (1.0 - rho) * nrm < 0.1 * self.tol):
+            if nrm < self.tol or (nrm < 10.0 * self.tol and rho < 0.1):
                 return z, F
             if (it and rho > 0.5) or it >= 4:
                 if not self.fresh:
@@ -269,17 +270,63 @@ def simulate(case: Case, pf: PowerFlowResult, *, events: Iterable = (),
     if step_s > t_end_s:
         raise CaseDataError(f"simulate: step_s = {step_s} exceeds t_end_s = {t_end_s}",
                             field="step_s", value=step_s)
-    wall0 = _time.perf_counter()
     actions = [a for a in expand(events, case) if a.t_s <= t_end_s]
     eq = initialize(case, pf, pss=pss, tol=init_tol)
-    model = eq.model
-    integ = _Integrator(model, eq.w0, tol=newton_tol, max_newton=max_newton)
     network = NetworkState.of(case)
+    n = eq.model.n
+    try:
+        raw = integrate(eq.model, eq.w0, t_end_s=t_end_s, step_s=step_s, actions=actions,
+                        apply=lambda m, a: _apply(m, network, a, case),
+                        step_control=step_control, max_step_s=max_step_s, rtol=rtol,
+                        atol=atol, newton_tol=newton_tol, max_newton=max_newton,
+                        progress=progress, label=case.name)
+    except ConvergenceError as exc:
+        raw = exc.partial
+        tr = _trajectory(case, raw.t_s, raw.z, eq.w0[n:], raw.segments, raw.log,
+                         dict(raw.stats, init_f_max=eq.f_max, init_g_max=eq.g_max),
+                         status="failed")
+        raise ConvergenceError(str(exc), partial=tr, **exc.details) from None
+    stats = dict(raw.stats, init_f_max=eq.f_max, init_g_max=eq.g_max)
+    return _trajectory(case, raw.t_s, raw.z, eq.w0[n:], raw.segments, raw.log, stats)
+
+
+@dataclass(frozen=True)
+class RawSolution:
+    """Integrator output before post-processing: times, z = [x; y] rows, model segments."""
+
+    t_s: np.ndarray
+    z: np.ndarray
+    segments: tuple
+    log: tuple
+    stats: Mapping
+
+
+def integrate(model, w0: np.ndarray, *, t_end_s: float, step_s: float, actions=(),
+              apply: Callable | None = None, step_control: bool = False,
+              max_step_s: float | None = None, rtol: float = 1e-4, atol: float = 1e-6,
+              newton_tol: float = 1e-8, max_newton: int = 12,
+              progress: Callable[[float], None] | None = None, label: str = "model"
+              ) -> RawSolution:
+    """Integrate a DAE model from the consistent point ``w0`` (the engine of :func:`simulate`).
+
+    ``model`` needs ``n``, ``nx``, ``names``, ``owner(k)``, ``residual(w)``,
+    ``jacobian(w)`` and ``limit_idx``, ``limit_lo``, ``limit_hi`` (a
+    :class:`~pssynth.powersys.dae.DaeModel` has them); ``apply(model, action)`` returns the
+    model after an action. Inputs (``w0[n:]``) are held constant.
+
+    Raises
+    ------
+    ConvergenceError
+        With ``partial`` a :class:`RawSolution` up to the failure.
+    """
+    wall0 = _time.perf_counter()
+    actions = list(actions)
+    integ = _Integrator(model, w0, tol=newton_tol, max_newton=max_newton)
     h_max = float(max_step_s) if max_step_s is not None else 10.0 * step_s
     h_min = step_s / 64.0
 
     n, nx = model.n, model.nx
-    z = np.array(eq.w0[:n], dtype=float)
+    z = np.array(w0[:n], dtype=float)
     F = integ.F(z)
     f = integ.derivative(F)
     t = 0.0
@@ -292,16 +339,15 @@ def simulate(case: Case, pf: PowerFlowResult, *, events: Iterable = (),
     h = step_s
     ai = 0
 
-    def partial() -> Trajectory:
-        return _trajectory(case, np.array(ts), np.array(zs), eq.w0[n:], segments, log,
+    def partial() -> RawSolution:
+        return RawSolution(np.array(ts), np.array(zs), tuple(segments), tuple(log),
                            dict(integ.stats, wall_time_s=_time.perf_counter() - wall0,
-                                step_s=step_s, init_f_max=eq.f_max, init_g_max=eq.g_max),
-                           status="failed")
+                                step_s=step_s))
 
     def fail(t_fail: float, R: np.ndarray, what: str) -> ConvergenceError:
         eqn, dev, mag = _largest_mismatch(integ.model, R)
         return ConvergenceError(
-            f"simulation of {case.name!r}: {what} at t = {t_fail:.6g} s; largest mismatch "
+            f"simulation of {label!r}: {what} at t = {t_fail:.6g} s; largest mismatch "
             f"{mag:.3g} in equation {eqn!r} (device {dev!r}); try a smaller step_s, check "
             "the disturbance (a fault too long, a system that loses synchronism) or the data",
             partial=partial(), t_s=t_fail, equation=eqn, device=dev)
@@ -311,7 +357,7 @@ def simulate(case: Case, pf: PowerFlowResult, *, events: Iterable = (),
         while ai < len(actions) and actions[ai].t_s <= t + 1e-9:
             batch_t = actions[ai].t_s
             while ai < len(actions) and actions[ai].t_s <= batch_t + 1e-9:
-                model = _apply(model, network, actions[ai], case)
+                model = apply(model, actions[ai])
                 log.append(f"{actions[ai].t_s:.6g} s: {actions[ai].label}")
                 ai += 1
             integ.model = model
@@ -386,9 +432,9 @@ def simulate(case: Case, pf: PowerFlowResult, *, events: Iterable = (),
             hist.pop(0)
         if progress is not None:
             progress(t)
-    stats = dict(integ.stats, wall_time_s=_time.perf_counter() - wall0, step_s=step_s,
-                 init_f_max=eq.f_max, init_g_max=eq.g_max)
-    return _trajectory(case, np.array(ts), np.array(zs), eq.w0[n:], segments, log, stats)
+    return RawSolution(np.array(ts), np.array(zs), tuple(segments), tuple(log),
+                       dict(integ.stats, wall_time_s=_time.perf_counter() - wall0,
+                            step_s=step_s))
 
 
 def _apply(model: DaeModel, network: NetworkState, a: Action, case: Case) -> DaeModel:
