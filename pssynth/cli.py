@@ -21,6 +21,8 @@ from pssynth.errors import CaseDataError, PssynthError
 app = typer.Typer(add_completion=False, no_args_is_help=True,
                   help="Robust decentralized power system stabilizer synthesis.")
 console = Console()
+if not console.is_terminal:  # pipes and files: do not wrap tables at 80 columns
+    console = Console(width=160)
 
 
 def _fail_line(exc: BaseException) -> None:
@@ -231,6 +233,50 @@ def simulate_cmd(
         dp = tr.delta_of(f"{g}.Pg")
         dw = tr.delta_of(f"{g}.omega")
         t.add_row(g, f"{abs(dp).max():.4f}", f"{abs(dw).max():.2e}", f"{dp[-1]:.2e}")
+    console.print(t)
+
+
+@app.command("modes")
+@_handled
+def modes_cmd(
+    case: str = typer.Argument(..., help="built-in case name or case file path"),
+    design: Optional[str] = typer.Option(None, "--design", help="design JSON file (closed loop)"),
+    load_share: Optional[float] = typer.Option(None, "--load-share"),
+    outage: Optional[list[str]] = typer.Option(None, "--outage", help="branch out ('tie')"),
+    all_modes: bool = typer.Option(False, "--all", help="list every mode, not only the "
+                                   "oscillatory ones below 4 Hz"),
+    as_json: bool = typer.Option(False, "--json", help="print a JSON list of modes"),
+    plot: Optional[str] = typer.Option(None, "--plot", help="write an s-plane PNG here"),
+) -> None:
+    """Small-signal modes of CASE: frequency, damping, kind and participation."""
+    from pssynth.powersys import linearize, solve_power_flow
+    from pssynth.powersys.modal import modal_analysis, plot_s_plane
+
+    c = load_case_arg(case, load_share=load_share, outage=outage)
+    d = load_design_arg(design, c)
+    pf = solve_power_flow(c)
+    areas = {g.name: c.bus(g.bus).area for g in c.generators}
+    lin = linearize(c, pf, pss=dict(d.controllers) if d else None)
+    m = modal_analysis(lin, areas=areas)
+    recs = m.to_records(oscillatory_only=not all_modes)
+    if not all_modes:
+        recs = [r for r in recs if r["f_hz"] <= 4.0]
+    if plot:
+        from pssynth.powersys.casefile import atomic_write_bytes_via
+
+        fig = plot_s_plane({d.name if d else "open loop": m},
+                           title=f"{c.name}: eigenvalues" + (f" with {d.name}" if d else ""))
+        atomic_write_bytes_via(plot, lambda fh: fig.savefig(fh, format="png", dpi=150))
+    if as_json:
+        sys.stdout.write(json.dumps(recs, indent=2) + "\n")
+        return
+    t = Table(title=f"{c.name}: {len(m)} states" + (f", with {d.name}" if d else ""))
+    for col in ("#", "real (1/s)", "imag (rad/s)", "f (Hz)", "zeta", "kind", "top states"):
+        t.add_column(col, justify="right" if col not in ("kind", "top states") else "left")
+    for r in recs:
+        t.add_row(str(r["index"]), f"{r['real']:.4f}", f"{r['imag']:.4f}", f"{r['f_hz']:.3f}",
+                  f"{r['zeta']:.4f}", r["kind"],
+                  ", ".join(f"{p['state']} {p['factor']:.2f}" for p in r["participation"][:3]))
     console.print(t)
 
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pandas as pd
+import pytest
 from typer.testing import CliRunner
 
 from pssynth.cli import app
@@ -45,3 +46,36 @@ def test_simulate_bad_input():
         assert res.exit_code == 2, (args, res.output)
         assert res.stderr.strip().startswith("error:")
         assert len(res.stderr.strip().splitlines()) == 1
+
+
+def test_modes_json_and_plot(tmp_path):
+    import json
+
+    png = tmp_path / "m.png"
+    res = runner.invoke(app, ["modes", "two-area", "--json", "--plot", str(png)])
+    assert res.exit_code == 0, res.output
+    modes = json.loads(res.stdout)
+    kinds = [m["kind"] for m in modes]
+    assert kinds.count("inter-area") == 1 and kinds.count("local") == 2
+    for m in modes:
+        assert {"real", "imag", "f_hz", "zeta", "kind", "participation"} <= set(m)
+        assert m["participation"][0]["state"].startswith("G")
+    assert png.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_modes_with_design_changes_the_damping(tmp_path):
+    import json
+
+    from pssynth.assess.design import Design
+    from pssynth.powersys.models.pss import PssController
+
+    k = {g: PssController.lead_lag(tw_s=1.4, k=3.0, t1_s=0.154, t2_s=0.033)
+         for g in ("G1", "G2", "G3", "G4")}
+    p = Design(method="manual", case="two-area-weak", controllers=k).save(tmp_path / "d.json")
+    base = json.loads(runner.invoke(app, ["modes", "two-area-weak", "--json"]).stdout)
+    res = runner.invoke(app, ["modes", "two-area-weak", "--json", "--design", str(p)])
+    assert res.exit_code == 0, res.output
+    closed = json.loads(res.stdout)
+    ia0 = next(m for m in base if m["kind"] == "inter-area")
+    ia1 = next(m for m in closed if m["kind"] == "inter-area")
+    assert ia1["zeta"] != pytest.approx(ia0["zeta"], abs=1e-4)
