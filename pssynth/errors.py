@@ -32,6 +32,30 @@ class CaseDataError(PssynthError, ValueError):
         self.value = value
 
 
+class SynthesisInputError(PssynthError, ValueError):
+    """Invalid input to a synthesis routine: a wrong shape, a NaN/inf, an inconsistent
+    partition, a non-stabilisable or non-detectable plant, an unknown solver name.
+
+    Parameters
+    ----------
+    message : str
+        One line: what was expected, what was found, what to try.
+    field : str, optional
+        The offending field, e.g. ``"B2"`` or ``"partition[1]"``.
+    expected : Any, optional
+        What was expected (e.g. a shape tuple).
+    got : Any, optional
+        What was found.
+    """
+
+    def __init__(self, message: str, *, field: str | None = None, expected: Any = None,
+                 got: Any = None):
+        super().__init__(message)
+        self.field = field
+        self.expected = expected
+        self.got = got
+
+
 class ConvergenceError(PssynthError, RuntimeError):
     """An iterative computation (power flow, Newton step, design iteration) failed.
 
