@@ -1,0 +1,230 @@
+"""H-inf / H2 synthesis (Lemma 4.2, Theorem 4.2) against Riccati references.
+
+Reference for output feedback: bisection on the existence of a Riccati (Glover-Doyle,
+Slycot SB10FD) controller whose closed loop is verified to have ||T_zw||_inf <= gamma
+(python-control's hinfsyn returns a suboptimal gamma from a 1e100 start, so it is not
+used as "the optimum"). Reference for state feedback: bisection on the solvability of
+the H-inf state-feedback ARE (Hamiltonian without imaginary-axis eigenvalues,
+stabilising X >= 0). The LMI gamma must lie within 1 % above the reference optimum and
+never below it by more than the bisection tolerance, and the independently computed
+closed-loop norm must not exceed the returned gamma by more than 1e-6 (relative).
+
+Plant class (documented restriction): regular plants (D12 = [0; I], D21 = [0, I],
+D11 = 0, D22 = 0) with reference optimum gamma* <= 50. Plants with a nearly
+uncontrollable or unobservable mode (gamma* in the hundreds or more) make cond(P_cl)
+exceed ~1e6 and the controller LMI (4.26) numerically unreliable with Clarabel; such
+designs come back NOT certified rather than wrong (see test_ill_conditioned_not_success).
+"""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
+
+from pssynth.errors import InfeasibleError, SynthesisInputError
+from pssynth.synthesis.certify import closed_loop, state_feedback_plant
+from pssynth.synthesis.hinf import (h2_sf_riccati, h2_state_feedback,
+                                    hinf_optimum_riccati, hinf_output_feedback,
+                                    hinf_sf_optimum_riccati, hinf_state_feedback,
+                                    hinfsyn_riccati)
+from pssynth.synthesis.norms import h2_norm, hinf_norm, spectral_abscissa
+from pssynth.synthesis.plant import GeneralizedPlant
+from pssynth.synthesis.results import SynthesisResult
+
+from tests.synthesis._plants import random_plant
+
+warnings.filterwarnings("ignore", message="Solution may be inaccurate")
+
+GAMMA_MAX = 50.0
+REL = 0.01          # LMI gamma within 1 % of the Riccati optimum
+NORM_TOL = 1e-6     # closed-loop norm <= gamma (1 + NORM_TOL)
+
+HYP = settings(max_examples=50, deadline=None, derandomize=True,
+               suppress_health_check=[HealthCheck.filter_too_much,
+                                      HealthCheck.too_slow])
+
+
+def _check_of(g: GeneralizedPlant):
+    gopt = hinf_optimum_riccati(g, rtol=1e-5)
+    assume(gopt <= GAMMA_MAX)
+    r = hinf_output_feedback(g)
+    assert r.certified, r.certificate.reasons
+    assert r.success
+    # direction-aware: the LMI cannot beat the true optimum (bisection tol 1e-5)
+    assert r.gamma >= gopt * (1 - 2e-5)
+    assert r.gamma <= gopt * (1 + REL)
+    cl = closed_loop(g, r.controller)
+    assert spectral_abscissa(cl[0]) < 0
+    assert hinf_norm(cl) <= r.gamma * (1 + NORM_TOL)
+    return r
+
+
+def _check_sf(g: GeneralizedPlant):
+    gopt = hinf_sf_optimum_riccati(g, rtol=1e-6)
+    assume(gopt <= GAMMA_MAX)
+    r = hinf_state_feedback(g)
+    assert r.certified, r.certificate.reasons
+    assert gopt * (1 - 1e-5) <= r.gamma <= gopt * (1 + REL)
+    cl = closed_loop(state_feedback_plant(g), r.controller)
+    assert hinf_norm(cl) <= r.gamma * (1 + NORM_TOL)
+    return r
+
+
+@HYP
+@given(n=st.integers(2, 6), nu=st.integers(1, 2), ny=st.integers(1, 2),
+       seed=st.integers(0, 10 ** 6))
+def test_output_feedback_matches_riccati_small(n, nu, ny, seed):
+    _check_of(random_plant(n, seed, nu=nu, ny=ny))
+
+
+@HYP
+@given(n=st.integers(2, 10), nu=st.integers(1, 3), seed=st.integers(0, 10 ** 6))
+def test_state_feedback_matches_riccati_small(n, nu, seed):
+    _check_sf(random_plant(n, seed, nu=nu))
+
+
+@pytest.mark.slow
+@settings(max_examples=12, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.filter_too_much, HealthCheck.too_slow])
+@given(n=st.integers(10, 40), seed=st.integers(0, 10 ** 6))
+def test_output_feedback_matches_riccati_large(n, seed):
+    _check_of(random_plant(n, seed, nu=2, ny=2))
+
+
+@pytest.mark.slow
+@settings(max_examples=12, deadline=None, derandomize=True,
+          suppress_health_check=[HealthCheck.filter_too_much, HealthCheck.too_slow])
+@given(n=st.integers(10, 40), seed=st.integers(0, 10 ** 6))
+def test_state_feedback_matches_riccati_large(n, seed):
+    _check_sf(random_plant(n, seed, nu=2))
+
+
+def test_h2_state_feedback_matches_riccati():
+    for seed in range(5):
+        g = random_plant(5, seed, nu=2)
+        g = g.with_matrices(D21=np.zeros((g.ny, g.nw)))
+        _, h2opt = h2_sf_riccati(g)
+        r = h2_state_feedback(g)
+        assert r.certified, r.certificate.reasons
+        assert h2opt * (1 - 1e-6) <= r.gamma <= h2opt * (1 + REL)
+        cl = closed_loop(state_feedback_plant(g), r.controller)
+        assert h2_norm(cl) <= r.gamma * (1 + 1e-5)
+
+
+def test_alpha_degree_of_stability():
+    g = random_plant(4, 7, nu=2, ny=2)
+    alpha = 0.5
+    r = hinf_state_feedback(g, alpha=alpha)
+    assert r.certified
+    cl = closed_loop(state_feedback_plant(g), r.controller)
+    assert spectral_abscissa(cl[0]) < -alpha
+    r2 = hinf_output_feedback(g, alpha=alpha)
+    assert r2.certified
+    assert spectral_abscissa(closed_loop(g, r2.controller)[0]) < -alpha
+    # the shifted problem is harder: gamma can only grow
+    assert r2.gamma >= hinf_output_feedback(g).bounds["gamma_min_lmi"] * (1 - 1e-4)
+
+
+def test_fixed_gamma_feasible_and_below_optimum_raises():
+    g = random_plant(4, 11)
+    gopt = hinf_optimum_riccati(g)
+    r = hinf_output_feedback(g, gamma=1.05 * gopt)
+    assert r.certified and r.gamma == pytest.approx(1.05 * gopt)
+    with pytest.raises(InfeasibleError) as ei:
+        hinf_output_feedback(g, gamma=0.9 * gopt)
+    assert ei.value.status is not None and ei.value.binding
+    gs = hinf_sf_optimum_riccati(g)
+    with pytest.raises(InfeasibleError):
+        hinf_state_feedback(g, gamma=0.9 * gs)
+    res = hinf_state_feedback(g, gamma=0.9 * gs, raise_on_failure=False)
+    assert not res.success and res.controller is None and "infeasible" in res.message
+
+
+def test_unstabilisable_plant_rejected_before_solve():
+    # mode at +1 not reachable from u
+    A = np.diag([1.0, -2.0])
+    g = GeneralizedPlant(A, B1=[[1.0], [1.0]], B2=[[0.0], [1.0]],
+                         C1=[[1.0, 1.0], [0.0, 0.0]], C2=[[1.0, 1.0]],
+                         D12=[[0.0], [1.0]], D21=[[1.0]])
+    for f in (hinf_state_feedback, hinf_output_feedback, h2_state_feedback):
+        with pytest.raises(SynthesisInputError, match="not stabilisable"):
+            f(g)
+
+
+def test_undetectable_plant_rejected_before_solve():
+    A = np.diag([1.0, -2.0])
+    g = GeneralizedPlant(A, B1=[[1.0, 0.0], [1.0, 0.0]], B2=[[1.0], [1.0]],
+                         C1=[[1.0, 1.0], [0.0, 0.0]], C2=[[0.0, 1.0]],
+                         D12=[[0.0], [1.0]], D21=[[0.0, 1.0]])
+    with pytest.raises(SynthesisInputError, match="not detectable"):
+        hinf_output_feedback(g)
+    hinf_state_feedback(g)   # state feedback only needs stabilisability
+
+
+def test_bad_inputs():
+    g = random_plant(3, 1)
+    with pytest.raises(SynthesisInputError):
+        hinf_output_feedback(g, gamma=-1.0)
+    with pytest.raises(SynthesisInputError):
+        hinf_output_feedback(g, gamma=float("nan"))
+    with pytest.raises(SynthesisInputError, match="solver"):
+        hinf_state_feedback(g, solver="nosuchsolver")
+    with pytest.raises(SynthesisInputError):
+        hinf_state_feedback("not a plant")
+    with pytest.raises(SynthesisInputError, match="D22"):
+        hinf_output_feedback(g.with_matrices(D22=np.ones((g.ny, g.nu))))
+
+
+def test_scs_solver_selectable():
+    g = random_plant(3, 5)
+    r = hinf_state_feedback(g, solver="scs", solver_options={"eps_abs": 1e-7,
+                                                             "eps_rel": 1e-7})
+    assert r.solver["name"] == "SCS"
+    # SCS is less accurate: whatever it returns, the certificate decides
+    if r.certified:
+        cl = closed_loop(state_feedback_plant(g), r.controller)
+        assert hinf_norm(cl) <= r.gamma * (1 + NORM_TOL)
+
+
+def test_riccati_wrapper_checks_closed_loop():
+    g = random_plant(5, 3, nu=2, ny=2)
+    gopt = hinf_optimum_riccati(g)
+    r = hinfsyn_riccati(g)
+    assert r.certified
+    assert r.gamma == pytest.approx(gopt * 1.01, rel=1e-3)
+    assert hinf_norm(closed_loop(g, r.controller)) <= r.gamma * (1 + 1e-5)
+    r2 = hinfsyn_riccati(g, gamma=2 * gopt)
+    assert r2.certified
+    with pytest.raises(InfeasibleError):
+        hinfsyn_riccati(g, gamma=0.5 * gopt)
+    r3 = hinfsyn_riccati(g, method="hinfsyn")
+    # hinfsyn's gamma is suboptimal: never below the optimum
+    assert r3.gamma >= gopt * (1 - 1e-4)
+
+
+def test_structured_and_orthonormal_nullspace_agree():
+    g = random_plant(4, 21, nu=2, ny=2)
+    a = hinf_output_feedback(g, nullspace="structured")
+    b = hinf_output_feedback(g, nullspace="orthonormal")
+    assert a.certified and b.certified
+    assert a.gamma == pytest.approx(b.gamma, rel=2e-3)
+
+
+def test_result_json_roundtrip(tmp_path):
+    g = random_plant(3, 2)
+    r = hinf_output_feedback(g)
+    path = tmp_path / "design.json"
+    r.save(path)
+    r2 = SynthesisResult.load(path)
+    assert type(r2) is type(r)
+    assert r2.gamma == r.gamma and r2.certified == r.certified
+    np.testing.assert_array_equal(r2.controller.A, r.controller.A)
+    assert r2.certificate.lmi_min_eigs == r.certificate.lmi_min_eigs
+    assert r2.timings["compile_s"] == r.timings["compile_s"]
+    assert r2.iterations == r.iterations
+    np.testing.assert_array_equal(r2.variables["X"], r.variables["X"])
+    assert list(tmp_path.iterdir()) == [path]   # no temp files left
