@@ -472,8 +472,8 @@ def _controller_lmi(g, A, P, gamma, margin, solver, solver_options, least_norm, 
     the data enter with cond(P_cl)^(1/2) instead of cond(P_cl), which is what makes
     the solve accurate for ill-conditioned P_cl. Returns (info, K, BRL value in these
     coordinates, BRL value with the original P_cl). With alpha > 0 the whole closed
-    loop is shifted (controller states too: A0 = bd(A + alpha I, alpha I)) and the
-    returned Ac is unshifted.
+    loop is shifted (controller states too: A0 = bd(A + alpha I, alpha I)), so the K
+    found is the controller of the unshifted loop.
     """
     n, nw, nu, nz, ny = g.n, g.nw, g.nu, g.nz, g.ny
     nc = n
@@ -519,8 +519,6 @@ def _controller_lmi(g, A, P, gamma, margin, solver, solver_options, least_norm, 
         return info, None, None, None
     val = _sym_np(brl.value)
     orig = _sym_np(_closed_loop_brl(g, A, P, Km, gamma, nc, alpha))
-    Km = Km.copy()
-    Km[:nc, :nc] -= alpha * np.eye(nc)
     return info, Km, val, orig
 
 
