@@ -1,0 +1,89 @@
+"""Benchmark: full-order H-inf output feedback by LMIs (Theorem 4.2) vs Slycot Riccati.
+
+Usage: python benchmarks/bench_hinf.py [--sizes 10 20 40 80] [--repeats 3]
+       [--solvers CLARABEL SCS] [--budget-s 900]
+
+Threads are pinned to 1 (OMP/OPENBLAS/MKL env vars set before numpy is imported): on a
+2-core shared machine multi-threaded BLAS slows these computations down.
+For each size: LMI compile time (cvxpy canonicalisation, all phases) and solve time
+(solver calls) per solver, the LMI gamma, and Slycot's time (bisection on SB10FD
+existence + the suboptimal controller at 1.01 x optimum) and optimum; medians over
+repeats (different random plants). A size is skipped, with a message, once the
+previous size's LMI time extrapolated by n^4.5 exceeds the budget.
+"""
+
+from __future__ import annotations
+
+import os
+
+for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+    os.environ[_v] = "1"
+
+import argparse  # noqa: E402
+import statistics  # noqa: E402
+import sys  # noqa: E402
+import time  # noqa: E402
+import warnings  # noqa: E402
+
+sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
+warnings.filterwarnings("ignore", message="Solution may be inaccurate")
+
+from pssynth.synthesis.hinf import hinf_optimum_riccati, hinf_output_feedback, \
+    hinfsyn_riccati  # noqa: E402
+from tests.synthesis._plants import random_plant  # noqa: E402
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--sizes", type=int, nargs="+", default=[10, 20, 40, 80])
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--solvers", nargs="+", default=["CLARABEL", "SCS"])
+    ap.add_argument("--budget-s", type=float, default=900.0)
+    a = ap.parse_args()
+    print("threads: OMP_NUM_THREADS=OPENBLAS_NUM_THREADS=MKL_NUM_THREADS=1")
+    print(f"{'n':>4} {'solver':>9} {'compile_s':>10} {'solve_s':>9} {'gamma_lmi':>11} "
+          f"{'gamma_ric':>11} {'ric_s':>7} {'time_ratio':>10} {'gamma_ratio':>11} "
+          f"{'cert':>5}")
+    last = {}
+    for n in a.sizes:
+        reps = a.repeats if n <= 20 else 1
+        plants = [random_plant(n, 1000 * n + k, nu=2, ny=2, shift=0.2)
+                  for k in range(reps)]
+        ric = []
+        for g in plants:
+            t0 = time.perf_counter()
+            gopt = hinf_optimum_riccati(g, rtol=1e-5)
+            r = hinfsyn_riccati(g, gamma=1.01 * gopt)
+            ric.append((time.perf_counter() - t0, gopt, r.certified))
+        ric_s = statistics.median(x[0] for x in ric)
+        for solver in a.solvers:
+            if solver in last:
+                n0, t0_ = last[solver]
+                est = t0_ * (n / n0) ** 4.5
+                if est > a.budget_s:
+                    print(f"{n:>4} {solver:>9}  skipped: extrapolated LMI time "
+                          f"{est:.0f} s > budget {a.budget_s:.0f} s")
+                    continue
+            rows = []
+            for g, (_, gopt, _) in zip(plants, ric):
+                so = {"eps_abs": 1e-6, "eps_rel": 1e-6} if solver == "SCS" else None
+                r = hinf_output_feedback(g, solver=solver, solver_options=so,
+                                         raise_on_failure=False)
+                rows.append((r.timings.get("compile_s", float("nan")),
+                             r.timings.get("solve_s", float("nan")),
+                             r.gamma if r.gamma else float("nan"), gopt,
+                             r.certified))
+            c = statistics.median(x[0] for x in rows)
+            s = statistics.median(x[1] for x in rows)
+            gl = statistics.median(x[2] for x in rows)
+            gr = statistics.median(x[3] for x in rows)
+            ratio_g = statistics.median(x[2] / x[3] for x in rows)
+            ncert = sum(x[4] for x in rows)
+            last[solver] = (n, c + s)
+            print(f"{n:>4} {solver:>9} {c:>10.2f} {s:>9.2f} {gl:>11.5g} {gr:>11.5g} "
+                  f"{ric_s:>7.2f} {(c + s) / ric_s:>10.1f} {ratio_g:>11.5f} "
+                  f"{ncert:>2}/{len(rows)}", flush=True)
+
+
+if __name__ == "__main__":
+    main()
