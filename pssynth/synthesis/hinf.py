@@ -662,6 +662,12 @@ def hinf_output_feedback(plant: GeneralizedPlant, *, gamma: float | None = None,
             continue
         Xv, Yv = np.array(X.value), np.array(Y.value)
         P = _reconstruct_Pcl(Xv, Yv)
+        if not np.all(np.isfinite(P)) or np.linalg.eigvalsh(P)[0] <= 0:
+            # the solver's X, Y violate the coupling (seen with SCS): P_cl is not > 0
+            iters.append({"phase": "rebuild P_cl (4.31)", "status": "P_cl not > 0",
+                          "gamma": gt})
+            fail_family, fail_status = "coupling", "P_cl not positive definite"
+            continue
         kinfo, Km, k_val, k_orig = _controller_lmi(g, A, P, gt, margin, solver,
                                                    solver_options, least_norm, kstats,
                                                    alpha)
