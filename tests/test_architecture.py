@@ -47,8 +47,11 @@ def test_importing_synthesis_loads_no_power_system_module():
     assert res.returncode == 0, res.stdout + res.stderr
 
 
-def test_powersys_does_not_import_synthesis_or_assess():
+def test_powersys_uses_only_the_plain_plant_types_of_synthesis():
+    """powersys hands plain matrices to synthesis (InterconnectedPlant, GeneralizedPlant)
+    but knows nothing of LMIs, and never imports assess or the CLI."""
     for f in sorted((PKG / "powersys").rglob("*.py")):
-        hits = {m for m in _imports(f) if m.startswith(("pssynth.synthesis", "pssynth.assess",
-                                                         "pssynth.cli"))}
+        hits = {m for m in _imports(f)
+                if m.startswith(("pssynth.synthesis", "pssynth.assess", "pssynth.cli"))
+                and m != "pssynth.synthesis.plant"}
         assert not hits, f"{f.name} imports {hits}"
