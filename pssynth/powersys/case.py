@@ -148,6 +148,11 @@ class Device:
             raise CaseDataError(f"{where}.xq_pp: expected xq > xq_pp, got {v['xq']}, "
                                 f"{v['xq_pp']}", field=f"{where}.xq_pp", value=v["xq_pp"])
 
+    def __reduce__(self):
+        # MappingProxyType does not pickle; rebuild (and re-validate) from a plain dict,
+        # so that cases travel to worker processes and Dask workers.
+        return (Device, (self.family, self.model, dict(self.params), self.label))
+
     @property
     def values(self) -> dict[str, float]:
         """All parameters, the schema's defaults filled in."""
