@@ -151,6 +151,25 @@ class _Integrator:
             prev = nrm
         raise _NewtonFailure(R if R is not None else np.full(self.n, np.nan))
 
+    def crossing(self, z0: np.ndarray, z1: np.ndarray) -> float | None:
+        """Fraction of the step at which the first free limited variable leaves its range
+        (linear interpolation), or None when none does."""
+        if not self.flags.size:
+            return None
+        idx = self.model.limit_idx
+        v1 = z1[idx]
+        over = v1 > self.hi_eff
+        under = v1 < self.lo_eff
+        if not (over.any() or under.any()):
+            return None
+        v0 = z0[idx]
+        lim = np.where(over, self.model.limit_hi, self.model.limit_lo)
+        m = over | under
+        dv = v1[m] - v0[m]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            th = np.where(dv != 0.0, (lim[m] - v0[m]) / dv, 0.0)
+        return float(np.clip(np.min(th), 0.0, 1.0))
+
     def limit_violations(self, z: np.ndarray) -> bool:
         """Clamp limited variables that left their range; True if any was clamped."""
         if not self.flags.size:
@@ -166,13 +185,21 @@ class _Integrator:
             return True
         return False
 
-    def limit_releases(self, F: np.ndarray) -> np.ndarray:
-        """Release clamped variables whose unconstrained motion points inside."""
+    def release_candidates(self, F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(mask of clamped variables whose unconstrained motion points inside, motion)."""
+        m = self.model
+        d = np.where(self.lim_state, F[m.limit_idx], -F[m.limit_idx])
+        return ((self.flags > 0) & (d < 0)) | ((self.flags < 0) & (d > 0)), d
+
+    def limit_releases(self, F: np.ndarray, force: np.ndarray | None = None) -> np.ndarray:
+        """Release clamped variables whose unconstrained motion points inside (and the
+        limit entries ``force``)."""
         if not self.any_clamped:
             return _EMPTY
         m = self.model
-        d = np.where(self.lim_state, F[m.limit_idx], -F[m.limit_idx])
-        rel = ((self.flags > 0) & (d < 0)) | ((self.flags < 0) & (d > 0))
+        rel, _ = self.release_candidates(F)
+        if force is not None:
+            rel[force] = self.flags[force] != 0
         if np.any(rel):
             self.flags[rel] = 0
             self.stats["limit_switches"] += int(np.sum(rel))
@@ -329,6 +356,7 @@ def integrate(model, w0: np.ndarray, *, t_end_s: float, step_s: float, actions=(
     z = np.array(w0[:n], dtype=float)
     F = integ.F(z)
     f = integ.derivative(F)
+    integ.d_last = integ.release_candidates(F)[1]
     t = 0.0
     ts: list[float] = [0.0]
     zs: list[np.ndarray] = [z.copy()]
@@ -338,6 +366,7 @@ def integrate(model, w0: np.ndarray, *, t_end_s: float, step_s: float, actions=(
     integ.refresh(z, step_s)
     h = step_s
     ai = 0
+    t_resume: float | None = None
 
     def partial() -> RawSolution:
         return RawSolution(np.array(ts), np.array(zs), tuple(segments), tuple(log),
@@ -369,7 +398,10 @@ def integrate(model, w0: np.ndarray, *, t_end_s: float, step_s: float, actions=(
                 raise fail(t, exc.residual, "re-solving the network after an event failed") \
                     from None
             F = integ.F(z)
+            # a clamped variable whose motion turns inward at the event leaves its limit now
+            integ.limit_releases(F)
             f = integ.derivative(F)
+            integ.d_last = integ.release_candidates(F)[1]
             ts.append(t)
             zs.append(z.copy())
             segments.append((len(ts) - 1, model))
@@ -379,6 +411,8 @@ def integrate(model, w0: np.ndarray, *, t_end_s: float, step_s: float, actions=(
         # ---- one step
         t_next_event = actions[ai].t_s if ai < len(actions) else math.inf
         t1 = t + h
+        if t_resume is not None:
+            t1, t_resume = t_resume, None
         if t1 > t_next_event - 1e-9:
             t1 = t_next_event
         if t1 > t_end_s - 1e-9:
@@ -386,14 +420,42 @@ def integrate(model, w0: np.ndarray, *, t_end_s: float, step_s: float, actions=(
         hk = t1 - t
         integ.fresh = False
         halvings = 0
+        split = False
+        force = None
         while True:
             z_pred = _predict(hist, t1)
             try:
-                z1, F1 = integ.newton(z_pred, z[:nx], f, hk)
-                if integ.limit_violations(z1):
+                for _pass in range(4):
                     z1, F1 = integ.newton(z_pred, z[:nx], f, hk)
-                    if integ.limit_violations(z1):
-                        z1, F1 = integ.newton(z_pred, z[:nx], f, hk)
+                    theta = integ.crossing(z, z1)
+                    if theta is None:
+                        break
+                    if not split and 0.01 < theta < 0.99:
+                        # end the step where the first limit is crossed (linear
+                        # interpolation), clamp from there: O(h²) instead of O(h) timing
+                        split = True
+                        t_resume = t1
+                        hk *= theta
+                        t1 = t + hk
+                        z_pred = _predict(hist, t1)
+                        continue
+                    integ.limit_violations(z1)
+                    continue
+                if integ.any_clamped and not split:
+                    rel, d1 = integ.release_candidates(F1)
+                    if rel.any():
+                        d0 = integ.d_last[rel]
+                        with np.errstate(divide="ignore", invalid="ignore"):
+                            th = np.where(d0 != d1[rel], d0 / (d0 - d1[rel]), 1.0)
+                        theta = float(np.clip(np.min(th), 0.0, 1.0))
+                        if 0.01 < theta < 0.99:
+                            # end the step where the clamped motion turns inward
+                            split = True
+                            t_resume = t1
+                            hk *= theta
+                            t1 = t + hk
+                            force = np.flatnonzero(rel)[th <= theta + 0.05]
+                            continue
             except _NewtonFailure as exc:
                 if not integ.fresh:
                     integ.refresh(z_pred, hk)
@@ -419,11 +481,13 @@ def integrate(model, w0: np.ndarray, *, t_end_s: float, step_s: float, actions=(
             break
         f1 = 2.0 / hk * (z1[:nx] - z[:nx]) - f
         if integ.any_clamped:
-            released = integ.limit_releases(F1)
+            released = integ.limit_releases(F1, force)
             f1[integ.clamp_state_rows] = 0.0
             rel = released[released < nx]
             f1[rel] = F1[rel]
         z, f, t = z1, f1, t1
+        if integ.flags.size:
+            integ.d_last = integ.release_candidates(F1)[1]
         integ.stats["steps"] += 1
         ts.append(t)
         zs.append(z.copy())

@@ -40,7 +40,7 @@ def _matrix(value: Any, shape: tuple[int | None, int | None], what: str) -> np.n
     return a
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, eq=False)
 class PssController:
     """A controller in the PSS slot of one generator.
 
@@ -97,6 +97,17 @@ class PssController:
                                 value=(lo, hi))
         object.__setattr__(self, "vs_min", lo)
         object.__setattr__(self, "vs_max", hi)
+
+    def __eq__(self, other: object) -> bool:
+        if not isinstance(other, PssController):
+            return NotImplemented
+        return (self.tw_s == other.tw_s and self.vs_min == other.vs_min
+                and self.vs_max == other.vs_max
+                and all(np.array_equal(getattr(self, k), getattr(other, k)) for k in "ABCD"))
+
+    def __hash__(self) -> int:
+        return hash((self.tw_s, self.A.tobytes(), self.B.tobytes(), self.C.tobytes(),
+                     self.D.tobytes(), self.vs_min, self.vs_max))
 
     @property
     def order(self) -> int:

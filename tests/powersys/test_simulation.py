@@ -1,0 +1,255 @@
+"""Time-domain simulation: flat runs, accuracy, power balance, events, limits, errors."""
+
+from types import SimpleNamespace
+
+import numpy as np
+import pytest
+import scipy.linalg as sla
+import scipy.sparse as sp
+
+from pssynth.errors import CaseDataError, ConvergenceError
+from pssynth.powersys import (BranchTrip, Fault, GeneratorTrip, LoadStep, PssController,
+                              simulate)
+from pssynth.powersys.simulation import integrate
+
+from dyn_helpers import case_pf, fault_run
+
+
+@pytest.mark.parametrize("name", ["two-area", "kundur"])
+def test_flat_run_of_30_s_stays_at_equilibrium(name):
+    c, pf = case_pf(name)
+    tr = simulate(c, pf, t_end_s=30.0)
+    assert tr.t_s[-1] == pytest.approx(30.0)
+    assert np.max(np.abs(tr.x - tr.x[0])) < 1e-6
+    assert tr.stats["init_f_max"] < 1e-8 and tr.stats["init_g_max"] < 1e-8
+
+
+class _LinearDae:
+    """x' = A x + B y, 0 = y − C x (a test DAE with the solution x(t) = e^{(A+BC)t} x0)."""
+
+    def __init__(self):
+        self.A = np.array([[-0.3, 2.0], [-2.0, -0.3]])
+        self.B = np.array([[0.0], [0.5]])
+        self.C = np.array([[0.4, -0.2]])
+        self.nx, self.n = 2, 3
+        self.names = ("x1", "x2", "y")
+        self.limit_idx = np.zeros(0, dtype=np.int64)
+        self.limit_lo = self.limit_hi = np.zeros(0)
+        J = np.block([[self.A, self.B], [-self.C, np.eye(1)]])
+        self._J = sp.csc_matrix(J)
+
+    def owner(self, k):
+        return self.names[k]
+
+    def residual(self, w):
+        x, y = w[:2], w[2:3]
+        return np.concatenate([self.A @ x + self.B @ y, y - self.C @ x])
+
+    def jacobian(self, w):
+        return self._J
+
+    def exact(self, t, x0):
+        return sla.expm((self.A + self.B @ self.C) * t) @ x0
+
+
+def test_trapezoidal_rule_is_second_order_on_a_linear_dae():
+    dae = _LinearDae()
+    x0 = np.array([1.0, 0.0])
+    w0 = np.concatenate([x0, dae.C @ x0])
+    errors = []
+    for h in (0.1, 0.05, 0.025):
+        raw = integrate(dae, w0, t_end_s=4.0, step_s=h, newton_tol=1e-13)
+        errors.append(np.max(np.abs(raw.z[-1, :2] - dae.exact(4.0, x0))))
+    ratios = [errors[0] / errors[1], errors[1] / errors[2]]
+    assert all(3.6 < r < 4.4 for r in ratios), ratios
+
+
+def test_step_control_keeps_accuracy_with_fewer_steps():
+    dae = _LinearDae()
+    x0 = np.array([1.0, 0.0])
+    w0 = np.concatenate([x0, dae.C @ x0])
+    errs, steps = [], []
+    for rtol in (1e-4, 1e-6):
+        raw = integrate(dae, w0, t_end_s=4.0, step_s=0.01, step_control=True, rtol=rtol,
+                        atol=rtol / 100, max_step_s=0.5, newton_tol=1e-13)
+        assert raw.t_s[-1] == pytest.approx(4.0)
+        errs.append(np.max(np.abs(raw.z[-1, :2] - dae.exact(4.0, x0))))
+        steps.append(raw.stats["steps"])
+    assert steps[0] < 200 and errs[0] < 5e-3          # fixed 10 ms would take 400 steps
+    assert errs[1] < errs[0] / 5 and steps[1] > steps[0]
+
+
+def _pg_difference(coarse, fine, g):
+    # compare on the coarse grid (both contain the event times exactly); at the event
+    # times both grids hold a pre- and a post-event point, which interp cannot tell apart
+    d = np.abs(coarse[f"{g}.Pg"] - np.interp(coarse.t_s, fine.t_s, fine[f"{g}.Pg"]))
+    d[np.isin(np.round(coarse.t_s, 9), [1.0, 1.15])] = 0.0
+    return d.max()
+
+
+def test_fault_5ms_agrees_with_1ms_in_pg():
+    c, _ = case_pf("two-area")
+    fine = fault_run("two-area", 0.001, 6.0)
+    coarse = fault_run("two-area", 0.005, 6.0)
+    for g in fine.generators:
+        d = _pg_difference(coarse, fine, g)
+        mbase = c.generator(g).mva_base / c.base_mva
+        # 1e-3 pu on the machine base (1235 MVA); Pg is reported on the 100 MVA base,
+        # where the same agreement reads 1e-3 * 12.35
+        assert d / mbase < 1e-3, (g, d)
+        assert d < 2.5e-3, (g, d)
+
+
+@pytest.mark.slow
+def test_fault_5ms_agrees_with_1ms_in_pg_over_30_s():
+    fine = fault_run("two-area", 0.001, 30.0)
+    coarse = fault_run("two-area", 0.005, 30.0)
+    c, _ = case_pf("two-area")
+    for g in fine.generators:
+        d = _pg_difference(coarse, fine, g)
+        assert d / (c.generator(g).mva_base / c.base_mva) < 1e-3 and d < 2.5e-3, (g, d)
+
+
+def test_error_falls_fourfold_when_the_step_halves_on_two_area():
+    fine = fault_run("two-area", 0.001, 4.0)
+    e5 = _pg_difference(fault_run("two-area", 0.005, 4.0), fine, "G2")
+    e25 = _pg_difference(fault_run("two-area", 0.0025, 4.0), fine, "G2")
+    # against a 1 ms reference (itself in error by ~(1/2.5)² of e25): ratio ≈ 4–5
+    assert 3.0 < e5 / e25 < 6.0, (e5, e25)
+
+
+def test_power_balance_at_every_step(two_area_fault):
+    tr = two_area_fault
+    bal = tr["p_gen_total"] - tr["p_load_total"] - tr["losses"]
+    assert np.max(np.abs(bal)) < 1e-6
+    # and it is not trivially satisfied: the generation moved by several pu
+    assert np.ptp(tr["G2.Pg"]) > 5.0
+
+
+def test_dissertation_fault_shows_decaying_interarea_swing(two_area_fault):
+    tr = two_area_fault
+    dpg = tr.delta_of("G2.Pg")
+    during = (tr.t_s > 1.0) & (tr.t_s < 1.15)
+    # bolted fault at bus 6 next to G2: its electrical power collapses
+    assert np.max(tr["G2.Pg"][during]) < 0.1 * tr["G2.Pg"][0]
+    early = np.ptp(dpg[(tr.t_s > 2) & (tr.t_s < 6)])
+    late = np.ptp(dpg[tr.t_s > 25])
+    assert early > 1.0 and late < 0.05 * early          # swings, and the swing decays
+    # G1/G2 swing against G3/G4 (inter-area): speeds in antiphase in the first seconds
+    w = {g: tr[f"{g}.omega"] - tr["G4.omega"] for g in tr.generators}
+    seg = (tr.t_s > 1.3) & (tr.t_s < 4)
+    assert np.corrcoef(w["G1"][seg], w["G2"][seg])[0, 1] > 0.5
+    # stays in synchronism: the angle between the areas stays bounded
+    assert np.max(np.abs(tr["G1.delta"] - tr["G3.delta"])) < np.pi / 2
+
+
+def test_fault_with_impedance_is_milder_than_bolted(two_area_fault):
+    c, pf = case_pf("two-area")
+    tr = simulate(c, pf, events=[Fault(bus=6, t_on_s=1.0, t_clear_s=1.15, z_pu=0.01j)],
+                  t_end_s=2.0)
+    during = (tr.t_s > 1.0) & (tr.t_s < 1.15)
+    v_bolted = two_area_fault["bus6.v"][(two_area_fault.t_s > 1.0)
+                                        & (two_area_fault.t_s < 1.15)]
+    assert v_bolted.max() < 1e-3
+    assert tr["bus6.v"][during].min() > 10 * v_bolted.max()
+    assert tr.events == ("1 s: fault at bus 6 on", "1.15 s: fault at bus 6 cleared")
+
+
+def test_load_step_lowers_frequency_and_governors_pick_up():
+    c, pf = case_pf("two-area")
+    tr = simulate(c, pf, events=[LoadStep("L9", t_s=0.5, dp_mw=100.0, dq_mvar=0.0)],
+                  t_end_s=20.0)
+    assert tr["L9.P"][-1] > tr["L9.P"][0] + 0.5          # +100 MW ≈ +1 pu (V dependent)
+    assert tr["G1.omega"][-1] < 1.0 - 1e-4               # droop: a lower frequency
+    for g in tr.generators:
+        assert tr[f"{g}.gov.pm"][-1] > tr[f"{g}.gov.pm"][0]
+
+
+def test_generator_trip_and_branch_trip_with_reclose():
+    c, pf = case_pf("two-area")
+    tr = simulate(c, pf, events=[GeneratorTrip("G4", t_s=0.5)], t_end_s=5.0)
+    after = tr.t_s > 0.5
+    assert np.max(np.abs(tr["G4.Pg"][after][1:])) < 1e-9
+    assert tr["G3.Pg"][-1] > tr["G3.Pg"][0] + 0.5          # the others take the load
+    tr2 = simulate(c, pf, events=[BranchTrip("L7-8b", t_s=0.5, reclose_t_s=1.0)],
+                   t_end_s=20.0)
+    assert len(tr2.events) == 2
+    # back to the same operating point (absolute angles may shift together)
+    for g in tr2.generators:
+        assert abs(tr2[f"{g}.Pg"][-1] - tr2[f"{g}.Pg"][0]) < 0.05
+        assert abs(tr2[f"{g}.omega"][-1] - 1.0) < 1e-3
+        assert abs((tr2[f"{g}.delta"] - tr2["G1.delta"])[-1]
+                   - (tr2[f"{g}.delta"] - tr2["G1.delta"])[0]) < 5e-3
+
+
+def test_regulator_limit_holds_without_windup():
+    c, pf = case_pf("two-area-weak")
+    tr = fault_run("two-area-weak", 0.005, 8.0)
+    vr = tr["G2.exc.vr"]
+    assert vr.max() <= 1.7 + 1e-7 and vr.min() >= -1.7 - 1e-7
+    at_max = np.isclose(vr, 1.7, atol=1e-9)
+    assert at_max.sum() > 5                                   # the limit was active
+    first = np.flatnonzero(at_max)[0]
+    assert np.any(~at_max[first:])                            # and it was left again
+    assert tr.stats["limit_switches"] > 0
+
+
+def test_book_pss_in_the_slot_stabilises_kundur():
+    """Kundur Example 12.6: unstable inter-area mode without PSS, damped with the book's PSS."""
+    c, pf = case_pf("kundur")
+    k = PssController.lead_lag(tw_s=10.0, k=20.0, t1_s=0.05, t2_s=0.02, t3_s=3.0, t4_s=5.4,
+                               vs_min=-0.2, vs_max=0.2)
+    ev = [Fault(bus=6, t_on_s=1.0, duration_s=0.1)]
+    with_pss = simulate(c, pf, events=ev, t_end_s=15.0, pss={g.name: k for g in c.generators})
+    without = simulate(c, pf, events=ev, t_end_s=15.0)
+    late_with = np.ptp(with_pss["G2.Pg"][with_pss.t_s > 10.0])
+    late_without = np.ptp(without["G2.Pg"][without.t_s > 10.0])
+    assert late_with < 0.2 * late_without
+    vs = with_pss["G2.pss.vs"]
+    assert vs.max() <= 0.2 + 1e-7 and vs.min() >= -0.2 - 1e-7
+
+
+def test_bad_events_and_options_raise_case_data_error():
+    c, pf = case_pf("two-area")
+    with pytest.raises(CaseDataError, match="bus"):
+        simulate(c, pf, events=[Fault(bus=99, t_on_s=1.0, duration_s=0.1)], t_end_s=2.0)
+    with pytest.raises(CaseDataError):
+        simulate(c, pf, events=[BranchTrip("nope", 1.0)], t_end_s=2.0)
+    with pytest.raises(CaseDataError):
+        simulate(c, pf, events=[BranchTrip("T1-5", 0.5)], t_end_s=1.0)   # islands G1
+    with pytest.raises(CaseDataError):
+        simulate(c, pf, events=["fault"], t_end_s=1.0)
+    with pytest.raises(CaseDataError):
+        simulate(c, pf, step_s=-0.1)
+    with pytest.raises(CaseDataError):
+        Fault(bus=6, t_on_s=1.0, duration_s=0.1, t_clear_s=1.2)
+
+
+def test_newton_failure_names_time_equation_and_device():
+    c, pf = case_pf("two-area")
+    with pytest.raises(ConvergenceError) as info:
+        simulate(c, pf, events=[Fault(bus=6, t_on_s=0.5, duration_s=0.1)], t_end_s=1.0,
+                 max_newton=1)
+    msg = str(info.value)
+    assert "t = 0.5" in msg and "equation" in msg and "device" in msg
+    part = info.value.partial
+    assert part.status == "failed" and part.t_s[-1] <= 0.5 + 1e-12
+
+
+def test_progress_callback_and_tables(tmp_path, two_area_fault):
+    c, pf = case_pf("two-area")
+    seen = []
+    tr = simulate(c, pf, t_end_s=0.1, progress=seen.append)
+    assert seen[-1] == pytest.approx(0.1) and len(seen) == 20
+    p = two_area_fault.to_csv(tmp_path / "out.csv")
+    import pandas as pd
+    df = pd.read_csv(p)
+    assert list(df.columns[:4]) == ["t", "G1.Pg", "G1.Qg", "G1.omega"]
+    assert {"G4.Vt", "G4.Efd", "G2.delta"} <= set(df.columns)
+    assert len(df) == len(two_area_fault.t_s)
+    full = tr.to_dataframe(variables=True)
+    assert "G2.exc.vr" in full.columns and "bus6.v" in full.columns
+    fig = two_area_fault.plot("Pg")
+    assert fig.axes[0].get_xlabel() == "time (s)"
+    with pytest.raises(CaseDataError):
+        tr["G9.Pg"]
