@@ -90,12 +90,19 @@ class LinearModel:
         return np.linalg.eigvals(self.A)
 
     def to_statespace(self):
-        """A ``control.StateSpace`` with the state, input and output names."""
+        """A ``control.StateSpace`` with the state, input and output names.
+
+        python-control does not allow ``.`` in signal names, so ``G2.exc.vr`` becomes
+        ``G2:exc:vr`` there (``.`` and ``:`` are not used otherwise in names).
+        """
         import control
 
-        return control.ss(self.A, self.B, self.C, self.D, states=list(self.state_names),
-                          inputs=list(self.input_names), outputs=list(self.output_names),
-                          name=self.case_name or None)
+        def conv(names):
+            return [n.replace(".", ":") for n in names]
+
+        return control.ss(self.A, self.B, self.C, self.D, states=conv(self.state_names),
+                          inputs=conv(self.input_names), outputs=conv(self.output_names),
+                          name=(self.case_name or "lin").replace(".", ":"))
 
 
 def _select(spec, groups: Mapping[str, str], gens: Sequence[str], what: str) -> list[str]:
