@@ -1,6 +1,6 @@
 import pytest
 
-from dyn_helpers import fault_run
+from tests.powersys.dyn_helpers import fault_run
 
 
 @pytest.fixture(scope="session")

@@ -6,7 +6,7 @@ import pytest
 from pssynth.errors import CaseDataError
 from pssynth.powersys import PssController, linearize
 
-from dyn_helpers import case_pf
+from tests.powersys.dyn_helpers import case_pf
 
 
 def _interarea(lin):

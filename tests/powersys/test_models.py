@@ -11,7 +11,7 @@ from pssynth.powersys import PssController, initialize, solve_power_flow
 from pssynth.powersys.case import Device, Load
 from pssynth.powersys.models.machine import _quadratic_saturation
 
-from dyn_helpers import case_pf
+from tests.powersys.dyn_helpers import case_pf
 
 
 def _mixed_case():

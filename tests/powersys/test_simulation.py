@@ -12,7 +12,7 @@ from pssynth.powersys import (BranchTrip, Fault, GeneratorTrip, LoadStep, PssCon
                               simulate)
 from pssynth.powersys.simulation import integrate
 
-from dyn_helpers import case_pf, fault_run
+from tests.powersys.dyn_helpers import case_pf, fault_run
 
 
 @pytest.mark.parametrize("name", ["two-area", "kundur"])
