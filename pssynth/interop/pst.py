@@ -1,0 +1,516 @@
+"""Power System Toolbox (PST, Chow & Rogers) ``.m`` data files → a pssynth case.
+
+The file is read as text (see :mod:`pssynth.interop._mfile`); no MATLAB is needed.
+Scalars ``basmva`` (system base, default 100 MVA) and ``sys_freq`` (default 60 Hz) are
+read when present.
+
+PST column conventions used (1-based, as in PST's data file comments)
+---------------------------------------------------------------------
+``bus``
+    1 number, 2 voltage (pu), 3 angle (deg), 4 p_gen, 5 q_gen, 6 p_load, 7 q_load,
+    8 G shunt, 9 B shunt (pu on ``basmva``; B > 0 capacitive), 10 type (1 swing,
+    2 generator, 3 load), 11 q_gen_max, 12 q_gen_min (pu), 13 rated voltage (kV),
+    14-15 v_max, v_min (ignored).
+``line``
+    1 from bus, 2 to bus, 3 r, 4 x, 5 total charging b (pu on ``basmva``), 6 tap ratio
+    (0 = no transformer), 7 phase shift (deg), 8-10 tap limits and step (ignored). A row
+    with a non-zero tap or shift, or joining buses of different rated voltage, is a
+    Transformer (tap on the from bus, mva_base = ``basmva``; its charging, if any, as
+    half shunts at both ends, as PST places it); other rows are Lines.
+``mac_con``
+    1 machine number, 2 bus, 3 MVA base, 4 x_l, 5 r_a, 6 x_d, 7 x'_d, 8 x"_d, 9 T'_do,
+    10 T"_do, 11 x_q, 12 x'_q, 13 x"_q, 14 T'_qo, 15 T"_qo, 16 H, 17 d_o, 18 d_1,
+    19 bus (repeated), 20 S(1.0), 21 S(1.2), 22-23 P and Q shares of the bus generation.
+    x_d = 0: classical (mac_em) → classical; x"_d = 0: transient (mac_tra) →
+    substituted by classical (pssynth has no two-axis model); otherwise subtransient
+    (mac_sub, GENROU-type) → genrou with s10, s12 (d_1 dropped, stated).
+``exc_con``
+    1 type, 2 machine, 3 T_R, 4 K_A, 5 T_A, 6 T_B, 7 T_C, 8 V_Rmax (E_fd max for
+    type 0), 9 V_Rmin, 10 K_E, 11 T_E, 12 E_1, 13 S(E_1), 14 E_2, 15 S(E_2), 16 K_F,
+    17 T_F. Type 0 (smpexc: lag T_R, lead-lag T_C/T_B, K_A/(1+sT_A), E_fd limits) →
+    st1a exactly; type 1 (exc_dc12, IEEE DC1A) → dc1a (saturation fitted exactly
+    through the two points); types 2, 3 refused.
+``pss_con``
+    1 type (1 speed input, 2 power input), 2 machine, 3 gain K, 4 washout T_w, 5 T_1,
+    6 T_2, 7 T_3, 8 T_4 (lead, lag, lead, lag), 9 max, 10 min output. Type 1 →
+    leadlag exactly (PST's output is K·sT_w/(1+sT_w)·(1+sT_1)/(1+sT_2)·(1+sT_3)/(1+sT_4));
+    type 2 refused.
+``tg_con``
+    1 type (1), 2 machine, 3 speed set point, 4 1/R, 5 T_max, 6 T_s (servo), 7 T_c
+    (governor lag), 8 T_3 (governor lead), 9 T_4 (turbine lead), 10 T_5 (reheater lag).
+    PST's tg is 1/R · 1/(1+sT_s) · (1+sT_3)/(1+sT_c) · (1+sT_4)/(1+sT_5); tgov1 is
+    1/R · 1/(1+sT_1) · (1+sT_2)/(1+sT_3). Exact when one of the two lead-lags cancels
+    (T_3 = T_c or T_4 = T_5) or when T_3 = 0 and T_s = 0 (lag T_c) ; otherwise the governor
+    lead-lag is lumped into the valve lag, t1 = T_s + T_c − T_3 (same low-frequency
+    delay), stated as substituted. Limits T_max / 0.
+``load_con``
+    1 bus, 2 constant-power P share, 3 constant-power Q share, 4 constant-current P
+    share, 5 constant-current Q share; the rest is constant impedance (PST's rule, also
+    for buses not listed).
+
+Other PST matrices (``ind_con``, ``mld_con``, ``svc_con``, ``tcsc_con``, ``lmod_con``,
+``rlmod_con``, ``dcsp_con``, ``dcl_con``, ``ibus_con``, ...) are refused (listed);
+``sw_con`` (the switching sequence of a simulation) is ignored.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any, Callable
+
+from pssynth.errors import CaseDataError
+from pssynth.interop import dynmap
+from pssynth.interop._mfile import MMatrix, eval_number, parse_mfile
+from pssynth.interop.report import ImportReport, ReportBuilder
+from pssynth.powersys.case import (Bus, Case, Device, Generator, Line, Load, Shunt,
+                                   Transformer)
+
+_COLS = {
+    "bus": ("bus number", "V", "angle", "p_gen", "q_gen", "p_load", "q_load", "G shunt",
+            "B shunt", "bus type", "q_max", "q_min", "V_rated", "v_max", "v_min"),
+    "line": ("from bus", "to bus", "r", "x", "b", "tap", "phase", "tapmax", "tapmin",
+             "tapsize"),
+    "mac_con": ("machine", "bus", "MVA base", "x_l", "r_a", "x_d", "x'_d", "x\"_d", "T'_do",
+                "T\"_do", "x_q", "x'_q", "x\"_q", "T'_qo", "T\"_qo", "H", "d_o", "d_1",
+                "bus (col 19)", "S(1.0)", "S(1.2)", "P share", "Q share"),
+    "exc_con": ("type", "machine", "T_R", "K_A", "T_A", "T_B", "T_C", "V_Rmax", "V_Rmin",
+                "K_E", "T_E", "E_1", "S(E_1)", "E_2", "S(E_2)", "K_F", "T_F"),
+    "pss_con": ("type", "machine", "K", "T_w", "T_1", "T_2", "T_3", "T_4", "max", "min"),
+    "tg_con": ("type", "machine", "wf", "1/R", "T_max", "T_s", "T_c", "T_3", "T_4", "T_5"),
+    "load_con": ("bus", "P const power", "Q const power", "P const current",
+                 "Q const current"),
+}
+_MIN_COLS = {"bus": 10, "line": 5, "mac_con": 16, "exc_con": 9, "pss_con": 10, "tg_con": 10,
+             "load_con": 5}
+_REFUSED = ("ind_con", "igen_con", "mld_con", "svc_con", "tcsc_con", "lmod_con",
+            "rlmod_con", "dcsp_con", "dcl_con", "dcr_con", "dci_con", "ibus_con",
+            "pwrmod_con", "ess_con", "dpw_con", "netg_con")
+_IGNORED = ("sw_con", "dcd_con", "dcc_con")
+
+
+class _Row:
+    """One matrix row with located, typed access."""
+
+    def __init__(self, file: str, mat: str, line: int, elems: tuple[str, ...]):
+        self.file, self.mat, self.line, self.elems = file, mat, line, elems
+
+    def error(self, message: str, *, col: int | None = None, value: Any = None
+              ) -> CaseDataError:
+        where = f"{self.file}:{self.line}: {self.mat} row"
+        if col is None:
+            return CaseDataError(f"{where}: {message}", field=self.mat, value=value)
+        names = _COLS.get(self.mat, ())
+        nm = names[col - 1] if col - 1 < len(names) else f"column {col}"
+        return CaseDataError(f"{where}: field {nm} (column {col}): {message}",
+                             field=f"{self.mat}[{col}]", value=value)
+
+    def num(self, col: int, default: float | None = None) -> float:
+        if col > len(self.elems):
+            if default is None:
+                raise self.error(f"missing (the row has {len(self.elems)} columns)", col=col)
+            return default
+        try:
+            return eval_number(self.elems[col - 1])
+        except ValueError as exc:
+            raise self.error(f"expected a number, got {self.elems[col - 1]!r} ({exc})",
+                             col=col, value=self.elems[col - 1]) from None
+
+    def int(self, col: int, default: int | None = None) -> int:
+        v = self.num(col, None if default is None else float(default))
+        if not float(v).is_integer():
+            raise self.error(f"expected an integer, got {v:g}", col=col, value=v)
+        return int(v)
+
+
+def read_pst(path: str | os.PathLike) -> tuple[Case, ImportReport]:
+    """Read a PST data file.
+
+    Parameters
+    ----------
+    path : path-like
+        The ``.m`` file.
+
+    Returns
+    -------
+    case : Case
+    report : ImportReport
+
+    Raises
+    ------
+    CaseDataError
+        Unreadable file or malformed data (the message names the file, line and column).
+    """
+    p = Path(path)
+    try:
+        data = p.read_bytes()
+    except OSError as exc:
+        raise CaseDataError(f"{p}: cannot read file ({exc.strerror or exc})", field="path",
+                            value=str(p)) from None
+    try:
+        text = data.decode("utf-8")
+    except UnicodeDecodeError:
+        text = data.decode("latin-1")
+    return parse_pst(text, file=p.name, name=p.stem)
+
+
+def _wrap(row: _Row | None, file: str, build: Callable[[], Any]) -> Any:
+    try:
+        return build()
+    except CaseDataError as exc:
+        where = f"{row.file}:{row.line}: {row.mat} row" if row is not None else file
+        raise CaseDataError(f"{where}: {exc}", field=exc.field, value=exc.value) from None
+
+
+def parse_pst(text: str, *, file: str = "case.m", name: str | None = None
+              ) -> tuple[Case, ImportReport]:
+    """Build a case from the text of a PST data file (see the module notes)."""
+    mats, scal = parse_mfile(text, file=file)
+    rep = ReportBuilder(file)
+
+    def scalar(nm: str, default: float) -> float:
+        if nm not in scal:
+            rep.add(None, nm, "substituted", f"{nm} not given: {default:g} assumed")
+            return default
+        s = scal[nm]
+        try:
+            v = eval_number(s.text)
+        except ValueError as exc:
+            raise CaseDataError(f"{file}:{s.line}: {nm}: expected a number, got {s.text!r} "
+                                f"({exc})", field=nm, value=s.text) from None
+        if v <= 0:
+            raise CaseDataError(f"{file}:{s.line}: {nm}: expected a positive value, got "
+                                f"{v:g}", field=nm, value=v)
+        return v
+
+    base = scalar("basmva", 100.0)
+    f_hz = scalar("sys_freq", 60.0)
+    if "bus" not in mats or not mats["bus"].rows:
+        raise CaseDataError(f"{file}: no 'bus = [ ... ];' matrix (PST bus data) found",
+                            field="bus", value=None)
+    if "line" not in mats or not mats["line"].rows:
+        raise CaseDataError(f"{file}: no 'line = [ ... ];' matrix (PST line data) found",
+                            field="line", value=None)
+
+    def rows(nm: str) -> list[_Row]:
+        m = mats.get(nm)
+        if m is None:
+            return []
+        out = [_Row(file, nm, ln, el) for ln, el in m.rows]
+        for r in out:
+            if len(r.elems) < _MIN_COLS[nm]:
+                raise r.error(f"expected at least {_MIN_COLS[nm]} columns, got "
+                              f"{len(r.elems)}", value=len(r.elems))
+        return out
+
+    for nm, m in mats.items():
+        if nm in _REFUSED and m.rows:
+            rep.add(m.line, f"{nm} matrix", "refused",
+                    f"{len(m.rows)} row(s) of {nm} not modelled by pssynth (devices left out)")
+        elif nm in _IGNORED and m.rows:
+            rep.add(m.line, f"{nm} matrix", "ignored",
+                    f"{nm} is simulation control, not case data")
+        elif nm not in _COLS and nm not in _REFUSED and nm not in _IGNORED:
+            rep.add(m.line, f"{nm} matrix", "ignored", f"matrix {nm} is not PST case data "
+                    "read by pssynth")
+
+    # ------------------------------------------------------------------ buses
+    buses: dict[int, dict[str, Any]] = {}
+    for r in rows("bus"):
+        num = r.int(1)
+        if num <= 0:
+            raise r.error(f"expected a positive bus number, got {num}", col=1, value=num)
+        if num in buses:
+            raise r.error(f"duplicate bus number {num} (first at line "
+                          f"{buses[num]['row'].line})", col=1, value=num)
+        typ = r.int(10)
+        if typ not in (1, 2, 3):
+            raise r.error(f"bus type must be 1 (swing), 2 (generator) or 3 (load), got {typ}",
+                          col=10, value=typ)
+        v = r.num(2)
+        if v <= 0:
+            raise r.error(f"expected a positive voltage, got {v:g}", col=2, value=v)
+        kv = r.num(13, 0.0)
+        notes = []
+        action = "mapped"
+        if kv <= 0:
+            kv = 1.0
+            action = "substituted"
+            notes.append("rated voltage (column 13) not given: 1 kV assumed (per-unit data "
+                         "are unaffected)")
+        b = dict(row=r, num=num, v=v, ang=r.num(3), pg=r.num(4) * base, qg=r.num(5) * base,
+                 pl=r.num(6) * base, ql=r.num(7) * base, gs=r.num(8) * base,
+                 bs=r.num(9) * base, type=typ, qmax=r.num(11, 0.0) * base,
+                 qmin=r.num(12, 0.0) * base, kv=kv)
+        buses[num] = b
+        rep.add(r.line, f"bus {num}", action,
+                f"→ B{num}: type {typ}, V = {v:g} pu ∠ {b['ang']:g} deg, {kv:g} kV"
+                + ("; " + "; ".join(notes) if notes else ""))
+
+    def bus_ref(r: _Row, col: int) -> int:
+        n = r.int(col)
+        if n not in buses:
+            raise r.error(f"unknown bus {n} (not in the bus matrix)", col=col, value=n)
+        return n
+
+    # -------------------------------------------------------------- branches
+    lines, trs, shunts = [], [], []
+    count: dict[tuple[int, int], int] = {}
+    for r in rows("line"):
+        i, j = bus_ref(r, 1), bus_ref(r, 2)
+        rr, x, bch = r.num(3), r.num(4), r.num(5)
+        tap, ph = r.num(6, 0.0), r.num(7, 0.0)
+        key = (i, j)
+        count[key] = count.get(key, 0) + 1
+        suffix = f"{i}-{j}-{count[key]}"
+        is_tr = tap != 0.0 or ph != 0.0 or buses[i]["kv"] != buses[j]["kv"]
+        if is_tr:
+            t = tap if tap != 0.0 else 1.0
+            if t < 0:
+                raise r.error(f"expected a positive tap ratio, got {t:g}", col=6, value=t)
+            tr = _wrap(r, file, lambda: Transformer(
+                name=f"T{suffix}", from_bus=i, to_bus=j, r_pu=rr, x_pu=x, mva_base=base,
+                tap_ratio=t, shift_deg=ph))
+            trs.append(tr)
+            detail = (f"→ {tr.name}: transformer, tap {t:g} on bus {i}, shift {ph:g} deg, "
+                      f"impedance on {base:g} MVA")
+            if bch:
+                for bus in (i, j):
+                    shunts.append(_wrap(r, file, lambda bus=bus: Shunt(
+                        name=f"{tr.name}@{bus}", bus=bus, b_mvar=bch / 2 * base)))
+                detail += f"; charging {bch:g} pu as half shunts at both ends"
+            if ph:
+                detail += ("; phase shift sign taken as MATPOWER's (shift applied at the "
+                           "from bus), not verified against PST")
+            rep.add(r.line, f"line row {i}-{j}", "mapped", detail)
+        else:
+            ln = _wrap(r, file, lambda: Line(name=f"L{suffix}", from_bus=i, to_bus=j,
+                                             r_pu=rr, x_pu=x, b_pu=bch))
+            lines.append(ln)
+            rep.add(r.line, f"line row {i}-{j}", "mapped", f"→ {ln.name}: r, x, b on "
+                    f"{base:g} MVA")
+
+    # --------------------------------------------------------------- loads
+    shares: dict[int, tuple[float, float, float, float]] = {}
+    for r in rows("load_con"):
+        n = bus_ref(r, 1)
+        pp, qp, pi, qi = r.num(2), r.num(3), r.num(4), r.num(5)
+        for col, v in ((2, pp), (3, qp), (4, pi), (5, qi)):
+            if not 0.0 <= v <= 1.0:
+                raise r.error(f"expected a share in [0, 1], got {v:g}", col=col, value=v)
+        if pp + pi > 1.0 + 1e-12 or qp + qi > 1.0 + 1e-12:
+            raise r.error("constant-power plus constant-current shares exceed 1", col=2,
+                          value=(pp, pi))
+        shares[n] = (pp, qp, pi, qi)
+    loads = []
+    for n, b in buses.items():
+        if b["pl"] or b["ql"]:
+            pp, qp, pi, qi = shares.get(n, (0.0, 0.0, 0.0, 0.0))
+            ld = _wrap(b["row"], file, lambda b=b, n=n, pp=pp, qp=qp, pi=pi, qi=qi: Load(
+                name=f"D{n}", bus=n, p_mw=b["pl"], q_mvar=b["ql"], p_p=pp, p_i=pi,
+                p_z=max(1.0 - pp - pi, 0.0), q_p=qp, q_i=qi, q_z=max(1.0 - qp - qi, 0.0)))
+            loads.append(ld)
+            src = "load_con" if n in shares else "not in load_con: constant impedance"
+            rep.add(b["row"].line, f"load at bus {n}", "mapped",
+                    f"→ {ld.name}: {b['pl']:g} MW, {b['ql']:g} Mvar; ZIP shares P "
+                    f"{ld.p_z:g}/{ld.p_i:g}/{ld.p_p:g}, Q {ld.q_z:g}/{ld.q_i:g}/{ld.q_p:g} "
+                    f"(Z/I/P, {src})")
+        if b["gs"] or b["bs"]:
+            sh = _wrap(b["row"], file, lambda b=b, n=n: Shunt(name=f"SH{n}", bus=n,
+                                                              g_mw=b["gs"], b_mvar=b["bs"]))
+            shunts.append(sh)
+            rep.add(b["row"].line, f"shunt at bus {n}", "mapped",
+                    f"→ {sh.name}: G = {b['gs']:g} MW, B = {b['bs']:g} Mvar at 1 pu")
+
+    # ----------------------------------------------------------- generators
+    machines: dict[int, _Row] = {}
+    on_bus: dict[int, list[_Row]] = {}
+    for r in rows("mac_con"):
+        m = r.int(1)
+        if m in machines:
+            raise r.error(f"duplicate machine number {m}", col=1, value=m)
+        n = bus_ref(r, 2)
+        machines[m] = r
+        on_bus.setdefault(n, []).append(r)
+    swing = [n for n, b in buses.items() if b["type"] == 1]
+    if len(swing) != 1:
+        raise CaseDataError(f"{file}: bus matrix: expected exactly one swing bus (type 1), "
+                            f"found {swing or 'none'}", field="bus type", value=swing)
+    devices: dict[int, dict[str, tuple[Device | None, _Row, str, str]]] = {}
+    for mat, fam in (("exc_con", "exciter"), ("pss_con", "pss"), ("tg_con", "governor")):
+        for r in rows(mat):
+            m = r.int(2)
+            if m not in machines:
+                raise r.error(f"unknown machine {m} (not in mac_con)", col=2, value=m)
+            slot = devices.setdefault(m, {})
+            if fam in slot:
+                raise r.error(f"machine {m} already has a {fam} row (line "
+                              f"{slot[fam][1].line})", col=2, value=m)
+            label = f"generator['G{m}'].{fam}"
+            dev, action, detail = _wrap(r, file, lambda r=r, fam=fam, label=label:
+                                        _map_control(r, fam, label))
+            slot[fam] = (dev, r, action, detail)
+    gens = []
+    for n, b in buses.items():
+        rs = on_bus.get(n, [])
+        if b["type"] == 3 and not rs:
+            if b["pg"] or b["qg"]:
+                rep.add(b["row"].line, f"generation at bus {n}", "refused",
+                        f"p_gen/q_gen = {b['pg']:g} MW/{b['qg']:g} Mvar on a load bus "
+                        "without a machine: left out")
+            continue
+        if not rs:
+            label = f"generator['G{n}']"
+            mp = dynmap.classical_default(xd_p=0.0, label=f"{label}.machine")
+            gens.append(_wrap(b["row"], file, lambda b=b, n=n, mp=mp: Generator(
+                name=f"G{n}", bus=n, mva_base=base, p_mw=b["pg"], v_set_pu=b["v"],
+                machine=mp.device, exciter=Device("exciter", "none", {}),
+                governor=Device("governor", "none", {}), pss=Device("pss", "none", {}),
+                slack=b["type"] == 1, **_qlim(b))))
+            rep.add(b["row"].line, f"generator at bus {n}", "substituted",
+                    f"→ G{n} (no mac_con row): {mp.detail}")
+            continue
+        total_mva = sum(r.num(3) for r in rs)
+        for k, r in enumerate(rs):
+            m = r.int(1)
+            label = f"generator['G{m}']"
+            share_p = r.num(22, 0.0) if len(rs) > 1 else 1.0
+            if len(rs) > 1 and share_p == 0.0:
+                share_p = r.num(3) / total_mva if total_mva > 0 else 1.0 / len(rs)
+            mach, maction, mdetail = _wrap(r, file, lambda r=r, label=label:
+                                           _map_machine(r, label))
+            rep.add(r.line, f"mac_con machine {m}", maction, mdetail)
+            devs = {"machine": mach}
+            for fam in ("exciter", "governor", "pss"):
+                got = devices.get(m, {}).get(fam)
+                if got is not None:
+                    dev, drow, action, detail = got
+                    rep.add(drow.line, f"{drow.mat} machine {m}", action, detail)
+                    if dev is not None:
+                        devs[fam] = dev
+                devs.setdefault(fam, Device(fam, "none", {}, label=f"{label}.{fam}"))
+            notes = []
+            if b["type"] == 3:
+                notes.append("machine on a load bus (type 3): taken as a PV generator")
+            mva = r.num(3)
+            gens.append(_wrap(r, file, lambda r=r, m=m, devs=devs, mva=mva, share_p=share_p:
+                              Generator(name=f"G{m}", bus=n, mva_base=mva,
+                                        p_mw=b["pg"] * share_p, v_set_pu=b["v"],
+                                        slack=b["type"] == 1 and k == 0, **_qlim(b, share_p),
+                                        **devs)))
+            rep.add(b["row"].line, f"generator G{m} at bus {n}",
+                    "substituted" if notes else "mapped",
+                    f"→ G{m}: {b['pg'] * share_p:g} MW, V = {b['v']:g} pu"
+                    + (", slack" if b["type"] == 1 and k == 0 else "")
+                    + (f", {share_p:g} of the bus generation" if len(rs) > 1 else "")
+                    + ("; " + "; ".join(notes) if notes else ""))
+    bus_objs = [_wrap(b["row"], file, lambda b=b, n=n: Bus(
+        number=n, name=f"B{n}", base_kv=b["kv"], v_pu=b["v"], va_deg=b["ang"]))
+        for n, b in buses.items()]
+    case = _wrap(None, file, lambda: Case(
+        name=name or Path(file).stem or "pst", base_mva=base, f_hz=f_hz, buses=tuple(bus_objs),
+        lines=tuple(lines), transformers=tuple(trs), generators=tuple(gens),
+        loads=tuple(loads), shunts=tuple(shunts),
+        description=f"imported from PST data file {file}"))
+    return case, rep.build(file)
+
+
+def _qlim(b: dict[str, Any], share: float = 1.0) -> dict[str, float]:
+    if b["qmax"] > b["qmin"]:
+        return {"q_max_mvar": b["qmax"] * share, "q_min_mvar": b["qmin"] * share}
+    return {}
+
+
+def _map_machine(r: _Row, label: str) -> tuple[Device, str, str]:
+    xd, xdp, xdpp = r.num(6), r.num(7), r.num(8)
+    h, d0, d1, ra = r.num(16), r.num(17, 0.0), r.num(18, 0.0), r.num(5)
+    notes = []
+    if d1:
+        notes.append(f"d_1 = {d1:g} (damping on the speed deviation's second form) dropped")
+    if xd == 0.0:
+        dev = Device("machine", "classical", {"h_s": h, "d_pu": d0, "xd_p": xdp, "ra_pu": ra},
+                     label=label)
+        action = "substituted" if notes else "mapped"
+        return dev, action, "; ".join(["classical (x_d = 0: PST mac_em) → classical"] + notes)
+    if xdpp == 0.0:
+        dev = Device("machine", "classical", {"h_s": h, "d_pu": d0, "xd_p": xdp, "ra_pu": ra},
+                     label=label)
+        return dev, "substituted", "; ".join(
+            ["transient two-axis machine (x\"_d = 0: PST mac_tra) → classical behind x'_d "
+             "(pssynth has no two-axis model)"] + notes)
+    xqpp = r.num(13)
+    params = {"h_s": h, "d_pu": d0, "ra_pu": ra, "xl": r.num(4), "xd": xd, "xd_p": xdp,
+              "xd_pp": xdpp, "td0_p_s": r.num(9), "td0_pp_s": r.num(10), "xq": r.num(11),
+              "xq_p": r.num(12), "tq0_p_s": r.num(14), "tq0_pp_s": r.num(15),
+              "s10": r.num(20, 0.0), "s12": r.num(21, 0.0)}
+    if xqpp != xdpp:
+        params["xq_pp"] = xqpp
+    dev = Device("machine", "genrou", params, label=label)
+    return dev, "substituted" if notes else "mapped", "; ".join(
+        ["subtransient machine (PST mac_sub, GENROU-type) → genrou; S(1.0), S(1.2) → "
+         "s10, s12"] + notes)
+
+
+def _map_control(r: _Row, fam: str, label: str) -> tuple[Device | None, str, str]:
+    typ = r.int(1)
+    if fam == "exciter":
+        if typ == 0:
+            dev = Device("exciter", "st1a", {
+                "tr_s": r.num(3), "ka": r.num(4), "ta_s": r.num(5), "tb_s": r.num(6),
+                "tc_s": r.num(7), "efd_max_pu": r.num(8), "efd_min_pu": r.num(9)}, label=label)
+            return dev, "mapped", "type 0 simple exciter (smpexc) → st1a (T_R, K_A, T_A, " \
+                                  "T_B, T_C, E_fd limits)"
+        if typ == 1:
+            p = {"TR": r.num(3), "KA": r.num(4), "TA": r.num(5), "TB": r.num(6),
+                 "TC": r.num(7), "VRMAX": r.num(8), "VRMIN": r.num(9), "KE": r.num(10),
+                 "TE": r.num(11), "E1": r.num(12), "SE1": r.num(13), "E2": r.num(14),
+                 "SE2": r.num(15), "KF": r.num(16), "TF1": r.num(17)}
+            m = dynmap.exciter_dc("IEEEX1", p, label=label)
+            return m.device, m.action, m.detail.replace("IEEEX1", "PST type 1 (exc_dc12)")
+        return None, "refused", (f"exciter type {typ} ({ {2: 'DC2A', 3: 'ST3'}.get(typ, '?') }) "
+                                 "not supported: generator runs with constant field voltage")
+    if fam == "pss":
+        if typ != 1:
+            return None, "refused", (f"PSS type {typ} (input other than speed) not supported: "
+                                     "generator runs without PSS")
+        dev = Device("pss", "leadlag", {
+            "k_pu": r.num(3), "tw_s": r.num(4), "t1_s": r.num(5), "t2_s": r.num(6),
+            "t3_s": r.num(7), "t4_s": r.num(8), "vs_max_pu": r.num(9), "vs_min_pu": r.num(10)},
+            label=label)
+        return dev, "mapped", "speed-input PSS (type 1) → leadlag (K, T_w, T_1..T_4, limits)"
+    # governor
+    if typ != 1:
+        return None, "refused", f"governor type {typ} not supported: constant mechanical power"
+    inv_r, tmax, ts, tc, t3, t4, t5 = (r.num(4), r.num(5), r.num(6), r.num(7), r.num(8),
+                                       r.num(9), r.num(10))
+    if inv_r <= 0:
+        raise r.error(f"expected a positive 1/R, got {inv_r:g}", col=4, value=inv_r)
+    notes = []
+    if abs(t3 - tc) <= 1e-12:
+        t1, t2, t3g, how = ts, t4, t5, "governor lead-lag T_3/T_c cancels"
+    elif abs(t4 - t5) <= 1e-12:
+        t1, t2, t3g, how = ts, t3, tc, "turbine lead-lag T_4/T_5 cancels"
+    elif t3 == 0.0 and ts == 0.0:
+        t1, t2, t3g, how = tc, t4, t5, "no servo lag, governor lag T_c as valve lag"
+    else:
+        t1 = ts + tc - t3
+        t2, t3g, how = t4, t5, ""
+        notes.append(f"governor lead-lag T_3/T_c = {t3:g}/{tc:g} s lumped into the valve lag: "
+                     f"t1 = T_s + T_c − T_3 = {t1:g} s (same low-frequency delay)")
+        if t1 <= 0.0:
+            return None, "refused", (f"T_s + T_c − T_3 = {t1:g} s is not a lag; the PST "
+                                     "governor cannot be approximated by tgov1")
+    if t3g <= 0.0:
+        t2, t3g = 1.0, 1.0
+        notes.append("no reheater lag: tgov1 lead-lag set to unity (1/1 s)")
+    if t1 <= 0.0:
+        t1 = 1e-3
+        notes.append("zero valve lag replaced by 1 ms (tgov1 needs a lag)")
+    if r.num(3) != 1.0:
+        notes.append(f"speed set point {r.num(3):g} pu taken as 1")
+    dev = Device("governor", "tgov1", {"r_pu": 1.0 / inv_r, "t1_s": t1, "t2_s": t2,
+                                       "t3_s": t3g, "v_max_pu": tmax, "v_min_pu": 0.0},
+                 label=label)
+    if notes:
+        return dev, "substituted", "; ".join(["PST tg → tgov1"] + notes)
+    return dev, "mapped", f"PST tg → tgov1 exactly ({how}); R = 1/(1/R), limits T_max / 0"
