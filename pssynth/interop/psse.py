@@ -205,6 +205,9 @@ def _wrap(rec: Record | None, file: str, build: Callable[[], Any]) -> Any:
     try:
         return build()
     except CaseDataError as exc:
+        if str(exc).startswith(file + ":") or (rec is not None and str(exc).startswith(
+                rec.file + ":")):
+            raise
         if rec is None:
             raise CaseDataError(f"{file}: {exc}", field=exc.field, value=exc.value) from None
         raise CaseDataError(f"{rec.file}:{rec.line}: {rec.kind}: {exc}", field=exc.field,

@@ -159,6 +159,8 @@ def _wrap(row: _Row | None, file: str, build: Callable[[], Any]) -> Any:
         return build()
     except CaseDataError as exc:
         where = f"{row.file}:{row.line}: {row.mat} row" if row is not None else file
+        if str(exc).startswith(file):
+            raise
         raise CaseDataError(f"{where}: {exc}", field=exc.field, value=exc.value) from None
 
 
