@@ -49,12 +49,36 @@ def _handled(fn: Callable) -> Callable:
     return wrapper
 
 
+def resolve_case_with_dyr(case: str, dyr: Optional[str] = None, *, max_lines: int = 20):
+    """Resolve CASE (+ ``--dyr``); print the import's substitutions and refusals on stderr.
+
+    Imported files (PSS/E ``.raw`` [+ ``.dyr``], PST ``.m``, ANDES ``.xlsx``) print one
+    ``warning:`` line per substituted or refused record (at most ``max_lines``, then a
+    count); built-in names and pssynth case files print nothing.
+    """
+    from pssynth import cases
+    from pssynth.interop import is_importable
+
+    if dyr is None and not is_importable(case):
+        return cases.load(case)
+    c, report = cases.load_with_report(case, dyr=dyr)
+    notes = report.by_action("substituted", "refused")
+    if notes:
+        typer.echo(f"warning: {report.source}: {len(report.substituted)} record(s) "
+                   f"substituted, {len(report.refused)} refused", err=True)
+    for e in notes[:max_lines]:
+        typer.echo(f"warning: {e.where}: {e.record}: {e.action}: {e.detail}", err=True)
+    if len(notes) > max_lines:
+        typer.echo(f"warning: ... and {len(notes) - max_lines} more", err=True)
+    return c
+
+
 def load_case_arg(case: str, *, load_share: Optional[float] = None,
-                  outage: Optional[list[str]] = None):
+                  outage: Optional[list[str]] = None, dyr: Optional[str] = None):
     """Resolve a CASE argument (built-in name or file) and apply the variant options."""
     from pssynth import cases
 
-    c = cases.load(case)
+    c = resolve_case_with_dyr(case, dyr)
     if load_share is not None:
         c = cases.with_load_share(c, load_share)
     for br in outage or []:
@@ -89,11 +113,13 @@ def powerflow_cmd(
         None, "--outage", help="branch name to take out ('tie' = one tie circuit); repeatable"),
     q_limits: bool = typer.Option(False, "--q-limits", help="enforce generator Q limits"),
     as_json: bool = typer.Option(False, "--json", help="print a JSON object"),
+    dyr: Optional[str] = typer.Option(
+        None, "--dyr", help="PSS/E dynamic data file for a .raw CASE"),
 ) -> None:
     """Solve the power flow of CASE and print the bus table."""
     from pssynth.powersys.powerflow import solve_power_flow
 
-    c = load_case_arg(case, load_share=load_share, outage=outage)
+    c = load_case_arg(case, load_share=load_share, outage=outage, dyr=dyr)
     pf = solve_power_flow(c, enforce_q_limits=q_limits)
     if as_json:
         sys.stdout.write(json.dumps(pf.to_dict(), indent=2) + "\n")

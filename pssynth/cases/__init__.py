@@ -20,7 +20,7 @@ from pssynth.errors import CaseDataError
 from pssynth.powersys.case import Case, Device
 from pssynth.powersys.casefile import case_from_dict, load_case
 
-__all__ = ["load", "names", "describe", "with_load_share", "with_branch_out",
+__all__ = ["load", "load_with_report", "names", "describe", "with_load_share", "with_branch_out",
            "with_tie_circuit_out", "LOAD_SHARES"]
 
 #: The nine load distributions of the dissertation's sweep: share of the total load at
@@ -101,10 +101,42 @@ def load(name_or_path: str | os.PathLike) -> Case:
         return _BUILTIN[key][0]()
     p = Path(key)
     if p.exists():
+        if p.suffix.lower() in (".raw", ".m", ".xlsx"):
+            return load_with_report(p)[0]
         return load_case(p)
     raise CaseDataError(f"case {key!r}: not a built-in case and no such file; built-in "
                         f"cases are {sorted(_BUILTIN)} (see 'pssynth cases')", field="case",
                         value=key)
+
+
+def load_with_report(name_or_path: str | os.PathLike, dyr: str | os.PathLike | None = None):
+    """A case and its import report (PSS/E raw + dyr, PST ``.m``, ANDES ``.xlsx``, ...).
+
+    Parameters
+    ----------
+    name_or_path : str or path-like
+        A built-in case name or a case file (see :func:`pssynth.interop.load_any`).
+    dyr : path-like, optional
+        PSS/E dynamic data for a ``.raw`` file.
+
+    Returns
+    -------
+    (Case, pssynth.interop.ImportReport)
+        The report is empty for built-in cases and pssynth case files.
+    """
+    from pssynth.interop import ImportReport, load_any
+
+    key = str(name_or_path)
+    if key in _BUILTIN or key in names():
+        if dyr is not None:
+            raise CaseDataError(f"case {key!r} is a built-in case; a dyr file goes with a "
+                                "PSS/E .raw case file", field="dyr", value=str(dyr))
+        return load(key), ImportReport((), source=key)
+    if not Path(key).exists():
+        raise CaseDataError(f"case {key!r}: no such file" + ("" if dyr is None else
+                            " (a dyr file goes with a PSS/E .raw case)"), field="case",
+                            value=key)
+    return load_any(key, dyr=dyr)
 
 
 def with_load_share(case: Case, share: float, *, loads: tuple[str, str] | None = None) -> Case:
