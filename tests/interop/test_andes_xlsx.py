@@ -1,0 +1,55 @@
+"""ANDES spreadsheets: the same system as the raw/dyr import where the formats overlap."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pssynth.interop import load_any
+from pssynth.powersys.powerflow import solve_power_flow
+
+
+def test_kundur_xlsx_matches_the_raw_and_dyr_import(andes_cases, kundur_raw, kundur_dyr):
+    x, rep = load_any(andes_cases / "kundur" / "kundur_full.xlsx")
+    r, _ = load_any(kundur_raw, dyr=kundur_dyr)
+    a, b = solve_power_flow(x), solve_power_flow(r)
+    assert np.max(np.abs(a.v_pu - b.v_pu)) < 1e-9
+    assert np.max(np.abs(a.va_deg - b.va_deg)) < 1e-7
+    for gx, gr in zip(x.generators, r.generators):
+        assert gx.machine == gr.machine           # M/2 → H, S10 = 0 → no saturation
+        assert gx.exciter == gr.exciter and gx.governor == gr.governor
+        assert gx.mva_base == gr.mva_base == 900.0
+    exdc2 = [e for e in rep.entries if e.record.startswith("EXDC2")]
+    assert len(exdc2) == 4 and all(e.action == "substituted" for e in exdc2)
+    assert any(e.record == "system base" and e.action == "substituted" for e in rep.entries)
+    assert any(e.record == "sheet Toggler" and e.action == "ignored" for e in rep.entries)
+
+
+def test_ieee14_xlsx_matches_the_raw_network(andes_cases, ieee14_raw):
+    x, rep = load_any(andes_cases / "ieee14" / "ieee14_full.xlsx")
+    r, _ = load_any(ieee14_raw)
+    a, b = solve_power_flow(x), solve_power_flow(r)
+    assert np.max(np.abs(a.v_pu - b.v_pu)) < 1e-8
+    assert np.max(np.abs(a.va_deg - b.va_deg)) < 1e-6
+    refused = {e.record.split()[0] for e in rep.refused}
+    assert "ESST3A" in refused or "sheet" in refused
+
+
+@pytest.mark.parametrize("fname, model, expect", [
+    ("kundur_sexs.xlsx", "SEXS", ("st1a", "mapped")),
+    ("kundur_ieeeg1.xlsx", "IEEEG1", ("tgov1", "substituted")),
+    ("kundur_exst1.xlsx", "EXST1", ("st1a", "substituted")),
+    ("kundur_ieeest.xlsx", "IEEEST", (None, "refused")),
+])
+def test_andes_control_sheets(andes_cases, fname, model, expect):
+    case, rep = load_any(andes_cases / "kundur" / fname)
+    e = next(e for e in rep.entries if e.record.startswith(model))
+    assert e.action == expect[1], e.detail
+    if expect[0]:
+        fams = {"st1a": "exciter", "tgov1": "governor"}
+        assert getattr(case.generators[0], fams[expect[0]]).model == expect[0]
+    if model == "SEXS":
+        sexs = dict(case.generators[0].exciter.params)
+        # the sheet: TATB = 0.4, TB = 5, K = 20, TE = 0.83, EMIN = 0, EMAX = 5
+        assert sexs == {"ka": 20.0, "ta_s": 0.83, "tb_s": 5.0, "tc_s": pytest.approx(2.0),
+                        "efd_max_pu": 5.0, "efd_min_pu": 0.0, "tr_s": 0.0}
