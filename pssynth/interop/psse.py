@@ -271,7 +271,7 @@ class _RawReader:
             s = line.strip()
             if not s or s.startswith("@!"):
                 continue
-            first = self._first_token(no, line)
+            first = self._first_token(no, line, order[sec] if sec < len(order) else "data")
             if first is not None and first.upper() == "Q":
                 break
             if first == "0":
@@ -288,11 +288,13 @@ class _RawReader:
                             f"{len(self.sections.trailing)} line(s) after the last known "
                             f"section of a v{self.version} file")
 
-    def _first_token(self, no: int, line: str) -> str | None:
+    def _first_token(self, no: int, line: str, section: str) -> str | None:
         try:
             fields, _ = split_fields(line)
         except ValueError as exc:
-            raise CaseDataError(f"{self.file}:{no}: {exc}", field="line", value=line) from None
+            raise CaseDataError(f"{self.file}:{no}: {section} record: {exc} (a quote "
+                                "without its closing quote)", field=section,
+                                value=line) from None
         for f in fields:
             if f is not None:
                 return f.strip()
