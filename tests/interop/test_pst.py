@@ -109,3 +109,19 @@ def test_pst_bus_without_rated_voltage_and_no_machine_are_stated():
     subs = {e.record for e in rep.substituted}
     assert {"bus 1", "bus 2", "generator at bus 1", "basmva", "sys_freq"} <= subs
     assert case.generators[0].machine.model == "classical"
+
+
+def test_pst_dc_exciter_and_power_input_pss():
+    text = PST_SMALL.format(tc=0.5, t3=0.5, t4=2.0, t5=7.0) + """
+exc_con = [1 1 0.05 20 0.055 0 0 5 -3 0 0.36 3.1 0.33 2.3 0.1 0.125 1.8;
+           3 2 0.05 20 0.055 0 0 5 -3 0 0.36 3.1 0.33 2.3 0.1 0.125 1.8];
+pss_con = [2 1 20 10 0.05 0.02 3 5.4 0.2 -0.2];
+"""
+    case, rep = parse_pst(text, file="s.m")
+    e = case.generator("G1").exciter
+    assert e.model == "dc1a" and e.values["ke_computed"] == 1.0
+    assert e.values["aex"] * np.exp(e.values["bex"] * 3.1) == pytest.approx(0.33)
+    assert case.generator("G2").exciter.model == "none"
+    assert case.generator("G1").pss.model == "none"
+    refused = {e.record for e in rep.refused}
+    assert refused == {"exc_con machine 2", "pss_con machine 1"}
