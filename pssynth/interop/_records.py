@@ -142,9 +142,7 @@ class Record:
         """The text of field ``k`` (None when absent or defaulted)."""
         if k < len(self.fields):
             v = self.fields[k]
-            if v is not None and v.strip() == "" and v == v.strip():
-                return None
-            return v
+            return None if v == "" else v
         return None
 
     def num(self, k: int, default: float | None = None) -> float:

@@ -822,8 +822,13 @@ class _RawReader:
 
     def _map(self, rec: DyrRecord, g: dict[str, Any], label: str) -> dynmap.Mapping:
         try:
-            return dynmap.map_model(rec.model, rec.params, label=label, xd_p=g["zx"],
-                                    ra=max(g["zr"], 0.0))
+            m = dynmap.map_model(rec.model, rec.params, label=label, xd_p=g["zx"],
+                                 ra=max(g["zr"], 0.0))
+            if rec.model in ("GENROU", "GENSAL") and abs(g["zx"] - rec.params["XDPP"]) > 1e-6:
+                m = dynmap.Mapping(m.device, m.action, m.detail + f"; the generator's ZSORCE "
+                                   f"X = {g['zx']:g} differs from X''d = "
+                                   f"{rec.params['XDPP']:g}: X''d used")
+            return m
         except CaseDataError as exc:
             raise CaseDataError(f"{self.dyr_file}:{rec.line}: {rec.model} record: {exc}",
                                 field=exc.field, value=exc.value) from None

@@ -31,8 +31,8 @@ def test_load_with_report(kundur_raw, kundur_dyr):
 
 
 def test_powerflow_cli_with_dyr_prints_warnings_to_stderr(kundur_raw, kundur_dyr):
-    runner = CliRunner(mix_stderr=False) if "mix_stderr" in CliRunner.__init__.__code__.co_varnames \
-        else CliRunner()
+    varnames = CliRunner.__init__.__code__.co_varnames
+    runner = CliRunner(mix_stderr=False) if "mix_stderr" in varnames else CliRunner()
     res = runner.invoke(app, ["powerflow", str(kundur_raw), "--dyr", str(kundur_dyr),
                               "--json"])
     assert res.exit_code == 0, res.output
