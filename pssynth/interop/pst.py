@@ -166,7 +166,28 @@ def _wrap(row: _Row | None, file: str, build: Callable[[], Any]) -> Any:
 
 def parse_pst(text: str, *, file: str = "case.m", name: str | None = None
               ) -> tuple[Case, ImportReport]:
-    """Build a case from the text of a PST data file (see the module notes)."""
+    """Build a case from the text of a PST data file (see the module notes).
+
+    Parameters
+    ----------
+    text : str
+        File contents.
+    file : str
+        File name used in messages and the report.
+    name : str, optional
+        Case name (default: ``file`` without suffix).
+
+    Returns
+    -------
+    case : Case
+    report : ImportReport
+
+    Raises
+    ------
+    CaseDataError
+        Missing ``bus``/``line`` matrices, malformed elements (named by file, line and
+        column), unknown buses or machines, not exactly one swing bus, invalid values.
+    """
     mats, scal = parse_mfile(text, file=file)
     rep = ReportBuilder(file)
 

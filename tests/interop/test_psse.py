@@ -35,10 +35,11 @@ def _stored(case):
 @pytest.mark.parametrize("name, q_limits", [("kundur", False), ("ieee14", True)])
 def test_power_flow_reproduces_the_solution_stored_in_the_raw_file(andes_cases, name,
                                                                    q_limits):
-    """The raw files print VM to 5 decimals and VA to 4; their stored solutions were
-    converged to a looser mismatch than that printing (angles off by up to ~2.5e-3 deg
-    in the ANDES files), so the tolerances are 1.5e-5 pu and 3e-3 deg. IEEE 14's PV
-    units sit at their Q limits in the stored solution, so limits are enforced."""
+    """The raw files print VM to 5 decimals and VA to 4, but their stored solutions were
+    converged only to PSS/E's default Newton tolerance (0.1 MW/Mvar; checked below),
+    which moves angles by up to ~2.5e-3 deg in these files. Tolerances: 1.5e-5 pu (half a
+    printed digit plus that convergence) and 3e-3 deg. IEEE 14's PV units sit at their Q
+    limits in the stored solution, so limits are enforced."""
     case, _ = read_raw(andes_cases / name / f"{name}.raw", find_dyr=False)
     pf = solve_power_flow(case, enforce_q_limits=q_limits)
     vm, va = _stored(case)
@@ -56,7 +57,7 @@ def test_power_flow_reproduces_the_solution_stored_in_the_raw_file(andes_cases, 
         load[idx[ld.bus]] += complex(ld.p_mw, ld.q_mvar)
     pq = [idx[b.number] for b in case.buses
           if b.number not in {g.bus for g in case.generators}]
-    assert np.max(np.abs((S_net + load)[pq])) < 1.0      # MW / Mvar
+    assert np.max(np.abs((S_net + load)[pq])) < 0.1      # MVA: PSS/E's default TOLN
 
 
 @pytest.mark.parametrize("name", ["kundur", "ieee14"])
