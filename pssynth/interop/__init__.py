@@ -13,9 +13,13 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from pssynth.errors import CaseDataError
 from pssynth.interop.report import ImportReport, ReportEntry
+
+if TYPE_CHECKING:
+    from pssynth.powersys.case import Case
 
 __all__ = ["load_any", "ImportReport", "ReportEntry", "IMPORT_SUFFIXES", "is_importable"]
 
@@ -29,7 +33,7 @@ def is_importable(path: str | os.PathLike) -> bool:
 
 
 def load_any(path: str | os.PathLike, *, dyr: str | os.PathLike | None = None
-             ) -> tuple["Case", ImportReport]:  # noqa: F821
+             ) -> tuple["Case", ImportReport]:
     """Read a case file of any supported format.
 
     Parameters

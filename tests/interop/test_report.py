@@ -28,3 +28,18 @@ def test_report_is_frozen_and_renders():
         ReportEntry("a", 1, "x", "dropped", "no such action")
     with pytest.raises(ValueError):
         rep.by_action("dropped")
+
+
+def test_interop_depends_only_on_powersys_and_errors():
+    import ast
+    from pathlib import Path
+
+    import pssynth.interop
+
+    for f in Path(pssynth.interop.__file__).parent.glob("*.py"):
+        tree = ast.parse(f.read_text(encoding="utf-8"))
+        mods = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.module}
+        mods |= {a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
+        bad = {m for m in mods if m.startswith("pssynth.") and not m.startswith(
+            ("pssynth.interop", "pssynth.powersys", "pssynth.errors"))}
+        assert not bad, (f.name, bad)
