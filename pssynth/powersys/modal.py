@@ -169,7 +169,7 @@ def _arnoldi(A: np.ndarray, shifts: Sequence[complex], k: int):
 def modal_analysis(lin, *, method: str = "auto", shifts: Sequence[complex] | None = None,
                    k: int = 12, areas: Mapping[str, str] | None = None,
                    em_band_hz: tuple[float, float] = EM_BAND_HZ,
-                   em_share: float = 0.35) -> ModalResult:
+                   em_share: float = 0.25) -> ModalResult:
     """Eigen-analysis of ``lin`` (a :class:`~pssynth.powersys.linearize.LinearModel`).
 
     Parameters
