@@ -1,0 +1,229 @@
+"""Private helpers shared by the decentralized algorithms (Sections 5.2 and 5.3).
+
+Nothing here is public API. These are small numpy/cvxpy utilities that the synthesis
+core (``lmi.py``, ``certify.py``) may later provide in a more general form; they are
+kept local so that Algorithms I-III do not depend on work in progress elsewhere.
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from typing import Sequence
+
+import numpy as np
+import scipy.linalg as sla
+
+from pssynth.errors import SynthesisInputError
+
+__all__: list[str] = []
+
+#: statuses of cvxpy that carry a usable primal point
+OK_STATUSES = ("optimal", "optimal_inaccurate")
+
+
+# ------------------------------------------------------------------------ linear algebra
+
+def sym(X: np.ndarray) -> np.ndarray:
+    """Symmetric part (X + X') / 2."""
+    return 0.5 * (X + X.T)
+
+
+def max_eig(S: np.ndarray) -> float:
+    """Largest eigenvalue of the symmetric part of ``S`` (``-inf`` for an empty S)."""
+    if S.size == 0:
+        return -np.inf
+    return float(np.linalg.eigvalsh(sym(S))[-1])
+
+
+def min_eig(S: np.ndarray) -> float:
+    """Smallest eigenvalue of the symmetric part of ``S`` (``+inf`` for an empty S)."""
+    if S.size == 0:
+        return np.inf
+    return float(np.linalg.eigvalsh(sym(S))[0])
+
+
+def block_diag(blocks: Sequence[np.ndarray]) -> np.ndarray:
+    """Block-diagonal matrix of possibly empty blocks."""
+    rows = sum(b.shape[0] for b in blocks)
+    cols = sum(b.shape[1] for b in blocks)
+    out = np.zeros((rows, cols))
+    r = c = 0
+    for b in blocks:
+        out[r:r + b.shape[0], c:c + b.shape[1]] = b
+        r += b.shape[0]
+        c += b.shape[1]
+    return out
+
+
+def structured_null_space(G: np.ndarray, rtol: float = 1e-10) -> np.ndarray:
+    """A sparse, structured basis of null(G).
+
+    With r = rank(G) pivot columns S chosen by QR with column pivoting, a vector x lies
+    in the null space iff ``x_S = -G_S^+ G_R x_R``; the basis is the permuted
+    ``[-G_S^+ G_R; I]``. For a selection-like G (one nonzero per row, e.g. an input
+    matrix B_i' = e_k') this is a set of unit vectors, which keeps the compiled LMIs
+    small (see the "Numerical practice" notes of the synthesis spec).
+
+    Parameters
+    ----------
+    G : (r, n) ndarray
+    rtol : float
+        Relative threshold on the diagonal of R for the numerical rank.
+
+    Returns
+    -------
+    (n, n - rank) ndarray
+    """
+    G = np.atleast_2d(np.asarray(G, dtype=float))
+    n = G.shape[1]
+    if G.size == 0 or not np.any(G):
+        return np.eye(n)
+    _, R, piv = sla.qr(G, mode="economic", pivoting=True)
+    d = np.abs(np.diag(R))
+    rank = int(np.sum(d > rtol * max(d[0], 1e-300)))
+    S, Rest = piv[:rank], piv[rank:]
+    GS, GR = G[:, S], G[:, Rest]
+    # least-squares solve (exact: G has rank r on the pivot columns)
+    coef = -np.linalg.lstsq(GS, GR, rcond=None)[0]
+    N = np.zeros((n, n - rank))
+    N[S, :] = coef
+    N[Rest, :] = np.eye(n - rank)
+    N[np.abs(N) < 1e-14 * max(1.0, np.max(np.abs(N)))] = 0.0
+    return N
+
+
+def compress_rows(H: np.ndarray, rtol: float = 1e-12) -> np.ndarray:
+    """Return H_c with H_c' H_c = H' H and as few rows as rank(H) (eigen square root).
+
+    The bound ||h_i|| <= xi_i ||H_i x|| only depends on the Gram H_i' H_i, so the
+    compressed matrix defines exactly the same uncertainty class with smaller LMIs.
+    """
+    if H.shape[0] == 0 or not np.any(H):
+        return np.zeros((0, H.shape[1]))
+    if H.shape[0] <= H.shape[1]:
+        # economic SVD: H = U S V', H'H = V S^2 V'
+        _, s, Vt = np.linalg.svd(H, full_matrices=False)
+    else:
+        _, s, Vt = np.linalg.svd(H, full_matrices=False)
+    keep = s > rtol * s[0]
+    return s[keep, None] * Vt[keep, :]
+
+
+def balance_scaling(blocks: Sequence[np.ndarray]) -> list[np.ndarray]:
+    """Per-block diagonal similarity t_i with t_i^-1 A_i t_i balanced (LAPACK gebal).
+
+    Only scaling (no permutation) so that the subsystem structure and the order of
+    states are kept. Returned as the diagonal vectors of T_i.
+    """
+    out = []
+    for Ai in blocks:
+        if Ai.shape[0] <= 1:
+            out.append(np.ones(Ai.shape[0]))
+            continue
+        _, (scale, _perm) = sla.matrix_balance(Ai, permute=False, separate=True)
+        out.append(np.asarray(scale, dtype=float))
+    return out
+
+
+# ------------------------------------------------------------------------ closed loop
+
+def modal_summary(Acl: np.ndarray) -> dict:
+    """Eigenvalues, spectral abscissa and least damping ratio of a closed loop.
+
+    The least damping is taken over all modes (a real stable mode has damping 1, an
+    unstable real mode -1); ``min_damping_oscillatory`` only over modes with
+    |Im| > 1e-6.
+    """
+    ev = np.linalg.eigvals(Acl) if Acl.size else np.zeros(0, complex)
+    if ev.size == 0:
+        return {"eigenvalues": ev, "spectral_abscissa": -np.inf, "min_damping": 1.0,
+                "min_damping_oscillatory": 1.0}
+    mag = np.abs(ev)
+    zeta = np.where(mag > 0, -ev.real / np.where(mag > 0, mag, 1.0), 1.0)
+    osc = np.abs(ev.imag) > 1e-6
+    return {"eigenvalues": ev, "spectral_abscissa": float(np.max(ev.real)),
+            "min_damping": float(np.min(zeta)),
+            "min_damping_oscillatory": float(np.min(zeta[osc])) if np.any(osc) else 1.0}
+
+
+# ------------------------------------------------------------------------ solver
+
+def resolve_solver(solver, solver_opts=None) -> tuple[str, dict]:
+    """Normalise the ``solver`` argument to (name, options).
+
+    ``None`` means Clarabel with tolerances 1e-8 (the default SDP solver of the
+    package). A string names any cvxpy solver; a dict ``{"name": ..., **options}`` adds
+    options. SCS is given eps 1e-6 unless set (the spec requires eps <= 1e-5).
+    """
+    import cvxpy as cp
+    opts: dict = {}
+    if solver is None:
+        name = "CLARABEL"
+    elif isinstance(solver, str):
+        name = solver.upper()
+    elif isinstance(solver, dict):
+        d = dict(solver)
+        name = str(d.pop("name", "CLARABEL")).upper()
+        opts.update(d)
+    else:
+        raise SynthesisInputError(
+            f"solver: expected None, a solver name or a dict with 'name', got "
+            f"{type(solver).__name__}", field="solver", expected="str|dict|None",
+            got=type(solver).__name__)
+    if name not in cp.installed_solvers():
+        raise SynthesisInputError(
+            f"solver: expected one of the installed solvers {cp.installed_solvers()}, "
+            f"got {name!r}", field="solver", expected=cp.installed_solvers(), got=name)
+    if name == "CLARABEL":
+        opts.setdefault("tol_gap_abs", 1e-8)
+        opts.setdefault("tol_gap_rel", 1e-8)
+        opts.setdefault("tol_feas", 1e-8)
+        opts.setdefault("max_iter", 300)
+    elif name == "SCS":
+        opts.setdefault("eps", 1e-6)
+        opts.setdefault("max_iters", 20000)
+    if solver_opts:
+        opts.update(solver_opts)
+    return name, opts
+
+
+def solver_version(name: str) -> str:
+    """Version string of a solver's Python package, or "unknown"."""
+    import importlib.metadata as md
+    for pkg in (name.lower(), name.lower().replace("_", "-")):
+        try:
+            return md.version(pkg)
+        except md.PackageNotFoundError:
+            continue
+    return "unknown"
+
+
+def solve(prob, name: str, opts: dict) -> dict:
+    """Solve a cvxpy problem, never raising on solver failure.
+
+    Returns
+    -------
+    dict
+        ``status`` (str), ``compile_s``, ``solve_s``, ``wall_s``, ``iterations`` (inner
+        solver iterations or None), ``error`` (message if the solver raised).
+    """
+    import cvxpy as cp
+    t0 = time.perf_counter()
+    err = ""
+    try:
+        with warnings.catch_warnings():
+            # "optimal_inaccurate" is recorded in the status; the certificate decides
+            warnings.filterwarnings("ignore", message="Solution may be inaccurate")
+            prob.solve(solver=name, **opts)
+        status = str(prob.status)
+    except cp.error.SolverError as exc:  # numerical trouble inside the solver
+        status, err = "solver_error", str(exc).splitlines()[0] if str(exc) else "error"
+    wall = time.perf_counter() - t0
+    comp = float(getattr(prob, "compilation_time", None) or 0.0)
+    stats = getattr(prob, "solver_stats", None)
+    st = getattr(stats, "solve_time", None) if stats is not None else None
+    iters = getattr(stats, "num_iters", None) if stats is not None else None
+    solve_s = float(st) if st is not None else max(wall - comp, 0.0)
+    return {"status": status, "compile_s": comp, "solve_s": solve_s, "wall_s": wall,
+            "iterations": None if iters is None else int(iters), "error": err}

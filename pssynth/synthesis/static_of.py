@@ -1,0 +1,838 @@
+"""Algorithm I: robust decentralized static output feedback by BBD clustering.
+
+Section 5.2 of the dissertation. For the interconnected plant (eqs. 5.1-5.2)::
+
+    x_i' = A_i x_i + B_i u_i + h_i(t, x),   y_i = C_i x_i,
+    h_i' h_i <= xi_i^2 x' H_i' H_i x,
+
+Theorem 5.1 gives a decentralized state feedback K_D = L_D Q_D^-1 from the LMI::
+
+    [[Psi,      Q_D H_1', ..., Q_D H_N'],
+     [H_1 Q_D, -gamma_1 I,            ],        < 0,
+     [ ...                  ...       ],
+     [H_N Q_D,            , -gamma_N I]]
+
+    Psi = A_D Q_D + Q_D A_D' + B_D L_D + L_D' B_D' + I (+ 2 alpha Q_D),
+
+with gamma_i = 1 / xi_i^2 (eq. 5.19). The clustering of eqs. (5.15)-(5.18) restricts
+the variables to::
+
+    Q_D = Q_O + U Q_C U',   L_D = L_C U',   Q_O C_D' = U,
+
+so that K_D = F_D C_D with the output gain F_D = L_C (I + C_D U Q_C)^-1. Every
+variable is block diagonal, so the problem has sum_i n_i (n_i + 1) / 2 Lyapunov unknowns
+instead of n (n + 1) / 2.
+
+The public entry point is :func:`static_output_feedback`; it returns a frozen
+:class:`StaticOFResult` whose certificate is computed in numpy without the solver.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from pssynth.errors import InfeasibleError, SynthesisInputError
+from pssynth.synthesis import _decentral as dc
+from pssynth.synthesis.plant import InterconnectedPlant
+from pssynth.synthesis.results import (Certificate, DecentralizedController,
+                                       StateSpaceController, SynthesisResult,
+                                       package_versions)
+
+__all__ = ["static_output_feedback", "StaticOFResult", "nominal_cover_ratio",
+           "closed_loop_lmi"]
+
+ALGORITHM = "Algorithm I: decentralized static output feedback, BBD clustering " \
+            "(Theorem 5.1, eqs. 5.15-5.20)"
+
+
+# ----------------------------------------------------------------------------- result
+
+@dataclass(frozen=True, eq=False)
+class StaticOFResult(SynthesisResult):
+    """Result of :func:`static_output_feedback` (Algorithm I).
+
+    In addition to the fields of :class:`~pssynth.synthesis.results.SynthesisResult`:
+
+    Parameters
+    ----------
+    F : (m, q) ndarray or None
+        The output gain F_D (u = F_D y); block diagonal unless a ``pattern`` allowed
+        overlapping entries.
+    local_gains : tuple of ndarray
+        The block rows F_i of F_D restricted to the outputs subsystem i reads
+        (the diagonal block (m_i, q_i) for a block-diagonal pattern).
+    xi : tuple of float
+        The interconnection bounds xi_i = 1 / sqrt(gamma_i) certified in numpy at the
+        returned point (eq. 5.19); ``inf`` where H_i = 0.
+    nominal_certified_by : str
+        ``"lyapunov"`` if xi_i covers the nominal interconnection M for every i (the
+        LMI then proves stability of A_D + M + B_D F_D C_D), ``"eigenvalues"`` if the
+        full-plant closed loop is stable only by its eigenvalues, ``"none"`` if it is
+        not stable.
+    """
+
+    F: Any = None
+    local_gains: tuple = ()
+    xi: tuple = ()
+    nominal_certified_by: str = ""
+
+    def __post_init__(self):
+        super().__post_init__()
+        if self.F is not None:
+            F = np.array(self.F, dtype=float)
+            F.setflags(write=False)
+            object.__setattr__(self, "F", F)
+        gains = []
+        for g in self.local_gains:
+            g = np.array(g, dtype=float)
+            g.setflags(write=False)
+            gains.append(g)
+        object.__setattr__(self, "local_gains", tuple(gains))
+        object.__setattr__(self, "xi", tuple(float(v) for v in self.xi))
+
+
+# ----------------------------------------------------------------------------- numpy checks
+
+def nominal_cover_ratio(plant: InterconnectedPlant, H: Sequence[np.ndarray] | None = None
+                        ) -> np.ndarray:
+    """Smallest xi_i for which the bound (5.2) covers the nominal interconnection.
+
+    rho_i = max_x ||M_i x|| / ||H_i x|| with M_i the i-th block row of M (``inf`` if
+    M_i x can be nonzero where H_i x = 0). xi_i >= rho_i for all i means that the LMI of
+    eq. (5.19) proves stability of the nominal closed loop. With the default
+    H_i = M_i, rho_i = 1 (or 0 for M_i = 0).
+
+    Parameters
+    ----------
+    plant : InterconnectedPlant
+    H : sequence of ndarray, optional
+        Bounding matrices; default ``plant.H_list()``.
+    """
+    H = plant.H_list() if H is None else H
+    M = plant.M
+    out = np.zeros(plant.N)
+    for i, s in enumerate(plant.state_slices):
+        Mi = M[s, :]
+        if not np.any(Mi):
+            out[i] = 0.0
+            continue
+        Hc = dc.compress_rows(np.asarray(H[i]))
+        if Hc.shape[0] == 0:
+            out[i] = np.inf
+            continue
+        # split x = Hc^+ z + N w; M_i must vanish on null(Hc)
+        N = dc.structured_null_space(Hc) if Hc.shape[0] < Hc.shape[1] else \
+            np.zeros((Hc.shape[1], 0))
+        scale = max(np.linalg.norm(Mi, 2), 1e-300)
+        if N.shape[1] and np.linalg.norm(Mi @ N, 2) > 1e-9 * scale * max(
+                1.0, np.linalg.norm(N, 2)):
+            out[i] = np.inf
+            continue
+        out[i] = np.linalg.norm(Mi @ np.linalg.pinv(Hc), 2)
+    return out
+
+
+def closed_loop_lmi(Acl: np.ndarray, Q: np.ndarray, Hc: Sequence[np.ndarray],
+                    gammas: Sequence[float], *, alpha: float = 0.0,
+                    W: np.ndarray | None = None) -> np.ndarray:
+    """The matrix of eq. (5.19) for a given closed loop A_cl = A_D + B_D K_D (numpy).
+
+    ::
+
+        [[A_cl Q + Q A_cl' + W + 2 alpha Q, Q H'],
+         [H Q,                              -Gamma]],   Gamma = bd(gamma_i I),
+
+    with W = I in the original coordinates. Negative definite means the design is
+    certified for the class (5.2) with xi_i = gamma_i^-1/2.
+    """
+    n = Acl.shape[0]
+    W = np.eye(n) if W is None else W
+    Hall = np.vstack([np.asarray(h).reshape(-1, n) for h in Hc]) if len(Hc) else \
+        np.zeros((0, n))
+    g = np.concatenate([np.full(h.shape[0], float(gm)) for h, gm in zip(Hc, gammas)]) \
+        if len(Hc) else np.zeros(0)
+    Psi = Acl @ Q + Q @ Acl.T + W + 2.0 * alpha * Q
+    R = Q @ Hall.T
+    return np.block([[Psi, R], [R.T, -np.diag(g)]])
+
+
+# ----------------------------------------------------------------------------- inputs
+
+def _xi_vector(xi_min, N: int) -> np.ndarray | None:
+    if xi_min is None:
+        return None
+    v = np.atleast_1d(np.asarray(xi_min, dtype=float))
+    if v.size == 1:
+        v = np.full(N, float(v[0]))
+    if v.shape != (N,) or not np.all(np.isfinite(v)) or np.any(v <= 0):
+        raise SynthesisInputError(
+            f"xi_min: expected a positive scalar or {N} positive values, got {xi_min!r}",
+            field="xi_min", expected=f"scalar or ({N},)", got=xi_min)
+    return v
+
+
+def _gain_bounds(gain_bounds) -> tuple[float, float] | None:
+    if gain_bounds is None:
+        return None
+    try:
+        kL, kQ = (float(v) for v in gain_bounds)
+    except (TypeError, ValueError):
+        raise SynthesisInputError(
+            f"gain_bounds: expected (kappa_L, kappa_Q), got {gain_bounds!r}",
+            field="gain_bounds", expected="(kappa_L, kappa_Q)", got=gain_bounds) from None
+    if not (kL > 0 and kQ > 0 and np.isfinite(kL) and np.isfinite(kQ)):
+        raise SynthesisInputError(
+            f"gain_bounds: expected two positive finite numbers, got {gain_bounds!r}",
+            field="gain_bounds", expected="> 0", got=gain_bounds)
+    return kL, kQ
+
+
+def _pattern(plant: InterconnectedPlant, pattern) -> np.ndarray:
+    m, q = plant.m, plant.q
+    if pattern is None:
+        P = np.zeros((m, q), dtype=bool)
+        for su, sy in zip(plant.input_slices, plant.output_slices):
+            P[su, sy] = True
+        return P
+    P = np.asarray(pattern)
+    if P.shape != (m, q):
+        raise SynthesisInputError(
+            f"pattern: expected a boolean mask of shape (m, q) = {(m, q)}, got {P.shape}",
+            field="pattern", expected=(m, q), got=P.shape)
+    return P.astype(bool)
+
+
+def _U_blocks(plant: InterconnectedPlant, U) -> list[np.ndarray]:
+    sx, sy = plant.state_slices, plant.output_slices
+    C = plant.C
+    if U is None:
+        return [np.array(C[y, x].T) for x, y in zip(sx, sy)]
+    Ua = np.asarray(U, dtype=float)
+    if Ua.shape != (plant.n, plant.q):
+        raise SynthesisInputError(
+            f"U: expected shape (n, q) = {(plant.n, plant.q)}, got {Ua.shape}",
+            field="U", expected=(plant.n, plant.q), got=Ua.shape)
+    mask = np.ones(Ua.shape, dtype=bool)
+    for x, y in zip(sx, sy):
+        mask[x, y] = False
+    if np.any(Ua[mask] != 0):
+        raise SynthesisInputError(
+            "U: expected block diagonal with (n_i, q_i) blocks (eq. 5.15), got nonzero "
+            "off-block entries", field="U", expected="block diagonal",
+            got="off-block entries")
+    return [np.array(Ua[x, y]) for x, y in zip(sx, sy)]
+
+
+def _check_U(plant, Ub):
+    for i, (Ui, y, x) in enumerate(zip(Ub, plant.output_slices, plant.state_slices)):
+        Ci = plant.C[y, x]
+        if Ci.shape[0] == 0:
+            continue
+        CU = Ci @ Ui
+        scale = max(np.abs(CU).max(), 1e-300)
+        if np.abs(CU - CU.T).max() > 1e-9 * scale or dc.min_eig(CU) <= 1e-12 * scale:
+            raise SynthesisInputError(
+                f"U[{i}]: expected C_i U_i symmetric positive definite (Q_O C_D' = U with "
+                f"Q_O > 0 forces C_i U_i = C_i Q_O C_i' > 0, eq. 5.18), got C_i U_i = "
+                f"{np.array2string(CU, precision=3)}; use U_i = P_i C_i' with P_i > 0",
+                field=f"U[{i}]", expected="C_i U_i > 0", got=CU)
+
+
+# ----------------------------------------------------------------------------- builder
+
+@dataclass
+class _Data:
+    """Scaled problem data (x = T x_s, T = bd(T_i) diagonal)."""
+    A: list            # scaled A_i
+    B: list            # scaled B_i
+    C: list            # scaled C_i
+    U: list            # scaled U_i = T_i^-1 U_i
+    W: list            # T_i^-1 T_i^-T (the "I" of eq. 5.19 in scaled coordinates)
+    t: list            # diagonal of T_i
+    Hc: list           # compressed, scaled H_k (rows_k x n)
+    pattern: np.ndarray
+    qc_kind: list      # per output block: "full" | "diag" | "zero"
+    part: tuple
+    sx: tuple
+    su: tuple
+    sy: tuple
+
+
+def _prepare(plant, Ub, pattern, scaling) -> _Data:
+    part = plant.partition
+    sx, su, sy = plant.state_slices, plant.input_slices, plant.output_slices
+    blocks = [plant.block(i) for i in range(plant.N)]
+    if scaling is None or scaling is False:
+        t = [np.ones(p[0]) for p in part]
+    elif isinstance(scaling, str) and scaling == "balance":
+        t = dc.balance_scaling([b[0] for b in blocks])
+    else:
+        tv = np.asarray(scaling, dtype=float).ravel()
+        if tv.shape != (plant.n,) or np.any(tv <= 0) or not np.all(np.isfinite(tv)):
+            raise SynthesisInputError(
+                f"scaling: expected None, 'balance' or {plant.n} positive state scales, "
+                f"got {scaling!r}", field="scaling", expected=f"({plant.n},) > 0",
+                got=np.shape(scaling))
+        t = [tv[s] for s in sx]
+    tall = np.concatenate(t)
+    A = [(b[0] * ti[None, :]) / ti[:, None] for b, ti in zip(blocks, t)]
+    B = [b[1] / ti[:, None] for b, ti in zip(blocks, t)]
+    C = [b[2] * ti[None, :] for b, ti in zip(blocks, t)]
+    U = [Ui / ti[:, None] for Ui, ti in zip(Ub, t)]
+    W = [np.diag(1.0 / ti ** 2) for ti in t]
+    Hc = [dc.compress_rows(np.asarray(h)) * tall[None, :] for h in plant.H_list()]
+    qc_kind = []
+    for j, y in enumerate(sy):
+        cols = pattern[:, y]
+        if cols.shape[1] == 0:
+            qc_kind.append("zero")
+        elif np.all(cols.all(axis=1) | (~cols).all(axis=1)):
+            qc_kind.append("full")
+        else:
+            CU = C[j] @ U[j]
+            qc_kind.append("diag" if np.allclose(CU, np.diag(np.diag(CU))) else "zero")
+    return _Data(A, B, C, U, W, t, Hc, pattern, qc_kind, part, sx, su, sy)
+
+
+@dataclass
+class _Built:
+    prob: Any
+    Qi: list          # per-block cvxpy expressions (scaled)
+    QO: list
+    QC: list          # per output block: variable / expression / None
+    LC: dict          # (i, j) -> masked expression (m_i x q_j)
+    Ld: dict          # (i, j) -> L block expression (state-feedback mode)
+    gamma: list       # per subsystem: variable or None (H_k empty)
+    lmi: Any
+    mode: str
+
+
+def _build(d: _Data, *, mode: str, alpha: float, xi_min, gain_bounds, margin: float
+           ) -> _Built:
+    """Build the LMI problem of eqs. (5.19)-(5.20) in scaled coordinates.
+
+    ``mode="output"`` is the clustered output-feedback problem (5.15)-(5.18);
+    ``mode="state"`` is Theorem 5.1 itself (Q_i, L_i free), used to choose U.
+    """
+    import cvxpy as cp
+    N = len(d.part)
+    nn = [p[0] for p in d.part]
+    mm = [p[1] for p in d.part]
+    qq = [p[2] for p in d.part]
+    cons = []
+    QO, QC, Qi = [], [], []
+    LC: dict = {}
+    Ld: dict = {}
+    for i in range(N):
+        if mode == "state":
+            Qv = cp.Variable((nn[i], nn[i]), symmetric=True, name=f"Q{i}")
+            QO.append(Qv)
+            Qi.append(Qv)
+            cons.append(Qv >> margin * np.eye(nn[i]))
+            continue
+        Qo = cp.Variable((nn[i], nn[i]), symmetric=True, name=f"QO{i}")
+        cons.append(Qo >> margin * np.eye(nn[i]))
+        if qq[i]:
+            cons.append(Qo @ d.C[i].T == d.U[i])
+        kind = d.qc_kind[i]
+        if kind == "full":
+            Qc = cp.Variable((qq[i], qq[i]), symmetric=True, name=f"QC{i}")
+        elif kind == "diag":
+            Qc = cp.diag(cp.Variable(qq[i], name=f"QC{i}"))
+        else:
+            Qc = None
+        QO.append(Qo)
+        QC.append(Qc)
+        Q = Qo if Qc is None else Qo + d.U[i] @ Qc @ d.U[i].T
+        Qi.append(Q)
+        if Qc is not None:
+            cons.append(Q >> margin * np.eye(nn[i]))
+    # L blocks: Lblk[(i, j)] is the (m_i x n_j) block of L_D
+    Lblk: dict = {}
+    for i in range(N):
+        if mode == "state":
+            if mm[i]:
+                Lv = cp.Variable((mm[i], nn[i]), name=f"L{i}")
+                Ld[(i, i)] = Lv
+                Lblk[(i, i)] = Lv
+            continue
+        for j in range(N):
+            mask = d.pattern[d.su[i], d.sy[j]]
+            if mm[i] == 0 or qq[j] == 0 or not mask.any():
+                continue
+            V = cp.Variable((mm[i], qq[j]), name=f"LC{i}_{j}")
+            Lc = V if mask.all() else cp.multiply(mask.astype(float), V)
+            LC[(i, j)] = Lc
+            Lblk[(i, j)] = Lc @ d.U[j].T
+    # Psi, block by block (A_D, B_D, Q_D block diagonal; L_D as patterned)
+    rows = []
+    for i in range(N):
+        row = []
+        for j in range(N):
+            terms = []
+            if i == j:
+                terms.append(d.A[i] @ Qi[i] + Qi[i] @ d.A[i].T + d.W[i])
+                if alpha:
+                    terms.append(2.0 * alpha * Qi[i])
+            if (i, j) in Lblk:
+                terms.append(d.B[i] @ Lblk[(i, j)])
+            if (j, i) in Lblk:
+                terms.append((d.B[j] @ Lblk[(j, i)]).T)
+            row.append(sum(terms[1:], terms[0]) if terms else np.zeros((nn[i], nn[j])))
+        rows.append(row)
+    # coupling columns Q_D H_k' and the -gamma_k I blocks
+    gam = []
+    hk = [h.shape[0] for h in d.Hc]
+    for k in range(N):
+        gam.append(cp.Variable(name=f"gamma{k}", nonneg=True) if hk[k] else None)
+    for i in range(N):
+        for k in range(N):
+            if not hk[k]:
+                continue
+            Hik = d.Hc[k][:, d.sx[i]]
+            rows[i].append(Qi[i] @ Hik.T if np.any(Hik) else np.zeros((nn[i], hk[k])))
+    for k in range(N):
+        if not hk[k]:
+            continue
+        row = []
+        for i in range(N):
+            Hik = d.Hc[k][:, d.sx[i]]
+            row.append((Qi[i] @ Hik.T).T if np.any(Hik) else np.zeros((hk[k], nn[i])))
+        for l in range(N):
+            if not hk[l]:
+                continue
+            row.append(-gam[k] * np.eye(hk[k]) if l == k else np.zeros((hk[k], hk[l])))
+        rows.append(row)
+    big = cp.bmat(rows)
+    dim = sum(nn) + sum(hk)
+    cons.append(big << -margin * np.eye(dim))
+    if xi_min is not None:
+        for k in range(N):
+            if gam[k] is not None:
+                cons.append(gam[k] <= (1.0 - 1e-7) / xi_min[k] ** 2)
+    if gain_bounds is not None:
+        kL, kQ = gain_bounds
+        for i in range(N):
+            # original coordinates: L_i = L_s,i T', Q_i = T_i Q_s,i T_i'
+            Ti = np.diag(d.t[i])
+            Lrow = [Lblk[(i, j)] @ np.diag(d.t[j]) for j in range(N) if (i, j) in Lblk]
+            if mm[i] and Lrow:
+                Lfull = cp.hstack(Lrow)
+                cols = Lfull.shape[1]
+                cons.append(cp.bmat([[kL * np.eye(mm[i]), Lfull],
+                                     [Lfull.T, np.eye(cols)]]) >> margin * np.eye(mm[i] + cols))
+            Qorig = Ti @ Qi[i] @ Ti
+            cons.append(cp.bmat([[Qorig, np.eye(nn[i])], [np.eye(nn[i]), kQ * np.eye(nn[i])]])
+                        >> margin * np.eye(2 * nn[i]))
+    gvars = [g for g in gam if g is not None]
+    obj = cp.Minimize(cp.sum(cp.hstack(gvars))) if gvars else cp.Minimize(0)
+    prob = cp.Problem(obj, cons)
+    return _Built(prob, Qi, QO, QC, LC, Ld, gam, big, mode)
+
+
+# ----------------------------------------------------------------------------- extraction
+
+def _extract(d: _Data, b: _Built, N: int, m: int, q: int):
+    """Numeric Q_D, F_D (original coordinates), gamma from a solved problem."""
+    nn = [p[0] for p in d.part]
+    Qs = [np.asarray(Q.value, dtype=float) for Q in b.Qi]
+    Qs = [dc.sym(Q) for Q in Qs]
+    Qorig = [(Q * ti[:, None]) * ti[None, :] for Q, ti in zip(Qs, d.t)]
+    gam = [None if g is None else float(g.value) for g in b.gamma]
+    if b.mode == "state":
+        return Qorig, None, gam
+    F = np.zeros((m, q))
+    for j in range(N):
+        qj = d.part[j][2]
+        if qj == 0:
+            continue
+        Qc = b.QC[j]
+        Qc_val = np.zeros((qj, qj)) if Qc is None else dc.sym(np.asarray(Qc.value, float))
+        Rj = np.linalg.inv(np.eye(qj) + d.C[j] @ d.U[j] @ Qc_val)   # (5.18), block j
+        for i in range(N):
+            if (i, j) in b.LC:
+                F[d.su[i], d.sy[j]] = np.asarray(b.LC[(i, j)].value, float) @ Rj
+    F[~d.pattern] = 0.0
+    return Qorig, F, gam
+
+
+def _state_feedback_U(plant, d0: _Data, *, alpha, xi_min, margin, name, opts, log):
+    """U = Q_sf C_D' from the state-feedback LMI of Theorem 5.1 (block diagonal)."""
+    b = _build(d0, mode="state", alpha=alpha, xi_min=None, gain_bounds=None,
+               margin=margin)
+    info = dc.solve(b.prob, name, opts)
+    log.append({"stage": "choose U (Theorem 5.1 state feedback)", **_loginfo(info, b)})
+    if info["status"] not in dc.OK_STATUSES:
+        raise InfeasibleError(
+            "U='state_feedback': the decentralized state-feedback LMI of Theorem 5.1 is "
+            f"infeasible (status {info['status']}); the subsystems cannot be stabilised "
+            "by this robust LMI even with full state - give U explicitly",
+            status=info["status"], binding="structure")
+    Qorig, _, _ = _extract(d0, b, plant.N, plant.m, plant.q)
+    return [Q @ plant.C[y, x].T for Q, x, y in
+            zip(Qorig, plant.state_slices, plant.output_slices)]
+
+
+def _loginfo(info, b) -> dict:
+    val = b.prob.value
+    return {"status": info["status"], "inner_iterations": info["iterations"],
+            "objective": None if val is None or not np.isfinite(val) else float(val),
+            "compile_s": info["compile_s"], "solve_s": info["solve_s"],
+            "wall_s": info["wall_s"], "error": info["error"]}
+
+
+# ----------------------------------------------------------------------------- certificate
+
+def _certify(plant, Qorig, F, gam, *, alpha, xi_min, gain_bounds, margin, pattern):
+    """Independent numpy check of a static design (no solver involved)."""
+    N = plant.N
+    n = plant.n
+    reasons: list[str] = []
+    Q = dc.block_diag(Qorig)
+    K = F @ plant.C
+    Acl_D = plant.A_D + plant.B @ K
+    Hc = [dc.compress_rows(np.asarray(h)) for h in plant.H_list()]
+    hk = [h.shape[0] for h in Hc]
+    lmi_eigs: dict = {}
+    # certified gammas: the returned ones, bumped by a tiny factor if rounding in the
+    # recovery of F made the LMI lose its last digits
+    g = np.array([1.0 if hk[k] == 0 else gam[k] for k in range(N)], dtype=float)
+    thr = 0.1 * margin
+    val = None
+    for bump in (0.0, 1e-9, 1e-7, 1e-5, 1e-3):
+        gb = g * (1.0 + bump)
+        val = -dc.max_eig(closed_loop_lmi(Acl_D, Q, [Hc[k] for k in range(N)], gb,
+                                          alpha=alpha))
+        if val >= thr:
+            g = gb
+            break
+    lmi_eigs["lmi_5_19 (-max eig)"] = val
+    lmi_eigs["Q_D (min eig)"] = min(dc.min_eig(Qi) for Qi in Qorig)
+    xi = np.array([np.inf if hk[k] == 0 else 1.0 / np.sqrt(g[k]) for k in range(N)])
+    lmi_ok = val >= thr and lmi_eigs["Q_D (min eig)"] > 0
+    if not lmi_ok:
+        reasons.append(f"LMI (5.19) not satisfied at the returned point: max eig "
+                       f"{-val:.3g} >= -{thr:.1g}, or Q_D not positive definite")
+    # nominal full plant: eigenvalues, independent of the LMI
+    ms = dc.modal_summary(plant.A + plant.B @ K)
+    rho = nominal_cover_ratio(plant)
+    covered = bool(lmi_ok and np.all(xi >= rho * (1 + 1e-9)))
+    eig_stable = ms["spectral_abscissa"] < 0
+    if covered and eig_stable:
+        by = "lyapunov"
+    elif eig_stable:
+        by = "eigenvalues"
+    else:
+        by = "none"
+        reasons.append(f"full-plant closed loop A_D + M + B_D F_D C_D is unstable "
+                       f"(spectral abscissa {ms['spectral_abscissa']:.4g})")
+    if covered and not eig_stable:
+        reasons.append("inconsistent: xi_i cover M but the closed loop has an eigenvalue "
+                       "with Re >= 0 (numerical trouble)")
+    low = [i for i in range(N) if xi[i] < rho[i]]
+    if by == "lyapunov":
+        reasons.append("note: xi_i >= 1 (covers the nominal interconnection) for every "
+                       "subsystem: the LMI proves stability of the nominal full plant")
+    elif by == "eigenvalues":
+        reasons.append(f"note: xi_i < {'1' if np.allclose(rho[low], 1) else 'rho_i'} for "
+                       f"subsystems {low}: the LMI does NOT cover the nominal "
+                       "interconnection; nominal stability rests on the eigenvalue check "
+                       "only")
+    if xi_min is not None:
+        bad = [i for i in range(N) if xi[i] < xi_min[i] * (1 - 1e-6)]
+        if bad:
+            reasons.append(f"xi_i below the prescribed xi_min for subsystems {bad}")
+    if alpha and covered and ms["spectral_abscissa"] > -alpha * (1 - 1e-6):
+        reasons.append(f"alpha-degree of stability claimed but spectral abscissa "
+                       f"{ms['spectral_abscissa']:.4g} > -alpha")
+    # gain bounds (eq. 5.20) in numpy
+    local_norms = []
+    for i, (su, sx) in enumerate(zip(plant.input_slices, plant.state_slices)):
+        local_norms.append(float(np.linalg.norm(K[su, :], 2)) if K[su, :].size else 0.0)
+    if gain_bounds is not None:
+        kL, kQ = gain_bounds
+        lim = np.sqrt(kL) * kQ
+        Lfull = K @ Q
+        for i, (su, sx) in enumerate(zip(plant.input_slices, plant.state_slices)):
+            Li = Lfull[su, :]
+            if Li.size:
+                lmi_eigs[f"gain_L[{i}] (kappa_L - ||L_i||^2)"] = \
+                    kL - float(np.linalg.norm(Li, 2)) ** 2
+            lmi_eigs[f"gain_Q[{i}] (lambda_min(Q_i) - 1/kappa_Q)"] = \
+                dc.min_eig(Qorig[i]) - 1.0 / kQ
+            if local_norms[i] > lim * (1 + 1e-6):
+                reasons.append(f"||K_{i}|| = {local_norms[i]:.4g} exceeds sqrt(kappa_L) "
+                               f"kappa_Q = {lim:.4g}")
+    if np.any(F[~pattern] != 0):
+        reasons.append("F has entries outside the requested pattern")
+    fails = [r for r in reasons if not r.startswith("note:")]
+    conds = [float(np.linalg.cond(Qi)) for Qi in Qorig]
+    details = {"eigenvalues": ms["eigenvalues"],
+               "min_damping_oscillatory": ms["min_damping_oscillatory"],
+               "nominal_cover_ratio": tuple(float(v) for v in rho),
+               "nominal_certified_by": by, "cond_Q_i": tuple(conds),
+               "gain_norms_K_i": tuple(local_norms),
+               "gamma_certified": tuple(float(v) for v in g),
+               "decentralized_spectral_abscissa":
+                   float(np.max(np.linalg.eigvals(Acl_D).real))}
+    cert = Certificate(certified=not fails, reasons=tuple(reasons),
+                       spectral_abscissa=ms["spectral_abscissa"],
+                       min_damping=ms["min_damping"], xi=tuple(xi),
+                       lmi_min_eigs=lmi_eigs, margin=thr, details=details)
+    return cert, xi, by
+
+
+# ----------------------------------------------------------------------------- main
+
+def static_output_feedback(plant: InterconnectedPlant, *, U=None, xi_min=None,
+                           gain_bounds=None, alpha: float = 0.0, pattern=None,
+                           margin: float = 1e-6, solver=None, raise_on_failure: bool = True,
+                           scaling="balance", solver_opts: dict | None = None,
+                           ) -> StaticOFResult:
+    """Robust decentralized static output feedback (Algorithm I, Section 5.2).
+
+    Solves::
+
+        minimise  sum_i gamma_i   subject to  LMI (5.19), (5.20),
+        Q_D = Q_O + U Q_C U',  L_D = L_C U',  Q_O C_D' = U            (5.15)-(5.16)
+
+    and returns F_D = L_C (I + C_D U Q_C)^-1 (eq. 5.18), so that u = F_D y and
+    K_D = F_D C_D. gamma_i = 1 / xi_i^2 bounds the interconnection of subsystem i:
+    h_i' h_i <= xi_i^2 x' H_i' H_i x (eq. 5.2).
+
+    Parameters
+    ----------
+    plant : InterconnectedPlant
+        The plant (A = A_D + M, block-diagonal B_D, C_D, bounding matrices H_i).
+    U : (n, q) array_like or "state_feedback", optional
+        The block-diagonal clustering matrix of eq. (5.15); each C_i U_i must be
+        symmetric positive definite. Default U = C_D'. ``"state_feedback"`` first solves
+        the state-feedback LMI of Theorem 5.1 and takes U_i = Q_i C_i' (a heuristic
+        that often enlarges the feasible set).
+    xi_min : float or sequence of float, optional
+        Prescribed least bounds xi_bar_i: gamma_i < 1 / xi_bar_i^2 (eq. 5.20). Use
+        ``xi_min=1`` to insist on a Lyapunov proof of the nominal interconnected loop.
+    gain_bounds : (kappa_L, kappa_Q), optional
+        Gain limits of eq. (5.20): ||L_i||^2 < kappa_L and Q_i > I / kappa_Q, hence
+        ||K_i|| < sqrt(kappa_L) kappa_Q (in the original state coordinates).
+    alpha : float
+        alpha-degree of stability: Psi gets + 2 alpha Q_D (Remark 5.1).
+    pattern : (m, q) bool array_like, optional
+        Sparsity pattern of F (Remark 5.3). Default: block diagonal (decentralized).
+        Off-block True entries give an overlapping (bordered-block-diagonal)
+        decentralization: L_C is given the pattern, Q_O, Q_C and U stay block diagonal,
+        and where the pattern is not uniform over the outputs of a subsystem Q_C^(j) is
+        restricted (diagonal if C_j U_j is diagonal, else 0) so that
+        F_D = L_C (I + C_D U Q_C)^-1 keeps the pattern exactly.
+    margin : float
+        Strictness margin: "< 0" is imposed as "<= -margin I". The numpy certificate
+        requires at least margin / 10.
+    solver : str or dict, optional
+        cvxpy solver name (default Clarabel, tolerances 1e-8) or dict with "name".
+    raise_on_failure : bool
+        Raise :class:`~pssynth.errors.InfeasibleError` (with the binding constraint
+        family) on failure; otherwise return a result with ``success=False``.
+    scaling : None, "balance" or (n,) array
+        Diagonal state scaling x = T x_s, block diagonal so the structure is kept
+        (default: LAPACK balancing of each A_i). The LMI is transformed exactly
+        (I becomes T^-1 T^-', H_i becomes H_i T, gain bounds are imposed in the original
+        coordinates), so the results do not depend on it except through conditioning.
+    solver_opts : dict, optional
+        Extra solver options.
+
+    Returns
+    -------
+    StaticOFResult
+        Frozen; ``F``, ``local_gains``, ``xi``, ``nominal_certified_by``,
+        ``controller`` (a :class:`DecentralizedController` of static gains, or one
+        :class:`StateSpaceController` for an overlapping pattern), ``certificate``
+        (numpy check: full-plant eigenvalues, xi_i, LMI eigenvalues), ``solver``,
+        ``timings`` (compile_s, solve_s, total_s), ``iterations`` (one entry per solve),
+        ``variables`` (Q_i, gamma_i).
+
+    Raises
+    ------
+    InfeasibleError
+        If the LMI is infeasible or the certificate fails; ``binding`` names the family
+        whose removal restores feasibility ("gain_bounds", "xi_min", "alpha", a
+        combination, "structure" or "certificate").
+    SynthesisInputError
+        On bad arguments.
+
+    Notes
+    -----
+    Eq. (5.19) is Theorem 5.1 after Schur complements; (5.15)-(5.16) cluster Q_D and
+    L_D; the constraint Q_O C_D' = U (U' Q_O^-1 = C_D) is what makes K_D = F_D C_D. The
+    identity U' Q_D^-1 = (I + C_D U Q_C)^-1 C_D used for (5.18) holds for any symmetric
+    Q_C with Q_D > 0. The certificate re-evaluates (5.19) with K_D = F_D C_D (not with
+    the solver's L_D) and checks the eigenvalues of A_D + M + B_D F_D C_D.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pssynth.synthesis.plant import InterconnectedPlant
+    >>> p = InterconnectedPlant(A=[[1.0, 0.1], [0.1, 1.0]], B=np.eye(2), C=np.eye(2),
+    ...                         partition=((1, 1, 1), (1, 1, 1)))
+    >>> r = static_output_feedback(p)
+    >>> bool(r.success), r.nominal_certified_by, bool(np.all(np.array(r.xi) > 1))
+    (True, 'lyapunov', True)
+    """
+    t_start = time.perf_counter()
+    if not isinstance(plant, InterconnectedPlant):
+        raise SynthesisInputError(
+            f"plant: expected an InterconnectedPlant, got {type(plant).__name__}",
+            field="plant", expected="InterconnectedPlant", got=type(plant).__name__)
+    alpha = float(alpha)
+    if not np.isfinite(alpha) or alpha < 0:
+        raise SynthesisInputError(f"alpha: expected a finite value >= 0, got {alpha}",
+                                  field="alpha", expected=">= 0", got=alpha)
+    margin = float(margin)
+    if not (margin > 0 and np.isfinite(margin)):
+        raise SynthesisInputError(f"margin: expected > 0, got {margin}", field="margin",
+                                  expected="> 0", got=margin)
+    N = plant.N
+    xi_v = _xi_vector(xi_min, N)
+    gb = _gain_bounds(gain_bounds)
+    P = _pattern(plant, pattern)
+    name, opts = dc.resolve_solver(solver, solver_opts)
+    log: list[dict] = []
+    settings = {"U": "C_D'" if U is None else (U if isinstance(U, str) else "given"),
+                "xi_min": None if xi_v is None else tuple(xi_v), "gain_bounds": gb,
+                "alpha": alpha, "pattern": P, "margin": margin,
+                "scaling": scaling if isinstance(scaling, (str, type(None))) else "given",
+                "solver": name, "solver_opts": opts}
+    if isinstance(U, str):
+        if U != "state_feedback":
+            raise SynthesisInputError(
+                f"U: expected None, an (n, q) matrix or 'state_feedback', got {U!r}",
+                field="U", expected="None|array|'state_feedback'", got=U)
+        d0 = _prepare(plant, _U_blocks(plant, None), P, scaling)
+        Ub = _state_feedback_U(plant, d0, alpha=alpha, xi_min=xi_v, margin=margin,
+                               name=name, opts=opts, log=log)
+    else:
+        Ub = _U_blocks(plant, U)
+    _check_U(plant, Ub)
+    d = _prepare(plant, Ub, P, scaling)
+
+    def attempt(xi_, gb_, alpha_, stage):
+        b = _build(d, mode="output", alpha=alpha_, xi_min=xi_, gain_bounds=gb_,
+                   margin=margin)
+        info = dc.solve(b.prob, name, opts)
+        log.append({"stage": stage, **_loginfo(info, b)})
+        return b, info
+
+    b, info = attempt(xi_v, gb, alpha, "main")
+    compile_s, solve_s = info["compile_s"], info["solve_s"]
+    cert = None
+    failure = ""
+    binding = None
+    Qorig = F = gam = None
+    if info["status"] in dc.OK_STATUSES:
+        Qorig, F, gam = _extract(d, b, N, plant.m, plant.q)
+        cert, xi, by = _certify(plant, Qorig, F, gam, alpha=alpha, xi_min=xi_v,
+                                gain_bounds=gb, margin=margin, pattern=P)
+        if not cert.certified:
+            failure = ("solver reported " + info["status"] + " but the numpy certificate "
+                       "failed: " + cert.summary())
+            binding = "certificate"
+    else:
+        binding, failure = _diagnose(attempt, info, xi_v, gb, alpha)
+    total = time.perf_counter() - t_start
+    solver_info = {"name": name, "version": dc.solver_version(name),
+                   "status": info["status"], "tolerances": opts,
+                   "iterations": info["iterations"]}
+    timings = {"compile_s": compile_s, "solve_s": solve_s, "total_s": total,
+               "diagnosis_s": sum(e["wall_s"] for e in log if e["stage"] not in
+                                  ("main",) and e["stage"].startswith("diagnose"))}
+    if failure:
+        if raise_on_failure:
+            raise InfeasibleError(failure, status=info["status"], binding=binding,
+                                  partial=tuple(log))
+        return StaticOFResult(algorithm=ALGORITHM, controller=None, bounds={},
+                              solver=solver_info, iterations=tuple(log), timings=timings,
+                              certificate=cert, settings=settings,
+                              versions=package_versions(), success=False,
+                              message=f"failed ({binding}): {failure}",
+                              F=F, local_gains=(), xi=() if cert is None else cert.xi,
+                              nominal_certified_by="none" if cert is None else
+                              cert.details.get("nominal_certified_by", "none"))
+    # controller objects
+    local = []
+    block_diag_F = bool(np.all(P == _pattern(plant, None)) or not np.any(
+        F[~_pattern(plant, None)]))
+    for i, (su, sy) in enumerate(zip(plant.input_slices, plant.output_slices)):
+        if block_diag_F:
+            Fi = F[su, sy]
+            inputs = plant.output_names[sy]
+        else:
+            cols = np.any(P[su, :], axis=0) | (np.arange(plant.q) >= sy.start) & \
+                (np.arange(plant.q) < sy.stop)
+            Fi = F[su, :][:, cols]
+            inputs = tuple(nm for nm, c in zip(plant.output_names, cols) if c)
+        local.append(Fi)
+    if block_diag_F:
+        controller = DecentralizedController(tuple(
+            StateSpaceController.static(Fi, input_names=plant.output_names[sy],
+                                        output_names=plant.input_names[su],
+                                        name=plant.subsystem_names[i])
+            for i, (Fi, su, sy) in enumerate(zip(local, plant.input_slices,
+                                                 plant.output_slices))))
+    else:
+        controller = StateSpaceController.static(
+            F, input_names=plant.output_names, output_names=plant.input_names,
+            name="overlapping static output feedback")
+    xi = cert.xi
+    by = cert.details["nominal_certified_by"]
+    msg = (f"certified: xi = [{', '.join(f'{v:.4g}' for v in xi)}], spectral abscissa "
+           f"{cert.spectral_abscissa:.4g}; nominal stability by "
+           f"{'the Lyapunov LMI (xi_i >= 1)' if by == 'lyapunov' else 'eigenvalues only (some xi_i < 1)'}")
+    return StaticOFResult(
+        algorithm=ALGORITHM, controller=controller,
+        gamma=float(sum(g for g in gam if g is not None)),
+        bounds={"xi": tuple(xi), "gamma_i": tuple(cert.details["gamma_certified"])},
+        solver=solver_info, iterations=tuple(log), timings=timings, certificate=cert,
+        settings=settings, versions=package_versions(),
+        variables={"Q_i": tuple(Qorig), "U_i": tuple(Ub), "scaling_t": tuple(d.t)},
+        success=True, message=msg, F=F, local_gains=tuple(local), xi=tuple(xi),
+        nominal_certified_by=by)
+
+
+def _diagnose(attempt: Callable, info: dict, xi_v, gb, alpha) -> tuple[str, str]:
+    """Find the constraint family whose removal makes the LMI feasible.
+
+    Re-solves with each active family dropped in turn (gain bounds, xi_min, alpha), then
+    all of them. Returns (binding, message).
+    """
+    fams = []
+    if gb is not None:
+        fams.append("gain_bounds")
+    if xi_v is not None:
+        fams.append("xi_min")
+    if alpha:
+        fams.append("alpha")
+    base = f"the LMI (5.19)-(5.20) is infeasible (solver status {info['status']})"
+    hints = {"gain_bounds": "raise kappa_L / kappa_Q or drop gain_bounds",
+             "xi_min": "lower xi_min (a smaller guaranteed interconnection bound)",
+             "alpha": "lower alpha (a smaller degree of stability)"}
+
+    def args(drop):
+        return (None if "xi_min" in drop else xi_v, None if "gain_bounds" in drop else gb,
+                0.0 if "alpha" in drop else alpha)
+
+    for f in fams:
+        _, inf2 = attempt(*args({f}), f"diagnose: without {f}")
+        if inf2["status"] in dc.OK_STATUSES:
+            return f, f"{base}; it becomes feasible without {f}: {hints[f]}"
+    if len(fams) > 1:
+        _, inf2 = attempt(*args(set(fams)), "diagnose: without " + ", ".join(fams))
+        if inf2["status"] in dc.OK_STATUSES:
+            return ("+".join(fams), f"{base}; no single family is binding but it becomes "
+                    f"feasible without all of {fams}: " + "; ".join(hints[f] for f in fams))
+    return ("structure", f"{base}, and it stays infeasible without gain bounds, xi_min "
+            "and alpha: the decentralized static output structure (with this U) admits no "
+            "common block-diagonal Lyapunov certificate; try U='state_feedback' or another "
+            "U, an overlapping pattern, or dynamic output feedback (Algorithm II-III)")

@@ -1,0 +1,151 @@
+"""Random interconnected plants with a known decentralized stabiliser (tests, benchmarks).
+
+The plants are built *closed loop first*: pick the local controllers and the stable
+local closed loops, then back-solve the open-loop A_i; finally add an interconnection M
+small enough that the known controller still stabilises the full plant with a
+block-diagonal Lyapunov certificate that covers M (xi_i >= 1). So a decentralized
+stabiliser of the requested order provably exists, while the open-loop subsystems are
+usually unstable.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from pssynth.synthesis.plant import InterconnectedPlant, block_diag
+from pssynth.synthesis.results import DecentralizedController, StateSpaceController
+
+__all__ = ["KnownStabilised", "random_stabilisable_plant"]
+
+
+@dataclass(frozen=True)
+class KnownStabilised:
+    """A random plant and the decentralized controller it was built around.
+
+    Attributes
+    ----------
+    plant : InterconnectedPlant
+    controller : DecentralizedController
+        A controller of the requested orders that stabilises ``plant`` (the witness).
+    open_loop_unstable : bool
+        True if A = A_D + M has an eigenvalue with Re >= 0.
+    """
+
+    plant: InterconnectedPlant
+    controller: DecentralizedController
+    open_loop_unstable: bool
+
+
+def _rand_orth(rng, k):
+    q, r = np.linalg.qr(rng.standard_normal((k, k)))
+    return q * np.sign(np.diag(r))
+
+
+def random_stabilisable_plant(rng: np.random.Generator, sizes, orders=None, *,
+                              decay: float = 1.0, coupling: float = 0.3,
+                              unstable: float = 1.0, time_scales: float = 1.0,
+                              coupling_rank: int | None = None) -> KnownStabilised:
+    """Build a random interconnected plant that a decentralized controller stabilises.
+
+    Parameters
+    ----------
+    rng : numpy.random.Generator
+    sizes : sequence of (n_i, m_i, q_i)
+        Subsystem partition (m_i, q_i <= n_i).
+    orders : sequence of int, optional
+        Orders n_ci of the witness controllers (default all 0, static gains).
+    decay : float
+        The local closed loops satisfy sym(A_cl,i) <= -decay I (Q = I certifies them).
+    coupling : float
+        Size of the interconnection relative to the largest one that the witness still
+        covers with xi_i >= 1 (so keep it < 1 for a certified witness).
+    unstable : float
+        Size of the destabilising static part that the witness gain has to cancel.
+    time_scales : float
+        If > 1, each subsystem's states are rescaled by factors in
+        [1/time_scales, time_scales] (a diagonal similarity), which makes the data badly
+        scaled as in per-unit power system models while keeping stabilisability.
+    coupling_rank : int, optional
+        Rank of each block row M_i (default: full). Power-system interconnections act
+        through a few network variables per machine, so their block rows have low rank.
+
+    Returns
+    -------
+    KnownStabilised
+    """
+    sizes = [tuple(int(v) for v in s) for s in sizes]
+    N = len(sizes)
+    orders = [0] * N if orders is None else [int(o) for o in orders]
+    A_blocks, B_blocks, C_blocks, ctrls, Acl_blocks = [], [], [], [], []
+    for (n, m, q), nc in zip(sizes, orders):
+        B = rng.standard_normal((n, m))
+        C = rng.standard_normal((q, n))
+        B /= np.linalg.norm(B, 2)
+        C /= np.linalg.norm(C, 2)
+        ne = n + nc
+        # extended closed loop [[A + B D C, B Cc], [Bc C, Ac]] with sym <= -decay I
+        S = rng.standard_normal((ne, ne))
+        S = S - S.T
+        Acl = -(decay + 0.5) * np.eye(ne) + 0.5 * S
+        # the coupling blocks B Cc and Bc C are fixed by the controller; choose Cc, Bc
+        # small enough that the symmetric part stays <= -decay I
+        Cc = 0.4 * rng.standard_normal((m, nc))
+        Bc = 0.4 * rng.standard_normal((nc, q))
+        Acl[:n, n:] = B @ Cc
+        Acl[n:, :n] = Bc @ C
+        Ac = Acl[n:, n:]
+        offd = np.linalg.norm(Acl[:n, n:] + Acl[n:, :n].T, 2) / 2 if nc else 0.0
+        shift = max(0.0, offd - 0.5)  # keep sym(Acl) <= -decay I
+        Acl[:n, :n] -= shift * np.eye(n)
+        Acl[n:, n:] -= shift * np.eye(nc)
+        Ac = Acl[n:, n:]
+        D = -unstable * (1.0 + rng.random()) * np.sign(rng.standard_normal((m, q)))
+        # A + B D C = Acl11  =>  A = Acl11 - B D C  (destabilised by -B D C)
+        A = Acl[:n, :n] - B @ D @ C
+        A_blocks.append(A)
+        B_blocks.append(B)
+        C_blocks.append(C)
+        Acl_blocks.append(Acl)
+        ctrls.append((Ac, Bc, Cc, D))
+    # interconnection: with Q = I for the local loops, the condition
+    # -2 decay I + I + sum_i H_i' H_i / gamma_i < 0 holds for gamma_i = 1 if
+    # sum_i ||M_i||^2 < 2 decay - 1 (M_i the block rows).
+    n_tot = sum(s[0] for s in sizes)
+    sl, k = [], 0
+    for s in sizes:
+        sl.append(slice(k, k + s[0]))
+        k += s[0]
+    M = np.zeros((n_tot, n_tot))
+    if N > 1:
+        for i in range(N):
+            others = [j for j in range(N) if j != i]
+            ncols = sum(sizes[j][0] for j in others)
+            r = ncols if coupling_rank is None else min(int(coupling_rank), ncols,
+                                                        sizes[i][0])
+            row = rng.standard_normal((sizes[i][0], r)) @ rng.standard_normal((r, ncols))
+            c = 0
+            for j in others:
+                M[sl[i], sl[j]] = row[:, c:c + sizes[j][0]]
+                c += sizes[j][0]
+        budget = np.sqrt(max(2 * decay - 1.0, 1e-6) / N)
+        for i in range(N):
+            nr = np.linalg.norm(M[sl[i], :], 2)
+            if nr > 0:
+                M[sl[i], :] *= coupling * budget / nr
+    A = block_diag(A_blocks) + M
+    B = block_diag(B_blocks)
+    C = block_diag(C_blocks)
+    if time_scales > 1:
+        t = np.exp(rng.uniform(-np.log(time_scales), np.log(time_scales), n_tot))
+        # x = T x_new: A_new = T^-1 A T, B_new = T^-1 B, C_new = C T
+        A = (A * t[None, :]) / t[:, None]
+        B = B / t[:, None]
+        C = C * t[None, :]
+    plant = InterconnectedPlant(A=A, B=B, C=C, partition=tuple(sizes))
+    ctrl = DecentralizedController(tuple(
+        StateSpaceController(A=Ac, B=Bc, C=Cc, D=D, name=f"S{i}")
+        for i, (Ac, Bc, Cc, D) in enumerate(ctrls)))
+    ol = bool(np.max(np.linalg.eigvals(plant.A).real) >= 0)
+    return KnownStabilised(plant, ctrl, ol)
