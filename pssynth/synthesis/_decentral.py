@@ -89,7 +89,8 @@ def structured_null_space(G: np.ndarray, rtol: float = 1e-10) -> np.ndarray:
     N = np.zeros((n, n - rank))
     N[S, :] = coef
     N[Rest, :] = np.eye(n - rank)
-    N[np.abs(N) < 1e-14 * max(1.0, np.max(np.abs(N)))] = 0.0
+    if N.size:
+        N[np.abs(N) < 1e-14 * max(1.0, np.max(np.abs(N)))] = 0.0
     return N
 
 

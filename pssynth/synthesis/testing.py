@@ -62,7 +62,9 @@ def random_stabilisable_plant(rng: np.random.Generator, sizes, orders=None, *,
         Size of the interconnection relative to the largest one that the witness still
         covers with xi_i >= 1 (so keep it < 1 for a certified witness).
     unstable : float
-        Size of the destabilising static part that the witness gain has to cancel.
+        How far the open-loop subsystems are pushed unstable: A_i = A_cl,i - B_i D_ci C_i
+        with -B_i D_ci C_i having an eigenvalue (decay + 0.5 + unstable) * (1 .. 1.5), so
+        open-loop eigenvalues reach about ``unstable`` (0 gives marginal cases).
     time_scales : float
         If > 1, each subsystem's states are rescaled by factors in
         [1/time_scales, time_scales] (a diagonal similarity), which makes the data badly
@@ -80,10 +82,13 @@ def random_stabilisable_plant(rng: np.random.Generator, sizes, orders=None, *,
     orders = [0] * N if orders is None else [int(o) for o in orders]
     A_blocks, B_blocks, C_blocks, ctrls, Acl_blocks = [], [], [], [], []
     for (n, m, q), nc in zip(sizes, orders):
-        B = rng.standard_normal((n, m))
-        C = rng.standard_normal((q, n))
-        B /= np.linalg.norm(B, 2)
-        C /= np.linalg.norm(C, 2)
+        for _ in range(100):
+            B = rng.standard_normal((n, m))
+            C = rng.standard_normal((q, n))
+            B /= np.linalg.norm(B, 2)
+            C /= np.linalg.norm(C, 2)
+            if np.linalg.norm(C @ B, 2) > 0.2:
+                break
         ne = n + nc
         # extended closed loop [[A + B D C, B Cc], [Bc C, Ac]] with sym <= -decay I
         S = rng.standard_normal((ne, ne))
@@ -101,7 +106,11 @@ def random_stabilisable_plant(rng: np.random.Generator, sizes, orders=None, *,
         Acl[:n, :n] -= shift * np.eye(n)
         Acl[n:, n:] -= shift * np.eye(nc)
         Ac = Acl[n:, n:]
-        D = -unstable * (1.0 + rng.random()) * np.sign(rng.standard_normal((m, q)))
+        # D_c = -s (CB)' / ||CB||^2 makes -B D_c C destabilising: its nonzero
+        # eigenvalues are those of s (CB)'(CB) / ||CB||^2, the largest being s
+        CB = C @ B
+        s_ = (decay + 0.5 + unstable) * (1.0 + 0.5 * rng.random())
+        D = -s_ * CB.T / np.linalg.norm(CB, 2) ** 2
         # A + B D C = Acl11  =>  A = Acl11 - B D C  (destabilised by -B D C)
         A = Acl[:n, :n] - B @ D @ C
         A_blocks.append(A)

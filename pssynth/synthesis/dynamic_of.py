@@ -1,0 +1,922 @@
+"""Algorithms II + III: robust decentralized dynamic output feedback by sequential LMIs.
+
+Section 5.3 of the dissertation. A local controller of order n_ci,
+
+    x_ci' = A_ci x_ci + B_ci y_i,   u_i = C_ci x_ci + D_ci y_i,
+
+is a static gain K_i = [[A_ci, B_ci], [C_ci, D_ci]] of the extended subsystem
+(eqs. 5.26-5.28)::
+
+    A~_i = [[A_i, 0], [0, 0]],  B~_i = [[0, B_i], [I, 0]],  C~_i = [[0, I], [C_i, 0]],
+
+with closed loop A~_D + B~_D K_D C~_D and padded bounding matrices H~_i. The BMI
+(5.35) with Q = bd(Q_i) > 0 and Gamma = bd(gamma_i I) is::
+
+    [[(A~ + B~ K C~) Q + Q (A~ + B~ K C~)' + I,  Q H~'],
+     [H~ Q,                                      -Gamma]]  < 0.
+
+Eliminating K (Theorem 5.3) leaves LMI-B in Y = Q and LMI-C in X = Q^-1, coupled by
+X = Y^-1, i.e. [[Y, I], [I, X]] >= 0 and tr(XY) = n~ (eqs. 5.39-5.47). Algorithm II
+minimises tr(XY) by cone-complementarity linearisation,
+
+    min tr(Y_k X + X_k Y) + c tr(Gamma)   s.t. LMI-B, LMI-C, coupling,
+
+with the exact line search (5.49) t_k = argmin_{t in [0,1]} tr((Y_k + t dY)(X_k + t dX))
+(a quadratic in t). Algorithm III fixes Q = Y* and solves the BMI, now an LMI in the
+block-diagonal K_D. X, Y, the null-space bases N_B, N_C and K_D are all block diagonal,
+so the problem has sum_i n~_i (n~_i + 1) Lyapunov unknowns, and both problems are
+compiled once (cvxpy Parameters for X_k, Y_k and for Q) and re-solved.
+
+Public entry point: :func:`dynamic_output_feedback`.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from pssynth.errors import InfeasibleError, SynthesisInputError
+from pssynth.synthesis import _decentral as dc
+from pssynth.synthesis.plant import InterconnectedPlant
+from pssynth.synthesis.results import (Certificate, DecentralizedController,
+                                       StateSpaceController, SynthesisResult,
+                                       package_versions)
+from pssynth.synthesis.static_of import closed_loop_lmi, nominal_cover_ratio
+
+__all__ = ["dynamic_output_feedback", "DynamicOFResult", "extended_subsystem",
+           "line_search_trace", "full_closed_loop"]
+
+ALGORITHM = ("Algorithms II+III: decentralized dynamic output feedback by sequential "
+             "LMIs (cone complementarity with line search (5.49), Theorem 5.3)")
+
+
+# ----------------------------------------------------------------------------- result
+
+@dataclass(frozen=True, eq=False)
+class DynamicOFResult(SynthesisResult):
+    """Result of :func:`dynamic_output_feedback` (Algorithms II + III).
+
+    In addition to the fields of :class:`~pssynth.synthesis.results.SynthesisResult`
+    (``controller`` is a :class:`DecentralizedController`; ``iterations`` is the
+    Table 5.3 log):
+
+    Parameters
+    ----------
+    orders : tuple of int
+        Controller orders n_ci.
+    xi : tuple of float
+        Interconnection bounds xi_i = gamma_i^-1/2 certified in numpy (eq. 5.29).
+    nominal_certified_by : str
+        ``"lyapunov"`` (xi_i cover M: the BMI proves stability of the nominal full
+        plant), ``"eigenvalues"`` (stable by eigenvalues only) or ``"none"``.
+    stop_reason : str
+        Why Algorithm II stopped (converged, controller found, no progress, iteration
+        or time limit, solver failure).
+    unstable_controllers : tuple of int
+        Indices of local controllers whose own A_ci has an eigenvalue with Re >= 0.
+    tf_coefficients : tuple of dict
+        Per local controller and (output, input) channel: numerator and denominator
+        coefficients (highest power first) of its transfer function.
+    """
+
+    orders: tuple = ()
+    xi: tuple = ()
+    nominal_certified_by: str = ""
+    stop_reason: str = ""
+    unstable_controllers: tuple = ()
+    tf_coefficients: tuple = ()
+
+    def __post_init__(self):
+        super().__post_init__()
+        object.__setattr__(self, "orders", tuple(int(v) for v in self.orders))
+        object.__setattr__(self, "xi", tuple(float(v) for v in self.xi))
+        object.__setattr__(self, "unstable_controllers",
+                           tuple(int(v) for v in self.unstable_controllers))
+        object.__setattr__(self, "tf_coefficients", tuple(self.tf_coefficients))
+
+    @property
+    def local_controllers(self) -> tuple:
+        """The local controllers (A_ci, B_ci, C_ci, D_ci) as StateSpaceController."""
+        return () if self.controller is None else self.controller.local
+
+    def transfer_functions(self) -> list:
+        """The local controllers as ``control.TransferFunction`` objects."""
+        return [k.transfer_function() for k in self.local_controllers]
+
+
+# ----------------------------------------------------------------------------- helpers
+
+def extended_subsystem(A_i, B_i, C_i, nc: int):
+    """The extended subsystem of eqs. (5.26)-(5.28) for a controller of order ``nc``.
+
+    Returns
+    -------
+    (A~_i, B~_i, C~_i) : tuple of ndarray
+        Shapes (n~, n~), (n~, nc + m), (nc + q, n~) with n~ = n + nc and state order
+        [x_i; x_ci]; then A~ + B~ K C~ with K = [[A_c, B_c], [C_c, D_c]] is the closed
+        loop [[A + B D_c C, B C_c], [B_c C, A_c]].
+
+    Examples
+    --------
+    >>> At, Bt, Ct = extended_subsystem([[1.0]], [[2.0]], [[3.0]], 1)
+    >>> K = np.array([[-1.0, 1.0], [1.0, 0.5]])      # [[A_c, B_c], [C_c, D_c]]
+    >>> At + Bt @ K @ Ct
+    array([[ 4.,  2.],
+           [ 3., -1.]])
+    """
+    A_i, B_i, C_i = (np.atleast_2d(np.asarray(v, dtype=float)) for v in (A_i, B_i, C_i))
+    n, m, q = A_i.shape[0], B_i.shape[1], C_i.shape[0]
+    ne = n + nc
+    At = np.zeros((ne, ne))
+    At[:n, :n] = A_i
+    Bt = np.zeros((ne, nc + m))
+    Bt[:n, nc:] = B_i
+    Bt[n:, :nc] = np.eye(nc)
+    Ct = np.zeros((nc + q, ne))
+    Ct[:nc, n:] = np.eye(nc)
+    Ct[nc:, :n] = C_i
+    return At, Bt, Ct
+
+
+def line_search_trace(Xk, Yk, dX, dY) -> tuple[float, float]:
+    """Exact line search of eq. (5.49) on block lists.
+
+    Minimises f(t) = tr((Y_k + t dY)(X_k + t dX)) = a + b t + c t^2 over t in [0, 1].
+
+    Returns
+    -------
+    (t, f(t)) : tuple of float
+    """
+    a = sum(float(np.sum(y * x)) for x, y in zip(Xk, Yk))
+    b = sum(float(np.sum(dy * x) + np.sum(y * dx)) for x, y, dx, dy in
+            zip(Xk, Yk, dX, dY))
+    c = sum(float(np.sum(dy * dx)) for dx, dy in zip(dX, dY))
+    f = lambda t: a + b * t + c * t * t
+    cands = [0.0, 1.0]
+    if c > 0:
+        cands.append(min(1.0, max(0.0, -b / (2.0 * c))))
+    t = min(cands, key=f)
+    return float(t), float(f(t))
+
+
+def full_closed_loop(plant: InterconnectedPlant, controller: DecentralizedController
+                     ) -> np.ndarray:
+    """Closed loop of the FULL plant (A = A_D + M) with a decentralized controller.
+
+    State [x; x_c] (all plant states, then all controller states)::
+
+        [[A + B D_c C, B C_c], [B_c C, A_c]].
+    """
+    full = controller.to_full()
+    A, B, C = plant.A, plant.B, plant.C
+    return np.block([[A + B @ full.D @ C, B @ full.C], [full.B @ C, full.A]])
+
+
+def _orders(orders, N: int) -> list[int]:
+    if np.isscalar(orders):
+        orders = [orders] * N
+    try:
+        out = [int(o) for o in orders]
+    except (TypeError, ValueError):
+        raise SynthesisInputError(f"orders: expected {N} integers >= 0, got {orders!r}",
+                                  field="orders", expected=f"({N},) ints",
+                                  got=orders) from None
+    if len(out) != N or min(out) < 0 or any(o != float(v) for o, v in zip(out, orders)):
+        raise SynthesisInputError(f"orders: expected {N} integers >= 0, got {orders!r}",
+                                  field="orders", expected=f"({N},) ints >= 0", got=orders)
+    return out
+
+
+# ----------------------------------------------------------------------------- data
+
+@dataclass
+class _Ext:
+    """Extended, scaled data (plant states scaled by T_i, controller states not)."""
+    N: int
+    nc: list
+    ne: list
+    n: list
+    m: list
+    q: list
+    A: list          # A~_i scaled
+    B: list          # B~_i scaled
+    C: list          # C~_i scaled
+    w: list          # diagonal of W~_i (the "I" of (5.35) in scaled coordinates)
+    t: list          # diagonal of T~_i (ones on controller states)
+    Hc: list         # per k: compressed, padded, scaled H~_k (h_k x sum ne)
+    NB: list         # per i: structured basis of null(B~_i')
+    NC: list         # per i: structured basis of null(C~_i)
+    esl: list        # slices of the extended state
+
+    @property
+    def hk(self):
+        return [h.shape[0] for h in self.Hc]
+
+    def Hblock(self, k, i):
+        return self.Hc[k][:, self.esl[i]]
+
+
+def _prepare(plant: InterconnectedPlant, nc: list, scaling, alpha: float = 0.0) -> _Ext:
+    N = plant.N
+    part = plant.partition
+    blocks = [plant.block(i) for i in range(N)]
+    if scaling is None or scaling is False:
+        ts = [np.ones(p[0]) for p in part]
+    elif isinstance(scaling, str) and scaling == "balance":
+        ts = dc.balance_scaling([b[0] for b in blocks])
+    else:
+        tv = np.asarray(scaling, dtype=float).ravel()
+        if tv.shape != (plant.n,) or np.any(tv <= 0) or not np.all(np.isfinite(tv)):
+            raise SynthesisInputError(
+                f"scaling: expected None, 'balance' or {plant.n} positive state scales, "
+                f"got shape {np.shape(scaling)}", field="scaling",
+                expected=f"({plant.n},) > 0", got=np.shape(scaling))
+        ts = [tv[s] for s in plant.state_slices]
+    A, B, C, w, t, esl, ne = [], [], [], [], [], [], []
+    k = 0
+    for i, ((Ai, Bi, Ci), nci) in enumerate(zip(blocks, nc)):
+        At, Bt, Ct = extended_subsystem(Ai, Bi, Ci, nci)
+        tt = np.concatenate([ts[i], np.ones(nci)])
+        # + alpha I on the whole extended state: (5.35) with + 2 alpha Q (Remark 5.1);
+        # the controller's A_ci is shifted back after Algorithm III
+        A.append((At * tt[None, :]) / tt[:, None] + alpha * np.eye(len(tt)))
+        B.append(Bt / tt[:, None])
+        C.append(Ct * tt[None, :])
+        w.append(1.0 / tt ** 2)
+        t.append(tt)
+        ne.append(part[i][0] + nci)
+        esl.append(slice(k, k + ne[-1]))
+        k += ne[-1]
+    Hc = []
+    for h in plant.H_list():
+        hc = dc.compress_rows(np.asarray(h))
+        He = np.zeros((hc.shape[0], k))
+        for i, s in enumerate(plant.state_slices):
+            He[:, esl[i].start:esl[i].start + part[i][0]] = hc[:, s] * ts[i][None, :]
+        Hc.append(He)
+    NB = [dc.structured_null_space(Bt.T) for Bt in B]
+    NC = [dc.structured_null_space(Ct) for Ct in C]
+    return _Ext(N, list(nc), ne, [p[0] for p in part], [p[1] for p in part],
+                [p[2] for p in part], A, B, C, w, t, Hc, NB, NC, esl)
+
+
+# ----------------------------------------------------------------------------- Algorithm II
+
+@dataclass
+class _CCL:
+    prob: Any
+    X: list
+    Y: list
+    gam: list
+    Xk: list
+    Yk: list
+    lmiB: Any
+    lmiC: Any
+    c: Any
+
+
+def _zeros(r, c):
+    return np.zeros((r, c))
+
+
+def _build_ccl(e: _Ext, *, gamma_weight: float, xi_min, margin: float) -> _CCL:
+    """LMI-B (5.45), LMI-C (5.40), coupling (5.47); objective of Algorithm II."""
+    import cvxpy as cp
+    N = e.N
+    hk = e.hk
+    X = [cp.Variable((e.ne[i], e.ne[i]), symmetric=True, name=f"X{i}") for i in range(N)]
+    Y = [cp.Variable((e.ne[i], e.ne[i]), symmetric=True, name=f"Y{i}") for i in range(N)]
+    Xk = [cp.Parameter((e.ne[i], e.ne[i]), symmetric=True, name=f"Xk{i}",
+                       value=np.eye(e.ne[i])) for i in range(N)]
+    Yk = [cp.Parameter((e.ne[i], e.ne[i]), symmetric=True, name=f"Yk{i}",
+                       value=np.eye(e.ne[i])) for i in range(N)]
+    gam = [cp.Variable(nonneg=True, name=f"gamma{k}") if hk[k] else None
+           for k in range(N)]
+    cons = []
+    for i in range(N):
+        I = np.eye(e.ne[i])
+        cons.append(cp.bmat([[Y[i], I], [I, X[i]]]) >> 0)
+        cons.append(Y[i] >> margin * I)
+    act = [k for k in range(N) if hk[k]]
+    # LMI-B: [[N_B'(A Y + Y A' + W) N_B, N_B' Y H'], [H Y N_B, -Gamma]]
+    rB = [e.NB[i].shape[1] for i in range(N)]
+    rows = []
+    for i in range(N):
+        row = []
+        for j in range(N):
+            if i == j and rB[i]:
+                NB = e.NB[i]
+                core = e.A[i] @ Y[i] + Y[i] @ e.A[i].T + np.diag(e.w[i])
+                row.append(NB.T @ core @ NB)
+            else:
+                row.append(_zeros(rB[i], rB[j]))
+        for k in act:
+            Hik = e.Hblock(k, i)
+            row.append(e.NB[i].T @ Y[i] @ Hik.T if np.any(Hik) and rB[i]
+                       else _zeros(rB[i], hk[k]))
+        rows.append(row)
+    for k in act:
+        row = []
+        for i in range(N):
+            Hik = e.Hblock(k, i)
+            row.append((e.NB[i].T @ Y[i] @ Hik.T).T if np.any(Hik) and rB[i]
+                       else _zeros(hk[k], rB[i]))
+        for l in act:
+            row.append(-gam[k] * np.eye(hk[k]) if l == k else _zeros(hk[k], hk[l]))
+        rows.append(row)
+    dimB = sum(rB) + sum(hk[k] for k in act)
+    lmiB = None
+    if dimB:
+        lmiB = cp.bmat(rows)
+        cons.append(lmiB << -margin * np.eye(dimB))
+    # LMI-C: [[N_C'(X A + A' X) N_C, N_C' H', N_C' X W^1/2], [H N_C, -Gamma, 0],
+    #         [W^1/2 X N_C, 0, -I]]
+    rC = [e.NC[i].shape[1] for i in range(N)]
+    rows = []
+    for i in range(N):
+        NC = e.NC[i]
+        row = []
+        for j in range(N):
+            if i == j and rC[i]:
+                row.append(NC.T @ (X[i] @ e.A[i] + e.A[i].T @ X[i]) @ NC)
+            else:
+                row.append(_zeros(rC[i], rC[j]))
+        for k in act:
+            row.append(NC.T @ e.Hblock(k, i).T)
+        for j in range(N):
+            row.append(NC.T @ X[i] @ np.diag(np.sqrt(e.w[i])) if i == j and rC[i]
+                       else _zeros(rC[i], e.ne[j]))
+        rows.append(row)
+    for k in act:
+        row = [e.Hblock(k, i) @ e.NC[i] for i in range(N)]
+        for l in act:
+            row.append(-gam[k] * np.eye(hk[k]) if l == k else _zeros(hk[k], hk[l]))
+        row += [_zeros(hk[k], e.ne[j]) for j in range(N)]
+        rows.append(row)
+    for j in range(N):
+        row = []
+        for i in range(N):
+            row.append((e.NC[i].T @ X[i] @ np.diag(np.sqrt(e.w[i]))).T
+                       if i == j and rC[i] else _zeros(e.ne[j], rC[i]))
+        row += [_zeros(e.ne[j], hk[k]) for k in act]
+        row += [-np.eye(e.ne[j]) if l == j else _zeros(e.ne[j], e.ne[l])
+                for l in range(N)]
+        rows.append(row)
+    dimC = sum(rC) + sum(hk[k] for k in act) + sum(e.ne)
+    lmiC = cp.bmat(rows)
+    cons.append(lmiC << -margin * np.eye(dimC))
+    if xi_min is not None:
+        for k in act:
+            cons.append(gam[k] <= (1.0 - 1e-7) / xi_min[k] ** 2)
+    obj = sum(cp.trace(Yk[i] @ X[i]) + cp.trace(Xk[i] @ Y[i]) for i in range(N))
+    c = cp.Parameter(nonneg=True, value=float(gamma_weight), name="c")
+    if act:
+        obj = obj + c * sum(hk[k] * gam[k] for k in act)
+    prob = cp.Problem(cp.Minimize(obj), cons)
+    return _CCL(prob, X, Y, gam, Xk, Yk, lmiB, lmiC, c)
+
+
+def _lmiC_numpy(e: _Ext, X: list, gam: list) -> float:
+    """Largest eigenvalue of LMI-C at given X blocks and gammas (numpy)."""
+    N = e.N
+    act = [k for k in range(N) if e.hk[k]]
+    NC = dc.block_diag(e.NC)
+    Ab = dc.block_diag(e.A)
+    Xb = dc.block_diag(X)
+    Hall = np.vstack([e.Hc[k] for k in act]) if act else np.zeros((0, sum(e.ne)))
+    g = np.concatenate([np.full(e.hk[k], gam[k]) for k in act]) if act else np.zeros(0)
+    Wh = np.diag(np.sqrt(np.concatenate(e.w)))
+    top = NC.T @ (Xb @ Ab + Ab.T @ Xb) @ NC
+    M = np.block([[top, NC.T @ Hall.T, NC.T @ Xb @ Wh],
+                  [Hall @ NC, -np.diag(g), np.zeros((len(g), Xb.shape[0]))],
+                  [Wh @ Xb @ NC, np.zeros((Xb.shape[0], len(g))), -np.eye(Xb.shape[0])]])
+    return dc.max_eig(M)
+
+
+# ----------------------------------------------------------------------------- Algorithm III
+
+@dataclass
+class _KStep:
+    prob: Any
+    K: list
+    gam: list
+    tau: Any
+    Q: list
+    wg: Any
+    wt: Any
+    cap: list
+
+
+def _build_kstep(e: _Ext, *, margin: float) -> _KStep:
+    """The BMI (5.35) as an LMI in block-diagonal K_D for Q fixed (a Parameter)."""
+    import cvxpy as cp
+    N = e.N
+    hk = e.hk
+    act = [k for k in range(N) if hk[k]]
+    Q = [cp.Parameter((e.ne[i], e.ne[i]), symmetric=True, name=f"Q{i}",
+                      value=np.eye(e.ne[i])) for i in range(N)]
+    K = [cp.Variable((e.nc[i] + e.m[i], e.nc[i] + e.q[i]), name=f"K{i}")
+         for i in range(N)]
+    gam = [cp.Variable(nonneg=True, name=f"g{k}") if hk[k] else None for k in range(N)]
+    cap = [cp.Parameter(nonneg=True, name=f"cap{k}", value=1e6) if hk[k] else None
+           for k in range(N)]
+    tau = cp.Variable(nonneg=True, name="tau")
+    wg = cp.Parameter(nonneg=True, value=1.0, name="wg")
+    wt = cp.Parameter(nonneg=True, value=1e-6, name="wt")
+    cons = []
+    rows = []
+    CQ = [e.C[i] @ Q[i] for i in range(N)]
+    for i in range(N):
+        row = []
+        for j in range(N):
+            if i == j:
+                BKCQ = e.B[i] @ K[i] @ CQ[i]
+                row.append(e.A[i] @ Q[i] + Q[i] @ e.A[i].T + BKCQ + BKCQ.T
+                           + np.diag(e.w[i]))
+            else:
+                row.append(_zeros(e.ne[i], e.ne[j]))
+        for k in act:
+            Hik = e.Hblock(k, i)
+            row.append(Q[i] @ Hik.T if np.any(Hik) else _zeros(e.ne[i], hk[k]))
+        rows.append(row)
+    for k in act:
+        row = []
+        for i in range(N):
+            Hik = e.Hblock(k, i)
+            row.append((Q[i] @ Hik.T).T if np.any(Hik) else _zeros(hk[k], e.ne[i]))
+        for l in act:
+            row.append(-gam[k] * np.eye(hk[k]) if l == k else _zeros(hk[k], hk[l]))
+        rows.append(row)
+    dim = sum(e.ne) + sum(hk[k] for k in act)
+    cons.append(cp.bmat(rows) << -margin * np.eye(dim))
+    for i in range(N):
+        r, c = K[i].shape
+        if r and c:
+            cons.append(cp.bmat([[tau * np.eye(r), K[i]], [K[i].T, np.eye(c)]]) >> 0)
+    for k in act:
+        cons.append(gam[k] <= cap[k])
+    gsum = sum(hk[k] * gam[k] for k in act) if act else 0
+    prob = cp.Problem(cp.Minimize(wg * gsum + wt * tau), cons)
+    return _KStep(prob, K, gam, tau, Q, wg, wt, cap)
+
+
+def _kstep_solve(ks: _KStep, e: _Ext, Qs: list, *, xi_min, name, opts, relax: float):
+    """Algorithm III at Q = Y*: least tr(Gamma), then least ||K_D|| with Gamma relaxed.
+
+    Returns (ok, K blocks, gammas, infos, message).
+    """
+    N = e.N
+    act = [k for k in range(N) if e.hk[k]]
+    for i in range(N):
+        ks.Q[i].value = dc.sym(Qs[i])
+    base_cap = [1e6 if xi_min is None else (1.0 - 1e-7) / xi_min[k] ** 2
+                for k in range(N)]
+    for k in act:
+        ks.cap[k].value = base_cap[k]
+    ks.wg.value, ks.wt.value = 1.0, 1e-6
+    info1 = dc.solve(ks.prob, name, opts)
+    infos = [info1]
+    if info1["status"] not in dc.OK_STATUSES:
+        return False, None, None, infos, (f"Algorithm III: the LMI in K_D at Q = Y* is "
+                                          f"infeasible (status {info1['status']})")
+    g1 = [None if ks.gam[k] is None else float(ks.gam[k].value) for k in range(N)]
+    K1 = [np.asarray(K.value, dtype=float) for K in ks.K]
+    # secondary aim: least-norm K_D with Gamma relaxed slightly
+    for k in act:
+        ks.cap[k].value = min(base_cap[k], g1[k] * (1.0 + relax) + 1e-9)
+    ks.wg.value, ks.wt.value = 0.0, 1.0
+    info2 = dc.solve(ks.prob, name, opts)
+    infos.append(info2)
+    if info2["status"] in dc.OK_STATUSES:
+        g = [None if ks.gam[k] is None else float(ks.gam[k].value) for k in range(N)]
+        Kb = [np.asarray(K.value, dtype=float) for K in ks.K]
+        return True, Kb, g, infos, "least-norm K_D (Gamma relaxed by %.0e)" % relax
+    return True, K1, g1, infos, "least-Gamma K_D (least-norm stage failed)"
+
+
+# ----------------------------------------------------------------------------- certificate
+
+def _controllers(plant, e: _Ext, Kb: list) -> DecentralizedController:
+    local = []
+    for i in range(e.N):
+        nc = e.nc[i]
+        Ki = Kb[i]
+        Ac, Bc = Ki[:nc, :nc], Ki[:nc, nc:]
+        Cc, Dc = Ki[nc:, :nc], Ki[nc:, nc:]
+        sy, su = plant.output_slices[i], plant.input_slices[i]
+        local.append(StateSpaceController(
+            A=Ac, B=Bc, C=Cc, D=Dc, name=plant.subsystem_names[i],
+            state_names=tuple(f"{plant.subsystem_names[i]}.xc{j}" for j in range(nc)),
+            input_names=plant.output_names[sy], output_names=plant.input_names[su]))
+    return DecentralizedController(tuple(local))
+
+
+def _tf_coeffs(ctrl: DecentralizedController) -> tuple:
+    out = []
+    for k in ctrl.local:
+        chans = []
+        if k.n_inputs and k.n_outputs:
+            tf = k.transfer_function()
+            for r in range(k.n_outputs):
+                for c in range(k.n_inputs):
+                    chans.append({"output": r, "input": c,
+                                  "num": np.asarray(tf.num[r][c], dtype=float),
+                                  "den": np.asarray(tf.den[r][c], dtype=float)})
+        out.append({"name": k.name, "channels": tuple(chans)})
+    return tuple(out)
+
+
+def _certify(plant, e: _Ext, Qs: list, Kb: list, gam: list, X: list | None,
+             Y: list | None, *, margin, xi_min, alpha=0.0):
+    N = e.N
+    reasons: list[str] = []
+    thr = 0.1 * margin
+    ctrl = _controllers(plant, e, Kb)
+    # original coordinates: Q = T~ Q_s T~'
+    Qo = [(Q * tt[:, None]) * tt[None, :] for Q, tt in zip(Qs, e.t)]
+    At, Bt, Ct = [], [], []
+    for i in range(N):
+        a, b, c = extended_subsystem(*plant.block(i), e.nc[i])
+        At.append(a)
+        Bt.append(b)
+        Ct.append(c)
+    Acl_D = dc.block_diag([a + b @ K @ c for a, b, c, K in zip(At, Bt, Ct, Kb)])
+    tall = np.concatenate(e.t)
+    Hc_orig = [h / tall[None, :] for h in e.Hc]
+    hk = e.hk
+    g = np.array([1.0 if hk[k] == 0 else gam[k] for k in range(N)])
+    Qb = dc.block_diag(Qo)
+    val = None
+    for bump in (0.0, 1e-9, 1e-7, 1e-5, 1e-3):
+        gb = g * (1.0 + bump)
+        val = -dc.max_eig(closed_loop_lmi(Acl_D, Qb, Hc_orig, gb, alpha=alpha))
+        if val >= thr:
+            g = gb
+            break
+    lmi = {"bmi_5_35 (-max eig)": val, "Q (min eig)": min(dc.min_eig(Q) for Q in Qo)}
+    if X is not None and Y is not None:
+        lmi["coupling [[Y,I],[I,X]] (min eig)"] = min(
+            dc.min_eig(np.block([[y, np.eye(len(y))], [np.eye(len(y)), x]]))
+            for x, y in zip(X, Y))
+        lmi["lmi_C at X (-max eig)"] = -_lmiC_numpy(e, X, [
+            1.0 if gg is None else gg for gg in gam])
+    xi = np.array([np.inf if hk[k] == 0 else 1.0 / np.sqrt(g[k]) for k in range(N)])
+    lmi_ok = val >= thr and lmi["Q (min eig)"] > 0
+    if not lmi_ok:
+        reasons.append(f"BMI (5.35) not satisfied at the returned point (max eig {-val:.3g})")
+    ms = dc.modal_summary(full_closed_loop(plant, ctrl))
+    rho = nominal_cover_ratio(plant)
+    covered = bool(lmi_ok and np.all(xi >= rho * (1 + 1e-9)))
+    stable = ms["spectral_abscissa"] < 0
+    by = "lyapunov" if covered and stable else ("eigenvalues" if stable else "none")
+    if not stable:
+        reasons.append(f"full-plant closed loop with the controllers is unstable "
+                       f"(spectral abscissa {ms['spectral_abscissa']:.4g})")
+    low = [i for i in range(N) if xi[i] < rho[i]]
+    if by == "lyapunov":
+        reasons.append("note: xi_i >= 1 for every subsystem: the BMI proves stability of "
+                       "the nominal full plant")
+    elif by == "eigenvalues":
+        reasons.append(f"note: xi_i < 1 for subsystems {low}: nominal stability rests on "
+                       "the eigenvalue check only")
+    if xi_min is not None:
+        bad = [i for i in range(N) if xi[i] < xi_min[i] * (1 - 1e-6)]
+        if bad:
+            reasons.append(f"xi_i below xi_min for subsystems {bad}")
+    if alpha and covered and ms["spectral_abscissa"] > -alpha * (1 - 1e-6):
+        reasons.append(f"alpha-degree of stability claimed but spectral abscissa "
+                       f"{ms['spectral_abscissa']:.4g} > -alpha")
+    unstable = tuple(i for i, k in enumerate(ctrl.local) if not k.is_stable)
+    if unstable:
+        reasons.append(f"note: local controllers {list(unstable)} are open-loop unstable "
+                       "(their A_ci has eigenvalues with Re >= 0)")
+    fails = [r for r in reasons if not r.startswith("note:")]
+    details = {"eigenvalues": ms["eigenvalues"],
+               "min_damping_oscillatory": ms["min_damping_oscillatory"],
+               "nominal_cover_ratio": tuple(float(v) for v in rho),
+               "nominal_certified_by": by,
+               "cond_Q_i": tuple(float(np.linalg.cond(Q)) for Q in Qo),
+               "gamma_certified": tuple(float(v) for v in g),
+               "controller_poles": tuple(k.poles for k in ctrl.local),
+               "unstable_controllers": unstable,
+               "gain_norms_K_i": tuple(float(np.linalg.norm(K, 2)) if K.size else 0.0
+                                       for K in Kb)}
+    if X is not None and Y is not None:
+        details["trace_XY_minus_n"] = float(sum(np.sum(x * y) for x, y in zip(X, Y))
+                                            - sum(e.ne))
+    cert = Certificate(certified=not fails, reasons=tuple(reasons),
+                       spectral_abscissa=ms["spectral_abscissa"],
+                       min_damping=ms["min_damping"], xi=tuple(xi), lmi_min_eigs=lmi,
+                       margin=thr, details=details)
+    return cert, ctrl, Qo, xi, by, unstable
+
+
+# ----------------------------------------------------------------------------- main
+
+def dynamic_output_feedback(plant: InterconnectedPlant, orders, *,
+                            gamma_weight: float = 0.1, alpha: float = 0.0,
+                            max_iter: int = 50, tol: float = 1e-6,
+                            time_limit_s: float | None = None, margin: float = 1e-6,
+                            solver=None, progress: Callable[[dict], Any] | None = None,
+                            raise_on_failure: bool = True, xi_min=None,
+                            scaling="balance", relax: float = 1e-2,
+                            solver_opts: dict | None = None) -> DynamicOFResult:
+    """Robust decentralized dynamic output feedback (Algorithms II + III, Section 5.3).
+
+    Parameters
+    ----------
+    plant : InterconnectedPlant
+        The interconnected plant (eqs. 5.1-5.2).
+    orders : int or sequence of int
+        Controller order n_ci per subsystem (0 gives a static gain D_ci).
+    gamma_weight : float
+        Weight c of tr(Gamma) in the Algorithm II objective
+        tr(Y_k X + X_k Y) + c tr(Gamma) (eq. 5.48); larger values favour larger xi_i.
+        When an iteration reduces tr(X_k Y_k) - n~ by less than 1 % (the c tr(Gamma) term
+        absorbing the decrease, so that (5.49) gives t ~ 0), c is divided by 10
+        (eventually 0) for the next iterations,
+        so that tr(X_k Y_k) keeps decreasing; each log entry records the c used.
+    alpha : float
+        alpha-degree of stability (Remark 5.1): (5.35) with + 2 alpha Q, implemented as
+        the shift A~_i -> A~_i + alpha I of the extended subsystems (controller states
+        included) and undone on A_ci; with xi_i >= 1 the full closed loop then has all
+        eigenvalues with Re < -alpha.
+    max_iter : int
+        Limit on the outer iterations of Algorithm II.
+    tol : float
+        Stop when tr(X_k Y_k) - n~ < tol (n~ = sum n~_i).
+    time_limit_s : float, optional
+        Wall-time limit for Algorithm II (checked between iterations).
+    margin : float
+        Strictness margin ("< 0" as "<= -margin I"); the certificate needs margin / 10.
+    solver : str or dict, optional
+        cvxpy solver (default Clarabel, tolerances 1e-8).
+    progress : callable, optional
+        Called with each iteration's log entry (a dict, Table 5.3 columns).
+    raise_on_failure : bool
+        Raise :class:`~pssynth.errors.InfeasibleError` on failure (``binding`` says
+        which stage failed), else return a result with ``success=False``.
+    xi_min : float or sequence of float, optional
+        Least interconnection bounds: gamma_i <= 1 / xi_min_i^2 in LMI-B, LMI-C and in
+        Algorithm III. ``xi_min=1`` insists on a Lyapunov proof of the nominal loop.
+    scaling : None, "balance" or (n,) array
+        Diagonal scaling of the plant states (exact transformation of every LMI, as in
+        :func:`~pssynth.synthesis.static_of.static_output_feedback`).
+    relax : float
+        Relative relaxation of Gamma* in Algorithm III's least-norm stage.
+    solver_opts : dict, optional
+        Extra solver options.
+
+    Returns
+    -------
+    DynamicOFResult
+        Frozen. ``controller`` (DecentralizedController of StateSpaceController
+        (A_ci, B_ci, C_ci, D_ci)), ``transfer_functions()``, ``tf_coefficients``,
+        ``xi``, ``nominal_certified_by``, ``stop_reason``, ``unstable_controllers``,
+        ``iterations`` (Table 5.3: iteration, inner solver iterations, tr(Y_k X_k),
+        objective, time), ``certificate`` (full-plant eigenvalues with the controllers,
+        xi_i, BMI eigenvalue at the returned point), ``timings`` (compile_s, solve_s,
+        total_s), ``variables`` (X_i, Y_i, Q_i, K_i).
+
+    Raises
+    ------
+    InfeasibleError
+        ``binding="lmi_B_C"`` if LMI-B/LMI-C/coupling are infeasible (no controller
+        of any order for this robust condition: lower xi_min or gamma_weight does not
+        help), ``"coupling"`` if tr(XY) did not reach n~ closely enough for Algorithm III
+        (more iterations or a different order), ``"certificate"`` if the numpy check
+        failed.
+
+    Notes
+    -----
+    Elimination (Theorem 5.3) gives LMI-B and LMI-C for an unstructured K; with
+    block-diagonal X, Y, N_B, N_C the LMIs keep the subsystem structure, but Algorithm
+    III can still fail for a block-diagonal K_D at the Q* found. In that case the
+    iteration continues (up to the limits) and the failure is reported. The iteration
+    also stops early as soon as X = Y_k^-1 satisfies LMI-C (the coupling is then exact
+    enough) and Algorithm III produces a certified controller.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pssynth.synthesis.plant import InterconnectedPlant
+    >>> p = InterconnectedPlant(A=[[1.0, 0.1], [0.1, 1.0]], B=np.eye(2), C=np.eye(2),
+    ...                         partition=((1, 1, 1), (1, 1, 1)))
+    >>> r = dynamic_output_feedback(p, orders=[1, 0])
+    >>> bool(r.success), r.orders
+    (True, (1, 0))
+    """
+    t_start = time.perf_counter()
+    if not isinstance(plant, InterconnectedPlant):
+        raise SynthesisInputError(
+            f"plant: expected an InterconnectedPlant, got {type(plant).__name__}",
+            field="plant", expected="InterconnectedPlant", got=type(plant).__name__)
+    N = plant.N
+    nc = _orders(orders, N)
+    for name_, v, lo in (("gamma_weight", gamma_weight, 0.0), ("alpha", alpha, 0.0),
+                         ("tol", tol, 0.0), ("margin", margin, 0.0), ("relax", relax, 0.0)):
+        if not np.isfinite(v) or v < lo or (name_ in ("margin",) and v <= 0):
+            raise SynthesisInputError(f"{name_}: expected a finite value >= {lo}, got {v}",
+                                      field=name_, expected=f">= {lo}", got=v)
+    if int(max_iter) < 0:
+        raise SynthesisInputError(f"max_iter: expected >= 0, got {max_iter}",
+                                  field="max_iter", expected=">= 0", got=max_iter)
+    xi_v = None
+    if xi_min is not None:
+        xi_v = np.atleast_1d(np.asarray(xi_min, dtype=float))
+        xi_v = np.full(N, float(xi_v[0])) if xi_v.size == 1 else xi_v
+        if xi_v.shape != (N,) or np.any(xi_v <= 0):
+            raise SynthesisInputError(f"xi_min: expected a positive scalar or {N} values, "
+                                      f"got {xi_min!r}", field="xi_min",
+                                      expected=f"({N},)", got=xi_min)
+    name, opts = dc.resolve_solver(solver, solver_opts)
+    e = _prepare(plant, nc, scaling, alpha)
+    ntil = sum(e.ne)
+    settings = {"orders": tuple(nc), "gamma_weight": gamma_weight, "alpha": alpha,
+                "max_iter": int(max_iter), "tol": tol, "time_limit_s": time_limit_s,
+                "margin": margin, "xi_min": None if xi_v is None else tuple(xi_v),
+                "scaling": scaling if isinstance(scaling, (str, type(None))) else "given",
+                "relax": relax, "solver": name, "solver_opts": opts}
+    t0 = time.perf_counter()
+    ccl = _build_ccl(e, gamma_weight=gamma_weight, xi_min=xi_v, margin=margin)
+    ks = _build_kstep(e, margin=margin)
+    build_s = time.perf_counter() - t0
+    log: list[dict] = []
+    timings = {"build_s": build_s, "compile_s": 0.0, "solve_s": 0.0}
+
+    def record(entry):
+        log.append(entry)
+        if progress is not None:
+            progress(dict(entry))
+
+    # step 0: a feasible point (objective tr(X) + tr(Y) + c tr(Gamma))
+    t0 = time.perf_counter()
+    info = dc.solve(ccl.prob, name, opts)
+    timings["compile_s"] += info["compile_s"]
+    timings["solve_s"] += info["solve_s"]
+    vals = lambda vs: [dc.sym(np.asarray(v.value, dtype=float)) for v in vs]
+    gvals = lambda gs: [None if g is None else float(g.value) for g in gs]
+    if info["status"] not in dc.OK_STATUSES:
+        record({"iteration": 0, "inner_iterations": info["iterations"], "trace_XY": None,
+                "objective": None, "t": None, "time_s": time.perf_counter() - t0,
+                "status": info["status"]})
+        return _fail(raise_on_failure, "lmi_B_C", info["status"],
+                     f"LMI-B/LMI-C with the coupling [[Y, I], [I, X]] >= 0 are "
+                     f"infeasible (status {info['status']}): no decentralized controller "
+                     f"satisfies the robust condition (5.35)"
+                     + (" with this xi_min; lower xi_min" if xi_v is not None else
+                        "; check stabilisability/detectability of each subsystem"),
+                     log, timings, t_start, settings, nc, name, opts)
+    Xk, Yk, gk = vals(ccl.X), vals(ccl.Y), gvals(ccl.gam)
+    trk = sum(float(np.sum(x * y)) for x, y in zip(Xk, Yk))
+    record({"iteration": 0, "inner_iterations": info["iterations"], "trace_XY": trk,
+            "objective": float(ccl.prob.value), "t": None,
+            "time_s": time.perf_counter() - t0, "status": info["status"]})
+    stop = ""
+    best = None          # (cert, ctrl, ...) of a certified design
+    last_fail = ""
+    kinfo_all: list = []
+    stall = 0
+    k = 0
+
+    def try_k(Y_, X_, g_, at):
+        nonlocal last_fail
+        ok, Kb, gam, infos, msg = _kstep_solve(ks, e, Y_, xi_min=xi_v, name=name,
+                                               opts=opts, relax=relax)
+        if ok and alpha:
+            Kb = [np.array(Kq) for Kq in Kb]
+            for i_, Kq in enumerate(Kb):
+                Kq[:e.nc[i_], :e.nc[i_]] -= alpha * np.eye(e.nc[i_])
+        for inf in infos:
+            timings["compile_s"] += inf["compile_s"]
+            timings["solve_s"] += inf["solve_s"]
+        kinfo_all.append({"at_iteration": at, "stage": "Algorithm III", "message": msg,
+                          "statuses": [i_["status"] for i_ in infos],
+                          "inner_iterations": [i_["iterations"] for i_ in infos],
+                          "wall_s": sum(i_["wall_s"] for i_ in infos)})
+        if not ok:
+            last_fail = msg
+            return None
+        cert = _certify(plant, e, Y_, Kb, gam, X_, Y_, margin=margin, xi_min=xi_v,
+                        alpha=alpha)
+        if not cert[0].certified:
+            last_fail = "Algorithm III K_D failed the numpy certificate: " + \
+                cert[0].summary()
+            return None
+        return (cert, Kb, gam, msg, at)
+
+    while True:
+        gap = trk - ntil
+        if gap < tol:
+            best = try_k(Yk, Xk, gk, k)
+            stop = f"converged: tr(XY) - n~ = {gap:.3g} < tol = {tol:g}"
+            break
+        # cheap numpy test: does X = Y_k^-1 satisfy LMI-C? then K exists (unstructured)
+        Xinv = [np.linalg.inv(y) for y in Yk]
+        if _lmiC_numpy(e, Xinv, [1.0 if g is None else g for g in gk]) < -0.1 * margin:
+            best = try_k(Yk, Xk, gk, k)
+            if best is not None:
+                stop = (f"controller found at iteration {k}: X = Y_k^-1 satisfies LMI-C "
+                        f"(tr(XY) - n~ = {gap:.3g})")
+                break
+        if k >= int(max_iter):
+            stop = f"iteration limit max_iter = {max_iter} reached (tr(XY) - n~ = {gap:.3g})"
+            break
+        if time_limit_s is not None and time.perf_counter() - t_start > time_limit_s:
+            stop = f"time limit {time_limit_s:g} s reached (tr(XY) - n~ = {gap:.3g})"
+            break
+        k += 1
+        t0 = time.perf_counter()
+        for i in range(N):
+            ccl.Xk[i].value = Xk[i]
+            ccl.Yk[i].value = Yk[i]
+        info = dc.solve(ccl.prob, name, opts)
+        timings["compile_s"] += info["compile_s"]
+        timings["solve_s"] += info["solve_s"]
+        if info["status"] not in dc.OK_STATUSES:
+            record({"iteration": k, "inner_iterations": info["iterations"],
+                    "trace_XY": trk, "objective": None, "t": None,
+                    "time_s": time.perf_counter() - t0, "status": info["status"]})
+            stop = f"solver failed at iteration {k} (status {info['status']})"
+            break
+        Xs, Ys, gs = vals(ccl.X), vals(ccl.Y), gvals(ccl.gam)
+        dX = [a - b for a, b in zip(Xs, Xk)]
+        dY = [a - b for a, b in zip(Ys, Yk)]
+        t, fnew = line_search_trace(Xk, Yk, dX, dY)
+        c_used = float(ccl.c.value)
+        gap_prev = trk - ntil
+        slow = (trk - fnew) < 0.01 * max(gap_prev, 0.0)
+        if slow and c_used > 0:
+            # the c tr(Gamma) term took (almost) the whole decrease of the linearised
+            # objective, so (5.49) gives t ~ 0 and the next subproblem is nearly the
+            # same: weaken c so that tr(XY) can decrease
+            ccl.c.value = c_used * 0.1 if c_used > 1e-6 * max(gamma_weight, 1e-300) else 0.0
+        Xk = [a + t * d for a, d in zip(Xk, dX)]
+        Yk = [a + t * d for a, d in zip(Yk, dY)]
+        gk = [None if a is None else a + t * (b - a) for a, b in zip(gk, gs)]
+        prev = trk
+        trk = sum(float(np.sum(x * y)) for x, y in zip(Xk, Yk))
+        record({"iteration": k, "inner_iterations": info["iterations"],
+                "trace_XY": trk, "objective": float(ccl.prob.value), "t": t,
+                "sum_gamma": float(sum(g for g in gk if g is not None)),
+                "gamma_weight": c_used,
+                "time_s": time.perf_counter() - t0, "status": info["status"]})
+        tiny = prev - trk < max(1e-9 * ntil, 1e-3 * tol)
+        stall = stall + 1 if tiny and float(ccl.c.value) == 0.0 else 0
+        if stall >= 3:
+            stop = f"no progress: tr(XY) decreased by < {max(1e-9 * ntil, 1e-3 * tol):.1g} " \
+                   f"in 3 iterations (tr(XY) - n~ = {trk - ntil:.3g})"
+            break
+    if best is None and not stop.startswith("converged"):
+        # last attempt at the final point
+        best = try_k(Yk, Xk, gk, k)
+    total = time.perf_counter() - t_start
+    timings["total_s"] = total
+    solver_info = {"name": name, "version": dc.solver_version(name),
+                   "status": log[-1]["status"] if log else "", "tolerances": opts,
+                   "algorithm_III": tuple(kinfo_all)}
+    if best is None:
+        reason = last_fail or "Algorithm III was not reached"
+        binding = "certificate" if "certificate" in reason else "coupling"
+        return _fail(raise_on_failure, binding, solver_info["status"],
+                     f"no certified decentralized controller of orders {nc}: {reason}; "
+                     f"Algorithm II stopped: {stop}. Try more iterations (max_iter), a "
+                     f"larger controller order, a smaller gamma_weight or dropping xi_min",
+                     log, timings, t_start, settings, nc, name, opts,
+                     variables={"X_i": tuple(Xk), "Y_i": tuple(Yk)}, stop=stop,
+                     solver_info=solver_info)
+    (cert, ctrl, Qo, xi, by, unstable), Kb, gam, kmsg, at = best
+    msg = (f"certified: orders {tuple(nc)}, xi = [{', '.join(f'{v:.4g}' for v in xi)}], "
+           f"spectral abscissa {cert.spectral_abscissa:.4g}; nominal stability by "
+           f"{'the BMI (xi_i >= 1)' if by == 'lyapunov' else 'eigenvalues only'}; "
+           f"{len(log) - 1} iterations ({stop}); {kmsg}"
+           + (f"; unstable local controllers {list(unstable)}" if unstable else ""))
+    return DynamicOFResult(
+        algorithm=ALGORITHM, controller=ctrl,
+        gamma=float(sum(g for g in gam if g is not None)),
+        bounds={"xi": tuple(xi), "gamma_i": cert.details["gamma_certified"]},
+        solver=solver_info, iterations=tuple(log), timings=timings, certificate=cert,
+        settings=settings, versions=package_versions(),
+        variables={"X_i": tuple(Xk), "Y_i": tuple(Yk), "Q_i": tuple(Qo),
+                   "K_i": tuple(Kb), "algorithm_III_at_iteration": at},
+        success=bool(cert.certified), message=msg, orders=tuple(nc), xi=tuple(xi),
+        nominal_certified_by=by, stop_reason=stop, unstable_controllers=unstable,
+        tf_coefficients=_tf_coeffs(ctrl))
+
+
+def _fail(raise_on_failure, binding, status, message, log, timings, t_start, settings,
+          nc, name, opts, variables=None, stop="", solver_info=None):
+    timings = dict(timings)
+    timings["total_s"] = time.perf_counter() - t_start
+    if raise_on_failure:
+        raise InfeasibleError(message, status=status, binding=binding, partial=tuple(log))
+    return DynamicOFResult(
+        algorithm=ALGORITHM, controller=None, solver=solver_info or
+        {"name": name, "version": dc.solver_version(name), "status": status,
+         "tolerances": opts}, iterations=tuple(log), timings=timings, certificate=None,
+        settings=settings, versions=package_versions(), variables=variables or {},
+        success=False, message=f"failed ({binding}): {message}", orders=tuple(nc),
+        stop_reason=stop or message)
