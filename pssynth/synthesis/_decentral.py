@@ -200,15 +200,37 @@ def solver_version(name: str) -> str:
     return "unknown"
 
 
-def solve(prob, name: str, opts: dict) -> dict:
+def solve(prob, name: str, opts: dict, *, retry: bool = True) -> dict:
     """Solve a cvxpy problem, never raising on solver failure.
+
+    If Clarabel stops with a numerical error, the solve is repeated once without its
+    Ruiz equilibration (measured: on badly scaled decentralized LMIs Clarabel's
+    equilibration, bounded to [1e-4, 1e4], makes the first KKT factorisation fail while
+    the unequilibrated problem solves to "optimal"). The retry is recorded.
 
     Returns
     -------
     dict
         ``status`` (str), ``compile_s``, ``solve_s``, ``wall_s``, ``iterations`` (inner
-        solver iterations or None), ``error`` (message if the solver raised).
+        solver iterations or None), ``error`` (message if the solver raised),
+        ``retried`` (the options changed for the retry, or None).
     """
+    out = _solve_once(prob, name, opts)
+    out["retried"] = None
+    if retry and out["status"] == "solver_error" and name == "CLARABEL" and \
+            opts.get("equilibrate_enable", True):
+        o2 = dict(opts, equilibrate_enable=False)
+        second = _solve_once(prob, name, o2)
+        second["compile_s"] += out["compile_s"]
+        second["solve_s"] += out["solve_s"]
+        second["wall_s"] += out["wall_s"]
+        second["retried"] = {"equilibrate_enable": False}
+        second["first_error"] = out["error"]
+        out = second
+    return out
+
+
+def _solve_once(prob, name: str, opts: dict) -> dict:
     import cvxpy as cp
     t0 = time.perf_counter()
     err = ""
@@ -225,6 +247,7 @@ def solve(prob, name: str, opts: dict) -> dict:
     stats = getattr(prob, "solver_stats", None)
     st = getattr(stats, "solve_time", None) if stats is not None else None
     iters = getattr(stats, "num_iters", None) if stats is not None else None
-    solve_s = float(st) if st is not None else max(wall - comp, 0.0)
+    solve_s = float(st) if st is not None and status != "solver_error" else \
+        max(wall - comp, 0.0)
     return {"status": status, "compile_s": comp, "solve_s": solve_s, "wall_s": wall,
             "iterations": None if iters is None else int(iters), "error": err}

@@ -622,7 +622,7 @@ def dynamic_output_feedback(plant: InterconnectedPlant, orders, *,
                             time_limit_s: float | None = None, margin: float = 1e-6,
                             solver=None, progress: Callable[[dict], Any] | None = None,
                             raise_on_failure: bool = True, xi_min=None,
-                            scaling="balance", relax: float = 1e-2,
+                            scaling=None, relax: float = 1e-2,
                             solver_opts: dict | None = None) -> DynamicOFResult:
     """Robust decentralized dynamic output feedback (Algorithms II + III, Section 5.3).
 

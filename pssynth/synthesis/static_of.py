@@ -335,9 +335,9 @@ def _build(d: _Data, *, mode: str, alpha: float, xi_min, gain_bounds, margin: fl
             cons.append(Qv >> margin * np.eye(nn[i]))
             continue
         Qo = cp.Variable((nn[i], nn[i]), symmetric=True, name=f"QO{i}")
-        cons.append(Qo >> margin * np.eye(nn[i]))
         if qq[i]:
             cons.append(Qo @ d.C[i].T == d.U[i])
+        cons.append(Qo >> margin * np.eye(nn[i]))
         kind = d.qc_kind[i]
         if kind == "full":
             Qc = cp.Variable((qq[i], qq[i]), symmetric=True, name=f"QC{i}")
@@ -482,7 +482,8 @@ def _loginfo(info, b) -> dict:
     return {"status": info["status"], "inner_iterations": info["iterations"],
             "objective": None if val is None or not np.isfinite(val) else float(val),
             "compile_s": info["compile_s"], "solve_s": info["solve_s"],
-            "wall_s": info["wall_s"], "error": info["error"]}
+            "wall_s": info["wall_s"], "error": info["error"],
+            "retried": info.get("retried")}
 
 
 # ----------------------------------------------------------------------------- certificate
@@ -591,7 +592,7 @@ def _certify(plant, Qorig, F, gam, *, alpha, xi_min, gain_bounds, margin, patter
 def static_output_feedback(plant: InterconnectedPlant, *, U=None, xi_min=None,
                            gain_bounds=None, alpha: float = 0.0, pattern=None,
                            margin: float = 1e-6, solver=None, raise_on_failure: bool = True,
-                           scaling="balance", solver_opts: dict | None = None,
+                           scaling=None, solver_opts: dict | None = None,
                            ) -> StaticOFResult:
     """Robust decentralized static output feedback (Algorithm I, Section 5.2).
 
@@ -638,9 +639,12 @@ def static_output_feedback(plant: InterconnectedPlant, *, U=None, xi_min=None,
         family) on failure; otherwise return a result with ``success=False``.
     scaling : None, "balance" or (n,) array
         Diagonal state scaling x = T x_s, block diagonal so the structure is kept
-        (default: LAPACK balancing of each A_i). The LMI is transformed exactly
+        ("balance": LAPACK balancing of each A_i; default None). The LMI is transformed exactly
         (I becomes T^-1 T^-', H_i becomes H_i T, gain bounds are imposed in the original
         coordinates), so the results do not depend on it except through conditioning.
+        Because the transformation is exact, the "I" of (5.19) becomes T^-1 T^-' and
+        the problem's own conditioning is unchanged; on the benchmark plants balancing
+        did not help the solver (one more numerical failure in 5), hence the default.
     solver_opts : dict, optional
         Extra solver options.
 
@@ -659,7 +663,8 @@ def static_output_feedback(plant: InterconnectedPlant, *, U=None, xi_min=None,
     InfeasibleError
         If the LMI is infeasible or the certificate fails; ``binding`` names the family
         whose removal restores feasibility ("gain_bounds", "xi_min", "alpha", a
-        combination, "structure" or "certificate").
+        combination, "structure" (infeasible even with all of them dropped),
+        "numerical" (the solver failed, infeasibility not proven) or "certificate").
     SynthesisInputError
         On bad arguments.
 
@@ -814,7 +819,9 @@ def _diagnose(attempt: Callable, info: dict, xi_v, gb, alpha) -> tuple[str, str]
         fams.append("xi_min")
     if alpha:
         fams.append("alpha")
-    base = f"the LMI (5.19)-(5.20) is infeasible (solver status {info['status']})"
+    base = (f"the LMI (5.19)-(5.20) is infeasible (solver status {info['status']})"
+            if info["status"] != "solver_error" else
+            "the LMI (5.19)-(5.20) could not be solved (solver status solver_error)")
     hints = {"gain_bounds": "raise kappa_L / kappa_Q or drop gain_bounds",
              "xi_min": "lower xi_min (a smaller guaranteed interconnection bound)",
              "alpha": "lower alpha (a smaller degree of stability)"}
@@ -823,15 +830,23 @@ def _diagnose(attempt: Callable, info: dict, xi_v, gb, alpha) -> tuple[str, str]
         return (None if "xi_min" in drop else xi_v, None if "gain_bounds" in drop else gb,
                 0.0 if "alpha" in drop else alpha)
 
+    numerical = info["status"] == "solver_error"
     for f in fams:
         _, inf2 = attempt(*args({f}), f"diagnose: without {f}")
         if inf2["status"] in dc.OK_STATUSES:
             return f, f"{base}; it becomes feasible without {f}: {hints[f]}"
+        numerical = numerical or inf2["status"] == "solver_error"
     if len(fams) > 1:
         _, inf2 = attempt(*args(set(fams)), "diagnose: without " + ", ".join(fams))
         if inf2["status"] in dc.OK_STATUSES:
             return ("+".join(fams), f"{base}; no single family is binding but it becomes "
                     f"feasible without all of {fams}: " + "; ".join(hints[f] for f in fams))
+        numerical = numerical or inf2["status"] == "solver_error"
+    if numerical:
+        return ("numerical", f"{base}: the solver failed numerically (also without "
+                "equilibration and with the families relaxed), so infeasibility is NOT "
+                "proven; try scaling=None/'balance', another solver (solver='SCS'), or "
+                "rescale the model")
     return ("structure", f"{base}, and it stays infeasible without gain bounds, xi_min "
             "and alpha: the decentralized static output structure (with this U) admits no "
             "common block-diagonal Lyapunov certificate; try U='state_feedback' or another "

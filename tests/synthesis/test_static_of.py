@@ -186,7 +186,7 @@ def test_state_scaling_is_exact_on_badly_scaled_plant():
 def test_state_feedback_choice_of_U():
     rng = np.random.default_rng(2)
     known = random_stabilisable_plant(rng, [(3, 1, 1), (2, 1, 1)], coupling=0.5)
-    r = static_output_feedback(known.plant, U="state_feedback")
+    r = static_output_feedback(known.plant, U="state_feedback", scaling="balance")
     check_design(known.plant, r, rng)
 
 
