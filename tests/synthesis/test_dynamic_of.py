@@ -90,14 +90,14 @@ def assert_trace_monotone(r):
     return tr
 
 
-def run_instances(seeds, sizes_fn, orders_fn, **kw):
+def run_instances(seeds, sizes_fn, orders_fn, *, coupling=0.8, time_scales=5.0, **kw):
     stats = []
     for seed in seeds:
         rng = np.random.default_rng(seed)
         sizes = sizes_fn(rng)
         orders = orders_fn(rng, sizes)
-        known = random_stabilisable_plant(rng, sizes, orders=orders, coupling=0.8,
-                                          time_scales=5.0)
+        known = random_stabilisable_plant(rng, sizes, orders=orders, coupling=coupling,
+                                          time_scales=time_scales)
         # the witness really stabilises the full plant
         assert np.max(np.linalg.eigvals(full_closed_loop(known.plant,
                                                          known.controller)).real) < 0
@@ -280,6 +280,26 @@ def study_sizes(rng):
 @pytest.mark.slow
 def test_success_rate_30_instances():
     stats = run_instances(range(100, 130), study_sizes, mixed_orders)
-    print_stats(stats, "Algorithms II-III, 30 random instances")
+    print_stats(stats, "Algorithms II-III, 30 random instances (time_scales 5, coupling 0.8)")
     rate = sum(s["success"] for s in stats) / len(stats)
     assert rate >= 0.7
+
+
+@pytest.mark.slow
+def test_success_rate_30_hard_instances():
+    """Badly scaled (factors up to 20) and strongly coupled: CCL iterations needed."""
+    stats = run_instances(range(200, 230), study_sizes, mixed_orders, coupling=0.9,
+                          time_scales=20.0)
+    print_stats(stats, "Algorithms II-III, 30 hard instances (time_scales 20, coupling 0.9)")
+    rate = sum(s["success"] for s in stats) / len(stats)
+    assert rate >= 0.5
+
+
+@pytest.mark.slow
+def test_success_rate_30_instances_xi_min_one():
+    """Unscaled plants whose witness satisfies the BMI with xi_i >= 1: insist on it."""
+    stats = run_instances(range(300, 330), study_sizes, mixed_orders, coupling=0.8,
+                          time_scales=1.0, xi_min=1.0)
+    print_stats(stats, "Algorithms II-III, 30 instances with xi_min = 1")
+    rate = sum(s["success"] for s in stats) / len(stats)
+    assert rate >= 0.5
