@@ -1,0 +1,284 @@
+"""A dense barrier method for LMIs with few variables and large matrices (private).
+
+The controller-parameter steps of Algorithms V and VI (and of the structure-keeping
+refinement) have the Lyapunov matrix fixed: their variables are tens of controller
+entries, but their matrices are as large as the closed loop (about 116 x 116 for the
+four-machine PSS plant). A primal-dual solver working on the full cone (Clarabel through
+cvxpy) factors a dense block of size s(s+1)/2 per iteration, O(s^6): measured here at
+about 1 s per interior-point iteration for s = 72 and 9 s for s = 116 (single thread).
+A barrier method in the few variables only needs, per Newton step, one Cholesky factor
+of each s x s block and the Gram matrices of the low-rank terms, O(s^3 + s^2 m + s m^2).
+
+Every matrix that the controller entries contribute to an LMI of the form
+``Phi0 + sym(U' K V)`` is rank two, ``u v' + v u'``; the code stores such terms as the
+vector pair (u, v) and never forms them.
+
+Problem solved::
+
+    minimise    c' x + 1/2 x' diag(r) x
+    subject to  G_b(x) = G_b0 + sum_i x_i F_bi  > 0      (every block b)
+                lower < x < upper,   A_eq x = b_eq
+
+from a strictly feasible start ``x0`` (the callers always have one: the previous point
+with a relaxation variable). The result is re-checked in numpy by the caller; nothing
+here is a certificate.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import scipy.linalg as sla
+
+__all__ = ["LMIBlock", "BarrierResult", "solve_barrier", "min_eig"]
+
+
+def min_eig(G: np.ndarray) -> float:
+    """Least eigenvalue of the symmetric part of ``G``."""
+    if G.size == 0:
+        return float("inf")
+    return float(np.linalg.eigvalsh(0.5 * (G + G.T))[0])
+
+
+@dataclass
+class LMIBlock:
+    """One constraint ``G0 + sum_i x_i F_i > 0``; terms are added with the methods.
+
+    Parameters
+    ----------
+    G0 : (s, s) array
+        Constant part (symmetrised on use).
+    name : str
+        Name for logs and certificates.
+    """
+
+    G0: np.ndarray
+    name: str = "lmi"
+    r2_idx: list = field(default_factory=list)
+    r2_u: list = field(default_factory=list)
+    r2_v: list = field(default_factory=list)
+    dn_idx: list = field(default_factory=list)
+    dn_mat: list = field(default_factory=list)
+
+    def __post_init__(self):
+        self.G0 = 0.5 * (np.asarray(self.G0, float) + np.asarray(self.G0, float).T)
+
+    @property
+    def size(self) -> int:
+        return self.G0.shape[0]
+
+    def add_rank2(self, index: int, u: np.ndarray, v: np.ndarray) -> None:
+        """Add ``x[index] * (u v' + v u')``."""
+        self.r2_idx.append(int(index))
+        self.r2_u.append(np.asarray(u, float).ravel())
+        self.r2_v.append(np.asarray(v, float).ravel())
+
+    def add_dense(self, index: int, F: np.ndarray) -> None:
+        """Add ``x[index] * F`` for a symmetric ``F``."""
+        F = np.asarray(F, float)
+        self.dn_idx.append(int(index))
+        self.dn_mat.append(0.5 * (F + F.T))
+
+    def freeze(self):
+        s = self.size
+        self._U = np.array(self.r2_u).T if self.r2_u else np.zeros((s, 0))
+        self._V = np.array(self.r2_v).T if self.r2_v else np.zeros((s, 0))
+        self._ridx = np.array(self.r2_idx, dtype=int)
+        self._didx = np.array(self.dn_idx, dtype=int)
+        return self
+
+    def value(self, x: np.ndarray) -> np.ndarray:
+        """G(x) as a dense symmetric matrix."""
+        G = self.G0.copy()
+        if self._ridx.size:
+            a = x[self._ridx]
+            M = (self._U * a) @ self._V.T
+            G += M + M.T
+        for i, F in zip(self.dn_idx, self.dn_mat):
+            G += x[i] * F
+        return G
+
+
+@dataclass
+class BarrierResult:
+    """Outcome of :func:`solve_barrier`."""
+
+    x: np.ndarray
+    status: str
+    objective: float
+    newton_steps: int
+    outer: int
+    gap: float
+    stopped_early: bool = False
+
+
+def _chol(G):
+    try:
+        return sla.cho_factor(G, lower=True, check_finite=False)
+    except (np.linalg.LinAlgError, ValueError):
+        return None
+
+
+def _block_derivs(blk: LMIBlock, G: np.ndarray, cf, m: int):
+    """Gradient and Hessian of -log det G(x) with respect to x."""
+    W = sla.cho_solve(cf, np.eye(G.shape[0]), check_finite=False)
+    W = 0.5 * (W + W.T)
+    g = np.zeros(m)
+    H = np.zeros((m, m))
+    k = blk._ridx.size
+    if k:
+        WU = W @ blk._U
+        WV = W @ blk._V
+        Guv = blk._U.T @ WV
+        Guu = blk._U.T @ WU
+        Gvv = blk._V.T @ WV
+        gp = -2.0 * np.diag(Guv)
+        Hp = 2.0 * (Guv * Guv.T + Guu * Gvv)
+        np.add.at(g, blk._ridx, gp)
+        E = np.zeros((m, k))
+        E[blk._ridx, np.arange(k)] = 1.0
+        H += E @ Hp @ E.T
+    if blk._didx.size:
+        A = [W @ F for F in blk.dn_mat]
+        for a, (i, Ai) in enumerate(zip(blk._didx, A)):
+            g[i] -= np.trace(Ai)
+            for b in range(a, len(A)):
+                j = blk._didx[b]
+                h = float(np.sum(Ai * A[b].T))
+                H[i, j] += h
+                if b != a:
+                    H[j, i] += h
+            if k:
+                WDW = Ai @ W
+                hp = 2.0 * np.einsum("ij,ji->i", blk._U.T @ WDW, blk._V)
+                np.add.at(H[i], blk._ridx, hp)
+                np.add.at(H[:, i], blk._ridx, hp)
+    return g, H
+
+
+def solve_barrier(c, blocks, x0, *, lower=None, upper=None, reg=None, A_eq=None,
+                  gap_tol=1e-8, max_newton=400, stop_when=None, tau0=None,
+                  tau_factor=15.0) -> BarrierResult:
+    """Minimise ``c'x + x'diag(reg)x/2`` subject to LMI blocks, by a log-det barrier.
+
+    Parameters
+    ----------
+    c : (m,) array
+        Linear objective.
+    blocks : sequence of LMIBlock
+        Constraints ``G_b(x) > 0``.
+    x0 : (m,) array
+        Strictly feasible start (every block positive definite, strictly inside the
+        bounds, and ``A_eq x0 = b_eq``); the equality is kept along the whole path.
+    lower, upper : (m,) arrays, optional
+        Bounds (``-inf``/``inf`` for none).
+    reg : (m,) array, optional
+        Diagonal quadratic regularisation.
+    A_eq : (k, m) array, optional
+        Equality constraints, kept through the null-space parametrisation.
+    gap_tol : float
+        Stop when the barrier's duality-gap bound ``nu / tau`` is below this.
+    stop_when : callable, optional
+        ``stop_when(x) -> bool`` checked after each centring; ``True`` ends early
+        (e.g. a feasibility phase that reached its target).
+
+    Returns
+    -------
+    BarrierResult
+    """
+    c = np.asarray(c, float)
+    m = c.size
+    x = np.array(x0, float)
+    lo = np.full(m, -np.inf) if lower is None else np.asarray(lower, float)
+    hi = np.full(m, np.inf) if upper is None else np.asarray(upper, float)
+    r = np.zeros(m) if reg is None else np.asarray(reg, float)
+    blocks = [b.freeze() for b in blocks]
+    N = None
+    if A_eq is not None and np.size(A_eq):
+        N = sla.null_space(np.atleast_2d(A_eq))
+    has_lo, has_hi = np.isfinite(lo), np.isfinite(hi)
+    nu = sum(b.size for b in blocks) + int(has_lo.sum() + has_hi.sum())
+
+    def fobj(x):
+        return float(c @ x + 0.5 * np.sum(r * x * x))
+
+    def barrier(x):
+        val = 0.0
+        facs = []
+        for b in blocks:
+            G = b.value(x)
+            cf = _chol(G)
+            if cf is None:
+                return None, None
+            val -= 2.0 * np.sum(np.log(np.abs(np.diag(cf[0]))))
+            facs.append((G, cf))
+        dl, dh = x[has_lo] - lo[has_lo], hi[has_hi] - x[has_hi]
+        if np.any(dl <= 0) or np.any(dh <= 0):
+            return None, None
+        val -= np.sum(np.log(dl)) + np.sum(np.log(dh))
+        return val, facs
+
+    phi, facs = barrier(x)
+    if phi is None:
+        return BarrierResult(x, "infeasible_start", fobj(x), 0, 0, np.inf)
+    if tau0 is None:
+        tau = max(1.0, nu / max(1.0, abs(fobj(x)))) * 0.1
+    else:
+        tau = tau0
+    steps = outer = 0
+    status = "max_newton"
+    early = False
+    while steps < max_newton:
+        outer += 1
+        # ---- centring by damped Newton
+        for _ in range(60):
+            g = tau * (c + r * x)
+            H = tau * np.diag(r)
+            for b, (G, cf) in zip(blocks, facs):
+                gb, Hb = _block_derivs(b, G, cf, m)
+                g += gb
+                H += Hb
+            dl, dh = x[has_lo] - lo[has_lo], hi[has_hi] - x[has_hi]
+            g[has_lo] -= 1.0 / dl
+            g[has_hi] += 1.0 / dh
+            H[has_lo, has_lo] += 1.0 / dl ** 2
+            H[has_hi, has_hi] += 1.0 / dh ** 2
+            if N is not None:
+                gz, Hz = N.T @ g, N.T @ H @ N
+            else:
+                gz, Hz = g, H
+            ridge = 1e-13 * max(1.0, float(np.max(np.abs(np.diag(Hz)))) if Hz.size else 1.0)
+            try:
+                dz = -sla.solve(Hz + ridge * np.eye(Hz.shape[0]), gz, assume_a="pos",
+                                check_finite=False)
+            except (np.linalg.LinAlgError, ValueError):
+                dz = -np.linalg.lstsq(Hz + ridge * np.eye(Hz.shape[0]), gz, rcond=None)[0]
+            dx = N @ dz if N is not None else dz
+            dec = float(-gz @ dz)
+            steps += 1
+            if dec < 1e-10 or not np.isfinite(dec):
+                break
+            psi0 = tau * fobj(x) + phi
+            t = 1.0
+            while t > 1e-12:
+                xn = x + t * dx
+                phin, facsn = barrier(xn)
+                if phin is not None and tau * fobj(xn) + phin <= psi0 - 0.25 * t * dec:
+                    break
+                t *= 0.5
+            else:
+                break
+            x, phi, facs = xn, phin, facsn
+            if dec < 1e-7 or steps >= max_newton:
+                break
+        gap = nu / tau
+        if stop_when is not None and stop_when(x):
+            status, early = "target", True
+            break
+        if gap < gap_tol:
+            status = "optimal"
+            break
+        tau *= tau_factor
+    return BarrierResult(x=x, status=status, objective=fobj(x), newton_steps=steps,
+                         outer=outer, gap=nu / tau, stopped_early=early)
