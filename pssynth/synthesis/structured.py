@@ -1,0 +1,988 @@
+"""Algorithms IV + V: structure-constrained decentralized H2/H-infinity design
+(Section 5.4 of the dissertation).
+
+Every local controller has a fixed structure (:mod:`pssynth.synthesis.structure`): a
+known dynamic part that produces the extended measurement y~_i and a masked gain K~_i.
+Appending the fixed parts to the plant (eqs. 5.56-5.59) turns the design into a
+decentralized *static* output feedback u = K~ y~ with K~ = bd(K~_i) (5.60-5.61) on the
+augmented plant; the closed loop is (5.62).
+
+Channels
+--------
+``w = [w0; w1]``: the first ``n_w0`` columns of B1 (and of D11, D21) are the H2 channel
+w0, the rest the H-infinity channel w1 (or give ``h2_channels`` / ``hinf_channels``
+explicitly as column indices). The H2 norm is finite only if
+D_cl0 = D10 + D12 K~ Dy0 = 0; the design enforces it as an equality on K~.
+
+Method
+------
+The bounded real lemma is used as ``[[A'P+PA+2aP, PB1, C'], [B1'P, -g^2 I, D'],
+[C, D, -I]] < 0`` so that the same P bounds the H2 norm: ||T_zw0||_2^2 <=
+tr(B0' P B0) < tr(Y) (eqs. 5.71-5.74).
+
+1. **Algorithm IV** (when the augmented plant has at most ``alg4_max_states`` states):
+   eliminating K~ (elimination lemma) gives LMIs in P and Q (5.64, 5.65, 5.74) with
+   [[P, I], [I, Q]] >= 0 (5.67); PQ = I is reached by the sequential linearisation
+   min tr(P_k Q + Q_k P) + h2_weight tr(Y) with the exact line search (5.75-5.76).
+2. **Algorithm V**: with P*, Y* fixed, the LMI in the masked, block-diagonal K~
+   minimising tau with [[tau I, K~], [K~', I]] > 0 (least-norm gains, 5.77-5.78).
+3. **Structure-keeping refinement** when Algorithm V is infeasible (elimination forgets
+   the structure) or when Algorithm IV is skipped for size: alternate an exact P-step
+   (the stabilising solution of the bounded-real Riccati equation, the least P for the
+   fixed K~) with a K~-step (a small LMI with P fixed) in three phases: stabilise
+   (Lyapunov shift), descend gamma to the target, then lower the H2 bound. Each phase
+   is monotone. It starts from the best point that Algorithm V found.
+
+The result reports the route taken (``"algorithm V"`` or ``"refinement"``), the
+independently computed ||T_zw1||_inf and ||T_zw0||_2 (SLICOT AB13DD and the Gramian),
+closed-loop eigenvalues, the gains per subsystem (mask respected exactly: fixed entries
+are never variables) and the recovered physical parameters.
+
+K~-steps are solved by a dense log-det barrier method in the few gain variables
+(:mod:`pssynth.synthesis._smalllmi`); Algorithm IV's LMIs in P and Q by cvxpy
+(Clarabel by default), compiled once with ``cp.Parameter`` and re-solved.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Sequence
+
+import numpy as np
+import scipy.linalg as sla
+
+from pssynth.errors import InfeasibleError, SynthesisInputError
+from pssynth.synthesis._closedloop import (StaticLoop, brl_are, brl_certificate,
+                                           brl_matrix, h2_norm, hinf_norm,
+                                           lyap_shift_P, spectral_abscissa)
+from pssynth.synthesis._smalllmi import LMIBlock, min_eig, solve_barrier
+from pssynth.synthesis.plant import GeneralizedPlant, block_diag
+from pssynth.synthesis.results import (Certificate, DecentralizedController,
+                                       SynthesisResult, package_versions)
+from pssynth.synthesis.structure import (FixedStructure, LocalStructure,
+                                         lead_lag2_parameters, lead_lag_parameters,
+                                         pid_parameters)
+
+__all__ = ["StructuredResult", "structured_h2hinf", "augment_with_structure"]
+
+
+@dataclass(frozen=True, eq=False)
+class StructuredResult(SynthesisResult):
+    """Result of :func:`structured_h2hinf` (fields beyond :class:`SynthesisResult`).
+
+    Parameters
+    ----------
+    route : str
+        ``"algorithm V"`` (least-norm gains with Algorithm IV's P*), ``"refinement"``
+        (structure-keeping alternation) or ``"none"`` (failed).
+    gains : tuple of ndarray
+        K~_i per subsystem.
+    parameters : tuple of dict
+        Recovered physical parameters per subsystem (e.g. K, T1 for a lead-lag).
+    hinf_norm : float
+        ||T_zw1||_inf of the closed loop, computed independently (AB13DD).
+    h2_norm : float or None
+        ||T_zw0||_2 computed from the Gramian (None without an H2 channel).
+    h2_bound : float or None
+        sqrt(tr(B0' P B0)) with the certifying P (an upper bound of ``h2_norm``).
+    closed_loop_eigs : ndarray
+        Eigenvalues of the augmented closed loop.
+    stop_reason : str
+        Why the iterations stopped.
+    """
+
+    route: str = "none"
+    gains: tuple = ()
+    parameters: tuple = ()
+    hinf_norm: float | None = None
+    h2_norm: float | None = None
+    h2_bound: float | None = None
+    closed_loop_eigs: np.ndarray | None = None
+    stop_reason: str = ""
+
+
+# ----------------------------------------------------------------------------- set-up
+
+def _channels(nw, n_w0, h2_channels, hinf_channels):
+    if h2_channels is None and hinf_channels is None:
+        if not 0 <= n_w0 <= nw:
+            raise SynthesisInputError(f"n_w0: expected 0 <= n_w0 <= nw = {nw}, got {n_w0}",
+                                      field="n_w0", expected=f"0..{nw}", got=n_w0)
+        return np.arange(n_w0), np.arange(n_w0, nw)
+    h2 = np.array([] if h2_channels is None else list(h2_channels), dtype=int)
+    hi = (np.setdiff1d(np.arange(nw), h2) if hinf_channels is None
+          else np.array(list(hinf_channels), dtype=int))
+    for name, ch in (("h2_channels", h2), ("hinf_channels", hi)):
+        if ch.size and (ch.min() < 0 or ch.max() >= nw):
+            raise SynthesisInputError(f"{name}: expected column indices in 0..{nw - 1}, "
+                                      f"got {ch.tolist()}", field=name,
+                                      expected=f"0..{nw - 1}", got=ch.tolist())
+    return h2, hi
+
+
+def augment_with_structure(gplant: GeneralizedPlant, structure: FixedStructure
+                           ) -> StaticLoop:
+    """Append the fixed controller parts to the plant (eqs. 5.56-5.59).
+
+    States are ordered [x; x_f] (all plant states, then all fixed-part states by
+    subsystem). Requires D22 = 0.
+
+    Returns
+    -------
+    StaticLoop
+        The augmented plant for u = K~ y~.
+    """
+    AF, BF, CF, DF = structure.fixed_dynamics()
+    g = gplant
+    n, nf = g.n, AF.shape[0]
+    A = np.block([[g.A, np.zeros((n, nf))], [BF @ g.C2, AF]])
+    Bw = np.vstack([g.B1, BF @ g.D21])
+    Bu = np.vstack([g.B2, np.zeros((nf, g.nu))])
+    Cz = np.hstack([g.C1, np.zeros((g.nz, nf))])
+    Cy = np.hstack([DF @ g.C2, CF])
+    Dyw = DF @ g.D21
+    return StaticLoop(A=A, Bw=Bw, Bu=Bu, Cz=Cz, Dzw=np.array(g.D11), Dzu=np.array(g.D12),
+                      Cy=Cy, Dyw=Dyw)
+
+
+def _validate(gplant, structure):
+    if not isinstance(gplant, GeneralizedPlant):
+        raise SynthesisInputError("gplant: expected a GeneralizedPlant, got "
+                                  f"{type(gplant).__name__}", field="gplant",
+                                  expected="GeneralizedPlant", got=type(gplant).__name__)
+    if gplant.partition is None:
+        raise SynthesisInputError("gplant.partition: expected ((n_i, m_i, p_i), ...) for "
+                                  "a decentralized design, got None",
+                                  field="partition", expected="partition", got=None)
+    if np.any(gplant.D22 != 0):
+        raise SynthesisInputError("D22: expected 0 (strictly proper measurement path); "
+                                  "absorb D22 into the plant first", field="D22",
+                                  expected="zero", got="nonzero")
+    if isinstance(structure, LocalStructure):
+        structure = FixedStructure.uniform(structure, len(gplant.partition))
+    if not isinstance(structure, FixedStructure):
+        structure = FixedStructure(tuple(structure))
+    if structure.N != len(gplant.partition):
+        raise SynthesisInputError(
+            f"structure: expected {len(gplant.partition)} local structures (one per "
+            f"subsystem), got {structure.N}", field="structure",
+            expected=len(gplant.partition), got=structure.N)
+    for i, (s, (_, m_i, p_i)) in enumerate(zip(structure.local, gplant.partition)):
+        if s.n_in != p_i or s.n_out != m_i:
+            raise SynthesisInputError(
+                f"structure[{i}]: expected {p_i} measurements in and {m_i} controls out, "
+                f"got {s.n_in} in and {s.n_out} out", field=f"structure[{i}]",
+                expected=(m_i, p_i), got=(s.n_out, s.n_in))
+        if s.n_free == 0:
+            raise SynthesisInputError(f"structure[{i}]: expected at least one free gain, "
+                                      "got an all-False mask", field=f"structure[{i}].mask",
+                                      expected=">= 1 free entry", got=0)
+    return structure
+
+
+class _Gains:
+    """Map between the vector of free gains theta and the block-diagonal K~."""
+
+    def __init__(self, structure: FixedStructure):
+        self.structure = structure
+        self.K_const = block_diag([s.fixed_values for s in structure.local])
+        lo_l, hi_l, rows, cols, owner = [], [], [], [], []
+        r0 = c0 = 0
+        for i, s in enumerate(structure.local):
+            rr, cc = np.nonzero(s.mask)
+            rows += list(rr + r0)
+            cols += list(cc + c0)
+            lo_l += list(s.lower[rr, cc])
+            hi_l += list(s.upper[rr, cc])
+            owner += [i] * len(rr)
+            r0 += s.n_out
+            c0 += s.n_ext
+        self.rows, self.cols = np.array(rows, int), np.array(cols, int)
+        self.lower, self.upper = np.array(lo_l, float), np.array(hi_l, float)
+        self.owner = np.array(owner, int)
+        self.m = len(rows)
+
+    def K(self, theta) -> np.ndarray:
+        K = np.array(self.K_const)
+        K[self.rows, self.cols] += np.asarray(theta, float)[:self.m]
+        return K
+
+    def entries(self, offset=0):
+        return [(int(a), int(b), offset + j, 1.0)
+                for j, (a, b) in enumerate(zip(self.rows, self.cols))]
+
+    def local(self, K) -> tuple:
+        out, r0, c0 = [], 0, 0
+        for s in self.structure.local:
+            out.append(np.array(K[r0:r0 + s.n_out, c0:c0 + s.n_ext]))
+            r0 += s.n_out
+            c0 += s.n_ext
+        return tuple(out)
+
+    def start(self):
+        """A strictly interior starting theta (0 projected into the bounds)."""
+        th = np.zeros(self.m)
+        for j in range(self.m):
+            lo, hi = self.lower[j], self.upper[j]
+            if th[j] <= lo or th[j] >= hi:
+                th[j] = (0.5 * (lo + hi) if np.isfinite(lo) and np.isfinite(hi)
+                         else (lo + 1.0 if np.isfinite(lo) else hi - 1.0))
+        return th
+
+    def project_inside(self, th, frac=1e-6):
+        lo, hi = self.lower, self.upper
+        span = np.where(np.isfinite(hi - lo), hi - lo, 1.0)
+        return np.clip(th, lo + frac * span, hi - frac * span)
+
+
+def _recover(structure, gains):
+    out = []
+    for s, K in zip(structure.local, gains):
+        if s.kind == "lead_lag":
+            out.append(lead_lag_parameters(K[0, 0], K[0, 1], s.params["T2_s"]))
+        elif s.kind == "lead_lag2":
+            out.append(lead_lag2_parameters(K[0, 0], K[0, 1], K[0, 2], s.params["T2_s"],
+                                            s.params["T4_s"]))
+        elif s.kind == "pid":
+            out.append(pid_parameters(K[0], s.params["Tf_s"], s.params["integral"]))
+        else:
+            out.append({"K_tilde": K.tolist()})
+    return tuple(out)
+
+
+# ----------------------------------------------------------------------------- problem
+
+class _Problem:
+    """The augmented plant with its channels and the K~-step LMIs."""
+
+    def __init__(self, loop: StaticLoop, gains: _Gains, h2, hi, alpha):
+        self.loop, self.gains, self.h2, self.hi, self.alpha = loop, gains, h2, hi, alpha
+        self.n = loop.n
+        self.n0 = len(h2)
+        # equality D10 + D12 K Dy0 = 0 on theta
+        self.A_eq = None
+        if self.n0:
+            D10 = loop.Dzw[:, h2]
+            Dy0 = loop.Dyw[:, h2]
+            rhs = -(D10 + loop.Dzu @ gains.K_const @ Dy0).ravel()
+            cols = [np.outer(loop.Dzu[:, a], Dy0[b, :]).ravel()
+                    for a, b in zip(gains.rows, gains.cols)]
+            Aeq = np.array(cols).T if cols else np.zeros((rhs.size, 0))
+            if np.max(np.abs(rhs), initial=0) > 0 or np.any(Aeq):
+                keep = np.any(np.abs(Aeq) > 0, axis=1) | (np.abs(rhs) > 0)
+                Aeq, rhs = Aeq[keep], rhs[keep]
+                sol, *_ = np.linalg.lstsq(Aeq, rhs, rcond=None)
+                if np.max(np.abs(Aeq @ sol - rhs), initial=0) > 1e-9 * (1 + np.abs(rhs).max()):
+                    raise SynthesisInputError(
+                        "D11/D21: the H2 channel has a direct feedthrough D10 + D12 K~ Dy0 "
+                        "that no gain of the given structure removes; the H2 norm would "
+                        "be infinite. Move w0 to the H-infinity channel or filter it",
+                        field="D11", expected="D_cl0 = 0 reachable", got="nonzero")
+                self.A_eq, self.theta_p = Aeq, sol
+
+    def closed(self, theta, cols):
+        return self.loop.closed(self.gains.K(theta), cols)
+
+    def acl(self, theta):
+        return self.closed(theta, self.hi)[0] + self.alpha * np.eye(self.n)
+
+    def hinf(self, theta):
+        A, B, C, D = self.closed(theta, self.hi)
+        return hinf_norm(A + self.alpha * np.eye(self.n), B, C, D)
+
+    def h2norm(self, theta):
+        if not self.n0:
+            return None
+        A, B, C, D = self.closed(theta, self.h2)
+        return h2_norm(A, B, C, D)
+
+    def feasible_theta(self, theta):
+        """Project theta onto the equality (least change) and inside the bounds."""
+        th = np.array(theta, float)
+        if self.A_eq is not None:
+            Aq = self.A_eq
+            th = th - np.linalg.pinv(Aq) @ (Aq @ th - Aq @ self.theta_p)
+        return self.gains.project_inside(th)
+
+    def h2_block(self, theta_const_K, P, Y_index0, name="h2"):
+        """Block [[Y, B_cl0'P], [P B_cl0, P]] > 0 with K = K_const + entries, Y variable
+        (entries of Y start at ``Y_index0``) or fixed (``Y_index0`` an array)."""
+        loop, n0, n = self.loop, self.n0, self.n
+        B0 = loop.Bw[:, self.h2]
+        Dy0 = loop.Dyw[:, self.h2]
+        Bc = B0 + loop.Bu @ self.gains.K_const @ Dy0
+        if isinstance(Y_index0, np.ndarray):
+            Y0 = Y_index0
+        else:
+            Y0 = np.zeros((n0, n0))
+        G0 = np.block([[Y0, Bc.T @ P], [P @ Bc, P]])
+        blk = LMIBlock(G0, name=name)
+        if np.any(Dy0):
+            PBu = P @ loop.Bu
+            for j, (a, b) in enumerate(zip(self.gains.rows, self.gains.cols)):
+                u = np.r_[np.zeros(n0), PBu[:, a]]
+                v = np.r_[Dy0[b, :], np.zeros(n)]
+                if np.any(u) and np.any(v):
+                    blk.add_rank2(j, u, v)
+        if not isinstance(Y_index0, np.ndarray):
+            k = Y_index0
+            for r in range(n0):
+                for c in range(r, n0):
+                    E = np.zeros((n0 + n, n0 + n))
+                    E[r, c] = E[c, r] = 1.0
+                    blk.add_dense(k, E)
+                    k += 1
+        return blk
+
+    def n_Y(self):
+        return self.n0 * (self.n0 + 1) // 2
+
+    def Y_from(self, x, k0):
+        Y = np.zeros((self.n0, self.n0))
+        k = k0
+        for r in range(self.n0):
+            for c in range(r, self.n0):
+                Y[r, c] = Y[c, r] = x[k]
+                k += 1
+        return Y
+
+    def Y_vec(self, Y):
+        return np.array([Y[r, c] for r in range(self.n0) for c in range(r, self.n0)])
+
+
+# ----------------------------------------------------------------------------- Alg IV
+
+def _null(M, rows):
+    if M.size == 0:
+        return np.eye(rows)
+    return sla.null_space(M)
+
+
+def _algorithm_iv(prob: _Problem, gamma, h2_weight, *, max_iter, tol, margin, solver,
+                  lyap_bound, log, progress):
+    """Sequential linearisation of tr(PQ) (5.75-5.76); returns (P, Q, Y, gamma_full)."""
+    import cvxpy as cp
+    L = prob.loop
+    n, n0 = prob.n, prob.n0
+    a = prob.alpha
+    A = L.A
+    B1 = L.Bw[:, prob.hi]
+    D11 = L.Dzw[:, prob.hi]
+    Dy1 = L.Dyw[:, prob.hi]
+    nw1, nz = B1.shape[1], L.Cz.shape[0]
+    NV = _null(np.hstack([L.Cy, Dy1]), n + nw1)
+    W = _null(np.hstack([L.Bu.T, L.Dzu.T]), n + nz)
+    NU = np.block([[W[:n], np.zeros((n, nw1))], [np.zeros((nw1, W.shape[1])),
+                   np.eye(nw1)], [W[n:], np.zeros((nz, nw1))]])
+    P = cp.Variable((n, n), symmetric=True)
+    Q = cp.Variable((n, n), symmetric=True)
+    g = cp.Variable(nonneg=True) if gamma is None else gamma ** 2
+    In = np.eye(n)
+    cons = [P >> margin * In, Q >> margin * In, P << lyap_bound * In,
+            Q << lyap_bound * In, cp.bmat([[P, In], [In, Q]]) >> 0]
+    # (5.65) in P, null space of [Cy Dy1 0]
+    if NV.shape[1]:
+        M11 = cp.bmat([[A.T @ P + P @ A + 2 * a * P, P @ B1],
+                       [B1.T @ P, -g * np.eye(nw1)]])
+        CD = np.hstack([L.Cz, D11])
+        LP = cp.bmat([[NV.T @ M11 @ NV, NV.T @ CD.T], [CD @ NV, -np.eye(nz)]])
+        s = LP.shape[0]
+        cons.append(0.5 * (LP + LP.T) << -margin * np.eye(s))
+    # (5.64) in Q, null space of [Bu' 0 Dzu']
+    if NU.shape[1]:
+        MQ = cp.bmat([[A @ Q + Q @ A.T + 2 * a * Q, B1, Q @ L.Cz.T],
+                      [B1.T, -g * np.eye(nw1), D11.T],
+                      [L.Cz @ Q, D11, -np.eye(nz)]])
+        LQ = NU.T @ MQ @ NU
+        cons.append(0.5 * (LQ + LQ.T) << -margin * np.eye(LQ.shape[0]))
+    Y = None
+    if n0:
+        B0 = L.Bw[:, prob.h2]
+        Dy0 = L.Dyw[:, prob.h2]
+        Y = cp.Variable((n0, n0), symmetric=True)
+        NR = _null(Dy0, n0)
+        NS = _null(L.Bu.T, n)
+        if NR.shape[1]:
+            R = cp.bmat([[NR.T @ Y @ NR, NR.T @ B0.T @ P], [P @ B0 @ NR, P]])
+            cons.append(0.5 * (R + R.T) >> margin * np.eye(R.shape[0]))
+        S = cp.bmat([[Y, B0.T @ NS], [NS.T @ B0, NS.T @ Q @ NS]])
+        cons.append(0.5 * (S + S.T) >> margin * np.eye(S.shape[0]))
+    kw = {"solver": solver or "CLARABEL"}
+    gamma_full = None
+    t0 = time.perf_counter()
+    if gamma is None:
+        pr = cp.Problem(cp.Minimize(g + 1e-6 * (cp.trace(P) + cp.trace(Q))), cons)
+        pr.solve(**kw)
+        if pr.status not in ("optimal", "optimal_inaccurate") or g.value is None:
+            raise InfeasibleError(f"Algorithm IV: least-gamma LMIs are {pr.status}",
+                                  status=pr.status, binding="elimination LMIs (5.64-5.65)")
+        gamma_full = float(np.sqrt(g.value))
+        return None, None, None, gamma_full
+    trY = cp.trace(Y) if Y is not None else 0.0
+    pr0 = cp.Problem(cp.Minimize(cp.trace(P) + cp.trace(Q) + h2_weight * trY), cons)
+    pr0.solve(**kw)
+    if pr0.status not in ("optimal", "optimal_inaccurate") or P.value is None:
+        raise InfeasibleError(
+            f"Algorithm IV: the eliminated LMIs (5.64), (5.65), (5.74), (5.67) are "
+            f"{pr0.status} at gamma = {gamma:.4g}; even a full-order controller cannot "
+            "reach it: raise gamma or lower alpha", status=pr0.status,
+            binding="gamma / alpha (elimination LMIs)")
+    Pk, Qk = P.value.copy(), Q.value.copy()
+    Yk = Y.value.copy() if Y is not None else np.zeros((0, 0))
+    Pp = cp.Parameter((n, n), symmetric=True)
+    Qp = cp.Parameter((n, n), symmetric=True)
+    pr = cp.Problem(cp.Minimize(cp.trace(Pp @ Q) + cp.trace(Qp @ P) + h2_weight * trY),
+                    cons)
+    log.append({"phase": "alg IV", "iter": 0, "trPQ_minus_n": float(np.trace(Pk @ Qk) - n),
+                "trY": float(np.trace(Yk)), "time_s": time.perf_counter() - t0})
+    stop = "max_iter"
+    prev = np.inf
+    for k in range(1, max_iter + 1):
+        Pp.value, Qp.value = 0.5 * (Pk + Pk.T), 0.5 * (Qk + Qk.T)
+        pr.solve(**kw)
+        if P.value is None:
+            stop = f"solver {pr.status}"
+            break
+        dP, dQ = P.value - Pk, Q.value - Qk
+        dY = (Y.value - Yk) if Y is not None else np.zeros((0, 0))
+        qa = float(np.trace(dP @ dQ))
+        qb = float(np.trace(dP @ Qk + Pk @ dQ)) + h2_weight * float(np.trace(dY))
+        if qa > 0:
+            t = float(np.clip(-qb / (2 * qa), 0.0, 1.0))
+        else:
+            t = 1.0 if qa + qb < 0 else 0.0
+        Pk, Qk = Pk + t * dP, Qk + t * dQ
+        if Y is not None:
+            Yk = Yk + t * dY
+        gap = float(np.trace(Pk @ Qk) - n)
+        entry = {"phase": "alg IV", "iter": k, "trPQ_minus_n": gap, "t": t,
+                 "trY": float(np.trace(Yk)), "status": pr.status,
+                 "solve_s": float(pr.solver_stats.solve_time or 0.0),
+                 "time_s": time.perf_counter() - t0}
+        log.append(entry)
+        if progress:
+            progress(entry)
+        obj = gap + h2_weight * float(np.trace(Yk))
+        if gap < tol * n:
+            stop = "tr(PQ) - n below tolerance"
+            break
+        if prev - obj < 1e-6 * max(1.0, abs(obj)):
+            stop = "no progress"
+            break
+        prev = obj
+    return 0.5 * (Pk + Pk.T), 0.5 * (Qk + Qk.T), Yk, stop
+
+
+# ----------------------------------------------------------------------------- Alg V
+
+def _algorithm_v(prob: _Problem, P, Y, gamma, margin, log):
+    """Least-norm structured K~ with P*, Y* fixed (5.77); returns (theta, feasible)."""
+    G, m = prob.gains, prob.gains.m
+    n0 = prob.n0
+    # phase 1: min t  s.t.  -Phi - margin I + t I > 0,  H2 block + t I > 0
+    it = m
+    blocks = [prob.loop.brl_block(P, G.K_const, G.entries(), prob.hi, gamma ** 2, 1.0,
+                                  prob.alpha, margin=margin, t_index=it)]
+    if n0:
+        hb = prob.h2_block(None, P, np.array(Y))
+        hb.G0 = hb.G0 - margin * np.eye(hb.size)
+        hb.add_dense(it, np.eye(hb.size))
+        blocks.append(hb)
+    th0 = prob.feasible_theta(G.start())
+    x0 = np.r_[th0, 0.0]
+    x0[it] = max(0.0, max(-min_eig(b.freeze().value(x0)) for b in blocks)) + 1.0
+    c = np.zeros(m + 1)
+    c[it] = 1.0
+    lo = np.r_[G.lower, -np.inf]
+    hi = np.r_[G.upper, np.inf]
+    reg = np.r_[np.full(m, 1e-8), 0.0]
+    Aeq = None if prob.A_eq is None else np.hstack([prob.A_eq, np.zeros((prob.A_eq.shape[0], 1))])
+    r1 = solve_barrier(c, blocks, x0, lower=lo, upper=hi, reg=reg, A_eq=Aeq,
+                       stop_when=lambda x: x[it] < -1e-3 * max(1.0, margin * 1e3))
+    theta = r1.x[:m]
+    log.append({"phase": "alg V", "step": "feasibility", "t": float(r1.x[it]),
+                "newton": r1.newton_steps, "status": r1.status})
+    if r1.x[it] >= 0:
+        return theta, False
+    # phase 2: min tau  s.t. blocks (strict) and [[tau I, K], [K', I]] > 0
+    itau = m
+    b1 = prob.loop.brl_block(P, G.K_const, G.entries(), prob.hi, gamma ** 2, 1.0,
+                             prob.alpha, margin=margin)
+    blocks = [b1]
+    if n0:
+        hb = prob.h2_block(None, P, np.array(Y))
+        hb.G0 = hb.G0 - margin * np.eye(hb.size)
+        blocks.append(hb)
+    nu, ny = G.K_const.shape
+    Kc = G.K_const
+    nb = LMIBlock(np.block([[np.zeros((nu, nu)), Kc], [Kc.T, np.eye(ny)]]), name="norm")
+    for j, (a, b) in enumerate(zip(G.rows, G.cols)):
+        u = np.zeros(nu + ny)
+        v = np.zeros(nu + ny)
+        u[a], v[nu + b] = 1.0, 1.0
+        nb.add_rank2(j, u, v)
+    E = np.zeros((nu + ny, nu + ny))
+    E[:nu, :nu] = np.eye(nu)
+    nb.add_dense(itau, E)
+    blocks.append(nb)
+    K0 = G.K(theta)
+    x0 = np.r_[theta, np.linalg.norm(K0, 2) ** 2 + 1.0]
+    c = np.zeros(m + 1)
+    c[itau] = 1.0
+    r2 = solve_barrier(c, blocks, x0, lower=np.r_[G.lower, 0.0], upper=np.r_[G.upper, np.inf],
+                       A_eq=Aeq)
+    log.append({"phase": "alg V", "step": "least norm", "tau": float(r2.x[itau]),
+                "newton": r2.newton_steps, "status": r2.status})
+    if r2.status == "infeasible_start":
+        return theta, True
+    return r2.x[:m], True
+
+
+# ----------------------------------------------------------------------------- refinement
+
+def _stabilise(prob, theta, *, max_iter, log, progress, t0):
+    G, m = prob.gains, prob.gains.m
+    L = prob.loop
+    for k in range(max_iter):
+        Acl = prob.acl(theta)
+        a = spectral_abscissa(Acl)
+        if a < -1e-6:
+            return theta, True
+        shift = a + max(0.1 * abs(a), 0.05)
+        P = lyap_shift_P(Acl, shift)
+        P /= np.linalg.norm(P, 2)
+        K0 = G.K_const
+        A0 = L.A + prob.alpha * np.eye(prob.n) + L.Bu @ K0 @ L.Cy
+        blk = LMIBlock(-(A0.T @ P + P @ A0), name="lyapunov")
+        PB = P @ L.Bu
+        for j, (r, c) in enumerate(zip(G.rows, G.cols)):
+            blk.add_rank2(j, -PB[:, r], L.Cy[c, :])
+        blk.add_dense(m, 2.0 * P)
+        x0 = np.r_[theta, shift]
+        cc = np.zeros(m + 1)
+        cc[m] = 1.0
+        Aeq = (None if prob.A_eq is None
+               else np.hstack([prob.A_eq, np.zeros((prob.A_eq.shape[0], 1))]))
+        res = solve_barrier(cc, [blk], x0, lower=np.r_[G.lower, -np.inf],
+                            upper=np.r_[G.upper, np.inf], reg=np.r_[np.full(m, 1e-6), 0],
+                            A_eq=Aeq, stop_when=lambda x: x[m] < -0.05)
+        theta = res.x[:m]
+        entry = {"phase": "stabilise", "iter": k, "abscissa": a, "s": float(res.x[m]),
+                 "newton": res.newton_steps, "time_s": time.perf_counter() - t0}
+        log.append(entry)
+        if progress:
+            progress(entry)
+        if res.x[m] >= shift - 1e-9:
+            break
+    return theta, spectral_abscissa(prob.acl(theta)) < -1e-6
+
+
+def _descend_gamma(prob, theta, target, *, max_iter, log, progress, t0):
+    """Alternate ARE P-steps and least-gamma K-steps until ||T_zw1|| < target."""
+    G, m = prob.gains, prob.gains.m
+    gcl = prob.hinf(theta)
+    stall = 0
+    for k in range(max_iter):
+        if gcl < target:
+            return theta, gcl, "gamma target reached"
+        A, B, C, D = prob.closed(theta, prob.hi)
+        P = None
+        gk = gcl * 1.001
+        for _ in range(6):
+            P = brl_are(A, B, C, D, gk ** 2, 1.0, prob.alpha, eps=1e-7)
+            if P is not None:
+                break
+            gk *= 1.01
+        if P is None:
+            return theta, gcl, "Riccati P-step failed"
+        blk = prob.loop.brl_block(P, G.K_const, G.entries(), prob.hi, None, 1.0,
+                                  prob.alpha, gw_index=m)
+        x0 = np.r_[theta, gk ** 2]
+        cc = np.zeros(m + 1)
+        cc[m] = 1.0
+        Aeq = (None if prob.A_eq is None
+               else np.hstack([prob.A_eq, np.zeros((prob.A_eq.shape[0], 1))]))
+        res = solve_barrier(cc, [blk], x0, lower=np.r_[G.lower, 0.0],
+                            upper=np.r_[G.upper, np.inf], reg=np.r_[np.full(m, 1e-9), 0],
+                            A_eq=Aeq, gap_tol=1e-7 * gk ** 2)
+        new = res.x[:m]
+        gnew = prob.hinf(new)
+        entry = {"phase": "gamma descent", "iter": k, "gamma_cl": gcl,
+                 "gamma_lmi": float(np.sqrt(max(res.x[m], 0))), "gamma_new": gnew,
+                 "newton": res.newton_steps, "time_s": time.perf_counter() - t0}
+        log.append(entry)
+        if progress:
+            progress(entry)
+        if not np.isfinite(gnew) or gnew >= gcl:
+            return theta, gcl, "gamma descent stalled"
+        stall = stall + 1 if gnew > gcl * (1 - 1e-3) else 0
+        theta, gcl = new, gnew
+        if stall >= 3:
+            return theta, gcl, "gamma descent stalled"
+    return theta, gcl, "gamma descent: max_iter"
+
+
+def _improve_h2(prob, theta, gamma, h2_weight, *, max_iter, tol, log, progress, t0):
+    """Lower the H2 bound tr(B0'PB0) with ||T_zw1|| < gamma kept (P-step = ARE)."""
+    G, m, n0, n = prob.gains, prob.gains.m, prob.n0, prob.n
+    L = prob.loop
+    prev = np.inf
+    reason = "h2: max_iter"
+    for k in range(max_iter):
+        A, B, C, D = prob.closed(theta, prob.hi)
+        P = brl_are(A, B, C, D, gamma ** 2, 1.0, prob.alpha, eps=1e-8)
+        if P is None:
+            return theta, "h2: Riccati P-step failed"
+        B0 = prob.closed(theta, prob.h2)[1]
+        h = float(np.trace(B0.T @ P @ B0))
+        entry = {"phase": "h2", "iter": k, "h2_bound": float(np.sqrt(max(h, 0))),
+                 "h2": prob.h2norm(theta), "time_s": time.perf_counter() - t0}
+        log.append(entry)
+        if progress:
+            progress(entry)
+        if prev - h < tol * max(h, 1e-12):
+            return theta, "h2 bound converged"
+        prev = h
+        # first-order weight of a margin mu in the Riccati inequality on tr(B0'PB0)
+        Rm = gamma ** 2 * np.eye(B.shape[1]) - D.T @ D
+        Ah = A + prob.alpha * np.eye(n) + B @ np.linalg.solve(Rm, B.T @ P + D.T @ C)
+        try:
+            X = sla.solve_continuous_lyapunov(Ah, -B0 @ B0.T)
+            wmu = max(float(np.trace(X)), 0.0)
+        except (np.linalg.LinAlgError, ValueError):
+            wmu = 0.0
+        nY = prob.n_Y()
+        imu = m
+        iy = m + 1
+        b1 = L.brl_block(P, G.K_const, G.entries(), prob.hi, gamma ** 2, 1.0, prob.alpha)
+        Emu = np.zeros((b1.size, b1.size))
+        Emu[:n, :n] = -np.eye(n)
+        b1.add_dense(imu, Emu)
+        b2 = prob.h2_block(None, P, iy)
+        phi_max = -min_eig(b1.freeze().value(np.r_[theta, 0.0, np.zeros(nY)]))
+        mu0 = 0.5 * max(-phi_max, 0.0) if phi_max < 0 else 0.0
+        if mu0 <= 0:
+            return theta, "h2: no strict margin at the ARE point"
+        Y0 = B0.T @ P @ B0 + 1e-6 * max(1.0, h) * np.eye(n0)
+        x0 = np.r_[theta, mu0, prob.Y_vec(Y0)]
+        cvec = np.zeros(m + 1 + nY)
+        cvec[imu] = -wmu
+        diag_idx = [iy + j for j, (r, c) in enumerate((r, c) for r in range(n0)
+                                                      for c in range(r, n0)) if r == c]
+        cvec[diag_idx] = 1.0
+        Aeq = None
+        if prob.A_eq is not None:
+            Aeq = np.hstack([prob.A_eq, np.zeros((prob.A_eq.shape[0], 1 + nY))])
+        res = solve_barrier(h2_weight * cvec, [b1, b2], x0,
+                            lower=np.r_[G.lower, 0.0, np.full(nY, -np.inf)],
+                            upper=np.r_[G.upper, np.inf, np.full(nY, np.inf)],
+                            reg=np.r_[np.full(m, 1e-9), 0.0, np.zeros(nY)], A_eq=Aeq,
+                            gap_tol=1e-6 * max(h, 1e-9))
+        new = res.x[:m]
+        if not (prob.hinf(new) < gamma):
+            return theta, "h2: step left the gamma bound"
+        theta = new
+    return theta, reason
+
+
+# ----------------------------------------------------------------------------- main
+
+def structured_h2hinf(gplant: GeneralizedPlant, structure, *, n_w0: int = 0,
+                      gamma: float | None = None, gamma_factor: float = 2.0,
+                      h2_weight: float = 1.0, hinf_channels: Sequence[int] | None = None,
+                      h2_channels: Sequence[int] | None = None, alpha: float = 0.0,
+                      max_iter: int = 30, tol: float = 1e-3, margin: float = 1e-7,
+                      alg4_max_states: int = 24, refine_iter: int = 60,
+                      lyap_bound: float = 1e5, polish: bool = False,
+                      solver: str | None = None,
+                      progress: Callable[[dict], None] | None = None,
+                      raise_on_failure: bool = True) -> StructuredResult:
+    """Structure-constrained decentralized H2/H-infinity design (Algorithms IV + V).
+
+    Parameters
+    ----------
+    gplant : GeneralizedPlant
+        Plant (5.55)/(5.59) with ``partition`` ((n_i, m_i, p_i), ...) and D22 = 0.
+    structure : FixedStructure or LocalStructure or sequence of LocalStructure
+        Fixed part and mask per subsystem (a single LocalStructure is used for all).
+    n_w0 : int
+        Number of leading disturbance columns forming the H2 channel w0; the rest is
+        the H-infinity channel w1. Ignored if ``h2_channels``/``hinf_channels`` given.
+    gamma : float, optional
+        Required bound ||T_zw1||_inf < gamma. Default: ``gamma_factor`` times the
+        full-order optimum of the augmented plant when Algorithm IV runs (relaxed LMIs),
+        else the least gamma the structure reaches (+5 %).
+    h2_weight : float
+        Weight of tr(Y) (the H2 bound) against tr(PQ) in (5.75); 0 ignores H2.
+    alpha : float
+        Required degree of stability: closed-loop eigenvalues left of -alpha (Remark 5.8).
+    max_iter, tol : int, float
+        Algorithm IV iterations and its stop test tr(PQ) - n < tol n; ``tol`` is also
+        the relative stop test of the H2 refinement.
+    margin : float
+        Strictness margin of the LMIs (``< -margin I``).
+    alg4_max_states : int
+        Run Algorithm IV only if the augmented plant has at most this many states
+        (full n x n LMIs are slow beyond about 40 states); otherwise go straight to the
+        structure-keeping refinement from K~ = 0.
+    refine_iter : int
+        Iterations per refinement phase.
+    lyap_bound : float
+        P, Q <= lyap_bound I in Algorithm IV (keeps the Lyapunov variables bounded).
+    polish : bool
+        After a successful Algorithm V, also run the H2 refinement.
+    solver : str, optional
+        cvxpy solver for Algorithm IV (default Clarabel).
+    progress : callable, optional
+        Called with each log entry.
+    raise_on_failure : bool
+        Raise :class:`InfeasibleError` on failure (else return a failed result).
+
+    Returns
+    -------
+    StructuredResult
+
+    Raises
+    ------
+    SynthesisInputError
+        Shapes, NaN, missing partition, D22 != 0, structure mismatch, an H2 channel
+        with an unremovable feedthrough.
+    InfeasibleError
+        No certified design (``binding`` names the constraint family: ``"gamma"``,
+        ``"stability / alpha"``, ``"elimination LMIs"``).
+
+    Notes
+    -----
+    Eqs. (5.53)-(5.62) set up the augmented static problem, (5.63)-(5.67) the
+    elimination, (5.69)-(5.74) the H2 bound, (5.75)-(5.76) Algorithm IV, (5.77)-(5.78)
+    Algorithm V.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pssynth.synthesis.plant import GeneralizedPlant
+    >>> from pssynth.synthesis.structure import lead_lag
+    >>> g = GeneralizedPlant(A=[[-1.0, 1.0], [0.0, -2.0]], B1=[[1.0, 0.0], [0.0, 1.0]],
+    ...                      B2=[[0.0], [1.0]], C1=[[1.0, 0.0], [0.0, 0.0]],
+    ...                      C2=[[1.0, 0.0]], D12=[[0.0], [1.0]], D21=[[0.0, 0.1]],
+    ...                      partition=((2, 1, 1),))
+    >>> r = structured_h2hinf(g, lead_lag(0.5), n_w0=1, gamma=2.0)
+    >>> r.success, r.hinf_norm < 2.0
+    (True, True)
+    """
+    t_start = time.perf_counter()
+    structure = _validate(gplant, structure)
+    h2c, hic = _channels(gplant.nw, int(n_w0), h2_channels, hinf_channels)
+    if hic.size == 0:
+        raise SynthesisInputError("hinf_channels: expected at least one H-infinity "
+                                  "disturbance column, got none", field="hinf_channels",
+                                  expected=">= 1", got=0)
+    for name, v in (("gamma", gamma), ("alpha", alpha), ("h2_weight", h2_weight)):
+        if v is not None and (not np.isfinite(v) or v < 0 or (name == "gamma" and v == 0)):
+            raise SynthesisInputError(f"{name}: expected a finite value > 0 (>= 0 for "
+                                      f"alpha/h2_weight), got {v}", field=name,
+                                      expected="finite, positive", got=v)
+    loop = augment_with_structure(gplant, structure)
+    gains = _Gains(structure)
+    prob = _Problem(loop, gains, h2c, hic, float(alpha))
+    if prob.n0 == 0:
+        h2_weight = 0.0
+    settings = {"n_w0": int(n_w0), "gamma": gamma, "gamma_factor": gamma_factor,
+                "h2_weight": h2_weight, "h2_channels": h2c.tolist(),
+                "hinf_channels": hic.tolist(), "alpha": alpha, "max_iter": max_iter,
+                "tol": tol, "margin": margin, "alg4_max_states": alg4_max_states,
+                "refine_iter": refine_iter, "polish": polish,
+                "structure": structure.describe()}
+    log: list[dict] = []
+    timings = {"compile_s": 0.0}
+    route, stop = "none", ""
+    theta = prob.feasible_theta(gains.start())
+    notes = []
+    gamma_target = gamma
+    run4 = loop.n <= alg4_max_states
+    P_star = Y_star = None
+    t4 = time.perf_counter()
+    if run4:
+        try:
+            if gamma is None:
+                _, _, _, gfull = _algorithm_iv(prob, None, h2_weight, max_iter=max_iter,
+                                               tol=tol, margin=margin, solver=solver,
+                                               lyap_bound=lyap_bound, log=log,
+                                               progress=progress)
+                gamma_target = gamma_factor * gfull
+                notes.append(f"note: full-order optimum of the augmented plant "
+                             f"{gfull:.4g}; gamma = {gamma_factor} x that")
+            P_star, Q_star, Y_star, stop4 = _algorithm_iv(
+                prob, gamma_target, h2_weight, max_iter=max_iter, tol=tol, margin=margin,
+                solver=solver, lyap_bound=lyap_bound, log=log, progress=progress)
+            notes.append(f"note: Algorithm IV stopped: {stop4}")
+        except InfeasibleError as exc:
+            notes.append(f"note: Algorithm IV failed ({exc}); refinement from K~ = 0")
+            if gamma is not None and "elimination" in (exc.binding or ""):
+                # even the full-order relaxation is infeasible: gamma is the binding family
+                return _fail(exc, raise_on_failure, settings, log, timings, t_start)
+    else:
+        notes.append(f"note: Algorithm IV skipped (augmented plant has {loop.n} > "
+                     f"alg4_max_states = {alg4_max_states} states)")
+    timings["alg4_s"] = time.perf_counter() - t4
+    tv = time.perf_counter()
+    feasible_v = False
+    if P_star is not None:
+        best = None
+        for Pc in (P_star, np.linalg.inv(Q_star)):
+            th, ok = _algorithm_v(prob, 0.5 * (Pc + Pc.T),
+                                  Y_star if prob.n0 else np.zeros((0, 0)),
+                                  gamma_target, margin, log)
+            if ok and prob.hinf(th) < gamma_target and \
+                    spectral_abscissa(prob.acl(th)) < 0:
+                best = th
+                break
+            if best is None:
+                best = th
+        theta = prob.feasible_theta(best)
+        feasible_v = (prob.hinf(theta) < gamma_target
+                      and spectral_abscissa(prob.acl(theta)) < 0)
+        if feasible_v:
+            route = "algorithm V"
+            stop = "Algorithm V feasible"
+    timings["alg5_s"] = time.perf_counter() - tv
+    tr = time.perf_counter()
+    if not feasible_v:
+        route = "refinement"
+        theta, stab = _stabilise(prob, theta, max_iter=refine_iter, log=log,
+                                 progress=progress, t0=t_start)
+        if not stab:
+            res = _result(prob, structure, theta, gamma_target, "none",
+                          "stabilisation failed", settings, log, timings, t_start, notes,
+                          margin, success=False)
+            if raise_on_failure:
+                raise InfeasibleError("structured_h2hinf: the structure-keeping "
+                                      "refinement could not stabilise the loop with the "
+                                      f"given structure and alpha = {alpha}",
+                                      status="not stabilised", binding="stability / alpha",
+                                      partial=res)
+            return res
+        target = gamma_target if gamma_target is not None else 0.0
+        theta, gcl, stop = _descend_gamma(prob, theta, target, max_iter=refine_iter,
+                                          log=log, progress=progress, t0=t_start)
+        if gamma_target is None or (gamma is None and gcl >= gamma_target):
+            gamma_target = gcl * 1.05
+            notes.append(f"note: gamma set to 1.05 x the least gamma reached ({gcl:.4g})")
+        if not gcl < gamma_target:
+            res = _result(prob, structure, theta, gamma_target, "none", stop, settings,
+                          log, timings, t_start, notes, margin, success=False)
+            if raise_on_failure:
+                raise InfeasibleError(
+                    f"structured_h2hinf: the structure reaches ||T_zw1|| = {gcl:.4g}, "
+                    f"not below gamma = {gamma_target:.4g} ({stop}); raise gamma or "
+                    "free more gains", status=stop, binding="gamma", partial=res)
+            return res
+    if prob.n0 and h2_weight > 0 and (route == "refinement" or polish):
+        theta, stop2 = _improve_h2(prob, theta, gamma_target, h2_weight,
+                                   max_iter=refine_iter, tol=tol, log=log,
+                                   progress=progress, t0=t_start)
+        stop = f"{stop}; {stop2}"
+        if route == "algorithm V":
+            route = "algorithm V + refinement"
+    timings["refine_s"] = time.perf_counter() - tr
+    res = _result(prob, structure, theta, gamma_target, route, stop, settings, log,
+                  timings, t_start, notes, margin, success=True)
+    if not res.success and raise_on_failure:
+        raise InfeasibleError(f"structured_h2hinf: certificate failed: "
+                              f"{res.certificate.summary()}", status="certificate",
+                              binding="gamma", partial=res)
+    return res
+
+
+def _fail(exc, raise_on_failure, settings, log, timings, t_start):
+    timings["total_s"] = time.perf_counter() - t_start
+    res = StructuredResult(algorithm="structured H2/Hinf (Algorithms IV+V, Sec. 5.4)",
+                           settings=settings, iterations=tuple(log), timings=timings,
+                           versions=package_versions(), success=False, message=str(exc),
+                           stop_reason=str(exc))
+    if raise_on_failure:
+        exc.partial = res
+        raise exc
+    return res
+
+
+def _result(prob, structure, theta, gamma, route, stop, settings, log, timings, t_start,
+            notes, margin, *, success):
+    """Assemble the result and its independent certificate."""
+    G = prob.gains
+    K = G.K(theta)
+    gains = G.local(K)
+    A, B1, C, D1 = prob.closed(theta, prob.hi)
+    n = prob.n
+    eigs = np.linalg.eigvals(A) if n else np.zeros(0, complex)
+    sa = float(np.max(eigs.real)) if n else -np.inf
+    wn = np.abs(eigs)
+    osc = np.abs(eigs.imag) > 1e-9
+    zeta = float(np.min(-eigs.real[osc] / wn[osc])) if np.any(osc) else 1.0
+    hinf = prob.hinf(theta)
+    h2 = prob.h2norm(theta)
+    reasons = list(notes)
+    lmi = {}
+    h2_bound = None
+    cert_ok = success
+    if gamma is None or not np.isfinite(hinf) or sa + prob.alpha >= 0:
+        reasons.append(f"closed loop not stable with degree alpha = {prob.alpha}: "
+                       f"spectral abscissa {sa:.4g}")
+        cert_ok = False
+    elif not hinf < gamma:
+        reasons.append(f"||T_zw1||_inf = {hinf:.6g} >= gamma = {gamma:.6g}")
+        cert_ok = False
+    else:
+        P, e = brl_certificate(A, B1, C, D1, gamma ** 2, 1.0, prob.alpha,
+                               hinf=hinf)
+        if P is None:
+            reasons.append("no bounded-real certificate P found")
+            cert_ok = False
+        else:
+            lmi["brl (5.63)"] = -e
+            lmi["P > 0"] = min_eig(P)
+            if -e < margin:
+                reasons.append(f"BRL margin {-e:.3g} below margin {margin:.3g}")
+                cert_ok = False
+            if prob.n0:
+                Ah = prob.closed(theta, prob.h2)
+                Pm = brl_are(A, B1, C, D1, gamma ** 2, 1.0, prob.alpha, eps=1e-9)
+                Pb = P if Pm is None else Pm
+                h2_bound = float(np.sqrt(max(np.trace(Ah[1].T @ Pb @ Ah[1]), 0)))
+                if h2 is not None and h2 > h2_bound * (1 + 1e-6) + 1e-12:
+                    reasons.append(f"H2 bound {h2_bound:.4g} below the H2 norm {h2:.4g}")
+                    cert_ok = False
+    # mask and bounds, exactly
+    fullmask = structure.mask()
+    if np.any(K[~fullmask] != block_diag([s.fixed_values for s in structure.local])[~fullmask]):
+        reasons.append("mask violated")
+        cert_ok = False
+    th = K[G.rows, G.cols]
+    if np.any(th < G.lower) or np.any(th > G.upper):
+        reasons.append("gain bounds violated")
+        cert_ok = False
+    cert = Certificate(certified=cert_ok, reasons=tuple(reasons), spectral_abscissa=sa,
+                       min_damping=zeta, hinf_norm=hinf, h2_norm=h2, lmi_min_eigs=lmi,
+                       margin=margin,
+                       details={"gamma": gamma, "route": route,
+                                "n_augmented": n})
+    ctrl = DecentralizedController(tuple(s.controller(Ki, name=f"K{i}")
+                                         for i, (s, Ki) in enumerate(zip(structure.local,
+                                                                         gains))))
+    timings = dict(timings)
+    timings["total_s"] = time.perf_counter() - t_start
+    timings.setdefault("solve_s", timings["total_s"])
+    msg = (f"{route}: ||T_zw1||_inf = {hinf:.4g} < gamma = {gamma:.4g}"
+           + (f", ||T_zw0||_2 = {h2:.4g}" if h2 is not None else "")
+           if cert_ok else f"failed ({stop}): " + cert.summary())
+    return StructuredResult(
+        algorithm="structured H2/Hinf (Algorithms IV+V, Sec. 5.4)", controller=ctrl,
+        gamma=gamma, bounds={"h2_bound": h2_bound},
+        solver={"name": "barrier (K-steps) + " + ("cvxpy/CLARABEL (Alg. IV)"),
+                "margin": margin},
+        iterations=tuple(log), timings=timings, certificate=cert, settings=settings,
+        versions=package_versions(), variables={"K_tilde": K}, success=cert_ok,
+        message=msg, route=route if cert_ok else "none", gains=gains,
+        parameters=_recover(structure, gains), hinf_norm=hinf, h2_norm=h2,
+        h2_bound=h2_bound, closed_loop_eigs=eigs, stop_reason=stop)
