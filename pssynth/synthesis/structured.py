@@ -410,23 +410,35 @@ def _algorithm_iv(prob: _Problem, gamma, h2_weight, *, max_iter, tol, margin, so
         cons.append(0.5 * (S + S.T) >> margin * np.eye(S.shape[0]))
     kw = {"solver": solver or "CLARABEL"}
     gamma_full = None
+
+    def solve(pr):
+        """Solve; a solver crash counts as a failed solve (status 'solver_error')."""
+        import warnings
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore", UserWarning)
+                pr.solve(**kw)
+            return pr.status
+        except cp.error.SolverError:
+            return "solver_error"
+
     t0 = time.perf_counter()
     if gamma is None:
         pr = cp.Problem(cp.Minimize(g + 1e-6 * (cp.trace(P) + cp.trace(Q))), cons)
-        pr.solve(**kw)
-        if pr.status not in ("optimal", "optimal_inaccurate") or g.value is None:
-            raise InfeasibleError(f"Algorithm IV: least-gamma LMIs are {pr.status}",
-                                  status=pr.status, binding="elimination LMIs (5.64-5.65)")
+        st = solve(pr)
+        if st not in ("optimal", "optimal_inaccurate") or g.value is None:
+            raise InfeasibleError(f"Algorithm IV: least-gamma LMIs are {st}",
+                                  status=st, binding="elimination LMIs (5.64-5.65)")
         gamma_full = float(np.sqrt(g.value))
         return None, None, None, gamma_full
     trY = cp.trace(Y) if Y is not None else 0.0
     pr0 = cp.Problem(cp.Minimize(cp.trace(P) + cp.trace(Q) + h2_weight * trY), cons)
-    pr0.solve(**kw)
-    if pr0.status not in ("optimal", "optimal_inaccurate") or P.value is None:
+    st0 = solve(pr0)
+    if st0 not in ("optimal", "optimal_inaccurate") or P.value is None:
         raise InfeasibleError(
             f"Algorithm IV: the eliminated LMIs (5.64), (5.65), (5.74), (5.67) are "
-            f"{pr0.status} at gamma = {gamma:.4g}; even a full-order controller cannot "
-            "reach it: raise gamma or lower alpha", status=pr0.status,
+            f"{st0} at gamma = {gamma:.4g}; even a full-order controller cannot "
+            "reach it: raise gamma or lower alpha", status=st0,
             binding="gamma / alpha (elimination LMIs)")
     Pk, Qk = P.value.copy(), Q.value.copy()
     Yk = Y.value.copy() if Y is not None else np.zeros((0, 0))
@@ -440,9 +452,9 @@ def _algorithm_iv(prob: _Problem, gamma, h2_weight, *, max_iter, tol, margin, so
     prev = np.inf
     for k in range(1, max_iter + 1):
         Pp.value, Qp.value = 0.5 * (Pk + Pk.T), 0.5 * (Qk + Qk.T)
-        pr.solve(**kw)
-        if P.value is None:
-            stop = f"solver {pr.status}"
+        st = solve(pr)
+        if st not in ("optimal", "optimal_inaccurate") or P.value is None:
+            stop = f"solver {st}"
             break
         dP, dQ = P.value - Pk, Q.value - Qk
         dY = (Y.value - Yk) if Y is not None else np.zeros((0, 0))
@@ -819,7 +831,8 @@ def structured_h2hinf(gplant: GeneralizedPlant, structure, *, n_w0: int = 0,
             notes.append(f"note: Algorithm IV stopped: {stop4}")
         except InfeasibleError as exc:
             notes.append(f"note: Algorithm IV failed ({exc}); refinement from K~ = 0")
-            if gamma is not None and "elimination" in (exc.binding or ""):
+            if gamma is not None and exc.status in ("infeasible",
+                                                    "infeasible_inaccurate"):
                 # even the full-order relaxation is infeasible: gamma is the binding family
                 return _fail(exc, raise_on_failure, settings, log, timings, t_start)
     else:

@@ -1,0 +1,176 @@
+"""Tests of Algorithms IV + V (structured H2/H-infinity design) and its helpers."""
+
+from __future__ import annotations
+
+import json
+
+import cvxpy as cp
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings, strategies as st
+
+from pssynth.errors import InfeasibleError, SynthesisInputError
+from pssynth.synthesis._smalllmi import LMIBlock, min_eig, solve_barrier
+from pssynth.synthesis.results import SynthesisResult
+from pssynth.synthesis.structure import (FixedStructure, lead_lag, lead_lag2,
+                                         lead_lag_parameters, pid, static_gain)
+from pssynth.synthesis.structured import StructuredResult, structured_h2hinf
+
+from ._checks import close_loop, h2, linf
+from ._randplants import random_interconnected
+
+
+# ----------------------------------------------------------------------------- helpers
+
+def test_barrier_matches_cvxpy_on_a_random_lmi():
+    rng = np.random.default_rng(3)
+    s, m = 12, 5
+    U, V = rng.standard_normal((s, m)), rng.standard_normal((s, m))
+    G0 = np.eye(s) + 0.2 * (lambda M: M + M.T)(rng.standard_normal((s, s)))
+    blk = LMIBlock(G0)
+    for i in range(m):
+        blk.add_rank2(i, U[:, i], V[:, i])
+    blk.add_dense(m, np.eye(s))
+    c = np.r_[np.zeros(m), 1.0]
+    reg = np.r_[np.full(m, 0.02), 0.0]
+    x0 = np.r_[np.zeros(m), 1 - min_eig(G0)]
+    res = solve_barrier(c, [blk], x0, reg=reg)
+    x = cp.Variable(m + 1)
+    G = G0 + sum(x[i] * (np.outer(U[:, i], V[:, i]) + np.outer(V[:, i], U[:, i]))
+                 for i in range(m)) + x[m] * np.eye(s)
+    pr = cp.Problem(cp.Minimize(x[m] + 0.01 * cp.sum_squares(x[:m])), [G >> 0])
+    pr.solve(solver="CLARABEL")
+    assert res.status == "optimal"
+    assert abs(res.objective - pr.value) < 1e-5 * max(1, abs(pr.value))
+    assert min_eig(blk.value(res.x)) > -1e-9
+
+
+@pytest.mark.parametrize("T1,T2", [(0.6, 0.29), (0.1, 0.5)])
+def test_lead_lag_realises_the_transfer_function(T1, T2):
+    K = 2.3
+    K1, K2 = K * T1 / T2, K * (1 - T1 / T2)           # eq. (5.54)
+    ctrl = lead_lag(T2).controller([[K1, K2]])
+    for w in (0.0, 0.7, 5.0, 40.0):
+        s = 1j * w
+        got = (ctrl.C @ np.linalg.solve(s * np.eye(1) - ctrl.A, ctrl.B) + ctrl.D)[0, 0]
+        assert abs(got - K * (1 + s * T1) / (1 + s * T2)) < 1e-12 * (1 + abs(got))
+    rec = lead_lag_parameters(K1, K2, T2)
+    assert rec["K"] == pytest.approx(K) and rec["T1_s"] == pytest.approx(T1)
+
+
+def test_two_stage_and_pid_structures():
+    c = lead_lag2(0.3, 0.05).controller([[1.0, -2.0, 0.5]])
+    s = 2j
+    x1 = 1 / (1 + 0.3 * s)
+    want = 1.0 - 2.0 * x1 + 0.5 * x1 / (1 + 0.05 * s)
+    got = (c.C @ np.linalg.solve(s * np.eye(2) - c.A, c.B) + c.D)[0, 0]
+    assert abs(got - want) < 1e-12
+    c = pid(0.02).controller([[1.0, 0.5, 0.1]])
+    got = (c.C @ np.linalg.solve(s * np.eye(2) - c.A, c.B) + c.D)[0, 0]
+    assert abs(got - (1.0 + 0.5 / s + 0.1 * s / (1 + 0.02 * s))) < 1e-12
+
+
+# ----------------------------------------------------------------------------- design
+
+def _check_design(g, r, structure):
+    """Independent truths about a successful structured design."""
+    assert isinstance(r, StructuredResult) and r.success
+    full = r.controller.to_full()
+    # mask respected exactly: every local controller is (A_f, B_f, K~ C_f, K~ D_f)
+    for loc, Ki, st_i in zip(r.controller.local, r.gains, structure.local):
+        assert np.all(Ki[~st_i.mask] == st_i.fixed_values[~st_i.mask])
+        np.testing.assert_array_equal(loc.A, st_i.A_f)
+        np.testing.assert_allclose(loc.C, Ki @ st_i.C_f, rtol=0, atol=0)
+    A, B, C, D = close_loop(g, (full.A, full.B, full.C, full.D))
+    assert np.max(np.linalg.eigvals(A).real) < 0
+    hi = r.settings["hinf_channels"]
+    nrm = linf(A, B[:, hi], C, D[:, hi])
+    assert nrm <= r.gamma * (1 + 1e-6)
+    assert nrm == pytest.approx(r.hinf_norm, rel=1e-5)
+    if r.settings["h2_channels"]:
+        h2c = r.settings["h2_channels"]
+        assert np.max(np.abs(D[:, h2c])) < 1e-12
+        assert h2(A, B[:, h2c], C) == pytest.approx(r.h2_norm, rel=1e-5)
+        assert r.h2_norm <= r.h2_bound * (1 + 1e-6)
+
+
+@settings(max_examples=5, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(seed=st.integers(0, 10_000), N=st.integers(2, 3), n_i=st.integers(2, 4),
+       stable=st.booleans())
+def test_structured_random_plants(seed, N, n_i, stable):
+    g, n0 = random_interconnected(seed, N=N, n_i=n_i, stable=stable)
+    structure = FixedStructure.uniform(lead_lag(0.3), N)
+    r = structured_h2hinf(g, structure, n_w0=n0, raise_on_failure=False, max_iter=15)
+    if r.success:
+        _check_design(g, r, structure)
+        assert r.route in ("algorithm V", "refinement")
+    else:
+        assert r.route == "none" and r.message
+
+
+def test_refinement_route_for_large_plants_and_static_gains():
+    g, n0 = random_interconnected(7, N=2, n_i=3, stable=True)
+    structure = FixedStructure.uniform(static_gain(1, 1), 2)
+    r = structured_h2hinf(g, structure, n_w0=n0, alg4_max_states=0)
+    _check_design(g, r, structure)
+    assert r.route == "refinement"
+    assert any(e.get("phase") == "gamma descent" or e.get("phase") == "h2"
+               for e in r.iterations)
+
+
+def test_bounds_are_respected():
+    g, n0 = random_interconnected(11, N=2, n_i=2, stable=True)
+    s = lead_lag(0.3, K1_bounds=(-0.2, 0.2), K2_bounds=(-0.3, 0.3))
+    r = structured_h2hinf(g, s, n_w0=n0, raise_on_failure=False)
+    if r.success:
+        for Ki in r.gains:
+            assert abs(Ki[0, 0]) <= 0.2 and abs(Ki[0, 1]) <= 0.3
+
+
+def test_unreachable_gamma_raises_with_binding_family():
+    g, n0 = random_interconnected(2, N=2, n_i=3, stable=True)
+    with pytest.raises(InfeasibleError) as exc:
+        structured_h2hinf(g, lead_lag(0.3), n_w0=n0, gamma=1e-3)
+    assert exc.value.binding in ("gamma", "gamma / alpha (elimination LMIs)")
+
+
+def test_input_errors():
+    g, n0 = random_interconnected(1, N=2, n_i=2)
+    with pytest.raises(SynthesisInputError):
+        structured_h2hinf(g, [lead_lag(0.3)], n_w0=n0)          # one structure for 2
+    with pytest.raises(SynthesisInputError):
+        structured_h2hinf(g, lead_lag(0.3), n_w0=99)
+    with pytest.raises(SynthesisInputError):
+        structured_h2hinf(g.with_matrices(D22=np.ones((2, 2))), lead_lag(0.3))
+    with pytest.raises(SynthesisInputError):
+        g.with_matrices(A=np.full((4, 4), np.nan))
+    with pytest.raises(SynthesisInputError):
+        lead_lag(-1.0)
+
+
+def test_result_json_round_trip(tmp_path):
+    g, n0 = random_interconnected(0, N=2, n_i=2)
+    r = structured_h2hinf(g, lead_lag(0.3), n_w0=n0)
+    r.save(tmp_path / "d.json")
+    back = SynthesisResult.load(tmp_path / "d.json")
+    assert isinstance(back, StructuredResult)
+    assert back.route == r.route and back.hinf_norm == r.hinf_norm
+    json.loads(r.to_json())
+
+
+@pytest.mark.slow
+def test_structured_success_statistics():
+    """>= 30 random instances: success rate and routes (figures printed)."""
+    stats = {"algorithm V": 0, "refinement": 0, "none": 0}
+    ratios = []
+    for seed in range(36):
+        N, n_i = 2 + seed % 2, 2 + seed % 3
+        g, n0 = random_interconnected(1000 + seed, N=N, n_i=n_i, stable=seed % 3 != 0)
+        structure = FixedStructure.uniform(lead_lag(0.3), N)
+        r = structured_h2hinf(g, structure, n_w0=n0, raise_on_failure=False)
+        stats[r.route if r.success else "none"] += 1
+        if r.success:
+            _check_design(g, r, structure)
+            ratios.append(r.hinf_norm / r.gamma)
+    print("\nstructured routes:", stats, "mean ||T||/gamma:", np.mean(ratios))
+    assert stats["none"] <= 0.2 * 36
