@@ -162,7 +162,8 @@ def brl_are(A, B, C, D, gw, gz, alpha=0.0, eps=1e-7):
     return P
 
 
-def brl_certificate(A, B, C, D, gw, gz, alpha=0.0, hinf=None):
+def brl_certificate(A, B, C, D, gw, gz, alpha=0.0, hinf=None, levels=(0.25, 0.5, 0.75),
+                    eps_list=(1e-6, 1e-3, 1e-1)):
     """A P with a clear margin for Phi(P) < 0, and that margin (both from AREs).
 
     The ARE is solved at intermediate levels between the closed loop's own norm
@@ -177,9 +178,9 @@ def brl_certificate(A, B, C, D, gw, gz, alpha=0.0, hinf=None):
     if not np.isfinite(hinf) or hinf >= target:
         return None, float("inf")
     best, best_score, best_eig = None, -np.inf, float("inf")
-    for f in (0.25, 0.5, 0.75):
+    for f in levels:
         g = hinf + f * (target - hinf)
-        for eps in (1e-6, 1e-3, 1e-1):
+        for eps in eps_list:
             P = brl_are(A, B, C, D, gw * g / target, gz * g / target, alpha, eps=eps)
             if P is None:
                 continue

@@ -320,9 +320,13 @@ def _validate(g, orders):
 
 # ----------------------------------------------------------------------------- main
 
-def _p_step(loop, K, gamma, hinf=None):
+def _p_step(loop, K, gamma, hinf=None, light=False):
     A, B, C, D = loop.closed(K)
-    P, e = brl_certificate(A, B, C, D, gamma, gamma, hinf=hinf)
+    if light:
+        P, e = brl_certificate(A, B, C, D, gamma, gamma, hinf=hinf, levels=(0.5,),
+                               eps_list=(1e-6, 1e-2))
+    else:
+        P, e = brl_certificate(A, B, C, D, gamma, gamma, hinf=hinf)
     return P, e
 
 
