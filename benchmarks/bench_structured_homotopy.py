@@ -74,10 +74,10 @@ def main():
             th.append(t2)
         rows.append((g.n, statistics.median(ts), statistics.median(th)))
         print(f"n = {g.n:3d}: structured {statistics.median(ts):7.2f} s (route {rs.route}, "
-              f"success {rs.success}, ||Tzw1|| {rs.hinf_norm:.4g} < gamma {rs.gamma:.4g}, "
+              f"success {rs.success}, ||Tzw1|| {rs.hinf_norm} < gamma {rs.gamma}, "
               f"||Tzw0||2 {rs.h2_norm if rs.h2_norm is None else round(rs.h2_norm, 4)}) | "
               f"homotopy {statistics.median(th):7.2f} s (lambda {rh.lambda_reached:.3g}, "
-              f"success {rh.success}, gamma/gamma* {rh.ratio:.3g}, steps "
+              f"success {rh.success}, gamma/gamma* {rh.ratio}, steps "
               f"{len(rh.iterations) - 1})", flush=True)
     if len(rows) >= 2:
         n = np.log([r[0] for r in rows])
