@@ -306,6 +306,93 @@ def modes_cmd(
     console.print(t)
 
 
+def _parse_pair(text: Optional[str], what: str):
+    if text is None:
+        return None
+    try:
+        a, b = (float(v) for v in text.split(","))
+    except ValueError:
+        raise CaseDataError(f"{what}: expected two numbers A,B (e.g. 4,5), got {text!r}",
+                            field=what, value=text) from None
+    return (a, b)
+
+
+@app.command("design")
+@_handled
+def design_cmd(
+    case: str = typer.Argument(..., help="built-in case name or case file path"),
+    method: str = typer.Option(..., "--method", "-m",
+                               help="static | dynamic | h2hinf | homotopy | nbo | conventional"),
+    output: str = typer.Option(..., "-o", "--output", help="design JSON file to write"),
+    xi_min: Optional[float] = typer.Option(None, "--xi-min", help="static: least ξ_i"),
+    gain_bounds: Optional[str] = typer.Option("4,5", "--gain-bounds",
+                                              help="static: κL,κQ (Table 5.1); 'none' to drop"),
+    alpha: float = typer.Option(0.0, "--alpha", help="α-degree of stability"),
+    solver: Optional[str] = typer.Option(None, "--solver", help="cvxpy SDP solver name"),
+    order: int = typer.Option(2, "--order", help="dynamic/homotopy: controller order"),
+    t2: float = typer.Option(0.29, "--t2", help="h2hinf: the fixed lag T2 (s)"),
+    gamma: Optional[float] = typer.Option(None, "--gamma", help="h2hinf: H∞ bound γ"),
+    gamma_factor: float = typer.Option(1.5, "--gamma-factor",
+                                       help="homotopy: γ = factor × centralized optimum"),
+    load_share: Optional[float] = typer.Option(None, "--load-share"),
+    outage: Optional[list[str]] = typer.Option(None, "--outage"),
+    allow_uncertified: bool = typer.Option(False, "--allow-uncertified",
+                                           help="write the design even if its certificate fails"),
+) -> None:
+    """Design robust decentralized PSSs for CASE and write them to a design file."""
+    from pssynth.assess.designs import METHODS, run_design
+
+    if method not in METHODS:
+        raise CaseDataError(f"--method: expected one of {list(METHODS)}, got {method!r}",
+                            field="method", value=method)
+    c = load_case_arg(case, load_share=load_share, outage=outage)
+
+    def log(entry: dict) -> None:
+        keys = [k for k in ("iteration", "outer", "lambda", "step", "trace_XY", "objective",
+                            "cost", "gamma", "time_s") if k in entry]
+        err = Console(stderr=True)
+        err.print("  " + "  ".join(f"{k}={entry[k]:.6g}" if isinstance(entry[k], float)
+                                   else f"{k}={entry[k]}" for k in keys), highlight=False)
+
+    opts: dict = {}
+    if method == "static":
+        opts = dict(xi_min=xi_min, alpha=alpha, solver=solver,
+                    gain_bounds=None if (gain_bounds or "").lower() == "none"
+                    else _parse_pair(gain_bounds, "--gain-bounds"))
+    elif method == "dynamic":
+        opts = dict(order=order, alpha=alpha, solver=solver, progress=log)
+    elif method == "h2hinf":
+        opts = dict(t2_s=t2, gamma=gamma, progress=log)
+    elif method == "homotopy":
+        opts = dict(order=order, gamma_factor=gamma_factor, progress=log)
+    elif method == "nbo":
+        opts = {}
+    if method in ("static", "dynamic", "h2hinf", "homotopy"):
+        opts["require_certified"] = not allow_uncertified
+    with Console(stderr=True).status(f"designing ({method}) on {c.name} ..."):
+        d = run_design(c, method, **opts)
+    d.save(output)
+    cert = d.certificate or {}
+    t = Table(title=f"{method} design on {c.name} -> {output}")
+    t.add_column("generator")
+    keys = sorted({k for p in d.parameters.values() for k in p
+                   if isinstance(p[k], (int, float)) and not isinstance(p[k], bool)})
+    for k in keys:
+        t.add_column(k, justify="right")
+    for g, p in d.parameters.items():
+        t.add_row(g, *[f"{p[k]:.4g}" if k in p else "" for k in keys])
+    console.print(t)
+    chk = cert.get("full_model_check") or {}
+    line = f"certified: {cert.get('certified')}"
+    if "xi" in cert:
+        line += f"; xi = {[round(x, 4) for x in cert['xi']]}"
+    if chk:
+        line += (f"; full model: spectral abscissa {chk['spectral_abscissa']:.4f}, least damping "
+                 f"{chk['min_damping']:.4f}, inter-area {chk['interarea_f_hz']:.3f} Hz "
+                 f"ζ={chk['interarea_zeta']:.4f}")
+    console.print(line, highlight=False)
+
+
 def main() -> None:  # pragma: no cover - entry point
     app()
 

@@ -32,7 +32,7 @@ from pssynth.powersys.models.pss import PssController
 from pssynth.powersys.powerflow import PowerFlowResult
 from pssynth.synthesis.plant import GeneralizedPlant, InterconnectedPlant
 
-__all__ = ["interconnected", "pss_design_plant", "PssDesignPlant", "PssWeights",
+__all__ = ["interconnected", "balance_plant", "balancing_scale", "pss_design_plant", "PssDesignPlant", "PssWeights",
            "pss_generalized_plant", "PssGeneralizedPlant", "interconnection_norms"]
 
 
@@ -77,6 +77,21 @@ def _block_clean(mat: np.ndarray, rows: Sequence[Sequence[int]], cols: Sequence[
     return out
 
 
+def balancing_scale(A: np.ndarray) -> np.ndarray:
+    """Diagonal scaling s (powers of 2) that balances A: Ã = S⁻¹ A S, S = diag(s).
+
+    A diagonal similarity is block diagonal for every partition, so it keeps the
+    subsystem structure (``synthesis.md``, "Numerical conditioning"). Per-unit models
+    mix rows of size 0.1 (rotor speed) and 10³ (a fast regulator), and the LMIs of
+    Chapter 5 with their "+ I" terms are then badly conditioned; balanced, they solve.
+    """
+    import scipy.linalg as sla
+
+    _, (scale, _) = sla.matrix_balance(np.asarray(A, dtype=float), permute=False,
+                                       separate=True)
+    return np.asarray(scale, dtype=float)
+
+
 def interconnected(lin: LinearModel, *, H: Sequence[np.ndarray] | None = None,
                    envelope: Sequence[LinearModel] | None = None) -> InterconnectedPlant:
     """The interconnected form (A_D, B_D, C_D, M) of a linear model, eqs. (3.6)–(3.9).
@@ -119,6 +134,7 @@ def interconnected(lin: LinearModel, *, H: Sequence[np.ndarray] | None = None,
         b += len(r)
     B = _block_clean(B, sx, su, "B")
     C = _block_clean(C.T, sx, sy, "C").T
+
     part = tuple((len(sx[i]), len(su[i]), len(sy[i])) for i in range(len(gens)))
     plant = InterconnectedPlant(A=A, B=B, C=C, partition=part, H=H, state_names=tuple(names),
                                 input_names=tuple(lin.input_names[k] for k in uperm),
@@ -134,6 +150,22 @@ def interconnected(lin: LinearModel, *, H: Sequence[np.ndarray] | None = None,
             Ms.append(np.asarray(other.A)[np.ix_(p2, p2)])
         plant = plant.with_envelope(Ms)
     return plant
+
+
+def balance_plant(plant: InterconnectedPlant) -> tuple[InterconnectedPlant, np.ndarray]:
+    """The plant in balanced coordinates x = diag(s) x̃, and s.
+
+    Output-feedback controllers (static or dynamic, from y to u) are the same in both
+    coordinates. The default H_i (block rows of M), and so the ξ_i a design reports,
+    are those of the balanced coordinates.
+    """
+    sc = balancing_scale(plant.A)
+    A = plant.A * (1.0 / sc)[:, None] * sc[None, :]
+    return InterconnectedPlant(A=A, B=plant.B / sc[:, None], C=plant.C * sc[None, :],
+                               partition=plant.partition, state_names=plant.state_names,
+                               input_names=plant.input_names,
+                               output_names=plant.output_names,
+                               subsystem_names=plant.subsystem_names), sc
 
 
 def interconnection_norms(plant: InterconnectedPlant) -> dict[str, float]:
@@ -184,6 +216,8 @@ class PssDesignPlant:
         Washout time constant.
     lead_lag_s : (T1, T2) or None
         The fixed lead-lag of the static-gain design.
+    scale : ndarray or None
+        When balanced: x = diag(scale) x̃ (``plant`` is in x̃; ``linear`` in x).
     """
 
     plant: InterconnectedPlant
@@ -191,6 +225,7 @@ class PssDesignPlant:
     generators: tuple[str, ...]
     tw_s: float
     lead_lag_s: tuple[float, float] | None = None
+    scale: np.ndarray | None = None
 
     def controllers_from_gains(self, gains: Sequence[float] | np.ndarray,
                                **limits: float) -> dict[str, PssController]:
@@ -243,7 +278,8 @@ class PssDesignPlant:
 def pss_design_plant(case: Case, pf: PowerFlowResult, *, tw_s: float = 1.4,
                      lead_lag_s: tuple[float, float] | None = None,
                      angle_reference: str | None = "slack",
-                     generators: Sequence[str] | None = None) -> PssDesignPlant:
+                     generators: Sequence[str] | None = None,
+                     balance: bool = True) -> PssDesignPlant:
     """The augmented PSS design plant (washout + optional fixed lead-lag per machine).
 
     Parameters
@@ -258,6 +294,9 @@ def pss_design_plant(case: Case, pf: PowerFlowResult, *, tw_s: float = 1.4,
         ``"slack"`` (default), a generator name, or None (keep absolute angles).
     generators : sequence of str, optional
         Generators that get a PSS; default all. (Others keep their case PSS.)
+    balance : bool
+        Hand synthesis the plant in balanced coordinates (:func:`balance_plant`), the
+        default: the per-unit model is too badly scaled for the LMIs otherwise.
 
     Returns
     -------
@@ -282,8 +321,12 @@ def pss_design_plant(case: Case, pf: PowerFlowResult, *, tw_s: float = 1.4,
                     angle_reference=_resolve_reference(case, angle_reference))
     if lead_lag_s is not None:
         lin = _append_leadlag(lin, *lead_lag_s)
-    return PssDesignPlant(plant=interconnected(lin), linear=lin, generators=tuple(gens),
-                          tw_s=tw_s, lead_lag_s=lead_lag_s)
+    plant = interconnected(lin)
+    scale = None
+    if balance:
+        plant, scale = balance_plant(plant)
+    return PssDesignPlant(plant=plant, linear=lin, generators=tuple(gens), tw_s=tw_s,
+                          lead_lag_s=lead_lag_s, scale=scale)
 
 
 @dataclass(frozen=True)
@@ -354,7 +397,7 @@ def pss_generalized_plant(case: Case, pf: PowerFlowResult, *, tw_s: float = 1.4,
                           weights: PssWeights | None = None,
                           angle_reference: str | None = "slack",
                           regulated: Sequence[str] = ("speed", "voltage", "effort"),
-                          ) -> PssGeneralizedPlant:
+                          balance: bool = True) -> PssGeneralizedPlant:
     """The generalized plant (w0, w1, z, y) of the H2/H∞ PSS designs (eqs. 5.55, 5.79).
 
     Parameters
@@ -368,6 +411,9 @@ def pss_generalized_plant(case: Case, pf: PowerFlowResult, *, tw_s: float = 1.4,
     regulated : sequence of {"speed", "voltage", "effort"}
         Which regulated outputs z_i contains (Sec. 5.4: all three; Sec. 5.5: speed and
         voltage with a small effort weight).
+    balance : bool
+        Balanced state coordinates (as :func:`pss_design_plant`); norms and controllers
+        (from y to u) do not depend on it.
 
     Returns
     -------
@@ -423,11 +469,18 @@ def pss_generalized_plant(case: Case, pf: PowerFlowResult, *, tw_s: float = 1.4,
     w_names = ([f"{g}.w_torque" for g in gens] + [f"{g}.w_vs" for g in gens]
                + [f"{g}.w_noise" for g in gens])
     part = tuple((len(lin.partition[g]), 1, 1) for g in gens_o)
-    gp = GeneralizedPlant(A=A, B1=B1, B2=Bvs, C1=np.array(z_rows_C), C2=Cw,
+    C1 = np.array(z_rows_C)
+    if balance:
+        sc = balancing_scale(A)
+        A = A * (1.0 / sc)[:, None] * sc[None, :]
+        B1, Bvs = B1 / sc[:, None], Bvs / sc[:, None]
+        C1, Cw = C1 * sc[None, :], Cw * sc[None, :]
+    gp = GeneralizedPlant(A=A, B1=B1, B2=Bvs, C1=C1, C2=Cw,
                           D11=np.array(z_rows_D11), D12=np.array(z_rows_D12), D21=D21,
                           D22=Dw_vs, state_names=tuple(lin.state_names[k] for k in perm),
                           w_names=tuple(w_names), u_names=tuple(f"{g}.vs" for g in gens),
                           z_names=tuple(z_names), y_names=tuple(f"{g}.washout" for g in gens),
                           partition=part)
-    design = pss_design_plant(case, pf, tw_s=tw_s, angle_reference=angle_reference)
+    design = pss_design_plant(case, pf, tw_s=tw_s, angle_reference=angle_reference,
+                              balance=balance)
     return PssGeneralizedPlant(plant=gp, design=design, weights=wts, n_w0=N)

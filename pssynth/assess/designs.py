@@ -1,0 +1,200 @@
+"""PSS designs on a case: the dissertation's algorithms wired to the power model.
+
+Each function builds the design plant of its section from the case (``powersys``),
+calls the synthesis algorithm on plain matrices (``synthesis``), turns the local
+controllers back into PSS-slot controllers and returns a :class:`Design` whose
+certificate is checked twice: by the synthesis result (on the design plant) and here,
+independently, on a fresh linearization of the full model with the controllers in the
+PSS slots (spectral abscissa, least damping of the 0.05–4 Hz modes, inter-area mode).
+
+========== ============================================ ==========================
+method     algorithm                                     dissertation
+========== ============================================ ==========================
+static     decentralized static output feedback, BBD    Sec. 5.2, Algorithm I
+dynamic    sequential-LMI dynamic output feedback       Sec. 5.3, Algorithms II–III
+h2hinf     structure-constrained H2/H∞ (lead-lag)       Sec. 5.4, Algorithms IV–V
+homotopy   centralized → decentralized H∞ homotopy      Sec. 5.5, Algorithm VI
+nbo        nonlinear-optimisation tuning                App. B (baseline)
+conventional residue phase compensation                 industrial baseline
+========== ============================================ ==========================
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import asdict, is_dataclass
+from typing import Any, Callable
+
+import numpy as np
+
+from pssynth.assess.design import Design, package_versions
+from pssynth.errors import CertificateError, InfeasibleError
+from pssynth.powersys import linearize, solve_power_flow
+from pssynth.powersys.case import Case
+from pssynth.powersys.design_plants import pss_design_plant, pss_generalized_plant
+from pssynth.powersys.modal import modal_analysis
+
+METHODS = ("static", "dynamic", "h2hinf", "homotopy", "nbo", "conventional")
+
+
+def closed_loop_check(case: Case, controllers, *, pf=None) -> dict[str, Any]:
+    """Independent check of PSS controllers on the full model (no LMI involved).
+
+    Returns
+    -------
+    dict
+        ``spectral_abscissa`` (largest real part, the rigid-angle zero mode excluded),
+        ``min_damping`` (least damping ratio of the 0.05–4 Hz oscillatory modes),
+        ``interarea_f_hz`` / ``interarea_zeta``, ``stable``.
+    """
+    pf = pf or solve_power_flow(case)
+    ref = case.slack_generator.name
+    lin = linearize(case, pf, pss=dict(controllers) if controllers else None,
+                    angle_reference=ref)
+    m = modal_analysis(lin, areas={g.name: case.bus(g.bus).area for g in case.generators})
+    lam = m.eigenvalues
+    osc = [i for i in range(len(lam)) if lam[i].imag > 0 and 0.05 <= m.f_hz[i] <= 4.0]
+    ia = m.interarea()
+    sa = float(np.max(lam.real))
+    return {"spectral_abscissa": sa, "stable": bool(sa < 0),
+            "min_damping": float(min(m.zeta[i] for i in osc)) if osc else float("nan"),
+            "interarea_f_hz": float(m.f_hz[ia]) if ia is not None else float("nan"),
+            "interarea_zeta": float(m.zeta[ia]) if ia is not None else float("nan")}
+
+
+def _cert_dict(result) -> dict[str, Any]:
+    c = result.certificate
+    if c is None:
+        return {"certified": False, "reasons": [result.message]}
+    d = asdict(c) if is_dataclass(c) else dict(c)
+    d["certified"] = bool(c.certified)
+    return d
+
+
+def _finish(method: str, case: Case, controllers, result, parameters, settings, t0,
+            extra_cert: dict | None = None, require_certified: bool = True) -> Design:
+    check = closed_loop_check(case, controllers)
+    cert = _cert_dict(result)
+    cert.update(extra_cert or {})
+    cert["full_model_check"] = check
+    certified = bool(cert.get("certified")) and check["stable"]
+    if cert.get("certified") and not check["stable"]:
+        cert.setdefault("reasons", [])
+        cert["reasons"] = list(cert["reasons"]) + [
+            "the full-model linearization with the controllers in the PSS slots is not "
+            f"stable (spectral abscissa {check['spectral_abscissa']:.4g})"]
+    cert["certified"] = certified
+    design = Design(method=method, case=case.name, controllers=controllers,
+                    parameters=parameters, certificate=cert, settings=settings,
+                    log=tuple(_plain(e) for e in result.iterations),
+                    timings={**{k: float(v) for k, v in result.timings.items()
+                                if isinstance(v, (int, float))},
+                             "total_s": time.perf_counter() - t0},
+                    versions={**package_versions(), **(result.versions or {})})
+    if require_certified and not certified:
+        raise CertificateError(f"{method} design on {case.name!r} is not certified: "
+                               + "; ".join(cert.get("reasons") or ["see the certificate"]))
+    return design
+
+
+def _plain(entry):
+    if isinstance(entry, dict):
+        return {k: _plain(v) for k, v in entry.items()}
+    if isinstance(entry, (list, tuple)):
+        return [_plain(v) for v in entry]
+    if isinstance(entry, np.ndarray):
+        return entry.tolist()
+    if isinstance(entry, (np.floating, np.integer)):
+        return entry.item()
+    return entry
+
+
+def design_static(case: Case, *, tw_s: float = 1.4, t1_s: float = 0.154, t2_s: float = 0.033,
+                  gain_bounds: tuple[float, float] | None = (4.0, 5.0),
+                  xi_min: float | None = None, alpha: float = 0.0, solver=None,
+                  require_certified: bool = True) -> Design:
+    """Algorithm I (Sec. 5.2): static gains K_i of K_i·(1 + sT1)/(1 + sT2) after the washout.
+
+    Defaults are the dissertation's: Tw = 1.40 s, T1 = 0.154 s, T2 = 0.033 s and the gain
+    bounds κL = 4, κQ = 5 of Table 5.1 (‖K_i‖ < √κL·κQ = 10).
+    """
+    from pssynth.synthesis.static_of import static_output_feedback
+
+    t0 = time.perf_counter()
+    pf = solve_power_flow(case)
+    dp = pss_design_plant(case, pf, tw_s=tw_s, lead_lag_s=(t1_s, t2_s))
+    res = static_output_feedback(dp.plant, gain_bounds=gain_bounds, xi_min=xi_min,
+                                 alpha=alpha, solver=solver, raise_on_failure=True)
+    gains = [float(np.ravel(k)[0]) for k in res.local_gains]
+    ctrls = dp.controllers_from_gains(gains)
+    params = {g: {"K": k, "T1_s": t1_s, "T2_s": t2_s, "Tw_s": tw_s}
+              for g, k in zip(dp.generators, gains)}
+    settings = {"tw_s": tw_s, "t1_s": t1_s, "t2_s": t2_s, "gain_bounds": gain_bounds,
+                "xi_min": xi_min, "alpha": alpha, "coordinates": "balanced (diagonal)"}
+    extra = {"xi": list(res.xi), "xi_at_least_1": bool(res.xi and min(res.xi) >= 1.0),
+             "nominal_certified_by": res.nominal_certified_by}
+    return _finish("static", case, ctrls, res, params, settings, t0, extra, require_certified)
+
+
+def design_dynamic(case: Case, *, order: int = 2, tw_s: float = 1.4, max_iter: int = 30,
+                   alpha: float = 0.0, solver=None, progress: Callable | None = None,
+                   require_certified: bool = True) -> Design:
+    """Algorithms II–III (Sec. 5.3): a PSS of the given order on every machine, input the
+    washout output."""
+    from pssynth.synthesis.dynamic_of import dynamic_output_feedback
+
+    t0 = time.perf_counter()
+    pf = solve_power_flow(case)
+    dp = pss_design_plant(case, pf, tw_s=tw_s)
+    res = dynamic_output_feedback(dp.plant, [order] * len(dp.generators), max_iter=max_iter,
+                                  alpha=alpha, solver=solver, progress=progress,
+                                  raise_on_failure=True)
+    local = [(k.A, k.B, k.C, k.D) for k in res.controller.local]
+    ctrls = dp.controllers_from_local(local)
+    params = {}
+    for g, k, tf in zip(dp.generators, res.controller.local, res.tf_coefficients):
+        eig = np.linalg.eigvals(k.A) if k.A.size else np.array([])
+        params[g] = {"order": int(k.A.shape[0]), "tf": _plain(tf),
+                     "poles": [[float(e.real), float(e.imag)] for e in eig],
+                     "stable": bool(np.all(eig.real < 0)) if eig.size else True,
+                     "dc_gain": float(ctrls[g].dc_gain) if np.all(np.abs(eig) > 1e-12)
+                     else float("nan"), "Tw_s": tw_s}
+    settings = {"order": order, "tw_s": tw_s, "max_iter": max_iter, "alpha": alpha,
+                "coordinates": "balanced (diagonal)"}
+    extra = {"xi": list(res.xi), "xi_at_least_1": bool(res.xi and min(res.xi) >= 1.0),
+             "nominal_certified_by": res.nominal_certified_by,
+             "stop_reason": res.stop_reason,
+             "unstable_controllers": [dp.generators[i] for i in res.unstable_controllers]}
+    return _finish("dynamic", case, ctrls, res, params, settings, t0, extra,
+                   require_certified)
+
+
+def design_nbo(case: Case, **settings) -> Design:
+    """The Appendix B baseline (see :mod:`pssynth.assess.nbo`)."""
+    from pssynth.assess.nbo import NboSettings, nbo_design
+
+    d, _ = nbo_design(case, settings=NboSettings(**settings))
+    return d
+
+
+def design_conventional(case: Case, **settings) -> Design:
+    """The residue-based phase-compensation baseline (see :mod:`pssynth.assess.conventional`)."""
+    from pssynth.assess.conventional import ConventionalSettings, conventional_design
+
+    return conventional_design(case, settings=ConventionalSettings(**settings))
+
+
+def run_design(case: Case, method: str, **options) -> Design:
+    """Dispatch to the design function of ``method`` (one of :data:`METHODS`)."""
+    table = {"static": design_static, "dynamic": design_dynamic, "nbo": design_nbo,
+             "conventional": design_conventional}
+    try:
+        from pssynth.assess import designs_hinf  # noqa: F401  (h2hinf, homotopy)
+        table.update(designs_hinf.TABLE)
+    except ImportError:
+        pass
+    if method not in table:
+        if method in METHODS:
+            raise InfeasibleError(f"method {method!r} is not available in this build")
+        raise ValueError(f"method: expected one of {list(METHODS)}, got {method!r}")
+    return table[method](case, **options)

@@ -1,0 +1,109 @@
+"""H2/H∞ PSS designs on a case: Algorithms IV–V (Sec. 5.4) and VI (Sec. 5.5).
+
+Both use the generalized PSS plant of :func:`pssynth.powersys.design_plants.
+pss_generalized_plant` (y_i the washout output, u_i the PSS output VS_i).
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Callable
+
+import numpy as np
+
+from pssynth.assess.designs import _finish, _plain
+from pssynth.powersys import solve_power_flow
+from pssynth.powersys.case import Case
+from pssynth.powersys.design_plants import PssWeights, pss_generalized_plant
+from pssynth.powersys.models.pss import PssController
+
+
+def design_h2hinf(case: Case, *, t2_s: float = 0.29, tw_s: float = 1.4,
+                  gamma: float | None = None, weights: PssWeights | None = None,
+                  progress: Callable | None = None, require_certified: bool = True):
+    """Structure-constrained H2/H∞ PSS K_i(1 + sT1_i)/(1 + sT2) with T2 fixed (Sec. 5.4).
+
+    Regulated outputs: speed, voltage error and the PSS output; H2 channel w0 the
+    mechanical torque disturbances, H∞ channel w1 the VS disturbances and measurement
+    noises. Returns K_i and T1_i in the Table 5.4 format.
+    """
+    from pssynth.synthesis.structure import lead_lag
+    from pssynth.synthesis.structured import structured_h2hinf
+
+    t0 = time.perf_counter()
+    pf = solve_power_flow(case)
+    g = pss_generalized_plant(case, pf, tw_s=tw_s, weights=weights)
+    N = len(g.design.generators)
+    res = structured_h2hinf(g.plant, [lead_lag(t2_s)] * N, n_w0=g.n_w0, gamma=gamma,
+                            progress=progress, raise_on_failure=True)
+    params, ctrls = {}, {}
+    for name, p in zip(g.design.generators, res.parameters):
+        k, t1 = float(p["K"]), float(p["T1_s"])
+        params[name] = {"K": k, "T1_s": t1, "T2_s": t2_s, "Tw_s": tw_s}
+        ctrls[name] = PssController.lead_lag(tw_s=tw_s, k=k, t1_s=max(t1, 0.0), t2_s=t2_s) \
+            if t1 >= 0 else _leadlag_negative_t1(tw_s, k, t1, t2_s)
+    extra = {"route": res.route, "hinf_norm": res.hinf_norm, "h2_norm": res.h2_norm,
+             "h2_bound": res.h2_bound, "gamma": res.gamma, "stop_reason": res.stop_reason}
+    settings = {"t2_s": t2_s, "tw_s": tw_s, "gamma": gamma,
+                "weights": vars(g.weights) if weights is None else vars(weights)}
+    return _finish("h2hinf", case, ctrls, res, params, settings, t0, extra, require_certified)
+
+
+def _leadlag_negative_t1(tw_s: float, k: float, t1: float, t2: float) -> PssController:
+    # K(1 + sT1)/(1 + sT2) with T1 < 0 (a right-half-plane zero) as a state-space model
+    a = 1.0 / t2
+    return PssController(tw_s=tw_s, A=[[-a]], B=[[a]], C=[[k * (1 - t1 / t2)]],
+                         D=[[k * t1 / t2]])
+
+
+def design_homotopy(case: Case, *, order: int = 2, tw_s: float = 1.4,
+                    gamma_factor: float = 1.5, step: float = 0.1,
+                    weights: PssWeights | None = None, progress: Callable | None = None,
+                    require_certified: bool = True):
+    """Reduced-order decentralized H∞ PSS by homotopy from the centralized one (Sec. 5.5).
+
+    Regulated outputs speed and voltage error with a small control-effort weight; one
+    disturbance channel per machine (at the exciter summing junction).
+    """
+    from pssynth.synthesis.homotopy import homotopy_hinf
+
+    t0 = time.perf_counter()
+    pf = solve_power_flow(case)
+    w = weights or PssWeights(effort=0.1)
+    g = pss_generalized_plant(case, pf, tw_s=tw_s, weights=w)
+    gens = g.design.generators
+    sub = g.select(w=[f"{x}.w_vs" for x in gens])
+    res = homotopy_hinf(sub, [order] * len(gens), gamma_factor=gamma_factor, step=step,
+                        progress=progress, raise_on_failure=True)
+    local = [(k.A, k.B, k.C, k.D) for k in res.controller.local]
+    ctrls = g.design.controllers_from_local(local)
+    params = {}
+    for name, k in zip(gens, res.controller.local):
+        eig = np.linalg.eigvals(k.A) if k.A.size else np.array([])
+        num, den = _tf(k.A, k.B, k.C, k.D)
+        params[name] = {"order": int(k.A.shape[0]), "num": _plain(np.atleast_1d(num)),
+                        "den": _plain(np.atleast_1d(den)),
+                        "poles": [[float(e.real), float(e.imag)] for e in eig],
+                        "stable": bool(np.all(eig.real < 0)) if eig.size else True,
+                        "Tw_s": tw_s}
+    extra = {"gamma": res.gamma, "gamma_star": res.gamma_star, "hinf_norm": res.hinf_norm,
+             "ratio_to_centralized": res.ratio, "lambda_reached": res.lambda_reached,
+             "stop_reason": res.stop_reason}
+    settings = {"order": order, "tw_s": tw_s, "gamma_factor": gamma_factor, "step": step,
+                "weights": vars(w)}
+    return _finish("homotopy", case, ctrls, res, params, settings, t0, extra,
+                   require_certified)
+
+
+def _tf(A, B, C, D):
+    """Numerator and denominator (highest power first) of a SISO state-space model."""
+    from scipy.signal import ss2tf
+
+    if np.size(A) == 0:
+        return np.atleast_1d(np.asarray(D, dtype=float).ravel()), np.array([1.0])
+    num, den = ss2tf(np.atleast_2d(A), np.asarray(B).reshape(-1, 1),
+                     np.asarray(C).reshape(1, -1), np.asarray(D).reshape(1, 1))
+    return num[0], den
+
+
+TABLE = {"h2hinf": design_h2hinf, "homotopy": design_homotopy}
