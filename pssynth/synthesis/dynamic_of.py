@@ -763,6 +763,12 @@ def dynamic_output_feedback(plant: InterconnectedPlant, orders, *,
         record({"iteration": 0, "inner_iterations": info["iterations"], "trace_XY": None,
                 "objective": None, "t": None, "time_s": time.perf_counter() - t0,
                 "status": info["status"]})
+        if info["status"] == "solver_error":
+            return _fail(raise_on_failure, "numerical", info["status"],
+                         "LMI-B/LMI-C/coupling could not be solved (solver_error, also "
+                         "without equilibration): infeasibility is NOT proven; try "
+                         "scaling='balance' or another solver", log, timings, t_start,
+                         settings, nc, name, opts)
         return _fail(raise_on_failure, "lmi_B_C", info["status"],
                      f"LMI-B/LMI-C with the coupling [[Y, I], [I, X]] >= 0 are "
                      f"infeasible (status {info['status']}): no decentralized controller "
