@@ -306,6 +306,36 @@ def modes_cmd(
     console.print(t)
 
 
+@app.command("export")
+@_handled
+def export_cmd(
+    design: str = typer.Argument(..., help="design JSON file"),
+    fmt: str = typer.Option(..., "--format", help="dyr (PSS/E IEEEST records), json or "
+                            "text (state space + transfer functions)"),
+    out: str = typer.Option(..., "-o", "--output", help="file to write"),
+    case: Optional[str] = typer.Option(None, "--case", help="case the design is for (needed "
+                                       "by dyr: bus numbers and machine ids)"),
+    dyr: Optional[str] = typer.Option(None, "--dyr", help="PSS/E dynamic data for a .raw "
+                                      "CASE"),
+) -> None:
+    """Write the PSS controllers of DESIGN as PSS/E dyr records, JSON or text."""
+    from pssynth.assess.design import Design
+    from pssynth.interop.export import export
+    from pssynth.powersys.casefile import atomic_write_text
+
+    if fmt not in ("dyr", "json", "text"):
+        raise CaseDataError(f"--format: expected dyr, json or text, got {fmt!r}",
+                            field="format", value=fmt)
+    d = Design.load(design)
+    c = None
+    if case is not None:
+        c = resolve_case_with_dyr(case, dyr)
+        d.check_generators([g.name for g in c.generators])
+    atomic_write_text(out, export(d, fmt, case=c))
+    typer.echo(f"wrote {len(d.controllers)} controller(s) of design {d.name!r} as {fmt} to "
+               f"{out}")
+
+
 def main() -> None:  # pragma: no cover - entry point
     app()
 
