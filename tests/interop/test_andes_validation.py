@@ -21,7 +21,12 @@ The named model differences, each measured by a test below:
 4. Loads: ANDES's PQ is constant impedance in TDS/EIG; the xlsx importer already maps
    it so; the raw importer keeps constant power (the test sets constant impedance).
 5. Exciter saturation: ANDES's quadratic fit vs pssynth's exponential fit through the
-   same two points (Kundur has none; measured on a variant).
+   same two points (Kundur has none; on a variant with E1/SE1 = 2.5/0.05, E2/SE2 =
+   3.5/0.3 the electromechanical modes still agree to 0.02 %, the exciter modes move
+   by up to 2.5 %; not a test, the figures are in the issue report).
+
+IEEE 14 (ANDES's ``ieee14.raw`` and ``ieee14_full.xlsx``): the power flow is compared;
+its dynamics are not, since four of its five machines use ESST3A, which pssynth refuses.
 """
 
 from __future__ import annotations
@@ -261,3 +266,21 @@ def test_mild_fault_without_limits_matches_closer(kundur_xlsx):
     out = _compare_fault(kundur_xlsx, case, step_s=0.01, **dict(FAULT, xf=0.1))
     for bus, r in out.items():
         assert r["pg_err"] < 0.005 * r["pg_swing"], (bus, r)
+
+
+# ---------------------------------------------------------------------- IEEE 14
+@pytest.mark.parametrize("fname", ["ieee14.raw", "ieee14_full.xlsx"])
+def test_ieee14_power_flow_matches_andes(andes_cases, fname):
+    """IEEE 14: the network and its power flow are covered (its dynamics are not: four of
+    its five machines use ESST3A, which pssynth does not model, so no mode or trajectory
+    comparison is made)."""
+    path = andes_cases / "ieee14" / fname
+    ss = ar.load_andes(path)
+    case, rep = load_any(path)
+    assert [b.number for b in case.buses] == [int(i) for i in ss.Bus.idx.v]
+    v, a = np.asarray(ss.Bus.v.v), np.asarray(ss.Bus.a.v)
+    pf = solve_power_flow(case, tol=1e-12)
+    assert np.abs(v - pf.v_pu).max() < V_TOL and np.abs(a - pf.va_rad).max() < V_TOL
+    pf2 = solve_power_flow(ar.with_andes_branch_regularisation(case), tol=1e-12)
+    assert np.abs(v - pf2.v_pu).max() < 1e-12 and np.abs(a - pf2.va_rad).max() < 1e-12
+    assert any("ESST3A" in e.record for e in rep.refused)
