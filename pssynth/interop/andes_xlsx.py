@@ -24,7 +24,9 @@ GENROU    genrou (M/2 → H, xd1, xq1, xd2, xq2, Td10 ..., S10, S12; ANDES's
           "no saturation" S10 = 0 read as none)
 GENCLS    classical (M/2 → H, D, xd1, ra)
 EXDC2, IEEEX1, ESDC1A, SEXS, ESST1A, EXST1, TGOV1, IEEEG1, IEEEST
-          as the PSS/E models of the same name (:mod:`pssynth.interop.dynmap`)
+          as the PSS/E models of the same name (:mod:`pssynth.interop.dynmap`);
+          EXDC2 substituted for ANDES's form: its limits are fixed (as in
+          dc1a), its field voltage ω·vp is taken as vp
 others    refused (listed with their sheet and row count); Area ignored
 ========  ==================================================================
 """
@@ -474,4 +476,15 @@ def _control(r: _Row, model: str, label: str) -> dynmap.Mapping:
         return dynmap.Mapping(None, "refused", f"{model}: parameters {', '.join(blank)} are "
                               "blank (ANDES would fill in its own defaults; pssynth does not "
                               "assume them); the generator runs without this device")
-    return dynmap.map_model(model, _params(r, model), label=label)
+    m = dynmap.map_model(model, _params(r, model), label=label)
+    if model == "EXDC2" and m.device is not None:
+        # ANDES's EXDC2 (2.0) keeps VRMAX/VRMIN fixed, unlike PSS/E's, but drives the
+        # field with speed × exciter output; say what differs from *this* source.
+        rest = [x for x in m.detail.split("; ") if not x.startswith("EXDC2 → dc1a")]
+        if m.device.values.get("aex", 0.0) > 0.0:
+            rest.append("ANDES's saturation is quadratic through (E1, SE1), (E2, SE2); "
+                        "dc1a's exponential goes through the same two points")
+        m = dynmap.Mapping(m.device, "substituted", "; ".join(
+            ["EXDC2 → dc1a: ANDES's field voltage ω·vp taken as vp (speed factor dropped; "
+             "its VRMAX/VRMIN are fixed limits in ANDES too)"] + rest))
+    return m

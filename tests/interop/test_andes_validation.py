@@ -16,8 +16,10 @@ The named model differences, each measured by a test below:
    term added to pssynth's A matrix, all 52 eigenvalues agree to 1e-6 relative; without
    it the electromechanical modes differ by < 0.1 % and a real exciter mode by ~8 %.
 3. EXDC2's limits: ANDES 2.0.0 does *not* multiply VRMAX/VRMIN by Vt (PSS/E's EXDC2
-   does), so the importer's "limits at Vt = 1 pu" substitution is exact relative to
-   ANDES.
+   does), so dc1a's fixed limits are exact relative to ANDES (the xlsx import report
+   says so and names difference 2 instead). Against PSS/E's form the fixed limits
+   matter here: during the bolted fault VR of G2–G4 exceeds VRMAX·Vt by up to 2.9 pu
+   for up to 0.2 s.
 4. Loads: ANDES's PQ is constant impedance in TDS/EIG; the xlsx importer already maps
    it so; the raw importer keeps constant power (the test sets constant impedance).
 5. Exciter saturation: ANDES's quadratic fit vs pssynth's exponential fit through the
@@ -66,7 +68,9 @@ def xlsx_pair(kundur_xlsx):
                    int(ss.Slack.bus.v[0]): float(ss.Slack.q.v[0])},
                 p_slack=float(ss.Slack.p.v[0]))
     modes = ar.andes_modes(ss)
-    case, _ = load_any(kundur_xlsx)
+    case, rep = load_any(kundur_xlsx)
+    exdc2 = [e for e in rep.entries if e.record.startswith("EXDC2")]
+    assert exdc2 and all("ω·vp" in e.detail for e in exdc2)   # difference 2 is reported
     pf = solve_power_flow(case, tol=1e-12)
     eq = initialize(case, pf)
     lin = linearize_equilibrium(eq)
