@@ -33,7 +33,6 @@ its dynamics are not, since four of its five machines use ESST3A, which pssynth 
 
 from __future__ import annotations
 
-import dataclasses
 
 import numpy as np
 import pytest
