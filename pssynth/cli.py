@@ -12,6 +12,7 @@ import json
 import sys
 from typing import Callable, Optional
 
+import numpy as np
 import typer
 from rich.console import Console
 from rich.table import Table
@@ -421,6 +422,53 @@ def export_cmd(
     atomic_write_text(out, export(d, fmt, case=c))
     typer.echo(f"wrote {len(d.controllers)} controller(s) of design {d.name!r} as {fmt} to "
                f"{out}")
+
+
+@app.command("reduce")
+@_handled
+def reduce_cmd(
+    case: str = typer.Argument(..., help="built-in case name or case file path"),
+    keep: str = typer.Option(..., "--keep", help="areas or generators kept in full, "
+                             "comma-separated (e.g. A, or G1,G2)"),
+    order: Optional[int] = typer.Option(None, "--order", help="order of the reduced "
+                                        "external model"),
+    tol: Optional[float] = typer.Option(None, "--tol", help="instead of --order: the least "
+                                        "order whose a priori H∞ error bound is below TOL"),
+    method: str = typer.Option("truncate", "--method",
+                               help="truncate (balanced) | spa (singular perturbation) | "
+                               "hankel (optimal Hankel norm)"),
+    output: Optional[str] = typer.Option(None, "-o", "--output",
+                                         help="write the reduced linear model (JSON) here"),
+    as_json: bool = typer.Option(False, "--json", help="print a JSON summary"),
+) -> None:
+    """Reduce the external part of CASE (Sec. 3.5) and report the accuracy over 0.1-10 Hz."""
+    from pssynth.powersys import solve_power_flow
+    from pssynth.powersys.casefile import atomic_write_text
+    from pssynth.powersys.reduction import reduce_external
+
+    c = load_case_arg(case)
+    r = reduce_external(c, solve_power_flow(c), keep=[k.strip() for k in keep.split(",")],
+                        order=order, tol=tol, method=method)
+    summary = r.to_dict()
+    if output:
+        lin = r.reduced
+        atomic_write_text(output, json.dumps({
+            "format": "pssynth-linear-model", "version": 1, "case": c.name,
+            "summary": summary, "A": np.asarray(lin.A).tolist(), "B": np.asarray(lin.B).tolist(),
+            "C": np.asarray(lin.C).tolist(), "D": np.asarray(lin.D).tolist(),
+            "state_names": list(lin.state_names), "input_names": list(lin.input_names),
+            "output_names": list(lin.output_names)}, indent=1) + "\n")
+    if as_json:
+        sys.stdout.write(json.dumps(summary, indent=2) + "\n")
+        return
+    console.print(f"{c.name}: external part {summary['reduced_generators']} of order "
+                  f"{r.order_full} reduced to {r.order_reduced} by {r.routine}", highlight=False)
+    console.print(f"inter-area mode {r.interarea_f_hz_full:.4f} Hz (full) vs "
+                  f"{r.interarea_f_hz_reduced:.4f} Hz (reduced); largest relative "
+                  f"frequency-response error 0.1-10 Hz: {r.max_rel_fr_error:.4f}; "
+                  f"a priori bound {r.error_bound}", highlight=False)
+    console.print(f"electromechanical modes kept {len(r.modes_kept)}, lost "
+                  f"{len(r.modes_lost)}", highlight=False)
 
 
 def main() -> None:  # pragma: no cover - entry point
