@@ -8,7 +8,9 @@ Threads are pinned to 1 (OMP/OPENBLAS/MKL env vars set before numpy is imported)
 For each size: LMI compile time (cvxpy canonicalisation, all phases) and solve time
 (solver calls) per solver, the LMI gamma, and Slycot's time (bisection on SB10FD
 existence + the suboptimal controller at 1.01 x optimum) and optimum; medians over
-repeats (different random plants). A size is skipped, with a message, once the
+repeats (different random plants, A shifted by -1.0 I so that gamma* stays
+moderate: ~2-55 for n = 10-40; with a -0.2 I shift gamma* reaches 1e5-1e6 at n = 40 and
+Clarabel fails numerically on the LMIs, see the report). A size is skipped, with a message, once the
 previous size's LMI time extrapolated by n^4.5 exceeds the budget.
 """
 
@@ -39,6 +41,7 @@ def main():
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--solvers", nargs="+", default=["CLARABEL", "SCS"])
     ap.add_argument("--budget-s", type=float, default=900.0)
+    ap.add_argument("--scs-max-iters", type=int, default=20000)
     a = ap.parse_args()
     print("threads: OMP_NUM_THREADS=OPENBLAS_NUM_THREADS=MKL_NUM_THREADS=1")
     print(f"{'n':>4} {'solver':>9} {'compile_s':>10} {'solve_s':>9} {'gamma_lmi':>11} "
@@ -47,7 +50,7 @@ def main():
     last = {}
     for n in a.sizes:
         reps = a.repeats if n <= 20 else 1
-        plants = [random_plant(n, 1000 * n + k, nu=2, ny=2, shift=0.2)
+        plants = [random_plant(n, 1000 * n + k, nu=2, ny=2, shift=1.0)
                   for k in range(reps)]
         ric = []
         for g in plants:
@@ -66,7 +69,8 @@ def main():
                     continue
             rows = []
             for g, (_, gopt, _) in zip(plants, ric):
-                so = {"eps_abs": 1e-6, "eps_rel": 1e-6} if solver == "SCS" else None
+                so = ({"eps_abs": 1e-6, "eps_rel": 1e-6, "max_iters": a.scs_max_iters}
+                      if solver == "SCS" else None)
                 r = hinf_output_feedback(g, solver=solver, solver_options=so,
                                          raise_on_failure=False)
                 rows.append((r.timings.get("compile_s", float("nan")),

@@ -701,10 +701,15 @@ def hinf_output_feedback(plant: GeneralizedPlant, *, gamma: float | None = None,
     timings["solve_s"] += p2.total_solve_s + kstats["solve_s"]
     timings["total_s"] = time.perf_counter() - t_all
     if res is None:
+        numerical = str(fail_status).startswith("solver_error") or "P_cl" in str(
+            fail_status)
+        hint = ("the solver failed numerically (ill-conditioned plant: nearly "
+                "uncontrollable/unobservable modes?) - rescale the plant or try another "
+                "solver" if numerical else "gamma is below the optimum or alpha too "
+                "large: raise gamma or lower alpha")
         exc = InfeasibleError(
-            f"hinf_output_feedback: infeasible at gamma = {targets[-1]:.6g} (status "
-            f"{fail_status!r}); binding constraint family: {fail_family} - gamma is "
-            f"below the optimum or alpha too large: raise gamma or lower alpha",
+            f"hinf_output_feedback: failed at gamma = {targets[-1]:.6g} (status "
+            f"{fail_status!r}); binding constraint family: {fail_family} - {hint}",
             status=fail_status, binding=fail_family)
         return _fail(dict(base_kw, iterations=tuple(iters), timings=timings), exc,
                      raise_on_failure)
