@@ -207,6 +207,7 @@ def _progress_simulation(t_end: float):
 @_handled
 def simulate_cmd(
     case: str = typer.Argument(..., help="built-in case name or case file path"),
+    dyr: Optional[str] = typer.Option(None, "--dyr", help="PSS/E dynamic data for a .raw CASE"),
     fault: Optional[list[str]] = typer.Option(
         None, "--fault", help="BUS:T_ON:DURATION[:Z_PU] three-phase fault; repeatable. "
         "Default: the case's standard fault"),
@@ -226,7 +227,7 @@ def simulate_cmd(
     """Simulate CASE through a fault (nonlinear DAE, trapezoidal rule)."""
     from pssynth.powersys import simulate, solve_power_flow
 
-    c = load_case_arg(case, load_share=load_share, outage=outage)
+    c = load_case_arg(case, load_share=load_share, outage=outage, dyr=dyr)
     d = load_design_arg(design, c)
     events = [_parse_fault(f) for f in fault or []]
     events += [_parse_outage_at(o) for o in outage_at or []]
@@ -267,6 +268,7 @@ def simulate_cmd(
 @_handled
 def modes_cmd(
     case: str = typer.Argument(..., help="built-in case name or case file path"),
+    dyr: Optional[str] = typer.Option(None, "--dyr", help="PSS/E dynamic data for a .raw CASE"),
     design: Optional[str] = typer.Option(None, "--design", help="design JSON file (closed loop)"),
     load_share: Optional[float] = typer.Option(None, "--load-share"),
     outage: Optional[list[str]] = typer.Option(None, "--outage", help="branch out ('tie')"),
@@ -279,7 +281,7 @@ def modes_cmd(
     from pssynth.powersys import linearize, solve_power_flow
     from pssynth.powersys.modal import modal_analysis, plot_s_plane
 
-    c = load_case_arg(case, load_share=load_share, outage=outage)
+    c = load_case_arg(case, load_share=load_share, outage=outage, dyr=dyr)
     d = load_design_arg(design, c)
     pf = solve_power_flow(c)
     areas = {g.name: c.bus(g.bus).area for g in c.generators}
@@ -322,6 +324,7 @@ def _parse_pair(text: Optional[str], what: str):
 @_handled
 def design_cmd(
     case: str = typer.Argument(..., help="built-in case name or case file path"),
+    dyr: Optional[str] = typer.Option(None, "--dyr", help="PSS/E dynamic data for a .raw CASE"),
     method: str = typer.Option(..., "--method", "-m",
                                help="static | dynamic | h2hinf | homotopy | nbo | conventional"),
     output: str = typer.Option(..., "-o", "--output", help="design JSON file to write"),
@@ -346,7 +349,7 @@ def design_cmd(
     if method not in METHODS:
         raise CaseDataError(f"--method: expected one of {list(METHODS)}, got {method!r}",
                             field="method", value=method)
-    c = load_case_arg(case, load_share=load_share, outage=outage)
+    c = load_case_arg(case, load_share=load_share, outage=outage, dyr=dyr)
 
     def log(entry: dict) -> None:
         keys = [k for k in ("iteration", "outer", "lambda", "step", "trace_XY", "objective",
@@ -428,6 +431,7 @@ def export_cmd(
 @_handled
 def reduce_cmd(
     case: str = typer.Argument(..., help="built-in case name or case file path"),
+    dyr: Optional[str] = typer.Option(None, "--dyr", help="PSS/E dynamic data for a .raw CASE"),
     keep: str = typer.Option(..., "--keep", help="areas or generators kept in full, "
                              "comma-separated (e.g. A, or G1,G2)"),
     order: Optional[int] = typer.Option(None, "--order", help="order of the reduced "
@@ -446,7 +450,7 @@ def reduce_cmd(
     from pssynth.powersys.casefile import atomic_write_text
     from pssynth.powersys.reduction import reduce_external
 
-    c = load_case_arg(case)
+    c = load_case_arg(case, dyr=dyr)
     r = reduce_external(c, solve_power_flow(c), keep=[k.strip() for k in keep.split(",")],
                         order=order, tol=tol, method=method)
     summary = r.to_dict()

@@ -79,3 +79,17 @@ def test_modes_with_design_changes_the_damping(tmp_path):
     ia0 = next(m for m in base if m["kind"] == "inter-area")
     ia1 = next(m for m in closed if m["kind"] == "inter-area")
     assert ia1["zeta"] != pytest.approx(ia0["zeta"], abs=1e-4)
+
+
+def test_every_command_takes_a_psse_case_with_its_dyr(tmp_path):
+    andes = pytest.importorskip("andes")
+    from pathlib import Path
+
+    d = Path(andes.__file__).parent / "cases" / "kundur"
+    raw, dyr = str(d / "kundur.raw"), str(d / "kundur_full.dyr")
+    res = runner.invoke(app, ["modes", raw, "--dyr", dyr, "--json"])
+    assert res.exit_code == 0, res.output
+    assert "substituted" in res.stderr
+    res = runner.invoke(app, ["simulate", raw, "--dyr", dyr, "--fault", "8:0.5:0.05",
+                              "--t-end", "1.5", "--csv", str(tmp_path / "k.csv")])
+    assert res.exit_code == 0, res.output
