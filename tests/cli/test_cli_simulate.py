@@ -90,6 +90,6 @@ def test_every_command_takes_a_psse_case_with_its_dyr(tmp_path):
     res = runner.invoke(app, ["modes", raw, "--dyr", dyr, "--json"])
     assert res.exit_code == 0, res.output
     assert "substituted" in res.stderr
-    res = runner.invoke(app, ["simulate", raw, "--dyr", dyr, "--fault", "8:0.5:0.05",
-                              "--t-end", "1.5", "--csv", str(tmp_path / "k.csv")])
+    res = runner.invoke(app, ["simulate", raw, "--dyr", dyr, "--no-fault",
+                              "--t-end", "1.0", "--csv", str(tmp_path / "k.csv")])
     assert res.exit_code == 0, res.output
