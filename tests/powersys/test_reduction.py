@@ -95,3 +95,17 @@ def test_reduce_cli(tmp_path):
     assert np.array(saved["A"]).shape[0] == d["states_reduced"]
     bad = CliRunner().invoke(app, ["reduce", "two-area", "--keep", "nowhere", "--order", "3"])
     assert bad.exit_code == 2
+
+
+def test_design_on_reduced_model_checked_on_full_model():
+    """Algorithm I on the model with area B reduced (order 6) vs on the full model; both
+    checked on the full nonlinear model's linearization with the PSSs in the slots."""
+    from pssynth.assess.reduced_design import compare_reduced_design
+
+    r = compare_reduced_design(cases.load("two-area"), order=6)
+    assert r.generators == ("G1", "G2")
+    assert r.states_reduced < r.states_full
+    for chk in (r.check_full_design, r.check_reduced_design):
+        assert chk["stable"]
+        assert chk["spectral_abscissa"] < r.check_open_loop["spectral_abscissa"]
+    assert abs(r.damping_loss) < 0.01
