@@ -1,0 +1,580 @@
+"""Parallel assessment sweeps: every scenario × design, linear and nonlinear checks.
+
+:func:`evaluate` runs, for every scenario and every design (plus "no PSS", always):
+
+1. the power flow of the scenario's case;
+2. the linearization with the design's controllers in the PSS slots
+   (:func:`pssynth.assess.designs.closed_loop_check`): least damping ratio of the
+   0.05–4 Hz oscillatory modes, the inter-area mode (f, ζ), the spectral abscissa;
+3. the nonlinear simulation through the scenario's disturbance;
+4. the transient indices I_Pg, I_Vt, I_Efd of eq. (5.22), the first-swing peak of ΔPg of
+   the observed generator (``case.study.observed_generator``) and whether it settled.
+
+Each (scenario, design) pair is one pure task (:func:`evaluate_task`): picklable inputs
+(the case, the scenario, the controllers) in, one plain record out. Failures are
+records too — ``status`` is ``ok``, ``unstable`` (the linearized closed loop has an
+eigenvalue with a non-negative real part; the simulation is still run and its indices
+kept), ``pf-diverged``, ``no-equilibrium`` (a control limit violated at the operating
+point), ``sim-failed`` or ``error`` — with the ``reason``; no scenario is dropped.
+
+Afterwards, per scenario, IR = I_design / I_baseline (eq. 5.23) and, per design,
+IN = I(scenario) / I(base point) (eq. 5.52), for each of the three indices. The base
+point is :func:`pssynth.assess.scenarios.base_scenario` (the case as loaded, intact,
+the standard fault); it is always evaluated (added to the scenarios if missing).
+
+Executors: ``"processes"`` (default; :class:`concurrent.futures.ProcessPoolExecutor`
+with ``workers`` processes), ``"serial"`` (in this process), any
+:class:`concurrent.futures.Executor`, a ``distributed.Client`` or a Dask scheduler
+address (``"tcp://host:8786"``); all submit the same :func:`evaluate_task`.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures as cf
+import json
+import os
+import platform
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any, Callable, Mapping, Sequence
+
+import numpy as np
+import pandas as pd
+
+from pssynth.assess.design import Design, _jsonable, package_versions
+from pssynth.assess.indices import QUANTITIES, first_swing_peak, settled, transient_indices
+from pssynth.assess.scenarios import Disturbance, Scenario, base_scenario
+from pssynth.errors import CaseDataError, ConvergenceError, PssynthError
+from pssynth.powersys.case import Case
+from pssynth.powersys.casefile import atomic_write_bytes_via, atomic_write_text
+
+NO_PSS = "no PSS"
+STATUSES = ("ok", "unstable", "pf-diverged", "no-equilibrium", "sim-failed", "error")
+#: Statuses whose indices are valid (a simulation that ran to the end).
+SIMULATED = ("ok", "unstable")
+INDEX_COLUMNS = tuple(f"I_{q}" for q in QUANTITIES)
+TRAJECTORY_QUANTITIES = ("Pg", "Vt", "Efd", "omega")
+
+
+@dataclass(frozen=True)
+class SweepSettings:
+    """Numerical settings of a sweep (stored with the results).
+
+    Parameters
+    ----------
+    t_end_s : float
+        Simulation length (s); ``None`` in :func:`evaluate` means ``case.study.t_end_s``.
+    step_s : float
+        Integration step (s), fixed.
+    kind : {"abs", "squared"}
+        Deviation measure of the indices (5.22).
+    first_swing_window_s : float
+        Window after fault clearing for the first-swing peak (s).
+    settle_tail_s, settle_rel : float
+        ΔPg of the observed generator has settled when, over the last ``settle_tail_s``,
+        it stays within ``settle_rel`` × its first-swing peak of its tail mean.
+    keep_trajectories : {"base", "all", "none"}
+        Which trajectories to return with the table (the base point's feed the report).
+    """
+
+    t_end_s: float = 30.0
+    step_s: float = 0.01
+    kind: str = "abs"
+    first_swing_window_s: float = 1.5
+    settle_tail_s: float = 5.0
+    settle_rel: float = 0.02
+    keep_trajectories: str = "base"
+
+
+def _pss_map(case: Case, controllers: Mapping | None) -> dict:
+    """Every in-service slot emptied, then the design's controllers put in."""
+    out = {g.name: None for g in case.generators if g.in_service}
+    out.update(dict(controllers or {}))
+    return out
+
+
+def trajectory_indices(tr, *, t0_s: float, tf_s: float | None = None, kind: str = "abs",
+                       generators: Sequence[str] | None = None):
+    """Indices (5.22) of a simulated trajectory, references at the first sample.
+
+    The trajectory repeats the time of every event (the values just before and after
+    the jump); the integral is taken piecewise between those repeats so that each jump
+    is respected (no sample pair straddles a jump).
+    """
+    t = np.asarray(tr.t_s, dtype=float)
+    gens = list(generators or tr.generators)
+    tf = float(t[-1]) if tf_s is None else float(tf_s)
+    refs = {g: {q: float(tr[f"{g}.{q}"][0]) for q in QUANTITIES} for g in gens}
+    cuts = np.flatnonzero(np.diff(t) <= 0) + 1
+    starts = np.concatenate(([0], cuts))
+    ends = np.concatenate((cuts, [len(t)]))
+    total = dict.fromkeys(QUANTITIES, 0.0)
+    for a, b in zip(starts, ends):
+        if b - a < 2:
+            continue
+        lo, hi = max(t0_s, t[a]), min(tf, t[b - 1])
+        if hi <= lo:
+            continue
+        sig = {g: {q: np.asarray(tr[f"{g}.{q}"][a:b]) for q in QUANTITIES} for g in gens}
+        ti = transient_indices(t[a:b], sig, t0_s=lo, tf_s=hi, references=refs, kind=kind)
+        for q in QUANTITIES:
+            total[q] += getattr(ti, q)
+    return total
+
+
+def evaluate_task(task: Mapping[str, Any]) -> dict[str, Any]:
+    """One scenario × design: the pure worker function of every executor.
+
+    Parameters
+    ----------
+    task : mapping
+        ``case`` (Case), ``scenario`` (Scenario), ``design`` (name), ``controllers``
+        (mapping generator → PssController, or None for no PSS), ``settings``
+        (SweepSettings), ``keep_trajectory`` (bool).
+
+    Returns
+    -------
+    dict
+        ``{"record": {...plain values...}, "trajectory": {column: list} or None}``.
+    """
+    from pssynth.assess.designs import closed_loop_check
+    from pssynth.powersys import simulate, solve_power_flow
+
+    w0, c0 = time.perf_counter(), time.process_time()
+    sc: Scenario = task["scenario"]
+    s: SweepSettings = task["settings"]
+    base: Case = task["case"]
+    rec: dict[str, Any] = {
+        "scenario": sc.name, "load_share": sc.load_share, "topology": sc.topology_label,
+        "disturbance": sc.disturbance.label, "is_base": sc.is_base, "design": task["design"],
+        "status": "ok", "reason": "", "pf_iterations": np.nan, "slack_p_mw": np.nan,
+        "min_damping": np.nan, "interarea_f_hz": np.nan, "interarea_zeta": np.nan,
+        "spectral_abscissa": np.nan, **{c: np.nan for c in INDEX_COLUMNS},
+        "peak_dPg": np.nan, "settled": False, "sim_steps": 0, "sim_t_end_s": np.nan}
+    traj = None
+
+    def done():
+        rec["wall_s"] = time.perf_counter() - w0
+        rec["cpu_s"] = time.process_time() - c0
+        rec["worker_pid"] = os.getpid()
+        return {"record": rec, "trajectory": traj}
+
+    try:
+        case = sc.apply(base)
+    except CaseDataError as exc:
+        rec.update(status="error", reason=f"scenario not applicable: {exc}")
+        return done()
+    pss = _pss_map(case, task.get("controllers"))
+    try:
+        pf = solve_power_flow(case)
+    except ConvergenceError as exc:
+        rec.update(status="pf-diverged", reason=f"power flow diverged: {exc}")
+        return done()
+    rec["pf_iterations"] = pf.iterations
+    slack = case.slack_generator.name
+    gi = [g.name for g in case.generators].index(slack)
+    rec["slack_p_mw"] = float(pf.gen_p_mw[gi])
+    try:
+        chk = closed_loop_check(case, pss, pf=pf)
+    except CaseDataError as exc:
+        rec.update(status="no-equilibrium", reason=f"no equilibrium: {exc}")
+        return done()
+    except Exception as exc:  # noqa: BLE001 - recorded, never dropped
+        rec.update(status="error", reason=f"linearization failed: {type(exc).__name__}: {exc}")
+        return done()
+    for k in ("min_damping", "interarea_f_hz", "interarea_zeta", "spectral_abscissa"):
+        rec[k] = chk[k]
+    if not chk["stable"]:
+        rec.update(status="unstable", reason="closed loop unstable: spectral abscissa "
+                   f"{chk['spectral_abscissa']:+.4g} 1/s (simulated anyway)")
+    t_end = s.t_end_s
+    d: Disturbance = sc.disturbance
+    try:
+        tr = simulate(case, pf, events=sc.events(), t_end_s=t_end, step_s=s.step_s, pss=pss)
+    except ConvergenceError as exc:
+        part = getattr(exc, "partial", None)
+        if part is not None and len(part.t_s):
+            rec["sim_t_end_s"] = float(part.t_s[-1])
+        rec.update(status="sim-failed", reason=f"simulation failed: {exc}")
+        return done()
+    except CaseDataError as exc:
+        rec.update(status="no-equilibrium", reason=f"no equilibrium: {exc}")
+        return done()
+    rec["sim_steps"] = int(tr.stats.get("steps", len(tr.t_s)))
+    rec["sim_t_end_s"] = float(tr.t_s[-1])
+    obs = case.study.observed_generator or tr.generators[0]
+    try:
+        ind = trajectory_indices(tr, t0_s=d.t_s, kind=s.kind)
+        t_arr = np.asarray(tr.t_s)
+        pg = np.asarray(tr[f"{obs}.Pg"])
+        # from the last sample at the clearing time on: the time repeats at the jump and
+        # the first of the pair is still the faulted network
+        k = max(int(np.searchsorted(t_arr, d.t_clear_s, side="right")) - 1, 0)
+        peak = first_swing_peak(t_arr[k:], pg[k:], t_clear_s=d.t_clear_s,
+                                window_s=s.first_swing_window_s, x_ref=float(pg[0]))
+        ok = settled(t_arr, pg, tail_s=s.settle_tail_s, tol=max(s.settle_rel * peak, 1e-6))
+    except PssynthError as exc:
+        rec.update(status="sim-failed", reason=f"trajectory not usable: {exc}")
+        return done()
+    for q in QUANTITIES:
+        rec[f"I_{q}"] = ind[q]
+    rec["peak_dPg"] = peak
+    rec["settled"] = bool(ok)
+    if task.get("keep_trajectory"):
+        traj = {"t_s": np.asarray(tr.t_s).tolist()}
+        for g in tr.generators:
+            for q in TRAJECTORY_QUANTITIES:
+                traj[f"{g}.{q}"] = np.asarray(tr[f"{g}.{q}"]).tolist()
+    return done()
+
+
+# ---------------------------------------------------------------------- executors
+
+def _is_dask_client(obj) -> bool:
+    return type(obj).__module__.startswith("distributed") and hasattr(obj, "submit")
+
+
+def _describe_executor(executor, workers: int) -> str:
+    if executor is None or executor == "processes":
+        return f"processes ({workers} workers)"
+    if executor == "serial":
+        return "serial"
+    if isinstance(executor, str):
+        return f"dask scheduler {executor}"
+    if _is_dask_client(executor):
+        return f"dask client {getattr(executor.scheduler, 'address', '?')}"
+    return type(executor).__name__
+
+
+def _run(tasks: list[dict], executor, workers: int, on_result: Callable[[int, dict], None]):
+    """Run every task; ``on_result(index, result)`` as each finishes."""
+    if executor == "serial" or (executor in (None, "processes") and workers <= 1):
+        for i, t in enumerate(tasks):
+            on_result(i, evaluate_task(t))
+        return
+    if executor is None or executor == "processes":
+        with cf.ProcessPoolExecutor(max_workers=workers) as pool:
+            _drain_cf(pool, tasks, on_result)
+        return
+    if isinstance(executor, cf.Executor):
+        _drain_cf(executor, tasks, on_result)
+        return
+    if isinstance(executor, str):
+        from distributed import Client
+
+        with Client(executor) as client:
+            _drain_dask(client, tasks, on_result)
+        return
+    if _is_dask_client(executor):
+        _drain_dask(executor, tasks, on_result)
+        return
+    raise CaseDataError(f"executor: expected None, 'processes', 'serial', a "
+                        f"concurrent.futures.Executor, a distributed.Client or a scheduler "
+                        f"address, got {type(executor).__name__}", field="executor",
+                        value=repr(executor))
+
+
+def _drain_cf(pool: cf.Executor, tasks, on_result):
+    futs = {pool.submit(evaluate_task, t): i for i, t in enumerate(tasks)}
+    for f in cf.as_completed(futs):
+        on_result(futs[f], f.result())
+
+
+def _drain_dask(client, tasks, on_result):
+    from distributed import as_completed
+
+    futs = [client.submit(evaluate_task, t, pure=False) for t in tasks]
+    index = {f.key: i for i, f in enumerate(futs)}
+    for f in as_completed(futs):
+        on_result(index[f.key], f.result())
+
+
+# ---------------------------------------------------------------------- results
+
+@dataclass(frozen=True)
+class SweepResult:
+    """The table of a sweep, its settings, the kept trajectories, the case and designs.
+
+    Attributes
+    ----------
+    table : pandas.DataFrame
+        One row per scenario × design (columns: see :func:`evaluate`).
+    settings : dict
+        What produced it (case, numerical settings, baseline, base point, executor,
+        timings, versions, machine load).
+    trajectories : pandas.DataFrame
+        Long format: ``scenario``, ``design``, ``t_s`` and ``G.Pg``, ``G.Vt``, ``G.Efd``,
+        ``G.omega`` per generator (by default the base point only).
+    case : Case or None
+    designs : tuple of Design
+    """
+
+    table: pd.DataFrame
+    settings: dict
+    trajectories: pd.DataFrame = field(default_factory=pd.DataFrame)
+    case: Case | None = None
+    designs: tuple[Design, ...] = ()
+
+    @property
+    def design_names(self) -> list[str]:
+        return list(dict.fromkeys(self.table["design"]))
+
+    def rows(self, design: str, *, topology: str | None = None,
+             sweep_only: bool = True) -> pd.DataFrame:
+        """Rows of one design (optionally one topology), sorted by load share."""
+        t = self.table[self.table["design"] == design]
+        if topology is not None:
+            t = t[t["topology"] == topology]
+        if sweep_only:
+            t = t[~t["is_base"].astype(bool)]
+        return t.sort_values("load_share")
+
+    def trajectory(self, scenario: str, design: str) -> pd.DataFrame:
+        tr = self.trajectories
+        if tr.empty:
+            return tr
+        sel = tr[(tr["scenario"] == scenario) & (tr["design"] == design)]
+        return sel.drop(columns=["scenario", "design"]).reset_index(drop=True)
+
+    def save(self, directory: str | os.PathLike) -> Path:
+        """Write ``results.csv`` (+ ``results.parquet`` with pyarrow), ``trajectories.csv``,
+        ``case.toml``, ``designs/*.json`` and, last, ``settings.json``; each atomically."""
+        d = Path(directory)
+        d.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(d / "results.csv", self.table.to_csv(index=False))
+        try:
+            import pyarrow  # noqa: F401
+
+            atomic_write_bytes_via(d / "results.parquet",
+                                   lambda fh: self.table.to_parquet(fh, index=False))
+        except ImportError:
+            pass
+        if not self.trajectories.empty:
+            atomic_write_text(d / "trajectories.csv",
+                              self.trajectories.to_csv(index=False, float_format="%.10g"))
+        if self.case is not None:
+            from pssynth.powersys.casefile import save_case
+
+            save_case(self.case, d / "case.toml")
+        if self.designs:
+            (d / "designs").mkdir(exist_ok=True)
+            for k, des in enumerate(self.designs):
+                des.save(d / "designs" / f"{k:02d}-{_slug(des.name)}.json")
+        atomic_write_text(d / "settings.json",
+                          json.dumps(_jsonable(self.settings), indent=2) + "\n")
+        return d
+
+    @classmethod
+    def load(cls, directory: str | os.PathLike) -> "SweepResult":
+        """Reload a saved sweep (no simulation)."""
+        d = Path(directory)
+        sp = d / "settings.json"
+        if not sp.exists():
+            raise CaseDataError(f"{d}: not a sweep results folder (no settings.json); run "
+                                "'pssynth assess ... -o DIR' first", field="results",
+                                value=str(d))
+        try:
+            settings = json.loads(sp.read_text(encoding="utf-8"))
+        except json.JSONDecodeError as exc:
+            raise CaseDataError(f"{sp}: invalid JSON ({exc.msg})", field="settings",
+                                value=str(sp)) from None
+        if (d / "results.parquet").exists():
+            table = pd.read_parquet(d / "results.parquet")
+        elif (d / "results.csv").exists():
+            table = _fix_csv_types(pd.read_csv(d / "results.csv", keep_default_na=False,
+                                               na_values=["", "NaN", "nan"]))
+        else:
+            raise CaseDataError(f"{d}: no results.csv or results.parquet", field="results",
+                                value=str(d))
+        trajs = pd.read_csv(d / "trajectories.csv") if (d / "trajectories.csv").exists() \
+            else pd.DataFrame()
+        case = None
+        if (d / "case.toml").exists():
+            from pssynth.powersys.casefile import load_case
+
+            case = load_case(d / "case.toml")
+        designs = tuple(Design.load(p) for p in sorted((d / "designs").glob("*.json"))) \
+            if (d / "designs").exists() else ()
+        return cls(table=table, settings=settings, trajectories=trajs, case=case,
+                   designs=designs)
+
+
+def _fix_csv_types(t: pd.DataFrame) -> pd.DataFrame:
+    for col in ("is_base", "settled"):
+        if col in t and t[col].dtype == object:
+            t[col] = t[col].map({"True": True, "False": False, True: True, False: False})
+    for col in ("reason",):
+        if col in t:
+            t[col] = t[col].fillna("").astype(str)
+    return t
+
+
+def _slug(name: str) -> str:
+    return "".join(ch if ch.isalnum() or ch in "-_" else "_" for ch in name)
+
+
+def _ratio(a, b):
+    a = np.asarray(a, dtype=float)
+    b = np.asarray(b, dtype=float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        r = np.where(b > 0, a / b, np.nan)
+    return r
+
+
+def add_ratios(table: pd.DataFrame, baseline: str) -> pd.DataFrame:
+    """Add IR_q (5.23, against ``baseline`` in the same scenario) and IN_q (5.52, against
+    the same design at the base point) columns; NaN where either side has no valid
+    simulation."""
+    t = table.copy()
+    valid = t["status"].isin(SIMULATED)
+    for q in QUANTITIES:
+        col = f"I_{q}"
+        v = t[col].where(valid)
+        b = t[t["design"] == baseline].set_index("scenario")[col].where(
+            t[t["design"] == baseline].set_index("scenario")["status"].isin(SIMULATED))
+        t[f"IR_{q}"] = _ratio(v, t["scenario"].map(b))
+        base = t[t["is_base"].astype(bool)].set_index("design")
+        bv = base[col].where(base["status"].isin(SIMULATED))
+        t[f"IN_{q}"] = _ratio(v, t["design"].map(bv))
+    return t
+
+
+def _unique_names(designs: Sequence[Design]) -> list[str]:
+    seen: dict[str, int] = {}
+    out = []
+    for d in designs:
+        n = d.name
+        if n == NO_PSS:
+            n = f"{n} (design)"
+        if n in seen:
+            seen[n] += 1
+            n = f"{n}-{seen[n]}"
+        else:
+            seen[n] = 1
+        out.append(n)
+    return out
+
+
+def evaluate(case: Case, designs: Sequence[Design], scenarios: Sequence[Scenario], *,
+             t_end_s: float | None = None, step_s: float = 0.01, kind: str = "abs",
+             baseline: str | None = None, executor=None, workers: int = 2,
+             keep_trajectories: str = "base",
+             progress: Callable[[int, int, dict], None] | None = None) -> SweepResult:
+    """Assess designs over scenarios (module notes): linear and nonlinear, in parallel.
+
+    Parameters
+    ----------
+    case : Case
+        The base case (the scenarios derive their cases from it).
+    designs : sequence of Design
+        The designs to assess; "no PSS" (every slot empty) is always added first.
+    scenarios : sequence of Scenario
+        E.g. :func:`pssynth.assess.scenarios.standard_sweep`; the base point is added if
+        missing.
+    t_end_s : float, optional
+        Simulation length (s); default ``case.study.t_end_s``.
+    step_s : float
+        Integration step (s). Default 0.01 s: the indices agree with a 0.005 s step to
+        well below 1 % on the two-area case and the sweep runs twice as fast.
+    kind : {"abs", "squared"}
+    baseline : str, optional
+        Name of the design in the denominator of IR (5.23); default ``"nbo"`` when a
+        design of that name is given, else "no PSS".
+    executor : None, "processes", "serial", Executor, distributed.Client or str
+        See the module notes; default local processes.
+    workers : int
+        Processes for the local executor.
+    keep_trajectories : {"base", "all", "none"}
+    progress : callable, optional
+        ``progress(done, total, record)`` after each task.
+
+    Returns
+    -------
+    SweepResult
+        Columns: ``scenario, load_share, topology, disturbance, is_base, design, status,
+        reason, pf_iterations, slack_p_mw, min_damping, interarea_f_hz, interarea_zeta,
+        spectral_abscissa, I_Pg, I_Vt, I_Efd, peak_dPg, settled, sim_steps, sim_t_end_s,
+        wall_s, cpu_s, worker_pid, IR_Pg, IR_Vt, IR_Efd, IN_Pg, IN_Vt, IN_Efd``.
+    """
+    if kind not in ("abs", "squared"):
+        raise CaseDataError(f"kind: expected 'abs' or 'squared', got {kind!r}", field="kind",
+                            value=kind)
+    if keep_trajectories not in ("base", "all", "none"):
+        raise CaseDataError(f"keep_trajectories: expected 'base', 'all' or 'none', got "
+                            f"{keep_trajectories!r}", field="keep_trajectories",
+                            value=keep_trajectories)
+    gens = [g.name for g in case.generators]
+    for d in designs:
+        d.check_generators(gens)
+    names = _unique_names(designs)
+    base = base_scenario(case, scenarios[0].disturbance if scenarios else None)
+    scs = list(dict.fromkeys(scenarios))
+    if not any(s.is_base and s.disturbance == base.disturbance for s in scs):
+        scs = [base] + scs
+    settings = SweepSettings(t_end_s=float(t_end_s if t_end_s is not None
+                                           else case.study.t_end_s),
+                             step_s=float(step_s), kind=kind,
+                             keep_trajectories=keep_trajectories)
+    entries = [(NO_PSS, None)] + [(n, dict(d.controllers)) for n, d in zip(names, designs)]
+    if baseline is None:
+        baseline = "nbo" if "nbo" in names else NO_PSS
+    if baseline not in [e[0] for e in entries]:
+        raise CaseDataError(f"baseline: expected one of {[e[0] for e in entries]}, got "
+                            f"{baseline!r}", field="baseline", value=baseline)
+    tasks = [{"case": case, "scenario": sc, "design": n, "controllers": k,
+              "settings": settings,
+              "keep_trajectory": keep_trajectories == "all" or
+              (keep_trajectories == "base" and sc.is_base)}
+             for sc in scs for n, k in entries]
+    results: list[dict | None] = [None] * len(tasks)
+    count = [0]
+
+    def on_result(i: int, res: dict) -> None:
+        results[i] = res
+        count[0] += 1
+        if progress:
+            progress(count[0], len(tasks), res["record"])
+
+    w0 = time.perf_counter()
+    load0 = os.getloadavg()
+    _run(tasks, executor, workers, on_result)
+    wall = time.perf_counter() - w0
+    table = pd.DataFrame.from_records([r["record"] for r in results])
+    table = add_ratios(table, baseline)
+    trajs = [pd.DataFrame(r["trajectory"]).assign(scenario=r["record"]["scenario"],
+                                                  design=r["record"]["design"])
+             for r in results if r["trajectory"]]
+    trajectories = pd.concat(trajs, ignore_index=True) if trajs else pd.DataFrame()
+    if not trajectories.empty:
+        cols = ["scenario", "design"] + [c for c in trajectories if c not in
+                                         ("scenario", "design")]
+        trajectories = trajectories[cols]
+    info = {
+        "format": "pssynth-sweep", "version": 1, "case": case.name,
+        "case_description": case.description, "designs": [NO_PSS] + names,
+        "design_methods": {n: d.method for n, d in zip(names, designs)},
+        "baseline": baseline,
+        "base_point": {"scenario": base.name, "description": "the case as loaded (its own "
+                       "load split), intact topology, " + base.disturbance.label},
+        "scenarios": [s.name for s in scs], "n_tasks": len(tasks),
+        "observed_generator": case.study.observed_generator,
+        **{k: v for k, v in asdict(settings).items()},
+        "executor": _describe_executor(executor, workers), "workers": workers,
+        "wall_s": wall, "cpu_s_tasks": float(table["cpu_s"].sum()),
+        "load_average_start": list(load0), "load_average_end": list(os.getloadavg()),
+        "cpu_count": os.cpu_count(), "platform": platform.platform(),
+        "python": platform.python_version(), "versions": package_versions(),
+        "status_counts": table["status"].value_counts().to_dict(),
+        "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+    }
+    return SweepResult(table=table, settings=info, trajectories=trajectories, case=case,
+                       designs=tuple(designs))
+
+
+def summary_table(result: SweepResult, column: str) -> pd.DataFrame:
+    """Scenarios (rows) × designs (columns) of one table column (e.g. ``min_damping``)."""
+    t = result.table
+    p = t.pivot(index="scenario", columns="design", values=column)
+    order = list(dict.fromkeys(t["scenario"]))
+    return p.loc[order, result.design_names]
