@@ -393,6 +393,158 @@ def design_cmd(
     console.print(line, highlight=False)
 
 
+# ---------------------------------------------------------------------- assessment
+
+def _progress_tasks(label: str):
+    """A rich progress bar over sweep tasks, driven by ``evaluate(progress=...)``."""
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, \
+        TimeElapsedColumn, TimeRemainingColumn
+
+    prog = Progress(TextColumn(label), BarColumn(), MofNCompleteColumn(),
+                    TextColumn("{task.fields[last]}"), TimeElapsedColumn(),
+                    TimeRemainingColumn(), console=Console(stderr=True), transient=True)
+    task = prog.add_task(label, total=None, last="")
+
+    def cb(done: int, total: int, rec: dict) -> None:
+        prog.update(task, completed=done, total=total,
+                    last=f"{rec['scenario']} {rec['design']}: {rec['status']}")
+
+    return prog, cb
+
+
+def _topologies(text: str) -> list[str]:
+    from pssynth.assess.scenarios import INTACT, TIE_OUT
+
+    out = [t.strip() for t in text.split(",") if t.strip()]
+    bad = [t for t in out if t not in (INTACT, TIE_OUT)]
+    if bad or not out:
+        raise CaseDataError(f"--topology: expected a comma list of 'intact' and 'tie-out', "
+                            f"got {text!r}", field="topology", value=text)
+    return out
+
+
+def _status_table(result, title: str) -> Table:
+    t = Table(title=title)
+    t.add_column("design")
+    for col in ("runs", "ok", "unstable", "failed", "least ζ (min over sweep)",
+                "IN_Pg max", "IR_Pg median"):
+        t.add_column(col, justify="right")
+    tab = result.table
+    for name in result.design_names:
+        r = tab[tab["design"] == name]
+        ok = r["status"].eq("ok")
+        t.add_row(name, str(len(r)), str(int(ok.sum())), str(int(r["status"].eq("unstable").sum())),
+                  str(int((~r["status"].isin(("ok", "unstable"))).sum())),
+                  f"{r['min_damping'].min():.4f}", f"{r['IN_Pg'].max():.3f}",
+                  f"{r['IR_Pg'].median():.3f}")
+    return t
+
+
+def _sweep_scenarios(case, sweep: str, topologies: list[str]):
+    from pssynth.assess.scenarios import Disturbance, Scenario, standard_sweep
+
+    if sweep == "load":
+        return standard_sweep(case, topologies=topologies)
+    if sweep == "none":
+        d = Disturbance.standard(case)
+        return [Scenario(disturbance=d, load_share=None, topology=t) for t in topologies]
+    raise CaseDataError(f"--sweep: expected 'load' or 'none', got {sweep!r}", field="sweep",
+                        value=sweep)
+
+
+@app.command("assess")
+@_handled
+def assess_cmd(
+    case: str = typer.Argument(..., help="built-in case name or case file path"),
+    designs: Optional[list[str]] = typer.Argument(None, help="design JSON files"),
+    output: str = typer.Option(..., "-o", "--output", help="results folder to write"),
+    sweep: str = typer.Option("load", "--sweep", help="load: the 9-point load sweep; none: "
+                              "the case's own operating point only"),
+    topology: str = typer.Option("intact,tie-out", "--topology",
+                                 help="comma list of intact, tie-out"),
+    baseline: Optional[str] = typer.Option(None, "--baseline", help="design name in the "
+                                           "denominator of IR (default nbo if given, else "
+                                           "'no PSS')"),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler",
+                                            help="Dask scheduler address (tcp://host:port)"),
+    workers: int = typer.Option(2, "--workers", help="local worker processes"),
+    t_end: Optional[float] = typer.Option(None, "--t-end", help="simulation length (s); "
+                                          "default the case's study length"),
+    step: float = typer.Option(0.01, "--step", help="integration step (s)"),
+) -> None:
+    """Assess designs over scenarios: modes, fault simulation, indices, IR and IN."""
+    from pssynth.assess.sweep import evaluate
+
+    c = load_case_arg(case)
+    ds = [load_design_arg(p, c) for p in designs or []]
+    scs = _sweep_scenarios(c, sweep, _topologies(topology))
+    if workers < 1:
+        raise CaseDataError(f"--workers: expected a positive number, got {workers}",
+                            field="workers", value=workers)
+    prog, cb = _progress_tasks("assessing")
+    with prog:
+        res = evaluate(c, ds, scs, t_end_s=t_end, step_s=step, baseline=baseline,
+                       executor=scheduler or ("serial" if workers == 1 else "processes"),
+                       workers=workers, progress=cb)
+    res.save(output)
+    console.print(_status_table(res, f"{c.name}: {len(res.settings['scenarios'])} scenarios, "
+                                f"{res.settings['wall_s']:.1f} s -> {output}"))
+    if not res.table["status"].isin(("ok", "unstable")).any():
+        raise PssynthError("no scenario could be simulated (see the reasons in "
+                           f"{output}/results.csv)")
+
+
+@app.command("report")
+@_handled
+def report_cmd(
+    results: str = typer.Argument(..., help="results folder written by 'pssynth assess'"),
+    output: str = typer.Option(..., "-o", "--output", help="report folder to write"),
+) -> None:
+    """Write the HTML report (index.html + PNG figures) of saved sweep results."""
+    from pssynth.assess.report import write_report
+
+    with Console(stderr=True).status("writing the report ..."):
+        path = write_report(results, output)
+    console.print(f"report: {path}", highlight=False)
+
+
+@app.command("demo")
+@_handled
+def demo_cmd(
+    output: str = typer.Option("pssynth-demo", "-o", "--output", help="folder to write"),
+    quick: bool = typer.Option(False, "--quick", help="a fast smoke run (see the notes)"),
+    workers: int = typer.Option(2, "--workers", help="local worker processes"),
+    scheduler: Optional[str] = typer.Option(None, "--scheduler",
+                                            help="Dask scheduler address"),
+) -> None:
+    """The dissertation's workflow on the built-in cases: designs, baselines, sweep, report.
+
+    two-area: the static LMI design (Sec. 5.2); two-area-weak: the dynamic (5.3), H2/H∞
+    (5.4) and homotopy (5.5) designs; on both the baselines no PSS, NBO (App. B) and the
+    conventional residue PSS; then the standard sweep (9 load shares × intact / tie-out,
+    base point added) and the report. A design that fails is listed with its reason.
+
+    --quick: load shares 0.25 and 0.75 only (× intact / tie-out, plus the base point),
+    10 s simulations, NBO limited to 3 iterations on 6 s simulations.
+    """
+    from pssynth.assess.demo import run_demo
+
+    err = Console(stderr=True)
+
+    def say(msg: str) -> None:
+        err.print(msg, highlight=False)
+
+    summary = run_demo(output, quick=quick, workers=workers, scheduler=scheduler, log=say,
+                       progress_factory=_progress_tasks)
+    t = Table(title=f"pssynth demo -> {summary['index']} ({summary['wall_s']:.0f} s)")
+    for col in ("case", "design", "status", "time (s)", "note"):
+        t.add_column(col)
+    for row in summary["designs"]:
+        t.add_row(row["case"], row["design"], row["status"], f"{row['time_s']:.1f}",
+                  row["note"][:90])
+    console.print(t)
+
+
 def main() -> None:  # pragma: no cover - entry point
     app()
 
