@@ -27,6 +27,7 @@ from __future__ import annotations
 import html
 import json
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import Callable
 
@@ -83,6 +84,9 @@ def run_demo(output, *, quick: bool = False, workers: int = 2, scheduler: str | 
                              "time_s": time.perf_counter() - t0, "note": why})
                 log(f"  {m} failed: {why}")
                 continue
+            if not (d.timings or {}).get("total_s"):
+                d = replace(d, timings={**dict(d.timings or {}),
+                                        "total_s": time.perf_counter() - t0})
             d.save(cdir / "designs" / f"{m}.json")
             designs.append(d)
             cert = d.certificate or {}

@@ -175,8 +175,8 @@ def fig_s_plane(res: SweepResult, design: Design, name: str, path: Path) -> str 
                         areas=areas)
     m1 = modal_analysis(linearize(case, pf, pss=_pss_map(case, design.controllers),
                                   angle_reference=ref), areas=areas)
-    fig = plot_s_plane({"no PSS": m0, name: m1}, f_max_hz=4.0,
-                       title=f"{case.name}, base point: eigenvalues without PSS and with {name}")
+    fig = plot_s_plane({"no PSS": m0, name: m1}, f_max_hz=2.5, sigma_min=-3.0,
+                       title=f"{case.name}, base point: modes without PSS and with {name} (zoom)")
     return _save(fig, path)
 
 
@@ -188,7 +188,12 @@ def _fmt(v: Any, digits: int = 4) -> str:
     if isinstance(v, (int, np.integer)):
         return str(int(v))
     if isinstance(v, (float, np.floating)):
-        return "nan" if not math.isfinite(float(v)) else f"{float(v):.{digits}g}"
+        x = float(v)
+        if math.isnan(x):
+            return "nan"
+        if math.isinf(x):
+            return "∞" if x > 0 else "−∞"
+        return f"{x:.{digits}g}"
     if isinstance(v, (list, tuple)):
         return "[" + ", ".join(_fmt(x, digits) for x in v) + "]"
     return str(v)
@@ -238,8 +243,14 @@ def controller_rows(design: Design) -> pd.DataFrame:
     return pd.DataFrame(rows)
 
 
-def certificate_row(design: Design) -> dict[str, str]:
-    """ξ_i, γ, least damping, spectral abscissa, verdict and run time of a design."""
+def certificate_row(design: Design, base_row: Mapping[str, Any] | None = None
+                    ) -> dict[str, str]:
+    """ξ_i, γ, least damping, spectral abscissa, verdict and run time of a design.
+
+    ``base_row`` (the sweep's row of the design at the base point) adds the sweep's own
+    full-model least damping and spectral abscissa, computed the same way for every
+    design (certified or not).
+    """
     c = dict(design.certificate or {})
     chk = dict(c.get("full_model_check") or {})
     out = {"certified": _fmt(c.get("certified")),
@@ -250,6 +261,11 @@ def certificate_row(design: Design) -> dict[str, str]:
            "spectral abscissa (1/s)": _fmt(chk.get("spectral_abscissa",
                                                    c.get("spectral_abscissa"))),
            "run time (s)": _fmt((design.timings or {}).get("total_s"), 3)}
+    if base_row is not None:
+        out["least damping, sweep base point"] = _fmt(base_row.get("min_damping"))
+        out["spectral abscissa, sweep base point"] = _fmt(base_row.get("spectral_abscissa"))
+        out["inter-area f (Hz) / ζ"] = (f"{_fmt(base_row.get('interarea_f_hz'))} / "
+                                        f"{_fmt(base_row.get('interarea_zeta'))}")
     if c.get("reasons"):
         out["notes"] = "; ".join(str(r) for r in c["reasons"])
     elif c.get("method"):
@@ -395,7 +411,9 @@ def write_report(results: SweepResult | str | os.PathLike, out_dir: str | os.Pat
         h(f"<h3>{html.escape(n)} (method {html.escape(d.method)}, designed on "
           f"{html.escape(d.case)})</h3>")
         h(_table_html(controller_rows(d)))
-        h(_table_html(pd.DataFrame([certificate_row(d)])))
+        b = res.table[(res.table["design"] == n) & res.table["is_base"].astype(bool)]
+        h(_table_html(pd.DataFrame([certificate_row(d, b.iloc[0].to_dict() if len(b)
+                                                    else None)])))
 
     h("<h2>Scenario table</h2><p>Least damping ratio, IN_Pg and status per scenario "
       "(the full table is <code>results.csv</code> of the results folder).</p>")
