@@ -130,7 +130,8 @@ def fig_sweep(res: SweepResult, prefix: str, path: Path, *, title: str,
     """IR_/IN_ columns (``prefix``) or one column over the load share, per topology."""
     plt = _plt()
     cols = [f"{prefix}_{q}" for q in QUANTITIES] if prefix in ("IR", "IN") else [prefix]
-    topos = [t for t in TOPOLOGIES if (res.table["topology"] == t).any()]
+    sw = res.table[~res.table["is_base"].astype(bool) & res.table["load_share"].notna()]
+    topos = [t for t in TOPOLOGIES if (sw["topology"] == t).any()] or [TOPOLOGIES[0]]
     fig, axes = plt.subplots(len(topos), len(cols), figsize=(4.2 * len(cols) + 0.5,
                                                            3.2 * len(topos) + 0.3),
                              squeeze=False, sharex=True)
@@ -153,7 +154,8 @@ def fig_sweep(res: SweepResult, prefix: str, path: Path, *, title: str,
             ax.grid(True, alpha=0.3)
             if i == len(topos) - 1:
                 ax.set_xlabel("share of the swept load at node 1 (%)")
-    axes[0][0].legend(fontsize=8, loc="best")
+    if axes[0][0].get_legend_handles_labels()[0]:
+        axes[0][0].legend(fontsize=8, loc="best")
     fig.suptitle(title + "  (x: no valid simulation, ^: linearized loop unstable)",
                  fontsize=10)
     fig.tight_layout()
@@ -372,21 +374,25 @@ def write_report(results: SweepResult | str | os.PathLike, out_dir: str | os.Pat
               "</figcaption></figure>")
 
     h("<h2>Indices over the load sweep</h2>")
-    others = [n for n in names if n != s["baseline"]]
-    f = fig_sweep(res, "IR", out / "ir_sweep.png", designs=others,
-                  title=f"IR = I_design / I_{s['baseline']} (5.23); below 1 beats the baseline")
-    h(f"<figure><img src='{f}'><figcaption>Index ratios IR (5.23) against "
-      f"{html.escape(s['baseline'])} over the load sweep, intact (top) and with one tie "
-      "circuit out (bottom).</figcaption></figure>")
-    f = fig_sweep(res, "IN", out / "in_sweep.png",
-                  title="IN = I(point) / I(base point) (5.52); near or below 1 is robust")
-    h(f"<figure><img src='{f}'><figcaption>Normalised indices IN (5.52) per design over the "
-      "load sweep, intact (top) and tie circuit out (bottom).</figcaption></figure>")
-    f = fig_sweep(res, "min_damping", out / "damping_sweep.png", ref_line=0.05,
-                  title="least damping ratio of the 0.05–4 Hz modes (linearized closed loop)")
-    h(f"<figure><img src='{f}'><figcaption>Least damping ratio of the oscillatory modes "
-      "(0.05–4 Hz) of the linearized closed loop over the sweep; dotted line ζ = 0.05."
-      "</figcaption></figure>")
+    if not res.table["load_share"].notna().any():
+        h("<p>These results hold no load sweep (only the case's own operating point); the "
+          "indices per scenario are in the tables below.</p>")
+    else:
+        others = [n for n in names if n != s["baseline"]]
+        f = fig_sweep(res, "IR", out / "ir_sweep.png", designs=others,
+                      title=f"IR = I_design / I_{s['baseline']} (5.23); below 1 beats the baseline")
+        h(f"<figure><img src='{f}'><figcaption>Index ratios IR (5.23) against "
+          f"{html.escape(s['baseline'])} over the load sweep, intact (top) and with one tie "
+          "circuit out (bottom).</figcaption></figure>")
+        f = fig_sweep(res, "IN", out / "in_sweep.png",
+                      title="IN = I(point) / I(base point) (5.52); near or below 1 is robust")
+        h(f"<figure><img src='{f}'><figcaption>Normalised indices IN (5.52) per design over the "
+          "load sweep, intact (top) and tie circuit out (bottom).</figcaption></figure>")
+        f = fig_sweep(res, "min_damping", out / "damping_sweep.png", ref_line=0.05,
+                      title="least damping ratio of the 0.05–4 Hz modes (linearized closed loop)")
+        h(f"<figure><img src='{f}'><figcaption>Least damping ratio of the oscillatory modes "
+          "(0.05–4 Hz) of the linearized closed loop over the sweep; dotted line ζ = 0.05."
+          "</figcaption></figure>")
 
     h("<h2>Eigenvalues at the base point</h2>")
     for k, n in enumerate(names[1:]):

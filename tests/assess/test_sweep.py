@@ -168,3 +168,17 @@ def test_dask_local_cluster_gives_the_local_table(case, design):
     pd.testing.assert_frame_equal(local.table.drop(columns=_TIMING),
                                   remote.table.drop(columns=_TIMING))
     assert remote.settings["executor"].startswith("dask client")
+
+
+def test_report_from_a_sweep(sweep, tmp_path):
+    from pssynth.assess.report import write_report
+
+    page = write_report(sweep, tmp_path / "rep", failed_designs={"dynamic": "solver error"})
+    html = page.read_text()
+    for png in ("response_all.png", "response_00.png", "ir_sweep.png", "in_sweep.png",
+                "damping_sweep.png", "splane_00.png"):
+        assert (tmp_path / "rep" / png).read_bytes()[:4] == b"\x89PNG", png
+        assert png in html
+    assert "solver error" in html                       # failed designs are listed
+    assert "did not converge" in html and "governor" in html   # failed scenarios too
+    assert "K-2" in html and "C(s) after washout" in html
