@@ -31,9 +31,15 @@ tr(B0' P B0) < tr(Y) (eqs. 5.71-5.74).
    (the stabilising solution of the bounded-real Riccati equation, the least P for the
    fixed K~) with a K~-step (a small LMI with P fixed) in three phases: stabilise
    (Lyapunov shift), descend gamma to the target, then lower the H2 bound. Each phase
-   is monotone. It starts from the best point that Algorithm V found.
+   is monotone. It starts from the best point that Algorithm V found. When the
+   P-K alternation stalls while the true norm still decreases (the Riccati P-step is
+   then tight in many directions; measured on the two-area PSS plants, where it stopped
+   at K~ = 0), a descent on the independently computed norm (central-difference
+   gradient, Armijo backtracking) continues; the route is then
+   ``"refinement + norm descent"`` and the log has ``phase = "norm descent"`` entries.
 
-The result reports the route taken (``"algorithm V"`` or ``"refinement"``), the
+The result reports the route taken (``"algorithm V"``, ``"refinement"`` or
+``"refinement + norm descent"``), the
 independently computed ||T_zw1||_inf and ||T_zw0||_2 (SLICOT AB13DD and the Gramian),
 closed-loop eigenvalues, the gains per subsystem (mask respected exactly: fixed entries
 are never variables) and the recovered physical parameters.
@@ -75,7 +81,8 @@ class StructuredResult(SynthesisResult):
     ----------
     route : str
         ``"algorithm V"`` (least-norm gains with Algorithm IV's P*), ``"refinement"``
-        (structure-keeping alternation) or ``"none"`` (failed).
+        (structure-keeping alternation), ``"refinement + norm descent"`` (the
+        alternation, continued by a descent on the true norm) or ``"none"`` (failed).
     gains : tuple of ndarray
         K~_i per subsystem.
     parameters : tuple of dict
@@ -590,49 +597,141 @@ def _stabilise(prob, theta, *, max_iter, log, progress, t0):
     return theta, spectral_abscissa(prob.acl(theta)) < -1e-6
 
 
-def _descend_gamma(prob, theta, target, *, max_iter, log, progress, t0):
-    """Alternate ARE P-steps and least-gamma K-steps until ||T_zw1|| < target."""
+def _descend_gamma(prob, theta, target, *, max_iter, log, progress, t0,
+                   p_ladder=((1.001, 1e-7), (1.02, 1e-4), (1.1, 1e-2), (1.3, 1e-1))):
+    """Alternate ARE P-steps and least-gamma K-steps until ||T_zw1|| < target.
+
+    P-step: the stabilising solution of the bounded-real Riccati equation at a level
+    gk = f * ||T_zw1|| with a strictness term eps (``p_ladder`` of (f, eps)). At the
+    tightest level (f -> 1, eps -> 0) Phi(K, P) is singular in n directions and the
+    K-step with that P fixed can hardly move K (measured on the two-area PSS plants:
+    relative decrease 1e-12 per step from K = 0 while the true norm falls by 20 % along
+    the same direction), so the P-K alternation stalls where it started. Remedy: (1)
+    extrapolate along the K-step, K + s (K_new - K) with s = 2, 4, 8, ..., keeping the
+    best point by the true closed-loop norm (an independent AB13DD evaluation, never
+    the LMI value); (2) if that still gives less than 0.1 % decrease, retry with a
+    looser P (next rung of the ladder), which leaves the K-step room to move.
+    """
     G, m = prob.gains, prob.gains.m
     gcl = prob.hinf(theta)
     stall = 0
+    Aeq = (None if prob.A_eq is None
+           else np.hstack([prob.A_eq, np.zeros((prob.A_eq.shape[0], 1))]))
+    cc = np.zeros(m + 1)
+    cc[m] = 1.0
     for k in range(max_iter):
         if gcl < target:
             return theta, gcl, "gamma target reached"
         A, B, C, D = prob.closed(theta, prob.hi)
-        P = None
-        gk = gcl * 1.001
-        for _ in range(6):
-            P = brl_are(A, B, C, D, gk ** 2, 1.0, prob.alpha, eps=1e-7)
-            if P is not None:
+        best = (theta, gcl, None, None, 0, 1.0)
+        for f, eps in p_ladder:
+            P = None
+            gk = gcl * f
+            for _ in range(6):
+                P = brl_are(A, B, C, D, gk ** 2, 1.0, prob.alpha, eps=eps)
+                if P is not None:
+                    break
+                gk *= 1.01
+            if P is None:
+                continue
+            blk = prob.loop.brl_block(P, G.K_const, G.entries(), prob.hi, None, 1.0,
+                                      prob.alpha, gw_index=m)
+            x0 = np.r_[theta, gk ** 2]
+            res = solve_barrier(cc, [blk], x0, lower=np.r_[G.lower, 0.0],
+                                upper=np.r_[G.upper, np.inf],
+                                reg=np.r_[np.full(m, 1e-9), 0], A_eq=Aeq,
+                                gap_tol=1e-7 * gk ** 2)
+            new = prob.feasible_theta(res.x[:m])
+            gnew = prob.hinf(new)
+            scale = 1.0
+            d = new - theta
+            if np.any(d) and np.isfinite(gnew):
+                s_ = 2.0
+                while s_ <= 2.0 ** 40:
+                    cand = prob.feasible_theta(theta + s_ * d)
+                    gc = prob.hinf(cand)
+                    if not (np.isfinite(gc) and gc < gnew):
+                        break
+                    new, gnew, scale = cand, gc, s_
+                    s_ *= 2.0
+            if np.isfinite(gnew) and gnew < best[1]:
+                best = (new, gnew, float(np.sqrt(max(res.x[m], 0))), (f, eps),
+                        res.newton_steps, scale)
+            if best[1] < gcl * (1 - 1e-3):
                 break
-            gk *= 1.01
-        if P is None:
-            return theta, gcl, "Riccati P-step failed"
-        blk = prob.loop.brl_block(P, G.K_const, G.entries(), prob.hi, None, 1.0,
-                                  prob.alpha, gw_index=m)
-        x0 = np.r_[theta, gk ** 2]
-        cc = np.zeros(m + 1)
-        cc[m] = 1.0
-        Aeq = (None if prob.A_eq is None
-               else np.hstack([prob.A_eq, np.zeros((prob.A_eq.shape[0], 1))]))
-        res = solve_barrier(cc, [blk], x0, lower=np.r_[G.lower, 0.0],
-                            upper=np.r_[G.upper, np.inf], reg=np.r_[np.full(m, 1e-9), 0],
-                            A_eq=Aeq, gap_tol=1e-7 * gk ** 2)
-        new = res.x[:m]
-        gnew = prob.hinf(new)
+        new, gnew, glmi, rung, newton, scale = best
         entry = {"phase": "gamma descent", "iter": k, "gamma_cl": gcl,
-                 "gamma_lmi": float(np.sqrt(max(res.x[m], 0))), "gamma_new": gnew,
-                 "newton": res.newton_steps, "time_s": time.perf_counter() - t0}
+                 "gamma_lmi": glmi, "gamma_new": gnew, "p_level": rung,
+                 "step_scale": scale, "newton": newton,
+                 "time_s": time.perf_counter() - t0}
         log.append(entry)
         if progress:
             progress(entry)
-        if not np.isfinite(gnew) or gnew >= gcl:
-            return theta, gcl, "gamma descent stalled"
+        if rung is None:
+            return theta, gcl, ("gamma descent stalled" if k else
+                                "Riccati P-step failed or no descent from the start")
         stall = stall + 1 if gnew > gcl * (1 - 1e-3) else 0
         theta, gcl = new, gnew
         if stall >= 3:
             return theta, gcl, "gamma descent stalled"
     return theta, gcl, "gamma descent: max_iter"
+
+
+def _descend_norm_gradient(prob, theta, target, *, max_iter, log, progress, t0,
+                           h=1e-4, rtol=1e-4):
+    """Descent on the true closed-loop norm ||T_zw1||_inf in the free gains.
+
+    The fallback when the P-K alternation of :func:`_descend_gamma` stalls although the
+    norm still decreases (it happens when the Riccati P-step is tight in many
+    directions). Gradient by central differences of the independent norm (AB13DD);
+    Armijo backtracking; bounds and the H2 equality kept by ``feasible_theta``. Each
+    accepted point is a stable closed loop with a smaller computed norm; no LMI value is
+    trusted here (the final certificate is the bounded-real lemma from the Riccati
+    equation, as for every route).
+    """
+    G, m = prob.gains, prob.gains.m
+    gcl = prob.hinf(theta)
+    step = 0.1 * max(1.0, float(np.linalg.norm(theta)))
+    for k in range(max_iter):
+        if gcl < target:
+            return theta, gcl, "gamma target reached"
+        grad = np.zeros(m)
+        for j in range(m):
+            e = np.zeros(m)
+            e[j] = h * max(1.0, abs(theta[j]))
+            gp, gm = prob.hinf(prob.feasible_theta(theta + e)), prob.hinf(
+                prob.feasible_theta(theta - e))
+            if not (np.isfinite(gp) and np.isfinite(gm)):
+                grad[j] = 0.0
+            else:
+                grad[j] = (gp - gm) / (2 * e[j])
+        gn = float(np.linalg.norm(grad))
+        if gn == 0:
+            return theta, gcl, "norm descent: zero gradient"
+        d = -grad / gn
+        accepted = False
+        s_ = step
+        while s_ > 1e-8:
+            cand = prob.feasible_theta(theta + s_ * d)
+            gc = prob.hinf(cand)
+            if np.isfinite(gc) and gc < gcl - 1e-4 * s_ * gn:
+                accepted = True
+                break
+            s_ *= 0.5
+        entry = {"phase": "norm descent", "iter": k, "gamma_cl": gcl,
+                 "gamma_new": gc if accepted else gcl, "step": s_ if accepted else 0.0,
+                 "grad_norm": gn, "time_s": time.perf_counter() - t0}
+        log.append(entry)
+        if progress:
+            progress(entry)
+        if not accepted:
+            return theta, gcl, "norm descent: no decrease along the gradient"
+        rel = (gcl - gc) / gcl
+        theta, gcl = cand, gc
+        step = min(2.0 * s_, 10.0 * max(1.0, float(np.linalg.norm(theta))))
+        if rel < rtol:
+            return theta, gcl, "norm descent converged"
+    return theta, gcl, "norm descent: max_iter"
 
 
 def _improve_h2(prob, theta, gamma, h2_weight, *, max_iter, tol, log, progress, t0):
@@ -879,6 +978,13 @@ def structured_h2hinf(gplant: GeneralizedPlant, structure, *, n_w0: int = 0,
         target = gamma_target if gamma_target is not None else 0.0
         theta, gcl, stop = _descend_gamma(prob, theta, target, max_iter=refine_iter,
                                           log=log, progress=progress, t0=t_start)
+        if not gcl < target and "stalled" in stop or "no descent" in stop:
+            theta, gcl, stop_g = _descend_norm_gradient(
+                prob, theta, target, max_iter=refine_iter, log=log, progress=progress,
+                t0=t_start)
+            stop = f"{stop}; {stop_g}"
+            if "norm descent" not in route:
+                route = "refinement + norm descent"
         if gamma_target is None or (gamma is None and gcl >= gamma_target):
             gamma_target = gcl * 1.05
             notes.append(f"note: gamma set to 1.05 x the least gamma reached ({gcl:.4g})")
@@ -891,7 +997,7 @@ def structured_h2hinf(gplant: GeneralizedPlant, structure, *, n_w0: int = 0,
                     f"not below gamma = {gamma_target:.4g} ({stop}); raise gamma or "
                     "free more gains", status=stop, binding="gamma", partial=res)
             return res
-    if prob.n0 and h2_weight > 0 and (route == "refinement" or polish):
+    if prob.n0 and h2_weight > 0 and (route.startswith("refinement") or polish):
         theta, stop2 = _improve_h2(prob, theta, gamma_target, h2_weight,
                                    max_iter=refine_iter, tol=tol, log=log,
                                    progress=progress, t0=t_start)

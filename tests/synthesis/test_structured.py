@@ -103,7 +103,7 @@ def test_structured_random_plants(seed, N, n_i, stable):
     r = structured_h2hinf(g, structure, n_w0=n0, raise_on_failure=False, max_iter=15)
     if r.success:
         _check_design(g, r, structure)
-        assert r.route in ("algorithm V", "refinement")
+        assert r.route in ("algorithm V", "refinement", "refinement + norm descent")
     else:
         assert r.route == "none" and r.message
 
@@ -113,7 +113,7 @@ def test_refinement_route_for_large_plants_and_static_gains():
     structure = FixedStructure.uniform(static_gain(1, 1), 2)
     r = structured_h2hinf(g, structure, n_w0=n0, alg4_max_states=0)
     _check_design(g, r, structure)
-    assert r.route == "refinement"
+    assert r.route in ("refinement", "refinement + norm descent")
     assert any(e.get("phase") == "gamma descent" or e.get("phase") == "h2"
                for e in r.iterations)
 
@@ -161,7 +161,7 @@ def test_result_json_round_trip(tmp_path):
 @pytest.mark.slow
 def test_structured_success_statistics():
     """>= 30 random instances: success rate and routes (figures printed)."""
-    stats = {"algorithm V": 0, "refinement": 0, "none": 0}
+    stats = {"algorithm V": 0, "refinement": 0, "refinement + norm descent": 0, "none": 0}
     ratios = []
     for seed in range(36):
         N, n_i = 2 + seed % 2, 2 + seed % 3
