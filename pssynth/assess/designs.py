@@ -136,18 +136,51 @@ def design_static(case: Case, *, tw_s: float = 1.4, t1_s: float = 0.154, t2_s: f
     return _finish("static", case, ctrls, res, params, settings, t0, extra, require_certified)
 
 
+def _unit_H(plant):
+    """The plant with H_i = M_i / ||M_i|| (and the ||M_i||): an exact reparametrisation.
+
+    With H_i scaled by 1/c_i the bound (5.2) holds with xi_i c_i in place of xi_i, so a
+    design's xi_i for the default H_i = M_i is xi_i(unit) / ||M_i||. On two-area-weak the
+    default gives gamma_i = 1/xi_i^2 of order 1e3 next to Lyapunov entries of order 1, and
+    Clarabel stops with solver_error at step 0 of Algorithm II; with unit H_i it solves.
+    """
+    from pssynth.synthesis.plant import InterconnectedPlant
+
+    Hs = plant.H_list()
+    norms = np.array([float(np.linalg.norm(h, 2)) for h in Hs])
+    Hn = [h / c if c > 0 else h for h, c in zip(Hs, norms)]
+    return InterconnectedPlant(A=plant.A, B=plant.B, C=plant.C, partition=plant.partition,
+                               H=Hn, state_names=plant.state_names,
+                               input_names=plant.input_names,
+                               output_names=plant.output_names,
+                               subsystem_names=plant.subsystem_names), norms
+
+
 def design_dynamic(case: Case, *, order: int = 2, tw_s: float = 1.4, max_iter: int = 30,
                    alpha: float = 0.0, solver=None, progress: Callable | None = None,
+                   unit_h: bool = True, scaling: str | None = "balance",
+                   margin: float = 1e-5, time_limit_s: float | None = 120.0,
                    require_certified: bool = True) -> Design:
     """Algorithms II–III (Sec. 5.3): a PSS of the given order on every machine, input the
-    washout output."""
+    washout output.
+
+    Numerical choices for the PSS plants (each an exact reformulation, measured on
+    two-area-weak): ``unit_h`` scales H_i to unit norm (see :func:`_unit_H`; the
+    reported ``xi`` are converted back to the default H_i = M_i, ``xi_unit_h`` are the
+    LMI's own); ``scaling="balance"`` balances each extended subsystem inside the LMIs
+    (without it Algorithm III's LMI in K_D ended in solver_error at the Y* found); the
+    strictness margin 1e-5 (10x Clarabel's 1e-8 tolerances relative to the unit-scale
+    data) keeps the returned point certifiably strict.
+    """
     from pssynth.synthesis.dynamic_of import dynamic_output_feedback
 
     t0 = time.perf_counter()
     pf = solve_power_flow(case)
     dp = pss_design_plant(case, pf, tw_s=tw_s)
-    res = dynamic_output_feedback(dp.plant, [order] * len(dp.generators), max_iter=max_iter,
+    plant, hn = (_unit_H(dp.plant) if unit_h else (dp.plant, None))
+    res = dynamic_output_feedback(plant, [order] * len(dp.generators), max_iter=max_iter,
                                   alpha=alpha, solver=solver, progress=progress,
+                                  scaling=scaling, margin=margin, time_limit_s=time_limit_s,
                                   raise_on_failure=True)
     local = [(k.A, k.B, k.C, k.D) for k in res.controller.local]
     ctrls = dp.controllers_from_local(local)
@@ -160,8 +193,13 @@ def design_dynamic(case: Case, *, order: int = 2, tw_s: float = 1.4, max_iter: i
                      "dc_gain": float(ctrls[g].dc_gain) if np.all(np.abs(eig) > 1e-12)
                      else float("nan"), "Tw_s": tw_s}
     settings = {"order": order, "tw_s": tw_s, "max_iter": max_iter, "alpha": alpha,
-                "coordinates": "balanced (diagonal)"}
-    extra = {"xi": list(res.xi), "xi_at_least_1": bool(res.xi and min(res.xi) >= 1.0),
+                "unit_h": unit_h, "scaling": scaling, "margin": margin,
+                "time_limit_s": time_limit_s, "coordinates": "balanced (diagonal)"}
+    xi_lmi = list(res.xi)
+    xi = xi_lmi if hn is None else [x / c for x, c in zip(xi_lmi, hn)]
+    extra = {"xi": xi, "xi_at_least_1": bool(xi and min(xi) >= 1.0),
+             "xi_unit_h": xi_lmi if hn is not None else None,
+             "h_norms": None if hn is None else hn.tolist(),
              "nominal_certified_by": res.nominal_certified_by,
              "stop_reason": res.stop_reason,
              "unstable_controllers": [dp.generators[i] for i in res.unstable_controllers]}

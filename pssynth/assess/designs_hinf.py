@@ -62,8 +62,9 @@ def design_homotopy(case: Case, *, order: int = 2, tw_s: float = 1.4,
                     require_certified: bool = True):
     """Reduced-order decentralized H∞ PSS by homotopy from the centralized one (Sec. 5.5).
 
-    Regulated outputs speed and voltage error with a small control-effort weight; one
-    disturbance channel per machine (at the exciter summing junction).
+    Regulated outputs speed and voltage error with a small control-effort weight; the
+    H-infinity channel is w1 (per machine the disturbance at the exciter summing junction
+    and the measurement noise on the washout output).
     """
     from pssynth.synthesis.homotopy import homotopy_hinf
 
@@ -72,7 +73,11 @@ def design_homotopy(case: Case, *, order: int = 2, tw_s: float = 1.4,
     w = weights or PssWeights(effort=0.1)
     g = pss_generalized_plant(case, pf, tw_s=tw_s, weights=w)
     gens = g.design.generators
-    sub = g.select(w=[f"{x}.w_vs" for x in gens])
+    # the H-infinity channel w1 of ``synthesis.md``: the VS disturbances AND the
+    # measurement noises. Without the noise D21 = 0 (the washout output has no direct
+    # feedthrough from VS), the regular H-infinity problem is singular and SB10AD finds
+    # no centralized controller (measured on two-area-weak).
+    sub = g.select(w=[f"{x}.w_vs" for x in gens] + [f"{x}.w_noise" for x in gens])
     res = homotopy_hinf(sub, [order] * len(gens), gamma_factor=gamma_factor, step=step,
                         progress=progress, raise_on_failure=True)
     local = [(k.A, k.B, k.C, k.D) for k in res.controller.local]

@@ -143,9 +143,14 @@ class StateSpaceController:
     def to_statespace(self):
         """Return the controller as a ``control.StateSpace`` (a static gain: order 0)."""
         import control
+
+        # python-control rejects '.' in signal names (e.g. "G1.washout"): map it to '_'
+        def clean(names):
+            return [str(nm).replace(".", "_") for nm in names]
+
         return control.ss(self.A, self.B, self.C, self.D,
-                          states=list(self.state_names) or None,
-                          inputs=list(self.input_names), outputs=list(self.output_names))
+                          states=clean(self.state_names) or None,
+                          inputs=clean(self.input_names), outputs=clean(self.output_names))
 
     def transfer_function(self):
         """Return the controller as a ``control.TransferFunction``."""
