@@ -96,3 +96,22 @@ class InfeasibleError(PssynthError, RuntimeError):
 
 class CertificateError(PssynthError, RuntimeError):
     """An a-posteriori certificate failed (a design is not what the solver claimed)."""
+
+
+class NotUsefulError(CertificateError):
+    """A certified design that does not do its job: on the full model the least damping
+    ratio of the electromechanical modes does not rise above the open loop's.
+
+    Attributes
+    ----------
+    design : object or None
+        The (certified) design, for inspection.
+    open_loop, closed_loop : dict
+        The independent full-model checks without and with the controllers.
+    """
+
+    def __init__(self, message: str, *, design=None, open_loop=None, closed_loop=None):
+        super().__init__(message)
+        self.design = design
+        self.open_loop = open_loop or {}
+        self.closed_loop = closed_loop or {}

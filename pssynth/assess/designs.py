@@ -28,7 +28,7 @@ from typing import Any, Callable
 import numpy as np
 
 from pssynth.assess.design import Design, package_versions
-from pssynth.errors import CertificateError, InfeasibleError
+from pssynth.errors import CertificateError, InfeasibleError, NotUsefulError
 from pssynth.powersys import linearize, solve_power_flow
 from pssynth.powersys.case import Case
 from pssynth.powersys.design_plants import pss_design_plant, pss_generalized_plant
@@ -71,12 +71,24 @@ def _cert_dict(result) -> dict[str, Any]:
     return d
 
 
+#: Least rise of the least electromechanical damping ratio (absolute) for a design to
+#: count as useful (0.01 percentage points: above the round-off of the eigenvalues, far
+#: below any damping a PSS is meant to add).
+USEFUL_MIN_RISE = 1e-4
+
+
 def _finish(method: str, case: Case, controllers, result, parameters, settings, t0,
-            extra_cert: dict | None = None, require_certified: bool = True) -> Design:
+            extra_cert: dict | None = None, require_certified: bool = True,
+            require_useful: bool | None = None) -> Design:
     check = closed_loop_check(case, controllers)
+    open_loop = closed_loop_check(case, None)
     cert = _cert_dict(result)
     cert.update(extra_cert or {})
     cert["full_model_check"] = check
+    cert["open_loop_check"] = open_loop
+    rise = check["min_damping"] - open_loop["min_damping"]
+    cert["damping_rise"] = float(rise)
+    cert["useful"] = bool(check["stable"] and rise > USEFUL_MIN_RISE)
     certified = bool(cert.get("certified")) and check["stable"]
     if cert.get("certified") and not check["stable"]:
         cert.setdefault("reasons", [])
@@ -94,6 +106,16 @@ def _finish(method: str, case: Case, controllers, result, parameters, settings, 
     if require_certified and not certified:
         raise CertificateError(f"{method} design on {case.name!r} is not certified: "
                                + "; ".join(cert.get("reasons") or ["see the certificate"]))
+    if (require_certified if require_useful is None else require_useful) and not cert["useful"]:
+        raise NotUsefulError(
+            f"{method} design on {case.name!r} is certified={certified} but not useful: the "
+            f"least electromechanical damping ratio goes {open_loop['min_damping']:.5f} -> "
+            f"{check['min_damping']:.5f} (rise {rise:.2e} <= {USEFUL_MIN_RISE:g}); inter-area "
+            f"zeta {open_loop['interarea_zeta']:.5f} -> {check['interarea_zeta']:.5f}; "
+            "largest controller gain "
+            f"{max((abs(float(np.ravel(k.D)[0])) + float(np.abs(k.C).sum()) for k in controllers.values()), default=0):.3g}"
+            + (f"; stop: {cert.get('stop_reason')}" if cert.get("stop_reason") else ""),
+            design=design, open_loop=open_loop, closed_loop=check)
     return design
 
 

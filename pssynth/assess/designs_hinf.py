@@ -20,12 +20,20 @@ from pssynth.powersys.models.pss import PssController
 
 def design_h2hinf(case: Case, *, t2_s: float = 0.29, tw_s: float = 1.4,
                   gamma: float | None = None, weights: PssWeights | None = None,
-                  progress: Callable | None = None, require_certified: bool = True):
+                  alpha: float = 0.0, progress: Callable | None = None,
+                  require_certified: bool = True):
     """Structure-constrained H2/H∞ PSS K_i(1 + sT1_i)/(1 + sT2) with T2 fixed (Sec. 5.4).
 
     Regulated outputs: speed, voltage error and the PSS output; H2 channel w0 the
     mechanical torque disturbances, H∞ channel w1 the VS disturbances and measurement
     noises. Returns K_i and T1_i in the Table 5.4 format.
+
+    The weights are the :class:`PssWeights` defaults (no re-weighting was needed): the
+    earlier "zero gain is optimal" outcome (gamma 17.18 at K = 0) was a stall of the
+    P-K alternation, not an optimum — the true norm falls to 14.2 at K_i = -1 (T1 = T2)
+    and to about 6.7 after the norm descent of
+    :func:`pssynth.synthesis.structured.structured_h2hinf`. ``alpha`` > 0 demands an
+    alpha-degree of stability (norms of the shifted loop A + alpha I, Remark 5.8).
     """
     from pssynth.synthesis.structure import lead_lag
     from pssynth.synthesis.structured import structured_h2hinf
@@ -35,7 +43,7 @@ def design_h2hinf(case: Case, *, t2_s: float = 0.29, tw_s: float = 1.4,
     g = pss_generalized_plant(case, pf, tw_s=tw_s, weights=weights)
     N = len(g.design.generators)
     res = structured_h2hinf(g.plant, [lead_lag(t2_s)] * N, n_w0=g.n_w0, gamma=gamma,
-                            progress=progress, raise_on_failure=True)
+                            alpha=alpha, progress=progress, raise_on_failure=True)
     params, ctrls = {}, {}
     for name, p in zip(g.design.generators, res.parameters):
         k, t1 = float(p["K"]), float(p["T1_s"])
@@ -44,7 +52,7 @@ def design_h2hinf(case: Case, *, t2_s: float = 0.29, tw_s: float = 1.4,
             if t1 >= 0 else _leadlag_negative_t1(tw_s, k, t1, t2_s)
     extra = {"route": res.route, "hinf_norm": res.hinf_norm, "h2_norm": res.h2_norm,
              "h2_bound": res.h2_bound, "gamma": res.gamma, "stop_reason": res.stop_reason}
-    settings = {"t2_s": t2_s, "tw_s": tw_s, "gamma": gamma,
+    settings = {"t2_s": t2_s, "tw_s": tw_s, "gamma": gamma, "alpha": alpha,
                 "weights": vars(g.weights) if weights is None else vars(weights)}
     return _finish("h2hinf", case, ctrls, res, params, settings, t0, extra, require_certified)
 
