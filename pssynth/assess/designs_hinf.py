@@ -65,7 +65,7 @@ def _leadlag_negative_t1(tw_s: float, k: float, t1: float, t2: float) -> PssCont
 
 
 def design_homotopy(case: Case, *, order: int = 2, tw_s: float = 1.4,
-                    gamma_factor: float = 1.5, step: float = 0.1,
+                    gamma_factor: float = 1.5, step: float = 0.1, sigma: float = 0.2,
                     weights: PssWeights | None = None, progress: Callable | None = None,
                     require_certified: bool = True):
     """Reduced-order decentralized H∞ PSS by homotopy from the centralized one (Sec. 5.5).
@@ -73,7 +73,19 @@ def design_homotopy(case: Case, *, order: int = 2, tw_s: float = 1.4,
     Regulated outputs speed and voltage error with a small control-effort weight; the
     H-infinity channel is w1 (per machine the disturbance at the exciter summing junction
     and the measurement noise on the washout output).
+
+    ``sigma`` — damping-shifted plant (an alpha-degree of stability): Algorithm VI runs
+    on A + sigma I and every designed A_ci is shifted back by -sigma, so the real closed
+    loop is the designed one shifted by -sigma (all eigenvalues left of -sigma when the
+    homotopy succeeds) and the norm is that of the loop on Re s = sigma. Why: with the
+    unshifted plant the centralized H-infinity controller of two-area-weak (gamma* 3.46)
+    leaves the inter-area mode where it was (closed-loop abscissa -0.213 vs -0.229 open
+    loop), so even a perfect homotopy could not damp it; on the shifted plant (sigma =
+    0.2) the lightly damped inter-area mode is a resonance the norm sees, and the
+    centralized loop has abscissa -0.558 and least damping 14 %.
     """
+    import dataclasses
+
     from pssynth.synthesis.homotopy import homotopy_hinf
 
     t0 = time.perf_counter()
@@ -86,24 +98,27 @@ def design_homotopy(case: Case, *, order: int = 2, tw_s: float = 1.4,
     # feedthrough from VS), the regular H-infinity problem is singular and SB10AD finds
     # no centralized controller (measured on two-area-weak).
     sub = g.select(w=[f"{x}.w_vs" for x in gens] + [f"{x}.w_noise" for x in gens])
+    if sigma:
+        sub = dataclasses.replace(sub, A=sub.A + float(sigma) * np.eye(sub.n))
     res = homotopy_hinf(sub, [order] * len(gens), gamma_factor=gamma_factor, step=step,
                         progress=progress, raise_on_failure=True)
-    local = [(k.A, k.B, k.C, k.D) for k in res.controller.local]
+    local = [(k.A - float(sigma) * np.eye(k.A.shape[0]), k.B, k.C, k.D)
+             for k in res.controller.local]
     ctrls = g.design.controllers_from_local(local)
     params = {}
-    for name, k in zip(gens, res.controller.local):
-        eig = np.linalg.eigvals(k.A) if k.A.size else np.array([])
-        num, den = _tf(k.A, k.B, k.C, k.D)
-        params[name] = {"order": int(k.A.shape[0]), "num": _plain(np.atleast_1d(num)),
+    for name, (Ac, Bc, Cc, Dc) in zip(gens, local):
+        eig = np.linalg.eigvals(Ac) if Ac.size else np.array([])
+        num, den = _tf(Ac, Bc, Cc, Dc)
+        params[name] = {"order": int(Ac.shape[0]), "num": _plain(np.atleast_1d(num)),
                         "den": _plain(np.atleast_1d(den)),
                         "poles": [[float(e.real), float(e.imag)] for e in eig],
                         "stable": bool(np.all(eig.real < 0)) if eig.size else True,
                         "Tw_s": tw_s}
     extra = {"gamma": res.gamma, "gamma_star": res.gamma_star, "hinf_norm": res.hinf_norm,
              "ratio_to_centralized": res.ratio, "lambda_reached": res.lambda_reached,
-             "stop_reason": res.stop_reason}
+             "stop_reason": res.stop_reason, "sigma": sigma}
     settings = {"order": order, "tw_s": tw_s, "gamma_factor": gamma_factor, "step": step,
-                "weights": vars(w)}
+                "sigma": sigma, "weights": vars(w)}
     return _finish("homotopy", case, ctrls, res, params, settings, t0, extra,
                    require_certified)
 
