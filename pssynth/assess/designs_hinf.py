@@ -20,12 +20,20 @@ from pssynth.powersys.models.pss import PssController
 
 def design_h2hinf(case: Case, *, t2_s: float = 0.29, tw_s: float = 1.4,
                   gamma: float | None = None, weights: PssWeights | None = None,
-                  progress: Callable | None = None, require_certified: bool = True):
+                  alpha: float = 0.0, progress: Callable | None = None,
+                  require_certified: bool = True):
     """Structure-constrained H2/H∞ PSS K_i(1 + sT1_i)/(1 + sT2) with T2 fixed (Sec. 5.4).
 
     Regulated outputs: speed, voltage error and the PSS output; H2 channel w0 the
     mechanical torque disturbances, H∞ channel w1 the VS disturbances and measurement
     noises. Returns K_i and T1_i in the Table 5.4 format.
+
+    The weights are the :class:`PssWeights` defaults (no re-weighting was needed): the
+    earlier "zero gain is optimal" outcome (gamma 17.18 at K = 0) was a stall of the
+    P-K alternation, not an optimum — the true norm falls to 14.2 at K_i = -1 (T1 = T2)
+    and to about 6.7 after the norm descent of
+    :func:`pssynth.synthesis.structured.structured_h2hinf`. ``alpha`` > 0 demands an
+    alpha-degree of stability (norms of the shifted loop A + alpha I, Remark 5.8).
     """
     from pssynth.synthesis.structure import lead_lag
     from pssynth.synthesis.structured import structured_h2hinf
@@ -35,7 +43,7 @@ def design_h2hinf(case: Case, *, t2_s: float = 0.29, tw_s: float = 1.4,
     g = pss_generalized_plant(case, pf, tw_s=tw_s, weights=weights)
     N = len(g.design.generators)
     res = structured_h2hinf(g.plant, [lead_lag(t2_s)] * N, n_w0=g.n_w0, gamma=gamma,
-                            progress=progress, raise_on_failure=True)
+                            alpha=alpha, progress=progress, raise_on_failure=True)
     params, ctrls = {}, {}
     for name, p in zip(g.design.generators, res.parameters):
         k, t1 = float(p["K"]), float(p["T1_s"])
@@ -44,7 +52,7 @@ def design_h2hinf(case: Case, *, t2_s: float = 0.29, tw_s: float = 1.4,
             if t1 >= 0 else _leadlag_negative_t1(tw_s, k, t1, t2_s)
     extra = {"route": res.route, "hinf_norm": res.hinf_norm, "h2_norm": res.h2_norm,
              "h2_bound": res.h2_bound, "gamma": res.gamma, "stop_reason": res.stop_reason}
-    settings = {"t2_s": t2_s, "tw_s": tw_s, "gamma": gamma,
+    settings = {"t2_s": t2_s, "tw_s": tw_s, "gamma": gamma, "alpha": alpha,
                 "weights": vars(g.weights) if weights is None else vars(weights)}
     return _finish("h2hinf", case, ctrls, res, params, settings, t0, extra, require_certified)
 
@@ -57,14 +65,27 @@ def _leadlag_negative_t1(tw_s: float, k: float, t1: float, t2: float) -> PssCont
 
 
 def design_homotopy(case: Case, *, order: int = 2, tw_s: float = 1.4,
-                    gamma_factor: float = 1.5, step: float = 0.1,
+                    gamma_factor: float = 1.5, step: float = 0.1, sigma: float = 0.2,
                     weights: PssWeights | None = None, progress: Callable | None = None,
                     require_certified: bool = True):
     """Reduced-order decentralized H∞ PSS by homotopy from the centralized one (Sec. 5.5).
 
-    Regulated outputs speed and voltage error with a small control-effort weight; one
-    disturbance channel per machine (at the exciter summing junction).
+    Regulated outputs speed and voltage error with a small control-effort weight; the
+    H-infinity channel is w1 (per machine the disturbance at the exciter summing junction
+    and the measurement noise on the washout output).
+
+    ``sigma`` — damping-shifted plant (an alpha-degree of stability): Algorithm VI runs
+    on A + sigma I and every designed A_ci is shifted back by -sigma, so the real closed
+    loop is the designed one shifted by -sigma (all eigenvalues left of -sigma when the
+    homotopy succeeds) and the norm is that of the loop on Re s = sigma. Why: with the
+    unshifted plant the centralized H-infinity controller of two-area-weak (gamma* 3.46)
+    leaves the inter-area mode where it was (closed-loop abscissa -0.213 vs -0.229 open
+    loop), so even a perfect homotopy could not damp it; on the shifted plant (sigma =
+    0.2) the lightly damped inter-area mode is a resonance the norm sees, and the
+    centralized loop has abscissa -0.558 and least damping 14 %.
     """
+    import dataclasses
+
     from pssynth.synthesis.homotopy import homotopy_hinf
 
     t0 = time.perf_counter()
@@ -72,25 +93,32 @@ def design_homotopy(case: Case, *, order: int = 2, tw_s: float = 1.4,
     w = weights or PssWeights(effort=0.1)
     g = pss_generalized_plant(case, pf, tw_s=tw_s, weights=w)
     gens = g.design.generators
-    sub = g.select(w=[f"{x}.w_vs" for x in gens])
+    # the H-infinity channel w1 of ``synthesis.md``: the VS disturbances AND the
+    # measurement noises. Without the noise D21 = 0 (the washout output has no direct
+    # feedthrough from VS), the regular H-infinity problem is singular and SB10AD finds
+    # no centralized controller (measured on two-area-weak).
+    sub = g.select(w=[f"{x}.w_vs" for x in gens] + [f"{x}.w_noise" for x in gens])
+    if sigma:
+        sub = dataclasses.replace(sub, A=sub.A + float(sigma) * np.eye(sub.n))
     res = homotopy_hinf(sub, [order] * len(gens), gamma_factor=gamma_factor, step=step,
                         progress=progress, raise_on_failure=True)
-    local = [(k.A, k.B, k.C, k.D) for k in res.controller.local]
+    local = [(k.A - float(sigma) * np.eye(k.A.shape[0]), k.B, k.C, k.D)
+             for k in res.controller.local]
     ctrls = g.design.controllers_from_local(local)
     params = {}
-    for name, k in zip(gens, res.controller.local):
-        eig = np.linalg.eigvals(k.A) if k.A.size else np.array([])
-        num, den = _tf(k.A, k.B, k.C, k.D)
-        params[name] = {"order": int(k.A.shape[0]), "num": _plain(np.atleast_1d(num)),
+    for name, (Ac, Bc, Cc, Dc) in zip(gens, local):
+        eig = np.linalg.eigvals(Ac) if Ac.size else np.array([])
+        num, den = _tf(Ac, Bc, Cc, Dc)
+        params[name] = {"order": int(Ac.shape[0]), "num": _plain(np.atleast_1d(num)),
                         "den": _plain(np.atleast_1d(den)),
                         "poles": [[float(e.real), float(e.imag)] for e in eig],
                         "stable": bool(np.all(eig.real < 0)) if eig.size else True,
                         "Tw_s": tw_s}
     extra = {"gamma": res.gamma, "gamma_star": res.gamma_star, "hinf_norm": res.hinf_norm,
              "ratio_to_centralized": res.ratio, "lambda_reached": res.lambda_reached,
-             "stop_reason": res.stop_reason}
+             "stop_reason": res.stop_reason, "sigma": sigma}
     settings = {"order": order, "tw_s": tw_s, "gamma_factor": gamma_factor, "step": step,
-                "weights": vars(w)}
+                "sigma": sigma, "weights": vars(w)}
     return _finish("homotopy", case, ctrls, res, params, settings, t0, extra,
                    require_certified)
 
