@@ -47,13 +47,25 @@ def _fault(case):
 def _plot(case, designs, fname, title_extra=""):
     pf = solve_power_flow(case)
     st = case.study
-    fig, ax = plt.subplots(figsize=(9, 4.5))
-    tr = simulate(case, pf, events=[_fault(case)], t_end_s=st.t_end_s)
-    ax.plot(tr.t_s, tr.delta_of("G2.Pg"), "k", lw=1.0, label="no PSS")
-    for label, ctrls in designs.items():
+    fig, (ax, ax2) = plt.subplots(2, 1, figsize=(9, 6.5), height_ratios=(1.0, 1.0))
+    t_clear = st.fault_t_s + st.fault_duration_s
+    lo = hi = 0.0
+    runs = [("no PSS", None)] + list(designs.items())
+    for label, ctrls in runs:
         tr = simulate(case, pf, events=[_fault(case)], t_end_s=st.t_end_s, pss=ctrls)
-        ax.plot(tr.t_s, tr.delta_of("G2.Pg"), lw=1.0, label=label)
-    ax.set_xlabel("time (s)")
+        y = tr.delta_of("G2.Pg")
+        kw = {"color": "k"} if ctrls is None else {}
+        for a in (ax, ax2):
+            a.plot(tr.t_s, y, lw=1.0, label=label, **kw)
+        post = y[np.asarray(tr.t_s) > t_clear + 0.5]
+        lo, hi = min(lo, float(post.min())), max(hi, float(post.max()))
+    pad = 0.1 * (hi - lo)
+    ax2.set_ylim(lo - pad, hi + pad)
+    ax2.set_title("zoom: 0.5 s after clearing onwards", fontsize=9)
+    ax2.set_xlim(0, st.t_end_s)
+    ax2.grid(True, alpha=0.3)
+    ax2.set_xlabel("time (s)")
+    ax2.set_ylabel(r"$\Delta P_g$ of G2 (pu)")
     ax.set_ylabel(r"$\Delta P_g$ of G2 (pu, 100 MVA base)")
     ax.set_title(f"{case.name}{title_extra}: fault at bus {st.fault_bus}, {st.fault_t_s:g} s, "
                  f"cleared after {st.fault_duration_s * 1000:.0f} ms")

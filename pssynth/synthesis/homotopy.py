@@ -449,6 +449,7 @@ def homotopy_hinf(gplant: GeneralizedPlant, orders: int | Sequence[int], *,
     if P is None:
         raise InfeasibleError("homotopy_hinf: no bounded-real certificate P~_0 for the "
                               "centralized controller", status="P0", binding="P0")
+    e_last = e
     log = [{"k": 0, "lambda": 0.0, "dlambda": 0.0, "max_eig_phi": e, "accepted": True,
             "hinf": gcent, "time_s": time.perf_counter() - t0}]
     if progress:
@@ -497,7 +498,7 @@ def homotopy_hinf(gplant: GeneralizedPlant, orders: int | Sequence[int], *,
         if progress:
             progress(entry)
         if ok:
-            lam, theta, P = lam1, th_new, Pn
+            lam, theta, P, e_last = lam1, th_new, Pn, en
             succ += 1
             if lam >= 1.0:
                 stop = "lambda = 1 reached"
@@ -508,7 +509,11 @@ def homotopy_hinf(gplant: GeneralizedPlant, orders: int | Sequence[int], *,
             succ = 0
             dlam *= 0.5
             if dlam < min_step:
-                stop = f"step below min_step = {min_step} at lambda = {lam:.4g}"
+                stop = (f"step below min_step = {min_step} at lambda = {lam:.4g} (last "
+                        f"certificate P~: max eig Phi = {e_last:.3g}, ||P~|| = "
+                        f"{np.linalg.norm(P, 2):.3g}, ||K_F||_max = "
+                        f"{float(np.max(np.abs(KFm))):.3g}: the fixed-P~ K-step only "
+                        "certifies a neighbourhood of size ~ margin / (||P~|| ||K_F - K_D||))")
                 break
     timings["homotopy_s"] = time.perf_counter() - th_start
     KD = K_fix.copy()
