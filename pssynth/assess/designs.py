@@ -193,6 +193,15 @@ def design_dynamic(case: Case, *, order: int = 2, tw_s: float = 1.4, max_iter: i
     (without it Algorithm III's LMI in K_D ended in solver_error at the Y* found); the
     strictness margin 1e-5 (10x Clarabel's 1e-8 tolerances relative to the unit-scale
     data) keeps the returned point certifiably strict.
+
+    Measured on two-area-weak (order 2): Algorithm II converges (tr(XY) -> n~ = 55 in 4
+    iterations), Algorithm III certifies a decentralized controller with xi_i (default
+    H) 0.006-0.027, but its gains are ~1e-4 (also with ``relax=0`` and alpha = 0.1;
+    alpha >= 0.2 and gamma_weight = 10 end in solver_error): the optimum of the robust
+    criterion (5.35) is reached at K_D ~ 0, because the xi_i are limited by the
+    interconnection M that a local PSS cannot change, and the least-norm K_D is then
+    ~0. The damping does not move, so the design raises
+    :class:`~pssynth.errors.NotUsefulError` (with the numbers) by default.
     """
     from pssynth.synthesis.dynamic_of import dynamic_output_feedback
 
