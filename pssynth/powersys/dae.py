@@ -104,6 +104,9 @@ class DaeModel:
         The complex admittance matrix in use (base network, switching, fault shunts).
     limit_idx, limit_lo, limit_hi : ndarray
         Variables with non-windup limits (or clamps) and their bounds.
+    frozen_idx, frozen_val : ndarray
+        Frozen variables (:meth:`with_frozen`; the controls of a tripped generator) and
+        the values algebraic ones keep.
     """
 
     case: Case
@@ -127,6 +130,8 @@ class DaeModel:
     bus_vi: np.ndarray
     _rows_all: np.ndarray = field(repr=False, default=None)
     _lin: sp.csr_matrix = field(repr=False, default=None)
+    frozen_idx: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+    frozen_val: np.ndarray = field(default_factory=lambda: np.zeros(0))
 
     # ------------------------------------------------------------------ sizes and names
     @property
@@ -177,35 +182,38 @@ class DaeModel:
         return {g: tuple(v) for g, v in out.items()}
 
     # ------------------------------------------------------------------ evaluation
+    @property
+    def plan(self) -> "_Plan":
+        """Index arrays and the fixed sparsity pattern of this model (built once, cached;
+        models made by :meth:`replace` / events build their own)."""
+        p = self.__dict__.get("_plan_cache")
+        if p is None:
+            p = _Plan(self)
+            object.__setattr__(self, "_plan_cache", p)
+        return p
+
+    def __getstate__(self):
+        state = dict(self.__dict__)
+        state.pop("_plan_cache", None)
+        return state
+
     def raw_residual(self, w: np.ndarray) -> np.ndarray:
         """Right-hand sides R (time-constant form) of all equations at ``w``."""
-        vals = []
-        for b in self.blocks:
-            vals.extend(b.kernel.residual(b.values(w), b.params))
-        r = np.bincount(self._rows_all, weights=np.concatenate(vals), minlength=self.n)
-        return r + self._lin @ w + self.lin_c
+        return self.plan.raw_residual(w)
 
     def residual(self, w: np.ndarray) -> np.ndarray:
         """F(w) = [f; g] (f in units per second)."""
-        return self.raw_residual(w) * self.inv_t
+        r = self.plan.raw_residual(w)
+        r *= self.inv_t
+        return r
 
     def jacobian(self, w: np.ndarray) -> sp.csc_matrix:
         """Analytic sparse Jacobian dF/dw, shape (nx + ny) × (nx + ny + nu)."""
-        rows, cols, vals = [], [], []
-        for b in self.blocks:
-            entries = b.kernel.jacobian(b.values(w), b.params)
-            nd = b.var_idx.shape[1]
-            vals.extend(np.broadcast_to(np.asarray(entries[k], dtype=float), (nd,))
-                        for k in b.jac_keys)
-            rows.append(b.jac_rows)
-            cols.append(b.jac_cols)
-        lin = self._lin.tocoo()
-        rows.append(lin.row)
-        cols.append(lin.col)
-        vals.append(lin.data)
-        J = sp.coo_matrix((np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-                          shape=(self.n, len(self.names))).tocsr()
-        return sp.csc_matrix(sp.diags(self.inv_t) @ J)
+        pl = self.plan
+        J = sp.csc_matrix((pl.jacobian_data(w), pl.indices.copy(), pl.indptr.copy()),
+                          shape=(self.n, len(self.names)))
+        J.eliminate_zeros()
+        return J
 
     def jacobian_blocks(self, w: np.ndarray) -> JacobianBlocks:
         """fx, fy, fu, gx, gy, gu at ``w`` (eqs. 3.2–3.5 of the dissertation)."""
@@ -240,11 +248,124 @@ class DaeModel:
         raise CaseDataError(f"no {family} device {label!r} of model {model!r} in the model",
                             field=family, value=label)
 
+    def with_frozen(self, idx: np.ndarray, w: np.ndarray) -> "DaeModel":
+        """The model with the variables ``idx`` frozen at their values in ``w``: a state's
+        derivative becomes 0, an algebraic variable keeps its value (the controls of a
+        tripped unit)."""
+        idx = np.asarray(idx, dtype=np.int64)
+        if np.any(idx >= self.n):
+            raise CaseDataError("only states and algebraic variables can be frozen",
+                                field="variable", value=idx.tolist())
+        keep = ~np.isin(self.frozen_idx, idx)
+        fi = np.concatenate([self.frozen_idx[keep], idx])
+        fv = np.concatenate([self.frozen_val[keep], np.asarray(w, dtype=float)[idx]])
+        return replace(self, frozen_idx=fi, frozen_val=fv)
+
     def block_of(self, family: str, label: str) -> tuple[Block, int]:
         for b in self.blocks:
             if b.family == family and label in b.labels:
                 return b, b.labels.index(label)
         raise CaseDataError(f"no {family} device {label!r}", field=family, value=label)
+
+
+# ---------------------------------------------------------------------------- evaluation plan
+try:  # the kernel behind ``csr_matrix @ vector``, without its per-call checks
+    from scipy.sparse._sparsetools import csr_matvec as _csr_matvec
+except ImportError:  # pragma: no cover - private scipy module moved
+    _csr_matvec = None
+
+
+class _Plan:
+    """What the evaluation of one :class:`DaeModel` needs, precomputed once.
+
+    The residual is the device kernels (gathered by one fancy index per block, scattered
+    by one ``bincount``) plus one sparse matrix–vector product for the constant linear
+    rows. The Jacobian has a fixed CSC pattern (device entries, the linear rows and the
+    whole diagonal of the z = [x; y] block, so that iteration matrices I − h/2·J share
+    it); an evaluation only computes ``data``: one ``bincount`` of the device partials
+    onto their positions, added to the constant part.
+    """
+
+    def __init__(self, m: "DaeModel") -> None:
+        n, nw = m.n, len(m.names)
+        self.n, self.nw = n, nw
+        self.blocks = [(b.kernel.residual, b.kernel.jacobian, b.kernel.variables, b.var_idx,
+                        b.params, b.jac_keys) for b in m.blocks]
+        self.rows_all = np.asarray(m._rows_all, dtype=np.intp)
+        lin = sp.csr_matrix(m._lin)
+        lin.sum_duplicates()
+        self.lin = lin
+        self.lin_c = np.asarray(m.lin_c, dtype=float)
+        # --- Jacobian pattern
+        dev_rows = [b.jac_rows for b in m.blocks]
+        dev_cols = [b.jac_cols for b in m.blocks]
+        self.n_dev = int(sum(r.size for r in dev_rows))
+        lc = lin.tocoo()
+        diag = np.arange(n, dtype=np.int64)
+        rows = np.concatenate(dev_rows + [lc.row.astype(np.int64), diag])
+        cols = np.concatenate(dev_cols + [lc.col.astype(np.int64), diag])
+        key = cols * n + rows
+        uniq, inv = np.unique(key, return_inverse=True)      # sorted by (column, row): CSC
+        self.nnz = uniq.size
+        self.indices = (uniq % n).astype(np.int32)
+        ucol = uniq // n
+        self.indptr = np.searchsorted(ucol, np.arange(nw + 1)).astype(np.int32)
+        self.nnz_z = int(self.indptr[n])                   # entries of the z columns
+        self.pos_dev = inv[:self.n_dev]
+        n_lin = lc.data.size
+        self.jac_const = np.bincount(inv[self.n_dev:self.n_dev + n_lin], weights=lc.data,
+                                     minlength=self.nnz)
+        self.diag_pos = inv[self.n_dev + n_lin:]            # data position of (k, k), k < n
+        self.scale = np.asarray(m.inv_t, dtype=float)[self.indices]
+        self.ucol = ucol.astype(np.intp)
+        # --- frozen rows (controls of a tripped unit): states hold (F = 0), algebraic
+        # variables keep their value (F = w − value)
+        fi = np.asarray(m.frozen_idx, dtype=np.intp)
+        fv = np.asarray(m.frozen_val, dtype=float)
+        self.frozen = fi.size > 0
+        st = fi < m.nx
+        self.frozen_state = fi[st]
+        self.frozen_alg, self.frozen_alg_val = fi[~st], fv[~st]
+        mask = np.zeros(n, dtype=bool)
+        mask[fi] = True
+        self.frozen_entries = np.flatnonzero(mask[self.indices])
+        self.frozen_alg_diag = self.diag_pos[self.frozen_alg]
+
+    def raw_residual(self, w: np.ndarray) -> np.ndarray:
+        vals = []
+        for res, _, names, idx, params, _ in self.blocks:
+            vals.extend(res(dict(zip(names, w[idx])), params))
+        r = np.bincount(self.rows_all, weights=np.concatenate(vals), minlength=self.n)
+        r += self.lin_c
+        lin = self.lin
+        if _csr_matvec is not None:
+            _csr_matvec(self.n, self.nw, lin.indptr, lin.indices, lin.data, w, r)
+        else:  # pragma: no cover
+            r += lin @ w
+        if self.frozen:
+            r[self.frozen_state] = 0.0
+            r[self.frozen_alg] = w[self.frozen_alg] - self.frozen_alg_val
+        return r
+
+    def jacobian_data(self, w: np.ndarray) -> np.ndarray:
+        """``data`` of dF/dw in the pattern (``indices``, ``indptr``)."""
+        vals = np.empty(self.n_dev)
+        a = 0
+        for _, jac, names, idx, params, keys in self.blocks:
+            if not keys:
+                continue
+            entries = jac(dict(zip(names, w[idx])), params)
+            nd = idx.shape[1]
+            for k in keys:
+                vals[a:a + nd] = entries[k]
+                a += nd
+        d = np.bincount(self.pos_dev, weights=vals, minlength=self.nnz)
+        d += self.jac_const
+        d *= self.scale
+        if self.frozen:
+            d[self.frozen_entries] = 0.0
+            d[self.frozen_alg_diag] = 1.0
+        return d
 
 
 # ---------------------------------------------------------------------------- assembly

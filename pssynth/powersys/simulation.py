@@ -50,6 +50,60 @@ class _NewtonFailure(Exception):
         self.residual = residual
 
 
+#: Newton refreshes the Jacobian (and LU) when the contraction ratio of its updates is
+#: worse than this: a refresh costs about two residual evaluations, and a ratio of 0.1
+#: already costs an extra iteration at the tolerances in use.
+_RHO_REFRESH = 0.1
+
+#: Order of the Lagrange extrapolation that starts Newton (cubic: one or two iterations
+#: per step in smooth phases). The error estimate of the step control keeps the
+#: quadratic predictor, whose error constant it is calibrated for.
+_PREDICTOR_ORDER = 3
+
+#: Up to this many equations the iteration matrix is factored dense (LAPACK getrf/getrs):
+#: for the small systems of stabilizer studies the per-call overhead of SuperLU dominates.
+DENSE_MAX = 150
+
+try:
+    from scipy.linalg.lapack import dgetrf as _getrf, dgetrs as _getrs
+except ImportError:  # pragma: no cover
+    _getrf = _getrs = None
+
+
+class _Pattern:
+    """The z = [x; y] block of the Jacobian in a fixed CSC pattern that holds the diagonal."""
+
+    def __init__(self, model, w: np.ndarray) -> None:
+        n = model.n
+        plan = getattr(model, "plan", None)
+        if plan is not None:
+            nz = plan.nnz_z
+            self.rows = plan.indices[:nz].astype(np.intp)
+            self.cols = plan.ucol[:nz]
+            self.indptr = plan.indptr[:n + 1]
+            self.diag = plan.diag_pos
+            self._data = lambda w_: plan.jacobian_data(w_)[:nz]
+            self.data = self._data(w)
+            return
+        # any model with jacobian(w): a pattern of its own (and of the diagonal)
+        J = sp.coo_matrix(sp.csc_matrix(model.jacobian(w))[:, :n])
+        d = np.arange(n)
+        key = np.concatenate([J.col.astype(np.int64) * n + J.row, d * n + d])
+        uniq, inv = np.unique(key, return_inverse=True)
+        self.rows = (uniq % n).astype(np.intp)
+        self.cols = (uniq // n).astype(np.intp)
+        self.indptr = np.searchsorted(self.cols, np.arange(n + 1)).astype(np.int32)
+        self.diag = inv[J.nnz:]
+        self.data = np.bincount(inv[:J.nnz], weights=J.data, minlength=uniq.size)
+        self._data = None
+
+    def update(self, model, w: np.ndarray) -> "_Pattern":
+        if self._data is None:
+            return _Pattern(model, w)
+        self.data = self._data(w)
+        return self
+
+
 class _Integrator:
     """Mutable working state of one simulation (never leaves :func:`simulate`)."""
 
@@ -61,10 +115,14 @@ class _Integrator:
         self.max_newton = max_newton
         self.flags = np.zeros(len(model.limit_idx), dtype=np.int8)
         self.lim_state = model.limit_idx < model.nx
-        self.Jz: sp.csc_matrix | None = None
+        # motion of a limited variable: its derivative (state) or −its residual (algebraic)
+        self.lim_sign = np.where(self.lim_state, 1.0, -1.0)
+        self.jac: _Pattern | None = None
+        self.jac_model = None
         self.lu = None
         self.lu_h: float | None = None
         self.fresh = False
+        self.dense = self.n <= DENSE_MAX and _getrf is not None
         self.stats = dict(steps=0, rejected_steps=0, newton_iterations=0, factorizations=0,
                           jacobian_evaluations=0, limit_switches=0)
         self._flags_changed()
@@ -88,29 +146,45 @@ class _Integrator:
 
     def refresh(self, z: np.ndarray, h: float) -> None:
         self.w[:self.n] = z
-        self.Jz = self.model.jacobian(self.w)[:, :self.n].tocsc()
+        if self.jac is None or self.jac_model is not self.model:
+            self.jac = _Pattern(self.model, self.w)
+            self.jac_model = self.model
+        else:
+            self.jac = self.jac.update(self.model, self.w)
         self.stats["jacobian_evaluations"] += 1
         self.fresh = True
         self.factor(h)
 
     def factor(self, h: float) -> None:
+        """LU of [[I − h/2·fx, −h/2·fy], [gx, gy]] (clamped rows: z = bound)."""
         n, nx = self.n, self.nx
-        s = np.ones(n)
-        s[:nx] = -0.5 * h
-        e = np.zeros(n)
-        e[:nx] = 1.0
-        M = sp.diags(s) @ self.Jz + sp.diags(e)
-        if np.any(self.flags):
-            rows = self.model.limit_idx[self.flags != 0]
-            keep = np.ones(n)
-            keep[rows] = 0.0
-            M = sp.diags(keep) @ M + sp.diags(1.0 - keep)
-        try:
-            self.lu = splu(sp.csc_matrix(M))
-        except RuntimeError as exc:  # exactly singular
-            raise _NewtonFailure(np.full(n, np.nan)) from exc
+        J = self.jac
+        rows = J.rows
+        data = J.data * np.where(rows < nx, -0.5 * h, 1.0)
+        data[J.diag[:nx]] += 1.0
+        if self.clamp_rows.size:
+            data[np.isin(rows, self.clamp_rows)] = 0.0
+            data[J.diag[self.clamp_rows]] = 1.0
+        if self.dense:
+            A = np.zeros((n, n), order="F")
+            A[rows, J.cols] = data
+            lu, piv, info = _getrf(A, overwrite_a=True)
+            if info > 0 or not np.all(np.isfinite(lu.diagonal())):   # exactly singular
+                raise _NewtonFailure(np.full(n, np.nan))
+            self.lu = (lu, piv)
+        else:
+            M = sp.csc_matrix((data, rows, J.indptr), shape=(n, n))
+            try:
+                self.lu = splu(M)
+            except RuntimeError as exc:  # exactly singular
+                raise _NewtonFailure(np.full(n, np.nan)) from exc
         self.lu_h = h
         self.stats["factorizations"] += 1
+
+    def solve(self, r: np.ndarray) -> np.ndarray:
+        if self.dense:
+            return _getrs(self.lu[0], self.lu[1], r)[0]
+        return self.lu.solve(r)
 
     def clamp_values(self) -> tuple[np.ndarray, np.ndarray]:
         return self.clamp_rows, self.clamp_vals
@@ -123,27 +197,29 @@ class _Integrator:
         rows, vals = self.clamp_values()
         nx = self.nx
         hh = 0.5 * h
+        c = x0 + hh * f0
         prev = math.inf
         z = z.copy()
         R = None
+        tol = self.tol
         for it in range(max_it or self.max_newton):
             F = self.F(z)
             R = F.copy()
-            R[:nx] = z[:nx] - x0 - hh * (F[:nx] + f0)
+            R[:nx] = z[:nx] - c - hh * F[:nx]
             if rows.size:
                 R[rows] = z[rows] - vals
-            dz = self.lu.solve(-R)
+            dz = self.solve(R)
             self.stats["newton_iterations"] += 1
-            if not np.all(np.isfinite(dz)):
-                raise _NewtonFailure(R)
-            z += dz
             nrm = float(np.max(np.abs(dz)))
+            if not nrm < math.inf:          # inf or nan
+                raise _NewtonFailure(R)
+            z -= dz
             # converged: the update, or the remaining error it implies under linear
             # convergence with ratio rho (rho/(1 − rho)·|dz|), is below the tolerance
             rho = nrm / prev if it else 1.0
-            if nrm < self.tol or (nrm < 10.0 * self.tol and rho < 0.1):
+            if nrm < tol or (nrm < 10.0 * tol and rho < 0.1):
                 return z, F
-            if (it and rho > 0.5) or it >= 4:
+            if (it and rho > _RHO_REFRESH) or it >= 4:
                 if not self.fresh:
                     self.refresh(z, h)
                 elif nrm > 2.0 * prev:
@@ -187,9 +263,12 @@ class _Integrator:
 
     def release_candidates(self, F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(mask of clamped variables whose unconstrained motion points inside, motion)."""
-        m = self.model
-        d = np.where(self.lim_state, F[m.limit_idx], -F[m.limit_idx])
+        d = self.motion(F)
         return ((self.flags > 0) & (d < 0)) | ((self.flags < 0) & (d > 0)), d
+
+    def motion(self, F: np.ndarray) -> np.ndarray:
+        """Unconstrained motion of the limited variables (derivative, or −residual)."""
+        return F[self.model.limit_idx] * self.lim_sign
 
     def limit_releases(self, F: np.ndarray, force: np.ndarray | None = None) -> np.ndarray:
         """Release clamped variables whose unconstrained motion points inside (and the
@@ -220,18 +299,20 @@ def _largest_mismatch(model: DaeModel, R: np.ndarray) -> tuple[str, str, float]:
     return model.names[k], model.owner(k), float(a[k])
 
 
-def _predict(hist: list[tuple[float, np.ndarray]], t1: float) -> np.ndarray:
-    """Lagrange extrapolation through the last (up to three) accepted points."""
-    if len(hist) == 1:
-        return hist[-1][1].copy()
-    if len(hist) == 2:
-        (ta, za), (tb, zb) = hist[-2], hist[-1]
-        return zb + (zb - za) * ((t1 - tb) / (tb - ta))
-    (ta, za), (tb, zb), (tc, zc) = hist[-3], hist[-2], hist[-1]
-    la = (t1 - tb) * (t1 - tc) / ((ta - tb) * (ta - tc))
-    lb = (t1 - ta) * (t1 - tc) / ((tb - ta) * (tb - tc))
-    lc = (t1 - ta) * (t1 - tb) / ((tc - ta) * (tc - tb))
-    return la * za + lb * zb + lc * zc
+def _predict(hist: list[tuple[float, np.ndarray]], t1: float, order: int = 2) -> np.ndarray:
+    """Lagrange extrapolation through the last (up to ``order + 1``) accepted points."""
+    pts = hist[-(order + 1):]
+    if len(pts) == 1:
+        return pts[0][1].copy()
+    ts = [p[0] for p in pts]
+    out = None
+    for i, (ti, zi) in enumerate(pts):
+        li = 1.0
+        for j, tj in enumerate(ts):
+            if j != i:
+                li *= (t1 - tj) / (ti - tj)
+        out = li * zi if out is None else out + li * zi
+    return out
 
 
 def simulate(case: Case, pf: PowerFlowResult, *, events: Iterable = (),
@@ -423,7 +504,7 @@ def integrate(model, w0: np.ndarray, *, t_end_s: float, step_s: float, actions=(
         split = False
         force = None
         while True:
-            z_pred = _predict(hist, t1)
+            z_pred = _predict(hist, t1, _PREDICTOR_ORDER)
             try:
                 for _pass in range(4):
                     z1, F1 = integ.newton(z_pred, z[:nx], f, hk)
@@ -437,7 +518,7 @@ def integrate(model, w0: np.ndarray, *, t_end_s: float, step_s: float, actions=(
                         t_resume = t1
                         hk *= theta
                         t1 = t + hk
-                        z_pred = _predict(hist, t1)
+                        z_pred = _predict(hist, t1, _PREDICTOR_ORDER)
                         continue
                     integ.limit_violations(z1)
                     continue
@@ -470,7 +551,8 @@ def integrate(model, w0: np.ndarray, *, t_end_s: float, step_s: float, actions=(
                 continue
             if step_control and len(hist) >= 3:
                 scale = atol + rtol * np.abs(z1[:nx])
-                est = float(np.max(np.abs(z1[:nx] - z_pred[:nx]) / scale)) / 13.0
+                z_q = _predict(hist, t1, 2)
+                est = float(np.max(np.abs(z1[:nx] - z_q[:nx]) / scale)) / 13.0
                 if est > 1.0 and hk > h_min:
                     integ.stats["rejected_steps"] += 1
                     hk = max(h_min, hk * max(0.2, 0.9 * est ** (-1.0 / 3.0)))
@@ -487,12 +569,12 @@ def integrate(model, w0: np.ndarray, *, t_end_s: float, step_s: float, actions=(
             f1[rel] = F1[rel]
         z, f, t = z1, f1, t1
         if integ.flags.size:
-            integ.d_last = integ.release_candidates(F1)[1]
+            integ.d_last = integ.motion(F1)
         integ.stats["steps"] += 1
         ts.append(t)
-        zs.append(z.copy())
-        hist.append((t, z.copy()))
-        if len(hist) > 3:
+        zs.append(z)           # z1 is Newton's own array, never written to afterwards
+        hist.append((t, z))
+        if len(hist) > 4:
             hist.pop(0)
         if progress is not None:
             progress(t)

@@ -23,6 +23,10 @@ def _vt(v):
     return vt, {"v_re": v["v_re"] / vt, "v_im": v["v_im"] / vt}
 
 
+def _vt_only(v):
+    return np.sqrt(v["v_re"] ** 2 + v["v_im"] ** 2)
+
+
 def _vs(v, p):
     return p["has_pss"] * v["vs_pss"] + v["vs_in"]
 
@@ -59,7 +63,7 @@ class DC1A(Kernel):
         return v["vref"] - v["vm"] + _vs(v, p) - kf * (v["efd"] - v["xf"])
 
     def residual(self, v, p):
-        vt, _ = _vt(v)
+        vt = _vt_only(v)
         verr = self._verr(v, p)
         r = p["ratio"]
         yll = v["xll"] + r * (verr - v["xll"])
@@ -122,7 +126,7 @@ class ST1A(Kernel):
         return v["vref"] - v["vm"] + _vs(v, p)
 
     def residual(self, v, p):
-        vt, _ = _vt(v)
+        vt = _vt_only(v)
         verr = self._verr(v, p)
         r = p["ratio"]
         yll = v["xll"] + r * (verr - v["xll"])

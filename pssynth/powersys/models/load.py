@@ -48,6 +48,20 @@ def _g(s: np.ndarray, p) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray
     return ga, gb, dga, dgb
 
 
+def _g_only(s: np.ndarray, p) -> tuple[np.ndarray, np.ndarray]:
+    """ga and gb of :func:`_g` without the derivatives (the residual's path)."""
+    vm = np.sqrt(s)
+    vth = p["vth"]
+    if (vm >= vth).all():
+        inv_vm = 1.0 / vm
+    else:
+        inv_vm = 1.0 / np.where(vm >= vth, vm, vth)
+    inv_s = inv_vm * inv_vm
+    ga = p["p0"] * (p["kz_p"] + p["ki_p"] * inv_vm + p["kp_p"] * inv_s)
+    gb = p["q0"] * (p["kz_q"] + p["ki_q"] * inv_vm + p["kp_q"] * inv_s)
+    return ga, gb
+
+
 class ZipLoad(Kernel):
     """ZIP load; parameters ``p0``, ``q0`` (system base), shares, ``v0``, ``vth``.
 
@@ -65,12 +79,13 @@ class ZipLoad(Kernel):
 
     def current(self, v, p) -> tuple[np.ndarray, np.ndarray]:
         vr, vi = v["v_re"], v["v_im"]
-        ga, gb, _, _ = _g(vr * vr + vi * vi, p)
+        ga, gb = _g_only(vr * vr + vi * vi, p)
         return ga * vr + gb * vi, ga * vi - gb * vr
 
     def residual(self, v, p):
-        ir, ii = self.current(v, p)
-        return [-ir, -ii]
+        vr, vi = v["v_re"], v["v_im"]
+        ga, gb = _g_only(vr * vr + vi * vi, p)
+        return [-(ga * vr + gb * vi), -(ga * vi - gb * vr)]
 
     def jacobian(self, v, p):
         vr, vi = v["v_re"], v["v_im"]
