@@ -55,10 +55,15 @@ class _NewtonFailure(Exception):
 #: already costs an extra iteration at the tolerances in use.
 _RHO_REFRESH = 0.1
 
-#: Order of the Lagrange extrapolation that starts Newton (cubic: one or two iterations
-#: per step in smooth phases). The error estimate of the step control keeps the
-#: quadratic predictor, whose error constant it is calibrated for.
-_PREDICTOR_ORDER = 3
+#: Order of the Lagrange extrapolation that starts Newton (quartic: one or two iterations
+#: per step in smooth phases; measured against orders 2, 3 and 5 on two-area and kundur).
+#: The error estimate of the step control keeps the quadratic predictor, whose error
+#: constant it is derived from.
+_PREDICTOR_ORDER = 4
+
+#: With step control, an accepted step is kept (and with it the LU) unless the error
+#: estimate asks for it to grow by this factor or more, or to shrink.
+_GROW_MIN = 1.2
 
 #: Up to this many equations the iteration matrix is factored dense (LAPACK getrf/getrs):
 #: for the small systems of stabilizer studies the per-call overhead of SuperLU dominates.
@@ -315,6 +320,23 @@ def _predict(hist: list[tuple[float, np.ndarray]], t1: float, order: int = 2) ->
     return out
 
 
+def _error_estimate(hist, t1: float, z1: np.ndarray, nx: int, atol: float, rtol: float
+                    ) -> float:
+    """Local error of the trapezoidal step to ``t1`` relative to atol + rtol·|x| (max norm).
+
+    The corrector minus the quadratic predictor through the last three points is
+    x⁽³⁾·(h³/12 + Π/6) with Π = ∏(t1 − tᵢ); the trapezoidal local error is x⁽³⁾·h³/12,
+    so it is (corrector − predictor)·h³/(h³ + 2Π) (1/13 for equal steps).
+    """
+    (ta, _), (tb, _), (tc, _) = hist[-3:]
+    h = t1 - tc
+    prod = (t1 - ta) * (t1 - tb) * h
+    c = h ** 3 / (h ** 3 + 2.0 * prod)
+    z_q = _predict(hist, t1, 2)
+    scale = atol + rtol * np.abs(z1[:nx])
+    return float(np.max(np.abs(z1[:nx] - z_q[:nx]) / scale)) * c
+
+
 def simulate(case: Case, pf: PowerFlowResult, *, events: Iterable = (),
              t_end_s: float = 30.0, step_s: float = 0.005,
              pss: Mapping[str, PssController | None] | None = None,
@@ -500,6 +522,7 @@ def integrate(model, w0: np.ndarray, *, t_end_s: float, step_s: float, actions=(
             t1 = t_end_s
         hk = t1 - t
         integ.fresh = False
+        switches = integ.stats["limit_switches"]
         halvings = 0
         split = False
         force = None
@@ -549,17 +572,19 @@ def integrate(model, w0: np.ndarray, *, t_end_s: float, step_s: float, actions=(
                 t1 = t + hk
                 integ.refresh(z, hk)
                 continue
-            if step_control and len(hist) >= 3:
-                scale = atol + rtol * np.abs(z1[:nx])
-                z_q = _predict(hist, t1, 2)
-                est = float(np.max(np.abs(z1[:nx] - z_q[:nx]) / scale)) / 13.0
+            # (a step in which a limit was hit or left has a kink that no step size
+            # smooths: it is not judged by the error estimate, and history restarts)
+            if step_control and len(hist) >= 3 \
+                    and integ.stats["limit_switches"] == switches:
+                est = _error_estimate(hist, t1, z1, nx, atol, rtol)
                 if est > 1.0 and hk > h_min:
                     integ.stats["rejected_steps"] += 1
                     hk = max(h_min, hk * max(0.2, 0.9 * est ** (-1.0 / 3.0)))
                     t1 = t + hk
                     continue
                 fac = 2.0 if est == 0 else min(2.0, max(0.5, 0.9 * est ** (-1.0 / 3.0)))
-                h = min(h_max, max(h_min, hk * fac))
+                if not (1.0 <= fac < _GROW_MIN) or split:
+                    h = min(h_max, max(h_min, hk * fac))
             break
         f1 = 2.0 / hk * (z1[:nx] - z[:nx]) - f
         if integ.any_clamped:
@@ -573,9 +598,14 @@ def integrate(model, w0: np.ndarray, *, t_end_s: float, step_s: float, actions=(
         integ.stats["steps"] += 1
         ts.append(t)
         zs.append(z)           # z1 is Newton's own array, never written to afterwards
-        hist.append((t, z))
-        if len(hist) > 4:
-            hist.pop(0)
+        if integ.stats["limit_switches"] != switches:
+            # a limit was hit or left: the trajectory has a kink here, so extrapolation
+            # (predictor and error estimate) starts afresh, as after an event
+            hist = [(t, z)]
+        else:
+            hist.append((t, z))
+            if len(hist) > _PREDICTOR_ORDER + 1:
+                hist.pop(0)
         if progress is not None:
             progress(t)
     return RawSolution(np.array(ts), np.array(zs), tuple(segments), tuple(log),
