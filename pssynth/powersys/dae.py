@@ -25,7 +25,7 @@ gives ``fx, fy, fu, gx, gy, gu`` for the linearization (eqs. 3.2–3.5).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field, fields, replace
 from types import MappingProxyType
 from typing import Any, Mapping
 
@@ -44,6 +44,19 @@ from pssynth.powersys.models.pss import PssController, slot_controllers
 INPUT_KINDS = ("vref", "vs", "pref", "dtm")
 
 
+def _plain_fields(obj) -> dict[str, Any]:
+    return {f.name: dict(v) if isinstance(v := getattr(obj, f.name), MappingProxyType) else v
+            for f in fields(obj)}
+
+
+def _rebuild(cls, values: dict[str, Any]):
+    out = cls(**values)
+    for k, v in values.items():   # read-only mappings again, as assembled
+        if isinstance(v, dict):
+            object.__setattr__(out, k, MappingProxyType(v))
+    return out
+
+
 @dataclass(frozen=True)
 class Block:
     """All devices of one model, with their parameters and global indices."""
@@ -58,6 +71,9 @@ class Block:
     jac_keys: tuple[tuple[str, str], ...] = ()
     jac_rows: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
     jac_cols: np.ndarray = field(default_factory=lambda: np.zeros(0, dtype=np.int64))
+
+    def __reduce__(self):
+        return _rebuild, (Block, _plain_fields(self))
 
     def values(self, w: np.ndarray) -> dict[str, np.ndarray]:
         """Local variables gathered from ``w`` (1-D, or 2-D time × variables)."""
@@ -192,10 +208,9 @@ class DaeModel:
             object.__setattr__(self, "_plan_cache", p)
         return p
 
-    def __getstate__(self):
-        state = dict(self.__dict__)
-        state.pop("_plan_cache", None)
-        return state
+    def __reduce__(self):
+        # MappingProxyType does not pickle; the cached plan is rebuilt on demand
+        return _rebuild, (DaeModel, _plain_fields(self))
 
     def raw_residual(self, w: np.ndarray) -> np.ndarray:
         """Right-hand sides R (time-constant form) of all equations at ``w``."""

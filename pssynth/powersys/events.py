@@ -120,7 +120,9 @@ class LoadStep:
 
 @dataclass(frozen=True)
 class GeneratorTrip:
-    """A generator's breaker opened at ``t_s`` (its stator currents become zero)."""
+    """A generator's breaker opened at ``t_s``: its stator currents become zero and its
+    exciter, governor and PSS go inert (their states and outputs hold the values they had
+    at the trip)."""
 
     name: str
     t_s: float

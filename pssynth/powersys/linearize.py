@@ -81,6 +81,12 @@ class LinearModel:
             object.__setattr__(self, k, _frozen(getattr(self, k)))
         object.__setattr__(self, "partition", MappingProxyType(dict(self.partition)))
 
+    def __reduce__(self):
+        # MappingProxyType does not pickle: rebuild from a plain dict
+        return (LinearModel, (self.A, self.B, self.C, self.D, self.state_names,
+                              self.input_names, self.output_names, dict(self.partition),
+                              self.angle_reference, self.case_name))
+
     @property
     def generators(self) -> tuple[str, ...]:
         return tuple(self.partition)

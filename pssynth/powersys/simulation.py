@@ -406,7 +406,7 @@ def simulate(case: Case, pf: PowerFlowResult, *, events: Iterable = (),
     n = eq.model.n
     try:
         raw = integrate(eq.model, eq.w0, t_end_s=t_end_s, step_s=step_s, actions=actions,
-                        apply=lambda m, a: _apply(m, network, a, case),
+                        apply=lambda m, a, w: _apply(m, network, a, case, w),
                         step_control=step_control, max_step_s=max_step_s, rtol=rtol,
                         atol=atol, newton_tol=newton_tol, max_newton=max_newton,
                         progress=progress, label=case.name)
@@ -441,8 +441,8 @@ def integrate(model, w0: np.ndarray, *, t_end_s: float, step_s: float, actions=(
 
     ``model`` needs ``n``, ``nx``, ``names``, ``owner(k)``, ``residual(w)``,
     ``jacobian(w)`` and ``limit_idx``, ``limit_lo``, ``limit_hi`` (a
-    :class:`~pssynth.powersys.dae.DaeModel` has them); ``apply(model, action)`` returns the
-    model after an action. Inputs (``w0[n:]``) are held constant.
+    :class:`~pssynth.powersys.dae.DaeModel` has them); ``apply(model, action, w)`` returns the
+    model after an action taken at the point ``w``. Inputs (``w0[n:]``) are held constant.
 
     Raises
     ------
@@ -489,7 +489,8 @@ def integrate(model, w0: np.ndarray, *, t_end_s: float, step_s: float, actions=(
         while ai < len(actions) and actions[ai].t_s <= t + 1e-9:
             batch_t = actions[ai].t_s
             while ai < len(actions) and actions[ai].t_s <= batch_t + 1e-9:
-                model = apply(model, actions[ai])
+                integ.w[:n] = z
+                model = apply(model, actions[ai], integ.w.copy())
                 log.append(f"{actions[ai].t_s:.6g} s: {actions[ai].label}")
                 ai += 1
             integ.model = model
@@ -613,7 +614,8 @@ def integrate(model, w0: np.ndarray, *, t_end_s: float, step_s: float, actions=(
                             step_s=step_s))
 
 
-def _apply(model: DaeModel, network: NetworkState, a: Action, case: Case) -> DaeModel:
+def _apply(model: DaeModel, network: NetworkState, a: Action, case: Case,
+           w: np.ndarray) -> DaeModel:
     if a.kind in ("fault_on", "fault_off", "branch_open", "branch_close"):
         network.apply(a)
         if a.kind == "branch_open":
@@ -630,8 +632,13 @@ def _apply(model: DaeModel, network: NetworkState, a: Action, case: Case) -> Dae
                                  p0=b.params["p0"][pos] + dp / case.base_mva,
                                  q0=b.params["q0"][pos] + dq / case.base_mva)
     if a.kind == "gen_trip":
+        # the breaker opens (no stator current) and the unit's controls go inert: its
+        # exciter, governor and PSS states hold their values from the trip on
         b, _ = model.block_of("machine", a.target)
-        return model.with_params("machine", b.kernel.model, a.target, on=0.0)
+        model = model.with_params("machine", b.kernel.model, a.target, on=0.0)
+        own = tuple(f"{a.target}.{dev}." for dev in ("exc", "gov", "pss"))
+        ctrl = [k for k, nm in enumerate(model.names[:model.n]) if nm.startswith(own)]
+        return model.with_frozen(np.array(ctrl, dtype=np.int64), w) if ctrl else model
     raise AssertionError(a.kind)  # pragma: no cover
 
 

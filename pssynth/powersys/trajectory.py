@@ -75,6 +75,13 @@ class Trajectory:
                            MappingProxyType({k: _frozen(v) for k, v in self.quantities.items()}))
         object.__setattr__(self, "stats", MappingProxyType(dict(self.stats)))
 
+    def __reduce__(self):
+        # MappingProxyType does not pickle: rebuild from plain dicts (sweeps send
+        # trajectories between processes)
+        return (Trajectory, (self.case_name, self.t_s, self.w, self.names, self.nx, self.ny,
+                             self.generators, dict(self.quantities), self.events,
+                             dict(self.stats), self.status))
+
     @property
     def x(self) -> np.ndarray:
         """States over time (rows)."""

@@ -182,6 +182,49 @@ def test_generator_trip_and_branch_trip_with_reclose():
                    - (tr2[f"{g}.delta"] - tr2["G1.delta"])[0]) < 5e-3
 
 
+def test_generator_trip_freezes_the_units_controls():
+    c, pf = case_pf("two-area")
+    k = PssController.lead_lag(tw_s=10.0, k=20.0, t1_s=0.05, t2_s=0.02)
+    tr = simulate(c, pf, events=[Fault(bus=7, t_on_s=0.2, duration_s=0.05),
+                                 GeneratorTrip("G4", t_s=0.5)],
+                  t_end_s=3.0, pss={"G4": k, "G3": k})
+    after = tr.t_s >= 0.5
+    ctrl = [nm for nm in tr.names[:tr.nx + tr.ny]
+            if nm.startswith(("G4.exc.", "G4.gov.", "G4.pss."))]
+    assert {"G4.exc.vr", "G4.gov.pm", "G4.pss.xw", "G4.pss.vs"} <= set(ctrl)
+    for nm in ctrl:
+        v = tr[nm][after]
+        assert np.ptp(v) < 1e-12, nm                       # frozen from the trip on
+    # they were moving before the trip, and the other units' controls still move
+    assert np.ptp(tr["G4.exc.vr"][(tr.t_s > 0.2) & (tr.t_s < 0.5)]) > 1e-3
+    assert np.ptp(tr["G3.exc.vr"][after]) > 1e-3 and np.ptp(tr["G3.pss.vs"][after]) > 1e-4
+    assert np.max(np.abs(tr["G4.Pg"][after][1:])) < 1e-9
+    bal = tr["p_gen_total"] - tr["p_load_total"] - tr["losses"]
+    assert np.max(np.abs(bal)) < 1e-6
+
+
+def test_trajectory_and_linear_model_pickle():
+    import pickle
+
+    from pssynth.powersys import linearize
+
+    c, pf = case_pf("two-area")
+    tr = simulate(c, pf, events=[Fault(bus=6, t_on_s=0.1, duration_s=0.05)], t_end_s=0.3)
+    tr2 = pickle.loads(pickle.dumps(tr))
+    np.testing.assert_array_equal(tr2.w, tr.w)
+    np.testing.assert_array_equal(tr2["G2.Pg"], tr["G2.Pg"])
+    assert tr2.events == tr.events and dict(tr2.stats) == dict(tr.stats)
+    assert not tr2.w.flags.writeable
+    with pytest.raises(TypeError):
+        tr2.quantities["x"] = tr2.t_s                      # still read-only
+    lin = linearize(c, pf)
+    lin2 = pickle.loads(pickle.dumps(lin))
+    np.testing.assert_array_equal(lin2.A, lin.A)
+    assert lin2.state_names == lin.state_names and dict(lin2.partition) == dict(lin.partition)
+    with pytest.raises(TypeError):
+        lin2.partition["G9"] = ()
+
+
 def test_regulator_limit_holds_without_windup():
     c, pf = case_pf("two-area-weak")
     tr = fault_run("two-area-weak", 0.005, 8.0)
