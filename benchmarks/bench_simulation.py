@@ -1,43 +1,119 @@
-"""Wall time of the 30 s fault run (bolted fault at bus 6, 1.0 s, cleared after the case's
-study duration) of ``two-area`` and ``kundur``: median of 5, fixed 5 ms step and with step
-control; ratio to the 0.5 s aim and to real time.
+"""Wall and CPU time of the 30 s fault run (bolted fault at the case's study bus and time,
+cleared after the study duration) of ``two-area`` and ``kundur``: median of 5, fixed 5 ms
+step and with step control; steps, Newton iterations, LU factorizations and Jacobian
+evaluations; ratio to the 0.5 s aim and to a baseline commit.
 
-Run: ``python benchmarks/bench_simulation.py``
+The baseline is the same benchmark run on another commit's code: its ``pssynth`` is
+exported with ``git archive`` into a temporary directory and this script runs there in a
+subprocess (``PYTHONPATH`` pointing at it), so that both are measured on the same
+machine at about the same time. CPU time (``time.process_time``) is reported beside the
+wall time because the machine is shared: wall times move with the load, CPU times much
+less.
+
+Run: ``python benchmarks/bench_simulation.py [--baseline COMMIT | --no-baseline]
+[--repeat N]`` from the repository (``PYTHONPATH=.`` when the installed package points
+elsewhere).
 """
 
-import statistics
-import time
+from __future__ import annotations
 
-from pssynth import cases
-from pssynth.powersys import Fault, simulate, solve_power_flow
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tarfile
+import tempfile
+import time
+from pathlib import Path
 
 AIM_S = 0.5
+#: The commit before the simulator was reworked for speed.
+BASELINE = "da41e88"
+CASES = ("two-area", "kundur")
+MODES = {"fixed 5 ms": {},
+         "step control": dict(step_control=True, max_step_s=0.05, rtol=1e-4, atol=1e-5)}
 
 
-def bench(name: str, repeat: int = 5, **opts) -> tuple[float, dict]:
+def bench(name: str, repeat: int = 5, **opts) -> dict:
+    from pssynth import cases
+    from pssynth.powersys import Fault, simulate, solve_power_flow
+
     c = cases.load(name)
     pf = solve_power_flow(c)
     ev = [Fault(bus=c.study.fault_bus, t_on_s=c.study.fault_t_s,
                 duration_s=c.study.fault_duration_s)]
-    times = []
+    simulate(c, pf, events=ev, t_end_s=1.0, **opts)          # warm-up (imports, caches)
+    walls, cpus = [], []
     tr = None
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        w0, c0 = time.perf_counter(), time.process_time()
         tr = simulate(c, pf, events=ev, t_end_s=30.0, **opts)
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times), dict(tr.stats)
+        cpus.append(time.process_time() - c0)
+        walls.append(time.perf_counter() - w0)
+    st = tr.stats
+    return dict(wall=statistics.median(walls), cpu=statistics.median(cpus),
+                steps=st["steps"], rejected=st["rejected_steps"],
+                newton=st["newton_iterations"], lu=st["factorizations"],
+                jac=st["jacobian_evaluations"])
+
+
+def run_all(repeat: int) -> dict:
+    return {f"{name}|{label}": bench(name, repeat, **opts)
+            for name in CASES for label, opts in MODES.items()}
+
+
+def run_baseline(commit: str, repeat: int) -> dict | None:
+    root = Path(__file__).resolve().parents[1]
+    with tempfile.TemporaryDirectory(prefix="pssynth-baseline-") as tmp:
+        try:
+            arch = subprocess.run(["git", "-C", str(root), "archive", commit, "pssynth"],
+                                  check=True, capture_output=True).stdout
+        except (OSError, subprocess.CalledProcessError) as exc:
+            print(f"baseline {commit}: cannot export ({exc}); skipped", file=sys.stderr)
+            return None
+        tar = Path(tmp) / "src.tar"
+        tar.write_bytes(arch)
+        with tarfile.open(tar) as tf:
+            tf.extractall(tmp, filter="data")
+        env = dict(os.environ, PYTHONPATH=tmp)
+        out = subprocess.run([sys.executable, __file__, "--json", "--repeat", str(repeat)],
+                             env=env, check=True, capture_output=True, text=True, cwd=tmp)
+        return json.loads(out.stdout)
 
 
 def main() -> None:
-    for name in ("two-area", "kundur"):
-        for label, opts in (("fixed 5 ms", {}),
-                            ("step control", dict(step_control=True, max_step_s=0.05,
-                                                  rtol=1e-4, atol=1e-5))):
-            med, st = bench(name, **opts)
-            print(f"{name:9s} {label:13s} median {med:6.3f} s  (aim {AIM_S} s: ratio "
-                  f"{med / AIM_S:4.2f}; {30.0 / med:5.1f}x real time)  steps {st['steps']}, "
-                  f"Newton {st['newton_iterations']}, LU {st['factorizations']}, "
-                  f"Jacobians {st['jacobian_evaluations']}")
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--repeat", type=int, default=5)
+    ap.add_argument("--baseline", default=BASELINE, help="commit to compare with")
+    ap.add_argument("--no-baseline", action="store_true")
+    ap.add_argument("--json", action="store_true", help=argparse.SUPPRESS)
+    args = ap.parse_args()
+    if args.json:          # the baseline subprocess
+        print(json.dumps(run_all(args.repeat)))
+        return
+    base = None if args.no_baseline else run_baseline(args.baseline, args.repeat)
+    load0 = os.getloadavg()[0]
+    cur = run_all(args.repeat)
+    load1 = os.getloadavg()[0]
+    import pssynth
+
+    print(f"pssynth from {Path(pssynth.__file__).parent}; {os.cpu_count()} cores, load "
+          f"average {load0:.1f} → {load1:.1f}; median of {args.repeat}")
+    for key, r in cur.items():
+        name, label = key.split("|")
+        line = (f"{name:9s} {label:13s} wall {r['wall']:6.3f} s  cpu {r['cpu']:6.3f} s  "
+                f"(aim {AIM_S} s: wall ratio {r['wall'] / AIM_S:4.2f})  steps {r['steps']}"
+                f" (+{r['rejected']} rejected), Newton {r['newton']}, LU {r['lu']}, "
+                f"Jacobians {r['jac']}")
+        if base is not None and key in base:
+            b = base[key]
+            line += (f"\n{'':23s}baseline {args.baseline}: wall {b['wall']:6.3f} s  cpu "
+                     f"{b['cpu']:6.3f} s  steps {b['steps']}, Newton {b['newton']}, LU "
+                     f"{b['lu']}, Jacobians {b['jac']}  →  speed-up wall "
+                     f"{b['wall'] / r['wall']:4.1f}x, cpu {b['cpu'] / r['cpu']:4.1f}x")
+        print(line)
 
 
 if __name__ == "__main__":
