@@ -215,21 +215,23 @@ class _Integrator:
                 R[rows] = z[rows] - vals
             dz = self.solve(R)
             self.stats["newton_iterations"] += 1
-            nrm = float(np.max(np.abs(dz)))
+            nrm = float(np.abs(dz).max())
             if not nrm < math.inf:          # inf or nan
                 raise _NewtonFailure(R)
             z -= dz
             # converged: the update, or the remaining error it implies under linear
-            # convergence with ratio rho (rho/(1 − rho)·|dz|), is below the tolerance
-            rho = nrm / prev if it else 1.0
-            if nrm < tol or (nrm < 10.0 * tol and rho < 0.1):
+            # convergence with ratio rho (rho/(1 − rho)·|dz|), is below the tolerance;
+            # rho compares updates made with the same LU (none yet: prev is inf)
+            rho = nrm / prev
+            if nrm < tol or (nrm < 10.0 * tol and 0.0 < rho < 0.1):
                 return z, F
-            if (it and rho > _RHO_REFRESH) or it >= 4:
+            prev = nrm
+            if rho > _RHO_REFRESH or it >= 4:
                 if not self.fresh:
                     self.refresh(z, h)
-                elif nrm > 2.0 * prev:
+                    prev = math.inf
+                elif rho > 2.0:
                     raise _NewtonFailure(R)
-            prev = nrm
         raise _NewtonFailure(R if R is not None else np.full(self.n, np.nan))
 
     def crossing(self, z0: np.ndarray, z1: np.ndarray) -> float | None:
@@ -304,37 +306,60 @@ def _largest_mismatch(model: DaeModel, R: np.ndarray) -> tuple[str, str, float]:
     return model.names[k], model.owner(k), float(a[k])
 
 
-def _predict(hist: list[tuple[float, np.ndarray]], t1: float, order: int = 2) -> np.ndarray:
-    """Lagrange extrapolation through the last (up to ``order + 1``) accepted points."""
-    pts = hist[-(order + 1):]
-    if len(pts) == 1:
-        return pts[0][1].copy()
-    ts = [p[0] for p in pts]
-    out = None
-    for i, (ti, zi) in enumerate(pts):
-        li = 1.0
-        for j, tj in enumerate(ts):
-            if j != i:
-                li *= (t1 - tj) / (ti - tj)
-        out = li * zi if out is None else out + li * zi
-    return out
+class _History:
+    """The last few accepted points (times and z rows), for extrapolation."""
+
+    def __init__(self, t: float, z: np.ndarray, size: int) -> None:
+        self.Z = np.empty((size, z.size))
+        self.size = size
+        self.reset(t, z)
+
+    def reset(self, t: float, z: np.ndarray) -> None:
+        self.t = [t]
+        self.Z[0] = z
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+    def push(self, t: float, z: np.ndarray) -> None:
+        k = len(self.t)
+        if k == self.size:
+            self.Z[:-1] = self.Z[1:]
+            self.t.pop(0)
+            k -= 1
+        self.Z[k] = z
+        self.t.append(t)
+
+    def predict(self, t1: float, order: int) -> np.ndarray:
+        """Lagrange extrapolation through the last (up to ``order + 1``) points."""
+        k = len(self.t)
+        m = min(order + 1, k)
+        ts = self.t[k - m:]
+        wts = []
+        for i, ti in enumerate(ts):
+            li = 1.0
+            for j, tj in enumerate(ts):
+                if j != i:
+                    li *= (t1 - tj) / (ti - tj)
+            wts.append(li)
+        return np.dot(wts, self.Z[k - m:k])
 
 
-def _error_estimate(hist, t1: float, z1: np.ndarray, nx: int, atol: float, rtol: float
-                    ) -> float:
+def _error_estimate(hist: _History, t1: float, z1: np.ndarray, nx: int, atol: float,
+                    rtol: float) -> float:
     """Local error of the trapezoidal step to ``t1`` relative to atol + rtol·|x| (max norm).
 
     The corrector minus the quadratic predictor through the last three points is
     x⁽³⁾·(h³/12 + Π/6) with Π = ∏(t1 − tᵢ); the trapezoidal local error is x⁽³⁾·h³/12,
     so it is (corrector − predictor)·h³/(h³ + 2Π) (1/13 for equal steps).
     """
-    (ta, _), (tb, _), (tc, _) = hist[-3:]
+    ta, tb, tc = hist.t[-3:]
     h = t1 - tc
     prod = (t1 - ta) * (t1 - tb) * h
     c = h ** 3 / (h ** 3 + 2.0 * prod)
-    z_q = _predict(hist, t1, 2)
+    z_q = hist.predict(t1, 2)
     scale = atol + rtol * np.abs(z1[:nx])
-    return float(np.max(np.abs(z1[:nx] - z_q[:nx]) / scale)) * c
+    return float((np.abs(z1[:nx] - z_q[:nx]) / scale).max()) * c
 
 
 def simulate(case: Case, pf: PowerFlowResult, *, events: Iterable = (),
@@ -465,7 +490,7 @@ def integrate(model, w0: np.ndarray, *, t_end_s: float, step_s: float, actions=(
     zs: list[np.ndarray] = [z.copy()]
     segments: list[tuple[int, DaeModel]] = [(0, model)]
     log: list[str] = []
-    hist: list[tuple[float, np.ndarray]] = [(0.0, z.copy())]
+    hist = _History(0.0, z, _PREDICTOR_ORDER + 1)
     integ.refresh(z, step_s)
     h = step_s
     ai = 0
@@ -509,7 +534,7 @@ def integrate(model, w0: np.ndarray, *, t_end_s: float, step_s: float, actions=(
             ts.append(t)
             zs.append(z.copy())
             segments.append((len(ts) - 1, model))
-            hist = [(t, z.copy())]
+            hist.reset(t, z)
             integ.refresh(z, step_s)
             h = step_s if not step_control else min(h, step_s)
         # ---- one step
@@ -528,7 +553,7 @@ def integrate(model, w0: np.ndarray, *, t_end_s: float, step_s: float, actions=(
         split = False
         force = None
         while True:
-            z_pred = _predict(hist, t1, _PREDICTOR_ORDER)
+            z_pred = hist.predict(t1, _PREDICTOR_ORDER)
             try:
                 for _pass in range(4):
                     z1, F1 = integ.newton(z_pred, z[:nx], f, hk)
@@ -542,7 +567,7 @@ def integrate(model, w0: np.ndarray, *, t_end_s: float, step_s: float, actions=(
                         t_resume = t1
                         hk *= theta
                         t1 = t + hk
-                        z_pred = _predict(hist, t1, _PREDICTOR_ORDER)
+                        z_pred = hist.predict(t1, _PREDICTOR_ORDER)
                         continue
                     integ.limit_violations(z1)
                     continue
@@ -602,11 +627,9 @@ def integrate(model, w0: np.ndarray, *, t_end_s: float, step_s: float, actions=(
         if integ.stats["limit_switches"] != switches:
             # a limit was hit or left: the trajectory has a kink here, so extrapolation
             # (predictor and error estimate) starts afresh, as after an event
-            hist = [(t, z)]
+            hist.reset(t, z)
         else:
-            hist.append((t, z))
-            if len(hist) > _PREDICTOR_ORDER + 1:
-                hist.pop(0)
+            hist.push(t, z)
         if progress is not None:
             progress(t)
     return RawSolution(np.array(ts), np.array(zs), tuple(segments), tuple(log),

@@ -242,11 +242,16 @@ class Genrou(Kernel):
                 "id": z, "iq": z}
 
     @staticmethod
-    def _fluxes(v, p):
+    def _fluxes(v, p, derivative: bool = True):
         psd = p["a1"] * v["eq_p"] + p["a2"] * v["psi_kd"]
         psq = -p["b1"] * v["ed_p"] + p["b2"] * v["psi_kq"]
         psi = np.sqrt(psd * psd + psq * psq)
         psi_safe = np.maximum(psi, 1e-6)
+        if not derivative:      # the residual's path: the same ψI, without dψI
+            e = np.where(psi > p["psi_t1"],
+                         p["sat_a"] * np.exp(p["sat_b"] * (psi - p["psi_t1"])), 0.0)
+            dq = np.maximum(psi - p["sat_qa"], 0.0)
+            return psd, psq, psi_safe, (e + p["sat_qb"] * dq * dq) / psi_safe, None
         psi_i, dpsi_i = saturation_increment(psi, p)
         sat = psi_i / psi_safe
         dsat = (dpsi_i * psi_safe - psi_i) / (psi_safe * psi_safe)
@@ -256,7 +261,7 @@ class Genrou(Kernel):
         s, c, vd, vq = _dq(v)
         i_d, i_q = v["id"], v["iq"]
         on = p["on"]
-        psd, psq, _, sat, _ = self._fluxes(v, p)
+        psd, psq, _, sat, _ = self._fluxes(v, p, derivative=False)
         te = psd * i_q - psq * i_d + (p["xq_pp"] - p["xd_pp"]) * i_d * i_q
         dw = v["omega"] - 1.0
         k = p["m"] * on
