@@ -55,6 +55,12 @@ class _NewtonFailure(Exception):
 #: already costs an extra iteration at the tolerances in use.
 _RHO_REFRESH = 0.1
 
+#: Newton may stop after its first update when that update times the contraction ratio
+#: measured in recent steps is below this fraction of the tolerance (at most
+#: ``_QUICK_MAX`` steps in a row, so that the ratio is measured again).
+_QUICK_KAPPA = 0.3
+_QUICK_MAX = 4
+
 #: Order of the Lagrange extrapolation that starts Newton (quartic: one or two iterations
 #: per step in smooth phases; measured against orders 2, 3 and 5 on two-area and kundur).
 #: The error estimate of the step control keeps the quadratic predictor, whose error
@@ -127,6 +133,8 @@ class _Integrator:
         self.lu = None
         self.lu_h: float | None = None
         self.fresh = False
+        self.rho_last: float | None = None   # last contraction ratio measured with an LU
+        self.quick = 0                        # steps accepted after one update since
         self.dense = self.n <= DENSE_MAX and _getrf is not None
         self.stats = dict(steps=0, rejected_steps=0, newton_iterations=0, factorizations=0,
                           jacobian_evaluations=0, limit_switches=0)
@@ -143,6 +151,7 @@ class _Integrator:
         self.hi_eff = np.where(on, np.inf, m.limit_hi + 1e-8)
         self.lo_eff = np.where(on, -np.inf, m.limit_lo - 1e-8)
         self.lu_h = None
+        self.rho_last = None
 
     # ------------------------------------------------------------------ linear algebra
     def F(self, z: np.ndarray) -> np.ndarray:
@@ -154,6 +163,7 @@ class _Integrator:
         if self.jac is None or self.jac_model is not self.model:
             self.jac = _Pattern(self.model, self.w)
             self.jac_model = self.model
+            self.rho_last = None
         else:
             self.jac = self.jac.update(self.model, self.w)
         self.stats["jacobian_evaluations"] += 1
@@ -223,7 +233,15 @@ class _Integrator:
             # convergence with ratio rho (rho/(1 − rho)·|dz|), is below the tolerance;
             # rho compares updates made with the same LU (none yet: prev is inf)
             rho = nrm / prev
+            if rho > 0.0:
+                self.rho_last, self.quick = rho, 0
             if nrm < tol or (nrm < 10.0 * tol and 0.0 < rho < 0.1):
+                return z, F
+            if (rho == 0.0 and self.rho_last is not None and self.quick < _QUICK_MAX
+                    and max(self.rho_last, 0.01) * nrm < _QUICK_KAPPA * tol):
+                # first update: the error left after it, at the contraction measured in
+                # recent steps (as DASSL and RADAU5 do), is well below the tolerance
+                self.quick += 1
                 return z, F
             prev = nrm
             if rho > _RHO_REFRESH or it >= 4:
