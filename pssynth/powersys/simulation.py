@@ -67,9 +67,10 @@ _QUICK_MAX = 4
 #: constant it is derived from.
 _PREDICTOR_ORDER = 4
 
-#: With step control, an accepted step is kept (and with it the LU) unless the error
-#: estimate asks for it to grow by this factor or more, or to shrink.
-_GROW_MIN = 1.2
+#: Step control: the largest growth of the step from one step to the next. (Holding the
+#: step, and its LU, until the estimate allows 20 % more was measured: with LUs at
+#: ~35 µs it saved little and doubled the rejected steps on two-area.)
+_FAC_MAX = 2.0
 
 #: Up to this many equations the iteration matrix is factored dense (LAPACK getrf/getrs):
 #: for the small systems of stabilizer studies the per-call overhead of SuperLU dominates.
@@ -567,6 +568,7 @@ def integrate(model, w0: np.ndarray, *, t_end_s: float, step_s: float, actions=(
         hk = t1 - t
         integ.fresh = False
         switches = integ.stats["limit_switches"]
+        rejected = False
         halvings = 0
         split = False
         force = None
@@ -623,12 +625,15 @@ def integrate(model, w0: np.ndarray, *, t_end_s: float, step_s: float, actions=(
                 est = _error_estimate(hist, t1, z1, nx, atol, rtol)
                 if est > 1.0 and hk > h_min:
                     integ.stats["rejected_steps"] += 1
+                    rejected = True
                     hk = max(h_min, hk * max(0.2, 0.9 * est ** (-1.0 / 3.0)))
                     t1 = t + hk
                     continue
-                fac = 2.0 if est == 0 else min(2.0, max(0.5, 0.9 * est ** (-1.0 / 3.0)))
-                if not (1.0 <= fac < _GROW_MIN) or split:
-                    h = min(h_max, max(h_min, hk * fac))
+                # no growth right after a rejection (it would be rejected again)
+                fac_max = 1.0 if rejected else _FAC_MAX
+                fac = fac_max if est == 0 else min(fac_max,
+                                                   max(0.5, 0.9 * est ** (-1.0 / 3.0)))
+                h = min(h_max, max(h_min, hk * fac))
             break
         f1 = 2.0 / hk * (z1[:nx] - z[:nx]) - f
         if integ.any_clamped:
