@@ -72,6 +72,7 @@ _PREDICTOR_ORDER = 4
 #: ~35 µs it saved little and doubled the rejected steps on two-area.)
 _FAC_MAX = 2.0
 
+
 #: Up to this many equations the iteration matrix is factored dense (LAPACK getrf/getrs):
 #: for the small systems of stabilizer studies the per-call overhead of SuperLU dominates.
 DENSE_MAX = 150
@@ -134,6 +135,7 @@ class _Integrator:
         self.lu = None
         self.lu_h: float | None = None
         self.fresh = False
+        self.refreshed_in_step = False
         self.rho_last: float | None = None   # last contraction ratio measured with an LU
         self.quick = 0                        # steps accepted after one update since
         self.dense = self.n <= DENSE_MAX and _getrf is not None
@@ -248,6 +250,7 @@ class _Integrator:
             if rho > _RHO_REFRESH or it >= 4:
                 if not self.fresh:
                     self.refresh(z, h)
+                    self.refreshed_in_step = True
                     prev = math.inf
                 elif rho > 2.0:
                     raise _NewtonFailure(R)
@@ -567,6 +570,11 @@ def integrate(model, w0: np.ndarray, *, t_end_s: float, step_s: float, actions=(
             t1 = t_end_s
         hk = t1 - t
         integ.fresh = False
+        if step_control and integ.refreshed_in_step:
+            # the Jacobian went stale within the last step: with steps this long it will
+            # again, so linearize at the predictor now rather than after two slow updates
+            integ.refresh(hist.predict(t1, _PREDICTOR_ORDER), hk)
+        integ.refreshed_in_step = False
         switches = integ.stats["limit_switches"]
         rejected = False
         halvings = 0
