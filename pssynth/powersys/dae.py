@@ -364,16 +364,23 @@ class _Plan:
 
     def jacobian_data(self, w: np.ndarray) -> np.ndarray:
         """``data`` of dF/dw in the pattern (``indices``, ``indptr``)."""
-        vals = np.empty(self.n_dev)
-        a = 0
+        parts = []
         for _, jac, names, idx, params, keys in self.blocks:
-            if not keys:
-                continue
-            entries = jac(dict(zip(names, w[idx])), params)
-            nd = idx.shape[1]
-            for k in keys:
-                vals[a:a + nd] = entries[k]
-                a += nd
+            if keys:
+                entries = jac(dict(zip(names, w[idx])), params)
+                parts.append((entries, keys, idx.shape[1]))
+        try:   # the usual case: every partial is an array over the block's devices
+            vals = np.concatenate([e[k] for e, keys, _ in parts for k in keys])
+            ok = vals.size == self.n_dev
+        except ValueError:   # a scalar (or 0-d) partial
+            ok = False
+        if not ok:
+            vals = np.empty(self.n_dev)
+            a = 0
+            for entries, keys, nd in parts:
+                for k in keys:
+                    vals[a:a + nd] = entries[k]
+                    a += nd
         d = np.bincount(self.pos_dev, weights=vals, minlength=self.nnz)
         d += self.jac_const
         d *= self.scale
