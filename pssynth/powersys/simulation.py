@@ -213,21 +213,29 @@ class _Integrator:
         if self.lu is None or self.lu_h is None or abs(self.lu_h - h) > 1e-9 * h:
             self.factor(h)
         rows, vals = self.clamp_values()
-        nx = self.nx
+        nx, n = self.nx, self.n
         hh = 0.5 * h
         c = x0 + hh * f0
         prev = math.inf
         z = z.copy()
+        zx = z[:nx]
         R = None
         tol = self.tol
+        w = self.w
+        residual = self.model.residual
+        stats = self.stats
         for it in range(max_it or self.max_newton):
-            F = self.F(z)
+            w[:n] = z
+            F = residual(w)
             R = F.copy()
-            R[:nx] = z[:nx] - c - hh * F[:nx]
+            Rx = R[:nx]
+            Rx *= -hh                        # R_x = z_x − x0 − h/2·(F_x + f0)
+            Rx += zx
+            Rx -= c
             if rows.size:
                 R[rows] = z[rows] - vals
             dz = self.solve(R)
-            self.stats["newton_iterations"] += 1
+            stats["newton_iterations"] += 1
             nrm = float(np.abs(dz).max())
             if not nrm < math.inf:          # inf or nan
                 raise _NewtonFailure(R)
@@ -265,7 +273,7 @@ class _Integrator:
         v1 = z1[idx]
         over = v1 > self.hi_eff
         under = v1 < self.lo_eff
-        if not (over.any() or under.any()):
+        if not (over | under).any():
             return None
         v0 = z0[idx]
         lim = np.where(over, self.model.limit_hi, self.model.limit_lo)
