@@ -86,6 +86,37 @@ def test_analytic_jacobian_matches_finite_differences(name):
     assert rel.max() < 1e-6, (m.names[k[0]], m.names[k[1]], J[k], Jfd[k])
 
 
+def test_frozen_variables_residual_and_jacobian():
+    c = _mixed_case()
+    eq = initialize(c, solve_power_flow(c))
+    m = eq.model
+    rng = np.random.default_rng(2)
+    w = np.array(eq.w0) + rng.normal(scale=0.03, size=len(eq.w0))
+    idx = m.idx("G2.exc.vr", "G2.exc.efd", "G2.pss.xw", "G2.pss.vs", "G1.gov.tm")
+    fm = m.with_frozen(idx, eq.w0)
+    F = fm.residual(w)
+    for k in idx:                      # states hold (F = 0), algebraics keep their value
+        want = 0.0 if k < m.nx else w[k] - eq.w0[k]
+        assert F[k] == pytest.approx(want, abs=1e-15), m.names[k]
+    rest = np.setdiff1d(np.arange(m.n), idx)
+    np.testing.assert_array_equal(F[rest], m.residual(w)[rest])
+    J = fm.jacobian(w).toarray()
+    Jfd = _fd_jacobian(fm, w)
+    assert np.max(np.abs(J - Jfd) / np.maximum(1.0, np.abs(Jfd))) < 1e-6
+
+
+def test_dae_model_pickles_and_evaluates_alike():
+    import pickle
+
+    c = _mixed_case()
+    eq = initialize(c, solve_power_flow(c))
+    m2 = pickle.loads(pickle.dumps(eq.model))
+    np.testing.assert_array_equal(m2.residual(eq.w0), eq.model.residual(eq.w0))
+    assert (m2.jacobian(eq.w0) != eq.model.jacobian(eq.w0)).nnz == 0
+    with pytest.raises(TypeError):
+        m2.index["x"] = 0
+
+
 def test_jacobian_blocks_partition_the_full_jacobian():
     c, pf = case_pf("two-area")
     eq = initialize(c, pf)
