@@ -3,11 +3,18 @@
 The method of PSS/E- and PSD-class tools (``models.md``, "Time-domain integration"):
 
 - each step solves  x₁ − x₀ − h/2·(f(z₁) + f₀) = 0,  g(z₁) = 0  for z₁ = [x₁; y₁] by
-  Newton with the sparse LU (``scipy.sparse.linalg.splu``) of
-  [[I − h/2·fx, −h/2·fy], [gx, gy]], reused from step to step while Newton converges
-  fast and refreshed when it slows down;
+  a simplified Newton iteration with the LU of [[I − h/2·fx, −h/2·fy], [gx, gy]]
+  (LAPACK getrf for up to :data:`DENSE_MAX` equations, ``scipy.sparse.linalg.splu``
+  above), reused from step to step while Newton contracts by 10 or better per update
+  and refreshed when it does not; the Jacobian keeps one sparsity pattern per model and
+  only its values are recomputed. Newton starts from a quartic extrapolation of the last
+  accepted points and stops when the update, or the error the contraction measured in
+  recent steps implies, is below ``newton_tol``;
 - fixed step by default (5 ms); optional step control from the difference between a
-  quadratic predictor and the corrector (a local error estimate of the trapezoidal rule);
+  quadratic predictor and the corrector (a local error estimate of the trapezoidal rule,
+  with the error constant of the actual step sequence); the step grows at most 2× per
+  step and not right after a rejection; steps in which a limit is hit or left are not
+  judged by it (the kink is no truncation error);
 - events at exact times: the integrator steps to the event, applies it, re-solves the
   algebraic variables with the states fixed (Newton on g with gy), and goes on;
 - non-windup limits and output clamps: a limited variable that crosses its bound is
