@@ -183,6 +183,8 @@ class _Integrator:
     def factor(self, h: float) -> None:
         """LU of [[I − h/2·fx, −h/2·fy], [gx, gy]] (clamped rows: z = bound)."""
         n, nx = self.n, self.nx
+        if self.lu_h is None or h <= 0.5 * self.lu_h or h >= 2.0 * self.lu_h:
+            self.rho_last = None          # a contraction measured for another matrix
         J = self.jac
         rows = J.rows
         data = J.data * np.where(rows < nx, -0.5 * h, 1.0)
