@@ -79,6 +79,11 @@ _PREDICTOR_ORDER = 4
 #: ~35 µs it saved little and doubled the rejected steps on two-area.)
 _FAC_MAX = 2.0
 
+#: Step control: after a step whose Jacobian went stale the next one is linearized at its
+#: predictor, and so on while a step needs this many Newton updates even from there.
+#: (With steps of tens of ms the Jacobian of an unstable swing changes step by step.)
+_STICKY_ITS = 3
+
 
 #: Up to this many equations the iteration matrix is factored dense (LAPACK getrf/getrs):
 #: for the small systems of stabilizer studies the per-call overhead of SuperLU dominates.
@@ -587,11 +592,13 @@ def integrate(model, w0: np.ndarray, *, t_end_s: float, step_s: float, actions=(
             t1 = t_end_s
         hk = t1 - t
         integ.fresh = False
-        if step_control and integ.refreshed_in_step:
+        proactive = step_control and integ.refreshed_in_step
+        if proactive:
             # the Jacobian went stale within the last step: with steps this long it will
             # again, so linearize at the predictor now rather than after two slow updates
             integ.refresh(hist.predict(t1, _PREDICTOR_ORDER), hk)
         integ.refreshed_in_step = False
+        its0 = integ.stats["newton_iterations"]
         switches = integ.stats["limit_switches"]
         rejected = False
         halvings = 0
@@ -669,6 +676,10 @@ def integrate(model, w0: np.ndarray, *, t_end_s: float, step_s: float, actions=(
         z, f, t = z1, f1, t1
         if integ.flags.size:
             integ.d_last = integ.motion(F1)
+        if proactive and integ.stats["newton_iterations"] - its0 >= _STICKY_ITS:
+            # even from a fresh linearization Newton needed several updates: go on
+            # linearizing at the predictor
+            integ.refreshed_in_step = True
         integ.stats["steps"] += 1
         ts.append(t)
         zs.append(z)           # z1 is Newton's own array, never written to afterwards
