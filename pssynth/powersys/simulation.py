@@ -3,11 +3,18 @@
 The method of PSS/E- and PSD-class tools (``models.md``, "Time-domain integration"):
 
 - each step solves  x₁ − x₀ − h/2·(f(z₁) + f₀) = 0,  g(z₁) = 0  for z₁ = [x₁; y₁] by
-  Newton with the sparse LU (``scipy.sparse.linalg.splu``) of
-  [[I − h/2·fx, −h/2·fy], [gx, gy]], reused from step to step while Newton converges
-  fast and refreshed when it slows down;
+  a simplified Newton iteration with the LU of [[I − h/2·fx, −h/2·fy], [gx, gy]]
+  (LAPACK getrf for up to :data:`DENSE_MAX` equations, ``scipy.sparse.linalg.splu``
+  above), reused from step to step while Newton contracts by 10 or better per update
+  and refreshed when it does not; the Jacobian keeps one sparsity pattern per model and
+  only its values are recomputed. Newton starts from a quartic extrapolation of the last
+  accepted points and stops when the update, or the error the contraction measured in
+  recent steps implies, is below ``newton_tol``;
 - fixed step by default (5 ms); optional step control from the difference between a
-  quadratic predictor and the corrector (a local error estimate of the trapezoidal rule);
+  quadratic predictor and the corrector (a local error estimate of the trapezoidal rule,
+  with the error constant of the actual step sequence); the step grows at most 2× per
+  step and not right after a rejection; steps in which a limit is hit or left are not
+  judged by it (the kink is no truncation error);
 - events at exact times: the integrator steps to the event, applies it, re-solves the
   algebraic variables with the states fixed (Newton on g with gy), and goes on;
 - non-windup limits and output clamps: a limited variable that crosses its bound is
@@ -50,6 +57,78 @@ class _NewtonFailure(Exception):
         self.residual = residual
 
 
+#: Newton refreshes the Jacobian (and LU) when the contraction ratio of its updates is
+#: worse than this: a refresh costs about two residual evaluations, and a ratio of 0.1
+#: already costs an extra iteration at the tolerances in use.
+_RHO_REFRESH = 0.1
+
+#: Newton may stop after its first update when that update times the contraction ratio
+#: measured in recent steps is below this fraction of the tolerance (at most
+#: ``_QUICK_MAX`` steps in a row, so that the ratio is measured again).
+_QUICK_KAPPA = 0.3
+_QUICK_MAX = 4
+
+#: Order of the Lagrange extrapolation that starts Newton (quartic: one or two iterations
+#: per step in smooth phases; measured against orders 2, 3 and 5 on two-area and kundur).
+#: The error estimate of the step control keeps the quadratic predictor, whose error
+#: constant it is derived from.
+_PREDICTOR_ORDER = 4
+
+#: Step control: the largest growth of the step from one step to the next. (Holding the
+#: step, and its LU, until the estimate allows 20 % more was measured: with LUs at
+#: ~35 µs it saved little and doubled the rejected steps on two-area.)
+_FAC_MAX = 2.0
+
+#: Step control: after a step whose Jacobian went stale the next one is linearized at its
+#: predictor, and so on while a step needs this many Newton updates even from there.
+#: (With steps of tens of ms the Jacobian of an unstable swing changes step by step.)
+_STICKY_ITS = 3
+
+
+#: Up to this many equations the iteration matrix is factored dense (LAPACK getrf/getrs):
+#: for the small systems of stabilizer studies the per-call overhead of SuperLU dominates.
+DENSE_MAX = 150
+
+try:
+    from scipy.linalg.lapack import dgetrf as _getrf, dgetrs as _getrs
+except ImportError:  # pragma: no cover
+    _getrf = _getrs = None
+
+
+class _Pattern:
+    """The z = [x; y] block of the Jacobian in a fixed CSC pattern that holds the diagonal."""
+
+    def __init__(self, model, w: np.ndarray) -> None:
+        n = model.n
+        plan = getattr(model, "plan", None)
+        if plan is not None:
+            nz = plan.nnz_z
+            self.rows = plan.indices[:nz].astype(np.intp)
+            self.cols = plan.ucol[:nz]
+            self.indptr = plan.indptr[:n + 1]
+            self.diag = plan.diag_pos
+            self._data = lambda w_: plan.jacobian_data(w_)[:nz]
+            self.data = self._data(w)
+            return
+        # any model with jacobian(w): a pattern of its own (and of the diagonal)
+        J = sp.coo_matrix(sp.csc_matrix(model.jacobian(w))[:, :n])
+        d = np.arange(n)
+        key = np.concatenate([J.col.astype(np.int64) * n + J.row, d * n + d])
+        uniq, inv = np.unique(key, return_inverse=True)
+        self.rows = (uniq % n).astype(np.intp)
+        self.cols = (uniq // n).astype(np.intp)
+        self.indptr = np.searchsorted(self.cols, np.arange(n + 1)).astype(np.int32)
+        self.diag = inv[J.nnz:]
+        self.data = np.bincount(inv[:J.nnz], weights=J.data, minlength=uniq.size)
+        self._data = None
+
+    def update(self, model, w: np.ndarray) -> "_Pattern":
+        if self._data is None:
+            return _Pattern(model, w)
+        self.data = self._data(w)
+        return self
+
+
 class _Integrator:
     """Mutable working state of one simulation (never leaves :func:`simulate`)."""
 
@@ -61,10 +140,17 @@ class _Integrator:
         self.max_newton = max_newton
         self.flags = np.zeros(len(model.limit_idx), dtype=np.int8)
         self.lim_state = model.limit_idx < model.nx
-        self.Jz: sp.csc_matrix | None = None
+        # motion of a limited variable: its derivative (state) or −its residual (algebraic)
+        self.lim_sign = np.where(self.lim_state, 1.0, -1.0)
+        self.jac: _Pattern | None = None
+        self.jac_model = None
         self.lu = None
         self.lu_h: float | None = None
         self.fresh = False
+        self.refreshed_in_step = False
+        self.rho_last: float | None = None   # last contraction ratio measured with an LU
+        self.quick = 0                        # steps accepted after one update since
+        self.dense = self.n <= DENSE_MAX and _getrf is not None
         self.stats = dict(steps=0, rejected_steps=0, newton_iterations=0, factorizations=0,
                           jacobian_evaluations=0, limit_switches=0)
         self._flags_changed()
@@ -80,6 +166,7 @@ class _Integrator:
         self.hi_eff = np.where(on, np.inf, m.limit_hi + 1e-8)
         self.lo_eff = np.where(on, -np.inf, m.limit_lo - 1e-8)
         self.lu_h = None
+        self.rho_last = None
 
     # ------------------------------------------------------------------ linear algebra
     def F(self, z: np.ndarray) -> np.ndarray:
@@ -88,29 +175,48 @@ class _Integrator:
 
     def refresh(self, z: np.ndarray, h: float) -> None:
         self.w[:self.n] = z
-        self.Jz = self.model.jacobian(self.w)[:, :self.n].tocsc()
+        if self.jac is None or self.jac_model is not self.model:
+            self.jac = _Pattern(self.model, self.w)
+            self.jac_model = self.model
+            self.rho_last = None
+        else:
+            self.jac = self.jac.update(self.model, self.w)
         self.stats["jacobian_evaluations"] += 1
         self.fresh = True
         self.factor(h)
 
     def factor(self, h: float) -> None:
+        """LU of [[I − h/2·fx, −h/2·fy], [gx, gy]] (clamped rows: z = bound)."""
         n, nx = self.n, self.nx
-        s = np.ones(n)
-        s[:nx] = -0.5 * h
-        e = np.zeros(n)
-        e[:nx] = 1.0
-        M = sp.diags(s) @ self.Jz + sp.diags(e)
-        if np.any(self.flags):
-            rows = self.model.limit_idx[self.flags != 0]
-            keep = np.ones(n)
-            keep[rows] = 0.0
-            M = sp.diags(keep) @ M + sp.diags(1.0 - keep)
-        try:
-            self.lu = splu(sp.csc_matrix(M))
-        except RuntimeError as exc:  # exactly singular
-            raise _NewtonFailure(np.full(n, np.nan)) from exc
+        if self.lu_h is None or h <= 0.5 * self.lu_h or h >= 2.0 * self.lu_h:
+            self.rho_last = None          # a contraction measured for another matrix
+        J = self.jac
+        rows = J.rows
+        data = J.data * np.where(rows < nx, -0.5 * h, 1.0)
+        data[J.diag[:nx]] += 1.0
+        if self.clamp_rows.size:
+            data[np.isin(rows, self.clamp_rows)] = 0.0
+            data[J.diag[self.clamp_rows]] = 1.0
+        if self.dense:
+            A = np.zeros((n, n), order="F")
+            A[rows, J.cols] = data
+            lu, piv, info = _getrf(A, overwrite_a=True)
+            if info > 0 or not np.all(np.isfinite(lu.diagonal())):   # exactly singular
+                raise _NewtonFailure(np.full(n, np.nan))
+            self.lu = (lu, piv)
+        else:
+            M = sp.csc_matrix((data, rows, J.indptr), shape=(n, n))
+            try:
+                self.lu = splu(M)
+            except RuntimeError as exc:  # exactly singular
+                raise _NewtonFailure(np.full(n, np.nan)) from exc
         self.lu_h = h
         self.stats["factorizations"] += 1
+
+    def solve(self, r: np.ndarray) -> np.ndarray:
+        if self.dense:
+            return _getrs(self.lu[0], self.lu[1], r)[0]
+        return self.lu.solve(r)
 
     def clamp_values(self) -> tuple[np.ndarray, np.ndarray]:
         return self.clamp_rows, self.clamp_vals
@@ -121,34 +227,55 @@ class _Integrator:
         if self.lu is None or self.lu_h is None or abs(self.lu_h - h) > 1e-9 * h:
             self.factor(h)
         rows, vals = self.clamp_values()
-        nx = self.nx
+        nx, n = self.nx, self.n
         hh = 0.5 * h
+        c = x0 + hh * f0
         prev = math.inf
         z = z.copy()
+        zx = z[:nx]
         R = None
+        tol = self.tol
+        w = self.w
+        residual = self.model.residual
+        stats = self.stats
         for it in range(max_it or self.max_newton):
-            F = self.F(z)
+            w[:n] = z
+            F = residual(w)
             R = F.copy()
-            R[:nx] = z[:nx] - x0 - hh * (F[:nx] + f0)
+            Rx = R[:nx]
+            Rx *= -hh                        # R_x = z_x − x0 − h/2·(F_x + f0)
+            Rx += zx
+            Rx -= c
             if rows.size:
                 R[rows] = z[rows] - vals
-            dz = self.lu.solve(-R)
-            self.stats["newton_iterations"] += 1
-            if not np.all(np.isfinite(dz)):
+            dz = self.solve(R)
+            stats["newton_iterations"] += 1
+            nrm = float(np.abs(dz).max())
+            if not nrm < math.inf:          # inf or nan
                 raise _NewtonFailure(R)
-            z += dz
-            nrm = float(np.max(np.abs(dz)))
+            z -= dz
             # converged: the update, or the remaining error it implies under linear
-            # convergence with ratio rho (rho/(1 − rho)·|dz|), is below the tolerance
-            rho = nrm / prev if it else 1.0
-            if nrm < self.tol or (nrm < 10.0 * self.tol and rho < 0.1):
+            # convergence with ratio rho (rho/(1 − rho)·|dz|), is below the tolerance;
+            # rho compares updates made with the same LU (none yet: prev is inf)
+            rho = nrm / prev
+            if rho > 0.0:
+                self.rho_last, self.quick = rho, 0
+            if nrm < tol or (nrm < 10.0 * tol and 0.0 < rho < 0.1):
                 return z, F
-            if (it and rho > 0.5) or it >= 4:
+            if (rho == 0.0 and self.rho_last is not None and self.quick < _QUICK_MAX
+                    and max(self.rho_last, 0.01) * nrm < _QUICK_KAPPA * tol):
+                # first update: the error left after it, at the contraction measured in
+                # recent steps (as DASSL and RADAU5 do), is well below the tolerance
+                self.quick += 1
+                return z, F
+            prev = nrm
+            if rho > _RHO_REFRESH or it >= 4:
                 if not self.fresh:
                     self.refresh(z, h)
-                elif nrm > 2.0 * prev:
+                    self.refreshed_in_step = True
+                    prev = math.inf
+                elif rho > 2.0:
                     raise _NewtonFailure(R)
-            prev = nrm
         raise _NewtonFailure(R if R is not None else np.full(self.n, np.nan))
 
     def crossing(self, z0: np.ndarray, z1: np.ndarray) -> float | None:
@@ -160,7 +287,7 @@ class _Integrator:
         v1 = z1[idx]
         over = v1 > self.hi_eff
         under = v1 < self.lo_eff
-        if not (over.any() or under.any()):
+        if not (over | under).any():
             return None
         v0 = z0[idx]
         lim = np.where(over, self.model.limit_hi, self.model.limit_lo)
@@ -187,9 +314,12 @@ class _Integrator:
 
     def release_candidates(self, F: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(mask of clamped variables whose unconstrained motion points inside, motion)."""
-        m = self.model
-        d = np.where(self.lim_state, F[m.limit_idx], -F[m.limit_idx])
+        d = self.motion(F)
         return ((self.flags > 0) & (d < 0)) | ((self.flags < 0) & (d > 0)), d
+
+    def motion(self, F: np.ndarray) -> np.ndarray:
+        """Unconstrained motion of the limited variables (derivative, or −residual)."""
+        return F[self.model.limit_idx] * self.lim_sign
 
     def limit_releases(self, F: np.ndarray, force: np.ndarray | None = None) -> np.ndarray:
         """Release clamped variables whose unconstrained motion points inside (and the
@@ -220,18 +350,60 @@ def _largest_mismatch(model: DaeModel, R: np.ndarray) -> tuple[str, str, float]:
     return model.names[k], model.owner(k), float(a[k])
 
 
-def _predict(hist: list[tuple[float, np.ndarray]], t1: float) -> np.ndarray:
-    """Lagrange extrapolation through the last (up to three) accepted points."""
-    if len(hist) == 1:
-        return hist[-1][1].copy()
-    if len(hist) == 2:
-        (ta, za), (tb, zb) = hist[-2], hist[-1]
-        return zb + (zb - za) * ((t1 - tb) / (tb - ta))
-    (ta, za), (tb, zb), (tc, zc) = hist[-3], hist[-2], hist[-1]
-    la = (t1 - tb) * (t1 - tc) / ((ta - tb) * (ta - tc))
-    lb = (t1 - ta) * (t1 - tc) / ((tb - ta) * (tb - tc))
-    lc = (t1 - ta) * (t1 - tb) / ((tc - ta) * (tc - tb))
-    return la * za + lb * zb + lc * zc
+class _History:
+    """The last few accepted points (times and z rows), for extrapolation."""
+
+    def __init__(self, t: float, z: np.ndarray, size: int) -> None:
+        self.Z = np.empty((size, z.size))
+        self.size = size
+        self.reset(t, z)
+
+    def reset(self, t: float, z: np.ndarray) -> None:
+        self.t = [t]
+        self.Z[0] = z
+
+    def __len__(self) -> int:
+        return len(self.t)
+
+    def push(self, t: float, z: np.ndarray) -> None:
+        k = len(self.t)
+        if k == self.size:
+            self.Z[:-1] = self.Z[1:]
+            self.t.pop(0)
+            k -= 1
+        self.Z[k] = z
+        self.t.append(t)
+
+    def predict(self, t1: float, order: int) -> np.ndarray:
+        """Lagrange extrapolation through the last (up to ``order + 1``) points."""
+        k = len(self.t)
+        m = min(order + 1, k)
+        ts = self.t[k - m:]
+        wts = []
+        for i, ti in enumerate(ts):
+            li = 1.0
+            for j, tj in enumerate(ts):
+                if j != i:
+                    li *= (t1 - tj) / (ti - tj)
+            wts.append(li)
+        return np.dot(wts, self.Z[k - m:k])
+
+
+def _error_estimate(hist: _History, t1: float, z1: np.ndarray, nx: int, atol: float,
+                    rtol: float) -> float:
+    """Local error of the trapezoidal step to ``t1`` relative to atol + rtol·|x| (max norm).
+
+    The corrector minus the quadratic predictor through the last three points is
+    x⁽³⁾·(h³/12 + Π/6) with Π = ∏(t1 − tᵢ); the trapezoidal local error is x⁽³⁾·h³/12,
+    so it is (corrector − predictor)·h³/(h³ + 2Π) (1/13 for equal steps).
+    """
+    ta, tb, tc = hist.t[-3:]
+    h = t1 - tc
+    prod = (t1 - ta) * (t1 - tb) * h
+    c = h ** 3 / (h ** 3 + 2.0 * prod)
+    z_q = hist.predict(t1, 2)
+    scale = atol + rtol * np.abs(z1[:nx])
+    return float((np.abs(z1[:nx] - z_q[:nx]) / scale).max()) * c
 
 
 def simulate(case: Case, pf: PowerFlowResult, *, events: Iterable = (),
@@ -303,7 +475,7 @@ def simulate(case: Case, pf: PowerFlowResult, *, events: Iterable = (),
     n = eq.model.n
     try:
         raw = integrate(eq.model, eq.w0, t_end_s=t_end_s, step_s=step_s, actions=actions,
-                        apply=lambda m, a: _apply(m, network, a, case),
+                        apply=lambda m, a, w: _apply(m, network, a, case, w),
                         step_control=step_control, max_step_s=max_step_s, rtol=rtol,
                         atol=atol, newton_tol=newton_tol, max_newton=max_newton,
                         progress=progress, label=case.name)
@@ -338,8 +510,8 @@ def integrate(model, w0: np.ndarray, *, t_end_s: float, step_s: float, actions=(
 
     ``model`` needs ``n``, ``nx``, ``names``, ``owner(k)``, ``residual(w)``,
     ``jacobian(w)`` and ``limit_idx``, ``limit_lo``, ``limit_hi`` (a
-    :class:`~pssynth.powersys.dae.DaeModel` has them); ``apply(model, action)`` returns the
-    model after an action. Inputs (``w0[n:]``) are held constant.
+    :class:`~pssynth.powersys.dae.DaeModel` has them); ``apply(model, action, w)`` returns the
+    model after an action taken at the point ``w``. Inputs (``w0[n:]``) are held constant.
 
     Raises
     ------
@@ -362,7 +534,7 @@ def integrate(model, w0: np.ndarray, *, t_end_s: float, step_s: float, actions=(
     zs: list[np.ndarray] = [z.copy()]
     segments: list[tuple[int, DaeModel]] = [(0, model)]
     log: list[str] = []
-    hist: list[tuple[float, np.ndarray]] = [(0.0, z.copy())]
+    hist = _History(0.0, z, _PREDICTOR_ORDER + 1)
     integ.refresh(z, step_s)
     h = step_s
     ai = 0
@@ -386,7 +558,8 @@ def integrate(model, w0: np.ndarray, *, t_end_s: float, step_s: float, actions=(
         while ai < len(actions) and actions[ai].t_s <= t + 1e-9:
             batch_t = actions[ai].t_s
             while ai < len(actions) and actions[ai].t_s <= batch_t + 1e-9:
-                model = apply(model, actions[ai])
+                integ.w[:n] = z
+                model = apply(model, actions[ai], integ.w.copy())
                 log.append(f"{actions[ai].t_s:.6g} s: {actions[ai].label}")
                 ai += 1
             integ.model = model
@@ -405,7 +578,7 @@ def integrate(model, w0: np.ndarray, *, t_end_s: float, step_s: float, actions=(
             ts.append(t)
             zs.append(z.copy())
             segments.append((len(ts) - 1, model))
-            hist = [(t, z.copy())]
+            hist.reset(t, z)
             integ.refresh(z, step_s)
             h = step_s if not step_control else min(h, step_s)
         # ---- one step
@@ -419,11 +592,20 @@ def integrate(model, w0: np.ndarray, *, t_end_s: float, step_s: float, actions=(
             t1 = t_end_s
         hk = t1 - t
         integ.fresh = False
+        proactive = step_control and integ.refreshed_in_step
+        if proactive:
+            # the Jacobian went stale within the last step: with steps this long it will
+            # again, so linearize at the predictor now rather than after two slow updates
+            integ.refresh(hist.predict(t1, _PREDICTOR_ORDER), hk)
+        integ.refreshed_in_step = False
+        its0 = integ.stats["newton_iterations"]
+        switches = integ.stats["limit_switches"]
+        rejected = False
         halvings = 0
         split = False
         force = None
         while True:
-            z_pred = _predict(hist, t1)
+            z_pred = hist.predict(t1, _PREDICTOR_ORDER)
             try:
                 for _pass in range(4):
                     z1, F1 = integ.newton(z_pred, z[:nx], f, hk)
@@ -437,7 +619,7 @@ def integrate(model, w0: np.ndarray, *, t_end_s: float, step_s: float, actions=(
                         t_resume = t1
                         hk *= theta
                         t1 = t + hk
-                        z_pred = _predict(hist, t1)
+                        z_pred = hist.predict(t1, _PREDICTOR_ORDER)
                         continue
                     integ.limit_violations(z1)
                     continue
@@ -468,15 +650,21 @@ def integrate(model, w0: np.ndarray, *, t_end_s: float, step_s: float, actions=(
                 t1 = t + hk
                 integ.refresh(z, hk)
                 continue
-            if step_control and len(hist) >= 3:
-                scale = atol + rtol * np.abs(z1[:nx])
-                est = float(np.max(np.abs(z1[:nx] - z_pred[:nx]) / scale)) / 13.0
+            # (a step in which a limit was hit or left has a kink that no step size
+            # smooths: it is not judged by the error estimate, and history restarts)
+            if step_control and len(hist) >= 3 \
+                    and integ.stats["limit_switches"] == switches:
+                est = _error_estimate(hist, t1, z1, nx, atol, rtol)
                 if est > 1.0 and hk > h_min:
                     integ.stats["rejected_steps"] += 1
+                    rejected = True
                     hk = max(h_min, hk * max(0.2, 0.9 * est ** (-1.0 / 3.0)))
                     t1 = t + hk
                     continue
-                fac = 2.0 if est == 0 else min(2.0, max(0.5, 0.9 * est ** (-1.0 / 3.0)))
+                # no growth right after a rejection (it would be rejected again)
+                fac_max = 1.0 if rejected else _FAC_MAX
+                fac = fac_max if est == 0 else min(fac_max,
+                                                   max(0.5, 0.9 * est ** (-1.0 / 3.0)))
                 h = min(h_max, max(h_min, hk * fac))
             break
         f1 = 2.0 / hk * (z1[:nx] - z[:nx]) - f
@@ -487,13 +675,20 @@ def integrate(model, w0: np.ndarray, *, t_end_s: float, step_s: float, actions=(
             f1[rel] = F1[rel]
         z, f, t = z1, f1, t1
         if integ.flags.size:
-            integ.d_last = integ.release_candidates(F1)[1]
+            integ.d_last = integ.motion(F1)
+        if proactive and integ.stats["newton_iterations"] - its0 >= _STICKY_ITS:
+            # even from a fresh linearization Newton needed several updates: go on
+            # linearizing at the predictor
+            integ.refreshed_in_step = True
         integ.stats["steps"] += 1
         ts.append(t)
-        zs.append(z.copy())
-        hist.append((t, z.copy()))
-        if len(hist) > 3:
-            hist.pop(0)
+        zs.append(z)           # z1 is Newton's own array, never written to afterwards
+        if integ.stats["limit_switches"] != switches:
+            # a limit was hit or left: the trajectory has a kink here, so extrapolation
+            # (predictor and error estimate) starts afresh, as after an event
+            hist.reset(t, z)
+        else:
+            hist.push(t, z)
         if progress is not None:
             progress(t)
     return RawSolution(np.array(ts), np.array(zs), tuple(segments), tuple(log),
@@ -501,7 +696,8 @@ def integrate(model, w0: np.ndarray, *, t_end_s: float, step_s: float, actions=(
                             step_s=step_s))
 
 
-def _apply(model: DaeModel, network: NetworkState, a: Action, case: Case) -> DaeModel:
+def _apply(model: DaeModel, network: NetworkState, a: Action, case: Case,
+           w: np.ndarray) -> DaeModel:
     if a.kind in ("fault_on", "fault_off", "branch_open", "branch_close"):
         network.apply(a)
         if a.kind == "branch_open":
@@ -518,8 +714,13 @@ def _apply(model: DaeModel, network: NetworkState, a: Action, case: Case) -> Dae
                                  p0=b.params["p0"][pos] + dp / case.base_mva,
                                  q0=b.params["q0"][pos] + dq / case.base_mva)
     if a.kind == "gen_trip":
+        # the breaker opens (no stator current) and the unit's controls go inert: its
+        # exciter, governor and PSS states hold their values from the trip on
         b, _ = model.block_of("machine", a.target)
-        return model.with_params("machine", b.kernel.model, a.target, on=0.0)
+        model = model.with_params("machine", b.kernel.model, a.target, on=0.0)
+        own = tuple(f"{a.target}.{dev}." for dev in ("exc", "gov", "pss"))
+        ctrl = [k for k, nm in enumerate(model.names[:model.n]) if nm.startswith(own)]
+        return model.with_frozen(np.array(ctrl, dtype=np.int64), w) if ctrl else model
     raise AssertionError(a.kind)  # pragma: no cover
 
 
