@@ -92,12 +92,16 @@ def run_demo(output, *, quick: bool = False, workers: int = 2, scheduler: str | 
             cert = d.certificate or {}
             chk = cert.get("full_model_check") or {}
             zeta = chk.get("min_damping", cert.get("min_damping"))
-            rows.append({"case": case_name, "design": m, "status": "ok" if cert.get(
-                "certified") is not False else "uncertified",
-                "time_s": time.perf_counter() - t0,
-                "note": f"certified {cert.get('certified')}; least damping "
-                        f"{zeta:.4f}" if zeta is not None else f"certified "
-                        f"{cert.get('certified')}"})
+            note = f"certified {cert.get('certified')}"
+            if zeta is not None:
+                note += f"; least damping {zeta:.4f}"
+            if "cost" in cert:
+                note += (f"; NBO cost J {cert.get('cost_start', float('nan')):.4g} -> "
+                         f"{cert['cost']:.4g}")
+            rows.append({"case": case_name, "design": m,
+                         "status": "ok" if cert.get("certified") is not False
+                         else "uncertified", "time_s": time.perf_counter() - t0,
+                         "note": note})
             log(f"  {m}: {rows[-1]['note']} ({rows[-1]['time_s']:.1f} s)")
         scs = standard_sweep(case, shares=QUICK_SHARES if quick else None)
         log(f"{case_name}: sweep of {len(scs)} scenarios (+ base point) × "

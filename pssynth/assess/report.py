@@ -145,8 +145,11 @@ def fig_sweep(res: SweepResult, prefix: str, path: Path, *, title: str,
                     continue
                 c = _color(res.design_names, n)
                 ok = rows["status"].isin(SIMULATED)
-                ax.plot(rows["load_share"][ok] * 100, rows[col][ok], "o-", color=c, ms=4,
-                        lw=1.2, label=n)
+                # no PSS dashed and on top, so that a design that coincides with it
+                # (a near-zero gain) stays visible as such
+                ax.plot(rows["load_share"][ok] * 100, rows[col][ok],
+                        "s--" if n == NO_PSS else "o-", color=c, ms=4 if n != NO_PSS else 3,
+                        lw=1.2, label=n, zorder=3 if n == NO_PSS else 2)
                 _fail_marks(ax, rows, c, k)
             if ref_line is not None:
                 ax.axhline(ref_line, color="grey", lw=0.8, ls=":")
