@@ -525,7 +525,7 @@ def demo_cmd(
     base point added) and the report. A design that fails is listed with its reason.
 
     --quick: load shares 0.25 and 0.75 only (× intact / tie-out, plus the base point),
-    10 s simulations, NBO limited to 3 iterations on 6 s simulations.
+    8 s simulations, NBO limited to 2 iterations on 5 s simulations.
     """
     from pssynth.assess.demo import run_demo
 

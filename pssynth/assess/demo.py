@@ -17,8 +17,8 @@ report. The output folder holds ``index.html`` (links and the design table),
 ``report/``.
 
 ``quick=True`` (the smoke run) reduces exactly this: load shares 0.25 and 0.75 only
-(4 sweep scenarios + the base point instead of 18 + 1), 10 s simulations instead of the
-case's 30 s, and the NBO to at most 3 optimiser iterations on 6 s simulations (instead of
+(4 sweep scenarios + the base point instead of 18 + 1), 8 s simulations instead of the
+case's 30 s, and the NBO to at most 2 optimiser iterations on 5 s simulations (instead of
 10 iterations on 20 s). The designs themselves are the same.
 """
 
@@ -41,9 +41,9 @@ PLAN: tuple[tuple[str, tuple[str, ...]], ...] = (
 #: NBO settings of the demo: 10 SLSQP iterations (each 5 simulations) on 20 s runs keep
 #: the demo within minutes; ``pssynth design --method nbo`` uses the full defaults.
 NBO_FULL = {"max_iter": 10, "t_end_s": 20.0}
-NBO_QUICK = {"max_iter": 3, "t_end_s": 6.0}
+NBO_QUICK = {"max_iter": 2, "t_end_s": 5.0}
 QUICK_SHARES = (0.25, 0.75)
-QUICK_T_END_S = 10.0
+QUICK_T_END_S = 8.0
 
 
 def _design(case, method: str, quick: bool, workers: int):
