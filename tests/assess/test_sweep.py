@@ -170,9 +170,11 @@ def test_dask_local_cluster_gives_the_local_table(case, design):
     pd.testing.assert_frame_equal(local.table.drop(columns=_TIMING),
                                   remote.table.drop(columns=_TIMING))
     assert remote.settings["executor"].startswith("dask client")
-    assert by_address.settings["executor"].startswith("dask scheduler tcp://")
+    assert by_address.settings["executor"] == f"dask scheduler {cluster.scheduler_address}"
+    # one scenario only: columns that are all-missing there come back with another dtype
     pd.testing.assert_frame_equal(by_address.table.drop(columns=_TIMING),
-                                  local.table.drop(columns=_TIMING).iloc[:2])
+                                  local.table.drop(columns=_TIMING).iloc[:2],
+                                  check_dtype=False)
 
 
 def test_report_from_a_sweep(sweep, tmp_path):
