@@ -15,6 +15,7 @@ import numpy as np
 import scipy.linalg as sla
 
 from pssynth.errors import SynthesisInputError
+from pssynth.synthesis.plant import block_diag  # noqa: F401  (re-exported)
 
 __all__: list[str] = []
 
@@ -43,17 +44,23 @@ def min_eig(S: np.ndarray) -> float:
     return float(np.linalg.eigvalsh(sym(S))[0])
 
 
-def block_diag(blocks: Sequence[np.ndarray]) -> np.ndarray:
-    """Block-diagonal matrix of possibly empty blocks."""
-    rows = sum(b.shape[0] for b in blocks)
-    cols = sum(b.shape[1] for b in blocks)
-    out = np.zeros((rows, cols))
-    r = c = 0
-    for b in blocks:
-        out[r:r + b.shape[0], c:c + b.shape[1]] = b
-        r += b.shape[0]
-        c += b.shape[1]
-    return out
+def state_scales(plant, scaling, blocks) -> list[np.ndarray]:
+    """Per-subsystem diagonal state scales from a ``scaling`` argument.
+
+    ``None``/``False``: ones; ``"balance"``: LAPACK balancing of each A_i;
+    otherwise an (n,) array of positive scales.
+    """
+    if scaling is None or scaling is False:
+        return [np.ones(p[0]) for p in plant.partition]
+    if isinstance(scaling, str) and scaling == "balance":
+        return balance_scaling([b[0] for b in blocks])
+    tv = np.asarray(scaling, dtype=float).ravel()
+    if tv.shape != (plant.n,) or np.any(tv <= 0) or not np.all(np.isfinite(tv)):
+        raise SynthesisInputError(
+            f"scaling: expected None, 'balance' or {plant.n} positive state scales, "
+            f"got shape {np.shape(scaling)}", field="scaling", expected=f"({plant.n},) > 0",
+            got=np.shape(scaling))
+    return [tv[s] for s in plant.state_slices]
 
 
 def structured_null_space(G: np.ndarray, rtol: float = 1e-10) -> np.ndarray:

@@ -223,18 +223,7 @@ def _prepare(plant: InterconnectedPlant, nc: list, scaling, alpha: float = 0.0) 
     N = plant.N
     part = plant.partition
     blocks = [plant.block(i) for i in range(N)]
-    if scaling is None or scaling is False:
-        ts = [np.ones(p[0]) for p in part]
-    elif isinstance(scaling, str) and scaling == "balance":
-        ts = dc.balance_scaling([b[0] for b in blocks])
-    else:
-        tv = np.asarray(scaling, dtype=float).ravel()
-        if tv.shape != (plant.n,) or np.any(tv <= 0) or not np.all(np.isfinite(tv)):
-            raise SynthesisInputError(
-                f"scaling: expected None, 'balance' or {plant.n} positive state scales, "
-                f"got shape {np.shape(scaling)}", field="scaling",
-                expected=f"({plant.n},) > 0", got=np.shape(scaling))
-        ts = [tv[s] for s in plant.state_slices]
+    ts = dc.state_scales(plant, scaling, blocks)
     A, B, C, w, t, esl, ne = [], [], [], [], [], [], []
     k = 0
     for i, ((Ai, Bi, Ci), nci) in enumerate(zip(blocks, nc)):

@@ -266,18 +266,7 @@ def _prepare(plant, Ub, pattern, scaling) -> _Data:
     part = plant.partition
     sx, su, sy = plant.state_slices, plant.input_slices, plant.output_slices
     blocks = [plant.block(i) for i in range(plant.N)]
-    if scaling is None or scaling is False:
-        t = [np.ones(p[0]) for p in part]
-    elif isinstance(scaling, str) and scaling == "balance":
-        t = dc.balance_scaling([b[0] for b in blocks])
-    else:
-        tv = np.asarray(scaling, dtype=float).ravel()
-        if tv.shape != (plant.n,) or np.any(tv <= 0) or not np.all(np.isfinite(tv)):
-            raise SynthesisInputError(
-                f"scaling: expected None, 'balance' or {plant.n} positive state scales, "
-                f"got {scaling!r}", field="scaling", expected=f"({plant.n},) > 0",
-                got=np.shape(scaling))
-        t = [tv[s] for s in sx]
+    t = dc.state_scales(plant, scaling, blocks)
     tall = np.concatenate(t)
     A = [(b[0] * ti[None, :]) / ti[:, None] for b, ti in zip(blocks, t)]
     B = [b[1] / ti[:, None] for b, ti in zip(blocks, t)]
