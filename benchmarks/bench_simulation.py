@@ -5,8 +5,8 @@ evaluations; ratio to the 0.5 s aim and to a baseline commit.
 
 The baseline is the same benchmark run on another commit's code: its ``pssynth`` is
 exported with ``git archive`` into a temporary directory and this script runs there in a
-subprocess (``PYTHONPATH`` pointing at it), so that both are measured on the same
-machine at about the same time. CPU time (``time.process_time``) is reported beside the
+subprocess (``PYTHONPATH`` pointing at it), case by case interleaved with the current
+code, so that both are measured on the same machine at about the same load. CPU time (``time.process_time``) is reported beside the
 wall time because the machine is shared: wall times move with the load, CPU times much
 less.
 
@@ -59,28 +59,33 @@ def bench(name: str, repeat: int = 5, **opts) -> dict:
                 jac=st["jacobian_evaluations"])
 
 
-def run_all(repeat: int) -> dict:
-    return {f"{name}|{label}": bench(name, repeat, **opts)
-            for name in CASES for label, opts in MODES.items()}
+def run(keys, repeat: int) -> dict:
+    out = {}
+    for key in keys:
+        name, label = key.split("|")
+        out[key] = bench(name, repeat, **MODES[label])
+    return out
 
 
-def run_baseline(commit: str, repeat: int) -> dict | None:
-    root = Path(__file__).resolve().parents[1]
-    with tempfile.TemporaryDirectory(prefix="pssynth-baseline-") as tmp:
-        try:
-            arch = subprocess.run(["git", "-C", str(root), "archive", commit, "pssynth"],
-                                  check=True, capture_output=True).stdout
-        except (OSError, subprocess.CalledProcessError) as exc:
-            print(f"baseline {commit}: cannot export ({exc}); skipped", file=sys.stderr)
-            return None
-        tar = Path(tmp) / "src.tar"
+class Baseline:
+    """Another commit's ``pssynth``, exported once, benchmarked in subprocesses."""
+
+    def __init__(self, commit: str) -> None:
+        root = Path(__file__).resolve().parents[1]
+        self.tmp = tempfile.TemporaryDirectory(prefix="pssynth-baseline-")
+        arch = subprocess.run(["git", "-C", str(root), "archive", commit, "pssynth"],
+                              check=True, capture_output=True).stdout
+        tar = Path(self.tmp.name) / "src.tar"
         tar.write_bytes(arch)
         with tarfile.open(tar) as tf:
-            tf.extractall(tmp, filter="data")
-        env = dict(os.environ, PYTHONPATH=tmp)
-        out = subprocess.run([sys.executable, __file__, "--json", "--repeat", str(repeat)],
-                             env=env, check=True, capture_output=True, text=True, cwd=tmp)
-        return json.loads(out.stdout)
+            tf.extractall(self.tmp.name, filter="data")
+
+    def run(self, key: str, repeat: int) -> dict:
+        env = dict(os.environ, PYTHONPATH=self.tmp.name)
+        out = subprocess.run([sys.executable, __file__, "--json", "--repeat", str(repeat),
+                              "--only", key], env=env, check=True, capture_output=True,
+                             text=True, cwd=self.tmp.name)
+        return json.loads(out.stdout)[key]
 
 
 def main() -> None:
@@ -89,13 +94,25 @@ def main() -> None:
     ap.add_argument("--baseline", default=BASELINE, help="commit to compare with")
     ap.add_argument("--no-baseline", action="store_true")
     ap.add_argument("--json", action="store_true", help=argparse.SUPPRESS)
+    ap.add_argument("--only", default=None, help=argparse.SUPPRESS)
     args = ap.parse_args()
+    keys = [f"{name}|{label}" for name in CASES for label in MODES]
     if args.json:          # the baseline subprocess
-        print(json.dumps(run_all(args.repeat)))
+        print(json.dumps(run([args.only] if args.only else keys, args.repeat)))
         return
-    base = None if args.no_baseline else run_baseline(args.baseline, args.repeat)
+    base = None
+    if not args.no_baseline:
+        try:
+            base = Baseline(args.baseline)
+        except (OSError, subprocess.CalledProcessError) as exc:
+            print(f"baseline {args.baseline}: cannot export ({exc}); skipped",
+                  file=sys.stderr)
     load0 = os.getloadavg()[0]
-    cur = run_all(args.repeat)
+    cur, old = {}, {}
+    for key in keys:       # interleaved, so that both see about the same load
+        if base is not None:
+            old[key] = base.run(key, args.repeat)
+        cur.update(run([key], args.repeat))
     load1 = os.getloadavg()[0]
     import pssynth
 
@@ -107,8 +124,8 @@ def main() -> None:
                 f"(aim {AIM_S} s: wall ratio {r['wall'] / AIM_S:4.2f})  steps {r['steps']}"
                 f" (+{r['rejected']} rejected), Newton {r['newton']}, LU {r['lu']}, "
                 f"Jacobians {r['jac']}")
-        if base is not None and key in base:
-            b = base[key]
+        if key in old:
+            b = old[key]
             line += (f"\n{'':23s}baseline {args.baseline}: wall {b['wall']:6.3f} s  cpu "
                      f"{b['cpu']:6.3f} s  steps {b['steps']}, Newton {b['newton']}, LU "
                      f"{b['lu']}, Jacobians {b['jac']}  →  speed-up wall "
