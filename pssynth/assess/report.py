@@ -132,8 +132,8 @@ def fig_sweep(res: SweepResult, prefix: str, path: Path, *, title: str,
     cols = [f"{prefix}_{q}" for q in QUANTITIES] if prefix in ("IR", "IN") else [prefix]
     sw = res.table[~res.table["is_base"].astype(bool) & res.table["load_share"].notna()]
     topos = [t for t in TOPOLOGIES if (sw["topology"] == t).any()] or [TOPOLOGIES[0]]
-    fig, axes = plt.subplots(len(topos), len(cols), figsize=(4.2 * len(cols) + 0.5,
-                                                           3.2 * len(topos) + 0.3),
+    fig, axes = plt.subplots(len(topos), len(cols), figsize=(max(4.2 * len(cols) + 0.5, 8.0),
+                                                           3.2 * len(topos) + 0.6),
                              squeeze=False, sharex=True)
     names = list(designs or res.design_names)
     for i, topo in enumerate(topos):
@@ -159,8 +159,8 @@ def fig_sweep(res: SweepResult, prefix: str, path: Path, *, title: str,
                 ax.set_xlabel("share of the swept load at node 1 (%)")
     if axes[0][0].get_legend_handles_labels()[0]:
         axes[0][0].legend(fontsize=8, loc="best")
-    fig.suptitle(title + "  (x: no valid simulation, ^: linearized loop unstable)",
-                 fontsize=10)
+    fig.suptitle(title + "\nmarks at the bottom — x: no valid simulation, "
+                 "^: linearized closed loop unstable (simulated anyway)", fontsize=10)
     fig.tight_layout()
     return _save(fig, path)
 
