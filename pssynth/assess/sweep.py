@@ -541,6 +541,8 @@ def evaluate(case: Case, designs: Sequence[Design], scenarios: Sequence[Scenario
     _run(tasks, executor, workers, on_result)
     wall = time.perf_counter() - w0
     table = pd.DataFrame.from_records([r["record"] for r in results])
+    # None (the case's own loads) as NaN: a float column whatever the scenarios
+    table["load_share"] = table["load_share"].astype(float)
     table = add_ratios(table, baseline)
     trajs = [pd.DataFrame(r["trajectory"]).assign(scenario=r["record"]["scenario"],
                                                   design=r["record"]["design"])

@@ -164,13 +164,14 @@ def test_dask_local_cluster_gives_the_local_table(case, design):
                                   dashboard_address=None) as cluster, \
             distributed.Client(cluster) as client:
         remote = evaluate(case, [design], sc, executor=client, **kw)
-        by_address = evaluate(case, [design], sc[:1], executor=cluster.scheduler_address,
+        address = cluster.scheduler_address
+        by_address = evaluate(case, [design], sc[:1], executor=address,
                               **kw)
     assert len(local.table) == 4 and (local.table["status"] == "ok").all()
     pd.testing.assert_frame_equal(local.table.drop(columns=_TIMING),
                                   remote.table.drop(columns=_TIMING))
     assert remote.settings["executor"].startswith("dask client")
-    assert by_address.settings["executor"].startswith("dask scheduler tcp://")
+    assert by_address.settings["executor"] == f"dask scheduler {address}"
     pd.testing.assert_frame_equal(by_address.table.drop(columns=_TIMING),
                                   local.table.drop(columns=_TIMING).iloc[:2])
 
