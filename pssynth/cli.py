@@ -433,7 +433,8 @@ def _status_table(result, title: str) -> Table:
     for name in result.design_names:
         r = tab[tab["design"] == name]
         ok = r["status"].eq("ok")
-        t.add_row(name, str(len(r)), str(int(ok.sum())), str(int(r["status"].eq("unstable").sum())),
+        t.add_row(name, str(len(r)), str(int(ok.sum())),
+                  str(int(r["status"].eq("unstable").sum())),
                   str(int((~r["status"].isin(("ok", "unstable"))).sum())),
                   f"{r['min_damping'].min():.4f}", f"{r['IN_Pg'].max():.3f}",
                   f"{r['IR_Pg'].median():.3f}")

@@ -383,7 +383,8 @@ def write_report(results: SweepResult | str | os.PathLike, out_dir: str | os.Pat
     else:
         others = [n for n in names if n != s["baseline"]]
         f = fig_sweep(res, "IR", out / "ir_sweep.png", designs=others,
-                      title=f"IR = I_design / I_{s['baseline']} (5.23); below 1 beats the baseline")
+                      title=f"IR = I_design / I_{s['baseline']} (5.23); "
+                            "below 1 beats the baseline")
         h(f"<figure><img src='{f}'><figcaption>Index ratios IR (5.23) against "
           f"{html.escape(s['baseline'])} over the load sweep, intact (top) and with one tie "
           "circuit out (bottom).</figcaption></figure>")
@@ -392,7 +393,8 @@ def write_report(results: SweepResult | str | os.PathLike, out_dir: str | os.Pat
         h(f"<figure><img src='{f}'><figcaption>Normalised indices IN (5.52) per design over the "
           "load sweep, intact (top) and tie circuit out (bottom).</figcaption></figure>")
         f = fig_sweep(res, "min_damping", out / "damping_sweep.png", ref_line=0.05,
-                      title="least damping ratio of the 0.05–4 Hz modes (linearized closed loop)")
+                      title="least damping ratio of the 0.05–4 Hz modes "
+                            "(linearized closed loop)")
         h(f"<figure><img src='{f}'><figcaption>Least damping ratio of the oscillatory modes "
           "(0.05–4 Hz) of the linearized closed loop over the sweep; dotted line ζ = 0.05."
           "</figcaption></figure>")

@@ -85,7 +85,8 @@ class Disturbance:
         if self.kind == "fault":
             return f"fault bus {self.bus} at {self.t_s:g} s for {self.duration_s * 1e3:g} ms"
         if self.kind == "load-step":
-            return f"load step {self.load} {self.dp_mw:+g} MW {self.dq_mvar:+g} Mvar at {self.t_s:g} s"
+            return (f"load step {self.load} {self.dp_mw:+g} MW {self.dq_mvar:+g} Mvar at "
+                    f"{self.t_s:g} s")
         return "no disturbance"
 
     def events(self) -> list:

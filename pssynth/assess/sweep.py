@@ -196,7 +196,8 @@ def evaluate_task(task: Mapping[str, Any]) -> dict[str, Any]:
         part = getattr(exc, "partial", None)
         if part is not None and len(part.t_s):
             rec["sim_t_end_s"] = float(part.t_s[-1])
-        rec.update(status="sim-failed", reason=f"simulation failed: {exc}")
+        rec.update(status="sim-failed",
+                   reason=_join(rec["reason"], f"simulation failed: {exc}"))
         return done()
     except CaseDataError as exc:
         rec.update(status="no-equilibrium", reason=f"no equilibrium: {exc}")
@@ -215,7 +216,8 @@ def evaluate_task(task: Mapping[str, Any]) -> dict[str, Any]:
                                 window_s=s.first_swing_window_s, x_ref=float(pg[0]))
         ok = settled(t_arr, pg, tail_s=s.settle_tail_s, tol=max(s.settle_rel * peak, 1e-6))
     except PssynthError as exc:
-        rec.update(status="sim-failed", reason=f"trajectory not usable: {exc}")
+        rec.update(status="sim-failed", reason=_join(rec["reason"],
+                                                     f"trajectory not usable: {exc}"))
         return done()
     for q in QUANTITIES:
         rec[f"I_{q}"] = ind[q]
@@ -227,6 +229,11 @@ def evaluate_task(task: Mapping[str, Any]) -> dict[str, Any]:
             for q in TRAJECTORY_QUANTITIES:
                 traj[f"{g}.{q}"] = np.asarray(tr[f"{g}.{q}"]).tolist()
     return done()
+
+
+def _join(before: str, reason: str) -> str:
+    # an unstable loop whose simulation then fails keeps both reasons
+    return f"{before.replace(' (simulated anyway)', '')}; {reason}" if before else reason
 
 
 # ---------------------------------------------------------------------- executors
