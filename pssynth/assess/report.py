@@ -132,8 +132,8 @@ def fig_sweep(res: SweepResult, prefix: str, path: Path, *, title: str,
     cols = [f"{prefix}_{q}" for q in QUANTITIES] if prefix in ("IR", "IN") else [prefix]
     sw = res.table[~res.table["is_base"].astype(bool) & res.table["load_share"].notna()]
     topos = [t for t in TOPOLOGIES if (sw["topology"] == t).any()] or [TOPOLOGIES[0]]
-    fig, axes = plt.subplots(len(topos), len(cols), figsize=(4.2 * len(cols) + 0.5,
-                                                           3.2 * len(topos) + 0.3),
+    fig, axes = plt.subplots(len(topos), len(cols), figsize=(max(4.2 * len(cols) + 0.5, 8.0),
+                                                           3.2 * len(topos) + 0.6),
                              squeeze=False, sharex=True)
     names = list(designs or res.design_names)
     for i, topo in enumerate(topos):
@@ -159,8 +159,8 @@ def fig_sweep(res: SweepResult, prefix: str, path: Path, *, title: str,
                 ax.set_xlabel("share of the swept load at node 1 (%)")
     if axes[0][0].get_legend_handles_labels()[0]:
         axes[0][0].legend(fontsize=8, loc="best")
-    fig.suptitle(title + "  (x: no valid simulation, ^: linearized loop unstable)",
-                 fontsize=10)
+    fig.suptitle(title + "\nmarks at the bottom — x: no valid simulation, "
+                 "^: linearized closed loop unstable (simulated anyway)", fontsize=10)
     fig.tight_layout()
     return _save(fig, path)
 
@@ -383,7 +383,8 @@ def write_report(results: SweepResult | str | os.PathLike, out_dir: str | os.Pat
     else:
         others = [n for n in names if n != s["baseline"]]
         f = fig_sweep(res, "IR", out / "ir_sweep.png", designs=others,
-                      title=f"IR = I_design / I_{s['baseline']} (5.23); below 1 beats the baseline")
+                      title=f"IR = I_design / I_{s['baseline']} (5.23); "
+                            "below 1 beats the baseline")
         h(f"<figure><img src='{f}'><figcaption>Index ratios IR (5.23) against "
           f"{html.escape(s['baseline'])} over the load sweep, intact (top) and with one tie "
           "circuit out (bottom).</figcaption></figure>")
@@ -392,7 +393,8 @@ def write_report(results: SweepResult | str | os.PathLike, out_dir: str | os.Pat
         h(f"<figure><img src='{f}'><figcaption>Normalised indices IN (5.52) per design over the "
           "load sweep, intact (top) and tie circuit out (bottom).</figcaption></figure>")
         f = fig_sweep(res, "min_damping", out / "damping_sweep.png", ref_line=0.05,
-                      title="least damping ratio of the 0.05–4 Hz modes (linearized closed loop)")
+                      title="least damping ratio of the 0.05–4 Hz modes "
+                            "(linearized closed loop)")
         h(f"<figure><img src='{f}'><figcaption>Least damping ratio of the oscillatory modes "
           "(0.05–4 Hz) of the linearized closed loop over the sweep; dotted line ζ = 0.05."
           "</figcaption></figure>")
