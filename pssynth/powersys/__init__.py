@@ -7,7 +7,7 @@ Public API::
 """
 
 from pssynth.powersys.powerflow import PowerFlowResult, solve_power_flow
-from pssynth.powersys.events import BranchTrip, Fault, GeneratorTrip, LoadStep
+from pssynth.powersys.events import BranchTrip, Fault, GeneratorTrip, InputStep, LoadStep
 from pssynth.powersys.models.pss import PssController
 from pssynth.powersys.dae import DaeModel, JacobianBlocks, assemble
 from pssynth.powersys.initialize import Equilibrium, initialize
@@ -17,7 +17,7 @@ from pssynth.powersys.linearize import LinearModel, linearize, linearize_equilib
 
 __all__ = [
     "PowerFlowResult", "solve_power_flow",
-    "Fault", "BranchTrip", "LoadStep", "GeneratorTrip",
+    "Fault", "BranchTrip", "LoadStep", "GeneratorTrip", "InputStep",
     "PssController", "DaeModel", "JacobianBlocks", "assemble",
     "Equilibrium", "initialize", "Trajectory", "plot_trajectory", "simulate",
     "LinearModel", "linearize", "linearize_equilibrium",

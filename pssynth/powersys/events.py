@@ -131,7 +131,25 @@ class GeneratorTrip:
         _time(self.t_s, "GeneratorTrip.t_s")
 
 
-Event = Fault | BranchTrip | LoadStep | GeneratorTrip
+@dataclass(frozen=True)
+class InputStep:
+    """A step of an external input at ``t_s``: ``name`` is ``G.vs`` (stabilizing signal at
+    the exciter summing junction), ``G.vref``, ``G.pref`` or ``G.dtm`` (mechanical torque
+    disturbance); ``value`` is added to it (pu)."""
+
+    name: str
+    t_s: float
+    value: float
+
+    def __post_init__(self) -> None:
+        _time(self.t_s, "InputStep.t_s")
+        v = self.value
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+            raise CaseDataError(f"InputStep.value: expected a finite number, got {v!r}",
+                                field="InputStep.value", value=v)
+
+
+Event = Fault | BranchTrip | LoadStep | GeneratorTrip | InputStep
 
 
 @dataclass(frozen=True)
@@ -139,7 +157,8 @@ class Action:
     """One change of the model at time ``t_s`` (from an event)."""
 
     t_s: float
-    kind: str           # fault_on, fault_off, branch_open, branch_close, load_step, gen_trip
+    kind: str           # fault_on, fault_off, branch_open, branch_close, load_step,
+    #                     gen_trip, input_step
     target: Any
     value: Any = None
     label: str = ""
@@ -194,10 +213,18 @@ def expand(events, case) -> list[Action]:
                 raise CaseDataError(f"GeneratorTrip.name: unknown or out-of-service generator "
                                     f"{ev.name!r}", field="GeneratorTrip.name", value=ev.name)
             out.append(Action(ev.t_s, "gen_trip", ev.name, None, f"{ev.name} tripped"))
+        elif isinstance(ev, InputStep):
+            g, _, kind = ev.name.rpartition(".")
+            if g not in gens or kind not in ("vs", "vref", "pref", "dtm"):
+                raise CaseDataError(f"InputStep.name: expected <generator>.vs|vref|pref|dtm "
+                                    f"with a generator of {sorted(gens)}, got {ev.name!r}",
+                                    field="InputStep.name", value=ev.name)
+            out.append(Action(ev.t_s, "input_step", ev.name, float(ev.value),
+                              f"input {ev.name} step {ev.value:+g}"))
         else:
-            raise CaseDataError(f"events: expected Fault, BranchTrip, LoadStep or "
-                                f"GeneratorTrip, got {type(ev).__name__}", field="events",
-                                value=ev)
+            raise CaseDataError(f"events: expected Fault, BranchTrip, LoadStep, "
+                                f"GeneratorTrip or InputStep, got {type(ev).__name__}",
+                                field="events", value=ev)
     return sorted(out, key=lambda a: a.t_s)
 
 

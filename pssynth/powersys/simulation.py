@@ -567,7 +567,11 @@ def integrate(model, w0: np.ndarray, *, t_end_s: float, step_s: float, actions=(
             batch_t = actions[ai].t_s
             while ai < len(actions) and actions[ai].t_s <= batch_t + 1e-9:
                 integ.w[:n] = z
-                model = apply(model, actions[ai], integ.w.copy())
+                if actions[ai].kind == "input_step":
+                    # inputs live in w beyond the unknowns; the step changes them from now on
+                    integ.w[model.index[actions[ai].target]] += actions[ai].value
+                else:
+                    model = apply(model, actions[ai], integ.w.copy())
                 log.append(f"{actions[ai].t_s:.6g} s: {actions[ai].label}")
                 ai += 1
             integ.model = model

@@ -54,3 +54,42 @@ def test_free_response_after_small_fault_matches_linear_model(name, x_fault):
         swing = np.max(np.abs(actual))
         assert swing > 1e-5  # the disturbance did something
         assert np.max(np.abs(actual - pred[:, j])) <= 0.01 * swing, g
+
+
+@pytest.mark.parametrize("name,inp", [("two-area", "G2.vs"), ("kundur", "G3.vs"),
+                                      ("two-area", "G1.dtm")])
+def test_small_input_step_matches_linear_model(name, inp):
+    """A small step in a PSS input (VS of one machine; and a torque step): the speeds
+    and Pg of every machine from the nonlinear simulation and from the linear model
+    (B column of that input) agree within 1 % of the response over 10 s."""
+    from scipy.signal import StateSpace, lsim
+
+    from pssynth.powersys import InputStep
+
+    c = cases.load(name)
+    pf = solve_power_flow(c)
+    gens = [g.name for g in c.generators]
+    outs = [f"{g}.omega" for g in gens] + [f"{g}.Pg" for g in gens]
+    lin = linearize(c, pf, inputs=[inp], outputs=outs)
+    amp = 1e-3
+    tr = simulate(c, pf, events=[InputStep(name=inp, t_s=0.0, value=amp)], t_end_s=10.0,
+                  step_s=0.002)
+    t = np.linspace(0.0, 10.0, 1001)
+    _, y_lin, _ = lsim(StateSpace(lin.A, lin.B, lin.C, lin.D), amp * np.ones_like(t), t)
+    for k, o in enumerate(outs):
+        y_nl = np.interp(t, tr.t_s, tr.delta_of(o))
+        scale = np.max(np.abs(y_lin[:, k]))
+        assert scale > 0
+        assert np.max(np.abs(y_nl - y_lin[:, k])) <= 0.01 * scale, o
+
+
+def test_input_step_bad_input():
+    from pssynth.errors import CaseDataError
+    from pssynth.powersys import InputStep
+
+    c = cases.load("two-area")
+    pf = solve_power_flow(c)
+    with pytest.raises(CaseDataError, match="InputStep.name"):
+        simulate(c, pf, events=[InputStep(name="G9.vs", t_s=0.0, value=0.01)], t_end_s=0.1)
+    with pytest.raises(CaseDataError, match="InputStep.value"):
+        InputStep(name="G1.vs", t_s=0.0, value=float("nan"))
