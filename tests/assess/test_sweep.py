@@ -188,3 +188,17 @@ def test_report_from_a_sweep(sweep, tmp_path):
     assert "solver error" in html                       # failed designs are listed
     assert "did not converge" in html and "governor" in html   # failed scenarios too
     assert "K-2" in html and "C(s) after washout" in html
+
+
+def test_load_step_with_a_branch_out(case):
+    d = Disturbance(kind="load-step", load="L7", t_s=0.5, dp_mw=100.0)
+    sc = Scenario(disturbance=d, load_share=0.5, topology=("L7-8b",))
+    assert sc.name == "share=0.5/out(L7-8b)/load-step"
+    assert not next(ln for ln in sc.apply(case).lines if ln.name == "L7-8b").in_service
+    r = evaluate(case, [], [sc], t_end_s=2.0, executor="serial", keep_trajectories="all")
+    row = r.table[r.table["scenario"] == sc.name].iloc[0]
+    assert row["status"] == "ok", row["reason"]
+    assert row["I_Pg"] > 0 and row["peak_dPg"] > 0
+    # the base point was added, with the same disturbance
+    assert r.table["is_base"].sum() == 1
+    assert r.settings["base_point"]["scenario"] == "base/intact/load-step"
