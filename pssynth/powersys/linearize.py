@@ -110,6 +110,23 @@ class LinearModel:
                           inputs=conv(self.input_names), outputs=conv(self.output_names),
                           name=(self.case_name or "lin").replace(".", ":"))
 
+    @classmethod
+    def from_statespace(cls, sys, *, angle_reference: str | None = None) -> "LinearModel":
+        """The inverse of :meth:`to_statespace`: names come back with ``.``; the state
+        partition follows the generator prefix of each state name (``G2:omega`` → G2)."""
+        def back(names):
+            return tuple(str(n).replace(":", ".") for n in names)
+
+        states = back(sys.state_labels)
+        part: dict[str, list[int]] = {}
+        for k, nm in enumerate(states):
+            part.setdefault(nm.split(".")[0], []).append(k)
+        return cls(A=sys.A, B=sys.B, C=sys.C, D=sys.D, state_names=states,
+                   input_names=back(sys.input_labels), output_names=back(sys.output_labels),
+                   partition={g: tuple(v) for g, v in part.items()},
+                   angle_reference=angle_reference,
+                   case_name=str(sys.name).replace(":", "."))
+
 
 def _select(spec, groups: Mapping[str, str], gens: Sequence[str], what: str) -> list[str]:
     items = [spec] if isinstance(spec, str) else list(spec)

@@ -93,3 +93,17 @@ def test_input_step_bad_input():
         simulate(c, pf, events=[InputStep(name="G9.vs", t_s=0.0, value=0.01)], t_end_s=0.1)
     with pytest.raises(CaseDataError, match="InputStep.value"):
         InputStep(name="G1.vs", t_s=0.0, value=float("nan"))
+
+
+def test_statespace_round_trip_keeps_the_names():
+    from pssynth.powersys.linearize import LinearModel
+
+    c = cases.load("two-area")
+    lin = linearize(c, solve_power_flow(c), inputs=["pss", "dtm"], outputs=["speed", "Pg"],
+                    angle_reference="G1")
+    back = LinearModel.from_statespace(lin.to_statespace(), angle_reference="G1")
+    assert back.state_names == lin.state_names and "G2.exc.vr" in back.state_names
+    assert back.input_names == lin.input_names and back.output_names == lin.output_names
+    assert dict(back.partition) == dict(lin.partition)
+    for m in ("A", "B", "C", "D"):
+        np.testing.assert_array_equal(getattr(back, m), getattr(lin, m))
