@@ -31,7 +31,7 @@ from pssynth.assess.design import Design, package_versions
 from pssynth.errors import CertificateError, InfeasibleError, NotUsefulError
 from pssynth.powersys import linearize, solve_power_flow
 from pssynth.powersys.case import Case
-from pssynth.powersys.design_plants import pss_design_plant, pss_generalized_plant
+from pssynth.powersys.design_plants import pss_design_plant
 from pssynth.powersys.modal import modal_analysis
 
 METHODS = ("static", "dynamic", "h2hinf", "homotopy", "nbo", "conventional")

@@ -178,3 +178,16 @@ class Record:
 
     def has(self, k: int) -> bool:
         return self.raw(k) is not None
+
+
+def located(where: str, build, *, already: tuple[str, ...] = ()):
+    """Run a constructor; a CaseDataError it raises is prefixed with ``where`` (file,
+    line, record), unless its message already starts with one of ``already``."""
+    from pssynth.errors import CaseDataError
+
+    try:
+        return build()
+    except CaseDataError as exc:
+        if any(str(exc).startswith(a) for a in already):
+            raise
+        raise CaseDataError(f"{where}: {exc}", field=exc.field, value=exc.value) from None

@@ -40,6 +40,7 @@ from typing import Any, Callable
 
 from pssynth.errors import CaseDataError
 from pssynth.interop import dynmap
+from pssynth.interop._records import located
 from pssynth.interop.report import ImportReport, ReportBuilder
 from pssynth.powersys.case import (Bus, Case, Device, Generator, Line, Load, Shunt,
                                    Transformer)
@@ -151,13 +152,8 @@ def read_andes_xlsx(path: str | os.PathLike) -> tuple[Case, ImportReport]:
 
 
 def _wrap(row: _Row | None, file: str, build: Callable[[], Any]) -> Any:
-    try:
-        return build()
-    except CaseDataError as exc:
-        where = f"{row.file}: sheet {row.sheet} row {row.line}" if row is not None else file
-        if str(exc).startswith(file):
-            raise
-        raise CaseDataError(f"{where}: {exc}", field=exc.field, value=exc.value) from None
+    where = f"{row.file}: sheet {row.sheet} row {row.line}" if row is not None else file
+    return located(where, build, already=(file,))
 
 
 def build_from_sheets(sheets: dict[str, list[_Row]], *, file: str, name: str

@@ -57,7 +57,7 @@ from typing import Any, Callable
 
 from pssynth.errors import CaseDataError
 from pssynth.interop import dynmap
-from pssynth.interop._records import Record, split_fields
+from pssynth.interop._records import Record, located, split_fields
 from pssynth.interop.dyr import DyrRecord, parse_dyr
 from pssynth.interop.report import ImportReport, ReportBuilder
 from pssynth.powersys.case import (Bus, Case, Device, Generator, Line, Load, Shunt,
@@ -202,16 +202,10 @@ def parse_raw(text: str, *, file: str = "case.raw", name: str | None = None,
 
 def _wrap(rec: Record | None, file: str, build: Callable[[], Any]) -> Any:
     """Run a constructor; a CaseDataError it raises gets the record's location."""
-    try:
-        return build()
-    except CaseDataError as exc:
-        if str(exc).startswith(file + ":") or (rec is not None and str(exc).startswith(
-                rec.file + ":")):
-            raise
-        if rec is None:
-            raise CaseDataError(f"{file}: {exc}", field=exc.field, value=exc.value) from None
-        raise CaseDataError(f"{rec.file}:{rec.line}: {rec.kind}: {exc}", field=exc.field,
-                            value=exc.value) from None
+    if rec is None:
+        return located(file, build, already=(file + ":",))
+    return located(f"{rec.file}:{rec.line}: {rec.kind}", build,
+                   already=(file + ":", rec.file + ":"))
 
 
 class _RawReader:

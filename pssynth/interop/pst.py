@@ -61,7 +61,8 @@ from typing import Any, Callable
 
 from pssynth.errors import CaseDataError
 from pssynth.interop import dynmap
-from pssynth.interop._mfile import MMatrix, eval_number, parse_mfile
+from pssynth.interop._records import located
+from pssynth.interop._mfile import eval_number, parse_mfile
 from pssynth.interop.report import ImportReport, ReportBuilder
 from pssynth.powersys.case import (Bus, Case, Device, Generator, Line, Load, Shunt,
                                    Transformer)
@@ -155,13 +156,8 @@ def read_pst(path: str | os.PathLike) -> tuple[Case, ImportReport]:
 
 
 def _wrap(row: _Row | None, file: str, build: Callable[[], Any]) -> Any:
-    try:
-        return build()
-    except CaseDataError as exc:
-        where = f"{row.file}:{row.line}: {row.mat} row" if row is not None else file
-        if str(exc).startswith(file):
-            raise
-        raise CaseDataError(f"{where}: {exc}", field=exc.field, value=exc.value) from None
+    where = f"{row.file}:{row.line}: {row.mat} row" if row is not None else file
+    return located(where, build, already=(file,))
 
 
 def parse_pst(text: str, *, file: str = "case.m", name: str | None = None

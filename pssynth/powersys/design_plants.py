@@ -21,7 +21,7 @@ removes the rigid-angle zero eigenvalue that no speed feedback can move.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Mapping, Sequence
+from typing import Sequence
 
 import numpy as np
 

@@ -23,7 +23,7 @@ and drops G1's angle state (x' = T x, A' = T A P with A·1_δ = 0).
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Mapping, Sequence
 

@@ -11,7 +11,7 @@ around chosen points of the complex plane (as the PSD program does).
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Mapping, Sequence
+from typing import Mapping, Sequence
 
 import numpy as np
 import scipy.linalg as sla

@@ -253,7 +253,7 @@ def hankel_approximation(A, B, C, D, order: int):
     perm = np.concatenate([idx1, idx2])
     Ap, Bp, Cp = Ab[np.ix_(perm, perm)], Bb[perm], Cb[:, perm]
     k1 = len(idx1)
-    A11, A12 = Ap[:k1, :k1], Ap[:k1, k1:]
+    A11 = Ap[:k1, :k1]
     B1, B2 = Bp[:k1], Bp[k1:]
     C1, C2 = Cp[:, :k1], Cp[:, k1:]
     S1 = np.diag(hsv[idx1])

@@ -23,7 +23,6 @@ compiled DPP problem (:class:`~pssynth.synthesis.lmi.CompiledProblem`).
 from __future__ import annotations
 
 import time
-from typing import Sequence
 
 import cvxpy as cp
 import numpy as np
@@ -31,7 +30,7 @@ import scipy.linalg as sla
 
 from pssynth.errors import InfeasibleError, SynthesisInputError
 from pssynth.synthesis.certify import certify, closed_loop, state_feedback_plant
-from pssynth.synthesis.lmi import (DEFAULT_MARGIN, CompiledProblem, NamedLMI, StateScaling,
+from pssynth.synthesis.lmi import (DEFAULT_MARGIN, CompiledProblem, StateScaling,
                                    negdef, null_space_basis, posdef, sym_bmat)
 from pssynth.synthesis.norms import hinf_norm, spectral_abscissa
 from pssynth.synthesis.plant import GeneralizedPlant
@@ -171,6 +170,19 @@ def _sf_lmis(g: GeneralizedPlant, A, Q, L, gam, margin):
             posdef("Q > 0", Q, margin, family="lyapunov_positivity")]
 
 
+
+def _minimise_gamma(problem, g, phase: str, timings: dict, iters: list, solver,
+                    solver_options) -> float | None:
+    """Solve a bounded γ-minimisation once; log it; return γ (None if it failed)."""
+    p = CompiledProblem(problem, solver=solver, solver_options=solver_options)
+    info = p.solve()
+    timings["compile_s"] += p.total_compile_s
+    timings["solve_s"] += p.total_solve_s
+    iters.append({"phase": phase, "status": info.status,
+                  "gamma": None if g.value is None else float(g.value),
+                  "solve_s": info.solve_s, "solver_iters": info.iterations})
+    return float(g.value) if info.ok and g.value is not None else None
+
 def hinf_state_feedback(plant: GeneralizedPlant, *, gamma: float | None = None,
                         alpha: float = 0.0, margin: float = DEFAULT_MARGIN,
                         solver: str | None = None, solver_options: dict | None = None,
@@ -253,16 +265,10 @@ def hinf_state_feedback(plant: GeneralizedPlant, *, gamma: float | None = None,
         L1 = cp.Variable((nu, n), name="L")
         g1 = cp.Variable(name="gamma")
         l1 = _sf_lmis(g, A, Q1, L1, g1, margin)
-        p1 = CompiledProblem(cp.Problem(cp.Minimize(g1), [x.constraint for x in l1]
-                                        + [Q1 << lyap_bound * np.eye(n)]),
-                             solver=solver, solver_options=solver_options)
-        info = p1.solve()
-        timings["compile_s"] += p1.total_compile_s
-        timings["solve_s"] += p1.total_solve_s
-        iters.append({"phase": "minimise gamma (Q bounded)", "status": info.status,
-                      "gamma": None if g1.value is None else float(g1.value),
-                      "solve_s": info.solve_s, "solver_iters": info.iterations})
-        gamma_min = float(g1.value) if info.ok and g1.value is not None else None
+        gamma_min = _minimise_gamma(
+            cp.Problem(cp.Minimize(g1), [x.constraint for x in l1]
+                       + [Q1 << lyap_bound * np.eye(n)]), g1,
+            "minimise gamma (Q bounded)", timings, iters, solver, solver_options)
     else:
         targets = [gamma]
     Q = cp.Variable((n, n), symmetric=True, name="Q")
@@ -619,14 +625,8 @@ def hinf_output_feedback(plant: GeneralizedPlant, *, gamma: float | None = None,
         g1 = cp.Variable(name="gamma")
         prob1, X1, Y1, l1, _, _ = xy_problem(g1, True)
         timings["build_s"] += time.perf_counter() - t0
-        p1 = CompiledProblem(prob1, solver=solver, solver_options=solver_options)
-        info = p1.solve()
-        timings["compile_s"] += p1.total_compile_s
-        timings["solve_s"] += p1.total_solve_s
-        iters.append({"phase": "minimise gamma (X, Y bounded)", "status": info.status,
-                      "gamma": None if g1.value is None else float(g1.value),
-                      "solve_s": info.solve_s, "solver_iters": info.iterations})
-        gamma_min = float(g1.value) if info.ok and g1.value is not None else None
+        gamma_min = _minimise_gamma(prob1, g1, "minimise gamma (X, Y bounded)", timings,
+                                    iters, solver, solver_options)
     else:
         targets = [gamma]
     t0 = time.perf_counter()
