@@ -77,7 +77,7 @@ def _cert_dict(result) -> dict[str, Any]:
 USEFUL_MIN_RISE = 1e-4
 
 
-def _finish(method: str, case: Case, controllers, result, parameters, settings, t0,
+def finish_design(method: str, case: Case, controllers, result, parameters, settings, t0,
             extra_cert: dict | None = None, require_certified: bool = True,
             require_useful: bool | None = None) -> Design:
     check = closed_loop_check(case, controllers)
@@ -98,7 +98,7 @@ def _finish(method: str, case: Case, controllers, result, parameters, settings, 
     cert["certified"] = certified
     design = Design(method=method, case=case.name, controllers=controllers,
                     parameters=parameters, certificate=cert, settings=settings,
-                    log=tuple(_plain(e) for e in result.iterations),
+                    log=tuple(to_plain(e) for e in result.iterations),
                     timings={**{k: float(v) for k, v in result.timings.items()
                                 if isinstance(v, (int, float))},
                              "total_s": time.perf_counter() - t0},
@@ -119,11 +119,11 @@ def _finish(method: str, case: Case, controllers, result, parameters, settings, 
     return design
 
 
-def _plain(entry):
+def to_plain(entry):
     if isinstance(entry, dict):
-        return {k: _plain(v) for k, v in entry.items()}
+        return {k: to_plain(v) for k, v in entry.items()}
     if isinstance(entry, (list, tuple)):
-        return [_plain(v) for v in entry]
+        return [to_plain(v) for v in entry]
     if isinstance(entry, np.ndarray):
         return entry.tolist()
     if isinstance(entry, (np.floating, np.integer)):
@@ -155,7 +155,7 @@ def design_static(case: Case, *, tw_s: float = 1.4, t1_s: float = 0.154, t2_s: f
                 "xi_min": xi_min, "alpha": alpha, "coordinates": "balanced (diagonal)"}
     extra = {"xi": list(res.xi), "xi_at_least_1": bool(res.xi and min(res.xi) >= 1.0),
              "nominal_certified_by": res.nominal_certified_by}
-    return _finish("static", case, ctrls, res, params, settings, t0, extra, require_certified)
+    return finish_design("static", case, ctrls, res, params, settings, t0, extra, require_certified)
 
 
 def _unit_H(plant):
@@ -218,7 +218,7 @@ def design_dynamic(case: Case, *, order: int = 2, tw_s: float = 1.4, max_iter: i
     params = {}
     for g, k, tf in zip(dp.generators, res.controller.local, res.tf_coefficients):
         eig = np.linalg.eigvals(k.A) if k.A.size else np.array([])
-        params[g] = {"order": int(k.A.shape[0]), "tf": _plain(tf),
+        params[g] = {"order": int(k.A.shape[0]), "tf": to_plain(tf),
                      "poles": [[float(e.real), float(e.imag)] for e in eig],
                      "stable": bool(np.all(eig.real < 0)) if eig.size else True,
                      "dc_gain": float(ctrls[g].dc_gain) if np.all(np.abs(eig) > 1e-12)
@@ -234,7 +234,7 @@ def design_dynamic(case: Case, *, order: int = 2, tw_s: float = 1.4, max_iter: i
              "nominal_certified_by": res.nominal_certified_by,
              "stop_reason": res.stop_reason,
              "unstable_controllers": [dp.generators[i] for i in res.unstable_controllers]}
-    return _finish("dynamic", case, ctrls, res, params, settings, t0, extra,
+    return finish_design("dynamic", case, ctrls, res, params, settings, t0, extra,
                    require_certified)
 
 

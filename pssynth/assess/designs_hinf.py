@@ -11,7 +11,7 @@ from typing import Callable
 
 import numpy as np
 
-from pssynth.assess.designs import _finish, _plain
+from pssynth.assess.designs import finish_design, to_plain
 from pssynth.powersys import solve_power_flow
 from pssynth.powersys.case import Case
 from pssynth.powersys.design_plants import PssWeights, pss_generalized_plant
@@ -54,7 +54,7 @@ def design_h2hinf(case: Case, *, t2_s: float = 0.29, tw_s: float = 1.4,
              "h2_bound": res.h2_bound, "gamma": res.gamma, "stop_reason": res.stop_reason}
     settings = {"t2_s": t2_s, "tw_s": tw_s, "gamma": gamma, "alpha": alpha,
                 "weights": vars(g.weights) if weights is None else vars(weights)}
-    return _finish("h2hinf", case, ctrls, res, params, settings, t0, extra, require_certified)
+    return finish_design("h2hinf", case, ctrls, res, params, settings, t0, extra, require_certified)
 
 
 def _leadlag_negative_t1(tw_s: float, k: float, t1: float, t2: float) -> PssController:
@@ -109,8 +109,8 @@ def design_homotopy(case: Case, *, order: int = 2, tw_s: float = 1.4,
     for name, (Ac, Bc, Cc, Dc) in zip(gens, local):
         eig = np.linalg.eigvals(Ac) if Ac.size else np.array([])
         num, den = _tf(Ac, Bc, Cc, Dc)
-        params[name] = {"order": int(Ac.shape[0]), "num": _plain(np.atleast_1d(num)),
-                        "den": _plain(np.atleast_1d(den)),
+        params[name] = {"order": int(Ac.shape[0]), "num": to_plain(np.atleast_1d(num)),
+                        "den": to_plain(np.atleast_1d(den)),
                         "poles": [[float(e.real), float(e.imag)] for e in eig],
                         "stable": bool(np.all(eig.real < 0)) if eig.size else True,
                         "Tw_s": tw_s}
@@ -119,7 +119,7 @@ def design_homotopy(case: Case, *, order: int = 2, tw_s: float = 1.4,
              "stop_reason": res.stop_reason, "sigma": sigma}
     settings = {"order": order, "tw_s": tw_s, "gamma_factor": gamma_factor, "step": step,
                 "sigma": sigma, "weights": vars(w)}
-    return _finish("homotopy", case, ctrls, res, params, settings, t0, extra,
+    return finish_design("homotopy", case, ctrls, res, params, settings, t0, extra,
                    require_certified)
 
 

@@ -19,29 +19,11 @@ import numpy as np
 from pssynth.assess.designs import closed_loop_check
 from pssynth.powersys import solve_power_flow
 from pssynth.powersys.case import Case
-from pssynth.powersys.design_plants import (PssDesignPlant, _append_leadlag, balance_plant,
+from pssynth.powersys.design_plants import (PssDesignPlant, append_leadlag, append_washout,
+                                            balance_plant,
                                             interconnected, pss_design_plant)
 from pssynth.powersys.linearize import LinearModel
 from pssynth.powersys.reduction import reduce_external
-
-
-def _append_washout(lin: LinearModel, tw_s: float) -> LinearModel:
-    """Washout sTw/(1 + sTw) on every output of ``lin`` (one per generator)."""
-    n, p = lin.A.shape[0], lin.C.shape[0]
-    a = 1.0 / tw_s
-    A = np.block([[lin.A, np.zeros((n, p))], [a * lin.C, -a * np.eye(p)]])
-    B = np.vstack([lin.B, a * lin.D])
-    C = np.hstack([lin.C, -np.eye(p)])
-    names = list(lin.state_names) + [f"{o.split('.')[0]}.pss.xw" for o in lin.output_names]
-    part = {g: list(v) for g, v in lin.partition.items()}
-    for j, o in enumerate(lin.output_names):
-        part[o.split(".")[0]].append(n + j)
-    return LinearModel(A=A, B=B, C=C, D=lin.D, state_names=tuple(names),
-                       input_names=lin.input_names,
-                       output_names=tuple(f"{o.split('.')[0]}.washout"
-                                          for o in lin.output_names),
-                       partition={g: tuple(v) for g, v in part.items()},
-                       case_name=lin.case_name)
 
 
 def shift_rigid_angle_mode(lin: LinearModel, *, to: float = -0.5) -> tuple[LinearModel, complex]:
@@ -109,7 +91,7 @@ def compare_reduced_design(case: Case, *, keep: Sequence[str] = ("A",), order: i
     # reduced model: washout and lead-lag appended to the kept machines' speeds
     t0 = time.perf_counter()
     shifted, _ = shift_rigid_angle_mode(red.reduced)
-    lin_r = _append_leadlag(_append_washout(shifted, tw_s), t1_s, t2_s)
+    lin_r = append_leadlag(append_washout(shifted, tw_s), t1_s, t2_s)
     plant_r, _ = balance_plant(interconnected(lin_r))
     r_red = static_output_feedback(plant_r, gain_bounds=gain_bounds)
     t_red = time.perf_counter() - t0

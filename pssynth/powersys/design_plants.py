@@ -181,7 +181,7 @@ def _resolve_reference(case: Case, angle_reference: str | None) -> str | None:
     return angle_reference
 
 
-def _append_leadlag(lin: LinearModel, t1_s: float, t2_s: float) -> LinearModel:
+def append_leadlag(lin: LinearModel, t1_s: float, t2_s: float) -> LinearModel:
     """Series lead-lag (1 + sT1)/(1 + sT2) on every output of ``lin`` (one per generator)."""
     n, p = lin.A.shape[0], lin.C.shape[0]
     a = 1.0 / t2_s
@@ -198,6 +198,25 @@ def _append_leadlag(lin: LinearModel, t1_s: float, t2_s: float) -> LinearModel:
                        input_names=lin.input_names, output_names=tuple(outs),
                        partition={g: tuple(v) for g, v in part.items()},
                        angle_reference=lin.angle_reference, case_name=lin.case_name)
+
+
+def append_washout(lin: LinearModel, tw_s: float) -> LinearModel:
+    """Washout sTw/(1 + sTw) on every output of ``lin`` (one per generator)."""
+    n, p = lin.A.shape[0], lin.C.shape[0]
+    a = 1.0 / tw_s
+    A = np.block([[lin.A, np.zeros((n, p))], [a * lin.C, -a * np.eye(p)]])
+    B = np.vstack([lin.B, a * lin.D])
+    C = np.hstack([lin.C, -np.eye(p)])
+    names = list(lin.state_names) + [f"{o.split('.')[0]}.pss.xw" for o in lin.output_names]
+    part = {g: list(v) for g, v in lin.partition.items()}
+    for j, o in enumerate(lin.output_names):
+        part[o.split(".")[0]].append(n + j)
+    return LinearModel(A=A, B=B, C=C, D=lin.D, state_names=tuple(names),
+                       input_names=lin.input_names,
+                       output_names=tuple(f"{o.split('.')[0]}.washout"
+                                          for o in lin.output_names),
+                       partition={g: tuple(v) for g, v in part.items()},
+                       case_name=lin.case_name)
 
 
 @dataclass(frozen=True)
@@ -320,7 +339,7 @@ def pss_design_plant(case: Case, pf: PowerFlowResult, *, tw_s: float = 1.4,
                     outputs=[f"{g}.washout" for g in gens], pss=pss,
                     angle_reference=_resolve_reference(case, angle_reference))
     if lead_lag_s is not None:
-        lin = _append_leadlag(lin, *lead_lag_s)
+        lin = append_leadlag(lin, *lead_lag_s)
     plant = interconnected(lin)
     scale = None
     if balance:
