@@ -285,6 +285,8 @@ def modes_cmd(
     d = load_design_arg(design, c)
     pf = solve_power_flow(c)
     areas = {g.name: c.bus(g.bus).area for g in c.generators}
+    if len(set(areas.values())) < 2:      # one area (e.g. an imported file without areas):
+        areas = None                      # classify by the coherent groups alone
     lin = linearize(c, pf, pss=dict(d.controllers) if d else None)
     m = modal_analysis(lin, areas=areas)
     recs = m.to_records(oscillatory_only=not all_modes)

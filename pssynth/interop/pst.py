@@ -31,10 +31,12 @@ PST column conventions used (1-based, as in PST's data file comments)
     st1a exactly; type 1 (exc_dc12, IEEE DC1A) → dc1a (saturation fitted exactly
     through the two points); types 2, 3 refused.
 ``pss_con``
-    1 type (1 speed input, 2 power input), 2 machine, 3 gain K, 4 washout T_w, 5 T_1,
-    6 T_2, 7 T_3, 8 T_4 (lead, lag, lead, lag), 9 max, 10 min output. Type 1 →
-    leadlag exactly (PST's output is K·sT_w/(1+sT_w)·(1+sT_1)/(1+sT_2)·(1+sT_3)/(1+sT_4));
-    type 2 refused.
+    1 type (1 speed input, 2 power input), 2 machine, 3 K·T_w (PST's convention: the
+    gain times the washout time constant), 4 washout T_w, 5 T_1, 6 T_2, 7 T_3, 8 T_4
+    (lead, lag, lead, lag), 9 max, 10 min output. PST's washout state is driven by
+    (K·T_w)/T_w · ω, so the output is K·sT_w/(1+sT_w)·(1+sT_1)/(1+sT_2)·(1+sT_3)/(1+sT_4)
+    with K = column 3 / column 4. Type 1 → leadlag exactly with k_pu = column 3 /
+    column 4 (T_w > 0 required); type 2 refused.
 ``tg_con``
     1 type (1), 2 machine, 3 speed set point, 4 1/R, 5 T_max, 6 T_s (servo), 7 T_c
     (governor lag), 8 T_3 (governor lead), 9 T_4 (turbine lead), 10 T_5 (reheater lag).
@@ -77,7 +79,7 @@ _COLS = {
                 "bus (col 19)", "S(1.0)", "S(1.2)", "P share", "Q share"),
     "exc_con": ("type", "machine", "T_R", "K_A", "T_A", "T_B", "T_C", "V_Rmax", "V_Rmin",
                 "K_E", "T_E", "E_1", "S(E_1)", "E_2", "S(E_2)", "K_F", "T_F"),
-    "pss_con": ("type", "machine", "K", "T_w", "T_1", "T_2", "T_3", "T_4", "max", "min"),
+    "pss_con": ("type", "machine", "K*T_w", "T_w", "T_1", "T_2", "T_3", "T_4", "max", "min"),
     "tg_con": ("type", "machine", "wf", "1/R", "T_max", "T_s", "T_c", "T_3", "T_4", "T_5"),
     "load_con": ("bus", "P const power", "Q const power", "P const current",
                  "Q const current"),
@@ -492,11 +494,17 @@ def _map_control(r: _Row, fam: str, label: str) -> tuple[Device | None, str, str
         if typ != 1:
             return None, "refused", (f"PSS type {typ} (input other than speed) not supported: "
                                      "generator runs without PSS")
+        tw = r.num(4)
+        if tw <= 0.0:
+            raise r.error(f"expected a positive washout time constant T_w, got {tw:g} (PST "
+                          "divides column 3, K·T_w, by it)", col=4, value=tw)
         dev = Device("pss", "leadlag", {
-            "k_pu": r.num(3), "tw_s": r.num(4), "t1_s": r.num(5), "t2_s": r.num(6),
+            "k_pu": r.num(3) / tw, "tw_s": tw, "t1_s": r.num(5), "t2_s": r.num(6),
             "t3_s": r.num(7), "t4_s": r.num(8), "vs_max_pu": r.num(9), "vs_min_pu": r.num(10)},
             label=label)
-        return dev, "mapped", "speed-input PSS (type 1) → leadlag (K, T_w, T_1..T_4, limits)"
+        return dev, "mapped", (f"speed-input PSS (type 1) → leadlag (K = column 3 / T_w = "
+                               f"{r.num(3):g}/{tw:g} = {r.num(3) / tw:g}, T_w, T_1..T_4, "
+                               "limits)")
     # governor
     if typ != 1:
         return None, "refused", f"governor type {typ} not supported: constant mechanical power"

@@ -125,3 +125,62 @@ pss_con = [2 1 20 10 0.05 0.02 3 5.4 0.2 -0.2];
     assert case.generator("G1").pss.model == "none"
     refused = {e.record for e in rep.refused}
     assert refused == {"exc_con machine 2", "pss_con machine 1"}
+
+
+# ------------------------------------------------ the PST distribution's two-area data
+
+def _pst_two_area():
+    from pathlib import Path
+    return Path(__file__).parent / "data" / "pst_d2asbegp_two_area.m"
+
+
+def test_pst_two_area_power_flow_reproduces_pst_solved_load_flow():
+    """The bus matrix of the PST file holds PST's own solved load flow. pssynth's Newton
+    solution reproduces it at the 4 printed digits at 12 of the 13 buses (angles to
+    0.03 deg, PST prints 3-4 decimals). Bus 13's stored V is not a solution of the file's
+    data: with the stored voltages the network needs ~0.95 pu reactive injection there."""
+    case, rep = load_any(_pst_two_area())
+    assert not rep.refused
+    pf = solve_power_flow(case)
+    nums = [b.number for b in case.buses]
+    v_pst = np.array([b.v_pu for b in case.buses])
+    a_pst = np.array([b.va_deg for b in case.buses])
+    ok = np.array([n != 13 for n in nums])
+    assert np.max(np.abs(pf.v_pu - v_pst)[ok]) < 1e-4
+    assert np.max(np.abs(pf.va_deg - a_pst)) < 0.03
+    Y = case.ybus()
+    V = v_pst * np.exp(1j * np.deg2rad(a_pst))
+    S = V * np.conj(Y @ V)
+    k13 = nums.index(13)
+    assert S[k13].imag > 0.5                     # the stored point is inconsistent at 13
+    k4 = nums.index(4)                           # … and consistent at tapped load bus 4
+    assert abs(S[k4] - complex(-9.76, -1.0)) < 0.01
+    # PSS gains: column 3 is K*T_w in PST's convention (100 / 10 s)
+    assert all(g.pss.values["k_pu"] == pytest.approx(10.0) for g in case.generators)
+
+
+def test_pst_two_area_modes_inter_area_and_local():
+    """Modes of the imported file: an inter-area mode near 0.6 Hz, unstable without PSS
+    with these high-gain static exciters (KA = 200) and damped by PST's PSSs; two local
+    modes at 1.1-1.4 Hz. Ranges, not digits: the classic data's published behaviour."""
+    import dataclasses
+
+    from pssynth.powersys.case import Device
+    from pssynth.powersys.linearize import linearize
+    from pssynth.powersys.modal import modal_analysis
+
+    case, _ = load_any(_pst_two_area())
+    areas = {"G1": "1", "G2": "1", "G3": "2", "G4": "2"}
+    bare = dataclasses.replace(case, generators=tuple(
+        dataclasses.replace(g, pss=Device("pss", "none", {})) for g in case.generators))
+    out = {}
+    for nm, c in (("pss", case), ("bare", bare)):
+        m = modal_analysis(linearize(c, solve_power_flow(c)), areas=areas)
+        em = [i for i in m.electromechanical() if m.eigenvalues[i].imag > 0]
+        ia = m.interarea()
+        loc = sorted(m.f_hz[i] for i in em if i != ia and abs(m.f_hz[i] - m.f_hz[ia]) > 0.1)
+        out[nm] = (m.f_hz[ia], m.zeta[ia], loc, set(m.groups[ia][0]) | set(m.groups[ia][1]))
+    for f, z, loc, members in out.values():
+        assert 0.5 < f < 0.75 and len(loc) == 2 and all(1.0 < x < 1.5 for x in loc)
+        assert members == {"G1", "G2", "G3", "G4"}
+    assert out["bare"][1] < 0.0 < 0.1 < out["pss"][1]

@@ -12,7 +12,7 @@
 % S(1.0) = Asat*exp(Bsat*(1.0-0.9))/1.0 = 0.0392 and S(1.2) = Asat*exp(Bsat*0.3)/1.2
 % = 0.2227 (derived here, not printed in the book).
 % Loads: P constant current, Q constant impedance (the book's small-signal choice).
-% PSS: the book's KSTAB = 20, TW = 10 s, T1 = 0.05, T2 = 0.02, T3 = 3.0, T4 = 5.4 s;
+% PSS: the book's KSTAB = 20 (column 3 holds KSTAB*TW = 200), TW = 10 s, T1 = 0.05, T2 = 0.02, T3 = 3.0, T4 = 5.4 s;
 % the output limits +-0.2 pu are assumed (not part of Example 12.6).
 
 basmva = 100;
@@ -66,13 +66,13 @@ exc_con = [ ...
   0 3 0.01 200 0 0 0 99 -99;
   0 4 0.01 200 0 0 0 99 -99];
 
-% pss_con: 1 type (1 speed), 2 machine, 3 K, 4 T_w, 5 T_1, 6 T_2, 7 T_3, 8 T_4,
+% pss_con: 1 type (1 speed), 2 machine, 3 K*T_w (PST's convention), 4 T_w, 5 T_1, 6 T_2, 7 T_3, 8 T_4,
 %          9 max, 10 min
 pss_con = [ ...
-  1 1 20 10 0.05 0.02 3.0 5.4 0.2 -0.2;
-  1 2 20 10 0.05 0.02 3.0 5.4 0.2 -0.2;
-  1 3 20 10 0.05 0.02 3.0 5.4 0.2 -0.2;
-  1 4 20 10 0.05 0.02 3.0 5.4 0.2 -0.2];
+  1 1 200 10 0.05 0.02 3.0 5.4 0.2 -0.2;
+  1 2 200 10 0.05 0.02 3.0 5.4 0.2 -0.2;
+  1 3 200 10 0.05 0.02 3.0 5.4 0.2 -0.2;
+  1 4 200 10 0.05 0.02 3.0 5.4 0.2 -0.2];
 
 % load_con: 1 bus, 2 const P share, 3 const Q share, 4 const-current P share,
 %           5 const-current Q share (the rest constant impedance)
