@@ -6,6 +6,10 @@ h2hinf, homotopy on two-area-weak) it writes
 
 - ``docs/dpg_g2_<method>.png`` (no PSS vs the design, standard fault at bus 6);
 - for h2hinf also ``docs/dpg_g2_h2hinf_tie_out.png`` (one tie circuit out, design kept);
+- ``docs/dpg_g2_<method>_small.png``: the same comparison after a small disturbance
+  (a 20 MW step of load L7 at 1 s), where the exciters stay inside their limits and the
+  linear design's damping shows; the markdown gives, for the fault run, the share of
+  1.2-8 s each regulator spends on a limit (VR for DC1A) with and without the design;
 - ``docs/designs_power.md``: the controller tables (Tables 5.1-5.5 formats), the
   certificates (ξ_i / γ), run time and the closed-loop modes against no PSS.
 
@@ -25,8 +29,9 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 
 from pssynth import cases
-from pssynth.assess.designs import closed_loop_check, run_design
-from pssynth.powersys import Fault, simulate, solve_power_flow
+from pssynth.assess.designs import closed_loop_check, design_dynamic, run_design
+from pssynth.errors import NotUsefulError
+from pssynth.powersys import Fault, LoadStep, simulate, solve_power_flow
 
 OUT = Path(__file__).parent
 
@@ -42,6 +47,64 @@ PLAN = {
 def _fault(case):
     st = case.study
     return Fault(bus=st.fault_bus, t_on_s=st.fault_t_s, duration_s=st.fault_duration_s)
+
+
+#: the small disturbance: a 20 MW step of this load at 1 s
+SMALL_STEP = ("L7", 20.0)
+
+
+def _limit_share(tr, t0=1.2, t1=8.0) -> dict[str, float]:
+    """Share of [t0, t1] each generator's exciter regulator spends on a limit."""
+    t = np.asarray(tr.t_s)
+    sel = (t > t0) & (t < t1)
+    out = {}
+    for g in tr.generators:
+        nm = f"{g}.exc.vr"
+        if nm not in tr.state_names:
+            continue
+        v = np.asarray(tr.x[:, list(tr.state_names).index(nm)])[sel]
+        lo, hi = float(v.min()), float(v.max())
+        at = (np.abs(v - hi) < 1e-7) | (np.abs(v - lo) < 1e-7)
+        out[g] = float(np.mean(at)) if hi - lo > 1e-6 else 0.0
+    return out
+
+
+def _limit_rows(case, designs):
+    pf = solve_power_flow(case)
+    rows = ["Share of 1.2-8 s of the fault run that each DC1A regulator output VR spends on "
+            "its limit (±1.7 pu): with K_A = 1000 a voltage error of 1.7 mV already "
+            "saturates it, so after the bolted fault the regulators switch between their "
+            "limits and the large-signal response is not the linear loop's.", "",
+            "| | " + " | ".join(g.name for g in case.generators) + " |",
+            "|---" * (1 + len(case.generators)) + "|"]
+    for label, ctrls in [("no PSS", None)] + list(designs.items()):
+        tr = simulate(case, pf, events=[_fault(case)], t_end_s=8.0, pss=ctrls)
+        sh = _limit_share(tr)
+        rows.append(f"| {label} | " + " | ".join(f"{100 * sh.get(g.name, 0.0):.0f} %"
+                                                   for g in case.generators) + " |")
+    return rows
+
+
+def _plot_small(case, designs, fname):
+    pf = solve_power_flow(case)
+    load, dp = SMALL_STEP
+    ev = [LoadStep(load=load, t_s=1.0, dp_mw=dp)]
+    fig, ax = plt.subplots(figsize=(9, 3.6))
+    shares = []
+    for label, ctrls in [("no PSS", None)] + list(designs.items()):
+        tr = simulate(case, pf, events=ev, t_end_s=15.0, pss=ctrls)
+        kw = {"color": "k"} if ctrls is None else {}
+        ax.plot(tr.t_s, tr.delta_of("G2.Pg"), lw=1.0, label=label, **kw)
+        shares.append(max(_limit_share(tr, 1.0, 15.0).values(), default=0.0))
+    ax.set_title(f"{case.name}: {dp:g} MW step of load {load} at 1 s (regulators on a limit "
+                 f"{100 * max(shares):.0f} % of the time at most)", fontsize=10)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel(r"$\Delta P_g$ of G2 (pu, 100 MVA base)")
+    ax.grid(True, alpha=0.3)
+    ax.legend()
+    fig.tight_layout()
+    fig.savefig(OUT / fname, dpi=130)
+    plt.close(fig)
 
 
 def _plot(case, designs, fname, title_extra=""):
@@ -75,6 +138,26 @@ def _plot(case, designs, fname, title_extra=""):
     fig.tight_layout()
     fig.savefig(OUT / fname, dpi=130)
     plt.close(fig)
+
+
+def _max_margin_rows(case, opts):
+    """Algorithm III with the well-centred (max-margin) K_D instead of the least-norm one:
+    does the robust criterion (5.35) admit feedback at the Algorithm II optimum?"""
+    try:
+        d = design_dynamic(case, k_step="max_margin", **opts)
+    except NotUsefulError as exc:
+        d = exc.design
+    chk = d.certificate["full_model_check"]
+    gains = [abs(float(np.ravel(k.D)[0])) + float(np.abs(k.C).sum())
+             for k in d.controllers.values()]
+    return ["Algorithm III with `k_step=\"max_margin\"` (the K_D of largest margin of "
+            "(5.35) at the same Q* = Y*, ||K_i|| <= 100: the well-centred point a "
+            "feasibility solver returns) gives local controllers with largest gain "
+            f"{max(gains):.2g} and least ζ {chk['min_damping']:.5f}: the largest margin of the "
+            "robust criterion is reached with (almost) no feedback, the controller states "
+            "only get decoupled poles. With each machine a subsystem, the inter-area mode "
+            "exists only through the interconnection M, which (5.35) bounds instead of "
+            "damping; the criterion gives the PSS nothing to gain.", ""]
 
 
 def _modes_rows(case, d):
@@ -135,6 +218,11 @@ def main(methods=tuple(PLAN)) -> None:
         t = time.perf_counter()
         try:
             d = run_design(case, m, **opts)
+        except NotUsefulError as exc:   # certified, but the damping does not move: shown
+            d = exc.design
+            md += [f"**Certified but NOT USEFUL** (`NotUsefulError`, the design the demo "
+                   f"lists as failed): {exc}", ""]
+            print(f"{m}: not useful: {exc}")
         except Exception as exc:  # a failed design is reported, not hidden
             md += [f"**FAILED** after {time.perf_counter() - t:.1f} s: "
                    f"`{type(exc).__name__}`: {exc}", ""] + _modes_rows(case, None) + [""]
@@ -167,6 +255,13 @@ def main(methods=tuple(PLAN)) -> None:
         _plot(case, {m: d.controllers}, f"dpg_g2_{m}.png")
         md.append(f"![ΔPg of G2, {m}](dpg_g2_{m}.png)")
         md.append("")
+        if any(g.exciter.model == "dc1a" for g in case.generators):
+            md += _limit_rows(case, {m: d.controllers}) + [""]
+        _plot_small(case, {m: d.controllers}, f"dpg_g2_{m}_small.png")
+        md += [f"After a small disturbance ({SMALL_STEP[1]:g} MW step of {SMALL_STEP[0]}):",
+               "", f"![ΔPg of G2, {m}, small disturbance](dpg_g2_{m}_small.png)", ""]
+        if m == "dynamic":
+            md += _max_margin_rows(case, opts)
         if m == "h2hinf":
             tie = cases.with_tie_circuit_out(case)
             _plot(tie, {m: d.controllers}, "dpg_g2_h2hinf_tie_out.png", " (tie circuit out)")

@@ -182,9 +182,11 @@ def design_dynamic(case: Case, *, order: int = 2, tw_s: float = 1.4, max_iter: i
                    alpha: float = 0.0, solver=None, progress: Callable | None = None,
                    unit_h: bool = True, scaling: str | None = "balance",
                    margin: float = 1e-5, time_limit_s: float | None = 120.0,
+                   k_step: str = "least_norm", k_bound: float = 100.0,
                    require_certified: bool = True) -> Design:
     """Algorithms II–III (Sec. 5.3): a PSS of the given order on every machine, input the
-    washout output.
+    washout output. ``k_step``, ``k_bound``: Algorithm III's second stage (see
+    :func:`~pssynth.synthesis.dynamic_of.dynamic_output_feedback`).
 
     Numerical choices for the PSS plants (each an exact reformulation, measured on
     two-area-weak): ``unit_h`` scales H_i to unit norm (see :func:`_unit_H`; the
@@ -212,7 +214,7 @@ def design_dynamic(case: Case, *, order: int = 2, tw_s: float = 1.4, max_iter: i
     res = dynamic_output_feedback(plant, [order] * len(dp.generators), max_iter=max_iter,
                                   alpha=alpha, solver=solver, progress=progress,
                                   scaling=scaling, margin=margin, time_limit_s=time_limit_s,
-                                  raise_on_failure=True)
+                                  k_step=k_step, k_bound=k_bound, raise_on_failure=True)
     local = [(k.A, k.B, k.C, k.D) for k in res.controller.local]
     ctrls = dp.controllers_from_local(local)
     params = {}
@@ -225,7 +227,8 @@ def design_dynamic(case: Case, *, order: int = 2, tw_s: float = 1.4, max_iter: i
                      else float("nan"), "Tw_s": tw_s}
     settings = {"order": order, "tw_s": tw_s, "max_iter": max_iter, "alpha": alpha,
                 "unit_h": unit_h, "scaling": scaling, "margin": margin,
-                "time_limit_s": time_limit_s, "coordinates": "balanced (diagonal)"}
+                "time_limit_s": time_limit_s, "k_step": k_step, "k_bound": k_bound,
+                "coordinates": "balanced (diagonal)"}
     xi_lmi = list(res.xi)
     xi = xi_lmi if hn is None else [x / c for x, c in zip(xi_lmi, hn)]
     extra = {"xi": xi, "xi_at_least_1": bool(xi and min(xi) >= 1.0),

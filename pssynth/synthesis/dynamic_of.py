@@ -397,6 +397,9 @@ class _KStep:
     wg: Any
     wt: Any
     cap: list
+    s_m: Any = None
+    prob_mm: Any = None
+    tau_cap: Any = None
 
 
 def _build_kstep(e: _Ext, *, margin: float) -> _KStep:
@@ -415,6 +418,10 @@ def _build_kstep(e: _Ext, *, margin: float) -> _KStep:
     tau = cp.Variable(nonneg=True, name="tau")
     wg = cp.Parameter(nonneg=True, value=1.0, name="wg")
     wt = cp.Parameter(nonneg=True, value=1e-6, name="wt")
+    # the max-margin stage (its own problem, same variables and parameters): maximise s
+    # in BMI(K) <= -(margin + s) I, 0 <= s <= 1, with tau <= tau_cap (||K_i||^2 bound)
+    s_m = cp.Variable(name="s_margin")
+    tau_cap = cp.Parameter(nonneg=True, value=1e4, name="tau_cap")
     cons = []
     rows = []
     CQ = [e.C[i] @ Q[i] for i in range(N)]
@@ -440,7 +447,10 @@ def _build_kstep(e: _Ext, *, margin: float) -> _KStep:
             row.append(-gam[k] * np.eye(hk[k]) if l == k else _zeros(hk[k], hk[l]))
         rows.append(row)
     dim = sum(e.ne) + sum(hk[k] for k in act)
-    cons.append(cp.bmat(rows) << -margin * np.eye(dim))
+    bmi = cp.bmat(rows)
+    cons.append(bmi << -margin * np.eye(dim))
+    cons_mm = [bmi + s_m * np.eye(dim) << -margin * np.eye(dim), s_m >= 0, s_m <= 1,
+               tau <= tau_cap]
     for i in range(N):
         r, c = K[i].shape
         if r and c:
@@ -449,11 +459,16 @@ def _build_kstep(e: _Ext, *, margin: float) -> _KStep:
         cons.append(gam[k] <= cap[k])
     gsum = sum(hk[k] * gam[k] for k in act) if act else 0
     prob = cp.Problem(cp.Minimize(wg * gsum + wt * tau), cons)
-    return _KStep(prob, K, gam, tau, Q, wg, wt, cap)
+    prob_mm = cp.Problem(cp.Maximize(s_m), cons[1:] + cons_mm)
+    return _KStep(prob, K, gam, tau, Q, wg, wt, cap, s_m, prob_mm, tau_cap)
 
 
-def _kstep_solve(ks: _KStep, e: _Ext, Qs: list, *, xi_min, name, opts, relax: float):
-    """Algorithm III at Q = Y*: least tr(Gamma), then least ||K_D|| with Gamma relaxed.
+def _kstep_solve(ks: _KStep, e: _Ext, Qs: list, *, xi_min, name, opts, relax: float,
+                 k_step: str = "least_norm", k_bound: float = 100.0):
+    """Algorithm III at Q = Y*: least tr(Gamma), then, with Gamma relaxed by ``relax``,
+    either the least-norm K_D (``k_step="least_norm"``) or the K_D of largest margin
+    of (5.35), ||K_i|| <= ``k_bound`` (``"max_margin"``, the well-centred point a
+    feasibility solver such as the LMI Toolbox's feasp returns).
 
     Returns (ok, K blocks, gammas, infos, message).
     """
@@ -476,14 +491,22 @@ def _kstep_solve(ks: _KStep, e: _Ext, Qs: list, *, xi_min, name, opts, relax: fl
     # secondary aim: least-norm K_D with Gamma relaxed slightly
     for k in act:
         ks.cap[k].value = min(base_cap[k], g1[k] * (1.0 + relax) + 1e-9)
-    ks.wg.value, ks.wt.value = 0.0, 1.0
-    info2 = dc.solve(ks.prob, name, opts)
+    if k_step == "max_margin":
+        ks.tau_cap.value = float(k_bound) ** 2
+        what = "max-margin K_D (||K_i|| <= %g, Gamma relaxed by %.0e)" % (k_bound, relax)
+        info2 = dc.solve(ks.prob_mm, name, opts)
+    else:
+        ks.wg.value, ks.wt.value = 0.0, 1.0
+        what = "least-norm K_D (Gamma relaxed by %.0e)" % relax
+        info2 = dc.solve(ks.prob, name, opts)
     infos.append(info2)
     if info2["status"] in dc.OK_STATUSES:
         g = [None if ks.gam[k] is None else float(ks.gam[k].value) for k in range(N)]
         Kb = [np.asarray(K.value, dtype=float) for K in ks.K]
-        return True, Kb, g, infos, "least-norm K_D (Gamma relaxed by %.0e)" % relax
-    return True, K1, g1, infos, "least-Gamma K_D (least-norm stage failed)"
+        if k_step == "max_margin":
+            what += f", margin {float(ks.s_m.value):.3g}"
+        return True, Kb, g, infos, what
+    return True, K1, g1, infos, f"least-Gamma K_D ({k_step} stage failed)"
 
 
 # ----------------------------------------------------------------------------- certificate
@@ -612,6 +635,7 @@ def dynamic_output_feedback(plant: InterconnectedPlant, orders, *,
                             solver=None, progress: Callable[[dict], Any] | None = None,
                             raise_on_failure: bool = True, xi_min=None,
                             scaling=None, relax: float = 1e-2,
+                            k_step: str = "least_norm", k_bound: float = 100.0,
                             solver_opts: dict | None = None) -> DynamicOFResult:
     """Robust decentralized dynamic output feedback (Algorithms II + III, Section 5.3).
 
@@ -655,7 +679,14 @@ def dynamic_output_feedback(plant: InterconnectedPlant, orders, *,
         Diagonal scaling of the plant states (exact transformation of every LMI, as in
         :func:`~pssynth.synthesis.static_of.static_output_feedback`).
     relax : float
-        Relative relaxation of Gamma* in Algorithm III's least-norm stage.
+        Relative relaxation of Gamma* in Algorithm III's second stage.
+    k_step : {"least_norm", "max_margin"}
+        Algorithm III's second stage (after least tr(Gamma) at Q = Y*): the least-norm
+        K_D (the spec's secondary aim), or the K_D that maximises the margin s of
+        (5.35) <= -s I with ||K_i||_2 <= ``k_bound`` (the well-centred point that a
+        feasibility solver returns; the dissertation used the LMI Toolbox).
+    k_bound : float
+        Bound on ||K_i||_2 in the ``"max_margin"`` stage.
     solver_opts : dict, optional
         Extra solver options.
 
@@ -705,9 +736,14 @@ def dynamic_output_feedback(plant: InterconnectedPlant, orders, *,
             field="plant", expected="InterconnectedPlant", got=type(plant).__name__)
     N = plant.N
     nc = _orders(orders, N)
+    if k_step not in ("least_norm", "max_margin"):
+        raise SynthesisInputError(f"k_step: expected 'least_norm' or 'max_margin', got "
+                                  f"{k_step!r}", field="k_step",
+                                  expected="least_norm | max_margin", got=k_step)
     for name_, v, lo in (("gamma_weight", gamma_weight, 0.0), ("alpha", alpha, 0.0),
-                         ("tol", tol, 0.0), ("margin", margin, 0.0), ("relax", relax, 0.0)):
-        if not np.isfinite(v) or v < lo or (name_ in ("margin",) and v <= 0):
+                         ("tol", tol, 0.0), ("margin", margin, 0.0), ("relax", relax, 0.0),
+                         ("k_bound", k_bound, 0.0)):
+        if not np.isfinite(v) or v < lo or (name_ in ("margin", "k_bound") and v <= 0):
             raise SynthesisInputError(f"{name_}: expected a finite value >= {lo}, got {v}",
                                       field=name_, expected=f">= {lo}", got=v)
     if int(max_iter) < 0:
@@ -728,7 +764,8 @@ def dynamic_output_feedback(plant: InterconnectedPlant, orders, *,
                 "max_iter": int(max_iter), "tol": tol, "time_limit_s": time_limit_s,
                 "margin": margin, "xi_min": None if xi_v is None else tuple(xi_v),
                 "scaling": scaling if isinstance(scaling, (str, type(None))) else "given",
-                "relax": relax, "solver": name, "solver_opts": opts}
+                "relax": relax, "k_step": k_step, "k_bound": k_bound, "solver": name,
+                "solver_opts": opts}
     t0 = time.perf_counter()
     ccl = _build_ccl(e, gamma_weight=gamma_weight, xi_min=xi_v, margin=margin)
     ks = _build_kstep(e, margin=margin)
@@ -780,7 +817,8 @@ def dynamic_output_feedback(plant: InterconnectedPlant, orders, *,
     def try_k(Y_, X_, g_, at):
         nonlocal last_fail
         ok, Kb, gam, infos, msg = _kstep_solve(ks, e, Y_, xi_min=xi_v, name=name,
-                                               opts=opts, relax=relax)
+                                               opts=opts, relax=relax, k_step=k_step,
+                                               k_bound=k_bound)
         if ok and alpha:
             Kb = [np.array(Kq) for Kq in Kb]
             for i_, Kq in enumerate(Kb):

@@ -303,3 +303,37 @@ def test_success_rate_30_instances_xi_min_one():
     print_stats(stats, "Algorithms II-III, 30 instances with xi_min = 1")
     rate = sum(s["success"] for s in stats) / len(stats)
     assert rate >= 0.5
+
+
+def test_max_margin_k_step_certified_and_within_bound():
+    """Algorithm III's well-centred stage: it runs (the log message says so), the K_D
+    returned is certified independently and respects ||K_i|| <= k_bound; bad k_step /
+    k_bound values are rejected."""
+    p = InterconnectedPlant(A=[[1.0, 0.2], [0.1, 0.5]], B=np.eye(2), C=np.eye(2),
+                            partition=((1, 1, 1), (1, 1, 1)))
+    rn = dynamic_output_feedback(p, orders=[1, 0])
+    import pssynth.synthesis.dynamic_of as dof
+    msgs = []
+    orig = dof._kstep_solve
+
+    def spy(*a, **k):
+        out = orig(*a, **k)
+        msgs.append(out[4])
+        return out
+
+    dof._kstep_solve = spy
+    try:
+        rm = dynamic_output_feedback(p, orders=[1, 0], k_step="max_margin", k_bound=60.0)
+    finally:
+        dof._kstep_solve = orig
+    assert msgs and msgs[-1].startswith("max-margin K_D")
+    for r in (rn, rm):
+        independent_check(p, r)
+    for k in rm.controller.local:     # scaling=None: the LMI's K is the controller's
+        K = np.block([[k.A, k.B], [k.C, k.D]]) if k.order else np.asarray(k.D)
+        assert np.linalg.norm(K, 2) <= 60.0 * (1 + 1e-5)
+    assert rm.settings["k_step"] == "max_margin"
+    with pytest.raises(SynthesisInputError, match="k_step"):
+        dynamic_output_feedback(p, orders=[1, 0], k_step="centre")
+    with pytest.raises(SynthesisInputError, match="k_bound"):
+        dynamic_output_feedback(p, orders=[1, 0], k_step="max_margin", k_bound=0.0)
