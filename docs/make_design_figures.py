@@ -1,6 +1,6 @@
 """ΔPg of G2 after the standard fault with and without each design (Figs. 5.2-style).
 
-Run ``python docs/make_design_figures.py [--nbo]`` (one command regenerates all); for
+Run ``python docs/make_design_figures.py`` (one command regenerates all); for
 each LMI method on its case (Sec. 5.2: static on two-area; Secs. 5.3-5.5: dynamic,
 h2hinf, homotopy on two-area-weak) it writes
 
@@ -10,6 +10,8 @@ h2hinf, homotopy on two-area-weak) it writes
   (a 20 MW step of load L7 at 1 s), where the exciters stay inside their limits and the
   linear design's damping shows; the markdown gives, for the fault run, the share of
   1.2-8 s each regulator spends on a limit (VR for DC1A) with and without the design;
+- for static also the NBO baseline (Appendix B): its gains, modes,
+  ``docs/dpg_g2_static_nbo.png`` and IR = I_LMI / I_NBO at the base point;
 - ``docs/designs_power.md``: the controller tables (Tables 5.1-5.5 formats), the
   certificates (ξ_i / γ), run time and the closed-loop modes against no PSS.
 
@@ -71,10 +73,13 @@ def _limit_share(tr, t0=1.2, t1=8.0) -> dict[str, float]:
 
 def _limit_rows(case, designs):
     pf = solve_power_flow(case)
-    rows = ["Share of 1.2-8 s of the fault run that each DC1A regulator output VR spends on "
-            "its limit (±1.7 pu): with K_A = 1000 a voltage error of 1.7 mV already "
-            "saturates it, so after the bolted fault the regulators switch between their "
-            "limits and the large-signal response is not the linear loop's.", "",
+    ex = case.generators[0].exciter.values
+    ka, vmax = ex["ka"], ex["vr_max_pu"]
+    rows = [f"Share of 1.2-8 s of the fault run that each DC1A regulator output VR spends on "
+            f"its limit (±{vmax:g} pu): with K_A = {ka:g} a voltage error of "
+            f"{1000 * vmax / ka:.1f} mV already saturates it, so after the bolted fault the "
+            "regulators spend part of the swing on their limits, where the loop is not the "
+            "linear one the design was made for.", "",
             "| | " + " | ".join(g.name for g in case.generators) + " |",
             "|---" * (1 + len(case.generators)) + "|"]
     for label, ctrls in [("no PSS", None)] + list(designs.items()):
@@ -140,6 +145,49 @@ def _plot(case, designs, fname, title_extra=""):
     plt.close(fig)
 
 
+def _nbo_rows(case, d_static):
+    """The Appendix B baseline beside Algorithm I: gains, modes, ΔPg and IR (5.23)."""
+    from pssynth.assess.sweep import trajectory_indices
+
+    t = time.perf_counter()
+    d = run_design(case, "nbo")
+    wall = time.perf_counter() - t
+    gens = list(d.parameters)
+    c = d.certificate
+    s = d.settings
+    rows = ["### NBO baseline (Appendix B) on two-area", "",
+            f"Gradient-based minimisation (scipy, bounds ±{s['gain_bounds'][1]:g}, "
+            f"Σ K_i² ≤ {s['gain_norm_sq_max']:g}) of the weighted deviations of Pg, Vt, Efd "
+            f"(weights {s['weights']}) after the base-case fault, from K_i = {s['start']:g}, "
+            f"{s['t_end_s']:g} s simulations; same washout and lead-lag as the LMI design. "
+            f"Cost {c['cost_start']:.2f} → {c['cost']:.2f}; run time {wall:.1f} s.", "",
+            "| | " + " | ".join(gens) + " |", "|---|" + "---|" * len(gens),
+            "| K_i NBO | " + " | ".join(f"{d.parameters[g]['K']:.4f}" for g in gens) + " |",
+            "| K_i LMI (static) | " + " | ".join(f"{d_static.parameters[g]['K']:.4f}"
+                                                 for g in gens) + " |", ""]
+    rows += _modes_rows(case, d) + [""]
+    _plot(case, {"static (LMI)": d_static.controllers, "NBO": d.controllers},
+          "dpg_g2_static_nbo.png")
+    rows += ["![ΔPg of G2, static and NBO](dpg_g2_static_nbo.png)", ""]
+    pf = solve_power_flow(case)
+    st = case.study
+    idx = {}
+    for label, dd in (("static", d_static), ("nbo", d)):
+        tr = simulate(case, pf, events=[_fault(case)], t_end_s=st.t_end_s,
+                      pss=dd.controllers)
+        idx[label] = trajectory_indices(tr, t0_s=st.fault_t_s)
+    rows += ["Index ratio at the base point, IR = I_LMI / I_NBO (5.23), indices (5.22) "
+             f"over {st.fault_t_s:g}–{st.t_end_s:g} s:", "",
+             "| | I_Pg | I_Vt | I_Efd |", "|---|---|---|---|"]
+    for label in ("static", "nbo"):
+        rows.append(f"| {label} | " + " | ".join(f"{idx[label][q]:.3f}"
+                                                 for q in ("Pg", "Vt", "Efd")) + " |")
+    rows.append("| IR | " + " | ".join(f"{idx['static'][q] / idx['nbo'][q]:.3f}"
+                                       for q in ("Pg", "Vt", "Efd")) + " |")
+    rows.append("")
+    return rows
+
+
 def _max_margin_rows(case, opts):
     """Algorithm III with the well-centred (max-margin) K_D instead of the least-norm one:
     does the robust criterion (5.35) admit feedback at the Algorithm II optimum?"""
@@ -162,7 +210,8 @@ def _max_margin_rows(case, opts):
 
 def _modes_rows(case, d):
     ol = closed_loop_check(case, None)
-    cl = d.certificate["full_model_check"] if d is not None else None
+    cl = None if d is None else (d.certificate.get("full_model_check")
+                                 or closed_loop_check(case, d.controllers))
     rows = ["| | spectral abscissa | least ζ (0.05–4 Hz) | inter-area f (Hz) | inter-area ζ |",
             "|---|---|---|---|---|",
             f"| no PSS | {ol['spectral_abscissa']:.4f} | {ol['min_damping']:.4f} | "
@@ -233,6 +282,11 @@ def main(methods=tuple(PLAN)) -> None:
         md += _controller_rows(m, d) + [""]
         facts = [f"- certified: {c.get('certified')}; run time {wall:.1f} s wall "
                  f"(design {d.timings.get('total_s', float('nan')):.1f} s)"]
+        if m == "static":
+            kl, kq = d.settings["gain_bounds"]
+            facts.append(f"- gain bounds of Theorem 5.1: κ_L = {kl:g}, κ_Q = {kq:g}; fixed "
+                         f"washout T_w = {d.settings['tw_s']:g} s and lead-lag T1 = "
+                         f"{d.settings['t1_s']:g} s, T2 = {d.settings['t2_s']:g} s")
         if c.get("xi") is not None:
             facts.append(f"- ξ_i (default H_i = M_i) = "
                          + ", ".join(f"{x:.4g}" for x in c["xi"])
@@ -260,6 +314,8 @@ def main(methods=tuple(PLAN)) -> None:
         _plot_small(case, {m: d.controllers}, f"dpg_g2_{m}_small.png")
         md += [f"After a small disturbance ({SMALL_STEP[1]:g} MW step of {SMALL_STEP[0]}):",
                "", f"![ΔPg of G2, {m}, small disturbance](dpg_g2_{m}_small.png)", ""]
+        if m == "static":
+            md += _nbo_rows(case, d)
         if m == "dynamic":
             md += _max_margin_rows(case, opts)
         if m == "h2hinf":
