@@ -293,12 +293,15 @@ except ImportError:  # pragma: no cover - private scipy module moved
 class _Plan:
     """What the evaluation of one :class:`DaeModel` needs, precomputed once.
 
-    The residual is the device kernels (gathered by one fancy index per block, scattered
-    by one ``bincount``) plus one sparse matrix–vector product for the constant linear
-    rows. The Jacobian has a fixed CSC pattern (device entries, the linear rows and the
-    whole diagonal of the z = [x; y] block, so that iteration matrices I − h/2·J share
-    it); an evaluation only computes ``data``: one ``bincount`` of the device partials
-    onto their positions, added to the constant part.
+    The residual is one sparse matrix–vector product for everything linear with
+    constant coefficients (the network rows −Y·V, the PSS slots and the devices'
+    :meth:`~pssynth.powersys.models.base.Kernel.linear` terms), a constant vector, and the
+    devices' nonlinear remainders (gathered by one fancy index per block, scattered by a
+    second sparse product). The split is checked against the kernels' full residuals
+    when the plan is built. The Jacobian has a fixed CSC pattern (device entries, the
+    linear rows and the whole diagonal of the z = [x; y] block, so that iteration matrices
+    I − h/2·J share it); an evaluation only computes ``data``: one ``bincount`` of the
+    device partials onto their positions, added to the constant part.
     """
 
     def __init__(self, m: "DaeModel") -> None:
@@ -345,18 +348,101 @@ class _Plan:
         mask[fi] = True
         self.frozen_entries = np.flatnonzero(mask[self.indices])
         self.frozen_alg_diag = self.diag_pos[self.frozen_alg]
+        self._split(m)
+
+    def _split(self, m: "DaeModel") -> None:
+        """The linear matrix, constants and nonlinear remainders of the residual."""
+        n, nw = self.n, self.nw
+        rows, cols, vals = [], [], []
+        const = self.lin_c.copy()
+        nl_blocks, nl_rows = [], []
+        for b in m.blocks:
+            k = b.kernel
+            nd = b.var_idx.shape[1]
+            vpos = {v: i for i, v in enumerate(k.variables)}
+            epos = {e: i for i, e in enumerate(k.equations)}
+            probe = _probe(k.variables, nd)
+            for (e, v), c in k.linear(b.params, probe).items():
+                rows.append(b.row_idx[epos[e]])
+                cols.append(b.var_idx[vpos[v]])
+                vals.append(np.broadcast_to(np.asarray(c, dtype=float), (nd,)))
+            eqs = tuple(k.nonlinear_equations(b.params))
+            q = k.prepare(b.params)
+            # constants: the full residual minus the remainder at the origin (where the
+            # linear terms vanish)
+            zero = {v: np.zeros(nd) for v in k.variables}
+            with np.errstate(all="ignore"):
+                full0 = dict(zip(k.equations, k.residual(zero, b.params)))
+                nl0 = dict(zip(eqs, k.residual_nonlinear(zero, q))) if eqs else {}
+            for e in k.equations:
+                c0 = np.asarray(full0[e], dtype=float) - (nl0[e] if e in nl0 else 0.0)
+                np.add.at(const, b.row_idx[epos[e]], np.broadcast_to(c0, (nd,)))
+            if eqs:
+                nl_blocks.append((k.residual_nonlinear, k.variables, b.var_idx, q))
+                nl_rows.extend(b.row_idx[epos[e]] for e in eqs)
+        dev = sp.coo_matrix((np.concatenate(vals) if vals else np.zeros(0),
+                             (np.concatenate(rows) if rows else np.zeros(0, int),
+                              np.concatenate(cols) if cols else np.zeros(0, int))),
+                            shape=(n, nw)).tocsr()
+        L = (self.lin + dev).tocsr()
+        L.sum_duplicates()
+        self.res_lin = L
+        self.res_const = const
+        self.nl_blocks = nl_blocks
+        r = np.concatenate(nl_rows) if nl_rows else np.zeros(0, dtype=np.int64)
+        self.nl_size = r.size
+        self.nl_scatter = sp.csr_matrix((np.ones(r.size), (r, np.arange(r.size))),
+                                        shape=(n, r.size))
+        self._check_split(m)
+
+    def _check_split(self, m: "DaeModel") -> None:
+        """The split residual equals the full one at a point off the probe (a kernel whose
+        ``linear`` or ``residual_nonlinear`` disagrees with its ``residual`` is a bug)."""
+        w = np.ones(self.nw) + 0.05 * np.sin(np.arange(self.nw) + 1.0)
+        w[m.bus_vi] = 0.1 + 0.05 * np.cos(np.arange(m.bus_vi.size))
+        full, split = self.raw_residual_full(w), self.raw_residual(w)
+        scale = 1.0 + np.abs(full)
+        bad = np.abs(split - full) > 1e-9 * scale
+        if np.any(bad):
+            k = int(np.flatnonzero(bad)[0])
+            raise AssertionError(f"residual split of {m.names[k]!r} disagrees with the "
+                                 f"kernel residual: {split[k]!r} vs {full[k]!r}")
 
     def raw_residual(self, w: np.ndarray) -> np.ndarray:
+        """Right-hand sides R (time-constant form) at ``w`` from the split residual."""
+        r = self.res_const.copy()
+        n, L = self.n, self.res_lin
+        if _csr_matvec is not None:
+            _csr_matvec(n, self.nw, L.indptr, L.indices, L.data, w, r)
+            if self.nl_size:
+                vals = []
+                for res, names, idx, q in self.nl_blocks:
+                    vals.extend(res(dict(zip(names, w[idx])), q))
+                S = self.nl_scatter
+                _csr_matvec(n, self.nl_size, S.indptr, S.indices, S.data,
+                            np.concatenate(vals), r)
+        else:  # pragma: no cover
+            r += L @ w
+            if self.nl_size:
+                vals = []
+                for res, names, idx, q in self.nl_blocks:
+                    vals.extend(res(dict(zip(names, w[idx])), q))
+                r += self.nl_scatter @ np.concatenate(vals)
+        if self.frozen:
+            r[self.frozen_state] = 0.0
+            r[self.frozen_alg] = w[self.frozen_alg] - self.frozen_alg_val
+        return r
+
+    def raw_residual_full(self, w: np.ndarray) -> np.ndarray:
+        """R at ``w`` from the kernels' full residuals (the reference of the split)."""
         vals = []
         for res, _, names, idx, params, _ in self.blocks:
-            vals.extend(res(dict(zip(names, w[idx])), params))
-        r = np.bincount(self.rows_all, weights=np.concatenate(vals), minlength=self.n)
+            vals.extend(np.broadcast_to(a, (idx.shape[1],))
+                        for a in res(dict(zip(names, w[idx])), params))
+        r = np.bincount(self.rows_all, weights=np.concatenate(vals), minlength=self.n) \
+            if vals else np.zeros(self.n)
         r += self.lin_c
-        lin = self.lin
-        if _csr_matvec is not None:
-            _csr_matvec(self.n, self.nw, lin.indptr, lin.indices, lin.data, w, r)
-        else:  # pragma: no cover
-            r += lin @ w
+        r += self.lin @ w
         if self.frozen:
             r[self.frozen_state] = 0.0
             r[self.frozen_alg] = w[self.frozen_alg] - self.frozen_alg_val
@@ -388,6 +474,14 @@ class _Plan:
             d[self.frozen_entries] = 0.0
             d[self.frozen_alg_diag] = 1.0
         return d
+
+
+def _probe(variables, nd: int) -> dict[str, np.ndarray]:
+    """A point at which constant partials are read (voltages off the real axis)."""
+    v = {name: np.ones(nd) for name in variables}
+    if "v_im" in v:
+        v["v_im"] = np.full(nd, 0.1)
+    return v
 
 
 # ---------------------------------------------------------------------------- assembly

@@ -200,3 +200,36 @@ def test_bad_pss_mapping_is_rejected():
         initialize(c, pf, pss={"G9": PssController.washout_only(1.0)})
     with pytest.raises(CaseDataError):
         initialize(c, pf, pss={"G1": 5.0})
+
+
+def test_split_residual_equals_the_kernels_full_residual():
+    """The simulator's residual (linear terms in one sparse product + nonlinear remainders)
+    is the kernels' residual, for every model, away from the equilibrium, after a trip
+    (on = 0 changes the stator rows) and with loads below their threshold voltage."""
+    c = _mixed_case()
+    eq = initialize(c, solve_power_flow(c))
+    m = eq.model
+    tripped = m.with_params("machine", "machine.genrou", "G3", on=0.0)
+    rng = np.random.default_rng(7)
+    for model in (m, tripped):
+        for scale in (0.03, 0.3, 1.0):
+            w = np.array(eq.w0) + rng.normal(scale=scale, size=len(eq.w0))
+            full = model.plan.raw_residual_full(w)
+            np.testing.assert_allclose(model.raw_residual(w), full, rtol=1e-12, atol=1e-12)
+        # a bolted-fault-like point: all bus voltages near zero (loads below Vth)
+        w = np.array(eq.w0)
+        w[model.bus_vr] *= 1e-3
+        w[model.bus_vi] *= 1e-3
+        np.testing.assert_allclose(model.raw_residual(w), model.plan.raw_residual_full(w),
+                                   rtol=1e-12, atol=1e-12)
+
+
+def test_a_wrong_linear_split_is_caught_when_the_model_is_built(monkeypatch):
+    from pssynth.powersys.models import governor
+
+    c, pf = case_pf("two-area")
+    lin = governor.Thermal.linear
+    monkeypatch.setattr(governor.Thermal, "linear",
+                        lambda self, p, probe: {k: 1.1 * v for k, v in lin(self, p, probe).items()})
+    with pytest.raises(AssertionError, match="residual split"):
+        initialize(c, pf)

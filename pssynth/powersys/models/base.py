@@ -16,6 +16,15 @@ TB = 0 lose their state without a second code path.
 
 External equations (``ext``) are contributions added to equations owned by somebody
 else, e.g. a machine's current injection into its bus's current balance.
+
+For speed the simulator evaluates a residual split into two parts (the full
+:meth:`Kernel.residual` stays the definition): the terms that are linear in the
+variables with coefficients fixed by the parameters (:meth:`Kernel.linear`, assembled
+once into one sparse matrix with the network rows), and the nonlinear remainder
+(:meth:`Kernel.residual_nonlinear`, only for the equations that have one). The
+constant terms are whatever is left, found once when the model is assembled, and the
+split is checked against :meth:`Kernel.residual` there. The default split puts
+everything in the remainder.
 """
 
 from __future__ import annotations
@@ -75,6 +84,37 @@ class Kernel:
     def limits(self, p: Arrays) -> dict[str, tuple[np.ndarray, np.ndarray]]:
         """Non-windup limits ``{own variable: (lower, upper)}`` (arrays over devices)."""
         return {}
+
+    def linear(self, p: Arrays, probe: Arrays) -> dict[tuple[str, str], np.ndarray]:
+        """Coefficients ``{(equation, variable): array}`` of the terms of :meth:`residual`
+        that are linear in the variables, with coefficients fixed by the parameters.
+
+        ``probe`` is any point (the Jacobian's constant partials may be read there). The
+        default is no linear part.
+        """
+        return {}
+
+    def nonlinear_equations(self, p: Arrays) -> tuple[str, ...]:
+        """Equations of ``own + ext`` with a nonlinear remainder for these parameters, in
+        the order of :meth:`residual_nonlinear` (default: all of them, i.e. no split)."""
+        return self.equations
+
+    def prepare(self, p: Arrays) -> Arrays:
+        """Parameters as :meth:`residual_nonlinear` takes them (derived constants computed
+        once per assembled model; default: ``p`` itself)."""
+        return p
+
+    def residual_nonlinear(self, v: Arrays, q: Arrays) -> list[np.ndarray]:
+        """What :meth:`residual` adds to the :meth:`linear` terms, up to constants, for the
+        equations :meth:`nonlinear_equations` in that order; ``q`` is :meth:`prepare`'s
+        output (default: the whole residual)."""
+        return self.residual(v, q)
+
+    def constant_partials(self, p: Arrays, probe: Arrays, keys) -> dict[tuple[str, str],
+                                                                        np.ndarray]:
+        """The Jacobian's entries ``keys`` at ``probe`` (partials that are constant)."""
+        jac = self.jacobian(probe, p)
+        return {k: jac[k] for k in keys if k in jac}
 
 
 class JacobianBuilder:

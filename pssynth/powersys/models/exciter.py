@@ -24,7 +24,8 @@ def _vt(v):
 
 
 def _vt_only(v):
-    return np.sqrt(v["v_re"] ** 2 + v["v_im"] ** 2)
+    vr, vi = v["v_re"], v["v_im"]
+    return np.sqrt(vr * vr + vi * vi)
 
 
 def _vs(v, p):
@@ -97,6 +98,25 @@ class DC1A(Kernel):
         """Voltage error at the regulator input (output ``verr`` of the linear model)."""
         return self._verr(v, p)
 
+    def linear(self, p, probe):
+        keys = [k for k in self.jacobian(probe, p) if k[0] != "vm" or k[1] == "vm"]
+        out = self.constant_partials(p, probe, [k for k in keys if k != ("efd", "efd")])
+        out[("efd", "efd")] = -p["ke"]        # without the saturation term
+        return out
+
+    def nonlinear_equations(self, p):
+        return ("vm", "efd")
+
+    def prepare(self, p):
+        return dict(p, sat_any=bool(np.any(p["aex"] != 0.0)))
+
+    def residual_nonlinear(self, v, q):
+        vt = _vt_only(v)
+        efd = v["efd"]
+        if q["sat_any"]:
+            return [vt, -(q["aex"] * np.exp(q["bex"] * efd)) * efd]
+        return [vt, np.zeros_like(efd)]
+
 
 class ST1A(Kernel):
     """Static exciter, ST1A type (PST exciter "type 0").
@@ -149,6 +169,16 @@ class ST1A(Kernel):
 
     def verr(self, v, p):
         return self._verr(v, p)
+
+    def linear(self, p, probe):
+        return self.constant_partials(
+            p, probe, [k for k in self.jacobian(probe, p) if k[0] != "vm" or k[1] == "vm"])
+
+    def nonlinear_equations(self, p):
+        return ("vm",)
+
+    def residual_nonlinear(self, v, q):
+        return [_vt_only(v)]
 
 
 KERNELS: dict[str, Kernel] = {"dc1a": DC1A(), "st1a": ST1A()}

@@ -55,6 +55,12 @@ class Thermal(Kernel):
         jb.add("pm", "pm", -one)
         return jb.entries
 
+    def linear(self, p, probe):        # the governor is linear
+        return self.constant_partials(p, probe, self.jacobian(probe, p))
+
+    def nonlinear_equations(self, p):
+        return ()
+
 
 class TGOV1(Kernel):
     """TGOV1-type steam governor.
@@ -99,6 +105,12 @@ class TGOV1(Kernel):
         jb.add("tm", "omega", -p["dt_pu"])
         jb.add("tm", "tm", -one)
         return jb.entries
+
+    def linear(self, p, probe):        # the governor is linear
+        return self.constant_partials(p, probe, self.jacobian(probe, p))
+
+    def nonlinear_equations(self, p):
+        return ()
 
 
 KERNELS: dict[str, Kernel] = {"thermal": Thermal(), "tgov1": TGOV1()}

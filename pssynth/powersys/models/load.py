@@ -96,6 +96,35 @@ class ZipLoad(Kernel):
                 ("ii", "v_re"): -(-gb + b * vr), ("ii", "v_im"): -(ga + b * vi)}
 
 
+    def linear(self, p, probe):
+        # the constant-impedance share (the P and I shares below the threshold are not
+        # included: they depend on |V| through max(|V|, Vth))
+        gz, bz = p["p0"] * p["kz_p"], p["q0"] * p["kz_q"]
+        return {("ir", "v_re"): -gz, ("ir", "v_im"): -bz,
+                ("ii", "v_re"): bz, ("ii", "v_im"): -gz}
+
+    def nonlinear_equations(self, p):
+        shares = (p["ki_p"], p["kp_p"], p["ki_q"], p["kp_q"])
+        return ("ir", "ii") if any(np.any(a != 0.0) for a in shares) else ()
+
+    def prepare(self, p):
+        q = dict(p)
+        q["ai"], q["ap"] = p["p0"] * p["ki_p"], p["p0"] * p["kp_p"]
+        q["bi"], q["bp"] = p["q0"] * p["ki_q"], p["q0"] * p["kp_q"]
+        q["quad"] = bool(np.any(q["ap"] != 0.0) or np.any(q["bp"] != 0.0))
+        return q
+
+    def residual_nonlinear(self, v, q):
+        vr, vi = v["v_re"], v["v_im"]
+        inv = 1.0 / np.maximum(np.sqrt(vr * vr + vi * vi), q["vth"])
+        ga, gb = q["ai"] * inv, q["bi"] * inv
+        if q["quad"]:
+            inv2 = inv * inv
+            ga = ga + q["ap"] * inv2
+            gb = gb + q["bp"] * inv2
+        return [-(ga * vr + gb * vi), gb * vr - ga * vi]
+
+
 KERNEL = ZipLoad()
 
 

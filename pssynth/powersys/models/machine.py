@@ -77,6 +77,28 @@ def _swing_jac(jb: JacobianBuilder, p: Arrays) -> None:
     jb.add("omega", "dtm", np.ones_like(p["h_s"]))
 
 
+#: Constant partials of the swing and stator rows shared by all machine models.
+_SWING_LINEAR = (("delta", "omega"), ("omega", "omega"), ("omega", "tm"), ("omega", "dtm"))
+_STATOR_LINEAR = (("id", "id"), ("id", "iq"), ("iq", "iq"), ("iq", "id"))
+
+
+def _prepare_machine(p: Arrays) -> dict[str, np.ndarray]:
+    q = dict(p)
+    q["k_inj"] = p["m"] * p["on"]
+    q["neg_on"] = -p["on"]
+    q["dx_pp"] = p["xq_pp"] - p["xd_pp"]
+    return q
+
+
+def _stator_injection_nonlinear(v: Arrays, q: Arrays) -> tuple[np.ndarray, ...]:
+    """−on·vd, −on·vq (stator rows) and the bus injection (ir, ii)."""
+    s, c = np.sin(v["delta"]), np.cos(v["delta"])
+    vr, vi, i_d, i_q = v["v_re"], v["v_im"], v["id"], v["iq"]
+    non, k = q["neg_on"], q["k_inj"]
+    return (non * (vr * s - vi * c), non * (vr * c + vi * s),
+            k * (i_d * s + i_q * c), k * (i_q * s - i_d * c))
+
+
 class FifthOrder(Kernel):
     """5th-order machine of ``models.md`` (states δ, ω, e'q, e''q, e''d).
 
@@ -144,6 +166,24 @@ class FifthOrder(Kernel):
         _injection(jb, v, p["m"] * p["on"], s, c)
         return jb.entries
 
+    _LINEAR = _SWING_LINEAR + _STATOR_LINEAR + (
+        ("eq_p", "efd"), ("eq_p", "eq_p"), ("eq_p", "id"), ("eq_pp", "eq_p"),
+        ("eq_pp", "eq_pp"), ("eq_pp", "id"), ("ed_pp", "ed_pp"), ("ed_pp", "iq"),
+        ("id", "ed_pp"), ("iq", "eq_pp"))
+
+    def linear(self, p, probe):
+        return self.constant_partials(p, probe, self._LINEAR)
+
+    def nonlinear_equations(self, p):
+        return ("omega", "id", "iq", "ir", "ii")
+
+    prepare = staticmethod(_prepare_machine)
+
+    def residual_nonlinear(self, v, q):
+        i_d, i_q = v["id"], v["iq"]
+        te = v["eq_pp"] * i_q + v["ed_pp"] * i_d + q["dx_pp"] * i_d * i_q
+        return [-te, *_stator_injection_nonlinear(v, q)]
+
 
 class Classical(Kernel):
     """Classical machine: constant EMF E' behind x'd (states δ, ω).
@@ -186,6 +226,19 @@ class Classical(Kernel):
         _stator_jac(jb, p, vd, vq, s, c, {}, {})
         _injection(jb, v, p["m"] * p["on"], s, c)
         return jb.entries
+
+    _LINEAR = _SWING_LINEAR + _STATOR_LINEAR + (("omega", "iq"),)
+
+    def linear(self, p, probe):
+        return self.constant_partials(p, probe, self._LINEAR)
+
+    def nonlinear_equations(self, p):
+        return ("id", "iq", "ir", "ii")
+
+    prepare = staticmethod(_prepare_machine)
+
+    def residual_nonlinear(self, v, q):
+        return list(_stator_injection_nonlinear(v, q))
 
 
 def saturation_increment(psi: np.ndarray, p: Arrays) -> tuple[np.ndarray, np.ndarray]:
@@ -326,6 +379,54 @@ class Genrou(Kernel):
         _stator_jac(jb, p, vd, vq, s, c, {k: -val for k, val in dpsq.items()}, dpsd)
         _injection(jb, v, p["m"] * p["on"], s, c)
         return jb.entries
+
+    # the flux terms of the e'q and e'd rows and of the stator rows are linear; the
+    # saturation, the air-gap torque, vd, vq and the injection are not
+    _LINEAR = _SWING_LINEAR + _STATOR_LINEAR + (
+        ("eq_p", "efd"), ("ed_p", "iq"), ("psi_kd", "psi_kd"), ("psi_kd", "eq_p"),
+        ("psi_kd", "id"), ("psi_kq", "psi_kq"), ("psi_kq", "ed_p"), ("psi_kq", "iq"),
+        ("id", "ed_p"), ("id", "psi_kq"), ("iq", "eq_p"), ("iq", "psi_kd"))
+
+    def linear(self, p, probe):
+        out = self.constant_partials(p, probe, self._LINEAR)
+        xl = p["xl"]
+        one = np.ones_like(p["h_s"])
+        # e'q and e'd rows without their saturation terms
+        out[("eq_p", "eq_p")] = -one - p["kd1"]
+        out[("eq_p", "psi_kd")] = p["kd1"]
+        out[("eq_p", "id")] = -(p["xd"] - p["xd_p"]) + p["kd1"] * (p["xd_p"] - xl)
+        out[("ed_p", "ed_p")] = -one - p["kq1"]
+        out[("ed_p", "psi_kq")] = -p["kq1"]
+        return out
+
+    def nonlinear_equations(self, p):
+        return ("omega", "eq_p", "ed_p", "id", "iq", "ir", "ii")
+
+    def prepare(self, p):
+        q = _prepare_machine(p)
+        q["sat_exp"] = bool(np.any(p["sat_a"] > 0.0))
+        q["sat_quad"] = bool(np.any(p["sat_qb"] > 0.0))
+        return q
+
+    def residual_nonlinear(self, v, q):
+        i_d, i_q = v["id"], v["iq"]
+        psd = q["a1"] * v["eq_p"] + q["a2"] * v["psi_kd"]
+        psq = q["b2"] * v["psi_kq"] - q["b1"] * v["ed_p"]
+        te = psd * i_q - psq * i_d + q["dx_pp"] * i_d * i_q
+        if q["sat_exp"] or q["sat_quad"]:
+            psi = np.sqrt(psd * psd + psq * psq)
+            psi_i = 0.0
+            if q["sat_exp"]:
+                psi_i = np.where(psi > q["psi_t1"],
+                                 q["sat_a"] * np.exp(q["sat_b"] * (psi - q["psi_t1"])), 0.0)
+            if q["sat_quad"]:
+                dq = np.maximum(psi - q["sat_qa"], 0.0)
+                psi_i = psi_i + q["sat_qb"] * dq * dq
+            sat = psi_i / np.maximum(psi, 1e-6)
+            sat_d, sat_q = -psd * sat, psq * sat * q["kq"]
+        else:
+            sat_d = sat_q = np.zeros_like(psd)
+        return [-te, sat_d, sat_q, *_stator_injection_nonlinear(v, q)]
 
 
 KERNELS: dict[str, Kernel] = {"classical": Classical(), "fifth_order": FifthOrder(),
