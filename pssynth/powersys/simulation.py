@@ -359,22 +359,35 @@ def _largest_mismatch(model: DaeModel, R: np.ndarray) -> tuple[str, str, float]:
 
 
 class _History:
-    """The last few accepted points (times and z rows), for extrapolation."""
+    """The last few accepted points (times and z rows), for extrapolation.
+
+    With equal steps (the usual case with a fixed step) the Lagrange weights of an
+    extrapolation one step ahead are the same at every step (1, −5, 10, −10, 5 for the
+    quartic): they are computed once per number of points and reused.
+    """
 
     def __init__(self, t: float, z: np.ndarray, size: int) -> None:
         self.Z = np.empty((size, z.size))
         self.size = size
+        self._uniform_w: dict[int, np.ndarray] = {}
         self.reset(t, z)
 
     def reset(self, t: float, z: np.ndarray) -> None:
         self.t = [t]
         self.Z[0] = z
+        self.h = 0.0          # the last spacing
+        self.n_equal = 0      # how many of the last spacings equal it
 
     def __len__(self) -> int:
         return len(self.t)
 
     def push(self, t: float, z: np.ndarray) -> None:
         k = len(self.t)
+        d = t - self.t[-1]
+        if abs(d - self.h) <= 1e-9 * d:
+            self.n_equal += 1
+        else:
+            self.h, self.n_equal = d, 1
         if k == self.size:
             self.Z[:-1] = self.Z[1:]
             self.t.pop(0)
@@ -382,19 +395,29 @@ class _History:
         self.Z[k] = z
         self.t.append(t)
 
-    def predict(self, t1: float, order: int) -> np.ndarray:
-        """Lagrange extrapolation through the last (up to ``order + 1``) points."""
-        k = len(self.t)
-        m = min(order + 1, k)
-        ts = self.t[k - m:]
-        wts = []
+    @staticmethod
+    def _weights(ts, t1: float) -> np.ndarray:
+        wts = np.empty(len(ts))
         for i, ti in enumerate(ts):
             li = 1.0
             for j, tj in enumerate(ts):
                 if j != i:
                     li *= (t1 - tj) / (ti - tj)
-            wts.append(li)
-        return np.dot(wts, self.Z[k - m:k])
+            wts[i] = li
+        return wts
+
+    def predict(self, t1: float, order: int) -> np.ndarray:
+        """Lagrange extrapolation through the last (up to ``order + 1``) points."""
+        k = len(self.t)
+        m = min(order + 1, k)
+        h = self.h
+        if m >= 2 and self.n_equal >= m - 1 and abs(t1 - self.t[-1] - h) <= 1e-9 * h:
+            wts = self._uniform_w.get(m)
+            if wts is None:
+                wts = self._uniform_w[m] = self._weights(range(m), float(m))
+        else:
+            wts = self._weights(self.t[k - m:], t1)
+        return wts @ self.Z[k - m:k]
 
 
 def _error_estimate(hist: _History, t1: float, z1: np.ndarray, nx: int, atol: float,
@@ -606,10 +629,11 @@ def integrate(model, w0: np.ndarray, *, t_end_s: float, step_s: float, actions=(
         integ.fresh = False
         proactive = (step_control and integ.refreshed_in_step) or (
             integ.rho_last is not None and integ.rho_last > _RHO_PROACTIVE)
+        z_pred = hist.predict(t1, _PREDICTOR_ORDER)
         if proactive:
             # the Jacobian is going stale (or, with step control, went stale within the
             # last step): linearize at the predictor now rather than after slow updates
-            integ.refresh(hist.predict(t1, _PREDICTOR_ORDER), hk)
+            integ.refresh(z_pred, hk)
         integ.refreshed_in_step = False
         its0 = integ.stats["newton_iterations"]
         switches = integ.stats["limit_switches"]
@@ -617,8 +641,10 @@ def integrate(model, w0: np.ndarray, *, t_end_s: float, step_s: float, actions=(
         halvings = 0
         split = False
         force = None
+        t_pred = t1
         while True:
-            z_pred = hist.predict(t1, _PREDICTOR_ORDER)
+            if t1 != t_pred:
+                z_pred, t_pred = hist.predict(t1, _PREDICTOR_ORDER), t1
             try:
                 for _pass in range(4):
                     z1, F1 = integ.newton(z_pred, z[:nx], f, hk)
@@ -632,7 +658,7 @@ def integrate(model, w0: np.ndarray, *, t_end_s: float, step_s: float, actions=(
                         t_resume = t1
                         hk *= theta
                         t1 = t + hk
-                        z_pred = hist.predict(t1, _PREDICTOR_ORDER)
+                        z_pred, t_pred = hist.predict(t1, _PREDICTOR_ORDER), t1
                         continue
                     integ.limit_violations(z1)
                     continue
