@@ -276,6 +276,18 @@ class DaeModel:
         fv = np.concatenate([self.frozen_val[keep], np.asarray(w, dtype=float)[idx]])
         return replace(self, frozen_idx=fi, frozen_val=fv)
 
+    def with_load_homotopy(self, w: np.ndarray, lam: float) -> "DaeModel":
+        """The model with its loads blended between the constant impedance they present at
+        the point ``w`` (``lam = 0``) and their own characteristic (``lam = 1``); see
+        :func:`pssynth.powersys.models.load.impedance_blend`."""
+        blocks = list(self.blocks)
+        for k, b in enumerate(blocks):
+            if b.family == "load":
+                vm = np.hypot(w[b.var_idx[0]], w[b.var_idx[1]])
+                params = load_mod.impedance_blend(b.params, vm, lam)
+                blocks[k] = replace(b, params=MappingProxyType(params))
+        return replace(self, blocks=tuple(blocks))
+
     def block_of(self, family: str, label: str) -> tuple[Block, int]:
         for b in self.blocks:
             if b.family == family and label in b.labels:

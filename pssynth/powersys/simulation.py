@@ -159,7 +159,7 @@ class _Integrator:
         self.quick = 0                        # steps accepted after one update since
         self.dense = self.n <= DENSE_MAX and _getrf is not None
         self.stats = dict(steps=0, rejected_steps=0, newton_iterations=0, factorizations=0,
-                          jacobian_evaluations=0, limit_switches=0)
+                          jacobian_evaluations=0, limit_switches=0, event_continuations=0)
         self._flags_changed()
 
     def _flags_changed(self) -> None:
@@ -350,12 +350,123 @@ class _Integrator:
         return f
 
 
+def _continuation_from_impedance_loads(integ: _Integrator, model, z: np.ndarray,
+                                       max_it: int
+                                       ) -> tuple[np.ndarray | None, float, str | None]:
+    """The algebraic variables after an event, by continuation in the load characteristic.
+
+    Used when Newton from the point before the event fails: with the states fixed, the
+    network equations with constant-impedance loads (their admittance at that point) are
+    nearly linear and solve from anywhere; the loads are then blended into their own
+    characteristic in steps of ``lam`` (halved on failure), each solved from the last.
+    This follows the solution connected to the impedance loads, e.g. the low-voltage
+    solution of a bolted fault that constant-power loads (above their threshold) hide
+    behind a fold of the characteristic.
+
+    Returns
+    -------
+    z, lam, fold : ndarray or None, float, str or None
+        The solution (None when the continuation does not reach ``lam = 1``, or the model
+        has no loads to blend), the last ``lam`` solved (−1: not even the impedance
+        loads) and, when it stopped short, the description of a nearly singular network
+        Jacobian at the last solution (a fold), if it is one.
+    """
+    blend = getattr(model, "with_load_homotopy", None)
+    if blend is None:
+        return None, -1.0, None
+    nx, n = integ.nx, integ.n
+    w = integ.w.copy()
+    w[:n] = z
+    zz, x0, f0 = z.copy(), z[:nx].copy(), np.zeros(nx)
+    done, lam, dlam = None, 0.0, 0.25
+    try:
+        while True:
+            integ.model = blend(w, lam) if lam < 1.0 else model
+            try:
+                integ.refresh(zz, 0.0)
+                zz, _ = integ.newton(zz, x0, f0, 0.0, max_it=max_it)
+            except _NewtonFailure:
+                if done is None:
+                    return None, -1.0, None
+                if dlam < 1.0 / 64.0:
+                    w_done = w.copy()
+                    w_done[:n] = z_done
+                    m_done = blend(w, done)
+                    return None, done, _loss_of_solution(m_done, w_done, m_done, w)
+                dlam *= 0.5
+                lam = done + dlam
+                continue
+            if lam >= 1.0:
+                return zz, 1.0, None
+            z_done = zz
+            done, lam = lam, min(1.0, lam + dlam)
+    finally:
+        integ.model = model
+
+
 def _largest_mismatch(model: DaeModel, R: np.ndarray) -> tuple[str, str, float]:
     if R is None or not np.any(np.isfinite(R)):
         return "(not finite)", "(unknown)", float("nan")
     a = np.abs(np.where(np.isfinite(R), R, np.inf))
     k = int(np.argmax(a))
     return model.names[k], model.owner(k), float(a[k])
+
+
+#: A Newton failure is reported as a loss of the network solution when the smallest
+#: singular value of the algebraic Jacobian g_y at the last accepted point is below this
+#: fraction of its value at the initial equilibrium.
+_FOLD_RATIO = 0.1
+
+
+def _smallest_singular(gy: sp.spmatrix) -> tuple[float, np.ndarray]:
+    """Smallest singular value of ``gy`` and its right singular vector (inverse iteration
+    on gyᵀ·gy with one sparse LU; 0 and a unit vector when gy is exactly singular)."""
+    m = gy.shape[0]
+    try:
+        lu = splu(sp.csc_matrix(gy))
+    except RuntimeError:
+        return 0.0, np.full(m, 1.0 / math.sqrt(m))
+    x = np.ones(m) / math.sqrt(m)
+    s = math.inf
+    for _ in range(30):
+        y = lu.solve(lu.solve(x, trans="T"))
+        ny = float(np.linalg.norm(y))
+        if not ny < math.inf:
+            return 0.0, x
+        s_new = 1.0 / math.sqrt(ny)
+        x = y / ny
+        if abs(s_new - s) <= 1e-6 * s_new:
+            return s_new, x
+        s = s_new
+    return s, x
+
+
+def _loss_of_solution(model, w: np.ndarray, model0, w0: np.ndarray) -> str | None:
+    """A description of a nearly singular network Jacobian at ``w`` (a fold: the algebraic
+    solution the trajectory follows ends), or None when g_y is as regular as at t = 0."""
+    nx, n = model.nx, model.n
+    if n == nx or not hasattr(model, "jacobian"):
+        return None
+    try:
+        s1, v = _smallest_singular(model.jacobian(w)[nx:n, nx:n])
+        s0, _ = _smallest_singular(model0.jacobian(w0)[nx:n, nx:n])
+    except Exception:  # pragma: no cover - a diagnosis must not mask the failure
+        return None
+    if not s1 < _FOLD_RATIO * s0:
+        return None
+    bus_vr = getattr(model, "bus_vr", None)
+    if bus_vr is not None and bus_vr.size:
+        # the bus whose voltage moves most along the singular direction
+        j = int(np.argmax(np.hypot(v[bus_vr - nx], v[model.bus_vi - nx])))
+        where = (f"bus {model.case.buses[j].number} (|V| = "
+                 f"{math.hypot(w[bus_vr[j]], w[model.bus_vi[j]]):.3g} pu)")
+    else:
+        where = model.owner(nx + int(np.argmax(np.abs(v))))
+    return (f"the network equations lose their solution here (loss of equilibrium, not a "
+            f"step-size problem): their Jacobian g_y is nearly singular, smallest singular "
+            f"value {s1:.2g} against {s0:.2g} at t = 0, most at {where}; a voltage "
+            "collapse (e.g. constant-power load beyond what the network can deliver): "
+            "reduce the constant-power share or the disturbance")
 
 
 class _History:
@@ -576,13 +687,24 @@ def integrate(model, w0: np.ndarray, *, t_end_s: float, step_s: float, actions=(
                            dict(integ.stats, wall_time_s=_time.perf_counter() - wall0,
                                 step_s=step_s))
 
-    def fail(t_fail: float, R: np.ndarray, what: str) -> ConvergenceError:
+    model0, w_start = model, np.array(w0, dtype=float)
+
+    def fail(t_fail: float, R: np.ndarray, what: str, diagnose: bool = True
+             ) -> ConvergenceError:
         eqn, dev, mag = _largest_mismatch(integ.model, R)
+        w_last = integ.w.copy()
+        w_last[:n] = z
+        fold = _loss_of_solution(integ.model, w_last, model0, w_start) if diagnose else None
+        if not diagnose:     # the caller established the loss of equilibrium
+            fold = "raise the loads' threshold voltage v_threshold_pu"
+        hint = fold if fold is not None else (
+            "try a smaller step_s, check the disturbance (a fault too long, a system that "
+            "loses synchronism) or the data")
         return ConvergenceError(
             f"simulation of {label!r}: {what} at t = {t_fail:.6g} s; largest mismatch "
-            f"{mag:.3g} in equation {eqn!r} (device {dev!r}); try a smaller step_s, check "
-            "the disturbance (a fault too long, a system that loses synchronism) or the data",
-            partial=partial(), t_s=t_fail, equation=eqn, device=dev)
+            f"{mag:.3g} in equation {eqn!r} (device {dev!r}); {hint}",
+            partial=partial(), t_s=t_fail, equation=eqn, device=dev,
+            loss_of_equilibrium=fold is not None)
 
     while t < t_end_s - 1e-12:
         # ---- events due now
@@ -603,8 +725,18 @@ def integrate(model, w0: np.ndarray, *, t_end_s: float, step_s: float, actions=(
                 z, F = integ.newton(z, z[:nx].copy(), np.zeros(nx), 0.0,
                                     max_it=4 * max_newton)
             except _NewtonFailure as exc:
-                raise fail(t, exc.residual, "re-solving the network after an event failed") \
-                    from None
+                z_c, lam, fold = _continuation_from_impedance_loads(integ, model, z,
+                                                                    4 * max_newton)
+                if z_c is None:
+                    if fold is not None:
+                        raise fail(t, exc.residual, "no network solution after the event: "
+                                   "the continuation from constant-impedance loads ends at "
+                                   f"{lam:.3g} of the loads' own characteristic, where "
+                                   f"{fold}", diagnose=False) from None
+                    raise fail(t, exc.residual, "re-solving the network after an event "
+                               "failed") from None
+                z = z_c
+                integ.stats["event_continuations"] += 1
             F = integ.F(z)
             # a clamped variable whose motion turns inward at the event leaves its limit now
             integ.limit_releases(F)

@@ -164,18 +164,53 @@ def test_quadratic_saturation_fits_s10_s12():
 
 
 def test_load_below_threshold_is_constant_impedance():
-    from pssynth.powersys.models.load import KERNEL, load_params
+    from pssynth.powersys.models.load import KERNEL, THRESHOLD_BAND_PU, load_params
     ld = Load(name="L", bus=1, p_mw=100.0, q_mvar=50.0, p_z=0.0, p_i=0.0, p_p=1.0,
               q_z=0.0, q_i=0.0, q_p=1.0)
     p = load_params([ld], 100.0, np.array([1.0]))
-    for v in (1.05, 0.9, 0.7):          # constant power above the threshold
+    d = THRESHOLD_BAND_PU
+    for v in (1.05, 0.9, 0.7 + d):      # constant power above the threshold band
         ir, ii = KERNEL.current({"v_re": np.array([v]), "v_im": np.array([0.0])}, p)
         s = v * (ir - 1j * ii)
         assert s[0] == pytest.approx(1.0 + 0.5j)
-    for v in (0.5, 0.1):                # constant impedance below: S ∝ V², continuous
+    for v in (0.7 - d, 0.5, 0.1):       # constant impedance below: S ∝ V², continuous
         ir, ii = KERNEL.current({"v_re": np.array([0.0]), "v_im": np.array([v])}, p)
         s = (1j * v) * np.conj(ir + 1j * ii)
         assert s[0] == pytest.approx((1.0 + 0.5j) * (v / 0.7) ** 2)
+
+
+def test_load_conversion_is_smooth_and_its_jacobian_exact_in_the_band():
+    """The P → Z conversion has a continuous value and slope (no kink at Vth on which
+    Newton can stall), and the analytic Jacobian is right inside the band."""
+    from pssynth.powersys.models.load import KERNEL, THRESHOLD_BAND_PU, load_params
+    ld = Load(name="L", bus=1, p_mw=100.0, q_mvar=50.0, p_z=0.1, p_i=0.3, p_p=0.6,
+              q_z=0.0, q_i=0.0, q_p=1.0)
+    p = load_params([ld], 100.0, np.array([1.0]))
+    d = THRESHOLD_BAND_PU
+
+    def i_mag(v):
+        ir, ii = KERNEL.current({"v_re": np.array([v]), "v_im": np.array([0.0])}, p)
+        return float(np.hypot(ir, ii)[0])
+
+    e = 1e-7
+    for v in (0.7 - d, 0.7, 0.7 + d):             # band edges and the threshold
+        left = (i_mag(v) - i_mag(v - e)) / e
+        right = (i_mag(v + e) - i_mag(v)) / e
+        assert abs(left - right) < 1e-4 * max(1.0, abs(left)), (v, left, right)
+        assert abs(i_mag(v + e) - i_mag(v - e)) < 1e-5
+    rng = np.random.default_rng(3)
+    for v in np.linspace(0.7 - 0.99 * d, 0.7 + 0.99 * d, 7):
+        ang = rng.uniform(-np.pi, np.pi)
+        vr, vi = v * np.cos(ang), v * np.sin(ang)
+        J = KERNEL.jacobian({"v_re": np.array([vr]), "v_im": np.array([vi])}, p)
+        for k, var in enumerate(("v_re", "v_im")):
+            hi = {"v_re": np.array([vr]), "v_im": np.array([vi])}
+            lo = {"v_re": np.array([vr]), "v_im": np.array([vi])}
+            hi[var] = hi[var] + 1e-7
+            lo[var] = lo[var] - 1e-7
+            fd = (np.array(KERNEL.residual(hi, p)) - np.array(KERNEL.residual(lo, p))) / 2e-7
+            for j, eq in enumerate(("ir", "ii")):
+                assert J[(eq, var)][0] == pytest.approx(fd[j, 0], rel=1e-6, abs=1e-6)
 
 
 def test_pss_leadlag_conversion_matches_transfer_function():

@@ -309,3 +309,96 @@ def test_progress_callback_and_tables(tmp_path, two_area_fault):
     assert fig.axes[0].get_xlabel() == "time (s)"
     with pytest.raises(CaseDataError):
         tr["G9.Pg"]
+
+
+def _constant_power_two_area(q_p: float = 1.0, v_threshold_pu: float = 0.7):
+    from dataclasses import replace
+
+    c, _ = case_pf("two-area")
+    loads = tuple(replace(ld, p_z=0.0, p_i=0.0, p_p=1.0, q_z=1.0 - q_p, q_i=0.0, q_p=q_p,
+                          v_threshold_pu=v_threshold_pu) for ld in c.loads)
+    c = replace(c, name="two-area-constant-power", loads=loads)
+    from pssynth.powersys import solve_power_flow
+    return c, solve_power_flow(c)
+
+
+@pytest.mark.parametrize("q_p, bus, duration_s", [(1.0, 8, 0.15), (0.0, 9, 0.1)])
+def test_bolted_fault_with_constant_power_loads_completes_with_power_balance(q_p, bus,
+                                                                            duration_s):
+    """100 % constant-power P loads (and Q constant power or impedance), bolted faults
+    that took the load voltages through the P → Z threshold and made Newton fail (at the
+    clearing re-solve, resp. at a later threshold crossing) while the conversion had a
+    kink."""
+    c, pf = _constant_power_two_area(q_p)
+    ev = [Fault(bus=bus, t_on_s=1.0, duration_s=duration_s)]
+    tr = simulate(c, pf, events=ev, t_end_s=8.0)
+    assert tr.status == "completed" and tr.t_s[-1] == pytest.approx(8.0)
+    from pssynth.powersys.models.load import THRESHOLD_BAND_PU
+
+    v_load = np.minimum(tr["bus7.v"], tr["bus9.v"])
+    assert v_load.min() < 0.7 - THRESHOLD_BAND_PU          # through the conversion
+    for ld in c.loads:                # constant power wherever V is above the band
+        above = tr[f"bus{ld.bus}.v"] > 0.7 + THRESHOLD_BAND_PU
+        assert above.sum() > 100
+        np.testing.assert_allclose(tr[f"{ld.name}.P"][above], ld.p_mw / c.base_mva,
+                                   rtol=1e-9)
+    # power balance at every step, to the accuracy Newton is asked for (its tolerance on
+    # voltages times the network admittances sets the mismatch: 1e-10 -> ~1e-9 pu)
+    tight = simulate(c, pf, events=ev, t_end_s=8.0, newton_tol=1e-10)
+    bal = tight["p_gen_total"] - tight["p_load_total"] - tight["losses"]
+    assert np.max(np.abs(bal)) < 1e-6
+    assert np.ptp(tight["p_gen_total"]) > 1.0
+
+
+def test_fault_on_solution_hidden_behind_a_fold_is_found_by_continuation():
+    """Constant-power loads down to 0.3 pu: from the pre-fault voltages Newton meets the
+    nose of the P characteristic and diverges; the continuation from impedance loads finds
+    the faulted solution, and the run completes with its power balance."""
+    c, pf = _constant_power_two_area(1.0, v_threshold_pu=0.3)
+    # (1e-9: a bolted fault's 1e6 pu admittance puts round-off near 1e-10 in the
+    # faulted network's voltages)
+    tr = simulate(c, pf, events=[Fault(bus=7, t_on_s=0.5, duration_s=0.2)], t_end_s=3.0,
+                  newton_tol=1e-9)
+    assert tr.stats["event_continuations"] >= 1
+    assert tr["bus7.v"][(tr.t_s > 0.5) & (tr.t_s < 0.7)].max() < 1e-3
+    bal = tr["p_gen_total"] - tr["p_load_total"] - tr["losses"]
+    assert np.max(np.abs(bal)) < 1e-6
+
+
+def _andes_kundur_raw(v_threshold_pu=None):
+    andes = pytest.importorskip("andes")
+    from dataclasses import replace
+    from pathlib import Path
+
+    from pssynth.interop import load_any
+    from pssynth.powersys import solve_power_flow
+
+    raw = Path(andes.get_case("kundur/kundur.raw"))
+    case, _ = load_any(raw, dyr=raw.parent / "kundur_full.dyr")
+    if v_threshold_pu is not None:
+        case = replace(case, loads=tuple(replace(ld, v_threshold_pu=v_threshold_pu)
+                                         for ld in case.loads))
+    return case, solve_power_flow(case)
+
+
+def test_psse_kundur_constant_power_fault_completes():
+    """The reported failure: PSS/E Kundur (1575 MW constant power at bus 8), bolted
+    fault at bus 8 for 50 ms; the bus voltage recovered to 0.7 pu after clearing, and
+    Newton stalled on the kink of the P → Z conversion there."""
+    case, pf = _andes_kundur_raw()
+    assert all(ld.p_p == 1.0 for ld in case.loads)
+    tr = simulate(case, pf, events=[Fault(bus=8, t_on_s=0.5, duration_s=0.05)], t_end_s=5.0)
+    after = tr.t_s > 0.56
+    assert tr["bus8.v"][after].min() < 0.72 and tr["bus8.v"][-1] > 0.9
+
+
+def test_loss_of_equilibrium_is_reported_as_such():
+    """The same case with constant power kept down to 0.6 pu: bus 8 cannot recover, the
+    network Jacobian becomes singular (a fold) and the error says so."""
+    case, pf = _andes_kundur_raw(v_threshold_pu=0.6)
+    with pytest.raises(ConvergenceError) as info:
+        simulate(case, pf, events=[Fault(bus=8, t_on_s=0.5, duration_s=0.05)], t_end_s=5.0)
+    msg = str(info.value)
+    assert info.value.details["loss_of_equilibrium"]
+    assert "loss of equilibrium" in msg and "bus 8" in msg and "singular" in msg
+    assert info.value.partial.t_s[-1] > 1.0

@@ -2,10 +2,19 @@
 
 P(V) = P0·(pz·(V/V0)² + pi·(V/V0) + pp), likewise Q, with V0 the power-flow voltage.
 Below ``v_threshold_pu`` the constant-power and constant-current shares are converted to
-constant impedance (continuous at the threshold) so that a fault does not break the
-solution (``models.md``: "a constant-power share is converted to constant impedance below
-0.7 pu"; the constant-current share is treated alike because its current would
-otherwise keep its magnitude at a bolted fault).
+constant impedance so that a fault does not break the solution (``models.md``: "a
+constant-power share is converted to constant impedance below 0.7 pu"; the
+constant-current share is treated alike because its current would otherwise keep its
+magnitude at a bolted fault).
+
+The conversion is continuous *and* has a continuous derivative: the shares see
+u = smooth max(|V|, Vth) instead of |V| (P share P0·(|V|/u)², I share P0·|V|/u), with
+u = |V| above Vth + δ, u = Vth below Vth − δ and the quadratic
+u = Vth + (|V| − Vth + δ)²/(4δ) between (δ = :data:`THRESHOLD_BAND_PU`). A kink
+instead (u = max(|V|, Vth)) flips the sign of a constant-power load's incremental
+conductance, −P/V² above to +P/Vth² below, at one voltage: Newton cannot converge on
+a voltage that sits at the kink, which is where a recovering bus voltage stops
+(seen on the PSS/E Kundur case, 1575 MW at the faulted bus, after clearing).
 
 Writing the load current as I = (P(V) − jQ(V))·V/|V|² = (ga − j·gb)·V with
 ga = P/|V|², gb = Q/|V|² (functions of s = |V|²) gives
@@ -21,44 +30,48 @@ import numpy as np
 from pssynth.powersys.models.base import Kernel
 
 
+#: Half-width (pu) of the voltage band around the threshold in which the conversion to
+#: constant impedance is blended in (at most half the threshold).
+THRESHOLD_BAND_PU = 0.05
+
+
+def _smooth_vm(vm: np.ndarray, p) -> tuple[np.ndarray, np.ndarray]:
+    """u = smooth max(|V|, Vth) and du/d|V|: |V| above Vth + δ, Vth below Vth − δ, the
+    quadratic u = Vth + (|V| − Vth + δ)²/(4δ) in between (value and slope continuous)."""
+    vth, band = p["vth"], p["vband"]
+    x = np.clip(vm - (vth - band), 0.0, 2.0 * band)
+    u = vth + x * x / (4.0 * band) + np.maximum(vm - vth - band, 0.0)
+    return u, x / (2.0 * band)
+
+
 def _g(s: np.ndarray, p) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """ga = P(V)/s, gb = Q(V)/s and their derivatives with respect to s = |V|²."""
     vm = np.sqrt(s)
-    vth = p["vth"]
-    if np.all(vm >= vth):
-        inv_vm = 1.0 / vm
-        inv_s = inv_vm * inv_vm
-        d_i = -0.5 * inv_vm * inv_s
-        d_p = -inv_s * inv_s
-        ga = p["p0"] * (p["kz_p"] + p["ki_p"] * inv_vm + p["kp_p"] * inv_s)
-        gb = p["q0"] * (p["kz_q"] + p["ki_q"] * inv_vm + p["kp_q"] * inv_s)
-        dga = p["p0"] * (p["ki_p"] * d_i + p["kp_p"] * d_p)
-        dgb = p["q0"] * (p["ki_q"] * d_i + p["kp_q"] * d_p)
-        return ga, gb, dga, dgb
-    above = vm >= vth
-    vm_a = np.where(above, vm, vth)
-    inv_vm = 1.0 / vm_a
-    inv_s = inv_vm * inv_vm
-    d_i = np.where(above, -0.5 * inv_vm * inv_s, 0.0)
-    d_p = np.where(above, -inv_s * inv_s, 0.0)
-    ga = p["p0"] * (p["kz_p"] + p["ki_p"] * inv_vm + p["kp_p"] * inv_s)
-    gb = p["q0"] * (p["kz_q"] + p["ki_q"] * inv_vm + p["kp_q"] * inv_s)
-    dga = p["p0"] * (p["ki_p"] * d_i + p["kp_p"] * d_p)
-    dgb = p["q0"] * (p["ki_q"] * d_i + p["kp_q"] * d_p)
+    u, du = _smooth_vm(vm, p)
+    inv = 1.0 / u
+    inv2 = inv * inv
+    # d(1/u)/ds = −du/d|V| / (2|V| u²); du = 0 wherever |V| < Vth − δ (|V| may be 0 there)
+    dinv = -inv2 * np.where(du > 0.0, du / (2.0 * np.maximum(vm, 1e-12)), 0.0)
+    ga = p["p0"] * (p["kz_p"] + p["ki_p"] * inv + p["kp_p"] * inv2)
+    gb = p["q0"] * (p["kz_q"] + p["ki_q"] * inv + p["kp_q"] * inv2)
+    dga = p["p0"] * (p["ki_p"] + 2.0 * p["kp_p"] * inv) * dinv
+    dgb = p["q0"] * (p["ki_q"] + 2.0 * p["kp_q"] * inv) * dinv
     return ga, gb, dga, dgb
+
+
+def _inv_u(vm: np.ndarray, p) -> np.ndarray:
+    """1/u of :func:`_smooth_vm` (1/|V| when every voltage is above the band)."""
+    if (vm >= p["vth"] + p["vband"]).all():
+        return 1.0 / vm
+    return 1.0 / _smooth_vm(vm, p)[0]
 
 
 def _g_only(s: np.ndarray, p) -> tuple[np.ndarray, np.ndarray]:
     """ga and gb of :func:`_g` without the derivatives (the residual's path)."""
-    vm = np.sqrt(s)
-    vth = p["vth"]
-    if (vm >= vth).all():
-        inv_vm = 1.0 / vm
-    else:
-        inv_vm = 1.0 / np.where(vm >= vth, vm, vth)
-    inv_s = inv_vm * inv_vm
-    ga = p["p0"] * (p["kz_p"] + p["ki_p"] * inv_vm + p["kp_p"] * inv_s)
-    gb = p["q0"] * (p["kz_q"] + p["ki_q"] * inv_vm + p["kp_q"] * inv_s)
+    inv = _inv_u(np.sqrt(s), p)
+    inv2 = inv * inv
+    ga = p["p0"] * (p["kz_p"] + p["ki_p"] * inv + p["kp_p"] * inv2)
+    gb = p["q0"] * (p["kz_q"] + p["ki_q"] * inv + p["kp_q"] * inv2)
     return ga, gb
 
 
@@ -116,7 +129,7 @@ class ZipLoad(Kernel):
 
     def residual_nonlinear(self, v, q):
         vr, vi = v["v_re"], v["v_im"]
-        inv = 1.0 / np.maximum(np.sqrt(vr * vr + vi * vi), q["vth"])
+        inv = _inv_u(np.sqrt(vr * vr + vi * vi), q)
         ga, gb = q["ai"] * inv, q["bi"] * inv
         if q["quad"]:
             inv2 = inv * inv
@@ -128,6 +141,26 @@ class ZipLoad(Kernel):
 KERNEL = ZipLoad()
 
 
+def impedance_blend(p, vm: np.ndarray, lam: float) -> dict[str, np.ndarray]:
+    """Parameters of loads blended between the constant impedance they present at the
+    voltages ``vm`` (``lam = 0``) and their own characteristic (``lam = 1``).
+
+    The constant-current and constant-power shares are scaled by ``lam`` and the
+    admittance they have at ``vm`` is added, times ``1 − lam``, to the impedance share. At
+    ``lam = 0`` the loads are linear, so with the machine states fixed the network
+    equations are (nearly) linear: the start of a continuation when Newton cannot reach
+    a solution after an event from the voltages before it.
+    """
+    inv = 1.0 / _smooth_vm(np.asarray(vm, dtype=float), p)[0]
+    out = dict(p)
+    for ax in ("p", "q"):
+        ki, kp = p[f"ki_{ax}"], p[f"kp_{ax}"]
+        out[f"kz_{ax}"] = p[f"kz_{ax}"] + (1.0 - lam) * (ki * inv + kp * inv * inv)
+        out[f"ki_{ax}"] = lam * ki
+        out[f"kp_{ax}"] = lam * kp
+    return out
+
+
 def load_params(loads: Sequence, base_mva: float, v0: np.ndarray) -> dict[str, np.ndarray]:
     """Parameter arrays of ``loads`` with their power-flow voltages ``v0`` (pu)."""
     out = {
@@ -136,6 +169,7 @@ def load_params(loads: Sequence, base_mva: float, v0: np.ndarray) -> dict[str, n
         "v0": np.asarray(v0, dtype=float),
         "vth": np.array([ld.v_threshold_pu for ld in loads], dtype=float),
     }
+    out["vband"] = np.minimum(THRESHOLD_BAND_PU, 0.5 * out["vth"])
     for k in ("p_z", "p_i", "p_p", "q_z", "q_i", "q_p"):
         out[k] = np.array([getattr(ld, k) for ld in loads], dtype=float)
     v0 = out["v0"]
