@@ -40,7 +40,7 @@ import numpy as np
 from pssynth.errors import ConvergenceError, InfeasibleError, SynthesisInputError
 from pssynth.synthesis._closedloop import (StaticLoop, brl_are, brl_certificate,
                                            brl_matrix, hinf_norm, spectral_abscissa)
-from pssynth.synthesis._smalllmi import min_eig, solve_barrier
+from pssynth.synthesis._smalllmi import LMIBlock, min_eig, solve_barrier
 from pssynth.synthesis.plant import GeneralizedPlant
 from pssynth.synthesis.results import (Certificate, DecentralizedController,
                                        StateSpaceController, SynthesisResult,
@@ -128,29 +128,35 @@ def hinf_optimum(g: GeneralizedPlant, *, rtol: float = 1e-3, gamma_hi=None) -> f
     """Centralized optimum gamma* by bisection on SB10AD (suboptimal mode).
 
     Each trial level is accepted only if the controller's closed loop is stable with
-    norm below the level (checked independently). Accuracy ``rtol`` (relative).
+    norm below the level (checked independently). The bisection is on the level
+    SB10AD is asked for; the value returned is the least closed-loop norm of any
+    accepted controller (to ``rtol``, relative), which can lie well below the least
+    accepted level when SB10AD's own admissibility test is ill-conditioned (measured
+    on two-area-weak: levels below 4.05 rejected, closed-loop norm 3.59 at 4.05). It
+    is an upper estimate of the true optimum.
     """
     hi = gamma_hi or max(1.0, float(np.linalg.norm(g.D11, 2)) * 2 + 1e-3)
+    best = float("inf")
     for _ in range(60):
         K, nrm = centralized_hinf(g, hi)
         if K is not None:
+            best = nrm
             break
         hi *= 4.0
     else:
         raise InfeasibleError("hinf_optimum: SB10AD found no stabilising H-infinity "
                               "controller (check stabilisability/detectability and the "
                               "rank of D12, D21)", status="sb10ad", binding="plant")
-    hi = min(hi, nrm * (1 + 1e-9))
-    lo = max(float(np.linalg.norm(g.D11, 2)), 0.0)
-    lo = max(lo, hi / 1e6)
+    lo = max(float(np.linalg.norm(g.D11, 2)), hi / 1e6)
     while hi - lo > rtol * hi:
         mid = np.sqrt(lo * hi) if lo > 0 else 0.5 * hi
         K, nrm = centralized_hinf(g, mid)
         if K is not None:
-            hi = min(mid, nrm * (1 + 1e-9)) if nrm > lo else mid
+            hi = mid
+            best = min(best, nrm)
         else:
             lo = mid
-    return float(hi)
+    return float(min(best, hi))
 
 
 # ----------------------------------------------------------------------------- structure
@@ -318,23 +324,193 @@ def _validate(g, orders):
     return orders
 
 
-# ----------------------------------------------------------------------------- main
+# ----------------------------------------------------------------------------- start
 
-def _p_step(loop, K, gamma, hinf=None, light=False):
+def _residualize(K: StateSpaceController, r: int) -> StateSpaceController:
+    """Singular-perturbation reduction of K to its first r states (DC gain kept)."""
+    if r >= K.order:
+        return K
+    A11, A12, A21, A22 = K.A[:r, :r], K.A[:r, r:], K.A[r:, :r], K.A[r:, r:]
+    X = np.linalg.solve(A22, np.hstack([A21, K.B[r:]]))
+    return StateSpaceController(A=A11 - A12 @ X[:, :r], B=K.B[:r] - A12 @ X[:, r:],
+                                C=K.C[:, :r] - K.C[:, r:] @ X[:, :r],
+                                D=K.D - K.C[:, r:] @ X[:, r:], name=K.name)
+
+
+def _reduced_start(g: GeneralizedPlant, KF: StateSpaceController, nc: int, nrm: float,
+                   bound: float):
+    """The least-order balanced residualization of K_F that keeps its performance.
+
+    Orders r = nc, nc + 1, ... are tried on the balanced K_F (states by decreasing
+    Hankel singular value); the first whose closed loop is stable with a norm at most
+    ``max(1.05 nrm, ...)`` and below ``bound`` is returned (re-balanced). The homotopy
+    then only has to decouple r - nc filler states, and its closed loop has n + r
+    instead of 2n states. Returns ``(K, norm)``; K_F itself if no order qualifies.
+    """
+    if KF.order == 0 or spectral_abscissa(KF.A) >= -1e-9:
+        return KF, nrm
+    Kb = _balanced(KF)
+    limit = min(1.05 * nrm, bound)
+    for r in range(nc, KF.order):
+        try:
+            Kr = _residualize(Kb, r)
+        except np.linalg.LinAlgError:
+            continue
+        if not np.all(np.isfinite(Kr.A)):
+            continue
+        h = hinf_norm(*_closed_with(g, Kr))
+        if h <= limit:
+            return _balanced(Kr), h
+    return Kb, nrm
+
+
+# ----------------------------------------------------------------------------- steps
+
+def _peak(A, B, C, D):
+    """(||T||_inf, peak frequency) by AB13DD; (inf, nan) if A is not Hurwitz."""
+    n = A.shape[0]
+    if spectral_abscissa(A) >= 0:
+        return float("inf"), float("nan")
+    try:
+        from slycot import ab13dd
+        gp, fp = ab13dd("C", "I", "S", "D", n, B.shape[1], C.shape[0], A, np.eye(n), B,
+                        C, D, 1e-10)
+        return float(gp), float(fp)
+    except Exception:
+        return hinf_norm(A, B, C, D), float("nan")
+
+
+def _norm_grad(loop: StaticLoop, K: np.ndarray, entries):
+    """||T_zw||_inf of the loop closed by K and its gradient in the listed entries.
+
+    The gradient is that of the largest singular value at the peak frequency w*:
+    d sigma / dK_rc = Re(conj(a_r) b_c), a = L(jw*)^H u, b = R(jw*) v, with u, v the
+    singular vectors of T(jw*), L = D_zu + C_cl (jwI - A_cl)^-1 B_u and
+    R = C_y (jwI - A_cl)^-1 B_cl + D_yw. Returns ``(norm, grad)``, grad ``None`` when
+    the loop is unstable or the peak is not available.
+    """
     A, B, C, D = loop.closed(K)
-    if light:
-        P, e = brl_certificate(A, B, C, D, gamma, gamma, hinf=hinf, levels=(0.5,),
-                               eps_list=(1e-6, 1e-2))
-    else:
-        P, e = brl_certificate(A, B, C, D, gamma, gamma, hinf=hinf)
-    return P, e
+    h, w = _peak(A, B, C, D)
+    if not np.isfinite(h) or not np.isfinite(w):
+        return h, None
+    n = A.shape[0]
+    R = np.linalg.solve(1j * w * np.eye(n) - A, np.hstack([B, loop.Bu]))
+    RB, RBu = R[:, :B.shape[1]], R[:, B.shape[1]:]
+    U, _, Vh = np.linalg.svd(C @ RB + D)
+    a = (loop.Dzu + C @ RBu).conj().T @ U[:, 0]
+    b = (loop.Cy @ RB + loop.Dyw) @ Vh[0].conj()
+    G = np.real(np.outer(a.conj(), b))
+    return h, np.array([G[r, c] for (r, c) in entries])
 
+
+def _corrector(loop, Kof, lam, thp, entries, iters, h=None):
+    """Descent of the true norm in the free entries at fixed lambda (Armijo steps)."""
+    h, gr = _norm_grad(loop, Kof(lam, thp), entries)
+    step = 1e-2 * max(1.0, float(np.max(np.abs(thp))) if thp.size else 1.0)
+    evals = 1
+    for _ in range(iters):
+        if gr is None or not np.any(gr):
+            break
+        gn = float(np.linalg.norm(gr))
+        d = -gr / gn
+        while step > 1e-9:
+            hn, grn = _norm_grad(loop, Kof(lam, thp + step * d), entries)
+            evals += 1
+            if hn < h - 1e-3 * step * gn:
+                break
+            step *= 0.5
+        else:
+            break
+        dec = h - hn
+        thp, h, gr = thp + step * d, hn, grn
+        step *= 2.0
+        if dec < 1e-4 * h:
+            break
+    return thp, h, evals
+
+
+def _factor(d):
+    """d = L R with L = U sqrt(S), R = sqrt(S) V' over d's nonzero singular values."""
+    U, sv, Vt = np.linalg.svd(d)
+    k = int(np.sum(sv > 1e-12 * max(sv[0], 1e-300))) if sv.size else 0
+    k = max(k, 1)
+    r = np.sqrt(sv[:k])
+    return U[:, :k] * r, r[:, None] * Vt[:k]
+
+
+def _robust_P(loop: StaticLoop, K, d, gamma, rho, delta, LR=None):
+    """P~ certifying ||T_zw|| < gamma for every K + s d with |s| <= delta (an ARE).
+
+    With d = L R (balanced factors), Young's inequality gives
+    sym(U' s d V) <= U'L L'U / rho + rho s^2 V'R'R V, so the bounded real lemma of the
+    loop augmented with the channel q -> B_u L q, D_zu L q (weight 1/sqrt(rho)) and the
+    output p = R (C_y x + D_yw w) (weight delta sqrt(rho)), at unit level, implies
+    Phi(K + s d, P~) < 0 at level gamma. Its stabilising Riccati solution is the least
+    such P~: a certificate centred on the path direction d, so that the next fixed-P~
+    K-step can move about delta along d (and more, with the free entries).
+    """
+    A, B, C, D = loop.closed(K)
+    L, R = _factor(d) if LR is None else LR
+    BuL, DzuL = loop.Bu @ L, loop.Dzu @ L
+    sg, sr = 1.0 / np.sqrt(gamma), 1.0 / np.sqrt(rho)
+    pw = delta * np.sqrt(rho)
+    Ba = np.hstack([B * sg, BuL * sr])
+    Ca = np.vstack([C * sg, (R @ loop.Cy) * pw])
+    Da = np.block([[D * sg * sg, DzuL * sg * sr],
+                   [(R @ loop.Dyw) * pw * sg, np.zeros((R.shape[0], L.shape[1]))]])
+    P = brl_are(A, Ba, Ca, Da, 1.0 - 1e-6, 1.0 - 1e-6, eps=1e-9)
+    if P is None:
+        return None
+    # the certificate is checked on the unperturbed loop in numpy
+    if min_eig(-brl_matrix(A, B, C, D, P, gamma, gamma)) <= 0:
+        return None
+    return P
+
+
+def _predictor(loop, P, KFm, K_fix, entries, gamma, lam, thp, lam_cap, margin):
+    """Largest lambda <= lam_cap with Phi(K(lambda), P~) < -margin I (one LMI).
+
+    K(lambda) = (1 - lambda) K_F + lambda K_D is bilinear in (lambda, K_D), but with
+    the free entries written as th' = lambda theta it is affine in (lambda, th'):
+    K = (1 - lambda) K_F + lambda K_fix + Z(th'). So one barrier solve with P~ fixed
+    gives the furthest lambda this certificate reaches (Remark 5.10 without trial and
+    error). Returns ``(lambda_max, th'_max, newton steps)``.
+    """
+    m = len(entries)
+    A, B, C, D = loop.closed(KFm)
+    Phi0 = brl_matrix(A, B, C, D, P, gamma, gamma)
+    s = Phi0.shape[0]
+    blk = LMIBlock(-Phi0 - margin * np.eye(s), name="brl (5.84)")
+    U, V = loop.brl_UV(P, slice(None))
+    for j, (r, c) in enumerate(entries):
+        blk.add_rank2(j, -U[r], V[c])
+    M = U.T @ (K_fix - KFm) @ V
+    blk.add_dense(m, -(M + M.T))
+    x0 = np.r_[thp, lam]
+    if min_eig(blk.freeze().value(x0)) <= 0:
+        return lam, thp, 0
+    cvec = np.zeros(m + 1)
+    cvec[m] = -1.0
+    hi = np.full(m + 1, np.inf)
+    hi[m] = lam_cap + 1e-12
+    if not lam < hi[m]:
+        return lam, thp, 0
+    sc = max(1.0, float(np.max(np.abs(KFm))))
+    res = solve_barrier(cvec, [blk], x0, upper=hi, reg=np.r_[np.full(m, 1e-10 / sc), 0.0],
+                        gap_tol=1e-4 * max(lam_cap - lam, 1e-6))
+    lm = float(min(res.x[m], lam_cap))
+    return lm, res.x[:m], res.newton_steps
+
+
+# ----------------------------------------------------------------------------- main
 
 def homotopy_hinf(gplant: GeneralizedPlant, orders: int | Sequence[int], *,
                   gamma: float | None = None, gamma_factor: float = 1.5,
-                  central_gamma: float | None = None, step: float = 0.1,
-                  min_step: float = 1e-3, max_steps: int = 400, margin: float = 1e-7,
-                  filler_pole: float = 1.0, realization: str = "balanced",
+                  gamma_max: float | None = None, central_gamma: float | None = None,
+                  reduce: bool = True, step: float = 0.25, min_step: float = 1e-4,
+                  max_steps: int = 400, margin: float = 1e-9, filler_pole: float = 1.0,
+                  realization: str = "balanced", backoff: float = 0.8,
+                  corrector_iters: int = 10, polish_iters: int = 60,
                   solver: str | None = None,
                   progress: Callable[[dict], None] | None = None,
                   raise_on_failure: bool = True) -> HomotopyResult:
@@ -348,28 +524,44 @@ def homotopy_hinf(gplant: GeneralizedPlant, orders: int | Sequence[int], *,
     orders : int or sequence of int
         Local controller orders n_ci (one per subsystem; 0 = static), sum <= n.
     gamma : float, optional
-        Required ||T_zw||_inf < gamma. Default ``gamma_factor`` x gamma*.
+        Target level of ||T_zw||_inf; default ``gamma_factor`` x gamma*. The path
+        starts with certificates at this level.
     gamma_factor : float
-        Default gamma relative to the centralized optimum gamma*.
+        Default target relative to the centralized optimum gamma*.
+    gamma_max : float, optional
+        Largest level the certificates may float up to when the path stalls at the
+        current level (default: ``gamma`` if it is given, else ``max(gamma, 3 gamma*)``).
+        The result's ``gamma`` is the level finally certified, at most ``gamma_max``.
     central_gamma : float, optional
-        Level at which K_F is designed (default sqrt(gamma* gamma): between the
-        optimum, where K_F's gains blow up, and gamma, where no room would be left).
+        Level at which K_F is designed (default 1.2 gamma*: relaxed, so that its gains
+        are moderate; raised if SB10AD fails there).
+    reduce : bool
+        Start from K_F reduced (balanced residualization) to the least order >= sum
+        n_ci that keeps its norm within 5 % (so the path only changes the structure
+        and the closed loop is smaller); ``False`` uses the full-order K_F of (5.90).
     step, min_step : float
-        Initial homotopy step and the least step before giving up (Remark 5.10).
+        Initial cap on the homotopy step (doubled after a step that reached it) and the
+        least step before the level is raised or the run stops (Remark 5.10).
     max_steps : int
-        Maximum number of K-step attempts.
+        Maximum number of homotopy iterations.
     margin : float
-        Required margin ``max eig Phi < -margin`` of every accepted step.
+        Margin of the fixed-P~ K-step LMI ``Phi < -margin I``.
     filler_pole : float
         f in the decoupled -f I block of (5.90) (rad/s).
-    realization : {"balanced", "as_is"}
+    realization : {"balanced", "channel", "as_is"}
         Coordinates of K_F: the homotopy keeps K_F's first n_c states in the
-        decentralized part, so the balanced realization (states by decreasing Hankel
-        singular value; used when K_F is stable) is the default.
+        decentralized part (balanced: states by decreasing Hankel singular value).
+    backoff : float
+        Fraction of the furthest certified lambda taken (keeps the new point inside
+        the region of P~ so the next P-step has room).
+    corrector_iters, polish_iters : int
+        Norm-descent iterations on the free entries at each accepted lambda and at
+        lambda = 1 (0 disables; the certificates never depend on them).
     solver : str, optional
         Unused (the K-steps use the built-in barrier method); kept for symmetry.
     progress : callable, optional
-        Called with each step's log entry.
+        Called with each iteration's log entry (lambda, step, gamma, hinf, margin,
+        P_norm, delta).
     raise_on_failure : bool
         Raise :class:`ConvergenceError` (lambda stalled) or :class:`InfeasibleError`
         (no centralized start, failed certificate) instead of returning a failed result.
@@ -382,8 +574,14 @@ def homotopy_hinf(gplant: GeneralizedPlant, orders: int | Sequence[int], *,
     -----
     Eqs. (5.79)-(5.83) plant and closed loop, (5.84) Theorem 5.5 (the BRL), (5.85)-(5.89)
     the homotopy, (5.90)-(5.91) the reduced-order embedding, Remark 5.10 the step
-    control. Each accepted step satisfies Phi(K(lambda), P~) < 0 exactly as checked in
-    numpy; the final design is certified on the reduced closed loop independently.
+    control. Each iteration: (2) P-step, a P~ from the Riccati equation of the loop
+    augmented with a perturbation channel along the path direction (it certifies the
+    level for a whole segment of controllers, so it is centred where the next step
+    goes); (1) K-step, one LMI in (lambda, lambda K_D) with P~ fixed that maximises
+    lambda; then a descent of the true norm in the free entries (keeps the norm, and so
+    the room for the next step, low). Every accepted point has an independently
+    computed norm below the current level; the final design is certified on the
+    reduced closed loop independently.
 
     Examples
     --------
@@ -402,19 +600,29 @@ def homotopy_hinf(gplant: GeneralizedPlant, orders: int | Sequence[int], *,
     g = gplant
     orders = _validate(g, orders)
     for name, v in (("gamma", gamma), ("step", step), ("min_step", min_step),
-                    ("gamma_factor", gamma_factor), ("filler_pole", filler_pole)):
+                    ("gamma_factor", gamma_factor), ("filler_pole", filler_pole),
+                    ("gamma_max", gamma_max), ("backoff", backoff)):
         if v is not None and (not np.isfinite(v) or v <= 0):
             raise SynthesisInputError(f"{name}: expected a finite value > 0, got {v}",
                                       field=name, expected="> 0", got=v)
-    n, nu, ny = g.n, g.nu, g.ny
+    if realization not in ("balanced", "channel", "as_is"):
+        raise SynthesisInputError(f"realization: expected 'balanced', 'channel' or "
+                                  f"'as_is', got {realization!r}", field="realization",
+                                  expected=("balanced", "channel", "as_is"),
+                                  got=realization)
+    nu, ny = g.nu, g.ny
+    nc_tot = sum(orders)
     settings = {"orders": list(orders), "gamma": gamma, "gamma_factor": gamma_factor,
-                "central_gamma": central_gamma, "step": step, "min_step": min_step,
-                "max_steps": max_steps, "margin": margin, "filler_pole": filler_pole,
-                "realization": realization}
+                "gamma_max": gamma_max, "central_gamma": central_gamma, "reduce": reduce,
+                "step": step, "min_step": min_step, "max_steps": max_steps,
+                "margin": margin, "filler_pole": filler_pole,
+                "realization": realization, "backoff": backoff,
+                "corrector_iters": corrector_iters, "polish_iters": polish_iters}
     timings = {"compile_s": 0.0}
     tc = time.perf_counter()
     gstar = hinf_optimum(g)
     timings["gamma_star_s"] = time.perf_counter() - tc
+    explicit = gamma is not None
     if gamma is None:
         gamma = gamma_factor * gstar
     if gamma <= gstar * (1 + 1e-6):
@@ -422,105 +630,150 @@ def homotopy_hinf(gplant: GeneralizedPlant, orders: int | Sequence[int], *,
                               f"centralized optimum gamma* = {gstar:.4g}; no controller "
                               "(decentralized or not) reaches it", status="gamma < gamma*",
                               binding="gamma")
-    gF = central_gamma or float(np.sqrt(gstar * gamma))
-    gF = min(gF, gamma * (1 - 1e-6))
+    if gamma_max is None:
+        gamma_max = gamma if explicit else max(gamma, 3.0 * gstar)
+    gamma_max = max(float(gamma_max), float(gamma))
+    # ---- 0. centralized start: SB10AD at a relaxed level, then reduced
     tc = time.perf_counter()
-    KF, gcent = centralized_hinf(g, gF)
-    if KF is None:
-        KF, gcent = centralized_hinf(g, 0.5 * (gF + gamma))
+    KF, gcent = None, float("inf")
+    gF = central_gamma or 1.2 * gstar
+    for lev in (gF, 1.5 * gF, 2.0 * gF, 4.0 * gF):
+        KF, gcent = centralized_hinf(g, lev)
+        if KF is not None and gcent < gamma:
+            break
+        KF = None
     if KF is None:
         raise InfeasibleError(f"homotopy_hinf: SB10AD gave no certified centralized "
-                              f"controller at gamma = {gF:.4g}", status="sb10ad",
+                              f"controller with norm below gamma = {gamma:.4g} (levels "
+                              f"{gF:.4g} .. {4 * gF:.4g})", status="sb10ad",
                               binding="centralized start")
-    timings["central_s"] = time.perf_counter() - tc
+    order_full = KF.order
+    if reduce:
+        KF, gcent = _reduced_start(g, KF, nc_tot, gcent, gamma)
     if realization == "balanced":
         KF = _balanced(KF)
     elif realization == "channel":
         KF = _channel_coordinates(KF, g, orders)
-    elif realization != "as_is":
-        raise SynthesisInputError(f"realization: expected 'balanced' or 'as_is', got "
-                                  f"{realization!r}", field="realization",
-                                  expected=("balanced", "as_is"), got=realization)
+    timings["central_s"] = time.perf_counter() - tc
+    n = KF.order
     loop = _augmented(g, n)
     KFm = _pack(KF, n, nu, ny)
     entries, K_fix = _decentralized_pattern(g, orders, n, filler_pole)
     m = len(entries)
-    P, e = _p_step(loop, KFm, gamma, hinf=gcent)
-    if P is None:
-        raise InfeasibleError("homotopy_hinf: no bounded-real certificate P~_0 for the "
-                              "centralized controller", status="P0", binding="P0")
-    e_last = e
-    log = [{"k": 0, "lambda": 0.0, "dlambda": 0.0, "max_eig_phi": e, "accepted": True,
-            "hinf": gcent, "time_s": time.perf_counter() - t0}]
+    theta_F = np.array([KFm[r, c] for (r, c) in entries])
+
+    def Kof(lam, thp):
+        K = (1.0 - lam) * KFm + lam * K_fix
+        for j, (r, c) in enumerate(entries):
+            K[r, c] += thp[j]
+        return K
+
+    log = [{"k": 0, "lambda": 0.0, "step": 0.0, "gamma": float(gamma), "hinf": gcent,
+            "accepted": True, "start_order": n, "central_order": order_full,
+            "time_s": time.perf_counter() - t0}]
     if progress:
         progress(log[-1])
-    lam, dlam = 0.0, float(step)
-    theta = np.zeros(m)
-    stop = "max_steps"
+    lam, thp, h = 0.0, np.zeros(m), gcent
+    theta_dir = theta_F.copy()
+    gpath, dlam, delta = float(gamma), float(min(step, 1.0)), 0.1
+    stop, newton, P = "max_steps", 0, None
     th_start = time.perf_counter()
-    newton = 0
-    succ = 0
     for k in range(1, max_steps + 1):
-        lam1 = min(1.0, lam + dlam)
-        Kc = (1 - lam1) * KFm + lam1 * K_fix
-        ents = [(r, c, j, lam1) for j, (r, c) in enumerate(entries)]
-        blk = loop.brl_block(P, Kc, ents, slice(None), gamma, gamma, 0.0, margin=0.0,
-                             t_index=m)
-        # maximise s with -Phi - s I > 0  (t = -s)
-        G0 = blk.freeze().value(np.r_[theta, 0.0])
-        x0 = np.r_[theta, max(0.0, -min_eig(G0)) + 1e-3 * gamma]
-        cvec = np.zeros(m + 1)
-        cvec[m] = 1.0
-        scale = 1e-8 / max(1.0, float(np.max(np.abs(KFm))))
-        res = solve_barrier(cvec, [blk], x0, reg=np.r_[np.full(m, scale), 0.0],
-                            gap_tol=1e-4 * gamma,
-                            stop_when=lambda x: x[m] < -0.25 * gamma)
-        newton += res.newton_steps
-        th_new = res.x[:m]
-        KD = K_fix.copy()
+        K = Kof(lam, thp)
+        KD_dir = K_fix.copy()
         for j, (r, c) in enumerate(entries):
-            KD[r, c] = th_new[j]
-        Klam = (1 - lam1) * KFm + lam1 * KD
-        A, B, C, D = loop.closed(Klam)
-        phi = -min_eig(-brl_matrix(A, B, C, D, P, gamma, gamma))
-        ok = phi < -margin
-        Pn = None
-        if ok:
-            hn = hinf_norm(A, B, C, D)
-            Pn, en = _p_step(loop, Klam, gamma, hinf=hn)
-            ok = Pn is not None
-        entry = {"k": k, "lambda": lam1 if ok else lam, "dlambda": dlam, "max_eig_phi": phi,
-                 "accepted": bool(ok), "newton": res.newton_steps,
-                 "time_s": time.perf_counter() - t0}
-        if ok:
-            entry["hinf"] = hn
+            KD_dir[r, c] = theta_dir[j]
+        d = KD_dir - KFm
+        # ---- (2) P-step: a certificate centred on the path direction
+        A, B, C, D = loop.closed(K)
+        LR = _factor(d)
+        tzq = hinf_norm(A, loop.Bu @ LR[0], C, loop.Dzu @ LR[0])
+        rho = 2.0 * tzq ** 2 / (gpath * max(1.0 - (h / gpath) ** 2, 1e-6)) + 1e-12
+        P = None
+        for _ in range(24):
+            P = _robust_P(loop, K, d, gpath, rho, delta, LR)
+            if P is not None:
+                break
+            delta *= 0.5
+        if P is None:
+            # ill-conditioned augmented Riccati equation: the plain certificate
+            P, _ = brl_certificate(A, B, C, D, gpath, gpath, hinf=h)
+            delta = 1e-3
+        entry = {"k": k, "lambda": lam, "gamma": gpath, "hinf": h, "delta": delta,
+                 "accepted": False}
+        lmax, thp_max, ns = lam, thp, 0
+        if P is not None:
+            entry["P_norm"] = float(np.linalg.norm(P, 2))
+            entry["margin"] = float(min_eig(-brl_matrix(A, B, C, D, P, gpath, gpath)))
+            # ---- (1) K-step: the furthest lambda this P~ certifies
+            cap = min(1.0, lam + dlam)
+            lmax, thp_max, ns = _predictor(loop, P, KFm, K_fix, entries, gpath, lam,
+                                           thp, cap, margin)
+            newton += ns
+        # the bound lambda <= cap is active when the barrier ends within its gap of cap
+        hit_cap = P is not None and lmax >= cap - 2e-3 * (cap - lam)
+        if lmax - lam < min_step and not hit_cap:
+            entry["time_s"] = time.perf_counter() - t0
+            log.append(entry)
+            if progress:
+                progress(entry)
+            if gpath < gamma_max * (1 - 1e-9):
+                gpath = min(gamma_max, 1.25 * gpath)   # let the level float
+                delta = 0.1
+                continue
+            stop = (f"lambda stalled at {lam:.4g}: the fixed-P~ K-step gained "
+                    f"{lmax - lam:.2g} < min_step = {min_step} at the largest level "
+                    f"gamma_max = {gamma_max:.4g} (true norm {h:.4g}"
+                    + ("" if P is not None else "; no robust P~ found") + ")")
+            break
+        b = 1.0 if hit_cap else backoff
+        # at the cap 1 the point is moved onto lambda = 1 (checked independently below)
+        lam1 = (1.0 if cap >= 1.0 else lmax) if hit_cap else lam + b * (lmax - lam)
+        thp1 = thp + b * (thp_max - thp)
+        # independent check of the certified point, then the norm descent
+        h1 = hinf_norm(*loop.closed(Kof(lam1, thp1)))
+        if not h1 < gpath:
+            # cannot happen if the LMI holds; treat as a failed step
+            dlam = max(0.5 * dlam, min_step)
+            entry["reason"] = f"norm {h1:.4g} >= level {gpath:.4g} after the K-step"
+            entry["time_s"] = time.perf_counter() - t0
+            log.append(entry)
+            if progress:
+                progress(entry)
+            continue
+        if corrector_iters:
+            thp1, h1, _ = _corrector(loop, Kof, lam1, thp1, entries, corrector_iters)
+        if lam1 > lam:
+            theta_dir = (thp1 - thp) / (lam1 - lam)   # secant of the path
+        entry.update({"lambda": lam1, "step": lam1 - lam, "dlambda": dlam, "hinf": h1,
+                      "accepted": True, "newton": ns, "time_s": time.perf_counter() - t0})
         log.append(entry)
         if progress:
             progress(entry)
-        if ok:
-            lam, theta, P, e_last = lam1, th_new, Pn, en
-            succ += 1
-            if lam >= 1.0:
-                stop = "lambda = 1 reached"
-                break
-            if succ >= 2:
-                dlam = min(step, 1.5 * dlam)
-        else:
-            succ = 0
-            dlam *= 0.5
-            if dlam < min_step:
-                stop = (f"step below min_step = {min_step} at lambda = {lam:.4g} (last "
-                        f"certificate P~: max eig Phi = {e_last:.3g}, ||P~|| = "
-                        f"{np.linalg.norm(P, 2):.3g}, ||K_F||_max = "
-                        f"{float(np.max(np.abs(KFm))):.3g}: the fixed-P~ K-step only "
-                        "certifies a neighbourhood of size ~ margin / (||P~|| ||K_F - K_D||))")
-                break
+        dl = lam1 - lam
+        lam, thp, h = lam1, thp1, h1
+        dlam = min(1.0, 2.0 * dlam) if hit_cap else min(1.0, max(2.0 * dl, min_step))
+        delta *= 2.0
+        if lam >= 1.0:
+            stop = "lambda = 1 reached"
+            break
     timings["homotopy_s"] = time.perf_counter() - th_start
-    KD = K_fix.copy()
-    for j, (r, c) in enumerate(entries):
-        KD[r, c] = theta[j]
+    if lam >= 1.0 and polish_iters:
+        thp, h, _ = _corrector(loop, Kof, 1.0, thp, entries, polish_iters)
+    KD = Kof(1.0, thp) if lam >= 1.0 else K_fix + 0.0
+    if lam < 1.0:
+        for j, (r, c) in enumerate(entries):
+            KD[r, c] = thp[j] / lam if lam > 0 else theta_F[j]
     ctrl = _extract(g, orders, n, KD)
-    return _finish(g, ctrl, orders, gamma, gstar, gcent, lam, stop, settings, log,
+    # the level finally certified: the target if met, else just above the norm
+    gam_final = gpath
+    if lam >= 1.0 and np.isfinite(h):
+        if h < gamma * (1 - 1e-6):
+            gam_final = float(gamma)
+        else:
+            gam_final = min(1.01 * h, 0.5 * (h + gamma_max))
+    settings["gamma_max"] = gamma_max
+    return _finish(g, ctrl, orders, gam_final, gstar, gcent, lam, stop, settings, log,
                    timings, t0, margin, newton, raise_on_failure)
 
 
