@@ -65,7 +65,8 @@ def _leadlag_negative_t1(tw_s: float, k: float, t1: float, t2: float) -> PssCont
 
 
 def design_homotopy(case: Case, *, order: int = 2, tw_s: float = 1.4,
-                    gamma_factor: float = 1.5, step: float = 0.1, sigma: float = 0.2,
+                    gamma_factor: float = 1.5, gamma_max: float | None = None,
+                    step: float = 0.1, sigma: float = 0.2,
                     weights: PssWeights | None = None, progress: Callable | None = None,
                     require_certified: bool = True):
     """Reduced-order decentralized H∞ PSS by homotopy from the centralized one (Sec. 5.5).
@@ -100,8 +101,11 @@ def design_homotopy(case: Case, *, order: int = 2, tw_s: float = 1.4,
     sub = g.select(w=[f"{x}.w_vs" for x in gens] + [f"{x}.w_noise" for x in gens])
     if sigma:
         sub = dataclasses.replace(sub, A=sub.A + float(sigma) * np.eye(sub.n))
-    res = homotopy_hinf(sub, [order] * len(gens), gamma_factor=gamma_factor, step=step,
-                        progress=progress, raise_on_failure=True)
+    # gamma floats from gamma_factor x gamma* up to gamma_max (default 3 gamma*) when
+    # the path stalls; the certified level is res.gamma
+    res = homotopy_hinf(sub, [order] * len(gens), gamma_factor=gamma_factor,
+                        gamma_max=gamma_max, step=step, progress=progress,
+                        raise_on_failure=True)
     local = [(k.A - float(sigma) * np.eye(k.A.shape[0]), k.B, k.C, k.D)
              for k in res.controller.local]
     ctrls = g.design.controllers_from_local(local)
@@ -116,8 +120,11 @@ def design_homotopy(case: Case, *, order: int = 2, tw_s: float = 1.4,
                         "Tw_s": tw_s}
     extra = {"gamma": res.gamma, "gamma_star": res.gamma_star, "hinf_norm": res.hinf_norm,
              "ratio_to_centralized": res.ratio, "lambda_reached": res.lambda_reached,
-             "stop_reason": res.stop_reason, "sigma": sigma}
-    settings = {"order": order, "tw_s": tw_s, "gamma_factor": gamma_factor, "step": step,
+             "stop_reason": res.stop_reason, "sigma": sigma,
+             "gamma_over_gamma_star": res.gamma / res.gamma_star,
+             "gamma_max": res.settings.get("gamma_max")}
+    settings = {"order": order, "tw_s": tw_s, "gamma_factor": gamma_factor,
+                "gamma_max": gamma_max, "step": step,
                 "sigma": sigma, "weights": vars(w)}
     return finish_design("homotopy", case, ctrls, res, params, settings, t0, extra,
                    require_certified)
