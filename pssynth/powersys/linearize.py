@@ -171,7 +171,6 @@ def _output_rows(model: DaeModel, w: np.ndarray, names: Sequence[str]) -> sp.csr
         elif kind in ("Pg", "Vt"):
             b, j = model.block_of("machine", g)
             v = {k: val[j] for k, val in b.values(w).items()}
-            bus = b.prefixes[j]
             vr_name = model.names[b.var_idx[b.kernel.variables.index("v_re"), j]]
             vi_name = model.names[b.var_idx[b.kernel.variables.index("v_im"), j]]
             if kind == "Vt":

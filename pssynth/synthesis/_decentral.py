@@ -258,3 +258,44 @@ def _solve_once(prob, name: str, opts: dict) -> dict:
         max(wall - comp, 0.0)
     return {"status": status, "compile_s": comp, "solve_s": solve_s, "wall_s": wall,
             "iterations": None if iters is None else int(iters), "error": err}
+
+
+def coverage_notes(xi, rho, by: str, xi_min, alpha: float, covered: bool,
+                   spectral_abscissa: float, *, inequality: str) -> list[str]:
+    """Certificate notes shared by Algorithms I and II-III (Theorems 5.1 and 5.3).
+
+    Parameters
+    ----------
+    xi, rho : ndarray
+        Achieved interconnection bounds xi_i and the nominal cover ratios rho_i.
+    by : {"lyapunov", "eigenvalues", "none"}
+        What proves nominal stability.
+    xi_min : ndarray or None
+        Prescribed least xi_i.
+    alpha : float
+        Claimed degree of stability.
+    covered : bool
+        Whether every xi_i covers the nominal interconnection.
+    spectral_abscissa : float
+        Of the full closed loop (independent).
+    inequality : str
+        Name of the matrix inequality in the messages, e.g. ``"the LMI"``.
+    """
+    N = len(xi)
+    low = [i for i in range(N) if xi[i] < rho[i]]
+    notes = []
+    if by == "lyapunov":
+        notes.append("note: xi_i >= 1 (covers the nominal interconnection) for every "
+                     f"subsystem: {inequality} proves stability of the nominal full plant")
+    elif by == "eigenvalues":
+        notes.append(f"note: xi_i < {'1' if np.allclose(np.asarray(rho)[low], 1) else 'rho_i'}"
+                     f" for subsystems {low}: {inequality} does NOT cover the nominal "
+                     "interconnection; nominal stability rests on the eigenvalue check only")
+    if xi_min is not None:
+        bad = [i for i in range(N) if xi[i] < xi_min[i] * (1 - 1e-6)]
+        if bad:
+            notes.append(f"xi_i below the prescribed xi_min for subsystems {bad}")
+    if alpha and covered and spectral_abscissa > -alpha * (1 - 1e-6):
+        notes.append(f"alpha-degree of stability claimed but spectral abscissa "
+                     f"{spectral_abscissa:.4g} > -alpha")
+    return notes

@@ -34,7 +34,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass
-from typing import Any, Callable, Sequence
+from typing import Any, Callable
 
 import numpy as np
 
@@ -587,20 +587,8 @@ def _certify(plant, e: _Ext, Qs: list, Kb: list, gam: list, X: list | None,
     if not stable:
         reasons.append(f"full-plant closed loop with the controllers is unstable "
                        f"(spectral abscissa {ms['spectral_abscissa']:.4g})")
-    low = [i for i in range(N) if xi[i] < rho[i]]
-    if by == "lyapunov":
-        reasons.append("note: xi_i >= 1 for every subsystem: the BMI proves stability of "
-                       "the nominal full plant")
-    elif by == "eigenvalues":
-        reasons.append(f"note: xi_i < 1 for subsystems {low}: nominal stability rests on "
-                       "the eigenvalue check only")
-    if xi_min is not None:
-        bad = [i for i in range(N) if xi[i] < xi_min[i] * (1 - 1e-6)]
-        if bad:
-            reasons.append(f"xi_i below xi_min for subsystems {bad}")
-    if alpha and covered and ms["spectral_abscissa"] > -alpha * (1 - 1e-6):
-        reasons.append(f"alpha-degree of stability claimed but spectral abscissa "
-                       f"{ms['spectral_abscissa']:.4g} > -alpha")
+    reasons += dc.coverage_notes(xi, rho, by, xi_min, alpha, covered,
+                                 ms["spectral_abscissa"], inequality="the BMI (5.35)")
     unstable = tuple(i for i, k in enumerate(ctrl.local) if not k.is_stable)
     if unstable:
         reasons.append(f"note: local controllers {list(unstable)} are open-loop unstable "

@@ -161,7 +161,7 @@ def _bisect_feasible(prob: CompiledProblem, rtol: float, iters: list,
 
 def _sf_lmis(g: GeneralizedPlant, A, Q, L, gam, margin):
     """BRL (4.12) of Lemma 4.2 and Q > 0 as named LMIs."""
-    n, nw, nz = g.n, g.nw, g.nz
+    nw, nz = g.nw, g.nz
     AQ = A @ Q + g.B2 @ L
     brl = sym_bmat([[AQ + AQ.T],
                     [g.B1.T, -gam * np.eye(nw)],
@@ -899,7 +899,7 @@ def hinf_sf_riccati(plant: GeneralizedPlant, gamma: float) -> np.ndarray | None:
     generalised CARE; K = -R^-1 (B2'X + S'). gamma > optimum iff X exists.
     """
     R = _sf_normalise(plant)
-    n, nw, nu = plant.n, plant.nw, plant.nu
+    n, nw = plant.n, plant.nw
     Bb = np.hstack([plant.B1, plant.B2])
     Rb = sla.block_diag(-gamma ** 2 * np.eye(nw), R)
     Sb = np.hstack([np.zeros((n, nw)), plant.C1.T @ plant.D12])

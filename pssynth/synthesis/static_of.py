@@ -427,7 +427,6 @@ def _build(d: _Data, *, mode: str, alpha: float, xi_min, gain_bounds, margin: fl
 
 def _extract(d: _Data, b: _Built, N: int, m: int, q: int):
     """Numeric Q_D, F_D (original coordinates), gamma from a solved problem."""
-    nn = [p[0] for p in d.part]
     Qs = [np.asarray(Q.value, dtype=float) for Q in b.Qi]
     Qs = [dc.sym(Q) for Q in Qs]
     Qorig = [(Q * ti[:, None]) * ti[None, :] for Q, ti in zip(Qs, d.t)]
@@ -480,7 +479,6 @@ def _loginfo(info, b) -> dict:
 def _certify(plant, Qorig, F, gam, *, alpha, xi_min, gain_bounds, margin, pattern):
     """Independent numpy check of a static design (no solver involved)."""
     N = plant.N
-    n = plant.n
     reasons: list[str] = []
     Q = dc.block_diag(Qorig)
     K = F @ plant.C
@@ -523,22 +521,8 @@ def _certify(plant, Qorig, F, gam, *, alpha, xi_min, gain_bounds, margin, patter
     if covered and not eig_stable:
         reasons.append("inconsistent: xi_i cover M but the closed loop has an eigenvalue "
                        "with Re >= 0 (numerical trouble)")
-    low = [i for i in range(N) if xi[i] < rho[i]]
-    if by == "lyapunov":
-        reasons.append("note: xi_i >= 1 (covers the nominal interconnection) for every "
-                       "subsystem: the LMI proves stability of the nominal full plant")
-    elif by == "eigenvalues":
-        reasons.append(f"note: xi_i < {'1' if np.allclose(rho[low], 1) else 'rho_i'} for "
-                       f"subsystems {low}: the LMI does NOT cover the nominal "
-                       "interconnection; nominal stability rests on the eigenvalue check "
-                       "only")
-    if xi_min is not None:
-        bad = [i for i in range(N) if xi[i] < xi_min[i] * (1 - 1e-6)]
-        if bad:
-            reasons.append(f"xi_i below the prescribed xi_min for subsystems {bad}")
-    if alpha and covered and ms["spectral_abscissa"] > -alpha * (1 - 1e-6):
-        reasons.append(f"alpha-degree of stability claimed but spectral abscissa "
-                       f"{ms['spectral_abscissa']:.4g} > -alpha")
+    reasons += dc.coverage_notes(xi, rho, by, xi_min, alpha, covered,
+                                 ms["spectral_abscissa"], inequality="the LMI (5.19)")
     # gain bounds (eq. 5.20) in numpy
     local_norms = []
     for i, (su, sx) in enumerate(zip(plant.input_slices, plant.state_slices)):
@@ -761,12 +745,10 @@ def static_output_feedback(plant: InterconnectedPlant, *, U=None, xi_min=None,
     for i, (su, sy) in enumerate(zip(plant.input_slices, plant.output_slices)):
         if block_diag_F:
             Fi = F[su, sy]
-            inputs = plant.output_names[sy]
         else:
             cols = np.any(P[su, :], axis=0) | (np.arange(plant.q) >= sy.start) & \
                 (np.arange(plant.q) < sy.stop)
             Fi = F[su, :][:, cols]
-            inputs = tuple(nm for nm, c in zip(plant.output_names, cols) if c)
         local.append(Fi)
     if block_diag_F:
         controller = DecentralizedController(tuple(

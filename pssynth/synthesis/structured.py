@@ -52,7 +52,7 @@ K~-steps are solved by a dense log-det barrier method in the few gain variables
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Callable, Sequence
 
 import numpy as np
@@ -60,7 +60,7 @@ import scipy.linalg as sla
 
 from pssynth.errors import InfeasibleError, SynthesisInputError
 from pssynth.synthesis._closedloop import (StaticLoop, brl_are, brl_certificate,
-                                           brl_matrix, h2_norm, hinf_norm,
+                                           h2_norm, hinf_norm,
                                            lyap_shift_P, spectral_abscissa)
 from pssynth.synthesis._smalllmi import LMIBlock, min_eig, solve_barrier
 from pssynth.synthesis.plant import GeneralizedPlant, block_diag
@@ -689,7 +689,7 @@ def _descend_norm_gradient(prob, theta, target, *, max_iter, log, progress, t0,
     trusted here (the final certificate is the bounded-real lemma from the Riccati
     equation, as for every route).
     """
-    G, m = prob.gains, prob.gains.m
+    m = prob.gains.m
     gcl = prob.hinf(theta)
     step = 0.1 * max(1.0, float(np.linalg.norm(theta)))
     for k in range(max_iter):
