@@ -429,6 +429,43 @@ def _corrector(loop, Kof, lam, thp, entries, iters, h=None):
     return thp, h, evals
 
 
+def _bfgs_corrector(loop, Kof, lam, thp, entries, iters):
+    """Quasi-Newton (BFGS) descent of the true norm in the free entries at fixed lambda.
+
+    The H-infinity norm is nonsmooth where peaks coalesce, but BFGS with a Wolfe line
+    search is known to work well on such functions (the HIFOO approach); here it is
+    scipy's. Unstable trial points are given a large value, and the best point seen is
+    returned (never worse than the start). Returns ``(th', norm, evaluations)``.
+    """
+    import warnings
+
+    import scipy.optimize as so
+    best = {"h": float("inf"), "x": np.array(thp, float), "n": 0}
+
+    def f(x):
+        best["n"] += 1
+        h, gr = _norm_grad(loop, Kof(lam, x), entries)
+        if gr is None or not np.isfinite(h):
+            # outside the stable set: a large value, gradient back towards the best
+            big = 1e3 * (1.0 + (best["h"] if np.isfinite(best["h"]) else 1.0))
+            return big, 1e3 * (x - best["x"])
+        if h < best["h"]:
+            best["h"], best["x"] = float(h), np.array(x, float)
+        return float(h), gr
+
+    h0, _ = f(np.asarray(thp, float))
+    if not np.isfinite(best["h"]) or iters <= 0 or thp.size == 0:
+        return np.asarray(thp, float), h0, best["n"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            so.minimize(f, np.asarray(thp, float), jac=True, method="BFGS",
+                        options={"maxiter": int(iters), "gtol": 1e-8})
+        except (ValueError, np.linalg.LinAlgError, FloatingPointError):
+            pass
+    return best["x"], best["h"], best["n"]
+
+
 def _factor(d):
     """d = L R with L = U sqrt(S), R = sqrt(S) V' over d's nonzero singular values."""
     U, sv, Vt = np.linalg.svd(d)
@@ -465,6 +502,83 @@ def _robust_P(loop: StaticLoop, K, d, gamma, rho, delta, LR=None):
     if min_eig(-brl_matrix(A, B, C, D, P, gamma, gamma)) <= 0:
         return None
     return P
+
+
+def _brl_cert(A, B, C, D, gamma, hinf, need=0.0):
+    """A bounded-real certificate P~ for ||T|| < gamma with the largest margin found.
+
+    First :func:`brl_certificate` (Riccati equations in the given coordinates); if its
+    margin ``-max eig Phi`` is not above ``10 need``, the Riccati equations are solved
+    again in diagonally balanced state coordinates (the Numerical conditioning rule of
+    the specification: per-unit states and controller states of very different size
+    make the unscaled equation return no stabilising solution near the peak) for a range
+    of strictness terms, each P~ mapped back and Phi checked in the original
+    coordinates. Returns ``(P, max eig Phi)`` (``(None, inf)`` if none).
+    """
+    import scipy.linalg as sla
+    P, e = brl_certificate(A, B, C, D, gamma, gamma, hinf=hinf)
+    if P is not None and -e > 10.0 * need:
+        return P, e
+    try:
+        _, (sc, _) = sla.matrix_balance(A, permute=False, separate=True)
+    except (ValueError, np.linalg.LinAlgError):
+        return P, e
+    Ti = 1.0 / sc                              # x = diag(sc) x_s
+    As, Bs, Cs = (A * sc) * Ti[:, None], B * Ti[:, None], C * sc
+    for f in (0.5, 0.25, 0.75):
+        lev = hinf + f * (gamma - hinf)
+        for eps in (1e-9, 1e-8, 1e-7, 1e-6, 3e-6, 1e-5, 1e-4, 1e-3):
+            Ps = brl_are(As, Bs, Cs, D, lev, lev, eps=eps)
+            if Ps is None:
+                continue
+            Pn = Ps * Ti[:, None] * Ti[None, :]
+            en = -min_eig(-brl_matrix(A, B, C, D, Pn, gamma, gamma))
+            if en < e:
+                P, e = Pn, en
+        if P is not None and -e > 10.0 * need:
+            break
+    return P, e
+
+
+def _trial_step(loop, Kof, entries, lam, thp, theta_dir, lam1, gamma, iters, margin):
+    """Secant predictor to lambda_1 and quasi-Newton corrector, certified or rejected.
+
+    The point is accepted only if its closed loop, computed independently, has
+    ||T_zw||_inf < gamma and a bounded-real certificate P~ (Riccati, then the BRL
+    matrix checked in numpy) with Phi(K(lambda_1), P~) < -margin I: the pair (K_D, P~)
+    satisfies steps (1) and (2) of the algorithm at lambda_1. Returns a dict with
+    ``ok``, the point ``th``, its norm ``h``, ``P`` and the reason of a rejection
+    (``fail`` = "level" when the norm is at or above gamma).
+    """
+    # secant predictor; if it leaves the stable set, the free entries kept, then scaled
+    cands = [thp + (lam1 - lam) * theta_dir, thp]
+    if lam > 0:
+        cands.append(thp * (lam1 / lam))
+    th, ev = cands[0], 0
+    for c in cands:
+        ev += 1
+        if spectral_abscissa(loop.closed(Kof(lam1, c))[0]) < 0:
+            th = c
+            break
+    th, hc, ev1 = _bfgs_corrector(loop, Kof, lam1, th, entries, iters)
+    ev += ev1
+    out = {"ok": False, "th": th, "h": hc, "evals": ev, "P": None, "fail": "",
+           "reason": ""}
+    if not np.isfinite(hc):
+        out.update(fail="unstable", reason="no stabilising point found by the corrector")
+        return out
+    A, B, C, D = loop.closed(Kof(lam1, th))
+    hn = hinf_norm(A, B, C, D)
+    out["h"] = hn
+    if not hn < gamma:
+        out.update(fail="level", reason=f"norm {hn:.4g} >= level {gamma:.4g}")
+        return out
+    Pn, e = _brl_cert(A, B, C, D, gamma, hn, need=margin)
+    if Pn is None or not -e > margin:
+        out.update(fail="certificate", reason="no bounded-real certificate with margin")
+        return out
+    out.update(ok=True, P=Pn, P_norm=float(np.linalg.norm(Pn, 2)), margin=float(-e))
+    return out
 
 
 def _predictor(loop, P, KFm, K_fix, entries, gamma, lam, thp, lam_cap, margin):
@@ -510,8 +624,9 @@ def homotopy_hinf(gplant: GeneralizedPlant, orders: int | Sequence[int], *,
                   reduce: bool = True, step: float = 0.25, min_step: float = 1e-4,
                   max_steps: int = 400, margin: float = 1e-9, filler_pole: float = 1.0,
                   realization: str = "balanced", backoff: float = 0.8,
-                  corrector_iters: int = 10, polish_iters: int = 60,
-                  solver: str | None = None,
+                  corrector_iters: int = 30, polish_iters: int = 200,
+                  k_step: str = "corrector", p_step: str = "robust",
+                  trial_min_step: float = 0.02, solver: str | None = None,
                   progress: Callable[[dict], None] | None = None,
                   raise_on_failure: bool = True) -> HomotopyResult:
     """Reduced-order decentralized H-infinity design by homotopy (Algorithm VI).
@@ -605,6 +720,11 @@ def homotopy_hinf(gplant: GeneralizedPlant, orders: int | Sequence[int], *,
         if v is not None and (not np.isfinite(v) or v <= 0):
             raise SynthesisInputError(f"{name}: expected a finite value > 0, got {v}",
                                       field=name, expected="> 0", got=v)
+    for name, v, allowed in (("k_step", k_step, ("corrector", "lmi")),
+                             ("p_step", p_step, ("robust", "plain"))):
+        if v not in allowed:
+            raise SynthesisInputError(f"{name}: expected one of {allowed}, got {v!r}",
+                                      field=name, expected=allowed, got=v)
     if realization not in ("balanced", "channel", "as_is"):
         raise SynthesisInputError(f"realization: expected 'balanced', 'channel' or "
                                   f"'as_is', got {realization!r}", field="realization",
@@ -617,7 +737,8 @@ def homotopy_hinf(gplant: GeneralizedPlant, orders: int | Sequence[int], *,
                 "step": step, "min_step": min_step, "max_steps": max_steps,
                 "margin": margin, "filler_pole": filler_pole,
                 "realization": realization, "backoff": backoff,
-                "corrector_iters": corrector_iters, "polish_iters": polish_iters}
+                "corrector_iters": corrector_iters, "polish_iters": polish_iters,
+                "k_step": k_step, "p_step": p_step, "trial_min_step": trial_min_step}
     timings = {"compile_s": 0.0}
     tc = time.perf_counter()
     gstar = hinf_optimum(g)
@@ -676,90 +797,130 @@ def homotopy_hinf(gplant: GeneralizedPlant, orders: int | Sequence[int], *,
     lam, thp, h = 0.0, np.zeros(m), gcent
     theta_dir = theta_F.copy()
     gpath, dlam, delta = float(gamma), float(min(step, 1.0)), 0.1
-    stop, newton, P = "max_steps", 0, None
+    stop, newton, P, evals = "max_steps", 0, None, 0
+    use_trial = k_step == "corrector"
+    last_fail = ""
     th_start = time.perf_counter()
+
+    def emit(entry):
+        entry["time_s"] = time.perf_counter() - t0
+        log.append(entry)
+        if progress:
+            progress(entry)
+
     for k in range(1, max_steps + 1):
+        # ---- (1)+(2) as a certified predictor-corrector step
+        if use_trial and dlam >= trial_min_step:
+            lam1 = min(1.0, lam + dlam)
+            tr = _trial_step(loop, Kof, entries, lam, thp, theta_dir, lam1, gpath,
+                             corrector_iters, margin)
+            evals += tr["evals"]
+            entry = {"k": k, "route": "corrector", "gamma": gpath, "dlambda": dlam,
+                     "evals": tr["evals"]}
+            if tr["ok"]:
+                theta_dir = (tr["th"] - thp) / (lam1 - lam)
+                entry.update({"lambda": lam1, "step": lam1 - lam, "hinf": tr["h"],
+                              "accepted": True, "P_norm": tr["P_norm"],
+                              "margin": tr["margin"]})
+                emit(entry)
+                lam, thp, h, P = lam1, tr["th"], tr["h"], tr["P"]
+                dlam = min(1.0, 1.5 * dlam)
+                if lam >= 1.0:
+                    stop = "lambda = 1 reached"
+                    break
+                continue
+            last_fail = tr["fail"]
+            entry.update({"lambda": lam, "hinf": h, "accepted": False,
+                          "reason": tr["reason"], "trial_hinf": tr["h"]})
+            emit(entry)
+            dlam *= 0.5
+            if dlam >= trial_min_step:
+                continue
+            if last_fail == "level" and gpath < gamma_max * (1 - 1e-9):
+                # the level binds (the corrector's norm is above it): let it float
+                gpath = min(gamma_max, 1.25 * gpath)
+                dlam = float(min(step, 1.0))
+                continue
+        # ---- fallback, the LMI steps of the specification: (2) P-step, (1) K-step
         K = Kof(lam, thp)
         KD_dir = K_fix.copy()
         for j, (r, c) in enumerate(entries):
             KD_dir[r, c] = theta_dir[j]
         d = KD_dir - KFm
-        # ---- (2) P-step: a certificate centred on the path direction
         A, B, C, D = loop.closed(K)
-        LR = _factor(d)
-        tzq = hinf_norm(A, loop.Bu @ LR[0], C, loop.Dzu @ LR[0])
-        rho = 2.0 * tzq ** 2 / (gpath * max(1.0 - (h / gpath) ** 2, 1e-6)) + 1e-12
         P = None
-        for _ in range(24):
-            P = _robust_P(loop, K, d, gpath, rho, delta, LR)
-            if P is not None:
-                break
-            delta *= 0.5
+        if p_step == "robust":
+            LR = _factor(d)
+            tzq = hinf_norm(A, loop.Bu @ LR[0], C, loop.Dzu @ LR[0])
+            rho = 2.0 * tzq ** 2 / (gpath * max(1.0 - (h / gpath) ** 2, 1e-6)) + 1e-12
+            for _ in range(24):
+                P = _robust_P(loop, K, d, gpath, rho, delta, LR)
+                if P is not None:
+                    break
+                delta *= 0.5
         if P is None:
-            # ill-conditioned augmented Riccati equation: the plain certificate
+            # the plain certificate (also the fallback of an ill-conditioned robust ARE)
             P, _ = brl_certificate(A, B, C, D, gpath, gpath, hinf=h)
             delta = 1e-3
-        entry = {"k": k, "lambda": lam, "gamma": gpath, "hinf": h, "delta": delta,
-                 "accepted": False}
+        entry = {"k": k, "route": "lmi", "lambda": lam, "gamma": gpath, "hinf": h,
+                 "delta": delta, "accepted": False}
         lmax, thp_max, ns = lam, thp, 0
+        cap = min(1.0, lam + (dlam if not use_trial else max(dlam, trial_min_step)))
         if P is not None:
             entry["P_norm"] = float(np.linalg.norm(P, 2))
             entry["margin"] = float(min_eig(-brl_matrix(A, B, C, D, P, gpath, gpath)))
-            # ---- (1) K-step: the furthest lambda this P~ certifies
-            cap = min(1.0, lam + dlam)
             lmax, thp_max, ns = _predictor(loop, P, KFm, K_fix, entries, gpath, lam,
                                            thp, cap, margin)
             newton += ns
         # the bound lambda <= cap is active when the barrier ends within its gap of cap
         hit_cap = P is not None and lmax >= cap - 2e-3 * (cap - lam)
         if lmax - lam < min_step and not hit_cap:
-            entry["time_s"] = time.perf_counter() - t0
-            log.append(entry)
-            if progress:
-                progress(entry)
+            emit(entry)
             if gpath < gamma_max * (1 - 1e-9):
                 gpath = min(gamma_max, 1.25 * gpath)   # let the level float
                 delta = 0.1
+                dlam = float(min(step, 1.0))
                 continue
             stop = (f"lambda stalled at {lam:.4g}: the fixed-P~ K-step gained "
                     f"{lmax - lam:.2g} < min_step = {min_step} at the largest level "
                     f"gamma_max = {gamma_max:.4g} (true norm {h:.4g}"
-                    + ("" if P is not None else "; no robust P~ found") + ")")
+                    + ("" if P is not None else "; no P~ found") + ")")
             break
         b = 1.0 if hit_cap else backoff
         # at the cap 1 the point is moved onto lambda = 1 (checked independently below)
         lam1 = (1.0 if cap >= 1.0 else lmax) if hit_cap else lam + b * (lmax - lam)
         thp1 = thp + b * (thp_max - thp)
-        # independent check of the certified point, then the norm descent
         h1 = hinf_norm(*loop.closed(Kof(lam1, thp1)))
         if not h1 < gpath:
             # cannot happen if the LMI holds; treat as a failed step
             dlam = max(0.5 * dlam, min_step)
             entry["reason"] = f"norm {h1:.4g} >= level {gpath:.4g} after the K-step"
-            entry["time_s"] = time.perf_counter() - t0
-            log.append(entry)
-            if progress:
-                progress(entry)
+            emit(entry)
             continue
         if corrector_iters:
-            thp1, h1, _ = _corrector(loop, Kof, lam1, thp1, entries, corrector_iters)
+            thp1, h1, ev = _bfgs_corrector(loop, Kof, lam1, thp1, entries,
+                                           corrector_iters)
+            evals += ev
         if lam1 > lam:
             theta_dir = (thp1 - thp) / (lam1 - lam)   # secant of the path
         entry.update({"lambda": lam1, "step": lam1 - lam, "dlambda": dlam, "hinf": h1,
-                      "accepted": True, "newton": ns, "time_s": time.perf_counter() - t0})
-        log.append(entry)
-        if progress:
-            progress(entry)
+                      "accepted": True, "newton": ns})
+        emit(entry)
         dl = lam1 - lam
         lam, thp, h = lam1, thp1, h1
-        dlam = min(1.0, 2.0 * dlam) if hit_cap else min(1.0, max(2.0 * dl, min_step))
+        if use_trial:
+            dlam = 2.0 * trial_min_step
+        else:
+            dlam = min(1.0, 2.0 * dlam) if hit_cap else min(1.0, max(2.0 * dl, min_step))
         delta *= 2.0
         if lam >= 1.0:
             stop = "lambda = 1 reached"
             break
     timings["homotopy_s"] = time.perf_counter() - th_start
     if lam >= 1.0 and polish_iters:
-        thp, h, _ = _corrector(loop, Kof, 1.0, thp, entries, polish_iters)
+        thp, h, ev = _bfgs_corrector(loop, Kof, 1.0, thp, entries, polish_iters)
+        evals += ev
+    timings["norm_evaluations"] = evals
     KD = Kof(1.0, thp) if lam >= 1.0 else K_fix + 0.0
     if lam < 1.0:
         for j, (r, c) in enumerate(entries):
@@ -797,7 +958,7 @@ def _finish(g, ctrl, orders, gamma, gstar, gcent, lam, stop, settings, log, timi
         reasons.append(f"||T_zw||_inf = {hn:.6g} >= gamma = {gamma:.6g}")
         ok = False
     else:
-        P, e = brl_certificate(A, B, C, D, gamma, gamma, hinf=hn)
+        P, e = _brl_cert(A, B, C, D, gamma, hn, need=margin)
         if P is None or -e < margin:
             reasons.append("no bounded-real certificate with the required margin")
             ok = False
