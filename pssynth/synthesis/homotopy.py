@@ -429,6 +429,111 @@ def _corrector(loop, Kof, lam, thp, entries, iters, h=None):
     return thp, h, evals
 
 
+def _active_peaks(loop, K, entries, rel=0.05, n_grid=160):
+    """||T||_inf of the loop closed by K and the gradients of its near-active peaks.
+
+    sigma_max(T(jw)) is evaluated on a log grid (through the eigen-decomposition of
+    A_cl) and at the exact AB13DD peak; every local maximum within ``rel`` of the norm
+    gives a gradient in the free entries (as in :func:`_norm_grad`). Returns
+    ``(norm, values, gradients)``; ``(inf, None, None)`` when unstable.
+    """
+    A, B, C, D = loop.closed(K)
+    h, wp = _peak(A, B, C, D)
+    if not np.isfinite(h):
+        return h, None, None
+    n = A.shape[0]
+    lam_, V = np.linalg.eig(A)
+    try:
+        Vi = np.linalg.inv(V)
+    except np.linalg.LinAlgError:
+        Vi = None
+    wmax = 10.0 * max(1.0, float(np.max(np.abs(lam_))))
+    w = np.logspace(-3, np.log10(wmax), n_grid)
+    sv = np.zeros(w.size)
+    if Vi is not None and np.linalg.cond(V) < 1e10:
+        CV, ViB = C @ V, Vi @ B
+        for i, wk in enumerate(w):
+            sv[i] = np.linalg.norm((CV / (1j * wk - lam_)) @ ViB + D, 2)
+    import scipy.optimize as so
+
+    def sig(wk):
+        return np.linalg.norm(C @ np.linalg.solve(1j * wk * np.eye(n) - A, B) + D, 2)
+
+    # local maxima of the grid and the frequencies of lightly damped modes (narrow
+    # peaks the grid can miss), each refined by a bounded scalar search
+    starts = [w[i] for i in range(1, w.size - 1)
+              if sv[i] >= sv[i - 1] and sv[i] >= sv[i + 1] and sv[i] > (1 - 2 * rel) * h]
+    osc = lam_[(lam_.imag > 1e-6) & (-lam_.real < 0.3 * np.abs(lam_))]
+    starts += list(osc.imag)
+    cand = [wp] if np.isfinite(wp) else []
+    for w0 in starts:
+        r = so.minimize_scalar(lambda lw: -sig(np.exp(lw)),
+                               bounds=(np.log(w0) - 0.1, np.log(w0) + 0.1),
+                               method="bounded", options={"xatol": 1e-7})
+        wk, vk = float(np.exp(r.x)), -float(r.fun)
+        if vk > (1 - rel) * h and (not cand or np.min(np.abs(np.log(
+                wk / np.maximum(np.array(cand), 1e-12)))) > 1e-4):
+            cand.append(wk)
+    vals, grads = [], []
+    Ib = np.eye(n)
+    for wk in cand:
+        R = np.linalg.solve(1j * wk * Ib - A, np.hstack([B, loop.Bu]))
+        RB, RBu = R[:, :B.shape[1]], R[:, B.shape[1]:]
+        U, sg, Vh = np.linalg.svd(C @ RB + D)
+        a = (loop.Dzu + C @ RBu).conj().T @ U[:, 0]
+        b = (loop.Cy @ RB + loop.Dyw) @ Vh[0].conj()
+        G = np.real(np.outer(a.conj(), b))
+        vals.append(float(sg[0]))
+        grads.append(np.array([G[r, c] for (r, c) in entries]))
+    return h, np.array(vals), np.array(grads)
+
+
+def _nonsmooth_corrector(loop, Kof, lam, thp, entries, iters, rel=0.05):
+    """Descent of the true norm for a max of peaks (nonsmooth) at fixed lambda.
+
+    Each iteration takes the least-norm element of the convex hull of the gradients of
+    the near-active peaks (linearised to the norm: g_i + (h - sigma_i) weight, a small
+    NNLS problem) as the descent direction, then an Armijo backtracking on the true
+    norm. This is the steepest-descent step of the max function, which does not stall
+    at a kink where two peaks are equal (where BFGS and plain gradient steps do).
+    Returns ``(th', norm, evaluations)``.
+    """
+    import scipy.optimize as so
+    th = np.asarray(thp, float)
+    h, v, G = _active_peaks(loop, Kof(lam, th), entries, rel)
+    ev = 1
+    if not np.isfinite(h) or G is None or not len(G) or th.size == 0:
+        return th, h, ev
+    t = 1e-2 * max(1.0, float(np.max(np.abs(th))))
+    for _ in range(iters):
+        k = len(G)
+        # min || sum a_i g_i || + the linearisation gaps, sum a = 1, a >= 0
+        rho = 1e3 * max(1.0, float(np.max(np.abs(G))))
+        Mq = np.vstack([G.T, rho * np.ones((1, k))])
+        a, _ = so.nnls(Mq, np.r_[np.zeros(G.shape[1]), rho])
+        a = a / max(a.sum(), 1e-300)
+        d = -(G.T @ a)
+        dn = float(np.linalg.norm(d))
+        if dn < 1e-10:
+            break
+        ok = False
+        while t * dn > 1e-10 * max(1.0, float(np.linalg.norm(th))):
+            hn, vn, Gn = _active_peaks(loop, Kof(lam, th + t * d / dn), entries, rel)
+            ev += 1
+            if hn < h - 1e-4 * t * dn:
+                ok = True
+                break
+            t *= 0.5
+        if not ok:
+            break
+        dec = h - hn
+        th, h, v, G = th + t * d / dn, hn, vn, Gn
+        t *= 2.0
+        if dec < 1e-5 * h:
+            break
+    return th, h, ev
+
+
 def _bfgs_corrector(loop, Kof, lam, thp, entries, iters):
     """Quasi-Newton (BFGS) descent of the true norm in the free entries at fixed lambda.
 
@@ -918,8 +1023,17 @@ def homotopy_hinf(gplant: GeneralizedPlant, orders: int | Sequence[int], *,
             break
     timings["homotopy_s"] = time.perf_counter() - th_start
     if lam >= 1.0 and polish_iters:
+        tp = time.perf_counter()
+        h_before = h
         thp, h, ev = _bfgs_corrector(loop, Kof, 1.0, thp, entries, polish_iters)
         evals += ev
+        thp, h, ev = _nonsmooth_corrector(loop, Kof, 1.0, thp, entries, polish_iters)
+        evals += ev
+        thp, h, ev = _bfgs_corrector(loop, Kof, 1.0, thp, entries, polish_iters)
+        evals += ev
+        timings["polish_s"] = time.perf_counter() - tp
+        emit({"k": len(log), "route": "polish", "lambda": 1.0, "gamma": gpath,
+              "hinf": float(h), "hinf_before": float(h_before), "accepted": True})
     timings["norm_evaluations"] = evals
     KD = Kof(1.0, thp) if lam >= 1.0 else K_fix + 0.0
     if lam < 1.0:
