@@ -71,6 +71,10 @@ class HomotopyResult(SynthesisResult):
         Eigenvalues of the plant closed with the reduced decentralized controller.
     stop_reason : str
         Why the homotopy stopped.
+    gamma_path : float
+        The largest level the path's certificates floated to (between the target and
+        ``gamma_max``); ``gamma`` is the level finally certified (at lambda = 1 just
+        above the final norm when the target was not met).
     """
 
     lambda_reached: float = 0.0
@@ -81,6 +85,7 @@ class HomotopyResult(SynthesisResult):
     orders: tuple = ()
     closed_loop_eigs: np.ndarray | None = None
     stop_reason: str = ""
+    gamma_path: float | None = None
 
 
 # ----------------------------------------------------------------------------- centralized
@@ -775,8 +780,25 @@ def homotopy_hinf(gplant: GeneralizedPlant, orders: int | Sequence[int], *,
         Fraction of the furthest certified lambda taken (keeps the new point inside
         the region of P~ so the next P-step has room).
     corrector_iters, polish_iters : int
-        Norm-descent iterations on the free entries at each accepted lambda and at
-        lambda = 1 (0 disables; the certificates never depend on them).
+        Quasi-Newton (BFGS) iterations on the true norm in the free entries at each
+        step, and the iterations of the BFGS / nonsmooth (active-peak least-norm
+        subgradient) polish at lambda = 1 (0 disables; the certificates never depend
+        on them).
+    k_step : {"corrector", "lmi"}
+        ``"corrector"`` (default): each step is a secant predictor to lambda + dlambda
+        and the BFGS corrector; the point is accepted only with an independent norm
+        below the level and a bounded-real certificate P~ (Riccati, checked in numpy)
+        for it, i.e. (K_D, P~) satisfies steps (1)-(2) at the new lambda. Rejected
+        steps are halved down to ``trial_min_step``, then the level floats (if the
+        norm binds) or the fixed-P~ LMI K-step below is used. ``"lmi"``: only the
+        LMI steps of the specification (P-step, then the lambda-maximising K-step).
+        Measured on two-area-weak (order 2): "corrector" reaches lambda = 1 in about
+        25 s CPU, "lmi" stalls at lambda = 0.66.
+    p_step : {"robust", "plain"}
+        P-step of the LMI route: the Riccati P~ robust along the path direction, or the
+        plain bounded-real certificate.
+    trial_min_step : float
+        Least predictor-corrector step before the LMI route is used.
     solver : str, optional
         Unused (the K-steps use the built-in barrier method); kept for symmetry.
     progress : callable, optional
@@ -1049,11 +1071,11 @@ def homotopy_hinf(gplant: GeneralizedPlant, orders: int | Sequence[int], *,
             gam_final = min(1.01 * h, 0.5 * (h + gamma_max))
     settings["gamma_max"] = gamma_max
     return _finish(g, ctrl, orders, gam_final, gstar, gcent, lam, stop, settings, log,
-                   timings, t0, margin, newton, raise_on_failure)
+                   timings, t0, margin, newton, raise_on_failure, gamma_path=gpath)
 
 
 def _finish(g, ctrl, orders, gamma, gstar, gcent, lam, stop, settings, log, timings, t0,
-            margin, newton, raise_on_failure):
+            margin, newton, raise_on_failure, gamma_path=None):
     reasons = []
     A, B, C, D = _closed_with(g, ctrl.to_full())
     eigs = np.linalg.eigvals(A)
@@ -1085,6 +1107,7 @@ def _finish(g, ctrl, orders, gamma, gstar, gcent, lam, stop, settings, log, timi
     cert = Certificate(certified=ok, reasons=tuple(reasons), spectral_abscissa=sa,
                        min_damping=zeta, hinf_norm=hn, lmi_min_eigs=lmi, margin=margin,
                        details={"gamma": gamma, "gamma_star": gstar,
+                                "gamma_path": gamma_path,
                                 "orders": list(orders),
                                 "unstable_local": [i for i, k in enumerate(ctrl.local)
                                                    if not k.is_stable]})
@@ -1100,7 +1123,7 @@ def _finish(g, ctrl, orders, gamma, gstar, gcent, lam, stop, settings, log, timi
         versions=package_versions(), success=ok, message=msg, lambda_reached=float(lam),
         gamma_star=gstar, gamma_central=gcent, hinf_norm=hn,
         ratio=float(hn / gstar), orders=tuple(orders), closed_loop_eigs=eigs,
-        stop_reason=stop)
+        stop_reason=stop, gamma_path=gamma_path)
     if not ok and raise_on_failure:
         if lam < 1.0:
             raise ConvergenceError(f"homotopy_hinf: {stop}; raise gamma, raise the "

@@ -106,6 +106,97 @@ def test_input_errors():
         homotopy_hinf(g, [1, 0], gamma=1e-3)
 
 
+def test_reduced_start_keeps_the_norm_within_its_tolerance():
+    from pssynth.synthesis.homotopy import _reduced_start, centralized_hinf
+    g, _ = random_interconnected(1, N=2, n_i=3, stable=True)
+    gs = hinf_optimum(g)
+    KF, nrm = centralized_hinf(g, 1.2 * gs)
+    assert KF is not None and nrm < 1.2 * gs
+    Kr, hr = _reduced_start(g, KF, 2, nrm, 1.5 * gs)
+    assert 2 <= Kr.order <= KF.order
+    A, B, C, D = close_loop(g, (Kr.A, Kr.B, Kr.C, Kr.D))
+    assert np.max(np.linalg.eigvals(A).real) < 0
+    # independent norm of the reduced start: within 5 % of K_F's and below the bound
+    h = linf(A, B, C, D)
+    assert h == pytest.approx(hr, rel=1e-5)
+    assert h <= 1.05 * nrm * (1 + 1e-9) and h < 1.5 * gs
+
+
+def test_floating_gamma_is_reported_and_certified():
+    g, _ = random_interconnected(1, N=2, n_i=3, stable=True)
+    r = homotopy_hinf(g, [1, 1], gamma_factor=1.25, polish_iters=20, raise_on_failure=False)
+    target, gmax = 1.25 * r.gamma_star, r.settings["gamma_max"]
+    levels = [e["gamma"] for e in r.iterations]
+    assert levels[0] == pytest.approx(target)
+    assert all(b >= a for a, b in zip(levels, levels[1:]))        # the level only rises
+    assert target <= r.gamma_path <= gmax * (1 + 1e-12)
+    assert r.gamma_path == pytest.approx(max(levels))
+    assert r.certificate.details["gamma_path"] == r.gamma_path
+    if r.success:
+        _check(g, r, (1, 1))
+        assert r.gamma <= gmax
+
+
+def test_robust_p_step_certifies_the_segment_independently():
+    from pssynth.synthesis._closedloop import brl_matrix
+    from pssynth.synthesis._smalllmi import min_eig
+    from pssynth.synthesis.homotopy import (_augmented, _balanced, _decentralized_pattern,
+                                            _factor, _pack, _robust_P, centralized_hinf)
+    g = _two_by_two()
+    gs = hinf_optimum(g)
+    KF, h = centralized_hinf(g, 1.2 * gs)
+    KF = _balanced(KF)
+    n = KF.order
+    loop = _augmented(g, n)
+    KFm = _pack(KF, n, g.nu, g.ny)
+    entries, K_fix = _decentralized_pattern(g, [1, 0], n, 1.0)
+    KD = K_fix.copy()
+    for (r_, c_) in entries:
+        KD[r_, c_] = KFm[r_, c_]
+    d = KD - KFm
+    gam = 1.5 * gs
+    LR = _factor(d)
+    from pssynth.synthesis._closedloop import hinf_norm
+    tzq = hinf_norm(loop.closed(KFm)[0], loop.Bu @ LR[0], loop.closed(KFm)[2],
+                    loop.Dzu @ LR[0])
+    rho = 2.0 * tzq ** 2 / (gam * (1.0 - (h / gam) ** 2))
+    delta, P = 0.2, None
+    while P is None and delta > 1e-6:
+        P = _robust_P(loop, KFm, d, gam, rho, delta, LR)
+        delta = delta if P is not None else 0.5 * delta
+    assert P is not None and min_eig(P) > 0
+    for s in (-delta, -0.5 * delta, 0.5 * delta, delta):
+        A, B, C, D = loop.closed(KFm + s * d)
+        assert min_eig(-brl_matrix(A, B, C, D, P, gam, gam)) > 0
+        assert linf(A, B, C, D) < gam                  # independent of the LMI
+
+
+def test_failure_reports_the_lambda_reached():
+    g, _ = random_interconnected(1, N=2, n_i=3, stable=True)
+    gs = hinf_optimum(g)
+    kw = dict(gamma=1.25 * gs, central_gamma=1.2 * gs, max_steps=12, polish_iters=0)
+    r = homotopy_hinf(g, [1, 1], raise_on_failure=False, **kw)
+    assert not r.success and not r.certificate.certified
+    assert 0.0 < r.lambda_reached < 1.0
+    assert r.gamma_path == pytest.approx(r.gamma)                 # explicit: no floating
+    assert any(f"lambda = {r.lambda_reached:.4g}" in x for x in r.certificate.reasons)
+    accepted = [e["lambda"] for e in r.iterations if e.get("accepted")]
+    assert max(accepted) == pytest.approx(r.lambda_reached)
+    with pytest.raises(ConvergenceError) as ei:
+        homotopy_hinf(g, [1, 1], **kw)
+    assert ei.value.partial.lambda_reached == pytest.approx(r.lambda_reached)
+
+
+def test_lmi_route_is_still_available():
+    g = _two_by_two()
+    r = homotopy_hinf(g, [1, 0], k_step="lmi", p_step="plain")
+    _check(g, r, (1, 0))
+    assert {e.get("route") for e in r.iterations[1:] if e.get("accepted")} <= {"lmi",
+                                                                               "polish"}
+    with pytest.raises(SynthesisInputError):
+        homotopy_hinf(g, [1, 0], k_step="newton")
+
+
 @pytest.mark.slow
 def test_homotopy_statistics():
     """>= 30 random instances: success rate and gamma/gamma* (figures printed)."""
