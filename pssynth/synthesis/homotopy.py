@@ -71,6 +71,10 @@ class HomotopyResult(SynthesisResult):
         Eigenvalues of the plant closed with the reduced decentralized controller.
     stop_reason : str
         Why the homotopy stopped.
+    gamma_path : float
+        The largest level the path's certificates floated to (between the target and
+        ``gamma_max``); ``gamma`` is the level finally certified (at lambda = 1 just
+        above the final norm when the target was not met).
     """
 
     lambda_reached: float = 0.0
@@ -81,6 +85,7 @@ class HomotopyResult(SynthesisResult):
     orders: tuple = ()
     closed_loop_eigs: np.ndarray | None = None
     stop_reason: str = ""
+    gamma_path: float | None = None
 
 
 # ----------------------------------------------------------------------------- centralized
@@ -429,6 +434,148 @@ def _corrector(loop, Kof, lam, thp, entries, iters, h=None):
     return thp, h, evals
 
 
+def _active_peaks(loop, K, entries, rel=0.05, n_grid=160):
+    """||T||_inf of the loop closed by K and the gradients of its near-active peaks.
+
+    sigma_max(T(jw)) is evaluated on a log grid (through the eigen-decomposition of
+    A_cl) and at the exact AB13DD peak; every local maximum within ``rel`` of the norm
+    gives a gradient in the free entries (as in :func:`_norm_grad`). Returns
+    ``(norm, values, gradients)``; ``(inf, None, None)`` when unstable.
+    """
+    A, B, C, D = loop.closed(K)
+    h, wp = _peak(A, B, C, D)
+    if not np.isfinite(h):
+        return h, None, None
+    n = A.shape[0]
+    lam_, V = np.linalg.eig(A)
+    try:
+        Vi = np.linalg.inv(V)
+    except np.linalg.LinAlgError:
+        Vi = None
+    wmax = 10.0 * max(1.0, float(np.max(np.abs(lam_))))
+    w = np.logspace(-3, np.log10(wmax), n_grid)
+    sv = np.zeros(w.size)
+    if Vi is not None and np.linalg.cond(V) < 1e10:
+        CV, ViB = C @ V, Vi @ B
+        for i, wk in enumerate(w):
+            sv[i] = np.linalg.norm((CV / (1j * wk - lam_)) @ ViB + D, 2)
+    import scipy.optimize as so
+
+    def sig(wk):
+        return np.linalg.norm(C @ np.linalg.solve(1j * wk * np.eye(n) - A, B) + D, 2)
+
+    # local maxima of the grid and the frequencies of lightly damped modes (narrow
+    # peaks the grid can miss), each refined by a bounded scalar search
+    starts = [w[i] for i in range(1, w.size - 1)
+              if sv[i] >= sv[i - 1] and sv[i] >= sv[i + 1] and sv[i] > (1 - 2 * rel) * h]
+    osc = lam_[(lam_.imag > 1e-6) & (-lam_.real < 0.3 * np.abs(lam_))]
+    starts += list(osc.imag)
+    cand = [wp] if np.isfinite(wp) else []
+    for w0 in starts:
+        r = so.minimize_scalar(lambda lw: -sig(np.exp(lw)),
+                               bounds=(np.log(w0) - 0.1, np.log(w0) + 0.1),
+                               method="bounded", options={"xatol": 1e-7})
+        wk, vk = float(np.exp(r.x)), -float(r.fun)
+        if vk > (1 - rel) * h and (not cand or np.min(np.abs(np.log(
+                wk / np.maximum(np.array(cand), 1e-12)))) > 1e-4):
+            cand.append(wk)
+    vals, grads = [], []
+    Ib = np.eye(n)
+    for wk in cand:
+        R = np.linalg.solve(1j * wk * Ib - A, np.hstack([B, loop.Bu]))
+        RB, RBu = R[:, :B.shape[1]], R[:, B.shape[1]:]
+        U, sg, Vh = np.linalg.svd(C @ RB + D)
+        a = (loop.Dzu + C @ RBu).conj().T @ U[:, 0]
+        b = (loop.Cy @ RB + loop.Dyw) @ Vh[0].conj()
+        G = np.real(np.outer(a.conj(), b))
+        vals.append(float(sg[0]))
+        grads.append(np.array([G[r, c] for (r, c) in entries]))
+    return h, np.array(vals), np.array(grads)
+
+
+def _nonsmooth_corrector(loop, Kof, lam, thp, entries, iters, rel=0.05):
+    """Descent of the true norm for a max of peaks (nonsmooth) at fixed lambda.
+
+    Each iteration takes the least-norm element of the convex hull of the gradients of
+    the near-active peaks (linearised to the norm: g_i + (h - sigma_i) weight, a small
+    NNLS problem) as the descent direction, then an Armijo backtracking on the true
+    norm. This is the steepest-descent step of the max function, which does not stall
+    at a kink where two peaks are equal (where BFGS and plain gradient steps do).
+    Returns ``(th', norm, evaluations)``.
+    """
+    import scipy.optimize as so
+    th = np.asarray(thp, float)
+    h, v, G = _active_peaks(loop, Kof(lam, th), entries, rel)
+    ev = 1
+    if not np.isfinite(h) or G is None or not len(G) or th.size == 0:
+        return th, h, ev
+    t = 1e-2 * max(1.0, float(np.max(np.abs(th))))
+    for _ in range(iters):
+        k = len(G)
+        # min || sum a_i g_i || + the linearisation gaps, sum a = 1, a >= 0
+        rho = 1e3 * max(1.0, float(np.max(np.abs(G))))
+        Mq = np.vstack([G.T, rho * np.ones((1, k))])
+        a, _ = so.nnls(Mq, np.r_[np.zeros(G.shape[1]), rho])
+        a = a / max(a.sum(), 1e-300)
+        d = -(G.T @ a)
+        dn = float(np.linalg.norm(d))
+        if dn < 1e-10:
+            break
+        ok = False
+        while t * dn > 1e-10 * max(1.0, float(np.linalg.norm(th))):
+            hn, vn, Gn = _active_peaks(loop, Kof(lam, th + t * d / dn), entries, rel)
+            ev += 1
+            if hn < h - 1e-4 * t * dn:
+                ok = True
+                break
+            t *= 0.5
+        if not ok:
+            break
+        dec = h - hn
+        th, h, v, G = th + t * d / dn, hn, vn, Gn
+        t *= 2.0
+        if dec < 1e-5 * h:
+            break
+    return th, h, ev
+
+
+def _bfgs_corrector(loop, Kof, lam, thp, entries, iters):
+    """Quasi-Newton (BFGS) descent of the true norm in the free entries at fixed lambda.
+
+    The H-infinity norm is nonsmooth where peaks coalesce, but BFGS with a Wolfe line
+    search is known to work well on such functions (the HIFOO approach); here it is
+    scipy's. Unstable trial points are given a large value, and the best point seen is
+    returned (never worse than the start). Returns ``(th', norm, evaluations)``.
+    """
+    import warnings
+
+    import scipy.optimize as so
+    best = {"h": float("inf"), "x": np.array(thp, float), "n": 0}
+
+    def f(x):
+        best["n"] += 1
+        h, gr = _norm_grad(loop, Kof(lam, x), entries)
+        if gr is None or not np.isfinite(h):
+            # outside the stable set: a large value, gradient back towards the best
+            big = 1e3 * (1.0 + (best["h"] if np.isfinite(best["h"]) else 1.0))
+            return big, 1e3 * (x - best["x"])
+        if h < best["h"]:
+            best["h"], best["x"] = float(h), np.array(x, float)
+        return float(h), gr
+
+    h0, _ = f(np.asarray(thp, float))
+    if not np.isfinite(best["h"]) or iters <= 0 or thp.size == 0:
+        return np.asarray(thp, float), h0, best["n"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            so.minimize(f, np.asarray(thp, float), jac=True, method="BFGS",
+                        options={"maxiter": int(iters), "gtol": 1e-8})
+        except (ValueError, np.linalg.LinAlgError, FloatingPointError):
+            pass
+    return best["x"], best["h"], best["n"]
+
+
 def _factor(d):
     """d = L R with L = U sqrt(S), R = sqrt(S) V' over d's nonzero singular values."""
     U, sv, Vt = np.linalg.svd(d)
@@ -465,6 +612,83 @@ def _robust_P(loop: StaticLoop, K, d, gamma, rho, delta, LR=None):
     if min_eig(-brl_matrix(A, B, C, D, P, gamma, gamma)) <= 0:
         return None
     return P
+
+
+def _brl_cert(A, B, C, D, gamma, hinf, need=0.0):
+    """A bounded-real certificate P~ for ||T|| < gamma with the largest margin found.
+
+    First :func:`brl_certificate` (Riccati equations in the given coordinates); if its
+    margin ``-max eig Phi`` is not above ``10 need``, the Riccati equations are solved
+    again in diagonally balanced state coordinates (the Numerical conditioning rule of
+    the specification: per-unit states and controller states of very different size
+    make the unscaled equation return no stabilising solution near the peak) for a range
+    of strictness terms, each P~ mapped back and Phi checked in the original
+    coordinates. Returns ``(P, max eig Phi)`` (``(None, inf)`` if none).
+    """
+    import scipy.linalg as sla
+    P, e = brl_certificate(A, B, C, D, gamma, gamma, hinf=hinf)
+    if P is not None and -e > 10.0 * need:
+        return P, e
+    try:
+        _, (sc, _) = sla.matrix_balance(A, permute=False, separate=True)
+    except (ValueError, np.linalg.LinAlgError):
+        return P, e
+    Ti = 1.0 / sc                              # x = diag(sc) x_s
+    As, Bs, Cs = (A * sc) * Ti[:, None], B * Ti[:, None], C * sc
+    for f in (0.5, 0.25, 0.75):
+        lev = hinf + f * (gamma - hinf)
+        for eps in (1e-9, 1e-8, 1e-7, 1e-6, 3e-6, 1e-5, 1e-4, 1e-3):
+            Ps = brl_are(As, Bs, Cs, D, lev, lev, eps=eps)
+            if Ps is None:
+                continue
+            Pn = Ps * Ti[:, None] * Ti[None, :]
+            en = -min_eig(-brl_matrix(A, B, C, D, Pn, gamma, gamma))
+            if en < e:
+                P, e = Pn, en
+        if P is not None and -e > 10.0 * need:
+            break
+    return P, e
+
+
+def _trial_step(loop, Kof, entries, lam, thp, theta_dir, lam1, gamma, iters, margin):
+    """Secant predictor to lambda_1 and quasi-Newton corrector, certified or rejected.
+
+    The point is accepted only if its closed loop, computed independently, has
+    ||T_zw||_inf < gamma and a bounded-real certificate P~ (Riccati, then the BRL
+    matrix checked in numpy) with Phi(K(lambda_1), P~) < -margin I: the pair (K_D, P~)
+    satisfies steps (1) and (2) of the algorithm at lambda_1. Returns a dict with
+    ``ok``, the point ``th``, its norm ``h``, ``P`` and the reason of a rejection
+    (``fail`` = "level" when the norm is at or above gamma).
+    """
+    # secant predictor; if it leaves the stable set, the free entries kept, then scaled
+    cands = [thp + (lam1 - lam) * theta_dir, thp]
+    if lam > 0:
+        cands.append(thp * (lam1 / lam))
+    th, ev = cands[0], 0
+    for c in cands:
+        ev += 1
+        if spectral_abscissa(loop.closed(Kof(lam1, c))[0]) < 0:
+            th = c
+            break
+    th, hc, ev1 = _bfgs_corrector(loop, Kof, lam1, th, entries, iters)
+    ev += ev1
+    out = {"ok": False, "th": th, "h": hc, "evals": ev, "P": None, "fail": "",
+           "reason": ""}
+    if not np.isfinite(hc):
+        out.update(fail="unstable", reason="no stabilising point found by the corrector")
+        return out
+    A, B, C, D = loop.closed(Kof(lam1, th))
+    hn = hinf_norm(A, B, C, D)
+    out["h"] = hn
+    if not hn < gamma:
+        out.update(fail="level", reason=f"norm {hn:.4g} >= level {gamma:.4g}")
+        return out
+    Pn, e = _brl_cert(A, B, C, D, gamma, hn, need=margin)
+    if Pn is None or not -e > margin:
+        out.update(fail="certificate", reason="no bounded-real certificate with margin")
+        return out
+    out.update(ok=True, P=Pn, P_norm=float(np.linalg.norm(Pn, 2)), margin=float(-e))
+    return out
 
 
 def _predictor(loop, P, KFm, K_fix, entries, gamma, lam, thp, lam_cap, margin):
@@ -510,8 +734,9 @@ def homotopy_hinf(gplant: GeneralizedPlant, orders: int | Sequence[int], *,
                   reduce: bool = True, step: float = 0.25, min_step: float = 1e-4,
                   max_steps: int = 400, margin: float = 1e-9, filler_pole: float = 1.0,
                   realization: str = "balanced", backoff: float = 0.8,
-                  corrector_iters: int = 10, polish_iters: int = 60,
-                  solver: str | None = None,
+                  corrector_iters: int = 30, polish_iters: int = 200,
+                  k_step: str = "corrector", p_step: str = "robust",
+                  trial_min_step: float = 0.02, solver: str | None = None,
                   progress: Callable[[dict], None] | None = None,
                   raise_on_failure: bool = True) -> HomotopyResult:
     """Reduced-order decentralized H-infinity design by homotopy (Algorithm VI).
@@ -555,8 +780,25 @@ def homotopy_hinf(gplant: GeneralizedPlant, orders: int | Sequence[int], *,
         Fraction of the furthest certified lambda taken (keeps the new point inside
         the region of P~ so the next P-step has room).
     corrector_iters, polish_iters : int
-        Norm-descent iterations on the free entries at each accepted lambda and at
-        lambda = 1 (0 disables; the certificates never depend on them).
+        Quasi-Newton (BFGS) iterations on the true norm in the free entries at each
+        step, and the iterations of the BFGS / nonsmooth (active-peak least-norm
+        subgradient) polish at lambda = 1 (0 disables; the certificates never depend
+        on them).
+    k_step : {"corrector", "lmi"}
+        ``"corrector"`` (default): each step is a secant predictor to lambda + dlambda
+        and the BFGS corrector; the point is accepted only with an independent norm
+        below the level and a bounded-real certificate P~ (Riccati, checked in numpy)
+        for it, i.e. (K_D, P~) satisfies steps (1)-(2) at the new lambda. Rejected
+        steps are halved down to ``trial_min_step``, then the level floats (if the
+        norm binds) or the fixed-P~ LMI K-step below is used. ``"lmi"``: only the
+        LMI steps of the specification (P-step, then the lambda-maximising K-step).
+        Measured on two-area-weak (order 2): "corrector" reaches lambda = 1 in about
+        25 s CPU, "lmi" stalls at lambda = 0.66.
+    p_step : {"robust", "plain"}
+        P-step of the LMI route: the Riccati P~ robust along the path direction, or the
+        plain bounded-real certificate.
+    trial_min_step : float
+        Least predictor-corrector step before the LMI route is used.
     solver : str, optional
         Unused (the K-steps use the built-in barrier method); kept for symmetry.
     progress : callable, optional
@@ -605,6 +847,11 @@ def homotopy_hinf(gplant: GeneralizedPlant, orders: int | Sequence[int], *,
         if v is not None and (not np.isfinite(v) or v <= 0):
             raise SynthesisInputError(f"{name}: expected a finite value > 0, got {v}",
                                       field=name, expected="> 0", got=v)
+    for name, v, allowed in (("k_step", k_step, ("corrector", "lmi")),
+                             ("p_step", p_step, ("robust", "plain"))):
+        if v not in allowed:
+            raise SynthesisInputError(f"{name}: expected one of {allowed}, got {v!r}",
+                                      field=name, expected=allowed, got=v)
     if realization not in ("balanced", "channel", "as_is"):
         raise SynthesisInputError(f"realization: expected 'balanced', 'channel' or "
                                   f"'as_is', got {realization!r}", field="realization",
@@ -617,7 +864,8 @@ def homotopy_hinf(gplant: GeneralizedPlant, orders: int | Sequence[int], *,
                 "step": step, "min_step": min_step, "max_steps": max_steps,
                 "margin": margin, "filler_pole": filler_pole,
                 "realization": realization, "backoff": backoff,
-                "corrector_iters": corrector_iters, "polish_iters": polish_iters}
+                "corrector_iters": corrector_iters, "polish_iters": polish_iters,
+                "k_step": k_step, "p_step": p_step, "trial_min_step": trial_min_step}
     timings = {"compile_s": 0.0}
     tc = time.perf_counter()
     gstar = hinf_optimum(g)
@@ -676,90 +924,139 @@ def homotopy_hinf(gplant: GeneralizedPlant, orders: int | Sequence[int], *,
     lam, thp, h = 0.0, np.zeros(m), gcent
     theta_dir = theta_F.copy()
     gpath, dlam, delta = float(gamma), float(min(step, 1.0)), 0.1
-    stop, newton, P = "max_steps", 0, None
+    stop, newton, P, evals = "max_steps", 0, None, 0
+    use_trial = k_step == "corrector"
+    last_fail = ""
     th_start = time.perf_counter()
+
+    def emit(entry):
+        entry["time_s"] = time.perf_counter() - t0
+        log.append(entry)
+        if progress:
+            progress(entry)
+
     for k in range(1, max_steps + 1):
+        # ---- (1)+(2) as a certified predictor-corrector step
+        if use_trial and dlam >= trial_min_step:
+            lam1 = min(1.0, lam + dlam)
+            tr = _trial_step(loop, Kof, entries, lam, thp, theta_dir, lam1, gpath,
+                             corrector_iters, margin)
+            evals += tr["evals"]
+            entry = {"k": k, "route": "corrector", "gamma": gpath, "dlambda": dlam,
+                     "evals": tr["evals"]}
+            if tr["ok"]:
+                theta_dir = (tr["th"] - thp) / (lam1 - lam)
+                entry.update({"lambda": lam1, "step": lam1 - lam, "hinf": tr["h"],
+                              "accepted": True, "P_norm": tr["P_norm"],
+                              "margin": tr["margin"]})
+                emit(entry)
+                lam, thp, h, P = lam1, tr["th"], tr["h"], tr["P"]
+                dlam = min(1.0, 1.5 * dlam)
+                if lam >= 1.0:
+                    stop = "lambda = 1 reached"
+                    break
+                continue
+            last_fail = tr["fail"]
+            entry.update({"lambda": lam, "hinf": h, "accepted": False,
+                          "reason": tr["reason"], "trial_hinf": tr["h"]})
+            emit(entry)
+            dlam *= 0.5
+            if dlam >= trial_min_step:
+                continue
+            if last_fail == "level" and gpath < gamma_max * (1 - 1e-9):
+                # the level binds (the corrector's norm is above it): let it float
+                gpath = min(gamma_max, 1.25 * gpath)
+                dlam = float(min(step, 1.0))
+                continue
+        # ---- fallback, the LMI steps of the specification: (2) P-step, (1) K-step
         K = Kof(lam, thp)
         KD_dir = K_fix.copy()
         for j, (r, c) in enumerate(entries):
             KD_dir[r, c] = theta_dir[j]
         d = KD_dir - KFm
-        # ---- (2) P-step: a certificate centred on the path direction
         A, B, C, D = loop.closed(K)
-        LR = _factor(d)
-        tzq = hinf_norm(A, loop.Bu @ LR[0], C, loop.Dzu @ LR[0])
-        rho = 2.0 * tzq ** 2 / (gpath * max(1.0 - (h / gpath) ** 2, 1e-6)) + 1e-12
         P = None
-        for _ in range(24):
-            P = _robust_P(loop, K, d, gpath, rho, delta, LR)
-            if P is not None:
-                break
-            delta *= 0.5
+        if p_step == "robust":
+            LR = _factor(d)
+            tzq = hinf_norm(A, loop.Bu @ LR[0], C, loop.Dzu @ LR[0])
+            rho = 2.0 * tzq ** 2 / (gpath * max(1.0 - (h / gpath) ** 2, 1e-6)) + 1e-12
+            for _ in range(24):
+                P = _robust_P(loop, K, d, gpath, rho, delta, LR)
+                if P is not None:
+                    break
+                delta *= 0.5
         if P is None:
-            # ill-conditioned augmented Riccati equation: the plain certificate
+            # the plain certificate (also the fallback of an ill-conditioned robust ARE)
             P, _ = brl_certificate(A, B, C, D, gpath, gpath, hinf=h)
             delta = 1e-3
-        entry = {"k": k, "lambda": lam, "gamma": gpath, "hinf": h, "delta": delta,
-                 "accepted": False}
+        entry = {"k": k, "route": "lmi", "lambda": lam, "gamma": gpath, "hinf": h,
+                 "delta": delta, "accepted": False}
         lmax, thp_max, ns = lam, thp, 0
+        cap = min(1.0, lam + (dlam if not use_trial else max(dlam, trial_min_step)))
         if P is not None:
             entry["P_norm"] = float(np.linalg.norm(P, 2))
             entry["margin"] = float(min_eig(-brl_matrix(A, B, C, D, P, gpath, gpath)))
-            # ---- (1) K-step: the furthest lambda this P~ certifies
-            cap = min(1.0, lam + dlam)
             lmax, thp_max, ns = _predictor(loop, P, KFm, K_fix, entries, gpath, lam,
                                            thp, cap, margin)
             newton += ns
         # the bound lambda <= cap is active when the barrier ends within its gap of cap
         hit_cap = P is not None and lmax >= cap - 2e-3 * (cap - lam)
         if lmax - lam < min_step and not hit_cap:
-            entry["time_s"] = time.perf_counter() - t0
-            log.append(entry)
-            if progress:
-                progress(entry)
+            emit(entry)
             if gpath < gamma_max * (1 - 1e-9):
                 gpath = min(gamma_max, 1.25 * gpath)   # let the level float
                 delta = 0.1
+                dlam = float(min(step, 1.0))
                 continue
             stop = (f"lambda stalled at {lam:.4g}: the fixed-P~ K-step gained "
                     f"{lmax - lam:.2g} < min_step = {min_step} at the largest level "
                     f"gamma_max = {gamma_max:.4g} (true norm {h:.4g}"
-                    + ("" if P is not None else "; no robust P~ found") + ")")
+                    + ("" if P is not None else "; no P~ found") + ")")
             break
         b = 1.0 if hit_cap else backoff
         # at the cap 1 the point is moved onto lambda = 1 (checked independently below)
         lam1 = (1.0 if cap >= 1.0 else lmax) if hit_cap else lam + b * (lmax - lam)
         thp1 = thp + b * (thp_max - thp)
-        # independent check of the certified point, then the norm descent
         h1 = hinf_norm(*loop.closed(Kof(lam1, thp1)))
         if not h1 < gpath:
             # cannot happen if the LMI holds; treat as a failed step
             dlam = max(0.5 * dlam, min_step)
             entry["reason"] = f"norm {h1:.4g} >= level {gpath:.4g} after the K-step"
-            entry["time_s"] = time.perf_counter() - t0
-            log.append(entry)
-            if progress:
-                progress(entry)
+            emit(entry)
             continue
         if corrector_iters:
-            thp1, h1, _ = _corrector(loop, Kof, lam1, thp1, entries, corrector_iters)
+            thp1, h1, ev = _bfgs_corrector(loop, Kof, lam1, thp1, entries,
+                                           corrector_iters)
+            evals += ev
         if lam1 > lam:
             theta_dir = (thp1 - thp) / (lam1 - lam)   # secant of the path
         entry.update({"lambda": lam1, "step": lam1 - lam, "dlambda": dlam, "hinf": h1,
-                      "accepted": True, "newton": ns, "time_s": time.perf_counter() - t0})
-        log.append(entry)
-        if progress:
-            progress(entry)
+                      "accepted": True, "newton": ns})
+        emit(entry)
         dl = lam1 - lam
         lam, thp, h = lam1, thp1, h1
-        dlam = min(1.0, 2.0 * dlam) if hit_cap else min(1.0, max(2.0 * dl, min_step))
+        if use_trial:
+            dlam = 2.0 * trial_min_step
+        else:
+            dlam = min(1.0, 2.0 * dlam) if hit_cap else min(1.0, max(2.0 * dl, min_step))
         delta *= 2.0
         if lam >= 1.0:
             stop = "lambda = 1 reached"
             break
     timings["homotopy_s"] = time.perf_counter() - th_start
     if lam >= 1.0 and polish_iters:
-        thp, h, _ = _corrector(loop, Kof, 1.0, thp, entries, polish_iters)
+        tp = time.perf_counter()
+        h_before = h
+        thp, h, ev = _bfgs_corrector(loop, Kof, 1.0, thp, entries, polish_iters)
+        evals += ev
+        thp, h, ev = _nonsmooth_corrector(loop, Kof, 1.0, thp, entries, polish_iters)
+        evals += ev
+        thp, h, ev = _bfgs_corrector(loop, Kof, 1.0, thp, entries, polish_iters)
+        evals += ev
+        timings["polish_s"] = time.perf_counter() - tp
+        emit({"k": len(log), "route": "polish", "lambda": 1.0, "gamma": gpath,
+              "hinf": float(h), "hinf_before": float(h_before), "accepted": True})
+    timings["norm_evaluations"] = evals
     KD = Kof(1.0, thp) if lam >= 1.0 else K_fix + 0.0
     if lam < 1.0:
         for j, (r, c) in enumerate(entries):
@@ -774,11 +1071,11 @@ def homotopy_hinf(gplant: GeneralizedPlant, orders: int | Sequence[int], *,
             gam_final = min(1.01 * h, 0.5 * (h + gamma_max))
     settings["gamma_max"] = gamma_max
     return _finish(g, ctrl, orders, gam_final, gstar, gcent, lam, stop, settings, log,
-                   timings, t0, margin, newton, raise_on_failure)
+                   timings, t0, margin, newton, raise_on_failure, gamma_path=gpath)
 
 
 def _finish(g, ctrl, orders, gamma, gstar, gcent, lam, stop, settings, log, timings, t0,
-            margin, newton, raise_on_failure):
+            margin, newton, raise_on_failure, gamma_path=None):
     reasons = []
     A, B, C, D = _closed_with(g, ctrl.to_full())
     eigs = np.linalg.eigvals(A)
@@ -797,7 +1094,7 @@ def _finish(g, ctrl, orders, gamma, gstar, gcent, lam, stop, settings, log, timi
         reasons.append(f"||T_zw||_inf = {hn:.6g} >= gamma = {gamma:.6g}")
         ok = False
     else:
-        P, e = brl_certificate(A, B, C, D, gamma, gamma, hinf=hn)
+        P, e = _brl_cert(A, B, C, D, gamma, hn, need=margin)
         if P is None or -e < margin:
             reasons.append("no bounded-real certificate with the required margin")
             ok = False
@@ -810,6 +1107,7 @@ def _finish(g, ctrl, orders, gamma, gstar, gcent, lam, stop, settings, log, timi
     cert = Certificate(certified=ok, reasons=tuple(reasons), spectral_abscissa=sa,
                        min_damping=zeta, hinf_norm=hn, lmi_min_eigs=lmi, margin=margin,
                        details={"gamma": gamma, "gamma_star": gstar,
+                                "gamma_path": gamma_path,
                                 "orders": list(orders),
                                 "unstable_local": [i for i, k in enumerate(ctrl.local)
                                                    if not k.is_stable]})
@@ -825,7 +1123,7 @@ def _finish(g, ctrl, orders, gamma, gstar, gcent, lam, stop, settings, log, timi
         versions=package_versions(), success=ok, message=msg, lambda_reached=float(lam),
         gamma_star=gstar, gamma_central=gcent, hinf_norm=hn,
         ratio=float(hn / gstar), orders=tuple(orders), closed_loop_eigs=eigs,
-        stop_reason=stop)
+        stop_reason=stop, gamma_path=gamma_path)
     if not ok and raise_on_failure:
         if lam < 1.0:
             raise ConvergenceError(f"homotopy_hinf: {stop}; raise gamma, raise the "
