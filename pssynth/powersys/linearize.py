@@ -188,7 +188,6 @@ def _output_rows(model: DaeModel, w: np.ndarray, names: Sequence[str]) -> sp.csr
                 put(r, f"{g}.delta", m * (vq * i_d - vd * i_q))
                 put(r, vr_name, m * (s * i_d + c * i_q))
                 put(r, vi_name, m * (-c * i_d + s * i_q))
-            del bus
         elif kind == "verr":
             b, j = model.block_of("exciter", g)
             p = b.params
