@@ -66,7 +66,7 @@ def _leadlag_negative_t1(tw_s: float, k: float, t1: float, t2: float) -> PssCont
 
 def design_homotopy(case: Case, *, order: int = 2, tw_s: float = 1.4,
                     gamma_factor: float = 1.5, gamma_max: float | None = None,
-                    step: float = 0.1, sigma: float = 0.2,
+                    step: float = 0.1, sigma: float = 0.2, zeta_min: float = 0.05,
                     weights: PssWeights | None = None, progress: Callable | None = None,
                     require_certified: bool = True):
     """Reduced-order decentralized H∞ PSS by homotopy from the centralized one (Sec. 5.5).
@@ -84,6 +84,14 @@ def design_homotopy(case: Case, *, order: int = 2, tw_s: float = 1.4,
     loop), so even a perfect homotopy could not damp it; on the shifted plant (sigma =
     0.2) the lightly damped inter-area mode is a resonance the norm sees, and the
     centralized loop has abscissa -0.558 and least damping 14 %.
+
+    ``zeta_min`` — damping region of the final controller: every oscillatory eigenvalue
+    of the real closed loop (apex of the sector at -sigma in the shifted coordinates)
+    with damping ratio >= zeta_min, enforced by the penalty polish of
+    :func:`~pssynth.synthesis.homotopy.homotopy_hinf`. Why: without it the norm-optimal
+    controller of G1 on two-area-weak had its own poles at 2.8 Hz with zeta 2.5 %, and
+    the closed loop a 2.7 Hz controller mode with zeta 3.2 %, below the open loop's
+    3.3 % (while the inter-area mode went 3.3 % -> 9.5 %). 0 turns the region off.
     """
     import dataclasses
 
@@ -105,6 +113,7 @@ def design_homotopy(case: Case, *, order: int = 2, tw_s: float = 1.4,
     # the path stalls; the certified level is res.gamma
     res = homotopy_hinf(sub, [order] * len(gens), gamma_factor=gamma_factor,
                         gamma_max=gamma_max, step=step, progress=progress,
+                        zeta_min=zeta_min, zeta_shift=float(sigma),
                         raise_on_failure=True)
     local = [(k.A - float(sigma) * np.eye(k.A.shape[0]), k.B, k.C, k.D)
              for k in res.controller.local]
@@ -122,10 +131,11 @@ def design_homotopy(case: Case, *, order: int = 2, tw_s: float = 1.4,
              "ratio_to_centralized": res.ratio, "lambda_reached": res.lambda_reached,
              "stop_reason": res.stop_reason, "sigma": sigma,
              "gamma_over_gamma_star": res.gamma / res.gamma_star,
-             "gamma_max": res.settings.get("gamma_max")}
+             "gamma_max": res.settings.get("gamma_max"),
+             "damping_region": res.settings.get("damping_region")}
     settings = {"order": order, "tw_s": tw_s, "gamma_factor": gamma_factor,
                 "gamma_max": gamma_max, "step": step,
-                "sigma": sigma, "weights": vars(w)}
+                "sigma": sigma, "zeta_min": zeta_min, "weights": vars(w)}
     return finish_design("homotopy", case, ctrls, res, params, settings, t0, extra,
                    require_certified)
 

@@ -576,6 +576,98 @@ def _bfgs_corrector(loop, Kof, lam, thp, entries, iters):
     return best["x"], best["h"], best["n"]
 
 
+def _sector_damping(A, shift: float = 0.0) -> float:
+    """Least damping ratio of the oscillatory eigenvalues of A measured from s = shift
+    (1.0 when there is none)."""
+    mu = np.linalg.eigvals(A) - shift
+    mu = mu[mu.imag > 1e-9]
+    if mu.size == 0:
+        return 1.0
+    return float(np.min(-mu.real / np.abs(mu)))
+
+
+def _damping_penalty(loop: StaticLoop, K: np.ndarray, entries, zeta_min: float,
+                     shift: float):
+    """sum max(0, zeta_min - zeta_i)^2 over the oscillatory eigenvalues of A_cl and its
+    gradient in the listed entries (first-order eigenvalue sensitivity: with A_cl = A +
+    Bu K Cy, d mu / d K_rc = (w^H Bu)_r (Cy v)_c / (w^H v), w and v left and right
+    eigenvectors; zeta = -x / |mu - s|, d zeta = (-y^2 dx + x y dy) / |mu - s|^3)."""
+    import scipy.linalg as sla
+    A = loop.closed(K)[0]
+    lam, W, V = sla.eig(A, left=True, right=True)
+    p, g = 0.0, np.zeros(len(entries))
+    for k in range(len(lam)):
+        if lam[k].imag <= 1e-9:
+            continue
+        x, y = lam[k].real - shift, lam[k].imag
+        r = np.hypot(x, y)
+        z = -x / r
+        if z >= zeta_min:
+            continue
+        v, w = V[:, k], W[:, k]
+        den = np.vdot(w, v)
+        if abs(den) < 1e-14:
+            continue
+        a = (w.conj() @ loop.Bu) / den
+        b = loop.Cy @ v
+        dmu = np.array([a[rr] * b[cc] for (rr, cc) in entries])
+        dz = (-(y * y) * dmu.real + x * y * dmu.imag) / r ** 3
+        p += (zeta_min - z) ** 2
+        g += -2.0 * (zeta_min - z) * dz
+    return p, g
+
+
+def _damping_polish(loop, Kof, thp, entries, iters, zeta_min, shift, gamma_max):
+    """Descent of ||T||_inf + rho * damping penalty at lambda = 1 (Armijo backtracking
+    along the normalised gradient, so every accepted point is stable and decreases the
+    objective); rho grows x4 per round while the sector is not met and the norm stays
+    below gamma_max. Returns (th, norm, evals, rho)."""
+    x = np.asarray(thp, float)
+    h0, _ = _norm_grad(loop, Kof(1.0, x), entries)
+    if not np.isfinite(h0) or x.size == 0:
+        return x, h0, 1, 0.0
+    evals = 1
+    rho = max(1.0, float(h0))
+    best = (x, float(h0))
+
+    def obj(xx, rho_):
+        h, gr = _norm_grad(loop, Kof(1.0, xx), entries)
+        if not np.isfinite(h):
+            return float("inf"), None, h, 0.0
+        if gr is None:          # peak frequency not available: penalty gradient only
+            gr = np.zeros(len(entries))
+        pen, gp = _damping_penalty(loop, Kof(1.0, xx), entries, zeta_min, shift)
+        return float(h) + rho_ * pen, gr + rho_ * gp, float(h), pen
+
+    for _ in range(8):
+        val, gr, h, pen = obj(x, rho)
+        evals += 1
+        if pen <= (1e-3 * zeta_min) ** 2:
+            break
+        step = 1e-2 * max(1.0, float(np.max(np.abs(x))))
+        for _ in range(int(iters)):
+            if gr is None or not np.any(gr):
+                break
+            d = -gr / np.linalg.norm(gr)
+            while step > 1e-10:
+                v1, g1, h1, p1 = obj(x + step * d, rho)
+                evals += 1
+                if v1 < val - 1e-4 * step * np.linalg.norm(gr) and h1 < gamma_max:
+                    break
+                step *= 0.5
+            else:
+                break
+            x, val, gr, h, pen = x + step * d, v1, g1, h1, p1
+            step *= 2.0
+            if pen <= (1e-3 * zeta_min) ** 2:
+                break
+        best = (x, h)
+        if pen <= (1e-3 * zeta_min) ** 2:
+            break
+        rho *= 4.0
+    return best[0], best[1], evals, rho
+
+
 def _factor(d):
     """d = L R with L = U sqrt(S), R = sqrt(S) V' over d's nonzero singular values."""
     U, sv, Vt = np.linalg.svd(d)
@@ -737,6 +829,7 @@ def homotopy_hinf(gplant: GeneralizedPlant, orders: int | Sequence[int], *,
                   corrector_iters: int = 30, polish_iters: int = 200,
                   k_step: str = "corrector", p_step: str = "robust",
                   trial_min_step: float = 0.02, solver: str | None = None,
+                  zeta_min: float = 0.0, zeta_shift: float = 0.0,
                   progress: Callable[[dict], None] | None = None,
                   raise_on_failure: bool = True) -> HomotopyResult:
     """Reduced-order decentralized H-infinity design by homotopy (Algorithm VI).
@@ -799,6 +892,15 @@ def homotopy_hinf(gplant: GeneralizedPlant, orders: int | Sequence[int], *,
         plain bounded-real certificate.
     trial_min_step : float
         Least predictor-corrector step before the LMI route is used.
+    zeta_min, zeta_shift : float
+        Optional damping region for the final controller (a conic sector, the
+        D-stability region of Chilali and Gahinet): every oscillatory closed-loop
+        eigenvalue mu should satisfy -Re(mu - s) >= zeta_min |mu - s| with
+        s = ``zeta_shift`` (use the shift of a shifted plant, so that the sector applies
+        to the real loop). Enforced after the polish at lambda = 1 by a monotone descent
+        of ||T||_inf + rho * sum max(0, zeta_min - zeta_i)^2 (rho x4 per round until the
+        sector holds; the norm is kept below gamma_max); the result reports the least
+        sector damping reached (``settings["damping_region"]``). 0 (default): no region.
     solver : str, optional
         Unused (the K-steps use the built-in barrier method); kept for symmetry.
     progress : callable, optional
@@ -865,6 +967,7 @@ def homotopy_hinf(gplant: GeneralizedPlant, orders: int | Sequence[int], *,
                 "margin": margin, "filler_pole": filler_pole,
                 "realization": realization, "backoff": backoff,
                 "corrector_iters": corrector_iters, "polish_iters": polish_iters,
+                "zeta_min": zeta_min, "zeta_shift": zeta_shift,
                 "k_step": k_step, "p_step": p_step, "trial_min_step": trial_min_step}
     timings = {"compile_s": 0.0}
     tc = time.perf_counter()
@@ -1056,6 +1159,21 @@ def homotopy_hinf(gplant: GeneralizedPlant, orders: int | Sequence[int], *,
         timings["polish_s"] = time.perf_counter() - tp
         emit({"k": len(log), "route": "polish", "lambda": 1.0, "gamma": gpath,
               "hinf": float(h), "hinf_before": float(h_before), "accepted": True})
+    if lam >= 1.0 and zeta_min > 0.0:
+        tp = time.perf_counter()
+        z0 = _sector_damping(loop.closed(Kof(1.0, thp))[0], zeta_shift)
+        thp, h, ev, rho = _damping_polish(loop, Kof, thp, entries, max(polish_iters, 50),
+                                          zeta_min, zeta_shift, gamma_max)
+        evals += ev
+        z1 = _sector_damping(loop.closed(Kof(1.0, thp))[0], zeta_shift)
+        timings["damping_polish_s"] = time.perf_counter() - tp
+        settings["damping_region"] = {"zeta_min": zeta_min, "shift": zeta_shift,
+                                      "least_zeta_before": z0, "least_zeta": z1,
+                                      "met": bool(z1 >= zeta_min * (1 - 1e-3)),
+                                      "rho": rho}
+        emit({"k": len(log), "route": "damping region", "lambda": 1.0, "gamma": gpath,
+              "hinf": float(h), "least_zeta_before": z0, "least_zeta": z1,
+              "accepted": True})
     timings["norm_evaluations"] = evals
     KD = Kof(1.0, thp) if lam >= 1.0 else K_fix + 0.0
     if lam < 1.0:

@@ -213,3 +213,49 @@ def test_homotopy_statistics():
           f"{np.median([o[2] for o in ok]) if ok else float('nan'):.3f}; lambda reached "
           f"median {np.median([o[1] for o in out]):.3f}")
     assert len(out) >= 30
+
+
+def test_damping_penalty_gradient_matches_finite_differences():
+    """The eigenvalue-sensitivity gradient of the sector penalty against central
+    differences, on a random stable loop with lightly damped modes."""
+    from pssynth.synthesis._closedloop import StaticLoop
+    from pssynth.synthesis.homotopy import _damping_penalty, _sector_damping
+
+    rng = np.random.default_rng(3)
+    n, nu, ny = 6, 2, 2
+    A = rng.normal(size=(n, n))
+    A = A - (np.max(np.linalg.eigvals(A).real) + 0.05) * np.eye(n)   # lightly damped
+    loop = StaticLoop(A=A, Bw=np.zeros((n, 1)), Bu=rng.normal(size=(n, nu)),
+                      Cz=np.zeros((1, n)), Dzw=np.zeros((1, 1)), Dzu=np.zeros((1, nu)),
+                      Cy=rng.normal(size=(ny, n)), Dyw=np.zeros((ny, 1)))
+    entries = [(r, c) for r in range(nu) for c in range(ny)]
+    K = 0.05 * rng.normal(size=(nu, ny))
+    zmin = 0.5
+    assert _sector_damping(loop.closed(K)[0]) < zmin          # the penalty is active
+    p, g = _damping_penalty(loop, K, entries, zmin, 0.0)
+    assert p > 0
+    h = 1e-6
+    for j, (r, c) in enumerate(entries):
+        Kp, Km = K.copy(), K.copy()
+        Kp[r, c] += h
+        Km[r, c] -= h
+        fd = (_damping_penalty(loop, Kp, entries, zmin, 0.0)[0]
+              - _damping_penalty(loop, Km, entries, zmin, 0.0)[0]) / (2 * h)
+        assert g[j] == pytest.approx(fd, rel=1e-4, abs=1e-8)
+
+
+def test_damping_region_raises_the_least_damping_and_keeps_the_certificate():
+    """Random plant whose norm-optimal controller leaves a mode at zeta 0.48: with the
+    region zeta >= 0.7 the least damping rises, the design stays certified (independent
+    norm below gamma) and the reported damping equals the independent eigenvalues'."""
+    g, *_ = random_interconnected(2)
+    r = homotopy_hinf(g, 1, zeta_min=0.7)
+    _check(g, r, (1, 1))
+    reg = r.settings["damping_region"]
+    A, *_ = close_loop(g, tuple(getattr(r.controller.to_full(), k) for k in "ABCD"))
+    mu = np.linalg.eigvals(A)
+    mu = mu[mu.imag > 1e-9]
+    z = 1.0 if mu.size == 0 else float(np.min(-mu.real / np.abs(mu)))
+    assert z == pytest.approx(reg["least_zeta"], abs=1e-6)
+    assert reg["least_zeta_before"] < 0.7
+    assert reg["least_zeta"] > reg["least_zeta_before"] + 0.05
