@@ -223,9 +223,15 @@ class DaeModel:
         return r
 
     def jacobian(self, w: np.ndarray) -> sp.csc_matrix:
-        """Analytic sparse Jacobian dF/dw, shape (nx + ny) × (nx + ny + nu)."""
+        """Analytic sparse Jacobian dF/dw, shape (nx + ny) × (nx + ny + nu).
+
+        From the kernels' full Jacobians (the simulator refreshes its iteration matrix
+        from the split one, :meth:`_Plan.jacobian_data`, equal to round-off): the linear
+        models stay bit for bit what they were before the split, which matters to
+        round-off-sensitive steps downstream (e.g. Hankel singular values of nearly
+        uncontrollable parts)."""
         pl = self.plan
-        J = sp.csc_matrix((pl.jacobian_data(w), pl.indices.copy(), pl.indptr.copy()),
+        J = sp.csc_matrix((pl.jacobian_data_full(w), pl.indices.copy(), pl.indptr.copy()),
                           shape=(self.n, len(self.names)))
         J.eliminate_zeros()
         return J
@@ -312,8 +318,11 @@ class _Plan:
     second sparse product). The split is checked against the kernels' full residuals
     when the plan is built. The Jacobian has a fixed CSC pattern (device entries, the
     linear rows and the whole diagonal of the z = [x; y] block, so that iteration matrices
-    I − h/2·J share it); an evaluation only computes ``data``: one ``bincount`` of the
-    device partials onto their positions, added to the constant part.
+    I − h/2·J share it) and the same split: the constant part (the linear matrix, scaled
+    by 1/T) is assembled once, and an evaluation only computes the partials of the
+    nonlinear remainders (:meth:`~pssynth.powersys.models.base.Kernel.jacobian_nonlinear`)
+    and adds them with one ``bincount``. Both splits are checked against the kernels'
+    full residuals and Jacobians when the plan is built.
     """
 
     def __init__(self, m: "DaeModel") -> None:
@@ -332,8 +341,15 @@ class _Plan:
         self.n_dev = int(sum(r.size for r in dev_rows))
         lc = lin.tocoo()
         diag = np.arange(n, dtype=np.int64)
-        rows = np.concatenate(dev_rows + [lc.row.astype(np.int64), diag])
-        cols = np.concatenate(dev_cols + [lc.col.astype(np.int64), diag])
+        # the split: the whole linear matrix and the remainders' partials (both within
+        # the device entries and the linear rows, listed so that the pattern holds them
+        # whatever a kernel declares)
+        self._split(m)
+        rc = self.res_lin.tocoo()
+        rows = np.concatenate(dev_rows + [lc.row.astype(np.int64), diag,
+                                          rc.row.astype(np.int64), self.nl_jac_rows])
+        cols = np.concatenate(dev_cols + [lc.col.astype(np.int64), diag,
+                                          rc.col.astype(np.int64), self.nl_jac_cols])
         key = cols * n + rows
         uniq, inv = np.unique(key, return_inverse=True)      # sorted by (column, row): CSC
         self.nnz = uniq.size
@@ -345,8 +361,13 @@ class _Plan:
         n_lin = lc.data.size
         self.jac_const = np.bincount(inv[self.n_dev:self.n_dev + n_lin], weights=lc.data,
                                      minlength=self.nnz)
-        self.diag_pos = inv[self.n_dev + n_lin:]            # data position of (k, k), k < n
+        self.diag_pos = inv[self.n_dev + n_lin:self.n_dev + n_lin + n]   # (k, k), k < n
         self.scale = np.asarray(m.inv_t, dtype=float)[self.indices]
+        a = self.n_dev + n_lin + n
+        self.jac_split_const = self.scale * np.bincount(inv[a:a + rc.data.size],
+                                                        weights=rc.data, minlength=self.nnz)
+        self.pos_nl = inv[a + rc.data.size:]
+        self.scale_nl = np.asarray(m.inv_t, dtype=float)[self.nl_jac_rows]
         self.ucol = ucol.astype(np.intp)
         # --- frozen rows (controls of a tripped unit): states hold (F = 0), algebraic
         # variables keep their value (F = w − value)
@@ -360,24 +381,28 @@ class _Plan:
         mask[fi] = True
         self.frozen_entries = np.flatnonzero(mask[self.indices])
         self.frozen_alg_diag = self.diag_pos[self.frozen_alg]
-        self._split(m)
+        self._check_split(m)
 
     def _split(self, m: "DaeModel") -> None:
-        """The linear matrix, constants and nonlinear remainders of the residual."""
+        """The linear matrix, constants and nonlinear remainders of the residual, and the
+        kernels whose remainders have partials (with their keys)."""
         n, nw = self.n, self.nw
         rows, cols, vals = [], [], []
         const = self.lin_c.copy()
         nl_blocks, nl_rows = [], []
+        nl_jac, jr, jc = [], [], []
         for b in m.blocks:
             k = b.kernel
             nd = b.var_idx.shape[1]
             vpos = {v: i for i, v in enumerate(k.variables)}
             epos = {e: i for i, e in enumerate(k.equations)}
             probe = _probe(k.variables, nd)
-            for (e, v), c in k.linear(b.params, probe).items():
+            lin_coef = {key: np.broadcast_to(np.asarray(c, dtype=float), (nd,))
+                        for key, c in k.linear(b.params, probe).items()}
+            for (e, v), c in lin_coef.items():
                 rows.append(b.row_idx[epos[e]])
                 cols.append(b.var_idx[vpos[v]])
-                vals.append(np.broadcast_to(np.asarray(c, dtype=float), (nd,)))
+                vals.append(c)
             eqs = tuple(k.nonlinear_equations(b.params))
             q = k.prepare(b.params)
             # constants: the full residual minus the remainder at the origin (where the
@@ -390,8 +415,17 @@ class _Plan:
                 c0 = np.asarray(full0[e], dtype=float) - (nl0[e] if e in nl0 else 0.0)
                 np.add.at(const, b.row_idx[epos[e]], np.broadcast_to(c0, (nd,)))
             if eqs:
-                nl_blocks.append((k.residual_nonlinear, k.variables, b.var_idx, q))
+                nl_blocks.append((k.residual_nonlinear_stacked, b.var_idx, q))
                 nl_rows.extend(b.row_idx[epos[e]] for e in eqs)
+                jac = k.jacobian_nonlinear
+                if type(k).jacobian_nonlinear is Kernel.jacobian_nonlinear and lin_coef:
+                    jac = _minus_linear(k.jacobian_nonlinear, lin_coef)
+                with np.errstate(all="ignore"):
+                    keys = tuple(key for key in jac(probe, q) if key[0] in eqs)
+                if keys:
+                    nl_jac.append((jac, k.variables, b.var_idx, q, keys, nd))
+                    jr.extend(b.row_idx[epos[e]] for e, _ in keys)
+                    jc.extend(b.var_idx[vpos[v]] for _, v in keys)
         dev = sp.coo_matrix((np.concatenate(vals) if vals else np.zeros(0),
                              (np.concatenate(rows) if rows else np.zeros(0, int),
                               np.concatenate(cols) if cols else np.zeros(0, int))),
@@ -405,7 +439,9 @@ class _Plan:
         self.nl_size = r.size
         self.nl_scatter = sp.csr_matrix((np.ones(r.size), (r, np.arange(r.size))),
                                         shape=(n, r.size))
-        self._check_split(m)
+        self.nl_jac = nl_jac
+        self.nl_jac_rows = np.concatenate(jr).astype(np.int64) if jr else np.zeros(0, np.int64)
+        self.nl_jac_cols = np.concatenate(jc).astype(np.int64) if jc else np.zeros(0, np.int64)
 
     def _check_split(self, m: "DaeModel") -> None:
         """The split residual equals the full one at a point off the probe (a kernel whose
@@ -419,6 +455,13 @@ class _Plan:
             k = int(np.flatnonzero(bad)[0])
             raise AssertionError(f"residual split of {m.names[k]!r} disagrees with the "
                                  f"kernel residual: {split[k]!r} vs {full[k]!r}")
+        full, split = self.jacobian_data_full(w), self.jacobian_data(w)
+        bad = np.abs(split - full) > 1e-9 * (1.0 + np.abs(full))
+        if np.any(bad):
+            k = int(np.flatnonzero(bad)[0])
+            r, c = m.names[self.indices[k]], m.names[self.ucol[k]]
+            raise AssertionError(f"Jacobian split: d({r})/d({c}) = {split[k]!r} disagrees "
+                                 f"with the kernel Jacobian, {full[k]!r}")
 
     def raw_residual(self, w: np.ndarray) -> np.ndarray:
         """Right-hand sides R (time-constant form) at ``w`` from the split residual."""
@@ -428,18 +471,18 @@ class _Plan:
             _csr_matvec(n, self.nw, L.indptr, L.indices, L.data, w, r)
             if self.nl_size:
                 vals = []
-                for res, names, idx, q in self.nl_blocks:
-                    vals.extend(res(dict(zip(names, w[idx])), q))
+                for res, idx, q in self.nl_blocks:
+                    vals.extend(res(w[idx], q))
                 S = self.nl_scatter
                 _csr_matvec(n, self.nl_size, S.indptr, S.indices, S.data,
-                            np.concatenate(vals), r)
+                            np.concatenate(vals, axis=None), r)
         else:  # pragma: no cover
             r += L @ w
             if self.nl_size:
                 vals = []
-                for res, names, idx, q in self.nl_blocks:
-                    vals.extend(res(dict(zip(names, w[idx])), q))
-                r += self.nl_scatter @ np.concatenate(vals)
+                for res, idx, q in self.nl_blocks:
+                    vals.extend(res(w[idx], q))
+                r += self.nl_scatter @ np.concatenate(vals, axis=None)
         if self.frozen:
             r[self.frozen_state] = 0.0
             r[self.frozen_alg] = w[self.frozen_alg] - self.frozen_alg_val
@@ -461,7 +504,34 @@ class _Plan:
         return r
 
     def jacobian_data(self, w: np.ndarray) -> np.ndarray:
-        """``data`` of dF/dw in the pattern (``indices``, ``indptr``)."""
+        """``data`` of dF/dw in the pattern (``indices``, ``indptr``): the constant part
+        plus the partials of the nonlinear remainders."""
+        vals = []
+        for jac, names, idx, q, keys, nd in self.nl_jac:
+            e = jac(dict(zip(names, w[idx])), q)
+            vals.extend(e[k] for k in keys)
+        if vals:
+            try:   # the usual case: every partial is an array over the block's devices
+                v = np.concatenate(vals)
+                ok = v.size == self.scale_nl.size
+            except ValueError:   # a scalar (or 0-d) partial
+                ok = False
+            if not ok:
+                nds = [nd for *_, keys, nd in self.nl_jac for _ in keys]
+                v = np.concatenate([np.broadcast_to(np.asarray(e, dtype=float), (nd,))
+                                    for e, nd in zip(vals, nds)])
+            v *= self.scale_nl
+            d = np.bincount(self.pos_nl, weights=v, minlength=self.nnz)
+            d += self.jac_split_const
+        else:
+            d = self.jac_split_const.copy()
+        if self.frozen:
+            d[self.frozen_entries] = 0.0
+            d[self.frozen_alg_diag] = 1.0
+        return d
+
+    def jacobian_data_full(self, w: np.ndarray) -> np.ndarray:
+        """``data`` of dF/dw from the kernels' full Jacobians (the reference of the split)."""
         parts = []
         for _, jac, names, idx, params, keys in self.blocks:
             if keys:
@@ -486,6 +556,19 @@ class _Plan:
             d[self.frozen_entries] = 0.0
             d[self.frozen_alg_diag] = 1.0
         return d
+
+
+def _minus_linear(jac, lin_coef):
+    """The partials of a kernel's nonlinear remainder from its full Jacobian (the default
+    :meth:`~pssynth.powersys.models.base.Kernel.jacobian_nonlinear` of a kernel with a
+    linear part)."""
+    def nonlinear(v, q):
+        out = dict(jac(v, q))
+        for key, c in lin_coef.items():
+            if key in out:
+                out[key] = out[key] - c
+        return out
+    return nonlinear
 
 
 def _probe(variables, nd: int) -> dict[str, np.ndarray]:

@@ -25,6 +25,11 @@ once into one sparse matrix with the network rows), and the nonlinear remainder
 constant terms are whatever is left, found once when the model is assembled, and the
 split is checked against :meth:`Kernel.residual` there. The default split puts
 everything in the remainder.
+
+The Jacobian is split the same way: the linear coefficients are its constant part,
+assembled once per model, and :meth:`Kernel.jacobian_nonlinear` gives the partials of the
+remainder, the only entries recomputed when the simulator refreshes its Jacobian (checked
+against :meth:`Kernel.jacobian` when the model is assembled).
 """
 
 from __future__ import annotations
@@ -109,6 +114,22 @@ class Kernel:
         equations :meth:`nonlinear_equations` in that order; ``q`` is :meth:`prepare`'s
         output (default: the whole residual)."""
         return self.residual(v, q)
+
+    def residual_nonlinear_stacked(self, W: np.ndarray, q: Arrays):
+        """:meth:`residual_nonlinear` with the variables as the rows of one array ``W``
+        (``variables`` order × devices), as the simulator gathers them; returns arrays
+        whose rows, flattened in order, are the remainders (a kernel may override this
+        to compute several rows in one numpy operation)."""
+        return self.residual_nonlinear(dict(zip(self.variables, W)), q)
+
+    def jacobian_nonlinear(self, v: Arrays, q: Arrays) -> dict[tuple[str, str], np.ndarray]:
+        """Partials ``{(equation, variable): array}`` of :meth:`residual_nonlinear` (so that
+        :meth:`jacobian` = :meth:`linear` + these); ``q`` is :meth:`prepare`'s output.
+
+        The default is :meth:`jacobian` itself, right for kernels without a
+        :meth:`linear` part (the assembly subtracts the linear coefficients otherwise).
+        """
+        return self.jacobian(v, q)
 
     def constant_partials(self, p: Arrays, probe: Arrays, keys) -> dict[tuple[str, str],
                                                                         np.ndarray]:

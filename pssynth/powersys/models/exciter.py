@@ -15,7 +15,7 @@ import numpy as np
 from pssynth.errors import CaseDataError
 from pssynth.powersys.models.base import JacobianBuilder, Kernel, lead_ratio
 
-_PORTS = ("v_re", "v_im", "vref", "vs_pss", "vs_in")
+_PORTS = ("v_re", "v_im", "vref", "vs_pss", "vs_in")   # (stacked rows: v_re, v_im first)
 
 
 def _vt(v):
@@ -108,7 +108,7 @@ class DC1A(Kernel):
         return ("vm", "efd")
 
     def prepare(self, p):
-        return dict(p, sat_any=bool(np.any(p["aex"] != 0.0)))
+        return dict(p, sat_any=bool(np.any(p["aex"] != 0.0)), zeros=np.zeros(p["aex"].size))
 
     def residual_nonlinear(self, v, q):
         vt = _vt_only(v)
@@ -116,6 +116,19 @@ class DC1A(Kernel):
         if q["sat_any"]:
             return [vt, -(q["aex"] * np.exp(q["bex"] * efd)) * efd]
         return [vt, np.zeros_like(efd)]
+
+    def residual_nonlinear_stacked(self, W, q):
+        vt = np.hypot(W[5], W[6])                 # v_re, v_im (after the 5 own)
+        if q["sat_any"]:
+            efd = W[3]
+            return [vt, -(q["aex"] * np.exp(q["bex"] * efd)) * efd]
+        return [vt, q["zeros"]]
+
+    def jacobian_nonlinear(self, v, q):
+        vt = _vt_only(v)
+        se = q["aex"] * np.exp(q["bex"] * v["efd"])
+        return {("vm", "v_re"): v["v_re"] / vt, ("vm", "v_im"): v["v_im"] / vt,
+                ("efd", "efd"): -(se + q["bex"] * se * v["efd"])}
 
 
 class ST1A(Kernel):
@@ -180,8 +193,18 @@ class ST1A(Kernel):
     def residual_nonlinear(self, v, q):
         return [_vt_only(v)]
 
+    def residual_nonlinear_stacked(self, W, q):
+        return [np.hypot(W[3], W[4])]             # v_re, v_im (after the 3 own)
+
+    def jacobian_nonlinear(self, v, q):
+        vt = _vt_only(v)
+        return {("vm", "v_re"): v["v_re"] / vt, ("vm", "v_im"): v["v_im"] / vt}
+
 
 KERNELS: dict[str, Kernel] = {"dc1a": DC1A(), "st1a": ST1A()}
+# the fixed rows of the stacked residuals
+assert DC1A().variables.index("v_re") == 5 and DC1A().variables.index("efd") == 3
+assert ST1A().variables.index("v_re") == 3
 
 
 def exciter_params(model: str, gens: Sequence) -> dict[str, np.ndarray]:

@@ -39,7 +39,7 @@ def _smooth_vm(vm: np.ndarray, p) -> tuple[np.ndarray, np.ndarray]:
     """u = smooth max(|V|, Vth) and du/d|V|: |V| above Vth + δ, Vth below Vth − δ, the
     quadratic u = Vth + (|V| − Vth + δ)²/(4δ) in between (value and slope continuous)."""
     vth, band = p["vth"], p["vband"]
-    x = np.clip(vm - (vth - band), 0.0, 2.0 * band)
+    x = np.minimum(np.maximum(vm - (vth - band), 0.0), 2.0 * band)   # (np.clip is slower)
     u = vth + x * x / (4.0 * band) + np.maximum(vm - vth - band, 0.0)
     return u, x / (2.0 * band)
 
@@ -125,7 +125,27 @@ class ZipLoad(Kernel):
         q["ai"], q["ap"] = p["p0"] * p["ki_p"], p["p0"] * p["kp_p"]
         q["bi"], q["bp"] = p["q0"] * p["ki_q"], p["q0"] * p["kp_q"]
         q["quad"] = bool(np.any(q["ap"] != 0.0) or np.any(q["bp"] != 0.0))
+        q["v_free"] = p["vth"] + p["vband"]     # above: u = |V|
+        # (ir, ii) = (ci_r·Vr + ci_i·Vi)/u + (cp_r·Vr + cp_i·Vi)/u²
+        q["ci_r"] = np.array([-q["ai"], q["bi"]])
+        q["ci_i"] = np.array([-q["bi"], -q["ai"]])
+        q["cp_r"] = np.array([-q["ap"], q["bp"]])
+        q["cp_i"] = np.array([-q["bp"], -q["ap"]])
         return q
+
+    def residual_nonlinear_stacked(self, W, q):
+        vr, vi = W[0], W[1]
+        vm = np.hypot(vr, vi)
+        inv = 1.0 / vm if (vm >= q["v_free"]).all() else 1.0 / _smooth_vm(vm, q)[0]
+        out = q["ci_r"] * vr
+        out += q["ci_i"] * vi
+        out *= inv
+        if q["quad"]:
+            P = q["cp_r"] * vr
+            P += q["cp_i"] * vi
+            P *= inv * inv
+            out += P
+        return [out]
 
     def residual_nonlinear(self, v, q):
         vr, vi = v["v_re"], v["v_im"]
@@ -136,6 +156,26 @@ class ZipLoad(Kernel):
             ga = ga + q["ap"] * inv2
             gb = gb + q["bp"] * inv2
         return [-(ga * vr + gb * vi), gb * vr - ga * vi]
+
+    def jacobian_nonlinear(self, v, q):
+        # :meth:`jacobian` without the constant-impedance share (the linear part)
+        vr, vi = v["v_re"], v["v_im"]
+        vm = np.hypot(vr, vi)
+        if (vm >= q["v_free"]).all():
+            inv = 1.0 / vm
+            dinv = -0.5 * inv * inv * inv        # d(1/|V|)/ds, s = |V|²
+        else:
+            u, du = _smooth_vm(vm, q)
+            inv = 1.0 / u
+            dinv = -inv * inv * np.where(du > 0.0, du / (2.0 * np.maximum(vm, 1e-12)), 0.0)
+        ga = (q["ai"] + q["ap"] * inv) * inv
+        gb = (q["bi"] + q["bp"] * inv) * inv
+        dga = (q["ai"] + 2.0 * q["ap"] * inv) * dinv
+        dgb = (q["bi"] + 2.0 * q["bp"] * inv) * dinv
+        a = 2.0 * (dga * vr + dgb * vi)
+        b = 2.0 * (dga * vi - dgb * vr)
+        return {("ir", "v_re"): -(ga + a * vr), ("ir", "v_im"): -(gb + a * vi),
+                ("ii", "v_re"): gb - b * vr, ("ii", "v_im"): -(ga + b * vi)}
 
 
 KERNEL = ZipLoad()

@@ -82,12 +82,56 @@ _SWING_LINEAR = (("delta", "omega"), ("omega", "omega"), ("omega", "tm"), ("omeg
 _STATOR_LINEAR = (("id", "id"), ("id", "iq"), ("iq", "iq"), ("iq", "id"))
 
 
-def _prepare_machine(p: Arrays) -> dict[str, np.ndarray]:
+def _prepare_machine(p: Arrays, variables: tuple[str, ...] | None = None
+                     ) -> dict[str, np.ndarray]:
     q = dict(p)
-    q["k_inj"] = p["m"] * p["on"]
-    q["neg_on"] = -p["on"]
+    q["k_inj"] = k = p["m"] * p["on"]
+    q["neg_on"] = non = -p["on"]
     q["dx_pp"] = p["xq_pp"] - p["xd_pp"]
+    q["neg_dx_pp"] = -q["dx_pp"]
+    if variables is not None:   # rows of the stacked residual (variables × devices)
+        ix = {name: i for i, name in enumerate(variables)}
+        q["i_delta"], q["i_id"], q["i_iq"] = ix["delta"], ix["id"], ix["iq"]
+        # [vr, vi, id, iq]·sin δ and [vi, vr, iq, id]·cos δ, weighted so that their sum
+        # is (−on·vd, −on·vq, ir, ii)
+        q["st_rows"] = np.array([ix[n] for n in ("v_re", "v_im", "id", "iq",
+                                                  "v_im", "v_re", "iq", "id")])
+        q["st_coef"] = np.array([non, non, k, k, -non, non, k, -k], dtype=float)
     return q
+
+
+def _rows(variables: tuple[str, ...], names: tuple[str, ...]):
+    """Rows of ``names`` in a stacked array: a slice (a view) when they are consecutive,
+    else an index array."""
+    k = [variables.index(n) for n in names]
+    d = k[1] - k[0] if len(k) > 1 else 1
+    if d in (1, -1) and all(b - a == d for a, b in zip(k, k[1:])):
+        stop = k[-1] + d
+        return slice(k[0], stop if stop >= 0 else None, d)
+    return np.array(k)
+
+
+def _stator_injection_stacked(W: np.ndarray, q: Arrays) -> np.ndarray:
+    """Rows (−on·vd, −on·vq, ir, ii) of :func:`_stator_injection_nonlinear` from the
+    stacked variables (eight products in two operations)."""
+    d = W[q["i_delta"]]
+    Y = W[q["st_rows"]]
+    Y *= q["st_coef"]
+    Y[:4] *= np.sin(d)
+    Y[4:] *= np.cos(d)
+    return Y[:4] + Y[4:]
+
+
+def _stator_injection_jac(v: Arrays, q: Arrays) -> dict[tuple[str, str], np.ndarray]:
+    """Partials of :func:`_stator_injection_nonlinear`."""
+    s, c = np.sin(v["delta"]), np.cos(v["delta"])
+    vr, vi, i_d, i_q = v["v_re"], v["v_im"], v["id"], v["iq"]
+    non, k = q["neg_on"], q["k_inj"]
+    ns, nc, ks, kc = non * s, non * c, k * s, k * c
+    return {("id", "delta"): nc * vr + ns * vi, ("id", "v_re"): ns, ("id", "v_im"): -nc,
+            ("iq", "delta"): nc * vi - ns * vr, ("iq", "v_re"): nc, ("iq", "v_im"): ns,
+            ("ir", "id"): ks, ("ir", "iq"): kc, ("ir", "delta"): kc * i_d - ks * i_q,
+            ("ii", "iq"): ks, ("ii", "id"): -kc, ("ii", "delta"): kc * i_q + ks * i_d}
 
 
 def _stator_injection_nonlinear(v: Arrays, q: Arrays) -> tuple[np.ndarray, ...]:
@@ -177,12 +221,32 @@ class FifthOrder(Kernel):
     def nonlinear_equations(self, p):
         return ("omega", "id", "iq", "ir", "ii")
 
-    prepare = staticmethod(_prepare_machine)
+    def prepare(self, p):
+        q = _prepare_machine(p, self.variables)
+        q["i_e2"] = _rows(self.variables, ("eq_pp", "ed_pp"))
+        q["i_qd"] = _rows(self.variables, ("iq", "id"))
+        return q
 
     def residual_nonlinear(self, v, q):
         i_d, i_q = v["id"], v["iq"]
         te = v["eq_pp"] * i_q + v["ed_pp"] * i_d + q["dx_pp"] * i_d * i_q
         return [-te, *_stator_injection_nonlinear(v, q)]
+
+    def residual_nonlinear_stacked(self, W, q):
+        i_d, i_q = W[q["i_id"]], W[q["i_iq"]]
+        T = W[q["i_e2"]] * W[q["i_qd"]]           # e''q·iq, e''d·id
+        mte = q["neg_dx_pp"] * i_d * i_q
+        mte -= T[0]
+        mte -= T[1]
+        return [mte, _stator_injection_stacked(W, q)]
+
+    def jacobian_nonlinear(self, v, q):
+        i_d, i_q, dx = v["id"], v["iq"], q["dx_pp"]
+        out = {("omega", "eq_pp"): -i_q, ("omega", "ed_pp"): -i_d,
+               ("omega", "id"): -(v["ed_pp"] + dx * i_q),
+               ("omega", "iq"): -(v["eq_pp"] + dx * i_d)}
+        out.update(_stator_injection_jac(v, q))
+        return out
 
 
 class Classical(Kernel):
@@ -235,10 +299,17 @@ class Classical(Kernel):
     def nonlinear_equations(self, p):
         return ("id", "iq", "ir", "ii")
 
-    prepare = staticmethod(_prepare_machine)
+    def prepare(self, p):
+        return _prepare_machine(p, self.variables)
 
     def residual_nonlinear(self, v, q):
         return list(_stator_injection_nonlinear(v, q))
+
+    def residual_nonlinear_stacked(self, W, q):
+        return [_stator_injection_stacked(W, q)]
+
+    def jacobian_nonlinear(self, v, q):
+        return _stator_injection_jac(v, q)
 
 
 def saturation_increment(psi: np.ndarray, p: Arrays) -> tuple[np.ndarray, np.ndarray]:
@@ -403,9 +474,16 @@ class Genrou(Kernel):
         return ("omega", "eq_p", "ed_p", "id", "iq", "ir", "ii")
 
     def prepare(self, p):
-        q = _prepare_machine(p)
+        q = _prepare_machine(p, self.variables)
         q["sat_exp"] = bool(np.any(p["sat_a"] > 0.0))
         q["sat_quad"] = bool(np.any(p["sat_qb"] > 0.0))
+        # [a1·e'q, −b1·e'd, a2·ψkd, b2·ψkq]: the first two rows plus the last two are
+        # ψ''d, ψ''q
+        q["i_flux"] = _rows(self.variables, ("eq_p", "ed_p", "psi_kd", "psi_kq"))
+        q["flux_coef"] = np.array([p["a1"], -p["b1"], p["a2"], p["b2"]], dtype=float)
+        q["i_qd"] = _rows(self.variables, ("iq", "id"))
+        q["sat_coef"] = np.array([-np.ones_like(p["kq"]), p["kq"]], dtype=float)
+        q["zeros2"] = np.zeros((2, p["kq"].size))
         return q
 
     def residual_nonlinear(self, v, q):
@@ -427,6 +505,47 @@ class Genrou(Kernel):
         else:
             sat_d = sat_q = np.zeros_like(psd)
         return [-te, sat_d, sat_q, *_stator_injection_nonlinear(v, q)]
+
+    def residual_nonlinear_stacked(self, W, q):
+        F = W[q["i_flux"]] * q["flux_coef"]            # (a view of W: not in place)
+        psi2 = F[:2] + F[2:]                           # ψ''d, ψ''q
+        T = psi2 * W[q["i_qd"]]                        # ψ''d·iq, ψ''q·id
+        mte = q["neg_dx_pp"] * W[q["i_id"]] * W[q["i_iq"]]
+        mte += T[1]
+        mte -= T[0]
+        if q["sat_exp"] or q["sat_quad"]:
+            psi = np.hypot(psi2[0], psi2[1])
+            psi_i = 0.0
+            if q["sat_exp"]:
+                psi_i = np.where(psi > q["psi_t1"],
+                                 q["sat_a"] * np.exp(q["sat_b"] * (psi - q["psi_t1"])), 0.0)
+            if q["sat_quad"]:
+                dq = np.maximum(psi - q["sat_qa"], 0.0)
+                psi_i = psi_i + q["sat_qb"] * dq * dq
+            S = psi2 * (psi_i / np.maximum(psi, 1e-6) * q["sat_coef"])
+        else:
+            S = q["zeros2"]
+        return [mte, S, _stator_injection_stacked(W, q)]
+
+    def jacobian_nonlinear(self, v, q):
+        i_d, i_q, dx = v["id"], v["iq"], q["dx_pp"]
+        a1, a2, b1, b2 = q["a1"], q["a2"], q["b1"], q["b2"]
+        psd, psq, psi, sat, dsat = self._fluxes(v, q)
+        g = dsat / psi
+        kq = q["kq"]
+        sd_d = sat + psd * psd * g          # ∂(ψ''d·Sat)/∂ψ''d, ∂/∂ψ''q
+        sd_q = psd * psq * g
+        sq_q = kq * (sat + psq * psq * g)   # ∂(kq·ψ''q·Sat)/∂ψ''q, ∂/∂ψ''d
+        sq_d = kq * psq * psd * g
+        out = {("omega", "eq_p"): -a1 * i_q, ("omega", "psi_kd"): -a2 * i_q,
+               ("omega", "ed_p"): -b1 * i_d, ("omega", "psi_kq"): b2 * i_d,
+               ("omega", "id"): psq - dx * i_q, ("omega", "iq"): -(psd + dx * i_d),
+               ("eq_p", "eq_p"): -a1 * sd_d, ("eq_p", "psi_kd"): -a2 * sd_d,
+               ("eq_p", "ed_p"): b1 * sd_q, ("eq_p", "psi_kq"): -b2 * sd_q,
+               ("ed_p", "ed_p"): -b1 * sq_q, ("ed_p", "psi_kq"): b2 * sq_q,
+               ("ed_p", "eq_p"): a1 * sq_d, ("ed_p", "psi_kd"): a2 * sq_d}
+        out.update(_stator_injection_jac(v, q))
+        return out
 
 
 KERNELS: dict[str, Kernel] = {"classical": Classical(), "fifth_order": FifthOrder(),
