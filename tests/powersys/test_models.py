@@ -4,6 +4,7 @@ from dataclasses import replace
 
 import numpy as np
 import pytest
+import scipy.sparse as sp
 
 from pssynth import cases
 from pssynth.errors import CaseDataError
@@ -257,6 +258,64 @@ def test_split_residual_equals_the_kernels_full_residual():
         w[model.bus_vi] *= 1e-3
         np.testing.assert_allclose(model.raw_residual(w), model.plan.raw_residual_full(w),
                                    rtol=1e-12, atol=1e-12)
+
+
+def _split_jacobian(model, w):
+    """dF/dw as the simulator refreshes it: constant part + the remainders' partials."""
+    pl = model.plan
+    return sp.csc_matrix((pl.jacobian_data(w), pl.indices, pl.indptr),
+                         shape=(model.n, len(model.names))).toarray()
+
+
+@pytest.mark.parametrize("name", ["two-area", "kundur", "mixed"])
+def test_split_jacobian_equals_the_full_analytic_and_finite_difference_jacobian(name):
+    """The simulator's Jacobian (the linear matrix assembled once plus the partials of the
+    nonlinear remainders) equals the kernels' full analytic Jacobian to round-off and the
+    finite-difference Jacobian of the residual, at random points, after a trip (on = 0),
+    with frozen controls and with every bus voltage below the loads' threshold band."""
+    c = _mixed_case() if name == "mixed" else case_pf(name)[0]
+    eq = initialize(c, solve_power_flow(c))
+    m = eq.model
+    g = m.generators[-1]
+    b, _ = m.block_of("machine", g)
+    tripped = m.with_params("machine", b.kernel.model, g, on=0.0)
+    frozen = m.with_frozen(np.array([k for k, nm in enumerate(m.names[:m.n])
+                                     if nm.startswith(f"{g}.exc.")], dtype=np.int64), eq.w0)
+    rng = np.random.default_rng(11)
+    low = np.array(eq.w0)
+    low[m.bus_vr] *= 0.4           # |V| ≈ 0.4 pu: below Vth − δ = 0.65 pu
+    low[m.bus_vi] *= 0.4
+    band = np.array(eq.w0)
+    band[m.bus_vr] *= 0.7          # inside the smoothing band around 0.7 pu
+    band[m.bus_vi] *= 0.7
+    points = [np.array(eq.w0) + rng.normal(scale=s, size=len(eq.w0)) for s in (0.03, 0.3)]
+    points += [low + rng.normal(scale=0.01, size=len(eq.w0)),
+               band + rng.normal(scale=0.003, size=len(eq.w0))]
+    for model in (m, tripped, frozen):
+        for w in points:
+            J = _split_jacobian(model, w)
+            full = model.jacobian(w).toarray()
+            np.testing.assert_allclose(J, full, rtol=1e-12, atol=1e-12)
+            Jfd = _fd_jacobian(model, w)
+            rel = np.abs(J - Jfd) / np.maximum(1.0, np.abs(Jfd))
+            k = np.unravel_index(np.argmax(rel), rel.shape)
+            assert rel.max() < 1e-6, (model.names[k[0]], model.names[k[1]], J[k], Jfd[k])
+
+
+def test_a_wrong_nonlinear_jacobian_is_caught_when_the_model_is_built(monkeypatch):
+    from pssynth.powersys.models import machine
+
+    c, pf = case_pf("two-area")
+    jac = machine.FifthOrder.jacobian_nonlinear
+
+    def wrong(self, v, q):
+        out = jac(self, v, q)
+        out[("omega", "id")] = 1.01 * out[("omega", "id")]
+        return out
+
+    monkeypatch.setattr(machine.FifthOrder, "jacobian_nonlinear", wrong)
+    with pytest.raises(AssertionError, match="Jacobian split"):
+        initialize(c, pf)
 
 
 def test_a_wrong_linear_split_is_caught_when_the_model_is_built(monkeypatch):
