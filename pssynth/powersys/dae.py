@@ -437,6 +437,7 @@ class _Plan:
         self.nl_blocks = nl_blocks
         r = np.concatenate(nl_rows) if nl_rows else np.zeros(0, dtype=np.int64)
         self.nl_size = r.size
+        self.nl_rows = r.astype(np.intp)
         self.nl_scatter = sp.csr_matrix((np.ones(r.size), (r, np.arange(r.size))),
                                         shape=(n, r.size))
         self.nl_jac = nl_jac
@@ -465,18 +466,20 @@ class _Plan:
 
     def raw_residual(self, w: np.ndarray) -> np.ndarray:
         """Right-hand sides R (time-constant form) at ``w`` from the split residual."""
-        r = self.res_const.copy()
         n, L = self.n, self.res_lin
         if _csr_matvec is not None:
-            _csr_matvec(n, self.nw, L.indptr, L.indices, L.data, w, r)
             if self.nl_size:
                 vals = []
                 for res, idx, q in self.nl_blocks:
                     vals.extend(res(w[idx], q))
-                S = self.nl_scatter
-                _csr_matvec(n, self.nl_size, S.indptr, S.indices, S.data,
-                            np.concatenate(vals, axis=None), r)
+                # (a bincount scatters the remainders faster than a sparse product)
+                r = np.bincount(self.nl_rows, np.concatenate(vals, axis=None), n)
+                r += self.res_const
+            else:
+                r = self.res_const.copy()
+            _csr_matvec(n, self.nw, L.indptr, L.indices, L.data, w, r)
         else:  # pragma: no cover
+            r = self.res_const.copy()
             r += L @ w
             if self.nl_size:
                 vals = []

@@ -102,6 +102,9 @@ except ImportError:  # pragma: no cover
     _getrf = _getrs = None
 
 
+_max, _abs = np.maximum.reduce, np.abs
+
+
 class _Pattern:
     """The z = [x; y] block of the Jacobian in a fixed CSC pattern that holds the diagonal."""
 
@@ -160,7 +163,26 @@ class _Integrator:
         self.dense = self.n <= DENSE_MAX and _getrf is not None
         self.stats = dict(steps=0, rejected_steps=0, newton_iterations=0, factorizations=0,
                           jacobian_evaluations=0, limit_switches=0, event_continuations=0)
+        self._row_key = None
         self._flags_changed()
+
+    def _rows_of(self, h: float):
+        """(raw residual function, row scale, 1/T) for the Newton residual at step ``h``:
+        with R = raw(w), the step residual is R·[−h/2·(1/T)_x; (1/T)_y] + [z_x − c; 0],
+        and F = R·(1/T) (cached per model and step)."""
+        m = self.model
+        if self._row_key is None or self._row_key[0] is not m or self._row_key[1] != h:
+            plan = getattr(m, "plan", None)
+            inv_t = getattr(m, "inv_t", None)
+            if plan is not None and inv_t is not None:
+                raw, inv_t = plan.raw_residual, np.asarray(inv_t, dtype=float)
+            else:   # any model with residual(w)
+                raw, inv_t = m.residual, np.ones(self.n)
+            sc = inv_t.copy()
+            sc[:self.nx] *= -0.5 * h
+            self._rows = (raw, sc, inv_t)
+            self._row_key = (m, h)          # (the model itself: an id could be reused)
+        return self._rows
 
     def _flags_changed(self) -> None:
         """Cache what depends on the limit flags (they change rarely)."""
@@ -234,31 +256,31 @@ class _Integrator:
                max_it: int | None = None) -> tuple[np.ndarray, np.ndarray]:
         if self.lu is None or self.lu_h is None or abs(self.lu_h - h) > 1e-9 * h:
             self.factor(h)
-        rows, vals = self.clamp_values()
+        rows, vals = self.clamp_rows, self.clamp_vals
+        clamped = rows.size > 0
         nx, n = self.nx, self.n
-        hh = 0.5 * h
-        c = x0 + hh * f0
+        c = x0 + (0.5 * h) * f0
         prev = math.inf
         z = z.copy()
         zx = z[:nx]
         R = None
         tol = self.tol
         w = self.w
-        residual = self.model.residual
+        raw, sc, inv_t = self._rows_of(h)
         stats = self.stats
+        dense = self.dense
         for it in range(max_it or self.max_newton):
             w[:n] = z
-            F = residual(w)
-            R = F.copy()
+            F0 = raw(w)
+            R = F0 * sc                      # R_x = z_x − x0 − h/2·(F_x + f0)
             Rx = R[:nx]
-            Rx *= -hh                        # R_x = z_x − x0 − h/2·(F_x + f0)
             Rx += zx
             Rx -= c
-            if rows.size:
+            if clamped:
                 R[rows] = z[rows] - vals
-            dz = self.solve(R)
+            dz = _getrs(self.lu[0], self.lu[1], R)[0] if dense else self.lu.solve(R)
             stats["newton_iterations"] += 1
-            nrm = float(np.abs(dz).max())
+            nrm = float(_max(_abs(dz)))
             if not nrm < math.inf:          # inf or nan
                 raise _NewtonFailure(R)
             z -= dz
@@ -269,13 +291,15 @@ class _Integrator:
             if rho > 0.0:
                 self.rho_last, self.quick = rho, 0
             if nrm < tol or (nrm < 10.0 * tol and 0.0 < rho < 0.1):
-                return z, F
+                F0 *= inv_t
+                return z, F0
             if (rho == 0.0 and self.rho_last is not None and self.quick < _QUICK_MAX
                     and max(self.rho_last, 0.01) * nrm < _QUICK_KAPPA * tol):
                 # first update: the error left after it, at the contraction measured in
                 # recent steps (as DASSL and RADAU5 do), is well below the tolerance
                 self.quick += 1
-                return z, F
+                F0 *= inv_t
+                return z, F0
             prev = nrm
             if rho > _RHO_REFRESH or it >= 4:
                 if not self.fresh:

@@ -477,6 +477,8 @@ class Genrou(Kernel):
         q = _prepare_machine(p, self.variables)
         q["sat_exp"] = bool(np.any(p["sat_a"] > 0.0))
         q["sat_quad"] = bool(np.any(p["sat_qb"] > 0.0))
+        with np.errstate(divide="ignore"):      # ln 0 = −inf: no exponential saturation
+            q["sat_lnc"] = np.log(p["sat_a"]) - p["sat_b"] * p["psi_t1"]
         # [a1·e'q, −b1·e'd, a2·ψkd, b2·ψkq]: the first two rows plus the last two are
         # ψ''d, ψ''q
         q["i_flux"] = _rows(self.variables, ("eq_p", "ed_p", "psi_kd", "psi_kq"))
@@ -517,12 +519,16 @@ class Genrou(Kernel):
             psi = np.hypot(psi2[0], psi2[1])
             psi_i = 0.0
             if q["sat_exp"]:
-                psi_i = np.where(psi > q["psi_t1"],
-                                 q["sat_a"] * np.exp(q["sat_b"] * (psi - q["psi_t1"])), 0.0)
+                # Asat·exp(Bsat·(ψ − ψT1)) = exp(Bsat·ψ + ln Asat − Bsat·ψT1) for ψ > ψT1
+                e = q["sat_b"] * psi
+                e += q["sat_lnc"]
+                psi_i = np.exp(e, out=e)
+                psi_i *= psi > q["psi_t1"]
             if q["sat_quad"]:
                 dq = np.maximum(psi - q["sat_qa"], 0.0)
                 psi_i = psi_i + q["sat_qb"] * dq * dq
-            S = psi2 * (psi_i / np.maximum(psi, 1e-6) * q["sat_coef"])
+            psi_i /= np.maximum(psi, 1e-6)          # Sat
+            S = psi2 * (q["sat_coef"] * psi_i)
         else:
             S = q["zeros2"]
         return [mte, S, _stator_injection_stacked(W, q)]
