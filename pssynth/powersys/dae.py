@@ -435,6 +435,11 @@ class _Plan:
         self.res_lin = L
         self.res_const = const
         self.nl_blocks = nl_blocks
+        self.nl_gather = (np.concatenate([idx.ravel() for _, idx, _ in nl_blocks])
+                          if nl_blocks else np.zeros(0, dtype=np.intp)).astype(np.intp)
+        ends = np.cumsum([idx.size for _, idx, _ in nl_blocks]).tolist()
+        self.nl_stacked = [(res, a, b, idx.shape, q) for (res, idx, q), a, b
+                           in zip(nl_blocks, [0] + ends[:-1], ends)]
         r = np.concatenate(nl_rows) if nl_rows else np.zeros(0, dtype=np.int64)
         self.nl_size = r.size
         self.nl_rows = r.astype(np.intp)
@@ -470,8 +475,9 @@ class _Plan:
         if _csr_matvec is not None:
             if self.nl_size:
                 vals = []
-                for res, idx, q in self.nl_blocks:
-                    vals.extend(res(w[idx], q))
+                g = w[self.nl_gather]          # all blocks' variables in one gather
+                for res, a, b, shape, q in self.nl_stacked:
+                    vals.extend(res(g[a:b].reshape(shape), q))
                 # (a bincount scatters the remainders faster than a sparse product)
                 r = np.bincount(self.nl_rows, np.concatenate(vals, axis=None), n)
                 r += self.res_const

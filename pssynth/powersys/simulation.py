@@ -110,6 +110,8 @@ class _Pattern:
 
     def __init__(self, model, w: np.ndarray) -> None:
         n = model.n
+        self.x_scale = None      # (h, the row scale of the iteration matrix at h)
+        self.flat = None         # positions in the dense iteration matrix
         plan = getattr(model, "plan", None)
         if plan is not None:
             nz = plan.nnz_z
@@ -222,16 +224,20 @@ class _Integrator:
             self.rho_last = None          # a contraction measured for another matrix
         J = self.jac
         rows = J.rows
-        data = J.data * np.where(rows < nx, -0.5 * h, 1.0)
+        if J.x_scale is None or J.x_scale[0] != h:
+            J.x_scale = (h, np.where(rows < nx, -0.5 * h, 1.0))
+        data = J.data * J.x_scale[1]
         data[J.diag[:nx]] += 1.0
         if self.clamp_rows.size:
             data[np.isin(rows, self.clamp_rows)] = 0.0
             data[J.diag[self.clamp_rows]] = 1.0
         if self.dense:
-            A = np.zeros((n, n), order="F")
-            A[rows, J.cols] = data
-            lu, piv, info = _getrf(A, overwrite_a=True)
-            if info > 0 or not np.all(np.isfinite(lu.diagonal())):   # exactly singular
+            if J.flat is None:   # positions in the column-major dense matrix
+                J.flat = rows + J.cols * n
+            A = np.zeros(n * n)
+            A[J.flat] = data
+            lu, piv, info = _getrf(A.reshape((n, n), order="F"), overwrite_a=True)
+            if info > 0 or not np.isfinite(lu.diagonal()).all():   # exactly singular
                 raise _NewtonFailure(np.full(n, np.nan))
             self.lu = (lu, piv)
         else:
