@@ -69,6 +69,7 @@ def test_balanced_truncation_respects_its_a_priori_bound(two_area):
 
 def test_hankel_approximation_is_optimal_in_the_hankel_norm():
     """Glover: the Hankel-norm error of the optimal order-k approximation is σ_{k+1}."""
+    np.random.seed(20)   # control.rss draws from numpy's global generator (unseeded: flaky)
     for _ in range(3):
         G = control.rss(8, 2, 2)
         A, B, C, D = (np.asarray(G.A), np.asarray(G.B), np.asarray(G.C), np.asarray(G.D))
