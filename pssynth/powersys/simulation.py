@@ -6,8 +6,9 @@ The method of PSS/E- and PSD-class tools (``models.md``, "Time-domain integratio
   a simplified Newton iteration with the LU of [[I − h/2·fx, −h/2·fy], [gx, gy]]
   (LAPACK getrf for up to :data:`DENSE_MAX` equations, ``scipy.sparse.linalg.splu``
   above), reused from step to step while Newton contracts by 10 or better per update
-  and refreshed when it does not; the Jacobian keeps one sparsity pattern per model and
-  only its values are recomputed. Newton starts from a quartic extrapolation of the last
+  and refreshed when it does not; the Jacobian keeps one sparsity pattern per model, its
+  constant part is assembled once and a refresh recomputes only the partials of the
+  nonlinear terms (:class:`~pssynth.powersys.dae.DaeModel`'s plan). Newton starts from a quartic extrapolation of the last
   accepted points and stops when the update, or the error the contraction measured in
   recent steps implies, is below ``newton_tol``;
 - fixed step by default (5 ms); optional step control from the difference between a

@@ -486,6 +486,7 @@ class Genrou(Kernel):
         q["i_qd"] = _rows(self.variables, ("iq", "id"))
         q["sat_coef"] = np.array([-np.ones_like(p["kq"]), p["kq"]], dtype=float)
         q["zeros2"] = np.zeros((2, p["kq"].size))
+        q["psi_min"] = np.full(p["kq"].size, 1e-6)     # (an array: faster than a scalar)
         return q
 
     def residual_nonlinear(self, v, q):
@@ -527,7 +528,7 @@ class Genrou(Kernel):
             if q["sat_quad"]:
                 dq = np.maximum(psi - q["sat_qa"], 0.0)
                 psi_i = psi_i + q["sat_qb"] * dq * dq
-            psi_i /= np.maximum(psi, 1e-6)          # Sat
+            psi_i /= np.maximum(psi, q["psi_min"])  # Sat
             S = psi2 * (q["sat_coef"] * psi_i)
         else:
             S = q["zeros2"]
