@@ -389,7 +389,8 @@ class _Plan:
         n, nw = self.n, self.nw
         rows, cols, vals = [], [], []
         const = self.lin_c.copy()
-        nl_blocks, nl_rows = [], []
+        nl_blocks = []
+        t_rows, t_coef, t_a, t_b, n_aux = [], [], [], [], 0
         nl_jac, jr, jc = [], [], []
         for b in m.blocks:
             k = b.kernel
@@ -415,8 +416,28 @@ class _Plan:
                 c0 = np.asarray(full0[e], dtype=float) - (nl0[e] if e in nl0 else 0.0)
                 np.add.at(const, b.row_idx[epos[e]], np.broadcast_to(c0, (nd,)))
             if eqs:
-                nl_blocks.append((k.residual_nonlinear_stacked, b.var_idx, q))
-                nl_rows.extend(b.row_idx[epos[e]] for e in eqs)
+                bil = k.bilinear(q)
+                if bil is None:   # the remainders themselves, each times 1
+                    fn, aux = k.residual_nonlinear_stacked, tuple(eqs)
+                    terms = [(e, 1.0, "@" + e, None) for e in eqs]
+                else:
+                    fn, (aux, terms) = k.auxiliaries, bil
+                nl_blocks.append((fn, b.var_idx, q))
+                apos = {a: i for i, a in enumerate(aux)}
+                for e, coef, *fac in terms:
+                    pos = []
+                    for f in fac:
+                        if f is None:
+                            pos.append(np.full(nd, -1, dtype=np.int64))       # the 1
+                        elif f.startswith("@"):                                # auxiliary
+                            pos.append(-2 - (n_aux + apos[f[1:]] * nd + np.arange(nd)))
+                        else:
+                            pos.append(b.var_idx[vpos[f]])
+                    t_rows.append(b.row_idx[epos[e]])
+                    t_coef.append(np.broadcast_to(np.asarray(coef, dtype=float), (nd,)))
+                    t_a.append(pos[0])
+                    t_b.append(pos[1])
+                n_aux += len(aux) * nd
                 jac = k.jacobian_nonlinear
                 if type(k).jacobian_nonlinear is Kernel.jacobian_nonlinear and lin_coef:
                     jac = _minus_linear(k.jacobian_nonlinear, lin_coef)
@@ -440,11 +461,16 @@ class _Plan:
         ends = np.cumsum([idx.size for _, idx, _ in nl_blocks]).tolist()
         self.nl_stacked = [(res, a, b, idx.shape, q) for (res, idx, q), a, b
                            in zip(nl_blocks, [0] + ends[:-1], ends)]
-        r = np.concatenate(nl_rows) if nl_rows else np.zeros(0, dtype=np.int64)
+        # u = [w; auxiliaries of all blocks; 1]: every remainder term is coef·u[a]·u[b]
+        def upos(p):
+            p = np.concatenate(p).astype(np.int64) if p else np.zeros(0, np.int64)
+            return np.where(p >= 0, p, np.where(p == -1, nw + n_aux, nw - 2 - p)).astype(np.intp)
+        self.nl_a, self.nl_b = upos(t_a), upos(t_b)
+        r = np.concatenate(t_rows) if t_rows else np.zeros(0, dtype=np.int64)
         self.nl_size = r.size
-        self.nl_rows = r.astype(np.intp)
-        self.nl_scatter = sp.csr_matrix((np.ones(r.size), (r, np.arange(r.size))),
-                                        shape=(n, r.size))
+        self.nl_scatter = sp.csr_matrix((np.concatenate(t_coef) if t_coef else np.zeros(0),
+                                         (r, np.arange(r.size))), shape=(n, r.size))
+        self.nl_one = np.ones(1)
         self.nl_jac = nl_jac
         self.nl_jac_rows = np.concatenate(jr).astype(np.int64) if jr else np.zeros(0, np.int64)
         self.nl_jac_cols = np.concatenate(jc).astype(np.int64) if jc else np.zeros(0, np.int64)
@@ -473,29 +499,34 @@ class _Plan:
         """Right-hand sides R (time-constant form) at ``w`` from the split residual."""
         n, L = self.n, self.res_lin
         if _csr_matvec is not None:
-            if self.nl_size:
-                vals = []
-                g = w[self.nl_gather]          # all blocks' variables in one gather
-                for res, a, b, shape, q in self.nl_stacked:
-                    vals.extend(res(g[a:b].reshape(shape), q))
-                # (a bincount scatters the remainders faster than a sparse product)
-                r = np.bincount(self.nl_rows, np.concatenate(vals, axis=None), n)
-                r += self.res_const
-            else:
-                r = self.res_const.copy()
+            r = self.res_const.copy()
             _csr_matvec(n, self.nw, L.indptr, L.indices, L.data, w, r)
+            if self.nl_size:
+                S = self.nl_scatter
+                _csr_matvec(n, self.nl_size, S.indptr, S.indices, S.data,
+                            self._products(w), r)
         else:  # pragma: no cover
             r = self.res_const.copy()
             r += L @ w
             if self.nl_size:
-                vals = []
-                for res, idx, q in self.nl_blocks:
-                    vals.extend(res(w[idx], q))
-                r += self.nl_scatter @ np.concatenate(vals, axis=None)
+                r += self.nl_scatter @ self._products(w)
         if self.frozen:
             r[self.frozen_state] = 0.0
             r[self.frozen_alg] = w[self.frozen_alg] - self.frozen_alg_val
         return r
+
+    def _products(self, w: np.ndarray) -> np.ndarray:
+        """u[a]·u[b] of every remainder term, u = [w; auxiliaries; 1] (one gather of all
+        blocks' variables, one call per block, one product for all terms)."""
+        vals = [w]
+        g = w[self.nl_gather]
+        for fn, a, b, shape, q in self.nl_stacked:
+            vals.extend(fn(g[a:b].reshape(shape), q))
+        vals.append(self.nl_one)
+        u = np.concatenate(vals, axis=None)
+        p = u[self.nl_a]
+        p *= u[self.nl_b]
+        return p
 
     def raw_residual_full(self, w: np.ndarray) -> np.ndarray:
         """R at ``w`` from the kernels' full residuals (the reference of the split)."""

@@ -122,6 +122,23 @@ class Kernel:
         to compute several rows in one numpy operation)."""
         return self.residual_nonlinear(dict(zip(self.variables, W)), q)
 
+    def bilinear(self, q: Arrays):
+        """The remainders as sums of products, or None (then :meth:`residual_nonlinear_stacked`
+        gives them).
+
+        Returns ``(aux, terms)``: ``aux`` names the auxiliary quantities that
+        :meth:`auxiliaries` computes (e.g. sin δ), and every term
+        ``(equation, coefficient, a, b)`` adds ``coefficient·a·b`` to the remainder of
+        ``equation``, with ``a``, ``b`` a variable name, ``"@" + aux name`` or None (1).
+        The simulator then forms all products of all devices in one operation.
+        """
+        return None
+
+    def auxiliaries(self, W: np.ndarray, q: Arrays) -> list[np.ndarray]:
+        """The auxiliary quantities of :meth:`bilinear` (rows in its order) from the stacked
+        variables."""
+        raise NotImplementedError
+
     def jacobian_nonlinear(self, v: Arrays, q: Arrays) -> dict[tuple[str, str], np.ndarray]:
         """Partials ``{(equation, variable): array}`` of :meth:`residual_nonlinear` (so that
         :meth:`jacobian` = :meth:`linear` + these); ``q`` is :meth:`prepare`'s output.

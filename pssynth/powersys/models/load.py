@@ -133,6 +133,21 @@ class ZipLoad(Kernel):
         q["cp_i"] = np.array([-q["bp"], -q["ap"]])
         return q
 
+    def bilinear(self, q):
+        ai, bi, ap, bp = q["ai"], q["bi"], q["ap"], q["bp"]
+        terms = [("ir", -ai, "v_re", "@inv"), ("ir", -bi, "v_im", "@inv"),
+                 ("ii", bi, "v_re", "@inv"), ("ii", -ai, "v_im", "@inv")]
+        if not q["quad"]:
+            return ("inv",), terms
+        return ("inv", "inv2"), terms + [
+            ("ir", -ap, "v_re", "@inv2"), ("ir", -bp, "v_im", "@inv2"),
+            ("ii", bp, "v_re", "@inv2"), ("ii", -ap, "v_im", "@inv2")]
+
+    def auxiliaries(self, W, q):
+        vm = np.hypot(W[0], W[1])
+        inv = 1.0 / vm if (vm >= q["v_free"]).all() else 1.0 / _smooth_vm(vm, q)[0]
+        return [inv, inv * inv] if q["quad"] else [inv]
+
     def residual_nonlinear_stacked(self, W, q):
         vr, vi = W[0], W[1]
         vm = np.hypot(vr, vi)

@@ -122,6 +122,15 @@ def _stator_injection_stacked(W: np.ndarray, q: Arrays) -> np.ndarray:
     return Y[:4] + Y[4:]
 
 
+def _stator_terms(q: Arrays) -> list[tuple]:
+    """:func:`_stator_injection_nonlinear` as products (for :meth:`Kernel.bilinear`)."""
+    non, k = q["neg_on"], q["k_inj"]
+    return [("id", non, "v_re", "@sin"), ("id", -non, "v_im", "@cos"),
+            ("iq", non, "v_re", "@cos"), ("iq", non, "v_im", "@sin"),
+            ("ir", k, "id", "@sin"), ("ir", k, "iq", "@cos"),
+            ("ii", k, "iq", "@sin"), ("ii", -k, "id", "@cos")]
+
+
 def _stator_injection_jac(v: Arrays, q: Arrays) -> dict[tuple[str, str], np.ndarray]:
     """Partials of :func:`_stator_injection_nonlinear`."""
     s, c = np.sin(v["delta"]), np.cos(v["delta"])
@@ -232,6 +241,14 @@ class FifthOrder(Kernel):
         te = v["eq_pp"] * i_q + v["ed_pp"] * i_d + q["dx_pp"] * i_d * i_q
         return [-te, *_stator_injection_nonlinear(v, q)]
 
+    def bilinear(self, q):
+        return ("sin", "cos"), [("omega", -1.0, "eq_pp", "iq"), ("omega", -1.0, "ed_pp", "id"),
+                                ("omega", q["neg_dx_pp"], "id", "iq"), *_stator_terms(q)]
+
+    def auxiliaries(self, W, q):
+        d = W[q["i_delta"]]
+        return [np.sin(d), np.cos(d)]
+
     def residual_nonlinear_stacked(self, W, q):
         i_d, i_q = W[q["i_id"]], W[q["i_iq"]]
         T = W[q["i_e2"]] * W[q["i_qd"]]           # e''q·iq, e''d·id
@@ -307,6 +324,13 @@ class Classical(Kernel):
 
     def residual_nonlinear_stacked(self, W, q):
         return [_stator_injection_stacked(W, q)]
+
+    def bilinear(self, q):
+        return ("sin", "cos"), _stator_terms(q)
+
+    def auxiliaries(self, W, q):
+        d = W[q["i_delta"]]
+        return [np.sin(d), np.cos(d)]
 
     def jacobian_nonlinear(self, v, q):
         return _stator_injection_jac(v, q)
@@ -508,6 +532,37 @@ class Genrou(Kernel):
         else:
             sat_d = sat_q = np.zeros_like(psd)
         return [-te, sat_d, sat_q, *_stator_injection_nonlinear(v, q)]
+
+    def bilinear(self, q):
+        a1, a2, b1, b2, kq = q["a1"], q["a2"], q["b1"], q["b2"], q["kq"]
+        terms = [("omega", -b1, "ed_p", "id"), ("omega", b2, "psi_kq", "id"),
+                 ("omega", -a1, "eq_p", "iq"), ("omega", -a2, "psi_kd", "iq"),
+                 ("omega", q["neg_dx_pp"], "id", "iq")]
+        aux = ("sin", "cos")
+        if q["sat_exp"] or q["sat_quad"]:     # −ψ''d·Sat and kq·ψ''q·Sat
+            aux += ("sat",)
+            terms += [("eq_p", -a1, "eq_p", "@sat"), ("eq_p", -a2, "psi_kd", "@sat"),
+                      ("ed_p", -kq * b1, "ed_p", "@sat"), ("ed_p", kq * b2, "psi_kq", "@sat")]
+        return aux, terms + _stator_terms(q)
+
+    def auxiliaries(self, W, q):
+        d = W[q["i_delta"]]
+        out = [np.sin(d), np.cos(d)]
+        if q["sat_exp"] or q["sat_quad"]:
+            F = W[q["i_flux"]] * q["flux_coef"]
+            psi = np.hypot(F[0] + F[2], F[1] + F[3])
+            psi_i = 0.0
+            if q["sat_exp"]:
+                e = q["sat_b"] * psi
+                e += q["sat_lnc"]
+                psi_i = np.exp(e, out=e)
+                psi_i *= psi > q["psi_t1"]
+            if q["sat_quad"]:
+                dq = np.maximum(psi - q["sat_qa"], 0.0)
+                psi_i = psi_i + q["sat_qb"] * dq * dq
+            psi_i /= np.maximum(psi, q["psi_min"])
+            out.append(psi_i)
+        return out
 
     def residual_nonlinear_stacked(self, W, q):
         F = W[q["i_flux"]] * q["flux_coef"]            # (a view of W: not in place)
