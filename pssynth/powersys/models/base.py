@@ -24,7 +24,11 @@ once into one sparse matrix with the network rows), and the nonlinear remainder
 (:meth:`Kernel.residual_nonlinear`, only for the equations that have one). The
 constant terms are whatever is left, found once when the model is assembled, and the
 split is checked against :meth:`Kernel.residual` there. The default split puts
-everything in the remainder.
+everything in the remainder. A kernel may also write its remainder as a sum of products
+of its variables and a few auxiliary quantities (:meth:`Kernel.bilinear`, e.g.
+−on·(Vr·sin δ − Vi·cos δ) for a stator row): the simulator then forms the products of all
+devices of all models in one operation, which for the small arrays of stabilizer studies
+costs far less than the many numpy calls of the kernels' own expressions.
 
 The Jacobian is split the same way: the linear coefficients are its constant part,
 assembled once per model, and :meth:`Kernel.jacobian_nonlinear` gives the partials of the

@@ -126,11 +126,6 @@ class ZipLoad(Kernel):
         q["bi"], q["bp"] = p["q0"] * p["ki_q"], p["q0"] * p["kp_q"]
         q["quad"] = bool(np.any(q["ap"] != 0.0) or np.any(q["bp"] != 0.0))
         q["v_free"] = p["vth"] + p["vband"]     # above: u = |V|
-        # (ir, ii) = (ci_r·Vr + ci_i·Vi)/u + (cp_r·Vr + cp_i·Vi)/u²
-        q["ci_r"] = np.array([-q["ai"], q["bi"]])
-        q["ci_i"] = np.array([-q["bi"], -q["ai"]])
-        q["cp_r"] = np.array([-q["ap"], q["bp"]])
-        q["cp_i"] = np.array([-q["bp"], -q["ap"]])
         return q
 
     def bilinear(self, q):
@@ -147,30 +142,6 @@ class ZipLoad(Kernel):
         vm = np.hypot(W[0], W[1])
         inv = 1.0 / vm if (vm >= q["v_free"]).all() else 1.0 / _smooth_vm(vm, q)[0]
         return [inv, inv * inv] if q["quad"] else [inv]
-
-    def residual_nonlinear_stacked(self, W, q):
-        vr, vi = W[0], W[1]
-        vm = np.hypot(vr, vi)
-        inv = 1.0 / vm if (vm >= q["v_free"]).all() else 1.0 / _smooth_vm(vm, q)[0]
-        out = q["ci_r"] * vr
-        out += q["ci_i"] * vi
-        out *= inv
-        if q["quad"]:
-            P = q["cp_r"] * vr
-            P += q["cp_i"] * vi
-            P *= inv * inv
-            out += P
-        return [out]
-
-    def residual_nonlinear(self, v, q):
-        vr, vi = v["v_re"], v["v_im"]
-        inv = _inv_u(np.sqrt(vr * vr + vi * vi), q)
-        ga, gb = q["ai"] * inv, q["bi"] * inv
-        if q["quad"]:
-            inv2 = inv * inv
-            ga = ga + q["ap"] * inv2
-            gb = gb + q["bp"] * inv2
-        return [-(ga * vr + gb * vi), gb * vr - ga * vi]
 
     def jacobian_nonlinear(self, v, q):
         # :meth:`jacobian` without the constant-impedance share (the linear part)

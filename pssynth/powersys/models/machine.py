@@ -85,18 +85,12 @@ _STATOR_LINEAR = (("id", "id"), ("id", "iq"), ("iq", "iq"), ("iq", "id"))
 def _prepare_machine(p: Arrays, variables: tuple[str, ...] | None = None
                      ) -> dict[str, np.ndarray]:
     q = dict(p)
-    q["k_inj"] = k = p["m"] * p["on"]
-    q["neg_on"] = non = -p["on"]
+    q["k_inj"] = p["m"] * p["on"]
+    q["neg_on"] = -p["on"]
     q["dx_pp"] = p["xq_pp"] - p["xd_pp"]
     q["neg_dx_pp"] = -q["dx_pp"]
-    if variables is not None:   # rows of the stacked residual (variables × devices)
-        ix = {name: i for i, name in enumerate(variables)}
-        q["i_delta"], q["i_id"], q["i_iq"] = ix["delta"], ix["id"], ix["iq"]
-        # [vr, vi, id, iq]·sin δ and [vi, vr, iq, id]·cos δ, weighted so that their sum
-        # is (−on·vd, −on·vq, ir, ii)
-        q["st_rows"] = np.array([ix[n] for n in ("v_re", "v_im", "id", "iq",
-                                                  "v_im", "v_re", "iq", "id")])
-        q["st_coef"] = np.array([non, non, k, k, -non, non, k, -k], dtype=float)
+    if variables is not None:   # the row of δ among the stacked variables
+        q["i_delta"] = variables.index("delta")
     return q
 
 
@@ -109,17 +103,6 @@ def _rows(variables: tuple[str, ...], names: tuple[str, ...]):
         stop = k[-1] + d
         return slice(k[0], stop if stop >= 0 else None, d)
     return np.array(k)
-
-
-def _stator_injection_stacked(W: np.ndarray, q: Arrays) -> np.ndarray:
-    """Rows (−on·vd, −on·vq, ir, ii) of :func:`_stator_injection_nonlinear` from the
-    stacked variables (eight products in two operations)."""
-    d = W[q["i_delta"]]
-    Y = W[q["st_rows"]]
-    Y *= q["st_coef"]
-    Y[:4] *= np.sin(d)
-    Y[4:] *= np.cos(d)
-    return Y[:4] + Y[4:]
 
 
 def _stator_terms(q: Arrays) -> list[tuple]:
@@ -231,10 +214,7 @@ class FifthOrder(Kernel):
         return ("omega", "id", "iq", "ir", "ii")
 
     def prepare(self, p):
-        q = _prepare_machine(p, self.variables)
-        q["i_e2"] = _rows(self.variables, ("eq_pp", "ed_pp"))
-        q["i_qd"] = _rows(self.variables, ("iq", "id"))
-        return q
+        return _prepare_machine(p, self.variables)
 
     def residual_nonlinear(self, v, q):
         i_d, i_q = v["id"], v["iq"]
@@ -248,14 +228,6 @@ class FifthOrder(Kernel):
     def auxiliaries(self, W, q):
         d = W[q["i_delta"]]
         return [np.sin(d), np.cos(d)]
-
-    def residual_nonlinear_stacked(self, W, q):
-        i_d, i_q = W[q["i_id"]], W[q["i_iq"]]
-        T = W[q["i_e2"]] * W[q["i_qd"]]           # e''q·iq, e''d·id
-        mte = q["neg_dx_pp"] * i_d * i_q
-        mte -= T[0]
-        mte -= T[1]
-        return [mte, _stator_injection_stacked(W, q)]
 
     def jacobian_nonlinear(self, v, q):
         i_d, i_q, dx = v["id"], v["iq"], q["dx_pp"]
@@ -321,9 +293,6 @@ class Classical(Kernel):
 
     def residual_nonlinear(self, v, q):
         return list(_stator_injection_nonlinear(v, q))
-
-    def residual_nonlinear_stacked(self, W, q):
-        return [_stator_injection_stacked(W, q)]
 
     def bilinear(self, q):
         return ("sin", "cos"), _stator_terms(q)
@@ -507,9 +476,7 @@ class Genrou(Kernel):
         # ψ''d, ψ''q
         q["i_flux"] = _rows(self.variables, ("eq_p", "ed_p", "psi_kd", "psi_kq"))
         q["flux_coef"] = np.array([p["a1"], -p["b1"], p["a2"], p["b2"]], dtype=float)
-        q["i_qd"] = _rows(self.variables, ("iq", "id"))
         q["sat_coef"] = np.array([-np.ones_like(p["kq"]), p["kq"]], dtype=float)
-        q["zeros2"] = np.zeros((2, p["kq"].size))
         q["psi_min"] = np.full(p["kq"].size, 1e-6)     # (an array: faster than a scalar)
         return q
 
@@ -563,31 +530,6 @@ class Genrou(Kernel):
             psi_i /= np.maximum(psi, q["psi_min"])
             out.append(psi_i)
         return out
-
-    def residual_nonlinear_stacked(self, W, q):
-        F = W[q["i_flux"]] * q["flux_coef"]            # (a view of W: not in place)
-        psi2 = F[:2] + F[2:]                           # ψ''d, ψ''q
-        T = psi2 * W[q["i_qd"]]                        # ψ''d·iq, ψ''q·id
-        mte = q["neg_dx_pp"] * W[q["i_id"]] * W[q["i_iq"]]
-        mte += T[1]
-        mte -= T[0]
-        if q["sat_exp"] or q["sat_quad"]:
-            psi = np.hypot(psi2[0], psi2[1])
-            psi_i = 0.0
-            if q["sat_exp"]:
-                # Asat·exp(Bsat·(ψ − ψT1)) = exp(Bsat·ψ + ln Asat − Bsat·ψT1) for ψ > ψT1
-                e = q["sat_b"] * psi
-                e += q["sat_lnc"]
-                psi_i = np.exp(e, out=e)
-                psi_i *= psi > q["psi_t1"]
-            if q["sat_quad"]:
-                dq = np.maximum(psi - q["sat_qa"], 0.0)
-                psi_i = psi_i + q["sat_qb"] * dq * dq
-            psi_i /= np.maximum(psi, q["psi_min"])  # Sat
-            S = psi2 * (q["sat_coef"] * psi_i)
-        else:
-            S = q["zeros2"]
-        return [mte, S, _stator_injection_stacked(W, q)]
 
     def jacobian_nonlinear(self, v, q):
         i_d, i_q, dx = v["id"], v["iq"], q["dx_pp"]
