@@ -39,7 +39,7 @@ def _smooth_vm(vm: np.ndarray, p) -> tuple[np.ndarray, np.ndarray]:
     """u = smooth max(|V|, Vth) and du/d|V|: |V| above Vth + δ, Vth below Vth − δ, the
     quadratic u = Vth + (|V| − Vth + δ)²/(4δ) in between (value and slope continuous)."""
     vth, band = p["vth"], p["vband"]
-    x = np.clip(vm - (vth - band), 0.0, 2.0 * band)
+    x = np.minimum(np.maximum(vm - (vth - band), 0.0), 2.0 * band)   # (np.clip is slower)
     u = vth + x * x / (4.0 * band) + np.maximum(vm - vth - band, 0.0)
     return u, x / (2.0 * band)
 
@@ -125,17 +125,43 @@ class ZipLoad(Kernel):
         q["ai"], q["ap"] = p["p0"] * p["ki_p"], p["p0"] * p["kp_p"]
         q["bi"], q["bp"] = p["q0"] * p["ki_q"], p["q0"] * p["kp_q"]
         q["quad"] = bool(np.any(q["ap"] != 0.0) or np.any(q["bp"] != 0.0))
+        q["v_free"] = p["vth"] + p["vband"]     # above: u = |V|
         return q
 
-    def residual_nonlinear(self, v, q):
+    def bilinear(self, q):
+        ai, bi, ap, bp = q["ai"], q["bi"], q["ap"], q["bp"]
+        terms = [("ir", -ai, "v_re", "@inv"), ("ir", -bi, "v_im", "@inv"),
+                 ("ii", bi, "v_re", "@inv"), ("ii", -ai, "v_im", "@inv")]
+        if not q["quad"]:
+            return ("inv",), terms
+        return ("inv", "inv2"), terms + [
+            ("ir", -ap, "v_re", "@inv2"), ("ir", -bp, "v_im", "@inv2"),
+            ("ii", bp, "v_re", "@inv2"), ("ii", -ap, "v_im", "@inv2")]
+
+    def auxiliaries(self, W, q):
+        vm = np.hypot(W[0], W[1])
+        inv = 1.0 / vm if (vm >= q["v_free"]).all() else 1.0 / _smooth_vm(vm, q)[0]
+        return [inv, inv * inv] if q["quad"] else [inv]
+
+    def jacobian_nonlinear(self, v, q):
+        # :meth:`jacobian` without the constant-impedance share (the linear part)
         vr, vi = v["v_re"], v["v_im"]
-        inv = _inv_u(np.sqrt(vr * vr + vi * vi), q)
-        ga, gb = q["ai"] * inv, q["bi"] * inv
-        if q["quad"]:
-            inv2 = inv * inv
-            ga = ga + q["ap"] * inv2
-            gb = gb + q["bp"] * inv2
-        return [-(ga * vr + gb * vi), gb * vr - ga * vi]
+        vm = np.hypot(vr, vi)
+        if (vm >= q["v_free"]).all():
+            inv = 1.0 / vm
+            dinv = -0.5 * inv * inv * inv        # d(1/|V|)/ds, s = |V|²
+        else:
+            u, du = _smooth_vm(vm, q)
+            inv = 1.0 / u
+            dinv = -inv * inv * np.where(du > 0.0, du / (2.0 * np.maximum(vm, 1e-12)), 0.0)
+        ga = (q["ai"] + q["ap"] * inv) * inv
+        gb = (q["bi"] + q["bp"] * inv) * inv
+        dga = (q["ai"] + 2.0 * q["ap"] * inv) * dinv
+        dgb = (q["bi"] + 2.0 * q["bp"] * inv) * dinv
+        a = 2.0 * (dga * vr + dgb * vi)
+        b = 2.0 * (dga * vi - dgb * vr)
+        return {("ir", "v_re"): -(ga + a * vr), ("ir", "v_im"): -(gb + a * vi),
+                ("ii", "v_re"): gb - b * vr, ("ii", "v_im"): -(ga + b * vi)}
 
 
 KERNEL = ZipLoad()

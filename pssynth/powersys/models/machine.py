@@ -82,12 +82,48 @@ _SWING_LINEAR = (("delta", "omega"), ("omega", "omega"), ("omega", "tm"), ("omeg
 _STATOR_LINEAR = (("id", "id"), ("id", "iq"), ("iq", "iq"), ("iq", "id"))
 
 
-def _prepare_machine(p: Arrays) -> dict[str, np.ndarray]:
+def _prepare_machine(p: Arrays, variables: tuple[str, ...] | None = None
+                     ) -> dict[str, np.ndarray]:
     q = dict(p)
     q["k_inj"] = p["m"] * p["on"]
     q["neg_on"] = -p["on"]
     q["dx_pp"] = p["xq_pp"] - p["xd_pp"]
+    q["neg_dx_pp"] = -q["dx_pp"]
+    if variables is not None:   # the row of δ among the stacked variables
+        q["i_delta"] = variables.index("delta")
     return q
+
+
+def _rows(variables: tuple[str, ...], names: tuple[str, ...]):
+    """Rows of ``names`` in a stacked array: a slice (a view) when they are consecutive,
+    else an index array."""
+    k = [variables.index(n) for n in names]
+    d = k[1] - k[0] if len(k) > 1 else 1
+    if d in (1, -1) and all(b - a == d for a, b in zip(k, k[1:])):
+        stop = k[-1] + d
+        return slice(k[0], stop if stop >= 0 else None, d)
+    return np.array(k)
+
+
+def _stator_terms(q: Arrays) -> list[tuple]:
+    """:func:`_stator_injection_nonlinear` as products (for :meth:`Kernel.bilinear`)."""
+    non, k = q["neg_on"], q["k_inj"]
+    return [("id", non, "v_re", "@sin"), ("id", -non, "v_im", "@cos"),
+            ("iq", non, "v_re", "@cos"), ("iq", non, "v_im", "@sin"),
+            ("ir", k, "id", "@sin"), ("ir", k, "iq", "@cos"),
+            ("ii", k, "iq", "@sin"), ("ii", -k, "id", "@cos")]
+
+
+def _stator_injection_jac(v: Arrays, q: Arrays) -> dict[tuple[str, str], np.ndarray]:
+    """Partials of :func:`_stator_injection_nonlinear`."""
+    s, c = np.sin(v["delta"]), np.cos(v["delta"])
+    vr, vi, i_d, i_q = v["v_re"], v["v_im"], v["id"], v["iq"]
+    non, k = q["neg_on"], q["k_inj"]
+    ns, nc, ks, kc = non * s, non * c, k * s, k * c
+    return {("id", "delta"): nc * vr + ns * vi, ("id", "v_re"): ns, ("id", "v_im"): -nc,
+            ("iq", "delta"): nc * vi - ns * vr, ("iq", "v_re"): nc, ("iq", "v_im"): ns,
+            ("ir", "id"): ks, ("ir", "iq"): kc, ("ir", "delta"): kc * i_d - ks * i_q,
+            ("ii", "iq"): ks, ("ii", "id"): -kc, ("ii", "delta"): kc * i_q + ks * i_d}
 
 
 def _stator_injection_nonlinear(v: Arrays, q: Arrays) -> tuple[np.ndarray, ...]:
@@ -177,12 +213,29 @@ class FifthOrder(Kernel):
     def nonlinear_equations(self, p):
         return ("omega", "id", "iq", "ir", "ii")
 
-    prepare = staticmethod(_prepare_machine)
+    def prepare(self, p):
+        return _prepare_machine(p, self.variables)
 
     def residual_nonlinear(self, v, q):
         i_d, i_q = v["id"], v["iq"]
         te = v["eq_pp"] * i_q + v["ed_pp"] * i_d + q["dx_pp"] * i_d * i_q
         return [-te, *_stator_injection_nonlinear(v, q)]
+
+    def bilinear(self, q):
+        return ("sin", "cos"), [("omega", -1.0, "eq_pp", "iq"), ("omega", -1.0, "ed_pp", "id"),
+                                ("omega", q["neg_dx_pp"], "id", "iq"), *_stator_terms(q)]
+
+    def auxiliaries(self, W, q):
+        d = W[q["i_delta"]]
+        return [np.sin(d), np.cos(d)]
+
+    def jacobian_nonlinear(self, v, q):
+        i_d, i_q, dx = v["id"], v["iq"], q["dx_pp"]
+        out = {("omega", "eq_pp"): -i_q, ("omega", "ed_pp"): -i_d,
+               ("omega", "id"): -(v["ed_pp"] + dx * i_q),
+               ("omega", "iq"): -(v["eq_pp"] + dx * i_d)}
+        out.update(_stator_injection_jac(v, q))
+        return out
 
 
 class Classical(Kernel):
@@ -235,10 +288,21 @@ class Classical(Kernel):
     def nonlinear_equations(self, p):
         return ("id", "iq", "ir", "ii")
 
-    prepare = staticmethod(_prepare_machine)
+    def prepare(self, p):
+        return _prepare_machine(p, self.variables)
 
     def residual_nonlinear(self, v, q):
         return list(_stator_injection_nonlinear(v, q))
+
+    def bilinear(self, q):
+        return ("sin", "cos"), _stator_terms(q)
+
+    def auxiliaries(self, W, q):
+        d = W[q["i_delta"]]
+        return [np.sin(d), np.cos(d)]
+
+    def jacobian_nonlinear(self, v, q):
+        return _stator_injection_jac(v, q)
 
 
 def saturation_increment(psi: np.ndarray, p: Arrays) -> tuple[np.ndarray, np.ndarray]:
@@ -403,9 +467,17 @@ class Genrou(Kernel):
         return ("omega", "eq_p", "ed_p", "id", "iq", "ir", "ii")
 
     def prepare(self, p):
-        q = _prepare_machine(p)
+        q = _prepare_machine(p, self.variables)
         q["sat_exp"] = bool(np.any(p["sat_a"] > 0.0))
         q["sat_quad"] = bool(np.any(p["sat_qb"] > 0.0))
+        with np.errstate(divide="ignore"):      # ln 0 = −inf: no exponential saturation
+            q["sat_lnc"] = np.log(p["sat_a"]) - p["sat_b"] * p["psi_t1"]
+        # [a1·e'q, −b1·e'd, a2·ψkd, b2·ψkq]: the first two rows plus the last two are
+        # ψ''d, ψ''q
+        q["i_flux"] = _rows(self.variables, ("eq_p", "ed_p", "psi_kd", "psi_kq"))
+        q["flux_coef"] = np.array([p["a1"], -p["b1"], p["a2"], p["b2"]], dtype=float)
+        q["sat_coef"] = np.array([-np.ones_like(p["kq"]), p["kq"]], dtype=float)
+        q["psi_min"] = np.full(p["kq"].size, 1e-6)     # (an array: faster than a scalar)
         return q
 
     def residual_nonlinear(self, v, q):
@@ -427,6 +499,57 @@ class Genrou(Kernel):
         else:
             sat_d = sat_q = np.zeros_like(psd)
         return [-te, sat_d, sat_q, *_stator_injection_nonlinear(v, q)]
+
+    def bilinear(self, q):
+        a1, a2, b1, b2, kq = q["a1"], q["a2"], q["b1"], q["b2"], q["kq"]
+        terms = [("omega", -b1, "ed_p", "id"), ("omega", b2, "psi_kq", "id"),
+                 ("omega", -a1, "eq_p", "iq"), ("omega", -a2, "psi_kd", "iq"),
+                 ("omega", q["neg_dx_pp"], "id", "iq")]
+        aux = ("sin", "cos")
+        if q["sat_exp"] or q["sat_quad"]:     # −ψ''d·Sat and kq·ψ''q·Sat
+            aux += ("sat",)
+            terms += [("eq_p", -a1, "eq_p", "@sat"), ("eq_p", -a2, "psi_kd", "@sat"),
+                      ("ed_p", -kq * b1, "ed_p", "@sat"), ("ed_p", kq * b2, "psi_kq", "@sat")]
+        return aux, terms + _stator_terms(q)
+
+    def auxiliaries(self, W, q):
+        d = W[q["i_delta"]]
+        out = [np.sin(d), np.cos(d)]
+        if q["sat_exp"] or q["sat_quad"]:
+            F = W[q["i_flux"]] * q["flux_coef"]
+            psi = np.hypot(F[0] + F[2], F[1] + F[3])
+            psi_i = 0.0
+            if q["sat_exp"]:
+                e = q["sat_b"] * psi
+                e += q["sat_lnc"]
+                psi_i = np.exp(e, out=e)
+                psi_i *= psi > q["psi_t1"]
+            if q["sat_quad"]:
+                dq = np.maximum(psi - q["sat_qa"], 0.0)
+                psi_i = psi_i + q["sat_qb"] * dq * dq
+            psi_i /= np.maximum(psi, q["psi_min"])
+            out.append(psi_i)
+        return out
+
+    def jacobian_nonlinear(self, v, q):
+        i_d, i_q, dx = v["id"], v["iq"], q["dx_pp"]
+        a1, a2, b1, b2 = q["a1"], q["a2"], q["b1"], q["b2"]
+        psd, psq, psi, sat, dsat = self._fluxes(v, q)
+        g = dsat / psi
+        kq = q["kq"]
+        sd_d = sat + psd * psd * g          # ∂(ψ''d·Sat)/∂ψ''d, ∂/∂ψ''q
+        sd_q = psd * psq * g
+        sq_q = kq * (sat + psq * psq * g)   # ∂(kq·ψ''q·Sat)/∂ψ''q, ∂/∂ψ''d
+        sq_d = kq * psq * psd * g
+        out = {("omega", "eq_p"): -a1 * i_q, ("omega", "psi_kd"): -a2 * i_q,
+               ("omega", "ed_p"): -b1 * i_d, ("omega", "psi_kq"): b2 * i_d,
+               ("omega", "id"): psq - dx * i_q, ("omega", "iq"): -(psd + dx * i_d),
+               ("eq_p", "eq_p"): -a1 * sd_d, ("eq_p", "psi_kd"): -a2 * sd_d,
+               ("eq_p", "ed_p"): b1 * sd_q, ("eq_p", "psi_kq"): -b2 * sd_q,
+               ("ed_p", "ed_p"): -b1 * sq_q, ("ed_p", "psi_kq"): b2 * sq_q,
+               ("ed_p", "eq_p"): a1 * sq_d, ("ed_p", "psi_kd"): a2 * sq_d}
+        out.update(_stator_injection_jac(v, q))
+        return out
 
 
 KERNELS: dict[str, Kernel] = {"classical": Classical(), "fifth_order": FifthOrder(),
