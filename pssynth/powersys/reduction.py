@@ -221,6 +221,22 @@ def _reduce(Ae, Be, Ce, De, order: int, method: str):
                         field="method", value=method)
 
 
+def hankel_singular_values(A, B, C) -> np.ndarray:
+    """Hankel singular values of a stable (A, B, C), descending, never NaN.
+
+    sqrt(eig(W_c W_o)) with the Gramians from the Lyapunov equations
+    A W_c + W_c A' + B B' = 0, A' W_o + W_o A + C' C = 0. Round-off makes the products'
+    eigenvalues of non-minimal states slightly negative (python-control's ``hsvd``
+    then returns NaN); they are clipped to 0, i.e. an uncontrollable or unobservable
+    state has singular value 0.
+    """
+    A, B, C = (np.atleast_2d(np.asarray(v, dtype=float)) for v in (A, B, C))
+    Wc = sla.solve_continuous_lyapunov(A, -B @ B.T)
+    Wo = sla.solve_continuous_lyapunov(A.T, -C.T @ C)
+    ev = np.real(np.linalg.eigvals(Wc @ Wo))
+    return np.sort(np.sqrt(np.clip(ev, 0.0, None)))[::-1]
+
+
 def hankel_approximation(A, B, C, D, order: int):
     """Optimal Hankel-norm approximation of a stable system (Glover 1984).
 
@@ -237,7 +253,7 @@ def hankel_approximation(A, B, C, D, order: int):
     import control
 
     sys = control.ss(A, B, C, D)
-    hsv_all = np.real(np.asarray(control.hsvd(sys)))
+    hsv_all = hankel_singular_values(A, B, C)
     # the minimal part first: balancing a non-minimal realization is ill-conditioned
     nb = int(np.count_nonzero(hsv_all > 1e-9 * hsv_all[0]))
     bal = control.balred(sys, nb, method="truncate")
@@ -361,7 +377,7 @@ def reduce_external(case: Case, pf: PowerFlowResult, *, keep: Sequence[str],
                                "stable external part - move the boundary")
     import control
 
-    hsv = np.real(np.asarray(control.hsvd(control.ss(Ae, Be, Ce, De))))
+    hsv = hankel_singular_values(Ae, Be, Ce)
     if order is None:
         if tol is None:
             raise CaseDataError("give --order R or --tol", field="order", value=None)

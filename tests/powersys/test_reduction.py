@@ -12,8 +12,8 @@ from typer.testing import CliRunner
 from pssynth import cases
 from pssynth.cli import app
 from pssynth.powersys import linearize, solve_power_flow
-from pssynth.powersys.reduction import (external_model, hankel_approximation, reduce_external,
-                                        split_case)
+from pssynth.powersys.reduction import (external_model, hankel_approximation,
+                                        hankel_singular_values, reduce_external, split_case)
 
 
 @pytest.fixture(scope="module")
@@ -67,19 +67,38 @@ def test_balanced_truncation_respects_its_a_priori_bound(two_area):
         assert err <= 2 * hsv[r:].sum() * (1 + 1e-6)
 
 
+def test_hankel_singular_values_match_python_control_and_never_nan():
+    rng = np.random.default_rng(4)
+    for _ in range(5):                      # minimal random systems: same as control.hsvd
+        A = rng.normal(size=(6, 6))
+        A -= (np.max(np.linalg.eigvals(A).real) + 0.3) * np.eye(6)
+        B, C = rng.normal(size=(6, 2)), rng.normal(size=(2, 6))
+        ref = np.sort(np.real(control.hsvd(control.ss(A, B, C, np.zeros((2, 2))))))[::-1]
+        np.testing.assert_allclose(hankel_singular_values(A, B, C), ref, rtol=1e-7)
+    # a non-minimal system (one state neither driven nor seen): a 0, not NaN
+    A = np.diag([-1.0, -2.0, -3.0])
+    B = np.array([[1.0], [1.0], [0.0]])
+    C = np.array([[1.0, 1.0, 0.0]])
+    h = hankel_singular_values(A, B, C)
+    assert np.all(np.isfinite(h)) and h[-1] == pytest.approx(0.0, abs=1e-12)
+
+
 def test_hankel_approximation_is_optimal_in_the_hankel_norm():
     """Glover: the Hankel-norm error of the optimal order-k approximation is σ_{k+1}."""
-    np.random.seed(20)   # control.rss draws from numpy's global generator (unseeded: flaky)
+    # control.rss draws from numpy's global generator; about 1 in 60 draws is
+    # non-minimal (a Hankel singular value ~ 0), where python-control's hsvd gave NaN;
+    # hankel_singular_values clips those round-off negatives, so any draw works
+    np.random.seed(58)   # seed 58: one of those non-minimal draws comes first
     for _ in range(3):
         G = control.rss(8, 2, 2)
         A, B, C, D = (np.asarray(G.A), np.asarray(G.B), np.asarray(G.C), np.asarray(G.D))
         A = A - (max(np.linalg.eigvals(A).real) + 0.5) * np.eye(8)  # strictly stable
-        hsv = np.real(control.hsvd(control.ss(A, B, C, D)))
+        hsv = hankel_singular_values(A, B, C)
         k = 3
         Ar, Br, Cr, Dr = hankel_approximation(A, B, C, D, k)
         assert Ar.shape == (k, k) and np.max(np.linalg.eigvals(Ar).real) < 0
         E = control.ss(A, B, C, D) - control.ss(Ar, Br, Cr, Dr)
-        hankel_norm = np.max(np.real(control.hsvd(E)))
+        hankel_norm = hankel_singular_values(E.A, E.B, E.C)[0]
         assert hankel_norm == pytest.approx(hsv[k], rel=1e-6)
 
 
