@@ -292,11 +292,17 @@ def main(methods=tuple(PLAN)) -> None:
                          + ", ".join(f"{x:.4g}" for x in c["xi"])
                          + f"; ξ_i ≥ 1: {c.get('xi_at_least_1')} (nominal stability "
                          f"certified by {c.get('nominal_certified_by')})")
-        for key in ("gamma", "hinf_norm", "h2_norm", "gamma_star", "ratio_to_centralized",
-                    "route", "stop_reason"):
+        for key in ("gamma", "hinf_norm", "h2_norm", "gamma_star", "gamma_over_gamma_star",
+                    "ratio_to_centralized", "lambda_reached", "route", "stop_reason"):
             if c.get(key) is not None:
                 v = c[key]
                 facts.append(f"- {key}: {v:.4g}" if isinstance(v, float) else f"- {key}: {v}")
+        reg = c.get("damping_region")
+        if reg:
+            facts.append(f"- damping region: every oscillatory closed-loop eigenvalue with "
+                         f"ζ ≥ {reg['zeta_min']:g} (real loop); least ζ {reg['least_zeta_before']:.4f}"
+                         f" after the norm polish → {reg['least_zeta']:.4f} "
+                         f"({'met' if reg['met'] else 'not met'})")
         if m == "dynamic":
             facts.append("- convergence log (Table 5.3): outer iteration, inner "
                          "iterations, tr(XY), objective, time (s)")
