@@ -17,7 +17,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from pssynth.errors import CaseDataError, PssynthError
+from pssynth.errors import CaseDataError, PssynthError, SynthesisInputError
 
 app = typer.Typer(add_completion=False, no_args_is_help=True,
                   help="Robust decentralized power system stabilizer synthesis.")
@@ -39,7 +39,7 @@ def _handled(fn: Callable) -> Callable:
     def wrapper(*args, **kwargs):
         try:
             return fn(*args, **kwargs)
-        except CaseDataError as exc:
+        except (CaseDataError, SynthesisInputError) as exc:   # bad input
             _fail_line(exc)
             raise typer.Exit(2)
         except PssynthError as exc:
@@ -322,6 +322,23 @@ def _parse_pair(text: Optional[str], what: str):
     return (a, b)
 
 
+def design_summary_line(cert: dict) -> str:
+    """One line of a design certificate: certified, xi_i (where the method has them), the
+    norms, and the independent full-model check."""
+    chk = cert.get("full_model_check") or {}
+    line = f"certified: {cert.get('certified')}"
+    if cert.get("xi") is not None:
+        line += f"; xi = {[round(x, 4) for x in cert['xi']]}"
+    for key in ("gamma", "hinf_norm", "gamma_over_gamma_star"):
+        if isinstance(cert.get(key), (int, float)) and not isinstance(cert.get(key), bool):
+            line += f"; {key} = {cert[key]:.4g}"
+    if chk:
+        line += (f"; full model: spectral abscissa {chk['spectral_abscissa']:.4f}, least damping "
+                 f"{chk['min_damping']:.4f}, inter-area {chk['interarea_f_hz']:.3f} Hz "
+                 f"ζ={chk['interarea_zeta']:.4f}")
+    return line
+
+
 @app.command("design")
 @_handled
 def design_cmd(
@@ -340,6 +357,9 @@ def design_cmd(
     gamma: Optional[float] = typer.Option(None, "--gamma", help="h2hinf: H∞ bound γ"),
     gamma_factor: float = typer.Option(1.5, "--gamma-factor",
                                        help="homotopy: γ = factor × centralized optimum"),
+    zeta_min: float = typer.Option(0.05, "--zeta-min",
+                                   help="homotopy: least damping ratio of every oscillatory "
+                                        "closed-loop mode (damping region; 0 = off)"),
     load_share: Optional[float] = typer.Option(None, "--load-share"),
     outage: Optional[list[str]] = typer.Option(None, "--outage"),
     allow_uncertified: bool = typer.Option(False, "--allow-uncertified",
@@ -370,7 +390,7 @@ def design_cmd(
     elif method == "h2hinf":
         opts = dict(t2_s=t2, gamma=gamma, progress=log)
     elif method == "homotopy":
-        opts = dict(order=order, gamma_factor=gamma_factor, progress=log)
+        opts = dict(order=order, gamma_factor=gamma_factor, zeta_min=zeta_min, progress=log)
     elif method == "nbo":
         opts = {}
     if method in ("static", "dynamic", "h2hinf", "homotopy"):
@@ -388,15 +408,7 @@ def design_cmd(
     for g, p in d.parameters.items():
         t.add_row(g, *[f"{p[k]:.4g}" if k in p else "" for k in keys])
     console.print(t)
-    chk = cert.get("full_model_check") or {}
-    line = f"certified: {cert.get('certified')}"
-    if "xi" in cert:
-        line += f"; xi = {[round(x, 4) for x in cert['xi']]}"
-    if chk:
-        line += (f"; full model: spectral abscissa {chk['spectral_abscissa']:.4f}, least damping "
-                 f"{chk['min_damping']:.4f}, inter-area {chk['interarea_f_hz']:.3f} Hz "
-                 f"ζ={chk['interarea_zeta']:.4f}")
-    console.print(line, highlight=False)
+    console.print(design_summary_line(cert), highlight=False)
 
 
 @app.command("export")

@@ -943,6 +943,11 @@ def homotopy_hinf(gplant: GeneralizedPlant, orders: int | Sequence[int], *,
     t0 = time.perf_counter()
     g = gplant
     orders = _validate(g, orders)
+    if not (np.isfinite(zeta_min) and 0.0 <= zeta_min < 1.0) or not np.isfinite(zeta_shift):
+        raise SynthesisInputError(f"zeta_min: expected a damping ratio in [0, 1) and a finite "
+                                  f"zeta_shift, got zeta_min = {zeta_min!r}, zeta_shift = "
+                                  f"{zeta_shift!r}", field="zeta_min", expected="[0, 1)",
+                                  got=zeta_min)
     for name, v in (("gamma", gamma), ("step", step), ("min_step", min_step),
                     ("gamma_factor", gamma_factor), ("filler_pole", filler_pole),
                     ("gamma_max", gamma_max), ("backoff", backoff)):
