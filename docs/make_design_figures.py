@@ -71,8 +71,8 @@ def _limit_share(tr, t0=1.2, t1=8.0) -> dict[str, float]:
     return out
 
 
-def _limit_rows(case, designs):
-    pf = solve_power_flow(case)
+def _limit_rows(case, trajs):
+    """Regulator-limit shares of the fault runs ``trajs`` (label -> trajectory)."""
     ex = case.generators[0].exciter.values
     ka, vmax = ex["ka"], ex["vr_max_pu"]
     rows = [f"Share of 1.2-8 s of the fault run that each DC1A regulator output VR spends on "
@@ -82,8 +82,7 @@ def _limit_rows(case, designs):
             "linear one the design was made for.", "",
             "| | " + " | ".join(g.name for g in case.generators) + " |",
             "|---" * (1 + len(case.generators)) + "|"]
-    for label, ctrls in [("no PSS", None)] + list(designs.items()):
-        tr = simulate(case, pf, events=[_fault(case)], t_end_s=8.0, pss=ctrls)
+    for label, tr in trajs.items():
         sh = _limit_share(tr)
         rows.append(f"| {label} | " + " | ".join(f"{100 * sh.get(g.name, 0.0):.0f} %"
                                                    for g in case.generators) + " |")
@@ -113,14 +112,18 @@ def _plot_small(case, designs, fname):
 
 
 def _plot(case, designs, fname, title_extra=""):
+    """ΔPg of G2 after the standard fault, no PSS and each design; returns the
+    trajectories by label."""
     pf = solve_power_flow(case)
     st = case.study
     fig, (ax, ax2) = plt.subplots(2, 1, figsize=(9, 6.5), height_ratios=(1.0, 1.0))
     t_clear = st.fault_t_s + st.fault_duration_s
     lo = hi = 0.0
     runs = [("no PSS", None)] + list(designs.items())
+    trajs = {}
     for label, ctrls in runs:
         tr = simulate(case, pf, events=[_fault(case)], t_end_s=st.t_end_s, pss=ctrls)
+        trajs[label] = tr
         y = tr.delta_of("G2.Pg")
         kw = {"color": "k"} if ctrls is None else {}
         for a in (ax, ax2):
@@ -143,6 +146,7 @@ def _plot(case, designs, fname, title_extra=""):
     fig.tight_layout()
     fig.savefig(OUT / fname, dpi=130)
     plt.close(fig)
+    return trajs
 
 
 def _nbo_rows(case, d_static):
@@ -166,16 +170,12 @@ def _nbo_rows(case, d_static):
             "| K_i LMI (static) | " + " | ".join(f"{d_static.parameters[g]['K']:.4f}"
                                                  for g in gens) + " |", ""]
     rows += _modes_rows(case, d) + [""]
-    _plot(case, {"static (LMI)": d_static.controllers, "NBO": d.controllers},
-          "dpg_g2_static_nbo.png")
+    trajs = _plot(case, {"static (LMI)": d_static.controllers, "NBO": d.controllers},
+                  "dpg_g2_static_nbo.png")
     rows += ["![ΔPg of G2, static and NBO](dpg_g2_static_nbo.png)", ""]
-    pf = solve_power_flow(case)
     st = case.study
-    idx = {}
-    for label, dd in (("static", d_static), ("nbo", d)):
-        tr = simulate(case, pf, events=[_fault(case)], t_end_s=st.t_end_s,
-                      pss=dd.controllers)
-        idx[label] = trajectory_indices(tr, t0_s=st.fault_t_s)
+    idx = {label: trajectory_indices(trajs[key], t0_s=st.fault_t_s)
+           for label, key in (("static", "static (LMI)"), ("nbo", "NBO"))}
     rows += ["Index ratio at the base point, IR = I_LMI / I_NBO (5.23), indices (5.22) "
              f"over {st.fault_t_s:g}–{st.t_end_s:g} s:", "",
              "| | I_Pg | I_Vt | I_Efd |", "|---|---|---|---|"]
@@ -288,7 +288,7 @@ def main(methods=tuple(PLAN)) -> None:
                          f"washout T_w = {d.settings['tw_s']:g} s and lead-lag T1 = "
                          f"{d.settings['t1_s']:g} s, T2 = {d.settings['t2_s']:g} s")
         if c.get("xi") is not None:
-            facts.append(f"- ξ_i (default H_i = M_i) = "
+            facts.append("- ξ_i (default H_i = M_i) = "
                          + ", ".join(f"{x:.4g}" for x in c["xi"])
                          + f"; ξ_i ≥ 1: {c.get('xi_at_least_1')} (nominal stability "
                          f"certified by {c.get('nominal_certified_by')})")
@@ -312,11 +312,11 @@ def main(methods=tuple(PLAN)) -> None:
                                  f"{e['trace_XY']:.6f}, {e['objective']:.4f}, "
                                  f"{e['time_s']:.2f}")
         md += facts + [""] + _modes_rows(case, d) + [""]
-        _plot(case, {m: d.controllers}, f"dpg_g2_{m}.png")
+        trajs = _plot(case, {m: d.controllers}, f"dpg_g2_{m}.png")
         md.append(f"![ΔPg of G2, {m}](dpg_g2_{m}.png)")
         md.append("")
         if any(g.exciter.model == "dc1a" for g in case.generators):
-            md += _limit_rows(case, {m: d.controllers}) + [""]
+            md += _limit_rows(case, trajs) + [""]
         _plot_small(case, {m: d.controllers}, f"dpg_g2_{m}_small.png")
         md += [f"After a small disturbance ({SMALL_STEP[1]:g} MW step of {SMALL_STEP[0]}):",
                "", f"![ΔPg of G2, {m}, small disturbance](dpg_g2_{m}_small.png)", ""]

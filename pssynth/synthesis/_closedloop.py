@@ -33,10 +33,29 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.linalg as sla
 
+from pssynth.errors import SynthesisInputError
 from pssynth.synthesis._smalllmi import LMIBlock, min_eig
+from pssynth.synthesis.plant import GeneralizedPlant
 
 __all__ = ["StaticLoop", "hinf_norm", "h2_norm", "spectral_abscissa", "brl_matrix",
            "brl_are", "brl_certificate", "lyap_shift_P"]
+
+
+def require_decentralized_plant(gplant) -> None:
+    """The input checks shared by the decentralized generalized-plant designs
+    (Algorithms IV-V and VI): a GeneralizedPlant with a partition and D22 = 0."""
+    if not isinstance(gplant, GeneralizedPlant):
+        raise SynthesisInputError("gplant: expected a GeneralizedPlant, got "
+                                  f"{type(gplant).__name__}", field="gplant",
+                                  expected="GeneralizedPlant", got=type(gplant).__name__)
+    if gplant.partition is None:
+        raise SynthesisInputError("gplant.partition: expected ((n_i, m_i, p_i), ...) for "
+                                  "a decentralized design, got None",
+                                  field="partition", expected="partition", got=None)
+    if np.any(gplant.D22 != 0):
+        raise SynthesisInputError("D22: expected 0 (strictly proper measurement path); "
+                                  "absorb D22 into the plant first", field="D22",
+                                  expected="zero", got="nonzero")
 
 
 def spectral_abscissa(A: np.ndarray) -> float:

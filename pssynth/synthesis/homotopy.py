@@ -39,7 +39,8 @@ import numpy as np
 
 from pssynth.errors import ConvergenceError, InfeasibleError, SynthesisInputError
 from pssynth.synthesis._closedloop import (StaticLoop, brl_are, brl_certificate,
-                                           brl_matrix, hinf_norm, spectral_abscissa)
+                                           brl_matrix, hinf_norm, require_decentralized_plant,
+                                           spectral_abscissa)
 from pssynth.synthesis._smalllmi import LMIBlock, min_eig, solve_barrier
 from pssynth.synthesis.plant import GeneralizedPlant
 from pssynth.synthesis.results import (Certificate, DecentralizedController,
@@ -306,17 +307,7 @@ def _extract(g: GeneralizedPlant, orders, n: int, KD: np.ndarray):
 
 
 def _validate(g, orders):
-    if not isinstance(g, GeneralizedPlant):
-        raise SynthesisInputError("gplant: expected a GeneralizedPlant, got "
-                                  f"{type(g).__name__}", field="gplant",
-                                  expected="GeneralizedPlant", got=type(g).__name__)
-    if g.partition is None:
-        raise SynthesisInputError("gplant.partition: expected ((n_i, m_i, p_i), ...), "
-                                  "got None", field="partition", expected="partition",
-                                  got=None)
-    if np.any(g.D22 != 0):
-        raise SynthesisInputError("D22: expected 0, got a nonzero matrix", field="D22",
-                                  expected="zero", got="nonzero")
+    require_decentralized_plant(g)
     N = len(g.partition)
     if np.isscalar(orders):
         orders = [int(orders)] * N

@@ -61,7 +61,8 @@ import scipy.linalg as sla
 from pssynth.errors import InfeasibleError, SynthesisInputError
 from pssynth.synthesis._closedloop import (StaticLoop, brl_are, brl_certificate,
                                            h2_norm, hinf_norm,
-                                           lyap_shift_P, spectral_abscissa)
+                                           lyap_shift_P, require_decentralized_plant,
+                                           spectral_abscissa)
 from pssynth.synthesis._smalllmi import LMIBlock, min_eig, solve_barrier
 from pssynth.synthesis.plant import GeneralizedPlant, block_diag
 from pssynth.synthesis.results import (Certificate, DecentralizedController,
@@ -154,18 +155,7 @@ def augment_with_structure(gplant: GeneralizedPlant, structure: FixedStructure
 
 
 def _validate(gplant, structure):
-    if not isinstance(gplant, GeneralizedPlant):
-        raise SynthesisInputError("gplant: expected a GeneralizedPlant, got "
-                                  f"{type(gplant).__name__}", field="gplant",
-                                  expected="GeneralizedPlant", got=type(gplant).__name__)
-    if gplant.partition is None:
-        raise SynthesisInputError("gplant.partition: expected ((n_i, m_i, p_i), ...) for "
-                                  "a decentralized design, got None",
-                                  field="partition", expected="partition", got=None)
-    if np.any(gplant.D22 != 0):
-        raise SynthesisInputError("D22: expected 0 (strictly proper measurement path); "
-                                  "absorb D22 into the plant first", field="D22",
-                                  expected="zero", got="nonzero")
+    require_decentralized_plant(gplant)
     if isinstance(structure, LocalStructure):
         structure = FixedStructure.uniform(structure, len(gplant.partition))
     if not isinstance(structure, FixedStructure):
