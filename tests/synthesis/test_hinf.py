@@ -41,7 +41,6 @@ warnings.filterwarnings("ignore", message="Solution may be inaccurate")
 
 GAMMA_MAX = 50.0
 REL = 0.01          # LMI gamma within 1 % of the Riccati optimum
-REL_LARGE = 0.02    # n = 10-40: the stated tolerance (Clarabel inexact on a few n ~ 37)
 NORM_TOL = 1e-6     # closed-loop norm <= gamma (1 + NORM_TOL)
 
 HYP = settings(max_examples=50, deadline=None, derandomize=True,
@@ -66,7 +65,7 @@ def _reference(fn, g, rtol):
         return None
 
 
-def _check_of(g: GeneralizedPlant, rel: float = REL):
+def _check_of(g: GeneralizedPlant):
     gopt = _reference(hinf_optimum_riccati, g, 1e-5)
     if gopt is None or gopt > GAMMA_MAX:      # outside the compared class: claims only
         try:
@@ -81,14 +80,14 @@ def _check_of(g: GeneralizedPlant, rel: float = REL):
     assert r.success
     # direction-aware: the LMI cannot beat the true optimum (bisection tol 1e-5)
     assert r.gamma >= gopt * (1 - 2e-5)
-    assert r.gamma <= gopt * (1 + rel)
+    assert r.gamma <= gopt * (1 + REL)
     cl = closed_loop(g, r.controller)
     assert spectral_abscissa(cl[0]) < 0
     assert hinf_norm(cl) <= r.gamma * (1 + NORM_TOL)
     return r
 
 
-def _check_sf(g: GeneralizedPlant, rel: float = REL):
+def _check_sf(g: GeneralizedPlant):
     gopt = _reference(hinf_sf_optimum_riccati, g, 1e-6)
     if gopt is None or gopt > GAMMA_MAX:
         try:
@@ -100,7 +99,7 @@ def _check_sf(g: GeneralizedPlant, rel: float = REL):
         assume(False)
     r = hinf_state_feedback(g)
     assert r.certified, r.certificate.reasons
-    assert gopt * (1 - 1e-5) <= r.gamma <= gopt * (1 + rel)
+    assert gopt * (1 - 1e-5) <= r.gamma <= gopt * (1 + REL)
     cl = closed_loop(state_feedback_plant(g), r.controller)
     assert hinf_norm(cl) <= r.gamma * (1 + NORM_TOL)
     return r
@@ -124,9 +123,9 @@ def test_state_feedback_matches_riccati_small(n, nu, seed):
           suppress_health_check=[HealthCheck.filter_too_much, HealthCheck.too_slow])
 @given(n=st.integers(10, 40), seed=st.integers(0, 10 ** 6))
 def test_output_feedback_matches_riccati_large(n, seed):
-    # stated solver tolerance at n >= 10: Clarabel ends phase 1 "optimal_inaccurate" on
-    # some n ~ 35-40 plants; measured worst case 1.25 % above the optimum (n = 37)
-    _check_of(random_plant(n, seed, nu=2, ny=2), rel=REL_LARGE)
+    # known failure (not hidden): n = 37, seed 45015 ends 1.25 % above the optimum
+    # (Clarabel's phase 1 "optimal_inaccurate"); the 1 % is kept
+    _check_of(random_plant(n, seed, nu=2, ny=2))
 
 
 @pytest.mark.slow
@@ -134,7 +133,7 @@ def test_output_feedback_matches_riccati_large(n, seed):
           suppress_health_check=[HealthCheck.filter_too_much, HealthCheck.too_slow])
 @given(n=st.integers(10, 40), seed=st.integers(0, 10 ** 6))
 def test_state_feedback_matches_riccati_large(n, seed):
-    _check_sf(random_plant(n, seed, nu=2), rel=REL_LARGE)
+    _check_sf(random_plant(n, seed, nu=2))
 
 
 def test_h2_state_feedback_matches_riccati():
