@@ -37,7 +37,8 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from pssynth.errors import ConvergenceError, InfeasibleError, SynthesisInputError
+from pssynth.errors import (ConvergenceError, InfeasibleError, PssynthError,
+                             SynthesisInputError)
 from pssynth.synthesis._closedloop import (StaticLoop, brl_are, brl_certificate,
                                            brl_matrix, hinf_norm, require_decentralized_plant,
                                            spectral_abscissa)
@@ -120,8 +121,14 @@ def centralized_hinf(g: GeneralizedPlant, gamma: float):
     closed loop does not pass the independent check.
     """
     try:
+        import slycot  # noqa: F401
+    except ImportError:
+        raise PssynthError("Algorithm VI needs Slycot's SB10AD for its centralized start: "
+                           "install it with `pip install slycot` (a dependency of "
+                           "pssynth)") from None
+    try:
         K = _sb10ad(g, gamma)
-    except Exception:
+    except Exception:          # SB10AD's own failures: no controller at this level
         return None, float("inf")
     A, B, C, D = _closed_with(g, K)
     nrm = hinf_norm(A, B, C, D)

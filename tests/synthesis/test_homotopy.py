@@ -259,3 +259,17 @@ def test_damping_region_raises_the_least_damping_and_keeps_the_certificate():
     assert z == pytest.approx(reg["least_zeta"], abs=1e-6)
     assert reg["least_zeta_before"] < 0.7
     assert reg["least_zeta"] > reg["least_zeta_before"] + 0.05
+
+
+def test_missing_slycot_is_named_not_reported_as_infeasible(monkeypatch):
+    """Without Slycot the centralized start cannot be computed: the error says so
+    (it used to come out as 'SB10AD found no stabilising controller')."""
+    import sys
+
+    from pssynth.errors import PssynthError
+    from pssynth.synthesis.homotopy import centralized_hinf
+
+    monkeypatch.setitem(sys.modules, "slycot", None)       # import slycot -> ImportError
+    with pytest.raises(PssynthError, match="pip install slycot") as ei:
+        centralized_hinf(_two_by_two(), 10.0)
+    assert not isinstance(ei.value, InfeasibleError)
