@@ -223,10 +223,19 @@ def simulate_cmd(
                                                help="branch out before the run ('tie')"),
     csv: Optional[str] = typer.Option(None, "--csv", help="write t, G1.Pg, G1.omega, ... here"),
     plot: Optional[str] = typer.Option(None, "--plot", help="write a PNG of ΔPg here"),
+    base: str = typer.Option("system", "--base",
+                             help="per-unit base of Pg, Qg in the CSV, plot and table: "
+                             "'system' (the case's MVA base) or 'machine' (each "
+                             "generator's own, as the dissertation's figures)"),
 ) -> None:
     """Simulate CASE through a fault (nonlinear DAE, trapezoidal rule)."""
     from pssynth.powersys import simulate, solve_power_flow
 
+    from pssynth.powersys.trajectory import BASES
+
+    if base not in BASES:
+        raise CaseDataError(f"--base: expected one of {', '.join(BASES)}, got {base!r}",
+                            field="base", value=base)
     c = load_case_arg(case, load_share=load_share, outage=outage, dyr=dyr)
     d = load_design_arg(design, c)
     events = [_parse_fault(f) for f in fault or []]
@@ -245,20 +254,21 @@ def simulate_cmd(
         tr = simulate(c, pf, events=events, t_end_s=t_end_s, step_s=step,
                       pss=dict(d.controllers) if d else None, progress=cb)
     if csv:
-        tr.to_csv(csv)
+        tr.to_csv(csv, base=base)
     if plot:
         label = f" with {d.name} PSS" if d else " (case PSS settings)"
         fig = tr.plot("Pg", title=f"{c.name}: ΔPg after {', '.join(tr.events) or 'no event'}"
-                      f"{label}")
+                      f"{label}", base=base)
         from pssynth.powersys.casefile import atomic_write_bytes_via
         atomic_write_bytes_via(plot, lambda fh: fig.savefig(fh, format="png", dpi=150))
     gens = list(tr.generators)
     t = Table(title=f"{c.name}: simulated {tr.t_s[-1]:.2f} s in {tr.stats.get('wall_time_s', float('nan')):.2f} s"
               f" ({tr.status})")
-    for col in ("generator", "max |ΔPg| (pu)", "max |Δω| (pu)", "final ΔPg (pu)"):
+    for col in ("generator", f"max |ΔPg| (pu, {base} base)", "max |Δω| (pu)",
+                f"final ΔPg (pu, {base} base)"):
         t.add_column(col, justify="right")
     for g in gens:
-        dp = tr.delta_of(f"{g}.Pg")
+        dp = tr.delta_of(f"{g}.Pg", base=base)
         dw = tr.delta_of(f"{g}.omega")
         t.add_row(g, f"{abs(dp).max():.4f}", f"{abs(dw).max():.2e}", f"{dp[-1]:.2e}")
     console.print(t)

@@ -988,4 +988,7 @@ def _trajectory(case: Case, t: np.ndarray, Z: np.ndarray, u: np.ndarray, segment
         q["p_gen_total"] = sum(q[f"{g}.Pg"] for g in model0.generators)
     return Trajectory(case_name=case.name, t_s=t, w=W, names=model0.names, nx=model0.nx,
                       ny=model0.ny, generators=model0.generators, quantities=q,
-                      events=tuple(log), stats=stats, status=status)
+                      events=tuple(log), stats=stats, status=status,
+                      base_mva=float(case.base_mva),
+                      generator_mva={g: float(case.generator(g).mva_base)
+                                     for g in model0.generators})

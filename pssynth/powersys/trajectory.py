@@ -4,6 +4,12 @@ Quantities are per unit: generator ``Pg``, ``Qg`` on the **system** base (``case
 ``omega`` (pu speed), ``delta`` (rad), ``Vt`` (pu), ``Efd`` (pu on the machine base);
 bus voltage magnitude ``busK.v`` (pu) and angle ``busK.va`` (rad); load ``<load>.P``,
 ``<load>.Q`` (system base); ``losses``, ``p_gen_total``, ``p_load_total`` (system base).
+
+``Pg`` and ``Qg`` are also available on each generator's own MVA base (``base="machine"``
+in :meth:`Trajectory.quantity`, :meth:`~Trajectory.delta_of`, the tables and the plot):
+the dissertation's figures (e.g. Figure 5.2, ΔPg of G2 in [pu] within −0.6…1.0 after a
+150 ms fault) are on the machine base, where a 100 MVA system-base swing of ~10 pu on a
+1235 MVA unit reads ~0.8 pu.
 """
 
 from __future__ import annotations
@@ -19,6 +25,8 @@ import numpy as np
 from pssynth.errors import CaseDataError
 
 GENERATOR_QUANTITIES = ("Pg", "Qg", "omega", "delta", "Vt", "Efd")
+BASES = ("system", "machine")
+_POWER = ("Pg", "Qg")          # the quantities whose per-unit value depends on the base
 
 
 def _frozen(a: np.ndarray) -> np.ndarray:
@@ -54,6 +62,10 @@ class Trajectory:
         ``init_g_max``.
     status : str
         ``"completed"``.
+    base_mva : float
+        System base (MVA) of ``Pg``, ``Qg`` and the network quantities.
+    generator_mva : Mapping[str, float]
+        Each generator's own MVA base (for ``base="machine"``).
     """
 
     case_name: str
@@ -67,6 +79,8 @@ class Trajectory:
     events: tuple[str, ...] = ()
     stats: Mapping[str, Any] = field(default_factory=dict)
     status: str = "completed"
+    base_mva: float = 100.0
+    generator_mva: Mapping[str, float] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "t_s", _frozen(self.t_s))
@@ -74,13 +88,16 @@ class Trajectory:
         object.__setattr__(self, "quantities",
                            MappingProxyType({k: _frozen(v) for k, v in self.quantities.items()}))
         object.__setattr__(self, "stats", MappingProxyType(dict(self.stats)))
+        object.__setattr__(self, "generator_mva",
+                           MappingProxyType({k: float(v) for k, v in self.generator_mva.items()}))
 
     def __reduce__(self):
         # MappingProxyType does not pickle: rebuild from plain dicts (sweeps send
         # trajectories between processes)
         return (Trajectory, (self.case_name, self.t_s, self.w, self.names, self.nx, self.ny,
                              self.generators, dict(self.quantities), self.events,
-                             dict(self.stats), self.status))
+                             dict(self.stats), self.status, self.base_mva,
+                             dict(self.generator_mva)))
 
     @property
     def x(self) -> np.ndarray:
@@ -103,20 +120,37 @@ class Trajectory:
                                 value=name) from None
         return self.w[:, k]
 
-    def delta_of(self, name: str) -> np.ndarray:
-        """Deviation of a quantity from its initial value (e.g. ΔPg)."""
+    def quantity(self, name: str, *, base: str = "system") -> np.ndarray:
+        """A named quantity over time, with ``Pg``/``Qg`` on the ``"system"`` base or on
+        the generator's own (``"machine"``) MVA base; other quantities do not depend on
+        ``base``."""
         v = self[name]
+        if _check_base(base) == "system":
+            return v
+        gen, _, q = name.rpartition(".")
+        if q not in _POWER or gen not in self.generators:
+            return v
+        if gen not in self.generator_mva:
+            raise CaseDataError(f"trajectory: no MVA base recorded for generator {gen!r}, "
+                                "so its Pg/Qg cannot be given on the machine base; use "
+                                "base='system'", field="base", value=base)
+        return v * (self.base_mva / self.generator_mva[gen])
+
+    def delta_of(self, name: str, *, base: str = "system") -> np.ndarray:
+        """Deviation of a quantity from its initial value (e.g. ΔPg), on ``base``."""
+        v = self.quantity(name, base=base)
         return v - v[0]
 
-    def to_dataframe(self, *, variables: bool = False):
-        """A pandas DataFrame: ``t``, the generator quantities (``G1.Pg`` …), the bus
-        voltages and the system totals; with ``variables=True`` also every variable."""
+    def to_dataframe(self, *, variables: bool = False, base: str = "system"):
+        """A pandas DataFrame: ``t``, the generator quantities (``G1.Pg`` …, ``Pg`` and
+        ``Qg`` on ``base``), the bus voltages and the system totals (system base); with
+        ``variables=True`` also every variable."""
         import pandas as pd
 
         cols: dict[str, np.ndarray] = {"t": self.t_s}
         for g in self.generators:
             for q in GENERATOR_QUANTITIES:
-                cols[f"{g}.{q}"] = self.quantities[f"{g}.{q}"]
+                cols[f"{g}.{q}"] = self.quantity(f"{g}.{q}", base=base)
         for k, v in self.quantities.items():
             if k not in cols:
                 cols[k] = v
@@ -126,13 +160,14 @@ class Trajectory:
                     cols[nm] = self.w[:, k]
         return pd.DataFrame(cols)
 
-    def to_csv(self, path: str | os.PathLike) -> Path:
+    def to_csv(self, path: str | os.PathLike, *, base: str = "system") -> Path:
         """Write ``t`` then ``G1.Pg, G1.Qg, G1.omega, G1.delta, G1.Vt, G1.Efd`` … for
-        every generator (pu; see the module docstring) to a CSV file, atomically."""
+        every generator (pu; ``Pg``, ``Qg`` on ``base``; see the module docstring) to a
+        CSV file, atomically."""
         import tempfile
 
         cols = ["t"] + [f"{g}.{q}" for g in self.generators for q in GENERATOR_QUANTITIES]
-        df = self.to_dataframe()[cols]
+        df = self.to_dataframe(base=base)[cols]
         p = Path(path)
         fd, tmp = tempfile.mkstemp(dir=p.parent if str(p.parent) else ".", suffix=".tmp")
         os.close(fd)
@@ -145,24 +180,36 @@ class Trajectory:
         return p
 
     def plot(self, quantity: str = "Pg", *, generators: Sequence[str] | None = None,
-             deviation: bool = True, ax=None, title: str | None = None):
+             deviation: bool = True, ax=None, title: str | None = None,
+             base: str = "system"):
         """Plot a generator quantity (default ΔPg) over time; returns the Figure.
 
         Uses the Agg backend when no figure is given (no display needed).
         """
         return plot_trajectory(self, quantity, generators=generators, deviation=deviation,
-                               ax=ax, title=title)
+                               ax=ax, title=title, base=base)
+
+
+def _check_base(base: str) -> str:
+    if base not in BASES:
+        raise CaseDataError(f"base must be one of {BASES} (Pg, Qg per unit on the system "
+                            f"MVA base or on each generator's own), got {base!r}",
+                            field="base", value=base)
+    return base
 
 
 def plot_trajectory(traj: Trajectory, quantity: str = "Pg", *,
                     generators: Sequence[str] | None = None, deviation: bool = True,
-                    ax=None, title: str | None = None, path: str | os.PathLike | None = None):
+                    ax=None, title: str | None = None, path: str | os.PathLike | None = None,
+                    base: str = "system"):
     """Plot ``quantity`` (``Pg``, ``Qg``, ``omega``, ``delta``, ``Vt``, ``Efd``) of generators.
 
     Parameters
     ----------
     deviation : bool
         Plot the deviation from t = 0 (ΔPg …).
+    base : {"system", "machine"}
+        Per-unit base of ``Pg`` and ``Qg``.
     path : path, optional
         Save the figure there (PNG at 150 dpi).
 
@@ -176,6 +223,7 @@ def plot_trajectory(traj: Trajectory, quantity: str = "Pg", *,
         matplotlib.use("Agg", force=False)
     import matplotlib.pyplot as plt
 
+    _check_base(base)
     if quantity not in GENERATOR_QUANTITIES:
         raise CaseDataError(f"plot: quantity must be one of {GENERATOR_QUANTITIES}, got "
                             f"{quantity!r}", field="quantity", value=quantity)
@@ -184,12 +232,13 @@ def plot_trajectory(traj: Trajectory, quantity: str = "Pg", *,
         fig, ax = plt.subplots(figsize=(8, 4.2))
     else:
         fig = ax.figure
-    units = {"Pg": "pu (system base)", "Qg": "pu (system base)", "omega": "pu",
+    units = {"Pg": f"pu ({base} base)", "Qg": f"pu ({base} base)", "omega": "pu",
              "delta": "rad", "Vt": "pu", "Efd": "pu (machine base)"}
     sym = {"Pg": "P_g", "Qg": "Q_g", "omega": r"\omega", "delta": r"\delta", "Vt": "V_t",
            "Efd": "E_{fd}"}[quantity]
     for g in gens:
-        y = traj.delta_of(f"{g}.{quantity}") if deviation else traj[f"{g}.{quantity}"]
+        name = f"{g}.{quantity}"
+        y = traj.delta_of(name, base=base) if deviation else traj.quantity(name, base=base)
         ax.plot(traj.t_s, y, lw=1.2, label=g)
     ax.set_xlabel("time (s)")
     ax.set_ylabel(("$\\Delta " if deviation else "$") + sym + "$ (" + units[quantity] + ")")

@@ -25,6 +25,28 @@ def test_simulate_writes_csv_and_png(tmp_path):
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+def test_simulate_csv_on_the_machine_base(tmp_path):
+    from pssynth import cases
+
+    c = cases.load("two-area")
+    paths = {b: tmp_path / f"{b}.csv" for b in ("system", "machine")}
+    for b, p in paths.items():
+        res = runner.invoke(app, ["simulate", "two-area", "--fault", "6:0.2:0.05", "--t-end",
+                                  "0.5", "--csv", str(p), "--base", b])
+        assert res.exit_code == 0, res.output
+        assert f"{b} base" in res.output
+    sys_, mach = (pd.read_csv(paths[b]) for b in ("system", "machine"))
+    for g in ("G1", "G2", "G3", "G4"):
+        ratio = c.base_mva / c.generator(g).mva_base
+        for q in ("Pg", "Qg"):   # S_pu,machine = S_pu,system · S_base / S_machine
+            assert mach[f"{g}.{q}"].to_numpy() == pytest.approx(
+                sys_[f"{g}.{q}"].to_numpy() * ratio, rel=1e-9, abs=1e-12)
+        for q in ("omega", "Vt", "Efd", "delta"):   # not power: the same on both bases
+            assert mach[f"{g}.{q}"].to_numpy() == pytest.approx(sys_[f"{g}.{q}"].to_numpy())
+    res = runner.invoke(app, ["simulate", "two-area", "--t-end", "0.1", "--base", "kva"])
+    assert res.exit_code == 2 and "--base" in res.stderr and "machine" in res.stderr
+
+
 def test_simulate_with_a_design_file(tmp_path):
     from pssynth.assess.design import Design
     from pssynth.powersys.models.pss import PssController

@@ -87,30 +87,37 @@ def _pg_difference(coarse, fine, g):
     return d.max()
 
 
+def _pg_difference_on(coarse, fine, g, base):
+    a, b = coarse.quantity(f"{g}.Pg", base=base), fine.quantity(f"{g}.Pg", base=base)
+    d = np.abs(a - np.interp(coarse.t_s, fine.t_s, b))
+    d[np.isin(np.round(coarse.t_s, 9), [1.0, 1.15])] = 0.0
+    return d.max()
+
+
 def test_fault_5ms_agrees_with_1ms_in_pg():
-    c, _ = case_pf("two-area")
     fine = fault_run("two-area", 0.001, 6.0)
     coarse = fault_run("two-area", 0.005, 6.0)
     for g in fine.generators:
-        d = _pg_difference(coarse, fine, g)
-        mbase = c.generator(g).mva_base / c.base_mva
-        # 1e-3 pu on the machine base (1235 MVA); Pg is reported on the 100 MVA base,
-        # where the same agreement reads 1e-3 * 12.35. The difference (~1.8e-3 there) is
-        # the trapezoidal rule's global error, largest mid-swing (t ≈ 2.8–3.6 s), not at
-        # the switching instants: against a 0.5 ms run it falls 4.1x from 5 to 2.5 ms and
-        # 8.1x from 2.5 to 1 ms (h² exactly), in every second of the run alike.
-        assert d / mbase < 1e-3, (g, d)
-        assert d < 2.5e-3, (g, d)
+        # 1e-3 pu on the generator's own base, the base of the dissertation's ΔPg figures
+        # (Figure 5.2: ΔPg of G2 in pu within −0.6…1.0 after the 150 ms fault). On the
+        # 100 MVA system base the same difference reads 12.35 times larger (~1.8e-3): it
+        # is the trapezoidal rule's global error, largest mid-swing (t ≈ 2.8–3.6 s), not
+        # at the switching instants; against a 0.5 ms run it falls 4.1x from 5 to 2.5 ms
+        # and 8.1x from 2.5 to 1 ms (h²), in every second of the run alike.
+        d = _pg_difference_on(coarse, fine, g, "machine")
+        assert d < 1e-3, (g, d)
+        d_sys = _pg_difference_on(coarse, fine, g, "system")
+        assert d_sys == pytest.approx(d * coarse.generator_mva[g] / coarse.base_mva)
+        assert d_sys < 2.5e-3, (g, d_sys)
 
 
 @pytest.mark.slow
 def test_fault_5ms_agrees_with_1ms_in_pg_over_30_s():
     fine = fault_run("two-area", 0.001, 30.0)
     coarse = fault_run("two-area", 0.005, 30.0)
-    c, _ = case_pf("two-area")
     for g in fine.generators:
-        d = _pg_difference(coarse, fine, g)
-        assert d / (c.generator(g).mva_base / c.base_mva) < 1e-3 and d < 2.5e-3, (g, d)
+        d = _pg_difference_on(coarse, fine, g, "machine")
+        assert d < 1e-3 and _pg_difference_on(coarse, fine, g, "system") < 2.5e-3, (g, d)
 
 
 def test_error_falls_fourfold_when_the_step_halves_on_two_area():
@@ -217,6 +224,9 @@ def test_trajectory_and_linear_model_pickle():
     np.testing.assert_array_equal(tr2.w, tr.w)
     np.testing.assert_array_equal(tr2["G2.Pg"], tr["G2.Pg"])
     assert tr2.events == tr.events and dict(tr2.stats) == dict(tr.stats)
+    assert dict(tr2.generator_mva) == dict(tr.generator_mva) and tr2.base_mva == tr.base_mva
+    np.testing.assert_array_equal(tr2.quantity("G2.Pg", base="machine"),
+                                  tr.quantity("G2.Pg", base="machine"))
     assert not tr2.w.flags.writeable
     with pytest.raises(TypeError):
         tr2.quantities["x"] = tr2.t_s                      # still read-only
@@ -310,6 +320,17 @@ def test_progress_callback_and_tables(tmp_path, two_area_fault):
     assert "G2.exc.vr" in full.columns and "bus6.v" in full.columns
     fig = two_area_fault.plot("Pg")
     assert fig.axes[0].get_xlabel() == "time (s)"
+    assert "system base" in fig.axes[0].get_ylabel()
+    fig = two_area_fault.plot("Pg", base="machine")
+    assert "machine base" in fig.axes[0].get_ylabel()
+    g2 = c.generator("G2").mva_base
+    np.testing.assert_allclose(two_area_fault.delta_of("G2.Pg", base="machine"),
+                               two_area_fault.delta_of("G2.Pg") * c.base_mva / g2,
+                               rtol=1e-12, atol=1e-12)
+    np.testing.assert_array_equal(two_area_fault.quantity("G2.omega", base="machine"),
+                                  two_area_fault["G2.omega"])
+    with pytest.raises(CaseDataError, match="base must be one of"):
+        two_area_fault.quantity("G2.Pg", base="kVA")
     with pytest.raises(CaseDataError):
         tr["G9.Pg"]
 
