@@ -10,6 +10,13 @@ code, so that both are measured on the same machine at about the same load. CPU 
 wall time because the machine is shared: wall times move with the load, CPU times much
 less.
 
+The simulator's fixed-step cost is dominated by per-call overhead of small NumPy/SciPy
+operations (tens of them per Newton iteration on arrays of a few hundred entries), so its
+wall time moves with the machine's per-call speed more than with its FLOP rate. The
+script therefore also prints a machine reference measured in the same process: the
+median time of one NumPy ufunc call on a 10-element array and of one SciPy CSR
+matrix–vector product (300 × 300, 2 % dense), and the cost per integration step.
+
 Run: ``python benchmarks/bench_simulation.py [--baseline COMMIT | --no-baseline]
 [--repeat N]`` from the repository (``PYTHONPATH=.`` when the installed package points
 elsewhere).
@@ -57,6 +64,26 @@ def bench(name: str, repeat: int = 5, **opts) -> dict:
                 steps=st["steps"], rejected=st["rejected_steps"],
                 newton=st["newton_iterations"], lu=st["factorizations"],
                 jac=st["jacobian_evaluations"])
+
+
+def machine_reference(repeat: int = 7) -> dict:
+    """Median µs of a NumPy ufunc call on 10 entries and of a 300×300 CSR mat-vec."""
+    import numpy as np
+    import scipy.sparse as sp
+
+    a = np.ones(10)
+    m = sp.random(300, 300, density=0.02, format="csr", random_state=0)
+    v = np.ones(300)
+    out = {}
+    for key, fn, k in (("ufunc_us", lambda: a + a, 20000), ("csr_matvec_us", lambda: m @ v, 5000)):
+        ts = []
+        for _ in range(repeat):
+            t0 = time.perf_counter()
+            for _ in range(k):
+                fn()
+            ts.append((time.perf_counter() - t0) / k * 1e6)
+        out[key] = statistics.median(ts)
+    return out
 
 
 def run(keys, repeat: int) -> dict:
@@ -114,14 +141,18 @@ def main() -> None:
             old[key] = base.run(key, args.repeat)
         cur.update(run([key], args.repeat))
     load1 = os.getloadavg()[0]
+    ref = machine_reference()
     import pssynth
 
     print(f"pssynth from {Path(pssynth.__file__).parent}; {os.cpu_count()} cores, load "
           f"average {load0:.1f} → {load1:.1f}; median of {args.repeat}")
+    print(f"machine reference: NumPy ufunc call (10 entries) {ref['ufunc_us']:.2f} µs, "
+          f"SciPy CSR mat-vec (300×300) {ref['csr_matvec_us']:.2f} µs")
     for key, r in cur.items():
         name, label = key.split("|")
         line = (f"{name:9s} {label:13s} wall {r['wall']:6.3f} s  cpu {r['cpu']:6.3f} s  "
-                f"(aim {AIM_S} s: wall ratio {r['wall'] / AIM_S:4.2f})  steps {r['steps']}"
+                f"(aim {AIM_S} s: wall ratio {r['wall'] / AIM_S:4.2f}, "
+                f"{1e6 * r['cpu'] / max(r['steps'], 1):.0f} µs cpu/step)  steps {r['steps']}"
                 f" (+{r['rejected']} rejected), Newton {r['newton']}, LU {r['lu']}, "
                 f"Jacobians {r['jac']}")
         if key in old:
