@@ -16,7 +16,9 @@ Every LMI routine scales the states first (diagonal, so structure-preserving,
 the PBH test before any solve, and does not drive gamma to its optimum with unbounded
 Lyapunov variables: it minimises gamma with the Lyapunov variables bounded
 (``lyap_bound``), then fixes gamma a little above (``gamma_backoff``) and solves a
-centring problem (least trace) for well-conditioned variables. Both phases use one
+centring problem (least trace) for well-conditioned variables. An inexact phase 1
+(solver status other than "optimal") is tightened by a bisection on the fixed-gamma
+feasibility problem before the back-off is applied. Both phases use one
 compiled DPP problem (:class:`~pssynth.synthesis.lmi.CompiledProblem`).
 """
 
@@ -172,8 +174,13 @@ def _sf_lmis(g: GeneralizedPlant, A, Q, L, gam, margin):
 
 
 def _minimise_gamma(problem, g, phase: str, timings: dict, iters: list, solver,
-                    solver_options) -> float | None:
-    """Solve a bounded γ-minimisation once; log it; return γ (None if it failed)."""
+                    solver_options) -> tuple[float | None, str]:
+    """Solve a bounded gamma-minimisation once; log it; return (gamma, status).
+
+    gamma is None if the solve failed; a status other than ``"optimal"`` (e.g.
+    ``"optimal_inaccurate"``) means the gamma is not trusted as tight and the caller
+    tightens it with :func:`_tighten_gamma`.
+    """
     p = CompiledProblem(problem, solver=solver, solver_options=solver_options)
     info = p.solve()
     timings["compile_s"] += p.total_compile_s
@@ -181,7 +188,83 @@ def _minimise_gamma(problem, g, phase: str, timings: dict, iters: list, solver,
     iters.append({"phase": phase, "status": info.status,
                   "gamma": None if g.value is None else float(g.value),
                   "solve_s": info.solve_s, "solver_iters": info.iterations})
-    return float(g.value) if info.ok and g.value is not None else None
+    gam = float(g.value) if info.ok and g.value is not None else None
+    return gam, info.status
+
+
+def _feasible_at(prob: CompiledProblem, lmis, gm: float, iters: list, phase: str) -> bool:
+    """Solve the fixed-gamma feasibility problem at ``gm``; log it; True if the solver
+    returned a point AND every named LMI holds strictly there (evaluated in numpy), so
+    that an inaccurate solve cannot pass a gamma below the optimum as feasible."""
+    info = prob.solve({"gamma": gm})
+    ok = info.ok
+    worst = None
+    if ok:
+        try:
+            worst = min(x.check() for x in lmis)
+        except Exception:       # no point returned
+            worst = float("-inf")
+        ok = bool(np.isfinite(worst) and worst > 0)
+    iters.append({"phase": phase, "status": info.status, "gamma": gm,
+                  "solve_s": info.solve_s, "solver_iters": info.iterations,
+                  "feasible": ok, "lmi_min_slack": worst})
+    return ok
+
+
+def _tighten_gamma(prob: CompiledProblem, lmis, g1: float, rtol: float, iters: list,
+                   max_expand: int = 8) -> float | None:
+    """Tighten an untrusted phase-1 gamma by bracketing and bisecting on feasibility.
+
+    Phase 1 (minimise gamma with bounded Lyapunov variables) can end with an inexact
+    status (Clarabel "AlmostSolved" -> ``"optimal_inaccurate"``) at a point whose gamma
+    is above the optimum (not tight) or below it (not feasible). This routine brackets
+    the optimum of the fixed-gamma feasibility problem ``prob`` (the unbounded phase-2
+    problem, parameter ``"gamma"``) around g1: it tests g1 (1 + rtol) and g1 (1 - rtol)
+    and widens the step by 4x per test in the failing direction, then bisects
+    (geometrically) until hi / lo - 1 <= 2 rtol. Every solve is logged in ``iters``
+    (phase ``"tighten gamma (bisection on feasibility)"``). When g1 is already tight,
+    this costs two solves.
+
+    Returns
+    -------
+    float or None
+        The smallest gamma found feasible (hi of the bracket), or None if no feasible
+        gamma was found within ``max_expand`` widenings above g1.
+    """
+    phase = "tighten gamma (bisection on feasibility)"
+    feas = lambda gm: _feasible_at(prob, lmis, gm, iters, phase)  # noqa: E731
+    step = rtol
+    if feas(g1 * (1 + rtol)):
+        hi = g1 * (1 + rtol)
+        lo = None
+        for _ in range(max_expand):
+            cand = g1 * (1 - step) if step < 0.5 else hi / 2
+            if not feas(cand):
+                lo = cand
+                break
+            hi, step = cand, 4 * step
+        if lo is None:
+            return hi
+    else:
+        lo = g1 * (1 + rtol)
+        hi = None
+        for _ in range(max_expand):
+            step *= 4
+            cand = g1 * (1 + step)
+            if feas(cand):
+                hi = cand
+                break
+            lo = cand
+        if hi is None:
+            return None
+    while hi / lo - 1 > 2 * rtol:
+        mid = float(np.sqrt(lo * hi))
+        if feas(mid):
+            hi = mid
+        else:
+            lo = mid
+    return hi
+
 
 def hinf_state_feedback(plant: GeneralizedPlant, *, gamma: float | None = None,
                         alpha: float = 0.0, margin: float = DEFAULT_MARGIN,
@@ -203,7 +286,9 @@ def hinf_state_feedback(plant: GeneralizedPlant, *, gamma: float | None = None,
 
     With ``gamma=None`` the optimum is not approached with unbounded variables: phase 1
     minimises gamma with Q <= lyap_bound I (scaled coordinates) giving g1 (if the
-    solver fails there, g1 comes from a bisection on the phase-2 feasibility problem);
+    solver fails there, g1 comes from a bisection on the phase-2 feasibility problem;
+    if it ends inexact, ``"optimal_inaccurate"``, g1 is tightened by bracketing and
+    bisecting on that problem, :func:`_tighten_gamma`);
     phase 2
     fixes gamma = (1 + b) g1, b = ``gamma_backoff``, and solves the feasibility problem
     (an interior, well-centred point). If phase 2 fails or its certificate fails, b is
@@ -259,13 +344,13 @@ def hinf_state_feedback(plant: GeneralizedPlant, *, gamma: float | None = None,
                    versions=_versions())
     iters: list[dict] = []
     timings = {"compile_s": 0.0, "solve_s": 0.0}
-    gamma_min = None
+    gamma_min, status1 = None, None
     if gamma is None:
         Q1 = cp.Variable((n, n), symmetric=True, name="Q")
         L1 = cp.Variable((nu, n), name="L")
         g1 = cp.Variable(name="gamma")
         l1 = _sf_lmis(g, A, Q1, L1, g1, margin)
-        gamma_min = _minimise_gamma(
+        gamma_min, status1 = _minimise_gamma(
             cp.Problem(cp.Minimize(g1), [x.constraint for x in l1]
                        + [Q1 << lyap_bound * np.eye(n)]), g1,
             "minimise gamma (Q bounded)", timings, iters, solver, solver_options)
@@ -279,6 +364,10 @@ def hinf_state_feedback(plant: GeneralizedPlant, *, gamma: float | None = None,
                          solver=solver, solver_options=solver_options)
     settings["solver"] = p2.solver
     if gamma is None:
+        if gamma_min is not None and status1 != cp.OPTIMAL:
+            # inexact phase 1: its gamma may be above (not tight) or below (not
+            # feasible) the optimum - tighten it on the feasibility problem
+            gamma_min = _tighten_gamma(p2, lmis, gamma_min, 0.25 * gamma_backoff, iters)
         if gamma_min is None:
             gamma_min = _bisect_feasible(p2, 0.25 * gamma_backoff, iters)
             if gamma_min is None:
@@ -551,7 +640,14 @@ def hinf_output_feedback(plant: GeneralizedPlant, *, gamma: float | None = None,
     With ``gamma=None``: phase 1 minimises g with X, Y <= lyap_bound I; phase 2 fixes
     g = (1 + b) g_min and solves the feasibility problem (a well-centred X, Y, so that
     P_cl is well conditioned), b from ``gamma_backoff`` growing by 2.5x up to
-    ``max_backoff`` if a later step or the certificate fails.
+    ``max_backoff`` if a later step or the certificate fails. If phase 1 ends with an
+    inexact status (Clarabel "AlmostSolved" -> ``"optimal_inaccurate"``), g_min is not
+    trusted: it is tightened first by bracketing and bisecting on the phase-2
+    feasibility problem (:func:`_tighten_gamma`, relative tolerance
+    ``gamma_backoff / 4``; a gamma counts as feasible only if the LMIs (4.16) hold
+    strictly at the returned point). If the first back-off fails and a later one is
+    certified, the geometric mean of the two levels is tried once more (a 2.5x step
+    from 0.5 % lands at 1.25 %). Every extra solve is logged in ``iterations``.
 
     Step 2: rebuild P_cl from X, Y (eq. 4.31: SVD of I - XY = M N', W = -M^-1 X N) and
     solve the LMI (4.26), i.e. the bounded real lemma (4.25) of the closed loop
@@ -619,13 +715,13 @@ def hinf_output_feedback(plant: GeneralizedPlant, *, gamma: float | None = None,
         obj = cp.Minimize(gam if isinstance(gam, cp.Variable) else 0)
         return cp.Problem(obj, cons), X, Y, lm, N12, N21
 
-    gamma_min = None
+    gamma_min, status1 = None, None
     if gamma is None:
         t0 = time.perf_counter()
         g1 = cp.Variable(name="gamma")
         prob1, X1, Y1, l1, _, _ = xy_problem(g1, True)
         timings["build_s"] += time.perf_counter() - t0
-        gamma_min = _minimise_gamma(prob1, g1, "minimise gamma (X, Y bounded)", timings,
+        gamma_min, status1 = _minimise_gamma(prob1, g1, "minimise gamma (X, Y bounded)", timings,
                                     iters, solver, solver_options)
     else:
         targets = [gamma]
@@ -636,6 +732,10 @@ def hinf_output_feedback(plant: GeneralizedPlant, *, gamma: float | None = None,
     p2 = CompiledProblem(prob2, solver=solver, solver_options=solver_options)
     settings["solver"] = p2.solver
     if gamma is None:
+        if gamma_min is not None and status1 != cp.OPTIMAL:
+            # inexact phase 1 (e.g. Clarabel "AlmostSolved"): its gamma may be above
+            # (not tight) or below (not feasible) the optimum - tighten it on (4.16)
+            gamma_min = _tighten_gamma(p2, lmis, gamma_min, 0.25 * gamma_backoff, iters)
         if gamma_min is None:
             # the minimisation failed inside the solver: bisect on feasibility instead
             gamma_min = _bisect_feasible(p2, 0.25 * gamma_backoff, iters)
@@ -650,24 +750,25 @@ def hinf_output_feedback(plant: GeneralizedPlant, *, gamma: float | None = None,
         targets = [gamma_min * (1 + b) for b in _backoffs(gamma_backoff, max_backoff)]
     nc = n
     kstats = {"compile_s": 0.0, "solve_s": 0.0}
-    res = None
-    fail_family, fail_status = "hinf_control/hinf_filter/coupling", None
-    for gt in targets:
+    fail = {"family": "hinf_control/hinf_filter/coupling", "status": None}
+
+    def attempt(gt, phase="feasibility at fixed gamma (4.16)"):
+        """Phase 2 at gt, P_cl (4.31), controller LMI (4.26), certificate; all logged.
+        Returns (gt, info, ctrl, cert, X, Y, P_cl) or None."""
         info = p2.solve({"gamma": gt})
-        iters.append({"phase": "feasibility at fixed gamma (4.16)", "status": info.status,
-                      "gamma": gt, "solve_s": info.solve_s,
-                      "solver_iters": info.iterations})
+        iters.append({"phase": phase, "status": info.status, "gamma": gt,
+                      "solve_s": info.solve_s, "solver_iters": info.iterations})
         if not info.ok or X.value is None:
-            fail_status = info.status
-            continue
+            fail["status"] = info.status
+            return None
         Xv, Yv = np.array(X.value), np.array(Y.value)
         P = _reconstruct_Pcl(Xv, Yv)
         if not np.all(np.isfinite(P)) or np.linalg.eigvalsh(P)[0] <= 0:
             # the solver's X, Y violate the coupling (seen with SCS): P_cl is not > 0
             iters.append({"phase": "rebuild P_cl (4.31)", "status": "P_cl not > 0",
                           "gamma": gt})
-            fail_family, fail_status = "coupling", "P_cl not positive definite"
-            continue
+            fail.update(family="coupling", status="P_cl not positive definite")
+            return None
         kinfo, Km, k_val, k_orig = _controller_lmi(g, A, P, gt, margin, solver,
                                                    solver_options, least_norm, kstats,
                                                    alpha)
@@ -676,8 +777,8 @@ def hinf_output_feedback(plant: GeneralizedPlant, *, gamma: float | None = None,
                       "solver_iters": kinfo.iterations,
                       "cond_Pcl": float(np.linalg.cond(P))})
         if Km is None:
-            fail_family, fail_status = "controller_lmi", kinfo.status
-            continue
+            fail.update(family="controller_lmi", status=kinfo.status)
+            return None
         # controller states are internal; only the plant states were scaled
         ctrl = StateSpaceController(Km[:nc, :nc], Km[:nc, nc:], Km[nc:, :nc],
                                     Km[nc:, nc:], input_names=plant.y_names,
@@ -694,9 +795,27 @@ def hinf_output_feedback(plant: GeneralizedPlant, *, gamma: float | None = None,
                                       "controller_stable": ctrl.is_stable,
                                       "nullspace_nnz": int(np.count_nonzero(N12)
                                                            + np.count_nonzero(N21))})
-        res = (gt, info, ctrl, cert, Xv, Yv, P)
-        if cert.certified:
+        if not cert.certified:
+            iters.append({"phase": "certificate", "status": "not certified",
+                          "gamma": gt, "reasons": list(cert.reasons)})
+        return (gt, info, ctrl, cert, Xv, Yv, P)
+
+    res = None
+    for k, gt in enumerate(targets):
+        out = attempt(gt)
+        if out is not None:
+            res = out
+        if out is not None and out[3].certified:
+            if k > 0:
+                # a lower target failed downstream of phase 1 (phase 2, the controller
+                # LMI or the certificate); the 2.5x back-off step can overshoot, so try
+                # once more at the geometric mean of the failed and the certified level
+                mid = float(np.sqrt(targets[k - 1] * gt))
+                out2 = attempt(mid, "feasibility at fixed gamma (4.16), refined back-off")
+                if out2 is not None and out2[3].certified:
+                    res = out2
             break
+    fail_family, fail_status = fail["family"], fail["status"]
     timings["compile_s"] += p2.total_compile_s + kstats["compile_s"]
     timings["solve_s"] += p2.total_solve_s + kstats["solve_s"]
     timings["total_s"] = time.perf_counter() - t_all

@@ -18,11 +18,13 @@ designs come back NOT certified rather than wrong (see test_ill_conditioned_not_
 
 from __future__ import annotations
 
+import dataclasses
 import warnings
 
+import cvxpy as cp
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
 
 from pssynth.errors import InfeasibleError, SynthesisInputError
@@ -122,9 +124,8 @@ def test_state_feedback_matches_riccati_small(n, nu, seed):
 @settings(max_examples=12, deadline=None, derandomize=True,
           suppress_health_check=[HealthCheck.filter_too_much, HealthCheck.too_slow])
 @given(n=st.integers(10, 40), seed=st.integers(0, 10 ** 6))
+@example(n=37, seed=45014)   # ended 1.25 % above the optimum before phase-1 tightening
 def test_output_feedback_matches_riccati_large(n, seed):
-    # known failure (not hidden): n = 37, seed 45015 ends 1.25 % above the optimum
-    # (Clarabel's phase 1 "optimal_inaccurate"); the issue's 1 % is kept
     _check_of(random_plant(n, seed, nu=2, ny=2))
 
 
@@ -261,3 +262,83 @@ def test_result_json_roundtrip(tmp_path):
     assert r2.iterations == r.iterations
     np.testing.assert_array_equal(r2.variables["X"], r.variables["X"])
     assert list(tmp_path.iterdir()) == [path]   # no temp files left
+
+
+# ---------------------------------------------------------------- inexact solver paths
+
+def _is_phase1(prob):
+    """The gamma minimisation: no parameters, objective = the variable named gamma."""
+    obj = prob.objective.expr
+    return (not prob.parameters() and isinstance(obj, cp.Variable)
+            and obj.name() == "gamma")
+
+
+def _inexact_phase1(monkeypatch, factor):
+    """Let the real phase-1 solve run, then report it as Clarabel's "AlmostSolved" at a
+    gamma ``factor`` times the one found (factor > 1: not tight; < 1: infeasible)."""
+    from pssynth.synthesis.lmi import CompiledProblem
+    real = CompiledProblem.solve
+
+    def solve(self, values=None, **kw):
+        info = real(self, values, **kw)
+        if _is_phase1(self.problem) and info.ok:
+            g = self.problem.objective.expr
+            g.value = np.array(factor * float(g.value))
+            info = dataclasses.replace(info, status=cp.OPTIMAL_INACCURATE)
+        return info
+    monkeypatch.setattr(CompiledProblem, "solve", solve)
+
+
+@pytest.mark.parametrize("factor", [1.03, 0.97])
+def test_inexact_phase1_gamma_is_tightened(monkeypatch, factor):
+    # before the fix the inexact phase-1 gamma was used as is: 3 % above the optimum,
+    # or (0.97) every back-off below the optimum and the design failed
+    g = random_plant(6, 4, nu=2, ny=2)
+    gopt = hinf_optimum_riccati(g)
+    _inexact_phase1(monkeypatch, factor)
+    r = hinf_output_feedback(g)
+    assert r.certified, r.certificate.reasons
+    assert gopt * (1 - 2e-5) <= r.gamma <= gopt * (1 + REL)
+    assert hinf_norm(closed_loop(g, r.controller)) <= r.gamma * (1 + NORM_TOL)
+    phases = [it["phase"] for it in r.iterations]
+    assert phases[0] == "minimise gamma (X, Y bounded)"
+    assert r.iterations[0]["status"] == cp.OPTIMAL_INACCURATE
+    tight = [it for it in r.iterations if it["phase"].startswith("tighten gamma")]
+    assert len(tight) >= 2 and any(it["feasible"] for it in tight)
+    assert any(not it["feasible"] for it in tight)
+    # state feedback takes the same route
+    gs = hinf_sf_optimum_riccati(g)
+    rs = hinf_state_feedback(g)
+    assert rs.certified
+    assert gs * (1 - 1e-5) <= rs.gamma <= gs * (1 + REL)
+    assert any(it["phase"].startswith("tighten gamma") for it in rs.iterations)
+
+
+def test_exact_phase1_not_tightened():
+    g = random_plant(5, 1, nu=2, ny=2)      # Clarabel solves its phase 1 exactly
+    r = hinf_output_feedback(g)
+    assert r.certified and r.iterations[0]["status"] == cp.OPTIMAL
+    assert not any(it["phase"].startswith("tighten") for it in r.iterations)
+
+
+def test_backoff_refined_after_downstream_failure(monkeypatch):
+    # the controller LMI (4.26) fails below 0.6 % above the optimum (as Clarabel's
+    # inexact solves with cond(P_cl) ~ 1e7 can): the 2.5x back-off steps 0.2 % ->
+    # 0.5 % -> 1.25 % overshot the issue's 1 % before the refined step
+    import pssynth.synthesis.hinf as H
+    g = random_plant(6, 4, nu=2, ny=2)
+    gopt = hinf_optimum_riccati(g)
+    real = H._controller_lmi
+
+    def controller_lmi(gg, A, P, gamma, *a, **kw):
+        info, Km, val, orig = real(gg, A, P, gamma, *a, **kw)
+        if gamma < 1.006 * gopt:
+            return dataclasses.replace(info, status="solver_error: injected"), \
+                None, None, None
+        return info, Km, val, orig
+    monkeypatch.setattr(H, "_controller_lmi", controller_lmi)
+    r = hinf_output_feedback(g)
+    assert r.certified, r.certificate.reasons
+    assert 1.006 * gopt <= r.gamma <= gopt * (1 + REL)
+    assert any(it["phase"].endswith("refined back-off") for it in r.iterations)
+    assert hinf_norm(closed_loop(g, r.controller)) <= r.gamma * (1 + NORM_TOL)
