@@ -165,10 +165,16 @@ def test_sym_bmat_schur_and_block_variable():
     assert abs(X.value[0, 2]) == 0.0       # structure, not a solver accident
 
 
-def test_solver_resolution_and_compiled_problem():
+def test_solver_resolution_and_compiled_problem(monkeypatch):
     assert resolve_solver(None) == "CLARABEL" and resolve_solver("scs") == "SCS"
-    with pytest.raises(SynthesisInputError, match="not installed|expected"):
+    # an SDP solver cvxpy knows but that is not installed (CVXOPT is an optional
+    # extra: hide it, whether or not this environment has it)
+    real = cp.installed_solvers
+    monkeypatch.setattr(cp, "installed_solvers",
+                        lambda: [s for s in real() if s != "CVXOPT"])
+    with pytest.raises(SynthesisInputError, match="not installed"):
         resolve_solver("cvxopt")
+    monkeypatch.undo()
     with pytest.raises(SynthesisInputError):
         resolve_solver("bogus")
     a = cp.Parameter(name="a")
