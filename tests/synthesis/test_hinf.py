@@ -124,7 +124,10 @@ def test_state_feedback_matches_riccati_small(n, nu, seed):
 @settings(max_examples=12, deadline=None, derandomize=True,
           suppress_health_check=[HealthCheck.filter_too_much, HealthCheck.too_slow])
 @given(n=st.integers(10, 40), seed=st.integers(0, 10 ** 6))
-@example(n=37, seed=45014)   # ended 1.25 % above the optimum before phase-1 tightening
+# n = 37, seed 45014 ended 1.25 % above the optimum: the controller LMI (4.26) failed
+# (Clarabel NumericalError, cond(P_cl) ~ 1e7) at back-offs 0.2 % and 0.5 %; the
+# refined back-off now lands at 0.92 % (measured, one thread)
+@example(n=37, seed=45014)
 def test_output_feedback_matches_riccati_large(n, seed):
     _check_of(random_plant(n, seed, nu=2, ny=2))
 
@@ -290,7 +293,7 @@ def _inexact_phase1(monkeypatch, factor):
 
 
 @pytest.mark.parametrize("factor", [1.03, 0.97])
-def test_inexact_phase1_gamma_is_tightened(monkeypatch, factor):
+def test_inexact_phase1_gamma_is_tightened(monkeypatch, tmp_path, factor):
     # before the fix the inexact phase-1 gamma was used as is: 3 % above the optimum,
     # or (0.97) every back-off below the optimum and the design failed
     g = random_plant(6, 4, nu=2, ny=2)
@@ -306,6 +309,8 @@ def test_inexact_phase1_gamma_is_tightened(monkeypatch, factor):
     tight = [it for it in r.iterations if it["phase"].startswith("tighten gamma")]
     assert len(tight) >= 2 and any(it["feasible"] for it in tight)
     assert any(not it["feasible"] for it in tight)
+    r.save(tmp_path / "r.json")           # the extra log fields stay serialisable
+    assert SynthesisResult.load(tmp_path / "r.json").iterations == r.iterations
     # state feedback takes the same route
     gs = hinf_sf_optimum_riccati(g)
     rs = hinf_state_feedback(g)
