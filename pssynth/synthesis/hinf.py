@@ -257,13 +257,7 @@ def _tighten_gamma(prob: CompiledProblem, lmis, g1: float, rtol: float, iters: l
             lo = cand
         if hi is None:
             return None
-    while hi / lo - 1 > 2 * rtol:
-        mid = float(np.sqrt(lo * hi))
-        if feas(mid):
-            hi = mid
-        else:
-            lo = mid
-    return hi
+    return _bisect(feas, lo, hi, 2 * rtol)
 
 
 def hinf_state_feedback(plant: GeneralizedPlant, *, gamma: float | None = None,
