@@ -17,8 +17,13 @@ script therefore also prints a machine reference measured in the same process: t
 median time of one NumPy ufunc call on a 10-element array and of one SciPy CSR
 matrix–vector product (300 × 300, 2 % dense), and the cost per integration step.
 
+Each case and mode runs on the default engine (compiled ordinary steps,
+:mod:`pssynth.powersys.compiled`) and on the NumPy reference engine in the same process,
+and the ratio is printed; the time of the first (1 s) run, which loads the compiled
+code from numba's cache (or compiles it, 40–50 s on a 2-core machine, on a fresh install), is printed too.
+
 Run: ``python benchmarks/bench_simulation.py [--baseline COMMIT | --no-baseline]
-[--repeat N]`` from the repository (``PYTHONPATH=.`` when the installed package points
+[--no-numpy] [--repeat N]`` from the repository (``PYTHONPATH=.`` when the installed package points
 elsewhere).
 """
 
@@ -43,7 +48,7 @@ MODES = {"fixed 5 ms": {},
          "step control": dict(step_control=True, max_step_s=0.05, rtol=1e-4, atol=1e-5)}
 
 
-def bench(name: str, repeat: int = 5, **opts) -> dict:
+def bench(name: str, repeat: int = 5, engine: str | None = None, **opts) -> dict:
     from pssynth import cases
     from pssynth.powersys import Fault, simulate, solve_power_flow
 
@@ -51,7 +56,11 @@ def bench(name: str, repeat: int = 5, **opts) -> dict:
     pf = solve_power_flow(c)
     ev = [Fault(bus=c.study.fault_bus, t_on_s=c.study.fault_t_s,
                 duration_s=c.study.fault_duration_s)]
-    simulate(c, pf, events=ev, t_end_s=1.0, **opts)          # warm-up (imports, caches)
+    if engine is not None:          # (a baseline commit may predate the option)
+        opts = dict(opts, engine=engine)
+    w0 = time.perf_counter()
+    simulate(c, pf, events=ev, t_end_s=1.0, **opts)   # warm-up (imports, compiled code)
+    warm = time.perf_counter() - w0
     walls, cpus = [], []
     tr = None
     for _ in range(repeat):
@@ -63,7 +72,8 @@ def bench(name: str, repeat: int = 5, **opts) -> dict:
     return dict(wall=statistics.median(walls), cpu=statistics.median(cpus),
                 steps=st["steps"], rejected=st["rejected_steps"],
                 newton=st["newton_iterations"], lu=st["factorizations"],
-                jac=st["jacobian_evaluations"])
+                jac=st["jacobian_evaluations"], warm=warm,
+                engine=st.get("engine", "numpy"), compiled=st.get("compiled_steps", 0))
 
 
 def machine_reference(repeat: int = 7) -> dict:
@@ -89,8 +99,8 @@ def machine_reference(repeat: int = 7) -> dict:
 def run(keys, repeat: int) -> dict:
     out = {}
     for key in keys:
-        name, label = key.split("|")
-        out[key] = bench(name, repeat, **MODES[label])
+        name, label, *engine = key.split("|")
+        out[key] = bench(name, repeat, *engine, **MODES[label])
     return out
 
 
@@ -120,6 +130,8 @@ def main() -> None:
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--baseline", default=BASELINE, help="commit to compare with")
     ap.add_argument("--no-baseline", action="store_true")
+    ap.add_argument("--no-numpy", action="store_true",
+                    help="skip the NumPy-engine reference run")
     ap.add_argument("--json", action="store_true", help=argparse.SUPPRESS)
     ap.add_argument("--only", default=None, help=argparse.SUPPRESS)
     args = ap.parse_args()
@@ -127,6 +139,7 @@ def main() -> None:
     if args.json:          # the baseline subprocess
         print(json.dumps(run([args.only] if args.only else keys, args.repeat)))
         return
+    engines = ("auto",) if args.no_numpy else ("auto", "numpy")
     base = None
     if not args.no_baseline:
         try:
@@ -136,10 +149,10 @@ def main() -> None:
                   file=sys.stderr)
     load0 = os.getloadavg()[0]
     cur, old = {}, {}
-    for key in keys:       # interleaved, so that both see about the same load
+    for key in keys:       # interleaved, so that all see about the same load
         if base is not None:
             old[key] = base.run(key, args.repeat)
-        cur.update(run([key], args.repeat))
+        cur[key] = {e: run([f"{key}|{e}"], args.repeat)[f"{key}|{e}"] for e in engines}
     load1 = os.getloadavg()[0]
     ref = machine_reference()
     import pssynth
@@ -148,13 +161,21 @@ def main() -> None:
           f"average {load0:.1f} → {load1:.1f}; median of {args.repeat}")
     print(f"machine reference: NumPy ufunc call (10 entries) {ref['ufunc_us']:.2f} µs, "
           f"SciPy CSR mat-vec (300×300) {ref['csr_matvec_us']:.2f} µs")
-    for key, r in cur.items():
+    for key, by_engine in cur.items():
         name, label = key.split("|")
+        r = by_engine["auto"]
         line = (f"{name:9s} {label:13s} wall {r['wall']:6.3f} s  cpu {r['cpu']:6.3f} s  "
                 f"(aim {AIM_S} s: wall ratio {r['wall'] / AIM_S:4.2f}, "
                 f"{1e6 * r['cpu'] / max(r['steps'], 1):.0f} µs cpu/step)  steps {r['steps']}"
-                f" (+{r['rejected']} rejected), Newton {r['newton']}, LU {r['lu']}, "
-                f"Jacobians {r['jac']}")
+                f" (+{r['rejected']} rejected, {r['compiled']} in compiled code), Newton "
+                f"{r['newton']}, LU {r['lu']}, Jacobians {r['jac']}; engine {r['engine']}, "
+                f"first 1 s run {r['warm']:.2f} s")
+        if "numpy" in by_engine:
+            b = by_engine["numpy"]
+            line += (f"\n{'':23s}NumPy engine: wall {b['wall']:6.3f} s  cpu {b['cpu']:6.3f} s"
+                     f"  steps {b['steps']}, Newton {b['newton']}, LU {b['lu']}, Jacobians "
+                     f"{b['jac']}  →  compiled speed-up wall {b['wall'] / r['wall']:4.1f}x, "
+                     f"cpu {b['cpu'] / r['cpu']:4.1f}x")
         if key in old:
             b = old[key]
             line += (f"\n{'':23s}baseline {args.baseline}: wall {b['wall']:6.3f} s  cpu "

@@ -227,15 +227,23 @@ def simulate_cmd(
                              help="per-unit base of Pg, Qg in the CSV, plot and table: "
                              "'system' (the case's MVA base) or 'machine' (each "
                              "generator's own, as the dissertation's figures)"),
+    engine: str = typer.Option("auto", "--engine",
+                               help="'auto' (compiled ordinary steps where possible), "
+                               "'compiled' (required) or 'numpy' (the pure NumPy reference)"),
 ) -> None:
     """Simulate CASE through a fault (nonlinear DAE, trapezoidal rule)."""
     from pssynth.powersys import simulate, solve_power_flow
 
     from pssynth.powersys.trajectory import BASES
 
+    from pssynth.powersys.compiled import ENGINES
+
     if base not in BASES:
         raise CaseDataError(f"--base: expected one of {', '.join(BASES)}, got {base!r}",
                             field="base", value=base)
+    if engine not in ENGINES:
+        raise CaseDataError(f"--engine: expected one of {', '.join(ENGINES)}, got "
+                            f"{engine!r}", field="engine", value=engine)
     c = load_case_arg(case, load_share=load_share, outage=outage, dyr=dyr)
     d = load_design_arg(design, c)
     events = [_parse_fault(f) for f in fault or []]
@@ -252,7 +260,7 @@ def simulate_cmd(
     prog, cb = _progress_simulation(t_end_s)
     with prog:
         tr = simulate(c, pf, events=events, t_end_s=t_end_s, step_s=step,
-                      pss=dict(d.controllers) if d else None, progress=cb)
+                      pss=dict(d.controllers) if d else None, progress=cb, engine=engine)
     if csv:
         tr.to_csv(csv, base=base)
     if plot:
@@ -263,7 +271,7 @@ def simulate_cmd(
         atomic_write_bytes_via(plot, lambda fh: fig.savefig(fh, format="png", dpi=150))
     gens = list(tr.generators)
     t = Table(title=f"{c.name}: simulated {tr.t_s[-1]:.2f} s in {tr.stats.get('wall_time_s', float('nan')):.2f} s"
-              f" ({tr.status})")
+              f" ({tr.status}, {tr.stats.get('engine', 'numpy')} engine)")
     for col in ("generator", f"max |ΔPg| (pu, {base} base)", "max |Δω| (pu)",
                 f"final ΔPg (pu, {base} base)"):
         t.add_column(col, justify="right")

@@ -390,6 +390,7 @@ class _Plan:
         rows, cols, vals = [], [], []
         const = self.lin_c.copy()
         nl_blocks = []
+        nl_layout = []   # per block with a remainder: (kernel, var_idx, q, aux names, offset)
         t_rows, t_coef, t_a, t_b, n_aux = [], [], [], [], 0
         nl_jac, jr, jc = [], [], []
         for b in m.blocks:
@@ -423,6 +424,7 @@ class _Plan:
                 else:
                     fn, (aux, terms) = k.auxiliaries, bil
                 nl_blocks.append((fn, b.var_idx, q))
+                nl_layout.append((k, b.var_idx, q, tuple(aux), n_aux))
                 apos = {a: i for i, a in enumerate(aux)}
                 for e, coef, *fac in terms:
                     pos = []
@@ -456,6 +458,7 @@ class _Plan:
         self.res_lin = L
         self.res_const = const
         self.nl_blocks = nl_blocks
+        self.nl_layout = nl_layout
         self.nl_gather = (np.concatenate([idx.ravel() for _, idx, _ in nl_blocks])
                           if nl_blocks else np.zeros(0, dtype=np.intp)).astype(np.intp)
         ends = np.cumsum([idx.size for _, idx, _ in nl_blocks]).tolist()
@@ -468,6 +471,9 @@ class _Plan:
         self.nl_a, self.nl_b = upos(t_a), upos(t_b)
         r = np.concatenate(t_rows) if t_rows else np.zeros(0, dtype=np.int64)
         self.nl_size = r.size
+        self.nl_rows = r.astype(np.intp)
+        self.nl_coef = np.concatenate(t_coef) if t_coef else np.zeros(0)
+        self.n_aux = n_aux
         self.nl_scatter = sp.csr_matrix((np.concatenate(t_coef) if t_coef else np.zeros(0),
                                          (r, np.arange(r.size))), shape=(n, r.size))
         self.nl_one = np.ones(1)

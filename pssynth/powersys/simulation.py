@@ -39,6 +39,7 @@ import scipy.sparse as sp
 from scipy.sparse.linalg import splu
 
 from pssynth.errors import CaseDataError, ConvergenceError
+from pssynth.powersys import compiled as _compiled
 from pssynth.powersys.case import Case
 from pssynth.powersys.dae import DaeModel
 from pssynth.powersys.events import Action, NetworkState, expand
@@ -145,9 +146,12 @@ class _Pattern:
 class _Integrator:
     """Mutable working state of one simulation (never leaves :func:`simulate`)."""
 
-    def __init__(self, model: DaeModel, w0: np.ndarray, *, tol: float, max_newton: int):
-        self.model = model
+    def __init__(self, model: DaeModel, w0: np.ndarray, *, tol: float, max_newton: int,
+                 compiled: bool = False):
         self.n, self.nx = model.n, model.nx
+        self.dense = self.n <= DENSE_MAX and _getrf is not None
+        self.use_compiled = compiled and self.dense
+        self.model = model
         self.w = np.array(w0, dtype=float)
         self.tol = tol
         self.max_newton = max_newton
@@ -163,11 +167,26 @@ class _Integrator:
         self.refreshed_in_step = False
         self.rho_last: float | None = None   # last contraction ratio measured with an LU
         self.quick = 0                        # steps accepted after one update since
-        self.dense = self.n <= DENSE_MAX and _getrf is not None
         self.stats = dict(steps=0, rejected_steps=0, newton_iterations=0, factorizations=0,
                           jacobian_evaluations=0, limit_switches=0, event_continuations=0)
         self._row_key = None
         self._flags_changed()
+
+    @property
+    def model(self):
+        return self._model
+
+    @model.setter
+    def model(self, m) -> None:
+        """The model in use; with the compiled engine, its compiled plan (None when a
+        kernel has no compiled twin: that model runs on NumPy)."""
+        self._model = m
+        self.cp = None
+        if self.use_compiled:
+            from pssynth.powersys.compiled.plan import Workspace, compiled_plan
+            cp = compiled_plan(m)
+            if cp is not None:
+                self.cp, self.ws = cp, Workspace(cp)
 
     def _rows_of(self, h: float):
         """(raw residual function, row scale, 1/T) for the Newton residual at step ``h``:
@@ -177,7 +196,9 @@ class _Integrator:
         if self._row_key is None or self._row_key[0] is not m or self._row_key[1] != h:
             plan = getattr(m, "plan", None)
             inv_t = getattr(m, "inv_t", None)
-            if plan is not None and inv_t is not None:
+            if self.cp is not None:
+                raw, inv_t = self.ws.raw_residual, np.asarray(inv_t, dtype=float)
+            elif plan is not None and inv_t is not None:
                 raw, inv_t = plan.raw_residual, np.asarray(inv_t, dtype=float)
             else:   # any model with residual(w)
                 raw, inv_t = m.residual, np.ones(self.n)
@@ -197,6 +218,8 @@ class _Integrator:
         self.clamp_state_rows = self.clamp_rows[self.clamp_rows < self.nx]
         self.hi_eff = np.where(on, np.inf, m.limit_hi + 1e-8)
         self.lo_eff = np.where(on, -np.inf, m.limit_lo - 1e-8)
+        self.clamp_mask = np.zeros(self.n, dtype=np.bool_)
+        self.clamp_mask[self.clamp_rows] = True
         self.lu_h = None
         self.rho_last = None
 
@@ -207,7 +230,15 @@ class _Integrator:
 
     def refresh(self, z: np.ndarray, h: float) -> None:
         self.w[:self.n] = z
-        if self.jac is None or self.jac_model is not self.model:
+        if self.cp is not None:
+            if self.jac_model is not self.model:
+                n = self.n
+                self.jd = np.zeros(self.cp.nnz_z)
+                self.lu = (np.zeros(n * n), np.zeros(n, dtype=np.int32),
+                           np.zeros(1, dtype=np.int32))
+                self.jac, self.jac_model = None, self.model
+            self.ws.jacobian_z(self.w, self.jd)
+        elif self.jac is None or self.jac_model is not self.model:
             self.jac = _Pattern(self.model, self.w)
             self.jac_model = self.model
             self.rho_last = None
@@ -223,6 +254,14 @@ class _Integrator:
         n, nx = self.n, self.nx
         if self.lu_h is None or h <= 0.5 * self.lu_h or h >= 2.0 * self.lu_h:
             self.rho_last = None          # a contraction measured for another matrix
+        if self.cp is not None:
+            from pssynth.powersys.compiled import stepper
+            a, piv, info = self.lu
+            if not stepper.factor(self.cp, self.jd, h, self.clamp_mask, a, piv, info):
+                raise _NewtonFailure(np.full(n, np.nan))      # exactly singular
+            self.lu_h = h
+            self.stats["factorizations"] += 1
+            return
         J = self.jac
         rows = J.rows
         if J.x_scale is None or J.x_scale[0] != h:
@@ -251,6 +290,11 @@ class _Integrator:
         self.stats["factorizations"] += 1
 
     def solve(self, r: np.ndarray) -> np.ndarray:
+        if self.cp is not None:
+            from pssynth.powersys.compiled import stepper
+            x = np.array(r, dtype=float)
+            stepper.solve(self.lu[0], self.lu[1], x, self.n)
+            return x
         if self.dense:
             return _getrs(self.lu[0], self.lu[1], r)[0]
         return self.lu.solve(r)
@@ -276,6 +320,7 @@ class _Integrator:
         raw, sc, inv_t = self._rows_of(h)
         stats = self.stats
         dense = self.dense
+        solve = self.solve if self.cp is not None else None
         for it in range(max_it or self.max_newton):
             w[:n] = z
             F0 = raw(w)
@@ -285,7 +330,10 @@ class _Integrator:
             Rx -= c
             if clamped:
                 R[rows] = z[rows] - vals
-            dz = _getrs(self.lu[0], self.lu[1], R)[0] if dense else self.lu.solve(R)
+            if solve is not None:
+                dz = solve(R)
+            else:
+                dz = _getrs(self.lu[0], self.lu[1], R)[0] if dense else self.lu.solve(R)
             stats["newton_iterations"] += 1
             nrm = float(_max(_abs(dz)))
             if not nrm < math.inf:          # inf or nan
@@ -316,6 +364,47 @@ class _Integrator:
                 elif rho > 2.0:
                     raise _NewtonFailure(R)
         raise _NewtonFailure(R if R is not None else np.full(self.n, np.nan))
+
+    def advance(self, hist: "_History", z: np.ndarray, f: np.ndarray, t: float, h: float,
+                t_stop: float, cap: int) -> tuple[np.ndarray, np.ndarray, np.ndarray,
+                                                  np.ndarray, int]:
+        """Ordinary fixed steps of ``h`` in compiled code (:func:`.compiled.stepper.advance`)
+        from the accepted point (t, z, f) until a step that is not ordinary, the time
+        ``t_stop`` or ``cap`` steps. Returns (times, z rows, z, f, reason); the history,
+        the limit motions and the Newton state are updated."""
+        from pssynth.powersys.compiled import stepper as S
+        fs = np.array([-1.0 if self.lu_h is None else self.lu_h,
+                       -1.0 if self.rho_last is None else self.rho_last, hist.h])
+        st = np.zeros(9, dtype=np.int64)
+        st[S.I_QUICK], st[S.I_FRESH] = self.quick, int(self.fresh)
+        st[S.I_REFRESHED] = int(self.refreshed_in_step)
+        st[S.I_HIST_K], st[S.I_HIST_EQ] = hist.k, hist.n_equal
+        if getattr(hist, "_w_table", None) is None:
+            hist._w_table = hist.uniform_weights()
+        z = np.array(z, dtype=float)
+        f = np.array(f, dtype=float)
+        out_t = np.empty(cap)
+        out_z = np.empty((cap, self.n))
+        m = self.model
+        a, piv, _ = self.lu
+        count, reason = S.advance(
+            self.cp, self.w, z, f, self.d_last, t, h, t_stop, self.tol, self.max_newton,
+            _RHO_REFRESH, _RHO_PROACTIVE, _QUICK_MAX, _QUICK_KAPPA,
+            m.limit_idx, self.hi_eff, self.lo_eff, self.lim_sign, self.flags,
+            self.any_clamped, self.clamp_rows, self.clamp_vals, self.clamp_state_rows,
+            self.clamp_mask, self.jd, a, piv, self.ws.u, self.ws.dp,
+            hist.T, hist.Z, hist._w_table, fs, st, out_t, out_z)
+        self.lu_h = None if fs[S.F_LU_H] < 0 else float(fs[S.F_LU_H])
+        self.rho_last = None if fs[S.F_RHO_LAST] < 0 else float(fs[S.F_RHO_LAST])
+        hist.h = float(fs[S.F_HIST_H])
+        self.quick, self.fresh = int(st[S.I_QUICK]), bool(st[S.I_FRESH])
+        self.refreshed_in_step = bool(st[S.I_REFRESHED])
+        hist.k, hist.n_equal = int(st[S.I_HIST_K]), int(st[S.I_HIST_EQ])
+        for key, i in (("steps", S.I_STEPS), ("newton_iterations", S.I_NEWTON),
+                       ("factorizations", S.I_FACT), ("jacobian_evaluations", S.I_JAC)):
+            self.stats[key] += int(st[i])
+        self.stats["compiled_steps"] = self.stats.get("compiled_steps", 0) + int(count)
+        return out_t[:count], out_z[:count], z, f, int(reason)
 
     def crossing(self, z0: np.ndarray, z1: np.ndarray) -> float | None:
         """Fraction of the step at which the first free limited variable leaves its range
@@ -379,6 +468,44 @@ class _Integrator:
         f = F[:self.nx].copy()
         f[self.clamp_state_rows] = 0.0
         return f
+
+
+#: Steps per call of the compiled stepper (one progress report each).
+_CHUNK = 400
+
+
+def _compiled_stepper_stop_count() -> int:
+    from pssynth.powersys.compiled.stepper import STOP_COUNT
+    return STOP_COUNT
+
+
+def _choose_engine(engine: str, model) -> bool:
+    """Whether the compiled engine runs (see :func:`integrate`)."""
+    if engine not in _compiled.ENGINES:
+        raise CaseDataError(f"simulate: engine must be one of {list(_compiled.ENGINES)}, got "
+                            f"{engine!r}", field="engine", value=engine)
+    if engine == "numpy":
+        return False
+    why = None
+    if not _compiled.available():
+        why = f"numba does not import ({_compiled.NUMBA_ERROR}); reinstall pssynth"
+    elif getattr(model, "plan", None) is None:
+        why = "the model has no evaluation plan (not an assembled DaeModel)"
+    elif model.n > DENSE_MAX:
+        why = (f"the model has {model.n} equations, above the dense limit DENSE_MAX = "
+               f"{DENSE_MAX} of the compiled stepper")
+    else:
+        from pssynth.powersys.compiled.plan import compiled_plan
+        if compiled_plan(model) is None:
+            kinds = sorted({b.kernel.model for b in model.blocks})
+            why = (f"a kernel among {kinds} has a nonlinear remainder but no compiled twin "
+                   "(pssynth.powersys.compiled.twins.TWINS)")
+    if why is None:
+        return True
+    if engine == "compiled":
+        raise CaseDataError(f"simulate: engine 'compiled' cannot run: {why}; use "
+                            "engine='auto' or 'numpy'", field="engine", value=engine)
+    return False
 
 
 def _continuation_from_impedance_loads(integ: _Integrator, model, z: np.ndarray,
@@ -510,32 +637,47 @@ class _History:
 
     def __init__(self, t: float, z: np.ndarray, size: int) -> None:
         self.Z = np.empty((size, z.size))
+        self.T = np.empty(size)   # times of the rows of Z (the first k of them)
         self.size = size
         self._uniform_w: dict[int, np.ndarray] = {}
         self.reset(t, z)
 
     def reset(self, t: float, z: np.ndarray) -> None:
-        self.t = [t]
+        self.T[0] = t
         self.Z[0] = z
+        self.k = 1
         self.h = 0.0          # the last spacing
         self.n_equal = 0      # how many of the last spacings equal it
 
+    @property
+    def t(self) -> list[float]:
+        return self.T[:self.k].tolist()
+
     def __len__(self) -> int:
-        return len(self.t)
+        return self.k
 
     def push(self, t: float, z: np.ndarray) -> None:
-        k = len(self.t)
-        d = t - self.t[-1]
+        k = self.k
+        d = t - self.T[k - 1]
         if abs(d - self.h) <= 1e-9 * d:
             self.n_equal += 1
         else:
             self.h, self.n_equal = d, 1
         if k == self.size:
             self.Z[:-1] = self.Z[1:]
-            self.t.pop(0)
+            self.T[:-1] = self.T[1:]
             k -= 1
         self.Z[k] = z
-        self.t.append(t)
+        self.T[k] = t
+        self.k = k + 1
+
+    def uniform_weights(self) -> np.ndarray:
+        """Row m: the weights of an extrapolation one step ahead through m equally spaced
+        points (row 1: [1]); for the compiled stepper."""
+        W = np.zeros((self.size + 1, self.size))
+        for m in range(1, self.size + 1):
+            W[m, :m] = self._weights(range(m), float(m))
+        return W
 
     @staticmethod
     def _weights(ts, t1: float) -> np.ndarray:
@@ -550,15 +692,15 @@ class _History:
 
     def predict(self, t1: float, order: int) -> np.ndarray:
         """Lagrange extrapolation through the last (up to ``order + 1``) points."""
-        k = len(self.t)
+        k = self.k
         m = min(order + 1, k)
         h = self.h
-        if m >= 2 and self.n_equal >= m - 1 and abs(t1 - self.t[-1] - h) <= 1e-9 * h:
+        if m >= 2 and self.n_equal >= m - 1 and abs(t1 - self.T[k - 1] - h) <= 1e-9 * h:
             wts = self._uniform_w.get(m)
             if wts is None:
                 wts = self._uniform_w[m] = self._weights(range(m), float(m))
         else:
-            wts = self._weights(self.t[k - m:], t1)
+            wts = self._weights(self.T[k - m:k].tolist(), t1)
         return wts @ self.Z[k - m:k]
 
 
@@ -585,7 +727,8 @@ def simulate(case: Case, pf: PowerFlowResult, *, events: Iterable = (),
              step_control: bool = False, max_step_s: float | None = None,
              rtol: float = 1e-4, atol: float = 1e-6, newton_tol: float = 1e-8,
              max_newton: int = 12, init_tol: float = 1e-8,
-             progress: Callable[[float], None] | None = None) -> Trajectory:
+             progress: Callable[[float], None] | None = None,
+             engine: str = "auto") -> Trajectory:
     """Simulate ``case`` from the equilibrium at ``pf`` through ``events``.
 
     Parameters
@@ -611,7 +754,13 @@ def simulate(case: Case, pf: PowerFlowResult, *, events: Iterable = (),
     init_tol : float
         Largest admissible residual of the initial equilibrium.
     progress : callable, optional
-        Called with the simulated time after every accepted step (for progress bars).
+        Called with the simulated time as the run advances (after every step taken in
+        Python, after every block of up to 400 steps taken in compiled code).
+    engine : {"auto", "compiled", "numpy"}
+        ``"auto"`` (default) runs the ordinary fixed steps in compiled code
+        (:mod:`pssynth.powersys.compiled`, numba) where it can, ``"compiled"`` requires
+        it, ``"numpy"`` is the pure NumPy reference. Both give the same trajectory to
+        the Newton tolerance; ``stats["engine"]`` says which ran.
 
     Returns
     -------
@@ -651,7 +800,7 @@ def simulate(case: Case, pf: PowerFlowResult, *, events: Iterable = (),
                         apply=lambda m, a, w: _apply(m, network, a, case, w),
                         step_control=step_control, max_step_s=max_step_s, rtol=rtol,
                         atol=atol, newton_tol=newton_tol, max_newton=max_newton,
-                        progress=progress, label=case.name)
+                        progress=progress, label=case.name, engine=engine)
     except ConvergenceError as exc:
         raw = exc.partial
         tr = _trajectory(case, raw.t_s, raw.z, eq.w0[n:], raw.segments, raw.log,
@@ -677,8 +826,8 @@ def integrate(model, w0: np.ndarray, *, t_end_s: float, step_s: float, actions=(
               apply: Callable | None = None, step_control: bool = False,
               max_step_s: float | None = None, rtol: float = 1e-4, atol: float = 1e-6,
               newton_tol: float = 1e-8, max_newton: int = 12,
-              progress: Callable[[float], None] | None = None, label: str = "model"
-              ) -> RawSolution:
+              progress: Callable[[float], None] | None = None, label: str = "model",
+              engine: str = "auto") -> RawSolution:
     """Integrate a DAE model from the consistent point ``w0`` (the engine of :func:`simulate`).
 
     ``model`` needs ``n``, ``nx``, ``names``, ``owner(k)``, ``residual(w)``,
@@ -686,14 +835,24 @@ def integrate(model, w0: np.ndarray, *, t_end_s: float, step_s: float, actions=(
     :class:`~pssynth.powersys.dae.DaeModel` has them); ``apply(model, action, w)`` returns the
     model after an action taken at the point ``w``. Inputs (``w0[n:]``) are held constant.
 
+    ``engine``: ``"auto"`` runs the ordinary fixed steps in compiled code
+    (:mod:`pssynth.powersys.compiled`) when numba imports and the model is dense with
+    compiled twins for its kernels, ``"compiled"`` requires that, ``"numpy"`` never uses it.
+
     Raises
     ------
     ConvergenceError
         With ``partial`` a :class:`RawSolution` up to the failure.
+    CaseDataError
+        An unknown ``engine``, or ``"compiled"`` where it cannot run.
     """
     wall0 = _time.perf_counter()
     actions = list(actions)
-    integ = _Integrator(model, w0, tol=newton_tol, max_newton=max_newton)
+    use_compiled = _choose_engine(engine, model)
+    integ = _Integrator(model, w0, tol=newton_tol, max_newton=max_newton,
+                        compiled=use_compiled)
+    fast = use_compiled and not step_control
+    python_next = False
     h_max = float(max_step_s) if max_step_s is not None else 10.0 * step_s
     h_min = step_s / 64.0
 
@@ -713,10 +872,12 @@ def integrate(model, w0: np.ndarray, *, t_end_s: float, step_s: float, actions=(
     ai = 0
     t_resume: float | None = None
 
+    engine_used = "compiled" if use_compiled else "numpy"
+
     def partial() -> RawSolution:
         return RawSolution(np.array(ts), np.array(zs), tuple(segments), tuple(log),
                            dict(integ.stats, wall_time_s=_time.perf_counter() - wall0,
-                                step_s=step_s))
+                                step_s=step_s, engine=engine_used))
 
     model0, w_start = model, np.array(w0, dtype=float)
 
@@ -779,8 +940,21 @@ def integrate(model, w0: np.ndarray, *, t_end_s: float, step_s: float, actions=(
             hist.reset(t, z)
             integ.refresh(z, step_s)
             h = step_s if not step_control else min(h, step_s)
-        # ---- one step
         t_next_event = actions[ai].t_s if ai < len(actions) else math.inf
+        # ---- ordinary steps in compiled code (the Python step below takes the others)
+        if fast and integ.cp is not None and t_resume is None and not python_next:
+            t_b, z_b, z_new, f_new, reason = integ.advance(
+                hist, z, f, t, step_s, min(t_next_event, t_end_s), _CHUNK)
+            if t_b.size:
+                ts.extend(t_b.tolist())
+                zs.extend(z_b)
+                z, f, t = z_new, f_new, float(t_b[-1])
+                if progress is not None:
+                    progress(t)
+            python_next = reason != _compiled_stepper_stop_count()
+            continue
+        python_next = False
+        # ---- one step
         t1 = t + h
         if t_resume is not None:
             t1, t_resume = t_resume, None
@@ -895,7 +1069,7 @@ def integrate(model, w0: np.ndarray, *, t_end_s: float, step_s: float, actions=(
             progress(t)
     return RawSolution(np.array(ts), np.array(zs), tuple(segments), tuple(log),
                        dict(integ.stats, wall_time_s=_time.perf_counter() - wall0,
-                            step_s=step_s))
+                            step_s=step_s, engine=engine_used))
 
 
 def _apply(model: DaeModel, network: NetworkState, a: Action, case: Case,

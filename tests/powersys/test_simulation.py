@@ -308,8 +308,13 @@ def test_newton_failure_names_time_equation_and_device():
 def test_progress_callback_and_tables(tmp_path, two_area_fault):
     c, pf = case_pf("two-area")
     seen = []
-    tr = simulate(c, pf, t_end_s=0.1, progress=seen.append)
-    assert seen[-1] == pytest.approx(0.1) and len(seen) == 20
+    tr = simulate(c, pf, t_end_s=0.1, progress=seen.append, engine="numpy")
+    assert seen[-1] == pytest.approx(0.1) and len(seen) == 20     # after every step
+    # compiled: after every block of ordinary steps and every Python step, increasing
+    seen = []
+    simulate(c, pf, t_end_s=3.0, progress=seen.append, engine="compiled")
+    assert seen[-1] == pytest.approx(3.0) and 2 <= len(seen) <= 20
+    assert all(b > a for a, b in zip(seen, seen[1:]))
     p = two_area_fault.to_csv(tmp_path / "out.csv")
     import pandas as pd
     df = pd.read_csv(p)
