@@ -47,6 +47,20 @@ def test_simulate_csv_on_the_machine_base(tmp_path):
     assert res.exit_code == 2 and "--base" in res.stderr and "machine" in res.stderr
 
 
+def test_simulate_engines_give_the_same_csv(tmp_path):
+    paths = {e: tmp_path / f"{e}.csv" for e in ("numpy", "compiled")}
+    for e, p in paths.items():
+        res = runner.invoke(app, ["simulate", "kundur", "--t-end", "3", "--csv", str(p),
+                                  "--engine", e])
+        assert res.exit_code == 0, res.output
+        assert f"{e} engine" in res.output
+    a, b = (pd.read_csv(paths[e]) for e in ("numpy", "compiled"))
+    assert a.shape == b.shape
+    assert (a - b).abs().to_numpy().max() < 1e-6
+    res = runner.invoke(app, ["simulate", "two-area", "--t-end", "0.1", "--engine", "gpu"])
+    assert res.exit_code == 2 and "--engine" in res.stderr and "numpy" in res.stderr
+
+
 def test_simulate_with_a_design_file(tmp_path):
     from pssynth.assess.design import Design
     from pssynth.powersys.models.pss import PssController

@@ -94,9 +94,9 @@ def _pg_difference_on(coarse, fine, g, base):
     return d.max()
 
 
-def test_fault_5ms_agrees_with_1ms_in_pg():
-    fine = fault_run("two-area", 0.001, 6.0)
-    coarse = fault_run("two-area", 0.005, 6.0)
+def test_fault_5ms_agrees_with_1ms_in_pg_over_30_s():
+    fine = fault_run("two-area", 0.001, 30.0)
+    coarse = fault_run("two-area", 0.005, 30.0)
     for g in fine.generators:
         # 1e-3 pu on the generator's own base, the base of the dissertation's ΔPg figures
         # (Figure 5.2: ΔPg of G2 in pu within −0.6…1.0 after the 150 ms fault). On the
@@ -109,15 +109,6 @@ def test_fault_5ms_agrees_with_1ms_in_pg():
         d_sys = _pg_difference_on(coarse, fine, g, "system")
         assert d_sys == pytest.approx(d * coarse.generator_mva[g] / coarse.base_mva)
         assert d_sys < 2.5e-3, (g, d_sys)
-
-
-@pytest.mark.slow
-def test_fault_5ms_agrees_with_1ms_in_pg_over_30_s():
-    fine = fault_run("two-area", 0.001, 30.0)
-    coarse = fault_run("two-area", 0.005, 30.0)
-    for g in fine.generators:
-        d = _pg_difference_on(coarse, fine, g, "machine")
-        assert d < 1e-3 and _pg_difference_on(coarse, fine, g, "system") < 2.5e-3, (g, d)
 
 
 def test_error_falls_fourfold_when_the_step_halves_on_two_area():
