@@ -257,7 +257,7 @@ class _Integrator:
         if self.cp is not None:
             from pssynth.powersys.compiled import stepper
             a, piv, info = self.lu
-            if not stepper.factor(self.cp, self.jd, h, self.clamp_mask, a, piv, info):
+            if not stepper.factor(self.cp, self.jd, float(h), self.clamp_mask, a, piv, info):
                 raise _NewtonFailure(np.full(n, np.nan))      # exactly singular
             self.lu_h = h
             self.stats["factorizations"] += 1
@@ -388,10 +388,11 @@ class _Integrator:
         m = self.model
         a, piv, _ = self.lu
         count, reason = S.advance(
-            self.cp, self.w, z, f, self.d_last, t, h, t_stop, self.tol, self.max_newton,
+            self.cp, self.w, z, f, self.d_last, float(t), float(h), float(t_stop),
+            float(self.tol), int(self.max_newton),
             _RHO_REFRESH, _RHO_PROACTIVE, _QUICK_MAX, _QUICK_KAPPA,
             m.limit_idx, self.hi_eff, self.lo_eff, self.lim_sign, self.flags,
-            self.any_clamped, self.clamp_rows, self.clamp_vals, self.clamp_state_rows,
+            bool(self.any_clamped), self.clamp_rows, self.clamp_vals, self.clamp_state_rows,
             self.clamp_mask, self.jd, a, piv, self.ws.u, self.ws.dp,
             hist.T, hist.Z, hist._w_table, fs, st, out_t, out_z)
         self.lu_h = None if fs[S.F_LU_H] < 0 else float(fs[S.F_LU_H])
