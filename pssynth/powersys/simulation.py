@@ -366,16 +366,17 @@ class _Integrator:
         raise _NewtonFailure(R if R is not None else np.full(self.n, np.nan))
 
     def advance(self, hist: "_History", z: np.ndarray, f: np.ndarray, t: float, h: float,
-                t_stop: float, cap: int) -> tuple[np.ndarray, np.ndarray, np.ndarray,
-                                                  np.ndarray, int]:
-        """Ordinary fixed steps of ``h`` in compiled code (:func:`.compiled.stepper.advance`)
-        from the accepted point (t, z, f) until a step that is not ordinary, the time
-        ``t_stop`` or ``cap`` steps. Returns (times, z rows, z, f, reason); the history,
-        the limit motions and the Newton state are updated."""
+                t_stop: float, cap: int, control: tuple | None = None
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float, int]:
+        """Ordinary steps in compiled code (:func:`.compiled.stepper.advance`) from the
+        accepted point (t, z, f) with the step ``h`` until a step that is not ordinary,
+        the time ``t_stop`` or ``cap`` steps; ``control`` = (atol, rtol, h_min, h_max)
+        for step control, None for a fixed step. Returns (times, z rows, z, f, next step,
+        reason); the history, the limit motions and the Newton state are updated."""
         from pssynth.powersys.compiled import stepper as S
         fs = np.array([-1.0 if self.lu_h is None else self.lu_h,
-                       -1.0 if self.rho_last is None else self.rho_last, hist.h])
-        st = np.zeros(9, dtype=np.int64)
+                       -1.0 if self.rho_last is None else self.rho_last, hist.h, h])
+        st = np.zeros(10, dtype=np.int64)
         st[S.I_QUICK], st[S.I_FRESH] = self.quick, int(self.fresh)
         st[S.I_REFRESHED] = int(self.refreshed_in_step)
         st[S.I_HIST_K], st[S.I_HIST_EQ] = hist.k, hist.n_equal
@@ -394,7 +395,9 @@ class _Integrator:
             m.limit_idx, self.hi_eff, self.lo_eff, self.lim_sign, self.flags,
             bool(self.any_clamped), self.clamp_rows, self.clamp_vals, self.clamp_state_rows,
             self.clamp_mask, self.jd, a, piv, self.ws.u, self.ws.dp,
-            hist.T, hist.Z, hist._w_table, fs, st, out_t, out_z)
+            hist.T, hist.Z, hist._w_table, fs, st, out_t, out_z,
+            control is not None, *(float(v) for v in (control or (0.0, 0.0, 0.0, 0.0))),
+            float(_FAC_MAX), int(_STICKY_ITS), int(_PREDICTOR_ORDER))
         self.lu_h = None if fs[S.F_LU_H] < 0 else float(fs[S.F_LU_H])
         self.rho_last = None if fs[S.F_RHO_LAST] < 0 else float(fs[S.F_RHO_LAST])
         hist.h = float(fs[S.F_HIST_H])
@@ -402,10 +405,11 @@ class _Integrator:
         self.refreshed_in_step = bool(st[S.I_REFRESHED])
         hist.k, hist.n_equal = int(st[S.I_HIST_K]), int(st[S.I_HIST_EQ])
         for key, i in (("steps", S.I_STEPS), ("newton_iterations", S.I_NEWTON),
-                       ("factorizations", S.I_FACT), ("jacobian_evaluations", S.I_JAC)):
+                       ("factorizations", S.I_FACT), ("jacobian_evaluations", S.I_JAC),
+                       ("rejected_steps", S.I_REJ)):
             self.stats[key] += int(st[i])
         self.stats["compiled_steps"] = self.stats.get("compiled_steps", 0) + int(count)
-        return out_t[:count], out_z[:count], z, f, int(reason)
+        return out_t[:count], out_z[:count], z, f, float(fs[S.F_H]), int(reason)
 
     def crossing(self, z0: np.ndarray, z1: np.ndarray) -> float | None:
         """Fraction of the step at which the first free limited variable leaves its range
@@ -852,7 +856,7 @@ def integrate(model, w0: np.ndarray, *, t_end_s: float, step_s: float, actions=(
     use_compiled = _choose_engine(engine, model)
     integ = _Integrator(model, w0, tol=newton_tol, max_newton=max_newton,
                         compiled=use_compiled)
-    fast = use_compiled and not step_control
+    fast = use_compiled
     python_next = False
     h_max = float(max_step_s) if max_step_s is not None else 10.0 * step_s
     h_min = step_s / 64.0
@@ -944,8 +948,9 @@ def integrate(model, w0: np.ndarray, *, t_end_s: float, step_s: float, actions=(
         t_next_event = actions[ai].t_s if ai < len(actions) else math.inf
         # ---- ordinary steps in compiled code (the Python step below takes the others)
         if fast and integ.cp is not None and t_resume is None and not python_next:
-            t_b, z_b, z_new, f_new, reason = integ.advance(
-                hist, z, f, t, step_s, min(t_next_event, t_end_s), _CHUNK)
+            t_b, z_b, z_new, f_new, h, reason = integ.advance(
+                hist, z, f, t, h, min(t_next_event, t_end_s), _CHUNK,
+                (atol, rtol, h_min, h_max) if step_control else None)
             if t_b.size:
                 ts.extend(t_b.tolist())
                 zs.extend(z_b)

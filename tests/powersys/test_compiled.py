@@ -145,14 +145,22 @@ def test_compiled_trajectory_with_every_event_equals_the_numpy_one():
     assert b.stats["compiled_steps"] > 0.8 * b.stats["steps"]
 
 
-def test_step_control_uses_the_compiled_evaluations_and_agrees():
-    c, pf = case_pf("two-area")
-    ev = [Fault(bus=6, t_on_s=1.0, duration_s=0.15)]
+@pytest.mark.parametrize("name", ["two-area", "kundur"])
+def test_step_control_in_compiled_code_takes_the_same_steps(name):
+    """With step control the compiled stepper takes most steps, and the same steps as the
+    NumPy engine (estimates, rejections, growth) up to a decision that round-off can tip
+    (on two-area one step near 1.35 s differs by 0.4 ms, and the grids stay shifted):
+    the trajectories agree well inside the error control's tolerance (rtol 1e-4)."""
+    c, pf = case_pf(name)
+    ev = [Fault(bus=c.study.fault_bus, t_on_s=1.0, duration_s=0.15)]
     opts = dict(step_control=True, max_step_s=0.05, rtol=1e-4, atol=1e-5)
-    a = simulate(c, pf, events=ev, t_end_s=10.0, engine="numpy", **opts)
-    b = simulate(c, pf, events=ev, t_end_s=10.0, engine="compiled", **opts)
-    assert b.stats["engine"] == "compiled" and "compiled_steps" not in b.stats
-    _compare(a, b, pg_tol=1e-5, omega_tol=1e-7)
+    a = simulate(c, pf, events=ev, t_end_s=15.0, engine="numpy", **opts)
+    b = simulate(c, pf, events=ev, t_end_s=15.0, engine="compiled", **opts)
+    assert b.stats["engine"] == "compiled"
+    assert b.stats["compiled_steps"] > 0.5 * b.stats["steps"]
+    assert abs(b.stats["rejected_steps"] - a.stats["rejected_steps"]) <= 2
+    assert abs(b.t_s.size - a.t_s.size) <= 0.02 * a.t_s.size
+    _compare(a, b, pg_tol=2e-5, omega_tol=1e-6)     # (atol 1e-5 on the states)
 
 
 def test_engine_option_is_checked():

@@ -1,15 +1,16 @@
 """The ordinary steps of the trapezoidal integrator in compiled code.
 
-:func:`advance` runs steps of :func:`pssynth.powersys.simulation.integrate` with a fixed
-step: the quartic predictor of ``_History``, the simplified Newton iteration of
-``_Integrator.newton`` (the same convergence test, quick exit, contraction-driven and
-proactive Jacobian refreshes), and the step's bookkeeping. It stops *before* any step
+:func:`advance` runs steps of :func:`pssynth.powersys.simulation.integrate`, fixed or
+with step control: the quartic predictor of ``_History``, the simplified Newton
+iteration of ``_Integrator.newton`` (the same convergence test, quick exit,
+contraction-driven and proactive Jacobian refreshes), the local error estimate with its
+rejections and step changes, and the step's bookkeeping. It stops *before* any step
 that is not ordinary and returns why, leaving that step to the Python integrator:
 
 - ``STOP_COUNT``: the output buffer is full;
 - ``STOP_BOUNDARY``: the next step would end at (or pass) an event or the end time;
 - ``STOP_PYTHON``: the step needs the Python integrator (a limit is crossed or a clamped
-  variable would be released, Newton failed, or the history is not uniform).
+  variable would be released, or Newton failed).
 
 A step handed back is recomputed from its start by Python (the Jacobian and LU may have
 been refreshed meanwhile, which only changes where Newton starts from). The dense LU of
@@ -40,9 +41,9 @@ _dgetrs = types.ExternalFunction("pssynth_dgetrs", types.void(*(_vp,) * 9))
 STOP_COUNT, STOP_BOUNDARY, STOP_PYTHON = 0, 1, 2
 
 # positions in the float state ``fs`` and the int state ``st``
-F_LU_H, F_RHO_LAST, F_HIST_H = 0, 1, 2
+F_LU_H, F_RHO_LAST, F_HIST_H, F_H = 0, 1, 2, 3
 (I_QUICK, I_FRESH, I_REFRESHED, I_STEPS, I_NEWTON, I_FACT, I_JAC, I_HIST_K,
- I_HIST_EQ) = range(9)
+ I_HIST_EQ, I_REJ) = range(10)
 
 
 @njit(cache=True)
@@ -171,19 +172,52 @@ def _newton(cp, w, zc, x0, f0, h, tol, max_it, rho_refresh, quick_max, quick_kap
 
 
 @njit(cache=True)
+def _predict(hist_t, hist_z, k, n_equal, hh, t1, order, weights, out):
+    """Lagrange extrapolation through the last (up to ``order + 1``) points, as
+    ``_History.predict`` (the tabulated weights when the spacing is uniform)."""
+    m = min(order + 1, k)
+    uniform = m >= 2 and n_equal >= m - 1 and abs(t1 - hist_t[k - 1] - hh) <= 1e-9 * hh
+    wts = np.empty(m)
+    if uniform or m == 1:
+        for j in range(m):
+            wts[j] = weights[m, j]
+    else:
+        for i in range(m):
+            li = 1.0
+            ti = hist_t[k - m + i]
+            for j in range(m):
+                if j != i:
+                    tj = hist_t[k - m + j]
+                    li *= (t1 - tj) / (ti - tj)
+            wts[i] = li
+    for i in range(out.size):
+        acc = 0.0
+        for j in range(m):
+            acc += wts[j] * hist_z[k - m + j, i]
+        out[i] = acc
+
+
+@njit(cache=True)
 def advance(cp, w, z, f, d_last, t, h, t_stop, tol, max_it, rho_refresh, rho_proactive,
             quick_max, quick_kappa,
             limit_idx, hi_eff, lo_eff, lim_sign, flags, any_clamped, clamp_rows, clamp_vals,
             clamp_state_rows, clamp_mask, d, a, piv, u, dp,
-            hist_t, hist_z, weights, fs, st, out_t, out_z):
-    """Ordinary fixed steps from (t, z, f) until a stop (see the module); returns
-    (steps taken, reason). ``z``, ``f``, ``d_last``, the history and the states ``fs``,
-    ``st`` are updated in place for the steps taken."""
+            hist_t, hist_z, weights, fs, st, out_t, out_z,
+            step_control, atol, rtol, h_min, h_max, fac_max, sticky_its, order):
+    """Ordinary steps from (t, z, f) until a stop (see the module); returns (steps
+    taken, reason). ``z``, ``f``, ``d_last``, the history and the states ``fs``, ``st``
+    (with the next step in ``fs[F_H]``) are updated in place for the steps taken.
+
+    With ``step_control`` the step follows the local error estimate of
+    ``simulation._error_estimate`` (rejection, growth at most ``fac_max``, none right
+    after a rejection) and a step whose Jacobian went stale makes the next one start
+    from a fresh linearization (``sticky_its``), as in ``integrate``."""
     n, nx = cp.n, cp.nx
     size = hist_t.size
     info = np.zeros(1, dtype=np.int32)
     zc = np.empty(n)
     zp = np.empty(n)
+    zq = np.empty(n)
     x0 = np.empty(nx)
     R = np.empty(n)
     F1 = np.empty(n)
@@ -192,47 +226,75 @@ def advance(cp, w, z, f, d_last, t, h, t_stop, tol, max_it, rho_refresh, rho_pro
     cap = out_t.size
     while True:
         if count == cap:
+            fs[F_H] = h
             return count, STOP_COUNT
         t1 = t + h
         if t1 > t_stop - 1e-9:
+            fs[F_H] = h
             return count, STOP_BOUNDARY
         hk = t1 - t
-        # ---- predictor (uniform history only)
         k = st[I_HIST_K]
-        m = min(size, k)
-        hh = fs[F_HIST_H]
-        if m >= 2:
-            if not (st[I_HIST_EQ] >= m - 1 and abs(t1 - hist_t[k - 1] - hh) <= 1e-9 * hh):
-                return count, STOP_PYTHON
-        for i in range(n):
-            acc = 0.0
-            for j in range(m):
-                acc += weights[m, j] * hist_z[k - m + j, i]
-            zp[i] = acc
         st[I_FRESH] = 0
         rl = fs[F_RHO_LAST]
-        if rl >= 0.0 and rl > rho_proactive:
+        proactive = (step_control and st[I_REFRESHED] != 0) or (rl >= 0.0 and rl > rho_proactive)
+        _predict(hist_t, hist_z, k, st[I_HIST_EQ], fs[F_HIST_H], t1, order, weights, zp)
+        if proactive:
             if not _refresh(cp, w, zp, hk, u, dp, d, clamp_mask, a, piv, info, fs, st):
+                fs[F_H] = h
                 return count, STOP_PYTHON
         st[I_REFRESHED] = 0
-        for i in range(n):
-            zc[i] = zp[i]
+        its0 = st[I_NEWTON]
+        rejected = False
+        t_pred = t1
         for i in range(nx):
             x0[i] = z[i]
-        if not _newton(cp, w, zc, x0, f, hk, tol, max_it, rho_refresh, quick_max,
-                       quick_kappa, clamp_rows, clamp_vals, u, dp, d, clamp_mask, a, piv,
-                       info, fs, st, R, F1):
-            return count, STOP_PYTHON
-        # ---- limits: a crossing or a release is the Python integrator's
-        for q in range(nlim):
-            v1 = zc[limit_idx[q]]
-            if v1 > hi_eff[q] or v1 < lo_eff[q]:
+        while True:
+            if t1 != t_pred:
+                _predict(hist_t, hist_z, k, st[I_HIST_EQ], fs[F_HIST_H], t1, order, weights,
+                         zp)
+                t_pred = t1
+            for i in range(n):
+                zc[i] = zp[i]
+            if not _newton(cp, w, zc, x0, f, hk, tol, max_it, rho_refresh, quick_max,
+                           quick_kappa, clamp_rows, clamp_vals, u, dp, d, clamp_mask, a, piv,
+                           info, fs, st, R, F1):
+                fs[F_H] = h
                 return count, STOP_PYTHON
-        if any_clamped:
+            # ---- limits: a crossing or a release is the Python integrator's
             for q in range(nlim):
-                dq = F1[limit_idx[q]] * lim_sign[q]
-                if (flags[q] > 0 and dq < 0.0) or (flags[q] < 0 and dq > 0.0):
+                v1 = zc[limit_idx[q]]
+                if v1 > hi_eff[q] or v1 < lo_eff[q]:
+                    fs[F_H] = h
                     return count, STOP_PYTHON
+            if any_clamped:
+                for q in range(nlim):
+                    dq = F1[limit_idx[q]] * lim_sign[q]
+                    if (flags[q] > 0 and dq < 0.0) or (flags[q] < 0 and dq > 0.0):
+                        fs[F_H] = h
+                        return count, STOP_PYTHON
+            if step_control and k >= 3:
+                # local error: corrector minus the quadratic predictor (_error_estimate)
+                ta, tb, tc = hist_t[k - 3], hist_t[k - 2], hist_t[k - 1]
+                he = t1 - tc
+                prod = (t1 - ta) * (t1 - tb) * he
+                c = he ** 3 / (he ** 3 + 2.0 * prod)
+                _predict(hist_t, hist_z, k, st[I_HIST_EQ], fs[F_HIST_H], t1, 2, weights, zq)
+                est = 0.0
+                for i in range(nx):
+                    e = abs(zc[i] - zq[i]) / (atol + rtol * abs(zc[i]))
+                    if e > est:
+                        est = e
+                est *= c
+                if est > 1.0 and hk > h_min:
+                    st[I_REJ] += 1
+                    rejected = True
+                    hk = max(h_min, hk * max(0.2, 0.9 * est ** (-1.0 / 3.0)))
+                    t1 = t + hk
+                    continue
+                fm = 1.0 if rejected else fac_max
+                fac = fm if est == 0.0 else min(fm, max(0.5, 0.9 * est ** (-1.0 / 3.0)))
+                h = min(h_max, max(h_min, hk * fac))
+            break
         # ---- accept
         for i in range(nx):
             f[i] = 2.0 / hk * (zc[i] - z[i]) - f[i]
@@ -244,6 +306,8 @@ def advance(cp, w, z, f, d_last, t, h, t_stop, tol, max_it, rho_refresh, rho_pro
         t = t1
         for q in range(nlim):
             d_last[q] = F1[limit_idx[q]] * lim_sign[q]
+        if proactive and st[I_NEWTON] - its0 >= sticky_its:
+            st[I_REFRESHED] = 1
         st[I_STEPS] += 1
         out_t[count] = t
         for i in range(n):
@@ -251,7 +315,7 @@ def advance(cp, w, z, f, d_last, t, h, t_stop, tol, max_it, rho_refresh, rho_pro
         count += 1
         # ---- history push (as _History.push)
         dt = t - hist_t[k - 1]
-        if abs(dt - hh) <= 1e-9 * dt:
+        if abs(dt - fs[F_HIST_H]) <= 1e-9 * dt:
             st[I_HIST_EQ] += 1
         else:
             fs[F_HIST_H] = dt
