@@ -13,7 +13,7 @@ import pytest
 
 from pssynth import cases
 from pssynth.assess.designs import USEFUL_MIN_RISE, closed_loop_check, run_design
-from pssynth.errors import NotUsefulError, PssynthError
+from pssynth.errors import NotUsefulError
 from pssynth.powersys import linearize, solve_power_flow
 from pssynth.powersys.modal import modal_analysis
 from pssynth.synthesis._closedloop import h2_norm, hinf_norm
@@ -128,8 +128,13 @@ def test_dynamic_weak_reports_not_useful_with_reason():
 
 
 @pytest.mark.slow
-def test_homotopy_weak_failure_is_typed():
+def test_homotopy_weak_order_2_is_certified_and_useful():
+    """Algorithm VI with 2nd-order decentralized controllers on two-area-weak (this test
+    expected a typed failure before the homotopy was improved; measured since: certified,
+    least damping 0.0334 → 0.0503): checked independently on the full model."""
     case = cases.load("two-area-weak")
-    with pytest.raises(PssynthError) as ei:
-        run_design(case, "homotopy", order=2)
-    assert "lambda" in str(ei.value) or "useful" in str(ei.value)
+    d = run_design(case, "homotopy", order=2)
+    assert d.certificate["certified"] is True
+    chk = closed_loop_check(case, d.controllers)
+    assert chk["stable"]
+    assert chk["min_damping"] > closed_loop_check(case, None)["min_damping"] + USEFUL_MIN_RISE
