@@ -22,6 +22,10 @@ Each case and mode runs on the default engine (compiled ordinary steps,
 and the ratio is printed; the time of the first (1 s) run, which loads the compiled
 code from numba's cache (or compiles it, 40–50 s on a 2-core machine, on a fresh install), is printed too.
 
+Measured 2026-12-16 (2-vCPU VM, one core, the other busy; NumPy ufunc call 1.3 µs), median
+of 5, compiled against NumPy engine: two-area fixed 5 ms 0.318 s / 1.495 s, kundur
+0.369 s / 2.473 s; with step control 0.281 s / 0.711 s and 0.296 s / 1.119 s.
+
 Run: ``python benchmarks/bench_simulation.py [--baseline COMMIT | --no-baseline]
 [--no-numpy] [--repeat N]`` from the repository (``PYTHONPATH=.`` when the installed package points
 elsewhere).
