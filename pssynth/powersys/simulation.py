@@ -22,6 +22,10 @@ The method of PSS/E- and PSD-class tools (``models.md``, "Time-domain integratio
   held at the bound (its equation replaced by z = bound, the step repeated) and released
   when its unconstrained derivative points back inside; the status changes only between
   steps, so limits cannot chatter inside a Newton iteration;
+- the ordinary steps (no event, no limit hit or release, Newton converging) run in
+  compiled code (:mod:`pssynth.powersys.compiled`, ``engine="auto"``) with the same
+  predictor, Newton iteration, refresh policy and step control; everything else is done
+  here, and ``engine="numpy"`` runs every step here;
 - a Newton failure (after a Jacobian refresh and step halving) raises
   :class:`~pssynth.errors.ConvergenceError` naming the time, the equation and the device
   with the largest mismatch; its ``partial`` is the trajectory up to the failure.
