@@ -233,10 +233,8 @@ def simulate_cmd(
 ) -> None:
     """Simulate CASE through a fault (nonlinear DAE, trapezoidal rule)."""
     from pssynth.powersys import simulate, solve_power_flow
-
-    from pssynth.powersys.trajectory import BASES
-
     from pssynth.powersys.compiled import ENGINES
+    from pssynth.powersys.trajectory import BASES
 
     if base not in BASES:
         raise CaseDataError(f"--base: expected one of {', '.join(BASES)}, got {base!r}",

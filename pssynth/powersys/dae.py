@@ -487,16 +487,13 @@ class _Plan:
         w = np.ones(self.nw) + 0.05 * np.sin(np.arange(self.nw) + 1.0)
         w[m.bus_vi] = 0.1 + 0.05 * np.cos(np.arange(m.bus_vi.size))
         full, split = self.raw_residual_full(w), self.raw_residual(w)
-        scale = 1.0 + np.abs(full)
-        bad = np.abs(split - full) > 1e-9 * scale
-        if np.any(bad):
-            k = int(np.flatnonzero(bad)[0])
+        k = first_mismatch(split, full)
+        if k is not None:
             raise AssertionError(f"residual split of {m.names[k]!r} disagrees with the "
                                  f"kernel residual: {split[k]!r} vs {full[k]!r}")
         full, split = self.jacobian_data_full(w), self.jacobian_data(w)
-        bad = np.abs(split - full) > 1e-9 * (1.0 + np.abs(full))
-        if np.any(bad):
-            k = int(np.flatnonzero(bad)[0])
+        k = first_mismatch(split, full)
+        if k is not None:
             r, c = m.names[self.indices[k]], m.names[self.ucol[k]]
             raise AssertionError(f"Jacobian split: d({r})/d({c}) = {split[k]!r} disagrees "
                                  f"with the kernel Jacobian, {full[k]!r}")
@@ -602,6 +599,12 @@ class _Plan:
             d[self.frozen_entries] = 0.0
             d[self.frozen_alg_diag] = 1.0
         return d
+
+
+def first_mismatch(got: np.ndarray, ref: np.ndarray, rtol: float = 1e-9) -> int | None:
+    """Index of the first entry with |got − ref| > rtol·(1 + |ref|), or None."""
+    bad = np.flatnonzero(np.abs(got - ref) > rtol * (1.0 + np.abs(ref)))
+    return int(bad[0]) if bad.size else None
 
 
 def _minus_linear(jac, lin_coef):

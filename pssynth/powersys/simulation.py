@@ -187,10 +187,11 @@ class _Integrator:
         self._model = m
         self.cp = None
         if self.use_compiled:
+            from pssynth.powersys.compiled import stepper
             from pssynth.powersys.compiled.plan import Workspace, compiled_plan
             cp = compiled_plan(m)
             if cp is not None:
-                self.cp, self.ws = cp, Workspace(cp)
+                self.cp, self.ws, self.stepper = cp, Workspace(cp), stepper
 
     def _rows_of(self, h: float):
         """(raw residual function, row scale, 1/T) for the Newton residual at step ``h``:
@@ -259,9 +260,8 @@ class _Integrator:
         if self.lu_h is None or h <= 0.5 * self.lu_h or h >= 2.0 * self.lu_h:
             self.rho_last = None          # a contraction measured for another matrix
         if self.cp is not None:
-            from pssynth.powersys.compiled import stepper
             a, piv, info = self.lu
-            if not stepper.factor(self.cp, self.jd, float(h), self.clamp_mask, a, piv, info):
+            if not self.stepper.factor(self.cp, self.jd, float(h), self.clamp_mask, a, piv, info):
                 raise _NewtonFailure(np.full(n, np.nan))      # exactly singular
             self.lu_h = h
             self.stats["factorizations"] += 1
@@ -295,9 +295,8 @@ class _Integrator:
 
     def solve(self, r: np.ndarray) -> np.ndarray:
         if self.cp is not None:
-            from pssynth.powersys.compiled import stepper
             x = np.array(r, dtype=float)
-            stepper.solve(self.lu[0], self.lu[1], x, self.n)
+            self.stepper.solve(self.lu[0], self.lu[1], x, self.n)
             return x
         if self.dense:
             return _getrs(self.lu[0], self.lu[1], r)[0]
@@ -371,21 +370,20 @@ class _Integrator:
 
     def advance(self, hist: "_History", z: np.ndarray, f: np.ndarray, t: float, h: float,
                 t_stop: float, cap: int, control: tuple | None = None
-                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float, int]:
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float, bool]:
         """Ordinary steps in compiled code (:func:`.compiled.stepper.advance`) from the
         accepted point (t, z, f) with the step ``h`` until a step that is not ordinary,
         the time ``t_stop`` or ``cap`` steps; ``control`` = (atol, rtol, h_min, h_max)
         for step control, None for a fixed step. Returns (times, z rows, z, f, next step,
-        reason); the history, the limit motions and the Newton state are updated."""
-        from pssynth.powersys.compiled import stepper as S
+        whether the next step is Python's); the history, the limit motions and the Newton
+        state are updated."""
+        S = self.stepper
         fs = np.array([-1.0 if self.lu_h is None else self.lu_h,
                        -1.0 if self.rho_last is None else self.rho_last, hist.h, h])
         st = np.zeros(10, dtype=np.int64)
         st[S.I_QUICK], st[S.I_FRESH] = self.quick, int(self.fresh)
         st[S.I_REFRESHED] = int(self.refreshed_in_step)
         st[S.I_HIST_K], st[S.I_HIST_EQ] = hist.k, hist.n_equal
-        if getattr(hist, "_w_table", None) is None:
-            hist._w_table = hist.uniform_weights()
         z = np.array(z, dtype=float)
         f = np.array(f, dtype=float)
         out_t = np.empty(cap)
@@ -399,7 +397,7 @@ class _Integrator:
             m.limit_idx, self.hi_eff, self.lo_eff, self.lim_sign, self.flags,
             bool(self.any_clamped), self.clamp_rows, self.clamp_vals, self.clamp_state_rows,
             self.clamp_mask, self.jd, a, piv, self.ws.u, self.ws.dp,
-            hist.T, hist.Z, hist._w_table, fs, st, out_t, out_z,
+            hist.T, hist.Z, hist.uniform_w, fs, st, out_t, out_z,
             control is not None, *(float(v) for v in (control or (0.0, 0.0, 0.0, 0.0))),
             float(_FAC_MAX), int(_STICKY_ITS), int(_PREDICTOR_ORDER))
         self.lu_h = None if fs[S.F_LU_H] < 0 else float(fs[S.F_LU_H])
@@ -413,7 +411,7 @@ class _Integrator:
                        ("rejected_steps", S.I_REJ)):
             self.stats[key] += int(st[i])
         self.stats["compiled_steps"] = self.stats.get("compiled_steps", 0) + int(count)
-        return out_t[:count], out_z[:count], z, f, float(fs[S.F_H]), int(reason)
+        return out_t[:count], out_z[:count], z, f, float(fs[S.F_H]), reason != S.STOP_COUNT
 
     def crossing(self, z0: np.ndarray, z1: np.ndarray) -> float | None:
         """Fraction of the step at which the first free limited variable leaves its range
@@ -481,11 +479,6 @@ class _Integrator:
 
 #: Steps per call of the compiled stepper (one progress report each).
 _CHUNK = 400
-
-
-def _compiled_stepper_stop_count() -> int:
-    from pssynth.powersys.compiled.stepper import STOP_COUNT
-    return STOP_COUNT
 
 
 def _choose_engine(engine: str, model) -> bool:
@@ -648,7 +641,11 @@ class _History:
         self.Z = np.empty((size, z.size))
         self.T = np.empty(size)   # times of the rows of Z (the first k of them)
         self.size = size
-        self._uniform_w: dict[int, np.ndarray] = {}
+        # row m: the weights of an extrapolation one step ahead through m equally spaced
+        # points (row 1: [1]); also the compiled stepper's table
+        self.uniform_w = np.zeros((size + 1, size))
+        for m in range(1, size + 1):
+            self.uniform_w[m, :m] = self._weights(range(m), float(m))
         self.reset(t, z)
 
     def reset(self, t: float, z: np.ndarray) -> None:
@@ -680,14 +677,6 @@ class _History:
         self.T[k] = t
         self.k = k + 1
 
-    def uniform_weights(self) -> np.ndarray:
-        """Row m: the weights of an extrapolation one step ahead through m equally spaced
-        points (row 1: [1]); for the compiled stepper."""
-        W = np.zeros((self.size + 1, self.size))
-        for m in range(1, self.size + 1):
-            W[m, :m] = self._weights(range(m), float(m))
-        return W
-
     @staticmethod
     def _weights(ts, t1: float) -> np.ndarray:
         wts = np.empty(len(ts))
@@ -705,9 +694,7 @@ class _History:
         m = min(order + 1, k)
         h = self.h
         if m >= 2 and self.n_equal >= m - 1 and abs(t1 - self.T[k - 1] - h) <= 1e-9 * h:
-            wts = self._uniform_w.get(m)
-            if wts is None:
-                wts = self._uniform_w[m] = self._weights(range(m), float(m))
+            wts = self.uniform_w[m, :m]
         else:
             wts = self._weights(self.T[k - m:k].tolist(), t1)
         return wts @ self.Z[k - m:k]
@@ -952,7 +939,7 @@ def integrate(model, w0: np.ndarray, *, t_end_s: float, step_s: float, actions=(
         t_next_event = actions[ai].t_s if ai < len(actions) else math.inf
         # ---- ordinary steps in compiled code (the Python step below takes the others)
         if fast and integ.cp is not None and t_resume is None and not python_next:
-            t_b, z_b, z_new, f_new, h, reason = integ.advance(
+            t_b, z_b, z_new, f_new, h, python_next = integ.advance(
                 hist, z, f, t, h, min(t_next_event, t_end_s), _CHUNK,
                 (atol, rtol, h_min, h_max) if step_control else None)
             if t_b.size:
@@ -961,7 +948,6 @@ def integrate(model, w0: np.ndarray, *, t_end_s: float, step_s: float, actions=(
                 z, f, t = z_new, f_new, float(t_b[-1])
                 if progress is not None:
                     progress(t)
-            python_next = reason != _compiled_stepper_stop_count()
             continue
         python_next = False
         # ---- one step

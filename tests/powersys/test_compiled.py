@@ -15,7 +15,7 @@ from pssynth.powersys.compiled import plan as cplan
 from pssynth.powersys.compiled import twins
 from pssynth.powersys.simulation import integrate
 
-from tests.powersys.dyn_helpers import case_pf
+from tests.powersys.dyn_helpers import case_pf, model_variants
 from tests.powersys.test_models import _fd_jacobian, _mixed_case
 from tests.powersys.test_simulation import _LinearDae
 
@@ -23,13 +23,7 @@ from tests.powersys.test_simulation import _LinearDae
 def _models(name):
     c = _mixed_case() if name == "mixed" else case_pf(name)[0]
     eq = initialize(c, solve_power_flow(c))
-    m = eq.model
-    g = m.generators[-1]
-    b, _ = m.block_of("machine", g)
-    tripped = m.with_params("machine", b.kernel.model, g, on=0.0)
-    frozen = m.with_frozen(np.array([k for k, nm in enumerate(m.names[:m.n])
-                                     if nm.startswith(f"{g}.exc.")], dtype=np.int64), eq.w0)
-    return eq, (m, tripped, frozen)
+    return eq, model_variants(eq)
 
 
 def _compiled_eval(model, w):

@@ -12,7 +12,7 @@ from pssynth.powersys import PssController, initialize, solve_power_flow
 from pssynth.powersys.case import Device, Load
 from pssynth.powersys.models.machine import _quadratic_saturation
 
-from tests.powersys.dyn_helpers import case_pf
+from tests.powersys.dyn_helpers import case_pf, model_variants
 
 
 def _mixed_case():
@@ -275,12 +275,7 @@ def test_split_jacobian_equals_the_full_analytic_and_finite_difference_jacobian(
     with frozen controls and with every bus voltage below the loads' threshold band."""
     c = _mixed_case() if name == "mixed" else case_pf(name)[0]
     eq = initialize(c, solve_power_flow(c))
-    m = eq.model
-    g = m.generators[-1]
-    b, _ = m.block_of("machine", g)
-    tripped = m.with_params("machine", b.kernel.model, g, on=0.0)
-    frozen = m.with_frozen(np.array([k for k, nm in enumerate(m.names[:m.n])
-                                     if nm.startswith(f"{g}.exc.")], dtype=np.int64), eq.w0)
+    m, tripped, frozen = model_variants(eq)
     rng = np.random.default_rng(11)
     low = np.array(eq.w0)
     low[m.bus_vr] *= 0.4           # |V| ≈ 0.4 pu: below Vth − δ = 0.65 pu

@@ -22,6 +22,7 @@ import numpy as np
 from numba import njit
 
 from pssynth.powersys.compiled.twins import TWINS, evaluate_block
+from pssynth.powersys.dae import first_mismatch
 
 
 class CompiledPlan(NamedTuple):
@@ -271,15 +272,13 @@ def _check(model, plan, cp: CompiledPlan) -> None:
         w[model.bus_vr] *= vscale
         w[model.bus_vi] *= vscale
         ref, got = plan.raw_residual(w), ws.raw_residual(w)
-        bad = np.abs(got - ref) > 1e-9 * (1.0 + np.abs(ref))
-        if np.any(bad):
-            k = int(np.flatnonzero(bad)[0])
+        k = first_mismatch(got, ref)
+        if k is not None:
             raise AssertionError(f"compiled residual of {model.names[k]!r} disagrees with "
                                  f"the NumPy plan: {got[k]!r} vs {ref[k]!r}")
         ref, got = plan.jacobian_data(w)[:cp.nnz_z], ws.jacobian_z(w)
-        bad = np.abs(got - ref) > 1e-9 * (1.0 + np.abs(ref))
-        if np.any(bad):
-            k = int(np.flatnonzero(bad)[0])
+        k = first_mismatch(got, ref)
+        if k is not None:
             r, c = model.names[cp.pat_rows[k]], model.names[cp.pat_cols[k]]
             raise AssertionError(f"compiled Jacobian d({r})/d({c}) = {got[k]!r} disagrees "
                                  f"with the NumPy plan, {ref[k]!r}")
