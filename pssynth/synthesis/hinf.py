@@ -24,6 +24,7 @@ compiled DPP problem (:class:`~pssynth.synthesis.lmi.CompiledProblem`).
 
 from __future__ import annotations
 
+import logging
 import time
 
 import cvxpy as cp
@@ -43,6 +44,9 @@ __all__ = ["HinfResult", "hinf_state_feedback", "h2_state_feedback",
            "hinf_output_feedback", "hinfsyn_riccati", "hinf_sf_riccati",
            "hinf_optimum_riccati", "hinf_sf_optimum_riccati", "h2_sf_riccati",
            "check_stabilizable", "check_detectable", "uncontrollable_modes"]
+
+
+_log = logging.getLogger(__name__)
 
 
 class HinfResult(SynthesisResult):
@@ -868,6 +872,36 @@ def _sb10_exists(g: GeneralizedPlant, gamma: float, rtol: float = 1e-6) -> bool:
     return hinf_norm(cl) <= gamma * (1 + rtol)
 
 
+def _verified_library_gamma(plant: GeneralizedPlant, K, reported: float, source: str,
+                            bounds: dict, rtol: float = 1e-5) -> float:
+    """The level a library controller really achieves: its closed-loop norm.
+
+    A Riccati routine's reported gamma is not trusted (python-control 0.10.2 /
+    Slycot 0.7.1 ``hinfsyn`` reported 0.156 on a plant whose optimum is 0.456; its
+    controller's closed loop has norm 1.075). The closed loop of ``K = (Ak, Bk, Ck, Dk)``
+    is formed and its H-inf norm computed independently; a reported gamma below the
+    achieved norm is logged and replaced by the achieved norm. An unstable loop raises
+    :class:`InfeasibleError`. ``bounds`` receives ``gamma_reported_<source>`` and
+    ``gamma_achieved``.
+    """
+    cl = closed_loop(plant, StateSpaceController(*K))
+    if spectral_abscissa(cl[0]) >= 0:
+        raise InfeasibleError(
+            f"{source} returned a controller whose closed loop is unstable (reported "
+            f"gamma {reported:.6g}); use method='bisect'", status="library_unstable",
+            binding="riccati")
+    achieved = float(hinf_norm(cl))
+    key = source.replace(".", "_")
+    bounds[f"gamma_reported_{key}"] = reported
+    bounds["gamma_achieved"] = achieved
+    if achieved > reported * (1 + rtol):
+        _log.warning("%s reported gamma = %.6g but its controller's closed loop has "
+                     "||T_zw||_inf = %.6g; the achieved norm is used", source, reported,
+                     achieved)
+        return achieved * (1 + rtol / 10)
+    return reported
+
+
 def _bisect(exists, lo: float, hi: float, rtol: float) -> float:
     while hi - lo > rtol * hi:
         mid = 0.5 * (lo + hi) if lo > 0 else hi / 2
@@ -923,7 +957,10 @@ def hinfsyn_riccati(plant: GeneralizedPlant, gamma: float | None = None, *,
         existence test (:func:`hinf_optimum_riccati`) and returns the suboptimal
         controller at (1 + backoff) times it; ``"hinfsyn"`` calls python-control's
         ``hinfsyn`` as shipped (SB10AD from gamma = 1e100, slow and sometimes
-        leaving the loop unstable - hence the check).
+        leaving the loop unstable, or reporting a gamma below what its controller
+        achieves - hence the check: the reported gamma is replaced by the achieved
+        closed-loop norm when it is lower, and logged; see
+        :func:`_verified_library_gamma`).
     backoff, rtol : float
         Back-off above the bisected optimum, and bisection tolerance.
 
@@ -946,8 +983,9 @@ def hinfsyn_riccati(plant: GeneralizedPlant, gamma: float | None = None, *,
         if gamma is None and method == "hinfsyn":
             import control
             K, _, gam, _ = control.hinfsyn(plant.to_statespace(), plant.ny, plant.nu)
-            gam = float(gam)
             Ak, Bk, Ck, Dk = K.A, K.B, K.C, K.D
+            gam = _verified_library_gamma(plant, (Ak, Bk, Ck, Dk), float(gam),
+                                          "control.hinfsyn", bounds)
         else:
             if gamma is None:
                 if method != "bisect":

@@ -31,6 +31,7 @@ The bounded real lemma is used in the symmetric form of the specification,
 
 from __future__ import annotations
 
+import logging
 import time
 from dataclasses import dataclass
 from typing import Callable, Sequence
@@ -90,6 +91,8 @@ class HomotopyResult(SynthesisResult):
     gamma_path: float | None = None
 
 
+_log = logging.getLogger(__name__)
+
 # ----------------------------------------------------------------------------- centralized
 
 def _sb10ad(g: GeneralizedPlant, gamma: float):
@@ -133,6 +136,9 @@ def centralized_hinf(g: GeneralizedPlant, gamma: float):
     A, B, C, D = _closed_with(g, K)
     nrm = hinf_norm(A, B, C, D)
     if not nrm < gamma:
+        # SB10AD claimed a controller at this level; its closed loop says otherwise
+        _log.info("SB10AD at gamma = %.6g returned a controller with closed-loop "
+                  "||T_zw||_inf = %.6g (unstable if inf); level rejected", gamma, nrm)
         return None, nrm
     return K, nrm
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import control
 import numpy as np
+import pytest
 
 
 def close_loop(g, K):
@@ -19,11 +20,32 @@ def close_loop(g, K):
     return A, B, C, D
 
 
+def _sigma_max(A, B, C, D, w):
+    n = A.shape[0]
+    return np.linalg.norm(C @ np.linalg.solve(1j * w * np.eye(n) - A, B) + D, 2)
+
+
 def linf(A, B, C, D):
-    """||.||_inf by python-control (AB13DD); inf if unstable."""
+    """||.||_inf by python-control (AB13DD), verified; inf if unstable.
+
+    The library's figure is not taken on trust: it must be attained (sigma_max of the
+    frequency response at the returned peak frequency equals it) and no point of a
+    log-spaced frequency grid may exceed it.
+    """
+    A, B, C, D = (np.atleast_2d(np.asarray(M, float)) for M in (A, B, C, D))
     if np.max(np.linalg.eigvals(A).real) >= 0:
         return np.inf
-    return float(control.linfnorm(control.ss(A, B, C, D))[0])
+    nrm, wpk = control.linfnorm(control.ss(A, B, C, D))
+    nrm, wpk = float(nrm), float(wpk)
+    if np.isfinite(wpk):
+        attained = _sigma_max(A, B, C, D, wpk)
+        assert attained == pytest.approx(nrm, rel=1e-5, abs=1e-12), \
+            f"AB13DD norm {nrm:.8g} not attained at its peak frequency ({attained:.8g})"
+    grid = max(_sigma_max(A, B, C, D, w) for w in np.concatenate(
+        [[0.0], np.logspace(-3, 4, 120)]))
+    assert grid <= nrm * (1 + 1e-6) + 1e-12, \
+        f"AB13DD norm {nrm:.8g} below a frequency-grid value {grid:.8g}"
+    return nrm
 
 
 def h2(A, B, C):

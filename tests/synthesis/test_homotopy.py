@@ -76,13 +76,74 @@ def test_lower_bound_never_violated_on_random_plants():
             assert linf(A, B, C, D) >= r.gamma_star * (1 - 2e-3)
 
 
-def test_gamma_star_is_a_centralized_optimum():
-    g = _two_by_two()
-    gs = hinf_optimum(g, rtol=1e-4)
+def _verified_norm(g, K):
+    """Closed-loop ||T_zw||_inf of a controller (A, B, C, D), computed independently."""
+    return linf(*close_loop(g, K))
+
+
+def test_gamma_star_routes_agree_and_lie_below_every_verified_controller():
+    """gamma* three ways (SB10AD bisection, SB10FD bisection, LMI (4.16) phase 1) agree;
+    each is a lower estimate of what any verified controller achieves (the Riccati and
+    LMI controllers at a back-off, python-control's included), and 2 % below it the
+    Riccati and LMI conditions fail (a lower bound)."""
     import control
-    P = g.to_statespace()
-    K, _, gam, _ = control.hinfsyn(P, g.ny, g.nu)
-    assert gs == pytest.approx(gam, rel=2e-3)
+
+    from pssynth.synthesis.hinf import (_sb10_exists, hinf_optimum_riccati,
+                                        hinf_output_feedback, hinfsyn_riccati)
+    g = _two_by_two()
+    routes = {"homotopy.hinf_optimum (SB10AD)": hinf_optimum(g, rtol=1e-4),
+              "hinf_optimum_riccati (SB10FD)": hinf_optimum_riccati(g, rtol=1e-5)}
+    lmi = hinf_output_feedback(g)
+    routes["LMI (4.16) phase 1"] = lmi.bounds["gamma_min_lmi"]
+    ref = routes["hinf_optimum_riccati (SB10FD)"]
+    for name, gs in routes.items():
+        assert gs == pytest.approx(ref, rel=3e-3), name
+    ric = hinfsyn_riccati(g, gamma=1.01 * ref)
+    pc = control.hinfsyn(g.to_statespace(), g.ny, g.nu)[0]
+    achieved = [_verified_norm(g, tuple(getattr(r.controller, k) for k in "ABCD"))
+                for r in (ric, lmi)]
+    achieved.append(_verified_norm(g, (pc.A, pc.B, pc.C, pc.D)))
+    for gs in routes.values():
+        assert all(gs <= a * (1 + 1e-4) for a in achieved), (gs, achieved)
+    # the lower bound: neither the Riccati nor the LMI conditions hold 2 % below
+    assert not _sb10_exists(g, 0.98 * ref)
+    with pytest.raises(InfeasibleError):
+        hinf_output_feedback(g, gamma=0.98 * ref)
+
+
+@pytest.mark.xfail(strict=False, reason="python-control 0.10.2 / Slycot 0.7.1 hinfsyn "
+                   "reports gamma = 0.156 on this plant, whose optimum is 0.456 and "
+                   "whose hinfsyn controller achieves 1.075; an XPASS here means the "
+                   "library was fixed")
+def test_python_control_hinfsyn_reports_what_its_controller_achieves():
+    import control
+
+    from pssynth.synthesis.hinf import hinf_optimum_riccati
+    g = _two_by_two()
+    K, _, reported, _ = control.hinfsyn(g.to_statespace(), g.ny, g.nu)
+    achieved = _verified_norm(g, (K.A, K.B, K.C, K.D))
+    gs = hinf_optimum_riccati(g)
+    # the truth whatever the library says: no controller beats the optimum
+    assert achieved >= gs * (1 - 1e-4)
+    # the library's claim: its reported gamma bounds its own closed loop, above gamma*
+    assert reported >= gs * (1 - 1e-3), f"reported {reported:.4g} < gamma* {gs:.4g}"
+    assert achieved <= reported * (1 + 1e-4), f"achieved {achieved:.4g} > {reported:.4g}"
+
+
+def test_riccati_wrapper_replaces_a_wrong_library_gamma(caplog):
+    """hinfsyn_riccati(method='hinfsyn') never returns a gamma below what its controller
+    achieves, and logs the replacement when the library's figure is wrong."""
+    from pssynth.synthesis.hinf import hinfsyn_riccati
+    g = _two_by_two()
+    with caplog.at_level("WARNING", logger="pssynth.synthesis.hinf"):
+        r = hinfsyn_riccati(g, method="hinfsyn")
+    achieved = _verified_norm(g, tuple(getattr(r.controller, k) for k in "ABCD"))
+    assert r.certified
+    assert r.gamma >= achieved * (1 - 1e-6)
+    assert r.bounds["gamma_achieved"] == pytest.approx(achieved, rel=1e-5)
+    rep = r.bounds["gamma_reported_control_hinfsyn"]
+    if rep < achieved * (1 - 1e-4):
+        assert any("hinfsyn reported gamma" in m for m in caplog.messages)
 
 
 def test_failure_reports_lambda_and_raises():
