@@ -361,7 +361,14 @@ def design_cmd(
     case: str = typer.Argument(..., help="built-in case name or case file path"),
     dyr: Optional[str] = typer.Option(None, "--dyr", help="PSS/E dynamic data for a .raw CASE"),
     method: str = typer.Option(..., "--method", "-m",
-                               help="static | dynamic | h2hinf | homotopy | nbo | conventional"),
+                               help="static | dynamic | h2hinf | homotopy | nbo | "
+                                    "conventional | tune"),
+    scenarios: Optional[str] = typer.Option(
+        None, "--scenarios", help="design scenarios (tune): base (default), sweep, or a "
+        "list such as base,share=0.25,share=0.75/tie-out,outage=L7-8b"),
+    starts: int = typer.Option(3, "--starts", help="tune: seeded starts"),
+    seed: int = typer.Option(0, "--seed", help="tune: random seed"),
+    tw: Optional[float] = typer.Option(None, "--tw", help="tune: washout Tw (s), default 10"),
     output: str = typer.Option(..., "-o", "--output", help="design JSON file to write"),
     xi_min: Optional[float] = typer.Option(None, "--xi-min", help="static: least ξ_i"),
     gain_bounds: Optional[str] = typer.Option("4,5", "--gain-bounds",
@@ -373,9 +380,10 @@ def design_cmd(
     gamma: Optional[float] = typer.Option(None, "--gamma", help="h2hinf: H∞ bound γ"),
     gamma_factor: float = typer.Option(1.5, "--gamma-factor",
                                        help="homotopy: γ = factor × centralized optimum"),
-    zeta_min: float = typer.Option(0.05, "--zeta-min",
-                                   help="homotopy: least damping ratio of every oscillatory "
-                                        "closed-loop mode (damping region; 0 = off)"),
+    zeta_min: Optional[float] = typer.Option(
+        None, "--zeta-min", help="homotopy: least damping ratio of every oscillatory "
+        "closed-loop mode (damping region; default 0.05, 0 = off); tune: required "
+        "worst-case damping (not certified below it)"),
     load_share: Optional[float] = typer.Option(None, "--load-share"),
     outage: Optional[list[str]] = typer.Option(None, "--outage"),
     allow_uncertified: bool = typer.Option(False, "--allow-uncertified",
@@ -406,11 +414,25 @@ def design_cmd(
     elif method == "h2hinf":
         opts = dict(t2_s=t2, gamma=gamma, progress=log)
     elif method == "homotopy":
-        opts = dict(order=order, gamma_factor=gamma_factor, zeta_min=zeta_min, progress=log)
+        opts = dict(order=order, gamma_factor=gamma_factor,
+                    zeta_min=0.05 if zeta_min is None else zeta_min, progress=log)
     elif method == "nbo":
         opts = {}
-    if method in ("static", "dynamic", "h2hinf", "homotopy"):
+    elif method == "tune":
+        if starts < 1:
+            raise CaseDataError(f"--starts: expected a count >= 1, got {starts}",
+                                field="starts", value=starts)
+        if tw is not None and not tw > 0:
+            raise CaseDataError(f"--tw: expected a positive washout time constant (s), got "
+                                f"{tw}", field="tw", value=tw)
+        opts = dict(starts=starts, seed=seed, zeta_min=zeta_min)
+        if tw is not None:
+            opts["tw_s"] = tw
+    if method in ("static", "dynamic", "h2hinf", "homotopy", "tune"):
         opts["require_certified"] = not allow_uncertified
+    if scenarios is not None:
+        from pssynth.assess.scenario_sets import parse_scenarios
+        opts["scenarios"] = parse_scenarios(scenarios, c)
     with Console(stderr=True).status(f"designing ({method}) on {c.name} ..."):
         d = run_design(c, method, **opts)
     d.save(output)
@@ -425,6 +447,15 @@ def design_cmd(
         t.add_row(g, *[f"{p[k]:.4g}" if k in p else "" for k in keys])
     console.print(t)
     console.print(design_summary_line(cert), highlight=False)
+    if cert.get("scenarios") and cert.get("binding_scenario") is not None:
+        sk = cert.get("skipped_scenarios") or []
+        console.print(f"over {len(cert['scenarios'])} scenarios (full model): worst-case "
+                      f"least damping {cert['worst_min_damping']:.4f} at "
+                      f"{cert['binding_scenario']} (open loop "
+                      f"{cert['open_loop_worst_min_damping']:.4f} at "
+                      f"{cert['open_loop_binding_scenario']})"
+                      + (f"; skipped {len(sk)}: " + ", ".join(s[0] for s in sk) if sk else ""),
+                      highlight=False)
 
 
 @app.command("export")

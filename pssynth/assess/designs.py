@@ -16,7 +16,14 @@ h2hinf     structure-constrained H2/H∞ (lead-lag)       Sec. 5.4, Algorithms I
 homotopy   centralized → decentralized H∞ homotopy      Sec. 5.5, Algorithm VI
 nbo        nonlinear-optimisation tuning                App. B (baseline)
 conventional residue phase compensation                 industrial baseline
+tune       multi-scenario PSS1A tuning, max–min damping  beyond (the yardstick)
 ========== ============================================ ==========================
+
+Design scenarios: ``tune`` takes ``scenarios=`` (the ``--scenarios`` text or parsed
+scenarios, :mod:`pssynth.assess.scenario_sets`) and designs one PSS set for all of
+them. The LMI methods and the baselines design at the base point; their multi-model
+forms are not built yet and they refuse ``scenarios`` other than the base point with an
+error that says so.
 """
 
 from __future__ import annotations
@@ -34,7 +41,7 @@ from pssynth.powersys.case import Case
 from pssynth.powersys.design_plants import pss_design_plant
 from pssynth.powersys.modal import modal_analysis
 
-METHODS = ("static", "dynamic", "h2hinf", "homotopy", "nbo", "conventional")
+METHODS = ("static", "dynamic", "h2hinf", "homotopy", "nbo", "conventional", "tune")
 
 
 def closed_loop_check(case: Case, controllers, *, pf=None) -> dict[str, Any]:
@@ -256,10 +263,28 @@ def design_conventional(case: Case, **settings) -> Design:
     return conventional_design(case, settings=ConventionalSettings(**settings))
 
 
+def _base_only(scenarios, case: Case) -> bool:
+    from pssynth.assess.scenario_sets import parse_scenarios
+
+    sc = parse_scenarios(scenarios, case) if isinstance(scenarios, str) else list(scenarios)
+    return all(s.is_base for s in sc)
+
+
 def run_design(case: Case, method: str, **options) -> Design:
     """Dispatch to the design function of ``method`` (one of :data:`METHODS`)."""
+    from pssynth.assess.designs_tune import design_tune
+
     table = {"static": design_static, "dynamic": design_dynamic, "nbo": design_nbo,
-             "conventional": design_conventional}
+             "conventional": design_conventional, "tune": design_tune}
+    scen = options.pop("scenarios", None)
+    if method == "tune":
+        options["scenarios"] = scen
+    elif scen is not None and not _base_only(scen, case):
+        raise InfeasibleError(
+            f"method {method!r}: the multi-model (several scenarios) form is not built yet; "
+            "it designs at the base point only. Use --method tune for a design over "
+            "several scenarios, or judge this design over them with `pssynth assess`",
+            status="not-implemented", binding="scenarios")
     try:
         from pssynth.assess import designs_hinf  # noqa: F401  (h2hinf, homotopy)
         table.update(designs_hinf.TABLE)

@@ -1,0 +1,156 @@
+"""The ``tune`` method: one set of PSS1A-form PSSs tuned over an operating envelope.
+
+Per machine the PSS slot holds the washout sTw/(1 + sTw) on the speed deviation, then
+K (1 + sT1)/(1 + sT2) (1 + sT3)/(1 + sT4) (the IEEE PSS1A form without its torsional
+filter). The parameters of every machine are tuned together to maximise the worst-case
+least damping ratio of the 0.05–4 Hz modes (controller modes included) over the design
+scenarios, by :func:`pssynth.synthesis.tuning.tune_decentralized` on the scenarios'
+design plants (inputs VS, outputs the washout outputs). The design is then checked
+independently on a fresh linearization of the full model with the PSSs in their slots,
+at every scenario.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from pssynth.assess.design import Design, package_versions
+from pssynth.assess.designs import closed_loop_check, to_plain
+from pssynth.assess.scenario_sets import design_points, parse_scenarios
+from pssynth.assess.scenarios import Scenario
+from pssynth.errors import CertificateError
+from pssynth.powersys.case import Case
+from pssynth.powersys.design_plants import pss_design_plant
+from pssynth.powersys.models.pss import PssController
+
+__all__ = ["design_tune", "envelope_check"]
+
+
+def envelope_check(points, controllers) -> dict[str, Any]:
+    """Independent check of PSS controllers at every design point (full model).
+
+    Returns
+    -------
+    dict
+        ``scenarios`` {label: closed_loop_check dict}, ``worst_min_damping``,
+        ``binding_scenario``, ``all_stable``.
+    """
+    per = {p.label: closed_loop_check(p.case, controllers, pf=p.pf) for p in points}
+    worst_label = min(per, key=lambda k: (per[k]["min_damping"]
+                                          if np.isfinite(per[k]["min_damping"]) else -np.inf))
+    return {"scenarios": per, "worst_min_damping": float(per[worst_label]["min_damping"]),
+            "binding_scenario": worst_label,
+            "all_stable": bool(all(c["stable"] for c in per.values()))}
+
+
+def design_tune(case: Case, *, scenarios: str | Sequence[Scenario] | None = None,
+                tw_s: float = 10.0, gain_bounds: tuple[float, float] = (-50.0, 50.0),
+                lead_bounds_s: tuple[float, float] = (0.02, 1.5),
+                lag_bounds_s: tuple[float, float] = (0.02, 0.5),
+                fixed_lags_s: tuple[float, float] | None = None,
+                starts: int = 3, seed: int = 0, zeta_min: float | None = None,
+                band_hz: tuple[float, float] = (0.05, 4.0), max_iter: int = 100,
+                time_limit_s: float | None = None, progress: Callable | None = None,
+                require_certified: bool = True) -> Design:
+    """Multi-scenario PSS1A tuning (module docstring).
+
+    Parameters
+    ----------
+    case : Case
+    scenarios : str or sequence of Scenario, optional
+        The design scenarios: the ``--scenarios`` text (``"sweep"``,
+        ``"base,share=0.25/tie-out"``, ...) or parsed scenarios; default the base point.
+        Infeasible points are skipped and listed in the certificate.
+    tw_s : float
+        Washout time constant (s); 10 s, a usual value for PSSs meant to damp inter-area
+        modes (a short washout takes phase lead away at their low frequencies).
+    gain_bounds, lead_bounds_s, lag_bounds_s : (float, float)
+        Box bounds of K (pu VS per pu speed) and of the lead and lag time constants (s).
+    fixed_lags_s : (T2, T4), optional
+        Fix the lag time constants and tune K, T1, T3 only.
+    starts, seed : int
+        Seeded starts (reproducible); the best is kept, the spread reported.
+    zeta_min : float, optional
+        Required worst-case damping ratio: below it the design is not certified.
+    band_hz : (float, float)
+        The oscillation band of the objective and of the checks.
+    require_certified : bool
+        Raise :class:`CertificateError` if the full-model check fails at any scenario.
+    """
+    from pssynth.synthesis.tuning import LeadLagStructure, tune_decentralized
+
+    t0 = time.perf_counter()
+    sc = scenarios if (scenarios is not None and not isinstance(scenarios, str)) \
+        else parse_scenarios(scenarios, case)
+    points, skipped = design_points(case, list(sc))
+    structure = LeadLagStructure(gain_bounds=tuple(gain_bounds),
+                                 lead_bounds_s=tuple(lead_bounds_s),
+                                 lag_bounds_s=tuple(lag_bounds_s),
+                                 fixed_lags_s=tuple(fixed_lags_s) if fixed_lags_s else None)
+    plants, gens = [], None
+    for p in points:
+        dp = pss_design_plant(p.case, p.pf, tw_s=tw_s, balance=False)
+        if gens is None:
+            gens = dp.generators
+        elif dp.generators != gens:
+            raise CertificateError(f"scenario {p.label!r} has generators {dp.generators}, "
+                                   f"the base {gens}: one PSS set needs the same units")
+        lin = dp.linear
+        plants.append((lin.A, lin.B, lin.C, lin.D))
+    t_plants = time.perf_counter() - t0
+    res = tune_decentralized(plants, structure, band_hz=band_hz, starts=starts, seed=seed,
+                             max_iter=max_iter, zeta_min=zeta_min,
+                             time_limit_s=time_limit_s, progress=progress, names=gens)
+    params, ctrls = {}, {}
+    for g, p in zip(gens, res.parameters):
+        params[g] = {**{k: float(v) for k, v in p.items()}, "Tw_s": tw_s}
+        ctrls[g] = PssController.lead_lag(tw_s=tw_s, k=p["K"], t1_s=p["T1_s"],
+                                          t2_s=p["T2_s"], t3_s=p["T3_s"], t4_s=p["T4_s"])
+    env = envelope_check(points, ctrls)
+    open_env = envelope_check(points, None)
+    labels = [p.label for p in points]
+    reasons = []
+    if not env["all_stable"]:
+        reasons.append("full-model linearization unstable at " + ", ".join(
+            k for k, c in env["scenarios"].items() if not c["stable"]))
+    if zeta_min is not None and not env["worst_min_damping"] >= zeta_min:
+        reasons.append(f"worst-case least damping {env['worst_min_damping']:.4f} below "
+                       f"zeta_min {zeta_min:.4f} at {env['binding_scenario']}")
+    cert = {"certified": not reasons, "reasons": reasons,
+            "scenarios": labels, "skipped_scenarios": [list(s) for s in skipped],
+            "worst_min_damping": env["worst_min_damping"],
+            "binding_scenario": env["binding_scenario"],
+            "design_plant_worst_damping": res.worst_damping,
+            "design_plant_binding_scenario": labels[res.binding_scenario],
+            "per_scenario": {k: {kk: float(vv) if isinstance(vv, (int, float, np.floating))
+                                 else vv for kk, vv in c.items()}
+                             for k, c in env["scenarios"].items()},
+            "open_loop_worst_min_damping": open_env["worst_min_damping"],
+            "open_loop_binding_scenario": open_env["binding_scenario"],
+            "starts_spread": res.bounds.get("starts_spread"),
+            "zeta_min": zeta_min}
+    base = env["scenarios"].get("base")
+    if base is not None:
+        cert["full_model_check"] = base
+        cert["open_loop_check"] = open_env["scenarios"]["base"]
+    cert["damping_rise"] = env["worst_min_damping"] - open_env["worst_min_damping"]
+    cert["useful"] = bool(env["all_stable"] and cert["damping_rise"] > 1e-4)
+    settings = {"scenarios": labels, "tw_s": tw_s, "gain_bounds": list(gain_bounds),
+                "lead_bounds_s": list(lead_bounds_s), "lag_bounds_s": list(lag_bounds_s),
+                "fixed_lags_s": list(fixed_lags_s) if fixed_lags_s else None,
+                "starts": starts, "seed": seed, "zeta_min": zeta_min,
+                "band_hz": list(band_hz), "max_iter": max_iter}
+    design = Design(method="tune", case=case.name, controllers=ctrls, parameters=params,
+                    certificate=cert, settings=settings,
+                    log=tuple(to_plain(e) for e in res.iterations),
+                    timings={"plants_s": t_plants,
+                             "tune_s": float(res.timings.get("total_s", 0.0)),
+                             "total_s": time.perf_counter() - t0},
+                    versions={**package_versions(), **(res.versions or {})})
+    if require_certified and reasons:
+        raise CertificateError(f"tune design on {case.name!r} is not certified: "
+                               + "; ".join(reasons))
+    return design

@@ -1,0 +1,216 @@
+"""Scenario sets as design input: ``--scenarios base,share=0.25,share=0.75/tie-out,...``.
+
+A design scenario is a named operating point of the case: a load share, branch outages,
+or both. :func:`parse_scenarios` reads the text form; :func:`design_points` turns the
+scenarios into the operating points a design works on (case, power flow), skipping and
+listing the points without a power-flow solution or an equilibrium within the devices'
+limits.
+
+Text form (comma-separated items, case-insensitive keywords):
+
+================================  ===================================================
+item                              scenarios
+================================  ===================================================
+``base``                          the case as loaded, intact
+``sweep``                         the assessment's envelope: every load share of
+                                  :data:`pssynth.cases.LOAD_SHARES` × {intact,
+                                  tie-out}, plus the base point
+``share=X``                       load share X in [0, 1] at the swept load, intact
+``share=X/tie-out``               the same with one tie circuit out
+``tie-out``                       the base load split with one tie circuit out
+``outage=BR`` / ``outage=A+B``    the named branches out of service
+``share=X/outage=BR``             both
+================================  ===================================================
+
+Duplicates are removed (the first occurrence kept).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+from pssynth.assess.scenarios import INTACT, TIE_OUT, Disturbance, Scenario
+from pssynth.errors import CaseDataError, ConvergenceError
+from pssynth.powersys.case import Case
+
+__all__ = ["ScenarioSpecError", "parse_scenarios", "DesignPoint", "design_points",
+           "scenario_label"]
+
+
+class ScenarioSpecError(CaseDataError):
+    """A ``--scenarios`` text that cannot be read (bad input: CLI exit 2)."""
+
+
+def _no_disturbance() -> Disturbance:
+    return Disturbance(kind="none")
+
+
+def scenario_label(sc: Scenario) -> str:
+    """The text form of one scenario (``base``, ``share=0.25/tie-out``, ``outage=L1``)."""
+    op = None if sc.load_share is None else f"share={sc.load_share:g}"
+    if isinstance(sc.topology, str):
+        top = None if sc.topology == INTACT else TIE_OUT
+    else:
+        top = ("outage=" + "+".join(sc.topology)) if sc.topology else None
+    parts = [p for p in (op, top) if p]
+    return "/".join(parts) if parts else "base"
+
+
+def _parse_item(item: str, case: Case) -> list[Scenario]:
+    from pssynth.cases import LOAD_SHARES
+
+    low = item.strip().lower()
+    if low == "":
+        raise ScenarioSpecError("--scenarios: an empty item (two commas, or a comma at "
+                                "the end); expected e.g. 'base,share=0.25/tie-out'",
+                                field="scenarios", value=item)
+    if low == "base":
+        return [Scenario(_no_disturbance())]
+    if low == "sweep":
+        out = [Scenario(_no_disturbance())]
+        for top in (INTACT, TIE_OUT):
+            out += [Scenario(_no_disturbance(), load_share=float(s), topology=top)
+                    for s in LOAD_SHARES]
+        return out
+    share, topology = None, INTACT
+    for part in item.strip().split("/"):
+        p = part.strip()
+        key, eq, val = p.partition("=")
+        key = key.strip().lower()
+        if key == "share" and eq:
+            if share is not None:
+                raise ScenarioSpecError(f"--scenarios: {item!r} gives the load share "
+                                        "twice", field="scenarios", value=item)
+            try:
+                share = float(val)
+            except ValueError:
+                raise ScenarioSpecError(
+                    f"--scenarios: in {item!r}, share={val!r} is not a number; expected "
+                    "a load share in [0, 1], e.g. share=0.25", field="scenarios",
+                    value=item) from None
+            if not 0.0 <= share <= 1.0:
+                raise ScenarioSpecError(
+                    f"--scenarios: in {item!r}, share={val} is outside [0, 1] (the share "
+                    "of the swept load at its first node)", field="scenarios", value=item)
+        elif key == "tie-out" and not eq:
+            if topology != INTACT:
+                raise ScenarioSpecError(f"--scenarios: {item!r} gives the topology twice",
+                                        field="scenarios", value=item)
+            topology = TIE_OUT
+        elif key == "outage" and eq:
+            if topology != INTACT:
+                raise ScenarioSpecError(f"--scenarios: {item!r} gives the topology twice",
+                                        field="scenarios", value=item)
+            names = tuple(b.strip() for b in val.split("+"))
+            known = {b.name for b in case.branches}
+            bad = [b for b in names if b not in known]
+            if not names or bad:
+                raise ScenarioSpecError(
+                    f"--scenarios: in {item!r}, branch {bad or [val]} is not a branch of "
+                    f"case {case.name!r}; expected one of {sorted(known)[:12]}"
+                    + (" ..." if len(known) > 12 else ""), field="scenarios", value=item)
+            topology = names
+        else:
+            raise ScenarioSpecError(
+                f"--scenarios: cannot read {p!r} in {item!r}; expected base, sweep, "
+                "share=X, tie-out, outage=BRANCH[+BRANCH] or combinations joined by '/' "
+                "(e.g. share=0.75/tie-out)", field="scenarios", value=item)
+    if topology == TIE_OUT and not case.study.tie_circuits:
+        raise ScenarioSpecError(f"--scenarios: case {case.name!r} names no tie circuits "
+                                "(study.tie_circuits); use outage=BRANCH instead of "
+                                "tie-out", field="scenarios", value=item)
+    return [Scenario(_no_disturbance(), load_share=share, topology=topology)]
+
+
+def parse_scenarios(text: str | Sequence[str] | None, case: Case) -> list[Scenario]:
+    """Scenarios from the ``--scenarios`` text form (module docstring).
+
+    Parameters
+    ----------
+    text : str or sequence of str or None
+        ``None`` or ``"base"``: the base point only.
+    case : Case
+        Checks branch names and the tie circuits.
+
+    Returns
+    -------
+    list of Scenario
+        With no disturbance (design scenarios are operating points).
+
+    Raises
+    ------
+    ScenarioSpecError
+        Naming the item that cannot be read.
+
+    Examples
+    --------
+    >>> from pssynth import cases
+    >>> sc = parse_scenarios("base,share=0.25/tie-out", cases.load("two-area"))
+    >>> [scenario_label(s) for s in sc]
+    ['base', 'share=0.25/tie-out']
+    """
+    if text is None:
+        items = ["base"]
+    elif isinstance(text, str):
+        items = text.split(",")
+    else:
+        items = [str(t) for t in text]
+    out, seen = [], set()
+    for it in items:
+        for sc in _parse_item(it, case):
+            key = scenario_label(sc)
+            if key not in seen:
+                seen.add(key)
+                out.append(sc)
+    return out
+
+
+@dataclass(frozen=True)
+class DesignPoint:
+    """One feasible design scenario: its label, case and power flow."""
+
+    label: str
+    scenario: Scenario
+    case: Case
+    pf: object
+
+
+def design_points(case: Case, scenarios: Sequence[Scenario]
+                  ) -> tuple[list[DesignPoint], list[tuple[str, str]]]:
+    """The feasible operating points of ``scenarios`` and the skipped ones with reasons.
+
+    A point is skipped when its power flow does not converge or the linearization finds
+    no equilibrium within the devices' limits (the same tests as the assessment).
+
+    Raises
+    ------
+    CaseDataError
+        When no scenario is feasible.
+    """
+    from pssynth.powersys import linearize, solve_power_flow
+
+    ok, skipped = [], []
+    for sc in scenarios:
+        label = scenario_label(sc)
+        try:
+            c = sc.apply(case)
+        except CaseDataError as exc:
+            skipped.append((label, f"not applicable: {exc}"))
+            continue
+        try:
+            pf = solve_power_flow(c)
+        except ConvergenceError as exc:
+            skipped.append((label, f"power flow diverged: {exc}"))
+            continue
+        try:
+            linearize(c, pf)
+        except CaseDataError as exc:
+            skipped.append((label, f"no equilibrium: {exc}"))
+            continue
+        ok.append(DesignPoint(label=label, scenario=sc, case=c, pf=pf))
+    if not ok:
+        raise CaseDataError("scenarios: no feasible operating point among "
+                            f"{[s for s, _ in skipped]} ({skipped[0][1] if skipped else ''})",
+                            field="scenarios", value=len(scenarios))
+    return ok, skipped

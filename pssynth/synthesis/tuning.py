@@ -1,0 +1,739 @@
+"""Multi-scenario tuning of fixed-structure decentralized controllers (the ``tune`` method).
+
+One set of local controllers u_i = K_i(s; p_i) y_i for S plants P_s = (A_s, B_s, C_s)
+that share the station structure (input i and output i of every plant belong to station
+i). The decision vector p stacks the parameters of every station; the objective, to be
+maximised, is the worst-case least damping over the scenarios,
+
+    f(p) = min_s min_k v_k(p, s),
+
+where v_k = ζ_k = -Re λ_k / |λ_k| for the closed-loop eigenvalues λ_k of A_cl,s(p) in the
+oscillation band (Im λ > 0, frequency in ``band_hz``; controller modes included), and
+v_k = -Re λ_k (1/s) for an eigenvalue outside the band with Re λ_k > 0 (an unstable
+point first moves its spectral abscissa below zero).
+
+Gradients are exact: for a simple eigenvalue with right and left eigenvectors v, w
+(w* v = 1), dλ/dp_j = w* (dA_cl/dp_j) v, and
+
+    dζ/dp_j = (-y²/r³) Re(dλ/dp_j) + (x y / r³) Im(dλ/dp_j),   λ = x + iy, r = |λ|,
+
+with dA_cl/dp_j from the derivatives of the local realization (A_ci, B_ci, C_ci, D_ci)
+taken by complex-step differentiation (exact to round-off for the analytic
+realizations used here).
+
+The max–min f is nonsmooth where the binding mode changes. The optimiser follows the
+practice of HIFOO and systune: a smooth soft-min continuation
+f_β = -(1/β) log Σ exp(-β v) for β = 50, 300, then BFGS on f itself (Lewis &
+Overton: BFGS with a weak-Wolfe line search converges to nonsmooth local optima);
+parameters live in the unit box (time constants on a log scale) with L-BFGS-B bounds;
+several seeded starts, the best kept and the spread reported.
+
+This module works on plain matrices and never imports the power-system side.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Sequence
+
+import numpy as np
+import scipy.linalg as sla
+from scipy.optimize import minimize
+
+from pssynth.errors import SynthesisInputError
+from pssynth.synthesis.results import (Certificate, DecentralizedController,
+                                       StateSpaceController, SynthesisResult,
+                                       package_versions)
+
+__all__ = ["LeadLagStructure", "FreeLocalStructure", "TuneResult", "Plant",
+           "closed_loop_matrix", "damping_values", "worst_damping", "worst_damping_grad",
+           "tune_decentralized"]
+
+_log = logging.getLogger(__name__)
+
+#: (A, B, C): one scenario's plant from the station inputs to the station outputs.
+Plant = tuple
+
+
+# ----------------------------------------------------------------------------- structures
+
+@dataclass(frozen=True)
+class LeadLagStructure:
+    """The IEEE PSS1A form after the washout: K (1 + sT1)/(1 + sT2) (1 + sT3)/(1 + sT4).
+
+    Parameters
+    ----------
+    gain_bounds : (float, float)
+        Bounds of the gain K (pu VS per pu of the input signal).
+    lead_bounds_s : (float, float)
+        Bounds of the lead time constants T1, T3 (s), > 0.
+    lag_bounds_s : (float, float)
+        Bounds of the lag time constants T2, T4 (s), > 0.
+    fixed_lags_s : (float, float) or None
+        If given, T2 and T4 are fixed (the lag constants of a given PSS) and only K, T1,
+        T3 are tuned.
+    max_lead_lag_ratio : float
+        Not a box bound but checked on the result: each stage's T_lead / T_lag (a
+        phase-lead of at most arcsin((r-1)/(r+1)) per stage; 10 gives 55°).
+
+    Notes
+    -----
+    Realization (series stages, each x' = (u - x)/T_lag, y = (1 - r) x + r u with
+    r = T_lead/T_lag, then the gain) is analytic in the parameters, as the complex-step
+    derivative needs.
+    """
+
+    gain_bounds: tuple[float, float] = (-50.0, 50.0)
+    lead_bounds_s: tuple[float, float] = (0.02, 1.5)
+    lag_bounds_s: tuple[float, float] = (0.02, 0.5)
+    fixed_lags_s: tuple[float, float] | None = None
+    max_lead_lag_ratio: float = 20.0
+
+    def __post_init__(self):
+        for nm in ("gain_bounds", "lead_bounds_s", "lag_bounds_s"):
+            lo, hi = (float(v) for v in getattr(self, nm))
+            if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
+                raise SynthesisInputError(f"{nm}: expected finite (lo, hi) with lo < hi, "
+                                          f"got {getattr(self, nm)!r}", field=nm,
+                                          expected="lo < hi", got=getattr(self, nm))
+            if nm != "gain_bounds" and lo <= 0:
+                raise SynthesisInputError(f"{nm}: time constants must be positive, got "
+                                          f"{getattr(self, nm)!r}", field=nm,
+                                          expected="lo > 0", got=lo)
+        if self.fixed_lags_s is not None and not all(float(t) > 0 for t in self.fixed_lags_s):
+            raise SynthesisInputError("fixed_lags_s: expected two positive time constants, "
+                                      f"got {self.fixed_lags_s!r}", field="fixed_lags_s",
+                                      expected="(T2 > 0, T4 > 0)", got=self.fixed_lags_s)
+
+    order = 2
+    n_in = 1
+    n_out = 1
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return ("K", "T1_s", "T3_s") if self.fixed_lags_s else ("K", "T1_s", "T2_s",
+                                                                 "T3_s", "T4_s")
+
+    @property
+    def n_params(self) -> int:
+        return len(self.names)
+
+    def _box(self):
+        """Per parameter: (lo, hi, log-scale?)."""
+        out = []
+        for nm in self.names:
+            if nm == "K":
+                out.append((*self.gain_bounds, False))
+            elif nm in ("T1_s", "T3_s"):
+                out.append((*self.lead_bounds_s, True))
+            else:
+                out.append((*self.lag_bounds_s, True))
+        return out
+
+    def from_unit(self, z):
+        """Parameters from unit-box coordinates z in [0, 1] (log scale for T)."""
+        out = []
+        for zi, (lo, hi, lg) in zip(z, self._box()):
+            out.append(lo * (hi / lo) ** zi if lg else lo + (hi - lo) * zi)
+        return np.array(out, dtype=z.dtype if np.iscomplexobj(z) else float)
+
+    def to_unit(self, p) -> np.ndarray:
+        out = []
+        for pi, (lo, hi, lg) in zip(p, self._box()):
+            pi = min(max(float(pi), lo), hi)
+            out.append(np.log(pi / lo) / np.log(hi / lo) if lg else (pi - lo) / (hi - lo))
+        return np.array(out)
+
+    def unit_jacobian(self, z) -> np.ndarray:
+        """dp/dz (diagonal) at z."""
+        d = []
+        for zi, (lo, hi, lg) in zip(z, self._box()):
+            d.append(lo * (hi / lo) ** zi * np.log(hi / lo) if lg else hi - lo)
+        return np.array(d)
+
+    def full(self, p):
+        """(K, T1, T2, T3, T4) from the parameter vector."""
+        if self.fixed_lags_s:
+            k, t1, t3 = p
+            return k, t1, self.fixed_lags_s[0], t3, self.fixed_lags_s[1]
+        return tuple(p)
+
+    def realize(self, p):
+        """(A, B, C, D) of the local controller; complex parameters allowed."""
+        k, t1, t2, t3, t4 = self.full(p)
+        r1, r2 = t1 / t2, t3 / t4
+        dt = np.result_type(*(np.asarray(v) for v in (k, t1, t2, t3, t4)), float)
+        A = np.array([[-1.0 / t2, 0.0], [(1.0 - r1) / t4, -1.0 / t4]], dtype=dt)
+        B = np.array([[1.0 / t2], [r1 / t4]], dtype=dt)
+        C = np.array([[k * r2 * (1.0 - r1), k * (1.0 - r2)]], dtype=dt)
+        D = np.array([[k * r2 * r1]], dtype=dt)
+        return A, B, C, D
+
+    def start(self, rng: np.random.Generator, sign: float = 1.0) -> np.ndarray:
+        """A random start in unit coordinates: lead above lag (phase lead), gain of the
+        given sign and moderate size."""
+        z = rng.uniform(0.0, 1.0, self.n_params)
+        if not self.fixed_lags_s:          # lags in the lower half: phase lead stages
+            z[2] *= 0.6
+            z[4] *= 0.6
+        lo, hi = self.gain_bounds
+        kmag = rng.uniform(0.05, 0.35) * max(abs(lo), abs(hi))
+        k = np.clip(sign * kmag, lo, hi)
+        z[0] = (k - lo) / (hi - lo)
+        return z
+
+    def describe(self, p) -> dict:
+        k, t1, t2, t3, t4 = (float(np.real(v)) for v in self.full(p))
+        return {"K": k, "T1_s": t1, "T2_s": t2, "T3_s": t3, "T4_s": t4}
+
+
+@dataclass(frozen=True)
+class FreeLocalStructure:
+    """A free local controller of the given order: every entry of (A, B, C, D) tuned.
+
+    Parameters
+    ----------
+    order : int
+        Controller order n_c (0: a static gain).
+    bound : float
+        Box bound on every entry (|entry| <= bound).
+    """
+
+    order: int = 2
+    bound: float = 100.0
+    n_in: int = 1
+    n_out: int = 1
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        m, i, o = self.order, self.n_in, self.n_out
+        return tuple([f"A{r}{c}" for r in range(m) for c in range(m)]
+                     + [f"B{r}{c}" for r in range(m) for c in range(i)]
+                     + [f"C{r}{c}" for r in range(o) for c in range(m)]
+                     + [f"D{r}{c}" for r in range(o) for c in range(i)])
+
+    @property
+    def n_params(self) -> int:
+        return len(self.names)
+
+    def from_unit(self, z):
+        return -self.bound + 2 * self.bound * z
+
+    def to_unit(self, p) -> np.ndarray:
+        return (np.clip(np.asarray(p, float), -self.bound, self.bound) + self.bound) / (
+            2 * self.bound)
+
+    def unit_jacobian(self, z) -> np.ndarray:
+        return np.full(len(z), 2 * self.bound)
+
+    def realize(self, p):
+        m, i, o = self.order, self.n_in, self.n_out
+        a, b, c = m * m, m * i, o * m
+        A = p[:a].reshape(m, m)
+        B = p[a:a + b].reshape(m, i)
+        C = p[a + b:a + b + c].reshape(o, m)
+        D = p[a + b + c:].reshape(o, i)
+        return A, B, C, D
+
+    def start(self, rng: np.random.Generator, sign: float = 1.0) -> np.ndarray:
+        m = self.order
+        A = -np.diag(rng.uniform(1.0, 20.0, m)) if m else np.zeros((0, 0))
+        p = np.concatenate([A.ravel(), rng.normal(0, 1, m * self.n_in),
+                            rng.normal(0, 1, m * self.n_out) * sign,
+                            sign * np.abs(rng.normal(0, 1, self.n_in * self.n_out))])
+        return self.to_unit(p)
+
+    def describe(self, p) -> dict:
+        A, B, C, D = self.realize(np.real(np.asarray(p)))
+        return {"A": A.tolist(), "B": B.tolist(), "C": C.tolist(), "D": D.tolist()}
+
+
+# ----------------------------------------------------------------------------- kernels
+
+def _check_plants(plants: Sequence[Plant], n_st: int, structure) -> list[tuple]:
+    if not plants:
+        raise SynthesisInputError("plants: expected at least one scenario plant (A, B, C)",
+                                  field="plants", expected=">= 1 plant", got=0)
+    out = []
+    for s, P in enumerate(plants):
+        if len(P) == 4:
+            A, B, C, D = (np.asarray(M, float) for M in P)
+            if D.size and np.abs(D).max() > 0:
+                raise SynthesisInputError(
+                    f"plants[{s}]: expected D = 0 (no direct feedthrough from the station "
+                    "inputs to their outputs)", field=f"plants[{s}].D", expected="0",
+                    got=float(np.abs(D).max()))
+        elif len(P) == 3:
+            A, B, C = (np.asarray(M, float) for M in P)
+        else:
+            raise SynthesisInputError(f"plants[{s}]: expected (A, B, C) or (A, B, C, D)",
+                                      field=f"plants[{s}]", expected="(A, B, C)",
+                                      got=len(P))
+        n = A.shape[0]
+        if A.shape != (n, n) or B.shape != (n, n_st * structure.n_out) or \
+                C.shape != (n_st * structure.n_in, n):
+            raise SynthesisInputError(
+                f"plants[{s}]: expected A (n x n), B (n x {n_st * structure.n_out}), C "
+                f"({n_st * structure.n_in} x n) for {n_st} stations, got {A.shape}, "
+                f"{B.shape}, {C.shape}", field=f"plants[{s}]", expected="consistent shapes",
+                got=(A.shape, B.shape, C.shape))
+        if not all(np.all(np.isfinite(M)) for M in (A, B, C)):
+            raise SynthesisInputError(f"plants[{s}]: non-finite entries",
+                                      field=f"plants[{s}]", expected="finite", got="nan/inf")
+        out.append((A, B, C))
+    return out
+
+
+def _local_blocks(structure, P: np.ndarray, n_st: int):
+    return [structure.realize(P[i]) for i in range(n_st)]
+
+
+def closed_loop_matrix(plant: Plant, local: Sequence[tuple]) -> np.ndarray:
+    """A_cl = [[A + B D_K C, B C_K], [B_K C, A_K]] of u = K(s) y, K block diagonal."""
+    A, B, C = plant[:3]
+    Ak = sla.block_diag(*[np.atleast_2d(l[0]) for l in local]) if local else np.zeros((0, 0))
+    Bk = sla.block_diag(*[l[1] for l in local])
+    Ck = sla.block_diag(*[l[2] for l in local])
+    Dk = sla.block_diag(*[l[3] for l in local])
+    m = Ak.shape[0]
+    if m == 0:
+        return A + B @ Dk @ C
+    return np.block([[A + B @ Dk @ C, B @ Ck], [Bk @ C, Ak]])
+
+
+@dataclass(frozen=True)
+class _Spectrum:
+    """One scenario's closed-loop spectrum and the objective's candidate values."""
+
+    lam: np.ndarray
+    W: np.ndarray | None
+    V: np.ndarray | None
+    values: np.ndarray          # zeta of band modes, then -Re of unstable out-of-band
+    idx: np.ndarray             # eigenvalue index of each value
+    is_band: np.ndarray         # value kind
+    band_mask: np.ndarray       # per eigenvalue
+
+
+def _realization_derivs(structure, P: np.ndarray) -> list[list[tuple]]:
+    """d(A, B, C, D)/dp_j of every station's realization by complex step (exact)."""
+    h = 1e-30
+    out = []
+    for i in range(P.shape[0]):
+        row = []
+        for j in range(structure.n_params):
+            pz = P[i].astype(complex)
+            pz[j] += 1j * h
+            row.append(tuple(np.imag(M) / h for M in structure.realize(pz)))
+        out.append(row)
+    return out
+
+
+def _spectrum(plant: Plant, structure, P: np.ndarray, band_hz, vectors: bool) -> _Spectrum:
+    local = _local_blocks(structure, P, P.shape[0])
+    Acl = closed_loop_matrix(plant, local)
+    if vectors:
+        lam, V = sla.eig(Acl)
+        try:                     # left eigenvectors as the rows of V^-1 (w_k* v_k = 1)
+            W = sla.inv(V).conj().T
+        except (sla.LinAlgError, ValueError):
+            lam, W, V = sla.eig(Acl, left=True, right=True)
+    else:
+        lam, W, V = sla.eigvals(Acl), None, None
+    f = lam.imag / (2 * np.pi)
+    band = (lam.imag > 0) & (f >= band_hz[0]) & (f <= band_hz[1])
+    r = np.abs(lam)
+    zeta = -lam.real / np.where(r > 0, r, 1.0)
+    unstable_out = (~band) & (lam.real > 0) & (lam.imag >= 0)
+    ib, iu = np.nonzero(band)[0], np.nonzero(unstable_out)[0]
+    return _Spectrum(lam=lam, W=W, V=V,
+                     values=np.concatenate([zeta[ib], -lam.real[iu]]),
+                     idx=np.concatenate([ib, iu]).astype(int),
+                     is_band=np.concatenate([np.ones(ib.size, bool), np.zeros(iu.size, bool)]),
+                     band_mask=band)
+
+
+def _value_grads(spec: _Spectrum, plant: Plant, structure, derivs, sel) -> np.ndarray:
+    """Exact gradients (rows) of the values ``sel`` of one scenario in p coordinates:
+    d lambda = w*(dA_cl)v with w* v = 1, then d zeta (module docstring)."""
+    A, B, C = plant
+    n, n_st, m_i = A.shape[0], len(derivs), structure.order
+    npar = structure.n_params
+    G = np.zeros((len(sel), n_st * npar))
+    if len(sel) == 0:
+        return G
+    kk = spec.idx[sel]
+    Vk, Wk = spec.V[:, kk], spec.W[:, kk]
+    Wk = Wk / np.sum(Wk.conj() * Vk, axis=0).conj()
+    vx, wx = Vk[:n], Wk[:n]
+    lam = spec.lam[kk]
+    x, y, rr = lam.real, lam.imag, np.abs(lam)
+    band_k = spec.is_band[sel]
+    ni, no = structure.n_in, structure.n_out
+    for i in range(n_st):
+        a = wx.conj().T @ B[:, i * no:(i + 1) * no]       # (k, no)  w_x* B_i
+        c = (C[i * ni:(i + 1) * ni, :] @ vx).T             # (k, ni)  C_i v_x
+        vc = Vk[n + i * m_i:n + (i + 1) * m_i].T           # (k, m)
+        wc = Wk[n + i * m_i:n + (i + 1) * m_i].conj().T    # (k, m)
+        for j, (dA, dB, dC, dD) in enumerate(derivs[i]):
+            dl = np.einsum("ko,oi,ki->k", a, dD, c)
+            if m_i:
+                dl = dl + np.einsum("ko,om,km->k", a, dC, vc) \
+                    + np.einsum("km,mi,ki->k", wc, dB, c) \
+                    + np.einsum("km,ml,kl->k", wc, dA, vc)
+            G[:, i * npar + j] = np.where(
+                band_k, (-y ** 2 / rr ** 3) * dl.real + (x * y / rr ** 3) * dl.imag,
+                -dl.real)
+    return G
+
+
+def damping_values(plant: Plant, structure, P, *, band_hz=(0.05, 4.0)
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The candidate values of one scenario (band ζ, then -Re λ of unstable out-of-band
+    eigenvalues), their exact gradients (rows, p flattened station by station), and the
+    closed-loop eigenvalues."""
+    P = np.atleast_2d(np.asarray(P, float))
+    spec = _spectrum(plant, structure, P, band_hz, True)
+    G = _value_grads(spec, plant, structure, _realization_derivs(structure, P),
+                     np.arange(spec.values.size))
+    return spec.values, G, spec.lam
+
+
+def _evaluate(plants, structure, P, band_hz, beta=None, gradient=True):
+    """f (the true min, or the soft-min at beta) and its gradient in p (flattened)."""
+    specs = [_spectrum(pl, structure, P, band_hz, gradient) for pl in plants]
+    v = np.concatenate([sp.values for sp in specs])
+    if v.size == 0:
+        return 1.0, (np.zeros(P.size) if gradient else None), specs
+    vmin = float(v.min())
+    if beta is None:
+        f = vmin
+    else:
+        e = np.exp(-beta * (v - vmin))
+        f = vmin - float(np.log(e.sum())) / beta
+    if not gradient:
+        return float(f), None, specs
+    derivs = _realization_derivs(structure, P)
+    g = np.zeros(P.size)
+    cut = vmin + (28.0 / beta if beta else 1e-12)
+    tot = 0.0
+    for sp, pl in zip(specs, plants):
+        sel = np.nonzero(sp.values <= cut)[0]
+        if not sel.size:
+            continue
+        Gs = _value_grads(sp, pl, structure, derivs, sel)
+        if beta is None:
+            w = np.zeros(sel.size)
+            w[np.argmin(sp.values[sel])] = 1.0 if sp.values[sel].min() <= vmin else 0.0
+        else:
+            w = np.exp(-beta * (sp.values[sel] - vmin))
+        g += w @ Gs
+        tot += w.sum()
+    return float(f), g / tot if tot > 0 else g, specs
+
+
+def worst_damping(plants: Sequence[Plant], structure, params, *,
+                  band_hz=(0.05, 4.0)) -> float:
+    """f(p) = min over scenarios and band modes of ζ (module docstring); ``params`` is
+    (n_stations, n_params) in natural units."""
+    P = np.atleast_2d(np.asarray(params, float))
+    return _evaluate(plants, structure, P, band_hz, gradient=False)[0]
+
+
+def worst_damping_grad(plants: Sequence[Plant], structure, params, *, band_hz=(0.05, 4.0),
+                       beta: float | None = None) -> tuple[float, np.ndarray]:
+    """The objective and its exact gradient with respect to the parameters (natural
+    units, flattened station by station). ``beta``: soft-min smoothing (None = the true
+    minimum, whose gradient is that of the binding mode)."""
+    P = np.atleast_2d(np.asarray(params, float))
+    f, g, _ = _evaluate(plants, structure, P, band_hz, beta=beta)
+    return f, g
+
+
+def _epigraph_values(plants, structure, P, band_hz, n_low: int):
+    """Per scenario the ``n_low`` smallest values (padded by repetition) and their
+    gradients in p: the constraints of the epigraph form max t s.t. v_k(p) >= t."""
+    derivs = _realization_derivs(structure, P)
+    vs, gs = [], []
+    for pl in plants:
+        sp = _spectrum(pl, structure, P, band_hz, True)
+        if sp.values.size == 0:
+            continue
+        order = np.argsort(sp.values)[:n_low]
+        order = np.concatenate([order, np.repeat(order[-1:], n_low - order.size)])
+        vs.append(sp.values[order])
+        gs.append(_value_grads(sp, pl, structure, derivs, order))
+    if not vs:
+        return np.ones(1), np.zeros((1, P.size))
+    return np.concatenate(vs), np.vstack(gs)
+
+
+def _polish_epigraph(plants, structure, z0, n_st, band_hz, *, n_low: int, max_iter: int,
+                     to_P, jac_z):
+    """SQP (SLSQP) on the epigraph form: max t s.t. v_k(p(z), s) >= t for the n_low
+    least values of every scenario, z in the unit box. Returns (z, f)."""
+    cache: dict = {}
+
+    def ev(x):
+        key = x.tobytes()
+        if key not in cache:
+            cache.clear()
+            P = to_P(x[:-1])
+            v, G = _epigraph_values(plants, structure, P, band_hz, n_low)
+            cache[key] = (v, G * jac_z(x[:-1])[None, :])
+        return cache[key]
+
+    f0 = worst_damping(plants, structure, to_P(z0), band_hz=band_hz)
+    x0 = np.concatenate([z0, [f0]])
+    cons = {"type": "ineq", "fun": lambda x: ev(x)[0] - x[-1],
+            "jac": lambda x: np.hstack([ev(x)[1], -np.ones((ev(x)[1].shape[0], 1))])}
+    res = minimize(lambda x: -x[-1], x0, jac=lambda x: np.r_[np.zeros(x.size - 1), -1.0],
+                   method="SLSQP", constraints=[cons],
+                   bounds=[(0.0, 1.0)] * z0.size + [(-10.0, 1.0)],
+                   options={"maxiter": int(max_iter), "ftol": 1e-10})
+    z = np.clip(res.x[:-1], 0.0, 1.0)
+    f = worst_damping(plants, structure, to_P(z), band_hz=band_hz)
+    if f < f0:                       # SLSQP can end outside its feasible set: keep z0
+        return z0, f0, res
+    return z, f, res
+
+
+@dataclass(frozen=True, eq=False)
+class TuneResult(SynthesisResult):
+    """Result of :func:`tune_decentralized` (fields beyond :class:`SynthesisResult`).
+
+    Parameters
+    ----------
+    parameters : tuple of dict
+        Per station, the tuned parameters in natural units.
+    worst_damping : float
+        min over scenarios of the least band damping ratio.
+    per_scenario : tuple of dict
+        Per scenario: ``least_damping``, ``spectral_abscissa``, ``binding_hz``.
+    binding_scenario : int
+        Index of the scenario that binds the worst case.
+    starts : tuple of dict
+        Per start: the seed's start value, the end value, the evaluations.
+    """
+
+    parameters: tuple = ()
+    worst_damping: float = float("nan")
+    per_scenario: tuple = ()
+    binding_scenario: int = -1
+    starts: tuple = ()
+
+
+def _per_scenario(plants, structure, P, band_hz):
+    out = []
+    for pl in plants:
+        sp = _spectrum(pl, structure, P, band_hz, False)
+        lam, band = sp.lam, sp.band_mask
+        z = -lam.real / np.abs(lam)
+        kb = np.nonzero(band)[0]
+        k = kb[np.argmin(z[kb])] if kb.size else None
+        # no oscillatory mode in the band: nothing left to damp, counted as zeta = 1
+        out.append({"least_damping": float(z[k]) if k is not None else 1.0,
+                    "band_modes": int(kb.size),
+                    "binding_hz": float(lam[k].imag / (2 * np.pi)) if k is not None
+                    else float("nan"),
+                    "spectral_abscissa": float(lam.real.max())})
+    return out
+
+
+def tune_decentralized(plants: Sequence[Plant], structure=None, *, n_stations: int | None = None,
+                       band_hz: tuple[float, float] = (0.05, 4.0), starts: int = 4,
+                       seed: int = 0, betas: Sequence[float] = (50.0, 300.0),
+                       max_iter: int = 100, initial: Sequence[np.ndarray] | None = None,
+                       polish: bool = True, n_low: int = 4, screen: int = 25,
+                       polish_iter: int = 60,
+                       zeta_min: float | None = None, time_limit_s: float | None = None,
+                       progress: Callable[[dict], None] | None = None,
+                       names: Sequence[str] | None = None) -> TuneResult:
+    """Tune one decentralized controller for every scenario plant (max–min damping).
+
+    Parameters
+    ----------
+    plants : sequence of (A, B, C)
+        Scenario plants; input i and output i belong to station i (SISO stations for
+        :class:`LeadLagStructure`), D = 0.
+    structure : LeadLagStructure or FreeLocalStructure, optional
+        The local controller form, the same at every station (default PSS1A lead-lag).
+    n_stations : int, optional
+        Default: the number of plant inputs / ``structure.n_out``.
+    band_hz : (float, float)
+        The oscillation band of the objective.
+    starts, seed : int
+        Number of starts; the random generator's seed (reproducible results). The first
+        start is ``initial`` when given.
+    betas : sequence of float
+        Soft-min continuation (then the true minimum).
+    max_iter : int
+        L-BFGS-B (and SLSQP) iterations per stage.
+    polish, polish_iter : bool, int
+        End each start with the SQP on the epigraph form (``n_low`` least values of
+        every scenario as constraints), at most ``polish_iter`` iterations.
+    screen : int
+        Random candidates drawn per random start; the best by f become the starts.
+    initial : sequence of arrays, optional
+        Initial parameters per station (natural units).
+    zeta_min : float, optional
+        Required worst-case damping: the certificate fails below it.
+    time_limit_s : float, optional
+        Wall-time budget; starts not begun by then are skipped (logged).
+    progress : callable, optional
+        Called with each iteration-log entry.
+    names : sequence of str, optional
+        Station names, for the log and the controllers.
+
+    Returns
+    -------
+    TuneResult
+        ``certificate``: every scenario's closed loop stable (eigenvalues, computed
+        again) and, with ``zeta_min``, its band damping at least ``zeta_min``.
+    """
+    t0 = time.perf_counter()
+    structure = structure or LeadLagStructure()
+    if not plants:
+        raise SynthesisInputError("plants: expected at least one scenario plant (A, B, C)",
+                                  field="plants", expected=">= 1 plant", got=0)
+    n_st = n_stations or (np.asarray(plants[0][1]).shape[1] // structure.n_out)
+    plants = _check_plants(plants, n_st, structure)
+    lo, hi = (float(b) for b in band_hz)
+    if not (0 <= lo < hi):
+        raise SynthesisInputError(f"band_hz: expected 0 <= lo < hi, got {band_hz!r}",
+                                  field="band_hz", expected="0 <= lo < hi", got=band_hz)
+    if zeta_min is not None and not (0.0 <= float(zeta_min) < 1.0):
+        raise SynthesisInputError(f"zeta_min: expected a damping ratio in [0, 1), got "
+                                  f"{zeta_min!r}", field="zeta_min", expected="[0, 1)",
+                                  got=zeta_min)
+    if int(starts) < 1:
+        raise SynthesisInputError(f"starts: expected >= 1, got {starts!r}", field="starts",
+                                  expected=">= 1", got=starts)
+    names = tuple(names) if names is not None else tuple(f"station{i}" for i in range(n_st))
+    npar = structure.n_params
+    rng = np.random.default_rng(seed)
+    log: list[dict] = []
+    evals = [0]
+
+    def to_P(z):
+        return np.array([structure.from_unit(z[i * npar:(i + 1) * npar])
+                         for i in range(n_st)])
+
+    def jac_z(z):
+        return np.concatenate([structure.unit_jacobian(z[i * npar:(i + 1) * npar])
+                               for i in range(n_st)])
+
+    def fun_value(z):
+        evals[0] += 1
+        return -_evaluate(plants, structure, to_P(z), (lo, hi), gradient=False)[0]
+
+    def fun(z, beta):
+        evals[0] += 1
+        P = to_P(z)
+        f, g, _ = _evaluate(plants, structure, P, (lo, hi), beta=beta)
+        return -f, -(g * jac_z(z))
+
+    # gain signs: the direction in which each station's gain raises f at a small gain
+    zero_start = []
+    for i in range(n_st):
+        zi = structure.start(np.random.default_rng(seed + 7919 * (i + 1)), sign=0.0)
+        zero_start.append(zi)
+    z_ref = np.concatenate(zero_start)
+    _, g_ref = fun(z_ref, betas[0] if betas else None)
+    signs = []
+    for i in range(n_st):
+        gk = -g_ref[i * npar] if isinstance(structure, LeadLagStructure) else 1.0
+        signs.append(1.0 if gk >= 0 else -1.0)
+
+    z_starts = []
+    if initial is not None:
+        z_starts.append(np.concatenate([structure.to_unit(np.asarray(p, float))
+                                        for p in initial]))
+    # screening: draw ``screen`` candidates per start, keep the best by f (cheap:
+    # eigenvalues only)
+    n_rand = int(starts) - len(z_starts)
+    if n_rand > 0:
+        cands = [np.concatenate([structure.start(rng, sign=signs[i]) for i in range(n_st)])
+                 for _ in range(max(1, int(screen)) * n_rand)]
+        fc = np.array([-fun_value(c) for c in cands])
+        keep = np.argsort(-fc)[:n_rand]
+        log.append({"screened": len(cands), "best": float(fc[keep[0]]),
+                    "median": float(np.median(fc)), "elapsed_s": time.perf_counter() - t0})
+        z_starts += [cands[i] for i in keep]
+    bounds = [(0.0, 1.0)] * (n_st * npar)
+    best_z, best_f, start_log = None, -np.inf, []
+    for k, z in enumerate(z_starts):
+        if time_limit_s is not None and k > 0 and time.perf_counter() - t0 > time_limit_s:
+            log.append({"start": k, "skipped": "time limit"})
+            _log.info("tune: start %d skipped (time limit %.0f s)", k, time_limit_s)
+            continue
+        f_start = -fun(z, None)[0]
+        e0 = evals[0]
+        for beta in list(betas) + [None, "epigraph"]:
+            if beta == "epigraph":
+                if not polish:
+                    continue
+                z, f_now, res = _polish_epigraph(plants, structure, z, n_st, (lo, hi),
+                                                 n_low=n_low, max_iter=polish_iter,
+                                                 to_P=to_P, jac_z=jac_z)
+            else:
+                res = minimize(fun, z, args=(beta,), jac=True, method="L-BFGS-B",
+                               bounds=bounds, options={"maxiter": int(max_iter),
+                                                       "ftol": 1e-10, "gtol": 1e-8})
+                z = np.clip(res.x, 0.0, 1.0)
+                f_now = -fun(z, None)[0]
+            entry = {"start": k, "beta": beta if beta is not None else "min",
+                     "worst_damping": f_now, "iterations": int(res.nit),
+                     "evaluations": int(res.nfev), "status": str(res.message),
+                     "elapsed_s": time.perf_counter() - t0}
+            log.append(entry)
+            _log.info("tune start %d beta %s: worst damping %.4f (%d it)", k,
+                      entry["beta"], f_now, res.nit)
+            if progress is not None:
+                progress(entry)
+        start_log.append({"start": k, "from": f_start, "to": f_now,
+                          "evaluations": evals[0] - e0})
+        if f_now > best_f:
+            best_z, best_f = z.copy(), f_now
+    P = to_P(best_z)
+    per = _per_scenario(plants, structure, P, (lo, hi))
+    worst = min(p["least_damping"] for p in per)
+    bind = int(np.argmin([p["least_damping"] for p in per]))
+    stable = all(p["spectral_abscissa"] < 0 for p in per)
+    reasons = []
+    if not stable:
+        bad = [i for i, p in enumerate(per) if p["spectral_abscissa"] >= 0]
+        reasons.append(f"closed loop unstable in scenarios {bad}")
+    if zeta_min is not None and not worst >= zeta_min:
+        reasons.append(f"worst-case damping {worst:.4f} below zeta_min {zeta_min:.4f} "
+                       f"(scenario {bind})")
+    cert = Certificate(certified=not reasons, reasons=tuple(reasons),
+                       spectral_abscissa=max(p["spectral_abscissa"] for p in per),
+                       min_damping=worst, details={"per_scenario": per,
+                                                   "band_hz": [lo, hi]})
+    local = []
+    for i in range(n_st):
+        A, B, C, D = (np.real(M) for M in structure.realize(P[i]))
+        local.append(StateSpaceController(A, B, C, D, name=names[i]))
+    spread = [s["to"] for s in start_log]
+    return TuneResult(
+        algorithm="tune_decentralized (max-min damping, soft-min continuation + BFGS)",
+        controller=DecentralizedController(tuple(local)),
+        bounds={"worst_damping": worst, "starts_spread": [min(spread), max(spread)]},
+        solver={"name": "scipy.optimize L-BFGS-B", "status": "ok",
+                "evaluations": evals[0]},
+        iterations=tuple(log), timings={"compile_s": 0.0,
+                                        "solve_s": time.perf_counter() - t0,
+                                        "total_s": time.perf_counter() - t0},
+        certificate=cert,
+        settings={"structure": type(structure).__name__, "band_hz": [lo, hi],
+                  "starts": int(starts), "seed": int(seed), "betas": list(betas),
+                  "max_iter": int(max_iter), "zeta_min": zeta_min, "n_scenarios":
+                  len(plants)},
+        versions=package_versions(), success=cert.certified,
+        message=(f"worst-case least damping {worst:.4f} over {len(plants)} scenarios "
+                 f"(binding scenario {bind})"),
+        parameters=tuple(structure.describe(P[i]) for i in range(n_st)),
+        worst_damping=worst, per_scenario=tuple(per), binding_scenario=bind,
+        starts=tuple(start_log))

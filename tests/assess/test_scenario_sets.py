@@ -1,0 +1,108 @@
+"""Design scenario sets: the --scenarios text form, feasibility screening, and the
+multi-scenario tune design judged independently on the full model."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from hypothesis import given, settings, strategies as st
+from typer.testing import CliRunner
+
+from pssynth import cases
+from pssynth.assess.scenario_sets import (ScenarioSpecError, design_points,
+                                          parse_scenarios, scenario_label)
+from pssynth.cli import app
+
+
+@pytest.fixture(scope="module")
+def two_area():
+    return cases.load("two-area")
+
+
+def test_sweep_is_the_assessment_envelope_plus_base(two_area):
+    sc = parse_scenarios("sweep", two_area)
+    labels = [scenario_label(s) for s in sc]
+    assert labels[0] == "base" and len(labels) == 1 + 2 * len(cases.LOAD_SHARES)
+    assert "share=0.25/tie-out" in labels and "share=1" in labels
+    assert len(set(labels)) == len(labels)
+
+
+def test_list_form_and_duplicates(two_area):
+    sc = parse_scenarios("base, share=0.25,share=0.75/tie-out,outage=L7-8b,base", two_area)
+    assert [scenario_label(s) for s in sc] == ["base", "share=0.25", "share=0.75/tie-out",
+                                               "outage=L7-8b"]
+    assert sc[3].topology == ("L7-8b",)
+    assert parse_scenarios(None, two_area)[0].is_base
+
+
+@pytest.mark.parametrize("bad, part", [
+    ("share=abc", "share='abc'"), ("share=1.5", "outside [0, 1]"), ("base,,sweep", "empty"),
+    ("outage=NOPE", "NOPE"), ("tie-out/outage=L7-8b", "twice"), ("foo", "'foo'"),
+    ("share=0.2/share=0.3", "twice")])
+def test_bad_items_name_the_bad_part(two_area, bad, part):
+    with pytest.raises(ScenarioSpecError) as e:
+        parse_scenarios(bad, two_area)
+    assert part in str(e.value)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.text(alphabet="abehrstuw=0123456789.,/+-LT ", max_size=30))
+def test_any_text_parses_or_is_a_clear_input_error(text):
+    case = cases.load("two-area")
+    try:
+        sc = parse_scenarios(text, case)
+    except ScenarioSpecError as exc:
+        assert "--scenarios" in str(exc)
+    else:
+        assert sc and all(0.0 <= (s.load_share if s.load_share is not None else 0.0) <= 1.0
+                          for s in sc)
+
+
+def test_infeasible_points_are_skipped_and_listed(two_area):
+    pts, skipped = design_points(two_area, parse_scenarios("sweep", two_area))
+    assert len(pts) + len(skipped) == 19
+    # one tie circuit out with all the swept load at one end: no equilibrium / power flow
+    assert {s for s, _ in skipped} >= {"share=1/tie-out"}
+    for p in pts:              # every kept point has a converged, balanced power flow
+        assert p.pf.iterations >= 1
+
+
+def test_lmi_methods_refuse_several_scenarios_with_a_clear_line(tmp_path):
+    out = tmp_path / "d.json"
+    res = CliRunner().invoke(app, ["design", "two-area", "--method", "static",
+                                   "--scenarios", "base,share=0.25", "-o", str(out)])
+    assert res.exit_code == 1 and "multi-model" in res.output and not out.exists()
+
+
+def test_bad_scenarios_flag_exits_2_with_one_line(tmp_path):
+    out = tmp_path / "d.json"
+    res = CliRunner().invoke(app, ["design", "two-area", "--method", "tune",
+                                   "--scenarios", "share=2", "-o", str(out)])
+    assert res.exit_code == 2
+    assert "share=2" in res.output and len(res.output.strip().splitlines()) == 1
+    assert not out.exists()
+
+
+def test_tune_over_two_scenarios_is_checked_on_the_full_model(tmp_path):
+    """The CLI tune design over two scenarios; judged from outside with `modes --json`
+    at each point (a fresh linearization with the PSSs in their slots)."""
+    out = tmp_path / "tune.json"
+    r = CliRunner().invoke(app, ["design", "two-area", "--method", "tune", "--scenarios",
+                                 "base,share=0.75/tie-out", "--starts", "1", "-o", str(out)])
+    assert r.exit_code == 0, r.output
+    d = json.loads(out.read_text())
+    cert = d["certificate"]
+    assert d["method"] == "tune" and cert["scenarios"] == ["base", "share=0.75/tie-out"]
+    worst = []
+    for extra in ([], ["--load-share", "0.75", "--outage", "tie"]):
+        m = CliRunner().invoke(app, ["modes", "two-area", "--design", str(out), "--json",
+                                     *extra])
+        assert m.exit_code == 0, m.output
+        modes = json.loads(m.output)
+        z = [x["zeta"] for x in modes if x["imag"] > 0 and 0.05 <= x["f_hz"] <= 4.0]
+        worst.append(min(z))
+    assert min(worst) == pytest.approx(cert["worst_min_damping"], abs=2e-3)
+    # it damps: above the open loop's worst case over the same two points
+    assert cert["worst_min_damping"] > cert["open_loop_worst_min_damping"] + 0.01
