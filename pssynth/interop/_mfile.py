@@ -1,6 +1,7 @@
 """Numeric MATLAB assignments of a data file, read as text (no MATLAB needed).
 
-Reads ``name = [ ... ];`` matrices and ``name = value;`` scalars. ``%`` starts a comment,
+Reads ``name = [ ... ];`` matrices (``[ ... ]'``, transposed, too) and ``name = value;``
+scalars. ``%`` starts a comment,
 ``...`` continues a line; matrix rows end at ``;`` or a line break; elements are
 separated by commas or blanks following MATLAB's rule (``1 -2`` is two elements,
 ``1 - 2`` and ``1-2`` one). An element may be a simple numeric expression of numbers,
@@ -95,11 +96,11 @@ def parse_mfile(text: str, *, file: str) -> tuple[dict[str, MMatrix], dict[str, 
             if "[" in body:
                 raise CaseDataError(f"{file}:{line}: {name} matrix: nested '[' is not "
                                     "supported in a data matrix", field=name, value=None)
-            after = t[end + 1:end + 2]
-            if after == "'":
-                raise CaseDataError(f"{file}:{line}: {name} matrix: transposed matrices "
-                                    "(]') are not supported", field=name, value=None)
-            mats[name] = _matrix(name, body, start + 1, t, file)
+            mat = _matrix(name, body, start + 1, t, file)
+            if t[end + 1:end + 2] == "'":      # transposed: ``[1 2 3]'`` is a column
+                mat = _transpose(mat)
+                end += 1
+            mats[name] = mat
             pos = end + 1
         else:
             stop = len(t)
@@ -132,6 +133,15 @@ def _matrix(name: str, body: str, offset: int, full: str, file: str) -> MMatrix:
                                     f"columns, the first row has {n} (MATLAB needs equal "
                                     "rows)", field=name, value=len(r))
     return MMatrix(name, _line_at(full, offset), tuple(rows))
+
+
+def _transpose(m: MMatrix) -> MMatrix:
+    """The transpose of a matrix (rows become columns; each new row at the matrix line)."""
+    if not m.rows:
+        return m
+    cols = len(m.rows[0][1])
+    return MMatrix(m.name, m.line, tuple((m.line, tuple(r[j] for _, r in m.rows))
+                                         for j in range(cols)))
 
 
 _TOK = re.compile(r"\s+|,|\d+\.?\d*(?:[eE][+-]?\d+)?|\.\d+(?:[eE][+-]?\d+)?|[A-Za-z_]\w*|"

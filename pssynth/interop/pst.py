@@ -29,7 +29,7 @@ PST column conventions used (1-based, as in PST's data file comments)
     type 0), 9 V_Rmin, 10 K_E, 11 T_E, 12 E_1, 13 S(E_1), 14 E_2, 15 S(E_2), 16 K_F,
     17 T_F. Type 0 (smpexc: lag T_R, lead-lag T_C/T_B, K_A/(1+sT_A), E_fd limits) →
     st1a exactly; type 1 (exc_dc12, IEEE DC1A) → dc1a (saturation fitted exactly
-    through the two points); types 2, 3 refused.
+    through the two points); type 3 (exc_st3) → st1a linearised (below); type 2 refused.
 ``pss_con``
     1 type (1 speed input, 2 power input), 2 machine, 3 K·T_w (PST's convention: the
     gain times the washout time constant), 4 washout T_w, 5 T_1, 6 T_2, 7 T_3, 8 T_4
@@ -50,7 +50,29 @@ PST column conventions used (1-based, as in PST's data file comments)
     share, 5 constant-current Q share; the rest is constant impedance (PST's rule, also
     for buses not listed).
 
-Other PST matrices (``ind_con``, ``mld_con``, ``svc_con``, ``tcsc_con``, ``lmod_con``,
+PST conventions (as PST's own initialisation applies them)
+-------------------------------------------------------
+- ``mac_con``: x"_q ≠ x"_d → x"_q = x"_d (mac_sub requires it); T"_qo = 0 (no q-axis
+  subtransient winding) → T"_qo = 999 s and x'_q = x"_q, which decouples the winding;
+  T'_qo = 0 → 999 s (the winding's flux held), and where the file's x'_q is not a valid
+  GENROU reactance the winding is removed instead (x'_q = x_q); x_l ≥ x"_d →
+  x_l = 0.999 x"_d (GENROU needs x_l < x"_d).
+- ``tg_con`` with 1/R = 0 (PST's baseloaded unit) and ``exc_con`` with K_A = 0 are inactive:
+  dropped with a note (constant mechanical power / field voltage). ``gov_flag = false``
+  (``datane_hiskens.m``) baseloads every governor. A negative turbine lead T_4 (hydro
+  water hammer) is set to 0.
+- ``exc_con`` type 3 (exc_st3, potential-source ST3 with K_G = K_I = X_L = K_C = 0) → st1a
+  linearised at the stored terminal voltage (see :func:`_map_st3`); type 1 with T_A = 0
+  gets a 1 ms regulator lag.
+- Generation on a bus without a machine → a constant-admittance injection at the stored
+  voltage (PST's simulation folds it into the bus load); a swing bus without a machine
+  gets a classical default machine.
+- ``ind_con``/``mld_con`` (induction motors taking a share of the bus load) → that share
+  kept as static load (same power flow, no slip dynamics), stated as substituted.
+- ``lmon_con`` (line monitor list for svm_mgen) is ignored; transposed matrices ``[...]'``
+  are read (:mod:`pssynth.interop._mfile`).
+
+Other PST matrices (``svc_con``, ``tcsc_con``, ``lmod_con``,
 ``rlmod_con``, ``dcsp_con``, ``dcl_con``, ``ibus_con``, ...) are refused (listed);
 ``sw_con`` (the switching sequence of a simulation) is ignored.
 """
@@ -86,10 +108,15 @@ _COLS = {
 }
 _MIN_COLS = {"bus": 10, "line": 5, "mac_con": 16, "exc_con": 9, "pss_con": 10, "tg_con": 10,
              "load_con": 5}
-_REFUSED = ("ind_con", "igen_con", "mld_con", "svc_con", "tcsc_con", "lmod_con",
+_REFUSED = ("igen_con", "svc_con", "tcsc_con", "lmod_con",
             "rlmod_con", "dcsp_con", "dcl_con", "dcr_con", "dci_con", "ibus_con",
             "pwrmod_con", "ess_con", "dpw_con", "netg_con")
-_IGNORED = ("sw_con", "dcd_con", "dcc_con")
+_IGNORED = ("sw_con", "dcd_con", "dcc_con", "lmon_con")
+#: Induction-motor matrices: PST's motors take a share of the bus load (ind_con column 15);
+#: pssynth keeps that share as static load (same power flow, no slip dynamics).
+_MOTORS = ("ind_con", "mld_con")
+#: PST's mac_sub replaces a zero q-axis time constant by this value (s).
+_PST_ABSENT_T = 999.0
 
 
 class _Row:
@@ -231,7 +258,13 @@ def parse_pst(text: str, *, file: str = "case.m", name: str | None = None
         elif nm in _IGNORED and m.rows:
             rep.add(m.line, f"{nm} matrix", "ignored",
                     f"{nm} is simulation control, not case data")
-        elif nm not in _COLS and nm not in _REFUSED and nm not in _IGNORED:
+        elif nm in _MOTORS and m.rows:
+            rep.add(m.line, f"{nm} matrix", "substituted",
+                    f"{len(m.rows)} induction-motor row(s) of {nm}: the motors' share of the "
+                    "bus load is kept as static load with the bus's load_con shares (the "
+                    "power flow is PST's; the motor slip dynamics are not modelled)")
+        elif nm not in _COLS and nm not in _REFUSED and nm not in _IGNORED \
+                and nm not in _MOTORS:
             rep.add(m.line, f"{nm} matrix", "ignored", f"matrix {nm} is not PST case data "
                     "read by pssynth")
 
@@ -357,6 +390,15 @@ def parse_pst(text: str, *, file: str = "case.m", name: str | None = None
     if len(swing) != 1:
         raise CaseDataError(f"{file}: bus matrix: expected exactly one swing bus (type 1), "
                             f"found {swing or 'none'}", field="bus type", value=swing)
+    gov_off = False
+    if "gov_flag" in scal:      # datane_hiskens.m: 'if ~gov_flag, tg_con(:,4) = 0; end'
+        flag = scal["gov_flag"].text.strip().lower()
+        gov_off = flag in ("false", "0")
+        rep.add(scal["gov_flag"].line, "gov_flag", "mapped",
+                f"gov_flag = {flag}: " + ("all governors baseloaded (1/R = 0), as the file's "
+                                          "'if ~gov_flag' block does" if gov_off else
+                                          "governors as given (the 'if ~gov_flag' block "
+                                          "does not apply)"))
     devices: dict[int, dict[str, tuple[Device | None, _Row, str, str]]] = {}
     for mat, fam in (("exc_con", "exciter"), ("pss_con", "pss"), ("tg_con", "governor")):
         for r in rows(mat):
@@ -368,17 +410,25 @@ def parse_pst(text: str, *, file: str = "case.m", name: str | None = None
                 raise r.error(f"machine {m} already has a {fam} row (line "
                               f"{slot[fam][1].line})", col=2, value=m)
             label = f"generator['G{m}'].{fam}"
-            dev, action, detail = _wrap(r, file, lambda r=r, fam=fam, label=label:
-                                        _map_control(r, fam, label))
+            vt = buses[machines[m].int(2)]["v"]
+            dev, action, detail = _wrap(r, file, lambda r=r, fam=fam, label=label, vt=vt:
+                                        _map_control(r, fam, label, vt=vt, gov_off=gov_off))
             slot[fam] = (dev, r, action, detail)
     gens = []
     for n, b in buses.items():
         rs = on_bus.get(n, [])
-        if b["type"] == 3 and not rs:
+        if not rs and b["type"] != 1:
             if b["pg"] or b["qg"]:
-                rep.add(b["row"].line, f"generation at bus {n}", "refused",
-                        f"p_gen/q_gen = {b['pg']:g} MW/{b['qg']:g} Mvar on a load bus "
-                        "without a machine: left out")
+                v2 = b["v"] ** 2
+                sh = _wrap(b["row"], file, lambda b=b, n=n, v2=v2: Shunt(
+                    name=f"GI{n}", bus=n, g_mw=-b["pg"] / v2, b_mvar=b["qg"] / v2))
+                shunts.append(sh)
+                rep.add(b["row"].line, f"generation at bus {n}", "substituted",
+                        f"p_gen/q_gen = {b['pg']:g} MW/{b['qg']:g} Mvar on a bus without a "
+                        f"machine (type {b['type']}): a constant-admittance injection "
+                        f"{sh.name} of that size at the stored V = {b['v']:g} pu (PST's "
+                        "simulation has no machine there and folds the injection into the "
+                        "bus's constant-impedance load); the bus is a PQ bus")
             continue
         if not rs:
             label = f"generator['G{n}']"
@@ -387,9 +437,9 @@ def parse_pst(text: str, *, file: str = "case.m", name: str | None = None
                 name=f"G{n}", bus=n, mva_base=base, p_mw=b["pg"], v_set_pu=b["v"],
                 machine=mp.device, exciter=Device("exciter", "none", {}),
                 governor=Device("governor", "none", {}), pss=Device("pss", "none", {}),
-                slack=b["type"] == 1, **_qlim(b))))
+                slack=True, **_qlim(b))))
             rep.add(b["row"].line, f"generator at bus {n}", "substituted",
-                    f"→ G{n} (no mac_con row): {mp.detail}")
+                    f"→ G{n} (swing bus without a mac_con row): {mp.detail}")
             continue
         total_mva = sum(r.num(3) for r in rs)
         for k, r in enumerate(rs):
@@ -436,6 +486,40 @@ def parse_pst(text: str, *, file: str = "case.m", name: str | None = None
     return case, rep.build(file)
 
 
+_ZERO_LAG_S = 1e-3
+
+
+def _map_st3(r: _Row, label: str, vt: float) -> tuple[Device | None, str, str]:
+    """PST type 3 (exc_st3, IEEE ST3) → st1a, linearised at the stored terminal voltage.
+
+    PST's ST3: V_I = V_ref − V_TR (limits V_Imax/min) → K_J·(1+sT_C)/(1+sT_B) → V_A;
+    V_R = K_A/(1+sT_A)·(V_A − min(V_Gmax, K_G·E_fd)) (limits V_Rmax/min); E_fd = V_B·V_R
+    with V_B = |K_P e^{jθ_P} V_t + j(K_I + K_P e^{jθ_P} X_L) I_t|·F_EX(K_C I_fd/V_E).
+    With K_G = K_I = X_L = K_C = 0 (as in the PSTess files) V_B = K_P·V_t, and the
+    st1a gain is K_A·K_J·K_P·V_t0 (V_t0 the bus voltage of the file); the V_R0·ΔV_B
+    term (supply voltage feedback) and the V_I limits are dropped.
+    """
+    c = {k: r.num(k, 0.0) for k in range(3, 21)}
+    ka, ta, tb, tc = c[4], c[5], c[6], c[7]
+    vrmax, vrmin, kj, kp, qp, ki, xl, kc = c[8], c[9], c[12], c[13], c[14], c[15], c[16], c[17]
+    efdmax, kg = c[18], c[19]
+    if kg != 0.0 or ki != 0.0 or xl != 0.0 or kc != 0.0:
+        return None, "refused", (f"ST3 exciter with K_G = {kg:g}, K_I = {ki:g}, X_L = {xl:g}, "
+                                 f"K_C = {kc:g}: only the potential-source form (all zero) is "
+                                 "mapped; generator runs with constant field voltage")
+    kj = kj if kj != 0.0 else 1.0
+    vb = kp * vt
+    emax = min(vrmax * vb, efdmax) if efdmax > 0.0 else vrmax * vb
+    dev = Device("exciter", "st1a", {"tr_s": c[3], "ka": ka * kj * vb, "ta_s": ta,
+                                     "tb_s": tb, "tc_s": tc, "efd_max_pu": emax,
+                                     "efd_min_pu": vrmin * vb}, label=label)
+    return dev, "substituted", (
+        f"type 3 (exc_st3, IEEE ST3, potential source K_P = {kp:g}, θ_P = {qp:g} deg) → "
+        f"st1a linearised at V_t0 = {vt:g} pu: K_A·K_J·K_P·V_t0 = {ka * kj * vb:g}, "
+        f"T_A, T_B, T_C as given, E_fd limits V_R limits × V_B0 (max capped at E_fdmax); "
+        "the supply-voltage feedback V_R0·ΔV_B and the V_I input limits are not modelled")
+
+
 def _qlim(b: dict[str, Any], share: float = 1.0) -> dict[str, float]:
     if b["qmax"] > b["qmin"]:
         return {"q_max_mvar": b["qmax"] * share, "q_min_mvar": b["qmin"] * share}
@@ -459,22 +543,48 @@ def _map_machine(r: _Row, label: str) -> tuple[Device, str, str]:
         return dev, "substituted", "; ".join(
             ["transient two-axis machine (x\"_d = 0: PST mac_tra) → classical behind x'_d "
              "(pssynth has no two-axis model)"] + notes)
-    xqpp = r.num(13)
-    params = {"h_s": h, "d_pu": d0, "ra_pu": ra, "xl": r.num(4), "xd": xd, "xd_p": xdp,
-              "xd_pp": xdpp, "td0_p_s": r.num(9), "td0_pp_s": r.num(10), "xq": r.num(11),
-              "xq_p": r.num(12), "tq0_p_s": r.num(14), "tq0_pp_s": r.num(15),
-              "s10": r.num(20, 0.0), "s12": r.num(21, 0.0)}
+    xl, xq, xqp, xqpp = r.num(4), r.num(11), r.num(12), r.num(13)
+    tqp, tqpp = r.num(14), r.num(15)
+    if xl >= xdpp:
+        notes.append(f"x_l = {xl:g} ≥ x\"_d = {xdpp:g} (PST uses it as given; GENROU needs "
+                     f"x_l < x\"_d): x_l = 0.999·x\"_d = {0.999 * xdpp:g}")
+        xl = 0.999 * xdpp
+    # PST's mac_sub conventions (its initialisation rewrites mac_con the same way)
     if xqpp != xdpp:
-        params["xq_pp"] = xqpp
+        notes.append(f"x\"_q = {xqpp:g} set to x\"_d = {xdpp:g} (PST's mac_sub requires "
+                     "x\"_q = x\"_d and makes them equal)")
+        xqpp = xdpp
+    if tqpp == 0.0:
+        notes.append(f"T\"_qo = 0: no q-axis subtransient winding; as PST, x'_q = x\"_q = "
+                     f"{xqpp:g} (winding decoupled) and T\"_qo = {_PST_ABSENT_T:g} s")
+        tqpp, xqp = _PST_ABSENT_T, xqpp
+    if tqp == 0.0:
+        tqp = _PST_ABSENT_T
+        if xq >= xqp > xqpp > xl:
+            notes.append(f"T'_qo = 0: the q-axis transient winding is bypassed as PST does "
+                         f"(T'_qo = {_PST_ABSENT_T:g} s, its flux held)")
+        else:
+            notes.append(f"T'_qo = 0 with x'_q = {xqp:g} outside x_q ≥ x'_q > x\"_q > x_l: "
+                         f"the q-axis transient winding removed (x'_q = x_q = {xq:g}, "
+                         f"T'_qo = {_PST_ABSENT_T:g} s; PST keeps x'_q)")
+            xqp = xq
+    params = {"h_s": h, "d_pu": d0, "ra_pu": ra, "xl": xl, "xd": xd, "xd_p": xdp,
+              "xd_pp": xdpp, "td0_p_s": r.num(9), "td0_pp_s": r.num(10), "xq": xq,
+              "xq_p": xqp, "tq0_p_s": tqp, "tq0_pp_s": tqpp,
+              "s10": r.num(20, 0.0), "s12": r.num(21, 0.0)}
     dev = Device("machine", "genrou", params, label=label)
     return dev, "substituted" if notes else "mapped", "; ".join(
         ["subtransient machine (PST mac_sub, GENROU-type) → genrou; S(1.0), S(1.2) → "
          "s10, s12"] + notes)
 
 
-def _map_control(r: _Row, fam: str, label: str) -> tuple[Device | None, str, str]:
+def _map_control(r: _Row, fam: str, label: str, *, vt: float = 1.0, gov_off: bool = False
+                 ) -> tuple[Device | None, str, str]:
     typ = r.int(1)
     if fam == "exciter":
+        if r.num(4) == 0.0:
+            return None, "ignored", ("inactive exciter (K_A = 0): generator runs with "
+                                     "constant field voltage")
         if typ == 0:
             dev = Device("exciter", "st1a", {
                 "tr_s": r.num(3), "ka": r.num(4), "ta_s": r.num(5), "tb_s": r.num(6),
@@ -486,9 +596,19 @@ def _map_control(r: _Row, fam: str, label: str) -> tuple[Device | None, str, str
                  "TC": r.num(7), "VRMAX": r.num(8), "VRMIN": r.num(9), "KE": r.num(10),
                  "TE": r.num(11), "E1": r.num(12), "SE1": r.num(13), "E2": r.num(14),
                  "SE2": r.num(15), "KF": r.num(16), "TF1": r.num(17)}
+            extra = ""
+            if p["TA"] == 0.0:
+                p["TA"] = _ZERO_LAG_S
+                extra = (f"; T_A = 0 (no regulator lag in PST) replaced by "
+                         f"{_ZERO_LAG_S * 1e3:g} ms (dc1a needs a lag)")
+            if p["KF"] == 0.0 and p["TF1"] <= 0.0:
+                p["TF1"] = 1.0
             m = dynmap.exciter_dc("IEEEX1", p, label=label)
-            return m.device, m.action, m.detail.replace("IEEEX1", "PST type 1 (exc_dc12)")
-        return None, "refused", (f"exciter type {typ} ({ {2: 'DC2A', 3: 'ST3'}.get(typ, '?') }) "
+            action = "substituted" if extra else m.action
+            return m.device, action, m.detail.replace("IEEEX1", "PST type 1 (exc_dc12)") + extra
+        if typ == 3:
+            return _map_st3(r, label, vt)
+        return None, "refused", (f"exciter type {typ} ({ {2: 'DC2A', 4: 'smppi'}.get(typ, '?') }) "
                                  "not supported: generator runs with constant field voltage")
     if fam == "pss":
         if typ != 1:
@@ -510,9 +630,17 @@ def _map_control(r: _Row, fam: str, label: str) -> tuple[Device | None, str, str
         return None, "refused", f"governor type {typ} not supported: constant mechanical power"
     inv_r, tmax, ts, tc, t3, t4, t5 = (r.num(4), r.num(5), r.num(6), r.num(7), r.num(8),
                                        r.num(9), r.num(10))
-    if inv_r <= 0:
-        raise r.error(f"expected a positive 1/R, got {inv_r:g}", col=4, value=inv_r)
+    if inv_r < 0:
+        raise r.error(f"expected a non-negative 1/R, got {inv_r:g}", col=4, value=inv_r)
+    if inv_r == 0.0 or gov_off:
+        why = "gov_flag = false" if gov_off else "1/R = 0"
+        return None, "ignored", (f"inactive governor ({why}: PST's baseloaded unit): "
+                                 "constant mechanical power")
     notes = []
+    if t4 < 0.0:
+        notes.append(f"non-minimum-phase turbine lead T_4 = {t4:g} s (hydro) not representable "
+                     "by tgov1: T_4 = 0")
+        t4 = 0.0
     if abs(t3 - tc) <= 1e-12:
         t1, t2, t3g, how = ts, t4, t5, "governor lead-lag T_3/T_c cancels"
     elif abs(t4 - t5) <= 1e-12:

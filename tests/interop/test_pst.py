@@ -184,3 +184,49 @@ def test_pst_two_area_modes_inter_area_and_local():
         assert 0.5 < f < 0.75 and len(loc) == 2 and all(1.0 < x < 1.5 for x in loc)
         assert members == {"G1", "G2", "G3", "G4"}
     assert out["bare"][1] < 0.0 < 0.1 < out["pss"][1]
+
+
+# ------------------------------------------- the PSTess benchmark files (PST conventions)
+
+def _pstess(name):
+    from pathlib import Path
+    return Path(__file__).parent / "data" / "pstess" / name
+
+
+def test_transposed_matrix_is_read_as_its_transpose():
+    from pssynth.interop._mfile import parse_mfile
+    mats, _ = parse_mfile("a = [1 2 3]';\nb = [1 2; 3 4]';\n", file="t.m")
+    assert [r for _, r in mats["a"].rows] == [("1",), ("2",), ("3",)]
+    assert [r for _, r in mats["b"].rows] == [("1", "3"), ("2", "4")]
+
+
+@pytest.mark.parametrize("name, n_mac, n_bus", [("data16m.m", 16, 68),
+                                                ("datane_hiskens.m", 10, 39),
+                                                ("data50m.m", 50, 145)])
+def test_pstess_benchmark_files_import_without_refusals(name, n_mac, n_bus):
+    from pssynth.interop.pst import read_pst
+    case, rep = read_pst(_pstess(name))
+    assert not rep.refused, [(e.record, e.detail) for e in rep.refused]
+    assert len(case.buses) == n_bus
+    assert len(case.generators) == n_mac
+
+
+def test_pst_zero_q_axis_time_constants_reduce_as_pst_does():
+    """data16m G1: x"_q = 0 and T"_qo = 0 → x"_q = x"_d, x'_q = x"_q, T"_qo = 999 s (mac_sub);
+    datane G10: T'_qo = 0 → 999 s, its x'_q (0.096 < x_l) replaced by x_q."""
+    from pssynth.interop.pst import read_pst
+    g1 = read_pst(_pstess("data16m.m"))[0].generator("G1").machine.values
+    assert g1["tq0_pp_s"] == 999.0 and g1["xq_p"] == g1["xd_pp"] == 0.147
+    assert g1["tq0_p_s"] == 0.035
+    g10 = read_pst(_pstess("datane_hiskens.m"))[0].generator("G10").machine.values
+    assert g10["tq0_p_s"] == 999.0 and g10["xq_p"] == g10["xq"] == 0.828
+
+
+def test_pst_inactive_governors_are_dropped_with_a_note():
+    from pssynth.interop.pst import read_pst
+    case, rep = read_pst(_pstess("datane_hiskens.m"))
+    off = {g.name for g in case.generators if g.governor.model == "none"}
+    assert off == {"G2", "G3", "G6", "G8", "G9"}         # 1/R = 0.00*20.0 in the file
+    notes = {e.record: e.detail for e in rep.entries if e.record.startswith("tg_con")}
+    assert "inactive governor" in notes["tg_con machine 2"]
+    assert case.generator("G10").governor.values["t2_s"] == 0.0   # T_4 = -1 s dropped
