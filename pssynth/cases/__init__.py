@@ -21,7 +21,7 @@ from pssynth.powersys.case import Case, Device
 from pssynth.powersys.casefile import case_from_dict, load_case
 
 __all__ = ["load", "load_with_report", "names", "describe", "with_load_share", "with_branch_out",
-           "with_tie_circuit_out", "LOAD_SHARES"]
+           "with_tie_circuit_out", "with_load_scaling", "envelope", "LOAD_SHARES"]
 
 #: The nine load distributions of the dissertation's sweep: share of the total load at
 #: node 1 (bus 7 of the two-area system).
@@ -58,6 +58,12 @@ _BUILTIN: dict[str, tuple[Callable[[], Case], str]] = {
     "two-area": (_two_area, "the dissertation's 4-machine two-area system (380 kV, 50 Hz)"),
     "kundur": (_kundur, "Kundur Example 12.6 two-area system (230 kV, 60 Hz, ST1A exciters)"),
     "kundur-manual": (_kundur_manual, "Kundur Example 12.6 with manual excitation"),
+    "ieee39": (lambda: _data("ieee39.toml"), "New England 10-machine 39-bus system "
+               "(PSTess datane_hiskens.m, 60 Hz, ST3 exciters as st1a)"),
+    "ieee68": (lambda: _data("ieee68.toml"), "NETS-NYPS 16-machine 68-bus system (PSTess "
+               "data16m.m, 60 Hz, DC/static exciters, 5 areas)"),
+    "ieee145": (lambda: _data("ieee145.toml"), "IEEE 50-machine 145-bus system (PSTess "
+                "data50m.m, 60 Hz, 7 detailed units, 43 classical)"),
 }
 
 
@@ -210,3 +216,52 @@ def with_tie_circuit_out(case: Case) -> Case:
                             field="study.tie_circuits", value=())
     out = with_branch_out(case, *case.study.tie_circuits)
     return replace(out, name=f"{case.name}-tie-out")
+
+
+def with_load_scaling(case: Case, factor: float) -> Case:
+    """Every load (P and Q) and the dispatch of every non-slack generator times ``factor``.
+
+    Parameters
+    ----------
+    case : Case
+    factor : float
+        Positive scale factor; the slack generator takes the losses' change.
+
+    Returns
+    -------
+    Case
+        A new case named ``"<name>@load=<factor>"``.
+    """
+    if not isinstance(factor, (int, float)) or isinstance(factor, bool) or not factor > 0:
+        raise CaseDataError(f"load scaling: expected a positive factor, got {factor!r}",
+                            field="load_scaling", value=factor)
+    f = float(factor)
+    loads = tuple(replace(ld, p_mw=ld.p_mw * f, q_mvar=ld.q_mvar * f) for ld in case.loads)
+    gens = tuple(g if g.slack else replace(g, p_mw=g.p_mw * f) for g in case.generators)
+    return replace(case, loads=loads, generators=gens, name=f"{case.name}@load={f:g}")
+
+
+def envelope(case: Case) -> list[tuple[str, Case]]:
+    """The scenario envelope the case file names: load scaling × (intact + N−1 ties).
+
+    ``case.study.load_scaling`` (default the case as given, factor 1) times the intact
+    network and each single outage of ``case.study.tie_outages``.
+
+    Returns
+    -------
+    list of (label, Case)
+        Labels ``"load=<f>/intact"`` and ``"load=<f>/out(<branch>)"``.
+
+    Examples
+    --------
+    >>> from pssynth import cases
+    >>> len(envelope(cases.load("ieee39")))
+    9
+    """
+    out = []
+    for f in case.study.load_scaling or (1.0,):
+        base = case if f == 1.0 else with_load_scaling(case, f)
+        out.append((f"load={f:g}/intact", base))
+        for br in case.study.tie_outages:
+            out.append((f"load={f:g}/out({br})", with_branch_out(base, br)))
+    return out

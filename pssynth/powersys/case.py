@@ -422,6 +422,14 @@ class Study:
         The generator whose ΔPg the standard plots show.
     notes : str
         Free text: the assumptions behind the case.
+    load_scaling : tuple of float
+        Envelope: factors of the whole load (and of the non-slack dispatch), see
+        :func:`pssynth.cases.with_load_scaling`; empty when the case names none.
+    tie_outages : tuple of str
+        Envelope: the inter-area ties whose single outages (N−1) belong to the envelope,
+        see :func:`pssynth.cases.envelope`.
+    pss_units : tuple of str
+        Generators with a PSS slot (those with an exciter); empty means all.
     """
 
     fault_bus: int | None = None
@@ -432,6 +440,9 @@ class Study:
     tie_circuits: tuple[str, ...] = ()
     observed_generator: str = ""
     notes: str = ""
+    load_scaling: tuple[float, ...] = ()
+    tie_outages: tuple[str, ...] = ()
+    pss_units: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         if self.fault_bus is not None:
@@ -443,7 +454,13 @@ class Study:
             if not isinstance(getattr(self, key), str):
                 raise CaseDataError(f"study.{key}: expected text, got {getattr(self, key)!r}",
                                     field=f"study.{key}", value=getattr(self, key))
-        for key in ("sweep_loads", "tie_circuits"):
+        if not isinstance(self.load_scaling, tuple) or not all(
+                isinstance(x, (int, float)) and not isinstance(x, bool) and x > 0
+                for x in self.load_scaling):
+            raise CaseDataError(f"study.load_scaling: expected a list of positive factors, "
+                                f"got {self.load_scaling!r}", field="study.load_scaling",
+                                value=self.load_scaling)
+        for key in ("sweep_loads", "tie_circuits", "tie_outages", "pss_units"):
             val = getattr(self, key)
             if not isinstance(val, tuple) or not all(isinstance(x, str) for x in val):
                 raise CaseDataError(f"study.{key}: expected a list of names, got {val!r}",

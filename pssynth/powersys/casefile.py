@@ -147,7 +147,12 @@ def _case_from_dict(data: Any) -> Case:
     if not isinstance(study_raw, dict):
         raise CaseDataError("study: expected a table", field="study", value=study_raw)
     study_raw = dict(study_raw)
-    for key in ("sweep_loads", "tie_circuits"):
+    if "load_scaling" in study_raw:
+        if not isinstance(study_raw["load_scaling"], list):
+            raise CaseDataError("study.load_scaling: expected a list of factors",
+                                field="study.load_scaling", value=study_raw["load_scaling"])
+        study_raw["load_scaling"] = tuple(study_raw["load_scaling"])
+    for key in ("sweep_loads", "tie_circuits", "tie_outages", "pss_units"):
         if key in study_raw:
             if not isinstance(study_raw[key], list) or not all(
                     isinstance(s, str) for s in study_raw[key]):
