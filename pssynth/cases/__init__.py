@@ -4,7 +4,7 @@ Built-in cases are data files (``pssynth/cases/data/*.toml``) plus small builder
 variants. :func:`load` takes a built-in name or a path to a case file.
 
 >>> from pssynth import cases
->>> sorted(cases.names())[:2]
+>>> [n for n in cases.names() if n.startswith("kundur")]
 ['kundur', 'kundur-manual']
 """
 
