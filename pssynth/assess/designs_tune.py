@@ -47,9 +47,9 @@ def envelope_check(points, controllers) -> dict[str, Any]:
 
 
 def design_tune(case: Case, *, scenarios: str | Sequence[Scenario] | None = None,
-                tw_s: float = 10.0, gain_bounds: tuple[float, float] = (-50.0, 50.0),
-                lead_bounds_s: tuple[float, float] = (0.02, 1.5),
-                lag_bounds_s: tuple[float, float] = (0.02, 0.5),
+                tw_s: float = 10.0, gain_bounds: tuple[float, float] = (-100.0, 100.0),
+                lead_bounds_s: tuple[float, float] = (0.01, 3.0),
+                lag_bounds_s: tuple[float, float] = (0.01, 1.0),
                 fixed_lags_s: tuple[float, float] | None = None,
                 starts: int = 3, seed: int = 0, zeta_min: float | None = None,
                 band_hz: tuple[float, float] = (0.05, 4.0), max_iter: int = 100,

@@ -85,9 +85,9 @@ class LeadLagStructure:
     derivative needs.
     """
 
-    gain_bounds: tuple[float, float] = (-50.0, 50.0)
-    lead_bounds_s: tuple[float, float] = (0.02, 1.5)
-    lag_bounds_s: tuple[float, float] = (0.02, 0.5)
+    gain_bounds: tuple[float, float] = (-100.0, 100.0)
+    lead_bounds_s: tuple[float, float] = (0.01, 3.0)
+    lag_bounds_s: tuple[float, float] = (0.01, 1.0)
     fixed_lags_s: tuple[float, float] | None = None
     max_lead_lag_ratio: float = 20.0
 
