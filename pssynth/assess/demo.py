@@ -60,8 +60,10 @@ def run_demo(output, *, quick: bool = False, workers: int = 2, scheduler: str | 
     from pssynth import cases
     from pssynth.assess.report import write_report
     from pssynth.assess.scenarios import standard_sweep
-    from pssynth.assess.sweep import evaluate
+    from pssynth.assess.sweep import _dask_client_class, evaluate
 
+    if scheduler:
+        _dask_client_class(scheduler)       # before the designs: the extra is installed
     out = Path(output)
     out.mkdir(parents=True, exist_ok=True)
     t_start = time.perf_counter()

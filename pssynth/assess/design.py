@@ -31,7 +31,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from pssynth.errors import CaseDataError
-from pssynth.powersys.casefile import atomic_write_text
+from pssynth.powersys.casefile import atomic_write_text, parse_structured, read_text_limited
 from pssynth.powersys.models.pss import PssController
 
 FORMAT = "pssynth-design"
@@ -205,18 +205,18 @@ class Design:
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> "Design":
-        """Read and validate a design file."""
+        """Read and validate a design file.
+
+        Raises
+        ------
+        DesignFileError
+            Unreadable, larger than the size limit, not JSON, nested deeper than the
+            nesting limit, or invalid content; one line naming the file.
+        """
         p = Path(path)
-        try:
-            text = p.read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as exc:
-            raise DesignFileError(f"{p}: cannot read design file ({exc})", field="path",
-                                  value=str(p)) from None
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise DesignFileError(f"{p}: invalid JSON at line {exc.lineno}: {exc.msg}",
-                                  field="path", value=str(p)) from None
+        text = read_text_limited(p, "design file", error=DesignFileError)
+        data = parse_structured(text, str(p), fmt="json", what="design file",
+                                error=DesignFileError)
         return cls.from_dict(data, source=str(p))
 
     def check_generators(self, generator_names) -> None:

@@ -268,8 +268,7 @@ def _run(tasks: list[dict], executor, workers: int, on_result: Callable[[int, di
         _drain_cf(executor, tasks, on_result)
         return
     if isinstance(executor, str):
-        from distributed import Client
-
+        Client = _dask_client_class(executor)
         with Client(executor) as client:
             _drain_dask(client, tasks, on_result)
         return
@@ -280,6 +279,18 @@ def _run(tasks: list[dict], executor, workers: int, on_result: Callable[[int, di
                         f"concurrent.futures.Executor, a distributed.Client or a scheduler "
                         f"address, got {type(executor).__name__}", field="executor",
                         value=repr(executor))
+
+
+def _dask_client_class(address: str):
+    """``distributed.Client``, or a one-line error naming the ``dask`` extra."""
+    try:
+        from distributed import Client
+    except ImportError:
+        raise CaseDataError(f"executor {address!r}: a Dask scheduler needs the dask extra, "
+                            "which is not installed; install it with: pip install "
+                            "\"pssynth[dask]\", or run locally with --workers N instead of "
+                            "--scheduler", field="scheduler", value=address) from None
+    return Client
 
 
 def _drain_cf(pool: cf.Executor, tasks, on_result):
@@ -374,28 +385,25 @@ class SweepResult:
 
     @classmethod
     def load(cls, directory: str | os.PathLike) -> "SweepResult":
-        """Reload a saved sweep (no simulation)."""
+        """Reload a saved sweep (no simulation), validating every file of the folder.
+
+        Raises
+        ------
+        CaseDataError
+            A missing, unreadable or invalid file (``settings.json``, ``results.csv`` or
+            ``results.parquet``, ``trajectories.csv``, ``case.toml``, ``designs/*.json``);
+            one line naming the file, what was expected and what was found.
+        """
         d = Path(directory)
         sp = d / "settings.json"
         if not sp.exists():
             raise CaseDataError(f"{d}: not a sweep results folder (no settings.json); run "
                                 "'pssynth assess ... -o DIR' first", field="results",
                                 value=str(d))
-        try:
-            settings = json.loads(sp.read_text(encoding="utf-8"))
-        except json.JSONDecodeError as exc:
-            raise CaseDataError(f"{sp}: invalid JSON ({exc.msg})", field="settings",
-                                value=str(sp)) from None
-        if (d / "results.parquet").exists():
-            table = pd.read_parquet(d / "results.parquet")
-        elif (d / "results.csv").exists():
-            table = _fix_csv_types(pd.read_csv(d / "results.csv", keep_default_na=False,
-                                               na_values=["", "NaN", "nan"]))
-        else:
-            raise CaseDataError(f"{d}: no results.csv or results.parquet", field="results",
-                                value=str(d))
-        trajs = pd.read_csv(d / "trajectories.csv") if (d / "trajectories.csv").exists() \
-            else pd.DataFrame()
+        settings = _load_settings(sp)
+        table = _load_table(d, settings)
+        tp = d / "trajectories.csv"
+        trajs = _load_trajectories(tp, table) if tp.exists() else pd.DataFrame()
         case = None
         if (d / "case.toml").exists():
             from pssynth.powersys.casefile import load_case
@@ -405,6 +413,197 @@ class SweepResult:
             if (d / "designs").exists() else ()
         return cls(table=table, settings=settings, trajectories=trajs, case=case,
                    designs=designs)
+
+
+#: Keys of ``settings.json`` that the report reads, with their types.
+SETTINGS_KEYS: dict[str, tuple[type, ...]] = {
+    "case": (str,), "designs": (list,), "baseline": (str,), "base_point": (dict,),
+    "scenarios": (list,), "n_tasks": (int,), "t_end_s": (int, float),
+    "step_s": (int, float), "wall_s": (int, float), "executor": (str,)}
+#: Columns of ``results.csv`` by kind (see :func:`evaluate`).
+TEXT_COLUMNS = ("scenario", "topology", "disturbance", "design", "status", "reason")
+BOOL_COLUMNS = ("is_base", "settled")
+NUMBER_COLUMNS = ("load_share", "pf_iterations", "slack_p_mw", "min_damping",
+                  "interarea_f_hz", "interarea_zeta", "spectral_abscissa", *INDEX_COLUMNS,
+                  "peak_dPg", "sim_steps", "sim_t_end_s", "wall_s", "cpu_s",
+                  *(f"IR_{q}" for q in QUANTITIES), *(f"IN_{q}" for q in QUANTITIES))
+RESULT_COLUMNS = TEXT_COLUMNS + BOOL_COLUMNS + NUMBER_COLUMNS
+
+
+def _short(exc: BaseException) -> str:
+    return " ".join(str(exc).split())[:120]
+
+
+def _type_names(types: tuple[type, ...]) -> str:
+    return {(str,): "text", (list,): "a list", (dict,): "an object", (int,): "an integer",
+            (int, float): "a number"}.get(types, "/".join(t.__name__ for t in types))
+
+
+def _load_settings(sp: Path) -> dict:
+    """Read and validate ``settings.json`` of a results folder."""
+    from pssynth.powersys.casefile import parse_structured, read_text_limited
+
+    settings = parse_structured(read_text_limited(sp, "settings file"), str(sp), fmt="json",
+                                what="settings file")
+    if not isinstance(settings, dict):
+        raise CaseDataError(f"{sp}: expected a JSON object of sweep settings, got "
+                            f"{type(settings).__name__}; rerun 'pssynth assess'",
+                            field="settings", value=str(sp))
+    if "format" in settings and settings["format"] != "pssynth-sweep":
+        raise CaseDataError(f"{sp}: format: expected 'pssynth-sweep', got "
+                            f"{settings['format']!r}; is this a results folder of 'pssynth "
+                            "assess'?", field="settings.format", value=settings["format"])
+    for key, types in SETTINGS_KEYS.items():
+        v = settings.get(key)
+        if key not in settings or isinstance(v, bool) or not isinstance(v, types):
+            got = "missing" if key not in settings else f"{type(v).__name__} {v!r:.40}"
+            raise CaseDataError(f"{sp}: {key}: expected {_type_names(types)}, got {got}; "
+                                "the folder is incomplete or edited, rerun 'pssynth assess'",
+                                field=f"settings.{key}", value=v)
+    bp = settings["base_point"]
+    for key in ("scenario", "description"):
+        if not isinstance(bp.get(key), str):
+            raise CaseDataError(f"{sp}: base_point.{key}: expected text, got "
+                                f"{bp.get(key)!r:.40}; rerun 'pssynth assess'",
+                                field=f"settings.base_point.{key}", value=bp.get(key))
+    for key in ("t_end_s", "step_s"):
+        if not (np.isfinite(settings[key]) and settings[key] > 0):
+            raise CaseDataError(f"{sp}: {key}: expected a positive number, got "
+                                f"{settings[key]!r}", field=f"settings.{key}",
+                                value=settings[key])
+    for key in ("designs", "scenarios"):
+        if not all(isinstance(x, str) for x in settings[key]):
+            raise CaseDataError(f"{sp}: {key}: expected a list of names", field=f"settings.{key}",
+                                value=None)
+    og = settings.get("observed_generator")
+    if og is not None and not isinstance(og, str):
+        raise CaseDataError(f"{sp}: observed_generator: expected text or null, got {og!r:.40}",
+                            field="settings.observed_generator", value=og)
+    if "versions" in settings and not isinstance(settings["versions"], dict):
+        raise CaseDataError(f"{sp}: versions: expected an object", field="settings.versions",
+                            value=None)
+    return settings
+
+
+def _load_table(d: Path, settings: dict) -> pd.DataFrame:
+    """Read ``results.parquet`` (with pyarrow) or ``results.csv`` and validate it."""
+    pq, cp = d / "results.parquet", d / "results.csv"
+    table = src = None
+    if pq.exists():
+        try:
+            import pyarrow  # noqa: F401
+        except ImportError:
+            if not cp.exists():
+                raise CaseDataError(f"{pq}: reading a parquet table needs pyarrow, which is "
+                                    "not installed, and there is no results.csv; install "
+                                    "it with: pip install \"pssynth[parquet]\"",
+                                    field="results", value=str(pq)) from None
+        else:
+            src = pq
+            try:
+                table = pd.read_parquet(pq)
+            except Exception as exc:  # noqa: BLE001 - any pyarrow failure: a bad file
+                raise CaseDataError(f"{pq}: not a readable parquet table "
+                                    f"({type(exc).__name__}: {_short(exc)}); "
+                                    "delete it to use results.csv, or rerun 'pssynth assess'",
+                                    field="results", value=str(pq)) from None
+    if table is None:
+        if not cp.exists():
+            raise CaseDataError(f"{d}: no results.csv or results.parquet; rerun 'pssynth "
+                                "assess ... -o DIR'", field="results", value=str(d))
+        src = cp
+        from pssynth.powersys.casefile import read_text_limited
+
+        text = read_text_limited(cp, "results table", max_bytes=256 * 1024 * 1024)
+        try:
+            import io
+
+            table = pd.read_csv(io.StringIO(text), keep_default_na=False,
+                                na_values=["", "NaN", "nan"])
+        except (pd.errors.ParserError, pd.errors.EmptyDataError, ValueError) as exc:
+            raise CaseDataError(f"{cp}: not a readable CSV table ({_short(exc)}); rerun "
+                                "'pssynth assess'", field="results", value=str(cp)) from None
+        table = _fix_csv_types(table)
+    _validate_table(table, src, settings)
+    return table
+
+
+def _validate_table(t: pd.DataFrame, src: Path, settings: dict) -> None:
+    missing = [c for c in RESULT_COLUMNS if c not in t.columns]
+    if missing:
+        raise CaseDataError(f"{src}: missing column(s) {missing[:6]}"
+                            f"{' ...' if len(missing) > 6 else ''}; expected the columns "
+                            "written by 'pssynth assess' (scenario, design, status, ...); "
+                            "rerun it", field="results.columns", value=missing)
+    if len(t) != settings["n_tasks"]:
+        raise CaseDataError(f"{src}: expected {settings['n_tasks']} rows (settings.json "
+                            f"n_tasks), got {len(t)}; the table is truncated or from another "
+                            "run, rerun 'pssynth assess'", field="results.rows", value=len(t))
+    for c in NUMBER_COLUMNS:
+        if not (pd.api.types.is_numeric_dtype(t[c]) and not pd.api.types.is_bool_dtype(t[c])):
+            bad = pd.to_numeric(t[c], errors="coerce").isna() & t[c].notna()
+            first = t[c][bad].iloc[0] if bad.any() else t[c].iloc[0]
+            raise CaseDataError(f"{src}: column {c}: expected numbers, got {first!r:.40}; "
+                                "rerun 'pssynth assess'", field=f"results.{c}", value=first)
+    for c in BOOL_COLUMNS:
+        if not t[c].map(lambda v: isinstance(v, (bool, np.bool_))).all():
+            first = t[c][~t[c].map(lambda v: isinstance(v, (bool, np.bool_)))].iloc[0]
+            raise CaseDataError(f"{src}: column {c}: expected True/False, got {first!r:.40}; "
+                                "rerun 'pssynth assess'", field=f"results.{c}", value=first)
+    for c in TEXT_COLUMNS:
+        if c != "reason" and not t[c].map(lambda v: isinstance(v, str) and v != "").all():
+            raise CaseDataError(f"{src}: column {c}: expected non-empty text in every row; "
+                                "rerun 'pssynth assess'", field=f"results.{c}", value=None)
+    bad = sorted(set(t["status"]) - set(STATUSES))
+    if bad:
+        raise CaseDataError(f"{src}: column status: expected one of {list(STATUSES)}, got "
+                            f"{bad[:3]}", field="results.status", value=bad)
+    if set(t["design"]) != set(settings["designs"]) or \
+            set(t["scenario"]) != set(settings["scenarios"]):
+        raise CaseDataError(f"{src}: the designs/scenarios of the table do not match "
+                            f"settings.json ({sorted(set(t['design']))} vs "
+                            f"{settings['designs']}); the folder mixes two runs, rerun "
+                            "'pssynth assess' into a fresh folder", field="results.design",
+                            value=None)
+
+
+def _load_trajectories(tp: Path, table: pd.DataFrame) -> pd.DataFrame:
+    """Read ``trajectories.csv`` and check it: numbers, and every curve complete."""
+    import io
+
+    from pssynth.powersys.casefile import read_text_limited
+
+    text = read_text_limited(tp, "trajectory table", max_bytes=1024 * 1024 * 1024)
+    if "\x00" in text:
+        raise CaseDataError(f"{tp}: expected a CSV text table, got binary data; rerun "
+                            "'pssynth assess'", field="trajectories", value=str(tp))
+    try:
+        tr = pd.read_csv(io.StringIO(text))
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, ValueError) as exc:
+        raise CaseDataError(f"{tp}: not a readable CSV table ({_short(exc)}); rerun "
+                            "'pssynth assess'", field="trajectories", value=str(tp)) from None
+    missing = [c for c in ("scenario", "design", "t_s") if c not in tr.columns]
+    if missing:
+        raise CaseDataError(f"{tp}: missing column(s) {missing}; expected scenario, design, "
+                            "t_s, G1.Pg, ...", field="trajectories.columns", value=missing)
+    for c in tr.columns:
+        if c in ("scenario", "design"):
+            continue
+        if not pd.api.types.is_numeric_dtype(tr[c]) or tr[c].isna().any():
+            raise CaseDataError(f"{tp}: column {c}: expected a number in every row, got "
+                                "text or an empty field; the file is damaged, rerun "
+                                "'pssynth assess'", field=f"trajectories.{c}", value=None)
+    ends = table.set_index(["scenario", "design"])["sim_t_end_s"]
+    for (sc, des), g in tr.groupby(["scenario", "design"], sort=False):
+        want = ends.get((sc, des))
+        last = float(g["t_s"].iloc[-1])
+        if want is None or not np.isfinite(want) or abs(last - float(want)) > 1e-6 * max(
+                1.0, abs(float(want))):
+            raise CaseDataError(f"{tp}: the curve of {sc} / {des} ends at t = {last:g} s, "
+                                f"expected the run's end {want} s (results table); the file is "
+                                "truncated or from another run, rerun 'pssynth assess'",
+                                field="trajectories", value=(sc, des))
+    return tr
 
 
 def _fix_csv_types(t: pd.DataFrame) -> pd.DataFrame:
@@ -511,6 +710,8 @@ def evaluate(case: Case, designs: Sequence[Design], scenarios: Sequence[Scenario
         raise CaseDataError(f"keep_trajectories: expected 'base', 'all' or 'none', got "
                             f"{keep_trajectories!r}", field="keep_trajectories",
                             value=keep_trajectories)
+    if isinstance(executor, str) and executor not in ("serial", "processes"):
+        _dask_client_class(executor)        # before any work: the extra is installed
     gens = [g.name for g in case.generators]
     for d in designs:
         d.check_generators(gens)

@@ -50,6 +50,146 @@ _TABLES = (("bus", Bus), ("line", Line), ("transformer", Transformer), ("load", 
            ("shunt", Shunt))
 _DEVICES = ("machine", "exciter", "governor", "pss")
 
+#: Largest case, design or settings file read (bytes): far above any real case.
+MAX_FILE_BYTES = 32 * 1024 * 1024
+#: Deepest nesting of tables/arrays accepted in a JSON or TOML file (a case file needs 3).
+MAX_NESTING = 32
+
+
+def read_text_limited(path: str | os.PathLike, what: str, *,
+                      max_bytes: int = MAX_FILE_BYTES, error: type = CaseDataError) -> str:
+    """Read a UTF-8 text file of at most ``max_bytes`` bytes.
+
+    Parameters
+    ----------
+    path : path-like
+        The file.
+    what : str
+        What the file is (``"case file"``, ``"design file"``), for the message.
+    max_bytes : int
+        The size limit.
+    error : type
+        The :class:`CaseDataError` subclass raised.
+
+    Raises
+    ------
+    CaseDataError
+        Unreadable, not UTF-8 text, or larger than ``max_bytes``; one line naming the file.
+    """
+    p = Path(path)
+    try:
+        size = p.stat().st_size
+        if size > max_bytes:
+            raise error(f"{p}: {what} of {size} bytes is larger than the limit of "
+                        f"{max_bytes} bytes; expected a {what} (a few kB to MB); check that "
+                        "this is the right file", field="path", value=str(p))
+        with p.open("rb") as fh:
+            raw = fh.read(max_bytes + 1)
+        if len(raw) > max_bytes:
+            raise error(f"{p}: {what} larger than the limit of {max_bytes} bytes; check "
+                        "that this is the right file", field="path", value=str(p))
+        return raw.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise error(f"{p}: cannot read {what}: not UTF-8 text ({exc.reason} at byte "
+                    f"{exc.start}); expected a text (JSON/TOML/CSV) file", field="path",
+                    value=str(p)) from None
+    except OSError as exc:
+        raise error(f"{p}: cannot read {what} ({exc.strerror or exc}); give a readable "
+                    f"{what}", field="path", value=str(p)) from None
+
+
+def _nesting_depth(obj: Any, limit: int) -> int:
+    """Depth of nested dicts/lists in ``obj`` (iterative; stops counting past ``limit``)."""
+    deepest = 0
+    stack = [(obj, 1)]
+    while stack:
+        o, d = stack.pop()
+        if isinstance(o, dict):
+            items = o.values()
+        elif isinstance(o, list):
+            items = o
+        else:
+            continue
+        deepest = max(deepest, d)
+        if deepest > limit:
+            return deepest
+        stack.extend((v, d + 1) for v in items if isinstance(v, (dict, list)))
+    return deepest
+
+
+def _bracket_depth(text: str, limit: int) -> int:
+    """Deepest ``[``/``{`` nesting of JSON text outside strings (stops past ``limit``)."""
+    depth = deepest = 0
+    in_str = esc = False
+    for ch in text:
+        if in_str:
+            if esc:
+                esc = False
+            elif ch == "\\":
+                esc = True
+            elif ch == '"':
+                in_str = False
+        elif ch == '"':
+            in_str = True
+        elif ch in "[{":
+            depth += 1
+            if depth > deepest:
+                deepest = depth
+                if deepest > limit:
+                    return deepest
+        elif ch in "]}":
+            depth -= 1
+    return deepest
+
+
+def parse_structured(text: str, source: str, *, fmt: str, what: str = "file",
+                     max_nesting: int = MAX_NESTING, error: type = CaseDataError) -> Any:
+    """Parse JSON or TOML text with a nesting limit; every failure one line.
+
+    Parameters
+    ----------
+    text : str
+        The file's text.
+    source : str
+        The file name, for the message.
+    fmt : {"json", "toml"}
+        The syntax.
+    what : str
+        What the file is, for the message.
+    max_nesting : int
+        Deepest nesting of tables/arrays accepted.
+    error : type
+        The :class:`CaseDataError` subclass raised.
+
+    Raises
+    ------
+    CaseDataError
+        Syntax error (with its line), or nesting deeper than ``max_nesting``.
+    """
+    deep = error(f"{source}: {what} nested deeper than {max_nesting} levels of "
+                 f"tables/arrays; expected a flat {what} as written by pssynth; check that "
+                 "this is the right file", field="path", value=source)
+    if fmt == "json" and _bracket_depth(text, max_nesting) > max_nesting:
+        raise deep
+    try:
+        if fmt == "json":
+            data = json.loads(text)
+        else:
+            data = tomllib.loads(text)
+    except json.JSONDecodeError as exc:
+        raise error(f"{source}: invalid JSON at line {exc.lineno}: {exc.msg}", field="path",
+                    value=source) from None
+    except tomllib.TOMLDecodeError as exc:
+        raise error(f"{source}: invalid TOML: {exc}", field="path", value=source) from None
+    except RecursionError:
+        raise deep from None
+    except (ValueError, OverflowError) as exc:   # e.g. a huge integer literal
+        raise error(f"{source}: unreadable {fmt.upper()} value ({exc}); expected a "
+                    f"{what} as written by pssynth", field="path", value=source) from None
+    if _nesting_depth(data, max_nesting) > max_nesting:
+        raise deep
+    return data
+
 
 def _build(cls: type, record: Any, where: str, **extra: Any):
     if not isinstance(record, dict):
@@ -194,27 +334,13 @@ def load_case(path: str | os.PathLike) -> Case:
     Raises
     ------
     CaseDataError
-        Unreadable file, syntax error (with its line), or invalid content.
+        Unreadable file, larger than :data:`MAX_FILE_BYTES`, syntax error (with its line),
+        nesting deeper than :data:`MAX_NESTING`, or invalid content.
     """
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise CaseDataError(f"{p}: cannot read case file ({exc}); give a readable TOML or "
-                            "JSON case file or a built-in case name (see 'pssynth cases')",
-                            field="path", value=str(p)) from None
-    if p.suffix.lower() == ".json":
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise CaseDataError(f"{p}: invalid JSON at line {exc.lineno}: {exc.msg}",
-                                field="path", value=str(p)) from None
-    else:
-        try:
-            data = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            raise CaseDataError(f"{p}: invalid TOML: {exc}", field="path",
-                                value=str(p)) from None
+    text = read_text_limited(p, "case file")
+    data = parse_structured(text, str(p), fmt="json" if p.suffix.lower() == ".json"
+                            else "toml", what="case file")
     return case_from_dict(data, source=str(p))
 
 

@@ -71,3 +71,37 @@ def test_demo_quick(tmp_path):
     assert {x["case"] for x in s["designs"]} == {"two-area", "two-area-weak"}
     for rep in s["reports"]:
         assert (tmp_path / "demo" / rep["report"]).exists()
+
+
+def test_scheduler_without_dask_names_the_extra(tmp_path, monkeypatch):
+    import builtins
+
+    real = builtins.__import__
+
+    def no_dask(name, *a, **k):
+        if name.split(".")[0] in ("distributed", "dask"):
+            raise ImportError(f"No module named {name!r}")
+        return real(name, *a, **k)
+
+    monkeypatch.setattr(builtins, "__import__", no_dask)
+    for args in (["assess", "two-area", "--sweep", "none", "--topology", "intact",
+                  "--scheduler", "tcp://127.0.0.1:1", "-o", str(tmp_path / "x")],
+                 ["demo", "--quick", "--scheduler", "tcp://127.0.0.1:1", "-o",
+                  str(tmp_path / "d")]):
+        r = runner.invoke(app, args)
+        assert r.exit_code == 2, r.output
+        lines = r.output.strip().splitlines()
+        assert len(lines) == 1 and 'pip install "pssynth[dask]"' in lines[0]
+    assert not (tmp_path / "x").exists()
+
+
+def test_report_on_a_damaged_folder_exits_2_naming_the_file(tmp_path):
+    d = tmp_path / "res"
+    d.mkdir()
+    (d / "settings.json").write_text("[" * 5000 + "]" * 5000)
+    r = runner.invoke(app, ["report", str(d), "-o", str(tmp_path / "r")])
+    assert r.exit_code == 2
+    assert r.output.strip().count("\n") == 0 and "settings.json" in r.output
+    (d / "settings.json").write_text(json.dumps({"case": "two-area"}))
+    r = runner.invoke(app, ["report", str(d), "-o", str(tmp_path / "r")])
+    assert r.exit_code == 2 and "settings.json: designs: expected a list" in r.output
