@@ -242,6 +242,10 @@ def simulate_cmd(
     if engine not in ENGINES:
         raise CaseDataError(f"--engine: expected one of {', '.join(ENGINES)}, got "
                             f"{engine!r}", field="engine", value=engine)
+    from pssynth.powersys.simulation import check_run_bounds
+
+    if t_end is not None:
+        check_run_bounds(t_end, step, names=("--t-end", "--step"), where="simulate")
     c = load_case_arg(case, load_share=load_share, outage=outage, dyr=dyr)
     d = load_design_arg(design, c)
     events = [_parse_fault(f) for f in fault or []]
@@ -254,6 +258,7 @@ def simulate_cmd(
                                 value=None)
         events = [_parse_fault(f"{st.fault_bus}:{st.fault_t_s}:{st.fault_duration_s}")]
     t_end_s = t_end if t_end is not None else c.study.t_end_s
+    check_run_bounds(t_end_s, step, names=("--t-end", "--step"), where="simulate")
     pf = solve_power_flow(c)
     prog, cb = _progress_simulation(t_end_s)
     with prog:
@@ -587,8 +592,13 @@ def assess_cmd(
 ) -> None:
     """Assess designs over scenarios: modes, fault simulation, indices, IR and IN."""
     from pssynth.assess.sweep import evaluate
+    from pssynth.powersys.simulation import check_run_bounds
 
+    if t_end is not None:
+        check_run_bounds(t_end, step, names=("--t-end", "--step"), where="assess")
     c = load_case_arg(case)
+    check_run_bounds(t_end if t_end is not None else c.study.t_end_s, step,
+                     names=("--t-end", "--step"), where="assess")
     ds = [load_design_arg(p, c) for p in designs or []]
     scs = _sweep_scenarios(c, sweep, _topologies(topology))
     if workers < 1:

@@ -724,6 +724,9 @@ def evaluate(case: Case, designs: Sequence[Design], scenarios: Sequence[Scenario
                                            else case.study.t_end_s),
                              step_s=float(step_s), kind=kind,
                              keep_trajectories=keep_trajectories)
+    from pssynth.powersys.simulation import check_run_bounds
+
+    check_run_bounds(settings.t_end_s, settings.step_s, where="evaluate")
     entries = [(NO_PSS, None)] + [(n, dict(d.controllers)) for n, d in zip(names, designs)]
     if baseline is None:
         baseline = "nbo" if "nbo" in names else NO_PSS

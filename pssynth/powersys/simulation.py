@@ -56,6 +56,65 @@ from pssynth.powersys.trajectory import Trajectory
 
 _EMPTY = np.zeros(0, dtype=np.int64)
 
+#: Longest simulated time accepted (s): one hour, far beyond an electromechanical study.
+MAX_T_END_S = 3600.0
+#: Smallest integration step accepted (s).
+MIN_STEP_S = 1e-5
+#: Most integration steps (stored samples) of one run, checked before it starts: about
+#: 250 MB of trajectory for the two-area case.
+MAX_STEPS = 200_000
+
+
+def check_run_bounds(t_end_s, step_s, *, names: tuple[str, str] = ("t_end_s", "step_s"),
+                     where: str = "simulate") -> int:
+    """Check a run's length and step before it starts; return its number of steps.
+
+    Parameters
+    ----------
+    t_end_s, step_s : float
+        End time and integration step (s).
+    names : tuple of str
+        How the two are called in messages (e.g. ``("--t-end", "--step")`` in the CLI).
+    where : str
+        Prefix of the messages.
+
+    Returns
+    -------
+    int
+        ``ceil(t_end_s / step_s)``, at most :data:`MAX_STEPS`.
+
+    Raises
+    ------
+    CaseDataError
+        A value that is not a positive finite number, ``t_end_s`` above
+        :data:`MAX_T_END_S`, ``step_s`` below :data:`MIN_STEP_S` or above ``t_end_s``, or
+        more than :data:`MAX_STEPS` steps.
+    """
+    n_t, n_h = names
+    for nm, val in ((n_t, t_end_s), (n_h, step_s)):
+        if isinstance(val, bool) or not isinstance(val, (int, float)) or not math.isfinite(val) \
+                or val <= 0:
+            raise CaseDataError(f"{where}: {nm}: expected a positive number of seconds, got "
+                                f"{val!r}", field=nm, value=val)
+    if t_end_s > MAX_T_END_S:
+        raise CaseDataError(f"{where}: {n_t}: expected at most {MAX_T_END_S:g} s, got "
+                            f"{t_end_s:g} s; an electromechanical study needs seconds to "
+                            f"minutes (e.g. 30)", field=n_t, value=t_end_s)
+    if step_s < MIN_STEP_S:
+        raise CaseDataError(f"{where}: {n_h}: expected at least {MIN_STEP_S:g} s, got "
+                            f"{step_s:g} s; the default 0.005 s resolves the "
+                            "electromechanical dynamics", field=n_h, value=step_s)
+    if step_s > t_end_s:
+        raise CaseDataError(f"{where}: {n_h} = {step_s:g} s exceeds {n_t} = {t_end_s:g} s; "
+                            f"give a step below the end time", field=n_h, value=step_s)
+    steps = math.ceil(t_end_s / step_s - 1e-9)
+    if steps > MAX_STEPS:
+        raise CaseDataError(f"{where}: {n_t} = {t_end_s:g} s with {n_h} = {step_s:g} s is "
+                            f"{steps} steps, more than the limit of {MAX_STEPS}; shorten "
+                            f"{n_t} or take a larger {n_h} (at least "
+                            f"{t_end_s / MAX_STEPS:.3g} s)", field=n_h, value=step_s)
+    return steps
+
 
 class _NewtonFailure(Exception):
     def __init__(self, residual: np.ndarray):
@@ -765,7 +824,9 @@ def simulate(case: Case, pf: PowerFlowResult, *, events: Iterable = (),
     Raises
     ------
     CaseDataError
-        Bad events or options, or an operating point that violates a control limit.
+        Bad events or options (``t_end_s`` above :data:`MAX_T_END_S`, ``step_s`` below
+        :data:`MIN_STEP_S`, more than :data:`MAX_STEPS` steps: see
+        :func:`check_run_bounds`), or an operating point that violates a control limit.
     ConvergenceError
         Newton failed; the message names time, equation and device; ``partial`` holds
         the trajectory up to the failure.
@@ -779,14 +840,7 @@ def simulate(case: Case, pf: PowerFlowResult, *, events: Iterable = (),
     >>> float(tr.t_s[-1])
     2.0
     """
-    for nm, val in (("t_end_s", t_end_s), ("step_s", step_s)):
-        if isinstance(val, bool) or not isinstance(val, (int, float)) or not math.isfinite(val) \
-                or val <= 0:
-            raise CaseDataError(f"simulate: {nm} must be a positive number of seconds, got "
-                                f"{val!r}", field=nm, value=val)
-    if step_s > t_end_s:
-        raise CaseDataError(f"simulate: step_s = {step_s} exceeds t_end_s = {t_end_s}",
-                            field="step_s", value=step_s)
+    check_run_bounds(t_end_s, step_s)
     actions = [a for a in expand(events, case) if a.t_s <= t_end_s]
     eq = initialize(case, pf, pss=pss, tol=init_tol)
     network = NetworkState.of(case)
@@ -894,7 +948,14 @@ def integrate(model, w0: np.ndarray, *, t_end_s: float, step_s: float, actions=(
             partial=partial(), t_s=t_fail, equation=eqn, device=dev,
             loss_of_equilibrium=fold is not None)
 
+    max_samples = MAX_STEPS + 2 * len(actions) + _CHUNK + 2
     while t < t_end_s - 1e-12:
+        if len(ts) > max_samples:
+            raise ConvergenceError(
+                f"simulation of {label!r}: more than {MAX_STEPS} steps before t = "
+                f"{t_end_s:g} s (reached t = {t:.6g} s, the step shrank to "
+                f"{h:.3g} s); take a larger step_s or a looser rtol, or check the "
+                "disturbance", partial=partial(), t_s=t)
         # ---- events due now
         while ai < len(actions) and actions[ai].t_s <= t + 1e-9:
             batch_t = actions[ai].t_s
