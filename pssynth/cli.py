@@ -17,7 +17,7 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from pssynth.errors import CaseDataError, PssynthError, SynthesisInputError
+from pssynth.errors import CaseDataError, PssynthError, PssynthWarning, SynthesisInputError
 
 app = typer.Typer(add_completion=False, no_args_is_help=True,
                   help="Robust decentralized power system stabilizer synthesis.")
@@ -162,7 +162,10 @@ def _parse_fault(spec: str):
     except ValueError:
         raise CaseDataError(f"--fault: expected BUS:T_ON:DURATION[:Z_PU] (e.g. 6:1.0:0.15), "
                             f"got {spec!r}", field="fault", value=spec) from None
-    return Fault(bus=bus, t_on_s=t_on, duration_s=dur, z_pu=z)
+    try:
+        return Fault(bus=bus, t_on_s=t_on, duration_s=dur, z_pu=z)
+    except CaseDataError as exc:
+        raise CaseDataError(f"--fault {spec}: {exc}", field="fault", value=spec) from None
 
 
 def _parse_outage_at(spec: str):
@@ -261,9 +264,15 @@ def simulate_cmd(
     check_run_bounds(t_end_s, step, names=("--t-end", "--step"), where="simulate")
     pf = solve_power_flow(c)
     prog, cb = _progress_simulation(t_end_s)
-    with prog:
+    import warnings
+
+    with prog, warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", PssynthWarning)
         tr = simulate(c, pf, events=events, t_end_s=t_end_s, step_s=step,
                       pss=dict(d.controllers) if d else None, progress=cb, engine=engine)
+    for w in caught:
+        if issubclass(w.category, PssynthWarning):
+            typer.echo(f"warning: {' '.join(str(w.message).split())}", err=True)
     if csv:
         tr.to_csv(csv, base=base)
     if plot:
@@ -485,6 +494,12 @@ def reduce_cmd(
     from pssynth.powersys.casefile import atomic_write_text
     from pssynth.powersys.reduction import reduce_external
 
+    if tol is not None and not (np.isfinite(tol) and tol > 0):
+        raise CaseDataError(f"--tol: expected a positive H∞ error bound (e.g. 0.01), got "
+                            f"{tol}", field="tol", value=tol)
+    if order is not None and order < 1:
+        raise CaseDataError(f"--order: expected a positive integer, got {order}",
+                            field="order", value=order)
     c = load_case_arg(case, dyr=dyr)
     r = reduce_external(c, solve_power_flow(c), keep=[k.strip() for k in keep.split(",")],
                         order=order, tol=tol, method=method)

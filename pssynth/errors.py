@@ -115,3 +115,8 @@ class NotUsefulError(CertificateError):
         self.design = design
         self.open_loop = open_loop or {}
         self.closed_loop = closed_loop or {}
+
+
+class PssynthWarning(UserWarning):
+    """A result that holds but deserves the user's attention (e.g. a fault still on at the
+    end of a simulation). The CLI prints each as one ``warning:`` line on stderr."""

@@ -84,6 +84,31 @@ def controller_to_dict(k: PssController) -> dict[str, Any]:
             "vs_min": _jsonable(k.vs_min), "vs_max": _jsonable(k.vs_max)}
 
 
+#: Washout time constants accepted in a design file (s).
+TW_RANGE_S = (1e-3, 1e4)
+#: Largest magnitude of an entry of a controller's A, B, C.
+MAX_MATRIX_ENTRY = 1e8
+#: Largest magnitude of a controller's feedthrough D (pu VS per pu speed).
+MAX_GAIN = 1e4
+
+
+def _check_plausible(k: PssController, where: str) -> None:
+    """Refuse numbers no PSS has: they would give meaningless modes and simulations."""
+    lo, hi = TW_RANGE_S
+    if not lo <= k.tw_s <= hi:
+        raise DesignFileError(f"{where}.tw_s: expected a washout time constant in "
+                              f"[{lo:g}, {hi:g}] s, got {k.tw_s!r}; check the design file",
+                              field=f"{where}.tw_s", value=k.tw_s)
+    for name, limit in (("A", MAX_MATRIX_ENTRY), ("B", MAX_MATRIX_ENTRY),
+                        ("C", MAX_MATRIX_ENTRY), ("D", MAX_GAIN)):
+        m = np.asarray(getattr(k, name), dtype=float)
+        if m.size and float(np.max(np.abs(m))) > limit:
+            raise DesignFileError(f"{where}.{name}: expected entries of magnitude at most "
+                                  f"{limit:g}, got {float(np.max(np.abs(m))):g}; check the "
+                                  "design file", field=f"{where}.{name}",
+                                  value=float(np.max(np.abs(m))))
+
+
 def controller_from_dict(d: Any, where: str) -> PssController:
     if not isinstance(d, Mapping):
         raise DesignFileError(f"{where}: expected an object with tw_s, A, B, C, D",
@@ -97,9 +122,13 @@ def controller_from_dict(d: Any, where: str) -> PssController:
         B = np.array(d["B"], dtype=float).reshape(n, 1) if n else np.zeros((0, 1))
         C = np.array(d["C"], dtype=float).reshape(1, n) if n else np.zeros((1, 0))
         D = np.array(d["D"], dtype=float).reshape(1, 1)
-        return PssController(tw_s=float(d["tw_s"]), A=A, B=B, C=C, D=D,
-                             vs_min=_float(d.get("vs_min", "-inf")),
-                             vs_max=_float(d.get("vs_max", "inf")))
+        k = PssController(tw_s=float(d["tw_s"]), A=A, B=B, C=C, D=D,
+                          vs_min=_float(d.get("vs_min", "-inf")),
+                          vs_max=_float(d.get("vs_max", "inf")))
+        _check_plausible(k, where)
+        return k
+    except DesignFileError:
+        raise
     except CaseDataError as exc:
         raise DesignFileError(f"{where}: {exc}", field=where, value=None) from None
     except (TypeError, ValueError) as exc:

@@ -727,6 +727,12 @@ def evaluate(case: Case, designs: Sequence[Design], scenarios: Sequence[Scenario
     from pssynth.powersys.simulation import check_run_bounds
 
     check_run_bounds(settings.t_end_s, settings.step_s, where="evaluate")
+    late = [sc for sc in scs if sc.disturbance.t_s > settings.t_end_s]
+    if late:
+        raise CaseDataError(f"evaluate: t_end_s = {settings.t_end_s:g} s ends before the "
+                            f"disturbance of {late[0].name} at {late[0].disturbance.t_s:g} s; "
+                            "expected a run that contains the disturbance; lengthen --t-end",
+                            field="t_end_s", value=settings.t_end_s)
     entries = [(NO_PSS, None)] + [(n, dict(d.controllers)) for n, d in zip(names, designs)]
     if baseline is None:
         baseline = "nbo" if "nbo" in names else NO_PSS

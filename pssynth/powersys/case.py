@@ -37,6 +37,12 @@ FORMAT_NAME = "pssynth-case"
 FORMAT_VERSION = 1
 
 
+#: Largest system MVA base accepted: beyond it the per-unit values lose their precision.
+MAX_BASE_MVA = 1e6
+#: Nominal frequencies accepted (Hz).
+F_HZ_RANGE = (1.0, 1000.0)
+
+
 def _finite(value: Any, field_name: str, *, sign: str = "any") -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise CaseDataError(
@@ -459,9 +465,9 @@ class Case:
     name : str
         Case name.
     base_mva : float
-        System power base (MVA).
+        System power base (MVA), in (0, :data:`MAX_BASE_MVA`].
     f_hz : float
-        Nominal frequency (Hz).
+        Nominal frequency (Hz), in :data:`F_HZ_RANGE`.
     buses, lines, transformers, generators, loads, shunts : tuple
         The components.
     study : Study
@@ -484,8 +490,15 @@ class Case:
 
     def __post_init__(self) -> None:
         _name(self.name, "case.name")
-        _finite(self.base_mva, "case.base_mva", sign="positive")
-        _finite(self.f_hz, "case.f_hz", sign="positive")
+        if _finite(self.base_mva, "case.base_mva", sign="positive") > MAX_BASE_MVA:
+            raise CaseDataError(f"case.base_mva: expected a system base up to {MAX_BASE_MVA:g} "
+                                f"MVA (usually 100), got {self.base_mva!r}; check the units",
+                                field="case.base_mva", value=self.base_mva)
+        if not F_HZ_RANGE[0] <= _finite(self.f_hz, "case.f_hz", sign="positive") \
+                <= F_HZ_RANGE[1]:
+            raise CaseDataError(f"case.f_hz: expected a nominal frequency in "
+                                f"[{F_HZ_RANGE[0]:g}, {F_HZ_RANGE[1]:g}] Hz (50 or 60), got "
+                                f"{self.f_hz!r}", field="case.f_hz", value=self.f_hz)
         for attr, typ in (("buses", Bus), ("lines", Line), ("transformers", Transformer),
                           ("generators", Generator), ("loads", Load), ("shunts", Shunt)):
             items = tuple(getattr(self, attr))

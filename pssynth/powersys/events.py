@@ -16,6 +16,9 @@ import scipy.sparse as sp
 
 from pssynth.errors import CaseDataError
 
+#: Kinds of the action that starts an event (the others end one: a clearing, a reclosure).
+STARTING_ACTIONS = ("fault_on", "branch_open", "load_step", "gen_trip", "input_step")
+
 #: Impedance used for a bolted fault (z_pu = 0): j·1e-6 pu on the system base. A purely
 #: reactive value, so that the fault consumes no active power and the power balance of
 #: the network stays exact.
@@ -41,7 +44,8 @@ class Fault:
     t_on_s : float
         Time the fault is applied.
     duration_s : float, optional
-        Time until it is cleared (give this or ``t_clear_s``; neither: it stays).
+        Time until it is cleared, > 0 (give this or ``t_clear_s``; neither: a permanent
+        fault, on to the end of the run).
     z_pu : complex
         Fault impedance on the system base; 0 (default) is a bolted fault, modelled as
         :data:`BOLTED_Z_PU`.
@@ -60,8 +64,11 @@ class Fault:
         if self.duration_s is not None and self.t_clear_s is not None:
             raise CaseDataError("Fault: give duration_s or t_clear_s, not both",
                                 field="Fault.duration_s", value=self.duration_s)
-        if self.duration_s is not None:
-            _time(self.duration_s, "Fault.duration_s")
+        if self.duration_s is not None and _time(self.duration_s, "Fault.duration_s") <= 0.0:
+            raise CaseDataError(f"Fault.duration_s: expected a duration > 0 s (a fault of no "
+                                f"duration is no disturbance), got {self.duration_s!r}; give "
+                                "e.g. 0.15, or no duration for a permanent fault",
+                                field="Fault.duration_s", value=self.duration_s)
         if self.t_clear_s is not None and _time(self.t_clear_s, "Fault.t_clear_s") <= self.t_on_s:
             raise CaseDataError(f"Fault.t_clear_s: must be after t_on_s = {self.t_on_s}",
                                 field="Fault.t_clear_s", value=self.t_clear_s)

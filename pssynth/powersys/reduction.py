@@ -22,6 +22,7 @@ the full model (same eigenvalues), which the tests check.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Sequence
 
@@ -363,10 +364,24 @@ def reduce_external(case: Case, pf: PowerFlowResult, *, keep: Sequence[str],
     Returns
     -------
     ReductionResult
+
+    Raises
+    ------
+    CaseDataError
+        An unknown ``method``, ``tol`` not a positive finite number, ``order`` not a
+        positive integer (or above the external order), or neither given.
     """
     if method not in METHODS:
         raise CaseDataError(f"method: expected one of {list(METHODS)}, got {method!r}",
                             field="method", value=method)
+    if tol is not None and (isinstance(tol, bool) or not isinstance(tol, (int, float))
+                            or not math.isfinite(tol) or tol <= 0):
+        raise CaseDataError(f"tol: expected a positive finite H∞ error bound (e.g. 0.01), "
+                            f"got {tol!r}", field="tol", value=tol)
+    if order is not None and (isinstance(order, bool) or not isinstance(order, int)
+                              or order < 1):
+        raise CaseDataError(f"order: expected a positive integer, got {order!r}",
+                            field="order", value=order)
     split = split_case(case, keep)
     blk = external_model(case, pf, split)
     Ae, Be, Ce, De = blk["Ae"], blk["Be"], blk["Ce"], blk["De"]

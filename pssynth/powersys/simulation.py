@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import math
 import time as _time
+import warnings
 from dataclasses import dataclass
 from typing import Callable, Iterable, Mapping
 
@@ -42,11 +43,11 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.linalg import splu
 
-from pssynth.errors import CaseDataError, ConvergenceError
+from pssynth.errors import CaseDataError, ConvergenceError, PssynthWarning
 from pssynth.powersys import compiled as _compiled
 from pssynth.powersys.case import Case
 from pssynth.powersys.dae import DaeModel
-from pssynth.powersys.events import Action, NetworkState, expand
+from pssynth.powersys.events import STARTING_ACTIONS, Action, NetworkState, expand
 from pssynth.powersys.initialize import initialize
 from pssynth.powersys.models import machine as mach_mod
 from pssynth.powersys.models.pss import PssController
@@ -824,12 +825,19 @@ def simulate(case: Case, pf: PowerFlowResult, *, events: Iterable = (),
     Raises
     ------
     CaseDataError
-        Bad events or options (``t_end_s`` above :data:`MAX_T_END_S`, ``step_s`` below
-        :data:`MIN_STEP_S`, more than :data:`MAX_STEPS` steps: see
-        :func:`check_run_bounds`), or an operating point that violates a control limit.
+        An event that starts after ``t_end_s``; bad events or options (``t_end_s`` above
+        :data:`MAX_T_END_S`, ``step_s`` below :data:`MIN_STEP_S`, more than
+        :data:`MAX_STEPS` steps: see :func:`check_run_bounds`), or an operating point that
+        violates a control limit.
     ConvergenceError
         Newton failed; the message names time, equation and device; ``partial`` holds
         the trajectory up to the failure.
+
+    Warns
+    -----
+    PssynthWarning
+        A fault cleared after ``t_end_s`` (the run ends with the fault on); the messages
+        are also in ``stats["warnings"]``.
 
     Examples
     --------
@@ -841,7 +849,20 @@ def simulate(case: Case, pf: PowerFlowResult, *, events: Iterable = (),
     2.0
     """
     check_run_bounds(t_end_s, step_s)
-    actions = [a for a in expand(events, case) if a.t_s <= t_end_s]
+    all_actions = expand(events, case)
+    late = [a for a in all_actions if a.kind in STARTING_ACTIONS and a.t_s > t_end_s]
+    if late:
+        raise CaseDataError(f"simulate: event '{late[0].label}' at {late[0].t_s:g} s is after "
+                            f"the end t_end_s = {t_end_s:g} s and would never happen; expected "
+                            f"event times in [0, {t_end_s:g}] s; move the event or lengthen "
+                            "the run", field="events", value=late[0].t_s)
+    actions = [a for a in all_actions if a.t_s <= t_end_s]
+    uncleared = [a for a in all_actions if a.kind == "fault_off" and a.t_s > t_end_s]
+    notes = [f"{a.label.replace(' cleared', '')} is cleared at {a.t_s:g} s, after the end "
+             f"t_end_s = {t_end_s:g} s: the run ends with the fault on; lengthen the run or "
+             "shorten the fault" for a in uncleared]
+    for note in notes:
+        warnings.warn(note, PssynthWarning, stacklevel=2)
     eq = initialize(case, pf, pss=pss, tol=init_tol)
     network = NetworkState.of(case)
     n = eq.model.n
@@ -857,7 +878,7 @@ def simulate(case: Case, pf: PowerFlowResult, *, events: Iterable = (),
                          dict(raw.stats, init_f_max=eq.f_max, init_g_max=eq.g_max),
                          status="failed")
         raise ConvergenceError(str(exc), partial=tr, **exc.details) from None
-    stats = dict(raw.stats, init_f_max=eq.f_max, init_g_max=eq.g_max)
+    stats = dict(raw.stats, init_f_max=eq.f_max, init_g_max=eq.g_max, warnings=notes)
     return _trajectory(case, raw.t_s, raw.z, eq.w0[n:], raw.segments, raw.log, stats)
 
 

@@ -82,3 +82,79 @@ def test_api_simulate_checks_the_bounds_before_the_power_flow_is_used():
     pf = solve_power_flow(c)
     with pytest.raises(CaseDataError, match="t_end_s: expected at most"):
         simulate(c, pf, events=[Fault(6, 1.0, 0.1)], t_end_s=1e9)
+
+
+# ---------------------------------------------------------------- events and flags
+
+
+def test_zero_duration_fault_is_refused():
+    r = runner.invoke(app, ["simulate", "two-area", "--fault", "6:1.0:0", "--t-end", "2"])
+    _one_error_line(r, "--fault 6:1.0:0", "duration > 0")
+    with pytest.raises(CaseDataError, match="duration > 0"):
+        Fault(bus=6, t_on_s=1.0, duration_s=0.0)
+
+
+def test_fault_after_the_end_is_refused():
+    r = runner.invoke(app, ["simulate", "two-area", "--fault", "6:50:0.1", "--t-end", "3"])
+    _one_error_line(r, "at 50 s is after the end", "[0, 3] s")
+
+
+def test_fault_still_on_at_the_end_warns():
+    r = runner.invoke(app, ["simulate", "two-area", "--fault", "6:1:5", "--t-end", "2"])
+    assert r.exit_code == 0, r.output
+    warn = [ln for ln in r.output.splitlines() if ln.startswith("warning:")]
+    assert len(warn) == 1 and "cleared at 6 s, after the end" in warn[0]
+    c = cases.load("two-area")
+    with pytest.warns(UserWarning, match="the run ends with the fault on"):
+        tr = simulate(c, solve_power_flow(c), events=[Fault(6, 0.5, 5.0)], t_end_s=1.0)
+    assert tr.stats["warnings"] and "fault on" in tr.stats["warnings"][0]
+
+
+def test_permanent_fault_said_so_does_not_warn(recwarn):
+    c = cases.load("two-area")
+    tr = simulate(c, solve_power_flow(c), events=[Fault(6, 0.5, z_pu=0.5j)], t_end_s=0.7)
+    assert not tr.stats["warnings"]
+    assert not [w for w in recwarn if "fault on" in str(w.message)]
+
+
+@pytest.mark.parametrize("tol", ["-1", "0", "nan"])
+def test_reduce_refuses_a_non_positive_tolerance(tol):
+    r = runner.invoke(app, ["reduce", "two-area", "--keep", "A", "--tol", tol])
+    _one_error_line(r, "--tol", "positive")
+
+
+def test_reduce_api_refuses_a_negative_tolerance():
+    from pssynth.powersys.reduction import reduce_external
+
+    c = cases.load("two-area")
+    with pytest.raises(CaseDataError, match="tol: expected a positive"):
+        reduce_external(c, solve_power_flow(c), keep=["A"], tol=-1.0)
+
+
+def test_assess_t_end_before_the_disturbance_is_refused(tmp_path):
+    r = runner.invoke(app, ["assess", "two-area", "--sweep", "none", "--topology", "intact",
+                            "--workers", "1", "--t-end", "0.5", "-o", str(tmp_path / "o")])
+    _one_error_line(r, "ends before the disturbance")
+
+
+@pytest.mark.parametrize("value, needle", [("1e308", "base_mva: expected a system base up to"),
+                                           ("1e7", "base_mva"), ("-100", "positive")])
+def test_absurd_base_mva_is_refused_at_case_validation(tmp_path, value, needle):
+    from pssynth.powersys.casefile import dumps_case
+
+    text = dumps_case(cases.load("two-area"))
+    p = tmp_path / "c.toml"
+    p.write_text(text.replace("base_mva = 100.0", f"base_mva = {value}", 1))
+    assert f"base_mva = {value}" in p.read_text()
+    r = runner.invoke(app, ["powerflow", str(p)])
+    _one_error_line(r, str(p), needle)
+
+
+def test_absurd_f_hz_is_refused(tmp_path):
+    from pssynth.powersys.casefile import dumps_case
+
+    text = dumps_case(cases.load("two-area"))
+    p = tmp_path / "c.toml"
+    p.write_text(text.replace("f_hz = 50.0", "f_hz = 1e9", 1))
+    r = runner.invoke(app, ["powerflow", str(p)])
+    _one_error_line(r, "f_hz")

@@ -270,3 +270,59 @@ def test_corrupt_parquet_names_the_file(good_folder, tmp_path):
     (d / "results.parquet").write_bytes(b"PAR1 garbage")
     with pytest.raises(CaseDataError, match=rf"^{d / 'results.parquet'}: not a readable"):
         SweepResult.load(d)
+
+
+# ---------------------------------------------------------------- absurd designs
+
+
+def _design_dict(**over):
+    k = PssController.lead_lag(tw_s=1.4, k=-2.0, t1_s=0.154, t2_s=0.033)
+    d = Design(method="manual", case="two-area", controllers={"G1": k}).to_dict()
+    d["controllers"]["G1"].update(over)
+    return d
+
+
+@pytest.mark.parametrize("over, needle", [
+    ({"D": [[1e300]]}, "controllers.G1.D: expected entries of magnitude at most"),
+    ({"tw_s": 1e-300}, "controllers.G1.tw_s: expected a washout time constant"),
+    ({"tw_s": 1e300}, "tw_s"),
+    ({"A": [[-1e200]]}, "controllers.G1.A"),
+    ({"B": [[1e12]]}, "controllers.G1.B"),
+])
+def test_design_with_absurd_numbers_is_refused_when_loaded(tmp_path, over, needle):
+    p = tmp_path / "d.json"
+    p.write_text(json.dumps(_design_dict(**over)))
+    with pytest.raises(DesignFileError) as info:
+        Design.load(p)
+    assert str(info.value).startswith(str(p)) and needle in str(info.value)
+
+
+def test_absurd_design_exits_2_in_the_cli(tmp_path):
+    from typer.testing import CliRunner
+
+    from pssynth.cli import app
+
+    p = tmp_path / "d.json"
+    p.write_text(json.dumps(_design_dict(D=[[1e300]])))
+    r = CliRunner().invoke(app, ["modes", "two-area", "--design", str(p)])
+    assert r.exit_code == 2 and r.output.count("\n") == 1 and "D: expected" in r.output
+
+
+@settings(max_examples=100, deadline=None)
+@given(tw=st.floats(allow_nan=True, allow_infinity=True),
+       dd=st.floats(allow_nan=True, allow_infinity=True))
+def test_fuzz_design_numbers_load_only_when_plausible(tmp_path_factory, tw, dd):
+    from pssynth.assess.design import MAX_GAIN, TW_RANGE_S
+
+    p = tmp_path_factory.mktemp("f") / "d.json"
+    d = _design_dict(tw_s=tw, D=[[dd]])
+    p.write_text(json.dumps(d))   # NaN/inf as JSON's NaN/Infinity literals
+    ok = (np.isfinite(tw) and TW_RANGE_S[0] <= tw <= TW_RANGE_S[1]
+          and np.isfinite(dd) and abs(dd) <= MAX_GAIN)
+    try:
+        got = Design.load(p)
+    except DesignFileError as exc:
+        assert not ok, exc
+        assert "\n" not in str(exc)
+    else:
+        assert ok and got.controllers["G1"].tw_s == tw
