@@ -17,7 +17,8 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from pssynth.errors import CaseDataError, PssynthError, PssynthWarning, SynthesisInputError
+from pssynth.errors import (CaseDataError, LostSynchronismError, PssynthError,
+                            PssynthWarning, SynthesisInputError)
 
 app = typer.Typer(add_completion=False, no_args_is_help=True,
                   help="Robust decentralized power system stabilizer synthesis.")
@@ -233,8 +234,19 @@ def simulate_cmd(
     engine: str = typer.Option("auto", "--engine",
                                help="'auto' (compiled ordinary steps where possible), "
                                "'compiled' (required) or 'numpy' (the pure NumPy reference)"),
+    sync_limit: float = typer.Option(180.0, "--sync-limit",
+                                     help="loss of synchronism: a rotor angle more than this "
+                                     "(degrees) from the centre of inertia, or a pole slip"),
+    allow_loss: bool = typer.Option(False, "--allow-loss-of-synchronism",
+                                    help="exit 0 even if the machines lose synchronism "
+                                    "(default: exit 1)"),
 ) -> None:
-    """Simulate CASE through a fault (nonlinear DAE, trapezoidal rule)."""
+    """Simulate CASE through a fault (nonlinear DAE, trapezoidal rule).
+
+    Exit 1 if the machines lose synchronism (a rotor angle more than --sync-limit degrees
+    from the centre of inertia, or a pole slip), after the CSV and plot are written;
+    --allow-loss-of-synchronism makes that exit 0 (the table still says it).
+    """
     from pssynth.powersys import simulate, solve_power_flow
     from pssynth.powersys.compiled import ENGINES
     from pssynth.powersys.trajectory import BASES
@@ -269,7 +281,8 @@ def simulate_cmd(
     with prog, warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", PssynthWarning)
         tr = simulate(c, pf, events=events, t_end_s=t_end_s, step_s=step,
-                      pss=dict(d.controllers) if d else None, progress=cb, engine=engine)
+                      pss=dict(d.controllers) if d else None, progress=cb, engine=engine,
+                      sync_limit_deg=sync_limit)
     for w in caught:
         if issubclass(w.category, PssynthWarning):
             typer.echo(f"warning: {' '.join(str(w.message).split())}", err=True)
@@ -282,8 +295,12 @@ def simulate_cmd(
         from pssynth.powersys.casefile import atomic_write_bytes_via
         atomic_write_bytes_via(plot, lambda fh: fig.savefig(fh, format="png", dpi=150))
     gens = list(tr.generators)
+    sync = tr.stats.get("synchronism", {})
+    verdict = (f"LOST SYNCHRONISM: {sync['reason']}" if tr.lost_synchronism else
+               f"in synchronism, largest angle from the centre of inertia "
+               f"{sync.get('max_coi_deviation_deg', float('nan')):.1f}°")
     t = Table(title=f"{c.name}: simulated {tr.t_s[-1]:.2f} s in {tr.stats.get('wall_time_s', float('nan')):.2f} s"
-              f" ({tr.status}, {tr.stats.get('engine', 'numpy')} engine)")
+              f" ({tr.status}, {tr.stats.get('engine', 'numpy')} engine; {verdict})")
     for col in ("generator", f"max |ΔPg| (pu, {base} base)", "max |Δω| (pu)",
                 f"final ΔPg (pu, {base} base)"):
         t.add_column(col, justify="right")
@@ -292,6 +309,65 @@ def simulate_cmd(
         dw = tr.delta_of(f"{g}.omega")
         t.add_row(g, f"{abs(dp).max():.4f}", f"{abs(dw).max():.2e}", f"{dp[-1]:.2e}")
     console.print(t)
+    if tr.lost_synchronism and not allow_loss:
+        raise LostSynchronismError(
+            f"simulate: {c.name} lost synchronism: {sync['reason']}; the disturbance is "
+            "beyond what the system withstands (see 'pssynth cct CASE --bus N'); pass "
+            "--allow-loss-of-synchronism to exit 0")
+
+
+@app.command("cct")
+@_handled
+def cct_cmd(
+    case: str = typer.Argument(..., help="built-in case name or case file path"),
+    bus: int = typer.Option(..., "--bus", help="faulted bus number"),
+    dyr: Optional[str] = typer.Option(None, "--dyr", help="PSS/E dynamic data for a .raw CASE"),
+    design: Optional[str] = typer.Option(None, "--design", help="design JSON file"),
+    t_on: float = typer.Option(1.0, "--t-on", help="fault time (s)"),
+    post: float = typer.Option(4.0, "--post", help="simulated time after the clearing (s)"),
+    step: float = typer.Option(0.005, "--step", help="integration step (s)"),
+    tol: float = typer.Option(0.005, "--tol", help="width of the final bracket (s)"),
+    max_s: float = typer.Option(2.0, "--max", help="longest fault duration tried (s)"),
+    sync_limit: float = typer.Option(180.0, "--sync-limit",
+                                     help="loss of synchronism: a rotor angle more than this "
+                                     "(degrees) from the centre of inertia, or a pole slip"),
+    load_share: Optional[float] = typer.Option(None, "--load-share"),
+    outage: Optional[list[str]] = typer.Option(None, "--outage",
+                                               help="branch out before the run ('tie')"),
+    as_json: bool = typer.Option(False, "--json", help="print a JSON object"),
+) -> None:
+    """Critical clearing time of a three-phase fault at --bus, by bisection on simulations.
+
+    A duration is withstood when the machines stay in synchronism (--sync-limit) up to
+    --post seconds after the clearing; a failed simulation counts as not withstood.
+    """
+    from pssynth.powersys.simulation import check_run_bounds
+    from pssynth.powersys.stability import critical_clearing_time
+
+    check_run_bounds(t_on + max_s + post, step, names=("--t-on + --max + --post", "--step"),
+                     where="cct")
+    c = load_case_arg(case, load_share=load_share, outage=outage, dyr=dyr)
+    d = load_design_arg(design, c)
+    err = Console(stderr=True)
+    with err.status(f"bisecting the clearing time of a fault at bus {bus} ...") as st:
+        r = critical_clearing_time(
+            c, bus, t_on_s=t_on, post_clear_s=post, step_s=step, tol_s=tol, max_s=max_s,
+            pss=dict(d.controllers) if d else None, sync_limit_deg=sync_limit,
+            progress=lambda run: st.update(
+                f"{run['duration_s']:.4f} s: {'withstood' if run['stable'] else 'lost'}"))
+    if as_json:
+        sys.stdout.write(json.dumps(r.to_dict(), indent=2) + "\n")
+        return
+    if r.unstable_s is None:
+        console.print(f"{c.name}: a fault at bus {bus} is withstood up to the longest "
+                      f"duration tried, {r.stable_s:g} s ({len(r.runs)} simulations); "
+                      "raise --max", highlight=False)
+        return
+    console.print(f"{c.name}: critical clearing time of a fault at bus {bus}: "
+                  f"{r.stable_s:.4f} s <= CCT < {r.unstable_s:.4f} s ({len(r.runs)} "
+                  f"simulations of {post:g} s after the clearing; lost = more than "
+                  f"{sync_limit:g}° from the centre of inertia or a pole slip)",
+                  highlight=False)
 
 
 @app.command("modes")
@@ -566,8 +642,9 @@ def _status_table(result, title: str) -> Table:
         r = tab[tab["design"] == name]
         ok = r["status"].eq("ok")
         t.add_row(name, str(len(r)), str(int(ok.sum())),
-                  str(int(r["status"].eq("unstable").sum())),
-                  str(int((~r["status"].isin(("ok", "unstable"))).sum())),
+                  str(int(r["status"].isin(("unstable", "unstable-transient")).sum())),
+                  str(int((~r["status"].isin(("ok", "unstable", "unstable-transient")))
+                          .sum())),
                   f"{r['min_damping'].min():.4f}", f"{r['IN_Pg'].max():.3f}",
                   f"{r['IR_Pg'].median():.3f}")
     return t
@@ -627,7 +704,7 @@ def assess_cmd(
     res.save(output)
     console.print(_status_table(res, f"{c.name}: {len(res.settings['scenarios'])} scenarios, "
                                 f"{res.settings['wall_s']:.1f} s -> {output}"))
-    if not res.table["status"].isin(("ok", "unstable")).any():
+    if not res.table["status"].isin(("ok", "unstable", "unstable-transient")).any():
         raise PssynthError("no scenario could be simulated (see the reasons in "
                            f"{output}/results.csv)")
 

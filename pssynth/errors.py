@@ -94,6 +94,11 @@ class InfeasibleError(PssynthError, RuntimeError):
         self.partial = partial
 
 
+class LostSynchronismError(PssynthError, RuntimeError):
+    """A simulation in which the machines lost synchronism, where that is a failure (the
+    CLI's ``simulate``: exit 1)."""
+
+
 class CertificateError(PssynthError, RuntimeError):
     """An a-posteriori certificate failed (a design is not what the solver claimed)."""
 

@@ -50,7 +50,10 @@ from pssynth.powersys.case import Case
 from pssynth.powersys.casefile import atomic_write_bytes_via, atomic_write_text
 
 NO_PSS = "no PSS"
-STATUSES = ("ok", "unstable", "pf-diverged", "no-equilibrium", "sim-failed", "error")
+#: A run whose machines lost synchronism (see :func:`pssynth.powersys.trajectory.synchronism`).
+UNSTABLE_TRANSIENT = "unstable-transient"
+STATUSES = ("ok", "unstable", UNSTABLE_TRANSIENT, "pf-diverged", "no-equilibrium",
+            "sim-failed", "error")
 #: Statuses whose indices are valid (a simulation that ran to the end).
 SIMULATED = ("ok", "unstable")
 INDEX_COLUMNS = tuple(f"I_{q}" for q in QUANTITIES)
@@ -204,6 +207,12 @@ def evaluate_task(task: Mapping[str, Any]) -> dict[str, Any]:
         return done()
     rec["sim_steps"] = int(tr.stats.get("steps", len(tr.t_s)))
     rec["sim_t_end_s"] = float(tr.t_s[-1])
+    if tr.lost_synchronism:
+        # transient instability: the indices of a run whose machines slip poles measure
+        # nothing; the row says when and which machine
+        rec.update(status=UNSTABLE_TRANSIENT, reason=_join(
+            rec["reason"], f"lost synchronism: {tr.stats['synchronism']['reason']}"))
+        return done()
     obs = case.study.observed_generator or tr.generators[0]
     try:
         ind = trajectory_indices(tr, t0_s=d.t_s, kind=s.kind)

@@ -52,7 +52,7 @@ from pssynth.powersys.initialize import initialize
 from pssynth.powersys.models import machine as mach_mod
 from pssynth.powersys.models.pss import PssController
 from pssynth.powersys.powerflow import PowerFlowResult
-from pssynth.powersys.trajectory import Trajectory
+from pssynth.powersys.trajectory import SYNC_LIMIT_DEG, Trajectory, synchronism
 
 
 _EMPTY = np.zeros(0, dtype=np.int64)
@@ -784,7 +784,7 @@ def simulate(case: Case, pf: PowerFlowResult, *, events: Iterable = (),
              rtol: float = 1e-4, atol: float = 1e-6, newton_tol: float = 1e-8,
              max_newton: int = 12, init_tol: float = 1e-8,
              progress: Callable[[float], None] | None = None,
-             engine: str = "auto") -> Trajectory:
+             engine: str = "auto", sync_limit_deg: float = SYNC_LIMIT_DEG) -> Trajectory:
     """Simulate ``case`` from the equilibrium at ``pf`` through ``events``.
 
     Parameters
@@ -817,6 +817,11 @@ def simulate(case: Case, pf: PowerFlowResult, *, events: Iterable = (),
         (:mod:`pssynth.powersys.compiled`, numba) where it can, ``"compiled"`` requires
         it, ``"numpy"`` is the pure NumPy reference. Both give the same trajectory to
         the Newton tolerance; ``stats["engine"]`` says which ran.
+    sync_limit_deg : float
+        Loss of synchronism: a rotor angle more than this (degrees, default 180) from the
+        centre of inertia, or a pole slip (:func:`pssynth.powersys.trajectory.synchronism`).
+        The run goes on to ``t_end_s``; the verdict is ``stats["synchronism"]`` and
+        :attr:`Trajectory.lost_synchronism`.
 
     Returns
     -------
@@ -849,6 +854,7 @@ def simulate(case: Case, pf: PowerFlowResult, *, events: Iterable = (),
     2.0
     """
     check_run_bounds(t_end_s, step_s)
+    synchronism([], {}, {}, limit_deg=sync_limit_deg)       # a valid limit, before the run
     all_actions = expand(events, case)
     late = [a for a in all_actions if a.kind in STARTING_ACTIONS and a.t_s > t_end_s]
     if late:
@@ -876,10 +882,11 @@ def simulate(case: Case, pf: PowerFlowResult, *, events: Iterable = (),
         raw = exc.partial
         tr = _trajectory(case, raw.t_s, raw.z, eq.w0[n:], raw.segments, raw.log,
                          dict(raw.stats, init_f_max=eq.f_max, init_g_max=eq.g_max),
-                         status="failed")
+                         status="failed", sync_limit_deg=sync_limit_deg)
         raise ConvergenceError(str(exc), partial=tr, **exc.details) from None
     stats = dict(raw.stats, init_f_max=eq.f_max, init_g_max=eq.g_max, warnings=notes)
-    return _trajectory(case, raw.t_s, raw.z, eq.w0[n:], raw.segments, raw.log, stats)
+    return _trajectory(case, raw.t_s, raw.z, eq.w0[n:], raw.segments, raw.log, stats,
+                       sync_limit_deg=sync_limit_deg)
 
 
 @dataclass(frozen=True)
@@ -1222,7 +1229,8 @@ def network_quantities(model: DaeModel, W: np.ndarray) -> dict[str, np.ndarray]:
 
 
 def _trajectory(case: Case, t: np.ndarray, Z: np.ndarray, u: np.ndarray, segments, log,
-                stats, status: str = "completed") -> Trajectory:
+                stats, status: str = "completed",
+                sync_limit_deg: float = SYNC_LIMIT_DEG) -> Trajectory:
     model0 = segments[0][1]
     W = np.hstack([Z, np.broadcast_to(u, (Z.shape[0], u.size))]) if Z.size else \
         np.zeros((0, len(model0.names)))
@@ -1238,6 +1246,14 @@ def _trajectory(case: Case, t: np.ndarray, Z: np.ndarray, u: np.ndarray, segment
     q = {k: np.concatenate(v) for k, v in quantities.items()}
     if q:
         q["p_gen_total"] = sum(q[f"{g}.Pg"] for g in model0.generators)
+        tripped = {a.split(": ", 1)[1].removesuffix(" tripped") for a in log
+                   if a.endswith(" tripped")}
+        weights = {g: float(case.generator(g).machine.params.get("h_s", 0.0))
+                   * float(case.generator(g).mva_base)
+                   for g in model0.generators if g not in tripped}
+        stats = dict(stats, synchronism=synchronism(
+            t, {g: q[f"{g}.delta"] for g in model0.generators if f"{g}.delta" in q},
+            weights, limit_deg=sync_limit_deg))
     return Trajectory(case_name=case.name, t_s=t, w=W, names=model0.names, nx=model0.nx,
                       ny=model0.ny, generators=model0.generators, quantities=q,
                       events=tuple(log), stats=stats, status=status,

@@ -29,6 +29,77 @@ BASES = ("system", "machine")
 _POWER = ("Pg", "Qg")          # the quantities whose per-unit value depends on the base
 
 
+#: Default limit of the rotor-angle deviation from the centre of inertia (degrees) beyond
+#: which a run has lost synchronism.
+SYNC_LIMIT_DEG = 180.0
+
+
+def synchronism(t_s: np.ndarray, delta: Mapping[str, np.ndarray],
+                inertia: Mapping[str, float], *, limit_deg: float = SYNC_LIMIT_DEG
+                ) -> dict[str, Any]:
+    """Judge whether the machines of a run stayed in synchronism.
+
+    A run has lost synchronism when a rotor angle moves more than ``limit_deg`` away from
+    the centre of inertia (COI) angle, ``δ_COI = Σ M_i δ_i / Σ M_i`` with ``M_i = H_i ·
+    S_i``, or when the angle between two machines changes by more than 360° from its
+    starting value (a pole slip).
+
+    Parameters
+    ----------
+    t_s : ndarray
+        Times (s).
+    delta : mapping of generator name to ndarray
+        Rotor angles (rad, electrical) over time.
+    inertia : mapping of generator name to float
+        Weights ``H · S`` (MW·s); generators missing here are left out.
+    limit_deg : float
+        The limit of the deviation from the COI (degrees), > 0.
+
+    Returns
+    -------
+    dict
+        ``lost`` (bool), ``t_loss_s`` (first time beyond a limit, or None), ``reason``
+        (text, empty when in synchronism), ``generator`` (the machine farthest from the
+        COI), ``max_coi_deviation_deg``, ``max_pair_change_deg``, ``pole_slips`` (the
+        largest number of whole 360° turns of one machine against another) and
+        ``limit_deg``.
+    """
+    if isinstance(limit_deg, bool) or not isinstance(limit_deg, (int, float)) \
+            or not np.isfinite(limit_deg) or limit_deg <= 0:
+        raise CaseDataError(f"sync limit: expected a positive angle in degrees (default "
+                            f"{SYNC_LIMIT_DEG:g}), got {limit_deg!r}", field="limit_deg",
+                            value=limit_deg)
+    names = [g for g in delta if g in inertia and inertia[g] > 0]
+    out: dict[str, Any] = {"lost": False, "t_loss_s": None, "reason": "", "generator": None,
+                           "max_coi_deviation_deg": 0.0, "max_pair_change_deg": 0.0,
+                           "pole_slips": 0, "limit_deg": float(limit_deg)}
+    t = np.asarray(t_s, dtype=float)
+    if len(names) < 2 or t.size == 0:
+        return out
+    D = np.column_stack([np.asarray(delta[g], dtype=float) for g in names])
+    m = np.array([float(inertia[g]) for g in names])
+    dev = np.degrees(np.abs(D - (D @ m / m.sum())[:, None]))
+    rel = np.degrees(D - D[:, :1])                 # against the first machine ...
+    rel -= rel[0]                                  # ... as a change from the start
+    span = rel.max(axis=1) - rel.min(axis=1)       # the largest change of a pair angle
+    worst = dev.max(axis=1)
+    i_max = int(np.argmax(worst))
+    out["max_coi_deviation_deg"] = float(worst[i_max])
+    out["generator"] = names[int(np.argmax(dev[i_max]))]
+    out["max_pair_change_deg"] = float(span.max())
+    out["pole_slips"] = int(out["max_pair_change_deg"] // 360.0)
+    beyond = (worst > limit_deg) | (span > 360.0)
+    if beyond.any():
+        k = int(np.argmax(beyond))
+        g = names[int(np.argmax(dev[k]))]
+        out.update(lost=True, t_loss_s=float(t[k]), generator=g,
+                   reason=f"{g} {dev[k].max():.1f}° from the centre of inertia at t = "
+                   f"{t[k]:.3f} s (limit {limit_deg:g}°)" if worst[k] > limit_deg else
+                   f"pole slip at t = {t[k]:.3f} s (a machine pair turned by more than "
+                   "360°)")
+    return out
+
+
 def _frozen(a: np.ndarray) -> np.ndarray:
     a = np.asarray(a)
     a.setflags(write=False)
@@ -59,7 +130,7 @@ class Trajectory:
     stats : Mapping[str, Any]
         ``steps``, ``rejected_steps``, ``newton_iterations``, ``factorizations``,
         ``jacobian_evaluations``, ``wall_time_s``, ``step_s``, ``init_f_max``,
-        ``init_g_max``.
+        ``init_g_max``, ``warnings`` and ``synchronism`` (see :func:`synchronism`).
     status : str
         ``"completed"``.
     base_mva : float
@@ -98,6 +169,11 @@ class Trajectory:
                              self.generators, dict(self.quantities), self.events,
                              dict(self.stats), self.status, self.base_mva,
                              dict(self.generator_mva)))
+
+    @property
+    def lost_synchronism(self) -> bool:
+        """Whether the machines lost synchronism (``stats["synchronism"]["lost"]``)."""
+        return bool(self.stats.get("synchronism", {}).get("lost", False))
 
     @property
     def x(self) -> np.ndarray:

@@ -202,3 +202,28 @@ def test_load_step_with_a_branch_out(case):
     # the base point was added, with the same disturbance
     assert r.table["is_base"].sum() == 1
     assert r.settings["base_point"]["scenario"] == "base/intact/load-step"
+
+
+def test_a_run_that_loses_synchronism_is_unstable_transient():
+    """A 0.8 s fault at bus 6 slips poles: the row says unstable-transient, with when and
+    which machine, and its indices are left out of the ratios."""
+    from pssynth import cases as _cases
+    from pssynth.assess.scenarios import Disturbance, Scenario
+    from pssynth.assess.sweep import STATUSES, SweepSettings, evaluate_task
+
+    c = _cases.load("two-area")
+    rows = {}
+    for dur in (0.15, 0.8):
+        sc = Scenario(disturbance=Disturbance(kind="fault", bus=6, t_s=1.0, duration_s=dur),
+                      load_share=None, topology="intact")
+        rec = evaluate_task({"case": c, "scenario": sc, "design": "no PSS",
+                             "controllers": None,
+                             "settings": SweepSettings(t_end_s=6.0, step_s=0.01),
+                             "keep_trajectory": False})["record"]
+        rows[dur] = rec
+    assert "unstable-transient" in STATUSES
+    assert rows[0.15]["status"] == "ok"
+    bad = rows[0.8]
+    assert bad["status"] == "unstable-transient"
+    assert "lost synchronism" in bad["reason"] and "centre of inertia" in bad["reason"]
+    assert bad["sim_t_end_s"] == pytest.approx(6.0)
