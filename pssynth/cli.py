@@ -17,7 +17,8 @@ import typer
 from rich.console import Console
 from rich.table import Table
 
-from pssynth.errors import CaseDataError, PssynthError, SynthesisInputError
+from pssynth.errors import (CaseDataError, LostSynchronismError, PssynthError,
+                            PssynthWarning, SynthesisInputError)
 
 app = typer.Typer(add_completion=False, no_args_is_help=True,
                   help="Robust decentralized power system stabilizer synthesis.")
@@ -162,7 +163,10 @@ def _parse_fault(spec: str):
     except ValueError:
         raise CaseDataError(f"--fault: expected BUS:T_ON:DURATION[:Z_PU] (e.g. 6:1.0:0.15), "
                             f"got {spec!r}", field="fault", value=spec) from None
-    return Fault(bus=bus, t_on_s=t_on, duration_s=dur, z_pu=z)
+    try:
+        return Fault(bus=bus, t_on_s=t_on, duration_s=dur, z_pu=z)
+    except CaseDataError as exc:
+        raise CaseDataError(f"--fault {spec}: {exc}", field="fault", value=spec) from None
 
 
 def _parse_outage_at(spec: str):
@@ -230,8 +234,19 @@ def simulate_cmd(
     engine: str = typer.Option("auto", "--engine",
                                help="'auto' (compiled ordinary steps where possible), "
                                "'compiled' (required) or 'numpy' (the pure NumPy reference)"),
+    sync_limit: float = typer.Option(180.0, "--sync-limit",
+                                     help="loss of synchronism: a rotor angle more than this "
+                                     "(degrees) from the centre of inertia, or a pole slip"),
+    allow_loss: bool = typer.Option(False, "--allow-loss-of-synchronism",
+                                    help="exit 0 even if the machines lose synchronism "
+                                    "(default: exit 1)"),
 ) -> None:
-    """Simulate CASE through a fault (nonlinear DAE, trapezoidal rule)."""
+    """Simulate CASE through a fault (nonlinear DAE, trapezoidal rule).
+
+    Exit 1 if the machines lose synchronism (a rotor angle more than --sync-limit degrees
+    from the centre of inertia, or a pole slip), after the CSV and plot are written;
+    --allow-loss-of-synchronism makes that exit 0 (the table still says it).
+    """
     from pssynth.powersys import simulate, solve_power_flow
     from pssynth.powersys.compiled import ENGINES
     from pssynth.powersys.trajectory import BASES
@@ -242,6 +257,10 @@ def simulate_cmd(
     if engine not in ENGINES:
         raise CaseDataError(f"--engine: expected one of {', '.join(ENGINES)}, got "
                             f"{engine!r}", field="engine", value=engine)
+    from pssynth.powersys.simulation import check_run_bounds
+
+    if t_end is not None:
+        check_run_bounds(t_end, step, names=("--t-end", "--step"), where="simulate")
     c = load_case_arg(case, load_share=load_share, outage=outage, dyr=dyr)
     d = load_design_arg(design, c)
     events = [_parse_fault(f) for f in fault or []]
@@ -254,11 +273,19 @@ def simulate_cmd(
                                 value=None)
         events = [_parse_fault(f"{st.fault_bus}:{st.fault_t_s}:{st.fault_duration_s}")]
     t_end_s = t_end if t_end is not None else c.study.t_end_s
+    check_run_bounds(t_end_s, step, names=("--t-end", "--step"), where="simulate")
     pf = solve_power_flow(c)
     prog, cb = _progress_simulation(t_end_s)
-    with prog:
+    import warnings
+
+    with prog, warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", PssynthWarning)
         tr = simulate(c, pf, events=events, t_end_s=t_end_s, step_s=step,
-                      pss=dict(d.controllers) if d else None, progress=cb, engine=engine)
+                      pss=dict(d.controllers) if d else None, progress=cb, engine=engine,
+                      sync_limit_deg=sync_limit)
+    for w in caught:
+        if issubclass(w.category, PssynthWarning):
+            typer.echo(f"warning: {' '.join(str(w.message).split())}", err=True)
     if csv:
         tr.to_csv(csv, base=base)
     if plot:
@@ -268,8 +295,12 @@ def simulate_cmd(
         from pssynth.powersys.casefile import atomic_write_bytes_via
         atomic_write_bytes_via(plot, lambda fh: fig.savefig(fh, format="png", dpi=150))
     gens = list(tr.generators)
+    sync = tr.stats.get("synchronism", {})
+    verdict = (f"LOST SYNCHRONISM: {sync['reason']}" if tr.lost_synchronism else
+               f"in synchronism, largest angle from the centre of inertia "
+               f"{sync.get('max_coi_deviation_deg', float('nan')):.1f}°")
     t = Table(title=f"{c.name}: simulated {tr.t_s[-1]:.2f} s in {tr.stats.get('wall_time_s', float('nan')):.2f} s"
-              f" ({tr.status}, {tr.stats.get('engine', 'numpy')} engine)")
+              f" ({tr.status}, {tr.stats.get('engine', 'numpy')} engine; {verdict})")
     for col in ("generator", f"max |ΔPg| (pu, {base} base)", "max |Δω| (pu)",
                 f"final ΔPg (pu, {base} base)"):
         t.add_column(col, justify="right")
@@ -278,6 +309,65 @@ def simulate_cmd(
         dw = tr.delta_of(f"{g}.omega")
         t.add_row(g, f"{abs(dp).max():.4f}", f"{abs(dw).max():.2e}", f"{dp[-1]:.2e}")
     console.print(t)
+    if tr.lost_synchronism and not allow_loss:
+        raise LostSynchronismError(
+            f"simulate: {c.name} lost synchronism: {sync['reason']}; the disturbance is "
+            "beyond what the system withstands (see 'pssynth cct CASE --bus N'); pass "
+            "--allow-loss-of-synchronism to exit 0")
+
+
+@app.command("cct")
+@_handled
+def cct_cmd(
+    case: str = typer.Argument(..., help="built-in case name or case file path"),
+    bus: int = typer.Option(..., "--bus", help="faulted bus number"),
+    dyr: Optional[str] = typer.Option(None, "--dyr", help="PSS/E dynamic data for a .raw CASE"),
+    design: Optional[str] = typer.Option(None, "--design", help="design JSON file"),
+    t_on: float = typer.Option(1.0, "--t-on", help="fault time (s)"),
+    post: float = typer.Option(4.0, "--post", help="simulated time after the clearing (s)"),
+    step: float = typer.Option(0.005, "--step", help="integration step (s)"),
+    tol: float = typer.Option(0.005, "--tol", help="width of the final bracket (s)"),
+    max_s: float = typer.Option(2.0, "--max", help="longest fault duration tried (s)"),
+    sync_limit: float = typer.Option(180.0, "--sync-limit",
+                                     help="loss of synchronism: a rotor angle more than this "
+                                     "(degrees) from the centre of inertia, or a pole slip"),
+    load_share: Optional[float] = typer.Option(None, "--load-share"),
+    outage: Optional[list[str]] = typer.Option(None, "--outage",
+                                               help="branch out before the run ('tie')"),
+    as_json: bool = typer.Option(False, "--json", help="print a JSON object"),
+) -> None:
+    """Critical clearing time of a three-phase fault at --bus, by bisection on simulations.
+
+    A duration is withstood when the machines stay in synchronism (--sync-limit) up to
+    --post seconds after the clearing; a failed simulation counts as not withstood.
+    """
+    from pssynth.powersys.simulation import check_run_bounds
+    from pssynth.powersys.stability import critical_clearing_time
+
+    check_run_bounds(t_on + max_s + post, step, names=("--t-on + --max + --post", "--step"),
+                     where="cct")
+    c = load_case_arg(case, load_share=load_share, outage=outage, dyr=dyr)
+    d = load_design_arg(design, c)
+    err = Console(stderr=True)
+    with err.status(f"bisecting the clearing time of a fault at bus {bus} ...") as st:
+        r = critical_clearing_time(
+            c, bus, t_on_s=t_on, post_clear_s=post, step_s=step, tol_s=tol, max_s=max_s,
+            pss=dict(d.controllers) if d else None, sync_limit_deg=sync_limit,
+            progress=lambda run: st.update(
+                f"{run['duration_s']:.4f} s: {'withstood' if run['stable'] else 'lost'}"))
+    if as_json:
+        sys.stdout.write(json.dumps(r.to_dict(), indent=2) + "\n")
+        return
+    if r.unstable_s is None:
+        console.print(f"{c.name}: a fault at bus {bus} is withstood up to the longest "
+                      f"duration tried, {r.stable_s:g} s ({len(r.runs)} simulations); "
+                      "raise --max", highlight=False)
+        return
+    console.print(f"{c.name}: critical clearing time of a fault at bus {bus}: "
+                  f"{r.stable_s:.4f} s <= CCT < {r.unstable_s:.4f} s ({len(r.runs)} "
+                  f"simulations of {post:g} s after the clearing; lost = more than "
+                  f"{sync_limit:g}° from the centre of inertia or a pole slip)",
+                  highlight=False)
 
 
 @app.command("modes")
@@ -511,6 +601,12 @@ def reduce_cmd(
     from pssynth.powersys.casefile import atomic_write_text
     from pssynth.powersys.reduction import reduce_external
 
+    if tol is not None and not (np.isfinite(tol) and tol > 0):
+        raise CaseDataError(f"--tol: expected a positive H∞ error bound (e.g. 0.01), got "
+                            f"{tol}", field="tol", value=tol)
+    if order is not None and order < 1:
+        raise CaseDataError(f"--order: expected a positive integer, got {order}",
+                            field="order", value=order)
     c = load_case_arg(case, dyr=dyr)
     r = reduce_external(c, solve_power_flow(c), keep=[k.strip() for k in keep.split(",")],
                         order=order, tol=tol, method=method)
@@ -577,8 +673,9 @@ def _status_table(result, title: str) -> Table:
         r = tab[tab["design"] == name]
         ok = r["status"].eq("ok")
         t.add_row(name, str(len(r)), str(int(ok.sum())),
-                  str(int(r["status"].eq("unstable").sum())),
-                  str(int((~r["status"].isin(("ok", "unstable"))).sum())),
+                  str(int(r["status"].isin(("unstable", "unstable-transient")).sum())),
+                  str(int((~r["status"].isin(("ok", "unstable", "unstable-transient")))
+                          .sum())),
                   f"{r['min_damping'].min():.4f}", f"{r['IN_Pg'].max():.3f}",
                   f"{r['IR_Pg'].median():.3f}")
     return t
@@ -618,8 +715,13 @@ def assess_cmd(
 ) -> None:
     """Assess designs over scenarios: modes, fault simulation, indices, IR and IN."""
     from pssynth.assess.sweep import evaluate
+    from pssynth.powersys.simulation import check_run_bounds
 
+    if t_end is not None:
+        check_run_bounds(t_end, step, names=("--t-end", "--step"), where="assess")
     c = load_case_arg(case)
+    check_run_bounds(t_end if t_end is not None else c.study.t_end_s, step,
+                     names=("--t-end", "--step"), where="assess")
     ds = [load_design_arg(p, c) for p in designs or []]
     scs = _sweep_scenarios(c, sweep, _topologies(topology))
     if workers < 1:
@@ -633,7 +735,7 @@ def assess_cmd(
     res.save(output)
     console.print(_status_table(res, f"{c.name}: {len(res.settings['scenarios'])} scenarios, "
                                 f"{res.settings['wall_s']:.1f} s -> {output}"))
-    if not res.table["status"].isin(("ok", "unstable")).any():
+    if not res.table["status"].isin(("ok", "unstable", "unstable-transient")).any():
         raise PssynthError("no scenario could be simulated (see the reasons in "
                            f"{output}/results.csv)")
 

@@ -94,6 +94,11 @@ class InfeasibleError(PssynthError, RuntimeError):
         self.partial = partial
 
 
+class LostSynchronismError(PssynthError, RuntimeError):
+    """A simulation in which the machines lost synchronism, where that is a failure (the
+    CLI's ``simulate``: exit 1)."""
+
+
 class CertificateError(PssynthError, RuntimeError):
     """An a-posteriori certificate failed (a design is not what the solver claimed)."""
 
@@ -115,3 +120,8 @@ class NotUsefulError(CertificateError):
         self.design = design
         self.open_loop = open_loop or {}
         self.closed_loop = closed_loop or {}
+
+
+class PssynthWarning(UserWarning):
+    """A result that holds but deserves the user's attention (e.g. a fault still on at the
+    end of a simulation). The CLI prints each as one ``warning:`` line on stderr."""

@@ -31,7 +31,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from pssynth.errors import CaseDataError
-from pssynth.powersys.casefile import atomic_write_text
+from pssynth.powersys.casefile import atomic_write_text, parse_structured, read_text_limited
 from pssynth.powersys.models.pss import PssController
 
 FORMAT = "pssynth-design"
@@ -84,6 +84,31 @@ def controller_to_dict(k: PssController) -> dict[str, Any]:
             "vs_min": _jsonable(k.vs_min), "vs_max": _jsonable(k.vs_max)}
 
 
+#: Washout time constants accepted in a design file (s).
+TW_RANGE_S = (1e-3, 1e4)
+#: Largest magnitude of an entry of a controller's A, B, C.
+MAX_MATRIX_ENTRY = 1e8
+#: Largest magnitude of a controller's feedthrough D (pu VS per pu speed).
+MAX_GAIN = 1e4
+
+
+def _check_plausible(k: PssController, where: str) -> None:
+    """Refuse numbers no PSS has: they would give meaningless modes and simulations."""
+    lo, hi = TW_RANGE_S
+    if not lo <= k.tw_s <= hi:
+        raise DesignFileError(f"{where}.tw_s: expected a washout time constant in "
+                              f"[{lo:g}, {hi:g}] s, got {k.tw_s!r}; check the design file",
+                              field=f"{where}.tw_s", value=k.tw_s)
+    for name, limit in (("A", MAX_MATRIX_ENTRY), ("B", MAX_MATRIX_ENTRY),
+                        ("C", MAX_MATRIX_ENTRY), ("D", MAX_GAIN)):
+        m = np.asarray(getattr(k, name), dtype=float)
+        if m.size and float(np.max(np.abs(m))) > limit:
+            raise DesignFileError(f"{where}.{name}: expected entries of magnitude at most "
+                                  f"{limit:g}, got {float(np.max(np.abs(m))):g}; check the "
+                                  "design file", field=f"{where}.{name}",
+                                  value=float(np.max(np.abs(m))))
+
+
 def controller_from_dict(d: Any, where: str) -> PssController:
     if not isinstance(d, Mapping):
         raise DesignFileError(f"{where}: expected an object with tw_s, A, B, C, D",
@@ -97,9 +122,13 @@ def controller_from_dict(d: Any, where: str) -> PssController:
         B = np.array(d["B"], dtype=float).reshape(n, 1) if n else np.zeros((0, 1))
         C = np.array(d["C"], dtype=float).reshape(1, n) if n else np.zeros((1, 0))
         D = np.array(d["D"], dtype=float).reshape(1, 1)
-        return PssController(tw_s=float(d["tw_s"]), A=A, B=B, C=C, D=D,
-                             vs_min=_float(d.get("vs_min", "-inf")),
-                             vs_max=_float(d.get("vs_max", "inf")))
+        k = PssController(tw_s=float(d["tw_s"]), A=A, B=B, C=C, D=D,
+                          vs_min=_float(d.get("vs_min", "-inf")),
+                          vs_max=_float(d.get("vs_max", "inf")))
+        _check_plausible(k, where)
+        return k
+    except DesignFileError:
+        raise
     except CaseDataError as exc:
         raise DesignFileError(f"{where}: {exc}", field=where, value=None) from None
     except (TypeError, ValueError) as exc:
@@ -205,18 +234,18 @@ class Design:
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> "Design":
-        """Read and validate a design file."""
+        """Read and validate a design file.
+
+        Raises
+        ------
+        DesignFileError
+            Unreadable, larger than the size limit, not JSON, nested deeper than the
+            nesting limit, or invalid content; one line naming the file.
+        """
         p = Path(path)
-        try:
-            text = p.read_text(encoding="utf-8")
-        except (OSError, UnicodeDecodeError) as exc:
-            raise DesignFileError(f"{p}: cannot read design file ({exc})", field="path",
-                                  value=str(p)) from None
-        try:
-            data = json.loads(text)
-        except json.JSONDecodeError as exc:
-            raise DesignFileError(f"{p}: invalid JSON at line {exc.lineno}: {exc.msg}",
-                                  field="path", value=str(p)) from None
+        text = read_text_limited(p, "design file", error=DesignFileError)
+        data = parse_structured(text, str(p), fmt="json", what="design file",
+                                error=DesignFileError)
         return cls.from_dict(data, source=str(p))
 
     def check_generators(self, generator_names) -> None:

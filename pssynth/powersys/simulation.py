@@ -35,6 +35,7 @@ from __future__ import annotations
 
 import math
 import time as _time
+import warnings
 from dataclasses import dataclass
 from typing import Callable, Iterable, Mapping
 
@@ -42,19 +43,78 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.linalg import splu
 
-from pssynth.errors import CaseDataError, ConvergenceError
+from pssynth.errors import CaseDataError, ConvergenceError, PssynthWarning
 from pssynth.powersys import compiled as _compiled
 from pssynth.powersys.case import Case
 from pssynth.powersys.dae import DaeModel
-from pssynth.powersys.events import Action, NetworkState, expand
+from pssynth.powersys.events import STARTING_ACTIONS, Action, NetworkState, expand
 from pssynth.powersys.initialize import initialize
 from pssynth.powersys.models import machine as mach_mod
 from pssynth.powersys.models.pss import PssController
 from pssynth.powersys.powerflow import PowerFlowResult
-from pssynth.powersys.trajectory import Trajectory
+from pssynth.powersys.trajectory import SYNC_LIMIT_DEG, Trajectory, synchronism
 
 
 _EMPTY = np.zeros(0, dtype=np.int64)
+
+#: Longest simulated time accepted (s): one hour, far beyond an electromechanical study.
+MAX_T_END_S = 3600.0
+#: Smallest integration step accepted (s).
+MIN_STEP_S = 1e-5
+#: Most integration steps (stored samples) of one run, checked before it starts: about
+#: 250 MB of trajectory for the two-area case.
+MAX_STEPS = 200_000
+
+
+def check_run_bounds(t_end_s, step_s, *, names: tuple[str, str] = ("t_end_s", "step_s"),
+                     where: str = "simulate") -> int:
+    """Check a run's length and step before it starts; return its number of steps.
+
+    Parameters
+    ----------
+    t_end_s, step_s : float
+        End time and integration step (s).
+    names : tuple of str
+        How the two are called in messages (e.g. ``("--t-end", "--step")`` in the CLI).
+    where : str
+        Prefix of the messages.
+
+    Returns
+    -------
+    int
+        ``ceil(t_end_s / step_s)``, at most :data:`MAX_STEPS`.
+
+    Raises
+    ------
+    CaseDataError
+        A value that is not a positive finite number, ``t_end_s`` above
+        :data:`MAX_T_END_S`, ``step_s`` below :data:`MIN_STEP_S` or above ``t_end_s``, or
+        more than :data:`MAX_STEPS` steps.
+    """
+    n_t, n_h = names
+    for nm, val in ((n_t, t_end_s), (n_h, step_s)):
+        if isinstance(val, bool) or not isinstance(val, (int, float)) or not math.isfinite(val) \
+                or val <= 0:
+            raise CaseDataError(f"{where}: {nm}: expected a positive number of seconds, got "
+                                f"{val!r}", field=nm, value=val)
+    if t_end_s > MAX_T_END_S:
+        raise CaseDataError(f"{where}: {n_t}: expected at most {MAX_T_END_S:g} s, got "
+                            f"{t_end_s:g} s; an electromechanical study needs seconds to "
+                            f"minutes (e.g. 30)", field=n_t, value=t_end_s)
+    if step_s < MIN_STEP_S:
+        raise CaseDataError(f"{where}: {n_h}: expected at least {MIN_STEP_S:g} s, got "
+                            f"{step_s:g} s; the default 0.005 s resolves the "
+                            "electromechanical dynamics", field=n_h, value=step_s)
+    if step_s > t_end_s:
+        raise CaseDataError(f"{where}: {n_h} = {step_s:g} s exceeds {n_t} = {t_end_s:g} s; "
+                            f"give a step below the end time", field=n_h, value=step_s)
+    steps = math.ceil(t_end_s / step_s - 1e-9)
+    if steps > MAX_STEPS:
+        raise CaseDataError(f"{where}: {n_t} = {t_end_s:g} s with {n_h} = {step_s:g} s is "
+                            f"{steps} steps, more than the limit of {MAX_STEPS}; shorten "
+                            f"{n_t} or take a larger {n_h} (at least "
+                            f"{t_end_s / MAX_STEPS:.3g} s)", field=n_h, value=step_s)
+    return steps
 
 
 class _NewtonFailure(Exception):
@@ -724,7 +784,7 @@ def simulate(case: Case, pf: PowerFlowResult, *, events: Iterable = (),
              rtol: float = 1e-4, atol: float = 1e-6, newton_tol: float = 1e-8,
              max_newton: int = 12, init_tol: float = 1e-8,
              progress: Callable[[float], None] | None = None,
-             engine: str = "auto") -> Trajectory:
+             engine: str = "auto", sync_limit_deg: float = SYNC_LIMIT_DEG) -> Trajectory:
     """Simulate ``case`` from the equilibrium at ``pf`` through ``events``.
 
     Parameters
@@ -757,6 +817,11 @@ def simulate(case: Case, pf: PowerFlowResult, *, events: Iterable = (),
         (:mod:`pssynth.powersys.compiled`, numba) where it can, ``"compiled"`` requires
         it, ``"numpy"`` is the pure NumPy reference. Both give the same trajectory to
         the Newton tolerance; ``stats["engine"]`` says which ran.
+    sync_limit_deg : float
+        Loss of synchronism: a rotor angle more than this (degrees, default 180) from the
+        centre of inertia, or a pole slip (:func:`pssynth.powersys.trajectory.synchronism`).
+        The run goes on to ``t_end_s``; the verdict is ``stats["synchronism"]`` and
+        :attr:`Trajectory.lost_synchronism`.
 
     Returns
     -------
@@ -765,10 +830,19 @@ def simulate(case: Case, pf: PowerFlowResult, *, events: Iterable = (),
     Raises
     ------
     CaseDataError
-        Bad events or options, or an operating point that violates a control limit.
+        An event that starts after ``t_end_s``; bad events or options (``t_end_s`` above
+        :data:`MAX_T_END_S`, ``step_s`` below :data:`MIN_STEP_S`, more than
+        :data:`MAX_STEPS` steps: see :func:`check_run_bounds`), or an operating point that
+        violates a control limit.
     ConvergenceError
         Newton failed; the message names time, equation and device; ``partial`` holds
         the trajectory up to the failure.
+
+    Warns
+    -----
+    PssynthWarning
+        A fault cleared after ``t_end_s`` (the run ends with the fault on); the messages
+        are also in ``stats["warnings"]``.
 
     Examples
     --------
@@ -779,15 +853,22 @@ def simulate(case: Case, pf: PowerFlowResult, *, events: Iterable = (),
     >>> float(tr.t_s[-1])
     2.0
     """
-    for nm, val in (("t_end_s", t_end_s), ("step_s", step_s)):
-        if isinstance(val, bool) or not isinstance(val, (int, float)) or not math.isfinite(val) \
-                or val <= 0:
-            raise CaseDataError(f"simulate: {nm} must be a positive number of seconds, got "
-                                f"{val!r}", field=nm, value=val)
-    if step_s > t_end_s:
-        raise CaseDataError(f"simulate: step_s = {step_s} exceeds t_end_s = {t_end_s}",
-                            field="step_s", value=step_s)
-    actions = [a for a in expand(events, case) if a.t_s <= t_end_s]
+    check_run_bounds(t_end_s, step_s)
+    synchronism([], {}, {}, limit_deg=sync_limit_deg)       # a valid limit, before the run
+    all_actions = expand(events, case)
+    late = [a for a in all_actions if a.kind in STARTING_ACTIONS and a.t_s > t_end_s]
+    if late:
+        raise CaseDataError(f"simulate: event '{late[0].label}' at {late[0].t_s:g} s is after "
+                            f"the end t_end_s = {t_end_s:g} s and would never happen; expected "
+                            f"event times in [0, {t_end_s:g}] s; move the event or lengthen "
+                            "the run", field="events", value=late[0].t_s)
+    actions = [a for a in all_actions if a.t_s <= t_end_s]
+    uncleared = [a for a in all_actions if a.kind == "fault_off" and a.t_s > t_end_s]
+    notes = [f"{a.label.replace(' cleared', '')} is cleared at {a.t_s:g} s, after the end "
+             f"t_end_s = {t_end_s:g} s: the run ends with the fault on; lengthen the run or "
+             "shorten the fault" for a in uncleared]
+    for note in notes:
+        warnings.warn(note, PssynthWarning, stacklevel=2)
     eq = initialize(case, pf, pss=pss, tol=init_tol)
     network = NetworkState.of(case)
     n = eq.model.n
@@ -801,10 +882,11 @@ def simulate(case: Case, pf: PowerFlowResult, *, events: Iterable = (),
         raw = exc.partial
         tr = _trajectory(case, raw.t_s, raw.z, eq.w0[n:], raw.segments, raw.log,
                          dict(raw.stats, init_f_max=eq.f_max, init_g_max=eq.g_max),
-                         status="failed")
+                         status="failed", sync_limit_deg=sync_limit_deg)
         raise ConvergenceError(str(exc), partial=tr, **exc.details) from None
-    stats = dict(raw.stats, init_f_max=eq.f_max, init_g_max=eq.g_max)
-    return _trajectory(case, raw.t_s, raw.z, eq.w0[n:], raw.segments, raw.log, stats)
+    stats = dict(raw.stats, init_f_max=eq.f_max, init_g_max=eq.g_max, warnings=notes)
+    return _trajectory(case, raw.t_s, raw.z, eq.w0[n:], raw.segments, raw.log, stats,
+                       sync_limit_deg=sync_limit_deg)
 
 
 @dataclass(frozen=True)
@@ -894,7 +976,14 @@ def integrate(model, w0: np.ndarray, *, t_end_s: float, step_s: float, actions=(
             partial=partial(), t_s=t_fail, equation=eqn, device=dev,
             loss_of_equilibrium=fold is not None)
 
+    max_samples = MAX_STEPS + 2 * len(actions) + _CHUNK + 2
     while t < t_end_s - 1e-12:
+        if len(ts) > max_samples:
+            raise ConvergenceError(
+                f"simulation of {label!r}: more than {MAX_STEPS} steps before t = "
+                f"{t_end_s:g} s (reached t = {t:.6g} s, the step shrank to "
+                f"{h:.3g} s); take a larger step_s or a looser rtol, or check the "
+                "disturbance", partial=partial(), t_s=t)
         # ---- events due now
         while ai < len(actions) and actions[ai].t_s <= t + 1e-9:
             batch_t = actions[ai].t_s
@@ -1140,7 +1229,8 @@ def network_quantities(model: DaeModel, W: np.ndarray) -> dict[str, np.ndarray]:
 
 
 def _trajectory(case: Case, t: np.ndarray, Z: np.ndarray, u: np.ndarray, segments, log,
-                stats, status: str = "completed") -> Trajectory:
+                stats, status: str = "completed",
+                sync_limit_deg: float = SYNC_LIMIT_DEG) -> Trajectory:
     model0 = segments[0][1]
     W = np.hstack([Z, np.broadcast_to(u, (Z.shape[0], u.size))]) if Z.size else \
         np.zeros((0, len(model0.names)))
@@ -1156,6 +1246,14 @@ def _trajectory(case: Case, t: np.ndarray, Z: np.ndarray, u: np.ndarray, segment
     q = {k: np.concatenate(v) for k, v in quantities.items()}
     if q:
         q["p_gen_total"] = sum(q[f"{g}.Pg"] for g in model0.generators)
+        tripped = {a.split(": ", 1)[1].removesuffix(" tripped") for a in log
+                   if a.endswith(" tripped")}
+        weights = {g: float(case.generator(g).machine.params.get("h_s", 0.0))
+                   * float(case.generator(g).mva_base)
+                   for g in model0.generators if g not in tripped}
+        stats = dict(stats, synchronism=synchronism(
+            t, {g: q[f"{g}.delta"] for g in model0.generators if f"{g}.delta" in q},
+            weights, limit_deg=sync_limit_deg))
     return Trajectory(case_name=case.name, t_s=t, w=W, names=model0.names, nx=model0.nx,
                       ny=model0.ny, generators=model0.generators, quantities=q,
                       events=tuple(log), stats=stats, status=status,
