@@ -48,8 +48,8 @@ def envelope_check(points, controllers) -> dict[str, Any]:
 
 def design_tune(case: Case, *, scenarios: str | Sequence[Scenario] | None = None,
                 tw_s: float = 10.0, gain_bounds: tuple[float, float] = (-100.0, 100.0),
-                lead_bounds_s: tuple[float, float] = (0.01, 3.0),
                 lag_bounds_s: tuple[float, float] = (0.01, 1.0),
+                ratio_bounds: tuple[float, float] = (0.1, 10.0),
                 fixed_lags_s: tuple[float, float] | None = None,
                 starts: int = 3, seed: int = 0, zeta_min: float | None = None,
                 band_hz: tuple[float, float] = (0.05, 4.0), max_iter: int = 100,
@@ -67,8 +67,10 @@ def design_tune(case: Case, *, scenarios: str | Sequence[Scenario] | None = None
     tw_s : float
         Washout time constant (s); 10 s, a usual value for PSSs meant to damp inter-area
         modes (a short washout takes phase lead away at their low frequencies).
-    gain_bounds, lead_bounds_s, lag_bounds_s : (float, float)
-        Box bounds of K (pu VS per pu speed) and of the lead and lag time constants (s).
+    gain_bounds, lag_bounds_s, ratio_bounds : (float, float)
+        Box bounds of K (pu VS per pu speed), of the lag time constants (s) and of each
+        stage's lead/lag ratio (10: at most 55 degrees of lead per stage, a
+        high-frequency gain of at most 100 K).
     fixed_lags_s : (T2, T4), optional
         Fix the lag time constants and tune K, T1, T3 only.
     starts, seed : int
@@ -87,8 +89,8 @@ def design_tune(case: Case, *, scenarios: str | Sequence[Scenario] | None = None
         else parse_scenarios(scenarios, case)
     points, skipped = design_points(case, list(sc))
     structure = LeadLagStructure(gain_bounds=tuple(gain_bounds),
-                                 lead_bounds_s=tuple(lead_bounds_s),
                                  lag_bounds_s=tuple(lag_bounds_s),
+                                 ratio_bounds=tuple(ratio_bounds),
                                  fixed_lags_s=tuple(fixed_lags_s) if fixed_lags_s else None)
     plants, gens = [], None
     for p in points:
@@ -139,7 +141,7 @@ def design_tune(case: Case, *, scenarios: str | Sequence[Scenario] | None = None
     cert["damping_rise"] = env["worst_min_damping"] - open_env["worst_min_damping"]
     cert["useful"] = bool(env["all_stable"] and cert["damping_rise"] > 1e-4)
     settings = {"scenarios": labels, "tw_s": tw_s, "gain_bounds": list(gain_bounds),
-                "lead_bounds_s": list(lead_bounds_s), "lag_bounds_s": list(lag_bounds_s),
+                "lag_bounds_s": list(lag_bounds_s), "ratio_bounds": list(ratio_bounds),
                 "fixed_lags_s": list(fixed_lags_s) if fixed_lags_s else None,
                 "starts": starts, "seed": seed, "zeta_min": zeta_min,
                 "band_hz": list(band_hz), "max_iter": max_iter}

@@ -23,7 +23,7 @@ realizations used here).
 
 The max–min f is nonsmooth where the binding mode changes. The optimiser follows the
 practice of HIFOO and systune: a smooth soft-min continuation
-f_β = -(1/β) log Σ exp(-β v) for β = 50, 300, then BFGS on f itself (Lewis &
+f_β = -(1/β) log mean exp(-β v) for β = 50, 300, then BFGS on f itself (Lewis &
 Overton: BFGS with a weak-Wolfe line search converges to nonsmooth local optima);
 parameters live in the unit box (time constants on a log scale) with L-BFGS-B bounds;
 several seeded starts, the best kept and the spread reported.
@@ -67,39 +67,38 @@ class LeadLagStructure:
     ----------
     gain_bounds : (float, float)
         Bounds of the gain K (pu VS per pu of the input signal).
-    lead_bounds_s : (float, float)
-        Bounds of the lead time constants T1, T3 (s), > 0.
     lag_bounds_s : (float, float)
         Bounds of the lag time constants T2, T4 (s), > 0.
+    ratio_bounds : (float, float)
+        Bounds of each stage's ratio T_lead / T_lag (T1/T2, T3/T4): 10 allows a phase
+        lead of up to arcsin(9/11) = 55 degrees per stage and a high-frequency gain of
+        at most 100 K; below 1 a stage lags.
     fixed_lags_s : (float, float) or None
-        If given, T2 and T4 are fixed (the lag constants of a given PSS) and only K, T1,
-        T3 are tuned.
-    max_lead_lag_ratio : float
-        Not a box bound but checked on the result: each stage's T_lead / T_lag (a
-        phase-lead of at most arcsin((r-1)/(r+1)) per stage; 10 gives 55°).
+        If given, T2 and T4 are fixed (the lag constants of a given PSS) and only K and
+        the two ratios are tuned.
 
     Notes
     -----
-    Realization (series stages, each x' = (u - x)/T_lag, y = (1 - r) x + r u with
-    r = T_lead/T_lag, then the gain) is analytic in the parameters, as the complex-step
-    derivative needs.
+    Internal parameters (what :meth:`realize` takes): (K, T1/T2, T2, T3/T4, T4), or
+    (K, T1/T2, T3/T4) with fixed lags; the box is on these, ratios and lags on a log
+    scale. Realization (series stages, each x' = (u - x)/T_lag, y = (1 - r) x + r u,
+    then the gain) is analytic in the parameters, as the complex-step derivative needs.
     """
 
     gain_bounds: tuple[float, float] = (-100.0, 100.0)
-    lead_bounds_s: tuple[float, float] = (0.01, 3.0)
     lag_bounds_s: tuple[float, float] = (0.01, 1.0)
+    ratio_bounds: tuple[float, float] = (0.1, 10.0)
     fixed_lags_s: tuple[float, float] | None = None
-    max_lead_lag_ratio: float = 20.0
 
     def __post_init__(self):
-        for nm in ("gain_bounds", "lead_bounds_s", "lag_bounds_s"):
+        for nm in ("gain_bounds", "lag_bounds_s", "ratio_bounds"):
             lo, hi = (float(v) for v in getattr(self, nm))
             if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
                 raise SynthesisInputError(f"{nm}: expected finite (lo, hi) with lo < hi, "
                                           f"got {getattr(self, nm)!r}", field=nm,
                                           expected="lo < hi", got=getattr(self, nm))
             if nm != "gain_bounds" and lo <= 0:
-                raise SynthesisInputError(f"{nm}: time constants must be positive, got "
+                raise SynthesisInputError(f"{nm}: expected positive bounds, got "
                                           f"{getattr(self, nm)!r}", field=nm,
                                           expected="lo > 0", got=lo)
         if self.fixed_lags_s is not None and not all(float(t) > 0 for t in self.fixed_lags_s):
@@ -113,55 +112,68 @@ class LeadLagStructure:
 
     @property
     def names(self) -> tuple[str, ...]:
-        return ("K", "T1_s", "T3_s") if self.fixed_lags_s else ("K", "T1_s", "T2_s",
-                                                                 "T3_s", "T4_s")
+        """Internal parameter names."""
+        return ("K", "T1/T2", "T3/T4") if self.fixed_lags_s else (
+            "K", "T1/T2", "T2_s", "T3/T4", "T4_s")
 
     @property
     def n_params(self) -> int:
         return len(self.names)
 
     def _box(self):
-        """Per parameter: (lo, hi, log-scale?)."""
+        """Per internal parameter: (lo, hi, log-scale?)."""
         out = []
         for nm in self.names:
             if nm == "K":
                 out.append((*self.gain_bounds, False))
-            elif nm in ("T1_s", "T3_s"):
-                out.append((*self.lead_bounds_s, True))
+            elif "/" in nm:
+                out.append((*self.ratio_bounds, True))
             else:
                 out.append((*self.lag_bounds_s, True))
         return out
 
+    def internal(self, natural) -> np.ndarray:
+        """(K, T1, T2, T3, T4) -> internal parameters (with fixed lags: (K, T1, T3))."""
+        if self.fixed_lags_s:
+            k, t1, t3 = natural
+            t2, t4 = self.fixed_lags_s
+            return np.array([k, t1 / t2, t3 / t4], float)
+        k, t1, t2, t3, t4 = natural
+        return np.array([k, t1 / t2, t2, t3 / t4, t4], float)
+
     def from_unit(self, z):
-        """Parameters from unit-box coordinates z in [0, 1] (log scale for T)."""
+        """Internal parameters from unit-box coordinates z in [0, 1]."""
         out = []
         for zi, (lo, hi, lg) in zip(z, self._box()):
             out.append(lo * (hi / lo) ** zi if lg else lo + (hi - lo) * zi)
         return np.array(out, dtype=z.dtype if np.iscomplexobj(z) else float)
 
-    def to_unit(self, p) -> np.ndarray:
+    def to_unit(self, natural) -> np.ndarray:
+        """Unit-box coordinates of natural parameters (K, T1, T2, T3, T4), clipped."""
         out = []
-        for pi, (lo, hi, lg) in zip(p, self._box()):
+        for pi, (lo, hi, lg) in zip(self.internal(natural), self._box()):
             pi = min(max(float(pi), lo), hi)
             out.append(np.log(pi / lo) / np.log(hi / lo) if lg else (pi - lo) / (hi - lo))
         return np.array(out)
 
     def unit_jacobian(self, z) -> np.ndarray:
-        """dp/dz (diagonal) at z."""
+        """d(internal)/dz (diagonal) at z."""
         d = []
         for zi, (lo, hi, lg) in zip(z, self._box()):
             d.append(lo * (hi / lo) ** zi * np.log(hi / lo) if lg else hi - lo)
         return np.array(d)
 
     def full(self, p):
-        """(K, T1, T2, T3, T4) from the parameter vector."""
+        """(K, T1, T2, T3, T4) from the internal parameters (complex allowed)."""
         if self.fixed_lags_s:
-            k, t1, t3 = p
-            return k, t1, self.fixed_lags_s[0], t3, self.fixed_lags_s[1]
-        return tuple(p)
+            k, r1, r3 = p
+            t2, t4 = self.fixed_lags_s
+        else:
+            k, r1, t2, r3, t4 = p
+        return k, r1 * t2, t2, r3 * t4, t4
 
     def realize(self, p):
-        """(A, B, C, D) of the local controller; complex parameters allowed."""
+        """(A, B, C, D) of the local controller from internal parameters."""
         k, t1, t2, t3, t4 = self.full(p)
         r1, r2 = t1 / t2, t3 / t4
         dt = np.result_type(*(np.asarray(v) for v in (k, t1, t2, t3, t4)), float)
@@ -172,12 +184,16 @@ class LeadLagStructure:
         return A, B, C, D
 
     def start(self, rng: np.random.Generator, sign: float = 1.0) -> np.ndarray:
-        """A random start in unit coordinates: lead above lag (phase lead), gain of the
-        given sign and moderate size."""
+        """A random start in unit coordinates: phase-lead stages (ratio > 1), lags in
+        the lower part of their range, a gain of the given sign and moderate size."""
         z = rng.uniform(0.0, 1.0, self.n_params)
-        if not self.fixed_lags_s:          # lags in the lower half: phase lead stages
-            z[2] *= 0.6
-            z[4] *= 0.6
+        lo_r, hi_r = self.ratio_bounds
+        z1 = np.log(1.0 / lo_r) / np.log(hi_r / lo_r) if lo_r < 1.0 < hi_r else 0.0
+        for j, nm in enumerate(self.names):
+            if "/" in nm:
+                z[j] = z1 + (1.0 - z1) * z[j]
+            elif nm != "K":
+                z[j] *= 0.6
         lo, hi = self.gain_bounds
         kmag = rng.uniform(0.05, 0.35) * max(abs(lo), abs(hi))
         k = np.clip(sign * kmag, lo, hi)
@@ -410,8 +426,10 @@ def _evaluate(plants, structure, P, band_hz, beta=None, gradient=True):
     if beta is None:
         f = vmin
     else:
+        # log of the mean (not the sum): a scenario set and the same set repeated give
+        # the same smoothed objective
         e = np.exp(-beta * (v - vmin))
-        f = vmin - float(np.log(e.sum())) / beta
+        f = vmin - float(np.log(e.mean())) / beta
     if not gradient:
         return float(f), None, specs
     derivs = _realization_derivs(structure, P)

@@ -108,7 +108,8 @@ def test_values_and_gradients_of_one_scenario_match_eigenvalues():
 def test_lead_lag_realization_has_the_pss1a_transfer_function():
     s = LeadLagStructure()
     K, T1, T2, T3, T4 = -7.0, 0.4, 0.05, 0.2, 0.03
-    A, B, C, D = s.realize(np.array([K, T1, T2, T3, T4]))
+    A, B, C, D = s.realize(s.internal([K, T1, T2, T3, T4]))
+    assert s.describe(s.internal([K, T1, T2, T3, T4]))["T3_s"] == pytest.approx(T3)
     for w in (0.1, 3.0, 40.0):
         jw = 1j * w
         G = (C @ np.linalg.solve(jw * np.eye(2) - A, B) + D)[0, 0]
@@ -178,6 +179,8 @@ def test_bad_input():
         tune_decentralized([P], FreeLocalStructure(order=0), band_hz=(2.0, 1.0))
     with pytest.raises(SynthesisInputError):
         LeadLagStructure(lag_bounds_s=(0.0, 1.0))
+    with pytest.raises(SynthesisInputError):
+        LeadLagStructure(ratio_bounds=(2.0, 1.0))
     with pytest.raises(SynthesisInputError):
         tune_decentralized([(P[0], np.ones((2, 2)), P[2])], FreeLocalStructure(order=0),
                            n_stations=1)
