@@ -44,7 +44,21 @@ def main() -> str:
                    + ", ".join(f"{f:.3f} ({z:.3f})" for f, z in ia) + " |")
     out += ["", "Notes: `data16m.m` stores no solved load flow (all angles 0). ieee39's "
             "deviation is at bus 29 (a PV bus without a machine, carried as a fixed "
-            "injection). ieee145's deviation is large and not yet explained (open).",
+            "injection).", "",
+            "ieee145: the deviation is the stored solution's, not the import's. The case's "
+            "admittance matrix equals PST's y_sparse matrix of the raw bus/line rows (to "
+            "1e-12 pu; taps, shifts, charging and the bus G/B columns as PST reads them) and "
+            "pssynth's solution balances the file's injections to 1e-10 pu, as PST's "
+            "loadflow would. The stored voltages of data50m.m do not: with the same network "
+            "and data they leave 53 pu of P unbalanced over the PV/PQ buses, 48.2 pu at bus "
+            "141 alone (then 134: -15.9, 142: 12.2, 131: 6.8, 136: -5.7, 137: -5.3 pu; the "
+            "file's header says 'some em generator bus data has been modified', and rows "
+            "134, 136, 137, 139, 141 are the hand-edited ones), so the swing bus 145 takes "
+            "that power and every angle moves by about 42 deg against it. Bus 68 (stored "
+            "1.2086 pu, fed only through r ~ x ~ 0.7-3.7 pu equivalents) balances, with its "
+            "neighbours at their stored values, only at 0.815 pu: the 0.39 pu. Bus 77's "
+            "stored angle leaves +-2.55 pu between buses 24 and 77. Checked by "
+            "tests/powersys/test_benchmark_cases.py.", "",
             "Model differences to PST: ST3 exciters of ieee39 linearised as st1a; "
             "induction motors of data16m kept as static load; tg lead-lag lumped; "
             "no comparison with PST's svm_mgen was run (no MATLAB here)."]

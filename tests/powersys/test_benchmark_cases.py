@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from pssynth import cases
+from pssynth.interop._mfile import eval_number, parse_mfile
 from pssynth.interop.pst import read_pst
 from pssynth.powersys.linearize import linearize
 from pssynth.powersys.modal import modal_analysis
@@ -23,6 +24,60 @@ def _mismatch(name, file):
     sw = [b.number for b in c.buses].index(next(g.bus for g in c.generators if g.slack))
     va = pf.va_deg - pf.va_deg[sw] + a[sw]
     return np.abs(np.abs(pf.v_complex) - v), np.abs(va - a)
+
+
+def _pst_network(file):
+    """The file's bus matrix and its admittance matrix built here from the raw ``bus`` and
+    ``line`` rows with PST's y_sparse conventions (tap = column 6 on the from bus, 0 = none,
+    shift column 7, half charging at each end with the from end scaled by 1/tap^2, bus G
+    and B shunts), independently of the importer."""
+    mats, _ = parse_mfile((DATA / file).read_text(encoding="latin-1"), file=file)
+    bus = np.array([[eval_number(e) for e in r] for _, r in mats["bus"].rows])
+    k = {int(b): i for i, b in enumerate(bus[:, 0])}
+    Y = np.zeros((len(bus), len(bus)), complex)
+    for _, r in mats["line"].rows:
+        f, t = k[int(eval_number(r[0]))], k[int(eval_number(r[1]))]
+        rr, x, b, tap, ph = (eval_number(e) for e in r[2:7])
+        y = 1 / complex(rr, x)
+        a = np.exp(-1j * np.radians(ph)) / (tap if tap else 1.0)
+        Y[f, f] += abs(a) ** 2 * (y + 0.5j * b)
+        Y[t, t] += y + 0.5j * b
+        Y[f, t] -= a * y
+        Y[t, f] -= np.conj(a) * y
+    Y[np.diag_indices(len(bus))] += bus[:, 7] + 1j * bus[:, 8]
+    return bus, Y
+
+
+def test_ieee145_power_flow_solves_the_files_equations_not_its_stored_solution():
+    """data50m.m's stored voltages are not a solution of its own bus and line data, so
+    no importer can match them (docs/benchmark_systems.md). Checked here: (1) the case's
+    network equals PST's y_sparse network of the raw rows (1e-9 relative); (2) pssynth's
+    solution balances the file's p_gen/p_load/q_load with that network at every bus PST
+    balances (P at PV and PQ buses, Q at PQ buses) to 1e-7 pu; (3) the stored solution
+    leaves, with the same network and data, a P imbalance above 40 pu at bus 141 and
+    above 50 pu summed over the PV/PQ buses, and at bus 68 (stored 1.2086 pu) 0.5 pu P
+    and 1.1 pu Q: the 0.39 pu / 47.6 deg deviations are the stored solution's."""
+    c = cases.load("ieee145")
+    bus, Y = _pst_network("data50m.m")
+    pos = {int(n): i for i, n in enumerate(bus[:, 0])}
+    order = [pos[b.number] for b in c.buses]
+    Yc = c.ybus().toarray()
+    assert np.abs(Yc - Y[np.ix_(order, order)]).max() < 1e-9 * np.abs(Y).max()
+    pf = solve_power_flow(c)
+    V = np.zeros(len(bus), complex)
+    V[order] = pf.v_complex
+    pv_pq, pq = bus[:, 9] != 1, bus[:, 9] == 3
+
+    def residual(V):
+        S = V * np.conj(Y @ V)
+        return S.real - (bus[:, 3] - bus[:, 5]), S.imag - (bus[:, 4] - bus[:, 6])
+
+    dp, dq = residual(V)
+    assert np.abs(dp[pv_pq]).max() < 1e-7 and np.abs(dq[pq]).max() < 1e-7
+    np.testing.assert_allclose(np.abs(V)[bus[:, 9] != 3], bus[bus[:, 9] != 3, 1], atol=1e-12)
+    dp, dq = residual(bus[:, 1] * np.exp(1j * np.radians(bus[:, 2])))
+    assert dp[pos[141]] > 40 and dp[pv_pq].sum() > 50
+    assert abs(dp[pos[68]]) > 0.5 and abs(dq[pos[68]]) > 1.0
 
 
 def test_ieee39_power_flow_matches_the_stored_solution():
