@@ -42,9 +42,11 @@ def main() -> str:
                    + ("no stored solution" if not stored else f"{dv:.4f}") + " | "
                    + ("–" if not stored else f"{da:.3f}") + f" | {len(em)} | "
                    + ", ".join(f"{f:.3f} ({z:.3f})" for f, z in ia) + " |")
-    out += ["", "Notes: `data16m.m` stores no solved load flow (all angles 0). ieee39's "
-            "deviation is at bus 29 (a PV bus without a machine, carried as a fixed "
-            "injection).", "",
+    out += ["", "Notes: `data16m.m` stores no solved load flow (all angles 0). ieee39 "
+            "matches to the rounding of the stored values (4 decimals, 0.01 deg); bus 29, "
+            "a PV bus without a machine, holds its 1.0499 pu as in PST's loadflow (solved "
+            "q_gen -0.34 Mvar, not the file's 100 Mvar), and that injection is its constant "
+            "admittance, as PST's red_ybus folds it into the load.", "",
             "ieee145: the deviation is the stored solution's, not the import's. The case's "
             "admittance matrix equals PST's y_sparse matrix of the raw bus/line rows (to "
             "1e-12 pu; taps, shifts, charging and the bus G/B columns as PST reads them) and "

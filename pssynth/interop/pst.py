@@ -64,9 +64,12 @@ PST conventions (as PST's own initialisation applies them)
 - ``exc_con`` type 3 (exc_st3, potential-source ST3 with K_G = K_I = X_L = K_C = 0) → st1a
   linearised at the stored terminal voltage (see :func:`_map_st3`); type 1 with T_A = 0
   gets a 1 ms regulator lag.
-- Generation on a bus without a machine → a constant-admittance injection at the stored
-  voltage (PST's simulation folds it into the bus load); a swing bus without a machine
-  gets a classical default machine.
+- A PV bus (type 2) without a machine holds its voltage as in PST's loadflow: the power
+  flow is solved with that bus at its stored |V| and p_gen, and the solved (P, Q) becomes a
+  constant-admittance injection at that voltage (PST's red_ybus folds it into the bus
+  load for the simulation), see :func:`_hold_voltages`. Generation on a load bus (type 3)
+  without a machine → a constant-admittance injection at the stored voltage; a swing bus
+  without a machine gets a classical default machine.
 - ``ind_con``/``mld_con`` (induction motors taking a share of the bus load) → that share
   kept as static load (same power flow, no slip dynamics), stated as substituted.
 - ``lmon_con`` (line monitor list for svm_mgen) is ignored; transposed matrices ``[...]'``
@@ -415,20 +418,23 @@ def parse_pst(text: str, *, file: str = "case.m", name: str | None = None
                                         _map_control(r, fam, label, vt=vt, gov_off=gov_off))
             slot[fam] = (dev, r, action, detail)
     gens = []
+    held: list[int] = []    # PV buses without a machine: their voltage is held (below)
     for n, b in buses.items():
         rs = on_bus.get(n, [])
         if not rs and b["type"] != 1:
+            if b["type"] == 2:
+                held.append(n)
+                continue
             if b["pg"] or b["qg"]:
                 v2 = b["v"] ** 2
                 sh = _wrap(b["row"], file, lambda b=b, n=n, v2=v2: Shunt(
                     name=f"GI{n}", bus=n, g_mw=-b["pg"] / v2, b_mvar=b["qg"] / v2))
                 shunts.append(sh)
                 rep.add(b["row"].line, f"generation at bus {n}", "substituted",
-                        f"p_gen/q_gen = {b['pg']:g} MW/{b['qg']:g} Mvar on a bus without a "
-                        f"machine (type {b['type']}): a constant-admittance injection "
-                        f"{sh.name} of that size at the stored V = {b['v']:g} pu (PST's "
-                        "simulation has no machine there and folds the injection into the "
-                        "bus's constant-impedance load); the bus is a PQ bus")
+                        f"p_gen/q_gen = {b['pg']:g} MW/{b['qg']:g} Mvar on a load bus "
+                        f"without a machine: a constant-admittance injection {sh.name} of "
+                        f"that size at the stored V = {b['v']:g} pu (PST's simulation folds "
+                        "it into the bus's constant-impedance load); the bus is a PQ bus")
             continue
         if not rs:
             label = f"generator['G{n}']"
@@ -483,7 +489,59 @@ def parse_pst(text: str, *, file: str = "case.m", name: str | None = None
         lines=tuple(lines), transformers=tuple(trs), generators=tuple(gens),
         loads=tuple(loads), shunts=tuple(shunts),
         description=f"imported from PST data file {file}"))
+    if held:
+        case = _hold_voltages(case, held, buses, rep, file)
     return case, rep.build(file)
+
+
+def _hold_voltages(case: Case, held: list[int], buses: dict[int, dict[str, Any]],
+                   rep: ReportBuilder, file: str) -> Case:
+    """PV buses (type 2) without a machine, as PST treats them.
+
+    PST's loadflow holds such a bus at its stored |V| with the given p_gen and solves its
+    q_gen; red_ybus then folds that solved injection into the bus's constant-impedance
+    load (``netgen``), so the simulation has a constant admittance there. The same here:
+    the power flow is solved with a voltage-holding placeholder unit on each such bus, and
+    the solved (P, Q) at the solved V becomes the constant-admittance injection
+    ``GI<bus>``; the case's power flow is then that solution (the bus holds its voltage
+    at the base point; in other operating points the admittance is fixed, as in PST's
+    simulation).
+    """
+    from pssynth.errors import ConvergenceError
+    from pssynth.powersys.powerflow import solve_power_flow
+
+    temp = [Generator(name=f"PV{n}", bus=n, mva_base=case.base_mva, p_mw=buses[n]["pg"],
+                      v_set_pu=buses[n]["v"],
+                      machine=dynmap.classical_default(xd_p=0.0, label=f"PV{n}").device,
+                      exciter=Device("exciter", "none", {}),
+                      governor=Device("governor", "none", {}), pss=Device("pss", "none", {}))
+            for n in held]
+    try:
+        pf = solve_power_flow(case.replace(generators=case.generators + tuple(temp)))
+    except ConvergenceError as exc:
+        pf, why = None, str(exc)
+    new = []
+    for k, n in enumerate(held):
+        b = buses[n]
+        if pf is not None:
+            v = b["v"]
+            q = float(pf.gen_q_mvar[len(case.generators) + k])
+            how = (f"PST's loadflow holds V = {v:g} pu there: solved q_gen = {q:g} Mvar "
+                   f"(file: {b['qg']:g})")
+        else:
+            v, q = b["v"], b["qg"]
+            how = (f"the power flow holding V = {v:g} pu did not converge ({why}); the "
+                   f"file's q_gen = {q:g} Mvar used, so the voltage is not held")
+        if not (b["pg"] or q):
+            continue
+        new.append(_wrap(b["row"], file, lambda b=b, n=n, v=v, q=q: Shunt(
+            name=f"GI{n}", bus=n, g_mw=-b["pg"] / v ** 2, b_mvar=q / v ** 2)))
+        rep.add(b["row"].line, f"generation at bus {n}", "substituted",
+                f"PV bus (type 2) with p_gen = {b['pg']:g} MW and no machine: {how}; that "
+                f"injection as the constant admittance {new[-1].name} at V = {v:g} pu "
+                "(PST's red_ybus folds it into the bus's constant-impedance load); the bus "
+                "is a PQ bus in pssynth, its admittance fixed away from the base point")
+    return case.replace(shunts=case.shunts + tuple(new))
 
 
 _ZERO_LAG_S = 1e-3

@@ -82,12 +82,15 @@ def test_ieee145_power_flow_solves_the_files_equations_not_its_stored_solution()
 
 def test_ieee39_power_flow_matches_the_stored_solution():
     """datane_hiskens.m stores a solved load flow (V to 4 decimals, angles to 0.01 deg).
-    Tolerance 0.015 pu / 0.3 deg: bus 29 is a PV bus without a machine in the file, which
-    pssynth carries as a constant-admittance injection of the stored q_gen (the stored
-    q_gen = 1.0 pu does not hold the stored 1.0499 pu there); elsewhere the deviation is
-    that one bus's effect."""
+    Bus 29 is a PV bus without a machine: it holds its stored 1.0499 pu as in PST's
+    loadflow (the solved injection becomes its constant admittance, as PST's red_ybus
+    folds it into the load). Tolerance 1e-4 pu / 0.01 deg: twice the rounding of the
+    stored values (5e-5 pu, 0.005 deg)."""
     dv, da = _mismatch("ieee39", "datane_hiskens.m")
-    assert dv.max() < 0.015 and da.max() < 0.3
+    assert dv.max() < 1e-4 and da.max() < 0.01
+    c = cases.load("ieee39")
+    pf = solve_power_flow(c)
+    assert pf.v_pu[c.bus_index[29]] == pytest.approx(1.0499, abs=1e-9)
 
 
 @pytest.mark.parametrize("name, n_mac", [("ieee39", 10), ("ieee68", 16)])
