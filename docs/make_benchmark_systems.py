@@ -61,6 +61,13 @@ def main() -> str:
             "neighbours at their stored values, only at 0.815 pu: the 0.39 pu. Bus 77's "
             "stored angle leaves +-2.55 pu between buses 24 and 77. Checked by "
             "tests/powersys/test_benchmark_cases.py.", "",
+            "EM pairs: one per machine less one in all three cases. ieee68's 1.78 Hz mode "
+            "(zeta 0.086) is G1 alone against the system: G8's speed is 14 % of G1's and "
+            "every other below 5 %, so no machine reached the 20 % of the largest that "
+            "made an opposing group and the mode was labelled 'other' (14 pairs); the "
+            "opposing group is now taken relative to the strongest opposing machine "
+            "(pssynth.powersys.modal._coherent_groups), which labels it local G1 vs G8 "
+            "and also two such modes of ieee145 (3.01 and 2.26 Hz).", "",
             "Model differences to PST: ST3 exciters of ieee39 linearised as st1a; "
             "induction motors of data16m kept as static load; tg lead-lag lumped; "
             "no comparison with PST's svm_mgen was run (no MATLAB here)."]

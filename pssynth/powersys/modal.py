@@ -263,17 +263,22 @@ def _coherent_groups(shape: np.ndarray, gens: Sequence[str], *, rel: float = 0.2
 
     A generator takes part when its speed component exceeds ``rel`` of the largest;
     it belongs to the group of the largest component when their phases differ by less
-    than 90°, to the opposing group otherwise.
+    than 90°, to the opposing group otherwise. When no opposing generator reaches ``rel``
+    of the largest (one machine, or one tight group, swinging against the rest of a large
+    system, whose inertia keeps every other speed small), the opposing group is taken
+    relative to the largest opposing component instead: the machines opposing the
+    reference that exceed ``rel`` of the strongest of them.
     """
     mag = np.abs(shape)
     if mag.max() == 0:
         return (), ()
     ref = shape[int(np.argmax(mag))]
-    a, b = [], []
-    for g, c in zip(gens, shape):
-        if abs(c) < rel * mag.max():
-            continue
-        (a if np.real(c * np.conj(ref)) >= 0 else b).append(g)
+    same = np.real(shape * np.conj(ref)) >= 0
+    a = [g for g, c, s in zip(gens, shape, same) if s and abs(c) >= rel * mag.max()]
+    b = [g for g, c, s in zip(gens, shape, same) if not s and abs(c) >= rel * mag.max()]
+    if not b and (~same).any():
+        top = mag[~same].max()
+        b = [g for g, c, s in zip(gens, shape, same) if not s and abs(c) >= rel * top]
     return tuple(a), tuple(b)
 
 

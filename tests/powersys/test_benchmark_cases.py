@@ -93,21 +93,24 @@ def test_ieee39_power_flow_matches_the_stored_solution():
     assert pf.v_pu[c.bus_index[29]] == pytest.approx(1.0499, abs=1e-9)
 
 
-@pytest.mark.parametrize("name, n_mac", [("ieee39", 10), ("ieee68", 16)])
+@pytest.mark.parametrize("name, n_mac", [("ieee39", 10), ("ieee68", 16), ("ieee145", 50)])
 def test_benchmark_electromechanical_mode_count(name, n_mac):
-    """One electromechanical pair per machine less one (the rigid-angle mode)."""
+    """One electromechanical pair per machine less one (the rigid-angle mode), each with
+    two opposing groups. ieee68's 1.78 Hz mode is G1 alone against the system (G8's speed
+    14 % of G1's, every other below 5 %): it counts, with G8 as the opposing group."""
     c = cases.load(name)
     pf = solve_power_flow(c)
     areas = {g.name: c.bus(g.bus).area for g in c.generators}
     m = modal_analysis(linearize(c, pf), areas=areas)
     em = [i for i, k in enumerate(m.kind) if k in ("local", "inter-area")
           and m.eigenvalues[i].imag > 0]
-    if name == "ieee39":
-        assert len(em) == n_mac - 1
-    else:
-        assert n_mac - 3 <= len(em) <= n_mac - 1
+    assert len(em) == n_mac - 1
+    assert all(m.groups[i][0] and m.groups[i][1] for i in em)
     ia = [m.f_hz[i] for i in em if m.kind[i] == "inter-area"]
     assert ia and min(ia) < 0.8          # an inter-area mode below 0.8 Hz
+    if name == "ieee68":
+        g1 = [i for i in em if m.groups[i][0] == ("G1",) and 1.7 < m.f_hz[i] < 1.85]
+        assert len(g1) == 1 and m.groups[g1[0]][1] == ("G8",)
 
 
 def test_envelope_names_load_scaling_and_tie_outages():
