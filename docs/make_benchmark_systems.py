@@ -39,7 +39,7 @@ def main() -> str:
               and m.eigenvalues[i].imag > 0]
         ia = sorted((m.f_hz[i], m.zeta[i]) for i in em if m.kind[i] == "inter-area")
         out.append(f"| {name} | {len(c.generators)} | "
-                   + ("no stored solution" if not stored else f"{dv:.4f}") + " | "
+                   + ("no stored solution" if not stored else f"{dv:.2g}") + " | "
                    + ("–" if not stored else f"{da:.3f}") + f" | {len(em)} | "
                    + ", ".join(f"{f:.3f} ({z:.3f})" for f, z in ia) + " |")
     out += ["", "Notes: `data16m.m` stores no solved load flow (all angles 0). ieee39 "

@@ -182,7 +182,12 @@ def header(name: str, data_dir: str | Path) -> str:
             if txt not in seen:
                 seen.add(txt)
                 lines += ["#   " + w for w in textwrap.wrap(txt, 84, subsequent_indent="  ")]
-    lines += ["#   buses: rated voltage not in the file → 1 kV (per-unit data unaffected)",
+    no_kv = sum(1 for e in rep.entries if e.record.startswith("bus ")
+                and "1 kV assumed" in e.detail)
+    n_bus = sum(1 for e in rep.entries if e.record.startswith("bus "))
+    lines += [("#   buses: rated voltage (column 13) as in the file" if not no_kv else
+               f"#   buses: rated voltage not in the file for {no_kv} of {n_bus} buses → 1 kV "
+               "(per-unit data unaffected)"),
               "#   PSS slots: all empty (pss none; the file's PSS data are not in the case; "
               "import the .m file for them)",
               "#   areas: " + ("generator areas as in pssynth.cases.pst_benchmarks.SOURCES"
