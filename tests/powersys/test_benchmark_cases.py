@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from pssynth import cases
+from pssynth.interop._mfile import eval_number, parse_mfile
 from pssynth.interop.pst import read_pst
 from pssynth.powersys.linearize import linearize
 from pssynth.powersys.modal import modal_analysis
@@ -25,31 +26,91 @@ def _mismatch(name, file):
     return np.abs(np.abs(pf.v_complex) - v), np.abs(va - a)
 
 
+def _pst_network(file):
+    """The file's bus matrix and its admittance matrix built here from the raw ``bus`` and
+    ``line`` rows with PST's y_sparse conventions (tap = column 6 on the from bus, 0 = none,
+    shift column 7, half charging at each end with the from end scaled by 1/tap^2, bus G
+    and B shunts), independently of the importer."""
+    mats, _ = parse_mfile((DATA / file).read_text(encoding="latin-1"), file=file)
+    bus = np.array([[eval_number(e) for e in r] for _, r in mats["bus"].rows])
+    k = {int(b): i for i, b in enumerate(bus[:, 0])}
+    Y = np.zeros((len(bus), len(bus)), complex)
+    for _, r in mats["line"].rows:
+        f, t = k[int(eval_number(r[0]))], k[int(eval_number(r[1]))]
+        rr, x, b, tap, ph = (eval_number(e) for e in r[2:7])
+        y = 1 / complex(rr, x)
+        a = np.exp(-1j * np.radians(ph)) / (tap if tap else 1.0)
+        Y[f, f] += abs(a) ** 2 * (y + 0.5j * b)
+        Y[t, t] += y + 0.5j * b
+        Y[f, t] -= a * y
+        Y[t, f] -= np.conj(a) * y
+    Y[np.diag_indices(len(bus))] += bus[:, 7] + 1j * bus[:, 8]
+    return bus, Y
+
+
+def test_ieee145_power_flow_solves_the_files_equations_not_its_stored_solution():
+    """data50m.m's stored voltages are not a solution of its own bus and line data, so
+    no importer can match them (docs/benchmark_systems.md). Checked here: (1) the case's
+    network equals PST's y_sparse network of the raw rows (1e-9 relative); (2) pssynth's
+    solution balances the file's p_gen/p_load/q_load with that network at every bus PST
+    balances (P at PV and PQ buses, Q at PQ buses) to 1e-7 pu; (3) the stored solution
+    leaves, with the same network and data, a P imbalance above 40 pu at bus 141 and
+    above 50 pu summed over the PV/PQ buses, and at bus 68 (stored 1.2086 pu) 0.5 pu P
+    and 1.1 pu Q: the 0.39 pu / 47.6 deg deviations are the stored solution's."""
+    c = cases.load("ieee145")
+    bus, Y = _pst_network("data50m.m")
+    pos = {int(n): i for i, n in enumerate(bus[:, 0])}
+    order = [pos[b.number] for b in c.buses]
+    Yc = c.ybus().toarray()
+    assert np.abs(Yc - Y[np.ix_(order, order)]).max() < 1e-9 * np.abs(Y).max()
+    pf = solve_power_flow(c)
+    V = np.zeros(len(bus), complex)
+    V[order] = pf.v_complex
+    pv_pq, pq = bus[:, 9] != 1, bus[:, 9] == 3
+
+    def residual(V):
+        S = V * np.conj(Y @ V)
+        return S.real - (bus[:, 3] - bus[:, 5]), S.imag - (bus[:, 4] - bus[:, 6])
+
+    dp, dq = residual(V)
+    assert np.abs(dp[pv_pq]).max() < 1e-7 and np.abs(dq[pq]).max() < 1e-7
+    np.testing.assert_allclose(np.abs(V)[bus[:, 9] != 3], bus[bus[:, 9] != 3, 1], atol=1e-12)
+    dp, dq = residual(bus[:, 1] * np.exp(1j * np.radians(bus[:, 2])))
+    assert dp[pos[141]] > 40 and dp[pv_pq].sum() > 50
+    assert abs(dp[pos[68]]) > 0.5 and abs(dq[pos[68]]) > 1.0
+
+
 def test_ieee39_power_flow_matches_the_stored_solution():
     """datane_hiskens.m stores a solved load flow (V to 4 decimals, angles to 0.01 deg).
-    Tolerance 0.015 pu / 0.3 deg: bus 29 is a PV bus without a machine in the file, which
-    pssynth carries as a constant-admittance injection of the stored q_gen (the stored
-    q_gen = 1.0 pu does not hold the stored 1.0499 pu there); elsewhere the deviation is
-    that one bus's effect."""
+    Bus 29 is a PV bus without a machine: it holds its stored 1.0499 pu as in PST's
+    loadflow (the solved injection becomes its constant admittance, as PST's red_ybus
+    folds it into the load). Tolerance 1e-4 pu / 0.01 deg: twice the rounding of the
+    stored values (5e-5 pu, 0.005 deg)."""
     dv, da = _mismatch("ieee39", "datane_hiskens.m")
-    assert dv.max() < 0.015 and da.max() < 0.3
+    assert dv.max() < 1e-4 and da.max() < 0.01
+    c = cases.load("ieee39")
+    pf = solve_power_flow(c)
+    assert pf.v_pu[c.bus_index[29]] == pytest.approx(1.0499, abs=1e-9)
 
 
-@pytest.mark.parametrize("name, n_mac", [("ieee39", 10), ("ieee68", 16)])
+@pytest.mark.parametrize("name, n_mac", [("ieee39", 10), ("ieee68", 16), ("ieee145", 50)])
 def test_benchmark_electromechanical_mode_count(name, n_mac):
-    """One electromechanical pair per machine less one (the rigid-angle mode)."""
+    """One electromechanical pair per machine less one (the rigid-angle mode), each with
+    two opposing groups. ieee68's 1.78 Hz mode is G1 alone against the system (G8's speed
+    14 % of G1's, every other below 5 %): it counts, with G8 as the opposing group."""
     c = cases.load(name)
     pf = solve_power_flow(c)
     areas = {g.name: c.bus(g.bus).area for g in c.generators}
     m = modal_analysis(linearize(c, pf), areas=areas)
     em = [i for i, k in enumerate(m.kind) if k in ("local", "inter-area")
           and m.eigenvalues[i].imag > 0]
-    if name == "ieee39":
-        assert len(em) == n_mac - 1
-    else:
-        assert n_mac - 3 <= len(em) <= n_mac - 1
+    assert len(em) == n_mac - 1
+    assert all(m.groups[i][0] and m.groups[i][1] for i in em)
     ia = [m.f_hz[i] for i in em if m.kind[i] == "inter-area"]
     assert ia and min(ia) < 0.8          # an inter-area mode below 0.8 Hz
+    if name == "ieee68":
+        g1 = [i for i in em if m.groups[i][0] == ("G1",) and 1.7 < m.f_hz[i] < 1.85]
+        assert len(g1) == 1 and m.groups[g1[0]][1] == ("G8",)
 
 
 def test_envelope_names_load_scaling_and_tie_outages():
