@@ -454,7 +454,7 @@ def design_cmd(
                                help="static | dynamic | h2hinf | homotopy | nbo | "
                                     "conventional | tune"),
     scenarios: Optional[str] = typer.Option(
-        None, "--scenarios", help="design scenarios (tune): base (default), sweep, or a "
+        None, "--scenarios", help="design scenarios (tune, h2hinf): base (default), sweep, or a "
         "list such as base,share=0.25,share=0.75/tie-out,outage=L7-8b"),
     starts: int = typer.Option(3, "--starts", help="tune: seeded starts"),
     seed: int = typer.Option(0, "--seed", help="tune: random seed"),
@@ -472,8 +472,9 @@ def design_cmd(
                                        help="homotopy: γ = factor × centralized optimum"),
     zeta_min: Optional[float] = typer.Option(
         None, "--zeta-min", help="homotopy: least damping ratio of every oscillatory "
-        "closed-loop mode (damping region; default 0.05, 0 = off); tune: required "
-        "worst-case damping (not certified below it)"),
+        "closed-loop mode (damping region; default 0.05, 0 = off); h2hinf: damping region "
+        "over the design scenarios (multi-model form); tune: required worst-case damping "
+        "(not certified below it)"),
     load_share: Optional[float] = typer.Option(None, "--load-share"),
     outage: Optional[list[str]] = typer.Option(None, "--outage"),
     allow_uncertified: bool = typer.Option(False, "--allow-uncertified",
@@ -488,8 +489,9 @@ def design_cmd(
     c = load_case_arg(case, load_share=load_share, outage=outage, dyr=dyr)
 
     def log(entry: dict) -> None:
-        keys = [k for k in ("iteration", "outer", "lambda", "step", "trace_XY", "objective",
-                            "cost", "gamma", "time_s") if k in entry]
+        keys = [k for k in ("phase", "iteration", "iter", "outer", "lambda", "step",
+                            "trace_XY", "objective", "cost", "gamma", "gamma_cl", "gamma_wc",
+                            "worst_damping", "time_s") if k in entry]
         err = Console(stderr=True)
         err.print("  " + "  ".join(f"{k}={entry[k]:.6g}" if isinstance(entry[k], float)
                                    else f"{k}={entry[k]}" for k in keys), highlight=False)
@@ -502,7 +504,7 @@ def design_cmd(
     elif method == "dynamic":
         opts = dict(order=order, alpha=alpha, solver=solver, progress=log)
     elif method == "h2hinf":
-        opts = dict(t2_s=t2, gamma=gamma, progress=log)
+        opts = dict(t2_s=t2, gamma=gamma, progress=log, zeta_min=zeta_min)
     elif method == "homotopy":
         opts = dict(order=order, gamma_factor=gamma_factor,
                     zeta_min=0.05 if zeta_min is None else zeta_min, progress=log)

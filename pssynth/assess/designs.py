@@ -19,11 +19,11 @@ conventional residue phase compensation                 industrial baseline
 tune       multi-scenario PSS1A tuning, max–min damping  beyond (the yardstick)
 ========== ============================================ ==========================
 
-Design scenarios: ``tune`` takes ``scenarios=`` (the ``--scenarios`` text or parsed
-scenarios, :mod:`pssynth.assess.scenario_sets`) and designs one PSS set for all of
-them. The LMI methods and the baselines design at the base point; their multi-model
-forms are not built yet and they refuse ``scenarios`` other than the base point with an
-error that says so.
+Design scenarios: ``tune`` and ``h2hinf`` take ``scenarios=`` (the ``--scenarios`` text
+or parsed scenarios, :mod:`pssynth.assess.scenario_sets`) and design one PSS set for all
+of them (:data:`MULTI_SCENARIO`). The other methods design at the base point; their
+multi-model forms are not built yet and they refuse ``scenarios`` other than the base
+point with an error that says so.
 """
 
 from __future__ import annotations
@@ -42,6 +42,9 @@ from pssynth.powersys.design_plants import pss_design_plant
 from pssynth.powersys.modal import modal_analysis
 
 METHODS = ("static", "dynamic", "h2hinf", "homotopy", "nbo", "conventional", "tune")
+
+#: The methods with a multi-model (several design scenarios) form.
+MULTI_SCENARIO = ("tune", "h2hinf")
 
 
 def closed_loop_check(case: Case, controllers, *, pf=None) -> dict[str, Any]:
@@ -277,7 +280,7 @@ def run_design(case: Case, method: str, **options) -> Design:
     table = {"static": design_static, "dynamic": design_dynamic, "nbo": design_nbo,
              "conventional": design_conventional, "tune": design_tune}
     scen = options.pop("scenarios", None)
-    if method == "tune":
+    if method in MULTI_SCENARIO:
         options["scenarios"] = scen
     elif scen is not None and not _base_only(scen, case):
         raise InfeasibleError(

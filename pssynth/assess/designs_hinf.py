@@ -21,6 +21,7 @@ from pssynth.powersys.models.pss import PssController
 def design_h2hinf(case: Case, *, t2_s: float = 0.29, tw_s: float = 1.4,
                   gamma: float | None = None, weights: PssWeights | None = None,
                   alpha: float = 0.0, progress: Callable | None = None,
+                  scenarios=None, zeta_min: float | None = None,
                   require_certified: bool = True):
     """Structure-constrained H2/H∞ PSS K_i(1 + sT1_i)/(1 + sT2) with T2 fixed (Sec. 5.4).
 
@@ -34,16 +35,37 @@ def design_h2hinf(case: Case, *, t2_s: float = 0.29, tw_s: float = 1.4,
     and to about 6.7 after the norm descent of
     :func:`pssynth.synthesis.structured.structured_h2hinf`. ``alpha`` > 0 demands an
     alpha-degree of stability (norms of the shifted loop A + alpha I, Remark 5.8).
+
+    ``scenarios`` (the ``--scenarios`` text or parsed scenarios): with more than the
+    base point, or with ``zeta_min``, the multi-model form
+    (:func:`pssynth.synthesis.structured_multi.structured_h2hinf_multi`): one K_i, T1_i
+    for every scenario plant, per-scenario Lyapunov matrices, the worst-case norm;
+    ``zeta_min`` adds the damping region (least damping of the 0.05–4 Hz closed-loop
+    modes of every scenario, an exact penalty in the nonsmooth step). The design is then
+    checked on the full model at every scenario (``certificate["per_scenario"]``).
     """
     from pssynth.synthesis.structure import lead_lag
     from pssynth.synthesis.structured import structured_h2hinf
 
     t0 = time.perf_counter()
-    pf = solve_power_flow(case)
-    g = pss_generalized_plant(case, pf, tw_s=tw_s, weights=weights)
-    N = len(g.design.generators)
-    res = structured_h2hinf(g.plant, [lead_lag(t2_s)] * N, n_w0=g.n_w0, gamma=gamma,
-                            alpha=alpha, progress=progress, raise_on_failure=True)
+    points, skipped = _points(case, scenarios, force=zeta_min is not None)
+    if points is None:
+        pf = solve_power_flow(case)
+        g = pss_generalized_plant(case, pf, tw_s=tw_s, weights=weights)
+        N = len(g.design.generators)
+        res = structured_h2hinf(g.plant, [lead_lag(t2_s)] * N, n_w0=g.n_w0, gamma=gamma,
+                                alpha=alpha, progress=progress, raise_on_failure=True)
+    else:
+        from pssynth.synthesis.structured_multi import structured_h2hinf_multi
+
+        gs = [pss_generalized_plant(p.case, p.pf, tw_s=tw_s, weights=weights)
+              for p in points]
+        g = gs[0]
+        N = len(g.design.generators)
+        res = structured_h2hinf_multi([x.plant for x in gs], [lead_lag(t2_s)] * N,
+                                      n_w0=g.n_w0, gamma=gamma, alpha=alpha,
+                                      zeta_min=zeta_min, damping_band_rad_s=_BAND_RAD_S,
+                                      progress=progress, raise_on_failure=True)
     params, ctrls = {}, {}
     for name, p in zip(g.design.generators, res.parameters):
         k, t1 = float(p["K"]), float(p["T1_s"])
@@ -53,8 +75,49 @@ def design_h2hinf(case: Case, *, t2_s: float = 0.29, tw_s: float = 1.4,
     extra = {"route": res.route, "hinf_norm": res.hinf_norm, "h2_norm": res.h2_norm,
              "h2_bound": res.h2_bound, "gamma": res.gamma, "stop_reason": res.stop_reason}
     settings = {"t2_s": t2_s, "tw_s": tw_s, "gamma": gamma, "alpha": alpha,
+                "zeta_min": zeta_min,
+                "scenarios": [p.label for p in points] if points else ["base"],
                 "weights": vars(g.weights) if weights is None else vars(weights)}
+    if points is not None:
+        extra.update(envelope_extra(points, skipped, ctrls, res))
     return finish_design("h2hinf", case, ctrls, res, params, settings, t0, extra, require_certified)
+
+
+#: The electromechanical band of the damping checks (0.05-4 Hz) in rad/s.
+_BAND_RAD_S = (2 * np.pi * 0.05, 2 * np.pi * 4.0)
+
+
+def _points(case: Case, scenarios, *, force: bool = False):
+    """(design points, skipped) of ``scenarios``; (None, []) for the base point alone
+    unless ``force``."""
+    from pssynth.assess.scenario_sets import design_points, parse_scenarios
+
+    sc = parse_scenarios(scenarios, case) if (scenarios is None or isinstance(scenarios, str)) \
+        else list(scenarios)
+    if not force and all(s.is_base for s in sc):
+        return None, []
+    return design_points(case, sc)
+
+
+def envelope_extra(points, skipped, ctrls, res=None) -> dict:
+    """Certificate entries of a multi-scenario design: the full-model check at every
+    design point, the open loop's, and the synthesis' own per-scenario figures."""
+    from pssynth.assess.designs_tune import envelope_check
+
+    env = envelope_check(points, ctrls)
+    open_env = envelope_check(points, None)
+    out = {"scenarios": [p.label for p in points],
+           "skipped_scenarios": [list(s) for s in skipped],
+           "worst_min_damping": env["worst_min_damping"],
+           "binding_scenario": env["binding_scenario"],
+           "open_loop_worst_min_damping": open_env["worst_min_damping"],
+           "open_loop_binding_scenario": open_env["binding_scenario"],
+           "per_scenario": {k: dict(c) for k, c in env["scenarios"].items()},
+           "envelope_unstable": [k for k, c in env["scenarios"].items() if not c["stable"]]}
+    per = getattr(res, "per_scenario", None)
+    if per:
+        out["synthesis_per_scenario"] = {p.label: dict(x) for p, x in zip(points, per)}
+    return out
 
 
 def _leadlag_negative_t1(tw_s: float, k: float, t1: float, t2: float) -> PssController:

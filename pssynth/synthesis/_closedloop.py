@@ -182,13 +182,16 @@ def brl_are(A, B, C, D, gw, gz, alpha=0.0, eps=1e-7):
 
 
 def brl_certificate(A, B, C, D, gw, gz, alpha=0.0, hinf=None, levels=(0.25, 0.5, 0.75),
-                    eps_list=(1e-6, 1e-3, 1e-1)):
+                    eps_list=(1e-6, 1e-3, 1e-1, 1e-9)):
     """A P with a clear margin for Phi(P) < 0, and that margin (both from AREs).
 
     The ARE is solved at intermediate levels between the closed loop's own norm
     (``hinf``, computed if not given) and the target sqrt(gw gz), and with a few values
     of the strictness term; the P with the most negative ``max eig(Phi)`` relative to
-    ``1 + ||P||`` wins. Returns ``(P, max_eig)`` or ``(None, inf)``.
+    ``1 + ||P||`` wins. Returns ``(P, max_eig)`` or ``(None, inf)``. The smallest
+    strictness term (1e-9) is for loops with a direction the channel hardly sees
+    (cond(P) ~ 1e14, measured on multi-scenario PSS designs), where the larger terms
+    leave the Riccati equation without a stabilising solution.
     """
     n = A.shape[0]
     if hinf is None:

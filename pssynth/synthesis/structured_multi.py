@@ -1,0 +1,515 @@
+"""Multi-model form of Algorithms IV–V: one structured decentralized controller for
+several plants (operating points) with per-scenario Lyapunov matrices.
+
+Scenario plants P_s, s = 1..S, share the station structure and the fixed controller
+parts (:mod:`pssynth.synthesis.structure`); the masked gain K~ is common. The
+criterion is the worst case γ_wc = max_s ||T_zw1,s||_inf (the norm of the block-diagonal
+stack of the scenario loops), optionally with a damping region: every oscillatory
+closed-loop eigenvalue of every scenario (within ``damping_band_rad_s``) with damping
+ratio at least ``zeta_min`` (the Chilali–Gahinet conic sector, enforced here as an exact
+penalty on the true eigenvalues in the nonsmooth step, and checked by eigenvalues).
+
+Method (the structure-keeping refinement of :mod:`pssynth.synthesis.structured`,
+extended as the alternations of Chapter 5 extend to several plants):
+
+1. start: the single-model design on the first scenario (Algorithms IV + V or its
+   refinement), or a given K~;
+2. stabilise every scenario: with P_s from the shifted Lyapunov equation of each
+   unstable scenario loop, one LMI in K~ and a common shift per step;
+3. P–K alternation: P-step per scenario (the stabilising solution of scenario s's
+   bounded-real Riccati equation at f·γ_wc), then one K~-step minimising γ² subject to
+   the S bounded-real LMIs in the shared K~ (cost linear in S);
+4. descent on the true worst case (max_s of the independently computed norms, plus the
+   damping penalty), from where the alternation stalls.
+
+The H2 channel is not optimised over the set; its norm is reported per scenario. The
+certificate is per scenario: each closed loop stable with ||T_zw1,s|| < γ (a
+bounded-real certificate P_s from the Riccati equation), and the damping region checked
+by eigenvalues.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+from typing import Callable, Sequence
+
+import numpy as np
+
+from pssynth.errors import InfeasibleError, SynthesisInputError
+from pssynth.synthesis._closedloop import brl_are, lyap_shift_P, spectral_abscissa
+from pssynth.synthesis._smalllmi import LMIBlock, solve_barrier
+from pssynth.synthesis.plant import GeneralizedPlant
+from pssynth.synthesis.results import Certificate
+from pssynth.synthesis.structured import (StructuredResult, _channels, _descend_norm_gradient,
+                                          _Gains, _Problem, _result, _validate,
+                                          augment_with_structure, structured_h2hinf)
+
+__all__ = ["MultiStructuredResult", "structured_h2hinf_multi", "worst_damping_of"]
+
+
+@dataclass(frozen=True, eq=False)
+class MultiStructuredResult(StructuredResult):
+    """Result of :func:`structured_h2hinf_multi`: the fields of the binding scenario's
+    :class:`StructuredResult`, and per scenario ``per_scenario`` (hinf_norm, h2_norm,
+    least damping, spectral abscissa, certified) with the index of the binding one."""
+
+    per_scenario: tuple = ()
+    binding_scenario: int = -1
+    worst_damping: float = float("nan")
+
+
+def _least_damping(A, band):
+    lam = np.linalg.eigvals(A)
+    osc = lam.imag > 1e-9
+    if band is not None:
+        osc &= (lam.imag >= band[0]) & (lam.imag <= band[1])
+    if lam.real.max() >= 0:
+        return min(-float(lam.real.max()), -1e-12)
+    if not np.any(osc):
+        return 1.0
+    return float(np.min(-lam.real[osc] / np.abs(lam[osc])))
+
+
+def worst_damping_of(probs, theta, band=None) -> float:
+    """min over scenarios of the least damping ratio of the oscillatory closed-loop
+    eigenvalues (within ``band`` in rad/s); the negated spectral abscissa when a loop is
+    unstable."""
+    return min(_least_damping(p.closed(theta, p.hi)[0], band) for p in probs)
+
+
+class _Worst:
+    """The scenario problems as one: the objective of the nonsmooth step is the worst
+    case norm, plus an exact penalty on the damping region."""
+
+    def __init__(self, probs, zeta_min, band, rho, g_scale, hard=False):
+        self.probs, self.gains = probs, probs[0].gains
+        self.zeta_min, self.band, self.rho, self.g_scale = zeta_min, band, rho, g_scale
+        self.hard = hard
+
+    def hinf(self, theta):
+        g = max(p.hinf(theta) for p in self.probs)
+        if not np.isfinite(g) or self.zeta_min is None:
+            return g
+        short = max(0.0, self.zeta_min - worst_damping_of(self.probs, theta, self.band))
+        if self.hard and short > 0:      # a feasible start stays inside the region
+            return float("inf")
+        return g + self.rho * self.g_scale * short
+
+    def feasible_theta(self, theta):
+        return self.probs[0].feasible_theta(theta)
+
+
+class _Abscissa(_Worst):
+    """max over scenarios of the spectral abscissa (the stabilisation objective)."""
+
+    def __init__(self, probs):
+        super().__init__(probs, None, None, 0.0, 1.0)
+
+    def hinf(self, theta):
+        return max(spectral_abscissa(p.acl(theta)) for p in self.probs)
+
+
+def _stabilise_all(probs, theta, *, max_iter, log, progress, t0):
+    """Stabilise every scenario loop: the Lyapunov-shift LMI steps, then (if they stall)
+    a descent on the worst spectral abscissa."""
+    theta, ok = _stabilise_lmi(probs, theta, max_iter=min(max_iter, 15), log=log,
+                               progress=progress, t0=t0)
+    if ok:
+        return theta, True
+    theta, a, stop = _descend_norm_gradient(_Abscissa(probs), theta, -1e-3,
+                                            max_iter=max_iter, log=log, progress=progress,
+                                            t0=t0, rtol=1e-6)
+    log.append({"phase": "stabilise (abscissa descent)", "abscissa": a, "stop": stop,
+                "time_s": time.perf_counter() - t0})
+    return theta, all(spectral_abscissa(p.acl(theta)) < -1e-6 for p in probs)
+
+
+def _stabilise_lmi(probs, theta, *, max_iter, log, progress, t0):
+    G, m = probs[0].gains, probs[0].gains.m
+    for k in range(max_iter):
+        absc = [spectral_abscissa(p.acl(theta)) for p in probs]
+        bad = [i for i, a in enumerate(absc) if a >= -1e-6]
+        if not bad:
+            return theta, True
+        shift = max(absc[i] for i in bad)
+        shift = shift + max(0.1 * abs(shift), 0.05)
+        blocks = []
+        for i in bad:
+            p, L = probs[i], probs[i].loop
+            P = lyap_shift_P(p.acl(theta), absc[i] + max(0.1 * abs(absc[i]), 0.05))
+            P /= np.linalg.norm(P, 2)
+            A0 = L.A + p.alpha * np.eye(p.n) + L.Bu @ G.K_const @ L.Cy
+            blk = LMIBlock(-(A0.T @ P + P @ A0), name=f"lyapunov[{i}]")
+            PB = P @ L.Bu
+            for j, (r, c) in enumerate(zip(G.rows, G.cols)):
+                blk.add_rank2(j, -PB[:, r], L.Cy[c, :])
+            blk.add_dense(m, 2.0 * P)
+            blocks.append(blk)
+        cc = np.zeros(m + 1)
+        cc[m] = 1.0
+        res = solve_barrier(cc, blocks, np.r_[theta, shift], lower=np.r_[G.lower, -np.inf],
+                            upper=np.r_[G.upper, np.inf], reg=np.r_[np.full(m, 1e-6), 0],
+                            stop_when=lambda x: x[m] < -0.05)
+        theta = probs[0].feasible_theta(res.x[:m])
+        entry = {"phase": "stabilise (all scenarios)", "iter": k, "unstable": bad,
+                 "abscissa": max(absc), "newton": res.newton_steps,
+                 "time_s": time.perf_counter() - t0}
+        log.append(entry)
+        if progress:
+            progress(entry)
+        if res.x[m] >= shift - 1e-9:
+            break
+    return theta, all(spectral_abscissa(p.acl(theta)) < -1e-6 for p in probs)
+
+
+def _descend_gamma_all(probs, theta, *, max_iter, log, progress, t0,
+                       p_ladder=((1.001, 1e-7), (1.02, 1e-4), (1.1, 1e-2), (1.3, 1e-1))):
+    """P-K alternation on the worst case: per-scenario Riccati P-steps, one K~-step
+    with the S bounded-real LMIs and a common gamma^2 (module docstring, step 3)."""
+    G, m = probs[0].gains, probs[0].gains.m
+    worst = _Worst(probs, None, None, 0.0, 1.0)
+    gcl = worst.hinf(theta)
+    cc = np.zeros(m + 1)
+    cc[m] = 1.0
+    stall = 0
+    for k in range(max_iter):
+        best = (theta, gcl, None)
+        for f, eps in p_ladder:
+            blocks, ok = [], True
+            for i, p in enumerate(probs):
+                A, B, C, D = p.closed(theta, p.hi)
+                P, gk = None, gcl * f
+                for _ in range(6):
+                    P = brl_are(A, B, C, D, gk ** 2, 1.0, p.alpha, eps=eps)
+                    if P is not None:
+                        break
+                    gk *= 1.01
+                if P is None:
+                    ok = False
+                    break
+                blocks.append(p.loop.brl_block(P, G.K_const, G.entries(), p.hi, None, 1.0,
+                                               p.alpha, gw_index=m, name=f"brl[{i}]"))
+            if not ok:
+                continue
+            res = solve_barrier(cc, blocks, np.r_[theta, (gcl * f * 1.07) ** 2],
+                                lower=np.r_[G.lower, 0.0], upper=np.r_[G.upper, np.inf],
+                                reg=np.r_[np.full(m, 1e-9), 0],
+                                gap_tol=1e-7 * gcl ** 2)
+            new = worst.feasible_theta(res.x[:m])
+            gnew = worst.hinf(new)
+            d = new - theta
+            s_ = 2.0
+            while np.any(d) and np.isfinite(gnew) and s_ <= 2.0 ** 30:
+                cand = worst.feasible_theta(theta + s_ * d)
+                gc = worst.hinf(cand)
+                if not (np.isfinite(gc) and gc < gnew):
+                    break
+                new, gnew = cand, gc
+                s_ *= 2.0
+            if np.isfinite(gnew) and gnew < best[1]:
+                best = (new, gnew, (f, eps))
+            if best[1] < gcl * (1 - 1e-3):
+                break
+        new, gnew, rung = best
+        entry = {"phase": "gamma descent (all scenarios)", "iter": k, "gamma_wc": gcl,
+                 "gamma_new": gnew, "p_level": rung, "time_s": time.perf_counter() - t0}
+        log.append(entry)
+        if progress:
+            progress(entry)
+        if rung is None:
+            return theta, gcl, "gamma descent stalled" if k else "no descent from the start"
+        stall = stall + 1 if gnew > gcl * (1 - 1e-3) else 0
+        theta, gcl = new, gnew
+        if stall >= 3:
+            return theta, gcl, "gamma descent stalled"
+    return theta, gcl, "gamma descent: max_iter"
+
+
+def _norm_and_grad(p, theta):
+    """||T_zw1|| of one scenario (shifted by alpha) and its exact gradient in theta:
+    d sigma_max = Re(u* dG(j w*) v) at the peak frequency w* (simple singular value)."""
+    from pssynth.synthesis.norms import hinf_norm_slycot
+
+    G, L = p.gains, p.loop
+    A, B, C, D = p.closed(theta, p.hi)
+    A = A + p.alpha * np.eye(p.n)
+    g, w = hinf_norm_slycot((A, B, C, D))
+    if not np.isfinite(g):
+        return g, np.zeros(G.m)
+    Dyw, n = L.Dyw[:, p.hi], p.n
+    if not np.isfinite(w):          # the peak at infinity: the feedthrough D
+        U, S, Vh = np.linalg.svd(D)
+        u, v = U[:, 0], Vh[0].conj()
+        uB, cy = u.conj() @ L.Dzu, Dyw @ v
+    else:
+        R = np.linalg.solve(1j * w * np.eye(n) - A, np.eye(n))
+        Gw = C @ R @ B + D
+        U, S, Vh = np.linalg.svd(Gw)
+        u, v = U[:, 0], Vh[0].conj()
+        uB = u.conj() @ L.Dzu + u.conj() @ C @ R @ L.Bu
+        cy = L.Cy @ R @ B @ v + Dyw @ v
+    return g, np.real(uB[G.rows] * cy[G.cols])
+
+
+def _damping_and_grad(p, theta, band, n_low):
+    """The n_low least damping ratios of one scenario's oscillatory closed-loop modes
+    (within ``band``, rad/s) and their exact gradients in theta (eigenvalue
+    sensitivities; A_cl is affine in theta: dA = Bu[:, r] Cy[c, :])."""
+    G, L = p.gains, p.loop
+    A = p.closed(theta, p.hi)[0]
+    lam, V = np.linalg.eig(A)
+    W = np.linalg.inv(V).conj().T
+    osc = lam.imag > 1e-9
+    if band is not None:
+        osc &= (lam.imag >= band[0]) & (lam.imag <= band[1])
+    idx = np.nonzero(osc)[0]
+    if idx.size == 0:
+        return np.ones(1), np.zeros((1, G.m))
+    z = -lam.real[idx] / np.abs(lam[idx])
+    keep = idx[np.argsort(z)[:n_low]]
+    vals, grads = [], []
+    for k in keep:
+        x, y, r = lam[k].real, lam[k].imag, abs(lam[k])
+        dl = (W[:, k].conj() @ L.Bu)[G.rows] * (L.Cy @ V[:, k])[G.cols]
+        grads.append((-y ** 2 / r ** 3) * dl.real + (x * y / r ** 3) * dl.imag)
+        vals.append(-x / r)
+    while len(vals) < n_low:
+        vals.append(vals[-1])
+        grads.append(grads[-1])
+    return np.array(vals), np.array(grads)
+
+
+def _sqp_worst_case(probs, theta, *, zeta_min, band, max_iter, n_low=4, log, progress,
+                    t0):
+    """SQP (SLSQP) on the epigraph form min t s.t. ||T_zw1,s||(theta) <= t for every
+    scenario and, with ``zeta_min``, zeta_k,s(theta) >= zeta_min for the n_low least
+    damped modes of every scenario; exact gradients; gain bounds and the H2-channel
+    equality kept. Returns the better of the start and the SQP point (by the true
+    worst case, damping region first)."""
+    from scipy.optimize import minimize
+
+    G = probs[0].gains
+    m = G.m
+    cache: dict = {}
+
+    def ev(x):
+        key = x.tobytes()
+        if key not in cache:
+            cache.clear()
+            th = x[:m]
+            ng = [_norm_and_grad(p, th) for p in probs]
+            gs = np.array([a for a, _ in ng])
+            Jg = np.array([b for _, b in ng])
+            if zeta_min is not None:
+                dz = [_damping_and_grad(p, th, band, n_low) for p in probs]
+                zv = np.concatenate([a for a, _ in dz])
+                Jz = np.vstack([b for _, b in dz])
+            else:
+                zv, Jz = np.zeros(0), np.zeros((0, m))
+            cache[key] = (gs, Jg, zv, Jz)
+        return cache[key]
+
+    def score(th):
+        g = max(p.hinf(th) for p in probs)
+        zw = worst_damping_of(probs, th, band) if zeta_min is not None else 1.0
+        short = 0.0 if zeta_min is None else max(0.0, zeta_min - zw)
+        return (short, g)
+
+    g0 = max(p.hinf(theta) for p in probs)
+    if not np.isfinite(g0):
+        return theta, "sqp: start not stable"
+    x0 = np.r_[theta, 1.05 * g0]
+    cons = [{"type": "ineq",
+             "fun": lambda x: x[m] - ev(x)[0],
+             "jac": lambda x: np.hstack([-ev(x)[1], np.ones((len(probs), 1))])}]
+    if zeta_min is not None:
+        z_req = zeta_min + 2e-4          # a little inside: the SQP ends on the boundary
+        cons.append({"type": "ineq", "fun": lambda x: ev(x)[2] - z_req,
+                     "jac": lambda x: np.hstack([ev(x)[3], np.zeros((ev(x)[3].shape[0], 1))])})
+    p0 = probs[0]
+    if p0.A_eq is not None:
+        Aq, bq = p0.A_eq, p0.A_eq @ p0.theta_p
+        cons.append({"type": "eq", "fun": lambda x: Aq @ x[:m] - bq,
+                     "jac": lambda x: np.hstack([Aq, np.zeros((Aq.shape[0], 1))])})
+    span = np.where(np.isfinite(G.upper - G.lower), G.upper - G.lower, np.inf)
+    bounds = [(lo if np.isfinite(lo) else None, hi if np.isfinite(hi) else None)
+              for lo, hi in zip(G.lower, G.upper)] + [(0.0, None)]
+    del span
+    res = minimize(lambda x: x[m], x0, jac=lambda x: np.r_[np.zeros(m), 1.0],
+                   method="SLSQP", constraints=cons, bounds=bounds,
+                   options={"maxiter": int(max_iter), "ftol": 1e-9})
+    cand = p0.feasible_theta(res.x[:m])
+    s0, s1 = score(theta), score(cand)
+    better = (s1[0] < s0[0] - 1e-9) or (s1[0] <= s0[0] + 1e-9 and s1[1] < s0[1])
+    entry = {"phase": "sqp (epigraph, all scenarios)", "gamma_wc": s1[1],
+             "worst_damping": (zeta_min - s1[0]) if zeta_min is not None and s1[0] > 0
+             else worst_damping_of(probs, cand, band), "iterations": int(res.nit),
+             "status": str(res.message), "accepted": bool(better),
+             "time_s": time.perf_counter() - t0}
+    log.append(entry)
+    if progress:
+        progress(entry)
+    return (cand if better else theta), f"sqp: {res.message}"
+
+
+def structured_h2hinf_multi(gplants: Sequence[GeneralizedPlant], structure, *,
+                            n_w0: int = 0, gamma: float | None = None, alpha: float = 0.0,
+                            zeta_min: float | None = None,
+                            damping_band_rad_s: tuple[float, float] | None = None,
+                            penalty: float = 20.0, refine_iter: int = 60,
+                            start_gain: np.ndarray | None = None, margin: float = 1e-7,
+                            progress: Callable[[dict], None] | None = None,
+                            raise_on_failure: bool = True) -> MultiStructuredResult:
+    """One structured decentralized H-infinity controller for several plants.
+
+    Parameters
+    ----------
+    gplants : sequence of GeneralizedPlant
+        Scenario plants with the same partition and channels (the first is the start
+        scenario, usually the base point).
+    structure : FixedStructure or LocalStructure or sequence of LocalStructure
+        As for :func:`~pssynth.synthesis.structured.structured_h2hinf`.
+    n_w0 : int
+        Leading disturbance columns of the H2 channel (reported, not optimised).
+    gamma : float, optional
+        Required worst-case bound; default 1.05 x the worst case reached.
+    alpha : float
+        Degree of stability (closed-loop eigenvalues left of -alpha, Remark 5.8).
+    zeta_min : float, optional
+        Damping region: least damping ratio of the oscillatory closed-loop eigenvalues of
+        every scenario (with imaginary part within ``damping_band_rad_s``).
+    penalty : float
+        Weight of the exact damping penalty: a shortfall dz costs penalty * dz times the
+        starting worst-case norm.
+    refine_iter : int
+        Iterations per phase.
+    start_gain : array, optional
+        Starting K~ (the block-diagonal masked gain); default the single-model design on
+        the first scenario.
+
+    Returns
+    -------
+    MultiStructuredResult
+        ``certificate.certified`` only if every scenario's closed loop is certified and
+        the damping region (if asked) holds at every scenario.
+    """
+    t0 = time.perf_counter()
+    if not gplants:
+        raise SynthesisInputError("gplants: expected at least one scenario plant",
+                                  field="gplants", expected=">= 1", got=0)
+    if zeta_min is not None and not (0.0 <= float(zeta_min) < 1.0):
+        raise SynthesisInputError(f"zeta_min: expected a damping ratio in [0, 1), got "
+                                  f"{zeta_min!r}", field="zeta_min", expected="[0, 1)",
+                                  got=zeta_min)
+    structure = _validate(gplants[0], structure)
+    io0 = tuple((m, p) for _, m, p in gplants[0].partition)
+    for s, g in enumerate(gplants):
+        io = tuple((m, p) for _, m, p in g.partition)
+        if io != io0 or g.nw != gplants[0].nw or g.nz != gplants[0].nz:
+            raise SynthesisInputError(
+                f"gplants[{s}]: expected the stations' (inputs, measurements) {io0} and "
+                f"the channels (nw {gplants[0].nw}, nz {gplants[0].nz}) of the first "
+                f"scenario, got {io}, nw {g.nw}, nz {g.nz} (state counts may differ)",
+                field=f"gplants[{s}]", expected=io0, got=io)
+        _validate(g, structure)
+    h2c, hic = _channels(gplants[0].nw, int(n_w0), None, None)
+    gains = _Gains(structure)
+    probs = [_Problem(augment_with_structure(g, structure), gains, h2c, hic, float(alpha))
+             for g in gplants]
+    log: list[dict] = []
+    notes: list[str] = []
+    settings = {"n_scenarios": len(gplants), "n_w0": int(n_w0), "gamma": gamma,
+                "alpha": alpha, "zeta_min": zeta_min,
+                "damping_band_rad_s": list(damping_band_rad_s) if damping_band_rad_s
+                else None, "penalty": penalty, "refine_iter": refine_iter,
+                "structure": structure.describe()}
+    # 1. start
+    if start_gain is not None:
+        K0 = np.asarray(start_gain, float)
+        theta = probs[0].feasible_theta(K0[gains.rows, gains.cols])
+        notes.append("note: start from the given K~")
+    else:
+        r0 = structured_h2hinf(gplants[0], structure, n_w0=n_w0, alpha=alpha,
+                               refine_iter=refine_iter, raise_on_failure=False)
+        if r0.variables.get("K_tilde") is not None:
+            theta = probs[0].feasible_theta(
+                np.asarray(r0.variables["K_tilde"])[gains.rows, gains.cols])
+            notes.append(f"note: start from the single-model design on scenario 0 "
+                         f"({r0.route}, ||T|| = {r0.hinf_norm})")
+        else:
+            theta = probs[0].feasible_theta(gains.start())
+            notes.append("note: single-model start failed; start from K~ = 0")
+        log.append({"phase": "start (scenario 0)", "route": r0.route,
+                    "hinf_norm": r0.hinf_norm, "time_s": time.perf_counter() - t0})
+    # 2. stabilise every scenario
+    theta, stab = _stabilise_all(probs, theta, max_iter=refine_iter, log=log,
+                                 progress=progress, t0=t0)
+    if not stab:
+        notes.append("note: not every scenario could be stabilised")
+    # 3. P-K alternation on the worst case
+    route, stop = "multi-model refinement", ""
+    if stab:
+        theta, gwc, stop = _descend_gamma_all(probs, theta, max_iter=refine_iter, log=log,
+                                              progress=progress, t0=t0)
+        # 4. the nonsmooth step on the true worst case: SQP on the epigraph form with
+        # exact gradients, then a descent on the penalised worst case from there
+        band_ = tuple(damping_band_rad_s) if damping_band_rad_s else None
+        theta, stop_q = _sqp_worst_case(probs, theta, zeta_min=zeta_min, band=band_,
+                                        max_iter=4 * refine_iter, log=log,
+                                        progress=progress, t0=t0)
+        inside = zeta_min is None or worst_damping_of(probs, theta, band_) >= zeta_min
+        worst = _Worst(probs, zeta_min, band_, float(penalty), max(gwc, 1e-9),
+                       hard=inside)
+        theta, _, stop_n = _descend_norm_gradient(worst, theta, 0.0, max_iter=refine_iter,
+                                                  log=log, progress=progress, t0=t0)
+        stop = f"{stop}; {stop_q}; {stop_n}"
+        route = "multi-model refinement + SQP"
+    gwc = max(p.hinf(theta) for p in probs)
+    target = gamma if gamma is not None else (1.05 * gwc if np.isfinite(gwc) else None)
+    per, results = [], []
+    band = tuple(damping_band_rad_s) if damping_band_rad_s else None
+    for i, p in enumerate(probs):
+        r = _result(p, structure, theta, target, route, stop, settings, log, {}, t0,
+                    [], margin, success=bool(stab))
+        zeta = _least_damping(p.closed(theta, p.hi)[0], band)
+        per.append({"hinf_norm": r.hinf_norm, "h2_norm": r.h2_norm, "least_damping": zeta,
+                    "spectral_abscissa": r.certificate.spectral_abscissa,
+                    "certified": r.certified,
+                    "reasons": list(r.certificate.reasons)})
+        results.append(r)
+    hn = [x["hinf_norm"] if x["hinf_norm"] is not None else np.inf for x in per]
+    bind = int(np.argmax(hn))
+    wz = min(x["least_damping"] for x in per)
+    reasons = [f"scenario {i}: {'; '.join(x['reasons'])}" for i, x in enumerate(per)
+               if not x["certified"]]
+    if zeta_min is not None and not wz >= zeta_min:
+        reasons.append(f"damping region: worst-case least damping {wz:.4f} < zeta_min "
+                       f"{zeta_min:.4f}")
+    ok = not reasons
+    rb = results[bind]
+    cert = Certificate(certified=ok, reasons=tuple(notes + reasons),
+                       spectral_abscissa=max(x["spectral_abscissa"] for x in per),
+                       min_damping=wz, hinf_norm=max(hn), h2_norm=rb.h2_norm,
+                       lmi_min_eigs=dict(rb.certificate.lmi_min_eigs), margin=margin,
+                       details={"gamma": target, "route": route, "per_scenario": per,
+                                "binding_scenario": bind})
+    timings = {"compile_s": 0.0, "solve_s": time.perf_counter() - t0,
+               "total_s": time.perf_counter() - t0}
+    msg = (f"{route}: worst-case ||T_zw1||_inf = {max(hn):.4g} < gamma = {target:.4g} over "
+           f"{len(probs)} scenarios (binding {bind}); least damping {wz:.4f}"
+           if ok else "failed: " + "; ".join(reasons)[:400])
+    res = MultiStructuredResult(
+        algorithm="structured H2/Hinf, multi-model (Algorithms IV+V over scenarios)",
+        controller=rb.controller, gamma=target, bounds={"h2_bound": rb.h2_bound},
+        solver=rb.solver, iterations=tuple(log), timings=timings, certificate=cert,
+        settings=settings, versions=rb.versions, variables=rb.variables, success=ok,
+        message=msg, route=route if ok else "none", gains=rb.gains,
+        parameters=rb.parameters, hinf_norm=max(hn), h2_norm=rb.h2_norm,
+        h2_bound=rb.h2_bound, closed_loop_eigs=rb.closed_loop_eigs, stop_reason=stop,
+        per_scenario=tuple(per), binding_scenario=bind, worst_damping=wz)
+    if not ok and raise_on_failure:
+        raise InfeasibleError(f"structured_h2hinf_multi: {msg}", status="certificate",
+                              binding="gamma" if not zeta_min else "gamma / damping region",
+                              partial=res)
+    return res

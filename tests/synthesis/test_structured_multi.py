@@ -1,0 +1,128 @@
+"""The multi-model form of Algorithms IV-V (pssynth.synthesis.structured_multi): one
+structured controller for several plants, per-scenario certificates checked by
+independent closed-loop norms and eigenvalues."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import numpy as np
+import pytest
+
+from pssynth.errors import InfeasibleError, SynthesisInputError
+from pssynth.synthesis.plant import GeneralizedPlant
+from pssynth.synthesis.structure import lead_lag
+from pssynth.synthesis.structured import _Gains, _Problem, augment_with_structure, _validate
+from pssynth.synthesis.structured_multi import (_damping_and_grad, _norm_and_grad,
+                                                structured_h2hinf_multi)
+
+from ._checks import close_loop, linf
+from ._randplants import random_interconnected
+
+
+def _perturbed(g, seed, size=0.15):
+    """The same plant at another 'operating point': A moved by a random matrix."""
+    rng = np.random.default_rng(seed)
+    return dataclasses.replace(g, A=g.A + size * rng.standard_normal(g.A.shape))
+
+
+def _loops(g, r):
+    full = r.controller.to_full()
+    return close_loop(g, (full.A, full.B, full.C, full.D))
+
+
+def test_every_scenario_is_certified_by_its_own_independent_norm():
+    g, n0 = random_interconnected(7, N=2, n_i=3, stable=True)
+    plants = [g, _perturbed(g, 1), _perturbed(g, 2)]
+    r = structured_h2hinf_multi(plants, lead_lag(0.3), n_w0=n0)
+    assert r.certified and len(r.per_scenario) == 3
+    hic = np.arange(n0, g.nw)
+    worst = 0.0
+    for gs, per in zip(plants, r.per_scenario):
+        A, B, C, D = _loops(gs, r)
+        nrm = linf(A, B[:, hic], C, D[:, hic])
+        assert nrm == pytest.approx(per["hinf_norm"], rel=1e-5)
+        assert nrm < r.gamma
+        worst = max(worst, nrm)
+    assert r.hinf_norm == pytest.approx(worst, rel=1e-5)
+
+
+def test_identical_scenarios_equal_one_scenario():
+    g, n0 = random_interconnected(11, N=2, n_i=2, stable=True)
+    one = structured_h2hinf_multi([g], lead_lag(0.3), n_w0=n0)
+    two = structured_h2hinf_multi([g, g], lead_lag(0.3), n_w0=n0)
+    # the same problem; the doubled LMI blocks and constraints change the barrier's
+    # central path and SLSQP's active set, not the optimum (to the descent's tolerance)
+    assert one.certified and two.certified
+    assert two.hinf_norm == pytest.approx(one.hinf_norm, rel=1e-3)
+    assert two.per_scenario[0]["hinf_norm"] == pytest.approx(
+        two.per_scenario[1]["hinf_norm"], rel=1e-12)
+
+
+def test_damping_region_holds_by_eigenvalues():
+    g, n0 = random_interconnected(3, N=2, n_i=3, stable=True, damping=0.05)
+    plants = [g, _perturbed(g, 4, 0.1)]
+    r = structured_h2hinf_multi(plants, lead_lag(0.3), n_w0=n0, zeta_min=0.2,
+                                raise_on_failure=False)
+    for gs in plants:
+        A = _loops(gs, r)[0]
+        lam = np.linalg.eigvals(A)
+        osc = lam[lam.imag > 1e-9]
+        zeta = float(np.min(-osc.real / np.abs(osc))) if osc.size else 1.0
+        if r.certified:
+            assert zeta >= 0.2 - 1e-9
+    if r.certified:
+        assert r.worst_damping >= 0.2 - 1e-9
+    else:
+        assert any("damping region" in s or "scenario" in s
+                   for s in r.certificate.reasons)
+
+
+def test_certificate_fails_on_a_scenario_no_controller_stabilizes():
+    g, n0 = random_interconnected(7, N=2, n_i=3, stable=True)
+    # an unstable state that neither input reaches nor output sees
+    n = g.n
+    Z = np.zeros
+    last = g.partition[-1]
+    bad = GeneralizedPlant(
+        A=np.block([[g.A, Z((n, 1))], [Z((1, n)), np.array([[0.4]])]]),
+        B1=np.vstack([g.B1, Z((1, g.nw))]), B2=np.vstack([g.B2, Z((1, g.nu))]),
+        C1=np.hstack([g.C1, Z((g.nz, 1))]), C2=np.hstack([g.C2, Z((g.ny, 1))]),
+        D11=g.D11, D12=g.D12, D21=g.D21,
+        partition=(*g.partition[:-1], (last[0] + 1, *last[1:])))
+    r = structured_h2hinf_multi([g, bad], lead_lag(0.3), n_w0=n0, raise_on_failure=False)
+    assert not r.certified
+    assert any(s.startswith("scenario 1") for s in r.certificate.reasons)
+    assert r.per_scenario[1]["spectral_abscissa"] >= 0.4 - 1e-9
+    with pytest.raises(InfeasibleError):
+        structured_h2hinf_multi([g, bad], lead_lag(0.3), n_w0=n0, refine_iter=5)
+
+
+def test_exact_gradients_equal_central_differences():
+    g, n0 = random_interconnected(5, N=2, n_i=3, stable=True)
+    st = _validate(g, lead_lag(0.3))
+    p = _Problem(augment_with_structure(g, st), _Gains(st), np.arange(n0),
+                 np.arange(n0, g.nw), 0.0)
+    theta = np.array([-0.4, 0.3, 0.5, -0.2])[:p.gains.m]
+    f0, gr = _norm_and_grad(p, theta)
+    z0, gz = _damping_and_grad(p, theta, None, 2)
+    h = 1e-6
+    for j in range(theta.size):
+        e = np.zeros(theta.size)
+        e[j] = h
+        fd = (_norm_and_grad(p, theta + e)[0] - _norm_and_grad(p, theta - e)[0]) / (2 * h)
+        assert fd == pytest.approx(gr[j], rel=1e-4, abs=1e-7)
+        zd = (_damping_and_grad(p, theta + e, None, 2)[0]
+              - _damping_and_grad(p, theta - e, None, 2)[0]) / (2 * h)
+        assert np.allclose(zd, gz[:, j], rtol=1e-4, atol=1e-7)
+
+
+def test_bad_input():
+    g, n0 = random_interconnected(7, N=2, n_i=3, stable=True)
+    with pytest.raises(SynthesisInputError):
+        structured_h2hinf_multi([], lead_lag(0.3))
+    with pytest.raises(SynthesisInputError):
+        structured_h2hinf_multi([g], lead_lag(0.3), zeta_min=1.5)
+    g3, _ = random_interconnected(7, N=3, n_i=2, stable=True)
+    with pytest.raises(SynthesisInputError):
+        structured_h2hinf_multi([g, g3], lead_lag(0.3), n_w0=n0)
