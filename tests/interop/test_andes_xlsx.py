@@ -53,3 +53,13 @@ def test_andes_control_sheets(andes_cases, fname, model, expect):
         # the sheet: TATB = 0.4, TB = 5, K = 20, TE = 0.83, EMIN = 0, EMAX = 5
         assert sexs == {"ka": 20.0, "ta_s": 0.83, "tb_s": 5.0, "tc_s": pytest.approx(2.0),
                         "efd_max_pu": 5.0, "efd_min_pu": 0.0, "tr_s": 0.0}
+
+
+def test_openpyxl_is_a_runtime_dependency():
+    """``.xlsx`` import works on a plain ``pip install .`` (pandas.read_excel needs it)."""
+    import tomllib
+    from pathlib import Path
+
+    meta = tomllib.loads((Path(__file__).parents[2] / "pyproject.toml").read_text())
+    deps = [d.replace(" ", "") for d in meta["project"]["dependencies"]]
+    assert any(d.startswith("openpyxl>=") for d in deps)
