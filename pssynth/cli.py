@@ -77,12 +77,34 @@ def resolve_case_with_dyr(case: str, dyr: Optional[str] = None, *, max_lines: in
     return c
 
 
+#: Help of ``--load-model`` (every command that reads a case).
+LOAD_MODEL_HELP = ("load model of the dynamics for every load: power | current | impedance, "
+                   "or the shares of constant power, current and impedance of P and Q, "
+                   "e.g. 'p=0,0,1;q=0,0,1' (PSS/E CONL style). Default: as the case gives "
+                   "(PSS/E raw: its own parts; built-in and ANDES cases: impedance, "
+                   "ANDES's PQ default)")
+
+
+def _load_model_option():
+    return typer.Option(None, "--load-model", help=LOAD_MODEL_HELP)
+
+
 def load_case_arg(case: str, *, load_share: Optional[float] = None,
-                  outage: Optional[list[str]] = None, dyr: Optional[str] = None):
+                  outage: Optional[list[str]] = None, dyr: Optional[str] = None,
+                  load_model: Optional[str] = None):
     """Resolve a CASE argument (built-in name or file) and apply the variant options."""
     from pssynth import cases
 
+    if load_model is not None:          # a bad value fails before the case is read
+        from pssynth.powersys.case import parse_load_model
+        try:
+            parse_load_model(load_model)
+        except CaseDataError as exc:
+            raise CaseDataError(f"--load-model: {exc}", field="load-model",
+                                value=load_model) from None
     c = resolve_case_with_dyr(case, dyr)
+    if load_model is not None:
+        c = cases.with_load_model(c, load_model)
     if load_share is not None:
         c = cases.with_load_share(c, load_share)
     for br in outage or []:
@@ -119,11 +141,14 @@ def powerflow_cmd(
     as_json: bool = typer.Option(False, "--json", help="print a JSON object"),
     dyr: Optional[str] = typer.Option(
         None, "--dyr", help="PSS/E dynamic data file for a .raw CASE"),
+    load_model: Optional[str] = _load_model_option(),
 ) -> None:
-    """Solve the power flow of CASE and print the bus table."""
+    """Solve the power flow of CASE and print the bus table (the load model only checked:
+    loads are constant power in the power flow)."""
     from pssynth.powersys.powerflow import solve_power_flow
 
-    c = load_case_arg(case, load_share=load_share, outage=outage, dyr=dyr)
+    c = load_case_arg(case, load_share=load_share, outage=outage, dyr=dyr,
+                      load_model=load_model)
     pf = solve_power_flow(c, enforce_q_limits=q_limits)
     if as_json:
         sys.stdout.write(json.dumps(pf.to_dict(), indent=2) + "\n")
@@ -240,6 +265,7 @@ def simulate_cmd(
     allow_loss: bool = typer.Option(False, "--allow-loss-of-synchronism",
                                     help="exit 0 even if the machines lose synchronism "
                                     "(default: exit 1)"),
+    load_model: Optional[str] = _load_model_option(),
 ) -> None:
     """Simulate CASE through a fault (nonlinear DAE, trapezoidal rule).
 
@@ -261,7 +287,8 @@ def simulate_cmd(
 
     if t_end is not None:
         check_run_bounds(t_end, step, names=("--t-end", "--step"), where="simulate")
-    c = load_case_arg(case, load_share=load_share, outage=outage, dyr=dyr)
+    c = load_case_arg(case, load_share=load_share, outage=outage, dyr=dyr,
+                      load_model=load_model)
     d = load_design_arg(design, c)
     events = [_parse_fault(f) for f in fault or []]
     events += [_parse_outage_at(o) for o in outage_at or []]
@@ -335,6 +362,7 @@ def cct_cmd(
     outage: Optional[list[str]] = typer.Option(None, "--outage",
                                                help="branch out before the run ('tie')"),
     as_json: bool = typer.Option(False, "--json", help="print a JSON object"),
+    load_model: Optional[str] = _load_model_option(),
 ) -> None:
     """Critical clearing time of a three-phase fault at --bus, by bisection on simulations.
 
@@ -346,7 +374,8 @@ def cct_cmd(
 
     check_run_bounds(t_on + max_s + post, step, names=("--t-on + --max + --post", "--step"),
                      where="cct")
-    c = load_case_arg(case, load_share=load_share, outage=outage, dyr=dyr)
+    c = load_case_arg(case, load_share=load_share, outage=outage, dyr=dyr,
+                      load_model=load_model)
     d = load_design_arg(design, c)
     err = Console(stderr=True)
     with err.status(f"bisecting the clearing time of a fault at bus {bus} ...") as st:
@@ -382,12 +411,14 @@ def modes_cmd(
                                    "oscillatory ones below 4 Hz"),
     as_json: bool = typer.Option(False, "--json", help="print a JSON list of modes"),
     plot: Optional[str] = typer.Option(None, "--plot", help="write an s-plane PNG here"),
+    load_model: Optional[str] = _load_model_option(),
 ) -> None:
     """Small-signal modes of CASE: frequency, damping, kind and participation."""
     from pssynth.powersys import linearize, solve_power_flow
     from pssynth.powersys.modal import modal_analysis, plot_s_plane
 
-    c = load_case_arg(case, load_share=load_share, outage=outage, dyr=dyr)
+    c = load_case_arg(case, load_share=load_share, outage=outage, dyr=dyr,
+                      load_model=load_model)
     d = load_design_arg(design, c)
     pf = solve_power_flow(c)
     areas = {g.name: c.bus(g.bus).area for g in c.generators}
@@ -478,6 +509,7 @@ def design_cmd(
     outage: Optional[list[str]] = typer.Option(None, "--outage"),
     allow_uncertified: bool = typer.Option(False, "--allow-uncertified",
                                            help="write the design even if its certificate fails"),
+    load_model: Optional[str] = _load_model_option(),
 ) -> None:
     """Design robust decentralized PSSs for CASE and write them to a design file."""
     from pssynth.assess.designs import METHODS, run_design
@@ -485,7 +517,8 @@ def design_cmd(
     if method not in METHODS:
         raise CaseDataError(f"--method: expected one of {list(METHODS)}, got {method!r}",
                             field="method", value=method)
-    c = load_case_arg(case, load_share=load_share, outage=outage, dyr=dyr)
+    c = load_case_arg(case, load_share=load_share, outage=outage, dyr=dyr,
+                      load_model=load_model)
 
     def log(entry: dict) -> None:
         keys = [k for k in ("iteration", "outer", "lambda", "step", "trace_XY", "objective",
@@ -595,6 +628,7 @@ def reduce_cmd(
     output: Optional[str] = typer.Option(None, "-o", "--output",
                                          help="write the reduced linear model (JSON) here"),
     as_json: bool = typer.Option(False, "--json", help="print a JSON summary"),
+    load_model: Optional[str] = _load_model_option(),
 ) -> None:
     """Reduce the external part of CASE (Sec. 3.5) and report the accuracy over 0.1-10 Hz."""
     from pssynth.powersys import solve_power_flow
@@ -607,7 +641,7 @@ def reduce_cmd(
     if order is not None and order < 1:
         raise CaseDataError(f"--order: expected a positive integer, got {order}",
                             field="order", value=order)
-    c = load_case_arg(case, dyr=dyr)
+    c = load_case_arg(case, dyr=dyr, load_model=load_model)
     r = reduce_external(c, solve_power_flow(c), keep=[k.strip() for k in keep.split(",")],
                         order=order, tol=tol, method=method)
     summary = r.to_dict()
@@ -712,6 +746,7 @@ def assess_cmd(
     t_end: Optional[float] = typer.Option(None, "--t-end", help="simulation length (s); "
                                           "default the case's study length"),
     step: float = typer.Option(0.01, "--step", help="integration step (s)"),
+    load_model: Optional[str] = _load_model_option(),
 ) -> None:
     """Assess designs over scenarios: modes, fault simulation, indices, IR and IN."""
     from pssynth.assess.sweep import evaluate
@@ -719,7 +754,7 @@ def assess_cmd(
 
     if t_end is not None:
         check_run_bounds(t_end, step, names=("--t-end", "--step"), where="assess")
-    c = load_case_arg(case)
+    c = load_case_arg(case, load_model=load_model)
     check_run_bounds(t_end if t_end is not None else c.study.t_end_s, step,
                      names=("--t-end", "--step"), where="assess")
     ds = [load_design_arg(p, c) for p in designs or []]

@@ -17,11 +17,11 @@ from pathlib import Path
 from typing import Callable
 
 from pssynth.errors import CaseDataError
-from pssynth.powersys.case import Case, Device
+from pssynth.powersys.case import Case, Device, LoadModel, parse_load_model
 from pssynth.powersys.casefile import case_from_dict, load_case
 
 __all__ = ["load", "load_with_report", "names", "describe", "with_load_share", "with_branch_out",
-           "with_tie_circuit_out", "with_load_scaling", "envelope", "LOAD_SHARES"]
+           "with_tie_circuit_out", "with_load_scaling", "with_load_model", "envelope", "LOAD_SHARES"]
 
 #: The nine load distributions of the dissertation's sweep: share of the total load at
 #: node 1 (bus 7 of the two-area system).
@@ -187,6 +187,43 @@ def with_load_share(case: Case, share: float, *, loads: tuple[str, str] | None =
     loads_new = tuple(replace(ld, p_mw=new[ld.name][0], q_mvar=new[ld.name][1])
                       if ld.name in new else ld for ld in case.loads)
     return replace(case, loads=loads_new, name=f"{case.name}@share={s:g}")
+
+
+def with_load_model(case: Case, model: str | LoadModel) -> Case:
+    """The case with every load's voltage dependence in the dynamics set to ``model``.
+
+    Parameters
+    ----------
+    case : Case
+    model : str or LoadModel
+        ``"power"``, ``"current"``, ``"impedance"`` or the split form
+        ``"p=P,I,Z;q=P,I,Z"`` (constant-power, -current and -impedance shares of P and
+        of Q, PSS/E CONL style), see :func:`pssynth.powersys.case.parse_load_model`.
+
+    Returns
+    -------
+    Case
+        The same case (same name) with the ZIP shares of every load replaced and
+        ``study.load_model`` recorded; the power flow is unchanged (the shares refer to
+        the power-flow voltage).
+
+    Notes
+    -----
+    Without a load model each load keeps the shares its source gives: constant
+    impedance for the built-in cases and ANDES files (ANDES's ``PQ`` in TDS and EIG,
+    ``PQ.config.p2z = q2z = 1``), the raw file's own constant-power and -current
+    parts for PSS/E (as PSS/E's dynamics before CONL converts them; its
+    constant-admittance parts are shunts, which a load model leaves alone). ``"impedance"`` is ANDES's default; ``p=a,b,c;q=d,e,f`` is ANDES's
+    ``PQ.config.p2p, p2i, p2z = a, b, c`` and ``q2q, q2i, q2z = d, e, f``.
+
+    Raises
+    ------
+    CaseDataError
+        An invalid model, in one line.
+    """
+    lm = model if isinstance(model, LoadModel) else parse_load_model(model)
+    return replace(case, loads=tuple(lm.apply(ld) for ld in case.loads),
+                   study=replace(case.study, load_model=lm.spec))
 
 
 def with_branch_out(case: Case, *names: str) -> Case:

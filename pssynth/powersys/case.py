@@ -389,6 +389,104 @@ class Load:
         _finite(self.v_threshold_pu, f"{w}.v_threshold_pu", sign="positive")
 
 
+#: Named load models of the dynamics: (constant-power, constant-current,
+#: constant-impedance) shares, the same for P and Q.
+LOAD_MODELS: Mapping[str, tuple[float, float, float]] = MappingProxyType({
+    "power": (1.0, 0.0, 0.0), "current": (0.0, 1.0, 0.0), "impedance": (0.0, 0.0, 1.0)})
+
+
+@dataclass(frozen=True)
+class LoadModel:
+    """The voltage dependence given to every load in the dynamics.
+
+    Parameters
+    ----------
+    p, q : (float, float, float)
+        Constant-power, constant-current and constant-impedance shares of P and of Q
+        (nonnegative, each triple summing to 1), as PSS/E's CONL activity and ANDES's
+        ``PQ.config`` (``p2p, p2i, p2z``; ``q2q, q2i, q2z``) give them.
+
+    Notes
+    -----
+    The power flow is not changed: every share refers to the load's power at its
+    power-flow voltage (:class:`Load`).
+    """
+
+    p: tuple[float, float, float]
+    q: tuple[float, float, float]
+
+    def __post_init__(self) -> None:
+        for axis in ("p", "q"):
+            sh = getattr(self, axis)
+            if (not isinstance(sh, tuple) or len(sh) != 3
+                    or not all(isinstance(x, (int, float)) and not isinstance(x, bool)
+                               and math.isfinite(x) and x >= 0.0 for x in sh)
+                    or abs(sum(sh) - 1.0) > 1e-9):
+                raise CaseDataError(
+                    f"load model: {axis}= expected three nonnegative shares "
+                    f"(constant power, current, impedance) summing to 1, got {sh!r}",
+                    field="load_model", value=sh)
+
+    @property
+    def spec(self) -> str:
+        """The canonical text: a name of :data:`LOAD_MODELS` where P and Q have one,
+        else ``"p=P,I,Z;q=P,I,Z"``."""
+        for name, sh in LOAD_MODELS.items():
+            if self.p == sh and self.q == sh:
+                return name
+        return ";".join(f"{a}={','.join(f'{x:g}' for x in getattr(self, a))}"
+                        for a in ("p", "q"))
+
+    def apply(self, load: "Load") -> "Load":
+        """``load`` with these shares (its power and threshold kept)."""
+        (pp, pi, pz), (qp, qi, qz) = self.p, self.q
+        return replace(load, p_p=float(pp), p_i=float(pi), p_z=float(pz),
+                       q_p=float(qp), q_i=float(qi), q_z=float(qz))
+
+
+def parse_load_model(text: Any) -> LoadModel:
+    """Read a load model: ``power``, ``current``, ``impedance`` or ``p=P,I,Z;q=P,I,Z``.
+
+    Parameters
+    ----------
+    text : str
+        A name of :data:`LOAD_MODELS`, or the PSS/E CONL-style split form with the
+        constant-power, constant-current and constant-impedance shares of P and of Q
+        (both given; ``;`` or whitespace between them), e.g. ``p=0,0,1;q=0,0,1``.
+
+    Returns
+    -------
+    LoadModel
+
+    Raises
+    ------
+    CaseDataError
+        Anything else, in one line saying what is expected.
+    """
+    expect = ("expected power, current, impedance or p=P,I,Z;q=P,I,Z (constant-power, "
+              "-current, -impedance shares, e.g. p=0,0,1;q=0,0,1)")
+    if not isinstance(text, str):
+        raise CaseDataError(f"load model: {expect}, got {text!r}", field="load_model",
+                            value=text)
+    key = text.strip().lower()
+    if key in LOAD_MODELS:
+        return LoadModel(LOAD_MODELS[key], LOAD_MODELS[key])
+    parts = [s for s in key.replace(";", " ").split() if s]
+    shares: dict[str, tuple[float, ...]] = {}
+    try:
+        for part in parts:
+            axis, sep, vals = part.partition("=")
+            if not sep or axis not in ("p", "q") or axis in shares:
+                raise ValueError
+            shares[axis] = tuple(float(v) for v in vals.split(","))
+        if set(shares) != {"p", "q"}:
+            raise ValueError
+    except ValueError:
+        raise CaseDataError(f"load model: {expect}, got {text!r}", field="load_model",
+                            value=text) from None
+    return LoadModel(shares["p"], shares["q"])  # type: ignore[arg-type]
+
+
 @dataclass(frozen=True)
 class Shunt:
     """A constant-admittance shunt; ``b_mvar`` > 0 is a capacitor (values at 1 pu)."""
@@ -436,6 +534,10 @@ class Study:
         see :func:`pssynth.cases.envelope`.
     pss_units : tuple of str
         Generators with a PSS slot (those with an exciter); empty means all.
+    load_model : str or None
+        The load model of the dynamics for every load (see :func:`parse_load_model`);
+        a case file that gives it has its loads' ZIP shares set from it when it is read
+        (:func:`pssynth.cases.with_load_model`). None: each load keeps its own shares.
     """
 
     fault_bus: int | None = None
@@ -449,8 +551,15 @@ class Study:
     load_scaling: tuple[float, ...] = ()
     tie_outages: tuple[str, ...] = ()
     pss_units: tuple[str, ...] = ()
+    load_model: str | None = None
 
     def __post_init__(self) -> None:
+        if self.load_model is not None:
+            try:
+                parse_load_model(self.load_model)
+            except CaseDataError as exc:
+                raise CaseDataError(f"study.load_model: {exc}", field="study.load_model",
+                                    value=self.load_model) from None
         if self.fault_bus is not None:
             _int(self.fault_bus, "study.fault_bus")
         _finite(self.fault_t_s, "study.fault_t_s", sign="nonnegative")

@@ -11,6 +11,7 @@ Layout (one table or array of tables per component; units in the field names)::
 
     [study]                 # defaults of the standard study (optional)
     fault_bus = 6
+    load_model = "impedance"   # optional: every load's ZIP shares in the dynamics
     ...
 
     [[bus]]                 # number, name, base_kv, area, v_pu, va_deg
@@ -42,7 +43,8 @@ import tomli_w
 
 from pssynth.errors import CaseDataError
 from pssynth.powersys.case import (FORMAT_NAME, FORMAT_VERSION, Bus, Case, Device,
-                                   Generator, Line, Load, Shunt, Study, Transformer)
+                                   Generator, Line, Load, Shunt, Study, Transformer,
+                                   parse_load_model)
 
 _TOP = {"format", "version", "name", "description", "base_mva", "f_hz", "study", "bus",
         "line", "transformer", "generator", "load", "shunt"}
@@ -300,10 +302,14 @@ def _case_from_dict(data: Any) -> Case:
                                     field=f"study.{key}", value=study_raw[key])
             study_raw[key] = tuple(study_raw[key])
     study = _build(Study, study_raw, "study")
+    loads = tuple(lists["load"])
+    if study.load_model is not None:   # study.load_model sets every load's ZIP shares
+        lm = parse_load_model(study.load_model)
+        loads = tuple(lm.apply(ld) for ld in loads)
     return Case(name=data["name"], base_mva=data["base_mva"], f_hz=data["f_hz"],
                 description=data.get("description", ""), buses=tuple(lists["bus"]),
                 lines=tuple(lists["line"]), transformers=tuple(lists["transformer"]),
-                generators=tuple(gens), loads=tuple(lists["load"]),
+                generators=tuple(gens), loads=loads,
                 shunts=tuple(lists["shunt"]), study=study)
 
 
