@@ -65,7 +65,14 @@ def resolve_case_with_dyr(case: str, dyr: Optional[str] = None, *, max_lines: in
 
     if dyr is None and not is_importable(case):
         return cases.load(case)
-    c, report = cases.load_with_report(case, dyr=dyr)
+    import warnings
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", PssynthWarning)
+        c, report = cases.load_with_report(case, dyr=dyr)
+    for w in caught:
+        if issubclass(w.category, PssynthWarning):
+            typer.echo(f"warning: {' '.join(str(w.message).split())}", err=True)
     notes = report.by_action("substituted", "refused")
     if notes:
         typer.echo(f"warning: {report.source}: {len(report.substituted)} record(s) "

@@ -21,9 +21,10 @@ Line      Line or Transformer (trans = 1, tap ≠ 1, phi ≠ 0, or buses of
 PV/Slack  Generator (p0·100 MW, v0, qmax/qmin, Sn); Slack a0 → the slack
           bus angle
 GENROU    genrou (M/2 → H, xd1, xq1, xd2, xq2, Td10 ..., S10, S12; ANDES's
-          "no saturation" S10 = 0 read as none)
+          "no saturation" S10 = 0 read as none); xl > xd2 kept with a warning,
+          as ANDES does
 GENCLS    classical (M/2 → H, D, xd1, ra)
-EXDC2, IEEEX1, ESDC1A, SEXS, ESST1A, EXST1, TGOV1, IEEEG1, IEEEST
+EXDC2, IEEEX1, ESDC1A, SEXS, ESST1A, EXST1, TGOV1, TGOV1N, IEEEG1, IEEEST
           as the PSS/E models of the same name (:mod:`pssynth.interop.dynmap`);
           EXDC2 substituted for ANDES's form: its limits are fixed (as in
           dc1a), its field voltage ω·vp is taken as vp
@@ -50,20 +51,22 @@ SYSTEM_BASE_MVA = 100.0
 # ANDES column names → PSS/E names used by dynmap.
 _RENAME = {
     "EXDC2": {"KF1": "KF"}, "IEEEX1": {"KF1": "KF"}, "ESDC1A": {"Switch": "SWITCH"},
-    "ESST1A": {"UELc": "UEL", "VOSc": "VOS"}, "TGOV1": {"Dt": "DT"},
+    "ESST1A": {"UELc": "UEL", "VOSc": "VOS"}, "TGOV1": {"Dt": "DT"}, "TGOV1N": {"Dt": "DT"},
     "IEEEST": {"MODE": "IC"}, "SEXS": {}, "EXST1": {}, "IEEEG1": {},
 }
 _DEFAULTS = {
     "SWITCH": 0.0, "UEL": 1.0, "VOS": 1.0, "IB": 0.0, "JBUS": 0.0, "M": 0.0,
 }
 _EXCITERS = ("EXDC2", "IEEEX1", "ESDC1A", "SEXS", "ESST1A", "EXST1")
-_GOVERNORS = ("TGOV1", "IEEEG1")
+_GOVERNORS = ("TGOV1", "TGOV1N", "IEEEG1")
 _PSS = ("IEEEST",)
 _KNOWN = {"Bus", "PQ", "PV", "Slack", "Shunt", "Line", "GENROU", "GENCLS", *_EXCITERS,
           *_GOVERNORS, *_PSS}
 _IGNORED = {"Area": "areas ignored (bus area codes kept)", "Toggler": "events ignored",
             "Toggle": "events ignored", "Fault": "events ignored", "Alter": "events ignored",
-            "BusFreq": "frequency measurement devices ignored", "COI": "centre-of-inertia "
+            "BusFreq": "frequency measurement devices ignored",
+            "ACEc": "area control error measurement ignored (an output only: no AGC reads "
+            "it here)", "ACE": "area control error measurement ignored (an output only)", "COI": "centre-of-inertia "
             "definitions ignored", "Summary": "summary sheet ignored",
             "TimeSeries": "time series ignored", "Output": "output selection ignored"}
 

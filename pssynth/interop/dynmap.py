@@ -22,6 +22,8 @@ ESST1A    st1a          substituted  Vt-scaled / KC·Ifd limits at Vt = 1, Ifd =
                                      lead-lag, rate feedback, current limit dropped
 EXST1     st1a          substituted  as ESST1A
 TGOV1     tgov1         mapped
+TGOV1N    tgov1         mapped       ANDES's TGOV1 with the reference added after the
+                                     gain 1/R: the same dynamics (tgov1's own form)
 IEEEG1    tgov1         substituted  servo + steam stages lumped into valve lag and one
                                      reheat lead-lag (see :func:`governor_ieeeg1`)
 IEEEST    leadlag       mapped /     exact when the filters A1..A6 are zero and the input
@@ -33,9 +35,11 @@ IEEEST    leadlag       mapped /     exact when the filters A1..A6 are zero and 
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 from typing import Mapping as TMapping
 
+from pssynth.errors import PssynthWarning
 from pssynth.powersys.case import Device
 
 #: PSS/E parameter names of the supported models, in the order of the dyr records.
@@ -57,6 +61,7 @@ DYR_PARAMS: dict[str, tuple[str, ...]] = {
     "EXST1": ("TR", "VIMAX", "VIMIN", "TC", "TB", "KA", "TA", "VRMAX", "VRMIN", "KC", "KF",
               "TF"),
     "TGOV1": ("R", "T1", "VMAX", "VMIN", "T2", "T3", "DT"),
+    "TGOV1N": ("R", "T1", "VMAX", "VMIN", "T2", "T3", "DT"),
     "IEEEG1": ("JBUS", "M", "K", "T1", "T2", "T3", "UO", "UC", "PMAX", "PMIN", "T4", "K1",
                "K2", "T5", "K3", "K4", "T6", "K5", "K6", "T7", "K7", "K8"),
     "IEEEST": ("IC", "IB", "A1", "A2", "A3", "A4", "A5", "A6", "T1", "T2", "T3", "T4", "T5",
@@ -71,7 +76,7 @@ FAMILY: dict[str, str] = {
     "GENCLS": "machine", "GENROU": "machine", "GENSAL": "machine",
     "IEEEX1": "exciter", "ESDC1A": "exciter", "EXDC2": "exciter", "SEXS": "exciter",
     "ESST1A": "exciter", "EXST1": "exciter",
-    "TGOV1": "governor", "IEEEG1": "governor",
+    "TGOV1": "governor", "TGOV1N": "governor", "IEEEG1": "governor",
     "IEEEST": "pss",
 }
 
@@ -130,8 +135,16 @@ def machine_genrou(p: TMapping[str, float], *, ra: float = 0.0, xq_pp: float | N
     if xq_pp is not None and abs(xq_pp - p["XDPP"]) > 1e-12:
         params["xq_pp"] = xq_pp
     dev = Device("machine", "genrou", params, label=label)
-    return _result(dev, "GENROU → genrou (same parameters; S(1.0), S(1.2) → s10, s12)",
-                   reasons)
+    note = "GENROU → genrou (same parameters; S(1.0), S(1.2) → s10, s12)"
+    xpp = min(p["XDPP"], params.get("xq_pp", p["XDPP"]))
+    if p["XL"] > xpp:
+        # as ANDES (its GENROU checks xl <= xd2 and only warns): kept as given
+        msg = (f"{label or 'GENROU'}: unusual xl = {p['XL']:g} > x''d = {p['XDPP']:g} "
+               f"(x''q = {params.get('xq_pp', p['XDPP']):g}); kept as given, as ANDES does "
+               "(an equivalent machine)")
+        warnings.warn(msg, PssynthWarning, stacklevel=2)
+        note += f"; warning: xl = {p['XL']:g} > x''d = {p['XDPP']:g} kept as given"
+    return _result(dev, note, reasons)
 
 
 def machine_gensal(p: TMapping[str, float], *, ra: float = 0.0, label: str = "") -> Mapping:
@@ -263,13 +276,21 @@ def exciter_static(model: str, p: TMapping[str, float], *, label: str = "") -> M
 
 
 # -------------------------------------------------------------------- governors
-def governor_tgov1(p: TMapping[str, float], *, label: str = "") -> Mapping:
-    """TGOV1 → tgov1, exact."""
+def governor_tgov1(p: TMapping[str, float], *, label: str = "", model: str = "TGOV1"
+                   ) -> Mapping:
+    """TGOV1 and ANDES's TGOV1N → tgov1, exact.
+
+    Notes
+    -----
+    TGOV1N differs from TGOV1 only in where the reference enters (after the gain 1/R,
+    TGOV1 before it): the valve input is Pref + (1 − ω)/R with a rescaled reference,
+    which is tgov1's form; the linear and nonlinear dynamics are the same.
+    """
     dev = Device("governor", "tgov1",
                  {"r_pu": p["R"], "t1_s": p["T1"], "v_max_pu": p["VMAX"],
                   "v_min_pu": p["VMIN"], "t2_s": p["T2"], "t3_s": p["T3"], "dt_pu": p["DT"]},
                  label=label)
-    return Mapping(dev, "mapped", "TGOV1 → tgov1 (same parameters)")
+    return Mapping(dev, "mapped", f"{model} → tgov1 (same parameters)")
 
 
 def governor_ieeeg1(p: TMapping[str, float], *, label: str = "") -> Mapping:
@@ -373,8 +394,8 @@ def map_model(model: str, p: TMapping[str, float], *, label: str = "", xd_p: flo
         return exciter_sexs(p, label=label)
     if model in ("ESST1A", "EXST1"):
         return exciter_static(model, p, label=label)
-    if model == "TGOV1":
-        return governor_tgov1(p, label=label)
+    if model in ("TGOV1", "TGOV1N"):
+        return governor_tgov1(p, label=label, model=model)
     if model == "IEEEG1":
         return governor_ieeeg1(p, label=label)
     if model == "IEEEST":

@@ -63,3 +63,24 @@ def test_openpyxl_is_a_runtime_dependency():
     meta = tomllib.loads((Path(__file__).parents[2] / "pyproject.toml").read_text())
     deps = [d.replace(" ", "") for d in meta["project"]["dependencies"]]
     assert any(d.startswith("openpyxl>=") for d in deps)
+
+
+def test_ieee39_full_genrou_xl_above_xd2_and_tgov1n(andes_cases):
+    """G10's xl > x''d is kept with a warning (as ANDES's GENROU); TGOV1N → tgov1."""
+    import warnings
+
+    from pssynth.errors import PssynthWarning
+    from pssynth.powersys import initialize
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", PssynthWarning)
+        case, rep = load_any(andes_cases / "ieee39" / "ieee39_full.xlsx")
+    assert any("G10" in str(w.message) and "xl" in str(w.message) for w in caught)
+    g10 = next(g for g in case.generators if g.name == "G10")
+    assert g10.machine.values["xl"] > g10.machine.values["xd_pp"]
+    assert all(g.governor.model == "tgov1" for g in case.generators)
+    tg = [e for e in rep.entries if e.record.startswith("TGOV1N")]
+    assert len(tg) == 10 and all(e.action == "mapped" for e in tg)
+    assert not any(e.record.startswith(("sheet TGOV1N", "sheet ACEc")) and
+                   e.action == "refused" for e in rep.entries)
+    initialize(case, solve_power_flow(case))          # the dynamics accept G10

@@ -604,10 +604,13 @@ def machine_params(model: str, gens: Sequence, base_mva: float, f_hz: float
             if v["xq_pp"] <= 0.0:
                 v["xq_pp"] = v["xd_pp"]
             xl = v["xl"]
-            if not (v["xd"] >= v["xd_p"] > v["xd_pp"] > xl and v["xq"] >= v["xq_p"] >= v["xq_pp"] > xl):
+            # x''d, x''q below xl (a2, b2 > 1) are accepted, as ANDES and PSS/E do (an
+            # equivalent machine); the importers warn. x'd, x'q must exceed xl (divisors).
+            if not (v["xd"] >= v["xd_p"] > v["xd_pp"] > 0.0 and v["xd_p"] > xl
+                    and v["xq"] >= v["xq_p"] >= v["xq_pp"] > 0.0 and v["xq_p"] > xl):
                 raise CaseDataError(
-                    f"{where}.xd_p: GENROU needs xd ≥ x'd > x''d > xl and xq ≥ x'q ≥ x''q > xl "
-                    "(x'q = x''q: no q-axis subtransient winding); "
+                    f"{where}.xd_p: GENROU needs xd ≥ x'd > x''d > 0, xq ≥ x'q ≥ x''q > 0 and "
+                    "x'd, x'q > xl (x'q = x''q: no q-axis subtransient winding); "
                     f"got xd={v['xd']}, x'd={v['xd_p']}, x''d={v['xd_pp']}, xq={v['xq']}, "
                     f"x'q={v['xq_p']}, x''q={v['xq_pp']}, xl={xl}", field=f"{where}.xd_p",
                     value=v["xd_p"])
