@@ -26,9 +26,9 @@ TGOV1N    tgov1         mapped       ANDES's TGOV1 with the reference added afte
                                      gain 1/R: the same dynamics (tgov1's own form)
 IEEEG1    tgov1         substituted  servo + steam stages lumped into valve lag and one
                                      reheat lead-lag (see :func:`governor_ieeeg1`)
-IEEEST    leadlag       mapped /     exact when the filters A1..A6 are zero and the input
-                        substituted  is speed; bus frequency taken as speed (substituted);
-                        / refused    other inputs or non-trivial filters refused
+IEEEST    leadlag /     mapped /     exact on speed (filters A1..A6 zero: leadlag; else
+          ieeest        substituted  ieeest, the whole transfer function); bus frequency
+                        / refused    taken as speed (substituted); other inputs refused
 ========  ============  ===========  ====================================================
 """
 
@@ -348,10 +348,6 @@ def pss_ieeest(p: TMapping[str, float], *, label: str = "") -> Mapping:
     """
     ic = int(p["IC"])
     filt = [p[f"A{k}"] for k in range(1, 7)]
-    if any(a != 0.0 for a in filt):
-        return Mapping(None, "refused", f"IEEEST input filter A1..A6 = "
-                       f"{', '.join(f'{a:g}' for a in filt)} is not trivial; leadlag has "
-                       "no filter (generator runs without PSS)")
     if ic not in (1, 2):
         names = {3: "electrical power", 4: "accelerating power", 5: "bus voltage",
                  6: "derivative of bus voltage"}
@@ -365,18 +361,39 @@ def pss_ieeest(p: TMapping[str, float], *, label: str = "") -> Mapping:
         if p[lag] <= 0.0 and p[lead] > 0.0:
             return Mapping(None, "refused", f"IEEEST pure lead {lead} = {p[lead]:g} s "
                            f"without lag {lag} (generator runs without PSS)")
-    params = {"tw_s": p["T6"], "k_pu": p["KS"] * p["T5"] / p["T6"], "t1_s": p["T1"],
-              "t2_s": p["T2"], "t3_s": p["T3"], "t4_s": p["T4"], "vs_max_pu": p["LSMAX"],
-              "vs_min_pu": p["LSMIN"]}
-    dev = Device("pss", "leadlag", params, label=label)
     reasons = []
+    if any(a != 0.0 for a in filt):
+        # the whole IEEEST transfer function, filter included (exact)
+        from pssynth.errors import CaseDataError
+        from pssynth.powersys.models.pss import ieeest_controller
+
+        if any(a < 0.0 for a in filt):
+            return Mapping(None, "refused", "IEEEST filter A1..A6 has a negative "
+                           "coefficient (generator runs without PSS)")
+        params = {f"a{k}": filt[k - 1] for k in range(1, 7)}
+        params.update({"t1_s": p["T1"], "t2_s": p["T2"], "t3_s": p["T3"], "t4_s": p["T4"],
+                       "t5_s": p["T5"], "t6_s": p["T6"], "ks": p["KS"],
+                       "vs_max_pu": p["LSMAX"], "vs_min_pu": p["LSMIN"]})
+        try:
+            ieeest_controller(params)
+        except CaseDataError as exc:
+            return Mapping(None, "refused", f"IEEEST: {exc} (generator runs without PSS)")
+        dev = Device("pss", "ieeest", params, label=label)
+        exact = ("IEEEST → ieeest (filter A1..A6, lead-lags, KS·sT5/(1 + sT6): the same "
+                 "transfer function)")
+    else:
+        params = {"tw_s": p["T6"], "k_pu": p["KS"] * p["T5"] / p["T6"], "t1_s": p["T1"],
+                  "t2_s": p["T2"], "t3_s": p["T3"], "t4_s": p["T4"], "vs_max_pu": p["LSMAX"],
+                  "vs_min_pu": p["LSMIN"]}
+        dev = Device("pss", "leadlag", params, label=label)
+        exact = "IEEEST → leadlag (tw = T6, K = KS·T5/T6)"
     if ic == 2:
         reasons.append("IEEEST input bus frequency deviation (IC = 2) taken as rotor speed "
                        "deviation")
     if p["VCU"] != 0.0 and abs(p["VCU"]) < 50 or p["VCL"] != 0.0 and abs(p["VCL"]) < 50:
         reasons.append(f"output cut-off on terminal voltage VCU/VCL = {p['VCU']:g}/"
                        f"{p['VCL']:g} dropped")
-    return _result(dev, "IEEEST → leadlag (tw = T6, K = KS·T5/T6)", reasons)
+    return _result(dev, exact, reasons)
 
 
 def map_model(model: str, p: TMapping[str, float], *, label: str = "", xd_p: float = 0.0,

@@ -21,7 +21,7 @@ Layout (one table or array of tables per component; units in the field names)::
     [generator.machine]     # model = "fifth_order" | "genrou" | "classical", parameters
     [generator.exciter]     # model = "dc1a" | "st1a" | "none", parameters
     [generator.governor]    # model = "thermal" | "tgov1" | "none", parameters
-    [generator.pss]         # model = "leadlag" | "none", parameters
+    [generator.pss]         # model = "leadlag" | "ieeest" | "none", parameters
     [[load]]                # name, bus, p_mw, q_mvar, ZIP shares
     [[shunt]]               # name, bus, g_mw, b_mvar
 

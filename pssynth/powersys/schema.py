@@ -156,6 +156,24 @@ PSS_MODELS: dict[str, tuple[Param, ...]] = {
         _p("vs_max_pu", 99.0, "any", "output upper limit"),
         _p("vs_min_pu", -99.0, "any", "output lower limit"),
     ),
+    # IEEE ST (PSS/E IEEEST) on rotor speed: filter, two lead-lags, KS, washout sT5/(1+sT6)
+    "ieeest": (
+        _p("a1", 0.0, "nonnegative", "filter denominator 1 + A1 s + A2 s²: A1 (s)"),
+        _p("a2", 0.0, "nonnegative", "filter A2 (s²)"),
+        _p("a3", 0.0, "nonnegative", "filter denominator 1 + A3 s + A4 s²: A3 (s)"),
+        _p("a4", 0.0, "nonnegative", "filter A4 (s²)"),
+        _p("a5", 0.0, "nonnegative", "filter numerator 1 + A5 s + A6 s²: A5 (s)"),
+        _p("a6", 0.0, "nonnegative", "filter A6 (s²)"),
+        _p("t1_s", 0.0, "nonnegative", "first lead T1"),
+        _p("t2_s", 0.0, "nonnegative", "first lag T2"),
+        _p("t3_s", 0.0, "nonnegative", "second lead T3"),
+        _p("t4_s", 0.0, "nonnegative", "second lag T4"),
+        _p("t5_s", None, "positive", "washout numerator T5 (KS·sT5/(1 + sT6))"),
+        _p("t6_s", None, "positive", "washout time constant T6"),
+        _p("ks", None, "any", "gain KS (pu VS / pu speed)"),
+        _p("vs_max_pu", 99.0, "any", "output upper limit LSMAX"),
+        _p("vs_min_pu", -99.0, "any", "output lower limit LSMIN"),
+    ),
 }
 
 DEVICE_FAMILIES: dict[str, dict[str, tuple[Param, ...]]] = {

@@ -39,14 +39,14 @@ def test_ieee14_xlsx_matches_the_raw_network(andes_cases, ieee14_raw):
     ("kundur_sexs.xlsx", "SEXS", ("st1a", "mapped")),
     ("kundur_ieeeg1.xlsx", "IEEEG1", ("tgov1", "substituted")),
     ("kundur_exst1.xlsx", "EXST1", ("st1a", "substituted")),
-    ("kundur_ieeest.xlsx", "IEEEST", (None, "refused")),
+    ("kundur_ieeest.xlsx", "IEEEST", ("ieeest", "substituted")),   # VCU/VCL dropped
 ])
 def test_andes_control_sheets(andes_cases, fname, model, expect):
     case, rep = load_any(andes_cases / "kundur" / fname)
     e = next(e for e in rep.entries if e.record.startswith(model))
     assert e.action == expect[1], e.detail
     if expect[0]:
-        fams = {"st1a": "exciter", "tgov1": "governor"}
+        fams = {"st1a": "exciter", "tgov1": "governor", "ieeest": "pss"}
         assert getattr(case.generators[0], fams[expect[0]]).model == expect[0]
     if model == "SEXS":
         sexs = dict(case.generators[0].exciter.params)

@@ -190,10 +190,59 @@ class PssController:
                    vs_max=np.inf if d.get("vs_max") is None else d["vs_max"])
 
 
+def _poly(*coeffs: float) -> np.ndarray:
+    """Polynomial 1 + c1 s + c2 s² + ... in descending powers, leading zeros trimmed."""
+    c = np.array([1.0, *coeffs], dtype=float)[::-1]
+    return np.trim_zeros(c, "f")
+
+
+def ieeest_controller(v: Mapping[str, float]) -> PssController:
+    """The PSS slot controller of an IEEE ST stabilizer on rotor speed.
+
+    Parameters
+    ----------
+    v : mapping
+        The ``ieeest`` parameters (:data:`pssynth.powersys.schema.PSS_MODELS`).
+
+    Returns
+    -------
+    PssController
+        Washout Tw = T6, then KS·T5/T6 · F(s) · (1 + sT1)/(1 + sT2) · (1 + sT3)/(1 + sT4)
+        in controllable canonical form, with the filter
+        F(s) = (1 + A5 s + A6 s²)/((1 + A1 s + A2 s²)(1 + A3 s + A4 s²)); together
+        KS·sT5/(1 + sT6) · F · lead-lags, the IEEEST transfer function.
+
+    Raises
+    ------
+    CaseDataError
+        An improper transfer function (more zeros than poles, e.g. a lead without its
+        lag, or A5, A6 without A1..A4 of at least the same degree).
+    """
+    from scipy.signal import tf2ss
+
+    num = np.polymul(np.polymul(_poly(v["a5"], v["a6"]), _poly(v["t1_s"])), _poly(v["t3_s"]))
+    den = np.polymul(np.polymul(_poly(v["a1"], v["a2"]), _poly(v["a3"], v["a4"])),
+                     np.polymul(_poly(v["t2_s"]), _poly(v["t4_s"])))
+    if len(num) > len(den):
+        raise CaseDataError(
+            f"pss ieeest: improper transfer function (numerator degree {len(num) - 1} > "
+            f"denominator degree {len(den) - 1}): a lead or A5, A6 needs a lag of at least "
+            "the same order", field="pss.t2_s", value=(v["t1_s"], v["t2_s"]))
+    k = v["ks"] * v["t5_s"] / v["t6_s"]
+    if len(den) == 1:
+        return PssController.static_gain(v["t6_s"], k * num[0] / den[0],
+                                          vs_min=v["vs_min_pu"], vs_max=v["vs_max_pu"])
+    A, B, C, D = tf2ss(k * num, den)
+    return PssController(tw_s=v["t6_s"], A=A, B=B, C=C, D=D, vs_min=v["vs_min_pu"],
+                         vs_max=v["vs_max_pu"])
+
+
 def controller_from_device(device) -> PssController | None:
     """The :class:`PssController` of a case PSS device (``None`` for model ``"none"``)."""
     if device.model == "none":
         return None
+    if device.model == "ieeest":
+        return ieeest_controller(device.values)
     if device.model == "leadlag":
         v = device.values
         return PssController.lead_lag(tw_s=v["tw_s"], k=v["k_pu"], t1_s=v["t1_s"],

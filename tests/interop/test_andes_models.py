@@ -1,0 +1,75 @@
+"""ANDES models imported exactly, checked against ANDES's EIG on its bundled cases.
+
+Tolerances: every eigenvalue within 1e-5 relative once the named EXDC2 difference (ANDES's
+Efd = ω·vp, see :mod:`tests.interop.andes_runs`) is added to pssynth's A; the
+electromechanical modes within 0.5 % in frequency and 0.005 in ζ without it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+pytest.importorskip("andes")
+
+from pssynth.errors import CaseDataError  # noqa: E402
+from pssynth.interop import load_any  # noqa: E402
+from pssynth.powersys import initialize, solve_power_flow  # noqa: E402
+from pssynth.powersys.linearize import linearize_equilibrium  # noqa: E402
+from pssynth.powersys.models.pss import PssController, ieeest_controller  # noqa: E402
+from tests.interop import andes_runs as ar  # noqa: E402
+
+
+def _ieeest(**kw):
+    v = dict(a1=0.0, a2=0.0, a3=0.0, a4=0.0, a5=0.0, a6=0.0, t1_s=0.0, t2_s=0.0, t3_s=0.0,
+             t4_s=0.0, t5_s=1.0, t6_s=2.0, ks=3.0, vs_max_pu=0.1, vs_min_pu=-0.1)
+    v.update(kw)
+    return v
+
+
+def test_ieeest_controller_is_the_ieeest_transfer_function():
+    v = _ieeest(a1=0.3, a2=0.02, a3=0.1, a4=0.01, a5=0.2, a6=0.005, t1_s=0.2, t2_s=0.05,
+                t3_s=0.3, t4_s=0.1)
+    s = 1j * np.array([0.5, 3.0, 10.0, 40.0])
+    want = (v["ks"] * s * v["t5_s"] / (1 + s * v["t6_s"])
+            * (1 + v["a5"] * s + v["a6"] * s ** 2)
+            / ((1 + v["a1"] * s + v["a2"] * s ** 2) * (1 + v["a3"] * s + v["a4"] * s ** 2))
+            * (1 + s * v["t1_s"]) / (1 + s * v["t2_s"]) * (1 + s * v["t3_s"]) / (1 + s * v["t4_s"]))
+    k = ieeest_controller(v)
+    assert k.order == 6 and k.tw_s == v["t6_s"]
+    assert np.max(np.abs(k.transfer_function(s) - want) / np.abs(want)) < 1e-10
+    # without a filter: the leadlag form
+    ll = PssController.lead_lag(tw_s=2.0, k=1.5, t1_s=0.2, t2_s=0.05)
+    k2 = ieeest_controller(_ieeest(t1_s=0.2, t2_s=0.05))
+    assert np.allclose(k2.transfer_function(s), ll.transfer_function(s), rtol=1e-12)
+    with pytest.raises(CaseDataError, match="improper"):
+        ieeest_controller(_ieeest(a5=0.1))
+    with pytest.raises(CaseDataError, match="improper"):
+        ieeest_controller(_ieeest(t1_s=0.1))
+
+
+def test_kundur_ieeest_with_filter_matches_andes(andes_cases):
+    """``kundur_ieeest.xlsx``: IEEEST on speed with A1..A6 = 1 (refused before)."""
+    path = andes_cases / "kundur" / "kundur_ieeest.xlsx"
+    case, rep = load_any(path)
+    ent = [e for e in rep.entries if e.record.startswith("IEEEST")]
+    assert ent and all(e.action != "refused" for e in ent)
+    assert sum(g.pss.model == "ieeest" for g in case.generators) == 1
+    ss = ar.load_andes(path)
+    ma = ar.andes_modes(ss)
+    eq = initialize(case, solve_power_flow(case, tol=1e-12))
+    lin = linearize_equilibrium(eq)
+    # ANDES adds BusFreq devices for IEEEST (2 states, decoupled when the input is speed)
+    assert len(ma.eigenvalues) == lin.A.shape[0] + 2
+    lp = np.linalg.eigvals(ar.exdc2_speed_term(case, eq, lin.A, lin.state_names))
+    i, j = ar.match_eigenvalues(ma.eigenvalues, lp)
+    assert np.max(np.abs(ma.eigenvalues[i] - lp[j]) / np.maximum(np.abs(ma.eigenvalues[i]),
+                                                                 1.0)) < 1e-5
+    mp = ar.matrix_modes(lin.A, lin.state_names)
+    ia = ar.electromechanical(ma, ar.andes_is_mech)
+    ip = ar.electromechanical(mp, ar.pssynth_is_mech)
+    assert len(ia) == len(ip) == 3
+    for a, p in zip(ia, ip):
+        la, lq = ma.eigenvalues[a], mp.eigenvalues[p]
+        assert abs(lq.imag - la.imag) / la.imag < 0.005
+        assert abs(-lq.real / abs(lq) + la.real / abs(la)) < 0.005
