@@ -184,8 +184,9 @@ def modal_analysis(lin, *, method: str = "auto", shifts: Sequence[complex] | Non
     k : int
         Eigenvalues per shift for Arnoldi.
     areas : mapping generator → area, optional
-        With areas, a mode whose coherent groups span areas is inter-area; without,
-        a mode with at least two generators in each group is inter-area.
+        A mode whose two opposing groups of dominant speed components lie in different
+        areas is inter-area, else local. Without areas (or with one), the areas are the
+        coherent groups of the slowest modes (:func:`slow_coherent_groups`).
     em_band_hz : (float, float)
         Frequency band of electromechanical modes.
     em_share : float
@@ -224,9 +225,16 @@ def modal_analysis(lin, *, method: str = "auto", shifts: Sequence[complex] | Non
     mx = np.max(np.abs(shape), axis=0)
     shape = shape / np.where(mx > 0, mx, 1.0)
     mech = np.array([nm.endswith((".delta", ".omega")) for nm in names])
+    em_share_of = np.array([float(P[mech, i].sum()) for i in range(len(lam))])
+    em_modes = [i for i, l in enumerate(lam)
+                if l.imag > 0 and em_band_hz[0] <= f_hz[i] <= em_band_hz[1]
+                and em_share_of[i] >= em_share and len(have_speed) >= 2]
+    if not areas or len(set(areas.values())) < 2:
+        # no areas: the coherent groups of the slowest modes' speed shapes stand in
+        areas = slow_coherent_groups(shape, gens, f_hz, em_modes, have_speed)
     kinds, groups = [], []
     for i, l in enumerate(lam):
-        em = float(P[mech, i].sum())
+        em = em_share_of[i]
         g1: tuple[str, ...] = ()
         g2: tuple[str, ...] = ()
         if abs(l) < 1e-6 * max(1.0, np.abs(lam).max()) and em > 0.5:
@@ -255,6 +263,63 @@ def modal_analysis(lin, *, method: str = "auto", shifts: Sequence[complex] | Non
                        state_names=names, kind=tuple(kinds[i] for i in order),
                        speed_shape=shape[:, order], generators=gens,
                        groups=tuple(groups[i] for i in order), method=method)
+
+
+def slow_coherent_groups(shape: np.ndarray, gens: Sequence[str], f_hz: np.ndarray,
+                         em_modes: Sequence[int], have_speed: Sequence[int]
+                         ) -> dict[str, str]:
+    """Coherent groups of generators from the speed shapes of the slowest modes.
+
+    Parameters
+    ----------
+    shape : ndarray (complex)
+        Speed mode shapes, generators × modes.
+    gens : sequence of str
+        Row labels of ``shape``.
+    f_hz : ndarray
+        Frequency of every mode.
+    em_modes : sequence of int
+        The electromechanical modes (one of each conjugate pair).
+    have_speed : sequence of int
+        Rows of the generators with a speed state.
+
+    Returns
+    -------
+    dict
+        Generator → group label (``"C1"``, ``"C2"`` ...); empty with fewer than two
+        electromechanical modes.
+
+    Notes
+    -----
+    Slow coherency (Chow's grouping): with r groups, the rigid mode (all speeds equal)
+    and the r − 1 slowest electromechanical modes, each rotated so that its largest
+    speed component is real, form V (generators × r). Column-pivoted QR of Vᵀ picks r
+    reference generators; every generator joins the reference whose row of
+    V·V_ref⁻¹ has its largest entry. The number of groups is set by the largest
+    frequency ratio between consecutive electromechanical modes: the modes below it
+    are the inter-group ones (r − 1 of them, at most half the generators).
+    """
+    from scipy.linalg import qr
+
+    em = sorted(em_modes, key=lambda i: f_hz[i])
+    rows = list(have_speed)
+    if len(em) < 2 or len(rows) < 3:
+        return {}
+    f = np.array([f_hz[i] for i in em])
+    kmax = max(1, min(len(em) - 1, len(rows) // 2))
+    ratios = f[1:kmax + 1] / np.maximum(f[:kmax], 1e-9)
+    r1 = int(np.argmax(ratios)) + 1           # modes below the largest gap
+    cols = [np.ones(len(rows))]
+    for i in em[:r1]:
+        v = shape[rows, i]
+        v = v * np.exp(-1j * np.angle(v[int(np.argmax(np.abs(v)))]))
+        cols.append(v.real)
+    V = np.column_stack(cols)
+    _, _, piv = qr(V.T, pivoting=True, mode="economic")
+    ref = piv[:V.shape[1]]
+    L = V @ np.linalg.pinv(V[ref])
+    lab = np.argmax(L, axis=1)
+    return {gens[rows[k]]: f"C{int(lab[k]) + 1}" for k in range(len(rows))}
 
 
 def _coherent_groups(shape: np.ndarray, gens: Sequence[str], *, rel: float = 0.2

@@ -85,3 +85,27 @@ def test_plots(tmp_path, two_area):
                      (lambda p: plot_mode_shape(m, i, path=p), "c.png")):
         fn(tmp_path / path)
         assert (tmp_path / path).read_bytes()[:4] == b"\x89PNG"
+
+
+@pytest.mark.parametrize("name, n_interarea", [("two-area", 1), ("kundur", 1), ("ieee68", 4)])
+def test_labels_without_areas_match_labels_with_areas(name, n_interarea):
+    """Without area data the coherent groups of the slowest speed shapes stand in for the
+    areas: the same local / inter-area labels as with the case's areas (the 16-machine
+    NETS-NYPS system: its four inter-area modes, 0.39-0.79 Hz, and ten local ones)."""
+    import dataclasses
+
+    from pssynth import cases
+    from pssynth.powersys import linearize, solve_power_flow
+    from pssynth.powersys.modal import modal_analysis
+
+    c = cases.load(name)
+    lin = linearize(c, solve_power_flow(c))
+    with_areas = modal_analysis(lin, areas={g.name: c.bus(g.bus).area for g in c.generators})
+    # the case with its areas removed, classified as the CLI does (no areas)
+    c0 = c.replace(buses=tuple(dataclasses.replace(b, area="") for b in c.buses))
+    without = modal_analysis(linearize(c0, solve_power_flow(c0)), areas=None)
+    assert with_areas.kind == without.kind
+    em = [i for i in without.electromechanical() if without.eigenvalues[i].imag > 0]
+    assert sum(without.kind[i] == "inter-area" for i in em) == n_interarea
+    slowest = min(em, key=lambda i: without.f_hz[i])
+    assert without.kind[slowest] == "inter-area"
