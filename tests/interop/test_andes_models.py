@@ -73,3 +73,35 @@ def test_kundur_ieeest_with_filter_matches_andes(andes_cases):
         la, lq = ma.eigenvalues[a], mp.eigenvalues[p]
         assert abs(lq.imag - la.imag) / la.imag < 0.005
         assert abs(-lq.real / abs(lq) + la.real / abs(la)) < 0.005
+
+
+def test_ieee39_full_without_its_pss_matches_andes(andes_cases):
+    """``ieee39_full.xlsx`` (GENROU with xl > x''d, TGOV1N, IEEEX1) with ANDES's IEEEST
+    switched off, since pssynth refuses their electrical-power input (code 3): the nine
+    electromechanical modes within 0.5 % / 0.005 (measured 0.02 %, 6e-5)."""
+    import warnings
+
+    from pssynth.errors import PssynthWarning
+
+    path = andes_cases / "ieee39" / "ieee39_full.xlsx"
+    andes = ar.quiet_andes()
+    ss = andes.load(str(path), setup=False, no_output=True, default_config=True)
+    ss.setup()
+    ss.Toggler.u.v[:] = 0.0
+    ss.IEEEST.u.v[:] = 0.0
+    ss.PFlow.config.tol = 1e-12
+    ss.PFlow.run()
+    ma = ar.andes_modes(ss)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PssynthWarning)
+        case, rep = load_any(path)
+    assert {e.record.split()[0] for e in rep.refused} == {"IEEEST"}
+    lin = linearize_equilibrium(initialize(case, solve_power_flow(case, tol=1e-12)))
+    mp = ar.matrix_modes(lin.A, lin.state_names)
+    ia = ar.electromechanical(ma, ar.andes_is_mech)
+    ip = ar.electromechanical(mp, ar.pssynth_is_mech)
+    assert len(ia) == len(ip) == 9
+    for a, p in zip(ia, ip):
+        la, lq = ma.eigenvalues[a], mp.eigenvalues[p]
+        assert abs(lq.imag - la.imag) / la.imag < 0.005
+        assert abs(-lq.real / abs(lq) + la.real / abs(la)) < 0.005

@@ -93,13 +93,18 @@ def test_ieeest_records_are_exact_also_for_a_general_second_order():
         assert r.max_rel_error < 1e-12
 
 
-def test_general_second_order_goes_to_the_filter_and_the_reader_refuses_it():
+def test_general_second_order_goes_to_the_filter_and_reads_back_exactly():
+    """The filter form exported is read back (pss model ieeest) as the same controller."""
+    from pssynth.powersys.models.pss import controller_from_device
+
     k = _general()
     r = ieeest_of(k)
     assert r.uses_filter and r.params["T2"] == r.params["T4"] == 0.0
     assert r.params["A1"] == pytest.approx(0.25) and r.params["A2"] == pytest.approx(0.25)
     m = pss_ieeest({n: v for n, v in r.params.items()})
-    assert m.action == "refused" and "filter" in m.detail
+    assert m.action == "mapped" and m.device.model == "ieeest"
+    back = controller_from_device(m.device)
+    assert _rel(back.transfer_function(S), k.transfer_function(S)) < 1e-9
 
 
 def test_dyr_refusals_say_why():
