@@ -22,20 +22,24 @@ ESST1A    st1a          substituted  Vt-scaled / KC·Ifd limits at Vt = 1, Ifd =
                                      lead-lag, rate feedback, current limit dropped
 EXST1     st1a          substituted  as ESST1A
 TGOV1     tgov1         mapped
+TGOV1N    tgov1         mapped       ANDES's TGOV1 with the reference added after the
+                                     gain 1/R: the same dynamics (tgov1's own form)
 IEEEG1    tgov1         substituted  servo + steam stages lumped into valve lag and one
                                      reheat lead-lag (see :func:`governor_ieeeg1`)
-IEEEST    leadlag       mapped /     exact when the filters A1..A6 are zero and the input
-                        substituted  is speed; bus frequency taken as speed (substituted);
-                        / refused    other inputs or non-trivial filters refused
+IEEEST    leadlag /     mapped /     exact on speed (filters A1..A6 zero: leadlag; else
+          ieeest        substituted  ieeest, the whole transfer function); bus frequency
+                        / refused    taken as speed (substituted); other inputs refused
 ========  ============  ===========  ====================================================
 """
 
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass
 from typing import Mapping as TMapping
 
+from pssynth.errors import PssynthWarning
 from pssynth.powersys.case import Device
 
 #: PSS/E parameter names of the supported models, in the order of the dyr records.
@@ -57,6 +61,7 @@ DYR_PARAMS: dict[str, tuple[str, ...]] = {
     "EXST1": ("TR", "VIMAX", "VIMIN", "TC", "TB", "KA", "TA", "VRMAX", "VRMIN", "KC", "KF",
               "TF"),
     "TGOV1": ("R", "T1", "VMAX", "VMIN", "T2", "T3", "DT"),
+    "TGOV1N": ("R", "T1", "VMAX", "VMIN", "T2", "T3", "DT"),
     "IEEEG1": ("JBUS", "M", "K", "T1", "T2", "T3", "UO", "UC", "PMAX", "PMIN", "T4", "K1",
                "K2", "T5", "K3", "K4", "T6", "K5", "K6", "T7", "K7", "K8"),
     "IEEEST": ("IC", "IB", "A1", "A2", "A3", "A4", "A5", "A6", "T1", "T2", "T3", "T4", "T5",
@@ -71,7 +76,7 @@ FAMILY: dict[str, str] = {
     "GENCLS": "machine", "GENROU": "machine", "GENSAL": "machine",
     "IEEEX1": "exciter", "ESDC1A": "exciter", "EXDC2": "exciter", "SEXS": "exciter",
     "ESST1A": "exciter", "EXST1": "exciter",
-    "TGOV1": "governor", "IEEEG1": "governor",
+    "TGOV1": "governor", "TGOV1N": "governor", "IEEEG1": "governor",
     "IEEEST": "pss",
 }
 
@@ -130,8 +135,16 @@ def machine_genrou(p: TMapping[str, float], *, ra: float = 0.0, xq_pp: float | N
     if xq_pp is not None and abs(xq_pp - p["XDPP"]) > 1e-12:
         params["xq_pp"] = xq_pp
     dev = Device("machine", "genrou", params, label=label)
-    return _result(dev, "GENROU → genrou (same parameters; S(1.0), S(1.2) → s10, s12)",
-                   reasons)
+    note = "GENROU → genrou (same parameters; S(1.0), S(1.2) → s10, s12)"
+    xpp = min(p["XDPP"], params.get("xq_pp", p["XDPP"]))
+    if p["XL"] > xpp:
+        # as ANDES (its GENROU checks xl <= xd2 and only warns): kept as given
+        msg = (f"{label or 'GENROU'}: unusual xl = {p['XL']:g} > x''d = {p['XDPP']:g} "
+               f"(x''q = {params.get('xq_pp', p['XDPP']):g}); kept as given, as ANDES does "
+               "(an equivalent machine)")
+        warnings.warn(msg, PssynthWarning, stacklevel=2)
+        note += f"; warning: xl = {p['XL']:g} > x''d = {p['XDPP']:g} kept as given"
+    return _result(dev, note, reasons)
 
 
 def machine_gensal(p: TMapping[str, float], *, ra: float = 0.0, label: str = "") -> Mapping:
@@ -263,13 +276,21 @@ def exciter_static(model: str, p: TMapping[str, float], *, label: str = "") -> M
 
 
 # -------------------------------------------------------------------- governors
-def governor_tgov1(p: TMapping[str, float], *, label: str = "") -> Mapping:
-    """TGOV1 → tgov1, exact."""
+def governor_tgov1(p: TMapping[str, float], *, label: str = "", model: str = "TGOV1"
+                   ) -> Mapping:
+    """TGOV1 and ANDES's TGOV1N → tgov1, exact.
+
+    Notes
+    -----
+    TGOV1N differs from TGOV1 only in where the reference enters (after the gain 1/R,
+    TGOV1 before it): the valve input is Pref + (1 − ω)/R with a rescaled reference,
+    which is tgov1's form; the linear and nonlinear dynamics are the same.
+    """
     dev = Device("governor", "tgov1",
                  {"r_pu": p["R"], "t1_s": p["T1"], "v_max_pu": p["VMAX"],
                   "v_min_pu": p["VMIN"], "t2_s": p["T2"], "t3_s": p["T3"], "dt_pu": p["DT"]},
                  label=label)
-    return Mapping(dev, "mapped", "TGOV1 → tgov1 (same parameters)")
+    return Mapping(dev, "mapped", f"{model} → tgov1 (same parameters)")
 
 
 def governor_ieeeg1(p: TMapping[str, float], *, label: str = "") -> Mapping:
@@ -327,10 +348,6 @@ def pss_ieeest(p: TMapping[str, float], *, label: str = "") -> Mapping:
     """
     ic = int(p["IC"])
     filt = [p[f"A{k}"] for k in range(1, 7)]
-    if any(a != 0.0 for a in filt):
-        return Mapping(None, "refused", f"IEEEST input filter A1..A6 = "
-                       f"{', '.join(f'{a:g}' for a in filt)} is not trivial; leadlag has "
-                       "no filter (generator runs without PSS)")
     if ic not in (1, 2):
         names = {3: "electrical power", 4: "accelerating power", 5: "bus voltage",
                  6: "derivative of bus voltage"}
@@ -344,18 +361,39 @@ def pss_ieeest(p: TMapping[str, float], *, label: str = "") -> Mapping:
         if p[lag] <= 0.0 and p[lead] > 0.0:
             return Mapping(None, "refused", f"IEEEST pure lead {lead} = {p[lead]:g} s "
                            f"without lag {lag} (generator runs without PSS)")
-    params = {"tw_s": p["T6"], "k_pu": p["KS"] * p["T5"] / p["T6"], "t1_s": p["T1"],
-              "t2_s": p["T2"], "t3_s": p["T3"], "t4_s": p["T4"], "vs_max_pu": p["LSMAX"],
-              "vs_min_pu": p["LSMIN"]}
-    dev = Device("pss", "leadlag", params, label=label)
     reasons = []
+    if any(a != 0.0 for a in filt):
+        # the whole IEEEST transfer function, filter included (exact)
+        from pssynth.errors import CaseDataError
+        from pssynth.powersys.models.pss import ieeest_controller
+
+        if any(a < 0.0 for a in filt):
+            return Mapping(None, "refused", "IEEEST filter A1..A6 has a negative "
+                           "coefficient (generator runs without PSS)")
+        params = {f"a{k}": filt[k - 1] for k in range(1, 7)}
+        params.update({"t1_s": p["T1"], "t2_s": p["T2"], "t3_s": p["T3"], "t4_s": p["T4"],
+                       "t5_s": p["T5"], "t6_s": p["T6"], "ks": p["KS"],
+                       "vs_max_pu": p["LSMAX"], "vs_min_pu": p["LSMIN"]})
+        try:
+            ieeest_controller(params)
+        except CaseDataError as exc:
+            return Mapping(None, "refused", f"IEEEST: {exc} (generator runs without PSS)")
+        dev = Device("pss", "ieeest", params, label=label)
+        exact = ("IEEEST → ieeest (filter A1..A6, lead-lags, KS·sT5/(1 + sT6): the same "
+                 "transfer function)")
+    else:
+        params = {"tw_s": p["T6"], "k_pu": p["KS"] * p["T5"] / p["T6"], "t1_s": p["T1"],
+                  "t2_s": p["T2"], "t3_s": p["T3"], "t4_s": p["T4"], "vs_max_pu": p["LSMAX"],
+                  "vs_min_pu": p["LSMIN"]}
+        dev = Device("pss", "leadlag", params, label=label)
+        exact = "IEEEST → leadlag (tw = T6, K = KS·T5/T6)"
     if ic == 2:
         reasons.append("IEEEST input bus frequency deviation (IC = 2) taken as rotor speed "
                        "deviation")
     if p["VCU"] != 0.0 and abs(p["VCU"]) < 50 or p["VCL"] != 0.0 and abs(p["VCL"]) < 50:
         reasons.append(f"output cut-off on terminal voltage VCU/VCL = {p['VCU']:g}/"
                        f"{p['VCL']:g} dropped")
-    return _result(dev, "IEEEST → leadlag (tw = T6, K = KS·T5/T6)", reasons)
+    return _result(dev, exact, reasons)
 
 
 def map_model(model: str, p: TMapping[str, float], *, label: str = "", xd_p: float = 0.0,
@@ -373,8 +411,8 @@ def map_model(model: str, p: TMapping[str, float], *, label: str = "", xd_p: flo
         return exciter_sexs(p, label=label)
     if model in ("ESST1A", "EXST1"):
         return exciter_static(model, p, label=label)
-    if model == "TGOV1":
-        return governor_tgov1(p, label=label)
+    if model in ("TGOV1", "TGOV1N"):
+        return governor_tgov1(p, label=label, model=model)
     if model == "IEEEG1":
         return governor_ieeeg1(p, label=label)
     if model == "IEEEST":

@@ -39,17 +39,48 @@ def test_ieee14_xlsx_matches_the_raw_network(andes_cases, ieee14_raw):
     ("kundur_sexs.xlsx", "SEXS", ("st1a", "mapped")),
     ("kundur_ieeeg1.xlsx", "IEEEG1", ("tgov1", "substituted")),
     ("kundur_exst1.xlsx", "EXST1", ("st1a", "substituted")),
-    ("kundur_ieeest.xlsx", "IEEEST", (None, "refused")),
+    ("kundur_ieeest.xlsx", "IEEEST", ("ieeest", "substituted")),   # VCU/VCL dropped
 ])
 def test_andes_control_sheets(andes_cases, fname, model, expect):
     case, rep = load_any(andes_cases / "kundur" / fname)
     e = next(e for e in rep.entries if e.record.startswith(model))
     assert e.action == expect[1], e.detail
     if expect[0]:
-        fams = {"st1a": "exciter", "tgov1": "governor"}
+        fams = {"st1a": "exciter", "tgov1": "governor", "ieeest": "pss"}
         assert getattr(case.generators[0], fams[expect[0]]).model == expect[0]
     if model == "SEXS":
         sexs = dict(case.generators[0].exciter.params)
         # the sheet: TATB = 0.4, TB = 5, K = 20, TE = 0.83, EMIN = 0, EMAX = 5
         assert sexs == {"ka": 20.0, "ta_s": 0.83, "tb_s": 5.0, "tc_s": pytest.approx(2.0),
                         "efd_max_pu": 5.0, "efd_min_pu": 0.0, "tr_s": 0.0}
+
+
+def test_openpyxl_is_a_runtime_dependency():
+    """``.xlsx`` import works on a plain ``pip install .`` (pandas.read_excel needs it)."""
+    import tomllib
+    from pathlib import Path
+
+    meta = tomllib.loads((Path(__file__).parents[2] / "pyproject.toml").read_text())
+    deps = [d.replace(" ", "") for d in meta["project"]["dependencies"]]
+    assert any(d.startswith("openpyxl>=") for d in deps)
+
+
+def test_ieee39_full_genrou_xl_above_xd2_and_tgov1n(andes_cases):
+    """G10's xl > x''d is kept with a warning (as ANDES's GENROU); TGOV1N → tgov1."""
+    import warnings
+
+    from pssynth.errors import PssynthWarning
+    from pssynth.powersys import initialize
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", PssynthWarning)
+        case, rep = load_any(andes_cases / "ieee39" / "ieee39_full.xlsx")
+    assert any("G10" in str(w.message) and "xl" in str(w.message) for w in caught)
+    g10 = next(g for g in case.generators if g.name == "G10")
+    assert g10.machine.values["xl"] > g10.machine.values["xd_pp"]
+    assert all(g.governor.model == "tgov1" for g in case.generators)
+    tg = [e for e in rep.entries if e.record.startswith("TGOV1N")]
+    assert len(tg) == 10 and all(e.action == "mapped" for e in tg)
+    assert not any(e.record.startswith(("sheet TGOV1N", "sheet ACEc")) and
+                   e.action == "refused" for e in rep.entries)
+    initialize(case, solve_power_flow(case))          # the dynamics accept G10
