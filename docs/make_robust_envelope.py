@@ -36,10 +36,41 @@ def _row(name, env, t_s, note=""):
             f"{100 * base:.2f} | {len(unstable)} | {t_s:.0f} | {note} |")
 
 
+def _nonlinear_proof(case, designs: dict) -> list[str]:
+    """The assessment's fault runs over the envelope with each robust design."""
+    from pssynth.assess.scenarios import standard_sweep
+    from pssynth.assess.sweep import evaluate
+
+    t0 = time.perf_counter()
+    import dataclasses
+
+    named = [dataclasses.replace(d, label=k) for k, d in designs.items()]
+    res = evaluate(case, named, standard_sweep(case), workers=1, keep_trajectories="none")
+    tab = res.table
+    out = ["", f"Nonlinear proof (the assessment: standard fault, 30 s simulations over the "
+           f"18 sweep points and the base point; {time.perf_counter() - t0:.0f} s):", "",
+           "| design | simulated ok | unstable-transient | other statuses | worst IN_Pg "
+           "| median IN_Pg |", "|---|---|---|---|---|---|"]
+    for dn in res.design_names:
+        r = tab[tab["design"] == dn]
+        st = r["status"].value_counts().to_dict()
+        inpg = r["IN_Pg"].dropna() if "IN_Pg" in r else []
+        other = {k: v for k, v in st.items() if k not in ("ok", "unstable-transient")}
+        out.append(f"| {dn} | {st.get('ok', 0)} | {st.get('unstable-transient', 0)} | "
+                   f"{', '.join(f'{k} {v}' for k, v in other.items()) or '–'} | "
+                   f"{(inpg.max() if len(inpg) else float('nan')):.2f} | "
+                   f"{(inpg.median() if len(inpg) else float('nan')):.2f} |")
+    return out
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--cases", nargs="+", default=["two-area", "two-area-weak"])
     ap.add_argument("--starts", type=int, default=3)
+    ap.add_argument("--h2-zeta", type=float, nargs="*", default=[0.08],
+                    help="zeta_min of the multi-model h2hinf designs over the sweep")
+    ap.add_argument("--no-nonlinear", dest="nonlinear", action="store_false",
+                    help="skip the fault runs of the robust designs")
     ap.add_argument("-o", default=str(Path(__file__).with_name("robust_envelope.md")))
     a = ap.parse_args()
     out = ["# Designs judged over the operating envelope", "",
@@ -60,6 +91,7 @@ def main() -> None:
                 "| unstable points | design time (s) | note |",
                 "|---|---|---|---|---|---|---|"]
         out.append(_row("no PSS", envelope_check(pts, None), 0.0))
+        robust = {}
         for label, spec, starts in (("tune, --scenarios sweep", "sweep", a.starts),
                                     ("tune, base point only", "base", a.starts)):
             t0 = time.perf_counter()
@@ -72,6 +104,25 @@ def main() -> None:
             print(name, label, env["worst_min_damping"], t, flush=True)
             if spec == "sweep":
                 sweep_design = d
+                robust["tune"] = d
+        for zmin in a.h2_zeta:
+            t0 = time.perf_counter()
+            label = f"h2hinf, --scenarios sweep --zeta-min {zmin:g}"
+            try:
+                d = run_design(case, "h2hinf", scenarios="sweep", zeta_min=zmin,
+                               require_certified=False)
+            except PssynthError as exc:
+                out.append(f"| {label} | – | – | – | – | {time.perf_counter() - t0:.0f} | "
+                           f"failed: {str(exc)[:160]} |")
+                print(name, label, "failed", exc, flush=True)
+                continue
+            env = envelope_check(pts, d.controllers)
+            c = d.certificate
+            out.append(_row(label, env, time.perf_counter() - t0,
+                            f"worst-case ‖T‖∞ {c.get('hinf_norm', float('nan')):.3g}; "
+                            f"certified {c.get('certified')}"))
+            print(name, label, env["worst_min_damping"], flush=True)
+            robust[f"h2hinf zeta {zmin:g}"] = d
         for method, opts in BASE_DESIGNS.get(name, []):
             t0 = time.perf_counter()
             try:
@@ -83,6 +134,8 @@ def main() -> None:
             env = envelope_check(pts, d.controllers)
             out.append(_row(f"{method} (base point)", env, time.perf_counter() - t0))
             print(name, method, env["worst_min_damping"], flush=True)
+        if a.nonlinear and robust:
+            out += _nonlinear_proof(case, robust)
         out += ["", f"Tuned PSS1A parameters over the sweep ({name}; washout "
                 f"{sweep_design.settings['tw_s']:g} s):", "",
                 "| unit | K | T1 (s) | T2 (s) | T3 (s) | T4 (s) |", "|---|---|---|---|---|---|"]

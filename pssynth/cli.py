@@ -497,6 +497,9 @@ def design_cmd(
     starts: int = typer.Option(3, "--starts", help="tune: seeded starts"),
     seed: int = typer.Option(0, "--seed", help="tune: random seed"),
     tw: Optional[float] = typer.Option(None, "--tw", help="tune: washout Tw (s), default 10"),
+    structure: str = typer.Option("pss1a", "--structure",
+                                  help="tune: pss1a | lead-lag (one stage, lag --t2) | "
+                                       "gain (fixed lead-lag 0.154/0.033 s)"),
     output: str = typer.Option(..., "-o", "--output", help="design JSON file to write"),
     xi_min: Optional[float] = typer.Option(None, "--xi-min", help="static: least ξ_i"),
     gain_bounds: Optional[str] = typer.Option("4,5", "--gain-bounds",
@@ -557,7 +560,9 @@ def design_cmd(
         if tw is not None and not tw > 0:
             raise CaseDataError(f"--tw: expected a positive washout time constant (s), got "
                                 f"{tw}", field="tw", value=tw)
-        opts = dict(starts=starts, seed=seed, zeta_min=zeta_min)
+        opts = dict(starts=starts, seed=seed, zeta_min=zeta_min, structure=structure)
+        if structure == "lead-lag":
+            opts["t2_s"] = t2
         if tw is not None:
             opts["tw_s"] = tw
     if method in ("static", "dynamic", "h2hinf", "homotopy", "tune"):

@@ -21,7 +21,7 @@ from pssynth.assess.design import Design, package_versions
 from pssynth.assess.designs import closed_loop_check, to_plain
 from pssynth.assess.scenario_sets import design_points, parse_scenarios
 from pssynth.assess.scenarios import Scenario
-from pssynth.errors import CertificateError
+from pssynth.errors import CaseDataError, CertificateError
 from pssynth.powersys.case import Case
 from pssynth.powersys.design_plants import pss_design_plant
 from pssynth.powersys.models.pss import PssController
@@ -51,6 +51,7 @@ def design_tune(case: Case, *, scenarios: str | Sequence[Scenario] | None = None
                 lag_bounds_s: tuple[float, float] = (0.01, 1.0),
                 ratio_bounds: tuple[float, float] = (0.1, 10.0),
                 fixed_lags_s: tuple[float, float] | None = None,
+                structure: str = "pss1a", t1_s: float = 0.154, t2_s: float | None = None,
                 starts: int = 3, seed: int = 0, zeta_min: float | None = None,
                 band_hz: tuple[float, float] = (0.05, 4.0), max_iter: int = 100,
                 time_limit_s: float | None = None, progress: Callable | None = None,
@@ -73,6 +74,13 @@ def design_tune(case: Case, *, scenarios: str | Sequence[Scenario] | None = None
         high-frequency gain of at most 100 K).
     fixed_lags_s : (T2, T4), optional
         Fix the lag time constants and tune K, T1, T3 only.
+    structure : {"pss1a", "lead-lag", "gain"}
+        The local structure: the PSS1A form (default); one lead-lag stage with the lag
+        ``t2_s`` fixed (default 0.29 s: the structure of the h2hinf method), K and T1
+        tuned; or a gain in front of the fixed lead-lag (1 + s t1_s)/(1 + s t2_s)
+        (defaults 0.154 s, 0.033 s: the structure of the static method). With the
+        other methods' structures (and their washout, ``tw_s=1.4``) the tuning measures
+        what that structure can reach at best over the scenarios.
     starts, seed : int
         Seeded starts (reproducible); the best is kept, the spread reported.
     zeta_min : float, optional
@@ -82,16 +90,27 @@ def design_tune(case: Case, *, scenarios: str | Sequence[Scenario] | None = None
     require_certified : bool
         Raise :class:`CertificateError` if the full-model check fails at any scenario.
     """
-    from pssynth.synthesis.tuning import LeadLagStructure, tune_decentralized
+    from pssynth.synthesis.tuning import (GainStructure, LeadLag1Structure,
+                                          LeadLagStructure, tune_decentralized)
 
     t0 = time.perf_counter()
     sc = scenarios if (scenarios is not None and not isinstance(scenarios, str)) \
         else parse_scenarios(scenarios, case)
     points, skipped = design_points(case, list(sc))
-    structure = LeadLagStructure(gain_bounds=tuple(gain_bounds),
-                                 lag_bounds_s=tuple(lag_bounds_s),
-                                 ratio_bounds=tuple(ratio_bounds),
-                                 fixed_lags_s=tuple(fixed_lags_s) if fixed_lags_s else None)
+    if structure == "pss1a":
+        form = LeadLagStructure(gain_bounds=tuple(gain_bounds),
+                                lag_bounds_s=tuple(lag_bounds_s),
+                                ratio_bounds=tuple(ratio_bounds),
+                                fixed_lags_s=tuple(fixed_lags_s) if fixed_lags_s else None)
+    elif structure == "lead-lag":
+        form = LeadLag1Structure(t2_s=0.29 if t2_s is None else float(t2_s),
+                                 gain_bounds=tuple(gain_bounds))
+    elif structure == "gain":
+        form = GainStructure.lead_lag(float(t1_s), 0.033 if t2_s is None else float(t2_s),
+                                      gain_bounds=tuple(gain_bounds))
+    else:
+        raise CaseDataError(f"structure: expected 'pss1a', 'lead-lag' or 'gain', got "
+                            f"{structure!r}", field="structure", value=structure)
     plants, gens = [], None
     for p in points:
         dp = pss_design_plant(p.case, p.pf, tw_s=tw_s, balance=False)
@@ -103,14 +122,18 @@ def design_tune(case: Case, *, scenarios: str | Sequence[Scenario] | None = None
         lin = dp.linear
         plants.append((lin.A, lin.B, lin.C, lin.D))
     t_plants = time.perf_counter() - t0
-    res = tune_decentralized(plants, structure, band_hz=band_hz, starts=starts, seed=seed,
+    res = tune_decentralized(plants, form, band_hz=band_hz, starts=starts, seed=seed,
                              max_iter=max_iter, zeta_min=zeta_min,
                              time_limit_s=time_limit_s, progress=progress, names=gens)
     params, ctrls = {}, {}
-    for g, p in zip(gens, res.parameters):
+    for g, p, loc in zip(gens, res.parameters, res.controller.local):
         params[g] = {**{k: float(v) for k, v in p.items()}, "Tw_s": tw_s}
-        ctrls[g] = PssController.lead_lag(tw_s=tw_s, k=p["K"], t1_s=p["T1_s"],
-                                          t2_s=p["T2_s"], t3_s=p["T3_s"], t4_s=p["T4_s"])
+        if structure == "pss1a":
+            ctrls[g] = PssController.lead_lag(tw_s=tw_s, k=p["K"], t1_s=p["T1_s"],
+                                              t2_s=p["T2_s"], t3_s=p["T3_s"],
+                                              t4_s=p["T4_s"])
+        else:
+            ctrls[g] = PssController(tw_s=tw_s, A=loc.A, B=loc.B, C=loc.C, D=loc.D)
     env = envelope_check(points, ctrls)
     open_env = envelope_check(points, None)
     labels = [p.label for p in points]
@@ -140,7 +163,9 @@ def design_tune(case: Case, *, scenarios: str | Sequence[Scenario] | None = None
         cert["open_loop_check"] = open_env["scenarios"]["base"]
     cert["damping_rise"] = env["worst_min_damping"] - open_env["worst_min_damping"]
     cert["useful"] = bool(env["all_stable"] and cert["damping_rise"] > 1e-4)
-    settings = {"scenarios": labels, "tw_s": tw_s, "gain_bounds": list(gain_bounds),
+    settings = {"scenarios": labels, "structure": structure, "tw_s": tw_s,
+                "t1_s": t1_s if structure == "gain" else None,
+                "t2_s": t2_s, "gain_bounds": list(gain_bounds),
                 "lag_bounds_s": list(lag_bounds_s), "ratio_bounds": list(ratio_bounds),
                 "fixed_lags_s": list(fixed_lags_s) if fixed_lags_s else None,
                 "starts": starts, "seed": seed, "zeta_min": zeta_min,

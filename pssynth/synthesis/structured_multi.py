@@ -110,12 +110,16 @@ class _Abscissa(_Worst):
         return max(spectral_abscissa(p.acl(theta)) for p in self.probs)
 
 
-def _stabilise_all(probs, theta, *, max_iter, log, progress, t0):
+def _stabilise_all(probs, theta, *, max_iter, log, progress, t0, band=None):
     """Stabilise every scenario loop: the Lyapunov-shift LMI steps, then (if they stall)
     a descent on the worst spectral abscissa."""
     theta, ok = _stabilise_lmi(probs, theta, max_iter=min(max_iter, 15), log=log,
                                progress=progress, t0=t0)
     if ok:
+        return theta, True
+    theta = _sqp_damping(probs, theta, band=band, max_iter=4 * max_iter, log=log,
+                         progress=progress, t0=t0)
+    if all(spectral_abscissa(p.acl(theta)) < -1e-6 for p in probs):
         return theta, True
     theta, a, stop = _descend_norm_gradient(_Abscissa(probs), theta, -1e-3,
                                             max_iter=max_iter, log=log, progress=progress,
@@ -263,21 +267,70 @@ def _damping_and_grad(p, theta, band, n_low):
     osc = lam.imag > 1e-9
     if band is not None:
         osc &= (lam.imag >= band[0]) & (lam.imag <= band[1])
-    idx = np.nonzero(osc)[0]
+    # unstable eigenvalues outside the band count with -Re (an unstable loop is first
+    # stabilised)
+    out = (~osc) & (lam.real > 0) & (lam.imag >= 0)
+    idx = np.concatenate([np.nonzero(osc)[0], np.nonzero(out)[0]])
     if idx.size == 0:
         return np.ones(1), np.zeros((1, G.m))
-    z = -lam.real[idx] / np.abs(lam[idx])
+    z = np.where(osc[idx], -lam.real[idx] / np.abs(lam[idx]), -lam.real[idx])
     keep = idx[np.argsort(z)[:n_low]]
     vals, grads = [], []
     for k in keep:
         x, y, r = lam[k].real, lam[k].imag, abs(lam[k])
         dl = (W[:, k].conj() @ L.Bu)[G.rows] * (L.Cy @ V[:, k])[G.cols]
-        grads.append((-y ** 2 / r ** 3) * dl.real + (x * y / r ** 3) * dl.imag)
-        vals.append(-x / r)
+        if osc[k]:
+            grads.append((-y ** 2 / r ** 3) * dl.real + (x * y / r ** 3) * dl.imag)
+            vals.append(-x / r)
+        else:
+            grads.append(-dl.real)
+            vals.append(-x)
     while len(vals) < n_low:
         vals.append(vals[-1])
         grads.append(grads[-1])
     return np.array(vals), np.array(grads)
+
+
+def _sqp_damping(probs, theta, *, band, max_iter, n_low=4, log, progress, t0):
+    """Stabilise by max-min damping: SLSQP on max t s.t. v_k,s(theta) >= t for the n_low
+    least damped (or unstable) modes of every scenario, exact gradients."""
+    from scipy.optimize import minimize
+
+    G = probs[0].gains
+    m = G.m
+    cache: dict = {}
+
+    def ev(x):
+        key = x.tobytes()
+        if key not in cache:
+            cache.clear()
+            dz = [_damping_and_grad(p, x[:m], band, n_low) for p in probs]
+            cache[key] = (np.concatenate([a for a, _ in dz]), np.vstack([b for _, b in dz]))
+        return cache[key]
+
+    z0 = float(ev(np.r_[theta, 0.0])[0].min())
+    cons = [{"type": "ineq", "fun": lambda x: ev(x)[0] - x[m],
+             "jac": lambda x: np.hstack([ev(x)[1], -np.ones((ev(x)[1].shape[0], 1))])}]
+    p0 = probs[0]
+    if p0.A_eq is not None:
+        Aq, bq = p0.A_eq, p0.A_eq @ p0.theta_p
+        cons.append({"type": "eq", "fun": lambda x: Aq @ x[:m] - bq,
+                     "jac": lambda x: np.hstack([Aq, np.zeros((Aq.shape[0], 1))])})
+    bounds = [(lo if np.isfinite(lo) else None, hi if np.isfinite(hi) else None)
+              for lo, hi in zip(G.lower, G.upper)] + [(-10.0, 1.0)]
+    res = minimize(lambda x: -x[m], np.r_[theta, z0], jac=lambda x: np.r_[np.zeros(m), -1.0],
+                   method="SLSQP", constraints=cons, bounds=bounds,
+                   options={"maxiter": int(max_iter), "ftol": 1e-10})
+    cand = p0.feasible_theta(res.x[:m])
+    z1 = worst_damping_of(probs, cand, band)
+    better = z1 > worst_damping_of(probs, theta, band)
+    entry = {"phase": "stabilise (max-min damping SQP)", "worst_damping": z1,
+             "iterations": int(res.nit), "status": str(res.message),
+             "accepted": bool(better), "time_s": time.perf_counter() - t0}
+    log.append(entry)
+    if progress:
+        progress(entry)
+    return cand if better else theta
 
 
 def _sqp_worst_case(probs, theta, *, zeta_min, band, max_iter, n_low=4, log, progress,
@@ -444,7 +497,9 @@ def structured_h2hinf_multi(gplants: Sequence[GeneralizedPlant], structure, *,
                     "hinf_norm": r0.hinf_norm, "time_s": time.perf_counter() - t0})
     # 2. stabilise every scenario
     theta, stab = _stabilise_all(probs, theta, max_iter=refine_iter, log=log,
-                                 progress=progress, t0=t0)
+                                 progress=progress, t0=t0,
+                                 band=tuple(damping_band_rad_s) if damping_band_rad_s
+                                 else None)
     if not stab:
         notes.append("note: not every scenario could be stabilised")
     # 3. P-K alternation on the worst case
@@ -455,6 +510,10 @@ def structured_h2hinf_multi(gplants: Sequence[GeneralizedPlant], structure, *,
         # 4. the nonsmooth step on the true worst case: SQP on the epigraph form with
         # exact gradients, then a descent on the penalised worst case from there
         band_ = tuple(damping_band_rad_s) if damping_band_rad_s else None
+        if zeta_min is not None and worst_damping_of(probs, theta, band_) < zeta_min:
+            # into the damping region first (max-min damping), then the norm inside it
+            theta = _sqp_damping(probs, theta, band=band_, max_iter=4 * refine_iter,
+                                 log=log, progress=progress, t0=t0)
         theta, stop_q = _sqp_worst_case(probs, theta, zeta_min=zeta_min, band=band_,
                                         max_iter=4 * refine_iter, log=log,
                                         progress=progress, t0=t0)

@@ -47,7 +47,7 @@ from pssynth.synthesis.results import (Certificate, DecentralizedController,
                                        StateSpaceController, SynthesisResult,
                                        package_versions)
 
-__all__ = ["LeadLagStructure", "FreeLocalStructure", "TuneResult", "Plant",
+__all__ = ["LeadLagStructure", "LeadLag1Structure", "GainStructure", "FreeLocalStructure", "TuneResult", "Plant",
            "closed_loop_matrix", "damping_values", "worst_damping", "worst_damping_grad",
            "tune_decentralized"]
 
@@ -203,6 +203,126 @@ class LeadLagStructure:
     def describe(self, p) -> dict:
         k, t1, t2, t3, t4 = (float(np.real(v)) for v in self.full(p))
         return {"K": k, "T1_s": t1, "T2_s": t2, "T3_s": t3, "T4_s": t4}
+
+
+@dataclass(frozen=True)
+class LeadLag1Structure:
+    """One lead-lag stage with a fixed lag: K (1 + sT1)/(1 + sT2), T2 given (the local
+    structure of the structured H2/H-infinity design, Algorithms IV-V).
+
+    Internal parameters (K, T1/T2); the ratio on a log scale within ``ratio_bounds``.
+    """
+
+    t2_s: float = 0.29
+    gain_bounds: tuple[float, float] = (-100.0, 100.0)
+    ratio_bounds: tuple[float, float] = (0.05, 20.0)
+
+    def __post_init__(self):
+        if not float(self.t2_s) > 0:
+            raise SynthesisInputError(f"t2_s: expected a positive lag (s), got "
+                                      f"{self.t2_s!r}", field="t2_s", expected="> 0",
+                                      got=self.t2_s)
+        for nm in ("gain_bounds", "ratio_bounds"):
+            lo, hi = (float(v) for v in getattr(self, nm))
+            if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi) or (
+                    nm == "ratio_bounds" and lo <= 0):
+                raise SynthesisInputError(f"{nm}: expected finite (lo, hi), lo < hi, got "
+                                          f"{getattr(self, nm)!r}", field=nm,
+                                          expected="lo < hi", got=getattr(self, nm))
+
+    order = 1
+    n_in = 1
+    n_out = 1
+    names = ("K", "T1/T2")
+    n_params = 2
+
+    def _box(self):
+        return [(*self.gain_bounds, False), (*self.ratio_bounds, True)]
+
+    from_unit = LeadLagStructure.from_unit
+    unit_jacobian = LeadLagStructure.unit_jacobian
+
+    def internal(self, natural) -> np.ndarray:
+        k, t1 = natural[0], natural[1]
+        return np.array([k, t1 / self.t2_s], float)
+
+    def to_unit(self, natural) -> np.ndarray:
+        return LeadLagStructure.to_unit(self, natural)
+
+    def realize(self, p):
+        k, r = p
+        t2 = self.t2_s
+        dt = np.result_type(np.asarray(k), np.asarray(r), float)
+        return (np.array([[-1.0 / t2]], dtype=dt), np.array([[1.0 / t2]], dtype=dt),
+                np.array([[k * (1.0 - r)]], dtype=dt), np.array([[k * r]], dtype=dt))
+
+    def start(self, rng: np.random.Generator, sign: float = 1.0) -> np.ndarray:
+        z = rng.uniform(0.0, 1.0, 2)
+        lo, hi = self.gain_bounds
+        k = np.clip(sign * rng.uniform(0.05, 0.35) * max(abs(lo), abs(hi)), lo, hi)
+        z[0] = (k - lo) / (hi - lo)
+        return z
+
+    def describe(self, p) -> dict:
+        k, r = (float(np.real(v)) for v in p)
+        return {"K": k, "T1_s": r * self.t2_s, "T2_s": float(self.t2_s)}
+
+
+@dataclass(frozen=True)
+class GainStructure:
+    """A gain in front of a fixed SISO shape (A_f, B_f, C_f, D_f): K times the shape
+    (the structure of the static-gain design, Algorithm I: K (1 + sT1)/(1 + sT2) with
+    T1, T2 given)."""
+
+    shape: tuple = ((), (), (), ((1.0,),))
+    gain_bounds: tuple[float, float] = (-100.0, 100.0)
+
+    @classmethod
+    def lead_lag(cls, t1_s: float, t2_s: float, **kw) -> "GainStructure":
+        """K (1 + sT1)/(1 + sT2)."""
+        r = t1_s / t2_s
+        return cls(shape=(((-1.0 / t2_s,),), ((1.0 / t2_s,),), ((1.0 - r,),), ((r,),)), **kw)
+
+    @property
+    def _m(self):
+        A, B, C, D = (np.array(M, float) for M in self.shape)
+        n = int(np.sqrt(A.size)) if A.size else 0
+        return (A.reshape(n, n), B.reshape(n, 1), C.reshape(1, n), D.reshape(1, 1))
+
+    @property
+    def order(self) -> int:
+        return self._m[0].shape[0]
+
+    n_in = 1
+    n_out = 1
+    names = ("K",)
+    n_params = 1
+
+    def _box(self):
+        return [(*self.gain_bounds, False)]
+
+    from_unit = LeadLagStructure.from_unit
+    unit_jacobian = LeadLagStructure.unit_jacobian
+
+    def internal(self, natural) -> np.ndarray:
+        return np.array([natural[0]], float)
+
+    def to_unit(self, natural) -> np.ndarray:
+        return LeadLagStructure.to_unit(self, natural)
+
+    def realize(self, p):
+        A, B, C, D = self._m
+        k = p[0]
+        dt = np.result_type(np.asarray(k), float)
+        return A.astype(dt), B.astype(dt), (k * C).astype(dt), (k * D).astype(dt)
+
+    def start(self, rng: np.random.Generator, sign: float = 1.0) -> np.ndarray:
+        lo, hi = self.gain_bounds
+        k = np.clip(sign * rng.uniform(0.02, 0.3) * max(abs(lo), abs(hi)), lo, hi)
+        return np.array([(k - lo) / (hi - lo)])
+
+    def describe(self, p) -> dict:
+        return {"K": float(np.real(p[0]))}
 
 
 @dataclass(frozen=True)
@@ -661,7 +781,7 @@ def tune_decentralized(plants: Sequence[Plant], structure=None, *, n_stations: i
     _, g_ref = fun(z_ref, betas[0] if betas else None)
     signs = []
     for i in range(n_st):
-        gk = -g_ref[i * npar] if isinstance(structure, LeadLagStructure) else 1.0
+        gk = -g_ref[i * npar] if structure.names[0] == "K" else 1.0
         signs.append(1.0 if gk >= 0 else -1.0)
 
     z_starts = []

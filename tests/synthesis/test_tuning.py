@@ -205,3 +205,34 @@ def test_random_plants_objective_is_the_least_band_damping(seed):
         assert f == pytest.approx(ref, abs=1e-10)
     else:
         assert f <= 0.0 + 1e-12
+
+
+def test_other_methods_structures_have_their_transfer_functions():
+    from pssynth.synthesis.tuning import GainStructure, LeadLag1Structure
+    s1 = LeadLag1Structure(t2_s=0.29)
+    g = GainStructure.lead_lag(0.154, 0.033)
+    for w in (0.2, 5.0, 60.0):
+        jw = 1j * w
+        for st, p, ref in ((s1, s1.internal([-3.0, 0.6]), -3.0 * (1 + 0.6 * jw) / (1 + 0.29 * jw)),
+                           (g, g.internal([2.5]), 2.5 * (1 + 0.154 * jw) / (1 + 0.033 * jw))):
+            A, B, C, D = st.realize(p)
+            G = (C @ np.linalg.solve(jw * np.eye(A.shape[0]) - A, B) + D)[0, 0]
+            assert G == pytest.approx(ref, rel=1e-12)
+    assert s1.describe(s1.internal([-3.0, 0.6]))["T1_s"] == pytest.approx(0.6)
+
+
+@pytest.mark.parametrize("make", ["lead1", "gain"])
+def test_gradients_of_the_other_structures(make):
+    from pssynth.synthesis.tuning import GainStructure, LeadLag1Structure
+    s = LeadLag1Structure(0.3) if make == "lead1" else GainStructure.lead_lag(0.2, 0.05)
+    pl = [_random_plant(8)]
+    P = np.array([s.from_unit(np.full(s.n_params, 0.4)), s.from_unit(np.full(s.n_params, 0.6))])
+    f, g = worst_damping_grad(pl, s, P, beta=40.0)
+    for j in range(P.size):
+        Q = P.copy().ravel()
+        h = 1e-6 * max(1.0, abs(Q[j]))
+        Q[j] += h
+        fp = worst_damping_grad(pl, s, Q.reshape(P.shape), beta=40.0)[0]
+        Q[j] -= 2 * h
+        fm = worst_damping_grad(pl, s, Q.reshape(P.shape), beta=40.0)[0]
+        assert (fp - fm) / (2 * h) == pytest.approx(g[j], rel=1e-4, abs=1e-6)
