@@ -496,7 +496,8 @@ def design_cmd(
         "list such as base,share=0.25,share=0.75/tie-out,outage=L7-8b"),
     starts: int = typer.Option(3, "--starts", help="tune: seeded starts"),
     seed: int = typer.Option(0, "--seed", help="tune: random seed"),
-    tw: Optional[float] = typer.Option(None, "--tw", help="tune: washout Tw (s), default 10"),
+    tw: Optional[float] = typer.Option(None, "--tw", help="tune, h2hinf: washout Tw (s), "
+                                       "default 10 (tune), 1.4 (h2hinf)"),
     structure: str = typer.Option("pss1a", "--structure",
                                   help="tune: pss1a | lead-lag (one stage, lag --t2) | "
                                        "gain (fixed lead-lag 0.154/0.033 s)"),
@@ -508,6 +509,8 @@ def design_cmd(
     solver: Optional[str] = typer.Option(None, "--solver", help="cvxpy SDP solver name"),
     order: int = typer.Option(2, "--order", help="dynamic/homotopy: controller order"),
     t2: float = typer.Option(0.29, "--t2", help="h2hinf: the fixed lag T2 (s)"),
+    t4: Optional[float] = typer.Option(None, "--t4", help="h2hinf: a second lead-lag stage "
+                                       "with this fixed lag T4 (s)"),
     gamma: Optional[float] = typer.Option(None, "--gamma", help="h2hinf: H∞ bound γ"),
     gamma_factor: float = typer.Option(1.5, "--gamma-factor",
                                        help="homotopy: γ = factor × centralized optimum"),
@@ -547,7 +550,9 @@ def design_cmd(
     elif method == "dynamic":
         opts = dict(order=order, alpha=alpha, solver=solver, progress=log)
     elif method == "h2hinf":
-        opts = dict(t2_s=t2, gamma=gamma, progress=log, zeta_min=zeta_min)
+        opts = dict(t2_s=t2, gamma=gamma, progress=log, zeta_min=zeta_min, t4_s=t4)
+        if tw is not None:
+            opts["tw_s"] = tw
     elif method == "homotopy":
         opts = dict(order=order, gamma_factor=gamma_factor,
                     zeta_min=0.05 if zeta_min is None else zeta_min, progress=log)

@@ -22,8 +22,12 @@ def design_h2hinf(case: Case, *, t2_s: float = 0.29, tw_s: float = 1.4,
                   gamma: float | None = None, weights: PssWeights | None = None,
                   alpha: float = 0.0, progress: Callable | None = None,
                   scenarios=None, zeta_min: float | None = None,
-                  require_certified: bool = True):
+                  t4_s: float | None = None, require_certified: bool = True):
     """Structure-constrained H2/H∞ PSS K_i(1 + sT1_i)/(1 + sT2) with T2 fixed (Sec. 5.4).
+
+    With ``t4_s`` the two-stage form K_i(1 + sT1_i)(1 + sT3_i)/((1 + sT2)(1 + sT4)) with
+    both lags fixed (:func:`pssynth.synthesis.structure.lead_lag2`: the numerator is
+    free, so the zeros may come out complex).
 
     Regulated outputs: speed, voltage error and the PSS output; H2 channel w0 the
     mechanical torque disturbances, H∞ channel w1 the VS disturbances and measurement
@@ -44,7 +48,7 @@ def design_h2hinf(case: Case, *, t2_s: float = 0.29, tw_s: float = 1.4,
     modes of every scenario, an exact penalty in the nonsmooth step). The design is then
     checked on the full model at every scenario (``certificate["per_scenario"]``).
     """
-    from pssynth.synthesis.structure import lead_lag
+    from pssynth.synthesis.structure import lead_lag, lead_lag2
     from pssynth.synthesis.structured import structured_h2hinf
 
     t0 = time.perf_counter()
@@ -53,7 +57,8 @@ def design_h2hinf(case: Case, *, t2_s: float = 0.29, tw_s: float = 1.4,
         pf = solve_power_flow(case)
         g = pss_generalized_plant(case, pf, tw_s=tw_s, weights=weights)
         N = len(g.design.generators)
-        res = structured_h2hinf(g.plant, [lead_lag(t2_s)] * N, n_w0=g.n_w0, gamma=gamma,
+        form = lead_lag(t2_s) if t4_s is None else lead_lag2(t2_s, t4_s)
+        res = structured_h2hinf(g.plant, [form] * N, n_w0=g.n_w0, gamma=gamma,
                                 alpha=alpha, progress=progress, raise_on_failure=True)
     else:
         from pssynth.synthesis.structured_multi import structured_h2hinf_multi
@@ -62,19 +67,24 @@ def design_h2hinf(case: Case, *, t2_s: float = 0.29, tw_s: float = 1.4,
               for p in points]
         g = gs[0]
         N = len(g.design.generators)
-        res = structured_h2hinf_multi([x.plant for x in gs], [lead_lag(t2_s)] * N,
+        form = lead_lag(t2_s) if t4_s is None else lead_lag2(t2_s, t4_s)
+        res = structured_h2hinf_multi([x.plant for x in gs], [form] * N,
                                       n_w0=g.n_w0, gamma=gamma, alpha=alpha,
                                       zeta_min=zeta_min, damping_band_rad_s=_BAND_RAD_S,
                                       progress=progress, raise_on_failure=True)
     params, ctrls = {}, {}
-    for name, p in zip(g.design.generators, res.parameters):
+    for name, p, loc in zip(g.design.generators, res.parameters, res.controller.local):
+        if t4_s is not None:          # two stages: the realization of the structure
+            params[name] = {**to_plain(p), "Tw_s": tw_s}
+            ctrls[name] = PssController(tw_s=tw_s, A=loc.A, B=loc.B, C=loc.C, D=loc.D)
+            continue
         k, t1 = float(p["K"]), float(p["T1_s"])
         params[name] = {"K": k, "T1_s": t1, "T2_s": t2_s, "Tw_s": tw_s}
         ctrls[name] = PssController.lead_lag(tw_s=tw_s, k=k, t1_s=max(t1, 0.0), t2_s=t2_s) \
             if t1 >= 0 else _leadlag_negative_t1(tw_s, k, t1, t2_s)
     extra = {"route": res.route, "hinf_norm": res.hinf_norm, "h2_norm": res.h2_norm,
              "h2_bound": res.h2_bound, "gamma": res.gamma, "stop_reason": res.stop_reason}
-    settings = {"t2_s": t2_s, "tw_s": tw_s, "gamma": gamma, "alpha": alpha,
+    settings = {"t2_s": t2_s, "t4_s": t4_s, "tw_s": tw_s, "gamma": gamma, "alpha": alpha,
                 "zeta_min": zeta_min,
                 "scenarios": [p.label for p in points] if points else ["base"],
                 "weights": vars(g.weights) if weights is None else vars(weights)}

@@ -41,6 +41,7 @@ from pssynth.synthesis._closedloop import brl_are, lyap_shift_P, spectral_abscis
 from pssynth.synthesis._smalllmi import LMIBlock, solve_barrier
 from pssynth.synthesis.plant import GeneralizedPlant
 from pssynth.synthesis.results import Certificate
+from pssynth.synthesis.tuning import eig_left_right
 from pssynth.synthesis.structured import (StructuredResult, _channels, _descend_norm_gradient,
                                           _Gains, _Problem, _result, _validate,
                                           augment_with_structure, structured_h2hinf)
@@ -262,8 +263,7 @@ def _damping_and_grad(p, theta, band, n_low):
     sensitivities; A_cl is affine in theta: dA = Bu[:, r] Cy[c, :])."""
     G, L = p.gains, p.loop
     A = p.closed(theta, p.hi)[0]
-    lam, V = np.linalg.eig(A)
-    W = np.linalg.inv(V).conj().T
+    lam, W, V = eig_left_right(A)
     osc = lam.imag > 1e-9
     if band is not None:
         osc &= (lam.imag >= band[0]) & (lam.imag <= band[1])

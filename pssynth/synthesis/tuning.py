@@ -47,7 +47,7 @@ from pssynth.synthesis.results import (Certificate, DecentralizedController,
                                        StateSpaceController, SynthesisResult,
                                        package_versions)
 
-__all__ = ["LeadLagStructure", "LeadLag1Structure", "GainStructure", "FreeLocalStructure", "TuneResult", "Plant",
+__all__ = ["eig_left_right", "LeadLagStructure", "LeadLag1Structure", "GainStructure", "FreeLocalStructure", "TuneResult", "Plant",
            "closed_loop_matrix", "damping_values", "worst_damping", "worst_damping_grad",
            "tune_decentralized"]
 
@@ -452,6 +452,30 @@ class _Spectrum:
     band_mask: np.ndarray       # per eigenvalue
 
 
+def eig_left_right(A: np.ndarray):
+    """Eigenvalues with right (columns of V) and left (columns of W) eigenvectors.
+
+    W = V^-H (so w_k* v_k = 1) when V is well conditioned; otherwise (a defective or
+    nearly defective eigenvalue, e.g. two equal controller lags) LAPACK's left
+    eigenvectors, normalised per eigenvalue. A defective eigenvalue has no finite
+    sensitivity; its vectors are returned as LAPACK gives them.
+    """
+    import warnings
+
+    lam, V = sla.eig(A)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", sla.LinAlgWarning)
+        try:
+            if np.linalg.cond(V) < 1e10:
+                return lam, sla.inv(V).conj().T, V
+        except (sla.LinAlgError, sla.LinAlgWarning, ValueError):
+            pass
+    lam, W, V = sla.eig(A, left=True, right=True)
+    s = np.sum(W.conj() * V, axis=0)
+    s = np.where(np.abs(s) > 1e-300, s, 1.0)
+    return lam, W / s.conj(), V
+
+
 def _realization_derivs(structure, P: np.ndarray) -> list[list[tuple]]:
     """d(A, B, C, D)/dp_j of every station's realization by complex step (exact)."""
     h = 1e-30
@@ -470,11 +494,7 @@ def _spectrum(plant: Plant, structure, P: np.ndarray, band_hz, vectors: bool) ->
     local = _local_blocks(structure, P, P.shape[0])
     Acl = closed_loop_matrix(plant, local)
     if vectors:
-        lam, V = sla.eig(Acl)
-        try:                     # left eigenvectors as the rows of V^-1 (w_k* v_k = 1)
-            W = sla.inv(V).conj().T
-        except (sla.LinAlgError, ValueError):
-            lam, W, V = sla.eig(Acl, left=True, right=True)
+        lam, W, V = eig_left_right(Acl)
     else:
         lam, W, V = sla.eigvals(Acl), None, None
     f = lam.imag / (2 * np.pi)

@@ -236,3 +236,21 @@ def test_gradients_of_the_other_structures(make):
         Q[j] -= 2 * h
         fm = worst_damping_grad(pl, s, Q.reshape(P.shape), beta=40.0)[0]
         assert (fp - fm) / (2 * h) == pytest.approx(g[j], rel=1e-4, abs=1e-6)
+
+
+def test_equal_lags_give_correct_gradients():
+    """T2 = T4 makes the controller's pole defective (a Jordan block); the band modes'
+    sensitivities must still be exact (left vectors not taken from an ill-conditioned
+    V^-1)."""
+    pl = [_random_plant(9)]
+    s = LeadLagStructure(fixed_lags_s=(0.1, 0.1))
+    P = np.array([s.internal([-2.0, 0.3, 0.2]), s.internal([1.5, 0.15, 0.4])])
+    f, g = worst_damping_grad(pl, s, P, beta=None)
+    for j in range(P.size):
+        Q = P.copy().ravel()
+        h = 1e-6 * max(1.0, abs(Q[j]))
+        Q[j] += h
+        fp = worst_damping(pl, s, Q.reshape(P.shape))
+        Q[j] -= 2 * h
+        fm = worst_damping(pl, s, Q.reshape(P.shape))
+        assert (fp - fm) / (2 * h) == pytest.approx(g[j], rel=1e-4, abs=1e-6)
