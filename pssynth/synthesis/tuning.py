@@ -426,17 +426,39 @@ def _local_blocks(structure, P: np.ndarray, n_st: int):
     return [structure.realize(P[i]) for i in range(n_st)]
 
 
-def closed_loop_matrix(plant: Plant, local: Sequence[tuple]) -> np.ndarray:
-    """A_cl = [[A + B D_K C, B C_K], [B_K C, A_K]] of u = K(s) y, K block diagonal."""
+def _assemble(local: Sequence[tuple]):
+    """The block-diagonal (A_K, B_K, C_K, D_K) of the local controllers."""
+    dims = [(np.shape(l[0])[0] if np.size(l[0]) else 0, np.shape(l[3])[1],
+             np.shape(l[3])[0]) for l in local]
+    m, ni, no = (sum(d[k] for d in dims) for k in range(3))
+    Ak, Bk = np.zeros((m, m)), np.zeros((m, ni))
+    Ck, Dk = np.zeros((no, m)), np.zeros((no, ni))
+    r = i = o = 0
+    for (mi, nii, noi), l in zip(dims, local):
+        if mi:
+            Ak[r:r + mi, r:r + mi] = l[0]
+            Bk[r:r + mi, i:i + nii] = l[1]
+            Ck[o:o + noi, r:r + mi] = l[2]
+        Dk[o:o + noi, i:i + nii] = l[3]
+        r, i, o = r + mi, i + nii, o + noi
+    return Ak, Bk, Ck, Dk
+
+
+def closed_loop_matrix(plant: Plant, local: Sequence[tuple] | None = None, *,
+                       assembled=None) -> np.ndarray:
+    """A_cl = [[A + B D_K C, B C_K], [B_K C, A_K]] of u = K(s) y, K block diagonal
+    (``assembled``: the block-diagonal controller already built by :func:`_assemble`)."""
     A, B, C = plant[:3]
-    Ak = sla.block_diag(*[np.atleast_2d(l[0]) for l in local]) if local else np.zeros((0, 0))
-    Bk = sla.block_diag(*[l[1] for l in local])
-    Ck = sla.block_diag(*[l[2] for l in local])
-    Dk = sla.block_diag(*[l[3] for l in local])
-    m = Ak.shape[0]
+    Ak, Bk, Ck, Dk = assembled if assembled is not None else _assemble(local)
+    n, m = A.shape[0], Ak.shape[0]
     if m == 0:
         return A + B @ Dk @ C
-    return np.block([[A + B @ Dk @ C, B @ Ck], [Bk @ C, Ak]])
+    out = np.empty((n + m, n + m))
+    out[:n, :n] = A + (B @ Dk) @ C
+    out[:n, n:] = B @ Ck
+    out[n:, :n] = Bk @ C
+    out[n:, n:] = Ak
+    return out
 
 
 @dataclass(frozen=True)
@@ -462,12 +484,14 @@ def eig_left_right(A: np.ndarray):
     """
     import warnings
 
-    lam, V = sla.eig(A)
+    lam, V = sla.eig(A, check_finite=False)
     with warnings.catch_warnings():
         warnings.simplefilter("error", sla.LinAlgWarning)
         try:
-            if np.linalg.cond(V) < 1e10:
-                return lam, sla.inv(V).conj().T, V
+            Wh = sla.inv(V, check_finite=False)
+            # an inverse that does not reproduce I marks an ill-conditioned V
+            if np.abs(Wh @ V - np.eye(V.shape[0])).max() < 1e-6:
+                return lam, Wh.conj().T, V
         except (sla.LinAlgError, sla.LinAlgWarning, ValueError):
             pass
     lam, W, V = sla.eig(A, left=True, right=True)
@@ -486,13 +510,16 @@ def _realization_derivs(structure, P: np.ndarray) -> list[list[tuple]]:
             pz = P[i].astype(complex)
             pz[j] += 1j * h
             row.append(tuple(np.imag(M) / h for M in structure.realize(pz)))
-        out.append(row)
+        # stacked over j: dA (npar, m, m), dB (npar, m, ni), dC (npar, no, m), dD
+        out.append(tuple(np.array([r[k] for r in row]) for k in range(4)))
     return out
 
 
-def _spectrum(plant: Plant, structure, P: np.ndarray, band_hz, vectors: bool) -> _Spectrum:
-    local = _local_blocks(structure, P, P.shape[0])
-    Acl = closed_loop_matrix(plant, local)
+def _spectrum(plant: Plant, structure, P: np.ndarray, band_hz, vectors: bool,
+              assembled=None) -> _Spectrum:
+    if assembled is None:
+        assembled = _assemble(_local_blocks(structure, P, P.shape[0]))
+    Acl = closed_loop_matrix(plant, assembled=assembled)
     if vectors:
         lam, W, V = eig_left_right(Acl)
     else:
@@ -532,15 +559,16 @@ def _value_grads(spec: _Spectrum, plant: Plant, structure, derivs, sel) -> np.nd
         c = (C[i * ni:(i + 1) * ni, :] @ vx).T             # (k, ni)  C_i v_x
         vc = Vk[n + i * m_i:n + (i + 1) * m_i].T           # (k, m)
         wc = Wk[n + i * m_i:n + (i + 1) * m_i].conj().T    # (k, m)
-        for j, (dA, dB, dC, dD) in enumerate(derivs[i]):
-            dl = np.einsum("ko,oi,ki->k", a, dD, c)
-            if m_i:
-                dl = dl + np.einsum("ko,om,km->k", a, dC, vc) \
-                    + np.einsum("km,mi,ki->k", wc, dB, c) \
-                    + np.einsum("km,ml,kl->k", wc, dA, vc)
-            G[:, i * npar + j] = np.where(
-                band_k, (-y ** 2 / rr ** 3) * dl.real + (x * y / rr ** 3) * dl.imag,
-                -dl.real)
+        dA, dB, dC, dD = derivs[i]            # stacked over the parameters j
+        dl = np.einsum("ko,joi,ki->kj", a, dD, c)
+        if m_i:
+            dl = dl + np.einsum("ko,jom,km->kj", a, dC, vc) \
+                + np.einsum("km,jmi,ki->kj", wc, dB, c) \
+                + np.einsum("km,jml,kl->kj", wc, dA, vc)
+        G[:, i * npar:(i + 1) * npar] = np.where(
+            band_k[:, None],
+            (-y ** 2 / rr ** 3)[:, None] * dl.real + (x * y / rr ** 3)[:, None] * dl.imag,
+            -dl.real)
     return G
 
 
@@ -558,7 +586,8 @@ def damping_values(plant: Plant, structure, P, *, band_hz=(0.05, 4.0)
 
 def _evaluate(plants, structure, P, band_hz, beta=None, gradient=True):
     """f (the true min, or the soft-min at beta) and its gradient in p (flattened)."""
-    specs = [_spectrum(pl, structure, P, band_hz, gradient) for pl in plants]
+    K = _assemble(_local_blocks(structure, P, P.shape[0]))
+    specs = [_spectrum(pl, structure, P, band_hz, gradient, assembled=K) for pl in plants]
     v = np.concatenate([sp.values for sp in specs])
     if v.size == 0:
         return 1.0, (np.zeros(P.size) if gradient else None), specs
@@ -574,7 +603,7 @@ def _evaluate(plants, structure, P, band_hz, beta=None, gradient=True):
         return float(f), None, specs
     derivs = _realization_derivs(structure, P)
     g = np.zeros(P.size)
-    cut = vmin + (28.0 / beta if beta else 1e-12)
+    cut = vmin + (16.0 / beta if beta else 1e-12)      # soft-min weights below 1e-7 dropped
     tot = 0.0
     for sp, pl in zip(specs, plants):
         sel = np.nonzero(sp.values <= cut)[0]
@@ -756,7 +785,13 @@ def tune_decentralized(plants: Sequence[Plant], structure=None, *, n_stations: i
         raise SynthesisInputError("plants: expected at least one scenario plant (A, B, C)",
                                   field="plants", expected=">= 1 plant", got=0)
     n_st = n_stations or (np.asarray(plants[0][1]).shape[1] // structure.n_out)
-    plants = _check_plants(plants, n_st, structure)
+    all_plants = _check_plants(plants, n_st, structure)
+    # identical scenario plants add nothing to the max-min: optimise over the distinct
+    # ones (a repeated set gives the same design), report every scenario
+    plants = []
+    for pl in all_plants:
+        if not any(all(np.array_equal(a, b) for a, b in zip(pl, q)) for q in plants):
+            plants.append(pl)
     lo, hi = (float(b) for b in band_hz)
     if not (0 <= lo < hi):
         raise SynthesisInputError(f"band_hz: expected 0 <= lo < hi, got {band_hz!r}",
@@ -855,7 +890,7 @@ def tune_decentralized(plants: Sequence[Plant], structure=None, *, n_stations: i
         if f_now > best_f:
             best_z, best_f = z.copy(), f_now
     P = to_P(best_z)
-    per = _per_scenario(plants, structure, P, (lo, hi))
+    per = _per_scenario(all_plants, structure, P, (lo, hi))
     worst = min(p["least_damping"] for p in per)
     bind = int(np.argmin([p["least_damping"] for p in per]))
     stable = all(p["spectral_abscissa"] < 0 for p in per)
@@ -888,9 +923,9 @@ def tune_decentralized(plants: Sequence[Plant], structure=None, *, n_stations: i
         settings={"structure": type(structure).__name__, "band_hz": [lo, hi],
                   "starts": int(starts), "seed": int(seed), "betas": list(betas),
                   "max_iter": int(max_iter), "zeta_min": zeta_min, "n_scenarios":
-                  len(plants)},
+                  len(all_plants), "n_distinct": len(plants)},
         versions=package_versions(), success=cert.certified,
-        message=(f"worst-case least damping {worst:.4f} over {len(plants)} scenarios "
+        message=(f"worst-case least damping {worst:.4f} over {len(all_plants)} scenarios "
                  f"(binding scenario {bind})"),
         parameters=tuple(structure.describe(P[i]) for i in range(n_st)),
         worst_damping=worst, per_scenario=tuple(per), binding_scenario=bind,
