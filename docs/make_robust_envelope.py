@@ -23,6 +23,7 @@ from pssynth.assess.designs_tune import envelope_check
 from pssynth.assess.scenario_sets import design_points, parse_scenarios
 from pssynth.errors import PssynthError
 
+H2_ZETA = {"two-area": [0.08], "two-area-weak": [0.04]}
 BASE_DESIGNS = {"two-area": [("static", {}), ("conventional", {})],
                 "two-area-weak": [("h2hinf", {"t2_s": 0.29}), ("homotopy", {"order": 2}),
                                   ("conventional", {})]}
@@ -67,8 +68,10 @@ def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument("--cases", nargs="+", default=["two-area", "two-area-weak"])
     ap.add_argument("--starts", type=int, default=3)
-    ap.add_argument("--h2-zeta", type=float, nargs="*", default=[0.08],
-                    help="zeta_min of the multi-model h2hinf designs over the sweep")
+    ap.add_argument("--h2-zeta", type=float, nargs="*", default=None,
+                    help="zeta_min of the multi-model h2hinf designs over the sweep "
+                         "(default: 0.08 on two-area; 0.04 on two-area-weak, below the "
+                         "4.8 %% its structure reaches there at best)")
     ap.add_argument("--no-nonlinear", dest="nonlinear", action="store_false",
                     help="skip the fault runs of the robust designs")
     ap.add_argument("-o", default=str(Path(__file__).with_name("robust_envelope.md")))
@@ -105,7 +108,7 @@ def main() -> None:
             if spec == "sweep":
                 sweep_design = d
                 robust["tune"] = d
-        for zmin in a.h2_zeta:
+        for zmin in (a.h2_zeta if a.h2_zeta is not None else H2_ZETA.get(name, [0.05])):
             t0 = time.perf_counter()
             label = f"h2hinf, --scenarios sweep --zeta-min {zmin:g}"
             try:

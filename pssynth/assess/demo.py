@@ -6,7 +6,9 @@ case                      designs
 ``two-area``              static LMI gains (Sec. 5.2, Algorithm I)
 ``two-area-weak``         dynamic (Sec. 5.3, Algorithms II–III), structured H2/H∞
                           (Sec. 5.4, IV–V), homotopy (Sec. 5.5, VI)
-both                      baselines: no PSS, NBO (Appendix B), conventional residue PSS
+both                      the multi-scenario ``tune`` over the sweep's operating points
+                          (the yardstick of the same decentralized structure); baselines:
+                          no PSS, NBO (Appendix B), conventional residue PSS
 ========================  ==========================================================
 
 Every design is tried on its own; one that fails (infeasible, not certified, solver
@@ -18,8 +20,9 @@ report. The output folder holds ``index.html`` (links and the design table),
 
 ``quick=True`` (the smoke run) reduces exactly this: load shares 0.25 and 0.75 only
 (4 sweep scenarios + the base point instead of 18 + 1), 8 s simulations instead of the
-case's 30 s, and the NBO to at most 2 optimiser iterations on 5 s simulations (instead of
-10 iterations on 20 s). The designs themselves are the same.
+case's 30 s, the NBO to at most 2 optimiser iterations on 5 s simulations (instead of
+10 iterations on 20 s), and ``tune`` to one start over those 5 points (instead of 3
+starts over the full sweep). The other designs are the same.
 """
 
 from __future__ import annotations
@@ -35,8 +38,8 @@ from pssynth.assess.design import _jsonable
 from pssynth.powersys.casefile import atomic_write_text
 
 PLAN: tuple[tuple[str, tuple[str, ...]], ...] = (
-    ("two-area", ("static", "nbo", "conventional")),
-    ("two-area-weak", ("dynamic", "h2hinf", "homotopy", "nbo", "conventional")),
+    ("two-area", ("static", "tune", "nbo", "conventional")),
+    ("two-area-weak", ("dynamic", "h2hinf", "homotopy", "tune", "nbo", "conventional")),
 )
 #: NBO settings of the demo: 10 SLSQP iterations (each 5 simulations) on 20 s runs keep
 #: the demo within minutes; ``pssynth design --method nbo`` uses the full defaults.
@@ -51,6 +54,11 @@ def _design(case, method: str, quick: bool, workers: int):
 
     if method == "nbo":
         return run_design(case, "nbo", **(NBO_QUICK if quick else NBO_FULL), workers=workers)
+    if method == "tune":
+        # one PSS set for the operating points the sweep assesses
+        spec = ("base," + ",".join(f"share={x:g}{t}" for t in ("", "/tie-out")
+                                   for x in QUICK_SHARES)) if quick else "sweep"
+        return run_design(case, "tune", scenarios=spec, starts=1 if quick else 3)
     return run_design(case, method)
 
 
