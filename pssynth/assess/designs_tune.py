@@ -26,7 +26,15 @@ from pssynth.powersys.case import Case
 from pssynth.powersys.design_plants import pss_design_plant
 from pssynth.powersys.models.pss import PssController
 
-__all__ = ["design_tune", "envelope_check"]
+__all__ = ["design_tune", "envelope_check", "pss_units"]
+
+
+def pss_units(case: Case) -> list[str]:
+    """The units that get a PSS: ``case.study.pss_units`` when the case names them, else
+    every in-service unit with an exciter."""
+    if case.study.pss_units:
+        return list(case.study.pss_units)
+    return [g.name for g in case.generators if g.in_service and g.exciter is not None]
 
 
 def envelope_check(points, controllers) -> dict[str, Any]:
@@ -111,9 +119,10 @@ def design_tune(case: Case, *, scenarios: str | Sequence[Scenario] | None = None
     else:
         raise CaseDataError(f"structure: expected 'pss1a', 'lead-lag' or 'gain', got "
                             f"{structure!r}", field="structure", value=structure)
+    units = pss_units(case)
     plants, gens = [], None
     for p in points:
-        dp = pss_design_plant(p.case, p.pf, tw_s=tw_s, balance=False)
+        dp = pss_design_plant(p.case, p.pf, tw_s=tw_s, balance=False, generators=units)
         if gens is None:
             gens = dp.generators
         elif dp.generators != gens:

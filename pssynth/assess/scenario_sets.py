@@ -12,9 +12,15 @@ Text form (comma-separated items, case-insensitive keywords):
 item                              scenarios
 ================================  ===================================================
 ``base``                          the case as loaded, intact
-``sweep``                         the assessment's envelope: every load share of
+``sweep``                         the case's envelope, with the base point: for a
+                                  case that names ``study.load_scaling`` /
+                                  ``study.tie_outages`` (the IEEE benchmark cases)
+                                  every load factor × (intact + each tie out); else,
+                                  with a load sweep (``study.sweep_loads``, the
+                                  two-area cases), every load share of
                                   :data:`pssynth.cases.LOAD_SHARES` × {intact,
-                                  tie-out}, plus the base point
+                                  tie-out}
+``load=F``                        every load and the non-slack dispatch times F
 ``share=X``                       load share X in [0, 1] at the swept load, intact
 ``share=X/tie-out``               the same with one tie circuit out
 ``tie-out``                       the base load split with one tie circuit out
@@ -49,6 +55,8 @@ def _no_disturbance() -> Disturbance:
 def scenario_label(sc: Scenario) -> str:
     """The text form of one scenario (``base``, ``share=0.25/tie-out``, ``outage=L1``)."""
     op = None if sc.load_share is None else f"share={sc.load_share:g}"
+    if sc.load_scale is not None:
+        op = f"load={sc.load_scale:g}" if op is None else f"{op}/load={sc.load_scale:g}"
     if isinstance(sc.topology, str):
         top = None if sc.topology == INTACT else TIE_OUT
     else:
@@ -69,11 +77,24 @@ def _parse_item(item: str, case: Case) -> list[Scenario]:
         return [Scenario(_no_disturbance())]
     if low == "sweep":
         out = [Scenario(_no_disturbance())]
-        for top in (INTACT, TIE_OUT):
-            out += [Scenario(_no_disturbance(), load_share=float(s), topology=top)
-                    for s in LOAD_SHARES]
+        st = case.study
+        if st.load_scaling or st.tie_outages:        # the envelope the case file names
+            for f in (st.load_scaling or (1.0,)):
+                scale = None if float(f) == 1.0 else float(f)
+                out += [Scenario(_no_disturbance(), load_scale=scale, topology=top)
+                        for top in [INTACT] + [(br,) for br in st.tie_outages]]
+        elif st.sweep_loads:
+            for top in (INTACT, TIE_OUT):
+                out += [Scenario(_no_disturbance(), load_share=float(s), topology=top)
+                        for s in LOAD_SHARES]
+        else:
+            raise ScenarioSpecError(
+                f"--scenarios: case {case.name!r} names no envelope (study.sweep_loads for "
+                "a load sweep, or study.load_scaling / study.tie_outages); list the "
+                "scenarios instead, e.g. base,load=1.1,outage=BRANCH", field="scenarios",
+                value=item)
         return out
-    share, topology = None, INTACT
+    share, topology, scale = None, INTACT, None
     for part in item.strip().split("/"):
         p = part.strip()
         key, eq, val = p.partition("=")
@@ -93,6 +114,19 @@ def _parse_item(item: str, case: Case) -> list[Scenario]:
                 raise ScenarioSpecError(
                     f"--scenarios: in {item!r}, share={val} is outside [0, 1] (the share "
                     "of the swept load at its first node)", field="scenarios", value=item)
+        elif key == "load" and eq:
+            if scale is not None:
+                raise ScenarioSpecError(f"--scenarios: {item!r} gives the load factor "
+                                        "twice", field="scenarios", value=item)
+            try:
+                scale = float(val)
+            except ValueError:
+                raise ScenarioSpecError(
+                    f"--scenarios: in {item!r}, load={val!r} is not a number; expected a "
+                    "load factor, e.g. load=1.1", field="scenarios", value=item) from None
+            if not 0.0 < scale < 10.0:
+                raise ScenarioSpecError(f"--scenarios: in {item!r}, load={val} is outside "
+                                        "(0, 10)", field="scenarios", value=item)
         elif key == "tie-out" and not eq:
             if topology != INTACT:
                 raise ScenarioSpecError(f"--scenarios: {item!r} gives the topology twice",
@@ -114,13 +148,19 @@ def _parse_item(item: str, case: Case) -> list[Scenario]:
         else:
             raise ScenarioSpecError(
                 f"--scenarios: cannot read {p!r} in {item!r}; expected base, sweep, "
-                "share=X, tie-out, outage=BRANCH[+BRANCH] or combinations joined by '/' "
+                "share=X, load=F, tie-out, outage=BRANCH[+BRANCH] or combinations joined "
+                "by '/' "
                 "(e.g. share=0.75/tie-out)", field="scenarios", value=item)
     if topology == TIE_OUT and not case.study.tie_circuits:
         raise ScenarioSpecError(f"--scenarios: case {case.name!r} names no tie circuits "
                                 "(study.tie_circuits); use outage=BRANCH instead of "
                                 "tie-out", field="scenarios", value=item)
-    return [Scenario(_no_disturbance(), load_share=share, topology=topology)]
+    if share is not None and not case.study.sweep_loads:
+        raise ScenarioSpecError(f"--scenarios: case {case.name!r} has no load sweep "
+                                "(study.sweep_loads), so share=X does not apply; use "
+                                "load=F (a load factor)", field="scenarios", value=item)
+    return [Scenario(_no_disturbance(), load_share=share, topology=topology,
+                     load_scale=None if scale == 1.0 else scale)]
 
 
 def parse_scenarios(text: str | Sequence[str] | None, case: Case) -> list[Scenario]:

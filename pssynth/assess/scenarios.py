@@ -111,13 +111,23 @@ class Scenario:
     topology : str or tuple of str
         ``"intact"``, ``"tie-out"`` (one tie circuit out, ``case.study.tie_circuits``) or
         a tuple of branch names taken out of service.
+    load_scale : float or None
+        Every load and the non-slack dispatch times this factor
+        (:func:`pssynth.cases.with_load_scaling`; the envelope of cases that name
+        ``study.load_scaling``); ``None`` keeps them.
     """
 
     disturbance: Disturbance
     load_share: float | None = None
     topology: str | tuple[str, ...] = INTACT
+    load_scale: float | None = None
 
     def __post_init__(self) -> None:
+        if self.load_scale is not None and not (
+                isinstance(self.load_scale, (int, float)) and 0.0 < float(self.load_scale) < 10.0):
+            raise CaseDataError(f"scenario load scaling: expected a factor in (0, 10), got "
+                                f"{self.load_scale!r}", field="load_scale",
+                                value=self.load_scale)
         if self.load_share is not None and not 0.0 <= float(self.load_share) <= 1.0:
             raise CaseDataError(f"scenario load share: expected a number in [0, 1], got "
                                 f"{self.load_share!r}", field="load_share",
@@ -138,12 +148,16 @@ class Scenario:
 
     @property
     def is_base(self) -> bool:
-        return self.load_share is None and self.topology_label == INTACT
+        return (self.load_share is None and self.load_scale is None
+                and self.topology_label == INTACT)
 
     @property
     def name(self) -> str:
         """A unique, readable key: ``share=0.375/tie-out`` or ``base/intact``."""
         op = "base" if self.load_share is None else f"share={self.load_share:g}"
+        if self.load_scale is not None:
+            op = (f"load={self.load_scale:g}" if self.load_share is None
+                  else f"{op}/load={self.load_scale:g}")
         d = self.disturbance
         dist = "" if (d.kind == "fault") else f"/{d.kind}"
         return f"{op}/{self.topology_label}{dist}"
@@ -153,6 +167,8 @@ class Scenario:
         from pssynth import cases
 
         c = case if self.load_share is None else cases.with_load_share(case, self.load_share)
+        if self.load_scale is not None:
+            c = cases.with_load_scaling(c, float(self.load_scale))
         if self.topology == TIE_OUT:
             c = cases.with_tie_circuit_out(c)
         elif isinstance(self.topology, tuple) and self.topology:

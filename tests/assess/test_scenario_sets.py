@@ -106,3 +106,21 @@ def test_tune_over_two_scenarios_is_checked_on_the_full_model(tmp_path):
     assert min(worst) == pytest.approx(cert["worst_min_damping"], abs=2e-3)
     # it damps: above the open loop's worst case over the same two points
     assert cert["worst_min_damping"] > cert["open_loop_worst_min_damping"] + 0.01
+
+
+def test_benchmark_cases_sweep_their_named_envelope():
+    """ieee68 names load factors and tie outages: `sweep` is their product (+ base)."""
+    c = cases.load("ieee68")
+    sc = parse_scenarios("sweep", c)
+    st = c.study
+    assert len(sc) == 1 + len(st.load_scaling) * (1 + len(st.tie_outages)) - 1
+    labels = [scenario_label(s) for s in sc]
+    assert f"load={st.load_scaling[-1]:g}/outage={st.tie_outages[0]}" in labels
+    one = parse_scenarios("load=1.1", c)[0]
+    scaled = one.apply(c)
+    assert sum(ld.p_mw for ld in scaled.loads) == pytest.approx(
+        1.1 * sum(ld.p_mw for ld in c.loads), rel=1e-12)
+    with pytest.raises(ScenarioSpecError):
+        parse_scenarios("load=0", c)
+    with pytest.raises(ScenarioSpecError):
+        parse_scenarios("load=1.1/load=1.2", c)
