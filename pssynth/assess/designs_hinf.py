@@ -71,7 +71,8 @@ def design_h2hinf(case: Case, *, t2_s: float = 0.29, tw_s: float = 1.4,
         res = structured_h2hinf_multi([x.plant for x in gs], [form] * N,
                                       n_w0=g.n_w0, gamma=gamma, alpha=alpha,
                                       zeta_min=zeta_min, damping_band_rad_s=_BAND_RAD_S,
-                                      progress=progress, raise_on_failure=True)
+                                      progress=progress,
+                                      raise_on_failure=require_certified)
     params, ctrls = {}, {}
     for name, p, loc in zip(g.design.generators, res.parameters, res.controller.local):
         if t4_s is not None:          # two stages: the realization of the structure
