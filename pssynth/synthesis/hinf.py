@@ -39,6 +39,8 @@ from pssynth.synthesis.norms import hinf_norm, spectral_abscissa
 from pssynth.synthesis.plant import GeneralizedPlant
 from pssynth.synthesis.results import (StateSpaceController, SynthesisResult,
                                        package_versions)
+from pssynth.synthesis.riccati import (riccati_conditions, riccati_optimum,
+                                       uncontrollable_modes)
 
 __all__ = ["HinfResult", "hinf_state_feedback", "h2_state_feedback",
            "hinf_output_feedback", "hinfsyn_riccati", "hinf_sf_riccati",
@@ -54,27 +56,6 @@ class HinfResult(SynthesisResult):
 
 
 # ------------------------------------------------------------------------ PBH checks
-
-def uncontrollable_modes(A, B, *, tol: float = 1e-8, stab_tol: float = 1e-9
-                         ) -> list[complex]:
-    """Eigenvalues with Re >= -stab_tol that fail the PBH rank test rank[A - lI, B] = n.
-
-    The rank test uses the smallest singular value relative to ||[A B]|| (``tol``).
-    """
-    A = np.asarray(A, dtype=float)
-    B = np.asarray(B, dtype=float)
-    n = A.shape[0]
-    scale = max(1.0, np.linalg.norm(np.hstack([A, B]), 2))
-    bad = []
-    for lam in np.linalg.eigvals(A):
-        if lam.real < -stab_tol * max(1.0, abs(lam)):
-            continue
-        s = np.linalg.svd(np.hstack([A - lam * np.eye(n), B]), compute_uv=False)
-        smin = s[n - 1] if s.size >= n else 0.0
-        if smin <= tol * scale:
-            bad.append(complex(lam))
-    return bad
-
 
 def check_stabilizable(A, B2, *, what: str = "(A, B2)") -> None:
     """Raise SynthesisInputError if (A, B2) is not stabilisable (PBH test)."""
@@ -920,27 +901,47 @@ def _upper_start(exists, start: float) -> float:
         if exists(hi):
             return hi
         hi *= 4.0
-    raise InfeasibleError("no admissible gamma found below 4^60 times the start",
+    raise InfeasibleError("no admissible gamma found below 4^60 times the start (the "
+                          "Riccati equations have no stabilising solution at any level: "
+                          "check stabilisability of (A, B2) and the rank of D12)",
                           status="no_gamma", binding="riccati")
 
 
-def hinf_optimum_riccati(plant: GeneralizedPlant, *, rtol: float = 1e-5) -> float:
-    """Optimal H-inf level of output feedback by bisection on SB10AD's existence test.
+def hinf_optimum_riccati(plant: GeneralizedPlant, *, rtol: float = 1e-5,
+                         regularize: bool = False) -> float:
+    """Optimal H-inf level of output feedback by bisection on SB10FD's existence test.
 
     Returns the smallest gamma (to relative ``rtol``, from above) at which Slycot's
     suboptimal routine SB10FD (the two AREs have stabilising solutions X, Y >= 0 and
     rho(XY) < gamma^2) returns a controller whose closed loop is verified stable with
-    ||T_zw||_inf <= gamma.
+    ||T_zw||_inf <= gamma (:func:`pssynth.synthesis.riccati.riccati_optimum`, the one
+    gamma* routine of the package).
+
+    Parameters
+    ----------
+    plant : GeneralizedPlant
+    rtol : float
+        Relative bisection tolerance.
+    regularize : bool
+        If the assumptions (A2)-(A4) fail (rank-deficient D12 or D21, imaginary-axis
+        zeros), apply the stated minimal regularisation of
+        :func:`~pssynth.synthesis.riccati.regularised_plant` and return the original
+        plant's norm under the regularised optimal controller (an upper estimate);
+        ``False`` raises :class:`SynthesisInputError` naming the failed condition.
+
+    Raises
+    ------
+    SynthesisInputError
+        (A1) stabilisability/detectability, or (A2)-(A4) without ``regularize``.
     """
     _check_plant(plant)
-    ex = lambda gm: _sb10_exists(plant, gm)
-    start = max(1.0, float(np.linalg.norm(plant.D11, 2)) if plant.D11.size else 1.0)
-    hi = _upper_start(ex, start)
-    return _bisect(ex, 0.0, hi, rtol)
+    return riccati_optimum(plant, rtol=rtol, regularize=regularize,
+                           routine="hinf_optimum_riccati").gamma_star
 
 
 def hinfsyn_riccati(plant: GeneralizedPlant, gamma: float | None = None, *,
                     method: str = "bisect", backoff: float = 1e-2, rtol: float = 1e-4,
+                    regularize: bool = False,
                     raise_on_failure: bool = True) -> HinfResult:
     """Riccati-based H-inf output feedback (Slycot SB10AD), closed loop always checked.
 
@@ -963,6 +964,12 @@ def hinfsyn_riccati(plant: GeneralizedPlant, gamma: float | None = None, *,
         :func:`_verified_library_gamma`).
     backoff, rtol : float
         Back-off above the bisected optimum, and bisection tolerance.
+    regularize : bool
+        If the assumptions (A2)-(A4) fail (rank-deficient D12/D21, imaginary-axis
+        zeros), design on the regularised plant of
+        :func:`~pssynth.synthesis.riccati.regularised_plant` (reported in
+        ``bounds["regularisation"]``; the certificate is on the original plant);
+        ``False`` (default) raises :class:`SynthesisInputError` naming the condition.
 
     Returns
     -------
@@ -974,15 +981,30 @@ def hinfsyn_riccati(plant: GeneralizedPlant, gamma: float | None = None, *,
     gamma = _check_gamma(gamma)
     check_stabilizable(plant.A, plant.B2)
     check_detectable(plant.A, plant.C2)
+    from pssynth.synthesis.riccati import require_continuous
+    require_continuous(plant, "hinfsyn_riccati")
     t0 = time.perf_counter()
     bounds = {}
-    settings = dict(gamma=gamma, method=method, backoff=backoff, rtol=rtol)
+    settings = dict(gamma=gamma, method=method, backoff=backoff, rtol=rtol,
+                    regularize=regularize)
+    failed = [f for f in riccati_conditions(plant)["failed"] if not f.startswith("(A1)")]
+    design, opt = plant, None
+    if failed and not regularize:
+        raise SynthesisInputError(
+            "hinfsyn_riccati: the Riccati formulas' assumptions fail: " + "; ".join(failed)
+            + " (pass regularize=True for a stated minimal regularisation, or use the LMI "
+            "route hinf_output_feedback)", field="plant",
+            expected="(A2)-(A4) of the Riccati formulas", got=failed)
+    if failed:
+        opt = riccati_optimum(plant, rtol=rtol, regularize=True, routine="hinfsyn_riccati")
+        design = opt.plant
+        bounds["regularisation"] = dict(opt.regularisation)
     base_kw = dict(algorithm=f"hinfsyn_riccati ({method if gamma is None else 'sb10ad'})",
                    settings=settings, versions=_versions())
     try:
         if gamma is None and method == "hinfsyn":
             import control
-            K, _, gam, _ = control.hinfsyn(plant.to_statespace(), plant.ny, plant.nu)
+            K, _, gam, _ = control.hinfsyn(design.to_statespace(), plant.ny, plant.nu)
             Ak, Bk, Ck, Dk = K.A, K.B, K.C, K.D
             gam = _verified_library_gamma(plant, (Ak, Bk, Ck, Dk), float(gam),
                                           "control.hinfsyn", bounds)
@@ -992,21 +1014,26 @@ def hinfsyn_riccati(plant: GeneralizedPlant, gamma: float | None = None, *,
                     raise SynthesisInputError(
                         f"method: expected 'bisect' or 'hinfsyn', got {method!r}",
                         field="method", expected=("bisect", "hinfsyn"), got=method)
-                gopt = hinf_optimum_riccati(plant, rtol=rtol)
-                bounds["gamma_opt_riccati"] = gopt
+                if opt is None:
+                    gopt = hinf_optimum_riccati(plant, rtol=rtol)
+                    bounds["gamma_opt_riccati"] = gopt
+                else:           # the level is set on the regularised (design) plant
+                    gopt = opt.regularisation["gamma_star_eps"]
+                    bounds["gamma_opt_riccati"] = opt.gamma_star
                 gam = gopt * (1 + backoff)
             else:
                 gam = gamma
-            Ak, Bk, Ck, Dk = _sb10fd(plant, gam)
+            Ak, Bk, Ck, Dk = _sb10fd(design, gam)
     except InfeasibleError as exc:
         return _fail(base_kw, exc, raise_on_failure)
     except SynthesisInputError:
         raise
     except Exception as exc:
         err = InfeasibleError(
-            f"hinfsyn_riccati: SB10AD found no admissible controller at gamma = "
-            f"{gamma if gamma is not None else 'optimum'} ({exc}); raise gamma or check "
-            f"the SB10AD rank assumptions", status="sb10ad_failed", binding="riccati")
+            f"hinfsyn_riccati: SB10FD found no admissible controller at gamma = "
+            f"{gamma if gamma is not None else 'optimum'} ({exc}); gamma is below the "
+            f"optimum of the {'regularised ' if opt is not None else ''}plant - raise "
+            f"gamma", status="sb10fd_failed", binding="riccati")
         return _fail(base_kw, err, raise_on_failure)
     solve_s = time.perf_counter() - t0
     ctrl = StateSpaceController(Ak, Bk, Ck, Dk, input_names=plant.y_names,

@@ -6,10 +6,12 @@ and D22 = 0. The controller parameter of order n_c is the matrix
 ``K = [[A_c, B_c], [C_c, D_c]]`` acting as a static gain on the augmented plant
 (states [x; x_c], measurements [x_c; y], controls [x_c'; u]).
 
-0. A centralized full-order controller K_F with ||T_zw||_inf < gamma from SLICOT SB10AD
-   in suboptimal mode (the Riccati formulas; bisection on the same routine gives the
-   centralized optimum gamma*), checked on its closed loop, and P~_0 > 0 certifying it
-   (bounded real lemma, from its Riccati equation).
+0. A centralized full-order controller K_F with ||T_zw||_inf < gamma from SLICOT SB10FD
+   or SB10AD (suboptimal mode; the one with the lower verified closed-loop norm), and
+   the centralized optimum gamma* by bisection on SB10FD with every controller's closed
+   loop verified (:mod:`pssynth.synthesis.riccati`; a stated minimal regularisation
+   where D12/D21 are rank deficient), and P~_0 > 0 certifying it (bounded real lemma,
+   from its Riccati equation).
 1. Reduced-order embedding (5.90): the decentralized parameter of order n is
    ``K_D = [[A^_D, 0, B^_D], [0, -f I_{n-n_c}, 0], [C^_D, 0, D^_D]]`` with
    block-diagonal A^_D, B^_D, C^_D, D^_D of orders n_ci (``f = filler_pole``, 1 in the
@@ -38,8 +40,7 @@ from typing import Callable, Sequence
 
 import numpy as np
 
-from pssynth.errors import (ConvergenceError, InfeasibleError, PssynthError,
-                             SynthesisInputError)
+from pssynth.errors import ConvergenceError, InfeasibleError, SynthesisInputError
 from pssynth.synthesis._closedloop import (StaticLoop, brl_are, brl_certificate,
                                            brl_matrix, hinf_norm, require_decentralized_plant,
                                            spectral_abscissa)
@@ -95,15 +96,6 @@ _log = logging.getLogger(__name__)
 
 # ----------------------------------------------------------------------------- centralized
 
-def _sb10ad(g: GeneralizedPlant, gamma: float):
-    from slycot import sb10ad
-    n, nw, nu, nz, ny = g.n, g.nw, g.nu, g.nz, g.ny
-    out = sb10ad(n, nw + nu, nz + ny, nu, ny, float(gamma), np.array(g.A),
-                 np.array(g.B), np.array(g.C), np.array(g.D), job=4)
-    _, Ak, Bk, Ck, Dk = out[:5]
-    return StateSpaceController(A=Ak, B=Bk, C=Ck, D=Dk, name="central")
-
-
 def _closed_with(g: GeneralizedPlant, K: StateSpaceController):
     """Closed loop of the plant with u = K(s) y (D22 = 0)."""
     nc = K.order
@@ -117,65 +109,41 @@ def _closed_with(g: GeneralizedPlant, K: StateSpaceController):
     return A, B, C, D
 
 
-def centralized_hinf(g: GeneralizedPlant, gamma: float):
-    """Full-order centralized controller with ||T_zw|| < gamma (SB10AD, suboptimal).
+def centralized_hinf(g: GeneralizedPlant, gamma: float, *,
+                     design: GeneralizedPlant | None = None):
+    """Full-order centralized controller with ||T_zw|| < gamma, verified.
 
-    Returns ``(controller, closed-loop norm)`` or ``(None, inf)`` if SB10AD fails or its
-    closed loop does not pass the independent check.
+    SB10FD and SB10AD (suboptimal mode) are both asked for a controller at ``gamma``
+    on ``design`` (default ``g``; a regularised plant when D12/D21 are rank deficient,
+    see :func:`pssynth.synthesis.riccati.regularised_plant`); each closed loop with
+    ``g`` is formed and its norm computed independently, a controller whose loop is
+    unstable or not below ``gamma`` is rejected (logged), and the verified one with the
+    lower norm is kept (:func:`pssynth.synthesis.riccati.central_controller`).
+
+    Returns ``(controller, closed-loop norm)`` or ``(None, inf)`` if no routine gives a
+    verified controller at this level.
     """
-    try:
-        import slycot  # noqa: F401
-    except ImportError:
-        raise PssynthError("Algorithm VI needs Slycot's SB10AD for its centralized start: "
-                           "install it with `pip install slycot` (a dependency of "
-                           "pssynth)") from None
-    try:
-        K = _sb10ad(g, gamma)
-    except Exception:          # SB10AD's own failures: no controller at this level
-        return None, float("inf")
-    A, B, C, D = _closed_with(g, K)
-    nrm = hinf_norm(A, B, C, D)
-    if not nrm < gamma:
-        # SB10AD claimed a controller at this level; its closed loop says otherwise
-        _log.info("SB10AD at gamma = %.6g returned a controller with closed-loop "
-                  "||T_zw||_inf = %.6g (unstable if inf); level rejected", gamma, nrm)
-        return None, nrm
+    from pssynth.synthesis.riccati import _require_slycot, central_controller
+    _require_slycot("Algorithm VI (its centralized start)")
+    K, nrm, _ = central_controller(g, gamma, design=design)
     return K, nrm
 
 
-def hinf_optimum(g: GeneralizedPlant, *, rtol: float = 1e-3, gamma_hi=None) -> float:
-    """Centralized optimum gamma* by bisection on SB10AD (suboptimal mode).
+def hinf_optimum(g: GeneralizedPlant, *, rtol: float = 1e-3, gamma_hi=None,
+                 regularize: bool | str = "auto") -> float:
+    """Centralized optimum gamma* (the package's one Riccati gamma* routine).
 
-    Each trial level is accepted only if the controller's closed loop is stable with
-    norm below the level (checked independently). The bisection is on the level
-    SB10AD is asked for; the value returned is the least closed-loop norm of any
-    accepted controller (to ``rtol``, relative), which can lie well below the least
-    accepted level when SB10AD's own admissibility test is ill-conditioned (measured
-    on two-area-weak: levels below 4.05 rejected, closed-loop norm 3.59 at 4.05). It
-    is an upper estimate of the true optimum.
+    A thin wrapper of :func:`pssynth.synthesis.riccati.riccati_optimum`: bisection on
+    SB10FD with every trial controller's closed loop verified independently. It used
+    to bisect on SB10AD in suboptimal mode, which rejected admissible levels and
+    overestimated gamma* (two-area-weak: 4.05 against a closed-loop norm of 3.59).
+    With ``regularize="auto"`` a rank-deficient D12/D21 (e.g. D21 = 0) is regularised
+    minimally and the original plant's norm of the regularised optimal controller
+    returned (an upper estimate). ``gamma_hi`` is accepted for compatibility and unused.
     """
-    hi = gamma_hi or max(1.0, float(np.linalg.norm(g.D11, 2)) * 2 + 1e-3)
-    best = float("inf")
-    for _ in range(60):
-        K, nrm = centralized_hinf(g, hi)
-        if K is not None:
-            best = nrm
-            break
-        hi *= 4.0
-    else:
-        raise InfeasibleError("hinf_optimum: SB10AD found no stabilising H-infinity "
-                              "controller (check stabilisability/detectability and the "
-                              "rank of D12, D21)", status="sb10ad", binding="plant")
-    lo = max(float(np.linalg.norm(g.D11, 2)), hi / 1e6)
-    while hi - lo > rtol * hi:
-        mid = np.sqrt(lo * hi) if lo > 0 else 0.5 * hi
-        K, nrm = centralized_hinf(g, mid)
-        if K is not None:
-            hi = mid
-            best = min(best, nrm)
-        else:
-            lo = mid
-    return float(min(best, hi))
+    from pssynth.synthesis.riccati import riccati_optimum
+    return riccati_optimum(g, rtol=rtol, regularize=regularize,
+                           routine="hinf_optimum").gamma_star
 
 
 # ----------------------------------------------------------------------------- structure
@@ -325,6 +293,10 @@ def _validate(g, orders):
     if np.isscalar(orders):
         orders = [int(orders)] * N
     orders = tuple(int(o) for o in orders)
+    if len(orders) == N:
+        # a station without measurements or without actuators gets no controller
+        orders = tuple(0 if (m_i == 0 or p_i == 0) else o
+                       for o, (_, m_i, p_i) in zip(orders, g.partition))
     if len(orders) != N or min(orders) < 0 or sum(orders) > g.n:
         raise SynthesisInputError(
             f"orders: expected {N} non-negative controller orders with sum <= n = {g.n}, "
@@ -833,6 +805,8 @@ def homotopy_hinf(gplant: GeneralizedPlant, orders: int | Sequence[int], *,
                   corrector_iters: int = 30, polish_iters: int = 200,
                   k_step: str = "corrector", p_step: str = "robust",
                   trial_min_step: float = 0.02, solver: str | None = None,
+                  regularize: bool | str = "auto", polish_tol: float = 1e-4,
+                  polish_rounds: int = 20,
                   zeta_min: float = 0.0, zeta_shift: float = 0.0,
                   progress: Callable[[dict], None] | None = None,
                   raise_on_failure: bool = True) -> HomotopyResult:
@@ -841,10 +815,14 @@ def homotopy_hinf(gplant: GeneralizedPlant, orders: int | Sequence[int], *,
     Parameters
     ----------
     gplant : GeneralizedPlant
-        Plant (5.79) with ``partition`` and D22 = 0; SB10AD's assumptions (D12 full
-        column rank, D21 full row rank, no imaginary-axis zeros) must hold.
+        Plant (5.79) with ``partition`` and D22 = 0. (A, B2) stabilisable and
+        (C2, A) detectable; the other Riccati assumptions (D12 full column rank, D21
+        full row rank, no imaginary-axis zeros) are regularised if they fail
+        (``regularize``).
     orders : int or sequence of int
-        Local controller orders n_ci (one per subsystem; 0 = static), sum <= n.
+        Local controller orders n_ci (one per subsystem; 0 = static), sum <= n. A
+        station with no measurements (p_i = 0) or no actuators (m_i = 0) gets no
+        controller (its order is set to 0 and its gain is empty).
     gamma : float, optional
         Target level of ||T_zw||_inf; default ``gamma_factor`` x gamma*. The path
         starts with certificates at this level.
@@ -881,6 +859,12 @@ def homotopy_hinf(gplant: GeneralizedPlant, orders: int | Sequence[int], *,
         step, and the iterations of the BFGS / nonsmooth (active-peak least-norm
         subgradient) polish at lambda = 1 (0 disables; the certificates never depend
         on them).
+    polish_tol, polish_rounds : float, int
+        The polish at lambda = 1 runs to a local optimum: rounds of (BFGS, nonsmooth,
+        BFGS) are repeated until one lowers the norm by less than ``polish_tol``
+        (relative), at most ``polish_rounds`` rounds. If the polished point has lost
+        its bounded-real certificate numerically, the point is moved back towards the
+        pre-polish one until it is certified again.
     k_step : {"corrector", "lmi"}
         ``"corrector"`` (default): each step is a secant predictor to lambda + dlambda
         and the BFGS corrector; the point is accepted only with an independent norm
@@ -907,6 +891,13 @@ def homotopy_hinf(gplant: GeneralizedPlant, orders: int | Sequence[int], *,
         sector damping reached (``settings["damping_region"]``). 0 (default): no region.
     solver : str, optional
         Unused (the K-steps use the built-in barrier method); kept for symmetry.
+    regularize : bool or "auto"
+        Where the Riccati assumptions fail (D12 not of full column rank, D21 not of
+        full row rank - e.g. D21 = 0 - or imaginary-axis zeros), the centralized start
+        and gamma* come from the plant with the stated minimal regularisation of
+        :func:`pssynth.synthesis.riccati.regularised_plant` (eps reported, with its
+        estimated effect on gamma*, in ``settings["centralized"]``); the path and all
+        certificates are on the original plant. ``False`` raises instead.
     progress : callable, optional
         Called with each iteration's log entry (lambda, step, gamma, hinf, margin,
         P_norm, delta).
@@ -977,10 +968,22 @@ def homotopy_hinf(gplant: GeneralizedPlant, orders: int | Sequence[int], *,
                 "realization": realization, "backoff": backoff,
                 "corrector_iters": corrector_iters, "polish_iters": polish_iters,
                 "zeta_min": zeta_min, "zeta_shift": zeta_shift,
-                "k_step": k_step, "p_step": p_step, "trial_min_step": trial_min_step}
+                "k_step": k_step, "p_step": p_step, "trial_min_step": trial_min_step,
+                "regularize": regularize, "polish_tol": polish_tol,
+                "polish_rounds": polish_rounds}
     timings = {"compile_s": 0.0}
     tc = time.perf_counter()
-    gstar = hinf_optimum(g)
+    from pssynth.synthesis.riccati import _require_slycot, riccati_optimum
+    _require_slycot("Algorithm VI (its centralized start)")
+    ropt = riccati_optimum(g, rtol=1e-4, regularize=regularize, routine="homotopy_hinf")
+    gstar = ropt.gamma_star
+    settings["centralized"] = ropt.report()
+    if ropt.regularisation:
+        _log.info("homotopy_hinf: Riccati assumptions fail (%s); centralized start from "
+                  "the plant regularised with eps = %.3g, gamma* estimate %.6g (effect of "
+                  "eps on gamma* about %s)",
+                  "; ".join(ropt.regularisation["conditions_failed"]),
+                  ropt.regularisation["eps"], gstar, ropt.regularisation["gamma_effect"])
     timings["gamma_star_s"] = time.perf_counter() - tc
     explicit = gamma is not None
     if gamma is None:
@@ -996,17 +999,23 @@ def homotopy_hinf(gplant: GeneralizedPlant, orders: int | Sequence[int], *,
     # ---- 0. centralized start: SB10AD at a relaxed level, then reduced
     tc = time.perf_counter()
     KF, gcent = None, float("inf")
-    gF = central_gamma or 1.2 * gstar
+    design = ropt.plant
+    # the level is set relative to the optimum of the plant the formulas are applied to
+    gdes = ropt.regularisation.get("gamma_star_eps", gstar) if ropt.regularisation \
+        else gstar
+    gF = central_gamma or 1.2 * gdes
     for lev in (gF, 1.5 * gF, 2.0 * gF, 4.0 * gF):
-        KF, gcent = centralized_hinf(g, lev)
+        KF, gcent = centralized_hinf(g, lev, design=design)
         if KF is not None and gcent < gamma:
             break
         KF = None
+    if KF is None and ropt.controller is not None and ropt.hinf_norm < gamma:
+        KF, gcent = ropt.controller, ropt.hinf_norm    # the verified near-optimal one
     if KF is None:
-        raise InfeasibleError(f"homotopy_hinf: SB10AD gave no certified centralized "
-                              f"controller with norm below gamma = {gamma:.4g} (levels "
-                              f"{gF:.4g} .. {4 * gF:.4g})", status="sb10ad",
-                              binding="centralized start")
+        raise InfeasibleError(f"homotopy_hinf: SB10FD/SB10AD gave no verified "
+                              f"centralized controller with norm below gamma = "
+                              f"{gamma:.4g} (levels {gF:.4g} .. {4 * gF:.4g})",
+                              status="riccati", binding="centralized start")
     order_full = KF.order
     if reduce:
         KF, gcent = _reduced_start(g, KF, nc_tot, gcent, gamma)
@@ -1156,18 +1165,52 @@ def homotopy_hinf(gplant: GeneralizedPlant, orders: int | Sequence[int], *,
             stop = "lambda = 1 reached"
             break
     timings["homotopy_s"] = time.perf_counter() - th_start
+    def final_level(hh):
+        # the level finally certified: the target if met, else just above the norm
+        if hh < gamma * (1 - 1e-6):
+            return float(gamma)
+        return min(1.01 * hh, 0.5 * (hh + gamma_max))
+
+    def certifiable(th):
+        A_, B_, C_, D_ = loop.closed(Kof(1.0, th))
+        hh = hinf_norm(A_, B_, C_, D_)
+        if not np.isfinite(hh):
+            return False, hh
+        P_, e_ = _brl_cert(A_, B_, C_, D_, final_level(hh), hh, need=margin)
+        return P_ is not None and -e_ >= margin, hh
+
     if lam >= 1.0 and polish_iters:
+        # polish to a local optimum of the true norm: rounds of BFGS / nonsmooth
+        # (active-peak) / BFGS until a round gains less than polish_tol (relative)
         tp = time.perf_counter()
         h_before = h
-        thp, h, ev = _bfgs_corrector(loop, Kof, 1.0, thp, entries, polish_iters)
-        evals += ev
-        thp, h, ev = _nonsmooth_corrector(loop, Kof, 1.0, thp, entries, polish_iters)
-        evals += ev
-        thp, h, ev = _bfgs_corrector(loop, Kof, 1.0, thp, entries, polish_iters)
-        evals += ev
+        th_pre, rounds = thp.copy(), 0
+        for rounds in range(1, max(1, int(polish_rounds)) + 1):
+            h_round = h
+            thp, h, ev = _bfgs_corrector(loop, Kof, 1.0, thp, entries, polish_iters)
+            evals += ev
+            thp, h, ev = _nonsmooth_corrector(loop, Kof, 1.0, thp, entries, polish_iters)
+            evals += ev
+            thp, h, ev = _bfgs_corrector(loop, Kof, 1.0, thp, entries, polish_iters)
+            evals += ev
+            if not h < h_round * (1 - polish_tol):
+                break
+        # the polish may run to a point (e.g. ever higher gains where D21 = 0) whose
+        # bounded-real certificate is numerically lost: go back along the segment to
+        # the pre-polish point until a certificate is found
+        ok_cert, _ = certifiable(thp)
+        back = 0.0
+        if not ok_cert:
+            for t in (0.5, 0.75, 0.9, 1.0):
+                tht = thp + t * (th_pre - thp)
+                ok_t, h_t = certifiable(tht)
+                if ok_t:
+                    thp, h, back = tht, h_t, t
+                    break
         timings["polish_s"] = time.perf_counter() - tp
         emit({"k": len(log), "route": "polish", "lambda": 1.0, "gamma": gpath,
-              "hinf": float(h), "hinf_before": float(h_before), "accepted": True})
+              "hinf": float(h), "hinf_before": float(h_before), "accepted": True,
+              "rounds": rounds, "backtracked": back})
     if lam >= 1.0 and zeta_min > 0.0:
         tp = time.perf_counter()
         z0 = _sector_damping(loop.closed(Kof(1.0, thp))[0], zeta_shift)
@@ -1189,13 +1232,9 @@ def homotopy_hinf(gplant: GeneralizedPlant, orders: int | Sequence[int], *,
         for j, (r, c) in enumerate(entries):
             KD[r, c] = thp[j] / lam if lam > 0 else theta_F[j]
     ctrl = _extract(g, orders, n, KD)
-    # the level finally certified: the target if met, else just above the norm
     gam_final = gpath
     if lam >= 1.0 and np.isfinite(h):
-        if h < gamma * (1 - 1e-6):
-            gam_final = float(gamma)
-        else:
-            gam_final = min(1.01 * h, 0.5 * (h + gamma_max))
+        gam_final = final_level(h)
     settings["gamma_max"] = gamma_max
     return _finish(g, ctrl, orders, gam_final, gstar, gcent, lam, stop, settings, log,
                    timings, t0, margin, newton, raise_on_failure, gamma_path=gpath)
@@ -1244,8 +1283,9 @@ def _finish(g, ctrl, orders, gamma, gstar, gcent, lam, stop, settings, log, timi
            f"({hn / gstar:.3g} x gamma*)" if ok else "failed: " + cert.summary())
     res = HomotopyResult(
         algorithm="homotopy Hinf (Algorithm VI, Sec. 5.5)", controller=ctrl, gamma=gamma,
-        bounds={"gamma_star": gstar}, solver={"name": "SB10AD + barrier K-steps + ARE "
-                                              "P-steps", "newton_steps": newton},
+        bounds={"gamma_star": gstar}, solver={"name": "SB10FD/SB10AD (verified) + barrier "
+                                              "K-steps + ARE P-steps",
+                                              "newton_steps": newton},
         iterations=tuple(log), timings=timings, certificate=cert, settings=settings,
         versions=package_versions(), success=ok, message=msg, lambda_reached=float(lam),
         gamma_star=gstar, gamma_central=gcent, hinf_norm=hn,
