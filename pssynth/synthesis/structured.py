@@ -154,6 +154,13 @@ def augment_with_structure(gplant: GeneralizedPlant, structure: FixedStructure
                       Cy=Cy, Dyw=Dyw)
 
 
+def _no_controller(m_i: int, p_i: int) -> LocalStructure:
+    """The empty local structure of a station without measurements or actuators."""
+    return LocalStructure(A_f=np.zeros((0, 0)), B_f=np.zeros((0, p_i)),
+                          C_f=np.zeros((0, 0)), D_f=np.zeros((0, p_i)),
+                          mask=np.zeros((m_i, 0), bool), kind="none")
+
+
 def _validate(gplant, structure):
     require_decentralized_plant(gplant)
     if isinstance(structure, LocalStructure):
@@ -165,7 +172,19 @@ def _validate(gplant, structure):
             f"structure: expected {len(gplant.partition)} local structures (one per "
             f"subsystem), got {structure.N}", field="structure",
             expected=len(gplant.partition), got=structure.N)
+    # a station with no measurement (p_i = 0) or no actuator (m_i = 0) gets no
+    # controller, whatever structure was given for it
+    loc = [(_no_controller(m_i, p_i) if (m_i == 0 or p_i == 0) else s)
+           for s, (_, m_i, p_i) in zip(structure.local, gplant.partition)]
+    if all(s.kind == "none" for s in loc):
+        raise SynthesisInputError("gplant.partition: expected at least one station with "
+                                  "both a measurement and an actuator, got none",
+                                  field="partition", expected=">= 1 controlled station",
+                                  got=gplant.partition)
+    structure = FixedStructure(tuple(loc))
     for i, (s, (_, m_i, p_i)) in enumerate(zip(structure.local, gplant.partition)):
+        if s.kind == "none":
+            continue
         if s.n_in != p_i or s.n_out != m_i:
             raise SynthesisInputError(
                 f"structure[{i}]: expected {p_i} measurements in and {m_i} controls out, "
@@ -724,6 +743,56 @@ def _descend_norm_gradient(prob, theta, target, *, max_iter, log, progress, t0,
     return theta, gcl, "norm descent: max_iter"
 
 
+def _local_optimum(prob, theta, *, iters, tol, rounds, log, progress, t0):
+    """Run ||T_zw1||_inf to a local optimum in the free gains (stop on progress).
+
+    Rounds of quasi-Newton (BFGS with the exact peak-frequency gradient of the largest
+    singular value) and the nonsmooth steepest descent on the near-active peaks (the
+    least-norm element of their gradients' convex hull; the HIFOO / hinfstruct kind of
+    local method), the same routines as Algorithm VI's polish
+    (:func:`pssynth.synthesis.homotopy._bfgs_corrector`,
+    :func:`~pssynth.synthesis.homotopy._nonsmooth_corrector`), until a round lowers the
+    independently computed norm by less than ``tol`` (relative). Gains are kept inside
+    their bounds and on the H2 feedthrough equality by ``feasible_theta``; every
+    accepted point is a stable loop with a lower norm (the start is never worsened).
+    Returns ``(theta, norm, rounds)``.
+    """
+    from pssynth.synthesis.homotopy import _bfgs_corrector, _nonsmooth_corrector
+    L, G = prob.loop, prob.gains
+    hi = prob.hi
+    sloop = StaticLoop(A=L.A + prob.alpha * np.eye(prob.n), Bw=L.Bw[:, hi], Bu=L.Bu,
+                       Cz=L.Cz, Dzw=L.Dzw[:, hi], Dzu=L.Dzu, Cy=L.Cy, Dyw=L.Dyw[:, hi])
+    entries = list(zip(G.rows.tolist(), G.cols.tolist()))
+
+    def Kof(_lam, x):
+        return G.K(prob.feasible_theta(x))
+
+    th = prob.feasible_theta(theta)
+    h = prob.hinf(th)
+    k = 0
+    if G.m == 0 or not np.isfinite(h):
+        return th, h, 0
+    for k in range(1, max(1, int(rounds)) + 1):
+        h0 = h
+        x, h1, _ = _bfgs_corrector(sloop, Kof, 1.0, th, entries, iters)
+        x, h1, _ = _nonsmooth_corrector(sloop, Kof, 1.0, prob.feasible_theta(x), entries,
+                                        iters)
+        x, h1, _ = _bfgs_corrector(sloop, Kof, 1.0, prob.feasible_theta(x), entries,
+                                   iters)
+        cand = prob.feasible_theta(x)
+        hc = prob.hinf(cand)
+        if np.isfinite(hc) and hc < h:
+            th, h = cand, hc
+        entry = {"phase": "local optimum", "iter": k, "gamma_cl": h0, "gamma_new": h,
+                 "time_s": time.perf_counter() - t0}
+        log.append(entry)
+        if progress:
+            progress(entry)
+        if not h < h0 * (1 - tol):
+            break
+    return th, h, k
+
+
 def _improve_h2(prob, theta, gamma, h2_weight, *, max_iter, tol, log, progress, t0):
     """Lower the H2 bound tr(B0'PB0) with ||T_zw1|| < gamma kept (P-step = ARE)."""
     G, m, n0, n = prob.gains, prob.gains.m, prob.n0, prob.n
@@ -791,6 +860,9 @@ def _improve_h2(prob, theta, gamma, h2_weight, *, max_iter, tol, log, progress, 
 
 def structured_h2hinf(gplant: GeneralizedPlant, structure, *, n_w0: int = 0,
                       gamma: float | None = None, gamma_factor: float = 2.0,
+                      optimize: bool | None = None, opt_tol: float = 1e-4,
+                      opt_iter: int = 200, opt_rounds: int = 20,
+                      gamma_backoff: float = 1e-2,
                       h2_weight: float = 1.0, hinf_channels: Sequence[int] | None = None,
                       h2_channels: Sequence[int] | None = None, alpha: float = 0.0,
                       max_iter: int = 30, tol: float = 1e-3, margin: float = 1e-7,
@@ -807,13 +879,29 @@ def structured_h2hinf(gplant: GeneralizedPlant, structure, *, n_w0: int = 0,
         Plant (5.55)/(5.59) with ``partition`` ((n_i, m_i, p_i), ...) and D22 = 0.
     structure : FixedStructure or LocalStructure or sequence of LocalStructure
         Fixed part and mask per subsystem (a single LocalStructure is used for all).
+        A station with no measurement (p_i = 0) or no actuator (m_i = 0) gets no
+        controller (an empty local structure, whatever was given for it).
     n_w0 : int
         Number of leading disturbance columns forming the H2 channel w0; the rest is
         the H-infinity channel w1. Ignored if ``h2_channels``/``hinf_channels`` given.
     gamma : float, optional
-        Required bound ||T_zw1||_inf < gamma. Default: ``gamma_factor`` times the
-        full-order optimum of the augmented plant when Algorithm IV runs (relaxed LMIs),
-        else the least gamma the structure reaches (+5 %).
+        Required bound ||T_zw1||_inf < gamma; the design stops once it is met (as
+        hinfstruct's target). Default (None): the design runs to a local optimum of
+        ||T_zw1||_inf (``optimize``), and ``gamma`` is ``(1 + gamma_backoff)`` times it.
+    gamma_factor : float
+        Level of Algorithm IV-V (relaxed LMIs) relative to the full-order optimum of
+        the augmented plant, when ``gamma`` is None; only the start of the local
+        optimisation, not a stopping rule.
+    optimize : bool, optional
+        Run the local optimisation of :func:`_local_optimum` after Algorithm V or the
+        refinement (BFGS and nonsmooth descent on the true norm, rounds until one
+        gains less than ``opt_tol`` relative, at most ``opt_rounds`` rounds of
+        ``opt_iter`` iterations). Default: True when ``gamma`` is None.
+    opt_tol, opt_iter, opt_rounds : float, int, int
+        Stop test and budget of the local optimisation.
+    gamma_backoff : float
+        The certified level is ``(1 + gamma_backoff)`` times the locally optimal norm
+        (room for the bounded-real certificate and the H2 refinement).
     h2_weight : float
         Weight of tr(Y) (the H2 bound) against tr(PQ) in (5.75); 0 ignores H2.
     alpha : float
@@ -894,6 +982,10 @@ def structured_h2hinf(gplant: GeneralizedPlant, structure, *, n_w0: int = 0,
                 "hinf_channels": hic.tolist(), "alpha": alpha, "max_iter": max_iter,
                 "tol": tol, "margin": margin, "alg4_max_states": alg4_max_states,
                 "refine_iter": refine_iter, "polish": polish,
+                "optimize": optimize, "opt_tol": opt_tol, "opt_iter": opt_iter,
+                "opt_rounds": opt_rounds, "gamma_backoff": gamma_backoff,
+                "no_controller": [i for i, s_ in enumerate(structure.local)
+                                  if s_.kind == "none"],
                 "structure": structure.describe()}
     log: list[dict] = []
     timings = {"compile_s": 0.0}
@@ -987,6 +1079,20 @@ def structured_h2hinf(gplant: GeneralizedPlant, structure, *, n_w0: int = 0,
                     f"not below gamma = {gamma_target:.4g} ({stop}); raise gamma or "
                     "free more gains", status=stop, binding="gamma", partial=res)
             return res
+    if optimize is None:
+        optimize = gamma is None
+    if optimize:
+        g_before = prob.hinf(theta)
+        theta, gopt, nr = _local_optimum(prob, theta, iters=opt_iter, tol=opt_tol,
+                                         rounds=opt_rounds, log=log, progress=progress,
+                                         t0=t_start)
+        notes.append(f"note: local optimum ||T_zw1||_inf = {gopt:.6g} after {nr} "
+                     f"round(s) (from {g_before:.6g})")
+        stop = f"{stop}; local optimum after {nr} round(s)"
+        if gamma is None:
+            gamma_target = (1.0 + gamma_backoff) * gopt
+        settings["local_optimum"] = {"hinf_before": float(g_before),
+                                     "hinf": float(gopt), "rounds": nr}
     if prob.n0 and h2_weight > 0 and (route.startswith("refinement") or polish):
         theta, stop2 = _improve_h2(prob, theta, gamma_target, h2_weight,
                                    max_iter=refine_iter, tol=tol, log=log,
