@@ -17,7 +17,8 @@ from pssynth.errors import SynthesisInputError
 from pssynth.synthesis.lmi import NamedLMI
 from pssynth.synthesis.norms import (h2_norm, hinf_norm, least_damping,
                                      spectral_abscissa)
-from pssynth.synthesis.plant import GeneralizedPlant, InterconnectedPlant
+from pssynth.synthesis.plant import (GeneralizedPlant, InterconnectedPlant,
+                                     require_continuous)
 from pssynth.synthesis.results import (Certificate, DecentralizedController,
                                        StateSpaceController)
 
@@ -137,6 +138,7 @@ def achieved_xi(plant: InterconnectedPlant, controller,
     and the returned bounds are xi_i = rho * direction_i. A closed loop whose
     decentralized part is unstable gets xi_i = 0.
     """
+    require_continuous(plant, "achieved_xi")
     A, E, Ht = interconnected_closed_loop(plant, controller, include_M=False)
     rows = [h.shape[0] for h in plant.H_list()]
     d = np.ones(plant.N) if direction is None else np.asarray(direction, dtype=float)
@@ -207,6 +209,9 @@ def certify(g: GeneralizedPlant | None, controller, *,
     K = as_controller(controller)
     hinf = h2 = None
     xi = None
+    for pl in (g, plant):
+        if pl is not None:
+            require_continuous(pl, "certify")
     if g is not None:
         A, B, C, D = closed_loop(g, K)
     elif plant is not None:

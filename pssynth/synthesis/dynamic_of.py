@@ -40,7 +40,7 @@ import numpy as np
 
 from pssynth.errors import InfeasibleError, SynthesisInputError
 from pssynth.synthesis import _decentral as dc
-from pssynth.synthesis.plant import InterconnectedPlant
+from pssynth.synthesis.plant import InterconnectedPlant, require_continuous
 from pssynth.synthesis.results import (Certificate, DecentralizedController,
                                        StateSpaceController, SynthesisResult,
                                        package_versions)
@@ -718,6 +718,7 @@ def dynamic_output_feedback(plant: InterconnectedPlant, orders, *,
     (True, (1, 0))
     """
     t_start = time.perf_counter()
+    require_continuous(plant, "dynamic_output_feedback")
     if not isinstance(plant, InterconnectedPlant):
         raise SynthesisInputError(
             f"plant: expected an InterconnectedPlant, got {type(plant).__name__}",

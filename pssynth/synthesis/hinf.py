@@ -36,7 +36,7 @@ from pssynth.synthesis.certify import certify, closed_loop, state_feedback_plant
 from pssynth.synthesis.lmi import (DEFAULT_MARGIN, CompiledProblem, StateScaling,
                                    negdef, null_space_basis, posdef, sym_bmat)
 from pssynth.synthesis.norms import hinf_norm, spectral_abscissa
-from pssynth.synthesis.plant import GeneralizedPlant
+from pssynth.synthesis.plant import GeneralizedPlant, require_continuous
 from pssynth.synthesis.results import (StateSpaceController, SynthesisResult,
                                        package_versions)
 from pssynth.synthesis.riccati import (riccati_conditions, riccati_optimum,
@@ -309,6 +309,7 @@ def hinf_state_feedback(plant: GeneralizedPlant, *, gamma: float | None = None,
     Lemma 4.2, eqs. (4.12)-(4.15) of the dissertation; bounded real lemma (4.11).
     """
     _check_plant(plant)
+    require_continuous(plant, "hinf_state_feedback")
     gamma = _check_gamma(gamma)
     check_stabilizable(plant.A, plant.B2)
     t_all = time.perf_counter()
@@ -420,6 +421,7 @@ def h2_state_feedback(plant: GeneralizedPlant, *, alpha: float = 0.0,
         ``gamma`` is the certified bound sqrt(tr W) on ||T_zw||_2.
     """
     _check_plant(plant)
+    require_continuous(plant, "h2_state_feedback")
     if np.any(plant.D11 != 0):
         raise SynthesisInputError(
             "D11: expected zero for a finite H2 norm, got a nonzero feedthrough w -> z",
@@ -660,6 +662,7 @@ def hinf_output_feedback(plant: GeneralizedPlant, *, gamma: float | None = None,
     Theorem 4.2, eqs. (4.16), (4.20)-(4.31); elimination lemma (4.17)-(4.18).
     """
     _check_plant(plant)
+    require_continuous(plant, "hinf_output_feedback")
     gamma = _check_gamma(gamma)
     if np.any(plant.D22 != 0):
         raise SynthesisInputError(
@@ -981,7 +984,6 @@ def hinfsyn_riccati(plant: GeneralizedPlant, gamma: float | None = None, *,
     gamma = _check_gamma(gamma)
     check_stabilizable(plant.A, plant.B2)
     check_detectable(plant.A, plant.C2)
-    from pssynth.synthesis.riccati import require_continuous
     require_continuous(plant, "hinfsyn_riccati")
     t0 = time.perf_counter()
     bounds = {}
@@ -1058,6 +1060,8 @@ def hinfsyn_riccati(plant: GeneralizedPlant, gamma: float | None = None, *,
 
 
 def _sf_normalise(plant: GeneralizedPlant):
+    require_continuous(plant, "the Riccati state-feedback references (hinf_sf_riccati, "
+                       "h2_sf_riccati)")
     R = plant.D12.T @ plant.D12
     if plant.nu == 0 or np.linalg.matrix_rank(R) < plant.nu:
         raise SynthesisInputError(

@@ -45,7 +45,7 @@ from pssynth.synthesis._closedloop import (StaticLoop, brl_are, brl_certificate,
                                            brl_matrix, hinf_norm, require_decentralized_plant,
                                            spectral_abscissa)
 from pssynth.synthesis._smalllmi import LMIBlock, min_eig, solve_barrier
-from pssynth.synthesis.plant import GeneralizedPlant
+from pssynth.synthesis.plant import GeneralizedPlant, require_continuous
 from pssynth.synthesis.results import (Certificate, DecentralizedController,
                                        StateSpaceController, SynthesisResult,
                                        package_versions)
@@ -937,6 +937,7 @@ def homotopy_hinf(gplant: GeneralizedPlant, orders: int | Sequence[int], *,
     """
     t0 = time.perf_counter()
     g = gplant
+    require_continuous(g, "homotopy_hinf")
     orders = _validate(g, orders)
     if not (np.isfinite(zeta_min) and 0.0 <= zeta_min < 1.0) or not np.isfinite(zeta_shift):
         raise SynthesisInputError(f"zeta_min: expected a damping ratio in [0, 1) and a finite "

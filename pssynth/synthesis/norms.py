@@ -8,6 +8,14 @@
 
 Every function accepts a ``control.StateSpace``, a
 :class:`~pssynth.synthesis.results.StateSpaceController`, or a tuple ``(A, B, C, D)``.
+
+Discrete time: :func:`hinf_norm` and :func:`h2_norm` take ``dt`` (a sampling time > 0;
+a discrete ``control.StateSpace`` carries its own). The H-infinity norm is then
+sup over the unit circle, by AB13DD with ``dico='D'`` or, without Slycot, by the
+Hamiltonian iteration on the bilinear (Cayley) transform z = (1 + s) / (1 - s), which
+maps the unit circle onto the imaginary axis and keeps the norm; the H2 norm is
+sqrt(tr(B'WB + D'D)) with W = A'WA + C'C (the discrete Lyapunov equation). Stability
+means spectral radius < 1.
 """
 
 from __future__ import annotations
@@ -18,7 +26,7 @@ import scipy.linalg as sla
 from pssynth.errors import SynthesisInputError
 
 __all__ = ["hinf_norm", "hinf_norm_hamiltonian", "hinf_norm_slycot", "h2_norm",
-           "spectral_abscissa", "damping_ratios", "least_damping", "freqresp_sigma_max",
+           "spectral_abscissa", "spectral_radius", "damping_ratios", "least_damping", "freqresp_sigma_max",
            "have_slycot", "as_abcd"]
 
 
@@ -59,6 +67,40 @@ def as_abcd(sys) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
 
 
 # ------------------------------------------------------------------------ modal measures
+
+def _dt_of(sys, dt):
+    """The sampling time: ``dt`` if given, else a discrete StateSpace's own (None: CT)."""
+    if dt is not None:
+        from pssynth.synthesis.plant import check_dt
+        return check_dt(dt)
+    sdt = getattr(sys, "dt", None)
+    if sdt is True:
+        raise SynthesisInputError("sys: expected dt = 0 or a sampling time > 0, got "
+                                  "dt=True (unspecified)", field="dt",
+                                  expected="0 or > 0", got=sdt)
+    if sdt in (None, 0) or isinstance(sys, (tuple, list)):
+        return None
+    return float(sdt)
+
+
+def spectral_radius(sys_or_A) -> float:
+    """max |eig(A)| (0 for an empty A)."""
+    ev = _eigs(sys_or_A)
+    return float(np.max(np.abs(ev))) if ev.size else 0.0
+
+
+def _bilinear(A, B, C, D):
+    """Continuous (A_c, B_c, C_c, D_c) with G_c(s) = G_d((1 + s) / (1 - s)).
+
+    A_c = (A - I)(A + I)^-1, B_c = sqrt(2) (A + I)^-1 B, C_c = sqrt(2) C (A + I)^-1,
+    D_c = D - C (A + I)^-1 B; |z| < 1 maps onto Re s < 0, the unit circle onto the
+    imaginary axis, so stability and the H-infinity norm are kept (A must not have the
+    eigenvalue -1, which a stable A has not)."""
+    n = A.shape[0]
+    Ai = np.linalg.inv(A + np.eye(n))
+    return ((A - np.eye(n)) @ Ai, np.sqrt(2.0) * Ai @ B, np.sqrt(2.0) * C @ Ai,
+            D - C @ Ai @ B)
+
 
 def _eigs(sys_or_A) -> np.ndarray:
     if isinstance(sys_or_A, np.ndarray) and sys_or_A.ndim == 1:
@@ -116,19 +158,33 @@ def least_damping(sys_or_A, *, oscillatory_only: bool = False,
 
 # ------------------------------------------------------------------------ H2 norm
 
-def h2_norm(sys) -> float:
+def h2_norm(sys, *, dt: float | None = None) -> float:
     """H2 norm ||C (sI - A)^-1 B + D||_2 from the observability Gramian.
 
     Solves A' W + W A + C' C = 0 and returns sqrt(tr(B' W B)) (eqs. 5.69-5.70).
+    Discrete time (``dt`` or a discrete StateSpace): W = A' W A + C' C and
+    sqrt(tr(B' W B + D' D)) (the sum of the squared impulse-response matrices; ``dt``
+    is not a factor, as in MATLAB's ``norm(sys, 2)`` for discrete systems).
 
-    Returns ``inf`` if A is not Hurwitz or D is nonzero (the norm is unbounded).
+    Returns ``inf`` if A is not stable (Hurwitz, or spectral radius >= 1) or, in
+    continuous time, D is nonzero (the norm is unbounded).
 
     Examples
     --------
     >>> round(h2_norm(([[-2.0]], [[1.0]], [[1.0]], [[0.0]])), 12)  # 1/sqrt(2a)
     0.5
     """
+    dtv = _dt_of(sys, dt)
     A, B, C, D = as_abcd(sys)
+    if dtv is not None:
+        d2 = float(np.sum(D * D))
+        if A.size == 0:
+            return float(np.sqrt(d2))
+        if spectral_radius(A) >= 1.0:
+            return float("inf")
+        W = sla.solve_discrete_lyapunov(A.T, C.T @ C)
+        val = float(np.trace(B.T @ W @ B)) + d2
+        return float(np.sqrt(max(val, 0.0)))
     if np.any(D != 0.0):
         return float("inf")
     if A.size == 0:
@@ -160,18 +216,27 @@ def freqresp_sigma_max(sys, omega) -> np.ndarray:
     return np.array(out, dtype=float)
 
 
-def hinf_norm_slycot(sys, *, tol: float = 1e-10) -> tuple[float, float]:
+def hinf_norm_slycot(sys, *, tol: float = 1e-10, dt: float | None = None
+                     ) -> tuple[float, float]:
     """H-infinity norm and peak frequency (rad/s) by Slycot ``ab13dd``.
 
+    With ``dt`` (discrete time) AB13DD runs with ``dico='D'`` (sup over the unit
+    circle); the peak frequency is then in rad/sample divided by ``dt`` (rad/s).
     Returns ``(inf, nan)`` for an unstable A.
     """
     from slycot import ab13dd
+    dtv = _dt_of(sys, dt)
     A, B, C, D = as_abcd(sys)
     n, m, p = A.shape[0], B.shape[1], C.shape[0]
     if m == 0 or p == 0:
         return 0.0, 0.0
     if n == 0:
         return float(np.linalg.norm(D, 2)), 0.0
+    if dtv is not None:
+        if spectral_radius(A) >= 1.0:
+            return float("inf"), float("nan")
+        gpeak, fpeak = ab13dd("D", "I", "S", "D", n, m, p, A, np.eye(n), B, C, D, tol)
+        return float(gpeak), float(fpeak) / dtv
     if spectral_abscissa(A) >= 0:
         return float("inf"), float("nan")
     gpeak, fpeak = ab13dd("C", "I", "S", "D", n, m, p, A, np.eye(n), B, C, D, tol)
@@ -204,7 +269,7 @@ def _imag_axis_freqs(Hm, rtol=1e-7):
 
 
 def hinf_norm_hamiltonian(sys, *, rtol: float = 1e-9, max_iter: int = 100,
-                          ) -> tuple[float, float]:
+                          dt: float | None = None) -> tuple[float, float]:
     """H-infinity norm by Hamiltonian iteration (no Slycot needed).
 
     The two-step algorithm of Boyd-Balakrishnan (1990) and Bruinsma-Steinbuch (1990):
@@ -219,11 +284,24 @@ def hinf_norm_hamiltonian(sys, *, rtol: float = 1e-9, max_iter: int = 100,
     sigma_max(G) > gamma and the new lower bound is the largest sigma_max at their
     midpoints. Convergence is quadratic.
 
+    Discrete time (``dt``): the iteration runs on the bilinear transform of the system
+    (:func:`_bilinear`), which has the same norm; the peak frequency is mapped back
+    (theta = 2 arctan(omega), in rad/s as theta / dt).
+
     Returns
     -------
     (norm, peak_frequency) : tuple of float
-        ``(inf, nan)`` if A is not Hurwitz.
+        ``(inf, nan)`` if A is not Hurwitz (spectral radius >= 1 in discrete time).
     """
+    dtv = _dt_of(sys, dt)
+    if dtv is not None:
+        A, B, C, D = as_abcd(sys)
+        if A.shape[0] and spectral_radius(A) >= 1.0:
+            return float("inf"), float("nan")
+        if A.shape[0] == 0:
+            return (float(np.linalg.norm(D, 2)) if D.size else 0.0), 0.0
+        h, w = hinf_norm_hamiltonian(_bilinear(A, B, C, D), rtol=rtol, max_iter=max_iter)
+        return h, float(2.0 * np.arctan(w) / dtv) if np.isfinite(w) else float(np.pi / dtv)
     A, B, C, D = as_abcd(sys)
     n, m, p = A.shape[0], B.shape[1], C.shape[0]
     if m == 0 or p == 0:
@@ -266,8 +344,12 @@ def hinf_norm_hamiltonian(sys, *, rtol: float = 1e-9, max_iter: int = 100,
     return float(lb), float(w_peak)
 
 
-def hinf_norm(sys, *, method: str = "auto", rtol: float = 1e-9) -> float:
+def hinf_norm(sys, *, method: str = "auto", rtol: float = 1e-9,
+              dt: float | None = None) -> float:
     """H-infinity norm of ``sys``; ``inf`` if A is not Hurwitz.
+
+    With ``dt`` (or a discrete ``control.StateSpace``) the discrete-time norm
+    sup_theta sigma_max(G(e^{j theta})) (``inf`` if the spectral radius is >= 1).
 
     Parameters
     ----------
@@ -277,6 +359,9 @@ def hinf_norm(sys, *, method: str = "auto", rtol: float = 1e-9) -> float:
         iteration of :func:`hinf_norm_hamiltonian`.
     rtol : float
         Relative accuracy.
+    dt : float, optional
+        Sampling time of a discrete-time system (None: continuous, unless ``sys`` is a
+        discrete StateSpace).
 
     Examples
     --------
@@ -287,9 +372,9 @@ def hinf_norm(sys, *, method: str = "auto", rtol: float = 1e-9) -> float:
     if method == "auto":
         method = "slycot" if have_slycot() else "hamiltonian"
     if method == "slycot":
-        return hinf_norm_slycot(sys, tol=max(rtol, 1e-12))[0]
+        return hinf_norm_slycot(sys, tol=max(rtol, 1e-12), dt=dt)[0]
     if method == "hamiltonian":
-        return hinf_norm_hamiltonian(sys, rtol=rtol)[0]
+        return hinf_norm_hamiltonian(sys, rtol=rtol, dt=dt)[0]
     raise SynthesisInputError(
         f"method: expected 'auto', 'slycot' or 'hamiltonian', got {method!r}",
         field="method", expected=("auto", "slycot", "hamiltonian"), got=method)

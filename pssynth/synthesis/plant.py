@@ -25,7 +25,8 @@ import numpy as np
 
 from pssynth.errors import SynthesisInputError
 
-__all__ = ["InterconnectedPlant", "GeneralizedPlant", "as_matrix", "block_diag"]
+__all__ = ["InterconnectedPlant", "GeneralizedPlant", "as_matrix", "block_diag",
+           "check_dt", "require_continuous"]
 
 
 # ----------------------------------------------------------------------------- helpers
@@ -102,6 +103,44 @@ def _names(name: str, value, count: int, prefix: str) -> tuple[str, ...]:
     return out
 
 
+def check_dt(dt) -> float | None:
+    """Validate a sampling time: ``None`` (continuous time) or a finite number > 0 (s)."""
+    if dt is None:
+        return None
+    if isinstance(dt, bool):
+        raise SynthesisInputError(
+            f"dt: expected None (continuous time) or a sampling time > 0 in s, got {dt!r} "
+            "(an unspecified sampling time is not accepted)", field="dt",
+            expected="None or > 0", got=dt)
+    try:
+        v = float(dt)
+    except (TypeError, ValueError):
+        raise SynthesisInputError(f"dt: expected None or a number > 0, got {dt!r}",
+                                  field="dt", expected="None or > 0", got=dt) from None
+    if not np.isfinite(v) or v <= 0:
+        raise SynthesisInputError(f"dt: expected None or a finite sampling time > 0, got "
+                                  f"{dt!r}", field="dt", expected="None or > 0", got=dt)
+    return v
+
+
+def require_continuous(plant, routine: str) -> None:
+    """Raise SynthesisInputError if ``plant`` is discrete-time (``dt`` is set).
+
+    Parameters
+    ----------
+    plant : GeneralizedPlant or InterconnectedPlant
+    routine : str
+        Name of the refusing routine (put in the message).
+    """
+    dt = getattr(plant, "dt", None)
+    if dt is not None:
+        raise SynthesisInputError(
+            f"{routine}: expected a continuous-time plant (dt=None), got a discrete plant "
+            f"with dt={dt}; {routine} is written for continuous time only (design on a "
+            f"continuous model, or check a discrete loop with hinf_norm / h2_norm, which "
+            f"accept dt)", field="dt", expected=None, got=dt)
+
+
 def _offsets(sizes: Sequence[int]) -> tuple[slice, ...]:
     out, k = [], 0
     for s in sizes:
@@ -141,6 +180,9 @@ class InterconnectedPlant:
         certifies the nominal interconnected closed loop.
     state_names, input_names, output_names, subsystem_names : sequence of str, optional
         Names; defaults are ``x0, x1, ...``, ``u0, ...``, ``y0, ...``, ``S0, ...``.
+    dt : float, optional
+        Sampling time in s of a discrete-time plant (x[k+1] = A x[k] + ...); ``None``
+        (default) for continuous time. The LMI designs refuse a discrete plant.
 
     Examples
     --------
@@ -163,8 +205,10 @@ class InterconnectedPlant:
     input_names: tuple[str, ...] = ()
     output_names: tuple[str, ...] = ()
     subsystem_names: tuple[str, ...] = ()
+    dt: float | None = None
 
     def __post_init__(self):
+        object.__setattr__(self, "dt", check_dt(self.dt))
         try:
             part = tuple(tuple(int(v) for v in p) for p in self.partition)
         except (TypeError, ValueError):
@@ -322,7 +366,7 @@ class InterconnectedPlant:
                                    state_names=self.state_names,
                                    input_names=self.input_names,
                                    output_names=self.output_names,
-                                   subsystem_names=self.subsystem_names)
+                                   subsystem_names=self.subsystem_names, dt=self.dt)
 
 
 # --------------------------------------------------------------------- generalized plant
@@ -346,6 +390,12 @@ class GeneralizedPlant:
         Signal names (defaults ``x0 ...``, ``w0 ...``, ``u0 ...``, ``z0 ...``, ``y0 ...``).
     partition : sequence of (n_i, m_i, p_i), optional
         For decentralized use: per subsystem, states, controls u and measurements y.
+    dt : float, optional
+        Sampling time in s of a discrete-time plant (x[k+1] = A x[k] + B1 w[k] +
+        B2 u[k], ...); ``None`` (default) for continuous time. Routines written for
+        continuous time refuse a discrete plant with a :class:`SynthesisInputError`
+        naming the routine; :func:`~pssynth.synthesis.norms.hinf_norm` and
+        :func:`~pssynth.synthesis.norms.h2_norm` accept ``dt``.
 
     Examples
     --------
@@ -370,8 +420,10 @@ class GeneralizedPlant:
     z_names: tuple[str, ...] = ()
     y_names: tuple[str, ...] = ()
     partition: tuple[tuple[int, int, int], ...] | None = None
+    dt: float | None = None
 
     def __post_init__(self):
+        object.__setattr__(self, "dt", check_dt(self.dt))
         A = as_matrix("A", self.A)
         n = A.shape[0]
         if A.shape != (n, n):
@@ -454,7 +506,7 @@ class GeneralizedPlant:
         """Return a copy with some matrices (or names) replaced."""
         kw = {k: getattr(self, k) for k in (
             "A", "B1", "B2", "C1", "C2", "D11", "D12", "D21", "D22", "state_names",
-            "w_names", "u_names", "z_names", "y_names", "partition")}
+            "w_names", "u_names", "z_names", "y_names", "partition", "dt")}
         kw.update(changes)
         return GeneralizedPlant(**kw)
 
@@ -466,7 +518,9 @@ class GeneralizedPlant:
         Parameters
         ----------
         sys : control.StateSpace
-            Continuous-time system with ``nw + nu`` inputs and ``nz + ny`` outputs.
+            System with ``nw + nu`` inputs and ``nz + ny`` outputs; a discrete one
+            (``sys.dt > 0``) gives a plant with that ``dt`` (``dt=True``, an unspecified
+            sampling time, is refused).
         nw, nu, nz, ny : int
             Channel sizes.
         partition : sequence of (n_i, m_i, p_i), optional
@@ -482,10 +536,12 @@ class GeneralizedPlant:
             raise SynthesisInputError(
                 f"sys: expected nz + ny = {nz + ny} outputs, got {C.shape[0]}",
                 field="sys.C", expected=nz + ny, got=C.shape[0])
-        if getattr(sys, "dt", 0) not in (0, None):
-            raise SynthesisInputError("sys: expected a continuous-time system (dt=0), "
-                                      f"got dt={sys.dt}", field="sys.dt", expected=0,
-                                      got=sys.dt)
+        sdt = getattr(sys, "dt", 0)
+        if sdt is True:
+            raise SynthesisInputError("sys: expected dt = 0 (continuous) or a sampling time "
+                                      "> 0, got dt=True (unspecified)", field="sys.dt",
+                                      expected="0 or > 0", got=sdt)
+        dt = None if sdt in (0, None) else float(sdt)
         def names(attr, lo, hi, default):
             lab = list(getattr(sys, attr, []) or [])
             return tuple(lab[lo:hi]) if len(lab) >= hi else default
@@ -496,7 +552,7 @@ class GeneralizedPlant:
                    u_names=names("input_labels", nw, nw + nu, ()),
                    z_names=names("output_labels", 0, nz, ()),
                    y_names=names("output_labels", nz, nz + ny, ()),
-                   partition=partition)
+                   partition=partition, dt=dt)
 
     def to_statespace(self):
         """Return a ``control.StateSpace`` with inputs [w; u] and outputs [z; y]."""
@@ -504,4 +560,5 @@ class GeneralizedPlant:
         return control.ss(self.A, self.B, self.C, self.D,
                           states=list(self.state_names),
                           inputs=list(self.w_names + self.u_names),
-                          outputs=list(self.z_names + self.y_names))
+                          outputs=list(self.z_names + self.y_names),
+                          dt=0 if self.dt is None else self.dt)

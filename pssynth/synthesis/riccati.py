@@ -37,7 +37,7 @@ import numpy as np
 from pssynth.errors import InfeasibleError, PssynthError, SynthesisInputError
 from pssynth.synthesis.certify import closed_loop
 from pssynth.synthesis.norms import hinf_norm, spectral_abscissa
-from pssynth.synthesis.plant import GeneralizedPlant
+from pssynth.synthesis.plant import GeneralizedPlant, require_continuous
 from pssynth.synthesis.results import StateSpaceController
 
 __all__ = ["RiccatiOptimum", "riccati_conditions", "regularised_plant",
@@ -45,24 +45,6 @@ __all__ = ["RiccatiOptimum", "riccati_conditions", "regularised_plant",
            "require_continuous"]
 
 _log = logging.getLogger(__name__)
-
-
-def require_continuous(plant, routine: str) -> None:
-    """Raise SynthesisInputError if ``plant`` is discrete-time (``dt`` set).
-
-    Parameters
-    ----------
-    plant : GeneralizedPlant or InterconnectedPlant
-    routine : str
-        Name of the refusing routine (put in the message).
-    """
-    dt = getattr(plant, "dt", None)
-    if dt is not None:
-        raise SynthesisInputError(
-            f"{routine}: expected a continuous-time plant (dt=None), got dt={dt}; this "
-            f"routine is written for continuous time only - discretise the controller "
-            f"of a continuous design, or use a routine that accepts discrete plants "
-            f"(hinf_norm, h2_norm, certify)", field="dt", expected=None, got=dt)
 
 
 # ----------------------------------------------------------------------- conditions

@@ -37,7 +37,7 @@ import numpy as np
 
 from pssynth.errors import InfeasibleError, SynthesisInputError
 from pssynth.synthesis import _decentral as dc
-from pssynth.synthesis.plant import InterconnectedPlant
+from pssynth.synthesis.plant import InterconnectedPlant, require_continuous
 from pssynth.synthesis.results import (Certificate, DecentralizedController,
                                        StateSpaceController, SynthesisResult,
                                        package_versions)
@@ -660,6 +660,7 @@ def static_output_feedback(plant: InterconnectedPlant, *, U=None, xi_min=None,
     (True, 'lyapunov', True)
     """
     t_start = time.perf_counter()
+    require_continuous(plant, "static_output_feedback")
     if not isinstance(plant, InterconnectedPlant):
         raise SynthesisInputError(
             f"plant: expected an InterconnectedPlant, got {type(plant).__name__}",

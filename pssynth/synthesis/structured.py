@@ -64,7 +64,7 @@ from pssynth.synthesis._closedloop import (StaticLoop, brl_are, brl_certificate,
                                            lyap_shift_P, require_decentralized_plant,
                                            spectral_abscissa)
 from pssynth.synthesis._smalllmi import LMIBlock, min_eig, solve_barrier
-from pssynth.synthesis.plant import GeneralizedPlant, block_diag
+from pssynth.synthesis.plant import GeneralizedPlant, block_diag, require_continuous
 from pssynth.synthesis.results import (Certificate, DecentralizedController,
                                        SynthesisResult, package_versions)
 from pssynth.synthesis.structure import (FixedStructure, LocalStructure,
@@ -961,6 +961,7 @@ def structured_h2hinf(gplant: GeneralizedPlant, structure, *, n_w0: int = 0,
     (True, True)
     """
     t_start = time.perf_counter()
+    require_continuous(gplant, "structured_h2hinf")
     structure = _validate(gplant, structure)
     h2c, hic = _channels(gplant.nw, int(n_w0), h2_channels, hinf_channels)
     if hic.size == 0:
