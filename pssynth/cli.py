@@ -494,7 +494,8 @@ def design_cmd(
     scenarios: Optional[str] = typer.Option(
         None, "--scenarios", help="design scenarios (tune, h2hinf): base (default), sweep, or a "
         "list such as base,share=0.25,share=0.75/tie-out,outage=L7-8b"),
-    starts: int = typer.Option(3, "--starts", help="tune: seeded starts"),
+    starts: int = typer.Option(2, "--starts", help="tune: seeded starts "
+                                "(the first from the 0.02 s lag seed)"),
     seed: int = typer.Option(0, "--seed", help="tune: random seed"),
     tw: Optional[float] = typer.Option(None, "--tw", help="tune, h2hinf: washout Tw (s), "
                                        "default 10 (tune), 1.4 (h2hinf)"),

@@ -21,7 +21,7 @@ report. The output folder holds ``index.html`` (links and the design table),
 ``quick=True`` (the smoke run) reduces exactly this: load shares 0.25 and 0.75 only
 (4 sweep scenarios + the base point instead of 18 + 1), 8 s simulations instead of the
 case's 30 s, the NBO to at most 2 optimiser iterations on 5 s simulations (instead of
-10 iterations on 20 s), and ``tune`` to one start over those 5 points (instead of 3
+10 iterations on 20 s), and ``tune`` to one start over those 5 points (instead of 2
 starts over the full sweep). The other designs are the same.
 """
 
@@ -58,7 +58,7 @@ def _design(case, method: str, quick: bool, workers: int):
         # one PSS set for the operating points the sweep assesses
         spec = ("base," + ",".join(f"share={x:g}{t}" for t in ("", "/tie-out")
                                    for x in QUICK_SHARES)) if quick else "sweep"
-        return run_design(case, "tune", scenarios=spec, starts=1 if quick else 3)
+        return run_design(case, "tune", scenarios=spec, starts=1 if quick else 2)
     return run_design(case, method)
 
 

@@ -57,10 +57,11 @@ def envelope_check(points, controllers) -> dict[str, Any]:
 def design_tune(case: Case, *, scenarios: str | Sequence[Scenario] | None = None,
                 tw_s: float = 10.0, gain_bounds: tuple[float, float] = (-100.0, 100.0),
                 lag_bounds_s: tuple[float, float] = (0.01, 1.0),
-                ratio_bounds: tuple[float, float] = (0.1, 10.0),
+                ratio_bounds: tuple[float, float] = (0.05, 20.0),
                 fixed_lags_s: tuple[float, float] | None = None,
                 structure: str = "pss1a", t1_s: float = 0.154, t2_s: float | None = None,
-                starts: int = 3, seed: int = 0, zeta_min: float | None = None,
+                lag_seed_s: float | None = 0.02,
+                starts: int = 2, seed: int = 0, zeta_min: float | None = None,
                 band_hz: tuple[float, float] = (0.05, 4.0), max_iter: int = 100,
                 time_limit_s: float | None = None, progress: Callable | None = None,
                 require_certified: bool = True) -> Design:
@@ -78,8 +79,9 @@ def design_tune(case: Case, *, scenarios: str | Sequence[Scenario] | None = None
         modes (a short washout takes phase lead away at their low frequencies).
     gain_bounds, lag_bounds_s, ratio_bounds : (float, float)
         Box bounds of K (pu VS per pu speed), of the lag time constants (s) and of each
-        stage's lead/lag ratio (10: at most 55 degrees of lead per stage, a
-        high-frequency gain of at most 100 K).
+        stage's lead/lag ratio (20: at most 65 degrees of lead per stage, a
+        high-frequency gain of at most 400 K; measured on two-area-weak, a ratio of 10
+        cost 2 points of worst-case damping).
     fixed_lags_s : (T2, T4), optional
         Fix the lag time constants and tune K, T1, T3 only.
     structure : {"pss1a", "lead-lag", "gain"}
@@ -91,6 +93,9 @@ def design_tune(case: Case, *, scenarios: str | Sequence[Scenario] | None = None
         what that structure can reach at best over the scenarios.
     starts, seed : int
         Seeded starts (reproducible); the best is kept, the spread reported.
+    lag_seed_s : float or None
+        PSS1A only: first tune with both lags fixed at this value (one start), then use
+        the result as the first of the ``starts`` of the free-lag tuning; None skips it.
     zeta_min : float, optional
         Required worst-case damping ratio: below it the design is not certified.
     band_hz : (float, float)
@@ -131,8 +136,23 @@ def design_tune(case: Case, *, scenarios: str | Sequence[Scenario] | None = None
         lin = dp.linear
         plants.append((lin.A, lin.B, lin.C, lin.D))
     t_plants = time.perf_counter() - t0
+    initial, seeded = None, None
+    if structure == "pss1a" and fixed_lags_s is None and lag_seed_s:
+        # continuation in the structure: tune with short equal lags first (fewer
+        # parameters, a better-conditioned problem), then free the lags from there.
+        # Measured on two-area-weak over the sweep: lags fixed at 0.02 s reached 12.1 %
+        # where free-lag random starts stopped at 10.1 %.
+        fixed = LeadLagStructure(gain_bounds=tuple(gain_bounds),
+                                 lag_bounds_s=tuple(lag_bounds_s),
+                                 ratio_bounds=tuple(ratio_bounds),
+                                 fixed_lags_s=(float(lag_seed_s), float(lag_seed_s)))
+        seeded = tune_decentralized(plants, fixed, band_hz=band_hz, starts=1, seed=seed,
+                                    max_iter=max_iter, time_limit_s=time_limit_s,
+                                    progress=progress, names=gens)
+        initial = [[p["K"], p["T1_s"], p["T2_s"], p["T3_s"], p["T4_s"]]
+                   for p in seeded.parameters]
     res = tune_decentralized(plants, form, band_hz=band_hz, starts=starts, seed=seed,
-                             max_iter=max_iter, zeta_min=zeta_min,
+                             max_iter=max_iter, zeta_min=zeta_min, initial=initial,
                              time_limit_s=time_limit_s, progress=progress, names=gens)
     params, ctrls = {}, {}
     for g, p, loc in zip(gens, res.parameters, res.controller.local):
@@ -178,6 +198,8 @@ def design_tune(case: Case, *, scenarios: str | Sequence[Scenario] | None = None
                 "lag_bounds_s": list(lag_bounds_s), "ratio_bounds": list(ratio_bounds),
                 "fixed_lags_s": list(fixed_lags_s) if fixed_lags_s else None,
                 "starts": starts, "seed": seed, "zeta_min": zeta_min,
+                "lag_seed_s": lag_seed_s if structure == "pss1a" else None,
+                "lag_seed_worst_damping": seeded.worst_damping if seeded else None,
                 "band_hz": list(band_hz), "max_iter": max_iter}
     design = Design(method="tune", case=case.name, controllers=ctrls, parameters=params,
                     certificate=cert, settings=settings,

@@ -70,9 +70,9 @@ class LeadLagStructure:
     lag_bounds_s : (float, float)
         Bounds of the lag time constants T2, T4 (s), > 0.
     ratio_bounds : (float, float)
-        Bounds of each stage's ratio T_lead / T_lag (T1/T2, T3/T4): 10 allows a phase
-        lead of up to arcsin(9/11) = 55 degrees per stage and a high-frequency gain of
-        at most 100 K; below 1 a stage lags.
+        Bounds of each stage's ratio T_lead / T_lag (T1/T2, T3/T4): 20 allows a phase
+        lead of up to arcsin(19/21) = 65 degrees per stage and a high-frequency gain of
+        at most 400 K; below 1 a stage lags.
     fixed_lags_s : (float, float) or None
         If given, T2 and T4 are fixed (the lag constants of a given PSS) and only K and
         the two ratios are tuned.
@@ -87,7 +87,7 @@ class LeadLagStructure:
 
     gain_bounds: tuple[float, float] = (-100.0, 100.0)
     lag_bounds_s: tuple[float, float] = (0.01, 1.0)
-    ratio_bounds: tuple[float, float] = (0.1, 10.0)
+    ratio_bounds: tuple[float, float] = (0.05, 20.0)
     fixed_lags_s: tuple[float, float] | None = None
 
     def __post_init__(self):
