@@ -65,6 +65,28 @@ def scenario_label(sc: Scenario) -> str:
     return "/".join(parts) if parts else "base"
 
 
+#: key -> (lowest, highest, open interval?, what it is, an example)
+_NUMBERS = {"share": (0.0, 1.0, False, "a load share (of the swept load at its first "
+                      "node)", "share=0.25"),
+            "load": (0.0, 10.0, True, "a load factor", "load=1.1")}
+
+
+def _number(item: str, key: str, val: str) -> float:
+    lo, hi, open_, what, example = _NUMBERS[key]
+    try:
+        v = float(val)
+    except ValueError:
+        raise ScenarioSpecError(f"--scenarios: in {item!r}, {key}={val!r} is not a number; "
+                                f"expected {what}, e.g. {example}", field="scenarios",
+                                value=item) from None
+    inside = (lo < v < hi) if open_ else (lo <= v <= hi)
+    if not inside:
+        iv = f"({lo:g}, {hi:g})" if open_ else f"[{lo:g}, {hi:g}]"
+        raise ScenarioSpecError(f"--scenarios: in {item!r}, {key}={val} is outside {iv} "
+                                f"({what})", field="scenarios", value=item)
+    return v
+
+
 def _parse_item(item: str, case: Case) -> list[Scenario]:
     from pssynth.cases import LOAD_SHARES
 
@@ -99,34 +121,15 @@ def _parse_item(item: str, case: Case) -> list[Scenario]:
         p = part.strip()
         key, eq, val = p.partition("=")
         key = key.strip().lower()
-        if key == "share" and eq:
-            if share is not None:
-                raise ScenarioSpecError(f"--scenarios: {item!r} gives the load share "
-                                        "twice", field="scenarios", value=item)
-            try:
-                share = float(val)
-            except ValueError:
-                raise ScenarioSpecError(
-                    f"--scenarios: in {item!r}, share={val!r} is not a number; expected "
-                    "a load share in [0, 1], e.g. share=0.25", field="scenarios",
-                    value=item) from None
-            if not 0.0 <= share <= 1.0:
-                raise ScenarioSpecError(
-                    f"--scenarios: in {item!r}, share={val} is outside [0, 1] (the share "
-                    "of the swept load at its first node)", field="scenarios", value=item)
-        elif key == "load" and eq:
-            if scale is not None:
-                raise ScenarioSpecError(f"--scenarios: {item!r} gives the load factor "
-                                        "twice", field="scenarios", value=item)
-            try:
-                scale = float(val)
-            except ValueError:
-                raise ScenarioSpecError(
-                    f"--scenarios: in {item!r}, load={val!r} is not a number; expected a "
-                    "load factor, e.g. load=1.1", field="scenarios", value=item) from None
-            if not 0.0 < scale < 10.0:
-                raise ScenarioSpecError(f"--scenarios: in {item!r}, load={val} is outside "
-                                        "(0, 10)", field="scenarios", value=item)
+        if key in ("share", "load") and eq:
+            if (share if key == "share" else scale) is not None:
+                raise ScenarioSpecError(f"--scenarios: {item!r} gives {key}= twice",
+                                        field="scenarios", value=item)
+            v = _number(item, key, val)
+            if key == "share":
+                share = v
+            else:
+                scale = v
         elif key == "tie-out" and not eq:
             if topology != INTACT:
                 raise ScenarioSpecError(f"--scenarios: {item!r} gives the topology twice",

@@ -291,6 +291,20 @@ def _damping_and_grad(p, theta, band, n_low):
     return np.array(vals), np.array(grads)
 
 
+def _sqp_common(probs, m):
+    """SLSQP pieces both SQPs share: the H2-channel equality on theta (if any) and the
+    gain bounds, for x = [theta; t]."""
+    p0, G = probs[0], probs[0].gains
+    cons = []
+    if p0.A_eq is not None:
+        Aq, bq = p0.A_eq, p0.A_eq @ p0.theta_p
+        cons.append({"type": "eq", "fun": lambda x: Aq @ x[:m] - bq,
+                     "jac": lambda x: np.hstack([Aq, np.zeros((Aq.shape[0], 1))])})
+    bounds = [(lo if np.isfinite(lo) else None, hi if np.isfinite(hi) else None)
+              for lo, hi in zip(G.lower, G.upper)]
+    return cons, bounds
+
+
 def _sqp_damping(probs, theta, *, band, max_iter, n_low=4, log, progress, t0):
     """Stabilise by max-min damping: SLSQP on max t s.t. v_k,s(theta) >= t for the n_low
     least damped (or unstable) modes of every scenario, exact gradients."""
@@ -309,15 +323,12 @@ def _sqp_damping(probs, theta, *, band, max_iter, n_low=4, log, progress, t0):
         return cache[key]
 
     z0 = float(ev(np.r_[theta, 0.0])[0].min())
+    extra, bounds = _sqp_common(probs, m)
     cons = [{"type": "ineq", "fun": lambda x: ev(x)[0] - x[m],
              "jac": lambda x: np.hstack([ev(x)[1], -np.ones((ev(x)[1].shape[0], 1))])}]
+    cons += extra
+    bounds = bounds + [(-10.0, 1.0)]
     p0 = probs[0]
-    if p0.A_eq is not None:
-        Aq, bq = p0.A_eq, p0.A_eq @ p0.theta_p
-        cons.append({"type": "eq", "fun": lambda x: Aq @ x[:m] - bq,
-                     "jac": lambda x: np.hstack([Aq, np.zeros((Aq.shape[0], 1))])})
-    bounds = [(lo if np.isfinite(lo) else None, hi if np.isfinite(hi) else None)
-              for lo, hi in zip(G.lower, G.upper)] + [(-10.0, 1.0)]
     res = minimize(lambda x: -x[m], np.r_[theta, z0], jac=lambda x: np.r_[np.zeros(m), -1.0],
                    method="SLSQP", constraints=cons, bounds=bounds,
                    options={"maxiter": int(max_iter), "ftol": 1e-10})
@@ -381,14 +392,9 @@ def _sqp_worst_case(probs, theta, *, zeta_min, band, max_iter, n_low=4, log, pro
         cons.append({"type": "ineq", "fun": lambda x: ev(x)[2] - z_req,
                      "jac": lambda x: np.hstack([ev(x)[3], np.zeros((ev(x)[3].shape[0], 1))])})
     p0 = probs[0]
-    if p0.A_eq is not None:
-        Aq, bq = p0.A_eq, p0.A_eq @ p0.theta_p
-        cons.append({"type": "eq", "fun": lambda x: Aq @ x[:m] - bq,
-                     "jac": lambda x: np.hstack([Aq, np.zeros((Aq.shape[0], 1))])})
-    span = np.where(np.isfinite(G.upper - G.lower), G.upper - G.lower, np.inf)
-    bounds = [(lo if np.isfinite(lo) else None, hi if np.isfinite(hi) else None)
-              for lo, hi in zip(G.lower, G.upper)] + [(0.0, None)]
-    del span
+    extra, bounds = _sqp_common(probs, m)
+    cons += extra
+    bounds = bounds + [(0.0, None)]
     res = minimize(lambda x: x[m], x0, jac=lambda x: np.r_[np.zeros(m), 1.0],
                    method="SLSQP", constraints=cons, bounds=bounds,
                    options={"maxiter": int(max_iter), "ftol": 1e-9})
