@@ -805,7 +805,7 @@ def report_cmd(
 
     with Console(stderr=True).status("writing the report ..."):
         path = write_report(results, output)
-    console.print(f"report: {path}", highlight=False)
+    console.print(f"report: {path}\nsummary: {path.parent / 'summary.json'}", highlight=False)
 
 
 @app.command("demo")
@@ -843,6 +843,9 @@ def demo_cmd(
         t.add_row(row["case"], row["design"], row["status"], f"{row['time_s']:.1f}",
                   row["note"][:90])
     console.print(t)
+    for line in summary.get("verdict", []):
+        console.print(line, highlight=False)
+    console.print(f"report: {summary['index']}", highlight=False)
 
 
 def main() -> None:  # pragma: no cover - entry point

@@ -35,6 +35,7 @@ from pathlib import Path
 from typing import Callable
 
 from pssynth.assess.design import _jsonable
+from pssynth.assess.report import certified_words
 from pssynth.powersys.casefile import atomic_write_text
 
 PLAN: tuple[tuple[str, tuple[str, ...]], ...] = (
@@ -66,7 +67,9 @@ def run_demo(output, *, quick: bool = False, workers: int = 2, scheduler: str | 
              log: Callable[[str], None] = print, progress_factory=None) -> dict:
     """Run the demo into ``output`` (see the module notes); returns the summary dict."""
     from pssynth import cases
-    from pssynth.assess.report import write_report
+    from pssynth.assess.report import status_words, verdict_html, write_report
+    from pssynth.assess.summary import case_summary, write_summary
+    from pssynth.assess.sweep import _unique_names
     from pssynth.assess.scenarios import standard_sweep
     from pssynth.assess.sweep import _dask_client_class, evaluate
 
@@ -77,11 +80,14 @@ def run_demo(output, *, quick: bool = False, workers: int = 2, scheduler: str | 
     t_start = time.perf_counter()
     rows: list[dict] = []
     reports: list[dict] = []
+    cases_summary: dict[str, dict] = {}
+    pages: dict[str, dict] = {}
+    verdict: list[str] = []
     for case_name, methods in PLAN:
         case = cases.load(case_name)
         cdir = out / case_name
         (cdir / "designs").mkdir(parents=True, exist_ok=True)
-        designs, failed = [], {}
+        designs, failed, made = [], {}, []
         for m in methods:
             log(f"{case_name}: designing {m} ...")
             t0 = time.perf_counter()
@@ -102,9 +108,12 @@ def run_demo(output, *, quick: bool = False, workers: int = 2, scheduler: str | 
             cert = d.certificate or {}
             chk = cert.get("full_model_check") or {}
             zeta = chk.get("min_damping", cert.get("min_damping"))
-            note = f"certified {cert.get('certified')}"
+            note = f"certified: {certified_words(d)}"
             if zeta is not None:
-                note += f"; least damping {zeta:.4f}"
+                note += f"; least damping {100 * zeta:.2f} % at the case as loaded"
+            if cert.get("worst_min_damping") is not None:
+                note += (f", {100 * cert['worst_min_damping']:.2f} % at worst over its "
+                         f"{len(cert.get('scenarios') or [])} design scenarios")
             if "cost" in cert:
                 note += (f"; NBO cost J {cert.get('cost_start', float('nan')):.4g} -> "
                          f"{cert['cost']:.4g}")
@@ -112,6 +121,7 @@ def run_demo(output, *, quick: bool = False, workers: int = 2, scheduler: str | 
                          "status": "ok" if cert.get("certified") is not False
                          else "uncertified", "time_s": time.perf_counter() - t0,
                          "note": note})
+            made.append(m)
             log(f"  {m}: {rows[-1]['note']} ({rows[-1]['time_s']:.1f} s)")
         scs = standard_sweep(case, shares=QUICK_SHARES if quick else None)
         log(f"{case_name}: sweep of {len(scs)} scenarios (+ base point) × "
@@ -128,33 +138,86 @@ def run_demo(output, *, quick: bool = False, workers: int = 2, scheduler: str | 
         res.save(cdir / "results")
         sweep_s = time.perf_counter() - t0
         log(f"  sweep done in {sweep_s:.0f} s; writing the report ...")
+        names = _unique_names(designs)
+        times = {n: r["time_s"] for n, r in zip(names, [r for r in rows if r["case"] ==
+                                                         case_name and r["status"] != "failed"])}
         index = write_report(res, cdir / "report", failed_designs=failed,
                              title=f"pssynth demo: {case_name}"
-                                   + (" (quick run)" if quick else ""))
+                                   + (" (quick run)" if quick else ""),
+                             design_files={n: f"../designs/{m}.json"
+                                           for n, m in zip(names, made)},
+                             design_times=times)
+        cs = case_summary(res, {n: f"{case_name}/designs/{m}.json"
+                                for n, m in zip(names, made)})
+        cases_summary[case_name] = cs
+        rep_dir = str((cdir / "report").relative_to(out))
+        pages[case_name] = {
+            "verdict": verdict_html(res, cs, failed=failed, times=times,
+                                    link={res.settings["base_point"]["scenario"]:
+                                          f"{rep_dir}/response_all.png"}),
+            "status": status_words(res.table), "heatmap": f"{rep_dir}/heatmap.png"}
+        verdict.append(verdict_line(case_name, cs))
         reports.append({"case": case_name, "report": str(index.relative_to(out)),
                         "results": str((cdir / "results").relative_to(out)),
                         "sweep_s": sweep_s, "status_counts": res.settings["status_counts"]})
     wall = time.perf_counter() - t_start
     summary = {"quick": quick, "wall_s": wall, "designs": rows, "reports": reports,
-               "index": str(out / "index.html")}
+               "verdict": verdict, "index": str(out / "index.html"),
+               "summary": str(out / "summary.json")}
+    write_summary(out / "summary.json", cases_summary)
     atomic_write_text(out / "demo.json", json.dumps(_jsonable(summary), indent=2) + "\n")
-    atomic_write_text(out / "index.html", _index_html(summary))
+    atomic_write_text(out / "index.html", _index_html(summary, pages))
     return summary
 
 
-def _index_html(s: dict) -> str:
+def verdict_line(case_name: str, cs: dict) -> str:
+    """One line: the best design of a case, its worst case and where it binds."""
+    from pssynth.assess.summary import ranked
+    from pssynth.assess.sweep import NO_PSS
+
+    r = ranked(cs["designs"])
+    best = next((e for e in r if e["name"] != NO_PSS and
+                 e["worst_least_damping"] is not None), None)
+    ref = next((e for e in r if e["name"] == NO_PSS), None)
+    ref_txt = (f"; no PSS {100 * ref['worst_least_damping']:.2f} %"
+               if ref and ref["worst_least_damping"] is not None else "")
+    if best is None:
+        return f"{case_name}: no design with a least-damping figure{ref_txt}"
+    return (f"{case_name}: best {best['name']}, worst-case least damping "
+            f"{100 * best['worst_least_damping']:.2f} % at {best['binding_scenario']} "
+            f"({best['feasible_scenarios']} feasible conditions; base point "
+            f"{100 * best['base_least_damping']:.2f} %){ref_txt}")
+
+
+def _index_html(s: dict, pages: dict[str, dict]) -> str:
+    from pssynth.assess.report import _CSS
+
+    esc = html.escape
     rows = "".join(
-        f"<tr><td>{html.escape(r['case'])}</td><td>{html.escape(r['design'])}</td>"
-        f"<td>{html.escape(r['status'])}</td><td>{r['time_s']:.1f}</td>"
-        f"<td style='text-align:left'>{html.escape(r['note'])}</td></tr>" for r in s["designs"])
-    reps = "".join(
-        f"<li><a href='{html.escape(r['report'])}'>{html.escape(r['case'])}</a> — sweep "
-        f"{r['sweep_s']:.0f} s, runs: {html.escape(json.dumps(r['status_counts']))}; "
-        f"results in <code>{html.escape(r['results'])}</code></li>" for r in s["reports"])
+        f"<tr><td>{esc(r['case'])}</td><td>{esc(r['design'])}</td>"
+        f"<td>{esc(r['status'])}</td><td>{r['time_s']:.1f}</td>"
+        f"<td style='text-align:left'>{esc(r['note'])}</td></tr>" for r in s["designs"])
+    body = []
+    for r in s["reports"]:
+        p = pages.get(r["case"], {})
+        rep = esc(r["report"])
+        body.append(
+            f"<h2>{esc(r['case'])} — <a href='{rep}'>full report</a></h2>"
+            + p.get("verdict", "")
+            + (f"<figure><a href='{rep}#heatmap'><img src='{esc(p['heatmap'])}' "
+               "alt='heat map of the least damping'></a><figcaption>Least damping ratio "
+               "(%) per design and condition; red below 5 %, yellow 5–10 %, blue above "
+               "10 % (the report explains the marks).</figcaption></figure>"
+               if p.get("heatmap") else "")
+            + f"<p class='note'>Sweep: {' '.join(esc(x) for x in p.get('status', []))} "
+            f"{r['sweep_s']:.0f} s; results in <code>{esc(r['results'])}</code>.</p>")
+    lines = "".join(f"<li>{esc(v)}</li>" for v in s.get("verdict", []))
     return ("<!doctype html><html><head><meta charset='utf-8'><title>pssynth demo</title>"
-            "<style>body{font-family:sans-serif;max-width:1100px;margin:auto}td,th{border:1px "
-            "solid #ccc;padding:2px 6px}table{border-collapse:collapse}</style></head><body>"
+            f"<style>{_CSS}</style></head><body>"
             f"<h1>pssynth demo{' (quick run)' if s['quick'] else ''}</h1>"
-            f"<p>Total {s['wall_s']:.0f} s.</p><h2>Reports</h2><ul>{reps}</ul>"
-            "<h2>Designs</h2><table><tr><th>case</th><th>design</th><th>status</th>"
-            f"<th>time (s)</th><th>note</th></tr>{rows}</table></body></html>\n")
+            f"<ul>{lines}</ul><p class='note'>Total {s['wall_s']:.0f} s. Machine-readable: "
+            "<a href='summary.json'>summary.json</a> (the verdict), <a href='demo.json'>"
+            "demo.json</a> (the run).</p>" + "".join(body)
+            + "<h2>Design runs</h2><table class='t'><tr><th>case</th><th>design</th>"
+            f"<th>status</th><th>time (s)</th><th>note</th></tr>{rows}</table>"
+            "</body></html>\n")

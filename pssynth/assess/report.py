@@ -91,32 +91,6 @@ def _base_trajectories(res: SweepResult) -> dict[str, pd.DataFrame]:
     return out
 
 
-def fig_base_response(res: SweepResult, trajs: Mapping[str, pd.DataFrame], path: Path,
-                      design: str | None = None) -> str | None:
-    """ΔPg of the observed generator after the base fault: no PSS and the design(s)."""
-    gen = res.settings.get("observed_generator") or "G2"
-    names = [NO_PSS] + ([design] if design else [n for n in res.design_names if n != NO_PSS])
-    names = [n for n in names if n in trajs]
-    if len(names) < 1:
-        return None
-    plt = _plt()
-    fig, ax = plt.subplots(figsize=(8, 4))
-    for n in names:
-        tr = trajs[n]
-        y = tr[f"{gen}.Pg"].to_numpy()
-        ax.plot(tr["t_s"], y - y[0], color=_color(res.design_names, n),
-                lw=1.0 if n != NO_PSS else 0.9, ls="--" if n == NO_PSS else "-",
-                label="without PSS" if n == NO_PSS else f"with {n}")
-    ax.set_xlabel("time (s)")
-    ax.set_ylabel(f"ΔPg of {gen} (pu, system base)")
-    ax.set_title(f"{res.settings['case']}: ΔPg of {gen} after the base-point fault"
-                 + (f", {design}" if design else ""))
-    ax.grid(True, alpha=0.3)
-    ax.legend(loc="upper right")
-    fig.tight_layout()
-    return _save(fig, path)
-
-
 def _fail_marks(ax, rows: pd.DataFrame, color: str, k: int) -> None:
     bad = rows[~rows["status"].isin(SIMULATED) | rows["status"].eq("unstable")]
     for _, r in bad.iterrows():
@@ -258,7 +232,7 @@ def certificate_row(design: Design, base_row: Mapping[str, Any] | None = None
     """
     c = dict(design.certificate or {})
     chk = dict(c.get("full_model_check") or {})
-    out = {"certified": _fmt(c.get("certified")),
+    out = {"certified": certified_words(design),
            "ξ_i": _fmt(c.get("xi")) if "xi" in c else "—",
            "γ": _fmt(c.get("gamma")) if c.get("gamma") is not None else "—",
            "H∞ norm": _fmt(c.get("hinf_norm")) if c.get("hinf_norm") is not None else "—",
@@ -304,18 +278,274 @@ def _case_summary(case) -> str:
             f"{st.observed_generator}.</p>" + _table_html(gens) + _table_html(loads))
 
 
+# ---------------------------------------------------------------------- verdict
+
+def _pct(z: float | None, digits: int = 1) -> str:
+    return "—" if z is None or not np.isfinite(z) else f"{100 * z:.{digits}f} %"
+
+
+def certified_words(design: Design | None) -> str:
+    """``yes`` / ``no: reasons`` where the method certifies, else ``not applicable``."""
+    from pssynth.assess.summary import certified_flag
+
+    flag = certified_flag(design)
+    if flag is None:
+        return "not applicable"
+    if flag:
+        return "yes"
+    why = "; ".join(str(r) for r in (design.certificate or {}).get("reasons") or [])
+    return "no" + (f": {why}" if why else "")
+
+
+def _sweep_name(label: str) -> str:
+    """A design certificate's scenario label (``base``, ``share=0.25``,
+    ``share=0.25/tie-out``) as the sweep's scenario name (``base/intact``, ...)."""
+    return label if "/" in label else f"{label}/intact"
+
+
+def design_claim(design: Design | None) -> str:
+    """The design's own figure of its least damping: the worst case over its design
+    scenarios where it carries one, else its check at its design point."""
+    if design is None:
+        return "—"
+    c = dict(design.certificate or {})
+    if c.get("worst_min_damping") is not None and c.get("scenarios"):
+        n = len(c["scenarios"])
+        return (f"{_pct(c['worst_min_damping'])} over its {n} design scenario"
+                f"{'s' if n != 1 else ''}, binding at "
+                f"{_sweep_name(str(c.get('binding_scenario')))}")
+    z = (c.get("full_model_check") or {}).get("min_damping", c.get("min_damping"))
+    if z is not None and np.isfinite(z):
+        return f"{_pct(z)} at its design point (the case as loaded)"
+    return "—"
+
+
+def failure_words(why: str) -> str:
+    """A design failure (``ExceptionType: message``) in words."""
+    kind, _, msg = why.partition(": ")
+    lead = {"CertificateError": "no certificate", "NotUsefulError": "no useful damping",
+            "ConvergenceError": "the solver did not converge",
+            "InfeasibleError": "infeasible"}.get(kind)
+    if lead is None:
+        return why if msg == "" else f"failed ({kind}): {msg}"
+    return f"{lead} — {msg}"
+
+
+_STATUS_WORDS = {"pf-diverged": "no power-flow solution",
+                 "no-equilibrium": "no equilibrium within the control limits",
+                 "error": "not applicable", "unstable": "linearized closed loop unstable",
+                 "unstable-transient": "lost synchronism after the fault",
+                 "sim-failed": "simulation failed"}
+
+
+def status_words(table: pd.DataFrame) -> list[str]:
+    """The runs without a clean result, in sentences (a scenario that fails for every
+    design is named once)."""
+    n_all = len(table)
+    n_ok = int((table["status"] == "ok").sum())
+    out = [f"{n_ok} of {n_all} runs clean."]
+    designs = list(dict.fromkeys(table["design"]))
+    for st, words in _STATUS_WORDS.items():
+        bad = table[table["status"] == st]
+        if bad.empty:
+            continue
+        parts = []
+        by_sc = bad.groupby("scenario", sort=False)["design"].apply(list)
+        every = [s for s, ds in by_sc.items() if len(ds) == len(designs)]
+        if every:
+            parts.append(", ".join(every) + " (every design)")
+        by_d = bad[~bad["scenario"].isin(every)].groupby("design", sort=False)["scenario"] \
+            .apply(list)
+        for d, scs in by_d.items():
+            parts.append(f"{d} at {', '.join(scs)}")
+        out.append(f"{words.capitalize()}: {'; '.join(parts)}.")
+    return out
+
+
+def verdict_rows(res: SweepResult, summary: Mapping[str, Any],
+                 times: Mapping[str, float] | None = None) -> list[dict[str, Any]]:
+    """Ranked rows of the verdict table (plain values)."""
+    from pssynth.assess.summary import ranked
+
+    by_name = dict(zip(res.design_names[1:], res.designs))
+    times = dict(times or {})
+    rows = []
+    for k, e in enumerate(ranked(list(summary["designs"]))):
+        d = by_name.get(e["name"])
+        t = times.get(e["name"], (d.timings or {}).get("total_s") if d is not None else None)
+        rows.append({"rank": k + 1, **e, "claim": design_claim(d),
+                     "certified_words": "—" if e["name"] == NO_PSS else certified_words(d),
+                     "time_s": t})
+    return rows
+
+
+def verdict_html(res: SweepResult, summary: Mapping[str, Any], *,
+                 failed: Mapping[str, str] | None = None,
+                 times: Mapping[str, float] | None = None,
+                 link: Mapping[str, str] | None = None) -> str:
+    """The lead of a report: the modes of concern, the ranked designs, the failures.
+
+    ``link`` maps a scenario name to a URL (its response), where there is one."""
+    link = dict(link or {})
+    t = res.table
+    n_sc = t["scenario"].nunique()
+    rows = verdict_rows(res, summary, times)
+    esc = html.escape
+
+    def sc(name):
+        if name is None:
+            return "—"
+        u = link.get(name)
+        return f"<a href='{esc(u)}'>{esc(name)}</a>" if u else esc(name)
+
+    parts = []
+    base = t[(t["design"] == NO_PSS) & t["is_base"].astype(bool)]
+    np_row = next((r for r in rows if r["name"] == NO_PSS), None)
+    if len(base) and np_row is not None:
+        b = base.iloc[0]
+        f, zi = b["interarea_f_hz"], b["interarea_zeta"]
+        ia = (f"the inter-area mode at the base point is {f:.2f} Hz at ζ = {_pct(zi)}; "
+              if np.isfinite(f) else "")
+        parts.append(f"<p><b>Modes of concern.</b> Without PSS {ia}the least damping of "
+                     "the 0.05–4 Hz modes over the "
+                     f"{np_row['feasible_scenarios']} feasible of {n_sc} studied conditions "
+                     f"is {_pct(np_row['worst_least_damping'])}, at "
+                     f"{sc(np_row['binding_scenario'])}.</p>")
+    best = next((r for r in rows if r["name"] != NO_PSS and r["worst_least_damping"]
+                 is not None), None)
+    if best is not None:
+        ok10 = [r["name"] for r in rows if r["name"] != NO_PSS and
+                (r["worst_least_damping"] or -1) >= 0.10]
+        ok5 = [r["name"] for r in rows if r["name"] != NO_PSS and
+               0.05 <= (r["worst_least_damping"] or -1) < 0.10]
+        low = [r["name"] for r in rows if r["name"] != NO_PSS and
+               (r["worst_least_damping"] is None or r["worst_least_damping"] < 0.05)]
+        txt = (f"<p><b>Remedy.</b> Best: <b>{esc(best['name'])}</b> ({esc(best['method'])}), "
+               f"least damping at least {_pct(best['worst_least_damping'])} over its "
+               f"{best['feasible_scenarios']} feasible conditions, binding at "
+               f"{sc(best['binding_scenario'])} ({_pct(best['base_least_damping'])} at the "
+               "base point).")
+        for names, words in ((ok10, "at least 10 % everywhere"), (ok5, "5–10 % at worst"),
+                             (low, "below 5 % somewhere")):
+            if names:
+                txt += f" {words.capitalize()}: {esc(', '.join(names))}."
+        unst = [f"{r['name']} ({', '.join(r['unstable_scenarios'])})" for r in rows
+                if r["unstable_scenarios"] and r["name"] != NO_PSS]
+        if unst:
+            txt += f" Unstable (linearized) at some condition: {esc('; '.join(unst))}."
+        parts.append(txt + "</p>")
+    head = ("<tr><th>rank</th><th>design</th><th>method</th><th>worst-case least "
+            "damping</th><th>binding scenario</th><th>base point</th><th>feasible "
+            "conditions</th><th>unstable at</th><th>the design's own claim</th>"
+            "<th>certified</th><th>time to design</th></tr>")
+    body = []
+    for r in rows:
+        z = r["worst_least_damping"]
+        cls = " class='np'" if r["name"] == NO_PSS else ""
+        tm = "—" if r["time_s"] is None else f"{r['time_s']:.1f} s"
+        body.append(
+            f"<tr{cls}><td>{r['rank']}</td><td><b>{esc(r['name'])}</b></td>"
+            f"<td>{esc(r['method'])}</td>"
+            f"<td style='background:{_zeta_css(z)}'>{_pct(z, 2)}</td>"
+            f"<td>{sc(r['binding_scenario'])}</td><td>{_pct(r['base_least_damping'], 2)}</td>"
+            f"<td>{r['feasible_scenarios']} of {n_sc}</td>"
+            f"<td>{esc(', '.join(r['unstable_scenarios'])) or 'none'}</td>"
+            f"<td class='l'>{esc(r['claim'])}</td><td class='l'>"
+            f"{esc(r['certified_words'])}</td>"
+            f"<td>{tm}</td></tr>")
+    parts.append(f"<table class='t verdict'>{head}{''.join(body)}</table>")
+    parts.append("<p class='note'>Least damping ratio of the 0.05–4 Hz oscillatory modes of "
+                 "the full nonlinear model linearized at each condition's operating point "
+                 "with the design's controllers in the PSS slots; worst case over the "
+                 "conditions with an operating point. The design's own claim is its "
+                 "certificate's figure, from its own design model.</p>")
+    if failed:
+        parts.append("<p class='fail'><b>Designs that could not be produced:</b></p><ul>")
+        for n, why in failed.items():
+            parts.append(f"<li class='fail'><b>{esc(n)}</b>: {esc(failure_words(why))}</li>")
+        parts.append("</ul>")
+    return "\n".join(parts)
+
+
+def _zeta_css(z: float | None) -> str:
+    from pssynth.assess.report_figures import zeta_color
+
+    return zeta_color(z)
+
+
+def slow_words(info: Mapping[str, Any], designs: Sequence[str], gen: str,
+               t_clear: float) -> tuple[list[str], pd.DataFrame | None]:
+    """Sentences on the slow (< 0.1 Hz) excursions of ΔPg after the base fault, and a
+    table of the figures per design; measured from the trajectories."""
+    from pssynth.assess.report_figures import POST_FAULT_S, slow_excursion
+
+    meas = {}
+    for n in [NO_PSS, *designs]:
+        c = info["curves"].get(n)
+        if c is not None:
+            meas[n] = slow_excursion(c[0], c[1], t_clear + POST_FAULT_S)
+    if not meas or all(m is None for m in meas.values()):
+        t_end = max((float(c[0][-1]) for c in info["curves"].values()), default=0.0)
+        return ([f"The runs end at {t_end:g} s: too short after the clearing to tell a "
+                 "swing slower than 0.1 Hz from the electromechanical ones (that needs "
+                 "18 s after the clearing)."], None)
+    ref = meas.get(NO_PSS)
+    a0 = ref["amplitude"] if ref else 0.0
+    out, rows = [], []
+    for n, m in meas.items():
+        if m is None:
+            continue
+        f = f"{m['f_hz']:.2f}" if m["f_hz"] else "< 0.1 (slower than the record shows)"
+        rows.append({"design": n, "slow part ± (pu)": f"{m['amplitude']:.3f}",
+                     "its frequency (Hz)": f, "lowest / highest at (s)":
+                     f"{m['t_min_s']:.1f} / {m['t_max_s']:.1f}",
+                     "faster swing ± (pu)": f"{m['swing']:.3f}"})
+        if n == NO_PSS:
+            continue
+        # a design's slow excursion worth a sentence: twice that without PSS and at
+        # least a fifth of its own faster swing (or of the no-PSS swing)
+        big = m["amplitude"] >= max(2.0 * a0, 0.01) and m["amplitude"] >= 0.2 * max(
+            m["swing"], ref["swing"] if ref else 0.0)
+        if big:
+            fq = (f"at about {m['f_hz']:.2f} Hz" if m["f_hz"] else "slower than 0.1 Hz")
+            t_lo, t_hi = sorted((m["t_min_s"], m["t_max_s"]))
+            out.append(f"With {n}, ΔPg of {gen} carries a slow excursion {fq} of "
+                       f"±{m['amplitude']:.3f} pu ({info['base']}) between t ≈ {t_lo:.0f} "
+                       f"and {t_hi:.0f} s, {m['amplitude'] / max(a0, 1e-9):.1f} times that "
+                       f"without PSS (±{a0:.3f} pu); the least damping of the 0.05–4 Hz "
+                       "modes does not measure it.")
+    if not out:
+        out.append("No design adds a slow (< 0.1 Hz) excursion to ΔPg of "
+                   f"{gen}: each stays below twice that without PSS (±{a0:.3f} pu) or "
+                   "below a fifth of the faster swing.")
+    return out, pd.DataFrame(rows)
+
+
 _CSS = """body{font-family:sans-serif;max-width:1200px;margin:auto;padding:1em;color:#222}
 table.t{border-collapse:collapse;font-size:12px;margin:.5em 0}
 table.t td,table.t th{border:1px solid #ccc;padding:2px 6px;text-align:right}
+table.verdict{font-size:13px} table.verdict td.l{text-align:left;max-width:22em}
+table.verdict tr.np td{color:#555;font-style:italic}
 figure{margin:1em 0} figcaption{font-size:13px;color:#444} img{max-width:100%}
-.fail{color:#a00} code{background:#f3f3f3}"""
+.fail{color:#a00} code{background:#f3f3f3} .note{font-size:12px;color:#555}
+details{margin:.4em 0} summary{cursor:pointer;font-weight:bold}
+nav a{margin-right:1em}"""
 
 
 def write_report(results: SweepResult | str | os.PathLike, out_dir: str | os.PathLike, *,
                  designs: Sequence[Design] | None = None,
                  failed_designs: Mapping[str, str] | None = None,
-                 title: str | None = None) -> Path:
-    """Write ``index.html`` and the PNG figures of a sweep to ``out_dir``.
+                 title: str | None = None,
+                 design_files: Mapping[str, str] | None = None,
+                 design_times: Mapping[str, float] | None = None) -> Path:
+    """Write ``index.html``, ``summary.json`` and the PNG figures of a sweep to ``out_dir``.
+
+    The page leads with the verdict (the modes of concern, the designs ranked by their
+    worst-case least damping, where it binds, the base-point figure, the design's own
+    claim, the certificate where the method has one, the time to design), then the
+    design × scenario heat map (each cell with a trajectory links to its response), the
+    post-fault responses (ΔPg on the machine base, Δω; slow excursions in words), then
+    the sweep details.
 
     Parameters
     ----------
@@ -328,12 +558,21 @@ def write_report(results: SweepResult | str | os.PathLike, out_dir: str | os.Pat
     failed_designs : mapping name → reason, optional
         Designs that could not be produced; listed with their reasons.
     title : str, optional
+    design_files : mapping name → path, optional
+        The design files for ``summary.json`` (relative to ``out_dir``); default, when
+        ``results`` is a folder, its ``designs/*.json``.
+    design_times : mapping name → seconds, optional
+        Time to design; default each design's ``timings["total_s"]``.
 
     Returns
     -------
     Path
         The ``index.html`` written.
     """
+    from pssynth.assess import report_figures as rf
+    from pssynth.assess.summary import case_summary, ranked, write_summary
+    from pssynth.assess.summary import design_files as _files
+
     res = results if isinstance(results, SweepResult) else SweepResult.load(results)
     if designs is not None:
         res = SweepResult(table=res.table, settings=res.settings,
@@ -341,65 +580,139 @@ def write_report(results: SweepResult | str | os.PathLike, out_dir: str | os.Pat
                           designs=tuple(designs))
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
+    if design_files is None:
+        design_files = _files(res, out, None if isinstance(results, SweepResult) else results)
+    summ = case_summary(res, design_files)
+    write_summary(out / "summary.json", {res.settings["case"]: summ})
     s = res.settings
     names = res.design_names
     design_by_name = dict(zip(names[1:], res.designs))
+    colors = {n: _color(names, n) for n in names}
+    esc = html.escape
     parts: list[str] = []
     h = parts.append
     title = title or f"pssynth assessment: {s['case']}"
-    h(f"<!doctype html><html><head><meta charset='utf-8'><title>{html.escape(title)}</title>"
-      f"<style>{_CSS}</style></head><body><h1>{html.escape(title)}</h1>")
-    counts = res.table.groupby("design")["status"].value_counts().unstack(fill_value=0)
-    h(f"<p>{len(s['scenarios'])} scenarios × {len(names)} designs ({s['n_tasks']} runs) in "
-      f"{s['wall_s']:.1f} s wall time on {html.escape(s['executor'])}; baseline of IR: "
-      f"<b>{html.escape(s['baseline'])}</b>; base point of IN: "
-      f"<b>{html.escape(s['base_point']['scenario'])}</b> — "
-      f"{html.escape(s['base_point']['description'])}.</p>")
-    h("<h2>Run status</h2>" + _table_html(counts.reset_index()))
-    if failed_designs:
-        h("<h2 class='fail'>Designs that could not be produced</h2><ul>")
-        for n, why in failed_designs.items():
-            h(f"<li class='fail'><b>{html.escape(n)}</b>: {html.escape(why)}</li>")
-        h("</ul>")
+    gen = s.get("observed_generator") or "G2"
+    h(f"<!doctype html><html><head><meta charset='utf-8'><title>{esc(title)}</title>"
+      f"<style>{_CSS}</style></head><body><h1>{esc(title)}</h1>")
+    h("<nav><a href='#verdict'>Verdict</a><a href='#heatmap'>Heat map</a>"
+      "<a href='#response'>Responses</a><a href='#details'>Sweep details</a>"
+      "<a href='summary.json'>summary.json</a></nav>")
+    n_sc = len(s["scenarios"])
+    h(f"<p>{esc(s['case'])}: {n_sc} conditions (load shares × topologies, and the base "
+      f"point: {esc(s['base_point']['description'])}) × {len(names)} designs, "
+      f"{s['t_end_s']:g} s simulations.</p>")
 
+    # responses first (their files are the links of the verdict and heat map)
     trajs = _base_trajectories(res)
-    h("<h2>Response to the base-point fault</h2>")
-    f = fig_base_response(res, trajs, out / "response_all.png")
-    if f:
-        h(f"<figure><img src='{f}'><figcaption>ΔPg of {s.get('observed_generator')} after "
-          f"the base-point fault ({html.escape(s['base_point']['description'])}), without PSS "
-          "(dashed) and with every design.</figcaption></figure>")
-    for k, n in enumerate(names[1:]):
-        f = fig_base_response(res, trajs, out / f"response_{k:02d}.png", design=n)
-        if f:
-            h(f"<figure><img src='{f}'><figcaption>ΔPg of {s.get('observed_generator')} "
-              f"with and without {html.escape(n)} (Figures 5.2/5.4/5.6/5.9 style)."
-              "</figcaption></figure>")
+    base_sc = s["base_point"]["scenario"]
+    resp_files: dict[str, str] = {}
+    info = rf.traces(trajs, gen, res.case) if trajs else None
+    t_on = t_clear = None
+    if info is not None:
+        ev = rf.event_times(next(iter(trajs.values()))["t_s"].to_numpy())
+        if ev:
+            t_on, t_clear = ev[0], (ev[1] if len(ev) > 1 else ev[0])
+        elif res.case is not None:
+            st = res.case.study
+            t_on, t_clear = st.fault_t_s, st.fault_t_s + st.fault_duration_s
+        else:
+            t_on = t_clear = 0.0
+        for k, n in enumerate(names[1:]):
+            if n in info["curves"]:
+                pair = [x for x in (NO_PSS, n) if x in info["curves"]]
+                resp_files[n] = rf.fig_response(
+                    info, pair, colors, out / f"response_{k:02d}.png", gen=gen,
+                    title=f"{s['case']}, base point: {gen} with {n} and without PSS "
+                          f"(ΔPg on the {info['base']})", t_on=t_on, t_clear=t_clear)
+        shown = [n for n in names[1:] if n in info["curves"]]
+        if shown:
+            resp_files[NO_PSS] = rf.fig_response_grid(
+                info, shown, colors, out / "response_all.png", gen=gen,
+                title=f"{s['case']}: ΔPg of {gen} after the base-point fault", t_on=t_on,
+                t_clear=t_clear)
+        elif NO_PSS in info["curves"]:
+            resp_files[NO_PSS] = rf.fig_response(
+                info, [NO_PSS], colors, out / "response_all.png", gen=gen,
+                title=f"{s['case']}, base point without PSS", t_on=t_on, t_clear=t_clear)
+    links = {base_sc: resp_files[NO_PSS]} if NO_PSS in resp_files else {}
 
-    h("<h2>Indices over the load sweep</h2>")
+    h("<h2 id='verdict'>Verdict</h2>")
+    h(verdict_html(res, summ, failed=failed_designs, times=design_times, link=links))
+
+    h("<h2 id='heatmap'>Least damping per design and condition</h2>")
+    order = [e["name"] for e in ranked(list(summ["designs"]))]
+    fhm, boxes = rf.fig_heatmap(res.table, order, out / "heatmap.png",
+                                title=f"{s['case']}: least damping ratio (%) of the "
+                                      "0.05–4 Hz modes, full model linearized")
+    areas = []
+    for (d, scn), (x0, y0, x1, y1) in boxes.items():
+        u = resp_files.get(d) if scn == base_sc else None
+        if u:
+            areas.append(f"<area shape='rect' coords='{x0},{y0},{x1},{y1}' href='{esc(u)}' "
+                         f"alt='{esc(d)} at {esc(scn)}' title='{esc(d)} at {esc(scn)}: "
+                         "response'>")
+    h(f"<figure><img src='{fhm}' usemap='#hm' style='max-width:none' alt='heat map'>"
+      f"<map name='hm'>{''.join(areas)}</map><figcaption>Rows: designs, best worst case "
+      "first; columns: the base point, then each topology by the share of the swept load "
+      "at node 1. Colour steps at 0, 2.5, 5, 7.5, 10, 15 and 20 %: red below 5 %, "
+      "yellow 5–10 %, blue above 10 %. pf: no power-flow solution; eq: no equilibrium "
+      "within the control limits; ! and hatched: the linearized loop is unstable. "
+      "Cells with a simulated response (the base point) link to it.</figcaption></figure>")
+
+    h("<h2 id='response'>Response to the base-point fault</h2>")
+    if info is None:
+        h("<p>No trajectory kept and none could be simulated.</p>")
+    else:
+        if NO_PSS in resp_files:
+            h(f"<figure><img src='{resp_files[NO_PSS]}' alt='responses'><figcaption>ΔPg of "
+              f"{esc(gen)} ({esc(info['base'])}) after the base-point fault, one panel per "
+              "design beside the no-PSS trace (dashed); the y-axis frames the swing from "
+              "0.5 s after the clearing on, the fault (shaded) is clipped.</figcaption>"
+              "</figure>")
+        sw, tab = slow_words(info, [n for n in names[1:] if n in info["curves"]], gen,
+                             t_clear)
+        h("<p><b>Slow excursions (&lt; 0.1 Hz).</b> " + " ".join(esc(x) for x in sw)
+          + "</p>")
+        if tab is not None:
+            h("<details><summary>The slow part of ΔPg per design (measured)</summary>"
+              "<p class='note'>The slow part is ΔPg after the clearing + 0.5 s through "
+              "two 4 s moving averages (swings of 0.25 Hz and faster removed); ± is half "
+              "its peak-to-peak, the faster swing the rest.</p>" + _table_html(tab)
+              + "</details>")
+        for k, n in enumerate(names[1:]):
+            if n in resp_files:
+                h(f"<figure id='resp-{k:02d}'><img src='{resp_files[n]}' alt='{esc(n)}'>"
+                  f"<figcaption>ΔPg and Δω of {esc(gen)} with {esc(n)} and without PSS "
+                  "(dashed), base point.</figcaption></figure>")
+
+    h("<h2 id='details'>Sweep details</h2>")
+    h("<p>" + " ".join(esc(x) for x in status_words(res.table)) + f" {s['n_tasks']} runs in "
+      f"{s['wall_s']:.1f} s wall time on {esc(s['executor'])}; baseline of IR: "
+      f"<b>{esc(s['baseline'])}</b>; base point of IN: <b>{esc(base_sc)}</b>.</p>")
     if not res.table["load_share"].notna().any():
         h("<p>These results hold no load sweep (only the case's own operating point); the "
           "indices per scenario are in the tables below.</p>")
     else:
-        others = [n for n in names if n != s["baseline"]]
-        f = fig_sweep(res, "IR", out / "ir_sweep.png", designs=others,
-                      title=f"IR = I_design / I_{s['baseline']} (5.23); "
-                            "below 1 beats the baseline")
-        h(f"<figure><img src='{f}'><figcaption>Index ratios IR (5.23) against "
-          f"{html.escape(s['baseline'])} over the load sweep, intact (top) and with one tie "
-          "circuit out (bottom).</figcaption></figure>")
-        f = fig_sweep(res, "IN", out / "in_sweep.png",
-                      title="IN = I(point) / I(base point) (5.52); near or below 1 is robust")
-        h(f"<figure><img src='{f}'><figcaption>Normalised indices IN (5.52) per design over the "
-          "load sweep, intact (top) and tie circuit out (bottom).</figcaption></figure>")
         f = fig_sweep(res, "min_damping", out / "damping_sweep.png", ref_line=0.05,
                       title="least damping ratio of the 0.05–4 Hz modes "
                             "(linearized closed loop)")
-        h(f"<figure><img src='{f}'><figcaption>Least damping ratio of the oscillatory modes "
-          "(0.05–4 Hz) of the linearized closed loop over the sweep; dotted line ζ = 0.05."
-          "</figcaption></figure>")
+        h(f"<figure><img src='{f}'><figcaption>Least damping ratio over the sweep; dotted "
+          "line ζ = 0.05.</figcaption></figure>")
+        others = [n for n in names if n != s["baseline"]]
+        f_ir = fig_sweep(res, "IR", out / "ir_sweep.png", designs=others,
+                         title=f"IR = I_design / I_{s['baseline']} (5.23); "
+                               "below 1 beats the baseline")
+        f_in = fig_sweep(res, "IN", out / "in_sweep.png",
+                         title="IN = I(point) / I(base point) (5.52); near or below 1 is "
+                               "robust")
+        h("<details><summary>Transient indices over the sweep (IR, IN)</summary>"
+          f"<figure><img src='{f_ir}'><figcaption>Index ratios IR (5.23) against "
+          f"{esc(s['baseline'])}, intact (top) and tie circuit out (bottom).</figcaption>"
+          f"</figure><figure><img src='{f_in}'><figcaption>Normalised indices IN (5.52) "
+          "per design.</figcaption></figure></details>")
 
-    h("<h2>Eigenvalues at the base point</h2>")
+    h("<details><summary>Eigenvalues at the base point</summary>")
     for k, n in enumerate(names[1:]):
         d = design_by_name.get(n)
         if d is None:
@@ -407,37 +720,43 @@ def write_report(results: SweepResult | str | os.PathLike, out_dir: str | os.Pat
         try:
             f = fig_s_plane(res, d, n, out / f"splane_{k:02d}.png")
         except Exception as exc:  # noqa: BLE001 - reported on the page
-            h(f"<p class='fail'>s-plane of {html.escape(n)}: {html.escape(str(exc))}</p>")
+            h(f"<p class='fail'>s-plane of {esc(n)}: {esc(str(exc))}</p>")
             continue
         if f:
             h(f"<figure><img src='{f}'><figcaption>s-plane (upper half, frequency in Hz) at "
-              f"the base point: no PSS (x) and {html.escape(n)} (o), with ζ = 0.05, 0.1, 0.2 "
+              f"the base point: no PSS (x) and {esc(n)} (o), with ζ = 0.05, 0.1, 0.2 "
               "lines.</figcaption></figure>")
+    h("</details>")
 
-    h("<h2>Designs</h2>")
+    h("<details><summary>Designs: controllers and certificates</summary>")
     for n in names[1:]:
         d = design_by_name.get(n)
         if d is None:
             continue
-        h(f"<h3>{html.escape(n)} (method {html.escape(d.method)}, designed on "
-          f"{html.escape(d.case)})</h3>")
+        h(f"<h3>{esc(n)} (method {esc(d.method)}, designed on {esc(d.case)})</h3>")
         h(_table_html(controller_rows(d)))
         b = res.table[(res.table["design"] == n) & res.table["is_base"].astype(bool)]
         h(_table_html(pd.DataFrame([certificate_row(d, b.iloc[0].to_dict() if len(b)
                                                     else None)])))
+    h("</details>")
 
-    h("<h2>Scenario table</h2><p>Least damping ratio, IN_Pg and status per scenario "
-      "(the full table is <code>results.csv</code> of the results folder).</p>")
     t = res.table
-    order = list(dict.fromkeys(t["scenario"]))
+    scen = rf.scenario_order(t)
+    h("<details><summary>Scenario table (least damping, IN_Pg, IR_Pg, status)</summary>"
+      "<p>The full table is <code>results.csv</code> of the results folder.</p>")
     for col, digits in (("min_damping", 4), ("IN_Pg", 3), ("IR_Pg", 3)):
-        p = t.pivot(index="scenario", columns="design", values=col).loc[order, names]
-        h(f"<h4>{col}</h4>" + _table_html(p.map(lambda v: _fmt(v, digits)).reset_index()))
+        p = t.pivot(index="scenario", columns="design", values=col).loc[scen, names]
+        p = p.map(lambda v: _fmt(v, digits)).reset_index()
+        p["scenario"] = [f"<a href='{links[x]}'>{esc(x)}</a>" if x in links else esc(x)
+                         for x in p["scenario"]]
+        h(f"<h4>{col}</h4>" + p.to_html(index=False, escape=False, border=0,
+                                         classes="t", na_rep="—"))
     bad = t[t["status"] != "ok"][["scenario", "design", "status", "reason"]]
     if not bad.empty:
         h("<h4>Scenarios without a clean result (never dropped)</h4>" + _table_html(bad))
+    h("</details>")
 
-    h("<h2>Settings and versions</h2>")
+    h("<details><summary>Settings and versions</summary>")
     keys = ["case", "t_end_s", "step_s", "kind", "first_swing_window_s", "settle_tail_s",
             "settle_rel", "executor", "workers", "wall_s", "cpu_s_tasks",
             "load_average_start", "cpu_count", "platform", "python", "created"]
@@ -446,7 +765,8 @@ def write_report(results: SweepResult | str | os.PathLike, out_dir: str | os.Pat
     for d in res.designs:
         vers.update({k: v for k, v in (d.versions or {}).items() if k not in vers})
     h(_table_html(pd.DataFrame([{"package": k, "version": v} for k, v in vers.items()])))
-    h("<h2>Case data</h2>" + _case_summary(res.case))
+    h("</details>")
+    h("<details><summary>Case data</summary>" + _case_summary(res.case) + "</details>")
     h("</body></html>")
     path = out / "index.html"
     atomic_write_text(path, "\n".join(parts) + "\n")
