@@ -1,20 +1,28 @@
-"""The assessment report: one HTML page and PNG figures from a sweep.
+"""The assessment report: one HTML page, ``summary.json`` and PNG figures from a sweep.
 
 :func:`write_report` takes a :class:`~pssynth.assess.sweep.SweepResult` (or the folder it
-was saved to) and writes ``index.html`` with
+was saved to) and writes ``index.html``, in this order:
 
-- ΔPg of the observed generator after the base-point fault, with and without each
-  design (the dissertation's Figures 5.2, 5.4, 5.6, 5.9), from the trajectories kept by
-  the sweep (re-simulated at the base point when the sweep kept none);
-- the index ratios IR (5.23) and normalised indices IN (5.52) over the load sweep,
-  intact and with a tie circuit out (Figures 5.3, 5.5, 5.7, 5.8, 5.10), and the least
-  damping ratio over the sweep; scenarios without a valid simulation are marked at the
-  bottom of each panel and listed with their reasons;
-- s-plane maps at the base point, no PSS against each design;
-- each design's controllers (Tables 5.1–5.5 style: parameters and the transfer
-  function after the washout), certificate (ξ_i, γ, least damping, spectral abscissa)
-  and run time;
-- the settings, solver versions and a summary of the case data.
+1. **the verdict**: the modes of concern (the inter-area mode at the base point without
+   PSS, the least damping over the studied conditions and where), then the designs ranked
+   by their worst-case least damping (the 0.05–4 Hz modes of the full model linearized
+   with the design in its slots, over the conditions with an operating point), the
+   binding scenario, the base-point figure, the design's own claim (its certificate's
+   figure: over its design scenarios for ``tune`` and multi-scenario ``h2hinf``), whether
+   it is certified (only where the method certifies; else "not applicable") and the time
+   to design; the designs that could not be produced, in words;
+2. **the heat map** of the least damping, design × scenario (colour steps at 5 % and
+   10 %); a cell with a simulated response links to it;
+3. **the responses** to the base-point fault: ΔPg of the observed generator on its own
+   MVA base and its speed against the centre of inertia, the axis framed on the swing
+   from 0.5 s after the clearing (the fault dip clipped and marked), one panel per design
+   beside the no-PSS trace; slow excursions (slower than the electromechanical swings)
+   measured from the trajectories and stated in words;
+4. **the sweep details** (folded): the runs without a clean result in words, the least
+   damping, IR (5.23) and IN (5.52) over the load sweep, s-plane maps, each design's
+   controllers and certificate, the scenario tables, the settings and the case data.
+
+``summary.json`` (:mod:`pssynth.assess.summary`) holds the verdict's figures.
 """
 
 from __future__ import annotations
@@ -477,18 +485,18 @@ def slow_words(info: Mapping[str, Any], designs: Sequence[str], gen: str,
                t_clear: float) -> tuple[list[str], pd.DataFrame | None]:
     """Sentences on the slow (< 0.1 Hz) excursions of ΔPg after the base fault, and a
     table of the figures per design; measured from the trajectories."""
-    from pssynth.assess.report_figures import POST_FAULT_S, slow_excursion
+    from pssynth.assess.report_figures import SLOW_AFTER_S, slow_excursion
 
     meas = {}
     for n in [NO_PSS, *designs]:
         c = info["curves"].get(n)
         if c is not None:
-            meas[n] = slow_excursion(c[0], c[1], t_clear + POST_FAULT_S)
+            meas[n] = slow_excursion(c[0], c[1], t_clear + SLOW_AFTER_S)
     if not meas or all(m is None for m in meas.values()):
         t_end = max((float(c[0][-1]) for c in info["curves"].values()), default=0.0)
         return ([f"The runs end at {t_end:g} s: too short after the clearing to tell a "
                  "swing slower than 0.1 Hz from the electromechanical ones (that needs "
-                 "18 s after the clearing)."], None)
+                 f"{SLOW_AFTER_S + 18:g} s after the clearing)."], None)
     ref = meas.get(NO_PSS)
     a0 = ref["amplitude"] if ref else 0.0
     out, rows = [], []
@@ -496,28 +504,30 @@ def slow_words(info: Mapping[str, Any], designs: Sequence[str], gen: str,
         if m is None:
             continue
         f = f"{m['f_hz']:.2f}" if m["f_hz"] else "< 0.1 (slower than the record shows)"
-        rows.append({"design": n, "slow part ± (pu)": f"{m['amplitude']:.3f}",
-                     "its frequency (Hz)": f, "lowest / highest at (s)":
-                     f"{m['t_min_s']:.1f} / {m['t_max_s']:.1f}",
-                     "faster swing ± (pu)": f"{m['swing']:.3f}"})
+        rows.append({"design": n, "slow part, largest (pu)": f"{m['amplitude']:.3f}",
+                     "at (s)": f"{m['t_peak_s']:.1f}",
+                     "above half of it (s)": f"{m['t_from_s']:.1f}–{m['t_to_s']:.1f}",
+                     "its frequency (Hz)": f, "faster swing ± (pu)": f"{m['swing']:.3f}"})
         if n == NO_PSS:
             continue
-        # a design's slow excursion worth a sentence: twice that without PSS and at
-        # least a fifth of its own faster swing (or of the no-PSS swing)
+        # a design's slow excursion worth a sentence: twice that without PSS, 0.01 pu at
+        # least and a fifth of the faster swing (its own or without PSS)
         big = m["amplitude"] >= max(2.0 * a0, 0.01) and m["amplitude"] >= 0.2 * max(
             m["swing"], ref["swing"] if ref else 0.0)
         if big:
-            fq = (f"at about {m['f_hz']:.2f} Hz" if m["f_hz"] else "slower than 0.1 Hz")
-            t_lo, t_hi = sorted((m["t_min_s"], m["t_max_s"]))
-            out.append(f"With {n}, ΔPg of {gen} carries a slow excursion {fq} of "
-                       f"±{m['amplitude']:.3f} pu ({info['base']}) between t ≈ {t_lo:.0f} "
-                       f"and {t_hi:.0f} s, {m['amplitude'] / max(a0, 1e-9):.1f} times that "
-                       f"without PSS (±{a0:.3f} pu); the least damping of the 0.05–4 Hz "
-                       "modes does not measure it.")
+            fq = (f"of about {m['f_hz']:.2f} Hz" if m["f_hz"] else
+                  "slower than the record resolves")
+            out.append(f"With {n}, ΔPg of {gen} carries a slow excursion {fq}, up to "
+                       f"{m['amplitude']:.3f} pu ({info['base']}) at t ≈ "
+                       f"{m['t_peak_s']:.0f} s and above half that from {m['t_from_s']:.0f} "
+                       f"to {m['t_to_s']:.0f} s; without PSS "
+                       + (f"{a0:.3f} pu." if a0 >= 0.001 else "below 0.001 pu."))
+    if out:
+        out.append("A least-damping figure does not show the size of such an excursion.")
     if not out:
         out.append("No design adds a slow (< 0.1 Hz) excursion to ΔPg of "
-                   f"{gen}: each stays below twice that without PSS (±{a0:.3f} pu) or "
-                   "below a fifth of the faster swing.")
+                   f"{gen}: each stays below twice that without PSS ({a0:.3f} pu), "
+                   "below 0.01 pu or below a fifth of the faster swing.")
     return out, pd.DataFrame(rows)
 
 
@@ -643,7 +653,7 @@ def write_report(results: SweepResult | str | os.PathLike, out_dir: str | os.Pat
     h("<h2 id='heatmap'>Least damping per design and condition</h2>")
     order = [e["name"] for e in ranked(list(summ["designs"]))]
     fhm, boxes = rf.fig_heatmap(res.table, order, out / "heatmap.png",
-                                title=f"{s['case']}: least damping ratio (%) of the "
+                                title=f"{s['case']}: least damping ratio (%)\nof the "
                                       "0.05–4 Hz modes, full model linearized")
     areas = []
     for (d, scn), (x0, y0, x1, y1) in boxes.items():
@@ -672,13 +682,15 @@ def write_report(results: SweepResult | str | os.PathLike, out_dir: str | os.Pat
               "</figure>")
         sw, tab = slow_words(info, [n for n in names[1:] if n in info["curves"]], gen,
                              t_clear)
-        h("<p><b>Slow excursions (&lt; 0.1 Hz).</b> " + " ".join(esc(x) for x in sw)
+        h("<p><b>Slow excursions (slower than the electromechanical swings).</b> " + " ".join(esc(x) for x in sw)
           + "</p>")
         if tab is not None:
             h("<details><summary>The slow part of ΔPg per design (measured)</summary>"
-              "<p class='note'>The slow part is ΔPg after the clearing + 0.5 s through "
-              "two 4 s moving averages (swings of 0.25 Hz and faster removed); ± is half "
-              "its peak-to-peak, the faster swing the rest.</p>" + _table_html(tab)
+              f"<p class='note'>The slow part is ΔPg from {rf.SLOW_AFTER_S:g} s after the "
+              "clearing on (the first swings passed) through "
+              "two 4 s moving averages (swings of 0.25 Hz and faster removed; 0.1 Hz kept "
+              "at about half, 0.05 Hz at 90 %); the faster swing is the rest (± half its "
+              "peak-to-peak).</p>" + _table_html(tab)
               + "</details>")
         for k, n in enumerate(names[1:]):
             if n in resp_files:

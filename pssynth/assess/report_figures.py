@@ -33,6 +33,9 @@ ZETA_COLORS = ("#67001f", "#d73027", "#f46d43", "#fee090", "#ffffbf", "#abd9e9",
 #: Time after the fault clearing from which the post-fault oscillation frames the axis.
 POST_FAULT_S = 0.5
 SLOW_HZ = 0.1
+#: Time after the fault clearing from which the slow part is measured (the first swings
+#: have passed).
+SLOW_AFTER_S = 3.0
 _BOX_S = 4.0
 
 
@@ -184,11 +187,12 @@ def slow_excursion(t: np.ndarray, y: np.ndarray, t_from: float) -> dict[str, Any
     """The slow (< 0.1 Hz) part of ``y`` after ``t_from`` (module notes).
 
     Returns ``None`` when the record after ``t_from`` is shorter than 1 / 0.1 Hz + 8 s
-    (nothing that slow can be told apart); else ``amplitude`` (half the peak-to-peak of
-    the slow part), ``swing`` (half the peak-to-peak of the rest: the oscillation),
-    ``t_min_s``/``t_max_s`` (when the slow part is lowest/highest), ``f_hz`` (from the
-    time between its extremes, or ``None`` when fewer than two extremes lie inside the
-    record) and ``window_s`` (the times the slow part is known for).
+    (nothing that slow can be told apart); else ``amplitude`` (the largest deviation of
+    the slow part from the pre-fault value, ``y`` being a deviation), ``t_peak_s`` (when),
+    ``t_from_s``/``t_to_s`` (first and last time the slow part is at least half that),
+    ``swing`` (half the peak-to-peak of the rest: the faster oscillation), ``f_hz`` (from
+    the time between its extremes, or ``None`` when fewer than two lie inside the record)
+    and ``window_s`` (the times the slow part is known for).
     """
     tu, yu = _uniform(t, y, t_from)
     dt = 0.02
@@ -197,19 +201,21 @@ def slow_excursion(t: np.ndarray, y: np.ndarray, t_from: float) -> dict[str, Any
         return None
     box = np.ones(n) / n
     slow = np.convolve(np.convolve(yu, box, mode="valid"), box, mode="valid")
-    ts = tu[n - 1:][: len(slow)] - (n - 1) * dt   # the centre of the two windows
+    ts = tu[n - 1: n - 1 + len(slow)]             # the centre of the two windows
     rest = yu[n - 1: n - 1 + len(slow)] - slow
-    lo, hi = int(np.argmin(slow)), int(np.argmax(slow))
-    # extremes inside the record (not at its ends) give the period
+    k = int(np.argmax(np.abs(slow)))
+    amp = float(abs(slow[k]))
+    big = np.flatnonzero(np.abs(slow) >= 0.5 * amp)
+    # extremes inside the record (not at its ends), of a fair size, give the period
     d = np.diff(slow)
     ext = np.flatnonzero(np.sign(d[1:]) != np.sign(d[:-1])) + 1
-    amp = 0.5 * float(slow.max() - slow.min())
-    ext = [k for k in ext if abs(slow[k] - slow.mean()) > 0.25 * amp]
+    ext = [i for i in ext if abs(slow[i]) > 0.25 * amp]
     f = None
     if len(ext) >= 2:
         f = 1.0 / (2.0 * float(np.mean(np.diff(ts[ext]))))
     return {"amplitude": amp, "swing": 0.5 * float(rest.max() - rest.min()),
-            "t_min_s": float(ts[lo]), "t_max_s": float(ts[hi]), "f_hz": f,
+            "t_peak_s": float(ts[k]), "t_from_s": float(ts[big[0]]),
+            "t_to_s": float(ts[big[-1]]), "f_hz": f,
             "window_s": (float(ts[0]), float(ts[-1]))}
 
 

@@ -43,9 +43,19 @@ def test_assess_then_report(tmp_path, design_file):
     page = (rep / "index.html").read_text()
     assert "manual" in page and "IN_Pg" in page
     assert "no load sweep" in page
-    for png in ("response_all.png", "response_00.png", "splane_00.png"):
+    for png in ("response_all.png", "response_00.png", "splane_00.png", "heatmap.png"):
         assert (rep / png).read_bytes()[:4] == b"\x89PNG"
         assert png in page
+    assert "certified None" not in page and "not applicable" in page
+    # the summary beside the page: figures from the table, the design file relative
+    summ = json.loads((rep / "summary.json").read_text())["cases"]["two-area"]["designs"]
+    assert [e["name"] for e in summ] == ["no PSS", "manual"]
+    for e in summ:
+        rows = t[t["design"] == e["name"]]
+        assert e["worst_least_damping"] == pytest.approx(rows["min_damping"].min())
+        assert e["binding_scenario"] == rows.loc[rows["min_damping"].idxmin(), "scenario"]
+        assert e["feasible_scenarios"] == 2 and e["certified"] is None
+    assert Design.load(rep / summ[1]["file"]).method == "manual"
 
 
 def test_assess_bad_input(tmp_path, design_file):
@@ -63,14 +73,105 @@ def test_assess_bad_input(tmp_path, design_file):
     assert r.exit_code == 2 and "baseline" in r.output
 
 
+def _modes_worst(case, design_file, scenarios):
+    """The worst least damping of the 0.05–4 Hz modes over ``scenarios``, each from
+    ``pssynth modes CASE [--design FILE] [--load-share S] [--outage tie] --json``."""
+    worst = {}
+    for sc in scenarios:
+        op, topo = sc.split("/")[:2]
+        args = ["modes", case] + (["--design", str(design_file)] if design_file else [])
+        if op != "base":
+            args += ["--load-share", op.split("=")[1]]
+        if topo == "tie-out":
+            args += ["--outage", "tie"]
+        r = runner.invoke(app, args + ["--json"])
+        assert r.exit_code == 0, r.output
+        z = [m["zeta"] for m in json.loads(r.output) if m["imag"] > 0
+             and 0.05 <= m["f_hz"] <= 4.0]
+        worst[sc] = min(z)
+    return worst
+
+
+def _images_resolve(page_path):
+    import re
+
+    page = page_path.read_text()
+    srcs = re.findall(r"<img src='([^']+)'", page)
+    assert srcs
+    for src in srcs:
+        f = page_path.parent / src
+        assert f.read_bytes()[:4] == b"\x89PNG", src
+    return page, srcs
+
+
+def _not_flat(png):
+    """A figure with drawn content: many distinct colours, not one flat field."""
+    import matplotlib.image as mpimg
+    import numpy as np
+
+    a = mpimg.imread(png)
+    assert a.shape[0] > 200 and a.shape[1] > 400
+    assert len(np.unique((a[..., :3] * 255).astype(int).reshape(-1, 3), axis=0)) > 50
+
+
 @pytest.mark.slow
 def test_demo_quick(tmp_path):
-    r = runner.invoke(app, ["demo", "--quick", "-o", str(tmp_path / "demo")])
+    out = tmp_path / "demo"
+    r = runner.invoke(app, ["demo", "--quick", "-o", str(out)])
     assert r.exit_code == 0, r.output
-    s = json.loads((tmp_path / "demo" / "demo.json").read_text())
+    s = json.loads((out / "demo.json").read_text())
     assert {x["case"] for x in s["designs"]} == {"two-area", "two-area-weak"}
     for rep in s["reports"]:
-        assert (tmp_path / "demo" / rep["report"]).exists()
+        assert (out / rep["report"]).exists()
+    # the verdict lines and the page at the end of the run
+    assert "best " in r.output and str(out / "index.html") in r.output.replace("\n", "")
+    summ = json.loads((out / "summary.json").read_text())
+    assert set(summ["cases"]) == {"two-area", "two-area-weak"}
+    for case, cs in summ["cases"].items():
+        t = pd.read_csv(out / case / "results" / "results.csv")
+        scen = list(dict.fromkeys(t["scenario"]))
+        assert len(scen) == 5
+        for e in cs["designs"]:
+            rows = t[t["design"] == e["name"]].set_index("scenario")
+            feas = rows[~rows["status"].isin(["pf-diverged", "no-equilibrium", "error"])]
+            assert e["feasible_scenarios"] == len(feas)
+            assert e["worst_least_damping"] == pytest.approx(feas["min_damping"].min())
+            assert rows.loc[e["binding_scenario"], "min_damping"] == pytest.approx(
+                e["worst_least_damping"])
+            assert e["base_least_damping"] == pytest.approx(
+                rows.loc["base/intact", "min_damping"])
+            assert e["unstable_scenarios"] == list(
+                feas.index[feas["spectral_abscissa"] >= 0])
+            design = None
+            if e["name"] == "no PSS":
+                assert e["file"] is None and e["certified"] is None
+            else:
+                design = Design.load(out / e["file"])
+                c = design.certificate.get("certified")
+                assert e["certified"] == (c if isinstance(c, bool) else None)
+                assert e["method"] == design.method
+            # independent: the full model's modes with the design, per scenario
+            got = _modes_worst(case, out / e["file"] if e["file"] else None, list(feas.index))
+            assert min(got.values()) == pytest.approx(e["worst_least_damping"], abs=0.002)
+            assert got[e["binding_scenario"]] == pytest.approx(min(got.values()), abs=0.002)
+        # the report's own summary, beside its page, with files relative to it
+        rep = out / case / "report"
+        rs = json.loads((rep / "summary.json").read_text())["cases"][case]
+        for e, f in zip(rs["designs"], cs["designs"]):
+            assert {k: v for k, v in e.items() if k != "file"} == \
+                {k: v for k, v in f.items() if k != "file"}
+            assert e["file"] is None or (rep / e["file"]).resolve() == (out / f["file"]).resolve()
+        page, srcs = _images_resolve(rep / "index.html")
+        assert page.index("id='verdict'") < page.index("id='heatmap'") < \
+            page.index("id='response'") < page.index("id='details'")
+        assert "certified None" not in page and "heatmap.png" in srcs
+        for png in ("heatmap.png", "response_all.png", "response_00.png"):
+            _not_flat(rep / png)
+        assert "machine base" in page and "too short after the clearing" in page
+    index, srcs = _images_resolve(out / "index.html")
+    assert "certified None" not in index and "runs: {" not in index
+    assert "class='t verdict'" in index and "not applicable" in index
+    assert len([x for x in srcs if x.endswith("heatmap.png")]) == 2
 
 
 def test_scheduler_without_dask_names_the_extra(tmp_path, monkeypatch):
