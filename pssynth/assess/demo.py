@@ -14,9 +14,11 @@ both                      the multi-scenario ``tune`` over the sweep's operating
 Every design is tried on its own; one that fails (infeasible, not certified, solver
 error) is listed with its reason and the demo goes on. Then, per case, the standard
 sweep (nine load shares × intact / one tie circuit out, plus the base point) and the
-report. The output folder holds ``index.html`` (links and the design table),
-``demo.json`` (the same, machine-readable) and per case ``designs/``, ``results/`` and
-``report/``.
+report. The output folder holds ``index.html`` (per case the verdict: the designs ranked
+by worst-case least damping, where it binds, the heat map; then the design runs),
+``summary.json`` (the verdict, machine-readable: :mod:`pssynth.assess.summary`),
+``demo.json`` (the run: the design rows, timings, run counts) and per case
+``designs/``, ``results/`` and ``report/``.
 
 ``quick=True`` (the smoke run) reduces exactly this: load shares 0.25 and 0.75 only
 (4 sweep scenarios + the base point instead of 18 + 1), 8 s simulations instead of the
