@@ -56,6 +56,25 @@ def test_assess_then_report(tmp_path, design_file):
         assert e["binding_scenario"] == rows.loc[rows["min_damping"].idxmin(), "scenario"]
         assert e["feasible_scenarios"] == 2 and e["certified"] is None
     assert Design.load(rep / summ[1]["file"]).method == "manual"
+    _browser_check(rep / "index.html", tmp_path / "shot.png")
+
+
+def _browser_check(page, shot):
+    """The page in a real browser (headless Chromium): it loads and renders figures."""
+    import shutil
+    import subprocess
+
+    exe = shutil.which("chromium") or shutil.which("chromium-browser")
+    if exe is None:
+        pytest.skip("no chromium on PATH (apt-get install chromium) for the browser check")
+    subprocess.run([exe, "--headless", "--no-sandbox", "--disable-gpu",
+                    f"--screenshot={shot}", "--window-size=1300,2400",
+                    page.resolve().as_uri()], capture_output=True, timeout=120, check=True)
+    _not_flat(shot)
+    dom = subprocess.run([exe, "--headless", "--no-sandbox", "--disable-gpu", "--dump-dom",
+                          page.resolve().as_uri()], capture_output=True, text=True,
+                         timeout=120, check=True).stdout
+    assert "class=\"t verdict\"" in dom and "heatmap.png" in dom
 
 
 def test_assess_bad_input(tmp_path, design_file):
