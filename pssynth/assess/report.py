@@ -454,7 +454,8 @@ def verdict_html(res: SweepResult, summary: Mapping[str, Any], *,
         body.append(
             f"<tr{cls}><td>{r['rank']}</td><td><b>{esc(r['name'])}</b></td>"
             f"<td>{esc(r['method'])}</td>"
-            f"<td style='background:{_zeta_css(z)}'>{_pct(z, 2)}</td>"
+            f"<td style='background:{_zeta_css(z)};color:{_zeta_text(z)}'>"
+            f"{_pct(z, 2)}</td>"
             f"<td>{sc(r['binding_scenario'])}</td><td>{_pct(r['base_least_damping'], 2)}</td>"
             f"<td>{r['feasible_scenarios']} of {n_sc}</td>"
             f"<td>{esc(', '.join(r['unstable_scenarios'])) or 'none'}</td>"
@@ -473,6 +474,10 @@ def verdict_html(res: SweepResult, summary: Mapping[str, Any], *,
             parts.append(f"<li class='fail'><b>{esc(n)}</b>: {esc(failure_words(why))}</li>")
         parts.append("</ul>")
     return "\n".join(parts)
+
+
+def _zeta_text(z: float | None) -> str:
+    return "white" if z is not None and (z < 0.025 or z >= 0.15) else "black"
 
 
 def _zeta_css(z: float | None) -> str:
@@ -682,8 +687,8 @@ def write_report(results: SweepResult | str | os.PathLike, out_dir: str | os.Pat
               "</figure>")
         sw, tab = slow_words(info, [n for n in names[1:] if n in info["curves"]], gen,
                              t_clear)
-        h("<p><b>Slow excursions (slower than the electromechanical swings).</b> " + " ".join(esc(x) for x in sw)
-          + "</p>")
+        h("<p><b>Slow excursions (slower than the electromechanical swings).</b> "
+          + " ".join(esc(x) for x in sw) + "</p>")
         if tab is not None:
             h("<details><summary>The slow part of ΔPg per design (measured)</summary>"
               f"<p class='note'>The slow part is ΔPg from {rf.SLOW_AFTER_S:g} s after the "
