@@ -118,8 +118,8 @@ def _stabilise_all(probs, theta, *, max_iter, log, progress, t0, band=None):
                                progress=progress, t0=t0)
     if ok:
         return theta, True
-    theta = _sqp_damping(probs, theta, band=band, max_iter=4 * max_iter, log=log,
-                         progress=progress, t0=t0)
+    theta = _max_min_damping(probs, theta, band=band, max_iter=4 * max_iter, log=log,
+                             progress=progress, t0=t0)
     if all(spectral_abscissa(p.acl(theta)) < -1e-6 for p in probs):
         return theta, True
     theta, a, stop = _descend_norm_gradient(_Abscissa(probs), theta, -1e-3,
@@ -303,6 +303,45 @@ def _sqp_common(probs, m):
     bounds = [(lo if np.isfinite(lo) else None, hi if np.isfinite(hi) else None)
               for lo, hi in zip(G.lower, G.upper)]
     return cons, bounds
+
+
+def _max_min_damping(probs, theta, *, band, max_iter, log, progress, t0):
+    """Raise the worst-case damping: the multi-scenario tuner's optimiser
+    (:func:`pssynth.synthesis.tuning.tune_decentralized`: soft-min continuation, BFGS,
+    SQP on the epigraph form) on the free gains of the augmented plants, started from
+    theta; where the structure does not fit it (masked entries, stations of different
+    sizes) the SQP of :func:`_sqp_damping`. Keeps the better point."""
+    from pssynth.synthesis.tuning import FreeLocalStructure, tune_decentralized
+
+    G = probs[0].gains
+    locs = G.structure.local
+    fits = (len({(s.n_out, s.n_ext) for s in locs}) == 1
+            and all(bool(np.all(s.mask)) for s in locs)
+            and not np.any(G.K_const) and np.all(~np.isfinite(G.lower))
+            and np.all(~np.isfinite(G.upper)))
+    z0 = worst_damping_of(probs, theta, band)
+    if not fits:
+        return _sqp_damping(probs, theta, band=band, max_iter=max_iter, log=log,
+                            progress=progress, t0=t0)
+    s0 = locs[0]
+    bound = max(100.0, 5.0 * float(np.max(np.abs(theta), initial=0.0)))
+    form = FreeLocalStructure(order=0, bound=bound, n_in=s0.n_ext, n_out=s0.n_out)
+    per = s0.n_out * s0.n_ext
+    initial = [theta[i * per:(i + 1) * per] for i in range(len(locs))]
+    band_hz = (0.0, np.inf) if band is None else (band[0] / (2 * np.pi),
+                                                 band[1] / (2 * np.pi))
+    r = tune_decentralized([(p.loop.A, p.loop.Bu, p.loop.Cy) for p in probs], form,
+                           band_hz=band_hz, starts=1, initial=initial,
+                           max_iter=max_iter, polish_iter=max_iter)
+    cand = probs[0].feasible_theta(np.concatenate(
+        [np.asarray(par["D"], float).ravel() for par in r.parameters]))
+    z1 = worst_damping_of(probs, cand, band)
+    entry = {"phase": "max-min damping (tuner)", "worst_damping": z1, "from": z0,
+             "accepted": bool(z1 > z0), "time_s": time.perf_counter() - t0}
+    log.append(entry)
+    if progress:
+        progress(entry)
+    return cand if z1 > z0 else theta
 
 
 def _sqp_damping(probs, theta, *, band, max_iter, n_low=4, log, progress, t0):
@@ -518,8 +557,8 @@ def structured_h2hinf_multi(gplants: Sequence[GeneralizedPlant], structure, *,
         band_ = tuple(damping_band_rad_s) if damping_band_rad_s else None
         if zeta_min is not None and worst_damping_of(probs, theta, band_) < zeta_min:
             # into the damping region first (max-min damping), then the norm inside it
-            theta = _sqp_damping(probs, theta, band=band_, max_iter=4 * refine_iter,
-                                 log=log, progress=progress, t0=t0)
+            theta = _max_min_damping(probs, theta, band=band_, max_iter=4 * refine_iter,
+                                     log=log, progress=progress, t0=t0)
         theta, stop_q = _sqp_worst_case(probs, theta, zeta_min=zeta_min, band=band_,
                                         max_iter=4 * refine_iter, log=log,
                                         progress=progress, t0=t0)
