@@ -23,7 +23,14 @@ from pssynth.assess.designs_tune import envelope_check
 from pssynth.assess.scenario_sets import design_points, parse_scenarios
 from pssynth.errors import PssynthError
 
-H2_ZETA = {"two-area": [0.08], "two-area-weak": [0.04]}
+H2_ZETA = {"two-area": [0.07], "two-area-weak": [0.04]}
+#: h2hinf with two lead-lag stages (lags fixed at 0.02 s) and a 10 s washout
+H2_TWO_STAGE = {"t2_s": 0.02, "t4_s": 0.02, "tw_s": 10.0, "zeta_min": 0.08}
+STRUCTURE_LIMITS = (
+    ("limit of Algorithm I's structure (gain, lead-lag 0.154/0.033 s, Tw 1.4 s)",
+     {"structure": "gain", "tw_s": 1.4}),
+    ("limit of Algorithms IV-V's structure (K, T1; T2 = 0.29 s, Tw 1.4 s)",
+     {"structure": "lead-lag", "t2_s": 0.29, "tw_s": 1.4}))
 BASE_DESIGNS = {"two-area": [("static", {}), ("conventional", {})],
                 "two-area-weak": [("h2hinf", {"t2_s": 0.29}), ("homotopy", {"order": 2}),
                                   ("conventional", {})]}
@@ -108,12 +115,16 @@ def main() -> None:
             if spec == "sweep":
                 sweep_design = d
                 robust["tune"] = d
-        for zmin in (a.h2_zeta if a.h2_zeta is not None else H2_ZETA.get(name, [0.05])):
+        h2_runs = [(f"h2hinf, --scenarios sweep --zeta-min {z:g}", {"zeta_min": z})
+                   for z in (a.h2_zeta if a.h2_zeta is not None else H2_ZETA.get(name, [0.05]))]
+        h2_runs.append(("h2hinf, two stages (--t2 0.02 --t4 0.02 --tw 10), --scenarios "
+                        "sweep --zeta-min 0.08", H2_TWO_STAGE))
+        for label, opts in h2_runs:
             t0 = time.perf_counter()
-            label = f"h2hinf, --scenarios sweep --zeta-min {zmin:g}"
+            zmin = opts["zeta_min"]
             try:
-                d = run_design(case, "h2hinf", scenarios="sweep", zeta_min=zmin,
-                               require_certified=False)
+                d = run_design(case, "h2hinf", scenarios="sweep", require_certified=False,
+                               **opts)
             except PssynthError as exc:
                 out.append(f"| {label} | – | – | – | – | {time.perf_counter() - t0:.0f} | "
                            f"failed: {str(exc)[:160]} |")
@@ -125,7 +136,15 @@ def main() -> None:
                             f"worst-case ‖T‖∞ {c.get('hinf_norm', float('nan')):.3g}; "
                             f"certified {c.get('certified')}"))
             print(name, label, env["worst_min_damping"], flush=True)
-            robust[f"h2hinf zeta {zmin:g}"] = d
+            robust[("h2hinf two-stage" if "t4_s" in opts else "h2hinf")
+                   + f" zeta {zmin:g}"] = d
+        for label, kw in STRUCTURE_LIMITS:
+            t0 = time.perf_counter()
+            d = run_design(case, "tune", scenarios="sweep", require_certified=False, **kw)
+            env = envelope_check(pts, d.controllers)
+            out.append(_row(label, env, time.perf_counter() - t0,
+                            "the best this structure reaches over the sweep (tune)"))
+            print(name, label, env["worst_min_damping"], flush=True)
         for method, opts in BASE_DESIGNS.get(name, []):
             t0 = time.perf_counter()
             try:
@@ -147,10 +166,12 @@ def main() -> None:
                        f"{p['T3_s']:.3f} | {p['T4_s']:.3f} |")
         cert = sweep_design.certificate
         out += ["", "Per scenario with the sweep design (full model):", "",
-                "| scenario | least damping (%) | inter-area (Hz, %) |", "|---|---|---|"]
+                "| scenario | least damping (%) | its mode (Hz) | inter-area (Hz, %) |",
+                "|---|---|---|---|"]
         for k, c in cert["per_scenario"].items():
-            out.append(f"| {k} | {100 * c['min_damping']:.2f} | {c['interarea_f_hz']:.3f}, "
-                       f"{100 * c['interarea_zeta']:.2f} |")
+            out.append(f"| {k} | {100 * c['min_damping']:.2f} | "
+                       f"{c.get('min_damping_f_hz', float('nan')):.3f} | "
+                       f"{c['interarea_f_hz']:.3f}, {100 * c['interarea_zeta']:.2f} |")
         out.append("")
     Path(a.o).write_text("\n".join(out) + "\n", encoding="utf-8")
     print("wrote", a.o)

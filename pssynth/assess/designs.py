@@ -54,7 +54,8 @@ def closed_loop_check(case: Case, controllers, *, pf=None) -> dict[str, Any]:
     -------
     dict
         ``spectral_abscissa`` (largest real part, the rigid-angle zero mode excluded),
-        ``min_damping`` (least damping ratio of the 0.05–4 Hz oscillatory modes),
+        ``min_damping`` (least damping ratio of the 0.05–4 Hz oscillatory modes) and
+        ``min_damping_f_hz`` (that mode's frequency),
         ``interarea_f_hz`` / ``interarea_zeta``, ``stable``.
     """
     pf = pf or solve_power_flow(case)
@@ -66,8 +67,10 @@ def closed_loop_check(case: Case, controllers, *, pf=None) -> dict[str, Any]:
     osc = [i for i in range(len(lam)) if lam[i].imag > 0 and 0.05 <= m.f_hz[i] <= 4.0]
     ia = m.interarea()
     sa = float(np.max(lam.real))
+    kmin = min(osc, key=lambda i: m.zeta[i]) if osc else None
     return {"spectral_abscissa": sa, "stable": bool(sa < 0),
-            "min_damping": float(min(m.zeta[i] for i in osc)) if osc else float("nan"),
+            "min_damping": float(m.zeta[kmin]) if osc else float("nan"),
+            "min_damping_f_hz": float(m.f_hz[kmin]) if osc else float("nan"),
             "interarea_f_hz": float(m.f_hz[ia]) if ia is not None else float("nan"),
             "interarea_zeta": float(m.zeta[ia]) if ia is not None else float("nan")}
 
