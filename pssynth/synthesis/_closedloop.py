@@ -182,7 +182,7 @@ def brl_are(A, B, C, D, gw, gz, alpha=0.0, eps=1e-7):
 
 
 def brl_certificate(A, B, C, D, gw, gz, alpha=0.0, hinf=None, levels=(0.25, 0.5, 0.75),
-                    eps_list=(1e-6, 1e-3, 1e-1, 1e-9)):
+                    eps_list=(1e-6, 1e-3, 1e-1, 1e-9), balance: bool = True):
     """A P with a clear margin for Phi(P) < 0, and that margin (both from AREs).
 
     The ARE is solved at intermediate levels between the closed loop's own norm
@@ -210,6 +210,19 @@ def brl_certificate(A, B, C, D, gw, gz, alpha=0.0, hinf=None, levels=(0.25, 0.5,
             score = -e / (1.0 + np.linalg.norm(P, 2))
             if e < 0 and score > best_score:
                 best, best_score, best_eig = P, score, e
+    if best is None and balance and n:
+        # badly scaled loops (||C|| ~ 1e3 next to states of size 1e-3, measured on
+        # two-stage multi-scenario PSS designs): the same test in balanced coordinates
+        # x~ = S^-1 x (a diagonal similarity, exact), P = S^-T P~ S^-1; the margin
+        # returned is that of the balanced LMI, congruent to the original one
+        _, (sc, _) = sla.matrix_balance(A, permute=False, separate=True)
+        if not np.allclose(sc, 1.0):
+            Si = 1.0 / sc
+            Pb, eb = brl_certificate(Si[:, None] * A * sc[None, :], Si[:, None] * B,
+                                     C * sc[None, :], D, gw, gz, alpha, hinf=hinf,
+                                     levels=levels, eps_list=eps_list, balance=False)
+            if Pb is not None:
+                return (Si[:, None] * Pb * Si[None, :]), eb
     return best, best_eig
 
 
