@@ -507,6 +507,10 @@ def design_cmd(
     gain_bounds: Optional[str] = typer.Option("4,5", "--gain-bounds",
                                               help="static: κL,κQ (Table 5.1); 'none' to drop"),
     alpha: float = typer.Option(0.0, "--alpha", help="α-degree of stability"),
+    sigma: Optional[float] = typer.Option(
+        None, "--sigma", help="decay shift (1/s): every closed-loop eigenvalue left of "
+        "-sigma (tune; h2hinf: the alpha-degree of stability; homotopy: its damping shift, "
+        "default 0.2)"),
     solver: Optional[str] = typer.Option(None, "--solver", help="cvxpy SDP solver name"),
     order: int = typer.Option(2, "--order", help="dynamic/homotopy: controller order"),
     t2: float = typer.Option(0.29, "--t2", help="h2hinf: the fixed lag T2 (s)"),
@@ -551,12 +555,15 @@ def design_cmd(
     elif method == "dynamic":
         opts = dict(order=order, alpha=alpha, solver=solver, progress=log)
     elif method == "h2hinf":
-        opts = dict(t2_s=t2, gamma=gamma, progress=log, zeta_min=zeta_min, t4_s=t4)
+        opts = dict(t2_s=t2, gamma=gamma, progress=log, zeta_min=zeta_min, t4_s=t4,
+                    alpha=alpha if sigma is None else sigma)
         if tw is not None:
             opts["tw_s"] = tw
     elif method == "homotopy":
         opts = dict(order=order, gamma_factor=gamma_factor,
                     zeta_min=0.05 if zeta_min is None else zeta_min, progress=log)
+        if sigma is not None:
+            opts["sigma"] = sigma
     elif method == "nbo":
         opts = {}
     elif method == "tune":
@@ -566,7 +573,8 @@ def design_cmd(
         if tw is not None and not tw > 0:
             raise CaseDataError(f"--tw: expected a positive washout time constant (s), got "
                                 f"{tw}", field="tw", value=tw)
-        opts = dict(starts=starts, seed=seed, zeta_min=zeta_min, structure=structure)
+        opts = dict(starts=starts, seed=seed, zeta_min=zeta_min, structure=structure,
+                    sigma=0.0 if sigma is None else sigma)
         if structure == "lead-lag":
             opts["t2_s"] = t2
         if tw is not None:

@@ -60,7 +60,7 @@ def design_tune(case: Case, *, scenarios: str | Sequence[Scenario] | None = None
                 ratio_bounds: tuple[float, float] = (0.05, 20.0),
                 fixed_lags_s: tuple[float, float] | None = None,
                 structure: str = "pss1a", t1_s: float = 0.154, t2_s: float | None = None,
-                lag_seed_s: float | None = 0.02,
+                lag_seed_s: float | None = 0.02, sigma: float = 0.0,
                 starts: int = 2, seed: int = 0, zeta_min: float | None = None,
                 band_hz: tuple[float, float] = (0.05, 4.0), max_iter: int = 100,
                 time_limit_s: float | None = None, progress: Callable | None = None,
@@ -93,6 +93,9 @@ def design_tune(case: Case, *, scenarios: str | Sequence[Scenario] | None = None
         what that structure can reach at best over the scenarios.
     starts, seed : int
         Seeded starts (reproducible); the best is kept, the spread reported.
+    sigma : float
+        Decay shift (1/s): every closed-loop eigenvalue left of -sigma at every scenario
+        (checked on the full model too).
     lag_seed_s : float or None
         PSS1A only: first tune with both lags fixed at this value (one start), then use
         the result as the first of the ``starts`` of the free-lag tuning; None skips it.
@@ -148,11 +151,12 @@ def design_tune(case: Case, *, scenarios: str | Sequence[Scenario] | None = None
                                  fixed_lags_s=(float(lag_seed_s), float(lag_seed_s)))
         seeded = tune_decentralized(plants, fixed, band_hz=band_hz, starts=1, seed=seed,
                                     max_iter=max_iter, time_limit_s=time_limit_s,
-                                    progress=progress, names=gens)
+                                    progress=progress, names=gens, sigma=sigma)
         initial = [[p["K"], p["T1_s"], p["T2_s"], p["T3_s"], p["T4_s"]]
                    for p in seeded.parameters]
     res = tune_decentralized(plants, form, band_hz=band_hz, starts=starts, seed=seed,
                              max_iter=max_iter, zeta_min=zeta_min, initial=initial,
+                             sigma=sigma,
                              time_limit_s=time_limit_s, progress=progress, names=gens)
     params, ctrls = {}, {}
     for g, p, loc in zip(gens, res.parameters, res.controller.local):
@@ -170,6 +174,11 @@ def design_tune(case: Case, *, scenarios: str | Sequence[Scenario] | None = None
     if not env["all_stable"]:
         reasons.append("full-model linearization unstable at " + ", ".join(
             k for k, c in env["scenarios"].items() if not c["stable"]))
+    if sigma > 0:
+        slow = [k for k, c in env["scenarios"].items() if not c["spectral_abscissa"] <= -sigma]
+        if slow:
+            reasons.append(f"decay shift: spectral abscissa above -{sigma:g} 1/s at "
+                           + ", ".join(slow))
     if zeta_min is not None and not env["worst_min_damping"] >= zeta_min:
         reasons.append(f"worst-case least damping {env['worst_min_damping']:.4f} below "
                        f"zeta_min {zeta_min:.4f} at {env['binding_scenario']}")
@@ -197,7 +206,7 @@ def design_tune(case: Case, *, scenarios: str | Sequence[Scenario] | None = None
                 "t2_s": t2_s, "gain_bounds": list(gain_bounds),
                 "lag_bounds_s": list(lag_bounds_s), "ratio_bounds": list(ratio_bounds),
                 "fixed_lags_s": list(fixed_lags_s) if fixed_lags_s else None,
-                "starts": starts, "seed": seed, "zeta_min": zeta_min,
+                "starts": starts, "seed": seed, "zeta_min": zeta_min, "sigma": sigma,
                 "lag_seed_s": lag_seed_s if structure == "pss1a" else None,
                 "lag_seed_worst_damping": seeded.worst_damping if seeded else None,
                 "band_hz": list(band_hz), "max_iter": max_iter}

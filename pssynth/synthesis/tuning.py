@@ -516,7 +516,7 @@ def _realization_derivs(structure, P: np.ndarray) -> list[list[tuple]]:
 
 
 def _spectrum(plant: Plant, structure, P: np.ndarray, band_hz, vectors: bool,
-              assembled=None) -> _Spectrum:
+              assembled=None, sigma: float = 0.0) -> _Spectrum:
     if assembled is None:
         assembled = _assemble(_local_blocks(structure, P, P.shape[0]))
     Acl = closed_loop_matrix(plant, assembled=assembled)
@@ -528,10 +528,13 @@ def _spectrum(plant: Plant, structure, P: np.ndarray, band_hz, vectors: bool,
     band = (lam.imag > 0) & (f >= band_hz[0]) & (f <= band_hz[1])
     r = np.abs(lam)
     zeta = -lam.real / np.where(r > 0, r, 1.0)
-    unstable_out = (~band) & (lam.real > 0) & (lam.imag >= 0)
+    # decay: every eigenvalue right of -sigma counts with -Re - sigma (at sigma = 0 only
+    # those outside the band, whose damping ratio does not already say it)
+    slow = (lam.real > -sigma) & (lam.imag >= 0)
+    unstable_out = slow & ((~band) | (sigma > 0))
     ib, iu = np.nonzero(band)[0], np.nonzero(unstable_out)[0]
     return _Spectrum(lam=lam, W=W, V=V,
-                     values=np.concatenate([zeta[ib], -lam.real[iu]]),
+                     values=np.concatenate([zeta[ib], -lam.real[iu] - sigma]),
                      idx=np.concatenate([ib, iu]).astype(int),
                      is_band=np.concatenate([np.ones(ib.size, bool), np.zeros(iu.size, bool)]),
                      band_mask=band)
@@ -584,10 +587,11 @@ def damping_values(plant: Plant, structure, P, *, band_hz=(0.05, 4.0)
     return spec.values, G, spec.lam
 
 
-def _evaluate(plants, structure, P, band_hz, beta=None, gradient=True):
+def _evaluate(plants, structure, P, band_hz, beta=None, gradient=True, sigma=0.0):
     """f (the true min, or the soft-min at beta) and its gradient in p (flattened)."""
     K = _assemble(_local_blocks(structure, P, P.shape[0]))
-    specs = [_spectrum(pl, structure, P, band_hz, gradient, assembled=K) for pl in plants]
+    specs = [_spectrum(pl, structure, P, band_hz, gradient, assembled=K, sigma=sigma)
+             for pl in plants]
     v = np.concatenate([sp.values for sp in specs])
     if v.size == 0:
         return 1.0, (np.zeros(P.size) if gradient else None), specs
@@ -621,30 +625,31 @@ def _evaluate(plants, structure, P, band_hz, beta=None, gradient=True):
 
 
 def worst_damping(plants: Sequence[Plant], structure, params, *,
-                  band_hz=(0.05, 4.0)) -> float:
+                  band_hz=(0.05, 4.0), sigma: float = 0.0) -> float:
     """f(p) = min over scenarios and band modes of ζ (module docstring); ``params`` is
     (n_stations, n_params) in natural units."""
     P = np.atleast_2d(np.asarray(params, float))
-    return _evaluate(plants, structure, P, band_hz, gradient=False)[0]
+    return _evaluate(plants, structure, P, band_hz, gradient=False, sigma=sigma)[0]
 
 
 def worst_damping_grad(plants: Sequence[Plant], structure, params, *, band_hz=(0.05, 4.0),
-                       beta: float | None = None) -> tuple[float, np.ndarray]:
+                       beta: float | None = None, sigma: float = 0.0
+                       ) -> tuple[float, np.ndarray]:
     """The objective and its exact gradient with respect to the parameters (natural
     units, flattened station by station). ``beta``: soft-min smoothing (None = the true
     minimum, whose gradient is that of the binding mode)."""
     P = np.atleast_2d(np.asarray(params, float))
-    f, g, _ = _evaluate(plants, structure, P, band_hz, beta=beta)
+    f, g, _ = _evaluate(plants, structure, P, band_hz, beta=beta, sigma=sigma)
     return f, g
 
 
-def _epigraph_values(plants, structure, P, band_hz, n_low: int):
+def _epigraph_values(plants, structure, P, band_hz, n_low: int, sigma: float = 0.0):
     """Per scenario the ``n_low`` smallest values (padded by repetition) and their
     gradients in p: the constraints of the epigraph form max t s.t. v_k(p) >= t."""
     derivs = _realization_derivs(structure, P)
     vs, gs = [], []
     for pl in plants:
-        sp = _spectrum(pl, structure, P, band_hz, True)
+        sp = _spectrum(pl, structure, P, band_hz, True, sigma=sigma)
         if sp.values.size == 0:
             continue
         order = np.argsort(sp.values)[:n_low]
@@ -657,7 +662,7 @@ def _epigraph_values(plants, structure, P, band_hz, n_low: int):
 
 
 def _polish_epigraph(plants, structure, z0, n_st, band_hz, *, n_low: int, max_iter: int,
-                     to_P, jac_z):
+                     to_P, jac_z, sigma: float = 0.0):
     """SQP (SLSQP) on the epigraph form: max t s.t. v_k(p(z), s) >= t for the n_low
     least values of every scenario, z in the unit box. Returns (z, f)."""
     cache: dict = {}
@@ -667,11 +672,11 @@ def _polish_epigraph(plants, structure, z0, n_st, band_hz, *, n_low: int, max_it
         if key not in cache:
             cache.clear()
             P = to_P(x[:-1])
-            v, G = _epigraph_values(plants, structure, P, band_hz, n_low)
+            v, G = _epigraph_values(plants, structure, P, band_hz, n_low, sigma)
             cache[key] = (v, G * jac_z(x[:-1])[None, :])
         return cache[key]
 
-    f0 = worst_damping(plants, structure, to_P(z0), band_hz=band_hz)
+    f0 = worst_damping(plants, structure, to_P(z0), band_hz=band_hz, sigma=sigma)
     x0 = np.concatenate([z0, [f0]])
     cons = {"type": "ineq", "fun": lambda x: ev(x)[0] - x[-1],
             "jac": lambda x: np.hstack([ev(x)[1], -np.ones((ev(x)[1].shape[0], 1))])}
@@ -680,7 +685,7 @@ def _polish_epigraph(plants, structure, z0, n_st, band_hz, *, n_low: int, max_it
                    bounds=[(0.0, 1.0)] * z0.size + [(-10.0, 1.0)],
                    options={"maxiter": int(max_iter), "ftol": 1e-10})
     z = np.clip(res.x[:-1], 0.0, 1.0)
-    f = worst_damping(plants, structure, to_P(z), band_hz=band_hz)
+    f = worst_damping(plants, structure, to_P(z), band_hz=band_hz, sigma=sigma)
     if f < f0:                       # SLSQP can end outside its feasible set: keep z0
         return z0, f0, res
     return z, f, res
@@ -733,7 +738,7 @@ def tune_decentralized(plants: Sequence[Plant], structure=None, *, n_stations: i
                        seed: int = 0, betas: Sequence[float] = (50.0, 300.0),
                        max_iter: int = 100, initial: Sequence[np.ndarray] | None = None,
                        polish: bool = True, n_low: int = 4, screen: int = 25,
-                       polish_iter: int = 60,
+                       polish_iter: int = 60, sigma: float = 0.0,
                        zeta_min: float | None = None, time_limit_s: float | None = None,
                        progress: Callable[[dict], None] | None = None,
                        names: Sequence[str] | None = None) -> TuneResult:
@@ -766,6 +771,10 @@ def tune_decentralized(plants: Sequence[Plant], structure=None, *, n_stations: i
         Initial parameters per station (natural units).
     zeta_min : float, optional
         Required worst-case damping: the certificate fails below it.
+    sigma : float
+        Decay shift (1/s): every closed-loop eigenvalue right of -sigma enters the
+        objective with -Re(lambda) - sigma, and the certificate asks for a spectral
+        abscissa of at most -sigma.
     time_limit_s : float, optional
         Wall-time budget; starts not begun by then are skipped (logged).
     progress : callable, optional
@@ -800,6 +809,10 @@ def tune_decentralized(plants: Sequence[Plant], structure=None, *, n_stations: i
         raise SynthesisInputError(f"zeta_min: expected a damping ratio in [0, 1), got "
                                   f"{zeta_min!r}", field="zeta_min", expected="[0, 1)",
                                   got=zeta_min)
+    if not (np.isfinite(float(sigma)) and float(sigma) >= 0):
+        raise SynthesisInputError(f"sigma: expected a decay shift >= 0 (1/s), got "
+                                  f"{sigma!r}", field="sigma", expected=">= 0", got=sigma)
+    sigma = float(sigma)
     if int(starts) < 1:
         raise SynthesisInputError(f"starts: expected >= 1, got {starts!r}", field="starts",
                                   expected=">= 1", got=starts)
@@ -819,12 +832,13 @@ def tune_decentralized(plants: Sequence[Plant], structure=None, *, n_stations: i
 
     def fun_value(z):
         evals[0] += 1
-        return -_evaluate(plants, structure, to_P(z), (lo, hi), gradient=False)[0]
+        return -_evaluate(plants, structure, to_P(z), (lo, hi), gradient=False,
+                          sigma=sigma)[0]
 
     def fun(z, beta):
         evals[0] += 1
         P = to_P(z)
-        f, g, _ = _evaluate(plants, structure, P, (lo, hi), beta=beta)
+        f, g, _ = _evaluate(plants, structure, P, (lo, hi), beta=beta, sigma=sigma)
         return -f, -(g * jac_z(z))
 
     # gain signs: the direction in which each station's gain raises f at a small gain
@@ -869,7 +883,7 @@ def tune_decentralized(plants: Sequence[Plant], structure=None, *, n_stations: i
                     continue
                 z, f_now, res = _polish_epigraph(plants, structure, z, n_st, (lo, hi),
                                                  n_low=n_low, max_iter=polish_iter,
-                                                 to_P=to_P, jac_z=jac_z)
+                                                 to_P=to_P, jac_z=jac_z, sigma=sigma)
             else:
                 res = minimize(fun, z, args=(beta,), jac=True, method="L-BFGS-B",
                                bounds=bounds, options={"maxiter": int(max_iter),
@@ -898,6 +912,10 @@ def tune_decentralized(plants: Sequence[Plant], structure=None, *, n_stations: i
     if not stable:
         bad = [i for i, p in enumerate(per) if p["spectral_abscissa"] >= 0]
         reasons.append(f"closed loop unstable in scenarios {bad}")
+    elif sigma > 0 and not all(p["spectral_abscissa"] <= -sigma for p in per):
+        bad = [i for i, p in enumerate(per) if p["spectral_abscissa"] > -sigma]
+        reasons.append(f"decay shift: spectral abscissa above -sigma = {-sigma:g} in "
+                       f"scenarios {bad}")
     if zeta_min is not None and not worst >= zeta_min:
         reasons.append(f"worst-case damping {worst:.4f} below zeta_min {zeta_min:.4f} "
                        f"(scenario {bind})")
@@ -922,7 +940,8 @@ def tune_decentralized(plants: Sequence[Plant], structure=None, *, n_stations: i
         certificate=cert,
         settings={"structure": type(structure).__name__, "band_hz": [lo, hi],
                   "starts": int(starts), "seed": int(seed), "betas": list(betas),
-                  "max_iter": int(max_iter), "zeta_min": zeta_min, "n_scenarios":
+                  "max_iter": int(max_iter), "zeta_min": zeta_min, "sigma": float(sigma),
+                  "n_scenarios":
                   len(all_plants), "n_distinct": len(plants)},
         versions=package_versions(), success=cert.certified,
         message=(f"worst-case least damping {worst:.4f} over {len(all_plants)} scenarios "

@@ -254,3 +254,20 @@ def test_equal_lags_give_correct_gradients():
         Q[j] -= 2 * h
         fm = worst_damping(pl, s, Q.reshape(P.shape))
         assert (fp - fm) / (2 * h) == pytest.approx(g[j], rel=1e-4, abs=1e-6)
+
+
+def test_decay_shift_is_met_and_checked():
+    """With sigma the tuned loop has every eigenvalue left of -sigma (eigenvalues
+    recomputed), and the certificate refuses a sigma the structure cannot reach."""
+    P = _oscillator(1.0, 0.02)
+    r = tune_decentralized([P], FreeLocalStructure(order=0, bound=2.0), starts=1,
+                           sigma=0.5)
+    K = r.parameters[0]["D"][0][0]
+    lam = np.linalg.eigvals(P[0] + K * P[1] @ P[2])
+    assert r.certified and lam.real.max() <= -0.5 + 1e-9
+    # |K| <= 0.1: the decay rate zeta0 w - K/2 stays below 0.2: not reachable
+    r2 = tune_decentralized([P], FreeLocalStructure(order=0, bound=0.1), starts=1,
+                            sigma=0.5)
+    assert not r2.certified and "decay shift" in r2.certificate.reasons[0]
+    with pytest.raises(SynthesisInputError):
+        tune_decentralized([P], FreeLocalStructure(order=0), sigma=-1.0)
