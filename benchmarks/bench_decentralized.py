@@ -16,7 +16,7 @@ Aims: Algorithm I < 10 s, Algorithms II-III < 60 s (lowrank).
 
 Usage::
 
-    /work/venv/bin/python benchmarks/bench_decentralized.py [--quick] [--dense] [--json out.json]
+    python benchmarks/bench_decentralized.py [--quick] [--dense] [--json out.json]
 """
 
 from __future__ import annotations

@@ -4,7 +4,7 @@ static on two-area (Sec. 5.2); dynamic (order 2), h2hinf (T2 = 0.29 s) and homot
 (order 2) on two-area-weak (Secs. 5.3-5.5). A run that ends in a typed error (e.g. a
 design that is certified but not useful) is timed to the error and reported with it.
 
-Run:  /work/venv/bin/python benchmarks/bench_designs.py [--repeat 3] [method ...]
+Run:  python benchmarks/bench_designs.py [--repeat 3] [method ...]
 Single-threaded BLAS is forced below (before numpy is imported) and printed.
 """
 

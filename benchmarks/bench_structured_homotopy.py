@@ -4,7 +4,7 @@ Plant like the four-machine PSS design plant: N = 4 subsystems of ~12 states, 1 
 and 1 measurement each, z of size 3 (two state outputs + control effort), w1 of size 2
 (input disturbance + measurement noise), w0 of size 1 (state disturbance).
 
-Run:  OMP_NUM_THREADS=1 /work/venv/bin/python benchmarks/bench_structured_homotopy.py
+Run:  OMP_NUM_THREADS=1 python benchmarks/bench_structured_homotopy.py
       [--study 32] [--power] [--sizes 3,6,12 | --sizes ""]
 Single-threaded BLAS is forced below (before numpy is imported). Times are CPU
 (process) times, the fair measure on the shared 2-core machine.

@@ -176,7 +176,7 @@ def design_homotopy(case: Case, *, order: int = 2, tw_s: float = 1.4,
     w = weights or PssWeights(effort=0.1)
     g = pss_generalized_plant(case, pf, tw_s=tw_s, weights=w)
     gens = g.design.generators
-    # the H-infinity channel w1 of ``synthesis.md``: the VS disturbances AND the
+    # the H-infinity channel w1 of ``docs/algorithms.md``: the VS disturbances AND the
     # measurement noises. Without the noise D21 = 0 (the washout output has no direct
     # feedthrough from VS), the regular H-infinity problem is singular and SB10AD finds
     # no centralized controller (measured on two-area-weak).

@@ -12,7 +12,7 @@ controllers back into PSS-slot controllers that simulate and linearise unchanged
   static-gain design, a fixed lead-lag (1 + sT1)/(1 + sT2); input VS, output the
   lead-lag output (or the washout output).
 - :func:`pss_generalized_plant` — the H2/H∞ plant of Sections 5.4/5.5 (channels w0, w1,
-  z, y of ``synthesis.md``, weights in :class:`PssWeights`).
+  z, y of ``docs/algorithms.md``, "Design plants"; weights in :class:`PssWeights`).
 
 Rotor angles are taken relative to a reference machine (default: the slack), which
 removes the rigid-angle zero eigenvalue that no speed feedback can move.
@@ -81,7 +81,7 @@ def balancing_scale(A: np.ndarray) -> np.ndarray:
     """Diagonal scaling s (powers of 2) that balances A: Ã = S⁻¹ A S, S = diag(s).
 
     A diagonal similarity is block diagonal for every partition, so it keeps the
-    subsystem structure (``synthesis.md``, "Numerical conditioning"). Per-unit models
+    subsystem structure (``docs/algorithms.md``, "Numerical conditioning"). Per-unit models
     mix rows of size 0.1 (rotor speed) and 10³ (a fast regulator), and the LMIs of
     Chapter 5 with their "+ I" terms are then badly conditioned; balanced, they solve.
     """
@@ -105,7 +105,8 @@ def interconnected(lin: LinearModel, *, H: Sequence[np.ndarray] | None = None,
         Bounding matrices H_i of eq. (5.2); default the block rows of M.
     envelope : sequence of LinearModel, optional
         Models at other operating points (same states): H_i is built so that
-        H_iᵀH_i = Σ_s M_i^(s)ᵀ M_i^(s) over ``lin`` and these (the spec's envelope).
+        H_iᵀH_i = Σ_s M_i^(s)ᵀ M_i^(s) over ``lin`` and these (the envelope of
+        ``docs/algorithms.md``, "Interconnected plant").
 
     Returns
     -------
@@ -350,7 +351,7 @@ def pss_design_plant(case: Case, pf: PowerFlowResult, *, tw_s: float = 1.4,
 
 @dataclass(frozen=True)
 class PssWeights:
-    """Weights of the generalized PSS plant (``synthesis.md``, "Design plants").
+    """Weights of the generalized PSS plant (``docs/algorithms.md``, "Design plants").
 
     z_i = [speed·Δω_i; voltage·(Vref − Vt)_i; effort·VS_i]; w0_i a mechanical torque
     disturbance (H2 channel) of size ``torque``; w1_i a disturbance of size ``vs_dist``

@@ -2,7 +2,7 @@
 
 Each event expands into one or two *actions* (a time and a change of the model); the
 integrator steps exactly to every action time, applies the change and re-solves the
-algebraic variables before going on (``models.md``, "Time-domain integration").
+algebraic variables before going on (``docs/models.md``, "Time-domain integration").
 """
 
 from __future__ import annotations

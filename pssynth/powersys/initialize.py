@@ -1,4 +1,4 @@
-"""Initialisation of the DAE from a power flow (``models.md``, "Initialisation").
+"""Initialisation of the DAE from a power flow (``docs/models.md``, "Initialisation").
 
 Machine internal states from the terminal P, Q, V; Efd from the field equation; KE of
 each DC1A with ``ke_computed`` from VR = 0; Vref from the regulator equation; Pref from

@@ -16,9 +16,9 @@ PSS slot, needs a controller with a washout there, e.g.
 base), ``G.Vt`` (pu), ``G.verr`` (voltage error at the regulator input). Groups:
 ``"speed"`` (alias ``"omega"``), ``"washout"``, ``"Pg"``, ``"Vt"``, ``"verr"``.
 
-Rotor-angle reference (``models.md``): without an infinite bus the absolute angles carry
-a zero eigenvalue; ``angle_reference="G1"`` expresses the other angles relative to G1's
-and drops G1's angle state (x' = T x, A' = T A P with A·1_δ = 0).
+Rotor-angle reference (``docs/models.md``, "Rotor-angle reference"): without an infinite
+bus the absolute angles carry a zero eigenvalue; ``angle_reference="G1"`` expresses the
+other angles relative to G1's and drops G1's angle state (x' = T x, A' = T A P with A·1_δ = 0).
 """
 
 from __future__ import annotations

@@ -1,6 +1,6 @@
 """Time-domain simulation: implicit trapezoidal rule with Newton on the whole DAE.
 
-The method of PSS/E- and PSD-class tools (``models.md``, "Time-domain integration"):
+The method of PSS/E- and PSD-class tools (``docs/models.md``, "Time-domain integration"):
 
 - each step solves  x₁ − x₀ − h/2·(f(z₁) + f₀) = 0,  g(z₁) = 0  for z₁ = [x₁; y₁] by
   a simplified Newton iteration with the LU of [[I − h/2·fx, −h/2·fy], [gx, gy]]

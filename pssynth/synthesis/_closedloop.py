@@ -18,8 +18,8 @@ The bounded real lemma is used in the scaled form::
 which certifies ||T||_inf < sqrt(gw * gz) with A + alpha I stable. Algorithm IV/V uses
 gw = gamma^2, gz = 1 (then P >= the observability Gramian and tr(B0'P B0) bounds the
 squared H2 norm, eq. 5.71); Algorithm VI uses gw = gz = gamma (the symmetric form of
-the specification). With P fixed, Phi is affine in K: Phi = Phi0(P) + sym(U(P)' K V),
-U = [Bu'P, 0, Dzu'], V = [Cy, Dyw, 0].
+``docs/algorithms.md``, "Algorithm VI"). With P fixed, Phi is affine in K:
+Phi = Phi0(P) + sym(U(P)' K V), U = [Bu'P, 0, Dzu'], V = [Cy, Dyw, 0].
 
 Norms for certificates are computed without any LMI: H-infinity by SLICOT AB13DD
 (through slycot) with a Hamiltonian-bisection fallback, H2 from the observability

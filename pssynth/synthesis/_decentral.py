@@ -70,7 +70,7 @@ def structured_null_space(G: np.ndarray, rtol: float = 1e-10) -> np.ndarray:
     in the null space iff ``x_S = -G_S^+ G_R x_R``; the basis is the permuted
     ``[-G_S^+ G_R; I]``. For a selection-like G (one nonzero per row, e.g. an input
     matrix B_i' = e_k') this is a set of unit vectors, which keeps the compiled LMIs
-    small (see the "Numerical practice" notes of the synthesis spec).
+    small (see ``docs/algorithms.md``, "Numerical practice").
 
     Parameters
     ----------
@@ -162,7 +162,8 @@ def resolve_solver(solver, solver_opts=None) -> tuple[str, dict]:
 
     ``None`` means Clarabel with tolerances 1e-8 (the default SDP solver of the
     package). A string names any cvxpy solver; a dict ``{"name": ..., **options}`` adds
-    options. SCS is given eps 1e-6 unless set (the spec requires eps <= 1e-5).
+    options. SCS is given eps 1e-6 unless set (SCS needs eps <= 1e-5 here;
+    ``docs/algorithms.md``, "Numerical practice").
     """
     import cvxpy as cp
     opts: dict = {}

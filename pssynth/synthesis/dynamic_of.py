@@ -670,7 +670,8 @@ def dynamic_output_feedback(plant: InterconnectedPlant, orders, *,
         Relative relaxation of Gamma* in Algorithm III's second stage.
     k_step : {"least_norm", "max_margin"}
         Algorithm III's second stage (after least tr(Gamma) at Q = Y*): the least-norm
-        K_D (the spec's secondary aim), or the K_D that maximises the margin s of
+        K_D (the secondary aim of ``docs/algorithms.md``, "Algorithms II and III"), or
+        the K_D that maximises the margin s of
         (5.35) <= -s I with ||K_i||_2 <= ``k_bound`` (the well-centred point that a
         feasibility solver returns; the dissertation used the LMI Toolbox).
     k_bound : float

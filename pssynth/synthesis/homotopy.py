@@ -27,7 +27,7 @@ and D22 = 0. The controller parameter of order n_c is the matrix
 3. At lambda = 1 the local controllers (A_ci, B_ci, C_ci, D_ci) are extracted
    (Table 5.5 format: transfer functions via ``controller.local[i].transfer_function()``).
 
-The bounded real lemma is used in the symmetric form of the specification,
+The bounded real lemma is used in the symmetric form of ``docs/algorithms.md``,
 ``[[A'P + PA, PB, C'], [B'P, -gamma I, D'], [C, D, -gamma I]] < 0``.
 """
 
@@ -687,8 +687,8 @@ def _brl_cert(A, B, C, D, gamma, hinf, need=0.0):
 
     First :func:`brl_certificate` (Riccati equations in the given coordinates); if its
     margin ``-max eig Phi`` is not above ``10 need``, the Riccati equations are solved
-    again in diagonally balanced state coordinates (the Numerical conditioning rule of
-    the specification: per-unit states and controller states of very different size
+    again in diagonally balanced state coordinates (``docs/algorithms.md``, "Numerical
+    conditioning": per-unit states and controller states of very different size
     make the unscaled equation return no stabilising solution near the peak) for a range
     of strictness terms, each P~ mapped back and Phi checked in the original
     coordinates. Returns ``(P, max eig Phi)`` (``(None, inf)`` if none).
@@ -872,7 +872,7 @@ def homotopy_hinf(gplant: GeneralizedPlant, orders: int | Sequence[int], *,
         for it, i.e. (K_D, P~) satisfies steps (1)-(2) at the new lambda. Rejected
         steps are halved down to ``trial_min_step``, then the level floats (if the
         norm binds) or the fixed-P~ LMI K-step below is used. ``"lmi"``: only the
-        LMI steps of the specification (P-step, then the lambda-maximising K-step).
+        LMI steps of Algorithm VI (P-step, then the lambda-maximising K-step).
         Measured on two-area-weak (order 2): "corrector" reaches lambda = 1 in about
         25 s CPU, "lmi" stalls at lambda = 0.66.
     p_step : {"robust", "plain"}
@@ -1090,7 +1090,7 @@ def homotopy_hinf(gplant: GeneralizedPlant, orders: int | Sequence[int], *,
                 gpath = min(gamma_max, 1.25 * gpath)
                 dlam = float(min(step, 1.0))
                 continue
-        # ---- fallback, the LMI steps of the specification: (2) P-step, (1) K-step
+        # ---- fallback, the LMI steps of Algorithm VI: (2) P-step, (1) K-step
         K = Kof(lam, thp)
         KD_dir = K_fix.copy()
         for j, (r, c) in enumerate(entries):

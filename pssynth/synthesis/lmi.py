@@ -395,7 +395,7 @@ def solver_version(name: str) -> str:
 
 
 def default_tolerances(name: str) -> dict:
-    """Tight default tolerances per solver (see the spec's "Numerical practice")."""
+    """Tight default tolerances per solver (``docs/algorithms.md``, "Numerical practice")."""
     if name == "CLARABEL":
         return {"tol_gap_abs": 1e-8, "tol_gap_rel": 1e-8, "tol_feas": 1e-8,
                 "max_iter": 500}

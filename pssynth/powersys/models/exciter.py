@@ -37,7 +37,7 @@ class DC1A(Kernel):
 
     Notes
     -----
-    See ``/spec/models.md``::
+    See ``docs/models.md``, "Exciters"::
 
         TR vm' = Vt − vm
         verr = Vref − vm + VS − VF,   VF = (KF/TF)(Efd − xf)   (= sKF/(1+sTF) Efd)
@@ -136,7 +136,7 @@ class ST1A(Kernel):
 
     Notes
     -----
-    See ``/spec/models.md``::
+    See ``docs/models.md``, "Exciters"::
 
         TR vm' = Vt − vm
         verr = Vref − vm + VS

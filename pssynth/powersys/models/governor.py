@@ -1,7 +1,8 @@
 """Governor kernels: the thermal governor of Appendix C and a TGOV1-type governor.
 
 Ports: ``omega`` (machine speed, pu), ``pref`` (power reference input). The output is the
-mechanical torque Tm on the machine base (Tm = Pm with ω ≈ 1, ``models.md``).
+mechanical torque Tm on the machine base (Tm = Pm with ω ≈ 1; ``docs/models.md``,
+"Governors").
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from pssynth.powersys.models.base import JacobianBuilder, Kernel, lead_ratio
 
 
 class Thermal(Kernel):
-    """Thermal governor (dissertation Appendix C; ``models.md``).
+    """Thermal governor (dissertation Appendix C; ``docs/models.md``, "Governors").
 
     Notes
     -----

@@ -2,8 +2,8 @@
 
 P(V) = P0·(pz·(V/V0)² + pi·(V/V0) + pp), likewise Q, with V0 the power-flow voltage.
 Below ``v_threshold_pu`` the constant-power and constant-current shares are converted to
-constant impedance so that a fault does not break the solution (``models.md``: "a
-constant-power share is converted to constant impedance below 0.7 pu"; the
+constant impedance so that a fault does not break the solution
+(``docs/models.md``, "Loads and network": the threshold is 0.7 pu by default; the
 constant-current share is treated alike because its current would otherwise keep its
 magnitude at a bolted fault).
 

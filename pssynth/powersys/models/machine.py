@@ -136,11 +136,11 @@ def _stator_injection_nonlinear(v: Arrays, q: Arrays) -> tuple[np.ndarray, ...]:
 
 
 class FifthOrder(Kernel):
-    """5th-order machine of ``models.md`` (states δ, ω, e'q, e''q, e''d).
+    """5th-order machine of ``docs/models.md`` (states δ, ω, e'q, e''q, e''d).
 
     Notes
     -----
-    Dissertation eq. (3.1), machine part; see ``/spec/models.md``::
+    Dissertation eq. (3.1), machine part; see ``docs/models.md``, "Synchronous machines"::
 
         δ' = ωb (ω − 1),   2H ω' = Tm − Te − D (ω − 1)
         T'd0 e'q' = Efd − e'q − (xd − x'd) id

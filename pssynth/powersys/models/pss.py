@@ -1,6 +1,6 @@
 """The power system stabilizer slot: washout, then any controller in state-space form.
 
-Every generator has a PSS slot (``models.md``)::
+Every generator has a PSS slot (``docs/models.md``, "Power system stabilizer slot")::
 
     Tw xw' = Δω − xw,        yw = Δω − xw          (washout sTw/(1 + sTw) on Δω = ω − 1)
     xc' = Ac xc + Bc yw,     VS = sat(Cc xc + Dc yw)   within [vs_min, vs_max]

@@ -1,8 +1,8 @@
 % Kundur two-area system in Power System Toolbox (PST) data format.
 %
 % Written for pssynth's tests from the published book data (P. Kundur, "Power System
-% Stability and Control", Example 12.6; transcribed in the pssynth spec, test-system.md,
-% "original Kundur" section). It is NOT a copy of any PST distribution file: the
+% Stability and Control", Example 12.6, as in pssynth's built-in ``kundur`` case).
+% It is NOT a copy of any PST distribution file: the
 % numbers below are the book's, laid out in PST's column conventions.
 %
 % 60 Hz, system base 100 MVA. Generators 900 MVA, 20 kV; step-up transformers
