@@ -22,11 +22,13 @@ taken by complex-step differentiation (exact to round-off for the analytic
 realizations used here).
 
 The max–min f is nonsmooth where the binding mode changes. The optimiser follows the
-practice of HIFOO and systune: a smooth soft-min continuation
-f_β = -(1/β) log mean exp(-β v) for β = 50, 300, then BFGS on f itself (Lewis &
-Overton: BFGS with a weak-Wolfe line search converges to nonsmooth local optima);
-parameters live in the unit box (time constants on a log scale) with L-BFGS-B bounds;
-several seeded starts, the best kept and the spread reported.
+practice of HIFOO and systune: per start, a smooth soft-min continuation
+f_β = -(1/β) log mean exp(-β v) for β = 50, 300 (L-BFGS-B), L-BFGS-B on f itself
+(Lewis & Overton: BFGS-type methods converge to nonsmooth local optima with a weak
+line search), then an SQP (SLSQP) on the epigraph form max t s.t. v_k(p, s) >= t for
+the least values of every scenario, which settles the active modes; parameters live in
+the unit box (time constants and lead/lag ratios on a log scale); several seeded
+starts, screened from random candidates, the best kept and the spread reported.
 
 This module works on plain matrices and never imports the power-system side.
 """
@@ -929,7 +931,8 @@ def tune_decentralized(plants: Sequence[Plant], structure=None, *, n_stations: i
         local.append(StateSpaceController(A, B, C, D, name=names[i]))
     spread = [s["to"] for s in start_log]
     return TuneResult(
-        algorithm="tune_decentralized (max-min damping, soft-min continuation + BFGS)",
+        algorithm="tune_decentralized (max-min damping: soft-min continuation, L-BFGS-B, "
+                  "epigraph SQP)",
         controller=DecentralizedController(tuple(local)),
         bounds={"worst_damping": worst, "starts_spread": [min(spread), max(spread)]},
         solver={"name": "scipy.optimize L-BFGS-B", "status": "ok",
