@@ -39,7 +39,7 @@ from pssynth.synthesis.norms import hinf_norm, spectral_abscissa
 from pssynth.synthesis.plant import GeneralizedPlant, require_continuous
 from pssynth.synthesis.results import (StateSpaceController, SynthesisResult,
                                        package_versions)
-from pssynth.synthesis.riccati import (riccati_conditions, riccati_optimum,
+from pssynth.synthesis.riccati import (_bisect, riccati_conditions, riccati_optimum,
                                        uncontrollable_modes)
 
 __all__ = ["HinfResult", "hinf_state_feedback", "h2_state_feedback",
@@ -886,16 +886,6 @@ def _verified_library_gamma(plant: GeneralizedPlant, K, reported: float, source:
     return reported
 
 
-def _bisect(exists, lo: float, hi: float, rtol: float) -> float:
-    while hi - lo > rtol * hi:
-        mid = 0.5 * (lo + hi) if lo > 0 else hi / 2
-        if lo > 0 and hi / lo > 4:
-            mid = np.sqrt(lo * hi)
-        if exists(mid):
-            hi = mid
-        else:
-            lo = mid
-    return hi
 
 
 def _upper_start(exists, start: float) -> float:

@@ -291,6 +291,20 @@ def _damping_and_grad(p, theta, band, n_low):
     return np.array(vals), np.array(grads)
 
 
+def _last_point_cache(fn):
+    """fn(x) memoised for the last x (SLSQP asks for a constraint's value and its
+    Jacobian at the same point)."""
+    cache: dict = {}
+
+    def ev(x):
+        key = x.tobytes()
+        if key not in cache:
+            cache.clear()
+            cache[key] = fn(x)
+        return cache[key]
+    return ev
+
+
 def _sqp_common(probs, m):
     """SLSQP pieces both SQPs share: the H2-channel equality on theta (if any) and the
     gain bounds, for x = [theta; t]."""
@@ -351,15 +365,12 @@ def _sqp_damping(probs, theta, *, band, max_iter, n_low=4, log, progress, t0):
 
     G = probs[0].gains
     m = G.m
-    cache: dict = {}
 
-    def ev(x):
-        key = x.tobytes()
-        if key not in cache:
-            cache.clear()
-            dz = [_damping_and_grad(p, x[:m], band, n_low) for p in probs]
-            cache[key] = (np.concatenate([a for a, _ in dz]), np.vstack([b for _, b in dz]))
-        return cache[key]
+    def values(x):
+        dz = [_damping_and_grad(p, x[:m], band, n_low) for p in probs]
+        return np.concatenate([a for a, _ in dz]), np.vstack([b for _, b in dz])
+
+    ev = _last_point_cache(values)
 
     z0 = float(ev(np.r_[theta, 0.0])[0].min())
     extra, bounds = _sqp_common(probs, m)
@@ -394,24 +405,17 @@ def _sqp_worst_case(probs, theta, *, zeta_min, band, max_iter, n_low=4, log, pro
 
     G = probs[0].gains
     m = G.m
-    cache: dict = {}
 
-    def ev(x):
-        key = x.tobytes()
-        if key not in cache:
-            cache.clear()
-            th = x[:m]
-            ng = [_norm_and_grad(p, th) for p in probs]
-            gs = np.array([a for a, _ in ng])
-            Jg = np.array([b for _, b in ng])
-            if zeta_min is not None:
-                dz = [_damping_and_grad(p, th, band, n_low) for p in probs]
-                zv = np.concatenate([a for a, _ in dz])
-                Jz = np.vstack([b for _, b in dz])
-            else:
-                zv, Jz = np.zeros(0), np.zeros((0, m))
-            cache[key] = (gs, Jg, zv, Jz)
-        return cache[key]
+    def values(x):
+        th = x[:m]
+        ng = [_norm_and_grad(p, th) for p in probs]
+        gs, Jg = np.array([a for a, _ in ng]), np.array([b for _, b in ng])
+        if zeta_min is None:
+            return gs, Jg, np.zeros(0), np.zeros((0, m))
+        dz = [_damping_and_grad(p, th, band, n_low) for p in probs]
+        return gs, Jg, np.concatenate([a for a, _ in dz]), np.vstack([b for _, b in dz])
+
+    ev = _last_point_cache(values)
 
     def score(th):
         g = max(p.hinf(th) for p in probs)
