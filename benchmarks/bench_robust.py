@@ -9,7 +9,15 @@ process).
 
     taskset -c 0 python benchmarks/bench_robust.py [--cases two-area two-area-weak]
 
-Measured figures are in docs/robust_envelope.md.
+Measured on 2026-12-17 (``taskset -c 0``, the other core idle, 3 starts):
+
+- two-area: 16 scenarios, n = 55; evaluation + gradient 49.6 ms (median of 20) against
+  26.6 ms for one eig of each closed-loop matrix (ratio 1.86); design 93 s; worst case
+  10.79 % (open loop 7.04 %) at share=0.25.
+- two-area-weak: evaluation + gradient 41.5 ms against 21.8 ms (ratio 1.90); design
+  80 s; worst case 13.32 % (open loop -12.07 %) at share=0.875/tie-out.
+
+Every design of the envelope study is in docs/robust_envelope.md.
 """
 
 from __future__ import annotations
