@@ -12,6 +12,8 @@ from typing import Callable
 import numpy as np
 
 from pssynth.assess.designs import finish_design, to_plain
+from pssynth.assess.designs_tune import envelope_extra
+from pssynth.assess.scenario_sets import resolve_points
 from pssynth.powersys import solve_power_flow
 from pssynth.powersys.case import Case
 from pssynth.powersys.design_plants import PssWeights, pss_generalized_plant
@@ -52,7 +54,7 @@ def design_h2hinf(case: Case, *, t2_s: float = 0.29, tw_s: float = 1.4,
     from pssynth.synthesis.structured import structured_h2hinf
 
     t0 = time.perf_counter()
-    points, skipped = _points(case, scenarios, force=zeta_min is not None)
+    points, skipped = resolve_points(case, scenarios, base_alone=zeta_min is not None)
     if points is None:
         pf = solve_power_flow(case)
         g = pss_generalized_plant(case, pf, tw_s=tw_s, weights=weights)
@@ -96,39 +98,6 @@ def design_h2hinf(case: Case, *, t2_s: float = 0.29, tw_s: float = 1.4,
 
 #: The electromechanical band of the damping checks (0.05-4 Hz) in rad/s.
 _BAND_RAD_S = (2 * np.pi * 0.05, 2 * np.pi * 4.0)
-
-
-def _points(case: Case, scenarios, *, force: bool = False):
-    """(design points, skipped) of ``scenarios``; (None, []) for the base point alone
-    unless ``force``."""
-    from pssynth.assess.scenario_sets import design_points, parse_scenarios
-
-    sc = parse_scenarios(scenarios, case) if (scenarios is None or isinstance(scenarios, str)) \
-        else list(scenarios)
-    if not force and all(s.is_base for s in sc):
-        return None, []
-    return design_points(case, sc)
-
-
-def envelope_extra(points, skipped, ctrls, res=None) -> dict:
-    """Certificate entries of a multi-scenario design: the full-model check at every
-    design point, the open loop's, and the synthesis' own per-scenario figures."""
-    from pssynth.assess.designs_tune import envelope_check
-
-    env = envelope_check(points, ctrls)
-    open_env = envelope_check(points, None)
-    out = {"scenarios": [p.label for p in points],
-           "skipped_scenarios": [list(s) for s in skipped],
-           "worst_min_damping": env["worst_min_damping"],
-           "binding_scenario": env["binding_scenario"],
-           "open_loop_worst_min_damping": open_env["worst_min_damping"],
-           "open_loop_binding_scenario": open_env["binding_scenario"],
-           "per_scenario": {k: dict(c) for k, c in env["scenarios"].items()},
-           "envelope_unstable": [k for k, c in env["scenarios"].items() if not c["stable"]]}
-    per = getattr(res, "per_scenario", None)
-    if per:
-        out["synthesis_per_scenario"] = {p.label: dict(x) for p, x in zip(points, per)}
-    return out
 
 
 def _leadlag_negative_t1(tw_s: float, k: float, t1: float, t2: float) -> PssController:

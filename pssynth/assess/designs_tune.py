@@ -19,14 +19,14 @@ import numpy as np
 
 from pssynth.assess.design import Design, package_versions
 from pssynth.assess.designs import closed_loop_check, to_plain
-from pssynth.assess.scenario_sets import design_points, parse_scenarios
+from pssynth.assess.scenario_sets import resolve_points
 from pssynth.assess.scenarios import Scenario
 from pssynth.errors import CaseDataError, CertificateError
 from pssynth.powersys.case import Case
 from pssynth.powersys.design_plants import pss_design_plant
 from pssynth.powersys.models.pss import PssController
 
-__all__ = ["design_tune", "envelope_check", "pss_units"]
+__all__ = ["design_tune", "envelope_check", "envelope_extra", "pss_units"]
 
 
 def pss_units(case: Case) -> list[str]:
@@ -52,6 +52,30 @@ def envelope_check(points, controllers) -> dict[str, Any]:
     return {"scenarios": per, "worst_min_damping": float(per[worst_label]["min_damping"]),
             "binding_scenario": worst_label,
             "all_stable": bool(all(c["stable"] for c in per.values()))}
+
+
+def envelope_extra(points, skipped, ctrls, res=None) -> dict:
+    """Certificate entries of a multi-scenario design: the full-model check at every
+    design point, the open loop's, and the synthesis' own per-scenario figures
+    (``res.per_scenario`` where the result has them)."""
+    env = envelope_check(points, ctrls)
+    open_env = envelope_check(points, None)
+    out = {"scenarios": [p.label for p in points],
+           "skipped_scenarios": [list(s) for s in skipped],
+           "worst_min_damping": env["worst_min_damping"],
+           "binding_scenario": env["binding_scenario"],
+           "open_loop_worst_min_damping": open_env["worst_min_damping"],
+           "open_loop_binding_scenario": open_env["binding_scenario"],
+           "per_scenario": {k: dict(c) for k, c in env["scenarios"].items()},
+           "envelope_unstable": [k for k, c in env["scenarios"].items() if not c["stable"]]}
+    base = env["scenarios"].get("base")
+    if base is not None:
+        out["full_model_check"] = base
+        out["open_loop_check"] = open_env["scenarios"]["base"]
+    per = getattr(res, "per_scenario", None)
+    if per:
+        out["synthesis_per_scenario"] = {p.label: dict(x) for p, x in zip(points, per)}
+    return out
 
 
 def design_tune(case: Case, *, scenarios: str | Sequence[Scenario] | None = None,
@@ -110,9 +134,7 @@ def design_tune(case: Case, *, scenarios: str | Sequence[Scenario] | None = None
                                           LeadLagStructure, tune_decentralized)
 
     t0 = time.perf_counter()
-    sc = scenarios if (scenarios is not None and not isinstance(scenarios, str)) \
-        else parse_scenarios(scenarios, case)
-    points, skipped = design_points(case, list(sc))
+    points, skipped = resolve_points(case, scenarios)
     if structure == "pss1a":
         form = LeadLagStructure(gain_bounds=tuple(gain_bounds),
                                 lag_bounds_s=tuple(lag_bounds_s),
@@ -167,40 +189,27 @@ def design_tune(case: Case, *, scenarios: str | Sequence[Scenario] | None = None
                                               t4_s=p["T4_s"])
         else:
             ctrls[g] = PssController(tw_s=tw_s, A=loc.A, B=loc.B, C=loc.C, D=loc.D)
-    env = envelope_check(points, ctrls)
-    open_env = envelope_check(points, None)
-    labels = [p.label for p in points]
+    cert = envelope_extra(points, skipped, ctrls)
+    labels = cert["scenarios"]
+    per = cert["per_scenario"]
     reasons = []
-    if not env["all_stable"]:
-        reasons.append("full-model linearization unstable at " + ", ".join(
-            k for k, c in env["scenarios"].items() if not c["stable"]))
+    if cert["envelope_unstable"]:
+        reasons.append("full-model linearization unstable at "
+                       + ", ".join(cert["envelope_unstable"]))
     if sigma > 0:
-        slow = [k for k, c in env["scenarios"].items() if not c["spectral_abscissa"] <= -sigma]
+        slow = [k for k, c in per.items() if not c["spectral_abscissa"] <= -sigma]
         if slow:
             reasons.append(f"decay shift: spectral abscissa above -{sigma:g} 1/s at "
                            + ", ".join(slow))
-    if zeta_min is not None and not env["worst_min_damping"] >= zeta_min:
-        reasons.append(f"worst-case least damping {env['worst_min_damping']:.4f} below "
-                       f"zeta_min {zeta_min:.4f} at {env['binding_scenario']}")
-    cert = {"certified": not reasons, "reasons": reasons,
-            "scenarios": labels, "skipped_scenarios": [list(s) for s in skipped],
-            "worst_min_damping": env["worst_min_damping"],
-            "binding_scenario": env["binding_scenario"],
-            "design_plant_worst_damping": res.worst_damping,
-            "design_plant_binding_scenario": labels[res.binding_scenario],
-            "per_scenario": {k: {kk: float(vv) if isinstance(vv, (int, float, np.floating))
-                                 else vv for kk, vv in c.items()}
-                             for k, c in env["scenarios"].items()},
-            "open_loop_worst_min_damping": open_env["worst_min_damping"],
-            "open_loop_binding_scenario": open_env["binding_scenario"],
-            "starts_spread": res.bounds.get("starts_spread"),
-            "zeta_min": zeta_min}
-    base = env["scenarios"].get("base")
-    if base is not None:
-        cert["full_model_check"] = base
-        cert["open_loop_check"] = open_env["scenarios"]["base"]
-    cert["damping_rise"] = env["worst_min_damping"] - open_env["worst_min_damping"]
-    cert["useful"] = bool(env["all_stable"] and cert["damping_rise"] > 1e-4)
+    if zeta_min is not None and not cert["worst_min_damping"] >= zeta_min:
+        reasons.append(f"worst-case least damping {cert['worst_min_damping']:.4f} below "
+                       f"zeta_min {zeta_min:.4f} at {cert['binding_scenario']}")
+    cert.update({"certified": not reasons, "reasons": reasons,
+                 "design_plant_worst_damping": res.worst_damping,
+                 "design_plant_binding_scenario": labels[res.binding_scenario],
+                 "starts_spread": res.bounds.get("starts_spread"), "zeta_min": zeta_min})
+    cert["damping_rise"] = cert["worst_min_damping"] - cert["open_loop_worst_min_damping"]
+    cert["useful"] = bool(not cert["envelope_unstable"] and cert["damping_rise"] > 1e-4)
     settings = {"scenarios": labels, "structure": structure, "tw_s": tw_s,
                 "t1_s": t1_s if structure == "gain" else None,
                 "t2_s": t2_s, "gain_bounds": list(gain_bounds),

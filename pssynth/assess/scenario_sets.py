@@ -41,7 +41,7 @@ from pssynth.errors import CaseDataError, ConvergenceError
 from pssynth.powersys.case import Case
 
 __all__ = ["ScenarioSpecError", "parse_scenarios", "DesignPoint", "design_points",
-           "scenario_label"]
+           "resolve_points", "scenario_label"]
 
 
 class ScenarioSpecError(CaseDataError):
@@ -257,3 +257,14 @@ def design_points(case: Case, scenarios: Sequence[Scenario]
                             f"{[s for s, _ in skipped]} ({skipped[0][1] if skipped else ''})",
                             field="scenarios", value=len(scenarios))
     return ok, skipped
+
+
+def resolve_points(case: Case, scenarios, *, base_alone: bool = True):
+    """(design points, skipped) of ``scenarios`` (the ``--scenarios`` text, parsed
+    scenarios, or None for the base point). With ``base_alone=False`` a set holding the
+    base point only gives ``(None, [])`` (the single-point designs run as before)."""
+    sc = parse_scenarios(scenarios, case) if (scenarios is None or isinstance(scenarios, str)) \
+        else list(scenarios)
+    if not base_alone and all(s.is_base for s in sc):
+        return None, []
+    return design_points(case, sc)

@@ -570,40 +570,53 @@ def _algorithm_v(prob: _Problem, P, Y, gamma, margin, log):
 # ----------------------------------------------------------------------------- refinement
 
 def _stabilise(prob, theta, *, max_iter, log, progress, t0):
-    G, m = prob.gains, prob.gains.m
-    L = prob.loop
+    """Lyapunov-shift K~-steps until the loop is stable: with P from the shifted
+    Lyapunov equation of the current loop, the LMI in K~ and a shift s. ``prob`` may be a
+    sequence of scenario problems sharing the gains (the multi-model form): one block per
+    unstable scenario, one common shift."""
+    multi = isinstance(prob, (list, tuple))
+    probs = list(prob) if multi else [prob]
+    G, m = probs[0].gains, probs[0].gains.m
+    A_eq = probs[0].A_eq
     for k in range(max_iter):
-        Acl = prob.acl(theta)
-        a = spectral_abscissa(Acl)
-        if a < -1e-6:
+        absc = [spectral_abscissa(p.acl(theta)) for p in probs]
+        bad = [i for i, a in enumerate(absc) if a >= -1e-6]
+        if not bad:
             return theta, True
-        shift = a + max(0.1 * abs(a), 0.05)
-        P = lyap_shift_P(Acl, shift)
-        P /= np.linalg.norm(P, 2)
-        K0 = G.K_const
-        A0 = L.A + prob.alpha * np.eye(prob.n) + L.Bu @ K0 @ L.Cy
-        blk = LMIBlock(-(A0.T @ P + P @ A0), name="lyapunov")
-        PB = P @ L.Bu
-        for j, (r, c) in enumerate(zip(G.rows, G.cols)):
-            blk.add_rank2(j, -PB[:, r], L.Cy[c, :])
-        blk.add_dense(m, 2.0 * P)
+        shifts = {i: absc[i] + max(0.1 * abs(absc[i]), 0.05) for i in bad}
+        shift = max(shifts.values())
+        blocks = []
+        for i in bad:
+            p, L = probs[i], probs[i].loop
+            P = lyap_shift_P(p.acl(theta), shifts[i])
+            P /= np.linalg.norm(P, 2)
+            A0 = L.A + p.alpha * np.eye(p.n) + L.Bu @ G.K_const @ L.Cy
+            blk = LMIBlock(-(A0.T @ P + P @ A0), name=f"lyapunov[{i}]" if multi
+                           else "lyapunov")
+            PB = P @ L.Bu
+            for j, (r, c) in enumerate(zip(G.rows, G.cols)):
+                blk.add_rank2(j, -PB[:, r], L.Cy[c, :])
+            blk.add_dense(m, 2.0 * P)
+            blocks.append(blk)
         x0 = np.r_[theta, shift]
         cc = np.zeros(m + 1)
         cc[m] = 1.0
-        Aeq = (None if prob.A_eq is None
-               else np.hstack([prob.A_eq, np.zeros((prob.A_eq.shape[0], 1))]))
-        res = solve_barrier(cc, [blk], x0, lower=np.r_[G.lower, -np.inf],
+        Aeq = (None if A_eq is None else np.hstack([A_eq, np.zeros((A_eq.shape[0], 1))]))
+        res = solve_barrier(cc, blocks, x0, lower=np.r_[G.lower, -np.inf],
                             upper=np.r_[G.upper, np.inf], reg=np.r_[np.full(m, 1e-6), 0],
                             A_eq=Aeq, stop_when=lambda x: x[m] < -0.05)
         theta = res.x[:m]
-        entry = {"phase": "stabilise", "iter": k, "abscissa": a, "s": float(res.x[m]),
+        entry = {"phase": "stabilise (all scenarios)" if multi else "stabilise", "iter": k,
+                 "abscissa": max(absc), "s": float(res.x[m]),
                  "newton": res.newton_steps, "time_s": time.perf_counter() - t0}
+        if multi:
+            entry["unstable"] = bad
         log.append(entry)
         if progress:
             progress(entry)
         if res.x[m] >= shift - 1e-9:
             break
-    return theta, spectral_abscissa(prob.acl(theta)) < -1e-6
+    return theta, all(spectral_abscissa(p.acl(theta)) < -1e-6 for p in probs)
 
 
 def _descend_gamma(prob, theta, target, *, max_iter, log, progress, t0,

@@ -37,13 +37,13 @@ from typing import Callable, Sequence
 import numpy as np
 
 from pssynth.errors import InfeasibleError, SynthesisInputError
-from pssynth.synthesis._closedloop import brl_are, lyap_shift_P, spectral_abscissa
-from pssynth.synthesis._smalllmi import LMIBlock, solve_barrier
+from pssynth.synthesis._closedloop import brl_are, spectral_abscissa
+from pssynth.synthesis._smalllmi import solve_barrier
 from pssynth.synthesis.plant import GeneralizedPlant
 from pssynth.synthesis.results import Certificate
 from pssynth.synthesis.tuning import eig_left_right
 from pssynth.synthesis.structured import (StructuredResult, _channels, _descend_norm_gradient,
-                                          _Gains, _Problem, _result, _validate,
+                                          _Gains, _Problem, _result, _stabilise, _validate,
                                           augment_with_structure, structured_h2hinf)
 
 __all__ = ["MultiStructuredResult", "structured_h2hinf_multi", "worst_damping_of"]
@@ -114,8 +114,8 @@ class _Abscissa(_Worst):
 def _stabilise_all(probs, theta, *, max_iter, log, progress, t0, band=None):
     """Stabilise every scenario loop: the Lyapunov-shift LMI steps, then (if they stall)
     a descent on the worst spectral abscissa."""
-    theta, ok = _stabilise_lmi(probs, theta, max_iter=min(max_iter, 15), log=log,
-                               progress=progress, t0=t0)
+    theta, ok = _stabilise(list(probs), theta, max_iter=min(max_iter, 15), log=log,
+                           progress=progress, t0=t0)
     if ok:
         return theta, True
     theta = _max_min_damping(probs, theta, band=band, max_iter=4 * max_iter, log=log,
@@ -127,44 +127,6 @@ def _stabilise_all(probs, theta, *, max_iter, log, progress, t0, band=None):
                                             t0=t0, rtol=1e-6)
     log.append({"phase": "stabilise (abscissa descent)", "abscissa": a, "stop": stop,
                 "time_s": time.perf_counter() - t0})
-    return theta, all(spectral_abscissa(p.acl(theta)) < -1e-6 for p in probs)
-
-
-def _stabilise_lmi(probs, theta, *, max_iter, log, progress, t0):
-    G, m = probs[0].gains, probs[0].gains.m
-    for k in range(max_iter):
-        absc = [spectral_abscissa(p.acl(theta)) for p in probs]
-        bad = [i for i, a in enumerate(absc) if a >= -1e-6]
-        if not bad:
-            return theta, True
-        shift = max(absc[i] for i in bad)
-        shift = shift + max(0.1 * abs(shift), 0.05)
-        blocks = []
-        for i in bad:
-            p, L = probs[i], probs[i].loop
-            P = lyap_shift_P(p.acl(theta), absc[i] + max(0.1 * abs(absc[i]), 0.05))
-            P /= np.linalg.norm(P, 2)
-            A0 = L.A + p.alpha * np.eye(p.n) + L.Bu @ G.K_const @ L.Cy
-            blk = LMIBlock(-(A0.T @ P + P @ A0), name=f"lyapunov[{i}]")
-            PB = P @ L.Bu
-            for j, (r, c) in enumerate(zip(G.rows, G.cols)):
-                blk.add_rank2(j, -PB[:, r], L.Cy[c, :])
-            blk.add_dense(m, 2.0 * P)
-            blocks.append(blk)
-        cc = np.zeros(m + 1)
-        cc[m] = 1.0
-        res = solve_barrier(cc, blocks, np.r_[theta, shift], lower=np.r_[G.lower, -np.inf],
-                            upper=np.r_[G.upper, np.inf], reg=np.r_[np.full(m, 1e-6), 0],
-                            stop_when=lambda x: x[m] < -0.05)
-        theta = probs[0].feasible_theta(res.x[:m])
-        entry = {"phase": "stabilise (all scenarios)", "iter": k, "unstable": bad,
-                 "abscissa": max(absc), "newton": res.newton_steps,
-                 "time_s": time.perf_counter() - t0}
-        log.append(entry)
-        if progress:
-            progress(entry)
-        if res.x[m] >= shift - 1e-9:
-            break
     return theta, all(spectral_abscissa(p.acl(theta)) < -1e-6 for p in probs)
 
 
