@@ -100,8 +100,15 @@ def finish_design(method: str, case: Case, controllers, result, parameters, sett
     cert["full_model_check"] = check
     cert["open_loop_check"] = open_loop
     rise = check["min_damping"] - open_loop["min_damping"]
+    stable = check["stable"]
+    before, after, where = open_loop["min_damping"], check["min_damping"], ""
+    if "worst_min_damping" in cert:      # a multi-scenario design: judged by its worst case
+        before, after = cert["open_loop_worst_min_damping"], cert["worst_min_damping"]
+        rise = after - before
+        stable = not cert.get("envelope_unstable")
+        where = f" (worst case over its {len(cert.get('scenarios') or [])} scenarios)"
     cert["damping_rise"] = float(rise)
-    cert["useful"] = bool(check["stable"] and rise > USEFUL_MIN_RISE)
+    cert["useful"] = bool(stable and rise > USEFUL_MIN_RISE)
     certified = bool(cert.get("certified")) and check["stable"]
     if cert.get("certified") and not check["stable"]:
         cert.setdefault("reasons", [])
@@ -122,8 +129,8 @@ def finish_design(method: str, case: Case, controllers, result, parameters, sett
     if (require_certified if require_useful is None else require_useful) and not cert["useful"]:
         raise NotUsefulError(
             f"{method} design on {case.name!r} is certified={certified} but not useful: the "
-            f"least electromechanical damping ratio goes {open_loop['min_damping']:.5f} -> "
-            f"{check['min_damping']:.5f} (rise {rise:.2e} <= {USEFUL_MIN_RISE:g}); inter-area "
+            f"least electromechanical damping ratio{where} goes {before:.5f} -> "
+            f"{after:.5f} (rise {rise:.2e} <= {USEFUL_MIN_RISE:g}); inter-area "
             f"zeta {open_loop['interarea_zeta']:.5f} -> {check['interarea_zeta']:.5f}; "
             "largest controller gain "
             f"{max((abs(float(np.ravel(k.D)[0])) + float(np.abs(k.C).sum()) for k in controllers.values()), default=0):.3g}"
