@@ -542,7 +542,8 @@ def design_cmd(
     def log(entry: dict) -> None:
         keys = [k for k in ("phase", "iteration", "iter", "outer", "lambda", "step",
                             "trace_XY", "objective", "cost", "gamma", "gamma_cl", "gamma_wc",
-                            "worst_damping", "time_s") if k in entry]
+                            "worst_damping", "stage", "hinf_worst", "least_zeta",
+                            "time_s") if k in entry]
         err = Console(stderr=True)
         err.print("  " + "  ".join(f"{k}={entry[k]:.6g}" if isinstance(entry[k], float)
                                    else f"{k}={entry[k]}" for k in keys), highlight=False)

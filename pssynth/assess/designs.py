@@ -44,7 +44,7 @@ from pssynth.powersys.modal import modal_analysis
 METHODS = ("static", "dynamic", "h2hinf", "homotopy", "nbo", "conventional", "tune")
 
 #: The methods with a multi-model (several design scenarios) form.
-MULTI_SCENARIO = ("tune", "h2hinf")
+MULTI_SCENARIO = ("tune", "h2hinf", "static", "homotopy")
 
 
 def closed_loop_check(case: Case, controllers, *, pf=None) -> dict[str, Any]:
@@ -154,27 +154,65 @@ def to_plain(entry):
 def design_static(case: Case, *, tw_s: float = 1.4, t1_s: float = 0.154, t2_s: float = 0.033,
                   gain_bounds: tuple[float, float] | None = (4.0, 5.0),
                   xi_min: float | None = None, alpha: float = 0.0, solver=None,
-                  require_certified: bool = True) -> Design:
+                  scenarios=None, require_certified: bool = True) -> Design:
     """Algorithm I (Sec. 5.2): static gains K_i of K_i·(1 + sT1)/(1 + sT2) after the washout.
 
     Defaults are the dissertation's: Tw = 1.40 s, T1 = 0.154 s, T2 = 0.033 s and the gain
     bounds κL = 4, κQ = 5 of Table 5.1 (‖K_i‖ < √κL·κQ = 10).
+
+    ``scenarios`` (the ``--scenarios`` text or parsed scenarios): with more than the base
+    point, the multi-model form (:func:`pssynth.synthesis.static_multi.
+    static_output_feedback_multi`): one set of gains K_i, every scenario's LMI (5.19)
+    with its own Lyapunov matrix, the worst scenario's sum of γ_i minimised. The design
+    is then checked on the full model at every scenario.
     """
+    from pssynth.assess.designs_tune import envelope_extra
+    from pssynth.assess.scenario_sets import resolve_points
+    from pssynth.synthesis.static_multi import static_output_feedback_multi
     from pssynth.synthesis.static_of import static_output_feedback
 
     t0 = time.perf_counter()
-    pf = solve_power_flow(case)
-    dp = pss_design_plant(case, pf, tw_s=tw_s, lead_lag_s=(t1_s, t2_s))
-    res = static_output_feedback(dp.plant, gain_bounds=gain_bounds, xi_min=xi_min,
-                                 alpha=alpha, solver=solver, raise_on_failure=True)
+    points, skipped = resolve_points(case, scenarios, base_alone=False)
+    if points is None:
+        pf = solve_power_flow(case)
+        dp = pss_design_plant(case, pf, tw_s=tw_s, lead_lag_s=(t1_s, t2_s))
+        res = static_output_feedback(dp.plant, gain_bounds=gain_bounds, xi_min=xi_min,
+                                     alpha=alpha, solver=solver, raise_on_failure=True)
+    else:
+        from pssynth.powersys.design_plants import balance_plant, balancing_scale
+
+        # one set of coordinates for every scenario: the nominal point's balancing
+        dps = [pss_design_plant(p.case, p.pf, tw_s=tw_s, lead_lag_s=(t1_s, t2_s),
+                                balance=False) for p in points]
+        sc = balancing_scale(dps[0].plant.A)
+        plants = [balance_plant(d.plant, scale=sc)[0] for d in dps]
+        # unit H_i (an exact reparametrisation, see _unit_H): on two-area-weak's sweep
+        # Clarabel ends in solver_error with the default H_i = M_i and solves with it
+        scaled = [_unit_H(p) for p in plants]
+        plants, hns = [x[0] for x in scaled], [x[1] for x in scaled]
+        dp = dps[0]
+        res = static_output_feedback_multi(plants, gain_bounds=gain_bounds,
+                                           xi_min=xi_min, alpha=alpha, solver=solver,
+                                           labels=[p.label for p in points],
+                                           raise_on_failure=True)
     gains = [float(np.ravel(k)[0]) for k in res.local_gains]
     ctrls = dp.controllers_from_gains(gains)
     params = {g: {"K": k, "T1_s": t1_s, "T2_s": t2_s, "Tw_s": tw_s}
               for g, k in zip(dp.generators, gains)}
     settings = {"tw_s": tw_s, "t1_s": t1_s, "t2_s": t2_s, "gain_bounds": gain_bounds,
-                "xi_min": xi_min, "alpha": alpha, "coordinates": "balanced (diagonal)"}
+                "xi_min": xi_min, "alpha": alpha, "coordinates": "balanced (diagonal)",
+                "scenarios": [p.label for p in points] if points else ["base"]}
     extra = {"xi": list(res.xi), "xi_at_least_1": bool(res.xi and min(res.xi) >= 1.0),
              "nominal_certified_by": res.nominal_certified_by}
+    if points is not None:
+        # the per-scenario xi_i for the default H_i = M_i, and their least over scenarios
+        per = res.per_scenario
+        xi_m = [[x / c if c > 0 else float("inf") for x, c in zip(q["xi"], hn)]
+                for q, hn in zip(per, hns)]
+        extra["xi_unit_h"] = list(res.xi)
+        extra["xi"] = [float(min(v[i] for v in xi_m)) for i in range(len(gains))]
+        extra["xi_at_least_1"] = bool(min(extra["xi"]) >= 1.0)
+        extra.update(envelope_extra(points, skipped, ctrls, res))
     return finish_design("static", case, ctrls, res, params, settings, t0, extra, require_certified)
 
 

@@ -111,7 +111,7 @@ def design_homotopy(case: Case, *, order: int = 2, tw_s: float = 1.4,
                     gamma_factor: float = 1.5, gamma_max: float | None = None,
                     step: float = 0.1, sigma: float = 0.2, zeta_min: float = 0.05,
                     weights: PssWeights | None = None, progress: Callable | None = None,
-                    require_certified: bool = True):
+                    scenarios=None, require_certified: bool = True):
     """Reduced-order decentralized H∞ PSS by homotopy from the centralized one (Sec. 5.5).
 
     Regulated outputs speed and voltage error with a small control-effort weight; the
@@ -135,29 +135,55 @@ def design_homotopy(case: Case, *, order: int = 2, tw_s: float = 1.4,
     controller of G1 on two-area-weak had its own poles at 2.8 Hz with zeta 2.5 %, and
     the closed loop a 2.7 Hz controller mode with zeta 3.2 %, below the open loop's
     3.3 % (while the inter-area mode went 3.3 % -> 9.5 %). 0 turns the region off.
+
+    ``scenarios`` (the ``--scenarios`` text or parsed scenarios): with more than the base
+    point, the multi-model form (:func:`pssynth.synthesis.homotopy_multi.
+    homotopy_hinf_multi`): the homotopy on the base point's plant, then the worst-case
+    norm over every scenario plant and the damping region at every scenario, one
+    controller for all, certified per scenario; the design is then checked on the full
+    model at every scenario.
     """
     import dataclasses
 
     from pssynth.synthesis.homotopy import homotopy_hinf
 
     t0 = time.perf_counter()
-    pf = solve_power_flow(case)
+    points, skipped = resolve_points(case, scenarios, base_alone=False)
     w = weights or PssWeights(effort=0.1)
-    g = pss_generalized_plant(case, pf, tw_s=tw_s, weights=w)
-    gens = g.design.generators
-    # the H-infinity channel w1 of ``docs/algorithms.md``: the VS disturbances AND the
-    # measurement noises. Without the noise D21 = 0 (the washout output has no direct
-    # feedthrough from VS), the regular H-infinity problem is singular and SB10AD finds
-    # no centralized controller (measured on two-area-weak).
-    sub = g.select(w=[f"{x}.w_vs" for x in gens] + [f"{x}.w_noise" for x in gens])
-    if sigma:
-        sub = dataclasses.replace(sub, A=sub.A + float(sigma) * np.eye(sub.n))
-    # gamma floats from gamma_factor x gamma* up to gamma_max (default 3 gamma*) when
-    # the path stalls; the certified level is res.gamma
-    res = homotopy_hinf(sub, [order] * len(gens), gamma_factor=gamma_factor,
-                        gamma_max=gamma_max, step=step, progress=progress,
-                        zeta_min=zeta_min, zeta_shift=float(sigma),
-                        raise_on_failure=True)
+
+    def channel(c, pf_):
+        g_ = pss_generalized_plant(c, pf_, tw_s=tw_s, weights=w)
+        gens_ = g_.design.generators
+        # the H-infinity channel w1 of ``docs/algorithms.md``: the VS disturbances AND
+        # the measurement noises. Without the noise D21 = 0 (the washout output has no
+        # direct feedthrough from VS), the regular H-infinity problem is singular and
+        # SB10AD finds no centralized controller (measured on two-area-weak).
+        sub_ = g_.select(w=[f"{x}.w_vs" for x in gens_] + [f"{x}.w_noise" for x in gens_])
+        if sigma:
+            sub_ = dataclasses.replace(sub_, A=sub_.A + float(sigma) * np.eye(sub_.n))
+        return g_, sub_
+
+    if points is None:
+        g, sub = channel(case, solve_power_flow(case))
+        gens = g.design.generators
+        # gamma floats from gamma_factor x gamma* up to gamma_max (default 3 gamma*)
+        # when the path stalls; the certified level is res.gamma
+        res = homotopy_hinf(sub, [order] * len(gens), gamma_factor=gamma_factor,
+                            gamma_max=gamma_max, step=step, progress=progress,
+                            zeta_min=zeta_min, zeta_shift=float(sigma),
+                            raise_on_failure=True)
+    else:
+        from pssynth.synthesis.homotopy_multi import homotopy_hinf_multi
+
+        both = [channel(p.case, p.pf) for p in points]
+        g = both[0][0]
+        gens = g.design.generators
+        res = homotopy_hinf_multi([b[1] for b in both], [order] * len(gens),
+                                  zeta_min=zeta_min, zeta_shift=float(sigma),
+                                  labels=[p.label for p in points], progress=progress,
+                                  raise_on_failure=require_certified,
+                                  gamma_factor=gamma_factor, gamma_max=gamma_max,
+                                  step=step)
     local = [(k.A - float(sigma) * np.eye(k.A.shape[0]), k.B, k.C, k.D)
              for k in res.controller.local]
     ctrls = g.design.controllers_from_local(local)
@@ -178,7 +204,10 @@ def design_homotopy(case: Case, *, order: int = 2, tw_s: float = 1.4,
              "damping_region": res.settings.get("damping_region")}
     settings = {"order": order, "tw_s": tw_s, "gamma_factor": gamma_factor,
                 "gamma_max": gamma_max, "step": step,
-                "sigma": sigma, "zeta_min": zeta_min, "weights": vars(w)}
+                "sigma": sigma, "zeta_min": zeta_min, "weights": vars(w),
+                "scenarios": [p.label for p in points] if points else ["base"]}
+    if points is not None:
+        extra.update(envelope_extra(points, skipped, ctrls, res))
     return finish_design("homotopy", case, ctrls, res, params, settings, t0, extra,
                    require_certified)
 

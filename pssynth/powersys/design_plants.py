@@ -153,14 +153,16 @@ def interconnected(lin: LinearModel, *, H: Sequence[np.ndarray] | None = None,
     return plant
 
 
-def balance_plant(plant: InterconnectedPlant) -> tuple[InterconnectedPlant, np.ndarray]:
+def balance_plant(plant: InterconnectedPlant, scale: np.ndarray | None = None
+                  ) -> tuple[InterconnectedPlant, np.ndarray]:
     """The plant in balanced coordinates x = diag(s) x̃, and s.
 
     Output-feedback controllers (static or dynamic, from y to u) are the same in both
     coordinates. The default H_i (block rows of M), and so the ξ_i a design reports,
-    are those of the balanced coordinates.
+    are those of the balanced coordinates. ``scale`` imposes s (e.g. the nominal
+    scenario's, so that several scenario plants share one set of coordinates).
     """
-    sc = balancing_scale(plant.A)
+    sc = balancing_scale(plant.A) if scale is None else np.asarray(scale, dtype=float)
     A = plant.A * (1.0 / sc)[:, None] * sc[None, :]
     return InterconnectedPlant(A=A, B=plant.B / sc[:, None], C=plant.C * sc[None, :],
                                partition=plant.partition, state_names=plant.state_names,

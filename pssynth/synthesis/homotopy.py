@@ -469,7 +469,7 @@ def _active_peaks(loop, K, entries, rel=0.05, n_grid=160):
     return h, np.array(vals), np.array(grads)
 
 
-def _nonsmooth_corrector(loop, Kof, lam, thp, entries, iters, rel=0.05):
+def _nonsmooth_corrector(loop, Kof, lam, thp, entries, iters, rel=0.05, peaks=None):
     """Descent of the true norm for a max of peaks (nonsmooth) at fixed lambda.
 
     Each iteration takes the least-norm element of the convex hull of the gradients of
@@ -477,11 +477,13 @@ def _nonsmooth_corrector(loop, Kof, lam, thp, entries, iters, rel=0.05):
     NNLS problem) as the descent direction, then an Armijo backtracking on the true
     norm. This is the steepest-descent step of the max function, which does not stall
     at a kink where two peaks are equal (where BFGS and plain gradient steps do).
-    Returns ``(th', norm, evaluations)``.
+    ``peaks`` replaces :func:`_active_peaks` (e.g. the peaks of several scenario loops,
+    :mod:`pssynth.synthesis.homotopy_multi`). Returns ``(th', norm, evaluations)``.
     """
     import scipy.optimize as so
+    peaks = peaks or _active_peaks
     th = np.asarray(thp, float)
-    h, v, G = _active_peaks(loop, Kof(lam, th), entries, rel)
+    h, v, G = peaks(loop, Kof(lam, th), entries, rel)
     ev = 1
     if not np.isfinite(h) or G is None or not len(G) or th.size == 0:
         return th, h, ev
@@ -499,7 +501,7 @@ def _nonsmooth_corrector(loop, Kof, lam, thp, entries, iters, rel=0.05):
             break
         ok = False
         while t * dn > 1e-10 * max(1.0, float(np.linalg.norm(th))):
-            hn, vn, Gn = _active_peaks(loop, Kof(lam, th + t * d / dn), entries, rel)
+            hn, vn, Gn = peaks(loop, Kof(lam, th + t * d / dn), entries, rel)
             ev += 1
             if hn < h - 1e-4 * t * dn:
                 ok = True
@@ -515,22 +517,24 @@ def _nonsmooth_corrector(loop, Kof, lam, thp, entries, iters, rel=0.05):
     return th, h, ev
 
 
-def _bfgs_corrector(loop, Kof, lam, thp, entries, iters):
+def _bfgs_corrector(loop, Kof, lam, thp, entries, iters, norm_grad=None):
     """Quasi-Newton (BFGS) descent of the true norm in the free entries at fixed lambda.
 
     The H-infinity norm is nonsmooth where peaks coalesce, but BFGS with a Wolfe line
     search is known to work well on such functions (the HIFOO approach); here it is
     scipy's. Unstable trial points are given a large value, and the best point seen is
-    returned (never worse than the start). Returns ``(th', norm, evaluations)``.
+    returned (never worse than the start). ``norm_grad`` replaces :func:`_norm_grad`.
+    Returns ``(th', norm, evaluations)``.
     """
     import warnings
 
     import scipy.optimize as so
+    norm_grad = norm_grad or _norm_grad
     best = {"h": float("inf"), "x": np.array(thp, float), "n": 0}
 
     def f(x):
         best["n"] += 1
-        h, gr = _norm_grad(loop, Kof(lam, x), entries)
+        h, gr = norm_grad(loop, Kof(lam, x), entries)
         if gr is None or not np.isfinite(h):
             # outside the stable set: a large value, gradient back towards the best
             big = 1e3 * (1.0 + (best["h"] if np.isfinite(best["h"]) else 1.0))
@@ -593,13 +597,17 @@ def _damping_penalty(loop: StaticLoop, K: np.ndarray, entries, zeta_min: float,
     return p, g
 
 
-def _damping_polish(loop, Kof, thp, entries, iters, zeta_min, shift, gamma_max):
+def _damping_polish(loop, Kof, thp, entries, iters, zeta_min, shift, gamma_max,
+                    norm_grad=None, penalty=None):
     """Descent of ||T||_inf + rho * damping penalty at lambda = 1 (Armijo backtracking
     along the normalised gradient, so every accepted point is stable and decreases the
     objective); rho grows x4 per round while the sector is not met and the norm stays
-    below gamma_max. Returns (th, norm, evals, rho)."""
+    below gamma_max. ``norm_grad`` and ``penalty`` replace :func:`_norm_grad` and
+    :func:`_damping_penalty` (several scenario loops). Returns (th, norm, evals, rho)."""
+    norm_grad = norm_grad or _norm_grad
+    penalty = penalty or _damping_penalty
     x = np.asarray(thp, float)
-    h0, _ = _norm_grad(loop, Kof(1.0, x), entries)
+    h0, _ = norm_grad(loop, Kof(1.0, x), entries)
     if not np.isfinite(h0) or x.size == 0:
         return x, h0, 1, 0.0
     evals = 1
@@ -607,12 +615,12 @@ def _damping_polish(loop, Kof, thp, entries, iters, zeta_min, shift, gamma_max):
     best = (x, float(h0))
 
     def obj(xx, rho_):
-        h, gr = _norm_grad(loop, Kof(1.0, xx), entries)
+        h, gr = norm_grad(loop, Kof(1.0, xx), entries)
         if not np.isfinite(h):
             return float("inf"), None, h, 0.0
         if gr is None:          # peak frequency not available: penalty gradient only
             gr = np.zeros(len(entries))
-        pen, gp = _damping_penalty(loop, Kof(1.0, xx), entries, zeta_min, shift)
+        pen, gp = penalty(loop, Kof(1.0, xx), entries, zeta_min, shift)
         return float(h) + rho_ * pen, gr + rho_ * gp, float(h), pen
 
     for _ in range(8):

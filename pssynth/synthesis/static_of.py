@@ -73,12 +73,16 @@ class StaticOFResult(SynthesisResult):
         LMI then proves stability of A_D + M + B_D F_D C_D), ``"eigenvalues"`` if the
         full-plant closed loop is stable only by its eigenvalues, ``"none"`` if it is
         not stable.
+    per_scenario : tuple of dict
+        The multi-model form (:func:`~pssynth.synthesis.static_multi.
+        static_output_feedback_multi`): per scenario its certificate's figures.
     """
 
     F: Any = None
     local_gains: tuple = ()
     xi: tuple = ()
     nominal_certified_by: str = ""
+    per_scenario: tuple = ()
 
     def __post_init__(self):
         super().__post_init__()
@@ -290,57 +294,67 @@ def _prepare(plant, Ub, pattern, scaling) -> _Data:
 @dataclass
 class _Built:
     prob: Any
-    Qi: list          # per-block cvxpy expressions (scaled)
+    Qi: list          # per-block cvxpy expressions (scaled), first scenario
     QO: list
-    QC: list          # per output block: variable / expression / None
-    LC: dict          # (i, j) -> masked expression (m_i x q_j)
+    QC: list          # per output block: variable / expression / None (shared)
+    LC: dict          # (i, j) -> masked expression (m_i x q_j) (shared)
     Ld: dict          # (i, j) -> L block expression (state-feedback mode)
-    gamma: list       # per subsystem: variable or None (H_k empty)
+    gamma: list       # per subsystem: variable or None (H_k empty), first scenario
     lmi: Any
     mode: str
+    Qi_s: list = None     # per scenario: the Qi list
+    gamma_s: list = None  # per scenario: the gamma list
 
 
-def _build(d: _Data, *, mode: str, alpha: float, xi_min, gain_bounds, margin: float
-           ) -> _Built:
-    """Build the LMI problem of eqs. (5.19)-(5.20) in scaled coordinates.
+def _lyapunov_blocks(d: _Data, mode: str, margin: float, QC: list | None, tag: str):
+    """Per-scenario Lyapunov blocks Q_i = Q_O,i + U_i Q_C,i U_i' (eq. 5.15) and their
+    constraints; ``QC`` (shared over scenarios) is created on the first call."""
+    import cvxpy as cp
+    N = len(d.part)
+    nn = [p[0] for p in d.part]
+    qq = [p[2] for p in d.part]
+    cons, QO, Qi = [], [], []
+    new_qc = QC is None
+    QC = [] if new_qc else QC
+    for i in range(N):
+        if mode == "state":
+            Qv = cp.Variable((nn[i], nn[i]), symmetric=True, name=f"Q{i}{tag}")
+            QO.append(Qv)
+            Qi.append(Qv)
+            cons.append(Qv >> margin * np.eye(nn[i]))
+            continue
+        Qo = cp.Variable((nn[i], nn[i]), symmetric=True, name=f"QO{i}{tag}")
+        if qq[i]:
+            cons.append(Qo @ d.C[i].T == d.U[i])
+        cons.append(Qo >> margin * np.eye(nn[i]))
+        if new_qc:
+            kind = d.qc_kind[i]
+            if kind == "full":
+                Qc = cp.Variable((qq[i], qq[i]), symmetric=True, name=f"QC{i}")
+            elif kind == "diag":
+                Qc = cp.diag(cp.Variable(qq[i], name=f"QC{i}"))
+            else:
+                Qc = None
+            QC.append(Qc)
+        Qc = QC[i]
+        QO.append(Qo)
+        Q = Qo if Qc is None else Qo + d.U[i] @ Qc @ d.U[i].T
+        Qi.append(Q)
+        if Qc is not None:
+            cons.append(Q >> margin * np.eye(nn[i]))
+    return cons, QO, Qi, QC
 
-    ``mode="output"`` is the clustered output-feedback problem (5.15)-(5.18);
-    ``mode="state"`` is Theorem 5.1 itself (Q_i, L_i free), used to choose U.
-    """
+
+def _gain_blocks(d: _Data, mode: str):
+    """The L_D blocks: L_C U' (eq. 5.16, masked by the pattern) or the free L_i of
+    Theorem 5.1 (``mode="state"``). Shared by every scenario."""
     import cvxpy as cp
     N = len(d.part)
     nn = [p[0] for p in d.part]
     mm = [p[1] for p in d.part]
     qq = [p[2] for p in d.part]
-    cons = []
-    QO, QC, Qi = [], [], []
     LC: dict = {}
     Ld: dict = {}
-    for i in range(N):
-        if mode == "state":
-            Qv = cp.Variable((nn[i], nn[i]), symmetric=True, name=f"Q{i}")
-            QO.append(Qv)
-            Qi.append(Qv)
-            cons.append(Qv >> margin * np.eye(nn[i]))
-            continue
-        Qo = cp.Variable((nn[i], nn[i]), symmetric=True, name=f"QO{i}")
-        if qq[i]:
-            cons.append(Qo @ d.C[i].T == d.U[i])
-        cons.append(Qo >> margin * np.eye(nn[i]))
-        kind = d.qc_kind[i]
-        if kind == "full":
-            Qc = cp.Variable((qq[i], qq[i]), symmetric=True, name=f"QC{i}")
-        elif kind == "diag":
-            Qc = cp.diag(cp.Variable(qq[i], name=f"QC{i}"))
-        else:
-            Qc = None
-        QO.append(Qo)
-        QC.append(Qc)
-        Q = Qo if Qc is None else Qo + d.U[i] @ Qc @ d.U[i].T
-        Qi.append(Q)
-        if Qc is not None:
-            cons.append(Q >> margin * np.eye(nn[i]))
-    # L blocks: Lblk[(i, j)] is the (m_i x n_j) block of L_D
     Lblk: dict = {}
     for i in range(N):
         if mode == "state":
@@ -357,7 +371,15 @@ def _build(d: _Data, *, mode: str, alpha: float, xi_min, gain_bounds, margin: fl
             Lc = V if mask.all() else cp.multiply(mask.astype(float), V)
             LC[(i, j)] = Lc
             Lblk[(i, j)] = Lc @ d.U[j].T
-    # Psi, block by block (A_D, B_D, Q_D block diagonal; L_D as patterned)
+    return LC, Ld, Lblk
+
+
+def _robust_lmi(d: _Data, Qi: list, Lblk: dict, alpha: float, tag: str):
+    """The LMI (5.19) of one scenario: Psi with the coupling columns Q_D H_k' and the
+    -gamma_k I blocks. Returns (matrix expression, gamma list, dimension)."""
+    import cvxpy as cp
+    N = len(d.part)
+    nn = [p[0] for p in d.part]
     rows = []
     for i in range(N):
         row = []
@@ -373,11 +395,10 @@ def _build(d: _Data, *, mode: str, alpha: float, xi_min, gain_bounds, margin: fl
                 terms.append((d.B[j] @ Lblk[(j, i)]).T)
             row.append(sum(terms[1:], terms[0]) if terms else np.zeros((nn[i], nn[j])))
         rows.append(row)
-    # coupling columns Q_D H_k' and the -gamma_k I blocks
     gam = []
     hk = [h.shape[0] for h in d.Hc]
     for k in range(N):
-        gam.append(cp.Variable(name=f"gamma{k}", nonneg=True) if hk[k] else None)
+        gam.append(cp.Variable(name=f"gamma{k}{tag}", nonneg=True) if hk[k] else None)
     for i in range(N):
         for k in range(N):
             if not hk[k]:
@@ -396,41 +417,83 @@ def _build(d: _Data, *, mode: str, alpha: float, xi_min, gain_bounds, margin: fl
                 continue
             row.append(-gam[k] * np.eye(hk[k]) if l == k else np.zeros((hk[k], hk[l])))
         rows.append(row)
-    big = cp.bmat(rows)
-    dim = sum(nn) + sum(hk)
-    cons.append(big << -margin * np.eye(dim))
-    if xi_min is not None:
-        for k in range(N):
-            if gam[k] is not None:
-                cons.append(gam[k] <= (1.0 - 1e-7) / xi_min[k] ** 2)
+    return cp.bmat(rows), gam, sum(nn) + sum(hk)
+
+
+def _build(d, *, mode: str, alpha: float, xi_min, gain_bounds, margin: float
+           ) -> _Built:
+    """Build the LMI problem of eqs. (5.19)-(5.20) in scaled coordinates.
+
+    ``mode="output"`` is the clustered output-feedback problem (5.15)-(5.18);
+    ``mode="state"`` is Theorem 5.1 itself (Q_i, L_i free), used to choose U.
+
+    ``d`` may be a list of scenario data sets (the multi-model form): L_C and Q_C (hence
+    F_D) are shared, Q_O and gamma are per scenario, every scenario's LMI (5.19) holds,
+    and the objective is the worst scenario's sum of gamma_i.
+    """
+    import cvxpy as cp
+    ds = list(d) if isinstance(d, (list, tuple)) else [d]
+    d0 = ds[0]
+    N = len(d0.part)
+    nn = [p[0] for p in d0.part]
+    mm = [p[1] for p in d0.part]
+    cons = []
+    LC, Ld, Lblk = _gain_blocks(d0, mode)
+    QC = None
+    Qi_s, gam_s, QO0, lmis = [], [], None, []
+    for s, ds_ in enumerate(ds):
+        tag = "" if len(ds) == 1 else f"_s{s}"
+        c_, QO, Qi, QC = _lyapunov_blocks(ds_, mode, margin, QC, tag)
+        cons += c_
+        QO0 = QO if QO0 is None else QO0
+        big, gam, dim = _robust_lmi(ds_, Qi, Lblk, alpha, tag)
+        cons.append(big << -margin * np.eye(dim))
+        lmis.append(big)
+        if xi_min is not None:
+            for k in range(N):
+                if gam[k] is not None:
+                    cons.append(gam[k] <= (1.0 - 1e-7) / xi_min[k] ** 2)
+        Qi_s.append(Qi)
+        gam_s.append(gam)
     if gain_bounds is not None:
         kL, kQ = gain_bounds
         for i in range(N):
             # original coordinates: L_i = L_s,i T', Q_i = T_i Q_s,i T_i'
-            Ti = np.diag(d.t[i])
-            Lrow = [Lblk[(i, j)] @ np.diag(d.t[j]) for j in range(N) if (i, j) in Lblk]
+            Lrow = [Lblk[(i, j)] @ np.diag(d0.t[j]) for j in range(N) if (i, j) in Lblk]
             if mm[i] and Lrow:
                 Lfull = cp.hstack(Lrow)
                 cols = Lfull.shape[1]
                 cons.append(cp.bmat([[kL * np.eye(mm[i]), Lfull],
                                      [Lfull.T, np.eye(cols)]]) >> margin * np.eye(mm[i] + cols))
-            Qorig = Ti @ Qi[i] @ Ti
-            cons.append(cp.bmat([[Qorig, np.eye(nn[i])], [np.eye(nn[i]), kQ * np.eye(nn[i])]])
-                        >> margin * np.eye(2 * nn[i]))
-    gvars = [g for g in gam if g is not None]
-    obj = cp.Minimize(cp.sum(cp.hstack(gvars))) if gvars else cp.Minimize(0)
+            for ds_, Qi in zip(ds, Qi_s):
+                Ti = np.diag(ds_.t[i])
+                Qorig = Ti @ Qi[i] @ Ti
+                cons.append(cp.bmat([[Qorig, np.eye(nn[i])], [np.eye(nn[i]), kQ * np.eye(nn[i])]])
+                            >> margin * np.eye(2 * nn[i]))
+    sums = [cp.sum(cp.hstack([g for g in gam if g is not None]))
+            for gam in gam_s if any(g is not None for g in gam)]
+    if not sums:
+        obj = cp.Minimize(0)
+    elif len(sums) == 1:
+        obj = cp.Minimize(sums[0])
+    else:
+        tmax = cp.Variable(name="worst_sum_gamma")
+        cons += [sm <= tmax for sm in sums]
+        obj = cp.Minimize(tmax)
     prob = cp.Problem(obj, cons)
-    return _Built(prob, Qi, QO, QC, LC, Ld, gam, big, mode)
+    return _Built(prob, Qi_s[0], QO0, QC or [], LC, Ld, gam_s[0], lmis[0], mode,
+                  Qi_s=Qi_s, gamma_s=gam_s)
 
 
 # ----------------------------------------------------------------------------- extraction
 
-def _extract(d: _Data, b: _Built, N: int, m: int, q: int):
-    """Numeric Q_D, F_D (original coordinates), gamma from a solved problem."""
-    Qs = [np.asarray(Q.value, dtype=float) for Q in b.Qi]
+def _extract(d: _Data, b: _Built, N: int, m: int, q: int, scenario: int = 0):
+    """Numeric Q_D, F_D (original coordinates), gamma from a solved problem (of the
+    given scenario of a multi-model problem; F_D is shared)."""
+    Qs = [np.asarray(Q.value, dtype=float) for Q in b.Qi_s[scenario]]
     Qs = [dc.sym(Q) for Q in Qs]
     Qorig = [(Q * ti[:, None]) * ti[None, :] for Q, ti in zip(Qs, d.t)]
-    gam = [None if g is None else float(g.value) for g in b.gamma]
+    gam = [None if g is None else float(g.value) for g in b.gamma_s[scenario]]
     if b.mode == "state":
         return Qorig, None, gam
     F = np.zeros((m, q))

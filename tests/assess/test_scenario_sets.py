@@ -69,11 +69,36 @@ def test_infeasible_points_are_skipped_and_listed(two_area):
         assert p.pf.iterations >= 1
 
 
-def test_lmi_methods_refuse_several_scenarios_with_a_clear_line(tmp_path):
+def test_methods_without_a_multi_model_form_refuse_several_scenarios(tmp_path):
     out = tmp_path / "d.json"
-    res = CliRunner().invoke(app, ["design", "two-area", "--method", "static",
+    res = CliRunner().invoke(app, ["design", "two-area", "--method", "dynamic",
                                    "--scenarios", "base,share=0.25", "-o", str(out)])
     assert res.exit_code == 1 and "multi-model" in res.output and not out.exists()
+
+
+def test_static_over_two_scenarios_is_certified_per_scenario_and_checked(tmp_path):
+    """Multi-model Algorithm I over two scenarios: one gain set, each scenario's LMI
+    certificate, and the full-model check from outside with `modes --json`."""
+    out = tmp_path / "static.json"
+    r = CliRunner().invoke(app, ["design", "two-area", "--method", "static", "--scenarios",
+                                 "base,share=0.75/tie-out", "-o", str(out)])
+    assert r.exit_code == 0, r.output
+    d = json.loads(out.read_text())
+    cert = d["certificate"]
+    assert cert["scenarios"] == ["base", "share=0.75/tie-out"]
+    per = cert["synthesis_per_scenario"]
+    assert set(per) == {"base", "share=0.75/tie-out"} and all(
+        x["certified"] for x in per.values())
+    worst = []
+    for extra in ([], ["--load-share", "0.75", "--outage", "tie"]):
+        m = CliRunner().invoke(app, ["modes", "two-area", "--design", str(out), "--json",
+                                     *extra])
+        assert m.exit_code == 0, m.output
+        modes = json.loads(m.output)
+        assert max(x["real"] for x in modes) < 1e-6      # stable (no rigid mode here)
+        z = [x["zeta"] for x in modes if x["imag"] > 0 and 0.05 <= x["f_hz"] <= 4.0]
+        worst.append(min(z))
+    assert min(worst) == pytest.approx(cert["worst_min_damping"], abs=2e-3)
 
 
 def test_bad_scenarios_flag_exits_2_with_one_line(tmp_path):

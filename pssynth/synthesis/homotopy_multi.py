@@ -1,0 +1,411 @@
+"""Algorithm VI over several operating points: one reduced-order decentralized H∞
+controller whose norm is the worst case over the scenario plants.
+
+Stages (each logged, ``progress`` called per stage):
+
+1. The homotopy of Section 5.5 (:func:`pssynth.synthesis.homotopy.homotopy_hinf`) on the
+   nominal plant (the first scenario): from the centralized K_F to the decentralized
+   K_D of the requested orders, every step certified by the bounded real lemma.
+2. The scenario continuation: the free entries of K_D (all of A_ci, B_ci, C_ci, D_ci
+   in the decentralized pattern of eq. 5.90) descend the worst-case norm
+   ``max_s ||T_zw^s(K_D)||_inf`` — the same BFGS and nonsmooth (active-peak) steps as
+   the homotopy's own corrector, the peaks now those of every scenario within 5 % of
+   the worst (the steepest-descent direction of the max function is the least-norm
+   element of the convex hull of their gradients).
+3. The damping region over every scenario: the exact penalty of
+   :func:`pssynth.synthesis.homotopy._damping_polish` summed over the scenario loops
+   (least damping ratio ``zeta_min`` measured from ``-zeta_shift``).
+
+The certificate is per scenario: the closed loop formed independently, stable, its norm
+below the certified level γ (1 % above the worst norm reached), and a bounded-real
+certificate P~_s > 0 with the required margin (eq. 5.84) for each scenario on its own.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from dataclasses import dataclass
+from typing import Callable, Sequence
+
+import numpy as np
+
+from pssynth.errors import InfeasibleError, SynthesisInputError
+from pssynth.synthesis._closedloop import hinf_norm
+from pssynth.synthesis.homotopy import (HomotopyResult, _active_peaks, _augmented,
+                                        _bfgs_corrector, _brl_cert, _closed_with,
+                                        _damping_penalty, _damping_polish,
+                                        _decentralized_pattern, _extract,
+                                        _nonsmooth_corrector, _norm_grad, _sector_damping,
+                                        homotopy_hinf)
+from pssynth.synthesis.plant import GeneralizedPlant
+from pssynth.synthesis.results import Certificate
+
+__all__ = ["MultiHomotopyResult", "homotopy_hinf_multi"]
+
+ALGORITHM = ("homotopy Hinf over scenarios (Algorithm VI, Sec. 5.5, on the nominal plant; "
+             "then the worst-case norm and damping region over every scenario)")
+
+
+@dataclass(frozen=True, eq=False)
+class MultiHomotopyResult(HomotopyResult):
+    """Result of :func:`homotopy_hinf_multi`: the fields of :class:`HomotopyResult` for
+    the worst scenario, and ``per_scenario`` (label, hinf_norm, least damping from the
+    shift, spectral abscissa, certified, reasons), ``binding_scenario`` (index of the
+    worst norm), ``worst_damping``, ``nominal`` (the stage-1 result)."""
+
+    per_scenario: tuple = ()
+    binding_scenario: int = -1
+    worst_damping: float = float("nan")
+    nominal: HomotopyResult | None = None
+
+
+# ----------------------------------------------------------------------------- max over loops
+
+def _norm_grad_max(loops, K, entries):
+    """max_s ||T^s||_inf and the gradient of the worst scenario's peak."""
+    best = (-np.inf, None)
+    for lp in loops:
+        h, g = _norm_grad(lp, K, entries)
+        if not np.isfinite(h):
+            return float("inf"), None
+        if h > best[0]:
+            best = (h, g)
+    return best
+
+
+def _peaks_max(loops, K, entries, rel=0.05):
+    """The near-active peaks of every scenario within ``rel`` of the worst norm."""
+    per = []
+    for lp in loops:
+        h, v, G = _active_peaks(lp, K, entries, rel)
+        if not np.isfinite(h):
+            return float("inf"), None, None
+        per.append((h, v, G))
+    h = max(x[0] for x in per)
+    vals, grads = [], []
+    for hs, v, G in per:
+        if hs < (1 - rel) * h or G is None or not len(G):
+            continue
+        keep = v >= (1 - rel) * h
+        vals.append(v[keep])
+        grads.append(G[keep])
+    if not vals:
+        return h, None, None
+    return h, np.concatenate(vals), np.vstack(grads)
+
+
+def _penalty_sum(loops, K, entries, zeta_min, shift):
+    """The damping penalty (and gradient) summed over the scenario loops."""
+    p, g = 0.0, np.zeros(len(entries))
+    for lp in loops:
+        ps, gs = _damping_penalty(lp, K, entries, zeta_min, shift)
+        p += ps
+        g = g + gs
+    return p, g
+
+
+def _abscissa_grad(loops, K, entries):
+    """The largest real part over every scenario loop and its gradient in the free
+    entries (first-order eigenvalue sensitivity d mu = w^H Bu dK Cy v / w^H v)."""
+    import scipy.linalg as sla
+    best = (-np.inf, None)
+    for lp in loops:
+        lam, W, V = sla.eig(lp.closed(K)[0], left=True, right=True)
+        k = int(np.argmax(lam.real))
+        if lam[k].real <= best[0]:
+            continue
+        v, w = V[:, k], W[:, k]
+        den = np.vdot(w, v)
+        a = (w.conj() @ lp.Bu) / (den if abs(den) > 1e-14 else 1e-14)
+        b = lp.Cy @ v
+        best = (float(lam[k].real), np.array([(a[r] * b[c]).real for (r, c) in entries]))
+    return best
+
+
+def _stabilise(loops, Kof, th, entries, iters, target=-1e-2):
+    """Move every scenario's spectral abscissa below ``target`` (BFGS on the largest
+    real part over the scenarios, the best point kept). Returns (theta, evaluations)."""
+    import warnings
+
+    import scipy.optimize as so
+    best = {"a": np.inf, "x": np.asarray(th, float), "n": 0}
+
+    class _Done(Exception):
+        pass
+
+    def f(x):
+        best["n"] += 1
+        a, g = _abscissa_grad(loops, Kof(1.0, x), entries)
+        if a < best["a"]:
+            best["a"], best["x"] = a, np.array(x, float)
+        if a < target:
+            raise _Done
+        return a, g
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            so.minimize(f, best["x"], jac=True, method="BFGS",
+                        options={"maxiter": int(max(iters, 100)), "gtol": 1e-12})
+        except _Done:
+            pass
+        except (ValueError, np.linalg.LinAlgError, FloatingPointError):
+            pass
+    return best["x"], best["n"]
+
+
+def _theta_of(ctrl, g: GeneralizedPlant, orders, n: int, entries) -> np.ndarray:
+    """The free entries of K_D (eq. 5.90) holding a decentralized controller."""
+    KD = np.zeros((n + g.nu, n + g.ny))
+    off = urow = ycol = 0
+    for (_, m_i, p_i), nci, k in zip(g.partition, orders, ctrl.local):
+        xs = slice(off, off + nci)
+        ys = slice(n + ycol, n + ycol + p_i)
+        us = slice(n + urow, n + urow + m_i)
+        if nci:
+            KD[xs, xs], KD[xs, ys], KD[us, xs] = k.A, k.B, k.C
+        KD[us, ys] = k.D
+        off += nci
+        urow += m_i
+        ycol += p_i
+    return np.array([KD[r, c] for (r, c) in entries])
+
+
+def _check(gplants, labels):
+    if not gplants:
+        raise SynthesisInputError("gplants: expected at least one scenario plant, got an "
+                                  "empty list", field="gplants", expected=">= 1", got=0)
+    g0 = gplants[0]
+    for s, g in enumerate(gplants):
+        if not isinstance(g, GeneralizedPlant):
+            raise SynthesisInputError(
+                f"gplants[{s}]: expected a GeneralizedPlant, got {type(g).__name__}",
+                field=f"gplants[{s}]", expected="GeneralizedPlant", got=type(g).__name__)
+        if tuple(g.partition or ()) != tuple(g0.partition or ()) or \
+                (g.nu, g.ny, g.nw, g.nz) != (g0.nu, g0.ny, g0.nw, g0.nz):
+            raise SynthesisInputError(
+                f"gplants[{s}]: expected the partition and channels of gplants[0] "
+                f"({g0.partition}, nu={g0.nu}, ny={g0.ny}, nw={g0.nw}, nz={g0.nz}), got "
+                f"({g.partition}, nu={g.nu}, ny={g.ny}, nw={g.nw}, nz={g.nz})",
+                field=f"gplants[{s}]", expected="same structure", got="different")
+    labels = list(labels) if labels is not None else [f"scenario {s}" for s in
+                                                      range(len(gplants))]
+    if len(labels) != len(gplants):
+        raise SynthesisInputError(f"labels: expected {len(gplants)} names, got "
+                                  f"{len(labels)}", field="labels",
+                                  expected=len(gplants), got=len(labels))
+    return labels
+
+
+def homotopy_hinf_multi(gplants: Sequence[GeneralizedPlant], orders, *,
+                        zeta_min: float = 0.0, zeta_shift: float = 0.0,
+                        iters: int = 60, rounds: int = 3, margin: float = 1e-9,
+                        labels: Sequence[str] | None = None,
+                        progress: Callable[[dict], None] | None = None,
+                        raise_on_failure: bool = True, **homotopy_options
+                        ) -> MultiHomotopyResult:
+    """Reduced-order decentralized H∞ controller for several scenario plants.
+
+    Parameters
+    ----------
+    gplants : sequence of GeneralizedPlant
+        Scenario plants with the same partition and channels; gplants[0] is the nominal
+        one (the homotopy path runs on it).
+    orders : int or sequence of int
+        Local controller orders n_ci.
+    zeta_min, zeta_shift : float
+        Damping region over every scenario: oscillatory closed-loop eigenvalues with
+        damping ratio >= ``zeta_min`` measured from ``-zeta_shift`` (0 turns it off).
+    iters, rounds : int
+        Iterations per descent and rounds of (BFGS, nonsmooth, BFGS) in stage 2; a round
+        that gains less than 0.1 % ends it.
+    margin : float
+        Strictness margin of every scenario's bounded-real certificate.
+    labels : sequence of str, optional
+        Scenario names for the certificate.
+    progress : callable, optional
+        Called with each stage's log entry.
+    raise_on_failure : bool
+        Raise :class:`~pssynth.errors.InfeasibleError` when a scenario's certificate
+        fails (stage 1 raises its own errors).
+    **homotopy_options
+        Passed to :func:`~pssynth.synthesis.homotopy.homotopy_hinf` for stage 1
+        (``gamma_factor``, ``gamma_max``, ``step``, ...).
+
+    Returns
+    -------
+    MultiHomotopyResult
+        ``controller`` (one DecentralizedController for every scenario), ``hinf_norm``
+        (worst case), ``gamma`` (the certified worst-case level), ``per_scenario``,
+        ``nominal`` (stage 1).
+
+    Notes
+    -----
+    With one plant this is stage 1 with the damping region (as ``homotopy_hinf``).
+    The worst-case norm over scenarios is the H∞ norm of the block-diagonal system of
+    the scenario loops, so stage 2 is the descent of one norm whose controller is
+    repeated in every block.
+    """
+    t0 = time.perf_counter()
+    gplants = list(gplants)
+    labels = _check(gplants, labels)
+    zeta_min, zeta_shift = float(zeta_min), float(zeta_shift)
+    if not 0.0 <= zeta_min < 1.0:
+        raise SynthesisInputError(f"zeta_min: expected a damping ratio in [0, 1), got "
+                                  f"{zeta_min}", field="zeta_min", expected="[0, 1)",
+                                  got=zeta_min)
+    log: list[dict] = []
+
+    def emit(entry):
+        entry["time_s"] = time.perf_counter() - t0
+        log.append(entry)
+        if progress:
+            progress(dict(entry))
+
+    nominal = homotopy_hinf(gplants[0], orders, zeta_min=zeta_min, zeta_shift=zeta_shift,
+                            progress=progress, raise_on_failure=True, margin=margin,
+                            **homotopy_options)
+    orders = tuple(nominal.orders)
+    g0 = gplants[0]
+    n = sum(orders)
+    entries, K_fix = _decentralized_pattern(g0, orders, n, 1.0)
+    loops = [_augmented(g, n) for g in gplants]
+
+    def Kof(lam, th):
+        K = K_fix.copy()
+        for j, (r, c) in enumerate(entries):
+            K[r, c] += th[j]
+        return K
+
+    th = _theta_of(nominal.controller, g0, orders, n, entries)
+    h_start = _norm_grad_max(loops, Kof(1.0, th), entries)[0]
+    z_start = min(_sector_damping(lp.closed(Kof(1.0, th))[0], zeta_shift) for lp in loops)
+    emit({"stage": "nominal homotopy", "lambda": nominal.lambda_reached,
+          "hinf_nominal": nominal.hinf_norm, "hinf_worst": float(h_start),
+          "least_zeta_worst": float(z_start)})
+    evals = 0
+    h = h_start
+    if not np.isfinite(h_start):
+        # a scenario the nominal design does not stabilise: descend the worst spectral
+        # abscissa over the scenarios until every loop is stable
+        th, ev = _stabilise(loops, Kof, th, entries, iters)
+        evals += ev
+        h = _norm_grad_max(loops, Kof(1.0, th), entries)[0]
+        emit({"stage": "stabilise the scenarios", "hinf_worst": float(h)})
+    for rnd in range(1, max(1, int(rounds)) + 1):
+        if not np.isfinite(h):
+            break
+        h_round = h
+        th, h, ev = _bfgs_corrector(loops, Kof, 1.0, th, entries, iters,
+                                    norm_grad=_norm_grad_max)
+        evals += ev
+        th, h, ev = _nonsmooth_corrector(loops, Kof, 1.0, th, entries, iters,
+                                         peaks=_peaks_max)
+        evals += ev
+        emit({"stage": f"worst-case norm, round {rnd}", "hinf_worst": float(h),
+              "evaluations": evals})
+        if not h < h_round * (1 - 1e-3):
+            break
+    gamma_max = max(float(nominal.settings.get("gamma_max") or 0.0), 2.0 * float(h)) \
+        if np.isfinite(h) else float("inf")
+    if zeta_min > 0.0 and np.isfinite(h):
+        z0 = min(_sector_damping(lp.closed(Kof(1.0, th))[0], zeta_shift) for lp in loops)
+        th, h, ev, rho = _damping_polish(loops, Kof, th, entries, max(iters, 50), zeta_min,
+                                         zeta_shift, gamma_max, norm_grad=_norm_grad_max,
+                                         penalty=_penalty_sum)
+        evals += ev
+        z1 = min(_sector_damping(lp.closed(Kof(1.0, th))[0], zeta_shift) for lp in loops)
+        emit({"stage": "damping region over the scenarios", "hinf_worst": float(h),
+              "least_zeta_before": float(z0), "least_zeta": float(z1), "rho": float(rho)})
+    ctrl = _extract(g0, orders, n, Kof(1.0, th))
+    return _certify_all(gplants, labels, ctrl, nominal, orders, h, zeta_min, zeta_shift,
+                        margin, log, t0, evals, raise_on_failure)
+
+
+def _verified_norm(A, B, C, D) -> float:
+    """||T||_inf as the larger of AB13DD and the Hamiltonian iteration.
+
+    Why both: on a loop whose two peaks the descent had made equal (one at infinity,
+    ||D||, one at 29 rad/s), AB13DD returned the value at infinity, 1.6e-4 below the
+    attained sup that the Hamiltonian iteration (and a frequency grid) found. Each is
+    a lower bound of the norm when it errs, so their maximum is the safer figure.
+    """
+    from pssynth.synthesis.norms import hinf_norm_hamiltonian
+    return max(float(hinf_norm(A, B, C, D)),
+               float(hinf_norm_hamiltonian((A, B, C, D), rtol=1e-9)[0]))
+
+
+def _certify_all(gplants, labels, ctrl, nominal, orders, h, zeta_min, zeta_shift, margin,
+                 log, t0, evals, raise_on_failure) -> MultiHomotopyResult:
+    """Per-scenario certificate, computed from the controller alone."""
+    full = ctrl.to_full()
+    per = []
+    norms = []
+    for lab, g in zip(labels, gplants):
+        A, B, C, D = _closed_with(g, full)
+        sa = float(np.max(np.linalg.eigvals(A).real))
+        hn = _verified_norm(A, B, C, D) if sa < 0 else float("inf")
+        norms.append(hn)
+        per.append({"label": lab, "spectral_abscissa": sa, "hinf_norm": float(hn),
+                    "least_damping_from_shift": _sector_damping(A, zeta_shift)
+                    if sa < 0 else float("nan"), "closed": (A, B, C, D)})
+    worst = float(max(norms))
+    finite = [v for v in norms if np.isfinite(v)]
+    # the certified level: 1 % above the worst norm (of the stable scenarios, the
+    # others fail anyway)
+    gamma = 1.01 * max(finite) if finite else float("inf")
+    for x in per:
+        A, B, C, D = x.pop("closed")
+        reasons = []
+        if not x["spectral_abscissa"] < 0:
+            reasons.append(f"closed loop unstable (spectral abscissa "
+                           f"{x['spectral_abscissa']:.4g})")
+        else:
+            P, e = _brl_cert(A, B, C, D, gamma, x["hinf_norm"], need=margin)
+            if P is None or -e < margin:
+                reasons.append("no bounded-real certificate with the required margin")
+            else:
+                x["brl_margin"] = float(-e)
+        if zeta_min > 0 and not (x["least_damping_from_shift"] >= zeta_min * (1 - 1e-3)):
+            reasons.append(f"damping region: least damping {x['least_damping_from_shift']:.4f}"
+                           f" < zeta_min {zeta_min:.4f}")
+        x["certified"] = not reasons
+        x["reasons"] = reasons
+    bind = int(np.argmax(norms))
+    wz = float(np.nanmin([x["least_damping_from_shift"] for x in per])) if any(
+        np.isfinite(x["least_damping_from_shift"]) for x in per) else float("nan")
+    fails = [f"{x['label']}: {'; '.join(x['reasons'])}" for x in per if not x["certified"]]
+    ok = not fails
+    A, B, C, D = _closed_with(gplants[bind], full)
+    eigs = np.linalg.eigvals(A)
+    cert = Certificate(certified=ok, reasons=tuple(fails),
+                       spectral_abscissa=max(x["spectral_abscissa"] for x in per),
+                       min_damping=wz, hinf_norm=worst,
+                       lmi_min_eigs={f"{x['label']}: brl (5.84)": x.get("brl_margin", -1.0)
+                                     for x in per}, margin=margin,
+                       details={"gamma": gamma, "gamma_star_nominal": nominal.gamma_star,
+                                "per_scenario": per, "binding_scenario": per[bind]["label"],
+                                "orders": list(orders)})
+    timings = {**{k: v for k, v in nominal.timings.items()},
+               "total_s": time.perf_counter() - t0, "scenario_evaluations": evals}
+    msg = (f"worst-case ||T_zw||_inf = {worst:.4g} < gamma = {gamma:.4g} over "
+           f"{len(gplants)} scenarios (binding {per[bind]['label']}; nominal path "
+           f"{nominal.hinf_norm:.4g}, gamma* {nominal.gamma_star:.4g})" if ok else
+           "failed: " + "; ".join(fails)[:400])
+    res = MultiHomotopyResult(
+        algorithm=ALGORITHM, controller=ctrl, gamma=gamma,
+        bounds={"gamma_star_nominal": nominal.gamma_star}, solver=nominal.solver,
+        iterations=tuple(nominal.iterations) + tuple(log), timings=timings,
+        certificate=cert, settings={**nominal.settings, "scenarios": list(labels),
+                                    "zeta_min": zeta_min, "zeta_shift": zeta_shift},
+        versions=nominal.versions, success=ok, message=msg,
+        lambda_reached=nominal.lambda_reached, gamma_star=nominal.gamma_star,
+        gamma_central=nominal.gamma_central, hinf_norm=worst,
+        ratio=worst / nominal.gamma_star, orders=tuple(orders), closed_loop_eigs=eigs,
+        stop_reason=nominal.stop_reason, gamma_path=nominal.gamma_path,
+        per_scenario=tuple(per), binding_scenario=bind, worst_damping=wz, nominal=nominal)
+    if not ok and raise_on_failure:
+        raise InfeasibleError(f"homotopy_hinf_multi: {msg}", status="certificate",
+                              binding="scenarios", partial=res)
+    return res

@@ -1,0 +1,268 @@
+"""Algorithm I over several operating points: one static output gain F_D for all.
+
+The multi-model form of Section 5.2's Theorem 5.1 with the clustering (5.15)-(5.18).
+For scenario plants s = 1..S (the same decentralized structure: partition, C_D, U)::
+
+    find  L_C, Q_C            (shared: they define F_D = L_C (I + C_D U Q_C)^-1)
+          Q_O^s, gamma_i^s    (per scenario)
+    s.t.  LMI (5.19) of scenario s with Q_D^s = Q_O^s + U Q_C U', L_D = L_C U',
+          Q_O^s C_D' = U,  Q_D^s > 0,  gain bounds (5.20) on L_D and every Q_D^s,
+    minimise  max_s sum_i gamma_i^s.
+
+Why it is exact: with Q_O^s C_D' = U for every s, U' (Q_D^s)^-1 = (I + C_D U Q_C)^-1 C_D
+for every s, so K_D^s = L_D (Q_D^s)^-1 = F_D C_D is the same gain in every scenario; the
+Lyapunov matrices differ, so this is less conservative than one common Lyapunov matrix.
+Each scenario's LMI proves robust stability of that scenario's interconnected plant for
+its own bounds xi_i^s = (gamma_i^s)^-1/2 (eq. 5.2).
+
+The certificate is per scenario (:func:`pssynth.synthesis.static_of._certify`, in numpy
+without the solver) and the result's certificate is their conjunction.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Sequence
+
+import numpy as np
+
+from pssynth.errors import InfeasibleError, SynthesisInputError
+from pssynth.synthesis import _decentral as dc
+from pssynth.synthesis.plant import InterconnectedPlant, require_continuous
+from pssynth.synthesis.results import (Certificate, DecentralizedController,
+                                       StateSpaceController, package_versions)
+from pssynth.synthesis.static_of import (StaticOFResult, _build, _certify, _check_U,
+                                         _diagnose, _extract, _gain_bounds, _loginfo,
+                                         _pattern, _prepare, _U_blocks, _xi_vector,
+                                         static_output_feedback)
+
+__all__ = ["static_output_feedback_multi"]
+
+ALGORITHM = ("Algorithm I over scenarios: decentralized static output feedback, BBD "
+             "clustering, one F_D, per-scenario Lyapunov (Theorem 5.1, eqs. 5.15-5.20)")
+
+
+def _check_plants(plants: Sequence[InterconnectedPlant]) -> None:
+    if not plants:
+        raise SynthesisInputError("plants: expected at least one InterconnectedPlant, got "
+                                  "an empty list", field="plants", expected=">= 1", got=0)
+    for s, p in enumerate(plants):
+        if not isinstance(p, InterconnectedPlant):
+            raise SynthesisInputError(
+                f"plants[{s}]: expected an InterconnectedPlant, got {type(p).__name__}",
+                field=f"plants[{s}]", expected="InterconnectedPlant", got=type(p).__name__)
+        require_continuous(p, "static_output_feedback_multi")
+    p0 = plants[0]
+    for s, p in enumerate(plants[1:], start=1):
+        if tuple(p.partition) != tuple(p0.partition):
+            raise SynthesisInputError(
+                f"plants[{s}]: expected the partition of plants[0] {p0.partition}, got "
+                f"{p.partition} (one decentralized structure for every scenario)",
+                field=f"plants[{s}].partition", expected=p0.partition, got=p.partition)
+        scale = max(float(np.abs(p0.C).max()), 1e-300)
+        if np.abs(p.C - p0.C).max() > 1e-9 * scale:
+            raise SynthesisInputError(
+                f"plants[{s}]: expected the output matrix C_D of plants[0] (F_D = "
+                "L_C (I + C_D U Q_C)^-1 is one gain only when every scenario measures the "
+                f"same state combination), got a difference of "
+                f"{np.abs(p.C - p0.C).max():.3g}; give the scenario plants in the same "
+                "state coordinates", field=f"plants[{s}].C", expected="C of plants[0]",
+                got="different C")
+
+
+def static_output_feedback_multi(plants: Sequence[InterconnectedPlant], *, U=None,
+                                 xi_min=None, gain_bounds=None, alpha: float = 0.0,
+                                 pattern=None, margin: float = 1e-6, solver=None,
+                                 solver_opts: dict | None = None,
+                                 raise_on_failure: bool = True,
+                                 labels: Sequence[str] | None = None) -> StaticOFResult:
+    """Robust decentralized static output feedback for several scenario plants.
+
+    One output gain F_D (u = F_D y) for every plant, with the LMI (5.19)-(5.20) of
+    every scenario and per-scenario Lyapunov matrices (see the module docstring).
+
+    Parameters
+    ----------
+    plants : sequence of InterconnectedPlant
+        The scenario plants, same partition and the same C_D; plants[0] is the nominal
+        one (it chooses U for ``U="state_feedback"``).
+    U, xi_min, gain_bounds, alpha, pattern, margin, solver, solver_opts
+        As in :func:`~pssynth.synthesis.static_of.static_output_feedback`; ``xi_min``
+        and ``alpha`` hold in every scenario, the gain bounds (5.20) bound L_D and every
+        Q_D^s.
+    raise_on_failure : bool
+        Raise :class:`~pssynth.errors.InfeasibleError` when the LMIs are infeasible or a
+        scenario's certificate fails.
+    labels : sequence of str, optional
+        Names of the scenarios in the certificate (default "scenario 0", ...).
+
+    Returns
+    -------
+    StaticOFResult
+        ``F``, ``local_gains``, ``xi`` (the least xi_i over the scenarios), and in the
+        certificate ``details["per_scenario"]``: per scenario the certified xi_i,
+        spectral abscissa, least damping, ``nominal_certified_by`` and whether it is
+        certified; ``per_scenario`` holds the same list.
+
+    Notes
+    -----
+    With one plant the problem is that of :func:`static_output_feedback` (that function
+    is called). A multi-model problem of identical scenarios has the single-model
+    optimum (each scenario's LMI is the same; the tests check it).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pssynth.synthesis.plant import InterconnectedPlant
+    >>> mk = lambda a: InterconnectedPlant(A=[[a, 0.1], [0.1, a]], B=np.eye(2),
+    ...                                    C=np.eye(2), partition=((1, 1, 1), (1, 1, 1)))
+    >>> r = static_output_feedback_multi([mk(1.0), mk(1.5)])
+    >>> bool(r.success), len(r.per_scenario)
+    (True, 2)
+    """
+    t_start = time.perf_counter()
+    plants = list(plants)
+    _check_plants(plants)
+    labels = list(labels) if labels is not None else [f"scenario {s}" for s in
+                                                      range(len(plants))]
+    if len(labels) != len(plants):
+        raise SynthesisInputError(f"labels: expected {len(plants)} names, got {len(labels)}",
+                                  field="labels", expected=len(plants), got=len(labels))
+    if len(plants) == 1:
+        r = static_output_feedback(plants[0], U=U, xi_min=xi_min, gain_bounds=gain_bounds,
+                                   alpha=alpha, pattern=pattern, margin=margin,
+                                   solver=solver, solver_opts=solver_opts,
+                                   raise_on_failure=raise_on_failure)
+        per = ({"label": labels[0], "certified": r.certified, "xi": list(r.xi),
+                "spectral_abscissa": r.certificate.spectral_abscissa if r.certificate
+                else float("nan"),
+                "min_damping": r.certificate.details.get("min_damping_oscillatory")
+                if r.certificate else float("nan"),
+                "nominal_certified_by": r.nominal_certified_by},)
+        import dataclasses
+        return dataclasses.replace(r, per_scenario=per)
+    p0 = plants[0]
+    N = p0.N
+    alpha = float(alpha)
+    margin = float(margin)
+    if not np.isfinite(alpha) or alpha < 0:
+        raise SynthesisInputError(f"alpha: expected a finite value >= 0, got {alpha}",
+                                  field="alpha", expected=">= 0", got=alpha)
+    if not (margin > 0 and np.isfinite(margin)):
+        raise SynthesisInputError(f"margin: expected > 0, got {margin}", field="margin",
+                                  expected="> 0", got=margin)
+    xi_v = _xi_vector(xi_min, N)
+    gb = _gain_bounds(gain_bounds)
+    P = _pattern(p0, pattern)
+    name, opts = dc.resolve_solver(solver, solver_opts)
+    log: list[dict] = []
+    if isinstance(U, str):
+        if U != "state_feedback":
+            raise SynthesisInputError(
+                f"U: expected None, an (n, q) matrix or 'state_feedback', got {U!r}",
+                field="U", expected="None|array|'state_feedback'", got=U)
+        from pssynth.synthesis.static_of import _state_feedback_U
+        d00 = _prepare(p0, _U_blocks(p0, None), P, None)
+        Ub = _state_feedback_U(p0, d00, alpha=alpha, xi_min=xi_v, margin=margin,
+                               name=name, opts=opts, log=log)
+    else:
+        Ub = _U_blocks(p0, U)
+    _check_U(p0, Ub)
+    ds = [_prepare(p, Ub, P, None) for p in plants]
+    settings = {"U": "C_D'" if U is None else (U if isinstance(U, str) else "given"),
+                "xi_min": None if xi_v is None else tuple(xi_v), "gain_bounds": gb,
+                "alpha": alpha, "pattern": P, "margin": margin, "solver": name,
+                "solver_opts": opts, "scenarios": list(labels)}
+
+    def attempt(xi_, gb_, alpha_, stage):
+        b = _build(ds, mode="output", alpha=alpha_, xi_min=xi_, gain_bounds=gb_,
+                   margin=margin)
+        info = dc.solve(b.prob, name, opts)
+        log.append({"stage": stage, "scenarios": len(ds), **_loginfo(info, b)})
+        return b, info
+
+    b, info = attempt(xi_v, gb, alpha, "main")
+    solver_info = {"name": name, "version": dc.solver_version(name),
+                   "status": info["status"], "tolerances": opts,
+                   "iterations": info["iterations"]}
+    if info["status"] not in dc.OK_STATUSES:
+        binding, failure = _diagnose(attempt, info, xi_v, gb, alpha)
+        failure = (f"over {len(plants)} scenarios: {failure} (each scenario's LMI must "
+                   "hold with one F_D; a scenario that no gain of this structure "
+                   "stabilises makes the set infeasible)")
+        if raise_on_failure:
+            raise InfeasibleError(failure, status=info["status"], binding=binding,
+                                  partial=tuple(log))
+        return StaticOFResult(algorithm=ALGORITHM, controller=None, bounds={},
+                              solver=solver_info, iterations=tuple(log),
+                              timings={"total_s": time.perf_counter() - t_start},
+                              certificate=None, settings=settings,
+                              versions=package_versions(), success=False,
+                              message=f"failed ({binding}): {failure}")
+    F = None
+    per, certs = [], []
+    for s, (p, d) in enumerate(zip(plants, ds)):
+        Qorig, Fs, gam = _extract(d, b, N, p.m, p.q, scenario=s)
+        F = Fs if F is None else F
+        cert, xi, by = _certify(p, Qorig, F, gam, alpha=alpha, xi_min=xi_v,
+                                gain_bounds=gb, margin=margin, pattern=P)
+        certs.append(cert)
+        per.append({"label": labels[s], "certified": cert.certified, "xi": list(xi),
+                    "spectral_abscissa": cert.spectral_abscissa,
+                    "min_damping": cert.details.get("min_damping_oscillatory"),
+                    "nominal_certified_by": by,
+                    "reasons": [r for r in cert.reasons if not r.startswith("note:")]})
+    fails = [f"{x['label']}: {'; '.join(x['reasons'])}" for x in per if not x["certified"]]
+    xi_min_over = [float(min(x["xi"][i] for x in per)) for i in range(N)]
+    worst = max(range(len(per)), key=lambda s: per[s]["spectral_abscissa"])
+    cert = Certificate(
+        certified=not fails, reasons=tuple(fails),
+        spectral_abscissa=max(x["spectral_abscissa"] for x in per),
+        min_damping=min(c.min_damping for c in certs), xi=tuple(xi_min_over),
+        lmi_min_eigs={f"{x['label']}: {k}": v for x, c in zip(per, certs)
+                      for k, v in c.lmi_min_eigs.items()},
+        margin=certs[0].margin,
+        details={"per_scenario": per, "binding_scenario": per[worst]["label"],
+                 "nominal_certified_by": "lyapunov" if all(
+                     x["nominal_certified_by"] == "lyapunov" for x in per) else (
+                     "eigenvalues" if all(x["nominal_certified_by"] != "none" for x in per)
+                     else "none"),
+                 "gamma_certified": certs[worst].details["gamma_certified"]})
+    total = time.perf_counter() - t_start
+    timings = {"compile_s": info["compile_s"], "solve_s": info["solve_s"], "total_s": total}
+    by = cert.details["nominal_certified_by"]
+    if fails:
+        msg = "failed (certificate): " + "; ".join(fails)[:400]
+        if raise_on_failure:
+            raise InfeasibleError(f"static_output_feedback_multi: {msg}", status="certificate",
+                                  binding="certificate", partial=tuple(log))
+        return StaticOFResult(algorithm=ALGORITHM, controller=None, bounds={},
+                              solver=solver_info, iterations=tuple(log), timings=timings,
+                              certificate=cert, settings=settings,
+                              versions=package_versions(), success=False, message=msg, F=F,
+                              xi=tuple(xi_min_over), nominal_certified_by=by,
+                              per_scenario=tuple(per))
+    local = [F[su, sy] for su, sy in zip(p0.input_slices, p0.output_slices)]
+    if np.all(F[~_pattern(p0, None)] == 0):
+        controller = DecentralizedController(tuple(
+            StateSpaceController.static(Fi, input_names=p0.output_names[sy],
+                                        output_names=p0.input_names[su],
+                                        name=p0.subsystem_names[i])
+            for i, (Fi, su, sy) in enumerate(zip(local, p0.input_slices,
+                                                 p0.output_slices))))
+    else:
+        controller = StateSpaceController.static(
+            F, input_names=p0.output_names, output_names=p0.input_names,
+            name="overlapping static output feedback")
+    msg = (f"certified in all {len(plants)} scenarios: least xi = "
+           f"[{', '.join(f'{v:.4g}' for v in xi_min_over)}], worst spectral abscissa "
+           f"{cert.spectral_abscissa:.4g} ({per[worst]['label']})")
+    return StaticOFResult(
+        algorithm=ALGORITHM, controller=controller,
+        gamma=float(max(sum(1.0 / v ** 2 for v in x["xi"] if np.isfinite(v) and v > 0)
+                        for x in per)),
+        bounds={"xi": tuple(xi_min_over)}, solver=solver_info, iterations=tuple(log),
+        timings=timings, certificate=cert, settings=settings, versions=package_versions(),
+        variables={"U_i": tuple(Ub)}, success=True, message=msg, F=F,
+        local_gains=tuple(local), xi=tuple(xi_min_over), nominal_certified_by=by,
+        per_scenario=tuple(per))

@@ -1,0 +1,117 @@
+"""Multi-model Algorithm VI: the homotopy on the nominal plant, then the worst case over
+the scenario plants (homotopy_multi)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from pssynth.errors import SynthesisInputError
+from pssynth.synthesis.homotopy import homotopy_hinf
+from pssynth.synthesis.homotopy_multi import homotopy_hinf_multi
+from pssynth.synthesis.plant import GeneralizedPlant
+
+from ._checks import close_loop
+
+
+def _plant(a12=0.5, a21=0.2, d=-1.0):
+    return GeneralizedPlant(
+        A=[[d, a12], [a21, -2.0]], B1=np.hstack([np.eye(2), np.zeros((2, 2))]),
+        B2=np.eye(2), C1=np.vstack([np.eye(2), np.zeros((2, 2))]), C2=np.eye(2),
+        D12=np.vstack([np.zeros((2, 2)), 0.5 * np.eye(2)]),
+        D21=np.hstack([np.zeros((2, 2)), 0.1 * np.eye(2)]),
+        partition=((1, 1, 1), (1, 1, 1)))
+
+
+def _norm(g, ctrl):
+    """The closed loop's norm on a dense frequency grid (a lower bound of the sup,
+    within 1e-4 of it here), inf if unstable; no AB13DD: the descent can make two
+    peaks equal, where AB13DD was seen to return the lower one."""
+    full = ctrl.to_full()
+    A, B, C, D = close_loop(g, (full.A, full.B, full.C, full.D))
+    if np.max(np.linalg.eigvals(A).real) >= 0:
+        return np.inf
+    n = A.shape[0]
+    w = np.concatenate([[0.0], np.logspace(-3, 5, 4000)])
+    sv = [np.linalg.norm(C @ np.linalg.solve(1j * wk * np.eye(n) - A, B) + D, 2)
+          for wk in w]
+    return max(max(sv), float(np.linalg.norm(D, 2)))
+
+
+def test_identical_scenarios_keep_the_single_model_norm():
+    g = _plant()
+    single = homotopy_hinf(g, [1, 0])
+    multi = homotopy_hinf_multi([g, g], [1, 0])
+    assert multi.success and len(multi.per_scenario) == 2
+    # the worst case of identical scenarios is the nominal norm; stage 2 may only
+    # lower it (it starts at the homotopy's end point)
+    assert multi.hinf_norm <= single.hinf_norm * (1 + 1e-4)
+    assert multi.hinf_norm >= single.gamma_star * (1 - 2e-3)
+
+
+def test_worst_case_certificate_is_per_scenario_and_independent():
+    plants = [_plant(), _plant(a12=1.5, a21=0.8), _plant(d=0.3)]
+    r = homotopy_hinf_multi(plants, [1, 1], labels=["a", "b", "c"])
+    assert r.success and r.certified
+    norms = [_norm(g, r.controller) for g in plants]
+    assert all(np.isfinite(norms))                  # stable everywhere
+    for x, nrm in zip(r.per_scenario, norms):
+        assert nrm <= x["hinf_norm"] * (1 + 1e-7)     # the reported norm is the sup
+        assert x["hinf_norm"] == pytest.approx(nrm, rel=1e-3)
+        assert x["hinf_norm"] < r.gamma
+        assert x["certified"] and x["brl_margin"] > 0
+    assert r.hinf_norm == pytest.approx(max(norms), rel=1e-3)
+    assert r.per_scenario[r.binding_scenario]["label"] == ["a", "b", "c"][
+        int(np.argmax(norms))]
+    # the scenario stage improved on the nominal design's worst case
+    nominal_worst = max(_norm(g, r.nominal.controller) for g in plants)
+    assert r.hinf_norm <= nominal_worst * (1 + 1e-3)
+
+
+def test_a_scenario_the_nominal_design_leaves_unstable_is_stabilised():
+    g0 = _plant()
+    # a strongly unstable second scenario: the nominal design is not enough for it
+    g1 = _plant(d=8.0)
+    nominal = homotopy_hinf(g0, [1, 1])
+    assert not np.isfinite(_norm(g1, nominal.controller))
+    r = homotopy_hinf_multi([g0, g1], [1, 1])
+    assert r.success
+    assert np.isfinite(_norm(g1, r.controller)) and np.isfinite(_norm(g0, r.controller))
+    assert any(e.get("stage") == "stabilise the scenarios" for e in r.iterations)
+
+
+def test_damping_region_over_scenarios():
+    # lightly damped oscillatory scenarios; zeta_min must hold in every one
+    def osc(w):
+        return GeneralizedPlant(
+            A=[[-0.05, w, 0.2, 0.0], [-w, -0.05, 0.0, 0.0], [0.1, 0.0, -0.05, 1.0],
+               [0.0, 0.0, -1.0, -0.05]],
+            B1=np.eye(4)[:, :2], B2=np.array([[0, 0], [1.0, 0], [0, 0], [0, 1.0]]),
+            C1=np.vstack([np.eye(4)[:2], np.zeros((2, 4))]),
+            C2=np.array([[0, 1.0, 0, 0], [0, 0, 0, 1.0]]),
+            D12=np.vstack([np.zeros((2, 2)), 0.3 * np.eye(2)]),
+            D21=0.1 * np.eye(2), partition=((2, 1, 1), (2, 1, 1)))
+    plants = [osc(2.0), osc(2.6)]
+    r = homotopy_hinf_multi(plants, [1, 1], zeta_min=0.15, raise_on_failure=False)
+    z = []
+    for g in plants:
+        full = r.controller.to_full()
+        A = close_loop(g, (full.A, full.B, full.C, full.D))[0]
+        lam = np.linalg.eigvals(A)
+        lam = lam[lam.imag > 1e-9]
+        z.append(float(np.min(-lam.real / np.abs(lam))) if lam.size else 1.0)
+    assert r.success
+    assert min(z) >= 0.15 * (1 - 1e-3)             # by eigenvalues, not by the solver
+    assert r.worst_damping == pytest.approx(min(z), abs=1e-6)
+
+
+def test_bad_scenario_sets_are_refused():
+    g = _plant()
+    h = GeneralizedPlant(A=g.A, B1=g.B1[:, :2], B2=g.B2, C1=g.C1, C2=g.C2, D12=g.D12,
+                         D21=g.D21[:, :2], partition=g.partition)
+    with pytest.raises(SynthesisInputError, match="channels"):
+        homotopy_hinf_multi([g, h], [1, 0])
+    with pytest.raises(SynthesisInputError, match="at least one"):
+        homotopy_hinf_multi([], [1, 0])
+    with pytest.raises(SynthesisInputError, match="labels"):
+        homotopy_hinf_multi([g, g], [1, 0], labels=["only one"])
