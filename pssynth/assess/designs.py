@@ -19,11 +19,12 @@ conventional residue phase compensation                 industrial baseline
 tune       multi-scenario PSS1A tuning, max–min damping  beyond (the yardstick)
 ========== ============================================ ==========================
 
-Design scenarios: ``tune`` and ``h2hinf`` take ``scenarios=`` (the ``--scenarios`` text
-or parsed scenarios, :mod:`pssynth.assess.scenario_sets`) and design one PSS set for all
-of them (:data:`MULTI_SCENARIO`). The other methods design at the base point; their
-multi-model forms are not built yet and they refuse ``scenarios`` other than the base
-point with an error that says so.
+Design scenarios: ``static``, ``dynamic``, ``h2hinf``, ``homotopy`` and ``tune`` take
+``scenarios=`` (the ``--scenarios`` text or parsed scenarios,
+:mod:`pssynth.assess.scenario_sets`) and design one PSS set for all of them
+(:data:`MULTI_SCENARIO`; the multi-model forms of Algorithms I, II–III, IV–V and VI,
+certified per scenario). The baselines ``nbo`` and ``conventional`` design at the base
+point and refuse other scenarios with an error that says so.
 """
 
 from __future__ import annotations
@@ -44,7 +45,7 @@ from pssynth.powersys.modal import modal_analysis
 METHODS = ("static", "dynamic", "h2hinf", "homotopy", "nbo", "conventional", "tune")
 
 #: The methods with a multi-model (several design scenarios) form.
-MULTI_SCENARIO = ("tune", "h2hinf", "static", "homotopy")
+MULTI_SCENARIO = ("tune", "h2hinf", "static", "homotopy", "dynamic")
 
 
 def closed_loop_check(case: Case, controllers, *, pf=None) -> dict[str, Any]:
@@ -241,7 +242,7 @@ def design_dynamic(case: Case, *, order: int = 2, tw_s: float = 1.4, max_iter: i
                    unit_h: bool = True, scaling: str | None = "balance",
                    margin: float = 1e-5, time_limit_s: float | None = 120.0,
                    k_step: str = "least_norm", k_bound: float = 100.0,
-                   require_certified: bool = True) -> Design:
+                   scenarios=None, require_certified: bool = True) -> Design:
     """Algorithms II–III (Sec. 5.3): a PSS of the given order on every machine, input the
     washout output. ``k_step``, ``k_bound``: Algorithm III's second stage (see
     :func:`~pssynth.synthesis.dynamic_of.dynamic_output_feedback`).
@@ -262,17 +263,40 @@ def design_dynamic(case: Case, *, order: int = 2, tw_s: float = 1.4, max_iter: i
     interconnection M that a local PSS cannot change, and the least-norm K_D is then
     ~0. The damping does not move, so the design raises
     :class:`~pssynth.errors.NotUsefulError` (with the numbers) by default.
+
+    ``scenarios`` (the ``--scenarios`` text or parsed scenarios): with more than the
+    base point, the multi-model form (:func:`pssynth.synthesis.dynamic_multi.
+    dynamic_output_feedback_multi`): Algorithms II + III per scenario, then one K_D for
+    every scenario's BMI (5.35) by alternating P- and K-steps, certified per scenario;
+    the design is then checked on the full model at every scenario.
     """
+    from pssynth.assess.designs_tune import envelope_extra
+    from pssynth.assess.scenario_sets import resolve_points
     from pssynth.synthesis.dynamic_of import dynamic_output_feedback
 
     t0 = time.perf_counter()
-    pf = solve_power_flow(case)
-    dp = pss_design_plant(case, pf, tw_s=tw_s)
-    plant, hn = (_unit_H(dp.plant) if unit_h else (dp.plant, None))
-    res = dynamic_output_feedback(plant, [order] * len(dp.generators), max_iter=max_iter,
-                                  alpha=alpha, solver=solver, progress=progress,
-                                  scaling=scaling, margin=margin, time_limit_s=time_limit_s,
-                                  k_step=k_step, k_bound=k_bound, raise_on_failure=True)
+    points, skipped = resolve_points(case, scenarios, base_alone=False)
+    if points is None:
+        pf = solve_power_flow(case)
+        dp = pss_design_plant(case, pf, tw_s=tw_s)
+        plant, hn = (_unit_H(dp.plant) if unit_h else (dp.plant, None))
+        res = dynamic_output_feedback(plant, [order] * len(dp.generators),
+                                      max_iter=max_iter, alpha=alpha, solver=solver,
+                                      progress=progress, scaling=scaling, margin=margin,
+                                      time_limit_s=time_limit_s, k_step=k_step,
+                                      k_bound=k_bound, raise_on_failure=True)
+    else:
+        from pssynth.synthesis.dynamic_multi import dynamic_output_feedback_multi
+
+        dps = [pss_design_plant(p.case, p.pf, tw_s=tw_s) for p in points]
+        dp = dps[0]
+        scaled = [_unit_H(d.plant) if unit_h else (d.plant, None) for d in dps]
+        plant, hn = scaled[0]
+        res = dynamic_output_feedback_multi(
+            [x[0] for x in scaled], [order] * len(dp.generators), max_iter=max_iter,
+            alpha=alpha, solver=solver, progress=progress, scaling=scaling, margin=margin,
+            time_limit_s=time_limit_s, k_step=k_step, k_bound=k_bound,
+            labels=[p.label for p in points], raise_on_failure=True)
     local = [(k.A, k.B, k.C, k.D) for k in res.controller.local]
     ctrls = dp.controllers_from_local(local)
     params = {}
@@ -295,6 +319,15 @@ def design_dynamic(case: Case, *, order: int = 2, tw_s: float = 1.4, max_iter: i
              "nominal_certified_by": res.nominal_certified_by,
              "stop_reason": res.stop_reason,
              "unstable_controllers": [dp.generators[i] for i in res.unstable_controllers]}
+    settings["scenarios"] = [p.label for p in points] if points else ["base"]
+    if points is not None:
+        # the least xi_i over the scenarios for the default H_i = M_i of each
+        xs = [[x / c if c > 0 else float("inf") for x, c in zip(q["xi"], sh[1])]
+              for q, sh in zip(res.per_scenario, scaled)] if unit_h else \
+            [q["xi"] for q in res.per_scenario]
+        extra["xi"] = [float(min(v[i] for v in xs)) for i in range(len(xs[0]))]
+        extra["xi_at_least_1"] = bool(min(extra["xi"]) >= 1.0)
+        extra.update(envelope_extra(points, skipped, ctrls, res))
     return finish_design("dynamic", case, ctrls, res, params, settings, t0, extra,
                    require_certified)
 
@@ -332,10 +365,11 @@ def run_design(case: Case, method: str, **options) -> Design:
         options["scenarios"] = scen
     elif scen is not None and not _base_only(scen, case):
         raise InfeasibleError(
-            f"method {method!r}: the multi-model (several scenarios) form is not built yet; "
-            "it designs at the base point only. Use --method tune for a design over "
-            "several scenarios, or judge this design over them with `pssynth assess`",
-            status="not-implemented", binding="scenarios")
+            f"method {method!r} is a single-point baseline with no multi-model (several "
+            f"scenarios) form: it designs at the base point only. Use one of "
+            f"{list(MULTI_SCENARIO)} for a design over several scenarios, or judge this "
+            "design over them with `pssynth assess`",
+            status="not-applicable", binding="scenarios")
     try:
         from pssynth.assess import designs_hinf  # noqa: F401  (h2hinf, homotopy)
         table.update(designs_hinf.TABLE)

@@ -80,6 +80,9 @@ class DynamicOFResult(SynthesisResult):
     tf_coefficients : tuple of dict
         Per local controller and (output, input) channel: numerator and denominator
         coefficients (highest power first) of its transfer function.
+    per_scenario : tuple of dict
+        The multi-model form (:func:`~pssynth.synthesis.dynamic_multi.
+        dynamic_output_feedback_multi`): per scenario its certificate's figures.
     """
 
     orders: tuple = ()
@@ -88,6 +91,7 @@ class DynamicOFResult(SynthesisResult):
     stop_reason: str = ""
     unstable_controllers: tuple = ()
     tf_coefficients: tuple = ()
+    per_scenario: tuple = ()
 
     def __post_init__(self):
         super().__post_init__()
@@ -402,27 +406,13 @@ class _KStep:
     tau_cap: Any = None
 
 
-def _build_kstep(e: _Ext, *, margin: float) -> _KStep:
-    """The BMI (5.35) as an LMI in block-diagonal K_D for Q fixed (a Parameter)."""
+def _kstep_bmi(e: _Ext, Q: list, K: list, gam: list):
+    """The matrix of the BMI (5.35) for fixed Q (Parameters or arrays), affine in the
+    block-diagonal K_D and the gamma_k. Returns (matrix expression, dimension)."""
     import cvxpy as cp
     N = e.N
     hk = e.hk
     act = [k for k in range(N) if hk[k]]
-    Q = [cp.Parameter((e.ne[i], e.ne[i]), symmetric=True, name=f"Q{i}",
-                      value=np.eye(e.ne[i])) for i in range(N)]
-    K = [cp.Variable((e.nc[i] + e.m[i], e.nc[i] + e.q[i]), name=f"K{i}")
-         for i in range(N)]
-    gam = [cp.Variable(nonneg=True, name=f"g{k}") if hk[k] else None for k in range(N)]
-    cap = [cp.Parameter(nonneg=True, name=f"cap{k}", value=1e6) if hk[k] else None
-           for k in range(N)]
-    tau = cp.Variable(nonneg=True, name="tau")
-    wg = cp.Parameter(nonneg=True, value=1.0, name="wg")
-    wt = cp.Parameter(nonneg=True, value=1e-6, name="wt")
-    # the max-margin stage (its own problem, same variables and parameters): maximise s
-    # in BMI(K) <= -(margin + s) I, 0 <= s <= 1, with tau <= tau_cap (||K_i||^2 bound)
-    s_m = cp.Variable(name="s_margin")
-    tau_cap = cp.Parameter(nonneg=True, value=1e4, name="tau_cap")
-    cons = []
     rows = []
     CQ = [e.C[i] @ Q[i] for i in range(N)]
     for i in range(N):
@@ -446,8 +436,31 @@ def _build_kstep(e: _Ext, *, margin: float) -> _KStep:
         for l in act:
             row.append(-gam[k] * np.eye(hk[k]) if l == k else _zeros(hk[k], hk[l]))
         rows.append(row)
-    dim = sum(e.ne) + sum(hk[k] for k in act)
-    bmi = cp.bmat(rows)
+    return cp.bmat(rows), sum(e.ne) + sum(hk[k] for k in act)
+
+
+def _build_kstep(e: _Ext, *, margin: float) -> _KStep:
+    """The BMI (5.35) as an LMI in block-diagonal K_D for Q fixed (a Parameter)."""
+    import cvxpy as cp
+    N = e.N
+    hk = e.hk
+    act = [k for k in range(N) if hk[k]]
+    Q = [cp.Parameter((e.ne[i], e.ne[i]), symmetric=True, name=f"Q{i}",
+                      value=np.eye(e.ne[i])) for i in range(N)]
+    K = [cp.Variable((e.nc[i] + e.m[i], e.nc[i] + e.q[i]), name=f"K{i}")
+         for i in range(N)]
+    gam = [cp.Variable(nonneg=True, name=f"g{k}") if hk[k] else None for k in range(N)]
+    cap = [cp.Parameter(nonneg=True, name=f"cap{k}", value=1e6) if hk[k] else None
+           for k in range(N)]
+    tau = cp.Variable(nonneg=True, name="tau")
+    wg = cp.Parameter(nonneg=True, value=1.0, name="wg")
+    wt = cp.Parameter(nonneg=True, value=1e-6, name="wt")
+    # the max-margin stage (its own problem, same variables and parameters): maximise s
+    # in BMI(K) <= -(margin + s) I, 0 <= s <= 1, with tau <= tau_cap (||K_i||^2 bound)
+    s_m = cp.Variable(name="s_margin")
+    tau_cap = cp.Parameter(nonneg=True, value=1e4, name="tau_cap")
+    cons = []
+    bmi, dim = _kstep_bmi(e, Q, K, gam)
     cons.append(bmi << -margin * np.eye(dim))
     cons_mm = [bmi + s_m * np.eye(dim) << -margin * np.eye(dim), s_m >= 0, s_m <= 1,
                tau <= tau_cap]

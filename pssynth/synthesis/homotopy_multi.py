@@ -36,8 +36,8 @@ from pssynth.synthesis.homotopy import (HomotopyResult, _active_peaks, _augmente
                                         _bfgs_corrector, _brl_cert, _closed_with,
                                         _damping_penalty, _damping_polish,
                                         _decentralized_pattern, _extract,
-                                        _nonsmooth_corrector, _norm_grad, _sector_damping,
-                                        homotopy_hinf)
+                                        _nonsmooth_corrector, _norm_grad, _peak,
+                                        _sector_damping, homotopy_hinf)
 from pssynth.synthesis.plant import GeneralizedPlant
 from pssynth.synthesis.results import Certificate
 
@@ -76,12 +76,20 @@ def _norm_grad_max(loops, K, entries):
 
 def _peaks_max(loops, K, entries, rel=0.05):
     """The near-active peaks of every scenario within ``rel`` of the worst norm."""
+    # the norms first (AB13DD, cheap); the peak search only where a scenario is near
+    # the worst one (usually one or two of them)
+    hs = [_peak(*lp.closed(K))[0] for lp in loops]
+    if not all(np.isfinite(hs)):
+        return float("inf"), None, None
+    top = max(hs)
     per = []
-    for lp in loops:
-        h, v, G = _active_peaks(lp, K, entries, rel)
-        if not np.isfinite(h):
+    for lp, hs_ in zip(loops, hs):
+        if hs_ < (1 - 2 * rel) * top:
+            continue
+        h_, v, G = _active_peaks(lp, K, entries, rel)
+        if not np.isfinite(h_):
             return float("inf"), None, None
-        per.append((h, v, G))
+        per.append((h_, v, G))
     h = max(x[0] for x in per)
     vals, grads = [], []
     for hs, v, G in per:

@@ -71,7 +71,7 @@ def test_infeasible_points_are_skipped_and_listed(two_area):
 
 def test_methods_without_a_multi_model_form_refuse_several_scenarios(tmp_path):
     out = tmp_path / "d.json"
-    res = CliRunner().invoke(app, ["design", "two-area", "--method", "dynamic",
+    res = CliRunner().invoke(app, ["design", "two-area", "--method", "conventional",
                                    "--scenarios", "base,share=0.25", "-o", str(out)])
     assert res.exit_code == 1 and "multi-model" in res.output and not out.exists()
 

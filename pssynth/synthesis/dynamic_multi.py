@@ -1,0 +1,334 @@
+"""Algorithms II + III over several operating points: one decentralized dynamic
+controller K_D for every scenario plant.
+
+1. Algorithms II + III (cone complementarity, eqs. 5.39-5.49, then the LMI in K_D) on
+   every scenario plant s on its own: its Lyapunov matrix Y*_s and its own K_D^s.
+2. A common start: the first K_D^s for which every scenario's BMI (5.35) holds with
+   some Q_s — for K_D fixed the BMI is an LMI in (Q_s, Gamma_s), the P-step. Without
+   one, Q_s = Y*_s.
+3. Algorithm III over all scenarios: with the Q_s fixed, the BMI (5.35) of every
+   scenario is an LMI in the shared block-diagonal K_D; the worst scenario's
+   tr(Gamma_s) is minimised, then (with each Gamma_s relaxed by ``relax``) the least-norm
+   K_D (or the largest common margin, ``k_step="max_margin"``). P-steps and K-steps
+   alternate while the worst tr(Gamma_s) falls by 0.1 % or more (at most 6 rounds).
+
+The certificate is per scenario (:func:`pssynth.synthesis.dynamic_of._certify`, numpy
+only): the BMI (5.35) at (Y*_s, K_D), xi_i^s, and the eigenvalues of the full closed
+loop of each scenario.
+"""
+
+from __future__ import annotations
+
+import time
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from pssynth.errors import InfeasibleError, SynthesisInputError
+from pssynth.synthesis import _decentral as dc
+from pssynth.synthesis.dynamic_of import (DynamicOFResult, _certify, _kstep_bmi, _orders,
+                                          _prepare, _tf_coeffs, dynamic_output_feedback)
+from pssynth.synthesis.plant import InterconnectedPlant
+from pssynth.synthesis.results import Certificate, package_versions
+
+__all__ = ["dynamic_output_feedback_multi"]
+
+ALGORITHM = ("Algorithms II+III over scenarios: Algorithm II per scenario, Algorithm III "
+             "with one K_D for every scenario's BMI (5.35)")
+
+
+def _check(plants, labels):
+    if not plants:
+        raise SynthesisInputError("plants: expected at least one InterconnectedPlant, got "
+                                  "an empty list", field="plants", expected=">= 1", got=0)
+    p0 = plants[0]
+    for s, p in enumerate(plants):
+        if not isinstance(p, InterconnectedPlant):
+            raise SynthesisInputError(
+                f"plants[{s}]: expected an InterconnectedPlant, got {type(p).__name__}",
+                field=f"plants[{s}]", expected="InterconnectedPlant", got=type(p).__name__)
+        if tuple(p.partition) != tuple(p0.partition):
+            raise SynthesisInputError(
+                f"plants[{s}]: expected the partition of plants[0] {p0.partition}, got "
+                f"{p.partition} (one decentralized structure for every scenario)",
+                field=f"plants[{s}].partition", expected=p0.partition, got=p.partition)
+    labels = list(labels) if labels is not None else [f"scenario {s}" for s in
+                                                      range(len(plants))]
+    if len(labels) != len(plants):
+        raise SynthesisInputError(f"labels: expected {len(plants)} names, got {len(labels)}",
+                                  field="labels", expected=len(plants), got=len(labels))
+    return labels
+
+
+def _kstep_multi(es, Qs, *, margin, xi_min, relax, k_step, k_bound, name, opts):
+    """Algorithm III with one K_D for every scenario (Q_s fixed). Returns
+    (ok, K blocks, per-scenario gammas, infos, message)."""
+    import cvxpy as cp
+    e0 = es[0]
+    N = e0.N
+    K = [cp.Variable((e0.nc[i] + e0.m[i], e0.nc[i] + e0.q[i]), name=f"K{i}")
+         for i in range(N)]
+    tau = cp.Variable(nonneg=True, name="tau")
+    cons, gams, bmis, sums = [], [], [], []
+    for s, (e, Q) in enumerate(zip(es, Qs)):
+        gam = [cp.Variable(nonneg=True, name=f"g{k}_s{s}") if e.hk[k] else None
+               for k in range(N)]
+        bmi, dim = _kstep_bmi(e, [dc.sym(q) for q in Q], K, gam)
+        bmis.append((bmi, dim))
+        gams.append(gam)
+        act = [k for k in range(N) if e.hk[k]]
+        if xi_min is not None:
+            cons += [gam[k] <= (1.0 - 1e-7) / xi_min[k] ** 2 for k in act]
+        sums.append(sum(e.hk[k] * gam[k] for k in act) if act else cp.Constant(0.0))
+    for i in range(N):
+        r, c = K[i].shape
+        if r and c:
+            cons.append(cp.bmat([[tau * np.eye(r), K[i]], [K[i].T, np.eye(c)]]) >> 0)
+    worst = cp.Variable(name="worst_tr_gamma")
+    strict = [b << -margin * np.eye(d) for b, d in bmis]
+    prob1 = cp.Problem(cp.Minimize(worst + 1e-6 * tau),
+                       cons + strict + [sm <= worst for sm in sums])
+    info1 = dc.solve(prob1, name, opts)
+    infos = [info1]
+    if info1["status"] not in dc.OK_STATUSES:
+        return False, None, None, infos, (
+            f"Algorithm III over {len(es)} scenarios: the LMI in one K_D at Q_s = Y*_s is "
+            f"infeasible (status {info1['status']})")
+    g1 = [[None if g is None else float(g.value) for g in gam] for gam in gams]
+    K1 = [np.asarray(k.value, float) for k in K]
+    caps = [gam[k] <= g1[s][k] * (1.0 + relax) + 1e-9 for s, gam in enumerate(gams)
+            for k in range(N) if gam[k] is not None]
+    if k_step == "max_margin":
+        s_m = cp.Variable(name="s_margin")
+        mm = [b + s_m * np.eye(d) << -margin * np.eye(d) for b, d in bmis]
+        prob2 = cp.Problem(cp.Maximize(s_m), cons + caps + mm +
+                           [s_m >= 0, s_m <= 1, tau <= float(k_bound) ** 2])
+        what = f"max-margin K_D (||K_i|| <= {k_bound:g}, Gamma_s relaxed by {relax:.0e})"
+    else:
+        prob2 = cp.Problem(cp.Minimize(tau), cons + caps + strict)
+        what = f"least-norm K_D (Gamma_s relaxed by {relax:.0e})"
+    info2 = dc.solve(prob2, name, opts)
+    infos.append(info2)
+    if info2["status"] in dc.OK_STATUSES:
+        g = [[None if x is None else float(x.value) for x in gam] for gam in gams]
+        return True, [np.asarray(k.value, float) for k in K], g, infos, what
+    return True, K1, g1, infos, f"least worst-case Gamma K_D ({k_step} stage failed)"
+
+
+def _pstep(e, K, *, margin, xi_min, name, opts):
+    """The BMI (5.35) of one scenario for a fixed K_D: an LMI in Q = bd(Q_i) > 0 and the
+    gamma_k (least tr(Gamma)). Returns (ok, Q blocks, gammas, info)."""
+    import cvxpy as cp
+    N = e.N
+    Q = [cp.Variable((e.ne[i], e.ne[i]), symmetric=True, name=f"Q{i}") for i in range(N)]
+    gam = [cp.Variable(nonneg=True, name=f"g{k}") if e.hk[k] else None for k in range(N)]
+    bmi, dim = _kstep_bmi(e, Q, K, gam)
+    act = [k for k in range(N) if e.hk[k]]
+    cons = [bmi << -margin * np.eye(dim)] + [q >> margin * np.eye(q.shape[0]) for q in Q]
+    if xi_min is not None:
+        cons += [gam[k] <= (1.0 - 1e-7) / xi_min[k] ** 2 for k in act]
+    obj = cp.Minimize(sum(e.hk[k] * gam[k] for k in act)) if act else cp.Minimize(0)
+    info = dc.solve(cp.Problem(obj, cons), name, opts)
+    if info["status"] not in dc.OK_STATUSES:
+        return False, None, None, info
+    return (True, [dc.sym(np.asarray(q.value, float)) for q in Q],
+            [None if g is None else float(g.value) for g in gam], info)
+
+
+def _shifted(Kb, nc, alpha):
+    """K_D in the alpha-shifted extended coordinates (A_ci + alpha I)."""
+    out = [np.array(K, float) for K in Kb]
+    if alpha:
+        for i, K in enumerate(out):
+            K[:nc[i], :nc[i]] += alpha * np.eye(nc[i])
+    return out
+
+
+def _worst_tr(es, gams):
+    return max(sum(e.hk[k] * g[k] for k in range(e.N) if g[k] is not None)
+               for e, g in zip(es, gams))
+
+
+def dynamic_output_feedback_multi(plants: Sequence[InterconnectedPlant], orders, *,
+                                  gamma_weight: float = 0.1, alpha: float = 0.0,
+                                  max_iter: int = 50, tol: float = 1e-6,
+                                  time_limit_s: float | None = None, margin: float = 1e-6,
+                                  solver=None, progress: Callable[[dict], Any] | None = None,
+                                  raise_on_failure: bool = True, xi_min=None,
+                                  scaling=None, relax: float = 1e-2,
+                                  k_step: str = "least_norm", k_bound: float = 100.0,
+                                  solver_opts: dict | None = None,
+                                  labels: Sequence[str] | None = None) -> DynamicOFResult:
+    """Robust decentralized dynamic output feedback for several scenario plants.
+
+    Parameters
+    ----------
+    plants : sequence of InterconnectedPlant
+        Scenario plants with the same partition (their state coordinates may differ:
+        K_D acts on the measurements, the controls and its own states only).
+    orders, gamma_weight, alpha, max_iter, tol, margin, solver, xi_min, scaling, relax,
+    k_step, k_bound, solver_opts
+        As in :func:`~pssynth.synthesis.dynamic_of.dynamic_output_feedback`;
+        ``time_limit_s`` is per scenario's Algorithm II.
+    progress : callable, optional
+        Called with each Algorithm II iteration's log entry (with its ``scenario``).
+    raise_on_failure : bool
+        Raise :class:`~pssynth.errors.InfeasibleError` on failure.
+    labels : sequence of str, optional
+        Scenario names in the certificate.
+
+    Returns
+    -------
+    DynamicOFResult
+        ``controller`` (one DecentralizedController), ``xi`` (the least xi_i over the
+        scenarios), ``per_scenario`` (label, xi, spectral abscissa, certified, reasons);
+        the certificate is their conjunction.
+
+    Notes
+    -----
+    With identical scenarios the problem of Algorithm III is the single-model one (each
+    scenario's LMI is the same), so the multi-model design equals the single-model one.
+    """
+    t_start = time.perf_counter()
+    plants = list(plants)
+    labels = _check(plants, labels)
+    N = plants[0].N
+    nc = _orders(orders, N)
+    if k_step not in ("least_norm", "max_margin"):
+        raise SynthesisInputError(f"k_step: expected 'least_norm' or 'max_margin', got "
+                                  f"{k_step!r}", field="k_step",
+                                  expected="least_norm | max_margin", got=k_step)
+    xi_v = None
+    if xi_min is not None:
+        xi_v = np.atleast_1d(np.asarray(xi_min, dtype=float))
+        xi_v = np.full(N, float(xi_v[0])) if xi_v.size == 1 else xi_v
+    name, opts = dc.resolve_solver(solver, solver_opts)
+    log: list[dict] = []
+    Ys, es, cands = [], [], []
+    for s, (p, lab) in enumerate(zip(plants, labels)):
+        def prog(entry, lab=lab):
+            entry = {**entry, "scenario": lab}
+            log.append(entry)
+            if progress:
+                progress(entry)
+        r = dynamic_output_feedback(p, nc, gamma_weight=gamma_weight, alpha=alpha,
+                                    max_iter=max_iter, tol=tol, time_limit_s=time_limit_s,
+                                    margin=margin, solver=solver, progress=prog,
+                                    raise_on_failure=False, xi_min=xi_v, scaling=scaling,
+                                    relax=relax, k_step=k_step, k_bound=k_bound,
+                                    solver_opts=solver_opts)
+        Y = (r.variables or {}).get("Y_i")
+        if Y is None:
+            msg = (f"Algorithm II on scenario {lab!r} gave no Lyapunov matrix Y*: "
+                   f"{r.message}")
+            return _fail(msg, "lmi_B_C", raise_on_failure, log, t_start, labels, nc)
+        Ys.append([np.asarray(y, float) for y in Y])
+        es.append(_prepare(p, nc, scaling, alpha))
+        if r.success:
+            cands.append((lab, _shifted(r.variables["K_i"], nc, alpha)))
+    kw = dict(margin=margin, xi_min=xi_v, name=name, opts=opts)
+    # a common start: a scenario's own K_D for which every scenario's BMI (5.35) holds
+    # with some Q_s (the P-step, an LMI in Q_s for K_D fixed)
+    Qs, start = None, None
+    for lab, K in cands:
+        steps = [_pstep(e, K, **kw) for e in es]
+        log.append({"stage": f"P-step at the K_D of {lab}",
+                    "feasible": [x[0] for x in steps]})
+        if all(x[0] for x in steps):
+            Qs, start, gams = [x[1] for x in steps], lab, [x[2] for x in steps]
+            break
+    Qs = Qs or Ys
+    Kb = None
+    prev = np.inf if start is None else _worst_tr(es, gams)
+    kmsg = ""
+    for it in range(1, 7):
+        ok, Kn, gn, infos, msg = _kstep_multi(es, Qs, relax=relax, k_step=k_step,
+                                              k_bound=k_bound, **kw)
+        log.append({"stage": f"Algorithm III over the scenarios, round {it}",
+                    "message": msg, "statuses": [i["status"] for i in infos],
+                    "wall_s": sum(i["wall_s"] for i in infos)})
+        if not ok:
+            if Kb is None:
+                why = (f"{msg}; at the Y*_s of Algorithm II" if start is None else msg) + (
+                    "" if start is not None else "; no scenario's own K_D satisfies the "
+                    "BMI (5.35) of every scenario either (P-steps infeasible)")
+                return _fail(why, "scenarios", raise_on_failure, log, t_start, labels, nc)
+            break
+        Kb, gams, kmsg = Kn, gn, msg + (f" (start: the K_D of {start})" if start else "")
+        steps = [_pstep(e, Kb, **kw) for e in es]
+        if not all(x[0] for x in steps):
+            break
+        Qs, gams = [x[1] for x in steps], [x[2] for x in steps]
+        worst = _worst_tr(es, gams)
+        log.append({"stage": f"P-step, round {it}", "worst_tr_gamma": float(worst)})
+        if not worst < prev * (1 - 1e-3):
+            break
+        prev = worst
+    if alpha:
+        Kb = [np.array(K) for K in Kb]
+        for i, K in enumerate(Kb):
+            K[:nc[i], :nc[i]] -= alpha * np.eye(nc[i])
+    per, certs = [], []
+    ctrl = None
+    for p, e, Y, g, lab in zip(plants, es, Qs, gams, labels):
+        cert, ctrl_s, _, xi, by, unstable = _certify(p, e, Y, Kb, g, None, None,
+                                                     margin=margin, xi_min=xi_v,
+                                                     alpha=alpha)
+        ctrl = ctrl or ctrl_s
+        certs.append(cert)
+        per.append({"label": lab, "certified": cert.certified, "xi": [float(v) for v in xi],
+                    "spectral_abscissa": cert.spectral_abscissa,
+                    "min_damping": cert.details.get("min_damping_oscillatory"),
+                    "nominal_certified_by": by,
+                    "reasons": [r for r in cert.reasons if not r.startswith("note:")]})
+    fails = [f"{x['label']}: {'; '.join(x['reasons'])}" for x in per if not x["certified"]]
+    xi_least = tuple(float(min(x["xi"][i] for x in per)) for i in range(N))
+    worst = max(range(len(per)), key=lambda s: per[s]["spectral_abscissa"])
+    by = "lyapunov" if all(x["nominal_certified_by"] == "lyapunov" for x in per) else (
+        "eigenvalues" if all(x["nominal_certified_by"] != "none" for x in per) else "none")
+    cert = Certificate(
+        certified=not fails, reasons=tuple(fails),
+        spectral_abscissa=max(x["spectral_abscissa"] for x in per),
+        min_damping=min(c.min_damping for c in certs), xi=xi_least,
+        lmi_min_eigs={f"{x['label']}: {k}": v for x, c in zip(per, certs)
+                      for k, v in c.lmi_min_eigs.items()}, margin=certs[0].margin,
+        details={"per_scenario": per, "binding_scenario": per[worst]["label"],
+                 "nominal_certified_by": by,
+                 "gain_norms_K_i": certs[0].details["gain_norms_K_i"],
+                 "unstable_controllers": certs[0].details["unstable_controllers"]})
+    timings = {"total_s": time.perf_counter() - t_start}
+    settings = {"orders": tuple(nc), "gamma_weight": gamma_weight, "alpha": alpha,
+                "max_iter": int(max_iter), "tol": tol, "margin": margin, "relax": relax,
+                "k_step": k_step, "k_bound": k_bound, "solver": name,
+                "scenarios": list(labels)}
+    msg = (f"certified in all {len(plants)} scenarios: orders {tuple(nc)}, least xi = "
+           f"[{', '.join(f'{v:.4g}' for v in xi_least)}], worst spectral abscissa "
+           f"{cert.spectral_abscissa:.4g} ({per[worst]['label']}); {kmsg}"
+           if not fails else "failed (certificate): " + "; ".join(fails)[:400])
+    res = DynamicOFResult(
+        algorithm=ALGORITHM, controller=ctrl if not fails else None,
+        gamma=float(max(sum(v for v in g if v is not None) for g in gams)),
+        bounds={"xi": xi_least}, solver={"name": name, "version": dc.solver_version(name),
+                                         "status": infos[-1]["status"], "tolerances": opts},
+        iterations=tuple(log), timings=timings, certificate=cert, settings=settings,
+        versions=package_versions(), variables={"K_i": tuple(Kb)}, success=not fails,
+        message=msg, orders=tuple(nc), xi=xi_least, nominal_certified_by=by,
+        stop_reason=kmsg, unstable_controllers=tuple(
+            certs[0].details["unstable_controllers"]),
+        tf_coefficients=_tf_coeffs(ctrl), per_scenario=tuple(per))
+    if fails and raise_on_failure:
+        raise InfeasibleError(f"dynamic_output_feedback_multi: {msg}", status="certificate",
+                              binding="certificate", partial=tuple(log))
+    return res
+
+
+def _fail(msg, binding, raise_on_failure, log, t_start, labels, nc):
+    if raise_on_failure:
+        raise InfeasibleError(f"dynamic_output_feedback_multi: {msg}", status="failed",
+                              binding=binding, partial=tuple(log))
+    return DynamicOFResult(algorithm=ALGORITHM, controller=None, iterations=tuple(log),
+                           timings={"total_s": time.perf_counter() - t_start},
+                           certificate=None, settings={"scenarios": list(labels)},
+                           versions=package_versions(), success=False,
+                           message=f"failed ({binding}): {msg}", orders=tuple(nc),
+                           stop_reason=msg)
