@@ -34,13 +34,13 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
-import tempfile
 import tomllib
 from pathlib import Path
 from typing import Any
 
 import tomli_w
 
+from pssynth import fileio as _fileio
 from pssynth.errors import CaseDataError
 from pssynth.powersys.case import (FORMAT_NAME, FORMAT_VERSION, Bus, Case, Device,
                                    Generator, Line, Load, Shunt, Study, Transformer,
@@ -356,18 +356,12 @@ def load_case(path: str | os.PathLike) -> Case:
 
 
 def atomic_write_text(path: str | os.PathLike, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file and a rename (never half-written)."""
-    p = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=p.parent if str(p.parent) else ".", prefix=f".{p.name}.",
-                               suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.replace(tmp, p)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    """Write ``text`` to ``path`` through a temporary file and a rename (never half-written).
+
+    See :func:`pssynth.fileio.atomic_write_text`: the temporary file is removed on failure
+    or interrupt, the mode follows the umask, and a failure names ``path``.
+    """
+    _fileio.atomic_write_text(path, text)
 
 
 def dumps_case(case: Case, *, fmt: str = "toml") -> str:
@@ -388,17 +382,7 @@ def save_case(case: Case, path: str | os.PathLike) -> Path:
 def atomic_write_bytes_via(path: str | os.PathLike, writer) -> Path:
     """Call ``writer(fh)`` on a temporary binary file, then rename it to ``path``.
 
-    Used for figures and tables so that a failed write never leaves a half file.
+    Used for figures and tables so that a failed write never leaves a half file (see
+    :func:`pssynth.fileio.atomic_write_bytes_via`).
     """
-    p = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=p.parent if str(p.parent) else ".", prefix=f".{p.name}.",
-                               suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            writer(fh)
-        os.replace(tmp, p)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return p
+    return _fileio.atomic_write_bytes_via(path, writer)

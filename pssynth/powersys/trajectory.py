@@ -236,23 +236,29 @@ class Trajectory:
                     cols[nm] = self.w[:, k]
         return pd.DataFrame(cols)
 
+    def synchronism_column(self) -> np.ndarray:
+        """1 at the times the machines are in synchronism, 0 from the time loss of
+        synchronism is detected on (``stats["synchronism"]["t_loss_s"]``)."""
+        sync = self.stats.get("synchronism", {}) or {}
+        t_loss = sync.get("t_loss_s")
+        out = np.ones(len(self.t_s), dtype=int)
+        if sync.get("lost") and t_loss is not None:
+            out[self.t_s >= float(t_loss)] = 0
+        return out
+
     def to_csv(self, path: str | os.PathLike, *, base: str = "system") -> Path:
         """Write ``t`` then ``G1.Pg, G1.Qg, G1.omega, G1.delta, G1.Vt, G1.Efd`` … for
-        every generator (pu; ``Pg``, ``Qg`` on ``base``; see the module docstring) to a
-        CSV file, atomically."""
-        import tempfile
+        every generator (pu; ``Pg``, ``Qg`` on ``base``; see the module docstring) and
+        last ``in_synchronism`` (1, or 0 from the time loss of synchronism is detected
+        on) to a CSV file, atomically."""
+        from pssynth.fileio import atomic_write_text
 
         cols = ["t"] + [f"{g}.{q}" for g in self.generators for q in GENERATOR_QUANTITIES]
         df = self.to_dataframe(base=base)[cols]
+        df["in_synchronism"] = self.synchronism_column()
         p = Path(path)
-        fd, tmp = tempfile.mkstemp(dir=p.parent if str(p.parent) else ".", suffix=".tmp")
-        os.close(fd)
-        try:
-            df.to_csv(tmp, index=False, float_format="%.10g")
-            os.replace(tmp, p)
-        finally:
-            if os.path.exists(tmp):
-                os.remove(tmp)
+        atomic_write_text(p, df.to_csv(index=False, float_format="%.10g"),
+                          what="trajectory CSV")
         return p
 
     def plot(self, quantity: str = "Pg", *, generators: Sequence[str] | None = None,

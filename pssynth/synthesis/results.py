@@ -21,7 +21,6 @@ import dataclasses
 import json
 import math
 import os
-import tempfile
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -455,21 +454,11 @@ class SynthesisResult:
         return obj
 
     def save(self, path) -> None:
-        """Write JSON atomically (temporary file in the same folder, then rename)."""
-        path = os.fspath(path)
-        text = self.to_json()
-        folder = os.path.dirname(os.path.abspath(path))
-        fd, tmp = tempfile.mkstemp(prefix=".tmp-", suffix=".json", dir=folder)
-        try:
-            with os.fdopen(fd, "w", encoding="utf-8") as fh:
-                fh.write(text)
-                fh.flush()
-                os.fsync(fh.fileno())
-            os.replace(tmp, path)
-        except BaseException:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-            raise
+        """Write JSON atomically (temporary file in the same folder, then rename; see
+        :func:`pssynth.fileio.atomic_write_text`)."""
+        from pssynth.fileio import atomic_write_text
+
+        atomic_write_text(os.fspath(path), self.to_json(), what="synthesis result")
 
     @classmethod
     def load(cls, path) -> "SynthesisResult":
