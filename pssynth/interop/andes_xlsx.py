@@ -34,8 +34,10 @@ others    refused (listed with their sheet and row count); Area ignored
 
 from __future__ import annotations
 
+import io
 import math
 import os
+import zipfile
 from pathlib import Path
 from typing import Any, Callable
 
@@ -144,14 +146,76 @@ def read_andes_xlsx(path: str | os.PathLike) -> tuple[Case, ImportReport]:
     p = Path(path)
     if not p.is_file():
         raise CaseDataError(f"{p}: no such file", field="path", value=str(p))
+    raw = _workbook_bytes(p)
     try:
-        book = pd.read_excel(p, sheet_name=None)
+        book = pd.read_excel(io.BytesIO(raw), sheet_name=None, engine="openpyxl")
     except Exception as exc:  # openpyxl/zipfile raise many types for a corrupt workbook
-        raise CaseDataError(f"{p.name}: cannot read the workbook ({type(exc).__name__}: "
-                            f"{exc})", field="path", value=str(p)) from None
+        raise CaseDataError(f"{p.name}: cannot read the workbook: {_workbook_fault(exc)}; "
+                            "expected an .xlsx workbook as written by ANDES or Excel",
+                            field="path", value=str(p)) from None
     sheets = {name: [_Row(p.name, name, k, rec) for k, rec in
                      enumerate(df.to_dict(orient="records"))] for name, df in book.items()}
     return build_from_sheets(sheets, file=p.name, name=p.stem)
+
+
+#: Largest total size of the parts of a workbook once decompressed (bytes): a guard
+#: against ZIP bombs; the largest ANDES case workbooks expand to a few MB.
+MAX_XLSX_EXPANDED_BYTES = 256 * 1024 * 1024
+
+
+def _workbook_bytes(p: Path) -> bytes:
+    """The bytes of an ``.xlsx`` file, checked to be an Excel workbook of bounded size.
+
+    Raises
+    ------
+    CaseDataError
+        Larger than :data:`pssynth.fileio.MAX_IMPORT_BYTES`, empty, not a ZIP archive,
+        a ZIP archive without the parts of a workbook, or one that expands beyond
+        :data:`MAX_XLSX_EXPANDED_BYTES`; one line naming the file and the fault.
+    """
+    from pssynth.fileio import MAX_IMPORT_BYTES, read_bytes_limited
+
+    raw = read_bytes_limited(p, "xlsx workbook", max_bytes=MAX_IMPORT_BYTES)
+    head = "expected an .xlsx workbook as written by ANDES or Excel"
+    if not raw:
+        raise CaseDataError(f"{p.name}: the workbook file is empty; {head}", field="path",
+                            value=str(p))
+    if not raw.startswith(b"PK"):
+        raise CaseDataError(f"{p.name}: not an Excel workbook: an .xlsx file is a ZIP "
+                            f"archive, this one starts with {raw[:8]!r}; {head}",
+                            field="path", value=str(p))
+    try:
+        with zipfile.ZipFile(io.BytesIO(raw)) as z:
+            infos = z.infolist()
+    except (zipfile.BadZipFile, zipfile.LargeZipFile, ValueError, EOFError) as exc:
+        raise CaseDataError(f"{p.name}: not an Excel workbook: the ZIP archive is damaged "
+                            f"or truncated ({exc}); {head}", field="path",
+                            value=str(p)) from None
+    names = {i.filename for i in infos}
+    missing = [n for n in ("[Content_Types].xml", "xl/workbook.xml") if n not in names]
+    if missing:
+        raise CaseDataError(f"{p.name}: not an Excel workbook: the ZIP archive has no "
+                            f"{' and no '.join(missing)} (it holds "
+                            f"{', '.join(sorted(names)[:4]) or 'nothing'}); {head}",
+                            field="path", value=str(p))
+    expanded = sum(i.file_size for i in infos)
+    if expanded > MAX_XLSX_EXPANDED_BYTES:
+        raise CaseDataError(f"{p.name}: the workbook expands to {expanded} bytes, more than "
+                            f"the limit of {MAX_XLSX_EXPANDED_BYTES} bytes; {head}",
+                            field="path", value=str(p))
+    return raw
+
+
+def _workbook_fault(exc: BaseException) -> str:
+    """What was wrong with a workbook the reader failed on, in words."""
+    if isinstance(exc, KeyError):
+        return f"a part of the workbook is missing ({exc.args[0] if exc.args else exc})"
+    if isinstance(exc, zipfile.BadZipFile):
+        return f"the ZIP archive is damaged ({exc})"
+    if isinstance(exc, (UnicodeDecodeError, SyntaxError)) or "xml" in type(exc).__module__:
+        return "a sheet's XML is damaged"
+    text = " ".join(str(exc).split())[:160]
+    return f"the workbook is damaged or not a spreadsheet ({text or type(exc).__name__})"
 
 
 def _wrap(row: _Row | None, file: str, build: Callable[[], Any]) -> Any:

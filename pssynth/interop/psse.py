@@ -143,7 +143,7 @@ def read_raw(path: str | os.PathLike, *, dyr: str | os.PathLike | None = None,
         Unreadable or malformed file; the message names the file, the line and the field.
     """
     p = Path(path)
-    text = _read_text(p)
+    text = _read_text(p, "PSS/E raw file")
     dyr_text = dyr_name = None
     if dyr is None and find_dyr:
         for cand in (p.with_suffix(".dyr"), p.with_suffix(".DYR")):
@@ -152,16 +152,14 @@ def read_raw(path: str | os.PathLike, *, dyr: str | os.PathLike | None = None,
                 break
     if dyr is not None:
         dp = Path(dyr)
-        dyr_text, dyr_name = _read_text(dp), dp.name
+        dyr_text, dyr_name = _read_text(dp, "PSS/E dyr file"), dp.name
     return parse_raw(text, file=p.name, name=p.stem, dyr_text=dyr_text, dyr_file=dyr_name)
 
 
-def _read_text(p: Path) -> str:
-    try:
-        data = p.read_bytes()
-    except OSError as exc:
-        raise CaseDataError(f"{p}: cannot read file ({exc.strerror or exc})", field="path",
-                            value=str(p)) from None
+def _read_text(p: Path, what: str = "PSS/E file") -> str:
+    from pssynth.fileio import MAX_IMPORT_BYTES, read_bytes_limited
+
+    data = read_bytes_limited(p, what, max_bytes=MAX_IMPORT_BYTES)
     try:
         return data.decode("utf-8")
     except UnicodeDecodeError:

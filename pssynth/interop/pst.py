@@ -174,12 +174,10 @@ def read_pst(path: str | os.PathLike) -> tuple[Case, ImportReport]:
     CaseDataError
         Unreadable file or malformed data (the message names the file, line and column).
     """
+    from pssynth.fileio import MAX_IMPORT_BYTES, read_bytes_limited
+
     p = Path(path)
-    try:
-        data = p.read_bytes()
-    except OSError as exc:
-        raise CaseDataError(f"{p}: cannot read file ({exc.strerror or exc})", field="path",
-                            value=str(p)) from None
+    data = read_bytes_limited(p, "PST data file", max_bytes=MAX_IMPORT_BYTES)
     try:
         text = data.decode("utf-8")
     except UnicodeDecodeError:

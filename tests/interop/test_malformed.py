@@ -187,5 +187,6 @@ def test_malformed_xlsx_names_sheet_row_and_field(andes_cases, tmp_path):
         load_any(out)
     garbage = tmp_path / "garbage.xlsx"
     garbage.write_bytes(b"PK\x03\x04 not really a workbook")
-    with pytest.raises(CaseDataError, match=r"^garbage\.xlsx: cannot read the workbook"):
+    with pytest.raises(CaseDataError,
+                       match=r"^garbage\.xlsx: not an Excel workbook: the ZIP archive is damaged"):
         load_any(garbage)
