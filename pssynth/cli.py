@@ -98,8 +98,13 @@ def _load_model_option():
 
 def load_case_arg(case: str, *, load_share: Optional[float] = None,
                   outage: Optional[list[str]] = None, dyr: Optional[str] = None,
-                  load_model: Optional[str] = None):
-    """Resolve a CASE argument (built-in name or file) and apply the variant options."""
+                  load_model: Optional[str] = None, with_base: bool = False):
+    """Resolve a CASE argument (built-in name or file) and apply the variant options.
+
+    With ``with_base`` return ``(case, base)``: ``base`` is the case as read (with the
+    load model applied) before the operating-point variants (``--load-share``,
+    ``--outage``); a design file records and is checked against that one.
+    """
     from pssynth import cases
 
     if load_model is not None:          # a bad value fails before the case is read
@@ -112,6 +117,7 @@ def load_case_arg(case: str, *, load_share: Optional[float] = None,
     c = resolve_case_with_dyr(case, dyr)
     if load_model is not None:
         c = cases.with_load_model(c, load_model)
+    base = c
     if load_share is not None:
         c = cases.with_load_share(c, load_share)
     for br in outage or []:
@@ -119,7 +125,7 @@ def load_case_arg(case: str, *, load_share: Optional[float] = None,
             c = cases.with_tie_circuit_out(c)
         else:
             c = cases.with_branch_out(c, br)
-    return c
+    return (c, base) if with_base else c
 
 
 @app.command("cases")
@@ -214,14 +220,37 @@ def _parse_outage_at(spec: str):
                             field="outage-at", value=spec) from None
 
 
-def load_design_arg(path: Optional[str], case):
-    """Read a design file and check it fits the case; ``None`` passes through."""
+#: Help of ``--force-design`` (every command that reads a design file with a case).
+FORCE_DESIGN_HELP = ("use the design file even if it was made on another case or on "
+                     "other data of this case (default: refused, exit 2)")
+
+
+def _force_design_option():
+    return typer.Option(False, "--force-design", help=FORCE_DESIGN_HELP)
+
+
+def check_design_case(d, path: str, base, force: bool) -> None:
+    """Refuse a design made on another case (one ``error:`` line, exit 2) unless forced;
+    print the warning of an unchecked or forced design."""
+    note = d.check_case(base, force=force, source=path,
+                        hint="pass --force-design to use it anyway")
+    if note:
+        typer.echo(f"warning: {note}", err=True)
+
+
+def load_design_arg(path: Optional[str], case, *, base=None, force: bool = False):
+    """Read a design file and check it fits the case; ``None`` passes through.
+
+    The design's generators must be the case's; its case identity must be ``base``'s
+    (the case as read, default ``case``) unless ``force``.
+    """
     if path is None:
         return None
     from pssynth.assess.design import Design
 
     d = Design.load(path)
     d.check_generators([g.name for g in case.generators])
+    check_design_case(d, path, case if base is None else base, force)
     return d
 
 
@@ -272,6 +301,7 @@ def simulate_cmd(
     allow_loss: bool = typer.Option(False, "--allow-loss-of-synchronism",
                                     help="exit 0 even if the machines lose synchronism "
                                     "(default: exit 1)"),
+    force_design: bool = _force_design_option(),
     load_model: Optional[str] = _load_model_option(),
 ) -> None:
     """Simulate CASE through a fault (nonlinear DAE, trapezoidal rule).
@@ -294,9 +324,9 @@ def simulate_cmd(
 
     if t_end is not None:
         check_run_bounds(t_end, step, names=("--t-end", "--step"), where="simulate")
-    c = load_case_arg(case, load_share=load_share, outage=outage, dyr=dyr,
-                      load_model=load_model)
-    d = load_design_arg(design, c)
+    c, base = load_case_arg(case, load_share=load_share, outage=outage, dyr=dyr,
+                            load_model=load_model, with_base=True)
+    d = load_design_arg(design, c, base=base, force=force_design)
     events = [_parse_fault(f) for f in fault or []]
     events += [_parse_outage_at(o) for o in outage_at or []]
     if not events and not no_fault:
@@ -369,6 +399,7 @@ def cct_cmd(
     outage: Optional[list[str]] = typer.Option(None, "--outage",
                                                help="branch out before the run ('tie')"),
     as_json: bool = typer.Option(False, "--json", help="print a JSON object"),
+    force_design: bool = _force_design_option(),
     load_model: Optional[str] = _load_model_option(),
 ) -> None:
     """Critical clearing time of a three-phase fault at --bus, by bisection on simulations.
@@ -381,9 +412,9 @@ def cct_cmd(
 
     check_run_bounds(t_on + max_s + post, step, names=("--t-on + --max + --post", "--step"),
                      where="cct")
-    c = load_case_arg(case, load_share=load_share, outage=outage, dyr=dyr,
-                      load_model=load_model)
-    d = load_design_arg(design, c)
+    c, base = load_case_arg(case, load_share=load_share, outage=outage, dyr=dyr,
+                            load_model=load_model, with_base=True)
+    d = load_design_arg(design, c, base=base, force=force_design)
     err = Console(stderr=True)
     with err.status(f"bisecting the clearing time of a fault at bus {bus} ...") as st:
         r = critical_clearing_time(
@@ -418,15 +449,16 @@ def modes_cmd(
                                    "oscillatory ones below 4 Hz"),
     as_json: bool = typer.Option(False, "--json", help="print a JSON list of modes"),
     plot: Optional[str] = typer.Option(None, "--plot", help="write an s-plane PNG here"),
+    force_design: bool = _force_design_option(),
     load_model: Optional[str] = _load_model_option(),
 ) -> None:
     """Small-signal modes of CASE: frequency, damping, kind and participation."""
     from pssynth.powersys import linearize, solve_power_flow
     from pssynth.powersys.modal import modal_analysis, plot_s_plane
 
-    c = load_case_arg(case, load_share=load_share, outage=outage, dyr=dyr,
-                      load_model=load_model)
-    d = load_design_arg(design, c)
+    c, base = load_case_arg(case, load_share=load_share, outage=outage, dyr=dyr,
+                            load_model=load_model, with_base=True)
+    d = load_design_arg(design, c, base=base, force=force_design)
     pf = solve_power_flow(c)
     areas = {g.name: c.bus(g.bus).area for g in c.generators}
     if len(set(areas.values())) < 2:      # one area (e.g. an imported file without areas):
@@ -536,8 +568,8 @@ def design_cmd(
     if method not in METHODS:
         raise CaseDataError(f"--method: expected one of {list(METHODS)}, got {method!r}",
                             field="method", value=method)
-    c = load_case_arg(case, load_share=load_share, outage=outage, dyr=dyr,
-                      load_model=load_model)
+    c, base = load_case_arg(case, load_share=load_share, outage=outage, dyr=dyr,
+                            load_model=load_model, with_base=True)
 
     def log(entry: dict) -> None:
         keys = [k for k in ("phase", "iteration", "iter", "outer", "lambda", "step",
@@ -587,6 +619,7 @@ def design_cmd(
         opts["scenarios"] = parse_scenarios(scenarios, c)
     with Console(stderr=True).status(f"designing ({method}) on {c.name} ..."):
         d = run_design(c, method, **opts)
+    d = d.with_case_identity(base)          # checked by --design against the case as read
     d.save(output)
     cert = d.certificate or {}
     t = Table(title=f"{method} design on {c.name} -> {output}")
@@ -621,6 +654,7 @@ def export_cmd(
                                        "by dyr: bus numbers and machine ids)"),
     dyr: Optional[str] = typer.Option(None, "--dyr", help="PSS/E dynamic data for a .raw "
                                       "CASE"),
+    force_design: bool = _force_design_option(),
 ) -> None:
     """Write the PSS controllers of DESIGN as PSS/E dyr records, JSON or text."""
     from pssynth.assess.design import Design
@@ -635,6 +669,7 @@ def export_cmd(
     if case is not None:
         c = resolve_case_with_dyr(case, dyr)
         d.check_generators([g.name for g in c.generators])
+        check_design_case(d, design, c, force_design)
     atomic_write_text(out, export(d, fmt, case=c))
     typer.echo(f"wrote {len(d.controllers)} controller(s) of design {d.name!r} as {fmt} to "
                f"{out}")
@@ -775,6 +810,7 @@ def assess_cmd(
     t_end: Optional[float] = typer.Option(None, "--t-end", help="simulation length (s); "
                                           "default the case's study length"),
     step: float = typer.Option(0.01, "--step", help="integration step (s)"),
+    force_design: bool = _force_design_option(),
     load_model: Optional[str] = _load_model_option(),
 ) -> None:
     """Assess designs over scenarios: modes, fault simulation, indices, IR and IN."""
@@ -786,7 +822,7 @@ def assess_cmd(
     c = load_case_arg(case, load_model=load_model)
     check_run_bounds(t_end if t_end is not None else c.study.t_end_s, step,
                      names=("--t-end", "--step"), where="assess")
-    ds = [load_design_arg(p, c) for p in designs or []]
+    ds = [load_design_arg(p, c, force=force_design) for p in designs or []]
     scs = _sweep_scenarios(c, sweep, _topologies(topology))
     if workers < 1:
         raise CaseDataError(f"--workers: expected a positive number, got {workers}",

@@ -5,6 +5,7 @@ A design file is JSON (format ``pssynth-design``, version 1)::
     {
       "format": "pssynth-design", "version": 1,
       "method": "static", "case": "two-area",
+      "case_identity": {"name": "two-area", "sha256": "49f2ec8e..."},
       "controllers": {"G1": {"tw_s": 1.4, "A": [[...]], "B": [[...]], "C": [[...]],
                              "D": [[...]], "vs_min": -0.1, "vs_max": 0.1}, ...},
       "parameters": {"G1": {"K": 0.65, "T1_s": 0.154, "T2_s": 0.033}, ...},
@@ -16,6 +17,13 @@ A design file is JSON (format ``pssynth-design``, version 1)::
 Each controller is the PSS slot's content (washout Tw, then (A, B, C, D) from the
 washout output to VS); it simulates and linearises unchanged. Files are written
 atomically and validated on load: a malformed file raises :class:`DesignFileError`.
+
+``case_identity`` is the case the design was made on: its name and the SHA-256 of its
+data (:func:`pssynth.powersys.casefile.case_data_sha256`; the operating point's variants
+that the CLI's ``--load-share``/``--outage`` make are not part of it).
+:meth:`Design.check_case` refuses the design on a case whose data differ, unless forced;
+a file without ``case_identity`` (written before it was recorded) is accepted with a
+warning.
 """
 
 from __future__ import annotations
@@ -40,6 +48,11 @@ VERSION = 1
 
 class DesignFileError(CaseDataError):
     """A design file that cannot be read or is not valid (bad input: CLI exit 2)."""
+
+
+class DesignCaseMismatchError(DesignFileError):
+    """A design file used on a case other than the one it was designed on (another case,
+    or the same case with changed data); bad input: CLI exit 2."""
 
 
 def package_versions() -> dict[str, str]:
@@ -157,6 +170,12 @@ class Design:
         The independent check (see the synthesis results).
     settings, log, timings, versions : dict / list
         What produced it.
+    label : str
+        A display name (default: the method).
+    case_identity : Mapping[str, str] or None
+        ``{"name", "sha256"}`` of the case the design was made on
+        (:func:`pssynth.powersys.casefile.case_identity`); None for a design file
+        written before it was recorded.
     """
 
     method: str
@@ -169,6 +188,7 @@ class Design:
     timings: Mapping[str, float] = field(default_factory=dict)
     versions: Mapping[str, str] = field(default_factory=package_versions)
     label: str = ""
+    case_identity: Mapping[str, str] | None = None
 
     @property
     def name(self) -> str:
@@ -187,7 +207,9 @@ class Design:
                 "certificate": _jsonable(dict(self.certificate)),
                 "settings": _jsonable(dict(self.settings)), "log": _jsonable(list(self.log)),
                 "timings": _jsonable(dict(self.timings)),
-                "versions": dict(self.versions)}
+                "versions": dict(self.versions),
+                **({"case_identity": dict(self.case_identity)}
+                   if self.case_identity is not None else {})}
 
     def save(self, path: str | os.PathLike) -> Path:
         """Write the design as JSON, atomically (temporary file, then rename)."""
@@ -225,12 +247,24 @@ class Design:
         if "log" in data and not isinstance(data["log"], list):
             raise DesignFileError(f"{source}: log: expected a list", field="log",
                                   value=data["log"])
+        ident = data.get("case_identity")
+        if ident is not None:
+            sha = ident.get("sha256") if isinstance(ident, Mapping) else None
+            if not (isinstance(ident, Mapping) and isinstance(ident.get("name"), str)
+                    and isinstance(sha, str) and len(sha) == 64
+                    and all(ch in "0123456789abcdef" for ch in sha)):
+                raise DesignFileError(f"{source}: case_identity: expected an object with "
+                                      "the case's name and the sha256 of its data (64 hex "
+                                      f"digits), got {ident!r:.80}", field="case_identity",
+                                      value=ident)
+            ident = {"name": ident["name"], "sha256": sha}
         return cls(method=data["method"], case=data["case"], controllers=controllers,
                    parameters=dict(data.get("parameters", {})),
                    certificate=dict(data.get("certificate", {})),
                    settings=dict(data.get("settings", {})), log=tuple(data.get("log", [])),
                    timings=dict(data.get("timings", {})),
-                   versions=dict(data.get("versions", {})), label=str(data.get("label", "")))
+                   versions=dict(data.get("versions", {})), label=str(data.get("label", "")),
+                   case_identity=ident)
 
     @classmethod
     def load(cls, path: str | os.PathLike) -> "Design":
@@ -256,3 +290,60 @@ class Design:
                                   f"the case does not have (generators: "
                                   f"{sorted(generator_names)})", field="controllers",
                                   value=unknown)
+
+    def with_case_identity(self, case) -> "Design":
+        """This design recording ``case`` as the case it was made on."""
+        from dataclasses import replace
+
+        from pssynth.powersys.casefile import case_identity
+
+        return replace(self, case_identity=case_identity(case))
+
+    def check_case(self, case, *, force: bool = False, source: str = "design",
+                   hint: str = "pass force=True to use it anyway") -> str | None:
+        """Check that ``case`` is the case this design was made on.
+
+        Parameters
+        ----------
+        case : Case
+            The case the design is about to be used on (as read, before operating-point
+            variants such as a load share or an outage).
+        force : bool
+            Use the design on another case all the same (a warning is returned).
+        source : str
+            The design file's name, for the messages.
+        hint : str
+            How to force it, for the message of the refusal.
+
+        Returns
+        -------
+        str or None
+            A warning to show (the design records no identity, or it was forced onto
+            another case), else None.
+
+        Raises
+        ------
+        DesignCaseMismatchError
+            The case's data hash differs from the one the design records, and not
+            ``force``; one line naming both cases and their hashes.
+        """
+        from pssynth.powersys.casefile import case_data_sha256
+
+        given = case_data_sha256(case)
+        ident = self.case_identity
+        if ident is None:
+            return (f"{source}: the design file records no case identity (written by an "
+                    f"older pssynth; it names case {self.case!r}), so it cannot be checked "
+                    f"against case {case.name!r}; redesign to record it")
+        if ident["sha256"] == given:
+            return None
+        what = (f"design made for case {ident['name']!r} (data sha256 "
+                f"{ident['sha256'][:12]}), given case {case.name!r} (data sha256 "
+                f"{given[:12]})" + (": the same name with other data (the case file "
+                                    "changed, or another load model)"
+                                    if ident["name"] == case.name else ""))
+        if force:
+            return f"{source}: {what}; used all the same (forced)"
+        raise DesignCaseMismatchError(f"{source}: {what}; use a design made on this case "
+                                      f"(pssynth design), or {hint}",
+                                      field="case_identity", value=ident["sha256"])

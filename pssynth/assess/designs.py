@@ -322,7 +322,10 @@ def _base_only(scenarios, case: Case) -> bool:
 
 
 def run_design(case: Case, method: str, **options) -> Design:
-    """Dispatch to the design function of ``method`` (one of :data:`METHODS`)."""
+    """Dispatch to the design function of ``method`` (one of :data:`METHODS`).
+
+    The design records ``case`` as the case it was made on (``Design.case_identity``).
+    """
     from pssynth.assess.designs_tune import design_tune
 
     table = {"static": design_static, "dynamic": design_dynamic, "nbo": design_nbo,
@@ -345,4 +348,7 @@ def run_design(case: Case, method: str, **options) -> Design:
         if method in METHODS:
             raise InfeasibleError(f"method {method!r} is not available in this build")
         raise ValueError(f"method: expected one of {list(METHODS)}, got {method!r}")
-    return table[method](case, **options)
+    design = table[method](case, **options)
+    if design.case_identity is None:           # the case it was made on, for check_case
+        design = design.with_case_identity(case)
+    return design

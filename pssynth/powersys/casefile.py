@@ -339,6 +339,63 @@ def case_to_dict(case: Case) -> dict[str, Any]:
     return data
 
 
+#: Study settings that shape the plant a design is made on: the units with a PSS slot.
+#: (``load_model`` is left out: its effect, the loads' ZIP shares, is in the load data;
+#: the others set the standard disturbance, the sweep and the plots.)
+PLANT_STUDY_KEYS = ("pss_units",)
+
+
+def _canonical(obj: Any) -> Any:
+    """Numbers as floats, tuples as lists: the same data gives the same text."""
+    if isinstance(obj, dict):
+        return {str(k): _canonical(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_canonical(v) for v in obj]
+    if isinstance(obj, bool) or obj is None or isinstance(obj, str):
+        return obj
+    if isinstance(obj, (int, float)):
+        return float(obj)
+    return obj
+
+
+def case_data_sha256(case: Case) -> str:
+    """The content hash of a case's data: SHA-256 of a canonical JSON serialisation.
+
+    The hash covers everything that shapes the power flow and the dynamics: the system
+    base and frequency, every bus, branch, generator (with its machine, exciter,
+    governor and PSS), load (with its ZIP shares, so the load model of the dynamics) and
+    shunt, and the study settings :data:`PLANT_STUDY_KEYS`. The name, the description and the other study settings
+    (standard fault, sweep, plots) are left out, so a case saved to a file and loaded
+    back, or renamed, has the same hash; any change of a number of the data changes it.
+
+    Parameters
+    ----------
+    case : Case
+
+    Returns
+    -------
+    str
+        64 hexadecimal digits.
+    """
+    import hashlib
+
+    data = case_to_dict(case)
+    for key in ("format", "version", "name", "description"):
+        data.pop(key, None)
+    data["study"] = {k: v for k, v in data["study"].items() if k in PLANT_STUDY_KEYS}
+    text = json.dumps(_canonical(data), sort_keys=True, separators=(",", ":"),
+                      ensure_ascii=True, allow_nan=True)
+    return hashlib.sha256(text.encode("ascii")).hexdigest()
+
+
+def case_identity(case: Case) -> dict[str, str]:
+    """A case's identity as a design file records it: ``{"name", "sha256"}``.
+
+    See :func:`case_data_sha256`.
+    """
+    return {"name": case.name, "sha256": case_data_sha256(case)}
+
+
 def load_case(path: str | os.PathLike) -> Case:
     """Read a case file (``.toml`` or ``.json``).
 
