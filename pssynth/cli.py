@@ -324,9 +324,9 @@ def simulate_cmd(
 
     if t_end is not None:
         check_run_bounds(t_end, step, names=("--t-end", "--step"), where="simulate")
-    c, base = load_case_arg(case, load_share=load_share, outage=outage, dyr=dyr,
-                            load_model=load_model, with_base=True)
-    d = load_design_arg(design, c, base=base, force=force_design)
+    c, c_read = load_case_arg(case, load_share=load_share, outage=outage, dyr=dyr,
+                              load_model=load_model, with_base=True)
+    d = load_design_arg(design, c, base=c_read, force=force_design)
     events = [_parse_fault(f) for f in fault or []]
     events += [_parse_outage_at(o) for o in outage_at or []]
     if not events and not no_fault:
@@ -412,9 +412,9 @@ def cct_cmd(
 
     check_run_bounds(t_on + max_s + post, step, names=("--t-on + --max + --post", "--step"),
                      where="cct")
-    c, base = load_case_arg(case, load_share=load_share, outage=outage, dyr=dyr,
-                            load_model=load_model, with_base=True)
-    d = load_design_arg(design, c, base=base, force=force_design)
+    c, c_read = load_case_arg(case, load_share=load_share, outage=outage, dyr=dyr,
+                              load_model=load_model, with_base=True)
+    d = load_design_arg(design, c, base=c_read, force=force_design)
     err = Console(stderr=True)
     with err.status(f"bisecting the clearing time of a fault at bus {bus} ...") as st:
         r = critical_clearing_time(
@@ -456,9 +456,9 @@ def modes_cmd(
     from pssynth.powersys import linearize, solve_power_flow
     from pssynth.powersys.modal import modal_analysis, plot_s_plane
 
-    c, base = load_case_arg(case, load_share=load_share, outage=outage, dyr=dyr,
-                            load_model=load_model, with_base=True)
-    d = load_design_arg(design, c, base=base, force=force_design)
+    c, c_read = load_case_arg(case, load_share=load_share, outage=outage, dyr=dyr,
+                              load_model=load_model, with_base=True)
+    d = load_design_arg(design, c, base=c_read, force=force_design)
     pf = solve_power_flow(c)
     areas = {g.name: c.bus(g.bus).area for g in c.generators}
     if len(set(areas.values())) < 2:      # one area (e.g. an imported file without areas):
@@ -568,8 +568,8 @@ def design_cmd(
     if method not in METHODS:
         raise CaseDataError(f"--method: expected one of {list(METHODS)}, got {method!r}",
                             field="method", value=method)
-    c, base = load_case_arg(case, load_share=load_share, outage=outage, dyr=dyr,
-                            load_model=load_model, with_base=True)
+    c, c_read = load_case_arg(case, load_share=load_share, outage=outage, dyr=dyr,
+                              load_model=load_model, with_base=True)
 
     def log(entry: dict) -> None:
         keys = [k for k in ("phase", "iteration", "iter", "outer", "lambda", "step",
@@ -619,7 +619,7 @@ def design_cmd(
         opts["scenarios"] = parse_scenarios(scenarios, c)
     with Console(stderr=True).status(f"designing ({method}) on {c.name} ..."):
         d = run_design(c, method, **opts)
-    d = d.with_case_identity(base)          # checked by --design against the case as read
+    d = d.with_case_identity(c_read)        # checked by --design against the case as read
     d.save(output)
     cert = d.certificate or {}
     t = Table(title=f"{method} design on {c.name} -> {output}")
@@ -814,6 +814,7 @@ def assess_cmd(
     load_model: Optional[str] = _load_model_option(),
 ) -> None:
     """Assess designs over scenarios: modes, fault simulation, indices, IR and IN."""
+    from pssynth.assess.folders import claim_folder
     from pssynth.assess.sweep import evaluate
     from pssynth.powersys.simulation import check_run_bounds
 
@@ -827,6 +828,7 @@ def assess_cmd(
     if workers < 1:
         raise CaseDataError(f"--workers: expected a positive number, got {workers}",
                             field="workers", value=workers)
+    claim_folder(output, what="results")     # before the run: refuse a foreign folder
     prog, cb = _progress_tasks("assessing")
     with prog:
         res = evaluate(c, ds, scs, t_end_s=t_end, step_s=step, baseline=baseline,
@@ -840,17 +842,40 @@ def assess_cmd(
                            f"{output}/results.csv)")
 
 
+def _distinct_folders(results: str, output: str) -> None:
+    """Refuse a report folder that is the results folder or holds it."""
+    from pathlib import Path
+
+    r, o = Path(results).resolve(), Path(output).resolve()
+    if r == o or o in r.parents:
+        raise CaseDataError(f"-o {output}: the report folder must not be the results folder "
+                            f"{results} or hold it; give another folder (e.g. "
+                            f"{Path(results) / 'report'})", field="output", value=output)
+
+
 @app.command("report")
 @_handled
 def report_cmd(
     results: str = typer.Argument(..., help="results folder written by 'pssynth assess'"),
     output: str = typer.Option(..., "-o", "--output", help="report folder to write"),
 ) -> None:
-    """Write the HTML report (index.html + PNG figures) of saved sweep results."""
-    from pssynth.assess.report import write_report
+    """Write the HTML report (index.html + PNG figures) of saved sweep results.
 
+    The results folder is checked against its manifest.json first (a folder of an
+    interrupted run, or with a file changed since, is refused, naming the file); the
+    report folder is claimed (the files of an earlier report there cleared, a foreign
+    non-empty folder refused) and sealed by its own manifest.json.
+    """
+    from pssynth.assess.folders import claim_folder, seal_folder
+    from pssynth.assess.report import write_report
+    from pssynth.assess.sweep import SweepResult
+
+    _distinct_folders(results, output)
+    SweepResult.load(results)                # validated before the report folder is touched
+    claim_folder(output, what="report")
     with Console(stderr=True).status("writing the report ..."):
         path = write_report(results, output)
+    seal_folder(output, what="report")
     console.print(f"report: {path}\nsummary: {path.parent / 'summary.json'}", highlight=False)
 
 

@@ -67,7 +67,12 @@ def _design(case, method: str, quick: bool, workers: int):
 
 def run_demo(output, *, quick: bool = False, workers: int = 2, scheduler: str | None = None,
              log: Callable[[str], None] = print, progress_factory=None) -> dict:
-    """Run the demo into ``output`` (see the module notes); returns the summary dict."""
+    """Run the demo into ``output`` (see the module notes); returns the summary dict.
+
+    ``output`` is claimed first and sealed by its ``manifest.json`` last
+    (:mod:`pssynth.assess.folders`): a rerun clears the files of the earlier run, and a
+    non-empty folder no pssynth run wrote is refused before any work.
+    """
     from pssynth import cases
     from pssynth.assess.report import status_words, verdict_html, write_report
     from pssynth.assess.summary import case_summary, write_summary
@@ -77,8 +82,9 @@ def run_demo(output, *, quick: bool = False, workers: int = 2, scheduler: str | 
 
     if scheduler:
         _dask_client_class(scheduler)       # before the designs: the extra is installed
-    out = Path(output)
-    out.mkdir(parents=True, exist_ok=True)
+    from pssynth.assess.folders import claim_folder, seal_folder
+
+    out = claim_folder(output, what="demo")   # before any work: refuse a foreign folder
     t_start = time.perf_counter()
     rows: list[dict] = []
     reports: list[dict] = []
@@ -169,6 +175,7 @@ def run_demo(output, *, quick: bool = False, workers: int = 2, scheduler: str | 
     write_summary(out / "summary.json", cases_summary)
     atomic_write_text(out / "demo.json", json.dumps(_jsonable(summary), indent=2) + "\n")
     atomic_write_text(out / "index.html", _index_html(summary, pages))
+    seal_folder(out, what="demo")
     return summary
 
 

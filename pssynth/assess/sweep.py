@@ -366,9 +366,16 @@ class SweepResult:
 
     def save(self, directory: str | os.PathLike) -> Path:
         """Write ``results.csv`` (+ ``results.parquet`` with pyarrow), ``trajectories.csv``,
-        ``case.toml``, ``designs/*.json`` and, last, ``settings.json``; each atomically."""
-        d = Path(directory)
-        d.mkdir(parents=True, exist_ok=True)
+        ``case.toml``, ``designs/*.json``, ``settings.json`` and, last, ``manifest.json``;
+        each atomically.
+
+        The folder is claimed first (:func:`pssynth.assess.folders.claim_folder`): the
+        files of an earlier run there are removed, and a non-empty folder that no
+        pssynth run wrote is refused (:class:`~pssynth.assess.folders.FolderError`).
+        """
+        from pssynth.assess.folders import claim_folder, seal_folder
+
+        d = claim_folder(directory, what="results")
         atomic_write_text(d / "results.csv", self.table.to_csv(index=False))
         try:
             import pyarrow  # noqa: F401
@@ -390,21 +397,37 @@ class SweepResult:
                 des.save(d / "designs" / f"{k:02d}-{_slug(des.name)}.json")
         atomic_write_text(d / "settings.json",
                           json.dumps(_jsonable(self.settings), indent=2) + "\n")
+        seal_folder(d, what="results")
         return d
 
     @classmethod
-    def load(cls, directory: str | os.PathLike) -> "SweepResult":
+    def load(cls, directory: str | os.PathLike, *, check_manifest: bool = True
+             ) -> "SweepResult":
         """Reload a saved sweep (no simulation), validating every file of the folder.
+
+        Parameters
+        ----------
+        directory : path-like
+            A folder written by :meth:`save`.
+        check_manifest : bool
+            Check the folder against its ``manifest.json`` (refuse a folder without one,
+            an interrupted run's, and any file changed since or left by another run).
 
         Raises
         ------
         CaseDataError
             A missing, unreadable or invalid file (``settings.json``, ``results.csv`` or
-            ``results.parquet``, ``trajectories.csv``, ``case.toml``, ``designs/*.json``);
-            one line naming the file, what was expected and what was found.
+            ``results.parquet``, ``trajectories.csv``, ``case.toml``, ``designs/*.json``,
+            ``manifest.json``), or a file that does not match the manifest; one line
+            naming the file, what was expected and what was found.
         """
+        from pssynth.assess.folders import MANIFEST, check_complete, verify_folder
+
         d = Path(directory)
         sp = d / "settings.json"
+        rerun = f"pssynth assess CASE DESIGNS -o {d}"
+        if check_manifest and (sp.exists() or (d / MANIFEST).exists()):
+            check_complete(d, rerun=rerun)      # an interrupted run: say so first
         if not sp.exists():
             raise CaseDataError(f"{d}: not a sweep results folder (no settings.json); run "
                                 "'pssynth assess ... -o DIR' first", field="results",
@@ -413,13 +436,27 @@ class SweepResult:
         table = _load_table(d, settings)
         tp = d / "trajectories.csv"
         trajs = _load_trajectories(tp, table) if tp.exists() else pd.DataFrame()
+        og = settings.get("observed_generator") or "G2"
+        lacking = [c for c in (f"{og}.Pg", f"{og}.omega") if not trajs.empty
+                   and c not in trajs.columns]
+        if lacking:
+            raise CaseDataError(f"{tp}: missing column(s) {lacking} of the observed "
+                                f"generator {og} (settings.json); the file is from another "
+                                "run or edited, rerun 'pssynth assess'",
+                                field="trajectories.columns", value=lacking)
         case = None
         if (d / "case.toml").exists():
             from pssynth.powersys.casefile import load_case
 
             case = load_case(d / "case.toml")
-        designs = tuple(Design.load(p) for p in sorted((d / "designs").glob("*.json"))) \
-            if (d / "designs").exists() else ()
+        design_files = sorted((d / "designs").glob("*.json")) if (d / "designs").exists() \
+            else []
+        designs = tuple(Design.load(p) for p in design_files)
+        if check_manifest:
+            used = [p.relative_to(d).as_posix() for p in design_files]
+            used += [n for n in ("settings.json", "results.csv", "results.parquet",
+                                 "trajectories.csv", "case.toml") if (d / n).exists()]
+            verify_folder(d, used, rerun=rerun)
         return cls(table=table, settings=settings, trajectories=trajs, case=case,
                    designs=designs)
 

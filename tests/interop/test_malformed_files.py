@@ -123,9 +123,10 @@ def good_folder(tmp_path_factory):
                  sim_t_end_s=1.0, sim_steps=100)
         rows.append(r)
     t = np.round(np.arange(0, 1.0001, 0.01), 10)
-    trajs = pd.concat([pd.DataFrame({"t_s": t, "G1.Pg": 7.0 + 0 * t}).assign(
+    trajs = pd.concat([pd.DataFrame({"t_s": t, "G1.Pg": 7.0 + 0 * t, "G2.Pg": 7.0 + 0 * t,
+                                     "G2.omega": 1.0 + 0 * t}).assign(
         scenario="base/intact", design=d) for d in ("no PSS", "manual")], ignore_index=True)
-    trajs = trajs[["scenario", "design", "t_s", "G1.Pg"]]
+    trajs = trajs[["scenario", "design", "t_s", "G1.Pg", "G2.Pg", "G2.omega"]]
     k = {g: PssController.lead_lag(tw_s=1.4, k=-2.0, t1_s=0.154, t2_s=0.033)
          for g in ("G1", "G2", "G3", "G4")}
     settings_ = {"format": "pssynth-sweep", "version": 1, "case": "two-area",
@@ -153,6 +154,18 @@ def _copy(src, tmp_path):
 def test_good_folder_loads(good_folder):
     r = SweepResult.load(good_folder)
     assert len(r.table) == 2 and set(r.trajectories["design"]) == {"no PSS", "manual"}
+
+
+def test_trajectories_without_the_observed_generator_are_refused(good_folder, tmp_path):
+    from pssynth.assess.folders import seal_folder
+
+    d = _copy(good_folder, tmp_path)
+    p = d / "trajectories.csv"
+    p.write_text(p.read_text().replace("G2.omega", "G3.omega", 1))
+    seal_folder(d)
+    with pytest.raises(CaseDataError, match=r"trajectories\.csv: missing column\(s\) "
+                       r"\['G2\.omega'\] of the observed generator G2"):
+        SweepResult.load(d)
 
 
 def _csv(d) -> str:
@@ -248,8 +261,11 @@ def test_damaged_trajectories_names_the_file(good_folder, tmp_path, label, edit,
 def test_parquet_without_pyarrow_falls_back_to_the_csv(good_folder, tmp_path, monkeypatch):
     import builtins
 
+    from pssynth.assess.folders import seal_folder
+
     d = _copy(good_folder, tmp_path)
     (d / "results.parquet").write_bytes(b"PAR1 not really")
+    seal_folder(d)                   # as if the run had written it so: the manifest holds
     real = builtins.__import__
 
     def no_pyarrow(name, *a, **k):
@@ -260,6 +276,7 @@ def test_parquet_without_pyarrow_falls_back_to_the_csv(good_folder, tmp_path, mo
     monkeypatch.setattr(builtins, "__import__", no_pyarrow)
     assert len(SweepResult.load(d).table) == 2          # the CSV is the same table
     (d / "results.csv").unlink()
+    seal_folder(d)
     with pytest.raises(CaseDataError, match=r'needs pyarrow.*pip install "pssynth\[parquet\]"'):
         SweepResult.load(d)
 
