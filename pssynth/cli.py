@@ -14,13 +14,72 @@ from typing import Callable, Optional
 
 import numpy as np
 import typer
+import typer.core
 from rich.console import Console
 from rich.table import Table
 
 from pssynth.errors import (CaseDataError, LostSynchronismError, PssynthError,
                             PssynthWarning, SynthesisInputError)
 
-app = typer.Typer(add_completion=False, no_args_is_help=True,
+def _usage_exceptions():
+    """The usage-error classes of the click behind typer (typer >= 0.20 carries its own
+    copy of click; older releases use click itself)."""
+    try:
+        from typer._click import exceptions as exc
+    except ImportError:                 # pragma: no cover - depends on the typer release
+        from click import exceptions as exc
+    return exc
+
+
+def _given_value(exc, args: list[str]) -> Optional[str]:
+    """The text given for the option a ``BadParameter`` is about (None if not found)."""
+    param = getattr(exc, "param", None)
+    opts = [o for o in getattr(param, "opts", []) or [] if o.startswith("-")]
+    if not opts:
+        return None
+    for k, a in enumerate(args):
+        for o in opts:
+            if a == o and k + 1 < len(args):
+                return args[k + 1]
+            if a.startswith(o + "="):
+                return a[len(o) + 1:]
+    return None
+
+
+class _OneLineUsageErrors(typer.core.TyperGroup):
+    """The command group whose usage errors (a flag that does not parse, a missing
+    argument, an unknown option) print one ``error:`` line and exit 2, instead of click's
+    usage box; an interrupt prints one line and exits 130."""
+
+    def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True,
+             **extra):
+        if not standalone_mode:
+            return super().main(args, prog_name, complete_var, standalone_mode, **extra)
+        exc_mod = _usage_exceptions()
+        try:
+            rv = super().main(args, prog_name, complete_var, False, **extra)
+        except exc_mod.NoArgsIsHelpError as exc:       # no arguments: the help, as usual
+            typer.echo(exc.ctx.get_help() if exc.ctx else str(exc))
+            sys.exit(exc.exit_code)
+        except exc_mod.UsageError as exc:
+            where = exc.ctx.command_path if exc.ctx else "pssynth"
+            found = _given_value(exc, sys.argv[1:] if args is None else list(args))
+            _fail_line(f"{where}: {exc.format_message().rstrip('.')}"
+                       + (f", got {found!r}" if found is not None else "")
+                       + f"; see '{where} --help'")
+            sys.exit(2)
+        except exc_mod.ClickException as exc:
+            _fail_line(exc.format_message())
+            sys.exit(exc.exit_code)
+        except typer.Abort:
+            _fail_line("interrupted")
+            sys.exit(130)
+        if rv == 130:                   # typer turns an interrupt into exit 130
+            _fail_line("interrupted")
+        sys.exit(rv if isinstance(rv, int) else 0)
+
+
+app = typer.Typer(add_completion=False, no_args_is_help=True, cls=_OneLineUsageErrors,
                   help="Robust decentralized power system stabilizer synthesis.")
 console = Console()
 if not console.is_terminal:  # pipes and files: do not wrap tables at 80 columns
@@ -33,13 +92,42 @@ def _fail_line(exc: BaseException) -> None:
     typer.echo(f"error: {text}", err=True)
 
 
+def check_output_file(path: Optional[str], flag: str) -> None:
+    """Refuse an output file path that cannot be written, before any work: its folder
+    must exist and be writable, and the path must not be a folder (one line, exit 2)."""
+    if path is None:
+        return
+    import os
+    from pathlib import Path
+
+    p = Path(path)
+    folder = p.parent if str(p.parent) else Path(".")
+    why = None
+    if p.is_dir():
+        why = "it is a folder; give a file name"
+    elif not folder.is_dir():
+        why = f"no folder {folder}; create it first or give another path"
+    elif not os.access(folder, os.W_OK | os.X_OK):
+        why = f"the folder {folder} is not writable; give another path"
+    if why:
+        raise CaseDataError(f"{flag} {path}: cannot write there: {why}", field=flag,
+                            value=path)
+
+
 def _handled(fn: Callable) -> Callable:
     """Map pssynth errors to one clear line and the documented exit code."""
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
+        import warnings
+
         try:
-            return fn(*args, **kwargs)
+            with warnings.catch_warnings():
+                # numerical libraries' warnings (overflow, a singular factor) are not
+                # the user's message: the result's own check or error line says it
+                warnings.simplefilter("ignore", RuntimeWarning)
+                warnings.filterwarnings("ignore", module=r"(scipy|numpy)(\.|$)")
+                return fn(*args, **kwargs)
         except (CaseDataError, SynthesisInputError) as exc:   # bad input
             _fail_line(exc)
             raise typer.Exit(2)
@@ -324,6 +412,8 @@ def simulate_cmd(
 
     if t_end is not None:
         check_run_bounds(t_end, step, names=("--t-end", "--step"), where="simulate")
+    check_output_file(csv, "--csv")
+    check_output_file(plot, "--plot")
     c, c_read = load_case_arg(case, load_share=load_share, outage=outage, dyr=dyr,
                               load_model=load_model, with_base=True)
     d = load_design_arg(design, c, base=c_read, force=force_design)
@@ -456,6 +546,8 @@ def modes_cmd(
     from pssynth.powersys import linearize, solve_power_flow
     from pssynth.powersys.modal import modal_analysis, plot_s_plane
 
+    check_output_file(plot, "--plot")
+
     c, c_read = load_case_arg(case, load_share=load_share, outage=outage, dyr=dyr,
                               load_model=load_model, with_base=True)
     d = load_design_arg(design, c, base=c_read, force=force_design)
@@ -568,6 +660,7 @@ def design_cmd(
     if method not in METHODS:
         raise CaseDataError(f"--method: expected one of {list(METHODS)}, got {method!r}",
                             field="method", value=method)
+    check_output_file(output, "-o")
     c, c_read = load_case_arg(case, load_share=load_share, outage=outage, dyr=dyr,
                               load_model=load_model, with_base=True)
 
@@ -664,6 +757,7 @@ def export_cmd(
     if fmt not in ("dyr", "json", "text"):
         raise CaseDataError(f"--format: expected dyr, json or text, got {fmt!r}",
                             field="format", value=fmt)
+    check_output_file(out, "-o")
     d = Design.load(design)
     c = None
     if case is not None:
@@ -705,6 +799,7 @@ def reduce_cmd(
     if order is not None and order < 1:
         raise CaseDataError(f"--order: expected a positive integer, got {order}",
                             field="order", value=order)
+    check_output_file(output, "-o")
     c = load_case_arg(case, dyr=dyr, load_model=load_model)
     r = reduce_external(c, solve_power_flow(c), keep=[k.strip() for k in keep.split(",")],
                         order=order, tol=tol, method=method)

@@ -582,6 +582,23 @@ class Study:
                                     field=f"study.{key}", value=val)
 
 
+#: Smallest series impedance of a branch (pu on the system base): 100 times below the
+#: 1e-4 pu below which PSS/E treats a branch as a zero-impedance jumper. A smaller one
+#: makes the network equations numerically singular.
+MIN_BRANCH_Z_PU = 1e-6
+
+
+def _check_impedance(where: str, z: complex) -> None:
+    """Refuse a near-zero (or non-finite) series impedance before it is inverted."""
+    mag = abs(z)
+    if not (np.isfinite(mag) and mag >= MIN_BRANCH_Z_PU):
+        raise CaseDataError(f"{where}: expected a series impedance of at least "
+                            f"{MIN_BRANCH_Z_PU:g} pu on the system base, got |z| = {mag:.3g} "
+                            "pu (a near-zero impedance makes the network equations "
+                            "singular); give the branch its impedance, or merge its two "
+                            "buses", field=f"{where}.impedance", value=mag)
+
+
 @dataclass(frozen=True)
 class Case:
     """A validated, frozen power-system case.
@@ -669,6 +686,7 @@ class Case:
                                     f"{g.bus} disagree on the voltage set point",
                                     field=f"generator[{g.name!r}].v_set_pu", value=g.v_set_pu)
             vset[g.bus] = g.v_set_pu
+        self.branch_admittances()        # refuses a near-zero impedance before any solve
         self._check_connected()
         st = self.study
         if st.fault_bus is not None and st.fault_bus not in known:
@@ -762,13 +780,16 @@ class Case:
             if not ln.in_service:
                 continue
             z, b = ln.series_shunt_pu(self.base_mva, self.bus(ln.from_bus).base_kv, self.f_hz)
+            _check_impedance(f"line[{ln.name!r}]", z)
             ys = 1.0 / z
             out.append(dict(name=ln.name, f=idx[ln.from_bus], t=idx[ln.to_bus],
                             yff=ys + 0.5j * b, yft=-ys, ytf=-ys, ytt=ys + 0.5j * b))
         for tr in self.transformers:
             if not tr.in_service:
                 continue
-            ys = 1.0 / tr.series_pu(self.base_mva)
+            z = tr.series_pu(self.base_mva)
+            _check_impedance(f"transformer[{tr.name!r}]", z)
+            ys = 1.0 / z
             a = tr.tap_ratio * np.exp(1j * math.radians(tr.shift_deg))
             out.append(dict(name=tr.name, f=idx[tr.from_bus], t=idx[tr.to_bus],
                             yff=ys / (a * np.conj(a)), yft=-ys / np.conj(a),
