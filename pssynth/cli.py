@@ -909,7 +909,7 @@ def assess_cmd(
     load_model: Optional[str] = _load_model_option(),
 ) -> None:
     """Assess designs over scenarios: modes, fault simulation, indices, IR and IN."""
-    from pssynth.assess.folders import claim_folder
+    from pssynth.assess.folders import check_claimable
     from pssynth.assess.sweep import evaluate
     from pssynth.powersys.simulation import check_run_bounds
 
@@ -923,7 +923,7 @@ def assess_cmd(
     if workers < 1:
         raise CaseDataError(f"--workers: expected a positive number, got {workers}",
                             field="workers", value=workers)
-    claim_folder(output, what="results")     # before the run: refuse a foreign folder
+    check_claimable(output, what="results")  # before the run: refuse a foreign folder
     prog, cb = _progress_tasks("assessing")
     with prog:
         res = evaluate(c, ds, scs, t_end_s=t_end, step_s=step, baseline=baseline,

@@ -3,7 +3,8 @@
 A run that writes a folder (``pssynth assess -o DIR``, ``pssynth demo -o DIR``,
 ``pssynth report ... -o DIR``, :meth:`pssynth.assess.sweep.SweepResult.save`):
 
-1. :func:`claim_folder` before it writes anything: a new or empty folder is taken; a
+1. :func:`check_claimable` before the work (nothing is changed), then
+   :func:`claim_folder` before it writes anything: a new or empty folder is taken; a
    folder a finished run sealed is cleared of the files its ``manifest.json`` lists; a
    folder an interrupted run left (its manifest says ``"complete": false``) is cleared
    of everything (it was empty when that run claimed it); any other non-empty folder is
@@ -36,8 +37,8 @@ from typing import Iterable
 from pssynth.errors import CaseDataError
 from pssynth.fileio import atomic_write_text
 
-__all__ = ["MANIFEST", "FolderError", "claim_folder", "seal_folder", "verify_folder",
-           "read_manifest"]
+__all__ = ["MANIFEST", "FolderError", "check_claimable", "claim_folder", "seal_folder",
+           "verify_folder", "read_manifest"]
 
 MANIFEST = "manifest.json"
 FORMAT = "pssynth-manifest"
@@ -134,6 +135,62 @@ def _remove_empty_dirs(folder: Path) -> None:
                     pass            # not empty: something of the user's is left in it
 
 
+def check_claimable(folder: str | os.PathLike, *, what: str = "results") -> list[str]:
+    """Check, without changing anything, that :func:`claim_folder` would take ``folder``.
+
+    Call it before a long run, so that a folder that would be refused is refused before
+    the work (and nothing is written when the run fails early).
+
+    Parameters
+    ----------
+    folder : path-like
+    what : str
+        What the run writes, for the messages.
+
+    Returns
+    -------
+    list of str
+        The files (relative POSIX paths) that claiming it would remove.
+
+    Raises
+    ------
+    FolderError
+        As :func:`claim_folder`.
+    """
+    d = Path(folder)
+    if d.exists() and not d.is_dir():
+        raise FolderError(f"{d}: expected a folder for the {what}, found a file; give a "
+                          "folder path", field="output", value=str(d))
+    if not d.exists():
+        parent = next((q for q in d.absolute().parents if q.exists()), None)
+        if parent is not None and not (parent.is_dir() and os.access(parent,
+                                                                      os.W_OK | os.X_OK)):
+            raise FolderError(f"{d}: cannot create the {what} folder: {parent} is not a "
+                              "writable folder; give a writable path", field="output",
+                              value=str(d))
+        return []
+    present = _files(d)
+    if not present:
+        return []
+    man = read_manifest(d)
+    if man is None:
+        shown = ", ".join(present[:3]) + (f" and {len(present) - 3} more"
+                                          if len(present) > 3 else "")
+        raise FolderError(f"{d}: the folder is not empty and no pssynth run wrote it "
+                          f"(no {MANIFEST}; it holds {shown}); give a new or empty "
+                          "folder", field="output", value=str(d))
+    if not man["complete"]:       # an interrupted run: the folder was empty when it began
+        return [f for f in present if f != MANIFEST]
+    foreign = [f for f in present if f != MANIFEST and f not in man["listed"]]
+    if foreign:
+        shown = ", ".join(foreign[:3]) + (f" and {len(foreign) - 3} more"
+                                          if len(foreign) > 3 else "")
+        raise FolderError(f"{d}: holds files that the run which wrote it did not "
+                          f"list in {MANIFEST} ({shown}); move them away or give "
+                          "another folder", field="output", value=str(d))
+    return [f for f in present if f in man["listed"]]
+
+
 def claim_folder(folder: str | os.PathLike, *, what: str = "results") -> Path:
     """Take ``folder`` for a run: create it, or clear what an earlier run of pssynth left.
 
@@ -157,42 +214,20 @@ def claim_folder(folder: str | os.PathLike, *, what: str = "results") -> Path:
         line naming the folder and what to do. Nothing is deleted then.
     """
     d = Path(folder)
-    if d.exists() and not d.is_dir():
-        raise FolderError(f"{d}: expected a folder for the {what}, found a file; give a "
-                          "folder path", field="output", value=str(d))
+    doomed = check_claimable(d, what=what)
     try:
         d.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise FolderError(f"{d}: cannot create the {what} folder ({exc.strerror or exc}); "
                           "give a writable path", field="output", value=str(d)) from None
-    present = _files(d)
-    if present:
-        man = read_manifest(d)
-        if man is None:
-            shown = ", ".join(present[:3]) + (f" and {len(present) - 3} more"
-                                              if len(present) > 3 else "")
-            raise FolderError(f"{d}: the folder is not empty and no pssynth run wrote it "
-                              f"(no {MANIFEST}; it holds {shown}); give a new or empty "
-                              "folder", field="output", value=str(d))
-        if man["complete"]:
-            foreign = [f for f in present if f != MANIFEST and f not in man["listed"]]
-            if foreign:
-                shown = ", ".join(foreign[:3]) + (f" and {len(foreign) - 3} more"
-                                                  if len(foreign) > 3 else "")
-                raise FolderError(f"{d}: holds files that the run which wrote it did not "
-                                  f"list in {MANIFEST} ({shown}); move them away or give "
-                                  "another folder", field="output", value=str(d))
-            doomed = [f for f in present if f in man["listed"]]
-        else:                     # an interrupted run: the folder was empty when it began
-            doomed = [f for f in present if f != MANIFEST]
-        try:
-            for f in doomed:
-                (d / f).unlink()
-            _remove_empty_dirs(d)
-        except OSError as exc:
-            raise FolderError(f"{d}: cannot clear the files of the earlier run "
-                              f"({exc.strerror or exc}); give another folder",
-                              field="output", value=str(d)) from None
+    try:
+        for f in doomed:
+            (d / f).unlink()
+        _remove_empty_dirs(d)
+    except OSError as exc:
+        raise FolderError(f"{d}: cannot clear the files of the earlier run "
+                          f"({exc.strerror or exc}); give another folder",
+                          field="output", value=str(d)) from None
     atomic_write_text(d / MANIFEST, json.dumps(
         {"format": FORMAT, "version": VERSION, "complete": False, "what": what,
          "started": time.strftime("%Y-%m-%dT%H:%M:%S%z"), "files": []}, indent=1) + "\n",

@@ -426,7 +426,7 @@ class SweepResult:
         d = Path(directory)
         sp = d / "settings.json"
         rerun = f"pssynth assess CASE DESIGNS -o {d}"
-        if check_manifest and (sp.exists() or (d / MANIFEST).exists()):
+        if check_manifest and (d / MANIFEST).exists():
             check_complete(d, rerun=rerun)      # an interrupted run: say so first
         if not sp.exists():
             raise CaseDataError(f"{d}: not a sweep results folder (no settings.json); run "
