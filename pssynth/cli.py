@@ -346,8 +346,10 @@ def _progress_simulation(t_end: float):
     """A rich progress bar driven by the simulator's time callback."""
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
+    err = Console(stderr=True)
     prog = Progress(TextColumn("simulating"), BarColumn(), TextColumn("t = {task.fields[t]:.2f} s"),
-                    TimeElapsedColumn(), console=Console(stderr=True), transient=True)
+                    TimeElapsedColumn(), console=err, transient=True,
+                    disable=not err.is_terminal)   # a pipe gets the result lines only
     task = prog.add_task("sim", total=t_end, t=0.0)
 
     def cb(t: float) -> None:
@@ -832,9 +834,11 @@ def _progress_tasks(label: str):
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, \
         TimeElapsedColumn, TimeRemainingColumn
 
+    err = Console(stderr=True)
     prog = Progress(TextColumn(label), BarColumn(), MofNCompleteColumn(),
                     TextColumn("{task.fields[last]}"), TimeElapsedColumn(),
-                    TimeRemainingColumn(), console=Console(stderr=True), transient=True)
+                    TimeRemainingColumn(), console=err, transient=True,
+                    disable=not err.is_terminal)   # a pipe gets the result lines only
     task = prog.add_task(label, total=None, last="")
 
     def cb(done: int, total: int, rec: dict) -> None:

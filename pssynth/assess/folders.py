@@ -286,7 +286,8 @@ def check_complete(folder: str | os.PathLike, *, rerun: str) -> dict:
     return man
 
 
-def verify_folder(folder: str | os.PathLike, used: Iterable[str], *, rerun: str) -> None:
+def verify_folder(folder: str | os.PathLike, used: Iterable[str], *, rerun: str,
+                  may_be_removed: Iterable[str] = ()) -> None:
     """Check ``folder`` against its manifest.
 
     Parameters
@@ -297,6 +298,9 @@ def verify_folder(folder: str | os.PathLike, used: Iterable[str], *, rerun: str)
         be listed.
     rerun : str
         The command that writes such a folder, for the messages.
+    may_be_removed : iterable of str
+        Listed files the user may delete (a copy of another file in another format,
+        e.g. ``results.parquet`` beside ``results.csv``): their absence is no fault.
 
     Raises
     ------
@@ -314,6 +318,8 @@ def verify_folder(folder: str | os.PathLike, used: Iterable[str], *, rerun: str)
                               value=rel)
     for rel, (size, sha) in listed.items():
         p = d / rel
+        if not p.exists() and rel in set(may_be_removed):
+            continue
         if not p.is_file():
             raise FolderError(f"{p}: listed in {MANIFEST} but missing; the folder is "
                               f"incomplete: rerun '{rerun}'", field="manifest", value=rel)

@@ -456,7 +456,7 @@ class SweepResult:
             used = [p.relative_to(d).as_posix() for p in design_files]
             used += [n for n in ("settings.json", "results.csv", "results.parquet",
                                  "trajectories.csv", "case.toml") if (d / n).exists()]
-            verify_folder(d, used, rerun=rerun)
+            verify_folder(d, used, rerun=rerun, may_be_removed=("results.parquet",))
         return cls(table=table, settings=settings, trajectories=trajs, case=case,
                    designs=designs)
 

@@ -270,3 +270,28 @@ def test_demo_refuses_a_foreign_folder_before_any_design(tmp_path):
     r = runner.invoke(app, ["demo", "--quick", "-o", str(tmp_path)])
     assert r.exit_code == 2 and "keep.txt" in r.output
     assert _tree(tmp_path) == ["keep.txt"]
+
+
+def test_assess_rerun_into_the_same_folder_leaves_no_stale_design(tmp_path):
+    """The CLI end to end: a second assess with fewer designs, then report."""
+    from pssynth import cases
+
+    c = cases.load("two-area")
+    paths = []
+    for name, gain in (("a", 2.0), ("b", 1.0)):
+        k = {g: PssController.lead_lag(tw_s=1.4, k=gain, t1_s=0.154, t2_s=0.033)
+             for g in ("G1", "G2", "G3", "G4")}
+        paths.append(str(Design(method="manual", case="two-area", controllers=k,
+                                label=name).with_case_identity(c).save(tmp_path / f"{name}.json")))
+    out = tmp_path / "res"
+    base = ["assess", "two-area", "--sweep", "none", "--topology", "intact", "--t-end", "2",
+            "--workers", "1", "-o", str(out)]
+    r = runner.invoke(app, base[:2] + paths + base[2:])
+    assert r.exit_code == 0, r.output
+    assert {"designs/00-a.json", "designs/01-b.json"} <= set(_tree(out))
+    r = runner.invoke(app, base[:2] + paths[1:] + base[2:])
+    assert r.exit_code == 0, r.output
+    assert [f for f in _tree(out) if f.startswith("designs/")] == ["designs/00-b.json"]
+    assert set(read_manifest(out)["listed"]) == set(_tree(out)) - {MANIFEST}
+    r = runner.invoke(app, ["report", str(out), "-o", str(tmp_path / "rep")])
+    assert r.exit_code == 0, r.output

@@ -14,8 +14,8 @@ runner = CliRunner()
 
 def _one_line(r, code: int) -> str:
     assert r.exit_code == code, r.output
-    lines = r.output.strip().splitlines()
-    assert len(lines) == 1, r.output
+    lines = r.output.splitlines()
+    assert len(lines) == 1, r.output                 # no blank line, no usage box
     assert lines[0].startswith("error: ") and "╭" not in r.output and "Usage" not in r.output
     return lines[0]
 
