@@ -949,7 +949,8 @@ def _distinct_folders(results: str, output: str) -> None:
     if r == o or o in r.parents:
         raise CaseDataError(f"-o {output}: the report folder must not be the results folder "
                             f"{results} or hold it; give another folder (e.g. "
-                            f"{Path(results) / 'report'})", field="output", value=output)
+                            f"{Path(results).with_name(Path(results).resolve().name + '-report')})",
+                            field="output", value=output)
 
 
 @app.command("report")

@@ -364,9 +364,10 @@ def case_data_sha256(case: Case) -> str:
     The hash covers everything that shapes the power flow and the dynamics: the system
     base and frequency, every bus, branch, generator (with its machine, exciter,
     governor and PSS), load (with its ZIP shares, so the load model of the dynamics) and
-    shunt, and the study settings :data:`PLANT_STUDY_KEYS`. The name, the description and the other study settings
-    (standard fault, sweep, plots) are left out, so a case saved to a file and loaded
-    back, or renamed, has the same hash; any change of a number of the data changes it.
+    shunt, and the study settings :data:`PLANT_STUDY_KEYS`. The name, the description
+    and the other study settings (standard fault, sweep, plots) are left out, so a case
+    saved to a file and loaded back, or renamed, has the same hash; any change of a
+    number of the data changes it.
 
     Parameters
     ----------

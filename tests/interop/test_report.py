@@ -41,5 +41,6 @@ def test_interop_depends_only_on_powersys_and_errors():
         mods = {n.module for n in ast.walk(tree) if isinstance(n, ast.ImportFrom) and n.module}
         mods |= {a.name for n in ast.walk(tree) if isinstance(n, ast.Import) for a in n.names}
         bad = {m for m in mods if m.startswith("pssynth.") and not m.startswith(
-            ("pssynth.interop", "pssynth.powersys", "pssynth.errors"))}
+            ("pssynth.interop", "pssynth.powersys", "pssynth.errors",
+             "pssynth.fileio"))}                  # fileio: a leaf, like errors
         assert not bad, (f.name, bad)
