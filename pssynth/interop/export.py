@@ -353,12 +353,11 @@ def _controller(d: Mapping[str, Any], where: str) -> PssController:
 
 def read_json(path: str | os.PathLike) -> dict[str, PssController]:
     """The controllers of a file written by :func:`to_json`."""
+    from pssynth.powersys.casefile import parse_structured, read_text_limited
+
     p = Path(path)
-    try:
-        data = json.loads(p.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise CaseDataError(f"{p}: cannot read the export ({exc})", field="path",
-                            value=str(p)) from None
+    data = parse_structured(read_text_limited(p, "controller export"), str(p), fmt="json",
+                            what="controller export")
     if not isinstance(data, dict) or data.get("format") != FORMAT:
         raise CaseDataError(f"{p}: format: expected {FORMAT!r}", field="format",
                             value=None if not isinstance(data, dict) else data.get("format"))
@@ -417,12 +416,10 @@ def _parse_mat(text: str, where: str) -> list[list[float]]:
 
 def read_text(path: str | os.PathLike) -> dict[str, PssController]:
     """The controllers of a file written by :func:`to_text`."""
+    from pssynth.powersys.casefile import read_text_limited
+
     p = Path(path)
-    try:
-        text = p.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as exc:
-        raise CaseDataError(f"{p}: cannot read the export ({exc})", field="path",
-                            value=str(p)) from None
+    text = read_text_limited(p, "controller export")
     sections: dict[str, dict[str, str]] = {}
     cur: dict[str, str] | None = None
     for no, line in enumerate(text.splitlines(), start=1):

@@ -149,3 +149,52 @@ def test_fuzz_damaged_workbooks_raise_only_case_data_errors(tmp_path_factory, wo
         load_any(p)
     except CaseDataError as exc:
         assert "\n" not in str(exc) and str(exc).startswith("f.xlsx")
+
+
+# ------------------------------------------------------------------ controller exports
+
+@pytest.fixture(scope="module")
+def exports():
+    import numpy as np
+
+    from pssynth.interop.export import to_json, to_text
+    from pssynth.powersys.models.pss import PssController
+
+    ks = {"G1": PssController.lead_lag(tw_s=1.4, k=2.0, t1_s=0.154, t2_s=0.033),
+          "G2": PssController(tw_s=1.0, A=np.array([[-2.0, 1.0], [0.0, -3.0]]),
+                              B=[[1.0], [0.2]], C=[[0.1, -2.0]], D=[[0.7]])}
+    return {"json": to_json(ks), "text": to_text(ks)}
+
+
+def test_a_deeply_nested_export_is_refused(tmp_path):
+    from pssynth.interop.export import read_json
+
+    p = tmp_path / "deep.json"
+    p.write_text("[" * 10000 + "]" * 10000)
+    with pytest.raises(CaseDataError, match="nested deeper than 32 levels"):
+        read_json(p)
+
+
+@settings(max_examples=80, deadline=None,
+          suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
+@given(data=st.data(), fmt=st.sampled_from(["json", "text"]))
+def test_fuzz_controller_export_readers(tmp_path_factory, exports, data, fmt):
+    from pssynth.interop.export import read_json, read_text
+
+    text = exports[fmt]
+    for _ in range(data.draw(st.integers(1, 4))):
+        pos = data.draw(st.integers(0, len(text)))
+        op = data.draw(st.sampled_from(["cut", "insert", "delete"]))
+        junk = data.draw(st.text("0123456789.,;-e[]{}\":= xnaif\n", min_size=1, max_size=6))
+        if op == "cut":
+            text = text[:pos]
+        elif op == "insert":
+            text = text[:pos] + junk + text[pos:]
+        else:
+            text = text[:pos] + text[pos + len(junk):]
+    p = tmp_path_factory.mktemp("exp") / f"e.{fmt}"
+    p.write_text(text)
+    try:
+        (read_json if fmt == "json" else read_text)(p)
+    except CaseDataError as exc:
+        assert "\n" not in str(exc)
