@@ -292,7 +292,19 @@ class Design:
                                   value=unknown)
 
     def with_case_identity(self, case) -> "Design":
-        """This design recording ``case`` as the case it was made on."""
+        """This design recording ``case`` as the case it was made on.
+
+        Parameters
+        ----------
+        case : Case
+            The case as read (before operating-point variants).
+
+        Returns
+        -------
+        Design
+            A copy with ``case_identity`` set (see
+            :func:`pssynth.powersys.casefile.case_identity`).
+        """
         from dataclasses import replace
 
         from pssynth.powersys.casefile import case_identity

@@ -89,6 +89,16 @@ def _safe_rel(rel: object, manifest: Path) -> str:
 def read_manifest(folder: str | os.PathLike) -> dict | None:
     """The manifest of ``folder``, validated; None when there is none.
 
+    Parameters
+    ----------
+    folder : path-like
+
+    Returns
+    -------
+    dict or None
+        The manifest's keys, plus ``listed``: ``{relative path: (bytes, sha256)}`` of
+        its files (each checked to be a path inside the folder).
+
     Raises
     ------
     FolderError

@@ -390,9 +390,16 @@ def case_data_sha256(case: Case) -> str:
 
 
 def case_identity(case: Case) -> dict[str, str]:
-    """A case's identity as a design file records it: ``{"name", "sha256"}``.
+    """A case's identity as a design file records it.
 
-    See :func:`case_data_sha256`.
+    Parameters
+    ----------
+    case : Case
+
+    Returns
+    -------
+    dict
+        ``{"name": case.name, "sha256": case_data_sha256(case)}``.
     """
     return {"name": case.name, "sha256": case_data_sha256(case)}
 
