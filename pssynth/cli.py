@@ -14,13 +14,72 @@ from typing import Callable, Optional
 
 import numpy as np
 import typer
+import typer.core
 from rich.console import Console
 from rich.table import Table
 
 from pssynth.errors import (CaseDataError, LostSynchronismError, PssynthError,
                             PssynthWarning, SynthesisInputError)
 
-app = typer.Typer(add_completion=False, no_args_is_help=True,
+def _usage_exceptions():
+    """The usage-error classes of the click behind typer (typer >= 0.20 carries its own
+    copy of click; older releases use click itself)."""
+    try:
+        from typer._click import exceptions as exc
+    except ImportError:                 # pragma: no cover - depends on the typer release
+        from click import exceptions as exc
+    return exc
+
+
+def _given_value(exc, args: list[str]) -> Optional[str]:
+    """The text given for the option a ``BadParameter`` is about (None if not found)."""
+    param = getattr(exc, "param", None)
+    opts = [o for o in getattr(param, "opts", []) or [] if o.startswith("-")]
+    if not opts:
+        return None
+    for k, a in enumerate(args):
+        for o in opts:
+            if a == o and k + 1 < len(args):
+                return args[k + 1]
+            if a.startswith(o + "="):
+                return a[len(o) + 1:]
+    return None
+
+
+class _OneLineUsageErrors(typer.core.TyperGroup):
+    """The command group whose usage errors (a flag that does not parse, a missing
+    argument, an unknown option) print one ``error:`` line and exit 2, instead of click's
+    usage box; an interrupt prints one line and exits 130."""
+
+    def main(self, args=None, prog_name=None, complete_var=None, standalone_mode=True,
+             **extra):
+        if not standalone_mode:
+            return super().main(args, prog_name, complete_var, standalone_mode, **extra)
+        exc_mod = _usage_exceptions()
+        try:
+            rv = super().main(args, prog_name, complete_var, False, **extra)
+        except exc_mod.NoArgsIsHelpError as exc:       # no arguments: the help, as usual
+            typer.echo(exc.ctx.get_help() if exc.ctx else str(exc))
+            sys.exit(exc.exit_code)
+        except exc_mod.UsageError as exc:
+            where = exc.ctx.command_path if exc.ctx else "pssynth"
+            found = _given_value(exc, sys.argv[1:] if args is None else list(args))
+            _fail_line(f"{where}: {exc.format_message().rstrip('.')}"
+                       + (f", got {found!r}" if found is not None else "")
+                       + f"; see '{where} --help'")
+            sys.exit(2)
+        except exc_mod.ClickException as exc:
+            _fail_line(exc.format_message())
+            sys.exit(exc.exit_code)
+        except typer.Abort:
+            _fail_line("interrupted")
+            sys.exit(130)
+        if rv == 130:                   # typer turns an interrupt into exit 130
+            _fail_line("interrupted")
+        sys.exit(rv if isinstance(rv, int) else 0)
+
+
+app = typer.Typer(add_completion=False, no_args_is_help=True, cls=_OneLineUsageErrors,
                   help="Robust decentralized power system stabilizer synthesis.")
 console = Console()
 if not console.is_terminal:  # pipes and files: do not wrap tables at 80 columns
@@ -33,13 +92,42 @@ def _fail_line(exc: BaseException) -> None:
     typer.echo(f"error: {text}", err=True)
 
 
+def check_output_file(path: Optional[str], flag: str) -> None:
+    """Refuse an output file path that cannot be written, before any work: its folder
+    must exist and be writable, and the path must not be a folder (one line, exit 2)."""
+    if path is None:
+        return
+    import os
+    from pathlib import Path
+
+    p = Path(path)
+    folder = p.parent if str(p.parent) else Path(".")
+    why = None
+    if p.is_dir():
+        why = "it is a folder; give a file name"
+    elif not folder.is_dir():
+        why = f"no folder {folder}; create it first or give another path"
+    elif not os.access(folder, os.W_OK | os.X_OK):
+        why = f"the folder {folder} is not writable; give another path"
+    if why:
+        raise CaseDataError(f"{flag} {path}: cannot write there: {why}", field=flag,
+                            value=path)
+
+
 def _handled(fn: Callable) -> Callable:
     """Map pssynth errors to one clear line and the documented exit code."""
 
     @functools.wraps(fn)
     def wrapper(*args, **kwargs):
+        import warnings
+
         try:
-            return fn(*args, **kwargs)
+            with warnings.catch_warnings():
+                # numerical libraries' warnings (overflow, a singular factor) are not
+                # the user's message: the result's own check or error line says it
+                warnings.simplefilter("ignore", RuntimeWarning)
+                warnings.filterwarnings("ignore", module=r"(scipy|numpy)(\.|$)")
+                return fn(*args, **kwargs)
         except (CaseDataError, SynthesisInputError) as exc:   # bad input
             _fail_line(exc)
             raise typer.Exit(2)
@@ -98,8 +186,13 @@ def _load_model_option():
 
 def load_case_arg(case: str, *, load_share: Optional[float] = None,
                   outage: Optional[list[str]] = None, dyr: Optional[str] = None,
-                  load_model: Optional[str] = None):
-    """Resolve a CASE argument (built-in name or file) and apply the variant options."""
+                  load_model: Optional[str] = None, with_base: bool = False):
+    """Resolve a CASE argument (built-in name or file) and apply the variant options.
+
+    With ``with_base`` return ``(case, base)``: ``base`` is the case as read (with the
+    load model applied) before the operating-point variants (``--load-share``,
+    ``--outage``); a design file records and is checked against that one.
+    """
     from pssynth import cases
 
     if load_model is not None:          # a bad value fails before the case is read
@@ -112,6 +205,7 @@ def load_case_arg(case: str, *, load_share: Optional[float] = None,
     c = resolve_case_with_dyr(case, dyr)
     if load_model is not None:
         c = cases.with_load_model(c, load_model)
+    base = c
     if load_share is not None:
         c = cases.with_load_share(c, load_share)
     for br in outage or []:
@@ -119,7 +213,7 @@ def load_case_arg(case: str, *, load_share: Optional[float] = None,
             c = cases.with_tie_circuit_out(c)
         else:
             c = cases.with_branch_out(c, br)
-    return c
+    return (c, base) if with_base else c
 
 
 @app.command("cases")
@@ -214,14 +308,37 @@ def _parse_outage_at(spec: str):
                             field="outage-at", value=spec) from None
 
 
-def load_design_arg(path: Optional[str], case):
-    """Read a design file and check it fits the case; ``None`` passes through."""
+#: Help of ``--force-design`` (every command that reads a design file with a case).
+FORCE_DESIGN_HELP = ("use the design file even if it was made on another case or on "
+                     "other data of this case (default: refused, exit 2)")
+
+
+def _force_design_option():
+    return typer.Option(False, "--force-design", help=FORCE_DESIGN_HELP)
+
+
+def check_design_case(d, path: str, base, force: bool) -> None:
+    """Refuse a design made on another case (one ``error:`` line, exit 2) unless forced;
+    print the warning of an unchecked or forced design."""
+    note = d.check_case(base, force=force, source=path,
+                        hint="pass --force-design to use it anyway")
+    if note:
+        typer.echo(f"warning: {note}", err=True)
+
+
+def load_design_arg(path: Optional[str], case, *, base=None, force: bool = False):
+    """Read a design file and check it fits the case; ``None`` passes through.
+
+    The design's generators must be the case's; its case identity must be ``base``'s
+    (the case as read, default ``case``) unless ``force``.
+    """
     if path is None:
         return None
     from pssynth.assess.design import Design
 
     d = Design.load(path)
     d.check_generators([g.name for g in case.generators])
+    check_design_case(d, path, case if base is None else base, force)
     return d
 
 
@@ -229,8 +346,10 @@ def _progress_simulation(t_end: float):
     """A rich progress bar driven by the simulator's time callback."""
     from rich.progress import BarColumn, Progress, TextColumn, TimeElapsedColumn
 
+    err = Console(stderr=True)
     prog = Progress(TextColumn("simulating"), BarColumn(), TextColumn("t = {task.fields[t]:.2f} s"),
-                    TimeElapsedColumn(), console=Console(stderr=True), transient=True)
+                    TimeElapsedColumn(), console=err, transient=True,
+                    disable=not err.is_terminal)   # a pipe gets the result lines only
     task = prog.add_task("sim", total=t_end, t=0.0)
 
     def cb(t: float) -> None:
@@ -272,6 +391,7 @@ def simulate_cmd(
     allow_loss: bool = typer.Option(False, "--allow-loss-of-synchronism",
                                     help="exit 0 even if the machines lose synchronism "
                                     "(default: exit 1)"),
+    force_design: bool = _force_design_option(),
     load_model: Optional[str] = _load_model_option(),
 ) -> None:
     """Simulate CASE through a fault (nonlinear DAE, trapezoidal rule).
@@ -294,9 +414,11 @@ def simulate_cmd(
 
     if t_end is not None:
         check_run_bounds(t_end, step, names=("--t-end", "--step"), where="simulate")
-    c = load_case_arg(case, load_share=load_share, outage=outage, dyr=dyr,
-                      load_model=load_model)
-    d = load_design_arg(design, c)
+    check_output_file(csv, "--csv")
+    check_output_file(plot, "--plot")
+    c, c_read = load_case_arg(case, load_share=load_share, outage=outage, dyr=dyr,
+                              load_model=load_model, with_base=True)
+    d = load_design_arg(design, c, base=c_read, force=force_design)
     events = [_parse_fault(f) for f in fault or []]
     events += [_parse_outage_at(o) for o in outage_at or []]
     if not events and not no_fault:
@@ -369,6 +491,7 @@ def cct_cmd(
     outage: Optional[list[str]] = typer.Option(None, "--outage",
                                                help="branch out before the run ('tie')"),
     as_json: bool = typer.Option(False, "--json", help="print a JSON object"),
+    force_design: bool = _force_design_option(),
     load_model: Optional[str] = _load_model_option(),
 ) -> None:
     """Critical clearing time of a three-phase fault at --bus, by bisection on simulations.
@@ -381,9 +504,9 @@ def cct_cmd(
 
     check_run_bounds(t_on + max_s + post, step, names=("--t-on + --max + --post", "--step"),
                      where="cct")
-    c = load_case_arg(case, load_share=load_share, outage=outage, dyr=dyr,
-                      load_model=load_model)
-    d = load_design_arg(design, c)
+    c, c_read = load_case_arg(case, load_share=load_share, outage=outage, dyr=dyr,
+                              load_model=load_model, with_base=True)
+    d = load_design_arg(design, c, base=c_read, force=force_design)
     err = Console(stderr=True)
     with err.status(f"bisecting the clearing time of a fault at bus {bus} ...") as st:
         r = critical_clearing_time(
@@ -418,15 +541,18 @@ def modes_cmd(
                                    "oscillatory ones below 4 Hz"),
     as_json: bool = typer.Option(False, "--json", help="print a JSON list of modes"),
     plot: Optional[str] = typer.Option(None, "--plot", help="write an s-plane PNG here"),
+    force_design: bool = _force_design_option(),
     load_model: Optional[str] = _load_model_option(),
 ) -> None:
     """Small-signal modes of CASE: frequency, damping, kind and participation."""
     from pssynth.powersys import linearize, solve_power_flow
     from pssynth.powersys.modal import modal_analysis, plot_s_plane
 
-    c = load_case_arg(case, load_share=load_share, outage=outage, dyr=dyr,
-                      load_model=load_model)
-    d = load_design_arg(design, c)
+    check_output_file(plot, "--plot")
+
+    c, c_read = load_case_arg(case, load_share=load_share, outage=outage, dyr=dyr,
+                              load_model=load_model, with_base=True)
+    d = load_design_arg(design, c, base=c_read, force=force_design)
     pf = solve_power_flow(c)
     areas = {g.name: c.bus(g.bus).area for g in c.generators}
     if len(set(areas.values())) < 2:      # one area (e.g. an imported file without areas):
@@ -536,8 +662,9 @@ def design_cmd(
     if method not in METHODS:
         raise CaseDataError(f"--method: expected one of {list(METHODS)}, got {method!r}",
                             field="method", value=method)
-    c = load_case_arg(case, load_share=load_share, outage=outage, dyr=dyr,
-                      load_model=load_model)
+    check_output_file(output, "-o")
+    c, c_read = load_case_arg(case, load_share=load_share, outage=outage, dyr=dyr,
+                              load_model=load_model, with_base=True)
 
     def log(entry: dict) -> None:
         keys = [k for k in ("phase", "iteration", "iter", "outer", "lambda", "step",
@@ -587,6 +714,7 @@ def design_cmd(
         opts["scenarios"] = parse_scenarios(scenarios, c)
     with Console(stderr=True).status(f"designing ({method}) on {c.name} ..."):
         d = run_design(c, method, **opts)
+    d = d.with_case_identity(c_read)        # checked by --design against the case as read
     d.save(output)
     cert = d.certificate or {}
     t = Table(title=f"{method} design on {c.name} -> {output}")
@@ -621,6 +749,7 @@ def export_cmd(
                                        "by dyr: bus numbers and machine ids)"),
     dyr: Optional[str] = typer.Option(None, "--dyr", help="PSS/E dynamic data for a .raw "
                                       "CASE"),
+    force_design: bool = _force_design_option(),
 ) -> None:
     """Write the PSS controllers of DESIGN as PSS/E dyr records, JSON or text."""
     from pssynth.assess.design import Design
@@ -630,11 +759,13 @@ def export_cmd(
     if fmt not in ("dyr", "json", "text"):
         raise CaseDataError(f"--format: expected dyr, json or text, got {fmt!r}",
                             field="format", value=fmt)
+    check_output_file(out, "-o")
     d = Design.load(design)
     c = None
     if case is not None:
         c = resolve_case_with_dyr(case, dyr)
         d.check_generators([g.name for g in c.generators])
+        check_design_case(d, design, c, force_design)
     atomic_write_text(out, export(d, fmt, case=c))
     typer.echo(f"wrote {len(d.controllers)} controller(s) of design {d.name!r} as {fmt} to "
                f"{out}")
@@ -670,6 +801,7 @@ def reduce_cmd(
     if order is not None and order < 1:
         raise CaseDataError(f"--order: expected a positive integer, got {order}",
                             field="order", value=order)
+    check_output_file(output, "-o")
     c = load_case_arg(case, dyr=dyr, load_model=load_model)
     r = reduce_external(c, solve_power_flow(c), keep=[k.strip() for k in keep.split(",")],
                         order=order, tol=tol, method=method)
@@ -702,9 +834,11 @@ def _progress_tasks(label: str):
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, \
         TimeElapsedColumn, TimeRemainingColumn
 
+    err = Console(stderr=True)
     prog = Progress(TextColumn(label), BarColumn(), MofNCompleteColumn(),
                     TextColumn("{task.fields[last]}"), TimeElapsedColumn(),
-                    TimeRemainingColumn(), console=Console(stderr=True), transient=True)
+                    TimeRemainingColumn(), console=err, transient=True,
+                    disable=not err.is_terminal)   # a pipe gets the result lines only
     task = prog.add_task(label, total=None, last="")
 
     def cb(done: int, total: int, rec: dict) -> None:
@@ -775,9 +909,11 @@ def assess_cmd(
     t_end: Optional[float] = typer.Option(None, "--t-end", help="simulation length (s); "
                                           "default the case's study length"),
     step: float = typer.Option(0.01, "--step", help="integration step (s)"),
+    force_design: bool = _force_design_option(),
     load_model: Optional[str] = _load_model_option(),
 ) -> None:
     """Assess designs over scenarios: modes, fault simulation, indices, IR and IN."""
+    from pssynth.assess.folders import check_claimable
     from pssynth.assess.sweep import evaluate
     from pssynth.powersys.simulation import check_run_bounds
 
@@ -786,11 +922,12 @@ def assess_cmd(
     c = load_case_arg(case, load_model=load_model)
     check_run_bounds(t_end if t_end is not None else c.study.t_end_s, step,
                      names=("--t-end", "--step"), where="assess")
-    ds = [load_design_arg(p, c) for p in designs or []]
+    ds = [load_design_arg(p, c, force=force_design) for p in designs or []]
     scs = _sweep_scenarios(c, sweep, _topologies(topology))
     if workers < 1:
         raise CaseDataError(f"--workers: expected a positive number, got {workers}",
                             field="workers", value=workers)
+    check_claimable(output, what="results")  # before the run: refuse a foreign folder
     prog, cb = _progress_tasks("assessing")
     with prog:
         res = evaluate(c, ds, scs, t_end_s=t_end, step_s=step, baseline=baseline,
@@ -804,17 +941,41 @@ def assess_cmd(
                            f"{output}/results.csv)")
 
 
+def _distinct_folders(results: str, output: str) -> None:
+    """Refuse a report folder that is the results folder or holds it."""
+    from pathlib import Path
+
+    r, o = Path(results).resolve(), Path(output).resolve()
+    if r == o or o in r.parents:
+        raise CaseDataError(f"-o {output}: the report folder must not be the results folder "
+                            f"{results} or hold it; give another folder (e.g. "
+                            f"{Path(results).with_name(Path(results).resolve().name + '-report')})",
+                            field="output", value=output)
+
+
 @app.command("report")
 @_handled
 def report_cmd(
     results: str = typer.Argument(..., help="results folder written by 'pssynth assess'"),
     output: str = typer.Option(..., "-o", "--output", help="report folder to write"),
 ) -> None:
-    """Write the HTML report (index.html + PNG figures) of saved sweep results."""
-    from pssynth.assess.report import write_report
+    """Write the HTML report (index.html + PNG figures) of saved sweep results.
 
+    The results folder is checked against its manifest.json first (a folder of an
+    interrupted run, or with a file changed since, is refused, naming the file); the
+    report folder is claimed (the files of an earlier report there cleared, a foreign
+    non-empty folder refused) and sealed by its own manifest.json.
+    """
+    from pssynth.assess.folders import claim_folder, seal_folder
+    from pssynth.assess.report import write_report
+    from pssynth.assess.sweep import SweepResult
+
+    _distinct_folders(results, output)
+    SweepResult.load(results)                # validated before the report folder is touched
+    claim_folder(output, what="report")
     with Console(stderr=True).status("writing the report ..."):
         path = write_report(results, output)
+    seal_folder(output, what="report")
     console.print(f"report: {path}\nsummary: {path.parent / 'summary.json'}", highlight=False)
 
 
