@@ -319,8 +319,11 @@ def homotopy_hinf_multi(gplants: Sequence[GeneralizedPlant], orders, *,
         if np.isfinite(h) else float("inf")
     if zeta_min > 0.0 and np.isfinite(h):
         z0 = min(_sector_damping(lp.closed(Kof(1.0, th))[0], zeta_shift) for lp in loops)
-        th, h, ev, rho = _damping_polish(loops, Kof, th, entries, max(iters, 50), zeta_min,
-                                         zeta_shift, gamma_max, norm_grad=_norm_grad_max,
+        # aimed 2 % above zeta_min: the exact penalty stops at its tolerance just below
+        # the aim (measured on the two-area-weak sweep: 0.0788 for an aim of 0.08)
+        th, h, ev, rho = _damping_polish(loops, Kof, th, entries, max(iters, 100),
+                                         min(1.02 * zeta_min, 0.99), zeta_shift,
+                                         gamma_max, norm_grad=_norm_grad_max,
                                          penalty=_penalty_sum)
         evals += ev
         z1 = min(_sector_damping(lp.closed(Kof(1.0, th))[0], zeta_shift) for lp in loops)
