@@ -12,15 +12,58 @@ import json
 import sys
 from typing import Callable, Optional
 
-import numpy as np
 import typer
+import typer.core
 from rich.console import Console
 from rich.table import Table
 
 from pssynth.errors import (CaseDataError, LostSynchronismError, PssynthError,
                             PssynthWarning, SynthesisInputError)
 
-app = typer.Typer(add_completion=False, no_args_is_help=True,
+
+
+def _absent_flag_is_false(option):
+    """``option`` (a boolean flag) with an absent value read as ``False``, not coerced.
+
+    Typer (0.2x) coerces every option value by a Pydantic adapter that it builds on first
+    use, and an absent ``--help`` flag arrives as ``None``, so that every call imported
+    Pydantic (about 0.3 s, more than the rest of ``pssynth cases``). A flag given on the
+    command line is a ``bool`` already and is not coerced; this makes an absent one the
+    same ``False`` its default means. With a Typer that does not coerce, a no-op.
+    """
+    if option is None or getattr(option, "_pssynth_absent_false", False):
+        return option
+    process = option.process_value
+
+    def process_value(ctx, value):
+        return process(ctx, False if value is None else value)
+
+    option.process_value = process_value
+    option._pssynth_absent_false = True
+    return option
+
+
+class _Group(typer.core.TyperGroup):
+    """The ``pssynth`` command group: the ``--help`` flag of the group and of every
+    command read without Pydantic (see :func:`_absent_flag_is_false`)."""
+
+    def get_help_option(self, ctx):
+        return _absent_flag_is_false(super().get_help_option(ctx))
+
+    def get_command(self, ctx, cmd_name):
+        cmd = super().get_command(ctx, cmd_name)
+        if cmd is not None and not getattr(cmd, "_pssynth_absent_false", False):
+            get_help = cmd.get_help_option
+            cmd.get_help_option = lambda ctx: _absent_flag_is_false(get_help(ctx))
+            cmd._pssynth_absent_false = True
+        return cmd
+
+
+#: Plain (click) help and usage errors: Typer's Rich formatter imports rich.markdown and
+#: markdown-it (about a third of a second, as much as the rest of ``pssynth --help``) and
+#: breaks the docstrings' lines where the source does instead of filling paragraphs.
+app = typer.Typer(cls=_Group, add_completion=False, no_args_is_help=True,
+                  rich_markup_mode=None,
                   help="Robust decentralized power system stabilizer synthesis.")
 console = Console()
 if not console.is_terminal:  # pipes and files: do not wrap tables at 80 columns
@@ -659,11 +702,15 @@ def reduce_cmd(
     load_model: Optional[str] = _load_model_option(),
 ) -> None:
     """Reduce the external part of CASE (Sec. 3.5) and report the accuracy over 0.1-10 Hz."""
+    import math
+
+    import numpy as np
+
     from pssynth.powersys import solve_power_flow
     from pssynth.powersys.casefile import atomic_write_text
     from pssynth.powersys.reduction import reduce_external
 
-    if tol is not None and not (np.isfinite(tol) and tol > 0):
+    if tol is not None and not (math.isfinite(tol) and tol > 0):
         raise CaseDataError(f"--tol: expected a positive H∞ error bound (e.g. 0.01), got "
                             f"{tol}", field="tol", value=tol)
     if order is not None and order < 1:

@@ -14,11 +14,12 @@ import os
 from dataclasses import replace
 from importlib import resources
 from pathlib import Path
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 from pssynth.errors import CaseDataError
-from pssynth.powersys.case import Case, Device, LoadModel, parse_load_model
-from pssynth.powersys.casefile import case_from_dict, load_case
+
+if TYPE_CHECKING:   # imported where used: listing the cases reads no case module
+    from pssynth.powersys.case import Case, LoadModel
 
 __all__ = ["load", "load_with_report", "names", "describe", "with_load_share", "with_branch_out",
            "with_tie_circuit_out", "with_load_scaling", "with_load_model", "envelope", "LOAD_SHARES"]
@@ -30,6 +31,8 @@ LOAD_SHARES: tuple[float, ...] = tuple(k / 8 for k in range(9))
 
 def _data(name: str) -> Case:
     import tomllib
+
+    from pssynth.powersys.casefile import case_from_dict
 
     text = resources.files("pssynth.cases").joinpath("data", name).read_text(encoding="utf-8")
     return case_from_dict(tomllib.loads(text), source=f"built-in {name}")
@@ -45,6 +48,8 @@ def _kundur() -> Case:
 
 def _kundur_manual() -> Case:
     """Kundur's case with manual excitation (constant Efd) and constant Pm (Table E12.3)."""
+    from pssynth.powersys.case import Device
+
     base = _kundur()
     gens = tuple(replace(g, exciter=Device("exciter", "none", {}, label=f"{g.name}.exciter"),
                          governor=Device("governor", "none", {}, label=f"{g.name}.governor"))
@@ -109,6 +114,8 @@ def load(name_or_path: str | os.PathLike) -> Case:
     if p.exists():
         if p.suffix.lower() in (".raw", ".m", ".xlsx"):
             return load_with_report(p)[0]
+        from pssynth.powersys.casefile import load_case
+
         return load_case(p)
     raise CaseDataError(f"case {key!r}: not a built-in case and no such file; built-in "
                         f"cases are {sorted(_BUILTIN)} (see 'pssynth cases')", field="case",
@@ -221,6 +228,8 @@ def with_load_model(case: Case, model: str | LoadModel) -> Case:
     CaseDataError
         An invalid model, in one line.
     """
+    from pssynth.powersys.case import LoadModel, parse_load_model
+
     lm = model if isinstance(model, LoadModel) else parse_load_model(model)
     return replace(case, loads=tuple(lm.apply(ld) for ld in case.loads),
                    study=replace(case.study, load_model=lm.spec))

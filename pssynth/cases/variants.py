@@ -36,9 +36,12 @@ the mode unstable, KF = 0.006 gives about 5 %); every other mode stays well damp
 from __future__ import annotations
 
 from dataclasses import replace
+from typing import TYPE_CHECKING
 
 from pssynth.cases import _two_area, register
-from pssynth.powersys.case import Case, Device
+
+if TYPE_CHECKING:   # imported where used: registering the variant reads no case module
+    from pssynth.powersys.case import Case
 
 #: The regulator parameters of the ``two-area-weak`` variant (every DC1A exciter).
 WEAK_REGULATOR: dict[str, float] = {"ta_s": 0.02, "ka": 1000.0, "kf": 0.005}
@@ -46,6 +49,8 @@ WEAK_REGULATOR: dict[str, float] = {"ta_s": 0.02, "ka": 1000.0, "kf": 0.005}
 
 def two_area_weak() -> Case:
     """The two-area case with fast, high-gain exciter regulators (module docstring)."""
+    from pssynth.powersys.case import Device
+
     base = _two_area()
     gens = tuple(
         replace(g, exciter=Device("exciter", g.exciter.model,

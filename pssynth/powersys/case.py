@@ -28,8 +28,6 @@ from dataclasses import dataclass, field, replace
 from types import MappingProxyType
 from typing import Any, Mapping
 
-import numpy as np
-
 from pssynth.errors import CaseDataError
 from pssynth.powersys.schema import DEVICE_FAMILIES
 
@@ -698,6 +696,7 @@ class Case:
             seen.add(v)
 
     def _check_connected(self) -> None:
+        import numpy as np
         from scipy.sparse import coo_matrix
         from scipy.sparse.csgraph import connected_components
 
@@ -756,6 +755,8 @@ class Case:
             ``name``, ``f`` and ``t`` (bus indices), ``yff``, ``yft``, ``ytf``, ``ytt``
             (complex pu), so that [I_f; I_t] = [[yff, yft], [ytf, ytt]] [V_f; V_t].
         """
+        import numpy as np
+
         idx = self.bus_index
         out = []
         for ln in self.lines:
@@ -783,6 +784,7 @@ class Case:
         scipy.sparse.csr_matrix
             Complex (nbus × nbus).
         """
+        import numpy as np
         from scipy.sparse import coo_matrix
 
         n = len(self.buses)
