@@ -5,9 +5,9 @@ Layers (dependencies point down): ``cli`` → ``assess`` → ``powersys`` and
 """
 
 from pssynth.errors import (CaseDataError, CertificateError, ConvergenceError,
-                            InfeasibleError, PssynthError)
+                            InfeasibleError, OptionError, PssynthError)
 
 __version__ = "0.1.0"
 
-__all__ = ["PssynthError", "CaseDataError", "ConvergenceError", "InfeasibleError",
-           "CertificateError", "__version__"]
+__all__ = ["PssynthError", "CaseDataError", "OptionError", "ConvergenceError",
+           "InfeasibleError", "CertificateError", "__version__"]

@@ -17,7 +17,7 @@ import typer.core
 from rich.console import Console
 from rich.table import Table
 
-from pssynth.errors import (CaseDataError, LostSynchronismError, PssynthError,
+from pssynth.errors import (CaseDataError, LostSynchronismError, OptionError, PssynthError,
                             PssynthWarning, SynthesisInputError)
 
 
@@ -83,7 +83,7 @@ def _handled(fn: Callable) -> Callable:
     def wrapper(*args, **kwargs):
         try:
             return fn(*args, **kwargs)
-        except (CaseDataError, SynthesisInputError) as exc:   # bad input
+        except (CaseDataError, OptionError, SynthesisInputError) as exc:   # bad input
             _fail_line(exc)
             raise typer.Exit(2)
         except PssynthError as exc:
@@ -150,8 +150,8 @@ def load_case_arg(case: str, *, load_share: Optional[float] = None,
         try:
             parse_load_model(load_model)
         except CaseDataError as exc:
-            raise CaseDataError(f"--load-model: {exc}", field="load-model",
-                                value=load_model) from None
+            raise OptionError(f"--load-model: {exc}", field="load-model",
+                              value=load_model) from None
     c = resolve_case_with_dyr(case, dyr)
     if load_model is not None:
         c = cases.with_load_model(c, load_model)
@@ -236,12 +236,12 @@ def _parse_fault(spec: str):
         bus, t_on, dur = int(parts[0]), float(parts[1]), float(parts[2])
         z = complex(parts[3].replace(" ", "")) if len(parts) == 4 else 0.0
     except ValueError:
-        raise CaseDataError(f"--fault: expected BUS:T_ON:DURATION[:Z_PU] (e.g. 6:1.0:0.15), "
-                            f"got {spec!r}", field="fault", value=spec) from None
+        raise OptionError(f"--fault: expected BUS:T_ON:DURATION[:Z_PU] (e.g. 6:1.0:0.15), "
+                          f"got {spec!r}", field="fault", value=spec) from None
     try:
         return Fault(bus=bus, t_on_s=t_on, duration_s=dur, z_pu=z)
     except CaseDataError as exc:
-        raise CaseDataError(f"--fault {spec}: {exc}", field="fault", value=spec) from None
+        raise OptionError(f"--fault {spec}: {exc}", field="fault", value=spec) from None
 
 
 def _parse_outage_at(spec: str):
@@ -253,8 +253,8 @@ def _parse_outage_at(spec: str):
             raise ValueError
         return BranchTrip(name=name, t_s=float(t))
     except ValueError:
-        raise CaseDataError(f"--outage-at: expected BRANCH:T (e.g. L7-8b:1.0), got {spec!r}",
-                            field="outage-at", value=spec) from None
+        raise OptionError(f"--outage-at: expected BRANCH:T (e.g. L7-8b:1.0), got {spec!r}",
+                          field="outage-at", value=spec) from None
 
 
 def load_design_arg(path: Optional[str], case):
@@ -328,11 +328,11 @@ def simulate_cmd(
     from pssynth.powersys.trajectory import BASES
 
     if base not in BASES:
-        raise CaseDataError(f"--base: expected one of {', '.join(BASES)}, got {base!r}",
-                            field="base", value=base)
+        raise OptionError(f"--base: expected one of {', '.join(BASES)}, got {base!r}",
+                          field="base", value=base)
     if engine not in ENGINES:
-        raise CaseDataError(f"--engine: expected one of {', '.join(ENGINES)}, got "
-                            f"{engine!r}", field="engine", value=engine)
+        raise OptionError(f"--engine: expected one of {', '.join(ENGINES)}, got "
+                          f"{engine!r}", field="engine", value=engine)
     from pssynth.powersys.simulation import check_run_bounds
 
     if t_end is not None:
@@ -577,8 +577,8 @@ def design_cmd(
     from pssynth.assess.designs import METHODS, run_design
 
     if method not in METHODS:
-        raise CaseDataError(f"--method: expected one of {list(METHODS)}, got {method!r}",
-                            field="method", value=method)
+        raise OptionError(f"--method: expected one of {list(METHODS)}, got {method!r}",
+                          field="method", value=method)
     c = load_case_arg(case, load_share=load_share, outage=outage, dyr=dyr,
                       load_model=load_model)
 
@@ -611,11 +611,11 @@ def design_cmd(
         opts = {}
     elif method == "tune":
         if starts < 1:
-            raise CaseDataError(f"--starts: expected a count >= 1, got {starts}",
-                                field="starts", value=starts)
+            raise OptionError(f"--starts: expected a count >= 1, got {starts}",
+                              field="starts", value=starts)
         if tw is not None and not tw > 0:
-            raise CaseDataError(f"--tw: expected a positive washout time constant (s), got "
-                                f"{tw}", field="tw", value=tw)
+            raise OptionError(f"--tw: expected a positive washout time constant (s), got "
+                              f"{tw}", field="tw", value=tw)
         opts = dict(starts=starts, seed=seed, zeta_min=zeta_min, structure=structure,
                     sigma=0.0 if sigma is None else sigma)
         if structure == "lead-lag":
@@ -670,8 +670,8 @@ def export_cmd(
     from pssynth.powersys.casefile import atomic_write_text
 
     if fmt not in ("dyr", "json", "text"):
-        raise CaseDataError(f"--format: expected dyr, json or text, got {fmt!r}",
-                            field="format", value=fmt)
+        raise OptionError(f"--format: expected dyr, json or text, got {fmt!r}",
+                          field="format", value=fmt)
     d = Design.load(design)
     c = None
     if case is not None:
@@ -711,11 +711,11 @@ def reduce_cmd(
     from pssynth.powersys.reduction import reduce_external
 
     if tol is not None and not (math.isfinite(tol) and tol > 0):
-        raise CaseDataError(f"--tol: expected a positive H∞ error bound (e.g. 0.01), got "
-                            f"{tol}", field="tol", value=tol)
+        raise OptionError(f"--tol: expected a positive H∞ error bound (e.g. 0.01), got "
+                          f"{tol}", field="tol", value=tol)
     if order is not None and order < 1:
-        raise CaseDataError(f"--order: expected a positive integer, got {order}",
-                            field="order", value=order)
+        raise OptionError(f"--order: expected a positive integer, got {order}",
+                          field="order", value=order)
     c = load_case_arg(case, dyr=dyr, load_model=load_model)
     r = reduce_external(c, solve_power_flow(c), keep=[k.strip() for k in keep.split(",")],
                         order=order, tol=tol, method=method)
@@ -766,8 +766,8 @@ def _topologies(text: str) -> list[str]:
     out = [t.strip() for t in text.split(",") if t.strip()]
     bad = [t for t in out if t not in (INTACT, TIE_OUT)]
     if bad or not out:
-        raise CaseDataError(f"--topology: expected a comma list of 'intact' and 'tie-out', "
-                            f"got {text!r}", field="topology", value=text)
+        raise OptionError(f"--topology: expected a comma list of 'intact' and 'tie-out', "
+                          f"got {text!r}", field="topology", value=text)
     return out
 
 
@@ -798,8 +798,8 @@ def _sweep_scenarios(case, sweep: str, topologies: list[str]):
     if sweep == "none":
         d = Disturbance.standard(case)
         return [Scenario(disturbance=d, load_share=None, topology=t) for t in topologies]
-    raise CaseDataError(f"--sweep: expected 'load' or 'none', got {sweep!r}", field="sweep",
-                        value=sweep)
+    raise OptionError(f"--sweep: expected 'load' or 'none', got {sweep!r}", field="sweep",
+                      value=sweep)
 
 
 @app.command("assess")
@@ -835,8 +835,8 @@ def assess_cmd(
     ds = [load_design_arg(p, c) for p in designs or []]
     scs = _sweep_scenarios(c, sweep, _topologies(topology))
     if workers < 1:
-        raise CaseDataError(f"--workers: expected a positive number, got {workers}",
-                            field="workers", value=workers)
+        raise OptionError(f"--workers: expected a positive number, got {workers}",
+                          field="workers", value=workers)
     prog, cb = _progress_tasks("assessing")
     with prog:
         res = evaluate(c, ds, scs, t_end_s=t_end, step_s=step, baseline=baseline,

@@ -32,6 +32,39 @@ class CaseDataError(PssynthError, ValueError):
         self.value = value
 
 
+class OptionError(PssynthError, ValueError):
+    """A bad value of an option or flag: an unknown ``--method``, ``engine`` or
+    ``executor``, a step or tolerance out of range, a malformed ``--fault`` spec.
+
+    Apart from :class:`CaseDataError` (the case itself is wrong) and
+    :class:`SynthesisInputError` (the plant handed to a synthesis routine is wrong): the
+    case and the plant are fine, the way the computation was asked for is not. The CLI
+    exits 2 with one line.
+
+    Parameters
+    ----------
+    message : str
+        One line: what was expected, what was found, what to try.
+    field : str, optional
+        The option's name, e.g. ``"method"`` or ``"--engine"``.
+    value : Any, optional
+        The offending value.
+
+    Examples
+    --------
+    >>> from pssynth.errors import OptionError
+    >>> err = OptionError("--engine: expected one of compiled, numpy, got 'fast'",
+    ...                   field="engine", value="fast")
+    >>> isinstance(err, ValueError), err.field
+    (True, 'engine')
+    """
+
+    def __init__(self, message: str, *, field: str | None = None, value: Any = None):
+        super().__init__(message)
+        self.field = field
+        self.value = value
+
+
 class SynthesisInputError(PssynthError, ValueError):
     """Invalid input to a synthesis routine: a wrong shape, a NaN/inf, an inconsistent
     partition, a non-stabilisable or non-detectable plant, an unknown solver name.

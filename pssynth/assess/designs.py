@@ -35,7 +35,7 @@ from typing import Any, Callable
 import numpy as np
 
 from pssynth.assess.design import Design, package_versions
-from pssynth.errors import CertificateError, InfeasibleError, NotUsefulError
+from pssynth.errors import CertificateError, InfeasibleError, NotUsefulError, OptionError
 from pssynth.powersys import linearize, solve_power_flow
 from pssynth.powersys.case import Case
 from pssynth.powersys.design_plants import pss_design_plant
@@ -306,5 +306,6 @@ def run_design(case: Case, method: str, **options) -> Design:
     if method not in table:
         if method in METHODS:
             raise InfeasibleError(f"method {method!r} is not available in this build")
-        raise ValueError(f"method: expected one of {list(METHODS)}, got {method!r}")
+        raise OptionError(f"method: expected one of {list(METHODS)}, got {method!r}",
+                          field="method", value=method)
     return table[method](case, **options)

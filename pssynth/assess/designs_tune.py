@@ -21,7 +21,7 @@ from pssynth.assess.design import Design, package_versions
 from pssynth.assess.designs import closed_loop_check, to_plain
 from pssynth.assess.scenario_sets import resolve_points
 from pssynth.assess.scenarios import Scenario
-from pssynth.errors import CaseDataError, CertificateError
+from pssynth.errors import CertificateError, OptionError
 from pssynth.powersys.case import Case
 from pssynth.powersys.design_plants import pss_design_plant
 from pssynth.powersys.models.pss import PssController
@@ -147,8 +147,8 @@ def design_tune(case: Case, *, scenarios: str | Sequence[Scenario] | None = None
         form = GainStructure.lead_lag(float(t1_s), 0.033 if t2_s is None else float(t2_s),
                                       gain_bounds=tuple(gain_bounds))
     else:
-        raise CaseDataError(f"structure: expected 'pss1a', 'lead-lag' or 'gain', got "
-                            f"{structure!r}", field="structure", value=structure)
+        raise OptionError(f"structure: expected 'pss1a', 'lead-lag' or 'gain', got "
+                          f"{structure!r}", field="structure", value=structure)
     units = pss_units(case)
     plants, gens = [], None
     for p in points:

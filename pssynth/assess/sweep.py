@@ -45,7 +45,7 @@ import pandas as pd
 from pssynth.assess.design import Design, _jsonable, package_versions
 from pssynth.assess.indices import QUANTITIES, first_swing_peak, settled, transient_indices
 from pssynth.assess.scenarios import Disturbance, Scenario, base_scenario
-from pssynth.errors import CaseDataError, ConvergenceError, PssynthError
+from pssynth.errors import CaseDataError, ConvergenceError, OptionError, PssynthError
 from pssynth.powersys.case import Case
 from pssynth.powersys.casefile import atomic_write_bytes_via, atomic_write_text
 
@@ -284,10 +284,10 @@ def _run(tasks: list[dict], executor, workers: int, on_result: Callable[[int, di
     if _is_dask_client(executor):
         _drain_dask(executor, tasks, on_result)
         return
-    raise CaseDataError(f"executor: expected None, 'processes', 'serial', a "
-                        f"concurrent.futures.Executor, a distributed.Client or a scheduler "
-                        f"address, got {type(executor).__name__}", field="executor",
-                        value=repr(executor))
+    raise OptionError(f"executor: expected None, 'processes', 'serial', a "
+                      f"concurrent.futures.Executor, a distributed.Client or a scheduler "
+                      f"address, got {type(executor).__name__}", field="executor",
+                      value=repr(executor))
 
 
 def _dask_client_class(address: str):
@@ -295,10 +295,10 @@ def _dask_client_class(address: str):
     try:
         from distributed import Client
     except ImportError:
-        raise CaseDataError(f"executor {address!r}: a Dask scheduler needs the dask extra, "
-                            "which is not installed; install it with: pip install "
-                            "\"pssynth[dask]\", or run locally with --workers N instead of "
-                            "--scheduler", field="scheduler", value=address) from None
+        raise OptionError(f"executor {address!r}: a Dask scheduler needs the dask extra, "
+                          "which is not installed; install it with: pip install "
+                          "\"pssynth[dask]\", or run locally with --workers N instead of "
+                          "--scheduler", field="scheduler", value=address) from None
     return Client
 
 
@@ -713,12 +713,12 @@ def evaluate(case: Case, designs: Sequence[Design], scenarios: Sequence[Scenario
         wall_s, cpu_s, worker_pid, IR_Pg, IR_Vt, IR_Efd, IN_Pg, IN_Vt, IN_Efd``.
     """
     if kind not in ("abs", "squared"):
-        raise CaseDataError(f"kind: expected 'abs' or 'squared', got {kind!r}", field="kind",
-                            value=kind)
+        raise OptionError(f"kind: expected 'abs' or 'squared', got {kind!r}", field="kind",
+                          value=kind)
     if keep_trajectories not in ("base", "all", "none"):
-        raise CaseDataError(f"keep_trajectories: expected 'base', 'all' or 'none', got "
-                            f"{keep_trajectories!r}", field="keep_trajectories",
-                            value=keep_trajectories)
+        raise OptionError(f"keep_trajectories: expected 'base', 'all' or 'none', got "
+                          f"{keep_trajectories!r}", field="keep_trajectories",
+                          value=keep_trajectories)
     if isinstance(executor, str) and executor not in ("serial", "processes"):
         _dask_client_class(executor)        # before any work: the extra is installed
     gens = [g.name for g in case.generators]
@@ -738,16 +738,16 @@ def evaluate(case: Case, designs: Sequence[Design], scenarios: Sequence[Scenario
     check_run_bounds(settings.t_end_s, settings.step_s, where="evaluate")
     late = [sc for sc in scs if sc.disturbance.t_s > settings.t_end_s]
     if late:
-        raise CaseDataError(f"evaluate: t_end_s = {settings.t_end_s:g} s ends before the "
-                            f"disturbance of {late[0].name} at {late[0].disturbance.t_s:g} s; "
-                            "expected a run that contains the disturbance; lengthen --t-end",
-                            field="t_end_s", value=settings.t_end_s)
+        raise OptionError(f"evaluate: t_end_s = {settings.t_end_s:g} s ends before the "
+                          f"disturbance of {late[0].name} at {late[0].disturbance.t_s:g} s; "
+                          "expected a run that contains the disturbance; lengthen --t-end",
+                          field="t_end_s", value=settings.t_end_s)
     entries = [(NO_PSS, None)] + [(n, dict(d.controllers)) for n, d in zip(names, designs)]
     if baseline is None:
         baseline = "nbo" if "nbo" in names else NO_PSS
     if baseline not in [e[0] for e in entries]:
-        raise CaseDataError(f"baseline: expected one of {[e[0] for e in entries]}, got "
-                            f"{baseline!r}", field="baseline", value=baseline)
+        raise OptionError(f"baseline: expected one of {[e[0] for e in entries]}, got "
+                          f"{baseline!r}", field="baseline", value=baseline)
     tasks = [{"case": case, "scenario": sc, "design": n, "controllers": k,
               "settings": settings,
               "keep_trajectory": keep_trajectories == "all" or

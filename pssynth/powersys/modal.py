@@ -16,7 +16,7 @@ from typing import Mapping, Sequence
 import numpy as np
 import scipy.linalg as sla
 
-from pssynth.errors import CaseDataError
+from pssynth.errors import CaseDataError, OptionError
 
 #: Frequency band of electromechanical modes (Hz).
 EM_BAND_HZ = (0.05, 4.0)
@@ -209,8 +209,8 @@ def modal_analysis(lin, *, method: str = "auto", shifts: Sequence[complex] | Non
         sh = shifts if shifts is not None else [2j * np.pi * f for f in (0.3, 0.8, 1.5)]
         lam, V, W = _arnoldi(A, sh, k)
     else:
-        raise CaseDataError(f"modal analysis: method must be auto, dense or arnoldi, got "
-                            f"{method!r}", field="method", value=method)
+        raise OptionError(f"modal analysis: method must be auto, dense or arnoldi, got "
+                          f"{method!r}", field="method", value=method)
     names = tuple(lin.state_names)
     P = np.abs(V * W.T)
     P = P / np.maximum(P.sum(axis=0, keepdims=True), 1e-300)

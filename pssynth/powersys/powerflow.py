@@ -9,12 +9,13 @@ voltage dependence matters only in the dynamics); shunts are constant admittance
 from __future__ import annotations
 
 import math
+import warnings
 from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.sparse.linalg import spsolve
+from scipy.sparse.linalg import MatrixRankWarning, spsolve
 
 from pssynth.errors import ConvergenceError
 from pssynth.powersys.case import Case
@@ -235,10 +236,14 @@ def solve_power_flow(case: Case, *, tol: float = 1e-10, max_iter: int = 30,
                 sp.hstack([dS_dVa.real[non_slack][:, non_slack], dS_dVm.real[non_slack][:, pq]]),
                 sp.hstack([dS_dVa.imag[pq][:, non_slack], dS_dVm.imag[pq][:, pq]]),
             ]).tocsc()
-            try:
-                dx = spsolve(J, -mis)
-            except Exception:  # singular Jacobian
-                break
+            with warnings.catch_warnings():
+                # SuperLU warns on an exactly singular Jacobian (and returns NaN), UMFPACK
+                # raises RuntimeError; either ends the iteration as not converged
+                warnings.simplefilter("error", MatrixRankWarning)
+                try:
+                    dx = spsolve(J, -mis)
+                except (MatrixRankWarning, RuntimeError):
+                    break
             if not np.all(np.isfinite(dx)):
                 break
             Va[non_slack] += dx[:len(non_slack)]

@@ -29,7 +29,7 @@ from typing import Sequence
 import numpy as np
 import scipy.linalg as sla
 
-from pssynth.errors import CaseDataError, ConvergenceError
+from pssynth.errors import CaseDataError, ConvergenceError, OptionError
 from pssynth.powersys.case import Case
 from pssynth.powersys.initialize import initialize
 from pssynth.powersys.linearize import LinearModel
@@ -67,14 +67,14 @@ def split_case(case: Case, keep: Sequence[str]) -> ExternalSplit:
         elif k in areas:
             kept_areas.add(k)
         else:
-            raise CaseDataError(f"--keep: {k!r} is neither an area ({sorted(areas)}) nor a "
-                                f"generator ({sorted(gens)})", field="keep", value=k)
+            raise OptionError(f"--keep: {k!r} is neither an area ({sorted(areas)}) nor a "
+                              f"generator ({sorted(gens)})", field="keep", value=k)
     internal = tuple(b.number for b in case.buses if b.area in kept_areas)
     external = tuple(b.number for b in case.buses if b.area not in kept_areas)
     if not internal or not external:
-        raise CaseDataError(f"--keep {list(keep)}: the split must leave buses on both sides "
-                            f"(internal {list(internal)}, external {list(external)})",
-                            field="keep", value=list(keep))
+        raise OptionError(f"--keep {list(keep)}: the split must leave buses on both sides "
+                          f"(internal {list(internal)}, external {list(external)})",
+                          field="keep", value=list(keep))
     ext = set(external)
     boundary = sorted({br.from_bus if br.to_bus in ext else br.to_bus
                        for br in case.branches if br.in_service
@@ -218,8 +218,8 @@ def _reduce(Ae, Be, Ce, De, order: int, method: str):
         return (Ar, Br, Cr, Dr, "pssynth.powersys.reduction.hankel_approximation (Glover's "
                 "optimal Hankel-norm approximation on a balanced minimal realization from "
                 "python-control balred (AB09AD); Slycot 0.7 has no AB09CD)")
-    raise CaseDataError(f"--method: expected one of {list(METHODS)}, got {method!r}",
-                        field="method", value=method)
+    raise OptionError(f"--method: expected one of {list(METHODS)}, got {method!r}",
+                      field="method", value=method)
 
 
 def hankel_singular_values(A, B, C) -> np.ndarray:
@@ -262,8 +262,8 @@ def hankel_approximation(A, B, C, D, order: int):
                       np.asarray(bal.D))
     hsv = hsv_all[:nb]
     if not 1 <= order < nb:
-        raise CaseDataError(f"order: expected 1..{nb - 1}, got {order}", field="order",
-                            value=order)
+        raise OptionError(f"order: expected 1..{nb - 1}, got {order}", field="order",
+                          value=order)
     sigma = hsv[order]
     tie = np.abs(hsv - sigma) <= 1e-9 * max(sigma, 1e-300)
     idx1, idx2 = np.flatnonzero(~tie), np.flatnonzero(tie)
@@ -367,21 +367,21 @@ def reduce_external(case: Case, pf: PowerFlowResult, *, keep: Sequence[str],
 
     Raises
     ------
-    CaseDataError
+    OptionError
         An unknown ``method``, ``tol`` not a positive finite number, ``order`` not a
         positive integer (or above the external order), or neither given.
     """
     if method not in METHODS:
-        raise CaseDataError(f"method: expected one of {list(METHODS)}, got {method!r}",
-                            field="method", value=method)
+        raise OptionError(f"method: expected one of {list(METHODS)}, got {method!r}",
+                          field="method", value=method)
     if tol is not None and (isinstance(tol, bool) or not isinstance(tol, (int, float))
                             or not math.isfinite(tol) or tol <= 0):
-        raise CaseDataError(f"tol: expected a positive finite H∞ error bound (e.g. 0.01), "
-                            f"got {tol!r}", field="tol", value=tol)
+        raise OptionError(f"tol: expected a positive finite H∞ error bound (e.g. 0.01), "
+                          f"got {tol!r}", field="tol", value=tol)
     if order is not None and (isinstance(order, bool) or not isinstance(order, int)
                               or order < 1):
-        raise CaseDataError(f"order: expected a positive integer, got {order!r}",
-                            field="order", value=order)
+        raise OptionError(f"order: expected a positive integer, got {order!r}",
+                          field="order", value=order)
     split = split_case(case, keep)
     blk = external_model(case, pf, split)
     Ae, Be, Ce, De = blk["Ae"], blk["Be"], blk["Ce"], blk["De"]
@@ -395,12 +395,12 @@ def reduce_external(case: Case, pf: PowerFlowResult, *, keep: Sequence[str],
     hsv = hankel_singular_values(Ae, Be, Ce)
     if order is None:
         if tol is None:
-            raise CaseDataError("give --order R or --tol", field="order", value=None)
+            raise OptionError("give --order R or --tol", field="order", value=None)
         factor = 1.0 if method == "hankel" else 2.0
         order = next((r for r in range(1, ne + 1) if factor * hsv[r:].sum() <= tol), ne)
     if not 1 <= order <= ne:
-        raise CaseDataError(f"order: expected 1..{ne} (the external order), got {order}",
-                            field="order", value=order)
+        raise OptionError(f"order: expected 1..{ne} (the external order), got {order}",
+                          field="order", value=order)
     if order == ne:
         Ar, Br, Cr, Dr, routine = Ae, Be, Ce, De, "none (full order)"
     else:

@@ -43,7 +43,7 @@ import numpy as np
 import scipy.sparse as sp
 from scipy.sparse.linalg import splu
 
-from pssynth.errors import CaseDataError, ConvergenceError, PssynthWarning
+from pssynth.errors import CaseDataError, ConvergenceError, OptionError, PssynthWarning
 from pssynth.powersys import compiled as _compiled
 from pssynth.powersys.case import Case
 from pssynth.powersys.dae import DaeModel
@@ -95,25 +95,25 @@ def check_run_bounds(t_end_s, step_s, *, names: tuple[str, str] = ("t_end_s", "s
     for nm, val in ((n_t, t_end_s), (n_h, step_s)):
         if isinstance(val, bool) or not isinstance(val, (int, float)) or not math.isfinite(val) \
                 or val <= 0:
-            raise CaseDataError(f"{where}: {nm}: expected a positive number of seconds, got "
-                                f"{val!r}", field=nm, value=val)
+            raise OptionError(f"{where}: {nm}: expected a positive number of seconds, got "
+                              f"{val!r}", field=nm, value=val)
     if t_end_s > MAX_T_END_S:
-        raise CaseDataError(f"{where}: {n_t}: expected at most {MAX_T_END_S:g} s, got "
-                            f"{t_end_s:g} s; an electromechanical study needs seconds to "
-                            f"minutes (e.g. 30)", field=n_t, value=t_end_s)
+        raise OptionError(f"{where}: {n_t}: expected at most {MAX_T_END_S:g} s, got "
+                          f"{t_end_s:g} s; an electromechanical study needs seconds to "
+                          f"minutes (e.g. 30)", field=n_t, value=t_end_s)
     if step_s < MIN_STEP_S:
-        raise CaseDataError(f"{where}: {n_h}: expected at least {MIN_STEP_S:g} s, got "
-                            f"{step_s:g} s; the default 0.005 s resolves the "
-                            "electromechanical dynamics", field=n_h, value=step_s)
+        raise OptionError(f"{where}: {n_h}: expected at least {MIN_STEP_S:g} s, got "
+                          f"{step_s:g} s; the default 0.005 s resolves the "
+                          "electromechanical dynamics", field=n_h, value=step_s)
     if step_s > t_end_s:
-        raise CaseDataError(f"{where}: {n_h} = {step_s:g} s exceeds {n_t} = {t_end_s:g} s; "
-                            f"give a step below the end time", field=n_h, value=step_s)
+        raise OptionError(f"{where}: {n_h} = {step_s:g} s exceeds {n_t} = {t_end_s:g} s; "
+                          f"give a step below the end time", field=n_h, value=step_s)
     steps = math.ceil(t_end_s / step_s - 1e-9)
     if steps > MAX_STEPS:
-        raise CaseDataError(f"{where}: {n_t} = {t_end_s:g} s with {n_h} = {step_s:g} s is "
-                            f"{steps} steps, more than the limit of {MAX_STEPS}; shorten "
-                            f"{n_t} or take a larger {n_h} (at least "
-                            f"{t_end_s / MAX_STEPS:.3g} s)", field=n_h, value=step_s)
+        raise OptionError(f"{where}: {n_t} = {t_end_s:g} s with {n_h} = {step_s:g} s is "
+                          f"{steps} steps, more than the limit of {MAX_STEPS}; shorten "
+                          f"{n_t} or take a larger {n_h} (at least "
+                          f"{t_end_s / MAX_STEPS:.3g} s)", field=n_h, value=step_s)
     return steps
 
 
@@ -544,8 +544,8 @@ _CHUNK = 400
 def _choose_engine(engine: str, model) -> bool:
     """Whether the compiled engine runs (see :func:`integrate`)."""
     if engine not in _compiled.ENGINES:
-        raise CaseDataError(f"simulate: engine must be one of {list(_compiled.ENGINES)}, got "
-                            f"{engine!r}", field="engine", value=engine)
+        raise OptionError(f"simulate: engine must be one of {list(_compiled.ENGINES)}, got "
+                          f"{engine!r}", field="engine", value=engine)
     if engine == "numpy":
         return False
     why = None
@@ -565,8 +565,8 @@ def _choose_engine(engine: str, model) -> bool:
     if why is None:
         return True
     if engine == "compiled":
-        raise CaseDataError(f"simulate: engine 'compiled' cannot run: {why}; use "
-                            "engine='auto' or 'numpy'", field="engine", value=engine)
+        raise OptionError(f"simulate: engine 'compiled' cannot run: {why}; use "
+                          "engine='auto' or 'numpy'", field="engine", value=engine)
     return False
 
 

@@ -17,7 +17,7 @@ import warnings
 from dataclasses import dataclass, field
 from typing import Any, Callable, Mapping
 
-from pssynth.errors import CaseDataError, ConvergenceError, PssynthWarning
+from pssynth.errors import CaseDataError, ConvergenceError, OptionError, PssynthWarning
 from pssynth.powersys.case import Case
 from pssynth.powersys.events import Fault
 from pssynth.powersys.powerflow import PowerFlowResult, solve_power_flow
@@ -69,8 +69,8 @@ class CctResult:
 def _positive(value: Any, name: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)) \
             or not math.isfinite(value) or value <= 0:
-        raise CaseDataError(f"critical_clearing_time: {name}: expected a positive number "
-                            f"of seconds, got {value!r}", field=name, value=value)
+        raise OptionError(f"critical_clearing_time: {name}: expected a positive number "
+                          f"of seconds, got {value!r}", field=name, value=value)
     return float(value)
 
 
@@ -172,8 +172,8 @@ def critical_clearing_time(case: Case, bus: int, *, pf: PowerFlowResult | None =
                     ("max_s", max_s)):
         _positive(v, name)
     if min_s >= max_s:
-        raise CaseDataError(f"critical_clearing_time: expected min_s < max_s, got "
-                            f"{min_s} >= {max_s}", field="min_s", value=min_s)
+        raise OptionError(f"critical_clearing_time: expected min_s < max_s, got "
+                          f"{min_s} >= {max_s}", field="min_s", value=min_s)
     if bus not in {b.number for b in case.buses}:
         raise CaseDataError(f"critical_clearing_time: bus: unknown bus {bus!r}; buses are "
                             f"{sorted(b.number for b in case.buses)}", field="bus",

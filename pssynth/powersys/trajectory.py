@@ -22,7 +22,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from pssynth.errors import CaseDataError
+from pssynth.errors import CaseDataError, OptionError
 
 GENERATOR_QUANTITIES = ("Pg", "Qg", "omega", "delta", "Vt", "Efd")
 BASES = ("system", "machine")
@@ -66,9 +66,9 @@ def synchronism(t_s: np.ndarray, delta: Mapping[str, np.ndarray],
     """
     if isinstance(limit_deg, bool) or not isinstance(limit_deg, (int, float)) \
             or not np.isfinite(limit_deg) or limit_deg <= 0:
-        raise CaseDataError(f"sync limit: expected a positive angle in degrees (default "
-                            f"{SYNC_LIMIT_DEG:g}), got {limit_deg!r}", field="limit_deg",
-                            value=limit_deg)
+        raise OptionError(f"sync limit: expected a positive angle in degrees (default "
+                          f"{SYNC_LIMIT_DEG:g}), got {limit_deg!r}", field="limit_deg",
+                          value=limit_deg)
     names = [g for g in delta if g in inertia and inertia[g] > 0]
     out: dict[str, Any] = {"lost": False, "t_loss_s": None, "reason": "", "generator": None,
                            "max_coi_deviation_deg": 0.0, "max_pair_change_deg": 0.0,
@@ -268,9 +268,9 @@ class Trajectory:
 
 def _check_base(base: str) -> str:
     if base not in BASES:
-        raise CaseDataError(f"base must be one of {BASES} (Pg, Qg per unit on the system "
-                            f"MVA base or on each generator's own), got {base!r}",
-                            field="base", value=base)
+        raise OptionError(f"base must be one of {BASES} (Pg, Qg per unit on the system "
+                          f"MVA base or on each generator's own), got {base!r}",
+                          field="base", value=base)
     return base
 
 
@@ -301,8 +301,8 @@ def plot_trajectory(traj: Trajectory, quantity: str = "Pg", *,
 
     _check_base(base)
     if quantity not in GENERATOR_QUANTITIES:
-        raise CaseDataError(f"plot: quantity must be one of {GENERATOR_QUANTITIES}, got "
-                            f"{quantity!r}", field="quantity", value=quantity)
+        raise OptionError(f"plot: quantity must be one of {GENERATOR_QUANTITIES}, got "
+                          f"{quantity!r}", field="quantity", value=quantity)
     gens = list(generators) if generators is not None else list(traj.generators)
     if ax is None:
         fig, ax = plt.subplots(figsize=(8, 4.2))

@@ -12,7 +12,7 @@ from typer.testing import CliRunner
 
 from pssynth import cases
 from pssynth.cli import app
-from pssynth.errors import CaseDataError
+from pssynth.errors import CaseDataError, OptionError
 from pssynth.powersys import Fault, simulate, solve_power_flow
 from pssynth.powersys.simulation import MAX_STEPS, MAX_T_END_S, MIN_STEP_S, check_run_bounds
 
@@ -70,7 +70,7 @@ def test_check_run_bounds_admits_exactly_the_bounded_runs(t_end, step):
           and t_end <= MAX_T_END_S and MIN_STEP_S <= step <= t_end)
     try:
         n = check_run_bounds(t_end, step)
-    except CaseDataError as exc:
+    except OptionError as exc:
         assert "\n" not in str(exc)
         assert not ok or t_end / step > MAX_STEPS * (1 - 1e-12)
     else:
@@ -80,7 +80,7 @@ def test_check_run_bounds_admits_exactly_the_bounded_runs(t_end, step):
 def test_api_simulate_checks_the_bounds_before_the_power_flow_is_used():
     c = cases.load("two-area")
     pf = solve_power_flow(c)
-    with pytest.raises(CaseDataError, match="t_end_s: expected at most"):
+    with pytest.raises(OptionError, match="t_end_s: expected at most"):
         simulate(c, pf, events=[Fault(6, 1.0, 0.1)], t_end_s=1e9)
 
 
@@ -127,7 +127,7 @@ def test_reduce_api_refuses_a_negative_tolerance():
     from pssynth.powersys.reduction import reduce_external
 
     c = cases.load("two-area")
-    with pytest.raises(CaseDataError, match="tol: expected a positive"):
+    with pytest.raises(OptionError, match="tol: expected a positive"):
         reduce_external(c, solve_power_flow(c), keep=["A"], tol=-1.0)
 
 

@@ -8,7 +8,7 @@ import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from pssynth.errors import CaseDataError
+from pssynth.errors import OptionError
 from pssynth.powersys import (BranchTrip, Fault, GeneratorTrip, LoadStep, initialize,
                               simulate, solve_power_flow)
 from pssynth.powersys.compiled import plan as cplan
@@ -159,13 +159,13 @@ def test_step_control_in_compiled_code_takes_the_same_steps(name):
 
 def test_engine_option_is_checked():
     c, pf = case_pf("two-area")
-    with pytest.raises(CaseDataError, match="engine must be one of"):
+    with pytest.raises(OptionError, match="engine must be one of"):
         simulate(c, pf, t_end_s=0.1, engine="fortran")
     dae = _LinearDae()
     w0 = np.array([1.0, 0.0, 0.4])
     raw = integrate(dae, w0, t_end_s=0.2, step_s=0.05)          # auto: NumPy for it
     assert raw.stats["engine"] == "numpy"
-    with pytest.raises(CaseDataError, match="no evaluation plan"):
+    with pytest.raises(OptionError, match="no evaluation plan"):
         integrate(dae, w0, t_end_s=0.2, step_s=0.05, engine="compiled")
 
 
@@ -174,7 +174,7 @@ def test_kernel_without_twin_runs_on_numpy_or_is_refused(monkeypatch):
     c, pf = case_pf("two-area")
     tr = simulate(c, pf, t_end_s=0.2)
     assert tr.stats["engine"] == "numpy"
-    with pytest.raises(CaseDataError, match="no compiled twin"):
+    with pytest.raises(OptionError, match="no compiled twin"):
         simulate(c, pf, t_end_s=0.2, engine="compiled")
 
 

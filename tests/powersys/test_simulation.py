@@ -7,7 +7,7 @@ import pytest
 import scipy.linalg as sla
 import scipy.sparse as sp
 
-from pssynth.errors import CaseDataError, ConvergenceError
+from pssynth.errors import CaseDataError, ConvergenceError, OptionError
 from pssynth.powersys import (BranchTrip, Fault, GeneratorTrip, LoadStep, PssController,
                               simulate)
 from pssynth.powersys.simulation import integrate
@@ -269,7 +269,7 @@ def test_book_pss_in_the_slot_stabilises_kundur():
     assert vs.max() <= 0.2 + 1e-7 and vs.min() >= -0.2 - 1e-7
 
 
-def test_bad_events_and_options_raise_case_data_error():
+def test_bad_events_raise_case_data_error_and_bad_options_option_error():
     c, pf = case_pf("two-area")
     with pytest.raises(CaseDataError, match="bus"):
         simulate(c, pf, events=[Fault(bus=99, t_on_s=1.0, duration_s=0.1)], t_end_s=2.0)
@@ -279,7 +279,7 @@ def test_bad_events_and_options_raise_case_data_error():
         simulate(c, pf, events=[BranchTrip("T1-5", 0.5)], t_end_s=1.0)   # islands G1
     with pytest.raises(CaseDataError):
         simulate(c, pf, events=["fault"], t_end_s=1.0)
-    with pytest.raises(CaseDataError):
+    with pytest.raises(OptionError, match="step_s"):
         simulate(c, pf, step_s=-0.1)
     with pytest.raises(CaseDataError):
         Fault(bus=6, t_on_s=1.0, duration_s=0.1, t_clear_s=1.2)
@@ -325,7 +325,7 @@ def test_progress_callback_and_tables(tmp_path, two_area_fault):
                                rtol=1e-12, atol=1e-12)
     np.testing.assert_array_equal(two_area_fault.quantity("G2.omega", base="machine"),
                                   two_area_fault["G2.omega"])
-    with pytest.raises(CaseDataError, match="base must be one of"):
+    with pytest.raises(OptionError, match="base must be one of"):
         two_area_fault.quantity("G2.Pg", base="kVA")
     with pytest.raises(CaseDataError):
         tr["G9.Pg"]

@@ -8,7 +8,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from pssynth import cases
-from pssynth.errors import CaseDataError
+from pssynth.errors import CaseDataError, OptionError
 from pssynth.powersys import Fault, simulate, solve_power_flow
 from pssynth.powersys.stability import critical_clearing_time
 from pssynth.powersys.trajectory import synchronism
@@ -60,15 +60,15 @@ def test_cct_refuses_bad_input(two_area):
     c, pf = two_area
     with pytest.raises(CaseDataError, match="unknown bus 99"):
         critical_clearing_time(c, 99, pf=pf)
-    with pytest.raises(CaseDataError, match="tol_s"):
+    with pytest.raises(OptionError, match="tol_s"):
         critical_clearing_time(c, 6, pf=pf, tol_s=-1)
-    with pytest.raises(CaseDataError, match="min_s < max_s"):
+    with pytest.raises(OptionError, match="min_s < max_s"):
         critical_clearing_time(c, 6, pf=pf, min_s=0.5, max_s=0.1)
 
 
 def test_sync_limit_must_be_positive(two_area):
     c, pf = two_area
-    with pytest.raises(CaseDataError, match="sync limit"):
+    with pytest.raises(OptionError, match="sync limit"):
         simulate(c, pf, events=[Fault(6, 1.0, 0.1)], t_end_s=2.0, sync_limit_deg=0)
 
 
