@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 
 import pytest
@@ -13,12 +14,17 @@ from pssynth.interop._mfile import eval_number
 from pssynth.interop.psse import parse_raw
 from pssynth.interop.pst import parse_pst
 
-andes = pytest.importorskip("andes")
-CASES = Path(andes.__file__).parent / "cases"
-RAW = {n: (CASES / n / f"{n}.raw").read_text() for n in ("kundur", "ieee14")}
-DYR = {"kundur": (CASES / "kundur" / "kundur_full.dyr").read_text(),
-       "ieee14": (CASES / "ieee14" / "ieee14.dyr").read_text()}
 PST = (Path(__file__).parent / "data" / "kundur_two_area_pst.m").read_text()
+_DYR_FILES = {"kundur": "kundur_full.dyr", "ieee14": "ieee14.dyr"}
+
+
+@functools.cache
+def _andes_case_text(name: str, suffix: str) -> str:
+    """The text of an ANDES-bundled PSS/E file (the tests that use one skip without
+    ANDES; the PST and expression tests do not need it)."""
+    andes = pytest.importorskip("andes")
+    folder = Path(andes.__file__).parent / "cases" / name
+    return (folder / (f"{name}.raw" if suffix == "raw" else _DYR_FILES[name])).read_text()
 
 JUNK = "0123456789.,-+eEdD /'\"\n\tQqxX@!%;[]()*^=_" + "é"
 FUZZ = settings(max_examples=150, deadline=None,
@@ -73,14 +79,16 @@ def _only_case_data_errors(fn, *args, **kw):
 @FUZZ
 @given(data=st.data(), name=st.sampled_from(["kundur", "ieee14"]))
 def test_corrupted_raw_files(data, name):
-    _only_case_data_errors(parse_raw, data.draw(corrupted(RAW[name])), file=f"{name}.raw")
+    raw = _andes_case_text(name, "raw")
+    _only_case_data_errors(parse_raw, data.draw(corrupted(raw)), file=f"{name}.raw")
 
 
 @FUZZ
 @given(data=st.data(), name=st.sampled_from(["kundur", "ieee14"]))
 def test_corrupted_dyr_files(data, name):
-    _only_case_data_errors(parse_raw, RAW[name], file=f"{name}.raw",
-                           dyr_text=data.draw(corrupted(DYR[name])), dyr_file=f"{name}.dyr")
+    raw, dyr = _andes_case_text(name, "raw"), _andes_case_text(name, "dyr")
+    _only_case_data_errors(parse_raw, raw, file=f"{name}.raw",
+                           dyr_text=data.draw(corrupted(dyr)), dyr_file=f"{name}.dyr")
 
 
 @FUZZ
@@ -93,7 +101,8 @@ def test_corrupted_pst_files(data):
 @given(text=st.text(max_size=400))
 def test_random_text(text):
     _only_case_data_errors(parse_raw, text, file="r.raw")
-    _only_case_data_errors(parse_raw, RAW["kundur"], file="r.raw", dyr_text=text,
+    _only_case_data_errors(parse_raw, _andes_case_text("kundur", "raw"), file="r.raw",
+                           dyr_text=text,
                            dyr_file="r.dyr")
     _only_case_data_errors(parse_pst, text, file="r.m")
     _only_case_data_errors(parse_pst, "bus = [" + text + "];\nline = [" + text + "];",

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import importlib.util
+
 import numpy as np
 import pytest
 
@@ -10,7 +12,9 @@ from pssynth.errors import ConvergenceError
 from pssynth.powersys.powerflow import solve_power_flow
 from tests.helpers.pandapower_bridge import from_pandapower, solve_pandapower, to_pandapower
 
-pp = pytest.importorskip("pandapower")
+#: The cross-checks against pandapower (a test extra); the other tests need only pssynth.
+needs_pandapower = pytest.mark.skipif(importlib.util.find_spec("pandapower") is None,
+                                      reason="pandapower (the test extra) is not installed")
 
 
 def _compare_with_pandapower(case):
@@ -23,11 +27,13 @@ def _compare_with_pandapower(case):
     return pf
 
 
+@needs_pandapower
 @pytest.mark.parametrize("name", ["two-area", "kundur"])
 def test_agrees_with_pandapower(name):
     _compare_with_pandapower(cases.load(name))
 
 
+@needs_pandapower
 def test_agrees_with_pandapower_on_a_shipped_standard_case():
     import pandapower.networks as pn
 
@@ -92,6 +98,7 @@ def test_mismatch_history_falls_quadratically():
 SWEEP_EXPECTED_FAIL = {(0.0, "tie-out"), (1.0, "tie-out")}
 
 
+@needs_pandapower
 @pytest.mark.parametrize("share", cases.LOAD_SHARES)
 @pytest.mark.parametrize("topology", ["intact", "tie-out"])
 def test_load_sweep_converges_or_fails_clearly(share, topology):
@@ -107,8 +114,10 @@ def test_load_sweep_converges_or_fails_clearly(share, topology):
     if (share, topology) in SWEEP_EXPECTED_FAIL:
         with pytest.raises(ConvergenceError, match=r"did not converge.*at bus \d+"):
             solve_power_flow(case)
+        from pandapower import LoadflowNotConverged
+
         net, _ = to_pandapower(case)
-        with pytest.raises(Exception):
+        with pytest.raises(LoadflowNotConverged):
             solve_pandapower(net)
     else:
         _compare_with_pandapower(case)

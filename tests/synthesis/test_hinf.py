@@ -221,10 +221,13 @@ def test_scs_solver_selectable():
     r = hinf_state_feedback(g, solver="scs", solver_options={"eps_abs": 1e-7,
                                                              "eps_rel": 1e-7})
     assert r.solver["name"] == "SCS"
-    # SCS is less accurate: whatever it returns, the certificate decides
-    if r.certified:
-        cl = closed_loop(state_feedback_plant(g), r.controller)
-        assert hinf_norm(cl) <= r.gamma * (1 + NORM_TOL)
+    # SCS is less accurate than Clarabel, and on this plant still certified within REL
+    # of the Riccati optimum; the independent closed-loop norm backs the certificate
+    assert r.certified and r.success, r.certificate.reasons
+    gopt = hinf_sf_optimum_riccati(g, rtol=1e-6)
+    assert gopt * (1 - 1e-5) <= r.gamma <= gopt * (1 + REL)
+    cl = closed_loop(state_feedback_plant(g), r.controller)
+    assert hinf_norm(cl) <= r.gamma * (1 + NORM_TOL)
 
 
 def test_riccati_wrapper_checks_closed_loop():

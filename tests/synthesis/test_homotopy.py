@@ -59,21 +59,20 @@ def test_static_decentralized_controller():
 @pytest.mark.parametrize("seed", [0, 2])
 def test_random_interconnected_plants(seed):
     g, _ = random_interconnected(seed, N=2, n_i=3, stable=True)
-    r = homotopy_hinf(g, [1, 1], raise_on_failure=False)
-    if r.lambda_reached == 1.0:
-        _check(g, r, (1, 1))
-    else:
-        assert not r.success and "lambda" in r.stop_reason
+    r = homotopy_hinf(g, [1, 1])
+    # both instances reach lambda = 1 (raise_on_failure: a failure raises)
+    assert r.success and r.lambda_reached == 1.0, r.stop_reason
+    _check(g, r, (1, 1))
 
 
 def test_lower_bound_never_violated_on_random_plants():
     for seed in range(4):
         g, _ = random_interconnected(50 + seed, N=2, n_i=2, stable=True)
         r = homotopy_hinf(g, [1, 1], gamma_factor=3.0, raise_on_failure=False)
-        if r.success:
-            A, B, C, D = close_loop(g, tuple(getattr(r.controller.to_full(), k)
-                                             for k in "ABCD"))
-            assert linf(A, B, C, D) >= r.gamma_star * (1 - 2e-3)
+        assert r.success, (seed, r.stop_reason)          # all four reach lambda = 1
+        A, B, C, D = close_loop(g, tuple(getattr(r.controller.to_full(), k)
+                                         for k in "ABCD"))
+        assert linf(A, B, C, D) >= r.gamma_star * (1 - 2e-3)
 
 
 def _verified_norm(g, K):
@@ -149,10 +148,13 @@ def test_riccati_wrapper_replaces_a_wrong_library_gamma(caplog):
 def test_failure_reports_lambda_and_raises():
     g, _ = random_interconnected(5, N=2, n_i=3, stable=False)
     r = homotopy_hinf(g, [1, 1], raise_on_failure=False, min_step=0.02, max_steps=30)
-    if not r.success:
-        assert 0.0 <= r.lambda_reached < 1.0 or r.hinf_norm >= r.gamma
-        with pytest.raises((ConvergenceError, InfeasibleError)):
-            homotopy_hinf(g, [1, 1], min_step=0.02, max_steps=30)
+    # an unstable plant on which the path stalls half-way (lambda = 0.5)
+    assert not r.success and not r.certificate.certified
+    assert 0.0 <= r.lambda_reached < 1.0
+    with pytest.raises((ConvergenceError, InfeasibleError)) as ei:
+        homotopy_hinf(g, [1, 1], min_step=0.02, max_steps=30)
+    if isinstance(ei.value, ConvergenceError):
+        assert ei.value.partial.lambda_reached == pytest.approx(r.lambda_reached)
 
 
 def test_input_errors():
@@ -193,9 +195,9 @@ def test_floating_gamma_is_reported_and_certified():
     assert target <= r.gamma_path <= gmax * (1 + 1e-12)
     assert r.gamma_path == pytest.approx(max(levels))
     assert r.certificate.details["gamma_path"] == r.gamma_path
-    if r.success:
-        _check(g, r, (1, 1))
-        assert r.gamma <= gmax
+    assert r.success, r.stop_reason                    # this instance reaches lambda = 1
+    _check(g, r, (1, 1))
+    assert r.gamma <= gmax
 
 
 def test_robust_p_step_certifies_the_segment_independently():

@@ -7,7 +7,6 @@ import json
 import cvxpy as cp
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings, strategies as st
 
 from pssynth.errors import InfeasibleError, SynthesisInputError
 from pssynth.synthesis._smalllmi import LMIBlock, min_eig, solve_barrier
@@ -94,18 +93,25 @@ def _check_design(g, r, structure):
         assert r.h2_norm <= r.h2_bound * (1 + 1e-6)
 
 
-@settings(max_examples=5, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(seed=st.integers(0, 10_000), N=st.integers(2, 3), n_i=st.integers(2, 4),
-       stable=st.booleans())
-def test_structured_random_plants(seed, N, n_i, stable):
+@pytest.mark.parametrize("seed, N, n_i, stable, route", [
+    (3, 2, 2, True, "algorithm V"),
+    (17, 2, 3, False, "refinement + norm descent"),
+    (101, 3, 2, True, "refinement + norm descent"),
+    (777, 3, 3, False, "none"),           # the stabilisation fails: an honest failure
+])
+def test_structured_random_plants(seed, N, n_i, stable, route):
+    """Each instance's known outcome: a certified design by the named route, or (the
+    last) a failure that says why and certifies nothing."""
     g, n0 = random_interconnected(seed, N=N, n_i=n_i, stable=stable)
     structure = FixedStructure.uniform(lead_lag(0.3), N)
     r = structured_h2hinf(g, structure, n_w0=n0, raise_on_failure=False, max_iter=15)
-    if r.success:
-        _check_design(g, r, structure)
-        assert r.route in ("algorithm V", "refinement", "refinement + norm descent")
+    assert r.route == route, r.message
+    if route == "none":
+        assert not r.success and not r.certificate.certified
+        assert "stabilisation failed" in r.message
     else:
-        assert r.route == "none" and r.message
+        assert r.success, r.message
+        _check_design(g, r, structure)
 
 
 def test_refinement_route_for_large_plants_and_static_gains():
@@ -121,10 +127,13 @@ def test_refinement_route_for_large_plants_and_static_gains():
 def test_bounds_are_respected():
     g, n0 = random_interconnected(11, N=2, n_i=2, stable=True)
     s = lead_lag(0.3, K1_bounds=(-0.2, 0.2), K2_bounds=(-0.3, 0.3))
-    r = structured_h2hinf(g, s, n_w0=n0, raise_on_failure=False)
-    if r.success:
-        for Ki in r.gains:
-            assert abs(Ki[0, 0]) <= 0.2 and abs(Ki[0, 1]) <= 0.3
+    r = structured_h2hinf(g, s, n_w0=n0)
+    assert r.success
+    for Ki in r.gains:
+        assert abs(Ki[0, 0]) <= 0.2 and abs(Ki[0, 1]) <= 0.3
+    # the bounds bind: the unbounded design would take larger gains
+    assert max(abs(Ki[0, 0]) for Ki in r.gains) >= 0.99 * 0.2
+    assert max(abs(Ki[0, 1]) for Ki in r.gains) >= 0.99 * 0.3
 
 
 def test_unreachable_gamma_raises_with_binding_family():
