@@ -216,237 +216,301 @@ def parse_pst(text: str, *, file: str = "case.m", name: str | None = None
         Missing ``bus``/``line`` matrices, malformed elements (named by file, line and
         column), unknown buses or machines, not exactly one swing bus, invalid values.
     """
-    mats, scal = parse_mfile(text, file=file)
-    rep = ReportBuilder(file)
+    return _PstReader(text, file).read(name)
 
-    def scalar(nm: str, default: float) -> float:
-        if nm not in scal:
-            rep.add(None, nm, "substituted", f"{nm} not given: {default:g} assumed")
+
+#: One control device read from exc_con / pss_con / tg_con: (device or None, its row,
+#: report action, report detail).
+_Control = tuple[Device | None, _Row, str, str]
+
+
+class _PstReader:
+    """A PST data file being read, one method per matrix (as ``psse._RawReader`` reads
+    a raw file section by section); the methods run in file-independent order:
+    scalars, buses, branches, loads, machines, their controls, generators."""
+
+    def __init__(self, text: str, file: str):
+        self.file = file
+        self.mats, self.scal = parse_mfile(text, file=file)
+        self.rep = ReportBuilder(file)
+        self.base = 100.0
+        self.f_hz = 60.0
+        self.buses: dict[int, dict[str, Any]] = {}
+        self.lines: list[Line] = []
+        self.trs: list[Transformer] = []
+        self.shunts: list[Shunt] = []
+        self.loads: list[Load] = []
+        self.gens: list[Generator] = []
+        self.held: list[int] = []    # PV buses without a machine: their voltage is held
+
+    def read(self, name: str | None) -> tuple[Case, ImportReport]:
+        self.base = self._scalar("basmva", 100.0)
+        self.f_hz = self._scalar("sys_freq", 60.0)
+        for nm, what in (("bus", "bus"), ("line", "line")):
+            if nm not in self.mats or not self.mats[nm].rows:
+                raise CaseDataError(f"{self.file}: no '{nm} = [ ... ];' matrix (PST {what} "
+                                    "data) found", field=nm, value=None)
+        self._report_other_matrices()
+        self._read_buses()
+        self._read_branches()
+        self._read_loads()
+        machines, on_bus = self._read_machines()
+        devices = self._read_controls(machines, self._gov_flag())
+        self._read_generators(on_bus, devices)
+        return self._case(name), self.rep.build(self.file)
+
+    # ------------------------------------------------------------------ helpers
+    def _scalar(self, nm: str, default: float) -> float:
+        if nm not in self.scal:
+            self.rep.add(None, nm, "substituted", f"{nm} not given: {default:g} assumed")
             return default
-        s = scal[nm]
+        s = self.scal[nm]
         try:
             v = eval_number(s.text)
         except ValueError as exc:
-            raise CaseDataError(f"{file}:{s.line}: {nm}: expected a number, got {s.text!r} "
-                                f"({exc})", field=nm, value=s.text) from None
+            raise CaseDataError(f"{self.file}:{s.line}: {nm}: expected a number, got "
+                                f"{s.text!r} ({exc})", field=nm, value=s.text) from None
         if v <= 0:
-            raise CaseDataError(f"{file}:{s.line}: {nm}: expected a positive value, got "
-                                f"{v:g}", field=nm, value=v)
+            raise CaseDataError(f"{self.file}:{s.line}: {nm}: expected a positive value, "
+                                f"got {v:g}", field=nm, value=v)
         return v
 
-    base = scalar("basmva", 100.0)
-    f_hz = scalar("sys_freq", 60.0)
-    if "bus" not in mats or not mats["bus"].rows:
-        raise CaseDataError(f"{file}: no 'bus = [ ... ];' matrix (PST bus data) found",
-                            field="bus", value=None)
-    if "line" not in mats or not mats["line"].rows:
-        raise CaseDataError(f"{file}: no 'line = [ ... ];' matrix (PST line data) found",
-                            field="line", value=None)
-
-    def rows(nm: str) -> list[_Row]:
-        m = mats.get(nm)
+    def _rows(self, nm: str) -> list[_Row]:
+        m = self.mats.get(nm)
         if m is None:
             return []
-        out = [_Row(file, nm, ln, el) for ln, el in m.rows]
+        out = [_Row(self.file, nm, ln, el) for ln, el in m.rows]
         for r in out:
             if len(r.elems) < _MIN_COLS[nm]:
                 raise r.error(f"expected at least {_MIN_COLS[nm]} columns, got "
                               f"{len(r.elems)}", value=len(r.elems))
         return out
 
-    for nm, m in mats.items():
-        if nm in _REFUSED and m.rows:
-            rep.add(m.line, f"{nm} matrix", "refused",
-                    f"{len(m.rows)} row(s) of {nm} not modelled by pssynth (devices left out)")
-        elif nm in _IGNORED and m.rows:
-            rep.add(m.line, f"{nm} matrix", "ignored",
-                    f"{nm} is simulation control, not case data")
-        elif nm in _MOTORS and m.rows:
-            rep.add(m.line, f"{nm} matrix", "substituted",
-                    f"{len(m.rows)} induction-motor row(s) of {nm}: the motors' share of the "
-                    "bus load is kept as static load with the bus's load_con shares (the "
-                    "power flow is PST's; the motor slip dynamics are not modelled)")
-        elif nm not in _COLS and nm not in _REFUSED and nm not in _IGNORED \
-                and nm not in _MOTORS:
-            rep.add(m.line, f"{nm} matrix", "ignored", f"matrix {nm} is not PST case data "
-                    "read by pssynth")
-
-    # ------------------------------------------------------------------ buses
-    buses: dict[int, dict[str, Any]] = {}
-    for r in rows("bus"):
-        num = r.int(1)
-        if num <= 0:
-            raise r.error(f"expected a positive bus number, got {num}", col=1, value=num)
-        if num in buses:
-            raise r.error(f"duplicate bus number {num} (first at line "
-                          f"{buses[num]['row'].line})", col=1, value=num)
-        typ = r.int(10)
-        if typ not in (1, 2, 3):
-            raise r.error(f"bus type must be 1 (swing), 2 (generator) or 3 (load), got {typ}",
-                          col=10, value=typ)
-        v = r.num(2)
-        if v <= 0:
-            raise r.error(f"expected a positive voltage, got {v:g}", col=2, value=v)
-        kv = r.num(13, 0.0)
-        notes = []
-        action = "mapped"
-        if kv <= 0:
-            kv = 1.0
-            action = "substituted"
-            notes.append("rated voltage (column 13) not given: 1 kV assumed (per-unit data "
-                         "are unaffected)")
-        b = dict(row=r, num=num, v=v, ang=r.num(3), pg=r.num(4) * base, qg=r.num(5) * base,
-                 pl=r.num(6) * base, ql=r.num(7) * base, gs=r.num(8) * base,
-                 bs=r.num(9) * base, type=typ, qmax=r.num(11, 0.0) * base,
-                 qmin=r.num(12, 0.0) * base, kv=kv)
-        buses[num] = b
-        rep.add(r.line, f"bus {num}", action,
-                f"→ B{num}: type {typ}, V = {v:g} pu ∠ {b['ang']:g} deg, {kv:g} kV"
-                + ("; " + "; ".join(notes) if notes else ""))
-
-    def bus_ref(r: _Row, col: int) -> int:
+    def _bus_ref(self, r: _Row, col: int) -> int:
         n = r.int(col)
-        if n not in buses:
+        if n not in self.buses:
             raise r.error(f"unknown bus {n} (not in the bus matrix)", col=col, value=n)
         return n
 
+    def _wrap(self, row: _Row | None, build: Callable[[], Any]) -> Any:
+        return _wrap(row, self.file, build)
+
+    def _report_other_matrices(self) -> None:
+        for nm, m in self.mats.items():
+            if nm in _REFUSED and m.rows:
+                self.rep.add(m.line, f"{nm} matrix", "refused",
+                             f"{len(m.rows)} row(s) of {nm} not modelled by pssynth "
+                             "(devices left out)")
+            elif nm in _IGNORED and m.rows:
+                self.rep.add(m.line, f"{nm} matrix", "ignored",
+                             f"{nm} is simulation control, not case data")
+            elif nm in _MOTORS and m.rows:
+                self.rep.add(m.line, f"{nm} matrix", "substituted",
+                             f"{len(m.rows)} induction-motor row(s) of {nm}: the motors' "
+                             "share of the bus load is kept as static load with the bus's "
+                             "load_con shares (the power flow is PST's; the motor slip "
+                             "dynamics are not modelled)")
+            elif nm not in _COLS and nm not in _REFUSED and nm not in _IGNORED \
+                    and nm not in _MOTORS:
+                self.rep.add(m.line, f"{nm} matrix", "ignored", f"matrix {nm} is not PST "
+                             "case data read by pssynth")
+
+    # ------------------------------------------------------------------ buses
+    def _read_buses(self) -> None:
+        base = self.base
+        for r in self._rows("bus"):
+            num = r.int(1)
+            if num <= 0:
+                raise r.error(f"expected a positive bus number, got {num}", col=1, value=num)
+            if num in self.buses:
+                raise r.error(f"duplicate bus number {num} (first at line "
+                              f"{self.buses[num]['row'].line})", col=1, value=num)
+            typ = r.int(10)
+            if typ not in (1, 2, 3):
+                raise r.error(f"bus type must be 1 (swing), 2 (generator) or 3 (load), got "
+                              f"{typ}", col=10, value=typ)
+            v = r.num(2)
+            if v <= 0:
+                raise r.error(f"expected a positive voltage, got {v:g}", col=2, value=v)
+            kv = r.num(13, 0.0)
+            notes = []
+            action = "mapped"
+            if kv <= 0:
+                kv = 1.0
+                action = "substituted"
+                notes.append("rated voltage (column 13) not given: 1 kV assumed (per-unit "
+                             "data are unaffected)")
+            b = dict(row=r, num=num, v=v, ang=r.num(3), pg=r.num(4) * base,
+                     qg=r.num(5) * base, pl=r.num(6) * base, ql=r.num(7) * base,
+                     gs=r.num(8) * base, bs=r.num(9) * base, type=typ,
+                     qmax=r.num(11, 0.0) * base, qmin=r.num(12, 0.0) * base, kv=kv)
+            self.buses[num] = b
+            self.rep.add(r.line, f"bus {num}", action,
+                         f"→ B{num}: type {typ}, V = {v:g} pu ∠ {b['ang']:g} deg, {kv:g} kV"
+                         + ("; " + "; ".join(notes) if notes else ""))
+
     # -------------------------------------------------------------- branches
-    lines, trs, shunts = [], [], []
-    count: dict[tuple[int, int], int] = {}
-    for r in rows("line"):
-        i, j = bus_ref(r, 1), bus_ref(r, 2)
-        rr, x, bch = r.num(3), r.num(4), r.num(5)
-        tap, ph = r.num(6, 0.0), r.num(7, 0.0)
-        key = (i, j)
-        count[key] = count.get(key, 0) + 1
-        suffix = f"{i}-{j}-{count[key]}"
-        is_tr = tap != 0.0 or ph != 0.0 or buses[i]["kv"] != buses[j]["kv"]
-        if is_tr:
+    def _read_branches(self) -> None:
+        base, buses = self.base, self.buses
+        count: dict[tuple[int, int], int] = {}
+        for r in self._rows("line"):
+            i, j = self._bus_ref(r, 1), self._bus_ref(r, 2)
+            rr, x, bch = r.num(3), r.num(4), r.num(5)
+            tap, ph = r.num(6, 0.0), r.num(7, 0.0)
+            key = (i, j)
+            count[key] = count.get(key, 0) + 1
+            suffix = f"{i}-{j}-{count[key]}"
+            if not (tap != 0.0 or ph != 0.0 or buses[i]["kv"] != buses[j]["kv"]):
+                ln = self._wrap(r, lambda: Line(name=f"L{suffix}", from_bus=i, to_bus=j,
+                                                r_pu=rr, x_pu=x, b_pu=bch))
+                self.lines.append(ln)
+                self.rep.add(r.line, f"line row {i}-{j}", "mapped", f"→ {ln.name}: r, x, b "
+                             f"on {base:g} MVA")
+                continue
             t = tap if tap != 0.0 else 1.0
             if t < 0:
                 raise r.error(f"expected a positive tap ratio, got {t:g}", col=6, value=t)
-            tr = _wrap(r, file, lambda: Transformer(
+            tr = self._wrap(r, lambda: Transformer(
                 name=f"T{suffix}", from_bus=i, to_bus=j, r_pu=rr, x_pu=x, mva_base=base,
                 tap_ratio=t, shift_deg=ph))
-            trs.append(tr)
+            self.trs.append(tr)
             detail = (f"→ {tr.name}: transformer, tap {t:g} on bus {i}, shift {ph:g} deg, "
                       f"impedance on {base:g} MVA")
             if bch:
                 for bus in (i, j):
-                    shunts.append(_wrap(r, file, lambda bus=bus: Shunt(
+                    self.shunts.append(self._wrap(r, lambda bus=bus: Shunt(
                         name=f"{tr.name}@{bus}", bus=bus, b_mvar=bch / 2 * base)))
                 detail += f"; charging {bch:g} pu as half shunts at both ends"
             if ph:
                 detail += ("; phase shift sign taken as MATPOWER's (shift applied at the "
                            "from bus), not verified against PST")
-            rep.add(r.line, f"line row {i}-{j}", "mapped", detail)
-        else:
-            ln = _wrap(r, file, lambda: Line(name=f"L{suffix}", from_bus=i, to_bus=j,
-                                             r_pu=rr, x_pu=x, b_pu=bch))
-            lines.append(ln)
-            rep.add(r.line, f"line row {i}-{j}", "mapped", f"→ {ln.name}: r, x, b on "
-                    f"{base:g} MVA")
+            self.rep.add(r.line, f"line row {i}-{j}", "mapped", detail)
 
     # --------------------------------------------------------------- loads
-    shares: dict[int, tuple[float, float, float, float]] = {}
-    for r in rows("load_con"):
-        n = bus_ref(r, 1)
-        pp, qp, pi, qi = r.num(2), r.num(3), r.num(4), r.num(5)
-        for col, v in ((2, pp), (3, qp), (4, pi), (5, qi)):
-            if not 0.0 <= v <= 1.0:
-                raise r.error(f"expected a share in [0, 1], got {v:g}", col=col, value=v)
-        if pp + pi > 1.0 + 1e-12 or qp + qi > 1.0 + 1e-12:
-            raise r.error("constant-power plus constant-current shares exceed 1", col=2,
-                          value=(pp, pi))
-        shares[n] = (pp, qp, pi, qi)
-    loads = []
-    for n, b in buses.items():
-        if b["pl"] or b["ql"]:
-            pp, qp, pi, qi = shares.get(n, (0.0, 0.0, 0.0, 0.0))
-            ld = _wrap(b["row"], file, lambda b=b, n=n, pp=pp, qp=qp, pi=pi, qi=qi: Load(
-                name=f"D{n}", bus=n, p_mw=b["pl"], q_mvar=b["ql"], p_p=pp, p_i=pi,
-                p_z=max(1.0 - pp - pi, 0.0), q_p=qp, q_i=qi, q_z=max(1.0 - qp - qi, 0.0)))
-            loads.append(ld)
-            src = "load_con" if n in shares else "not in load_con: constant impedance"
-            rep.add(b["row"].line, f"load at bus {n}", "mapped",
-                    f"→ {ld.name}: {b['pl']:g} MW, {b['ql']:g} Mvar; ZIP shares P "
-                    f"{ld.p_z:g}/{ld.p_i:g}/{ld.p_p:g}, Q {ld.q_z:g}/{ld.q_i:g}/{ld.q_p:g} "
-                    f"(Z/I/P, {src})")
-        if b["gs"] or b["bs"]:
-            sh = _wrap(b["row"], file, lambda b=b, n=n: Shunt(name=f"SH{n}", bus=n,
-                                                              g_mw=b["gs"], b_mvar=b["bs"]))
-            shunts.append(sh)
-            rep.add(b["row"].line, f"shunt at bus {n}", "mapped",
-                    f"→ {sh.name}: G = {b['gs']:g} MW, B = {b['bs']:g} Mvar at 1 pu")
+    def _read_loads(self) -> None:
+        """The bus loads with their ``load_con`` shares, and the bus shunts."""
+        shares: dict[int, tuple[float, float, float, float]] = {}
+        for r in self._rows("load_con"):
+            n = self._bus_ref(r, 1)
+            pp, qp, pi, qi = r.num(2), r.num(3), r.num(4), r.num(5)
+            for col, v in ((2, pp), (3, qp), (4, pi), (5, qi)):
+                if not 0.0 <= v <= 1.0:
+                    raise r.error(f"expected a share in [0, 1], got {v:g}", col=col, value=v)
+            if pp + pi > 1.0 + 1e-12 or qp + qi > 1.0 + 1e-12:
+                raise r.error("constant-power plus constant-current shares exceed 1", col=2,
+                              value=(pp, pi))
+            shares[n] = (pp, qp, pi, qi)
+        for n, b in self.buses.items():
+            if b["pl"] or b["ql"]:
+                pp, qp, pi, qi = shares.get(n, (0.0, 0.0, 0.0, 0.0))
+                ld = self._wrap(b["row"], lambda b=b, n=n, pp=pp, qp=qp, pi=pi, qi=qi: Load(
+                    name=f"D{n}", bus=n, p_mw=b["pl"], q_mvar=b["ql"], p_p=pp, p_i=pi,
+                    p_z=max(1.0 - pp - pi, 0.0), q_p=qp, q_i=qi,
+                    q_z=max(1.0 - qp - qi, 0.0)))
+                self.loads.append(ld)
+                src = "load_con" if n in shares else "not in load_con: constant impedance"
+                self.rep.add(b["row"].line, f"load at bus {n}", "mapped",
+                             f"→ {ld.name}: {b['pl']:g} MW, {b['ql']:g} Mvar; ZIP shares P "
+                             f"{ld.p_z:g}/{ld.p_i:g}/{ld.p_p:g}, Q {ld.q_z:g}/{ld.q_i:g}/"
+                             f"{ld.q_p:g} (Z/I/P, {src})")
+            if b["gs"] or b["bs"]:
+                sh = self._wrap(b["row"], lambda b=b, n=n: Shunt(
+                    name=f"SH{n}", bus=n, g_mw=b["gs"], b_mvar=b["bs"]))
+                self.shunts.append(sh)
+                self.rep.add(b["row"].line, f"shunt at bus {n}", "mapped",
+                             f"→ {sh.name}: G = {b['gs']:g} MW, B = {b['bs']:g} Mvar at 1 pu")
 
     # ----------------------------------------------------------- generators
-    machines: dict[int, _Row] = {}
-    on_bus: dict[int, list[_Row]] = {}
-    for r in rows("mac_con"):
-        m = r.int(1)
-        if m in machines:
-            raise r.error(f"duplicate machine number {m}", col=1, value=m)
-        n = bus_ref(r, 2)
-        machines[m] = r
-        on_bus.setdefault(n, []).append(r)
-    swing = [n for n, b in buses.items() if b["type"] == 1]
-    if len(swing) != 1:
-        raise CaseDataError(f"{file}: bus matrix: expected exactly one swing bus (type 1), "
-                            f"found {swing or 'none'}", field="bus type", value=swing)
-    gov_off = False
-    if "gov_flag" in scal:      # datane_hiskens.m: 'if ~gov_flag, tg_con(:,4) = 0; end'
-        flag = scal["gov_flag"].text.strip().lower()
+    def _read_machines(self) -> tuple[dict[int, _Row], dict[int, list[_Row]]]:
+        """The ``mac_con`` rows by machine number and by bus; checks the swing bus."""
+        machines: dict[int, _Row] = {}
+        on_bus: dict[int, list[_Row]] = {}
+        for r in self._rows("mac_con"):
+            m = r.int(1)
+            if m in machines:
+                raise r.error(f"duplicate machine number {m}", col=1, value=m)
+            n = self._bus_ref(r, 2)
+            machines[m] = r
+            on_bus.setdefault(n, []).append(r)
+        swing = [n for n, b in self.buses.items() if b["type"] == 1]
+        if len(swing) != 1:
+            raise CaseDataError(f"{self.file}: bus matrix: expected exactly one swing bus "
+                                f"(type 1), found {swing or 'none'}", field="bus type",
+                                value=swing)
+        return machines, on_bus
+
+    def _gov_flag(self) -> bool:
+        """Whether the file's ``gov_flag`` baseloads every governor."""
+        if "gov_flag" not in self.scal:  # datane_hiskens.m: 'if ~gov_flag, tg_con(:,4) = 0'
+            return False
+        flag = self.scal["gov_flag"].text.strip().lower()
         gov_off = flag in ("false", "0")
-        rep.add(scal["gov_flag"].line, "gov_flag", "mapped",
-                f"gov_flag = {flag}: " + ("all governors baseloaded (1/R = 0), as the file's "
-                                          "'if ~gov_flag' block does" if gov_off else
-                                          "governors as given (the 'if ~gov_flag' block "
-                                          "does not apply)"))
-    devices: dict[int, dict[str, tuple[Device | None, _Row, str, str]]] = {}
-    for mat, fam in (("exc_con", "exciter"), ("pss_con", "pss"), ("tg_con", "governor")):
-        for r in rows(mat):
-            m = r.int(2)
-            if m not in machines:
-                raise r.error(f"unknown machine {m} (not in mac_con)", col=2, value=m)
-            slot = devices.setdefault(m, {})
-            if fam in slot:
-                raise r.error(f"machine {m} already has a {fam} row (line "
-                              f"{slot[fam][1].line})", col=2, value=m)
-            label = f"generator['G{m}'].{fam}"
-            vt = buses[machines[m].int(2)]["v"]
-            dev, action, detail = _wrap(r, file, lambda r=r, fam=fam, label=label, vt=vt:
-                                        _map_control(r, fam, label, vt=vt, gov_off=gov_off))
-            slot[fam] = (dev, r, action, detail)
-    gens = []
-    held: list[int] = []    # PV buses without a machine: their voltage is held (below)
-    for n, b in buses.items():
-        rs = on_bus.get(n, [])
-        if not rs and b["type"] != 1:
-            if b["type"] == 2:
-                held.append(n)
-                continue
-            if b["pg"] or b["qg"]:
-                v2 = b["v"] ** 2
-                sh = _wrap(b["row"], file, lambda b=b, n=n, v2=v2: Shunt(
-                    name=f"GI{n}", bus=n, g_mw=-b["pg"] / v2, b_mvar=b["qg"] / v2))
-                shunts.append(sh)
-                rep.add(b["row"].line, f"generation at bus {n}", "substituted",
-                        f"p_gen/q_gen = {b['pg']:g} MW/{b['qg']:g} Mvar on a load bus "
-                        f"without a machine: a constant-admittance injection {sh.name} of "
-                        f"that size at the stored V = {b['v']:g} pu (PST's simulation folds "
-                        "it into the bus's constant-impedance load); the bus is a PQ bus")
-            continue
-        if not rs:
-            label = f"generator['G{n}']"
-            mp = dynmap.classical_default(xd_p=0.0, label=f"{label}.machine")
-            gens.append(_wrap(b["row"], file, lambda b=b, n=n, mp=mp: Generator(
-                name=f"G{n}", bus=n, mva_base=base, p_mw=b["pg"], v_set_pu=b["v"],
-                machine=mp.device, exciter=Device("exciter", "none", {}),
-                governor=Device("governor", "none", {}), pss=Device("pss", "none", {}),
-                slack=True, **_qlim(b))))
-            rep.add(b["row"].line, f"generator at bus {n}", "substituted",
-                    f"→ G{n} (swing bus without a mac_con row): {mp.detail}")
-            continue
+        self.rep.add(self.scal["gov_flag"].line, "gov_flag", "mapped",
+                     f"gov_flag = {flag}: " + ("all governors baseloaded (1/R = 0), as the "
+                                               "file's 'if ~gov_flag' block does" if gov_off
+                                               else "governors as given (the 'if ~gov_flag' "
+                                               "block does not apply)"))
+        return gov_off
+
+    def _read_controls(self, machines: dict[int, _Row], gov_off: bool
+                       ) -> dict[int, dict[str, _Control]]:
+        """The exciter, PSS and governor rows, by machine number and family."""
+        devices: dict[int, dict[str, _Control]] = {}
+        for mat, fam in (("exc_con", "exciter"), ("pss_con", "pss"), ("tg_con", "governor")):
+            for r in self._rows(mat):
+                m = r.int(2)
+                if m not in machines:
+                    raise r.error(f"unknown machine {m} (not in mac_con)", col=2, value=m)
+                slot = devices.setdefault(m, {})
+                if fam in slot:
+                    raise r.error(f"machine {m} already has a {fam} row (line "
+                                  f"{slot[fam][1].line})", col=2, value=m)
+                label = f"generator['G{m}'].{fam}"
+                vt = self.buses[machines[m].int(2)]["v"]
+                dev, action, detail = self._wrap(
+                    r, lambda r=r, fam=fam, label=label, vt=vt:
+                    _map_control(r, fam, label, vt=vt, gov_off=gov_off))
+                slot[fam] = (dev, r, action, detail)
+        return devices
+
+    def _read_generators(self, on_bus: dict[int, list[_Row]],
+                         devices: dict[int, dict[str, _Control]]) -> None:
+        for n, b in self.buses.items():
+            rs = on_bus.get(n, [])
+            if rs:
+                self._machines_at_bus(n, b, rs, devices)
+            elif b["type"] == 1:
+                self._swing_without_machine(n, b)
+            elif b["type"] == 2:
+                self.held.append(n)
+            elif b["pg"] or b["qg"]:
+                self._generation_without_machine(n, b)
+
+    def _generation_without_machine(self, n: int, b: dict[str, Any]) -> None:
+        v2 = b["v"] ** 2
+        sh = self._wrap(b["row"], lambda: Shunt(name=f"GI{n}", bus=n, g_mw=-b["pg"] / v2,
+                                                b_mvar=b["qg"] / v2))
+        self.shunts.append(sh)
+        self.rep.add(b["row"].line, f"generation at bus {n}", "substituted",
+                     f"p_gen/q_gen = {b['pg']:g} MW/{b['qg']:g} Mvar on a load bus without a "
+                     f"machine: a constant-admittance injection {sh.name} of that size at the "
+                     f"stored V = {b['v']:g} pu (PST's simulation folds it into the bus's "
+                     "constant-impedance load); the bus is a PQ bus")
+
+    def _swing_without_machine(self, n: int, b: dict[str, Any]) -> None:
+        label = f"generator['G{n}']"
+        mp = dynmap.classical_default(xd_p=0.0, label=f"{label}.machine")
+        self.gens.append(self._wrap(b["row"], lambda: Generator(
+            name=f"G{n}", bus=n, mva_base=self.base, p_mw=b["pg"], v_set_pu=b["v"],
+            machine=mp.device, exciter=Device("exciter", "none", {}),
+            governor=Device("governor", "none", {}), pss=Device("pss", "none", {}),
+            slack=True, **_qlim(b))))
+        self.rep.add(b["row"].line, f"generator at bus {n}", "substituted",
+                     f"→ G{n} (swing bus without a mac_con row): {mp.detail}")
+
+    def _machines_at_bus(self, n: int, b: dict[str, Any], rs: list[_Row],
+                         devices: dict[int, dict[str, _Control]]) -> None:
+        """One generator per ``mac_con`` row at bus ``n``, sharing its generation."""
         total_mva = sum(r.num(3) for r in rs)
         for k, r in enumerate(rs):
             m = r.int(1)
@@ -454,15 +518,15 @@ def parse_pst(text: str, *, file: str = "case.m", name: str | None = None
             share_p = r.num(22, 0.0) if len(rs) > 1 else 1.0
             if len(rs) > 1 and share_p == 0.0:
                 share_p = r.num(3) / total_mva if total_mva > 0 else 1.0 / len(rs)
-            mach, maction, mdetail = _wrap(r, file, lambda r=r, label=label:
-                                           _map_machine(r, label))
-            rep.add(r.line, f"mac_con machine {m}", maction, mdetail)
+            mach, maction, mdetail = self._wrap(r, lambda r=r, label=label:
+                                                _map_machine(r, label))
+            self.rep.add(r.line, f"mac_con machine {m}", maction, mdetail)
             devs = {"machine": mach}
             for fam in ("exciter", "governor", "pss"):
                 got = devices.get(m, {}).get(fam)
                 if got is not None:
                     dev, drow, action, detail = got
-                    rep.add(drow.line, f"{drow.mat} machine {m}", action, detail)
+                    self.rep.add(drow.line, f"{drow.mat} machine {m}", action, detail)
                     if dev is not None:
                         devs[fam] = dev
                 devs.setdefault(fam, Device(fam, "none", {}, label=f"{label}.{fam}"))
@@ -470,28 +534,31 @@ def parse_pst(text: str, *, file: str = "case.m", name: str | None = None
             if b["type"] == 3:
                 notes.append("machine on a load bus (type 3): taken as a PV generator")
             mva = r.num(3)
-            gens.append(_wrap(r, file, lambda r=r, m=m, devs=devs, mva=mva, share_p=share_p:
-                              Generator(name=f"G{m}", bus=n, mva_base=mva,
-                                        p_mw=b["pg"] * share_p, v_set_pu=b["v"],
-                                        slack=b["type"] == 1 and k == 0, **_qlim(b, share_p),
-                                        **devs)))
-            rep.add(b["row"].line, f"generator G{m} at bus {n}",
-                    "substituted" if notes else "mapped",
-                    f"→ G{m}: {b['pg'] * share_p:g} MW, V = {b['v']:g} pu"
-                    + (", slack" if b["type"] == 1 and k == 0 else "")
-                    + (f", {share_p:g} of the bus generation" if len(rs) > 1 else "")
-                    + ("; " + "; ".join(notes) if notes else ""))
-    bus_objs = [_wrap(b["row"], file, lambda b=b, n=n: Bus(
-        number=n, name=f"B{n}", base_kv=b["kv"], v_pu=b["v"], va_deg=b["ang"]))
-        for n, b in buses.items()]
-    case = _wrap(None, file, lambda: Case(
-        name=name or Path(file).stem or "pst", base_mva=base, f_hz=f_hz, buses=tuple(bus_objs),
-        lines=tuple(lines), transformers=tuple(trs), generators=tuple(gens),
-        loads=tuple(loads), shunts=tuple(shunts),
-        description=f"imported from PST data file {file}"))
-    if held:
-        case = _hold_voltages(case, held, buses, rep, file)
-    return case, rep.build(file)
+            slack = b["type"] == 1 and k == 0
+            self.gens.append(self._wrap(r, lambda m=m, devs=devs, mva=mva, share_p=share_p,
+                                        slack=slack: Generator(
+                name=f"G{m}", bus=n, mva_base=mva, p_mw=b["pg"] * share_p, v_set_pu=b["v"],
+                slack=slack, **_qlim(b, share_p), **devs)))
+            self.rep.add(b["row"].line, f"generator G{m} at bus {n}",
+                         "substituted" if notes else "mapped",
+                         f"→ G{m}: {b['pg'] * share_p:g} MW, V = {b['v']:g} pu"
+                         + (", slack" if slack else "")
+                         + (f", {share_p:g} of the bus generation" if len(rs) > 1 else "")
+                         + ("; " + "; ".join(notes) if notes else ""))
+
+    # ------------------------------------------------------------------ case
+    def _case(self, name: str | None) -> Case:
+        bus_objs = [self._wrap(b["row"], lambda b=b, n=n: Bus(
+            number=n, name=f"B{n}", base_kv=b["kv"], v_pu=b["v"], va_deg=b["ang"]))
+            for n, b in self.buses.items()]
+        case = self._wrap(None, lambda: Case(
+            name=name or Path(self.file).stem or "pst", base_mva=self.base, f_hz=self.f_hz,
+            buses=tuple(bus_objs), lines=tuple(self.lines), transformers=tuple(self.trs),
+            generators=tuple(self.gens), loads=tuple(self.loads), shunts=tuple(self.shunts),
+            description=f"imported from PST data file {self.file}"))
+        if self.held:
+            case = _hold_voltages(case, self.held, self.buses, self.rep, self.file)
+        return case
 
 
 def _hold_voltages(case: Case, held: list[int], buses: dict[int, dict[str, Any]],
