@@ -162,98 +162,154 @@ def _wrap(row: _Row | None, file: str, build: Callable[[], Any]) -> Any:
 def build_from_sheets(sheets: dict[str, list[_Row]], *, file: str, name: str
                       ) -> tuple[Case, ImportReport]:
     """Build the case from the rows of each sheet (see the module notes)."""
-    rep = ReportBuilder(file)
-    sb = SYSTEM_BASE_MVA
-    rep.add(None, "system base", "substituted",
-            f"the workbook does not store the system base: ANDES's default {sb:g} MVA used")
-    for sh, rows in sheets.items():
-        if sh in _KNOWN or not rows:
-            continue
-        if sh in _IGNORED:
-            rep.add(None, f"sheet {sh}", "ignored", f"{_IGNORED[sh]} ({len(rows)} row(s))")
-        else:
-            rep.add(None, f"sheet {sh}", "refused", f"model {sh} not supported ({len(rows)} "
-                    "row(s) left out)")
-    if not sheets.get("Bus"):
-        raise CaseDataError(f"{file}: no Bus sheet (or it is empty)", field="Bus")
-    lines_rows = sheets.get("Line", [])
-    fns = [r.num("fn", 60.0) for r in lines_rows]
-    f_hz = max(set(fns), key=fns.count) if fns else 60.0
-    if f_hz <= 0:
-        raise lines_rows[0].error(f"expected a positive frequency, got {f_hz:g}", col="fn")
+    return _SheetReader(sheets, file).read(name)
+
+
+class _SheetReader:
+    """An ANDES workbook's rows being read, one method per sheet family (as
+    ``psse._RawReader`` reads a raw file section by section): buses, loads and shunts,
+    lines, static generators, machines, their controls, then the generators."""
+
+    def __init__(self, sheets: dict[str, list[_Row]], file: str):
+        self.sheets = sheets
+        self.file = file
+        self.rep = ReportBuilder(file)
+        self.sb = SYSTEM_BASE_MVA
+        self.buses: dict[str, dict[str, Any]] = {}
+        self.loads: list[Load] = []
+        self.shunts: list[Shunt] = []
+        self.lines: list[Line] = []
+        self.trs: list[Transformer] = []
+        self.gens: list[Generator] = []
+        self.statics: dict[str, dict[str, Any]] = {}
+        self.syn_of: dict[str, tuple[str, _Row, str]] = {}  # syn idx → (static, row, model)
+        self.syn_for_static: dict[str, str] = {}
+        self.ctrl: dict[str, dict[str, tuple[str, _Row]]] = {}
+
+    def read(self, name: str) -> tuple[Case, ImportReport]:
+        self.rep.add(None, "system base", "substituted", "the workbook does not store the "
+                     f"system base: ANDES's default {self.sb:g} MVA used")
+        self._report_other_sheets()
+        if not self.sheets.get("Bus"):
+            raise CaseDataError(f"{self.file}: no Bus sheet (or it is empty)", field="Bus")
+        f_hz = self._frequency()
+        self._read_buses()
+        self._read_loads_and_shunts()
+        self._read_lines()
+        self._read_statics()
+        self._read_machines()
+        self._read_controls()
+        for sid, g in self.statics.items():
+            self._generator(sid, g)
+        return self._case(name, f_hz), self.rep.build(self.file)
+
+    # ------------------------------------------------------------------ helpers
+    def _wrap(self, row: _Row | None, build: Callable[[], Any]) -> Any:
+        return _wrap(row, self.file, build)
+
+    def _bus_of(self, r: _Row, col: str = "bus") -> str | None:
+        b = r.key(col)
+        if b is None or b not in self.buses:
+            raise r.error(f"unknown bus {b!r} (not in the Bus sheet)", col=col, value=b)
+        return b if self.buses[b]["on"] else None
+
+    def _report_other_sheets(self) -> None:
+        for sh, rows in self.sheets.items():
+            if sh in _KNOWN or not rows:
+                continue
+            if sh in _IGNORED:
+                self.rep.add(None, f"sheet {sh}", "ignored",
+                             f"{_IGNORED[sh]} ({len(rows)} row(s))")
+            else:
+                self.rep.add(None, f"sheet {sh}", "refused", f"model {sh} not supported "
+                             f"({len(rows)} row(s) left out)")
+
+    def _frequency(self) -> float:
+        """The most common line ``fn`` (ANDES keeps the frequency on the lines)."""
+        lines_rows = self.sheets.get("Line", [])
+        fns = [r.num("fn", 60.0) for r in lines_rows]
+        f_hz = max(set(fns), key=fns.count) if fns else 60.0
+        if f_hz <= 0:
+            raise lines_rows[0].error(f"expected a positive frequency, got {f_hz:g}",
+                                      col="fn")
+        return f_hz
 
     # ---------------------------------------------------------------- buses
-    raw_ids = [r.key("idx") for r in sheets["Bus"]]
-    numeric = all(i is not None and i.isdigit() and int(i) > 0 for i in raw_ids)
-    if not numeric:
-        rep.add(None, "bus numbers", "substituted",
-                "Bus idx values are not all positive integers: buses numbered 1..n in "
-                "sheet order")
-    buses: dict[str, dict[str, Any]] = {}
-    for k, r in enumerate(sheets["Bus"]):
-        bid = r.key("idx")
-        if bid is None:
-            raise r.error("required idx missing", col="idx")
-        if bid in buses:
-            raise r.error(f"duplicate bus idx {bid}", col="idx", value=bid)
-        num = int(bid) if numeric else k + 1
-        vn = r.num("Vn", 110.0)
-        if vn <= 0:
-            raise r.error(f"expected a positive Vn, got {vn:g}", col="Vn", value=vn)
-        v0 = r.num("v0", 1.0)
-        if v0 <= 0:
-            raise r.error(f"expected a positive v0, got {v0:g}", col="v0", value=v0)
-        buses[bid] = dict(row=r, num=num, vn=vn, v0=v0, a0=math.degrees(r.num("a0", 0.0)),
-                          name=r.key("name") or str(num), area=r.key("area") or "",
-                          on=r.on())
-        rep.add(r.line, f"Bus {bid}", "mapped" if r.on() else "ignored",
-                f"→ bus {num}: Vn = {vn:g} kV" if r.on() else "u = 0: left out with "
-                "everything on it")
-
-    def bus_of(r: _Row, col: str = "bus") -> str | None:
-        b = r.key(col)
-        if b is None or b not in buses:
-            raise r.error(f"unknown bus {b!r} (not in the Bus sheet)", col=col, value=b)
-        return b if buses[b]["on"] else None
+    def _read_buses(self) -> None:
+        rows = self.sheets["Bus"]
+        raw_ids = [r.key("idx") for r in rows]
+        numeric = all(i is not None and i.isdigit() and int(i) > 0 for i in raw_ids)
+        if not numeric:
+            self.rep.add(None, "bus numbers", "substituted",
+                         "Bus idx values are not all positive integers: buses numbered 1..n "
+                         "in sheet order")
+        for k, r in enumerate(rows):
+            bid = r.key("idx")
+            if bid is None:
+                raise r.error("required idx missing", col="idx")
+            if bid in self.buses:
+                raise r.error(f"duplicate bus idx {bid}", col="idx", value=bid)
+            num = int(bid) if numeric else k + 1
+            vn = r.num("Vn", 110.0)
+            if vn <= 0:
+                raise r.error(f"expected a positive Vn, got {vn:g}", col="Vn", value=vn)
+            v0 = r.num("v0", 1.0)
+            if v0 <= 0:
+                raise r.error(f"expected a positive v0, got {v0:g}", col="v0", value=v0)
+            self.buses[bid] = dict(row=r, num=num, vn=vn, v0=v0,
+                                   a0=math.degrees(r.num("a0", 0.0)),
+                                   name=r.key("name") or str(num), area=r.key("area") or "",
+                                   on=r.on())
+            self.rep.add(r.line, f"Bus {bid}", "mapped" if r.on() else "ignored",
+                         f"→ bus {num}: Vn = {vn:g} kV" if r.on() else "u = 0: left out "
+                         "with everything on it")
 
     # ------------------------------------------------------------ loads, shunts
-    loads, shunts = [], []
-    for r in sheets.get("PQ", []):
-        b = bus_of(r)
-        if b is None:
-            continue
-        idx = r.key("idx") or str(r.line)
-        ld = _wrap(r, file, lambda r=r, b=b, idx=idx: Load(
-            name=f"PQ_{idx}" if not idx.startswith("PQ") else idx, bus=buses[b]["num"],
-            p_mw=r.num("p0", 0.0) * sb, q_mvar=r.num("q0", 0.0) * sb, in_service=r.on()))
-        loads.append(ld)
-        rep.add(r.line, f"PQ {idx}", "mapped", f"→ {ld.name}: {ld.p_mw:g} MW, {ld.q_mvar:g} "
-                "Mvar; constant impedance in the dynamics (ANDES default p2z = q2z = 1)")
-    for r in sheets.get("Shunt", []):
-        b = bus_of(r)
-        if b is None:
-            continue
-        idx = r.key("idx") or str(r.line)
-        sn, vn = r.num("Sn", 100.0), r.num("Vn", buses[b]["vn"])
-        if sn <= 0 or vn <= 0:
-            raise r.error("Sn and Vn must be positive", col="Sn", value=(sn, vn))
-        cy = (sn / vn ** 2) / (sb / buses[b]["vn"] ** 2)
-        sh = _wrap(r, file, lambda r=r, b=b, idx=idx, cy=cy: Shunt(
-            name=str(idx), bus=buses[b]["num"], g_mw=r.num("g", 0.0) * cy * sb,
-            b_mvar=r.num("b", 0.0) * cy * sb, in_service=r.on()))
-        shunts.append(sh)
-        rep.add(r.line, f"Shunt {idx}", "mapped", f"→ {sh.name}: {sh.g_mw:g} MW, "
-                f"{sh.b_mvar:g} Mvar at 1 pu")
+    def _read_loads_and_shunts(self) -> None:
+        sb, buses = self.sb, self.buses
+        for r in self.sheets.get("PQ", []):
+            b = self._bus_of(r)
+            if b is None:
+                continue
+            idx = r.key("idx") or str(r.line)
+            ld = self._wrap(r, lambda r=r, b=b, idx=idx: Load(
+                name=f"PQ_{idx}" if not idx.startswith("PQ") else idx, bus=buses[b]["num"],
+                p_mw=r.num("p0", 0.0) * sb, q_mvar=r.num("q0", 0.0) * sb,
+                in_service=r.on()))
+            self.loads.append(ld)
+            self.rep.add(r.line, f"PQ {idx}", "mapped", f"→ {ld.name}: {ld.p_mw:g} MW, "
+                         f"{ld.q_mvar:g} Mvar; constant impedance in the dynamics (ANDES "
+                         "default p2z = q2z = 1)")
+        for r in self.sheets.get("Shunt", []):
+            b = self._bus_of(r)
+            if b is None:
+                continue
+            idx = r.key("idx") or str(r.line)
+            sn, vn = r.num("Sn", 100.0), r.num("Vn", buses[b]["vn"])
+            if sn <= 0 or vn <= 0:
+                raise r.error("Sn and Vn must be positive", col="Sn", value=(sn, vn))
+            cy = (sn / vn ** 2) / (sb / buses[b]["vn"] ** 2)
+            sh = self._wrap(r, lambda r=r, b=b, idx=idx, cy=cy: Shunt(
+                name=str(idx), bus=buses[b]["num"], g_mw=r.num("g", 0.0) * cy * sb,
+                b_mvar=r.num("b", 0.0) * cy * sb, in_service=r.on()))
+            self.shunts.append(sh)
+            self.rep.add(r.line, f"Shunt {idx}", "mapped", f"→ {sh.name}: {sh.g_mw:g} MW, "
+                         f"{sh.b_mvar:g} Mvar at 1 pu")
 
     # ---------------------------------------------------------------- lines
-    lines, trs = [], []
-    for r in lines_rows:
-        b1, b2 = bus_of(r, "bus1"), bus_of(r, "bus2")
-        idx = r.key("idx") or f"Line_{r.line}"
-        if b1 is None or b2 is None:
-            rep.add(r.line, f"Line {idx}", "ignored", "on a bus with u = 0")
-            continue
-        B1, B2 = buses[b1], buses[b2]
+    def _read_lines(self) -> None:
+        for r in self.sheets.get("Line", []):
+            b1, b2 = self._bus_of(r, "bus1"), self._bus_of(r, "bus2")
+            idx = r.key("idx") or f"Line_{r.line}"
+            if b1 is None or b2 is None:
+                self.rep.add(r.line, f"Line {idx}", "ignored", "on a bus with u = 0")
+                continue
+            self._line(r, idx, self.buses[b1], self.buses[b2])
+
+    def _line(self, r: _Row, idx: str, B1: dict[str, Any], B2: dict[str, Any]) -> None:
+        """One Line row: a line or (a tap, a shift, different voltages) a transformer,
+        its shunt admittances as bus shunts."""
+        sb = self.sb
         sn, vn1 = r.num("Sn", 100.0), r.num("Vn1", B1["vn"])
         if sn <= 0 or vn1 <= 0:
             raise r.error("Sn and Vn1 must be positive", col="Sn", value=(sn, vn1))
@@ -274,126 +330,136 @@ def build_from_sheets(sheets: dict[str, list[_Row]], *, file: str, name: str
         if b2s or g2s:
             notes.append(f"b2, g2 = {b2s:g}, {g2s:g} ignored, as in ANDES's line equations")
         if is_tr:
-            tr = _wrap(r, file, lambda: Transformer(
+            tr = self._wrap(r, lambda: Transformer(
                 name=idx, from_bus=B1["num"], to_bus=B2["num"], r_pu=rr + 0.0, x_pu=x,
                 mva_base=sb, tap_ratio=tap, shift_deg=math.degrees(phi) + 0.0, in_service=on))
-            trs.append(tr)
+            self.trs.append(tr)
             if gh or bh:
                 for bus, f in ((B1["num"], 1.0 / tap ** 2), (B2["num"], 1.0)):
-                    shunts.append(_wrap(r, file, lambda bus=bus, f=f: Shunt(
+                    self.shunts.append(self._wrap(r, lambda bus=bus, f=f: Shunt(
                         name=f"{idx}@{bus}", bus=bus, g_mw=gh * f * sb, b_mvar=bh * f * sb,
                         in_service=on)))
                 notes.append("shunt admittance as bus shunts (bus1 end inside the tap)")
-            rep.add(r.line, f"Line {idx}", "mapped",
-                    f"→ transformer {idx}: tap {tap:g} on bus {B1['num']}, shift "
-                    f"{math.degrees(phi):g} deg" + ("; " + "; ".join(notes) if notes else ""))
-        else:
-            ln = _wrap(r, file, lambda: Line(name=idx, from_bus=B1["num"], to_bus=B2["num"],
-                                             r_pu=rr + 0.0, x_pu=x, b_pu=bb + 0.0,
-                                             in_service=on))
-            lines.append(ln)
-            if g1s or b1s or gg:
-                for bus in (B1["num"], B2["num"]):
-                    shunts.append(_wrap(r, file, lambda bus=bus: Shunt(
-                        name=f"{idx}@{bus}", bus=bus, g_mw=(g1s + gg / 2) * sb,
-                        b_mvar=b1s * sb, in_service=on)))
-                notes.append("g, g1, b1 as bus shunts at both ends (ANDES's gh, bh)")
-            rep.add(r.line, f"Line {idx}", "mapped", f"→ line {idx}: r, x, b on the system "
-                    "base" + ("; " + "; ".join(notes) if notes else ""))
+            self.rep.add(r.line, f"Line {idx}", "mapped",
+                         f"→ transformer {idx}: tap {tap:g} on bus {B1['num']}, shift "
+                         f"{math.degrees(phi):g} deg"
+                         + ("; " + "; ".join(notes) if notes else ""))
+            return
+        ln = self._wrap(r, lambda: Line(name=idx, from_bus=B1["num"], to_bus=B2["num"],
+                                        r_pu=rr + 0.0, x_pu=x, b_pu=bb + 0.0, in_service=on))
+        self.lines.append(ln)
+        if g1s or b1s or gg:
+            for bus in (B1["num"], B2["num"]):
+                self.shunts.append(self._wrap(r, lambda bus=bus: Shunt(
+                    name=f"{idx}@{bus}", bus=bus, g_mw=(g1s + gg / 2) * sb,
+                    b_mvar=b1s * sb, in_service=on)))
+            notes.append("g, g1, b1 as bus shunts at both ends (ANDES's gh, bh)")
+        self.rep.add(r.line, f"Line {idx}", "mapped", f"→ line {idx}: r, x, b on the system "
+                     "base" + ("; " + "; ".join(notes) if notes else ""))
 
     # ----------------------------------------------------------- generators
-    statics: dict[str, dict[str, Any]] = {}
-    for sheet in ("Slack", "PV"):
-        for r in sheets.get(sheet, []):
-            b = bus_of(r)
-            sid = r.key("idx") or f"{sheet}_{r.line}"
-            if b is None:
-                rep.add(r.line, f"{sheet} {sid}", "ignored", "on a bus with u = 0")
-                continue
-            if sid in statics:
-                raise r.error(f"duplicate generator idx {sid}", col="idx", value=sid)
-            statics[sid] = dict(row=r, bus=b, slack=sheet == "Slack", sheet=sheet)
-    slacks = [s for s, g in statics.items() if g["slack"] and g["row"].on()]
-    if len(slacks) != 1:
-        raise CaseDataError(f"{file}: sheet Slack: expected exactly one in-service slack "
-                            f"generator, found {slacks or 'none'}", field="Slack", value=slacks)
-    syn_of: dict[str, tuple[str, _Row, str]] = {}   # syn idx → (static idx, row, model)
-    syn_by_static: dict[str, tuple[str, _Row]] = {}
-    for model in ("GENROU", "GENCLS"):
-        for r in sheets.get(model, []):
-            idx = r.key("idx") or f"{model}_{r.line}"
-            gen = r.key("gen")
-            if gen not in statics:
-                raise r.error(f"unknown static generator {gen!r} (not in PV/Slack)",
-                              col="gen", value=gen)
-            if gen in syn_by_static:
-                raise r.error(f"static generator {gen} already has a machine model",
-                              col="gen", value=gen)
-            if idx in syn_of:
-                raise r.error(f"duplicate machine idx {idx}", col="idx", value=idx)
-            syn_of[idx] = (gen, r, model)
-            syn_by_static[gen] = (model, r)
-    ctrl: dict[str, dict[str, tuple[str, _Row]]] = {}
-    exc_syn: dict[str, str] = {}
-    for fam, models, link in (("exciter", _EXCITERS, "syn"), ("governor", _GOVERNORS, "syn")):
-        for model in models:
-            for r in sheets.get(model, []):
-                syn = r.key(link)
-                if syn not in syn_of:
-                    raise r.error(f"unknown machine {syn!r}", col=link, value=syn)
-                slot = ctrl.setdefault(syn, {})
-                if fam in slot:
-                    raise r.error(f"machine {syn} already has a {fam} ({slot[fam][0]})",
-                                  col=link, value=syn)
-                slot[fam] = (model, r)
-                if fam == "exciter":
-                    exc_syn[r.key("idx") or ""] = syn
-    for model in _PSS:
-        for r in sheets.get(model, []):
-            avr = r.key("avr")
-            if avr not in exc_syn:
-                other = [sh for sh, rows in sheets.items() if sh not in _EXCITERS
-                         and any(x.key("idx") == avr for x in rows)]
-                if not other:
-                    raise r.error(f"unknown exciter {avr!r}", col="avr", value=avr)
-                rep.add(r.line, f"{model} {r.key('idx')}", "refused",
-                        f"its exciter {avr} ({other[0]}) is not imported, so neither is "
-                        "this PSS")
-                continue
-            slot = ctrl.setdefault(exc_syn[avr], {})
-            if "pss" in slot:
-                raise r.error(f"exciter {avr} already has a PSS", col="avr", value=avr)
-            slot["pss"] = (model, r)
+    def _read_statics(self) -> None:
+        """The Slack and PV rows (the power-flow generators); exactly one slack."""
+        for sheet in ("Slack", "PV"):
+            for r in self.sheets.get(sheet, []):
+                b = self._bus_of(r)
+                sid = r.key("idx") or f"{sheet}_{r.line}"
+                if b is None:
+                    self.rep.add(r.line, f"{sheet} {sid}", "ignored", "on a bus with u = 0")
+                    continue
+                if sid in self.statics:
+                    raise r.error(f"duplicate generator idx {sid}", col="idx", value=sid)
+                self.statics[sid] = dict(row=r, bus=b, slack=sheet == "Slack", sheet=sheet)
+        slacks = [s for s, g in self.statics.items() if g["slack"] and g["row"].on()]
+        if len(slacks) != 1:
+            raise CaseDataError(f"{self.file}: sheet Slack: expected exactly one in-service "
+                                f"slack generator, found {slacks or 'none'}", field="Slack",
+                                value=slacks)
 
-    gens = []
-    syn_for_static = {v[0]: k for k, v in syn_of.items()}
-    for sid, g in statics.items():
+    def _read_machines(self) -> None:
+        """The GENROU / GENCLS rows, one per static generator at most."""
+        syn_by_static: dict[str, tuple[str, _Row]] = {}
+        for model in ("GENROU", "GENCLS"):
+            for r in self.sheets.get(model, []):
+                idx = r.key("idx") or f"{model}_{r.line}"
+                gen = r.key("gen")
+                if gen not in self.statics:
+                    raise r.error(f"unknown static generator {gen!r} (not in PV/Slack)",
+                                  col="gen", value=gen)
+                if gen in syn_by_static:
+                    raise r.error(f"static generator {gen} already has a machine model",
+                                  col="gen", value=gen)
+                if idx in self.syn_of:
+                    raise r.error(f"duplicate machine idx {idx}", col="idx", value=idx)
+                self.syn_of[idx] = (gen, r, model)
+                syn_by_static[gen] = (model, r)
+        self.syn_for_static = {v[0]: k for k, v in self.syn_of.items()}
+
+    def _read_controls(self) -> None:
+        """The exciter and governor rows by machine, then the PSS rows by exciter."""
+        exc_syn: dict[str, str] = {}
+        for fam, models in (("exciter", _EXCITERS), ("governor", _GOVERNORS)):
+            for model in models:
+                for r in self.sheets.get(model, []):
+                    syn = r.key("syn")
+                    if syn not in self.syn_of:
+                        raise r.error(f"unknown machine {syn!r}", col="syn", value=syn)
+                    slot = self.ctrl.setdefault(syn, {})
+                    if fam in slot:
+                        raise r.error(f"machine {syn} already has a {fam} ({slot[fam][0]})",
+                                      col="syn", value=syn)
+                    slot[fam] = (model, r)
+                    if fam == "exciter":
+                        exc_syn[r.key("idx") or ""] = syn
+        for model in _PSS:
+            for r in self.sheets.get(model, []):
+                avr = r.key("avr")
+                if avr not in exc_syn:
+                    other = [sh for sh, rows in self.sheets.items() if sh not in _EXCITERS
+                             and any(x.key("idx") == avr for x in rows)]
+                    if not other:
+                        raise r.error(f"unknown exciter {avr!r}", col="avr", value=avr)
+                    self.rep.add(r.line, f"{model} {r.key('idx')}", "refused",
+                                 f"its exciter {avr} ({other[0]}) is not imported, so neither "
+                                 "is this PSS")
+                    continue
+                slot = self.ctrl.setdefault(exc_syn[avr], {})
+                if "pss" in slot:
+                    raise r.error(f"exciter {avr} already has a PSS", col="avr", value=avr)
+                slot["pss"] = (model, r)
+
+    def _devices(self, sid: str, g: dict[str, Any], label: str) -> tuple[dict[str, Device],
+                                                                          float]:
+        """The machine and control devices of static generator ``sid``, and its MVA."""
         r = g["row"]
-        nm = f"G{sid}"
-        label = f"generator[{nm!r}]"
         devs: dict[str, Device] = {}
-        syn = syn_for_static.get(sid)
+        syn = self.syn_for_static.get(sid)
         mva = r.num("Sn", 100.0)
         if syn is not None:
-            _, mr, model = syn_of[syn]
+            _, mr, model = self.syn_of[syn]
             mva = mr.num("Sn", mva)
-            m = _wrap(mr, file, lambda mr=mr, model=model: _machine(mr, model,
-                                                                   f"{label}.machine"))
-            rep.add(mr.line, f"{model} {syn}", m.action, m.detail)
+            m = self._wrap(mr, lambda: _machine(mr, model, f"{label}.machine"))
+            self.rep.add(mr.line, f"{model} {syn}", m.action, m.detail)
             devs["machine"] = m.device
-            for fam, (cmodel, cr) in ctrl.get(syn, {}).items():
-                cm = _wrap(cr, file, lambda cr=cr, cmodel=cmodel, fam=fam: _control(
+            for fam, (cmodel, cr) in self.ctrl.get(syn, {}).items():
+                cm = self._wrap(cr, lambda cr=cr, cmodel=cmodel, fam=fam: _control(
                     cr, cmodel, f"{label}.{fam}"))
-                rep.add(cr.line, f"{cmodel} {cr.key('idx')}", cm.action, cm.detail)
+                self.rep.add(cr.line, f"{cmodel} {cr.key('idx')}", cm.action, cm.detail)
                 if cm.device is not None:
                     devs[fam] = cm.device
         else:
             m = dynmap.classical_default(xd_p=r.num("xs", 0.0), ra=r.num("ra", 0.0),
                                          label=f"{label}.machine")
             devs["machine"] = m.device
-            rep.add(r.line, f"{g['sheet']} {sid}", "substituted", m.detail)
+            self.rep.add(r.line, f"{g['sheet']} {sid}", "substituted", m.detail)
         for fam in ("exciter", "governor", "pss"):
             devs.setdefault(fam, Device(fam, "none", {}, label=f"{label}.{fam}"))
+        return devs, mva
+
+    def _generator(self, sid: str, g: dict[str, Any]) -> None:
+        sb, r = self.sb, g["row"]
+        nm = f"G{sid}"
+        devs, mva = self._devices(sid, g, f"generator[{nm!r}]")
         if mva <= 0:
             raise r.error(f"expected a positive Sn, got {mva:g}", col="Sn", value=mva)
         qmax, qmin = r.num("qmax", 999.0) * sb, r.num("qmin", -999.0) * sb
@@ -402,33 +468,34 @@ def build_from_sheets(sheets: dict[str, list[_Row]], *, file: str, name: str
         if v0 <= 0:
             raise r.error(f"expected a positive v0, got {v0:g}", col="v0", value=v0)
         if g["slack"]:
-            buses[g["bus"]]["a0"] = math.degrees(r.num("a0", 0.0))
-        gens.append(_wrap(r, file, lambda r=r, g=g, devs=devs, mva=mva, lim=lim, v0=v0, nm=nm:
-                          Generator(name=nm, bus=buses[g["bus"]]["num"], mva_base=mva,
-                                    p_mw=r.num("p0", 0.0) * sb, v_set_pu=v0,
-                                    slack=g["slack"] and r.on(), in_service=r.on(),
-                                    **lim, **devs)))
+            self.buses[g["bus"]]["a0"] = math.degrees(r.num("a0", 0.0))
+        self.gens.append(self._wrap(r, lambda: Generator(
+            name=nm, bus=self.buses[g["bus"]]["num"], mva_base=mva, p_mw=r.num("p0", 0.0) * sb,
+            v_set_pu=v0, slack=g["slack"] and r.on(), in_service=r.on(), **lim, **devs)))
         note = ""
         if qmax < qmin:
             note = f"; qmax < qmin ({qmax:g} < {qmin:g} Mvar): reactive limits dropped"
-        rep.add(r.line, f"{g['sheet']} {sid}", "mapped" if not note else "substituted",
-                f"→ {nm}: {r.num('p0', 0.0) * sb:g} MW, v0 = {v0:g} pu, Sn = {mva:g} MVA"
-                + (", slack" if g["slack"] else "") + note)
-    bus_objs = [_wrap(b["row"], file, lambda b=b: Bus(
-        number=b["num"], name=b["name"], base_kv=b["vn"], area=b["area"], v_pu=b["v0"],
-        va_deg=b["a0"])) for b in buses.values() if b["on"]]
-    names = [b.name for b in bus_objs]
-    if len(set(names)) != len(names):
-        bus_objs = [Bus(number=b.number, name=f"{b.name} ({b.number})", base_kv=b.base_kv,
-                        area=b.area, v_pu=b.v_pu, va_deg=b.va_deg) for b in bus_objs]
-        rep.add(None, "bus names", "substituted", "duplicate bus names: the bus number "
-                "appended to every name")
-    case = _wrap(None, file, lambda: Case(
-        name=name or "andes", base_mva=sb, f_hz=f_hz, buses=tuple(bus_objs),
-        lines=tuple(lines), transformers=tuple(trs), generators=tuple(gens),
-        loads=tuple(loads), shunts=tuple(shunts),
-        description=f"imported from ANDES workbook {file}"))
-    return case, rep.build(file)
+        self.rep.add(r.line, f"{g['sheet']} {sid}", "mapped" if not note else "substituted",
+                     f"→ {nm}: {r.num('p0', 0.0) * sb:g} MW, v0 = {v0:g} pu, Sn = {mva:g} MVA"
+                     + (", slack" if g["slack"] else "") + note)
+
+    # ------------------------------------------------------------------ case
+    def _case(self, name: str, f_hz: float) -> Case:
+        bus_objs = [self._wrap(b["row"], lambda b=b: Bus(
+            number=b["num"], name=b["name"], base_kv=b["vn"], area=b["area"], v_pu=b["v0"],
+            va_deg=b["a0"])) for b in self.buses.values() if b["on"]]
+        names = [b.name for b in bus_objs]
+        if len(set(names)) != len(names):
+            bus_objs = [Bus(number=b.number, name=f"{b.name} ({b.number})",
+                            base_kv=b.base_kv, area=b.area, v_pu=b.v_pu, va_deg=b.va_deg)
+                        for b in bus_objs]
+            self.rep.add(None, "bus names", "substituted", "duplicate bus names: the bus "
+                         "number appended to every name")
+        return self._wrap(None, lambda: Case(
+            name=name or "andes", base_mva=self.sb, f_hz=f_hz, buses=tuple(bus_objs),
+            lines=tuple(self.lines), transformers=tuple(self.trs), generators=tuple(self.gens),
+            loads=tuple(self.loads), shunts=tuple(self.shunts),
+            description=f"imported from ANDES workbook {self.file}"))
 
 
 def _params(r: _Row, model: str) -> dict[str, float]:
