@@ -921,137 +921,182 @@ def integrate(model, w0: np.ndarray, *, t_end_s: float, step_s: float, actions=(
     ------
     ConvergenceError
         With ``partial`` a :class:`RawSolution` up to the failure.
-    CaseDataError
+    OptionError
         An unknown ``engine``, or ``"compiled"`` where it cannot run.
     """
-    wall0 = _time.perf_counter()
-    actions = list(actions)
-    use_compiled = _choose_engine(engine, model)
-    integ = _Integrator(model, w0, tol=newton_tol, max_newton=max_newton,
-                        compiled=use_compiled)
-    fast = use_compiled
-    python_next = False
-    h_max = float(max_step_s) if max_step_s is not None else 10.0 * step_s
-    h_min = step_s / 64.0
+    run = _Run(model, w0, t_end_s=t_end_s, step_s=step_s, actions=actions, apply=apply,
+               step_control=step_control, max_step_s=max_step_s, rtol=rtol, atol=atol,
+               newton_tol=newton_tol, max_newton=max_newton, progress=progress,
+               label=label, engine=engine)
+    return run.solve()
 
-    n, nx = model.n, model.nx
-    z = np.array(w0[:n], dtype=float)
-    F = integ.F(z)
-    f = integ.derivative(F)
-    integ.d_last = integ.release_candidates(F)[1]
-    t = 0.0
-    ts: list[float] = [0.0]
-    zs: list[np.ndarray] = [z.copy()]
-    segments: list[tuple[int, DaeModel]] = [(0, model)]
-    log: list[str] = []
-    hist = _History(0.0, z, _PREDICTOR_ORDER + 1)
-    integ.refresh(z, step_s)
-    h = step_s
-    ai = 0
-    t_resume: float | None = None
 
-    engine_used = "compiled" if use_compiled else "numpy"
+class _Run:
+    """One integration (:func:`integrate`): its state and its phases, the events due at
+    a time, a chunk of ordinary steps in compiled code, one step in Python."""
 
-    def partial() -> RawSolution:
-        return RawSolution(np.array(ts), np.array(zs), tuple(segments), tuple(log),
-                           dict(integ.stats, wall_time_s=_time.perf_counter() - wall0,
-                                step_s=step_s, engine=engine_used))
+    def __init__(self, model, w0, *, t_end_s, step_s, actions, apply, step_control,
+                 max_step_s, rtol, atol, newton_tol, max_newton, progress, label, engine):
+        self.wall0 = _time.perf_counter()
+        self.actions = list(actions)
+        self.apply = apply
+        self.t_end_s, self.step_s = t_end_s, step_s
+        self.step_control = step_control
+        self.rtol, self.atol = rtol, atol
+        self.max_newton = max_newton
+        self.progress = progress
+        self.label = label
+        use_compiled = _choose_engine(engine, model)
+        self.integ = integ = _Integrator(model, w0, tol=newton_tol, max_newton=max_newton,
+                                         compiled=use_compiled)
+        self.fast = use_compiled
+        self.python_next = False
+        self.h_max = float(max_step_s) if max_step_s is not None else 10.0 * step_s
+        self.h_min = step_s / 64.0
+        self.model = model
+        n = model.n
+        self.n, self.nx = n, model.nx
+        self.z = np.array(w0[:n], dtype=float)
+        F = integ.F(self.z)
+        self.f = integ.derivative(F)
+        integ.d_last = integ.release_candidates(F)[1]
+        self.t = 0.0
+        self.ts: list[float] = [0.0]
+        self.zs: list[np.ndarray] = [self.z.copy()]
+        self.segments: list[tuple[int, DaeModel]] = [(0, model)]
+        self.log: list[str] = []
+        self.hist = _History(0.0, self.z, _PREDICTOR_ORDER + 1)
+        integ.refresh(self.z, step_s)
+        self.h = step_s
+        self.ai = 0
+        self.t_resume: float | None = None
+        self.engine_used = "compiled" if use_compiled else "numpy"
+        self.model0, self.w_start = model, np.array(w0, dtype=float)
 
-    model0, w_start = model, np.array(w0, dtype=float)
+    def solution(self) -> RawSolution:
+        """The samples so far (the result, or a failure's ``partial``)."""
+        return RawSolution(np.array(self.ts), np.array(self.zs), tuple(self.segments),
+                           tuple(self.log),
+                           dict(self.integ.stats, wall_time_s=_time.perf_counter()
+                                - self.wall0, step_s=self.step_s, engine=self.engine_used))
 
-    def fail(t_fail: float, R: np.ndarray, what: str, diagnose: bool = True
+    def fail(self, t_fail: float, R: np.ndarray, what: str, diagnose: bool = True
              ) -> ConvergenceError:
+        integ = self.integ
         eqn, dev, mag = _largest_mismatch(integ.model, R)
         w_last = integ.w.copy()
-        w_last[:n] = z
-        fold = _loss_of_solution(integ.model, w_last, model0, w_start) if diagnose else None
+        w_last[:self.n] = self.z
+        fold = (_loss_of_solution(integ.model, w_last, self.model0, self.w_start)
+                if diagnose else None)
         if not diagnose:     # the caller established the loss of equilibrium
             fold = "raise the loads' threshold voltage v_threshold_pu"
         hint = fold if fold is not None else (
             "try a smaller step_s, check the disturbance (a fault too long, a system that "
             "loses synchronism) or the data")
         return ConvergenceError(
-            f"simulation of {label!r}: {what} at t = {t_fail:.6g} s; largest mismatch "
+            f"simulation of {self.label!r}: {what} at t = {t_fail:.6g} s; largest mismatch "
             f"{mag:.3g} in equation {eqn!r} (device {dev!r}); {hint}",
-            partial=partial(), t_s=t_fail, equation=eqn, device=dev,
+            partial=self.solution(), t_s=t_fail, equation=eqn, device=dev,
             loss_of_equilibrium=fold is not None)
 
-    max_samples = MAX_STEPS + 2 * len(actions) + _CHUNK + 2
-    while t < t_end_s - 1e-12:
-        if len(ts) > max_samples:
-            raise ConvergenceError(
-                f"simulation of {label!r}: more than {MAX_STEPS} steps before t = "
-                f"{t_end_s:g} s (reached t = {t:.6g} s, the step shrank to "
-                f"{h:.3g} s); take a larger step_s or a looser rtol, or check the "
-                "disturbance", partial=partial(), t_s=t)
-        # ---- events due now
-        while ai < len(actions) and actions[ai].t_s <= t + 1e-9:
-            batch_t = actions[ai].t_s
-            while ai < len(actions) and actions[ai].t_s <= batch_t + 1e-9:
-                integ.w[:n] = z
-                if actions[ai].kind == "input_step":
-                    # inputs live in w beyond the unknowns; the step changes them from now on
-                    integ.w[model.index[actions[ai].target]] += actions[ai].value
-                else:
-                    model = apply(model, actions[ai], integ.w.copy())
-                log.append(f"{actions[ai].t_s:.6g} s: {actions[ai].label}")
-                ai += 1
-            integ.model = model
-            integ.refresh(z, 0.0)
-            try:
-                z, F = integ.newton(z, z[:nx].copy(), np.zeros(nx), 0.0,
-                                    max_it=4 * max_newton)
-            except _NewtonFailure as exc:
-                z_c, lam, fold = _continuation_from_impedance_loads(integ, model, z,
-                                                                    4 * max_newton)
-                if z_c is None:
-                    if fold is not None:
-                        raise fail(t, exc.residual, "no network solution after the event: "
-                                   "the continuation from constant-impedance loads ends at "
-                                   f"{lam:.3g} of the loads' own characteristic, where "
-                                   f"{fold}", diagnose=False) from None
-                    raise fail(t, exc.residual, "re-solving the network after an event "
-                               "failed") from None
-                z = z_c
-                integ.stats["event_continuations"] += 1
-            F = integ.F(z)
-            # a clamped variable whose motion turns inward at the event leaves its limit now
-            integ.limit_releases(F)
-            f = integ.derivative(F)
-            integ.d_last = integ.release_candidates(F)[1]
-            ts.append(t)
-            zs.append(z.copy())
-            segments.append((len(ts) - 1, model))
-            hist.reset(t, z)
-            integ.refresh(z, step_s)
-            h = step_s if not step_control else min(h, step_s)
-        t_next_event = actions[ai].t_s if ai < len(actions) else math.inf
-        # ---- ordinary steps in compiled code (the Python step below takes the others)
-        if fast and integ.cp is not None and t_resume is None and not python_next:
-            t_b, z_b, z_new, f_new, h, python_next = integ.advance(
-                hist, z, f, t, h, min(t_next_event, t_end_s), _CHUNK,
-                (atol, rtol, h_min, h_max) if step_control else None)
-            if t_b.size:
-                ts.extend(t_b.tolist())
-                zs.extend(z_b)
-                z, f, t = z_new, f_new, float(t_b[-1])
-                if progress is not None:
-                    progress(t)
-            continue
-        python_next = False
-        # ---- one step
-        t1 = t + h
-        if t_resume is not None:
-            t1, t_resume = t_resume, None
+    def solve(self) -> RawSolution:
+        actions, integ = self.actions, self.integ
+        max_samples = MAX_STEPS + 2 * len(actions) + _CHUNK + 2
+        while self.t < self.t_end_s - 1e-12:
+            if len(self.ts) > max_samples:
+                raise ConvergenceError(
+                    f"simulation of {self.label!r}: more than {MAX_STEPS} steps before t = "
+                    f"{self.t_end_s:g} s (reached t = {self.t:.6g} s, the step shrank to "
+                    f"{self.h:.3g} s); take a larger step_s or a looser rtol, or check the "
+                    "disturbance", partial=self.solution(), t_s=self.t)
+            while self.ai < len(actions) and actions[self.ai].t_s <= self.t + 1e-9:
+                self._events()
+            t_next_event = actions[self.ai].t_s if self.ai < len(actions) else math.inf
+            if (self.fast and integ.cp is not None and self.t_resume is None
+                    and not self.python_next):
+                self._compiled_steps(t_next_event)
+                continue
+            self.python_next = False
+            self._python_step(t_next_event)
+        return self.solution()
+
+    # ------------------------------------------------------------------ events
+    def _events(self) -> None:
+        """Take every action due at the next action time, then re-solve the network."""
+        actions, integ, n, nx = self.actions, self.integ, self.n, self.nx
+        batch_t = actions[self.ai].t_s
+        while self.ai < len(actions) and actions[self.ai].t_s <= batch_t + 1e-9:
+            a = actions[self.ai]
+            integ.w[:n] = self.z
+            if a.kind == "input_step":
+                # inputs live in w beyond the unknowns; the step changes them from now on
+                integ.w[self.model.index[a.target]] += a.value
+            else:
+                self.model = self.apply(self.model, a, integ.w.copy())
+            self.log.append(f"{a.t_s:.6g} s: {a.label}")
+            self.ai += 1
+        model, z, t = self.model, self.z, self.t
+        integ.model = model
+        integ.refresh(z, 0.0)
+        try:
+            z, F = integ.newton(z, z[:nx].copy(), np.zeros(nx), 0.0,
+                                max_it=4 * self.max_newton)
+        except _NewtonFailure as exc:
+            z_c, lam, fold = _continuation_from_impedance_loads(integ, model, z,
+                                                                4 * self.max_newton)
+            if z_c is None:
+                if fold is not None:
+                    raise self.fail(t, exc.residual, "no network solution after the event: "
+                                    "the continuation from constant-impedance loads ends at "
+                                    f"{lam:.3g} of the loads' own characteristic, where "
+                                    f"{fold}", diagnose=False) from None
+                raise self.fail(t, exc.residual, "re-solving the network after an event "
+                                "failed") from None
+            z = z_c
+            integ.stats["event_continuations"] += 1
+        self.z = z
+        F = integ.F(z)
+        # a clamped variable whose motion turns inward at the event leaves its limit now
+        integ.limit_releases(F)
+        self.f = integ.derivative(F)
+        integ.d_last = integ.release_candidates(F)[1]
+        self.ts.append(t)
+        self.zs.append(z.copy())
+        self.segments.append((len(self.ts) - 1, model))
+        self.hist.reset(t, z)
+        integ.refresh(z, self.step_s)
+        self.h = self.step_s if not self.step_control else min(self.h, self.step_s)
+
+    # ------------------------------------------------------------------ steps
+    def _compiled_steps(self, t_next_event: float) -> None:
+        """Ordinary steps in compiled code up to the next event (the Python step takes
+        the others)."""
+        t_b, z_b, z_new, f_new, self.h, self.python_next = self.integ.advance(
+            self.hist, self.z, self.f, self.t, self.h, min(t_next_event, self.t_end_s),
+            _CHUNK, (self.atol, self.rtol, self.h_min, self.h_max)
+            if self.step_control else None)
+        if t_b.size:
+            self.ts.extend(t_b.tolist())
+            self.zs.extend(z_b)
+            self.z, self.f, self.t = z_new, f_new, float(t_b[-1])
+            if self.progress is not None:
+                self.progress(self.t)
+
+    def _python_step(self, t_next_event: float) -> None:
+        """One step: predictor, Newton, limit crossings and releases, step control."""
+        integ, t, nx = self.integ, self.t, self.nx
+        t1 = t + self.h
+        if self.t_resume is not None:
+            t1, self.t_resume = self.t_resume, None
         if t1 > t_next_event - 1e-9:
             t1 = t_next_event
-        if t1 > t_end_s - 1e-9:
-            t1 = t_end_s
+        if t1 > self.t_end_s - 1e-9:
+            t1 = self.t_end_s
         hk = t1 - t
         integ.fresh = False
-        proactive = (step_control and integ.refreshed_in_step) or (
+        proactive = (self.step_control and integ.refreshed_in_step) or (
             integ.rho_last is not None and integ.rho_last > _RHO_PROACTIVE)
-        z_pred = hist.predict(t1, _PREDICTOR_ORDER)
+        z_pred = self.hist.predict(t1, _PREDICTOR_ORDER)
         if proactive:
             # the Jacobian is going stale (or, with step control, went stale within the
             # last step): linearize at the predictor now rather than after slow updates
@@ -1059,6 +1104,44 @@ def integrate(model, w0: np.ndarray, *, t_end_s: float, step_s: float, actions=(
         integ.refreshed_in_step = False
         its0 = integ.stats["newton_iterations"]
         switches = integ.stats["limit_switches"]
+        z1, F1, hk, t1, force = self._solve_step(t1, hk, z_pred, switches)
+        z = self.z
+        f1 = 2.0 / hk * (z1[:nx] - z[:nx]) - self.f
+        if integ.any_clamped:
+            released = integ.limit_releases(F1, force)
+            f1[integ.clamp_state_rows] = 0.0
+            rel = released[released < nx]
+            f1[rel] = F1[rel]
+        self.z, self.f, self.t = z1, f1, t1
+        if integ.flags.size:
+            integ.d_last = integ.motion(F1)
+        if proactive and integ.stats["newton_iterations"] - its0 >= _STICKY_ITS:
+            # even from a fresh linearization Newton needed several updates: go on
+            # linearizing at the predictor
+            integ.refreshed_in_step = True
+        integ.stats["steps"] += 1
+        self.ts.append(t1)
+        self.zs.append(z1)     # z1 is Newton's own array, never written to afterwards
+        if integ.stats["limit_switches"] != switches:
+            # a limit was hit or left: the trajectory has a kink here, so extrapolation
+            # (predictor and error estimate) starts afresh, as after an event
+            self.hist.reset(t1, z1)
+        else:
+            self.hist.push(t1, z1)
+        if self.progress is not None:
+            self.progress(t1)
+
+    def _solve_step(self, t1: float, hk: float, z_pred: np.ndarray, switches: int):
+        """Newton on the step to ``t1``, shortened to a limit crossing or release, halved
+        on a Newton failure, judged by the error estimate with step control.
+
+        Returns
+        -------
+        (z1, F1, hk, t1, force)
+            The new point, its residual, the step taken, its end, and the clamped
+            variables forced to leave their limits (or None).
+        """
+        integ, hist, t, z, f = self.integ, self.hist, self.t, self.z, self.f
         rejected = False
         halvings = 0
         split = False
@@ -1069,7 +1152,7 @@ def integrate(model, w0: np.ndarray, *, t_end_s: float, step_s: float, actions=(
                 z_pred, t_pred = hist.predict(t1, _PREDICTOR_ORDER), t1
             try:
                 for _pass in range(4):
-                    z1, F1 = integ.newton(z_pred, z[:nx], f, hk)
+                    z1, F1 = integ.newton(z_pred, z[:self.nx], f, hk)
                     theta = integ.crossing(z, z1)
                     if theta is None:
                         break
@@ -1077,7 +1160,7 @@ def integrate(model, w0: np.ndarray, *, t_end_s: float, step_s: float, actions=(
                         # end the step where the first limit is crossed (linear
                         # interpolation), clamp from there: O(h²) instead of O(h) timing
                         split = True
-                        t_resume = t1
+                        self.t_resume = t1
                         hk *= theta
                         t1 = t + hk
                         z_pred, t_pred = hist.predict(t1, _PREDICTOR_ORDER), t1
@@ -1094,7 +1177,7 @@ def integrate(model, w0: np.ndarray, *, t_end_s: float, step_s: float, actions=(
                         if 0.01 < theta < 0.99:
                             # end the step where the clamped motion turns inward
                             split = True
-                            t_resume = t1
+                            self.t_resume = t1
                             hk *= theta
                             t1 = t + hk
                             force = np.flatnonzero(rel)[th <= theta + 0.05]
@@ -1105,56 +1188,29 @@ def integrate(model, w0: np.ndarray, *, t_end_s: float, step_s: float, actions=(
                     continue
                 halvings += 1
                 integ.stats["rejected_steps"] += 1
-                if halvings > 6 or hk / 2 < h_min / 4:
-                    raise fail(t1, exc.residual, "Newton did not converge") from None
+                if halvings > 6 or hk / 2 < self.h_min / 4:
+                    raise self.fail(t1, exc.residual, "Newton did not converge") from None
                 hk *= 0.5
                 t1 = t + hk
                 integ.refresh(z, hk)
                 continue
             # (a step in which a limit was hit or left has a kink that no step size
             # smooths: it is not judged by the error estimate, and history restarts)
-            if step_control and len(hist) >= 3 \
+            if self.step_control and len(hist) >= 3 \
                     and integ.stats["limit_switches"] == switches:
-                est = _error_estimate(hist, t1, z1, nx, atol, rtol)
-                if est > 1.0 and hk > h_min:
+                est = _error_estimate(hist, t1, z1, self.nx, self.atol, self.rtol)
+                if est > 1.0 and hk > self.h_min:
                     integ.stats["rejected_steps"] += 1
                     rejected = True
-                    hk = max(h_min, hk * max(0.2, 0.9 * est ** (-1.0 / 3.0)))
+                    hk = max(self.h_min, hk * max(0.2, 0.9 * est ** (-1.0 / 3.0)))
                     t1 = t + hk
                     continue
                 # no growth right after a rejection (it would be rejected again)
                 fac_max = 1.0 if rejected else _FAC_MAX
                 fac = fac_max if est == 0 else min(fac_max,
                                                    max(0.5, 0.9 * est ** (-1.0 / 3.0)))
-                h = min(h_max, max(h_min, hk * fac))
-            break
-        f1 = 2.0 / hk * (z1[:nx] - z[:nx]) - f
-        if integ.any_clamped:
-            released = integ.limit_releases(F1, force)
-            f1[integ.clamp_state_rows] = 0.0
-            rel = released[released < nx]
-            f1[rel] = F1[rel]
-        z, f, t = z1, f1, t1
-        if integ.flags.size:
-            integ.d_last = integ.motion(F1)
-        if proactive and integ.stats["newton_iterations"] - its0 >= _STICKY_ITS:
-            # even from a fresh linearization Newton needed several updates: go on
-            # linearizing at the predictor
-            integ.refreshed_in_step = True
-        integ.stats["steps"] += 1
-        ts.append(t)
-        zs.append(z)           # z1 is Newton's own array, never written to afterwards
-        if integ.stats["limit_switches"] != switches:
-            # a limit was hit or left: the trajectory has a kink here, so extrapolation
-            # (predictor and error estimate) starts afresh, as after an event
-            hist.reset(t, z)
-        else:
-            hist.push(t, z)
-        if progress is not None:
-            progress(t)
-    return RawSolution(np.array(ts), np.array(zs), tuple(segments), tuple(log),
-                       dict(integ.stats, wall_time_s=_time.perf_counter() - wall0,
-                            step_s=step_s, engine=engine_used))
+                self.h = min(self.h_max, max(self.h_min, hk * fac))
+            return z1, F1, hk, t1, force
 
 
 def _apply(model: DaeModel, network: NetworkState, a: Action, case: Case,
