@@ -61,10 +61,10 @@ SCRIPTS: tuple[Script, ...] = (
     Script("make_gain_sign.py", "seconds"),
     Script("make_pst_modes.py", "seconds", stdout="pst_two_area_modes.md"),
     Script("make_reduction_table.py", "seconds"),
-    Script("make_benchmark_systems.py", "about a minute"),
-    Script("make_mode_tables.py", "about a minute"),
-    Script("make_two_area_fault_figure.py", "about a minute"),
-    Script("make_reduced_design_table.py", "minutes"),
+    Script("make_benchmark_systems.py", "seconds"),
+    Script("make_mode_tables.py", "seconds"),
+    Script("make_two_area_fault_figure.py", "seconds"),
+    Script("make_reduced_design_table.py", "about a minute"),
     Script("make_design_figures.py", "minutes"),
     Script("make_validation.py", "minutes", stdout="validation.md", needs=("andes",)),
     Script("make_robust_envelope.py", "about ten minutes"),
@@ -136,7 +136,7 @@ def stale_reasons(manifest: dict | None = None) -> dict[str, list[str]]:
         Script name → list of one-line reasons.
     """
     if manifest is None:
-        manifest = json.loads(MANIFEST.read_text(encoding="utf-8")) if MANIFEST.exists() else {}
+        manifest = _read_manifest()
     out: dict[str, list[str]] = {}
     for s in SCRIPTS:
         entry = manifest.get(s.name)
@@ -264,7 +264,15 @@ def run(script: Script, demo: str | None = None) -> dict:
             "generated": time.strftime("%Y-%m-%dT%H:%MZ", time.gmtime())}
 
 
-def _write_manifest(manifest: dict) -> None:
+def _read_manifest() -> dict:
+    return json.loads(MANIFEST.read_text(encoding="utf-8")) if MANIFEST.exists() else {}
+
+
+def _record(name: str, entry: dict) -> None:
+    """Store one script's entry, re-reading the manifest first (another run of this
+    file may have recorded other scripts meanwhile)."""
+    manifest = _read_manifest()
+    manifest[name] = entry
     text = json.dumps(dict(sorted(manifest.items())), indent=1, ensure_ascii=False) + "\n"
     tmp = MANIFEST.with_suffix(".json.tmp")
     tmp.write_text(text, encoding="utf-8")
@@ -287,10 +295,13 @@ def main(argv: list[str] | None = None) -> int:
         _trace(Path(a.trace), Path(a.record), a.rest)
         return 0
     if a.list:
+        manifest = _read_manifest()
         for s in SCRIPTS:
             extra = (" (needs " + ", ".join(s.needs) + ")" if s.needs else "") + (
                 " (needs --demo DIR)" if s.needs_demo else "")
-            print(f"{s.name:32s} {s.cost}{extra}")
+            last = manifest.get(s.name)
+            took = f"; last run {last['seconds']:.0f} s on {last['generated']}" if last else ""
+            print(f"{s.name:32s} {s.cost}{extra}{took}")
         return 0
     if a.check:
         reasons = stale_reasons()
@@ -304,7 +315,6 @@ def main(argv: list[str] | None = None) -> int:
     names = {s.name[5:-3] for s in SCRIPTS}
     if wanted - names:
         ap.error(f"--only: unknown {sorted(wanted - names)}; known: {sorted(names)}")
-    manifest = json.loads(MANIFEST.read_text(encoding="utf-8")) if MANIFEST.exists() else {}
     failed = []
     for s in SCRIPTS:
         if wanted and s.name[5:-3] not in wanted:
@@ -318,13 +328,12 @@ def main(argv: list[str] | None = None) -> int:
             continue
         print(f"{s.name}: running ({s.cost}) ...", flush=True)
         try:
-            manifest[s.name] = run(s, a.demo)
+            e = run(s, a.demo)
         except RuntimeError as exc:
             failed.append(s.name)
             print(f"{s.name}: {exc}")
             continue
-        _write_manifest(manifest)
-        e = manifest[s.name]
+        _record(s.name, e)
         print(f"{s.name}: {e['seconds']:.0f} s, wrote {', '.join(e['outputs'])}")
     return 1 if failed else 0
 
