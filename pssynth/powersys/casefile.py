@@ -34,13 +34,13 @@ from __future__ import annotations
 import dataclasses
 import json
 import os
-import tempfile
 import tomllib
 from pathlib import Path
 from typing import Any
 
 import tomli_w
 
+from pssynth import fileio as _fileio
 from pssynth.errors import CaseDataError
 from pssynth.powersys.case import (FORMAT_NAME, FORMAT_VERSION, Bus, Case, Device,
                                    Generator, Line, Load, Shunt, Study, Transformer,
@@ -339,6 +339,71 @@ def case_to_dict(case: Case) -> dict[str, Any]:
     return data
 
 
+#: Study settings that shape the plant a design is made on: the units with a PSS slot.
+#: (``load_model`` is left out: its effect, the loads' ZIP shares, is in the load data;
+#: the others set the standard disturbance, the sweep and the plots.)
+PLANT_STUDY_KEYS = ("pss_units",)
+
+
+def _canonical(obj: Any) -> Any:
+    """Numbers as floats, tuples as lists: the same data gives the same text."""
+    if isinstance(obj, dict):
+        return {str(k): _canonical(v) for k, v in obj.items()}
+    if isinstance(obj, (list, tuple)):
+        return [_canonical(v) for v in obj]
+    if isinstance(obj, bool) or obj is None or isinstance(obj, str):
+        return obj
+    if isinstance(obj, (int, float)):
+        return float(obj)
+    return obj
+
+
+def case_data_sha256(case: Case) -> str:
+    """The content hash of a case's data: SHA-256 of a canonical JSON serialisation.
+
+    The hash covers everything that shapes the power flow and the dynamics: the system
+    base and frequency, every bus, branch, generator (with its machine, exciter,
+    governor and PSS), load (with its ZIP shares, so the load model of the dynamics) and
+    shunt, and the study settings :data:`PLANT_STUDY_KEYS`. The name, the description
+    and the other study settings (standard fault, sweep, plots) are left out, so a case
+    saved to a file and loaded back, or renamed, has the same hash; any change of a
+    number of the data changes it.
+
+    Parameters
+    ----------
+    case : Case
+
+    Returns
+    -------
+    str
+        64 hexadecimal digits.
+    """
+    import hashlib
+
+    data = case_to_dict(case)
+    for key in ("format", "version", "name", "description"):
+        data.pop(key, None)
+    data["study"] = {k: v for k, v in data["study"].items() if k in PLANT_STUDY_KEYS}
+    text = json.dumps(_canonical(data), sort_keys=True, separators=(",", ":"),
+                      ensure_ascii=True, allow_nan=True)
+    return hashlib.sha256(text.encode("ascii")).hexdigest()
+
+
+def case_identity(case: Case) -> dict[str, str]:
+    """A case's identity as a design file records it.
+
+    Parameters
+    ----------
+    case : Case
+
+    Returns
+    -------
+    dict
+        ``{"name": case.name, "sha256": case_data_sha256(case)}``.
+    """
+    return {"name": case.name, "sha256": case_data_sha256(case)}
+
+
 def load_case(path: str | os.PathLike) -> Case:
     """Read a case file (``.toml`` or ``.json``).
 
@@ -356,18 +421,12 @@ def load_case(path: str | os.PathLike) -> Case:
 
 
 def atomic_write_text(path: str | os.PathLike, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file and a rename (never half-written)."""
-    p = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=p.parent if str(p.parent) else ".", prefix=f".{p.name}.",
-                               suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w", encoding="utf-8") as fh:
-            fh.write(text)
-        os.replace(tmp, p)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
+    """Write ``text`` to ``path`` through a temporary file and a rename (never half-written).
+
+    See :func:`pssynth.fileio.atomic_write_text`: the temporary file is removed on failure
+    or interrupt, the mode follows the umask, and a failure names ``path``.
+    """
+    _fileio.atomic_write_text(path, text)
 
 
 def dumps_case(case: Case, *, fmt: str = "toml") -> str:
@@ -388,17 +447,7 @@ def save_case(case: Case, path: str | os.PathLike) -> Path:
 def atomic_write_bytes_via(path: str | os.PathLike, writer) -> Path:
     """Call ``writer(fh)`` on a temporary binary file, then rename it to ``path``.
 
-    Used for figures and tables so that a failed write never leaves a half file.
+    Used for figures and tables so that a failed write never leaves a half file (see
+    :func:`pssynth.fileio.atomic_write_bytes_via`).
     """
-    p = Path(path)
-    fd, tmp = tempfile.mkstemp(dir=p.parent if str(p.parent) else ".", prefix=f".{p.name}.",
-                               suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            writer(fh)
-        os.replace(tmp, p)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return p
+    return _fileio.atomic_write_bytes_via(path, writer)
