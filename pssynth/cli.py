@@ -12,13 +12,12 @@ import json
 import sys
 from typing import Callable, Optional
 
-import numpy as np
 import typer
 import typer.core
 from rich.console import Console
 from rich.table import Table
 
-from pssynth.errors import (CaseDataError, LostSynchronismError, PssynthError,
+from pssynth.errors import (CaseDataError, LostSynchronismError, OptionError, PssynthError,
                             PssynthWarning, SynthesisInputError)
 
 def _usage_exceptions():
@@ -79,7 +78,50 @@ class _OneLineUsageErrors(typer.core.TyperGroup):
         sys.exit(rv if isinstance(rv, int) else 0)
 
 
-app = typer.Typer(add_completion=False, no_args_is_help=True, cls=_OneLineUsageErrors,
+
+def _absent_flag_is_false(option):
+    """``option`` (a boolean flag) with an absent value read as ``False``, not coerced.
+
+    Typer (0.2x) coerces every option value by a Pydantic adapter that it builds on first
+    use, and an absent ``--help`` flag arrives as ``None``, so that every call imported
+    Pydantic (about 0.3 s, more than the rest of ``pssynth cases``). A flag given on the
+    command line is a ``bool`` already and is not coerced; this makes an absent one the
+    same ``False`` its default means. With a Typer that does not coerce, a no-op.
+    """
+    if option is None or getattr(option, "_pssynth_absent_false", False):
+        return option
+    process = option.process_value
+
+    def process_value(ctx, value):
+        return process(ctx, False if value is None else value)
+
+    option.process_value = process_value
+    option._pssynth_absent_false = True
+    return option
+
+
+class _Group(_OneLineUsageErrors):
+    """The ``pssynth`` command group: one-line usage errors (its base), and the ``--help``
+    flag of the group and of every command read without Pydantic (see
+    :func:`_absent_flag_is_false`)."""
+
+    def get_help_option(self, ctx):
+        return _absent_flag_is_false(super().get_help_option(ctx))
+
+    def get_command(self, ctx, cmd_name):
+        cmd = super().get_command(ctx, cmd_name)
+        if cmd is not None and not getattr(cmd, "_pssynth_absent_false", False):
+            get_help = cmd.get_help_option
+            cmd.get_help_option = lambda ctx: _absent_flag_is_false(get_help(ctx))
+            cmd._pssynth_absent_false = True
+        return cmd
+
+
+#: Plain (click) help: Typer's Rich formatter imports rich.markdown and markdown-it
+#: (about a third of a second, as much as the rest of ``pssynth --help``) and breaks the
+#: docstrings' lines where the source does instead of filling paragraphs.
+app = typer.Typer(cls=_Group, add_completion=False, no_args_is_help=True,
+                  rich_markup_mode=None,
                   help="Robust decentralized power system stabilizer synthesis.")
 console = Console()
 if not console.is_terminal:  # pipes and files: do not wrap tables at 80 columns
@@ -110,8 +152,8 @@ def check_output_file(path: Optional[str], flag: str) -> None:
     elif not os.access(folder, os.W_OK | os.X_OK):
         why = f"the folder {folder} is not writable; give another path"
     if why:
-        raise CaseDataError(f"{flag} {path}: cannot write there: {why}", field=flag,
-                            value=path)
+        raise OptionError(f"{flag} {path}: cannot write there: {why}", field=flag,
+                          value=path)
 
 
 def _handled(fn: Callable) -> Callable:
@@ -128,7 +170,7 @@ def _handled(fn: Callable) -> Callable:
                 warnings.simplefilter("ignore", RuntimeWarning)
                 warnings.filterwarnings("ignore", module=r"(scipy|numpy)(\.|$)")
                 return fn(*args, **kwargs)
-        except (CaseDataError, SynthesisInputError) as exc:   # bad input
+        except (CaseDataError, OptionError, SynthesisInputError) as exc:   # bad input
             _fail_line(exc)
             raise typer.Exit(2)
         except PssynthError as exc:
@@ -200,8 +242,8 @@ def load_case_arg(case: str, *, load_share: Optional[float] = None,
         try:
             parse_load_model(load_model)
         except CaseDataError as exc:
-            raise CaseDataError(f"--load-model: {exc}", field="load-model",
-                                value=load_model) from None
+            raise OptionError(f"--load-model: {exc}", field="load-model",
+                              value=load_model) from None
     c = resolve_case_with_dyr(case, dyr)
     if load_model is not None:
         c = cases.with_load_model(c, load_model)
@@ -287,12 +329,12 @@ def _parse_fault(spec: str):
         bus, t_on, dur = int(parts[0]), float(parts[1]), float(parts[2])
         z = complex(parts[3].replace(" ", "")) if len(parts) == 4 else 0.0
     except ValueError:
-        raise CaseDataError(f"--fault: expected BUS:T_ON:DURATION[:Z_PU] (e.g. 6:1.0:0.15), "
-                            f"got {spec!r}", field="fault", value=spec) from None
+        raise OptionError(f"--fault: expected BUS:T_ON:DURATION[:Z_PU] (e.g. 6:1.0:0.15), "
+                          f"got {spec!r}", field="fault", value=spec) from None
     try:
         return Fault(bus=bus, t_on_s=t_on, duration_s=dur, z_pu=z)
     except CaseDataError as exc:
-        raise CaseDataError(f"--fault {spec}: {exc}", field="fault", value=spec) from None
+        raise OptionError(f"--fault {spec}: {exc}", field="fault", value=spec) from None
 
 
 def _parse_outage_at(spec: str):
@@ -304,8 +346,8 @@ def _parse_outage_at(spec: str):
             raise ValueError
         return BranchTrip(name=name, t_s=float(t))
     except ValueError:
-        raise CaseDataError(f"--outage-at: expected BRANCH:T (e.g. L7-8b:1.0), got {spec!r}",
-                            field="outage-at", value=spec) from None
+        raise OptionError(f"--outage-at: expected BRANCH:T (e.g. L7-8b:1.0), got {spec!r}",
+                          field="outage-at", value=spec) from None
 
 
 #: Help of ``--force-design`` (every command that reads a design file with a case).
@@ -405,11 +447,11 @@ def simulate_cmd(
     from pssynth.powersys.trajectory import BASES
 
     if base not in BASES:
-        raise CaseDataError(f"--base: expected one of {', '.join(BASES)}, got {base!r}",
-                            field="base", value=base)
+        raise OptionError(f"--base: expected one of {', '.join(BASES)}, got {base!r}",
+                          field="base", value=base)
     if engine not in ENGINES:
-        raise CaseDataError(f"--engine: expected one of {', '.join(ENGINES)}, got "
-                            f"{engine!r}", field="engine", value=engine)
+        raise OptionError(f"--engine: expected one of {', '.join(ENGINES)}, got "
+                          f"{engine!r}", field="engine", value=engine)
     from pssynth.powersys.simulation import check_run_bounds
 
     if t_end is not None:
@@ -587,8 +629,8 @@ def _parse_pair(text: Optional[str], what: str):
     try:
         a, b = (float(v) for v in text.split(","))
     except ValueError:
-        raise CaseDataError(f"{what}: expected two numbers A,B (e.g. 4,5), got {text!r}",
-                            field=what, value=text) from None
+        raise OptionError(f"{what}: expected two numbers A,B (e.g. 4,5), got {text!r}",
+                          field=what, value=text) from None
     return (a, b)
 
 
@@ -660,8 +702,8 @@ def design_cmd(
     from pssynth.assess.designs import METHODS, run_design
 
     if method not in METHODS:
-        raise CaseDataError(f"--method: expected one of {list(METHODS)}, got {method!r}",
-                            field="method", value=method)
+        raise OptionError(f"--method: expected one of {list(METHODS)}, got {method!r}",
+                          field="method", value=method)
     check_output_file(output, "-o")
     c, c_read = load_case_arg(case, load_share=load_share, outage=outage, dyr=dyr,
                               load_model=load_model, with_base=True)
@@ -696,11 +738,11 @@ def design_cmd(
         opts = {}
     elif method == "tune":
         if starts < 1:
-            raise CaseDataError(f"--starts: expected a count >= 1, got {starts}",
-                                field="starts", value=starts)
+            raise OptionError(f"--starts: expected a count >= 1, got {starts}",
+                              field="starts", value=starts)
         if tw is not None and not tw > 0:
-            raise CaseDataError(f"--tw: expected a positive washout time constant (s), got "
-                                f"{tw}", field="tw", value=tw)
+            raise OptionError(f"--tw: expected a positive washout time constant (s), got "
+                              f"{tw}", field="tw", value=tw)
         opts = dict(starts=starts, seed=seed, zeta_min=zeta_min, structure=structure,
                     sigma=0.0 if sigma is None else sigma)
         if structure == "lead-lag":
@@ -757,8 +799,8 @@ def export_cmd(
     from pssynth.powersys.casefile import atomic_write_text
 
     if fmt not in ("dyr", "json", "text"):
-        raise CaseDataError(f"--format: expected dyr, json or text, got {fmt!r}",
-                            field="format", value=fmt)
+        raise OptionError(f"--format: expected dyr, json or text, got {fmt!r}",
+                          field="format", value=fmt)
     check_output_file(out, "-o")
     d = Design.load(design)
     c = None
@@ -791,16 +833,20 @@ def reduce_cmd(
     load_model: Optional[str] = _load_model_option(),
 ) -> None:
     """Reduce the external part of CASE (Sec. 3.5) and report the accuracy over 0.1-10 Hz."""
+    import math
+
+    import numpy as np
+
     from pssynth.powersys import solve_power_flow
     from pssynth.powersys.casefile import atomic_write_text
     from pssynth.powersys.reduction import reduce_external
 
-    if tol is not None and not (np.isfinite(tol) and tol > 0):
-        raise CaseDataError(f"--tol: expected a positive H∞ error bound (e.g. 0.01), got "
-                            f"{tol}", field="tol", value=tol)
+    if tol is not None and not (math.isfinite(tol) and tol > 0):
+        raise OptionError(f"--tol: expected a positive H∞ error bound (e.g. 0.01), got "
+                          f"{tol}", field="tol", value=tol)
     if order is not None and order < 1:
-        raise CaseDataError(f"--order: expected a positive integer, got {order}",
-                            field="order", value=order)
+        raise OptionError(f"--order: expected a positive integer, got {order}",
+                          field="order", value=order)
     check_output_file(output, "-o")
     c = load_case_arg(case, dyr=dyr, load_model=load_model)
     r = reduce_external(c, solve_power_flow(c), keep=[k.strip() for k in keep.split(",")],
@@ -854,8 +900,8 @@ def _topologies(text: str) -> list[str]:
     out = [t.strip() for t in text.split(",") if t.strip()]
     bad = [t for t in out if t not in (INTACT, TIE_OUT)]
     if bad or not out:
-        raise CaseDataError(f"--topology: expected a comma list of 'intact' and 'tie-out', "
-                            f"got {text!r}", field="topology", value=text)
+        raise OptionError(f"--topology: expected a comma list of 'intact' and 'tie-out', "
+                          f"got {text!r}", field="topology", value=text)
     return out
 
 
@@ -886,8 +932,8 @@ def _sweep_scenarios(case, sweep: str, topologies: list[str]):
     if sweep == "none":
         d = Disturbance.standard(case)
         return [Scenario(disturbance=d, load_share=None, topology=t) for t in topologies]
-    raise CaseDataError(f"--sweep: expected 'load' or 'none', got {sweep!r}", field="sweep",
-                        value=sweep)
+    raise OptionError(f"--sweep: expected 'load' or 'none', got {sweep!r}", field="sweep",
+                      value=sweep)
 
 
 @app.command("assess")
@@ -925,8 +971,8 @@ def assess_cmd(
     ds = [load_design_arg(p, c, force=force_design) for p in designs or []]
     scs = _sweep_scenarios(c, sweep, _topologies(topology))
     if workers < 1:
-        raise CaseDataError(f"--workers: expected a positive number, got {workers}",
-                            field="workers", value=workers)
+        raise OptionError(f"--workers: expected a positive number, got {workers}",
+                          field="workers", value=workers)
     check_claimable(output, what="results")  # before the run: refuse a foreign folder
     prog, cb = _progress_tasks("assessing")
     with prog:
@@ -947,10 +993,10 @@ def _distinct_folders(results: str, output: str) -> None:
 
     r, o = Path(results).resolve(), Path(output).resolve()
     if r == o or o in r.parents:
-        raise CaseDataError(f"-o {output}: the report folder must not be the results folder "
-                            f"{results} or hold it; give another folder (e.g. "
-                            f"{Path(results).with_name(Path(results).resolve().name + '-report')})",
-                            field="output", value=output)
+        raise OptionError(f"-o {output}: the report folder must not be the results folder "
+                          f"{results} or hold it; give another folder (e.g. "
+                          f"{Path(results).with_name(Path(results).resolve().name + '-report')})",
+                          field="output", value=output)
 
 
 @app.command("report")

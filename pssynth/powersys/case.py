@@ -28,8 +28,6 @@ from dataclasses import dataclass, field, replace
 from types import MappingProxyType
 from typing import Any, Mapping
 
-import numpy as np
-
 from pssynth.errors import CaseDataError
 from pssynth.powersys.schema import DEVICE_FAMILIES
 
@@ -591,7 +589,7 @@ MIN_BRANCH_Z_PU = 1e-6
 def _check_impedance(where: str, z: complex) -> None:
     """Refuse a near-zero (or non-finite) series impedance before it is inverted."""
     mag = abs(z)
-    if not (np.isfinite(mag) and mag >= MIN_BRANCH_Z_PU):
+    if not (math.isfinite(mag) and mag >= MIN_BRANCH_Z_PU):
         raise CaseDataError(f"{where}: expected a series impedance of at least "
                             f"{MIN_BRANCH_Z_PU:g} pu on the system base, got |z| = {mag:.3g} "
                             "pu (a near-zero impedance makes the network equations "
@@ -716,6 +714,7 @@ class Case:
             seen.add(v)
 
     def _check_connected(self) -> None:
+        import numpy as np
         from scipy.sparse import coo_matrix
         from scipy.sparse.csgraph import connected_components
 
@@ -774,6 +773,8 @@ class Case:
             ``name``, ``f`` and ``t`` (bus indices), ``yff``, ``yft``, ``ytf``, ``ytt``
             (complex pu), so that [I_f; I_t] = [[yff, yft], [ytf, ytt]] [V_f; V_t].
         """
+        import numpy as np
+
         idx = self.bus_index
         out = []
         for ln in self.lines:
@@ -804,6 +805,7 @@ class Case:
         scipy.sparse.csr_matrix
             Complex (nbus × nbus).
         """
+        import numpy as np
         from scipy.sparse import coo_matrix
 
         n = len(self.buses)
