@@ -16,9 +16,12 @@ every data file of the repository it opened (case files, ``tests/interop/data``)
 a hash of each. A Python input is hashed by its code (the AST without docstrings), so a
 changed comment or docstring does not make a document stale, a changed statement does.
 
-A document is *stale* (``--check``, ``tests/test_docs_generated.py``) when one of its
-recorded inputs has changed or is gone, when the document differs from what the script
-wrote (edited by hand), or when the script has never been run through this file. The
+A document is *stale* (``--check``) when one of its recorded inputs has changed or is
+gone, when the document differs from what the script wrote (edited by hand), or when the
+script has never been run through this file. The default test suite
+(``tests/test_docs_generated.py``) checks the same except the package's own modules:
+the script, the test helpers and the data files it read, and the outputs; the full
+check, modules included, is ``--check`` and the ``slow`` test of that file. The
 check reads hashes only, so it costs milliseconds, and it is honest in one direction: a
 document it passes was made by the current code from the current data. What it does not
 see is recorded beside it and not checked: third-party library versions (listed under
@@ -123,13 +126,24 @@ def _rel(path: str | os.PathLike) -> str | None:
 
 # ------------------------------------------------------------------------- checking
 
-def stale_reasons(manifest: dict | None = None) -> dict[str, list[str]]:
+def _is_package_code(rel: str) -> bool:
+    return rel.startswith("pssynth/") and rel.endswith(".py")
+
+
+def stale_reasons(manifest: dict | None = None, *, code: bool = True
+                  ) -> dict[str, list[str]]:
     """Per script, why its documents are stale (an empty list: current).
 
     Parameters
     ----------
     manifest : dict, optional
         The parsed ``docs/generated.json`` (read when not given).
+    code : bool
+        Also compare the package's modules (``pssynth/**/*.py``) the script imported.
+        With ``False`` only the script itself, the test helpers and the data files it
+        read are compared, and the outputs with what it wrote: the default test
+        suite's check, since nearly every document imports most of the package and a
+        full regeneration takes more than an hour (``--check`` compares everything).
 
     Returns
     -------
@@ -147,6 +161,8 @@ def stale_reasons(manifest: dict | None = None) -> dict[str, list[str]]:
             continue
         why = []
         for rel, h in sorted(entry["inputs"].items()):
+            if not code and _is_package_code(rel):
+                continue
             p = ROOT / rel
             if not p.is_file():
                 why.append(f"input {rel} is gone")

@@ -5,7 +5,7 @@ of the assessment for every design that came out.
 
     python docs/make_multi_model_designs.py [--cases two-area two-area-weak]
 
-Takes about 40 minutes on one core (each homotopy over the sweep 5-10 min, each
+Takes about 30 minutes on one core (each homotopy over the sweep about 7 min, each
 dynamic design over the sweep about 5 min).
 """
 
@@ -30,10 +30,8 @@ from pssynth.errors import PssynthError  # noqa: E402
 RUNS = (
     ("static (Algorithm I), --scenarios sweep", "static", {}),
     ("dynamic --order 2 (Algorithms II-III), --scenarios sweep", "dynamic", {"order": 2}),
-    ("homotopy --order 2 (Algorithm VI), --scenarios sweep", "homotopy",
-     {"order": 2, "zeta_min": 0.05}),
-    ("homotopy --order 2 --zeta-min 0.1, --scenarios sweep", "homotopy",
-     {"order": 2, "zeta_min": 0.1}),
+    ("homotopy --order 2 --zeta-min 0.08 (Algorithm VI), --scenarios sweep", "homotopy",
+     {"order": 2, "zeta_min": 0.08}),
 )
 
 

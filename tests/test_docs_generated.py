@@ -30,7 +30,9 @@ def _make_all():
 
 
 MAKE_ALL = _make_all()
-REASONS = MAKE_ALL.stale_reasons()
+#: The default suite's check: scripts, test helpers, data files and outputs (a change of
+#: the package's code alone is caught by the slow test below and ``make_all.py --check``)
+REASONS = MAKE_ALL.stale_reasons(code=False)
 
 
 def test_make_all_runs_every_make_script():
@@ -53,6 +55,17 @@ def test_generated_document_is_current(script):
                     "repository); record it with: python docs/make_all.py --only "
                     f"{script[5:-3]} --demo DIR")
     assert not why, (f"docs/{script}: its documents are stale: " + "; ".join(why[:6])
+                     + f"; regenerate with: python docs/make_all.py --only {script[5:-3]}")
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("script", sorted(REASONS))
+def test_generated_document_is_current_with_the_package_code(script):
+    why = MAKE_ALL.stale_reasons(code=True)[script]
+    if script in RUN_RECORDS and not (MAKE_ALL.MANIFEST.exists() and script in json.loads(
+            MAKE_ALL.MANIFEST.read_text(encoding="utf-8"))):
+        pytest.skip(f"docs/{script} tabulates a `pssynth demo` run")
+    assert not why, (f"docs/{script}: made by older package code: " + "; ".join(why[:6])
                      + f"; regenerate with: python docs/make_all.py --only {script[5:-3]}")
 
 
