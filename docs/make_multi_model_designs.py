@@ -30,8 +30,8 @@ from pssynth.errors import PssynthError  # noqa: E402
 RUNS = (
     ("static (Algorithm I), --scenarios sweep", "static", {}),
     ("dynamic --order 2 (Algorithms II-III), --scenarios sweep", "dynamic", {"order": 2}),
-    ("homotopy --order 2 --zeta-min 0.08 (Algorithm VI), --scenarios sweep", "homotopy",
-     {"order": 2, "zeta_min": 0.08}),
+    ("homotopy --order 2 --zeta-min 0.075 (Algorithm VI), --scenarios sweep", "homotopy",
+     {"order": 2, "zeta_min": 0.075}),
 )
 
 
