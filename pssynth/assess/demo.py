@@ -50,6 +50,9 @@ NBO_FULL = {"max_iter": 10, "t_end_s": 20.0}
 NBO_QUICK = {"max_iter": 2, "t_end_s": 5.0}
 QUICK_SHARES = (0.25, 0.75)
 QUICK_T_END_S = 8.0
+#: Sampling step of the kept trajectories of the conditions other than the base point
+#: (every condition's responses are drawn; the base point's are kept whole).
+TRAJECTORY_STEP_S = 0.05
 
 
 def _design(case, method: str, quick: bool, workers: int):
@@ -74,8 +77,9 @@ def run_demo(output, *, quick: bool = False, workers: int = 2, scheduler: str | 
     non-empty folder no pssynth run wrote is refused before any work.
     """
     from pssynth import cases
-    from pssynth.assess.report import status_words, verdict_html, write_report
-    from pssynth.assess.summary import case_summary, write_summary
+    from pssynth.assess.report import (heatmap_html, response_links, scenario_links,
+                                       status_words, verdict_html, write_report)
+    from pssynth.assess.summary import case_summary, ranked, write_summary
     from pssynth.assess.sweep import _unique_names
     from pssynth.assess.scenarios import standard_sweep
     from pssynth.assess.sweep import _dask_client_class, evaluate
@@ -136,7 +140,8 @@ def run_demo(output, *, quick: bool = False, workers: int = 2, scheduler: str | 
             f"{len(designs) + 1} designs ...")
         t0 = time.perf_counter()
         kw = dict(t_end_s=QUICK_T_END_S if quick else None,
-                  executor=scheduler or "processes", workers=workers)
+                  executor=scheduler or "processes", workers=workers,
+                  keep_trajectories="all", trajectory_step_s=TRAJECTORY_STEP_S)
         if progress_factory is not None:
             prog, cb = progress_factory(f"{case_name} sweep")
             with prog:
@@ -158,12 +163,15 @@ def run_demo(output, *, quick: bool = False, workers: int = 2, scheduler: str | 
         cs = case_summary(res, {n: f"{case_name}/designs/{m}.json"
                                 for n, m in zip(names, made)})
         cases_summary[case_name] = cs
-        rep_dir = str((cdir / "report").relative_to(out))
+        rep_dir = (cdir / "report").relative_to(out).as_posix()
+        cells = {k: f"{rep_dir}/{u}" for k, u in response_links(res).items()}
         pages[case_name] = {
             "verdict": verdict_html(res, cs, failed=failed, times=times,
-                                    link={res.settings["base_point"]["scenario"]:
-                                          f"{rep_dir}/response_all.png"}),
-            "status": status_words(res.table), "heatmap": f"{rep_dir}/heatmap.png"}
+                                    link=scenario_links(cells)),
+            "status": status_words(res.table),
+            "heatmap": heatmap_html(res.table, [e["name"] for e in ranked(cs["designs"])],
+                                    cells),
+            "heatmap_png": f"{rep_dir}/heatmap.png"}
         verdict.append(verdict_line(case_name, cs))
         reports.append({"case": case_name, "report": str(index.relative_to(out)),
                         "results": str((cdir / "results").relative_to(out)),
@@ -199,7 +207,7 @@ def verdict_line(case_name: str, cs: dict) -> str:
 
 
 def _index_html(s: dict, pages: dict[str, dict]) -> str:
-    from pssynth.assess.report import _CSS
+    from pssynth.assess.report import _CSS, HEATMAP_CAPTION
 
     esc = html.escape
     rows = "".join(
@@ -213,11 +221,9 @@ def _index_html(s: dict, pages: dict[str, dict]) -> str:
         body.append(
             f"<h2>{esc(r['case'])} — <a href='{rep}'>full report</a></h2>"
             + p.get("verdict", "")
-            + (f"<figure><a href='{rep}#heatmap'><img src='{esc(p['heatmap'])}' "
-               "alt='heat map of the least damping'></a><figcaption>Least damping ratio "
-               "(%) per design and condition; red below 5 %, yellow 5–10 %, blue above "
-               "10 % (the report explains the marks).</figcaption></figure>"
-               if p.get("heatmap") else "")
+            + (f"<div id='hm-{esc(r['case'])}'>{p['heatmap']}</div><p class='note'>"
+               f"{HEATMAP_CAPTION} As a figure: <a href='{esc(p['heatmap_png'])}'>"
+               "heatmap.png</a>.</p>" if p.get("heatmap") else "")
             + f"<p class='note'>Sweep: {' '.join(esc(x) for x in p.get('status', []))} "
             f"{r['sweep_s']:.0f} s; results in <code>{esc(r['results'])}</code>.</p>")
     lines = "".join(f"<li>{esc(v)}</li>" for v in s.get("verdict", []))

@@ -71,9 +71,12 @@ def _base_trajectories(res: SweepResult) -> dict[str, pd.DataFrame]:
     """Base-point trajectories per design: kept by the sweep, else re-simulated."""
     base = res.settings["base_point"]["scenario"]
     out = {}
+    status = res.table[res.table["scenario"] == base].set_index("design")["status"]
     for name in res.design_names:
         tr = res.trajectory(base, name)
-        if not tr.empty:
+        # a run that lost synchronism is shown on the responses page, not beside the
+        # others here (its swing would flatten theirs)
+        if not tr.empty and status.get(name) in SIMULATED:
             out[name] = tr
     if out or res.case is None:
         return out
@@ -147,21 +150,27 @@ def fig_sweep(res: SweepResult, prefix: str, path: Path, *, title: str,
     return _save(fig, path)
 
 
-def fig_s_plane(res: SweepResult, design: Design, name: str, path: Path) -> str | None:
-    """Base-point eigenvalues without PSS and with the design (s-plane, ζ lines)."""
+def fig_s_plane(res: SweepResult, design: Design, name: str, path: Path,
+                modes: Mapping[str, Any] | None = None) -> str | None:
+    """Base-point eigenvalues without PSS and with the design (s-plane, ζ lines);
+    ``modes`` (:func:`base_modes`) saves the linearizations where it has them."""
     if res.case is None:
         return None
     from pssynth.powersys import linearize, solve_power_flow
     from pssynth.powersys.modal import modal_analysis, plot_s_plane
 
     case = res.case
-    pf = solve_power_flow(case)
-    areas = {g.name: case.bus(g.bus).area for g in case.generators}
-    ref = case.slack_generator.name
-    m0 = modal_analysis(linearize(case, pf, pss=_pss_map(case, None), angle_reference=ref),
-                        areas=areas)
-    m1 = modal_analysis(linearize(case, pf, pss=_pss_map(case, design.controllers),
-                                  angle_reference=ref), areas=areas)
+    modes = dict(modes or {})
+    if NO_PSS in modes and name in modes:
+        m0, m1 = modes[NO_PSS], modes[name]
+    else:
+        pf = solve_power_flow(case)
+        areas = {g.name: case.bus(g.bus).area for g in case.generators}
+        ref = case.slack_generator.name
+        m0 = modal_analysis(linearize(case, pf, pss=_pss_map(case, None),
+                                      angle_reference=ref), areas=areas)
+        m1 = modal_analysis(linearize(case, pf, pss=_pss_map(case, design.controllers),
+                                      angle_reference=ref), areas=areas)
     fig = plot_s_plane({"no PSS": m0, name: m1}, f_max_hz=2.5, sigma_min=-3.0,
                        title=f"{case.name}, base point: modes without PSS and with {name} (zoom)")
     return _save(fig, path)
@@ -536,6 +545,261 @@ def slow_words(info: Mapping[str, Any], designs: Sequence[str], gen: str,
     return out, pd.DataFrame(rows)
 
 
+# ---------------------------------------------------------------------- heat map, responses
+
+def scenario_anchor(scenario: str) -> str:
+    """The id of a scenario's section on ``responses.html``."""
+    from pssynth.assess.sweep import _slug
+
+    return "sc-" + _slug(scenario)
+
+
+def response_links(res: SweepResult, extra: Sequence[tuple[str, str]] = ()
+                   ) -> dict[tuple[str, str], str]:
+    """``{(design, scenario): "responses.html#sc-..."}`` for every run with a kept
+    trajectory (and the pairs of ``extra``, e.g. re-simulated base-point runs)."""
+    out = {}
+    tr = res.trajectories
+    pairs = list(tr[["design", "scenario"]].drop_duplicates().itertuples(index=False,
+                                                                            name=None)) \
+        if not tr.empty else []
+    for d, sc in [*pairs, *extra]:
+        out[(str(d), str(sc))] = f"responses.html#{scenario_anchor(str(sc))}"
+    return out
+
+
+def scenario_links(links: Mapping[tuple[str, str], str]) -> dict[str, str]:
+    """The per-scenario view of :func:`response_links` (a scenario's section)."""
+    return {sc: u for (_, sc), u in links.items()}
+
+
+def heatmap_html(table: pd.DataFrame, designs: Sequence[str],
+                 links: Mapping[tuple[str, str], str] | None = None) -> str:
+    """The design × scenario heat map of the least damping as an HTML table.
+
+    Rows: ``designs`` (in that order); columns: the base point, then per topology by
+    load share (:func:`~pssynth.assess.report_figures.scenario_order`). A cell is
+    coloured as the PNG heat map (steps at 0, 2.5, 5, 7.5, 10, 15, 20 %), reads the least
+    damping in %, ``pf`` / ``eq`` / ``err`` where there is no operating point, ``!`` and
+    hatched where the linearized loop is unstable, and links to its response where
+    ``links`` has the (design, scenario) pair.
+    """
+    from pssynth.assess.report_figures import _short_label, scenario_order
+
+    esc = html.escape
+    links = dict(links or {})
+    scen = scenario_order(table)
+    info = table.drop_duplicates("scenario").set_index("scenario").loc[scen]
+    t = table.set_index(["design", "scenario"])
+    groups: list[tuple[str, int]] = []
+    for s in scen:
+        r = info.loc[s]
+        g = "base point" if bool(r["is_base"]) else str(r["topology"])
+        if groups and groups[-1][0] == g:
+            groups[-1] = (g, groups[-1][1] + 1)
+        else:
+            groups.append((g, 1))
+    h1 = "".join(f"<th colspan='{n}'>{esc(g)}" + (": share of the swept load at node 1 "
+                                                   "(%)" if g != "base point" and n > 3
+                                                   else "") + "</th>" for g, n in groups)
+    h2 = "".join(f"<th title='{esc(s)}'>{esc(_short_label(info.loc[s]))}</th>" for s in scen)
+    body = []
+    for d in designs:
+        cells = []
+        for s in scen:
+            r = t.loc[(d, s)]
+            z = float(r["min_damping"]) if np.isfinite(r["min_damping"]) else None
+            if r["status"] in ("pf-diverged", "no-equilibrium", "error"):
+                txt = {"pf-diverged": "pf", "no-equilibrium": "eq"}.get(r["status"], "err")
+                z = None
+            else:
+                txt = "—" if z is None else f"{100 * z:.1f}"
+            unst = (r["status"] not in ("pf-diverged", "no-equilibrium", "error")
+                    and np.isfinite(r["spectral_abscissa"]) and r["spectral_abscissa"] >= 0)
+            if unst:
+                txt += "!"
+            what = _STATUS_WORDS.get(r["status"], "")
+            tip = f"{d} at {s}: " + (f"least damping {_pct(z, 2)}" if z is not None
+                                     else what or "no figure")
+            if z is not None and what:
+                tip += f"; {what}"
+            u = links.get((d, s))
+            inner = f"<a href='{esc(u)}'>{esc(txt)}</a>" if u else esc(txt)
+            cls = "unst" if unst else ""
+            cells.append(f"<td class='{cls}' style='background-color:{_zeta_css(z)};"
+                         f"color:{_zeta_text(z)}' title='{esc(tip)}'>{inner}</td>")
+        body.append(f"<tr><th class='l'>{esc(d)}</th>{''.join(cells)}</tr>")
+    return (f"<table class='t hm'><tr><th rowspan='2'>design</th>{h1}</tr><tr>{h2}</tr>"
+            f"{''.join(body)}</table>")
+
+
+HEATMAP_CAPTION = (
+    "Least damping ratio (%) of the 0.05–4 Hz modes, full model linearized at each "
+    "condition with the design in its slots. Rows: designs, best worst case first; "
+    "columns: the base point, then each topology by the share of the swept load at node "
+    "1. Colour steps at 0, 2.5, 5, 7.5, 10, 15 and 20 %: red below 5 %, yellow 5–10 %, "
+    "blue above 10 %. pf: no power-flow solution; eq: no equilibrium within the control "
+    "limits; ! and hatched: the linearized loop is unstable. A cell links to the "
+    "responses at its condition.")
+
+
+def write_responses(res: SweepResult, out: Path, *, gen: str, colors: Mapping[str, str],
+                    base_trajectories: Mapping[str, pd.DataFrame] | None = None,
+                    title: str = "") -> dict[tuple[str, str], str]:
+    """Write ``responses.html`` and one ``resp_<scenario>.png`` per condition with kept
+    trajectories: per condition its runs in a table (status, least damping, inter-area
+    mode, IN_Pg) and ΔPg and Δω of ``gen`` per design beside the no-PSS trace.
+
+    Parameters
+    ----------
+    res : SweepResult
+    out : Path
+        The report folder.
+    gen : str
+        The generator drawn.
+    colors : mapping design → colour
+    base_trajectories : mapping design → DataFrame, optional
+        The base point's runs where the sweep kept none (re-simulated by the report).
+    title : str
+
+    Returns
+    -------
+    dict
+        ``{(design, scenario): "responses.html#sc-..."}`` for every run drawn.
+    """
+    from pssynth.assess import report_figures as rf
+    from pssynth.assess.sweep import _slug
+
+    esc = html.escape
+    t = res.table
+    names = res.design_names
+    base_sc = res.settings["base_point"]["scenario"]
+    links: dict[tuple[str, str], str] = {}
+    parts = [f"<!doctype html><html><head><meta charset='utf-8'><title>{esc(title)}: "
+             f"responses</title><style>{_CSS}</style></head><body>"
+             f"<h1>{esc(title)}: responses per condition</h1>"
+             "<p><a href='index.html'>back to the report</a> · "
+             "<a href='index.html#heatmap'>heat map</a></p>"
+             f"<p>ΔPg of {esc(gen)} on its machine base and its speed against the centre of "
+             "inertia after each condition's fault, one row per design beside the no-PSS "
+             "trace (dashed); each column on one axis framed on the swing from "
+             f"{rf.POST_FAULT_S:g} s after the clearing (runs that lost synchronism left "
+             "out of the framing), the fault shaded and its dip clipped.</p>"]
+    for sc in rf.scenario_order(t):
+        rows = t[t["scenario"] == sc].set_index("design")
+        trajs = {n: res.trajectory(sc, n) for n in names}
+        trajs = {n: x for n, x in trajs.items() if not x.empty}
+        if sc == base_sc and not trajs and base_trajectories:
+            trajs = dict(base_trajectories)
+        anchor = scenario_anchor(sc)
+        r0 = rows.iloc[0]
+        parts.append(f"<h2 id='{anchor}'>{esc(sc)}</h2><p class='note'>"
+                     f"{esc(str(r0['topology']))} topology, "
+                     + ("the case's own load split" if bool(r0["is_base"]) or
+                        pd.isna(r0["load_share"]) else
+                        f"{100 * float(r0['load_share']):g} % of the swept load at node 1")
+                     + f"; {esc(str(r0['disturbance']))}.</p>")
+        tab = pd.DataFrame([{
+            "design": n, "status": _STATUS_WORDS.get(rows.loc[n, "status"], "ok"),
+            "least damping": _pct(rows.loc[n, "min_damping"], 2),
+            "inter-area f (Hz) / ζ": (f"{rows.loc[n, 'interarea_f_hz']:.3f} / "
+                                      f"{_pct(rows.loc[n, 'interarea_zeta'])}"
+                                      if np.isfinite(rows.loc[n, "interarea_f_hz"])
+                                      else "—"),
+            "IN_Pg": _fmt(rows.loc[n, "IN_Pg"], 3),
+            "response": "below" if n in trajs else "none"} for n in names])
+        parts.append(_table_html(tab))
+        if not trajs:
+            parts.append("<p>No response kept for this condition"
+                         + (" (no run reached its end)." if not rows["status"].isin(
+                             SIMULATED + ("unstable-transient",)).any() else
+                            " (the sweep kept the base point's trajectories only).")
+                         + "</p>")
+            continue
+        info = rf.traces(trajs, gen, res.case)
+        t0 = next(iter(trajs.values()))["t_s"].to_numpy()
+        ev = rf.event_times(t0)
+        if ev:
+            t_on, t_clear = ev[0], (ev[1] if len(ev) > 1 else ev[0])
+        else:
+            t_on = t_clear = float(t0[0])
+        notes = {n: _STATUS_WORDS[rows.loc[n, "status"]] for n in trajs
+                 if rows.loc[n, "status"] in _STATUS_WORDS}
+        frame = [n for n in trajs if rows.loc[n, "status"] in SIMULATED]
+        f = rf.fig_scenario_responses(
+            info, names, colors, out / f"resp_{_slug(sc)}.png", gen=gen,
+            title=f"{res.settings['case']}, {sc}: {gen} after the fault", t_on=t_on,
+            t_clear=t_clear, notes=notes, frame_by=frame)
+        parts.append(f"<figure><img src='{f}' alt='responses at {esc(sc)}'></figure>")
+        for n in trajs:
+            links[(n, sc)] = f"responses.html#{anchor}"
+    parts.append("</body></html>")
+    atomic_write_text(out / "responses.html", "\n".join(parts) + "\n")
+    return links
+
+
+def slow_modes_html(modes: Mapping[str, Any], names: Sequence[str]) -> str:
+    """The slow-mode table (:mod:`pssynth.assess.slow_modes`) of the base point: a row per
+    slow mode without PSS, a column per design (moved modes in bold), the modes a design
+    adds last; then the sentences."""
+    from pssynth.assess import slow_modes as sm
+
+    esc = html.escape
+    tab = sm.slow_mode_table(modes, NO_PSS)
+    cols = [n for n in names if n != NO_PSS and n in modes]
+    head = "<tr><th>mode (main states)</th><th>no PSS</th>" + "".join(
+        f"<th>{esc(n)}</th>" for n in cols) + "</tr>"
+    body = []
+    for r in tab["rows"]:
+        cells = []
+        for n in cols:
+            e = r["designs"].get(n)
+            if e is None:
+                cells.append("<td>—</td>")
+                continue
+            txt = esc(sm.describe(e["eigenvalue"]))
+            if not e["slow"]:
+                txt += " (no longer slow)"
+            cells.append(f"<td><b>{txt}</b></td>" if e["moved"] else f"<td>{txt}</td>")
+        body.append(f"<tr><td class='l'>{esc(r['family'])}</td>"
+                    f"<td>{esc(sm.describe(r['reference']))}</td>{''.join(cells)}</tr>")
+    add = "".join(
+        "<td class='l'>" + (esc("; ".join(f"{sm.describe(lam)} ({f})" for lam, f in zip(
+            tab["added"][n], tab["added_families"][n]))) or "none") + "</td>"
+        for n in cols)
+    body.append(f"<tr><td class='l'><i>added by the design</i></td><td>—</td>{add}</tr>")
+    words = " ".join(esc(x) for x in sm.slow_mode_words(tab))
+    return (f"<p>{words}</p><table class='t slow'>{head}{''.join(body)}</table>"
+            f"<p class='note'>Modes below {sm.SLOW_HZ:g} Hz (the real ones included) "
+            f"decaying no faster than a {sm.MIN_TIME_CONSTANT_S:g} s time constant, at the "
+            "base point, without PSS and followed into each design's closed loop by their "
+            "participation factors; bold: moved by more than max(0.02 1/s, 5 % of |λ|). "
+            "The least-damping figure of the verdict reads only the 0.05–4 Hz oscillatory "
+            "modes; these show in a response as a slow excursion.</p>")
+
+
+def base_modes(res: SweepResult) -> dict[str, Any]:
+    """Modal analyses at the base point (the case as loaded): no PSS and each design."""
+    if res.case is None:
+        return {}
+    from pssynth.powersys import linearize, solve_power_flow
+    from pssynth.powersys.modal import modal_analysis
+
+    case = res.case
+    pf = solve_power_flow(case)
+    areas = {g.name: case.bus(g.bus).area for g in case.generators}
+    ref = case.slack_generator.name
+    out = {}
+    for name, k in [(NO_PSS, None), *((n, d.controllers) for n, d in
+                                       zip(res.design_names[1:], res.designs))]:
+        try:
+            out[name] = modal_analysis(linearize(case, pf, pss=_pss_map(case, k),
+                                                 angle_reference=ref), areas=areas)
+        except Exception:  # noqa: BLE001 - the sweep table says why; no column
+            continue
+    return out
+
+
 _CSS = """body{font-family:sans-serif;max-width:1200px;margin:auto;padding:1em;color:#222}
 table.t{border-collapse:collapse;font-size:12px;margin:.5em 0}
 table.t td,table.t th{border:1px solid #ccc;padding:2px 6px;text-align:right}
@@ -544,7 +808,11 @@ table.verdict tr.np td{color:#555;font-style:italic}
 figure{margin:1em 0} figcaption{font-size:13px;color:#444} img{max-width:100%}
 .fail{color:#a00} code{background:#f3f3f3} .note{font-size:12px;color:#555}
 details{margin:.4em 0} summary{cursor:pointer;font-weight:bold}
-nav a{margin-right:1em}"""
+nav a{margin-right:1em}
+table.hm td{text-align:center;min-width:2.6em;padding:0} table.hm td a{color:inherit;
+display:block;padding:2px 4px;text-decoration:none} table.hm td a:hover{outline:2px solid #000}
+table.hm td.unst{background-image:repeating-linear-gradient(45deg,transparent 0 4px,
+rgba(0,0,0,.45) 4px 5px);font-weight:bold} table.hm th.l,table.t td.l{text-align:left}"""
 
 
 def write_report(results: SweepResult | str | os.PathLike, out_dir: str | os.PathLike, *,
@@ -611,7 +879,8 @@ def write_report(results: SweepResult | str | os.PathLike, out_dir: str | os.Pat
     h(f"<!doctype html><html><head><meta charset='utf-8'><title>{esc(title)}</title>"
       f"<style>{_CSS}</style></head><body><h1>{esc(title)}</h1>")
     h("<nav><a href='#verdict'>Verdict</a><a href='#heatmap'>Heat map</a>"
-      "<a href='#response'>Responses</a><a href='#details'>Sweep details</a>"
+      "<a href='#response'>Responses</a><a href='responses.html'>Per condition</a>"
+      "<a href='#slow'>Slow modes</a><a href='#details'>Sweep details</a>"
       "<a href='summary.json'>summary.json</a></nav>")
     n_sc = len(s["scenarios"])
     h(f"<p>{esc(s['case'])}: {n_sc} conditions (load shares × topologies, and the base "
@@ -650,30 +919,22 @@ def write_report(results: SweepResult | str | os.PathLike, out_dir: str | os.Pat
             resp_files[NO_PSS] = rf.fig_response(
                 info, [NO_PSS], colors, out / "response_all.png", gen=gen,
                 title=f"{s['case']}, base point without PSS", t_on=t_on, t_clear=t_clear)
-    links = {base_sc: resp_files[NO_PSS]} if NO_PSS in resp_files else {}
+    cell_links = write_responses(
+        res, out, gen=gen, colors=colors, title=title,
+        base_trajectories=trajs if res.trajectory(base_sc, NO_PSS).empty else None)
+    links = scenario_links(cell_links)
 
     h("<h2 id='verdict'>Verdict</h2>")
     h(verdict_html(res, summ, failed=failed_designs, times=design_times, link=links))
 
     h("<h2 id='heatmap'>Least damping per design and condition</h2>")
     order = [e["name"] for e in ranked(list(summ["designs"]))]
-    fhm, boxes = rf.fig_heatmap(res.table, order, out / "heatmap.png",
-                                title=f"{s['case']}: least damping ratio (%)\nof the "
-                                      "0.05–4 Hz modes, full model linearized")
-    areas = []
-    for (d, scn), (x0, y0, x1, y1) in boxes.items():
-        u = resp_files.get(d) if scn == base_sc else None
-        if u:
-            areas.append(f"<area shape='rect' coords='{x0},{y0},{x1},{y1}' href='{esc(u)}' "
-                         f"alt='{esc(d)} at {esc(scn)}' title='{esc(d)} at {esc(scn)}: "
-                         "response'>")
-    h(f"<figure><img src='{fhm}' usemap='#hm' style='max-width:none' alt='heat map'>"
-      f"<map name='hm'>{''.join(areas)}</map><figcaption>Rows: designs, best worst case "
-      "first; columns: the base point, then each topology by the share of the swept load "
-      "at node 1. Colour steps at 0, 2.5, 5, 7.5, 10, 15 and 20 %: red below 5 %, "
-      "yellow 5–10 %, blue above 10 %. pf: no power-flow solution; eq: no equilibrium "
-      "within the control limits; ! and hatched: the linearized loop is unstable. "
-      "Cells with a simulated response (the base point) link to it.</figcaption></figure>")
+    fhm, _ = rf.fig_heatmap(res.table, order, out / "heatmap.png",
+                            title=f"{s['case']}: least damping ratio (%)\nof the "
+                                  "0.05–4 Hz modes, full model linearized")
+    h(heatmap_html(res.table, order, cell_links))
+    h(f"<p class='note'>{HEATMAP_CAPTION} All responses: <a href='responses.html'>"
+      f"responses.html</a>; the heat map as a figure: <a href='{fhm}'>{fhm}</a>.</p>")
 
     h("<h2 id='response'>Response to the base-point fault</h2>")
     if info is None:
@@ -702,6 +963,14 @@ def write_report(results: SweepResult | str | os.PathLike, out_dir: str | os.Pat
                 h(f"<figure id='resp-{k:02d}'><img src='{resp_files[n]}' alt='{esc(n)}'>"
                   f"<figcaption>ΔPg and Δω of {esc(gen)} with {esc(n)} and without PSS "
                   "(dashed), base point.</figcaption></figure>")
+
+    h("<h2 id='slow'>Slow modes at the base point</h2>")
+    modes = base_modes(res)
+    if NO_PSS in modes:
+        h(slow_modes_html(modes, names))
+    else:
+        h("<p>No linearization at the base point (the case is not stored with the "
+          "results).</p>")
 
     h("<h2 id='details'>Sweep details</h2>")
     h("<p>" + " ".join(esc(x) for x in status_words(res.table)) + f" {s['n_tasks']} runs in "
@@ -735,7 +1004,7 @@ def write_report(results: SweepResult | str | os.PathLike, out_dir: str | os.Pat
         if d is None:
             continue
         try:
-            f = fig_s_plane(res, d, n, out / f"splane_{k:02d}.png")
+            f = fig_s_plane(res, d, n, out / f"splane_{k:02d}.png", modes)
         except Exception as exc:  # noqa: BLE001 - reported on the page
             h(f"<p class='fail'>s-plane of {esc(n)}: {esc(str(exc))}</p>")
             continue

@@ -357,3 +357,74 @@ def fig_response_grid(tr_info: dict[str, Any], designs: Sequence[str],
                  f"{POST_FAULT_S:g} s after the clearing on (fault shaded)", fontsize=10)
     fig.tight_layout()
     return _save(fig, path)
+
+
+def fig_scenario_responses(tr_info: dict[str, Any], designs: Sequence[str],
+                           colors: Mapping[str, str], path: Path, *, gen: str, title: str,
+                           t_on: float, t_clear: float,
+                           notes: Mapping[str, str] | None = None,
+                           frame_by: Sequence[str] | None = None) -> str:
+    """ΔPg and Δω of ``gen`` at one scenario: one row per design (its trace beside the
+    no-PSS trace, dashed), ΔPg left and Δω right; each column on one y-axis framed on the
+    post-fault swing of the runs in ``frame_by`` (default all: a run that lost
+    synchronism would otherwise flatten the others), the fault dip clipped and marked.
+
+    Parameters
+    ----------
+    tr_info : dict
+        :func:`traces` of the scenario's trajectories.
+    designs : sequence of str
+        The rows (those without a curve in ``tr_info`` are skipped); ``no PSS`` alone
+        when it is the only curve.
+    notes : mapping design → str, optional
+        A line written in the design's panels (e.g. its status).
+    frame_by : sequence of str, optional
+
+    Returns
+    -------
+    str
+        The file name written.
+    """
+    from pssynth.assess.report import _save
+    from pssynth.assess.sweep import NO_PSS
+
+    plt = _plt()
+    notes = dict(notes or {})
+    cur = tr_info["curves"]
+    rows = [d for d in designs if d in cur and d != NO_PSS] or \
+        ([NO_PSS] if NO_PSS in cur else [])
+    ref = cur.get(NO_PSS)
+    nr = max(len(rows), 1)
+    fig, axes = plt.subplots(nr, 2, figsize=(10, 1.85 * nr + 0.9), squeeze=False,
+                             sharex=True)
+    frame = [cur[d] for d in (frame_by if frame_by is not None else cur) if d in cur] \
+        or list(cur.values())
+    units = ("pu", tr_info["omega_unit"])
+    for col, idx in enumerate((1, 2)):
+        yl = _frame(frame, idx, t_clear + POST_FAULT_S)
+        for r, d in enumerate(rows):
+            ax = axes[r][col]
+            shown = [cur[d]]
+            if ref is not None and d != NO_PSS:
+                ax.plot(ref[0], ref[idx], color="0.45", ls="--", lw=0.9, label="no PSS")
+                shown.append(ref)
+            c = cur[d]
+            ax.plot(c[0], c[idx], color="0.45" if d == NO_PSS else colors.get(d, "k"),
+                    ls="--" if d == NO_PSS else "-", lw=1.1, label=d)
+            ax.set_ylim(*yl)
+            ax.set_xlim(max(0.0, t_on - 0.5), max(float(x[0][-1]) for x in shown))
+            _mark_fault(ax, t_on, t_clear, shown, idx, yl, units[col])
+            ax.grid(True, alpha=0.3)
+            if d in notes:
+                ax.text(0.99, 0.04, notes[d], transform=ax.transAxes, ha="right",
+                        va="bottom", fontsize=7.5, color="#a50026")
+            if col == 0:
+                ax.legend(fontsize=7.5, loc="upper right")
+            if r == nr - 1:
+                ax.set_xlabel("time (s)")
+    axes[0][0].set_title(f"ΔPg of {gen} (pu, {tr_info['base']})", fontsize=9)
+    axes[0][1].set_title(f"ω of {gen} − ω of the centre of inertia "
+                         f"({tr_info['omega_unit']})", fontsize=9)
+    fig.suptitle(title, fontsize=10)
+    fig.tight_layout()
+    return _save(fig, path)

@@ -78,7 +78,12 @@ class SweepSettings:
         ΔPg of the observed generator has settled when, over the last ``settle_tail_s``,
         it stays within ``settle_rel`` × its first-swing peak of its tail mean.
     keep_trajectories : {"base", "all", "none"}
-        Which trajectories to return with the table (the base point's feed the report).
+        Which trajectories to return with the table (the base point's feed the report's
+        main figures, every scenario's its per-scenario responses).
+    trajectory_step_s : float or None
+        Sampling step of the kept trajectories of the scenarios other than the base
+        point (:func:`thin_indices`: the samples at the events and the last one kept);
+        ``None`` keeps every integration step. The base point's are always kept whole.
     """
 
     t_end_s: float = 30.0
@@ -88,6 +93,40 @@ class SweepSettings:
     settle_tail_s: float = 5.0
     settle_rel: float = 0.02
     keep_trajectories: str = "base"
+    trajectory_step_s: float | None = None
+
+
+def thin_indices(t: np.ndarray, step_s: float | None) -> np.ndarray:
+    """Indices of the samples of a trajectory kept at a coarser step.
+
+    The first sample at or after every multiple of ``step_s`` (from the first time),
+    both samples of every repeated time (an event: the values just before and just after
+    the jump) and the last sample; every index when ``step_s`` is ``None`` or not coarser
+    than the samples.
+
+    Parameters
+    ----------
+    t : ndarray
+        Sample times (non-decreasing; a time repeats at an event).
+    step_s : float or None
+
+    Returns
+    -------
+    ndarray of int
+        Increasing indices into ``t``.
+    """
+    t = np.asarray(t, dtype=float)
+    n = len(t)
+    if step_s is None or n < 3:
+        return np.arange(n)
+    slot = np.floor((t - t[0]) / float(step_s) + 1e-9)
+    keep = np.zeros(n, dtype=bool)
+    keep[0] = keep[-1] = True
+    keep[1:] |= slot[1:] > slot[:-1]
+    ev = np.flatnonzero(np.diff(t) <= 0)
+    keep[ev] = True
+    keep[ev + 1] = True
+    return np.flatnonzero(keep)
 
 
 def _pss_map(case: Case, controllers: Mapping | None) -> dict:
@@ -207,6 +246,15 @@ def evaluate_task(task: Mapping[str, Any]) -> dict[str, Any]:
         return done()
     rec["sim_steps"] = int(tr.stats.get("steps", len(tr.t_s)))
     rec["sim_t_end_s"] = float(tr.t_s[-1])
+    if task.get("keep_trajectory"):
+        # kept for every run that reached its end, one that lost synchronism included
+        # (its response shows how)
+        t_arr = np.asarray(tr.t_s)
+        ix = thin_indices(t_arr, None if sc.is_base else s.trajectory_step_s)
+        traj = {"t_s": t_arr[ix].tolist()}
+        for g in tr.generators:
+            for q in TRAJECTORY_QUANTITIES:
+                traj[f"{g}.{q}"] = np.asarray(tr[f"{g}.{q}"])[ix].tolist()
     if tr.lost_synchronism:
         # transient instability: the indices of a run whose machines slip poles measure
         # nothing; the row says when and which machine
@@ -232,11 +280,6 @@ def evaluate_task(task: Mapping[str, Any]) -> dict[str, Any]:
         rec[f"I_{q}"] = ind[q]
     rec["peak_dPg"] = peak
     rec["settled"] = bool(ok)
-    if task.get("keep_trajectory"):
-        traj = {"t_s": np.asarray(tr.t_s).tolist()}
-        for g in tr.generators:
-            for q in TRAJECTORY_QUANTITIES:
-                traj[f"{g}.{q}"] = np.asarray(tr[f"{g}.{q}"]).tolist()
     return done()
 
 
@@ -711,7 +754,7 @@ def _unique_names(designs: Sequence[Design]) -> list[str]:
 def evaluate(case: Case, designs: Sequence[Design], scenarios: Sequence[Scenario], *,
              t_end_s: float | None = None, step_s: float = 0.01, kind: str = "abs",
              baseline: str | None = None, executor=None, workers: int = 2,
-             keep_trajectories: str = "base",
+             keep_trajectories: str = "base", trajectory_step_s: float | None = None,
              progress: Callable[[int, int, dict], None] | None = None) -> SweepResult:
     """Assess designs over scenarios (module notes): linear and nonlinear, in parallel.
 
@@ -738,6 +781,11 @@ def evaluate(case: Case, designs: Sequence[Design], scenarios: Sequence[Scenario
     workers : int
         Processes for the local executor.
     keep_trajectories : {"base", "all", "none"}
+        Which trajectories to keep: the base point's (the report's main figures), every
+        scenario's (the report's per-scenario responses too) or none.
+    trajectory_step_s : float, optional
+        Sampling step of the kept trajectories other than the base point's (see
+        :class:`SweepSettings`); default every integration step.
     progress : callable, optional
         ``progress(done, total, record)`` after each task.
 
@@ -756,6 +804,11 @@ def evaluate(case: Case, designs: Sequence[Design], scenarios: Sequence[Scenario
         raise OptionError(f"keep_trajectories: expected 'base', 'all' or 'none', got "
                           f"{keep_trajectories!r}", field="keep_trajectories",
                           value=keep_trajectories)
+    if trajectory_step_s is not None and not (np.isfinite(trajectory_step_s)
+                                              and trajectory_step_s > 0):
+        raise OptionError(f"trajectory_step_s: expected a positive number of seconds or "
+                          f"None, got {trajectory_step_s!r}", field="trajectory_step_s",
+                          value=trajectory_step_s)
     if isinstance(executor, str) and executor not in ("serial", "processes"):
         _dask_client_class(executor)        # before any work: the extra is installed
     gens = [g.name for g in case.generators]
@@ -769,7 +822,9 @@ def evaluate(case: Case, designs: Sequence[Design], scenarios: Sequence[Scenario
     settings = SweepSettings(t_end_s=float(t_end_s if t_end_s is not None
                                            else case.study.t_end_s),
                              step_s=float(step_s), kind=kind,
-                             keep_trajectories=keep_trajectories)
+                             keep_trajectories=keep_trajectories,
+                             trajectory_step_s=None if trajectory_step_s is None
+                             else float(trajectory_step_s))
     from pssynth.powersys.simulation import check_run_bounds
 
     check_run_bounds(settings.t_end_s, settings.step_s, where="evaluate")
