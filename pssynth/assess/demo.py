@@ -15,7 +15,8 @@ Every design is tried on its own; one that fails (infeasible, not certified, sol
 error) is listed with its reason and the demo goes on. Then, per case, the standard
 sweep (nine load shares × intact / one tie circuit out, plus the base point) and the
 report. The output folder holds ``index.html`` (per case the verdict: the designs ranked
-by worst-case least damping, where it binds, the heat map; then the design runs),
+by worst-case least damping, where it binds, the heat map whose cells link to the
+responses at their condition; then the design runs),
 ``summary.json`` (the verdict, machine-readable: :mod:`pssynth.assess.summary`),
 ``demo.json`` (the run: the design rows, timings, run counts) and per case
 ``designs/``, ``results/`` and ``report/``.
@@ -23,8 +24,14 @@ by worst-case least damping, where it binds, the heat map; then the design runs)
 ``quick=True`` (the smoke run) reduces exactly this: load shares 0.25 and 0.75 only
 (4 sweep scenarios + the base point instead of 18 + 1), 8 s simulations instead of the
 case's 30 s, the NBO to at most 2 optimiser iterations on 5 s simulations (instead of
-10 iterations on 20 s), and ``tune`` to one start over those 5 points (instead of 2
-starts over the full sweep). The other designs are the same.
+10 iterations on 20 s), ``tune`` to one start over those 5 points (instead of 2
+starts over the full sweep) and the homotopy to steps of 0.2 in lambda without the final
+polish of the norm (its certificate and damping region as in the full run). The other designs are the
+same.
+
+The sweep keeps every run's trajectory (those off the base point sampled every
+:data:`TRAJECTORY_STEP_S`), so that every cell of the heat map links to the responses
+at its condition (``report/responses.html``).
 """
 
 from __future__ import annotations
@@ -48,6 +55,11 @@ PLAN: tuple[tuple[str, tuple[str, ...]], ...] = (
 #: the demo within minutes; ``pssynth design --method nbo`` uses the full defaults.
 NBO_FULL = {"max_iter": 10, "t_end_s": 20.0}
 NBO_QUICK = {"max_iter": 2, "t_end_s": 5.0}
+#: The quick run's homotopy: steps of 0.2 in lambda (instead of 0.1) and no polish of the
+#: norm at lambda = 1 (the certificate never depends on it; the damping-region step still
+#: runs): two-area-weak certified at 5.0 % least damping either way, in a quarter of the
+#: time.
+HOMOTOPY_QUICK = {"polish_iters": 0, "step": 0.2}
 QUICK_SHARES = (0.25, 0.75)
 QUICK_T_END_S = 8.0
 #: Sampling step of the kept trajectories of the conditions other than the base point
@@ -60,6 +72,8 @@ def _design(case, method: str, quick: bool, workers: int):
 
     if method == "nbo":
         return run_design(case, "nbo", **(NBO_QUICK if quick else NBO_FULL), workers=workers)
+    if method == "homotopy" and quick:
+        return run_design(case, "homotopy", **HOMOTOPY_QUICK)
     if method == "tune":
         # one PSS set for the operating points the sweep assesses
         spec = ("base," + ",".join(f"share={x:g}{t}" for t in ("", "/tie-out")

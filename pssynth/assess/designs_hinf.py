@@ -111,7 +111,8 @@ def design_homotopy(case: Case, *, order: int = 2, tw_s: float = 1.4,
                     gamma_factor: float = 1.5, gamma_max: float | None = None,
                     step: float = 0.1, sigma: float = 0.2, zeta_min: float = 0.05,
                     weights: PssWeights | None = None, progress: Callable | None = None,
-                    scenarios=None, require_certified: bool = True):
+                    scenarios=None, require_certified: bool = True,
+                    polish_iters: int = 200):
     """Reduced-order decentralized H∞ PSS by homotopy from the centralized one (Sec. 5.5).
 
     Regulated outputs speed and voltage error with a small control-effort weight; the
@@ -142,6 +143,11 @@ def design_homotopy(case: Case, *, order: int = 2, tw_s: float = 1.4,
     norm over every scenario plant and the damping region at every scenario, one
     controller for all, certified per scenario; the design is then checked on the full
     model at every scenario.
+
+    ``polish_iters`` — iterations per corrector of the polish of the norm at lambda = 1
+    (see :func:`~pssynth.synthesis.homotopy.homotopy_hinf`; it lowers the norm, the
+    certificate never depends on it); 0 skips it (the damping-region step still runs),
+    as the demo's quick run does.
     """
     import dataclasses
 
@@ -171,7 +177,7 @@ def design_homotopy(case: Case, *, order: int = 2, tw_s: float = 1.4,
         res = homotopy_hinf(sub, [order] * len(gens), gamma_factor=gamma_factor,
                             gamma_max=gamma_max, step=step, progress=progress,
                             zeta_min=zeta_min, zeta_shift=float(sigma),
-                            raise_on_failure=True)
+                            polish_iters=int(polish_iters), raise_on_failure=True)
     else:
         from pssynth.synthesis.homotopy_multi import homotopy_hinf_multi
 
@@ -183,7 +189,7 @@ def design_homotopy(case: Case, *, order: int = 2, tw_s: float = 1.4,
                                   labels=[p.label for p in points], progress=progress,
                                   raise_on_failure=require_certified,
                                   gamma_factor=gamma_factor, gamma_max=gamma_max,
-                                  step=step)
+                                  step=step, polish_iters=int(polish_iters))
     local = [(k.A - float(sigma) * np.eye(k.A.shape[0]), k.B, k.C, k.D)
              for k in res.controller.local]
     ctrls = g.design.controllers_from_local(local)
@@ -205,7 +211,7 @@ def design_homotopy(case: Case, *, order: int = 2, tw_s: float = 1.4,
     settings = {"order": order, "tw_s": tw_s, "gamma_factor": gamma_factor,
                 "gamma_max": gamma_max, "step": step,
                 "sigma": sigma, "zeta_min": zeta_min, "weights": vars(w),
-                "scenarios": [p.label for p in points] if points else ["base"]}
+                "polish_iters": int(polish_iters), "scenarios": [p.label for p in points] if points else ["base"]}
     if points is not None:
         extra.update(envelope_extra(points, skipped, ctrls, res))
     return finish_design("homotopy", case, ctrls, res, params, settings, t0, extra,

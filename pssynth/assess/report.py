@@ -11,14 +11,21 @@ was saved to) and writes ``index.html``, in this order:
    figure: over its design scenarios for ``tune`` and multi-scenario ``h2hinf``), whether
    it is certified (only where the method certifies; else "not applicable") and the time
    to design; the designs that could not be produced, in words;
-2. **the heat map** of the least damping, design × scenario (colour steps at 5 % and
-   10 %); a cell with a simulated response links to it;
+2. **the heat map** of the least damping, design × scenario, as an HTML table (colour
+   steps at 5 % and 10 %; :func:`heatmap_html`): every cell of a run with a kept
+   trajectory links to the responses at its condition (``heatmap.png`` holds the same
+   as a figure);
 3. **the responses** to the base-point fault: ΔPg of the observed generator on its own
    MVA base and its speed against the centre of inertia, the axis framed on the swing
    from 0.5 s after the clearing (the fault dip clipped and marked), one panel per design
    beside the no-PSS trace; slow excursions (slower than the electromechanical swings)
-   measured from the trajectories and stated in words;
-4. **the sweep details** (folded): the runs without a clean result in words, the least
+   measured from the trajectories and stated in words. ``responses.html``
+   (:func:`write_responses`) holds the same per condition of the sweep, one section and
+   one figure each, with the runs' figures in a table;
+4. **the slow modes** at the base point (:mod:`pssynth.assess.slow_modes`): the modes
+   below 0.2 Hz, real ones included (governors, the common-frequency mode, field fluxes),
+   without PSS and as each design moves them, and the slow modes a design adds;
+5. **the sweep details** (folded): the runs without a clean result in words, the least
    damping, IR (5.23) and IN (5.52) over the load sweep, s-plane maps, each design's
    controllers and certificate, the scenario tables, the settings and the case data.
 
@@ -826,9 +833,9 @@ def write_report(results: SweepResult | str | os.PathLike, out_dir: str | os.Pat
     The page leads with the verdict (the modes of concern, the designs ranked by their
     worst-case least damping, where it binds, the base-point figure, the design's own
     claim, the certificate where the method has one, the time to design), then the
-    design × scenario heat map (each cell with a trajectory links to its response), the
-    post-fault responses (ΔPg on the machine base, Δω; slow excursions in words), then
-    the sweep details.
+    design × scenario heat map (each cell with a trajectory links to the responses at
+    its condition on ``responses.html``), the post-fault responses (ΔPg on the machine
+    base, Δω; slow excursions in words), the slow modes, then the sweep details.
 
     Parameters
     ----------
@@ -850,7 +857,7 @@ def write_report(results: SweepResult | str | os.PathLike, out_dir: str | os.Pat
     Returns
     -------
     Path
-        The ``index.html`` written.
+        The ``index.html`` written (``responses.html`` beside it).
     """
     from pssynth.assess import report_figures as rf
     from pssynth.assess.summary import case_summary, ranked, write_summary

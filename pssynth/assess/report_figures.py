@@ -3,11 +3,12 @@
 - :func:`fig_heatmap`: least damping ratio (%) per design (rows, ranked) and scenario
   (columns: the base point, the intact load shares, the tie-out load shares), on a
   diverging scale stepped at 0, 2.5, 5, 7.5, 10, 15 and 20 % so that the 5 % and 10 %
-  levels show as colour edges; returns the pixel box of every cell (for an HTML image
-  map that links a cell to its response).
+  levels show as colour edges (the report shows the same as an HTML table whose cells
+  link to their responses); returns the pixel box of every cell.
 - :func:`fig_response`, :func:`fig_response_grid`: ΔPg (machine base) and Δω of the
   observed generator, the y-axis framed on the post-fault oscillation (from the
-  clearing + 0.5 s on), the fault dip clipped and marked.
+  clearing + 0.5 s on), the fault dip clipped and marked;
+  :func:`fig_scenario_responses` the same at one condition, a row per design.
 - :func:`slow_excursion`: the part of a post-fault trace slower than 0.1 Hz, measured
   from the trajectory (a triangular moving average over 8 s, two 4 s boxcars: the
   electromechanical swings of 0.25 Hz and faster are removed, a 0.05 Hz swing is kept

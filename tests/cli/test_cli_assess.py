@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import re
 
 import pandas as pd
 import pytest
@@ -60,21 +61,17 @@ def test_assess_then_report(tmp_path, design_file):
 
 
 def _browser_check(page, shot):
-    """The page in a real browser (headless Chromium): it loads and renders figures."""
-    import shutil
-    import subprocess
+    """The page in a real browser (headless Chromium): it loads, every image resolves,
+    the verdict table and the heat map's links are in the rendered DOM; every link of
+    the page and of its responses page resolves."""
+    from tests.helpers.pages import browser_probe, check_links, not_flat
 
-    exe = shutil.which("chromium") or shutil.which("chromium-browser")
-    if exe is None:
-        pytest.skip("no chromium on PATH (apt-get install chromium) for the browser check")
-    subprocess.run([exe, "--headless", "--no-sandbox", "--disable-gpu",
-                    f"--screenshot={shot}", "--window-size=1300,2400",
-                    page.resolve().as_uri()], capture_output=True, timeout=120, check=True)
-    _not_flat(shot)
-    dom = subprocess.run([exe, "--headless", "--no-sandbox", "--disable-gpu", "--dump-dom",
-                          page.resolve().as_uri()], capture_output=True, text=True,
-                         timeout=120, check=True).stdout
-    assert "class=\"t verdict\"" in dom and "heatmap.png" in dom
+    got = browser_probe(page, shot)
+    assert got["broken"] == "" and int(got["images"]) >= 3
+    assert int(got["verdict"]) >= 2 and int(got["hm_links"]) >= 2
+    not_flat(shot)
+    check_links(page)
+    check_links(page.parent / "responses.html")
 
 
 def test_assess_bad_input(tmp_path, design_file):
@@ -112,8 +109,6 @@ def _modes_worst(case, design_file, scenarios):
 
 
 def _images_resolve(page_path):
-    import re
-
     page = page_path.read_text()
     srcs = re.findall(r"<img src='([^']+)'", page)
     assert srcs
@@ -123,27 +118,35 @@ def _images_resolve(page_path):
     return page, srcs
 
 
-def _not_flat(png):
-    """A figure with drawn content: many distinct colours, not one flat field."""
-    import matplotlib.image as mpimg
-    import numpy as np
-
-    a = mpimg.imread(png)
-    assert a.shape[0] > 200 and a.shape[1] > 400
-    assert len(np.unique((a[..., :3] * 255).astype(int).reshape(-1, 3), axis=0)) > 50
-
-
 @pytest.mark.slow
-def test_demo_quick(tmp_path):
-    out = tmp_path / "demo"
-    r = runner.invoke(app, ["demo", "--quick", "-o", str(out)])
-    assert r.exit_code == 0, r.output
+def test_demo_quick_prints_the_verdict_and_the_page(quick_demo):
+    out, output = quick_demo["out"], quick_demo["output"]
     s = json.loads((out / "demo.json").read_text())
     assert {x["case"] for x in s["designs"]} == {"two-area", "two-area-weak"}
     for rep in s["reports"]:
         assert (out / rep["report"]).exists()
-    # the verdict lines and the page at the end of the run
-    assert "best " in r.output and str(out / "index.html") in r.output.replace("\n", "")
+    # the verdict lines (one per case: best design, its worst case, where it binds) and
+    # the page, at the end of the run
+    tail = output.replace("\n", " ")
+    summ = json.loads((out / "summary.json").read_text())
+    for case, cs in summ["cases"].items():
+        from pssynth.assess.summary import ranked
+
+        best = next(e for e in ranked(cs["designs"]) if e["name"] != "no PSS"
+                    and e["worst_least_damping"] is not None)
+        assert (f"{case}: best {best['name']}, worst-case least damping "
+                f"{100 * best['worst_least_damping']:.2f} % at {best['binding_scenario']}"
+                in tail)
+    assert tail.rstrip().endswith(str(out / "index.html")) or \
+        str(out / "index.html") in tail[-400:]
+
+
+@pytest.mark.slow
+def test_demo_quick_summary_equals_an_independent_recomputation(quick_demo):
+    """Acceptance of #23: summary.json against results.csv and, within 0.002, against
+    'pssynth modes CASE --design FILE --load-share S [--outage tie] --json' over the
+    grid."""
+    out = quick_demo["out"]
     summ = json.loads((out / "summary.json").read_text())
     assert set(summ["cases"]) == {"two-area", "two-area-weak"}
     for case, cs in summ["cases"].items():
@@ -173,6 +176,7 @@ def test_demo_quick(tmp_path):
             got = _modes_worst(case, out / e["file"] if e["file"] else None, list(feas.index))
             assert min(got.values()) == pytest.approx(e["worst_least_damping"], abs=0.002)
             assert got[e["binding_scenario"]] == pytest.approx(min(got.values()), abs=0.002)
+            assert got["base/intact"] == pytest.approx(e["base_least_damping"], abs=0.002)
         # the report's own summary, beside its page, with files relative to it
         rep = out / case / "report"
         rs = json.loads((rep / "summary.json").read_text())["cases"][case]
@@ -180,17 +184,56 @@ def test_demo_quick(tmp_path):
             assert {k: v for k, v in e.items() if k != "file"} == \
                 {k: v for k, v in f.items() if k != "file"}
             assert e["file"] is None or (rep / e["file"]).resolve() == (out / f["file"]).resolve()
+
+
+@pytest.mark.slow
+def test_demo_quick_pages(quick_demo, tmp_path):
+    """The pages lead with the verdict, every link and image resolves (also in headless
+    Chromium), every heat-map cell of a run links to its condition's responses, the
+    figures are not flat."""
+    from pssynth.assess.report import scenario_anchor
+    from tests.helpers.pages import browser_probe, check_links, not_flat
+
+    out = quick_demo["out"]
+    summ = json.loads((out / "summary.json").read_text())
+    for case in summ["cases"]:
+        rep = out / case / "report"
         page, srcs = _images_resolve(rep / "index.html")
         assert page.index("id='verdict'") < page.index("id='heatmap'") < \
-            page.index("id='response'") < page.index("id='details'")
-        assert "certified None" not in page and "heatmap.png" in srcs
+            page.index("id='response'") < page.index("id='slow'") < page.index("id='details'")
+        assert "certified None" not in page
+        assert "<table class='t hm'>" in page and "<table class='t slow'>" in page
         for png in ("heatmap.png", "response_all.png", "response_00.png"):
-            _not_flat(rep / png)
+            not_flat(rep / png)
         assert "machine base" in page and "too short after the clearing" in page
-    index, srcs = _images_resolve(out / "index.html")
+        check_links(rep / "index.html")
+        check_links(rep / "responses.html")
+        # every run that reached its end: its heat-map cell links to its condition
+        t = pd.read_csv(out / case / "results" / "results.csv")
+        ended = t[t["status"].isin(["ok", "unstable", "unstable-transient"])]
+        for sc, d in ended[["scenario", "design"]].itertuples(index=False, name=None):
+            assert f"title='{d} at {sc}: " in page
+        hrefs = re.findall(r"<td [^>]*><a href='responses.html#([^']+)'>", page)
+        assert len(hrefs) == len(ended)
+        assert set(hrefs) == {scenario_anchor(x) for x in ended["scenario"]}
+        for sc in set(ended["scenario"]):
+            sec = (rep / "responses.html").read_text().split(
+                f"id='{scenario_anchor(sc)}'")[1].split("<h2")[0]
+            not_flat(rep / re.findall(r"<img src='([^']+)'", sec)[0])
+        got = browser_probe(rep / "index.html", tmp_path / f"{case}.png")
+        assert got["broken"] == "" and int(got["hm_links"]) == len(ended)
+        assert int(got["verdict"]) == 1 + len(summ["cases"][case]["designs"])
+        not_flat(tmp_path / f"{case}.png")
+        got = browser_probe(rep / "responses.html")
+        assert got["broken"] == "" and int(got["images"]) == ended["scenario"].nunique()
+    index, srcs = _images_resolve(out / "index.html") if "<img" in (
+        out / "index.html").read_text() else ((out / "index.html").read_text(), [])
     assert "certified None" not in index and "runs: {" not in index
     assert "class='t verdict'" in index and "not applicable" in index
-    assert len([x for x in srcs if x.endswith("heatmap.png")]) == 2
+    assert index.count("<table class='t hm'>") == 2
+    check_links(out / "index.html")
+    got = browser_probe(out / "index.html")
+    assert got["broken"] == "" and int(got["hm_links"]) > 0
 
 
 def test_scheduler_without_dask_names_the_extra(tmp_path, monkeypatch):
