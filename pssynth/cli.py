@@ -957,6 +957,11 @@ def assess_cmd(
     step: float = typer.Option(0.01, "--step", help="integration step (s)"),
     force_design: bool = _force_design_option(),
     load_model: Optional[str] = _load_model_option(),
+    trajectories: str = typer.Option("base", "--trajectories",
+                                     help="runs whose trajectories are kept: base (the "
+                                          "base point's), all (off the base point every "
+                                          "0.05 s; the report draws every condition) or "
+                                          "none"),
 ) -> None:
     """Assess designs over scenarios: modes, fault simulation, indices, IR and IN."""
     from pssynth.assess.folders import check_claimable
@@ -973,12 +978,16 @@ def assess_cmd(
     if workers < 1:
         raise OptionError(f"--workers: expected a positive number, got {workers}",
                           field="workers", value=workers)
+    if trajectories not in ("all", "base", "none"):
+        raise OptionError(f"--trajectories: expected all, base or none, got "
+                          f"{trajectories!r}", field="trajectories", value=trajectories)
     check_claimable(output, what="results")  # before the run: refuse a foreign folder
     prog, cb = _progress_tasks("assessing")
     with prog:
         res = evaluate(c, ds, scs, t_end_s=t_end, step_s=step, baseline=baseline,
                        executor=scheduler or ("serial" if workers == 1 else "processes"),
-                       workers=workers, progress=cb)
+                       workers=workers, progress=cb, keep_trajectories=trajectories,
+                       trajectory_step_s=0.05)
     res.save(output)
     console.print(_status_table(res, f"{c.name}: {len(res.settings['scenarios'])} scenarios, "
                                 f"{res.settings['wall_s']:.1f} s -> {output}"))

@@ -816,8 +816,8 @@ figure{margin:1em 0} figcaption{font-size:13px;color:#444} img{max-width:100%}
 .fail{color:#a00} code{background:#f3f3f3} .note{font-size:12px;color:#555}
 details{margin:.4em 0} summary{cursor:pointer;font-weight:bold}
 nav a{margin-right:1em}
-table.hm td{text-align:center;min-width:2.6em;padding:0} table.hm td a{color:inherit;
-display:block;padding:2px 4px;text-decoration:none} table.hm td a:hover{outline:2px solid #000}
+table.hm{font-size:14px} table.hm td{text-align:center;min-width:3.2em;padding:0} table.hm td a{color:inherit;
+display:block;padding:4px 6px;text-decoration:none} table.hm td a:hover{outline:2px solid #000}
 table.hm td.unst{background-image:repeating-linear-gradient(45deg,transparent 0 4px,
 rgba(0,0,0,.45) 4px 5px);font-weight:bold} table.hm th.l,table.t td.l{text-align:left}"""
 

@@ -30,7 +30,7 @@ def test_assess_then_report(tmp_path, design_file):
     out = tmp_path / "res"
     r = runner.invoke(app, ["assess", "two-area", str(design_file), "--sweep", "none",
                             "--topology", "intact,tie-out", "--t-end", "2", "--workers", "1",
-                            "-o", str(out)])
+                            "--trajectories", "all", "-o", str(out)])
     assert r.exit_code == 0, r.output
     t = pd.read_csv(out / "results.csv")
     assert sorted(set(t["scenario"])) == ["base/intact", "base/tie-out"]
@@ -68,7 +68,7 @@ def _browser_check(page, shot):
 
     got = browser_probe(page, shot)
     assert got["broken"] == "" and int(got["images"]) >= 3
-    assert int(got["verdict"]) >= 2 and int(got["hm_links"]) >= 2
+    assert int(got["verdict"]) >= 2 and int(got["hm_links"]) >= 4   # 2 runs x 2 points
     not_flat(shot)
     check_links(page)
     check_links(page.parent / "responses.html")
