@@ -220,10 +220,9 @@ def test_demo_quick_pages(quick_demo, tmp_path):
             sec = (rep / "responses.html").read_text().split(
                 f"id='{scenario_anchor(sc)}'")[1].split("<h2")[0]
             not_flat(rep / re.findall(r"<img src='([^']+)'", sec)[0])
-        got = browser_probe(rep / "index.html", tmp_path / f"{case}.png")
+        got = browser_probe(rep / "index.html")
         assert got["broken"] == "" and int(got["hm_links"]) == len(ended)
         assert int(got["verdict"]) == 1 + len(summ["cases"][case]["designs"])
-        not_flat(tmp_path / f"{case}.png")
         got = browser_probe(rep / "responses.html")
         assert got["broken"] == "" and int(got["images"]) == ended["scenario"].nunique()
     index, srcs = _images_resolve(out / "index.html") if "<img" in (
@@ -232,8 +231,12 @@ def test_demo_quick_pages(quick_demo, tmp_path):
     assert "class='t verdict'" in index and "not applicable" in index
     assert index.count("<table class='t hm'>") == 2
     check_links(out / "index.html")
-    got = browser_probe(out / "index.html")
-    assert got["broken"] == "" and int(got["hm_links"]) > 0
+    got = browser_probe(out / "index.html", tmp_path / "index.png")
+    n_runs = sum(len(pd.read_csv(out / c / "results" / "results.csv").query(
+        "status in ['ok', 'unstable', 'unstable-transient']")) for c in summ["cases"])
+    assert got["broken"] == "" and int(got["hm_links"]) == n_runs
+    assert int(got["verdict"]) == sum(1 + len(cs["designs"]) for cs in summ["cases"].values())
+    not_flat(tmp_path / "index.png")
 
 
 def test_scheduler_without_dask_names_the_extra(tmp_path, monkeypatch):

@@ -69,7 +69,7 @@ def browser_probe(page: Path, shot: Path | None = None) -> dict[str, str]:
     try:
         dom = subprocess.run([exe, "--headless", "--no-sandbox", "--disable-gpu",
                               "--allow-file-access-from-files",
-                              "--virtual-time-budget=10000", "--dump-dom",
+                              "--dump-dom",
                               probe.resolve().as_uri()], capture_output=True, text=True,
                              timeout=120, check=True).stdout
         if shot is not None:
