@@ -25,9 +25,9 @@ responses at their condition; then the design runs),
 (4 sweep scenarios + the base point instead of 18 + 1), 8 s simulations instead of the
 case's 30 s, the NBO to at most 2 optimiser iterations on 5 s simulations (instead of
 10 iterations on 20 s), ``tune`` to one start over those 5 points (instead of 2
-starts over the full sweep) and the homotopy to steps of 0.2 in lambda without the final
-polish of the norm (its certificate and damping region as in the full run). The other designs are the
-same.
+starts over the full sweep) and the homotopy to steps of 0.2 in lambda without the
+final polish of the norm (its certificate and damping region as in the full run). The
+other designs are the same.
 
 The sweep keeps every run's trajectory (those off the base point sampled every
 :data:`TRAJECTORY_STEP_S`), so that every cell of the heat map links to the responses

@@ -561,16 +561,15 @@ def scenario_anchor(scenario: str) -> str:
     return "sc-" + _slug(scenario)
 
 
-def response_links(res: SweepResult, extra: Sequence[tuple[str, str]] = ()
-                   ) -> dict[tuple[str, str], str]:
+def response_links(res: SweepResult) -> dict[tuple[str, str], str]:
     """``{(design, scenario): "responses.html#sc-..."}`` for every run with a kept
-    trajectory (and the pairs of ``extra``, e.g. re-simulated base-point runs)."""
+    trajectory (those :func:`write_responses` draws)."""
     out = {}
     tr = res.trajectories
     pairs = list(tr[["design", "scenario"]].drop_duplicates().itertuples(index=False,
                                                                             name=None)) \
         if not tr.empty else []
-    for d, sc in [*pairs, *extra]:
+    for d, sc in pairs:
         out[(str(d), str(sc))] = f"responses.html#{scenario_anchor(str(sc))}"
     return out
 
@@ -816,8 +815,9 @@ figure{margin:1em 0} figcaption{font-size:13px;color:#444} img{max-width:100%}
 .fail{color:#a00} code{background:#f3f3f3} .note{font-size:12px;color:#555}
 details{margin:.4em 0} summary{cursor:pointer;font-weight:bold}
 nav a{margin-right:1em}
-table.hm{font-size:14px} table.hm td{text-align:center;min-width:3.2em;padding:0} table.hm td a{color:inherit;
-display:block;padding:4px 6px;text-decoration:none} table.hm td a:hover{outline:2px solid #000}
+table.hm{font-size:14px} table.hm td{text-align:center;min-width:3.2em;padding:0}
+table.hm td a{color:inherit;display:block;padding:4px 6px;text-decoration:none}
+table.hm td a:hover{outline:2px solid #000}
 table.hm td.unst{background-image:repeating-linear-gradient(45deg,transparent 0 4px,
 rgba(0,0,0,.45) 4px 5px);font-weight:bold} table.hm th.l,table.t td.l{text-align:left}"""
 
