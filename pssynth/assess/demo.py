@@ -185,7 +185,8 @@ def run_demo(output, *, quick: bool = False, workers: int = 2, scheduler: str | 
             "status": status_words(res.table),
             "heatmap": heatmap_html(res.table, [e["name"] for e in ranked(cs["designs"])],
                                     cells),
-            "heatmap_png": f"{rep_dir}/heatmap.png"}
+            "heatmap_png": f"{rep_dir}/heatmap.png",
+            "slow": _slow_words(res), "slow_link": f"{rep_dir}/index.html#slow"}
         verdict.append(verdict_line(case_name, cs))
         reports.append({"case": case_name, "report": str(index.relative_to(out)),
                         "results": str((cdir / "results").relative_to(out)),
@@ -220,6 +221,16 @@ def verdict_line(case_name: str, cs: dict) -> str:
             f"{100 * best['base_least_damping']:.2f} %){ref_txt}")
 
 
+def _slow_words(res) -> list[str]:
+    """The sentences on the slow modes a case's designs move or add (base point)."""
+    from pssynth.assess.report import base_modes
+    from pssynth.assess.slow_modes import slow_mode_table, slow_mode_words
+    from pssynth.assess.sweep import NO_PSS
+
+    modes = base_modes(res)
+    return slow_mode_words(slow_mode_table(modes, NO_PSS)) if NO_PSS in modes else []
+
+
 def _index_html(s: dict, pages: dict[str, dict]) -> str:
     from pssynth.assess.report import _CSS, HEATMAP_CAPTION
 
@@ -238,6 +249,9 @@ def _index_html(s: dict, pages: dict[str, dict]) -> str:
             + (f"<div id='hm-{esc(r['case'])}'>{p['heatmap']}</div><p class='note'>"
                f"{HEATMAP_CAPTION} As a figure: <a href='{esc(p['heatmap_png'])}'>"
                "heatmap.png</a>.</p>" if p.get("heatmap") else "")
+            + (f"<p><b>Slow modes</b> (below 0.2 Hz, at the base point; <a href='"
+               f"{esc(p['slow_link'])}'>table</a>): {' '.join(esc(x) for x in p['slow'])}"
+               "</p>" if p.get("slow") else "")
             + f"<p class='note'>Sweep: {' '.join(esc(x) for x in p.get('status', []))} "
             f"{r['sweep_s']:.0f} s; results in <code>{esc(r['results'])}</code>.</p>")
     lines = "".join(f"<li>{esc(v)}</li>" for v in s.get("verdict", []))

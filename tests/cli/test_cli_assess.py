@@ -230,6 +230,7 @@ def test_demo_quick_pages(quick_demo, tmp_path):
     assert "certified None" not in index and "runs: {" not in index
     assert "class='t verdict'" in index and "not applicable" in index
     assert index.count("<table class='t hm'>") == 2
+    assert index.count("<b>Slow modes</b>") == 2 and "report/index.html#slow" in index
     check_links(out / "index.html")
     got = browser_probe(out / "index.html", tmp_path / "index.png")
     n_runs = sum(len(pd.read_csv(out / c / "results" / "results.csv").query(
