@@ -65,6 +65,9 @@ QUICK_T_END_S = 8.0
 #: Sampling step of the kept trajectories of the conditions other than the base point
 #: (every condition's responses are drawn; the base point's are kept whole).
 TRAJECTORY_STEP_S = 0.05
+#: The index names the slow modes a design moves or adds below this damping ratio (the
+#: report's table has them all).
+SLOW_CONCERN = 0.2
 
 
 def _design(case, method: str, quick: bool, workers: int):
@@ -222,13 +225,15 @@ def verdict_line(case_name: str, cs: dict) -> str:
 
 
 def _slow_words(res) -> list[str]:
-    """The sentences on the slow modes a case's designs move or add (base point)."""
+    """The sentences on the slow modes a case's designs move or add (base point), those
+    below :data:`SLOW_CONCERN` damping only."""
     from pssynth.assess.report import base_modes
     from pssynth.assess.slow_modes import slow_mode_table, slow_mode_words
     from pssynth.assess.sweep import NO_PSS
 
     modes = base_modes(res)
-    return slow_mode_words(slow_mode_table(modes, NO_PSS)) if NO_PSS in modes else []
+    return slow_mode_words(slow_mode_table(modes, NO_PSS), concern=SLOW_CONCERN) \
+        if NO_PSS in modes else []
 
 
 def _index_html(s: dict, pages: dict[str, dict]) -> str:
@@ -249,7 +254,8 @@ def _index_html(s: dict, pages: dict[str, dict]) -> str:
             + (f"<div id='hm-{esc(r['case'])}'>{p['heatmap']}</div><p class='note'>"
                f"{HEATMAP_CAPTION} As a figure: <a href='{esc(p['heatmap_png'])}'>"
                "heatmap.png</a>.</p>" if p.get("heatmap") else "")
-            + (f"<p><b>Slow modes</b> (below 0.2 Hz, at the base point; <a href='"
+            + (f"<p><b>Slow modes</b> (below 0.2 Hz, at the base point, damped below "
+               f"{100 * SLOW_CONCERN:g} %; <a href='"
                f"{esc(p['slow_link'])}'>table</a>): {' '.join(esc(x) for x in p['slow'])}"
                "</p>" if p.get("slow") else "")
             + f"<p class='note'>Sweep: {' '.join(esc(x) for x in p.get('status', []))} "

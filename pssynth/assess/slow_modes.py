@@ -168,41 +168,54 @@ def worse(lam0: complex, lam1: complex) -> bool:
     lam0, lam1 = complex(lam0), complex(lam1)
     if lam1.real >= 0:
         return True
-
-    def zeta(lam):
-        return -lam.real / abs(lam) if abs(lam.imag) > 1e-9 else 1.0
-
-    if zeta(lam1) < zeta(lam0) - 0.01:
+    if _zeta(lam1) < _zeta(lam0) - 0.01:
         return True
     both_real = abs(lam0.imag) <= 1e-9 and abs(lam1.imag) <= 1e-9
     return both_real and lam0.real < 0 and -1.0 / lam1.real > 1.2 * (-1.0 / lam0.real)
 
 
-def slow_mode_words(tab: Mapping[str, Any]) -> list[str]:
+def _zeta(lam: complex) -> float:
+    lam = complex(lam)
+    return -lam.real / abs(lam) if abs(lam.imag) > 1e-9 else 1.0
+
+
+def slow_mode_words(tab: Mapping[str, Any], concern: float | None = None) -> list[str]:
     """Sentences: which design moves which slow mode (worse first: less damped, slower
-    or unstable), and the oscillatory or unstable slow modes it adds."""
+    or unstable), and the oscillatory or unstable slow modes it adds.
+
+    ``concern`` (a damping ratio) keeps only what matters at a glance: the moves to a
+    worse mode whose damping ratio is below it (or unstable) and the added modes below it.
+    """
     out = []
     rows = tab["rows"]
+
+    def shown(lam):
+        return concern is None or complex(lam).real >= 0 or _zeta(lam) < concern
+
     for name, rs in tab["moved"].items():
         bad = [r for r in rs if worse(rows[r]["reference"],
                                       rows[r]["designs"][name]["eigenvalue"])]
         good = [r for r in rs if r not in bad]
+        bad = [r for r in bad if shown(rows[r]["designs"][name]["eigenvalue"])]
 
         def txt(r):
             return (f"the {rows[r]['family']} mode from {describe(rows[r]['reference'])} "
                     f"to {describe(rows[r]['designs'][name]['eigenvalue'])}")
 
         if bad:
-            out.append(f"{name} moves, to less damped or slower, {'; '.join(txt(r) for r in bad)}.")
-        if good:
+            out.append(f"{name} moves, to less damped or slower, "
+                       f"{'; '.join(txt(r) for r in bad)}.")
+        if good and concern is None:
             out.append(f"{name} moves, to better damped or faster, "
                        f"{'; '.join(txt(r) for r in good)}.")
     for name, lams in tab["added"].items():
         osc = [(lam, f) for lam, f in zip(lams, tab["added_families"][name])
-               if abs(lam.imag) > 1e-9 or lam.real >= 0]
+               if (abs(lam.imag) > 1e-9 or lam.real >= 0) and shown(lam)]
         if osc:
             out.append(f"{name} adds " + "; ".join(f"a {f} mode at {describe(lam)}"
                                                    for lam, f in osc) + ".")
     if not out:
-        out.append("No design moves a slow mode or adds an oscillatory or unstable one.")
+        out.append("No design moves a slow mode or adds an oscillatory or unstable one."
+                   if concern is None else
+                   f"No design moves a slow mode below ζ {100 * concern:g} % or adds one.")
     return out

@@ -142,6 +142,12 @@ def test_slow_modes_follow_the_open_loop(report):
     assert same["moved"] == {} and same["added"] == {"copy": []}
     assert slow_mode_words(same) == ["No design moves a slow mode or adds an oscillatory "
                                      "or unstable one."]
+    # at a glance (the demo index): only what is damped below the concern
+    full = slow_mode_words(tab)
+    assert slow_mode_words(tab, concern=1.01) == [x for x in full if "better damped" not in x]
+    low = slow_mode_words(tab, concern=0.0)
+    assert low == ["No design moves a slow mode below ζ 0 % or adds one."] or \
+        all("unstable" in x for x in low)
     assert "id='slow'" in page.read_text() and "added by the design" in page.read_text()
 
 

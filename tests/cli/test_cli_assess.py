@@ -79,6 +79,10 @@ def test_assess_bad_input(tmp_path, design_file):
                             "-o", str(tmp_path / "x")])
     assert r.exit_code == 2
     assert "--topology" in r.output
+    r = runner.invoke(app, ["assess", "two-area", str(design_file), "--trajectories",
+                            "sometimes", "-o", str(tmp_path / "x")])
+    assert r.exit_code == 2 and "--trajectories" in r.output
+    assert not (tmp_path / "x").exists()
     r = runner.invoke(app, ["assess", "two-area", str(tmp_path / "missing.json"),
                             "-o", str(tmp_path / "x")])
     assert r.exit_code == 2
