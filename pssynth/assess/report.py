@@ -818,8 +818,8 @@ nav a{margin-right:1em}
 table.hm{font-size:14px} table.hm td{text-align:center;min-width:3.2em;padding:0}
 table.hm td a{color:inherit;display:block;padding:4px 6px;text-decoration:none}
 table.hm td a:hover{outline:2px solid #000}
-table.hm td.unst{background-image:repeating-linear-gradient(45deg,transparent 0 4px,
-rgba(0,0,0,.45) 4px 5px);font-weight:bold} table.hm th.l,table.t td.l{text-align:left}"""
+table.hm td.unst{background-image:repeating-linear-gradient(45deg,rgba(0,0,0,.4) 0 2px,
+rgba(255,255,255,.45) 2px 4px,transparent 4px 8px);font-weight:bold} table.hm th.l,table.t td.l{text-align:left}"""
 
 
 def write_report(results: SweepResult | str | os.PathLike, out_dir: str | os.PathLike, *,
