@@ -660,7 +660,8 @@ def design_cmd(
                                help="static | dynamic | h2hinf | homotopy | nbo | "
                                     "conventional | tune"),
     scenarios: Optional[str] = typer.Option(
-        None, "--scenarios", help="design scenarios (tune, h2hinf): base (default), sweep, or a "
+        None, "--scenarios", help="design scenarios (static, dynamic, h2hinf, homotopy, tune: "
+        "one controller for all, certified per scenario): base (default), sweep, or a "
         "list such as base,share=0.25,share=0.75/tie-out,outage=L7-8b"),
     starts: int = typer.Option(2, "--starts", help="tune: seeded starts "
                                 "(the first from the 0.02 s lag seed)"),
