@@ -30,9 +30,11 @@ from pssynth.errors import PssynthError  # noqa: E402
 RUNS = (
     ("static (Algorithm I), --scenarios sweep", "static", {}),
     ("dynamic --order 2 (Algorithms II-III), --scenarios sweep", "dynamic", {"order": 2}),
-    ("homotopy --order 2 --zeta-min 0.075 (Algorithm VI), --scenarios sweep", "homotopy",
-     {"order": 2, "zeta_min": 0.075}),
+    ("homotopy --order 2 (Algorithm VI), --scenarios sweep", "homotopy", {"order": 2}),
 )
+#: The damping region of the homotopy per case: just above the open loop's worst case on
+#: two-area (7.04 %), on two-area-weak the most it met (0.08 ends at 0.0786)
+HOMOTOPY_ZETA = {"two-area": 0.072, "two-area-weak": 0.075}
 
 
 def _note(d) -> str:
@@ -74,6 +76,10 @@ def main() -> None:
         robust = {}
         for label, method, opts in RUNS:
             t0 = time.perf_counter()
+            if method == "homotopy":
+                opts = {**opts, "zeta_min": HOMOTOPY_ZETA.get(name, 0.05)}
+                label = label.replace("(Algorithm VI)",
+                                      f"--zeta-min {opts['zeta_min']:g} (Algorithm VI)")
             try:
                 d = run_design(case, method, scenarios="sweep", **opts)
             except PssynthError as exc:

@@ -204,7 +204,7 @@ def dynamic_output_feedback_multi(plants: Sequence[InterconnectedPlant], orders,
         xi_v = np.full(N, float(xi_v[0])) if xi_v.size == 1 else xi_v
     name, opts = dc.resolve_solver(solver, solver_opts)
     log: list[dict] = []
-    Ys, es, cands = [], [], []
+    Ys, es, cands, no_y = [], [], [], []
     for s, (p, lab) in enumerate(zip(plants, labels)):
         def prog(entry, lab=lab):
             entry = {**entry, "scenario": lab}
@@ -219,10 +219,10 @@ def dynamic_output_feedback_multi(plants: Sequence[InterconnectedPlant], orders,
                                     solver_opts=solver_opts)
         Y = (r.variables or {}).get("Y_i")
         if Y is None:
-            msg = (f"Algorithm II on scenario {lab!r} gave no Lyapunov matrix Y*: "
-                   f"{r.message}")
-            return _fail(msg, "lmi_B_C", raise_on_failure, log, t_start, labels, nc)
-        Ys.append([np.asarray(y, float) for y in Y])
+            # kept going: another scenario's K_D may still serve this one (P-step)
+            log.append({"stage": f"Algorithm II on {lab}", "message": r.message})
+            no_y.append(f"{lab}: {r.message}")
+        Ys.append(None if Y is None else [np.asarray(y, float) for y in Y])
         es.append(_prepare(p, nc, scaling, alpha))
         if r.success:
             cands.append((lab, _shifted(r.variables["K_i"], nc, alpha)))
@@ -237,6 +237,11 @@ def dynamic_output_feedback_multi(plants: Sequence[InterconnectedPlant], orders,
         if all(x[0] for x in steps):
             Qs, start, gams = [x[1] for x in steps], lab, [x[2] for x in steps]
             break
+    if Qs is None and no_y:
+        return _fail("Algorithm II gave no Lyapunov matrix Y* on " + "; ".join(no_y)[:300]
+                     + "; and no scenario's own K_D satisfies the BMI (5.35) of every "
+                     "scenario (P-steps infeasible)", "lmi_B_C", raise_on_failure, log,
+                     t_start, labels, nc)
     Qs = Qs or Ys
     Kb = None
     prev = np.inf if start is None else _worst_tr(es, gams)
