@@ -414,6 +414,15 @@ def _parse_mat(text: str, where: str) -> list[list[float]]:
                             f"{text!r}", field=where, value=text) from None
 
 
+def _parse_number(text: str, where: str, kind=float):
+    try:
+        return kind(text)
+    except (TypeError, ValueError):
+        raise CaseDataError(f"{where}: expected {'an integer' if kind is int else 'a number'}"
+                            f" (or 'none' for a limit), got {text!r}", field=where,
+                            value=text) from None
+
+
 def read_text(path: str | os.PathLike) -> dict[str, PssController]:
     """The controllers of a file written by :func:`to_text`."""
     from pssynth.powersys.casefile import read_text_limited
@@ -437,9 +446,9 @@ def read_text(path: str | os.PathLike) -> dict[str, PssController]:
     out = {}
     for g, kv in sections.items():
         where = f"{p}: [{g}]"
-        n = int(kv.get("order", "0"))
-        lim = {k: None if kv.get(k, "none") == "none" else float(kv[k])
-               for k in ("vs_min", "vs_max")}
+        n = _parse_number(kv.get("order", "0"), f"{where}.order", int)
+        lim = {k: None if kv.get(k, "none") == "none" else
+               _parse_number(kv[k], f"{where}.{k}", float) for k in ("vs_min", "vs_max")}
         d = {"tw_s": kv.get("tw_s"), "order": n, **lim,
              **{m: _parse_mat(kv.get(m, "[]"), f"{where}.{m}") for m in "ABCD"}}
         if d["tw_s"] is None:
