@@ -28,7 +28,8 @@ from pssynth.errors import InfeasibleError, SynthesisInputError
 from pssynth.synthesis import _decentral as dc
 from pssynth.synthesis.dynamic_of import (DynamicOFResult, _certify, _kstep_bmi, _orders,
                                           _prepare, _tf_coeffs, dynamic_output_feedback)
-from pssynth.synthesis.plant import InterconnectedPlant
+from pssynth.synthesis.plant import (InterconnectedPlant, check_scenario_set,
+                                     scenario_labels)
 from pssynth.synthesis.results import Certificate, package_versions
 
 __all__ = ["dynamic_output_feedback_multi"]
@@ -38,26 +39,8 @@ ALGORITHM = ("Algorithms II+III over scenarios: Algorithm II per scenario, Algor
 
 
 def _check(plants, labels):
-    if not plants:
-        raise SynthesisInputError("plants: expected at least one InterconnectedPlant, got "
-                                  "an empty list", field="plants", expected=">= 1", got=0)
-    p0 = plants[0]
-    for s, p in enumerate(plants):
-        if not isinstance(p, InterconnectedPlant):
-            raise SynthesisInputError(
-                f"plants[{s}]: expected an InterconnectedPlant, got {type(p).__name__}",
-                field=f"plants[{s}]", expected="InterconnectedPlant", got=type(p).__name__)
-        if tuple(p.partition) != tuple(p0.partition):
-            raise SynthesisInputError(
-                f"plants[{s}]: expected the partition of plants[0] {p0.partition}, got "
-                f"{p.partition} (one decentralized structure for every scenario)",
-                field=f"plants[{s}].partition", expected=p0.partition, got=p.partition)
-    labels = list(labels) if labels is not None else [f"scenario {s}" for s in
-                                                      range(len(plants))]
-    if len(labels) != len(plants):
-        raise SynthesisInputError(f"labels: expected {len(plants)} names, got {len(labels)}",
-                                  field="labels", expected=len(plants), got=len(labels))
-    return labels
+    plants = check_scenario_set(plants, InterconnectedPlant)
+    return scenario_labels(labels, len(plants))
 
 
 def _kstep_multi(es, Qs, *, margin, xi_min, relax, k_step, k_bound, name, opts):

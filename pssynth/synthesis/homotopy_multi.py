@@ -23,7 +23,6 @@ certificate P~_s > 0 with the required margin (eq. 5.84) for each scenario on it
 
 from __future__ import annotations
 
-import dataclasses
 import time
 from dataclasses import dataclass
 from typing import Callable, Sequence
@@ -38,7 +37,7 @@ from pssynth.synthesis.homotopy import (HomotopyResult, _active_peaks, _augmente
                                         _decentralized_pattern, _extract,
                                         _nonsmooth_corrector, _norm_grad, _peak,
                                         _sector_damping, homotopy_hinf)
-from pssynth.synthesis.plant import GeneralizedPlant
+from pssynth.synthesis.plant import GeneralizedPlant, check_scenario_set, scenario_labels
 from pssynth.synthesis.results import Certificate
 
 __all__ = ["MultiHomotopyResult", "homotopy_hinf_multi"]
@@ -181,29 +180,10 @@ def _theta_of(ctrl, g: GeneralizedPlant, orders, n: int, entries) -> np.ndarray:
 
 
 def _check(gplants, labels):
-    if not gplants:
-        raise SynthesisInputError("gplants: expected at least one scenario plant, got an "
-                                  "empty list", field="gplants", expected=">= 1", got=0)
-    g0 = gplants[0]
-    for s, g in enumerate(gplants):
-        if not isinstance(g, GeneralizedPlant):
-            raise SynthesisInputError(
-                f"gplants[{s}]: expected a GeneralizedPlant, got {type(g).__name__}",
-                field=f"gplants[{s}]", expected="GeneralizedPlant", got=type(g).__name__)
-        if tuple(g.partition or ()) != tuple(g0.partition or ()) or \
-                (g.nu, g.ny, g.nw, g.nz) != (g0.nu, g0.ny, g0.nw, g0.nz):
-            raise SynthesisInputError(
-                f"gplants[{s}]: expected the partition and channels of gplants[0] "
-                f"({g0.partition}, nu={g0.nu}, ny={g0.ny}, nw={g0.nw}, nz={g0.nz}), got "
-                f"({g.partition}, nu={g.nu}, ny={g.ny}, nw={g.nw}, nz={g.nz})",
-                field=f"gplants[{s}]", expected="same structure", got="different")
-    labels = list(labels) if labels is not None else [f"scenario {s}" for s in
-                                                      range(len(gplants))]
-    if len(labels) != len(gplants):
-        raise SynthesisInputError(f"labels: expected {len(gplants)} names, got "
-                                  f"{len(labels)}", field="labels",
-                                  expected=len(gplants), got=len(labels))
-    return labels
+    gplants = check_scenario_set(
+        gplants, GeneralizedPlant, name="gplants", what="partition and channels",
+        signature=lambda g: (tuple(g.partition or ()), g.nu, g.ny, g.nw, g.nz))
+    return scenario_labels(labels, len(gplants))
 
 
 def homotopy_hinf_multi(gplants: Sequence[GeneralizedPlant], orders, *,

@@ -26,7 +26,7 @@ import numpy as np
 from pssynth.errors import SynthesisInputError
 
 __all__ = ["InterconnectedPlant", "GeneralizedPlant", "as_matrix", "block_diag",
-           "check_dt", "require_continuous"]
+           "check_dt", "require_continuous", "check_scenario_set", "scenario_labels"]
 
 
 # ----------------------------------------------------------------------------- helpers
@@ -562,3 +562,43 @@ class GeneralizedPlant:
                           inputs=list(self.w_names + self.u_names),
                           outputs=list(self.z_names + self.y_names),
                           dt=0 if self.dt is None else self.dt)
+
+
+def check_scenario_set(plants, cls, *, name: str = "plants", signature=None,
+                       what: str = "partition") -> list:
+    """Validate the scenario plants of a multi-model design and return them as a list.
+
+    Every plant must be a ``cls`` and have the ``signature`` (default: the partition)
+    of the first one: one decentralized structure for every scenario.
+
+    Raises
+    ------
+    SynthesisInputError
+        An empty set, a plant of another type, or another structure (naming the index).
+    """
+    plants = list(plants)
+    if not plants:
+        raise SynthesisInputError(f"{name}: expected at least one {cls.__name__}, got an "
+                                  "empty list", field=name, expected=">= 1", got=0)
+    sig = signature or (lambda p: tuple(p.partition or ()))
+    for s, p in enumerate(plants):
+        if not isinstance(p, cls):
+            raise SynthesisInputError(
+                f"{name}[{s}]: expected a {cls.__name__}, got {type(p).__name__}",
+                field=f"{name}[{s}]", expected=cls.__name__, got=type(p).__name__)
+        if sig(p) != sig(plants[0]):
+            raise SynthesisInputError(
+                f"{name}[{s}]: expected the {what} of {name}[0] {sig(plants[0])}, got "
+                f"{sig(p)} (one decentralized structure for every scenario)",
+                field=f"{name}[{s}]", expected=sig(plants[0]), got=sig(p))
+    return plants
+
+
+def scenario_labels(labels, n: int) -> list[str]:
+    """The scenario names of a multi-model design (default ``"scenario 0"``, ...)."""
+    out = list(labels) if labels is not None else [f"scenario {s}" for s in range(n)]
+    if len(out) != n:
+        raise SynthesisInputError(f"labels: expected {n} names, got {len(out)}",
+                                  field="labels", expected=n, got=len(out))
+    return out
+

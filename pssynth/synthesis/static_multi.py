@@ -28,7 +28,8 @@ import numpy as np
 
 from pssynth.errors import InfeasibleError, SynthesisInputError
 from pssynth.synthesis import _decentral as dc
-from pssynth.synthesis.plant import InterconnectedPlant, require_continuous
+from pssynth.synthesis.plant import (InterconnectedPlant, check_scenario_set,
+                                     require_continuous, scenario_labels)
 from pssynth.synthesis.results import (Certificate, DecentralizedController,
                                        StateSpaceController, package_versions)
 from pssynth.synthesis.static_of import (StaticOFResult, _build, _certify, _check_U,
@@ -43,22 +44,11 @@ ALGORITHM = ("Algorithm I over scenarios: decentralized static output feedback, 
 
 
 def _check_plants(plants: Sequence[InterconnectedPlant]) -> None:
-    if not plants:
-        raise SynthesisInputError("plants: expected at least one InterconnectedPlant, got "
-                                  "an empty list", field="plants", expected=">= 1", got=0)
-    for s, p in enumerate(plants):
-        if not isinstance(p, InterconnectedPlant):
-            raise SynthesisInputError(
-                f"plants[{s}]: expected an InterconnectedPlant, got {type(p).__name__}",
-                field=f"plants[{s}]", expected="InterconnectedPlant", got=type(p).__name__)
+    plants = check_scenario_set(plants, InterconnectedPlant)
+    for p in plants:
         require_continuous(p, "static_output_feedback_multi")
     p0 = plants[0]
     for s, p in enumerate(plants[1:], start=1):
-        if tuple(p.partition) != tuple(p0.partition):
-            raise SynthesisInputError(
-                f"plants[{s}]: expected the partition of plants[0] {p0.partition}, got "
-                f"{p.partition} (one decentralized structure for every scenario)",
-                field=f"plants[{s}].partition", expected=p0.partition, got=p.partition)
         scale = max(float(np.abs(p0.C).max()), 1e-300)
         if np.abs(p.C - p0.C).max() > 1e-9 * scale:
             raise SynthesisInputError(
@@ -123,11 +113,7 @@ def static_output_feedback_multi(plants: Sequence[InterconnectedPlant], *, U=Non
     t_start = time.perf_counter()
     plants = list(plants)
     _check_plants(plants)
-    labels = list(labels) if labels is not None else [f"scenario {s}" for s in
-                                                      range(len(plants))]
-    if len(labels) != len(plants):
-        raise SynthesisInputError(f"labels: expected {len(plants)} names, got {len(labels)}",
-                                  field="labels", expected=len(plants), got=len(labels))
+    labels = scenario_labels(labels, len(plants))
     if len(plants) == 1:
         r = static_output_feedback(plants[0], U=U, xi_min=xi_min, gain_bounds=gain_bounds,
                                    alpha=alpha, pattern=pattern, margin=margin,
