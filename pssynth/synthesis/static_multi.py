@@ -32,10 +32,10 @@ from pssynth.synthesis.plant import (InterconnectedPlant, check_scenario_set,
                                      require_continuous, scenario_labels)
 from pssynth.synthesis.results import (Certificate, DecentralizedController,
                                        StateSpaceController, package_versions)
-from pssynth.synthesis.static_of import (StaticOFResult, _build, _certify, _check_U,
-                                         _diagnose, _extract, _gain_bounds, _loginfo,
-                                         _pattern, _prepare, _U_blocks, _xi_vector,
-                                         static_output_feedback)
+from pssynth.synthesis.static_of import (StaticOFResult, _alpha_margin, _build,
+                                         _certify, _diagnose, _extract, _gain_bounds,
+                                         _loginfo, _pattern, _prepare, _resolve_U,
+                                         _xi_vector, static_output_feedback)
 
 __all__ = ["static_output_feedback_multi"]
 
@@ -129,31 +129,14 @@ def static_output_feedback_multi(plants: Sequence[InterconnectedPlant], *, U=Non
         return dataclasses.replace(r, per_scenario=per)
     p0 = plants[0]
     N = p0.N
-    alpha = float(alpha)
-    margin = float(margin)
-    if not np.isfinite(alpha) or alpha < 0:
-        raise SynthesisInputError(f"alpha: expected a finite value >= 0, got {alpha}",
-                                  field="alpha", expected=">= 0", got=alpha)
-    if not (margin > 0 and np.isfinite(margin)):
-        raise SynthesisInputError(f"margin: expected > 0, got {margin}", field="margin",
-                                  expected="> 0", got=margin)
+    alpha, margin = _alpha_margin(alpha, margin)
     xi_v = _xi_vector(xi_min, N)
     gb = _gain_bounds(gain_bounds)
     P = _pattern(p0, pattern)
     name, opts = dc.resolve_solver(solver, solver_opts)
     log: list[dict] = []
-    if isinstance(U, str):
-        if U != "state_feedback":
-            raise SynthesisInputError(
-                f"U: expected None, an (n, q) matrix or 'state_feedback', got {U!r}",
-                field="U", expected="None|array|'state_feedback'", got=U)
-        from pssynth.synthesis.static_of import _state_feedback_U
-        d00 = _prepare(p0, _U_blocks(p0, None), P, None)
-        Ub = _state_feedback_U(p0, d00, alpha=alpha, xi_min=xi_v, margin=margin,
-                               name=name, opts=opts, log=log)
-    else:
-        Ub = _U_blocks(p0, U)
-    _check_U(p0, Ub)
+    Ub = _resolve_U(p0, U, P, None, alpha=alpha, xi_min=xi_v, margin=margin, name=name,
+                    opts=opts, log=log)
     ds = [_prepare(p, Ub, P, None) for p in plants]
     settings = {"U": "C_D'" if U is None else (U if isinstance(U, str) else "given"),
                 "xi_min": None if xi_v is None else tuple(xi_v), "gain_bounds": gb,

@@ -231,6 +231,35 @@ def _U_blocks(plant: InterconnectedPlant, U) -> list[np.ndarray]:
     return [np.array(Ua[x, y]) for x, y in zip(sx, sy)]
 
 
+def _alpha_margin(alpha, margin) -> tuple[float, float]:
+    """Validated alpha (>= 0) and strictness margin (> 0)."""
+    alpha, margin = float(alpha), float(margin)
+    if not np.isfinite(alpha) or alpha < 0:
+        raise SynthesisInputError(f"alpha: expected a finite value >= 0, got {alpha}",
+                                  field="alpha", expected=">= 0", got=alpha)
+    if not (margin > 0 and np.isfinite(margin)):
+        raise SynthesisInputError(f"margin: expected > 0, got {margin}", field="margin",
+                                  expected="> 0", got=margin)
+    return alpha, margin
+
+
+def _resolve_U(plant, U, P, scaling, *, alpha, xi_min, margin, name, opts, log):
+    """The clustering blocks U_i of eq. (5.15): given, C_D' (None) or from the
+    state-feedback LMI of Theorem 5.1 (``"state_feedback"``), checked."""
+    if isinstance(U, str):
+        if U != "state_feedback":
+            raise SynthesisInputError(
+                f"U: expected None, an (n, q) matrix or 'state_feedback', got {U!r}",
+                field="U", expected="None|array|'state_feedback'", got=U)
+        d0 = _prepare(plant, _U_blocks(plant, None), P, scaling)
+        Ub = _state_feedback_U(plant, d0, alpha=alpha, xi_min=xi_min, margin=margin,
+                               name=name, opts=opts, log=log)
+    else:
+        Ub = _U_blocks(plant, U)
+    _check_U(plant, Ub)
+    return Ub
+
+
 def _check_U(plant, Ub):
     for i, (Ui, y, x) in enumerate(zip(Ub, plant.output_slices, plant.state_slices)):
         Ci = plant.C[y, x]
@@ -728,14 +757,7 @@ def static_output_feedback(plant: InterconnectedPlant, *, U=None, xi_min=None,
         raise SynthesisInputError(
             f"plant: expected an InterconnectedPlant, got {type(plant).__name__}",
             field="plant", expected="InterconnectedPlant", got=type(plant).__name__)
-    alpha = float(alpha)
-    if not np.isfinite(alpha) or alpha < 0:
-        raise SynthesisInputError(f"alpha: expected a finite value >= 0, got {alpha}",
-                                  field="alpha", expected=">= 0", got=alpha)
-    margin = float(margin)
-    if not (margin > 0 and np.isfinite(margin)):
-        raise SynthesisInputError(f"margin: expected > 0, got {margin}", field="margin",
-                                  expected="> 0", got=margin)
+    alpha, margin = _alpha_margin(alpha, margin)
     N = plant.N
     xi_v = _xi_vector(xi_min, N)
     gb = _gain_bounds(gain_bounds)
@@ -747,17 +769,8 @@ def static_output_feedback(plant: InterconnectedPlant, *, U=None, xi_min=None,
                 "alpha": alpha, "pattern": P, "margin": margin,
                 "scaling": scaling if isinstance(scaling, (str, type(None))) else "given",
                 "solver": name, "solver_opts": opts}
-    if isinstance(U, str):
-        if U != "state_feedback":
-            raise SynthesisInputError(
-                f"U: expected None, an (n, q) matrix or 'state_feedback', got {U!r}",
-                field="U", expected="None|array|'state_feedback'", got=U)
-        d0 = _prepare(plant, _U_blocks(plant, None), P, scaling)
-        Ub = _state_feedback_U(plant, d0, alpha=alpha, xi_min=xi_v, margin=margin,
-                               name=name, opts=opts, log=log)
-    else:
-        Ub = _U_blocks(plant, U)
-    _check_U(plant, Ub)
+    Ub = _resolve_U(plant, U, P, scaling, alpha=alpha, xi_min=xi_v, margin=margin,
+                    name=name, opts=opts, log=log)
     d = _prepare(plant, Ub, P, scaling)
 
     def attempt(xi_, gb_, alpha_, stage):
