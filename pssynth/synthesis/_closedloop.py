@@ -21,9 +21,9 @@ squared H2 norm, eq. 5.71); Algorithm VI uses gw = gz = gamma (the symmetric for
 ``docs/algorithms.md``, "Algorithm VI"). With P fixed, Phi is affine in K:
 Phi = Phi0(P) + sym(U(P)' K V), U = [Bu'P, 0, Dzu'], V = [Cy, Dyw, 0].
 
-Norms for certificates are computed without any LMI: H-infinity by SLICOT AB13DD
-(through slycot) with a Hamiltonian-bisection fallback, H2 from the observability
-Gramian (eqs. 5.69-5.70).
+Norms for certificates are computed without any LMI, by :mod:`pssynth.synthesis.norms`
+(H-infinity by SLICOT AB13DD with the Hamiltonian iteration as fallback, H2 from the
+observability Gramian, eqs. 5.69-5.70).
 """
 
 from __future__ import annotations
@@ -35,10 +35,10 @@ import scipy.linalg as sla
 
 from pssynth.errors import SynthesisInputError
 from pssynth.synthesis._smalllmi import LMIBlock, min_eig
+from pssynth.synthesis.norms import eig_left_right, hinf_norm, hinf_peak, spectral_abscissa
 from pssynth.synthesis.plant import GeneralizedPlant
 
-__all__ = ["StaticLoop", "hinf_norm", "h2_norm", "spectral_abscissa", "brl_matrix",
-           "brl_are", "brl_certificate", "lyap_shift_P"]
+__all__ = ["StaticLoop", "brl_matrix", "brl_are", "brl_certificate", "lyap_shift_P"]
 
 
 def require_decentralized_plant(gplant) -> None:
@@ -56,78 +56,6 @@ def require_decentralized_plant(gplant) -> None:
         raise SynthesisInputError("D22: expected 0 (strictly proper measurement path); "
                                   "absorb D22 into the plant first", field="D22",
                                   expected="zero", got="nonzero")
-
-
-def spectral_abscissa(A: np.ndarray) -> float:
-    """max Re(eig(A)) (``-inf`` for an empty matrix)."""
-    if A.size == 0:
-        return -np.inf
-    return float(np.max(np.linalg.eigvals(A).real))
-
-
-def _hinf_bisection(A, B, C, D, rtol=1e-9):
-    """||C (sI-A)^-1 B + D||_inf of a stable system by Hamiltonian bisection."""
-    def has_imag_eig(g):
-        R = g * g * np.eye(B.shape[1]) - D.T @ D
-        Ri = np.linalg.inv(R)
-        Ah = A + B @ Ri @ D.T @ C
-        Hm = np.block([[Ah, B @ Ri @ B.T],
-                       [-C.T @ (np.eye(C.shape[0]) + D @ Ri @ D.T) @ C, -Ah.T]])
-        ev = np.linalg.eigvals(Hm)
-        return np.any(np.abs(ev.real) < 1e-8 * max(1.0, np.max(np.abs(ev))))
-    w = np.r_[0.0, np.logspace(-3, 4, 200)]
-    lo = max(np.linalg.norm(C @ np.linalg.solve(1j * wk * np.eye(A.shape[0]) - A, B) + D, 2)
-             for wk in w)
-    lo = max(lo, np.linalg.norm(D, 2)) + 1e-300
-    hi = 2 * lo + 1.0
-    while has_imag_eig(hi):
-        hi *= 2
-    while hi - lo > rtol * hi:
-        mid = 0.5 * (lo + hi)
-        if has_imag_eig(mid):
-            lo = mid
-        else:
-            hi = mid
-    return hi
-
-
-def hinf_norm(A, B, C, D) -> float:
-    """Independent H-infinity norm of (A, B, C, D); ``inf`` if A is not Hurwitz.
-
-    Uses SLICOT AB13DD through slycot (with equilibration); falls back to a Hamiltonian
-    bisection when slycot is missing or fails.
-    """
-    A, B, C, D = (np.atleast_2d(np.asarray(v, float)) for v in (A, B, C, D))
-    n = A.shape[0]
-    if n and spectral_abscissa(A) >= 0:
-        return float("inf")
-    if B.shape[1] == 0 or C.shape[0] == 0:
-        return 0.0
-    if n == 0:
-        return float(np.linalg.norm(D, 2))
-    try:
-        from slycot import ab13dd
-        g, _ = ab13dd("C", "I", "S", "D", n, B.shape[1], C.shape[0], A, np.eye(n), B, C,
-                      D, 1e-10)
-        return float(g)
-    except Exception:  # slycot missing or AB13DD failure: independent fallback
-        return float(_hinf_bisection(A, B, C, D))
-
-
-def h2_norm(A, B, C, D=None) -> float:
-    """H2 norm from the observability Gramian, ``sqrt(tr(B' L B))`` (eqs. 5.69-5.70).
-
-    ``inf`` if A is not Hurwitz or the feedthrough D is nonzero.
-    """
-    A, B, C = (np.atleast_2d(np.asarray(v, float)) for v in (A, B, C))
-    if D is not None and np.size(D) and np.max(np.abs(D)) > 1e-12:
-        return float("inf")
-    if A.shape[0] == 0:
-        return 0.0
-    if spectral_abscissa(A) >= 0:
-        return float("inf")
-    L = sla.solve_continuous_lyapunov(A.T, -C.T @ C)
-    return float(np.sqrt(max(np.trace(B.T @ L @ B), 0.0)))
 
 
 def brl_matrix(A, B, C, D, P, gw, gz, alpha=0.0) -> np.ndarray:
@@ -195,7 +123,7 @@ def brl_certificate(A, B, C, D, gw, gz, alpha=0.0, hinf=None, levels=(0.25, 0.5,
     """
     n = A.shape[0]
     if hinf is None:
-        hinf = hinf_norm(A + alpha * np.eye(n), B, C, D)
+        hinf = hinf_norm((A + alpha * np.eye(n), B, C, D))
     target = np.sqrt(gw * gz)
     if not np.isfinite(hinf) or hinf >= target:
         return None, float("inf")
@@ -267,6 +195,50 @@ class StaticLoop:
             Bw, Dzw, Dyw = Bw[:, w_cols], Dzw[:, w_cols], Dyw[:, w_cols]
         return (self.A + self.Bu @ K @ self.Cy, Bw + self.Bu @ K @ Dyw,
                 self.Cz + self.Dzu @ K @ self.Cy, Dzw + self.Dzu @ K @ Dyw)
+
+    def sigma_grad(self, K, w: float, w_cols=None, shift: float = 0.0):
+        """sigma_max(T_zw(j w)) of the loop closed by K and its gradient dsigma/dK.
+
+        T is taken with A_cl + shift I (``shift`` > 0 for a decay-shifted norm). The
+        gradient of a simple largest singular value, with u, v its singular vectors:
+        dsigma/dK_rc = Re(conj(a_r) b_c), a = L(jw)^H u, b = R(jw) v,
+        L = D_zu + C_cl (jwI - A_cl)^-1 B_u, R = C_y (jwI - A_cl)^-1 B_cl + D_yw; at
+        w = inf the feedthrough's (L = D_zu, R = D_yw). Returns (sigma, gradient as a
+        nu x ny matrix)."""
+        A, B, C, D = self.closed(K, w_cols)
+        Dyw = self.Dyw if w_cols is None else self.Dyw[:, w_cols]
+        if np.isfinite(w):
+            n = A.shape[0]
+            R = np.linalg.solve(1j * w * np.eye(n) - A - shift * np.eye(n),
+                                np.hstack([B, self.Bu]))
+            RB, RBu = R[:, :B.shape[1]], R[:, B.shape[1]:]
+            T, L, Rr = C @ RB + D, self.Dzu + C @ RBu, self.Cy @ RB + Dyw
+        else:
+            T, L, Rr = D, self.Dzu, Dyw
+        U, S, Vh = np.linalg.svd(T)
+        a = L.conj().T @ U[:, 0]
+        b = Rr @ Vh[0].conj()
+        return float(S[0]), np.real(np.outer(a.conj(), b))
+
+    def hinf_grad(self, K, w_cols=None, shift: float = 0.0):
+        """||T_zw||_inf (with A_cl + shift I), its peak frequency and its gradient in K
+        (:meth:`sigma_grad` at the peak; the gradient is None for an unstable loop).
+        Returns ``(norm, peak frequency, gradient)``."""
+        A, B, C, D = self.closed(K, w_cols)
+        h, w = hinf_peak((A + shift * np.eye(A.shape[0]), B, C, D))
+        if not np.isfinite(h):
+            return h, w, None
+        return h, w, self.sigma_grad(K, w, w_cols, shift)[1]
+
+    def eig_sensitivities(self, K):
+        """Eigenvalues of A_cl = A + Bu K Cy and their first-order sensitivities.
+
+        Returns ``(lam, a, b)`` with d lam_k / d K_rc = a[k, r] * b[c, k],
+        a = W^H Bu and b = Cy V for right eigenvectors V and left eigenvectors W
+        normalised to w_k^H v_k = 1 (:func:`~pssynth.synthesis.norms.eig_left_right`).
+        """
+        lam, W, V = eig_left_right(self.closed(K)[0])
+        return lam, W.conj().T @ self.Bu, self.Cy @ V
 
     def brl_UV(self, P, w_cols):
         """U(P) and V of Phi = Phi0 + sym(U' K V) for the disturbance columns w_cols."""

@@ -42,8 +42,8 @@ import numpy as np
 
 from pssynth.errors import ConvergenceError, InfeasibleError, SynthesisInputError
 from pssynth.synthesis._closedloop import (StaticLoop, brl_are, brl_certificate,
-                                           brl_matrix, hinf_norm, require_decentralized_plant,
-                                           spectral_abscissa)
+                                           brl_matrix, require_decentralized_plant)
+from pssynth.synthesis.norms import hinf_norm, hinf_peak, spectral_abscissa
 from pssynth.synthesis._smalllmi import LMIBlock, min_eig, solve_barrier
 from pssynth.synthesis.plant import GeneralizedPlant, require_continuous
 from pssynth.synthesis.results import (Certificate, DecentralizedController,
@@ -162,30 +162,31 @@ def _augmented(g: GeneralizedPlant, nc: int) -> StaticLoop:
 
 
 def _balanced(K: StateSpaceController) -> StateSpaceController:
-    """Balanced realization of a stable K (square-root method); K itself otherwise.
+    """Balanced realization of a stable, minimal K (python-control ``balred`` at full
+    order, Slycot AB09AD); K itself otherwise.
 
     The homotopy keeps the first n_c controller states of K_F's realization in the
     decentralized part; in balanced coordinates these are the states with the largest
     Hankel singular values.
     """
-    import scipy.linalg as sla
     if K.order == 0 or spectral_abscissa(K.A) >= -1e-9:
         return K
+    return _balred(K, K.order, "truncate") or K
+
+
+def _balred(K: StateSpaceController, r: int, method: str):
+    """python-control ``balred`` of K to order r (``"truncate"``: balanced truncation,
+    ``"matchdc"``: balanced residualization, DC gain kept); None when it fails or
+    returns another order (a non-minimal K)."""
+    import control
     try:
-        Wc = sla.solve_continuous_lyapunov(K.A, -K.B @ K.B.T)
-        Wo = sla.solve_continuous_lyapunov(K.A.T, -K.C.T @ K.C)
-        Lc = sla.cholesky(0.5 * (Wc + Wc.T) + 1e-14 * np.eye(K.order), lower=True)
-        Lo = sla.cholesky(0.5 * (Wo + Wo.T) + 1e-14 * np.eye(K.order), lower=True)
-        U, sv, Vt = np.linalg.svd(Lo.T @ Lc)
-        S = np.diag(sv ** -0.5)
-        T = S @ U.T @ Lo.T          # z = T x
-        Ti = Lc @ Vt.T @ S
-    except (np.linalg.LinAlgError, ValueError):
-        return K
-    if not np.all(np.isfinite(T)) or np.linalg.cond(T) > 1e10:
-        return K
-    return StateSpaceController(A=T @ K.A @ Ti, B=T @ K.B, C=K.C @ Ti, D=K.D,
-                                name=K.name)
+        red = control.balred(control.ss(K.A, K.B, K.C, K.D), r, method=method)
+    except (ValueError, ArithmeticError, np.linalg.LinAlgError):
+        return None
+    if red.nstates != r or not np.all(np.isfinite(red.A)):
+        return None
+    return StateSpaceController(A=np.asarray(red.A), B=np.asarray(red.B),
+                                C=np.asarray(red.C), D=np.asarray(red.D), name=K.name)
 
 
 def _channel_coordinates(K: StateSpaceController, g: GeneralizedPlant, orders):
@@ -307,17 +308,6 @@ def _validate(g, orders):
 
 # ----------------------------------------------------------------------------- start
 
-def _residualize(K: StateSpaceController, r: int) -> StateSpaceController:
-    """Singular-perturbation reduction of K to its first r states (DC gain kept)."""
-    if r >= K.order:
-        return K
-    A11, A12, A21, A22 = K.A[:r, :r], K.A[:r, r:], K.A[r:, :r], K.A[r:, r:]
-    X = np.linalg.solve(A22, np.hstack([A21, K.B[r:]]))
-    return StateSpaceController(A=A11 - A12 @ X[:, :r], B=K.B[:r] - A12 @ X[:, r:],
-                                C=K.C[:, :r] - K.C[:, r:] @ X[:, :r],
-                                D=K.D - K.C[:, r:] @ X[:, r:], name=K.name)
-
-
 def _reduced_start(g: GeneralizedPlant, KF: StateSpaceController, nc: int, nrm: float,
                    bound: float):
     """The least-order balanced residualization of K_F that keeps its performance.
@@ -333,13 +323,10 @@ def _reduced_start(g: GeneralizedPlant, KF: StateSpaceController, nc: int, nrm: 
     Kb = _balanced(KF)
     limit = min(1.05 * nrm, bound)
     for r in range(nc, KF.order):
-        try:
-            Kr = _residualize(Kb, r)
-        except np.linalg.LinAlgError:
+        Kr = _balred(KF, r, "matchdc")       # balanced residualization
+        if Kr is None:
             continue
-        if not np.all(np.isfinite(Kr.A)):
-            continue
-        h = hinf_norm(*_closed_with(g, Kr))
+        h = hinf_norm(_closed_with(g, Kr))
         if h <= limit:
             return _balanced(Kr), h
     return Kb, nrm
@@ -348,40 +335,30 @@ def _reduced_start(g: GeneralizedPlant, KF: StateSpaceController, nc: int, nrm: 
 # ----------------------------------------------------------------------------- steps
 
 def _peak(A, B, C, D):
-    """(||T||_inf, peak frequency) by AB13DD; (inf, nan) if A is not Hurwitz."""
-    n = A.shape[0]
-    if spectral_abscissa(A) >= 0:
-        return float("inf"), float("nan")
-    try:
-        from slycot import ab13dd
-        gp, fp = ab13dd("C", "I", "S", "D", n, B.shape[1], C.shape[0], A, np.eye(n), B,
-                        C, D, 1e-10)
-        return float(gp), float(fp)
-    except Exception:
-        return hinf_norm(A, B, C, D), float("nan")
+    """(||T||_inf, peak frequency) of a closed loop (:func:`~pssynth.synthesis.norms.
+    hinf_peak`); (inf, nan) if A is not Hurwitz."""
+    return hinf_peak((A, B, C, D))
 
 
 def _norm_grad(loop: StaticLoop, K: np.ndarray, entries):
     """||T_zw||_inf of the loop closed by K and its gradient in the listed entries.
 
-    The gradient is that of the largest singular value at the peak frequency w*:
-    d sigma / dK_rc = Re(conj(a_r) b_c), a = L(jw*)^H u, b = R(jw*) v, with u, v the
-    singular vectors of T(jw*), L = D_zu + C_cl (jwI - A_cl)^-1 B_u and
-    R = C_y (jwI - A_cl)^-1 B_cl + D_yw. Returns ``(norm, grad)``, grad ``None`` when
-    the loop is unstable or the peak is not available.
+    The gradient is that of the largest singular value at the peak frequency
+    (:meth:`StaticLoop.hinf_grad`). Returns ``(norm, grad)``, grad ``None`` when the
+    loop is unstable or the peak is at infinity (not a point of the frequency axis).
     """
-    A, B, C, D = loop.closed(K)
-    h, w = _peak(A, B, C, D)
-    if not np.isfinite(h) or not np.isfinite(w):
+    h, w, G = loop.hinf_grad(K)
+    if G is None or not np.isfinite(w):
         return h, None
-    n = A.shape[0]
-    R = np.linalg.solve(1j * w * np.eye(n) - A, np.hstack([B, loop.Bu]))
-    RB, RBu = R[:, :B.shape[1]], R[:, B.shape[1]:]
-    U, _, Vh = np.linalg.svd(C @ RB + D)
-    a = (loop.Dzu + C @ RBu).conj().T @ U[:, 0]
-    b = (loop.Cy @ RB + loop.Dyw) @ Vh[0].conj()
-    G = np.real(np.outer(a.conj(), b))
-    return h, np.array([G[r, c] for (r, c) in entries])
+    return h, _at(G, entries)
+
+
+def _at(G: np.ndarray, entries) -> np.ndarray:
+    """The entries (r, c) of a gradient matrix, in order."""
+    if not len(entries):
+        return np.zeros(0)
+    rows, cols = zip(*entries)
+    return G[list(rows), list(cols)]
 
 
 def _corrector(loop, Kof, lam, thp, entries, iters, h=None):
@@ -569,12 +546,12 @@ def _sector_damping(A, shift: float = 0.0) -> float:
 def _damping_penalty(loop: StaticLoop, K: np.ndarray, entries, zeta_min: float,
                      shift: float):
     """sum max(0, zeta_min - zeta_i)^2 over the oscillatory eigenvalues of A_cl and its
-    gradient in the listed entries (first-order eigenvalue sensitivity: with A_cl = A +
-    Bu K Cy, d mu / d K_rc = (w^H Bu)_r (Cy v)_c / (w^H v), w and v left and right
-    eigenvectors; zeta = -x / |mu - s|, d zeta = (-y^2 dx + x y dy) / |mu - s|^3)."""
-    import scipy.linalg as sla
-    A = loop.closed(K)[0]
-    lam, W, V = sla.eig(A, left=True, right=True)
+    gradient in the listed entries (first-order eigenvalue sensitivity,
+    :meth:`StaticLoop.eig_sensitivities`; zeta = -x / |mu - s|,
+    d zeta = (-y^2 dx + x y dy) / |mu - s|^3)."""
+    lam, a, b = loop.eig_sensitivities(K)
+    rows = [r for r, _ in entries]
+    cols = [c for _, c in entries]
     p, g = 0.0, np.zeros(len(entries))
     for k in range(len(lam)):
         if lam[k].imag <= 1e-9:
@@ -584,13 +561,7 @@ def _damping_penalty(loop: StaticLoop, K: np.ndarray, entries, zeta_min: float,
         z = -x / r
         if z >= zeta_min:
             continue
-        v, w = V[:, k], W[:, k]
-        den = np.vdot(w, v)
-        if abs(den) < 1e-14:
-            continue
-        a = (w.conj() @ loop.Bu) / den
-        b = loop.Cy @ v
-        dmu = np.array([a[rr] * b[cc] for (rr, cc) in entries])
+        dmu = a[k, rows] * b[cols, k]
         dz = (-(y * y) * dmu.real + x * y * dmu.imag) / r ** 3
         p += (zeta_min - z) ** 2
         g += -2.0 * (zeta_min - z) * dz
@@ -754,7 +725,7 @@ def _trial_step(loop, Kof, entries, lam, thp, theta_dir, lam1, gamma, iters, mar
         out.update(fail="unstable", reason="no stabilising point found by the corrector")
         return out
     A, B, C, D = loop.closed(Kof(lam1, th))
-    hn = hinf_norm(A, B, C, D)
+    hn = hinf_norm((A, B, C, D))
     out["h"] = hn
     if not hn < gamma:
         out.update(fail="level", reason=f"norm {hn:.4g} >= level {gamma:.4g}")
@@ -1108,7 +1079,7 @@ def homotopy_hinf(gplant: GeneralizedPlant, orders: int | Sequence[int], *,
         P = None
         if p_step == "robust":
             LR = _factor(d)
-            tzq = hinf_norm(A, loop.Bu @ LR[0], C, loop.Dzu @ LR[0])
+            tzq = hinf_norm((A, loop.Bu @ LR[0], C, loop.Dzu @ LR[0]))
             rho = 2.0 * tzq ** 2 / (gpath * max(1.0 - (h / gpath) ** 2, 1e-6)) + 1e-12
             for _ in range(24):
                 P = _robust_P(loop, K, d, gpath, rho, delta, LR)
@@ -1147,7 +1118,7 @@ def homotopy_hinf(gplant: GeneralizedPlant, orders: int | Sequence[int], *,
         # at the cap 1 the point is moved onto lambda = 1 (checked independently below)
         lam1 = (1.0 if cap >= 1.0 else lmax) if hit_cap else lam + b * (lmax - lam)
         thp1 = thp + b * (thp_max - thp)
-        h1 = hinf_norm(*loop.closed(Kof(lam1, thp1)))
+        h1 = hinf_norm(loop.closed(Kof(lam1, thp1)))
         if not h1 < gpath:
             # cannot happen if the LMI holds; treat as a failed step
             dlam = max(0.5 * dlam, min_step)
@@ -1182,7 +1153,7 @@ def homotopy_hinf(gplant: GeneralizedPlant, orders: int | Sequence[int], *,
 
     def certifiable(th):
         A_, B_, C_, D_ = loop.closed(Kof(1.0, th))
-        hh = hinf_norm(A_, B_, C_, D_)
+        hh = hinf_norm((A_, B_, C_, D_))
         if not np.isfinite(hh):
             return False, hh
         P_, e_ = _brl_cert(A_, B_, C_, D_, final_level(hh), hh, need=margin)
@@ -1257,7 +1228,7 @@ def _finish(g, ctrl, orders, gamma, gstar, gcent, lam, stop, settings, log, timi
     sa = float(np.max(eigs.real))
     osc = np.abs(eigs.imag) > 1e-9
     zeta = float(np.min(-eigs.real[osc] / np.abs(eigs[osc]))) if np.any(osc) else 1.0
-    hn = hinf_norm(A, B, C, D)
+    hn = hinf_norm((A, B, C, D))
     lmi = {}
     ok = lam >= 1.0
     if not ok:

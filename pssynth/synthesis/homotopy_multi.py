@@ -30,7 +30,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from pssynth.errors import InfeasibleError, SynthesisInputError
-from pssynth.synthesis._closedloop import hinf_norm
+from pssynth.synthesis.norms import hinf_norm_verified
 from pssynth.synthesis.homotopy import (HomotopyResult, _active_peaks, _augmented,
                                         _bfgs_corrector, _brl_cert, _closed_with,
                                         _damping_penalty, _damping_polish,
@@ -114,19 +114,16 @@ def _penalty_sum(loops, K, entries, zeta_min, shift):
 
 def _abscissa_grad(loops, K, entries):
     """The largest real part over every scenario loop and its gradient in the free
-    entries (first-order eigenvalue sensitivity d mu = w^H Bu dK Cy v / w^H v)."""
-    import scipy.linalg as sla
+    entries (first-order eigenvalue sensitivity, :meth:`StaticLoop.eig_sensitivities`)."""
+    rows = [r for r, _ in entries]
+    cols = [c for _, c in entries]
     best = (-np.inf, None)
     for lp in loops:
-        lam, W, V = sla.eig(lp.closed(K)[0], left=True, right=True)
+        lam, a, b = lp.eig_sensitivities(K)
         k = int(np.argmax(lam.real))
         if lam[k].real <= best[0]:
             continue
-        v, w = V[:, k], W[:, k]
-        den = np.vdot(w, v)
-        a = (w.conj() @ lp.Bu) / (den if abs(den) > 1e-14 else 1e-14)
-        b = lp.Cy @ v
-        best = (float(lam[k].real), np.array([(a[r] * b[c]).real for (r, c) in entries]))
+        best = (float(lam[k].real), np.real(a[k, rows] * b[cols, k]))
     return best
 
 
@@ -314,19 +311,6 @@ def homotopy_hinf_multi(gplants: Sequence[GeneralizedPlant], orders, *,
                         margin, log, t0, evals, raise_on_failure)
 
 
-def _verified_norm(A, B, C, D) -> float:
-    """||T||_inf as the larger of AB13DD and the Hamiltonian iteration.
-
-    Why both: on a loop whose two peaks the descent had made equal (one at infinity,
-    ||D||, one at 29 rad/s), AB13DD returned the value at infinity, 1.6e-4 below the
-    attained sup that the Hamiltonian iteration (and a frequency grid) found. Each is
-    a lower bound of the norm when it errs, so their maximum is the safer figure.
-    """
-    from pssynth.synthesis.norms import hinf_norm_hamiltonian
-    return max(float(hinf_norm(A, B, C, D)),
-               float(hinf_norm_hamiltonian((A, B, C, D), rtol=1e-9)[0]))
-
-
 def _certify_all(gplants, labels, ctrl, nominal, orders, h, zeta_min, zeta_shift, margin,
                  log, t0, evals, raise_on_failure) -> MultiHomotopyResult:
     """Per-scenario certificate, computed from the controller alone."""
@@ -336,7 +320,7 @@ def _certify_all(gplants, labels, ctrl, nominal, orders, h, zeta_min, zeta_shift
     for lab, g in zip(labels, gplants):
         A, B, C, D = _closed_with(g, full)
         sa = float(np.max(np.linalg.eigvals(A).real))
-        hn = _verified_norm(A, B, C, D) if sa < 0 else float("inf")
+        hn = hinf_norm_verified((A, B, C, D)) if sa < 0 else float("inf")
         norms.append(hn)
         per.append({"label": lab, "spectral_abscissa": sa, "hinf_norm": float(hn),
                     "least_damping_from_shift": _sector_damping(A, zeta_shift)

@@ -3,6 +3,9 @@
 - :func:`hinf_norm` - H-infinity norm: Slycot ``ab13dd`` where installed, else (or on
   request) a Hamiltonian-bisection algorithm in the style of Boyd-Balakrishnan and
   Bruinsma-Steinbuch that needs nothing but numpy/scipy.
+- :func:`hinf_peak` - the norm with its peak frequency (AB13DD, falling back to the
+  Hamiltonian iteration when Slycot is missing or fails); :func:`hinf_norm_verified` -
+  the larger of the two, the figure every certificate reports.
 - :func:`h2_norm` - H2 norm from the observability Gramian (eqs. 5.69-5.70).
 - :func:`spectral_abscissa`, :func:`damping_ratios`, :func:`least_damping`.
 
@@ -20,13 +23,18 @@ means spectral radius < 1.
 
 from __future__ import annotations
 
+import logging
+
 import numpy as np
 import scipy.linalg as sla
 
 from pssynth.errors import SynthesisInputError
 
-__all__ = ["hinf_norm", "hinf_norm_hamiltonian", "hinf_norm_slycot", "h2_norm",
-           "spectral_abscissa", "spectral_radius", "damping_ratios", "least_damping", "freqresp_sigma_max",
+_LOG = logging.getLogger(__name__)
+
+__all__ = ["hinf_norm", "hinf_peak", "hinf_norm_verified", "hinf_norm_hamiltonian",
+           "hinf_norm_slycot", "h2_norm",
+           "spectral_abscissa", "spectral_radius", "eig_left_right", "damping_ratios", "least_damping", "freqresp_sigma_max",
            "have_slycot", "as_abcd"]
 
 
@@ -156,6 +164,32 @@ def least_damping(sys_or_A, *, oscillatory_only: bool = False,
     return float(np.min(damping_ratios(ev)))
 
 
+def eig_left_right(A: np.ndarray):
+    """Eigenvalues with right (columns of V) and left (columns of W) eigenvectors.
+
+    W = V^-H (so w_k* v_k = 1) when V is well conditioned; otherwise (a defective or
+    nearly defective eigenvalue, e.g. two equal controller lags) LAPACK's left
+    eigenvectors, normalised per eigenvalue. A defective eigenvalue has no finite
+    sensitivity; its vectors are returned as LAPACK gives them.
+    """
+    import warnings
+
+    lam, V = sla.eig(A, check_finite=False)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", sla.LinAlgWarning)
+        try:
+            Wh = sla.inv(V, check_finite=False)
+            # an inverse that does not reproduce I marks an ill-conditioned V
+            if np.abs(Wh @ V - np.eye(V.shape[0])).max() < 1e-6:
+                return lam, Wh.conj().T, V
+        except (sla.LinAlgError, sla.LinAlgWarning, ValueError):
+            pass
+    lam, W, V = sla.eig(A, left=True, right=True)
+    s = np.sum(W.conj() * V, axis=0)
+    s = np.where(np.abs(s) > 1e-300, s, 1.0)
+    return lam, W / s.conj(), V
+
+
 # ------------------------------------------------------------------------ H2 norm
 
 def h2_norm(sys, *, dt: float | None = None) -> float:
@@ -167,7 +201,8 @@ def h2_norm(sys, *, dt: float | None = None) -> float:
     is not a factor, as in MATLAB's ``norm(sys, 2)`` for discrete systems).
 
     Returns ``inf`` if A is not stable (Hurwitz, or spectral radius >= 1) or, in
-    continuous time, D is nonzero (the norm is unbounded).
+    continuous time, D is nonzero (the norm is unbounded; entries up to 1e-12 count as
+    rounding and are ignored).
 
     Examples
     --------
@@ -185,7 +220,7 @@ def h2_norm(sys, *, dt: float | None = None) -> float:
         W = sla.solve_discrete_lyapunov(A.T, C.T @ C)
         val = float(np.trace(B.T @ W @ B)) + d2
         return float(np.sqrt(max(val, 0.0)))
-    if np.any(D != 0.0):
+    if D.size and np.max(np.abs(D)) > 1e-12:
         return float("inf")
     if A.size == 0:
         return 0.0
@@ -370,7 +405,7 @@ def hinf_norm(sys, *, method: str = "auto", rtol: float = 1e-9,
     0.25
     """
     if method == "auto":
-        method = "slycot" if have_slycot() else "hamiltonian"
+        return hinf_peak(sys, tol=max(rtol, 1e-12), dt=dt)[0]
     if method == "slycot":
         return hinf_norm_slycot(sys, tol=max(rtol, 1e-12), dt=dt)[0]
     if method == "hamiltonian":
@@ -378,3 +413,47 @@ def hinf_norm(sys, *, method: str = "auto", rtol: float = 1e-9,
     raise SynthesisInputError(
         f"method: expected 'auto', 'slycot' or 'hamiltonian', got {method!r}",
         field="method", expected=("auto", "slycot", "hamiltonian"), got=method)
+
+
+def hinf_peak(sys, *, tol: float = 1e-10, dt: float | None = None) -> tuple[float, float]:
+    """H-infinity norm and peak frequency (rad/s): AB13DD, else the Hamiltonian iteration.
+
+    AB13DD (:func:`hinf_norm_slycot`) where Slycot is installed; the Hamiltonian
+    iteration (:func:`hinf_norm_hamiltonian`) when it is not, or when AB13DD reports a
+    failure (a ``SlycotError``, logged). The peak frequency is ``inf`` when the
+    supremum is the feedthrough's, ``nan`` for an unstable system (norm ``inf``).
+
+    Examples
+    --------
+    >>> h, w = hinf_peak(([[-1.0, 10.0], [-10.0, -1.0]], [[0.0], [1.0]], [[1.0, 0.0]],
+    ...                   [[0.0]]))
+    >>> round(h, 6), round(w, 3)     # resonant peak near the 10 rad/s mode
+    (0.5, 9.95)
+    """
+    if have_slycot():
+        from slycot.exceptions import SlycotError
+        try:
+            return hinf_norm_slycot(sys, tol=tol, dt=dt)
+        except SlycotError as exc:
+            _LOG.info("AB13DD failed (%s); using the Hamiltonian iteration", exc)
+    return hinf_norm_hamiltonian(sys, rtol=max(tol, 1e-12), dt=dt)
+
+
+def hinf_norm_verified(sys, *, dt: float | None = None) -> float:
+    """The H-infinity norm as the larger of AB13DD's and the Hamiltonian iteration's.
+
+    Each routine returns sigma_max(G(j w)) at a frequency it found, so each is a lower
+    bound of the norm when it errs; the Hamiltonian iteration stops only when no
+    imaginary-axis eigenvalue remains at (1 + 2 rtol) times its value, which bounds the
+    norm from above too. Their maximum is what certificates report. Why both: on a loop
+    whose two peaks a descent had made equal (one at infinity, ||D||, one at
+    29 rad/s), AB13DD returned the value at infinity, 1.6e-4 below the supremum that
+    the Hamiltonian iteration (and a frequency grid) found.
+
+    Examples
+    --------
+    >>> round(hinf_norm_verified(([[-4.0]], [[1.0]], [[1.0]], [[0.0]])), 9)
+    0.25
+    """
+    hh = hinf_norm_hamiltonian(sys, rtol=1e-9, dt=dt)[0]
+    return max(float(hinf_peak(sys, dt=dt)[0]), float(hh))

@@ -60,9 +60,8 @@ import scipy.linalg as sla
 
 from pssynth.errors import InfeasibleError, SynthesisInputError
 from pssynth.synthesis._closedloop import (StaticLoop, brl_are, brl_certificate,
-                                           h2_norm, hinf_norm,
-                                           lyap_shift_P, require_decentralized_plant,
-                                           spectral_abscissa)
+                                           lyap_shift_P, require_decentralized_plant)
+from pssynth.synthesis.norms import h2_norm, hinf_norm, spectral_abscissa
 from pssynth.synthesis._smalllmi import LMIBlock, min_eig, solve_barrier
 from pssynth.synthesis.plant import GeneralizedPlant, block_diag, require_continuous
 from pssynth.synthesis.results import (Certificate, DecentralizedController,
@@ -305,13 +304,13 @@ class _Problem:
 
     def hinf(self, theta):
         A, B, C, D = self.closed(theta, self.hi)
-        return hinf_norm(A + self.alpha * np.eye(self.n), B, C, D)
+        return hinf_norm((A + self.alpha * np.eye(self.n), B, C, D))
 
     def h2norm(self, theta):
         if not self.n0:
             return None
         A, B, C, D = self.closed(theta, self.h2)
-        return h2_norm(A, B, C, D)
+        return h2_norm((A, B, C, D))
 
     def feasible_theta(self, theta):
         """Project theta onto the equality (least change) and inside the bounds."""

@@ -37,11 +37,11 @@ from typing import Callable, Sequence
 import numpy as np
 
 from pssynth.errors import InfeasibleError, SynthesisInputError
-from pssynth.synthesis._closedloop import brl_are, spectral_abscissa
+from pssynth.synthesis._closedloop import brl_are
+from pssynth.synthesis.norms import hinf_peak, spectral_abscissa
 from pssynth.synthesis._smalllmi import solve_barrier
 from pssynth.synthesis.plant import GeneralizedPlant
 from pssynth.synthesis.results import Certificate
-from pssynth.synthesis.tuning import eig_left_right
 from pssynth.synthesis.structured import (StructuredResult, _channels, _descend_norm_gradient,
                                           _Gains, _Problem, _result, _stabilise, _validate,
                                           augment_with_structure, structured_h2hinf)
@@ -194,29 +194,14 @@ def _descend_gamma_all(probs, theta, *, max_iter, log, progress, t0,
 
 
 def _norm_and_grad(p, theta):
-    """||T_zw1|| of one scenario (shifted by alpha) and its exact gradient in theta:
-    d sigma_max = Re(u* dG(j w*) v) at the peak frequency w* (simple singular value)."""
-    from pssynth.synthesis.norms import hinf_norm_slycot
-
-    G, L = p.gains, p.loop
-    A, B, C, D = p.closed(theta, p.hi)
-    A = A + p.alpha * np.eye(p.n)
-    g, w = hinf_norm_slycot((A, B, C, D))
-    if not np.isfinite(g):
-        return g, np.zeros(G.m)
-    Dyw, n = L.Dyw[:, p.hi], p.n
-    if not np.isfinite(w):          # the peak at infinity: the feedthrough D
-        U, S, Vh = np.linalg.svd(D)
-        u, v = U[:, 0], Vh[0].conj()
-        uB, cy = u.conj() @ L.Dzu, Dyw @ v
-    else:
-        R = np.linalg.solve(1j * w * np.eye(n) - A, np.eye(n))
-        Gw = C @ R @ B + D
-        U, S, Vh = np.linalg.svd(Gw)
-        u, v = U[:, 0], Vh[0].conj()
-        uB = u.conj() @ L.Dzu + u.conj() @ C @ R @ L.Bu
-        cy = L.Cy @ R @ B @ v + Dyw @ v
-    return g, np.real(uB[G.rows] * cy[G.cols])
+    """||T_zw1|| of one scenario (shifted by alpha) and its exact gradient in theta
+    (:meth:`StaticLoop.hinf_grad`: d sigma_max = Re(u* dG(j w*) v) at the peak
+    frequency w*, a simple singular value; the feedthrough's at w* = inf)."""
+    G = p.gains
+    h, _, grad = p.loop.hinf_grad(G.K(theta), p.hi, p.alpha)
+    if grad is None:
+        return h, np.zeros(G.m)
+    return h, grad[G.rows, G.cols]
 
 
 def _damping_and_grad(p, theta, band, n_low):
@@ -224,8 +209,7 @@ def _damping_and_grad(p, theta, band, n_low):
     (within ``band``, rad/s) and their exact gradients in theta (eigenvalue
     sensitivities; A_cl is affine in theta: dA = Bu[:, r] Cy[c, :])."""
     G, L = p.gains, p.loop
-    A = p.closed(theta, p.hi)[0]
-    lam, W, V = eig_left_right(A)
+    lam, a, b = L.eig_sensitivities(G.K(theta))
     osc = lam.imag > 1e-9
     if band is not None:
         osc &= (lam.imag >= band[0]) & (lam.imag <= band[1])
@@ -240,7 +224,7 @@ def _damping_and_grad(p, theta, band, n_low):
     vals, grads = [], []
     for k in keep:
         x, y, r = lam[k].real, lam[k].imag, abs(lam[k])
-        dl = (W[:, k].conj() @ L.Bu)[G.rows] * (L.Cy @ V[:, k])[G.cols]
+        dl = a[k, G.rows] * b[G.cols, k]
         if osc[k]:
             grads.append((-y ** 2 / r ** 3) * dl.real + (x * y / r ** 3) * dl.imag)
             vals.append(-x / r)

@@ -45,6 +45,7 @@ import scipy.linalg as sla
 from scipy.optimize import minimize
 
 from pssynth.errors import SynthesisInputError
+from pssynth.synthesis.norms import eig_left_right
 from pssynth.synthesis.results import (Certificate, DecentralizedController,
                                        StateSpaceController, SynthesisResult,
                                        package_versions)
@@ -474,32 +475,6 @@ class _Spectrum:
     idx: np.ndarray             # eigenvalue index of each value
     is_band: np.ndarray         # value kind
     band_mask: np.ndarray       # per eigenvalue
-
-
-def eig_left_right(A: np.ndarray):
-    """Eigenvalues with right (columns of V) and left (columns of W) eigenvectors.
-
-    W = V^-H (so w_k* v_k = 1) when V is well conditioned; otherwise (a defective or
-    nearly defective eigenvalue, e.g. two equal controller lags) LAPACK's left
-    eigenvectors, normalised per eigenvalue. A defective eigenvalue has no finite
-    sensitivity; its vectors are returned as LAPACK gives them.
-    """
-    import warnings
-
-    lam, V = sla.eig(A, check_finite=False)
-    with warnings.catch_warnings():
-        warnings.simplefilter("error", sla.LinAlgWarning)
-        try:
-            Wh = sla.inv(V, check_finite=False)
-            # an inverse that does not reproduce I marks an ill-conditioned V
-            if np.abs(Wh @ V - np.eye(V.shape[0])).max() < 1e-6:
-                return lam, Wh.conj().T, V
-        except (sla.LinAlgError, sla.LinAlgWarning, ValueError):
-            pass
-    lam, W, V = sla.eig(A, left=True, right=True)
-    s = np.sum(W.conj() * V, axis=0)
-    s = np.where(np.abs(s) > 1e-300, s, 1.0)
-    return lam, W / s.conj(), V
 
 
 def _realization_derivs(structure, P: np.ndarray) -> list[list[tuple]]:

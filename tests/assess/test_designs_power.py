@@ -16,7 +16,7 @@ from pssynth.assess.designs import USEFUL_MIN_RISE, closed_loop_check, run_desig
 from pssynth.errors import NotUsefulError
 from pssynth.powersys import linearize, solve_power_flow
 from pssynth.powersys.modal import modal_analysis
-from pssynth.synthesis._closedloop import h2_norm, hinf_norm
+from pssynth.synthesis.norms import h2_norm, hinf_norm
 
 GENS = {"G1", "G2", "G3", "G4"}
 
@@ -93,10 +93,10 @@ def test_h2hinf_weak_structure_norms_and_damping(h2hinf_design):
         k1 = p["K"] * p["T1_s"] / 0.29
         Kt[i, 2 * i:2 * i + 2] = [k1, p["K"] - k1]
     A, B, C, D = loop.closed(Kt, list(range(4, 12)))
-    assert hinf_norm(A, B, C, D) == pytest.approx(d.certificate["hinf_norm"], rel=1e-6)
-    assert hinf_norm(A, B, C, D) < d.certificate["gamma"]
+    assert hinf_norm((A, B, C, D)) == pytest.approx(d.certificate["hinf_norm"], rel=1e-6)
+    assert hinf_norm((A, B, C, D)) < d.certificate["gamma"]
     A0, B0, C0, D0 = loop.closed(Kt, list(range(4)))
-    assert h2_norm(A0, B0, C0, D0) == pytest.approx(d.certificate["h2_norm"], rel=1e-6)
+    assert h2_norm((A0, B0, C0, D0)) == pytest.approx(d.certificate["h2_norm"], rel=1e-6)
 
 
 @pytest.mark.slow

@@ -219,9 +219,9 @@ def test_robust_p_step_certifies_the_segment_independently():
     d = KD - KFm
     gam = 1.5 * gs
     LR = _factor(d)
-    from pssynth.synthesis._closedloop import hinf_norm
-    tzq = hinf_norm(loop.closed(KFm)[0], loop.Bu @ LR[0], loop.closed(KFm)[2],
-                    loop.Dzu @ LR[0])
+    from pssynth.synthesis.norms import hinf_norm
+    tzq = hinf_norm((loop.closed(KFm)[0], loop.Bu @ LR[0], loop.closed(KFm)[2],
+                     loop.Dzu @ LR[0]))
     rho = 2.0 * tzq ** 2 / (gam * (1.0 - (h / gam) ** 2))
     delta, P = 0.2, None
     while P is None and delta > 1e-6:

@@ -132,15 +132,16 @@ def test_brl_certificate_of_a_badly_scaled_loop():
     """A diagonal similarity does not change the norm; the certificate must be found
     in either coordinates and hold in the original ones (Phi(P) < 0, P > 0 by
     eigenvalues)."""
-    from pssynth.synthesis._closedloop import brl_certificate, brl_matrix, hinf_norm, min_eig
+    from pssynth.synthesis._closedloop import brl_certificate, brl_matrix, min_eig
+    from pssynth.synthesis.norms import hinf_norm
     rng = np.random.default_rng(2)
     n = 6
     A = rng.standard_normal((n, n)) - 3.0 * np.eye(n)
     B, C, D = rng.standard_normal((n, 2)), rng.standard_normal((2, n)), np.zeros((2, 2))
     s = 10.0 ** np.linspace(-3, 3, n)           # x = S x~ with wildly different scales
     As, Bs, Cs = A * s[None, :] / s[:, None], B / s[:, None], C * s[None, :]
-    h = hinf_norm(As, Bs, Cs, D)
-    assert h == pytest.approx(hinf_norm(A, B, C, D), rel=1e-6)
+    h = hinf_norm((As, Bs, Cs, D))
+    assert h == pytest.approx(hinf_norm((A, B, C, D)), rel=1e-6)
     P, e = brl_certificate(As, Bs, Cs, D, (1.05 * h) ** 2, 1.0, hinf=h)
     assert P is not None and e < 0
     assert min_eig(P) > 0
