@@ -39,7 +39,8 @@ from pssynth.synthesis.norms import hinf_norm, spectral_abscissa
 from pssynth.synthesis.plant import GeneralizedPlant, require_continuous
 from pssynth.synthesis.results import (StateSpaceController, SynthesisResult,
                                        package_versions)
-from pssynth.synthesis.riccati import (_bisect, riccati_conditions, riccati_optimum,
+from pssynth.synthesis.riccati import (SLYCOT_FAILURE, _bisect, _sb10fd, riccati_conditions,
+                                       riccati_optimum,
                                        uncontrollable_modes)
 
 __all__ = ["HinfResult", "hinf_state_feedback", "h2_state_feedback",
@@ -829,33 +830,6 @@ def hinf_output_feedback(plant: GeneralizedPlant, *, gamma: float | None = None,
 
 # ------------------------------------------------------------------------ Riccati refs
 
-def _sb10fd(g: GeneralizedPlant, gamma: float):
-    """Suboptimal H-inf controller at gamma by Slycot SB10FD (Glover-Doyle formulas).
-
-    SB10AD with JOB = 4 was found to reject admissible gamma on some plants (a random
-    2-state plant with optimum 0.40 was refused below 67), so the dedicated
-    suboptimal routine SB10FD is used; returns (Ak, Bk, Ck, Dk)."""
-    from slycot import sb10fd
-    out = sb10fd(g.n, g.nw + g.nu, g.nz + g.ny, g.nu, g.ny, gamma, g.A, g.B, g.C, g.D)
-    return out[:4]
-
-
-def _sb10_exists(g: GeneralizedPlant, gamma: float, rtol: float = 1e-6) -> bool:
-    """SB10FD returns a controller at gamma AND its closed loop is stable with
-    ||T_zw||_inf <= gamma: the Riccati routine alone can return a controller below the
-    optimum (ill-conditioned X-Riccati), so the loop is always checked."""
-    try:
-        Ak, Bk, Ck, Dk = _sb10fd(g, gamma)
-    except Exception:  # SlycotArithmeticError: no admissible controller at gamma
-        return False
-    if not all(np.all(np.isfinite(M)) for M in (Ak, Bk, Ck, Dk)):
-        return False
-    cl = closed_loop(g, StateSpaceController(Ak, Bk, Ck, Dk))
-    if spectral_abscissa(cl[0]) >= 0:
-        return False
-    return hinf_norm(cl) <= gamma * (1 + rtol)
-
-
 def _verified_library_gamma(plant: GeneralizedPlant, K, reported: float, source: str,
                             bounds: dict, rtol: float = 1e-5) -> float:
     """The level a library controller really achieves: its closed-loop norm.
@@ -1020,7 +994,7 @@ def hinfsyn_riccati(plant: GeneralizedPlant, gamma: float | None = None, *,
         return _fail(base_kw, exc, raise_on_failure)
     except SynthesisInputError:
         raise
-    except Exception as exc:
+    except SLYCOT_FAILURE as exc:
         err = InfeasibleError(
             f"hinfsyn_riccati: SB10FD found no admissible controller at gamma = "
             f"{gamma if gamma is not None else 'optimum'} ({exc}); gamma is below the "

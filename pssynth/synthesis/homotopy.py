@@ -45,6 +45,7 @@ from pssynth.synthesis._closedloop import (StaticLoop, brl_are, brl_certificate,
                                            brl_matrix, require_decentralized_plant)
 from pssynth.synthesis.norms import hinf_norm, hinf_peak, spectral_abscissa
 from pssynth.synthesis._smalllmi import LMIBlock, min_eig, solve_barrier
+from pssynth.synthesis.certify import closed_loop
 from pssynth.synthesis.plant import GeneralizedPlant, require_continuous
 from pssynth.synthesis.results import (Certificate, DecentralizedController,
                                        StateSpaceController, SynthesisResult,
@@ -95,19 +96,6 @@ class HomotopyResult(SynthesisResult):
 _log = logging.getLogger(__name__)
 
 # ----------------------------------------------------------------------------- centralized
-
-def _closed_with(g: GeneralizedPlant, K: StateSpaceController):
-    """Closed loop of the plant with u = K(s) y (D22 = 0)."""
-    nc = K.order
-    A = np.block([[g.A + g.B2 @ K.D @ g.C2, g.B2 @ K.C],
-                  [K.B @ g.C2, K.A]]) if nc else g.A + g.B2 @ K.D @ g.C2
-    B = np.vstack([g.B1 + g.B2 @ K.D @ g.D21, K.B @ g.D21]) if nc else \
-        g.B1 + g.B2 @ K.D @ g.D21
-    C = np.hstack([g.C1 + g.D12 @ K.D @ g.C2, g.D12 @ K.C]) if nc else \
-        g.C1 + g.D12 @ K.D @ g.C2
-    D = g.D11 + g.D12 @ K.D @ g.D21
-    return A, B, C, D
-
 
 def centralized_hinf(g: GeneralizedPlant, gamma: float, *,
                      design: GeneralizedPlant | None = None):
@@ -326,7 +314,7 @@ def _reduced_start(g: GeneralizedPlant, KF: StateSpaceController, nc: int, nrm: 
         Kr = _balred(KF, r, "matchdc")       # balanced residualization
         if Kr is None:
             continue
-        h = hinf_norm(_closed_with(g, Kr))
+        h = hinf_norm(closed_loop(g, Kr))
         if h <= limit:
             return _balanced(Kr), h
     return Kb, nrm
@@ -345,7 +333,9 @@ def _norm_grad(loop: StaticLoop, K: np.ndarray, entries):
 
     The gradient is that of the largest singular value at the peak frequency
     (:meth:`StaticLoop.hinf_grad`). Returns ``(norm, grad)``, grad ``None`` when the
-    loop is unstable or the peak is at infinity (not a point of the frequency axis).
+    loop is unstable or the supremum is at infinity (the feedthrough's: measured on
+    random plants, letting BFGS follow that gradient ends at worse points, and the
+    nonsmooth corrector handles such kinks).
     """
     h, w, G = loop.hinf_grad(K)
     if G is None or not np.isfinite(w):
@@ -520,8 +510,10 @@ def _bfgs_corrector(loop, Kof, lam, thp, entries, iters, norm_grad=None):
             best["h"], best["x"] = float(h), np.array(x, float)
         return float(h), gr
 
-    h0, _ = f(np.asarray(thp, float))
+    f(np.asarray(thp, float))
     if not np.isfinite(best["h"]) or iters <= 0 or thp.size == 0:
+        # no descent from an unstable start (its norm is inf), or none asked for
+        h0 = best["h"] if np.isfinite(best["h"]) else float("inf")
         return np.asarray(thp, float), h0, best["n"]
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -1223,7 +1215,7 @@ def homotopy_hinf(gplant: GeneralizedPlant, orders: int | Sequence[int], *,
 def _finish(g, ctrl, orders, gamma, gstar, gcent, lam, stop, settings, log, timings, t0,
             margin, newton, raise_on_failure, gamma_path=None):
     reasons = []
-    A, B, C, D = _closed_with(g, ctrl.to_full())
+    A, B, C, D = closed_loop(g, ctrl.to_full())
     eigs = np.linalg.eigvals(A)
     sa = float(np.max(eigs.real))
     osc = np.abs(eigs.imag) > 1e-9

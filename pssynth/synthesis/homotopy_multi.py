@@ -30,9 +30,10 @@ from typing import Callable, Sequence
 import numpy as np
 
 from pssynth.errors import InfeasibleError, SynthesisInputError
+from pssynth.synthesis.certify import closed_loop
 from pssynth.synthesis.norms import hinf_norm_verified
 from pssynth.synthesis.homotopy import (HomotopyResult, _active_peaks, _augmented,
-                                        _bfgs_corrector, _brl_cert, _closed_with,
+                                        _bfgs_corrector, _brl_cert,
                                         _damping_penalty, _damping_polish,
                                         _decentralized_pattern, _extract,
                                         _nonsmooth_corrector, _norm_grad, _peak,
@@ -318,7 +319,7 @@ def _certify_all(gplants, labels, ctrl, nominal, orders, h, zeta_min, zeta_shift
     per = []
     norms = []
     for lab, g in zip(labels, gplants):
-        A, B, C, D = _closed_with(g, full)
+        A, B, C, D = closed_loop(g, full)
         sa = float(np.max(np.linalg.eigvals(A).real))
         hn = hinf_norm_verified((A, B, C, D)) if sa < 0 else float("inf")
         norms.append(hn)
@@ -352,7 +353,7 @@ def _certify_all(gplants, labels, ctrl, nominal, orders, h, zeta_min, zeta_shift
         np.isfinite(x["least_damping_from_shift"]) for x in per) else float("nan")
     fails = [f"{x['label']}: {'; '.join(x['reasons'])}" for x in per if not x["certified"]]
     ok = not fails
-    A, B, C, D = _closed_with(gplants[bind], full)
+    A, B, C, D = closed_loop(gplants[bind], full)
     eigs = np.linalg.eigvals(A)
     cert = Certificate(certified=ok, reasons=tuple(fails),
                        spectral_abscissa=max(x["spectral_abscissa"] for x in per),

@@ -239,7 +239,21 @@ def _require_slycot(what: str):
                            "`pip install slycot` (a dependency of pssynth)") from None
 
 
+def _slycot_failure():
+    from slycot.exceptions import SlycotError
+    return (SlycotError, np.linalg.LinAlgError)
+
+
+#: What a Slycot H-infinity routine raises when it finds no controller at a level
+#: (its own arithmetic or parameter errors, a LAPACK failure).
+SLYCOT_FAILURE = _slycot_failure()
+
+
 def _sb10fd(g: GeneralizedPlant, gamma: float):
+    """Suboptimal H-inf controller at gamma by Slycot SB10FD (Glover-Doyle formulas);
+    returns (Ak, Bk, Ck, Dk). SB10AD with JOB = 4 rejects admissible gamma on some
+    plants (a random 2-state plant with optimum 0.40 was refused below 67), so SB10FD
+    is the first route."""
     from slycot import sb10fd
     out = sb10fd(g.n, g.nw + g.nu, g.nz + g.ny, g.nu, g.ny, float(gamma), np.array(g.A),
                  np.array(g.B), np.array(g.C), np.array(g.D))
@@ -263,11 +277,7 @@ def closed_loop_norm(plant: GeneralizedPlant, K) -> float:
     cl = closed_loop(plant, StateSpaceController(*K))
     if spectral_abscissa(cl[0]) >= 0:
         return float("inf")
-    try:
-        return float(hinf_norm(cl))
-    except Exception:       # AB13DD failed on an ill-conditioned loop
-        from pssynth.synthesis.norms import hinf_norm_hamiltonian
-        return float(hinf_norm_hamiltonian(cl)[0])
+    return float(hinf_norm(cl))    # AB13DD; the Hamiltonian iteration if it fails
 
 
 def central_controller(plant: GeneralizedPlant, gamma: float, *,
@@ -292,7 +302,7 @@ def central_controller(plant: GeneralizedPlant, gamma: float, *,
     for r in routes:
         try:
             K = _ROUTES[r](design, gamma)
-        except Exception:       # the routine's own failure: no controller at gamma
+        except SLYCOT_FAILURE:       # the routine's own failure: no controller at gamma
             continue
         nrm = closed_loop_norm(plant, K)
         if not nrm <= gamma * (1 + rtol):
@@ -309,7 +319,7 @@ def _exists(design, gamma, rtol=1e-6) -> bool:
     """SB10FD returns a controller at gamma whose loop with ``design`` is verified."""
     try:
         K = _sb10fd(design, gamma)
-    except Exception:
+    except SLYCOT_FAILURE:
         return False
     return closed_loop_norm(design, K) <= gamma * (1 + rtol)
 

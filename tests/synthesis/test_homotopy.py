@@ -40,6 +40,11 @@ def _check(g, r, orders):
     assert nrm == pytest.approx(r.hinf_norm, rel=1e-5)
     # the centralized optimum is a lower bound of every decentralized norm
     assert nrm >= r.gamma_star * (1 - 2e-3)
+    # the certified level is a real one: above the norm, never above gamma_max (a
+    # polish that returned its penalty value as the norm once certified gamma = 1000)
+    assert r.hinf_norm < r.gamma <= r.settings["gamma_max"] * (1 + 1e-9)
+    assert all(np.isfinite(it["hinf"]) and it["hinf"] < 10 * r.settings["gamma_max"]
+               for it in r.iterations if it.get("accepted"))
 
 
 def test_small_example_reaches_lambda_one_with_mixed_orders():
@@ -87,7 +92,8 @@ def test_gamma_star_routes_agree_and_lie_below_every_verified_controller():
     Riccati and LMI conditions fail (a lower bound)."""
     import control
 
-    from pssynth.synthesis.hinf import (_sb10_exists, hinf_optimum_riccati,
+    from pssynth.synthesis.riccati import _exists as _sb10_exists
+    from pssynth.synthesis.hinf import (hinf_optimum_riccati,
                                         hinf_output_feedback, hinfsyn_riccati)
     g = _two_by_two()
     routes = {"homotopy.hinf_optimum (SB10AD)": hinf_optimum(g, rtol=1e-4),
