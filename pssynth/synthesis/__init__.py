@@ -37,7 +37,7 @@ from pssynth.synthesis.dynamic_of import dynamic_output_feedback
 from pssynth.synthesis.hinf import (h2_state_feedback, hinf_optimum_riccati,
                                     hinf_output_feedback, hinf_state_feedback,
                                     hinfsyn_riccati)
-from pssynth.synthesis.homotopy import homotopy_hinf
+from pssynth.synthesis.homotopy import HomotopyOptions, homotopy_hinf
 from pssynth.synthesis.norms import h2_norm, hinf_norm, least_damping, spectral_abscissa
 from pssynth.synthesis.plant import GeneralizedPlant, InterconnectedPlant
 from pssynth.synthesis.results import (Certificate, DecentralizedController,
@@ -52,7 +52,7 @@ from pssynth.synthesis.tuning import tune_decentralized
 __all__ = ["InterconnectedPlant", "GeneralizedPlant", "SynthesisResult", "Certificate",
            "StateSpaceController", "DecentralizedController",
            "static_output_feedback", "dynamic_output_feedback", "structured_h2hinf",
-           "homotopy_hinf", "tune_decentralized",
+           "homotopy_hinf", "HomotopyOptions", "tune_decentralized",
            "hinf_state_feedback", "h2_state_feedback", "hinf_output_feedback",
            "hinfsyn_riccati", "hinf_optimum_riccati", "riccati_optimum",
            "LocalStructure", "FixedStructure", "lead_lag", "lead_lag2", "pid",

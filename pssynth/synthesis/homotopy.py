@@ -35,7 +35,7 @@ from __future__ import annotations
 
 import logging
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, fields, replace
 from typing import Callable, Sequence
 
 import numpy as np
@@ -51,7 +51,8 @@ from pssynth.synthesis.results import (Certificate, DecentralizedController,
                                        StateSpaceController, SynthesisResult,
                                        package_versions)
 
-__all__ = ["HomotopyResult", "homotopy_hinf", "centralized_hinf", "hinf_optimum"]
+__all__ = ["HomotopyResult", "HomotopyOptions", "homotopy_hinf", "homotopy_options",
+           "centralized_hinf", "hinf_optimum"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -767,33 +768,13 @@ def _predictor(loop, P, KFm, K_fix, entries, gamma, lam, thp, lam_cap, margin):
 
 # ----------------------------------------------------------------------------- main
 
-def homotopy_hinf(gplant: GeneralizedPlant, orders: int | Sequence[int], *,
-                  gamma: float | None = None, gamma_factor: float = 1.5,
-                  gamma_max: float | None = None, central_gamma: float | None = None,
-                  reduce: bool = True, step: float = 0.25, min_step: float = 1e-4,
-                  max_steps: int = 400, margin: float = 1e-9, filler_pole: float = 1.0,
-                  realization: str = "balanced", backoff: float = 0.8,
-                  corrector_iters: int = 30, polish_iters: int = 200,
-                  k_step: str = "corrector", p_step: str = "robust",
-                  trial_min_step: float = 0.02, solver: str | None = None,
-                  regularize: bool | str = "auto", polish_tol: float = 1e-4,
-                  polish_rounds: int = 20,
-                  zeta_min: float = 0.0, zeta_shift: float = 0.0,
-                  progress: Callable[[dict], None] | None = None,
-                  raise_on_failure: bool = True) -> HomotopyResult:
-    """Reduced-order decentralized H-infinity design by homotopy (Algorithm VI).
+@dataclass(frozen=True)
+class HomotopyOptions:
+    """Options of :func:`homotopy_hinf` (Algorithm VI); every field can also be given to
+    it by name.
 
     Parameters
     ----------
-    gplant : GeneralizedPlant
-        Plant (5.79) with ``partition`` and D22 = 0. (A, B2) stabilisable and
-        (C2, A) detectable; the other Riccati assumptions (D12 full column rank, D21
-        full row rank, no imaginary-axis zeros) are regularised if they fail
-        (``regularize``).
-    orders : int or sequence of int
-        Local controller orders n_ci (one per subsystem; 0 = static), sum <= n. A
-        station with no measurements (p_i = 0) or no actuators (m_i = 0) gets no
-        controller (its order is set to 0 and its gain is empty).
     gamma : float, optional
         Target level of ||T_zw||_inf; default ``gamma_factor`` x gamma*. The path
         starts with certificates at this level.
@@ -830,12 +811,6 @@ def homotopy_hinf(gplant: GeneralizedPlant, orders: int | Sequence[int], *,
         step, and the iterations of the BFGS / nonsmooth (active-peak least-norm
         subgradient) polish at lambda = 1 (0 disables; the certificates never depend
         on them).
-    polish_tol, polish_rounds : float, int
-        The polish at lambda = 1 runs to a local optimum: rounds of (BFGS, nonsmooth,
-        BFGS) are repeated until one lowers the norm by less than ``polish_tol``
-        (relative), at most ``polish_rounds`` rounds. If the polished point has lost
-        its bounded-real certificate numerically, the point is moved back towards the
-        pre-polish one until it is certified again.
     k_step : {"corrector", "lmi"}
         ``"corrector"`` (default): each step is a secant predictor to lambda + dlambda
         and the BFGS corrector; the point is accepted only with an independent norm
@@ -851,6 +826,22 @@ def homotopy_hinf(gplant: GeneralizedPlant, orders: int | Sequence[int], *,
         plain bounded-real certificate.
     trial_min_step : float
         Least predictor-corrector step before the LMI route is used.
+    solver : str, optional
+        Unused (the K-steps use the built-in barrier method); kept so that every
+        algorithm takes the same option names.
+    regularize : bool or "auto"
+        Where the Riccati assumptions fail (D12 not of full column rank, D21 not of
+        full row rank - e.g. D21 = 0 - or imaginary-axis zeros), the centralized start
+        and gamma* come from the plant with the stated minimal regularisation of
+        :func:`pssynth.synthesis.riccati.regularised_plant` (eps reported, with its
+        estimated effect on gamma*, in ``settings["centralized"]``); the path and all
+        certificates are on the original plant. ``False`` raises instead.
+    polish_tol, polish_rounds : float, int
+        The polish at lambda = 1 runs to a local optimum: rounds of (BFGS, nonsmooth,
+        BFGS) are repeated until one lowers the norm by less than ``polish_tol``
+        (relative), at most ``polish_rounds`` rounds. If the polished point has lost
+        its bounded-real certificate numerically, the point is moved back towards the
+        pre-polish one until it is certified again.
     zeta_min, zeta_shift : float
         Optional damping region for the final controller (a conic sector, the
         D-stability region of Chilali and Gahinet): every oscillatory closed-loop
@@ -860,21 +851,159 @@ def homotopy_hinf(gplant: GeneralizedPlant, orders: int | Sequence[int], *,
         of ||T||_inf + rho * sum max(0, zeta_min - zeta_i)^2 (rho x4 per round until the
         sector holds; the norm is kept below gamma_max); the result reports the least
         sector damping reached (``settings["damping_region"]``). 0 (default): no region.
-    solver : str, optional
-        Unused (the K-steps use the built-in barrier method); kept for symmetry.
-    regularize : bool or "auto"
-        Where the Riccati assumptions fail (D12 not of full column rank, D21 not of
-        full row rank - e.g. D21 = 0 - or imaginary-axis zeros), the centralized start
-        and gamma* come from the plant with the stated minimal regularisation of
-        :func:`pssynth.synthesis.riccati.regularised_plant` (eps reported, with its
-        estimated effect on gamma*, in ``settings["centralized"]``); the path and all
-        certificates are on the original plant. ``False`` raises instead.
     progress : callable, optional
         Called with each iteration's log entry (lambda, step, gamma, hinf, margin,
         P_norm, delta).
     raise_on_failure : bool
         Raise :class:`ConvergenceError` (lambda stalled) or :class:`InfeasibleError`
         (no centralized start, failed certificate) instead of returning a failed result.
+    """
+
+    gamma: float | None = None
+    gamma_factor: float = 1.5
+    gamma_max: float | None = None
+    central_gamma: float | None = None
+    reduce: bool = True
+    step: float = 0.25
+    min_step: float = 1e-4
+    max_steps: int = 400
+    margin: float = 1e-9
+    filler_pole: float = 1.0
+    realization: str = "balanced"
+    backoff: float = 0.8
+    corrector_iters: int = 30
+    polish_iters: int = 200
+    k_step: str = "corrector"
+    p_step: str = "robust"
+    trial_min_step: float = 0.02
+    solver: str | None = None
+    regularize: bool | str = "auto"
+    polish_tol: float = 1e-4
+    polish_rounds: int = 20
+    zeta_min: float = 0.0
+    zeta_shift: float = 0.0
+    progress: Callable[[dict], None] | None = None
+    raise_on_failure: bool = True
+
+    def check(self) -> None:
+        """Raise :class:`SynthesisInputError` for a value out of range."""
+        zm, zs = self.zeta_min, self.zeta_shift
+        if not (np.isfinite(zm) and 0.0 <= zm < 1.0) or not np.isfinite(zs):
+            raise SynthesisInputError(f"zeta_min: expected a damping ratio in [0, 1) and "
+                                      f"a finite zeta_shift, got zeta_min = {zm!r}, "
+                                      f"zeta_shift = {zs!r}", field="zeta_min",
+                                      expected="[0, 1)", got=zm)
+        for name in ("gamma", "step", "min_step", "gamma_factor", "filler_pole",
+                     "gamma_max", "backoff"):
+            v = getattr(self, name)
+            if v is not None and (not np.isfinite(v) or v <= 0):
+                raise SynthesisInputError(f"{name}: expected a finite value > 0, got {v}",
+                                          field=name, expected="> 0", got=v)
+        for name, allowed in (("k_step", ("corrector", "lmi")),
+                              ("p_step", ("robust", "plain")),
+                              ("realization", ("balanced", "channel", "as_is"))):
+            v = getattr(self, name)
+            if v not in allowed:
+                raise SynthesisInputError(f"{name}: expected one of {allowed}, got {v!r}",
+                                          field=name, expected=allowed, got=v)
+
+    def settings(self) -> dict:
+        """The options as the result's ``settings`` record them."""
+        skip = ("progress", "raise_on_failure", "solver")
+        return {f.name: getattr(self, f.name) for f in fields(self) if f.name not in skip}
+
+
+def homotopy_options(options: HomotopyOptions | None = None, **overrides) -> HomotopyOptions:
+    """``options`` (default :class:`HomotopyOptions`) with the named fields replaced;
+    an unknown name raises :class:`SynthesisInputError` listing the valid ones."""
+    base = options if options is not None else HomotopyOptions()
+    if not isinstance(base, HomotopyOptions):
+        raise SynthesisInputError(f"options: expected a HomotopyOptions, got "
+                                  f"{type(base).__name__}", field="options",
+                                  expected="HomotopyOptions", got=type(base).__name__)
+    names = {f.name for f in fields(HomotopyOptions)}
+    bad = sorted(set(overrides) - names)
+    if bad:
+        raise SynthesisInputError(f"homotopy_hinf: unknown option(s) {bad}; expected "
+                                  f"some of {sorted(names)}", field=bad[0],
+                                  expected=sorted(names), got=bad)
+    return replace(base, **overrides) if overrides else base
+
+
+@dataclass(frozen=True)
+class _Start:
+    """The centralized start of the path (step 0)."""
+
+    gstar: float
+    gamma: float
+    gamma_max: float
+    KF: StateSpaceController
+    gcent: float
+    order_full: int
+
+
+@dataclass
+class _Path:
+    """The homotopy's parametrisation (5.85)/(5.90) and its mutable state."""
+
+    loop: StaticLoop
+    KFm: np.ndarray
+    K_fix: np.ndarray
+    entries: list
+    theta_F: np.ndarray
+    lam: float = 0.0
+    thp: np.ndarray | None = None
+    h: float = float("inf")
+    theta_dir: np.ndarray | None = None
+    gpath: float = 0.0
+    dlam: float = 0.0
+    delta: float = 0.1
+    stop: str = "max_steps"
+    newton: int = 0
+    evals: int = 0
+
+    def Kof(self, lam, thp):
+        """K(lambda) = (1 - lambda) K_F + lambda K_D(theta) (5.85)."""
+        K = (1.0 - lam) * self.KFm + lam * self.K_fix
+        for j, (r, c) in enumerate(self.entries):
+            K[r, c] += thp[j]
+        return K
+
+
+class _Log:
+    """The iteration log, timed from ``t0``, forwarded to ``progress``."""
+
+    def __init__(self, t0: float, progress):
+        self.t0, self.progress, self.entries = t0, progress, []
+
+    def __call__(self, entry: dict) -> None:
+        entry["time_s"] = time.perf_counter() - self.t0
+        self.entries.append(entry)
+        if self.progress:
+            self.progress(entry)
+
+
+def homotopy_hinf(gplant: GeneralizedPlant, orders: int | Sequence[int],
+                  options: HomotopyOptions | None = None, **overrides) -> HomotopyResult:
+    """Reduced-order decentralized H-infinity design by homotopy (Algorithm VI).
+
+    Parameters
+    ----------
+    gplant : GeneralizedPlant
+        Plant (5.79) with ``partition`` and D22 = 0. (A, B2) stabilisable and
+        (C2, A) detectable; the other Riccati assumptions (D12 full column rank, D21
+        full row rank, no imaginary-axis zeros) are regularised if they fail
+        (``regularize``).
+    orders : int or sequence of int
+        Local controller orders n_ci (one per subsystem; 0 = static), sum <= n. A
+        station with no measurements (p_i = 0) or no actuators (m_i = 0) gets no
+        controller (its order is set to 0 and its gain is empty).
+    options : HomotopyOptions, optional
+        Every option of the algorithm (targets, step control, polish, damping region,
+        progress callback); see :class:`HomotopyOptions`.
+    **overrides
+        Any field of :class:`HomotopyOptions` by name (``gamma_factor=2.0``,
+        ``zeta_min=0.05``, ...), replacing the value in ``options``.
 
     Returns
     -------
@@ -891,7 +1020,9 @@ def homotopy_hinf(gplant: GeneralizedPlant, orders: int | Sequence[int], *,
     lambda; then a descent of the true norm in the free entries (keeps the norm, and so
     the room for the next step, low). Every accepted point has an independently
     computed norm below the current level; the final design is certified on the
-    reduced closed loop independently.
+    reduced closed loop independently. The phases are :func:`_centralized_start`,
+    :func:`_run_path` (:func:`_trial_route`, :func:`_lmi_route`),
+    :func:`_polish_at_one`, :func:`_damping_phase` and :func:`_finish`.
 
     Examples
     --------
@@ -907,47 +1038,54 @@ def homotopy_hinf(gplant: GeneralizedPlant, orders: int | Sequence[int], *,
     (True, 1.0, True)
     """
     t0 = time.perf_counter()
+    opts = homotopy_options(options, **overrides)
     g = gplant
     require_continuous(g, "homotopy_hinf")
     orders = _validate(g, orders)
-    if not (np.isfinite(zeta_min) and 0.0 <= zeta_min < 1.0) or not np.isfinite(zeta_shift):
-        raise SynthesisInputError(f"zeta_min: expected a damping ratio in [0, 1) and a finite "
-                                  f"zeta_shift, got zeta_min = {zeta_min!r}, zeta_shift = "
-                                  f"{zeta_shift!r}", field="zeta_min", expected="[0, 1)",
-                                  got=zeta_min)
-    for name, v in (("gamma", gamma), ("step", step), ("min_step", min_step),
-                    ("gamma_factor", gamma_factor), ("filler_pole", filler_pole),
-                    ("gamma_max", gamma_max), ("backoff", backoff)):
-        if v is not None and (not np.isfinite(v) or v <= 0):
-            raise SynthesisInputError(f"{name}: expected a finite value > 0, got {v}",
-                                      field=name, expected="> 0", got=v)
-    for name, v, allowed in (("k_step", k_step, ("corrector", "lmi")),
-                             ("p_step", p_step, ("robust", "plain"))):
-        if v not in allowed:
-            raise SynthesisInputError(f"{name}: expected one of {allowed}, got {v!r}",
-                                      field=name, expected=allowed, got=v)
-    if realization not in ("balanced", "channel", "as_is"):
-        raise SynthesisInputError(f"realization: expected 'balanced', 'channel' or "
-                                  f"'as_is', got {realization!r}", field="realization",
-                                  expected=("balanced", "channel", "as_is"),
-                                  got=realization)
-    nu, ny = g.nu, g.ny
-    nc_tot = sum(orders)
-    settings = {"orders": list(orders), "gamma": gamma, "gamma_factor": gamma_factor,
-                "gamma_max": gamma_max, "central_gamma": central_gamma, "reduce": reduce,
-                "step": step, "min_step": min_step, "max_steps": max_steps,
-                "margin": margin, "filler_pole": filler_pole,
-                "realization": realization, "backoff": backoff,
-                "corrector_iters": corrector_iters, "polish_iters": polish_iters,
-                "zeta_min": zeta_min, "zeta_shift": zeta_shift,
-                "k_step": k_step, "p_step": p_step, "trial_min_step": trial_min_step,
-                "regularize": regularize, "polish_tol": polish_tol,
-                "polish_rounds": polish_rounds}
+    opts.check()
+    settings = {"orders": list(orders), **opts.settings()}
     timings = {"compile_s": 0.0}
+    start = _centralized_start(g, orders, opts, settings, timings)
+    n = start.KF.order
+    entries, K_fix = _decentralized_pattern(g, orders, n, opts.filler_pole)
+    KFm = _pack(start.KF, n, g.nu, g.ny)
+    path = _Path(loop=_augmented(g, n), KFm=KFm, K_fix=K_fix, entries=entries,
+                 theta_F=np.array([KFm[r, c] for (r, c) in entries]))
+    log = _Log(t0, opts.progress)
+    log({"k": 0, "lambda": 0.0, "step": 0.0, "gamma": float(start.gamma),
+         "hinf": start.gcent, "accepted": True, "start_order": n,
+         "central_order": start.order_full})
+    th_start = time.perf_counter()
+    _run_path(path, start, opts, log)
+    timings["homotopy_s"] = time.perf_counter() - th_start
+    if path.lam >= 1.0 and opts.polish_iters:
+        _polish_at_one(path, start, opts, log, timings)
+    if path.lam >= 1.0 and opts.zeta_min > 0.0:
+        _damping_phase(path, start, opts, log, timings, settings)
+    timings["norm_evaluations"] = path.evals
+    lam, thp = path.lam, path.thp
+    KD = path.Kof(1.0, thp) if lam >= 1.0 else K_fix + 0.0
+    if lam < 1.0:
+        for j, (r, c) in enumerate(entries):
+            KD[r, c] = thp[j] / lam if lam > 0 else path.theta_F[j]
+    ctrl = _extract(g, orders, n, KD)
+    gam_final = path.gpath
+    if lam >= 1.0 and np.isfinite(path.h):
+        gam_final = _final_level(path.h, start)
+    settings["gamma_max"] = start.gamma_max
+    return _finish(g, ctrl, orders, gam_final, start, path, settings, log.entries,
+                   timings, t0, opts)
+
+
+def _centralized_start(g, orders, opts: HomotopyOptions, settings, timings) -> _Start:
+    """Step 0: gamma* (verified Riccati bisection), the target levels, and the
+    centralized controller K_F (SB10FD/SB10AD at a relaxed level, verified), reduced
+    and brought into the chosen coordinates."""
     tc = time.perf_counter()
     from pssynth.synthesis.riccati import _require_slycot, riccati_optimum
     _require_slycot("Algorithm VI (its centralized start)")
-    ropt = riccati_optimum(g, rtol=1e-4, regularize=regularize, routine="homotopy_hinf")
+    ropt = riccati_optimum(g, rtol=1e-4, regularize=opts.regularize,
+                           routine="homotopy_hinf")
     gstar = ropt.gamma_star
     settings["centralized"] = ropt.report()
     if ropt.regularisation:
@@ -957,27 +1095,24 @@ def homotopy_hinf(gplant: GeneralizedPlant, orders: int | Sequence[int], *,
                   "; ".join(ropt.regularisation["conditions_failed"]),
                   ropt.regularisation["eps"], gstar, ropt.regularisation["gamma_effect"])
     timings["gamma_star_s"] = time.perf_counter() - tc
-    explicit = gamma is not None
-    if gamma is None:
-        gamma = gamma_factor * gstar
+    gamma = opts.gamma if opts.gamma is not None else opts.gamma_factor * gstar
     if gamma <= gstar * (1 + 1e-6):
         raise InfeasibleError(f"homotopy_hinf: gamma = {gamma:.4g} is not above the "
                               f"centralized optimum gamma* = {gstar:.4g}; no controller "
                               "(decentralized or not) reaches it", status="gamma < gamma*",
                               binding="gamma")
+    gamma_max = opts.gamma_max
     if gamma_max is None:
-        gamma_max = gamma if explicit else max(gamma, 3.0 * gstar)
+        gamma_max = gamma if opts.gamma is not None else max(gamma, 3.0 * gstar)
     gamma_max = max(float(gamma_max), float(gamma))
-    # ---- 0. centralized start: SB10AD at a relaxed level, then reduced
     tc = time.perf_counter()
     KF, gcent = None, float("inf")
-    design = ropt.plant
     # the level is set relative to the optimum of the plant the formulas are applied to
     gdes = ropt.regularisation.get("gamma_star_eps", gstar) if ropt.regularisation \
         else gstar
-    gF = central_gamma or 1.2 * gdes
+    gF = opts.central_gamma or 1.2 * gdes
     for lev in (gF, 1.5 * gF, 2.0 * gF, 4.0 * gF):
-        KF, gcent = centralized_hinf(g, lev, design=design)
+        KF, gcent = centralized_hinf(g, lev, design=ropt.plant)
         if KF is not None and gcent < gamma:
             break
         KF = None
@@ -989,231 +1124,250 @@ def homotopy_hinf(gplant: GeneralizedPlant, orders: int | Sequence[int], *,
                               f"{gamma:.4g} (levels {gF:.4g} .. {4 * gF:.4g})",
                               status="riccati", binding="centralized start")
     order_full = KF.order
-    if reduce:
-        KF, gcent = _reduced_start(g, KF, nc_tot, gcent, gamma)
-    if realization == "balanced":
+    if opts.reduce:
+        KF, gcent = _reduced_start(g, KF, sum(orders), gcent, gamma)
+    if opts.realization == "balanced":
         KF = _balanced(KF)
-    elif realization == "channel":
+    elif opts.realization == "channel":
         KF = _channel_coordinates(KF, g, orders)
     timings["central_s"] = time.perf_counter() - tc
-    n = KF.order
-    loop = _augmented(g, n)
-    KFm = _pack(KF, n, nu, ny)
-    entries, K_fix = _decentralized_pattern(g, orders, n, filler_pole)
-    m = len(entries)
-    theta_F = np.array([KFm[r, c] for (r, c) in entries])
+    return _Start(gstar=gstar, gamma=float(gamma), gamma_max=gamma_max, KF=KF,
+                  gcent=gcent, order_full=order_full)
 
-    def Kof(lam, thp):
-        K = (1.0 - lam) * KFm + lam * K_fix
-        for j, (r, c) in enumerate(entries):
-            K[r, c] += thp[j]
-        return K
 
-    log = [{"k": 0, "lambda": 0.0, "step": 0.0, "gamma": float(gamma), "hinf": gcent,
-            "accepted": True, "start_order": n, "central_order": order_full,
-            "time_s": time.perf_counter() - t0}]
-    if progress:
-        progress(log[-1])
-    lam, thp, h = 0.0, np.zeros(m), gcent
-    theta_dir = theta_F.copy()
-    gpath, dlam, delta = float(gamma), float(min(step, 1.0)), 0.1
-    stop, newton, P, evals = "max_steps", 0, None, 0
-    use_trial = k_step == "corrector"
-    last_fail = ""
-    th_start = time.perf_counter()
-
-    def emit(entry):
-        entry["time_s"] = time.perf_counter() - t0
-        log.append(entry)
-        if progress:
-            progress(entry)
-
-    for k in range(1, max_steps + 1):
-        # ---- (1)+(2) as a certified predictor-corrector step
-        if use_trial and dlam >= trial_min_step:
-            lam1 = min(1.0, lam + dlam)
-            tr = _trial_step(loop, Kof, entries, lam, thp, theta_dir, lam1, gpath,
-                             corrector_iters, margin)
-            evals += tr["evals"]
-            entry = {"k": k, "route": "corrector", "gamma": gpath, "dlambda": dlam,
-                     "evals": tr["evals"]}
-            if tr["ok"]:
-                theta_dir = (tr["th"] - thp) / (lam1 - lam)
-                entry.update({"lambda": lam1, "step": lam1 - lam, "hinf": tr["h"],
-                              "accepted": True, "P_norm": tr["P_norm"],
-                              "margin": tr["margin"]})
-                emit(entry)
-                lam, thp, h, P = lam1, tr["th"], tr["h"], tr["P"]
-                dlam = min(1.0, 1.5 * dlam)
-                if lam >= 1.0:
-                    stop = "lambda = 1 reached"
-                    break
+def _run_path(path: _Path, start: _Start, opts: HomotopyOptions, log: _Log) -> None:
+    """Steps (1)-(2) from lambda = 0 until lambda = 1, a stall or ``max_steps``: the
+    certified predictor-corrector step where it succeeds, the LMI steps of Algorithm VI
+    otherwise; the level floats up to gamma_max where it binds (Remark 5.10)."""
+    path.thp, path.h = np.zeros(len(path.entries)), start.gcent
+    path.theta_dir = path.theta_F.copy()
+    path.gpath, path.dlam = float(start.gamma), float(min(opts.step, 1.0))
+    use_trial = opts.k_step == "corrector"
+    for k in range(1, opts.max_steps + 1):
+        if use_trial and path.dlam >= opts.trial_min_step:
+            verdict = _trial_route(path, start, opts, log, k)
+            if verdict == "done":
+                return
+            if verdict == "next":
                 continue
-            last_fail = tr["fail"]
-            entry.update({"lambda": lam, "hinf": h, "accepted": False,
-                          "reason": tr["reason"], "trial_hinf": tr["h"]})
-            emit(entry)
-            dlam *= 0.5
-            if dlam >= trial_min_step:
-                continue
-            if last_fail == "level" and gpath < gamma_max * (1 - 1e-9):
-                # the level binds (the corrector's norm is above it): let it float
-                gpath = min(gamma_max, 1.25 * gpath)
-                dlam = float(min(step, 1.0))
-                continue
-        # ---- fallback, the LMI steps of Algorithm VI: (2) P-step, (1) K-step
-        K = Kof(lam, thp)
-        KD_dir = K_fix.copy()
-        for j, (r, c) in enumerate(entries):
-            KD_dir[r, c] = theta_dir[j]
-        d = KD_dir - KFm
-        A, B, C, D = loop.closed(K)
-        P = None
-        if p_step == "robust":
-            LR = _factor(d)
-            tzq = hinf_norm((A, loop.Bu @ LR[0], C, loop.Dzu @ LR[0]))
-            rho = 2.0 * tzq ** 2 / (gpath * max(1.0 - (h / gpath) ** 2, 1e-6)) + 1e-12
-            for _ in range(24):
-                P = _robust_P(loop, K, d, gpath, rho, delta, LR)
-                if P is not None:
-                    break
-                delta *= 0.5
-        if P is None:
-            # the plain certificate (also the fallback of an ill-conditioned robust ARE)
-            P, _ = brl_certificate(A, B, C, D, gpath, gpath, hinf=h)
-            delta = 1e-3
-        entry = {"k": k, "route": "lmi", "lambda": lam, "gamma": gpath, "hinf": h,
-                 "delta": delta, "accepted": False}
-        lmax, thp_max, ns = lam, thp, 0
-        cap = min(1.0, lam + (dlam if not use_trial else max(dlam, trial_min_step)))
-        if P is not None:
-            entry["P_norm"] = float(np.linalg.norm(P, 2))
-            entry["margin"] = float(min_eig(-brl_matrix(A, B, C, D, P, gpath, gpath)))
-            lmax, thp_max, ns = _predictor(loop, P, KFm, K_fix, entries, gpath, lam,
-                                           thp, cap, margin)
-            newton += ns
-        # the bound lambda <= cap is active when the barrier ends within its gap of cap
-        hit_cap = P is not None and lmax >= cap - 2e-3 * (cap - lam)
-        if lmax - lam < min_step and not hit_cap:
-            emit(entry)
-            if gpath < gamma_max * (1 - 1e-9):
-                gpath = min(gamma_max, 1.25 * gpath)   # let the level float
-                delta = 0.1
-                dlam = float(min(step, 1.0))
-                continue
-            stop = (f"lambda stalled at {lam:.4g}: the fixed-P~ K-step gained "
-                    f"{lmax - lam:.2g} < min_step = {min_step} at the largest level "
-                    f"gamma_max = {gamma_max:.4g} (true norm {h:.4g}"
-                    + ("" if P is not None else "; no P~ found") + ")")
-            break
-        b = 1.0 if hit_cap else backoff
-        # at the cap 1 the point is moved onto lambda = 1 (checked independently below)
-        lam1 = (1.0 if cap >= 1.0 else lmax) if hit_cap else lam + b * (lmax - lam)
-        thp1 = thp + b * (thp_max - thp)
-        h1 = hinf_norm(loop.closed(Kof(lam1, thp1)))
-        if not h1 < gpath:
-            # cannot happen if the LMI holds; treat as a failed step
-            dlam = max(0.5 * dlam, min_step)
-            entry["reason"] = f"norm {h1:.4g} >= level {gpath:.4g} after the K-step"
-            emit(entry)
-            continue
-        if corrector_iters:
-            thp1, h1, ev = _bfgs_corrector(loop, Kof, lam1, thp1, entries,
-                                           corrector_iters)
-            evals += ev
-        if lam1 > lam:
-            theta_dir = (thp1 - thp) / (lam1 - lam)   # secant of the path
-        entry.update({"lambda": lam1, "step": lam1 - lam, "dlambda": dlam, "hinf": h1,
-                      "accepted": True, "newton": ns})
-        emit(entry)
-        dl = lam1 - lam
-        lam, thp, h = lam1, thp1, h1
-        if use_trial:
-            dlam = 2.0 * trial_min_step
-        else:
-            dlam = min(1.0, 2.0 * dlam) if hit_cap else min(1.0, max(2.0 * dl, min_step))
-        delta *= 2.0
-        if lam >= 1.0:
-            stop = "lambda = 1 reached"
-            break
-    timings["homotopy_s"] = time.perf_counter() - th_start
-    def final_level(hh):
-        # the level finally certified: the target if met, else just above the norm
-        if hh < gamma * (1 - 1e-6):
-            return float(gamma)
-        return min(1.01 * hh, 0.5 * (hh + gamma_max))
+        verdict = _lmi_route(path, start, opts, log, k, use_trial)
+        if verdict == "done":
+            return
 
-    def certifiable(th):
-        A_, B_, C_, D_ = loop.closed(Kof(1.0, th))
-        hh = hinf_norm((A_, B_, C_, D_))
-        if not np.isfinite(hh):
-            return False, hh
-        P_, e_ = _brl_cert(A_, B_, C_, D_, final_level(hh), hh, need=margin)
-        return P_ is not None and -e_ >= margin, hh
 
-    if lam >= 1.0 and polish_iters:
-        # polish to a local optimum of the true norm: rounds of BFGS / nonsmooth
-        # (active-peak) / BFGS until a round gains less than polish_tol (relative)
-        tp = time.perf_counter()
-        h_before = h
-        th_pre, rounds = thp.copy(), 0
-        for rounds in range(1, max(1, int(polish_rounds)) + 1):
-            h_round = h
-            thp, h, ev = _bfgs_corrector(loop, Kof, 1.0, thp, entries, polish_iters)
-            evals += ev
-            thp, h, ev = _nonsmooth_corrector(loop, Kof, 1.0, thp, entries, polish_iters)
-            evals += ev
-            thp, h, ev = _bfgs_corrector(loop, Kof, 1.0, thp, entries, polish_iters)
-            evals += ev
-            if not h < h_round * (1 - polish_tol):
+def _trial_route(path: _Path, start: _Start, opts: HomotopyOptions, log: _Log,
+                 k: int) -> str:
+    """One certified predictor-corrector step. Returns ``"done"`` (lambda = 1),
+    ``"next"`` (go on with the next iteration) or ``"lmi"`` (use the LMI route now)."""
+    lam, thp = path.lam, path.thp
+    lam1 = min(1.0, lam + path.dlam)
+    tr = _trial_step(path.loop, path.Kof, path.entries, lam, thp, path.theta_dir, lam1,
+                     path.gpath, opts.corrector_iters, opts.margin)
+    path.evals += tr["evals"]
+    entry = {"k": k, "route": "corrector", "gamma": path.gpath, "dlambda": path.dlam,
+             "evals": tr["evals"]}
+    if tr["ok"]:
+        path.theta_dir = (tr["th"] - thp) / (lam1 - lam)
+        entry.update({"lambda": lam1, "step": lam1 - lam, "hinf": tr["h"],
+                      "accepted": True, "P_norm": tr["P_norm"], "margin": tr["margin"]})
+        log(entry)
+        path.lam, path.thp, path.h = lam1, tr["th"], tr["h"]
+        path.dlam = min(1.0, 1.5 * path.dlam)
+        if path.lam >= 1.0:
+            path.stop = "lambda = 1 reached"
+            return "done"
+        return "next"
+    entry.update({"lambda": lam, "hinf": path.h, "accepted": False,
+                  "reason": tr["reason"], "trial_hinf": tr["h"]})
+    log(entry)
+    path.dlam *= 0.5
+    if path.dlam >= opts.trial_min_step:
+        return "next"
+    if tr["fail"] == "level" and path.gpath < start.gamma_max * (1 - 1e-9):
+        # the level binds (the corrector's norm is above it): let it float
+        path.gpath = min(start.gamma_max, 1.25 * path.gpath)
+        path.dlam = float(min(opts.step, 1.0))
+        return "next"
+    return "lmi"
+
+
+def _lmi_p_step(path: _Path, opts: HomotopyOptions, K, d):
+    """(2) P-step of the LMI route: the Riccati P~ robust along the path direction d
+    (``p_step="robust"``), else the plain bounded-real certificate."""
+    loop, gpath, h = path.loop, path.gpath, path.h
+    A, B, C, D = loop.closed(K)
+    P = None
+    if opts.p_step == "robust":
+        LR = _factor(d)
+        tzq = hinf_norm((A, loop.Bu @ LR[0], C, loop.Dzu @ LR[0]))
+        rho = 2.0 * tzq ** 2 / (gpath * max(1.0 - (h / gpath) ** 2, 1e-6)) + 1e-12
+        for _ in range(24):
+            P = _robust_P(loop, K, d, gpath, rho, path.delta, LR)
+            if P is not None:
                 break
-        # the polish may run to a point (e.g. ever higher gains where D21 = 0) whose
-        # bounded-real certificate is numerically lost: go back along the segment to
-        # the pre-polish point until a certificate is found
-        ok_cert, _ = certifiable(thp)
-        back = 0.0
-        if not ok_cert:
-            for t in (0.5, 0.75, 0.9, 1.0):
-                tht = thp + t * (th_pre - thp)
-                ok_t, h_t = certifiable(tht)
-                if ok_t:
-                    thp, h, back = tht, h_t, t
-                    break
-        timings["polish_s"] = time.perf_counter() - tp
-        emit({"k": len(log), "route": "polish", "lambda": 1.0, "gamma": gpath,
-              "hinf": float(h), "hinf_before": float(h_before), "accepted": True,
-              "rounds": rounds, "backtracked": back})
-    if lam >= 1.0 and zeta_min > 0.0:
-        tp = time.perf_counter()
-        z0 = _sector_damping(loop.closed(Kof(1.0, thp))[0], zeta_shift)
-        thp, h, ev, rho = _damping_polish(loop, Kof, thp, entries, max(polish_iters, 50),
-                                          zeta_min, zeta_shift, gamma_max)
-        evals += ev
-        z1 = _sector_damping(loop.closed(Kof(1.0, thp))[0], zeta_shift)
-        timings["damping_polish_s"] = time.perf_counter() - tp
-        settings["damping_region"] = {"zeta_min": zeta_min, "shift": zeta_shift,
-                                      "least_zeta_before": z0, "least_zeta": z1,
-                                      "met": bool(z1 >= zeta_min * (1 - 1e-3)),
-                                      "rho": rho}
-        emit({"k": len(log), "route": "damping region", "lambda": 1.0, "gamma": gpath,
-              "hinf": float(h), "least_zeta_before": z0, "least_zeta": z1,
-              "accepted": True})
-    timings["norm_evaluations"] = evals
-    KD = Kof(1.0, thp) if lam >= 1.0 else K_fix + 0.0
-    if lam < 1.0:
-        for j, (r, c) in enumerate(entries):
-            KD[r, c] = thp[j] / lam if lam > 0 else theta_F[j]
-    ctrl = _extract(g, orders, n, KD)
-    gam_final = gpath
-    if lam >= 1.0 and np.isfinite(h):
-        gam_final = final_level(h)
-    settings["gamma_max"] = gamma_max
-    return _finish(g, ctrl, orders, gam_final, gstar, gcent, lam, stop, settings, log,
-                   timings, t0, margin, newton, raise_on_failure, gamma_path=gpath)
+            path.delta *= 0.5
+    if P is None:
+        # the plain certificate (also the fallback of an ill-conditioned robust ARE)
+        P, _ = brl_certificate(A, B, C, D, gpath, gpath, hinf=h)
+        path.delta = 1e-3
+    return P
 
 
-def _finish(g, ctrl, orders, gamma, gstar, gcent, lam, stop, settings, log, timings, t0,
-            margin, newton, raise_on_failure, gamma_path=None):
+def _lmi_route(path: _Path, start: _Start, opts: HomotopyOptions, log: _Log, k: int,
+               use_trial: bool) -> str:
+    """The LMI steps of Algorithm VI: (2) P-step, (1) the lambda-maximising K-step with
+    P~ fixed, then the corrector. Returns ``"done"`` (lambda = 1 or a stall) or
+    ``"next"``."""
+    loop, lam, thp, gpath, dlam = path.loop, path.lam, path.thp, path.gpath, path.dlam
+    K = path.Kof(lam, thp)
+    KD_dir = path.K_fix.copy()
+    for j, (r, c) in enumerate(path.entries):
+        KD_dir[r, c] = path.theta_dir[j]
+    P = _lmi_p_step(path, opts, K, KD_dir - path.KFm)
+    A, B, C, D = loop.closed(K)
+    entry = {"k": k, "route": "lmi", "lambda": lam, "gamma": gpath, "hinf": path.h,
+             "delta": path.delta, "accepted": False}
+    lmax, thp_max, ns = lam, thp, 0
+    cap = min(1.0, lam + (dlam if not use_trial else max(dlam, opts.trial_min_step)))
+    if P is not None:
+        entry["P_norm"] = float(np.linalg.norm(P, 2))
+        entry["margin"] = float(min_eig(-brl_matrix(A, B, C, D, P, gpath, gpath)))
+        lmax, thp_max, ns = _predictor(loop, P, path.KFm, path.K_fix, path.entries,
+                                       gpath, lam, thp, cap, opts.margin)
+        path.newton += ns
+    # the bound lambda <= cap is active when the barrier ends within its gap of cap
+    hit_cap = P is not None and lmax >= cap - 2e-3 * (cap - lam)
+    if lmax - lam < opts.min_step and not hit_cap:
+        log(entry)
+        if gpath < start.gamma_max * (1 - 1e-9):
+            path.gpath = min(start.gamma_max, 1.25 * gpath)   # let the level float
+            path.delta = 0.1
+            path.dlam = float(min(opts.step, 1.0))
+            return "next"
+        path.stop = (f"lambda stalled at {lam:.4g}: the fixed-P~ K-step gained "
+                     f"{lmax - lam:.2g} < min_step = {opts.min_step} at the largest level "
+                     f"gamma_max = {start.gamma_max:.4g} (true norm {path.h:.4g}"
+                     + ("" if P is not None else "; no P~ found") + ")")
+        return "done"
+    b = 1.0 if hit_cap else opts.backoff
+    # at the cap 1 the point is moved onto lambda = 1 (checked independently below)
+    lam1 = (1.0 if cap >= 1.0 else lmax) if hit_cap else lam + b * (lmax - lam)
+    thp1 = thp + b * (thp_max - thp)
+    h1 = hinf_norm(loop.closed(path.Kof(lam1, thp1)))
+    if not h1 < gpath:
+        # cannot happen if the LMI holds; treat as a failed step
+        path.dlam = max(0.5 * dlam, opts.min_step)
+        entry["reason"] = f"norm {h1:.4g} >= level {gpath:.4g} after the K-step"
+        log(entry)
+        return "next"
+    if opts.corrector_iters:
+        thp1, h1, ev = _bfgs_corrector(loop, path.Kof, lam1, thp1, path.entries,
+                                       opts.corrector_iters)
+        path.evals += ev
+    if lam1 > lam:
+        path.theta_dir = (thp1 - thp) / (lam1 - lam)   # secant of the path
+    entry.update({"lambda": lam1, "step": lam1 - lam, "dlambda": dlam, "hinf": h1,
+                  "accepted": True, "newton": ns})
+    log(entry)
+    dl = lam1 - lam
+    path.lam, path.thp, path.h = lam1, thp1, h1
+    if use_trial:
+        path.dlam = 2.0 * opts.trial_min_step
+    else:
+        path.dlam = min(1.0, 2.0 * dlam) if hit_cap else min(1.0, max(2.0 * dl,
+                                                                      opts.min_step))
+    path.delta *= 2.0
+    if path.lam >= 1.0:
+        path.stop = "lambda = 1 reached"
+        return "done"
+    return "next"
+
+
+def _final_level(hh: float, start: _Start) -> float:
+    """The level finally certified: the target if met, else just above the norm."""
+    if hh < start.gamma * (1 - 1e-6):
+        return float(start.gamma)
+    return min(1.01 * hh, 0.5 * (hh + start.gamma_max))
+
+
+def _certifiable(path: _Path, start: _Start, margin: float, th):
+    """(certified with the margin at lambda = 1, norm) for the free entries th."""
+    A_, B_, C_, D_ = path.loop.closed(path.Kof(1.0, th))
+    hh = hinf_norm((A_, B_, C_, D_))
+    if not np.isfinite(hh):
+        return False, hh
+    P_, e_ = _brl_cert(A_, B_, C_, D_, _final_level(hh, start), hh, need=margin)
+    return P_ is not None and -e_ >= margin, hh
+
+
+def _polish_at_one(path: _Path, start: _Start, opts: HomotopyOptions, log: _Log,
+                   timings: dict) -> None:
+    """Polish to a local optimum of the true norm at lambda = 1: rounds of BFGS /
+    nonsmooth (active-peak) / BFGS until a round gains less than ``polish_tol``
+    (relative); back along the segment to the pre-polish point if the polished point
+    lost its bounded-real certificate numerically."""
+    tp = time.perf_counter()
+    loop, Kof, entries, iters = path.loop, path.Kof, path.entries, opts.polish_iters
+    h_before, h, thp = path.h, path.h, path.thp
+    th_pre, rounds = thp.copy(), 0
+    for rounds in range(1, max(1, int(opts.polish_rounds)) + 1):
+        h_round = h
+        thp, h, ev = _bfgs_corrector(loop, Kof, 1.0, thp, entries, iters)
+        path.evals += ev
+        thp, h, ev = _nonsmooth_corrector(loop, Kof, 1.0, thp, entries, iters)
+        path.evals += ev
+        thp, h, ev = _bfgs_corrector(loop, Kof, 1.0, thp, entries, iters)
+        path.evals += ev
+        if not h < h_round * (1 - opts.polish_tol):
+            break
+    # the polish may run to a point (e.g. ever higher gains where D21 = 0) whose
+    # bounded-real certificate is numerically lost: go back along the segment to
+    # the pre-polish point until a certificate is found
+    ok_cert, _ = _certifiable(path, start, opts.margin, thp)
+    back = 0.0
+    if not ok_cert:
+        for t in (0.5, 0.75, 0.9, 1.0):
+            tht = thp + t * (th_pre - thp)
+            ok_t, h_t = _certifiable(path, start, opts.margin, tht)
+            if ok_t:
+                thp, h, back = tht, h_t, t
+                break
+    path.thp, path.h = thp, h
+    timings["polish_s"] = time.perf_counter() - tp
+    log({"k": len(log.entries), "route": "polish", "lambda": 1.0, "gamma": path.gpath,
+         "hinf": float(h), "hinf_before": float(h_before), "accepted": True,
+         "rounds": rounds, "backtracked": back})
+
+
+def _damping_phase(path: _Path, start: _Start, opts: HomotopyOptions, log: _Log,
+                   timings: dict, settings: dict) -> None:
+    """The optional damping region at lambda = 1 (:func:`_damping_polish`), its least
+    sector damping before and after recorded in ``settings["damping_region"]``."""
+    tp = time.perf_counter()
+    loop, Kof = path.loop, path.Kof
+    zeta_min, zeta_shift = opts.zeta_min, opts.zeta_shift
+    z0 = _sector_damping(loop.closed(Kof(1.0, path.thp))[0], zeta_shift)
+    thp, h, ev, rho = _damping_polish(loop, Kof, path.thp, path.entries,
+                                      max(opts.polish_iters, 50), zeta_min, zeta_shift,
+                                      start.gamma_max)
+    path.thp, path.h = thp, h
+    path.evals += ev
+    z1 = _sector_damping(loop.closed(Kof(1.0, thp))[0], zeta_shift)
+    timings["damping_polish_s"] = time.perf_counter() - tp
+    settings["damping_region"] = {"zeta_min": zeta_min, "shift": zeta_shift,
+                                  "least_zeta_before": z0, "least_zeta": z1,
+                                  "met": bool(z1 >= zeta_min * (1 - 1e-3)), "rho": rho}
+    log({"k": len(log.entries), "route": "damping region", "lambda": 1.0,
+         "gamma": path.gpath, "hinf": float(h), "least_zeta_before": z0,
+         "least_zeta": z1, "accepted": True})
+
+
+def _finish(g, ctrl, orders, gamma, start: _Start, path: _Path, settings, log, timings,
+            t0, opts: HomotopyOptions):
+    """The independent certificate of the final decentralized loop and the result."""
+    gstar, gcent, lam, stop = start.gstar, start.gcent, path.lam, path.stop
+    margin, newton = opts.margin, path.newton
+    raise_on_failure, gamma_path = opts.raise_on_failure, path.gpath
     reasons = []
     A, B, C, D = closed_loop(g, ctrl.to_full())
     eigs = np.linalg.eigvals(A)

@@ -24,20 +24,22 @@ certificate P~_s > 0 with the required margin (eq. 5.84) for each scenario on it
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
-from typing import Callable, Sequence
+from dataclasses import dataclass, replace
+from typing import Sequence
 
 import numpy as np
 
-from pssynth.errors import InfeasibleError, SynthesisInputError
+from pssynth.errors import InfeasibleError
 from pssynth.synthesis.certify import closed_loop
 from pssynth.synthesis.norms import hinf_norm_verified
-from pssynth.synthesis.homotopy import (HomotopyResult, _active_peaks, _augmented,
+from pssynth.synthesis.homotopy import (HomotopyOptions, HomotopyResult, _active_peaks,
+                                        _augmented, _Log,
                                         _bfgs_corrector, _brl_cert,
                                         _damping_penalty, _damping_polish,
                                         _decentralized_pattern, _extract,
                                         _nonsmooth_corrector, _norm_grad, _peak,
-                                        _sector_damping, homotopy_hinf)
+                                        _sector_damping, homotopy_hinf,
+                                        homotopy_options)
 from pssynth.synthesis.plant import GeneralizedPlant, check_scenario_set, scenario_labels
 from pssynth.synthesis.results import Certificate
 
@@ -184,13 +186,10 @@ def _check(gplants, labels):
     return scenario_labels(labels, len(gplants))
 
 
-def homotopy_hinf_multi(gplants: Sequence[GeneralizedPlant], orders, *,
-                        zeta_min: float = 0.0, zeta_shift: float = 0.0,
-                        iters: int = 60, rounds: int = 3, margin: float = 1e-9,
-                        labels: Sequence[str] | None = None,
-                        progress: Callable[[dict], None] | None = None,
-                        raise_on_failure: bool = True, **homotopy_options
-                        ) -> MultiHomotopyResult:
+def homotopy_hinf_multi(gplants: Sequence[GeneralizedPlant], orders,
+                        options: HomotopyOptions | None = None, *, iters: int = 60,
+                        rounds: int = 3, labels: Sequence[str] | None = None,
+                        **overrides) -> MultiHomotopyResult:
     """Reduced-order decentralized H∞ controller for several scenario plants.
 
     Parameters
@@ -200,24 +199,21 @@ def homotopy_hinf_multi(gplants: Sequence[GeneralizedPlant], orders, *,
         one (the homotopy path runs on it).
     orders : int or sequence of int
         Local controller orders n_ci.
-    zeta_min, zeta_shift : float
-        Damping region over every scenario: oscillatory closed-loop eigenvalues with
-        damping ratio >= ``zeta_min`` measured from ``-zeta_shift`` (0 turns it off).
+    options : HomotopyOptions, optional
+        The options of stage 1 (:func:`~pssynth.synthesis.homotopy.homotopy_hinf`).
+        Of them, stage 2 also uses ``zeta_min``/``zeta_shift`` (the damping region over
+        every scenario: oscillatory closed-loop eigenvalues with damping ratio >=
+        ``zeta_min`` measured from ``-zeta_shift``; 0 turns it off), ``margin`` (every
+        scenario's bounded-real certificate), ``progress`` (each stage's log entry) and
+        ``raise_on_failure`` (raise :class:`~pssynth.errors.InfeasibleError` when a
+        scenario's certificate fails; stage 1 always raises its own errors).
     iters, rounds : int
         Iterations per descent and rounds of (BFGS, nonsmooth, BFGS) in stage 2; a round
         that gains less than 0.1 % ends it.
-    margin : float
-        Strictness margin of every scenario's bounded-real certificate.
     labels : sequence of str, optional
         Scenario names for the certificate.
-    progress : callable, optional
-        Called with each stage's log entry.
-    raise_on_failure : bool
-        Raise :class:`~pssynth.errors.InfeasibleError` when a scenario's certificate
-        fails (stage 1 raises its own errors).
-    **homotopy_options
-        Passed to :func:`~pssynth.synthesis.homotopy.homotopy_hinf` for stage 1
-        (``gamma_factor``, ``gamma_max``, ``step``, ...).
+    **overrides
+        Any field of :class:`~pssynth.synthesis.homotopy.HomotopyOptions` by name.
 
     Returns
     -------
@@ -234,24 +230,12 @@ def homotopy_hinf_multi(gplants: Sequence[GeneralizedPlant], orders, *,
     repeated in every block.
     """
     t0 = time.perf_counter()
+    opts = homotopy_options(options, **overrides)
     gplants = list(gplants)
     labels = _check(gplants, labels)
-    zeta_min, zeta_shift = float(zeta_min), float(zeta_shift)
-    if not 0.0 <= zeta_min < 1.0:
-        raise SynthesisInputError(f"zeta_min: expected a damping ratio in [0, 1), got "
-                                  f"{zeta_min}", field="zeta_min", expected="[0, 1)",
-                                  got=zeta_min)
-    log: list[dict] = []
-
-    def emit(entry):
-        entry["time_s"] = time.perf_counter() - t0
-        log.append(entry)
-        if progress:
-            progress(dict(entry))
-
-    nominal = homotopy_hinf(gplants[0], orders, zeta_min=zeta_min, zeta_shift=zeta_shift,
-                            progress=progress, raise_on_failure=True, margin=margin,
-                            **homotopy_options)
+    opts.check()
+    log = _Log(t0, (lambda e: opts.progress(dict(e))) if opts.progress else None)
+    nominal = homotopy_hinf(gplants[0], orders, replace(opts, raise_on_failure=True))
     orders = tuple(nominal.orders)
     g0 = gplants[0]
     n = sum(orders)
@@ -266,19 +250,37 @@ def homotopy_hinf_multi(gplants: Sequence[GeneralizedPlant], orders, *,
 
     th = _theta_of(nominal.controller, g0, orders, n, entries)
     h_start = _norm_grad_max(loops, Kof(1.0, th), entries)[0]
-    z_start = min(_sector_damping(lp.closed(Kof(1.0, th))[0], zeta_shift) for lp in loops)
-    emit({"stage": "nominal homotopy", "lambda": nominal.lambda_reached,
-          "hinf_nominal": nominal.hinf_norm, "hinf_worst": float(h_start),
-          "least_zeta_worst": float(z_start)})
+    z_start = _least_sector(loops, Kof(1.0, th), opts.zeta_shift)
+    log({"stage": "nominal homotopy", "lambda": nominal.lambda_reached,
+         "hinf_nominal": nominal.hinf_norm, "hinf_worst": float(h_start),
+         "least_zeta_worst": float(z_start)})
+    th, h, evals = _worst_case_descent(loops, Kof, th, entries, h_start, iters, rounds,
+                                       log)
+    if opts.zeta_min > 0.0 and np.isfinite(h):
+        gamma_max = max(float(nominal.settings.get("gamma_max") or 0.0), 2.0 * float(h))
+        th, h, ev = _damping_over_scenarios(loops, Kof, th, entries, iters, opts,
+                                            gamma_max, log)
+        evals += ev
+    ctrl = _extract(g0, orders, n, Kof(1.0, th))
+    return _certify_all(gplants, labels, ctrl, nominal, opts, log.entries, t0, evals)
+
+
+def _least_sector(loops, K, shift: float) -> float:
+    """The least sector damping (from ``-shift``) over the scenario loops closed by K."""
+    return min(_sector_damping(lp.closed(K)[0], shift) for lp in loops)
+
+
+def _worst_case_descent(loops, Kof, th, entries, h, iters, rounds, log):
+    """Stage 2: stabilise every scenario if the nominal design does not, then rounds of
+    (BFGS, nonsmooth) descent of the worst-case norm. Returns (theta, norm, evaluations)."""
     evals = 0
-    h = h_start
-    if not np.isfinite(h_start):
+    if not np.isfinite(h):
         # a scenario the nominal design does not stabilise: descend the worst spectral
         # abscissa over the scenarios until every loop is stable
         th, ev = _stabilise(loops, Kof, th, entries, iters)
         evals += ev
         h = _norm_grad_max(loops, Kof(1.0, th), entries)[0]
-        emit({"stage": "stabilise the scenarios", "hinf_worst": float(h)})
+        log({"stage": "stabilise the scenarios", "hinf_worst": float(h)})
     for rnd in range(1, max(1, int(rounds)) + 1):
         if not np.isfinite(h):
             break
@@ -289,65 +291,74 @@ def homotopy_hinf_multi(gplants: Sequence[GeneralizedPlant], orders, *,
         th, h, ev = _nonsmooth_corrector(loops, Kof, 1.0, th, entries, iters,
                                          peaks=_peaks_max)
         evals += ev
-        emit({"stage": f"worst-case norm, round {rnd}", "hinf_worst": float(h),
-              "evaluations": evals})
+        log({"stage": f"worst-case norm, round {rnd}", "hinf_worst": float(h),
+             "evaluations": evals})
         if not h < h_round * (1 - 1e-3):
             break
-    gamma_max = max(float(nominal.settings.get("gamma_max") or 0.0), 2.0 * float(h)) \
-        if np.isfinite(h) else float("inf")
-    if zeta_min > 0.0 and np.isfinite(h):
-        z0 = min(_sector_damping(lp.closed(Kof(1.0, th))[0], zeta_shift) for lp in loops)
-        # aimed 2 % above zeta_min: the exact penalty stops at its tolerance just below
-        # the aim (measured on the two-area-weak sweep: 0.0788 for an aim of 0.08)
-        th, h, ev, rho = _damping_polish(loops, Kof, th, entries, max(iters, 100),
-                                         min(1.02 * zeta_min, 0.99), zeta_shift,
-                                         gamma_max, norm_grad=_norm_grad_max,
-                                         penalty=_penalty_sum)
-        evals += ev
-        z1 = min(_sector_damping(lp.closed(Kof(1.0, th))[0], zeta_shift) for lp in loops)
-        emit({"stage": "damping region over the scenarios", "hinf_worst": float(h),
-              "least_zeta_before": float(z0), "least_zeta": float(z1), "rho": float(rho)})
-    ctrl = _extract(g0, orders, n, Kof(1.0, th))
-    return _certify_all(gplants, labels, ctrl, nominal, orders, h, zeta_min, zeta_shift,
-                        margin, log, t0, evals, raise_on_failure)
+    return th, h, evals
 
 
-def _certify_all(gplants, labels, ctrl, nominal, orders, h, zeta_min, zeta_shift, margin,
-                 log, t0, evals, raise_on_failure) -> MultiHomotopyResult:
+def _damping_over_scenarios(loops, Kof, th, entries, iters, opts, gamma_max, log):
+    """The damping region at every scenario (the penalty polish on the summed
+    penalties, the worst-case norm kept below ``gamma_max``)."""
+    z0 = _least_sector(loops, Kof(1.0, th), opts.zeta_shift)
+    # aimed 2 % above zeta_min: the exact penalty stops at its tolerance just below
+    # the aim (measured on the two-area-weak sweep: 0.0788 for an aim of 0.08)
+    th, h, ev, rho = _damping_polish(loops, Kof, th, entries, max(iters, 100),
+                                     min(1.02 * opts.zeta_min, 0.99), opts.zeta_shift,
+                                     gamma_max, norm_grad=_norm_grad_max,
+                                     penalty=_penalty_sum)
+    z1 = _least_sector(loops, Kof(1.0, th), opts.zeta_shift)
+    log({"stage": "damping region over the scenarios", "hinf_worst": float(h),
+         "least_zeta_before": float(z0), "least_zeta": float(z1), "rho": float(rho)})
+    return th, h, ev
+
+
+def _scenario_certificate(x: dict, closed, gamma: float, opts) -> None:
+    """One scenario's certificate, in place: a bounded-real P at ``gamma`` with the
+    margin, and the damping region checked by eigenvalues."""
+    A, B, C, D = closed
+    reasons = []
+    if not x["spectral_abscissa"] < 0:
+        reasons.append(f"closed loop unstable (spectral abscissa "
+                       f"{x['spectral_abscissa']:.4g})")
+    else:
+        P, e = _brl_cert(A, B, C, D, gamma, x["hinf_norm"], need=opts.margin)
+        if P is None or -e < opts.margin:
+            reasons.append("no bounded-real certificate with the required margin")
+        else:
+            x["brl_margin"] = float(-e)
+    zm = opts.zeta_min
+    if zm > 0 and not (x["least_damping_from_shift"] >= zm * (1 - 1e-3)):
+        reasons.append(f"damping region: least damping {x['least_damping_from_shift']:.4f}"
+                       f" < zeta_min {zm:.4f}")
+    x["certified"] = not reasons
+    x["reasons"] = reasons
+
+
+def _certify_all(gplants, labels, ctrl, nominal, opts, log, t0,
+                 evals) -> MultiHomotopyResult:
     """Per-scenario certificate, computed from the controller alone."""
     full = ctrl.to_full()
-    per = []
-    norms = []
+    zeta_min, zeta_shift, margin = opts.zeta_min, opts.zeta_shift, opts.margin
+    orders = nominal.orders
+    per, norms, closed = [], [], []
     for lab, g in zip(labels, gplants):
         A, B, C, D = closed_loop(g, full)
         sa = float(np.max(np.linalg.eigvals(A).real))
         hn = hinf_norm_verified((A, B, C, D)) if sa < 0 else float("inf")
         norms.append(hn)
+        closed.append((A, B, C, D))
         per.append({"label": lab, "spectral_abscissa": sa, "hinf_norm": float(hn),
                     "least_damping_from_shift": _sector_damping(A, zeta_shift)
-                    if sa < 0 else float("nan"), "closed": (A, B, C, D)})
+                    if sa < 0 else float("nan")})
     worst = float(max(norms))
     finite = [v for v in norms if np.isfinite(v)]
     # the certified level: 1 % above the worst norm (of the stable scenarios, the
     # others fail anyway)
     gamma = 1.01 * max(finite) if finite else float("inf")
-    for x in per:
-        A, B, C, D = x.pop("closed")
-        reasons = []
-        if not x["spectral_abscissa"] < 0:
-            reasons.append(f"closed loop unstable (spectral abscissa "
-                           f"{x['spectral_abscissa']:.4g})")
-        else:
-            P, e = _brl_cert(A, B, C, D, gamma, x["hinf_norm"], need=margin)
-            if P is None or -e < margin:
-                reasons.append("no bounded-real certificate with the required margin")
-            else:
-                x["brl_margin"] = float(-e)
-        if zeta_min > 0 and not (x["least_damping_from_shift"] >= zeta_min * (1 - 1e-3)):
-            reasons.append(f"damping region: least damping {x['least_damping_from_shift']:.4f}"
-                           f" < zeta_min {zeta_min:.4f}")
-        x["certified"] = not reasons
-        x["reasons"] = reasons
+    for x, cl in zip(per, closed):
+        _scenario_certificate(x, cl, gamma, opts)
     bind = int(np.argmax(norms))
     wz = float(np.nanmin([x["least_damping_from_shift"] for x in per])) if any(
         np.isfinite(x["least_damping_from_shift"]) for x in per) else float("nan")
@@ -381,7 +392,7 @@ def _certify_all(gplants, labels, ctrl, nominal, orders, h, zeta_min, zeta_shift
         ratio=worst / nominal.gamma_star, orders=tuple(orders), closed_loop_eigs=eigs,
         stop_reason=nominal.stop_reason, gamma_path=nominal.gamma_path,
         per_scenario=tuple(per), binding_scenario=bind, worst_damping=wz, nominal=nominal)
-    if not ok and raise_on_failure:
+    if not ok and opts.raise_on_failure:
         raise InfeasibleError(f"homotopy_hinf_multi: {msg}", status="certificate",
                               binding="scenarios", partial=res)
     return res

@@ -38,7 +38,7 @@ import numpy as np
 
 from pssynth.errors import InfeasibleError, SynthesisInputError
 from pssynth.synthesis._closedloop import brl_are
-from pssynth.synthesis.norms import hinf_peak, spectral_abscissa
+from pssynth.synthesis.norms import spectral_abscissa
 from pssynth.synthesis._smalllmi import solve_barrier
 from pssynth.synthesis.plant import GeneralizedPlant
 from pssynth.synthesis.results import Certificate

@@ -342,3 +342,20 @@ def test_missing_slycot_is_named_not_reported_as_infeasible(monkeypatch):
     with pytest.raises(PssynthError, match="pip install slycot") as ei:
         centralized_hinf(_two_by_two(), 10.0)
     assert not isinstance(ei.value, InfeasibleError)
+
+
+def test_options_object_and_keywords_are_one_thing():
+    """HomotopyOptions and the keyword overrides give the same design; an unknown option
+    name is refused with the valid names listed (no silent typo)."""
+    from pssynth.synthesis.homotopy import HomotopyOptions
+
+    g = _two_by_two()
+    a = homotopy_hinf(g, [1, 0], gamma_factor=2.0, polish_iters=0)
+    b = homotopy_hinf(g, [1, 0], HomotopyOptions(gamma_factor=2.0, polish_iters=0))
+    assert a.hinf_norm == pytest.approx(b.hinf_norm, rel=1e-12)
+    assert a.gamma == pytest.approx(b.gamma, rel=1e-12)
+    assert a.settings["gamma_factor"] == 2.0 and a.settings["polish_iters"] == 0
+    with pytest.raises(SynthesisInputError, match="unknown option.*gama_factor.*gamma_factor"):
+        homotopy_hinf(g, [1, 0], gama_factor=2.0)
+    with pytest.raises(SynthesisInputError, match="options: expected a HomotopyOptions"):
+        homotopy_hinf(g, [1, 0], {"gamma_factor": 2.0})
