@@ -480,7 +480,8 @@ def _nonsmooth_corrector(loop, Kof, lam, thp, entries, iters, rel=0.05, peaks=No
         dec = h - hn
         th, h, v, G = th + t * d / dn, hn, vn, Gn
         t *= 2.0
-        if dec < 1e-5 * h:
+        if dec < 1e-5 * h or G is None or not len(G):
+            # no finite-frequency peak left to descend (the supremum is at infinity)
             break
     return th, h, ev
 

@@ -52,8 +52,8 @@ K~-steps are solved by a dense log-det barrier method in the few gain variables
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
-from typing import Callable, Sequence
+from dataclasses import dataclass, fields, replace
+from typing import Any, Callable, Sequence
 
 import numpy as np
 import scipy.linalg as sla
@@ -615,7 +615,70 @@ def _stabilise(prob, theta, *, max_iter, log, progress, t0):
             progress(entry)
         if res.x[m] >= shift - 1e-9:
             break
-    return theta, all(spectral_abscissa(p.acl(theta)) < -1e-6 for p in probs)
+    if all(spectral_abscissa(p.acl(theta)) < -1e-6 for p in probs):
+        return theta, True
+    # the Lyapunov-shift steps stalled (measured: a random 2-station plant whose
+    # abscissa they drove from 0.125 to 0.081 and then up again, while a static
+    # decentralized gain with abscissa -0.106 exists): descend the abscissa itself
+    # the abscissa is not convex in the gains: the current point, K~ = 0, then seeded
+    # random starts of growing scale (the multi-start of HIFOO-type methods)
+    rng = np.random.default_rng(0)
+    starts = [theta, probs[0].feasible_theta(G.start())]
+    starts += [probs[0].feasible_theta(sc * rng.standard_normal(m))
+               for sc in (1.0, 3.0, 10.0) for _ in range(3)]
+    for start in starts:
+        th, a = _abscissa_descent(probs, start, max(4 * max_iter, 200))
+        entry = {"phase": "stabilise (abscissa descent)", "abscissa": float(a),
+                 "time_s": time.perf_counter() - t0}
+        log.append(entry)
+        if progress:
+            progress(entry)
+        if a < -1e-6:
+            return th, True
+    return theta, False
+
+
+def _abscissa_descent(probs, theta, iters, target=-1e-2):
+    """BFGS on the largest real part of A_cl + alpha I over the scenario problems, with
+    the exact eigenvalue sensitivities (:meth:`StaticLoop.eig_sensitivities`); gains
+    kept feasible by ``feasible_theta``, the best point returned. The abscissa is
+    nonsmooth where eigenvalues coalesce; BFGS is known to work well on it (the HIFOO
+    approach). Returns ``(theta, abscissa)``."""
+    import warnings
+
+    import scipy.optimize as so
+    G = probs[0].gains
+    best = {"a": np.inf, "x": probs[0].feasible_theta(theta)}
+
+    class _Done(Exception):
+        pass
+
+    def f(x):
+        th = probs[0].feasible_theta(x)
+        K = G.K(th)
+        worst, grad = -np.inf, np.zeros(G.m)
+        for p in probs:
+            lam, a, b = p.loop.eig_sensitivities(K)
+            k = int(np.argmax(lam.real))
+            if lam[k].real + p.alpha > worst:
+                worst = float(lam[k].real + p.alpha)
+                grad = np.real(a[k, G.rows] * b[G.cols, k])
+        if worst < best["a"]:
+            best["a"], best["x"] = worst, th
+        if worst < target:
+            raise _Done
+        return worst, grad
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            so.minimize(f, best["x"], jac=True, method="BFGS",
+                        options={"maxiter": int(iters), "gtol": 1e-12})
+        except _Done:
+            pass
+        except (ValueError, np.linalg.LinAlgError, FloatingPointError):
+            pass
+    return best["x"], best["a"]
 
 
 def _descend_gamma(prob, theta, target, *, max_iter, log, progress, t0,
@@ -870,29 +933,13 @@ def _improve_h2(prob, theta, gamma, h2_weight, *, max_iter, tol, log, progress, 
 
 # ----------------------------------------------------------------------------- main
 
-def structured_h2hinf(gplant: GeneralizedPlant, structure, *, n_w0: int = 0,
-                      gamma: float | None = None, gamma_factor: float = 2.0,
-                      optimize: bool | None = None, opt_tol: float = 1e-4,
-                      opt_iter: int = 200, opt_rounds: int = 20,
-                      gamma_backoff: float = 1e-2,
-                      h2_weight: float = 1.0, hinf_channels: Sequence[int] | None = None,
-                      h2_channels: Sequence[int] | None = None, alpha: float = 0.0,
-                      max_iter: int = 30, tol: float = 1e-3, margin: float = 1e-7,
-                      alg4_max_states: int = 24, refine_iter: int = 60,
-                      lyap_bound: float = 1e5, polish: bool = False,
-                      solver: str | None = None,
-                      progress: Callable[[dict], None] | None = None,
-                      raise_on_failure: bool = True) -> StructuredResult:
-    """Structure-constrained decentralized H2/H-infinity design (Algorithms IV + V).
+@dataclass(frozen=True)
+class StructuredOptions:
+    """Options of :func:`structured_h2hinf` (Algorithms IV + V); every field can also be
+    given to it by name.
 
     Parameters
     ----------
-    gplant : GeneralizedPlant
-        Plant (5.55)/(5.59) with ``partition`` ((n_i, m_i, p_i), ...) and D22 = 0.
-    structure : FixedStructure or LocalStructure or sequence of LocalStructure
-        Fixed part and mask per subsystem (a single LocalStructure is used for all).
-        A station with no measurement (p_i = 0) or no actuator (m_i = 0) gets no
-        controller (an empty local structure, whatever was given for it).
     n_w0 : int
         Number of leading disturbance columns forming the H2 channel w0; the rest is
         the H-infinity channel w1. Ignored if ``h2_channels``/``hinf_channels`` given.
@@ -916,6 +963,8 @@ def structured_h2hinf(gplant: GeneralizedPlant, structure, *, n_w0: int = 0,
         (room for the bounded-real certificate and the H2 refinement).
     h2_weight : float
         Weight of tr(Y) (the H2 bound) against tr(PQ) in (5.75); 0 ignores H2.
+    hinf_channels, h2_channels : sequence of int, optional
+        Explicit disturbance columns of the two channels (instead of ``n_w0``).
     alpha : float
         Required degree of stability: closed-loop eigenvalues left of -alpha (Remark 5.8).
     max_iter, tol : int, float
@@ -939,6 +988,91 @@ def structured_h2hinf(gplant: GeneralizedPlant, structure, *, n_w0: int = 0,
         Called with each log entry.
     raise_on_failure : bool
         Raise :class:`InfeasibleError` on failure (else return a failed result).
+    """
+
+    n_w0: int = 0
+    gamma: float | None = None
+    gamma_factor: float = 2.0
+    optimize: bool | None = None
+    opt_tol: float = 1e-4
+    opt_iter: int = 200
+    opt_rounds: int = 20
+    gamma_backoff: float = 1e-2
+    h2_weight: float = 1.0
+    hinf_channels: Sequence[int] | None = None
+    h2_channels: Sequence[int] | None = None
+    alpha: float = 0.0
+    max_iter: int = 30
+    tol: float = 1e-3
+    margin: float = 1e-7
+    alg4_max_states: int = 24
+    refine_iter: int = 60
+    lyap_bound: float = 1e5
+    polish: bool = False
+    solver: str | None = None
+    progress: Callable[[dict], None] | None = None
+    raise_on_failure: bool = True
+
+    def check(self) -> None:
+        """Raise :class:`SynthesisInputError` for a value out of range."""
+        for name in ("gamma", "alpha", "h2_weight"):
+            v = getattr(self, name)
+            if v is not None and (not np.isfinite(v) or v < 0
+                                  or (name == "gamma" and v == 0)):
+                raise SynthesisInputError(f"{name}: expected a finite value > 0 (>= 0 for "
+                                          f"alpha/h2_weight), got {v}", field=name,
+                                          expected="finite, positive", got=v)
+
+
+def structured_options(options: StructuredOptions | None = None,
+                       **overrides) -> StructuredOptions:
+    """``options`` (default :class:`StructuredOptions`) with the named fields replaced;
+    an unknown name raises :class:`SynthesisInputError` listing the valid ones."""
+    base = options if options is not None else StructuredOptions()
+    if not isinstance(base, StructuredOptions):
+        raise SynthesisInputError(f"options: expected a StructuredOptions, got "
+                                  f"{type(base).__name__}", field="options",
+                                  expected="StructuredOptions", got=type(base).__name__)
+    names = {f.name for f in fields(StructuredOptions)}
+    bad = sorted(set(overrides) - names)
+    if bad:
+        raise SynthesisInputError(f"structured_h2hinf: unknown option(s) {bad}; expected "
+                                  f"some of {sorted(names)}", field=bad[0],
+                                  expected=sorted(names), got=bad)
+    return replace(base, **overrides) if overrides else base
+
+
+@dataclass
+class _Run:
+    """What every phase of one structured design shares (and the result records)."""
+
+    structure: Any
+    settings: dict
+    log: list
+    timings: dict
+    t_start: float
+    notes: list
+    margin: float
+
+
+def structured_h2hinf(gplant: GeneralizedPlant, structure,
+                      options: StructuredOptions | None = None,
+                      **overrides) -> StructuredResult:
+    """Structure-constrained decentralized H2/H-infinity design (Algorithms IV + V).
+
+    Parameters
+    ----------
+    gplant : GeneralizedPlant
+        Plant (5.55)/(5.59) with ``partition`` ((n_i, m_i, p_i), ...) and D22 = 0.
+    structure : FixedStructure or LocalStructure or sequence of LocalStructure
+        Fixed part and mask per subsystem (a single LocalStructure is used for all).
+        A station with no measurement (p_i = 0) or no actuator (m_i = 0) gets no
+        controller (an empty local structure, whatever was given for it).
+    options : StructuredOptions, optional
+        Every option of the design (channels, target, local optimisation, Algorithm IV
+        budget, refinement, progress); see :class:`StructuredOptions`.
+    **overrides
+        Any field of :class:`StructuredOptions` by name (``n_w0=2``, ``gamma=1.5``, ...).
 
     Returns
     -------
@@ -948,7 +1082,7 @@ def structured_h2hinf(gplant: GeneralizedPlant, structure, *, n_w0: int = 0,
     ------
     SynthesisInputError
         Shapes, NaN, missing partition, D22 != 0, structure mismatch, an H2 channel
-        with an unremovable feedthrough.
+        with an unremovable feedthrough, an unknown option.
     InfeasibleError
         No certified design (``binding`` names the constraint family: ``"gamma"``,
         ``"stability / alpha"``, ``"elimination LMIs"``).
@@ -957,7 +1091,8 @@ def structured_h2hinf(gplant: GeneralizedPlant, structure, *, n_w0: int = 0,
     -----
     Eqs. (5.53)-(5.62) set up the augmented static problem, (5.63)-(5.67) the
     elimination, (5.69)-(5.74) the H2 bound, (5.75)-(5.76) Algorithm IV, (5.77)-(5.78)
-    Algorithm V.
+    Algorithm V. The phases are :func:`_run_algorithm_iv`, :func:`_run_algorithm_v`,
+    :func:`_refine`, :func:`_local_optimum` and :func:`_result`.
 
     Examples
     --------
@@ -973,154 +1108,179 @@ def structured_h2hinf(gplant: GeneralizedPlant, structure, *, n_w0: int = 0,
     (True, True)
     """
     t_start = time.perf_counter()
+    opts = structured_options(options, **overrides)
     require_continuous(gplant, "structured_h2hinf")
     structure = _validate(gplant, structure)
-    h2c, hic = _channels(gplant.nw, int(n_w0), h2_channels, hinf_channels)
+    h2c, hic = _channels(gplant.nw, int(opts.n_w0), opts.h2_channels, opts.hinf_channels)
     if hic.size == 0:
         raise SynthesisInputError("hinf_channels: expected at least one H-infinity "
                                   "disturbance column, got none", field="hinf_channels",
                                   expected=">= 1", got=0)
-    for name, v in (("gamma", gamma), ("alpha", alpha), ("h2_weight", h2_weight)):
-        if v is not None and (not np.isfinite(v) or v < 0 or (name == "gamma" and v == 0)):
-            raise SynthesisInputError(f"{name}: expected a finite value > 0 (>= 0 for "
-                                      f"alpha/h2_weight), got {v}", field=name,
-                                      expected="finite, positive", got=v)
+    opts.check()
     loop = augment_with_structure(gplant, structure)
     gains = _Gains(structure)
-    prob = _Problem(loop, gains, h2c, hic, float(alpha))
+    prob = _Problem(loop, gains, h2c, hic, float(opts.alpha))
     if prob.n0 == 0:
-        h2_weight = 0.0
-    settings = {"n_w0": int(n_w0), "gamma": gamma, "gamma_factor": gamma_factor,
-                "h2_weight": h2_weight, "h2_channels": h2c.tolist(),
-                "hinf_channels": hic.tolist(), "alpha": alpha, "max_iter": max_iter,
-                "tol": tol, "margin": margin, "alg4_max_states": alg4_max_states,
-                "refine_iter": refine_iter, "polish": polish,
-                "optimize": optimize, "opt_tol": opt_tol, "opt_iter": opt_iter,
-                "opt_rounds": opt_rounds, "gamma_backoff": gamma_backoff,
+        opts = replace(opts, h2_weight=0.0)
+    settings = {"n_w0": int(opts.n_w0), "gamma": opts.gamma,
+                "gamma_factor": opts.gamma_factor, "h2_weight": opts.h2_weight,
+                "h2_channels": h2c.tolist(), "hinf_channels": hic.tolist(),
+                "alpha": opts.alpha, "max_iter": opts.max_iter, "tol": opts.tol,
+                "margin": opts.margin, "alg4_max_states": opts.alg4_max_states,
+                "refine_iter": opts.refine_iter, "polish": opts.polish,
+                "optimize": opts.optimize, "opt_tol": opts.opt_tol,
+                "opt_iter": opts.opt_iter, "opt_rounds": opts.opt_rounds,
+                "gamma_backoff": opts.gamma_backoff,
                 "no_controller": [i for i, s_ in enumerate(structure.local)
                                   if s_.kind == "none"],
                 "structure": structure.describe()}
-    log: list[dict] = []
-    timings = {"compile_s": 0.0}
-    route, stop = "none", ""
-    theta = prob.feasible_theta(gains.start())
-    notes = []
-    gamma_target = gamma
-    run4 = loop.n <= alg4_max_states
-    P_star = Y_star = None
+    run = _Run(structure=structure, settings=settings, log=[],
+               timings={"compile_s": 0.0}, t_start=t_start, notes=[], margin=opts.margin)
     t4 = time.perf_counter()
-    if run4:
-        try:
-            if gamma is None:
-                _, _, _, gfull = _algorithm_iv(prob, None, h2_weight, max_iter=max_iter,
-                                               tol=tol, margin=margin, solver=solver,
-                                               lyap_bound=lyap_bound, log=log,
-                                               progress=progress)
-                gamma_target = gamma_factor * gfull
-                notes.append(f"note: full-order optimum of the augmented plant "
-                             f"{gfull:.4g}; gamma = {gamma_factor} x that")
-            P_star, Q_star, Y_star, stop4 = _algorithm_iv(
-                prob, gamma_target, h2_weight, max_iter=max_iter, tol=tol, margin=margin,
-                solver=solver, lyap_bound=lyap_bound, log=log, progress=progress)
-            notes.append(f"note: Algorithm IV stopped: {stop4}")
-        except InfeasibleError as exc:
-            notes.append(f"note: Algorithm IV failed ({exc}); refinement from K~ = 0")
-            if gamma is not None and exc.status in ("infeasible",
-                                                    "infeasible_inaccurate"):
-                # even the full-order relaxation is infeasible: gamma is the binding family
-                return _fail(exc, raise_on_failure, settings, log, timings, t_start)
-    else:
-        notes.append(f"note: Algorithm IV skipped (augmented plant has {loop.n} > "
-                     f"alg4_max_states = {alg4_max_states} states)")
-    timings["alg4_s"] = time.perf_counter() - t4
+    alg4 = _run_algorithm_iv(prob, opts, run)
+    run.timings["alg4_s"] = time.perf_counter() - t4
+    if isinstance(alg4, Exception):
+        return _fail(alg4, opts.raise_on_failure, settings, run.log, run.timings, t_start)
+    P_star, Q_star, Y_star, gamma_target = alg4
     tv = time.perf_counter()
-    feasible_v = False
-    if P_star is not None:
-        best = None
-        for Pc in (P_star, np.linalg.inv(Q_star)):
-            th, ok = _algorithm_v(prob, 0.5 * (Pc + Pc.T),
-                                  Y_star if prob.n0 else np.zeros((0, 0)),
-                                  gamma_target, margin, log)
-            if ok and prob.hinf(th) < gamma_target and \
-                    spectral_abscissa(prob.acl(th)) < 0:
-                best = th
-                break
-            if best is None:
-                best = th
-        theta = prob.feasible_theta(best)
-        feasible_v = (prob.hinf(theta) < gamma_target
-                      and spectral_abscissa(prob.acl(theta)) < 0)
-        if feasible_v:
-            route = "algorithm V"
-            stop = "Algorithm V feasible"
-    timings["alg5_s"] = time.perf_counter() - tv
+    theta, feasible_v = _run_algorithm_v(prob, P_star, Q_star, Y_star, gamma_target,
+                                         opts.margin, run.log)
+    route, stop = ("algorithm V", "Algorithm V feasible") if feasible_v else ("none", "")
+    run.timings["alg5_s"] = time.perf_counter() - tv
     tr = time.perf_counter()
     if not feasible_v:
-        route = "refinement"
-        theta, stab = _stabilise(prob, theta, max_iter=refine_iter, log=log,
-                                 progress=progress, t0=t_start)
-        if not stab:
-            res = _result(prob, structure, theta, gamma_target, "none",
-                          "stabilisation failed", settings, log, timings, t_start, notes,
-                          margin, success=False)
-            if raise_on_failure:
-                raise InfeasibleError("structured_h2hinf: the structure-keeping "
-                                      "refinement could not stabilise the loop with the "
-                                      f"given structure and alpha = {alpha}",
-                                      status="not stabilised", binding="stability / alpha",
-                                      partial=res)
-            return res
-        target = gamma_target if gamma_target is not None else 0.0
-        theta, gcl, stop = _descend_gamma(prob, theta, target, max_iter=refine_iter,
-                                          log=log, progress=progress, t0=t_start)
-        if not gcl < target and "stalled" in stop or "no descent" in stop:
-            theta, gcl, stop_g = _descend_norm_gradient(
-                prob, theta, target, max_iter=refine_iter, log=log, progress=progress,
-                t0=t_start)
-            stop = f"{stop}; {stop_g}"
-            if "norm descent" not in route:
-                route = "refinement + norm descent"
-        if gamma_target is None or (gamma is None and gcl >= gamma_target):
-            gamma_target = gcl * 1.05
-            notes.append(f"note: gamma set to 1.05 x the least gamma reached ({gcl:.4g})")
-        if not gcl < gamma_target:
-            res = _result(prob, structure, theta, gamma_target, "none", stop, settings,
-                          log, timings, t_start, notes, margin, success=False)
-            if raise_on_failure:
-                raise InfeasibleError(
-                    f"structured_h2hinf: the structure reaches ||T_zw1|| = {gcl:.4g}, "
-                    f"not below gamma = {gamma_target:.4g} ({stop}); raise gamma or "
-                    "free more gains", status=stop, binding="gamma", partial=res)
-            return res
-    if optimize is None:
-        optimize = gamma is None
+        out = _refine(prob, theta, gamma_target, opts, run)
+        if isinstance(out, StructuredResult):
+            return out
+        theta, gamma_target, route, stop = out
+    optimize = opts.gamma is None if opts.optimize is None else opts.optimize
     if optimize:
-        g_before = prob.hinf(theta)
-        theta, gopt, nr = _local_optimum(prob, theta, iters=opt_iter, tol=opt_tol,
-                                         rounds=opt_rounds, log=log, progress=progress,
-                                         t0=t_start)
-        notes.append(f"note: local optimum ||T_zw1||_inf = {gopt:.6g} after {nr} "
-                     f"round(s) (from {g_before:.6g})")
-        stop = f"{stop}; local optimum after {nr} round(s)"
-        if gamma is None:
-            gamma_target = (1.0 + gamma_backoff) * gopt
-        settings["local_optimum"] = {"hinf_before": float(g_before),
-                                     "hinf": float(gopt), "rounds": nr}
-    if prob.n0 and h2_weight > 0 and (route.startswith("refinement") or polish):
-        theta, stop2 = _improve_h2(prob, theta, gamma_target, h2_weight,
-                                   max_iter=refine_iter, tol=tol, log=log,
-                                   progress=progress, t0=t_start)
+        theta, gamma_target, stop = _optimise(prob, theta, gamma_target, stop, opts, run)
+    if prob.n0 and opts.h2_weight > 0 and (route.startswith("refinement") or opts.polish):
+        theta, stop2 = _improve_h2(prob, theta, gamma_target, opts.h2_weight,
+                                   max_iter=opts.refine_iter, tol=opts.tol, log=run.log,
+                                   progress=opts.progress, t0=t_start)
         stop = f"{stop}; {stop2}"
         if route == "algorithm V":
             route = "algorithm V + refinement"
-    timings["refine_s"] = time.perf_counter() - tr
-    res = _result(prob, structure, theta, gamma_target, route, stop, settings, log,
-                  timings, t_start, notes, margin, success=True)
-    if not res.success and raise_on_failure:
+    run.timings["refine_s"] = time.perf_counter() - tr
+    res = _result(prob, run, theta, gamma_target, route, stop, success=True)
+    if not res.success and opts.raise_on_failure:
         raise InfeasibleError(f"structured_h2hinf: certificate failed: "
                               f"{res.certificate.summary()}", status="certificate",
                               binding="gamma", partial=res)
     return res
+
+
+def _run_algorithm_iv(prob, opts: StructuredOptions, run: _Run):
+    """Algorithm IV (5.75)-(5.76) where the augmented plant is small enough: at the
+    target level (``gamma_factor`` x the full-order optimum when ``gamma`` is None).
+    Returns (P*, Q*, Y*, target level) - the first three None when it was skipped or
+    failed - or the InfeasibleError to raise when even the full-order relaxation is
+    infeasible at a given ``gamma``."""
+    gamma, log, notes = opts.gamma, run.log, run.notes
+    gamma_target = gamma
+    if prob.loop.n > opts.alg4_max_states:
+        notes.append(f"note: Algorithm IV skipped (augmented plant has {prob.loop.n} > "
+                     f"alg4_max_states = {opts.alg4_max_states} states)")
+        return None, None, None, gamma_target
+    kw = dict(max_iter=opts.max_iter, tol=opts.tol, margin=opts.margin,
+              solver=opts.solver, lyap_bound=opts.lyap_bound, log=log,
+              progress=opts.progress)
+    try:
+        if gamma is None:
+            _, _, _, gfull = _algorithm_iv(prob, None, opts.h2_weight, **kw)
+            gamma_target = opts.gamma_factor * gfull
+            notes.append(f"note: full-order optimum of the augmented plant "
+                         f"{gfull:.4g}; gamma = {opts.gamma_factor} x that")
+        P_star, Q_star, Y_star, stop4 = _algorithm_iv(prob, gamma_target, opts.h2_weight,
+                                                      **kw)
+        notes.append(f"note: Algorithm IV stopped: {stop4}")
+        return P_star, Q_star, Y_star, gamma_target
+    except InfeasibleError as exc:
+        notes.append(f"note: Algorithm IV failed ({exc}); refinement from K~ = 0")
+        if gamma is not None and exc.status in ("infeasible", "infeasible_inaccurate"):
+            # even the full-order relaxation is infeasible: gamma is the binding family
+            return exc
+        return None, None, None, gamma_target
+
+
+def _run_algorithm_v(prob, P_star, Q_star, Y_star, gamma_target, margin, log):
+    """Algorithm V (5.77)-(5.78) from Algorithm IV's P* (then Q*^-1). Returns the
+    gains and whether they meet the level with a stable loop (the start of the
+    refinement otherwise: K~ = 0 when Algorithm IV did not run)."""
+    theta = prob.feasible_theta(prob.gains.start())
+    if P_star is None:
+        return theta, False
+    best = None
+    for Pc in (P_star, np.linalg.inv(Q_star)):
+        th, ok = _algorithm_v(prob, 0.5 * (Pc + Pc.T),
+                              Y_star if prob.n0 else np.zeros((0, 0)),
+                              gamma_target, margin, log)
+        if ok and prob.hinf(th) < gamma_target and spectral_abscissa(prob.acl(th)) < 0:
+            best = th
+            break
+        if best is None:
+            best = th
+    theta = prob.feasible_theta(best)
+    return theta, bool(prob.hinf(theta) < gamma_target
+                       and spectral_abscissa(prob.acl(theta)) < 0)
+
+
+def _refine(prob, theta, gamma_target, opts: StructuredOptions, run: _Run):
+    """The structure-keeping refinement: stabilise (with the degree alpha), then descend
+    the level (Lyapunov P-K steps) and, where that stalls, the norm's gradient.
+    Returns (theta, target level, route, stop) or the failed result (raised with
+    ``raise_on_failure``)."""
+    kw = dict(max_iter=opts.refine_iter, log=run.log, progress=opts.progress,
+              t0=run.t_start)
+    route = "refinement"
+    theta, stab = _stabilise(prob, theta, **kw)
+    if not stab:
+        res = _result(prob, run, theta, gamma_target, "none", "stabilisation failed",
+                      success=False)
+        if opts.raise_on_failure:
+            raise InfeasibleError("structured_h2hinf: the structure-keeping "
+                                  "refinement could not stabilise the loop with the "
+                                  f"given structure and alpha = {opts.alpha}",
+                                  status="not stabilised", binding="stability / alpha",
+                                  partial=res)
+        return res
+    target = gamma_target if gamma_target is not None else 0.0
+    theta, gcl, stop = _descend_gamma(prob, theta, target, **kw)
+    if not gcl < target and "stalled" in stop or "no descent" in stop:
+        theta, gcl, stop_g = _descend_norm_gradient(prob, theta, target, **kw)
+        stop = f"{stop}; {stop_g}"
+        route = "refinement + norm descent"
+    if gamma_target is None or (opts.gamma is None and gcl >= gamma_target):
+        gamma_target = gcl * 1.05
+        run.notes.append(f"note: gamma set to 1.05 x the least gamma reached ({gcl:.4g})")
+    if not gcl < gamma_target:
+        res = _result(prob, run, theta, gamma_target, "none", stop, success=False)
+        if opts.raise_on_failure:
+            raise InfeasibleError(
+                f"structured_h2hinf: the structure reaches ||T_zw1|| = {gcl:.4g}, "
+                f"not below gamma = {gamma_target:.4g} ({stop}); raise gamma or "
+                "free more gains", status=stop, binding="gamma", partial=res)
+        return res
+    return theta, gamma_target, route, stop
+
+
+def _optimise(prob, theta, gamma_target, stop, opts: StructuredOptions, run: _Run):
+    """The local optimisation of the true norm (:func:`_local_optimum`); with no
+    required ``gamma`` the certified level becomes (1 + gamma_backoff) x the optimum.
+    Returns (theta, target level, stop)."""
+    g_before = prob.hinf(theta)
+    theta, gopt, nr = _local_optimum(prob, theta, iters=opts.opt_iter, tol=opts.opt_tol,
+                                     rounds=opts.opt_rounds, log=run.log,
+                                     progress=opts.progress, t0=run.t_start)
+    run.notes.append(f"note: local optimum ||T_zw1||_inf = {gopt:.6g} after {nr} "
+                     f"round(s) (from {g_before:.6g})")
+    if opts.gamma is None:
+        gamma_target = (1.0 + opts.gamma_backoff) * gopt
+    run.settings["local_optimum"] = {"hinf_before": float(g_before),
+                                     "hinf": float(gopt), "rounds": nr}
+    return theta, gamma_target, f"{stop}; local optimum after {nr} round(s)"
 
 
 def _fail(exc, raise_on_failure, settings, log, timings, t_start):
@@ -1135,9 +1295,10 @@ def _fail(exc, raise_on_failure, settings, log, timings, t_start):
     return res
 
 
-def _result(prob, structure, theta, gamma, route, stop, settings, log, timings, t_start,
-            notes, margin, *, success):
+def _result(prob, run: _Run, theta, gamma, route, stop, *, success):
     """Assemble the result and its independent certificate."""
+    structure, settings, log, timings = run.structure, run.settings, run.log, run.timings
+    t_start, notes, margin = run.t_start, run.notes, run.margin
     G = prob.gains
     K = G.K(theta)
     gains = G.local(K)

@@ -43,7 +43,7 @@ from pssynth.synthesis._smalllmi import solve_barrier
 from pssynth.synthesis.plant import GeneralizedPlant
 from pssynth.synthesis.results import Certificate
 from pssynth.synthesis.structured import (StructuredResult, _channels, _descend_norm_gradient,
-                                          _Gains, _Problem, _result, _stabilise, _validate,
+                                          _Gains, _Problem, _result, _Run, _stabilise, _validate,
                                           augment_with_structure, structured_h2hinf)
 
 __all__ = ["MultiStructuredResult", "structured_h2hinf_multi", "worst_damping_of"]
@@ -524,8 +524,9 @@ def structured_h2hinf_multi(gplants: Sequence[GeneralizedPlant], structure, *,
     per, results = [], []
     band = tuple(damping_band_rad_s) if damping_band_rad_s else None
     for i, p in enumerate(probs):
-        r = _result(p, structure, theta, target, route, stop, settings, log, {}, t0,
-                    [], margin, success=bool(stab))
+        run = _Run(structure=structure, settings=settings, log=log, timings={}, t_start=t0,
+                   notes=[], margin=margin)
+        r = _result(p, run, theta, target, route, stop, success=bool(stab))
         zeta = _least_damping(p.closed(theta, p.hi)[0], band)
         per.append({"hinf_norm": r.hinf_norm, "h2_norm": r.h2_norm, "least_damping": zeta,
                     "spectral_abscissa": r.certificate.spectral_abscissa,

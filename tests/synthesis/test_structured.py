@@ -97,7 +97,8 @@ def _check_design(g, r, structure):
     (3, 2, 2, True, "algorithm V"),
     (17, 2, 3, False, "refinement + norm descent"),
     (101, 3, 2, True, "refinement + norm descent"),
-    (777, 3, 3, False, "none"),           # the stabilisation fails: an honest failure
+    # the Lyapunov-shift steps fail here; the multi-start abscissa descent stabilises it
+    (777, 3, 3, False, "refinement + norm descent"),
 ])
 def test_structured_random_plants(seed, N, n_i, stable, route):
     """Each instance's known outcome: a certified design by the named route, or (the
@@ -183,3 +184,52 @@ def test_structured_success_statistics():
             ratios.append(r.hinf_norm / r.gamma)
     print("\nstructured routes:", stats, "mean ||T||/gamma:", np.mean(ratios))
     assert stats["none"] <= 0.2 * 36
+
+
+def _independent_norm(g, r):
+    full = r.controller.to_full()
+    A, B, C, D = close_loop(g, (full.A, full.B, full.C, full.D))
+    hic = r.settings["hinf_channels"]
+    return np.max(np.linalg.eigvals(A).real), linf(A, B[:, hic], C, D[:, hic])
+
+
+def test_open_loop_unstable_plant_the_lyapunov_steps_cannot_stabilise():
+    """Seed 3 is open-loop unstable (abscissa +0.125); the Lyapunov-shift K-steps stall
+    at +0.08 there, although a static decentralized gain with abscissa -0.106 exists
+    (found by Nelder-Mead). The multi-start abscissa descent must stabilise it, and the
+    design must then certify, checked by eigenvalues and an independent norm."""
+    g, _ = random_interconnected(3, N=2, n_i=3, stable=True)
+    assert np.max(np.linalg.eigvals(g.A).real) > 0.1
+    for structure in (static_gain(), lead_lag(0.3)):
+        r = structured_h2hinf(g, structure)
+        assert r.success and r.certified
+        sa, nrm = _independent_norm(g, r)
+        assert sa < 0 and nrm < r.gamma
+        assert nrm == pytest.approx(r.hinf_norm, rel=1e-5)
+
+
+def test_local_optimum_ends_where_the_supremum_moves_to_infinity():
+    """Seed 0 with a lead-lag: the nonsmooth descent reaches a point whose only peak is
+    at infinity (no finite-frequency peak left) - it used to crash with a zero-size
+    max(); the design now ends there, certified."""
+    g, _ = random_interconnected(0, N=2, n_i=3, stable=True)
+    r = structured_h2hinf(g, lead_lag(0.3))
+    assert r.success
+    sa, nrm = _independent_norm(g, r)
+    assert sa < 0 and nrm < r.gamma
+
+
+def test_unstabilisable_plant_is_an_honest_failure():
+    """An unstable mode no actuator reaches: every stabilisation route fails, and the
+    result says so and certifies nothing."""
+    from pssynth.synthesis.plant import GeneralizedPlant
+
+    g = GeneralizedPlant(A=[[1.0, 0.0], [0.0, -1.0]], B1=np.eye(2),
+                         B2=[[0.0, 0.0], [0.0, 1.0]], C1=np.eye(2), C2=np.eye(2),
+                         D12=np.zeros((2, 2)), D21=0.1 * np.eye(2),
+                         partition=((1, 1, 1), (1, 1, 1)))
+    r = structured_h2hinf(g, static_gain(), raise_on_failure=False)
+    assert r.route == "none" and not r.success and not r.certificate.certified
+    assert "stabilisation failed" in r.message
+    with pytest.raises(InfeasibleError, match="could not stabilise"):
+        structured_h2hinf(g, static_gain())
