@@ -27,6 +27,9 @@ Containers and checks:
   :class:`DecentralizedController`
 - fixed structures for IV + V: :func:`lead_lag`, :func:`lead_lag2`, :func:`pid`,
   :func:`static_gain`, :class:`LocalStructure`, :class:`FixedStructure`
+- options (frozen dataclasses; every field is also accepted by name):
+  :class:`StructuredOptions` (IV + V), :class:`HomotopyOptions` (VI, and its
+  multi-scenario form), :class:`TuneOptions` (the tuner)
 - checks: :func:`certify`, :func:`closed_loop`, :func:`achieved_xi`
 - norms (continuous and discrete): :func:`hinf_norm`, :func:`h2_norm`,
   :func:`spectral_abscissa`, :func:`least_damping`
@@ -46,13 +49,14 @@ from pssynth.synthesis.riccati import riccati_optimum
 from pssynth.synthesis.static_of import static_output_feedback
 from pssynth.synthesis.structure import (FixedStructure, LocalStructure, lead_lag,
                                          lead_lag2, pid, static_gain)
-from pssynth.synthesis.structured import structured_h2hinf
-from pssynth.synthesis.tuning import tune_decentralized
+from pssynth.synthesis.structured import StructuredOptions, structured_h2hinf
+from pssynth.synthesis.tuning import TuneOptions, tune_decentralized
 
 __all__ = ["InterconnectedPlant", "GeneralizedPlant", "SynthesisResult", "Certificate",
            "StateSpaceController", "DecentralizedController",
            "static_output_feedback", "dynamic_output_feedback", "structured_h2hinf",
-           "homotopy_hinf", "HomotopyOptions", "tune_decentralized",
+           "homotopy_hinf", "HomotopyOptions", "StructuredOptions", "tune_decentralized",
+           "TuneOptions",
            "hinf_state_feedback", "h2_state_feedback", "hinf_output_feedback",
            "hinfsyn_riccati", "hinf_optimum_riccati", "riccati_optimum",
            "LocalStructure", "FixedStructure", "lead_lag", "lead_lag2", "pid",

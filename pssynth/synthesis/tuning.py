@@ -37,7 +37,7 @@ from __future__ import annotations
 
 import logging
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass, fields, replace
 from typing import Callable, Sequence
 
 import numpy as np
@@ -710,24 +710,13 @@ def _per_scenario(plants, structure, P, band_hz):
     return out
 
 
-def tune_decentralized(plants: Sequence[Plant], structure=None, *, n_stations: int | None = None,
-                       band_hz: tuple[float, float] = (0.05, 4.0), starts: int = 4,
-                       seed: int = 0, betas: Sequence[float] = (50.0, 300.0),
-                       max_iter: int = 100, initial: Sequence[np.ndarray] | None = None,
-                       polish: bool = True, n_low: int = 4, screen: int = 25,
-                       polish_iter: int = 60, sigma: float = 0.0,
-                       zeta_min: float | None = None, time_limit_s: float | None = None,
-                       progress: Callable[[dict], None] | None = None,
-                       names: Sequence[str] | None = None) -> TuneResult:
-    """Tune one decentralized controller for every scenario plant (max–min damping).
+@dataclass(frozen=True)
+class TuneOptions:
+    """Options of :func:`tune_decentralized`; every field can also be given to it by
+    name.
 
     Parameters
     ----------
-    plants : sequence of (A, B, C)
-        Scenario plants; input i and output i belong to station i (SISO stations for
-        :class:`LeadLagStructure`), D = 0.
-    structure : LeadLagStructure or FreeLocalStructure, optional
-        The local controller form, the same at every station (default PSS1A lead-lag).
     n_stations : int, optional
         Default: the number of plant inputs / ``structure.n_out``.
     band_hz : (float, float)
@@ -739,148 +728,255 @@ def tune_decentralized(plants: Sequence[Plant], structure=None, *, n_stations: i
         Soft-min continuation (then the true minimum).
     max_iter : int
         L-BFGS-B (and SLSQP) iterations per stage.
+    initial : sequence of arrays, optional
+        Initial parameters per station (natural units).
     polish, polish_iter : bool, int
         End each start with the SQP on the epigraph form (``n_low`` least values of
         every scenario as constraints), at most ``polish_iter`` iterations.
+    n_low : int
+        Least values per scenario in the epigraph polish.
     screen : int
         Random candidates drawn per random start; the best by f become the starts.
-    initial : sequence of arrays, optional
-        Initial parameters per station (natural units).
-    zeta_min : float, optional
-        Required worst-case damping: the certificate fails below it.
     sigma : float
         Decay shift (1/s): every closed-loop eigenvalue right of -sigma enters the
         objective with -Re(lambda) - sigma, and the certificate asks for a spectral
         abscissa of at most -sigma.
+    zeta_min : float, optional
+        Required worst-case damping: the certificate fails below it.
     time_limit_s : float, optional
         Wall-time budget; starts not begun by then are skipped (logged).
     progress : callable, optional
         Called with each iteration-log entry.
     names : sequence of str, optional
         Station names, for the log and the controllers.
+    """
+
+    n_stations: int | None = None
+    band_hz: tuple[float, float] = (0.05, 4.0)
+    starts: int = 4
+    seed: int = 0
+    betas: Sequence[float] = (50.0, 300.0)
+    max_iter: int = 100
+    initial: Sequence[np.ndarray] | None = None
+    polish: bool = True
+    n_low: int = 4
+    screen: int = 25
+    polish_iter: int = 60
+    sigma: float = 0.0
+    zeta_min: float | None = None
+    time_limit_s: float | None = None
+    progress: Callable[[dict], None] | None = None
+    names: Sequence[str] | None = None
+
+    def check(self) -> None:
+        """Raise :class:`SynthesisInputError` for a value out of range."""
+        lo, hi = (float(b) for b in self.band_hz)
+        if not (0 <= lo < hi):
+            raise SynthesisInputError(f"band_hz: expected 0 <= lo < hi, got "
+                                      f"{self.band_hz!r}", field="band_hz",
+                                      expected="0 <= lo < hi", got=self.band_hz)
+        zm = self.zeta_min
+        if zm is not None and not (0.0 <= float(zm) < 1.0):
+            raise SynthesisInputError(f"zeta_min: expected a damping ratio in [0, 1), got "
+                                      f"{zm!r}", field="zeta_min", expected="[0, 1)",
+                                      got=zm)
+        if not (np.isfinite(float(self.sigma)) and float(self.sigma) >= 0):
+            raise SynthesisInputError(f"sigma: expected a decay shift >= 0 (1/s), got "
+                                      f"{self.sigma!r}", field="sigma", expected=">= 0",
+                                      got=self.sigma)
+        if int(self.starts) < 1:
+            raise SynthesisInputError(f"starts: expected >= 1, got {self.starts!r}",
+                                      field="starts", expected=">= 1", got=self.starts)
+
+
+def tune_options(options: TuneOptions | None = None, **overrides) -> TuneOptions:
+    """``options`` (default :class:`TuneOptions`) with the named fields replaced; an
+    unknown name raises :class:`SynthesisInputError` listing the valid ones."""
+    base = options if options is not None else TuneOptions()
+    if not isinstance(base, TuneOptions):
+        raise SynthesisInputError(f"options: expected a TuneOptions, got "
+                                  f"{type(base).__name__}", field="options",
+                                  expected="TuneOptions", got=type(base).__name__)
+    names = {f.name for f in fields(TuneOptions)}
+    bad = sorted(set(overrides) - names)
+    if bad:
+        raise SynthesisInputError(f"tune_decentralized: unknown option(s) {bad}; expected "
+                                  f"some of {sorted(names)}", field=bad[0],
+                                  expected=sorted(names), got=bad)
+    return replace(base, **overrides) if overrides else base
+
+
+class _Objective:
+    """The max-min damping objective in the unit box of every station's parameters
+    (minimised as its negative), with its evaluation count."""
+
+    def __init__(self, plants, structure, n_st: int, band, sigma: float):
+        self.plants, self.structure, self.n_st = plants, structure, n_st
+        self.band, self.sigma, self.npar, self.evals = band, sigma, structure.n_params, 0
+
+    def to_P(self, z):
+        k = self.npar
+        return np.array([self.structure.from_unit(z[i * k:(i + 1) * k])
+                         for i in range(self.n_st)])
+
+    def jac_z(self, z):
+        k = self.npar
+        return np.concatenate([self.structure.unit_jacobian(z[i * k:(i + 1) * k])
+                               for i in range(self.n_st)])
+
+    def value(self, z):
+        """-f(z) without gradient (eigenvalues only)."""
+        self.evals += 1
+        return -_evaluate(self.plants, self.structure, self.to_P(z), self.band,
+                          gradient=False, sigma=self.sigma)[0]
+
+    def __call__(self, z, beta):
+        """-f(z) (soft-min with ``beta``, the true minimum with None) and its gradient."""
+        self.evals += 1
+        f, g, _ = _evaluate(self.plants, self.structure, self.to_P(z), self.band,
+                            beta=beta, sigma=self.sigma)
+        return -f, -(g * self.jac_z(z))
+
+
+def tune_decentralized(plants: Sequence[Plant], structure=None,
+                       options: TuneOptions | None = None, **overrides) -> TuneResult:
+    """Tune one decentralized controller for every scenario plant (max–min damping).
+
+    Parameters
+    ----------
+    plants : sequence of (A, B, C)
+        Scenario plants; input i and output i belong to station i (SISO stations for
+        :class:`LeadLagStructure`), D = 0.
+    structure : LeadLagStructure or FreeLocalStructure, optional
+        The local controller form, the same at every station (default PSS1A lead-lag).
+    options : TuneOptions, optional
+        Band, starts, continuation, polish, damping requirement, decay shift, budget;
+        see :class:`TuneOptions`.
+    **overrides
+        Any field of :class:`TuneOptions` by name (``starts=2``, ``zeta_min=0.1``, ...).
 
     Returns
     -------
     TuneResult
         ``certificate``: every scenario's closed loop stable (eigenvalues, computed
         again) and, with ``zeta_min``, its band damping at least ``zeta_min``.
+
+    Notes
+    -----
+    Phases: the distinct scenario plants (:func:`_distinct`), the gain signs at a small
+    gain and the screened starts (:func:`_start_points`), per start the soft-min
+    continuation, the true minimum and the epigraph SQP (:func:`_run_start`), then the
+    certificate recomputed per scenario (:func:`_tune_result`).
     """
     t0 = time.perf_counter()
+    opts = tune_options(options, **overrides)
     structure = structure or LeadLagStructure()
     if not plants:
         raise SynthesisInputError("plants: expected at least one scenario plant (A, B, C)",
                                   field="plants", expected=">= 1 plant", got=0)
-    n_st = n_stations or (np.asarray(plants[0][1]).shape[1] // structure.n_out)
+    n_st = opts.n_stations or (np.asarray(plants[0][1]).shape[1] // structure.n_out)
     all_plants = _check_plants(plants, n_st, structure)
-    # identical scenario plants add nothing to the max-min: optimise over the distinct
-    # ones (a repeated set gives the same design), report every scenario
+    plants = _distinct(all_plants)
+    opts.check()
+    band = tuple(float(b) for b in opts.band_hz)
+    obj = _Objective(plants, structure, n_st, band, float(opts.sigma))
+    log: list[dict] = []
+    z_starts = _start_points(obj, opts, log, t0)
+    best_z, best_f, start_log = None, -np.inf, []
+    for k, z in enumerate(z_starts):
+        if opts.time_limit_s is not None and k > 0 and \
+                time.perf_counter() - t0 > opts.time_limit_s:
+            log.append({"start": k, "skipped": "time limit"})
+            _log.info("tune: start %d skipped (time limit %.0f s)", k, opts.time_limit_s)
+            continue
+        f_start, e0 = -obj(z, None)[0], obj.evals
+        z, f_now = _run_start(obj, z, k, opts, log, t0)
+        start_log.append({"start": k, "from": f_start, "to": f_now,
+                          "evaluations": obj.evals - e0})
+        if f_now > best_f:
+            best_z, best_f = z.copy(), f_now
+    return _tune_result(all_plants, plants, structure, obj.to_P(best_z), opts, log,
+                        start_log, obj.evals, t0)
+
+
+def _distinct(all_plants):
+    """The distinct scenario plants: identical ones add nothing to the max-min (a
+    repeated set gives the same design); every scenario is still reported."""
     plants = []
     for pl in all_plants:
         if not any(all(np.array_equal(a, b) for a, b in zip(pl, q)) for q in plants):
             plants.append(pl)
-    lo, hi = (float(b) for b in band_hz)
-    if not (0 <= lo < hi):
-        raise SynthesisInputError(f"band_hz: expected 0 <= lo < hi, got {band_hz!r}",
-                                  field="band_hz", expected="0 <= lo < hi", got=band_hz)
-    if zeta_min is not None and not (0.0 <= float(zeta_min) < 1.0):
-        raise SynthesisInputError(f"zeta_min: expected a damping ratio in [0, 1), got "
-                                  f"{zeta_min!r}", field="zeta_min", expected="[0, 1)",
-                                  got=zeta_min)
-    if not (np.isfinite(float(sigma)) and float(sigma) >= 0):
-        raise SynthesisInputError(f"sigma: expected a decay shift >= 0 (1/s), got "
-                                  f"{sigma!r}", field="sigma", expected=">= 0", got=sigma)
-    sigma = float(sigma)
-    if int(starts) < 1:
-        raise SynthesisInputError(f"starts: expected >= 1, got {starts!r}", field="starts",
-                                  expected=">= 1", got=starts)
-    names = tuple(names) if names is not None else tuple(f"station{i}" for i in range(n_st))
-    npar = structure.n_params
+    return plants
+
+
+def _start_points(obj: _Objective, opts: TuneOptions, log: list, t0: float):
+    """``initial`` (if given) and the best of ``screen`` random candidates per random
+    start, each station's gain drawn with the sign that raises f at a small gain."""
+    structure, n_st, npar, seed = obj.structure, obj.n_st, obj.npar, opts.seed
     rng = np.random.default_rng(seed)
-    log: list[dict] = []
-    evals = [0]
-
-    def to_P(z):
-        return np.array([structure.from_unit(z[i * npar:(i + 1) * npar])
-                         for i in range(n_st)])
-
-    def jac_z(z):
-        return np.concatenate([structure.unit_jacobian(z[i * npar:(i + 1) * npar])
-                               for i in range(n_st)])
-
-    def fun_value(z):
-        evals[0] += 1
-        return -_evaluate(plants, structure, to_P(z), (lo, hi), gradient=False,
-                          sigma=sigma)[0]
-
-    def fun(z, beta):
-        evals[0] += 1
-        P = to_P(z)
-        f, g, _ = _evaluate(plants, structure, P, (lo, hi), beta=beta, sigma=sigma)
-        return -f, -(g * jac_z(z))
-
-    # gain signs: the direction in which each station's gain raises f at a small gain
-    zero_start = []
-    for i in range(n_st):
-        zi = structure.start(np.random.default_rng(seed + 7919 * (i + 1)), sign=0.0)
-        zero_start.append(zi)
-    z_ref = np.concatenate(zero_start)
-    _, g_ref = fun(z_ref, betas[0] if betas else None)
+    zero_start = [structure.start(np.random.default_rng(seed + 7919 * (i + 1)), sign=0.0)
+                  for i in range(n_st)]
+    _, g_ref = obj(np.concatenate(zero_start), opts.betas[0] if opts.betas else None)
     signs = []
     for i in range(n_st):
         gk = -g_ref[i * npar] if structure.names[0] == "K" else 1.0
         signs.append(1.0 if gk >= 0 else -1.0)
-
     z_starts = []
-    if initial is not None:
+    if opts.initial is not None:
         z_starts.append(np.concatenate([structure.to_unit(np.asarray(p, float))
-                                        for p in initial]))
-    # screening: draw ``screen`` candidates per start, keep the best by f (cheap:
-    # eigenvalues only)
-    n_rand = int(starts) - len(z_starts)
+                                        for p in opts.initial]))
+    # screening: cheap (eigenvalues only)
+    n_rand = int(opts.starts) - len(z_starts)
     if n_rand > 0:
         cands = [np.concatenate([structure.start(rng, sign=signs[i]) for i in range(n_st)])
-                 for _ in range(max(1, int(screen)) * n_rand)]
-        fc = np.array([-fun_value(c) for c in cands])
+                 for _ in range(max(1, int(opts.screen)) * n_rand)]
+        fc = np.array([-obj.value(c) for c in cands])
         keep = np.argsort(-fc)[:n_rand]
         log.append({"screened": len(cands), "best": float(fc[keep[0]]),
                     "median": float(np.median(fc)), "elapsed_s": time.perf_counter() - t0})
         z_starts += [cands[i] for i in keep]
-    bounds = [(0.0, 1.0)] * (n_st * npar)
-    best_z, best_f, start_log = None, -np.inf, []
-    for k, z in enumerate(z_starts):
-        if time_limit_s is not None and k > 0 and time.perf_counter() - t0 > time_limit_s:
-            log.append({"start": k, "skipped": "time limit"})
-            _log.info("tune: start %d skipped (time limit %.0f s)", k, time_limit_s)
-            continue
-        f_start = -fun(z, None)[0]
-        e0 = evals[0]
-        for beta in list(betas) + [None, "epigraph"]:
-            if beta == "epigraph":
-                if not polish:
-                    continue
-                z, f_now, res = _polish_epigraph(plants, structure, z, n_st, (lo, hi),
-                                                 n_low=n_low, max_iter=polish_iter,
-                                                 to_P=to_P, jac_z=jac_z, sigma=sigma)
-            else:
-                res = minimize(fun, z, args=(beta,), jac=True, method="L-BFGS-B",
-                               bounds=bounds, options={"maxiter": int(max_iter),
-                                                       "ftol": 1e-10, "gtol": 1e-8})
-                z = np.clip(res.x, 0.0, 1.0)
-                f_now = -fun(z, None)[0]
-            entry = {"start": k, "beta": beta if beta is not None else "min",
-                     "worst_damping": f_now, "iterations": int(res.nit),
-                     "evaluations": int(res.nfev), "status": str(res.message),
-                     "elapsed_s": time.perf_counter() - t0}
-            log.append(entry)
-            _log.info("tune start %d beta %s: worst damping %.4f (%d it)", k,
-                      entry["beta"], f_now, res.nit)
-            if progress is not None:
-                progress(entry)
-        start_log.append({"start": k, "from": f_start, "to": f_now,
-                          "evaluations": evals[0] - e0})
-        if f_now > best_f:
-            best_z, best_f = z.copy(), f_now
-    P = to_P(best_z)
+    return z_starts
+
+
+def _run_start(obj: _Objective, z, k: int, opts: TuneOptions, log: list, t0: float):
+    """One start: L-BFGS-B on the soft-min for each beta, then on the true minimum, then
+    (``polish``) the epigraph SQP. Returns (z, f)."""
+    bounds = [(0.0, 1.0)] * (obj.n_st * obj.npar)
+    f_now = -np.inf
+    for beta in list(opts.betas) + [None, "epigraph"]:
+        if beta == "epigraph":
+            if not opts.polish:
+                continue
+            z, f_now, res = _polish_epigraph(obj.plants, obj.structure, z, obj.n_st,
+                                             obj.band, n_low=opts.n_low,
+                                             max_iter=opts.polish_iter, to_P=obj.to_P,
+                                             jac_z=obj.jac_z, sigma=obj.sigma)
+        else:
+            res = minimize(obj, z, args=(beta,), jac=True, method="L-BFGS-B",
+                           bounds=bounds, options={"maxiter": int(opts.max_iter),
+                                                   "ftol": 1e-10, "gtol": 1e-8})
+            z = np.clip(res.x, 0.0, 1.0)
+            f_now = -obj(z, None)[0]
+        entry = {"start": k, "beta": beta if beta is not None else "min",
+                 "worst_damping": f_now, "iterations": int(res.nit),
+                 "evaluations": int(res.nfev), "status": str(res.message),
+                 "elapsed_s": time.perf_counter() - t0}
+        log.append(entry)
+        _log.info("tune start %d beta %s: worst damping %.4f (%d it)", k,
+                  entry["beta"], f_now, res.nit)
+        if opts.progress is not None:
+            opts.progress(entry)
+    return z, f_now
+
+
+def _tune_result(all_plants, plants, structure, P, opts: TuneOptions, log, start_log,
+                 evals: int, t0: float) -> TuneResult:
+    """The certificate recomputed per scenario (eigenvalues) and the result."""
+    lo, hi = (float(b) for b in opts.band_hz)
+    sigma, zeta_min = float(opts.sigma), opts.zeta_min
+    n_st = len(P)
+    names = (tuple(opts.names) if opts.names is not None
+             else tuple(f"station{i}" for i in range(n_st)))
     per = _per_scenario(all_plants, structure, P, (lo, hi))
     worst = min(p["least_damping"] for p in per)
     bind = int(np.argmin([p["least_damping"] for p in per]))
@@ -910,17 +1006,16 @@ def tune_decentralized(plants: Sequence[Plant], structure=None, *, n_stations: i
                   "epigraph SQP)",
         controller=DecentralizedController(tuple(local)),
         bounds={"worst_damping": worst, "starts_spread": [min(spread), max(spread)]},
-        solver={"name": "scipy.optimize L-BFGS-B", "status": "ok",
-                "evaluations": evals[0]},
+        solver={"name": "scipy.optimize L-BFGS-B", "status": "ok", "evaluations": evals},
         iterations=tuple(log), timings={"compile_s": 0.0,
                                         "solve_s": time.perf_counter() - t0,
                                         "total_s": time.perf_counter() - t0},
         certificate=cert,
         settings={"structure": type(structure).__name__, "band_hz": [lo, hi],
-                  "starts": int(starts), "seed": int(seed), "betas": list(betas),
-                  "max_iter": int(max_iter), "zeta_min": zeta_min, "sigma": float(sigma),
-                  "n_scenarios":
-                  len(all_plants), "n_distinct": len(plants)},
+                  "starts": int(opts.starts), "seed": int(opts.seed),
+                  "betas": list(opts.betas), "max_iter": int(opts.max_iter),
+                  "zeta_min": zeta_min, "sigma": sigma, "n_scenarios": len(all_plants),
+                  "n_distinct": len(plants)},
         versions=package_versions(), success=cert.certified,
         message=(f"worst-case least damping {worst:.4f} over {len(all_plants)} scenarios "
                  f"(binding scenario {bind})"),
