@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import logging
 import time
+from dataclasses import dataclass, field
 
 import cvxpy as cp
 import numpy as np
@@ -37,6 +38,7 @@ from pssynth.synthesis.lmi import (DEFAULT_MARGIN, CompiledProblem, StateScaling
                                    negdef, null_space_basis, posdef, sym_bmat)
 from pssynth.synthesis.norms import hinf_norm, spectral_abscissa
 from pssynth.synthesis.plant import GeneralizedPlant, require_continuous
+from pssynth.synthesis.options import with_overrides
 from pssynth.synthesis.results import (StateSpaceController, SynthesisResult,
                                        package_versions)
 from pssynth.synthesis.riccati import (SLYCOT_FAILURE, _bisect, _sb10fd, riccati_conditions,
@@ -246,13 +248,94 @@ def _tighten_gamma(prob: CompiledProblem, lmis, g1: float, rtol: float, iters: l
     return _bisect(feas, lo, hi, 2 * rtol)
 
 
-def hinf_state_feedback(plant: GeneralizedPlant, *, gamma: float | None = None,
-                        alpha: float = 0.0, margin: float = DEFAULT_MARGIN,
-                        solver: str | None = None, solver_options: dict | None = None,
-                        gamma_backoff: float = 2e-3, max_backoff: float = 2e-2,
-                        lyap_bound: float = 1e6, scale: bool = True,
-                        raise_on_failure: bool = True,
-                        rtol_certificate: float = 1e-6) -> HinfResult:
+@dataclass(frozen=True)
+class LMIOptions:
+    """Options of the full-order LMI designs (:func:`hinf_state_feedback`,
+    :func:`hinf_output_feedback`); every field can also be given to them by name.
+
+    Parameters
+    ----------
+    alpha : float
+        Degree of stability (closed-loop eigenvalues left of -alpha). The bound gamma
+        then holds for T(s - alpha), hence (maximum modulus) also for T(s).
+    margin : float
+        Strictness margin of the LMIs.
+    solver, solver_options : str, dict
+        cvxpy solver name (default Clarabel) and options.
+    gamma_backoff, max_backoff : float
+        First and largest relative back-off above the phase-1 gamma.
+    lyap_bound : float
+        Bound on the Lyapunov variables in the gamma minimisation.
+    scale : bool
+        Balance the states first (diagonal similarity, undone on K).
+    raise_on_failure : bool
+        If False, return a failed result instead of raising InfeasibleError.
+    rtol_certificate : float
+        Relative tolerance of the independent norm check against gamma.
+    nullspace : {"structured", "orthonormal"}
+        Null-space basis type (output feedback).
+    least_norm : bool
+        After the central solution of (4.26), solve again for the least-norm K with the
+        BRL kept a tenth of the central slack inside (output feedback; doubles the cost
+        of step 2).
+    """
+
+    alpha: float = 0.0
+    margin: float = DEFAULT_MARGIN
+    solver: str | None = None
+    solver_options: dict | None = None
+    gamma_backoff: float = 2e-3
+    max_backoff: float = 2e-2
+    lyap_bound: float = 1e6
+    scale: bool = True
+    raise_on_failure: bool = True
+    rtol_certificate: float = 1e-6
+    nullspace: str = "structured"
+    least_norm: bool = False
+
+
+def _level_targets(gamma, minimise, p2, lmis, opts: LMIOptions, iters, who: str,
+                   family: str):
+    """The levels to try at phase 2: ``[gamma]`` when given; else phase 1's gamma_min
+    (``minimise()`` -> (gamma_min, status)), tightened on the feasibility problem when
+    phase 1 ended inexact, found by bisection when it failed, times (1 + b) for each
+    back-off b. Returns ``(targets, gamma_min)``, or ``(exc, None)`` when no feasible
+    level exists."""
+    if gamma is not None:
+        return [gamma], None
+    gamma_min, status1 = minimise()
+    if gamma_min is not None and status1 != cp.OPTIMAL:
+        # inexact phase 1 (e.g. Clarabel "AlmostSolved"): its gamma may be above (not
+        # tight) or below (not feasible) the optimum - tighten it on the feasibility LMIs
+        gamma_min = _tighten_gamma(p2, lmis, gamma_min, 0.25 * opts.gamma_backoff, iters)
+    if gamma_min is None:
+        # the minimisation failed inside the solver: bisect on feasibility instead
+        gamma_min = _bisect_feasible(p2, 0.25 * opts.gamma_backoff, iters)
+        if gamma_min is None:
+            return InfeasibleError(
+                f"{who}: no feasible gamma found (minimisation and bisection failed); "
+                f"binding constraint family: {family}", status=iters[-1]["status"],
+                binding=family), None
+    return [gamma_min * (1 + b) for b in _backoffs(opts.gamma_backoff, opts.max_backoff)], \
+        gamma_min
+
+
+def _sf_phase1(g, A, o: LMIOptions, timings, iters):
+    """Phase 1 of the state feedback: least gamma of (4.12) with Q <= lyap_bound I.
+    Returns (gamma_min or None, solver status)."""
+    n, nu = g.n, g.nu
+    Q1 = cp.Variable((n, n), symmetric=True, name="Q")
+    L1 = cp.Variable((nu, n), name="L")
+    g1 = cp.Variable(name="gamma")
+    l1 = _sf_lmis(g, A, Q1, L1, g1, o.margin)
+    return _minimise_gamma(
+        cp.Problem(cp.Minimize(g1), [x.constraint for x in l1]
+                   + [Q1 << o.lyap_bound * np.eye(n)]), g1,
+        "minimise gamma (Q bounded)", timings, iters, o.solver, o.solver_options)
+
+
+def hinf_state_feedback(plant: GeneralizedPlant, options: LMIOptions | None = None, *,
+                        gamma: float | None = None, **overrides) -> HinfResult:
     """H-infinity state feedback u = K x by Lemma 4.2.
 
     Solves, in Q = Q' and L (eq. 4.12, with A shifted by alpha for an alpha-degree of
@@ -264,39 +347,23 @@ def hinf_state_feedback(plant: GeneralizedPlant, *, gamma: float | None = None,
 
     and returns K = L Q^-1 (eq. 4.15 with L = KQ).
 
-    With ``gamma=None`` the optimum is not approached with unbounded variables: phase 1
-    minimises gamma with Q <= lyap_bound I (scaled coordinates) giving g1 (if the
-    solver fails there, g1 comes from a bisection on the phase-2 feasibility problem;
-    if it ends inexact, ``"optimal_inaccurate"``, g1 is tightened by bracketing and
-    bisecting on that problem, :func:`_tighten_gamma`);
-    phase 2
-    fixes gamma = (1 + b) g1, b = ``gamma_backoff``, and solves the feasibility problem
-    (an interior, well-centred point). If phase 2 fails or its certificate fails, b is
-    multiplied by 2.5 up to ``max_backoff``. Phase 2 is one compiled DPP problem with
-    gamma as a parameter. With a given ``gamma`` only phase 2 is solved once; gamma below
-    the optimum raises :class:`InfeasibleError`.
+    With ``gamma=None`` phase 1 minimises gamma with Q <= lyap_bound I (scaled
+    coordinates), then phase 2 solves the feasibility problem at (1 + b) times it, one
+    compiled DPP problem with gamma as a parameter (the level search of
+    ``docs/algorithms.md``, "Chapter 4 building blocks"). With a given ``gamma`` only
+    phase 2 is solved; gamma below the optimum raises :class:`InfeasibleError`.
 
     Parameters
     ----------
     plant : GeneralizedPlant
         C2, D21, D22 are ignored (the state is measured).
+    options : LMIOptions, optional
+        alpha, margin, solver and its options, back-offs, lyap_bound, scaling,
+        raise_on_failure; see :class:`LMIOptions`.
     gamma : float, optional
         Fixed H-inf level; default minimise.
-    alpha : float
-        Degree of stability (closed-loop eigenvalues left of -alpha). The bound gamma
-        then holds for T(s - alpha), hence (maximum modulus) also for T(s).
-    margin : float
-        Strictness margin of the LMIs.
-    solver, solver_options : str, dict
-        cvxpy solver name (default Clarabel) and options.
-    gamma_backoff, max_backoff : float
-        First and largest relative back-off above the phase-1 gamma.
-    lyap_bound : float
-        Bound on Q in the gamma minimisation.
-    scale : bool
-        Balance the states first (diagonal similarity, undone on K).
-    raise_on_failure : bool
-        If False, return a failed result instead of raising InfeasibleError.
+    **overrides
+        Any field of :class:`LMIOptions` by name.
 
     Returns
     -------
@@ -309,56 +376,40 @@ def hinf_state_feedback(plant: GeneralizedPlant, *, gamma: float | None = None,
     -----
     Lemma 4.2, eqs. (4.12)-(4.15) of the dissertation; bounded real lemma (4.11).
     """
+    o = with_overrides(LMIOptions, options, overrides, "hinf_state_feedback")
     _check_plant(plant)
     require_continuous(plant, "hinf_state_feedback")
     gamma = _check_gamma(gamma)
     check_stabilizable(plant.A, plant.B2)
     t_all = time.perf_counter()
-    T = StateScaling.balance(plant.A, plant.B, plant.C) if scale else \
+    T = StateScaling.balance(plant.A, plant.B, plant.C) if o.scale else \
         StateScaling.identity(plant.n)
     g = T.plant(plant)
     n, nu = g.n, g.nu
-    A = g.A + alpha * np.eye(n)
-    settings = dict(gamma=gamma, alpha=alpha, margin=margin, gamma_backoff=gamma_backoff,
-                    max_backoff=max_backoff, lyap_bound=lyap_bound, scale=scale)
+    A = g.A + o.alpha * np.eye(n)
+    settings = dict(gamma=gamma, alpha=o.alpha, margin=o.margin,
+                    gamma_backoff=o.gamma_backoff, max_backoff=o.max_backoff,
+                    lyap_bound=o.lyap_bound, scale=o.scale)
     base_kw = dict(algorithm="hinf_state_feedback (Lemma 4.2)", settings=settings,
                    versions=_versions())
     iters: list[dict] = []
     timings = {"compile_s": 0.0, "solve_s": 0.0}
-    gamma_min, status1 = None, None
-    if gamma is None:
-        Q1 = cp.Variable((n, n), symmetric=True, name="Q")
-        L1 = cp.Variable((nu, n), name="L")
-        g1 = cp.Variable(name="gamma")
-        l1 = _sf_lmis(g, A, Q1, L1, g1, margin)
-        gamma_min, status1 = _minimise_gamma(
-            cp.Problem(cp.Minimize(g1), [x.constraint for x in l1]
-                       + [Q1 << lyap_bound * np.eye(n)]), g1,
-            "minimise gamma (Q bounded)", timings, iters, solver, solver_options)
-    else:
-        targets = [gamma]
+
+    minimise_first = None
+    if gamma is None:       # phase 1 before phase 2 is built
+        minimise_first = _sf_phase1(g, A, o, timings, iters)
     Q = cp.Variable((n, n), symmetric=True, name="Q")
     L = cp.Variable((nu, n), name="L")
     gp = cp.Parameter(nonneg=True, name="gamma")
-    lmis = _sf_lmis(g, A, Q, L, gp, margin)
+    lmis = _sf_lmis(g, A, Q, L, gp, o.margin)
     p2 = CompiledProblem(cp.Problem(cp.Minimize(0), [x.constraint for x in lmis]),
-                         solver=solver, solver_options=solver_options)
+                         solver=o.solver, solver_options=o.solver_options)
     settings["solver"] = p2.solver
-    if gamma is None:
-        if gamma_min is not None and status1 != cp.OPTIMAL:
-            # inexact phase 1: its gamma may be above (not tight) or below (not
-            # feasible) the optimum - tighten it on the feasibility problem
-            gamma_min = _tighten_gamma(p2, lmis, gamma_min, 0.25 * gamma_backoff, iters)
-        if gamma_min is None:
-            gamma_min = _bisect_feasible(p2, 0.25 * gamma_backoff, iters)
-            if gamma_min is None:
-                exc = InfeasibleError(
-                    "hinf_state_feedback: no feasible gamma found (minimisation and "
-                    "bisection failed); binding constraint family: hinf_performance",
-                    status=iters[-1]["status"], binding="hinf_performance")
-                return _fail(dict(base_kw, iterations=tuple(iters), timings=timings),
-                             exc, raise_on_failure)
-        targets = [gamma_min * (1 + b) for b in _backoffs(gamma_backoff, max_backoff)]
+    targets, gamma_min = _level_targets(gamma, lambda: minimise_first, p2, lmis, o, iters,
+                                        "hinf_state_feedback", "hinf_performance")
+    if isinstance(targets, InfeasibleError):
+        return _fail(dict(base_kw, iterations=tuple(iters), timings=timings), targets,
+                     o.raise_on_failure)
     res = None
     for gt in targets:
         info = p2.solve({"gamma": gt})
@@ -372,7 +423,7 @@ def hinf_state_feedback(plant: GeneralizedPlant, *, gamma: float | None = None,
         ctrl = StateSpaceController.static(Kx, input_names=plant.state_names,
                                            output_names=plant.u_names, name="K")
         cert = certify(state_feedback_plant(plant), ctrl, gamma_hinf=gt, lmis=lmis,
-                       margin=margin, alpha=alpha, rtol=rtol_certificate,
+                       margin=o.margin, alpha=o.alpha, rtol=o.rtol_certificate,
                        extra_details={"cond_Q": float(np.linalg.cond(Qv))})
         res = (gt, info, ctrl, cert, Qv, Kx)
         if cert.certified:
@@ -387,7 +438,7 @@ def hinf_state_feedback(plant: GeneralizedPlant, *, gamma: float | None = None,
             f"gamma is below the optimum or alpha too large: raise gamma or lower alpha",
             status=info.status, binding="hinf_performance")
         return _fail(dict(base_kw, iterations=tuple(iters), timings=timings), exc,
-                     raise_on_failure)
+                     o.raise_on_failure)
     gt, info, ctrl, cert, Qv, Kx = res
     return HinfResult(
         controller=ctrl, gamma=gt,
@@ -599,58 +650,32 @@ def _controller_lmi(g, A, P, gamma, margin, solver, solver_options, least_norm, 
     return info, Km, val, orig
 
 
-def hinf_output_feedback(plant: GeneralizedPlant, *, gamma: float | None = None,
-                         alpha: float = 0.0, margin: float = DEFAULT_MARGIN,
-                         solver: str | None = None, solver_options: dict | None = None,
-                         gamma_backoff: float = 2e-3, max_backoff: float = 2e-2,
-                         lyap_bound: float = 1e6, nullspace: str = "structured",
-                         least_norm: bool = False,
-                         scale: bool = True, raise_on_failure: bool = True,
-                         rtol_certificate: float = 1e-6) -> HinfResult:
+def hinf_output_feedback(plant: GeneralizedPlant, options: LMIOptions | None = None, *,
+                         gamma: float | None = None, **overrides) -> HinfResult:
     """Full-order H-infinity dynamic output feedback by Theorem 4.2.
 
-    Step 1 (eq. 4.16): in X = X', Y = Y' (scaled states; A shifted by alpha)::
-
-        diag(N12, I)' [[AX + XA', XC1', B1], [C1X, -gI, D11], [B1', D11', -gI]]
-            diag(N12, I) << -margin I,
-        diag(N21, I)' [[A'Y + YA, YB1, C1'], [B1'Y, -gI, D11'], [C1, D11, -gI]]
-            diag(N21, I) << -margin I,
-        [[X, I], [I, Y]] >> margin I,
-
-    with N12, N21 structured bases of null([B2', D12']) and null([C2, D21])
-    (:func:`~pssynth.synthesis.lmi.null_space_basis`, N = [I; -D12^-T B2'] style).
-    With ``gamma=None``: phase 1 minimises g with X, Y <= lyap_bound I; phase 2 fixes
-    g = (1 + b) g_min and solves the feasibility problem (a well-centred X, Y, so that
-    P_cl is well conditioned), b from ``gamma_backoff`` growing by 2.5x up to
-    ``max_backoff`` if a later step or the certificate fails. If phase 1 ends with an
-    inexact status (Clarabel "AlmostSolved" -> ``"optimal_inaccurate"``), g_min is not
-    trusted: it is tightened first by bracketing and bisecting on the phase-2
-    feasibility problem (:func:`_tighten_gamma`, relative tolerance
-    ``gamma_backoff / 4``; a gamma counts as feasible only if the LMIs (4.16) hold
-    strictly at the returned point). If the first back-off fails and a later one is
-    certified, the geometric mean of the two levels is tried once more (a 2.5x step
-    from 0.5 % lands at 1.25 %). Every extra solve is logged in ``iterations``.
-
-    Step 2: rebuild P_cl from X, Y (eq. 4.31: SVD of I - XY = M N', W = -M^-1 X N) and
-    solve the LMI (4.26), i.e. the bounded real lemma (4.25) of the closed loop
-    (4.21)-(4.24), which is an LMI in the controller matrices K = [[Ac, Bc], [Cc, Dc]]
-    for fixed P_cl; a central (interior) K is taken, optionally followed by the
-    least-norm K ([[tau I, K], [K', tau I]] >= 0, min tau) with ``least_norm=True``.
-    The explicit Gahinet formulas are not used.
+    Step 1 (eq. 4.16): the projected LMIs in X = X', Y = Y' with the coupling
+    [[X, I], [I, Y]] > 0 (scaled states, A shifted by alpha; null-space bases of
+    [B2', D12'] and [C2, D21]); with ``gamma=None`` phase 1 minimises the level with
+    X, Y <= lyap_bound I, then phase 2 solves the feasibility problem at (1 + b) times
+    it (b from ``gamma_backoff``, x2.5 up to ``max_backoff``; an inexact phase 1 is
+    tightened by bisection first, :func:`_tighten_gamma`). Step 2: P_cl from X, Y
+    (eq. 4.31) and the LMI (4.26) in the controller matrices with P_cl fixed (a
+    central K; the least-norm one with ``least_norm``). The explicit Gahinet formulas
+    are not used. Every solve is logged in ``iterations``; the formulas are in
+    ``docs/algorithms.md``, "Chapter 4 building blocks".
 
     Parameters
     ----------
     plant : GeneralizedPlant
         D22 must be 0 (remove a nonzero D22 by the loop shift K -> K (I + D22 K)^-1).
+    options : LMIOptions, optional
+        alpha, margin, solver and its options, back-offs, lyap_bound, null-space basis,
+        least-norm K, scaling, raise_on_failure; see :class:`LMIOptions`.
     gamma : float, optional
         Fixed level (feasibility at gamma); default minimise.
-    alpha, margin, solver, solver_options, gamma_backoff, max_backoff, lyap_bound,
-    scale, raise_on_failure : see :func:`hinf_state_feedback`.
-    nullspace : {"structured", "orthonormal"}
-        Null-space basis type.
-    least_norm : bool
-        After the central solution of (4.26), solve again for the least-norm K with the
-        BRL kept a tenth of the central slack inside (doubles the cost of step 2).
+    **overrides
+        Any field of :class:`LMIOptions` by name.
 
     Returns
     -------
@@ -660,8 +685,11 @@ def hinf_output_feedback(plant: GeneralizedPlant, *, gamma: float | None = None,
 
     Notes
     -----
-    Theorem 4.2, eqs. (4.16), (4.20)-(4.31); elimination lemma (4.17)-(4.18).
+    Theorem 4.2, eqs. (4.16), (4.20)-(4.31); elimination lemma (4.17)-(4.18). The
+    steps are :func:`_level_targets`, :func:`_of_attempt` (phase 2, P_cl, the
+    controller LMI and the certificate at one level) and :func:`_of_search`.
     """
+    o = with_overrides(LMIOptions, options, overrides, "hinf_output_feedback")
     _check_plant(plant)
     require_continuous(plant, "hinf_output_feedback")
     gamma = _check_gamma(gamma)
@@ -672,149 +700,50 @@ def hinf_output_feedback(plant: GeneralizedPlant, *, gamma: float | None = None,
     check_stabilizable(plant.A, plant.B2)
     check_detectable(plant.A, plant.C2)
     t_all = time.perf_counter()
-    T = StateScaling.balance(plant.A, plant.B, plant.C) if scale else \
+    T = StateScaling.balance(plant.A, plant.B, plant.C) if o.scale else \
         StateScaling.identity(plant.n)
     g = T.plant(plant)
     n = g.n
-    A = g.A + alpha * np.eye(n)
-    settings = dict(gamma=gamma, alpha=alpha, margin=margin, gamma_backoff=gamma_backoff,
-                    max_backoff=max_backoff, lyap_bound=lyap_bound, nullspace=nullspace,
-                    least_norm=least_norm,
-                    scale=scale, reconstruction="LMI (4.26) with P_cl from (4.31)")
+    A = g.A + o.alpha * np.eye(n)
+    settings = dict(gamma=gamma, alpha=o.alpha, margin=o.margin,
+                    gamma_backoff=o.gamma_backoff, max_backoff=o.max_backoff,
+                    lyap_bound=o.lyap_bound, nullspace=o.nullspace,
+                    least_norm=o.least_norm, scale=o.scale,
+                    reconstruction="LMI (4.26) with P_cl from (4.31)")
     base_kw = dict(algorithm="hinf_output_feedback (Theorem 4.2)", settings=settings,
                    versions=_versions())
     iters: list[dict] = []
     timings = {"build_s": 0.0, "compile_s": 0.0, "solve_s": 0.0}
 
-    def xy_problem(gam, bounded):
-        X = cp.Variable((n, n), symmetric=True, name="X")
-        Y = cp.Variable((n, n), symmetric=True, name="Y")
-        lm, N12, N21 = _projected_lmis(g, A, X, Y, gam, margin, nullspace)
-        lm.append(posdef("coupling [[X, I], [I, Y]]", sym_bmat([[X], [np.eye(n), Y]]),
-                         margin, family="coupling"))
-        cons = [x.constraint for x in lm]
-        if bounded:
-            cons += [X << lyap_bound * np.eye(n), Y << lyap_bound * np.eye(n)]
-        obj = cp.Minimize(gam if isinstance(gam, cp.Variable) else 0)
-        return cp.Problem(obj, cons), X, Y, lm, N12, N21
-
-    gamma_min, status1 = None, None
+    phase1 = None
     if gamma is None:
         t0 = time.perf_counter()
         g1 = cp.Variable(name="gamma")
-        prob1, X1, Y1, l1, _, _ = xy_problem(g1, True)
+        prob1 = _xy_problem(g, A, o, g1, True)[0]
         timings["build_s"] += time.perf_counter() - t0
-        gamma_min, status1 = _minimise_gamma(prob1, g1, "minimise gamma (X, Y bounded)", timings,
-                                    iters, solver, solver_options)
-    else:
-        targets = [gamma]
+        phase1 = _minimise_gamma(prob1, g1, "minimise gamma (X, Y bounded)", timings,
+                                 iters, o.solver, o.solver_options)
     t0 = time.perf_counter()
     gp = cp.Parameter(nonneg=True, name="gamma")
-    prob2, X, Y, lmis, N12, N21 = xy_problem(gp, False)
+    prob2, X, Y, lmis, N12, N21 = _xy_problem(g, A, o, gp, False)
     timings["build_s"] += time.perf_counter() - t0
-    p2 = CompiledProblem(prob2, solver=solver, solver_options=solver_options)
+    p2 = CompiledProblem(prob2, solver=o.solver, solver_options=o.solver_options)
     settings["solver"] = p2.solver
-    if gamma is None:
-        if gamma_min is not None and status1 != cp.OPTIMAL:
-            # inexact phase 1 (e.g. Clarabel "AlmostSolved"): its gamma may be above
-            # (not tight) or below (not feasible) the optimum - tighten it on (4.16)
-            gamma_min = _tighten_gamma(p2, lmis, gamma_min, 0.25 * gamma_backoff, iters)
-        if gamma_min is None:
-            # the minimisation failed inside the solver: bisect on feasibility instead
-            gamma_min = _bisect_feasible(p2, 0.25 * gamma_backoff, iters)
-            if gamma_min is None:
-                exc = InfeasibleError(
-                    "hinf_output_feedback: no feasible gamma found (minimisation and "
-                    "bisection failed); binding constraint family: "
-                    "hinf_control/hinf_filter", status=iters[-1]["status"],
-                    binding="hinf_control/hinf_filter")
-                return _fail(dict(base_kw, iterations=tuple(iters), timings=timings),
-                             exc, raise_on_failure)
-        targets = [gamma_min * (1 + b) for b in _backoffs(gamma_backoff, max_backoff)]
-    nc = n
-    kstats = {"compile_s": 0.0, "solve_s": 0.0}
-    fail = {"family": "hinf_control/hinf_filter/coupling", "status": None}
-
-    def attempt(gt, phase="feasibility at fixed gamma (4.16)"):
-        """Phase 2 at gt, P_cl (4.31), controller LMI (4.26), certificate; all logged.
-        Returns (gt, info, ctrl, cert, X, Y, P_cl) or None."""
-        info = p2.solve({"gamma": gt})
-        iters.append({"phase": phase, "status": info.status, "gamma": gt,
-                      "solve_s": info.solve_s, "solver_iters": info.iterations})
-        if not info.ok or X.value is None:
-            fail["status"] = info.status
-            return None
-        Xv, Yv = np.array(X.value), np.array(Y.value)
-        P = _reconstruct_Pcl(Xv, Yv)
-        if not np.all(np.isfinite(P)) or np.linalg.eigvalsh(P)[0] <= 0:
-            # the solver's X, Y violate the coupling (seen with SCS): P_cl is not > 0
-            iters.append({"phase": "rebuild P_cl (4.31)", "status": "P_cl not > 0",
-                          "gamma": gt})
-            fail.update(family="coupling", status="P_cl not positive definite")
-            return None
-        kinfo, Km, k_val, k_orig = _controller_lmi(g, A, P, gt, margin, solver,
-                                                   solver_options, least_norm, kstats,
-                                                   alpha)
-        iters.append({"phase": "controller LMI (4.26)", "status": kinfo.status,
-                      "gamma": gt, "solve_s": kinfo.solve_s,
-                      "solver_iters": kinfo.iterations,
-                      "cond_Pcl": float(np.linalg.cond(P))})
-        if Km is None:
-            fail.update(family="controller_lmi", status=kinfo.status)
-            return None
-        # controller states are internal; only the plant states were scaled
-        ctrl = StateSpaceController(Km[:nc, :nc], Km[:nc, nc:], Km[nc:, :nc],
-                                    Km[nc:, nc:], input_names=plant.y_names,
-                                    output_names=plant.u_names, name="K")
-        checks = {x.name: (x.value(), x.sense, x.margin) for x in lmis}
-        checks["closed-loop BRL (4.26), P_cl = I coordinates"] = (k_val, -1, margin)
-        cert = certify(plant, ctrl, gamma_hinf=gt, lmis=checks, margin=margin,
-                       alpha=alpha, rtol=rtol_certificate,
-                       extra_details={"cond_X": float(np.linalg.cond(Xv)),
-                                      "cond_Y": float(np.linalg.cond(Yv)),
-                                      "cond_Pcl": float(np.linalg.cond(P)),
-                                      "brl_4_26_original_coords_max_eig": float(
-                                          np.linalg.eigvalsh(k_orig)[-1]),
-                                      "controller_stable": ctrl.is_stable,
-                                      "nullspace_nnz": int(np.count_nonzero(N12)
-                                                           + np.count_nonzero(N21))})
-        if not cert.certified:
-            iters.append({"phase": "certificate", "status": "not certified",
-                          "gamma": gt, "reasons": list(cert.reasons)})
-        return (gt, info, ctrl, cert, Xv, Yv, P)
-
-    res = None
-    for k, gt in enumerate(targets):
-        out = attempt(gt)
-        if out is not None:
-            res = out
-        if out is not None and out[3].certified:
-            if k > 0:
-                # a lower target failed downstream of phase 1 (phase 2, the controller
-                # LMI or the certificate); the 2.5x back-off step can overshoot, so try
-                # once more at the geometric mean of the failed and the certified level
-                mid = float(np.sqrt(targets[k - 1] * gt))
-                out2 = attempt(mid, "feasibility at fixed gamma (4.16), refined back-off")
-                if out2 is not None and out2[3].certified:
-                    res = out2
-            break
-    fail_family, fail_status = fail["family"], fail["status"]
-    timings["compile_s"] += p2.total_compile_s + kstats["compile_s"]
-    timings["solve_s"] += p2.total_solve_s + kstats["solve_s"]
+    targets, gamma_min = _level_targets(gamma, lambda: phase1, p2, lmis, o, iters,
+                                        "hinf_output_feedback",
+                                        "hinf_control/hinf_filter")
+    if isinstance(targets, InfeasibleError):
+        return _fail(dict(base_kw, iterations=tuple(iters), timings=timings), targets,
+                     o.raise_on_failure)
+    ctx = _OFRun(plant=plant, g=g, A=A, opts=o, p2=p2, X=X, Y=Y, lmis=lmis,
+                 nnz=int(np.count_nonzero(N12) + np.count_nonzero(N21)), iters=iters)
+    res = _of_search(ctx, targets)
+    timings["compile_s"] += p2.total_compile_s + ctx.kstats["compile_s"]
+    timings["solve_s"] += p2.total_solve_s + ctx.kstats["solve_s"]
     timings["total_s"] = time.perf_counter() - t_all
     if res is None:
-        numerical = str(fail_status).startswith("solver_error") or "P_cl" in str(
-            fail_status)
-        hint = ("the solver failed numerically (ill-conditioned plant: nearly "
-                "uncontrollable/unobservable modes?) - rescale the plant or try another "
-                "solver" if numerical else "gamma is below the optimum or alpha too "
-                "large: raise gamma or lower alpha")
-        exc = InfeasibleError(
-            f"hinf_output_feedback: failed at gamma = {targets[-1]:.6g} (status "
-            f"{fail_status!r}); binding constraint family: {fail_family} - {hint}",
-            status=fail_status, binding=fail_family)
-        return _fail(dict(base_kw, iterations=tuple(iters), timings=timings), exc,
-                     raise_on_failure)
+        return _fail(dict(base_kw, iterations=tuple(iters), timings=timings),
+                     _of_failure(ctx, targets[-1]), o.raise_on_failure)
     gt, info, ctrl, cert, Xv, Yv, P = res
     return HinfResult(
         controller=ctrl, gamma=gt, bounds={"gamma_min_lmi": gamma_min, "gamma": gt},
@@ -825,6 +754,126 @@ def hinf_output_feedback(plant: GeneralizedPlant, *, gamma: float | None = None,
         success=cert.certified,
         message=("H-inf output feedback certified at gamma = %.6g" % gt)
         if cert.certified else cert.summary(), **base_kw)
+
+
+def _xy_problem(g, A, o: LMIOptions, gam, bounded: bool):
+    """The LMIs (4.16) in X, Y at the level ``gam`` (a variable: minimise it; a
+    parameter: feasibility), with X, Y <= lyap_bound I when ``bounded``."""
+    n = g.n
+    X = cp.Variable((n, n), symmetric=True, name="X")
+    Y = cp.Variable((n, n), symmetric=True, name="Y")
+    lm, N12, N21 = _projected_lmis(g, A, X, Y, gam, o.margin, o.nullspace)
+    lm.append(posdef("coupling [[X, I], [I, Y]]", sym_bmat([[X], [np.eye(n), Y]]),
+                     o.margin, family="coupling"))
+    cons = [x.constraint for x in lm]
+    if bounded:
+        cons += [X << o.lyap_bound * np.eye(n), Y << o.lyap_bound * np.eye(n)]
+    obj = cp.Minimize(gam if isinstance(gam, cp.Variable) else 0)
+    return cp.Problem(obj, cons), X, Y, lm, N12, N21
+
+
+def _of_failure(ctx: "_OFRun", gamma_last: float) -> InfeasibleError:
+    """The error of a failed output-feedback design, naming the binding family and
+    whether the failure looks numerical or a level below the optimum."""
+    fail_status = ctx.fail["status"]
+    numerical = str(fail_status).startswith("solver_error") or "P_cl" in str(fail_status)
+    hint = ("the solver failed numerically (ill-conditioned plant: nearly "
+            "uncontrollable/unobservable modes?) - rescale the plant or try another "
+            "solver" if numerical else "gamma is below the optimum or alpha too "
+            "large: raise gamma or lower alpha")
+    return InfeasibleError(
+        f"hinf_output_feedback: failed at gamma = {gamma_last:.6g} (status "
+        f"{fail_status!r}); binding constraint family: {ctx.fail['family']} - {hint}",
+        status=fail_status, binding=ctx.fail["family"])
+
+
+@dataclass
+class _OFRun:
+    """What the phase-2 attempts of :func:`hinf_output_feedback` share."""
+
+    plant: GeneralizedPlant
+    g: GeneralizedPlant
+    A: np.ndarray
+    opts: LMIOptions
+    p2: CompiledProblem
+    X: object
+    Y: object
+    lmis: list
+    nnz: int
+    iters: list
+    kstats: dict = field(default_factory=lambda: {"compile_s": 0.0, "solve_s": 0.0})
+    fail: dict = field(default_factory=lambda: {
+        "family": "hinf_control/hinf_filter/coupling", "status": None})
+
+
+def _of_search(ctx: _OFRun, targets):
+    """Phase 2 at each level until one is certified; after a failed first level, the
+    geometric mean of the failed and the certified level once more (the 2.5x back-off
+    step can overshoot). Returns the best attempt or None."""
+    res = None
+    for k, gt in enumerate(targets):
+        out = _of_attempt(ctx, gt)
+        if out is not None:
+            res = out
+        if out is not None and out[3].certified:
+            if k > 0:
+                mid = float(np.sqrt(targets[k - 1] * gt))
+                out2 = _of_attempt(ctx, mid,
+                                   "feasibility at fixed gamma (4.16), refined back-off")
+                if out2 is not None and out2[3].certified:
+                    res = out2
+            break
+    return res
+
+
+def _of_attempt(ctx: _OFRun, gt: float, phase: str = "feasibility at fixed gamma (4.16)"):
+    """Phase 2 at gt, P_cl (4.31), controller LMI (4.26), certificate; all logged.
+    Returns (gt, info, ctrl, cert, X, Y, P_cl) or None."""
+    o, iters, fail = ctx.opts, ctx.iters, ctx.fail
+    info = ctx.p2.solve({"gamma": gt})
+    iters.append({"phase": phase, "status": info.status, "gamma": gt,
+                  "solve_s": info.solve_s, "solver_iters": info.iterations})
+    if not info.ok or ctx.X.value is None:
+        fail["status"] = info.status
+        return None
+    Xv, Yv = np.array(ctx.X.value), np.array(ctx.Y.value)
+    P = _reconstruct_Pcl(Xv, Yv)
+    if not np.all(np.isfinite(P)) or np.linalg.eigvalsh(P)[0] <= 0:
+        # the solver's X, Y violate the coupling (seen with SCS): P_cl is not > 0
+        iters.append({"phase": "rebuild P_cl (4.31)", "status": "P_cl not > 0",
+                      "gamma": gt})
+        fail.update(family="coupling", status="P_cl not positive definite")
+        return None
+    kinfo, Km, k_val, k_orig = _controller_lmi(ctx.g, ctx.A, P, gt, o.margin, o.solver,
+                                               o.solver_options, o.least_norm,
+                                               ctx.kstats, o.alpha)
+    iters.append({"phase": "controller LMI (4.26)", "status": kinfo.status,
+                  "gamma": gt, "solve_s": kinfo.solve_s,
+                  "solver_iters": kinfo.iterations,
+                  "cond_Pcl": float(np.linalg.cond(P))})
+    if Km is None:
+        fail.update(family="controller_lmi", status=kinfo.status)
+        return None
+    # controller states are internal; only the plant states were scaled
+    nc, plant = ctx.g.n, ctx.plant
+    ctrl = StateSpaceController(Km[:nc, :nc], Km[:nc, nc:], Km[nc:, :nc], Km[nc:, nc:],
+                                input_names=plant.y_names, output_names=plant.u_names,
+                                name="K")
+    checks = {x.name: (x.value(), x.sense, x.margin) for x in ctx.lmis}
+    checks["closed-loop BRL (4.26), P_cl = I coordinates"] = (k_val, -1, o.margin)
+    cert = certify(plant, ctrl, gamma_hinf=gt, lmis=checks, margin=o.margin,
+                   alpha=o.alpha, rtol=o.rtol_certificate,
+                   extra_details={"cond_X": float(np.linalg.cond(Xv)),
+                                  "cond_Y": float(np.linalg.cond(Yv)),
+                                  "cond_Pcl": float(np.linalg.cond(P)),
+                                  "brl_4_26_original_coords_max_eig": float(
+                                      np.linalg.eigvalsh(k_orig)[-1]),
+                                  "controller_stable": ctrl.is_stable,
+                                  "nullspace_nnz": ctx.nnz})
+    if not cert.certified:
+        iters.append({"phase": "certificate", "status": "not certified",
+                      "gamma": gt, "reasons": list(cert.reasons)})
+    return (gt, info, ctrl, cert, Xv, Yv, P)
 
 
 

@@ -35,7 +35,7 @@ from __future__ import annotations
 
 import logging
 import time
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, fields
 from typing import Callable, Sequence
 
 import numpy as np
@@ -47,6 +47,7 @@ from pssynth.synthesis.norms import hinf_norm, hinf_peak, spectral_abscissa
 from pssynth.synthesis._smalllmi import LMIBlock, min_eig, solve_barrier
 from pssynth.synthesis.certify import closed_loop
 from pssynth.synthesis.plant import GeneralizedPlant, require_continuous
+from pssynth.synthesis.options import with_overrides
 from pssynth.synthesis.results import (Certificate, DecentralizedController,
                                        StateSpaceController, SynthesisResult,
                                        package_versions)
@@ -917,18 +918,7 @@ class HomotopyOptions:
 def homotopy_options(options: HomotopyOptions | None = None, **overrides) -> HomotopyOptions:
     """``options`` (default :class:`HomotopyOptions`) with the named fields replaced;
     an unknown name raises :class:`SynthesisInputError` listing the valid ones."""
-    base = options if options is not None else HomotopyOptions()
-    if not isinstance(base, HomotopyOptions):
-        raise SynthesisInputError(f"options: expected a HomotopyOptions, got "
-                                  f"{type(base).__name__}", field="options",
-                                  expected="HomotopyOptions", got=type(base).__name__)
-    names = {f.name for f in fields(HomotopyOptions)}
-    bad = sorted(set(overrides) - names)
-    if bad:
-        raise SynthesisInputError(f"homotopy_hinf: unknown option(s) {bad}; expected "
-                                  f"some of {sorted(names)}", field=bad[0],
-                                  expected=sorted(names), got=bad)
-    return replace(base, **overrides) if overrides else base
+    return with_overrides(HomotopyOptions, options, overrides, "homotopy_hinf")
 
 
 @dataclass(frozen=True)

@@ -52,7 +52,7 @@ K~-steps are solved by a dense log-det barrier method in the few gain variables
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, replace
 from typing import Any, Callable, Sequence
 
 import numpy as np
@@ -64,6 +64,7 @@ from pssynth.synthesis._closedloop import (StaticLoop, brl_are, brl_certificate,
 from pssynth.synthesis.norms import h2_norm, hinf_norm, spectral_abscissa
 from pssynth.synthesis._smalllmi import LMIBlock, min_eig, solve_barrier
 from pssynth.synthesis.plant import GeneralizedPlant, block_diag, require_continuous
+from pssynth.synthesis.options import with_overrides
 from pssynth.synthesis.results import (Certificate, DecentralizedController,
                                        SynthesisResult, package_versions)
 from pssynth.synthesis.structure import (FixedStructure, LocalStructure,
@@ -1028,18 +1029,7 @@ def structured_options(options: StructuredOptions | None = None,
                        **overrides) -> StructuredOptions:
     """``options`` (default :class:`StructuredOptions`) with the named fields replaced;
     an unknown name raises :class:`SynthesisInputError` listing the valid ones."""
-    base = options if options is not None else StructuredOptions()
-    if not isinstance(base, StructuredOptions):
-        raise SynthesisInputError(f"options: expected a StructuredOptions, got "
-                                  f"{type(base).__name__}", field="options",
-                                  expected="StructuredOptions", got=type(base).__name__)
-    names = {f.name for f in fields(StructuredOptions)}
-    bad = sorted(set(overrides) - names)
-    if bad:
-        raise SynthesisInputError(f"structured_h2hinf: unknown option(s) {bad}; expected "
-                                  f"some of {sorted(names)}", field=bad[0],
-                                  expected=sorted(names), got=bad)
-    return replace(base, **overrides) if overrides else base
+    return with_overrides(StructuredOptions, options, overrides, "structured_h2hinf")
 
 
 @dataclass

@@ -37,7 +37,7 @@ from __future__ import annotations
 
 import logging
 import time
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass
 from typing import Callable, Sequence
 
 import numpy as np
@@ -46,6 +46,7 @@ from scipy.optimize import minimize
 
 from pssynth.errors import SynthesisInputError
 from pssynth.synthesis.norms import eig_left_right
+from pssynth.synthesis.options import with_overrides
 from pssynth.synthesis.results import (Certificate, DecentralizedController,
                                        StateSpaceController, SynthesisResult,
                                        package_versions)
@@ -790,20 +791,9 @@ class TuneOptions:
 
 
 def tune_options(options: TuneOptions | None = None, **overrides) -> TuneOptions:
-    """``options`` (default :class:`TuneOptions`) with the named fields replaced; an
-    unknown name raises :class:`SynthesisInputError` listing the valid ones."""
-    base = options if options is not None else TuneOptions()
-    if not isinstance(base, TuneOptions):
-        raise SynthesisInputError(f"options: expected a TuneOptions, got "
-                                  f"{type(base).__name__}", field="options",
-                                  expected="TuneOptions", got=type(base).__name__)
-    names = {f.name for f in fields(TuneOptions)}
-    bad = sorted(set(overrides) - names)
-    if bad:
-        raise SynthesisInputError(f"tune_decentralized: unknown option(s) {bad}; expected "
-                                  f"some of {sorted(names)}", field=bad[0],
-                                  expected=sorted(names), got=bad)
-    return replace(base, **overrides) if overrides else base
+    """``options`` (default :class:`TuneOptions`) with the named fields replaced;
+    an unknown name raises :class:`SynthesisInputError` listing the valid ones."""
+    return with_overrides(TuneOptions, options, overrides, "tune_decentralized")
 
 
 class _Objective:
