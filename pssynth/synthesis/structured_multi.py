@@ -31,7 +31,7 @@ by eigenvalues.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Callable, Sequence
 
 import numpy as np
@@ -40,13 +40,15 @@ from pssynth.errors import InfeasibleError, SynthesisInputError
 from pssynth.synthesis._closedloop import brl_are
 from pssynth.synthesis.norms import spectral_abscissa
 from pssynth.synthesis._smalllmi import solve_barrier
+from pssynth.synthesis.options import with_overrides
 from pssynth.synthesis.plant import GeneralizedPlant
 from pssynth.synthesis.results import Certificate
 from pssynth.synthesis.structured import (StructuredResult, _channels, _descend_norm_gradient,
                                           _Gains, _Problem, _result, _Run, _stabilise, _validate,
                                           augment_with_structure, structured_h2hinf)
 
-__all__ = ["MultiStructuredResult", "structured_h2hinf_multi", "worst_damping_of"]
+__all__ = ["MultiStructuredResult", "MultiStructuredOptions", "structured_h2hinf_multi",
+           "worst_damping_of"]
 
 
 @dataclass(frozen=True, eq=False)
@@ -401,23 +403,13 @@ def _sqp_worst_case(probs, theta, *, zeta_min, band, max_iter, n_low=4, log, pro
     return (cand if better else theta), f"sqp: {res.message}"
 
 
-def structured_h2hinf_multi(gplants: Sequence[GeneralizedPlant], structure, *,
-                            n_w0: int = 0, gamma: float | None = None, alpha: float = 0.0,
-                            zeta_min: float | None = None,
-                            damping_band_rad_s: tuple[float, float] | None = None,
-                            penalty: float = 20.0, refine_iter: int = 60,
-                            start_gain: np.ndarray | None = None, margin: float = 1e-7,
-                            progress: Callable[[dict], None] | None = None,
-                            raise_on_failure: bool = True) -> MultiStructuredResult:
-    """One structured decentralized H-infinity controller for several plants.
+@dataclass(frozen=True)
+class MultiStructuredOptions:
+    """Options of :func:`structured_h2hinf_multi`; every field can also be given to it
+    by name.
 
     Parameters
     ----------
-    gplants : sequence of GeneralizedPlant
-        Scenario plants with the same partition and channels (the first is the start
-        scenario, usually the base point).
-    structure : FixedStructure or LocalStructure or sequence of LocalStructure
-        As for :func:`~pssynth.synthesis.structured.structured_h2hinf`.
     n_w0 : int
         Leading disturbance columns of the H2 channel (reported, not optimised).
     gamma : float, optional
@@ -427,6 +419,8 @@ def structured_h2hinf_multi(gplants: Sequence[GeneralizedPlant], structure, *,
     zeta_min : float, optional
         Damping region: least damping ratio of the oscillatory closed-loop eigenvalues of
         every scenario (with imaginary part within ``damping_band_rad_s``).
+    damping_band_rad_s : (float, float), optional
+        The band of the damping region (rad/s); None: every oscillatory eigenvalue.
     penalty : float
         Weight of the exact damping penalty: a shortfall dz costs penalty * dz times the
         starting worst-case norm.
@@ -435,22 +429,93 @@ def structured_h2hinf_multi(gplants: Sequence[GeneralizedPlant], structure, *,
     start_gain : array, optional
         Starting K~ (the block-diagonal masked gain); default the single-model design on
         the first scenario.
+    margin : float
+        Strictness margin of every scenario's certificate.
+    progress : callable, optional
+        Called with each log entry.
+    raise_on_failure : bool
+        Raise :class:`InfeasibleError` when a scenario's certificate fails.
+    """
+
+    n_w0: int = 0
+    gamma: float | None = None
+    alpha: float = 0.0
+    zeta_min: float | None = None
+    damping_band_rad_s: tuple[float, float] | None = None
+    penalty: float = 20.0
+    refine_iter: int = 60
+    start_gain: np.ndarray | None = None
+    margin: float = 1e-7
+    progress: Callable[[dict], None] | None = None
+    raise_on_failure: bool = True
+
+    @property
+    def band(self):
+        """The damping band as a tuple, or None."""
+        return tuple(self.damping_band_rad_s) if self.damping_band_rad_s else None
+
+
+def structured_h2hinf_multi(gplants: Sequence[GeneralizedPlant], structure,
+                            options: MultiStructuredOptions | None = None,
+                            **overrides) -> MultiStructuredResult:
+    """One structured decentralized H-infinity controller for several plants.
+
+    Parameters
+    ----------
+    gplants : sequence of GeneralizedPlant
+        Scenario plants with the same partition and channels (the first is the start
+        scenario, usually the base point).
+    structure : FixedStructure or LocalStructure or sequence of LocalStructure
+        As for :func:`~pssynth.synthesis.structured.structured_h2hinf`.
+    options : MultiStructuredOptions, optional
+        Target, degree of stability, damping region, penalty, budget, start; see
+        :class:`MultiStructuredOptions`.
+    **overrides
+        Any field of :class:`MultiStructuredOptions` by name.
 
     Returns
     -------
     MultiStructuredResult
         ``certificate.certified`` only if every scenario's closed loop is certified and
         the damping region (if asked) holds at every scenario.
+
+    Notes
+    -----
+    Phases: the start (:func:`_multi_start`), every scenario stabilised, the P-K
+    alternation on the worst case, the SQP on the epigraph form and the penalised
+    descent (:func:`_multi_refine`), the certificate per scenario (:func:`_multi_result`).
     """
     t0 = time.perf_counter()
+    o = with_overrides(MultiStructuredOptions, options, overrides,
+                       "structured_h2hinf_multi")
     if not gplants:
         raise SynthesisInputError("gplants: expected at least one scenario plant",
                                   field="gplants", expected=">= 1", got=0)
-    if zeta_min is not None and not (0.0 <= float(zeta_min) < 1.0):
+    if o.zeta_min is not None and not (0.0 <= float(o.zeta_min) < 1.0):
         raise SynthesisInputError(f"zeta_min: expected a damping ratio in [0, 1), got "
-                                  f"{zeta_min!r}", field="zeta_min", expected="[0, 1)",
-                                  got=zeta_min)
+                                  f"{o.zeta_min!r}", field="zeta_min", expected="[0, 1)",
+                                  got=o.zeta_min)
     structure = _validate(gplants[0], structure)
+    _check_scenarios(gplants, structure)
+    h2c, hic = _channels(gplants[0].nw, int(o.n_w0), None, None)
+    gains = _Gains(structure)
+    probs = [_Problem(augment_with_structure(g, structure), gains, h2c, hic,
+                      float(o.alpha)) for g in gplants]
+    settings = {"n_scenarios": len(gplants), "n_w0": int(o.n_w0), "gamma": o.gamma,
+                "alpha": o.alpha, "zeta_min": o.zeta_min,
+                "damping_band_rad_s": list(o.band) if o.band else None,
+                "penalty": o.penalty, "refine_iter": o.refine_iter,
+                "structure": structure.describe()}
+    run = _Run(structure=structure, settings=settings, log=[], timings={}, t_start=t0,
+               notes=[], margin=o.margin)
+    theta = _multi_start(gplants, structure, probs, o, run)
+    theta, stab, route, stop = _multi_refine(probs, theta, o, run)
+    return _multi_result(probs, theta, stab, route, stop, o, run)
+
+
+def _check_scenarios(gplants, structure) -> None:
+    """Every scenario has the first one's stations (inputs, measurements) and channels;
+    state counts may differ."""
     io0 = tuple((m, p) for _, m, p in gplants[0].partition)
     for s, g in enumerate(gplants):
         io = tuple((m, p) for _, m, p in g.partition)
@@ -461,73 +526,65 @@ def structured_h2hinf_multi(gplants: Sequence[GeneralizedPlant], structure, *,
                 f"scenario, got {io}, nw {g.nw}, nz {g.nz} (state counts may differ)",
                 field=f"gplants[{s}]", expected=io0, got=io)
         _validate(g, structure)
-    h2c, hic = _channels(gplants[0].nw, int(n_w0), None, None)
-    gains = _Gains(structure)
-    probs = [_Problem(augment_with_structure(g, structure), gains, h2c, hic, float(alpha))
-             for g in gplants]
-    log: list[dict] = []
-    notes: list[str] = []
-    settings = {"n_scenarios": len(gplants), "n_w0": int(n_w0), "gamma": gamma,
-                "alpha": alpha, "zeta_min": zeta_min,
-                "damping_band_rad_s": list(damping_band_rad_s) if damping_band_rad_s
-                else None, "penalty": penalty, "refine_iter": refine_iter,
-                "structure": structure.describe()}
-    # 1. start
-    if start_gain is not None:
-        K0 = np.asarray(start_gain, float)
-        theta = probs[0].feasible_theta(K0[gains.rows, gains.cols])
+
+
+def _multi_start(gplants, structure, probs, o: MultiStructuredOptions, run: _Run):
+    """The start: the given K~, else the single-model design on the first scenario,
+    else K~ = 0."""
+    gains, notes = probs[0].gains, run.notes
+    if o.start_gain is not None:
+        K0 = np.asarray(o.start_gain, float)
         notes.append("note: start from the given K~")
+        return probs[0].feasible_theta(K0[gains.rows, gains.cols])
+    r0 = structured_h2hinf(gplants[0], structure, n_w0=o.n_w0, alpha=o.alpha,
+                           refine_iter=o.refine_iter, raise_on_failure=False)
+    if r0.variables.get("K_tilde") is not None:
+        theta = probs[0].feasible_theta(
+            np.asarray(r0.variables["K_tilde"])[gains.rows, gains.cols])
+        notes.append(f"note: start from the single-model design on scenario 0 "
+                     f"({r0.route}, ||T|| = {r0.hinf_norm})")
     else:
-        r0 = structured_h2hinf(gplants[0], structure, n_w0=n_w0, alpha=alpha,
-                               refine_iter=refine_iter, raise_on_failure=False)
-        if r0.variables.get("K_tilde") is not None:
-            theta = probs[0].feasible_theta(
-                np.asarray(r0.variables["K_tilde"])[gains.rows, gains.cols])
-            notes.append(f"note: start from the single-model design on scenario 0 "
-                         f"({r0.route}, ||T|| = {r0.hinf_norm})")
-        else:
-            theta = probs[0].feasible_theta(gains.start())
-            notes.append("note: single-model start failed; start from K~ = 0")
-        log.append({"phase": "start (scenario 0)", "route": r0.route,
-                    "hinf_norm": r0.hinf_norm, "time_s": time.perf_counter() - t0})
-    # 2. stabilise every scenario
-    theta, stab = _stabilise_all(probs, theta, max_iter=refine_iter, log=log,
-                                 progress=progress, t0=t0,
-                                 band=tuple(damping_band_rad_s) if damping_band_rad_s
-                                 else None)
+        theta = probs[0].feasible_theta(gains.start())
+        notes.append("note: single-model start failed; start from K~ = 0")
+    run.log.append({"phase": "start (scenario 0)", "route": r0.route,
+                    "hinf_norm": r0.hinf_norm, "time_s": time.perf_counter() - run.t_start})
+    return theta
+
+
+def _multi_refine(probs, theta, o: MultiStructuredOptions, run: _Run):
+    """Stabilise every scenario, then the P-K alternation on the worst case, then the
+    nonsmooth step on the true worst case: into the damping region first (max-min
+    damping), the SQP on the epigraph form with exact gradients, and a descent on the
+    penalised worst case. Returns (theta, stabilised, route, stop)."""
+    kw = dict(log=run.log, progress=o.progress, t0=run.t_start)
+    band, zeta_min, it = o.band, o.zeta_min, o.refine_iter
+    theta, stab = _stabilise_all(probs, theta, max_iter=it, band=band, **kw)
     if not stab:
-        notes.append("note: not every scenario could be stabilised")
-    # 3. P-K alternation on the worst case
-    route, stop = "multi-model refinement", ""
-    if stab:
-        theta, gwc, stop = _descend_gamma_all(probs, theta, max_iter=refine_iter, log=log,
-                                              progress=progress, t0=t0)
-        # 4. the nonsmooth step on the true worst case: SQP on the epigraph form with
-        # exact gradients, then a descent on the penalised worst case from there
-        band_ = tuple(damping_band_rad_s) if damping_band_rad_s else None
-        if zeta_min is not None and worst_damping_of(probs, theta, band_) < zeta_min:
-            # into the damping region first (max-min damping), then the norm inside it
-            theta = _max_min_damping(probs, theta, band=band_, max_iter=4 * refine_iter,
-                                     log=log, progress=progress, t0=t0)
-        theta, stop_q = _sqp_worst_case(probs, theta, zeta_min=zeta_min, band=band_,
-                                        max_iter=4 * refine_iter, log=log,
-                                        progress=progress, t0=t0)
-        inside = zeta_min is None or worst_damping_of(probs, theta, band_) >= zeta_min
-        worst = _Worst(probs, zeta_min, band_, float(penalty), max(gwc, 1e-9),
-                       hard=inside)
-        theta, _, stop_n = _descend_norm_gradient(worst, theta, 0.0, max_iter=refine_iter,
-                                                  log=log, progress=progress, t0=t0)
-        stop = f"{stop}; {stop_q}; {stop_n}"
-        route = "multi-model refinement + SQP"
+        run.notes.append("note: not every scenario could be stabilised")
+        return theta, False, "multi-model refinement", ""
+    theta, gwc, stop = _descend_gamma_all(probs, theta, max_iter=it, **kw)
+    if zeta_min is not None and worst_damping_of(probs, theta, band) < zeta_min:
+        theta = _max_min_damping(probs, theta, band=band, max_iter=4 * it, **kw)
+    theta, stop_q = _sqp_worst_case(probs, theta, zeta_min=zeta_min, band=band,
+                                    max_iter=4 * it, **kw)
+    inside = zeta_min is None or worst_damping_of(probs, theta, band) >= zeta_min
+    worst = _Worst(probs, zeta_min, band, float(o.penalty), max(gwc, 1e-9), hard=inside)
+    theta, _, stop_n = _descend_norm_gradient(worst, theta, 0.0, max_iter=it, **kw)
+    return theta, True, "multi-model refinement + SQP", f"{stop}; {stop_q}; {stop_n}"
+
+
+def _multi_result(probs, theta, stab, route, stop, o: MultiStructuredOptions,
+                  run: _Run) -> MultiStructuredResult:
+    """Every scenario's independent certificate, the damping region checked by
+    eigenvalues, and the result (binding scenario: the largest norm)."""
+    t0, zeta_min = run.t_start, o.zeta_min
     gwc = max(p.hinf(theta) for p in probs)
-    target = gamma if gamma is not None else (1.05 * gwc if np.isfinite(gwc) else None)
+    target = o.gamma if o.gamma is not None else (1.05 * gwc if np.isfinite(gwc) else None)
     per, results = [], []
-    band = tuple(damping_band_rad_s) if damping_band_rad_s else None
-    for i, p in enumerate(probs):
-        run = _Run(structure=structure, settings=settings, log=log, timings={}, t_start=t0,
-                   notes=[], margin=margin)
-        r = _result(p, run, theta, target, route, stop, success=bool(stab))
-        zeta = _least_damping(p.closed(theta, p.hi)[0], band)
+    for p in probs:
+        r = _result(p, replace(run, notes=[]), theta, target, route, stop,
+                    success=bool(stab))
+        zeta = _least_damping(p.closed(theta, p.hi)[0], o.band)
         per.append({"hinf_norm": r.hinf_norm, "h2_norm": r.h2_norm, "least_damping": zeta,
                     "spectral_abscissa": r.certificate.spectral_abscissa,
                     "certified": r.certified,
@@ -543,10 +600,10 @@ def structured_h2hinf_multi(gplants: Sequence[GeneralizedPlant], structure, *,
                        f"{zeta_min:.4f}")
     ok = not reasons
     rb = results[bind]
-    cert = Certificate(certified=ok, reasons=tuple(notes + reasons),
+    cert = Certificate(certified=ok, reasons=tuple(run.notes + reasons),
                        spectral_abscissa=max(x["spectral_abscissa"] for x in per),
                        min_damping=wz, hinf_norm=max(hn), h2_norm=rb.h2_norm,
-                       lmi_min_eigs=dict(rb.certificate.lmi_min_eigs), margin=margin,
+                       lmi_min_eigs=dict(rb.certificate.lmi_min_eigs), margin=o.margin,
                        details={"gamma": target, "route": route, "per_scenario": per,
                                 "binding_scenario": bind})
     timings = {"compile_s": 0.0, "solve_s": time.perf_counter() - t0,
@@ -557,13 +614,13 @@ def structured_h2hinf_multi(gplants: Sequence[GeneralizedPlant], structure, *,
     res = MultiStructuredResult(
         algorithm="structured H2/Hinf, multi-model (Algorithms IV+V over scenarios)",
         controller=rb.controller, gamma=target, bounds={"h2_bound": rb.h2_bound},
-        solver=rb.solver, iterations=tuple(log), timings=timings, certificate=cert,
-        settings=settings, versions=rb.versions, variables=rb.variables, success=ok,
+        solver=rb.solver, iterations=tuple(run.log), timings=timings, certificate=cert,
+        settings=run.settings, versions=rb.versions, variables=rb.variables, success=ok,
         message=msg, route=route if ok else "none", gains=rb.gains,
         parameters=rb.parameters, hinf_norm=max(hn), h2_norm=rb.h2_norm,
         h2_bound=rb.h2_bound, closed_loop_eigs=rb.closed_loop_eigs, stop_reason=stop,
         per_scenario=tuple(per), binding_scenario=bind, worst_damping=wz)
-    if not ok and raise_on_failure:
+    if not ok and o.raise_on_failure:
         raise InfeasibleError(f"structured_h2hinf_multi: {msg}", status="certificate",
                               binding="gamma" if not zeta_min else "gamma / damping region",
                               partial=res)
