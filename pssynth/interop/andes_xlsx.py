@@ -24,7 +24,7 @@ GENROU    genrou (M/2 → H, xd1, xq1, xd2, xq2, Td10 ..., S10, S12; ANDES's
           "no saturation" S10 = 0 read as none); xl > xd2 kept with a warning,
           as ANDES does
 GENCLS    classical (M/2 → H, D, xd1, ra)
-EXDC2, IEEEX1, ESDC1A, SEXS, ESST1A, EXST1, TGOV1, TGOV1N, IEEEG1, IEEEST
+EXDC2, IEEEX1, ESDC1A, SEXS, ESST1A, EXST1, ESST3A, TGOV1, TGOV1N, IEEEG1, IEEEST
           as the PSS/E models of the same name (:mod:`pssynth.interop.dynmap`);
           EXDC2 substituted for ANDES's form: its limits are fixed (as in
           dc1a), its field voltage ω·vp is taken as vp
@@ -54,12 +54,12 @@ SYSTEM_BASE_MVA = 100.0
 _RENAME = {
     "EXDC2": {"KF1": "KF"}, "IEEEX1": {"KF1": "KF"}, "ESDC1A": {"Switch": "SWITCH"},
     "ESST1A": {"UELc": "UEL", "VOSc": "VOS"}, "TGOV1": {"Dt": "DT"}, "TGOV1N": {"Dt": "DT"},
-    "IEEEST": {"MODE": "IC"}, "SEXS": {}, "EXST1": {}, "IEEEG1": {},
+    "IEEEST": {"MODE": "IC"}, "SEXS": {}, "EXST1": {}, "ESST3A": {}, "IEEEG1": {},
 }
 _DEFAULTS = {
     "SWITCH": 0.0, "UEL": 1.0, "VOS": 1.0, "IB": 0.0, "JBUS": 0.0, "M": 0.0,
 }
-_EXCITERS = ("EXDC2", "IEEEX1", "ESDC1A", "SEXS", "ESST1A", "EXST1")
+_EXCITERS = ("EXDC2", "IEEEX1", "ESDC1A", "SEXS", "ESST1A", "EXST1", "ESST3A")
 _GOVERNORS = ("TGOV1", "TGOV1N", "IEEEG1")
 _PSS = ("IEEEST",)
 _KNOWN = {"Bus", "PQ", "PV", "Slack", "Shunt", "Line", "GENROU", "GENCLS", *_EXCITERS,

@@ -20,7 +20,10 @@ EXDC2     dc1a          substituted  VRMAX·Vt, VRMIN·Vt limits taken at Vt = 1
 SEXS      st1a          mapped       TA/TB·TB → tc_s, TB → tb_s, K → ka, TE → ta_s
 ESST1A    st1a          substituted  Vt-scaled / KC·Ifd limits at Vt = 1, Ifd = 0; second
                                      lead-lag, rate feedback, current limit dropped
-EXST1     st1a          substituted  as ESST1A
+EXST1     exst1         mapped       rate feedback kept; KC·Ifd limit term and input
+                                     limits VIMAX/VIMIN dropped when active (substituted)
+ESST3A    esst3a        mapped       compound source VE, FEX(IN), VB, inner loop VM;
+                                     GENROU machines only (field current XadIfd)
 TGOV1     tgov1         mapped
 TGOV1N    tgov1         mapped       ANDES's TGOV1 with the reference added after the
                                      gain 1/R: the same dynamics (tgov1's own form)
@@ -60,6 +63,8 @@ DYR_PARAMS: dict[str, tuple[str, ...]] = {
                "VAMAX", "VAMIN", "VRMAX", "VRMIN", "KC", "KF", "TF", "KLR", "ILR"),
     "EXST1": ("TR", "VIMAX", "VIMIN", "TC", "TB", "KA", "TA", "VRMAX", "VRMIN", "KC", "KF",
               "TF"),
+    "ESST3A": ("TR", "VIMAX", "VIMIN", "KM", "TC", "TB", "KA", "TA", "VRMAX", "VRMIN", "KG",
+               "KP", "KI", "VBMAX", "KC", "XL", "VGMAX", "THETAP", "TM", "VMMAX", "VMMIN"),
     "TGOV1": ("R", "T1", "VMAX", "VMIN", "T2", "T3", "DT"),
     "TGOV1N": ("R", "T1", "VMAX", "VMIN", "T2", "T3", "DT"),
     "IEEEG1": ("JBUS", "M", "K", "T1", "T2", "T3", "UO", "UC", "PMAX", "PMIN", "T4", "K1",
@@ -75,7 +80,7 @@ DYR_ICONS: frozenset[str] = frozenset({"UEL", "VOS", "JBUS", "M", "IC", "IB"})
 FAMILY: dict[str, str] = {
     "GENCLS": "machine", "GENROU": "machine", "GENSAL": "machine",
     "IEEEX1": "exciter", "ESDC1A": "exciter", "EXDC2": "exciter", "SEXS": "exciter",
-    "ESST1A": "exciter", "EXST1": "exciter",
+    "ESST1A": "exciter", "EXST1": "exciter", "ESST3A": "exciter",
     "TGOV1": "governor", "TGOV1N": "governor", "IEEEG1": "governor",
     "IEEEST": "pss",
 }
@@ -275,6 +280,56 @@ def exciter_static(model: str, p: TMapping[str, float], *, label: str = "") -> M
     return Mapping(dev, "substituted", "; ".join(reasons))
 
 
+def exciter_exst1(p: TMapping[str, float], *, label: str = "") -> Mapping:
+    """EXST1 → exst1 (rate feedback sKF/(1 + sTF) included).
+
+    Notes
+    -----
+    The field-voltage limits VRMAX − KC·Ifd, VRMIN − KC·Ifd are taken at Ifd = 0 and the
+    input limits VIMAX/VIMIN are not represented; both are named when they could act
+    (KC ≠ 0, |VIMAX|, |VIMIN| < 50).
+    """
+    params = {"tr_s": p["TR"], "ka": p["KA"], "ta_s": p["TA"], "vr_max_pu": p["VRMAX"],
+              "vr_min_pu": p["VRMIN"], "kf": p["KF"], "tf_s": p["TF"] if p["TF"] > 0 else 1.0}
+    reasons = []
+    if p["KF"] > 0.0 and p["TF"] <= 0.0:
+        return Mapping(None, "refused", f"EXST1 rate feedback KF = {p['KF']:g} with TF = "
+                       f"{p['TF']:g}: a pure derivative (generator runs without exciter)")
+    if p["TB"] > 0.0:
+        params["tb_s"], params["tc_s"] = p["TB"], p["TC"]
+    elif p["TC"] > 0.0:
+        reasons.append(f"lead TC = {p['TC']:g} s without lag dropped")
+    if p["KC"] != 0.0:
+        reasons.append(f"rectifier loading KC = {p['KC']:g}: limits taken at Ifd = 0")
+    if not (_big(p["VIMAX"]) and _big(p["VIMIN"])):
+        reasons.append(f"input limits VIMAX/VIMIN = {p['VIMAX']:g}/{p['VIMIN']:g} dropped")
+    dev = Device("exciter", "exst1", params, label=label)
+    return _result(dev, f"EXST1 → exst1 (rate feedback KF = {p['KF']:g}, TF = "
+                   f"{p['TF']:g} s kept)", reasons)
+
+
+def exciter_esst3a(p: TMapping[str, float], *, label: str = "") -> Mapping:
+    """ESST3A → esst3a, exact (compound source, rectifier regulation, inner loop)."""
+    params = {"tr_s": p["TR"], "vi_max_pu": p["VIMAX"], "vi_min_pu": p["VIMIN"],
+              "km": p["KM"], "ka": p["KA"], "ta_s": p["TA"], "vr_max_pu": p["VRMAX"],
+              "vr_min_pu": p["VRMIN"], "kg": p["KG"], "kp": p["KP"], "ki": p["KI"],
+              "vb_max_pu": p["VBMAX"], "kc": p["KC"], "xl_pu": p["XL"],
+              "vg_max_pu": p["VGMAX"], "theta_p_deg": p["THETAP"], "tm_s": p["TM"],
+              "vm_max_pu": p["VMMAX"], "vm_min_pu": p["VMMIN"]}
+    reasons = []
+    if p["TB"] > 0.0:
+        params["tb_s"], params["tc_s"] = p["TB"], p["TC"]
+    elif p["TC"] > 0.0:
+        reasons.append(f"lead TC = {p['TC']:g} s without lag dropped")
+    if p["KM"] <= 0.0 or p["KA"] <= 0.0 or p["KP"] <= 0.0:
+        return Mapping(None, "refused", f"ESST3A gains KM, KA, KP = {p['KM']:g}, "
+                       f"{p['KA']:g}, {p['KP']:g} must be positive (generator runs without "
+                       "exciter)")
+    dev = Device("exciter", "esst3a", params, label=label)
+    return _result(dev, "ESST3A → esst3a (same parameters; VE from the machine's dq "
+                   "voltage and current, IN from its field current)", reasons)
+
+
 # -------------------------------------------------------------------- governors
 def governor_tgov1(p: TMapping[str, float], *, label: str = "", model: str = "TGOV1"
                    ) -> Mapping:
@@ -409,8 +464,12 @@ def map_model(model: str, p: TMapping[str, float], *, label: str = "", xd_p: flo
         return exciter_dc(model, p, label=label)
     if model == "SEXS":
         return exciter_sexs(p, label=label)
-    if model in ("ESST1A", "EXST1"):
+    if model == "ESST1A":
         return exciter_static(model, p, label=label)
+    if model == "EXST1":
+        return exciter_exst1(p, label=label)
+    if model == "ESST3A":
+        return exciter_esst3a(p, label=label)
     if model in ("TGOV1", "TGOV1N"):
         return governor_tgov1(p, label=label, model=model)
     if model == "IEEEG1":

@@ -35,6 +35,7 @@ import scipy.sparse as sp
 from pssynth.errors import CaseDataError
 from pssynth.powersys.case import Case
 from pssynth.powersys.models import exciter as exc_mod
+from pssynth.powersys.models import exciter_static as exc_static
 from pssynth.powersys.models import governor as gov_mod
 from pssynth.powersys.models import load as load_mod
 from pssynth.powersys.models import machine as mach_mod
@@ -758,6 +759,8 @@ def assemble(case: Case, *, pss: Mapping[str, PssController | None] | None = Non
                 return f"{g.name}.pss.vs" if controllers[g.name] is not None else f"{g.name}.vs"
             if name == "vs_in":
                 return f"{g.name}.vs"
+            if name in exc_static.MACHINE_PORTS:       # ESST3A reads its machine
+                return f"{g.name}.{name}"
         if family == "governor":
             if name == "omega":
                 return f"{g.name}.omega"

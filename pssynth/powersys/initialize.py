@@ -145,7 +145,8 @@ def initialize(case: Case, pf: PowerFlowResult, *,
             model_name = b.kernel.model.split(".")[1]
             vals, upd, vref = exc_mod.initial_state(
                 model_name, b.params, np.array([vt0[n] for n in names]),
-                np.array([efd0[n] for n in names]), np.zeros(len(names)))
+                np.array([efd0[n] for n in names]), np.zeros(len(names)),
+                ports=b.values(w))
             for var, arr in vals.items():
                 w[b.var_idx[b.kernel.variables.index(var)]] = arr
             w[[ix[f"{n}.vref"] for n in names]] = vref

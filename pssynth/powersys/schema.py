@@ -121,6 +121,42 @@ EXCITER_MODELS: dict[str, tuple[Param, ...]] = {
         _p("efd_max_pu", 99.0, "any", "field voltage upper limit"),
         _p("efd_min_pu", -99.0, "any", "field voltage lower limit"),
     ),
+    # IEEE EXST1 (ANDES / PSS/E): ST1A-type with its rate feedback sKF/(1 + sTF)
+    "exst1": (
+        _p("tr_s", 0.0, "nonnegative", "voltage transducer time constant (0: no state)"),
+        _p("ka", None, "positive", "regulator gain KA"),
+        _p("ta_s", 0.0, "nonnegative", "regulator time constant TA (0: no state)"),
+        _p("tb_s", 0.0, "nonnegative", "lead-lag lag TB (0: none)"),
+        _p("tc_s", 0.0, "nonnegative", "lead-lag lead TC"),
+        _p("vr_max_pu", 99.0, "any", "field voltage upper limit VRMAX"),
+        _p("vr_min_pu", -99.0, "any", "field voltage lower limit VRMIN"),
+        _p("kf", 0.0, "nonnegative", "rate feedback gain KF"),
+        _p("tf_s", 1.0, "nonnegative", "rate feedback time constant TF (> 0 when KF > 0)"),
+    ),
+    # IEEE ESST3A (ANDES / PSS/E): compound-source static exciter, GENROU machines only
+    "esst3a": (
+        _p("tr_s", 0.0, "nonnegative", "voltage transducer time constant (0: no state)"),
+        _p("vi_max_pu", 99.0, "any", "input limit VIMAX"),
+        _p("vi_min_pu", -99.0, "any", "input limit VIMIN"),
+        _p("km", None, "positive", "inner loop gain KM"),
+        _p("tc_s", 0.0, "nonnegative", "lead-lag lead TC"),
+        _p("tb_s", 0.0, "nonnegative", "lead-lag lag TB (0: none)"),
+        _p("ka", None, "positive", "regulator gain KA"),
+        _p("ta_s", 0.0, "nonnegative", "regulator time constant TA (0: no state)"),
+        _p("vr_max_pu", 99.0, "any", "regulator output upper limit VRMAX"),
+        _p("vr_min_pu", -99.0, "any", "regulator output lower limit VRMIN"),
+        _p("kg", 0.0, "nonnegative", "feedback gain KG of the inner loop"),
+        _p("kp", None, "positive", "potential circuit gain KP"),
+        _p("ki", 0.0, "nonnegative", "current circuit gain KI"),
+        _p("vb_max_pu", 99.0, "positive", "power source upper limit VBMAX"),
+        _p("kc", 0.0, "nonnegative", "rectifier loading factor KC"),
+        _p("xl_pu", 0.0, "nonnegative", "reactance XL of the compound source"),
+        _p("vg_max_pu", 99.0, "any", "inner loop feedback upper limit VGMAX"),
+        _p("theta_p_deg", 0.0, "any", "potential circuit phase angle THETAP (degrees)"),
+        _p("tm_s", 0.0, "nonnegative", "inner loop time constant TM (0: no state)"),
+        _p("vm_max_pu", 99.0, "any", "inner loop output upper limit VMMAX"),
+        _p("vm_min_pu", 0.0, "any", "inner loop output lower limit VMMIN"),
+    ),
 }
 
 GOVERNOR_MODELS: dict[str, tuple[Param, ...]] = {

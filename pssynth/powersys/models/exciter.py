@@ -13,6 +13,7 @@ from typing import Sequence
 import numpy as np
 
 from pssynth.errors import CaseDataError
+from pssynth.powersys.models import exciter_static as _static
 from pssynth.powersys.models.base import JacobianBuilder, Kernel, lead_ratio
 
 _PORTS = ("v_re", "v_im", "vref", "vs_pss", "vs_in")   # (stacked rows: v_re, v_im first)
@@ -202,6 +203,7 @@ class ST1A(Kernel):
 
 
 KERNELS: dict[str, Kernel] = {"dc1a": DC1A(), "st1a": ST1A()}
+KERNELS.update(_static.KERNELS)          # exst1, esst3a (models/exciter_static.py)
 # the fixed rows of the stacked residuals
 assert DC1A().variables.index("v_re") == 5 and DC1A().variables.index("efd") == 3
 assert ST1A().variables.index("v_re") == 3
@@ -218,6 +220,8 @@ def exciter_params(model: str, gens: Sequence) -> dict[str, np.ndarray]:
     CaseDataError
         A lead without a lag (TC > 0 with TB = 0 is improper).
     """
+    if model in _static.KERNELS:
+        return _static.exciter_params(model, gens)
     rows = []
     for g in gens:
         v = dict(g.exciter.values)
@@ -236,8 +240,9 @@ def exciter_params(model: str, gens: Sequence) -> dict[str, np.ndarray]:
     return out
 
 
-def initial_state(model: str, p, vt0: np.ndarray, efd0: np.ndarray, vs0: np.ndarray
-                  ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray], np.ndarray]:
+def initial_state(model: str, p, vt0: np.ndarray, efd0: np.ndarray, vs0: np.ndarray,
+                  ports=None) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray],
+                                       np.ndarray]:
     """Steady state of exciters holding ``efd0`` at terminal voltage ``vt0``.
 
     Returns
@@ -253,7 +258,12 @@ def initial_state(model: str, p, vt0: np.ndarray, efd0: np.ndarray, vs0: np.ndar
     ------
     CaseDataError
         When the steady state violates a limit (VR or Efd outside its range).
+
+    ``ports`` (the kernel's variables at the machines' equilibrium) is read by the
+    exciters of :mod:`pssynth.powersys.models.exciter_static` that need it (ESST3A).
     """
+    if model in _static.KERNELS:
+        return _static.initial_state(model, p, vt0, efd0, vs0, ports)
     updates: dict[str, np.ndarray] = {}
     if model == "dc1a":
         se = p["aex"] * np.exp(p["bex"] * efd0)
