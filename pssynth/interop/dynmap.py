@@ -29,9 +29,10 @@ TGOV1N    tgov1         mapped       ANDES's TGOV1 with the reference added afte
                                      gain 1/R: the same dynamics (tgov1's own form)
 IEEEG1    tgov1         substituted  servo + steam stages lumped into valve lag and one
                                      reheat lead-lag (see :func:`governor_ieeeg1`)
-IEEEST    leadlag /     mapped /     exact on speed (filters A1..A6 zero: leadlag; else
-          ieeest        substituted  ieeest, the whole transfer function); bus frequency
-                        / refused    taken as speed (substituted); other inputs refused
+IEEEST    leadlag /     mapped       speed with filters A1..A6 zero: leadlag; else ieeest
+          ieeest                     (the whole transfer function) with its input code:
+                                     speed, bus frequency (ANDES BusFreq), electrical
+                                     power, Tm − Tm0, bus voltage, dV/dt (filtered)
 ========  ============  ===========  ====================================================
 """
 
@@ -393,22 +394,32 @@ def governor_ieeeg1(p: TMapping[str, float], *, label: str = "") -> Mapping:
 
 
 # -------------------------------------------------------------------------- PSS
-def pss_ieeest(p: TMapping[str, float], *, label: str = "") -> Mapping:
-    """IEEEST → leadlag when its structure allows (see the module table).
+def pss_ieeest(p: TMapping[str, float], *, label: str = "",
+               freq: tuple[float, float] = (0.02, 0.1)) -> Mapping:
+    """IEEEST with any input code → leadlag or ieeest (see the module table).
+
+    Parameters
+    ----------
+    p : mapping
+        PSS/E names (:data:`DYR_PARAMS`); ``IC`` is the input code (ANDES ``MODE``).
+    freq : (float, float)
+        Tf, Tw (s) of the bus frequency measurement for input code 2 (ANDES BusFreq's
+        defaults unless the source gives its own).
 
     Notes
     -----
     IEEEST is KS·sT5/(1+sT6) after two lead-lags and a filter; the leadlag model is
-    K·sTw/(1+sTw), so tw = T6 and K = KS·T5/T6 (the same transfer function).
+    K·sTw/(1+sTw), so tw = T6 and K = KS·T5/T6 (the same transfer function). Inputs other
+    than speed are the signals of :mod:`pssynth.powersys.models.pss_input` (ANDES's
+    definitions; code 6, dV/dt, through a derivative filter s/(1 + 0.02 s)).
     """
+    from pssynth.powersys.models.pss_input import CODE_NAMES
+
     ic = int(p["IC"])
     filt = [p[f"A{k}"] for k in range(1, 7)]
-    if ic not in (1, 2):
-        names = {3: "electrical power", 4: "accelerating power", 5: "bus voltage",
-                 6: "derivative of bus voltage"}
-        return Mapping(None, "refused", f"IEEEST input code {ic} "
-                       f"({names.get(ic, 'unknown')}) is not speed; leadlag takes speed "
-                       "(generator runs without PSS)")
+    if ic not in CODE_NAMES:
+        return Mapping(None, "refused", f"IEEEST input code {ic}: expected 1..6 (generator "
+                       "runs without PSS)")
     if p["T5"] <= 0.0 or p["T6"] <= 0.0:
         return Mapping(None, "refused", f"IEEEST washout T5/T6 = {p['T5']:g}/{p['T6']:g} "
                        "is not a washout (generator runs without PSS)")
@@ -416,35 +427,45 @@ def pss_ieeest(p: TMapping[str, float], *, label: str = "") -> Mapping:
         if p[lag] <= 0.0 and p[lead] > 0.0:
             return Mapping(None, "refused", f"IEEEST pure lead {lead} = {p[lead]:g} s "
                            f"without lag {lag} (generator runs without PSS)")
+    if any(a < 0.0 for a in filt):
+        return Mapping(None, "refused", "IEEEST filter A1..A6 has a negative "
+                       "coefficient (generator runs without PSS)")
     reasons = []
-    if any(a != 0.0 for a in filt):
-        # the whole IEEEST transfer function, filter included (exact)
+    if any(a != 0.0 for a in filt) or ic != 1:
+        # the whole IEEEST transfer function, filter and input signal included (exact)
         from pssynth.errors import CaseDataError
         from pssynth.powersys.models.pss import ieeest_controller
 
-        if any(a < 0.0 for a in filt):
-            return Mapping(None, "refused", "IEEEST filter A1..A6 has a negative "
-                           "coefficient (generator runs without PSS)")
         params = {f"a{k}": filt[k - 1] for k in range(1, 7)}
         params.update({"t1_s": p["T1"], "t2_s": p["T2"], "t3_s": p["T3"], "t4_s": p["T4"],
                        "t5_s": p["T5"], "t6_s": p["T6"], "ks": p["KS"],
-                       "vs_max_pu": p["LSMAX"], "vs_min_pu": p["LSMIN"]})
+                       "vs_max_pu": p["LSMAX"], "vs_min_pu": p["LSMIN"],
+                       "input_code": float(ic)})
+        if ic == 2:
+            params["freq_tf_s"], params["freq_tw_s"] = freq
         try:
             ieeest_controller(params)
         except CaseDataError as exc:
             return Mapping(None, "refused", f"IEEEST: {exc} (generator runs without PSS)")
         dev = Device("pss", "ieeest", params, label=label)
-        exact = ("IEEEST → ieeest (filter A1..A6, lead-lags, KS·sT5/(1 + sT6): the same "
-                 "transfer function)")
+        exact = (f"IEEEST → ieeest on {CODE_NAMES[ic]} (input code {ic}; filter A1..A6, "
+                 "lead-lags, KS·sT5/(1 + sT6): the same transfer function)")
+        if ic == 2:
+            exact += (f"; bus frequency measured as ANDES's BusFreq (Tf = {freq[0]:g} s, "
+                      f"Tw = {freq[1]:g} s)")
+        if ic == 6:
+            reasons.append("IEEEST input dV/dt (input code 6) through a derivative filter "
+                           "s/(1 + 0.02 s) (ANDES differences one time step and has no "
+                           "such term in its EIG)")
     else:
         params = {"tw_s": p["T6"], "k_pu": p["KS"] * p["T5"] / p["T6"], "t1_s": p["T1"],
                   "t2_s": p["T2"], "t3_s": p["T3"], "t4_s": p["T4"], "vs_max_pu": p["LSMAX"],
                   "vs_min_pu": p["LSMIN"]}
         dev = Device("pss", "leadlag", params, label=label)
         exact = "IEEEST → leadlag (tw = T6, K = KS·T5/T6)"
-    if ic == 2:
-        reasons.append("IEEEST input bus frequency deviation (IC = 2) taken as rotor speed "
-                       "deviation")
+    if int(p.get("IB", 0)) != 0 and ic in (2, 5, 6):
+        reasons.append(f"remote bus IB = {int(p['IB'])} for the bus signal: the "
+                       "generator's own bus used")
     if p["VCU"] != 0.0 and abs(p["VCU"]) < 50 or p["VCL"] != 0.0 and abs(p["VCL"]) < 50:
         reasons.append(f"output cut-off on terminal voltage VCU/VCL = {p['VCU']:g}/"
                        f"{p['VCL']:g} dropped")

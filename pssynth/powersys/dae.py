@@ -39,6 +39,7 @@ from pssynth.powersys.models import exciter_static as exc_static
 from pssynth.powersys.models import governor as gov_mod
 from pssynth.powersys.models import load as load_mod
 from pssynth.powersys.models import machine as mach_mod
+from pssynth.powersys.models import pss_input as pss_in
 from pssynth.powersys.models.base import Kernel
 from pssynth.powersys.models.pss import PssController, slot_controllers
 
@@ -690,7 +691,12 @@ def assemble(case: Case, *, pss: Mapping[str, PssController | None] | None = Non
           lambda m, gs: mach_mod.machine_params(m, gs, case.base_mva, case.f_hz))
     group("exciter", "exciter", exc_mod.KERNELS, exc_mod.exciter_params)
     group("governor", "governor", gov_mod.KERNELS, gov_mod.governor_params)
-    prefix_of = {"machine": "", "exciter": "exc.", "governor": "gov."}
+    sig_groups = pss_in.signal_groups(gens, controllers, set(pss or {}))
+    for m, members in sig_groups.items():        # IEEEST on a signal other than speed
+        specs.append(dict(family="pss_input", kernel=pss_in.KERNELS[m], gens=members,
+                          params=pss_in.signal_params(m, members, case.f_hz)))
+    sig_gens = {g.name for members in sig_groups.values() for g in members}
+    prefix_of = {"machine": "", "exciter": "exc.", "governor": "gov.", "pss_input": "pss."}
     for sp_ in specs:
         if sp_["family"] == "exciter":
             sp_["params"]["has_pss"] = np.array(
@@ -743,6 +749,10 @@ def assemble(case: Case, *, pss: Mapping[str, PssController | None] | None = Non
             return f"{b}.vr"
         if name == "v_im":
             return f"{b}.vi"
+        if family == "pss_input":
+            if name != "tm":
+                return f"{g.name}.{name}"
+            family = "machine"                      # the machine's torque input
         if family == "machine":
             if name == "efd":
                 return f"{g.name}.exc.efd" if g.exciter.model != "none" else f"{g.name}.vref"
@@ -815,7 +825,8 @@ def assemble(case: Case, *, pss: Mapping[str, PssController | None] | None = Non
         ctrl = controllers[g.name]
         if ctrl is None:
             continue
-        iw, ixw, ivs = index[f"{g.name}.omega"], index[f"{g.name}.pss.xw"], index[f"{g.name}.pss.vs"]
+        iw = index[f"{g.name}.pss.sig" if g.name in sig_gens else f"{g.name}.omega"]
+        ixw, ivs = index[f"{g.name}.pss.xw"], index[f"{g.name}.pss.vs"]
         tw = ctrl.tw_s
         put(ixw, iw, 1.0 / tw)
         put(ixw, ixw, -1.0 / tw)

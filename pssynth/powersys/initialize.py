@@ -20,6 +20,7 @@ from pssynth.powersys.dae import DaeModel, assemble
 from pssynth.powersys.models import exciter as exc_mod
 from pssynth.powersys.models import governor as gov_mod
 from pssynth.powersys.models import machine as mach_mod
+from pssynth.powersys.models import pss_input as pss_in
 from pssynth.powersys.models.pss import PssController
 from pssynth.powersys.powerflow import PowerFlowResult
 
@@ -167,6 +168,13 @@ def initialize(case: Case, pf: PowerFlowResult, *,
             w[ix[f"{g.name}.vref"]] = efd0[g.name]
         if g.governor.model == "none":
             w[ix[f"{g.name}.pref"]] = tm0[g.name]
+    for k, b in enumerate(blocks):             # PSS input signals (pss_input.py)
+        if b.family == "pss_input":
+            vals, upd = pss_in.initial_state(b.kernel.model.split(".")[1], b.params,
+                                             b.values(w))
+            for var, arr in vals.items():
+                w[b.var_idx[b.kernel.variables.index(var)]] = arr
+            blocks[k] = replace(b, params=MappingProxyType({**b.params, **upd}))
     model = replace(model, blocks=tuple(blocks))
     lo, hi = model.limit_lo, model.limit_hi
     val = w[model.limit_idx]

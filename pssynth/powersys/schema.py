@@ -209,6 +209,12 @@ PSS_MODELS: dict[str, tuple[Param, ...]] = {
         _p("ks", None, "any", "gain KS (pu VS / pu speed)"),
         _p("vs_max_pu", 99.0, "any", "output upper limit LSMAX"),
         _p("vs_min_pu", -99.0, "any", "output lower limit LSMIN"),
+        _p("input_code", 1.0, "positive", "input signal (IEEEST MODE): 1 speed, 2 bus "
+           "frequency, 3 electrical power, 4 accelerating power (Tm − Tm0), 5 bus voltage, "
+           "6 dV/dt"),
+        _p("td_s", 0.02, "positive", "input 6: derivative filter s/(1 + s·Td) time constant"),
+        _p("freq_tf_s", 0.02, "nonnegative", "input 2: bus frequency measurement filter Tf"),
+        _p("freq_tw_s", 0.1, "positive", "input 2: bus frequency measurement washout Tw"),
     ),
 }
 
