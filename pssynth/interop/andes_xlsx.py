@@ -506,8 +506,9 @@ class _SheetReader:
             self.rep.add(mr.line, f"{model} {syn}", m.action, m.detail)
             devs["machine"] = m.device
             for fam, (cmodel, cr) in self.ctrl.get(syn, {}).items():
-                cm = self._wrap(cr, lambda cr=cr, cmodel=cmodel, fam=fam: _control(
-                    cr, cmodel, f"{label}.{fam}"))
+                kw = self._ieeest_kw(cr, mva) if cmodel == "IEEEST" else {}
+                cm = self._wrap(cr, lambda cr=cr, cmodel=cmodel, fam=fam, kw=kw: _control(
+                    cr, cmodel, f"{label}.{fam}", **kw))
                 self.rep.add(cr.line, f"{cmodel} {cr.key('idx')}", cm.action, cm.detail)
                 if cm.device is not None:
                     devs[fam] = cm.device
@@ -519,6 +520,17 @@ class _SheetReader:
         for fam in ("exciter", "governor", "pss"):
             devs.setdefault(fam, Device(fam, "none", {}, label=f"{label}.{fam}"))
         return devs, mva
+
+    def _ieeest_kw(self, r: _Row, mva: float) -> dict[str, Any]:
+        """ANDES's IEEEST signal conventions: code 4 is Tm − Tm0 on the system base; code
+        2 reads the BusFreq row named by ``busf`` (its Tf, Tw; ANDES's defaults when
+        absent, as ANDES adds one)."""
+        freq = (0.02, 0.1)
+        busf = r.key("busf")
+        for fr in self.sheets.get("BusFreq", []):
+            if busf is not None and fr.key("idx") == busf:
+                freq = (fr.num("Tf", 0.02), fr.num("Tw", 0.1))
+        return {"accel": (mva / self.sb, 0.0), "freq": freq}
 
     def _generator(self, sid: str, g: dict[str, Any]) -> None:
         sb, r = self.sb, g["row"]
@@ -598,7 +610,7 @@ def _machine(r: _Row, model: str, label: str) -> dynmap.Mapping:
                           "saturation)" + note)
 
 
-def _control(r: _Row, model: str, label: str) -> dynmap.Mapping:
+def _control(r: _Row, model: str, label: str, **kw: Any) -> dynmap.Mapping:
     ren = {v: k for k, v in _RENAME.get(model, {}).items()}
     blank = [ren.get(n, n) for n in dynmap.DYR_PARAMS[model]
              if n not in _DEFAULTS and r._blank(r.data.get(ren.get(n, n)))]
@@ -606,6 +618,8 @@ def _control(r: _Row, model: str, label: str) -> dynmap.Mapping:
         return dynmap.Mapping(None, "refused", f"{model}: parameters {', '.join(blank)} are "
                               "blank (ANDES would fill in its own defaults; pssynth does not "
                               "assume them); the generator runs without this device")
+    if model == "IEEEST":
+        return dynmap.pss_ieeest(_params(r, model), label=label, **kw)
     m = dynmap.map_model(model, _params(r, model), label=label)
     if model == "EXDC2" and m.device is not None:
         # ANDES's EXDC2 (2.0) keeps VRMAX/VRMIN fixed, unlike PSS/E's, but drives the

@@ -395,7 +395,8 @@ def governor_ieeeg1(p: TMapping[str, float], *, label: str = "") -> Mapping:
 
 # -------------------------------------------------------------------------- PSS
 def pss_ieeest(p: TMapping[str, float], *, label: str = "",
-               freq: tuple[float, float] = (0.02, 0.1)) -> Mapping:
+               freq: tuple[float, float] = (0.02, 0.1),
+               accel: tuple[float, float] = (1.0, 1.0)) -> Mapping:
     """IEEEST with any input code → leadlag or ieeest (see the module table).
 
     Parameters
@@ -405,6 +406,9 @@ def pss_ieeest(p: TMapping[str, float], *, label: str = "",
     freq : (float, float)
         Tf, Tw (s) of the bus frequency measurement for input code 2 (ANDES BusFreq's
         defaults unless the source gives its own).
+    accel : (float, float)
+        k, c of the input code 4 signal k·(Tm − c·Te): PSS/E's accelerating power
+        (1, 1, the default) or ANDES's Tm − Tm0 on the system base (S_machine/S_system, 0).
 
     Notes
     -----
@@ -443,6 +447,8 @@ def pss_ieeest(p: TMapping[str, float], *, label: str = "",
                        "input_code": float(ic)})
         if ic == 2:
             params["freq_tf_s"], params["freq_tw_s"] = freq
+        if ic == 4:
+            params["input_scale"], params["pacc_te"] = accel
         try:
             ieeest_controller(params)
         except CaseDataError as exc:
@@ -453,6 +459,10 @@ def pss_ieeest(p: TMapping[str, float], *, label: str = "",
         if ic == 2:
             exact += (f"; bus frequency measured as ANDES's BusFreq (Tf = {freq[0]:g} s, "
                       f"Tw = {freq[1]:g} s)")
+        if ic == 4:
+            exact += ("; accelerating power Tm − Te (machine base), as PSS/E" if accel[1]
+                      else f"; as ANDES: Tm − Tm0 on the system base ({accel[0]:g} × the "
+                      "machine-base value)")
         if ic == 6:
             reasons.append("IEEEST input dV/dt (input code 6) through a derivative filter "
                            "s/(1 + 0.02 s) (ANDES differences one time step and has no "

@@ -212,6 +212,10 @@ PSS_MODELS: dict[str, tuple[Param, ...]] = {
         _p("input_code", 1.0, "positive", "input signal (IEEEST MODE): 1 speed, 2 bus "
            "frequency, 3 electrical power, 4 accelerating power (Tm − Tm0), 5 bus voltage, "
            "6 dV/dt"),
+        _p("input_scale", 1.0, "positive", "input 4: factor k of k·(Tm − c·Te) (ANDES: "
+           "machine/system MVA ratio, its system-base Tm)"),
+        _p("pacc_te", 0.0, "nonnegative", "input 4: c of k·(Tm − c·Te) (0: ANDES Tm − Tm0; "
+           "1: PSS/E accelerating power)"),
         _p("td_s", 0.02, "positive", "input 6: derivative filter s/(1 + s·Td) time constant"),
         _p("freq_tf_s", 0.02, "nonnegative", "input 2: bus frequency measurement filter Tf"),
         _p("freq_tw_s", 0.1, "positive", "input 2: bus frequency measurement washout Tw"),

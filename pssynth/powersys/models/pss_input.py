@@ -19,8 +19,8 @@ code  signal s                      kernel
                                     s = (L − W)/(Tw·ωb)
 3     electrical torque Te          ``te``: Te = vd id + vq iq + ra (id² + iq²)
       (machine base)
-4     "accelerating power" as       ``tm``: s = Tm (the mechanical torque input)
-      ANDES defines it: Tm − Tm0
+4     accelerating power            ``tm``: s = k·(Tm − c·Te): ANDES Tm − Tm0 on the
+                                    system base (c = 0), PSS/E Tm − Te (c = 1)
 5     bus voltage magnitude         ``vt``: s = |V|
 6     dV/dt                         ``dvdt``: Td xv' = |V| − xv, s = (|V| − xv)/Td
 ====  ===========================  ==================================================
@@ -74,6 +74,20 @@ class _Signal(Kernel):
         return jb.entries
 
 
+def _te(v, p):
+    """Te = vd id + vq iq + ra (id² + iq²) (machine base) and its partials."""
+    s, c = np.sin(v["delta"]), np.cos(v["delta"])
+    vd = v["v_re"] * s - v["v_im"] * c
+    vq = v["v_re"] * c + v["v_im"] * s
+    i_d, i_q = v["id"], v["iq"]
+    ra = p["ra"]
+    te = vd * i_d + vq * i_q + ra * (i_d * i_d + i_q * i_q)
+    ds = {"id": vd + 2.0 * ra * i_d, "iq": vq + 2.0 * ra * i_q,
+          "v_re": s * i_d + c * i_q, "v_im": -c * i_d + s * i_q,
+          "delta": vq * i_d - vd * i_q}
+    return te, ds
+
+
 class TeSignal(_Signal):
     """Input code 3: electrical torque Te = vd id + vq iq + ra (id² + iq²), machine base
     (the air-gap torque of the swing equation of every machine model)."""
@@ -82,26 +96,25 @@ class TeSignal(_Signal):
     ports = ("v_re", "v_im", "delta", "id", "iq")
 
     def signal(self, v, p):
-        s, c = np.sin(v["delta"]), np.cos(v["delta"])
-        vd = v["v_re"] * s - v["v_im"] * c
-        vq = v["v_re"] * c + v["v_im"] * s
-        i_d, i_q = v["id"], v["iq"]
-        ra = p["ra"]
-        te = vd * i_d + vq * i_q + ra * (i_d * i_d + i_q * i_q)
-        ds = {"id": vd + 2.0 * ra * i_d, "iq": vq + 2.0 * ra * i_q,
-              "v_re": s * i_d + c * i_q, "v_im": -c * i_d + s * i_q,
-              "delta": vq * i_d - vd * i_q}
-        return te, ds
+        return _te(v, p)
 
 
 class TmSignal(_Signal):
-    """Input code 4 as ANDES defines it: the mechanical torque deviation Tm − Tm0."""
+    """Input code 4: k·(Tm − c·Te) with Tm the mechanical torque input (machine base).
+
+    ANDES defines code 4 as Tm − Tm0 on the system base (c = 0, k = S_machine/S_system,
+    ``input_scale``); PSS/E as the accelerating power Tm − Te (c = 1, ``pacc_te``, k = 1).
+    """
 
     model = "pss_input.tm"
-    ports = ("tm",)
+    ports = ("v_re", "v_im", "delta", "id", "iq", "tm")
 
     def signal(self, v, p):
-        return v["tm"], {"tm": _one(p)}
+        te, dte = _te(v, p)
+        k, c = p["scale"], p["pacc_te"]
+        ds = {nm: -k * c * d for nm, d in dte.items()}
+        ds["tm"] = k * _one(p)
+        return k * (v["tm"] - c * te), ds
 
 
 class VtSignal(_Signal):
@@ -236,7 +249,9 @@ def signal_params(model: str, gens: Sequence, f_hz: float) -> dict[str, np.ndarr
     vals = [g.pss.values for g in gens]
     out = {"s0": np.zeros(len(gens)),
            "ra": np.array([g.machine.values.get("ra_pu", 0.0) for g in gens], dtype=float),
-           "wb": np.full(len(gens), 2.0 * np.pi * f_hz)}
+           "wb": np.full(len(gens), 2.0 * np.pi * f_hz),
+           "scale": np.array([v.get("input_scale", 1.0) for v in vals], dtype=float),
+           "pacc_te": np.array([v.get("pacc_te", 0.0) for v in vals], dtype=float)}
     for key, need in (("td_s", model == "dvdt"), ("freq_tw_s", model == "freq")):
         arr = np.array([v.get(key, 0.0) for v in vals], dtype=float)
         if need and np.any(arr <= 0.0):
