@@ -33,13 +33,16 @@ def quiet_andes():
 
 
 def load_andes(path: Path, *, dyr: Path | None = None, fault: dict | None = None,
-               pflow_tol: float = 1e-12):
+               pflow_tol: float = 1e-12, prepare=None):
     """Load a case in ANDES, add a fault, switch its own timed events off, solve the PF.
 
     Parameters
     ----------
     fault : dict, optional
         ``Fault`` parameters (bus, tf, tc, xf, rf).
+    prepare : callable, optional
+        ``prepare(ss)`` before ``ss.setup()`` (parameter changes, e.g.
+        :func:`ieeest_filter_regularised`).
     """
     andes = quiet_andes()
     kw = dict(no_output=True, default_config=True)
@@ -48,6 +51,8 @@ def load_andes(path: Path, *, dyr: Path | None = None, fault: dict | None = None
     ss = andes.load(str(path), setup=False, **kw)
     if fault is not None:
         ss.add("Fault", fault)
+    if prepare is not None:
+        prepare(ss)
     ss.setup()
     for model in ("Toggler", "Toggle"):   # the bundled Kundur case trips Line_8 at 2 s
         mdl = getattr(ss, model, None)
@@ -58,6 +63,29 @@ def load_andes(path: Path, *, dyr: Path | None = None, fault: dict | None = None
     if not ss.PFlow.converged:
         raise RuntimeError(f"ANDES power flow of {path} did not converge")
     return ss
+
+
+def ieeest_filter_regularised(eps: float = 1e-4):
+    """A ``prepare`` for :func:`load_andes`: IEEEST's A1 and A3 set to ``eps`` where 0.
+
+    ANDES builds IEEEST's filter F(s) = (1 + A5 s + A6 s²)/((1 + A1 s + A2 s²)(1 + A3 s +
+    A4 s²)) from two second-order blocks whose first state has the time constant A2
+    (A4) and whose second is a pure integrator of it. With A1 = A2 = 0 the pair is the
+    constraint y = u on a state (an index-2 DAE, F = 1 only in the limit), which its EIG
+    reduces with the state constraint eliminated in a way that changes the modes when
+    the input is algebraic (electrical power): on ``ieee39_full`` by up to 0.4 % and
+    0.005 in ζ. A1 = A3 = eps makes both blocks the lags 1/(1 + eps·s), index 1 and
+    within eps·ω (1e-3 rad at 1.6 Hz for 1e-4 s) of F = 1 at the electromechanical
+    frequencies.
+    """
+    def prepare(ss):
+        m = ss.IEEEST
+        for i in range(m.n):
+            for name in ("A1", "A3"):
+                par = getattr(m, name)
+                if par.v[i] == 0.0:
+                    par.v[i] = eps
+    return prepare
 
 
 def with_constant_impedance_loads(case):

@@ -75,33 +75,91 @@ def test_kundur_ieeest_with_filter_matches_andes(andes_cases):
         assert abs(-lq.real / abs(lq) + la.real / abs(la)) < 0.005
 
 
-def test_ieee39_full_without_its_pss_matches_andes(andes_cases):
-    """``ieee39_full.xlsx`` (GENROU with xl > x''d, TGOV1N, IEEEX1) with ANDES's IEEEST
-    switched off, since pssynth refuses their electrical-power input (code 3): the nine
-    electromechanical modes within 0.5 % / 0.005 (measured 0.02 %, 6e-5)."""
+def _em_within(ma, lin, n_expected):
+    mp = ar.matrix_modes(lin.A, lin.state_names)
+    ia = ar.electromechanical(ma, ar.andes_is_mech)
+    ip = ar.electromechanical(mp, ar.pssynth_is_mech)
+    assert len(ia) == len(ip) == n_expected
+    worst = (0.0, 0.0)
+    for a, p in zip(ia, ip):
+        la, lq = ma.eigenvalues[a], mp.eigenvalues[p]
+        df = abs(lq.imag - la.imag) / la.imag
+        dz = abs(-lq.real / abs(lq) + la.real / abs(la))
+        worst = (max(worst[0], df), max(worst[1], dz))
+    return worst
+
+
+def _import_quiet(path):
     import warnings
 
     from pssynth.errors import PssynthWarning
 
-    path = andes_cases / "ieee39" / "ieee39_full.xlsx"
-    andes = ar.quiet_andes()
-    ss = andes.load(str(path), setup=False, no_output=True, default_config=True)
-    ss.setup()
-    ss.Toggler.u.v[:] = 0.0
-    ss.IEEEST.u.v[:] = 0.0
-    ss.PFlow.config.tol = 1e-12
-    ss.PFlow.run()
-    ma = ar.andes_modes(ss)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", PssynthWarning)
-        case, rep = load_any(path)
-    assert {e.record.split()[0] for e in rep.refused} == {"IEEEST"}
+        return load_any(path)
+
+
+def test_ieee39_full_with_its_pss_matches_andes(andes_cases):
+    """``ieee39_full.xlsx`` (GENROU with xl > x''d, TGOV1N, IEEEX1, IEEEST on electrical
+    power): imported with no refusal; the nine electromechanical modes within 0.5 % /
+    0.005 of ANDES's EIG once its degenerate IEEEST filter blocks are regularised
+    (:func:`tests.interop.andes_runs.ieeest_filter_regularised`; measured 0.05 %, 3e-4)."""
+    path = andes_cases / "ieee39" / "ieee39_full.xlsx"
+    case, rep = _import_quiet(path)
+    assert not [e for e in rep.refused if not e.record.startswith("Toggler")]
+    assert sum(g.pss.model == "ieeest" and g.pss.values["input_code"] == 3
+               for g in case.generators) == 10
     lin = linearize_equilibrium(initialize(case, solve_power_flow(case, tol=1e-12)))
-    mp = ar.matrix_modes(lin.A, lin.state_names)
-    ia = ar.electromechanical(ma, ar.andes_is_mech)
-    ip = ar.electromechanical(mp, ar.pssynth_is_mech)
-    assert len(ia) == len(ip) == 9
-    for a, p in zip(ia, ip):
-        la, lq = ma.eigenvalues[a], mp.eigenvalues[p]
-        assert abs(lq.imag - la.imag) / la.imag < 0.005
-        assert abs(-lq.real / abs(lq) + la.real / abs(la)) < 0.005
+    ss = ar.load_andes(path, prepare=ar.ieeest_filter_regularised(1e-4))
+    df, dz = _em_within(ar.andes_modes(ss), lin, 9)
+    assert df < 0.005 and dz < 0.005
+
+
+def test_ieee14_full_esst3a_exst1_match_andes(andes_cases):
+    """``ieee14_full.xlsx``: four ESST3A and one EXST1 (with its rate feedback) imported
+    as models of their own; the five electromechanical modes within 0.5 % / 0.005 of
+    ANDES's EIG (measured 0.02 %, 1e-4)."""
+    path = andes_cases / "ieee14" / "ieee14_full.xlsx"
+    case, rep = _import_quiet(path)
+    assert not rep.refused
+    assert sorted(g.exciter.model for g in case.generators) == ["esst3a"] * 4 + ["exst1"]
+    exst1 = next(g for g in case.generators if g.exciter.model == "exst1")
+    assert exst1.exciter.values["kf"] == pytest.approx(0.01)
+    lin = linearize_equilibrium(initialize(case, solve_power_flow(case, tol=1e-12)))
+    df, dz = _em_within(ar.andes_modes(ar.load_andes(path)), lin, 5)
+    assert df < 0.005 and dz < 0.005
+
+
+@pytest.mark.parametrize("code", [2, 3, 4, 5])
+def test_ieeest_input_codes_match_andes_on_every_eigenvalue(andes_cases, code):
+    """``kundur_ieeest.xlsx`` with its IEEEST input switched to ``code`` in both tools:
+    every eigenvalue within 1e-5 relative (EXDC2 term added; ANDES's two BusFreq states
+    are decoupled unless the input is bus frequency, code 2)."""
+    import dataclasses
+
+    from pssynth.powersys.case import Device
+
+    path = andes_cases / "kundur" / "kundur_ieeest.xlsx"
+
+    def prepare(ss):
+        for i in range(ss.IEEEST.n):
+            ss.IEEEST.MODE.v[i] = code
+
+    ma = ar.andes_modes(ar.load_andes(path, prepare=prepare))
+    case, _ = load_any(path)
+    gens = []
+    for g in case.generators:
+        if g.pss.model == "ieeest":
+            v = dict(g.pss.values, input_code=float(code))
+            if code == 4:       # ANDES's Tm − Tm0 on the system base
+                v.update(input_scale=g.mva_base / case.base_mva, pacc_te=0.0)
+            g = dataclasses.replace(g, pss=Device("pss", "ieeest", v, label=g.pss.label))
+        gens.append(g)
+    case = case.replace(generators=tuple(gens))
+    eq = initialize(case, solve_power_flow(case, tol=1e-12))
+    lin = linearize_equilibrium(eq)
+    assert len(ma.eigenvalues) == lin.A.shape[0] + (0 if code == 2 else 2)
+    lp = np.linalg.eigvals(ar.exdc2_speed_term(case, eq, lin.A, lin.state_names))
+    i, j = ar.match_eigenvalues(ma.eigenvalues, lp)
+    assert np.max(np.abs(ma.eigenvalues[i] - lp[j]) / np.maximum(
+        np.abs(ma.eigenvalues[i]), 1.0)) < 1e-5
