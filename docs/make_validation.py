@@ -41,33 +41,26 @@ RUNS = [
     ("kundur_full.xlsx", "kundur/kundur_full.xlsx", None, None, None),
     ("kundur_ieeest.xlsx (IEEEST with filter A1..A6)", "kundur/kundur_ieeest.xlsx", None,
      None, None),
-    ("ieee39_full.xlsx", "ieee39/ieee39_full.xlsx", None, None, None),
-    ("ieee39_full.xlsx with its IEEEST switched off in ANDES (u = 0; pssynth refuses them, "
-     "input code 3): GENROU with xl > x''d, TGOV1N, IEEEX1", "ieee39/ieee39_full.xlsx", None,
-     None, "no-ieeest"),
-    ("ieee14_full.xlsx", "ieee14/ieee14_full.xlsx", None, None, None),
+    ("ieee39_full.xlsx (GENROU with xl > x''d, TGOV1N, IEEEX1, IEEEST on electrical "
+     "power, code 3), ANDES's EIG as it is", "ieee39/ieee39_full.xlsx", None, None, None),
+    ("ieee39_full.xlsx, ANDES's IEEEST filter blocks regularised (A1 = A3 = 1e-4 s in "
+     "ANDES only; see below)", "ieee39/ieee39_full.xlsx", None, None, "ieeest-reg"),
+    ("ieee14_full.xlsx (GENROU, ESST3A, EXST1 with rate feedback, TGOV1)",
+     "ieee14/ieee14_full.xlsx", None, None, None),
 ]
 
 
 def andes_em(path, dyr, shares):
-    andes = ar.quiet_andes()
-    kw = dict(no_output=True, default_config=True)
-    if dyr is not None:
-        kw["addfile"] = str(dyr)
-    ss = andes.load(str(path), setup=False, **kw)
-    ss.setup()
-    for model in ("Toggler", "Toggle"):
-        mdl = getattr(ss, model, None)
-        if mdl is not None and mdl.n:
-            mdl.u.v[:] = 0.0
-    if shares == "no-ieeest":
-        ss.IEEEST.u.v[:] = 0.0
-    elif shares is not None:
-        for names, vals in ((("p2p", "p2i", "p2z"), shares[0]), (("q2q", "q2i", "q2z"), shares[1])):
+    """ANDES's electromechanical modes (its EIG) of ``path`` (+ ``dyr``); ``shares``: the
+    PQ conversion shares, or ``"ieeest-reg"`` for its IEEEST filter regularised."""
+    prepare = ar.ieeest_filter_regularised(1e-4) if shares == "ieeest-reg" else None
+    ss = ar.load_andes(path, dyr=dyr, prepare=prepare)
+    if shares not in (None, "ieeest-reg"):
+        for names, vals in ((("p2p", "p2i", "p2z"), shares[0]),
+                            (("q2q", "q2i", "q2z"), shares[1])):
             for k, v in zip(names, vals):
                 setattr(ss.PQ.config, k, v)
-    ss.PFlow.config.tol = 1e-12
-    ss.PFlow.run()
+        ss.PFlow.run()
     m = ar.andes_modes(ss)
     return [m.eigenvalues[i] for i in ar.electromechanical(m, ar.andes_is_mech)]
 
@@ -76,6 +69,142 @@ def pssynth_em(case):
     lin = linearize_equilibrium(initialize(case, solve_power_flow(case, tol=1e-12)))
     m = ar.matrix_modes(lin.A, lin.state_names)
     return [m.eigenvalues[i] for i in ar.electromechanical(m, ar.pssynth_is_mech)]
+
+
+#: What the ANDES side of a run changes, said under its table.
+NOTES = {
+    None: "",
+    "ieeest-reg": (
+        "ANDES builds IEEEST's filter (1 + A5 s + A6 s²)/((1 + A1 s + A2 s²)(1 + A3 s + "
+        "A4 s²)) from two second-order blocks, each a state with time constant A2 (A4) "
+        "feeding an integrator. With A1..A6 = 0, as in this file, each pair is the "
+        "constraint y = u on a state (an index-2 DAE whose limit is F = 1); ANDES's EIG "
+        "eliminates that state constraint in a way that changes the modes when the input "
+        "is algebraic (electrical power), by up to 0.4 % and 0.005 in ζ in the table "
+        "above. With A1 = A3 = 1e-4 s in ANDES only, each block is the index-1 lag "
+        "1/(1 + 1e-4·s), within 1e-3 rad of F = 1 at these frequencies; pssynth keeps "
+        "the file's F = 1. The same regularisation with A1 = A3 = 0.01 s in both tools "
+        "agrees to 0.05 % and 2e-4; on `kundur_ieeest.xlsx` (A1..A6 = 1) every eigenvalue "
+        "agrees to 1e-6 for input codes 2–5 (`tests/interop/test_andes_models.py`)."),
+}
+
+#: The ieee39_full fault of the trajectory comparison (ANDES ``Fault``: a shunt jxf).
+FAULT = dict(bus=16, t_on_s=1.0, duration_s=0.1, xf=1e-4, t_end_s=20.0, step_s=0.01)
+TRAJ_TOL = 0.02
+FIGURE = Path(__file__).resolve().parent / "validation_ieee39_fault.png"
+
+
+def mode_table(base: Path, label: str, f: str, dyr, lm, shares) -> None:
+    """One section: the import's refusals, or the table of electromechanical modes."""
+    path = base / f
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PssynthWarning)
+        case, rep = load_any(path, dyr=None if dyr is None else base / dyr)
+    print(f"## {label}\n")
+    refused = [e for e in rep.refused if not e.record.upper().startswith(
+        ("TOGGLE", "FAULT", "ALTER"))]                       # events: not dynamics
+    if refused:
+        print("Not compared: the import refuses "
+              + "; ".join(f"{e.record} ({e.detail})" for e in refused[:4])
+              + (f" and {len(refused) - 4} more" if len(refused) > 4 else "") + ".\n")
+        return
+    if lm is not None:
+        case = cases.with_load_model(case, lm)
+    la = andes_em(path, None if dyr is None else base / dyr, shares)
+    lp = pssynth_em(case)
+    print("| # | ANDES f (Hz) | pssynth f (Hz) | Δf (%) | ANDES ζ | pssynth ζ | Δζ | within |")
+    print("|---|---|---|---|---|---|---|---|")
+    for k, (a, p) in enumerate(zip(la, lp)):
+        fa, fp = a.imag / (2 * np.pi), p.imag / (2 * np.pi)
+        za, zp = -a.real / abs(a), -p.real / abs(p)
+        df, dz = 100 * (fp - fa) / fa, zp - za
+        ok = abs(df) < 100 * F_TOL and abs(dz) < Z_TOL
+        print(f"| {k + 1} | {fa:.4f} | {fp:.4f} | {df:+.3f} | {za:.4f} | {zp:.4f} | "
+              f"{dz:+.5f} | {'yes' if ok else 'no'} |")
+    if len(la) != len(lp):
+        print(f"\nMode counts differ: ANDES {len(la)}, pssynth {len(lp)}.")
+    subst = [e for e in rep.substituted if not e.record.startswith("system base")]
+    if subst:
+        print("\nSubstitutions named by the import: "
+              + "; ".join(f"{e.record}: {e.detail}" for e in subst[:3])
+              + (f" and {len(subst) - 3} more" if len(subst) > 3 else "") + ".")
+    if isinstance(shares, str) and NOTES.get(shares):
+        print("\n" + NOTES[shares])
+    print()
+
+
+def fault_errors(a, p, ref_bus: int) -> dict[int, dict[str, float]]:
+    """Largest gap of each machine's Pg, ω, δ − δ_ref and Vt, as a share of its swing."""
+    ev = [FAULT["t_on_s"], FAULT["t_on_s"] + FAULT["duration_s"]]
+    _, ra, rp = ar.on_common_grid(a, p, "delta", ref_bus, ev)
+    out = {}
+    for b in sorted(a.pg):
+        row = {}
+        for series in ("pg", "omega", "delta", "vt"):
+            _, xa, xp = ar.on_common_grid(a, p, series, b, ev)
+            if series == "delta":
+                xa, xp = xa - ra, xp - rp
+            row[series] = float(np.abs(xa - xp).max() / max(np.ptp(xa), 1e-12))
+            row[series + "_swing"] = float(np.ptp(xa))
+        out[b] = row
+    return out
+
+
+def fault_figure(a, p, buses) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(2, 1, figsize=(8, 6), sharex=True)
+    for b in buses:
+        line, = ax[0].plot(a.t_s, a.omega[b], lw=1.6, label=f"ANDES, machine at bus {b}")
+        ax[0].plot(p.t_s, p.omega[b], "--", color=line.get_color(), lw=1.0,
+                   label=f"pssynth, bus {b}")
+        line, = ax[1].plot(a.t_s, a.vt[b], lw=1.6)
+        ax[1].plot(p.t_s, p.vt[b], "--", color=line.get_color(), lw=1.0)
+    ax[0].set_ylabel("rotor speed (pu)")
+    ax[1].set_ylabel("terminal voltage (pu)")
+    ax[1].set_xlabel("time (s)")
+    ax[0].legend(fontsize=7, ncol=2)
+    ax[0].set_title(f"ieee39_full.xlsx: fault at bus {FAULT['bus']} "
+                    f"(x_f = {FAULT['xf']:g} pu, {FAULT['duration_s']:g} s)")
+    fig.tight_layout()
+    fig.savefig(FIGURE, dpi=110)
+    plt.close(fig)
+
+
+def fault_section(base: Path) -> None:
+    """ieee39_full: ANDES TDS and pssynth through the same fault, table and figure."""
+    path = base / "ieee39" / "ieee39_full.xlsx"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", PssynthWarning)
+        case, _ = load_any(path)
+        a = ar.andes_fault_run(path, **FAULT)
+        p = ar.pssynth_fault_run(case, **FAULT)
+    ref = 39
+    err = fault_errors(a, p, ref)
+    print(f"## ieee39_full.xlsx: {FAULT['t_end_s']:g} s through a bus fault\n")
+    print(f"A shunt reactance x_f = {FAULT['xf']:g} pu (ANDES's `Fault`, pssynth's "
+          f"`Fault(z_pu=1j*xf)`) at bus {FAULT['bus']} from t = {FAULT['t_on_s']:g} s for "
+          f"{FAULT['duration_s']:g} s, no branch tripped; both tools at a fixed step of "
+          f"{FAULT['step_s'] * 1000:g} ms (ANDES: its trapezoidal TDS, Newton tolerance "
+          "1e-8; pssynth: `simulate`, defaults), the case's IEEEST on electrical power "
+          "active and ANDES's IEEEST as in the file. Each entry is the largest gap over "
+          "the run (the switching instants left out) divided by the ANDES swing "
+          "(max − min) of that quantity; rotor angles relative to the machine at bus "
+          f"{ref}. Target: {TRAJ_TOL:.0%}.\n")
+    print("| machine bus | Pg | ω | δ − δ_ref | Vt | ω swing (pu) | Vt swing (pu) | within |")
+    print("|---|---|---|---|---|---|---|---|")
+    for b, r in err.items():
+        keys = ("pg", "omega", "delta", "vt") if b != ref else ("pg", "omega", "vt")
+        ok = all(r[k] < TRAJ_TOL for k in keys)
+        d = "—" if b == ref else f"{100 * r['delta']:.2f} %"
+        print(f"| {b} | {100 * r['pg']:.2f} % | {100 * r['omega']:.2f} % | {d} | "
+              f"{100 * r['vt']:.2f} % | {r['omega_swing']:.4f} | {r['vt_swing']:.3f} | "
+              f"{'yes' if ok else 'no'} |")
+    fault_figure(a, p, (30, 34, 38))
+    print(f"\n![ieee39_full fault: ANDES (solid) and pssynth (dashed)]({FIGURE.name})\n")
 
 
 def main() -> None:
@@ -91,41 +220,9 @@ def main() -> None:
           "(`PQ.config.p2z = q2z = 1`); pssynth's `--load-model impedance` "
           "(`cases.with_load_model(case, \"impedance\")`) is the same. The xlsx importer "
           "maps PQ to constant impedance already.\n")
-    for label, f, dyr, lm, shares in RUNS:
-        path = base / f
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore", PssynthWarning)
-            case, rep = load_any(path, dyr=None if dyr is None else base / dyr)
-        print(f"## {label}\n")
-        refused = [e for e in rep.refused if not e.record.upper().startswith(
-            ("TOGGLE", "FAULT", "ALTER"))                        # events: not dynamics
-            and not (shares == "no-ieeest" and e.record.startswith("IEEEST"))]
-        if refused:
-            print("Not compared: the import refuses "
-                  + "; ".join(f"{e.record} ({e.detail})" for e in refused[:4])
-                  + (f" and {len(refused) - 4} more" if len(refused) > 4 else "") + ".\n")
-            continue
-        if lm is not None:
-            case = cases.with_load_model(case, lm)
-        la = andes_em(path, None if dyr is None else base / dyr, shares)
-        lp = pssynth_em(case)
-        print("| # | ANDES f (Hz) | pssynth f (Hz) | Δf (%) | ANDES ζ | pssynth ζ | Δζ | within |")
-        print("|---|---|---|---|---|---|---|---|")
-        for k, (a, p) in enumerate(zip(la, lp)):
-            fa, fp = a.imag / (2 * np.pi), p.imag / (2 * np.pi)
-            za, zp = -a.real / abs(a), -p.real / abs(p)
-            df, dz = 100 * (fp - fa) / fa, zp - za
-            ok = abs(df) < 100 * F_TOL and abs(dz) < Z_TOL
-            print(f"| {k + 1} | {fa:.4f} | {fp:.4f} | {df:+.3f} | {za:.4f} | {zp:.4f} | "
-                  f"{dz:+.5f} | {'yes' if ok else 'no'} |")
-        if len(la) != len(lp):
-            print(f"\nMode counts differ: ANDES {len(la)}, pssynth {len(lp)}.")
-        subst = [e for e in rep.substituted if not e.record.startswith("system base")]
-        if subst:
-            print("\nSubstitutions named by the import: "
-                  + "; ".join(f"{e.record}: {e.detail}" for e in subst[:3])
-                  + (f" and {len(subst) - 3} more" if len(subst) > 3 else "") + ".")
-        print()
+    for run in RUNS:
+        mode_table(base, *run)
+    fault_section(base)
 
 
 if __name__ == "__main__":

@@ -201,15 +201,18 @@ class FaultRun:
     pg: dict[str, np.ndarray]        # by bus number of the machine, system base pu
     omega: dict[str, np.ndarray]
     wall_s: float
+    delta: dict = dataclasses.field(default_factory=dict)   # rotor angle (rad), by bus
+    vt: dict = dataclasses.field(default_factory=dict)      # terminal voltage (pu), by bus
 
 
 def andes_fault_run(path: Path, *, bus: int, t_on_s: float, duration_s: float, xf: float,
-                    t_end_s: float, step_s: float, tol: float = 1e-8) -> FaultRun:
+                    t_end_s: float, step_s: float, tol: float = 1e-8,
+                    prepare=None) -> FaultRun:
     """ANDES TDS through a bus fault (fixed step, trapezoidal rule, its default method)."""
     import time
 
     ss = load_andes(path, fault=dict(bus=bus, tf=t_on_s, tc=t_on_s + duration_s, xf=xf,
-                                     rf=0.0))
+                                     rf=0.0), prepare=prepare)
     ss.TDS.config.tf = t_end_s
     ss.TDS.config.tstep = step_s
     ss.TDS.config.tol = tol
@@ -225,7 +228,10 @@ def andes_fault_run(path: Path, *, bus: int, t_on_s: float, duration_s: float, x
     buses = [int(b) for b in ss.GENROU.bus.v]
     pg = {b: y[:, a] for b, a in zip(buses, ss.GENROU.Pe.a)}
     om = {b: x[:, a] for b, a in zip(buses, ss.GENROU.omega.a)}
-    return FaultRun(t, pg, om, wall)
+    de = {b: x[:, a] for b, a in zip(buses, ss.GENROU.delta.a)}
+    bus_pos = {int(b): k for k, b in enumerate(ss.Bus.idx.v)}
+    vt = {b: y[:, ss.Bus.v.a[bus_pos[b]]] for b in buses}
+    return FaultRun(t, pg, om, wall, de, vt)
 
 
 def pssynth_fault_run(case, *, bus: int, t_on_s: float, duration_s: float, xf: float,
@@ -242,7 +248,9 @@ def pssynth_fault_run(case, *, bus: int, t_on_s: float, duration_s: float, xf: f
     wall = time.perf_counter() - t0
     pg = {g.bus: np.asarray(tr[f"{g.name}.Pg"]) for g in case.generators}
     om = {g.bus: np.asarray(tr[f"{g.name}.omega"]) for g in case.generators}
-    return FaultRun(np.asarray(tr.t_s), pg, om, wall)
+    de = {g.bus: np.asarray(tr[f"{g.name}.delta"]) for g in case.generators}
+    vt = {g.bus: np.asarray(tr[f"{g.name}.Vt"]) for g in case.generators}
+    return FaultRun(np.asarray(tr.t_s), pg, om, wall, de, vt)
 
 
 def on_common_grid(ref: FaultRun, other: FaultRun, series: str, key, events_s,

@@ -27,8 +27,9 @@ The named model differences, each measured by a test below:
    3.5/0.3 the electromechanical modes still agree to 0.02 %, the exciter modes move
    by up to 2.5 %; not a test, the figures are in the issue report).
 
-IEEE 14 (ANDES's ``ieee14.raw`` and ``ieee14_full.xlsx``): the power flow is compared;
-its dynamics are not, since four of its five machines use ESST3A, which pssynth refuses.
+IEEE 14 (ANDES's ``ieee14.raw`` and ``ieee14_full.xlsx``): the power flow is compared
+here, its modes (ESST3A, EXST1) in ``test_andes_models.py``. IEEE 39 (``ieee39_full.xlsx``):
+its modes there, a 20 s fault run here (slow: ANDES's TDS takes ~25 s).
 """
 
 from __future__ import annotations
@@ -274,9 +275,8 @@ def test_mild_fault_without_limits_matches_closer(kundur_xlsx):
 # ---------------------------------------------------------------------- IEEE 14
 @pytest.mark.parametrize("fname", ["ieee14.raw", "ieee14_full.xlsx"])
 def test_ieee14_power_flow_matches_andes(andes_cases, fname):
-    """IEEE 14: the network and its power flow are covered (its dynamics are not: four of
-    its five machines use ESST3A, which pssynth does not model, so no mode or trajectory
-    comparison is made)."""
+    """IEEE 14: the network and its power flow (its ESST3A / EXST1 dynamics are compared
+    in ``test_andes_models.py``)."""
     path = andes_cases / "ieee14" / fname
     ss = ar.load_andes(path)
     case, rep = load_any(path)
@@ -286,4 +286,28 @@ def test_ieee14_power_flow_matches_andes(andes_cases, fname):
     assert np.abs(v - pf.v_pu).max() < V_TOL and np.abs(a - pf.va_rad).max() < V_TOL
     pf2 = solve_power_flow(ar.with_andes_branch_regularisation(case), tol=1e-12)
     assert np.abs(v - pf2.v_pu).max() < 1e-12 and np.abs(a - pf2.va_rad).max() < 1e-12
-    assert any("ESST3A" in e.record for e in rep.refused)
+    assert not any("ESST3A" in e.record for e in rep.refused)
+
+
+@pytest.mark.slow
+def test_ieee39_full_fault_run_matches_andes(andes_cases):
+    """``ieee39_full.xlsx``, 20 s through the fault of ``docs/validation.md`` (bus 16,
+    x_f = 1e-4 pu, 0.1 s): Pg, ω, δ − δ(bus 39) and Vt of every machine within 2 % of the
+    ANDES swing (measured at most 1 %)."""
+    import importlib.util
+    from pathlib import Path
+
+    spec = importlib.util.spec_from_file_location(
+        "make_validation", Path(__file__).resolve().parents[2] / "docs" / "make_validation.py")
+    mv = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mv)
+    path = andes_cases / "ieee39" / "ieee39_full.xlsx"
+    case, _ = load_any(path)
+    a = ar.andes_fault_run(path, **mv.FAULT)
+    p = ar.pssynth_fault_run(case, **mv.FAULT)
+    err = mv.fault_errors(a, p, 39)
+    assert len(err) == 10
+    for bus, r in err.items():
+        assert r["omega_swing"] > 1e-3                 # a real disturbance
+        keys = ("pg", "omega", "vt") + (("delta",) if bus != 39 else ())
+        assert all(r[k] < mv.TRAJ_TOL for k in keys), (bus, r)
