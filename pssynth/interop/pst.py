@@ -39,12 +39,9 @@ PST column conventions used (1-based, as in PST's data file comments)
     column 4 (T_w > 0 required); type 2 refused.
 ``tg_con``
     1 type (1), 2 machine, 3 speed set point, 4 1/R, 5 T_max, 6 T_s (servo), 7 T_c
-    (governor lag), 8 T_3 (governor lead), 9 T_4 (turbine lead), 10 T_5 (reheater lag).
-    PST's tg is 1/R · 1/(1+sT_s) · (1+sT_3)/(1+sT_c) · (1+sT_4)/(1+sT_5); tgov1 is
-    1/R · 1/(1+sT_1) · (1+sT_2)/(1+sT_3). Exact when one of the two lead-lags cancels
-    (T_3 = T_c or T_4 = T_5) or when T_3 = 0 and T_s = 0 (lag T_c) ; otherwise the governor
-    lead-lag is lumped into the valve lag, t1 = T_s + T_c − T_3 (same low-frequency
-    delay), stated as substituted. Limits T_max / 0.
+    (governor lag), 8 T_3 (governor lead), 9 T_4 (turbine lead), 10 T_5 (reheater lag)
+    → pst_tg exactly (1/R · 1/(1+sT_s) · (1+sT_3)/(1+sT_c) · (1+sT_4)/(1+sT_5), demand
+    clamped to [0, T_max]; a negative T_4, PST's hydro approximation, is kept).
 ``load_con``
     1 bus, 2 constant-power P share, 3 constant-power Q share, 4 constant-current P
     share, 5 constant-current Q share; the rest is constant impedance (PST's rule, also
@@ -59,8 +56,7 @@ PST conventions (as PST's own initialisation applies them)
   x_l = 0.999 x"_d (GENROU needs x_l < x"_d).
 - ``tg_con`` with 1/R = 0 (PST's baseloaded unit) and ``exc_con`` with K_A = 0 are inactive:
   dropped with a note (constant mechanical power / field voltage). ``gov_flag = false``
-  (``datane_hiskens.m``) baseloads every governor. A negative turbine lead T_4 (hydro
-  water hammer) is set to 0.
+  (``datane_hiskens.m``) baseloads every governor.
 - ``exc_con`` type 3 (exc_st3, potential-source ST3 with K_G = K_I = X_L = K_C = 0) → st1a
   linearised at the stored terminal voltage (see :func:`_map_st3`); type 1 with T_A = 0
   gets a 1 ms regulator lag.
@@ -75,9 +71,10 @@ PST conventions (as PST's own initialisation applies them)
 - ``lmon_con`` (line monitor list for svm_mgen) is ignored; transposed matrices ``[...]'``
   are read (:mod:`pssynth.interop._mfile`).
 
-Other PST matrices (``svc_con``, ``tcsc_con``, ``lmod_con``,
-``rlmod_con``, ``dcsp_con``, ``dcl_con``, ``ibus_con``, ...) are refused (listed);
-``sw_con`` (the switching sequence of a simulation) is ignored.
+``lmod_con`` / ``rlmod_con`` (load modulation: inputs of PST's simulation driven by a
+user's signal) are accepted as inactive inputs and named in the report. Other PST
+matrices (``svc_con``, ``tcsc_con``, ``dcsp_con``, ``dcl_con``, ``ibus_con``, ...) are
+refused (listed); ``sw_con`` (the switching sequence of a simulation) is ignored.
 """
 
 from __future__ import annotations
@@ -111,10 +108,12 @@ _COLS = {
 }
 _MIN_COLS = {"bus": 10, "line": 5, "mac_con": 16, "exc_con": 9, "pss_con": 10, "tg_con": 10,
              "load_con": 5}
-_REFUSED = ("igen_con", "svc_con", "tcsc_con", "lmod_con",
-            "rlmod_con", "dcsp_con", "dcl_con", "dcr_con", "dci_con", "ibus_con",
+_REFUSED = ("igen_con", "svc_con", "tcsc_con", "dcsp_con", "dcl_con", "dcr_con", "dci_con", "ibus_con",
             "pwrmod_con", "ess_con", "dpw_con", "netg_con")
 _IGNORED = ("sw_con", "dcd_con", "dcc_con", "lmon_con")
+#: Load-modulation matrices: inputs of PST's simulation (its ml_sig / rml_sig drive them),
+#: with no signal in the case data; accepted as inactive (no device, no dynamics).
+_MODULATION = ("lmod_con", "rlmod_con")
 #: Induction-motor matrices: PST's motors take a share of the bus load (ind_con column 15);
 #: pssynth keeps that share as static load (same power flow, no slip dynamics).
 _MOTORS = ("ind_con", "mld_con")
@@ -302,14 +301,19 @@ class _PstReader:
             elif nm in _IGNORED and m.rows:
                 self.rep.add(m.line, f"{nm} matrix", "ignored",
                              f"{nm} is simulation control, not case data")
+            elif nm in _MODULATION and m.rows:
+                self.rep.add(m.line, f"{nm} matrix", "ignored",
+                             f"{len(m.rows)} load-modulation row(s) of {nm}: inputs of PST's "
+                             "simulation, driven only by a user's modulation signal (none in "
+                             "the case data); accepted as inactive (the loads keep their "
+                             "load_con characteristic)")
             elif nm in _MOTORS and m.rows:
                 self.rep.add(m.line, f"{nm} matrix", "substituted",
                              f"{len(m.rows)} induction-motor row(s) of {nm}: the motors' "
                              "share of the bus load is kept as static load with the bus's "
                              "load_con shares (the power flow is PST's; the motor slip "
                              "dynamics are not modelled)")
-            elif nm not in _COLS and nm not in _REFUSED and nm not in _IGNORED \
-                    and nm not in _MOTORS:
+            elif nm not in (*_COLS, *_REFUSED, *_IGNORED, *_MOTORS, *_MODULATION):
                 self.rep.add(m.line, f"{nm} matrix", "ignored", f"matrix {nm} is not PST "
                              "case data read by pssynth")
 
@@ -759,36 +763,15 @@ def _map_control(r: _Row, fam: str, label: str, *, vt: float = 1.0, gov_off: boo
         why = "gov_flag = false" if gov_off else "1/R = 0"
         return None, "ignored", (f"inactive governor ({why}: PST's baseloaded unit): "
                                  "constant mechanical power")
-    notes = []
-    if t4 < 0.0:
-        notes.append(f"non-minimum-phase turbine lead T_4 = {t4:g} s (hydro) not representable "
-                     "by tgov1: T_4 = 0")
-        t4 = 0.0
-    if abs(t3 - tc) <= 1e-12:
-        t1, t2, t3g, how = ts, t4, t5, "governor lead-lag T_3/T_c cancels"
-    elif abs(t4 - t5) <= 1e-12:
-        t1, t2, t3g, how = ts, t3, tc, "turbine lead-lag T_4/T_5 cancels"
-    elif t3 == 0.0 and ts == 0.0:
-        t1, t2, t3g, how = tc, t4, t5, "no servo lag, governor lag T_c as valve lag"
-    else:
-        t1 = ts + tc - t3
-        t2, t3g, how = t4, t5, ""
-        notes.append(f"governor lead-lag T_3/T_c = {t3:g}/{tc:g} s lumped into the valve lag: "
-                     f"t1 = T_s + T_c − T_3 = {t1:g} s (same low-frequency delay)")
-        if t1 <= 0.0:
-            return None, "refused", (f"T_s + T_c − T_3 = {t1:g} s is not a lag; the PST "
-                                     "governor cannot be approximated by tgov1")
-    if t3g <= 0.0:
-        t2, t3g = 1.0, 1.0
-        notes.append("no reheater lag: tgov1 lead-lag set to unity (1/1 s)")
-    if t1 <= 0.0:
-        t1 = 1e-3
-        notes.append("zero valve lag replaced by 1 ms (tgov1 needs a lag)")
-    if r.num(3) != 1.0:
-        notes.append(f"speed set point {r.num(3):g} pu taken as 1")
-    dev = Device("governor", "tgov1", {"r_pu": 1.0 / inv_r, "t1_s": t1, "t2_s": t2,
-                                       "t3_s": t3g, "v_max_pu": tmax, "v_min_pu": 0.0},
+    for lead, lag, ln, gn in ((t3, tc, "T_3", "T_c"), (t4, t5, "T_4", "T_5")):
+        if lag <= 0.0 and lead != 0.0:
+            return None, "refused", (f"governor lead {ln} = {lead:g} s without its lag {gn} "
+                                     "(PST divides by it): constant mechanical power")
+    dev = Device("governor", "pst_tg", {"r_pu": 1.0 / inv_r, "t_max_pu": tmax, "ts_s": ts,
+                                        "tc_s": tc, "t3_s": t3, "t4_s": t4, "t5_s": t5},
                  label=label)
-    if notes:
-        return dev, "substituted", "; ".join(["PST tg → tgov1"] + notes)
-    return dev, "mapped", f"PST tg → tgov1 exactly ({how}); R = 1/(1/R), limits T_max / 0"
+    detail = ("PST tg → pst_tg (servo T_s, governor lead-lag T_3/T_c, reheat T_4/T_5, "
+              "R = 1/(1/R), demand clamped to [0, T_max])")
+    if r.num(3) != 1.0:
+        return dev, "substituted", detail + f"; speed set point {r.num(3):g} pu taken as 1"
+    return dev, "mapped", detail

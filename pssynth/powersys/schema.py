@@ -178,6 +178,16 @@ GOVERNOR_MODELS: dict[str, tuple[Param, ...]] = {
         _p("v_min_pu", 0.0, "any", "valve lower limit"),
         _p("dt_pu", 0.0, "nonnegative", "turbine damping Dt"),
     ),
+    # PST's tg: 1/R · 1/(1 + sTs) · (1 + sT3)/(1 + sTc) · (1 + sT4)/(1 + sT5)
+    "pst_tg": (
+        _p("r_pu", None, "positive", "droop R (PST gives 1/R)"),
+        _p("t_max_pu", 1.0, "positive", "maximum power order Tmax (machine base)"),
+        _p("ts_s", 0.0, "nonnegative", "servo time constant Ts"),
+        _p("tc_s", 0.0, "nonnegative", "governor lag Tc"),
+        _p("t3_s", 0.0, "nonnegative", "governor lead T3 (transient gain)"),
+        _p("t4_s", 0.0, "any", "turbine (HP section) lead T4 (< 0: hydro water hammer)"),
+        _p("t5_s", 0.0, "nonnegative", "reheater lag T5"),
+    ),
 }
 
 PSS_MODELS: dict[str, tuple[Param, ...]] = {

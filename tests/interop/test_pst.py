@@ -85,20 +85,59 @@ tg_con = [1 1 1 20 1.2 0.2 {tc} {t3} 2.0 7.0;
 """
 
 
-def test_pst_governor_mapping_exact_or_stated():
-    case, rep = parse_pst(PST_SMALL.format(tc=0.5, t3=0.5, t4=2.0, t5=7.0), file="s.m")
-    g1 = case.generator("G1").governor.params
-    assert dict(g1) == {"r_pu": 1 / 20, "t1_s": 0.2, "t2_s": 2.0, "t3_s": 7.0,
-                        "v_max_pu": 1.2, "v_min_pu": 0.0}
+def test_pst_governor_is_pst_tg_with_its_transfer_function():
+    """PST's tg → pst_tg with the file's parameters; its linear model (from ω to Tm) is
+    PST's cascade −1/R · 1/(1 + sTs) · (1 + sT3)/(1 + sTc) · (1 + sT4)/(1 + sT5)."""
+    case, rep = parse_pst(PST_SMALL.format(tc=0.5, t3=0.2, t4=2.0, t5=7.0), file="s.m")
+    g1 = case.generator("G1").governor
+    assert g1.model == "pst_tg"
+    assert dict(g1.params) == {"r_pu": 1 / 20, "t_max_pu": 1.2, "ts_s": 0.2, "tc_s": 0.5,
+                               "t3_s": 0.2, "t4_s": 2.0, "t5_s": 7.0}
     e = [x for x in rep.entries if x.record.startswith("tg_con")]
-    assert e[0].action == "mapped" and "cancels" in e[0].detail
-    # G2: T3 = 0, Ts = 0.1, Tc = 0.5 and a turbine lead-lag 2/7: lumped
-    g2 = case.generator("G2").governor.params
-    assert g2["t1_s"] == pytest.approx(0.6) and g2["r_pu"] == pytest.approx(0.04)
-    assert e[1].action == "substituted" and "lumped" in e[1].detail
+    assert all(x.action == "mapped" and "pst_tg" in x.detail for x in e)
+    from pssynth.powersys.models.governor import KERNELS, governor_params
+
+    k = KERNELS["pst_tg"]
+    p = governor_params("pst_tg", [case.generator("G1")])
+    v = {n: np.array([0.5]) for n in k.variables}
+    J = k.jacobian(v, p)
+    tc = k.time_constants(p)
+    own, n = k.own, len(k.own)
+    A = np.zeros((n, n))
+    b = np.zeros(n)
+    for (eq, var), val in J.items():
+        if var in own:
+            A[own.index(eq), own.index(var)] += float(val[0])
+        elif var == "omega":
+            b[own.index(eq)] += float(val[0])
+    T = np.array([float(tc[o][0]) for o in own])
+    dyn = [i for i in range(n) if T[i] > 0]
+    alg = [i for i in range(n) if T[i] == 0]
+    for s in 1j * np.array([0.1, 1.0, 5.0]):
+        M = np.diag(np.where(T > 0, s * T, 0.0)) - A      # (sT − A) z = b·Δω
+        z = np.linalg.solve(M, b)
+        want = (-20 / (1 + 0.2 * s) * (1 + 0.2 * s) / (1 + 0.5 * s)
+                * (1 + 2.0 * s) / (1 + 7.0 * s))
+        assert abs(z[own.index("tm")] - want) < 1e-12 * abs(want)
+    assert dyn and alg
+    # a lead without its lag is refused (PST divides by the lag)
+    _, rep2 = parse_pst(PST_SMALL.format(tc=0.0, t3=0.2, t4=2.0, t5=7.0), file="s.m")
+    assert {x.record for x in rep2.refused} == {"tg_con machine 1"}
     assert case.base_mva == 100.0 and case.f_hz == 50.0
     assert case.transformers[0].tap_ratio == 1.05
     assert case.slack_generator.name == "G1"
+
+
+def test_pst_load_modulation_rows_are_inactive_inputs():
+    text = PST_SMALL.format(tc=0.5, t3=0.0, t4=2.0, t5=7.0) + """
+lmod_con = [1 2 100 1 -1 1 0.05];
+rlmod_con = [1 2 100 1 -1 1 0.05];
+"""
+    case, rep = parse_pst(text, file="s.m")
+    assert not rep.refused
+    notes = {e.record: e for e in rep.entries if "mod_con" in e.record}
+    assert set(notes) == {"lmod_con matrix", "rlmod_con matrix"}
+    assert all(e.action == "ignored" and "inactive" in e.detail for e in notes.values())
 
 
 def test_pst_bus_without_rated_voltage_and_no_machine_are_stated():
@@ -229,4 +268,5 @@ def test_pst_inactive_governors_are_dropped_with_a_note():
     assert off == {"G2", "G3", "G6", "G8", "G9"}         # 1/R = 0.00*20.0 in the file
     notes = {e.record: e.detail for e in rep.entries if e.record.startswith("tg_con")}
     assert "inactive governor" in notes["tg_con machine 2"]
-    assert case.generator("G10").governor.values["t2_s"] == 0.0   # T_4 = -1 s dropped
+    g10 = case.generator("G10").governor           # hydro: PST's negative lead kept
+    assert g10.model == "pst_tg" and g10.values["t4_s"] == -1.0

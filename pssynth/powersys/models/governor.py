@@ -12,6 +12,7 @@ from typing import Sequence
 import numpy as np
 
 from pssynth.errors import CaseDataError
+from pssynth.powersys.models import governor_pst as _pst
 from pssynth.powersys.models.base import JacobianBuilder, Kernel, lead_ratio
 
 
@@ -115,10 +116,13 @@ class TGOV1(Kernel):
 
 
 KERNELS: dict[str, Kernel] = {"thermal": Thermal(), "tgov1": TGOV1()}
+KERNELS.update(_pst.KERNELS)             # pst_tg (models/governor_pst.py)
 
 
 def governor_params(model: str, gens: Sequence) -> dict[str, np.ndarray]:
     """Parameter arrays of the governors of ``gens`` (all of one ``model``)."""
+    if model in _pst.KERNELS:
+        return _pst.governor_params(model, gens)
     rows = [dict(g.governor.values) for g in gens]
     out = {k: np.array([r[k] for r in rows], dtype=float) for k in rows[0]}
     if model == "thermal":
@@ -137,6 +141,8 @@ def initial_state(model: str, p, tm0: np.ndarray, names: Sequence[str]
     CaseDataError
         When the required output is outside the governor's limits.
     """
+    if model in _pst.KERNELS:
+        return _pst.initial_state(model, p, tm0, names)
     if model == "thermal":
         lo, hi, what = p["p_min_pu"], p["p_max_pu"], "p_max_pu"
         vals = {"xg": tm0.copy(), "pm": tm0.copy()}
