@@ -69,7 +69,7 @@ def main() -> str:
             "(pssynth.powersys.modal._coherent_groups), which labels it local G1 vs G8 "
             "and also two such modes of ieee145 (3.01 and 2.26 Hz).", "",
             "Model differences to PST: ST3 exciters of ieee39 linearised as st1a; "
-            "induction motors of data16m kept as static load; tg lead-lag lumped; "
+            "induction motors of data16m kept as static load; "
             "no comparison with PST's svm_mgen was run (no MATLAB here)."]
     text = "\n".join(out) + "\n"
     (Path(__file__).parent / "benchmark_systems.md").write_text(text, encoding="utf-8")

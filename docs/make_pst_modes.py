@@ -74,9 +74,9 @@ def main() -> None:
           "area 2. The two areas are nearly symmetric, so the two local modes lie within "
           "0.03 Hz of each other and their speed shapes mix across the areas (hence the "
           "groups shown): the local swings G1 against G2 and G3 against G4 are combinations "
-          "of the two modes. The governors are PST's tg type 1 with T_3 = 0, mapped to TGOV1 with the "
-          "governor lag lumped into the valve lag (t1 = T_s + T_c = 0.6 s), as the import "
-          "report states.")
+          "of the two modes. The governors are PST's tg type 1, imported as the pst_tg model "
+          "(servo T_s, governor lead-lag T_3/T_c, reheat T_4/T_5, as PST's tg), as the "
+          "import report states.")
 
 
 if __name__ == "__main__":
