@@ -20,8 +20,8 @@ EXDC2     dc1a          substituted  VRMAX·Vt, VRMIN·Vt limits taken at Vt = 1
 SEXS      st1a          mapped       TA/TB·TB → tc_s, TB → tb_s, K → ka, TE → ta_s
 ESST1A    st1a          substituted  Vt-scaled / KC·Ifd limits at Vt = 1, Ifd = 0; second
                                      lead-lag, rate feedback, current limit dropped
-EXST1     exst1         mapped       rate feedback kept; KC·Ifd limit term and input
-                                     limits VIMAX/VIMIN dropped when active (substituted)
+EXST1     exst1         mapped       rate feedback and input limits kept; the KC·Ifd term
+                                     of the field limits dropped (substituted when KC ≠ 0)
 ESST3A    esst3a        mapped       compound source VE, FEX(IN), VB, inner loop VM;
                                      GENROU machines only (field current XadIfd)
 TGOV1     tgov1         mapped
@@ -286,12 +286,12 @@ def exciter_exst1(p: TMapping[str, float], *, label: str = "") -> Mapping:
 
     Notes
     -----
-    The field-voltage limits VRMAX − KC·Ifd, VRMIN − KC·Ifd are taken at Ifd = 0 and the
-    input limits VIMAX/VIMIN are not represented; both are named when they could act
-    (KC ≠ 0, |VIMAX|, |VIMIN| < 50).
+    The field-voltage limits VRMAX − KC·Ifd, VRMIN − KC·Ifd are taken at Ifd = 0 (named
+    when KC ≠ 0); the input limits VIMAX/VIMIN are kept.
     """
     params = {"tr_s": p["TR"], "ka": p["KA"], "ta_s": p["TA"], "vr_max_pu": p["VRMAX"],
-              "vr_min_pu": p["VRMIN"], "kf": p["KF"], "tf_s": p["TF"] if p["TF"] > 0 else 1.0}
+              "vr_min_pu": p["VRMIN"], "kf": p["KF"], "tf_s": p["TF"] if p["TF"] > 0 else 1.0,
+              "vi_max_pu": p["VIMAX"], "vi_min_pu": p["VIMIN"]}
     reasons = []
     if p["KF"] > 0.0 and p["TF"] <= 0.0:
         return Mapping(None, "refused", f"EXST1 rate feedback KF = {p['KF']:g} with TF = "
@@ -301,9 +301,8 @@ def exciter_exst1(p: TMapping[str, float], *, label: str = "") -> Mapping:
     elif p["TC"] > 0.0:
         reasons.append(f"lead TC = {p['TC']:g} s without lag dropped")
     if p["KC"] != 0.0:
-        reasons.append(f"rectifier loading KC = {p['KC']:g}: limits taken at Ifd = 0")
-    if not (_big(p["VIMAX"]) and _big(p["VIMIN"])):
-        reasons.append(f"input limits VIMAX/VIMIN = {p['VIMAX']:g}/{p['VIMIN']:g} dropped")
+        reasons.append(f"rectifier loading KC = {p['KC']:g}: field-voltage limits VRMAX, "
+                       "VRMIN taken at Ifd = 0")
     dev = Device("exciter", "exst1", params, label=label)
     return _result(dev, f"EXST1 → exst1 (rate feedback KF = {p['KF']:g}, TF = "
                    f"{p['TF']:g} s kept)", reasons)

@@ -132,6 +132,8 @@ EXCITER_MODELS: dict[str, tuple[Param, ...]] = {
         _p("vr_min_pu", -99.0, "any", "field voltage lower limit VRMIN"),
         _p("kf", 0.0, "nonnegative", "rate feedback gain KF"),
         _p("tf_s", 1.0, "nonnegative", "rate feedback time constant TF (> 0 when KF > 0)"),
+        _p("vi_max_pu", 99.0, "any", "input limit VIMAX"),
+        _p("vi_min_pu", -99.0, "any", "input limit VIMIN"),
     ),
     # IEEE ESST3A (ANDES / PSS/E): compound-source static exciter, GENROU machines only
     "esst3a": (

@@ -163,3 +163,19 @@ def test_ieeest_input_codes_match_andes_on_every_eigenvalue(andes_cases, code):
     i, j = ar.match_eigenvalues(ma.eigenvalues, lp)
     assert np.max(np.abs(ma.eigenvalues[i] - lp[j]) / np.maximum(
         np.abs(ma.eigenvalues[i]), 1.0)) < 1e-5
+
+
+def test_kundur_exst1_every_eigenvalue_matches_andes(andes_cases):
+    """``kundur_exst1.xlsx``: EXST1 with rate feedback (KF = 0.1) on all four machines;
+    every eigenvalue of pssynth's A within 1e-5 relative of ANDES's EIG (the rate
+    feedback was dropped before, when EXST1 became st1a)."""
+    path = andes_cases / "kundur" / "kundur_exst1.xlsx"
+    case, rep = _import_quiet(path)
+    assert all(g.exciter.model == "exst1" for g in case.generators)
+    ma = ar.andes_modes(ar.load_andes(path))
+    lin = linearize_equilibrium(initialize(case, solve_power_flow(case, tol=1e-12)))
+    lp = np.linalg.eigvals(lin.A)
+    assert len(ma.eigenvalues) == len(lp)
+    i, j = ar.match_eigenvalues(ma.eigenvalues, lp)
+    assert np.max(np.abs(ma.eigenvalues[i] - lp[j]) / np.maximum(
+        np.abs(ma.eigenvalues[i]), 1.0)) < 1e-5

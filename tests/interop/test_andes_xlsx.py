@@ -31,14 +31,13 @@ def test_ieee14_xlsx_matches_the_raw_network(andes_cases, ieee14_raw):
     a, b = solve_power_flow(x), solve_power_flow(r)
     assert np.max(np.abs(a.v_pu - b.v_pu)) < 1e-8
     assert np.max(np.abs(a.va_deg - b.va_deg)) < 1e-6
-    refused = {e.record.split()[0] for e in rep.refused}
-    assert "ESST3A" in refused or "sheet" in refused
+    assert not rep.refused                       # ESST3A and EXST1 are models now
 
 
 @pytest.mark.parametrize("fname, model, expect", [
     ("kundur_sexs.xlsx", "SEXS", ("st1a", "mapped")),
     ("kundur_ieeeg1.xlsx", "IEEEG1", ("tgov1", "substituted")),
-    ("kundur_exst1.xlsx", "EXST1", ("st1a", "substituted")),
+    ("kundur_exst1.xlsx", "EXST1", ("exst1", "substituted")),     # KC = 0.2
     ("kundur_ieeest.xlsx", "IEEEST", ("ieeest", "substituted")),   # VCU/VCL dropped
 ])
 def test_andes_control_sheets(andes_cases, fname, model, expect):
@@ -46,8 +45,11 @@ def test_andes_control_sheets(andes_cases, fname, model, expect):
     e = next(e for e in rep.entries if e.record.startswith(model))
     assert e.action == expect[1], e.detail
     if expect[0]:
-        fams = {"st1a": "exciter", "tgov1": "governor", "ieeest": "pss"}
+        fams = {"st1a": "exciter", "exst1": "exciter", "tgov1": "governor", "ieeest": "pss"}
         assert getattr(case.generators[0], fams[expect[0]]).model == expect[0]
+    if model == "EXST1":
+        ex = case.generators[0].exciter.values      # its rate feedback and input limits
+        assert ex["kf"] > 0 and ex["tf_s"] > 0 and ex["vi_max_pu"] == 0.2
     if model == "SEXS":
         sexs = dict(case.generators[0].exciter.params)
         # the sheet: TATB = 0.4, TB = 5, K = 20, TE = 0.83, EMIN = 0, EMAX = 5

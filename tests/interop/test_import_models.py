@@ -26,7 +26,7 @@ ESST3A = dict(tr_s=0.02, vi_max_pu=0.2, vi_min_pu=-0.2, km=8.0, tc_s=1.0, tb_s=5
               vb_max_pu=5.48, kc=0.01, xl_pu=0.0098, vg_max_pu=3.86, theta_p_deg=3.33,
               tm_s=0.4, vm_max_pu=99.0, vm_min_pu=0.0)
 EXST1 = dict(tr_s=0.02, tc_s=0.0, tb_s=0.02, ka=50.0, ta_s=0.02, vr_max_pu=9999.0,
-             vr_min_pu=-9999.0, kf=0.01, tf_s=1.0)
+             vr_min_pu=-9999.0, kf=0.01, tf_s=1.0, vi_max_pu=0.5, vi_min_pu=-0.5)
 IEEEST = dict(a1=0.0, a2=0.0, a3=0.0, a4=0.0, a5=0.0, a6=0.0, t1_s=0.2, t2_s=0.05, t3_s=0.0,
               t4_s=0.75, t5_s=1.0, t6_s=4.2, ks=-2.0, vs_max_pu=0.1, vs_min_pu=-0.1)
 

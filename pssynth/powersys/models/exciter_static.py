@@ -40,8 +40,9 @@ class EXST1(Kernel):
     See ``docs/models.md``, "Exciters"::
 
         TR vm' = Vt − vm
-        verr = Vref − vm + VS − VF,   VF = (KF/TF)(Efd − xf)   (= sKF/(1 + sTF) Efd)
-        TB xll' = verr − xll,  yll = xll + (TC/TB)(verr − xll)
+        vi = Vref − vm + VS − VF,   VF = (KF/TF)(Efd − xf)   (= sKF/(1 + sTF) Efd)
+        vil = clip(vi, VIMIN, VIMAX)
+        TB xll' = vil − xll,  yll = xll + (TC/TB)(vil − xll)
         TA Efd' = KA yll − Efd,   VRMIN ≤ Efd ≤ VRMAX (non-windup; TA = 0: a clamp)
         TF xf' = Efd − xf
     """
@@ -66,40 +67,28 @@ class EXST1(Kernel):
 
     def residual(self, v, p):
         vt = np.hypot(v["v_re"], v["v_im"])
-        verr = self._verr(v, p)
-        yll = v["xll"] + p["ratio"] * (verr - v["xll"])
-        return [vt - v["vm"], verr - v["xll"], p["ka"] * yll - v["efd"], v["efd"] - v["xf"]]
+        vil = np.clip(self._verr(v, p), p["vi_min_pu"], p["vi_max_pu"])
+        yll = v["xll"] + p["ratio"] * (vil - v["xll"])
+        return [vt - v["vm"], vil - v["xll"], p["ka"] * yll - v["efd"], v["efd"] - v["xf"]]
 
     def jacobian(self, v, p):
         one = np.ones_like(p["ka"])
+        vi = self._verr(v, p)
+        inside = ((vi > p["vi_min_pu"]) & (vi < p["vi_max_pu"])).astype(float)
         k = p["kf_tf"]
-        dverr = {"vref": one, "vm": -one, "vs_pss": p["has_pss"], "vs_in": one,
-                 "efd": -k, "xf": k}
+        dvil = {"vref": inside, "vm": -inside, "vs_pss": p["has_pss"] * inside,
+                "vs_in": inside, "efd": -k * inside, "xf": k * inside}
         r = p["ratio"]
         jb = JacobianBuilder()
         _vt_jac(jb, v)
-        jb.add_row("xll", dverr)
+        jb.add_row("xll", dvil)
         jb.add("xll", "xll", -one)
-        jb.add_row("efd", dverr, p["ka"] * r)
+        jb.add_row("efd", dvil, p["ka"] * r)
         jb.add("efd", "xll", p["ka"] * (1.0 - r))
         jb.add("efd", "efd", -one)
         jb.add("xf", "efd", one)
         jb.add("xf", "xf", -one)
         return jb.entries
-
-    def linear(self, p, probe):
-        return self.constant_partials(
-            p, probe, [k for k in self.jacobian(probe, p) if k[0] != "vm" or k[1] == "vm"])
-
-    def nonlinear_equations(self, p):
-        return ("vm",)
-
-    def residual_nonlinear(self, v, q):
-        return [np.hypot(v["v_re"], v["v_im"])]
-
-    def jacobian_nonlinear(self, v, q):
-        vt = np.hypot(v["v_re"], v["v_im"])
-        return {("vm", "v_re"): v["v_re"] / vt, ("vm", "v_im"): v["v_im"] / vt}
 
 
 def _fex(i_n: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -324,6 +313,7 @@ def initial_state(model: str, p, vt0: np.ndarray, efd0: np.ndarray, vs0: np.ndar
     if model == "exst1":
         _check("exst1", efd0, p["vr_min_pu"], p["vr_max_pu"], "efd")
         yll = efd0 / p["ka"]
+        _check("exst1", yll, p["vi_min_pu"], p["vi_max_pu"], "vi")
         vals = {"vm": vt0.copy(), "xll": yll, "efd": efd0.copy(), "xf": efd0.copy()}
         return vals, {}, yll + vt0 - vs0
     ve, _, x, _ = _source(ports, p)
