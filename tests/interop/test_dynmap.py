@@ -93,9 +93,13 @@ def test_esst1a_and_ieeest(imported):
                                   "t3_s": 3.0, "t4_s": 5.4, "vs_max_pu": 0.2,
                                   "vs_min_pu": -0.2}
     assert _entry(rep, "IEEEST", 3).action == "mapped"
-    # IC = 2 (bus frequency) and a Vt cut-off: substituted; washout T5/T6 = 1/10 → K·0.1
+    # IC = 2 (bus frequency, measured as ANDES's BusFreq) with a Vt cut-off (dropped:
+    # substituted); the washout T5/T6 = 1/10 and KS = 20 give K·sT6/(1 + sT6), K = 2
     g4 = case.generator("G4-1")
-    assert g4.pss.params["k_pu"] == pytest.approx(2.0) and g4.pss.params["tw_s"] == 10.0
+    v4 = g4.pss.values
+    assert g4.pss.model == "ieeest" and v4["input_code"] == 2.0
+    assert v4["ks"] * v4["t5_s"] / v4["t6_s"] == pytest.approx(2.0) and v4["t6_s"] == 10.0
+    assert (v4["freq_tf_s"], v4["freq_tw_s"]) == (0.02, 0.1)
     e4 = _entry(rep, "IEEEST", 4)
     assert e4.action == "substituted" and "frequency" in e4.detail and "VCU" in e4.detail
 
