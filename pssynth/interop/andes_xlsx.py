@@ -24,7 +24,7 @@ GENROU    genrou (M/2 → H, xd1, xq1, xd2, xq2, Td10 ..., S10, S12; ANDES's
           "no saturation" S10 = 0 read as none); xl > xd2 kept with a warning,
           as ANDES does
 GENCLS    classical (M/2 → H, D, xd1, ra)
-EXDC2, IEEEX1, ESDC1A, SEXS, ESST1A, EXST1, ESST3A, TGOV1, TGOV1N, IEEEG1, IEEEST
+EXDC2, IEEEX1, ESDC1A, SEXS, ESST1A, EXST1, ESST3A, TGOV1, TGOV1N, IEEEG1, IEEEST, ST2CUT
           as the PSS/E models of the same name (:mod:`pssynth.interop.dynmap`);
           EXDC2 substituted for ANDES's form: its limits are fixed (as in
           dc1a), its field voltage ω·vp is taken as vp
@@ -58,10 +58,11 @@ _RENAME = {
 }
 _DEFAULTS = {
     "SWITCH": 0.0, "UEL": 1.0, "VOS": 1.0, "IB": 0.0, "JBUS": 0.0, "M": 0.0,
+    "MODE2": 0.0, "BUSR": 0.0, "BUSR2": 0.0,
 }
 _EXCITERS = ("EXDC2", "IEEEX1", "ESDC1A", "SEXS", "ESST1A", "EXST1", "ESST3A")
 _GOVERNORS = ("TGOV1", "TGOV1N", "IEEEG1")
-_PSS = ("IEEEST",)
+_PSS = ("IEEEST", "ST2CUT")
 _KNOWN = {"Bus", "PQ", "PV", "Slack", "Shunt", "Line", "GENROU", "GENCLS", *_EXCITERS,
           *_GOVERNORS, *_PSS}
 _IGNORED = {"Area": "areas ignored (bus area codes kept)", "Toggler": "events ignored",
@@ -506,7 +507,7 @@ class _SheetReader:
             self.rep.add(mr.line, f"{model} {syn}", m.action, m.detail)
             devs["machine"] = m.device
             for fam, (cmodel, cr) in self.ctrl.get(syn, {}).items():
-                kw = self._ieeest_kw(cr, mva) if cmodel == "IEEEST" else {}
+                kw = self._ieeest_kw(cr, mva) if cmodel in ("IEEEST", "ST2CUT") else {}
                 cm = self._wrap(cr, lambda cr=cr, cmodel=cmodel, fam=fam, kw=kw: _control(
                     cr, cmodel, f"{label}.{fam}", **kw))
                 self.rep.add(cr.line, f"{cmodel} {cr.key('idx')}", cm.action, cm.detail)
@@ -580,7 +581,7 @@ def _params(r: _Row, model: str) -> dict[str, float]:
     out = {}
     for name in dynmap.DYR_PARAMS[model]:
         col = inv.get(name, name)
-        if name in ("JBUS", "M", "IB") and col not in r.data:
+        if name in ("JBUS", "M", "IB", "BUSR", "BUSR2") and col not in r.data:
             out[name] = 0.0
             continue
         out[name] = r.num(col, _DEFAULTS.get(name))
@@ -620,6 +621,8 @@ def _control(r: _Row, model: str, label: str, **kw: Any) -> dynmap.Mapping:
                               "assume them); the generator runs without this device")
     if model == "IEEEST":
         return dynmap.pss_ieeest(_params(r, model), label=label, **kw)
+    if model == "ST2CUT":
+        return dynmap.pss_st2cut(_params(r, model), label=label, **kw)
     m = dynmap.map_model(model, _params(r, model), label=label)
     if model == "EXDC2" and m.device is not None:
         # ANDES's EXDC2 (2.0) keeps VRMAX/VRMIN fixed, unlike PSS/E's, but drives the

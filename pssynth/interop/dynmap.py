@@ -29,6 +29,8 @@ TGOV1N    tgov1         mapped       ANDES's TGOV1 with the reference added afte
                                      gain 1/R: the same dynamics (tgov1's own form)
 IEEEG1    tgov1         substituted  servo + steam stages lumped into valve lag and one
                                      reheat lead-lag (see :func:`governor_ieeeg1`)
+ST2CUT    st2cut        mapped       one input (MODE, every code as IEEEST's); a second
+                                     input (MODE2 ≠ 0) refused
 IEEEST    leadlag /     mapped       speed with filters A1..A6 zero: leadlag; else ieeest
           ieeest                     (the whole transfer function) with its input code:
                                      speed, bus frequency (ANDES BusFreq), electrical
@@ -70,12 +72,15 @@ DYR_PARAMS: dict[str, tuple[str, ...]] = {
     "TGOV1N": ("R", "T1", "VMAX", "VMIN", "T2", "T3", "DT"),
     "IEEEG1": ("JBUS", "M", "K", "T1", "T2", "T3", "UO", "UC", "PMAX", "PMIN", "T4", "K1",
                "K2", "T5", "K3", "K4", "T6", "K5", "K6", "T7", "K7", "K8"),
+    "ST2CUT": ("MODE", "BUSR", "MODE2", "BUSR2", "K1", "K2", "T1", "T2", "T3", "T4", "T5",
+               "T6", "T7", "T8", "T9", "T10", "LSMAX", "LSMIN", "VCU", "VCL"),
     "IEEEST": ("IC", "IB", "A1", "A2", "A3", "A4", "A5", "A6", "T1", "T2", "T3", "T4", "T5",
                "T6", "KS", "LSMAX", "LSMIN", "VCU", "VCL"),
 }
 
 #: Integer parameters (PSS/E ICONs) of the models above.
-DYR_ICONS: frozenset[str] = frozenset({"UEL", "VOS", "JBUS", "M", "IC", "IB"})
+DYR_ICONS: frozenset[str] = frozenset({"UEL", "VOS", "JBUS", "M", "IC", "IB", "MODE",
+                                       "BUSR", "MODE2", "BUSR2"})
 
 #: Device family of each supported model.
 FAMILY: dict[str, str] = {
@@ -83,7 +88,7 @@ FAMILY: dict[str, str] = {
     "IEEEX1": "exciter", "ESDC1A": "exciter", "EXDC2": "exciter", "SEXS": "exciter",
     "ESST1A": "exciter", "EXST1": "exciter", "ESST3A": "exciter",
     "TGOV1": "governor", "TGOV1N": "governor", "IEEEG1": "governor",
-    "IEEEST": "pss",
+    "IEEEST": "pss", "ST2CUT": "pss",
 }
 
 
@@ -478,7 +483,61 @@ def pss_ieeest(p: TMapping[str, float], *, label: str = "",
     if p["VCU"] != 0.0 and abs(p["VCU"]) < 50 or p["VCL"] != 0.0 and abs(p["VCL"]) < 50:
         reasons.append(f"output cut-off on terminal voltage VCU/VCL = {p['VCU']:g}/"
                        f"{p['VCL']:g} dropped")
-    return _result(dev, exact, reasons)
+    return _result(dev, exact, [exact] + reasons if reasons else [])
+
+
+def pss_st2cut(p: TMapping[str, float], *, label: str = "",
+               freq: tuple[float, float] = (0.02, 0.1),
+               accel: tuple[float, float] = (1.0, 1.0)) -> Mapping:
+    """ST2CUT with its first input → st2cut (see :mod:`pssynth.powersys.models.pss_st2cut`).
+
+    Notes
+    -----
+    ``freq`` and ``accel`` as in :func:`pss_ieeest`. A second input (MODE2 ≠ 0) is
+    refused: the PSS slot reads one signal.
+    """
+    from pssynth.errors import CaseDataError
+    from pssynth.powersys.models.pss_input import CODE_NAMES
+    from pssynth.powersys.models.pss_st2cut import st2cut_controller
+
+    ic, ic2 = int(p["MODE"]), int(p["MODE2"])
+    if ic2 != 0:
+        return Mapping(None, "refused", f"ST2CUT second input MODE2 = {ic2} "
+                       f"({CODE_NAMES.get(ic2, 'unknown')}): pssynth's PSS slot reads one "
+                       "signal; the generator runs without PSS")
+    if ic not in CODE_NAMES:
+        return Mapping(None, "refused", f"ST2CUT input MODE = {ic}: expected 1..6 (0: no "
+                       "input, no stabilizing signal); the generator runs without PSS")
+    if p["T4"] <= 0.0:
+        return Mapping(None, "refused", f"ST2CUT washout T4 = {p['T4']:g} s is not a "
+                       "washout (generator runs without PSS)")
+    params = {"k1": p["K1"], "t1_s": p["T1"], "t3_s": p["T3"], "t4_s": p["T4"],
+              **{f"t{k}_s": p[f"T{k}"] for k in range(5, 11)},
+              "vs_max_pu": p["LSMAX"], "vs_min_pu": p["LSMIN"], "input_code": float(ic)}
+    if ic == 2:
+        params["freq_tf_s"], params["freq_tw_s"] = freq
+    if ic == 4:
+        params["input_scale"], params["pacc_te"] = accel
+    try:
+        st2cut_controller(params)
+    except CaseDataError as exc:
+        return Mapping(None, "refused", f"ST2CUT: {exc} (generator runs without PSS)")
+    reasons = []
+    if p["K1"] == 0.0:
+        reasons.append("K1 = 0: the stabilizer's output is zero, as in the source")
+    if p["VCU"] != 0.0 and abs(p["VCU"]) < 50 or p["VCL"] != 0.0 and abs(p["VCL"]) < 50:
+        reasons.append(f"output cut-off on terminal voltage VCU/VCL = {p['VCU']:g}/"
+                       f"{p['VCL']:g} dropped")
+    if ic == 6:
+        reasons.append("input dV/dt (MODE 6) through a derivative filter s/(1 + 0.02 s)")
+    dev = Device("pss", "st2cut", params, label=label)
+    exact = (f"ST2CUT → st2cut on {CODE_NAMES[ic]} (K1/(1 + sT1), T3·s/(1 + sT4), three "
+             "lead-lags: the same transfer function)")
+    if reasons:
+        return Mapping(dev, "substituted" if any("dropped" in r or "filter" in r
+                                                 for r in reasons) else "mapped",
+                       "; ".join([exact] + reasons))
+    return Mapping(dev, "mapped", exact)
 
 
 def map_model(model: str, p: TMapping[str, float], *, label: str = "", xd_p: float = 0.0,
@@ -506,6 +565,8 @@ def map_model(model: str, p: TMapping[str, float], *, label: str = "", xd_p: flo
         return governor_ieeeg1(p, label=label)
     if model == "IEEEST":
         return pss_ieeest(p, label=label)
+    if model == "ST2CUT":
+        return pss_st2cut(p, label=label)
     raise KeyError(model)
 
 

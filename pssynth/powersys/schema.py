@@ -232,6 +232,27 @@ PSS_MODELS: dict[str, tuple[Param, ...]] = {
         _p("freq_tf_s", 0.02, "nonnegative", "input 2: bus frequency measurement filter Tf"),
         _p("freq_tw_s", 0.1, "positive", "input 2: bus frequency measurement washout Tw"),
     ),
+    # ST2CUT (ANDES / PSS/E) with one input: K1/(1 + sT1), washout T3·s/(1 + sT4), 3 lead-lags
+    "st2cut": (
+        _p("k1", None, "any", "transducer gain K1"),
+        _p("t1_s", 0.0, "nonnegative", "transducer lag T1"),
+        _p("t3_s", None, "nonnegative", "washout numerator T3 (T3·s/(1 + sT4))"),
+        _p("t4_s", None, "positive", "washout time constant T4"),
+        _p("t5_s", 0.0, "nonnegative", "first lead T5"),
+        _p("t6_s", 0.0, "nonnegative", "first lag T6"),
+        _p("t7_s", 0.0, "nonnegative", "second lead T7"),
+        _p("t8_s", 0.0, "nonnegative", "second lag T8"),
+        _p("t9_s", 0.0, "nonnegative", "third lead T9"),
+        _p("t10_s", 0.0, "nonnegative", "third lag T10"),
+        _p("vs_max_pu", 99.0, "any", "output upper limit LSMAX"),
+        _p("vs_min_pu", -99.0, "any", "output lower limit LSMIN"),
+        _p("input_code", 1.0, "positive", "input signal MODE (as ieeest's input_code)"),
+        _p("input_scale", 1.0, "positive", "input 4: k of k·(Tm − c·Te)"),
+        _p("pacc_te", 0.0, "nonnegative", "input 4: c of k·(Tm − c·Te)"),
+        _p("td_s", 0.02, "positive", "input 6: derivative filter time constant"),
+        _p("freq_tf_s", 0.02, "nonnegative", "input 2: bus frequency measurement filter Tf"),
+        _p("freq_tw_s", 0.1, "positive", "input 2: bus frequency measurement washout Tw"),
+    ),
 }
 
 DEVICE_FAMILIES: dict[str, dict[str, tuple[Param, ...]]] = {

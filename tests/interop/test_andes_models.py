@@ -179,3 +179,39 @@ def test_kundur_exst1_every_eigenvalue_matches_andes(andes_cases):
     i, j = ar.match_eigenvalues(ma.eigenvalues, lp)
     assert np.max(np.abs(ma.eigenvalues[i] - lp[j]) / np.maximum(
         np.abs(ma.eigenvalues[i]), 1.0)) < 1e-5
+
+
+def test_kundur_st2cut_every_eigenvalue_matches_andes(andes_cases):
+    """``kundur_st2cut.xlsx``: ST2CUT on speed (K1/(1 + sT1), washout T3·s/(1 + sT4),
+    three lead-lags); every eigenvalue within 1e-5 relative of ANDES's EIG once the EXDC2
+    term is added. ANDES has three decoupled states more: its BusFreq pair and the
+    transducer lag of the disabled second input (real eigenvalues −1/Tf, −1/Tw, −1/T2)."""
+    path = andes_cases / "kundur" / "kundur_st2cut.xlsx"
+    case, rep = _import_quiet(path)
+    assert [g.pss.model for g in case.generators].count("st2cut") == 1
+    assert not rep.refused
+    ma = ar.andes_modes(ar.load_andes(path))
+    eq = initialize(case, solve_power_flow(case, tol=1e-12))
+    lin = linearize_equilibrium(eq)
+    lp = np.linalg.eigvals(ar.exdc2_speed_term(case, eq, lin.A, lin.state_names))
+    assert len(ma.eigenvalues) == len(lp) + 3
+    i, j = ar.match_eigenvalues(ma.eigenvalues, lp)
+    assert np.max(np.abs(ma.eigenvalues[i] - lp[j]) / np.maximum(
+        np.abs(ma.eigenvalues[i]), 1.0)) < 1e-5
+    extra = np.delete(ma.eigenvalues, i)
+    assert np.all(extra.real <= -1.0 + 1e-9) and not np.any(extra.imag)   # decoupled lags
+
+
+def test_st2cut_second_input_is_refused_with_the_reason():
+    from pssynth.interop import dynmap
+
+    p = dict(MODE=1, BUSR=0, MODE2=3, BUSR2=0, K1=1, K2=1, T1=0.1, T2=0.1, T3=1, T4=1,
+             T5=0.2, T6=0.05, T7=0, T8=0, T9=0, T10=0, LSMAX=0.1, LSMIN=-0.1, VCU=0, VCL=0)
+    m = dynmap.pss_st2cut(p)
+    assert m.device is None and m.action == "refused" and "MODE2 = 3" in m.detail
+    m1 = dynmap.pss_st2cut(dict(p, MODE2=0))
+    k = m1.device and __import__("pssynth.powersys.models.pss_st2cut",
+                                 fromlist=["x"]).st2cut_controller(m1.device.values)
+    s = 1j * np.array([0.5, 5.0])
+    want = (1 / (1 + 0.1 * s)) * (1.0 * s / (1 + s)) * (1 + 0.2 * s) / (1 + 0.05 * s)
+    assert np.allclose(k.transfer_function(s), want, rtol=1e-12)

@@ -125,12 +125,14 @@ def test_same_stem_dyr_is_found_beside_the_raw_file(ieee14_raw):
     assert "ieee14.dyr" in rep.source
     assert case.generator("G1-1").machine.model == "genrou"
     g2 = case.generator("G2-1")
-    assert g2.exciter.model == "st1a" and g2.governor.model == "tgov1"
+    assert g2.exciter.model == "exst1" and g2.governor.model == "tgov1"
     refused = {e.record.split()[0] for e in rep.refused}
-    assert {"ST2CUT", "ESST3A", "IEEEST", "TOGGLE"} <= refused
-    ieeest = next(e for e in rep.refused if e.record.startswith("IEEEST"))
-    assert "input code 3" in ieeest.detail
-    assert case.generator("G3-1").pss.model == "none"
+    assert refused == {"TOGGLE"}                 # events only: every dynamic model is read
+    assert case.generator("G1-1").exciter.model == "esst3a"
+    assert case.generator("G1-1").pss.model == "st2cut"
+    g3 = case.generator("G3-1").pss
+    assert g3.model == "ieeest" and g3.values["input_code"] == 3.0
+    assert g3.values["pacc_te"] == 0.0 or g3.values["input_code"] != 4
     ieeeg1 = next(e for e in rep.substituted if e.record.startswith("IEEEG1"))
     assert "tgov1" in ieeeg1.detail
     assert g2.governor.params["r_pu"] == pytest.approx(1 / 20)

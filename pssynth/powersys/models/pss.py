@@ -243,6 +243,10 @@ def controller_from_device(device) -> PssController | None:
         return None
     if device.model == "ieeest":
         return ieeest_controller(device.values)
+    if device.model == "st2cut":                 # models/pss_st2cut.py
+        from pssynth.powersys.models.pss_st2cut import st2cut_controller
+
+        return st2cut_controller(device.values)
     if device.model == "leadlag":
         v = device.values
         return PssController.lead_lag(tw_s=v["tw_s"], k=v["k_pu"], t1_s=v["t1_s"],

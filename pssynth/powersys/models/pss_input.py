@@ -212,7 +212,7 @@ KERNELS: dict[str, Kernel] = {"te": TeSignal(), "tm": TmSignal(), "vt": VtSignal
 
 def input_model(g) -> str | None:
     """The signal kernel name of generator ``g``'s case PSS, or None (speed input)."""
-    if g.pss.model != "ieeest":
+    if g.pss.model not in ("ieeest", "st2cut"):
         return None
     code = int(round(g.pss.values.get("input_code", 1.0)))
     if code == 1:
