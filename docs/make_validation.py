@@ -47,6 +47,12 @@ RUNS = [
      "ANDES only; see below)", "ieee39/ieee39_full.xlsx", None, None, "ieeest-reg"),
     ("ieee14_full.xlsx (GENROU, ESST3A, EXST1 with rate feedback, TGOV1)",
      "ieee14/ieee14_full.xlsx", None, None, None),
+    ("kundur_exst1.xlsx (EXST1 with rate feedback KF = 0.1, input limits)",
+     "kundur/kundur_exst1.xlsx", None, None, None),
+    ("kundur_st2cut.xlsx (ST2CUT on speed)", "kundur/kundur_st2cut.xlsx", None, None, None),
+    ("ieee14.raw + ieee14.dyr (ESST3A, EXST1, ST2CUT with K1 = 0, IEEEST on electrical "
+     "power, IEEEG1), --load-model impedance, ANDES's IEEEST filter regularised",
+     "ieee14/ieee14.raw", "ieee14/ieee14.dyr", "impedance", "ieeest-reg"),
 ]
 
 
@@ -73,8 +79,12 @@ def pssynth_em(case):
 
 #: What the ANDES side of a run changes, said under its table.
 NOTES = {
-    None: "",
-    "ieeest-reg": (
+    ("ieee14/ieee14.raw", "ieeest-reg"): (
+        "ANDES's IEEEST regularised as for ieee39_full (below). The remaining gap is not "
+        "isolated here; the import names one model substitution that ANDES does not make: "
+        "IEEEG1 (G2, G3) → a TGOV1 equivalent (governor lead-lag and steam stages lumped, "
+        "`pssynth.interop.dynmap.governor_ieeeg1`)."),
+    ("ieee39/ieee39_full.xlsx", "ieeest-reg"): (
         "ANDES builds IEEEST's filter (1 + A5 s + A6 s²)/((1 + A1 s + A2 s²)(1 + A3 s + "
         "A4 s²)) from two second-order blocks, each a state with time constant A2 (A4) "
         "feeding an integrator. With A1..A6 = 0, as in this file, each pair is the "
@@ -128,8 +138,8 @@ def mode_table(base: Path, label: str, f: str, dyr, lm, shares) -> None:
         print("\nSubstitutions named by the import: "
               + "; ".join(f"{e.record}: {e.detail}" for e in subst[:3])
               + (f" and {len(subst) - 3} more" if len(subst) > 3 else "") + ".")
-    if isinstance(shares, str) and NOTES.get(shares):
-        print("\n" + NOTES[shares])
+    if NOTES.get((f, shares)):
+        print("\n" + NOTES[(f, shares)])
     print()
 
 
@@ -207,6 +217,52 @@ def fault_section(base: Path) -> None:
     print(f"\n![ieee39_full fault: ANDES (solid) and pssynth (dashed)]({FIGURE.name})\n")
 
 
+#: PST's own electromechanical modes of d2asbe (svm_mgen, static exciters, no PSS), as
+#: reported with issue 20: (f Hz, ζ); and its largest real part (1/s).
+PST_D2ASBE = ((0.6217, -0.0176), (1.1281, 0.0066), (1.1646, 0.0774))
+PST_D2ASBE_MAX_REAL = 0.069
+PST_DIR = Path(__file__).resolve().parents[1] / "tests" / "interop" / "data" / "pstess"
+
+
+def pst_section() -> None:
+    """The PSTess two-area files: pssynth's modes, against PST's where they are known."""
+    print("## PST two-area files (PSTess `data/`: d2asb, d2asbe, d2asbeg)\n")
+    print("Copied unchanged into `tests/interop/data/pstess/` (see its README). Generation "
+          "on a bus without machine data is a constant admittance (PST's red_ybus), PST's "
+          "`tg` the `pst_tg` governor. Electromechanical modes of pssynth's linearization "
+          "(same selection as above); for d2asbe PST's own values (svm_mgen) as reported "
+          "with issue 20, target 0.1 % in frequency and 0.001 in ζ; for the other two "
+          "files no PST result is available here (no MATLAB).\n")
+    for stem in ("d2asb", "d2asbe", "d2asbeg"):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", PssynthWarning)
+            case, rep = load_any(PST_DIR / f"{stem}.m")
+        lin = linearize_equilibrium(initialize(case, solve_power_flow(case, tol=1e-12)))
+        m = ar.matrix_modes(lin.A, lin.state_names)
+        em = [m.eigenvalues[i] for i in ar.electromechanical(m, ar.pssynth_is_mech)]
+        ref = PST_D2ASBE if stem == "d2asbe" else ()
+        print(f"### {stem}.m (largest real part {max(m.eigenvalues.real):+.4f} 1/s"
+              + (f"; PST {PST_D2ASBE_MAX_REAL:+.3f}" if ref else "") + ")\n")
+        print("| # | pssynth f (Hz) | pssynth ζ | PST f (Hz) | PST ζ | Δf (%) | Δζ | within |")
+        print("|---|---|---|---|---|---|---|---|")
+        for k, lam in enumerate(em):
+            f, z = lam.imag / (2 * np.pi), -lam.real / abs(lam)
+            if k < len(ref):
+                fr, zr = ref[k]
+                df, dz = 100 * (f - fr) / fr, z - zr
+                ok = abs(df) < 0.1 and abs(dz) < 0.001
+                print(f"| {k + 1} | {f:.4f} | {z:.4f} | {fr:.4f} | {zr:.4f} | {df:+.3f} | "
+                      f"{dz:+.4f} | {'yes' if ok else 'no'} |")
+            else:
+                print(f"| {k + 1} | {f:.4f} | {z:.4f} | — | — | — | — | — |")
+        subst = [e for e in rep.substituted if not e.record.startswith(("basmva", "sys_freq"))]
+        if subst:
+            print("\nSubstitutions named by the import: "
+                  + "; ".join(f"{e.record}: {e.detail}" for e in subst[:3])
+                  + (f" and {len(subst) - 3} more" if len(subst) > 3 else "") + ".")
+        print()
+
+
 def main() -> None:
     import andes
 
@@ -223,6 +279,7 @@ def main() -> None:
     for run in RUNS:
         mode_table(base, *run)
     fault_section(base)
+    pst_section()
 
 
 if __name__ == "__main__":

@@ -1,6 +1,7 @@
 """Input signals of a PSS slot other than rotor speed (IEEEST input codes 2–6).
 
-The PSS slot of a generator (``docs/models.md``, "PSS slot") reads a speed-like input u
+The PSS slot of a generator (``docs/models.md``, "Power system stabilizer slot" and
+"Slot input signals (IEEEST input codes)") reads a speed-like input u
 whose equilibrium value is 1: rotor speed ω by default. An IEEEST stabilizer of the case
 with another input code reads instead the algebraic variable ``G.pss.sig`` of one of the
 kernels below, defined as
