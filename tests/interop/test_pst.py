@@ -270,3 +270,51 @@ def test_pst_inactive_governors_are_dropped_with_a_note():
     assert "inactive governor" in notes["tg_con machine 2"]
     g10 = case.generator("G10").governor           # hydro: PST's negative lead kept
     assert g10.model == "pst_tg" and g10.values["t4_s"] == -1.0
+
+
+# ------------------------------------- the PSTess two-area files against PST's own modes
+#: PST's svm_mgen modes of d2asbe (static exciters, no PSS) as reported with issue 20.
+PST_D2ASBE = ((0.6217, -0.0176), (1.1281, 0.0066), (1.1646, 0.0774))
+
+
+def _em_modes(case):
+    from pssynth.powersys import initialize
+    from pssynth.powersys.linearize import linearize_equilibrium
+    from tests.interop import andes_runs as ar
+
+    lin = linearize_equilibrium(initialize(case, solve_power_flow(case, tol=1e-12)))
+    m = ar.matrix_modes(lin.A, lin.state_names)
+    return m.eigenvalues, [m.eigenvalues[i] for i in ar.electromechanical(m, ar.pssynth_is_mech)]
+
+
+@pytest.mark.parametrize("stem", ["d2asb", "d2asbe", "d2asbeg"])
+def test_pst_two_area_files_have_no_invented_machine(stem):
+    """Generation without machine data (bus 101) is PST's constant admittance, not a
+    machine: four generators, three electromechanical modes (no extra mode), PST's tg as
+    pst_tg in d2asbeg."""
+    from pssynth.interop.pst import read_pst
+
+    case, rep = read_pst(_pstess(f"{stem}.m"))
+    assert not rep.refused
+    assert [g.name for g in case.generators] == ["G1", "G2", "G3", "G4"]
+    assert all(g.machine.model == "genrou" for g in case.generators)
+    if stem != "d2asb":
+        assert any(s.name == "GI101" for s in case.shunts)
+    if stem == "d2asbeg":
+        assert all(g.governor.model == "pst_tg" for g in case.generators)
+    _, em = _em_modes(case)
+    assert len(em) == 3
+
+
+def test_pst_d2asbe_modes_near_pst():
+    """d2asbe against PST's own modes: within 0.5 % in frequency and 0.007 in ζ, the
+    largest real part within 0.003 of PST's +0.069 (measured 0.13–0.41 %, ζ up to 0.0062,
+    +0.067). Issue 20's target of 0.1 % / 0.001 is not met (see docs/validation.md)."""
+    from pssynth.interop.pst import read_pst
+
+    case, _ = read_pst(_pstess("d2asbe.m"))
+    lam, em = _em_modes(case)
+    assert abs(max(lam.real) - 0.069) < 0.003
+    for lq, (f, z) in zip(em, PST_D2ASBE):
+        assert abs(lq.imag / (2 * np.pi) - f) / f < 0.005
+        assert abs(-lq.real / abs(lq) - z) < 0.007
