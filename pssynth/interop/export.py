@@ -24,8 +24,9 @@ Formats
     stages plus two quadratic filter factors, more than two leads plus one quadratic).
     Limits: LSMAX/LSMIN = vs_max/vs_min (an unlimited side is written as ±9999); the
     voltage cut-offs VCU = VCL = 0 (off). pssynth's own dyr reader maps IEEEST records
-    with A1..A6 = 0 back exactly (two real lead-lags, the round trip of the tests) and
-    refuses the others; PSS/E reads both. The realisation differs (IEEEST puts the
+    with A1..A6 = 0 back exactly (two real lead-lags, the round trip of the tests) and the
+    others to its ``ieeest`` model, unless a filter coefficient is negative (then it
+    refuses the record); PSS/E reads both. The realisation differs (IEEEST puts the
     washout last), the input–output behaviour does not: the only nonlinearity of both,
     the output limit, acts on the output.
 
@@ -230,8 +231,8 @@ def ieeest_of(k: PssController, *, rtol: float = DYR_RTOL) -> IeeestRecord:
                           f"0.01–100 rad/s) > {rtol:g}: the pole/zero placement is ill "
                           "conditioned (nearly repeated roots?); export it as json or text")
     if any(p[f"A{i}"] for i in range(1, 7)):
-        notes.append("uses the IEEEST filter A1..A6 (pssynth's dyr reader refuses it; PSS/E "
-                     "reads it)")
+        notes.append("uses the IEEEST filter A1..A6 (pssynth's dyr reader maps it to its "
+                     "ieeest model unless a coefficient is negative; PSS/E reads it)")
     if not math.isfinite(k.vs_max) or not math.isfinite(k.vs_min):
         notes.append(f"unlimited output written as +-{DYR_UNLIMITED:g}")
     return IeeestRecord(p, err, tuple(notes))
