@@ -20,15 +20,21 @@ EXDC2     dc1a          substituted  VRMAX·Vt, VRMIN·Vt limits taken at Vt = 1
 SEXS      st1a          mapped       TA/TB·TB → tc_s, TB → tb_s, K → ka, TE → ta_s
 ESST1A    st1a          substituted  Vt-scaled / KC·Ifd limits at Vt = 1, Ifd = 0; second
                                      lead-lag, rate feedback, current limit dropped
-EXST1     st1a          substituted  as ESST1A
+EXST1     exst1         mapped       rate feedback and input limits kept; the KC·Ifd term
+                                     of the field limits dropped (substituted when KC ≠ 0)
+ESST3A    esst3a        mapped       compound source VE, FEX(IN), VB, inner loop VM;
+                                     GENROU machines only (field current XadIfd)
 TGOV1     tgov1         mapped
 TGOV1N    tgov1         mapped       ANDES's TGOV1 with the reference added after the
                                      gain 1/R: the same dynamics (tgov1's own form)
 IEEEG1    tgov1         substituted  servo + steam stages lumped into valve lag and one
                                      reheat lead-lag (see :func:`governor_ieeeg1`)
-IEEEST    leadlag /     mapped /     exact on speed (filters A1..A6 zero: leadlag; else
-          ieeest        substituted  ieeest, the whole transfer function); bus frequency
-                        / refused    taken as speed (substituted); other inputs refused
+ST2CUT    st2cut        mapped       one input (MODE, every code as IEEEST's); a second
+                                     input (MODE2 ≠ 0) refused
+IEEEST    leadlag /     mapped       speed with filters A1..A6 zero: leadlag; else ieeest
+          ieeest                     (the whole transfer function) with its input code:
+                                     speed, bus frequency (ANDES BusFreq), electrical
+                                     power, Tm − Tm0, bus voltage, dV/dt (filtered)
 ========  ============  ===========  ====================================================
 """
 
@@ -60,24 +66,29 @@ DYR_PARAMS: dict[str, tuple[str, ...]] = {
                "VAMAX", "VAMIN", "VRMAX", "VRMIN", "KC", "KF", "TF", "KLR", "ILR"),
     "EXST1": ("TR", "VIMAX", "VIMIN", "TC", "TB", "KA", "TA", "VRMAX", "VRMIN", "KC", "KF",
               "TF"),
+    "ESST3A": ("TR", "VIMAX", "VIMIN", "KM", "TC", "TB", "KA", "TA", "VRMAX", "VRMIN", "KG",
+               "KP", "KI", "VBMAX", "KC", "XL", "VGMAX", "THETAP", "TM", "VMMAX", "VMMIN"),
     "TGOV1": ("R", "T1", "VMAX", "VMIN", "T2", "T3", "DT"),
     "TGOV1N": ("R", "T1", "VMAX", "VMIN", "T2", "T3", "DT"),
     "IEEEG1": ("JBUS", "M", "K", "T1", "T2", "T3", "UO", "UC", "PMAX", "PMIN", "T4", "K1",
                "K2", "T5", "K3", "K4", "T6", "K5", "K6", "T7", "K7", "K8"),
+    "ST2CUT": ("MODE", "BUSR", "MODE2", "BUSR2", "K1", "K2", "T1", "T2", "T3", "T4", "T5",
+               "T6", "T7", "T8", "T9", "T10", "LSMAX", "LSMIN", "VCU", "VCL"),
     "IEEEST": ("IC", "IB", "A1", "A2", "A3", "A4", "A5", "A6", "T1", "T2", "T3", "T4", "T5",
                "T6", "KS", "LSMAX", "LSMIN", "VCU", "VCL"),
 }
 
 #: Integer parameters (PSS/E ICONs) of the models above.
-DYR_ICONS: frozenset[str] = frozenset({"UEL", "VOS", "JBUS", "M", "IC", "IB"})
+DYR_ICONS: frozenset[str] = frozenset({"UEL", "VOS", "JBUS", "M", "IC", "IB", "MODE",
+                                       "BUSR", "MODE2", "BUSR2"})
 
 #: Device family of each supported model.
 FAMILY: dict[str, str] = {
     "GENCLS": "machine", "GENROU": "machine", "GENSAL": "machine",
     "IEEEX1": "exciter", "ESDC1A": "exciter", "EXDC2": "exciter", "SEXS": "exciter",
-    "ESST1A": "exciter", "EXST1": "exciter",
+    "ESST1A": "exciter", "EXST1": "exciter", "ESST3A": "exciter",
     "TGOV1": "governor", "TGOV1N": "governor", "IEEEG1": "governor",
-    "IEEEST": "pss",
+    "IEEEST": "pss", "ST2CUT": "pss",
 }
 
 
@@ -275,6 +286,55 @@ def exciter_static(model: str, p: TMapping[str, float], *, label: str = "") -> M
     return Mapping(dev, "substituted", "; ".join(reasons))
 
 
+def exciter_exst1(p: TMapping[str, float], *, label: str = "") -> Mapping:
+    """EXST1 → exst1 (rate feedback sKF/(1 + sTF) included).
+
+    Notes
+    -----
+    The field-voltage limits VRMAX − KC·Ifd, VRMIN − KC·Ifd are taken at Ifd = 0 (named
+    when KC ≠ 0); the input limits VIMAX/VIMIN are kept.
+    """
+    params = {"tr_s": p["TR"], "ka": p["KA"], "ta_s": p["TA"], "vr_max_pu": p["VRMAX"],
+              "vr_min_pu": p["VRMIN"], "kf": p["KF"], "tf_s": p["TF"] if p["TF"] > 0 else 1.0,
+              "vi_max_pu": p["VIMAX"], "vi_min_pu": p["VIMIN"]}
+    reasons = []
+    if p["KF"] > 0.0 and p["TF"] <= 0.0:
+        return Mapping(None, "refused", f"EXST1 rate feedback KF = {p['KF']:g} with TF = "
+                       f"{p['TF']:g}: a pure derivative (generator runs without exciter)")
+    if p["TB"] > 0.0:
+        params["tb_s"], params["tc_s"] = p["TB"], p["TC"]
+    elif p["TC"] > 0.0:
+        reasons.append(f"lead TC = {p['TC']:g} s without lag dropped")
+    if p["KC"] != 0.0:
+        reasons.append(f"rectifier loading KC = {p['KC']:g}: field-voltage limits VRMAX, "
+                       "VRMIN taken at Ifd = 0")
+    dev = Device("exciter", "exst1", params, label=label)
+    return _result(dev, f"EXST1 → exst1 (rate feedback KF = {p['KF']:g}, TF = "
+                   f"{p['TF']:g} s kept)", reasons)
+
+
+def exciter_esst3a(p: TMapping[str, float], *, label: str = "") -> Mapping:
+    """ESST3A → esst3a, exact (compound source, rectifier regulation, inner loop)."""
+    params = {"tr_s": p["TR"], "vi_max_pu": p["VIMAX"], "vi_min_pu": p["VIMIN"],
+              "km": p["KM"], "ka": p["KA"], "ta_s": p["TA"], "vr_max_pu": p["VRMAX"],
+              "vr_min_pu": p["VRMIN"], "kg": p["KG"], "kp": p["KP"], "ki": p["KI"],
+              "vb_max_pu": p["VBMAX"], "kc": p["KC"], "xl_pu": p["XL"],
+              "vg_max_pu": p["VGMAX"], "theta_p_deg": p["THETAP"], "tm_s": p["TM"],
+              "vm_max_pu": p["VMMAX"], "vm_min_pu": p["VMMIN"]}
+    reasons = []
+    if p["TB"] > 0.0:
+        params["tb_s"], params["tc_s"] = p["TB"], p["TC"]
+    elif p["TC"] > 0.0:
+        reasons.append(f"lead TC = {p['TC']:g} s without lag dropped")
+    if p["KM"] <= 0.0 or p["KA"] <= 0.0 or p["KP"] <= 0.0:
+        return Mapping(None, "refused", f"ESST3A gains KM, KA, KP = {p['KM']:g}, "
+                       f"{p['KA']:g}, {p['KP']:g} must be positive (generator runs without "
+                       "exciter)")
+    dev = Device("exciter", "esst3a", params, label=label)
+    return _result(dev, "ESST3A → esst3a (same parameters; VE from the machine's dq "
+                   "voltage and current, IN from its field current)", reasons)
+
+
 # -------------------------------------------------------------------- governors
 def governor_tgov1(p: TMapping[str, float], *, label: str = "", model: str = "TGOV1"
                    ) -> Mapping:
@@ -338,22 +398,36 @@ def governor_ieeeg1(p: TMapping[str, float], *, label: str = "") -> Mapping:
 
 
 # -------------------------------------------------------------------------- PSS
-def pss_ieeest(p: TMapping[str, float], *, label: str = "") -> Mapping:
-    """IEEEST → leadlag when its structure allows (see the module table).
+def pss_ieeest(p: TMapping[str, float], *, label: str = "",
+               freq: tuple[float, float] = (0.02, 0.1),
+               accel: tuple[float, float] = (1.0, 1.0)) -> Mapping:
+    """IEEEST with any input code → leadlag or ieeest (see the module table).
+
+    Parameters
+    ----------
+    p : mapping
+        PSS/E names (:data:`DYR_PARAMS`); ``IC`` is the input code (ANDES ``MODE``).
+    freq : (float, float)
+        Tf, Tw (s) of the bus frequency measurement for input code 2 (ANDES BusFreq's
+        defaults unless the source gives its own).
+    accel : (float, float)
+        k, c of the input code 4 signal k·(Tm − c·Te): PSS/E's accelerating power
+        (1, 1, the default) or ANDES's Tm − Tm0 on the system base (S_machine/S_system, 0).
 
     Notes
     -----
     IEEEST is KS·sT5/(1+sT6) after two lead-lags and a filter; the leadlag model is
-    K·sTw/(1+sTw), so tw = T6 and K = KS·T5/T6 (the same transfer function).
+    K·sTw/(1+sTw), so tw = T6 and K = KS·T5/T6 (the same transfer function). Inputs other
+    than speed are the signals of :mod:`pssynth.powersys.models.pss_input` (ANDES's
+    definitions; code 6, dV/dt, through a derivative filter s/(1 + 0.02 s)).
     """
+    from pssynth.powersys.models.pss_input import CODE_NAMES
+
     ic = int(p["IC"])
     filt = [p[f"A{k}"] for k in range(1, 7)]
-    if ic not in (1, 2):
-        names = {3: "electrical power", 4: "accelerating power", 5: "bus voltage",
-                 6: "derivative of bus voltage"}
-        return Mapping(None, "refused", f"IEEEST input code {ic} "
-                       f"({names.get(ic, 'unknown')}) is not speed; leadlag takes speed "
-                       "(generator runs without PSS)")
+    if ic not in CODE_NAMES:
+        return Mapping(None, "refused", f"IEEEST input code {ic}: expected 1..6 (generator "
+                       "runs without PSS)")
     if p["T5"] <= 0.0 or p["T6"] <= 0.0:
         return Mapping(None, "refused", f"IEEEST washout T5/T6 = {p['T5']:g}/{p['T6']:g} "
                        "is not a washout (generator runs without PSS)")
@@ -361,39 +435,109 @@ def pss_ieeest(p: TMapping[str, float], *, label: str = "") -> Mapping:
         if p[lag] <= 0.0 and p[lead] > 0.0:
             return Mapping(None, "refused", f"IEEEST pure lead {lead} = {p[lead]:g} s "
                            f"without lag {lag} (generator runs without PSS)")
+    if any(a < 0.0 for a in filt):
+        return Mapping(None, "refused", "IEEEST filter A1..A6 has a negative "
+                       "coefficient (generator runs without PSS)")
     reasons = []
-    if any(a != 0.0 for a in filt):
-        # the whole IEEEST transfer function, filter included (exact)
+    if any(a != 0.0 for a in filt) or ic != 1:
+        # the whole IEEEST transfer function, filter and input signal included (exact)
         from pssynth.errors import CaseDataError
         from pssynth.powersys.models.pss import ieeest_controller
 
-        if any(a < 0.0 for a in filt):
-            return Mapping(None, "refused", "IEEEST filter A1..A6 has a negative "
-                           "coefficient (generator runs without PSS)")
         params = {f"a{k}": filt[k - 1] for k in range(1, 7)}
         params.update({"t1_s": p["T1"], "t2_s": p["T2"], "t3_s": p["T3"], "t4_s": p["T4"],
                        "t5_s": p["T5"], "t6_s": p["T6"], "ks": p["KS"],
-                       "vs_max_pu": p["LSMAX"], "vs_min_pu": p["LSMIN"]})
+                       "vs_max_pu": p["LSMAX"], "vs_min_pu": p["LSMIN"],
+                       "input_code": float(ic)})
+        if ic == 2:
+            params["freq_tf_s"], params["freq_tw_s"] = freq
+        if ic == 4:
+            params["input_scale"], params["pacc_te"] = accel
         try:
             ieeest_controller(params)
         except CaseDataError as exc:
             return Mapping(None, "refused", f"IEEEST: {exc} (generator runs without PSS)")
         dev = Device("pss", "ieeest", params, label=label)
-        exact = ("IEEEST → ieeest (filter A1..A6, lead-lags, KS·sT5/(1 + sT6): the same "
-                 "transfer function)")
+        exact = (f"IEEEST → ieeest on {CODE_NAMES[ic]} (input code {ic}; filter A1..A6, "
+                 "lead-lags, KS·sT5/(1 + sT6): the same transfer function)")
+        if ic == 2:
+            exact += (f"; bus frequency measured as ANDES's BusFreq (Tf = {freq[0]:g} s, "
+                      f"Tw = {freq[1]:g} s)")
+        if ic == 4:
+            exact += ("; accelerating power Tm − Te (machine base), as PSS/E" if accel[1]
+                      else f"; as ANDES: Tm − Tm0 on the system base ({accel[0]:g} × the "
+                      "machine-base value)")
+        if ic == 6:
+            reasons.append("IEEEST input dV/dt (input code 6) through a derivative filter "
+                           "s/(1 + 0.02 s) (ANDES differences one time step and has no "
+                           "such term in its EIG)")
     else:
         params = {"tw_s": p["T6"], "k_pu": p["KS"] * p["T5"] / p["T6"], "t1_s": p["T1"],
                   "t2_s": p["T2"], "t3_s": p["T3"], "t4_s": p["T4"], "vs_max_pu": p["LSMAX"],
                   "vs_min_pu": p["LSMIN"]}
         dev = Device("pss", "leadlag", params, label=label)
         exact = "IEEEST → leadlag (tw = T6, K = KS·T5/T6)"
-    if ic == 2:
-        reasons.append("IEEEST input bus frequency deviation (IC = 2) taken as rotor speed "
-                       "deviation")
+    if int(p.get("IB", 0)) != 0 and ic in (2, 5, 6):
+        reasons.append(f"remote bus IB = {int(p['IB'])} for the bus signal: the "
+                       "generator's own bus used")
     if p["VCU"] != 0.0 and abs(p["VCU"]) < 50 or p["VCL"] != 0.0 and abs(p["VCL"]) < 50:
         reasons.append(f"output cut-off on terminal voltage VCU/VCL = {p['VCU']:g}/"
                        f"{p['VCL']:g} dropped")
-    return _result(dev, exact, reasons)
+    return _result(dev, exact, [exact] + reasons if reasons else [])
+
+
+def pss_st2cut(p: TMapping[str, float], *, label: str = "",
+               freq: tuple[float, float] = (0.02, 0.1),
+               accel: tuple[float, float] = (1.0, 1.0)) -> Mapping:
+    """ST2CUT with its first input → st2cut (see :mod:`pssynth.powersys.models.pss_st2cut`).
+
+    Notes
+    -----
+    ``freq`` and ``accel`` as in :func:`pss_ieeest`. A second input (MODE2 ≠ 0) is
+    refused: the PSS slot reads one signal.
+    """
+    from pssynth.errors import CaseDataError
+    from pssynth.powersys.models.pss_input import CODE_NAMES
+    from pssynth.powersys.models.pss_st2cut import st2cut_controller
+
+    ic, ic2 = int(p["MODE"]), int(p["MODE2"])
+    if ic2 != 0:
+        return Mapping(None, "refused", f"ST2CUT second input MODE2 = {ic2} "
+                       f"({CODE_NAMES.get(ic2, 'unknown')}): pssynth's PSS slot reads one "
+                       "signal; the generator runs without PSS")
+    if ic not in CODE_NAMES:
+        return Mapping(None, "refused", f"ST2CUT input MODE = {ic}: expected 1..6 (0: no "
+                       "input, no stabilizing signal); the generator runs without PSS")
+    if p["T4"] <= 0.0:
+        return Mapping(None, "refused", f"ST2CUT washout T4 = {p['T4']:g} s is not a "
+                       "washout (generator runs without PSS)")
+    params = {"k1": p["K1"], "t1_s": p["T1"], "t3_s": p["T3"], "t4_s": p["T4"],
+              **{f"t{k}_s": p[f"T{k}"] for k in range(5, 11)},
+              "vs_max_pu": p["LSMAX"], "vs_min_pu": p["LSMIN"], "input_code": float(ic)}
+    if ic == 2:
+        params["freq_tf_s"], params["freq_tw_s"] = freq
+    if ic == 4:
+        params["input_scale"], params["pacc_te"] = accel
+    try:
+        st2cut_controller(params)
+    except CaseDataError as exc:
+        return Mapping(None, "refused", f"ST2CUT: {exc} (generator runs without PSS)")
+    reasons = []
+    if p["K1"] == 0.0:
+        reasons.append("K1 = 0: the stabilizer's output is zero, as in the source")
+    if p["VCU"] != 0.0 and abs(p["VCU"]) < 50 or p["VCL"] != 0.0 and abs(p["VCL"]) < 50:
+        reasons.append(f"output cut-off on terminal voltage VCU/VCL = {p['VCU']:g}/"
+                       f"{p['VCL']:g} dropped")
+    if ic == 6:
+        reasons.append("input dV/dt (MODE 6) through a derivative filter s/(1 + 0.02 s)")
+    dev = Device("pss", "st2cut", params, label=label)
+    exact = (f"ST2CUT → st2cut on {CODE_NAMES[ic]} (K1/(1 + sT1), T3·s/(1 + sT4), three "
+             "lead-lags: the same transfer function)")
+    if reasons:
+        return Mapping(dev, "substituted" if any("dropped" in r or "filter" in r
+                                                 for r in reasons) else "mapped",
+                       "; ".join([exact] + reasons))
+    return Mapping(dev, "mapped", exact)
 
 
 def map_model(model: str, p: TMapping[str, float], *, label: str = "", xd_p: float = 0.0,
@@ -409,14 +553,20 @@ def map_model(model: str, p: TMapping[str, float], *, label: str = "", xd_p: flo
         return exciter_dc(model, p, label=label)
     if model == "SEXS":
         return exciter_sexs(p, label=label)
-    if model in ("ESST1A", "EXST1"):
+    if model == "ESST1A":
         return exciter_static(model, p, label=label)
+    if model == "EXST1":
+        return exciter_exst1(p, label=label)
+    if model == "ESST3A":
+        return exciter_esst3a(p, label=label)
     if model in ("TGOV1", "TGOV1N"):
         return governor_tgov1(p, label=label, model=model)
     if model == "IEEEG1":
         return governor_ieeeg1(p, label=label)
     if model == "IEEEST":
         return pss_ieeest(p, label=label)
+    if model == "ST2CUT":
+        return pss_st2cut(p, label=label)
     raise KeyError(model)
 
 

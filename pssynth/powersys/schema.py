@@ -121,6 +121,44 @@ EXCITER_MODELS: dict[str, tuple[Param, ...]] = {
         _p("efd_max_pu", 99.0, "any", "field voltage upper limit"),
         _p("efd_min_pu", -99.0, "any", "field voltage lower limit"),
     ),
+    # IEEE EXST1 (ANDES / PSS/E): ST1A-type with its rate feedback sKF/(1 + sTF)
+    "exst1": (
+        _p("tr_s", 0.0, "nonnegative", "voltage transducer time constant (0: no state)"),
+        _p("ka", None, "positive", "regulator gain KA"),
+        _p("ta_s", 0.0, "nonnegative", "regulator time constant TA (0: no state)"),
+        _p("tb_s", 0.0, "nonnegative", "lead-lag lag TB (0: none)"),
+        _p("tc_s", 0.0, "nonnegative", "lead-lag lead TC"),
+        _p("vr_max_pu", 99.0, "any", "field voltage upper limit VRMAX"),
+        _p("vr_min_pu", -99.0, "any", "field voltage lower limit VRMIN"),
+        _p("kf", 0.0, "nonnegative", "rate feedback gain KF"),
+        _p("tf_s", 1.0, "nonnegative", "rate feedback time constant TF (> 0 when KF > 0)"),
+        _p("vi_max_pu", 99.0, "any", "input limit VIMAX"),
+        _p("vi_min_pu", -99.0, "any", "input limit VIMIN"),
+    ),
+    # IEEE ESST3A (ANDES / PSS/E): compound-source static exciter, GENROU machines only
+    "esst3a": (
+        _p("tr_s", 0.0, "nonnegative", "voltage transducer time constant (0: no state)"),
+        _p("vi_max_pu", 99.0, "any", "input limit VIMAX"),
+        _p("vi_min_pu", -99.0, "any", "input limit VIMIN"),
+        _p("km", None, "positive", "inner loop gain KM"),
+        _p("tc_s", 0.0, "nonnegative", "lead-lag lead TC"),
+        _p("tb_s", 0.0, "nonnegative", "lead-lag lag TB (0: none)"),
+        _p("ka", None, "positive", "regulator gain KA"),
+        _p("ta_s", 0.0, "nonnegative", "regulator time constant TA (0: no state)"),
+        _p("vr_max_pu", 99.0, "any", "regulator output upper limit VRMAX"),
+        _p("vr_min_pu", -99.0, "any", "regulator output lower limit VRMIN"),
+        _p("kg", 0.0, "nonnegative", "feedback gain KG of the inner loop"),
+        _p("kp", None, "positive", "potential circuit gain KP"),
+        _p("ki", 0.0, "nonnegative", "current circuit gain KI"),
+        _p("vb_max_pu", 99.0, "positive", "power source upper limit VBMAX"),
+        _p("kc", 0.0, "nonnegative", "rectifier loading factor KC"),
+        _p("xl_pu", 0.0, "nonnegative", "reactance XL of the compound source"),
+        _p("vg_max_pu", 99.0, "any", "inner loop feedback upper limit VGMAX"),
+        _p("theta_p_deg", 0.0, "any", "potential circuit phase angle THETAP (degrees)"),
+        _p("tm_s", 0.0, "nonnegative", "inner loop time constant TM (0: no state)"),
+        _p("vm_max_pu", 99.0, "any", "inner loop output upper limit VMMAX"),
+        _p("vm_min_pu", 0.0, "any", "inner loop output lower limit VMMIN"),
+    ),
 }
 
 GOVERNOR_MODELS: dict[str, tuple[Param, ...]] = {
@@ -141,6 +179,16 @@ GOVERNOR_MODELS: dict[str, tuple[Param, ...]] = {
         _p("v_max_pu", 1.0, "any", "valve upper limit"),
         _p("v_min_pu", 0.0, "any", "valve lower limit"),
         _p("dt_pu", 0.0, "nonnegative", "turbine damping Dt"),
+    ),
+    # PST's tg: 1/R · 1/(1 + sTs) · (1 + sT3)/(1 + sTc) · (1 + sT4)/(1 + sT5)
+    "pst_tg": (
+        _p("r_pu", None, "positive", "droop R (PST gives 1/R)"),
+        _p("t_max_pu", 1.0, "positive", "maximum power order Tmax (machine base)"),
+        _p("ts_s", 0.0, "nonnegative", "servo time constant Ts"),
+        _p("tc_s", 0.0, "nonnegative", "governor lag Tc"),
+        _p("t3_s", 0.0, "nonnegative", "governor lead T3 (transient gain)"),
+        _p("t4_s", 0.0, "any", "turbine (HP section) lead T4 (< 0: hydro water hammer)"),
+        _p("t5_s", 0.0, "nonnegative", "reheater lag T5"),
     ),
 }
 
@@ -173,6 +221,37 @@ PSS_MODELS: dict[str, tuple[Param, ...]] = {
         _p("ks", None, "any", "gain KS (pu VS / pu speed)"),
         _p("vs_max_pu", 99.0, "any", "output upper limit LSMAX"),
         _p("vs_min_pu", -99.0, "any", "output lower limit LSMIN"),
+        _p("input_code", 1.0, "positive", "input signal (IEEEST MODE): 1 speed, 2 bus "
+           "frequency, 3 electrical power, 4 accelerating power (Tm − Tm0), 5 bus voltage, "
+           "6 dV/dt"),
+        _p("input_scale", 1.0, "positive", "input 4: factor k of k·(Tm − c·Te) (ANDES: "
+           "machine/system MVA ratio, its system-base Tm)"),
+        _p("pacc_te", 0.0, "nonnegative", "input 4: c of k·(Tm − c·Te) (0: ANDES Tm − Tm0; "
+           "1: PSS/E accelerating power)"),
+        _p("td_s", 0.02, "positive", "input 6: derivative filter s/(1 + s·Td) time constant"),
+        _p("freq_tf_s", 0.02, "nonnegative", "input 2: bus frequency measurement filter Tf"),
+        _p("freq_tw_s", 0.1, "positive", "input 2: bus frequency measurement washout Tw"),
+    ),
+    # ST2CUT (ANDES / PSS/E) with one input: K1/(1 + sT1), washout T3·s/(1 + sT4), 3 lead-lags
+    "st2cut": (
+        _p("k1", None, "any", "transducer gain K1"),
+        _p("t1_s", 0.0, "nonnegative", "transducer lag T1"),
+        _p("t3_s", None, "nonnegative", "washout numerator T3 (T3·s/(1 + sT4))"),
+        _p("t4_s", None, "positive", "washout time constant T4"),
+        _p("t5_s", 0.0, "nonnegative", "first lead T5"),
+        _p("t6_s", 0.0, "nonnegative", "first lag T6"),
+        _p("t7_s", 0.0, "nonnegative", "second lead T7"),
+        _p("t8_s", 0.0, "nonnegative", "second lag T8"),
+        _p("t9_s", 0.0, "nonnegative", "third lead T9"),
+        _p("t10_s", 0.0, "nonnegative", "third lag T10"),
+        _p("vs_max_pu", 99.0, "any", "output upper limit LSMAX"),
+        _p("vs_min_pu", -99.0, "any", "output lower limit LSMIN"),
+        _p("input_code", 1.0, "positive", "input signal MODE (as ieeest's input_code)"),
+        _p("input_scale", 1.0, "positive", "input 4: k of k·(Tm − c·Te)"),
+        _p("pacc_te", 0.0, "nonnegative", "input 4: c of k·(Tm − c·Te)"),
+        _p("td_s", 0.02, "positive", "input 6: derivative filter time constant"),
+        _p("freq_tf_s", 0.02, "nonnegative", "input 2: bus frequency measurement filter Tf"),
+        _p("freq_tw_s", 0.1, "positive", "input 2: bus frequency measurement washout Tw"),
     ),
 }
 

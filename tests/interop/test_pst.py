@@ -85,20 +85,59 @@ tg_con = [1 1 1 20 1.2 0.2 {tc} {t3} 2.0 7.0;
 """
 
 
-def test_pst_governor_mapping_exact_or_stated():
-    case, rep = parse_pst(PST_SMALL.format(tc=0.5, t3=0.5, t4=2.0, t5=7.0), file="s.m")
-    g1 = case.generator("G1").governor.params
-    assert dict(g1) == {"r_pu": 1 / 20, "t1_s": 0.2, "t2_s": 2.0, "t3_s": 7.0,
-                        "v_max_pu": 1.2, "v_min_pu": 0.0}
+def test_pst_governor_is_pst_tg_with_its_transfer_function():
+    """PST's tg → pst_tg with the file's parameters; its linear model (from ω to Tm) is
+    PST's cascade −1/R · 1/(1 + sTs) · (1 + sT3)/(1 + sTc) · (1 + sT4)/(1 + sT5)."""
+    case, rep = parse_pst(PST_SMALL.format(tc=0.5, t3=0.2, t4=2.0, t5=7.0), file="s.m")
+    g1 = case.generator("G1").governor
+    assert g1.model == "pst_tg"
+    assert dict(g1.params) == {"r_pu": 1 / 20, "t_max_pu": 1.2, "ts_s": 0.2, "tc_s": 0.5,
+                               "t3_s": 0.2, "t4_s": 2.0, "t5_s": 7.0}
     e = [x for x in rep.entries if x.record.startswith("tg_con")]
-    assert e[0].action == "mapped" and "cancels" in e[0].detail
-    # G2: T3 = 0, Ts = 0.1, Tc = 0.5 and a turbine lead-lag 2/7: lumped
-    g2 = case.generator("G2").governor.params
-    assert g2["t1_s"] == pytest.approx(0.6) and g2["r_pu"] == pytest.approx(0.04)
-    assert e[1].action == "substituted" and "lumped" in e[1].detail
+    assert all(x.action == "mapped" and "pst_tg" in x.detail for x in e)
+    from pssynth.powersys.models.governor import KERNELS, governor_params
+
+    k = KERNELS["pst_tg"]
+    p = governor_params("pst_tg", [case.generator("G1")])
+    v = {n: np.array([0.5]) for n in k.variables}
+    J = k.jacobian(v, p)
+    tc = k.time_constants(p)
+    own, n = k.own, len(k.own)
+    A = np.zeros((n, n))
+    b = np.zeros(n)
+    for (eq, var), val in J.items():
+        if var in own:
+            A[own.index(eq), own.index(var)] += float(val[0])
+        elif var == "omega":
+            b[own.index(eq)] += float(val[0])
+    T = np.array([float(tc[o][0]) for o in own])
+    dyn = [i for i in range(n) if T[i] > 0]
+    alg = [i for i in range(n) if T[i] == 0]
+    for s in 1j * np.array([0.1, 1.0, 5.0]):
+        M = np.diag(np.where(T > 0, s * T, 0.0)) - A      # (sT − A) z = b·Δω
+        z = np.linalg.solve(M, b)
+        want = (-20 / (1 + 0.2 * s) * (1 + 0.2 * s) / (1 + 0.5 * s)
+                * (1 + 2.0 * s) / (1 + 7.0 * s))
+        assert abs(z[own.index("tm")] - want) < 1e-12 * abs(want)
+    assert dyn and alg
+    # a lead without its lag is refused (PST divides by the lag)
+    _, rep2 = parse_pst(PST_SMALL.format(tc=0.0, t3=0.2, t4=2.0, t5=7.0), file="s.m")
+    assert {x.record for x in rep2.refused} == {"tg_con machine 1"}
     assert case.base_mva == 100.0 and case.f_hz == 50.0
     assert case.transformers[0].tap_ratio == 1.05
     assert case.slack_generator.name == "G1"
+
+
+def test_pst_load_modulation_rows_are_inactive_inputs():
+    text = PST_SMALL.format(tc=0.5, t3=0.0, t4=2.0, t5=7.0) + """
+lmod_con = [1 2 100 1 -1 1 0.05];
+rlmod_con = [1 2 100 1 -1 1 0.05];
+"""
+    case, rep = parse_pst(text, file="s.m")
+    assert not rep.refused
+    notes = {e.record: e for e in rep.entries if "mod_con" in e.record}
+    assert set(notes) == {"lmod_con matrix", "rlmod_con matrix"}
+    assert all(e.action == "ignored" and "inactive" in e.detail for e in notes.values())
 
 
 def test_pst_bus_without_rated_voltage_and_no_machine_are_stated():
@@ -229,4 +268,53 @@ def test_pst_inactive_governors_are_dropped_with_a_note():
     assert off == {"G2", "G3", "G6", "G8", "G9"}         # 1/R = 0.00*20.0 in the file
     notes = {e.record: e.detail for e in rep.entries if e.record.startswith("tg_con")}
     assert "inactive governor" in notes["tg_con machine 2"]
-    assert case.generator("G10").governor.values["t2_s"] == 0.0   # T_4 = -1 s dropped
+    g10 = case.generator("G10").governor           # hydro: PST's negative lead kept
+    assert g10.model == "pst_tg" and g10.values["t4_s"] == -1.0
+
+
+# ------------------------------------- the PSTess two-area files against PST's own modes
+#: PST's svm_mgen modes of d2asbe (static exciters, no PSS) as reported with issue 20.
+PST_D2ASBE = ((0.6217, -0.0176), (1.1281, 0.0066), (1.1646, 0.0774))
+
+
+def _em_modes(case):
+    from pssynth.powersys import initialize
+    from pssynth.powersys.linearize import linearize_equilibrium
+    from tests.interop import andes_runs as ar
+
+    lin = linearize_equilibrium(initialize(case, solve_power_flow(case, tol=1e-12)))
+    m = ar.matrix_modes(lin.A, lin.state_names)
+    return m.eigenvalues, [m.eigenvalues[i] for i in ar.electromechanical(m, ar.pssynth_is_mech)]
+
+
+@pytest.mark.parametrize("stem", ["d2asb", "d2asbe", "d2asbeg"])
+def test_pst_two_area_files_have_no_invented_machine(stem):
+    """Generation without machine data (bus 101) is PST's constant admittance, not a
+    machine: four generators, three electromechanical modes (no extra mode), PST's tg as
+    pst_tg in d2asbeg."""
+    from pssynth.interop.pst import read_pst
+
+    case, rep = read_pst(_pstess(f"{stem}.m"))
+    assert not rep.refused
+    assert [g.name for g in case.generators] == ["G1", "G2", "G3", "G4"]
+    assert all(g.machine.model == "genrou" for g in case.generators)
+    if stem != "d2asb":
+        assert any(s.name == "GI101" for s in case.shunts)
+    if stem == "d2asbeg":
+        assert all(g.governor.model == "pst_tg" for g in case.generators)
+    _, em = _em_modes(case)
+    assert len(em) == 3
+
+
+def test_pst_d2asbe_modes_near_pst():
+    """d2asbe against PST's own modes: within 0.5 % in frequency and 0.007 in ζ, the
+    largest real part within 0.003 of PST's +0.069 (measured 0.13–0.41 %, ζ up to 0.0062,
+    +0.067). Issue 20's target of 0.1 % / 0.001 is not met (see docs/validation.md)."""
+    from pssynth.interop.pst import read_pst
+
+    case, _ = read_pst(_pstess("d2asbe.m"))
+    lam, em = _em_modes(case)
+    assert abs(max(lam.real) - 0.069) < 0.003
+    for lq, (f, z) in zip(em, PST_D2ASBE):
+        assert abs(lq.imag / (2 * np.pi) - f) / f < 0.005
+        assert abs(-lq.real / abs(lq) - z) < 0.007
