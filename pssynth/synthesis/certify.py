@@ -9,6 +9,7 @@ NOT certified, with the reason.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any, Mapping, Sequence
 
 import numpy as np
@@ -17,13 +18,15 @@ from pssynth.errors import SynthesisInputError
 from pssynth.synthesis.lmi import NamedLMI
 from pssynth.synthesis.norms import (h2_norm, hinf_norm, least_damping,
                                      spectral_abscissa)
+from pssynth.synthesis.options import with_overrides
 from pssynth.synthesis.plant import (GeneralizedPlant, InterconnectedPlant,
                                      require_continuous)
 from pssynth.synthesis.results import (Certificate, DecentralizedController,
                                        StateSpaceController)
 
 __all__ = ["as_controller", "closed_loop", "state_feedback_plant",
-           "interconnected_closed_loop", "achieved_xi", "certify", "lmi_check_values"]
+           "interconnected_closed_loop", "achieved_xi", "certify", "Claims",
+           "lmi_check_values"]
 
 
 def as_controller(controller) -> StateSpaceController:
@@ -168,20 +171,13 @@ def lmi_check_values(lmis: Sequence[NamedLMI] | Mapping[str, Any]) -> dict[str, 
     return out
 
 
-def certify(g: GeneralizedPlant | None, controller, *,
-            gamma_hinf: float | None = None, gamma_h2: float | None = None,
-            lmis: Sequence[NamedLMI] | Mapping[str, Any] = (), margin: float = 0.0,
-            alpha: float = 0.0, rtol: float = 1e-6, lmi_accept: float = 0.5,
-            plant: InterconnectedPlant | None = None,
-            xi_claimed: Sequence[float] | None = None, xi_required: float | None = None,
-            extra_details: dict | None = None) -> Certificate:
-    """Check a design independently of the LMI that produced it.
+@dataclass(frozen=True)
+class Claims:
+    """What a design claims, for :func:`certify` to check; every field can also be given
+    to it by name.
 
     Parameters
     ----------
-    g : GeneralizedPlant or None
-        Plant for the closed-loop norms (None: only the interconnected checks).
-    controller : controller or static gain
     gamma_hinf, gamma_h2 : float, optional
         Claimed bounds; the certificate fails if ||T_zw|| exceeds them by more than
         ``rtol`` (relative).
@@ -193,22 +189,59 @@ def certify(g: GeneralizedPlant | None, controller, *,
         Reported margin.
     alpha : float
         Required degree of stability: spectral abscissa must be < -alpha (+ rtol).
+    rtol : float
+        Relative tolerance of every comparison.
+    lmi_accept : float
+        Fraction of each LMI's margin demanded at the returned point.
     plant : InterconnectedPlant, optional
         For eigenvalues of the full interconnected loop and achieved xi_i (eq. 5.2).
     xi_claimed : sequence of float, optional
         Bounds claimed by the synthesis; must be <= achieved (to ``rtol``).
     xi_required : float, optional
         If given, every achieved xi_i must be >= it (e.g. 1.0 for nominal stability).
+    extra_details : dict, optional
+        Copied into the certificate's ``details``.
+    """
+
+    gamma_hinf: float | None = None
+    gamma_h2: float | None = None
+    lmis: Sequence[NamedLMI] | Mapping[str, Any] = ()
+    margin: float = 0.0
+    alpha: float = 0.0
+    rtol: float = 1e-6
+    lmi_accept: float = 0.5
+    plant: InterconnectedPlant | None = None
+    xi_claimed: Sequence[float] | None = None
+    xi_required: float | None = None
+    extra_details: dict | None = None
+
+
+def certify(g: GeneralizedPlant | None, controller, claims: Claims | None = None,
+            **overrides) -> Certificate:
+    """Check a design independently of the LMI that produced it.
+
+    Parameters
+    ----------
+    g : GeneralizedPlant or None
+        Plant for the closed-loop norms (None: only the interconnected checks).
+    controller : controller or static gain
+    claims : Claims, optional
+        The bounds, LMIs, degree of stability and xi the design claims; see
+        :class:`Claims`.
+    **overrides
+        Any field of :class:`Claims` by name (``gamma_hinf=1.2``, ``lmis=...``).
 
     Returns
     -------
     Certificate
+        Eigenvalues of the closed loop (the full interconnected one with ``plant``),
+        the norms by :mod:`pssynth.synthesis.norms`, the achieved xi, and each LMI
+        re-evaluated in numpy; ``certified`` when every claim holds.
     """
-    reasons: list[str] = []
-    details: dict = dict(extra_details or {})
+    c = with_overrides(Claims, claims, overrides, "certify")
+    details: dict = dict(c.extra_details or {})
     K = as_controller(controller)
-    hinf = h2 = None
-    xi = None
+    plant, rtol = c.plant, c.rtol
     for pl in (g, plant):
         if pl is not None:
             require_continuous(pl, "certify")
@@ -219,50 +252,60 @@ def certify(g: GeneralizedPlant | None, controller, *,
     else:
         raise SynthesisInputError("certify: expected a GeneralizedPlant or an "
                                   "InterconnectedPlant, got neither", field="g")
-    if plant is not None:
-        A_full = interconnected_closed_loop(plant, K)[0]
-    else:
-        A_full = A
+    A_full = interconnected_closed_loop(plant, K)[0] if plant is not None else A
     eigs = np.linalg.eigvals(A_full) if A_full.size else np.zeros(0, complex)
     sa = spectral_abscissa(eigs)
     zmin = least_damping(eigs)
-    zosc = least_damping(eigs, oscillatory_only=True)
-    details["min_damping_oscillatory"] = zosc
+    details["min_damping_oscillatory"] = least_damping(eigs, oscillatory_only=True)
     details["closed_loop_order"] = int(A_full.shape[0])
-    if not sa < -alpha + rtol * max(1.0, abs(alpha)):
+    reasons: list[str] = []
+    if not sa < -c.alpha + rtol * max(1.0, abs(c.alpha)):
         reasons.append(f"closed loop not stable enough: spectral abscissa {sa:.6g} "
-                       f">= {-alpha:.6g}")
-    if g is not None:
-        if gamma_hinf is not None:
-            hinf = hinf_norm((A, B, C, D)) if spectral_abscissa(A) < 0 else float("inf")
-            if not hinf <= gamma_hinf * (1 + rtol):
-                reasons.append(f"||T_zw||_inf = {hinf:.8g} exceeds the claimed gamma "
-                               f"{gamma_hinf:.8g}")
-        if gamma_h2 is not None:
-            h2 = h2_norm((A, B, C, D))
-            if not h2 <= gamma_h2 * (1 + rtol):
-                reasons.append(f"||T_zw||_2 = {h2:.8g} exceeds the claimed bound "
-                               f"{gamma_h2:.8g}")
+                       f">= {-c.alpha:.6g}")
+    hinf, h2 = (_check_norms((A, B, C, D), c, reasons) if g is not None else (None, None))
+    xi = None
     if plant is not None:
-        xi = achieved_xi(plant, K, direction=xi_claimed)
-        if xi_claimed is not None:
-            # direction = claimed, so certified iff the scaling rho >= 1
-            if not xi[0] >= xi_claimed[0] * (1 - rtol):
-                reasons.append(f"claimed xi {tuple(round(v, 6) for v in xi_claimed)} "
-                               f"not certified: only {tuple(round(v, 6) for v in xi)} "
-                               f"along that direction")
-        if xi_required is not None and min(xi) < xi_required:
-            reasons.append(f"achieved xi {tuple(round(v, 6) for v in xi)} below the "
-                           f"required {xi_required}")
+        xi = _check_xi(plant, K, c, reasons)
         details["xi_ge_1"] = bool(min(xi) >= 1.0)
-    vals = lmi_check_values(lmis)
     lmi_min = {}
-    for name, (v, mg) in vals.items():
+    for name, (v, mg) in lmi_check_values(c.lmis).items():
         lmi_min[name] = v
-        if not v >= lmi_accept * mg:
+        if not v >= c.lmi_accept * mg:
             reasons.append(f"LMI {name!r} not definite at the returned point: signed "
-                           f"extreme eigenvalue {v:.3e} < {lmi_accept * mg:.3e}")
+                           f"extreme eigenvalue {v:.3e} < {c.lmi_accept * mg:.3e}")
     return Certificate(certified=not reasons, reasons=tuple(reasons),
                        spectral_abscissa=sa, min_damping=float(zmin) if zmin is not None
                        else float("nan"), hinf_norm=hinf, h2_norm=h2, xi=xi,
-                       lmi_min_eigs=lmi_min, margin=margin, details=details)
+                       lmi_min_eigs=lmi_min, margin=c.margin, details=details)
+
+
+def _check_norms(cl, c: Claims, reasons: list):
+    """The claimed H-inf and H2 bounds against the independent norms of the loop."""
+    A = cl[0]
+    hinf = h2 = None
+    if c.gamma_hinf is not None:
+        hinf = hinf_norm(cl) if spectral_abscissa(A) < 0 else float("inf")
+        if not hinf <= c.gamma_hinf * (1 + c.rtol):
+            reasons.append(f"||T_zw||_inf = {hinf:.8g} exceeds the claimed gamma "
+                           f"{c.gamma_hinf:.8g}")
+    if c.gamma_h2 is not None:
+        h2 = h2_norm(cl)
+        if not h2 <= c.gamma_h2 * (1 + c.rtol):
+            reasons.append(f"||T_zw||_2 = {h2:.8g} exceeds the claimed bound "
+                           f"{c.gamma_h2:.8g}")
+    return hinf, h2
+
+
+def _check_xi(plant, K, c: Claims, reasons: list):
+    """The achieved xi (eq. 5.2) against the claimed and the required ones."""
+    xi = achieved_xi(plant, K, direction=c.xi_claimed)
+    if c.xi_claimed is not None:
+        # direction = claimed, so certified iff the scaling rho >= 1
+        if not xi[0] >= c.xi_claimed[0] * (1 - c.rtol):
+            reasons.append(f"claimed xi {tuple(round(v, 6) for v in c.xi_claimed)} "
+                           f"not certified: only {tuple(round(v, 6) for v in xi)} "
+                           f"along that direction")
+    if c.xi_required is not None and min(xi) < c.xi_required:
+        reasons.append(f"achieved xi {tuple(round(v, 6) for v in xi)} below the "
+                       f"required {c.xi_required}")
+    return xi
