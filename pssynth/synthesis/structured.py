@@ -375,9 +375,10 @@ def _null(M, rows):
     return sla.null_space(M)
 
 
-def _algorithm_iv(prob: _Problem, gamma, h2_weight, *, max_iter, tol, margin, solver,
-                  lyap_bound, log, progress):
-    """Sequential linearisation of tr(PQ) (5.75-5.76); returns (P, Q, Y, gamma_full)."""
+def _alg4_constraints(prob: _Problem, gamma, margin, lyap_bound):
+    """The eliminated LMIs (5.64), (5.65), the H2 bound (5.74) and the coupling (5.67)
+    of Algorithm IV in P, Q (and Y), at the level gamma (a variable when None).
+    Returns (constraints, P, Q, Y or None, g)."""
     import cvxpy as cp
     L = prob.loop
     n, n0 = prob.n, prob.n0
@@ -424,6 +425,15 @@ def _algorithm_iv(prob: _Problem, gamma, h2_weight, *, max_iter, tol, margin, so
             cons.append(0.5 * (R + R.T) >> margin * np.eye(R.shape[0]))
         S = cp.bmat([[Y, B0.T @ NS], [NS.T @ B0, NS.T @ Q @ NS]])
         cons.append(0.5 * (S + S.T) >> margin * np.eye(S.shape[0]))
+    return cons, P, Q, Y, g
+
+
+def _algorithm_iv(prob: _Problem, gamma, h2_weight, *, max_iter, tol, margin, solver,
+                  lyap_bound, log, progress):
+    """Sequential linearisation of tr(PQ) (5.75-5.76); returns (P, Q, Y, gamma_full)."""
+    import cvxpy as cp
+    n = prob.n
+    cons, P, Q, Y, g = _alg4_constraints(prob, gamma, margin, lyap_bound)
     kw = {"solver": solver or "CLARABEL"}
     gamma_full = None
 
