@@ -353,32 +353,6 @@ def _at(G: np.ndarray, entries) -> np.ndarray:
     return G[list(rows), list(cols)]
 
 
-def _corrector(loop, Kof, lam, thp, entries, iters, h=None):
-    """Descent of the true norm in the free entries at fixed lambda (Armijo steps)."""
-    h, gr = _norm_grad(loop, Kof(lam, thp), entries)
-    step = 1e-2 * max(1.0, float(np.max(np.abs(thp))) if thp.size else 1.0)
-    evals = 1
-    for _ in range(iters):
-        if gr is None or not np.any(gr):
-            break
-        gn = float(np.linalg.norm(gr))
-        d = -gr / gn
-        while step > 1e-9:
-            hn, grn = _norm_grad(loop, Kof(lam, thp + step * d), entries)
-            evals += 1
-            if hn < h - 1e-3 * step * gn:
-                break
-            step *= 0.5
-        else:
-            break
-        dec = h - hn
-        thp, h, gr = thp + step * d, hn, grn
-        step *= 2.0
-        if dec < 1e-4 * h:
-            break
-    return thp, h, evals
-
-
 def _active_peaks(loop, K, entries, rel=0.05, n_grid=160):
     """||T||_inf of the loop closed by K and the gradients of its near-active peaks.
 
@@ -425,16 +399,10 @@ def _active_peaks(loop, K, entries, rel=0.05, n_grid=160):
                 wk / np.maximum(np.array(cand), 1e-12)))) > 1e-4):
             cand.append(wk)
     vals, grads = [], []
-    Ib = np.eye(n)
     for wk in cand:
-        R = np.linalg.solve(1j * wk * Ib - A, np.hstack([B, loop.Bu]))
-        RB, RBu = R[:, :B.shape[1]], R[:, B.shape[1]:]
-        U, sg, Vh = np.linalg.svd(C @ RB + D)
-        a = (loop.Dzu + C @ RBu).conj().T @ U[:, 0]
-        b = (loop.Cy @ RB + loop.Dyw) @ Vh[0].conj()
-        G = np.real(np.outer(a.conj(), b))
-        vals.append(float(sg[0]))
-        grads.append(np.array([G[r, c] for (r, c) in entries]))
+        sg, G = loop.sigma_grad(K, wk)
+        vals.append(sg)
+        grads.append(_at(G, entries))
     return h, np.array(vals), np.array(grads)
 
 
