@@ -37,7 +37,7 @@ from pssynth.synthesis.homotopy import (HomotopyOptions, HomotopyResult, _active
                                         _bfgs_corrector, _brl_cert,
                                         _damping_penalty, _damping_polish,
                                         _decentralized_pattern, _extract,
-                                        _nonsmooth_corrector, _norm_grad, _peak,
+                                        _at, _nonsmooth_corrector, _norm_grad, _peak,
                                         _sector_damping, homotopy_hinf,
                                         homotopy_options)
 from pssynth.synthesis.plant import GeneralizedPlant, check_scenario_set, scenario_labels
@@ -311,6 +311,25 @@ def _damping_over_scenarios(loops, Kof, th, entries, iters, opts, gamma_max, log
     z1 = _least_sector(loops, Kof(1.0, th), opts.zeta_shift)
     log({"stage": "damping region over the scenarios", "hinf_worst": float(h),
          "least_zeta_before": float(z0), "least_zeta": float(z1), "rho": float(rho)})
+    aim = min(1.02 * opts.zeta_min, 0.99)
+    if z1 < opts.zeta_min:
+        # the exact penalty stopped short of the region: max-min damping on the
+        # epigraph form with every scenario's norm below gamma_max
+        th, h, ev2 = _damping_epigraph(loops, Kof, th, entries, aim, opts.zeta_shift,
+                                       gamma_max, max(iters, 100))
+        ev += ev2
+        z2 = _least_sector(loops, Kof(1.0, th), opts.zeta_shift)
+        log({"stage": "damping region, epigraph SQP", "hinf_worst": float(h),
+             "least_zeta_before": float(z1), "least_zeta": float(z2)})
+        if z2 >= opts.zeta_min and h < gamma_max:
+            # back inside the region: lower the norm again, keeping the region
+            th3, h3, ev3, _ = _damping_polish(loops, Kof, th, entries, max(iters, 100),
+                                              aim, opts.zeta_shift, gamma_max,
+                                              norm_grad=_norm_grad_max,
+                                              penalty=_penalty_sum)
+            ev += ev3
+            if _least_sector(loops, Kof(1.0, th3), opts.zeta_shift) >= opts.zeta_min:
+                th, h = th3, h3
     return th, h, ev
 
 
@@ -396,3 +415,92 @@ def _certify_all(gplants, labels, ctrl, nominal, opts, log, t0,
         raise InfeasibleError(f"homotopy_hinf_multi: {msg}", status="certificate",
                               binding="scenarios", partial=res)
     return res
+
+
+def _sector_values(loops, K, entries, shift: float, n_low: int):
+    """The ``n_low`` least sector dampings (from ``shift``) of every scenario loop's
+    oscillatory eigenvalues and their gradients in the free entries
+    (:meth:`StaticLoop.eig_sensitivities`; zeta = -x / |mu - s|,
+    d zeta = (-y^2 dx + x y dy) / |mu - s|^3)."""
+    rows = [r for r, _ in entries]
+    cols = [c for _, c in entries]
+    vals, grads = [], []
+    for lp in loops:
+        lam, a, b = lp.eig_sensitivities(K)
+        idx = np.nonzero(lam.imag > 1e-9)[0]
+        if idx.size == 0:
+            continue
+        x, y = lam.real[idx] - shift, lam.imag[idx]
+        r = np.hypot(x, y)
+        order = np.argsort(-x / r)[:n_low]
+        for j in order:
+            k = idx[j]
+            dmu = a[k, rows] * b[cols, k]
+            vals.append(float(-x[j] / r[j]))
+            grads.append((-(y[j] ** 2) * dmu.real + x[j] * y[j] * dmu.imag) / r[j] ** 3)
+    return np.array(vals), np.array(grads).reshape(len(vals), len(entries))
+
+
+def _damping_epigraph(loops, Kof, th, entries, aim: float, shift: float,
+                      gamma_max: float, iters: int, n_low: int = 4):
+    """Max-min sector damping over the scenarios with every scenario's norm kept below
+    ``gamma_max``: SLSQP on the epigraph form (max t s.t. zeta_k^s(theta) >= t for the
+    ``n_low`` least-damped modes of every scenario, ||T^s||_inf <= gamma_max, t <= aim),
+    with the exact gradients of eigenvalue sensitivities and of the peak singular
+    values (:meth:`StaticLoop.hinf_grad`). Used where the exact penalty of
+    :func:`_damping_polish` stops short of the region (measured on the two-area-weak
+    sweep: 7.6 % for an aim of 8 %, while free order-2 local controllers of the same
+    structure reach 12 %). Returns ``(theta, worst norm, evaluations)``; the start when
+    no better point is found."""
+    import warnings
+
+    import scipy.optimize as so
+    m = len(entries)
+    n_eval = [0]
+
+    def values(x):
+        n_eval[0] += 1
+        K = Kof(1.0, x[:m])
+        z, dz = _sector_values(loops, K, entries, shift, n_low)
+        hs, dh = [], []
+        for lp in loops:
+            h, _, G = lp.hinf_grad(K)
+            if G is None:            # unstable: an infeasible point, pushed back
+                hs.append(1e3 * gamma_max)
+                dh.append(np.zeros(m))
+            else:
+                hs.append(h)
+                dh.append(_at(G, entries))
+        return z, dz, np.array(hs), np.array(dh)
+
+    cache = {}
+
+    def ev(x):
+        key = x.tobytes()
+        if key not in cache:
+            cache.clear()
+            cache[key] = values(x)
+        return cache[key]
+
+    z0, _, h0, _ = ev(np.r_[th, 0.0])
+    if not z0.size or np.max(h0) > gamma_max:
+        return th, float(np.max(h0)), n_eval[0]
+    cons = [{"type": "ineq", "fun": lambda x: ev(x)[0] - x[m],
+             "jac": lambda x: np.hstack([ev(x)[1], -np.ones((len(ev(x)[0]), 1))])},
+            {"type": "ineq", "fun": lambda x: gamma_max - ev(x)[2],
+             "jac": lambda x: np.hstack([-ev(x)[3], np.zeros((len(loops), 1))])}]
+    x0 = np.r_[th, float(np.min(z0))]
+    bounds = [(None, None)] * m + [(None, aim)]
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            res = so.minimize(lambda x: -x[m], x0, jac=lambda x: np.r_[np.zeros(m), -1.0],
+                              method="SLSQP", constraints=cons, bounds=bounds,
+                              options={"maxiter": int(iters), "ftol": 1e-9})
+            x1 = res.x
+        except (ValueError, np.linalg.LinAlgError, FloatingPointError):
+            x1 = x0
+    z1, _, h1, _ = values(np.r_[x1[:m], 0.0])
+    if z1.size and np.max(h1) <= gamma_max and np.min(z1) > np.min(z0):
+        return x1[:m], float(np.max(h1)), n_eval[0]
+    return th, float(np.max(h0)), n_eval[0]

@@ -115,3 +115,63 @@ def test_bad_scenario_sets_are_refused():
         homotopy_hinf_multi([], [1, 0])
     with pytest.raises(SynthesisInputError, match="labels"):
         homotopy_hinf_multi([g, g], [1, 0], labels=["only one"])
+
+
+def _osc_plants():
+    def osc(w):
+        return GeneralizedPlant(
+            A=[[-0.05, w, 0.2, 0.0], [-w, -0.05, 0.0, 0.0], [0.1, 0.0, -0.05, 1.0],
+               [0.0, 0.0, -1.0, -0.05]],
+            B1=np.eye(4)[:, :2], B2=np.array([[0, 0], [1.0, 0], [0, 0], [0, 1.0]]),
+            C1=np.vstack([np.eye(4)[:2], np.zeros((2, 4))]),
+            C2=np.array([[0, 1.0, 0, 0], [0, 0, 0, 1.0]]),
+            D12=np.vstack([np.zeros((2, 2)), 0.3 * np.eye(2)]),
+            D21=0.1 * np.eye(2), partition=((2, 1, 1), (2, 1, 1)))
+    return [osc(2.0), osc(2.6)]
+
+
+def _scenario_loops(plants, orders):
+    from pssynth.synthesis.homotopy import _augmented, _decentralized_pattern
+    from pssynth.synthesis.homotopy_multi import _theta_of
+    nominal = homotopy_hinf(plants[0], orders)
+    n = sum(orders)
+    entries, K_fix = _decentralized_pattern(plants[0], orders, n, 1.0)
+
+    def Kof(_lam, th):
+        K = K_fix.copy()
+        for j, (r, c) in enumerate(entries):
+            K[r, c] += th[j]
+        return K
+    th = _theta_of(nominal.controller, plants[0], orders, n, entries)
+    return [_augmented(g, n) for g in plants], Kof, th, entries
+
+
+def test_sector_damping_gradients_equal_finite_differences():
+    from pssynth.synthesis.homotopy_multi import _sector_values
+    loops, Kof, th, entries = _scenario_loops(_osc_plants(), (1, 1))
+    z, dz = _sector_values(loops, Kof(1.0, th), entries, 0.1, 3)
+    rng = np.random.default_rng(0)
+    d = rng.standard_normal(th.size)
+    eps = 1e-6
+    zp, _ = _sector_values(loops, Kof(1.0, th + eps * d), entries, 0.1, 3)
+    zm, _ = _sector_values(loops, Kof(1.0, th - eps * d), entries, 0.1, 3)
+    # the same modes in the same order at +-eps (no crossing at this point)
+    assert np.allclose((zp - zm) / (2 * eps), dz @ d, rtol=1e-4, atol=1e-7)
+
+
+def test_damping_epigraph_raises_the_least_damping_within_the_norm_bound():
+    """The epigraph step never ends with a worse least damping, and every scenario's
+    norm (independent, on a frequency grid) stays below gamma_max."""
+    from pssynth.synthesis.homotopy import _extract
+    from pssynth.synthesis.homotopy_multi import _damping_epigraph, _least_sector
+    plants = _osc_plants()
+    loops, Kof, th, entries = _scenario_loops(plants, (1, 1))
+    z0 = _least_sector(loops, Kof(1.0, th), 0.0)
+    h0 = max(_norm(g, _extract(plants[0], (1, 1), 2, Kof(1.0, th))) for g in plants)
+    gmax = 1.5 * h0
+    th1, h1, _ = _damping_epigraph(loops, Kof, th, entries, 0.5, 0.0, gmax, 100)
+    z1 = _least_sector(loops, Kof(1.0, th1), 0.0)
+    assert z1 >= z0 and z1 > z0 + 1e-3          # it moves, and up
+    ctrl = _extract(plants[0], (1, 1), 2, Kof(1.0, th1))
+    assert max(_norm(g, ctrl) for g in plants) <= gmax * (1 + 1e-6)
+    assert h1 <= gmax
