@@ -136,6 +136,218 @@ def _dS_dV(Y: sp.csr_matrix, V: np.ndarray) -> tuple[sp.csr_matrix, sp.csr_matri
     return sp.csr_matrix(dS_dVa), sp.csr_matrix(dS_dVm)
 
 
+@dataclass
+class _Network:
+    """What every Newton round needs of the case: the bus admittance matrix, the load and
+    scheduled generation vectors, the slack and PV buses (bus indices)."""
+
+    case: Case
+    Y: sp.csr_matrix
+    p_load: np.ndarray
+    q_load: np.ndarray
+    gens: list
+    slack_k: int
+    p_gen_set: np.ndarray
+    vset: dict[int, float]
+    pv_buses: list[int]
+
+    @property
+    def n(self) -> int:
+        return len(self.case.buses)
+
+    @classmethod
+    def of(cls, case: Case) -> "_Network":
+        idx = case.bus_index
+        p_load, q_load = _load_vectors(case)
+        gens = [g for g in case.generators if g.in_service]
+        slack_k = idx[case.slack_generator.bus]
+        p_gen_set = np.zeros(len(case.buses))
+        vset: dict[int, float] = {}
+        for g in gens:
+            if not g.slack:
+                p_gen_set[idx[g.bus]] += g.p_mw / case.base_mva
+            vset[idx[g.bus]] = g.v_set_pu
+        return cls(case=case, Y=case.ybus(), p_load=p_load, q_load=q_load, gens=gens,
+                   slack_k=slack_k, p_gen_set=p_gen_set, vset=vset,
+                   pv_buses=sorted(k for k in vset if k != slack_k))
+
+    def start(self, flat_start: bool) -> tuple[np.ndarray, np.ndarray]:
+        """Initial magnitudes and angles: the buses' own or flat, |V| of the PV buses set."""
+        case = self.case
+        Vm = np.array([b.v_pu for b in case.buses], dtype=float)
+        Va = np.radians([b.va_deg for b in case.buses])
+        if flat_start:
+            Vm[:] = 1.0
+            Va[:] = math.radians(case.bus(case.slack_generator.bus).va_deg)
+        for k, v in self.vset.items():
+            Vm[k] = v
+        return Vm, Va
+
+
+@dataclass
+class _Round:
+    """One Q-limit round: the bus types and the specified injections."""
+
+    pv: list[int]
+    pq: list[int]
+    non_slack: list[int]
+    p_spec: np.ndarray
+    q_spec: np.ndarray
+
+    @classmethod
+    def of(cls, net: _Network, q_fixed: dict[int, float]) -> "_Round":
+        n, slack_k = net.n, net.slack_k
+        pv = [k for k in net.pv_buses if k not in q_fixed]
+        q_spec = -net.q_load.copy()
+        for k, qg in q_fixed.items():
+            q_spec[k] += qg
+        return cls(pv=pv, pq=[k for k in range(n) if k != slack_k and k not in pv],
+                   non_slack=[k for k in range(n) if k != slack_k],
+                   p_spec=net.p_gen_set - net.p_load, q_spec=q_spec)
+
+
+def _newton(net: _Network, rnd: _Round, Vm: np.ndarray, Va: np.ndarray, *, tol: float,
+            max_iter: int, history: list[float]) -> tuple[np.ndarray, bool, int | None, int]:
+    """Newton–Raphson iterations of one round; ``Vm``, ``Va`` are updated in place and
+    every mismatch is appended to ``history``.
+
+    Returns
+    -------
+    (V, converged, worst_bus, iterations)
+        The complex voltages reached, whether the mismatch fell below ``tol``, the bus of
+        the largest mismatch at the last Jacobian built (None if none was), and the number
+        of Newton steps taken.
+    """
+    Y, n, pq, non_slack = net.Y, net.n, rnd.pq, rnd.non_slack
+    V = Vm * np.exp(1j * Va)
+    worst_bus, steps = None, 0
+    for it in range(max_iter + 1):
+        S = V * np.conj(Y @ V)
+        dP = S.real - rnd.p_spec
+        dQ = S.imag - rnd.q_spec
+        mis = np.concatenate([dP[non_slack], dQ[pq]])
+        err = float(np.max(np.abs(mis))) if mis.size else 0.0
+        history.append(err)
+        if not np.isfinite(err):
+            break
+        if err < tol:
+            return V, True, worst_bus, steps
+        if it == max_iter:
+            break
+        full = np.zeros(n)
+        full[non_slack] = np.abs(dP[non_slack])
+        fq = np.zeros(n)
+        fq[pq] = np.abs(dQ[pq])
+        worst_bus = int(np.argmax(np.maximum(full, fq)))
+        dS_dVa, dS_dVm = _dS_dV(Y, V)
+        J = sp.vstack([
+            sp.hstack([dS_dVa.real[non_slack][:, non_slack], dS_dVm.real[non_slack][:, pq]]),
+            sp.hstack([dS_dVa.imag[pq][:, non_slack], dS_dVm.imag[pq][:, pq]]),
+        ]).tocsc()
+        with warnings.catch_warnings():
+            # SuperLU warns on an exactly singular Jacobian (and returns NaN), UMFPACK
+            # raises RuntimeError; either ends the iteration as not converged
+            warnings.simplefilter("error", MatrixRankWarning)
+            try:
+                dx = spsolve(J, -mis)
+            except (MatrixRankWarning, RuntimeError):
+                break
+        if not np.all(np.isfinite(dx)):
+            break
+        Va[non_slack] += dx[:len(non_slack)]
+        Vm[pq] += dx[len(non_slack):]
+        V = Vm * np.exp(1j * Va)
+        steps += 1
+    return V, False, worst_bus, steps
+
+
+def _not_converged(net: _Network, rnd: _Round, V: np.ndarray, worst_bus: int | None,
+                   history: list[float], total_iter: int) -> ConvergenceError:
+    """The error of a failed round, naming the bus of the largest mismatch."""
+    case, n = net.case, net.n
+    S = V * np.conj(net.Y @ V)
+    mism = np.abs(S - (rnd.p_spec + 1j * rnd.q_spec))
+    mism[net.slack_k] = 0.0
+    for k in rnd.pv:
+        mism[k] = abs(S[k].real - rnd.p_spec[k])
+    worst = int(np.nanargmax(np.nan_to_num(mism, nan=np.inf))) if n > 1 else 0
+    if worst_bus is not None and not np.isfinite(history[-1]):
+        worst = worst_bus
+    return ConvergenceError(
+        f"power flow of case {case.name!r} did not converge after {total_iter} Newton "
+        f"iterations (largest mismatch {history[-1]:.3g} pu at bus "
+        f"{case.buses[worst].number}); check loads and dispatch, try a flat start or "
+        "a lighter loading", partial=tuple(history), iterations=total_iter,
+        bus=case.buses[worst].number)
+
+
+def _switch_at_q_limits(net: _Network, pv: list[int], q_gen_bus: np.ndarray,
+                        q_fixed: dict[int, float]) -> bool:
+    """Fix at its limit the reactive generation of every PV bus outside its limits
+    (``q_fixed`` updated); True when a bus was switched."""
+    case, idx = net.case, net.case.bus_index
+    changed = False
+    for k in pv:
+        on_bus = [g for g in net.gens if idx[g.bus] == k]
+        qmin = sum((g.q_min_mvar if g.q_min_mvar is not None else -np.inf)
+                   for g in on_bus) / case.base_mva
+        qmax = sum((g.q_max_mvar if g.q_max_mvar is not None else np.inf)
+                   for g in on_bus) / case.base_mva
+        if q_gen_bus[k] > qmax + 1e-9:
+            q_fixed[k] = qmax
+            changed = True
+        elif q_gen_bus[k] < qmin - 1e-9:
+            q_fixed[k] = qmin
+            changed = True
+    return changed
+
+
+def _generator_outputs(net: _Network, S: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per generator (``case.generators`` order) P (MW) and Q (Mvar): each bus's
+    generation shared among its units by rating (P for the slack, Q always)."""
+    case, idx = net.case, net.case.bus_index
+    s_gen_bus = S + (net.p_load + 1j * net.q_load)
+    gen_p = np.zeros(len(case.generators))
+    gen_q = np.zeros(len(case.generators))
+    for k in set(idx[g.bus] for g in net.gens):
+        on_bus = [(j, g) for j, g in enumerate(case.generators)
+                  if g.in_service and idx[g.bus] == k]
+        total_mva = sum(g.mva_base for _, g in on_bus)
+        p_fixed = sum(g.p_mw for _, g in on_bus if not g.slack)
+        for j, g in on_bus:
+            share = g.mva_base / total_mva
+            if g.slack:
+                gen_p[j] = s_gen_bus[k].real * case.base_mva - p_fixed
+            else:
+                gen_p[j] = g.p_mw
+            gen_q[j] = s_gen_bus[k].imag * case.base_mva * share
+    return gen_p, gen_q
+
+
+def _branch_flows(case: Case, V: np.ndarray, Vm: np.ndarray) -> tuple[list[dict], float]:
+    """Per in-service branch the flows at both ends, and the total losses (MW, branches
+    and shunt conductances)."""
+    flows = []
+    losses = 0.0
+    for br in case.branch_admittances():
+        f, t = br["f"], br["t"]
+        i_f = br["yff"] * V[f] + br["yft"] * V[t]
+        i_t = br["ytf"] * V[f] + br["ytt"] * V[t]
+        s_f = V[f] * np.conj(i_f) * case.base_mva
+        s_t = V[t] * np.conj(i_t) * case.base_mva
+        losses += (s_f + s_t).real
+        flows.append(dict(name=br["name"], **{"from": case.buses[f].number,
+                                              "to": case.buses[t].number},
+                          p_from_mw=float(s_f.real), q_from_mvar=float(s_f.imag),
+                          p_to_mw=float(s_t.real), q_to_mvar=float(s_t.imag),
+                          loss_mw=float((s_f + s_t).real)))
+    idx = case.bus_index
+    for sh in case.shunts:
+        if sh.in_service:
+            losses += sh.g_mw * Vm[idx[sh.bus]] ** 2
+    return flows, losses
+
+
 def solve_power_flow(case: Case, *, tol: float = 1e-10, max_iter: int = 30,
                      enforce_q_limits: bool = False, flat_start: bool = False,
                      max_q_rounds: int = 10) -> PowerFlowResult:
@@ -174,155 +386,30 @@ def solve_power_flow(case: Case, *, tol: float = 1e-10, max_iter: int = 30,
     >>> bool(pf.converged)
     True
     """
-    idx = case.bus_index
-    n = len(case.buses)
-    Y = case.ybus()
-    p_load, q_load = _load_vectors(case)
-    gens = [g for g in case.generators if g.in_service]
-    slack = case.slack_generator
-    slack_k = idx[slack.bus]
-    p_gen_set = np.zeros(n)
-    vset = {}
-    for g in gens:
-        if not g.slack:
-            p_gen_set[idx[g.bus]] += g.p_mw / case.base_mva
-        vset[idx[g.bus]] = g.v_set_pu
-    pv_buses = sorted(k for k in vset if k != slack_k)
-
-    Vm = np.array([b.v_pu for b in case.buses], dtype=float)
-    Va = np.radians([b.va_deg for b in case.buses])
-    if flat_start:
-        Vm[:] = 1.0
-        Va[:] = math.radians(case.bus(slack.bus).va_deg)
-    for k, v in vset.items():
-        Vm[k] = v
+    net = _Network.of(case)
+    Vm, Va = net.start(flat_start)
     q_fixed: dict[int, float] = {}  # PV buses switched to PQ → fixed generator Q (pu)
     history: list[float] = []
     total_iter = 0
-    q_limited: list[str] = []
-
     for _round in range(max_q_rounds + 1):
-        pv = [k for k in pv_buses if k not in q_fixed]
-        pq = [k for k in range(n) if k != slack_k and k not in pv]
-        non_slack = [k for k in range(n) if k != slack_k]
-        q_spec = -q_load.copy()
-        for k, qg in q_fixed.items():
-            q_spec[k] += qg
-        p_spec = p_gen_set - p_load
-        V = Vm * np.exp(1j * Va)
-        converged = False
-        worst_bus = None
-        for it in range(max_iter + 1):
-            S = V * np.conj(Y @ V)
-            dP = S.real - p_spec
-            dQ = S.imag - q_spec
-            mis = np.concatenate([dP[non_slack], dQ[pq]])
-            err = float(np.max(np.abs(mis))) if mis.size else 0.0
-            history.append(err)
-            if not np.isfinite(err):
-                break
-            if err < tol:
-                converged = True
-                break
-            if it == max_iter:
-                break
-            full = np.zeros(n)
-            full[non_slack] = np.abs(dP[non_slack])
-            fq = np.zeros(n)
-            fq[pq] = np.abs(dQ[pq])
-            worst_bus = int(np.argmax(np.maximum(full, fq)))
-            dS_dVa, dS_dVm = _dS_dV(Y, V)
-            J = sp.vstack([
-                sp.hstack([dS_dVa.real[non_slack][:, non_slack], dS_dVm.real[non_slack][:, pq]]),
-                sp.hstack([dS_dVa.imag[pq][:, non_slack], dS_dVm.imag[pq][:, pq]]),
-            ]).tocsc()
-            with warnings.catch_warnings():
-                # SuperLU warns on an exactly singular Jacobian (and returns NaN), UMFPACK
-                # raises RuntimeError; either ends the iteration as not converged
-                warnings.simplefilter("error", MatrixRankWarning)
-                try:
-                    dx = spsolve(J, -mis)
-                except (MatrixRankWarning, RuntimeError):
-                    break
-            if not np.all(np.isfinite(dx)):
-                break
-            Va[non_slack] += dx[:len(non_slack)]
-            Vm[pq] += dx[len(non_slack):]
-            V = Vm * np.exp(1j * Va)
-            total_iter += 1
+        rnd = _Round.of(net, q_fixed)
+        V, converged, worst_bus, steps = _newton(net, rnd, Vm, Va, tol=tol,
+                                                 max_iter=max_iter, history=history)
+        total_iter += steps
         if not converged:
-            S = V * np.conj(Y @ V)
-            mism = np.abs(S - (p_spec + 1j * q_spec))
-            mism[slack_k] = 0.0
-            for k in pv:
-                mism[k] = abs(S[k].real - p_spec[k])
-            worst = int(np.nanargmax(np.nan_to_num(mism, nan=np.inf))) if n > 1 else 0
-            if worst_bus is not None and not np.isfinite(history[-1]):
-                worst = worst_bus
-            raise ConvergenceError(
-                f"power flow of case {case.name!r} did not converge after {total_iter} Newton "
-                f"iterations (largest mismatch {history[-1]:.3g} pu at bus "
-                f"{case.buses[worst].number}); check loads and dispatch, try a flat start or "
-                "a lighter loading", partial=tuple(history), iterations=total_iter,
-                bus=case.buses[worst].number)
+            raise _not_converged(net, rnd, V, worst_bus, history, total_iter)
         Vm, Va = np.abs(V), np.angle(V)
-        # Generator reactive power per bus, then check the limits.
-        S = V * np.conj(Y @ V)
-        q_gen_bus = S.imag + q_load
         if not enforce_q_limits:
             break
-        changed = False
-        for k in pv:
-            on_bus = [g for g in gens if idx[g.bus] == k]
-            qmin = sum((g.q_min_mvar if g.q_min_mvar is not None else -np.inf)
-                       for g in on_bus) / case.base_mva
-            qmax = sum((g.q_max_mvar if g.q_max_mvar is not None else np.inf)
-                       for g in on_bus) / case.base_mva
-            if q_gen_bus[k] > qmax + 1e-9:
-                q_fixed[k] = qmax
-                changed = True
-            elif q_gen_bus[k] < qmin - 1e-9:
-                q_fixed[k] = qmin
-                changed = True
-        if not changed:
+        S = V * np.conj(net.Y @ V)
+        if not _switch_at_q_limits(net, rnd.pv, S.imag + net.q_load, q_fixed):
             break
-    q_limited = [g.name for g in gens if idx[g.bus] in q_fixed]
-
+    idx = case.bus_index
+    q_limited = [g.name for g in net.gens if idx[g.bus] in q_fixed]
     V = Vm * np.exp(1j * Va)
-    S = V * np.conj(Y @ V)
-    s_gen_bus = S + (p_load + 1j * q_load)
-    gen_p = np.zeros(len(case.generators))
-    gen_q = np.zeros(len(case.generators))
-    # Share each bus's generation among its units by rating (P for the slack, Q always).
-    for k in set(idx[g.bus] for g in gens):
-        on_bus = [(j, g) for j, g in enumerate(case.generators)
-                  if g.in_service and idx[g.bus] == k]
-        total_mva = sum(g.mva_base for _, g in on_bus)
-        p_fixed = sum(g.p_mw for _, g in on_bus if not g.slack)
-        for j, g in on_bus:
-            share = g.mva_base / total_mva
-            if g.slack:
-                gen_p[j] = s_gen_bus[k].real * case.base_mva - p_fixed
-            else:
-                gen_p[j] = g.p_mw
-            gen_q[j] = s_gen_bus[k].imag * case.base_mva * share
-    flows = []
-    losses = 0.0
-    for br in case.branch_admittances():
-        f, t = br["f"], br["t"]
-        i_f = br["yff"] * V[f] + br["yft"] * V[t]
-        i_t = br["ytf"] * V[f] + br["ytt"] * V[t]
-        s_f = V[f] * np.conj(i_f) * case.base_mva
-        s_t = V[t] * np.conj(i_t) * case.base_mva
-        losses += (s_f + s_t).real
-        flows.append(dict(name=br["name"], **{"from": case.buses[f].number,
-                                              "to": case.buses[t].number},
-                          p_from_mw=float(s_f.real), q_from_mvar=float(s_f.imag),
-                          p_to_mw=float(s_t.real), q_to_mvar=float(s_t.imag),
-                          loss_mw=float((s_f + s_t).real)))
-    for sh in case.shunts:
-        if sh.in_service:
-            losses += sh.g_mw * Vm[idx[sh.bus]] ** 2
+    S = V * np.conj(net.Y @ V)
+    gen_p, gen_q = _generator_outputs(net, S)
+    flows, losses = _branch_flows(case, V, Vm)
     return PowerFlowResult(case=case, converged=True, iterations=total_iter,
                            mismatch_history=tuple(history), v_pu=Vm, va_rad=Va,
                            p_inj_pu=S.real, q_inj_pu=S.imag, gen_p_mw=gen_p, gen_q_mvar=gen_q,
