@@ -7,14 +7,13 @@ pss_generalized_plant` (y_i the washout output, u_i the PSS output VS_i).
 from __future__ import annotations
 
 import time
-from typing import Callable
+from dataclasses import dataclass
+from typing import Any, Callable
 
 import numpy as np
 
-from pssynth.assess.designs import finish_design, to_plain
-from pssynth.assess.designs_tune import envelope_extra
-from pssynth.assess.scenario_sets import resolve_points
-from pssynth.powersys import solve_power_flow
+from pssynth.assess.design_scenarios import DesignScenarios
+from pssynth.assess.designs import to_plain
 from pssynth.powersys.case import Case
 from pssynth.powersys.design_plants import PssWeights, pss_generalized_plant
 from pssynth.powersys.models.pss import PssController
@@ -51,32 +50,39 @@ def design_h2hinf(case: Case, *, t2_s: float = 0.29, tw_s: float = 1.4,
     checked on the full model at every scenario (``certificate["per_scenario"]``).
     """
     from pssynth.synthesis.structure import lead_lag, lead_lag2
-    from pssynth.synthesis.structured import structured_h2hinf
 
     t0 = time.perf_counter()
-    points, skipped = resolve_points(case, scenarios, base_alone=zeta_min is not None)
-    if points is None:
-        pf = solve_power_flow(case)
-        g = pss_generalized_plant(case, pf, tw_s=tw_s, weights=weights)
-        N = len(g.design.generators)
-        form = lead_lag(t2_s) if t4_s is None else lead_lag2(t2_s, t4_s)
-        res = structured_h2hinf(g.plant, [form] * N, n_w0=g.n_w0, gamma=gamma,
-                                alpha=alpha, progress=progress, raise_on_failure=True)
+    sc = DesignScenarios.resolve(case, scenarios, base_alone=zeta_min is not None)
+    gs = sc.plants(lambda c, pf: pss_generalized_plant(c, pf, tw_s=tw_s, weights=weights))
+    g = gs[0]
+    form = lead_lag(t2_s) if t4_s is None else lead_lag2(t2_s, t4_s)
+    forms = [form] * len(g.design.generators)
+    if not sc.multi:
+        from pssynth.synthesis.structured import structured_h2hinf
+
+        res = structured_h2hinf(g.plant, forms, n_w0=g.n_w0, gamma=gamma, alpha=alpha,
+                                progress=progress, raise_on_failure=True)
     else:
         from pssynth.synthesis.structured_multi import structured_h2hinf_multi
 
-        gs = [pss_generalized_plant(p.case, p.pf, tw_s=tw_s, weights=weights)
-              for p in points]
-        g = gs[0]
-        N = len(g.design.generators)
-        form = lead_lag(t2_s) if t4_s is None else lead_lag2(t2_s, t4_s)
-        res = structured_h2hinf_multi([x.plant for x in gs], [form] * N,
-                                      n_w0=g.n_w0, gamma=gamma, alpha=alpha,
-                                      zeta_min=zeta_min, damping_band_rad_s=_BAND_RAD_S,
-                                      progress=progress,
+        res = structured_h2hinf_multi([x.plant for x in gs], forms, n_w0=g.n_w0,
+                                      gamma=gamma, alpha=alpha, zeta_min=zeta_min,
+                                      damping_band_rad_s=_BAND_RAD_S, progress=progress,
                                       raise_on_failure=require_certified)
+    params, ctrls = _lead_lag_controllers(g.design.generators, res, tw_s, t2_s, t4_s)
+    extra = {"route": res.route, "hinf_norm": res.hinf_norm, "h2_norm": res.h2_norm,
+             "h2_bound": res.h2_bound, "gamma": res.gamma, "stop_reason": res.stop_reason}
+    settings = {"t2_s": t2_s, "t4_s": t4_s, "tw_s": tw_s, "gamma": gamma, "alpha": alpha,
+                "zeta_min": zeta_min, "scenarios": sc.labels,
+                "weights": vars(g.weights) if weights is None else vars(weights)}
+    return sc.finish("h2hinf", ctrls, res, params, settings, t0, extra, require_certified)
+
+
+def _lead_lag_controllers(gens, res, tw_s: float, t2_s: float, t4_s: float | None):
+    """(parameters, PSS-slot controllers) of a structured H2/H∞ result: K_i, T1_i in the
+    Table 5.4 format, or the realization of the two-stage structure."""
     params, ctrls = {}, {}
-    for name, p, loc in zip(g.design.generators, res.parameters, res.controller.local):
+    for name, p, loc in zip(gens, res.parameters, res.controller.local):
         if t4_s is not None:          # two stages: the realization of the structure
             params[name] = {**to_plain(p), "Tw_s": tw_s}
             ctrls[name] = PssController(tw_s=tw_s, A=loc.A, B=loc.B, C=loc.C, D=loc.D)
@@ -85,15 +91,7 @@ def design_h2hinf(case: Case, *, t2_s: float = 0.29, tw_s: float = 1.4,
         params[name] = {"K": k, "T1_s": t1, "T2_s": t2_s, "Tw_s": tw_s}
         ctrls[name] = PssController.lead_lag(tw_s=tw_s, k=k, t1_s=max(t1, 0.0), t2_s=t2_s) \
             if t1 >= 0 else _leadlag_negative_t1(tw_s, k, t1, t2_s)
-    extra = {"route": res.route, "hinf_norm": res.hinf_norm, "h2_norm": res.h2_norm,
-             "h2_bound": res.h2_bound, "gamma": res.gamma, "stop_reason": res.stop_reason}
-    settings = {"t2_s": t2_s, "t4_s": t4_s, "tw_s": tw_s, "gamma": gamma, "alpha": alpha,
-                "zeta_min": zeta_min,
-                "scenarios": [p.label for p in points] if points else ["base"],
-                "weights": vars(g.weights) if weights is None else vars(weights)}
-    if points is not None:
-        extra.update(envelope_extra(points, skipped, ctrls, res))
-    return finish_design("h2hinf", case, ctrls, res, params, settings, t0, extra, require_certified)
+    return params, ctrls
 
 
 #: The electromechanical band of the damping checks (0.05-4 Hz) in rad/s.
@@ -107,13 +105,58 @@ def _leadlag_negative_t1(tw_s: float, k: float, t1: float, t2: float) -> PssCont
                          D=[[k * t1 / t2]])
 
 
-def design_homotopy(case: Case, *, order: int = 2, tw_s: float = 1.4,
-                    gamma_factor: float = 1.5, gamma_max: float | None = None,
-                    step: float = 0.1, sigma: float = 0.2, zeta_min: float = 0.05,
-                    weights: PssWeights | None = None, progress: Callable | None = None,
-                    scenarios=None, require_certified: bool = True,
-                    polish_iters: int = 200):
+@dataclass(frozen=True)
+class HomotopyDesignOptions:
+    """Options of :func:`design_homotopy` (every field also accepted by keyword).
+
+    Attributes
+    ----------
+    order : int
+        Order of every local controller.
+    tw_s : float
+        Washout time constant (s).
+    gamma_factor : float
+        The homotopy's level: this multiple of the centralized optimum γ*.
+    gamma_max : float, optional
+        The level γ may float up to when the path stalls (default 3 γ*).
+    step : float
+        First step of λ.
+    sigma : float
+        Damping shift of the plant (1/s), see :func:`design_homotopy`.
+    zeta_min : float
+        Damping region of the final controller (0: off), see :func:`design_homotopy`.
+    weights : PssWeights, optional
+        Default ``PssWeights(effort=0.1)``.
+    progress : callable, optional
+    scenarios : str or sequence of Scenario, optional
+        The design scenarios (the ``--scenarios`` text or parsed scenarios).
+    require_certified : bool
+        Raise when the design is not certified or not useful.
+    polish_iters : int
+        Iterations per corrector of the polish of the norm at λ = 1 (0 skips it).
+    """
+
+    order: int = 2
+    tw_s: float = 1.4
+    gamma_factor: float = 1.5
+    gamma_max: float | None = None
+    step: float = 0.1
+    sigma: float = 0.2
+    zeta_min: float = 0.05
+    weights: PssWeights | None = None
+    progress: Callable | None = None
+    scenarios: Any = None
+    require_certified: bool = True
+    polish_iters: int = 200
+
+
+def design_homotopy(case: Case, options: HomotopyDesignOptions | None = None,
+                    **overrides):
     """Reduced-order decentralized H∞ PSS by homotopy from the centralized one (Sec. 5.5).
+
+    ``options`` (:class:`HomotopyDesignOptions`, default its defaults) and any of its
+    fields by name (``order=2``, ``polish_iters=0``), the keywords replacing the values
+    of ``options``.
 
     Regulated outputs speed and voltage error with a small control-effort weight; the
     H-infinity channel is w1 (per machine the disturbance at the exciter summing junction
@@ -149,73 +192,81 @@ def design_homotopy(case: Case, *, order: int = 2, tw_s: float = 1.4,
     certificate never depends on it); 0 skips it (the damping-region step still runs),
     as the demo's quick run does.
     """
-    import dataclasses
+    from pssynth.synthesis.options import with_overrides
 
-    from pssynth.synthesis.homotopy import homotopy_hinf
-
+    o = with_overrides(HomotopyDesignOptions, options, overrides, "design_homotopy")
     t0 = time.perf_counter()
-    points, skipped = resolve_points(case, scenarios, base_alone=False)
-    w = weights or PssWeights(effort=0.1)
-
-    def channel(c, pf_):
-        g_ = pss_generalized_plant(c, pf_, tw_s=tw_s, weights=w)
-        gens_ = g_.design.generators
-        # the H-infinity channel w1 of ``docs/algorithms.md``: the VS disturbances AND
-        # the measurement noises. Without the noise D21 = 0 (the washout output has no
-        # direct feedthrough from VS), the regular H-infinity problem is singular and
-        # SB10AD finds no centralized controller (measured on two-area-weak).
-        sub_ = g_.select(w=[f"{x}.w_vs" for x in gens_] + [f"{x}.w_noise" for x in gens_])
-        if sigma:
-            sub_ = dataclasses.replace(sub_, A=sub_.A + float(sigma) * np.eye(sub_.n))
-        return g_, sub_
-
-    if points is None:
-        g, sub = channel(case, solve_power_flow(case))
-        gens = g.design.generators
-        # gamma floats from gamma_factor x gamma* up to gamma_max (default 3 gamma*)
-        # when the path stalls; the certified level is res.gamma
-        res = homotopy_hinf(sub, [order] * len(gens), gamma_factor=gamma_factor,
-                            gamma_max=gamma_max, step=step, progress=progress,
-                            zeta_min=zeta_min, zeta_shift=float(sigma),
-                            polish_iters=int(polish_iters), raise_on_failure=True)
-    else:
-        from pssynth.synthesis.homotopy_multi import homotopy_hinf_multi
-
-        both = [channel(p.case, p.pf) for p in points]
-        g = both[0][0]
-        gens = g.design.generators
-        res = homotopy_hinf_multi([b[1] for b in both], [order] * len(gens),
-                                  zeta_min=zeta_min, zeta_shift=float(sigma),
-                                  labels=[p.label for p in points], progress=progress,
-                                  raise_on_failure=require_certified,
-                                  gamma_factor=gamma_factor, gamma_max=gamma_max,
-                                  step=step, polish_iters=int(polish_iters))
-    local = [(k.A - float(sigma) * np.eye(k.A.shape[0]), k.B, k.C, k.D)
+    sc = DesignScenarios.resolve(case, o.scenarios, base_alone=False)
+    w = o.weights or PssWeights(effort=0.1)
+    both = sc.plants(lambda c, pf: _hinf_channel(c, pf, o.tw_s, w, o.sigma))
+    g = both[0][0]
+    res = _run_homotopy(sc, [b[1] for b in both], len(g.design.generators), o)
+    local = [(k.A - float(o.sigma) * np.eye(k.A.shape[0]), k.B, k.C, k.D)
              for k in res.controller.local]
     ctrls = g.design.controllers_from_local(local)
-    params = {}
-    for name, (Ac, Bc, Cc, Dc) in zip(gens, local):
-        eig = np.linalg.eigvals(Ac) if Ac.size else np.array([])
-        num, den = _tf(Ac, Bc, Cc, Dc)
-        params[name] = {"order": int(Ac.shape[0]), "num": to_plain(np.atleast_1d(num)),
-                        "den": to_plain(np.atleast_1d(den)),
-                        "poles": [[float(e.real), float(e.imag)] for e in eig],
-                        "stable": bool(np.all(eig.real < 0)) if eig.size else True,
-                        "Tw_s": tw_s}
+    params = {name: _homotopy_parameters(loc, o.tw_s)
+              for name, loc in zip(g.design.generators, local)}
     extra = {"gamma": res.gamma, "gamma_star": res.gamma_star, "hinf_norm": res.hinf_norm,
              "ratio_to_centralized": res.ratio, "lambda_reached": res.lambda_reached,
-             "stop_reason": res.stop_reason, "sigma": sigma,
+             "stop_reason": res.stop_reason, "sigma": o.sigma,
              "gamma_over_gamma_star": res.gamma / res.gamma_star,
              "gamma_max": res.settings.get("gamma_max"),
              "damping_region": res.settings.get("damping_region")}
-    settings = {"order": order, "tw_s": tw_s, "gamma_factor": gamma_factor,
-                "gamma_max": gamma_max, "step": step,
-                "sigma": sigma, "zeta_min": zeta_min, "weights": vars(w),
-                "polish_iters": int(polish_iters), "scenarios": [p.label for p in points] if points else ["base"]}
-    if points is not None:
-        extra.update(envelope_extra(points, skipped, ctrls, res))
-    return finish_design("homotopy", case, ctrls, res, params, settings, t0, extra,
-                   require_certified)
+    settings = {"order": o.order, "tw_s": o.tw_s, "gamma_factor": o.gamma_factor,
+                "gamma_max": o.gamma_max, "step": o.step,
+                "sigma": o.sigma, "zeta_min": o.zeta_min, "weights": vars(w),
+                "polish_iters": int(o.polish_iters), "scenarios": sc.labels}
+    return sc.finish("homotopy", ctrls, res, params, settings, t0, extra,
+                     o.require_certified)
+
+
+def _hinf_channel(case: Case, pf, tw_s: float, weights: PssWeights, sigma: float):
+    """(generalized plant, its H∞ channel shifted by ``sigma``) at one design point."""
+    import dataclasses
+
+    g = pss_generalized_plant(case, pf, tw_s=tw_s, weights=weights)
+    gens = g.design.generators
+    # the H-infinity channel w1 of ``docs/algorithms.md``: the VS disturbances AND
+    # the measurement noises. Without the noise D21 = 0 (the washout output has no
+    # direct feedthrough from VS), the regular H-infinity problem is singular and
+    # SB10AD finds no centralized controller (measured on two-area-weak).
+    sub = g.select(w=[f"{x}.w_vs" for x in gens] + [f"{x}.w_noise" for x in gens])
+    if sigma:
+        sub = dataclasses.replace(sub, A=sub.A + float(sigma) * np.eye(sub.n))
+    return g, sub
+
+
+def _run_homotopy(sc: DesignScenarios, subs, n_gens: int, o: HomotopyDesignOptions):
+    """Algorithm VI on the base plant, or its multi-model form over the scenarios."""
+    if not sc.multi:
+        from pssynth.synthesis.homotopy import homotopy_hinf
+
+        # gamma floats from gamma_factor x gamma* up to gamma_max (default 3 gamma*)
+        # when the path stalls; the certified level is res.gamma
+        return homotopy_hinf(subs[0], [o.order] * n_gens, gamma_factor=o.gamma_factor,
+                             gamma_max=o.gamma_max, step=o.step, progress=o.progress,
+                             zeta_min=o.zeta_min, zeta_shift=float(o.sigma),
+                             polish_iters=int(o.polish_iters), raise_on_failure=True)
+    from pssynth.synthesis.homotopy_multi import homotopy_hinf_multi
+
+    return homotopy_hinf_multi(subs, [o.order] * n_gens, zeta_min=o.zeta_min,
+                               zeta_shift=float(o.sigma), labels=sc.labels,
+                               progress=o.progress,
+                               raise_on_failure=o.require_certified,
+                               gamma_factor=o.gamma_factor, gamma_max=o.gamma_max,
+                               step=o.step, polish_iters=int(o.polish_iters))
+
+
+def _homotopy_parameters(local, tw_s: float) -> dict:
+    """The design-file record of one local controller (A_c, B_c, C_c, D_c)."""
+    Ac, Bc, Cc, Dc = local
+    eig = np.linalg.eigvals(Ac) if Ac.size else np.array([])
+    num, den = _tf(Ac, Bc, Cc, Dc)
+    return {"order": int(Ac.shape[0]), "num": to_plain(np.atleast_1d(num)),
+            "den": to_plain(np.atleast_1d(den)),
+            "poles": [[float(e.real), float(e.imag)] for e in eig],
+            "stable": bool(np.all(eig.real < 0)) if eig.size else True,
+            "Tw_s": tw_s}
 
 
 def _tf(A, B, C, D):

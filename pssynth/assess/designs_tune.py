@@ -13,20 +13,22 @@ at every scenario.
 from __future__ import annotations
 
 import time
+from dataclasses import dataclass
 from typing import Any, Callable, Sequence
 
 import numpy as np
 
 from pssynth.assess.design import Design, package_versions
+from pssynth.assess.design_scenarios import DesignScenarios
 from pssynth.assess.designs import closed_loop_check, to_plain
-from pssynth.assess.scenario_sets import resolve_points
 from pssynth.assess.scenarios import Scenario
 from pssynth.errors import CertificateError, OptionError
 from pssynth.powersys.case import Case
 from pssynth.powersys.design_plants import pss_design_plant
 from pssynth.powersys.models.pss import PssController
 
-__all__ = ["design_tune", "envelope_check", "envelope_extra", "pss_units"]
+__all__ = ["TuneDesignOptions", "design_tune", "envelope_check", "envelope_extra",
+           "pss_units"]
 
 
 def pss_units(case: Case) -> list[str]:
@@ -78,22 +80,12 @@ def envelope_extra(points, skipped, ctrls, res=None) -> dict:
     return out
 
 
-def design_tune(case: Case, *, scenarios: str | Sequence[Scenario] | None = None,
-                tw_s: float = 10.0, gain_bounds: tuple[float, float] = (-100.0, 100.0),
-                lag_bounds_s: tuple[float, float] = (0.01, 1.0),
-                ratio_bounds: tuple[float, float] = (0.05, 20.0),
-                fixed_lags_s: tuple[float, float] | None = None,
-                structure: str = "pss1a", t1_s: float = 0.154, t2_s: float | None = None,
-                lag_seed_s: float | None = 0.02, sigma: float = 0.0,
-                starts: int = 2, seed: int = 0, zeta_min: float | None = None,
-                band_hz: tuple[float, float] = (0.05, 4.0), max_iter: int = 100,
-                time_limit_s: float | None = None, progress: Callable | None = None,
-                require_certified: bool = True) -> Design:
-    """Multi-scenario PSS1A tuning (module docstring).
+@dataclass(frozen=True)
+class TuneDesignOptions:
+    """Options of :func:`design_tune` (every field also accepted by keyword).
 
-    Parameters
+    Attributes
     ----------
-    case : Case
     scenarios : str or sequence of Scenario, optional
         The design scenarios: the ``--scenarios`` text (``"sweep"``,
         ``"base,share=0.25/tie-out"``, ...) or parsed scenarios; default the base point.
@@ -115,118 +107,210 @@ def design_tune(case: Case, *, scenarios: str | Sequence[Scenario] | None = None
         (defaults 0.154 s, 0.033 s: the structure of the static method). With the
         other methods' structures (and their washout, ``tw_s=1.4``) the tuning measures
         what that structure can reach at best over the scenarios.
-    starts, seed : int
-        Seeded starts (reproducible); the best is kept, the spread reported.
-    sigma : float
-        Decay shift (1/s): every closed-loop eigenvalue left of -sigma at every scenario
-        (checked on the full model too).
+    t1_s, t2_s : float
+        The fixed lead and lag of the ``gain`` structure, the lag of ``lead-lag``.
     lag_seed_s : float or None
         PSS1A only: first tune with both lags fixed at this value (one start), then use
         the result as the first of the ``starts`` of the free-lag tuning; None skips it.
+    sigma : float
+        Decay shift (1/s): every closed-loop eigenvalue left of -sigma at every scenario
+        (checked on the full model too).
+    starts, seed : int
+        Seeded starts (reproducible); the best is kept, the spread reported.
     zeta_min : float, optional
         Required worst-case damping ratio: below it the design is not certified.
     band_hz : (float, float)
         The oscillation band of the objective and of the checks.
+    max_iter : int
+        Iterations per start of the tuner.
+    time_limit_s : float, optional
+        Wall-time limit of the tuner.
+    progress : callable, optional
+        Called with each iteration's record.
     require_certified : bool
         Raise :class:`CertificateError` if the full-model check fails at any scenario.
     """
-    from pssynth.synthesis.tuning import (GainStructure, LeadLag1Structure,
-                                          LeadLagStructure, tune_decentralized)
 
+    scenarios: str | Sequence[Scenario] | None = None
+    tw_s: float = 10.0
+    gain_bounds: tuple[float, float] = (-100.0, 100.0)
+    lag_bounds_s: tuple[float, float] = (0.01, 1.0)
+    ratio_bounds: tuple[float, float] = (0.05, 20.0)
+    fixed_lags_s: tuple[float, float] | None = None
+    structure: str = "pss1a"
+    t1_s: float = 0.154
+    t2_s: float | None = None
+    lag_seed_s: float | None = 0.02
+    sigma: float = 0.0
+    starts: int = 2
+    seed: int = 0
+    zeta_min: float | None = None
+    band_hz: tuple[float, float] = (0.05, 4.0)
+    max_iter: int = 100
+    time_limit_s: float | None = None
+    progress: Callable | None = None
+    require_certified: bool = True
+
+
+def design_tune(case: Case, options: TuneDesignOptions | None = None,
+                **overrides) -> Design:
+    """Multi-scenario PSS1A tuning (module docstring).
+
+    Parameters
+    ----------
+    case : Case
+    options : TuneDesignOptions, optional
+        The options (default ``TuneDesignOptions()``).
+    **overrides
+        Any field of :class:`TuneDesignOptions` by name (``starts=1``,
+        ``scenarios="sweep"``), replacing the value of ``options``.
+
+    Returns
+    -------
+    Design
+        Method ``tune``; its certificate is the full-model check at every scenario.
+
+    Raises
+    ------
+    OptionError
+        An unknown ``structure``.
+    CertificateError
+        ``require_certified`` and the check fails at a scenario (or the scenarios'
+        design plants have different units).
+    """
+    from pssynth.synthesis.options import with_overrides
+
+    o = with_overrides(TuneDesignOptions, options, overrides, "design_tune")
     t0 = time.perf_counter()
-    points, skipped = resolve_points(case, scenarios)
-    if structure == "pss1a":
-        form = LeadLagStructure(gain_bounds=tuple(gain_bounds),
-                                lag_bounds_s=tuple(lag_bounds_s),
-                                ratio_bounds=tuple(ratio_bounds),
-                                fixed_lags_s=tuple(fixed_lags_s) if fixed_lags_s else None)
-    elif structure == "lead-lag":
-        form = LeadLag1Structure(t2_s=0.29 if t2_s is None else float(t2_s),
-                                 gain_bounds=tuple(gain_bounds))
-    elif structure == "gain":
-        form = GainStructure.lead_lag(float(t1_s), 0.033 if t2_s is None else float(t2_s),
-                                      gain_bounds=tuple(gain_bounds))
-    else:
-        raise OptionError(f"structure: expected 'pss1a', 'lead-lag' or 'gain', got "
-                          f"{structure!r}", field="structure", value=structure)
-    units = pss_units(case)
-    plants, gens = [], None
-    for p in points:
-        dp = pss_design_plant(p.case, p.pf, tw_s=tw_s, balance=False, generators=units)
-        if gens is None:
-            gens = dp.generators
-        elif dp.generators != gens:
-            raise CertificateError(f"scenario {p.label!r} has generators {dp.generators}, "
-                                   f"the base {gens}: one PSS set needs the same units")
-        lin = dp.linear
-        plants.append((lin.A, lin.B, lin.C, lin.D))
+    sc = DesignScenarios.resolve(case, o.scenarios, base_alone=True)
+    form = _structure(o)
+    gens, plants = _plants(case, sc, o)
     t_plants = time.perf_counter() - t0
+    res, seeded = _tune(plants, gens, form, o)
+    params, ctrls = _controllers(gens, res, o)
+    cert, reasons = _certificate(sc, ctrls, res, o)
+    design = Design(method="tune", case=case.name, controllers=ctrls, parameters=params,
+                    certificate=cert, settings=_settings(sc.labels, seeded, o),
+                    log=tuple(to_plain(e) for e in res.iterations),
+                    timings={"plants_s": t_plants,
+                             "tune_s": float(res.timings.get("total_s", 0.0)),
+                             "total_s": time.perf_counter() - t0},
+                    versions={**package_versions(), **(res.versions or {})})
+    if o.require_certified and reasons:
+        raise CertificateError(f"tune design on {case.name!r} is not certified: "
+                               + "; ".join(reasons))
+    return design
+
+
+def _structure(o: TuneDesignOptions):
+    """The tuner's local structure of ``o.structure``."""
+    from pssynth.synthesis.tuning import GainStructure, LeadLag1Structure, LeadLagStructure
+
+    if o.structure == "pss1a":
+        return LeadLagStructure(gain_bounds=tuple(o.gain_bounds),
+                                lag_bounds_s=tuple(o.lag_bounds_s),
+                                ratio_bounds=tuple(o.ratio_bounds),
+                                fixed_lags_s=tuple(o.fixed_lags_s) if o.fixed_lags_s
+                                else None)
+    if o.structure == "lead-lag":
+        return LeadLag1Structure(t2_s=0.29 if o.t2_s is None else float(o.t2_s),
+                                 gain_bounds=tuple(o.gain_bounds))
+    if o.structure == "gain":
+        return GainStructure.lead_lag(float(o.t1_s), 0.033 if o.t2_s is None
+                                      else float(o.t2_s), gain_bounds=tuple(o.gain_bounds))
+    raise OptionError(f"structure: expected 'pss1a', 'lead-lag' or 'gain', got "
+                      f"{o.structure!r}", field="structure", value=o.structure)
+
+
+def _plants(case: Case, sc: DesignScenarios, o: TuneDesignOptions):
+    """(generators, [(A, B, C, D)] per scenario): the PSS design plants, one unit set."""
+    units = pss_units(case)
+    dps = sc.plants(lambda c, pf: pss_design_plant(c, pf, tw_s=o.tw_s, balance=False,
+                                                   generators=units))
+    gens = dps[0].generators
+    for label, dp in zip(sc.labels, dps):
+        if dp.generators != gens:
+            raise CertificateError(f"scenario {label!r} has generators {dp.generators}, "
+                                   f"the base {gens}: one PSS set needs the same units")
+    return gens, [(dp.linear.A, dp.linear.B, dp.linear.C, dp.linear.D) for dp in dps]
+
+
+def _tune(plants, gens, form, o: TuneDesignOptions):
+    """The tuning (result, lag-seed result or None)."""
+    from pssynth.synthesis.tuning import LeadLagStructure, tune_decentralized
+
     initial, seeded = None, None
-    if structure == "pss1a" and fixed_lags_s is None and lag_seed_s:
+    if o.structure == "pss1a" and o.fixed_lags_s is None and o.lag_seed_s:
         # continuation in the structure: tune with short equal lags first (fewer
         # parameters, a better-conditioned problem), then free the lags from there.
         # Measured on two-area-weak over the sweep: lags fixed at 0.02 s reached 12.1 %
         # where free-lag random starts stopped at 10.1 %.
-        fixed = LeadLagStructure(gain_bounds=tuple(gain_bounds),
-                                 lag_bounds_s=tuple(lag_bounds_s),
-                                 ratio_bounds=tuple(ratio_bounds),
-                                 fixed_lags_s=(float(lag_seed_s), float(lag_seed_s)))
-        seeded = tune_decentralized(plants, fixed, band_hz=band_hz, starts=1, seed=seed,
-                                    max_iter=max_iter, time_limit_s=time_limit_s,
-                                    progress=progress, names=gens, sigma=sigma)
+        fixed = LeadLagStructure(gain_bounds=tuple(o.gain_bounds),
+                                 lag_bounds_s=tuple(o.lag_bounds_s),
+                                 ratio_bounds=tuple(o.ratio_bounds),
+                                 fixed_lags_s=(float(o.lag_seed_s), float(o.lag_seed_s)))
+        seeded = tune_decentralized(plants, fixed, band_hz=o.band_hz, starts=1,
+                                    seed=o.seed, max_iter=o.max_iter,
+                                    time_limit_s=o.time_limit_s, progress=o.progress,
+                                    names=gens, sigma=o.sigma)
         initial = [[p["K"], p["T1_s"], p["T2_s"], p["T3_s"], p["T4_s"]]
                    for p in seeded.parameters]
-    res = tune_decentralized(plants, form, band_hz=band_hz, starts=starts, seed=seed,
-                             max_iter=max_iter, zeta_min=zeta_min, initial=initial,
-                             sigma=sigma,
-                             time_limit_s=time_limit_s, progress=progress, names=gens)
+    res = tune_decentralized(plants, form, band_hz=o.band_hz, starts=o.starts, seed=o.seed,
+                             max_iter=o.max_iter, zeta_min=o.zeta_min, initial=initial,
+                             sigma=o.sigma, time_limit_s=o.time_limit_s,
+                             progress=o.progress, names=gens)
+    return res, seeded
+
+
+def _controllers(gens, res, o: TuneDesignOptions):
+    """(parameters, PSS-slot controllers) per generator of the tuning result."""
     params, ctrls = {}, {}
     for g, p, loc in zip(gens, res.parameters, res.controller.local):
-        params[g] = {**{k: float(v) for k, v in p.items()}, "Tw_s": tw_s}
-        if structure == "pss1a":
-            ctrls[g] = PssController.lead_lag(tw_s=tw_s, k=p["K"], t1_s=p["T1_s"],
+        params[g] = {**{k: float(v) for k, v in p.items()}, "Tw_s": o.tw_s}
+        if o.structure == "pss1a":
+            ctrls[g] = PssController.lead_lag(tw_s=o.tw_s, k=p["K"], t1_s=p["T1_s"],
                                               t2_s=p["T2_s"], t3_s=p["T3_s"],
                                               t4_s=p["T4_s"])
         else:
-            ctrls[g] = PssController(tw_s=tw_s, A=loc.A, B=loc.B, C=loc.C, D=loc.D)
-    cert = envelope_extra(points, skipped, ctrls)
+            ctrls[g] = PssController(tw_s=o.tw_s, A=loc.A, B=loc.B, C=loc.C, D=loc.D)
+    return params, ctrls
+
+
+def _certificate(sc: DesignScenarios, ctrls, res, o: TuneDesignOptions):
+    """(certificate, reasons it is not certified): the full-model check at every
+    scenario, the decay shift and the required damping."""
+    cert = sc.envelope(ctrls)
     labels = cert["scenarios"]
     per = cert["per_scenario"]
     reasons = []
     if cert["envelope_unstable"]:
         reasons.append("full-model linearization unstable at "
                        + ", ".join(cert["envelope_unstable"]))
-    if sigma > 0:
-        slow = [k for k, c in per.items() if not c["spectral_abscissa"] <= -sigma]
+    if o.sigma > 0:
+        slow = [k for k, c in per.items() if not c["spectral_abscissa"] <= -o.sigma]
         if slow:
-            reasons.append(f"decay shift: spectral abscissa above -{sigma:g} 1/s at "
+            reasons.append(f"decay shift: spectral abscissa above -{o.sigma:g} 1/s at "
                            + ", ".join(slow))
-    if zeta_min is not None and not cert["worst_min_damping"] >= zeta_min:
+    if o.zeta_min is not None and not cert["worst_min_damping"] >= o.zeta_min:
         reasons.append(f"worst-case least damping {cert['worst_min_damping']:.4f} below "
-                       f"zeta_min {zeta_min:.4f} at {cert['binding_scenario']}")
+                       f"zeta_min {o.zeta_min:.4f} at {cert['binding_scenario']}")
     cert.update({"certified": not reasons, "reasons": reasons,
                  "design_plant_worst_damping": res.worst_damping,
                  "design_plant_binding_scenario": labels[res.binding_scenario],
-                 "starts_spread": res.bounds.get("starts_spread"), "zeta_min": zeta_min})
+                 "starts_spread": res.bounds.get("starts_spread"), "zeta_min": o.zeta_min})
     cert["damping_rise"] = cert["worst_min_damping"] - cert["open_loop_worst_min_damping"]
     cert["useful"] = bool(not cert["envelope_unstable"] and cert["damping_rise"] > 1e-4)
-    settings = {"scenarios": labels, "structure": structure, "tw_s": tw_s,
-                "t1_s": t1_s if structure == "gain" else None,
-                "t2_s": t2_s, "gain_bounds": list(gain_bounds),
-                "lag_bounds_s": list(lag_bounds_s), "ratio_bounds": list(ratio_bounds),
-                "fixed_lags_s": list(fixed_lags_s) if fixed_lags_s else None,
-                "starts": starts, "seed": seed, "zeta_min": zeta_min, "sigma": sigma,
-                "lag_seed_s": lag_seed_s if structure == "pss1a" else None,
-                "lag_seed_worst_damping": seeded.worst_damping if seeded else None,
-                "band_hz": list(band_hz), "max_iter": max_iter}
-    design = Design(method="tune", case=case.name, controllers=ctrls, parameters=params,
-                    certificate=cert, settings=settings,
-                    log=tuple(to_plain(e) for e in res.iterations),
-                    timings={"plants_s": t_plants,
-                             "tune_s": float(res.timings.get("total_s", 0.0)),
-                             "total_s": time.perf_counter() - t0},
-                    versions={**package_versions(), **(res.versions or {})})
-    if require_certified and reasons:
-        raise CertificateError(f"tune design on {case.name!r} is not certified: "
-                               + "; ".join(reasons))
-    return design
+    return cert, reasons
+
+
+def _settings(labels, seeded, o: TuneDesignOptions) -> dict:
+    """The design's ``settings`` record."""
+    return {"scenarios": labels, "structure": o.structure, "tw_s": o.tw_s,
+            "t1_s": o.t1_s if o.structure == "gain" else None,
+            "t2_s": o.t2_s, "gain_bounds": list(o.gain_bounds),
+            "lag_bounds_s": list(o.lag_bounds_s), "ratio_bounds": list(o.ratio_bounds),
+            "fixed_lags_s": list(o.fixed_lags_s) if o.fixed_lags_s else None,
+            "starts": o.starts, "seed": o.seed, "zeta_min": o.zeta_min, "sigma": o.sigma,
+            "lag_seed_s": o.lag_seed_s if o.structure == "pss1a" else None,
+            "lag_seed_worst_damping": seeded.worst_damping if seeded else None,
+            "band_hz": list(o.band_hz), "max_iter": o.max_iter}
