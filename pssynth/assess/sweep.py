@@ -797,6 +797,54 @@ def evaluate(case: Case, designs: Sequence[Design], scenarios: Sequence[Scenario
         spectral_abscissa, I_Pg, I_Vt, I_Efd, peak_dPg, settled, sim_steps, sim_t_end_s,
         wall_s, cpu_s, worker_pid, IR_Pg, IR_Vt, IR_Efd, IN_Pg, IN_Vt, IN_Efd``.
     """
+    _check_options(kind, keep_trajectories, trajectory_step_s, executor)
+    gens = [g.name for g in case.generators]
+    for d in designs:
+        d.check_generators(gens)
+    names = _unique_names(designs)
+    base, scs = _with_base_point(case, scenarios)
+    settings = SweepSettings(t_end_s=float(t_end_s if t_end_s is not None
+                                           else case.study.t_end_s),
+                             step_s=float(step_s), kind=kind,
+                             keep_trajectories=keep_trajectories,
+                             trajectory_step_s=None if trajectory_step_s is None
+                             else float(trajectory_step_s))
+    _check_run_length(settings, scs)
+    entries = [(NO_PSS, None)] + [(n, dict(d.controllers)) for n, d in zip(names, designs)]
+    if baseline is None:
+        baseline = "nbo" if "nbo" in names else NO_PSS
+    if baseline not in [e[0] for e in entries]:
+        raise OptionError(f"baseline: expected one of {[e[0] for e in entries]}, got "
+                          f"{baseline!r}", field="baseline", value=baseline)
+    tasks = [{"case": case, "scenario": sc, "design": n, "controllers": k,
+              "settings": settings,
+              "keep_trajectory": keep_trajectories == "all" or
+              (keep_trajectories == "base" and sc.is_base)}
+             for sc in scs for n, k in entries]
+    w0 = time.perf_counter()
+    load0 = os.getloadavg()
+    results = _run_all(tasks, executor, workers, progress)
+    wall = time.perf_counter() - w0
+    table, trajectories = _frames(results, baseline)
+    info = {
+        "format": "pssynth-sweep", "version": 1, "case": case.name,
+        "case_description": case.description, "designs": [NO_PSS] + names,
+        "design_methods": {n: d.method for n, d in zip(names, designs)},
+        "baseline": baseline,
+        "base_point": {"scenario": base.name, "description": "the case as loaded (its own "
+                       "load split), intact topology, " + base.disturbance.label},
+        "scenarios": [s.name for s in scs], "n_tasks": len(tasks),
+        "observed_generator": case.study.observed_generator,
+        **{k: v for k, v in asdict(settings).items()},
+        **_run_record(executor, workers, wall, table, load0),
+    }
+    return SweepResult(table=table, settings=info, trajectories=trajectories, case=case,
+                       designs=tuple(designs))
+
+
+def _check_options(kind: str, keep_trajectories: str, trajectory_step_s, executor) -> None:
+    """Refuse a bad ``kind``, ``keep_trajectories``, ``trajectory_step_s`` or executor
+    name before any work (:class:`OptionError`)."""
     if kind not in ("abs", "squared"):
         raise OptionError(f"kind: expected 'abs' or 'squared', got {kind!r}", field="kind",
                           value=kind)
@@ -811,20 +859,21 @@ def evaluate(case: Case, designs: Sequence[Design], scenarios: Sequence[Scenario
                           value=trajectory_step_s)
     if isinstance(executor, str) and executor not in ("serial", "processes"):
         _dask_client_class(executor)        # before any work: the extra is installed
-    gens = [g.name for g in case.generators]
-    for d in designs:
-        d.check_generators(gens)
-    names = _unique_names(designs)
+
+
+def _with_base_point(case: Case, scenarios: Sequence[Scenario]):
+    """(base scenario, the scenarios without repeats and with the base point first
+    unless one of them is it)."""
     base = base_scenario(case, scenarios[0].disturbance if scenarios else None)
     scs = list(dict.fromkeys(scenarios))
     if not any(s.is_base and s.disturbance == base.disturbance for s in scs):
         scs = [base] + scs
-    settings = SweepSettings(t_end_s=float(t_end_s if t_end_s is not None
-                                           else case.study.t_end_s),
-                             step_s=float(step_s), kind=kind,
-                             keep_trajectories=keep_trajectories,
-                             trajectory_step_s=None if trajectory_step_s is None
-                             else float(trajectory_step_s))
+    return base, scs
+
+
+def _check_run_length(settings: SweepSettings, scs: Sequence[Scenario]) -> None:
+    """Refuse a run length or step out of bounds, or a run that ends before a
+    scenario's disturbance."""
     from pssynth.powersys.simulation import check_run_bounds
 
     check_run_bounds(settings.t_end_s, settings.step_s, where="evaluate")
@@ -834,17 +883,10 @@ def evaluate(case: Case, designs: Sequence[Design], scenarios: Sequence[Scenario
                           f"disturbance of {late[0].name} at {late[0].disturbance.t_s:g} s; "
                           "expected a run that contains the disturbance; lengthen --t-end",
                           field="t_end_s", value=settings.t_end_s)
-    entries = [(NO_PSS, None)] + [(n, dict(d.controllers)) for n, d in zip(names, designs)]
-    if baseline is None:
-        baseline = "nbo" if "nbo" in names else NO_PSS
-    if baseline not in [e[0] for e in entries]:
-        raise OptionError(f"baseline: expected one of {[e[0] for e in entries]}, got "
-                          f"{baseline!r}", field="baseline", value=baseline)
-    tasks = [{"case": case, "scenario": sc, "design": n, "controllers": k,
-              "settings": settings,
-              "keep_trajectory": keep_trajectories == "all" or
-              (keep_trajectories == "base" and sc.is_base)}
-             for sc in scs for n, k in entries]
+
+
+def _run_all(tasks: list[dict], executor, workers: int, progress) -> list[dict]:
+    """Every task's result, in task order; ``progress(done, total, record)`` after each."""
     results: list[dict | None] = [None] * len(tasks)
     count = [0]
 
@@ -854,10 +896,12 @@ def evaluate(case: Case, designs: Sequence[Design], scenarios: Sequence[Scenario
         if progress:
             progress(count[0], len(tasks), res["record"])
 
-    w0 = time.perf_counter()
-    load0 = os.getloadavg()
     _run(tasks, executor, workers, on_result)
-    wall = time.perf_counter() - w0
+    return results
+
+
+def _frames(results: list[dict], baseline: str) -> tuple[pd.DataFrame, pd.DataFrame]:
+    """(results table with IR and IN, kept trajectories) of the task results."""
     table = pd.DataFrame.from_records([r["record"] for r in results])
     # None (the case's own loads) as NaN: a float column whatever the scenarios
     table["load_share"] = table["load_share"].astype(float)
@@ -870,16 +914,14 @@ def evaluate(case: Case, designs: Sequence[Design], scenarios: Sequence[Scenario
         cols = ["scenario", "design"] + [c for c in trajectories if c not in
                                          ("scenario", "design")]
         trajectories = trajectories[cols]
-    info = {
-        "format": "pssynth-sweep", "version": 1, "case": case.name,
-        "case_description": case.description, "designs": [NO_PSS] + names,
-        "design_methods": {n: d.method for n, d in zip(names, designs)},
-        "baseline": baseline,
-        "base_point": {"scenario": base.name, "description": "the case as loaded (its own "
-                       "load split), intact topology, " + base.disturbance.label},
-        "scenarios": [s.name for s in scs], "n_tasks": len(tasks),
-        "observed_generator": case.study.observed_generator,
-        **{k: v for k, v in asdict(settings).items()},
+    return table, trajectories
+
+
+def _run_record(executor, workers: int, wall: float, table: pd.DataFrame,
+                load0) -> dict[str, Any]:
+    """Where and how fast the sweep ran: the settings' executor, timing and platform
+    entries."""
+    return {
         "executor": _describe_executor(executor, workers), "workers": workers,
         "wall_s": wall, "cpu_s_tasks": float(table["cpu_s"].sum()),
         "load_average_start": list(load0), "load_average_end": list(os.getloadavg()),
@@ -888,8 +930,6 @@ def evaluate(case: Case, designs: Sequence[Design], scenarios: Sequence[Scenario
         "status_counts": table["status"].value_counts().to_dict(),
         "created": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
     }
-    return SweepResult(table=table, settings=info, trajectories=trajectories, case=case,
-                       designs=tuple(designs))
 
 
 def summary_table(result: SweepResult, column: str) -> pd.DataFrame:

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields, replace
 from typing import Any, Callable, Mapping
 
 from pssynth.errors import CaseDataError, ConvergenceError, OptionError, PssynthWarning
@@ -119,21 +119,13 @@ def fault_withstood(case: Case, pf: PowerFlowResult, bus: int, duration_s: float
             "max_coi_deviation_deg": s["max_coi_deviation_deg"]}
 
 
-def critical_clearing_time(case: Case, bus: int, *, pf: PowerFlowResult | None = None,
-                           t_on_s: float = 1.0, post_clear_s: float = 4.0,
-                           step_s: float = 0.005, tol_s: float = 0.005,
-                           min_s: float = 0.01, max_s: float = 2.0, z_pu: complex = 0.0,
-                           pss=None, sync_limit_deg: float = SYNC_LIMIT_DEG,
-                           progress: Callable[[dict], None] | None = None) -> CctResult:
-    """The critical clearing time of a three-phase fault at ``bus``, by bisection.
+@dataclass(frozen=True)
+class CctOptions:
+    """The bisection settings of :func:`critical_clearing_time` (every field also
+    accepted by keyword).
 
-    Parameters
+    Attributes
     ----------
-    case : Case
-    bus : int
-        Faulted bus.
-    pf : PowerFlowResult, optional
-        Power flow of ``case`` (solved if not given).
     t_on_s : float
         Fault time (s).
     post_clear_s : float
@@ -148,12 +140,67 @@ def critical_clearing_time(case: Case, bus: int, *, pf: PowerFlowResult | None =
         (else :class:`CaseDataError`: the operating point cannot take even that fault).
     z_pu : complex
         Fault impedance (0: bolted).
-    pss : mapping, optional
-        PSS slot contents, as in :func:`~pssynth.powersys.simulate`.
     sync_limit_deg : float
         The limit of the angle from the centre of inertia (degrees).
+    """
+
+    t_on_s: float = 1.0
+    post_clear_s: float = 4.0
+    step_s: float = 0.005
+    tol_s: float = 0.005
+    min_s: float = 0.01
+    max_s: float = 2.0
+    z_pu: complex = 0.0
+    sync_limit_deg: float = SYNC_LIMIT_DEG
+
+    def replaced(self, overrides: Mapping[str, Any]) -> "CctOptions":
+        """These options with the named fields replaced; an unknown name is refused."""
+        names = {f.name for f in fields(self)}
+        bad = sorted(set(overrides) - names)
+        if bad:
+            raise OptionError(f"critical_clearing_time: unknown option(s) {bad}; expected "
+                              f"some of {sorted(names)}", field=bad[0], value=bad)
+        return replace(self, **overrides) if overrides else self
+
+    def check(self) -> None:
+        """Refuse a non-positive time or ``min_s >= max_s`` (:class:`OptionError`)."""
+        for name in ("t_on_s", "post_clear_s", "step_s", "tol_s", "min_s", "max_s"):
+            _positive(getattr(self, name), name)
+        if self.min_s >= self.max_s:
+            raise OptionError(f"critical_clearing_time: expected min_s < max_s, got "
+                              f"{self.min_s} >= {self.max_s}", field="min_s",
+                              value=self.min_s)
+
+    def settings(self) -> dict[str, Any]:
+        """The ``CctResult.settings`` record."""
+        return dict(t_on_s=self.t_on_s, post_clear_s=self.post_clear_s,
+                    step_s=self.step_s, tol_s=self.tol_s,
+                    sync_limit_deg=self.sync_limit_deg, z_pu=str(complex(self.z_pu)),
+                    max_s=self.max_s)
+
+
+def critical_clearing_time(case: Case, bus: int, options: CctOptions | None = None, *,
+                           pf: PowerFlowResult | None = None, pss=None,
+                           progress: Callable[[dict], None] | None = None,
+                           **overrides) -> CctResult:
+    """The critical clearing time of a three-phase fault at ``bus``, by bisection.
+
+    Parameters
+    ----------
+    case : Case
+    bus : int
+        Faulted bus.
+    options : CctOptions, optional
+        The bisection settings (default ``CctOptions()``).
+    pf : PowerFlowResult, optional
+        Power flow of ``case`` (solved if not given).
+    pss : mapping, optional
+        PSS slot contents, as in :func:`~pssynth.powersys.simulate`.
     progress : callable, optional
         Called with each run's dict (see :func:`fault_withstood`).
+    **overrides
+        Any field of :class:`CctOptions` by name (``tol_s=0.01``, ``max_s=1.0``),
+        replacing the value of ``options``.
 
     Returns
     -------
@@ -163,49 +210,49 @@ def critical_clearing_time(case: Case, bus: int, *, pf: PowerFlowResult | None =
 
     Raises
     ------
+    OptionError
+        A non-positive time, ``min_s >= max_s``, an unknown option.
     CaseDataError
-        A non-positive time, ``min_s >= max_s``, an unknown bus, or a system that does
-        not withstand even ``min_s``.
+        An unknown bus, or a system that does not withstand even ``min_s``.
     """
-    for name, v in (("t_on_s", t_on_s), ("post_clear_s", post_clear_s),
-                    ("step_s", step_s), ("tol_s", tol_s), ("min_s", min_s),
-                    ("max_s", max_s)):
-        _positive(v, name)
-    if min_s >= max_s:
-        raise OptionError(f"critical_clearing_time: expected min_s < max_s, got "
-                          f"{min_s} >= {max_s}", field="min_s", value=min_s)
+    o = (options if options is not None else CctOptions()).replaced(overrides)
+    o.check()
     if bus not in {b.number for b in case.buses}:
         raise CaseDataError(f"critical_clearing_time: bus: unknown bus {bus!r}; buses are "
                             f"{sorted(b.number for b in case.buses)}", field="bus",
                             value=bus)
     pf = pf if pf is not None else solve_power_flow(case)
     runs: list[dict] = []
-    opts = dict(t_on_s=t_on_s, post_clear_s=post_clear_s, step_s=step_s, z_pu=z_pu,
-                pss=pss, sync_limit_deg=sync_limit_deg)
 
     def run(tau: float) -> bool:
-        r = fault_withstood(case, pf, bus, tau, **opts)
+        r = fault_withstood(case, pf, bus, tau, t_on_s=o.t_on_s,
+                            post_clear_s=o.post_clear_s, step_s=o.step_s, z_pu=o.z_pu,
+                            pss=pss, sync_limit_deg=o.sync_limit_deg)
         runs.append(r)
         if progress is not None:
             progress(r)
         return r["stable"]
 
-    settings = dict(t_on_s=t_on_s, post_clear_s=post_clear_s, step_s=step_s, tol_s=tol_s,
-                    sync_limit_deg=sync_limit_deg, z_pu=str(complex(z_pu)), max_s=max_s)
-    if not run(min_s):
-        raise CaseDataError(f"critical_clearing_time: a fault of only {min_s:g} s at bus "
+    if not run(o.min_s):
+        raise CaseDataError(f"critical_clearing_time: a fault of only {o.min_s:g} s at bus "
                             f"{bus} is not withstood ({runs[-1]['reason']}); expected a "
                             "stable operating point; check the case or lower min_s",
-                            field="min_s", value=min_s)
-    if run(max_s):
-        return CctResult(bus=bus, stable_s=max_s, unstable_s=None, runs=tuple(runs),
-                         settings=settings)
-    lo, hi = min_s, max_s
-    while hi - lo > tol_s:
+                            field="min_s", value=o.min_s)
+    lo, hi = _bisect(run, o.min_s, o.max_s, o.tol_s)
+    return CctResult(bus=bus, stable_s=lo, unstable_s=hi, runs=tuple(runs),
+                     settings=o.settings())
+
+
+def _bisect(withstood: Callable[[float], bool], lo: float, hi: float,
+            tol: float) -> tuple[float, float | None]:
+    """The bracket (withstood, not withstood) of the CCT, ``lo`` withstood: (hi, None)
+    when ``hi`` is withstood too, else halved until narrower than ``tol``."""
+    if withstood(hi):
+        return hi, None
+    while hi - lo > tol:
         mid = 0.5 * (lo + hi)
-        if run(mid):
+        if withstood(mid):
             lo = mid
         else:
             hi = mid
-    return CctResult(bus=bus, stable_s=lo, unstable_s=hi, runs=tuple(runs),
-                     settings=settings)
+    return lo, hi
