@@ -7,6 +7,7 @@ prints one line on stderr saying what was expected, what was found and what to t
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import json
 import sys
@@ -442,8 +443,8 @@ def simulate_cmd(
     from the centre of inertia, or a pole slip), after the CSV and plot are written;
     --allow-loss-of-synchronism makes that exit 0 (the table still says it).
     """
-    from pssynth.powersys import simulate, solve_power_flow
     from pssynth.powersys.compiled import ENGINES
+    from pssynth.powersys.simulation import check_run_bounds
     from pssynth.powersys.trajectory import BASES
 
     if base not in BASES:
@@ -452,8 +453,6 @@ def simulate_cmd(
     if engine not in ENGINES:
         raise OptionError(f"--engine: expected one of {', '.join(ENGINES)}, got "
                           f"{engine!r}", field="engine", value=engine)
-    from pssynth.powersys.simulation import check_run_bounds
-
     if t_end is not None:
         check_run_bounds(t_end, step, names=("--t-end", "--step"), where="simulate")
     check_output_file(csv, "--csv")
@@ -461,6 +460,23 @@ def simulate_cmd(
     c, c_read = load_case_arg(case, load_share=load_share, outage=outage, dyr=dyr,
                               load_model=load_model, with_base=True)
     d = load_design_arg(design, c, base=c_read, force=force_design)
+    events = _simulation_events(c, fault, outage_at, no_fault)
+    t_end_s = t_end if t_end is not None else c.study.t_end_s
+    check_run_bounds(t_end_s, step, names=("--t-end", "--step"), where="simulate")
+    tr = _run_simulation(c, d, events, t_end_s, step, engine, sync_limit)
+    _write_simulation(tr, c, d, csv, plot, base)
+    console.print(_simulation_table(tr, c.name, base))
+    if tr.lost_synchronism and not allow_loss:
+        raise LostSynchronismError(
+            f"simulate: {c.name} lost synchronism: "
+            f"{tr.stats['synchronism']['reason']}; the disturbance is beyond what the "
+            "system withstands (see 'pssynth cct CASE --bus N'); pass "
+            "--allow-loss-of-synchronism to exit 0")
+
+
+def _simulation_events(c, fault, outage_at, no_fault: bool) -> list:
+    """The events of ``--fault`` and ``--outage-at``, else the case's standard fault
+    (none with ``--no-fault``)."""
     events = [_parse_fault(f) for f in fault or []]
     events += [_parse_outage_at(o) for o in outage_at or []]
     if not events and not no_fault:
@@ -470,12 +486,18 @@ def simulate_cmd(
                                 "give --fault BUS:T_ON:DURATION or --no-fault", field="fault",
                                 value=None)
         events = [_parse_fault(f"{st.fault_bus}:{st.fault_t_s}:{st.fault_duration_s}")]
-    t_end_s = t_end if t_end is not None else c.study.t_end_s
-    check_run_bounds(t_end_s, step, names=("--t-end", "--step"), where="simulate")
-    pf = solve_power_flow(c)
-    prog, cb = _progress_simulation(t_end_s)
+    return events
+
+
+def _run_simulation(c, d, events, t_end_s: float, step: float, engine: str,
+                    sync_limit: float):
+    """Simulate with a progress bar; every :class:`PssynthWarning` one line on stderr."""
     import warnings
 
+    from pssynth.powersys import simulate, solve_power_flow
+
+    pf = solve_power_flow(c)
+    prog, cb = _progress_simulation(t_end_s)
     with prog, warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", PssynthWarning)
         tr = simulate(c, pf, events=events, t_end_s=t_end_s, step_s=step,
@@ -484,6 +506,11 @@ def simulate_cmd(
     for w in caught:
         if issubclass(w.category, PssynthWarning):
             typer.echo(f"warning: {' '.join(str(w.message).split())}", err=True)
+    return tr
+
+
+def _write_simulation(tr, c, d, csv: Optional[str], plot: Optional[str], base: str) -> None:
+    """The ``--csv`` table and the ``--plot`` figure of a trajectory."""
     if csv:
         tr.to_csv(csv, base=base)
     if plot:
@@ -492,26 +519,25 @@ def simulate_cmd(
                       f"{label}", base=base)
         from pssynth.powersys.casefile import atomic_write_bytes_via
         atomic_write_bytes_via(plot, lambda fh: fig.savefig(fh, format="png", dpi=150))
-    gens = list(tr.generators)
+
+
+def _simulation_table(tr, case_name: str, base: str) -> Table:
+    """Per generator the largest and final ΔPg and the largest Δω, with the verdict."""
     sync = tr.stats.get("synchronism", {})
     verdict = (f"LOST SYNCHRONISM: {sync['reason']}" if tr.lost_synchronism else
                f"in synchronism, largest angle from the centre of inertia "
                f"{sync.get('max_coi_deviation_deg', float('nan')):.1f}°")
-    t = Table(title=f"{c.name}: simulated {tr.t_s[-1]:.2f} s in {tr.stats.get('wall_time_s', float('nan')):.2f} s"
+    t = Table(title=f"{case_name}: simulated {tr.t_s[-1]:.2f} s in "
+              f"{tr.stats.get('wall_time_s', float('nan')):.2f} s"
               f" ({tr.status}, {tr.stats.get('engine', 'numpy')} engine; {verdict})")
     for col in ("generator", f"max |ΔPg| (pu, {base} base)", "max |Δω| (pu)",
                 f"final ΔPg (pu, {base} base)"):
         t.add_column(col, justify="right")
-    for g in gens:
+    for g in list(tr.generators):
         dp = tr.delta_of(f"{g}.Pg", base=base)
         dw = tr.delta_of(f"{g}.omega")
         t.add_row(g, f"{abs(dp).max():.4f}", f"{abs(dw).max():.2e}", f"{dp[-1]:.2e}")
-    console.print(t)
-    if tr.lost_synchronism and not allow_loss:
-        raise LostSynchronismError(
-            f"simulate: {c.name} lost synchronism: {sync['reason']}; the disturbance is "
-            "beyond what the system withstands (see 'pssynth cct CASE --bus N'); pass "
-            "--allow-loss-of-synchronism to exit 0")
+    return t
 
 
 @app.command("cct")
@@ -542,18 +568,19 @@ def cct_cmd(
     --post seconds after the clearing; a failed simulation counts as not withstood.
     """
     from pssynth.powersys.simulation import check_run_bounds
-    from pssynth.powersys.stability import critical_clearing_time
+    from pssynth.powersys.stability import CctOptions, critical_clearing_time
 
     check_run_bounds(t_on + max_s + post, step, names=("--t-on + --max + --post", "--step"),
                      where="cct")
+    opts = CctOptions(t_on_s=t_on, post_clear_s=post, step_s=step, tol_s=tol, max_s=max_s,
+                      sync_limit_deg=sync_limit)
     c, c_read = load_case_arg(case, load_share=load_share, outage=outage, dyr=dyr,
                               load_model=load_model, with_base=True)
     d = load_design_arg(design, c, base=c_read, force=force_design)
     err = Console(stderr=True)
     with err.status(f"bisecting the clearing time of a fault at bus {bus} ...") as st:
         r = critical_clearing_time(
-            c, bus, t_on_s=t_on, post_clear_s=post, step_s=step, tol_s=tol, max_s=max_s,
-            pss=dict(d.controllers) if d else None, sync_limit_deg=sync_limit,
+            c, bus, opts, pss=dict(d.controllers) if d else None,
             progress=lambda run: st.update(
                 f"{run['duration_s']:.4f} s: {'withstood' if run['stable'] else 'lost'}"))
     if as_json:
@@ -706,52 +733,14 @@ def design_cmd(
         raise OptionError(f"--method: expected one of {list(METHODS)}, got {method!r}",
                           field="method", value=method)
     check_output_file(output, "-o")
+    _check_solver(solver)
+    flags = DesignFlags(starts=starts, seed=seed, tw=tw, structure=structure, xi_min=xi_min,
+                        gain_bounds=gain_bounds, alpha=alpha, sigma=sigma, solver=solver,
+                        order=order, t2=t2, t4=t4, gamma=gamma, gamma_factor=gamma_factor,
+                        zeta_min=zeta_min, allow_uncertified=allow_uncertified)
+    opts = flags.options(method)          # before the case is read: a bad flag fails fast
     c, c_read = load_case_arg(case, load_share=load_share, outage=outage, dyr=dyr,
                               load_model=load_model, with_base=True)
-
-    def log(entry: dict) -> None:
-        keys = [k for k in ("phase", "iteration", "iter", "outer", "lambda", "step",
-                            "trace_XY", "objective", "cost", "gamma", "gamma_cl", "gamma_wc",
-                            "worst_damping", "stage", "hinf_worst", "least_zeta",
-                            "time_s") if k in entry]
-        err = Console(stderr=True)
-        err.print("  " + "  ".join(f"{k}={entry[k]:.6g}" if isinstance(entry[k], float)
-                                   else f"{k}={entry[k]}" for k in keys), highlight=False)
-
-    opts: dict = {}
-    if method == "static":
-        opts = dict(xi_min=xi_min, alpha=alpha, solver=solver,
-                    gain_bounds=None if (gain_bounds or "").lower() == "none"
-                    else _parse_pair(gain_bounds, "--gain-bounds"))
-    elif method == "dynamic":
-        opts = dict(order=order, alpha=alpha, solver=solver, progress=log)
-    elif method == "h2hinf":
-        opts = dict(t2_s=t2, gamma=gamma, progress=log, zeta_min=zeta_min, t4_s=t4,
-                    alpha=alpha if sigma is None else sigma)
-        if tw is not None:
-            opts["tw_s"] = tw
-    elif method == "homotopy":
-        opts = dict(order=order, gamma_factor=gamma_factor,
-                    zeta_min=0.05 if zeta_min is None else zeta_min, progress=log)
-        if sigma is not None:
-            opts["sigma"] = sigma
-    elif method == "nbo":
-        opts = {}
-    elif method == "tune":
-        if starts < 1:
-            raise OptionError(f"--starts: expected a count >= 1, got {starts}",
-                              field="starts", value=starts)
-        if tw is not None and not tw > 0:
-            raise OptionError(f"--tw: expected a positive washout time constant (s), got "
-                              f"{tw}", field="tw", value=tw)
-        opts = dict(starts=starts, seed=seed, zeta_min=zeta_min, structure=structure,
-                    sigma=0.0 if sigma is None else sigma)
-        if structure == "lead-lag":
-            opts["t2_s"] = t2
-        if tw is not None:
-            opts["tw_s"] = tw
-    if method in ("static", "dynamic", "h2hinf", "homotopy", "tune"):
-        opts["require_certified"] = not allow_uncertified
     if scenarios is not None:
         from pssynth.assess.scenario_sets import parse_scenarios
         opts["scenarios"] = parse_scenarios(scenarios, c)
@@ -759,8 +748,107 @@ def design_cmd(
         d = run_design(c, method, **opts)
     d = d.with_case_identity(c_read)        # checked by --design against the case as read
     d.save(output)
+    _print_design(d, method, c.name, output)
+
+
+def _check_solver(solver: Optional[str]) -> None:
+    """Refuse a ``--solver`` that is not an installed cvxpy solver, before any work."""
+    if solver is None:
+        return
+    import cvxpy as cp
+
+    installed = cp.installed_solvers()
+    if solver.upper() not in installed:
+        raise OptionError(f"--solver: expected one of the installed cvxpy solvers "
+                          f"{', '.join(installed)}, got {solver!r}; leave --solver out "
+                          "for the default (CLARABEL)", field="solver", value=solver)
+
+
+def _design_log(entry: dict) -> None:
+    """Print one progress record of a design iteration on stderr."""
+    keys = [k for k in ("phase", "iteration", "iter", "outer", "lambda", "step",
+                        "trace_XY", "objective", "cost", "gamma", "gamma_cl", "gamma_wc",
+                        "worst_damping", "stage", "hinf_worst", "least_zeta",
+                        "time_s") if k in entry]
+    err = Console(stderr=True)
+    err.print("  " + "  ".join(f"{k}={entry[k]:.6g}" if isinstance(entry[k], float)
+                               else f"{k}={entry[k]}" for k in keys), highlight=False)
+
+
+@dataclasses.dataclass(frozen=True)
+class DesignFlags:
+    """The method flags of ``pssynth design`` (each field the flag of the same name)."""
+
+    starts: int = 2
+    seed: int = 0
+    tw: Optional[float] = None
+    structure: str = "pss1a"
+    xi_min: Optional[float] = None
+    gain_bounds: Optional[str] = "4,5"
+    alpha: float = 0.0
+    sigma: Optional[float] = None
+    solver: Optional[str] = None
+    order: int = 2
+    t2: float = 0.29
+    t4: Optional[float] = None
+    gamma: Optional[float] = None
+    gamma_factor: float = 1.5
+    zeta_min: Optional[float] = None
+    allow_uncertified: bool = False
+
+    def options(self, method: str) -> dict:
+        """The keyword options of :func:`pssynth.assess.designs.run_design` for
+        ``method`` (the flags a method does not read are ignored)."""
+        opts = getattr(self, f"_{method}", dict)()
+        if method in ("static", "dynamic", "h2hinf", "homotopy", "tune"):
+            opts["require_certified"] = not self.allow_uncertified
+        return opts
+
+    def _static(self) -> dict:
+        return dict(xi_min=self.xi_min, alpha=self.alpha, solver=self.solver,
+                    gain_bounds=None if (self.gain_bounds or "").lower() == "none"
+                    else _parse_pair(self.gain_bounds, "--gain-bounds"))
+
+    def _dynamic(self) -> dict:
+        return dict(order=self.order, alpha=self.alpha, solver=self.solver,
+                    progress=_design_log)
+
+    def _h2hinf(self) -> dict:
+        opts = dict(t2_s=self.t2, gamma=self.gamma, progress=_design_log,
+                    zeta_min=self.zeta_min, t4_s=self.t4,
+                    alpha=self.alpha if self.sigma is None else self.sigma)
+        if self.tw is not None:
+            opts["tw_s"] = self.tw
+        return opts
+
+    def _homotopy(self) -> dict:
+        opts = dict(order=self.order, gamma_factor=self.gamma_factor,
+                    zeta_min=0.05 if self.zeta_min is None else self.zeta_min,
+                    progress=_design_log)
+        if self.sigma is not None:
+            opts["sigma"] = self.sigma
+        return opts
+
+    def _tune(self) -> dict:
+        if self.starts < 1:
+            raise OptionError(f"--starts: expected a count >= 1, got {self.starts}",
+                              field="starts", value=self.starts)
+        if self.tw is not None and not self.tw > 0:
+            raise OptionError(f"--tw: expected a positive washout time constant (s), got "
+                              f"{self.tw}", field="tw", value=self.tw)
+        opts = dict(starts=self.starts, seed=self.seed, zeta_min=self.zeta_min,
+                    structure=self.structure, sigma=0.0 if self.sigma is None else self.sigma)
+        if self.structure == "lead-lag":
+            opts["t2_s"] = self.t2
+        if self.tw is not None:
+            opts["tw_s"] = self.tw
+        return opts
+
+
+def _print_design(d, method: str, case_name: str, output: str) -> None:
+    """The design's parameter table and certificate lines on stdout."""
     cert = d.certificate or {}
-    t = Table(title=f"{method} design on {c.name} -> {output}")
+    t = Table(title=f"{method} design on {case_name} -> {output}")
     t.add_column("generator")
     keys = sorted({k for p in d.parameters.values() for k in p
                    if isinstance(p[k], (int, float)) and not isinstance(p[k], bool)})

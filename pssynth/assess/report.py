@@ -37,6 +37,7 @@ from __future__ import annotations
 import html
 import math
 import os
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Mapping, Sequence
 
@@ -46,6 +47,7 @@ import pandas as pd
 from pssynth.assess.design import Design
 from pssynth.assess.indices import QUANTITIES
 from pssynth.assess.sweep import NO_PSS, SIMULATED, SweepResult, _pss_map
+from pssynth.errors import PssynthError
 from pssynth.powersys.casefile import atomic_write_bytes_via, atomic_write_text
 
 TOPOLOGIES = ("intact", "tie-out")
@@ -99,8 +101,8 @@ def _base_trajectories(res: SweepResult) -> dict[str, pd.DataFrame]:
         try:
             t = simulate(case, pf, events=sc.events(), t_end_s=res.settings["t_end_s"],
                          step_s=res.settings["step_s"], pss=_pss_map(case, k))
-        except Exception:  # noqa: BLE001 - the table says why; no curve
-            continue
+        except (PssynthError, np.linalg.LinAlgError):
+            continue    # the run's failure is in the sweep table already; no curve here
         cols = {"t_s": np.asarray(t.t_s)}
         for g in t.generators:
             for q in ("Pg", "Vt", "Efd", "omega"):
@@ -801,8 +803,8 @@ def base_modes(res: SweepResult) -> dict[str, Any]:
         try:
             out[name] = modal_analysis(linearize(case, pf, pss=_pss_map(case, k),
                                                  angle_reference=ref), areas=areas)
-        except Exception:  # noqa: BLE001 - the sweep table says why; no column
-            continue
+        except (PssynthError, np.linalg.LinAlgError):
+            continue    # no equilibrium or no eigenvalues: the sweep table says why
     return out
 
 
@@ -859,8 +861,7 @@ def write_report(results: SweepResult | str | os.PathLike, out_dir: str | os.Pat
     Path
         The ``index.html`` written (``responses.html`` beside it).
     """
-    from pssynth.assess import report_figures as rf
-    from pssynth.assess.summary import case_summary, ranked, write_summary
+    from pssynth.assess.summary import case_summary, write_summary
     from pssynth.assess.summary import design_files as _files
 
     res = results if isinstance(results, SweepResult) else SweepResult.load(results)
@@ -874,193 +875,280 @@ def write_report(results: SweepResult | str | os.PathLike, out_dir: str | os.Pat
         design_files = _files(res, out, None if isinstance(results, SweepResult) else results)
     summ = case_summary(res, design_files)
     write_summary(out / "summary.json", {res.settings["case"]: summ})
-    s = res.settings
-    names = res.design_names
-    design_by_name = dict(zip(names[1:], res.designs))
-    colors = {n: _color(names, n) for n in names}
-    esc = html.escape
-    parts: list[str] = []
-    h = parts.append
-    title = title or f"pssynth assessment: {s['case']}"
-    gen = s.get("observed_generator") or "G2"
-    h(f"<!doctype html><html><head><meta charset='utf-8'><title>{esc(title)}</title>"
-      f"<style>{_CSS}</style></head><body><h1>{esc(title)}</h1>")
-    h("<nav><a href='#verdict'>Verdict</a><a href='#heatmap'>Heat map</a>"
-      "<a href='#response'>Responses</a><a href='responses.html'>Per condition</a>"
-      "<a href='#slow'>Slow modes</a><a href='#details'>Sweep details</a>"
-      "<a href='summary.json'>summary.json</a></nav>")
-    n_sc = len(s["scenarios"])
-    h(f"<p>{esc(s['case'])}: {n_sc} conditions (load shares × topologies, and the base "
-      f"point: {esc(s['base_point']['description'])}) × {len(names)} designs, "
-      f"{s['t_end_s']:g} s simulations.</p>")
-
+    pg = _Page(res, out, title or f"pssynth assessment: {res.settings['case']}")
+    parts = _head_html(pg)
     # responses first (their files are the links of the verdict and heat map)
+    resp = _response_figures(pg)
+    links = scenario_links(resp.cell_links)
+    parts.append("<h2 id='verdict'>Verdict</h2>")
+    parts.append(verdict_html(res, summ, failed=failed_designs, times=design_times,
+                              link=links))
+    parts += _heatmap_section(pg, summ, resp.cell_links)
+    parts += _response_section(pg, resp)
+    modes = base_modes(res)
+    parts += _slow_section(pg, modes)
+    parts += _details_section(pg)
+    parts += _eigenvalue_section(pg, modes)
+    parts += _designs_section(pg)
+    parts += _scenario_tables(pg, links)
+    parts += _settings_section(pg)
+    parts.append("<details><summary>Case data</summary>" + _case_summary(res.case)
+                 + "</details>")
+    parts.append("</body></html>")
+    path = out / "index.html"
+    atomic_write_text(path, "\n".join(parts) + "\n")
+    return path
+
+
+class _Page:
+    """What every section of the report page reads: the sweep, the output folder, the
+    design names and colours, the observed generator."""
+
+    def __init__(self, res: SweepResult, out: Path, title: str):
+        self.res, self.out, self.title = res, out, title
+        self.s = res.settings
+        self.names = res.design_names
+        self.design_by_name = dict(zip(self.names[1:], res.designs))
+        self.colors = {n: _color(self.names, n) for n in self.names}
+        self.gen = self.s.get("observed_generator") or "G2"
+
+
+@dataclass(frozen=True)
+class _Responses:
+    """The base-point response figures: the traces (``info``, None without any), the
+    figure file per design (and ``NO_PSS``: the grid of all), the clearing time, the
+    links of the per-condition responses."""
+
+    info: Mapping[str, Any] | None
+    files: Mapping[str, str]
+    t_clear: float | None
+    cell_links: Mapping[tuple[str, str], str]
+
+
+def _head_html(pg: _Page) -> list[str]:
+    """The page's head, title, navigation and one-line description."""
+    esc, s = html.escape, pg.s
+    n_sc = len(s["scenarios"])
+    return [f"<!doctype html><html><head><meta charset='utf-8'><title>{esc(pg.title)}"
+            f"</title><style>{_CSS}</style></head><body><h1>{esc(pg.title)}</h1>",
+            "<nav><a href='#verdict'>Verdict</a><a href='#heatmap'>Heat map</a>"
+            "<a href='#response'>Responses</a><a href='responses.html'>Per condition</a>"
+            "<a href='#slow'>Slow modes</a><a href='#details'>Sweep details</a>"
+            "<a href='summary.json'>summary.json</a></nav>",
+            f"<p>{esc(s['case'])}: {n_sc} conditions (load shares × topologies, and the "
+            f"base point: {esc(s['base_point']['description'])}) × {len(pg.names)} "
+            f"designs, {s['t_end_s']:g} s simulations.</p>"]
+
+
+def _fault_times(res: SweepResult, trajs) -> tuple[float, float]:
+    """(fault on, fault cleared) of the base-point trajectories (s)."""
+    from pssynth.assess import report_figures as rf
+
+    ev = rf.event_times(next(iter(trajs.values()))["t_s"].to_numpy())
+    if ev:
+        return ev[0], (ev[1] if len(ev) > 1 else ev[0])
+    if res.case is not None:
+        st = res.case.study
+        return st.fault_t_s, st.fault_t_s + st.fault_duration_s
+    return 0.0, 0.0
+
+
+def _response_figures(pg: _Page) -> _Responses:
+    """Draw the base-point responses (one figure per design, the grid of all) and write
+    ``responses.html``."""
+    from pssynth.assess import report_figures as rf
+
+    res, s, out, gen, colors, names = pg.res, pg.s, pg.out, pg.gen, pg.colors, pg.names
     trajs = _base_trajectories(res)
     base_sc = s["base_point"]["scenario"]
-    resp_files: dict[str, str] = {}
+    files: dict[str, str] = {}
     info = rf.traces(trajs, gen, res.case) if trajs else None
-    t_on = t_clear = None
+    t_clear = None
     if info is not None:
-        ev = rf.event_times(next(iter(trajs.values()))["t_s"].to_numpy())
-        if ev:
-            t_on, t_clear = ev[0], (ev[1] if len(ev) > 1 else ev[0])
-        elif res.case is not None:
-            st = res.case.study
-            t_on, t_clear = st.fault_t_s, st.fault_t_s + st.fault_duration_s
-        else:
-            t_on = t_clear = 0.0
+        t_on, t_clear = _fault_times(res, trajs)
         for k, n in enumerate(names[1:]):
             if n in info["curves"]:
                 pair = [x for x in (NO_PSS, n) if x in info["curves"]]
-                resp_files[n] = rf.fig_response(
+                files[n] = rf.fig_response(
                     info, pair, colors, out / f"response_{k:02d}.png", gen=gen,
                     title=f"{s['case']}, base point: {gen} with {n} and without PSS "
                           f"(ΔPg on the {info['base']})", t_on=t_on, t_clear=t_clear)
         shown = [n for n in names[1:] if n in info["curves"]]
         if shown:
-            resp_files[NO_PSS] = rf.fig_response_grid(
+            files[NO_PSS] = rf.fig_response_grid(
                 info, shown, colors, out / "response_all.png", gen=gen,
                 title=f"{s['case']}: ΔPg of {gen} after the base-point fault", t_on=t_on,
                 t_clear=t_clear)
         elif NO_PSS in info["curves"]:
-            resp_files[NO_PSS] = rf.fig_response(
+            files[NO_PSS] = rf.fig_response(
                 info, [NO_PSS], colors, out / "response_all.png", gen=gen,
                 title=f"{s['case']}, base point without PSS", t_on=t_on, t_clear=t_clear)
     cell_links = write_responses(
-        res, out, gen=gen, colors=colors, title=title,
+        res, out, gen=gen, colors=colors, title=pg.title,
         base_trajectories=trajs if res.trajectory(base_sc, NO_PSS).empty else None)
-    links = scenario_links(cell_links)
+    return _Responses(info, files, t_clear, cell_links)
 
-    h("<h2 id='verdict'>Verdict</h2>")
-    h(verdict_html(res, summ, failed=failed_designs, times=design_times, link=links))
 
-    h("<h2 id='heatmap'>Least damping per design and condition</h2>")
+def _heatmap_section(pg: _Page, summ, cell_links) -> list[str]:
+    """The design × condition heat map (figure file and HTML table)."""
+    from pssynth.assess import report_figures as rf
+    from pssynth.assess.summary import ranked
+
     order = [e["name"] for e in ranked(list(summ["designs"]))]
-    fhm, _ = rf.fig_heatmap(res.table, order, out / "heatmap.png",
-                            title=f"{s['case']}: least damping ratio (%)\nof the "
+    fhm, _ = rf.fig_heatmap(pg.res.table, order, pg.out / "heatmap.png",
+                            title=f"{pg.s['case']}: least damping ratio (%)\nof the "
                                   "0.05–4 Hz modes, full model linearized")
-    h(heatmap_html(res.table, order, cell_links))
-    h(f"<p class='note'>{HEATMAP_CAPTION} All responses: <a href='responses.html'>"
-      f"responses.html</a>; the heat map as a figure: <a href='{fhm}'>{fhm}</a>.</p>")
+    return ["<h2 id='heatmap'>Least damping per design and condition</h2>",
+            heatmap_html(pg.res.table, order, cell_links),
+            f"<p class='note'>{HEATMAP_CAPTION} All responses: <a href='responses.html'>"
+            f"responses.html</a>; the heat map as a figure: <a href='{fhm}'>{fhm}</a>.</p>"]
 
-    h("<h2 id='response'>Response to the base-point fault</h2>")
+
+def _response_section(pg: _Page, resp: _Responses) -> list[str]:
+    """The base-point responses: the grid, the slow excursions in words, per design."""
+    from pssynth.assess import report_figures as rf
+
+    esc, gen, info, names, files = html.escape, pg.gen, resp.info, pg.names, resp.files
+    h = ["<h2 id='response'>Response to the base-point fault</h2>"]
     if info is None:
-        h("<p>No trajectory kept and none could be simulated.</p>")
-    else:
-        if NO_PSS in resp_files:
-            h(f"<figure><img src='{resp_files[NO_PSS]}' alt='responses'><figcaption>ΔPg of "
-              f"{esc(gen)} ({esc(info['base'])}) after the base-point fault, one panel per "
-              "design beside the no-PSS trace (dashed); the y-axis frames the swing from "
-              "0.5 s after the clearing on, the fault (shaded) is clipped.</figcaption>"
-              "</figure>")
-        sw, tab = slow_words(info, [n for n in names[1:] if n in info["curves"]], gen,
-                             t_clear)
-        h("<p><b>Slow excursions (slower than the electromechanical swings).</b> "
-          + " ".join(esc(x) for x in sw) + "</p>")
-        if tab is not None:
-            h("<details><summary>The slow part of ΔPg per design (measured)</summary>"
-              f"<p class='note'>The slow part is ΔPg from {rf.SLOW_AFTER_S:g} s after the "
-              "clearing on (the first swings passed) through "
-              "two 4 s moving averages (swings of 0.25 Hz and faster removed; 0.1 Hz kept "
-              "at about half, 0.05 Hz at 90 %); the faster swing is the rest (± half its "
-              "peak-to-peak).</p>" + _table_html(tab)
-              + "</details>")
-        for k, n in enumerate(names[1:]):
-            if n in resp_files:
-                h(f"<figure id='resp-{k:02d}'><img src='{resp_files[n]}' alt='{esc(n)}'>"
-                  f"<figcaption>ΔPg and Δω of {esc(gen)} with {esc(n)} and without PSS "
-                  "(dashed), base point.</figcaption></figure>")
-
-    h("<h2 id='slow'>Slow modes at the base point</h2>")
-    modes = base_modes(res)
-    if NO_PSS in modes:
-        h(slow_modes_html(modes, names))
-    else:
-        h("<p>No linearization at the base point (the case is not stored with the "
-          "results).</p>")
-
-    h("<h2 id='details'>Sweep details</h2>")
-    h("<p>" + " ".join(esc(x) for x in status_words(res.table)) + f" {s['n_tasks']} runs in "
-      f"{s['wall_s']:.1f} s wall time on {esc(s['executor'])}; baseline of IR: "
-      f"<b>{esc(s['baseline'])}</b>; base point of IN: <b>{esc(base_sc)}</b>.</p>")
-    if not res.table["load_share"].notna().any():
-        h("<p>These results hold no load sweep (only the case's own operating point); the "
-          "indices per scenario are in the tables below.</p>")
-    else:
-        f = fig_sweep(res, "min_damping", out / "damping_sweep.png", ref_line=0.05,
-                      title="least damping ratio of the 0.05–4 Hz modes "
-                            "(linearized closed loop)")
-        h(f"<figure><img src='{f}'><figcaption>Least damping ratio over the sweep; dotted "
-          "line ζ = 0.05.</figcaption></figure>")
-        others = [n for n in names if n != s["baseline"]]
-        f_ir = fig_sweep(res, "IR", out / "ir_sweep.png", designs=others,
-                         title=f"IR = I_design / I_{s['baseline']} (5.23); "
-                               "below 1 beats the baseline")
-        f_in = fig_sweep(res, "IN", out / "in_sweep.png",
-                         title="IN = I(point) / I(base point) (5.52); near or below 1 is "
-                               "robust")
-        h("<details><summary>Transient indices over the sweep (IR, IN)</summary>"
-          f"<figure><img src='{f_ir}'><figcaption>Index ratios IR (5.23) against "
-          f"{esc(s['baseline'])}, intact (top) and tie circuit out (bottom).</figcaption>"
-          f"</figure><figure><img src='{f_in}'><figcaption>Normalised indices IN (5.52) "
-          "per design.</figcaption></figure></details>")
-
-    h("<details><summary>Eigenvalues at the base point</summary>")
+        return h + ["<p>No trajectory kept and none could be simulated.</p>"]
+    if NO_PSS in files:
+        h.append(f"<figure><img src='{files[NO_PSS]}' alt='responses'><figcaption>ΔPg of "
+                 f"{esc(gen)} ({esc(info['base'])}) after the base-point fault, one panel "
+                 "per design beside the no-PSS trace (dashed); the y-axis frames the swing "
+                 "from 0.5 s after the clearing on, the fault (shaded) is clipped."
+                 "</figcaption></figure>")
+    sw, tab = slow_words(info, [n for n in names[1:] if n in info["curves"]], gen,
+                         resp.t_clear)
+    h.append("<p><b>Slow excursions (slower than the electromechanical swings).</b> "
+             + " ".join(esc(x) for x in sw) + "</p>")
+    if tab is not None:
+        h.append("<details><summary>The slow part of ΔPg per design (measured)</summary>"
+                 f"<p class='note'>The slow part is ΔPg from {rf.SLOW_AFTER_S:g} s after "
+                 "the clearing on (the first swings passed) through "
+                 "two 4 s moving averages (swings of 0.25 Hz and faster removed; 0.1 Hz "
+                 "kept at about half, 0.05 Hz at 90 %); the faster swing is the rest (± "
+                 "half its peak-to-peak).</p>" + _table_html(tab)
+                 + "</details>")
     for k, n in enumerate(names[1:]):
-        d = design_by_name.get(n)
+        if n in files:
+            h.append(f"<figure id='resp-{k:02d}'><img src='{files[n]}' alt='{esc(n)}'>"
+                     f"<figcaption>ΔPg and Δω of {esc(gen)} with {esc(n)} and without PSS "
+                     "(dashed), base point.</figcaption></figure>")
+    return h
+
+
+def _slow_section(pg: _Page, modes) -> list[str]:
+    """The slow modes at the base point."""
+    h = ["<h2 id='slow'>Slow modes at the base point</h2>"]
+    if NO_PSS in modes:
+        return h + [slow_modes_html(modes, pg.names)]
+    return h + ["<p>No linearization at the base point (the case is not stored with the "
+                "results).</p>"]
+
+
+def _details_section(pg: _Page) -> list[str]:
+    """The sweep's run summary and, over a load sweep, the damping and index figures."""
+    esc, s, res, out = html.escape, pg.s, pg.res, pg.out
+    base_sc = s["base_point"]["scenario"]
+    h = ["<h2 id='details'>Sweep details</h2>",
+         "<p>" + " ".join(esc(x) for x in status_words(res.table)) + f" {s['n_tasks']} "
+         f"runs in {s['wall_s']:.1f} s wall time on {esc(s['executor'])}; baseline of IR: "
+         f"<b>{esc(s['baseline'])}</b>; base point of IN: <b>{esc(base_sc)}</b>.</p>"]
+    if not res.table["load_share"].notna().any():
+        return h + ["<p>These results hold no load sweep (only the case's own operating "
+                    "point); the indices per scenario are in the tables below.</p>"]
+    f = fig_sweep(res, "min_damping", out / "damping_sweep.png", ref_line=0.05,
+                  title="least damping ratio of the 0.05–4 Hz modes "
+                        "(linearized closed loop)")
+    h.append(f"<figure><img src='{f}'><figcaption>Least damping ratio over the sweep; "
+             "dotted line ζ = 0.05.</figcaption></figure>")
+    others = [n for n in pg.names if n != s["baseline"]]
+    f_ir = fig_sweep(res, "IR", out / "ir_sweep.png", designs=others,
+                     title=f"IR = I_design / I_{s['baseline']} (5.23); "
+                           "below 1 beats the baseline")
+    f_in = fig_sweep(res, "IN", out / "in_sweep.png",
+                     title="IN = I(point) / I(base point) (5.52); near or below 1 is "
+                           "robust")
+    h.append("<details><summary>Transient indices over the sweep (IR, IN)</summary>"
+             f"<figure><img src='{f_ir}'><figcaption>Index ratios IR (5.23) against "
+             f"{esc(s['baseline'])}, intact (top) and tie circuit out (bottom)."
+             f"</figcaption></figure><figure><img src='{f_in}'><figcaption>Normalised "
+             "indices IN (5.52) per design.</figcaption></figure></details>")
+    return h
+
+
+def _eigenvalue_section(pg: _Page, modes) -> list[str]:
+    """The s-plane figure of every design at the base point."""
+    esc = html.escape
+    h = ["<details><summary>Eigenvalues at the base point</summary>"]
+    for k, n in enumerate(pg.names[1:]):
+        d = pg.design_by_name.get(n)
         if d is None:
             continue
         try:
-            f = fig_s_plane(res, d, n, out / f"splane_{k:02d}.png", modes)
-        except Exception as exc:  # noqa: BLE001 - reported on the page
-            h(f"<p class='fail'>s-plane of {esc(n)}: {esc(str(exc))}</p>")
-            continue
+            f = fig_s_plane(pg.res, d, n, pg.out / f"splane_{k:02d}.png", modes)
+        except Exception as exc:  # noqa: BLE001 - any failure of one figure is reported
+            h.append(f"<p class='fail'>s-plane of {esc(n)}: {esc(str(exc))}</p>")
+            continue   # on the page in its place; the rest of the report is still written
         if f:
-            h(f"<figure><img src='{f}'><figcaption>s-plane (upper half, frequency in Hz) at "
-              f"the base point: no PSS (x) and {esc(n)} (o), with ζ = 0.05, 0.1, 0.2 "
-              "lines.</figcaption></figure>")
-    h("</details>")
+            h.append(f"<figure><img src='{f}'><figcaption>s-plane (upper half, frequency in "
+                     f"Hz) at the base point: no PSS (x) and {esc(n)} (o), with ζ = 0.05, "
+                     "0.1, 0.2 lines.</figcaption></figure>")
+    return h + ["</details>"]
 
-    h("<details><summary>Designs: controllers and certificates</summary>")
-    for n in names[1:]:
-        d = design_by_name.get(n)
+
+def _designs_section(pg: _Page) -> list[str]:
+    """Every design's controllers and certificate."""
+    esc, t = html.escape, pg.res.table
+    h = ["<details><summary>Designs: controllers and certificates</summary>"]
+    for n in pg.names[1:]:
+        d = pg.design_by_name.get(n)
         if d is None:
             continue
-        h(f"<h3>{esc(n)} (method {esc(d.method)}, designed on {esc(d.case)})</h3>")
-        h(_table_html(controller_rows(d)))
-        b = res.table[(res.table["design"] == n) & res.table["is_base"].astype(bool)]
-        h(_table_html(pd.DataFrame([certificate_row(d, b.iloc[0].to_dict() if len(b)
-                                                    else None)])))
-    h("</details>")
+        h.append(f"<h3>{esc(n)} (method {esc(d.method)}, designed on {esc(d.case)})</h3>")
+        h.append(_table_html(controller_rows(d)))
+        b = t[(t["design"] == n) & t["is_base"].astype(bool)]
+        h.append(_table_html(pd.DataFrame([certificate_row(d, b.iloc[0].to_dict() if len(b)
+                                                           else None)])))
+    return h + ["</details>"]
 
-    t = res.table
+
+def _scenario_tables(pg: _Page, links: Mapping[str, str]) -> list[str]:
+    """The scenario × design tables of the least damping, IN_Pg and IR_Pg, and the runs
+    without a clean result."""
+    from pssynth.assess import report_figures as rf
+
+    esc, t, names = html.escape, pg.res.table, pg.names
     scen = rf.scenario_order(t)
-    h("<details><summary>Scenario table (least damping, IN_Pg, IR_Pg, status)</summary>"
-      "<p>The full table is <code>results.csv</code> of the results folder.</p>")
+    h = ["<details><summary>Scenario table (least damping, IN_Pg, IR_Pg, status)</summary>"
+         "<p>The full table is <code>results.csv</code> of the results folder.</p>"]
     for col, digits in (("min_damping", 4), ("IN_Pg", 3), ("IR_Pg", 3)):
         p = t.pivot(index="scenario", columns="design", values=col).loc[scen, names]
         p = p.map(lambda v: _fmt(v, digits)).reset_index()
         p["scenario"] = [f"<a href='{links[x]}'>{esc(x)}</a>" if x in links else esc(x)
                          for x in p["scenario"]]
-        h(f"<h4>{col}</h4>" + p.to_html(index=False, escape=False, border=0,
-                                         classes="t", na_rep="—"))
+        h.append(f"<h4>{col}</h4>" + p.to_html(index=False, escape=False, border=0,
+                                                classes="t", na_rep="—"))
     bad = t[t["status"] != "ok"][["scenario", "design", "status", "reason"]]
     if not bad.empty:
-        h("<h4>Scenarios without a clean result (never dropped)</h4>" + _table_html(bad))
-    h("</details>")
+        h.append("<h4>Scenarios without a clean result (never dropped)</h4>"
+                 + _table_html(bad))
+    return h + ["</details>"]
 
-    h("<details><summary>Settings and versions</summary>")
+
+def _settings_section(pg: _Page) -> list[str]:
+    """The sweep's settings and the package versions."""
+    s = pg.s
     keys = ["case", "t_end_s", "step_s", "kind", "first_swing_window_s", "settle_tail_s",
             "settle_rel", "executor", "workers", "wall_s", "cpu_s_tasks",
             "load_average_start", "cpu_count", "platform", "python", "created"]
-    h(_table_html(pd.DataFrame([{"setting": k, "value": _fmt(s.get(k))} for k in keys])))
     vers = dict(s.get("versions", {}))
-    for d in res.designs:
+    for d in pg.res.designs:
         vers.update({k: v for k, v in (d.versions or {}).items() if k not in vers})
-    h(_table_html(pd.DataFrame([{"package": k, "version": v} for k, v in vers.items()])))
-    h("</details>")
-    h("<details><summary>Case data</summary>" + _case_summary(res.case) + "</details>")
-    h("</body></html>")
-    path = out / "index.html"
-    atomic_write_text(path, "\n".join(parts) + "\n")
-    return path
+    return ["<details><summary>Settings and versions</summary>",
+            _table_html(pd.DataFrame([{"setting": k, "value": _fmt(s.get(k))}
+                                      for k in keys])),
+            _table_html(pd.DataFrame([{"package": k, "version": v}
+                                      for k, v in vers.items()])),
+            "</details>"]

@@ -24,6 +24,7 @@ import numpy as np
 import pandas as pd
 
 from pssynth.assess.summary import INFEASIBLE
+from pssynth.errors import CaseDataError
 
 #: Edges of the heat map's colour steps (damping ratio).
 ZETA_EDGES = (0.0, 0.025, 0.05, 0.075, 0.10, 0.15, 0.20)
@@ -238,7 +239,7 @@ def _coi_weights(case, gens: Sequence[str]) -> dict[str, float]:
         try:
             gg = case.generator(g)
             out[g] = float(gg.machine.params.get("h_s", 0.0)) * float(gg.mva_base)
-        except Exception:  # noqa: BLE001 - a generator the case does not know: left out
+        except CaseDataError:       # a generator the case does not know: left out
             continue
     return {g: w for g, w in out.items() if w > 0} or {g: 1.0 for g in gens}
 

@@ -37,15 +37,18 @@ from dataclasses import dataclass
 from typing import Sequence
 
 from pssynth.assess.scenarios import INTACT, TIE_OUT, Disturbance, Scenario
-from pssynth.errors import CaseDataError, ConvergenceError
+from pssynth.errors import CaseDataError, ConvergenceError, OptionError
 from pssynth.powersys.case import Case
 
 __all__ = ["ScenarioSpecError", "parse_scenarios", "DesignPoint", "design_points",
            "resolve_points", "scenario_label"]
 
 
-class ScenarioSpecError(CaseDataError):
-    """A ``--scenarios`` text that cannot be read (bad input: CLI exit 2)."""
+class ScenarioSpecError(OptionError, CaseDataError):
+    """A ``--scenarios`` text that cannot be read: an :class:`~pssynth.errors.OptionError`
+    (the flag's value is wrong, not the case; CLI exit 2, one line). Also a
+    :class:`~pssynth.errors.CaseDataError`, as it was before ``OptionError`` existed,
+    so that code catching that keeps working."""
 
 
 def _no_disturbance() -> Disturbance:

@@ -580,7 +580,7 @@ def _load_table(d: Path, settings: dict) -> pd.DataFrame:
     table = src = None
     if pq.exists():
         try:
-            import pyarrow  # noqa: F401
+            import pyarrow
         except ImportError:
             if not cp.exists():
                 raise CaseDataError(f"{pq}: reading a parquet table needs pyarrow, which is "
@@ -591,7 +591,10 @@ def _load_table(d: Path, settings: dict) -> pd.DataFrame:
             src = pq
             try:
                 table = pd.read_parquet(pq)
-            except Exception as exc:  # noqa: BLE001 - any pyarrow failure: a bad file
+            except (OSError, ValueError, TypeError, pyarrow.ArrowException) as exc:
+                # a damaged or foreign file: pyarrow's ArrowInvalid (a ValueError),
+                # ArrowTypeError (a TypeError), ArrowIOError (an OSError) or another
+                # ArrowException
                 raise CaseDataError(f"{pq}: not a readable parquet table "
                                     f"({type(exc).__name__}: {_short(exc)}); "
                                     "delete it to use results.csv, or rerun 'pssynth assess'",

@@ -30,6 +30,14 @@ def test_option_error_is_a_value_error_apart_from_case_data():
     (["simulate", "two-area", "--t-end", "-1"], "--t-end"),
     (["export", "no-such.json", "--format", "xml", "-o", "x.txt"], "--format"),
     (["reduce", "two-area", "--keep", "A", "--tol", "-1"], "--tol"),
+    (["design", "two-area", "--method", "static", "--solver", "NOPE", "-o", "x.json"],
+     "--solver"),
+    (["design", "two-area", "--method", "tune", "--scenarios", "share=9", "-o", "x.json"],
+     "--scenarios"),
+    (["design", "two-area", "--method", "tune", "--scenarios", "base,,sweep", "-o",
+      "x.json"], "--scenarios"),
+    (["design", "two-area", "--method", "tune", "--scenarios", "base,volts=3", "-o",
+      "x.json"], "--scenarios"),
 ])
 def test_cli_bad_flag_value_exits_2_with_one_line(args, flag, tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
@@ -59,3 +67,35 @@ def test_api_bad_option_values_raise_option_error():
     with pytest.raises(OptionError, match="method must be auto, dense or arnoldi"):
         modal_analysis(SimpleNamespace(A=[[-1.0]], state_names=("x",)), method="qr")
 
+
+
+def test_scenario_and_solver_errors_are_option_errors():
+    from pssynth.assess.scenario_sets import ScenarioSpecError, parse_scenarios
+
+    assert issubclass(ScenarioSpecError, OptionError)
+    with pytest.raises(OptionError, match="--scenarios: .*share=9.*outside"):
+        parse_scenarios("share=9", cases.load("two-area"))
+    r = runner.invoke(app, ["design", "two-area", "--method", "static", "--solver", "NOPE",
+                            "-o", "x.json"])
+    assert "expected one of the installed cvxpy solvers" in r.output
+    assert "CLARABEL" in r.output, "the message names what is expected"
+
+
+def test_design_option_objects_refuse_unknown_names_and_bad_values():
+    from pssynth.assess.designs_hinf import HomotopyDesignOptions, design_homotopy
+    from pssynth.assess.designs_tune import TuneDesignOptions, design_tune
+    from pssynth.powersys.stability import CctOptions, critical_clearing_time
+
+    c = cases.load("two-area")
+    with pytest.raises(ValueError, match="unknown option.*'startz'"):
+        design_tune(c, startz=1)
+    with pytest.raises(ValueError, match="unknown option.*'ordr'"):
+        design_homotopy(c, ordr=2)
+    with pytest.raises(OptionError, match="structure: expected"):
+        design_tune(c, TuneDesignOptions(structure="pid"))
+    with pytest.raises(OptionError, match="unknown option.*'tol'"):
+        critical_clearing_time(c, 6, tol=0.1)
+    # keywords replace the options object's values: min_s >= max_s either way
+    with pytest.raises(OptionError, match="min_s < max_s"):
+        critical_clearing_time(c, 6, CctOptions(min_s=0.5), max_s=0.2)
+    assert HomotopyDesignOptions().sigma == 0.2 and TuneDesignOptions().starts == 2
