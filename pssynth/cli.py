@@ -727,13 +727,13 @@ def design_cmd(
     load_model: Optional[str] = _load_model_option(),
 ) -> None:
     """Design robust decentralized PSSs for CASE and write them to a design file."""
-    from pssynth.assess.designs import METHODS, run_design
+    from pssynth.assess.designs import METHODS, check_solver, run_design
 
     if method not in METHODS:
         raise OptionError(f"--method: expected one of {list(METHODS)}, got {method!r}",
                           field="method", value=method)
     check_output_file(output, "-o")
-    _check_solver(solver)
+    check_solver(solver, "--solver")
     flags = DesignFlags(starts=starts, seed=seed, tw=tw, structure=structure, xi_min=xi_min,
                         gain_bounds=gain_bounds, alpha=alpha, sigma=sigma, solver=solver,
                         order=order, t2=t2, t4=t4, gamma=gamma, gamma_factor=gamma_factor,
@@ -749,19 +749,6 @@ def design_cmd(
     d = d.with_case_identity(c_read)        # checked by --design against the case as read
     d.save(output)
     _print_design(d, method, c.name, output)
-
-
-def _check_solver(solver: Optional[str]) -> None:
-    """Refuse a ``--solver`` that is not an installed cvxpy solver, before any work."""
-    if solver is None:
-        return
-    import cvxpy as cp
-
-    installed = cp.installed_solvers()
-    if solver.upper() not in installed:
-        raise OptionError(f"--solver: expected one of the installed cvxpy solvers "
-                          f"{', '.join(installed)}, got {solver!r}; leave --solver out "
-                          "for the default (CLARABEL)", field="solver", value=solver)
 
 
 def _design_log(entry: dict) -> None:

@@ -354,12 +354,42 @@ def _base_only(scenarios, case: Case) -> bool:
     return all(s.is_base for s in sc)
 
 
+def check_solver(solver, flag: str = "solver") -> None:
+    """Refuse a cvxpy solver name that is not installed (:class:`OptionError`, naming the
+    installed ones); None (the default solver) and a dict with ``name`` are accepted.
+
+    Examples
+    --------
+    >>> check_solver(None)
+    >>> try:
+    ...     check_solver("NO-SUCH-SOLVER", "--solver")
+    ... except OptionError as exc:
+    ...     print(str(exc).split(";")[0][:45])
+    --solver: expected one of the installed cvxpy
+    """
+    if solver is None:
+        return
+    name = solver.get("name", "CLARABEL") if isinstance(solver, dict) else solver
+    if not isinstance(name, str):
+        return      # the synthesis layer refuses the type with its own message
+    import cvxpy as cp
+
+    installed = cp.installed_solvers()
+    if name.upper() not in installed:
+        raise OptionError(f"{flag}: expected one of the installed cvxpy solvers "
+                          f"{', '.join(installed)}, got {name!r}; leave {flag} out for "
+                          "the default (CLARABEL)", field="solver", value=name)
+
+
 def run_design(case: Case, method: str, **options) -> Design:
     """Dispatch to the design function of ``method`` (one of :data:`METHODS`).
 
     The design records ``case`` as the case it was made on (``Design.case_identity``).
+    An uninstalled ``solver`` name is refused first (:func:`check_solver`).
     """
     from pssynth.assess.designs_tune import design_tune
+
+    check_solver(options.get("solver"))
 
     table = {"static": design_static, "dynamic": design_dynamic, "nbo": design_nbo,
              "conventional": design_conventional, "tune": design_tune}

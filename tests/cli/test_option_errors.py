@@ -79,6 +79,10 @@ def test_scenario_and_solver_errors_are_option_errors():
                             "-o", "x.json"])
     assert "expected one of the installed cvxpy solvers" in r.output
     assert "CLARABEL" in r.output, "the message names what is expected"
+    from pssynth.assess.designs import run_design
+
+    with pytest.raises(OptionError, match="solver: expected one of the installed"):
+        run_design(cases.load("two-area"), "static", solver="NOPE")
 
 
 def test_design_option_objects_refuse_unknown_names_and_bad_values():
