@@ -192,7 +192,7 @@ def design_homotopy(case: Case, options: HomotopyDesignOptions | None = None,
     certificate never depends on it); 0 skips it (the damping-region step still runs),
     as the demo's quick run does.
     """
-    from pssynth.synthesis.options import with_overrides
+    from pssynth.options import with_overrides
 
     o = with_overrides(HomotopyDesignOptions, options, overrides, "design_homotopy")
     t0 = time.perf_counter()

@@ -178,7 +178,7 @@ def design_tune(case: Case, options: TuneDesignOptions | None = None,
         ``require_certified`` and the check fails at a scenario (or the scenarios'
         design plants have different units).
     """
-    from pssynth.synthesis.options import with_overrides
+    from pssynth.options import with_overrides
 
     o = with_overrides(TuneDesignOptions, options, overrides, "design_tune")
     t0 = time.perf_counter()

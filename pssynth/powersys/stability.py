@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import math
 import warnings
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field
 from typing import Any, Callable, Mapping
 
 from pssynth.errors import CaseDataError, ConvergenceError, OptionError, PssynthWarning
@@ -155,12 +155,8 @@ class CctOptions:
 
     def replaced(self, overrides: Mapping[str, Any]) -> "CctOptions":
         """These options with the named fields replaced; an unknown name is refused."""
-        names = {f.name for f in fields(self)}
-        bad = sorted(set(overrides) - names)
-        if bad:
-            raise OptionError(f"critical_clearing_time: unknown option(s) {bad}; expected "
-                              f"some of {sorted(names)}", field=bad[0], value=bad)
-        return replace(self, **overrides) if overrides else self
+        from pssynth.options import with_overrides
+        return with_overrides(CctOptions, self, dict(overrides), "critical_clearing_time")
 
     def check(self) -> None:
         """Refuse a non-positive time or ``min_s >= max_s`` (:class:`OptionError`)."""

@@ -18,7 +18,7 @@ from pssynth.errors import SynthesisInputError
 from pssynth.synthesis.lmi import NamedLMI
 from pssynth.synthesis.norms import (h2_norm, hinf_norm, least_damping,
                                      spectral_abscissa)
-from pssynth.synthesis.options import with_overrides
+from pssynth.options import with_overrides
 from pssynth.synthesis.plant import (GeneralizedPlant, InterconnectedPlant,
                                      require_continuous)
 from pssynth.synthesis.results import (Certificate, DecentralizedController,

@@ -38,7 +38,7 @@ from pssynth.synthesis.lmi import (DEFAULT_MARGIN, CompiledProblem, StateScaling
                                    negdef, null_space_basis, posdef, sym_bmat)
 from pssynth.synthesis.norms import hinf_norm, spectral_abscissa
 from pssynth.synthesis.plant import GeneralizedPlant, require_continuous
-from pssynth.synthesis.options import with_overrides
+from pssynth.options import with_overrides
 from pssynth.synthesis.results import (StateSpaceController, SynthesisResult,
                                        package_versions)
 from pssynth.synthesis.riccati import (SLYCOT_FAILURE, _bisect, _sb10fd, riccati_conditions,

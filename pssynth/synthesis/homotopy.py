@@ -47,7 +47,7 @@ from pssynth.synthesis.norms import hinf_norm, hinf_peak, spectral_abscissa
 from pssynth.synthesis._smalllmi import LMIBlock, min_eig, solve_barrier
 from pssynth.synthesis.certify import closed_loop
 from pssynth.synthesis.plant import GeneralizedPlant, require_continuous
-from pssynth.synthesis.options import with_overrides
+from pssynth.options import with_overrides
 from pssynth.synthesis.results import (Certificate, DecentralizedController,
                                        StateSpaceController, SynthesisResult,
                                        package_versions)
@@ -885,7 +885,7 @@ class HomotopyOptions:
 
 def homotopy_options(options: HomotopyOptions | None = None, **overrides) -> HomotopyOptions:
     """``options`` (default :class:`HomotopyOptions`) with the named fields replaced;
-    an unknown name raises :class:`SynthesisInputError` listing the valid ones."""
+    an unknown name raises :class:`~pssynth.errors.OptionError` listing the valid ones."""
     return with_overrides(HomotopyOptions, options, overrides, "homotopy_hinf")
 
 

@@ -64,7 +64,7 @@ from pssynth.synthesis._closedloop import (StaticLoop, brl_are, brl_certificate,
 from pssynth.synthesis.norms import h2_norm, hinf_norm, spectral_abscissa
 from pssynth.synthesis._smalllmi import LMIBlock, min_eig, solve_barrier
 from pssynth.synthesis.plant import GeneralizedPlant, block_diag, require_continuous
-from pssynth.synthesis.options import with_overrides
+from pssynth.options import with_overrides
 from pssynth.synthesis.results import (Certificate, DecentralizedController,
                                        SynthesisResult, package_versions)
 from pssynth.synthesis.structure import (FixedStructure, LocalStructure,
@@ -1038,7 +1038,7 @@ class StructuredOptions:
 def structured_options(options: StructuredOptions | None = None,
                        **overrides) -> StructuredOptions:
     """``options`` (default :class:`StructuredOptions`) with the named fields replaced;
-    an unknown name raises :class:`SynthesisInputError` listing the valid ones."""
+    an unknown name raises :class:`~pssynth.errors.OptionError` listing the valid ones."""
     return with_overrides(StructuredOptions, options, overrides, "structured_h2hinf")
 
 
@@ -1082,7 +1082,9 @@ def structured_h2hinf(gplant: GeneralizedPlant, structure,
     ------
     SynthesisInputError
         Shapes, NaN, missing partition, D22 != 0, structure mismatch, an H2 channel
-        with an unremovable feedthrough, an unknown option.
+        with an unremovable feedthrough.
+    OptionError
+        An unknown option name.
     InfeasibleError
         No certified design (``binding`` names the constraint family: ``"gamma"``,
         ``"stability / alpha"``, ``"elimination LMIs"``).

@@ -40,7 +40,7 @@ from pssynth.errors import InfeasibleError, SynthesisInputError
 from pssynth.synthesis._closedloop import brl_are
 from pssynth.synthesis.norms import spectral_abscissa
 from pssynth.synthesis._smalllmi import solve_barrier
-from pssynth.synthesis.options import with_overrides
+from pssynth.options import with_overrides
 from pssynth.synthesis.plant import GeneralizedPlant
 from pssynth.synthesis.results import Certificate
 from pssynth.synthesis.structured import (StructuredResult, _channels, _descend_norm_gradient,

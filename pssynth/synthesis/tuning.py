@@ -46,7 +46,7 @@ from scipy.optimize import minimize
 
 from pssynth.errors import SynthesisInputError
 from pssynth.synthesis.norms import eig_left_right
-from pssynth.synthesis.options import with_overrides
+from pssynth.options import with_overrides
 from pssynth.synthesis.results import (Certificate, DecentralizedController,
                                        StateSpaceController, SynthesisResult,
                                        package_versions)
@@ -792,7 +792,7 @@ class TuneOptions:
 
 def tune_options(options: TuneOptions | None = None, **overrides) -> TuneOptions:
     """``options`` (default :class:`TuneOptions`) with the named fields replaced;
-    an unknown name raises :class:`SynthesisInputError` listing the valid ones."""
+    an unknown name raises :class:`~pssynth.errors.OptionError` listing the valid ones."""
     return with_overrides(TuneOptions, options, overrides, "tune_decentralized")
 
 

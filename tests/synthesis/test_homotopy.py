@@ -355,7 +355,8 @@ def test_options_object_and_keywords_are_one_thing():
     assert a.hinf_norm == pytest.approx(b.hinf_norm, rel=1e-12)
     assert a.gamma == pytest.approx(b.gamma, rel=1e-12)
     assert a.settings["gamma_factor"] == 2.0 and a.settings["polish_iters"] == 0
-    with pytest.raises(SynthesisInputError, match="unknown option.*gama_factor.*gamma_factor"):
+    from pssynth.errors import OptionError
+    with pytest.raises(OptionError, match="unknown option.*gama_factor.*gamma_factor"):
         homotopy_hinf(g, [1, 0], gama_factor=2.0)
-    with pytest.raises(SynthesisInputError, match="options: expected a HomotopyOptions"):
+    with pytest.raises(OptionError, match="options: expected a HomotopyOptions"):
         homotopy_hinf(g, [1, 0], {"gamma_factor": 2.0})
