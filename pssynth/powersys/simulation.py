@@ -4,8 +4,9 @@ The method of PSS/E- and PSD-class tools (``docs/models.md``, "Time-domain integ
 
 - each step solves  x₁ − x₀ − h/2·(f(z₁) + f₀) = 0,  g(z₁) = 0  for z₁ = [x₁; y₁] by
   a simplified Newton iteration with the LU of [[I − h/2·fx, −h/2·fy], [gx, gy]]
-  (LAPACK getrf for up to :data:`DENSE_MAX` equations, ``scipy.sparse.linalg.splu``
-  above), reused from step to step while Newton contracts by 10 or better per update
+  (LAPACK getrf for up to :data:`DENSE_MAX` equations, above it ``scipy.sparse.linalg.splu``
+  in the NumPy engine and a bordered block LU with a Schur complement on the network in
+  the compiled one, :mod:`pssynth.powersys.compiled.lu`), reused from step to step while Newton contracts by 10 or better per update
   and refreshed when it does not; the Jacobian keeps one sparsity pattern per model, its
   constant part is assembled once and a refresh recomputes only the partials of the
   nonlinear terms (:class:`~pssynth.powersys.dae.DaeModel`'s plan). Newton starts from a quartic extrapolation of the last
@@ -158,8 +159,10 @@ _STICKY_ITS = 3
 _RHO_PROACTIVE = 0.05
 
 
-#: Up to this many equations the iteration matrix is factored dense (LAPACK getrf/getrs):
-#: for the small systems of stabilizer studies the per-call overhead of SuperLU dominates.
+#: NumPy engine: up to this many equations the iteration matrix is factored dense (LAPACK
+#: getrf/getrs): for the small systems of stabilizer studies the per-call overhead of
+#: SuperLU dominates. (The compiled engine has its own rule, bordered above the same
+#: size: :mod:`pssynth.powersys.compiled.lu`.)
 DENSE_MAX = 150
 
 try:
@@ -214,7 +217,7 @@ class _Integrator:
                  compiled: bool = False):
         self.n, self.nx = model.n, model.nx
         self.dense = self.n <= DENSE_MAX and _getrf is not None
-        self.use_compiled = compiled and self.dense
+        self.use_compiled = compiled
         self.model = model
         self.w = np.array(w0, dtype=float)
         self.tol = tol
@@ -247,11 +250,11 @@ class _Integrator:
         self._model = m
         self.cp = None
         if self.use_compiled:
-            from pssynth.powersys.compiled import stepper
+            from pssynth.powersys.compiled import lu, stepper
             from pssynth.powersys.compiled.plan import Workspace, compiled_plan
             cp = compiled_plan(m)
             if cp is not None:
-                self.cp, self.ws, self.stepper = cp, Workspace(cp), stepper
+                self.cp, self.ws, self.stepper, self.clu = cp, Workspace(cp), stepper, lu
 
     def _rows_of(self, h: float):
         """(raw residual function, row scale, 1/T) for the Newton residual at step ``h``:
@@ -297,10 +300,8 @@ class _Integrator:
         self.w[:self.n] = z
         if self.cp is not None:
             if self.jac_model is not self.model:
-                n = self.n
                 self.jd = np.zeros(self.cp.nnz_z)
-                self.lu = (np.zeros(n * n), np.zeros(n, dtype=np.int32),
-                           np.zeros(1, dtype=np.int32))
+                self.lu = self.clu.lu_work(self.model, self.cp)
                 self.jac, self.jac_model = None, self.model
             self.ws.jacobian_z(self.w, self.jd)
         elif self.jac is None or self.jac_model is not self.model:
@@ -320,8 +321,7 @@ class _Integrator:
         if self.lu_h is None or h <= 0.5 * self.lu_h or h >= 2.0 * self.lu_h:
             self.rho_last = None          # a contraction measured for another matrix
         if self.cp is not None:
-            a, piv, info = self.lu
-            if not self.stepper.factor(self.cp, self.jd, float(h), self.clamp_mask, a, piv, info):
+            if not self.clu.factor(self.cp, self.lu, self.jd, float(h), self.clamp_mask):
                 raise _NewtonFailure(np.full(n, np.nan))      # exactly singular
             self.lu_h = h
             self.stats["factorizations"] += 1
@@ -356,7 +356,7 @@ class _Integrator:
     def solve(self, r: np.ndarray) -> np.ndarray:
         if self.cp is not None:
             x = np.array(r, dtype=float)
-            self.stepper.solve(self.lu[0], self.lu[1], x, self.n)
+            self.clu.solve(self.lu, x)
             return x
         if self.dense:
             return _getrs(self.lu[0], self.lu[1], r)[0]
@@ -440,26 +440,17 @@ class _Integrator:
         S = self.stepper
         fs = np.array([-1.0 if self.lu_h is None else self.lu_h,
                        -1.0 if self.rho_last is None else self.rho_last, hist.h, h])
-        st = np.zeros(10, dtype=np.int64)
+        st = np.zeros(S.N_ST, dtype=np.int64)
         st[S.I_QUICK], st[S.I_FRESH] = self.quick, int(self.fresh)
         st[S.I_REFRESHED] = int(self.refreshed_in_step)
         st[S.I_HIST_K], st[S.I_HIST_EQ] = hist.k, hist.n_equal
-        z = np.array(z, dtype=float)
-        f = np.array(f, dtype=float)
-        out_t = np.empty(cap)
-        out_z = np.empty((cap, self.n))
-        m = self.model
-        a, piv, _ = self.lu
-        count, reason = S.advance(
-            self.cp, self.w, z, f, self.d_last, float(t), float(h), float(t_stop),
-            float(self.tol), int(self.max_newton),
-            _RHO_REFRESH, _RHO_PROACTIVE, _QUICK_MAX, _QUICK_KAPPA,
-            m.limit_idx, self.hi_eff, self.lo_eff, self.lim_sign, self.flags,
-            bool(self.any_clamped), self.clamp_rows, self.clamp_vals, self.clamp_state_rows,
-            self.clamp_mask, self.jd, a, piv, self.ws.u, self.ws.dp,
-            hist.T, hist.Z, hist.uniform_w, fs, st, out_t, out_z,
-            control is not None, *(float(v) for v in (control or (0.0, 0.0, 0.0, 0.0))),
-            float(_FAC_MAX), int(_STICKY_ITS), int(_PREDICTOR_ORDER))
+        arrays = S.Arrays(w=self.w, z=np.array(z, dtype=float), f=np.array(f, dtype=float),
+                          d_last=self.d_last, u=self.ws.u, dp=self.ws.dp, jd=self.jd,
+                          hist_t=hist.T, hist_z=hist.Z, weights=hist.uniform_w, fs=fs, st=st,
+                          out_t=np.empty(cap), out_z=np.empty((cap, self.n)))
+        count, reason = S.advance(self.cp, self.lu, self._limits(S), self._options(S, control),
+                                  arrays, float(t), float(h), float(t_stop))
+        z, f, out_t, out_z = arrays.z, arrays.f, arrays.out_t, arrays.out_z
         self.lu_h = None if fs[S.F_LU_H] < 0 else float(fs[S.F_LU_H])
         self.rho_last = None if fs[S.F_RHO_LAST] < 0 else float(fs[S.F_RHO_LAST])
         hist.h = float(fs[S.F_HIST_H])
@@ -472,6 +463,24 @@ class _Integrator:
             self.stats[key] += int(st[i])
         self.stats["compiled_steps"] = self.stats.get("compiled_steps", 0) + int(count)
         return out_t[:count], out_z[:count], z, f, float(fs[S.F_H]), reason != S.STOP_COUNT
+
+    def _limits(self, S):
+        """The limits in force, for the compiled stepper."""
+        return S.Limits(idx=self.model.limit_idx, hi_eff=self.hi_eff, lo_eff=self.lo_eff,
+                        sign=self.lim_sign, flags=self.flags,
+                        any_clamped=bool(self.any_clamped), clamp_rows=self.clamp_rows,
+                        clamp_vals=self.clamp_vals, clamp_state_rows=self.clamp_state_rows,
+                        clamp_mask=self.clamp_mask)
+
+    def _options(self, S, control: tuple | None):
+        """The integrator's constants and tolerances, for the compiled stepper."""
+        atol, rtol, h_min, h_max = (float(v) for v in (control or (0.0, 0.0, 0.0, 0.0)))
+        return S.Options(tol=float(self.tol), max_it=int(self.max_newton),
+                         rho_refresh=_RHO_REFRESH, rho_proactive=_RHO_PROACTIVE,
+                         quick_max=_QUICK_MAX, quick_kappa=_QUICK_KAPPA,
+                         step_control=control is not None, atol=atol, rtol=rtol, h_min=h_min,
+                         h_max=h_max, fac_max=float(_FAC_MAX), sticky_its=int(_STICKY_ITS),
+                         order=int(_PREDICTOR_ORDER))
 
     def crossing(self, z0: np.ndarray, z1: np.ndarray) -> float | None:
         """Fraction of the step at which the first free limited variable leaves its range
@@ -553,9 +562,6 @@ def _choose_engine(engine: str, model) -> bool:
         why = f"numba does not import ({_compiled.NUMBA_ERROR}); reinstall pssynth"
     elif getattr(model, "plan", None) is None:
         why = "the model has no evaluation plan (not an assembled DaeModel)"
-    elif model.n > DENSE_MAX:
-        why = (f"the model has {model.n} equations, above the dense limit DENSE_MAX = "
-               f"{DENSE_MAX} of the compiled stepper")
     else:
         from pssynth.powersys.compiled.plan import compiled_plan
         if compiled_plan(model) is None:
@@ -914,7 +920,7 @@ def integrate(model, w0: np.ndarray, *, t_end_s: float, step_s: float, actions=(
     model after an action taken at the point ``w``. Inputs (``w0[n:]``) are held constant.
 
     ``engine``: ``"auto"`` runs the ordinary fixed steps in compiled code
-    (:mod:`pssynth.powersys.compiled`) when numba imports and the model is dense with
+    (:mod:`pssynth.powersys.compiled`) when numba imports and the model has
     compiled twins for its kernels, ``"compiled"`` requires that, ``"numpy"`` never uses it.
 
     Raises

@@ -13,30 +13,28 @@ that is not ordinary and returns why, leaving that step to the Python integrator
   variable would be released, or Newton failed).
 
 A step handed back is recomputed from its start by Python (the Jacobian and LU may have
-been refreshed meanwhile, which only changes where Newton starts from). The dense LU of
-the iteration matrix is LAPACK's ``dgetrf`` / ``dgetrs`` (SciPy's own LAPACK, called
-through ``scipy.linalg.cython_lapack``), as in the Python integrator.
+been refreshed meanwhile, which only changes where Newton starts from). The LU of the
+iteration matrix is :mod:`.lu` (dense LAPACK ``dgetrf`` / ``dgetrs`` for small systems,
+bordered block diagonal with a Schur complement on the network above
+:data:`.lu.DENSE_MAX` equations), shared with the Python integrator.
+
+The stepper's state is four structures, so that :func:`advance` and the integrator that
+calls it change together only through them: the compiled plan ``cp``, the LU work
+``lu`` (:class:`.lu.LuWork`), the limits :class:`Limits`, the options :class:`Options`
+and the per-run arrays :class:`Arrays` (with the float state ``fs`` and the int state
+``st`` whose positions are the ``F_*`` and ``I_*`` constants).
 """
 
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
-import llvmlite.binding as _llvm
 import numpy as np
-from numba import njit, types
-from numba.extending import get_cython_function_address
+from numba import njit
 
+from pssynth.powersys.compiled.lu import factor, solve
 from pssynth.powersys.compiled.plan import jacobian_z, raw_residual
-
-# LAPACK by symbol name (registered with LLVM at import), so that the compiled functions
-# hold no process-specific pointer and numba can cache them on disk
-for _name in ("dgetrf", "dgetrs"):
-    _llvm.add_symbol(f"pssynth_{_name}",
-                     get_cython_function_address("scipy.linalg.cython_lapack", _name))
-_vp = types.voidptr
-_dgetrf = types.ExternalFunction("pssynth_dgetrf", types.void(*(_vp,) * 6))
-_dgetrs = types.ExternalFunction("pssynth_dgetrs", types.void(*(_vp,) * 9))
 
 STOP_COUNT, STOP_BOUNDARY, STOP_PYTHON = 0, 1, 2
 
@@ -44,96 +42,111 @@ STOP_COUNT, STOP_BOUNDARY, STOP_PYTHON = 0, 1, 2
 F_LU_H, F_RHO_LAST, F_HIST_H, F_H = 0, 1, 2, 3
 (I_QUICK, I_FRESH, I_REFRESHED, I_STEPS, I_NEWTON, I_FACT, I_JAC, I_HIST_K,
  I_HIST_EQ, I_REJ) = range(10)
+N_FS, N_ST = 4, 10
+
+
+class Options(NamedTuple):
+    """The integrator's constants (``simulation._RHO_REFRESH`` etc.) and tolerances."""
+
+    tol: float
+    max_it: int
+    rho_refresh: float
+    rho_proactive: float
+    quick_max: int
+    quick_kappa: float
+    step_control: bool
+    atol: float
+    rtol: float
+    h_min: float
+    h_max: float
+    fac_max: float
+    sticky_its: int
+    order: int
+
+
+class Limits(NamedTuple):
+    """Limited variables and the clamps in force (``_Integrator._flags_changed``)."""
+
+    idx: np.ndarray             # limited variables
+    hi_eff: np.ndarray          # bounds a free variable may not cross (±inf when clamped)
+    lo_eff: np.ndarray
+    sign: np.ndarray            # motion: derivative (+1) or −residual (−1)
+    flags: np.ndarray           # int8: +1 at the upper bound, −1 at the lower, 0 free
+    any_clamped: bool
+    clamp_rows: np.ndarray
+    clamp_vals: np.ndarray
+    clamp_state_rows: np.ndarray
+    clamp_mask: np.ndarray      # (n,) bool
+
+
+class Arrays(NamedTuple):
+    """Per-run arrays, updated in place by :func:`advance`."""
+
+    w: np.ndarray               # [z; inputs] evaluation point
+    z: np.ndarray               # accepted point
+    f: np.ndarray               # its state derivative
+    d_last: np.ndarray          # motion of the limited variables there
+    u: np.ndarray               # plan work arrays (auxiliaries, partials)
+    dp: np.ndarray
+    jd: np.ndarray              # Jacobian data (nnz_z,)
+    hist_t: np.ndarray          # history of accepted points (``_History``)
+    hist_z: np.ndarray
+    weights: np.ndarray         # uniform-step extrapolation weights
+    fs: np.ndarray              # float state (F_*)
+    st: np.ndarray              # int state (I_*)
+    out_t: np.ndarray           # output buffer
+    out_z: np.ndarray
 
 
 @njit(cache=True)
-def factor(cp, d, h, clamp_mask, a, piv, info):
-    """LU (in place, column-major ``a``) of [[I − h/2·fx, −h/2·fy], [gx, gy]] from the
-    Jacobian data ``d``, clamped rows replaced by z = bound. False when singular."""
-    n, nx = cp.n, cp.nx
-    a[:] = 0.0
-    rows, cols = cp.pat_rows, cp.pat_cols
-    for k in range(cp.nnz_z):
-        r = rows[k]
-        if clamp_mask[r]:
-            continue
-        v = d[k]
-        if r < nx:
-            v *= -0.5 * h
-        a[r + cols[k] * n] = v
-    for i in range(nx):
-        if not clamp_mask[i]:
-            a[i + i * n] += 1.0
-    for i in range(n):
-        if clamp_mask[i]:
-            a[i + i * n] = 1.0
-    nn = np.array([n], dtype=np.int32)
-    _dgetrf(nn.ctypes, nn.ctypes, a.ctypes, nn.ctypes, piv.ctypes, info.ctypes)
-    if info[0] != 0:
-        return False
-    for i in range(n):
-        if not math.isfinite(a[i + i * n]):
-            return False
-    return True
+def _refresh(cp, lu, lim, s, z, h):
+    """Jacobian at ``z`` and LU at step ``h``; False when singular."""
+    for i in range(cp.n):
+        s.w[i] = z[i]
+    jacobian_z(cp, s.w, s.u, s.dp, s.jd)
+    s.st[I_JAC] += 1
+    s.fs[F_RHO_LAST] = -1.0
+    s.st[I_FRESH] = 1
+    return _factor_at(cp, lu, lim, s, h)
 
 
 @njit(cache=True)
-def solve(a, piv, x, n):
-    """x ← A⁻¹x with the LU of :func:`factor`."""
-    nn = np.array([n], dtype=np.int32)
-    one = np.array([1], dtype=np.int32)
-    tr = np.array([78], dtype=np.uint8)       # 'N'
-    info = np.zeros(1, dtype=np.int32)
-    _dgetrs(tr.ctypes, nn.ctypes, one.ctypes, a.ctypes, nn.ctypes, piv.ctypes, x.ctypes,
-            nn.ctypes, info.ctypes)
-
-
-@njit(cache=True)
-def _refresh(cp, w, z, h, u, dp, d, clamp_mask, a, piv, info, fs, st):
-    n = cp.n
-    for i in range(n):
-        w[i] = z[i]
-    jacobian_z(cp, w, u, dp, d)
-    st[I_JAC] += 1
-    fs[F_RHO_LAST] = -1.0
-    st[I_FRESH] = 1
-    return _factor_at(cp, d, h, clamp_mask, a, piv, info, fs, st)
-
-
-@njit(cache=True)
-def _factor_at(cp, d, h, clamp_mask, a, piv, info, fs, st):
+def _factor_at(cp, lu, lim, s, h):
+    fs = s.fs
     lu_h = fs[F_LU_H]
     if lu_h <= 0.0 or h <= 0.5 * lu_h or h >= 2.0 * lu_h:
         fs[F_RHO_LAST] = -1.0
-    if not factor(cp, d, h, clamp_mask, a, piv, info):
+    if not factor(cp, lu, s.jd, h, lim.clamp_mask):
         return False
     fs[F_LU_H] = h
-    st[I_FACT] += 1
+    s.st[I_FACT] += 1
     return True
 
 
 @njit(cache=True)
-def _newton(cp, w, zc, x0, f0, h, tol, max_it, rho_refresh, quick_max, quick_kappa,
-            clamp_rows, clamp_vals, u, dp, d, clamp_mask, a, piv, info, fs, st, R, F0):
-    """Simplified Newton from ``zc`` (in place); F0 ← F(z₁) on success. False: failed."""
+def _newton(cp, lu, lim, o, s, zc, x0, h, R, F0):
+    """Simplified Newton from ``zc`` (in place) on the step of length ``h`` from the
+    states ``x0`` with derivative ``s.f``; F0 ← F(z₁) on success. False: failed."""
     n, nx = cp.n, cp.nx
+    fs, st, w, f0 = s.fs, s.st, s.w, s.f
     lu_h = fs[F_LU_H]
     if lu_h <= 0.0 or abs(lu_h - h) > 1e-9 * h:
-        if not _factor_at(cp, d, h, clamp_mask, a, piv, info, fs, st):
+        if not _factor_at(cp, lu, lim, s, h):
             return False
+    tol = o.tol
     prev = math.inf
-    for it in range(max_it):
+    for it in range(o.max_it):
         for i in range(n):
             w[i] = zc[i]
-        raw_residual(cp, w, u, dp, F0)
+        raw_residual(cp, w, s.u, s.dp, F0)
         for i in range(n):
             R[i] = F0[i] * cp.inv_t[i]
         for i in range(nx):
             R[i] = zc[i] - x0[i] - 0.5 * h * (R[i] + f0[i])
-        for k in range(clamp_rows.size):
-            r = clamp_rows[k]
-            R[r] = zc[r] - clamp_vals[k]
-        solve(a, piv, R, n)
+        for k in range(lim.clamp_rows.size):
+            r = lim.clamp_rows[k]
+            R[r] = zc[r] - lim.clamp_vals[k]
+        solve(lu, R)
         st[I_NEWTON] += 1
         nrm = 0.0
         for i in range(n):
@@ -153,16 +166,16 @@ def _newton(cp, w, zc, x0, f0, h, tol, max_it, rho_refresh, quick_max, quick_kap
                 F0[i] *= cp.inv_t[i]
             return True
         rl = fs[F_RHO_LAST]
-        if rho == 0.0 and rl >= 0.0 and st[I_QUICK] < quick_max \
-                and max(rl, 0.01) * nrm < quick_kappa * tol:
+        if rho == 0.0 and rl >= 0.0 and st[I_QUICK] < o.quick_max \
+                and max(rl, 0.01) * nrm < o.quick_kappa * tol:
             st[I_QUICK] += 1
             for i in range(n):
                 F0[i] *= cp.inv_t[i]
             return True
         prev = nrm
-        if rho > rho_refresh or it >= 4:
+        if rho > o.rho_refresh or it >= 4:
             if st[I_FRESH] == 0:
-                if not _refresh(cp, w, zc, h, u, dp, d, clamp_mask, a, piv, info, fs, st):
+                if not _refresh(cp, lu, lim, s, zc, h):
                     return False
                 st[I_REFRESHED] = 1
                 prev = math.inf
@@ -198,135 +211,147 @@ def _predict(hist_t, hist_z, k, n_equal, hh, t1, order, weights, out):
 
 
 @njit(cache=True)
-def advance(cp, w, z, f, d_last, t, h, t_stop, tol, max_it, rho_refresh, rho_proactive,
-            quick_max, quick_kappa,
-            limit_idx, hi_eff, lo_eff, lim_sign, flags, any_clamped, clamp_rows, clamp_vals,
-            clamp_state_rows, clamp_mask, d, a, piv, u, dp,
-            hist_t, hist_z, weights, fs, st, out_t, out_z,
-            step_control, atol, rtol, h_min, h_max, fac_max, sticky_its, order):
-    """Ordinary steps from (t, z, f) until a stop (see the module); returns (steps
-    taken, reason). ``z``, ``f``, ``d_last``, the history and the states ``fs``, ``st``
-    (with the next step in ``fs[F_H]``) are updated in place for the steps taken.
+def _limits_ok(lim, zc, F1):
+    """False when a free limited variable crossed its bound or a clamped one would be
+    released (both the Python integrator's)."""
+    idx = lim.idx
+    for q in range(idx.size):
+        v1 = zc[idx[q]]
+        if v1 > lim.hi_eff[q] or v1 < lim.lo_eff[q]:
+            return False
+    if lim.any_clamped:
+        for q in range(idx.size):
+            dq = F1[idx[q]] * lim.sign[q]
+            if (lim.flags[q] > 0 and dq < 0.0) or (lim.flags[q] < 0 and dq > 0.0):
+                return False
+    return True
 
-    With ``step_control`` the step follows the local error estimate of
-    ``simulation._error_estimate`` (rejection, growth at most ``fac_max``, none right
-    after a rejection) and a step whose Jacobian went stale makes the next one start
-    from a fresh linearization (``sticky_its``), as in ``integrate``."""
+
+@njit(cache=True)
+def _error_estimate(o, s, k, t1, zc, zq, nx):
+    """Local error of the step to ``t1`` (``simulation._error_estimate``): corrector
+    minus the quadratic predictor, times the error constant of the step sequence."""
+    ht = s.hist_t
+    ta, tb, tc = ht[k - 3], ht[k - 2], ht[k - 1]
+    he = t1 - tc
+    prod = (t1 - ta) * (t1 - tb) * he
+    c = he ** 3 / (he ** 3 + 2.0 * prod)
+    _predict(ht, s.hist_z, k, s.st[I_HIST_EQ], s.fs[F_HIST_H], t1, 2, s.weights, zq)
+    est = 0.0
+    for i in range(nx):
+        e = abs(zc[i] - zq[i]) / (o.atol + o.rtol * abs(zc[i]))
+        if e > est:
+            est = e
+    return est * c
+
+
+@njit(cache=True)
+def _accept(cp, lim, s, zc, F1, hk, t, count):
+    """Take the step to ``t`` (z₁ = ``zc``): derivative, limit motions, output row and
+    the history push (as ``_History.push``)."""
     n, nx = cp.n, cp.nx
-    size = hist_t.size
-    info = np.zeros(1, dtype=np.int32)
+    z, f, st, fs = s.z, s.f, s.st, s.fs
+    for i in range(nx):
+        f[i] = 2.0 / hk * (zc[i] - z[i]) - f[i]
+    if lim.any_clamped:
+        for q in range(lim.clamp_state_rows.size):
+            f[lim.clamp_state_rows[q]] = 0.0
+    for i in range(n):
+        z[i] = zc[i]
+    for q in range(lim.idx.size):
+        s.d_last[q] = F1[lim.idx[q]] * lim.sign[q]
+    st[I_STEPS] += 1
+    s.out_t[count] = t
+    for i in range(n):
+        s.out_z[count, i] = z[i]
+    k = st[I_HIST_K]
+    ht, hz = s.hist_t, s.hist_z
+    dt = t - ht[k - 1]
+    if abs(dt - fs[F_HIST_H]) <= 1e-9 * dt:
+        st[I_HIST_EQ] += 1
+    else:
+        fs[F_HIST_H] = dt
+        st[I_HIST_EQ] = 1
+    if k == ht.size:
+        for j in range(ht.size - 1):
+            ht[j] = ht[j + 1]
+            for i in range(n):
+                hz[j, i] = hz[j + 1, i]
+        k -= 1
+    ht[k] = t
+    for i in range(n):
+        hz[k, i] = z[i]
+    st[I_HIST_K] = k + 1
+
+
+@njit(cache=True)
+def advance(cp, lu, lim, o, s, t, h, t_stop):
+    """Ordinary steps from (t, ``s.z``, ``s.f``) with the step ``h`` until a stop (see
+    the module); returns (steps taken, reason). ``s.z``, ``s.f``, ``s.d_last``, the
+    history and the states ``s.fs``, ``s.st`` (with the next step in ``fs[F_H]``) are
+    updated in place for the steps taken.
+
+    With ``o.step_control`` the step follows the local error estimate of
+    ``simulation._error_estimate`` (rejection, growth at most ``o.fac_max``, none right
+    after a rejection) and a step whose Jacobian went stale makes the next one start
+    from a fresh linearization (``o.sticky_its``), as in ``integrate``."""
+    n, nx = cp.n, cp.nx
+    fs, st = s.fs, s.st
     zc = np.empty(n)
     zp = np.empty(n)
     zq = np.empty(n)
     x0 = np.empty(nx)
     R = np.empty(n)
     F1 = np.empty(n)
-    nlim = limit_idx.size
     count = 0
-    cap = out_t.size
     while True:
-        if count == cap:
-            fs[F_H] = h
+        fs[F_H] = h
+        if count == s.out_t.size:
             return count, STOP_COUNT
         t1 = t + h
         if t1 > t_stop - 1e-9:
-            fs[F_H] = h
             return count, STOP_BOUNDARY
         hk = t1 - t
         k = st[I_HIST_K]
         st[I_FRESH] = 0
         rl = fs[F_RHO_LAST]
-        proactive = (step_control and st[I_REFRESHED] != 0) or (rl >= 0.0 and rl > rho_proactive)
-        _predict(hist_t, hist_z, k, st[I_HIST_EQ], fs[F_HIST_H], t1, order, weights, zp)
-        if proactive:
-            if not _refresh(cp, w, zp, hk, u, dp, d, clamp_mask, a, piv, info, fs, st):
-                fs[F_H] = h
-                return count, STOP_PYTHON
+        proactive = (o.step_control and st[I_REFRESHED] != 0) or (
+            rl >= 0.0 and rl > o.rho_proactive)
+        _predict(s.hist_t, s.hist_z, k, st[I_HIST_EQ], fs[F_HIST_H], t1, o.order,
+                 s.weights, zp)
+        if proactive and not _refresh(cp, lu, lim, s, zp, hk):
+            return count, STOP_PYTHON
         st[I_REFRESHED] = 0
         its0 = st[I_NEWTON]
         rejected = False
         t_pred = t1
         for i in range(nx):
-            x0[i] = z[i]
+            x0[i] = s.z[i]
         while True:
             if t1 != t_pred:
-                _predict(hist_t, hist_z, k, st[I_HIST_EQ], fs[F_HIST_H], t1, order, weights,
-                         zp)
+                _predict(s.hist_t, s.hist_z, k, st[I_HIST_EQ], fs[F_HIST_H], t1, o.order,
+                         s.weights, zp)
                 t_pred = t1
             for i in range(n):
                 zc[i] = zp[i]
-            if not _newton(cp, w, zc, x0, f, hk, tol, max_it, rho_refresh, quick_max,
-                           quick_kappa, clamp_rows, clamp_vals, u, dp, d, clamp_mask, a, piv,
-                           info, fs, st, R, F1):
+            if not _newton(cp, lu, lim, o, s, zc, x0, hk, R, F1) \
+                    or not _limits_ok(lim, zc, F1):
                 fs[F_H] = h
                 return count, STOP_PYTHON
-            # ---- limits: a crossing or a release is the Python integrator's
-            for q in range(nlim):
-                v1 = zc[limit_idx[q]]
-                if v1 > hi_eff[q] or v1 < lo_eff[q]:
-                    fs[F_H] = h
-                    return count, STOP_PYTHON
-            if any_clamped:
-                for q in range(nlim):
-                    dq = F1[limit_idx[q]] * lim_sign[q]
-                    if (flags[q] > 0 and dq < 0.0) or (flags[q] < 0 and dq > 0.0):
-                        fs[F_H] = h
-                        return count, STOP_PYTHON
-            if step_control and k >= 3:
-                # local error: corrector minus the quadratic predictor (_error_estimate)
-                ta, tb, tc = hist_t[k - 3], hist_t[k - 2], hist_t[k - 1]
-                he = t1 - tc
-                prod = (t1 - ta) * (t1 - tb) * he
-                c = he ** 3 / (he ** 3 + 2.0 * prod)
-                _predict(hist_t, hist_z, k, st[I_HIST_EQ], fs[F_HIST_H], t1, 2, weights, zq)
-                est = 0.0
-                for i in range(nx):
-                    e = abs(zc[i] - zq[i]) / (atol + rtol * abs(zc[i]))
-                    if e > est:
-                        est = e
-                est *= c
-                if est > 1.0 and hk > h_min:
+            if o.step_control and k >= 3:
+                est = _error_estimate(o, s, k, t1, zc, zq, nx)
+                if est > 1.0 and hk > o.h_min:
                     st[I_REJ] += 1
                     rejected = True
-                    hk = max(h_min, hk * max(0.2, 0.9 * est ** (-1.0 / 3.0)))
+                    hk = max(o.h_min, hk * max(0.2, 0.9 * est ** (-1.0 / 3.0)))
                     t1 = t + hk
                     continue
-                fm = 1.0 if rejected else fac_max
+                fm = 1.0 if rejected else o.fac_max
                 fac = fm if est == 0.0 else min(fm, max(0.5, 0.9 * est ** (-1.0 / 3.0)))
-                h = min(h_max, max(h_min, hk * fac))
+                h = min(o.h_max, max(o.h_min, hk * fac))
             break
-        # ---- accept
-        for i in range(nx):
-            f[i] = 2.0 / hk * (zc[i] - z[i]) - f[i]
-        if any_clamped:
-            for q in range(clamp_state_rows.size):
-                f[clamp_state_rows[q]] = 0.0
-        for i in range(n):
-            z[i] = zc[i]
+        _accept(cp, lim, s, zc, F1, hk, t1, count)
         t = t1
-        for q in range(nlim):
-            d_last[q] = F1[limit_idx[q]] * lim_sign[q]
-        if proactive and st[I_NEWTON] - its0 >= sticky_its:
+        if proactive and st[I_NEWTON] - its0 >= o.sticky_its:
             st[I_REFRESHED] = 1
-        st[I_STEPS] += 1
-        out_t[count] = t
-        for i in range(n):
-            out_z[count, i] = z[i]
         count += 1
-        # ---- history push (as _History.push)
-        dt = t - hist_t[k - 1]
-        if abs(dt - fs[F_HIST_H]) <= 1e-9 * dt:
-            st[I_HIST_EQ] += 1
-        else:
-            fs[F_HIST_H] = dt
-            st[I_HIST_EQ] = 1
-        if k == size:
-            for j in range(size - 1):
-                hist_t[j] = hist_t[j + 1]
-                for i in range(n):
-                    hist_z[j, i] = hist_z[j + 1, i]
-            k -= 1
-        hist_t[k] = t
-        for i in range(n):
-            hist_z[k, i] = z[i]
-        st[I_HIST_K] = k + 1
