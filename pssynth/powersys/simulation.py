@@ -37,6 +37,7 @@ from __future__ import annotations
 import math
 import time as _time
 import warnings
+import dataclasses
 from dataclasses import dataclass
 from typing import Callable, Iterable, Mapping
 
@@ -783,15 +784,46 @@ def _error_estimate(hist: _History, t1: float, z1: np.ndarray, nx: int, atol: fl
     return float((np.abs(z1[:nx] - z_q[:nx]) / scale).max()) * c
 
 
+@dataclass(frozen=True)
+class RunOptions:
+    """How a run is integrated: the keywords of :func:`simulate` and :func:`integrate`
+    that reach the integrator (each can be given as a keyword or in one of these)."""
+
+    t_end_s: float = 30.0
+    step_s: float = 0.005
+    step_control: bool = False
+    max_step_s: float | None = None
+    rtol: float = 1e-4
+    atol: float = 1e-6
+    newton_tol: float = 1e-8
+    max_newton: int = 12
+    engine: str = "auto"
+
+
+_RUN_FIELDS = frozenset(f.name for f in dataclasses.fields(RunOptions))
+
+
+def _run_options(options: RunOptions | None, run: Mapping, where: str) -> RunOptions:
+    """``options`` (default :class:`RunOptions`) with the keywords ``run`` replaced."""
+    unknown = sorted(set(run) - _RUN_FIELDS)
+    if unknown:
+        raise TypeError(f"{where}() got an unexpected keyword argument {unknown[0]!r}")
+    if options is not None and not isinstance(options, RunOptions):
+        raise OptionError(f"{where}: options: expected a RunOptions, got "
+                          f"{type(options).__name__}", field="options", value=options)
+    return dataclasses.replace(options or RunOptions(), **run)
+
+
 def simulate(case: Case, pf: PowerFlowResult, *, events: Iterable = (),
-             t_end_s: float = 30.0, step_s: float = 0.005,
              pss: Mapping[str, PssController | None] | None = None,
-             step_control: bool = False, max_step_s: float | None = None,
-             rtol: float = 1e-4, atol: float = 1e-6, newton_tol: float = 1e-8,
-             max_newton: int = 12, init_tol: float = 1e-8,
-             progress: Callable[[float], None] | None = None,
-             engine: str = "auto", sync_limit_deg: float = SYNC_LIMIT_DEG) -> Trajectory:
+             init_tol: float = 1e-8, progress: Callable[[float], None] | None = None,
+             sync_limit_deg: float = SYNC_LIMIT_DEG, options: RunOptions | None = None,
+             **run) -> Trajectory:
     """Simulate ``case`` from the equilibrium at ``pf`` through ``events``.
+
+    The integrator's keywords (``t_end_s`` … ``engine`` below) are the fields of
+    :class:`RunOptions`; give them as keywords, or as ``options=RunOptions(...)``
+    (keywords then override its fields).
 
     Parameters
     ----------
@@ -829,6 +861,9 @@ def simulate(case: Case, pf: PowerFlowResult, *, events: Iterable = (),
         The run goes on to ``t_end_s``; the verdict is ``stats["synchronism"]`` and
         :attr:`Trajectory.lost_synchronism`.
 
+    options : RunOptions, optional
+        The integrator's keywords above as one value (keywords given beside it win).
+
     Returns
     -------
     Trajectory
@@ -859,7 +894,9 @@ def simulate(case: Case, pf: PowerFlowResult, *, events: Iterable = (),
     >>> float(tr.t_s[-1])
     2.0
     """
-    check_run_bounds(t_end_s, step_s)
+    opts = _run_options(options, run, "simulate")
+    t_end_s = opts.t_end_s
+    check_run_bounds(t_end_s, opts.step_s)
     synchronism([], {}, {}, limit_deg=sync_limit_deg)       # a valid limit, before the run
     all_actions = expand(events, case)
     late = [a for a in all_actions if a.kind in STARTING_ACTIONS and a.t_s > t_end_s]
@@ -879,11 +916,9 @@ def simulate(case: Case, pf: PowerFlowResult, *, events: Iterable = (),
     network = NetworkState.of(case)
     n = eq.model.n
     try:
-        raw = integrate(eq.model, eq.w0, t_end_s=t_end_s, step_s=step_s, actions=actions,
+        raw = integrate(eq.model, eq.w0, actions=actions,
                         apply=lambda m, a, w: _apply(m, network, a, case, w),
-                        step_control=step_control, max_step_s=max_step_s, rtol=rtol,
-                        atol=atol, newton_tol=newton_tol, max_newton=max_newton,
-                        progress=progress, label=case.name, engine=engine)
+                        progress=progress, label=case.name, options=opts)
     except ConvergenceError as exc:
         raw = exc.partial
         tr = _trajectory(case, raw.t_s, raw.z, eq.w0[n:], raw.segments, raw.log,
@@ -906,13 +941,14 @@ class RawSolution:
     stats: Mapping
 
 
-def integrate(model, w0: np.ndarray, *, t_end_s: float, step_s: float, actions=(),
-              apply: Callable | None = None, step_control: bool = False,
-              max_step_s: float | None = None, rtol: float = 1e-4, atol: float = 1e-6,
-              newton_tol: float = 1e-8, max_newton: int = 12,
+def integrate(model, w0: np.ndarray, *, actions=(), apply: Callable | None = None,
               progress: Callable[[float], None] | None = None, label: str = "model",
-              engine: str = "auto") -> RawSolution:
+              options: RunOptions | None = None, **run) -> RawSolution:
     """Integrate a DAE model from the consistent point ``w0`` (the engine of :func:`simulate`).
+
+    The integrator's settings are the fields of :class:`RunOptions` (``t_end_s``,
+    ``step_s``, ``step_control``, ``max_step_s``, ``rtol``, ``atol``, ``newton_tol``,
+    ``max_newton``, ``engine``), as keywords or ``options`` (keywords override it).
 
     ``model`` needs ``n``, ``nx``, ``names``, ``owner(k)``, ``residual(w)``,
     ``jacobian(w)`` and ``limit_idx``, ``limit_lo``, ``limit_hi`` (a
@@ -930,34 +966,32 @@ def integrate(model, w0: np.ndarray, *, t_end_s: float, step_s: float, actions=(
     OptionError
         An unknown ``engine``, or ``"compiled"`` where it cannot run.
     """
-    run = _Run(model, w0, t_end_s=t_end_s, step_s=step_s, actions=actions, apply=apply,
-               step_control=step_control, max_step_s=max_step_s, rtol=rtol, atol=atol,
-               newton_tol=newton_tol, max_newton=max_newton, progress=progress,
-               label=label, engine=engine)
-    return run.solve()
+    opts = _run_options(options, run, "integrate")
+    return _Run(model, w0, opts, actions=actions, apply=apply, progress=progress,
+                label=label).solve()
 
 
 class _Run:
     """One integration (:func:`integrate`): its state and its phases, the events due at
     a time, a chunk of ordinary steps in compiled code, one step in Python."""
 
-    def __init__(self, model, w0, *, t_end_s, step_s, actions, apply, step_control,
-                 max_step_s, rtol, atol, newton_tol, max_newton, progress, label, engine):
+    def __init__(self, model, w0, opts: RunOptions, *, actions, apply, progress, label):
         self.wall0 = _time.perf_counter()
         self.actions = list(actions)
         self.apply = apply
-        self.t_end_s, self.step_s = t_end_s, step_s
-        self.step_control = step_control
-        self.rtol, self.atol = rtol, atol
-        self.max_newton = max_newton
+        self.t_end_s, self.step_s = opts.t_end_s, opts.step_s
+        step_s = opts.step_s
+        self.step_control = opts.step_control
+        self.rtol, self.atol = opts.rtol, opts.atol
+        self.max_newton = opts.max_newton
         self.progress = progress
         self.label = label
-        use_compiled = _choose_engine(engine, model)
-        self.integ = integ = _Integrator(model, w0, tol=newton_tol, max_newton=max_newton,
-                                         compiled=use_compiled)
+        use_compiled = _choose_engine(opts.engine, model)
+        self.integ = integ = _Integrator(model, w0, tol=opts.newton_tol,
+                                         max_newton=opts.max_newton, compiled=use_compiled)
         self.fast = use_compiled
         self.python_next = False
-        self.h_max = float(max_step_s) if max_step_s is not None else 10.0 * step_s
+        self.h_max = float(opts.max_step_s) if opts.max_step_s is not None else 10.0 * step_s
         self.h_min = step_s / 64.0
         self.model = model
         n = model.n
