@@ -322,7 +322,14 @@ class _Integrator:
         if self.lu_h is None or h <= 0.5 * self.lu_h or h >= 2.0 * self.lu_h:
             self.rho_last = None          # a contraction measured for another matrix
         if self.cp is not None:
-            if not self.clu.factor(self.cp, self.lu, self.jd, float(h), self.clamp_mask):
+            lu = self.lu
+            if lu.lay.nb == 0:      # dense: the arrays singly (a cheaper call from here)
+                lu.mode[0] = self.clu.MODE_DENSE
+                ok = self.clu.factor_dense(self.cp, lu.a, lu.piv, lu.info, self.jd, float(h),
+                                           self.clamp_mask)
+            else:
+                ok = self.clu.factor(self.cp, lu, self.jd, float(h), self.clamp_mask)
+            if not ok:
                 raise _NewtonFailure(np.full(n, np.nan))      # exactly singular
             self.lu_h = h
             self.stats["factorizations"] += 1
@@ -357,7 +364,11 @@ class _Integrator:
     def solve(self, r: np.ndarray) -> np.ndarray:
         if self.cp is not None:
             x = np.array(r, dtype=float)
-            self.clu.solve(self.lu, x)
+            lu = self.lu
+            if lu.mode[0] == self.clu.MODE_DENSE:
+                self.clu.solve_dense(lu.a, lu.piv, x)
+            else:
+                self.clu.solve(lu, x)
             return x
         if self.dense:
             return _getrs(self.lu[0], self.lu[1], r)[0]

@@ -364,9 +364,11 @@ def _getrs(a, n, piv, x, nrhs):
 
 
 @njit(cache=True)
-def _factor_dense(cp, lu, d, h, clamp_mask):
+def factor_dense(cp, a, piv, info, d, h, clamp_mask):
+    """:func:`factor` into a dense n × n column-major ``a`` (the small systems' route,
+    and the fallback of the bordered one); the arrays are passed singly, so that a call
+    from Python unboxes little."""
     n, nx = cp.n, cp.nx
-    a = lu.a
     if a.size < n * n:
         return False
     a[:n * n] = 0.0
@@ -385,8 +387,19 @@ def _factor_dense(cp, lu, d, h, clamp_mask):
     for i in range(n):
         if clamp_mask[i]:
             a[i + i * n] = 1.0
+    return _getrf(a, n, piv, info)
+
+
+@njit(cache=True)
+def _factor_dense(cp, lu, d, h, clamp_mask):
     lu.mode[0] = MODE_DENSE
-    return _getrf(a, n, lu.piv, lu.info)
+    return factor_dense(cp, lu.a, lu.piv, lu.info, d, h, clamp_mask)
+
+
+@njit(cache=True)
+def solve_dense(a, piv, x):
+    """x ← A⁻¹x with the LU of :func:`factor_dense`."""
+    _getrs(a, x.size, piv, x, 1)
 
 
 @njit(cache=True)

@@ -33,7 +33,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from pssynth.powersys.compiled.lu import factor, solve
+from pssynth.powersys.compiled.lu import MODE_DENSE, factor, solve, solve_dense
 from pssynth.powersys.compiled.plan import jacobian_z, raw_residual
 
 STOP_COUNT, STOP_BOUNDARY, STOP_PYTHON = 0, 1, 2
@@ -123,7 +123,7 @@ def _factor_at(cp, lu, lim, s, h):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _newton(cp, lu, lim, o, s, zc, x0, h, R, F0):
     """Simplified Newton from ``zc`` (in place) on the step of length ``h`` from the
     states ``x0`` with derivative ``s.f``; F0 ← F(z₁) on success. False: failed."""
@@ -134,19 +134,24 @@ def _newton(cp, lu, lim, o, s, zc, x0, h, R, F0):
         if not _factor_at(cp, lu, lim, s, h):
             return False
     tol = o.tol
+    inv_t, crows, cvals = cp.inv_t, lim.clamp_rows, lim.clamp_vals
+    u, dp, a, piv = s.u, s.dp, lu.a, lu.piv
     prev = math.inf
     for it in range(o.max_it):
         for i in range(n):
             w[i] = zc[i]
-        raw_residual(cp, w, s.u, s.dp, F0)
+        raw_residual(cp, w, u, dp, F0)
         for i in range(n):
-            R[i] = F0[i] * cp.inv_t[i]
+            R[i] = F0[i] * inv_t[i]
         for i in range(nx):
             R[i] = zc[i] - x0[i] - 0.5 * h * (R[i] + f0[i])
-        for k in range(lim.clamp_rows.size):
-            r = lim.clamp_rows[k]
-            R[r] = zc[r] - lim.clamp_vals[k]
-        solve(lu, R)
+        for k in range(crows.size):
+            r = crows[k]
+            R[r] = zc[r] - cvals[k]
+        if lu.mode[0] == MODE_DENSE:
+            solve_dense(a, piv, R)
+        else:
+            solve(lu, R)
         st[I_NEWTON] += 1
         nrm = 0.0
         for i in range(n):
@@ -163,14 +168,14 @@ def _newton(cp, lu, lim, o, s, zc, x0, h, R, F0):
             st[I_QUICK] = 0
         if nrm < tol or (nrm < 10.0 * tol and 0.0 < rho < 0.1):
             for i in range(n):
-                F0[i] *= cp.inv_t[i]
+                F0[i] *= inv_t[i]
             return True
         rl = fs[F_RHO_LAST]
         if rho == 0.0 and rl >= 0.0 and st[I_QUICK] < o.quick_max \
                 and max(rl, 0.01) * nrm < o.quick_kappa * tol:
             st[I_QUICK] += 1
             for i in range(n):
-                F0[i] *= cp.inv_t[i]
+                F0[i] *= inv_t[i]
             return True
         prev = nrm
         if rho > o.rho_refresh or it >= 4:
@@ -210,19 +215,20 @@ def _predict(hist_t, hist_z, k, n_equal, hh, t1, order, weights, out):
         out[i] = acc
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _limits_ok(lim, zc, F1):
     """False when a free limited variable crossed its bound or a clamped one would be
     released (both the Python integrator's)."""
-    idx = lim.idx
+    idx, hi, lo = lim.idx, lim.hi_eff, lim.lo_eff
     for q in range(idx.size):
         v1 = zc[idx[q]]
-        if v1 > lim.hi_eff[q] or v1 < lim.lo_eff[q]:
+        if v1 > hi[q] or v1 < lo[q]:
             return False
     if lim.any_clamped:
+        sign, flags = lim.sign, lim.flags
         for q in range(idx.size):
-            dq = F1[idx[q]] * lim.sign[q]
-            if (lim.flags[q] > 0 and dq < 0.0) or (lim.flags[q] < 0 and dq > 0.0):
+            dq = F1[idx[q]] * sign[q]
+            if (flags[q] > 0 and dq < 0.0) or (flags[q] < 0 and dq > 0.0):
                 return False
     return True
 
@@ -245,25 +251,27 @@ def _error_estimate(o, s, k, t1, zc, zq, nx):
     return est * c
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _accept(cp, lim, s, zc, F1, hk, t, count):
     """Take the step to ``t`` (z₁ = ``zc``): derivative, limit motions, output row and
     the history push (as ``_History.push``)."""
     n, nx = cp.n, cp.nx
     z, f, st, fs = s.z, s.f, s.st, s.fs
+    idx, sign, d_last, out_z = lim.idx, lim.sign, s.d_last, s.out_z
     for i in range(nx):
         f[i] = 2.0 / hk * (zc[i] - z[i]) - f[i]
     if lim.any_clamped:
-        for q in range(lim.clamp_state_rows.size):
-            f[lim.clamp_state_rows[q]] = 0.0
+        csr = lim.clamp_state_rows
+        for q in range(csr.size):
+            f[csr[q]] = 0.0
     for i in range(n):
         z[i] = zc[i]
-    for q in range(lim.idx.size):
-        s.d_last[q] = F1[lim.idx[q]] * lim.sign[q]
+    for q in range(idx.size):
+        d_last[q] = F1[idx[q]] * sign[q]
     st[I_STEPS] += 1
     s.out_t[count] = t
     for i in range(n):
-        s.out_z[count, i] = z[i]
+        out_z[count, i] = z[i]
     k = st[I_HIST_K]
     ht, hz = s.hist_t, s.hist_z
     dt = t - ht[k - 1]
