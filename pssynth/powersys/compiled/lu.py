@@ -19,15 +19,16 @@ block of its own), in a minimum-degree order of the bus graph computed once per
 pattern with its fill (:func:`layout`), pivoting on the 2 × 2 diagonal blocks — the
 complex LU of the admittance matrix that network solvers use, in real arithmetic. A
 solve is the block solves, the sparse forward and back substitutions of S and the back
-substitution X_b·z_border. For the 16-machine system a factorization costs about a
-sixth of the dense LU of the whole matrix, for the 50-machine one a small fraction
-(measured: ``benchmarks/bench_scale.py``).
+substitution X_b·z_border. A factorization costs about a sixteenth of the dense LU of
+the whole matrix on the 16-machine system and a thirtieth on the 50-machine one
+(measured: ``docs/benchmark_speed.md``; the method is ``docs/models.md``,
+"Time-domain integration").
 
 Elimination in this order pivots within blocks only. A block that is singular on its
 own (a device whose variables are fixed by the network equations alone), or a diagonal
 block of S that is numerically singular, makes the factorization fall back to the
-dense LU of the whole matrix with partial pivoting (``mode`` 0), which is always kept
-as a route; the iteration matrix serves the simplified Newton iteration, whose
+dense LU of the whole matrix with partial pivoting (``mode`` 0), kept as a route up to
+:data:`DENSE_FALLBACK_MAX` equations; the iteration matrix serves the simplified Newton iteration, whose
 convergence test (not the LU) decides the accuracy of a step.
 
 LAPACK is called by symbol (``dgetrf`` / ``dgetrs`` of SciPy's ``cython_lapack``), so
