@@ -59,20 +59,31 @@ TARGETS = {("sim_compiled", "ieee68"): 2.0, ("cli", "ieee68"): 5.0,
 T_END_S = 20.0
 
 
-def _median_time(fn, repeat: int) -> tuple[float, object]:
-    times, out = [], None
+def _median_time(fn, repeat: int) -> tuple[float, float, object]:
+    """Median wall and CPU time (this process) of ``repeat`` calls, and the last result."""
+    walls, cpus, out = [], [], None
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), time.process_time()
         out = fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times), out
+        cpus.append(time.process_time() - c0)
+        walls.append(time.perf_counter() - t0)
+    return statistics.median(walls), statistics.median(cpus), out
 
 
-def _verdict(key: tuple[str, str], value: float) -> str:
+def _children_cpu() -> float:
+    r = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return r.ru_utime + r.ru_stime
+
+
+def _verdict(key: tuple[str, str], wall: float, cpu: float) -> str:
+    """The target line: met / NOT met on the wall time, and on the CPU time (the wall
+    time on a shared core includes the other processes' turns)."""
     target = TARGETS.get(key)
     if target is None:
         return ""
-    return f"  (target {target:g} s: {'met' if value <= target else 'NOT met'})"
+    w = "met" if wall <= target else "NOT met"
+    c = "met" if cpu <= target else "NOT met"
+    return f"  (target {target:g} s: wall {w}, cpu {c})"
 
 
 def bench_case(name: str, repeat: int) -> dict:
@@ -82,17 +93,17 @@ def bench_case(name: str, repeat: int) -> dict:
     from pssynth.powersys.modal import modal_analysis
 
     c = cases.load(name)
-    t_pf, pf = _median_time(lambda: solve_power_flow(c), repeat)
+    t_pf, _, pf = _median_time(lambda: solve_power_flow(c), repeat)
 
     def lin_modes():
         return modal_analysis(linearize(c, pf))
 
     lin_modes()
-    t_lin, modes = _median_time(lin_modes, repeat)
+    t_lin, c_lin, modes = _median_time(lin_modes, repeat)
     st = c.study
     ev = [Fault(bus=st.fault_bus, t_on_s=st.fault_t_s, duration_s=st.fault_duration_s)]
     osc = [float(z) for z, f in zip(modes.zeta, modes.f_hz) if f > 0.05]
-    out = dict(case=name, power_flow_s=t_pf, lin_modes_s=t_lin,
+    out = dict(case=name, power_flow_s=t_pf, lin_modes_s=t_lin, lin_modes_cpu_s=c_lin,
                n_states=len(modes.state_names), least_damping=min(osc) if osc else None)
     for engine in ("compiled", "numpy"):
         w0 = time.perf_counter()
@@ -100,10 +111,10 @@ def bench_case(name: str, repeat: int) -> dict:
             warnings.simplefilter("ignore")
             simulate(c, pf, events=ev, t_end_s=1.0, engine=engine)
         first = time.perf_counter() - w0
-        t, tr = _median_time(lambda: simulate(c, pf, events=ev, t_end_s=T_END_S,
-                                              engine=engine), repeat)
+        t, cpu, tr = _median_time(lambda: simulate(c, pf, events=ev, t_end_s=T_END_S,
+                                                   engine=engine), repeat)
         s = tr.stats
-        out[engine] = dict(wall_s=t, first_1s_run_s=first, steps=s["steps"],
+        out[engine] = dict(wall_s=t, cpu_s=cpu, first_1s_run_s=first, steps=s["steps"],
                            compiled_steps=s.get("compiled_steps", 0),
                            newton=s["newton_iterations"], lu=s["factorizations"],
                            jacobians=s["jacobian_evaluations"],
@@ -111,25 +122,26 @@ def bench_case(name: str, repeat: int) -> dict:
                            equations=int(tr.nx + tr.ny), status=tr.status,
                            lost_synchronism=bool(tr.lost_synchronism))
     out["ratio_numpy_over_compiled"] = out["numpy"]["wall_s"] / out["compiled"]["wall_s"]
-    out["cli_s"] = _cli_time(name, repeat)
+    out["cli_s"], out["cli_cpu_s"] = _cli_time(name, repeat)
     return out
 
 
-def _cli_time(name: str, repeat: int) -> float:
+def _cli_time(name: str, repeat: int) -> tuple[float, float]:
     """Median wall time of ``pssynth simulate NAME --t-end 20 --engine compiled
     --allow-loss-of-synchronism`` in a fresh interpreter (this one's, with this checkout first on the path)."""
     env = dict(os.environ, PYTHONPATH=str(Path(__file__).resolve().parents[1]))
     cmd = [sys.executable, "-c", "from pssynth.cli import app; app()", "simulate", name,
            "--t-end", f"{T_END_S:g}", "--engine", "compiled", "--allow-loss-of-synchronism"]
-    times = []
+    times, cpus = [], []
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0, c0 = time.perf_counter(), _children_cpu()
         p = subprocess.run(cmd, env=env, capture_output=True, text=True)
         times.append(time.perf_counter() - t0)
+        cpus.append(_children_cpu() - c0)
         if p.returncode != 0:
             raise RuntimeError(f"{' '.join(cmd[3:])} exited {p.returncode}: "
                                f"{p.stderr.strip()[-400:]}")
-    return statistics.median(times)
+    return statistics.median(times), statistics.median(cpus)
 
 
 def _envelope(case):
@@ -154,9 +166,10 @@ def bench_assess(repeat: int, workers: int, dask: bool) -> dict:
         return evaluate(c, [], scs, t_end_s=T_END_S, executor=executor, workers=workers,
                         keep_trajectories="none")
 
-    t, res = _median_time(lambda: run("processes"), repeat)
+    c0 = _children_cpu()
+    t, _, res = _median_time(lambda: run("processes"), repeat)
     tab = res.table
-    out["pool"] = dict(wall_s=t, tasks=len(tab), status=tab["status"].value_counts().to_dict(),
+    out["pool"] = dict(wall_s=t, workers_cpu_s=(_children_cpu() - c0) / repeat, tasks=len(tab), status=tab["status"].value_counts().to_dict(),
                        task_wall_median_s=float(tab["wall_s"].median()))
     if dask:
         try:
@@ -168,7 +181,7 @@ def bench_assess(repeat: int, workers: int, dask: bool) -> dict:
         with LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
                           dashboard_address=None) as cluster, Client(cluster) as client:
             start = time.perf_counter() - t0
-            t, res = _median_time(lambda: run(client), repeat)
+            t, _, res = _median_time(lambda: run(client), repeat)
         tab = res.table
         out["dask"] = dict(wall_s=t, cluster_start_s=start, tasks=len(tab),
                            status=tab["status"].value_counts().to_dict())
@@ -179,17 +192,19 @@ def _print_case(r: dict) -> None:
     name = r["case"]
     print(f"{name}: {r['compiled']['equations']} equations, {r['n_states']} states")
     print(f"  power flow            {r['power_flow_s']:8.3f} s")
-    print(f"  linearization + modes {r['lin_modes_s']:8.3f} s"
-          + _verdict(("lin_modes", name), r["lin_modes_s"]))
+    print(f"  linearization + modes {r['lin_modes_s']:8.3f} s (cpu {r['lin_modes_cpu_s']:.3f} s)"
+          + _verdict(("lin_modes", name), r["lin_modes_s"], r["lin_modes_cpu_s"]))
     for e in ("compiled", "numpy"):
         s = r[e]
-        line = (f"  20 s fault run, {e:8s} {s['wall_s']:8.3f} s  steps {s['steps']} "
+        line = (f"  20 s fault run, {e:8s} {s['wall_s']:8.3f} s (cpu {s['cpu_s']:.3f} s)  "
+                f"steps {s['steps']} "
                 f"({s['compiled_steps']} compiled), Newton {s['newton']}, LU {s['lu']}, "
                 f"limit switches {s['limit_switches']}, first 1 s run {s['first_1s_run_s']:.2f} s")
-        print(line + (_verdict(("sim_compiled", name), s["wall_s"]) if e == "compiled" else ""))
+        print(line + (_verdict(("sim_compiled", name), s["wall_s"], s["cpu_s"])
+                      if e == "compiled" else ""))
     print(f"  NumPy / compiled      {r['ratio_numpy_over_compiled']:8.2f}x")
-    print(f"  CLI simulate --engine compiled {r['cli_s']:8.3f} s"
-          + _verdict(("cli", name), r["cli_s"]))
+    print(f"  CLI simulate --engine compiled {r['cli_s']:8.3f} s (cpu {r['cli_cpu_s']:.3f} s)"
+          + _verdict(("cli", name), r["cli_s"], r["cli_cpu_s"]))
 
 
 def main(argv=None) -> int:
@@ -218,7 +233,8 @@ def main(argv=None) -> int:
         print(f"ieee68 envelope assessment (no PSS, {r['scenarios']} scenarios, "
               f"{a.workers} workers):")
         print(f"  local process pool    {r['pool']['wall_s']:8.2f} s  {r['pool']['status']}, "
-              f"{r['pool']['task_wall_median_s']:.2f} s per task (median)")
+              f"{r['pool']['task_wall_median_s']:.2f} s per task (median), workers' cpu "
+              f"{r['pool']['workers_cpu_s']:.1f} s")
         if "dask" in r:
             d = r["dask"]
             print("  Dask                  " + (d["error"] if "error" in d else
