@@ -7,7 +7,8 @@ import numpy as np
 import pytest
 
 from pssynth import cases
-from pssynth.powersys import Fault, initialize, simulate, solve_power_flow
+from pssynth.powersys import (BranchTrip, Fault, GeneratorTrip, LoadStep, initialize,
+                              simulate, solve_power_flow)
 from pssynth.powersys.compiled import lu as clu
 from pssynth.powersys.compiled.plan import Workspace, compiled_plan
 
@@ -148,3 +149,23 @@ def test_compiled_engine_on_ieee145_equals_the_numpy_engine():
     the fault): the same trajectory as the NumPy engine over 5 s."""
     a, b = _fault_runs("ieee145", 5.0)
     _check_equal(a, b, 5.0)
+
+
+def test_compiled_engine_on_ieee68_with_every_event_and_step_control():
+    """Branch trip and reclose, load step, generator trip (frozen controls: identity rows
+    in its device block) on ieee68, fixed step and with step control: the bordered
+    factorization gives the NumPy engine's trajectory."""
+    c, pf, _ = _eq("ieee68")
+    tie = c.study.tie_circuits[0]
+    load = c.study.sweep_loads[0]
+    ev = [BranchTrip(tie, 0.2, reclose_t_s=0.6), LoadStep(load, t_s=0.8, dp_mw=50.0,
+                                                          dq_mvar=10.0),
+          GeneratorTrip("G16", t_s=1.2)]
+    for opts in ({}, dict(step_control=True, max_step_s=0.05)):
+        a, b = (simulate(c, pf, events=ev, t_end_s=3.0, engine=e, **opts)
+                for e in ("compiled", "numpy"))
+        assert a.events == b.events and len(a.events) == 4
+        assert a.stats["engine"] == "compiled" and a.stats["compiled_steps"] > 0
+        worst = _max_difference(a, b, np.arange(0.0, 3.0, 0.01))
+        assert worst["omega"] < 1e-8 and worst["delta"] < 1e-6, (opts, worst)
+        assert worst["Pg"] < 1e-4 and worst["Vt"] < 1e-6, (opts, worst)
