@@ -30,6 +30,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.linalg as sla
+import scipy.sparse as sps
 
 __all__ = ["LMIBlock", "BarrierResult", "solve_barrier", "min_eig"]
 
@@ -136,9 +137,10 @@ def _block_derivs(blk: LMIBlock, G: np.ndarray, cf, m: int):
         gp = -2.0 * np.diag(Guv)
         Hp = 2.0 * (Guv * Guv.T + Guu * Gvv)
         np.add.at(g, blk._ridx, gp)
-        E = np.zeros((m, k))
-        E[blk._ridx, np.arange(k)] = 1.0
-        H += E @ Hp @ E.T
+        # H += E Hp E' with E the (m, k) 0/1 map from terms to unknowns (sparse: the
+        # structured LMIs of Algorithm I have k of about twice m, in the thousands)
+        E = sps.csr_matrix((np.ones(k), (blk._ridx, np.arange(k))), shape=(m, k))
+        H += np.asarray((E @ (E @ Hp).T).T)
     if blk._didx.size:
         A = [W @ F for F in blk.dn_mat]
         for a, (i, Ai) in enumerate(zip(blk._didx, A)):

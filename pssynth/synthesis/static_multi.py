@@ -32,10 +32,11 @@ from pssynth.synthesis.plant import (InterconnectedPlant, check_scenario_set,
                                      require_continuous, scenario_labels)
 from pssynth.synthesis.results import (Certificate, DecentralizedController,
                                        StateSpaceController, package_versions)
-from pssynth.synthesis.static_of import (StaticOFResult, _alpha_margin, _build,
-                                         _certify, _diagnose, _extract, _gain_bounds,
-                                         _loginfo, _pattern, _prepare, _resolve_U,
-                                         _xi_vector, static_output_feedback)
+from pssynth.synthesis.static_of import (StaticOFResult, _alpha_margin, _certify,
+                                         _diagnose, _extract, _gain_bounds, _loginfo,
+                                         _pattern, _prepare, _resolve_U, _route,
+                                         _solve_lmi, _solver_version, _U_blocks,
+                                         _xi_vector, lmi_size, static_output_feedback)
 
 __all__ = ["static_output_feedback_multi"]
 
@@ -133,7 +134,8 @@ def static_output_feedback_multi(plants: Sequence[InterconnectedPlant], *, U=Non
     xi_v = _xi_vector(xi_min, N)
     gb = _gain_bounds(gain_bounds)
     P = _pattern(p0, pattern)
-    name, opts = dc.resolve_solver(solver, solver_opts)
+    d_probe = _prepare(p0, _U_blocks(p0, None), P, None)
+    name, opts = _route(solver, solver_opts, lmi_size(d_probe))
     log: list[dict] = []
     Ub = _resolve_U(p0, U, P, None, alpha=alpha, xi_min=xi_v, margin=margin, name=name,
                     opts=opts, log=log)
@@ -144,14 +146,13 @@ def static_output_feedback_multi(plants: Sequence[InterconnectedPlant], *, U=Non
                 "solver_opts": opts, "scenarios": list(labels)}
 
     def attempt(xi_, gb_, alpha_, stage):
-        b = _build(ds, mode="output", alpha=alpha_, xi_min=xi_, gain_bounds=gb_,
-                   margin=margin)
-        info = dc.solve(b.prob, name, opts)
+        b, info = _solve_lmi(ds, mode="output", alpha=alpha_, xi_min=xi_, gain_bounds=gb_,
+                             margin=margin, name=name, opts=opts)
         log.append({"stage": stage, "scenarios": len(ds), **_loginfo(info, b)})
         return b, info
 
     b, info = attempt(xi_v, gb, alpha, "main")
-    solver_info = {"name": name, "version": dc.solver_version(name),
+    solver_info = {"name": name, "version": _solver_version(name),
                    "status": info["status"], "tolerances": opts,
                    "iterations": info["iterations"]}
     if info["status"] not in dc.OK_STATUSES:

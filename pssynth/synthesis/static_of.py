@@ -36,6 +36,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from pssynth.errors import InfeasibleError, SynthesisInputError
+from pssynth.synthesis import _blocklmi as bl
 from pssynth.synthesis import _decentral as dc
 from pssynth.synthesis.plant import InterconnectedPlant, require_continuous
 from pssynth.synthesis.results import (Certificate, DecentralizedController,
@@ -542,9 +543,8 @@ def _extract(d: _Data, b: _Built, N: int, m: int, q: int, scenario: int = 0):
 
 def _state_feedback_U(plant, d0: _Data, *, alpha, xi_min, margin, name, opts, log):
     """U = Q_sf C_D' from the state-feedback LMI of Theorem 5.1 (block diagonal)."""
-    b = _build(d0, mode="state", alpha=alpha, xi_min=None, gain_bounds=None,
-               margin=margin)
-    info = dc.solve(b.prob, name, opts)
+    b, info = _solve_lmi(d0, mode="state", alpha=alpha, xi_min=None, gain_bounds=None,
+                         margin=margin, name=name, opts=opts)
     log.append({"stage": "choose U (Theorem 5.1 state feedback)", **_loginfo(info, b)})
     if info["status"] not in dc.OK_STATUSES:
         raise InfeasibleError(
@@ -555,6 +555,10 @@ def _state_feedback_U(plant, d0: _Data, *, alpha, xi_min, margin, name, opts, lo
     Qorig, _, _ = _extract(d0, b, plant.N, plant.m, plant.q)
     return [Q @ plant.C[y, x].T for Q, x, y in
             zip(Qorig, plant.state_slices, plant.output_slices)]
+
+
+def _solver_version(name: str) -> str:
+    return "pssynth._blocklmi" if name == "BARRIER" else dc.solver_version(name)
 
 
 def _loginfo(info, b) -> dict:
@@ -762,7 +766,8 @@ def static_output_feedback(plant: InterconnectedPlant, *, U=None, xi_min=None,
     xi_v = _xi_vector(xi_min, N)
     gb = _gain_bounds(gain_bounds)
     P = _pattern(plant, pattern)
-    name, opts = dc.resolve_solver(solver, solver_opts)
+    d_probe = _prepare(plant, _U_blocks(plant, None), P, scaling)
+    name, opts = _route(solver, solver_opts, lmi_size(d_probe))
     log: list[dict] = []
     settings = {"U": "C_D'" if U is None else (U if isinstance(U, str) else "given"),
                 "xi_min": None if xi_v is None else tuple(xi_v), "gain_bounds": gb,
@@ -774,9 +779,8 @@ def static_output_feedback(plant: InterconnectedPlant, *, U=None, xi_min=None,
     d = _prepare(plant, Ub, P, scaling)
 
     def attempt(xi_, gb_, alpha_, stage):
-        b = _build(d, mode="output", alpha=alpha_, xi_min=xi_, gain_bounds=gb_,
-                   margin=margin)
-        info = dc.solve(b.prob, name, opts)
+        b, info = _solve_lmi(d, mode="output", alpha=alpha_, xi_min=xi_, gain_bounds=gb_,
+                             margin=margin, name=name, opts=opts)
         log.append({"stage": stage, **_loginfo(info, b)})
         return b, info
 
@@ -797,7 +801,7 @@ def static_output_feedback(plant: InterconnectedPlant, *, U=None, xi_min=None,
     else:
         binding, failure = _diagnose(attempt, info, xi_v, gb, alpha)
     total = time.perf_counter() - t_start
-    solver_info = {"name": name, "version": dc.solver_version(name),
+    solver_info = {"name": name, "version": _solver_version(name),
                    "status": info["status"], "tolerances": opts,
                    "iterations": info["iterations"]}
     timings = {"compile_s": compile_s, "solve_s": solve_s, "total_s": total,
@@ -899,3 +903,235 @@ def _diagnose(attempt: Callable, info: dict, xi_v, gb, alpha) -> tuple[str, str]
             "and alpha: the decentralized static output structure (with this U) admits no "
             "common block-diagonal Lyapunov certificate; try U='state_feedback' or another "
             "U, an overlapping pattern, or dynamic output feedback (Algorithm II-III)")
+
+
+# ----------------------------------------------------------------------------- barrier route
+
+#: LMI (5.19) sizes above which the default solver is the structured barrier method
+#: (Clarabel's cost grows as the cube of the cone dimension s (s + 1) / 2: 29 s at
+#: s = 96 and out of reach at s = 192, measured on the random plants of
+#: ``pssynth.synthesis.testing``)
+BARRIER_MIN_SIZE = 64
+
+
+class _Val:
+    """A solved unknown in the shape the cvxpy route exposes (``.value``)."""
+
+    def __init__(self, value):
+        self.value = value
+
+
+def lmi_size(d: _Data) -> int:
+    """Dimension of the LMI (5.19) of one scenario: n + sum_k rank(H_k)."""
+    return int(sum(p[0] for p in d.part) + sum(h.shape[0] for h in d.Hc))
+
+
+def _route(solver, solver_opts, size: int) -> tuple[str, dict]:
+    """(name, options): "BARRIER" (the structured log-det barrier of ``_blocklmi``)
+    when asked for by name or, for ``solver=None``, when the LMI is larger than
+    :data:`BARRIER_MIN_SIZE`; otherwise the cvxpy solver of ``dc.resolve_solver``."""
+    if isinstance(solver, str) and solver.upper() == "BARRIER":
+        return "BARRIER", dict(solver_opts or {})
+    if solver is None and size > BARRIER_MIN_SIZE:
+        return "BARRIER", dict(solver_opts or {})
+    return dc.resolve_solver(solver, solver_opts)
+
+
+def _solve_lmi(d, *, mode, alpha, xi_min, gain_bounds, margin, name, opts):
+    """Build and solve the LMI (5.19)-(5.20) by the chosen route; returns (built, info)
+    with the same fields for both routes."""
+    if name != "BARRIER":
+        b = _build(d, mode=mode, alpha=alpha, xi_min=xi_min, gain_bounds=gain_bounds,
+                   margin=margin)
+        return b, dc.solve(b.prob, name, opts)
+    import time as _t
+    t0 = _t.perf_counter()
+    model, c, keep = _barrier_model(d, mode=mode, alpha=alpha, xi_min=xi_min,
+                                    gain_bounds=gain_bounds, margin=margin)
+    compile_s = _t.perf_counter() - t0
+    sol = bl.solve_model(model, c, **{k: v for k, v in opts.items()
+                                      if k in ("box", "gap_rtol", "max_newton")})
+    b = keep(sol.x, sol.objective)
+    info = {"status": sol.status, "compile_s": compile_s, "solve_s": sol.solve_s,
+            "wall_s": _t.perf_counter() - t0, "iterations": sol.newton_steps,
+            "error": "" if sol.status in dc.OK_STATUSES else sol.message,
+            "retried": None, "barrier": sol.message}
+    return b, info
+
+
+def _q_param(d: _Data, i: int, mode: str):
+    """Affine parametrisation of Q_O,i: Q_O = Q0 + V2 S V2' with S free symmetric
+    solves Q_O C_i' = U_i (eq. 5.15) exactly. Returns (Q0, V2, S0) with S0 making
+    Q_O positive definite (Schur complement I)."""
+    n = d.part[i][0]
+    Ci = d.C[i]
+    if mode == "state" or Ci.shape[0] == 0:
+        return np.zeros((n, n)), np.eye(n), np.eye(n)
+    Uq, sv, Vt = np.linalg.svd(Ci.T, full_matrices=True)      # C' = V1 R
+    r = Ci.shape[0]
+    V1, V2 = Uq[:, :r], Uq[:, r:]
+    R = V1.T @ Ci.T
+    G = d.U[i] @ np.linalg.inv(R)                             # Q V1 = G
+    Q11 = dc.sym(V1.T @ G)
+    Q21 = V2.T @ G
+    V = np.hstack([V1, V2])
+    Q0 = V @ np.block([[Q11, Q21.T], [Q21, np.zeros((n - r, n - r))]]) @ V.T
+    S0 = np.eye(n - r) + Q21 @ np.linalg.solve(Q11, Q21.T)
+    return dc.sym(Q0), V2, dc.sym(S0)
+
+
+def _barrier_model(d, *, mode, alpha, xi_min, gain_bounds, margin):
+    """The LMI (5.19)-(5.20) (one or several scenarios) as a ``_blocklmi.BlockModel``.
+
+    Returns (model, objective c, keep) with ``keep(x, value)`` building the ``_Built``
+    holder that :func:`_extract` reads."""
+    ds = list(d) if isinstance(d, (list, tuple)) else [d]
+    d0 = ds[0]
+    N = len(d0.part)
+    nn, mm, qq = ([p[k] for p in d0.part] for k in range(3))
+    M = bl.BlockModel()
+    # shared gain unknowns: L_C (output) or L_i (state) and Q_C
+    Lidx: dict = {}
+    for i in range(N):
+        if mode == "state":
+            if mm[i]:
+                Lidx[(i, i)] = M.matrix(mm[i], nn[i])
+            continue
+        for j in range(N):
+            mask = d0.pattern[d0.su[i], d0.sy[j]]
+            if mm[i] and qq[j] and mask.any():
+                Lidx[(i, j)] = M.matrix(mm[i], qq[j], mask)
+    QCidx = [None] * N
+    if mode == "output":
+        for i in range(N):
+            if d0.qc_kind[i] in ("full", "diag") and qq[i]:
+                QCidx[i] = M.symmetric(qq[i], diagonal=d0.qc_kind[i] == "diag")
+    par = [_q_param(d0, i, mode) for i in range(N)]
+    per = [_barrier_scenario(M, ds_, s, par, Lidx, QCidx, alpha, xi_min, margin, mode)
+           for s, ds_ in enumerate(ds)]
+    if gain_bounds is not None:
+        _barrier_gain_bounds(M, ds, par, per, Lidx, QCidx, gain_bounds, margin, mode)
+    gsum = [[g for g in gam if g is not None] for _, gam in per]
+    c = np.zeros(M.n + (1 if len(ds) > 1 else 0))
+    if len(ds) > 1 and any(gsum):
+        tmax = M.scalar(10.0 * len(gsum[0]))
+        c = np.zeros(M.n)
+        c[tmax] = 1.0
+        for g in gsum:
+            blk = M.lmi(np.zeros((1, 1)), "worst sum gamma")
+            M.add_scaled_identity(blk, tmax, [0])
+            for k in g:
+                M.add_scaled_identity(blk, k, [0], sign=-1.0)
+    else:
+        c = np.zeros(M.n)
+        for k in (gsum[0] if gsum else []):
+            c[k] = 1.0
+
+    def keep(x, value):
+        QC = [None if QCidx[i] is None else _Val(M.values(x, QCidx[i])) for i in range(N)]
+        LC = {key: _Val(M.values(x, idx)) for key, idx in Lidx.items()}
+        Qi_s, gam_s = [], []
+        for (Sidx, gam) in per:
+            Qi = []
+            for i in range(N):
+                Q0, V2, _ = par[i]
+                Q = Q0 + V2 @ M.values(x, Sidx[i]) @ V2.T
+                if QC[i] is not None:
+                    Q = Q + d0.U[i] @ QC[i].value @ d0.U[i].T
+                Qi.append(_Val(Q))
+            Qi_s.append(Qi)
+            gam_s.append([None if g is None else _Val(float(x[g])) for g in gam])
+        return _Built(_Val(value), Qi_s[0], None, QC, LC, {}, gam_s[0], None, mode,
+                      Qi_s=Qi_s, gamma_s=gam_s)
+    return M, c, keep
+
+
+def _barrier_scenario(M, d, s, par, Lidx, QCidx, alpha, xi_min, margin, mode):
+    """One scenario's unknowns S_i, gamma_k and blocks: Q_O,i > 0, Q_i > 0 and the
+    LMI (5.19) as G = -(5.19) - margin I > 0. Returns (S indices, gamma indices)."""
+    N = len(d.part)
+    nn = [p[0] for p in d.part]
+    hk = [h.shape[0] for h in d.Hc]
+    Sidx = [M.symmetric(par[i][1].shape[1], par[i][2]) for i in range(N)]
+    gam = []
+    for k in range(N):
+        if not hk[k]:
+            gam.append(None)
+            continue
+        up = np.inf if xi_min is None else (1.0 - 1e-7) / xi_min[k] ** 2
+        gam.append(M.scalar(min(1.0, 0.5 * up), lower=0.0, upper=up))
+    for i in range(N):
+        Q0, V2, _ = par[i]
+        if mode == "output":
+            b = M.lmi(Q0 - margin * np.eye(nn[i]), f"Q_O[{i}]{s}")
+            M.add_congruence(b, Sidx[i], V2)
+        if QCidx[i] is not None or mode == "state":
+            b = M.lmi(Q0 - margin * np.eye(nn[i]), f"Q[{i}]{s}")
+            M.add_congruence(b, Sidx[i], V2)
+            if QCidx[i] is not None:
+                M.add_congruence(b, QCidx[i], d.U[i])
+    # LMI (5.19): rows [states of 1..N | H rows of the k with h_k > 0]
+    off = np.cumsum([0] + nn + hk)
+    size = int(off[-1])
+    E = [np.eye(size)[:, off[i]:off[i + 1]] for i in range(N)]
+    Eh = [np.eye(size)[:, off[N + k]:off[N + k + 1]] for k in range(N)]
+    G0 = -margin * np.eye(size)
+    Z = []
+    for i in range(N):
+        sl = slice(off[i], off[i + 1])
+        G0[sl, sl] -= d.W[i]
+        Zi = E[i] @ (d.A[i] + alpha * np.eye(nn[i]))
+        for k in range(N):
+            if hk[k]:
+                Zi = Zi + Eh[k] @ d.Hc[k][:, d.sx[i]]
+        Z.append(Zi)
+        Q0, V2, _ = par[i]
+        G0 -= Zi @ Q0 @ E[i].T + E[i] @ Q0 @ Zi.T
+    blk = M.lmi(G0, f"LMI (5.19){s}")
+    for i in range(N):
+        V2 = par[i][1]
+        M.add_sym(blk, Sidx[i], Z[i] @ V2, E[i] @ V2, sign=-1.0)
+        if QCidx[i] is not None:
+            M.add_sym(blk, QCidx[i], Z[i] @ d.U[i], E[i] @ d.U[i], sign=-1.0)
+    for (i, j), idx in Lidx.items():
+        R = E[j] if mode == "state" else E[j] @ d.U[j]
+        M.add_matrix(blk, idx, E[i] @ d.B[i], R, sign=-1.0)
+    for k in range(N):
+        if gam[k] is not None:
+            M.add_scaled_identity(blk, gam[k], range(off[N + k], off[N + k + 1]))
+    return Sidx, gam
+
+
+def _barrier_gain_bounds(M, ds, par, per, Lidx, QCidx, gain_bounds, margin, mode):
+    """Eq. (5.20) in the original coordinates: [[kappa_L I, L_i], [L_i', I]] > 0 per
+    station and [[Q_i, I], [I, kappa_Q I]] > 0 per station and scenario."""
+    kL, kQ = gain_bounds
+    d0 = ds[0]
+    N = len(d0.part)
+    nn, mm = [p[0] for p in d0.part], [p[1] for p in d0.part]
+    for i in range(N):
+        cols = [(j, idx) for (a, j), idx in sorted(Lidx.items()) if a == i]
+        if mm[i] and cols:
+            widths = [nn[j] for j, _ in cols]
+            size = mm[i] + sum(widths)
+            G0 = np.eye(size)
+            G0[:mm[i], :mm[i]] *= kL
+            blk = M.lmi(G0 - margin * np.eye(size), f"gain_L[{i}]")
+            Et = np.eye(size)[:, :mm[i]]
+            o = mm[i]
+            for (j, idx), w in zip(cols, widths):
+                Ec = np.eye(size)[:, o:o + w]
+                T = np.diag(d0.t[j])
+                R = Ec @ T if mode == "state" else Ec @ T @ d0.U[j]
+                M.add_matrix(blk, idx, Et, R)
+                o += w
+        for s, (d, (Sidx, _)) in enumerate(zip(ds, per)):
+            n = nn[i]
+            T = np.diag(d.t[i])
+            Q0, V2, _ = par[i]
+            G0 = np.block([[T @ Q0 @ T, np.eye(n)], [np.eye(n), kQ * np.eye(n)]])
+            blk = M.lmi(G0 - margin * np.eye(2 * n), f"gain_Q[{i}]{s}")
+            Et = np.eye(2 * n)[:, :n]
+            M.add_congruence(blk, Sidx[i], Et @ T @ V2)
+            if QCidx[i] is not None:
+                M.add_congruence(blk, QCidx[i], Et @ T @ d.U[i])

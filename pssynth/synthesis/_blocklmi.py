@@ -1,0 +1,349 @@
+"""Block-structured LMI problems solved by the package's barrier method (private).
+
+Algorithm I's LMI (5.19) has few unknowns (the block-diagonal Q_i, L_C, Q_C and one
+gamma_i per station, sum_i n_i (n_i + 1) / 2 + ... in all) but a matrix of size
+n + sum_k rank(H_k), 2n for a dense interconnection. A primal-dual solver working on the
+whole cone (Clarabel through cvxpy) factors a dense block of the cone's dimension
+s (s + 1) / 2 per iteration: O(s^6) time and O(s^4) memory, measured at 29 s and
+0.54 GB for n = 48 (s = 96) and out of reach for n = 96 (s = 192). The log-det barrier
+in the unknowns only (:func:`pssynth.synthesis._smalllmi.solve_barrier`) needs per Newton
+step one Cholesky factor of each block and the Gram matrices of its rank-two terms,
+O(s^3 + s^2 k + s k^2) with k about twice the number of unknowns, and memory O(s k).
+
+This module lets a caller declare scalar, symmetric and rectangular block variables and
+add them to LMI blocks as the congruence terms ``P S R' + R S' P'`` in which they
+appear (never forming the s x s matrix of an unknown), and runs the two phases:
+
+1. feasibility: ``G_b(x) + tau I > 0`` for every strict block, minimise tau from any
+   start until tau < 0 (every variable kept inside a wide box so that the phase is
+   bounded);
+2. optimisation of the linear objective from that strictly feasible point.
+
+Nothing here is a certificate; callers re-check the result in numpy.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+
+import scipy.linalg as sla
+
+from pssynth.synthesis._smalllmi import LMIBlock, _block_derivs, _chol
+
+__all__: list[str] = []
+
+import os as _os
+_DEBUG = bool(_os.environ.get("PSSYNTH_BARRIER_DEBUG"))
+
+
+@dataclass
+class BlockModel:
+    """Variables (scalar indices) and LMI blocks ``G0 + sum x_i F_i > 0``."""
+
+    n: int = 0
+    blocks: list = field(default_factory=list)
+    start: list = field(default_factory=list)
+    lower: list = field(default_factory=list)
+    upper: list = field(default_factory=list)
+
+    # ---------------------------------------------------------------- variables
+    def scalar(self, x0: float = 0.0, lower: float = -np.inf,
+               upper: float = np.inf) -> int:
+        """A new scalar unknown; returns its index."""
+        self.start.append(float(x0))
+        self.lower.append(float(lower))
+        self.upper.append(float(upper))
+        self.n += 1
+        return self.n - 1
+
+    def symmetric(self, p: int, x0: np.ndarray | None = None,
+                  diagonal: bool = False) -> np.ndarray:
+        """A symmetric p x p unknown: its (p, p) matrix of indices (i, j) = (j, i);
+        ``diagonal``: a diagonal unknown (off-diagonal indices -1, fixed at 0)."""
+        idx = -np.ones((p, p), dtype=int)
+        S0 = np.zeros((p, p)) if x0 is None else np.asarray(x0, float)
+        for a in range(p):
+            for b in range(a, a + 1 if diagonal else p):
+                idx[a, b] = idx[b, a] = self.scalar(S0[a, b])
+        return idx
+
+    def matrix(self, r: int, c: int, mask: np.ndarray | None = None) -> np.ndarray:
+        """A rectangular r x c unknown (entries with ``mask`` False fixed at 0: -1)."""
+        idx = -np.ones((r, c), dtype=int)
+        for a in range(r):
+            for b in range(c):
+                if mask is None or mask[a, b]:
+                    idx[a, b] = self.scalar(0.0)
+        return idx
+
+    def lmi(self, G0: np.ndarray, name: str, strict: bool = True) -> LMIBlock:
+        """A new block ``G0 + ... > 0``; ``strict`` blocks get tau I in phase 1."""
+        blk = LMIBlock(np.asarray(G0, float), name=name)
+        blk.strict = strict
+        self.blocks.append(blk)
+        return blk
+
+    # ---------------------------------------------------------------- terms
+    @staticmethod
+    def add_sym(blk: LMIBlock, idx: np.ndarray, P: np.ndarray, R: np.ndarray,
+                sign: float = 1.0) -> None:
+        """Add ``sign (P S R' + R S P')`` for the symmetric unknown S (indices idx)."""
+        p = idx.shape[0]
+        P = sign * np.asarray(P, float)
+        R = np.asarray(R, float)
+        nzP = np.any(P != 0, axis=0)
+        nzR = np.any(R != 0, axis=0)
+        for a in range(p):
+            if idx[a, a] >= 0 and nzP[a] and nzR[a]:
+                blk.add_rank2(idx[a, a], P[:, a], R[:, a])
+            for b in range(a + 1, p):
+                if idx[a, b] < 0:
+                    continue
+                if nzP[a] and nzR[b]:
+                    blk.add_rank2(idx[a, b], P[:, a], R[:, b])
+                if nzP[b] and nzR[a]:
+                    blk.add_rank2(idx[a, b], P[:, b], R[:, a])
+
+    @staticmethod
+    def add_congruence(blk: LMIBlock, idx: np.ndarray, P: np.ndarray,
+                       sign: float = 1.0) -> None:
+        """Add ``sign P S P'`` for the symmetric unknown S."""
+        BlockModel.add_sym(blk, idx, P, 0.5 * np.asarray(P, float), sign)
+
+    @staticmethod
+    def add_matrix(blk: LMIBlock, idx: np.ndarray, P: np.ndarray, R: np.ndarray,
+                   sign: float = 1.0) -> None:
+        """Add ``sign (P X R' + R X' P')`` for the rectangular unknown X."""
+        P = sign * np.asarray(P, float)
+        R = np.asarray(R, float)
+        nzP = np.any(P != 0, axis=0)
+        nzR = np.any(R != 0, axis=0)
+        for a in range(idx.shape[0]):
+            for b in range(idx.shape[1]):
+                if idx[a, b] >= 0 and nzP[a] and nzR[b]:
+                    blk.add_rank2(idx[a, b], P[:, a], R[:, b])
+
+    @staticmethod
+    def add_scaled_identity(blk: LMIBlock, index: int, rows: np.ndarray,
+                            sign: float = 1.0) -> None:
+        """Add ``sign x[index] I`` on the diagonal entries ``rows`` of the block."""
+        s = blk.size
+        for r in rows:
+            u = np.zeros(s)
+            u[r] = 1.0
+            blk.add_rank2(index, u, 0.5 * sign * u)
+
+    # ---------------------------------------------------------------- evaluation
+    def values(self, x: np.ndarray, idx: np.ndarray) -> np.ndarray:
+        """The numeric matrix of an unknown at x (0 where idx < 0)."""
+        out = np.zeros(idx.shape)
+        ok = idx >= 0
+        out[ok] = x[idx[ok]]
+        return out
+
+
+@dataclass
+class BlockSolution:
+    """Outcome of :func:`solve_model`: status in the cvxpy vocabulary."""
+
+    x: np.ndarray
+    status: str
+    objective: float
+    newton_steps: int
+    phase1_tau: float
+    solve_s: float
+    message: str = ""
+
+
+@dataclass
+class _Path:
+    """Outcome of :func:`_follow`."""
+
+    x: np.ndarray
+    status: str
+    steps: int
+    gap: float
+    tau: float
+
+
+def _barrier(blocks, lo, hi, x):
+    """-log det of every block and of the bounds at x, with the factors (None if x is
+    not strictly feasible)."""
+    val = 0.0
+    facs = []
+    for b in blocks:
+        G = b.value(x)
+        cf = _chol(G)
+        if cf is None:
+            return None, None
+        val -= 2.0 * np.sum(np.log(np.abs(np.diag(cf[0]))))
+        facs.append((G, cf))
+    fl, fh = np.isfinite(lo), np.isfinite(hi)
+    dl, dh = x[fl] - lo[fl], hi[fh] - x[fh]
+    if np.any(dl <= 0) or np.any(dh <= 0):
+        return None, None
+    return val - np.sum(np.log(dl)) - np.sum(np.log(dh)), facs
+
+
+def _newton_step(blocks, facs, lo, hi, x, g0):
+    """Newton direction of tau c'x + barrier (g0 = tau c), solved with the Hessian
+    scaled to unit diagonal (the unknowns differ by orders of magnitude; the step is
+    the same, the factorisation is not ruined by the spread)."""
+    m = x.size
+    g = g0.copy()
+    H = np.zeros((m, m))
+    for b, (G, cf) in zip(blocks, facs):
+        gb, Hb = _block_derivs(b, G, cf, m)
+        g += gb
+        H += Hb
+    fl, fh = np.isfinite(lo), np.isfinite(hi)
+    dl, dh = x[fl] - lo[fl], hi[fh] - x[fh]
+    g[fl] -= 1.0 / dl
+    g[fh] += 1.0 / dh
+    H[fl, fl] += 1.0 / dl ** 2
+    H[fh, fh] += 1.0 / dh ** 2
+    d = np.sqrt(np.maximum(np.diag(H), 1e-300))
+    Hs = H / d[:, None] / d[None, :]
+    gs = g / d
+    try:
+        cf = sla.cho_factor(Hs + 1e-12 * np.eye(m), lower=True, check_finite=False)
+        dz = -sla.cho_solve(cf, gs, check_finite=False)
+    except (np.linalg.LinAlgError, ValueError):
+        w, V = np.linalg.eigh(Hs)
+        keep = w > 1e-12 * w[-1]
+        dz = -V[:, keep] @ ((V[:, keep].T @ gs) / w[keep])
+    return dz / d, float(-gs @ dz)
+
+
+def _follow(c, blocks, x, lo, hi, *, tau, gap_tol, max_newton, mu=20.0, stop=None,
+            stall_rtol=0.0
+            ) -> _Path:
+    """Barrier path following: centre on tau c'x + barrier (damped Newton), then
+    tau *= mu, until nu / tau < gap_tol (or ``stop(x)`` after a centring)."""
+    blocks = [b.freeze() for b in blocks]
+    nu = sum(b.size for b in blocks) + int(np.isfinite(lo).sum() + np.isfinite(hi).sum())
+    phi, facs = _barrier(blocks, lo, hi, x)
+    if phi is None:
+        return _Path(x, "infeasible_start", 0, np.inf, tau)
+    steps = 0
+    f_prev = np.inf
+    while True:
+        for _ in range(40):
+            dx, dec = _newton_step(blocks, facs, lo, hi, x, tau * c)
+            steps += 1
+            if not np.isfinite(dec) or dec < 1e-6:
+                break
+            psi0 = tau * float(c @ x) + phi
+            t = 1.0
+            while t > 1e-10:
+                xn = x + t * dx
+                phin, facsn = _barrier(blocks, lo, hi, xn)
+                if phin is not None and tau * float(c @ xn) + phin <= psi0 - 0.25 * t * dec:
+                    break
+                t *= 0.5
+            else:
+                break
+            x, phi, facs = xn, phin, facsn
+            if steps >= max_newton or (stop is not None and stop(x)):
+                break
+        if _DEBUG:
+            print(f"  centre tau={tau:.3g} steps={steps} obj={float(c @ x):.6g} dec={dec:.2g}"
+                  f" t={t:.2g}", flush=True)
+        if stop is not None and stop(x):
+            return _Path(x, "target", steps, nu / tau, tau)
+        f = float(c @ x)
+        if nu / tau < gap_tol or (stall_rtol and abs(f_prev - f) <= stall_rtol * abs(f)):
+            # converged, or the value no longer moves at this precision (at large tau
+            # the Hessian's conditioning limits the Newton steps, not the path)
+            return _Path(x, "optimal", steps, nu / tau, tau)
+        f_prev = f
+        if steps >= max_newton:
+            return _Path(x, "max_newton", steps, nu / tau, tau)
+        tau *= mu
+
+
+def _min_eig_all(model: BlockModel, x: np.ndarray, strict_only: bool = True) -> float:
+    vals = [np.linalg.eigvalsh(b.freeze().value(x))[0] for b in model.blocks
+            if b.strict or not strict_only]
+    return float(min(vals)) if vals else np.inf
+
+
+def solve_model(model: BlockModel, c: np.ndarray, *, box: float = 1e6,
+                gap_rtol: float = 1e-6, max_newton: int = 600) -> BlockSolution:
+    """Phase 1 (strict feasibility) then phase 2 (minimise c' x) by the barrier method.
+
+    Parameters
+    ----------
+    model : BlockModel
+    c : (n,) array
+        Linear objective.
+    box : float
+        Every unknown is kept in |x_i - x0_i| < box (x0 the declared start) in both
+        phases, so that the barrier problems are bounded; a solution on that box is
+        reported as ``optimal_inaccurate``.
+    gap_rtol : float
+        Phase 2 stops when the barrier's gap bound is below gap_rtol max(|c' x|, 1e-6).
+    max_newton : int
+        Newton steps per phase.
+
+    Returns
+    -------
+    BlockSolution
+        ``status``: "optimal", "optimal_inaccurate" (feasible, not converged),
+        "infeasible" (phase 1 converged with tau > 0 inside the box) or
+        "solver_error" (phase 1 did not reach tau < 0).
+    """
+    import time
+    t0 = time.perf_counter()
+    x0 = np.array(model.start, float)
+    lo = np.maximum(np.array(model.lower, float), x0 - box)
+    hi = np.minimum(np.array(model.upper, float), x0 + box)
+    # phase 1: tau appended as the last unknown
+    n = model.n
+    lam = _min_eig_all(model, x0)
+    tau0 = max(0.0, -lam) + 1.0
+    blocks1 = []
+    for b in model.blocks:
+        nb = LMIBlock(b.G0, name=b.name)
+        nb.r2_idx, nb.r2_u, nb.r2_v = list(b.r2_idx), list(b.r2_u), list(b.r2_v)
+        nb.dn_idx, nb.dn_mat = list(b.dn_idx), list(b.dn_mat)
+        if b.strict:
+            nb.add_dense(n, np.eye(b.size))
+        blocks1.append(nb)
+    c1 = np.zeros(n + 1)
+    c1[n] = 1.0
+    lo1 = np.append(lo, -np.inf)
+    hi1 = np.append(hi, np.inf)
+    r1 = _follow(c1, blocks1, np.append(x0, tau0), lo1, hi1, tau=1.0, gap_tol=1e-9,
+                 max_newton=max_newton, stop=lambda x: x[n] < 0.0)
+    tau = float(r1.x[n])
+    steps = r1.steps
+    if tau >= 0.0:
+        status = "infeasible" if r1.status == "optimal" else "solver_error"
+        return BlockSolution(r1.x[:n], status, np.inf, steps, tau,
+                             time.perf_counter() - t0,
+                             f"phase 1 ended with tau = {tau:.3g} ({r1.status})")
+    x = r1.x[:n]
+    c = np.asarray(c, float)
+    f1 = abs(float(c @ x))
+    # phase 2; the gap target is relative to the value reached (phase 1 may end far
+    # above the optimum), so the path is continued while the target tightens
+    r2 = None
+    tau_b = max(1.0, sum(b.size for b in model.blocks) / max(f1, 1e-6)) * 0.1
+    for _ in range(4):
+        gap = gap_rtol * max(abs(float(c @ x)), 1e-6)
+        r2 = _follow(c, model.blocks, x, lo, hi, tau=tau_b, gap_tol=gap,
+                     max_newton=max(max_newton - steps, 1), stall_rtol=gap_rtol)
+        steps += r2.steps
+        x, tau_b = r2.x, r2.tau
+        if r2.status != "optimal" or r2.gap <= gap_rtol * max(abs(float(c @ x)), 1e-6):
+            break
+    on_box = bool(np.any(np.isclose(x, lo, rtol=0, atol=1e-6 * box) & np.isfinite(lo)) or
+                  np.any(np.isclose(x, hi, rtol=0, atol=1e-6 * box) & np.isfinite(hi)))
+    status = "optimal" if r2.status == "optimal" and not on_box else "optimal_inaccurate"
+    return BlockSolution(x, status, float(c @ x), steps, tau, time.perf_counter() - t0,
+                         f"phase 1 tau = {tau:.3g}; phase 2 {r2.status}, gap {r2.gap:.2g}, "
+                         f"{steps} Newton steps"
+                         + ("; an unknown is on the box" if on_box else ""))
