@@ -177,7 +177,8 @@ def design_static(case: Case, *, tw_s: float = 1.4, t1_s: float = 0.154, t2_s: f
     if points is None:
         pf = solve_power_flow(case)
         dp = pss_design_plant(case, pf, tw_s=tw_s, lead_lag_s=(t1_s, t2_s))
-        res = static_output_feedback(dp.plant, gain_bounds=gain_bounds, xi_min=xi_min,
+        plant, coords = _static_coordinates(dp.plant)
+        res = static_output_feedback(plant, gain_bounds=gain_bounds, xi_min=xi_min,
                                      alpha=alpha, solver=solver, raise_on_failure=True)
     else:
         from pssynth.powersys.design_plants import balance_plant, balancing_scale
@@ -187,6 +188,11 @@ def design_static(case: Case, *, tw_s: float = 1.4, t1_s: float = 0.154, t2_s: f
                                 balance=False) for p in points]
         sc = balancing_scale(dps[0].plant.A)
         plants = [balance_plant(d.plant, scale=sc)[0] for d in dps]
+        p0, coords = _static_coordinates(plants[0])
+        if p0 is not plants[0]:
+            from pssynth.synthesis.static_of import apply_coordinates, local_coordinates
+            Ts = local_coordinates(plants[0])[1]
+            plants = [apply_coordinates(p, Ts) for p in plants]
         # unit H_i (an exact reparametrisation, see _unit_H): on two-area-weak's sweep
         # Clarabel ends in solver_error with the default H_i = M_i and solves with it
         scaled = [_unit_H(p) for p in plants]
@@ -201,7 +207,7 @@ def design_static(case: Case, *, tw_s: float = 1.4, t1_s: float = 0.154, t2_s: f
     params = {g: {"K": k, "T1_s": t1_s, "T2_s": t2_s, "Tw_s": tw_s}
               for g, k in zip(dp.generators, gains)}
     settings = {"tw_s": tw_s, "t1_s": t1_s, "t2_s": t2_s, "gain_bounds": gain_bounds,
-                "xi_min": xi_min, "alpha": alpha, "coordinates": "balanced (diagonal)",
+                "xi_min": xi_min, "alpha": alpha, "coordinates": coords,
                 "scenarios": [p.label for p in points] if points else ["base"]}
     extra = {"xi": list(res.xi), "xi_at_least_1": bool(res.xi and min(res.xi) >= 1.0),
              "nominal_certified_by": res.nominal_certified_by}
@@ -215,6 +221,25 @@ def design_static(case: Case, *, tw_s: float = 1.4, t1_s: float = 0.154, t2_s: f
         extra["xi_at_least_1"] = bool(min(extra["xi"]) >= 1.0)
         extra.update(envelope_extra(points, skipped, ctrls, res))
     return finish_design("static", case, ctrls, res, params, settings, t0, extra, require_certified)
+
+
+def _static_coordinates(plant):
+    """The plant Algorithm I is given, and the name of its coordinates.
+
+    The balanced design plant, unless some station's local LMI (5.19) (the station
+    alone, H = 0) is infeasible with U = C_D' - measured on ieee68, whose G3, G9 and
+    G12 are unstable on their own and so non-normal once closed locally that the
+    Lyapunov matrices have condition numbers near 1e9: then the per-station local
+    Lyapunov coordinates of :func:`pssynth.synthesis.static_of.local_coordinates`
+    (output gains are the same in both; xi_i and the gain bounds refer to them).
+    """
+    from pssynth.synthesis.static_of import local_coordinates, local_feasible
+
+    if all(local_feasible(plant)):
+        return plant, "balanced (diagonal)"
+    return (local_coordinates(plant)[0],
+            "balanced, then per-station local Lyapunov coordinates (a station's local "
+            "LMI was infeasible with U = C_D')")
 
 
 def _unit_H(plant):

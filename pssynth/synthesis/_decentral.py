@@ -63,6 +63,19 @@ def state_scales(plant, scaling, blocks) -> list[np.ndarray]:
     return [tv[s] for s in plant.state_slices]
 
 
+def sym_zero(X: np.ndarray, plant, which: str) -> np.ndarray:
+    """``X`` (a transformed B_D or C_D) with its off-block entries set to exact zeros
+    (a block-diagonal similarity leaves only rounding there)."""
+    X = np.array(X, dtype=float)
+    mask = np.ones(X.shape, dtype=bool)
+    rows, cols = (plant.state_slices, plant.input_slices) if which == "B" else \
+        (plant.output_slices, plant.state_slices)
+    for r, c in zip(rows, cols):
+        mask[r, c] = False
+    X[mask] = 0.0
+    return X
+
+
 def structured_null_space(G: np.ndarray, rtol: float = 1e-10) -> np.ndarray:
     """A sparse, structured basis of null(G).
 

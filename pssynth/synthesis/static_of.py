@@ -44,7 +44,8 @@ from pssynth.synthesis.results import (Certificate, DecentralizedController,
                                        package_versions)
 
 __all__ = ["static_output_feedback", "StaticOFResult", "nominal_cover_ratio",
-           "closed_loop_lmi"]
+           "closed_loop_lmi", "local_lyapunov_U", "local_feasible", "local_coordinates",
+           "apply_coordinates"]
 
 ALGORITHM = "Algorithm I: decentralized static output feedback, BBD clustering " \
             "(Theorem 5.1, eqs. 5.15-5.20)"
@@ -248,10 +249,14 @@ def _resolve_U(plant, U, P, scaling, *, alpha, xi_min, margin, name, opts, log):
     """The clustering blocks U_i of eq. (5.15): given, C_D' (None) or from the
     state-feedback LMI of Theorem 5.1 (``"state_feedback"``), checked."""
     if isinstance(U, str):
-        if U != "state_feedback":
+        if U not in ("state_feedback", "local"):
             raise SynthesisInputError(
-                f"U: expected None, an (n, q) matrix or 'state_feedback', got {U!r}",
-                field="U", expected="None|array|'state_feedback'", got=U)
+                f"U: expected None, an (n, q) matrix, 'state_feedback' or 'local', got "
+                f"{U!r}", field="U", expected="None|array|'state_feedback'|'local'", got=U)
+        if U == "local":
+            Ub = local_lyapunov_U(plant)
+            _check_U(plant, Ub)
+            return Ub
         d0 = _prepare(plant, _U_blocks(plant, None), P, scaling)
         Ub = _state_feedback_U(plant, d0, alpha=alpha, xi_min=xi_min, margin=margin,
                                name=name, opts=opts, log=log)
@@ -259,6 +264,149 @@ def _resolve_U(plant, U, P, scaling, *, alpha, xi_min, margin, name, opts, log):
         Ub = _U_blocks(plant, U)
     _check_U(plant, Ub)
     return Ub
+
+
+def _local_abscissa_gain(A, B, C, starts: int = 12, seed: int = 0) -> tuple:
+    """A local static gain F_i minimising the spectral abscissa of A_i + B_i F_i C_i
+    (Nelder-Mead from F = 0 and from random starts of growing size; a local search)."""
+    from scipy.optimize import minimize
+
+    from pssynth.synthesis.norms import spectral_abscissa
+    m, q = B.shape[1], C.shape[0]
+    if m == 0 or q == 0:
+        return np.zeros((m, q)), spectral_abscissa(A)
+    scale = 1.0 / max(np.linalg.norm(B, 2) * np.linalg.norm(C, 2), 1e-12)
+    f = lambda v: spectral_abscissa(A + B @ v.reshape(m, q) @ C)
+    rng = np.random.default_rng(seed)
+    best = (np.zeros(m * q), f(np.zeros(m * q)))
+    for k in range(starts):
+        v0 = np.zeros(m * q) if k == 0 else \
+            rng.standard_normal(m * q) * scale * 10.0 ** (k % 4)
+        r = minimize(f, v0, method="Nelder-Mead",
+                     options={"xatol": 1e-6 * scale, "fatol": 1e-9, "maxiter": 400 * m * q})
+        if r.fun < best[1]:
+            best = (r.x, float(r.fun))
+    return best[0].reshape(m, q), best[1]
+
+
+def local_lyapunov_U(plant: InterconnectedPlant) -> list[np.ndarray]:
+    """U_i = Q_i C_i' from the Lyapunov matrix of a locally stabilised subsystem.
+
+    For each station a static gain F_i minimising the spectral abscissa of
+    A_cl,i = A_i + B_i F_i C_i (:func:`_local_abscissa_gain`), then Q_i > 0 solving
+    A_cl,i Q_i + Q_i A_cl,i' + I = 0. With this U the clustered LMI (5.15)-(5.19) has,
+    for every station, the local point Q_D,i = c Q_i (c > 1) of that gain, so the
+    clustering no longer excludes the stations whose subsystem A_i is unstable on its
+    own (with U = C_D' the local LMI can be infeasible even though a local static gain
+    stabilises A_i). ``docs/algorithms.md``, "Algorithm I".
+
+    Raises
+    ------
+    InfeasibleError
+        If some A_i + B_i F_i C_i stays unstable for the best F_i found (no local
+        static gain stabilises that station: the method does not apply).
+    """
+    import scipy.linalg as sla_
+    out = []
+    for i in range(plant.N):
+        A, B, C = plant.block(i)
+        if C.shape[0] == 0:
+            out.append(np.zeros((A.shape[0], 0)))
+            continue
+        F, ab = _local_abscissa_gain(A, B, C)
+        if not ab < 0:
+            raise InfeasibleError(
+                f"U='local': no static gain on station {i}'s own input and output "
+                f"stabilises its subsystem A_{i} (least spectral abscissa found {ab:.4g} "
+                ">= 0); Algorithm I needs every subsystem locally stabilisable - use "
+                "dynamic output feedback or put the destabilising coupling in A_i",
+                status="infeasible", binding="structure")
+        Acl = A + B @ F @ C
+        Q = sla_.solve_continuous_lyapunov(Acl, -np.eye(A.shape[0]))
+        Q = dc.sym(Q)
+        Q = Q / max(dc.min_eig(Q), 1e-300)        # Q_O >= Q on range(C_i')^perp
+        out.append(Q @ C.T)
+    return out
+
+
+def local_coordinates(plant: InterconnectedPlant):
+    """The plant in per-station coordinates where a local closed loop has Q_i = I.
+
+    For each station the local static gain F_i of :func:`_local_abscissa_gain` and the
+    Lyapunov matrix Q_i of A_i + B_i F_i C_i (A_cl Q_i + Q_i A_cl' + I = 0) give
+    x_i = s_i T_i x~_i with T_i T_i' = Q_i (Cholesky) and s_i such that
+    ||F_i C_i T_i s_i|| = 1. The similarity is block diagonal, so B_D, C_D stay block
+    diagonal and output-feedback gains F_D (u = F_D y) are the same for both plants;
+    in x~ the local Lyapunov matrix of F_i is a multiple of I, which keeps the LMI
+    (5.19) well conditioned where the subsystem is strongly non-normal (measured on
+    ieee68: cond(Q_i) up to 1e9 in the balanced coordinates, where Clarabel and the
+    barrier both end "infeasible"). The default H_i (block rows of M~) and the
+    default gain bounds (relative to the local gain F_i, ||K~_i|| = ||F_i C~_i||)
+    refer to the new coordinates.
+
+    Returns
+    -------
+    (InterconnectedPlant, list of ndarray)
+        The transformed plant and the blocks s_i T_i.
+
+    Raises
+    ------
+    InfeasibleError
+        If no local static gain stabilises some subsystem.
+    """
+    import scipy.linalg as sla_
+    Ts = []
+    for i in range(plant.N):
+        A, B, C = plant.block(i)
+        F, ab = _local_abscissa_gain(A, B, C)
+        if not ab < 0:
+            raise InfeasibleError(
+                f"local coordinates: no static gain on station {i}'s own input and "
+                f"output stabilises its subsystem A_{i} (least spectral abscissa found "
+                f"{ab:.4g} >= 0); Algorithm I needs every subsystem locally "
+                "stabilisable - use dynamic output feedback", status="infeasible",
+                binding="structure")
+        Acl = A + B @ F @ C
+        Q = dc.sym(sla_.solve_continuous_lyapunov(Acl, -np.eye(A.shape[0])))
+        T = np.linalg.cholesky(Q)
+        k = float(np.linalg.norm(F @ C @ T, 2)) if F.size else 0.0
+        Ts.append(T / k if k > 0 else T / max(np.linalg.norm(T, 2), 1e-300))
+    return apply_coordinates(plant, Ts), Ts
+
+
+def apply_coordinates(plant: InterconnectedPlant, Ts) -> InterconnectedPlant:
+    """The plant in the block-diagonal coordinates x = bd(T_i) x~ (see
+    :func:`local_coordinates`; e.g. the nominal scenario's T_i for every scenario)."""
+    T = dc.block_diag(list(Ts))
+    Ti = np.linalg.inv(T)
+    H = None
+    if plant.H is not None:
+        H = [np.linalg.norm(np.linalg.inv(Ts[i]), 2) * (np.asarray(h) @ T)
+             for i, h in enumerate(plant.H_list())]
+    out = InterconnectedPlant(A=Ti @ plant.A @ T, B=dc.sym_zero(Ti @ plant.B, plant, "B"),
+                              C=dc.sym_zero(plant.C @ T, plant, "C"),
+                              partition=plant.partition, H=H,
+                              input_names=plant.input_names,
+                              output_names=plant.output_names,
+                              subsystem_names=plant.subsystem_names)
+    return out
+
+
+def local_feasible(plant: InterconnectedPlant, U=None, *, margin: float = 1e-6) -> list:
+    """Per station: is the local LMI (5.19) with H = 0 (the station alone) feasible
+    with this U? Small Clarabel problems; a necessary condition of the full LMI
+    (with gamma_i free, (5.19) needs Psi_i < 0 for every i)."""
+    Ub = _U_blocks(plant, U) if not isinstance(U, list) else U
+    out = []
+    for i in range(plant.N):
+        A, B, C = plant.block(i)
+        q = InterconnectedPlant(A=A, B=B, C=C, partition=(plant.partition[i],))
+        d = _prepare(q, [Ub[i]], _pattern(q, None), None)
+        b, info = _solve_lmi(d, mode="output", alpha=0.0, xi_min=None, gain_bounds=None,
+                             margin=margin, name="CLARABEL",
+                             opts=dc.resolve_solver(None)[1])
+        out.append(info["status"] in dc.OK_STATUSES)
+    return out
 
 
 def _check_U(plant, Ub):
@@ -682,7 +830,10 @@ def static_output_feedback(plant: InterconnectedPlant, *, U=None, xi_min=None,
         The block-diagonal clustering matrix of eq. (5.15); each C_i U_i must be
         symmetric positive definite. Default U = C_D'. ``"state_feedback"`` first solves
         the state-feedback LMI of Theorem 5.1 and takes U_i = Q_i C_i' (a heuristic
-        that often enlarges the feasible set).
+        that often enlarges the feasible set). ``"local"`` takes U_i = Q_i C_i' from the
+        Lyapunov matrix of each subsystem closed by a local static gain that minimises
+        its spectral abscissa (:func:`local_lyapunov_U`): use it when some A_i is
+        unstable on its own (with U = C_D' the LMI is then often infeasible).
     xi_min : float or sequence of float, optional
         Prescribed least bounds xi_bar_i: gamma_i < 1 / xi_bar_i^2 (eq. 5.20). Use
         ``xi_min=1`` to insist on a Lyapunov proof of the nominal interconnected loop.
@@ -1012,20 +1163,19 @@ def _barrier_model(d, *, mode, alpha, xi_min, gain_bounds, margin):
     if gain_bounds is not None:
         _barrier_gain_bounds(M, ds, par, per, Lidx, QCidx, gain_bounds, margin, mode)
     gsum = [[g for g in gam if g is not None] for _, gam in per]
-    c = np.zeros(M.n + (1 if len(ds) > 1 else 0))
     if len(ds) > 1 and any(gsum):
-        tmax = M.scalar(10.0 * len(gsum[0]))
+        tmax = M.scalar(sum(g2 for _, g2 in gsum[0]))
         c = np.zeros(M.n)
         c[tmax] = 1.0
         for g in gsum:
             blk = M.lmi(np.zeros((1, 1)), "worst sum gamma")
             M.add_scaled_identity(blk, tmax, [0])
-            for k in g:
-                M.add_scaled_identity(blk, k, [0], sign=-1.0)
+            for k, g2 in g:
+                M.add_scaled_identity(blk, k, [0], sign=-g2)
     else:
         c = np.zeros(M.n)
-        for k in (gsum[0] if gsum else []):
-            c[k] = 1.0
+        for k, g2 in (gsum[0] if gsum else []):
+            c[k] = g2
 
     def keep(x, value):
         QC = [None if QCidx[i] is None else _Val(M.values(x, QCidx[i])) for i in range(N)]
@@ -1040,7 +1190,7 @@ def _barrier_model(d, *, mode, alpha, xi_min, gain_bounds, margin):
                     Q = Q + d0.U[i] @ QC[i].value @ d0.U[i].T
                 Qi.append(_Val(Q))
             Qi_s.append(Qi)
-            gam_s.append([None if g is None else _Val(float(x[g])) for g in gam])
+            gam_s.append([None if g is None else _Val(float(x[g[0]]) * g[1]) for g in gam])
         return _Built(_Val(value), Qi_s[0], None, QC, LC, {}, gam_s[0], None, mode,
                       Qi_s=Qi_s, gamma_s=gam_s)
     return M, c, keep
@@ -1058,8 +1208,11 @@ def _barrier_scenario(M, d, s, par, Lidx, QCidx, alpha, xi_min, margin, mode):
         if not hk[k]:
             gam.append(None)
             continue
-        up = np.inf if xi_min is None else (1.0 - 1e-7) / xi_min[k] ** 2
-        gam.append(M.scalar(min(1.0, 0.5 * up), lower=0.0, upper=up))
+        # gamma_k = g_k^2 * unknown, g_k = ||H_k||: the same problem with unknowns of
+        # order one (the box of the barrier is per unknown)
+        g2 = max(float(np.linalg.norm(d.Hc[k], 2)) ** 2, 1e-300)
+        up = np.inf if xi_min is None else (1.0 - 1e-7) / xi_min[k] ** 2 / g2
+        gam.append((M.scalar(min(1.0, 0.5 * up), lower=0.0, upper=up), g2))
     for i in range(N):
         Q0, V2, _ = par[i]
         if mode == "output":
@@ -1098,7 +1251,8 @@ def _barrier_scenario(M, d, s, par, Lidx, QCidx, alpha, xi_min, margin, mode):
         M.add_matrix(blk, idx, E[i] @ d.B[i], R, sign=-1.0)
     for k in range(N):
         if gam[k] is not None:
-            M.add_scaled_identity(blk, gam[k], range(off[N + k], off[N + k + 1]))
+            M.add_scaled_identity(blk, gam[k][0], range(off[N + k], off[N + k + 1]),
+                                  sign=gam[k][1])
     return Sidx, gam
 
 
