@@ -217,11 +217,42 @@ def _newton_step(blocks, facs, lo, hi, x, g0):
     return dz / d, float(-gs @ dz)
 
 
+def _centre(blocks, lo, hi, x, phi, facs, g0, c_tau, stop, budget):
+    """Damped Newton on tau c'x + barrier from x (at most ``budget`` steps).
+    Returns (x, phi, facs, decrement, steps, stuck)."""
+    dec, steps = np.inf, 0
+    while steps < budget:
+        dx, dec = _newton_step(blocks, facs, lo, hi, x, g0)
+        steps += 1
+        if not np.isfinite(dec) or dec < 1e-6:
+            return x, phi, facs, dec, steps, False
+        psi0 = c_tau(x) + phi
+        t = 1.0
+        while t > 1e-10:
+            xn = x + t * dx
+            phin, facsn = _barrier(blocks, lo, hi, xn)
+            if phin is not None and c_tau(xn) + phin <= psi0 - 0.25 * t * dec:
+                break
+            t *= 0.5
+        else:
+            return x, phi, facs, dec, steps, True
+        x, phi, facs = xn, phin, facsn
+        if stop is not None and stop(x):
+            break
+    return x, phi, facs, dec, steps, False
+
+
 def _follow(c, blocks, x, lo, hi, *, tau, gap_tol, max_newton, mu=20.0, stop=None,
-            stall_rtol=0.0
-            ) -> _Path:
+            stall_rtol=0.0) -> _Path:
     """Barrier path following: centre on tau c'x + barrier (damped Newton), then
-    tau *= mu, until nu / tau < gap_tol (or ``stop(x)`` after a centring)."""
+    tau *= mu, until nu / tau < gap_tol at a centred point (or ``stop(x)``).
+
+    The gap bound nu / tau holds at (near) central points only, so it is tested after
+    a centring that converged (Newton decrement < 1e-2); an uncentred point is centred
+    further at the same tau. ``stall_rtol``: also stop when two successive centred
+    values differ by less than stall_rtol |c'x| (at large tau the Hessian's
+    conditioning, not the path, limits the Newton steps).
+    """
     blocks = [b.freeze() for b in blocks]
     nu = sum(b.size for b in blocks) + int(np.isfinite(lo).sum() + np.isfinite(hi).sum())
     phi, facs = _barrier(blocks, lo, hi, x)
@@ -230,38 +261,27 @@ def _follow(c, blocks, x, lo, hi, *, tau, gap_tol, max_newton, mu=20.0, stop=Non
     steps = 0
     f_prev = np.inf
     while True:
-        for _ in range(40):
-            dx, dec = _newton_step(blocks, facs, lo, hi, x, tau * c)
-            steps += 1
-            if not np.isfinite(dec) or dec < 1e-6:
-                break
-            psi0 = tau * float(c @ x) + phi
-            t = 1.0
-            while t > 1e-10:
-                xn = x + t * dx
-                phin, facsn = _barrier(blocks, lo, hi, xn)
-                if phin is not None and tau * float(c @ xn) + phin <= psi0 - 0.25 * t * dec:
-                    break
-                t *= 0.5
-            else:
-                break
-            x, phi, facs = xn, phin, facsn
-            if steps >= max_newton or (stop is not None and stop(x)):
-                break
+        x, phi, facs, dec, k, stuck = _centre(
+            blocks, lo, hi, x, phi, facs, tau * c, lambda z: tau * float(c @ z), stop,
+            min(60, max_newton - steps))
+        steps += k
         if _DEBUG:
-            print(f"  centre tau={tau:.3g} steps={steps} obj={float(c @ x):.6g} dec={dec:.2g}"
-                  f" t={t:.2g}", flush=True)
+            print(f"  centre tau={tau:.3g} steps={steps} obj={float(c @ x):.6g} "
+                  f"dec={dec:.2g} stuck={stuck}", flush=True)
         if stop is not None and stop(x):
             return _Path(x, "target", steps, nu / tau, tau)
         f = float(c @ x)
-        if nu / tau < gap_tol or (stall_rtol and abs(f_prev - f) <= stall_rtol * abs(f)):
-            # converged, or the value no longer moves at this precision (at large tau
-            # the Hessian's conditioning limits the Newton steps, not the path)
+        centred = dec < 1e-2
+        if centred and (nu / tau < gap_tol or
+                        (stall_rtol and abs(f_prev - f) <= stall_rtol * abs(f))):
             return _Path(x, "optimal", steps, nu / tau, tau)
-        f_prev = f
         if steps >= max_newton:
             return _Path(x, "max_newton", steps, nu / tau, tau)
-        tau *= mu
+        if stuck and not centred:
+            return _Path(x, "stalled", steps, nu / tau, tau)
+        if centred:
+            f_prev = f
+            tau *= mu
 
 
 def _min_eig_all(model: BlockModel, x: np.ndarray, strict_only: bool = True) -> float:
@@ -280,9 +300,9 @@ def solve_model(model: BlockModel, c: np.ndarray, *, box: float = 1e6,
     c : (n,) array
         Linear objective.
     box : float
-        Every unknown is kept in |x_i - x0_i| < box (x0 the declared start) in both
-        phases, so that the barrier problems are bounded; a solution on that box is
-        reported as ``optimal_inaccurate``.
+        Phase 2 keeps every unknown within box * max(1, ||x1||_inf) of the phase-1
+        point x1 (phase 1 within 1e6 times that of the start), so that the barrier
+        problems are bounded; a solution on that box is ``optimal_inaccurate``.
     gap_rtol : float
         Phase 2 stops when the barrier's gap bound is below gap_rtol max(|c' x|, 1e-6).
     max_newton : int
@@ -298,12 +318,19 @@ def solve_model(model: BlockModel, c: np.ndarray, *, box: float = 1e6,
     import time
     t0 = time.perf_counter()
     x0 = np.array(model.start, float)
-    lo = np.maximum(np.array(model.lower, float), x0 - box)
-    hi = np.minimum(np.array(model.upper, float), x0 + box)
+    lo0, hi0 = np.array(model.lower, float), np.array(model.upper, float)
+    # phase 1 walks as far as feasibility needs (it stops at the first tau < 0): a
+    # box 1e6 times wider than the phase-2 one, relative to the start's size
+    w1 = box * 1e6 * max(1.0, float(np.max(np.abs(x0))) if x0.size else 1.0)
+    lo = np.maximum(lo0, x0 - w1)
+    hi = np.minimum(hi0, x0 + w1)
     # phase 1: tau appended as the last unknown
     n = model.n
     lam = _min_eig_all(model, x0)
     tau0 = max(0.0, -lam) + 1.0
+    if lam > 0 and np.all(x0 > lo) and np.all(x0 < hi):
+        # the start is strictly feasible: no phase 1
+        tau0 = -lam
     blocks1 = []
     for b in model.blocks:
         nb = LMIBlock(b.G0, name=b.name)
@@ -316,8 +343,11 @@ def solve_model(model: BlockModel, c: np.ndarray, *, box: float = 1e6,
     c1[n] = 1.0
     lo1 = np.append(lo, -np.inf)
     hi1 = np.append(hi, np.inf)
-    r1 = _follow(c1, blocks1, np.append(x0, tau0), lo1, hi1, tau=1.0, gap_tol=1e-9,
-                 max_newton=max_newton, stop=lambda x: x[n] < 0.0)
+    if tau0 < 0:
+        r1 = _Path(np.append(x0, tau0), "target", 0, np.inf, 0.0)
+    else:
+        r1 = _follow(c1, blocks1, np.append(x0, tau0), lo1, hi1, tau=1.0, gap_tol=1e-9,
+                     max_newton=max_newton, stop=lambda x: x[n] < 0.0)
     tau = float(r1.x[n])
     steps = r1.steps
     if tau >= 0.0:
@@ -326,6 +356,9 @@ def solve_model(model: BlockModel, c: np.ndarray, *, box: float = 1e6,
                              time.perf_counter() - t0,
                              f"phase 1 ended with tau = {tau:.3g} ({r1.status})")
     x = r1.x[:n]
+    w2 = box * max(1.0, float(np.max(np.abs(x))) if x.size else 1.0)
+    lo = np.maximum(lo0, np.minimum(x - w2, x - 1e-3 * np.abs(x - lo0)))
+    hi = np.minimum(hi0, np.maximum(x + w2, x + 1e-3 * np.abs(hi0 - x)))
     c = np.asarray(c, float)
     f1 = abs(float(c @ x))
     # phase 2; the gap target is relative to the value reached (phase 1 may end far
@@ -340,8 +373,8 @@ def solve_model(model: BlockModel, c: np.ndarray, *, box: float = 1e6,
         x, tau_b = r2.x, r2.tau
         if r2.status != "optimal" or r2.gap <= gap_rtol * max(abs(float(c @ x)), 1e-6):
             break
-    on_box = bool(np.any(np.isclose(x, lo, rtol=0, atol=1e-6 * box) & np.isfinite(lo)) or
-                  np.any(np.isclose(x, hi, rtol=0, atol=1e-6 * box) & np.isfinite(hi)))
+    x1 = r1.x[:n]
+    on_box = bool(np.any(np.abs(x - x1) > 0.99 * w2))
     status = "optimal" if r2.status == "optimal" and not on_box else "optimal_inaccurate"
     return BlockSolution(x, status, float(c @ x), steps, tau, time.perf_counter() - t0,
                          f"phase 1 tau = {tau:.3g}; phase 2 {r2.status}, gap {r2.gap:.2g}, "

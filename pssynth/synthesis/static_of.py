@@ -1162,6 +1162,7 @@ def _barrier_model(d, *, mode, alpha, xi_min, gain_bounds, margin):
            for s, ds_ in enumerate(ds)]
     if gain_bounds is not None:
         _barrier_gain_bounds(M, ds, par, per, Lidx, QCidx, gain_bounds, margin, mode)
+    _warm_start(M, ds, mode, alpha, gain_bounds, margin, par, Lidx, QCidx, per)
     gsum = [[g for g in gam if g is not None] for _, gam in per]
     if len(ds) > 1 and any(gsum):
         tmax = M.scalar(sum(g2 for _, g2 in gsum[0]))
@@ -1289,3 +1290,61 @@ def _barrier_gain_bounds(M, ds, par, per, Lidx, QCidx, gain_bounds, margin, mode
             M.add_congruence(blk, Sidx[i], Et @ T @ V2)
             if QCidx[i] is not None:
                 M.add_congruence(blk, QCidx[i], Et @ T @ d.U[i])
+
+
+def _station_data(d: _Data, i: int, wfac: float) -> _Data:
+    """Station i of ``d`` alone (H = 0), with its "I" term W_i multiplied by wfac."""
+    n, m, q = d.part[i]
+    return _Data([d.A[i]], [d.B[i]], [d.C[i]], [d.U[i]], [wfac * d.W[i]], [d.t[i]],
+                 [np.zeros((0, n))], d.pattern[d.su[i], d.sy[i]], [d.qc_kind[i]],
+                 (d.part[i],), (slice(0, n),), (slice(0, m),), (slice(0, q),))
+
+
+def _warm_start(M, ds, mode, alpha, gain_bounds, margin, par, Lidx, QCidx, per):
+    """A strictly feasible start for the barrier from the stations alone.
+
+    Each station's LMI with H = 0 and its "I" term W_i taken 10 times (a small
+    Clarabel problem; every scenario of the station at once) gives Q_i, Q_C,i, L_i
+    with Psi_i <= -9 W_i; the gamma_k are then raised (x4 at a time) until the
+    coupling columns Q_D H_k' fit, which they do for large gamma_k since
+    Psi + sum_k Q_D H_k' H_k Q_D / gamma_k < 0 as gamma_k grows (eq. 5.19). A station
+    whose local problem fails keeps the default start (phase 1 then starts there).
+    """
+    N = len(ds[0].part)
+    opts = dc.resolve_solver(None)[1]
+    for i in range(N):
+        loc = [_station_data(d, i, 10.0) for d in ds]
+        b, info = _solve_lmi(loc if len(loc) > 1 else loc[0], mode=mode, alpha=alpha,
+                             xi_min=None, gain_bounds=gain_bounds, margin=10 * margin,
+                             name="CLARABEL", opts=opts)
+        if info["status"] not in dc.OK_STATUSES:
+            continue
+        if (i, i) in Lidx:
+            key = (0, 0)
+            val = b.Ld[key].value if mode == "state" else b.LC[key].value
+            _set_start(M, Lidx[(i, i)], np.asarray(val, float))
+        if QCidx[i] is not None and b.QC and b.QC[0] is not None:
+            _set_start(M, QCidx[i], dc.sym(np.asarray(b.QC[0].value, float)))
+        Q0, V2, _ = par[i]
+        Ui = loc[0].U[0]
+        Qc = None if not b.QC or b.QC[0] is None else np.asarray(b.QC[0].value, float)
+        for s, (Sidx, _) in enumerate(per):
+            Qo = np.asarray(b.Qi_s[s][0].value, float)
+            if mode == "output" and Qc is not None:
+                Qo = Qo - Ui @ Qc @ Ui.T          # Q_O^s = Q_i^s - U_i Q_C,i U_i'
+            _set_start(M, Sidx[i], dc.sym(V2.T @ (dc.sym(Qo) - Q0) @ V2))
+    for Sidx, gam in per:
+        act = [g for g in gam if g is not None]
+        for _ in range(80):
+            lam = min(float(np.linalg.eigvalsh(b_.freeze().value(np.array(M.start)))[0])
+                      for b_ in M.blocks if b_.name.startswith("LMI (5.19)"))
+            if lam > 0 or not act:
+                break
+            for k, _g2 in act:
+                M.start[k] = min(4.0 * M.start[k], 0.5 * M.upper[k] + 0.5 * M.start[k])
+
+
+def _set_start(M, idx: np.ndarray, val: np.ndarray) -> None:
+    ok = idx >= 0
+    for k, v in zip(idx[ok].ravel(), val[ok].ravel()):
+        M.start[int(k)] = float(v)
