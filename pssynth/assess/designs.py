@@ -178,6 +178,12 @@ def design_static(case: Case, *, tw_s: float = 1.4, t1_s: float = 0.154, t2_s: f
         pf = solve_power_flow(case)
         dp = pss_design_plant(case, pf, tw_s=tw_s, lead_lag_s=(t1_s, t2_s))
         plant, coords = _static_coordinates(dp.plant)
+        if plant is not dp.plant and gain_bounds is not None:
+            # (5.20) bounds ||L_i|| and Q_i > I / kappa_Q with the "I" of (5.19) fixed:
+            # its meaning depends on the coordinates, and in the local ones the
+            # Table 5.1 values exclude the local stabilising gains themselves
+            coords += "; gain bounds (5.20) dropped (coordinate-dependent)"
+            gain_bounds = None
         res = static_output_feedback(plant, gain_bounds=gain_bounds, xi_min=xi_min,
                                      alpha=alpha, solver=solver, raise_on_failure=True)
     else:
@@ -193,6 +199,9 @@ def design_static(case: Case, *, tw_s: float = 1.4, t1_s: float = 0.154, t2_s: f
             from pssynth.synthesis.static_of import apply_coordinates, local_coordinates
             Ts = local_coordinates(plants[0])[1]
             plants = [apply_coordinates(p, Ts) for p in plants]
+            if gain_bounds is not None:
+                coords += "; gain bounds (5.20) dropped (coordinate-dependent)"
+                gain_bounds = None
         # unit H_i (an exact reparametrisation, see _unit_H): on two-area-weak's sweep
         # Clarabel ends in solver_error with the default H_i = M_i and solves with it
         scaled = [_unit_H(p) for p in plants]

@@ -334,15 +334,17 @@ def local_coordinates(plant: InterconnectedPlant):
 
     For each station the local static gain F_i of :func:`_local_abscissa_gain` and the
     Lyapunov matrix Q_i of A_i + B_i F_i C_i (A_cl Q_i + Q_i A_cl' + I = 0) give
-    x_i = s_i T_i x~_i with T_i T_i' = Q_i (Cholesky) and s_i such that
-    ||F_i C_i T_i s_i|| = 1. The similarity is block diagonal, so B_D, C_D stay block
+    x_i = T_i x~_i with T_i the real modal basis of A_cl,i (unit vectors), so that
+    T_i^-1 A_cl,i T_i is real block diagonal: its symmetric part is diag(Re lambda),
+    negative definite, and Q~_i = c I is a local Lyapunov point of the LMI (5.19) with
+    its "I" in the new coordinates (the Cholesky factor of the Lyapunov matrix of
+    A_cl,i where A_cl,i is nearly defective). The similarity is block diagonal, so B_D, C_D stay block
     diagonal and output-feedback gains F_D (u = F_D y) are the same for both plants;
-    in x~ the local Lyapunov matrix of F_i is a multiple of I, which keeps the LMI
-    (5.19) well conditioned where the subsystem is strongly non-normal (measured on
-    ieee68: cond(Q_i) up to 1e9 in the balanced coordinates, where Clarabel and the
-    barrier both end "infeasible"). The default H_i (block rows of M~) and the
-    default gain bounds (relative to the local gain F_i, ||K~_i|| = ||F_i C~_i||)
-    refer to the new coordinates.
+    the LMI (5.19) then has a well-conditioned local point where the subsystem is
+    strongly non-normal (measured on ieee68: cond(Q_i) up to 1e9 in the balanced
+    coordinates, where Clarabel and the barrier both end "infeasible"). The default
+    H_i (block rows of M~), the xi_i and the gain bounds (5.20) refer to the new
+    coordinates.
 
     Returns
     -------
@@ -366,12 +368,31 @@ def local_coordinates(plant: InterconnectedPlant):
                 f"{ab:.4g} >= 0); Algorithm I needs every subsystem locally "
                 "stabilisable - use dynamic output feedback", status="infeasible",
                 binding="structure")
-        Acl = A + B @ F @ C
-        Q = dc.sym(sla_.solve_continuous_lyapunov(Acl, -np.eye(A.shape[0])))
-        T = np.linalg.cholesky(Q)
-        k = float(np.linalg.norm(F @ C @ T, 2)) if F.size else 0.0
-        Ts.append(T / k if k > 0 else T / max(np.linalg.norm(T, 2), 1e-300))
+        Ts.append(_modal_basis(A + B @ F @ C))
     return apply_coordinates(plant, Ts), Ts
+
+
+def _modal_basis(Acl: np.ndarray) -> np.ndarray:
+    """Real modal basis T of A_cl (T^-1 A_cl T real block diagonal, unit vectors),
+    falling back to the Cholesky factor of its Lyapunov matrix if A_cl is defective."""
+    import scipy.linalg as sla_
+    ev, V = np.linalg.eig(Acl)
+    T = np.zeros(V.shape)
+    k = 0
+    while k < len(ev):
+        if abs(ev[k].imag) > 1e-12 * max(1.0, abs(ev[k])) and k + 1 < len(ev):
+            # one scale for the pair keeps the block [[a, b], [-b, a]] (symmetric
+            # part a I)
+            v = V[:, k] / np.linalg.norm(V[:, k])
+            T[:, k], T[:, k + 1] = v.real * np.sqrt(2), v.imag * np.sqrt(2)
+            k += 2
+        else:
+            T[:, k] = V[:, k].real / max(np.linalg.norm(V[:, k].real), 1e-300)
+            k += 1
+    if np.linalg.cond(T) > 1e10:
+        Q = dc.sym(sla_.solve_continuous_lyapunov(Acl, -np.eye(Acl.shape[0])))
+        return np.linalg.cholesky(Q)
+    return T
 
 
 def apply_coordinates(plant: InterconnectedPlant, Ts) -> InterconnectedPlant:
@@ -843,28 +864,25 @@ def static_output_feedback(plant: InterconnectedPlant, *, U=None, xi_min=None,
     alpha : float
         alpha-degree of stability: Psi gets + 2 alpha Q_D (Remark 5.1).
     pattern : (m, q) bool array_like, optional
-        Sparsity pattern of F (Remark 5.3). Default: block diagonal (decentralized).
-        Off-block True entries give an overlapping (bordered-block-diagonal)
-        decentralization: L_C is given the pattern, Q_O, Q_C and U stay block diagonal,
-        and where the pattern is not uniform over the outputs of a subsystem Q_C^(j) is
-        restricted (diagonal if C_j U_j is diagonal, else 0) so that
-        F_D = L_C (I + C_D U Q_C)^-1 keeps the pattern exactly.
+        Sparsity pattern of F (Remark 5.3; default block diagonal). Off-block entries
+        give an overlapping decentralization: L_C gets the pattern; where it is not
+        uniform over a subsystem's outputs Q_C^(j) is restricted (diagonal or 0) so
+        that F_D = L_C (I + C_D U Q_C)^-1 keeps it exactly.
     margin : float
         Strictness margin: "< 0" is imposed as "<= -margin I". The numpy certificate
         requires at least margin / 10.
     solver : str or dict, optional
-        cvxpy solver name (default Clarabel, tolerances 1e-8) or dict with "name".
+        ``"barrier"``: the structured log-det barrier of ``_blocklmi`` (block
+        variables and rank-two terms, O(s^3 + s k^2) per Newton step); a cvxpy solver
+        name or dict with "name". Default: Clarabel (tolerances 1e-8) for LMIs (5.19)
+        up to :data:`BARRIER_MIN_SIZE`, the barrier above.
     raise_on_failure : bool
         Raise :class:`~pssynth.errors.InfeasibleError` (with the binding constraint
         family) on failure; otherwise return a result with ``success=False``.
     scaling : None, "balance" or (n,) array
-        Diagonal state scaling x = T x_s, block diagonal so the structure is kept
-        ("balance": LAPACK balancing of each A_i; default None). The LMI is transformed exactly
-        (I becomes T^-1 T^-', H_i becomes H_i T, gain bounds are imposed in the original
-        coordinates), so the results do not depend on it except through conditioning.
-        Because the transformation is exact, the "I" of (5.19) becomes T^-1 T^-' and
-        the problem's own conditioning is unchanged; on the benchmark plants balancing
-        did not help the solver (one more numerical failure in 5), hence the default.
+        Diagonal state scaling x = T x_s ("balance": LAPACK balancing of each A_i;
+        default None), an exact transformation of the LMI (its "I" becomes T^-1 T^-');
+        it did not help the solver on the benchmark plants, hence the default.
     solver_opts : dict, optional
         Extra solver options.
 
@@ -890,11 +908,9 @@ def static_output_feedback(plant: InterconnectedPlant, *, U=None, xi_min=None,
 
     Notes
     -----
-    Eq. (5.19) is Theorem 5.1 after Schur complements; (5.15)-(5.16) cluster Q_D and
-    L_D; the constraint Q_O C_D' = U (U' Q_O^-1 = C_D) is what makes K_D = F_D C_D. The
-    identity U' Q_D^-1 = (I + C_D U Q_C)^-1 C_D used for (5.18) holds for any symmetric
-    Q_C with Q_D > 0. The certificate re-evaluates (5.19) with K_D = F_D C_D (not with
-    the solver's L_D) and checks the eigenvalues of A_D + M + B_D F_D C_D.
+    Q_O C_D' = U makes K_D = F_D C_D: U' Q_D^-1 = (I + C_D U Q_C)^-1 C_D (5.18) for
+    any symmetric Q_C with Q_D > 0. The certificate re-evaluates (5.19) with
+    K_D = F_D C_D (not the solver's L_D) and the eigenvalues of A_D + M + B_D F_D C_D.
 
     Examples
     --------
@@ -936,13 +952,36 @@ def static_output_feedback(plant: InterconnectedPlant, *, U=None, xi_min=None,
         return b, info
 
     b, info = attempt(xi_v, gb, alpha, "main")
-    compile_s, solve_s = info["compile_s"], info["solve_s"]
+    run = _Run(plant, d, b, info, log, attempt, settings, name, opts, t_start, Ub, P)
+    return _finish(run, xi_v, gb, alpha, margin, raise_on_failure)
+
+
+@dataclass(frozen=True)
+class _Run:
+    """What :func:`_finish` needs of a solved Algorithm I problem."""
+    plant: Any
+    d: Any
+    b: Any
+    info: dict
+    log: list
+    attempt: Callable
+    settings: dict
+    name: str
+    opts: dict
+    t_start: float
+    Ub: list
+    P: np.ndarray
+
+
+def _finish(run: _Run, xi_v, gb, alpha, margin, raise_on_failure) -> StaticOFResult:
+    """Certificate, diagnosis and result of :func:`static_output_feedback`."""
+    plant, info, log, P = run.plant, run.info, run.log, run.P
     cert = None
     failure = ""
     binding = None
     Qorig = F = gam = None
     if info["status"] in dc.OK_STATUSES:
-        Qorig, F, gam = _extract(d, b, N, plant.m, plant.q)
+        Qorig, F, gam = _extract(run.d, run.b, plant.N, plant.m, plant.q)
         cert, xi, by = _certify(plant, Qorig, F, gam, alpha=alpha, xi_min=xi_v,
                                 gain_bounds=gb, margin=margin, pattern=P)
         if not cert.certified:
@@ -950,27 +989,44 @@ def static_output_feedback(plant: InterconnectedPlant, *, U=None, xi_min=None,
                        "failed: " + cert.summary())
             binding = "certificate"
     else:
-        binding, failure = _diagnose(attempt, info, xi_v, gb, alpha)
-    total = time.perf_counter() - t_start
-    solver_info = {"name": name, "version": _solver_version(name),
-                   "status": info["status"], "tolerances": opts,
+        binding, failure = _diagnose(run.attempt, info, xi_v, gb, alpha)
+    solver_info = {"name": run.name, "version": _solver_version(run.name),
+                   "status": info["status"], "tolerances": run.opts,
                    "iterations": info["iterations"]}
-    timings = {"compile_s": compile_s, "solve_s": solve_s, "total_s": total,
+    timings = {"compile_s": info["compile_s"], "solve_s": info["solve_s"],
+               "total_s": time.perf_counter() - run.t_start,
                "diagnosis_s": sum(e["wall_s"] for e in log if e["stage"] not in
                                   ("main",) and e["stage"].startswith("diagnose"))}
+    common = dict(algorithm=ALGORITHM, solver=solver_info, iterations=tuple(log),
+                  timings=timings, certificate=cert, settings=run.settings,
+                  versions=package_versions(), F=F)
     if failure:
         if raise_on_failure:
             raise InfeasibleError(failure, status=info["status"], binding=binding,
                                   partial=tuple(log))
-        return StaticOFResult(algorithm=ALGORITHM, controller=None, bounds={},
-                              solver=solver_info, iterations=tuple(log), timings=timings,
-                              certificate=cert, settings=settings,
-                              versions=package_versions(), success=False,
-                              message=f"failed ({binding}): {failure}",
-                              F=F, local_gains=(), xi=() if cert is None else cert.xi,
+        return StaticOFResult(controller=None, bounds={}, success=False,
+                              message=f"failed ({binding}): {failure}", local_gains=(),
+                              xi=() if cert is None else cert.xi,
                               nominal_certified_by="none" if cert is None else
-                              cert.details.get("nominal_certified_by", "none"))
-    # controller objects
+                              cert.details.get("nominal_certified_by", "none"), **common)
+    local, controller = controller_from_F(plant, P, F)
+    xi = cert.xi
+    by = cert.details["nominal_certified_by"]
+    msg = (f"certified: xi = [{', '.join(f'{v:.4g}' for v in xi)}], spectral abscissa "
+           f"{cert.spectral_abscissa:.4g}; nominal stability by "
+           f"{'the Lyapunov LMI (xi_i >= 1)' if by == 'lyapunov' else 'eigenvalues only (some xi_i < 1)'}")
+    return StaticOFResult(
+        controller=controller, gamma=float(sum(g for g in gam if g is not None)),
+        bounds={"xi": tuple(xi), "gamma_i": tuple(cert.details["gamma_certified"])},
+        variables={"Q_i": tuple(Qorig), "U_i": tuple(run.Ub), "scaling_t": tuple(run.d.t)},
+        success=True, message=msg, local_gains=tuple(local), xi=tuple(xi),
+        nominal_certified_by=by, **common)
+
+
+def controller_from_F(plant: InterconnectedPlant, P: np.ndarray, F: np.ndarray):
+    """The local gains F_i and the controller object of an output gain F_D (u = F_D y):
+    a :class:`DecentralizedController` of static gains when F_D is block diagonal,
+    else one overlapping :class:`StateSpaceController`. Returns (local, controller)."""
     local = []
     block_diag_F = bool(np.all(P == _pattern(plant, None)) or not np.any(
         F[~_pattern(plant, None)]))
@@ -993,20 +1049,7 @@ def static_output_feedback(plant: InterconnectedPlant, *, U=None, xi_min=None,
         controller = StateSpaceController.static(
             F, input_names=plant.output_names, output_names=plant.input_names,
             name="overlapping static output feedback")
-    xi = cert.xi
-    by = cert.details["nominal_certified_by"]
-    msg = (f"certified: xi = [{', '.join(f'{v:.4g}' for v in xi)}], spectral abscissa "
-           f"{cert.spectral_abscissa:.4g}; nominal stability by "
-           f"{'the Lyapunov LMI (xi_i >= 1)' if by == 'lyapunov' else 'eigenvalues only (some xi_i < 1)'}")
-    return StaticOFResult(
-        algorithm=ALGORITHM, controller=controller,
-        gamma=float(sum(g for g in gam if g is not None)),
-        bounds={"xi": tuple(xi), "gamma_i": tuple(cert.details["gamma_certified"])},
-        solver=solver_info, iterations=tuple(log), timings=timings, certificate=cert,
-        settings=settings, versions=package_versions(),
-        variables={"Q_i": tuple(Qorig), "U_i": tuple(Ub), "scaling_t": tuple(d.t)},
-        success=True, message=msg, F=F, local_gains=tuple(local), xi=tuple(xi),
-        nominal_certified_by=by)
+    return local, controller
 
 
 def _diagnose(attempt: Callable, info: dict, xi_v, gb, alpha) -> tuple[str, str]:
@@ -1237,7 +1280,9 @@ def _barrier_scenario(M, d, s, par, Lidx, QCidx, alpha, xi_min, margin, mode):
         Zi = E[i] @ (d.A[i] + alpha * np.eye(nn[i]))
         for k in range(N):
             if hk[k]:
-                Zi = Zi + Eh[k] @ d.Hc[k][:, d.sx[i]]
+                # rows of H_k scaled by 1/||H_k|| with gamma_k = ||H_k||^2 * unknown:
+                # a congruence of (5.19), the same inequality, better conditioned
+                Zi = Zi + Eh[k] @ d.Hc[k][:, d.sx[i]] / np.sqrt(gam[k][1])
         Z.append(Zi)
         Q0, V2, _ = par[i]
         G0 -= Zi @ Q0 @ E[i].T + E[i] @ Q0 @ Zi.T
@@ -1252,8 +1297,7 @@ def _barrier_scenario(M, d, s, par, Lidx, QCidx, alpha, xi_min, margin, mode):
         M.add_matrix(blk, idx, E[i] @ d.B[i], R, sign=-1.0)
     for k in range(N):
         if gam[k] is not None:
-            M.add_scaled_identity(blk, gam[k][0], range(off[N + k], off[N + k + 1]),
-                                  sign=gam[k][1])
+            M.add_scaled_identity(blk, gam[k][0], range(off[N + k], off[N + k + 1]))
     return Sidx, gam
 
 
@@ -1292,11 +1336,18 @@ def _barrier_gain_bounds(M, ds, par, per, Lidx, QCidx, gain_bounds, margin, mode
                 M.add_congruence(blk, QCidx[i], Et @ T @ d.U[i])
 
 
-def _station_data(d: _Data, i: int, wfac: float) -> _Data:
-    """Station i of ``d`` alone (H = 0), with its "I" term W_i multiplied by wfac."""
+def _station_data(d: _Data, i: int, wfac: float, coupling: bool = False) -> _Data:
+    """Station i of ``d`` alone, with its "I" term W_i multiplied by wfac and H = 0,
+    or (``coupling``) one bound H = [H_k,i / ||H_k||]_k stacking the unit-norm
+    columns of station i in every H_k (its share of the coupling columns of (5.19))."""
     n, m, q = d.part[i]
+    H = np.zeros((0, n))
+    if coupling:
+        cols = [h[:, d.sx[i]] / max(np.linalg.norm(h, 2), 1e-300) for h in d.Hc
+                if h.shape[0]]
+        H = dc.compress_rows(np.vstack(cols)) if cols else H
     return _Data([d.A[i]], [d.B[i]], [d.C[i]], [d.U[i]], [wfac * d.W[i]], [d.t[i]],
-                 [np.zeros((0, n))], d.pattern[d.su[i], d.sy[i]], [d.qc_kind[i]],
+                 [H], d.pattern[d.su[i], d.sy[i]], [d.qc_kind[i]],
                  (d.part[i],), (slice(0, n),), (slice(0, m),), (slice(0, q),))
 
 
@@ -1313,7 +1364,9 @@ def _warm_start(M, ds, mode, alpha, gain_bounds, margin, par, Lidx, QCidx, per):
     N = len(ds[0].part)
     opts = dc.resolve_solver(None)[1]
     for i in range(N):
-        loc = [_station_data(d, i, 10.0) for d in ds]
+        if len(ds) == 1 and _analytic_start(M, ds[0], i, mode, par, Lidx, QCidx, per):
+            continue
+        loc = [_station_data(d, i, 10.0, coupling=True) for d in ds]
         b, info = _solve_lmi(loc if len(loc) > 1 else loc[0], mode=mode, alpha=alpha,
                              xi_min=None, gain_bounds=gain_bounds, margin=10 * margin,
                              name="CLARABEL", opts=opts)
@@ -1333,15 +1386,67 @@ def _warm_start(M, ds, mode, alpha, gain_bounds, margin, par, Lidx, QCidx, per):
             if mode == "output" and Qc is not None:
                 Qo = Qo - Ui @ Qc @ Ui.T          # Q_O^s = Q_i^s - U_i Q_C,i U_i'
             _set_start(M, Sidx[i], dc.sym(V2.T @ (dc.sym(Qo) - Q0) @ V2))
-    for Sidx, gam in per:
+    n_state = sum(p[0] for p in ds[0].part)
+    for s, (Sidx, gam) in enumerate(per):
         act = [g for g in gam if g is not None]
-        for _ in range(80):
-            lam = min(float(np.linalg.eigvalsh(b_.freeze().value(np.array(M.start)))[0])
-                      for b_ in M.blocks if b_.name.startswith("LMI (5.19)"))
-            if lam > 0 or not act:
-                break
-            for k, _g2 in act:
-                M.start[k] = min(4.0 * M.start[k], 0.5 * M.upper[k] + 0.5 * M.start[k])
+        blk = [b_ for b_ in M.blocks if b_.name == f"LMI (5.19){s}"][0].freeze()
+        G = blk.value(np.array(M.start))
+        lam = dc.min_eig(G[:n_state, :n_state])
+        if lam <= 0 or not act:
+            continue          # Psi itself is not negative: no gamma helps
+        # gamma_k - margin >= 2 N ||R_k||^2 / lam (R_k the coupling columns of H_k)
+        # makes -Psi - sum_k R_k R_k' / (gamma_k - margin) >= lam / 2 > 0
+        o = n_state
+        hk = [g is not None for g in gam]
+        sizes = [ds[0].Hc[j].shape[0] for j in range(N) if hk[j]]
+        for (k, _g2), h in zip(act, sizes):
+            Rk = G[:n_state, o:o + h]
+            need = 2.0 * len(act) * float(np.linalg.norm(Rk, 2)) ** 2 / lam + 2 * margin
+            M.start[k] = min(max(M.start[k], need), 0.5 * (M.upper[k] + M.start[k]))
+            o += h
+
+
+def _analytic_start(M, d, i, mode, par, Lidx, QCidx, per) -> bool:
+    """Station i's start from a local gain: F_i minimising the spectral abscissa of
+    A_i + B_i F_i C_i, Q the solution of A_cl Q + Q A_cl' + W_i = 0 (or Q = I where
+    A_cl + A_cl' < 0), Q_D,i = c Q with c (A_cl Q + Q A_cl') <= -2 W_i. It fits the
+    clustering (5.15) when U_i = r Q C_i' (as for ``U="local"``, or with U = C_D' in
+    the coordinates of :func:`local_coordinates`): then
+    Q_C = (c / r - 1) / (r C Q C'), Q_O = c Q - U Q_C U', L_C = c F / r. Single
+    output, output mode only; returns False where it does not apply."""
+    import scipy.linalg as sla_
+    n, m, q = d.part[i]
+    if mode != "output" or q != 1 or m == 0 or (i, i) not in Lidx or \
+            any(key[0] == i and key != (i, i) for key in Lidx):
+        return False
+    A, B, C, U = d.A[i], d.B[i], d.C[i], d.U[i]
+    F, ab = _local_abscissa_gain(A, B, C)
+    if not ab < 0:
+        return False
+    Acl = A + B @ F @ C
+    for Q in (dc.sym(sla_.solve_continuous_lyapunov(Acl, -d.W[i])), np.eye(n)):
+        v = Q @ C.T
+        r = float((v.T @ U).item() / (v.T @ v).item())
+        Nq = -dc.sym(Acl @ Q + Q @ Acl.T)
+        if r > 0 and np.linalg.norm(U - r * v) <= 1e-3 * np.linalg.norm(U) and \
+                dc.min_eig(Nq) > 0:
+            break
+    else:
+        return False
+    # c N >= 2 W makes Psi_i = -c N + W <= -W; c >= r keeps Q_O > 0
+    c = max(2.0 * dc.max_eig(d.W[i]) / dc.min_eig(Nq), 2.0 * r)
+    S = float((C @ Q @ C.T).item())
+    Qc = np.array([[(c / r - 1.0) / (r * S)]])
+    if QCidx[i] is None and abs(Qc[0, 0]) > 0:
+        return False
+    Qo = c * Q - U @ Qc @ U.T
+    Q0, V2, _ = par[i]
+    _set_start(M, Lidx[(i, i)], c * F / r)
+    if QCidx[i] is not None:
+        _set_start(M, QCidx[i], Qc)
+    for Sidx, _ in per:
+        _set_start(M, Sidx[i], dc.sym(V2.T @ (dc.sym(Qo) - Q0) @ V2))
+    return True
 
 
 def _set_start(M, idx: np.ndarray, val: np.ndarray) -> None:
