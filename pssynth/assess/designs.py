@@ -184,8 +184,19 @@ def design_static(case: Case, *, tw_s: float = 1.4, t1_s: float = 0.154, t2_s: f
             # Table 5.1 values exclude the local stabilising gains themselves
             coords += "; gain bounds (5.20) dropped (coordinate-dependent)"
             gain_bounds = None
-        res = static_output_feedback(plant, gain_bounds=gain_bounds, xi_min=xi_min,
-                                     alpha=alpha, solver=solver, raise_on_failure=True)
+        try:
+            res = static_output_feedback(plant, gain_bounds=gain_bounds, xi_min=xi_min,
+                                         alpha=alpha, solver=solver, raise_on_failure=True)
+        except InfeasibleError as exc:
+            if plant is dp.plant:
+                raise
+            raise InfeasibleError(
+                f"Algorithm I on {case.name}: the local LMI (5.19) of "
+                f"{', '.join(_locally_infeasible(dp))} alone is infeasible with U = C_D' "
+                "(their subsystems are unstable without the network), and in per-station "
+                f"modal coordinates the full LMI failed: {exc}; use --method tune or "
+                "--method dynamic", status=getattr(exc, "status", None),
+                binding="structure") from exc
     else:
         from pssynth.powersys.design_plants import balance_plant, balancing_scale
 
@@ -230,6 +241,11 @@ def design_static(case: Case, *, tw_s: float = 1.4, t1_s: float = 0.154, t2_s: f
         extra["xi_at_least_1"] = bool(min(extra["xi"]) >= 1.0)
         extra.update(envelope_extra(points, skipped, ctrls, res))
     return finish_design("static", case, ctrls, res, params, settings, t0, extra, require_certified)
+
+
+def _locally_infeasible(dp) -> list:
+    from pssynth.synthesis.static_of import local_feasible
+    return [g for g, ok in zip(dp.generators, local_feasible(dp.plant)) if not ok]
 
 
 def _static_coordinates(plant):

@@ -233,6 +233,14 @@ def _U_blocks(plant: InterconnectedPlant, U) -> list[np.ndarray]:
     return [np.array(Ua[x, y]) for x, y in zip(sx, sy)]
 
 
+def _check_plant(plant) -> None:
+    require_continuous(plant, "static_output_feedback")
+    if not isinstance(plant, InterconnectedPlant):
+        raise SynthesisInputError(
+            f"plant: expected an InterconnectedPlant, got {type(plant).__name__}",
+            field="plant", expected="InterconnectedPlant", got=type(plant).__name__)
+
+
 def _alpha_margin(alpha, margin) -> tuple[float, float]:
     """Validated alpha (>= 0) and strictness margin (> 0)."""
     alpha, margin = float(alpha), float(margin)
@@ -889,12 +897,9 @@ def static_output_feedback(plant: InterconnectedPlant, *, U=None, xi_min=None,
     Returns
     -------
     StaticOFResult
-        Frozen; ``F``, ``local_gains``, ``xi``, ``nominal_certified_by``,
-        ``controller`` (a :class:`DecentralizedController` of static gains, or one
-        :class:`StateSpaceController` for an overlapping pattern), ``certificate``
-        (numpy check: full-plant eigenvalues, xi_i, LMI eigenvalues), ``solver``,
-        ``timings`` (compile_s, solve_s, total_s), ``iterations`` (one entry per solve),
-        ``variables`` (Q_i, gamma_i).
+        Frozen; ``F``, ``local_gains``, ``xi``, ``nominal_certified_by``, ``controller``
+        (:func:`controller_from_F`), ``certificate`` (numpy: full-plant eigenvalues,
+        xi_i, LMI eigenvalues), ``solver``, ``timings``, ``iterations``, ``variables``.
 
     Raises
     ------
@@ -923,11 +928,7 @@ def static_output_feedback(plant: InterconnectedPlant, *, U=None, xi_min=None,
     (True, 'lyapunov', True)
     """
     t_start = time.perf_counter()
-    require_continuous(plant, "static_output_feedback")
-    if not isinstance(plant, InterconnectedPlant):
-        raise SynthesisInputError(
-            f"plant: expected an InterconnectedPlant, got {type(plant).__name__}",
-            field="plant", expected="InterconnectedPlant", got=type(plant).__name__)
+    _check_plant(plant)
     alpha, margin = _alpha_margin(alpha, margin)
     N = plant.N
     xi_v = _xi_vector(xi_min, N)

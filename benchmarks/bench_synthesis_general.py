@@ -1,0 +1,137 @@
+"""Benchmark: Algorithm I at scale on the package's random decentralized plants.
+
+Plants from ``pssynth.synthesis.testing.random_stabilisable_plant`` (a decentralized
+static stabiliser exists by construction), N stations x n_i states, one input and one
+output per station, dense interconnection (H_i = M_i of full rank, the largest LMI:
+size 2n). Sizes: 2 x 12 (n = 24), 4 x 12 (48), 8 x 12 (96), 16 x 10 (160).
+
+Each run is a fresh subprocess (so that its peak RSS is its own), pinned to one core
+(``--core``, default 1) with BLAS single-threaded. Printed per run: wall time, peak
+memory, route (Clarabel on the whole cone or the structured barrier of
+``pssynth.synthesis._blocklmi``), whether the independent numpy certificate holds
+(eigenvalues of the full closed loop, the LMI (5.19) re-evaluated at F_D C_D), the
+least xi_i, the closed loop's spectral abscissa, and - where both routes run - the
+ratio of the barrier's optimum sum gamma_i to Clarabel's (the same convex problem: 1
+means the same optimum). Clarabel is run only up to n = 48 (measured: 29 s and 0.54 GB
+at n = 48, cost growing as (s (s + 1) / 2)^3 with the LMI size s; at n = 96 it ran out
+10 minutes at 14 GB before this route existed).
+
+Not covered here (see the report of the session that wrote it): Algorithms II-III at
+these sizes, and the comparison with a nonsmooth optimum (sum gamma_i of Algorithm I is
+not an H-infinity norm, so there is no common figure of merit with a multi-start BFGS).
+
+Usage::
+
+    python benchmarks/bench_synthesis_general.py [--quick] [--core 1] [--repeats 1]
+        [--json out.json]
+"""
+
+from __future__ import annotations
+
+import os
+
+for _v in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
+           "RAYON_NUM_THREADS", "VECLIB_MAXIMUM_THREADS"):
+    os.environ[_v] = "1"
+
+import argparse  # noqa: E402
+import json  # noqa: E402
+import subprocess  # noqa: E402
+import sys  # noqa: E402
+
+ROOT = os.path.join(os.path.dirname(os.path.abspath(__file__)), "..")
+SIZES = [(2, 12), (4, 12), (8, 12), (16, 10)]
+CLARABEL_MAX_N = 48
+
+
+def one(N: int, ni: int, route: str, seed: int, time_scales: float) -> dict:
+    """One design in this process; returns the figures."""
+    import resource
+    import time
+
+    import numpy as np
+
+    sys.path.insert(0, ROOT)
+    from pssynth.synthesis.static_of import static_output_feedback
+    from pssynth.synthesis.testing import random_stabilisable_plant
+
+    rng = np.random.default_rng(seed)
+    known = random_stabilisable_plant(rng, [(ni, 1, 1)] * N, coupling=0.8,
+                                      time_scales=time_scales)
+    p = known.plant
+    t0 = time.perf_counter()
+    r = static_output_feedback(p, solver=route, raise_on_failure=False)
+    wall = time.perf_counter() - t0
+    ab = float("nan")
+    if r.F is not None:
+        ab = float(np.max(np.linalg.eigvals(p.A + p.B @ r.F @ p.C).real))
+    return {"N": N, "n_i": ni, "n": p.n, "route": r.solver.get("name"), "seed": seed,
+            "time_scales": time_scales, "wall_s": wall,
+            "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+            "certified": bool(r.success and r.certified), "sum_gamma": r.gamma,
+            "xi_min": min(r.xi) if r.xi else None, "abscissa": ab,
+            "newton_or_iterations": r.iterations[-1].get("inner_iterations")
+            if r.iterations else None, "message": r.message[:160]}
+
+
+def run_sub(args: list[str], core: int) -> dict:
+    cmd = [sys.executable, os.path.abspath(__file__), "--one", *args]
+    env = dict(os.environ, PYTHONPATH=ROOT)
+    out = subprocess.run(["taskset", "-c", str(core), *cmd], capture_output=True,
+                         text=True, env=env, timeout=3600)
+    if out.returncode != 0:
+        return {"error": out.stderr.strip().splitlines()[-1:] or ["?"], "args": args}
+    return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--one", nargs=5, default=None, help=argparse.SUPPRESS)
+    ap.add_argument("--quick", action="store_true", help="only n = 24, 48, 96")
+    ap.add_argument("--core", type=int, default=1)
+    ap.add_argument("--repeats", type=int, default=1)
+    ap.add_argument("--time-scales", type=float, default=1.0)
+    ap.add_argument("--json", default=None)
+    a = ap.parse_args(argv)
+    if a.one:
+        N, ni, route, seed, ts = a.one
+        print(json.dumps(one(int(N), int(ni), route, int(seed), float(ts))))
+        return
+    import numpy as np
+
+    sizes = SIZES[:3] if a.quick else SIZES
+    rows = []
+    print(f"Algorithm I, dense coupling, pinned to core {a.core}, BLAS 1 thread, "
+          f"time_scales={a.time_scales}, repeats={a.repeats} (median)")
+    for N, ni in sizes:
+        routes = ["barrier"] + (["CLARABEL"] if N * ni <= CLARABEL_MAX_N else [])
+        res = {}
+        for route in routes:
+            reps = [run_sub([str(N), str(ni), route, "0", str(a.time_scales)], a.core)
+                    for _ in range(a.repeats)]
+            ok = [x for x in reps if "error" not in x]
+            if not ok:
+                print(f"  {N:2d} x {ni:2d} {route:8s}: failed {reps[0]}")
+                continue
+            med = dict(ok[0], wall_s=float(np.median([x["wall_s"] for x in ok])),
+                       peak_rss_mb=float(np.median([x["peak_rss_mb"] for x in ok])))
+            res[route] = med
+            rows.append(med)
+            print(f"  {N:2d} x {ni:2d} (n = {med['n']:3d}) {med['route']:8s}: "
+                  f"{med['wall_s']:7.1f} s  {med['peak_rss_mb']:6.0f} MB  certified="
+                  f"{med['certified']}  xi_min={med['xi_min']}  abscissa="
+                  f"{med['abscissa']:.3g}  sum_gamma={med['sum_gamma']}", flush=True)
+        if "barrier" in res and "CLARABEL" in res and res["CLARABEL"]["sum_gamma"]:
+            ratio = res["barrier"]["sum_gamma"] / res["CLARABEL"]["sum_gamma"]
+            speed = res["CLARABEL"]["wall_s"] / res["barrier"]["wall_s"]
+            print(f"      barrier / Clarabel: sum gamma ratio {ratio:.6f}, "
+                  f"speed-up {speed:.2f}x, memory ratio "
+                  f"{res['barrier']['peak_rss_mb'] / res['CLARABEL']['peak_rss_mb']:.2f}")
+    print("aims (issue #24): n = 96 <= 120 s and <= 2048 MB, certified; 16 x 10 <= 600 s")
+    if a.json:
+        with open(a.json, "w") as fh:
+            json.dump(rows, fh, indent=1)
+
+
+if __name__ == "__main__":
+    main()
