@@ -30,13 +30,13 @@ from pssynth.errors import InfeasibleError, SynthesisInputError
 from pssynth.synthesis import _decentral as dc
 from pssynth.synthesis.plant import (InterconnectedPlant, check_scenario_set,
                                      require_continuous, scenario_labels)
-from pssynth.synthesis.results import (Certificate, DecentralizedController,
-                                       StateSpaceController, package_versions)
+from pssynth.synthesis.results import Certificate, package_versions
 from pssynth.synthesis.static_of import (StaticOFResult, _alpha_margin, _certify,
                                          _diagnose, _extract, _gain_bounds, _loginfo,
                                          _pattern, _prepare, _resolve_U, _route,
                                          _solve_lmi, _solver_version, _U_blocks,
-                                         _xi_vector, lmi_size, static_output_feedback)
+                                         _xi_vector, controller_from_F, lmi_size,
+                                         static_output_feedback)
 
 __all__ = ["static_output_feedback_multi"]
 
@@ -61,16 +61,63 @@ def _check_plants(plants: Sequence[InterconnectedPlant]) -> None:
                 got="different C")
 
 
+def _certify_all(plants, ds, b, labels, *, alpha, xi_v, gb, margin, P):
+    """Every scenario's numpy certificate at the shared F_D, and their summary.
+    Returns (F, per-scenario list, Certificate, failures, least xi_i, worst index)."""
+    F = None
+    per, certs = [], []
+    N = plants[0].N
+    for s, (p, d) in enumerate(zip(plants, ds)):
+        Qorig, Fs, gam = _extract(d, b, N, p.m, p.q, scenario=s)
+        F = Fs if F is None else F
+        cert, xi, by = _certify(p, Qorig, F, gam, alpha=alpha, xi_min=xi_v,
+                                gain_bounds=gb, margin=margin, pattern=P)
+        certs.append(cert)
+        per.append({"label": labels[s], "certified": cert.certified, "xi": list(xi),
+                    "spectral_abscissa": cert.spectral_abscissa,
+                    "min_damping": cert.details.get("min_damping_oscillatory"),
+                    "nominal_certified_by": by,
+                    "reasons": [r for r in cert.reasons if not r.startswith("note:")]})
+    fails = [f"{x['label']}: {'; '.join(x['reasons'])}" for x in per if not x["certified"]]
+    xi_min_over = [float(min(x["xi"][i] for x in per)) for i in range(N)]
+    worst = max(range(len(per)), key=lambda s: per[s]["spectral_abscissa"])
+    cert = Certificate(
+        certified=not fails, reasons=tuple(fails),
+        spectral_abscissa=max(x["spectral_abscissa"] for x in per),
+        min_damping=min(c.min_damping for c in certs), xi=tuple(xi_min_over),
+        lmi_min_eigs={f"{x['label']}: {k}": v for x, c in zip(per, certs)
+                      for k, v in c.lmi_min_eigs.items()},
+        margin=certs[0].margin,
+        details={"per_scenario": per, "binding_scenario": per[worst]["label"],
+                 "nominal_certified_by": "lyapunov" if all(
+                     x["nominal_certified_by"] == "lyapunov" for x in per) else (
+                     "eigenvalues" if all(x["nominal_certified_by"] != "none" for x in per)
+                     else "none"),
+                 "gamma_certified": certs[worst].details["gamma_certified"]})
+    return F, per, cert, fails, xi_min_over, worst
+
+
+def _single(plant, label, kw) -> StaticOFResult:
+    """One scenario: :func:`static_output_feedback` with its per-scenario entry."""
+    import dataclasses
+    r = static_output_feedback(plant, **kw)
+    per = ({"label": label, "certified": r.certified, "xi": list(r.xi),
+            "spectral_abscissa": r.certificate.spectral_abscissa if r.certificate
+            else float("nan"),
+            "min_damping": r.certificate.details.get("min_damping_oscillatory")
+            if r.certificate else float("nan"),
+            "nominal_certified_by": r.nominal_certified_by},)
+    return dataclasses.replace(r, per_scenario=per)
+
+
 def static_output_feedback_multi(plants: Sequence[InterconnectedPlant], *, U=None,
                                  xi_min=None, gain_bounds=None, alpha: float = 0.0,
                                  pattern=None, margin: float = 1e-6, solver=None,
                                  solver_opts: dict | None = None,
                                  raise_on_failure: bool = True,
                                  labels: Sequence[str] | None = None) -> StaticOFResult:
-    """Robust decentralized static output feedback for several scenario plants.
-
-    One output gain F_D (u = F_D y) for every plant, with the LMI (5.19)-(5.20) of
-    every scenario and per-scenario Lyapunov matrices (see the module docstring).
+    """One output gain F_D (u = F_D y) for several scenario plants: every scenario's
+    LMI (5.19)-(5.20) with its own Lyapunov matrix (see the module docstring).
 
     Parameters
     ----------
@@ -78,28 +125,20 @@ def static_output_feedback_multi(plants: Sequence[InterconnectedPlant], *, U=Non
         The scenario plants, same partition and the same C_D; plants[0] is the nominal
         one (it chooses U for ``U="state_feedback"``).
     U, xi_min, gain_bounds, alpha, pattern, margin, solver, solver_opts
-        As in :func:`~pssynth.synthesis.static_of.static_output_feedback`; ``xi_min``
-        and ``alpha`` hold in every scenario, the gain bounds (5.20) bound L_D and every
-        Q_D^s.
+        As in :func:`~pssynth.synthesis.static_of.static_output_feedback`, for every
+        scenario (the gain bounds (5.20) bound L_D and every Q_D^s).
     raise_on_failure : bool
-        Raise :class:`~pssynth.errors.InfeasibleError` when the LMIs are infeasible or a
-        scenario's certificate fails.
+        Raise :class:`~pssynth.errors.InfeasibleError` on infeasibility or a failed
+        scenario certificate.
     labels : sequence of str, optional
-        Names of the scenarios in the certificate (default "scenario 0", ...).
+        Scenario names (default "scenario 0", ...).
 
     Returns
     -------
     StaticOFResult
-        ``F``, ``local_gains``, ``xi`` (the least xi_i over the scenarios), and in the
-        certificate ``details["per_scenario"]``: per scenario the certified xi_i,
-        spectral abscissa, least damping, ``nominal_certified_by`` and whether it is
-        certified; ``per_scenario`` holds the same list.
-
-    Notes
-    -----
-    With one plant the problem is that of :func:`static_output_feedback` (that function
-    is called). A multi-model problem of identical scenarios has the single-model
-    optimum (each scenario's LMI is the same; the tests check it).
+        ``F``, ``local_gains``, ``xi`` (least xi_i over the scenarios);
+        ``per_scenario`` (= certificate ``details["per_scenario"]``): per scenario
+        xi_i, spectral abscissa, least damping, ``nominal_certified_by``, certified.
 
     Examples
     --------
@@ -116,18 +155,10 @@ def static_output_feedback_multi(plants: Sequence[InterconnectedPlant], *, U=Non
     _check_plants(plants)
     labels = scenario_labels(labels, len(plants))
     if len(plants) == 1:
-        r = static_output_feedback(plants[0], U=U, xi_min=xi_min, gain_bounds=gain_bounds,
-                                   alpha=alpha, pattern=pattern, margin=margin,
-                                   solver=solver, solver_opts=solver_opts,
-                                   raise_on_failure=raise_on_failure)
-        per = ({"label": labels[0], "certified": r.certified, "xi": list(r.xi),
-                "spectral_abscissa": r.certificate.spectral_abscissa if r.certificate
-                else float("nan"),
-                "min_damping": r.certificate.details.get("min_damping_oscillatory")
-                if r.certificate else float("nan"),
-                "nominal_certified_by": r.nominal_certified_by},)
-        import dataclasses
-        return dataclasses.replace(r, per_scenario=per)
+        return _single(plants[0], labels[0], dict(
+            U=U, xi_min=xi_min, gain_bounds=gain_bounds, alpha=alpha, pattern=pattern,
+            margin=margin, solver=solver, solver_opts=solver_opts,
+            raise_on_failure=raise_on_failure))
     p0 = plants[0]
     N = p0.N
     alpha, margin = _alpha_margin(alpha, margin)
@@ -169,35 +200,8 @@ def static_output_feedback_multi(plants: Sequence[InterconnectedPlant], *, U=Non
                               certificate=None, settings=settings,
                               versions=package_versions(), success=False,
                               message=f"failed ({binding}): {failure}")
-    F = None
-    per, certs = [], []
-    for s, (p, d) in enumerate(zip(plants, ds)):
-        Qorig, Fs, gam = _extract(d, b, N, p.m, p.q, scenario=s)
-        F = Fs if F is None else F
-        cert, xi, by = _certify(p, Qorig, F, gam, alpha=alpha, xi_min=xi_v,
-                                gain_bounds=gb, margin=margin, pattern=P)
-        certs.append(cert)
-        per.append({"label": labels[s], "certified": cert.certified, "xi": list(xi),
-                    "spectral_abscissa": cert.spectral_abscissa,
-                    "min_damping": cert.details.get("min_damping_oscillatory"),
-                    "nominal_certified_by": by,
-                    "reasons": [r for r in cert.reasons if not r.startswith("note:")]})
-    fails = [f"{x['label']}: {'; '.join(x['reasons'])}" for x in per if not x["certified"]]
-    xi_min_over = [float(min(x["xi"][i] for x in per)) for i in range(N)]
-    worst = max(range(len(per)), key=lambda s: per[s]["spectral_abscissa"])
-    cert = Certificate(
-        certified=not fails, reasons=tuple(fails),
-        spectral_abscissa=max(x["spectral_abscissa"] for x in per),
-        min_damping=min(c.min_damping for c in certs), xi=tuple(xi_min_over),
-        lmi_min_eigs={f"{x['label']}: {k}": v for x, c in zip(per, certs)
-                      for k, v in c.lmi_min_eigs.items()},
-        margin=certs[0].margin,
-        details={"per_scenario": per, "binding_scenario": per[worst]["label"],
-                 "nominal_certified_by": "lyapunov" if all(
-                     x["nominal_certified_by"] == "lyapunov" for x in per) else (
-                     "eigenvalues" if all(x["nominal_certified_by"] != "none" for x in per)
-                     else "none"),
-                 "gamma_certified": certs[worst].details["gamma_certified"]})
+    F, per, cert, fails, xi_min_over, worst = _certify_all(
+        plants, ds, b, labels, alpha=alpha, xi_v=xi_v, gb=gb, margin=margin, P=P)
     total = time.perf_counter() - t_start
     timings = {"compile_s": info["compile_s"], "solve_s": info["solve_s"], "total_s": total}
     by = cert.details["nominal_certified_by"]
@@ -212,18 +216,7 @@ def static_output_feedback_multi(plants: Sequence[InterconnectedPlant], *, U=Non
                               versions=package_versions(), success=False, message=msg, F=F,
                               xi=tuple(xi_min_over), nominal_certified_by=by,
                               per_scenario=tuple(per))
-    local = [F[su, sy] for su, sy in zip(p0.input_slices, p0.output_slices)]
-    if np.all(F[~_pattern(p0, None)] == 0):
-        controller = DecentralizedController(tuple(
-            StateSpaceController.static(Fi, input_names=p0.output_names[sy],
-                                        output_names=p0.input_names[su],
-                                        name=p0.subsystem_names[i])
-            for i, (Fi, su, sy) in enumerate(zip(local, p0.input_slices,
-                                                 p0.output_slices))))
-    else:
-        controller = StateSpaceController.static(
-            F, input_names=p0.output_names, output_names=p0.input_names,
-            name="overlapping static output feedback")
+    local, controller = controller_from_F(p0, P, F)
     msg = (f"certified in all {len(plants)} scenarios: least xi = "
            f"[{', '.join(f'{v:.4g}' for v in xi_min_over)}], worst spectral abscissa "
            f"{cert.spectral_abscissa:.4g} ({per[worst]['label']})")

@@ -364,7 +364,6 @@ def local_coordinates(plant: InterconnectedPlant):
     InfeasibleError
         If no local static gain stabilises some subsystem.
     """
-    import scipy.linalg as sla_
     Ts = []
     for i in range(plant.N):
         A, B, C = plant.block(i)
