@@ -290,6 +290,36 @@ def _min_eig_all(model: BlockModel, x: np.ndarray, strict_only: bool = True) -> 
     return float(min(vals)) if vals else np.inf
 
 
+def _phase1(model: BlockModel, c, x0, lo0, hi0, width: float, max_newton: int):
+    """Minimise tau with G_b(x) + tau I > 0 (strict blocks) within |x - x0| < width,
+    stopping at the first tau < 0. Returns (path, Newton steps)."""
+    n = model.n
+    lo = np.maximum(lo0, x0 - width)
+    hi = np.minimum(hi0, x0 + width)
+    lam = _min_eig_all(model, x0)
+    if lam > 0 and np.all(x0 > lo) and np.all(x0 < hi):
+        return _Path(np.append(x0, -lam), "target", 0, np.inf, 0.0), 0   # feasible
+    tau0 = max(0.0, -lam) + 1.0
+    blocks1 = []
+    for b in model.blocks:
+        nb = LMIBlock(b.G0, name=b.name)
+        nb.r2_idx, nb.r2_u, nb.r2_v = list(b.r2_idx), list(b.r2_u), list(b.r2_v)
+        nb.dn_idx, nb.dn_mat = list(b.dn_idx), list(b.dn_mat)
+        if b.strict:
+            nb.add_dense(n, np.eye(b.size))
+        blocks1.append(nb)
+    c1 = np.zeros(n + 1)
+    c1[n] = 1.0
+    # a small share of the objective keeps phase 1 from walking the objective's
+    # unknowns (gamma_i, a worst-case bound) far up along directions of no cost
+    f0 = abs(float(np.asarray(c, float) @ x0))
+    c1[:n] = 1e-3 * np.asarray(c, float) * tau0 / max(f0, 1e-6)
+    r1 = _follow(c1, blocks1, np.append(x0, tau0), np.append(lo, -np.inf),
+                 np.append(hi, np.inf), tau=1.0, gap_tol=1e-9, max_newton=max_newton,
+                 stop=lambda x: x[n] < 0.0)
+    return r1, r1.steps
+
+
 def solve_model(model: BlockModel, c: np.ndarray, *, box: float = 1e6,
                 gap_rtol: float = 1e-6, max_newton: int = 600) -> BlockSolution:
     """Phase 1 (strict feasibility) then phase 2 (minimise c' x) by the barrier method.
@@ -301,7 +331,7 @@ def solve_model(model: BlockModel, c: np.ndarray, *, box: float = 1e6,
         Linear objective.
     box : float
         Phase 2 keeps every unknown within box * max(1, ||x1||_inf) of the phase-1
-        point x1 (phase 1 within 1e6 times that of the start), so that the barrier
+        point x1 (phase 1 the same around the start), so that the barrier
         problems are bounded; a solution on that box is ``optimal_inaccurate``.
     gap_rtol : float
         Phase 2 stops when the barrier's gap bound is below gap_rtol max(|c' x|, 1e-6).
@@ -319,42 +349,24 @@ def solve_model(model: BlockModel, c: np.ndarray, *, box: float = 1e6,
     t0 = time.perf_counter()
     x0 = np.array(model.start, float)
     lo0, hi0 = np.array(model.lower, float), np.array(model.upper, float)
-    # phase 1 walks as far as feasibility needs (it stops at the first tau < 0): a
-    # box 1e6 times wider than the phase-2 one, relative to the start's size
-    w1 = box * 1e6 * max(1.0, float(np.max(np.abs(x0))) if x0.size else 1.0)
-    lo = np.maximum(lo0, x0 - w1)
-    hi = np.minimum(hi0, x0 + w1)
-    # phase 1: tau appended as the last unknown
     n = model.n
-    lam = _min_eig_all(model, x0)
-    tau0 = max(0.0, -lam) + 1.0
-    if lam > 0 and np.all(x0 > lo) and np.all(x0 < hi):
-        # the start is strictly feasible: no phase 1
-        tau0 = -lam
-    blocks1 = []
-    for b in model.blocks:
-        nb = LMIBlock(b.G0, name=b.name)
-        nb.r2_idx, nb.r2_u, nb.r2_v = list(b.r2_idx), list(b.r2_u), list(b.r2_v)
-        nb.dn_idx, nb.dn_mat = list(b.dn_idx), list(b.dn_mat)
-        if b.strict:
-            nb.add_dense(n, np.eye(b.size))
-        blocks1.append(nb)
-    c1 = np.zeros(n + 1)
-    c1[n] = 1.0
-    lo1 = np.append(lo, -np.inf)
-    hi1 = np.append(hi, np.inf)
-    if tau0 < 0:
-        r1 = _Path(np.append(x0, tau0), "target", 0, np.inf, 0.0)
-    else:
-        r1 = _follow(c1, blocks1, np.append(x0, tau0), lo1, hi1, tau=1.0, gap_tol=1e-9,
-                     max_newton=max_newton, stop=lambda x: x[n] < 0.0)
+    scale = max(1.0, float(np.max(np.abs(x0))) if x0.size else 1.0)
+    # phase 1 (it stops at the first tau < 0) first in a tight box around the start:
+    # a wide one lets the barrier walk unknowns of no cost far out (measured: a
+    # Lyapunov matrix at 1e9 from which phase 2 no longer moves); then wider
+    steps = 0
+    for width in (1e2 * scale, box * scale):
+        r1, steps1 = _phase1(model, c, x0, lo0, hi0, width, max_newton)
+        steps += steps1
+        if r1.x[n] < 0.0:
+            break
     tau = float(r1.x[n])
-    steps = r1.steps
     if tau >= 0.0:
         status = "infeasible" if r1.status == "optimal" else "solver_error"
         return BlockSolution(r1.x[:n], status, np.inf, steps, tau,
                              time.perf_counter() - t0,
-                             f"phase 1 ended with tau = {tau:.3g} ({r1.status})")
+                             f"phase 1 ended with tau = {tau:.3g} ({r1.status}) within "
+                             f"{box:.0e} x the start's size")
     x = r1.x[:n]
     w2 = box * max(1.0, float(np.max(np.abs(x))) if x.size else 1.0)
     lo = np.maximum(lo0, np.minimum(x - w2, x - 1e-3 * np.abs(x - lo0)))
@@ -364,7 +376,10 @@ def solve_model(model: BlockModel, c: np.ndarray, *, box: float = 1e6,
     # phase 2; the gap target is relative to the value reached (phase 1 may end far
     # above the optimum), so the path is continued while the target tightens
     r2 = None
-    tau_b = max(1.0, sum(b.size for b in model.blocks) / max(f1, 1e-6)) * 0.1
+    # objective-weighted from the start: the feasible set of (5.19) is unbounded
+    # (its analytic centre is at infinity), so a barrier-dominated first centring
+    # walks the Lyapunov matrices out to the box
+    tau_b = 10.0 * sum(b.size for b in model.blocks) / max(f1, 1e-6)
     for _ in range(4):
         gap = gap_rtol * max(abs(float(c @ x)), 1e-6)
         r2 = _follow(c, model.blocks, x, lo, hi, tau=tau_b, gap_tol=gap,

@@ -1208,7 +1208,7 @@ def _barrier_model(d, *, mode, alpha, xi_min, gain_bounds, margin):
     _warm_start(M, ds, mode, alpha, gain_bounds, margin, par, Lidx, QCidx, per)
     gsum = [[g for g in gam if g is not None] for _, gam in per]
     if len(ds) > 1 and any(gsum):
-        tmax = M.scalar(sum(g2 for _, g2 in gsum[0]))
+        tmax = M.scalar(2.0 * max(sum(g2 * M.start[k] for k, g2 in g) for g in gsum))
         c = np.zeros(M.n)
         c[tmax] = 1.0
         for g in gsum:

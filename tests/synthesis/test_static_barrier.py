@@ -70,10 +70,15 @@ def test_barrier_multi_model_matches_clarabel():
     assert _rel(rc.gamma, rb.gamma) < 1e-3
 
 
-def test_state_feedback_U_by_barrier():
+def test_given_U_by_barrier():
+    # the U of the state-feedback heuristic (from Clarabel), then the output LMI by
+    # both routes: the same optimum
     p = _plant(6, N=2, n=4)
-    rb = static_output_feedback(p, solver="barrier", U="state_feedback")
     rc = static_output_feedback(p, solver="CLARABEL", U="state_feedback")
+    U = np.zeros((p.n, p.q))
+    for Ui, sx, sy in zip(rc.variables["U_i"], p.state_slices, p.output_slices):
+        U[sx, sy] = Ui
+    rb = static_output_feedback(p, solver="barrier", U=U)
     assert rb.certified and rc.certified
     assert _rel(rc.gamma, rb.gamma) < 1e-3
 
