@@ -30,12 +30,13 @@ from pssynth.errors import InfeasibleError, SynthesisInputError
 from pssynth.synthesis import _decentral as dc
 from pssynth.synthesis.plant import (InterconnectedPlant, check_scenario_set,
                                      require_continuous, scenario_labels)
-from pssynth.synthesis.results import (Certificate, DecentralizedController,
-                                       StateSpaceController, package_versions)
-from pssynth.synthesis.static_of import (StaticOFResult, _alpha_margin, _build,
-                                         _certify, _diagnose, _extract, _gain_bounds,
-                                         _loginfo, _pattern, _prepare, _resolve_U,
-                                         _xi_vector, static_output_feedback)
+from pssynth.synthesis.results import Certificate, package_versions
+from pssynth.synthesis.static_of import (StaticOFResult, _alpha_margin, _certify,
+                                         _diagnose, _extract, _gain_bounds, _loginfo,
+                                         _pattern, _prepare, _resolve_U, _route,
+                                         _solve_lmi, _solver_version, _U_blocks,
+                                         _xi_vector, controller_from_F, lmi_size,
+                                         static_output_feedback)
 
 __all__ = ["static_output_feedback_multi"]
 
@@ -60,116 +61,12 @@ def _check_plants(plants: Sequence[InterconnectedPlant]) -> None:
                 got="different C")
 
 
-def static_output_feedback_multi(plants: Sequence[InterconnectedPlant], *, U=None,
-                                 xi_min=None, gain_bounds=None, alpha: float = 0.0,
-                                 pattern=None, margin: float = 1e-6, solver=None,
-                                 solver_opts: dict | None = None,
-                                 raise_on_failure: bool = True,
-                                 labels: Sequence[str] | None = None) -> StaticOFResult:
-    """Robust decentralized static output feedback for several scenario plants.
-
-    One output gain F_D (u = F_D y) for every plant, with the LMI (5.19)-(5.20) of
-    every scenario and per-scenario Lyapunov matrices (see the module docstring).
-
-    Parameters
-    ----------
-    plants : sequence of InterconnectedPlant
-        The scenario plants, same partition and the same C_D; plants[0] is the nominal
-        one (it chooses U for ``U="state_feedback"``).
-    U, xi_min, gain_bounds, alpha, pattern, margin, solver, solver_opts
-        As in :func:`~pssynth.synthesis.static_of.static_output_feedback`; ``xi_min``
-        and ``alpha`` hold in every scenario, the gain bounds (5.20) bound L_D and every
-        Q_D^s.
-    raise_on_failure : bool
-        Raise :class:`~pssynth.errors.InfeasibleError` when the LMIs are infeasible or a
-        scenario's certificate fails.
-    labels : sequence of str, optional
-        Names of the scenarios in the certificate (default "scenario 0", ...).
-
-    Returns
-    -------
-    StaticOFResult
-        ``F``, ``local_gains``, ``xi`` (the least xi_i over the scenarios), and in the
-        certificate ``details["per_scenario"]``: per scenario the certified xi_i,
-        spectral abscissa, least damping, ``nominal_certified_by`` and whether it is
-        certified; ``per_scenario`` holds the same list.
-
-    Notes
-    -----
-    With one plant the problem is that of :func:`static_output_feedback` (that function
-    is called). A multi-model problem of identical scenarios has the single-model
-    optimum (each scenario's LMI is the same; the tests check it).
-
-    Examples
-    --------
-    >>> import numpy as np
-    >>> from pssynth.synthesis.plant import InterconnectedPlant
-    >>> mk = lambda a: InterconnectedPlant(A=[[a, 0.1], [0.1, a]], B=np.eye(2),
-    ...                                    C=np.eye(2), partition=((1, 1, 1), (1, 1, 1)))
-    >>> r = static_output_feedback_multi([mk(1.0), mk(1.5)])
-    >>> bool(r.success), len(r.per_scenario)
-    (True, 2)
-    """
-    t_start = time.perf_counter()
-    plants = list(plants)
-    _check_plants(plants)
-    labels = scenario_labels(labels, len(plants))
-    if len(plants) == 1:
-        r = static_output_feedback(plants[0], U=U, xi_min=xi_min, gain_bounds=gain_bounds,
-                                   alpha=alpha, pattern=pattern, margin=margin,
-                                   solver=solver, solver_opts=solver_opts,
-                                   raise_on_failure=raise_on_failure)
-        per = ({"label": labels[0], "certified": r.certified, "xi": list(r.xi),
-                "spectral_abscissa": r.certificate.spectral_abscissa if r.certificate
-                else float("nan"),
-                "min_damping": r.certificate.details.get("min_damping_oscillatory")
-                if r.certificate else float("nan"),
-                "nominal_certified_by": r.nominal_certified_by},)
-        import dataclasses
-        return dataclasses.replace(r, per_scenario=per)
-    p0 = plants[0]
-    N = p0.N
-    alpha, margin = _alpha_margin(alpha, margin)
-    xi_v = _xi_vector(xi_min, N)
-    gb = _gain_bounds(gain_bounds)
-    P = _pattern(p0, pattern)
-    name, opts = dc.resolve_solver(solver, solver_opts)
-    log: list[dict] = []
-    Ub = _resolve_U(p0, U, P, None, alpha=alpha, xi_min=xi_v, margin=margin, name=name,
-                    opts=opts, log=log)
-    ds = [_prepare(p, Ub, P, None) for p in plants]
-    settings = {"U": "C_D'" if U is None else (U if isinstance(U, str) else "given"),
-                "xi_min": None if xi_v is None else tuple(xi_v), "gain_bounds": gb,
-                "alpha": alpha, "pattern": P, "margin": margin, "solver": name,
-                "solver_opts": opts, "scenarios": list(labels)}
-
-    def attempt(xi_, gb_, alpha_, stage):
-        b = _build(ds, mode="output", alpha=alpha_, xi_min=xi_, gain_bounds=gb_,
-                   margin=margin)
-        info = dc.solve(b.prob, name, opts)
-        log.append({"stage": stage, "scenarios": len(ds), **_loginfo(info, b)})
-        return b, info
-
-    b, info = attempt(xi_v, gb, alpha, "main")
-    solver_info = {"name": name, "version": dc.solver_version(name),
-                   "status": info["status"], "tolerances": opts,
-                   "iterations": info["iterations"]}
-    if info["status"] not in dc.OK_STATUSES:
-        binding, failure = _diagnose(attempt, info, xi_v, gb, alpha)
-        failure = (f"over {len(plants)} scenarios: {failure} (each scenario's LMI must "
-                   "hold with one F_D; a scenario that no gain of this structure "
-                   "stabilises makes the set infeasible)")
-        if raise_on_failure:
-            raise InfeasibleError(failure, status=info["status"], binding=binding,
-                                  partial=tuple(log))
-        return StaticOFResult(algorithm=ALGORITHM, controller=None, bounds={},
-                              solver=solver_info, iterations=tuple(log),
-                              timings={"total_s": time.perf_counter() - t_start},
-                              certificate=None, settings=settings,
-                              versions=package_versions(), success=False,
-                              message=f"failed ({binding}): {failure}")
+def _certify_all(plants, ds, b, labels, *, alpha, xi_v, gb, margin, P):
+    """Every scenario's numpy certificate at the shared F_D, and their summary.
+    Returns (F, per-scenario list, Certificate, failures, least xi_i, worst index)."""
     F = None
     per, certs = [], []
+    N = plants[0].N
     for s, (p, d) in enumerate(zip(plants, ds)):
         Qorig, Fs, gam = _extract(d, b, N, p.m, p.q, scenario=s)
         F = Fs if F is None else F
@@ -197,6 +94,114 @@ def static_output_feedback_multi(plants: Sequence[InterconnectedPlant], *, U=Non
                      "eigenvalues" if all(x["nominal_certified_by"] != "none" for x in per)
                      else "none"),
                  "gamma_certified": certs[worst].details["gamma_certified"]})
+    return F, per, cert, fails, xi_min_over, worst
+
+
+def _single(plant, label, kw) -> StaticOFResult:
+    """One scenario: :func:`static_output_feedback` with its per-scenario entry."""
+    import dataclasses
+    r = static_output_feedback(plant, **kw)
+    per = ({"label": label, "certified": r.certified, "xi": list(r.xi),
+            "spectral_abscissa": r.certificate.spectral_abscissa if r.certificate
+            else float("nan"),
+            "min_damping": r.certificate.details.get("min_damping_oscillatory")
+            if r.certificate else float("nan"),
+            "nominal_certified_by": r.nominal_certified_by},)
+    return dataclasses.replace(r, per_scenario=per)
+
+
+def static_output_feedback_multi(plants: Sequence[InterconnectedPlant], *, U=None,
+                                 xi_min=None, gain_bounds=None, alpha: float = 0.0,
+                                 pattern=None, margin: float = 1e-6, solver=None,
+                                 solver_opts: dict | None = None,
+                                 raise_on_failure: bool = True,
+                                 labels: Sequence[str] | None = None) -> StaticOFResult:
+    """One output gain F_D (u = F_D y) for several scenario plants: every scenario's
+    LMI (5.19)-(5.20) with its own Lyapunov matrix (see the module docstring).
+
+    Parameters
+    ----------
+    plants : sequence of InterconnectedPlant
+        The scenario plants, same partition and the same C_D; plants[0] is the nominal
+        one (it chooses U for ``U="state_feedback"``).
+    U, xi_min, gain_bounds, alpha, pattern, margin, solver, solver_opts
+        As in :func:`~pssynth.synthesis.static_of.static_output_feedback`, for every
+        scenario (the gain bounds (5.20) bound L_D and every Q_D^s).
+    raise_on_failure : bool
+        Raise :class:`~pssynth.errors.InfeasibleError` on infeasibility or a failed
+        scenario certificate.
+    labels : sequence of str, optional
+        Scenario names (default "scenario 0", ...).
+
+    Returns
+    -------
+    StaticOFResult
+        ``F``, ``local_gains``, ``xi`` (least xi_i over the scenarios);
+        ``per_scenario`` (= certificate ``details["per_scenario"]``): per scenario
+        xi_i, spectral abscissa, least damping, ``nominal_certified_by``, certified.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> from pssynth.synthesis.plant import InterconnectedPlant
+    >>> mk = lambda a: InterconnectedPlant(A=[[a, 0.1], [0.1, a]], B=np.eye(2),
+    ...                                    C=np.eye(2), partition=((1, 1, 1), (1, 1, 1)))
+    >>> r = static_output_feedback_multi([mk(1.0), mk(1.5)])
+    >>> bool(r.success), len(r.per_scenario)
+    (True, 2)
+    """
+    t_start = time.perf_counter()
+    plants = list(plants)
+    _check_plants(plants)
+    labels = scenario_labels(labels, len(plants))
+    if len(plants) == 1:
+        return _single(plants[0], labels[0], dict(
+            U=U, xi_min=xi_min, gain_bounds=gain_bounds, alpha=alpha, pattern=pattern,
+            margin=margin, solver=solver, solver_opts=solver_opts,
+            raise_on_failure=raise_on_failure))
+    p0 = plants[0]
+    N = p0.N
+    alpha, margin = _alpha_margin(alpha, margin)
+    xi_v = _xi_vector(xi_min, N)
+    gb = _gain_bounds(gain_bounds)
+    P = _pattern(p0, pattern)
+    d_probe = _prepare(p0, _U_blocks(p0, None), P, None)
+    name, opts = _route(solver, solver_opts, lmi_size(d_probe))
+    log: list[dict] = []
+    Ub = _resolve_U(p0, U, P, None, alpha=alpha, xi_min=xi_v, margin=margin, name=name,
+                    opts=opts, log=log)
+    ds = [_prepare(p, Ub, P, None) for p in plants]
+    settings = {"U": "C_D'" if U is None else (U if isinstance(U, str) else "given"),
+                "xi_min": None if xi_v is None else tuple(xi_v), "gain_bounds": gb,
+                "alpha": alpha, "pattern": P, "margin": margin, "solver": name,
+                "solver_opts": opts, "scenarios": list(labels)}
+
+    def attempt(xi_, gb_, alpha_, stage):
+        b, info = _solve_lmi(ds, mode="output", alpha=alpha_, xi_min=xi_, gain_bounds=gb_,
+                             margin=margin, name=name, opts=opts)
+        log.append({"stage": stage, "scenarios": len(ds), **_loginfo(info, b)})
+        return b, info
+
+    b, info = attempt(xi_v, gb, alpha, "main")
+    solver_info = {"name": name, "version": _solver_version(name),
+                   "status": info["status"], "tolerances": opts,
+                   "iterations": info["iterations"]}
+    if info["status"] not in dc.OK_STATUSES:
+        binding, failure = _diagnose(attempt, info, xi_v, gb, alpha)
+        failure = (f"over {len(plants)} scenarios: {failure} (each scenario's LMI must "
+                   "hold with one F_D; a scenario that no gain of this structure "
+                   "stabilises makes the set infeasible)")
+        if raise_on_failure:
+            raise InfeasibleError(failure, status=info["status"], binding=binding,
+                                  partial=tuple(log))
+        return StaticOFResult(algorithm=ALGORITHM, controller=None, bounds={},
+                              solver=solver_info, iterations=tuple(log),
+                              timings={"total_s": time.perf_counter() - t_start},
+                              certificate=None, settings=settings,
+                              versions=package_versions(), success=False,
+                              message=f"failed ({binding}): {failure}")
+    F, per, cert, fails, xi_min_over, worst = _certify_all(
+        plants, ds, b, labels, alpha=alpha, xi_v=xi_v, gb=gb, margin=margin, P=P)
     total = time.perf_counter() - t_start
     timings = {"compile_s": info["compile_s"], "solve_s": info["solve_s"], "total_s": total}
     by = cert.details["nominal_certified_by"]
@@ -211,18 +216,7 @@ def static_output_feedback_multi(plants: Sequence[InterconnectedPlant], *, U=Non
                               versions=package_versions(), success=False, message=msg, F=F,
                               xi=tuple(xi_min_over), nominal_certified_by=by,
                               per_scenario=tuple(per))
-    local = [F[su, sy] for su, sy in zip(p0.input_slices, p0.output_slices)]
-    if np.all(F[~_pattern(p0, None)] == 0):
-        controller = DecentralizedController(tuple(
-            StateSpaceController.static(Fi, input_names=p0.output_names[sy],
-                                        output_names=p0.input_names[su],
-                                        name=p0.subsystem_names[i])
-            for i, (Fi, su, sy) in enumerate(zip(local, p0.input_slices,
-                                                 p0.output_slices))))
-    else:
-        controller = StateSpaceController.static(
-            F, input_names=p0.output_names, output_names=p0.input_names,
-            name="overlapping static output feedback")
+    local, controller = controller_from_F(p0, P, F)
     msg = (f"certified in all {len(plants)} scenarios: least xi = "
            f"[{', '.join(f'{v:.4g}' for v in xi_min_over)}], worst spectral abscissa "
            f"{cert.spectral_abscissa:.4g} ({per[worst]['label']})")

@@ -36,6 +36,7 @@ from typing import Any, Callable, Sequence
 import numpy as np
 
 from pssynth.errors import InfeasibleError, SynthesisInputError
+from pssynth.synthesis import _blocklmi as bl
 from pssynth.synthesis import _decentral as dc
 from pssynth.synthesis.plant import InterconnectedPlant, require_continuous
 from pssynth.synthesis.results import (Certificate, DecentralizedController,
@@ -43,7 +44,8 @@ from pssynth.synthesis.results import (Certificate, DecentralizedController,
                                        package_versions)
 
 __all__ = ["static_output_feedback", "StaticOFResult", "nominal_cover_ratio",
-           "closed_loop_lmi"]
+           "closed_loop_lmi", "local_lyapunov_U", "local_feasible", "local_coordinates",
+           "apply_coordinates"]
 
 ALGORITHM = "Algorithm I: decentralized static output feedback, BBD clustering " \
             "(Theorem 5.1, eqs. 5.15-5.20)"
@@ -231,6 +233,14 @@ def _U_blocks(plant: InterconnectedPlant, U) -> list[np.ndarray]:
     return [np.array(Ua[x, y]) for x, y in zip(sx, sy)]
 
 
+def _check_plant(plant) -> None:
+    require_continuous(plant, "static_output_feedback")
+    if not isinstance(plant, InterconnectedPlant):
+        raise SynthesisInputError(
+            f"plant: expected an InterconnectedPlant, got {type(plant).__name__}",
+            field="plant", expected="InterconnectedPlant", got=type(plant).__name__)
+
+
 def _alpha_margin(alpha, margin) -> tuple[float, float]:
     """Validated alpha (>= 0) and strictness margin (> 0)."""
     alpha, margin = float(alpha), float(margin)
@@ -247,10 +257,14 @@ def _resolve_U(plant, U, P, scaling, *, alpha, xi_min, margin, name, opts, log):
     """The clustering blocks U_i of eq. (5.15): given, C_D' (None) or from the
     state-feedback LMI of Theorem 5.1 (``"state_feedback"``), checked."""
     if isinstance(U, str):
-        if U != "state_feedback":
+        if U not in ("state_feedback", "local"):
             raise SynthesisInputError(
-                f"U: expected None, an (n, q) matrix or 'state_feedback', got {U!r}",
-                field="U", expected="None|array|'state_feedback'", got=U)
+                f"U: expected None, an (n, q) matrix, 'state_feedback' or 'local', got "
+                f"{U!r}", field="U", expected="None|array|'state_feedback'|'local'", got=U)
+        if U == "local":
+            Ub = local_lyapunov_U(plant)
+            _check_U(plant, Ub)
+            return Ub
         d0 = _prepare(plant, _U_blocks(plant, None), P, scaling)
         Ub = _state_feedback_U(plant, d0, alpha=alpha, xi_min=xi_min, margin=margin,
                                name=name, opts=opts, log=log)
@@ -258,6 +272,169 @@ def _resolve_U(plant, U, P, scaling, *, alpha, xi_min, margin, name, opts, log):
         Ub = _U_blocks(plant, U)
     _check_U(plant, Ub)
     return Ub
+
+
+def _local_abscissa_gain(A, B, C, starts: int = 12, seed: int = 0) -> tuple:
+    """A local static gain F_i minimising the spectral abscissa of A_i + B_i F_i C_i
+    (Nelder-Mead from F = 0 and from random starts of growing size; a local search)."""
+    from scipy.optimize import minimize
+
+    from pssynth.synthesis.norms import spectral_abscissa
+    m, q = B.shape[1], C.shape[0]
+    if m == 0 or q == 0:
+        return np.zeros((m, q)), spectral_abscissa(A)
+    scale = 1.0 / max(np.linalg.norm(B, 2) * np.linalg.norm(C, 2), 1e-12)
+    f = lambda v: spectral_abscissa(A + B @ v.reshape(m, q) @ C)
+    rng = np.random.default_rng(seed)
+    best = (np.zeros(m * q), f(np.zeros(m * q)))
+    for k in range(starts):
+        v0 = np.zeros(m * q) if k == 0 else \
+            rng.standard_normal(m * q) * scale * 10.0 ** (k % 4)
+        r = minimize(f, v0, method="Nelder-Mead",
+                     options={"xatol": 1e-6 * scale, "fatol": 1e-9, "maxiter": 400 * m * q})
+        if r.fun < best[1]:
+            best = (r.x, float(r.fun))
+    return best[0].reshape(m, q), best[1]
+
+
+def local_lyapunov_U(plant: InterconnectedPlant) -> list[np.ndarray]:
+    """U_i = Q_i C_i' from the Lyapunov matrix of a locally stabilised subsystem.
+
+    For each station a static gain F_i minimising the spectral abscissa of
+    A_cl,i = A_i + B_i F_i C_i (:func:`_local_abscissa_gain`), then Q_i > 0 solving
+    A_cl,i Q_i + Q_i A_cl,i' + I = 0. With this U the clustered LMI (5.15)-(5.19) has,
+    for every station, the local point Q_D,i = c Q_i (c > 1) of that gain, so the
+    clustering no longer excludes the stations whose subsystem A_i is unstable on its
+    own (with U = C_D' the local LMI can be infeasible even though a local static gain
+    stabilises A_i). ``docs/algorithms.md``, "Algorithm I".
+
+    Raises
+    ------
+    InfeasibleError
+        If some A_i + B_i F_i C_i stays unstable for the best F_i found (no local
+        static gain stabilises that station: the method does not apply).
+    """
+    import scipy.linalg as sla_
+    out = []
+    for i in range(plant.N):
+        A, B, C = plant.block(i)
+        if C.shape[0] == 0:
+            out.append(np.zeros((A.shape[0], 0)))
+            continue
+        F, ab = _local_abscissa_gain(A, B, C)
+        if not ab < 0:
+            raise InfeasibleError(
+                f"U='local': no static gain on station {i}'s own input and output "
+                f"stabilises its subsystem A_{i} (least spectral abscissa found {ab:.4g} "
+                ">= 0); Algorithm I needs every subsystem locally stabilisable - use "
+                "dynamic output feedback or put the destabilising coupling in A_i",
+                status="infeasible", binding="structure")
+        Acl = A + B @ F @ C
+        Q = sla_.solve_continuous_lyapunov(Acl, -np.eye(A.shape[0]))
+        Q = dc.sym(Q)
+        Q = Q / max(dc.min_eig(Q), 1e-300)        # Q_O >= Q on range(C_i')^perp
+        out.append(Q @ C.T)
+    return out
+
+
+def local_coordinates(plant: InterconnectedPlant):
+    """The plant in per-station coordinates where a local closed loop has Q_i = I.
+
+    For each station the local static gain F_i of :func:`_local_abscissa_gain` and the
+    Lyapunov matrix Q_i of A_i + B_i F_i C_i (A_cl Q_i + Q_i A_cl' + I = 0) give
+    x_i = T_i x~_i with T_i the real modal basis of A_cl,i (unit vectors), so that
+    T_i^-1 A_cl,i T_i is real block diagonal: its symmetric part is diag(Re lambda),
+    negative definite, and Q~_i = c I is a local Lyapunov point of the LMI (5.19) with
+    its "I" in the new coordinates (the Cholesky factor of the Lyapunov matrix of
+    A_cl,i where A_cl,i is nearly defective). The similarity is block diagonal, so B_D, C_D stay block
+    diagonal and output-feedback gains F_D (u = F_D y) are the same for both plants;
+    the LMI (5.19) then has a well-conditioned local point where the subsystem is
+    strongly non-normal (measured on ieee68: cond(Q_i) up to 1e9 in the balanced
+    coordinates, where Clarabel and the barrier both end "infeasible"). The default
+    H_i (block rows of M~), the xi_i and the gain bounds (5.20) refer to the new
+    coordinates.
+
+    Returns
+    -------
+    (InterconnectedPlant, list of ndarray)
+        The transformed plant and the blocks s_i T_i.
+
+    Raises
+    ------
+    InfeasibleError
+        If no local static gain stabilises some subsystem.
+    """
+    Ts = []
+    for i in range(plant.N):
+        A, B, C = plant.block(i)
+        F, ab = _local_abscissa_gain(A, B, C)
+        if not ab < 0:
+            raise InfeasibleError(
+                f"local coordinates: no static gain on station {i}'s own input and "
+                f"output stabilises its subsystem A_{i} (least spectral abscissa found "
+                f"{ab:.4g} >= 0); Algorithm I needs every subsystem locally "
+                "stabilisable - use dynamic output feedback", status="infeasible",
+                binding="structure")
+        Ts.append(_modal_basis(A + B @ F @ C))
+    return apply_coordinates(plant, Ts), Ts
+
+
+def _modal_basis(Acl: np.ndarray) -> np.ndarray:
+    """Real modal basis T of A_cl (T^-1 A_cl T real block diagonal, unit vectors),
+    falling back to the Cholesky factor of its Lyapunov matrix if A_cl is defective."""
+    import scipy.linalg as sla_
+    ev, V = np.linalg.eig(Acl)
+    T = np.zeros(V.shape)
+    k = 0
+    while k < len(ev):
+        if abs(ev[k].imag) > 1e-12 * max(1.0, abs(ev[k])) and k + 1 < len(ev):
+            # one scale for the pair keeps the block [[a, b], [-b, a]] (symmetric
+            # part a I)
+            v = V[:, k] / np.linalg.norm(V[:, k])
+            T[:, k], T[:, k + 1] = v.real * np.sqrt(2), v.imag * np.sqrt(2)
+            k += 2
+        else:
+            T[:, k] = V[:, k].real / max(np.linalg.norm(V[:, k].real), 1e-300)
+            k += 1
+    if np.linalg.cond(T) > 1e10:
+        Q = dc.sym(sla_.solve_continuous_lyapunov(Acl, -np.eye(Acl.shape[0])))
+        return np.linalg.cholesky(Q)
+    return T
+
+
+def apply_coordinates(plant: InterconnectedPlant, Ts) -> InterconnectedPlant:
+    """The plant in the block-diagonal coordinates x = bd(T_i) x~ (see
+    :func:`local_coordinates`; e.g. the nominal scenario's T_i for every scenario)."""
+    T = dc.block_diag(list(Ts))
+    Ti = np.linalg.inv(T)
+    H = None
+    if plant.H is not None:
+        H = [np.linalg.norm(np.linalg.inv(Ts[i]), 2) * (np.asarray(h) @ T)
+             for i, h in enumerate(plant.H_list())]
+    out = InterconnectedPlant(A=Ti @ plant.A @ T, B=dc.sym_zero(Ti @ plant.B, plant, "B"),
+                              C=dc.sym_zero(plant.C @ T, plant, "C"),
+                              partition=plant.partition, H=H,
+                              input_names=plant.input_names,
+                              output_names=plant.output_names,
+                              subsystem_names=plant.subsystem_names)
+    return out
+
+
+def local_feasible(plant: InterconnectedPlant, U=None, *, margin: float = 1e-6) -> list:
+    """Per station: is the local LMI (5.19) with H = 0 (the station alone) feasible
+    with this U? Small Clarabel problems; a necessary condition of the full LMI
+    (with gamma_i free, (5.19) needs Psi_i < 0 for every i)."""
+    Ub = _U_blocks(plant, U) if not isinstance(U, list) else U
+    out = []
+    for i in range(plant.N):
+        A, B, C = plant.block(i)
+        q = InterconnectedPlant(A=A, B=B, C=C, partition=(plant.partition[i],))
+        d = _prepare(q, [Ub[i]], _pattern(q, None), None)
+        b, info = _solve_lmi(d, mode="output", alpha=0.0, xi_min=None, gain_bounds=None,
+                             margin=margin, name="CLARABEL",
+                             opts=dc.resolve_solver(None)[1])
+        out.append(info["status"] in dc.OK_STATUSES)
+    return out
 
 
 def _check_U(plant, Ub):
@@ -542,9 +719,8 @@ def _extract(d: _Data, b: _Built, N: int, m: int, q: int, scenario: int = 0):
 
 def _state_feedback_U(plant, d0: _Data, *, alpha, xi_min, margin, name, opts, log):
     """U = Q_sf C_D' from the state-feedback LMI of Theorem 5.1 (block diagonal)."""
-    b = _build(d0, mode="state", alpha=alpha, xi_min=None, gain_bounds=None,
-               margin=margin)
-    info = dc.solve(b.prob, name, opts)
+    b, info = _solve_lmi(d0, mode="state", alpha=alpha, xi_min=None, gain_bounds=None,
+                         margin=margin, name=name, opts=opts)
     log.append({"stage": "choose U (Theorem 5.1 state feedback)", **_loginfo(info, b)})
     if info["status"] not in dc.OK_STATUSES:
         raise InfeasibleError(
@@ -555,6 +731,10 @@ def _state_feedback_U(plant, d0: _Data, *, alpha, xi_min, margin, name, opts, lo
     Qorig, _, _ = _extract(d0, b, plant.N, plant.m, plant.q)
     return [Q @ plant.C[y, x].T for Q, x, y in
             zip(Qorig, plant.state_slices, plant.output_slices)]
+
+
+def _solver_version(name: str) -> str:
+    return "pssynth._blocklmi" if name == "BARRIER" else dc.solver_version(name)
 
 
 def _loginfo(info, b) -> dict:
@@ -678,7 +858,10 @@ def static_output_feedback(plant: InterconnectedPlant, *, U=None, xi_min=None,
         The block-diagonal clustering matrix of eq. (5.15); each C_i U_i must be
         symmetric positive definite. Default U = C_D'. ``"state_feedback"`` first solves
         the state-feedback LMI of Theorem 5.1 and takes U_i = Q_i C_i' (a heuristic
-        that often enlarges the feasible set).
+        that often enlarges the feasible set). ``"local"`` takes U_i = Q_i C_i' from the
+        Lyapunov matrix of each subsystem closed by a local static gain that minimises
+        its spectral abscissa (:func:`local_lyapunov_U`): use it when some A_i is
+        unstable on its own (with U = C_D' the LMI is then often infeasible).
     xi_min : float or sequence of float, optional
         Prescribed least bounds xi_bar_i: gamma_i < 1 / xi_bar_i^2 (eq. 5.20). Use
         ``xi_min=1`` to insist on a Lyapunov proof of the nominal interconnected loop.
@@ -688,40 +871,34 @@ def static_output_feedback(plant: InterconnectedPlant, *, U=None, xi_min=None,
     alpha : float
         alpha-degree of stability: Psi gets + 2 alpha Q_D (Remark 5.1).
     pattern : (m, q) bool array_like, optional
-        Sparsity pattern of F (Remark 5.3). Default: block diagonal (decentralized).
-        Off-block True entries give an overlapping (bordered-block-diagonal)
-        decentralization: L_C is given the pattern, Q_O, Q_C and U stay block diagonal,
-        and where the pattern is not uniform over the outputs of a subsystem Q_C^(j) is
-        restricted (diagonal if C_j U_j is diagonal, else 0) so that
-        F_D = L_C (I + C_D U Q_C)^-1 keeps the pattern exactly.
+        Sparsity pattern of F (Remark 5.3; default block diagonal). Off-block entries
+        give an overlapping decentralization: L_C gets the pattern; where it is not
+        uniform over a subsystem's outputs Q_C^(j) is restricted (diagonal or 0) so
+        that F_D = L_C (I + C_D U Q_C)^-1 keeps it exactly.
     margin : float
         Strictness margin: "< 0" is imposed as "<= -margin I". The numpy certificate
         requires at least margin / 10.
     solver : str or dict, optional
-        cvxpy solver name (default Clarabel, tolerances 1e-8) or dict with "name".
+        ``"barrier"``: the structured log-det barrier of ``_blocklmi`` (block
+        variables and rank-two terms, O(s^3 + s k^2) per Newton step); a cvxpy solver
+        name or dict with "name". Default: Clarabel (tolerances 1e-8) for LMIs (5.19)
+        up to :data:`BARRIER_MIN_SIZE`, the barrier above.
     raise_on_failure : bool
         Raise :class:`~pssynth.errors.InfeasibleError` (with the binding constraint
         family) on failure; otherwise return a result with ``success=False``.
     scaling : None, "balance" or (n,) array
-        Diagonal state scaling x = T x_s, block diagonal so the structure is kept
-        ("balance": LAPACK balancing of each A_i; default None). The LMI is transformed exactly
-        (I becomes T^-1 T^-', H_i becomes H_i T, gain bounds are imposed in the original
-        coordinates), so the results do not depend on it except through conditioning.
-        Because the transformation is exact, the "I" of (5.19) becomes T^-1 T^-' and
-        the problem's own conditioning is unchanged; on the benchmark plants balancing
-        did not help the solver (one more numerical failure in 5), hence the default.
+        Diagonal state scaling x = T x_s ("balance": LAPACK balancing of each A_i;
+        default None), an exact transformation of the LMI (its "I" becomes T^-1 T^-');
+        it did not help the solver on the benchmark plants, hence the default.
     solver_opts : dict, optional
         Extra solver options.
 
     Returns
     -------
     StaticOFResult
-        Frozen; ``F``, ``local_gains``, ``xi``, ``nominal_certified_by``,
-        ``controller`` (a :class:`DecentralizedController` of static gains, or one
-        :class:`StateSpaceController` for an overlapping pattern), ``certificate``
-        (numpy check: full-plant eigenvalues, xi_i, LMI eigenvalues), ``solver``,
-        ``timings`` (compile_s, solve_s, total_s), ``iterations`` (one entry per solve),
-        ``variables`` (Q_i, gamma_i).
+        Frozen; ``F``, ``local_gains``, ``xi``, ``nominal_certified_by``, ``controller``
+        (:func:`controller_from_F`), ``certificate`` (numpy: full-plant eigenvalues,
+        xi_i, LMI eigenvalues), ``solver``, ``timings``, ``iterations``, ``variables``.
 
     Raises
     ------
@@ -735,11 +912,9 @@ def static_output_feedback(plant: InterconnectedPlant, *, U=None, xi_min=None,
 
     Notes
     -----
-    Eq. (5.19) is Theorem 5.1 after Schur complements; (5.15)-(5.16) cluster Q_D and
-    L_D; the constraint Q_O C_D' = U (U' Q_O^-1 = C_D) is what makes K_D = F_D C_D. The
-    identity U' Q_D^-1 = (I + C_D U Q_C)^-1 C_D used for (5.18) holds for any symmetric
-    Q_C with Q_D > 0. The certificate re-evaluates (5.19) with K_D = F_D C_D (not with
-    the solver's L_D) and checks the eigenvalues of A_D + M + B_D F_D C_D.
+    Q_O C_D' = U makes K_D = F_D C_D: U' Q_D^-1 = (I + C_D U Q_C)^-1 C_D (5.18) for
+    any symmetric Q_C with Q_D > 0. The certificate re-evaluates (5.19) with
+    K_D = F_D C_D (not the solver's L_D) and the eigenvalues of A_D + M + B_D F_D C_D.
 
     Examples
     --------
@@ -752,17 +927,14 @@ def static_output_feedback(plant: InterconnectedPlant, *, U=None, xi_min=None,
     (True, 'lyapunov', True)
     """
     t_start = time.perf_counter()
-    require_continuous(plant, "static_output_feedback")
-    if not isinstance(plant, InterconnectedPlant):
-        raise SynthesisInputError(
-            f"plant: expected an InterconnectedPlant, got {type(plant).__name__}",
-            field="plant", expected="InterconnectedPlant", got=type(plant).__name__)
+    _check_plant(plant)
     alpha, margin = _alpha_margin(alpha, margin)
     N = plant.N
     xi_v = _xi_vector(xi_min, N)
     gb = _gain_bounds(gain_bounds)
     P = _pattern(plant, pattern)
-    name, opts = dc.resolve_solver(solver, solver_opts)
+    d_probe = _prepare(plant, _U_blocks(plant, None), P, scaling)
+    name, opts = _route(solver, solver_opts, lmi_size(d_probe))
     log: list[dict] = []
     settings = {"U": "C_D'" if U is None else (U if isinstance(U, str) else "given"),
                 "xi_min": None if xi_v is None else tuple(xi_v), "gain_bounds": gb,
@@ -774,20 +946,42 @@ def static_output_feedback(plant: InterconnectedPlant, *, U=None, xi_min=None,
     d = _prepare(plant, Ub, P, scaling)
 
     def attempt(xi_, gb_, alpha_, stage):
-        b = _build(d, mode="output", alpha=alpha_, xi_min=xi_, gain_bounds=gb_,
-                   margin=margin)
-        info = dc.solve(b.prob, name, opts)
+        b, info = _solve_lmi(d, mode="output", alpha=alpha_, xi_min=xi_, gain_bounds=gb_,
+                             margin=margin, name=name, opts=opts)
         log.append({"stage": stage, **_loginfo(info, b)})
         return b, info
 
     b, info = attempt(xi_v, gb, alpha, "main")
-    compile_s, solve_s = info["compile_s"], info["solve_s"]
+    run = _Run(plant, d, b, info, log, attempt, settings, name, opts, t_start, Ub, P)
+    return _finish(run, xi_v, gb, alpha, margin, raise_on_failure)
+
+
+@dataclass(frozen=True)
+class _Run:
+    """What :func:`_finish` needs of a solved Algorithm I problem."""
+    plant: Any
+    d: Any
+    b: Any
+    info: dict
+    log: list
+    attempt: Callable
+    settings: dict
+    name: str
+    opts: dict
+    t_start: float
+    Ub: list
+    P: np.ndarray
+
+
+def _finish(run: _Run, xi_v, gb, alpha, margin, raise_on_failure) -> StaticOFResult:
+    """Certificate, diagnosis and result of :func:`static_output_feedback`."""
+    plant, info, log, P = run.plant, run.info, run.log, run.P
     cert = None
     failure = ""
     binding = None
     Qorig = F = gam = None
     if info["status"] in dc.OK_STATUSES:
-        Qorig, F, gam = _extract(d, b, N, plant.m, plant.q)
+        Qorig, F, gam = _extract(run.d, run.b, plant.N, plant.m, plant.q)
         cert, xi, by = _certify(plant, Qorig, F, gam, alpha=alpha, xi_min=xi_v,
                                 gain_bounds=gb, margin=margin, pattern=P)
         if not cert.certified:
@@ -795,27 +989,44 @@ def static_output_feedback(plant: InterconnectedPlant, *, U=None, xi_min=None,
                        "failed: " + cert.summary())
             binding = "certificate"
     else:
-        binding, failure = _diagnose(attempt, info, xi_v, gb, alpha)
-    total = time.perf_counter() - t_start
-    solver_info = {"name": name, "version": dc.solver_version(name),
-                   "status": info["status"], "tolerances": opts,
+        binding, failure = _diagnose(run.attempt, info, xi_v, gb, alpha)
+    solver_info = {"name": run.name, "version": _solver_version(run.name),
+                   "status": info["status"], "tolerances": run.opts,
                    "iterations": info["iterations"]}
-    timings = {"compile_s": compile_s, "solve_s": solve_s, "total_s": total,
+    timings = {"compile_s": info["compile_s"], "solve_s": info["solve_s"],
+               "total_s": time.perf_counter() - run.t_start,
                "diagnosis_s": sum(e["wall_s"] for e in log if e["stage"] not in
                                   ("main",) and e["stage"].startswith("diagnose"))}
+    common = dict(algorithm=ALGORITHM, solver=solver_info, iterations=tuple(log),
+                  timings=timings, certificate=cert, settings=run.settings,
+                  versions=package_versions(), F=F)
     if failure:
         if raise_on_failure:
             raise InfeasibleError(failure, status=info["status"], binding=binding,
                                   partial=tuple(log))
-        return StaticOFResult(algorithm=ALGORITHM, controller=None, bounds={},
-                              solver=solver_info, iterations=tuple(log), timings=timings,
-                              certificate=cert, settings=settings,
-                              versions=package_versions(), success=False,
-                              message=f"failed ({binding}): {failure}",
-                              F=F, local_gains=(), xi=() if cert is None else cert.xi,
+        return StaticOFResult(controller=None, bounds={}, success=False,
+                              message=f"failed ({binding}): {failure}", local_gains=(),
+                              xi=() if cert is None else cert.xi,
                               nominal_certified_by="none" if cert is None else
-                              cert.details.get("nominal_certified_by", "none"))
-    # controller objects
+                              cert.details.get("nominal_certified_by", "none"), **common)
+    local, controller = controller_from_F(plant, P, F)
+    xi = cert.xi
+    by = cert.details["nominal_certified_by"]
+    msg = (f"certified: xi = [{', '.join(f'{v:.4g}' for v in xi)}], spectral abscissa "
+           f"{cert.spectral_abscissa:.4g}; nominal stability by "
+           f"{'the Lyapunov LMI (xi_i >= 1)' if by == 'lyapunov' else 'eigenvalues only (some xi_i < 1)'}")
+    return StaticOFResult(
+        controller=controller, gamma=float(sum(g for g in gam if g is not None)),
+        bounds={"xi": tuple(xi), "gamma_i": tuple(cert.details["gamma_certified"])},
+        variables={"Q_i": tuple(Qorig), "U_i": tuple(run.Ub), "scaling_t": tuple(run.d.t)},
+        success=True, message=msg, local_gains=tuple(local), xi=tuple(xi),
+        nominal_certified_by=by, **common)
+
+
+def controller_from_F(plant: InterconnectedPlant, P: np.ndarray, F: np.ndarray):
+    """The local gains F_i and the controller object of an output gain F_D (u = F_D y):
+    a :class:`DecentralizedController` of static gains when F_D is block diagonal,
+    else one overlapping :class:`StateSpaceController`. Returns (local, controller)."""
     local = []
     block_diag_F = bool(np.all(P == _pattern(plant, None)) or not np.any(
         F[~_pattern(plant, None)]))
@@ -838,20 +1049,7 @@ def static_output_feedback(plant: InterconnectedPlant, *, U=None, xi_min=None,
         controller = StateSpaceController.static(
             F, input_names=plant.output_names, output_names=plant.input_names,
             name="overlapping static output feedback")
-    xi = cert.xi
-    by = cert.details["nominal_certified_by"]
-    msg = (f"certified: xi = [{', '.join(f'{v:.4g}' for v in xi)}], spectral abscissa "
-           f"{cert.spectral_abscissa:.4g}; nominal stability by "
-           f"{'the Lyapunov LMI (xi_i >= 1)' if by == 'lyapunov' else 'eigenvalues only (some xi_i < 1)'}")
-    return StaticOFResult(
-        algorithm=ALGORITHM, controller=controller,
-        gamma=float(sum(g for g in gam if g is not None)),
-        bounds={"xi": tuple(xi), "gamma_i": tuple(cert.details["gamma_certified"])},
-        solver=solver_info, iterations=tuple(log), timings=timings, certificate=cert,
-        settings=settings, versions=package_versions(),
-        variables={"Q_i": tuple(Qorig), "U_i": tuple(Ub), "scaling_t": tuple(d.t)},
-        success=True, message=msg, F=F, local_gains=tuple(local), xi=tuple(xi),
-        nominal_certified_by=by)
+    return local, controller
 
 
 def _diagnose(attempt: Callable, info: dict, xi_v, gb, alpha) -> tuple[str, str]:
@@ -899,3 +1097,359 @@ def _diagnose(attempt: Callable, info: dict, xi_v, gb, alpha) -> tuple[str, str]
             "and alpha: the decentralized static output structure (with this U) admits no "
             "common block-diagonal Lyapunov certificate; try U='state_feedback' or another "
             "U, an overlapping pattern, or dynamic output feedback (Algorithm II-III)")
+
+
+# ----------------------------------------------------------------------------- barrier route
+
+#: LMI (5.19) sizes above which the default solver is the structured barrier method
+#: (Clarabel's cost grows as the cube of the cone dimension s (s + 1) / 2: 29 s at
+#: s = 96 and out of reach at s = 192, measured on the random plants of
+#: ``pssynth.synthesis.testing``)
+BARRIER_MIN_SIZE = 64
+
+
+class _Val:
+    """A solved unknown in the shape the cvxpy route exposes (``.value``)."""
+
+    def __init__(self, value):
+        self.value = value
+
+
+def lmi_size(d: _Data) -> int:
+    """Dimension of the LMI (5.19) of one scenario: n + sum_k rank(H_k)."""
+    return int(sum(p[0] for p in d.part) + sum(h.shape[0] for h in d.Hc))
+
+
+def _route(solver, solver_opts, size: int) -> tuple[str, dict]:
+    """(name, options): "BARRIER" (the structured log-det barrier of ``_blocklmi``)
+    when asked for by name or, for ``solver=None``, when the LMI is larger than
+    :data:`BARRIER_MIN_SIZE`; otherwise the cvxpy solver of ``dc.resolve_solver``."""
+    if isinstance(solver, str) and solver.upper() == "BARRIER":
+        return "BARRIER", dict(solver_opts or {})
+    if solver is None and size > BARRIER_MIN_SIZE:
+        return "BARRIER", dict(solver_opts or {})
+    return dc.resolve_solver(solver, solver_opts)
+
+
+def _solve_lmi(d, *, mode, alpha, xi_min, gain_bounds, margin, name, opts):
+    """Build and solve the LMI (5.19)-(5.20) by the chosen route; returns (built, info)
+    with the same fields for both routes."""
+    if name != "BARRIER":
+        b = _build(d, mode=mode, alpha=alpha, xi_min=xi_min, gain_bounds=gain_bounds,
+                   margin=margin)
+        return b, dc.solve(b.prob, name, opts)
+    import time as _t
+    t0 = _t.perf_counter()
+    model, c, keep = _barrier_model(d, mode=mode, alpha=alpha, xi_min=xi_min,
+                                    gain_bounds=gain_bounds, margin=margin)
+    compile_s = _t.perf_counter() - t0
+    sol = bl.solve_model(model, c, **{k: v for k, v in opts.items()
+                                      if k in ("box", "gap_rtol", "max_newton")})
+    b = keep(sol.x, sol.objective)
+    info = {"status": sol.status, "compile_s": compile_s, "solve_s": sol.solve_s,
+            "wall_s": _t.perf_counter() - t0, "iterations": sol.newton_steps,
+            "error": "" if sol.status in dc.OK_STATUSES else sol.message,
+            "retried": None, "barrier": sol.message}
+    return b, info
+
+
+def _q_param(d: _Data, i: int, mode: str):
+    """Affine parametrisation of Q_O,i: Q_O = Q0 + V2 S V2' with S free symmetric
+    solves Q_O C_i' = U_i (eq. 5.15) exactly. Returns (Q0, V2, S0) with S0 making
+    Q_O positive definite (Schur complement I)."""
+    n = d.part[i][0]
+    Ci = d.C[i]
+    if mode == "state" or Ci.shape[0] == 0:
+        return np.zeros((n, n)), np.eye(n), np.eye(n)
+    Uq, sv, Vt = np.linalg.svd(Ci.T, full_matrices=True)      # C' = V1 R
+    r = Ci.shape[0]
+    V1, V2 = Uq[:, :r], Uq[:, r:]
+    R = V1.T @ Ci.T
+    G = d.U[i] @ np.linalg.inv(R)                             # Q V1 = G
+    Q11 = dc.sym(V1.T @ G)
+    Q21 = V2.T @ G
+    V = np.hstack([V1, V2])
+    Q0 = V @ np.block([[Q11, Q21.T], [Q21, np.zeros((n - r, n - r))]]) @ V.T
+    S0 = np.eye(n - r) + Q21 @ np.linalg.solve(Q11, Q21.T)
+    return dc.sym(Q0), V2, dc.sym(S0)
+
+
+def _barrier_model(d, *, mode, alpha, xi_min, gain_bounds, margin):
+    """The LMI (5.19)-(5.20) (one or several scenarios) as a ``_blocklmi.BlockModel``.
+
+    Returns (model, objective c, keep) with ``keep(x, value)`` building the ``_Built``
+    holder that :func:`_extract` reads."""
+    ds = list(d) if isinstance(d, (list, tuple)) else [d]
+    d0 = ds[0]
+    N = len(d0.part)
+    nn, mm, qq = ([p[k] for p in d0.part] for k in range(3))
+    M = bl.BlockModel()
+    # shared gain unknowns: L_C (output) or L_i (state) and Q_C
+    Lidx: dict = {}
+    for i in range(N):
+        if mode == "state":
+            if mm[i]:
+                Lidx[(i, i)] = M.matrix(mm[i], nn[i])
+            continue
+        for j in range(N):
+            mask = d0.pattern[d0.su[i], d0.sy[j]]
+            if mm[i] and qq[j] and mask.any():
+                Lidx[(i, j)] = M.matrix(mm[i], qq[j], mask)
+    QCidx = [None] * N
+    if mode == "output":
+        for i in range(N):
+            if d0.qc_kind[i] in ("full", "diag") and qq[i]:
+                QCidx[i] = M.symmetric(qq[i], diagonal=d0.qc_kind[i] == "diag")
+    par = [_q_param(d0, i, mode) for i in range(N)]
+    per = [_barrier_scenario(M, ds_, s, par, Lidx, QCidx, alpha, xi_min, margin, mode)
+           for s, ds_ in enumerate(ds)]
+    if gain_bounds is not None:
+        _barrier_gain_bounds(M, ds, par, per, Lidx, QCidx, gain_bounds, margin, mode)
+    _warm_start(M, ds, mode, alpha, gain_bounds, margin, par, Lidx, QCidx, per)
+    gsum = [[g for g in gam if g is not None] for _, gam in per]
+    if len(ds) > 1 and any(gsum):
+        tmax = M.scalar(2.0 * max(sum(g2 * M.start[k] for k, g2 in g) for g in gsum))
+        c = np.zeros(M.n)
+        c[tmax] = 1.0
+        for g in gsum:
+            blk = M.lmi(np.zeros((1, 1)), "worst sum gamma")
+            M.add_scaled_identity(blk, tmax, [0])
+            for k, g2 in g:
+                M.add_scaled_identity(blk, k, [0], sign=-g2)
+    else:
+        c = np.zeros(M.n)
+        for k, g2 in (gsum[0] if gsum else []):
+            c[k] = g2
+
+    def keep(x, value):
+        QC = [None if QCidx[i] is None else _Val(M.values(x, QCidx[i])) for i in range(N)]
+        LC = {key: _Val(M.values(x, idx)) for key, idx in Lidx.items()}
+        Qi_s, gam_s = [], []
+        for (Sidx, gam) in per:
+            Qi = []
+            for i in range(N):
+                Q0, V2, _ = par[i]
+                Q = Q0 + V2 @ M.values(x, Sidx[i]) @ V2.T
+                if QC[i] is not None:
+                    Q = Q + d0.U[i] @ QC[i].value @ d0.U[i].T
+                Qi.append(_Val(Q))
+            Qi_s.append(Qi)
+            gam_s.append([None if g is None else _Val(float(x[g[0]]) * g[1]) for g in gam])
+        return _Built(_Val(value), Qi_s[0], None, QC, LC, {}, gam_s[0], None, mode,
+                      Qi_s=Qi_s, gamma_s=gam_s)
+    return M, c, keep
+
+
+def _barrier_scenario(M, d, s, par, Lidx, QCidx, alpha, xi_min, margin, mode):
+    """One scenario's unknowns S_i, gamma_k and blocks: Q_O,i > 0, Q_i > 0 and the
+    LMI (5.19) as G = -(5.19) - margin I > 0. Returns (S indices, gamma indices)."""
+    N = len(d.part)
+    nn = [p[0] for p in d.part]
+    hk = [h.shape[0] for h in d.Hc]
+    Sidx = [M.symmetric(par[i][1].shape[1], par[i][2]) for i in range(N)]
+    gam = []
+    for k in range(N):
+        if not hk[k]:
+            gam.append(None)
+            continue
+        # gamma_k = g_k^2 * unknown, g_k = ||H_k||: the same problem with unknowns of
+        # order one (the box of the barrier is per unknown)
+        g2 = max(float(np.linalg.norm(d.Hc[k], 2)) ** 2, 1e-300)
+        up = np.inf if xi_min is None else (1.0 - 1e-7) / xi_min[k] ** 2 / g2
+        gam.append((M.scalar(min(1.0, 0.5 * up), lower=0.0, upper=up), g2))
+    for i in range(N):
+        Q0, V2, _ = par[i]
+        if mode == "output":
+            b = M.lmi(Q0 - margin * np.eye(nn[i]), f"Q_O[{i}]{s}")
+            M.add_congruence(b, Sidx[i], V2)
+        if QCidx[i] is not None or mode == "state":
+            b = M.lmi(Q0 - margin * np.eye(nn[i]), f"Q[{i}]{s}")
+            M.add_congruence(b, Sidx[i], V2)
+            if QCidx[i] is not None:
+                M.add_congruence(b, QCidx[i], d.U[i])
+    # LMI (5.19): rows [states of 1..N | H rows of the k with h_k > 0]
+    off = np.cumsum([0] + nn + hk)
+    size = int(off[-1])
+    E = [np.eye(size)[:, off[i]:off[i + 1]] for i in range(N)]
+    Eh = [np.eye(size)[:, off[N + k]:off[N + k + 1]] for k in range(N)]
+    G0 = -margin * np.eye(size)
+    Z = []
+    for i in range(N):
+        sl = slice(off[i], off[i + 1])
+        G0[sl, sl] -= d.W[i]
+        Zi = E[i] @ (d.A[i] + alpha * np.eye(nn[i]))
+        for k in range(N):
+            if hk[k]:
+                # rows of H_k scaled by 1/||H_k|| with gamma_k = ||H_k||^2 * unknown:
+                # a congruence of (5.19), the same inequality, better conditioned
+                Zi = Zi + Eh[k] @ d.Hc[k][:, d.sx[i]] / np.sqrt(gam[k][1])
+        Z.append(Zi)
+        Q0, V2, _ = par[i]
+        G0 -= Zi @ Q0 @ E[i].T + E[i] @ Q0 @ Zi.T
+    blk = M.lmi(G0, f"LMI (5.19){s}")
+    for i in range(N):
+        V2 = par[i][1]
+        M.add_sym(blk, Sidx[i], Z[i] @ V2, E[i] @ V2, sign=-1.0)
+        if QCidx[i] is not None:
+            M.add_sym(blk, QCidx[i], Z[i] @ d.U[i], E[i] @ d.U[i], sign=-1.0)
+    for (i, j), idx in Lidx.items():
+        R = E[j] if mode == "state" else E[j] @ d.U[j]
+        M.add_matrix(blk, idx, E[i] @ d.B[i], R, sign=-1.0)
+    for k in range(N):
+        if gam[k] is not None:
+            M.add_scaled_identity(blk, gam[k][0], range(off[N + k], off[N + k + 1]))
+    return Sidx, gam
+
+
+def _barrier_gain_bounds(M, ds, par, per, Lidx, QCidx, gain_bounds, margin, mode):
+    """Eq. (5.20) in the original coordinates: [[kappa_L I, L_i], [L_i', I]] > 0 per
+    station and [[Q_i, I], [I, kappa_Q I]] > 0 per station and scenario."""
+    kL, kQ = gain_bounds
+    d0 = ds[0]
+    N = len(d0.part)
+    nn, mm = [p[0] for p in d0.part], [p[1] for p in d0.part]
+    for i in range(N):
+        cols = [(j, idx) for (a, j), idx in sorted(Lidx.items()) if a == i]
+        if mm[i] and cols:
+            widths = [nn[j] for j, _ in cols]
+            size = mm[i] + sum(widths)
+            G0 = np.eye(size)
+            G0[:mm[i], :mm[i]] *= kL
+            blk = M.lmi(G0 - margin * np.eye(size), f"gain_L[{i}]")
+            Et = np.eye(size)[:, :mm[i]]
+            o = mm[i]
+            for (j, idx), w in zip(cols, widths):
+                Ec = np.eye(size)[:, o:o + w]
+                T = np.diag(d0.t[j])
+                R = Ec @ T if mode == "state" else Ec @ T @ d0.U[j]
+                M.add_matrix(blk, idx, Et, R)
+                o += w
+        for s, (d, (Sidx, _)) in enumerate(zip(ds, per)):
+            n = nn[i]
+            T = np.diag(d.t[i])
+            Q0, V2, _ = par[i]
+            G0 = np.block([[T @ Q0 @ T, np.eye(n)], [np.eye(n), kQ * np.eye(n)]])
+            blk = M.lmi(G0 - margin * np.eye(2 * n), f"gain_Q[{i}]{s}")
+            Et = np.eye(2 * n)[:, :n]
+            M.add_congruence(blk, Sidx[i], Et @ T @ V2)
+            if QCidx[i] is not None:
+                M.add_congruence(blk, QCidx[i], Et @ T @ d.U[i])
+
+
+def _station_data(d: _Data, i: int, wfac: float, coupling: bool = False) -> _Data:
+    """Station i of ``d`` alone, with its "I" term W_i multiplied by wfac and H = 0,
+    or (``coupling``) one bound H = [H_k,i / ||H_k||]_k stacking the unit-norm
+    columns of station i in every H_k (its share of the coupling columns of (5.19))."""
+    n, m, q = d.part[i]
+    H = np.zeros((0, n))
+    if coupling:
+        cols = [h[:, d.sx[i]] / max(np.linalg.norm(h, 2), 1e-300) for h in d.Hc
+                if h.shape[0]]
+        H = dc.compress_rows(np.vstack(cols)) if cols else H
+    return _Data([d.A[i]], [d.B[i]], [d.C[i]], [d.U[i]], [wfac * d.W[i]], [d.t[i]],
+                 [H], d.pattern[d.su[i], d.sy[i]], [d.qc_kind[i]],
+                 (d.part[i],), (slice(0, n),), (slice(0, m),), (slice(0, q),))
+
+
+def _warm_start(M, ds, mode, alpha, gain_bounds, margin, par, Lidx, QCidx, per):
+    """A strictly feasible start for the barrier from the stations alone.
+
+    Each station's LMI with H = 0 and its "I" term W_i taken 10 times (a small
+    Clarabel problem; every scenario of the station at once) gives Q_i, Q_C,i, L_i
+    with Psi_i <= -9 W_i; the gamma_k are then raised (x4 at a time) until the
+    coupling columns Q_D H_k' fit, which they do for large gamma_k since
+    Psi + sum_k Q_D H_k' H_k Q_D / gamma_k < 0 as gamma_k grows (eq. 5.19). A station
+    whose local problem fails keeps the default start (phase 1 then starts there).
+    """
+    N = len(ds[0].part)
+    opts = dc.resolve_solver(None)[1]
+    for i in range(N):
+        if len(ds) == 1 and _analytic_start(M, ds[0], i, mode, par, Lidx, QCidx, per):
+            continue
+        loc = [_station_data(d, i, 10.0, coupling=True) for d in ds]
+        b, info = _solve_lmi(loc if len(loc) > 1 else loc[0], mode=mode, alpha=alpha,
+                             xi_min=None, gain_bounds=gain_bounds, margin=10 * margin,
+                             name="CLARABEL", opts=opts)
+        if info["status"] not in dc.OK_STATUSES:
+            continue
+        if (i, i) in Lidx:
+            key = (0, 0)
+            val = b.Ld[key].value if mode == "state" else b.LC[key].value
+            _set_start(M, Lidx[(i, i)], np.asarray(val, float))
+        if QCidx[i] is not None and b.QC and b.QC[0] is not None:
+            _set_start(M, QCidx[i], dc.sym(np.asarray(b.QC[0].value, float)))
+        Q0, V2, _ = par[i]
+        Ui = loc[0].U[0]
+        Qc = None if not b.QC or b.QC[0] is None else np.asarray(b.QC[0].value, float)
+        for s, (Sidx, _) in enumerate(per):
+            Qo = np.asarray(b.Qi_s[s][0].value, float)
+            if mode == "output" and Qc is not None:
+                Qo = Qo - Ui @ Qc @ Ui.T          # Q_O^s = Q_i^s - U_i Q_C,i U_i'
+            _set_start(M, Sidx[i], dc.sym(V2.T @ (dc.sym(Qo) - Q0) @ V2))
+    n_state = sum(p[0] for p in ds[0].part)
+    for s, (Sidx, gam) in enumerate(per):
+        act = [g for g in gam if g is not None]
+        blk = [b_ for b_ in M.blocks if b_.name == f"LMI (5.19){s}"][0].freeze()
+        G = blk.value(np.array(M.start))
+        lam = dc.min_eig(G[:n_state, :n_state])
+        if lam <= 0 or not act:
+            continue          # Psi itself is not negative: no gamma helps
+        # gamma_k - margin >= 2 N ||R_k||^2 / lam (R_k the coupling columns of H_k)
+        # makes -Psi - sum_k R_k R_k' / (gamma_k - margin) >= lam / 2 > 0
+        o = n_state
+        hk = [g is not None for g in gam]
+        sizes = [ds[0].Hc[j].shape[0] for j in range(N) if hk[j]]
+        for (k, _g2), h in zip(act, sizes):
+            Rk = G[:n_state, o:o + h]
+            need = 2.0 * len(act) * float(np.linalg.norm(Rk, 2)) ** 2 / lam + 2 * margin
+            M.start[k] = min(max(M.start[k], need), 0.5 * (M.upper[k] + M.start[k]))
+            o += h
+
+
+def _analytic_start(M, d, i, mode, par, Lidx, QCidx, per) -> bool:
+    """Station i's start from a local gain: F_i minimising the spectral abscissa of
+    A_i + B_i F_i C_i, Q the solution of A_cl Q + Q A_cl' + W_i = 0 (or Q = I where
+    A_cl + A_cl' < 0), Q_D,i = c Q with c (A_cl Q + Q A_cl') <= -2 W_i. It fits the
+    clustering (5.15) when U_i = r Q C_i' (as for ``U="local"``, or with U = C_D' in
+    the coordinates of :func:`local_coordinates`): then
+    Q_C = (c / r - 1) / (r C Q C'), Q_O = c Q - U Q_C U', L_C = c F / r. Single
+    output, output mode only; returns False where it does not apply."""
+    import scipy.linalg as sla_
+    n, m, q = d.part[i]
+    if mode != "output" or q != 1 or m == 0 or (i, i) not in Lidx or \
+            any(key[0] == i and key != (i, i) for key in Lidx):
+        return False
+    A, B, C, U = d.A[i], d.B[i], d.C[i], d.U[i]
+    F, ab = _local_abscissa_gain(A, B, C)
+    if not ab < 0:
+        return False
+    Acl = A + B @ F @ C
+    for Q in (dc.sym(sla_.solve_continuous_lyapunov(Acl, -d.W[i])), np.eye(n)):
+        v = Q @ C.T
+        r = float((v.T @ U).item() / (v.T @ v).item())
+        Nq = -dc.sym(Acl @ Q + Q @ Acl.T)
+        if r > 0 and np.linalg.norm(U - r * v) <= 1e-3 * np.linalg.norm(U) and \
+                dc.min_eig(Nq) > 0:
+            break
+    else:
+        return False
+    # c N >= 2 W makes Psi_i = -c N + W <= -W; c >= r keeps Q_O > 0
+    c = max(2.0 * dc.max_eig(d.W[i]) / dc.min_eig(Nq), 2.0 * r)
+    S = float((C @ Q @ C.T).item())
+    Qc = np.array([[(c / r - 1.0) / (r * S)]])
+    if QCidx[i] is None and abs(Qc[0, 0]) > 0:
+        return False
+    Qo = c * Q - U @ Qc @ U.T
+    Q0, V2, _ = par[i]
+    _set_start(M, Lidx[(i, i)], c * F / r)
+    if QCidx[i] is not None:
+        _set_start(M, QCidx[i], Qc)
+    for Sidx, _ in per:
+        _set_start(M, Sidx[i], dc.sym(V2.T @ (dc.sym(Qo) - Q0) @ V2))
+    return True
+
+
+def _set_start(M, idx: np.ndarray, val: np.ndarray) -> None:
+    ok = idx >= 0
+    for k, v in zip(idx[ok].ravel(), val[ok].ravel()):
+        M.start[int(k)] = float(v)
