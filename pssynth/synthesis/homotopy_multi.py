@@ -30,6 +30,7 @@ from typing import Sequence
 import numpy as np
 
 from pssynth.errors import InfeasibleError
+from pssynth.synthesis._descent import bfgs_best, last_point_cache
 from pssynth.synthesis.certify import closed_loop
 from pssynth.synthesis.norms import hinf_norm_verified
 from pssynth.synthesis.homotopy import (HomotopyOptions, HomotopyResult, _active_peaks,
@@ -133,33 +134,9 @@ def _abscissa_grad(loops, K, entries):
 def _stabilise(loops, Kof, th, entries, iters, target=-1e-2):
     """Move every scenario's spectral abscissa below ``target`` (BFGS on the largest
     real part over the scenarios, the best point kept). Returns (theta, evaluations)."""
-    import warnings
-
-    import scipy.optimize as so
-    best = {"a": np.inf, "x": np.asarray(th, float), "n": 0}
-
-    class _Done(Exception):
-        pass
-
-    def f(x):
-        best["n"] += 1
-        a, g = _abscissa_grad(loops, Kof(1.0, x), entries)
-        if a < best["a"]:
-            best["a"], best["x"] = a, np.array(x, float)
-        if a < target:
-            raise _Done
-        return a, g
-
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        try:
-            so.minimize(f, best["x"], jac=True, method="BFGS",
-                        options={"maxiter": int(max(iters, 100)), "gtol": 1e-12})
-        except _Done:
-            pass
-        except (ValueError, np.linalg.LinAlgError, FloatingPointError):
-            pass
-    return best["x"], best["n"]
+    x, _, n = bfgs_best(lambda x: _abscissa_grad(loops, Kof(1.0, x), entries), th,
+                        max(iters, 100), stop_below=target)
+    return x, n
 
 
 def _theta_of(ctrl, g: GeneralizedPlant, orders, n: int, entries) -> np.ndarray:
@@ -473,14 +450,7 @@ def _damping_epigraph(loops, Kof, th, entries, aim: float, shift: float,
                 dh.append(_at(G, entries))
         return z, dz, np.array(hs), np.array(dh)
 
-    cache = {}
-
-    def ev(x):
-        key = x.tobytes()
-        if key not in cache:
-            cache.clear()
-            cache[key] = values(x)
-        return cache[key]
+    ev = last_point_cache(values)
 
     z0, _, h0, _ = ev(np.r_[th, 0.0])
     if not z0.size or np.max(h0) > gamma_max:

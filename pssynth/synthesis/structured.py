@@ -655,18 +655,11 @@ def _abscissa_descent(probs, theta, iters, target=-1e-2):
     kept feasible by ``feasible_theta``, the best point returned. The abscissa is
     nonsmooth where eigenvalues coalesce; BFGS is known to work well on it (the HIFOO
     approach). Returns ``(theta, abscissa)``."""
-    import warnings
-
-    import scipy.optimize as so
+    from pssynth.synthesis._descent import bfgs_best
     G = probs[0].gains
-    best = {"a": np.inf, "x": probs[0].feasible_theta(theta)}
-
-    class _Done(Exception):
-        pass
 
     def f(x):
-        th = probs[0].feasible_theta(x)
-        K = G.K(th)
+        K = G.K(probs[0].feasible_theta(x))
         worst, grad = -np.inf, np.zeros(G.m)
         for p in probs:
             lam, a, b = p.loop.eig_sensitivities(K)
@@ -674,23 +667,11 @@ def _abscissa_descent(probs, theta, iters, target=-1e-2):
             if lam[k].real + p.alpha > worst:
                 worst = float(lam[k].real + p.alpha)
                 grad = np.real(a[k, G.rows] * b[G.cols, k])
-        if worst < best["a"]:
-            best["a"], best["x"] = worst, th
-        if worst < target:
-            raise _Done
         return worst, grad
 
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        try:
-            so.minimize(f, best["x"], jac=True, method="BFGS",
-                        options={"maxiter": int(iters), "gtol": 1e-12})
-        except _Done:
-            pass
-        except (ValueError, np.linalg.LinAlgError, FloatingPointError):
-            pass
-    return best["x"], best["a"]
-
+    x, a, _ = bfgs_best(f, probs[0].feasible_theta(theta), iters, stop_below=target,
+                        keep=probs[0].feasible_theta)
+    return x, a
 
 def _descend_gamma(prob, theta, target, *, max_iter, log, progress, t0,
                    p_ladder=((1.001, 1e-7), (1.02, 1e-4), (1.1, 1e-2), (1.3, 1e-1))):

@@ -41,6 +41,7 @@ from pssynth.synthesis._closedloop import brl_are
 from pssynth.synthesis.norms import spectral_abscissa
 from pssynth.synthesis._smalllmi import solve_barrier
 from pssynth.options import with_overrides
+from pssynth.synthesis._descent import last_point_cache
 from pssynth.synthesis.plant import GeneralizedPlant
 from pssynth.synthesis.results import Certificate
 from pssynth.synthesis.structured import (StructuredResult, _channels, _descend_norm_gradient,
@@ -240,18 +241,9 @@ def _damping_and_grad(p, theta, band, n_low):
 
 
 def _last_point_cache(fn):
-    """fn(x) memoised for the last x (SLSQP asks for a constraint's value and its
-    Jacobian at the same point)."""
-    cache: dict = {}
-
-    def ev(x):
-        key = x.tobytes()
-        if key not in cache:
-            cache.clear()
-            cache[key] = fn(x)
-        return cache[key]
-    return ev
-
+    """fn(x) memoised for the last x (:func:`pssynth.synthesis._descent.last_point_cache`;
+    SLSQP asks for a constraint's value and its Jacobian at the same point)."""
+    return last_point_cache(fn)
 
 def _sqp_common(probs, m):
     """SLSQP pieces both SQPs share: the H2-channel equality on theta (if any) and the

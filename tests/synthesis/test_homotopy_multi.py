@@ -82,16 +82,7 @@ def test_a_scenario_the_nominal_design_leaves_unstable_is_stabilised():
 
 def test_damping_region_over_scenarios():
     # lightly damped oscillatory scenarios; zeta_min must hold in every one
-    def osc(w):
-        return GeneralizedPlant(
-            A=[[-0.05, w, 0.2, 0.0], [-w, -0.05, 0.0, 0.0], [0.1, 0.0, -0.05, 1.0],
-               [0.0, 0.0, -1.0, -0.05]],
-            B1=np.eye(4)[:, :2], B2=np.array([[0, 0], [1.0, 0], [0, 0], [0, 1.0]]),
-            C1=np.vstack([np.eye(4)[:2], np.zeros((2, 4))]),
-            C2=np.array([[0, 1.0, 0, 0], [0, 0, 0, 1.0]]),
-            D12=np.vstack([np.zeros((2, 2)), 0.3 * np.eye(2)]),
-            D21=0.1 * np.eye(2), partition=((2, 1, 1), (2, 1, 1)))
-    plants = [osc(2.0), osc(2.6)]
+    plants = _osc_plants()
     r = homotopy_hinf_multi(plants, [1, 1], zeta_min=0.15, raise_on_failure=False)
     z = []
     for g in plants:
