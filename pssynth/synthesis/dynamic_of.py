@@ -46,7 +46,8 @@ from pssynth.synthesis.results import (Certificate, DecentralizedController,
                                        package_versions)
 from pssynth.synthesis.static_of import closed_loop_lmi, nominal_cover_ratio
 
-__all__ = ["dynamic_output_feedback", "DynamicOFResult", "extended_subsystem",
+__all__ = ["dynamic_output_feedback", "DynamicOptions", "DynamicOFResult",
+           "extended_subsystem",
            "line_search_trace", "full_closed_loop"]
 
 ALGORITHM = ("Algorithms II+III: decentralized dynamic output feedback by sequential "
@@ -627,25 +628,16 @@ def _certify(plant, e: _Ext, Qs: list, Kb: list, gam: list, X: list | None,
     return cert, ctrl, Qo, xi, by, unstable
 
 
-# ----------------------------------------------------------------------------- main
+# ----------------------------------------------------------------------------- options
 
-def dynamic_output_feedback(plant: InterconnectedPlant, orders, *,
-                            gamma_weight: float = 0.1, alpha: float = 0.0,
-                            max_iter: int = 50, tol: float = 1e-6,
-                            time_limit_s: float | None = None, margin: float = 1e-6,
-                            solver=None, progress: Callable[[dict], Any] | None = None,
-                            raise_on_failure: bool = True, xi_min=None,
-                            scaling=None, relax: float = 1e-2,
-                            k_step: str = "least_norm", k_bound: float = 100.0,
-                            solver_opts: dict | None = None) -> DynamicOFResult:
-    """Robust decentralized dynamic output feedback (Algorithms II + III, Section 5.3).
+@dataclass(frozen=True)
+class DynamicOptions:
+    """Options of :func:`dynamic_output_feedback` (Algorithms II + III) and of
+    :func:`~pssynth.synthesis.dynamic_multi.dynamic_output_feedback_multi`; every field
+    can also be given to them by name.
 
     Parameters
     ----------
-    plant : InterconnectedPlant
-        The interconnected plant (eqs. 5.1-5.2).
-    orders : int or sequence of int
-        Controller order n_ci per subsystem (0 gives a static gain D_ci).
     gamma_weight : float
         Weight c of tr(Gamma) in the Algorithm II objective
         tr(Y_k X + X_k Y) + c tr(Gamma) (eq. 5.48); larger values favour larger xi_i.
@@ -691,6 +683,388 @@ def dynamic_output_feedback(plant: InterconnectedPlant, orders, *,
         Bound on ||K_i||_2 in the ``"max_margin"`` stage.
     solver_opts : dict, optional
         Extra solver options.
+    """
+
+    gamma_weight: float = 0.1
+    alpha: float = 0.0
+    max_iter: int = 50
+    tol: float = 1e-6
+    time_limit_s: float | None = None
+    margin: float = 1e-6
+    solver: Any = None
+    progress: Callable[[dict], Any] | None = None
+    raise_on_failure: bool = True
+    xi_min: Any = None
+    scaling: Any = None
+    relax: float = 1e-2
+    k_step: str = "least_norm"
+    k_bound: float = 100.0
+    solver_opts: dict | None = None
+
+
+def _check_k_step(k_step) -> None:
+    if k_step not in ("least_norm", "max_margin"):
+        raise SynthesisInputError(f"k_step: expected 'least_norm' or 'max_margin', got "
+                                  f"{k_step!r}", field="k_step",
+                                  expected="least_norm | max_margin", got=k_step)
+
+
+def _xi_vector(xi_min, N: int):
+    """``xi_min`` as N values (a scalar is repeated), or None."""
+    if xi_min is None:
+        return None
+    xi_v = np.atleast_1d(np.asarray(xi_min, dtype=float))
+    return np.full(N, float(xi_v[0])) if xi_v.size == 1 else xi_v
+
+
+def _validate(plant, orders, o: DynamicOptions):
+    """Checked inputs of Algorithms II + III: (controller orders n_ci, xi_min vector)."""
+    require_continuous(plant, "dynamic_output_feedback")
+    if not isinstance(plant, InterconnectedPlant):
+        raise SynthesisInputError(
+            f"plant: expected an InterconnectedPlant, got {type(plant).__name__}",
+            field="plant", expected="InterconnectedPlant", got=type(plant).__name__)
+    N = plant.N
+    nc = _orders(orders, N)
+    _check_k_step(o.k_step)
+    for name_, lo in (("gamma_weight", 0.0), ("alpha", 0.0), ("tol", 0.0),
+                      ("margin", 0.0), ("relax", 0.0), ("k_bound", 0.0)):
+        v = getattr(o, name_)
+        if not np.isfinite(v) or v < lo or (name_ in ("margin", "k_bound") and v <= 0):
+            raise SynthesisInputError(f"{name_}: expected a finite value >= {lo}, got {v}",
+                                      field=name_, expected=f">= {lo}", got=v)
+    if int(o.max_iter) < 0:
+        raise SynthesisInputError(f"max_iter: expected >= 0, got {o.max_iter}",
+                                  field="max_iter", expected=">= 0", got=o.max_iter)
+    xi_v = _xi_vector(o.xi_min, N)
+    if xi_v is not None and (xi_v.shape != (N,) or np.any(xi_v <= 0)):
+        raise SynthesisInputError(f"xi_min: expected a positive scalar or {N} values, "
+                                  f"got {o.xi_min!r}", field="xi_min",
+                                  expected=f"({N},)", got=o.xi_min)
+    return nc, xi_v
+
+
+# ----------------------------------------------------------------------------- run state
+
+@dataclass
+class _Run:
+    """The state one run of Algorithms II + III shares between its phases: the inputs,
+    the compiled problems (LMI-B/LMI-C of Algorithm II, the LMI in K_D of Algorithm
+    III), the Table 5.3 log and the timings; also the context of :func:`_fail`."""
+    plant: Any
+    o: DynamicOptions
+    nc: list
+    xi_v: Any
+    name: str
+    opts: dict
+    e: _Ext
+    settings: dict
+    t_start: float
+    ccl: Any = None
+    ks: Any = None
+    log: list = None
+    timings: dict = None
+    kinfo: list = None
+    last_fail: str = ""
+
+    def record(self, entry: dict) -> None:
+        """Append a log entry and report it to ``progress``."""
+        self.log.append(entry)
+        if self.o.progress is not None:
+            self.o.progress(dict(entry))
+
+    def add_solve(self, info: dict) -> None:
+        """Add a solve's compile and solve times."""
+        self.timings["compile_s"] += info["compile_s"]
+        self.timings["solve_s"] += info["solve_s"]
+
+
+def _settings(nc, o: DynamicOptions, xi_v, name, opts) -> dict:
+    return {"orders": tuple(nc), "gamma_weight": o.gamma_weight, "alpha": o.alpha,
+            "max_iter": int(o.max_iter), "tol": o.tol, "time_limit_s": o.time_limit_s,
+            "margin": o.margin, "xi_min": None if xi_v is None else tuple(xi_v),
+            "scaling": o.scaling if isinstance(o.scaling, (str, type(None))) else "given",
+            "relax": o.relax, "k_step": o.k_step, "k_bound": o.k_bound, "solver": name,
+            "solver_opts": opts}
+
+
+def _setup(plant, nc, xi_v, o: DynamicOptions, t_start: float, e: _Ext | None = None
+           ) -> _Run:
+    """Prepare the extended, scaled data (eqs. 5.26-5.28; unless ``e`` is given) and
+    compile both problems once: LMI-B (5.45), LMI-C (5.40) with the coupling (5.47) of
+    Algorithm II, and the LMI in K_D of Algorithm III."""
+    name, opts = dc.resolve_solver(o.solver, o.solver_opts)
+    if e is None:
+        e = _prepare(plant, nc, o.scaling, o.alpha)
+    run = _Run(plant=plant, o=o, nc=nc, xi_v=xi_v, name=name, opts=opts, e=e,
+               settings=_settings(nc, o, xi_v, name, opts), t_start=t_start,
+               log=[], kinfo=[])
+    t0 = time.perf_counter()
+    run.ccl = _build_ccl(e, gamma_weight=o.gamma_weight, xi_min=xi_v, margin=o.margin)
+    run.ks = _build_kstep(e, margin=o.margin)
+    run.timings = {"build_s": time.perf_counter() - t0, "compile_s": 0.0, "solve_s": 0.0}
+    return run
+
+
+def _values(vs) -> list:
+    return [dc.sym(np.asarray(v.value, dtype=float)) for v in vs]
+
+
+def _gamma_values(gs) -> list:
+    return [None if g is None else float(g.value) for g in gs]
+
+
+def _trace(Xk, Yk) -> float:
+    return sum(float(np.sum(x * y)) for x, y in zip(Xk, Yk))
+
+
+# ----------------------------------------------------------------------------- Algorithm II
+
+def _initial_point(run: _Run):
+    """Step 0 of Algorithm II: a feasible point of LMI-B, LMI-C and the coupling
+    (objective tr(X) + tr(Y) + c tr(Gamma)). Returns ``(X_0, Y_0, gamma_0, tr(X_0 Y_0))``
+    or a failed result (binding ``"lmi_B_C"``, or ``"numerical"`` on solver_error)."""
+    t0 = time.perf_counter()
+    info = dc.solve(run.ccl.prob, run.name, run.opts)
+    run.add_solve(info)
+    status = info["status"]
+    if status not in dc.OK_STATUSES:
+        run.record({"iteration": 0, "inner_iterations": info["iterations"],
+                    "trace_XY": None, "objective": None, "t": None,
+                    "time_s": time.perf_counter() - t0, "status": status})
+        if status == "solver_error":
+            return _fail(run, "numerical", status,
+                         "LMI-B/LMI-C/coupling could not be solved (solver_error, also "
+                         "without equilibration): infeasibility is NOT proven; try "
+                         "scaling='balance' or another solver")
+        return _fail(run, "lmi_B_C", status,
+                     f"LMI-B/LMI-C with the coupling [[Y, I], [I, X]] >= 0 are "
+                     f"infeasible (status {status}): no decentralized controller "
+                     f"satisfies the robust condition (5.35)"
+                     + (" with this xi_min; lower xi_min" if run.xi_v is not None else
+                        "; check stabilisability/detectability of each subsystem"))
+    Xk, Yk, gk = _values(run.ccl.X), _values(run.ccl.Y), _gamma_values(run.ccl.gam)
+    trk = _trace(Xk, Yk)
+    run.record({"iteration": 0, "inner_iterations": info["iterations"], "trace_XY": trk,
+                "objective": float(run.ccl.prob.value), "t": None,
+                "time_s": time.perf_counter() - t0, "status": status})
+    return Xk, Yk, gk, trk
+
+
+def _ccl_step(run: _Run, k: int, Xk, Yk, gk, trk):
+    """One cone-complementarity iteration k of Algorithm II: the linearised problem
+    min tr(Y_k X + X_k Y) + c tr(Gamma) (eq. 5.48), the exact line search (5.49), and
+    the weakening of c when the c tr(Gamma) term took the decrease.
+
+    Returns ``(X_k+1, Y_k+1, gamma_k+1, tr, stop)``; ``stop`` is non-empty when the
+    solver failed (then the point is unchanged)."""
+    ccl, ntil = run.ccl, sum(run.e.ne)
+    t0 = time.perf_counter()
+    for i in range(run.e.N):
+        ccl.Xk[i].value = Xk[i]
+        ccl.Yk[i].value = Yk[i]
+    info = dc.solve(ccl.prob, run.name, run.opts)
+    run.add_solve(info)
+    if info["status"] not in dc.OK_STATUSES:
+        run.record({"iteration": k, "inner_iterations": info["iterations"],
+                    "trace_XY": trk, "objective": None, "t": None,
+                    "time_s": time.perf_counter() - t0, "status": info["status"]})
+        return Xk, Yk, gk, trk, f"solver failed at iteration {k} (status {info['status']})"
+    Xs, Ys, gs = _values(ccl.X), _values(ccl.Y), _gamma_values(ccl.gam)
+    dX = [a - b for a, b in zip(Xs, Xk)]
+    dY = [a - b for a, b in zip(Ys, Yk)]
+    t, fnew = line_search_trace(Xk, Yk, dX, dY)
+    c_used = float(ccl.c.value)
+    slow = (trk - fnew) < 0.01 * max(trk - ntil, 0.0)
+    if slow and c_used > 0:
+        # the c tr(Gamma) term took (almost) the whole decrease of the linearised
+        # objective, so (5.49) gives t ~ 0 and the next subproblem is nearly the
+        # same: weaken c so that tr(XY) can decrease
+        ccl.c.value = (c_used * 0.1 if c_used > 1e-6 * max(run.o.gamma_weight, 1e-300)
+                       else 0.0)
+    Xk = [a + t * d for a, d in zip(Xk, dX)]
+    Yk = [a + t * d for a, d in zip(Yk, dY)]
+    gk = [None if a is None else a + t * (b - a) for a, b in zip(gk, gs)]
+    trk = _trace(Xk, Yk)
+    run.record({"iteration": k, "inner_iterations": info["iterations"],
+                "trace_XY": trk, "objective": float(ccl.prob.value), "t": t,
+                "sum_gamma": float(sum(g for g in gk if g is not None)),
+                "gamma_weight": c_used,
+                "time_s": time.perf_counter() - t0, "status": info["status"]})
+    return Xk, Yk, gk, trk, ""
+
+
+def _run_algorithm_ii(run: _Run, Xk, Yk, gk, trk):
+    """Algorithm II (Section 5.3, eqs. 5.39-5.49) from the step-0 point, trying
+    Algorithm III whenever tr(XY) - n~ < tol or X = Y_k^-1 satisfies LMI-C.
+
+    Returns ``(best, stop, X_k, Y_k)``: ``best`` the certified design of
+    :func:`_run_algorithm_iii` (None without one), ``stop`` why the iteration ended."""
+    o, ntil = run.o, sum(run.e.ne)
+    best, stall, k = None, 0, 0
+    while True:
+        gap = trk - ntil
+        if gap < o.tol:
+            best = _run_algorithm_iii(run, Yk, Xk, k)
+            stop = f"converged: tr(XY) - n~ = {gap:.3g} < tol = {o.tol:g}"
+            break
+        # cheap numpy test: does X = Y_k^-1 satisfy LMI-C? then K exists (unstructured)
+        Xinv = [np.linalg.inv(y) for y in Yk]
+        if _lmiC_numpy(run.e, Xinv, [1.0 if g is None else g for g in gk]) < -0.1 * o.margin:
+            best = _run_algorithm_iii(run, Yk, Xk, k)
+            if best is not None:
+                stop = (f"controller found at iteration {k}: X = Y_k^-1 satisfies LMI-C "
+                        f"(tr(XY) - n~ = {gap:.3g})")
+                break
+        if k >= int(o.max_iter):
+            stop = f"iteration limit max_iter = {o.max_iter} reached (tr(XY) - n~ = {gap:.3g})"
+            break
+        if o.time_limit_s is not None and time.perf_counter() - run.t_start > o.time_limit_s:
+            stop = f"time limit {o.time_limit_s:g} s reached (tr(XY) - n~ = {gap:.3g})"
+            break
+        k += 1
+        prev = trk
+        Xk, Yk, gk, trk, stop = _ccl_step(run, k, Xk, Yk, gk, trk)
+        if stop:
+            break
+        tiny = prev - trk < max(1e-9 * ntil, 1e-3 * o.tol)
+        stall = stall + 1 if tiny and float(run.ccl.c.value) == 0.0 else 0
+        if stall >= 3:
+            stop = f"no progress: tr(XY) decreased by < {max(1e-9 * ntil, 1e-3 * o.tol):.1g} " \
+                   f"in 3 iterations (tr(XY) - n~ = {trk - ntil:.3g})"
+            break
+    if best is None and not stop.startswith("converged"):
+        # last attempt at the final point
+        best = _run_algorithm_iii(run, Yk, Xk, k)
+    return best, stop, Xk, Yk
+
+
+# ----------------------------------------------------------------------------- Algorithm III
+
+def _run_algorithm_iii(run: _Run, Y_, X_, at: int):
+    """Algorithm III at Q = Y_ (Theorem 5.3: the BMI (5.35) as an LMI in K_D), the
+    alpha shift undone on A_ci, then the numpy certificate.
+
+    Returns ``(certificate tuple, K blocks, gammas, message, at)`` of a certified
+    design, or None (the reason in ``run.last_fail``)."""
+    o, e = run.o, run.e
+    ok, Kb, gam, infos, msg = _kstep_solve(run.ks, e, Y_, xi_min=run.xi_v, name=run.name,
+                                           opts=run.opts, relax=o.relax, k_step=o.k_step,
+                                           k_bound=o.k_bound)
+    if ok and o.alpha:
+        Kb = [np.array(Kq) for Kq in Kb]
+        for i_, Kq in enumerate(Kb):
+            Kq[:e.nc[i_], :e.nc[i_]] -= o.alpha * np.eye(e.nc[i_])
+    for inf in infos:
+        run.add_solve(inf)
+    run.kinfo.append({"at_iteration": at, "stage": "Algorithm III", "message": msg,
+                      "statuses": [i_["status"] for i_ in infos],
+                      "inner_iterations": [i_["iterations"] for i_ in infos],
+                      "wall_s": sum(i_["wall_s"] for i_ in infos)})
+    if not ok:
+        run.last_fail = msg
+        return None
+    cert = _certify(run.plant, e, Y_, Kb, gam, X_, Y_, margin=o.margin, xi_min=run.xi_v,
+                    alpha=o.alpha)
+    if not cert[0].certified:
+        run.last_fail = "Algorithm III K_D failed the numpy certificate: " + \
+            cert[0].summary()
+        return None
+    return (cert, Kb, gam, msg, at)
+
+
+# ----------------------------------------------------------------------------- result
+
+def _result(run: _Run, best, stop: str, Xk, Yk) -> DynamicOFResult:
+    """The result of a run: the certified design ``best`` with its certificate, or the
+    failure (binding ``"certificate"`` or ``"coupling"``) when there is none."""
+    run.timings["total_s"] = time.perf_counter() - run.t_start
+    log, nc = run.log, run.nc
+    solver_info = {"name": run.name, "version": dc.solver_version(run.name),
+                   "status": log[-1]["status"] if log else "", "tolerances": run.opts,
+                   "algorithm_III": tuple(run.kinfo)}
+    if best is None:
+        reason = run.last_fail or "Algorithm III was not reached"
+        binding = "certificate" if "certificate" in reason else "coupling"
+        return _fail(run, binding, solver_info["status"],
+                     f"no certified decentralized controller of orders {nc}: {reason}; "
+                     f"Algorithm II stopped: {stop}. Try more iterations (max_iter), a "
+                     f"larger controller order, a smaller gamma_weight or dropping xi_min",
+                     variables={"X_i": tuple(Xk), "Y_i": tuple(Yk)}, stop=stop,
+                     solver_info=solver_info)
+    (cert, ctrl, Qo, xi, by, unstable), Kb, gam, kmsg, at = best
+    msg = (f"certified: orders {tuple(nc)}, xi = [{', '.join(f'{v:.4g}' for v in xi)}], "
+           f"spectral abscissa {cert.spectral_abscissa:.4g}; nominal stability by "
+           f"{'the BMI (xi_i >= 1)' if by == 'lyapunov' else 'eigenvalues only'}; "
+           f"{len(log) - 1} iterations ({stop}); {kmsg}"
+           + (f"; unstable local controllers {list(unstable)}" if unstable else ""))
+    return DynamicOFResult(
+        algorithm=ALGORITHM, controller=ctrl,
+        gamma=float(sum(g for g in gam if g is not None)),
+        bounds={"xi": tuple(xi), "gamma_i": cert.details["gamma_certified"]},
+        solver=solver_info, iterations=tuple(log), timings=run.timings, certificate=cert,
+        settings=run.settings, versions=package_versions(),
+        variables={"X_i": tuple(Xk), "Y_i": tuple(Yk), "Q_i": tuple(Qo),
+                   "K_i": tuple(Kb), "algorithm_III_at_iteration": at},
+        success=bool(cert.certified), message=msg, orders=tuple(nc), xi=tuple(xi),
+        nominal_certified_by=by, stop_reason=stop, unstable_controllers=unstable,
+        tf_coefficients=_tf_coeffs(ctrl))
+
+
+def _fail(run: _Run, binding: str, status: str, message: str, variables=None, stop="",
+          solver_info=None) -> DynamicOFResult:
+    """Raise :class:`~pssynth.errors.InfeasibleError` (``raise_on_failure``) or return
+    the failed result of ``run``."""
+    timings = dict(run.timings)
+    timings["total_s"] = time.perf_counter() - run.t_start
+    if run.o.raise_on_failure:
+        raise InfeasibleError(message, status=status, binding=binding,
+                              partial=tuple(run.log))
+    return DynamicOFResult(
+        algorithm=ALGORITHM, controller=None, solver=solver_info or
+        {"name": run.name, "version": dc.solver_version(run.name), "status": status,
+         "tolerances": run.opts}, iterations=tuple(run.log), timings=timings,
+        certificate=None, settings=run.settings, versions=package_versions(),
+        variables=variables or {}, success=False,
+        message=f"failed ({binding}): {message}", orders=tuple(run.nc),
+        stop_reason=stop or message)
+
+
+# ----------------------------------------------------------------------------- main
+
+def _design(plant, nc, xi_v, o: DynamicOptions, t_start: float, e: _Ext | None = None
+            ) -> tuple[DynamicOFResult, _Ext]:
+    """Algorithms II + III on checked inputs; also returns the extended data (shared
+    with :mod:`pssynth.synthesis.dynamic_multi`, which then need not prepare it)."""
+    run = _setup(plant, nc, xi_v, o, t_start, e)
+    start = _initial_point(run)
+    if isinstance(start, DynamicOFResult):
+        return start, run.e
+    best, stop, Xk, Yk = _run_algorithm_ii(run, *start)
+    return _result(run, best, stop, Xk, Yk), run.e
+
+
+def dynamic_output_feedback(plant: InterconnectedPlant, orders,
+                            options: DynamicOptions | None = None,
+                            **overrides) -> DynamicOFResult:
+    """Robust decentralized dynamic output feedback (Algorithms II + III, Section 5.3).
+
+    Parameters
+    ----------
+    plant : InterconnectedPlant
+        The interconnected plant (eqs. 5.1-5.2).
+    orders : int or sequence of int
+        Controller order n_ci per subsystem (0 gives a static gain D_ci).
+    options : DynamicOptions, optional
+        The options (default ``DynamicOptions()``): ``gamma_weight`` (c of eq. 5.48),
+        ``alpha`` (Remark 5.1), ``max_iter``, ``tol``, ``time_limit_s``, ``margin``,
+        ``solver``, ``progress``, ``raise_on_failure``, ``xi_min``, ``scaling``,
+        ``relax``, ``k_step``, ``k_bound``, ``solver_opts``; see
+        :class:`DynamicOptions` and ``docs/algorithms.md``, "Algorithms II and III".
+    **overrides
+        Any field of :class:`DynamicOptions` by name (``xi_min=1.0``,
+        ``k_step="max_margin"``, ...), replacing the value in ``options``; an unknown
+        name raises :class:`~pssynth.errors.OptionError`.
 
     Returns
     -------
@@ -714,6 +1088,11 @@ def dynamic_output_feedback(plant: InterconnectedPlant, orders, *,
 
     Notes
     -----
+    The phases: :func:`_setup` (extended data, both problems compiled once),
+    :func:`_initial_point` (step 0), :func:`_run_algorithm_ii` (the cone-complementarity
+    loop, :func:`_ccl_step`), :func:`_run_algorithm_iii` (the LMI in K_D and the numpy
+    certificate) and :func:`_result`.
+
     Elimination (Theorem 5.3) gives LMI-B and LMI-C for an unstructured K; with
     block-diagonal X, Y, N_B, N_C the LMIs keep the subsystem structure, but Algorithm
     III can still fail for a block-diagonal K_D at the Q* found. In that case the
@@ -731,228 +1110,9 @@ def dynamic_output_feedback(plant: InterconnectedPlant, orders, *,
     >>> bool(r.success), r.orders
     (True, (1, 0))
     """
+    from pssynth.options import with_overrides
+
     t_start = time.perf_counter()
-    require_continuous(plant, "dynamic_output_feedback")
-    if not isinstance(plant, InterconnectedPlant):
-        raise SynthesisInputError(
-            f"plant: expected an InterconnectedPlant, got {type(plant).__name__}",
-            field="plant", expected="InterconnectedPlant", got=type(plant).__name__)
-    N = plant.N
-    nc = _orders(orders, N)
-    if k_step not in ("least_norm", "max_margin"):
-        raise SynthesisInputError(f"k_step: expected 'least_norm' or 'max_margin', got "
-                                  f"{k_step!r}", field="k_step",
-                                  expected="least_norm | max_margin", got=k_step)
-    for name_, v, lo in (("gamma_weight", gamma_weight, 0.0), ("alpha", alpha, 0.0),
-                         ("tol", tol, 0.0), ("margin", margin, 0.0), ("relax", relax, 0.0),
-                         ("k_bound", k_bound, 0.0)):
-        if not np.isfinite(v) or v < lo or (name_ in ("margin", "k_bound") and v <= 0):
-            raise SynthesisInputError(f"{name_}: expected a finite value >= {lo}, got {v}",
-                                      field=name_, expected=f">= {lo}", got=v)
-    if int(max_iter) < 0:
-        raise SynthesisInputError(f"max_iter: expected >= 0, got {max_iter}",
-                                  field="max_iter", expected=">= 0", got=max_iter)
-    xi_v = None
-    if xi_min is not None:
-        xi_v = np.atleast_1d(np.asarray(xi_min, dtype=float))
-        xi_v = np.full(N, float(xi_v[0])) if xi_v.size == 1 else xi_v
-        if xi_v.shape != (N,) or np.any(xi_v <= 0):
-            raise SynthesisInputError(f"xi_min: expected a positive scalar or {N} values, "
-                                      f"got {xi_min!r}", field="xi_min",
-                                      expected=f"({N},)", got=xi_min)
-    name, opts = dc.resolve_solver(solver, solver_opts)
-    e = _prepare(plant, nc, scaling, alpha)
-    ntil = sum(e.ne)
-    settings = {"orders": tuple(nc), "gamma_weight": gamma_weight, "alpha": alpha,
-                "max_iter": int(max_iter), "tol": tol, "time_limit_s": time_limit_s,
-                "margin": margin, "xi_min": None if xi_v is None else tuple(xi_v),
-                "scaling": scaling if isinstance(scaling, (str, type(None))) else "given",
-                "relax": relax, "k_step": k_step, "k_bound": k_bound, "solver": name,
-                "solver_opts": opts}
-    t0 = time.perf_counter()
-    ccl = _build_ccl(e, gamma_weight=gamma_weight, xi_min=xi_v, margin=margin)
-    ks = _build_kstep(e, margin=margin)
-    build_s = time.perf_counter() - t0
-    log: list[dict] = []
-    timings = {"build_s": build_s, "compile_s": 0.0, "solve_s": 0.0}
-
-    def record(entry):
-        log.append(entry)
-        if progress is not None:
-            progress(dict(entry))
-
-    # step 0: a feasible point (objective tr(X) + tr(Y) + c tr(Gamma))
-    t0 = time.perf_counter()
-    info = dc.solve(ccl.prob, name, opts)
-    timings["compile_s"] += info["compile_s"]
-    timings["solve_s"] += info["solve_s"]
-    vals = lambda vs: [dc.sym(np.asarray(v.value, dtype=float)) for v in vs]
-    gvals = lambda gs: [None if g is None else float(g.value) for g in gs]
-    if info["status"] not in dc.OK_STATUSES:
-        record({"iteration": 0, "inner_iterations": info["iterations"], "trace_XY": None,
-                "objective": None, "t": None, "time_s": time.perf_counter() - t0,
-                "status": info["status"]})
-        if info["status"] == "solver_error":
-            return _fail(raise_on_failure, "numerical", info["status"],
-                         "LMI-B/LMI-C/coupling could not be solved (solver_error, also "
-                         "without equilibration): infeasibility is NOT proven; try "
-                         "scaling='balance' or another solver", log, timings, t_start,
-                         settings, nc, name, opts)
-        return _fail(raise_on_failure, "lmi_B_C", info["status"],
-                     f"LMI-B/LMI-C with the coupling [[Y, I], [I, X]] >= 0 are "
-                     f"infeasible (status {info['status']}): no decentralized controller "
-                     f"satisfies the robust condition (5.35)"
-                     + (" with this xi_min; lower xi_min" if xi_v is not None else
-                        "; check stabilisability/detectability of each subsystem"),
-                     log, timings, t_start, settings, nc, name, opts)
-    Xk, Yk, gk = vals(ccl.X), vals(ccl.Y), gvals(ccl.gam)
-    trk = sum(float(np.sum(x * y)) for x, y in zip(Xk, Yk))
-    record({"iteration": 0, "inner_iterations": info["iterations"], "trace_XY": trk,
-            "objective": float(ccl.prob.value), "t": None,
-            "time_s": time.perf_counter() - t0, "status": info["status"]})
-    stop = ""
-    best = None          # (cert, ctrl, ...) of a certified design
-    last_fail = ""
-    kinfo_all: list = []
-    stall = 0
-    k = 0
-
-    def try_k(Y_, X_, g_, at):
-        nonlocal last_fail
-        ok, Kb, gam, infos, msg = _kstep_solve(ks, e, Y_, xi_min=xi_v, name=name,
-                                               opts=opts, relax=relax, k_step=k_step,
-                                               k_bound=k_bound)
-        if ok and alpha:
-            Kb = [np.array(Kq) for Kq in Kb]
-            for i_, Kq in enumerate(Kb):
-                Kq[:e.nc[i_], :e.nc[i_]] -= alpha * np.eye(e.nc[i_])
-        for inf in infos:
-            timings["compile_s"] += inf["compile_s"]
-            timings["solve_s"] += inf["solve_s"]
-        kinfo_all.append({"at_iteration": at, "stage": "Algorithm III", "message": msg,
-                          "statuses": [i_["status"] for i_ in infos],
-                          "inner_iterations": [i_["iterations"] for i_ in infos],
-                          "wall_s": sum(i_["wall_s"] for i_ in infos)})
-        if not ok:
-            last_fail = msg
-            return None
-        cert = _certify(plant, e, Y_, Kb, gam, X_, Y_, margin=margin, xi_min=xi_v,
-                        alpha=alpha)
-        if not cert[0].certified:
-            last_fail = "Algorithm III K_D failed the numpy certificate: " + \
-                cert[0].summary()
-            return None
-        return (cert, Kb, gam, msg, at)
-
-    while True:
-        gap = trk - ntil
-        if gap < tol:
-            best = try_k(Yk, Xk, gk, k)
-            stop = f"converged: tr(XY) - n~ = {gap:.3g} < tol = {tol:g}"
-            break
-        # cheap numpy test: does X = Y_k^-1 satisfy LMI-C? then K exists (unstructured)
-        Xinv = [np.linalg.inv(y) for y in Yk]
-        if _lmiC_numpy(e, Xinv, [1.0 if g is None else g for g in gk]) < -0.1 * margin:
-            best = try_k(Yk, Xk, gk, k)
-            if best is not None:
-                stop = (f"controller found at iteration {k}: X = Y_k^-1 satisfies LMI-C "
-                        f"(tr(XY) - n~ = {gap:.3g})")
-                break
-        if k >= int(max_iter):
-            stop = f"iteration limit max_iter = {max_iter} reached (tr(XY) - n~ = {gap:.3g})"
-            break
-        if time_limit_s is not None and time.perf_counter() - t_start > time_limit_s:
-            stop = f"time limit {time_limit_s:g} s reached (tr(XY) - n~ = {gap:.3g})"
-            break
-        k += 1
-        t0 = time.perf_counter()
-        for i in range(N):
-            ccl.Xk[i].value = Xk[i]
-            ccl.Yk[i].value = Yk[i]
-        info = dc.solve(ccl.prob, name, opts)
-        timings["compile_s"] += info["compile_s"]
-        timings["solve_s"] += info["solve_s"]
-        if info["status"] not in dc.OK_STATUSES:
-            record({"iteration": k, "inner_iterations": info["iterations"],
-                    "trace_XY": trk, "objective": None, "t": None,
-                    "time_s": time.perf_counter() - t0, "status": info["status"]})
-            stop = f"solver failed at iteration {k} (status {info['status']})"
-            break
-        Xs, Ys, gs = vals(ccl.X), vals(ccl.Y), gvals(ccl.gam)
-        dX = [a - b for a, b in zip(Xs, Xk)]
-        dY = [a - b for a, b in zip(Ys, Yk)]
-        t, fnew = line_search_trace(Xk, Yk, dX, dY)
-        c_used = float(ccl.c.value)
-        gap_prev = trk - ntil
-        slow = (trk - fnew) < 0.01 * max(gap_prev, 0.0)
-        if slow and c_used > 0:
-            # the c tr(Gamma) term took (almost) the whole decrease of the linearised
-            # objective, so (5.49) gives t ~ 0 and the next subproblem is nearly the
-            # same: weaken c so that tr(XY) can decrease
-            ccl.c.value = c_used * 0.1 if c_used > 1e-6 * max(gamma_weight, 1e-300) else 0.0
-        Xk = [a + t * d for a, d in zip(Xk, dX)]
-        Yk = [a + t * d for a, d in zip(Yk, dY)]
-        gk = [None if a is None else a + t * (b - a) for a, b in zip(gk, gs)]
-        prev = trk
-        trk = sum(float(np.sum(x * y)) for x, y in zip(Xk, Yk))
-        record({"iteration": k, "inner_iterations": info["iterations"],
-                "trace_XY": trk, "objective": float(ccl.prob.value), "t": t,
-                "sum_gamma": float(sum(g for g in gk if g is not None)),
-                "gamma_weight": c_used,
-                "time_s": time.perf_counter() - t0, "status": info["status"]})
-        tiny = prev - trk < max(1e-9 * ntil, 1e-3 * tol)
-        stall = stall + 1 if tiny and float(ccl.c.value) == 0.0 else 0
-        if stall >= 3:
-            stop = f"no progress: tr(XY) decreased by < {max(1e-9 * ntil, 1e-3 * tol):.1g} " \
-                   f"in 3 iterations (tr(XY) - n~ = {trk - ntil:.3g})"
-            break
-    if best is None and not stop.startswith("converged"):
-        # last attempt at the final point
-        best = try_k(Yk, Xk, gk, k)
-    total = time.perf_counter() - t_start
-    timings["total_s"] = total
-    solver_info = {"name": name, "version": dc.solver_version(name),
-                   "status": log[-1]["status"] if log else "", "tolerances": opts,
-                   "algorithm_III": tuple(kinfo_all)}
-    if best is None:
-        reason = last_fail or "Algorithm III was not reached"
-        binding = "certificate" if "certificate" in reason else "coupling"
-        return _fail(raise_on_failure, binding, solver_info["status"],
-                     f"no certified decentralized controller of orders {nc}: {reason}; "
-                     f"Algorithm II stopped: {stop}. Try more iterations (max_iter), a "
-                     f"larger controller order, a smaller gamma_weight or dropping xi_min",
-                     log, timings, t_start, settings, nc, name, opts,
-                     variables={"X_i": tuple(Xk), "Y_i": tuple(Yk)}, stop=stop,
-                     solver_info=solver_info)
-    (cert, ctrl, Qo, xi, by, unstable), Kb, gam, kmsg, at = best
-    msg = (f"certified: orders {tuple(nc)}, xi = [{', '.join(f'{v:.4g}' for v in xi)}], "
-           f"spectral abscissa {cert.spectral_abscissa:.4g}; nominal stability by "
-           f"{'the BMI (xi_i >= 1)' if by == 'lyapunov' else 'eigenvalues only'}; "
-           f"{len(log) - 1} iterations ({stop}); {kmsg}"
-           + (f"; unstable local controllers {list(unstable)}" if unstable else ""))
-    return DynamicOFResult(
-        algorithm=ALGORITHM, controller=ctrl,
-        gamma=float(sum(g for g in gam if g is not None)),
-        bounds={"xi": tuple(xi), "gamma_i": cert.details["gamma_certified"]},
-        solver=solver_info, iterations=tuple(log), timings=timings, certificate=cert,
-        settings=settings, versions=package_versions(),
-        variables={"X_i": tuple(Xk), "Y_i": tuple(Yk), "Q_i": tuple(Qo),
-                   "K_i": tuple(Kb), "algorithm_III_at_iteration": at},
-        success=bool(cert.certified), message=msg, orders=tuple(nc), xi=tuple(xi),
-        nominal_certified_by=by, stop_reason=stop, unstable_controllers=unstable,
-        tf_coefficients=_tf_coeffs(ctrl))
-
-
-def _fail(raise_on_failure, binding, status, message, log, timings, t_start, settings,
-          nc, name, opts, variables=None, stop="", solver_info=None):
-    timings = dict(timings)
-    timings["total_s"] = time.perf_counter() - t_start
-    if raise_on_failure:
-        raise InfeasibleError(message, status=status, binding=binding, partial=tuple(log))
-    return DynamicOFResult(
-        algorithm=ALGORITHM, controller=None, solver=solver_info or
-        {"name": name, "version": dc.solver_version(name), "status": status,
-         "tolerances": opts}, iterations=tuple(log), timings=timings, certificate=None,
-        settings=settings, versions=package_versions(), variables=variables or {},
-        success=False, message=f"failed ({binding}): {message}", orders=tuple(nc),
-        stop_reason=stop or message)
+    o = with_overrides(DynamicOptions, options, overrides, "dynamic_output_feedback")
+    nc, xi_v = _validate(plant, orders, o)
+    return _design(plant, nc, xi_v, o, t_start)[0]
