@@ -30,7 +30,7 @@ point and refuse other scenarios with an error that says so.
 from __future__ import annotations
 
 import time
-from dataclasses import asdict, is_dataclass
+from dataclasses import asdict, dataclass, is_dataclass
 from typing import Any, Callable
 
 import numpy as np
@@ -287,14 +287,64 @@ def _unit_H(plant):
                                subsystem_names=plant.subsystem_names), norms
 
 
-def design_dynamic(case: Case, *, order: int = 2, tw_s: float = 1.4, max_iter: int = 30,
-                   alpha: float = 0.0, solver=None, progress: Callable | None = None,
-                   unit_h: bool = True, scaling: str | None = "balance",
-                   margin: float = 1e-5, time_limit_s: float | None = 120.0,
-                   k_step: str = "least_norm", k_bound: float = 100.0,
-                   scenarios=None, require_certified: bool = True) -> Design:
+@dataclass(frozen=True)
+class DynamicDesignOptions:
+    """Options of :func:`design_dynamic` (every field also accepted by keyword).
+
+    Attributes
+    ----------
+    order : int
+        Order of every local controller (PSS).
+    tw_s : float
+        Washout time constant (s).
+    max_iter : int
+        Limit on the iterations of Algorithm II.
+    alpha : float
+        alpha-degree of stability (Remark 5.1).
+    solver : str or dict, optional
+        cvxpy solver.
+    progress : callable, optional
+        Called with each Algorithm II log entry.
+    unit_h : bool
+        Scale H_i to unit norm (see :func:`_unit_H`).
+    scaling : str or None
+        State scaling inside the LMIs (``"balance"``).
+    margin : float
+        Strictness margin of the LMIs.
+    time_limit_s : float, optional
+        Wall-time limit of Algorithm II (per scenario).
+    k_step : {"least_norm", "max_margin"}
+        Algorithm III's second stage.
+    k_bound : float
+        Bound on ||K_i||_2 in the ``"max_margin"`` stage.
+    scenarios : str or sequence of Scenario, optional
+        The design scenarios (the ``--scenarios`` text or parsed scenarios).
+    require_certified : bool
+        Raise when the design is not certified or not useful.
+    """
+
+    order: int = 2
+    tw_s: float = 1.4
+    max_iter: int = 30
+    alpha: float = 0.0
+    solver: Any = None
+    progress: Callable | None = None
+    unit_h: bool = True
+    scaling: str | None = "balance"
+    margin: float = 1e-5
+    time_limit_s: float | None = 120.0
+    k_step: str = "least_norm"
+    k_bound: float = 100.0
+    scenarios: Any = None
+    require_certified: bool = True
+
+
+def design_dynamic(case: Case, options: DynamicDesignOptions | None = None,
+                   **overrides) -> Design:
     """Algorithms II–III (Sec. 5.3): a PSS of the given order on every machine, input the
-    washout output. ``k_step``, ``k_bound``: Algorithm III's second stage (see
+    washout output. ``options`` (:class:`DynamicDesignOptions`, default its defaults)
+    and any of its fields by name (``order=1``), the keywords replacing the values of
+    ``options``. ``k_step``, ``k_bound``: Algorithm III's second stage (see
     :func:`~pssynth.synthesis.dynamic_of.dynamic_output_feedback`).
 
     Numerical choices for the PSS plants (each an exact reformulation, measured on
@@ -320,35 +370,45 @@ def design_dynamic(case: Case, *, order: int = 2, tw_s: float = 1.4, max_iter: i
     every scenario's BMI (5.35) by alternating P- and K-steps, certified per scenario;
     the design is then checked on the full model at every scenario.
     """
-    from pssynth.assess.designs_tune import envelope_extra
-    from pssynth.assess.scenario_sets import resolve_points
-    from pssynth.synthesis.dynamic_of import dynamic_output_feedback
+    from pssynth.assess.design_scenarios import DesignScenarios
+    from pssynth.options import with_overrides
 
+    o = with_overrides(DynamicDesignOptions, options, overrides, "design_dynamic")
     t0 = time.perf_counter()
-    points, skipped = resolve_points(case, scenarios, base_alone=False)
-    if points is None:
-        pf = solve_power_flow(case)
-        dp = pss_design_plant(case, pf, tw_s=tw_s)
-        plant, hn = (_unit_H(dp.plant) if unit_h else (dp.plant, None))
-        res = dynamic_output_feedback(plant, [order] * len(dp.generators),
-                                      max_iter=max_iter, alpha=alpha, solver=solver,
-                                      progress=progress, scaling=scaling, margin=margin,
-                                      time_limit_s=time_limit_s, k_step=k_step,
-                                      k_bound=k_bound, raise_on_failure=True)
-    else:
-        from pssynth.synthesis.dynamic_multi import dynamic_output_feedback_multi
+    sc = DesignScenarios.resolve(case, o.scenarios, base_alone=False)
+    dps = sc.plants(lambda c, pf: pss_design_plant(c, pf, tw_s=o.tw_s))
+    dp = dps[0]
+    scaled = [_unit_H(d.plant) if o.unit_h else (d.plant, None) for d in dps]
+    res = _run_dynamic(sc, [x[0] for x in scaled], len(dp.generators), o)
+    ctrls = dp.controllers_from_local([(k.A, k.B, k.C, k.D) for k in res.controller.local])
+    params = _dynamic_parameters(dp, res, ctrls, o.tw_s)
+    settings = {"order": o.order, "tw_s": o.tw_s, "max_iter": o.max_iter,
+                "alpha": o.alpha, "unit_h": o.unit_h, "scaling": o.scaling,
+                "margin": o.margin, "time_limit_s": o.time_limit_s, "k_step": o.k_step,
+                "k_bound": o.k_bound, "coordinates": "balanced (diagonal)"}
+    return sc.finish("dynamic", ctrls, res, params, settings, t0,
+                     _dynamic_extra(sc, dp, res, scaled, o.unit_h), o.require_certified)
 
-        dps = [pss_design_plant(p.case, p.pf, tw_s=tw_s) for p in points]
-        dp = dps[0]
-        scaled = [_unit_H(d.plant) if unit_h else (d.plant, None) for d in dps]
-        plant, hn = scaled[0]
-        res = dynamic_output_feedback_multi(
-            [x[0] for x in scaled], [order] * len(dp.generators), max_iter=max_iter,
-            alpha=alpha, solver=solver, progress=progress, scaling=scaling, margin=margin,
-            time_limit_s=time_limit_s, k_step=k_step, k_bound=k_bound,
-            labels=[p.label for p in points], raise_on_failure=True)
-    local = [(k.A, k.B, k.C, k.D) for k in res.controller.local]
-    ctrls = dp.controllers_from_local(local)
+
+def _run_dynamic(sc, plants, n_gens: int, o: DynamicDesignOptions):
+    """Algorithms II + III on the base plant, or their multi-model form over the
+    scenario plants."""
+    kw = dict(max_iter=o.max_iter, alpha=o.alpha, solver=o.solver, progress=o.progress,
+              scaling=o.scaling, margin=o.margin, time_limit_s=o.time_limit_s,
+              k_step=o.k_step, k_bound=o.k_bound, raise_on_failure=True)
+    if not sc.multi:
+        from pssynth.synthesis.dynamic_of import dynamic_output_feedback
+
+        return dynamic_output_feedback(plants[0], [o.order] * n_gens, **kw)
+    from pssynth.synthesis.dynamic_multi import dynamic_output_feedback_multi
+
+    return dynamic_output_feedback_multi(plants, [o.order] * n_gens, labels=sc.labels,
+                                         **kw)
+
+
+def _dynamic_parameters(dp, res, ctrls, tw_s: float) -> dict:
+    """The design-file record of each local controller (order, transfer function,
+    poles, stability, DC gain)."""
     params = {}
     for g, k, tf in zip(dp.generators, res.controller.local, res.tf_coefficients):
         eig = np.linalg.eigvals(k.A) if k.A.size else np.array([])
@@ -357,10 +417,14 @@ def design_dynamic(case: Case, *, order: int = 2, tw_s: float = 1.4, max_iter: i
                      "stable": bool(np.all(eig.real < 0)) if eig.size else True,
                      "dc_gain": float(ctrls[g].dc_gain) if np.all(np.abs(eig) > 1e-12)
                      else float("nan"), "Tw_s": tw_s}
-    settings = {"order": order, "tw_s": tw_s, "max_iter": max_iter, "alpha": alpha,
-                "unit_h": unit_h, "scaling": scaling, "margin": margin,
-                "time_limit_s": time_limit_s, "k_step": k_step, "k_bound": k_bound,
-                "coordinates": "balanced (diagonal)"}
+    return params
+
+
+def _dynamic_extra(sc, dp, res, scaled, unit_h: bool) -> dict:
+    """The certificate entries of a dynamic design: xi_i for the default H_i = M_i
+    (eq. 5.29; over several scenarios the least per subsystem), the LMI's own
+    ``xi_unit_h``, the nominal certificate and Algorithm II's stop reason."""
+    hn = scaled[0][1]
     xi_lmi = list(res.xi)
     xi = xi_lmi if hn is None else [x / c for x, c in zip(xi_lmi, hn)]
     extra = {"xi": xi, "xi_at_least_1": bool(xi and min(xi) >= 1.0),
@@ -369,17 +433,14 @@ def design_dynamic(case: Case, *, order: int = 2, tw_s: float = 1.4, max_iter: i
              "nominal_certified_by": res.nominal_certified_by,
              "stop_reason": res.stop_reason,
              "unstable_controllers": [dp.generators[i] for i in res.unstable_controllers]}
-    settings["scenarios"] = [p.label for p in points] if points else ["base"]
-    if points is not None:
+    if sc.multi:
         # the least xi_i over the scenarios for the default H_i = M_i of each
         xs = [[x / c if c > 0 else float("inf") for x, c in zip(q["xi"], sh[1])]
               for q, sh in zip(res.per_scenario, scaled)] if unit_h else \
             [q["xi"] for q in res.per_scenario]
         extra["xi"] = [float(min(v[i] for v in xs)) for i in range(len(xs[0]))]
         extra["xi_at_least_1"] = bool(min(extra["xi"]) >= 1.0)
-        extra.update(envelope_extra(points, skipped, ctrls, res))
-    return finish_design("dynamic", case, ctrls, res, params, settings, t0, extra,
-                   require_certified)
+    return extra
 
 
 def design_nbo(case: Case, **settings) -> Design:

@@ -20,14 +20,16 @@ loop of each scenario.
 from __future__ import annotations
 
 import time
-from typing import Any, Callable, Sequence
+from dataclasses import replace
+from typing import Sequence
 
 import numpy as np
 
-from pssynth.errors import InfeasibleError, SynthesisInputError
+from pssynth.errors import InfeasibleError
 from pssynth.synthesis import _decentral as dc
-from pssynth.synthesis.dynamic_of import (DynamicOFResult, _certify, _kstep_bmi, _orders,
-                                          _prepare, _tf_coeffs, dynamic_output_feedback)
+from pssynth.synthesis.dynamic_of import (DynamicOFResult, DynamicOptions, _certify,
+                                          _check_k_step, _design, _kstep_bmi, _orders,
+                                          _tf_coeffs, _validate, _xi_vector)
 from pssynth.synthesis.plant import (InterconnectedPlant, check_scenario_set,
                                      scenario_labels)
 from pssynth.synthesis.results import Certificate, package_versions
@@ -132,106 +134,59 @@ def _worst_tr(es, gams):
                for e, g in zip(es, gams))
 
 
-def dynamic_output_feedback_multi(plants: Sequence[InterconnectedPlant], orders, *,
-                                  gamma_weight: float = 0.1, alpha: float = 0.0,
-                                  max_iter: int = 50, tol: float = 1e-6,
-                                  time_limit_s: float | None = None, margin: float = 1e-6,
-                                  solver=None, progress: Callable[[dict], Any] | None = None,
-                                  raise_on_failure: bool = True, xi_min=None,
-                                  scaling=None, relax: float = 1e-2,
-                                  k_step: str = "least_norm", k_bound: float = 100.0,
-                                  solver_opts: dict | None = None,
-                                  labels: Sequence[str] | None = None) -> DynamicOFResult:
-    """Robust decentralized dynamic output feedback for several scenario plants.
+def _algorithm_ii_each(plants, labels, nc, xi_v, o: DynamicOptions, log: list):
+    """Step 1: Algorithms II + III on every scenario plant on its own.
 
-    Parameters
-    ----------
-    plants : sequence of InterconnectedPlant
-        Scenario plants with the same partition (their state coordinates may differ:
-        K_D acts on the measurements, the controls and its own states only).
-    orders, gamma_weight, alpha, max_iter, tol, margin, solver, xi_min, scaling, relax,
-    k_step, k_bound, solver_opts
-        As in :func:`~pssynth.synthesis.dynamic_of.dynamic_output_feedback`;
-        ``time_limit_s`` is per scenario's Algorithm II.
-    progress : callable, optional
-        Called with each Algorithm II iteration's log entry (with its ``scenario``).
-    raise_on_failure : bool
-        Raise :class:`~pssynth.errors.InfeasibleError` on failure.
-    labels : sequence of str, optional
-        Scenario names in the certificate.
-
-    Returns
-    -------
-    DynamicOFResult
-        ``controller`` (one DecentralizedController), ``xi`` (the least xi_i over the
-        scenarios), ``per_scenario`` (label, xi, spectral abscissa, certified, reasons);
-        the certificate is their conjunction.
-
-    Notes
-    -----
-    With identical scenarios the problem of Algorithm III is the single-model one (each
-    scenario's LMI is the same), so the multi-model design equals the single-model one.
-    """
-    t_start = time.perf_counter()
-    plants = list(plants)
-    labels = _check(plants, labels)
-    N = plants[0].N
-    nc = _orders(orders, N)
-    if k_step not in ("least_norm", "max_margin"):
-        raise SynthesisInputError(f"k_step: expected 'least_norm' or 'max_margin', got "
-                                  f"{k_step!r}", field="k_step",
-                                  expected="least_norm | max_margin", got=k_step)
-    xi_v = None
-    if xi_min is not None:
-        xi_v = np.atleast_1d(np.asarray(xi_min, dtype=float))
-        xi_v = np.full(N, float(xi_v[0])) if xi_v.size == 1 else xi_v
-    name, opts = dc.resolve_solver(solver, solver_opts)
-    log: list[dict] = []
+    Returns ``(Ys, es, cands, no_y)``: per scenario its Lyapunov matrix Y*_s (None
+    without one) and its extended data (prepared once, in
+    :func:`~pssynth.synthesis.dynamic_of._design`, and shared with steps 2-3), the
+    scenarios' own certified K_D (in the alpha-shifted coordinates) and the messages of
+    the scenarios without Y*_s."""
     Ys, es, cands, no_y = [], [], [], []
-    for s, (p, lab) in enumerate(zip(plants, labels)):
+    for p, lab in zip(plants, labels):
         def prog(entry, lab=lab):
             entry = {**entry, "scenario": lab}
             log.append(entry)
-            if progress:
-                progress(entry)
-        r = dynamic_output_feedback(p, nc, gamma_weight=gamma_weight, alpha=alpha,
-                                    max_iter=max_iter, tol=tol, time_limit_s=time_limit_s,
-                                    margin=margin, solver=solver, progress=prog,
-                                    raise_on_failure=False, xi_min=xi_v, scaling=scaling,
-                                    relax=relax, k_step=k_step, k_bound=k_bound,
-                                    solver_opts=solver_opts)
+            if o.progress:
+                o.progress(entry)
+        one = replace(o, progress=prog, raise_on_failure=False, xi_min=xi_v)
+        r, e = _design(p, nc, *_validate(p, nc, one)[1:], one, time.perf_counter())
         Y = (r.variables or {}).get("Y_i")
         if Y is None:
             # kept going: another scenario's K_D may still serve this one (P-step)
             log.append({"stage": f"Algorithm II on {lab}", "message": r.message})
             no_y.append(f"{lab}: {r.message}")
         Ys.append(None if Y is None else [np.asarray(y, float) for y in Y])
-        es.append(_prepare(p, nc, scaling, alpha))
+        es.append(e)
         if r.success:
-            cands.append((lab, _shifted(r.variables["K_i"], nc, alpha)))
-    kw = dict(margin=margin, xi_min=xi_v, name=name, opts=opts)
-    # a common start: a scenario's own K_D for which every scenario's BMI (5.35) holds
-    # with some Q_s (the P-step, an LMI in Q_s for K_D fixed)
-    Qs, start = None, None
+            cands.append((lab, _shifted(r.variables["K_i"], nc, o.alpha)))
+    return Ys, es, cands, no_y
+
+
+def _common_start(es, cands, kw: dict, log: list):
+    """Step 2: the first scenario's own K_D for which every scenario's BMI (5.35) holds
+    with some Q_s (the P-step, an LMI in Q_s for K_D fixed). Returns
+    ``(Qs, label, gammas)``, all None without one."""
     for lab, K in cands:
         steps = [_pstep(e, K, **kw) for e in es]
         log.append({"stage": f"P-step at the K_D of {lab}",
                     "feasible": [x[0] for x in steps]})
         if all(x[0] for x in steps):
-            Qs, start, gams = [x[1] for x in steps], lab, [x[2] for x in steps]
-            break
-    if Qs is None and no_y:
-        return _fail("Algorithm II gave no Lyapunov matrix Y* on " + "; ".join(no_y)[:300]
-                     + "; and no scenario's own K_D satisfies the BMI (5.35) of every "
-                     "scenario (P-steps infeasible)", "lmi_B_C", raise_on_failure, log,
-                     t_start, labels, nc)
-    Qs = Qs or Ys
-    Kb = None
+            return [x[1] for x in steps], lab, [x[2] for x in steps]
+    return None, None, None
+
+
+def _pk_rounds(es, Qs, start, gams, o: DynamicOptions, kw: dict, log: list):
+    """Step 3: Algorithm III over all scenarios (one K_D, Q_s fixed) alternating with
+    P-steps while the worst tr(Gamma_s) falls by 0.1 % or more (at most 6 rounds).
+
+    Returns ``(K blocks, gammas, Qs, message, infos)``; K blocks None (and the message
+    saying why) when the first K-step fails."""
+    Kb, infos, kmsg = None, [], ""
     prev = np.inf if start is None else _worst_tr(es, gams)
-    kmsg = ""
     for it in range(1, 7):
-        ok, Kn, gn, infos, msg = _kstep_multi(es, Qs, relax=relax, k_step=k_step,
-                                              k_bound=k_bound, **kw)
+        ok, Kn, gn, infos, msg = _kstep_multi(es, Qs, relax=o.relax, k_step=o.k_step,
+                                              k_bound=o.k_bound, **kw)
         log.append({"stage": f"Algorithm III over the scenarios, round {it}",
                     "message": msg, "statuses": [i["status"] for i in infos],
                     "wall_s": sum(i["wall_s"] for i in infos)})
@@ -240,7 +195,7 @@ def dynamic_output_feedback_multi(plants: Sequence[InterconnectedPlant], orders,
                 why = (f"{msg}; at the Y*_s of Algorithm II" if start is None else msg) + (
                     "" if start is not None else "; no scenario's own K_D satisfies the "
                     "BMI (5.35) of every scenario either (P-steps infeasible)")
-                return _fail(why, "scenarios", raise_on_failure, log, t_start, labels, nc)
+                return None, None, Qs, why, infos
             break
         Kb, gams, kmsg = Kn, gn, msg + (f" (start: the K_D of {start})" if start else "")
         steps = [_pstep(e, Kb, **kw) for e in es]
@@ -252,16 +207,23 @@ def dynamic_output_feedback_multi(plants: Sequence[InterconnectedPlant], orders,
         if not worst < prev * (1 - 1e-3):
             break
         prev = worst
-    if alpha:
+    if o.alpha:
         Kb = [np.array(K) for K in Kb]
         for i, K in enumerate(Kb):
-            K[:nc[i], :nc[i]] -= alpha * np.eye(nc[i])
+            K[:es[0].nc[i], :es[0].nc[i]] -= o.alpha * np.eye(es[0].nc[i])
+    return Kb, gams, Qs, kmsg, infos
+
+
+def _certify_all(plants, es, Qs, gams, labels, Kb, o: DynamicOptions, xi_v):
+    """Per-scenario certificates (:func:`~pssynth.synthesis.dynamic_of._certify`, numpy
+    only) and their conjunction. Returns ``(certificate, per, certs, ctrl, xi_least,
+    worst, fails)``."""
     per, certs = [], []
     ctrl = None
     for p, e, Y, g, lab in zip(plants, es, Qs, gams, labels):
         cert, ctrl_s, _, xi, by, unstable = _certify(p, e, Y, Kb, g, None, None,
-                                                     margin=margin, xi_min=xi_v,
-                                                     alpha=alpha)
+                                                     margin=o.margin, xi_min=xi_v,
+                                                     alpha=o.alpha)
         ctrl = ctrl or ctrl_s
         certs.append(cert)
         per.append({"label": lab, "certified": cert.certified, "xi": [float(v) for v in xi],
@@ -270,7 +232,7 @@ def dynamic_output_feedback_multi(plants: Sequence[InterconnectedPlant], orders,
                     "nominal_certified_by": by,
                     "reasons": [r for r in cert.reasons if not r.startswith("note:")]})
     fails = [f"{x['label']}: {'; '.join(x['reasons'])}" for x in per if not x["certified"]]
-    xi_least = tuple(float(min(x["xi"][i] for x in per)) for i in range(N))
+    xi_least = tuple(float(min(x["xi"][i] for x in per)) for i in range(es[0].N))
     worst = max(range(len(per)), key=lambda s: per[s]["spectral_abscissa"])
     by = "lyapunov" if all(x["nominal_certified_by"] == "lyapunov" for x in per) else (
         "eigenvalues" if all(x["nominal_certified_by"] != "none" for x in per) else "none")
@@ -284,10 +246,75 @@ def dynamic_output_feedback_multi(plants: Sequence[InterconnectedPlant], orders,
                  "nominal_certified_by": by,
                  "gain_norms_K_i": certs[0].details["gain_norms_K_i"],
                  "unstable_controllers": certs[0].details["unstable_controllers"]})
+    return cert, per, certs, ctrl, xi_least, worst, fails
+
+
+def dynamic_output_feedback_multi(plants: Sequence[InterconnectedPlant], orders,
+                                  options: DynamicOptions | None = None, *,
+                                  labels: Sequence[str] | None = None,
+                                  **overrides) -> DynamicOFResult:
+    """Robust decentralized dynamic output feedback for several scenario plants.
+
+    Parameters
+    ----------
+    plants : sequence of InterconnectedPlant
+        Scenario plants with the same partition (their state coordinates may differ:
+        K_D acts on the measurements, the controls and its own states only).
+    orders : int or sequence of int
+        Controller order n_ci per subsystem.
+    options : DynamicOptions, optional
+        As in :func:`~pssynth.synthesis.dynamic_of.dynamic_output_feedback`;
+        ``time_limit_s`` is per scenario's Algorithm II, ``progress`` is called with
+        each Algorithm II iteration's log entry (with its ``scenario``),
+        ``raise_on_failure`` raises :class:`~pssynth.errors.InfeasibleError` on failure.
+    labels : sequence of str, optional
+        Scenario names in the certificate.
+    **overrides
+        Any field of :class:`~pssynth.synthesis.dynamic_of.DynamicOptions` by name.
+
+    Returns
+    -------
+    DynamicOFResult
+        ``controller`` (one DecentralizedController), ``xi`` (the least xi_i over the
+        scenarios), ``per_scenario`` (label, xi, spectral abscissa, certified, reasons);
+        the certificate is their conjunction.
+
+    Notes
+    -----
+    The steps of the module docstring: :func:`_algorithm_ii_each`,
+    :func:`_common_start`, :func:`_pk_rounds`, :func:`_certify_all`.
+    With identical scenarios the problem of Algorithm III is the single-model one (each
+    scenario's LMI is the same), so the multi-model design equals the single-model one.
+    """
+    from pssynth.options import with_overrides
+
+    t_start = time.perf_counter()
+    o = with_overrides(DynamicOptions, options, overrides, "dynamic_output_feedback_multi")
+    plants = list(plants)
+    labels = _check(plants, labels)
+    N = plants[0].N
+    nc = _orders(orders, N)
+    _check_k_step(o.k_step)
+    xi_v = _xi_vector(o.xi_min, N)
+    name, opts = dc.resolve_solver(o.solver, o.solver_opts)
+    log: list[dict] = []
+    Ys, es, cands, no_y = _algorithm_ii_each(plants, labels, nc, xi_v, o, log)
+    kw = dict(margin=o.margin, xi_min=xi_v, name=name, opts=opts)
+    Qs, start, gams = _common_start(es, cands, kw, log)
+    if Qs is None and no_y:
+        return _fail("Algorithm II gave no Lyapunov matrix Y* on " + "; ".join(no_y)[:300]
+                     + "; and no scenario's own K_D satisfies the BMI (5.35) of every "
+                     "scenario (P-steps infeasible)", "lmi_B_C", o.raise_on_failure, log,
+                     t_start, labels, nc)
+    Kb, gams, Qs, kmsg, infos = _pk_rounds(es, Qs or Ys, start, gams, o, kw, log)
+    if Kb is None:
+        return _fail(kmsg, "scenarios", o.raise_on_failure, log, t_start, labels, nc)
+    cert, per, certs, ctrl, xi_least, worst, fails = _certify_all(
+        plants, es, Qs, gams, labels, Kb, o, xi_v)
     timings = {"total_s": time.perf_counter() - t_start}
-    settings = {"orders": tuple(nc), "gamma_weight": gamma_weight, "alpha": alpha,
-                "max_iter": int(max_iter), "tol": tol, "margin": margin, "relax": relax,
-                "k_step": k_step, "k_bound": k_bound, "solver": name,
+    settings = {"orders": tuple(nc), "gamma_weight": o.gamma_weight, "alpha": o.alpha,
+                "max_iter": int(o.max_iter), "tol": o.tol, "margin": o.margin,
+                "relax": o.relax, "k_step": o.k_step, "k_bound": o.k_bound, "solver": name,
                 "scenarios": list(labels)}
     msg = (f"certified in all {len(plants)} scenarios: orders {tuple(nc)}, least xi = "
            f"[{', '.join(f'{v:.4g}' for v in xi_least)}], worst spectral abscissa "
@@ -300,11 +327,11 @@ def dynamic_output_feedback_multi(plants: Sequence[InterconnectedPlant], orders,
                                          "status": infos[-1]["status"], "tolerances": opts},
         iterations=tuple(log), timings=timings, certificate=cert, settings=settings,
         versions=package_versions(), variables={"K_i": tuple(Kb)}, success=not fails,
-        message=msg, orders=tuple(nc), xi=xi_least, nominal_certified_by=by,
-        stop_reason=kmsg, unstable_controllers=tuple(
+        message=msg, orders=tuple(nc), xi=xi_least, nominal_certified_by=cert.details[
+            "nominal_certified_by"], stop_reason=kmsg, unstable_controllers=tuple(
             certs[0].details["unstable_controllers"]),
         tf_coefficients=_tf_coeffs(ctrl), per_scenario=tuple(per))
-    if fails and raise_on_failure:
+    if fails and o.raise_on_failure:
         raise InfeasibleError(f"dynamic_output_feedback_multi: {msg}", status="certificate",
                               binding="certificate", partial=tuple(log))
     return res
