@@ -159,6 +159,114 @@ def _block_derivs(blk: LMIBlock, G: np.ndarray, cf, m: int):
     return g, H
 
 
+@dataclass
+class _Barrier:
+    """The data of one barrier run: objective ``c'x + x'diag(r)x/2``, the frozen LMI
+    blocks, the bounds and the null-space basis of the equalities; ``nu`` is the
+    barrier parameter (sum of block sizes and finite bounds)."""
+    c: np.ndarray
+    r: np.ndarray
+    blocks: list
+    lo: np.ndarray
+    hi: np.ndarray
+    N: np.ndarray | None
+
+    def __post_init__(self):
+        self.m = self.c.size
+        self.has_lo, self.has_hi = np.isfinite(self.lo), np.isfinite(self.hi)
+        self.nu = sum(b.size for b in self.blocks) + int(self.has_lo.sum()
+                                                         + self.has_hi.sum())
+
+    def fobj(self, x) -> float:
+        """The objective ``c'x + x'diag(r)x/2``."""
+        return float(self.c @ x + 0.5 * np.sum(self.r * x * x))
+
+    def value(self, x):
+        """The barrier ``-sum log det G_b(x) - sum log(bound slacks)`` and the blocks'
+        (G, Cholesky factor); ``(None, None)`` outside the domain."""
+        val = 0.0
+        facs = []
+        for b in self.blocks:
+            G = b.value(x)
+            cf = _chol(G)
+            if cf is None:
+                return None, None
+            val -= 2.0 * np.sum(np.log(np.abs(np.diag(cf[0]))))
+            facs.append((G, cf))
+        lo, hi, has_lo, has_hi = self.lo, self.hi, self.has_lo, self.has_hi
+        dl, dh = x[has_lo] - lo[has_lo], hi[has_hi] - x[has_hi]
+        if np.any(dl <= 0) or np.any(dh <= 0):
+            return None, None
+        val -= np.sum(np.log(dl)) + np.sum(np.log(dh))
+        return val, facs
+
+    def newton(self, x, facs, tau: float):
+        """The Newton step of ``tau f(x) + barrier(x)`` (in the null space of the
+        equalities) and its decrement ``-g'dz``."""
+        c, r, m = self.c, self.r, self.m
+        lo, hi, has_lo, has_hi, N = self.lo, self.hi, self.has_lo, self.has_hi, self.N
+        g = tau * (c + r * x)
+        H = tau * np.diag(r)
+        for b, (G, cf) in zip(self.blocks, facs):
+            gb, Hb = _block_derivs(b, G, cf, m)
+            g += gb
+            H += Hb
+        dl, dh = x[has_lo] - lo[has_lo], hi[has_hi] - x[has_hi]
+        g[has_lo] -= 1.0 / dl
+        g[has_hi] += 1.0 / dh
+        H[has_lo, has_lo] += 1.0 / dl ** 2
+        H[has_hi, has_hi] += 1.0 / dh ** 2
+        if N is not None:
+            gz, Hz = N.T @ g, N.T @ H @ N
+        else:
+            gz, Hz = g, H
+        ridge = 1e-13 * max(1.0, float(np.max(np.abs(np.diag(Hz)))) if Hz.size else 1.0)
+        try:
+            dz = -sla.solve(Hz + ridge * np.eye(Hz.shape[0]), gz, assume_a="pos",
+                            check_finite=False)
+        except (np.linalg.LinAlgError, ValueError):
+            dz = -np.linalg.lstsq(Hz + ridge * np.eye(Hz.shape[0]), gz, rcond=None)[0]
+        dx = N @ dz if N is not None else dz
+        return dx, float(-gz @ dz)
+
+    def centre(self, x, phi, facs, tau: float, steps: int, max_newton: int):
+        """Centring at ``tau`` by damped Newton (backtracking, Armijo factor 1/4), at most
+        60 steps. Returns ``(x, phi, facs, steps)``."""
+        for _ in range(60):
+            dx, dec = self.newton(x, facs, tau)
+            steps += 1
+            if dec < 1e-10 or not np.isfinite(dec):
+                break
+            psi0 = tau * self.fobj(x) + phi
+            t = 1.0
+            while t > 1e-12:
+                xn = x + t * dx
+                phin, facsn = self.value(xn)
+                if phin is not None and tau * self.fobj(xn) + phin <= psi0 - 0.25 * t * dec:
+                    break
+                t *= 0.5
+            else:
+                break
+            x, phi, facs = xn, phin, facsn
+            if dec < 1e-7 or steps >= max_newton:
+                break
+        return x, phi, facs, steps
+
+
+def _barrier_problem(c, blocks, lower, upper, reg, A_eq) -> _Barrier:
+    """The inputs of :func:`solve_barrier` as arrays (bounds ``-inf``/``inf`` when
+    absent, the equalities as a null-space basis)."""
+    c = np.asarray(c, float)
+    m = c.size
+    lo = np.full(m, -np.inf) if lower is None else np.asarray(lower, float)
+    hi = np.full(m, np.inf) if upper is None else np.asarray(upper, float)
+    r = np.zeros(m) if reg is None else np.asarray(reg, float)
+    N = None
+    if A_eq is not None and np.size(A_eq):
+        N = sla.null_space(np.atleast_2d(A_eq))
+    return _Barrier(c=c, r=r, blocks=[b.freeze() for b in blocks], lo=lo, hi=hi, N=N)
+
+
 def solve_barrier(c, blocks, x0, *, lower=None, upper=None, reg=None, A_eq=None,
                   gap_tol=1e-8, max_newton=400, stop_when=None, tau0=None,
                   tau_factor=15.0) -> BarrierResult:
@@ -181,51 +289,34 @@ def solve_barrier(c, blocks, x0, *, lower=None, upper=None, reg=None, A_eq=None,
         Equality constraints, kept through the null-space parametrisation.
     gap_tol : float
         Stop when the barrier's duality-gap bound ``nu / tau`` is below this.
+    max_newton : int
+        Limit on the Newton steps over all centrings.
     stop_when : callable, optional
         ``stop_when(x) -> bool`` checked after each centring; ``True`` ends early
         (e.g. a feasibility phase that reached its target).
+    tau0 : float, optional
+        First barrier weight (default ``0.1 max(1, nu / max(1, |f(x0)|))``).
+    tau_factor : float
+        Increase of the weight after each centring.
 
     Returns
     -------
     BarrierResult
+
+    Notes
+    -----
+    The phases: the start (``x0`` must be strictly feasible: there is no phase 1 here,
+    the callers' relaxation variable makes their start feasible), the centring
+    (:meth:`_Barrier.centre`, damped Newton steps of :meth:`_Barrier.newton`) and the
+    outer loop that raises ``tau`` until the gap bound ``nu / tau`` is below ``gap_tol``.
     """
-    c = np.asarray(c, float)
-    m = c.size
+    pb = _barrier_problem(c, blocks, lower, upper, reg, A_eq)
     x = np.array(x0, float)
-    lo = np.full(m, -np.inf) if lower is None else np.asarray(lower, float)
-    hi = np.full(m, np.inf) if upper is None else np.asarray(upper, float)
-    r = np.zeros(m) if reg is None else np.asarray(reg, float)
-    blocks = [b.freeze() for b in blocks]
-    N = None
-    if A_eq is not None and np.size(A_eq):
-        N = sla.null_space(np.atleast_2d(A_eq))
-    has_lo, has_hi = np.isfinite(lo), np.isfinite(hi)
-    nu = sum(b.size for b in blocks) + int(has_lo.sum() + has_hi.sum())
-
-    def fobj(x):
-        return float(c @ x + 0.5 * np.sum(r * x * x))
-
-    def barrier(x):
-        val = 0.0
-        facs = []
-        for b in blocks:
-            G = b.value(x)
-            cf = _chol(G)
-            if cf is None:
-                return None, None
-            val -= 2.0 * np.sum(np.log(np.abs(np.diag(cf[0]))))
-            facs.append((G, cf))
-        dl, dh = x[has_lo] - lo[has_lo], hi[has_hi] - x[has_hi]
-        if np.any(dl <= 0) or np.any(dh <= 0):
-            return None, None
-        val -= np.sum(np.log(dl)) + np.sum(np.log(dh))
-        return val, facs
-
-    phi, facs = barrier(x)
+    phi, facs = pb.value(x)
     if phi is None:
-        return BarrierResult(x, "infeasible_start", fobj(x), 0, 0, np.inf)
+        return BarrierResult(x, "infeasible_start", pb.fobj(x), 0, 0, np.inf)
     if tau0 is None:
-        tau = max(1.0, nu / max(1.0, abs(fobj(x)))) * 0.1
+        tau = max(1.0, pb.nu / max(1.0, abs(pb.fobj(x)))) * 0.1
     else:
         tau = tau0
     steps = outer = 0
@@ -233,48 +324,8 @@ def solve_barrier(c, blocks, x0, *, lower=None, upper=None, reg=None, A_eq=None,
     early = False
     while steps < max_newton:
         outer += 1
-        # ---- centring by damped Newton
-        for _ in range(60):
-            g = tau * (c + r * x)
-            H = tau * np.diag(r)
-            for b, (G, cf) in zip(blocks, facs):
-                gb, Hb = _block_derivs(b, G, cf, m)
-                g += gb
-                H += Hb
-            dl, dh = x[has_lo] - lo[has_lo], hi[has_hi] - x[has_hi]
-            g[has_lo] -= 1.0 / dl
-            g[has_hi] += 1.0 / dh
-            H[has_lo, has_lo] += 1.0 / dl ** 2
-            H[has_hi, has_hi] += 1.0 / dh ** 2
-            if N is not None:
-                gz, Hz = N.T @ g, N.T @ H @ N
-            else:
-                gz, Hz = g, H
-            ridge = 1e-13 * max(1.0, float(np.max(np.abs(np.diag(Hz)))) if Hz.size else 1.0)
-            try:
-                dz = -sla.solve(Hz + ridge * np.eye(Hz.shape[0]), gz, assume_a="pos",
-                                check_finite=False)
-            except (np.linalg.LinAlgError, ValueError):
-                dz = -np.linalg.lstsq(Hz + ridge * np.eye(Hz.shape[0]), gz, rcond=None)[0]
-            dx = N @ dz if N is not None else dz
-            dec = float(-gz @ dz)
-            steps += 1
-            if dec < 1e-10 or not np.isfinite(dec):
-                break
-            psi0 = tau * fobj(x) + phi
-            t = 1.0
-            while t > 1e-12:
-                xn = x + t * dx
-                phin, facsn = barrier(xn)
-                if phin is not None and tau * fobj(xn) + phin <= psi0 - 0.25 * t * dec:
-                    break
-                t *= 0.5
-            else:
-                break
-            x, phi, facs = xn, phin, facsn
-            if dec < 1e-7 or steps >= max_newton:
-                break
-        gap = nu / tau
+        x, phi, facs, steps = pb.centre(x, phi, facs, tau, steps, max_newton)
+        gap = pb.nu / tau
         if stop_when is not None and stop_when(x):
             status, early = "target", True
             break
@@ -282,5 +333,5 @@ def solve_barrier(c, blocks, x0, *, lower=None, upper=None, reg=None, A_eq=None,
             status = "optimal"
             break
         tau *= tau_factor
-    return BarrierResult(x=x, status=status, objective=fobj(x), newton_steps=steps,
-                         outer=outer, gap=nu / tau, stopped_early=early)
+    return BarrierResult(x=x, status=status, objective=pb.fobj(x), newton_steps=steps,
+                         outer=outer, gap=pb.nu / tau, stopped_early=early)
