@@ -654,27 +654,13 @@ def _check_devices(case: Case) -> None:
                                 value=g.exciter.model)
 
 
-def assemble(case: Case, *, pss: Mapping[str, PssController | None] | None = None,
-             v0_load: np.ndarray | None = None) -> DaeModel:
-    """Assemble the DAE of ``case`` (parameters not yet initialised).
+_PREFIX_OF = {"machine": "", "exciter": "exc.", "governor": "gov.", "pss_input": "pss."}
 
-    Parameters
-    ----------
-    case : Case
-    pss : mapping of generator name to PssController or None, optional
-        Overrides the case's PSS slots.
-    v0_load : ndarray, optional
-        Bus-ordered power-flow voltage magnitudes (the loads' V0); default 1.0.
 
-    Returns
-    -------
-    DaeModel
-        Use :func:`pssynth.powersys.initialize.initialize` to obtain the equilibrium.
-    """
-    _check_devices(case)
-    controllers = slot_controllers(case, pss)
-    gens = [g for g in case.generators if g.in_service]
-    bidx = case.bus_index
+def _device_specs(case: Case, gens: list, controllers: Mapping, pss) -> tuple[list, set]:
+    """Step 1, per device family: one spec (family, kernel, generators, parameters) per
+    machine, exciter and governor model in use and per PSS input signal other than
+    speed (IEEEST). Returns ``(specs, names of the generators with a signal block)``."""
     specs: list[dict[str, Any]] = []   # one per block
 
     def group(family: str, attr: str, kernels: Mapping[str, Kernel], params_fn) -> None:
@@ -696,13 +682,18 @@ def assemble(case: Case, *, pss: Mapping[str, PssController | None] | None = Non
         specs.append(dict(family="pss_input", kernel=pss_in.KERNELS[m], gens=members,
                           params=pss_in.signal_params(m, members, case.f_hz)))
     sig_gens = {g.name for members in sig_groups.values() for g in members}
-    prefix_of = {"machine": "", "exciter": "exc.", "governor": "gov.", "pss_input": "pss."}
     for sp_ in specs:
         if sp_["family"] == "exciter":
             sp_["params"]["has_pss"] = np.array(
                 [1.0 if controllers[g.name] is not None else 0.0 for g in sp_["gens"]])
+    return specs, sig_gens
 
-    # --- variables, generator by generator (states then algebraics kept per generator)
+
+def _variables(case: Case, gens: list, specs: list, controllers: Mapping
+               ) -> tuple[list, list, list]:
+    """Step 2, the variables generator by generator (states then algebraics kept per
+    generator; a zero time constant makes a device variable algebraic), then the bus
+    voltages. Returns ``(states as (name, 1/T), algebraic names, bus names)``."""
     states: list[tuple[str, float]] = []
     algebs: list[str] = []
     for g in gens:
@@ -711,7 +702,7 @@ def assemble(case: Case, *, pss: Mapping[str, PssController | None] | None = Non
                 continue
             pos = sp_["gens"].index(g)
             tc = sp_["kernel"].time_constants(sp_["params"])
-            pre = f"{g.name}.{prefix_of[sp_['family']]}"
+            pre = f"{g.name}.{_PREFIX_OF[sp_['family']]}"
             for var in sp_["kernel"].own:
                 t = float(np.asarray(tc[var])[pos])
                 if t < 0.0:
@@ -729,63 +720,79 @@ def assemble(case: Case, *, pss: Mapping[str, PssController | None] | None = Non
     bus_names = [f"bus{b.number}" for b in case.buses]
     for bn in bus_names:
         algebs += [f"{bn}.vr", f"{bn}.vi"]
+    return states, algebs, bus_names
+
+
+def _index_maps(gens: list, states: list, algebs: list, bus_names: list) -> dict:
+    """Step 3, the index maps: ``names`` ([x; y; u]), ``index`` (name -> position),
+    ``nx``, ``ny``, ``nu``, ``inv_t`` (1/T per row, 1 on algebraic rows) and the
+    positions of the bus voltages ``bus_vr``, ``bus_vi``."""
     inputs = [f"{g.name}.{k}" for g in gens for k in INPUT_KINDS]
     names = tuple([s for s, _ in states] + algebs + inputs)
     index = {nm: k for k, nm in enumerate(names)}
     if len(index) != len(names):
         raise CaseDataError("duplicate variable names (generator names must be unique)",
                             field="generator.name", value=None)
-    nx, ny, nu = len(states), len(algebs), len(inputs)
-    n = nx + ny
-    inv_t = np.ones(n)
+    nx = len(states)
+    inv_t = np.ones(nx + len(algebs))
     inv_t[:nx] = [it for _, it in states]
-    bus_vr = np.array([index[f"{bn}.vr"] for bn in bus_names], dtype=np.int64)
-    bus_vi = np.array([index[f"{bn}.vi"] for bn in bus_names], dtype=np.int64)
+    return dict(names=names, index=index, nx=nx, ny=len(algebs), nu=len(inputs),
+                inv_t=inv_t,
+                bus_vr=np.array([index[f"{bn}.vr"] for bn in bus_names], dtype=np.int64),
+                bus_vi=np.array([index[f"{bn}.vi"] for bn in bus_names], dtype=np.int64))
 
-    # --- ports
-    def port(g, family: str, name: str) -> str:
-        b = f"bus{g.bus}"
-        if name == "v_re":
-            return f"{b}.vr"
-        if name == "v_im":
-            return f"{b}.vi"
-        if family == "pss_input":
-            if name != "tm":
-                return f"{g.name}.{name}"
-            family = "machine"                      # the machine's torque input
-        if family == "machine":
-            if name == "efd":
-                return f"{g.name}.exc.efd" if g.exciter.model != "none" else f"{g.name}.vref"
-            if name == "tm":
-                if g.governor.model == "none":
-                    return f"{g.name}.pref"
-                return f"{g.name}.gov.{gov_mod.KERNELS[g.governor.model].output}"
-            if name == "dtm":
-                return f"{g.name}.dtm"
-        if family == "exciter":
-            if name == "vref":
-                return f"{g.name}.vref"
-            if name == "vs_pss":
-                return f"{g.name}.pss.vs" if controllers[g.name] is not None else f"{g.name}.vs"
-            if name == "vs_in":
-                return f"{g.name}.vs"
-            if name in exc_static.MACHINE_PORTS:       # ESST3A reads its machine
-                return f"{g.name}.{name}"
-        if family == "governor":
-            if name == "omega":
-                return f"{g.name}.omega"
-            if name == "pref":
+
+def _port(g, family: str, name: str, controllers: Mapping) -> str:
+    """The variable that feeds port ``name`` of generator ``g``'s ``family`` kernel."""
+    b = f"bus{g.bus}"
+    if name == "v_re":
+        return f"{b}.vr"
+    if name == "v_im":
+        return f"{b}.vi"
+    if family == "pss_input":
+        if name != "tm":
+            return f"{g.name}.{name}"
+        family = "machine"                      # the machine's torque input
+    if family == "machine":
+        if name == "efd":
+            return f"{g.name}.exc.efd" if g.exciter.model != "none" else f"{g.name}.vref"
+        if name == "tm":
+            if g.governor.model == "none":
                 return f"{g.name}.pref"
-        raise AssertionError(f"unresolved port {family}.{name}")  # pragma: no cover
+            return f"{g.name}.gov.{gov_mod.KERNELS[g.governor.model].output}"
+        if name == "dtm":
+            return f"{g.name}.dtm"
+    if family == "exciter":
+        if name == "vref":
+            return f"{g.name}.vref"
+        if name == "vs_pss":
+            return f"{g.name}.pss.vs" if controllers[g.name] is not None else f"{g.name}.vs"
+        if name == "vs_in":
+            return f"{g.name}.vs"
+        if name in exc_static.MACHINE_PORTS:       # ESST3A reads its machine
+            return f"{g.name}.{name}"
+    if family == "governor":
+        if name == "omega":
+            return f"{g.name}.omega"
+        if name == "pref":
+            return f"{g.name}.pref"
+    raise AssertionError(f"unresolved port {family}.{name}")  # pragma: no cover
 
+
+def _device_blocks(specs: list, index: dict, controllers: Mapping, lim: tuple
+                   ) -> list[Block]:
+    """Step 4, the device blocks: each spec's variable and equation rows (own variables,
+    then ports; own equations, then the bus current injections). The kernels' limits are
+    appended to ``lim`` = (indices, lower, upper)."""
+    lim_idx, lim_lo, lim_hi = lim
     blocks: list[Block] = []
-    lim_idx, lim_lo, lim_hi = [], [], []
     for sp_ in specs:
         k: Kernel = sp_["kernel"]
         fam = sp_["family"]
-        pre = [f"{g.name}.{prefix_of[fam]}" for g in sp_["gens"]]
+        pre = [f"{g.name}.{_PREFIX_OF[fam]}" for g in sp_["gens"]]
         var_idx = np.array([[index[p + v] for p in pre] for v in k.own]
-                           + [[index[port(g, fam, v)] for g in sp_["gens"]] for v in k.ports],
+                           + [[index[_port(g, fam, v, controllers)] for g in sp_["gens"]]
+                              for v in k.ports],
                            dtype=np.int64).reshape(len(k.variables), len(pre))
         ext_rows = {"ir": [index[f"bus{g.bus}.vr"] for g in sp_["gens"]],
                     "ii": [index[f"bus{g.bus}.vi"] for g in sp_["gens"]]}
@@ -799,20 +806,31 @@ def assemble(case: Case, *, pss: Mapping[str, PssController | None] | None = Non
             lim_idx.extend(index[p + var] for p in pre)
             lim_lo.extend(np.broadcast_to(lo, (len(pre),)))
             lim_hi.extend(np.broadcast_to(hi, (len(pre),)))
-    loads = [ld for ld in case.loads if ld.in_service]
-    if loads:
-        v0 = np.ones(len(case.buses)) if v0_load is None else np.asarray(v0_load, float)
-        lk = load_mod.KERNEL
-        lvr = [index[f"bus{ld.bus}.vr"] for ld in loads]
-        lvi = [index[f"bus{ld.bus}.vi"] for ld in loads]
-        blocks.append(Block(family="load", kernel=lk, labels=tuple(ld.name for ld in loads),
-                            prefixes=tuple(f"{ld.name}." for ld in loads),
-                            params=MappingProxyType(load_mod.load_params(
-                                loads, case.base_mva, v0[[bidx[ld.bus] for ld in loads]])),
-                            var_idx=np.array([lvr, lvi], dtype=np.int64),
-                            row_idx=np.array([lvr, lvi], dtype=np.int64)))
+    return blocks
 
-    # --- PSS slots: constant linear rows
+
+def _load_block(case: Case, index: dict, v0_load) -> Block | None:
+    """Step 5, the loads' block (currents at their buses' voltages), or None."""
+    loads = [ld for ld in case.loads if ld.in_service]
+    if not loads:
+        return None
+    bidx = case.bus_index
+    v0 = np.ones(len(case.buses)) if v0_load is None else np.asarray(v0_load, float)
+    lvr = [index[f"bus{ld.bus}.vr"] for ld in loads]
+    lvi = [index[f"bus{ld.bus}.vi"] for ld in loads]
+    return Block(family="load", kernel=load_mod.KERNEL, labels=tuple(ld.name for ld in loads),
+                 prefixes=tuple(f"{ld.name}." for ld in loads),
+                 params=MappingProxyType(load_mod.load_params(
+                     loads, case.base_mva, v0[[bidx[ld.bus] for ld in loads]])),
+                 var_idx=np.array([lvr, lvi], dtype=np.int64),
+                 row_idx=np.array([lvr, lvi], dtype=np.int64))
+
+
+def _pss_rows(gens: list, controllers: Mapping, sig_gens: set, index: dict, n: int,
+              n_w: int, lim: tuple):
+    """Step 6, the PSS slots: washout and controller states and the output vs as
+    constant linear rows. Returns ``(lin_pss (n, n_w) CSR, lin_c)``; the output limits
+    are appended to ``lim``."""
     rows, cols, vals = [], [], []
     lin_c = np.zeros(n)
 
@@ -847,16 +865,17 @@ def assemble(case: Case, *, pss: Mapping[str, PssController | None] | None = Non
         put(ivs, ixw, d)
         lin_c[ivs] = d
         if np.isfinite(ctrl.vs_min) or np.isfinite(ctrl.vs_max):
-            lim_idx.append(ivs)
-            lim_lo.append(ctrl.vs_min)
-            lim_hi.append(ctrl.vs_max)
-    lin_pss = sp.coo_matrix((vals, (rows, cols)), shape=(n, len(names))).tocsr()
-    y_net = case.ybus()
-    lin_net = _network_rows(y_net, bus_vr, bus_vi, n, len(names))
+            lim[0].append(ivs)
+            lim[1].append(ctrl.vs_min)
+            lim[2].append(ctrl.vs_max)
+    return sp.coo_matrix((vals, (rows, cols)), shape=(n, n_w)).tocsr(), lin_c
 
-    # --- fixed sparsity pattern of the device Jacobians
+
+def _jacobian_patterns(blocks: list, n_w: int, bus_vi: np.ndarray) -> list[Block]:
+    """Step 7, the fixed sparsity pattern of each block's device Jacobian (its keys read
+    at a probe point with the voltages off the real axis)."""
     final = []
-    probe = np.ones(len(names))
+    probe = np.ones(n_w)
     probe[bus_vi] = 0.1
     for b in blocks:
         keys = tuple(b.kernel.jacobian(b.values(probe), b.params).keys())
@@ -865,15 +884,61 @@ def assemble(case: Case, *, pss: Mapping[str, PssController | None] | None = Non
         jr = np.concatenate([b.row_idx[epos[e]] for e, _ in keys]) if keys else np.zeros(0, int)
         jc = np.concatenate([b.var_idx[vpos[v]] for _, v in keys]) if keys else np.zeros(0, int)
         final.append(replace(b, jac_keys=keys, jac_rows=jr, jac_cols=jc))
+    return final
+
+
+def assemble(case: Case, *, pss: Mapping[str, PssController | None] | None = None,
+             v0_load: np.ndarray | None = None) -> DaeModel:
+    """Assemble the DAE of ``case`` (parameters not yet initialised).
+
+    Parameters
+    ----------
+    case : Case
+    pss : mapping of generator name to PssController or None, optional
+        Overrides the case's PSS slots.
+    v0_load : ndarray, optional
+        Bus-ordered power-flow voltage magnitudes (the loads' V0); default 1.0.
+
+    Returns
+    -------
+    DaeModel
+        Use :func:`pssynth.powersys.initialize.initialize` to obtain the equilibrium.
+
+    Notes
+    -----
+    The steps: the device specs per family (:func:`_device_specs`), the variables
+    (:func:`_variables`) and index maps (:func:`_index_maps`), the device and load
+    blocks (:func:`_device_blocks`, :func:`_load_block`), the PSS slots' and the
+    network's constant rows (:func:`_pss_rows`, :func:`_network_rows`) and the
+    Jacobian sparsity patterns (:func:`_jacobian_patterns`).
+    """
+    _check_devices(case)
+    controllers = slot_controllers(case, pss)
+    gens = [g for g in case.generators if g.in_service]
+    specs, sig_gens = _device_specs(case, gens, controllers, pss)
+    states, algebs, bus_names = _variables(case, gens, specs, controllers)
+    ix = _index_maps(gens, states, algebs, bus_names)
+    names, index, bus_vr, bus_vi = ix["names"], ix["index"], ix["bus_vr"], ix["bus_vi"]
+    n = ix["nx"] + ix["ny"]
+    lim: tuple[list, list, list] = ([], [], [])
+    blocks = _device_blocks(specs, index, controllers, lim)
+    load = _load_block(case, index, v0_load)
+    if load is not None:
+        blocks.append(load)
+    lin_pss, lin_c = _pss_rows(gens, controllers, sig_gens, index, n, len(names), lim)
+    y_net = case.ybus()
+    lin_net = _network_rows(y_net, bus_vr, bus_vi, n, len(names))
+    final = _jacobian_patterns(blocks, len(names), bus_vi)
     rows_all = np.concatenate([b.row_idx.ravel() for b in final]) if final else np.zeros(0, int)
-    order = np.argsort(np.array(lim_idx, dtype=np.int64), kind="stable")
+    order = np.argsort(np.array(lim[0], dtype=np.int64), kind="stable")
     return DaeModel(
-        case=case, names=names, nx=nx, ny=ny, nu=nu, index=MappingProxyType(index),
-        blocks=tuple(final), generators=tuple(g.name for g in gens),
-        controllers=MappingProxyType(dict(controllers)), inv_t=inv_t, lin_pss=lin_pss,
-        lin_c=lin_c, y_net=y_net, lin_net=lin_net,
-        limit_idx=np.array(lim_idx, dtype=np.int64)[order],
-        limit_lo=np.array(lim_lo, dtype=float)[order],
-        limit_hi=np.array(lim_hi, dtype=float)[order],
+        case=case, names=names, nx=ix["nx"], ny=ix["ny"], nu=ix["nu"],
+        index=MappingProxyType(index), blocks=tuple(final),
+        generators=tuple(g.name for g in gens),
+        controllers=MappingProxyType(dict(controllers)), inv_t=ix["inv_t"],
+        lin_pss=lin_pss, lin_c=lin_c, y_net=y_net, lin_net=lin_net,
+        limit_idx=np.array(lim[0], dtype=np.int64)[order],
+        limit_lo=np.array(lim[1], dtype=float)[order],
+        limit_hi=np.array(lim[2], dtype=float)[order],
         bus_vr=bus_vr, bus_vi=bus_vi, _rows_all=rows_all.astype(np.int64),
         _lin=(lin_pss + lin_net).tocsr())
