@@ -33,7 +33,7 @@ Public entry point: :func:`dynamic_output_feedback`.
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any, Callable
 
 import numpy as np
@@ -762,9 +762,9 @@ class _Run:
     t_start: float
     ccl: Any = None
     ks: Any = None
-    log: list = None
-    timings: dict = None
-    kinfo: list = None
+    log: list = field(default_factory=list)
+    timings: dict = field(default_factory=dict)
+    kinfo: list = field(default_factory=list)
     last_fail: str = ""
 
     def record(self, entry: dict) -> None:
@@ -797,8 +797,7 @@ def _setup(plant, nc, xi_v, o: DynamicOptions, t_start: float, e: _Ext | None = 
     if e is None:
         e = _prepare(plant, nc, o.scaling, o.alpha)
     run = _Run(plant=plant, o=o, nc=nc, xi_v=xi_v, name=name, opts=opts, e=e,
-               settings=_settings(nc, o, xi_v, name, opts), t_start=t_start,
-               log=[], kinfo=[])
+               settings=_settings(nc, o, xi_v, name, opts), t_start=t_start)
     t0 = time.perf_counter()
     run.ccl = _build_ccl(e, gamma_weight=o.gamma_weight, xi_min=xi_v, margin=o.margin)
     run.ks = _build_kstep(e, margin=o.margin)

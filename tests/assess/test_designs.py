@@ -71,3 +71,14 @@ def test_design_cli_bad_input(tmp_path, args):
     res = CliRunner().invoke(app, ["design", "two-area", "-o", str(out), *args])
     assert res.exit_code == 2
     assert not out.exists()
+
+
+def test_dynamic_design_refuses_an_unknown_option():
+    from pssynth.assess.designs import DynamicDesignOptions, design_dynamic
+    from pssynth.errors import OptionError
+
+    with pytest.raises(OptionError, match="oder"):
+        design_dynamic(cases.load("two-area"), oder=1)
+    with pytest.raises(OptionError, match="options"):
+        design_dynamic(cases.load("two-area"), options={"order": 1})
+    assert DynamicDesignOptions().max_iter == 30

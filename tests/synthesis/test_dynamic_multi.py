@@ -51,3 +51,16 @@ def test_structure_must_match():
         dynamic_output_feedback_multi([p, q], [1, 1])
     with pytest.raises(SynthesisInputError, match="labels"):
         dynamic_output_feedback_multi([p, p], [1, 1], labels=["x"])
+
+
+def test_extended_data_is_prepared_once_per_scenario(monkeypatch):
+    """Algorithm II's extended data (eqs. 5.26-5.28) is shared with Algorithm III over
+    the scenarios, not prepared again."""
+    import pssynth.synthesis.dynamic_of as dof
+
+    calls = []
+    prepare = dof._prepare
+    monkeypatch.setattr(dof, "_prepare", lambda *a, **k: calls.append(1) or prepare(*a, **k))
+    p = _sub2(0.2, 0.2)
+    r = dynamic_output_feedback_multi([p, p], [1, 1])
+    assert r.success and len(calls) == 2

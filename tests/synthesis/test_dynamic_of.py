@@ -337,3 +337,22 @@ def test_max_margin_k_step_certified_and_within_bound():
         dynamic_output_feedback(p, orders=[1, 0], k_step="centre")
     with pytest.raises(SynthesisInputError, match="k_bound"):
         dynamic_output_feedback(p, orders=[1, 0], k_step="max_margin", k_bound=0.0)
+
+
+def test_options_object_and_keywords_give_the_same_design():
+    from pssynth.errors import OptionError
+    from pssynth.synthesis.dynamic_of import DynamicOptions
+
+    p = InterconnectedPlant(A=[[1.0, 0.2], [0.1, 0.5]], B=np.eye(2), C=np.eye(2),
+                            partition=((1, 1, 1), (1, 1, 1)))
+    a = dynamic_output_feedback(p, [1, 0], DynamicOptions(k_step="max_margin", k_bound=60.0))
+    b = dynamic_output_feedback(p, [1, 0], k_step="max_margin", k_bound=60.0)
+    assert a.settings == b.settings and a.settings["k_bound"] == 60.0
+    for ka, kb in zip(a.variables["K_i"], b.variables["K_i"]):
+        assert np.array_equal(ka, kb)
+    # a keyword replaces the value of the options object
+    c = dynamic_output_feedback(p, [1, 0], DynamicOptions(k_bound=60.0), k_bound=50.0,
+                                k_step="max_margin")
+    assert c.settings["k_bound"] == 50.0
+    with pytest.raises(OptionError, match="kstep"):
+        dynamic_output_feedback(p, [1, 0], kstep="max_margin")

@@ -233,3 +233,28 @@ def test_unstabilisable_plant_is_an_honest_failure():
     assert "stabilisation failed" in r.message
     with pytest.raises(InfeasibleError, match="could not stabilise"):
         structured_h2hinf(g, static_gain())
+
+
+def test_barrier_keeps_bounds_and_equalities_and_stops_at_a_target():
+    rng = np.random.default_rng(4)
+    s, m = 10, 4
+    U, V = rng.standard_normal((s, m)), rng.standard_normal((s, m))
+    G0 = np.eye(s) + 0.2 * (lambda M: M + M.T)(rng.standard_normal((s, s)))
+    blk = LMIBlock(G0)
+    for i in range(m):
+        blk.add_rank2(i, U[:, i], V[:, i])
+    blk.add_dense(m, np.eye(s))
+    c = np.r_[np.zeros(m), 1.0]
+    x0 = np.r_[np.zeros(m), 1 - min_eig(G0)]
+    lo, hi = np.r_[np.full(m, -0.5), -np.inf], np.r_[np.full(m, 0.5), np.inf]
+    A_eq = np.r_[1.0, -1.0, np.zeros(m - 1)][None, :]
+    res = solve_barrier(c, [blk], x0, lower=lo, upper=hi, reg=np.r_[np.full(m, 0.02), 0.0],
+                        A_eq=A_eq)
+    assert res.status == "optimal" and abs(res.x[0] - res.x[1]) < 1e-12
+    assert np.all(res.x[:m] > -0.5) and np.all(res.x[:m] < 0.5)
+    assert min_eig(blk.value(res.x)) > -1e-9
+    early = solve_barrier(c, [blk], x0, stop_when=lambda x: x[m] < x0[m] - 0.1)
+    assert early.status == "target" and early.stopped_early
+    assert early.x[m] < x0[m] - 0.1
+    bad = solve_barrier(c, [blk], np.r_[np.zeros(m), -10.0])
+    assert bad.status == "infeasible_start"
