@@ -27,12 +27,15 @@ here is a certificate.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Callable
 
 import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sps
 
-__all__ = ["LMIBlock", "BarrierResult", "solve_barrier", "min_eig"]
+from pssynth.options import with_overrides
+
+__all__ = ["LMIBlock", "BarrierResult", "BarrierSettings", "solve_barrier", "min_eig"]
 
 
 def min_eig(G: np.ndarray) -> float:
@@ -267,9 +270,34 @@ def _barrier_problem(c, blocks, lower, upper, reg, A_eq) -> _Barrier:
     return _Barrier(c=c, r=r, blocks=[b.freeze() for b in blocks], lo=lo, hi=hi, N=N)
 
 
+@dataclass(frozen=True)
+class BarrierSettings:
+    """Path settings of :func:`solve_barrier` (each also accepted by keyword).
+
+    Parameters
+    ----------
+    gap_tol : float
+        Stop when the barrier's duality-gap bound ``nu / tau`` is below this.
+    max_newton : int
+        Limit on the Newton steps over all centrings.
+    stop_when : callable, optional
+        ``stop_when(x) -> bool`` checked after each centring; ``True`` ends early
+        (e.g. a feasibility phase that reached its target).
+    tau0 : float, optional
+        First barrier weight (default ``0.1 max(1, nu / max(1, |f(x0)|))``).
+    tau_factor : float
+        Increase of the weight after each centring.
+    """
+
+    gap_tol: float = 1e-8
+    max_newton: int = 400
+    stop_when: Callable | None = None
+    tau0: float | None = None
+    tau_factor: float = 15.0
+
+
 def solve_barrier(c, blocks, x0, *, lower=None, upper=None, reg=None, A_eq=None,
-                  gap_tol=1e-8, max_newton=400, stop_when=None, tau0=None,
-                  tau_factor=15.0) -> BarrierResult:
+                  settings: BarrierSettings | None = None, **overrides) -> BarrierResult:
     """Minimise ``c'x + x'diag(reg)x/2`` subject to LMI blocks, by a log-det barrier.
 
     Parameters
@@ -287,17 +315,12 @@ def solve_barrier(c, blocks, x0, *, lower=None, upper=None, reg=None, A_eq=None,
         Diagonal quadratic regularisation.
     A_eq : (k, m) array, optional
         Equality constraints, kept through the null-space parametrisation.
-    gap_tol : float
-        Stop when the barrier's duality-gap bound ``nu / tau`` is below this.
-    max_newton : int
-        Limit on the Newton steps over all centrings.
-    stop_when : callable, optional
-        ``stop_when(x) -> bool`` checked after each centring; ``True`` ends early
-        (e.g. a feasibility phase that reached its target).
-    tau0 : float, optional
-        First barrier weight (default ``0.1 max(1, nu / max(1, |f(x0)|))``).
-    tau_factor : float
-        Increase of the weight after each centring.
+    settings : BarrierSettings, optional
+        ``gap_tol``, ``max_newton``, ``stop_when``, ``tau0``, ``tau_factor``.
+    **overrides
+        Any field of :class:`BarrierSettings` by name (``gap_tol=1e-9``), replacing
+        the value in ``settings``; an unknown name raises
+        :class:`~pssynth.errors.OptionError`.
 
     Returns
     -------
@@ -310,15 +333,17 @@ def solve_barrier(c, blocks, x0, *, lower=None, upper=None, reg=None, A_eq=None,
     (:meth:`_Barrier.centre`, damped Newton steps of :meth:`_Barrier.newton`) and the
     outer loop that raises ``tau`` until the gap bound ``nu / tau`` is below ``gap_tol``.
     """
+    st = with_overrides(BarrierSettings, settings, overrides, "solve_barrier")
+    gap_tol, max_newton, stop_when = st.gap_tol, st.max_newton, st.stop_when
     pb = _barrier_problem(c, blocks, lower, upper, reg, A_eq)
     x = np.array(x0, float)
     phi, facs = pb.value(x)
     if phi is None:
         return BarrierResult(x, "infeasible_start", pb.fobj(x), 0, 0, np.inf)
-    if tau0 is None:
+    if st.tau0 is None:
         tau = max(1.0, pb.nu / max(1.0, abs(pb.fobj(x)))) * 0.1
     else:
-        tau = tau0
+        tau = st.tau0
     steps = outer = 0
     status = "max_newton"
     early = False
@@ -332,6 +357,6 @@ def solve_barrier(c, blocks, x0, *, lower=None, upper=None, reg=None, A_eq=None,
         if gap < gap_tol:
             status = "optimal"
             break
-        tau *= tau_factor
+        tau *= st.tau_factor
     return BarrierResult(x=x, status=status, objective=pb.fobj(x), newton_steps=steps,
                          outer=outer, gap=pb.nu / tau, stopped_early=early)

@@ -150,7 +150,9 @@ def _algorithm_ii_each(plants, labels, nc, xi_v, o: DynamicOptions, log: list):
             if o.progress:
                 o.progress(entry)
         one = replace(o, progress=prog, raise_on_failure=False, xi_min=xi_v)
-        r, e = _design(p, nc, *_validate(p, nc, one)[1:], one, time.perf_counter())
+        t_s = time.perf_counter()
+        nc_s, xi_s = _validate(p, nc, one)          # as dynamic_output_feedback does
+        r, e = _design(p, nc_s, xi_s, one, t_s)
         Y = (r.variables or {}).get("Y_i")
         if Y is None:
             # kept going: another scenario's K_D may still serve this one (P-step)
