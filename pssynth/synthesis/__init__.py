@@ -29,7 +29,8 @@ Containers and checks:
   :func:`static_gain`, :class:`LocalStructure`, :class:`FixedStructure`
 - options (frozen dataclasses; every field is also accepted by name):
   :class:`StructuredOptions` (IV + V), :class:`HomotopyOptions` (VI, and its
-  multi-scenario form), :class:`TuneOptions` (the tuner), :class:`LMIOptions` (the
+  multi-scenario form), :class:`DynamicOptions` (II + III), :class:`TuneOptions` (the
+  tuner), :class:`LMIOptions` (the
   full-order LMI designs)
 - checks: :func:`certify`, :func:`closed_loop`, :func:`achieved_xi`
 - norms (continuous and discrete): :func:`hinf_norm`, :func:`h2_norm`,
@@ -37,7 +38,7 @@ Containers and checks:
 """
 
 from pssynth.synthesis.certify import achieved_xi, certify, closed_loop
-from pssynth.synthesis.dynamic_of import dynamic_output_feedback
+from pssynth.synthesis.dynamic_of import DynamicOptions, dynamic_output_feedback
 from pssynth.synthesis.hinf import (LMIOptions, h2_state_feedback, hinf_optimum_riccati,
                                     hinf_output_feedback, hinf_state_feedback,
                                     hinfsyn_riccati)
@@ -57,7 +58,7 @@ __all__ = ["InterconnectedPlant", "GeneralizedPlant", "SynthesisResult", "Certif
            "StateSpaceController", "DecentralizedController",
            "static_output_feedback", "dynamic_output_feedback", "structured_h2hinf",
            "homotopy_hinf", "HomotopyOptions", "StructuredOptions", "tune_decentralized",
-           "TuneOptions", "LMIOptions",
+           "TuneOptions", "LMIOptions", "DynamicOptions",
            "hinf_state_feedback", "h2_state_feedback", "hinf_output_feedback",
            "hinfsyn_riccati", "hinf_optimum_riccati", "riccati_optimum",
            "LocalStructure", "FixedStructure", "lead_lag", "lead_lag2", "pid",
