@@ -132,7 +132,7 @@ def build(name: str, data_dir: str | Path) -> Case:
     """
     file, gen_area, desc = SOURCES[name]
     path = Path(data_dir) / file
-    case, _ = read_pst(path)
+    case, _ = read_pst(path, saturation=True)   # the cases keep GENROU saturation
     if gen_area is None:
         gen_area = _slowest_mode_groups(case)
     bus_area = _nearest_areas(case, gen_area)
@@ -165,7 +165,7 @@ def build(name: str, data_dir: str | Path) -> Case:
 def header(name: str, data_dir: str | Path) -> str:
     """The header comment of the case file: source, licence and every assumed value."""
     file = SOURCES[name][0]
-    _, rep = read_pst(Path(data_dir) / file)
+    _, rep = read_pst(Path(data_dir) / file, saturation=True)
     lines = [f"# {SOURCES[name][2]}.",
              "# Source: PSTess (Power System Toolbox, Sandia National Laboratories,",
              "# github.com/sandialabs/snl-pstess, data/, commit a207f9346497), file "

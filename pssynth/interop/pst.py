@@ -23,7 +23,11 @@ PST column conventions used (1-based, as in PST's data file comments)
     19 bus (repeated), 20 S(1.0), 21 S(1.2), 22-23 P and Q shares of the bus generation.
     x_d = 0: classical (mac_em) → classical; x"_d = 0: transient (mac_tra) →
     substituted by classical (pssynth has no two-axis model); otherwise subtransient
-    (mac_sub, GENROU-type) → genrou with s10, s12 (d_1 dropped, stated).
+    (mac_sub, GENROU-type) → genrou (d_1 dropped, stated). S(1.0), S(1.2) are not
+    applied, as PSTess's mac_sub computes no saturation (stated when non-zero);
+    ``read_pst(..., saturation=True)`` makes them GENROU's s10, s12 instead. pssynth's GENROU is PST's mac_sub without its two speed
+    terms (PSTess 1.1 multiplies the subtransient voltage by ω and takes the mechanical
+    torque as P_m/ω; PST 3.0 and pssynth do neither): see docs/validation.md.
 ``exc_con``
     1 type, 2 machine, 3 T_R, 4 K_A, 5 T_A, 6 T_B, 7 T_C, 8 V_Rmax (E_fd max for
     type 0), 9 V_Rmin, 10 K_E, 11 T_E, 12 E_1, 13 S(E_1), 14 E_2, 15 S(E_2), 16 K_F,
@@ -155,13 +159,17 @@ class _Row:
         return int(v)
 
 
-def read_pst(path: str | os.PathLike) -> tuple[Case, ImportReport]:
+def read_pst(path: str | os.PathLike, *, saturation: bool = False
+             ) -> tuple[Case, ImportReport]:
     """Read a PST data file.
 
     Parameters
     ----------
     path : path-like
         The ``.m`` file.
+    saturation : bool
+        False (default, as PSTess's mac_sub): S(1.0), S(1.2) of ``mac_con`` are not
+        applied. True: they become GENROU's s10, s12 (the built-in benchmark cases).
 
     Returns
     -------
@@ -181,7 +189,7 @@ def read_pst(path: str | os.PathLike) -> tuple[Case, ImportReport]:
         text = data.decode("utf-8")
     except UnicodeDecodeError:
         text = data.decode("latin-1")
-    return parse_pst(text, file=p.name, name=p.stem)
+    return parse_pst(text, file=p.name, name=p.stem, saturation=saturation)
 
 
 def _wrap(row: _Row | None, file: str, build: Callable[[], Any]) -> Any:
@@ -189,8 +197,8 @@ def _wrap(row: _Row | None, file: str, build: Callable[[], Any]) -> Any:
     return located(where, build, already=(file,))
 
 
-def parse_pst(text: str, *, file: str = "case.m", name: str | None = None
-              ) -> tuple[Case, ImportReport]:
+def parse_pst(text: str, *, file: str = "case.m", name: str | None = None,
+              saturation: bool = False) -> tuple[Case, ImportReport]:
     """Build a case from the text of a PST data file (see the module notes).
 
     Parameters
@@ -201,6 +209,8 @@ def parse_pst(text: str, *, file: str = "case.m", name: str | None = None
         File name used in messages and the report.
     name : str, optional
         Case name (default: ``file`` without suffix).
+    saturation : bool
+        See :func:`read_pst`.
 
     Returns
     -------
@@ -213,7 +223,7 @@ def parse_pst(text: str, *, file: str = "case.m", name: str | None = None
         Missing ``bus``/``line`` matrices, malformed elements (named by file, line and
         column), unknown buses or machines, not exactly one swing bus, invalid values.
     """
-    return _PstReader(text, file).read(name)
+    return _PstReader(text, file, saturation=saturation).read(name)
 
 
 #: One control device read from exc_con / pss_con / tg_con: (device or None, its row,
@@ -226,8 +236,9 @@ class _PstReader:
     a raw file section by section); the methods run in file-independent order:
     scalars, buses, branches, loads, machines, their controls, generators."""
 
-    def __init__(self, text: str, file: str):
+    def __init__(self, text: str, file: str, *, saturation: bool = False):
         self.file = file
+        self.saturation = saturation
         self.mats, self.scal = parse_mfile(text, file=file)
         self.rep = ReportBuilder(file)
         self.base = 100.0
@@ -521,7 +532,7 @@ class _PstReader:
             if len(rs) > 1 and share_p == 0.0:
                 share_p = r.num(3) / total_mva if total_mva > 0 else 1.0 / len(rs)
             mach, maction, mdetail = self._wrap(r, lambda r=r, label=label:
-                                                _map_machine(r, label))
+                                                _map_machine(r, label, self.saturation))
             self.rep.add(r.line, f"mac_con machine {m}", maction, mdetail)
             devs = {"machine": mach}
             for fam in ("exciter", "governor", "pss"):
@@ -653,7 +664,8 @@ def _qlim(b: dict[str, Any], share: float = 1.0) -> dict[str, float]:
     return {}
 
 
-def _map_machine(r: _Row, label: str) -> tuple[Device, str, str]:
+def _map_machine(r: _Row, label: str, saturation: bool = False
+                 ) -> tuple[Device, str, str]:
     xd, xdp, xdpp = r.num(6), r.num(7), r.num(8)
     h, d0, d1, ra = r.num(16), r.num(17, 0.0), r.num(18, 0.0), r.num(5)
     notes = []
@@ -695,14 +707,19 @@ def _map_machine(r: _Row, label: str) -> tuple[Device, str, str]:
                          f"the q-axis transient winding removed (x'_q = x_q = {xq:g}, "
                          f"T'_qo = {_PST_ABSENT_T:g} s; PST keeps x'_q)")
             xqp = xq
+    s10, s12 = r.num(20, 0.0), r.num(21, 0.0)
+    if (s10 or s12) and not saturation:
+        notes.append(f"S(1.0) = {s10:g}, S(1.2) = {s12:g} not applied: PSTess's mac_sub "
+                     "computes no saturation (\"No saturation for now\"; PST 3.0 used "
+                     "a quadratic in e'q, GENROU saturates |ψ\"|, a different curve)")
     params = {"h_s": h, "d_pu": d0, "ra_pu": ra, "xl": xl, "xd": xd, "xd_p": xdp,
               "xd_pp": xdpp, "td0_p_s": r.num(9), "td0_pp_s": r.num(10), "xq": xq,
               "xq_p": xqp, "tq0_p_s": tqp, "tq0_pp_s": tqpp,
-              "s10": r.num(20, 0.0), "s12": r.num(21, 0.0)}
+              "s10": s10 if saturation else 0.0, "s12": s12 if saturation else 0.0}
     dev = Device("machine", "genrou", params, label=label)
     return dev, "substituted" if notes else "mapped", "; ".join(
-        ["subtransient machine (PST mac_sub, GENROU-type) → genrou; S(1.0), S(1.2) → "
-         "s10, s12"] + notes)
+        ["subtransient machine (PST mac_sub, GENROU-type) → genrou"
+         + ("; S(1.0), S(1.2) → s10, s12" if saturation else "")] + notes)
 
 
 def _map_control(r: _Row, fam: str, label: str, *, vt: float = 1.0, gov_off: bool = False
