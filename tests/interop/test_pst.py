@@ -273,8 +273,16 @@ def test_pst_inactive_governors_are_dropped_with_a_note():
 
 
 # ------------------------------------- the PSTess two-area files against PST's own modes
-#: PST's svm_mgen modes of d2asbe (static exciters, no PSS) as reported with issue 20.
-PST_D2ASBE = ((0.6217, -0.0176), (1.1281, 0.0066), (1.1646, 0.0774))
+#: PST's electromechanical modes (f Hz, ζ) and largest real part (1/s) of svm_mgen (the
+#: state matrix by perturbation) on the PSTess files, computed under GNU Octave with PST
+#: 3.0 (RPI, archived in PSTess as pstess/archive_pstV3p0/): its mac_sub is pssynth's
+#: GENROU. PSTess 1.1's own mac_sub adds two speed terms (ψ''·ω in the stator, P_m/ω as
+#: the torque) and gives other numbers (docs/validation.md).
+PST3_MODES = {
+    "d2asb": (((0.56738, 0.03406), (1.08647, 0.07700), (1.09477, 0.07770)), None),
+    "d2asbe": (((0.62088, -0.01717), (1.12570, 0.01278), (1.15979, 0.07998)), 0.06699),
+    "d2asbeg": (((0.64123, -0.01102), (1.16134, 0.07580), (1.17428, 0.07505)), 0.04441),
+}
 
 
 def _em_modes(case):
@@ -306,15 +314,35 @@ def test_pst_two_area_files_have_no_invented_machine(stem):
     assert len(em) == 3
 
 
-def test_pst_d2asbe_modes_near_pst():
-    """d2asbe against PST's own modes: within 0.5 % in frequency and 0.007 in ζ, the
-    largest real part within 0.003 of PST's +0.069 (measured 0.13–0.41 %, ζ up to 0.0062,
-    +0.067). Issue 20's target of 0.1 % / 0.001 is not met (see docs/validation.md)."""
+@pytest.mark.parametrize("stem", ["d2asb", "d2asbe", "d2asbeg"])
+def test_pst_two_area_modes_match_pst(stem):
+    """Issue 20's target: within 0.1 % in frequency and 0.001 in ζ of PST's svm_mgen
+    (PST 3.0 values above; measured ≤ 0.07 % and ≤ 0.0004, d2asbe 1e-5: the residue is
+    PST 3.0's saturation quadratic in e'q, which PSTess's mac_sub and this import leave
+    out), the largest real part (the unstable inter-area mode) within 1e-3."""
     from pssynth.interop.pst import read_pst
 
-    case, _ = read_pst(_pstess("d2asbe.m"))
+    case, _ = read_pst(_pstess(f"{stem}.m"))
     lam, em = _em_modes(case)
-    assert abs(max(lam.real) - 0.069) < 0.003
-    for lq, (f, z) in zip(em, PST_D2ASBE):
-        assert abs(lq.imag / (2 * np.pi) - f) / f < 0.005
-        assert abs(-lq.real / abs(lq) - z) < 0.007
+    ref, max_real = PST3_MODES[stem]
+    assert len(em) == len(ref)
+    for lq, (f, z) in zip(em, ref):
+        assert abs(lq.imag / (2 * np.pi) - f) / f < 0.001
+        assert abs(-lq.real / abs(lq) - z) < 0.001
+    if max_real is not None:
+        assert abs(max(lam.real) - max_real) < 1e-3
+
+
+def test_pst_saturation_not_applied_unless_asked():
+    """PSTess's mac_sub computes no saturation: S(1.0), S(1.2) are read, stated and not
+    applied; read_pst(saturation=True) makes them GENROU's s10, s12."""
+    from pssynth.interop.pst import read_pst
+
+    case, rep = read_pst(_pstess("d2asbeg.m"))
+    assert all(g.machine.values["s10"] == 0.0 == g.machine.values["s12"]
+               for g in case.generators)
+    detail = next(e.detail for e in rep.entries if e.record == "mac_con machine 1")
+    assert "S(1.0) = 0.0654, S(1.2) = 0.5743 not applied" in detail
+    sat, _ = read_pst(_pstess("d2asbeg.m"), saturation=True)
+    assert all(g.machine.values["s10"] == 0.0654 and g.machine.values["s12"] == 0.5743
+               for g in sat.generators)
