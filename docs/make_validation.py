@@ -217,22 +217,67 @@ def fault_section(base: Path) -> None:
     print(f"\n![ieee39_full fault: ANDES (solid) and pssynth (dashed)]({FIGURE.name})\n")
 
 
-#: PST's own electromechanical modes of d2asbe (svm_mgen, static exciters, no PSS), as
-#: reported with issue 20: (f Hz, ζ); and its largest real part (1/s).
-PST_D2ASBE = ((0.6217, -0.0176), (1.1281, 0.0066), (1.1646, 0.0774))
-PST_D2ASBE_MAX_REAL = 0.069
+#: PST's electromechanical modes (f Hz, ζ) and largest real part (1/s), from svm_mgen
+#: (state matrix by perturbation, PST's small-signal route) run under GNU Octave 7 on the
+#: same files: PST 3.0 (RPI 2020, archived in PSTess as ``pstess/archive_pstV3p0/``) and
+#: PSTess 1.1 (``pstess/``, the distribution the files come from).
+PST3 = {
+    "d2asb": (((0.56738, 0.03406), (1.08647, 0.07700), (1.09477, 0.07770)), 0.02648),
+    "d2asbe": (((0.62088, -0.01717), (1.12570, 0.01278), (1.15979, 0.07998)), 0.06699),
+    "d2asbeg": (((0.64123, -0.01102), (1.16134, 0.07580), (1.17428, 0.07505)), 0.04441),
+}
+PSTESS11 = {
+    "d2asb": (((0.56735, 0.04464), (1.08723, 0.08267), (1.09556, 0.08333)), 0.03807),
+    "d2asbe": (((0.61947, -0.02031), (1.11770, 0.01221), (1.15066, 0.07882)), 0.07907),
+    "d2asbeg": (((0.64003, -0.01403), (1.15317, 0.07420), (1.16588, 0.07387)), 0.05643),
+}
 PST_DIR = Path(__file__).resolve().parents[1] / "tests" / "interop" / "data" / "pstess"
 
 
+def _pst_rows(em, ref, tol: bool) -> None:
+    print("| # | pssynth f (Hz) | pssynth ζ | PST f (Hz) | PST ζ | Δf (%) | Δζ |"
+          + (" within |" if tol else ""))
+    print("|---|---|---|---|---|---|---|" + ("---|" if tol else ""))
+    for k, lam in enumerate(em):
+        f, z = lam.imag / (2 * np.pi), -lam.real / abs(lam)
+        fr, zr = ref[k]
+        df, dz = 100 * (f - fr) / fr, z - zr
+        ok = "yes |" if abs(df) < 0.1 and abs(dz) < 0.001 else "no |"
+        print(f"| {k + 1} | {f:.5f} | {z:.5f} | {fr:.5f} | {zr:.5f} | {df:+.3f} | "
+              f"{dz:+.5f} |" + (f" {ok}" if tol else ""))
+
+
 def pst_section() -> None:
-    """The PSTess two-area files: pssynth's modes, against PST's where they are known."""
+    """The PSTess two-area files: pssynth's modes against PST's own svm_mgen."""
     print("## PST two-area files (PSTess `data/`: d2asb, d2asbe, d2asbeg)\n")
     print("Copied unchanged into `tests/interop/data/pstess/` (see its README). Generation "
           "on a bus without machine data is a constant admittance (PST's red_ybus), PST's "
-          "`tg` the `pst_tg` governor. Electromechanical modes of pssynth's linearization "
-          "(same selection as above); for d2asbe PST's own values (svm_mgen) as reported "
-          "with issue 20, target 0.1 % in frequency and 0.001 in ζ; for the other two "
-          "files no PST result is available here (no MATLAB).\n")
+          "`tg` the `pst_tg` governor, `mac_con`'s S(1.0), S(1.2) are not applied (PSTess's "
+          "mac_sub computes no saturation). PST's values: `svm_mgen` (the state matrix by "
+          "perturbation of the nonlinear model, PST's small-signal route) run under GNU "
+          "Octave 7 in batch mode, on PST 3.0 (RPI, August 2020, archived in the PSTess "
+          "distribution as `pstess/archive_pstV3p0/`) and on PSTess 1.1 itself. Target "
+          "(issue 20): 0.1 % in frequency and 0.001 in ζ.\n")
+    print("**What differs.** The power flows agree to 1e-6 pu and the device parameters "
+          "as read are PST's. pssynth's GENROU is PST 3.0's `mac_sub`: with the same "
+          "saturation treatment (none) the spectra agree: d2asbe's 32 eigenvalues to 6e-6 "
+          "relative (but PST's double zero eigenvalue, which its finite differences split "
+          "into ±0.015), d2asbeg's 44 to 3e-4, d2asb's electromechanical modes to 1e-4 "
+          "and its slow real modes (no exciter, constant field voltage) to 1.4 %. "
+          "PSTess 1.1's `mac_sub` differs from PST 3.0 in three places: (1) it multiplies "
+          "the subtransient flux by the rotor speed in the stator voltage and in the "
+          "network interface (v = ω·ψ'' − …), (2) it takes the mechanical torque as "
+          "P_m/ω, and (3) it computes no saturation (`No saturation for now`; PST 3.0 "
+          "used a quadratic in e'q through (0.8, 0), (1.0, S(1.0)), (1.2, 1.2·S(1.2))). "
+          "Removing (1) and (2) from a copy of PSTess 1.1 gives these spectra; "
+          "(1) alone moves the d2asbe inter-area ζ by −0.011, (2) alone by +0.008 (the "
+          "P_m/ω term is a damping of P_m per unit of speed). pssynth keeps the torque "
+          "form without speed terms (as PST 3.0, ANDES's GENROU and the built-in cases). "
+          "Applying the files' S(1.0), S(1.2) through GENROU's |ψ''| saturation (a "
+          "different curve from PST 3.0's) moved the local modes by 1 %; PST 3.0's own "
+          "saturation moves them by ≤ 0.07 %. The values reported with issue 20 for "
+          "d2asbe (0.6217 Hz ζ −0.0176, 1.1281 Hz ζ 0.0066, 1.1646 Hz ζ 0.0774, largest "
+          "real part +0.069) are reproduced by neither PST version.\n")
     for stem in ("d2asb", "d2asbe", "d2asbeg"):
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", PssynthWarning)
@@ -240,21 +285,17 @@ def pst_section() -> None:
         lin = linearize_equilibrium(initialize(case, solve_power_flow(case, tol=1e-12)))
         m = ar.matrix_modes(lin.A, lin.state_names)
         em = [m.eigenvalues[i] for i in ar.electromechanical(m, ar.pssynth_is_mech)]
-        ref = PST_D2ASBE if stem == "d2asbe" else ()
-        print(f"### {stem}.m (largest real part {max(m.eigenvalues.real):+.4f} 1/s"
-              + (f"; PST {PST_D2ASBE_MAX_REAL:+.3f}" if ref else "") + ")\n")
-        print("| # | pssynth f (Hz) | pssynth ζ | PST f (Hz) | PST ζ | Δf (%) | Δζ | within |")
-        print("|---|---|---|---|---|---|---|---|")
-        for k, lam in enumerate(em):
-            f, z = lam.imag / (2 * np.pi), -lam.real / abs(lam)
-            if k < len(ref):
-                fr, zr = ref[k]
-                df, dz = 100 * (f - fr) / fr, z - zr
-                ok = abs(df) < 0.1 and abs(dz) < 0.001
-                print(f"| {k + 1} | {f:.4f} | {z:.4f} | {fr:.4f} | {zr:.4f} | {df:+.3f} | "
-                      f"{dz:+.4f} | {'yes' if ok else 'no'} |")
-            else:
-                print(f"| {k + 1} | {f:.4f} | {z:.4f} | — | — | — | — | — |")
+        (r3, mx3), (r11, mx11) = PST3[stem], PSTESS11[stem]
+        print(f"### {stem}.m (largest real part: pssynth {max(m.eigenvalues.real):+.5f}, "
+              f"PST 3.0 {mx3:+.5f}, PSTess 1.1 {mx11:+.5f} 1/s)\n")
+        print("Against PST 3.0 (the target):\n")
+        _pst_rows(em, r3, True)
+        print("\nAgainst PSTess 1.1 (its speed terms; not the target):\n")
+        _pst_rows(em, r11, False)
+        if stem == "d2asb":
+            print("\nThe largest real part here is a slow real eigenvalue (no exciter, "
+                  "constant field voltage): PSTess 1.1 without its speed terms gives "
+                  "+0.03619, PST 3.0's saturation moves it to +0.02648.")
         subst = [e for e in rep.substituted if not e.record.startswith(("basmva", "sys_freq"))]
         if subst:
             print("\nSubstitutions named by the import: "
