@@ -27,8 +27,8 @@ ESST3A    esst3a        mapped       compound source VE, FEX(IN), VB, inner loop
 TGOV1     tgov1         mapped
 TGOV1N    tgov1         mapped       ANDES's TGOV1 with the reference added after the
                                      gain 1/R: the same dynamics (tgov1's own form)
-IEEEG1    tgov1         substituted  servo + steam stages lumped into valve lag and one
-                                     reheat lead-lag (see :func:`governor_ieeeg1`)
+IEEEG1    ieeeg1        mapped       the same blocks (high-pressure shaft); the servo rate
+                                     limits UO/UC dropped (substituted then)
 ST2CUT    st2cut        mapped       one input (MODE, every code as IEEEST's); a second
                                      input (MODE2 ≠ 0) refused
 IEEEST    leadlag /     mapped       speed with filters A1..A6 zero: leadlag; else ieeest
@@ -354,47 +354,43 @@ def governor_tgov1(p: TMapping[str, float], *, label: str = "", model: str = "TG
 
 
 def governor_ieeeg1(p: TMapping[str, float], *, label: str = "") -> Mapping:
-    """IEEEG1 → tgov1 equivalent (substituted).
+    """IEEEG1 → ieeeg1 (the same blocks; both shafts' power on the one machine).
 
     Notes
     -----
-    R = 1/K. The governor lead-lag (1+s·T2)/(1+s·T1), the servo T3 and every steam stage
-    before the slowest one (T4 ... ) are lumped into the valve lag
-    t1 = T3 + (T1 − T2) + the stage constants before it; the slowest stage after the
-    first (T5, T6 or T7) becomes the reheater lag t3, with lead t2 = F·t3 where F is the
-    share of power (K's of both shafts, normalised) produced before it. Valve limits are
-    PMAX/PMIN; the rate limits UO/UC and the second shaft are not represented.
+    K, T1..T7, PMAX/PMIN as given; the high-pressure shaft's fractions K1, K3, K5, K7
+    become f1..f4, divided by K1 + … + K8 when that sum is not 1 (as ANDES normalises;
+    stated). The low-pressure shaft (K2, K4, K6, K8) drives a second machine, not
+    modelled (stated when non-zero), as in ANDES without ``syn2``. The servo's rate
+    limits UO/UC are not represented (stated unless wider than ±50 pu/s).
     """
     if p["K"] <= 0.0:
         return Mapping(None, "refused", f"IEEEG1 gain K = {p['K']:g} must be positive")
-    stages_t = [p["T4"], p["T5"], p["T6"], p["T7"]]
-    frac = [p["K1"] + p["K2"], p["K3"] + p["K4"], p["K5"] + p["K6"], p["K7"] + p["K8"]]
-    total = sum(frac)
-    if total <= 0.0:
-        return Mapping(None, "refused", "IEEEG1 power fractions K1..K8 sum to zero")
-    frac = [f / total for f in frac]
-    # The slowest stage after the steam chest (index >= 1) that produces power after it.
-    cand = [k for k in (1, 2, 3) if stages_t[k] > 0.0 and sum(frac[k:]) > 0.0]
-    t1 = p["T3"] + max(p["T1"] - p["T2"], 0.0)
-    if cand:
-        k_rh = max(cand, key=lambda k: stages_t[k])
-        t1 += sum(stages_t[:k_rh]) - 0.0
-        t3 = stages_t[k_rh]
-        t2 = sum(frac[:k_rh]) * t3
-    else:
-        t1 += sum(stages_t)
-        t3, t2 = 1.0, 1.0
-    reasons = [f"IEEEG1 → tgov1 equivalent: R = 1/K = {1.0 / p['K']:g}, valve lag "
-               f"t1 = {t1:g} s (servo T3, governor lead-lag and stages before the reheater), "
-               f"reheat lead-lag t2/t3 = {t2:g}/{t3:g} s, valve limits PMAX/PMIN"]
+    if p["T3"] <= 0.0:
+        return Mapping(None, "refused", f"IEEEG1 servo T3 = {p['T3']:g} must be positive")
+    total = sum(p[f"K{k}"] for k in range(1, 9))
+    frac = [p["K1"], p["K3"], p["K5"], p["K7"]]
+    if total <= 0.0 or sum(frac) <= 0.0:
+        return Mapping(None, "refused", "IEEEG1 high-pressure power fractions K1, K3, K5, "
+                                        "K7 sum to zero")
+    reasons = []
+    lp = p["K2"] + p["K4"] + p["K6"] + p["K8"]
+    if lp > 0.0:
+        reasons.append(f"IEEEG1: low-pressure shaft fractions K2+K4+K6+K8 = {lp:g} (a "
+                       "second machine) not applied")
     if p["UO"] < 50 or p["UC"] > -50:
-        reasons.append(f"valve rate limits UO/UC = {p['UO']:g}/{p['UC']:g} pu/s dropped")
+        reasons.append(f"IEEEG1: valve rate limits UO/UC = {p['UO']:g}/{p['UC']:g} pu/s "
+                       "dropped")
     if abs(total - 1.0) > 1e-6:
-        reasons.append(f"power fractions summed to {total:g}; normalised to 1")
-    dev = Device("governor", "tgov1",
-                 {"r_pu": 1.0 / p["K"], "t1_s": max(t1, 1e-3), "t2_s": t2, "t3_s": t3,
-                  "v_max_pu": p["PMAX"], "v_min_pu": p["PMIN"]}, label=label)
-    return Mapping(dev, "substituted", "; ".join(reasons))
+        reasons.append(f"IEEEG1: power fractions summed to {total:g}; normalised to 1")
+    vals = {"k_pu": p["K"], "t1_s": p["T1"], "t2_s": p["T2"], "t3_s": p["T3"],
+            "p_max_pu": p["PMAX"], "p_min_pu": p["PMIN"], "t4_s": p["T4"], "t5_s": p["T5"],
+            "t6_s": p["T6"], "t7_s": p["T7"]}
+    vals.update({f"f{k + 1}": f / total for k, f in enumerate(frac)})
+    dev = Device("governor", "ieeeg1", vals, label=label)
+    if reasons:
+        return Mapping(dev, "substituted", "; ".join(reasons))
+    return Mapping(dev, "mapped", "IEEEG1 → ieeeg1 (same blocks)")
 
 
 # -------------------------------------------------------------------------- PSS

@@ -180,6 +180,23 @@ GOVERNOR_MODELS: dict[str, tuple[Param, ...]] = {
         _p("v_min_pu", 0.0, "any", "valve lower limit"),
         _p("dt_pu", 0.0, "nonnegative", "turbine damping Dt"),
     ),
+    # IEEEG1: K (1 + sT2)/(1 + sT1) → servo 1/(1 + sT3) → stages T4..T7 (fractions f1..f4)
+    "ieeeg1": (
+        _p("k_pu", None, "positive", "gain K = 1/R"),
+        _p("t1_s", 0.0, "nonnegative", "governor lag T1"),
+        _p("t2_s", 0.0, "nonnegative", "governor lead T2"),
+        _p("t3_s", None, "positive", "servo time constant T3"),
+        _p("p_max_pu", 1.0, "any", "gate upper limit PMAX"),
+        _p("p_min_pu", 0.0, "any", "gate lower limit PMIN"),
+        _p("t4_s", 0.0, "nonnegative", "steam chest time constant T4"),
+        _p("t5_s", 0.0, "nonnegative", "second stage (reheater) time constant T5"),
+        _p("t6_s", 0.0, "nonnegative", "third stage time constant T6"),
+        _p("t7_s", 0.0, "nonnegative", "fourth stage time constant T7"),
+        _p("f1", 1.0, "nonnegative", "power fraction after T4 (K1)"),
+        _p("f2", 0.0, "nonnegative", "power fraction after T5 (K3)"),
+        _p("f3", 0.0, "nonnegative", "power fraction after T6 (K5)"),
+        _p("f4", 0.0, "nonnegative", "power fraction after T7 (K7)"),
+    ),
     # PST's tg: 1/R · 1/(1 + sTs) · (1 + sT3)/(1 + sTc) · (1 + sT4)/(1 + sT5)
     "pst_tg": (
         _p("r_pu", None, "positive", "droop R (PST gives 1/R)"),

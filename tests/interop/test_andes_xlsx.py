@@ -36,7 +36,7 @@ def test_ieee14_xlsx_matches_the_raw_network(andes_cases, ieee14_raw):
 
 @pytest.mark.parametrize("fname, model, expect", [
     ("kundur_sexs.xlsx", "SEXS", ("st1a", "mapped")),
-    ("kundur_ieeeg1.xlsx", "IEEEG1", ("tgov1", "substituted")),
+    ("kundur_ieeeg1.xlsx", "IEEEG1", ("ieeeg1", "substituted")),   # UO/UC dropped
     ("kundur_exst1.xlsx", "EXST1", ("exst1", "substituted")),     # KC = 0.2
     ("kundur_ieeest.xlsx", "IEEEST", ("ieeest", "substituted")),   # VCU/VCL dropped
 ])
@@ -45,7 +45,8 @@ def test_andes_control_sheets(andes_cases, fname, model, expect):
     e = next(e for e in rep.entries if e.record.startswith(model))
     assert e.action == expect[1], e.detail
     if expect[0]:
-        fams = {"st1a": "exciter", "exst1": "exciter", "tgov1": "governor", "ieeest": "pss"}
+        fams = {"st1a": "exciter", "exst1": "exciter", "tgov1": "governor", "ieeeg1": "governor",
+                "ieeest": "pss"}
         assert getattr(case.generators[0], fams[expect[0]]).model == expect[0]
     if model == "EXST1":
         ex = case.generators[0].exciter.values      # its rate feedback and input limits

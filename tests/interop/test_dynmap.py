@@ -59,14 +59,18 @@ def test_ieeex1_saturation_is_fitted_through_both_points(imported):
     assert _entry(rep, "IEEEX1", 1).action == "mapped"
 
 
-def test_ieeeg1_becomes_a_tgov1_equivalent(imported):
+def test_ieeeg1_is_ieeeg1_with_its_blocks(imported):
+    """K, T1..T7, PMAX/PMIN as given, the high-pressure fractions K1, K3, K5, K7 as f1..f4
+    (the low-pressure K2.. drive a second machine: stated); rate limits UO/UC dropped."""
     case, rep = imported
-    p = case.generator("G1-1").governor.params
-    # K = 20; T3 = 0.2 servo + T4 = 0.3 steam chest; reheater T5 = 7 with 30 % HP power
-    assert p["r_pu"] == pytest.approx(0.05) and p["t1_s"] == pytest.approx(0.5)
-    assert p["t3_s"] == pytest.approx(7.0) and p["t2_s"] == pytest.approx(0.3 * 7.0)
-    assert (p["v_max_pu"], p["v_min_pu"]) == (1.0, 0.0)
-    assert _entry(rep, "IEEEG1", 1).action == "substituted"
+    gov = case.generator("G1-1").governor
+    p = gov.params
+    assert gov.model == "ieeeg1"
+    assert p["k_pu"] == 20.0 and p["t3_s"] == 0.2 and p["t4_s"] == 0.3
+    assert p["t5_s"] == 7.0 and (p["f1"], p["f2"]) == (pytest.approx(0.3), pytest.approx(0.7))
+    assert (p["p_max_pu"], p["p_min_pu"]) == (1.0, 0.0)
+    e = _entry(rep, "IEEEG1", 1)
+    assert e.action == "substituted" and "UO/UC" in e.detail
 
 
 def test_gencls_and_sexs(imported):

@@ -125,7 +125,7 @@ def test_same_stem_dyr_is_found_beside_the_raw_file(ieee14_raw):
     assert "ieee14.dyr" in rep.source
     assert case.generator("G1-1").machine.model == "genrou"
     g2 = case.generator("G2-1")
-    assert g2.exciter.model == "exst1" and g2.governor.model == "tgov1"
+    assert g2.exciter.model == "exst1"
     refused = {e.record.split()[0] for e in rep.refused}
     assert refused == {"TOGGLE"}                 # events only: every dynamic model is read
     assert case.generator("G1-1").exciter.model == "esst3a"
@@ -133,11 +133,11 @@ def test_same_stem_dyr_is_found_beside_the_raw_file(ieee14_raw):
     g3 = case.generator("G3-1").pss
     assert g3.model == "ieeest" and g3.values["input_code"] == 3.0
     assert g3.values["pacc_te"] == 0.0 or g3.values["input_code"] != 4
-    ieeeg1 = next(e for e in rep.substituted if e.record.startswith("IEEEG1"))
-    assert "tgov1" in ieeeg1.detail
-    assert g2.governor.params["r_pu"] == pytest.approx(1 / 20)
-    assert g2.governor.params["t3_s"] == pytest.approx(8.72)
-    assert g2.governor.params["t2_s"] == pytest.approx(0.3 * 8.72)
+    gv = g2.governor.params                      # IEEEG1 → ieeeg1, its own blocks
+    assert g2.governor.model == "ieeeg1"
+    assert gv["k_pu"] == 20.0 and gv["t1_s"] == 0.1 and gv["t3_s"] == 0.2
+    assert gv["t4_s"] == 0.1 and gv["t7_s"] == pytest.approx(8.72)
+    assert (gv["f3"], gv["f4"]) == (pytest.approx(0.3), pytest.approx(0.7))
     sw = [e for e in rep.substituted if e.record.startswith("switched shunt")]
     assert len(sw) == 2 and "BINIT" in sw[0].detail
     assert {s.name: s.b_mvar for s in case.shunts} == {"SW9": 19.0, "SW14": 15.0}

@@ -1,4 +1,4 @@
-"""Governor kernels: the thermal governor of Appendix C and a TGOV1-type governor.
+"""Governor kernels: the thermal governor of Appendix C, TGOV1-type and IEEEG1 governors.
 
 Ports: ``omega`` (machine speed, pu), ``pref`` (power reference input). The output is the
 mechanical torque Tm on the machine base (Tm = Pm with ω ≈ 1; ``docs/models.md``,
@@ -115,7 +115,73 @@ class TGOV1(Kernel):
         return ()
 
 
-KERNELS: dict[str, Kernel] = {"thermal": Thermal(), "tgov1": TGOV1()}
+class IEEEG1(Kernel):
+    """IEEEG1 steam governor (PSS/E, ANDES): the high-pressure shaft's power.
+
+    Notes
+    -----
+    ::
+
+        Δ = K (1 − ω)
+        T1 xl' = (1 − T2/T1) Δ − xl,        y = xl + (T2/T1) Δ    (lead-lag, T1 = 0: y = Δ)
+        T3 gate' = Pref + y − gate,          Pmin ≤ gate ≤ Pmax (non-windup)
+        T4 x4' = gate − x4,  T5 x5' = x4 − x5,  T6 x6' = x5 − x6,  T7 x7' = x6 − x7
+        Tm = f1 x4 + f2 x5 + f3 x6 + f4 x7   (f_k = K_{2k−1} / (K1 + … + K8))
+
+    A zero time constant makes that stage algebraic (it passes its input). The servo's
+    rate limits UO/UC are not modelled (the importer says so).
+    """
+
+    model = "governor.ieeeg1"
+    own = ("xl", "gate", "x4", "x5", "x6", "x7", "tm")
+    ports = ("omega", "pref")
+    output = "tm"
+
+    def time_constants(self, p):
+        return {"xl": p["t1_s"], "gate": p["t3_s"], "x4": p["t4_s"], "x5": p["t5_s"],
+                "x6": p["t6_s"], "x7": p["t7_s"], "tm": np.zeros_like(p["t1_s"])}
+
+    def limits(self, p):
+        return {"gate": (p["p_min_pu"], p["p_max_pu"])}
+
+    def residual(self, v, p):
+        r = p["ratio"]
+        d = p["k_pu"] * (1.0 - v["omega"])
+        return [(1.0 - r) * d - v["xl"],
+                v["pref"] + v["xl"] + r * d - v["gate"],
+                v["gate"] - v["x4"],
+                v["x4"] - v["x5"],
+                v["x5"] - v["x6"],
+                v["x6"] - v["x7"],
+                p["f1"] * v["x4"] + p["f2"] * v["x5"] + p["f3"] * v["x6"]
+                + p["f4"] * v["x7"] - v["tm"]]
+
+    def jacobian(self, v, p):
+        one = np.ones_like(p["k_pu"])
+        r = p["ratio"]
+        jb = JacobianBuilder()
+        jb.add("xl", "omega", -(1.0 - r) * p["k_pu"])
+        jb.add("xl", "xl", -one)
+        jb.add("gate", "pref", one)
+        jb.add("gate", "xl", one)
+        jb.add("gate", "omega", -r * p["k_pu"])
+        jb.add("gate", "gate", -one)
+        for a, b in (("x4", "gate"), ("x5", "x4"), ("x6", "x5"), ("x7", "x6")):
+            jb.add(a, b, one)
+            jb.add(a, a, -one)
+        for f, x in (("f1", "x4"), ("f2", "x5"), ("f3", "x6"), ("f4", "x7")):
+            jb.add("tm", x, p[f])
+        jb.add("tm", "tm", -one)
+        return jb.entries
+
+    def linear(self, p, probe):        # the governor is linear
+        return self.constant_partials(p, probe, self.jacobian(probe, p))
+
+    def nonlinear_equations(self, p):
+        return ()
+
+
+KERNELS: dict[str, Kernel] = {"thermal": Thermal(), "tgov1": TGOV1(), "ieeeg1": IEEEG1()}
 KERNELS.update(_pst.KERNELS)             # pst_tg (models/governor_pst.py)
 
 
@@ -125,7 +191,7 @@ def governor_params(model: str, gens: Sequence) -> dict[str, np.ndarray]:
         return _pst.governor_params(model, gens)
     rows = [dict(g.governor.values) for g in gens]
     out = {k: np.array([r[k] for r in rows], dtype=float) for k in rows[0]}
-    if model == "thermal":
+    if model in ("thermal", "ieeeg1"):
         out["ratio"] = lead_ratio(out["t2_s"], out["t1_s"])
     else:
         out["ratio"] = lead_ratio(out["t2_s"], out["t3_s"])
@@ -154,6 +220,13 @@ def initial_state(model: str, p, tm0: np.ndarray, names: Sequence[str]
         vals = {"valve": valve.copy(), "xr": valve.copy(), "tm": tm0.copy()}
         pref = valve.copy()
         out = valve
+    elif model == "ieeeg1":
+        lo, hi, what = p["p_min_pu"], p["p_max_pu"], "p_max_pu"
+        gate = tm0 / (p["f1"] + p["f2"] + p["f3"] + p["f4"])
+        vals = {"xl": np.zeros_like(tm0), "gate": gate, "x4": gate.copy(),
+                "x5": gate.copy(), "x6": gate.copy(), "x7": gate.copy(), "tm": tm0.copy()}
+        pref = gate.copy()
+        out = gate
     else:
         raise CaseDataError(f"governor model {model!r}: no dynamic model",
                             field="governor.model", value=model)
