@@ -80,10 +80,9 @@ def pssynth_em(case):
 #: What the ANDES side of a run changes, said under its table.
 NOTES = {
     ("ieee14/ieee14.raw", "ieeest-reg"): (
-        "ANDES's IEEEST regularised as for ieee39_full (below). The remaining gap is not "
-        "isolated here; the import names one model substitution that ANDES does not make: "
-        "IEEEG1 (G2, G3) → a TGOV1 equivalent (governor lead-lag and steam stages lumped, "
-        "`pssynth.interop.dynmap.governor_ieeeg1`)."),
+        "ANDES's IEEEST regularised as for ieee39_full (below). IEEEG1 (G2, G3) is the "
+        "`ieeeg1` model; the TGOV1 equivalent it replaced (servo, governor lag and steam "
+        "chest lumped into one 0.4 s lag) put mode 3 at Δf −0.28 %, Δζ +0.023."),
     ("ieee39/ieee39_full.xlsx", "ieeest-reg"): (
         "ANDES builds IEEEST's filter (1 + A5 s + A6 s²)/((1 + A1 s + A2 s²)(1 + A3 s + "
         "A4 s²)) from two second-order blocks, each a state with time constant A2 (A4) "

@@ -311,3 +311,28 @@ def test_ieee39_full_fault_run_matches_andes(andes_cases):
         assert r["omega_swing"] > 1e-3                 # a real disturbance
         keys = ("pg", "omega", "vt") + (("delta",) if bus != 39 else ())
         assert all(r[k] < mv.TRAJ_TOL for k in keys), (bus, r)
+
+
+def test_ieee14_raw_dyr_ieeeg1_modes_match_andes(andes_cases):
+    """ieee14.raw + ieee14.dyr (IEEEG1 on G2, G3; ESST3A, EXST1, ST2CUT, IEEEST) with
+    constant-impedance loads against ANDES's EIG (its IEEEST filter regularised, see
+    ``andes_runs.ieeest_filter_regularised``): the four electromechanical modes within
+    0.05 % and 5e-4 in ζ (measured 0.015 %, 8e-5). The former TGOV1 equivalent of IEEEG1
+    (three lags lumped into one) was 0.28 % and 0.023 off; with IEEEG1 switched off in
+    both tools the modes agree as closely as now."""
+    from pssynth import cases
+
+    raw, dyr = andes_cases / "ieee14" / "ieee14.raw", andes_cases / "ieee14" / "ieee14.dyr"
+    ss = ar.load_andes(raw, dyr=dyr, prepare=ar.ieeest_filter_regularised(1e-4))
+    ma = ar.andes_modes(ss)
+    ea = [ma.eigenvalues[i] for i in ar.electromechanical(ma, ar.andes_is_mech)]
+    case, _ = load_any(raw, dyr=dyr)
+    case = cases.with_load_model(case, "impedance")
+    assert [g.governor.model for g in case.generators].count("ieeeg1") == 2
+    lin = linearize_equilibrium(initialize(case, solve_power_flow(case, tol=1e-12)))
+    mp = ar.matrix_modes(lin.A, lin.state_names)
+    ep = [mp.eigenvalues[i] for i in ar.electromechanical(mp, ar.pssynth_is_mech)]
+    assert len(ea) == len(ep) == 4
+    for la, lp in zip(ea, ep):
+        assert abs(lp.imag - la.imag) / la.imag < 5e-4
+        assert abs(-lp.real / abs(lp) + la.real / abs(la)) < 5e-4
