@@ -33,8 +33,9 @@ RUNS = (
     ("homotopy --order 2 (Algorithm VI), --scenarios sweep", "homotopy", {"order": 2}),
 )
 #: The damping region of the homotopy per case: just above the open loop's worst case on
-#: two-area (7.04 %), on two-area-weak the most it met (0.08 ends at 0.0786)
-HOMOTOPY_ZETA = {"two-area": 0.072, "two-area-weak": 0.075}
+#: two-area (7.04 %; 0.08 ends at 6.9-7.2 % over the region's modes, refused), on
+#: two-area-weak the issue's target (met since the epigraph damping step: 8.16 %)
+HOMOTOPY_ZETA = {"two-area": 0.072, "two-area-weak": 0.08}
 
 
 def _note(d) -> str:
