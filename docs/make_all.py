@@ -119,7 +119,9 @@ def _rel(path: str | os.PathLike) -> str | None:
         rel = p.relative_to(ROOT)
     except (ValueError, OSError, TypeError):
         return None
-    if "__pycache__" in rel.parts or rel.parts[:1] == (".git",):
+    # caches and hidden folders (.git, a .venv inside the checkout, tool caches) hold
+    # no input of a document: the third-party versions are recorded apart
+    if "__pycache__" in rel.parts or rel.parts[:1] and rel.parts[0].startswith("."):
         return None
     return rel.as_posix()
 
