@@ -1,8 +1,10 @@
 """Private helpers shared by the decentralized algorithms (Sections 5.2 and 5.3).
 
-Nothing here is public API. These are small numpy/cvxpy utilities that the synthesis
-core (``lmi.py``, ``certify.py``) may later provide in a more general form; they are
-kept local so that Algorithms I-III do not depend on work in progress elsewhere.
+Nothing here is public API: state scaling, structured null spaces, the modal summary and
+the coverage notes of Algorithms I-III. Solving goes through the one LMI layer,
+:mod:`pssynth.synthesis.lmi` (solver names, default tolerances, versions, the solve
+itself); :func:`solve` only adds the Clarabel retry without equilibration and the
+dictionary these algorithms log.
 """
 
 from __future__ import annotations
@@ -15,6 +17,8 @@ import numpy as np
 import scipy.linalg as sla
 
 from pssynth.errors import SynthesisInputError
+from pssynth.synthesis import lmi
+from pssynth.synthesis.lmi import min_eig, solver_version, sym  # noqa: F401 (used as dc.*)
 from pssynth.synthesis.plant import block_diag  # noqa: F401  (re-exported)
 
 __all__: list[str] = []
@@ -25,23 +29,11 @@ OK_STATUSES = ("optimal", "optimal_inaccurate")
 
 # ------------------------------------------------------------------------ linear algebra
 
-def sym(X: np.ndarray) -> np.ndarray:
-    """Symmetric part (X + X') / 2."""
-    return 0.5 * (X + X.T)
-
-
 def max_eig(S: np.ndarray) -> float:
     """Largest eigenvalue of the symmetric part of ``S`` (``-inf`` for an empty S)."""
     if S.size == 0:
         return -np.inf
     return float(np.linalg.eigvalsh(sym(S))[-1])
-
-
-def min_eig(S: np.ndarray) -> float:
-    """Smallest eigenvalue of the symmetric part of ``S`` (``+inf`` for an empty S)."""
-    if S.size == 0:
-        return np.inf
-    return float(np.linalg.eigvalsh(sym(S))[0])
 
 
 def state_scales(plant, scaling, blocks) -> list[np.ndarray]:
@@ -170,55 +162,30 @@ def modal_summary(Acl: np.ndarray) -> dict:
 
 # ------------------------------------------------------------------------ solver
 
-def resolve_solver(solver, solver_opts=None) -> tuple[str, dict]:
+def resolve_solver(solver, solver_options=None) -> tuple[str, dict]:
     """Normalise the ``solver`` argument to (name, options).
 
-    ``None`` means Clarabel with tolerances 1e-8 (the default SDP solver of the
-    package). A string names any cvxpy solver; a dict ``{"name": ..., **options}`` adds
-    options. SCS is given eps 1e-6 unless set (SCS needs eps <= 1e-5 here;
-    ``docs/algorithms.md``, "Numerical practice").
+    ``None`` means Clarabel (the default SDP solver of the package); a string names an
+    installed cvxpy SDP solver (:func:`pssynth.synthesis.lmi.resolve_solver`); a dict
+    ``{"name": ..., **options}`` adds options. The default tolerances are the LMI
+    layer's (:func:`pssynth.synthesis.lmi.default_tolerances`; ``docs/algorithms.md``,
+    "Numerical practice"); ``solver_options`` override them.
     """
-    import cvxpy as cp
     opts: dict = {}
-    if solver is None:
-        name = "CLARABEL"
-    elif isinstance(solver, str):
-        name = solver.upper()
+    if solver is None or isinstance(solver, str):
+        name = solver
     elif isinstance(solver, dict):
         d = dict(solver)
-        name = str(d.pop("name", "CLARABEL")).upper()
+        name = d.pop("name", None)
         opts.update(d)
     else:
         raise SynthesisInputError(
             f"solver: expected None, a solver name or a dict with 'name', got "
             f"{type(solver).__name__}", field="solver", expected="str|dict|None",
             got=type(solver).__name__)
-    if name not in cp.installed_solvers():
-        raise SynthesisInputError(
-            f"solver: expected one of the installed solvers {cp.installed_solvers()}, "
-            f"got {name!r}", field="solver", expected=cp.installed_solvers(), got=name)
-    if name == "CLARABEL":
-        opts.setdefault("tol_gap_abs", 1e-8)
-        opts.setdefault("tol_gap_rel", 1e-8)
-        opts.setdefault("tol_feas", 1e-8)
-        opts.setdefault("max_iter", 300)
-    elif name == "SCS":
-        opts.setdefault("eps", 1e-6)
-        opts.setdefault("max_iters", 20000)
-    if solver_opts:
-        opts.update(solver_opts)
+    name = lmi.resolve_solver(name)
+    opts = {**lmi.default_tolerances(name), **opts, **(solver_options or {})}
     return name, opts
-
-
-def solver_version(name: str) -> str:
-    """Version string of a solver's Python package, or "unknown"."""
-    import importlib.metadata as md
-    for pkg in (name.lower(), name.lower().replace("_", "-")):
-        try:
-            return md.version(pkg)
-        except md.PackageNotFoundError:
-            continue
-    return "unknown"
 
 
 def solve(prob, name: str, opts: dict, *, retry: bool = True) -> dict:
@@ -252,26 +219,20 @@ def solve(prob, name: str, opts: dict, *, retry: bool = True) -> dict:
 
 
 def _solve_once(prob, name: str, opts: dict) -> dict:
-    import cvxpy as cp
+    """One solve through :func:`pssynth.synthesis.lmi.solve_problem`, as a dict."""
     t0 = time.perf_counter()
-    err = ""
-    try:
-        with warnings.catch_warnings():
-            # "optimal_inaccurate" is recorded in the status; the certificate decides
-            warnings.filterwarnings("ignore", message="Solution may be inaccurate")
-            prob.solve(solver=name, **opts)
-        status = str(prob.status)
-    except cp.error.SolverError as exc:  # numerical trouble inside the solver
-        status, err = "solver_error", str(exc).splitlines()[0] if str(exc) else "error"
+    with warnings.catch_warnings():
+        # "optimal_inaccurate" is recorded in the status; the certificate decides
+        warnings.filterwarnings("ignore", message="Solution may be inaccurate")
+        info = lmi.solve_problem(prob, solver=name, solver_options=opts)
     wall = time.perf_counter() - t0
-    comp = float(getattr(prob, "compilation_time", None) or 0.0)
-    stats = getattr(prob, "solver_stats", None)
-    st = getattr(stats, "solve_time", None) if stats is not None else None
-    iters = getattr(stats, "num_iters", None) if stats is not None else None
-    solve_s = float(st) if st is not None and status != "solver_error" else \
-        max(wall - comp, 0.0)
-    return {"status": status, "compile_s": comp, "solve_s": solve_s, "wall_s": wall,
-            "iterations": None if iters is None else int(iters), "error": err}
+    status, err = info.status, ""
+    if status.startswith("solver_error"):     # numerical trouble inside the solver
+        msg = status.partition(":")[2].strip()
+        status, err = "solver_error", (msg.splitlines()[0] if msg else "error")
+    solve_s = info.solve_s if status != "solver_error" else max(wall - info.compile_s, 0.0)
+    return {"status": status, "compile_s": info.compile_s, "solve_s": solve_s,
+            "wall_s": wall, "iterations": info.iterations, "error": err}
 
 
 def coverage_notes(xi, rho, by: str, xi_min, alpha: float, covered: bool,

@@ -298,7 +298,7 @@ def dynamic_output_feedback_multi(plants: Sequence[InterconnectedPlant], orders,
     nc = _orders(orders, N)
     _check_k_step(o.k_step)
     xi_v = _xi_vector(o.xi_min, N)
-    name, opts = dc.resolve_solver(o.solver, o.solver_opts)
+    name, opts = dc.resolve_solver(o.solver, o.solver_options)
     log: list[dict] = []
     Ys, es, cands, no_y = _algorithm_ii_each(plants, labels, nc, xi_v, o, log)
     kw = dict(margin=o.margin, xi_min=xi_v, name=name, opts=opts)

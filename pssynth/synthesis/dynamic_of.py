@@ -681,7 +681,7 @@ class DynamicOptions:
         feasibility solver returns; the dissertation used the LMI Toolbox).
     k_bound : float
         Bound on ||K_i||_2 in the ``"max_margin"`` stage.
-    solver_opts : dict, optional
+    solver_options : dict, optional
         Extra solver options.
     """
 
@@ -699,7 +699,7 @@ class DynamicOptions:
     relax: float = 1e-2
     k_step: str = "least_norm"
     k_bound: float = 100.0
-    solver_opts: dict | None = None
+    solver_options: dict | None = None
 
 
 def _check_k_step(k_step) -> None:
@@ -785,7 +785,7 @@ def _settings(nc, o: DynamicOptions, xi_v, name, opts) -> dict:
             "margin": o.margin, "xi_min": None if xi_v is None else tuple(xi_v),
             "scaling": o.scaling if isinstance(o.scaling, (str, type(None))) else "given",
             "relax": o.relax, "k_step": o.k_step, "k_bound": o.k_bound, "solver": name,
-            "solver_opts": opts}
+            "solver_options": opts}
 
 
 def _setup(plant, nc, xi_v, o: DynamicOptions, t_start: float, e: _Ext | None = None
@@ -793,7 +793,7 @@ def _setup(plant, nc, xi_v, o: DynamicOptions, t_start: float, e: _Ext | None = 
     """Prepare the extended, scaled data (eqs. 5.26-5.28; unless ``e`` is given) and
     compile both problems once: LMI-B (5.45), LMI-C (5.40) with the coupling (5.47) of
     Algorithm II, and the LMI in K_D of Algorithm III."""
-    name, opts = dc.resolve_solver(o.solver, o.solver_opts)
+    name, opts = dc.resolve_solver(o.solver, o.solver_options)
     if e is None:
         e = _prepare(plant, nc, o.scaling, o.alpha)
     run = _Run(plant=plant, o=o, nc=nc, xi_v=xi_v, name=name, opts=opts, e=e,
@@ -1058,7 +1058,7 @@ def dynamic_output_feedback(plant: InterconnectedPlant, orders,
         The options (default ``DynamicOptions()``): ``gamma_weight`` (c of eq. 5.48),
         ``alpha`` (Remark 5.1), ``max_iter``, ``tol``, ``time_limit_s``, ``margin``,
         ``solver``, ``progress``, ``raise_on_failure``, ``xi_min``, ``scaling``,
-        ``relax``, ``k_step``, ``k_bound``, ``solver_opts``; see
+        ``relax``, ``k_step``, ``k_bound``, ``solver_options``; see
         :class:`DynamicOptions` and ``docs/algorithms.md``, "Algorithms II and III".
     **overrides
         Any field of :class:`DynamicOptions` by name (``xi_min=1.0``,

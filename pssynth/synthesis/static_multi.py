@@ -113,7 +113,7 @@ def _single(plant, label, kw) -> StaticOFResult:
 def static_output_feedback_multi(plants: Sequence[InterconnectedPlant], *, U=None,
                                  xi_min=None, gain_bounds=None, alpha: float = 0.0,
                                  pattern=None, margin: float = 1e-6, solver=None,
-                                 solver_opts: dict | None = None,
+                                 solver_options: dict | None = None,
                                  raise_on_failure: bool = True,
                                  labels: Sequence[str] | None = None) -> StaticOFResult:
     """One output gain F_D (u = F_D y) for several scenario plants: every scenario's
@@ -124,7 +124,7 @@ def static_output_feedback_multi(plants: Sequence[InterconnectedPlant], *, U=Non
     plants : sequence of InterconnectedPlant
         The scenario plants, same partition and the same C_D; plants[0] is the nominal
         one (it chooses U for ``U="state_feedback"``).
-    U, xi_min, gain_bounds, alpha, pattern, margin, solver, solver_opts
+    U, xi_min, gain_bounds, alpha, pattern, margin, solver, solver_options
         As in :func:`~pssynth.synthesis.static_of.static_output_feedback`, for every
         scenario (the gain bounds (5.20) bound L_D and every Q_D^s).
     raise_on_failure : bool
@@ -157,7 +157,7 @@ def static_output_feedback_multi(plants: Sequence[InterconnectedPlant], *, U=Non
     if len(plants) == 1:
         return _single(plants[0], labels[0], dict(
             U=U, xi_min=xi_min, gain_bounds=gain_bounds, alpha=alpha, pattern=pattern,
-            margin=margin, solver=solver, solver_opts=solver_opts,
+            margin=margin, solver=solver, solver_options=solver_options,
             raise_on_failure=raise_on_failure))
     p0 = plants[0]
     N = p0.N
@@ -166,7 +166,7 @@ def static_output_feedback_multi(plants: Sequence[InterconnectedPlant], *, U=Non
     gb = _gain_bounds(gain_bounds)
     P = _pattern(p0, pattern)
     d_probe = _prepare(p0, _U_blocks(p0, None), P, None)
-    name, opts = _route(solver, solver_opts, lmi_size(d_probe))
+    name, opts = _route(solver, solver_options, lmi_size(d_probe))
     log: list[dict] = []
     Ub = _resolve_U(p0, U, P, None, alpha=alpha, xi_min=xi_v, margin=margin, name=name,
                     opts=opts, log=log)
@@ -174,7 +174,7 @@ def static_output_feedback_multi(plants: Sequence[InterconnectedPlant], *, U=Non
     settings = {"U": "C_D'" if U is None else (U if isinstance(U, str) else "given"),
                 "xi_min": None if xi_v is None else tuple(xi_v), "gain_bounds": gb,
                 "alpha": alpha, "pattern": P, "margin": margin, "solver": name,
-                "solver_opts": opts, "scenarios": list(labels)}
+                "solver_options": opts, "scenarios": list(labels)}
 
     def attempt(xi_, gb_, alpha_, stage):
         b, info = _solve_lmi(ds, mode="output", alpha=alpha_, xi_min=xi_, gain_bounds=gb_,

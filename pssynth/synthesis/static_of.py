@@ -837,7 +837,7 @@ def _certify(plant, Qorig, F, gam, *, alpha, xi_min, gain_bounds, margin, patter
 def static_output_feedback(plant: InterconnectedPlant, *, U=None, xi_min=None,
                            gain_bounds=None, alpha: float = 0.0, pattern=None,
                            margin: float = 1e-6, solver=None, raise_on_failure: bool = True,
-                           scaling=None, solver_opts: dict | None = None,
+                           scaling=None, solver_options: dict | None = None,
                            ) -> StaticOFResult:
     """Robust decentralized static output feedback (Algorithm I, Section 5.2).
 
@@ -890,7 +890,7 @@ def static_output_feedback(plant: InterconnectedPlant, *, U=None, xi_min=None,
         Diagonal state scaling x = T x_s ("balance": LAPACK balancing of each A_i;
         default None), an exact transformation of the LMI (its "I" becomes T^-1 T^-');
         it did not help the solver on the benchmark plants, hence the default.
-    solver_opts : dict, optional
+    solver_options : dict, optional
         Extra solver options.
 
     Returns
@@ -934,13 +934,13 @@ def static_output_feedback(plant: InterconnectedPlant, *, U=None, xi_min=None,
     gb = _gain_bounds(gain_bounds)
     P = _pattern(plant, pattern)
     d_probe = _prepare(plant, _U_blocks(plant, None), P, scaling)
-    name, opts = _route(solver, solver_opts, lmi_size(d_probe))
+    name, opts = _route(solver, solver_options, lmi_size(d_probe))
     log: list[dict] = []
     settings = {"U": "C_D'" if U is None else (U if isinstance(U, str) else "given"),
                 "xi_min": None if xi_v is None else tuple(xi_v), "gain_bounds": gb,
                 "alpha": alpha, "pattern": P, "margin": margin,
                 "scaling": scaling if isinstance(scaling, (str, type(None))) else "given",
-                "solver": name, "solver_opts": opts}
+                "solver": name, "solver_options": opts}
     Ub = _resolve_U(plant, U, P, scaling, alpha=alpha, xi_min=xi_v, margin=margin,
                     name=name, opts=opts, log=log)
     d = _prepare(plant, Ub, P, scaling)
@@ -1120,15 +1120,15 @@ def lmi_size(d: _Data) -> int:
     return int(sum(p[0] for p in d.part) + sum(h.shape[0] for h in d.Hc))
 
 
-def _route(solver, solver_opts, size: int) -> tuple[str, dict]:
+def _route(solver, solver_options, size: int) -> tuple[str, dict]:
     """(name, options): "BARRIER" (the structured log-det barrier of ``_blocklmi``)
     when asked for by name or, for ``solver=None``, when the LMI is larger than
     :data:`BARRIER_MIN_SIZE`; otherwise the cvxpy solver of ``dc.resolve_solver``."""
     if isinstance(solver, str) and solver.upper() == "BARRIER":
-        return "BARRIER", dict(solver_opts or {})
+        return "BARRIER", dict(solver_options or {})
     if solver is None and size > BARRIER_MIN_SIZE:
-        return "BARRIER", dict(solver_opts or {})
-    return dc.resolve_solver(solver, solver_opts)
+        return "BARRIER", dict(solver_options or {})
+    return dc.resolve_solver(solver, solver_options)
 
 
 def _solve_lmi(d, *, mode, alpha, xi_min, gain_bounds, margin, name, opts):
