@@ -796,9 +796,6 @@ class HomotopyOptions:
         plain bounded-real certificate.
     trial_min_step : float
         Least predictor-corrector step before the LMI route is used.
-    solver : str, optional
-        Unused (the K-steps use the built-in barrier method); kept so that every
-        algorithm takes the same option names.
     regularize : bool or "auto"
         Where the Riccati assumptions fail (D12 not of full column rank, D21 not of
         full row rank - e.g. D21 = 0 - or imaginary-axis zeros), the centralized start
@@ -846,7 +843,6 @@ class HomotopyOptions:
     k_step: str = "corrector"
     p_step: str = "robust"
     trial_min_step: float = 0.02
-    solver: str | None = None
     regularize: bool | str = "auto"
     polish_tol: float = 1e-4
     polish_rounds: int = 20
@@ -879,7 +875,7 @@ class HomotopyOptions:
 
     def settings(self) -> dict:
         """The options as the result's ``settings`` record them."""
-        skip = ("progress", "raise_on_failure", "solver")
+        skip = ("progress", "raise_on_failure")
         return {f.name: getattr(self, f.name) for f in fields(self) if f.name not in skip}
 
 
