@@ -46,7 +46,7 @@ def test_docs_have_an_example_per_algorithm():
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("k", range(1, 9))
+@pytest.mark.parametrize("k", range(1, 14))
 def test_docs_examples_run(k):
     blocks = _blocks()
     if k >= len(blocks):
