@@ -119,9 +119,12 @@ def _rel(path: str | os.PathLike) -> str | None:
         rel = p.relative_to(ROOT)
     except (ValueError, OSError, TypeError):
         return None
-    # caches and hidden folders (.git, a .venv inside the checkout, tool caches) hold
-    # no input of a document: the third-party versions are recorded apart
-    if "__pycache__" in rel.parts or rel.parts[:1] and rel.parts[0].startswith("."):
+    # caches, hidden folders (.git, a .venv inside the checkout, tool caches) and build
+    # artefacts (an install's *.egg-info, build/, dist/) hold no input of a document:
+    # the versions are recorded apart
+    if "__pycache__" in rel.parts or any(x.endswith(".egg-info") for x in rel.parts) \
+            or rel.parts[:1] and (rel.parts[0].startswith(".")
+                                  or rel.parts[0] in ("build", "dist")):
         return None
     return rel.as_posix()
 
