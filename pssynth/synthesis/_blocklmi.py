@@ -27,15 +27,12 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-
 import scipy.linalg as sla
 
-from pssynth.synthesis._smalllmi import LMIBlock, _block_derivs, _chol
+from pssynth.synthesis._smalllmi import LMIBlock, _Barrier, _block_derivs
 
 __all__: list[str] = []
 
-import os as _os
-_DEBUG = bool(_os.environ.get("PSSYNTH_BARRIER_DEBUG"))
 
 
 @dataclass
@@ -168,23 +165,12 @@ class _Path:
     tau: float
 
 
-def _barrier(blocks, lo, hi, x):
-    """-log det of every block and of the bounds at x, with the factors (None if x is
-    not strictly feasible)."""
-    val = 0.0
-    facs = []
-    for b in blocks:
-        G = b.value(x)
-        cf = _chol(G)
-        if cf is None:
-            return None, None
-        val -= 2.0 * np.sum(np.log(np.abs(np.diag(cf[0]))))
-        facs.append((G, cf))
-    fl, fh = np.isfinite(lo), np.isfinite(hi)
-    dl, dh = x[fl] - lo[fl], hi[fh] - x[fh]
-    if np.any(dl <= 0) or np.any(dh <= 0):
-        return None, None
-    return val - np.sum(np.log(dl)) - np.sum(np.log(dh)), facs
+def _barrier(blocks, lo, hi):
+    """The log-det barrier of the frozen blocks and the bounds: the one of
+    :class:`pssynth.synthesis._smalllmi._Barrier` (its ``value(x)`` gives
+    ``-sum log det - sum log slacks`` and the factors, ``(None, None)`` outside)."""
+    z = np.zeros(len(lo))
+    return _Barrier(c=z, r=z, blocks=blocks, lo=lo, hi=hi, N=None)
 
 
 def _newton_step(blocks, facs, lo, hi, x, g0):
@@ -217,12 +203,12 @@ def _newton_step(blocks, facs, lo, hi, x, g0):
     return dz / d, float(-gs @ dz)
 
 
-def _centre(blocks, lo, hi, x, phi, facs, g0, c_tau, stop, budget):
+def _centre(bar, x, phi, facs, g0, c_tau, stop, budget):
     """Damped Newton on tau c'x + barrier from x (at most ``budget`` steps).
     Returns (x, phi, facs, decrement, steps, stuck)."""
     dec, steps = np.inf, 0
     while steps < budget:
-        dx, dec = _newton_step(blocks, facs, lo, hi, x, g0)
+        dx, dec = _newton_step(bar.blocks, facs, bar.lo, bar.hi, x, g0)
         steps += 1
         if not np.isfinite(dec) or dec < 1e-6:
             return x, phi, facs, dec, steps, False
@@ -230,7 +216,7 @@ def _centre(blocks, lo, hi, x, phi, facs, g0, c_tau, stop, budget):
         t = 1.0
         while t > 1e-10:
             xn = x + t * dx
-            phin, facsn = _barrier(blocks, lo, hi, xn)
+            phin, facsn = bar.value(xn)
             if phin is not None and c_tau(xn) + phin <= psi0 - 0.25 * t * dec:
                 break
             t *= 0.5
@@ -253,21 +239,18 @@ def _follow(c, blocks, x, lo, hi, *, tau, gap_tol, max_newton, mu=20.0, stop=Non
     values differ by less than stall_rtol |c'x| (at large tau the Hessian's
     conditioning, not the path, limits the Newton steps).
     """
-    blocks = [b.freeze() for b in blocks]
-    nu = sum(b.size for b in blocks) + int(np.isfinite(lo).sum() + np.isfinite(hi).sum())
-    phi, facs = _barrier(blocks, lo, hi, x)
+    bar = _barrier([b.freeze() for b in blocks], lo, hi)
+    nu = bar.nu
+    phi, facs = bar.value(x)
     if phi is None:
         return _Path(x, "infeasible_start", 0, np.inf, tau)
     steps = 0
     f_prev = np.inf
     while True:
         x, phi, facs, dec, k, stuck = _centre(
-            blocks, lo, hi, x, phi, facs, tau * c, lambda z: tau * float(c @ z), stop,
+            bar, x, phi, facs, tau * c, lambda z: tau * float(c @ z), stop,
             min(60, max_newton - steps))
         steps += k
-        if _DEBUG:
-            print(f"  centre tau={tau:.3g} steps={steps} obj={float(c @ x):.6g} "
-                  f"dec={dec:.2g} stuck={stuck}", flush=True)
         if stop is not None and stop(x):
             return _Path(x, "target", steps, nu / tau, tau)
         f = float(c @ x)
