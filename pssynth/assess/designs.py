@@ -466,7 +466,7 @@ def _base_only(scenarios, case: Case) -> bool:
 
 
 def check_solver(solver, flag: str = "solver") -> None:
-    """Refuse a cvxpy solver name that is not installed (:class:`OptionError`, naming the
+    """Refuse a name that is not an installed SDP solver of the LMI layer (:class:`OptionError`, naming the
     installed ones); None (the default solver) and a dict with ``name`` are accepted.
 
     Examples
@@ -483,10 +483,10 @@ def check_solver(solver, flag: str = "solver") -> None:
     name = solver.get("name", "CLARABEL") if isinstance(solver, dict) else solver
     if not isinstance(name, str):
         return      # the synthesis layer refuses the type with its own message
-    import cvxpy as cp
+    from pssynth.synthesis import lmi
 
-    installed = cp.installed_solvers()
-    if name.upper() not in installed:
+    installed = lmi.installed_sdp_solvers()      # the LMI layer's own list
+    if lmi.solver_key(name) not in installed:
         raise OptionError(f"{flag}: expected one of the installed cvxpy solvers "
                           f"{', '.join(installed)}, got {name!r}; leave {flag} out for "
                           "the default (CLARABEL)", field="solver", value=name)

@@ -350,6 +350,17 @@ def _sdp_solvers() -> list[str]:
             if any(c in v.SUPPORTED_CONSTRAINTS for c in kinds)]
 
 
+def solver_key(name: str) -> str:
+    """cvxpy's name of a solver given case-insensitively or by alias."""
+    return _ALIASES.get(str(name).lower(), str(name).upper())
+
+
+def installed_sdp_solvers() -> list[str]:
+    """The installed cvxpy solvers that accept PSD constraints (every LMI design's)."""
+    sdp_all = _sdp_solvers()
+    return [s for s in cp.installed_solvers() if s in sdp_all]
+
+
 def resolve_solver(name: str | None) -> str:
     """Map a solver name to an installed cvxpy SDP solver (default Clarabel).
 
@@ -366,10 +377,10 @@ def resolve_solver(name: str | None) -> str:
     """
     if name is None:
         name = "CLARABEL"
-    key = _ALIASES.get(str(name).lower(), str(name).upper())
+    key = solver_key(name)
     installed = cp.installed_solvers()
     sdp_all = _sdp_solvers()
-    sdp_installed = [s for s in installed if s in sdp_all]
+    sdp_installed = installed_sdp_solvers()
     if key not in sdp_all:
         raise SynthesisInputError(
             f"solver: expected an SDP solver, one of installed {sdp_installed}, "
