@@ -466,8 +466,9 @@ def _base_only(scenarios, case: Case) -> bool:
 
 
 def check_solver(solver, flag: str = "solver") -> None:
-    """Refuse a name that is not an installed SDP solver of the LMI layer (:class:`OptionError`, naming the
-    installed ones); None (the default solver) and a dict with ``name`` are accepted.
+    """Refuse a name that is not an installed SDP solver of the LMI layer
+    (:class:`OptionError`, naming the installed ones); None (the default solver) and a
+    dict with ``name`` are accepted.
 
     Examples
     --------
