@@ -420,7 +420,7 @@ def _nonsmooth_corrector(loop, Kof, lam, thp, entries, iters, rel=0.05, peaks=No
     import scipy.optimize as so
     peaks = peaks or _active_peaks
     th = np.asarray(thp, float)
-    h, v, G = peaks(loop, Kof(lam, th), entries, rel)
+    h, _, G = peaks(loop, Kof(lam, th), entries, rel)
     ev = 1
     if not np.isfinite(h) or G is None or not len(G) or th.size == 0:
         return th, h, ev
@@ -438,7 +438,7 @@ def _nonsmooth_corrector(loop, Kof, lam, thp, entries, iters, rel=0.05, peaks=No
             break
         ok = False
         while t * dn > 1e-10 * max(1.0, float(np.linalg.norm(th))):
-            hn, vn, Gn = peaks(loop, Kof(lam, th + t * d / dn), entries, rel)
+            hn, _, Gn = peaks(loop, Kof(lam, th + t * d / dn), entries, rel)
             ev += 1
             if hn < h - 1e-4 * t * dn:
                 ok = True
@@ -447,7 +447,7 @@ def _nonsmooth_corrector(loop, Kof, lam, thp, entries, iters, rel=0.05, peaks=No
         if not ok:
             break
         dec = h - hn
-        th, h, v, G = th + t * d / dn, hn, vn, Gn
+        th, h, G = th + t * d / dn, hn, Gn
         t *= 2.0
         if dec < 1e-5 * h or G is None or not len(G):
             # no finite-frequency peak left to descend (the supremum is at infinity)
@@ -506,26 +506,34 @@ def _sector_damping(A, shift: float = 0.0) -> float:
     return float(np.min(-mu.real / np.abs(mu)))
 
 
-def _damping_penalty(loop: StaticLoop, K: np.ndarray, entries, zeta_min: float,
-                     shift: float):
-    """sum max(0, zeta_min - zeta_i)^2 over the oscillatory eigenvalues of A_cl and its
-    gradient in the listed entries (first-order eigenvalue sensitivity,
-    :meth:`StaticLoop.eig_sensitivities`; zeta = -x / |mu - s|,
-    d zeta = (-y^2 dx + x y dy) / |mu - s|^3)."""
+def _sector_modes(loop: StaticLoop, K: np.ndarray, entries, shift: float):
+    """The sector damping zeta = -x / |mu - s| of every oscillatory eigenvalue mu of
+    A_cl (x + jy = mu - s, s = ``shift``) and its gradient in the listed entries
+    (first-order eigenvalue sensitivity, :meth:`StaticLoop.eig_sensitivities`;
+    d zeta = (-y^2 dx + x y dy) / |mu - s|^3). Returns a list of (zeta, gradient) in
+    eigenvalue order."""
     lam, a, b = loop.eig_sensitivities(K)
     rows = [r for r, _ in entries]
     cols = [c for _, c in entries]
-    p, g = 0.0, np.zeros(len(entries))
+    out = []
     for k in range(len(lam)):
         if lam[k].imag <= 1e-9:
             continue
         x, y = lam[k].real - shift, lam[k].imag
         r = np.hypot(x, y)
-        z = -x / r
+        dmu = a[k, rows] * b[cols, k]
+        out.append((-x / r, (-(y * y) * dmu.real + x * y * dmu.imag) / r ** 3))
+    return out
+
+
+def _damping_penalty(loop: StaticLoop, K: np.ndarray, entries, zeta_min: float,
+                     shift: float):
+    """sum max(0, zeta_min - zeta_i)^2 over the oscillatory eigenvalues of A_cl and its
+    gradient in the listed entries (:func:`_sector_modes`)."""
+    p, g = 0.0, np.zeros(len(entries))
+    for z, dz in _sector_modes(loop, K, entries, shift):
         if z >= zeta_min:
             continue
-        dmu = a[k, rows] * b[cols, k]
-        dz = (-(y * y) * dmu.real + x * y * dmu.imag) / r ** 3
         p += (zeta_min - z) ** 2
         g += -2.0 * (zeta_min - z) * dz
     return p, g

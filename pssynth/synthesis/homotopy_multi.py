@@ -39,7 +39,7 @@ from pssynth.synthesis.homotopy import (HomotopyOptions, HomotopyResult, _active
                                         _damping_penalty, _damping_polish,
                                         _decentralized_pattern, _extract,
                                         _at, _nonsmooth_corrector, _norm_grad, _peak,
-                                        _sector_damping, homotopy_hinf,
+                                        _sector_damping, _sector_modes, homotopy_hinf,
                                         homotopy_options)
 from pssynth.synthesis.plant import GeneralizedPlant, check_scenario_set, scenario_labels
 from pssynth.synthesis.results import Certificate
@@ -397,24 +397,13 @@ def _certify_all(gplants, labels, ctrl, nominal, opts, log, t0,
 def _sector_values(loops, K, entries, shift: float, n_low: int):
     """The ``n_low`` least sector dampings (from ``shift``) of every scenario loop's
     oscillatory eigenvalues and their gradients in the free entries
-    (:meth:`StaticLoop.eig_sensitivities`; zeta = -x / |mu - s|,
-    d zeta = (-y^2 dx + x y dy) / |mu - s|^3)."""
-    rows = [r for r, _ in entries]
-    cols = [c for _, c in entries]
+    (:func:`pssynth.synthesis.homotopy._sector_modes`)."""
     vals, grads = [], []
     for lp in loops:
-        lam, a, b = lp.eig_sensitivities(K)
-        idx = np.nonzero(lam.imag > 1e-9)[0]
-        if idx.size == 0:
-            continue
-        x, y = lam.real[idx] - shift, lam.imag[idx]
-        r = np.hypot(x, y)
-        order = np.argsort(-x / r)[:n_low]
-        for j in order:
-            k = idx[j]
-            dmu = a[k, rows] * b[cols, k]
-            vals.append(float(-x[j] / r[j]))
-            grads.append((-(y[j] ** 2) * dmu.real + x[j] * y[j] * dmu.imag) / r[j] ** 3)
+        modes = _sector_modes(lp, K, entries, shift)
+        for z, dz in sorted(modes, key=lambda t: t[0])[:n_low]:
+            vals.append(float(z))
+            grads.append(dz)
     return np.array(vals), np.array(grads).reshape(len(vals), len(entries))
 
 
