@@ -535,10 +535,17 @@ class _PstReader:
                                                 _map_machine(r, label, self.saturation))
             self.rep.add(r.line, f"mac_con machine {m}", maction, mdetail)
             devs = {"machine": mach}
+            classical = mach.model == "classical"
             for fam in ("exciter", "governor", "pss"):
                 got = devices.get(m, {}).get(fam)
                 if got is not None:
                     dev, drow, action, detail = got
+                    if dev is not None and classical and fam in ("exciter", "pss"):
+                        # a constant EMF behind x'_d has no field voltage to act on
+                        dev, action, detail = None, "refused", (
+                            f"{fam} of machine {m} left out: the machine is imported as "
+                            f"classical ({mdetail.split(';')[0]}), whose EMF is constant, "
+                            f"so it takes no {fam}")
                     self.rep.add(drow.line, f"{drow.mat} machine {m}", action, detail)
                     if dev is not None:
                         devs[fam] = dev

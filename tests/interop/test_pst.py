@@ -346,3 +346,28 @@ def test_pst_saturation_not_applied_unless_asked():
     sat, _ = read_pst(_pstess("d2asbeg.m"), saturation=True)
     assert all(g.machine.values["s10"] == 0.0654 and g.machine.values["s12"] == 0.5743
                for g in sat.generators)
+
+
+def test_pstess_wscc_nine_bus_two_axis_machines_import_as_classical():
+    """data3m9b.m (WSCC 3 machines, 9 buses) has two-axis machines (x"_d = 0, PST's
+    mac_tra), which pssynth imports as classical behind x'_d; their exciters are refused
+    with the reason instead of failing the case. The classical WSCC system's
+    electromechanical modes are the textbook ones (Anderson & Fouad; Sauer & Pai,
+    example 8.1 data: 13.36 and 8.69 rad/s, undamped with D = 0), and the power flow
+    equals the file's stored solution."""
+    from pssynth.interop.pst import read_pst
+    from pssynth.powersys.linearize import linearize
+    from pssynth.powersys.powerflow import solve_power_flow
+
+    case, rep = read_pst(_pstess("data3m9b.m"))
+    refused = [e for e in rep.refused]
+    assert len(refused) == 3 and all("exciter" in e.detail and "classical" in e.detail
+                                     for e in refused)
+    assert all(g.machine.model == "classical" and g.exciter.model == "none"
+               for g in case.generators)
+    pf = solve_power_flow(case)
+    assert max(abs(b.v_pu - pf.v_pu[i]) for i, b in enumerate(case.buses)) < 1e-3
+    ev = np.linalg.eigvals(linearize(case, pf).A)
+    w = np.sort(ev.imag[ev.imag > 1.0])
+    assert w == pytest.approx([8.69, 13.36], rel=5e-3)
+    assert np.all(np.abs(ev.real[ev.imag > 1.0]) < 1e-6)
