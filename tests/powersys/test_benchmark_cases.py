@@ -120,3 +120,86 @@ def test_envelope_names_load_scaling_and_tie_outages():
     loads = {lab: sum(ld.p_mw for ld in cc.loads) for lab, cc in env}
     base = sum(ld.p_mw for ld in c.loads)
     assert loads["load=1.1/intact"] == pytest.approx(1.1 * base)
+
+
+# ----------------------------------------------- modes against PST's own linearization
+#: PST 3.0's svm_mgen run under GNU Octave on copies of the PSTess files changed to
+#: pssynth's modelling choices (header of the file; tools/pst_reference/README.md).
+PST_MODES = Path(__file__).parent / "data" / "pst_svm_mgen_modes.csv"
+
+
+def _pst_reference(name, variant):
+    import csv
+    lines = [s for s in PST_MODES.read_text(encoding="utf-8").splitlines()
+             if not s.startswith("#")]
+    rows = [r for r in csv.DictReader(lines) if r["case"] == name
+            and r["variant"] == variant]
+    em = np.array([complex(float(r["real"]), float(r["imag"])) for r in rows
+                   if r["kind"] == "em"])
+    top = next(float(r["real"]) for r in rows if r["kind"] == "max_real")
+    return em, top
+
+
+def _without_saturation(c):
+    """The case with GENROU's S(1.0) = S(1.2) = 0 (PSTess's mac_sub computes none)."""
+    from dataclasses import replace
+    gens = tuple(replace(g, machine=replace(g.machine, params=dict(g.machine.params)
+                                            | {"s10": 0.0, "s12": 0.0}))
+                 for g in c.generators)
+    return replace(c, generators=gens)
+
+
+def _pssynth_modes(c):
+    pf = solve_power_flow(c, tol=1e-12)
+    m = modal_analysis(linearize(c, pf))
+    em = np.array([m.eigenvalues[i] for i, k in enumerate(m.kind)
+                   if k in ("local", "inter-area") and m.eigenvalues[i].imag > 0])
+    lam = m.eigenvalues
+    return em, lam[np.abs(lam) > 1e-3].real.max()
+
+
+def _paired(a, b):
+    """a[i] with its nearest partner in b (one-to-one, least total distance)."""
+    from scipy.optimize import linear_sum_assignment
+    r, k = linear_sum_assignment(np.abs(a[:, None] - b[None, :]))
+    return a[r], b[k]
+
+
+@pytest.mark.parametrize("name", ["ieee68", "ieee39"])
+def test_benchmark_modes_match_pst_svm_mgen(name):
+    """Issue 19's fidelity target: every electromechanical mode of the built-in case
+    within 0.1 % in frequency and 0.001 in ζ of PST 3.0's svm_mgen on the same model
+    (measured: 0.001 % and 1e-5), the largest real part (the unstable G9 mode) within
+    1e-3 1/s. Same model: the case without saturation (PST's run has none either); on the
+    PST side the PSS and induction-motor rows dropped and, for ieee39, x_l, G10's x'_q
+    and the ST3 exciters as pssynth's import has them (docs/benchmark_systems.md)."""
+    em, top = _pssynth_modes(_without_saturation(cases.load(name)))
+    ref, ref_top = _pst_reference(name, "matched")
+    assert len(em) == len(ref) == {"ieee68": 15, "ieee39": 9}[name]
+    a, b = _paired(em, ref)
+    f_a, f_b = a.imag / (2 * np.pi), b.imag / (2 * np.pi)
+    assert np.all(np.abs(f_a - f_b) / f_b < 1e-3)
+    assert np.all(np.abs(-a.real / np.abs(a) + b.real / np.abs(b)) < 1e-3)
+    assert abs(top - ref_top) < 1e-3
+
+
+def test_pst_reference_variants_separate_the_model_differences():
+    """What each remaining model difference does to PST's own modes (the reference file's
+    variants against its matched run; docs/benchmark_systems.md): PST 3.0's saturation
+    moves them 0.12 % / 0.002 at most, the ST3's supply-voltage term (E_fd = V_R·K_P·V_t,
+    which pssynth's st1a equivalent leaves out) 0.9 % / 0.008, the file's x_l ≥ x"_d
+    0.6 % / 0.004, G10's x'_q = 0.096 its own mode from 1.43 to 1.73 Hz."""
+    def shift(name, variant):
+        a, b = _paired(*(_pst_reference(name, v)[0] for v in ("matched", variant)))
+        return (np.abs(a.imag - b.imag) / a.imag).max(), \
+            np.abs(a.real / np.abs(a) - b.real / np.abs(b)).max()
+
+    for name in ("ieee68", "ieee39"):
+        df, dz = shift(name, "pst_saturation")
+        assert df < 1.5e-3 and dz < 2.5e-3
+    df, dz = shift("ieee39", "st3")
+    assert 5e-3 < df < 1.2e-2 and 5e-3 < dz < 1e-2
+    df, dz = shift("ieee39", "file_xl")
+    assert 3e-3 < df < 8e-3 and 2e-3 < dz < 5e-3
+    g10 = _pst_reference("ieee39", "file_xq")[0]
+    assert abs(g10.imag.max() / (2 * np.pi) - 1.73) < 0.01
