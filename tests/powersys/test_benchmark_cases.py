@@ -188,7 +188,7 @@ def test_pst_reference_variants_separate_the_model_differences():
     variants against its matched run; docs/benchmark_systems.md): PST 3.0's saturation
     moves them 0.12 % / 0.002 at most, the ST3's supply-voltage term (E_fd = V_R·K_P·V_t,
     which pssynth's st1a equivalent leaves out) 0.9 % / 0.008, the file's x_l ≥ x"_d
-    0.6 % / 0.004, G10's x'_q = 0.096 its own mode from 1.43 to 1.73 Hz."""
+    0.6 % / 0.004, G10's x'_q = 0.096 G10's mode from 1.14 to 1.73 Hz."""
     def shift(name, variant):
         a, b = _paired(*(_pst_reference(name, v)[0] for v in ("matched", variant)))
         return (np.abs(a.imag - b.imag) / a.imag).max(), \
@@ -201,5 +201,5 @@ def test_pst_reference_variants_separate_the_model_differences():
     assert 5e-3 < df < 1.2e-2 and 5e-3 < dz < 1e-2
     df, dz = shift("ieee39", "file_xl")
     assert 3e-3 < df < 8e-3 and 2e-3 < dz < 5e-3
-    g10 = _pst_reference("ieee39", "file_xq")[0]
-    assert abs(g10.imag.max() / (2 * np.pi) - 1.73) < 0.01
+    g10 = [_pst_reference("ieee39", v)[0][k] for v, k in (("matched", 4), ("file_xq", 8))]
+    assert np.allclose(np.array(g10).imag / (2 * np.pi), [1.139, 1.731], atol=1e-3)
