@@ -3,9 +3,12 @@
 Run: ``PYTHONPATH=. python docs/make_benchmark_systems.py`` (prints and writes the figures).
 """
 
+import csv
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+from scipy.optimize import linear_sum_assignment
 
 from pssynth import cases
 from pssynth.interop.pst import read_pst
@@ -14,6 +17,8 @@ from pssynth.powersys.modal import modal_analysis
 from pssynth.powersys.powerflow import solve_power_flow
 
 DATA = Path(__file__).parents[1] / "tests" / "interop" / "data" / "pstess"
+#: PST 3.0's svm_mgen modes (tools/pst_reference/, header of the file)
+PST_MODES = Path(__file__).parents[1] / "tests" / "powersys" / "data" / "pst_svm_mgen_modes.csv"
 FILES = {"ieee39": "datane_hiskens.m", "ieee68": "data16m.m", "ieee145": "data50m.m"}
 
 
@@ -69,11 +74,193 @@ def main() -> str:
             "(pssynth.powersys.modal._coherent_groups), which labels it local G1 vs G8 "
             "and also two such modes of ieee145 (3.01 and 2.26 Hz).", "",
             "Model differences to PST: ST3 exciters of ieee39 linearised as st1a; "
-            "induction motors of data16m kept as static load; "
-            "no comparison with PST's svm_mgen was run (no MATLAB here)."]
+            "induction motors of data16m kept as static load; x_l and G10's x'_q of ieee39 "
+            "set for GENROU; GENROU saturation (all below)."]
+    out += pst_section()
     text = "\n".join(out) + "\n"
     (Path(__file__).parent / "benchmark_systems.md").write_text(text, encoding="utf-8")
     return text
+
+
+def _pst(name: str, variant: str) -> tuple[list[dict], float]:
+    lines = [s for s in PST_MODES.read_text(encoding="utf-8").splitlines()
+             if not s.startswith("#")]
+    rows = [r for r in csv.DictReader(lines) if r["case"] == name and r["variant"] == variant]
+    return ([r for r in rows if r["kind"] == "em"],
+            next(float(r["real"]) for r in rows if r["kind"] == "max_real"))
+
+
+def _lam(rows: list[dict]) -> np.ndarray:
+    return np.array([complex(float(r["real"]), float(r["imag"])) for r in rows])
+
+
+def _no_saturation(c):
+    gens = tuple(replace(g, machine=replace(g.machine, params=dict(g.machine.params)
+                                            | {"s10": 0.0, "s12": 0.0}))
+                 for g in c.generators)
+    return replace(c, generators=gens)
+
+
+def _pssynth_em(c) -> tuple[np.ndarray, float]:
+    m = modal_analysis(linearize(c, solve_power_flow(c, tol=1e-12)))
+    em = np.array([m.eigenvalues[i] for i, k in enumerate(m.kind)
+                   if k in ("local", "inter-area") and m.eigenvalues[i].imag > 0])
+    lam = m.eigenvalues
+    return em, float(lam[np.abs(lam) > 1e-3].real.max())
+
+
+def _pair(a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """b's index for each a[i] (one-to-one, least total distance), a sorted by b."""
+    r, k = linear_sum_assignment(np.abs(a[:, None] - b[None, :]))
+    order = np.argsort(k)
+    return r[order], k[order]
+
+
+def _fz(lam):
+    return lam.imag / (2 * np.pi), -lam.real / np.abs(lam)
+
+
+def _shift(a: np.ndarray, b: np.ndarray) -> tuple[float, float]:
+    """Largest |Δf|/f (%) and |Δζ| between paired eigenvalue sets a and b."""
+    i, k = _pair(a, b)
+    (fa, za), (fb, zb) = _fz(a[i]), _fz(b[k])
+    return float((np.abs(fa - fb) / fb).max() * 100), float(np.abs(za - zb).max())
+
+
+def _mode_table(name: str) -> tuple[list[str], float, float]:
+    c = cases.load(name)
+    em, top = _pssynth_em(_no_saturation(c))
+    rows, ref_top = _pst(name, "matched")
+    ref = _lam(rows)
+    i, k = _pair(em, ref)
+    (fa, za), (fb, zb) = _fz(em[i]), _fz(ref[k])
+    out = ["| # | machine (PST) | pssynth f (Hz) | pssynth ζ | PST f (Hz) | PST ζ | Δf (%) | "
+           "Δζ | within |", "|---|---|---|---|---|---|---|---|---|"]
+    for n, (j, a1, a2, b1, b2) in enumerate(zip(k, fa, za, fb, zb), 1):
+        df, dz = (a1 - b1) / b1 * 100, a2 - b2
+        ok = "yes" if abs(df) < 0.1 and abs(dz) < 0.001 else "no"
+        out.append(f"| {n} | G{rows[j]['machine']} | {a1:.5f} | {a2:.5f} | "
+                   f"{b1:.5f} | {b2:.5f} | {df:+.4f} | {dz:+.6f} | {ok} |")
+    return out, top, ref_top
+
+
+def pst_section() -> list[str]:
+    """The ieee68/ieee39 modes against PST 3.0's svm_mgen and the remaining differences."""
+    out = ["", "## Modes against PST's own linearization (svm_mgen)", "",
+           "PST's values: `svm_mgen` (the state matrix by perturbation of the nonlinear "
+           "model) of PST 3.0 (RPI, August 2020, archived in PSTess as "
+           "`pstess/archive_pstV3p0/`; its `mac_sub` is pssynth's GENROU, PSTess 1.1's "
+           "adds speed terms, see docs/validation.md) run under GNU Octave 7.3 in batch "
+           "mode by `tools/pst_reference/` (its README says how to rerun it and lists every "
+           "change), stored with that provenance in "
+           "`tests/powersys/data/pst_svm_mgen_modes.csv`. PST's electromechanical modes: the "
+           "complex pairs above 0.1 Hz with more than half of their participation in rotor "
+           "angles and speeds (15 and 9; the next pair has at most 10 %); each is paired with "
+           "the nearest pssynth mode. Target (issue 19): 0.1 % in frequency, 0.001 in ζ.", "",
+           "**The same model on both sides.** PST's data copy: `pss_con = []` (the cases "
+           "are the open loop); ieee68: `ind_con = mld_con = []`, so PST keeps the whole "
+           "bus load as static load with the file's `load_con` (P half constant current, "
+           "half constant impedance, Q constant impedance), which is what pssynth's import "
+           "does with the motors' share; ieee39: `x_l = 0.999 x\"_d` where the file has "
+           "`x_l ≥ x\"_d` (G1, G2, G3, G4, G7, G9) and G10's `x'_q = x_q`, as pssynth's "
+           "import sets them for GENROU, and each ST3 as PST's simple exciter `smpexc` "
+           "with the st1a equivalent pssynth uses (gain K_A·K_J·K_P·V_t0, T_A, T_B, T_C); "
+           "`mac_con`'s S(1.0), S(1.2) set to 0. pssynth's side: the built-in case with "
+           "its GENROU saturation off (s10 = s12 = 0). Unchanged and equal: network, load "
+           "flow, ieee39's bus-29 injection (a constant admittance on both sides), "
+           "governors (ieee39: PST's `tg` is pssynth's `pst_tg`; the five units with "
+           "1/R = 0 keep uncoupled states in PST), D = 0. One fix to PST 3.0 itself: its "
+           "`exc_st3.m` multiplies vectors with `*` for `.*` in 13 lines of the field-"
+           "current update and stops with more than one ST3 unit; the fixed copy ran."]
+    for name in ("ieee68", "ieee39"):
+        table, top, ref_top = _mode_table(name)
+        out += ["", f"### {name} (largest real part: pssynth {top:+.5f}, PST {ref_top:+.5f} "
+                "1/s, the unstable G9 mode)", ""] + table
+    return out + _differences()
+
+
+def _st3_vr0() -> dict[str, float]:
+    """ieee39 without saturation: V_R0 = E_fd0/(K_P·V_t0) of each ST3 unit (K_P = 1)."""
+    from pssynth.powersys import initialize
+    from pssynth.powersys.linearize import linearize_equilibrium
+
+    c = _no_saturation(cases.load("ieee39"))
+    pf = solve_power_flow(c, tol=1e-12)
+    eq = initialize(c, pf)
+    names = linearize_equilibrium(eq).state_names
+    x0 = np.asarray(eq.x0)
+    return {g.name: float(x0[names.index(f"{g.name}.exc.efd")])
+            / pf.v_pu[c.bus_index[g.bus]] for g in c.generators}
+
+
+def _differences() -> list[str]:
+    def d(name, variant, lam=None):
+        ref = _lam(_pst(name, "matched")[0])
+        other = lam if lam is not None else _lam(_pst(name, variant)[0])
+        return _shift(other, ref)
+
+    shipped = {n: _pssynth_em(cases.load(n))[0] for n in ("ieee68", "ieee39")}
+    sat = {n: _shift(shipped[n], _lam(_pst(n, "pst_saturation")[0]))
+           for n in ("ieee68", "ieee39")}
+    rows = [("PST 3.0's saturation on (PST against PST)", "ieee68",
+             d("ieee68", "pst_saturation")),
+            ("PST 3.0's saturation on (PST against PST)", "ieee39",
+             d("ieee39", "pst_saturation")),
+            ("the built-in case as shipped (GENROU saturation) against PST with its own "
+             "saturation", "ieee68", sat["ieee68"]),
+            ("the built-in case as shipped (GENROU saturation) against PST with its own "
+             "saturation", "ieee39", sat["ieee39"]),
+            ("PST's own ST3 instead of the st1a equivalent (PST against PST)", "ieee39",
+             d("ieee39", "st3")),
+            ("the file's x_l ≥ x\"_d (PST against PST)", "ieee39", d("ieee39", "file_xl"))]
+    by_mac = {v: {int(r["machine"]): (float(r["freq_hz"]), float(r["zeta"]))
+                  for r in _pst("ieee39", v)[0]} for v in ("matched", "file_xq")}
+    (f0, z0), (f1, z1) = by_mac["matched"][10], by_mac["file_xq"][10]
+    (f8, _), (f8x, _) = by_mac["matched"][8], by_mac["file_xq"][8]
+    vr0 = _st3_vr0()
+    out = ["", "### What the remaining differences do", "",
+           "Largest |Δf| and |Δζ| over the electromechanical modes against the reference "
+           "(PST, same model) of each difference alone:", "",
+           "| difference | case | max abs Δf (%) | max abs Δζ |", "|---|---|---|---|"]
+    out += [f"| {what} | {n} | {df:.3f} | {dz:.4f} |" for what, n, (df, dz) in rows]
+    out += ["", "**Saturation.** The built-in cases keep GENROU saturation with the files' "
+            "S(1.0) = 0.0654, S(1.2) = 0.5743 (ieee68) and 0.05, 0.30 (ieee39). GENROU "
+            "saturates |ψ\"| in both axes (the q axis through (x_q − x_l)/(x_d − x_l)); "
+            "PST 3.0 saturates only the d-axis field equation, as a quadratic in e'_q "
+            "through (0.8, 0.8), (1.0, 1 + S(1.0)), (1.2, 1.2·(1 + S(1.2))), and PSTess "
+            "1.1 computes none. Same S values, different curves: PST's own saturation "
+            "moves its modes by at most the first two rows, pssynth's by the next two "
+            "(ieee68's G1 mode 1.736 → 1.776 Hz). Most of pssynth's shift is GENROU's "
+            "q-axis term, which PST 3.0 does not have: with it removed (k_q = 0 in a "
+            "patched copy of pssynth, an experiment, not an option) the shipped cases "
+            "come within 0.12 % / 0.0015 (ieee68) and 0.24 % / 0.0034 (ieee39) of PST's "
+            "saturated runs. No setting of either tool makes the curves equal; the "
+            "matched comparison is without saturation on both sides.", "",
+            "**ST3 (ieee39).** PST's exc_st3 with these data (K_I = X_L = K_C = K_G = 0, "
+            "K_P = 1) gives E_fd = V_R·V_B with V_B = K_P·V_t, so ΔE_fd = V_B0·ΔV_R + "
+            "V_R0·K_P·ΔV_t. pssynth's st1a equivalent keeps the first term (gain "
+            "K_A·K_J·K_P·V_t0) and leaves out the second, a positive feedback of the "
+            "terminal voltage with gain V_R0 = E_fd0/(K_P·V_t0) = "
+            f"{min(vr0.values()):.1f} ({min(vr0, key=vr0.get)}) to "
+            f"{max(vr0.values()):.1f} ({max(vr0, key=vr0.get)}) against the regulator's K_A·K_J·V_t0·T_C/T_B ≈ 20 in the swing band. With PST's "
+            "exciter made the same simple one (the reference) the modes agree to the "
+            "table above; PST's own ST3 differs from it by the fifth row, largest on the "
+            "inter-area mode and the G9 mode.", "",
+            "**x_l and x'_q (ieee39).** GENROU needs x_l < x\"_d and x'_q > x\"_q; the "
+            "import sets x_l = 0.999·x\"_d on six machines and removes G10's q-axis "
+            "transient winding (T'_qo = 0 in the file: x'_q = x_q). PST runs the file's "
+            "values: x_l moves the G4 and G7 modes most (the last row of the table), and "
+            "G10's x'_q = 0.096 below its x\"_q = 0.186; PST sets T'_qo = 999 s and keeps "
+            "it, so its flux-sharing coefficients (x\"_q − x_l)/(x'_q − x_l) = −0.67 and "
+            "(x'_q − x\"_q)/(x'_q − x_l) = 1.67 are outside [0, 1]) moves G10's mode from {f0:.3f} Hz "
+            f"(ζ {z0:.3f}) to {f1:.3f} Hz (ζ {z1:.3f}) and G8's from {f8:.3f} to "
+            f"{f8x:.3f} Hz. Both are data the GENROU model cannot take; the reference "
+            "uses pssynth's values.", "",
+            "**Governors (ieee39).** The built-in ieee39 had PST's tg as tgov1 (the "
+            "governor lead-lag lumped into one lag) until this comparison; that moved "
+            "the modes by up to 3 % and 0.024 in ζ. The case now carries the pst_tg "
+            "model of the import, PST's tg itself."]
+    return out
 
 
 if __name__ == "__main__":
