@@ -12,8 +12,8 @@ For each case, medians of ``--repeat`` runs (default 3) in this process:
   compiled code from numba's cache, is excluded and printed;
 - the whole CLI call ``pssynth simulate CASE --t-end 20 --engine compiled`` in a fresh
   interpreter (imports, numba cache load, the run, the table; with
-  ``--allow-loss-of-synchronism``, since the open-loop ``ieee39`` and ``ieee68`` lose a
-  machine late in the 20 s and the CLI would exit 1).
+  ``--allow-loss-of-synchronism``, since the open-loop ``ieee68`` loses a machine late
+  in the 20 s and the CLI would exit 1).
 
 Then the envelope assessment of ``ieee68`` (no PSS) over its ``--scenarios sweep``
 envelope (the load scalings × the intact network and the N−1 tie outages named in the
