@@ -668,7 +668,7 @@ def design_summary_line(cert: dict) -> str:
     line = f"certified: {cert.get('certified')}"
     if cert.get("xi") is not None:
         line += f"; xi = {[round(x, 4) for x in cert['xi']]}"
-    for key in ("gamma", "hinf_norm", "gamma_over_gamma_star"):
+    for key in ("gamma", "hinf_norm", "gamma_over_gamma_star", "worst_hinf_norm"):
         if isinstance(cert.get(key), (int, float)) and not isinstance(cert.get(key), bool):
             line += f"; {key} = {cert[key]:.4g}"
     if chk:
@@ -712,7 +712,9 @@ def design_cmd(
     t2: float = typer.Option(0.29, "--t2", help="h2hinf: the fixed lag T2 (s)"),
     t4: Optional[float] = typer.Option(None, "--t4", help="h2hinf: a second lead-lag stage "
                                        "with this fixed lag T4 (s)"),
-    gamma: Optional[float] = typer.Option(None, "--gamma", help="h2hinf: H∞ bound γ"),
+    gamma: Optional[float] = typer.Option(None, "--gamma", help="h2hinf: H∞ bound γ; "
+                                          "tune: bound on every scenario's ‖T_zw‖∞ (the "
+                                          "H∞ term; default: reported, not bounded)"),
     gamma_factor: float = typer.Option(1.5, "--gamma-factor",
                                        help="homotopy: γ = factor × centralized optimum"),
     zeta_min: Optional[float] = typer.Option(
@@ -823,8 +825,12 @@ class DesignFlags:
         if self.tw is not None and not self.tw > 0:
             raise OptionError(f"--tw: expected a positive washout time constant (s), got "
                               f"{self.tw}", field="tw", value=self.tw)
+        if self.gamma is not None and not self.gamma > 0:
+            raise OptionError(f"--gamma: expected a positive H∞ bound, got {self.gamma}",
+                              field="gamma", value=self.gamma)
         opts = dict(starts=self.starts, seed=self.seed, zeta_min=self.zeta_min,
-                    structure=self.structure, sigma=0.0 if self.sigma is None else self.sigma)
+                    structure=self.structure, sigma=0.0 if self.sigma is None else self.sigma,
+                    hinf_max=self.gamma)
         if self.structure == "lead-lag":
             opts["t2_s"] = self.t2
         if self.tw is not None:

@@ -24,7 +24,8 @@ from pssynth.assess.designs import closed_loop_check, to_plain
 from pssynth.assess.scenarios import Scenario
 from pssynth.errors import CertificateError, OptionError
 from pssynth.powersys.case import Case
-from pssynth.powersys.design_plants import pss_design_plant
+from pssynth.powersys.design_plants import (PssWeights, pss_design_plant,
+                                            pss_generalized_plant)
 from pssynth.powersys.models.pss import PssController
 
 __all__ = ["TuneDesignOptions", "design_tune", "envelope_check", "envelope_extra",
@@ -129,6 +130,14 @@ class TuneDesignOptions:
         Called with each iteration's record.
     require_certified : bool
         Raise :class:`CertificateError` if the full-model check fails at any scenario.
+    hinf_max : float, optional
+        The H∞ term: every scenario's ‖T_zw‖∞ at most this, on the H∞ channel of the
+        other H∞ methods (w = VS disturbances and measurement noises, z = weighted speed,
+        voltage error and effort of every machine; :class:`PssWeights`), imposed in the
+        tuning (:mod:`pssynth.synthesis.tuning_hinf`) and checked again per scenario.
+        Without it the worst-case norm is reported, not bounded.
+    weights : PssWeights, optional
+        Weights of that channel (default :class:`PssWeights`).
     """
 
     scenarios: str | Sequence[Scenario] | None = None
@@ -150,6 +159,8 @@ class TuneDesignOptions:
     time_limit_s: float | None = None
     progress: Callable | None = None
     require_certified: bool = True
+    hinf_max: float | None = None
+    weights: PssWeights | None = None
 
 
 def design_tune(case: Case, options: TuneDesignOptions | None = None,
@@ -185,10 +196,15 @@ def design_tune(case: Case, options: TuneDesignOptions | None = None,
     sc = DesignScenarios.resolve(case, o.scenarios, base_alone=True)
     form = _structure(o)
     gens, plants = _plants(case, sc, o)
+    channels = _hinf_channels(sc, gens, o)
+    perf = None
+    if o.hinf_max is not None:       # tune on the generalized plants' own coordinates
+        plants, perf = [c[0] for c in channels], [c[1] for c in channels]
     t_plants = time.perf_counter() - t0
-    res, seeded = _tune(plants, gens, form, o)
+    res, seeded = _tune(plants, gens, form, o, perf)
     params, ctrls = _controllers(gens, res, o)
     cert, reasons = _certificate(sc, ctrls, res, o)
+    _hinf_check(cert, reasons, sc.labels, channels, res, o)
     design = Design(method="tune", case=case.name, controllers=ctrls, parameters=params,
                     certificate=cert, settings=_settings(sc.labels, seeded, o),
                     log=tuple(to_plain(e) for e in res.iterations),
@@ -235,8 +251,54 @@ def _plants(case: Case, sc: DesignScenarios, o: TuneDesignOptions):
     return gens, [(dp.linear.A, dp.linear.B, dp.linear.C, dp.linear.D) for dp in dps]
 
 
-def _tune(plants, gens, form, o: TuneDesignOptions):
-    """The tuning (result, lag-seed result or None)."""
+def _hinf_channels(sc: DesignScenarios, gens, o: TuneDesignOptions):
+    """Per scenario ((A, B, C, D) from the PSS units' VS to their washout outputs,
+    (B1, C1, D11, D12, D21) of the H∞ channel), from the generalized plant."""
+    out = []
+    w = o.weights or PssWeights()
+    for g in sc.plants(lambda c, pf: pss_generalized_plant(c, pf, tw_s=o.tw_s, weights=w,
+                                                           balance=False)):
+        allg = g.design.generators
+        sub = g.select(w=[f"{x}.w_vs" for x in allg] + [f"{x}.w_noise" for x in allg])
+        k = [sub.u_names.index(f"{x}.vs") for x in gens]
+        j = [sub.y_names.index(f"{x}.washout") for x in gens]
+        out.append(((sub.A, sub.B2[:, k], sub.C2[j], sub.D22[np.ix_(j, k)]),
+                    (sub.B1, sub.C1, sub.D11, sub.D12[:, k], sub.D21[j])))
+    return out
+
+
+def _hinf_check(cert: dict, reasons: list, labels, channels, res, o: TuneDesignOptions):
+    """The worst-case ‖T_zw‖∞ of the tuned controllers, per scenario, on a closed loop
+    formed by python-control (``lft``) from the generalized plant: independent of the
+    tuner's own closed-loop formulas. Adds ``worst_hinf_norm``, per-scenario
+    ``hinf_norm`` and, above ``hinf_max``, a reason."""
+    import control
+
+    from pssynth.synthesis.norms import hinf_norm_verified
+
+    loc = res.controller.local
+    Kss = control.append(*[control.ss(c.A, c.B, c.C, c.D) for c in loc]) if loc else None
+    norms = {}
+    for label, ((A, B, C, D), (B1, C1, D11, D12, D21)) in zip(labels, channels):
+        G = control.ss(A, np.hstack([B1, B]), np.vstack([C1, C]),
+                       np.block([[D11, D12], [D21, D]]))
+        T = G.lft(Kss, nu=B.shape[1], ny=C.shape[0])
+        norms[label] = float(hinf_norm_verified((T.A, T.B, T.C, T.D)))
+        if label in cert["per_scenario"]:
+            cert["per_scenario"][label]["hinf_norm"] = norms[label]
+    worst = max(norms.values())
+    cert["worst_hinf_norm"] = worst
+    cert["hinf_binding_scenario"] = max(norms, key=norms.get)
+    cert["hinf_max"] = o.hinf_max
+    if o.hinf_max is not None and not worst <= o.hinf_max * (1 + 1e-6):
+        reasons.append(f"worst-case ‖T_zw‖∞ {worst:.4g} above the bound {o.hinf_max:g} at "
+                       f"{cert['hinf_binding_scenario']}")
+        cert["certified"], cert["reasons"] = False, reasons
+
+
+def _tune(plants, gens, form, o: TuneDesignOptions, perf=None):
+    """The tuning (result, lag-seed result or None); ``perf``: the H∞ channels of the
+    plants, with ``o.hinf_max``."""
     from pssynth.synthesis.tuning import LeadLagStructure, tune_decentralized
 
     initial, seeded = None, None
@@ -252,13 +314,15 @@ def _tune(plants, gens, form, o: TuneDesignOptions):
         seeded = tune_decentralized(plants, fixed, band_hz=o.band_hz, starts=1,
                                     seed=o.seed, max_iter=o.max_iter,
                                     time_limit_s=o.time_limit_s, progress=o.progress,
-                                    names=gens, sigma=o.sigma)
+                                    names=gens, sigma=o.sigma, performance=perf,
+                                    hinf_max=o.hinf_max)
         initial = [[p["K"], p["T1_s"], p["T2_s"], p["T3_s"], p["T4_s"]]
                    for p in seeded.parameters]
     res = tune_decentralized(plants, form, band_hz=o.band_hz, starts=o.starts, seed=o.seed,
                              max_iter=o.max_iter, zeta_min=o.zeta_min, initial=initial,
                              sigma=o.sigma, time_limit_s=o.time_limit_s,
-                             progress=o.progress, names=gens)
+                             progress=o.progress, names=gens, performance=perf,
+                             hinf_max=o.hinf_max)
     return res, seeded
 
 
@@ -313,4 +377,6 @@ def _settings(labels, seeded, o: TuneDesignOptions) -> dict:
             "starts": o.starts, "seed": o.seed, "zeta_min": o.zeta_min, "sigma": o.sigma,
             "lag_seed_s": o.lag_seed_s if o.structure == "pss1a" else None,
             "lag_seed_worst_damping": seeded.worst_damping if seeded else None,
-            "band_hz": list(o.band_hz), "max_iter": o.max_iter}
+            "band_hz": list(o.band_hz), "max_iter": o.max_iter,
+            "hinf_max": o.hinf_max,
+            "weights": vars(o.weights or PssWeights())}

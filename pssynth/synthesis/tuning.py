@@ -35,6 +35,7 @@ This module works on plain matrices and never imports the power-system side.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import time
 from dataclasses import dataclass
@@ -46,6 +47,7 @@ from scipy.optimize import minimize
 
 from pssynth.errors import SynthesisInputError
 from pssynth.synthesis.norms import eig_left_right
+from pssynth.synthesis.tuning_hinf import HinfTerm, Performance, worst_hinf_verified
 from pssynth.options import with_overrides
 from pssynth.synthesis.results import (Certificate, DecentralizedController,
                                        StateSpaceController, SynthesisResult,
@@ -640,9 +642,10 @@ def _epigraph_values(plants, structure, P, band_hz, n_low: int, sigma: float = 0
 
 
 def _polish_epigraph(plants, structure, z0, n_st, band_hz, *, n_low: int, max_iter: int,
-                     to_P, jac_z, sigma: float = 0.0):
+                     to_P, jac_z, sigma: float = 0.0, hinf=None):
     """SQP (SLSQP) on the epigraph form: max t s.t. v_k(p(z), s) >= t for the n_low
-    least values of every scenario, z in the unit box. Returns (z, f)."""
+    least values of every scenario (and, with an H-infinity bound, 1 - h_s/gamma >= 0
+    for every scenario), z in the unit box. Returns (z, f, scipy result)."""
     cache: dict = {}
 
     def ev(x):
@@ -651,20 +654,42 @@ def _polish_epigraph(plants, structure, z0, n_st, band_hz, *, n_low: int, max_it
             cache.clear()
             P = to_P(x[:-1])
             v, G = _epigraph_values(plants, structure, P, band_hz, n_low, sigma)
-            cache[key] = (v, G * jac_z(x[:-1])[None, :])
+            G = np.hstack([G, -np.ones((G.shape[0], 1))])
+            v = v - x[-1]
+            if hinf is not None:
+                K = _assemble(_local_blocks(structure, P, P.shape[0]))
+                hv = hinf.values(plants, structure, P, K, _realization_derivs(structure, P))
+                v = np.concatenate([v, [1.0 - h / hinf.gamma if np.isfinite(h) else -1.0
+                                        for h, _ in hv]])
+                G = np.vstack([G] + [np.r_[-(g if g is not None else np.zeros(P.size))
+                                           / hinf.gamma, 0.0][None, :] for _, g in hv])
+            jz = np.r_[jac_z(x[:-1]), 1.0]
+            cache[key] = (v, G * jz[None, :])
         return cache[key]
 
-    f0 = worst_damping(plants, structure, to_P(z0), band_hz=band_hz, sigma=sigma)
+    def merit(z):
+        """(worst damping, the bound's penalty: 0 where it is met)."""
+        P = to_P(z)
+        f = worst_damping(plants, structure, P, band_hz=band_hz, sigma=sigma)
+        if hinf is None:
+            return f, 0.0
+        K = _assemble(_local_blocks(structure, P, P.shape[0]))
+        return f, hinf.penalty(plants, structure, P, K)[0]
+
+    f0, pen0 = merit(z0)
     x0 = np.concatenate([z0, [f0]])
-    cons = {"type": "ineq", "fun": lambda x: ev(x)[0] - x[-1],
-            "jac": lambda x: np.hstack([ev(x)[1], -np.ones((ev(x)[1].shape[0], 1))])}
+    cons = {"type": "ineq", "fun": lambda x: ev(x)[0], "jac": lambda x: ev(x)[1]}
     res = minimize(lambda x: -x[-1], x0, jac=lambda x: np.r_[np.zeros(x.size - 1), -1.0],
                    method="SLSQP", constraints=[cons],
                    bounds=[(0.0, 1.0)] * z0.size + [(-10.0, 1.0)],
                    options={"maxiter": int(max_iter), "ftol": 1e-10})
     z = np.clip(res.x[:-1], 0.0, 1.0)
-    f = worst_damping(plants, structure, to_P(z), band_hz=band_hz, sigma=sigma)
-    if f < f0:                       # SLSQP can end outside its feasible set: keep z0
+    f, pen = merit(z)
+    # SLSQP can end outside its feasible set: keep z0 unless the end point is better
+    # (within the bound: a higher worst damping; outside it: a smaller excess)
+    tol = 1e-9
+    better = (f >= f0) if (pen <= tol and pen0 <= tol) else (pen < pen0)
+    if not better:
         return z0, f0, res
     return z, f, res
 
@@ -750,6 +775,15 @@ class TuneOptions:
         Called with each iteration-log entry.
     names : sequence of str, optional
         Station names, for the log and the controllers.
+    hinf_max : float, optional
+        The H-infinity term: a bound on every scenario's ||T_zw||_inf over the
+        ``performance`` channels (an exact penalty in the smooth stages, constraints
+        in the epigraph SQP; :mod:`pssynth.synthesis.tuning_hinf`). The certificate
+        fails above it. None: the norms are reported (with ``performance``), not
+        bounded.
+    hinf_weight : float
+        Weight of the penalty: damping ratio given up per unit of relative excess of
+        the norm over ``hinf_max`` (exact above the constraint's multiplier).
     """
 
     n_stations: int | None = None
@@ -768,6 +802,8 @@ class TuneOptions:
     time_limit_s: float | None = None
     progress: Callable[[dict], None] | None = None
     names: Sequence[str] | None = None
+    hinf_max: float | None = None
+    hinf_weight: float = 1.0
 
     def check(self) -> None:
         """Raise :class:`SynthesisInputError` for a value out of range."""
@@ -788,6 +824,11 @@ class TuneOptions:
         if int(self.starts) < 1:
             raise SynthesisInputError(f"starts: expected >= 1, got {self.starts!r}",
                                       field="starts", expected=">= 1", got=self.starts)
+        for k in ("hinf_max", "hinf_weight"):
+            v = getattr(self, k)
+            if v is not None and not (np.isfinite(float(v)) and float(v) > 0):
+                raise SynthesisInputError(f"{k}: expected a finite value > 0, got {v!r}",
+                                          field=k, expected="> 0", got=v)
 
 
 def tune_options(options: TuneOptions | None = None, **overrides) -> TuneOptions:
@@ -800,9 +841,17 @@ class _Objective:
     """The max-min damping objective in the unit box of every station's parameters
     (minimised as its negative), with its evaluation count."""
 
-    def __init__(self, plants, structure, n_st: int, band, sigma: float):
+    def __init__(self, plants, structure, n_st: int, band, sigma: float, hinf=None):
         self.plants, self.structure, self.n_st = plants, structure, n_st
         self.band, self.sigma, self.npar, self.evals = band, sigma, structure.n_params, 0
+        self.hinf = hinf if hinf is not None and hinf.gamma is not None else None
+
+    def _penalty(self, P, gradient: bool):
+        if self.hinf is None:
+            return 0.0, (np.zeros(P.size) if gradient else None)
+        K = _assemble(_local_blocks(self.structure, P, P.shape[0]))
+        derivs = _realization_derivs(self.structure, P) if gradient else None
+        return self.hinf.penalty(self.plants, self.structure, P, K, derivs)
 
     def to_P(self, z):
         k = self.npar
@@ -817,19 +866,23 @@ class _Objective:
     def value(self, z):
         """-f(z) without gradient (eigenvalues only)."""
         self.evals += 1
-        return -_evaluate(self.plants, self.structure, self.to_P(z), self.band,
-                          gradient=False, sigma=self.sigma)[0]
+        P = self.to_P(z)
+        return -_evaluate(self.plants, self.structure, P, self.band,
+                          gradient=False, sigma=self.sigma)[0] + self._penalty(P, False)[0]
 
     def __call__(self, z, beta):
         """-f(z) (soft-min with ``beta``, the true minimum with None) and its gradient."""
         self.evals += 1
-        f, g, _ = _evaluate(self.plants, self.structure, self.to_P(z), self.band,
+        P = self.to_P(z)
+        f, g, _ = _evaluate(self.plants, self.structure, P, self.band,
                             beta=beta, sigma=self.sigma)
-        return -f, -(g * self.jac_z(z))
+        pen, gp = self._penalty(P, True)
+        return -f + pen, -((g - gp) * self.jac_z(z))
 
 
 def tune_decentralized(plants: Sequence[Plant], structure=None,
-                       options: TuneOptions | None = None, **overrides) -> TuneResult:
+                       options: TuneOptions | None = None, *, performance=None,
+                       **overrides) -> TuneResult:
     """Tune one decentralized controller for every scenario plant (max–min damping).
 
     Parameters
@@ -840,8 +893,12 @@ def tune_decentralized(plants: Sequence[Plant], structure=None,
     structure : LeadLagStructure or FreeLocalStructure, optional
         The local controller form, the same at every station (default PSS1A lead-lag).
     options : TuneOptions, optional
-        Band, starts, continuation, polish, damping requirement, decay shift, budget;
-        see :class:`TuneOptions`.
+        Band, starts, continuation, polish, damping requirement, decay shift, budget,
+        H-infinity bound; see :class:`TuneOptions`.
+    performance : sequence of (B1, C1, D11, D12, D21), optional
+        Per scenario plant, its performance channel w -> z
+        (:class:`~pssynth.synthesis.tuning_hinf.Performance`): the worst-case
+        ||T_zw||_inf is reported, and bounded by ``hinf_max``.
     **overrides
         Any field of :class:`TuneOptions` by name (``starts=2``, ``zeta_min=0.1``, ...).
 
@@ -866,10 +923,14 @@ def tune_decentralized(plants: Sequence[Plant], structure=None,
                                   field="plants", expected=">= 1 plant", got=0)
     n_st = opts.n_stations or (np.asarray(plants[0][1]).shape[1] // structure.n_out)
     all_plants = _check_plants(plants, n_st, structure)
-    plants = _distinct(all_plants)
     opts.check()
+    all_perfs = _check_performance(performance, all_plants, opts)
+    keep = _distinct(all_plants, all_perfs)
+    plants = [all_plants[k] for k in keep]
+    hinf = (HinfTerm(tuple(all_perfs[k] for k in keep), opts.hinf_max, opts.hinf_weight)
+            if all_perfs is not None else None)
     band = tuple(float(b) for b in opts.band_hz)
-    obj = _Objective(plants, structure, n_st, band, float(opts.sigma))
+    obj = _Objective(plants, structure, n_st, band, float(opts.sigma), hinf)
     log: list[dict] = []
     z_starts = _start_points(obj, opts, log, t0)
     best_z, best_f, start_log = None, -np.inf, []
@@ -886,17 +947,46 @@ def tune_decentralized(plants: Sequence[Plant], structure=None,
         if f_now > best_f:
             best_z, best_f = z.copy(), f_now
     return _tune_result(all_plants, plants, structure, obj.to_P(best_z), opts, log,
-                        start_log, obj.evals, t0)
+                        start_log, obj.evals, t0, all_perfs)
 
 
-def _distinct(all_plants):
-    """The distinct scenario plants: identical ones add nothing to the max-min (a
-    repeated set gives the same design); every scenario is still reported."""
-    plants = []
-    for pl in all_plants:
-        if not any(all(np.array_equal(a, b) for a, b in zip(pl, q)) for q in plants):
-            plants.append(pl)
-    return plants
+def _check_performance(performance, all_plants, opts: TuneOptions):
+    """The checked performance channels (one per plant) or None."""
+    if performance is None:
+        if opts.hinf_max is not None:
+            raise SynthesisInputError(
+                "hinf_max: the H-infinity bound needs the performance channels; pass "
+                "performance=[(B1, C1, D11, D12, D21), ...], one per plant",
+                field="performance", expected="one channel per plant", got=None)
+        return None
+    perfs = list(performance)
+    if len(perfs) != len(all_plants):
+        raise SynthesisInputError(f"performance: expected one channel per plant "
+                                  f"({len(all_plants)}), got {len(perfs)}",
+                                  field="performance", expected=len(all_plants),
+                                  got=len(perfs))
+    return [Performance.checked(pf, pl[0].shape[0], pl[1].shape[1], pl[2].shape[0],
+                                f"performance[{s}]")
+            for s, (pf, pl) in enumerate(zip(perfs, all_plants))]
+
+
+def _distinct(all_plants, all_perfs=None):
+    """Indices of the distinct scenario plants (with their performance channels):
+    identical ones add nothing to the max-min (a repeated set gives the same design);
+    every scenario is still reported."""
+    def key(k):
+        pl = tuple(all_plants[k])
+        if all_perfs is None:
+            return pl
+        pf = all_perfs[k]
+        return pl + (pf.B1, pf.C1, pf.D11, pf.D12, pf.D21)
+
+    keep: list[int] = []
+    for k in range(len(all_plants)):
+        if not any(all(np.array_equal(a, b) for a, b in zip(key(k), key(q)))
+                   for q in keep):
+            keep.append(k)
+    return keep
 
 
 def _start_points(obj: _Objective, opts: TuneOptions, log: list, t0: float):
@@ -930,38 +1020,88 @@ def _start_points(obj: _Objective, opts: TuneOptions, log: list, t0: float):
 
 def _run_start(obj: _Objective, z, k: int, opts: TuneOptions, log: list, t0: float):
     """One start: L-BFGS-B on the soft-min for each beta, then on the true minimum, then
-    (``polish``) the epigraph SQP. Returns (z, f)."""
+    (``polish``) the epigraph SQP. With an H-infinity bound the smooth stages maximise
+    the damping alone and a continuation of epigraph SQPs then lowers the bound from the
+    norm reached to ``hinf_max`` (:func:`_hinf_levels`), each from the last point.
+    Returns (z, merit): the worst damping less the bound's penalty."""
     bounds = [(0.0, 1.0)] * (obj.n_st * obj.npar)
-    f_now = -np.inf
-    for beta in list(opts.betas) + [None, "epigraph"]:
-        if beta == "epigraph":
-            if not opts.polish:
-                continue
-            z, f_now, res = _polish_epigraph(obj.plants, obj.structure, z, obj.n_st,
-                                             obj.band, n_low=opts.n_low,
-                                             max_iter=opts.polish_iter, to_P=obj.to_P,
-                                             jac_z=obj.jac_z, sigma=obj.sigma)
-        else:
+    hinf, obj.hinf = obj.hinf, None
+    try:
+        for beta in list(opts.betas) + [None]:
             res = minimize(obj, z, args=(beta,), jac=True, method="L-BFGS-B",
                            bounds=bounds, options={"maxiter": int(opts.max_iter),
                                                    "ftol": 1e-10, "gtol": 1e-8})
             z = np.clip(res.x, 0.0, 1.0)
-            f_now = -obj(z, None)[0]
-        entry = {"start": k, "beta": beta if beta is not None else "min",
-                 "worst_damping": f_now, "iterations": int(res.nit),
-                 "evaluations": int(res.nfev), "status": str(res.message),
-                 "elapsed_s": time.perf_counter() - t0}
-        log.append(entry)
-        _log.info("tune start %d beta %s: worst damping %.4f (%d it)", k,
-                  entry["beta"], f_now, res.nit)
-        if opts.progress is not None:
-            opts.progress(entry)
+            _log_stage(log, opts, t0, k, beta if beta is not None else "min",
+                       -obj(z, None)[0], res)
+    finally:
+        obj.hinf = hinf
+    f_now = -obj.value(z)
+    if not opts.polish and hinf is None:
+        return z, f_now
+    for level in _hinf_levels(obj, z):
+        term = None if hinf is None else dataclasses.replace(hinf, gamma=level)
+        z, _, res = _polish_epigraph(obj.plants, obj.structure, z, obj.n_st, obj.band,
+                                     n_low=opts.n_low, max_iter=opts.polish_iter,
+                                     to_P=obj.to_P, jac_z=obj.jac_z, sigma=obj.sigma,
+                                     hinf=term)
+        f_now = -obj.value(z)            # the merit of every start: the final bound's
+        _log_stage(log, opts, t0, k, "epigraph", f_now, res,
+                   **({} if hinf is None else {"hinf_level": level}))
     return z, f_now
 
 
+def _log_stage(log: list, opts: TuneOptions, t0: float, k: int, stage, value, res,
+               **extra) -> None:
+    """One iteration-log entry (and the progress callback)."""
+    entry = {"start": k, "beta": stage, "worst_damping": value,
+             "iterations": int(res.nit), "evaluations": int(res.nfev),
+             "status": str(res.message), "elapsed_s": time.perf_counter() - t0, **extra}
+    log.append(entry)
+    _log.info("tune start %d beta %s: worst damping %.4f (%d it)", k, stage, value,
+              res.nit)
+    if opts.progress is not None:
+        opts.progress(entry)
+
+
+def _hinf_levels(obj: _Objective, z) -> list:
+    """The bounds of the H-infinity continuation: from the worst-case norm at ``z``
+    down to ``hinf_max`` by factors of at most 2 (at most 8 levels), or the one level
+    ``hinf_max`` when it is met already (``[None]`` without a bound)."""
+    if obj.hinf is None:
+        return [None]
+    gamma = float(obj.hinf.gamma)
+    P = obj.to_P(z)
+    K = _assemble(_local_blocks(obj.structure, P, P.shape[0]))
+    h = max(v for v, _ in obj.hinf.values(obj.plants, obj.structure, P, K))
+    if not np.isfinite(h) or h <= gamma:
+        return [gamma]
+    n = int(min(8, np.ceil(np.log2(h / gamma))))
+    return [gamma * (h / gamma) ** ((n - i) / n) for i in range(1, n + 1)]
+
+
+def _hinf_report(all_plants, all_perfs, structure, P, opts: TuneOptions, per, reasons):
+    """The independent H-infinity check: per-scenario norms into ``per``, a reason
+    when ``hinf_max`` is exceeded; returns the worst-case norm (nan without channels)."""
+    if all_perfs is None:
+        return float("nan")
+    K = _assemble(_local_blocks(structure, P, P.shape[0]))
+    worst, norms = worst_hinf_verified(all_plants, all_perfs,
+                                       [closed_loop_matrix(pl, assembled=K)
+                                        for pl in all_plants], [K] * len(all_plants))
+    for p, h in zip(per, norms):
+        p["hinf_norm"] = h
+    if opts.hinf_max is not None and not worst <= float(opts.hinf_max) * (1 + 1e-6):
+        bad = [i for i, h in enumerate(norms) if not h <= float(opts.hinf_max) * (1 + 1e-6)]
+        reasons.append(f"worst-case H-infinity norm {worst:.4g} above hinf_max "
+                       f"{float(opts.hinf_max):.4g} in scenarios {bad}")
+    return worst
+
+
 def _tune_result(all_plants, plants, structure, P, opts: TuneOptions, log, start_log,
-                 evals: int, t0: float) -> TuneResult:
-    """The certificate recomputed per scenario (eigenvalues) and the result."""
+                 evals: int, t0: float, all_perfs=None) -> TuneResult:
+    """The certificate recomputed per scenario (eigenvalues, and the H-infinity norms
+    of the performance channels) and the result."""
     lo, hi = (float(b) for b in opts.band_hz)
     sigma, zeta_min = float(opts.sigma), opts.zeta_min
     n_st = len(P)
@@ -982,10 +1122,12 @@ def _tune_result(all_plants, plants, structure, P, opts: TuneOptions, log, start
     if zeta_min is not None and not worst >= zeta_min:
         reasons.append(f"worst-case damping {worst:.4f} below zeta_min {zeta_min:.4f} "
                        f"(scenario {bind})")
+    hinf = _hinf_report(all_plants, all_perfs, structure, P, opts, per, reasons)
     cert = Certificate(certified=not reasons, reasons=tuple(reasons),
                        spectral_abscissa=max(p["spectral_abscissa"] for p in per),
-                       min_damping=worst, details={"per_scenario": per,
-                                                   "band_hz": [lo, hi]})
+                       min_damping=worst, hinf_norm=hinf if np.isfinite(hinf) else None,
+                       details={"per_scenario": per, "band_hz": [lo, hi],
+                                "hinf_max": opts.hinf_max})
     local = []
     for i in range(n_st):
         A, B, C, D = (np.real(M) for M in structure.realize(P[i]))
@@ -995,7 +1137,8 @@ def _tune_result(all_plants, plants, structure, P, opts: TuneOptions, log, start
         algorithm="tune_decentralized (max-min damping: soft-min continuation, L-BFGS-B, "
                   "epigraph SQP)",
         controller=DecentralizedController(tuple(local)),
-        bounds={"worst_damping": worst, "starts_spread": [min(spread), max(spread)]},
+        bounds={"worst_damping": worst, "starts_spread": [min(spread), max(spread)],
+                "worst_hinf_norm": hinf},
         solver={"name": "scipy.optimize L-BFGS-B", "status": "ok", "evaluations": evals},
         iterations=tuple(log), timings={"compile_s": 0.0,
                                         "solve_s": time.perf_counter() - t0,

@@ -149,3 +149,20 @@ def test_benchmark_cases_sweep_their_named_envelope():
         parse_scenarios("load=0", c)
     with pytest.raises(ScenarioSpecError):
         parse_scenarios("load=1.1/load=1.2", c)
+
+
+def test_tune_with_an_hinf_bound_meets_it_on_the_generalized_plant(tmp_path):
+    """`--gamma` bounds ‖T_zw‖∞ of the H∞ channel at every scenario; the certificate's
+    norm is taken on a closed loop formed by python-control, not by the tuner."""
+    out = tmp_path / "tune_g.json"
+    r = CliRunner().invoke(app, ["design", "two-area", "--method", "tune", "--gamma", "12",
+                                 "--starts", "1", "-o", str(out)])
+    assert r.exit_code == 0, r.output
+    cert = json.loads(out.read_text())["certificate"]
+    assert cert["hinf_max"] == 12.0
+    assert cert["worst_hinf_norm"] <= 12.0 * (1 + 1e-6)
+    assert cert["per_scenario"]["base"]["hinf_norm"] == cert["worst_hinf_norm"]
+    assert cert["worst_min_damping"] > cert["open_loop_worst_min_damping"] + 0.01
+    bad = CliRunner().invoke(app, ["design", "two-area", "--method", "tune", "--gamma",
+                                   "-1", "-o", str(tmp_path / "x.json")])
+    assert bad.exit_code == 2 and "--gamma" in bad.output
