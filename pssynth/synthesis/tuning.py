@@ -1066,18 +1066,25 @@ def _log_stage(log: list, opts: TuneOptions, t0: float, k: int, stage, value, re
 
 def _hinf_levels(obj: _Objective, z) -> list:
     """The bounds of the H-infinity continuation: from the worst-case norm at ``z``
-    down to ``hinf_max`` by factors of at most 2 (at most 8 levels), or the one level
-    ``hinf_max`` when it is met already (``[None]`` without a bound)."""
+    down to ``hinf_max`` (less 1e-4 of it) by factors of at most 2 (at most 8 levels),
+    or that one level when it is met already (``[None]`` without a bound)."""
     if obj.hinf is None:
         return [None]
     gamma = float(obj.hinf.gamma)
     P = obj.to_P(z)
     K = _assemble(_local_blocks(obj.structure, P, P.shape[0]))
     h = max(v for v, _ in obj.hinf.values(obj.plants, obj.structure, P, K))
-    if not np.isfinite(h) or h <= gamma:
-        return [gamma]
-    n = int(min(8, np.ceil(np.log2(h / gamma))))
-    return [gamma * (h / gamma) ** ((n - i) / n) for i in range(1, n + 1)]
+    # the last level a little inside the bound: SLSQP meets its constraints to about
+    # 1e-6 (relative), the certificate checks the bound itself to 1e-6
+    target = gamma * (1.0 - _HINF_INSIDE)
+    if not np.isfinite(h) or h <= target:
+        return [target]
+    n = int(min(8, np.ceil(np.log2(h / target))))
+    return [target * (h / target) ** ((n - i) / n) for i in range(1, n + 1)]
+
+
+#: Relative margin of the last H-infinity level inside ``hinf_max``.
+_HINF_INSIDE = 1e-4
 
 
 def _hinf_report(all_plants, all_perfs, structure, P, opts: TuneOptions, per, reasons):

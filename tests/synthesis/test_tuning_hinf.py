@@ -89,8 +89,9 @@ def test_bound_gives_the_analytic_optimum():
     r = tune_decentralized([(A, B, C)], s, starts=2, seed=0, performance=[pf],
                            hinf_max=gamma)
     k = r.parameters[0]["D"][0][0]
-    assert k == pytest.approx(-gamma, rel=1e-4)
-    assert r.worst_damping == pytest.approx(zeta0 + gamma / (4 * np.pi * f), rel=1e-4)
+    # the tuner aims 1e-4 inside the bound (tuning._HINF_INSIDE)
+    assert k == pytest.approx(-gamma, rel=3e-4) and -k <= gamma
+    assert r.worst_damping == pytest.approx(zeta0 + gamma / (4 * np.pi * f), rel=3e-4)
     assert r.certified and r.certificate.hinf_norm <= gamma * (1 + 1e-6)
 
 
