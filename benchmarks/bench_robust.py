@@ -63,6 +63,7 @@ def main() -> None:
             for M in mats:
                 np.linalg.eig(M)
             tr.append(time.perf_counter() - t0)
+        th, tn = _hinf_timing(case, s, P)
         times, worst = [], None
         for _ in range(a.repeats):
             t0 = time.perf_counter()
@@ -76,7 +77,37 @@ def main() -> None:
               f"{statistics.median(times):.0f} s (median of {a.repeats}, {a.starts} starts); "
               f"worst-case least damping {100 * worst:.2f} % (open loop "
               f"{100 * d.certificate['open_loop_worst_min_damping']:.2f} %) at "
-              f"{d.certificate['binding_scenario']}")
+              f"{d.certificate['binding_scenario']}; H∞ term: norm + gradient "
+              f"{1e3 * th:.1f} ms against {1e3 * tn:.1f} ms for AB13DD alone on the same "
+              f"closed loops (ratio {th / tn:.2f})")
+
+
+def _hinf_timing(case, s, P):
+    """Median time of the H∞ term's norm + exact gradient over every scenario's channel
+    (tuning_hinf.hinf_value_grad) and of AB13DD alone on the same closed loops."""
+    from pssynth.assess.design_scenarios import DesignScenarios
+    from pssynth.assess.designs_tune import TuneDesignOptions, _hinf_channels, pss_units
+    from pssynth.synthesis.norms import hinf_norm_slycot
+    from pssynth.synthesis.tuning import _assemble, _realization_derivs
+    from pssynth.synthesis.tuning_hinf import (Performance, closed_loop_performance,
+                                               hinf_value_grad)
+
+    sc = DesignScenarios.resolve(case, "sweep", base_alone=True)
+    ch = _hinf_channels(sc, pss_units(case), TuneDesignOptions())
+    K = _assemble([s.realize(p) for p in P])
+    derivs = _realization_derivs(s, P)
+    loops = [(pl, Performance(*pf), closed_loop_matrix(pl, assembled=K)) for pl, pf in ch]
+    th, tn = [], []
+    for _ in range(10):
+        t0 = time.perf_counter()
+        for pl, pf, Acl in loops:
+            hinf_value_grad(pl, pf, s, Acl, K, derivs)
+        th.append(time.perf_counter() - t0)
+        t0 = time.perf_counter()
+        for pl, pf, Acl in loops:
+            hinf_norm_slycot(closed_loop_performance(pl, pf, Acl, K))
+        tn.append(time.perf_counter() - t0)
+    return statistics.median(th), statistics.median(tn)
 
 
 if __name__ == "__main__":
