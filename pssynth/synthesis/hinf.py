@@ -936,6 +936,8 @@ def hinf_optimum_riccati(plant: GeneralizedPlant, *, rtol: float = 1e-5,
     Parameters
     ----------
     plant : GeneralizedPlant
+        Continuous-time, or discrete-time (``dt`` set): then SB10DD's discrete Riccati
+        formulas and the norm on the unit circle.
     rtol : float
         Relative bisection tolerance.
     regularize : bool

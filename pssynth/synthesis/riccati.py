@@ -21,6 +21,10 @@ Shared by :func:`pssynth.synthesis.hinf.hinf_optimum_riccati`,
   with the regularisation on request (``regularize="auto"``) and its effect on gamma
   reported.
 
+Discrete-time plants (``dt`` set) take SLICOT SB10DD (the discrete Riccati formulas)
+in every step, with (A1)-(A4) on the unit circle and the closed-loop norm on the unit
+circle; under the bilinear (Tustin) map gamma* equals that of the continuous plant.
+
 A Riccati routine's own claim is never taken as the truth: SB10AD in optimal mode
 (job 1) reported gamma = 0.568 on a random 6-state plant whose optimum is 0.770 (its
 controller's closed loop has norm 0.801), and SB10AD in suboptimal mode (job 4)
@@ -50,11 +54,14 @@ _log = logging.getLogger(__name__)
 # ----------------------------------------------------------------------- conditions
 
 def uncontrollable_modes(A, B, *, tol: float = 1e-8, stab_tol: float = 1e-9,
-                         imag_axis_only: bool = False) -> list[complex]:
+                         imag_axis_only: bool = False, discrete: bool = False
+                         ) -> list[complex]:
     """Eigenvalues with Re >= -stab_tol that fail the PBH rank test rank[A - lI, B] = n.
 
     The rank test uses the smallest singular value relative to ||[A B]|| (``tol``).
     With ``imag_axis_only`` only eigenvalues with |Re| <= stab_tol max(1, |l|) are tested.
+    With ``discrete`` the boundary is the unit circle: eigenvalues with |l| >= 1 -
+    stab_tol (``imag_axis_only``: ||l| - 1| <= stab_tol) are tested.
     """
     A = np.asarray(A, dtype=float)
     B = np.asarray(B, dtype=float)
@@ -62,7 +69,11 @@ def uncontrollable_modes(A, B, *, tol: float = 1e-8, stab_tol: float = 1e-9,
     scale = max(1.0, np.linalg.norm(np.hstack([A, B]), 2)) if n else 1.0
     bad = []
     for lam in np.linalg.eigvals(A) if n else []:
-        if imag_axis_only:
+        if discrete:
+            off = abs(lam) - 1.0
+            if (abs(off) > stab_tol) if imag_axis_only else (off < -stab_tol):
+                continue
+        elif imag_axis_only:
             if abs(lam.real) > stab_tol * max(1.0, abs(lam)):
                 continue
         elif lam.real < -stab_tol * max(1.0, abs(lam)):
@@ -97,7 +108,9 @@ def riccati_conditions(plant: GeneralizedPlant, *, tol: float = 1e-9) -> dict:
     D21 full row rank; (A3) [[A - jwI, B2], [C1, D12]] full column rank for all w;
     (A4) [[A - jwI, B1], [C2, D21]] full row rank for all w. (A3) is tested as the
     imaginary-axis unobservable modes of (A - B2 D12^+ C1, (I - D12 D12^+) C1), (A4)
-    dually; both only when the rank condition holds.
+    dually; both only when the rank condition holds. For a discrete plant (``dt`` set:
+    SB10DD's assumptions) the stability boundary is the unit circle: (A1) tests the
+    modes with |z| >= 1, (A3)-(A4) the zeros on |z| = 1.
 
     Parameters
     ----------
@@ -115,12 +128,14 @@ def riccati_conditions(plant: GeneralizedPlant, *, tol: float = 1e-9) -> dict:
     """
     g = plant
     failed = []
-    unst = uncontrollable_modes(g.A, g.B2)
+    disc = getattr(g, "dt", None) is not None
+    axis = "unit circle" if disc else "imaginary axis"
+    unst = uncontrollable_modes(g.A, g.B2, discrete=disc)
     if unst:
         failed.append(f"(A1) (A, B2) is not stabilisable: mode(s) {_fmt(unst)} are not "
                       "controllable from u (PBH test) - no controller can stabilise the "
                       "plant")
-    undet = uncontrollable_modes(g.A.T, g.C2.T)
+    undet = uncontrollable_modes(g.A.T, g.C2.T, discrete=disc)
     if undet:
         failed.append(f"(A1) (C2, A) is not detectable: mode(s) {_fmt(undet)} are not "
                       "observable from y (PBH test) - no controller can stabilise the "
@@ -141,20 +156,22 @@ def riccati_conditions(plant: GeneralizedPlant, *, tol: float = 1e-9) -> dict:
         Dp = np.linalg.pinv(g.D12)
         At = g.A - g.B2 @ Dp @ g.C1
         Ct = (np.eye(g.nz) - g.D12 @ Dp) @ g.C1
-        z = uncontrollable_modes(At.T, Ct.T, imag_axis_only=True, stab_tol=1e-8)
+        z = uncontrollable_modes(At.T, Ct.T, imag_axis_only=True, stab_tol=1e-8,
+                                 discrete=disc)
         if z:
             a3 = True
             failed.append(f"(A3) (A, B2, C1, D12) has invariant zero(s) {_fmt(z)} on the "
-                          "imaginary axis")
+                          f"{axis}")
     if r21 == g.ny and g.ny:
         Dp = np.linalg.pinv(g.D21)
         At = g.A - g.B1 @ Dp @ g.C2
         Bt = g.B1 @ (np.eye(g.nw) - Dp @ g.D21)
-        z = uncontrollable_modes(At, Bt, imag_axis_only=True, stab_tol=1e-8)
+        z = uncontrollable_modes(At, Bt, imag_axis_only=True, stab_tol=1e-8,
+                                 discrete=disc)
         if z:
             a4 = True
             failed.append(f"(A4) (A, B1, C2, D21) has invariant zero(s) {_fmt(z)} on the "
-                          "imaginary axis")
+                          f"{axis}")
     return {"failed": failed, "d12_kernel": N12, "d21_cokernel": M21, "a3": a3,
             "a4": a4, "stabilisable": not unst, "detectable": not undet}
 
@@ -267,14 +284,35 @@ def _sb10ad(g: GeneralizedPlant, gamma: float):
     return tuple(out[1:5])
 
 
-_ROUTES = {"sb10fd": _sb10fd, "sb10ad": _sb10ad}
+def _sb10dd(g: GeneralizedPlant, gamma: float):
+    """Suboptimal discrete-time H-inf controller at gamma by Slycot SB10DD (the
+    discrete Riccati formulas; the plant's ``dt`` is the controller's)."""
+    from slycot import sb10dd
+    out = sb10dd(g.n, g.nw + g.nu, g.nz + g.ny, g.nu, g.ny, float(gamma), np.array(g.A),
+                 np.hstack([g.B1, g.B2]), np.vstack([g.C1, g.C2]),
+                 np.block([[g.D11, g.D12], [g.D21, g.D22]]))
+    return tuple(np.asarray(M, float) for M in out[1:5])
+
+
+_ROUTES = {"sb10fd": _sb10fd, "sb10ad": _sb10ad, "sb10dd": _sb10dd}
+
+
+def _routes_for(plant) -> tuple[str, ...]:
+    """The Riccati routines of the plant's time domain."""
+    return ("sb10dd",) if getattr(plant, "dt", None) is not None else ("sb10fd", "sb10ad")
 
 
 def closed_loop_norm(plant: GeneralizedPlant, K) -> float:
-    """||T_zw||_inf of the plant closed by K = (Ak, Bk, Ck, Dk) (inf if unstable)."""
+    """||T_zw||_inf of the plant closed by K = (Ak, Bk, Ck, Dk) (inf if unstable; for a
+    discrete plant the norm on the unit circle, inf for a spectral radius >= 1)."""
     if not all(np.all(np.isfinite(M)) for M in K):
         return float("inf")
     cl = closed_loop(plant, StateSpaceController(*K))
+    dt = getattr(plant, "dt", None)
+    if dt is not None:
+        if cl[0].size and np.max(np.abs(np.linalg.eigvals(cl[0]))) >= 1.0:
+            return float("inf")
+        return float(hinf_norm(cl, dt=dt))
     if spectral_abscissa(cl[0]) >= 0:
         return float("inf")
     return float(hinf_norm(cl))    # AB13DD; the Hamiltonian iteration if it fails
@@ -282,10 +320,11 @@ def closed_loop_norm(plant: GeneralizedPlant, K) -> float:
 
 def central_controller(plant: GeneralizedPlant, gamma: float, *,
                        design: GeneralizedPlant | None = None,
-                       routes=("sb10fd", "sb10ad"), rtol: float = 1e-6):
+                       routes=None, rtol: float = 1e-6):
     """A verified full-order controller with ||T_zw||_inf < gamma on ``plant``.
 
-    Each route (SB10FD, SB10AD in suboptimal mode) is asked for a controller at level
+    Each route (SB10FD, SB10AD in suboptimal mode; SB10DD for a discrete plant, the
+    default ``routes`` by the plant's ``dt``) is asked for a controller at level
     ``gamma`` on ``design`` (default ``plant``; a regularised plant from
     :func:`regularised_plant`), and its closed loop with ``plant`` is formed and its
     norm computed independently. A controller whose loop is unstable or whose norm is
@@ -299,7 +338,7 @@ def central_controller(plant: GeneralizedPlant, gamma: float, *,
     """
     design = plant if design is None else design
     best = (None, float("inf"), "")
-    for r in routes:
+    for r in (routes or _routes_for(plant)):
         try:
             K = _ROUTES[r](design, gamma)
         except SLYCOT_FAILURE:       # the routine's own failure: no controller at gamma
@@ -316,9 +355,10 @@ def central_controller(plant: GeneralizedPlant, gamma: float, *,
 
 
 def _exists(design, gamma, rtol=1e-6) -> bool:
-    """SB10FD returns a controller at gamma whose loop with ``design`` is verified."""
+    """SB10FD (SB10DD for a discrete plant) returns a controller at gamma whose loop with
+    ``design`` is verified."""
     try:
-        K = _sb10fd(design, gamma)
+        K = _ROUTES[_routes_for(design)[0]](design, gamma)
     except SLYCOT_FAILURE:
         return False
     return closed_loop_norm(design, K) <= gamma * (1 + rtol)
@@ -409,7 +449,8 @@ def riccati_optimum(plant: GeneralizedPlant, *, rtol: float = 1e-5,
     Parameters
     ----------
     plant : GeneralizedPlant
-        Continuous-time, D22 = 0 not required (the loop is formed in general).
+        Continuous-time (SB10FD), or discrete-time with ``dt`` set (SB10DD, norms on
+        the unit circle); D22 = 0 not required (the loop is formed in general).
     rtol : float
         Relative bisection tolerance.
     regularize : bool or "auto"
@@ -434,7 +475,6 @@ def riccati_optimum(plant: GeneralizedPlant, *, rtol: float = 1e-5,
         No admissible level found although the conditions hold.
     """
     _require_slycot(routine)
-    require_continuous(plant, routine)
     cond = riccati_conditions(plant)
     failed = cond["failed"]
     a1 = [f for f in failed if f.startswith("(A1)")]

@@ -100,7 +100,6 @@ def test_continuous_routines_refuse_a_discrete_plant_by_name():
              "h2_state_feedback": lambda: h2_state_feedback(g),
              "hinf_output_feedback": lambda: hinf_output_feedback(g),
              "hinfsyn_riccati": lambda: hinfsyn_riccati(g),
-             "hinf_optimum_riccati": lambda: hinf_optimum_riccati(g),
              "homotopy_hinf": lambda: homotopy_hinf(g, 0),
              "structured_h2hinf": lambda: structured_h2hinf(g, static_gain()),
              "static_output_feedback": lambda: static_output_feedback(p),
@@ -110,3 +109,62 @@ def test_continuous_routines_refuse_a_discrete_plant_by_name():
         with pytest.raises(SynthesisInputError, match=name) as ei:
             call()
         assert "dt=0.1" in str(ei.value) or "dt=0.5" in str(ei.value), name
+
+
+def _tustin_pair(h: float):
+    """A continuous generalized plant and its Tustin (bilinear) discretisation."""
+    import control
+
+    A = np.array([[0.0, 1.0, 0.0, 0.0], [-2.0, -0.4, 0.5, 0.0],
+                  [0.0, 0.0, 0.0, 1.0], [0.3, 0.0, -3.0, -0.3]])
+    B2 = np.array([[0.0, 0.0], [1.0, 0.0], [0.0, 0.0], [0.0, 1.0]])
+    C2 = np.array([[1.0, 0.0, 0.0, 0.0], [0.0, 0.0, 1.0, 0.0]])
+    B1 = np.hstack([B2, np.zeros((4, 2))])
+    C1 = np.vstack([np.eye(4)[[0, 2]], np.zeros((2, 4))])
+    D12 = np.vstack([np.zeros((2, 2)), 0.3 * np.eye(2)])
+    D21 = np.hstack([np.zeros((2, 2)), 0.1 * np.eye(2)])
+    gc = GeneralizedPlant(A=A, B1=B1, B2=B2, C1=C1, C2=C2, D12=D12, D21=D21)
+    P = control.ss(A, np.hstack([B1, B2]), np.vstack([C1, C2]),
+                   np.block([[np.zeros((4, 4)), D12], [D21, np.zeros((2, 2))]]))
+    Pd = control.c2d(P, h, method="tustin")
+    gd = GeneralizedPlant(A=Pd.A, B1=Pd.B[:, :4], B2=Pd.B[:, 4:], C1=Pd.C[:4],
+                          C2=Pd.C[4:], D11=Pd.D[:4, :4], D12=Pd.D[:4, 4:],
+                          D21=Pd.D[4:, :4], D22=Pd.D[4:, 4:], dt=h)
+    return gc, gd
+
+
+@pytest.mark.parametrize("h", [0.05, 0.5])
+def test_discrete_riccati_optimum_equals_the_continuous_one_under_tustin(h):
+    # the bilinear map s = (2/h)(z - 1)/(z + 1) takes the imaginary axis onto the unit
+    # circle and controllers onto controllers: gamma* is the same (here D22 != 0 too)
+    from pssynth.synthesis import riccati_optimum
+
+    gc, gd = _tustin_pair(h)
+    oc, od = riccati_optimum(gc, rtol=1e-6), riccati_optimum(gd, rtol=1e-6)
+    assert od.route == "sb10dd"
+    assert od.gamma_star == pytest.approx(oc.gamma_star, rel=1e-4)
+    # the central controller's loop, checked here on the unit circle by a frequency grid
+    Kc = od.controller
+    from pssynth.synthesis import closed_loop
+
+    cl = closed_loop(gd, Kc)
+    assert np.max(np.abs(np.linalg.eigvals(cl[0]))) < 1.0
+    peak = _sigma_max_circle(cl)
+    assert peak <= od.hinf_norm * (1 + 1e-6)
+    assert od.hinf_norm <= od.gamma_star * (1 + 1e-3)
+    assert hinf_optimum_riccati(gd) == pytest.approx(oc.gamma_star, rel=1e-4)
+
+
+def test_discrete_riccati_conditions_use_the_unit_circle():
+    from pssynth.synthesis.riccati import riccati_conditions
+
+    _, gd = _tustin_pair(0.1)
+    assert riccati_conditions(gd)["failed"] == []
+    # a mode at z = 1 that u cannot move: not stabilisable in discrete time (in
+    # continuous time z = 1 would be an unstable mode as well; z = 0.5 is stable here
+    # but right of the imaginary axis)
+    A = np.diag([1.0, 0.5])
+    g = GeneralizedPlant(A=A, B1=np.eye(2), B2=np.array([[0.0], [1.0]]), C1=np.eye(2)[:1],
+                         C2=np.eye(2)[:1], D12=np.ones((1, 1)), D21=np.ones((1, 2)), dt=1.0)
+    msg = " ".join(riccati_conditions(g)["failed"])
+    assert "(A1)" in msg and "not stabilisable" in msg and "0.5" not in msg
