@@ -32,7 +32,7 @@ import cvxpy as cp
 import numpy as np
 import scipy.linalg as sla
 
-from pssynth.errors import InfeasibleError, SynthesisInputError
+from pssynth.errors import CertificateError, InfeasibleError, SynthesisInputError
 from pssynth.synthesis.certify import certify, closed_loop, state_feedback_plant
 from pssynth.synthesis.lmi import (DEFAULT_MARGIN, CompiledProblem, StateScaling,
                                    negdef, null_space_basis, posdef, sym_bmat)
@@ -650,6 +650,27 @@ def _controller_lmi(g, A, P, gamma, margin, solver, solver_options, least_norm, 
     return info, Km, val, orig
 
 
+def _discrete(plant: GeneralizedPlant, o: LMIOptions, gamma):
+    """A discrete plant: the discrete projected LMIs
+    (:func:`pssynth.synthesis.hinf_discrete.hinf_output_feedback_discrete`)."""
+    from pssynth.synthesis.hinf_discrete import hinf_output_feedback_discrete
+
+    if o.alpha:
+        raise SynthesisInputError(
+            f"alpha: the alpha-degree of stability is a continuous-time shift; for a "
+            f"discrete plant (dt={plant.dt}) scale A instead (spectral radius below "
+            f"1/r for A/r), got alpha={o.alpha}", field="alpha", expected=0.0,
+            got=o.alpha)
+    res = hinf_output_feedback_discrete(plant, gamma=gamma, backoff=o.gamma_backoff,
+                                        margin=o.margin, solver=o.solver,
+                                        solver_options=o.solver_options,
+                                        lyap_bound=o.lyap_bound)
+    if o.raise_on_failure and not res.certificate.certified:
+        raise CertificateError("hinf_output_feedback (discrete): "
+                               + "; ".join(res.certificate.reasons))
+    return res
+
+
 def hinf_output_feedback(plant: GeneralizedPlant, options: LMIOptions | None = None, *,
                          gamma: float | None = None, **overrides) -> HinfResult:
     """Full-order H-infinity dynamic output feedback by Theorem 4.2.
@@ -669,6 +690,9 @@ def hinf_output_feedback(plant: GeneralizedPlant, options: LMIOptions | None = N
     ----------
     plant : GeneralizedPlant
         D22 must be 0 (remove a nonzero D22 by the loop shift K -> K (I + D22 K)^-1).
+        A discrete plant (``dt`` set) goes to the discrete projected LMIs of
+        :mod:`pssynth.synthesis.hinf_discrete` (``gamma``, ``gamma_backoff``,
+        ``margin``, the solver and ``lyap_bound`` apply; ``alpha`` must be 0).
     options : LMIOptions, optional
         alpha, margin, solver and its options, back-offs, lyap_bound, null-space basis,
         least-norm K, scaling, raise_on_failure; see :class:`LMIOptions`.
@@ -691,8 +715,9 @@ def hinf_output_feedback(plant: GeneralizedPlant, options: LMIOptions | None = N
     """
     o = with_overrides(LMIOptions, options, overrides, "hinf_output_feedback")
     _check_plant(plant)
-    require_continuous(plant, "hinf_output_feedback")
     gamma = _check_gamma(gamma)
+    if getattr(plant, "dt", None) is not None:
+        return _discrete(plant, o, gamma)
     if np.any(plant.D22 != 0):
         raise SynthesisInputError(
             "D22: expected 0 for hinf_output_feedback; remove the feedthrough u -> y "

@@ -98,7 +98,6 @@ def test_continuous_routines_refuse_a_discrete_plant_by_name():
     K = StateSpaceController.static(np.zeros((1, 1)))
     calls = {"hinf_state_feedback": lambda: hinf_state_feedback(g),
              "h2_state_feedback": lambda: h2_state_feedback(g),
-             "hinf_output_feedback": lambda: hinf_output_feedback(g),
              "hinfsyn_riccati": lambda: hinfsyn_riccati(g),
              "homotopy_hinf": lambda: homotopy_hinf(g, 0),
              "structured_h2hinf": lambda: structured_h2hinf(g, static_gain()),
@@ -168,3 +167,41 @@ def test_discrete_riccati_conditions_use_the_unit_circle():
                          C2=np.eye(2)[:1], D12=np.ones((1, 1)), D21=np.ones((1, 2)), dt=1.0)
     msg = " ".join(riccati_conditions(g)["failed"])
     assert "(A1)" in msg and "not stabilisable" in msg and "0.5" not in msg
+
+
+def _zoh_plant(h: float):
+    """The Tustin test plant sampled with a zero-order hold instead (D22 = 0)."""
+    import control
+
+    gc, _ = _tustin_pair(h)
+    P = control.ss(gc.A, np.hstack([gc.B1, gc.B2]), np.vstack([gc.C1, gc.C2]),
+                   np.block([[gc.D11, gc.D12], [gc.D21, gc.D22]]))
+    Pd = control.c2d(P, h, method="zoh")
+    return GeneralizedPlant(A=Pd.A, B1=Pd.B[:, :4], B2=Pd.B[:, 4:], C1=Pd.C[:4],
+                            C2=Pd.C[4:], D11=Pd.D[:4, :4], D12=Pd.D[:4, 4:],
+                            D21=Pd.D[4:, :4], dt=h)
+
+
+@pytest.mark.parametrize("h", [0.1, 0.5])
+def test_discrete_lmi_optimum_equals_the_discrete_riccati_one(h):
+    # two independent routes to gamma* of the same discrete plant: the discrete
+    # projected LMIs (cvxpy) and the bisection on SB10DD's verified controllers
+    from pssynth.synthesis import closed_loop, riccati_optimum
+
+    gd = _zoh_plant(h)
+    r = hinf_output_feedback(gd)
+    od = riccati_optimum(gd, rtol=1e-6)
+    assert r.bounds["gamma_opt_lmi"] == pytest.approx(od.gamma_star, rel=1e-4)
+    assert r.certificate.certified
+    cl = closed_loop(gd, r.controller)
+    assert np.max(np.abs(np.linalg.eigvals(cl[0]))) < 1.0
+    assert _sigma_max_circle(cl) <= r.gamma * (1 + 1e-6)
+
+
+def test_discrete_lmi_refuses_alpha_and_an_infeasible_level():
+    gd = _zoh_plant(0.1)
+    with pytest.raises(SynthesisInputError, match="alpha"):
+        hinf_output_feedback(gd, alpha=0.1)
+    # below the optimum no controller exists: not certified, with the reason
+    r = hinf_output_feedback(gd, gamma=0.2, raise_on_failure=False)
+    assert not r.certificate.certified and r.certificate.reasons
