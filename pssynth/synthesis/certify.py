@@ -242,9 +242,11 @@ def certify(g: GeneralizedPlant | None, controller, claims: Claims | None = None
     details: dict = dict(c.extra_details or {})
     K = as_controller(controller)
     plant, rtol = c.plant, c.rtol
-    for pl in (g, plant):
-        if pl is not None:
-            require_continuous(pl, "certify")
+    if plant is not None:
+        require_continuous(plant, "certify")
+    dt = getattr(g, "dt", None) if g is not None else None
+    if dt is not None:
+        return _certify_discrete(g, K, c, details)
     if g is not None:
         A, B, C, D = closed_loop(g, K)
     elif plant is not None:
@@ -279,17 +281,53 @@ def certify(g: GeneralizedPlant | None, controller, claims: Claims | None = None
                        lmi_min_eigs=lmi_min, margin=c.margin, details=details)
 
 
-def _check_norms(cl, c: Claims, reasons: list):
-    """The claimed H-inf and H2 bounds against the independent norms of the loop."""
+def _certify_discrete(g, K, c: Claims, details: dict) -> Certificate:
+    """:func:`certify` for a discrete plant: the spectral radius of the closed loop
+    below 1, the norms on the unit circle; ``spectral_abscissa`` and ``min_damping``
+    of the equivalent continuous eigenvalues log(z)/dt (LMIs re-evaluated as usual)."""
+    if c.alpha:
+        raise SynthesisInputError(f"certify: alpha is a continuous-time shift; got "
+                                  f"alpha={c.alpha} for a discrete plant (dt={g.dt})",
+                                  field="alpha", expected=0.0, got=c.alpha)
+    cl = closed_loop(g, K)
+    z = np.linalg.eigvals(cl[0]) if cl[0].size else np.zeros(0, complex)
+    rho = float(np.max(np.abs(z))) if z.size else 0.0
+    s = np.log(z.astype(complex)) / g.dt if z.size else z
+    details.update({"spectral_radius": rho, "dt": g.dt,
+                    "closed_loop_order": int(cl[0].shape[0])})
+    reasons: list[str] = []
+    if not rho < 1.0:
+        reasons.append(f"closed loop unstable: spectral radius {rho:.6g} >= 1")
+    hinf, h2 = _check_norms(cl, c, reasons, dt=g.dt)
+    lmi_min = {}
+    for name, (v, mg) in lmi_check_values(c.lmis).items():
+        lmi_min[name] = v
+        if not v >= c.lmi_accept * mg:
+            reasons.append(f"LMI {name!r} not definite at the returned point: signed "
+                           f"extreme eigenvalue {v:.3e} < {c.lmi_accept * mg:.3e}")
+    zmin = least_damping(s) if z.size else None
+    return Certificate(certified=not reasons, reasons=tuple(reasons),
+                       spectral_abscissa=float(spectral_abscissa(s)) if z.size
+                       else float("-inf"),
+                       min_damping=float(zmin) if zmin is not None else float("nan"),
+                       hinf_norm=hinf, h2_norm=h2, lmi_min_eigs=lmi_min, margin=c.margin,
+                       details=details)
+
+
+def _check_norms(cl, c: Claims, reasons: list, dt: float | None = None):
+    """The claimed H-inf and H2 bounds against the independent norms of the loop
+    (``dt``: on the unit circle)."""
     A = cl[0]
     hinf = h2 = None
+    stable = (np.max(np.abs(np.linalg.eigvals(A))) < 1.0 if A.size else True) \
+        if dt is not None else spectral_abscissa(A) < 0
     if c.gamma_hinf is not None:
-        hinf = hinf_norm(cl) if spectral_abscissa(A) < 0 else float("inf")
+        hinf = hinf_norm(cl, dt=dt) if stable else float("inf")
         if not hinf <= c.gamma_hinf * (1 + c.rtol):
             reasons.append(f"||T_zw||_inf = {hinf:.8g} exceeds the claimed gamma "
                            f"{c.gamma_hinf:.8g}")
     if c.gamma_h2 is not None:
-        h2 = h2_norm(cl)
+        h2 = h2_norm(cl, dt=dt)
         if not h2 <= c.gamma_h2 * (1 + c.rtol):
             reasons.append(f"||T_zw||_2 = {h2:.8g} exceeds the claimed bound "
                            f"{c.gamma_h2:.8g}")

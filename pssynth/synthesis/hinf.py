@@ -41,8 +41,8 @@ from pssynth.synthesis.plant import GeneralizedPlant, require_continuous
 from pssynth.options import with_overrides
 from pssynth.synthesis.results import (StateSpaceController, SynthesisResult,
                                        package_versions)
-from pssynth.synthesis.riccati import (SLYCOT_FAILURE, _bisect, _sb10fd, riccati_conditions,
-                                       riccati_optimum,
+from pssynth.synthesis.riccati import (_ROUTES, SLYCOT_FAILURE, _bisect, _routes_for,
+                                       riccati_conditions, riccati_optimum,
                                        uncontrollable_modes)
 
 __all__ = ["HinfResult", "hinf_state_feedback", "h2_state_feedback",
@@ -60,25 +60,31 @@ class HinfResult(SynthesisResult):
 
 # ------------------------------------------------------------------------ PBH checks
 
-def check_stabilizable(A, B2, *, what: str = "(A, B2)") -> None:
-    """Raise SynthesisInputError if (A, B2) is not stabilisable (PBH test)."""
-    bad = uncontrollable_modes(A, B2)
+def check_stabilizable(A, B2, *, what: str = "(A, B2)", discrete: bool = False) -> None:
+    """Raise SynthesisInputError if (A, B2) is not stabilisable (PBH test; ``discrete``:
+    the modes on or outside the unit circle)."""
+    bad = uncontrollable_modes(A, B2, discrete=discrete)
+    edge = "on or outside the unit circle" if discrete else \
+        "unstable or on the imaginary axis"
     if bad:
         raise SynthesisInputError(
             f"plant: {what} is not stabilisable: mode(s) "
-            f"{', '.join(f'{z:.4g}' for z in bad)} are unstable or on the imaginary axis "
+            f"{', '.join(f'{z:.4g}' for z in bad)} are {edge} "
             f"and not controllable from u (PBH test); no controller can stabilise it - "
             f"add an actuator on those modes", field="B2", expected="stabilisable",
             got=bad)
 
 
-def check_detectable(A, C2, *, what: str = "(C2, A)") -> None:
-    """Raise SynthesisInputError if (C2, A) is not detectable (PBH test)."""
-    bad = uncontrollable_modes(np.asarray(A).T, np.asarray(C2).T)
+def check_detectable(A, C2, *, what: str = "(C2, A)", discrete: bool = False) -> None:
+    """Raise SynthesisInputError if (C2, A) is not detectable (PBH test; ``discrete``:
+    the modes on or outside the unit circle)."""
+    bad = uncontrollable_modes(np.asarray(A).T, np.asarray(C2).T, discrete=discrete)
+    edge = "on or outside the unit circle" if discrete else \
+        "unstable or on the imaginary axis"
     if bad:
         raise SynthesisInputError(
             f"plant: {what} is not detectable: mode(s) "
-            f"{', '.join(f'{z:.4g}' for z in bad)} are unstable or on the imaginary axis "
+            f"{', '.join(f'{z:.4g}' for z in bad)} are {edge} "
             f"and not observable from y (PBH test); add a measurement of those modes",
             field="C2", expected="detectable", got=bad)
 
@@ -1022,9 +1028,14 @@ def hinfsyn_riccati(plant: GeneralizedPlant, gamma: float | None = None, *,
     """
     _check_plant(plant)
     gamma = _check_gamma(gamma)
-    check_stabilizable(plant.A, plant.B2)
-    check_detectable(plant.A, plant.C2)
-    require_continuous(plant, "hinfsyn_riccati")
+    disc = plant.dt is not None
+    check_stabilizable(plant.A, plant.B2, discrete=disc)
+    check_detectable(plant.A, plant.C2, discrete=disc)
+    if disc and gamma is None and method == "hinfsyn":
+        raise SynthesisInputError(
+            f"method: python-control's hinfsyn is continuous-time only; for a discrete "
+            f"plant (dt={plant.dt}) use method='bisect' (SB10DD)", field="method",
+            expected="bisect", got=method)
     t0 = time.perf_counter()
     bounds = {}
     settings = dict(gamma=gamma, method=method, backoff=backoff, rtol=rtol,
@@ -1041,7 +1052,8 @@ def hinfsyn_riccati(plant: GeneralizedPlant, gamma: float | None = None, *,
         opt = riccati_optimum(plant, rtol=rtol, regularize=True, routine="hinfsyn_riccati")
         design = opt.plant
         bounds["regularisation"] = dict(opt.regularisation)
-    base_kw = dict(algorithm=f"hinfsyn_riccati ({method if gamma is None else 'sb10ad'})",
+    route = "sb10dd" if disc else "sb10fd"
+    base_kw = dict(algorithm=f"hinfsyn_riccati ({method if gamma is None else route})",
                    settings=settings, versions=_versions())
     try:
         if gamma is None and method == "hinfsyn":
@@ -1065,14 +1077,14 @@ def hinfsyn_riccati(plant: GeneralizedPlant, gamma: float | None = None, *,
                 gam = gopt * (1 + backoff)
             else:
                 gam = gamma
-            Ak, Bk, Ck, Dk = _sb10fd(design, gam)
+            Ak, Bk, Ck, Dk = _ROUTES[_routes_for(design)[0]](design, gam)
     except InfeasibleError as exc:
         return _fail(base_kw, exc, raise_on_failure)
     except SynthesisInputError:
         raise
     except SLYCOT_FAILURE as exc:
         err = InfeasibleError(
-            f"hinfsyn_riccati: SB10FD found no admissible controller at gamma = "
+            f"hinfsyn_riccati: {route.upper()} found no admissible controller at gamma = "
             f"{gamma if gamma is not None else 'optimum'} ({exc}); gamma is below the "
             f"optimum of the {'regularised ' if opt is not None else ''}plant - raise "
             f"gamma", status="sb10fd_failed", binding="riccati")
@@ -1089,7 +1101,7 @@ def hinfsyn_riccati(plant: GeneralizedPlant, gamma: float | None = None, *,
         return _fail(base_kw, err, raise_on_failure)
     bounds["gamma"] = gam
     return HinfResult(controller=ctrl, gamma=gam, bounds=bounds,
-                      solver={"name": "slycot.sb10fd" if method == "bisect" or gamma is not None else "slycot.sb10ad (control.hinfsyn)", "version":
+                      solver={"name": f"slycot.{route}" if method == "bisect" or gamma is not None else "slycot.sb10ad (control.hinfsyn)", "version":
                               package_versions().get("slycot", "unknown"),
                               "status": "ok", "tolerances": {"rtol": rtol}},
                       timings={"compile_s": 0.0, "solve_s": solve_s,

@@ -98,12 +98,11 @@ def test_continuous_routines_refuse_a_discrete_plant_by_name():
     K = StateSpaceController.static(np.zeros((1, 1)))
     calls = {"hinf_state_feedback": lambda: hinf_state_feedback(g),
              "h2_state_feedback": lambda: h2_state_feedback(g),
-             "hinfsyn_riccati": lambda: hinfsyn_riccati(g),
              "homotopy_hinf": lambda: homotopy_hinf(g, 0),
              "structured_h2hinf": lambda: structured_h2hinf(g, static_gain()),
              "static_output_feedback": lambda: static_output_feedback(p),
              "dynamic_output_feedback": lambda: dynamic_output_feedback(p, [0, 0]),
-             "certify": lambda: certify(g, K)}
+             "certify": lambda: certify(None, K, plant=p)}
     for name, call in calls.items():
         with pytest.raises(SynthesisInputError, match=name) as ei:
             call()
@@ -205,3 +204,24 @@ def test_discrete_lmi_refuses_alpha_and_an_infeasible_level():
     # below the optimum no controller exists: not certified, with the reason
     r = hinf_output_feedback(gd, gamma=0.2, raise_on_failure=False)
     assert not r.certificate.certified and r.certificate.reasons
+
+
+def test_hinfsyn_riccati_and_certify_on_a_discrete_plant():
+    # SB10DD at 1 % above the optimum; certify checks the loop on the unit circle and
+    # refuses a claim below the achieved norm
+    from pssynth.synthesis import riccati_optimum
+
+    gd = _zoh_plant(0.2)
+    r = hinfsyn_riccati(gd)
+    gs = riccati_optimum(gd, rtol=1e-6).gamma_star
+    assert r.certificate.certified and r.solver["name"] == "slycot.sb10dd"
+    assert r.gamma == pytest.approx(gs * 1.01, rel=1e-3)
+    from pssynth.synthesis import closed_loop
+
+    cl = closed_loop(gd, r.controller)
+    assert r.certificate.hinf_norm == pytest.approx(_sigma_max_circle(cl), rel=1e-4)
+    assert r.certificate.details["spectral_radius"] < 1.0
+    low = certify(gd, r.controller, gamma_hinf=0.9 * r.certificate.hinf_norm)
+    assert not low.certified and "exceeds the claimed gamma" in low.reasons[0]
+    with pytest.raises(SynthesisInputError, match="continuous-time only"):
+        hinfsyn_riccati(gd, method="hinfsyn")
