@@ -124,3 +124,38 @@ def test_homotopy_static_result_is_a_local_optimum():
 
     loc = minimize(f, k, method="Nelder-Mead", options={"xatol": 1e-6, "maxiter": 400})
     assert nrm <= loc.fun * 1.005
+
+
+def _hard_variant(which: str):
+    """An unstable open loop (seed 3: spectral abscissa +0.155) with D21 = 0 or a
+    rank-deficient D12 (station 2's effort not penalised), or neither."""
+    g, _ = random_interconnected(3, N=2, n_i=3, stable=False)
+    kw = dict(A=g.A, B1=g.B1, B2=g.B2, C1=g.C1, C2=g.C2, D11=g.D11, D12=g.D12,
+              D21=g.D21, partition=g.partition)
+    if which == "D21=0":
+        kw["D21"] = np.zeros_like(g.D21)
+    elif which == "D12 rank-deficient":
+        D12 = g.D12.copy()
+        D12[:, 1] = 0.0
+        kw["D12"] = D12
+    return GeneralizedPlant(**kw)
+
+
+@pytest.mark.parametrize("which", ["unstable", "D21=0", "D12 rank-deficient"])
+def test_static_designs_start_and_reach_the_optimum_on_hard_plants(which):
+    """VI (order 0) and IV-V on an unstable open loop, with D21 = 0 or a rank-deficient
+    D12: both start, certify, and land within 5 % of the multi-start optimum of the same
+    static decentralized gain (measured: within 0.01 %)."""
+    g = _hard_variant(which)
+    assert np.max(np.linalg.eigvals(g.A).real) > 0.1
+    ref = _multistart(g, 2, starts=6)
+    r6 = homotopy_hinf(g, 0)
+    r45 = structured_h2hinf(g, static_gain())
+    for r, k in ((r6, [r6.controller.local[i].D[0, 0] for i in range(2)]),
+                 (r45, [r45.gains[i][0, 0] for i in range(2)])):
+        assert r.success
+        A, B, C, D = _static(g, np.array(k))
+        assert np.max(np.linalg.eigvals(A).real) < 0
+        nrm = linf(A, B, C, D)
+        assert nrm == pytest.approx(r.hinf_norm, rel=1e-5)
+        assert nrm <= 1.05 * ref
