@@ -55,6 +55,9 @@ from pssynth.synthesis.results import (Certificate, DecentralizedController,
 __all__ = ["HomotopyResult", "HomotopyOptions", "homotopy_hinf", "homotopy_options",
            "centralized_hinf", "hinf_optimum"]
 
+#: Default ceiling of the floating level, in multiples of gamma* (``gamma_max``).
+GAMMA_CEILING = 100.0
+
 
 @dataclass(frozen=True, eq=False)
 class HomotopyResult(SynthesisResult):
@@ -760,7 +763,9 @@ class HomotopyOptions:
         Default target relative to the centralized optimum gamma*.
     gamma_max : float, optional
         Largest level the certificates may float up to when the path stalls at the
-        current level (default: ``gamma`` if it is given, else ``max(gamma, 3 gamma*)``).
+        current level (default: ``gamma`` if it is given, else ``max(gamma,
+        GAMMA_CEILING gamma*)`` with GAMMA_CEILING = 100: the path stops on progress,
+        not on a multiple of gamma*).
         The result's ``gamma`` is the level finally certified, at most ``gamma_max``.
     central_gamma : float, optional
         Level at which K_F is designed (default 1.2 gamma*: relaxed, so that its gains
@@ -903,6 +908,15 @@ class _Start:
     KF: StateSpaceController
     gcent: float
     order_full: int
+    #: the norm ceiling of the damping polish and of the final level: ``gamma_max``
+    #: when given, else max(gamma, 3 gamma*) (raised to just above the norm reached
+    #: where the path floated beyond it)
+    polish_ceiling: float = float("inf")
+
+    def ceiling(self, h: float) -> float:
+        """The polish ceiling, at least just above the norm ``h`` reached."""
+        return max(self.polish_ceiling, 1.01 * float(h)) if np.isfinite(h) \
+            else self.polish_ceiling
 
 
 @dataclass
@@ -1035,7 +1049,8 @@ def homotopy_hinf(gplant: GeneralizedPlant, orders: int | Sequence[int],
     gam_final = path.gpath
     if lam >= 1.0 and np.isfinite(path.h):
         gam_final = _final_level(path.h, start)
-    settings["gamma_max"] = start.gamma_max
+    settings["gamma_max"] = start.ceiling(path.h)
+    settings["path_gamma_ceiling"] = start.gamma_max
     return _finish(g, ctrl, orders, gam_final, start, path, settings, log.entries,
                    timings, t0, opts)
 
@@ -1065,8 +1080,15 @@ def _centralized_start(g, orders, opts: HomotopyOptions, settings, timings) -> _
                               "(decentralized or not) reaches it", status="gamma < gamma*",
                               binding="gamma")
     gamma_max = opts.gamma_max
+    polish = (float(gamma_max) if gamma_max is not None else
+              (gamma if opts.gamma is not None else max(gamma, 3.0 * gstar)))
     if gamma_max is None:
-        gamma_max = gamma if opts.gamma is not None else max(gamma, 3.0 * gstar)
+        # no fixed multiple of gamma* as the stop: the level floats (x1.25 per stall)
+        # as far as the path makes progress (min_step, max_steps); 100 gamma* only
+        # keeps the certificates' Riccati data finite. Measured on a random unstable
+        # 2-station plant: the static decentralized optimum is 4.26 gamma*, beyond the
+        # former 3 gamma* ceiling, where the path stalled at lambda = 0.33.
+        gamma_max = gamma if opts.gamma is not None else max(gamma, GAMMA_CEILING * gstar)
     gamma_max = max(float(gamma_max), float(gamma))
     tc = time.perf_counter()
     KF, gcent = None, float("inf")
@@ -1095,7 +1117,8 @@ def _centralized_start(g, orders, opts: HomotopyOptions, settings, timings) -> _
         KF = _channel_coordinates(KF, g, orders)
     timings["central_s"] = time.perf_counter() - tc
     return _Start(gstar=gstar, gamma=float(gamma), gamma_max=gamma_max, KF=KF,
-                  gcent=gcent, order_full=order_full)
+                  gcent=gcent, order_full=order_full,
+                  polish_ceiling=max(float(polish), float(gamma)))
 
 
 def _run_path(path: _Path, start: _Start, opts: HomotopyOptions, log: _Log) -> None:
@@ -1250,7 +1273,7 @@ def _final_level(hh: float, start: _Start) -> float:
     """The level finally certified: the target if met, else just above the norm."""
     if hh < start.gamma * (1 - 1e-6):
         return float(start.gamma)
-    return min(1.01 * hh, 0.5 * (hh + start.gamma_max))
+    return min(1.01 * hh, 0.5 * (hh + start.ceiling(hh)))
 
 
 def _certifiable(path: _Path, start: _Start, margin: float, th):
@@ -1312,7 +1335,7 @@ def _damping_phase(path: _Path, start: _Start, opts: HomotopyOptions, log: _Log,
     z0 = _sector_damping(loop.closed(Kof(1.0, path.thp))[0], zeta_shift)
     thp, h, ev, rho = _damping_polish(loop, Kof, path.thp, path.entries,
                                       max(opts.polish_iters, 50), zeta_min, zeta_shift,
-                                      start.gamma_max)
+                                      start.ceiling(path.h))
     path.thp, path.h = thp, h
     path.evals += ev
     z1 = _sector_damping(loop.closed(Kof(1.0, thp))[0], zeta_shift)

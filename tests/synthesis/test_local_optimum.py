@@ -159,3 +159,20 @@ def test_static_designs_start_and_reach_the_optimum_on_hard_plants(which):
         nrm = linf(A, B, C, D)
         assert nrm == pytest.approx(r.hinf_norm, rel=1e-5)
         assert nrm <= 1.05 * ref
+
+
+def test_homotopy_level_floats_past_three_gamma_star_to_the_static_optimum():
+    """An unstable plant (seed 1) whose static decentralized optimum is 4.26 gamma*: the
+    path used to stall at lambda = 0.33 under a 3 gamma* ceiling; the level now floats
+    as far as the path makes progress, and VI ends where IV-V does."""
+    g, _ = random_interconnected(1, N=2, n_i=3, stable=False)
+    r6 = homotopy_hinf(g, 0)
+    r45 = structured_h2hinf(g, static_gain())
+    assert r6.success and r6.lambda_reached == 1.0
+    k = np.array([r6.controller.local[i].D[0, 0] for i in range(2)])
+    A, B, C, D = _static(g, k)
+    assert np.max(np.linalg.eigvals(A).real) < 0
+    nrm = linf(A, B, C, D)
+    assert nrm == pytest.approx(r6.hinf_norm, rel=1e-5)
+    assert nrm > 3.0 * r6.gamma_star                 # beyond the former ceiling
+    assert nrm <= 1.05 * r45.hinf_norm
