@@ -45,7 +45,8 @@ from pssynth.synthesis.results import (Certificate, DecentralizedController,
 
 __all__ = ["static_output_feedback", "StaticOFResult", "nominal_cover_ratio",
            "closed_loop_lmi", "local_lyapunov_U", "local_feasible", "local_coordinates",
-           "apply_coordinates"]
+           "apply_coordinates", "local_decay_bound", "require_local_stabilisable",
+           "schur_lmi_value", "lyapunov_point"]
 
 ALGORITHM = "Algorithm I: decentralized static output feedback, BBD clustering " \
             "(Theorem 5.1, eqs. 5.15-5.20)"
@@ -164,6 +165,51 @@ def closed_loop_lmi(Acl: np.ndarray, Q: np.ndarray, Hc: Sequence[np.ndarray],
     Psi = Acl @ Q + Q @ Acl.T + W + 2.0 * alpha * Q
     R = Q @ Hall.T
     return np.block([[Psi, R], [R.T, -np.diag(g)]])
+
+
+def schur_lmi_value(Acl: np.ndarray, Q: np.ndarray, Hc: Sequence[np.ndarray],
+                    gammas: Sequence[float], *, alpha: float = 0.0,
+                    W: np.ndarray | None = None) -> float:
+    """-max eig of Psi + sum_k Q H_k' H_k Q / gamma_k: (5.19) by its Schur complement
+    (gamma_k > 0), positive iff the matrix of :func:`closed_loop_lmi` is negative
+    definite. Its scale is that of Psi, so it stays exact where gamma_k is so large
+    that the full matrix's eigenvalues are lost to round-off."""
+    n = Acl.shape[0]
+    W = np.eye(n) if W is None else W
+    S = Acl @ Q + Q @ Acl.T + W + 2.0 * alpha * Q
+    for h, gm in zip(Hc, gammas):
+        h = np.asarray(h).reshape(-1, n)
+        if h.shape[0]:
+            R = Q @ h.T
+            S = S + (R @ R.T) / float(gm)
+    return -dc.max_eig(dc.sym(S))
+
+
+def lyapunov_point(plant: InterconnectedPlant, F: np.ndarray, *, alpha: float = 0.0):
+    """A certificate of (5.19) for a given decentralized output gain F_D (numpy only).
+
+    Q_i solves (A_cl,i + alpha I) Q_i + Q_i (A_cl,i + alpha I)' + 2 I = 0 with
+    A_cl,i = A_i + B_i F_i C_i (so Psi = -I), and gamma_k = 2 N' ||Q_D H_k'||^2 + margin
+    (N' the number of nonzero H_k) makes sum_k Q_D H_k' H_k Q_D / gamma_k <= I / 2: the
+    P-step of a fixed controller by Lyapunov equations ("Numerical practice"). Returns
+    (Q_i list, gamma list) or None if some A_cl,i + alpha I is not stable.
+    """
+    import scipy.linalg as sla_
+    F = np.asarray(F, dtype=float)
+    Acl = plant.A_D + plant.B @ F @ plant.C
+    Qs = []
+    for s in plant.state_slices:
+        Ai = Acl[s, s] + alpha * np.eye(s.stop - s.start)
+        if Ai.size and np.max(np.linalg.eigvals(Ai).real) >= 0:
+            return None
+        Qs.append(dc.sym(sla_.solve_continuous_lyapunov(Ai, -2.0 * np.eye(Ai.shape[0]))))
+    Q = dc.block_diag(Qs)
+    Hc = [dc.compress_rows(np.asarray(h)) for h in plant.H_list()]
+    act = sum(1 for h in Hc if h.shape[0])
+    gam = [None if not h.shape[0] else
+           2.0 * act * float(np.linalg.norm(Q @ h.T, 2)) ** 2 * (1.0 + 1e-6) + 1e-12
+           for h in Hc]
+    return Qs, gam
 
 
 # ----------------------------------------------------------------------------- inputs
@@ -435,6 +481,78 @@ def local_feasible(plant: InterconnectedPlant, U=None, *, margin: float = 1e-6) 
                              opts=dc.resolve_solver(None)[1])
         out.append(info["status"] in dc.OK_STATUSES)
     return out
+
+
+def local_decay_bound(plant: InterconnectedPlant, U=None, *, stations=None,
+                      tol: float = 1e-3) -> list:
+    """Per station: the largest alpha for which the station-alone LMI (5.19) (H = 0)
+    with this U and the shift + 2 alpha Q_i (Remark 5.1) is feasible.
+
+    alpha* > 0: the clustering (5.15) with this U certifies a local loop decaying
+    faster than alpha*; alpha* < 0: no loop it can represent is certified stable (the
+    best certificate allows growth at rate -alpha*), which is what
+    :func:`local_feasible` reports as infeasible. With U = C_D' the family (5.15)
+    forces Q_i C_i' = C_i' (I + C_i C_i' Q_C,i): C_i' must span an invariant subspace
+    of the Lyapunov matrix. Bisection to ``tol`` on small Clarabel problems; ``None``
+    for stations not asked for (``stations``: indices) or without outputs.
+    """
+    Ub = _U_blocks(plant, U) if not isinstance(U, list) else U
+    want = range(plant.N) if stations is None else stations
+    out: list = [None] * plant.N
+    opts = dc.resolve_solver(None)[1]
+    for i in want:
+        A, B, C = plant.block(i)
+        if C.shape[0] == 0:
+            continue
+        q = InterconnectedPlant(A=A, B=B, C=C, partition=(plant.partition[i],))
+        d = _prepare(q, [Ub[i]], _pattern(q, None), None)
+
+        def ok(a):
+            _, info = _solve_lmi(d, mode="output", alpha=a, xi_min=None,
+                                 gain_bounds=None, margin=1e-6, name="CLARABEL",
+                                 opts=opts)
+            return info["status"] in dc.OK_STATUSES
+        # feasible with Q = I, F = 0 below -lambda_max(sym A_i) (Q_O = I solves
+        # Q_O C' = U only for U = C'; otherwise start lower until feasible)
+        lo = -dc.max_eig(dc.sym(A)) - 1.0
+        for _ in range(20):
+            if ok(lo):
+                break
+            lo = 2.0 * lo - 1.0
+        else:
+            continue
+        hi = abs(_local_abscissa_gain(A, B, C)[1]) + 1.0
+        while hi - lo > tol * max(1.0, abs(lo)):
+            mid = 0.5 * (lo + hi)
+            lo, hi = (mid, hi) if ok(mid) else (lo, mid)
+        out[i] = lo
+    return out
+
+
+def require_local_stabilisable(plant: InterconnectedPlant) -> list:
+    """The local static gains F_i (least spectral abscissa of A_i + B_i F_i C_i) of
+    every station, or a one-line :class:`SynthesisInputError` naming every station that
+    no gain on its own input and output stabilises (a necessary condition of
+    Algorithm I for any U: (5.19) needs Psi_i < 0, i.e. a stable local loop).
+    Returns [(F_i, abscissa_i)].
+
+    Raises
+    ------
+    SynthesisInputError
+        The plant is outside the method (like a non-stabilisable plant elsewhere).
+    """
+    res = [_local_abscissa_gain(*plant.block(i)) for i in range(plant.N)]
+    bad = [f"{plant.subsystem_names[i]} (least local spectral abscissa {ab:.4g})"
+           for i, (_, ab) in enumerate(res) if not ab < 0]
+    if bad:
+        raise SynthesisInputError(
+            "Algorithm I: no static gain on its own input and output stabilises the "
+            f"subsystem of {', '.join(bad)}; every subsystem must be stabilisable by "
+            "local static output feedback (LMI (5.19) needs a stable local loop for any "
+            "U) - use dynamic output feedback", field="plant",
+            expected="every subsystem stabilisable by local static output feedback",
+            got=bad)
+    return res
 
 
 def _check_U(plant, Ub):
@@ -771,6 +889,12 @@ def _certify(plant, Qorig, F, gam, *, alpha, xi_min, gain_bounds, margin, patter
             g = gb
             break
     lmi_eigs["lmi_5_19 (-max eig)"] = val
+    if val < thr and np.all(g > 0):
+        # the same inequality by its Schur complement: with gamma_k near 1e15 the full
+        # matrix's eigenvalues are lost to round-off (error ~ eps gamma), Psi's are not
+        sval = schur_lmi_value(Acl_D, Q, Hc, g, alpha=alpha)
+        lmi_eigs["lmi_5_19 Schur complement (-max eig)"] = sval
+        val = max(val, sval)
     lmi_eigs["Q_D (min eig)"] = min(dc.min_eig(Qi) for Qi in Qorig)
     xi = np.array([np.inf if hk[k] == 0 else 1.0 / np.sqrt(g[k]) for k in range(N)])
     lmi_ok = val >= thr and lmi_eigs["Q_D (min eig)"] > 0
@@ -985,6 +1109,9 @@ def _finish(run: _Run, xi_v, gb, alpha, margin, raise_on_failure) -> StaticOFRes
         cert, xi, by = _certify(plant, Qorig, F, gam, alpha=alpha, xi_min=xi_v,
                                 gain_bounds=gb, margin=margin, pattern=P)
         if not cert.certified:
+            Qorig, gam, cert = _recertify(run, Qorig, F, gam, cert, alpha=alpha,
+                                          xi_min=xi_v, gain_bounds=gb, margin=margin)
+        if not cert.certified:
             failure = ("solver reported " + info["status"] + " but the numpy certificate "
                        "failed: " + cert.summary())
             binding = "certificate"
@@ -1021,6 +1148,28 @@ def _finish(run: _Run, xi_v, gb, alpha, margin, raise_on_failure) -> StaticOFRes
         variables={"Q_i": tuple(Qorig), "U_i": tuple(run.Ub), "scaling_t": tuple(run.d.t)},
         success=True, message=msg, local_gains=tuple(local), xi=tuple(xi),
         nominal_certified_by=by, **common)
+
+
+def _recertify(run, Qorig, F, gam, cert, *, alpha, xi_min, gain_bounds, margin):
+    """The returned F_D certified by :func:`lyapunov_point` where the solver's own point
+    fails the numpy check (an inexact stop of the solver, measured on ieee68 with
+    gamma near 1e17); kept only if that certificate passes (with xi_min and the gain
+    bounds checked as before). Returns (Q_i, gamma, certificate)."""
+    t0 = time.perf_counter()
+    pt = lyapunov_point(run.plant, F, alpha=alpha)
+    if pt is None:
+        return Qorig, gam, cert
+    c2, _, _ = _certify(run.plant, pt[0], F, pt[1], alpha=alpha, xi_min=xi_min,
+                        gain_bounds=gain_bounds, margin=margin, pattern=run.P)
+    run.log.append({"stage": "re-certify F_D by Lyapunov equations", "status":
+                    "certified" if c2.certified else "failed", "inner_iterations": 0,
+                    "objective": float(sum(g for g in pt[1] if g is not None)),
+                    "compile_s": 0.0, "solve_s": 0.0,
+                    "wall_s": time.perf_counter() - t0,
+                    "error": "" if c2.certified else c2.summary(), "retried": None})
+    if not c2.certified:
+        return Qorig, gam, cert
+    return pt[0], pt[1], c2
 
 
 def controller_from_F(plant: InterconnectedPlant, P: np.ndarray, F: np.ndarray):
