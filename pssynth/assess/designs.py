@@ -36,7 +36,8 @@ from typing import Any, Callable
 import numpy as np
 
 from pssynth.assess.design import Design, package_versions
-from pssynth.errors import CertificateError, InfeasibleError, NotUsefulError, OptionError
+from pssynth.errors import (CertificateError, InfeasibleError, NotUsefulError,
+                             OptionError, SynthesisInputError)
 from pssynth.powersys import linearize, solve_power_flow
 from pssynth.powersys.case import Case
 from pssynth.powersys.design_plants import pss_design_plant
@@ -170,33 +171,15 @@ def design_static(case: Case, *, tw_s: float = 1.4, t1_s: float = 0.154, t2_s: f
     from pssynth.assess.designs_tune import envelope_extra
     from pssynth.assess.scenario_sets import resolve_points
     from pssynth.synthesis.static_multi import static_output_feedback_multi
-    from pssynth.synthesis.static_of import static_output_feedback
 
     t0 = time.perf_counter()
     points, skipped = resolve_points(case, scenarios, base_alone=False)
     if points is None:
         pf = solve_power_flow(case)
         dp = pss_design_plant(case, pf, tw_s=tw_s, lead_lag_s=(t1_s, t2_s))
-        plant, coords = _static_coordinates(dp.plant)
-        if plant is not dp.plant and gain_bounds is not None:
-            # (5.20) bounds ||L_i|| and Q_i > I / kappa_Q with the "I" of (5.19) fixed:
-            # its meaning depends on the coordinates, and in the local ones the
-            # Table 5.1 values exclude the local stabilising gains themselves
-            coords += "; gain bounds (5.20) dropped (coordinate-dependent)"
-            gain_bounds = None
-        try:
-            res = static_output_feedback(plant, gain_bounds=gain_bounds, xi_min=xi_min,
-                                         alpha=alpha, solver=solver, raise_on_failure=True)
-        except InfeasibleError as exc:
-            if plant is dp.plant:
-                raise
-            raise InfeasibleError(
-                f"Algorithm I on {case.name}: the local LMI (5.19) of "
-                f"{', '.join(_locally_infeasible(dp))} alone is infeasible with U = C_D' "
-                "(their subsystems are unstable without the network), and in per-station "
-                f"modal coordinates the full LMI failed: {exc}; use --method tune or "
-                "--method dynamic", status=getattr(exc, "status", None),
-                binding="structure") from exc
+        res, coords, gain_bounds = _static_single(case.name, dp, gain_bounds=gain_bounds,
+                                                  xi_min=xi_min, alpha=alpha,
+                                                  solver=solver)
     else:
         from pssynth.powersys.design_plants import balance_plant, balancing_scale
 
@@ -241,6 +224,73 @@ def design_static(case: Case, *, tw_s: float = 1.4, t1_s: float = 0.154, t2_s: f
         extra["xi_at_least_1"] = bool(min(extra["xi"]) >= 1.0)
         extra.update(envelope_extra(points, skipped, ctrls, res))
     return finish_design("static", case, ctrls, res, params, settings, t0, extra, require_certified)
+
+
+def _static_single(case_name: str, dp, *, gain_bounds, xi_min, alpha, solver):
+    """Algorithm I on one design plant: returns (result, coordinates, gain bounds used).
+
+    1. Every station's local LMI (5.19) (the station alone, H = 0) feasible with
+       U = C_D': the dissertation's route, U = C_D' in the balanced coordinates.
+    2. Otherwise (measured on ieee68: with U = C_D' the best decay rate the station LMI
+       certifies is minus the abscissa of A_i on every station, so a station unstable
+       alone - G3, G9, G12 - has none, see
+       :func:`pssynth.synthesis.static_of.local_decay_bound`): every station must be
+       stabilisable by its own static gain
+       (:func:`~pssynth.synthesis.static_of.require_local_stabilisable`), then
+       a. U = C_D' in per-station local Lyapunov coordinates
+          (:func:`~pssynth.synthesis.static_of.local_coordinates`; certifies ieee145);
+       b. if that fails (ieee68: the solver stops short, gamma near 1e15), U_i =
+          Q_i C_i' from the Lyapunov matrix of each station closed by its local gain
+          (``U="local"``), in the balanced coordinates: the local point of every
+          station is then in the clustering (5.15), so the LMI is feasible.
+       The gain bounds (5.20) are dropped in both (coordinate dependent; with the
+       local Lyapunov U they exclude the local stabilising gains themselves).
+    A failure of 2 is one line naming the stations and the conditions that failed: a
+    :class:`SynthesisInputError` (CLI exit 2) when some station has no stabilising
+    local gain (outside the method), else an :class:`InfeasibleError` (exit 1).
+    """
+    from pssynth.synthesis.static_of import (local_coordinates, local_decay_bound,
+                                             local_feasible, require_local_stabilisable,
+                                             static_output_feedback)
+
+    plant = dp.plant
+    feas = local_feasible(plant)
+    if all(feas):
+        return (static_output_feedback(plant, gain_bounds=gain_bounds, xi_min=xi_min,
+                                       alpha=alpha, solver=solver, raise_on_failure=True),
+                "balanced (diagonal), U = C_D'", gain_bounds)
+    bad = [i for i, ok in enumerate(feas) if not ok]
+    decay = local_decay_bound(plant, stations=bad)
+    why = ", ".join(f"{dp.generators[i]} (best certified decay rate with U = C_D' "
+                    f"{decay[i]:.4g} 1/s, abscissa of A_i "
+                    f"{float(np.max(np.linalg.eigvals(plant.block(i)[0]).real)):.4g})"
+                    for i in bad)
+    try:
+        require_local_stabilisable(plant)
+    except SynthesisInputError as exc:
+        raise SynthesisInputError(f"Algorithm I on {case_name}: the local LMI (5.19) of "
+                                  f"{why} is infeasible, and {exc}", field="plant",
+                                  expected=exc.expected, got=exc.got) from exc
+    kw = dict(gain_bounds=None, xi_min=xi_min, alpha=alpha, solver=solver,
+              raise_on_failure=True)
+    note = f"; U = C_D' infeasible for {why}; gain bounds (5.20) dropped"
+    try:
+        return (static_output_feedback(local_coordinates(plant)[0], **kw),
+                "balanced, then per-station local Lyapunov coordinates, U = C_D'" + note,
+                None)
+    except InfeasibleError as exc:
+        first = " ".join(str(exc).split())
+    try:
+        return (static_output_feedback(plant, U="local", **kw),
+                "balanced (diagonal), U_i = Q_i C_i' from the local stabilising gains "
+                f"(per-station local coordinates failed: {first[:160]})" + note, None)
+    except InfeasibleError as exc:
+        raise InfeasibleError(
+            f"Algorithm I on {case_name}: the local LMI (5.19) of {why} is infeasible with "
+            f"U = C_D'; with U = C_D' in per-station local coordinates: {first}; with U_i = "
+            f"Q_i C_i' from local stabilising gains: {' '.join(str(exc).split())}; use "
+            "--method tune or --method dynamic", status=getattr(exc, "status", None),
+            binding="structure") from exc
 
 
 def _locally_infeasible(dp) -> list:
