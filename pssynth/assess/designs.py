@@ -293,11 +293,6 @@ def _static_single(case_name: str, dp, *, gain_bounds, xi_min, alpha, solver):
             binding="structure") from exc
 
 
-def _locally_infeasible(dp) -> list:
-    from pssynth.synthesis.static_of import local_feasible
-    return [g for g, ok in zip(dp.generators, local_feasible(dp.plant)) if not ok]
-
-
 def _static_coordinates(plant):
     """The plant Algorithm I is given, and the name of its coordinates.
 
