@@ -76,3 +76,18 @@ def test_ieee68_static_design_raises_the_least_damping_by_two_points():
     assert c["certified"] and c["full_model_check"]["stable"]
     assert c["damping_rise"] >= 0.02
     assert "Q_i C_i'" in d.settings["coordinates"]
+
+
+def test_cli_refusal_is_one_line_exit_2(monkeypatch, tmp_path):
+    from typer.testing import CliRunner
+
+    from pssynth.cli import app
+    dp = _dp([[0.0, 1.0], [0.01, 0.0]], [1.0, 0.0])
+    routes = designs._static_single
+    monkeypatch.setattr(designs, "_static_single",             # the small plant's routes
+                        lambda name, _dp, **kw: routes(name, dp, **kw))
+    res = CliRunner().invoke(app, ["design", "two-area", "--method", "static", "-o",
+                                   str(tmp_path / "d.json")])
+    assert res.exit_code == 2, res.output
+    lines = [ln for ln in res.output.splitlines() if ln.strip()]
+    assert len(lines) == 1 and "G1" in lines[0] and "no static gain" in lines[0]
