@@ -72,6 +72,7 @@ SCRIPTS: tuple[Script, ...] = (
     Script("make_validation.py", "minutes", stdout="validation.md", needs=("andes",)),
     Script("make_robust_envelope.py", "about ten minutes"),
     Script("make_multi_model_designs.py", "about forty minutes"),
+    Script("make_tune_hinf.py", "about ten minutes"),
     Script("make_demo_tables.py", "seconds (after a demo run)", stdout="demo_results.md",
            needs_demo=True),
 )

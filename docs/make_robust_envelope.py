@@ -12,10 +12,10 @@ at the base point ~1 min each).
 from __future__ import annotations
 
 import argparse
-import os
 import time
 from pathlib import Path
 
+import numpy as np
 
 from pssynth import cases
 from pssynth.assess.designs import run_design
@@ -31,10 +31,6 @@ STRUCTURE_LIMITS = (
      {"structure": "gain", "tw_s": 1.4}),
     ("limit of Algorithms IV-V's structure (K, T1; T2 = 0.29 s, Tw 1.4 s)",
      {"structure": "lead-lag", "t2_s": 0.29, "tw_s": 1.4}))
-#: tune with the H∞ term at the worst-case ‖T_zw‖∞ of the multi-model LMI design it is
-#: set beside (two-area-weak: Algorithm VI, docs/multi_model_designs.md; two-area:
-#: the two-stage h2hinf row below): the damping each reaches at the same norm
-TUNE_GAMMA = {"two-area": 7.2, "two-area-weak": 10.5}
 BASE_DESIGNS = {"two-area": [("static", {}), ("conventional", {})],
                 "two-area-weak": [("h2hinf", {"t2_s": 0.29}), ("homotopy", {"order": 2}),
                                   ("conventional", {})]}
@@ -94,10 +90,7 @@ def main() -> None:
            "ratio of the 0.05–4 Hz modes (controller modes included) of a fresh "
            "linearization of the full model with the PSSs in their slots "
            "(`pssynth modes CASE --design D --load-share S [--outage tie]` gives the same "
-           "numbers). ‖T‖∞ is the worst-case H∞ norm of the H∞ channel of Algorithms "
-           "IV–VI (VS disturbances and measurement noises to weighted speed, voltage "
-           "error and effort). Design times are wall times on one core; load average "
-           f"when the run began: {os.getloadavg()[0]:.1f}.", ""]
+           "numbers).", ""]
     for name in a.cases:
         case = cases.load(name)
         pts, skipped = design_points(case, parse_scenarios("sweep", case))
@@ -117,25 +110,11 @@ def main() -> None:
             t = time.perf_counter() - t0
             env = envelope_check(pts, d.controllers)
             gains = ", ".join(f"{p['K']:.2f}" for p in d.parameters.values())
-            out.append(_row(label, env, t, f"gains K = {gains}; worst-case ‖T‖∞ "
-                            f"{d.certificate['worst_hinf_norm']:.3g}"))
+            out.append(_row(label, env, t, f"gains K = {gains}"))
             print(name, label, env["worst_min_damping"], t, flush=True)
             if spec == "sweep":
                 sweep_design = d
                 robust["tune"] = d
-        if name in TUNE_GAMMA:
-            g = TUNE_GAMMA[name]
-            t0 = time.perf_counter()
-            d = run_design(case, "tune", scenarios="sweep", starts=a.starts, hinf_max=g,
-                           require_certified=False)
-            env = envelope_check(pts, d.controllers)
-            c = d.certificate
-            out.append(_row(f"tune, --scenarios sweep --gamma {g:g}", env,
-                            time.perf_counter() - t0,
-                            f"worst-case ‖T‖∞ {c['worst_hinf_norm']:.4g}; certified "
-                            f"{c['certified']}"))
-            print(name, "tune gamma", g, env["worst_min_damping"], flush=True)
-            robust[f"tune gamma {g:g}"] = d
         h2_runs = [(f"h2hinf, --scenarios sweep --zeta-min {z:g}", {"zeta_min": z})
                    for z in (a.h2_zeta if a.h2_zeta is not None else H2_ZETA.get(name, [0.05]))]
         h2_runs.append(("h2hinf, two stages (--t2 0.02 --t4 0.02 --tw 10), --scenarios "
