@@ -78,7 +78,7 @@ def main() -> None:
                 "point (%) | worst-case ‖T‖∞ | its scenario | certified | design time (s) |",
                 "|---|---|---|---|---|---|---|---|"]
         robust, bounded = {}, None
-        for label, kw in ((f"tune, --scenarios sweep", {}),
+        for label, kw in (("tune, --scenarios sweep", {}),
                           (f"tune, --scenarios sweep --gamma {g:g}", {"hinf_max": g})):
             t0 = time.perf_counter()
             d = run_design(case, "tune", scenarios="sweep", starts=a.starts,
