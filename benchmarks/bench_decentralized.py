@@ -36,8 +36,10 @@ import numpy as np  # noqa: E402
 
 sys.path.insert(0, os.path.join(os.path.dirname(__file__), ".."))
 
-from pssynth.synthesis.dynamic_of import dynamic_output_feedback  # noqa: E402
-from pssynth.synthesis.static_of import static_output_feedback  # noqa: E402
+from pssynth.synthesis.algorithms.algorithm1_static import (  # noqa: E402
+    static_output_feedback)
+from pssynth.synthesis.algorithms.algorithm2_3_dynamic import (  # noqa: E402
+    dynamic_output_feedback)
 from pssynth.synthesis.testing import random_stabilisable_plant  # noqa: E402
 
 

@@ -32,8 +32,8 @@ from pssynth import cases
 from pssynth.assess.designs_tune import design_tune
 from pssynth.assess.scenario_sets import design_points, parse_scenarios
 from pssynth.powersys.design_plants import pss_design_plant
-from pssynth.synthesis.tuning import (LeadLagStructure, closed_loop_matrix,
-                                      worst_damping_grad)
+from pssynth.synthesis.algorithms.tuner import (LeadLagStructure, closed_loop_matrix,
+                                                worst_damping_grad)
 
 
 def main() -> None:

@@ -34,9 +34,10 @@ sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), ".."
 sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "tests", "synthesis"))
 from _randplants import random_interconnected  # noqa: E402
 
-from pssynth.synthesis.homotopy import homotopy_hinf  # noqa: E402
+from pssynth.synthesis.algorithms.algorithm4_5_structured import (  # noqa: E402
+    structured_h2hinf)
+from pssynth.synthesis.algorithms.algorithm6_homotopy import homotopy_hinf  # noqa: E402
 from pssynth.synthesis.structure import FixedStructure, lead_lag  # noqa: E402
-from pssynth.synthesis.structured import structured_h2hinf  # noqa: E402
 
 
 def plant(n_i, seed=0):
@@ -111,7 +112,7 @@ def run_study(count):
         out.append((r.success, r.lambda_reached, r.gamma / r.gamma_star, r.ratio,
                     time.process_time() - c))
     ok = [o for o in out if o[0]]
-    print(f"random plants ({count}, as tests/synthesis/test_homotopy.py -m slow): "
+    print(f"random plants ({count}, as tests/synthesis/test_algorithm6_homotopy.py -m slow): "
           f"{len(ok)}/{len(out)} reached lambda = 1 and certified; gamma/gamma* median "
           f"{np.median([o[2] for o in ok]) if ok else float('nan'):.3f}, ||T||/gamma* "
           f"median {np.median([o[3] for o in ok]) if ok else float('nan'):.3f}; lambda "

@@ -52,7 +52,7 @@ def one(N: int, ni: int, route: str, seed: int, time_scales: float) -> dict:
     import numpy as np
 
     sys.path.insert(0, ROOT)
-    from pssynth.synthesis.static_of import static_output_feedback
+    from pssynth.synthesis.algorithms.algorithm1_static import static_output_feedback
     from pssynth.synthesis.testing import random_stabilisable_plant
 
     rng = np.random.default_rng(seed)

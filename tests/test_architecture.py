@@ -55,3 +55,51 @@ def test_powersys_uses_only_the_plain_plant_types_of_synthesis():
                 if m.startswith(("pssynth.synthesis", "pssynth.assess", "pssynth.cli"))
                 and m != "pssynth.synthesis.plant"}
         assert not hits, f"{f.name} imports {hits}"
+
+
+def _modules_imported(path: Path) -> set[str]:
+    """The modules ``path`` imports, ``from package import module`` counted as
+    ``package.module`` (``from pssynth.synthesis import lmi``)."""
+    tree = ast.parse(path.read_text(encoding="utf-8"))
+    out = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            out.update(a.name for a in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.module:
+            if node.module in ("pssynth.synthesis", "pssynth.synthesis.algorithms"):
+                out.update(f"{node.module}.{a.name}" for a in node.names)
+            else:
+                out.add(node.module)
+    return out
+
+
+#: The building blocks of ``pssynth.synthesis`` (its top-level modules) an algorithm may
+#: use besides the other algorithm modules; anything else of the package it may not.
+_BLOCK_PREFIXES = ("pssynth.errors", "pssynth.options", "pssynth.fileio")
+
+
+def test_algorithms_import_only_building_blocks_and_other_algorithms():
+    """``synthesis/algorithms/`` holds the algorithms, the top level of ``synthesis/``
+    the building blocks: an algorithm module imports building blocks, other algorithm
+    modules and the package-wide basics (errors, options) only; a building block never
+    imports an algorithm."""
+    alg_dir = PKG / "synthesis" / "algorithms"
+    algorithms = sorted(alg_dir.glob("*.py"))
+    assert {f.stem for f in algorithms} >= {
+        "algorithm1_static", "algorithm2_3_dynamic", "algorithm4_5_structured",
+        "algorithm6_homotopy", "tuner"}
+    blocks = {f"pssynth.synthesis.{f.stem}" for f in (PKG / "synthesis").glob("*.py")
+              if f.stem != "__init__"}
+    bad = {}
+    for f in algorithms:
+        for m in _modules_imported(f):
+            if not m.startswith("pssynth") or m.startswith(_BLOCK_PREFIXES):
+                continue
+            if not (m.startswith("pssynth.synthesis.algorithms") or m in blocks):
+                bad.setdefault(f.name, []).append(m)
+    assert not bad, f"algorithm modules import beyond the building blocks: {bad}"
+    for f in sorted((PKG / "synthesis").glob("*.py")):
+        if f.stem == "__init__":
+            continue
+        hits = {m for m in _imports(f) if m.startswith("pssynth.synthesis.algorithms")}
+        assert not hits, f"building block {f.name} imports algorithms {hits}"

@@ -162,15 +162,17 @@ def design_static(case: Case, *, tw_s: float = 1.4, t1_s: float = 0.154, t2_s: f
     bounds κL = 4, κQ = 5 of Table 5.1 (‖K_i‖ < √κL·κQ = 10).
 
     ``scenarios`` (the ``--scenarios`` text or parsed scenarios): with more than the base
-    point, the multi-model form (:func:`pssynth.synthesis.static_multi.
-    static_output_feedback_multi`): one set of gains K_i, every scenario's LMI (5.19)
-    with its own Lyapunov matrix, the worst scenario's sum of γ_i minimised. The design
-    is then checked on the full model at every scenario.
+    point, the multi-model form
+    (:func:`pssynth.synthesis.algorithms.algorithm1_static_multi.static_output_feedback_multi`):
+    one set of gains K_i, every scenario's LMI (5.19) with its own Lyapunov matrix, the
+    worst scenario's sum of γ_i minimised. The design is then checked on the full model at
+    every scenario.
     """
     from pssynth.assess.designs_tune import envelope_extra
     from pssynth.assess.scenario_sets import resolve_points
-    from pssynth.synthesis.static_multi import static_output_feedback_multi
-    from pssynth.synthesis.static_of import static_output_feedback
+    from pssynth.synthesis.algorithms.algorithm1_static_multi import (
+        static_output_feedback_multi)
+    from pssynth.synthesis.algorithms.algorithm1_static import static_output_feedback
 
     t0 = time.perf_counter()
     points, skipped = resolve_points(case, scenarios, base_alone=False)
@@ -207,7 +209,8 @@ def design_static(case: Case, *, tw_s: float = 1.4, t1_s: float = 0.154, t2_s: f
         plants = [balance_plant(d.plant, scale=sc)[0] for d in dps]
         p0, coords = _static_coordinates(plants[0])
         if p0 is not plants[0]:
-            from pssynth.synthesis.static_of import apply_coordinates, local_coordinates
+            from pssynth.synthesis.algorithms.algorithm1_static import (
+                apply_coordinates, local_coordinates)
             Ts = local_coordinates(plants[0])[1]
             plants = [apply_coordinates(p, Ts) for p in plants]
             if gain_bounds is not None:
@@ -244,7 +247,7 @@ def design_static(case: Case, *, tw_s: float = 1.4, t1_s: float = 0.154, t2_s: f
 
 
 def _locally_infeasible(dp) -> list:
-    from pssynth.synthesis.static_of import local_feasible
+    from pssynth.synthesis.algorithms.algorithm1_static import local_feasible
     return [g for g, ok in zip(dp.generators, local_feasible(dp.plant)) if not ok]
 
 
@@ -255,10 +258,12 @@ def _static_coordinates(plant):
     alone, H = 0) is infeasible with U = C_D' - measured on ieee68, whose G3, G9 and
     G12 are unstable on their own and so non-normal once closed locally that the
     Lyapunov matrices have condition numbers near 1e9: then the per-station local
-    Lyapunov coordinates of :func:`pssynth.synthesis.static_of.local_coordinates`
-    (output gains are the same in both; xi_i and the gain bounds refer to them).
+    Lyapunov coordinates of
+    :func:`pssynth.synthesis.algorithms.algorithm1_static.local_coordinates` (output gains
+    are the same in both; xi_i and the gain bounds refer to them).
     """
-    from pssynth.synthesis.static_of import local_coordinates, local_feasible
+    from pssynth.synthesis.algorithms.algorithm1_static import (
+        local_coordinates, local_feasible)
 
     if all(local_feasible(plant)):
         return plant, "balanced (diagonal)"
@@ -345,7 +350,7 @@ def design_dynamic(case: Case, options: DynamicDesignOptions | None = None,
     washout output. ``options`` (:class:`DynamicDesignOptions`, default its defaults)
     and any of its fields by name (``order=1``), the keywords replacing the values of
     ``options``. ``k_step``, ``k_bound``: Algorithm III's second stage (see
-    :func:`~pssynth.synthesis.dynamic_of.dynamic_output_feedback`).
+    :func:`~pssynth.synthesis.algorithms.algorithm2_3_dynamic.dynamic_output_feedback`).
 
     Numerical choices for the PSS plants (each an exact reformulation, measured on
     two-area-weak): ``unit_h`` scales H_i to unit norm (see :func:`_unit_H`; the
@@ -365,9 +370,10 @@ def design_dynamic(case: Case, options: DynamicDesignOptions | None = None,
     :class:`~pssynth.errors.NotUsefulError` (with the numbers) by default.
 
     ``scenarios`` (the ``--scenarios`` text or parsed scenarios): with more than the
-    base point, the multi-model form (:func:`pssynth.synthesis.dynamic_multi.
-    dynamic_output_feedback_multi`): Algorithms II + III per scenario, then one K_D for
-    every scenario's BMI (5.35) by alternating P- and K-steps, certified per scenario;
+    base point, the multi-model form
+    (:func:`pssynth.synthesis.algorithms.algorithm2_3_dynamic_multi.dynamic_output_feedback_multi`):
+    Algorithms II + III per scenario, then one K_D for every scenario's BMI (5.35) by
+    alternating P- and K-steps, certified per scenario;
     the design is then checked on the full model at every scenario.
     """
     from pssynth.assess.design_scenarios import DesignScenarios
@@ -397,10 +403,12 @@ def _run_dynamic(sc, plants, n_gens: int, o: DynamicDesignOptions):
               scaling=o.scaling, margin=o.margin, time_limit_s=o.time_limit_s,
               k_step=o.k_step, k_bound=o.k_bound, raise_on_failure=True)
     if not sc.multi:
-        from pssynth.synthesis.dynamic_of import dynamic_output_feedback
+        from pssynth.synthesis.algorithms.algorithm2_3_dynamic import (
+            dynamic_output_feedback)
 
         return dynamic_output_feedback(plants[0], [o.order] * n_gens, **kw)
-    from pssynth.synthesis.dynamic_multi import dynamic_output_feedback_multi
+    from pssynth.synthesis.algorithms.algorithm2_3_dynamic_multi import (
+        dynamic_output_feedback_multi)
 
     return dynamic_output_feedback_multi(plants, [o.order] * n_gens, labels=sc.labels,
                                          **kw)

@@ -38,14 +38,15 @@ def design_h2hinf(case: Case, *, t2_s: float = 0.29, tw_s: float = 1.4,
     earlier "zero gain is optimal" outcome (gamma 17.18 at K = 0) was a stall of the
     P-K alternation, not an optimum — the true norm falls to 14.2 at K_i = -1 (T1 = T2)
     and to about 6.7 after the norm descent of
-    :func:`pssynth.synthesis.structured.structured_h2hinf`. ``alpha`` > 0 demands an
-    alpha-degree of stability (norms of the shifted loop A + alpha I, Remark 5.8).
+    :func:`pssynth.synthesis.algorithms.algorithm4_5_structured.structured_h2hinf`.
+    ``alpha`` > 0 demands an alpha-degree of stability (norms of the shifted loop A + alpha
+    I, Remark 5.8).
 
     ``scenarios`` (the ``--scenarios`` text or parsed scenarios): with more than the
     base point, or with ``zeta_min``, the multi-model form
-    (:func:`pssynth.synthesis.structured_multi.structured_h2hinf_multi`): one K_i, T1_i
-    for every scenario plant, per-scenario Lyapunov matrices, the worst-case norm;
-    ``zeta_min`` adds the damping region (least damping of the 0.05–4 Hz closed-loop
+    (:func:`pssynth.synthesis.algorithms.algorithm4_5_structured_multi.structured_h2hinf_multi`):
+    one K_i, T1_i for every scenario plant, per-scenario Lyapunov matrices, the worst-case
+    norm; ``zeta_min`` adds the damping region (least damping of the 0.05–4 Hz closed-loop
     modes of every scenario, an exact penalty in the nonsmooth step). The design is then
     checked on the full model at every scenario (``certificate["per_scenario"]``).
     """
@@ -58,12 +59,13 @@ def design_h2hinf(case: Case, *, t2_s: float = 0.29, tw_s: float = 1.4,
     form = lead_lag(t2_s) if t4_s is None else lead_lag2(t2_s, t4_s)
     forms = [form] * len(g.design.generators)
     if not sc.multi:
-        from pssynth.synthesis.structured import structured_h2hinf
+        from pssynth.synthesis.algorithms.algorithm4_5_structured import structured_h2hinf
 
         res = structured_h2hinf(g.plant, forms, n_w0=g.n_w0, gamma=gamma, alpha=alpha,
                                 progress=progress, raise_on_failure=True)
     else:
-        from pssynth.synthesis.structured_multi import structured_h2hinf_multi
+        from pssynth.synthesis.algorithms.algorithm4_5_structured_multi import (
+            structured_h2hinf_multi)
 
         res = structured_h2hinf_multi([x.plant for x in gs], forms, n_w0=g.n_w0,
                                       gamma=gamma, alpha=alpha, zeta_min=zeta_min,
@@ -175,22 +177,22 @@ def design_homotopy(case: Case, options: HomotopyDesignOptions | None = None,
     ``zeta_min`` — damping region of the final controller: every oscillatory eigenvalue
     of the real closed loop (apex of the sector at -sigma in the shifted coordinates)
     with damping ratio >= zeta_min, enforced by the penalty polish of
-    :func:`~pssynth.synthesis.homotopy.homotopy_hinf`. Why: without it the norm-optimal
-    controller of G1 on two-area-weak had its own poles at 2.8 Hz with zeta 2.5 %, and
-    the closed loop a 2.7 Hz controller mode with zeta 3.2 %, below the open loop's
-    3.3 % (while the inter-area mode went 3.3 % -> 9.5 %). 0 turns the region off.
+    :func:`~pssynth.synthesis.algorithms.algorithm6_homotopy.homotopy_hinf`. Why: without it
+    the norm-optimal controller of G1 on two-area-weak had its own poles at 2.8 Hz with zeta
+    2.5 %, and the closed loop a 2.7 Hz controller mode with zeta 3.2 %, below the open
+    loop's 3.3 % (while the inter-area mode went 3.3 % -> 9.5 %). 0 turns the region off.
 
     ``scenarios`` (the ``--scenarios`` text or parsed scenarios): with more than the base
-    point, the multi-model form (:func:`pssynth.synthesis.homotopy_multi.
-    homotopy_hinf_multi`): the homotopy on the base point's plant, then the worst-case
-    norm over every scenario plant and the damping region at every scenario, one
-    controller for all, certified per scenario; the design is then checked on the full
-    model at every scenario.
+    point, the multi-model form
+    (:func:`pssynth.synthesis.algorithms.algorithm6_homotopy_multi.homotopy_hinf_multi`):
+    the homotopy on the base point's plant, then the worst-case norm over every scenario
+    plant and the damping region at every scenario, one controller for all, certified per
+    scenario; the design is then checked on the full model at every scenario.
 
     ``polish_iters`` — iterations per corrector of the polish of the norm at lambda = 1
-    (see :func:`~pssynth.synthesis.homotopy.homotopy_hinf`; it lowers the norm, the
-    certificate never depends on it); 0 skips it (the damping-region step still runs),
-    as the demo's quick run does.
+    (see :func:`~pssynth.synthesis.algorithms.algorithm6_homotopy.homotopy_hinf`; it lowers
+    the norm, the certificate never depends on it); 0 skips it (the damping-region step
+    still runs), as the demo's quick run does.
     """
     from pssynth.options import with_overrides
 
@@ -239,7 +241,7 @@ def _hinf_channel(case: Case, pf, tw_s: float, weights: PssWeights, sigma: float
 def _run_homotopy(sc: DesignScenarios, subs, n_gens: int, o: HomotopyDesignOptions):
     """Algorithm VI on the base plant, or its multi-model form over the scenarios."""
     if not sc.multi:
-        from pssynth.synthesis.homotopy import homotopy_hinf
+        from pssynth.synthesis.algorithms.algorithm6_homotopy import homotopy_hinf
 
         # gamma floats from gamma_factor x gamma* up to gamma_max (default 3 gamma*)
         # when the path stalls; the certified level is res.gamma
@@ -247,7 +249,7 @@ def _run_homotopy(sc: DesignScenarios, subs, n_gens: int, o: HomotopyDesignOptio
                              gamma_max=o.gamma_max, step=o.step, progress=o.progress,
                              zeta_min=o.zeta_min, zeta_shift=float(o.sigma),
                              polish_iters=int(o.polish_iters), raise_on_failure=True)
-    from pssynth.synthesis.homotopy_multi import homotopy_hinf_multi
+    from pssynth.synthesis.algorithms.algorithm6_homotopy_multi import homotopy_hinf_multi
 
     return homotopy_hinf_multi(subs, [o.order] * n_gens, zeta_min=o.zeta_min,
                                zeta_shift=float(o.sigma), labels=sc.labels,

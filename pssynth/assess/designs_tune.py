@@ -4,10 +4,10 @@ Per machine the PSS slot holds the washout sTw/(1 + sTw) on the speed deviation,
 K (1 + sT1)/(1 + sT2) (1 + sT3)/(1 + sT4) (the IEEE PSS1A form without its torsional
 filter). The parameters of every machine are tuned together to maximise the worst-case
 least damping ratio of the 0.05–4 Hz modes (controller modes included) over the design
-scenarios, by :func:`pssynth.synthesis.tuning.tune_decentralized` on the scenarios'
-design plants (inputs VS, outputs the washout outputs). The design is then checked
-independently on a fresh linearization of the full model with the PSSs in their slots,
-at every scenario.
+scenarios, by :func:`pssynth.synthesis.algorithms.tuner.tune_decentralized` on the
+scenarios' design plants (inputs VS, outputs the washout outputs). The design is then
+checked independently on a fresh linearization of the full model with the PSSs in their
+slots, at every scenario.
 """
 
 from __future__ import annotations
@@ -204,7 +204,8 @@ def design_tune(case: Case, options: TuneDesignOptions | None = None,
 
 def _structure(o: TuneDesignOptions):
     """The tuner's local structure of ``o.structure``."""
-    from pssynth.synthesis.tuning import GainStructure, LeadLag1Structure, LeadLagStructure
+    from pssynth.synthesis.algorithms.tuner import (GainStructure, LeadLag1Structure,
+                                                    LeadLagStructure)
 
     if o.structure == "pss1a":
         return LeadLagStructure(gain_bounds=tuple(o.gain_bounds),
@@ -237,7 +238,7 @@ def _plants(case: Case, sc: DesignScenarios, o: TuneDesignOptions):
 
 def _tune(plants, gens, form, o: TuneDesignOptions):
     """The tuning (result, lag-seed result or None)."""
-    from pssynth.synthesis.tuning import LeadLagStructure, tune_decentralized
+    from pssynth.synthesis.algorithms.tuner import LeadLagStructure, tune_decentralized
 
     initial, seeded = None, None
     if o.structure == "pss1a" and o.fixed_lags_s is None and o.lag_seed_s:

@@ -77,7 +77,7 @@ def compare_reduced_design(case: Case, *, keep: Sequence[str] = ("A",), order: i
                            gain_bounds: tuple[float, float] | None = (4.0, 5.0)
                            ) -> ReducedDesignComparison:
     """Design the kept area's PSSs on the full and on the reduced model; check both."""
-    from pssynth.synthesis.static_of import static_output_feedback
+    from pssynth.synthesis.algorithms.algorithm1_static import static_output_feedback
 
     pf = solve_power_flow(case)
     red = reduce_external(case, pf, keep=list(keep), order=order, method=method)

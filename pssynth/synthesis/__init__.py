@@ -1,23 +1,50 @@
 """LMI/BMI and Riccati synthesis on plain LTI data (a structured / decentralized
 H-infinity library). Never imports pssynth.powersys or pssynth.assess.
 
-Algorithms (every one takes a plain plant; see ``docs/synthesis_library.md`` for a
-runnable example of each):
+The package is split in two: ``pssynth.synthesis.algorithms`` holds the algorithms,
+one module per algorithm of the dissertation, named by its number, plus its multi-model
+twin and the new tuner; the top level holds the building blocks they are made of.
 
-=====================  =======================  ============================  ===========================
-Algorithm              Function                 Module                        Dissertation
-=====================  =======================  ============================  ===========================
-I                      static_output_feedback   pssynth.synthesis.static_of   Sec. 5.2, eqs. 5.1-5.20
-II + III               dynamic_output_feedback  pssynth.synthesis.dynamic_of  Sec. 5.3, eqs. 5.26-5.49
-IV + V                 structured_h2hinf        pssynth.synthesis.structured  Sec. 5.4, eqs. 5.53-5.78
-VI                     homotopy_hinf            pssynth.synthesis.homotopy    Sec. 5.5, eqs. 5.79-5.91
-multi-scenario tuning  tune_decentralized       pssynth.synthesis.tuning      - (the ``tune`` method)
-H-inf state feedback   hinf_state_feedback      pssynth.synthesis.hinf        Lemma 4.2, eqs. 4.12-4.15
-H2 state feedback      h2_state_feedback        pssynth.synthesis.hinf        eqs. 5.69-5.74
-H-inf output feedback  hinf_output_feedback     pssynth.synthesis.hinf        Theorem 4.2, eqs. 4.16-4.31
-Riccati H-inf          hinfsyn_riccati          pssynth.synthesis.hinf        Chapter 4 reference
-Riccati gamma*         riccati_optimum          pssynth.synthesis.riccati     Chapter 4 reference
-=====================  =======================  ============================  ===========================
+Algorithms (every one takes a plain plant; see ``docs/synthesis_library.md`` for a
+runnable example of each), modules of ``pssynth.synthesis.algorithms``:
+
+=====================  =======================  =======================  ========================
+Algorithm              Function                 Module                   Dissertation
+=====================  =======================  =======================  ========================
+I                      static_output_feedback   algorithm1_static        Sec. 5.2, eqs. 5.1-5.20
+II + III               dynamic_output_feedback  algorithm2_3_dynamic     Sec. 5.3, eqs. 5.26-5.49
+IV + V                 structured_h2hinf        algorithm4_5_structured  Sec. 5.4, eqs. 5.53-5.78
+VI                     homotopy_hinf            algorithm6_homotopy      Sec. 5.5, eqs. 5.79-5.91
+multi-scenario tuning  tune_decentralized       tuner                    - (the ``tune`` method)
+=====================  =======================  =======================  ========================
+
+Each ``algorithmN_<name>`` has a multi-model twin ``algorithmN_<name>_multi`` (one
+decentralized controller for several scenario plants: ``static_output_feedback_multi``,
+``dynamic_output_feedback_multi``, ``structured_h2hinf_multi``, ``homotopy_hinf_multi``).
+Two private helpers used by algorithms only live beside them: ``_decentral`` (the
+station-by-station bookkeeping of I-III) and ``_descent`` (the shared BFGS descent).
+
+Building blocks, modules of ``pssynth.synthesis``:
+
+- ``plant`` (plant types), ``results`` (results and controllers), ``structure`` (fixed
+  controller structures of IV + V), ``norms`` (H-inf / H2 norms, spectral abscissa,
+  damping), ``certify`` (the independent certificates), ``testing`` (random plants with
+  a known decentralized stabiliser);
+- ``lmi`` (the one cvxpy LMI layer: named LMIs, solvers, the strictness margin),
+  ``_smalllmi`` and ``_blocklmi`` (the package's barrier method for LMIs with few
+  variables and for Algorithm I's block-structured LMI), ``_closedloop`` (static-gain
+  closed loops and the bounded-real-lemma steps shared by IV-VI);
+- the centralized designs that several algorithms start from or compare with:
+
+=====================  =======================  =======================  ===========================
+Design                 Function                 Module                   Dissertation
+=====================  =======================  =======================  ===========================
+H-inf state feedback   hinf_state_feedback      hinf                     Lemma 4.2, eqs. 4.12-4.15
+H2 state feedback      h2_state_feedback        hinf                     eqs. 5.69-5.74
+H-inf output feedback  hinf_output_feedback     hinf                     Theorem 4.2, eqs. 4.16-4.31
+Riccati H-inf          hinfsyn_riccati          hinf                     Chapter 4 reference
+Riccati gamma*         riccati_optimum          riccati                  Chapter 4 reference
+=====================  =======================  =======================  ===========================
 
 Containers and checks:
 
@@ -37,22 +64,24 @@ Containers and checks:
   :func:`spectral_abscissa`, :func:`least_damping`
 """
 
+from pssynth.synthesis.algorithms.algorithm1_static import static_output_feedback
+from pssynth.synthesis.algorithms.algorithm2_3_dynamic import (
+    DynamicOptions, dynamic_output_feedback)
+from pssynth.synthesis.algorithms.algorithm4_5_structured import (
+    StructuredOptions, structured_h2hinf)
+from pssynth.synthesis.algorithms.algorithm6_homotopy import HomotopyOptions, homotopy_hinf
+from pssynth.synthesis.algorithms.tuner import TuneOptions, tune_decentralized
 from pssynth.synthesis.certify import achieved_xi, certify, closed_loop
-from pssynth.synthesis.dynamic_of import DynamicOptions, dynamic_output_feedback
 from pssynth.synthesis.hinf import (LMIOptions, h2_state_feedback, hinf_optimum_riccati,
                                     hinf_output_feedback, hinf_state_feedback,
                                     hinfsyn_riccati)
-from pssynth.synthesis.homotopy import HomotopyOptions, homotopy_hinf
 from pssynth.synthesis.norms import h2_norm, hinf_norm, least_damping, spectral_abscissa
 from pssynth.synthesis.plant import GeneralizedPlant, InterconnectedPlant
 from pssynth.synthesis.results import (Certificate, DecentralizedController,
                                        StateSpaceController, SynthesisResult)
 from pssynth.synthesis.riccati import riccati_optimum
-from pssynth.synthesis.static_of import static_output_feedback
 from pssynth.synthesis.structure import (FixedStructure, LocalStructure, lead_lag,
                                          lead_lag2, pid, static_gain)
-from pssynth.synthesis.structured import StructuredOptions, structured_h2hinf
-from pssynth.synthesis.tuning import TuneOptions, tune_decentralized
 
 __all__ = ["InterconnectedPlant", "GeneralizedPlant", "SynthesisResult", "Certificate",
            "StateSpaceController", "DecentralizedController",

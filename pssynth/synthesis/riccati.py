@@ -2,7 +2,8 @@
 
 Shared by :func:`pssynth.synthesis.hinf.hinf_optimum_riccati`,
 :func:`pssynth.synthesis.hinf.hinfsyn_riccati` and Algorithm VI
-(:mod:`pssynth.synthesis.homotopy`), so that there is one gamma* routine:
+(:mod:`pssynth.synthesis.algorithms.algorithm6_homotopy`), so that there is one gamma*
+routine:
 
 - :func:`riccati_conditions` - the assumptions (A1)-(A4) of the Glover-Doyle formulas
   (SLICOT SB10FD / SB10AD), each failure named: stabilisability of (A, B2),

@@ -83,7 +83,8 @@ def test_h2hinf_weak_structure_norms_and_damping(h2hinf_design):
     # the certificate's norms against an independent recomputation on the design plant
     from pssynth.powersys.design_plants import pss_generalized_plant
     from pssynth.synthesis.structure import lead_lag
-    from pssynth.synthesis.structured import _validate, augment_with_structure
+    from pssynth.synthesis.algorithms.algorithm4_5_structured import (
+        _validate, augment_with_structure)
 
     g = pss_generalized_plant(case, solve_power_flow(case), tw_s=1.4)
     loop = augment_with_structure(g.plant, _validate(g.plant, [lead_lag(0.29)] * 4))

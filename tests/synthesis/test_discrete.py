@@ -11,15 +11,15 @@ from pssynth.errors import SynthesisInputError
 from pssynth.synthesis import (InterconnectedPlant, certify, h2_norm, h2_state_feedback,
                                hinf_norm, hinf_output_feedback, hinf_state_feedback,
                                hinfsyn_riccati)
-from pssynth.synthesis.dynamic_of import dynamic_output_feedback
+from pssynth.synthesis.algorithms.algorithm1_static import static_output_feedback
+from pssynth.synthesis.algorithms.algorithm2_3_dynamic import dynamic_output_feedback
+from pssynth.synthesis.algorithms.algorithm4_5_structured import structured_h2hinf
+from pssynth.synthesis.algorithms.algorithm6_homotopy import homotopy_hinf
 from pssynth.synthesis.hinf import hinf_optimum_riccati
-from pssynth.synthesis.homotopy import homotopy_hinf
 from pssynth.synthesis.norms import hinf_norm_hamiltonian, hinf_norm_slycot
 from pssynth.synthesis.plant import GeneralizedPlant
-from pssynth.synthesis.static_of import static_output_feedback
-from pssynth.synthesis.structure import static_gain
-from pssynth.synthesis.structured import structured_h2hinf
 from pssynth.synthesis.results import StateSpaceController
+from pssynth.synthesis.structure import static_gain
 
 
 def _stable_discrete(seed=1, n=4, m=2, p=3, rho=0.9):

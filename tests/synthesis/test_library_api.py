@@ -12,18 +12,20 @@ import pytest
 
 import pssynth.synthesis as syn
 
-ALGORITHMS = {"static_output_feedback": "static_of", "dynamic_output_feedback": "dynamic_of",
-              "structured_h2hinf": "structured", "homotopy_hinf": "homotopy",
-              "tune_decentralized": "tuning"}
+ALGORITHMS = {"static_output_feedback": "algorithm1_static",
+              "dynamic_output_feedback": "algorithm2_3_dynamic",
+              "structured_h2hinf": "algorithm4_5_structured",
+              "homotopy_hinf": "algorithm6_homotopy",
+              "tune_decentralized": "tuner"}
 DOC = Path(__file__).resolve().parents[2] / "docs" / "synthesis_library.md"
 
 
 def test_every_algorithm_is_exported_and_tabulated():
     for name, mod in ALGORITHMS.items():
         f = getattr(syn, name)
-        assert name in syn.__all__ and f.__module__ == f"pssynth.synthesis.{mod}"
+        assert name in syn.__all__ and f.__module__ == f"pssynth.synthesis.algorithms.{mod}"
         row = [ln for ln in syn.__doc__.splitlines() if f" {name} " in ln]
-        assert row and f"pssynth.synthesis.{mod}" in row[0], name
+        assert row and f" {mod} " in row[0], name
     assert all(hasattr(syn, n) for n in syn.__all__)
 
 

@@ -9,11 +9,11 @@ import numpy as np
 import pytest
 from scipy.optimize import minimize
 
-from pssynth.synthesis.homotopy import homotopy_hinf
+from pssynth.synthesis.algorithms.algorithm4_5_structured import structured_h2hinf
+from pssynth.synthesis.algorithms.algorithm6_homotopy import homotopy_hinf
 from pssynth.synthesis.norms import hinf_norm_hamiltonian
 from pssynth.synthesis.plant import GeneralizedPlant
 from pssynth.synthesis.structure import lead_lag, static_gain
-from pssynth.synthesis.structured import structured_h2hinf
 
 from ._checks import close_loop, linf
 from ._randplants import random_interconnected

@@ -10,11 +10,11 @@ import numpy as np
 import pytest
 
 from pssynth.errors import SynthesisInputError
+from pssynth.synthesis import riccati as ric
+from pssynth.synthesis.algorithms.algorithm6_homotopy import homotopy_hinf
 from pssynth.synthesis.hinf import (hinf_optimum_riccati, hinf_output_feedback,
                                     hinfsyn_riccati)
-from pssynth.synthesis.homotopy import homotopy_hinf
 from pssynth.synthesis.plant import GeneralizedPlant
-from pssynth.synthesis import riccati as ric
 
 from ._checks import close_loop, linf
 from ._randplants import random_interconnected

@@ -11,10 +11,11 @@ import numpy as np
 import pytest
 
 from pssynth.synthesis import _blocklmi as bl
-from pssynth.synthesis.static_multi import static_output_feedback_multi
-from pssynth.synthesis.static_of import (BARRIER_MIN_SIZE, apply_coordinates,
-                                         local_coordinates, local_feasible,
-                                         static_output_feedback)
+from pssynth.synthesis.algorithms.algorithm1_static import (
+    BARRIER_MIN_SIZE, apply_coordinates, local_coordinates, local_feasible,
+    static_output_feedback)
+from pssynth.synthesis.algorithms.algorithm1_static_multi import (
+    static_output_feedback_multi)
 from pssynth.synthesis.testing import random_stabilisable_plant
 
 

@@ -1,4 +1,4 @@
-"""Tests of the multi-scenario tuner (pssynth.synthesis.tuning): analytic optima,
+"""Tests of the multi-scenario tuner (pssynth.synthesis.algorithms.tuner): analytic optima,
 exact gradients against finite differences, multi-model consistency and the
 per-scenario certificate (eigenvalues computed again, without the tuner)."""
 
@@ -9,9 +9,10 @@ import pytest
 from hypothesis import given, settings, strategies as st
 
 from pssynth.errors import SynthesisInputError
-from pssynth.synthesis.tuning import (FreeLocalStructure, LeadLagStructure, TuneResult,
-                                      closed_loop_matrix, damping_values, tune_decentralized,
-                                      worst_damping, worst_damping_grad)
+from pssynth.synthesis.algorithms.tuner import (FreeLocalStructure, LeadLagStructure,
+                                                TuneResult, closed_loop_matrix,
+                                                damping_values, tune_decentralized,
+                                                worst_damping, worst_damping_grad)
 
 
 def _oscillator(f_hz: float, zeta0: float, b: float = 1.0):
@@ -208,7 +209,7 @@ def test_random_plants_objective_is_the_least_band_damping(seed):
 
 
 def test_other_methods_structures_have_their_transfer_functions():
-    from pssynth.synthesis.tuning import GainStructure, LeadLag1Structure
+    from pssynth.synthesis.algorithms.tuner import GainStructure, LeadLag1Structure
     s1 = LeadLag1Structure(t2_s=0.29)
     g = GainStructure.lead_lag(0.154, 0.033)
     for w in (0.2, 5.0, 60.0):
@@ -223,7 +224,7 @@ def test_other_methods_structures_have_their_transfer_functions():
 
 @pytest.mark.parametrize("make", ["lead1", "gain"])
 def test_gradients_of_the_other_structures(make):
-    from pssynth.synthesis.tuning import GainStructure, LeadLag1Structure
+    from pssynth.synthesis.algorithms.tuner import GainStructure, LeadLag1Structure
     s = LeadLag1Structure(0.3) if make == "lead1" else GainStructure.lead_lag(0.2, 0.05)
     pl = [_random_plant(8)]
     P = np.array([s.from_unit(np.full(s.n_params, 0.4)), s.from_unit(np.full(s.n_params, 0.6))])

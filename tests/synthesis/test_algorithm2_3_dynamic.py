@@ -1,4 +1,5 @@
-"""Algorithms II + III (dynamic_of.py), checked independently of the LMI solver."""
+"""Algorithms II + III (algorithms/algorithm2_3_dynamic.py), checked independently of the
+LMI solver."""
 
 from __future__ import annotations
 
@@ -9,13 +10,13 @@ import numpy as np
 import pytest
 
 from pssynth.errors import InfeasibleError, SynthesisInputError
-from pssynth.synthesis._decentral import compress_rows
-from pssynth.synthesis.dynamic_of import (DynamicOFResult, dynamic_output_feedback,
-                                          extended_subsystem, full_closed_loop,
-                                          line_search_trace)
+from pssynth.synthesis.algorithms._decentral import compress_rows
+from pssynth.synthesis.algorithms.algorithm1_static import closed_loop_lmi
+from pssynth.synthesis.algorithms.algorithm2_3_dynamic import (
+    DynamicOFResult, dynamic_output_feedback, extended_subsystem, full_closed_loop,
+    line_search_trace)
 from pssynth.synthesis.plant import InterconnectedPlant
 from pssynth.synthesis.results import SynthesisResult
-from pssynth.synthesis.static_of import closed_loop_lmi
 from pssynth.synthesis.testing import random_stabilisable_plant
 
 
@@ -312,7 +313,7 @@ def test_max_margin_k_step_certified_and_within_bound():
     p = InterconnectedPlant(A=[[1.0, 0.2], [0.1, 0.5]], B=np.eye(2), C=np.eye(2),
                             partition=((1, 1, 1), (1, 1, 1)))
     rn = dynamic_output_feedback(p, orders=[1, 0])
-    import pssynth.synthesis.dynamic_of as dof
+    import pssynth.synthesis.algorithms.algorithm2_3_dynamic as dof
     msgs = []
     orig = dof._kstep_solve
 
@@ -341,7 +342,7 @@ def test_max_margin_k_step_certified_and_within_bound():
 
 def test_options_object_and_keywords_give_the_same_design():
     from pssynth.errors import OptionError
-    from pssynth.synthesis.dynamic_of import DynamicOptions
+    from pssynth.synthesis.algorithms.algorithm2_3_dynamic import DynamicOptions
 
     p = InterconnectedPlant(A=[[1.0, 0.2], [0.1, 0.5]], B=np.eye(2), C=np.eye(2),
                             partition=((1, 1, 1), (1, 1, 1)))

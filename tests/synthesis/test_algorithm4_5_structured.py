@@ -10,10 +10,11 @@ import pytest
 
 from pssynth.errors import InfeasibleError, SynthesisInputError
 from pssynth.synthesis._smalllmi import LMIBlock, min_eig, solve_barrier
+from pssynth.synthesis.algorithms.algorithm4_5_structured import (
+    StructuredResult, structured_h2hinf)
 from pssynth.synthesis.results import SynthesisResult
 from pssynth.synthesis.structure import (FixedStructure, lead_lag, lead_lag2,
                                          lead_lag_parameters, pid, static_gain)
-from pssynth.synthesis.structured import StructuredResult, structured_h2hinf
 
 from ._checks import close_loop, h2, linf
 from ._randplants import random_interconnected

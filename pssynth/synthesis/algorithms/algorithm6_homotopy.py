@@ -41,13 +41,13 @@ from typing import Callable, Sequence
 import numpy as np
 
 from pssynth.errors import ConvergenceError, InfeasibleError, SynthesisInputError
+from pssynth.options import with_overrides
 from pssynth.synthesis._closedloop import (StaticLoop, brl_are, brl_certificate,
                                            brl_matrix, require_decentralized_plant)
-from pssynth.synthesis.norms import hinf_norm, hinf_peak, spectral_abscissa
 from pssynth.synthesis._smalllmi import LMIBlock, min_eig, solve_barrier
 from pssynth.synthesis.certify import closed_loop
+from pssynth.synthesis.norms import hinf_norm, hinf_peak, spectral_abscissa
 from pssynth.synthesis.plant import GeneralizedPlant, require_continuous
-from pssynth.options import with_overrides
 from pssynth.synthesis.results import (Certificate, DecentralizedController,
                                        StateSpaceController, SynthesisResult,
                                        package_versions)
@@ -415,7 +415,8 @@ def _nonsmooth_corrector(loop, Kof, lam, thp, entries, iters, rel=0.05, peaks=No
     norm. This is the steepest-descent step of the max function, which does not stall
     at a kink where two peaks are equal (where BFGS and plain gradient steps do).
     ``peaks`` replaces :func:`_active_peaks` (e.g. the peaks of several scenario loops,
-    :mod:`pssynth.synthesis.homotopy_multi`). Returns ``(th', norm, evaluations)``.
+    :mod:`pssynth.synthesis.algorithms.algorithm6_homotopy_multi`). Returns ``(th', norm,
+    evaluations)``.
     """
     import scipy.optimize as so
     peaks = peaks or _active_peaks

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 
 from pssynth.errors import ConvergenceError, InfeasibleError, SynthesisInputError
-from pssynth.synthesis.homotopy import HomotopyResult, hinf_optimum, homotopy_hinf
+from pssynth.synthesis.algorithms.algorithm6_homotopy import (
+    HomotopyResult, hinf_optimum, homotopy_hinf)
 from pssynth.synthesis.plant import GeneralizedPlant
 
 from ._checks import close_loop, linf
@@ -176,7 +177,8 @@ def test_input_errors():
 
 
 def test_reduced_start_keeps_the_norm_within_its_tolerance():
-    from pssynth.synthesis.homotopy import _reduced_start, centralized_hinf
+    from pssynth.synthesis.algorithms.algorithm6_homotopy import (
+        _reduced_start, centralized_hinf)
     g, _ = random_interconnected(1, N=2, n_i=3, stable=True)
     gs = hinf_optimum(g)
     KF, nrm = centralized_hinf(g, 1.2 * gs)
@@ -209,8 +211,9 @@ def test_floating_gamma_is_reported_and_certified():
 def test_robust_p_step_certifies_the_segment_independently():
     from pssynth.synthesis._closedloop import brl_matrix
     from pssynth.synthesis._smalllmi import min_eig
-    from pssynth.synthesis.homotopy import (_augmented, _balanced, _decentralized_pattern,
-                                            _factor, _pack, _robust_P, centralized_hinf)
+    from pssynth.synthesis.algorithms.algorithm6_homotopy import (
+        _augmented, _balanced, _decentralized_pattern, _factor, _pack, _robust_P,
+        centralized_hinf)
     g = _two_by_two()
     gs = hinf_optimum(g)
     KF, h = centralized_hinf(g, 1.2 * gs)
@@ -288,7 +291,8 @@ def test_damping_penalty_gradient_matches_finite_differences():
     """The eigenvalue-sensitivity gradient of the sector penalty against central
     differences, on a random stable loop with lightly damped modes."""
     from pssynth.synthesis._closedloop import StaticLoop
-    from pssynth.synthesis.homotopy import _damping_penalty, _sector_damping
+    from pssynth.synthesis.algorithms.algorithm6_homotopy import (
+        _damping_penalty, _sector_damping)
 
     rng = np.random.default_rng(3)
     n, nu, ny = 6, 2, 2
@@ -336,7 +340,7 @@ def test_missing_slycot_is_named_not_reported_as_infeasible(monkeypatch):
     import sys
 
     from pssynth.errors import PssynthError
-    from pssynth.synthesis.homotopy import centralized_hinf
+    from pssynth.synthesis.algorithms.algorithm6_homotopy import centralized_hinf
 
     monkeypatch.setitem(sys.modules, "slycot", None)       # import slycot -> ImportError
     with pytest.raises(PssynthError, match="pip install slycot") as ei:
@@ -347,7 +351,7 @@ def test_missing_slycot_is_named_not_reported_as_infeasible(monkeypatch):
 def test_options_object_and_keywords_are_one_thing():
     """HomotopyOptions and the keyword overrides give the same design; an unknown option
     name is refused with the valid names listed (no silent typo)."""
-    from pssynth.synthesis.homotopy import HomotopyOptions
+    from pssynth.synthesis.algorithms.algorithm6_homotopy import HomotopyOptions
 
     g = _two_by_two()
     a = homotopy_hinf(g, [1, 0], gamma_factor=2.0, polish_iters=0)

@@ -1,5 +1,5 @@
 """Multi-model Algorithm VI: the homotopy on the nominal plant, then the worst case over
-the scenario plants (homotopy_multi)."""
+the scenario plants (algorithms/algorithm6_homotopy_multi.py)."""
 
 from __future__ import annotations
 
@@ -7,8 +7,8 @@ import numpy as np
 import pytest
 
 from pssynth.errors import SynthesisInputError
-from pssynth.synthesis.homotopy import homotopy_hinf
-from pssynth.synthesis.homotopy_multi import homotopy_hinf_multi
+from pssynth.synthesis.algorithms.algorithm6_homotopy import homotopy_hinf
+from pssynth.synthesis.algorithms.algorithm6_homotopy_multi import homotopy_hinf_multi
 from pssynth.synthesis.plant import GeneralizedPlant
 
 from ._checks import close_loop
@@ -122,8 +122,9 @@ def _osc_plants():
 
 
 def _scenario_loops(plants, orders):
-    from pssynth.synthesis.homotopy import _augmented, _decentralized_pattern
-    from pssynth.synthesis.homotopy_multi import _theta_of
+    from pssynth.synthesis.algorithms.algorithm6_homotopy import (
+        _augmented, _decentralized_pattern)
+    from pssynth.synthesis.algorithms.algorithm6_homotopy_multi import _theta_of
     nominal = homotopy_hinf(plants[0], orders)
     n = sum(orders)
     entries, K_fix = _decentralized_pattern(plants[0], orders, n, 1.0)
@@ -138,7 +139,7 @@ def _scenario_loops(plants, orders):
 
 
 def test_sector_damping_gradients_equal_finite_differences():
-    from pssynth.synthesis.homotopy_multi import _sector_values
+    from pssynth.synthesis.algorithms.algorithm6_homotopy_multi import _sector_values
     loops, Kof, th, entries = _scenario_loops(_osc_plants(), (1, 1))
     z, dz = _sector_values(loops, Kof(1.0, th), entries, 0.1, 3)
     rng = np.random.default_rng(0)
@@ -153,8 +154,9 @@ def test_sector_damping_gradients_equal_finite_differences():
 def test_damping_epigraph_raises_the_least_damping_within_the_norm_bound():
     """The epigraph step never ends with a worse least damping, and every scenario's
     norm (independent, on a frequency grid) stays below gamma_max."""
-    from pssynth.synthesis.homotopy import _extract
-    from pssynth.synthesis.homotopy_multi import _damping_epigraph, _least_sector
+    from pssynth.synthesis.algorithms.algorithm6_homotopy import _extract
+    from pssynth.synthesis.algorithms.algorithm6_homotopy_multi import (
+        _damping_epigraph, _least_sector)
     plants = _osc_plants()
     loops, Kof, th, entries = _scenario_loops(plants, (1, 1))
     z0 = _least_sector(loops, Kof(1.0, th), 0.0)

@@ -1,6 +1,7 @@
-"""The multi-model form of Algorithms IV-V (pssynth.synthesis.structured_multi): one
-structured controller for several plants, per-scenario certificates checked by
-independent closed-loop norms and eigenvalues."""
+"""The multi-model form of Algorithms IV-V
+(pssynth.synthesis.algorithms.algorithm4_5_structured_multi): one structured controller for
+several plants, per-scenario certificates checked by independent closed-loop norms and
+eigenvalues."""
 
 from __future__ import annotations
 
@@ -10,11 +11,12 @@ import numpy as np
 import pytest
 
 from pssynth.errors import InfeasibleError, SynthesisInputError
+from pssynth.synthesis.algorithms.algorithm4_5_structured import (
+    _Gains, _Problem, augment_with_structure, _validate)
+from pssynth.synthesis.algorithms.algorithm4_5_structured_multi import (
+    _damping_and_grad, _norm_and_grad, structured_h2hinf_multi)
 from pssynth.synthesis.plant import GeneralizedPlant
 from pssynth.synthesis.structure import lead_lag
-from pssynth.synthesis.structured import _Gains, _Problem, augment_with_structure, _validate
-from pssynth.synthesis.structured_multi import (_damping_and_grad, _norm_and_grad,
-                                                structured_h2hinf_multi)
 
 from ._checks import close_loop, linf
 from ._randplants import random_interconnected

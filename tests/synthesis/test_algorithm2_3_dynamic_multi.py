@@ -4,11 +4,13 @@ import numpy as np
 import pytest
 
 from pssynth.errors import InfeasibleError, SynthesisInputError
-from pssynth.synthesis.dynamic_multi import dynamic_output_feedback_multi
-from pssynth.synthesis.dynamic_of import dynamic_output_feedback, full_closed_loop
+from pssynth.synthesis.algorithms.algorithm2_3_dynamic import (
+    dynamic_output_feedback, full_closed_loop)
+from pssynth.synthesis.algorithms.algorithm2_3_dynamic_multi import (
+    dynamic_output_feedback_multi)
 from pssynth.synthesis.plant import InterconnectedPlant
 
-from .test_static_multi import _sub2
+from .test_algorithm1_static_multi import _sub2
 
 
 def test_identical_scenarios_equal_one_scenario_and_improve_on_algorithm_iii():
@@ -56,7 +58,7 @@ def test_structure_must_match():
 def test_extended_data_is_prepared_once_per_scenario(monkeypatch):
     """Algorithm II's extended data (eqs. 5.26-5.28) is shared with Algorithm III over
     the scenarios, not prepared again."""
-    import pssynth.synthesis.dynamic_of as dof
+    import pssynth.synthesis.algorithms.algorithm2_3_dynamic as dof
 
     calls = []
     prepare = dof._prepare

@@ -45,8 +45,8 @@ import scipy.linalg as sla
 from scipy.optimize import minimize
 
 from pssynth.errors import SynthesisInputError
-from pssynth.synthesis.norms import eig_left_right
 from pssynth.options import with_overrides
+from pssynth.synthesis.norms import eig_left_right
 from pssynth.synthesis.results import (Certificate, DecentralizedController,
                                        StateSpaceController, SynthesisResult,
                                        package_versions)

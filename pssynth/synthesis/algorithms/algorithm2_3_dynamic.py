@@ -39,12 +39,13 @@ from typing import Any, Callable
 import numpy as np
 
 from pssynth.errors import InfeasibleError, SynthesisInputError
-from pssynth.synthesis import _decentral as dc
+from pssynth.synthesis.algorithms import _decentral as dc
+from pssynth.synthesis.algorithms.algorithm1_static import (
+    closed_loop_lmi, nominal_cover_ratio)
 from pssynth.synthesis.plant import InterconnectedPlant, require_continuous
 from pssynth.synthesis.results import (Certificate, DecentralizedController,
                                        StateSpaceController, SynthesisResult,
                                        package_versions)
-from pssynth.synthesis.static_of import closed_loop_lmi, nominal_cover_ratio
 
 __all__ = ["dynamic_output_feedback", "DynamicOptions", "DynamicOFResult",
            "extended_subsystem",
@@ -82,8 +83,9 @@ class DynamicOFResult(SynthesisResult):
         Per local controller and (output, input) channel: numerator and denominator
         coefficients (highest power first) of its transfer function.
     per_scenario : tuple of dict
-        The multi-model form (:func:`~pssynth.synthesis.dynamic_multi.
-        dynamic_output_feedback_multi`): per scenario its certificate's figures.
+        The multi-model form
+        (:func:`~pssynth.synthesis.algorithms.algorithm2_3_dynamic_multi.dynamic_output_feedback_multi`):
+        per scenario its certificate's figures.
     """
 
     orders: tuple = ()
@@ -633,8 +635,8 @@ def _certify(plant, e: _Ext, Qs: list, Kb: list, gam: list, X: list | None,
 @dataclass(frozen=True)
 class DynamicOptions:
     """Options of :func:`dynamic_output_feedback` (Algorithms II + III) and of
-    :func:`~pssynth.synthesis.dynamic_multi.dynamic_output_feedback_multi`; every field
-    can also be given to them by name.
+    :func:`~pssynth.synthesis.algorithms.algorithm2_3_dynamic_multi.dynamic_output_feedback_multi`;
+    every field can also be given to them by name.
 
     Parameters
     ----------
@@ -670,7 +672,7 @@ class DynamicOptions:
         Algorithm III. ``xi_min=1`` insists on a Lyapunov proof of the nominal loop.
     scaling : None, "balance" or (n,) array
         Diagonal scaling of the plant states (exact transformation of every LMI, as in
-        :func:`~pssynth.synthesis.static_of.static_output_feedback`).
+        :func:`~pssynth.synthesis.algorithms.algorithm1_static.static_output_feedback`).
     relax : float
         Relative relaxation of Gamma* in Algorithm III's second stage.
     k_step : {"least_norm", "max_margin"}
@@ -1034,7 +1036,7 @@ def _fail(run: _Run, binding: str, status: str, message: str, variables=None, st
 def _design(plant, nc, xi_v, o: DynamicOptions, t_start: float, e: _Ext | None = None
             ) -> tuple[DynamicOFResult, _Ext]:
     """Algorithms II + III on checked inputs; also returns the extended data (shared
-    with :mod:`pssynth.synthesis.dynamic_multi`, which then need not prepare it)."""
+    with :mod:`pssynth.synthesis.algorithms.algorithm2_3_dynamic_multi`, which then need not prepare it)."""
     run = _setup(plant, nc, xi_v, o, t_start, e)
     start = _initial_point(run)
     if isinstance(start, DynamicOFResult):

@@ -59,12 +59,12 @@ import numpy as np
 import scipy.linalg as sla
 
 from pssynth.errors import InfeasibleError, SynthesisInputError
+from pssynth.options import with_overrides
 from pssynth.synthesis._closedloop import (StaticLoop, brl_are, brl_certificate,
                                            lyap_shift_P, require_decentralized_plant)
-from pssynth.synthesis.norms import h2_norm, hinf_norm, spectral_abscissa
 from pssynth.synthesis._smalllmi import LMIBlock, min_eig, solve_barrier
+from pssynth.synthesis.norms import h2_norm, hinf_norm, spectral_abscissa
 from pssynth.synthesis.plant import GeneralizedPlant, block_diag, require_continuous
-from pssynth.options import with_overrides
 from pssynth.synthesis.results import (Certificate, DecentralizedController,
                                        SynthesisResult, package_versions)
 from pssynth.synthesis.structure import (FixedStructure, LocalStructure,
@@ -655,7 +655,7 @@ def _abscissa_descent(probs, theta, iters, target=-1e-2):
     kept feasible by ``feasible_theta``, the best point returned. The abscissa is
     nonsmooth where eigenvalues coalesce; BFGS is known to work well on it (the HIFOO
     approach). Returns ``(theta, abscissa)``."""
-    from pssynth.synthesis._descent import bfgs_best
+    from pssynth.synthesis.algorithms._descent import bfgs_best
     G = probs[0].gains
 
     def f(x):
@@ -817,14 +817,15 @@ def _local_optimum(prob, theta, *, iters, tol, rounds, log, progress, t0):
     singular value) and the nonsmooth steepest descent on the near-active peaks (the
     least-norm element of their gradients' convex hull; the HIFOO / hinfstruct kind of
     local method), the same routines as Algorithm VI's polish
-    (:func:`pssynth.synthesis.homotopy._bfgs_corrector`,
-    :func:`~pssynth.synthesis.homotopy._nonsmooth_corrector`), until a round lowers the
-    independently computed norm by less than ``tol`` (relative). Gains are kept inside
-    their bounds and on the H2 feedthrough equality by ``feasible_theta``; every
-    accepted point is a stable loop with a lower norm (the start is never worsened).
-    Returns ``(theta, norm, rounds)``.
+    (:func:`pssynth.synthesis.algorithms.algorithm6_homotopy._bfgs_corrector`,
+    :func:`~pssynth.synthesis.algorithms.algorithm6_homotopy._nonsmooth_corrector`), until a
+    round lowers the independently computed norm by less than ``tol`` (relative). Gains are
+    kept inside their bounds and on the H2 feedthrough equality by ``feasible_theta``; every
+    accepted point is a stable loop with a lower norm (the start is never worsened). Returns
+    ``(theta, norm, rounds)``.
     """
-    from pssynth.synthesis.homotopy import _bfgs_corrector, _nonsmooth_corrector
+    from pssynth.synthesis.algorithms.algorithm6_homotopy import (
+        _bfgs_corrector, _nonsmooth_corrector)
     L, G = prob.loop, prob.gains
     hi = prob.hi
     sloop = StaticLoop(A=L.A + prob.alpha * np.eye(prob.n), Bw=L.Bw[:, hi], Bu=L.Bu,

@@ -9,8 +9,9 @@ closed-loop eigenvalue of every scenario (within ``damping_band_rad_s``) with da
 ratio at least ``zeta_min`` (the Chilali–Gahinet conic sector, enforced here as an exact
 penalty on the true eigenvalues in the nonsmooth step, and checked by eigenvalues).
 
-Method (the structure-keeping refinement of :mod:`pssynth.synthesis.structured`,
-extended as the alternations of Chapter 5 extend to several plants):
+Method (the structure-keeping refinement of
+:mod:`pssynth.synthesis.algorithms.algorithm4_5_structured`, extended as the alternations of
+Chapter 5 extend to several plants):
 
 1. start: the single-model design on the first scenario (Algorithms IV + V or its
    refinement), or a given K~;
@@ -37,16 +38,16 @@ from typing import Callable, Sequence
 import numpy as np
 
 from pssynth.errors import InfeasibleError, SynthesisInputError
-from pssynth.synthesis._closedloop import brl_are
-from pssynth.synthesis.norms import spectral_abscissa
-from pssynth.synthesis._smalllmi import solve_barrier
 from pssynth.options import with_overrides
-from pssynth.synthesis._descent import last_point_cache
+from pssynth.synthesis._closedloop import brl_are
+from pssynth.synthesis._smalllmi import solve_barrier
+from pssynth.synthesis.algorithms._descent import last_point_cache
+from pssynth.synthesis.algorithms.algorithm4_5_structured import (
+    StructuredResult, _channels, _descend_norm_gradient, _Gains, _Problem, _result, _Run,
+    _stabilise, _validate, augment_with_structure, structured_h2hinf)
+from pssynth.synthesis.norms import spectral_abscissa
 from pssynth.synthesis.plant import GeneralizedPlant
 from pssynth.synthesis.results import Certificate
-from pssynth.synthesis.structured import (StructuredResult, _channels, _descend_norm_gradient,
-                                          _Gains, _Problem, _result, _Run, _stabilise, _validate,
-                                          augment_with_structure, structured_h2hinf)
 
 __all__ = ["MultiStructuredResult", "MultiStructuredOptions", "structured_h2hinf_multi",
            "worst_damping_of"]
@@ -241,7 +242,8 @@ def _damping_and_grad(p, theta, band, n_low):
 
 
 def _last_point_cache(fn):
-    """fn(x) memoised for the last x (:func:`pssynth.synthesis._descent.last_point_cache`;
+    """fn(x) memoised for the last x
+    (:func:`pssynth.synthesis.algorithms._descent.last_point_cache`;
     SLSQP asks for a constraint's value and its Jacobian at the same point)."""
     return last_point_cache(fn)
 
@@ -261,11 +263,11 @@ def _sqp_common(probs, m):
 
 def _max_min_damping(probs, theta, *, band, max_iter, log, progress, t0):
     """Raise the worst-case damping: the multi-scenario tuner's optimiser
-    (:func:`pssynth.synthesis.tuning.tune_decentralized`: soft-min continuation, BFGS,
-    SQP on the epigraph form) on the free gains of the augmented plants, started from
+    (:func:`pssynth.synthesis.algorithms.tuner.tune_decentralized`: soft-min continuation,
+    BFGS, SQP on the epigraph form) on the free gains of the augmented plants, started from
     theta; where the structure does not fit it (masked entries, stations of different
     sizes) the SQP of :func:`_sqp_damping`. Keeps the better point."""
-    from pssynth.synthesis.tuning import FreeLocalStructure, tune_decentralized
+    from pssynth.synthesis.algorithms.tuner import FreeLocalStructure, tune_decentralized
 
     G = probs[0].gains
     locs = G.structure.local
@@ -458,7 +460,8 @@ def structured_h2hinf_multi(gplants: Sequence[GeneralizedPlant], structure,
         Scenario plants with the same partition and channels (the first is the start
         scenario, usually the base point).
     structure : FixedStructure or LocalStructure or sequence of LocalStructure
-        As for :func:`~pssynth.synthesis.structured.structured_h2hinf`.
+        As for
+        :func:`~pssynth.synthesis.algorithms.algorithm4_5_structured.structured_h2hinf`.
     options : MultiStructuredOptions, optional
         Target, degree of stability, damping region, penalty, budget, start; see
         :class:`MultiStructuredOptions`.

@@ -37,7 +37,7 @@ import numpy as np
 
 from pssynth.errors import InfeasibleError, SynthesisInputError
 from pssynth.synthesis import _blocklmi as bl
-from pssynth.synthesis import _decentral as dc
+from pssynth.synthesis.algorithms import _decentral as dc
 from pssynth.synthesis.plant import InterconnectedPlant, require_continuous
 from pssynth.synthesis.results import (Certificate, DecentralizedController,
                                        StateSpaceController, SynthesisResult,
@@ -76,7 +76,7 @@ class StaticOFResult(SynthesisResult):
         full-plant closed loop is stable only by its eigenvalues, ``"none"`` if it is
         not stable.
     per_scenario : tuple of dict
-        The multi-model form (:func:`~pssynth.synthesis.static_multi.
+        The multi-model form (:func:`~pssynth.synthesis.algorithms.algorithm1_static_multi.
         static_output_feedback_multi`): per scenario its certificate's figures.
     """
 

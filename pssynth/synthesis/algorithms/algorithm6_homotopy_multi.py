@@ -3,9 +3,10 @@ controller whose norm is the worst case over the scenario plants.
 
 Stages (each logged, ``progress`` called per stage):
 
-1. The homotopy of Section 5.5 (:func:`pssynth.synthesis.homotopy.homotopy_hinf`) on the
-   nominal plant (the first scenario): from the centralized K_F to the decentralized
-   K_D of the requested orders, every step certified by the bounded real lemma.
+1. The homotopy of Section 5.5
+   (:func:`pssynth.synthesis.algorithms.algorithm6_homotopy.homotopy_hinf`) on the nominal
+   plant (the first scenario): from the centralized K_F to the decentralized K_D of the
+   requested orders, every step certified by the bounded real lemma.
 2. The scenario continuation: the free entries of K_D (all of A_ci, B_ci, C_ci, D_ci
    in the decentralized pattern of eq. 5.90) descend the worst-case norm
    ``max_s ||T_zw^s(K_D)||_inf`` — the same BFGS and nonsmooth (active-peak) steps as
@@ -13,8 +14,8 @@ Stages (each logged, ``progress`` called per stage):
    the worst (the steepest-descent direction of the max function is the least-norm
    element of the convex hull of their gradients).
 3. The damping region over every scenario: the exact penalty of
-   :func:`pssynth.synthesis.homotopy._damping_polish` summed over the scenario loops
-   (least damping ratio ``zeta_min`` measured from ``-zeta_shift``).
+   :func:`pssynth.synthesis.algorithms.algorithm6_homotopy._damping_polish` summed over the
+   scenario loops (least damping ratio ``zeta_min`` measured from ``-zeta_shift``).
 
 The certificate is per scenario: the closed loop formed independently, stable, its norm
 below the certified level γ (1 % above the worst norm reached), and a bounded-real
@@ -30,17 +31,14 @@ from typing import Sequence
 import numpy as np
 
 from pssynth.errors import InfeasibleError
-from pssynth.synthesis._descent import bfgs_best, last_point_cache
+from pssynth.synthesis.algorithms._descent import bfgs_best, last_point_cache
+from pssynth.synthesis.algorithms.algorithm6_homotopy import (
+    HomotopyOptions, HomotopyResult, _active_peaks, _augmented, _Log, _bfgs_corrector,
+    _brl_cert, _damping_penalty, _damping_polish, _decentralized_pattern, _extract, _at,
+    _nonsmooth_corrector, _norm_grad, _peak, _sector_damping, _sector_modes, homotopy_hinf,
+    homotopy_options)
 from pssynth.synthesis.certify import closed_loop
 from pssynth.synthesis.norms import hinf_norm_verified
-from pssynth.synthesis.homotopy import (HomotopyOptions, HomotopyResult, _active_peaks,
-                                        _augmented, _Log,
-                                        _bfgs_corrector, _brl_cert,
-                                        _damping_penalty, _damping_polish,
-                                        _decentralized_pattern, _extract,
-                                        _at, _nonsmooth_corrector, _norm_grad, _peak,
-                                        _sector_damping, _sector_modes, homotopy_hinf,
-                                        homotopy_options)
 from pssynth.synthesis.plant import GeneralizedPlant, check_scenario_set, scenario_labels
 from pssynth.synthesis.results import Certificate
 
@@ -177,11 +175,12 @@ def homotopy_hinf_multi(gplants: Sequence[GeneralizedPlant], orders,
     orders : int or sequence of int
         Local controller orders n_ci.
     options : HomotopyOptions, optional
-        The options of stage 1 (:func:`~pssynth.synthesis.homotopy.homotopy_hinf`).
-        Of them, stage 2 also uses ``zeta_min``/``zeta_shift`` (the damping region over
-        every scenario: oscillatory closed-loop eigenvalues with damping ratio >=
-        ``zeta_min`` measured from ``-zeta_shift``; 0 turns it off), ``margin`` (every
-        scenario's bounded-real certificate), ``progress`` (each stage's log entry) and
+        The options of stage 1
+        (:func:`~pssynth.synthesis.algorithms.algorithm6_homotopy.homotopy_hinf`). Of them,
+        stage 2 also uses ``zeta_min``/``zeta_shift`` (the damping region over every
+        scenario: oscillatory closed-loop eigenvalues with damping ratio >= ``zeta_min``
+        measured from ``-zeta_shift``; 0 turns it off), ``margin`` (every scenario's
+        bounded-real certificate), ``progress`` (each stage's log entry) and
         ``raise_on_failure`` (raise :class:`~pssynth.errors.InfeasibleError` when a
         scenario's certificate fails; stage 1 always raises its own errors).
     iters, rounds : int
@@ -190,7 +189,8 @@ def homotopy_hinf_multi(gplants: Sequence[GeneralizedPlant], orders,
     labels : sequence of str, optional
         Scenario names for the certificate.
     **overrides
-        Any field of :class:`~pssynth.synthesis.homotopy.HomotopyOptions` by name.
+        Any field of
+        :class:`~pssynth.synthesis.algorithms.algorithm6_homotopy.HomotopyOptions` by name.
 
     Returns
     -------
@@ -397,7 +397,7 @@ def _certify_all(gplants, labels, ctrl, nominal, opts, log, t0,
 def _sector_values(loops, K, entries, shift: float, n_low: int):
     """The ``n_low`` least sector dampings (from ``shift``) of every scenario loop's
     oscillatory eigenvalues and their gradients in the free entries
-    (:func:`pssynth.synthesis.homotopy._sector_modes`)."""
+    (:func:`pssynth.synthesis.algorithms.algorithm6_homotopy._sector_modes`)."""
     vals, grads = [], []
     for lp in loops:
         modes = _sector_modes(lp, K, entries, shift)

@@ -12,9 +12,9 @@ controller K_D for every scenario plant.
    K_D (or the largest common margin, ``k_step="max_margin"``). P-steps and K-steps
    alternate while the worst tr(Gamma_s) falls by 0.1 % or more (at most 6 rounds).
 
-The certificate is per scenario (:func:`pssynth.synthesis.dynamic_of._certify`, numpy
-only): the BMI (5.35) at (Y*_s, K_D), xi_i^s, and the eigenvalues of the full closed
-loop of each scenario.
+The certificate is per scenario
+(:func:`pssynth.synthesis.algorithms.algorithm2_3_dynamic._certify`, numpy only): the BMI
+(5.35) at (Y*_s, K_D), xi_i^s, and the eigenvalues of the full closed loop of each scenario.
 """
 
 from __future__ import annotations
@@ -26,10 +26,10 @@ from typing import Sequence
 import numpy as np
 
 from pssynth.errors import InfeasibleError
-from pssynth.synthesis import _decentral as dc
-from pssynth.synthesis.dynamic_of import (DynamicOFResult, DynamicOptions, _certify,
-                                          _check_k_step, _design, _kstep_bmi, _orders,
-                                          _tf_coeffs, _validate, _xi_vector)
+from pssynth.synthesis.algorithms import _decentral as dc
+from pssynth.synthesis.algorithms.algorithm2_3_dynamic import (
+    DynamicOFResult, DynamicOptions, _certify, _check_k_step, _design, _kstep_bmi, _orders,
+    _tf_coeffs, _validate, _xi_vector)
 from pssynth.synthesis.plant import (InterconnectedPlant, check_scenario_set,
                                      scenario_labels)
 from pssynth.synthesis.results import Certificate, package_versions
@@ -139,9 +139,9 @@ def _algorithm_ii_each(plants, labels, nc, xi_v, o: DynamicOptions, log: list):
 
     Returns ``(Ys, es, cands, no_y)``: per scenario its Lyapunov matrix Y*_s (None
     without one) and its extended data (prepared once, in
-    :func:`~pssynth.synthesis.dynamic_of._design`, and shared with steps 2-3), the
-    scenarios' own certified K_D (in the alpha-shifted coordinates) and the messages of
-    the scenarios without Y*_s."""
+    :func:`~pssynth.synthesis.algorithms.algorithm2_3_dynamic._design`, and shared with
+    steps 2-3), the scenarios' own certified K_D (in the alpha-shifted coordinates) and the
+    messages of the scenarios without Y*_s."""
     Ys, es, cands, no_y = [], [], [], []
     for p, lab in zip(plants, labels):
         def prog(entry, lab=lab):
@@ -217,9 +217,10 @@ def _pk_rounds(es, Qs, start, gams, o: DynamicOptions, kw: dict, log: list):
 
 
 def _certify_all(plants, es, Qs, gams, labels, Kb, o: DynamicOptions, xi_v):
-    """Per-scenario certificates (:func:`~pssynth.synthesis.dynamic_of._certify`, numpy
-    only) and their conjunction. Returns ``(certificate, per, certs, ctrl, xi_least,
-    worst, fails)``."""
+    """Per-scenario certificates
+    (:func:`~pssynth.synthesis.algorithms.algorithm2_3_dynamic._certify`, numpy only) and
+    their conjunction. Returns ``(certificate, per, certs, ctrl, xi_least, worst,
+    fails)``."""
     per, certs = [], []
     ctrl = None
     for p, e, Y, g, lab in zip(plants, es, Qs, gams, labels):
@@ -265,14 +266,16 @@ def dynamic_output_feedback_multi(plants: Sequence[InterconnectedPlant], orders,
     orders : int or sequence of int
         Controller order n_ci per subsystem.
     options : DynamicOptions, optional
-        As in :func:`~pssynth.synthesis.dynamic_of.dynamic_output_feedback`;
-        ``time_limit_s`` is per scenario's Algorithm II, ``progress`` is called with
-        each Algorithm II iteration's log entry (with its ``scenario``),
-        ``raise_on_failure`` raises :class:`~pssynth.errors.InfeasibleError` on failure.
+        As in
+        :func:`~pssynth.synthesis.algorithms.algorithm2_3_dynamic.dynamic_output_feedback`;
+        ``time_limit_s`` is per scenario's Algorithm II, ``progress`` is called with each
+        Algorithm II iteration's log entry (with its ``scenario``), ``raise_on_failure``
+        raises :class:`~pssynth.errors.InfeasibleError` on failure.
     labels : sequence of str, optional
         Scenario names in the certificate.
     **overrides
-        Any field of :class:`~pssynth.synthesis.dynamic_of.DynamicOptions` by name.
+        Any field of
+        :class:`~pssynth.synthesis.algorithms.algorithm2_3_dynamic.DynamicOptions` by name.
 
     Returns
     -------

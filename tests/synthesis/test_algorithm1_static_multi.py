@@ -1,4 +1,5 @@
-"""Multi-model Algorithm I: one F_D for several scenario plants (static_multi)."""
+"""Multi-model Algorithm I: one F_D for several scenario plants
+(algorithms/algorithm1_static_multi.py)."""
 
 import numpy as np
 import pytest
@@ -6,9 +7,10 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from pssynth.errors import InfeasibleError, SynthesisInputError
+from pssynth.synthesis.algorithms.algorithm1_static import static_output_feedback
+from pssynth.synthesis.algorithms.algorithm1_static_multi import (
+    static_output_feedback_multi)
 from pssynth.synthesis.plant import InterconnectedPlant
-from pssynth.synthesis.static_of import static_output_feedback
-from pssynth.synthesis.static_multi import static_output_feedback_multi
 
 
 def _sub2(a, c, b=1.0):

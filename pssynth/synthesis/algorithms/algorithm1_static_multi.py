@@ -15,8 +15,9 @@ Lyapunov matrices differ, so this is less conservative than one common Lyapunov 
 Each scenario's LMI proves robust stability of that scenario's interconnected plant for
 its own bounds xi_i^s = (gamma_i^s)^-1/2 (eq. 5.2).
 
-The certificate is per scenario (:func:`pssynth.synthesis.static_of._certify`, in numpy
-without the solver) and the result's certificate is their conjunction.
+The certificate is per scenario
+(:func:`pssynth.synthesis.algorithms.algorithm1_static._certify`, in numpy without the
+solver) and the result's certificate is their conjunction.
 """
 
 from __future__ import annotations
@@ -27,16 +28,14 @@ from typing import Sequence
 import numpy as np
 
 from pssynth.errors import InfeasibleError, SynthesisInputError
-from pssynth.synthesis import _decentral as dc
+from pssynth.synthesis.algorithms import _decentral as dc
+from pssynth.synthesis.algorithms.algorithm1_static import (
+    StaticOFResult, _alpha_margin, _certify, _diagnose, _extract, _gain_bounds, _loginfo,
+    _pattern, _prepare, _resolve_U, _route, _solve_lmi, _solver_version, _U_blocks,
+    _xi_vector, controller_from_F, lmi_size, static_output_feedback)
 from pssynth.synthesis.plant import (InterconnectedPlant, check_scenario_set,
                                      require_continuous, scenario_labels)
 from pssynth.synthesis.results import Certificate, package_versions
-from pssynth.synthesis.static_of import (StaticOFResult, _alpha_margin, _certify,
-                                         _diagnose, _extract, _gain_bounds, _loginfo,
-                                         _pattern, _prepare, _resolve_U, _route,
-                                         _solve_lmi, _solver_version, _U_blocks,
-                                         _xi_vector, controller_from_F, lmi_size,
-                                         static_output_feedback)
 
 __all__ = ["static_output_feedback_multi"]
 
@@ -125,8 +124,9 @@ def static_output_feedback_multi(plants: Sequence[InterconnectedPlant], *, U=Non
         The scenario plants, same partition and the same C_D; plants[0] is the nominal
         one (it chooses U for ``U="state_feedback"``).
     U, xi_min, gain_bounds, alpha, pattern, margin, solver, solver_options
-        As in :func:`~pssynth.synthesis.static_of.static_output_feedback`, for every
-        scenario (the gain bounds (5.20) bound L_D and every Q_D^s).
+        As in
+        :func:`~pssynth.synthesis.algorithms.algorithm1_static.static_output_feedback`, for
+        every scenario (the gain bounds (5.20) bound L_D and every Q_D^s).
     raise_on_failure : bool
         Raise :class:`~pssynth.errors.InfeasibleError` on infeasibility or a failed
         scenario certificate.

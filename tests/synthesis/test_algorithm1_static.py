@@ -1,4 +1,5 @@
-"""Algorithm I (static_of.py): certificates are re-checked here without the LMI solver."""
+"""Algorithm I (algorithms/algorithm1_static.py): certificates are re-checked here without
+the LMI solver."""
 
 from __future__ import annotations
 
@@ -8,11 +9,11 @@ from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from pssynth.errors import InfeasibleError, SynthesisInputError
-from pssynth.synthesis._decentral import compress_rows
+from pssynth.synthesis.algorithms._decentral import compress_rows
+from pssynth.synthesis.algorithms.algorithm1_static import (
+    StaticOFResult, closed_loop_lmi, nominal_cover_ratio, static_output_feedback)
 from pssynth.synthesis.plant import InterconnectedPlant
 from pssynth.synthesis.results import SynthesisResult
-from pssynth.synthesis.static_of import (StaticOFResult, closed_loop_lmi,
-                                         nominal_cover_ratio, static_output_feedback)
 from pssynth.synthesis.testing import random_stabilisable_plant
 
 
