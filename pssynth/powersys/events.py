@@ -9,12 +9,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import scipy.sparse as sp
 
 from pssynth.errors import CaseDataError
+
+if TYPE_CHECKING:
+    from pssynth.powersys.case import Case
+    from pssynth.powersys.dae import DaeModel
 
 #: Kinds of the action that starts an event (the others end one: a clearing, a reclosure).
 STARTING_ACTIONS = ("fault_on", "branch_open", "load_step", "gen_trip", "input_step")
@@ -291,3 +295,34 @@ class NetworkState:
         _, labels = connected_components(g, directed=False)
         main = labels[idx[case.slack_generator.bus]]
         return [b.number for b in case.buses if labels[idx[b.number]] != main]
+
+
+def apply_action(model: DaeModel, network: NetworkState, a: Action, case: Case,
+                 w: np.ndarray) -> DaeModel:
+    """The model after the action ``a`` at the point ``w``: a new network matrix (fault,
+    branch opened or closed; an islanding trip is refused), new load set points, or a
+    tripped unit (no stator current, its controls frozen)."""
+    if a.kind in ("fault_on", "fault_off", "branch_open", "branch_close"):
+        network.apply(a)
+        if a.kind == "branch_open":
+            isl = network.islanded()
+            if isl:
+                raise CaseDataError(f"BranchTrip {a.target!r} at {a.t_s} s islands buses {isl}; "
+                                    "islanding is not supported", field="BranchTrip.name",
+                                    value=a.target)
+        return model.with_network(network.matrix())
+    if a.kind == "load_step":
+        b, pos = model.block_of("load", a.target)
+        dp, dq = a.value
+        return model.with_params("load", b.kernel.model, a.target,
+                                 p0=b.params["p0"][pos] + dp / case.base_mva,
+                                 q0=b.params["q0"][pos] + dq / case.base_mva)
+    if a.kind == "gen_trip":
+        # the breaker opens (no stator current) and the unit's controls go inert: its
+        # exciter, governor and PSS states hold their values from the trip on
+        b, _ = model.block_of("machine", a.target)
+        model = model.with_params("machine", b.kernel.model, a.target, on=0.0)
+        own = tuple(f"{a.target}.{dev}." for dev in ("exc", "gov", "pss"))
+        ctrl = [k for k, nm in enumerate(model.names[:model.n]) if nm.startswith(own)]
+        return model.with_frozen(np.array(ctrl, dtype=np.int64), w) if ctrl else model
+    raise AssertionError(a.kind)  # pragma: no cover

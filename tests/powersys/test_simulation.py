@@ -230,12 +230,12 @@ def test_trajectory_and_linear_model_pickle():
 
 
 def test_sparse_lu_path_agrees_with_the_dense_one(monkeypatch):
-    import pssynth.powersys.simulation as sim
+    import pssynth.powersys.integrator_step as step
 
     c, pf = case_pf("two-area-weak")         # with regulator limits hit and left
     ev = [Fault(bus=6, t_on_s=0.2, duration_s=0.15)]
     dense = simulate(c, pf, events=ev, t_end_s=3.0)
-    monkeypatch.setattr(sim, "DENSE_MAX", 0)
+    monkeypatch.setattr(step, "DENSE_MAX", 0)
     sparse = simulate(c, pf, events=ev, t_end_s=3.0)
     assert sparse.t_s.shape == dense.t_s.shape
     assert np.max(np.abs(sparse.w - dense.w)) < 1e-6

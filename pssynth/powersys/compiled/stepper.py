@@ -1,8 +1,9 @@
 """The ordinary steps of the trapezoidal integrator in compiled code.
 
 :func:`advance` runs steps of :func:`pssynth.powersys.simulation.integrate`, fixed or
-with step control: the quartic predictor of ``_History``, the simplified Newton
-iteration of ``_Integrator.newton`` (the same convergence test, quick exit,
+with step control (the Python step is :mod:`pssynth.powersys.integrator_step`): the
+quartic predictor of ``_History``, the simplified Newton iteration of
+``_Integrator.newton`` (the same convergence test, quick exit,
 contraction-driven and proactive Jacobian refreshes), the local error estimate with its
 rejections and step changes, and the step's bookkeeping. It stops *before* any step
 that is not ordinary and returns why, leaving that step to the Python integrator:
@@ -46,7 +47,7 @@ N_FS, N_ST = 4, 10
 
 
 class Options(NamedTuple):
-    """The integrator's constants (``simulation._RHO_REFRESH`` etc.) and tolerances."""
+    """The integrator's constants (``integrator_step._RHO_REFRESH`` etc.) and tolerances."""
 
     tol: float
     max_it: int
@@ -235,7 +236,7 @@ def _limits_ok(lim, zc, F1):
 
 @njit(cache=True)
 def _error_estimate(o, s, k, t1, zc, zq, nx):
-    """Local error of the step to ``t1`` (``simulation._error_estimate``): corrector
+    """Local error of the step to ``t1`` (``integrator_step._error_estimate``): corrector
     minus the quadratic predictor, times the error constant of the step sequence."""
     ht = s.hist_t
     ta, tb, tc = ht[k - 3], ht[k - 2], ht[k - 1]
@@ -300,8 +301,8 @@ def advance(cp, lu, lim, o, s, t, h, t_stop):
     updated in place for the steps taken.
 
     With ``o.step_control`` the step follows the local error estimate of
-    ``simulation._error_estimate`` (rejection, growth at most ``o.fac_max``, none right
-    after a rejection) and a step whose Jacobian went stale makes the next one start
+    ``integrator_step._error_estimate`` (rejection, growth at most ``o.fac_max``, none
+    right after a rejection) and a step whose Jacobian went stale makes the next one start
     from a fresh linearization (``o.sticky_its``), as in ``integrate``."""
     n, nx = cp.n, cp.nx
     fs, st = s.fs, s.st
