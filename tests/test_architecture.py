@@ -12,14 +12,19 @@ import pssynth
 PKG = Path(pssynth.__file__).parent
 
 
-def _imports(path: Path) -> set[str]:
+def _imports(path: Path, packages: tuple[str, ...] = ()) -> set[str]:
+    """The modules ``path`` imports; ``from P import m`` counts as ``P.m`` for the
+    packages P in ``packages`` (``from pssynth.synthesis import lmi``)."""
     tree = ast.parse(path.read_text(encoding="utf-8"))
     out = set()
     for node in ast.walk(tree):
         if isinstance(node, ast.Import):
             out.update(a.name for a in node.names)
         elif isinstance(node, ast.ImportFrom) and node.module:
-            out.add(node.module)
+            if node.module in packages:
+                out.update(f"{node.module}.{a.name}" for a in node.names)
+            else:
+                out.add(node.module)
     return out
 
 
@@ -57,24 +62,8 @@ def test_powersys_uses_only_the_plain_plant_types_of_synthesis():
         assert not hits, f"{f.name} imports {hits}"
 
 
-def _modules_imported(path: Path) -> set[str]:
-    """The modules ``path`` imports, ``from package import module`` counted as
-    ``package.module`` (``from pssynth.synthesis import lmi``)."""
-    tree = ast.parse(path.read_text(encoding="utf-8"))
-    out = set()
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Import):
-            out.update(a.name for a in node.names)
-        elif isinstance(node, ast.ImportFrom) and node.module:
-            if node.module in ("pssynth.synthesis", "pssynth.synthesis.algorithms"):
-                out.update(f"{node.module}.{a.name}" for a in node.names)
-            else:
-                out.add(node.module)
-    return out
-
-
-#: The building blocks of ``pssynth.synthesis`` (its top-level modules) an algorithm may
-#: use besides the other algorithm modules; anything else of the package it may not.
+#: The package-wide basics an algorithm may use besides the building blocks of
+#: ``pssynth.synthesis`` (its top-level modules) and the other algorithm modules.
 _BLOCK_PREFIXES = ("pssynth.errors", "pssynth.options", "pssynth.fileio")
 
 
@@ -92,7 +81,7 @@ def test_algorithms_import_only_building_blocks_and_other_algorithms():
               if f.stem != "__init__"}
     bad = {}
     for f in algorithms:
-        for m in _modules_imported(f):
+        for m in _imports(f, ("pssynth.synthesis", "pssynth.synthesis.algorithms")):
             if not m.startswith("pssynth") or m.startswith(_BLOCK_PREFIXES):
                 continue
             if not (m.startswith("pssynth.synthesis.algorithms") or m in blocks):
@@ -101,5 +90,6 @@ def test_algorithms_import_only_building_blocks_and_other_algorithms():
     for f in sorted((PKG / "synthesis").glob("*.py")):
         if f.stem == "__init__":
             continue
-        hits = {m for m in _imports(f) if m.startswith("pssynth.synthesis.algorithms")}
+        hits = {m for m in _imports(f, ("pssynth.synthesis",))
+                if m.startswith("pssynth.synthesis.algorithms")}
         assert not hits, f"building block {f.name} imports algorithms {hits}"

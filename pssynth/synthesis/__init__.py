@@ -46,6 +46,21 @@ Riccati H-inf          hinfsyn_riccati          hinf                     Chapter
 Riccati gamma*         riccati_optimum          riccati                  Chapter 4 reference
 =====================  =======================  =======================  ===========================
 
+Margins (one vocabulary; the constants live in :mod:`pssynth.synthesis.lmi`):
+
+- ``margin`` (Algorithms I-V, the full-order LMI designs): the strictness of an LMI
+  handed to the SDP solver, "X < 0" imposed as "X <= -margin I". Its default is
+  ``lmi.DEFAULT_MARGIN`` (1e-7, 10x Clarabel's tolerances) where the certificate does
+  not rest on the LMI's value (full-order H-inf / H2, IV + V: independent norms and a
+  bounded-real P from the Riccati equation, required to hold with ``margin`` too), and
+  ``lmi.CERTIFIED_LMI_MARGIN`` (1e-6) in I-III, whose certificate is the LMI itself
+  re-evaluated in numpy at a tenth of the margin (still 10x the solver's tolerance);
+- ``brl_margin`` (Algorithm VI and its multi-model form): the least margin
+  -max eig Phi(K, P~) of the bounded-real inequality, imposed by the package's own
+  barrier K-step and checked in numpy on a Riccati certificate; no SDP solver is
+  involved, so it is ``lmi.BRL_MARGIN`` (1e-9);
+- ``Certificate.margin``: the threshold the certificate applied (margin / 10 in I-III).
+
 Containers and checks:
 
 - plants: :class:`InterconnectedPlant`, :class:`GeneralizedPlant` (optional sampling

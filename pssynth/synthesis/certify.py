@@ -51,6 +51,19 @@ def state_feedback_plant(g: GeneralizedPlant) -> GeneralizedPlant:
                            partition=None)
 
 
+def _sized_controller(controller, n_in: int, n_out: int, in_what: str = "",
+                      out_what: str = ""):
+    """``controller`` as a state-space controller, checked to have ``n_in`` inputs and
+    ``n_out`` outputs."""
+    K = as_controller(controller)
+    if K.n_inputs != n_in or K.n_outputs != n_out:
+        raise SynthesisInputError(
+            f"controller: expected {n_in} inputs{in_what} and {n_out} outputs{out_what}, "
+            f"got {K.n_inputs} and {K.n_outputs}", field="controller",
+            expected=(n_out, n_in), got=(K.n_outputs, K.n_inputs))
+    return K
+
+
 def closed_loop(g: GeneralizedPlant, controller, *, as_statespace: bool = False):
     """Lower LFT F_l(P, K) of the generalized plant with a (dynamic) controller.
 
@@ -75,12 +88,7 @@ def closed_loop(g: GeneralizedPlant, controller, *, as_statespace: bool = False)
     SynthesisInputError
         Wrong controller sizes, or an ill-posed loop (I - D_k D22 singular).
     """
-    K = as_controller(controller)
-    if K.n_inputs != g.ny or K.n_outputs != g.nu:
-        raise SynthesisInputError(
-            f"controller: expected {g.ny} inputs (y) and {g.nu} outputs (u), got "
-            f"{K.n_inputs} and {K.n_outputs}", field="controller",
-            expected=(g.nu, g.ny), got=(K.n_outputs, K.n_inputs))
+    K = _sized_controller(controller, g.ny, g.nu, " (y)", " (u)")
     Ak, Bk, Ck, Dk = K.A, K.B, K.C, K.D
     R = np.eye(g.nu) - Dk @ g.D22
     S = np.eye(g.ny) - g.D22 @ Dk
@@ -113,12 +121,7 @@ def interconnected_closed_loop(plant: InterconnectedPlant, controller, *,
     matrix E = [I; 0] by which the interconnection h enters, and Htil = [H_1; ...; H_N]
     padded with zero columns for the controller states.
     """
-    K = as_controller(controller)
-    if K.n_inputs != plant.q or K.n_outputs != plant.m:
-        raise SynthesisInputError(
-            f"controller: expected {plant.q} inputs and {plant.m} outputs, got "
-            f"{K.n_inputs} and {K.n_outputs}", field="controller",
-            expected=(plant.m, plant.q), got=(K.n_outputs, K.n_inputs))
+    K = _sized_controller(controller, plant.q, plant.m)
     A0 = plant.A if include_M else plant.A_D
     B, C = plant.B, plant.C
     nc = K.order

@@ -570,9 +570,12 @@ def _reconstruct_Pcl(X, Y):
     return (P + P.T) / 2
 
 
-def _closed_loop_brl(g: GeneralizedPlant, A, P, Kvar, gam, nc, alpha=0.0):
-    """BRL matrix (4.25)/(4.26) of the closed loop with K = [[Ac, Bc], [Cc, Dc]],
-    affine in K for fixed P (eqs. 4.21-4.24)."""
+def _augmented(g: GeneralizedPlant, A, nc, alpha=0.0):
+    """The plant augmented with nc controller states (eqs. 4.21-4.24), so that the closed
+    loop with K = [[Ac, Bc], [Cc, Dc]] is affine in K: A_cl = A0 + B0 K C0, B_cl = B1 +
+    B0 K D21, C_cl = C1 + D12 K C0, D_cl = D11 + D12 K D21 (``A`` in place of g.A, e.g.
+    shifted; ``alpha`` on the controller states). Returns (A0, B0, C0, B1, C1, D12,
+    D21)."""
     n, nw, nu, nz, ny = g.n, g.nw, g.nu, g.nz, g.ny
     A0 = np.block([[A, np.zeros((n, nc))], [np.zeros((nc, n)), alpha * np.eye(nc)]])
     B0 = np.block([[np.zeros((n, nc)), g.B2], [np.eye(nc), np.zeros((nc, nu))]])
@@ -581,6 +584,14 @@ def _closed_loop_brl(g: GeneralizedPlant, A, P, Kvar, gam, nc, alpha=0.0):
     C1 = np.hstack([g.C1, np.zeros((nz, nc))])
     D12 = np.hstack([np.zeros((nz, nc)), g.D12])
     D21 = np.vstack([np.zeros((nc, nw)), g.D21])
+    return A0, B0, C0, B1, C1, D12, D21
+
+
+def _closed_loop_brl(g: GeneralizedPlant, A, P, Kvar, gam, nc, alpha=0.0):
+    """BRL matrix (4.25)/(4.26) of the closed loop with K = [[Ac, Bc], [Cc, Dc]],
+    affine in K for fixed P (eqs. 4.21-4.24)."""
+    nw, nz = g.nw, g.nz
+    A0, B0, C0, B1, C1, D12, D21 = _augmented(g, A, nc, alpha)
     Acl = A0 + B0 @ Kvar @ C0
     Bcl = B1 + B0 @ Kvar @ D21
     Ccl = C1 + D12 @ Kvar @ C0
@@ -608,13 +619,7 @@ def _controller_lmi(g, A, P, gamma, margin, solver, solver_options, least_norm, 
     R = np.linalg.cholesky(P)
     Ti = R.T                      # T^-1 with T = R^-T
     T_ = np.linalg.inv(R.T)
-    A0 = np.block([[A, np.zeros((n, nc))], [np.zeros((nc, n)), alpha * np.eye(nc)]])
-    B0 = np.block([[np.zeros((n, nc)), g.B2], [np.eye(nc), np.zeros((nc, nu))]])
-    C0 = np.block([[np.zeros((nc, n)), np.eye(nc)], [g.C2, np.zeros((ny, nc))]])
-    B1 = np.vstack([g.B1, np.zeros((nc, nw))])
-    C1 = np.hstack([g.C1, np.zeros((nz, nc))])
-    D12 = np.hstack([np.zeros((nz, nc)), g.D12])
-    D21 = np.vstack([np.zeros((nc, nw)), g.D21])
+    A0, B0, C0, B1, C1, D12, D21 = _augmented(g, A, nc, alpha)
     K = cp.Variable((nc + nu, nc + ny), name="K")
     Acl = Ti @ A0 @ T_ + (Ti @ B0) @ K @ (C0 @ T_)
     Bcl = Ti @ B1 + (Ti @ B0) @ K @ D21

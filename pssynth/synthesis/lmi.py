@@ -16,10 +16,23 @@
 Notes
 -----
 Strict inequalities (eq. 4.11, Lemma 4.2, Theorem 4.2) are implemented as
-``X << -margin*I``; the default margin 1e-7 is 10x the Clarabel tolerances used here
-(1e-8; 1e-9 was tried and made Clarabel fail more often near the optimum). cvxpy's
-``>>`` constrains the symmetric part, so every block matrix here is built symmetric so
-that the numpy check evaluates the same matrix.
+``X << -margin*I``. The margins of the package (one vocabulary, see
+:mod:`pssynth.synthesis`):
+
+- :data:`DEFAULT_MARGIN` (1e-7, 10x the Clarabel tolerances used here, 1e-8; 1e-9 was
+  tried and made Clarabel fail more often near the optimum): the strictness of an LMI
+  solved by an SDP solver whose certificate does not rest on the LMI's value (the
+  full-order H-inf / H2 designs, Algorithms IV + V: their certificates are independent
+  norms and a bounded-real P from the Riccati equation);
+- :data:`CERTIFIED_LMI_MARGIN` (1e-6): the same strictness where the LMI at the solver's
+  point *is* the certificate (Algorithms I-III): it is re-evaluated in numpy and must
+  hold with a tenth of the margin, which stays 10x above the solver's tolerance;
+- :data:`BRL_MARGIN` (1e-9): the least margin -max eig Phi of a bounded-real inequality
+  that no SDP solver touches (Algorithm VI: the package's own barrier K-step and a
+  Riccati certificate checked in numpy), so no solver tolerance to stay above.
+
+cvxpy's ``>>`` constrains the symmetric part, so every block matrix here is built
+symmetric so that the numpy check evaluates the same matrix.
 """
 
 from __future__ import annotations
@@ -35,12 +48,18 @@ import scipy.linalg as sla
 from pssynth.errors import InfeasibleError, SynthesisInputError
 from pssynth.synthesis.plant import GeneralizedPlant, block_diag
 
-__all__ = ["DEFAULT_MARGIN", "sym", "sym_bmat", "schur_complement", "null_space_basis",
+__all__ = ["DEFAULT_MARGIN", "CERTIFIED_LMI_MARGIN", "BRL_MARGIN", "sym", "sym_bmat",
+           "schur_complement", "null_space_basis",
            "block_null_space", "block_diag_variable", "NamedLMI", "posdef", "negdef",
            "resolve_solver", "solver_version", "default_tolerances", "SolveInfo",
            "solve_problem", "CompiledProblem", "StateScaling", "min_eig"]
 
+#: Strictness of an SDP-solved LMI (``X << -margin I``) certified independently of it.
 DEFAULT_MARGIN = 1e-7
+#: Strictness of an SDP-solved LMI that is its own certificate (checked at a tenth of it).
+CERTIFIED_LMI_MARGIN = 1e-6
+#: Least margin of a bounded-real inequality solved and checked without an SDP solver.
+BRL_MARGIN = 1e-9
 
 # ------------------------------------------------------------------------ block matrices
 

@@ -34,7 +34,8 @@ _LOG = logging.getLogger(__name__)
 
 __all__ = ["hinf_norm", "hinf_peak", "hinf_norm_verified", "hinf_norm_hamiltonian",
            "hinf_norm_slycot", "h2_norm",
-           "spectral_abscissa", "spectral_radius", "eig_left_right", "damping_ratios", "least_damping", "freqresp_sigma_max",
+           "spectral_abscissa", "spectral_radius", "eig_left_right", "damping_ratios",
+           "damping_sensitivities", "least_damping", "freqresp_sigma_max",
            "have_slycot", "as_abcd"]
 
 
@@ -137,6 +138,28 @@ def damping_ratios(eigs) -> np.ndarray:
     with np.errstate(invalid="ignore", divide="ignore"):
         z = np.where(mag > 0, -ev.real / np.where(mag > 0, mag, 1.0), 0.0)
     return z
+
+
+def damping_sensitivities(lam, dlam) -> tuple[np.ndarray, np.ndarray]:
+    """Damping ratios of eigenvalues and their first-order changes.
+
+    Parameters
+    ----------
+    lam : (k,) complex array
+        Eigenvalues lambda = x + jy (none at 0).
+    dlam : (k, p) complex array
+        Their derivatives in p parameters (e.g. from the left and right eigenvectors,
+        d lambda = w^H dA v / w^H v).
+
+    Returns
+    -------
+    zeta, dzeta : (k,) and (k, p) arrays
+        zeta = -x / |lambda| and d zeta = (-y^2 dx + x y dy) / |lambda|^3.
+    """
+    lam, dlam = np.asarray(lam), np.asarray(dlam)
+    x, y, r = lam.real, lam.imag, np.abs(lam)
+    return -x / r, ((-y ** 2 / r ** 3)[:, None] * dlam.real
+                    + (x * y / r ** 3)[:, None] * dlam.imag)
 
 
 def least_damping(sys_or_A, *, oscillatory_only: bool = False,

@@ -1,4 +1,5 @@
-"""Random interconnected plants with a known decentralized stabiliser (tests, benchmarks).
+"""Random interconnected plants with a known decentralized stabiliser (tests, benchmarks),
+and the small plant of the algorithms' examples (:func:`two_unstable_stations`).
 
 The plants are built *closed loop first*: pick the local controllers and the stable
 local closed loops, then back-solve the open-loop A_i; finally add an interconnection M
@@ -17,7 +18,20 @@ import numpy as np
 from pssynth.synthesis.plant import InterconnectedPlant, block_diag
 from pssynth.synthesis.results import DecentralizedController, StateSpaceController
 
-__all__ = ["KnownStabilised", "random_stabilisable_plant"]
+__all__ = ["KnownStabilised", "random_stabilisable_plant", "two_unstable_stations"]
+
+
+def two_unstable_stations(a: float = 1.0, coupling: float = 0.1) -> InterconnectedPlant:
+    """Two first-order stations x_i' = a x_i + coupling x_j + u_i, y_i = x_i (unstable for
+    a > 0): the plant of the examples in the algorithms' docstrings.
+
+    Examples
+    --------
+    >>> two_unstable_stations().A.tolist()
+    [[1.0, 0.1], [0.1, 1.0]]
+    """
+    return InterconnectedPlant(A=[[a, coupling], [coupling, a]], B=np.eye(2), C=np.eye(2),
+                               partition=((1, 1, 1), (1, 1, 1)))
 
 
 @dataclass(frozen=True)

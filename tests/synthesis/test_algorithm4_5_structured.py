@@ -22,9 +22,10 @@ from ._randplants import random_interconnected
 
 # ----------------------------------------------------------------------------- helpers
 
-def test_barrier_matches_cvxpy_on_a_random_lmi():
-    rng = np.random.default_rng(3)
-    s, m = 12, 5
+def _random_lmi(seed, s, m):
+    """G0 + sum_i x_i sym(u_i v_i') + x_m I > 0 with random G0, u_i, v_i (s x s, m + 1
+    unknowns), the cost x_m and a strictly feasible start. Returns (blk, c, x0, U, V, G0)."""
+    rng = np.random.default_rng(seed)
     U, V = rng.standard_normal((s, m)), rng.standard_normal((s, m))
     G0 = np.eye(s) + 0.2 * (lambda M: M + M.T)(rng.standard_normal((s, s)))
     blk = LMIBlock(G0)
@@ -32,8 +33,14 @@ def test_barrier_matches_cvxpy_on_a_random_lmi():
         blk.add_rank2(i, U[:, i], V[:, i])
     blk.add_dense(m, np.eye(s))
     c = np.r_[np.zeros(m), 1.0]
-    reg = np.r_[np.full(m, 0.02), 0.0]
     x0 = np.r_[np.zeros(m), 1 - min_eig(G0)]
+    return blk, c, x0, U, V, G0
+
+
+def test_barrier_matches_cvxpy_on_a_random_lmi():
+    s, m = 12, 5
+    blk, c, x0, U, V, G0 = _random_lmi(3, s, m)
+    reg = np.r_[np.full(m, 0.02), 0.0]
     res = solve_barrier(c, [blk], x0, reg=reg)
     x = cp.Variable(m + 1)
     G = G0 + sum(x[i] * (np.outer(U[:, i], V[:, i]) + np.outer(V[:, i], U[:, i]))
@@ -237,16 +244,8 @@ def test_unstabilisable_plant_is_an_honest_failure():
 
 
 def test_barrier_keeps_bounds_and_equalities_and_stops_at_a_target():
-    rng = np.random.default_rng(4)
     s, m = 10, 4
-    U, V = rng.standard_normal((s, m)), rng.standard_normal((s, m))
-    G0 = np.eye(s) + 0.2 * (lambda M: M + M.T)(rng.standard_normal((s, s)))
-    blk = LMIBlock(G0)
-    for i in range(m):
-        blk.add_rank2(i, U[:, i], V[:, i])
-    blk.add_dense(m, np.eye(s))
-    c = np.r_[np.zeros(m), 1.0]
-    x0 = np.r_[np.zeros(m), 1 - min_eig(G0)]
+    blk, c, x0, _, _, _ = _random_lmi(4, s, m)
     lo, hi = np.r_[np.full(m, -0.5), -np.inf], np.r_[np.full(m, 0.5), np.inf]
     A_eq = np.r_[1.0, -1.0, np.zeros(m - 1)][None, :]
     res = solve_barrier(c, [blk], x0, lower=lo, upper=hi, reg=np.r_[np.full(m, 0.02), 0.0],

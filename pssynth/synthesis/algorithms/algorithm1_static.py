@@ -38,6 +38,7 @@ import numpy as np
 from pssynth.errors import InfeasibleError, SynthesisInputError
 from pssynth.synthesis import _blocklmi as bl
 from pssynth.synthesis.algorithms import _decentral as dc
+from pssynth.synthesis.lmi import CERTIFIED_LMI_MARGIN
 from pssynth.synthesis.plant import InterconnectedPlant, require_continuous
 from pssynth.synthesis.results import (Certificate, DecentralizedController,
                                        StateSpaceController, SynthesisResult,
@@ -253,6 +254,26 @@ def _alpha_margin(alpha, margin) -> tuple[float, float]:
     return alpha, margin
 
 
+def _inputs(plant, *, U, alpha, margin, xi_min, gain_bounds, pattern, scaling, solver,
+            solver_options):
+    """The validated inputs of a design on ``plant`` (for the multi-model form, the first
+    scenario's) and the solver for its LMI's size.
+
+    Returns ``(alpha, margin, xi_v, gain_bounds, pattern, solver name, solver options,
+    settings)``, the settings recording U, xi_min, the gain bounds, alpha, the pattern
+    and the margin."""
+    alpha, margin = _alpha_margin(alpha, margin)
+    xi_v = _xi_vector(xi_min, plant.N)
+    gb = _gain_bounds(gain_bounds)
+    P = _pattern(plant, pattern)
+    d_probe = _prepare(plant, _U_blocks(plant, None), P, scaling)
+    name, opts = _route(solver, solver_options, lmi_size(d_probe))
+    settings = {"U": "C_D'" if U is None else (U if isinstance(U, str) else "given"),
+                "xi_min": None if xi_v is None else tuple(xi_v), "gain_bounds": gb,
+                "alpha": alpha, "pattern": P, "margin": margin}
+    return alpha, margin, xi_v, gb, P, name, opts, settings
+
+
 def _resolve_U(plant, U, P, scaling, *, alpha, xi_min, margin, name, opts, log):
     """The clustering blocks U_i of eq. (5.15): given, C_D' (None) or from the
     state-feedback LMI of Theorem 5.1 (``"state_feedback"``), checked."""
@@ -420,7 +441,8 @@ def apply_coordinates(plant: InterconnectedPlant, Ts) -> InterconnectedPlant:
     return out
 
 
-def local_feasible(plant: InterconnectedPlant, U=None, *, margin: float = 1e-6) -> list:
+def local_feasible(plant: InterconnectedPlant, U=None, *,
+                   margin: float = CERTIFIED_LMI_MARGIN) -> list:
     """Per station: is the local LMI (5.19) with H = 0 (the station alone) feasible
     with this U? Small Clarabel problems; a necessary condition of the full LMI
     (with gamma_i free, (5.19) needs Psi_i < 0 for every i)."""
@@ -836,7 +858,8 @@ def _certify(plant, Qorig, F, gam, *, alpha, xi_min, gain_bounds, margin, patter
 
 def static_output_feedback(plant: InterconnectedPlant, *, U=None, xi_min=None,
                            gain_bounds=None, alpha: float = 0.0, pattern=None,
-                           margin: float = 1e-6, solver=None, raise_on_failure: bool = True,
+                           margin: float = CERTIFIED_LMI_MARGIN, solver=None,
+                           raise_on_failure: bool = True,
                            scaling=None, solver_options: dict | None = None,
                            ) -> StaticOFResult:
     """Robust decentralized static output feedback (Algorithm I, Section 5.2).
@@ -877,7 +900,8 @@ def static_output_feedback(plant: InterconnectedPlant, *, U=None, xi_min=None,
         that F_D = L_C (I + C_D U Q_C)^-1 keeps it exactly.
     margin : float
         Strictness margin: "< 0" is imposed as "<= -margin I". The numpy certificate
-        requires at least margin / 10.
+        requires at least margin / 10 (default
+        :data:`~pssynth.synthesis.lmi.CERTIFIED_LMI_MARGIN`).
     solver : str or dict, optional
         ``"barrier"``: the structured log-det barrier of ``_blocklmi`` (block
         variables and rank-two terms, O(s^3 + s k^2) per Newton step); a cvxpy solver
@@ -919,28 +943,20 @@ def static_output_feedback(plant: InterconnectedPlant, *, U=None, xi_min=None,
     Examples
     --------
     >>> import numpy as np
-    >>> from pssynth.synthesis.plant import InterconnectedPlant
-    >>> p = InterconnectedPlant(A=[[1.0, 0.1], [0.1, 1.0]], B=np.eye(2), C=np.eye(2),
-    ...                         partition=((1, 1, 1), (1, 1, 1)))
-    >>> r = static_output_feedback(p)
+    >>> from pssynth.synthesis.testing import two_unstable_stations
+    >>> r = static_output_feedback(two_unstable_stations())
     >>> bool(r.success), r.nominal_certified_by, bool(np.all(np.array(r.xi) > 1))
     (True, 'lyapunov', True)
     """
     t_start = time.perf_counter()
     _check_plant(plant)
-    alpha, margin = _alpha_margin(alpha, margin)
-    N = plant.N
-    xi_v = _xi_vector(xi_min, N)
-    gb = _gain_bounds(gain_bounds)
-    P = _pattern(plant, pattern)
-    d_probe = _prepare(plant, _U_blocks(plant, None), P, scaling)
-    name, opts = _route(solver, solver_options, lmi_size(d_probe))
+    alpha, margin, xi_v, gb, P, name, opts, settings = _inputs(
+        plant, U=U, alpha=alpha, margin=margin, xi_min=xi_min, gain_bounds=gain_bounds,
+        pattern=pattern, scaling=scaling, solver=solver, solver_options=solver_options)
     log: list[dict] = []
-    settings = {"U": "C_D'" if U is None else (U if isinstance(U, str) else "given"),
-                "xi_min": None if xi_v is None else tuple(xi_v), "gain_bounds": gb,
-                "alpha": alpha, "pattern": P, "margin": margin,
-                "scaling": scaling if isinstance(scaling, (str, type(None))) else "given",
-                "solver": name, "solver_options": opts}
+    settings.update({
+        "scaling": scaling if isinstance(scaling, (str, type(None))) else "given",
+        "solver": name, "solver_options": opts})
     Ub = _resolve_U(plant, U, P, scaling, alpha=alpha, xi_min=xi_v, margin=margin,
                     name=name, opts=opts, log=log)
     d = _prepare(plant, Ub, P, scaling)

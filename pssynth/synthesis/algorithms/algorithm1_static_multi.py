@@ -30,9 +30,9 @@ import numpy as np
 from pssynth.errors import InfeasibleError, SynthesisInputError
 from pssynth.synthesis.algorithms import _decentral as dc
 from pssynth.synthesis.algorithms.algorithm1_static import (
-    StaticOFResult, _alpha_margin, _certify, _diagnose, _extract, _gain_bounds, _loginfo,
-    _pattern, _prepare, _resolve_U, _route, _solve_lmi, _solver_version, _U_blocks,
-    _xi_vector, controller_from_F, lmi_size, static_output_feedback)
+    StaticOFResult, _certify, _diagnose, _extract, _inputs, _loginfo, _prepare, _resolve_U,
+    _solve_lmi, _solver_version, controller_from_F, static_output_feedback)
+from pssynth.synthesis.lmi import CERTIFIED_LMI_MARGIN
 from pssynth.synthesis.plant import (InterconnectedPlant, check_scenario_set,
                                      require_continuous, scenario_labels)
 from pssynth.synthesis.results import Certificate, package_versions
@@ -111,7 +111,8 @@ def _single(plant, label, kw) -> StaticOFResult:
 
 def static_output_feedback_multi(plants: Sequence[InterconnectedPlant], *, U=None,
                                  xi_min=None, gain_bounds=None, alpha: float = 0.0,
-                                 pattern=None, margin: float = 1e-6, solver=None,
+                                 pattern=None, margin: float = CERTIFIED_LMI_MARGIN,
+                                 solver=None,
                                  solver_options: dict | None = None,
                                  raise_on_failure: bool = True,
                                  labels: Sequence[str] | None = None) -> StaticOFResult:
@@ -142,11 +143,9 @@ def static_output_feedback_multi(plants: Sequence[InterconnectedPlant], *, U=Non
 
     Examples
     --------
-    >>> import numpy as np
-    >>> from pssynth.synthesis.plant import InterconnectedPlant
-    >>> mk = lambda a: InterconnectedPlant(A=[[a, 0.1], [0.1, a]], B=np.eye(2),
-    ...                                    C=np.eye(2), partition=((1, 1, 1), (1, 1, 1)))
-    >>> r = static_output_feedback_multi([mk(1.0), mk(1.5)])
+    >>> from pssynth.synthesis.testing import two_unstable_stations
+    >>> r = static_output_feedback_multi([two_unstable_stations(1.0),
+    ...                                   two_unstable_stations(1.5)])
     >>> bool(r.success), len(r.per_scenario)
     (True, 2)
     """
@@ -160,21 +159,14 @@ def static_output_feedback_multi(plants: Sequence[InterconnectedPlant], *, U=Non
             margin=margin, solver=solver, solver_options=solver_options,
             raise_on_failure=raise_on_failure))
     p0 = plants[0]
-    N = p0.N
-    alpha, margin = _alpha_margin(alpha, margin)
-    xi_v = _xi_vector(xi_min, N)
-    gb = _gain_bounds(gain_bounds)
-    P = _pattern(p0, pattern)
-    d_probe = _prepare(p0, _U_blocks(p0, None), P, None)
-    name, opts = _route(solver, solver_options, lmi_size(d_probe))
+    alpha, margin, xi_v, gb, P, name, opts, settings = _inputs(
+        p0, U=U, alpha=alpha, margin=margin, xi_min=xi_min, gain_bounds=gain_bounds,
+        pattern=pattern, scaling=None, solver=solver, solver_options=solver_options)
     log: list[dict] = []
     Ub = _resolve_U(p0, U, P, None, alpha=alpha, xi_min=xi_v, margin=margin, name=name,
                     opts=opts, log=log)
     ds = [_prepare(p, Ub, P, None) for p in plants]
-    settings = {"U": "C_D'" if U is None else (U if isinstance(U, str) else "given"),
-                "xi_min": None if xi_v is None else tuple(xi_v), "gain_bounds": gb,
-                "alpha": alpha, "pattern": P, "margin": margin, "solver": name,
-                "solver_options": opts, "scenarios": list(labels)}
+    settings.update({"solver": name, "solver_options": opts, "scenarios": list(labels)})
 
     def attempt(xi_, gb_, alpha_, stage):
         b, info = _solve_lmi(ds, mode="output", alpha=alpha_, xi_min=xi_, gain_bounds=gb_,

@@ -42,6 +42,7 @@ from pssynth.errors import InfeasibleError, SynthesisInputError
 from pssynth.synthesis.algorithms import _decentral as dc
 from pssynth.synthesis.algorithms.algorithm1_static import (
     closed_loop_lmi, nominal_cover_ratio)
+from pssynth.synthesis.lmi import CERTIFIED_LMI_MARGIN
 from pssynth.synthesis.plant import InterconnectedPlant, require_continuous
 from pssynth.synthesis.results import (Certificate, DecentralizedController,
                                        StateSpaceController, SynthesisResult,
@@ -659,7 +660,8 @@ class DynamicOptions:
     time_limit_s : float, optional
         Wall-time limit for Algorithm II (checked between iterations).
     margin : float
-        Strictness margin ("< 0" as "<= -margin I"); the certificate needs margin / 10.
+        Strictness margin ("< 0" as "<= -margin I"); the certificate needs margin / 10
+        (default :data:`~pssynth.synthesis.lmi.CERTIFIED_LMI_MARGIN`).
     solver : str or dict, optional
         cvxpy solver (default Clarabel, tolerances 1e-8).
     progress : callable, optional
@@ -692,7 +694,7 @@ class DynamicOptions:
     max_iter: int = 50
     tol: float = 1e-6
     time_limit_s: float | None = None
-    margin: float = 1e-6
+    margin: float = CERTIFIED_LMI_MARGIN
     solver: Any = None
     progress: Callable[[dict], Any] | None = None
     raise_on_failure: bool = True
@@ -1103,11 +1105,8 @@ def dynamic_output_feedback(plant: InterconnectedPlant, orders,
 
     Examples
     --------
-    >>> import numpy as np
-    >>> from pssynth.synthesis.plant import InterconnectedPlant
-    >>> p = InterconnectedPlant(A=[[1.0, 0.1], [0.1, 1.0]], B=np.eye(2), C=np.eye(2),
-    ...                         partition=((1, 1, 1), (1, 1, 1)))
-    >>> r = dynamic_output_feedback(p, orders=[1, 0])
+    >>> from pssynth.synthesis.testing import two_unstable_stations
+    >>> r = dynamic_output_feedback(two_unstable_stations(), orders=[1, 0])
     >>> bool(r.success), r.orders
     (True, (1, 0))
     """

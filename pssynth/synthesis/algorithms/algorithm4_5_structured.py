@@ -63,6 +63,7 @@ from pssynth.options import with_overrides
 from pssynth.synthesis._closedloop import (StaticLoop, brl_are, brl_certificate,
                                            lyap_shift_P, require_decentralized_plant)
 from pssynth.synthesis._smalllmi import LMIBlock, min_eig, solve_barrier
+from pssynth.synthesis.lmi import DEFAULT_MARGIN
 from pssynth.synthesis.norms import h2_norm, hinf_norm, spectral_abscissa
 from pssynth.synthesis.plant import GeneralizedPlant, block_diag, require_continuous
 from pssynth.synthesis.results import (Certificate, DecentralizedController,
@@ -673,6 +674,20 @@ def _abscissa_descent(probs, theta, iters, target=-1e-2):
                         keep=probs[0].feasible_theta)
     return x, a
 
+def _riccati_p_step(A, B, C, D, level, alpha, eps):
+    """The P-step: the stabilising solution of the bounded-real Riccati equation of the
+    loop (A, B, C, D) at ``level`` (strictness ``eps``, degree ``alpha``), the level
+    raised by 1 % (up to five times) while there is none. Returns ``(P or None,
+    level)``."""
+    P = None
+    for _ in range(6):
+        P = brl_are(A, B, C, D, level ** 2, 1.0, alpha, eps=eps)
+        if P is not None:
+            break
+        level *= 1.01
+    return P, level
+
+
 def _descend_gamma(prob, theta, target, *, max_iter, log, progress, t0,
                    p_ladder=((1.001, 1e-7), (1.02, 1e-4), (1.1, 1e-2), (1.3, 1e-1))):
     """Alternate ARE P-steps and least-gamma K-steps until ||T_zw1|| < target.
@@ -701,13 +716,7 @@ def _descend_gamma(prob, theta, target, *, max_iter, log, progress, t0,
         A, B, C, D = prob.closed(theta, prob.hi)
         best = (theta, gcl, None, None, 0, 1.0)
         for f, eps in p_ladder:
-            P = None
-            gk = gcl * f
-            for _ in range(6):
-                P = brl_are(A, B, C, D, gk ** 2, 1.0, prob.alpha, eps=eps)
-                if P is not None:
-                    break
-                gk *= 1.01
+            P, gk = _riccati_p_step(A, B, C, D, gcl * f, prob.alpha, eps)
             if P is None:
                 continue
             blk = prob.loop.brl_block(P, G.K_const, G.entries(), prob.hi, None, 1.0,
@@ -964,7 +973,9 @@ class StructuredOptions:
         Algorithm IV iterations and its stop test tr(PQ) - n < tol n; ``tol`` is also
         the relative stop test of the H2 refinement.
     margin : float
-        Strictness margin of the LMIs (``< -margin I``).
+        Strictness margin of the LMIs (``< -margin I``; default
+        :data:`~pssynth.synthesis.lmi.DEFAULT_MARGIN`); the bounded-real certificate
+        must hold with it too.
     alg4_max_states : int
         Run Algorithm IV only if the augmented plant has at most this many states
         (full n x n LMIs are slow beyond about 40 states); otherwise go straight to the
@@ -997,7 +1008,7 @@ class StructuredOptions:
     alpha: float = 0.0
     max_iter: int = 30
     tol: float = 1e-3
-    margin: float = 1e-7
+    margin: float = DEFAULT_MARGIN
     alg4_max_states: int = 24
     refine_iter: int = 60
     lyap_bound: float = 1e5

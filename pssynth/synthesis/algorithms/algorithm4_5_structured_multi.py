@@ -39,13 +39,13 @@ import numpy as np
 
 from pssynth.errors import InfeasibleError, SynthesisInputError
 from pssynth.options import with_overrides
-from pssynth.synthesis._closedloop import brl_are
 from pssynth.synthesis._smalllmi import solve_barrier
 from pssynth.synthesis.algorithms._descent import last_point_cache
 from pssynth.synthesis.algorithms.algorithm4_5_structured import (
-    StructuredResult, _channels, _descend_norm_gradient, _Gains, _Problem, _result, _Run,
-    _stabilise, _validate, augment_with_structure, structured_h2hinf)
-from pssynth.synthesis.norms import spectral_abscissa
+    StructuredResult, _channels, _descend_norm_gradient, _Gains, _Problem, _result,
+    _riccati_p_step, _Run, _stabilise, _validate, augment_with_structure, structured_h2hinf)
+from pssynth.synthesis.lmi import DEFAULT_MARGIN
+from pssynth.synthesis.norms import damping_sensitivities, spectral_abscissa
 from pssynth.synthesis.plant import GeneralizedPlant
 from pssynth.synthesis.results import Certificate
 
@@ -150,12 +150,7 @@ def _descend_gamma_all(probs, theta, *, max_iter, log, progress, t0,
             blocks, ok = [], True
             for i, p in enumerate(probs):
                 A, B, C, D = p.closed(theta, p.hi)
-                P, gk = None, gcl * f
-                for _ in range(6):
-                    P = brl_are(A, B, C, D, gk ** 2, 1.0, p.alpha, eps=eps)
-                    if P is not None:
-                        break
-                    gk *= 1.01
+                P, _ = _riccati_p_step(A, B, C, D, gcl * f, p.alpha, eps)
                 if P is None:
                     ok = False
                     break
@@ -227,14 +222,14 @@ def _damping_and_grad(p, theta, band, n_low):
     keep = idx[np.argsort(z)[:n_low]]
     vals, grads = [], []
     for k in keep:
-        x, y, r = lam[k].real, lam[k].imag, abs(lam[k])
         dl = a[k, G.rows] * b[G.cols, k]
         if osc[k]:
-            grads.append((-y ** 2 / r ** 3) * dl.real + (x * y / r ** 3) * dl.imag)
-            vals.append(-x / r)
+            z, dz = damping_sensitivities(lam[k:k + 1], dl[None, :])
+            grads.append(dz[0])
+            vals.append(z[0])
         else:
             grads.append(-dl.real)
-            vals.append(-x)
+            vals.append(-lam[k].real)
     while len(vals) < n_low:
         vals.append(vals[-1])
         grads.append(grads[-1])
@@ -439,7 +434,7 @@ class MultiStructuredOptions:
     penalty: float = 20.0
     refine_iter: int = 60
     start_gain: np.ndarray | None = None
-    margin: float = 1e-7
+    margin: float = DEFAULT_MARGIN
     progress: Callable[[dict], None] | None = None
     raise_on_failure: bool = True
 

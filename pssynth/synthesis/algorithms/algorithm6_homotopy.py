@@ -46,7 +46,9 @@ from pssynth.synthesis._closedloop import (StaticLoop, brl_are, brl_certificate,
                                            brl_matrix, require_decentralized_plant)
 from pssynth.synthesis._smalllmi import LMIBlock, min_eig, solve_barrier
 from pssynth.synthesis.certify import closed_loop
-from pssynth.synthesis.norms import hinf_norm, hinf_peak, spectral_abscissa
+from pssynth.synthesis.lmi import BRL_MARGIN
+from pssynth.synthesis.norms import (damping_sensitivities, hinf_norm, hinf_peak,
+                                    spectral_abscissa)
 from pssynth.synthesis.plant import GeneralizedPlant, require_continuous
 from pssynth.synthesis.results import (Certificate, DecentralizedController,
                                        StateSpaceController, SynthesisResult,
@@ -461,40 +463,25 @@ def _bfgs_corrector(loop, Kof, lam, thp, entries, iters, norm_grad=None):
 
     The H-infinity norm is nonsmooth where peaks coalesce, but BFGS with a Wolfe line
     search is known to work well on such functions (the HIFOO approach); here it is
-    scipy's. Unstable trial points are given a large value, and the best point seen is
-    returned (never worse than the start). ``norm_grad`` replaces :func:`_norm_grad`.
-    Returns ``(th', norm, evaluations)``.
+    scipy's (:func:`~pssynth.synthesis.algorithms._descent.bfgs_best`). Unstable trial
+    points are given a large value, and the best point seen is returned (never worse
+    than the start). ``norm_grad`` replaces :func:`_norm_grad`. Returns ``(th', norm,
+    evaluations)``.
     """
-    import warnings
-
-    import scipy.optimize as so
+    from pssynth.synthesis.algorithms._descent import bfgs_best
     norm_grad = norm_grad or _norm_grad
-    best = {"h": float("inf"), "x": np.array(thp, float), "n": 0}
+    x0 = np.asarray(thp, float)
 
     def f(x):
-        best["n"] += 1
-        h, gr = norm_grad(loop, Kof(lam, x), entries)
-        if gr is None or not np.isfinite(h):
-            # outside the stable set: a large value, gradient back towards the best
-            big = 1e3 * (1.0 + (best["h"] if np.isfinite(best["h"]) else 1.0))
-            return big, 1e3 * (x - best["x"])
-        if h < best["h"]:
-            best["h"], best["x"] = float(h), np.array(x, float)
-        return float(h), gr
+        return norm_grad(loop, Kof(lam, x), entries)
 
-    f(np.asarray(thp, float))
-    if not np.isfinite(best["h"]) or iters <= 0 or thp.size == 0:
+    h0, g0 = f(x0)
+    stable = g0 is not None and np.isfinite(h0)
+    if not stable or iters <= 0 or thp.size == 0:
         # no descent from an unstable start (its norm is inf), or none asked for
-        h0 = best["h"] if np.isfinite(best["h"]) else float("inf")
-        return np.asarray(thp, float), h0, best["n"]
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        try:
-            so.minimize(f, np.asarray(thp, float), jac=True, method="BFGS",
-                        options={"maxiter": int(iters), "gtol": 1e-8})
-        except (ValueError, np.linalg.LinAlgError, FloatingPointError):
-            pass
-    return best["x"], best["h"], best["n"]
+        return x0, (float(h0) if stable else float("inf")), 1
+    x, h, n = bfgs_best(f, x0, iters, pull_back=True, gtol=1e-8)
+    return x, h, n + 1
 
 
 def _sector_damping(A, shift: float = 0.0) -> float:
@@ -511,20 +498,15 @@ def _sector_modes(loop: StaticLoop, K: np.ndarray, entries, shift: float):
     """The sector damping zeta = -x / |mu - s| of every oscillatory eigenvalue mu of
     A_cl (x + jy = mu - s, s = ``shift``) and its gradient in the listed entries
     (first-order eigenvalue sensitivity, :meth:`StaticLoop.eig_sensitivities`;
-    d zeta = (-y^2 dx + x y dy) / |mu - s|^3). Returns a list of (zeta, gradient) in
-    eigenvalue order."""
+    :func:`~pssynth.synthesis.norms.damping_sensitivities` of mu - s). Returns a list of
+    (zeta, gradient) in eigenvalue order."""
     lam, a, b = loop.eig_sensitivities(K)
     rows = [r for r, _ in entries]
     cols = [c for _, c in entries]
-    out = []
-    for k in range(len(lam)):
-        if lam[k].imag <= 1e-9:
-            continue
-        x, y = lam[k].real - shift, lam[k].imag
-        r = np.hypot(x, y)
-        dmu = a[k, rows] * b[cols, k]
-        out.append((-x / r, (-(y * y) * dmu.real + x * y * dmu.imag) / r ** 3))
-    return out
+    osc = np.flatnonzero(lam.imag > 1e-9)
+    dmu = a[osc][:, rows] * b[cols][:, osc].T
+    z, dz = damping_sensitivities(lam[osc] - shift, dmu)
+    return list(zip(z, dz))
 
 
 def _damping_penalty(loop: StaticLoop, K: np.ndarray, entries, zeta_min: float,
@@ -775,8 +757,12 @@ class HomotopyOptions:
         least step before the level is raised or the run stops (Remark 5.10).
     max_steps : int
         Maximum number of homotopy iterations.
-    margin : float
-        Margin of the fixed-P~ K-step LMI ``Phi < -margin I``.
+    brl_margin : float
+        The least margin -max eig Phi(K, P~) of the bounded-real inequality: imposed in
+        the fixed-P~ K-step (``Phi < -brl_margin I``, the package's barrier method) and
+        required of every certificate (a Riccati P~ checked in numpy). No SDP solver is
+        involved, hence its own default :data:`~pssynth.synthesis.lmi.BRL_MARGIN`, far
+        below the SDP margin of the other algorithms.
     filler_pole : float
         f in the decoupled -f I block of (5.90) (rad/s).
     realization : {"balanced", "channel", "as_is"}
@@ -843,7 +829,7 @@ class HomotopyOptions:
     step: float = 0.25
     min_step: float = 1e-4
     max_steps: int = 400
-    margin: float = 1e-9
+    brl_margin: float = BRL_MARGIN
     filler_pole: float = 1.0
     realization: str = "balanced"
     backoff: float = 0.8
@@ -1126,7 +1112,7 @@ def _trial_route(path: _Path, start: _Start, opts: HomotopyOptions, log: _Log,
     lam, thp = path.lam, path.thp
     lam1 = min(1.0, lam + path.dlam)
     tr = _trial_step(path.loop, path.Kof, path.entries, lam, thp, path.theta_dir, lam1,
-                     path.gpath, opts.corrector_iters, opts.margin)
+                     path.gpath, opts.corrector_iters, opts.brl_margin)
     path.evals += tr["evals"]
     entry = {"k": k, "route": "corrector", "gamma": path.gpath, "dlambda": path.dlam,
              "evals": tr["evals"]}
@@ -1197,7 +1183,7 @@ def _lmi_route(path: _Path, start: _Start, opts: HomotopyOptions, log: _Log, k: 
         entry["P_norm"] = float(np.linalg.norm(P, 2))
         entry["margin"] = float(min_eig(-brl_matrix(A, B, C, D, P, gpath, gpath)))
         lmax, thp_max, ns = _predictor(loop, P, path.KFm, path.K_fix, path.entries,
-                                       gpath, lam, thp, cap, opts.margin)
+                                       gpath, lam, thp, cap, opts.brl_margin)
         path.newton += ns
     # the bound lambda <= cap is active when the barrier ends within its gap of cap
     hit_cap = P is not None and lmax >= cap - 2e-3 * (cap - lam)
@@ -1287,12 +1273,12 @@ def _polish_at_one(path: _Path, start: _Start, opts: HomotopyOptions, log: _Log,
     # the polish may run to a point (e.g. ever higher gains where D21 = 0) whose
     # bounded-real certificate is numerically lost: go back along the segment to
     # the pre-polish point until a certificate is found
-    ok_cert, _ = _certifiable(path, start, opts.margin, thp)
+    ok_cert, _ = _certifiable(path, start, opts.brl_margin, thp)
     back = 0.0
     if not ok_cert:
         for t in (0.5, 0.75, 0.9, 1.0):
             tht = thp + t * (th_pre - thp)
-            ok_t, h_t = _certifiable(path, start, opts.margin, tht)
+            ok_t, h_t = _certifiable(path, start, opts.brl_margin, tht)
             if ok_t:
                 thp, h, back = tht, h_t, t
                 break
@@ -1330,7 +1316,7 @@ def _finish(g, ctrl, orders, gamma, start: _Start, path: _Path, settings, log, t
             t0, opts: HomotopyOptions):
     """The independent certificate of the final decentralized loop and the result."""
     gstar, gcent, lam, stop = start.gstar, start.gcent, path.lam, path.stop
-    margin, newton = opts.margin, path.newton
+    margin, newton = opts.brl_margin, path.newton
     raise_on_failure, gamma_path = opts.raise_on_failure, path.gpath
     reasons = []
     A, B, C, D = closed_loop(g, ctrl.to_full())

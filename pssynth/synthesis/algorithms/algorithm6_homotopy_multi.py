@@ -179,7 +179,7 @@ def homotopy_hinf_multi(gplants: Sequence[GeneralizedPlant], orders,
         (:func:`~pssynth.synthesis.algorithms.algorithm6_homotopy.homotopy_hinf`). Of them,
         stage 2 also uses ``zeta_min``/``zeta_shift`` (the damping region over every
         scenario: oscillatory closed-loop eigenvalues with damping ratio >= ``zeta_min``
-        measured from ``-zeta_shift``; 0 turns it off), ``margin`` (every scenario's
+        measured from ``-zeta_shift``; 0 turns it off), ``brl_margin`` (every scenario's
         bounded-real certificate), ``progress`` (each stage's log entry) and
         ``raise_on_failure`` (raise :class:`~pssynth.errors.InfeasibleError` when a
         scenario's certificate fails; stage 1 always raises its own errors).
@@ -319,8 +319,8 @@ def _scenario_certificate(x: dict, closed, gamma: float, opts) -> None:
         reasons.append(f"closed loop unstable (spectral abscissa "
                        f"{x['spectral_abscissa']:.4g})")
     else:
-        P, e = _brl_cert(A, B, C, D, gamma, x["hinf_norm"], need=opts.margin)
-        if P is None or -e < opts.margin:
+        P, e = _brl_cert(A, B, C, D, gamma, x["hinf_norm"], need=opts.brl_margin)
+        if P is None or -e < opts.brl_margin:
             reasons.append("no bounded-real certificate with the required margin")
         else:
             x["brl_margin"] = float(-e)
@@ -336,7 +336,7 @@ def _certify_all(gplants, labels, ctrl, nominal, opts, log, t0,
                  evals) -> MultiHomotopyResult:
     """Per-scenario certificate, computed from the controller alone."""
     full = ctrl.to_full()
-    zeta_min, zeta_shift, margin = opts.zeta_min, opts.zeta_shift, opts.margin
+    zeta_min, zeta_shift, margin = opts.zeta_min, opts.zeta_shift, opts.brl_margin
     orders = nominal.orders
     per, norms, closed = [], [], []
     for lab, g in zip(labels, gplants):

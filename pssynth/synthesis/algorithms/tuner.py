@@ -46,7 +46,7 @@ from scipy.optimize import minimize
 
 from pssynth.errors import SynthesisInputError
 from pssynth.options import with_overrides
-from pssynth.synthesis.norms import eig_left_right
+from pssynth.synthesis.norms import damping_sensitivities, eig_left_right
 from pssynth.synthesis.results import (Certificate, DecentralizedController,
                                        StateSpaceController, SynthesisResult,
                                        package_versions)
@@ -532,7 +532,6 @@ def _value_grads(spec: _Spectrum, plant: Plant, structure, derivs, sel) -> np.nd
     Wk = Wk / np.sum(Wk.conj() * Vk, axis=0).conj()
     vx, wx = Vk[:n], Wk[:n]
     lam = spec.lam[kk]
-    x, y, rr = lam.real, lam.imag, np.abs(lam)
     band_k = spec.is_band[sel]
     ni, no = structure.n_in, structure.n_out
     for i in range(n_st):
@@ -548,8 +547,7 @@ def _value_grads(spec: _Spectrum, plant: Plant, structure, derivs, sel) -> np.nd
                 + np.einsum("km,jml,kl->kj", wc, dA, vc)
         G[:, i * npar:(i + 1) * npar] = np.where(
             band_k[:, None],
-            (-y ** 2 / rr ** 3)[:, None] * dl.real + (x * y / rr ** 3)[:, None] * dl.imag,
-            -dl.real)
+            damping_sensitivities(lam, dl)[1], -dl.real)
     return G
 
 
