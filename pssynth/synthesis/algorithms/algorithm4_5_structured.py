@@ -34,8 +34,8 @@ tr(B0' P B0) < tr(Y) (eqs. 5.71-5.74).
    is monotone. It starts from the best point that Algorithm V found. When the
    P-K alternation stalls while the true norm still decreases (the Riccati P-step is
    then tight in many directions; measured on the two-area PSS plants, where it stopped
-   at K~ = 0), a descent on the independently computed norm (central-difference
-   gradient, Armijo backtracking) continues; the route is then
+   at K~ = 0), a descent on the independently computed norm (scipy's BFGS with a
+   central-difference gradient) continues; the route is then
    ``"refinement + norm descent"`` and the log has ``phase = "norm descent"`` entries.
 
 The result reports the route taken (``"algorithm V"``, ``"refinement"`` or
@@ -768,55 +768,56 @@ def _descend_norm_gradient(prob, theta, target, *, max_iter, log, progress, t0,
 
     The fallback when the P-K alternation of :func:`_descend_gamma` stalls although the
     norm still decreases (it happens when the Riccati P-step is tight in many
-    directions). Gradient by central differences of the independent norm (AB13DD);
-    Armijo backtracking; bounds and the H2 equality kept by ``feasible_theta``. Each
-    accepted point is a stable closed loop with a smaller computed norm; no LMI value is
-    trusted here (the final certificate is the bounded-real lemma from the Riccati
-    equation, as for every route).
+    directions). scipy's BFGS (:func:`~pssynth.synthesis.algorithms._descent.bfgs_best`,
+    at most ``max_iter`` iterations) on the independent norm (AB13DD) of the feasible
+    gains (bounds and the H2 equality kept by ``feasible_theta``), its gradient by
+    central differences (relative step ``h``); unstable trial points are pulled back
+    and the best point seen is returned, so the result is a stable closed loop whose
+    computed norm is no larger than the start's. It stops when a new best point lowers
+    the norm by less than ``rtol`` (relative). No LMI value is trusted here (the final
+    certificate is the bounded-real lemma from the Riccati equation, as for every
+    route). Returns ``(theta, norm, stop)``; each new best point is logged.
     """
+    from pssynth.synthesis.algorithms._descent import bfgs_best
     m = prob.gains.m
-    gcl = prob.hinf(theta)
-    step = 0.1 * max(1.0, float(np.linalg.norm(theta)))
-    for k in range(max_iter):
-        if gcl < target:
-            return theta, gcl, "gamma target reached"
+    g0 = prob.hinf(theta)
+    if g0 < target:
+        return theta, g0, "gamma target reached"
+    seen = {"best": g0, "k": 0, "small": False}
+
+    def value(x):
+        return prob.hinf(prob.feasible_theta(x))
+
+    def fun(x):
+        g = value(x)
+        if not np.isfinite(g):
+            return g, None
         grad = np.zeros(m)
         for j in range(m):
             e = np.zeros(m)
-            e[j] = h * max(1.0, abs(theta[j]))
-            gp, gm = prob.hinf(prob.feasible_theta(theta + e)), prob.hinf(
-                prob.feasible_theta(theta - e))
-            if not (np.isfinite(gp) and np.isfinite(gm)):
-                grad[j] = 0.0
-            else:
+            e[j] = h * max(1.0, abs(x[j]))
+            gp, gm = value(x + e), value(x - e)
+            if np.isfinite(gp) and np.isfinite(gm):
                 grad[j] = (gp - gm) / (2 * e[j])
-        gn = float(np.linalg.norm(grad))
-        if gn == 0:
-            return theta, gcl, "norm descent: zero gradient"
-        d = -grad / gn
-        accepted = False
-        s_ = step
-        while s_ > 1e-8:
-            cand = prob.feasible_theta(theta + s_ * d)
-            gc = prob.hinf(cand)
-            if np.isfinite(gc) and gc < gcl - 1e-4 * s_ * gn:
-                accepted = True
-                break
-            s_ *= 0.5
-        entry = {"phase": "norm descent", "iter": k, "gamma_cl": gcl,
-                 "gamma_new": gc if accepted else gcl, "step": s_ if accepted else 0.0,
-                 "grad_norm": gn, "time_s": time.perf_counter() - t0}
-        log.append(entry)
-        if progress:
-            progress(entry)
-        if not accepted:
-            return theta, gcl, "norm descent: no decrease along the gradient"
-        rel = (gcl - gc) / gcl
-        theta, gcl = cand, gc
-        step = min(2.0 * s_, 10.0 * max(1.0, float(np.linalg.norm(theta))))
-        if rel < rtol:
-            return theta, gcl, "norm descent converged"
-    return theta, gcl, "norm descent: max_iter"
+        if g < seen["best"]:
+            entry = {"phase": "norm descent", "iter": seen["k"], "gamma_cl": seen["best"],
+                     "gamma_new": g, "grad_norm": float(np.linalg.norm(grad)),
+                     "time_s": time.perf_counter() - t0}
+            log.append(entry)
+            if progress:
+                progress(entry)
+            seen["small"] = seen["best"] - g < rtol * abs(seen["best"])
+            seen["best"], seen["k"] = g, seen["k"] + 1
+        return g, grad
+
+    x0 = prob.feasible_theta(np.asarray(theta, float))
+    x, gcl, _ = bfgs_best(fun, x0, max_iter, stop_below=target, keep=prob.feasible_theta,
+                          stop=lambda _x: seen["small"], pull_back=True)
+    if gcl < target:
+        return x, gcl, "gamma target reached"
+    if not gcl < g0:
+        return theta, g0, "norm descent: no decrease along the gradient"
+    return x, gcl, "norm descent converged"
 
 
 def _local_optimum(prob, theta, *, iters, tol, rounds, log, progress, t0):

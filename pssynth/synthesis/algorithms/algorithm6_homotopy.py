@@ -524,57 +524,81 @@ def _damping_penalty(loop: StaticLoop, K: np.ndarray, entries, zeta_min: float,
 
 def _damping_polish(loop, Kof, thp, entries, iters, zeta_min, shift, gamma_max,
                     norm_grad=None, penalty=None):
-    """Descent of ||T||_inf + rho * damping penalty at lambda = 1 (Armijo backtracking
-    along the normalised gradient, so every accepted point is stable and decreases the
-    objective); rho grows x4 per round while the sector is not met and the norm stays
-    below gamma_max. ``norm_grad`` and ``penalty`` replace :func:`_norm_grad` and
-    :func:`_damping_penalty` (several scenario loops). Returns (th, norm, evals, rho)."""
+    """The damping region at lambda = 1: the least ||T||_inf with the damping penalty at
+    its tolerance, by scipy.
+
+    First SLSQP on  min ||T||_inf  s.t.  penalty <= (1e-3 zeta_min)^2  (exact gradients:
+    the peak singular value's, :func:`_norm_grad`, and the eigenvalue sensitivities',
+    :func:`_damping_penalty`), at most ``iters`` iterations; its point is kept when it
+    is stable, meets the region and has a norm below ``gamma_max``. Otherwise the exact
+    penalty ||T||_inf + rho * penalty by BFGS
+    (:func:`~pssynth.synthesis.algorithms._descent.bfgs_best`; unstable trial points and
+    those above ``gamma_max`` pulled back), rho x4 per round while the region is not
+    met. ``norm_grad`` and ``penalty`` replace :func:`_norm_grad` and
+    :func:`_damping_penalty` (several scenario loops). Returns (th, norm, evals, rho),
+    rho 0 when SLSQP met the region."""
+    import warnings
+
+    import scipy.optimize as so
+
+    from pssynth.synthesis.algorithms._descent import bfgs_best
     norm_grad = norm_grad or _norm_grad
     penalty = penalty or _damping_penalty
     x = np.asarray(thp, float)
     h0, _ = norm_grad(loop, Kof(1.0, x), entries)
     if not np.isfinite(h0) or x.size == 0:
         return x, h0, 1, 0.0
-    evals = 1
+    met = (1e-3 * zeta_min) ** 2
     rho = max(1.0, float(h0))
-    best = (x, float(h0))
+    if penalty(loop, Kof(1.0, x), entries, zeta_min, shift)[0] <= met:
+        return x, float(h0), 2, rho
+    n = {"ev": 2}
+
+    def norm(xx):
+        n["ev"] += 1
+        hh, gr = norm_grad(loop, Kof(1.0, xx), entries)
+        if not np.isfinite(hh):
+            return float("inf"), None
+        return float(hh), (np.zeros(len(entries)) if gr is None else gr)
+
+    def pen(xx):
+        return penalty(loop, Kof(1.0, xx), entries, zeta_min, shift)
+
+    def slsqp_fun(xx):
+        hh, gr = norm(xx)
+        # an unstable trial point: a large value, the gradient back towards the start
+        return (hh, gr) if gr is not None else (1e3 * (1.0 + h0), 1e3 * (xx - x))
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            region = {"type": "ineq", "fun": lambda xx: met - pen(xx)[0],
+                      "jac": lambda xx: -pen(xx)[1]}
+            r = so.minimize(slsqp_fun, x, jac=True, method="SLSQP", constraints=[region],
+                            options={"maxiter": int(iters)})
+            xs = np.asarray(r.x, float)
+        except (ValueError, np.linalg.LinAlgError, FloatingPointError):
+            xs = x
+    hs, gs = norm(xs)
+    if gs is not None and hs < gamma_max and pen(xs)[0] <= met:
+        return xs, hs, n["ev"], 0.0
 
     def obj(xx, rho_):
-        h, gr = norm_grad(loop, Kof(1.0, xx), entries)
-        if not np.isfinite(h):
-            return float("inf"), None, h, 0.0
-        if gr is None:          # peak frequency not available: penalty gradient only
-            gr = np.zeros(len(entries))
-        pen, gp = penalty(loop, Kof(1.0, xx), entries, zeta_min, shift)
-        return float(h) + rho_ * pen, gr + rho_ * gp, float(h), pen
+        hh, gr = norm(xx)
+        if gr is None or not hh < gamma_max:
+            return float("inf"), None
+        p_, gp = pen(xx)
+        return hh + rho_ * p_, gr + rho_ * gp
 
+    h = float(h0)
     for _ in range(8):
-        val, gr, h, pen = obj(x, rho)
-        evals += 1
-        if pen <= (1e-3 * zeta_min) ** 2:
-            break
-        step = 1e-2 * max(1.0, float(np.max(np.abs(x))))
-        for _ in range(int(iters)):
-            if gr is None or not np.any(gr):
-                break
-            d = -gr / np.linalg.norm(gr)
-            while step > 1e-10:
-                v1, g1, h1, p1 = obj(x + step * d, rho)
-                evals += 1
-                if v1 < val - 1e-4 * step * np.linalg.norm(gr) and h1 < gamma_max:
-                    break
-                step *= 0.5
-            else:
-                break
-            x, val, gr, h, pen = x + step * d, v1, g1, h1, p1
-            step *= 2.0
-            if pen <= (1e-3 * zeta_min) ** 2:
-                break
-        best = (x, h)
-        if pen <= (1e-3 * zeta_min) ** 2:
+        x, _, ev = bfgs_best(lambda xx, r_=rho: obj(xx, r_), x, int(iters), pull_back=True)
+        n["ev"] += ev
+        h = norm(x)[0]
+        if pen(x)[0] <= met:
             break
         rho *= 4.0
-    return best[0], best[1], evals, rho
+    return x, h, n["ev"], rho
 
 
 def _factor(d):

@@ -276,11 +276,11 @@ def _worst_case_descent(loops, Kof, th, entries, h, iters, rounds, log):
 
 
 def _damping_over_scenarios(loops, Kof, th, entries, iters, opts, gamma_max, log):
-    """The damping region at every scenario (the penalty polish on the summed
+    """The damping region at every scenario (the damping polish on the summed
     penalties, the worst-case norm kept below ``gamma_max``)."""
     z0 = _least_sector(loops, Kof(1.0, th), opts.zeta_shift)
-    # aimed 2 % above zeta_min: the exact penalty stops at its tolerance just below
-    # the aim (measured on the two-area-weak sweep: 0.0788 for an aim of 0.08)
+    # aimed 2 % above zeta_min: the polish stops at the penalty's tolerance, just below
+    # the aim
     th, h, ev, rho = _damping_polish(loops, Kof, th, entries, max(iters, 100),
                                      min(1.02 * opts.zeta_min, 0.99), opts.zeta_shift,
                                      gamma_max, norm_grad=_norm_grad_max,
@@ -290,7 +290,7 @@ def _damping_over_scenarios(loops, Kof, th, entries, iters, opts, gamma_max, log
          "least_zeta_before": float(z0), "least_zeta": float(z1), "rho": float(rho)})
     aim = min(1.02 * opts.zeta_min, 0.99)
     if z1 < opts.zeta_min:
-        # the exact penalty stopped short of the region: max-min damping on the
+        # the polish stopped short of the region: max-min damping on the
         # epigraph form with every scenario's norm below gamma_max
         th, h, ev2 = _damping_epigraph(loops, Kof, th, entries, aim, opts.zeta_shift,
                                        gamma_max, max(iters, 100))
