@@ -32,8 +32,8 @@ from pssynth import cases
 from pssynth.assess.designs_tune import design_tune
 from pssynth.assess.scenario_sets import design_points, parse_scenarios
 from pssynth.powersys.design_plants import pss_design_plant
-from pssynth.synthesis.tuning import (LeadLagStructure, closed_loop_matrix,
-                                      worst_damping_grad)
+from pssynth.synthesis.algorithms.tuner import (LeadLagStructure, closed_loop_matrix,
+                                                worst_damping_grad)
 
 
 def main() -> None:
@@ -84,12 +84,12 @@ def main() -> None:
 
 def _hinf_timing(case, s, P):
     """Median time of the H∞ term's norm + exact gradient over every scenario's channel
-    (tuning_hinf.hinf_value_grad) and of AB13DD alone on the same closed loops."""
+    (tuner_hinf.hinf_value_grad) and of AB13DD alone on the same closed loops."""
     from pssynth.assess.design_scenarios import DesignScenarios
     from pssynth.assess.designs_tune import TuneDesignOptions, _hinf_channels, pss_units
     from pssynth.synthesis.norms import hinf_norm_slycot
-    from pssynth.synthesis.tuning import _assemble, _realization_derivs
-    from pssynth.synthesis.tuning_hinf import (Performance, closed_loop_performance,
+    from pssynth.synthesis.algorithms.tuner import _assemble, _realization_derivs
+    from pssynth.synthesis.algorithms.tuner_hinf import (Performance, closed_loop_performance,
                                                hinf_value_grad)
 
     sc = DesignScenarios.resolve(case, "sweep", base_alone=True)

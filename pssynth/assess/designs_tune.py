@@ -4,10 +4,10 @@ Per machine the PSS slot holds the washout sTw/(1 + sTw) on the speed deviation,
 K (1 + sT1)/(1 + sT2) (1 + sT3)/(1 + sT4) (the IEEE PSS1A form without its torsional
 filter). The parameters of every machine are tuned together to maximise the worst-case
 least damping ratio of the 0.05–4 Hz modes (controller modes included) over the design
-scenarios, by :func:`pssynth.synthesis.tuning.tune_decentralized` on the scenarios'
-design plants (inputs VS, outputs the washout outputs). The design is then checked
-independently on a fresh linearization of the full model with the PSSs in their slots,
-at every scenario.
+scenarios, by :func:`pssynth.synthesis.algorithms.tuner.tune_decentralized` on the
+scenarios' design plants (inputs VS, outputs the washout outputs). The design is then
+checked independently on a fresh linearization of the full model with the PSSs in their
+slots, at every scenario.
 """
 
 from __future__ import annotations
@@ -134,7 +134,7 @@ class TuneDesignOptions:
         The H∞ term: every scenario's ‖T_zw‖∞ at most this, on the H∞ channel of the
         other H∞ methods (w = VS disturbances and measurement noises, z = weighted speed,
         voltage error and effort of every machine; :class:`PssWeights`), imposed in the
-        tuning (:mod:`pssynth.synthesis.tuning_hinf`) and checked again per scenario.
+        tuning (:mod:`pssynth.synthesis.algorithms.tuner_hinf`) and checked again per scenario.
         Without it the worst-case norm is reported, not bounded.
     weights : PssWeights, optional
         Weights of that channel (default :class:`PssWeights`).
@@ -220,7 +220,8 @@ def design_tune(case: Case, options: TuneDesignOptions | None = None,
 
 def _structure(o: TuneDesignOptions):
     """The tuner's local structure of ``o.structure``."""
-    from pssynth.synthesis.tuning import GainStructure, LeadLag1Structure, LeadLagStructure
+    from pssynth.synthesis.algorithms.tuner import (GainStructure, LeadLag1Structure,
+                                                    LeadLagStructure)
 
     if o.structure == "pss1a":
         return LeadLagStructure(gain_bounds=tuple(o.gain_bounds),
@@ -299,7 +300,7 @@ def _hinf_check(cert: dict, reasons: list, labels, channels, res, o: TuneDesignO
 def _tune(plants, gens, form, o: TuneDesignOptions, perf=None):
     """The tuning (result, lag-seed result or None); ``perf``: the H∞ channels of the
     plants, with ``o.hinf_max``."""
-    from pssynth.synthesis.tuning import LeadLagStructure, tune_decentralized
+    from pssynth.synthesis.algorithms.tuner import LeadLagStructure, tune_decentralized
 
     initial, seeded = None, None
     if o.structure == "pss1a" and o.fixed_lags_s is None and o.lag_seed_s:

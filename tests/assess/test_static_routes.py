@@ -15,7 +15,7 @@ import pytest
 
 from pssynth.assess import designs
 from pssynth.errors import InfeasibleError, SynthesisInputError
-from pssynth.synthesis import static_of
+from pssynth.synthesis.algorithms import algorithm1_static as static_of
 from pssynth.synthesis.plant import InterconnectedPlant
 
 

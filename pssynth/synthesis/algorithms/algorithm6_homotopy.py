@@ -41,13 +41,15 @@ from typing import Callable, Sequence
 import numpy as np
 
 from pssynth.errors import ConvergenceError, InfeasibleError, SynthesisInputError
+from pssynth.options import with_overrides
 from pssynth.synthesis._closedloop import (StaticLoop, brl_are, brl_certificate,
                                            brl_matrix, require_decentralized_plant)
-from pssynth.synthesis.norms import hinf_norm, hinf_peak, spectral_abscissa
 from pssynth.synthesis._smalllmi import LMIBlock, min_eig, solve_barrier
 from pssynth.synthesis.certify import closed_loop
+from pssynth.synthesis.lmi import BRL_MARGIN
+from pssynth.synthesis.norms import (damping_sensitivities, hinf_norm, hinf_peak,
+                                    spectral_abscissa)
 from pssynth.synthesis.plant import GeneralizedPlant, require_continuous
-from pssynth.options import with_overrides
 from pssynth.synthesis.results import (Certificate, DecentralizedController,
                                        StateSpaceController, SynthesisResult,
                                        package_versions)
@@ -418,7 +420,8 @@ def _nonsmooth_corrector(loop, Kof, lam, thp, entries, iters, rel=0.05, peaks=No
     norm. This is the steepest-descent step of the max function, which does not stall
     at a kink where two peaks are equal (where BFGS and plain gradient steps do).
     ``peaks`` replaces :func:`_active_peaks` (e.g. the peaks of several scenario loops,
-    :mod:`pssynth.synthesis.homotopy_multi`). Returns ``(th', norm, evaluations)``.
+    :mod:`pssynth.synthesis.algorithms.algorithm6_homotopy_multi`). Returns ``(th', norm,
+    evaluations)``.
     """
     import scipy.optimize as so
     peaks = peaks or _active_peaks
@@ -463,40 +466,25 @@ def _bfgs_corrector(loop, Kof, lam, thp, entries, iters, norm_grad=None):
 
     The H-infinity norm is nonsmooth where peaks coalesce, but BFGS with a Wolfe line
     search is known to work well on such functions (the HIFOO approach); here it is
-    scipy's. Unstable trial points are given a large value, and the best point seen is
-    returned (never worse than the start). ``norm_grad`` replaces :func:`_norm_grad`.
-    Returns ``(th', norm, evaluations)``.
+    scipy's (:func:`~pssynth.synthesis.algorithms._descent.bfgs_best`). Unstable trial
+    points are given a large value, and the best point seen is returned (never worse
+    than the start). ``norm_grad`` replaces :func:`_norm_grad`. Returns ``(th', norm,
+    evaluations)``.
     """
-    import warnings
-
-    import scipy.optimize as so
+    from pssynth.synthesis.algorithms._descent import bfgs_best
     norm_grad = norm_grad or _norm_grad
-    best = {"h": float("inf"), "x": np.array(thp, float), "n": 0}
+    x0 = np.asarray(thp, float)
 
     def f(x):
-        best["n"] += 1
-        h, gr = norm_grad(loop, Kof(lam, x), entries)
-        if gr is None or not np.isfinite(h):
-            # outside the stable set: a large value, gradient back towards the best
-            big = 1e3 * (1.0 + (best["h"] if np.isfinite(best["h"]) else 1.0))
-            return big, 1e3 * (x - best["x"])
-        if h < best["h"]:
-            best["h"], best["x"] = float(h), np.array(x, float)
-        return float(h), gr
+        return norm_grad(loop, Kof(lam, x), entries)
 
-    f(np.asarray(thp, float))
-    if not np.isfinite(best["h"]) or iters <= 0 or thp.size == 0:
+    h0, g0 = f(x0)
+    stable = g0 is not None and np.isfinite(h0)
+    if not stable or iters <= 0 or thp.size == 0:
         # no descent from an unstable start (its norm is inf), or none asked for
-        h0 = best["h"] if np.isfinite(best["h"]) else float("inf")
-        return np.asarray(thp, float), h0, best["n"]
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore")
-        try:
-            so.minimize(f, np.asarray(thp, float), jac=True, method="BFGS",
-                        options={"maxiter": int(iters), "gtol": 1e-8})
-        except (ValueError, np.linalg.LinAlgError, FloatingPointError):
-            pass
-    return best["x"], best["h"], best["n"]
+        return x0, (float(h0) if stable else float("inf")), 1
+    x, h, n = bfgs_best(f, x0, iters, pull_back=True, gtol=1e-8)
+    return x, h, n + 1
 
 
 def _sector_damping(A, shift: float = 0.0) -> float:
@@ -513,20 +501,15 @@ def _sector_modes(loop: StaticLoop, K: np.ndarray, entries, shift: float):
     """The sector damping zeta = -x / |mu - s| of every oscillatory eigenvalue mu of
     A_cl (x + jy = mu - s, s = ``shift``) and its gradient in the listed entries
     (first-order eigenvalue sensitivity, :meth:`StaticLoop.eig_sensitivities`;
-    d zeta = (-y^2 dx + x y dy) / |mu - s|^3). Returns a list of (zeta, gradient) in
-    eigenvalue order."""
+    :func:`~pssynth.synthesis.norms.damping_sensitivities` of mu - s). Returns a list of
+    (zeta, gradient) in eigenvalue order."""
     lam, a, b = loop.eig_sensitivities(K)
     rows = [r for r, _ in entries]
     cols = [c for _, c in entries]
-    out = []
-    for k in range(len(lam)):
-        if lam[k].imag <= 1e-9:
-            continue
-        x, y = lam[k].real - shift, lam[k].imag
-        r = np.hypot(x, y)
-        dmu = a[k, rows] * b[cols, k]
-        out.append((-x / r, (-(y * y) * dmu.real + x * y * dmu.imag) / r ** 3))
-    return out
+    osc = np.flatnonzero(lam.imag > 1e-9)
+    dmu = a[osc][:, rows] * b[cols][:, osc].T
+    z, dz = damping_sensitivities(lam[osc] - shift, dmu)
+    return list(zip(z, dz))
 
 
 def _damping_penalty(loop: StaticLoop, K: np.ndarray, entries, zeta_min: float,
@@ -544,57 +527,81 @@ def _damping_penalty(loop: StaticLoop, K: np.ndarray, entries, zeta_min: float,
 
 def _damping_polish(loop, Kof, thp, entries, iters, zeta_min, shift, gamma_max,
                     norm_grad=None, penalty=None):
-    """Descent of ||T||_inf + rho * damping penalty at lambda = 1 (Armijo backtracking
-    along the normalised gradient, so every accepted point is stable and decreases the
-    objective); rho grows x4 per round while the sector is not met and the norm stays
-    below gamma_max. ``norm_grad`` and ``penalty`` replace :func:`_norm_grad` and
-    :func:`_damping_penalty` (several scenario loops). Returns (th, norm, evals, rho)."""
+    """The damping region at lambda = 1: the least ||T||_inf with the damping penalty at
+    its tolerance, by scipy.
+
+    First SLSQP on  min ||T||_inf  s.t.  penalty <= (1e-3 zeta_min)^2  (exact gradients:
+    the peak singular value's, :func:`_norm_grad`, and the eigenvalue sensitivities',
+    :func:`_damping_penalty`), at most ``iters`` iterations; its point is kept when it
+    is stable, meets the region and has a norm below ``gamma_max``. Otherwise the exact
+    penalty ||T||_inf + rho * penalty by BFGS
+    (:func:`~pssynth.synthesis.algorithms._descent.bfgs_best`; unstable trial points and
+    those above ``gamma_max`` pulled back), rho x4 per round while the region is not
+    met. ``norm_grad`` and ``penalty`` replace :func:`_norm_grad` and
+    :func:`_damping_penalty` (several scenario loops). Returns (th, norm, evals, rho),
+    rho 0 when SLSQP met the region."""
+    import warnings
+
+    import scipy.optimize as so
+
+    from pssynth.synthesis.algorithms._descent import bfgs_best
     norm_grad = norm_grad or _norm_grad
     penalty = penalty or _damping_penalty
     x = np.asarray(thp, float)
     h0, _ = norm_grad(loop, Kof(1.0, x), entries)
     if not np.isfinite(h0) or x.size == 0:
         return x, h0, 1, 0.0
-    evals = 1
+    met = (1e-3 * zeta_min) ** 2
     rho = max(1.0, float(h0))
-    best = (x, float(h0))
+    if penalty(loop, Kof(1.0, x), entries, zeta_min, shift)[0] <= met:
+        return x, float(h0), 2, rho
+    n = {"ev": 2}
+
+    def norm(xx):
+        n["ev"] += 1
+        hh, gr = norm_grad(loop, Kof(1.0, xx), entries)
+        if not np.isfinite(hh):
+            return float("inf"), None
+        return float(hh), (np.zeros(len(entries)) if gr is None else gr)
+
+    def pen(xx):
+        return penalty(loop, Kof(1.0, xx), entries, zeta_min, shift)
+
+    def slsqp_fun(xx):
+        hh, gr = norm(xx)
+        # an unstable trial point: a large value, the gradient back towards the start
+        return (hh, gr) if gr is not None else (1e3 * (1.0 + h0), 1e3 * (xx - x))
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        try:
+            region = {"type": "ineq", "fun": lambda xx: met - pen(xx)[0],
+                      "jac": lambda xx: -pen(xx)[1]}
+            r = so.minimize(slsqp_fun, x, jac=True, method="SLSQP", constraints=[region],
+                            options={"maxiter": int(iters)})
+            xs = np.asarray(r.x, float)
+        except (ValueError, np.linalg.LinAlgError, FloatingPointError):
+            xs = x
+    hs, gs = norm(xs)
+    if gs is not None and hs < gamma_max and pen(xs)[0] <= met:
+        return xs, hs, n["ev"], 0.0
 
     def obj(xx, rho_):
-        h, gr = norm_grad(loop, Kof(1.0, xx), entries)
-        if not np.isfinite(h):
-            return float("inf"), None, h, 0.0
-        if gr is None:          # peak frequency not available: penalty gradient only
-            gr = np.zeros(len(entries))
-        pen, gp = penalty(loop, Kof(1.0, xx), entries, zeta_min, shift)
-        return float(h) + rho_ * pen, gr + rho_ * gp, float(h), pen
+        hh, gr = norm(xx)
+        if gr is None or not hh < gamma_max:
+            return float("inf"), None
+        p_, gp = pen(xx)
+        return hh + rho_ * p_, gr + rho_ * gp
 
+    h = float(h0)
     for _ in range(8):
-        val, gr, h, pen = obj(x, rho)
-        evals += 1
-        if pen <= (1e-3 * zeta_min) ** 2:
-            break
-        step = 1e-2 * max(1.0, float(np.max(np.abs(x))))
-        for _ in range(int(iters)):
-            if gr is None or not np.any(gr):
-                break
-            d = -gr / np.linalg.norm(gr)
-            while step > 1e-10:
-                v1, g1, h1, p1 = obj(x + step * d, rho)
-                evals += 1
-                if v1 < val - 1e-4 * step * np.linalg.norm(gr) and h1 < gamma_max:
-                    break
-                step *= 0.5
-            else:
-                break
-            x, val, gr, h, pen = x + step * d, v1, g1, h1, p1
-            step *= 2.0
-            if pen <= (1e-3 * zeta_min) ** 2:
-                break
-        best = (x, h)
-        if pen <= (1e-3 * zeta_min) ** 2:
+        x, _, ev = bfgs_best(lambda xx, r_=rho: obj(xx, r_), x, int(iters), pull_back=True)
+        n["ev"] += ev
+        h = norm(x)[0]
+        if pen(x)[0] <= met:
             break
         rho *= 4.0
-    return best[0], best[1], evals, rho
+    return x, h, n["ev"], rho
 
 
 def _factor(d):
@@ -779,8 +786,12 @@ class HomotopyOptions:
         least step before the level is raised or the run stops (Remark 5.10).
     max_steps : int
         Maximum number of homotopy iterations.
-    margin : float
-        Margin of the fixed-P~ K-step LMI ``Phi < -margin I``.
+    brl_margin : float
+        The least margin -max eig Phi(K, P~) of the bounded-real inequality: imposed in
+        the fixed-P~ K-step (``Phi < -brl_margin I``, the package's barrier method) and
+        required of every certificate (a Riccati P~ checked in numpy). No SDP solver is
+        involved, hence its own default :data:`~pssynth.synthesis.lmi.BRL_MARGIN`, far
+        below the SDP margin of the other algorithms.
     filler_pole : float
         f in the decoupled -f I block of (5.90) (rad/s).
     realization : {"balanced", "channel", "as_is"}
@@ -847,7 +858,7 @@ class HomotopyOptions:
     step: float = 0.25
     min_step: float = 1e-4
     max_steps: int = 400
-    margin: float = 1e-9
+    brl_margin: float = BRL_MARGIN
     filler_pole: float = 1.0
     realization: str = "balanced"
     backoff: float = 0.8
@@ -1148,7 +1159,7 @@ def _trial_route(path: _Path, start: _Start, opts: HomotopyOptions, log: _Log,
     lam, thp = path.lam, path.thp
     lam1 = min(1.0, lam + path.dlam)
     tr = _trial_step(path.loop, path.Kof, path.entries, lam, thp, path.theta_dir, lam1,
-                     path.gpath, opts.corrector_iters, opts.margin)
+                     path.gpath, opts.corrector_iters, opts.brl_margin)
     path.evals += tr["evals"]
     entry = {"k": k, "route": "corrector", "gamma": path.gpath, "dlambda": path.dlam,
              "evals": tr["evals"]}
@@ -1219,7 +1230,7 @@ def _lmi_route(path: _Path, start: _Start, opts: HomotopyOptions, log: _Log, k: 
         entry["P_norm"] = float(np.linalg.norm(P, 2))
         entry["margin"] = float(min_eig(-brl_matrix(A, B, C, D, P, gpath, gpath)))
         lmax, thp_max, ns = _predictor(loop, P, path.KFm, path.K_fix, path.entries,
-                                       gpath, lam, thp, cap, opts.margin)
+                                       gpath, lam, thp, cap, opts.brl_margin)
         path.newton += ns
     # the bound lambda <= cap is active when the barrier ends within its gap of cap
     hit_cap = P is not None and lmax >= cap - 2e-3 * (cap - lam)
@@ -1309,12 +1320,12 @@ def _polish_at_one(path: _Path, start: _Start, opts: HomotopyOptions, log: _Log,
     # the polish may run to a point (e.g. ever higher gains where D21 = 0) whose
     # bounded-real certificate is numerically lost: go back along the segment to
     # the pre-polish point until a certificate is found
-    ok_cert, _ = _certifiable(path, start, opts.margin, thp)
+    ok_cert, _ = _certifiable(path, start, opts.brl_margin, thp)
     back = 0.0
     if not ok_cert:
         for t in (0.5, 0.75, 0.9, 1.0):
             tht = thp + t * (th_pre - thp)
-            ok_t, h_t = _certifiable(path, start, opts.margin, tht)
+            ok_t, h_t = _certifiable(path, start, opts.brl_margin, tht)
             if ok_t:
                 thp, h, back = tht, h_t, t
                 break
@@ -1352,7 +1363,7 @@ def _finish(g, ctrl, orders, gamma, start: _Start, path: _Path, settings, log, t
             t0, opts: HomotopyOptions):
     """The independent certificate of the final decentralized loop and the result."""
     gstar, gcent, lam, stop = start.gstar, start.gcent, path.lam, path.stop
-    margin, newton = opts.margin, path.newton
+    margin, newton = opts.brl_margin, path.newton
     raise_on_failure, gamma_path = opts.raise_on_failure, path.gpath
     reasons = []
     A, B, C, D = closed_loop(g, ctrl.to_full())

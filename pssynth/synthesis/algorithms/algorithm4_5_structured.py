@@ -34,8 +34,8 @@ tr(B0' P B0) < tr(Y) (eqs. 5.71-5.74).
    is monotone. It starts from the best point that Algorithm V found. When the
    P-K alternation stalls while the true norm still decreases (the Riccati P-step is
    then tight in many directions; measured on the two-area PSS plants, where it stopped
-   at K~ = 0), a descent on the independently computed norm (central-difference
-   gradient, Armijo backtracking) continues; the route is then
+   at K~ = 0), a descent on the independently computed norm (scipy's BFGS with a
+   central-difference gradient) continues; the route is then
    ``"refinement + norm descent"`` and the log has ``phase = "norm descent"`` entries.
 
 The result reports the route taken (``"algorithm V"``, ``"refinement"`` or
@@ -59,12 +59,13 @@ import numpy as np
 import scipy.linalg as sla
 
 from pssynth.errors import InfeasibleError, SynthesisInputError
+from pssynth.options import with_overrides
 from pssynth.synthesis._closedloop import (StaticLoop, brl_are, brl_certificate,
                                            lyap_shift_P, require_decentralized_plant)
-from pssynth.synthesis.norms import h2_norm, hinf_norm, spectral_abscissa
 from pssynth.synthesis._smalllmi import LMIBlock, min_eig, solve_barrier
+from pssynth.synthesis.lmi import DEFAULT_MARGIN
+from pssynth.synthesis.norms import h2_norm, hinf_norm, spectral_abscissa
 from pssynth.synthesis.plant import GeneralizedPlant, block_diag, require_continuous
-from pssynth.options import with_overrides
 from pssynth.synthesis.results import (Certificate, DecentralizedController,
                                        SynthesisResult, package_versions)
 from pssynth.synthesis.structure import (FixedStructure, LocalStructure,
@@ -655,7 +656,7 @@ def _abscissa_descent(probs, theta, iters, target=-1e-2):
     kept feasible by ``feasible_theta``, the best point returned. The abscissa is
     nonsmooth where eigenvalues coalesce; BFGS is known to work well on it (the HIFOO
     approach). Returns ``(theta, abscissa)``."""
-    from pssynth.synthesis._descent import bfgs_best
+    from pssynth.synthesis.algorithms._descent import bfgs_best
     G = probs[0].gains
 
     def f(x):
@@ -672,6 +673,20 @@ def _abscissa_descent(probs, theta, iters, target=-1e-2):
     x, a, _ = bfgs_best(f, probs[0].feasible_theta(theta), iters, stop_below=target,
                         keep=probs[0].feasible_theta)
     return x, a
+
+def _riccati_p_step(A, B, C, D, level, alpha, eps):
+    """The P-step: the stabilising solution of the bounded-real Riccati equation of the
+    loop (A, B, C, D) at ``level`` (strictness ``eps``, degree ``alpha``), the level
+    raised by 1 % (up to five times) while there is none. Returns ``(P or None,
+    level)``."""
+    P = None
+    for _ in range(6):
+        P = brl_are(A, B, C, D, level ** 2, 1.0, alpha, eps=eps)
+        if P is not None:
+            break
+        level *= 1.01
+    return P, level
+
 
 def _descend_gamma(prob, theta, target, *, max_iter, log, progress, t0,
                    p_ladder=((1.001, 1e-7), (1.02, 1e-4), (1.1, 1e-2), (1.3, 1e-1))):
@@ -701,13 +716,7 @@ def _descend_gamma(prob, theta, target, *, max_iter, log, progress, t0,
         A, B, C, D = prob.closed(theta, prob.hi)
         best = (theta, gcl, None, None, 0, 1.0)
         for f, eps in p_ladder:
-            P = None
-            gk = gcl * f
-            for _ in range(6):
-                P = brl_are(A, B, C, D, gk ** 2, 1.0, prob.alpha, eps=eps)
-                if P is not None:
-                    break
-                gk *= 1.01
+            P, gk = _riccati_p_step(A, B, C, D, gcl * f, prob.alpha, eps)
             if P is None:
                 continue
             blk = prob.loop.brl_block(P, G.K_const, G.entries(), prob.hi, None, 1.0,
@@ -759,55 +768,56 @@ def _descend_norm_gradient(prob, theta, target, *, max_iter, log, progress, t0,
 
     The fallback when the P-K alternation of :func:`_descend_gamma` stalls although the
     norm still decreases (it happens when the Riccati P-step is tight in many
-    directions). Gradient by central differences of the independent norm (AB13DD);
-    Armijo backtracking; bounds and the H2 equality kept by ``feasible_theta``. Each
-    accepted point is a stable closed loop with a smaller computed norm; no LMI value is
-    trusted here (the final certificate is the bounded-real lemma from the Riccati
-    equation, as for every route).
+    directions). scipy's BFGS (:func:`~pssynth.synthesis.algorithms._descent.bfgs_best`,
+    at most ``max_iter`` iterations) on the independent norm (AB13DD) of the feasible
+    gains (bounds and the H2 equality kept by ``feasible_theta``), its gradient by
+    central differences (relative step ``h``); unstable trial points are pulled back
+    and the best point seen is returned, so the result is a stable closed loop whose
+    computed norm is no larger than the start's. It stops when a new best point lowers
+    the norm by less than ``rtol`` (relative). No LMI value is trusted here (the final
+    certificate is the bounded-real lemma from the Riccati equation, as for every
+    route). Returns ``(theta, norm, stop)``; each new best point is logged.
     """
+    from pssynth.synthesis.algorithms._descent import bfgs_best
     m = prob.gains.m
-    gcl = prob.hinf(theta)
-    step = 0.1 * max(1.0, float(np.linalg.norm(theta)))
-    for k in range(max_iter):
-        if gcl < target:
-            return theta, gcl, "gamma target reached"
+    g0 = prob.hinf(theta)
+    if g0 < target:
+        return theta, g0, "gamma target reached"
+    seen = {"best": g0, "k": 0, "small": False}
+
+    def value(x):
+        return prob.hinf(prob.feasible_theta(x))
+
+    def fun(x):
+        g = value(x)
+        if not np.isfinite(g):
+            return g, None
         grad = np.zeros(m)
         for j in range(m):
             e = np.zeros(m)
-            e[j] = h * max(1.0, abs(theta[j]))
-            gp, gm = prob.hinf(prob.feasible_theta(theta + e)), prob.hinf(
-                prob.feasible_theta(theta - e))
-            if not (np.isfinite(gp) and np.isfinite(gm)):
-                grad[j] = 0.0
-            else:
+            e[j] = h * max(1.0, abs(x[j]))
+            gp, gm = value(x + e), value(x - e)
+            if np.isfinite(gp) and np.isfinite(gm):
                 grad[j] = (gp - gm) / (2 * e[j])
-        gn = float(np.linalg.norm(grad))
-        if gn == 0:
-            return theta, gcl, "norm descent: zero gradient"
-        d = -grad / gn
-        accepted = False
-        s_ = step
-        while s_ > 1e-8:
-            cand = prob.feasible_theta(theta + s_ * d)
-            gc = prob.hinf(cand)
-            if np.isfinite(gc) and gc < gcl - 1e-4 * s_ * gn:
-                accepted = True
-                break
-            s_ *= 0.5
-        entry = {"phase": "norm descent", "iter": k, "gamma_cl": gcl,
-                 "gamma_new": gc if accepted else gcl, "step": s_ if accepted else 0.0,
-                 "grad_norm": gn, "time_s": time.perf_counter() - t0}
-        log.append(entry)
-        if progress:
-            progress(entry)
-        if not accepted:
-            return theta, gcl, "norm descent: no decrease along the gradient"
-        rel = (gcl - gc) / gcl
-        theta, gcl = cand, gc
-        step = min(2.0 * s_, 10.0 * max(1.0, float(np.linalg.norm(theta))))
-        if rel < rtol:
-            return theta, gcl, "norm descent converged"
-    return theta, gcl, "norm descent: max_iter"
+        if g < seen["best"]:
+            entry = {"phase": "norm descent", "iter": seen["k"], "gamma_cl": seen["best"],
+                     "gamma_new": g, "grad_norm": float(np.linalg.norm(grad)),
+                     "time_s": time.perf_counter() - t0}
+            log.append(entry)
+            if progress:
+                progress(entry)
+            seen["small"] = seen["best"] - g < rtol * abs(seen["best"])
+            seen["best"], seen["k"] = g, seen["k"] + 1
+        return g, grad
+
+    x0 = prob.feasible_theta(np.asarray(theta, float))
+    x, gcl, _ = bfgs_best(fun, x0, max_iter, stop_below=target, keep=prob.feasible_theta,
+                          stop=lambda _x: seen["small"], pull_back=True)
+    if gcl < target:
+        return x, gcl, "gamma target reached"
+    if not gcl < g0:
+        return theta, g0, "norm descent: no decrease along the gradient"
+    return x, gcl, "norm descent converged"
 
 
 def _local_optimum(prob, theta, *, iters, tol, rounds, log, progress, t0):
@@ -817,14 +827,15 @@ def _local_optimum(prob, theta, *, iters, tol, rounds, log, progress, t0):
     singular value) and the nonsmooth steepest descent on the near-active peaks (the
     least-norm element of their gradients' convex hull; the HIFOO / hinfstruct kind of
     local method), the same routines as Algorithm VI's polish
-    (:func:`pssynth.synthesis.homotopy._bfgs_corrector`,
-    :func:`~pssynth.synthesis.homotopy._nonsmooth_corrector`), until a round lowers the
-    independently computed norm by less than ``tol`` (relative). Gains are kept inside
-    their bounds and on the H2 feedthrough equality by ``feasible_theta``; every
-    accepted point is a stable loop with a lower norm (the start is never worsened).
-    Returns ``(theta, norm, rounds)``.
+    (:func:`pssynth.synthesis.algorithms.algorithm6_homotopy._bfgs_corrector`,
+    :func:`~pssynth.synthesis.algorithms.algorithm6_homotopy._nonsmooth_corrector`), until a
+    round lowers the independently computed norm by less than ``tol`` (relative). Gains are
+    kept inside their bounds and on the H2 feedthrough equality by ``feasible_theta``; every
+    accepted point is a stable loop with a lower norm (the start is never worsened). Returns
+    ``(theta, norm, rounds)``.
     """
-    from pssynth.synthesis.homotopy import _bfgs_corrector, _nonsmooth_corrector
+    from pssynth.synthesis.algorithms.algorithm6_homotopy import (
+        _bfgs_corrector, _nonsmooth_corrector)
     L, G = prob.loop, prob.gains
     hi = prob.hi
     sloop = StaticLoop(A=L.A + prob.alpha * np.eye(prob.n), Bw=L.Bw[:, hi], Bu=L.Bu,
@@ -963,7 +974,9 @@ class StructuredOptions:
         Algorithm IV iterations and its stop test tr(PQ) - n < tol n; ``tol`` is also
         the relative stop test of the H2 refinement.
     margin : float
-        Strictness margin of the LMIs (``< -margin I``).
+        Strictness margin of the LMIs (``< -margin I``; default
+        :data:`~pssynth.synthesis.lmi.DEFAULT_MARGIN`); the bounded-real certificate
+        must hold with it too.
     alg4_max_states : int
         Run Algorithm IV only if the augmented plant has at most this many states
         (full n x n LMIs are slow beyond about 40 states); otherwise go straight to the
@@ -996,7 +1009,7 @@ class StructuredOptions:
     alpha: float = 0.0
     max_iter: int = 30
     tol: float = 1e-3
-    margin: float = 1e-7
+    margin: float = DEFAULT_MARGIN
     alg4_max_states: int = 24
     refine_iter: int = 60
     lyap_bound: float = 1e5

@@ -3,9 +3,10 @@ controller whose norm is the worst case over the scenario plants.
 
 Stages (each logged, ``progress`` called per stage):
 
-1. The homotopy of Section 5.5 (:func:`pssynth.synthesis.homotopy.homotopy_hinf`) on the
-   nominal plant (the first scenario): from the centralized K_F to the decentralized
-   K_D of the requested orders, every step certified by the bounded real lemma.
+1. The homotopy of Section 5.5
+   (:func:`pssynth.synthesis.algorithms.algorithm6_homotopy.homotopy_hinf`) on the nominal
+   plant (the first scenario): from the centralized K_F to the decentralized K_D of the
+   requested orders, every step certified by the bounded real lemma.
 2. The scenario continuation: the free entries of K_D (all of A_ci, B_ci, C_ci, D_ci
    in the decentralized pattern of eq. 5.90) descend the worst-case norm
    ``max_s ||T_zw^s(K_D)||_inf`` — the same BFGS and nonsmooth (active-peak) steps as
@@ -13,8 +14,8 @@ Stages (each logged, ``progress`` called per stage):
    the worst (the steepest-descent direction of the max function is the least-norm
    element of the convex hull of their gradients).
 3. The damping region over every scenario: the exact penalty of
-   :func:`pssynth.synthesis.homotopy._damping_polish` summed over the scenario loops
-   (least damping ratio ``zeta_min`` measured from ``-zeta_shift``).
+   :func:`pssynth.synthesis.algorithms.algorithm6_homotopy._damping_polish` summed over the
+   scenario loops (least damping ratio ``zeta_min`` measured from ``-zeta_shift``).
 
 The certificate is per scenario: the closed loop formed independently, stable, its norm
 below the certified level γ (1 % above the worst norm reached), and a bounded-real
@@ -30,17 +31,14 @@ from typing import Sequence
 import numpy as np
 
 from pssynth.errors import InfeasibleError
-from pssynth.synthesis._descent import bfgs_best, last_point_cache
+from pssynth.synthesis.algorithms._descent import bfgs_best, last_point_cache
+from pssynth.synthesis.algorithms.algorithm6_homotopy import (
+    HomotopyOptions, HomotopyResult, _active_peaks, _augmented, _Log, _bfgs_corrector,
+    _brl_cert, _damping_penalty, _damping_polish, _decentralized_pattern, _extract, _at,
+    _nonsmooth_corrector, _norm_grad, _peak, _sector_damping, _sector_modes, homotopy_hinf,
+    homotopy_options)
 from pssynth.synthesis.certify import closed_loop
 from pssynth.synthesis.norms import hinf_norm_verified
-from pssynth.synthesis.homotopy import (HomotopyOptions, HomotopyResult, _active_peaks,
-                                        _augmented, _Log,
-                                        _bfgs_corrector, _brl_cert,
-                                        _damping_penalty, _damping_polish,
-                                        _decentralized_pattern, _extract,
-                                        _at, _nonsmooth_corrector, _norm_grad, _peak,
-                                        _sector_damping, _sector_modes, homotopy_hinf,
-                                        homotopy_options)
 from pssynth.synthesis.plant import GeneralizedPlant, check_scenario_set, scenario_labels
 from pssynth.synthesis.results import Certificate
 
@@ -177,11 +175,12 @@ def homotopy_hinf_multi(gplants: Sequence[GeneralizedPlant], orders,
     orders : int or sequence of int
         Local controller orders n_ci.
     options : HomotopyOptions, optional
-        The options of stage 1 (:func:`~pssynth.synthesis.homotopy.homotopy_hinf`).
-        Of them, stage 2 also uses ``zeta_min``/``zeta_shift`` (the damping region over
-        every scenario: oscillatory closed-loop eigenvalues with damping ratio >=
-        ``zeta_min`` measured from ``-zeta_shift``; 0 turns it off), ``margin`` (every
-        scenario's bounded-real certificate), ``progress`` (each stage's log entry) and
+        The options of stage 1
+        (:func:`~pssynth.synthesis.algorithms.algorithm6_homotopy.homotopy_hinf`). Of them,
+        stage 2 also uses ``zeta_min``/``zeta_shift`` (the damping region over every
+        scenario: oscillatory closed-loop eigenvalues with damping ratio >= ``zeta_min``
+        measured from ``-zeta_shift``; 0 turns it off), ``brl_margin`` (every scenario's
+        bounded-real certificate), ``progress`` (each stage's log entry) and
         ``raise_on_failure`` (raise :class:`~pssynth.errors.InfeasibleError` when a
         scenario's certificate fails; stage 1 always raises its own errors).
     iters, rounds : int
@@ -190,7 +189,8 @@ def homotopy_hinf_multi(gplants: Sequence[GeneralizedPlant], orders,
     labels : sequence of str, optional
         Scenario names for the certificate.
     **overrides
-        Any field of :class:`~pssynth.synthesis.homotopy.HomotopyOptions` by name.
+        Any field of
+        :class:`~pssynth.synthesis.algorithms.algorithm6_homotopy.HomotopyOptions` by name.
 
     Returns
     -------
@@ -276,11 +276,11 @@ def _worst_case_descent(loops, Kof, th, entries, h, iters, rounds, log):
 
 
 def _damping_over_scenarios(loops, Kof, th, entries, iters, opts, gamma_max, log):
-    """The damping region at every scenario (the penalty polish on the summed
+    """The damping region at every scenario (the damping polish on the summed
     penalties, the worst-case norm kept below ``gamma_max``)."""
     z0 = _least_sector(loops, Kof(1.0, th), opts.zeta_shift)
-    # aimed 2 % above zeta_min: the exact penalty stops at its tolerance just below
-    # the aim (measured on the two-area-weak sweep: 0.0788 for an aim of 0.08)
+    # aimed 2 % above zeta_min: the polish stops at the penalty's tolerance, just below
+    # the aim
     th, h, ev, rho = _damping_polish(loops, Kof, th, entries, max(iters, 100),
                                      min(1.02 * opts.zeta_min, 0.99), opts.zeta_shift,
                                      gamma_max, norm_grad=_norm_grad_max,
@@ -290,7 +290,7 @@ def _damping_over_scenarios(loops, Kof, th, entries, iters, opts, gamma_max, log
          "least_zeta_before": float(z0), "least_zeta": float(z1), "rho": float(rho)})
     aim = min(1.02 * opts.zeta_min, 0.99)
     if z1 < opts.zeta_min:
-        # the exact penalty stopped short of the region: max-min damping on the
+        # the polish stopped short of the region: max-min damping on the
         # epigraph form with every scenario's norm below gamma_max
         th, h, ev2 = _damping_epigraph(loops, Kof, th, entries, aim, opts.zeta_shift,
                                        gamma_max, max(iters, 100))
@@ -319,8 +319,8 @@ def _scenario_certificate(x: dict, closed, gamma: float, opts) -> None:
         reasons.append(f"closed loop unstable (spectral abscissa "
                        f"{x['spectral_abscissa']:.4g})")
     else:
-        P, e = _brl_cert(A, B, C, D, gamma, x["hinf_norm"], need=opts.margin)
-        if P is None or -e < opts.margin:
+        P, e = _brl_cert(A, B, C, D, gamma, x["hinf_norm"], need=opts.brl_margin)
+        if P is None or -e < opts.brl_margin:
             reasons.append("no bounded-real certificate with the required margin")
         else:
             x["brl_margin"] = float(-e)
@@ -336,7 +336,7 @@ def _certify_all(gplants, labels, ctrl, nominal, opts, log, t0,
                  evals) -> MultiHomotopyResult:
     """Per-scenario certificate, computed from the controller alone."""
     full = ctrl.to_full()
-    zeta_min, zeta_shift, margin = opts.zeta_min, opts.zeta_shift, opts.margin
+    zeta_min, zeta_shift, margin = opts.zeta_min, opts.zeta_shift, opts.brl_margin
     orders = nominal.orders
     per, norms, closed = [], [], []
     for lab, g in zip(labels, gplants):
@@ -397,7 +397,7 @@ def _certify_all(gplants, labels, ctrl, nominal, opts, log, t0,
 def _sector_values(loops, K, entries, shift: float, n_low: int):
     """The ``n_low`` least sector dampings (from ``shift``) of every scenario loop's
     oscillatory eigenvalues and their gradients in the free entries
-    (:func:`pssynth.synthesis.homotopy._sector_modes`)."""
+    (:func:`pssynth.synthesis.algorithms.algorithm6_homotopy._sector_modes`)."""
     vals, grads = [], []
     for lp in loops:
         modes = _sector_modes(lp, K, entries, shift)

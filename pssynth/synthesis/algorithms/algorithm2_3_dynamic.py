@@ -39,12 +39,14 @@ from typing import Any, Callable
 import numpy as np
 
 from pssynth.errors import InfeasibleError, SynthesisInputError
-from pssynth.synthesis import _decentral as dc
+from pssynth.synthesis.algorithms import _decentral as dc
+from pssynth.synthesis.algorithms.algorithm1_static import (
+    closed_loop_lmi, nominal_cover_ratio)
+from pssynth.synthesis.lmi import CERTIFIED_LMI_MARGIN
 from pssynth.synthesis.plant import InterconnectedPlant, require_continuous
 from pssynth.synthesis.results import (Certificate, DecentralizedController,
                                        StateSpaceController, SynthesisResult,
                                        package_versions)
-from pssynth.synthesis.static_of import closed_loop_lmi, nominal_cover_ratio
 
 __all__ = ["dynamic_output_feedback", "DynamicOptions", "DynamicOFResult",
            "extended_subsystem",
@@ -82,8 +84,9 @@ class DynamicOFResult(SynthesisResult):
         Per local controller and (output, input) channel: numerator and denominator
         coefficients (highest power first) of its transfer function.
     per_scenario : tuple of dict
-        The multi-model form (:func:`~pssynth.synthesis.dynamic_multi.
-        dynamic_output_feedback_multi`): per scenario its certificate's figures.
+        The multi-model form
+        (:func:`~pssynth.synthesis.algorithms.algorithm2_3_dynamic_multi.dynamic_output_feedback_multi`):
+        per scenario its certificate's figures.
     """
 
     orders: tuple = ()
@@ -633,8 +636,8 @@ def _certify(plant, e: _Ext, Qs: list, Kb: list, gam: list, X: list | None,
 @dataclass(frozen=True)
 class DynamicOptions:
     """Options of :func:`dynamic_output_feedback` (Algorithms II + III) and of
-    :func:`~pssynth.synthesis.dynamic_multi.dynamic_output_feedback_multi`; every field
-    can also be given to them by name.
+    :func:`~pssynth.synthesis.algorithms.algorithm2_3_dynamic_multi.dynamic_output_feedback_multi`;
+    every field can also be given to them by name.
 
     Parameters
     ----------
@@ -657,7 +660,8 @@ class DynamicOptions:
     time_limit_s : float, optional
         Wall-time limit for Algorithm II (checked between iterations).
     margin : float
-        Strictness margin ("< 0" as "<= -margin I"); the certificate needs margin / 10.
+        Strictness margin ("< 0" as "<= -margin I"); the certificate needs margin / 10
+        (default :data:`~pssynth.synthesis.lmi.CERTIFIED_LMI_MARGIN`).
     solver : str or dict, optional
         cvxpy solver (default Clarabel, tolerances 1e-8).
     progress : callable, optional
@@ -670,7 +674,7 @@ class DynamicOptions:
         Algorithm III. ``xi_min=1`` insists on a Lyapunov proof of the nominal loop.
     scaling : None, "balance" or (n,) array
         Diagonal scaling of the plant states (exact transformation of every LMI, as in
-        :func:`~pssynth.synthesis.static_of.static_output_feedback`).
+        :func:`~pssynth.synthesis.algorithms.algorithm1_static.static_output_feedback`).
     relax : float
         Relative relaxation of Gamma* in Algorithm III's second stage.
     k_step : {"least_norm", "max_margin"}
@@ -690,7 +694,7 @@ class DynamicOptions:
     max_iter: int = 50
     tol: float = 1e-6
     time_limit_s: float | None = None
-    margin: float = 1e-6
+    margin: float = CERTIFIED_LMI_MARGIN
     solver: Any = None
     progress: Callable[[dict], Any] | None = None
     raise_on_failure: bool = True
@@ -1034,7 +1038,7 @@ def _fail(run: _Run, binding: str, status: str, message: str, variables=None, st
 def _design(plant, nc, xi_v, o: DynamicOptions, t_start: float, e: _Ext | None = None
             ) -> tuple[DynamicOFResult, _Ext]:
     """Algorithms II + III on checked inputs; also returns the extended data (shared
-    with :mod:`pssynth.synthesis.dynamic_multi`, which then need not prepare it)."""
+    with :mod:`pssynth.synthesis.algorithms.algorithm2_3_dynamic_multi`, which then need not prepare it)."""
     run = _setup(plant, nc, xi_v, o, t_start, e)
     start = _initial_point(run)
     if isinstance(start, DynamicOFResult):
@@ -1101,11 +1105,8 @@ def dynamic_output_feedback(plant: InterconnectedPlant, orders,
 
     Examples
     --------
-    >>> import numpy as np
-    >>> from pssynth.synthesis.plant import InterconnectedPlant
-    >>> p = InterconnectedPlant(A=[[1.0, 0.1], [0.1, 1.0]], B=np.eye(2), C=np.eye(2),
-    ...                         partition=((1, 1, 1), (1, 1, 1)))
-    >>> r = dynamic_output_feedback(p, orders=[1, 0])
+    >>> from pssynth.synthesis.testing import two_unstable_stations
+    >>> r = dynamic_output_feedback(two_unstable_stations(), orders=[1, 0])
     >>> bool(r.success), r.orders
     (True, (1, 0))
     """

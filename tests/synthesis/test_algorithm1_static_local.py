@@ -15,7 +15,7 @@ import pytest
 
 from pssynth.errors import SynthesisInputError
 from pssynth.synthesis.plant import InterconnectedPlant
-from pssynth.synthesis.static_of import (local_decay_bound, local_feasible,
+from pssynth.synthesis.algorithms.algorithm1_static import (local_decay_bound, local_feasible,
                                          require_local_stabilisable,
                                          static_output_feedback)
 
@@ -72,8 +72,8 @@ def test_unstabilisable_station_is_a_one_line_error_naming_it():
 
 
 def test_schur_form_agrees_with_the_full_matrix_and_survives_huge_gamma():
-    from pssynth.synthesis._decentral import compress_rows
-    from pssynth.synthesis.static_of import (_certify, _pattern, closed_loop_lmi,
+    from pssynth.synthesis.algorithms._decentral import compress_rows
+    from pssynth.synthesis.algorithms.algorithm1_static import (_certify, _pattern, closed_loop_lmi,
                                              lyapunov_point, schur_lmi_value)
     p = _plant()
     F = np.diag([-2.0, 0.0])

@@ -7,12 +7,13 @@ import pytest
 
 from pssynth.errors import SynthesisInputError
 from pssynth.synthesis.norms import hinf_norm_hamiltonian
-from pssynth.synthesis.tuning import (FreeLocalStructure, LeadLagStructure, _assemble,
-                                      _local_blocks, _realization_derivs,
-                                      closed_loop_matrix, tune_decentralized)
-from pssynth.synthesis.tuning_hinf import Performance, hinf_value_grad
+from pssynth.synthesis.algorithms.tuner import (FreeLocalStructure, LeadLagStructure,
+                                                _assemble, _local_blocks,
+                                                _realization_derivs, closed_loop_matrix,
+                                                tune_decentralized)
+from pssynth.synthesis.algorithms.tuner_hinf import Performance, hinf_value_grad
 
-from tests.synthesis.test_tuning import _oscillator, _random_plant
+from tests.synthesis.test_tuner import _oscillator, _random_plant
 
 
 def _random_perf(seed: int, n: int, nu: int, ny: int, nw: int = 3, nz: int = 2):
@@ -89,7 +90,7 @@ def test_bound_gives_the_analytic_optimum():
     r = tune_decentralized([(A, B, C)], s, starts=2, seed=0, performance=[pf],
                            hinf_max=gamma)
     k = r.parameters[0]["D"][0][0]
-    # the tuner aims 1e-4 inside the bound (tuning._HINF_INSIDE)
+    # the tuner aims 1e-4 inside the bound (tuner._HINF_INSIDE)
     assert k == pytest.approx(-gamma, rel=3e-4) and -k <= gamma
     assert r.worst_damping == pytest.approx(zeta0 + gamma / (4 * np.pi * f), rel=3e-4)
     assert r.certified and r.certificate.hinf_norm <= gamma * (1 + 1e-6)

@@ -46,9 +46,10 @@ import scipy.linalg as sla
 from scipy.optimize import minimize
 
 from pssynth.errors import SynthesisInputError
-from pssynth.synthesis.norms import eig_left_right
-from pssynth.synthesis.tuning_hinf import HinfTerm, Performance, worst_hinf_verified
 from pssynth.options import with_overrides
+from pssynth.synthesis.algorithms.tuner_hinf import (HinfTerm, Performance,
+                                                     worst_hinf_verified)
+from pssynth.synthesis.norms import damping_sensitivities, eig_left_right
 from pssynth.synthesis.results import (Certificate, DecentralizedController,
                                        StateSpaceController, SynthesisResult,
                                        package_versions)
@@ -534,7 +535,6 @@ def _value_grads(spec: _Spectrum, plant: Plant, structure, derivs, sel) -> np.nd
     Wk = Wk / np.sum(Wk.conj() * Vk, axis=0).conj()
     vx, wx = Vk[:n], Wk[:n]
     lam = spec.lam[kk]
-    x, y, rr = lam.real, lam.imag, np.abs(lam)
     band_k = spec.is_band[sel]
     ni, no = structure.n_in, structure.n_out
     for i in range(n_st):
@@ -550,8 +550,7 @@ def _value_grads(spec: _Spectrum, plant: Plant, structure, derivs, sel) -> np.nd
                 + np.einsum("km,jml,kl->kj", wc, dA, vc)
         G[:, i * npar:(i + 1) * npar] = np.where(
             band_k[:, None],
-            (-y ** 2 / rr ** 3)[:, None] * dl.real + (x * y / rr ** 3)[:, None] * dl.imag,
-            -dl.real)
+            damping_sensitivities(lam, dl)[1], -dl.real)
     return G
 
 
@@ -778,7 +777,7 @@ class TuneOptions:
     hinf_max : float, optional
         The H-infinity term: a bound on every scenario's ||T_zw||_inf over the
         ``performance`` channels (an exact penalty in the smooth stages, constraints
-        in the epigraph SQP; :mod:`pssynth.synthesis.tuning_hinf`). The certificate
+        in the epigraph SQP; :mod:`pssynth.synthesis.algorithms.tuner_hinf`). The certificate
         fails above it. None: the norms are reported (with ``performance``), not
         bounded.
     hinf_weight : float
@@ -897,7 +896,7 @@ def tune_decentralized(plants: Sequence[Plant], structure=None,
         H-infinity bound; see :class:`TuneOptions`.
     performance : sequence of (B1, C1, D11, D12, D21), optional
         Per scenario plant, its performance channel w -> z
-        (:class:`~pssynth.synthesis.tuning_hinf.Performance`): the worst-case
+        (:class:`~pssynth.synthesis.algorithms.tuner_hinf.Performance`): the worst-case
         ||T_zw||_inf is reported, and bounded by ``hinf_max``.
     **overrides
         Any field of :class:`TuneOptions` by name (``starts=2``, ``zeta_min=0.1``, ...).

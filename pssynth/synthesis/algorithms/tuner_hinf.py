@@ -6,7 +6,7 @@ eqs. 5.53-5.55, restricted to fixed local controllers u_i = K_i(s; p_i) y_i)::
 
     x' = A x + B1 w + B u,     z = C1 x + D11 w + D12 u,     y = C x + D21 w,
 
-closed with the block-diagonal controller (A_K, B_K, C_K, D_K) (``tuning._assemble``)::
+closed with the block-diagonal controller (A_K, B_K, C_K, D_K) (``tuner._assemble``)::
 
     A_cl = [[A + B D_K C, B C_K], [B_K C, A_K]],   B_cl = [[B1 + B D_K D21], [B_K D21]],
     C_cl = [C1 + D12 D_K C, D12 C_K],              D_cl = D11 + D12 D_K D21.
@@ -85,7 +85,7 @@ class Performance:
 
 def closed_loop_performance(plant, perf: Performance, Acl: np.ndarray, K):
     """(A_cl, B_cl, C_cl, D_cl) of w -> z with the assembled controller ``K``
-    (module docstring); ``Acl`` is ``tuning.closed_loop_matrix(plant, assembled=K)``."""
+    (module docstring); ``Acl`` is ``tuner.closed_loop_matrix(plant, assembled=K)``."""
     _, B, C = plant[:3]
     _, Bk, Ck, Dk = K
     Bcl = np.vstack([perf.B1 + B @ Dk @ perf.D21, Bk @ perf.D21])
@@ -99,7 +99,7 @@ def hinf_value_grad(plant, perf: Performance, structure, Acl: np.ndarray, K, der
     """||T_zw||_inf of one scenario and its exact gradient in p (flattened station by
     station; module docstring).
 
-    ``derivs`` is ``tuning._realization_derivs(structure, P)``. Returns (norm, gradient
+    ``derivs`` is ``tuner._realization_derivs(structure, P)``. Returns (norm, gradient
     or None); the norm is ``inf`` (gradient None) for an unstable closed loop.
     """
     sysm = closed_loop_performance(plant, perf, Acl, K)
@@ -165,7 +165,7 @@ class HinfTerm:
 
     def values(self, plants, structure, P, K, derivs=None):
         """Per scenario (norm, gradient or None); ``derivs`` None: norms only."""
-        from pssynth.synthesis.tuning import closed_loop_matrix
+        from pssynth.synthesis.algorithms.tuner import closed_loop_matrix
 
         out = []
         for pl, pf in zip(plants, self.perfs):
