@@ -272,16 +272,23 @@ def certify(g: GeneralizedPlant | None, controller, claims: Claims | None = None
     if plant is not None:
         xi = _check_xi(plant, K, c, reasons)
         details["xi_ge_1"] = bool(min(xi) >= 1.0)
+    lmi_min = _check_lmis(c, reasons)
+    return Certificate(certified=not reasons, reasons=tuple(reasons),
+                       spectral_abscissa=sa, min_damping=float(zmin) if zmin is not None
+                       else float("nan"), hinf_norm=hinf, h2_norm=h2, xi=xi,
+                       lmi_min_eigs=lmi_min, margin=c.margin, details=details)
+
+
+def _check_lmis(c: Claims, reasons: list) -> dict:
+    """Every claimed LMI re-evaluated in numpy: {name: signed extreme eigenvalue}, a
+    reason for each below ``lmi_accept`` times its margin."""
     lmi_min = {}
     for name, (v, mg) in lmi_check_values(c.lmis).items():
         lmi_min[name] = v
         if not v >= c.lmi_accept * mg:
             reasons.append(f"LMI {name!r} not definite at the returned point: signed "
                            f"extreme eigenvalue {v:.3e} < {c.lmi_accept * mg:.3e}")
-    return Certificate(certified=not reasons, reasons=tuple(reasons),
-                       spectral_abscissa=sa, min_damping=float(zmin) if zmin is not None
-                       else float("nan"), hinf_norm=hinf, h2_norm=h2, xi=xi,
-                       lmi_min_eigs=lmi_min, margin=c.margin, details=details)
+    return lmi_min
 
 
 def _certify_discrete(g, K, c: Claims, details: dict) -> Certificate:
@@ -302,12 +309,7 @@ def _certify_discrete(g, K, c: Claims, details: dict) -> Certificate:
     if not rho < 1.0:
         reasons.append(f"closed loop unstable: spectral radius {rho:.6g} >= 1")
     hinf, h2 = _check_norms(cl, c, reasons, dt=g.dt)
-    lmi_min = {}
-    for name, (v, mg) in lmi_check_values(c.lmis).items():
-        lmi_min[name] = v
-        if not v >= c.lmi_accept * mg:
-            reasons.append(f"LMI {name!r} not definite at the returned point: signed "
-                           f"extreme eigenvalue {v:.3e} < {c.lmi_accept * mg:.3e}")
+    lmi_min = _check_lmis(c, reasons)
     zmin = least_damping(s) if z.size else None
     return Certificate(certified=not reasons, reasons=tuple(reasons),
                        spectral_abscissa=float(spectral_abscissa(s)) if z.size

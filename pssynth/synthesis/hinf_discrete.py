@@ -68,17 +68,13 @@ def _projected(g: GeneralizedPlant, R, S, gam, margin):
 
 def _controller(g: GeneralizedPlant, P, gamma, margin, solver, solver_options):
     """The controller LMI at fixed P_cl (module docstring); K or None."""
+    from pssynth.synthesis.hinf import _augmented
+
     n, nw, nu, nz, ny = g.n, g.nw, g.nu, g.nz, g.ny
     nc = n
     L = np.linalg.cholesky(P)
     Lt, Lit = L.T, np.linalg.inv(L.T)
-    A0 = np.block([[g.A, np.zeros((n, nc))], [np.zeros((nc, n)), np.zeros((nc, nc))]])
-    B0 = np.block([[np.zeros((n, nc)), g.B2], [np.eye(nc), np.zeros((nc, nu))]])
-    C0 = np.block([[np.zeros((nc, n)), np.eye(nc)], [g.C2, np.zeros((ny, nc))]])
-    B1 = np.vstack([g.B1, np.zeros((nc, nw))])
-    C1 = np.hstack([g.C1, np.zeros((nz, nc))])
-    D12 = np.hstack([np.zeros((nz, nc)), g.D12])
-    D21 = np.vstack([np.zeros((nc, nw)), g.D21])
+    A0, B0, C0, B1, C1, D12, D21 = _augmented(g, g.A, nc)
     K = cp.Variable((nc + nu, nc + ny), name="K")
     At = Lt @ A0 @ Lit + (Lt @ B0) @ K @ (C0 @ Lit)
     Bt = Lt @ B1 + (Lt @ B0) @ K @ D21
