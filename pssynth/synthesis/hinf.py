@@ -993,6 +993,20 @@ def hinf_optimum_riccati(plant: GeneralizedPlant, *, rtol: float = 1e-5,
                            routine="hinf_optimum_riccati").gamma_star
 
 
+def _check_riccati_plant(plant: GeneralizedPlant, gamma, method: str) -> bool:
+    """Stabilisability and detectability (on the unit circle for a discrete plant) and
+    the method's time domain; returns whether the plant is discrete."""
+    disc = plant.dt is not None
+    check_stabilizable(plant.A, plant.B2, discrete=disc)
+    check_detectable(plant.A, plant.C2, discrete=disc)
+    if disc and gamma is None and method == "hinfsyn":
+        raise SynthesisInputError(
+            f"method: python-control's hinfsyn is continuous-time only; for a discrete "
+            f"plant (dt={plant.dt}) use method='bisect' (SB10DD)", field="method",
+            expected="bisect", got=method)
+    return disc
+
+
 def hinfsyn_riccati(plant: GeneralizedPlant, gamma: float | None = None, *,
                     method: str = "bisect", backoff: float = 1e-2, rtol: float = 1e-4,
                     regularize: bool = False,
@@ -1033,14 +1047,7 @@ def hinfsyn_riccati(plant: GeneralizedPlant, gamma: float | None = None, *,
     """
     _check_plant(plant)
     gamma = _check_gamma(gamma)
-    disc = plant.dt is not None
-    check_stabilizable(plant.A, plant.B2, discrete=disc)
-    check_detectable(plant.A, plant.C2, discrete=disc)
-    if disc and gamma is None and method == "hinfsyn":
-        raise SynthesisInputError(
-            f"method: python-control's hinfsyn is continuous-time only; for a discrete "
-            f"plant (dt={plant.dt}) use method='bisect' (SB10DD)", field="method",
-            expected="bisect", got=method)
+    disc = _check_riccati_plant(plant, gamma, method)
     t0 = time.perf_counter()
     bounds = {}
     settings = dict(gamma=gamma, method=method, backoff=backoff, rtol=rtol,
