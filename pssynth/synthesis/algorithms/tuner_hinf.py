@@ -31,6 +31,7 @@ matrices only; never imports the power-system side.
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 
 import numpy as np
@@ -110,7 +111,13 @@ def hinf_value_grad(plant, perf: Performance, structure, Acl: np.ndarray, K, der
     N = Acl.shape[0]
     if np.isfinite(w0):
         M = 1j * float(w0) * np.eye(N) - Acl
-        RB = sla.solve(M, Bcl.astype(complex))
+        with warnings.catch_warnings():
+            # a trial point with a closed-loop pole within round-off of j w0 (met on
+            # two-area-weak in a random start, rcond 1e-17..1e-21): the solve is
+            # ill-conditioned there by nature; the norm is AB13DD's, and the result is
+            # checked again independently
+            warnings.simplefilter("ignore", sla.LinAlgWarning)
+            RB = sla.solve(M, Bcl.astype(complex))
         T = Ccl @ RB + Dcl
     else:                                   # the supremum is the feedthrough's
         M, RB, T = None, None, Dcl.astype(complex)
@@ -118,7 +125,9 @@ def hinf_value_grad(plant, perf: Performance, structure, Acl: np.ndarray, K, der
     u, v = U[:, 0], Vh[0].conj()
     if M is not None:
         X = RB @ v
-        Y = sla.solve(M.T, Ccl.T @ u.conj())          # Y^T = R^T C_cl^T conj(u)
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", sla.LinAlgWarning)
+            Y = sla.solve(M.T, Ccl.T @ u.conj())      # Y^T = R^T C_cl^T conj(u)
     else:
         X = Y = np.zeros(N, complex)
     A, B, C = plant[:3]
