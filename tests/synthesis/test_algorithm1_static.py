@@ -258,3 +258,22 @@ def test_result_frozen_and_json_round_trip(tmp_path):
     assert isinstance(r2, StaticOFResult)
     assert np.array_equal(r2.F, r.F) and r2.xi == r.xi and r2.success
     assert r2.timings["compile_s"] >= 0 and r2.timings["solve_s"] >= 0
+
+
+def test_certificate_lists_the_named_lmis():
+    """Every LMI handed to the solver is a named LMI, re-evaluated at the solver's point
+    in the certificate (issue 22): (5.15) per station, (5.19), (5.20) per station."""
+    rng = np.random.default_rng(5)
+    known = random_stabilisable_plant(rng, [(3, 1, 1), (3, 1, 1)], coupling=0.3)
+    r = static_output_feedback(known.plant, gain_bounds=(50.0, 20.0))
+    eigs = r.certificate.lmi_min_eigs
+    names = ["robust Lyapunov LMI (5.19)"]
+    for i in range(2):
+        names += [f"station {i} Q_O,{i} > 0 (5.15)",
+                  f"station {i} gain bound [[kappa_L I, L_{i}], [L_{i}', I]] > 0 (5.20)",
+                  f"station {i} Lyapunov bound [[Q_{i}, I], [I, kappa_Q I]] > 0 (5.20)"]
+    for name in names:
+        assert name in eigs, (name, sorted(eigs))
+        assert eigs[name] >= r.certificate.margin, (name, eigs[name])
+    # the solver's point of (5.19) is within the solver's tolerance of the margin
+    assert eigs["robust Lyapunov LMI (5.19)"] >= 0.9e-6

@@ -89,3 +89,18 @@ def test_random_scenario_sets_success_means_stable_everywhere(params):
             assert np.linalg.eigvals(p.A + p.B @ F @ p.C).real.max() < 0
     else:
         assert r.controller is None
+
+
+def test_certificate_lists_the_named_lmis_of_every_scenario():
+    plants = [_sub2(0.2, 0.2), _sub2(-0.5, 0.3)]
+    r = static_output_feedback_multi(plants, gain_bounds=(4.0, 5.0))
+    eigs = r.certificate.lmi_min_eigs
+    for s in range(2):
+        name = f"robust Lyapunov LMI (5.19) [scenario {s}]"
+        assert name in eigs and eigs[name] >= r.certificate.margin, (name, sorted(eigs))
+        for i in range(2):
+            name = f"station {i} Lyapunov bound [[Q_{i}, I], [I, kappa_Q I]] > 0 " \
+                   f"(5.20) [scenario {s}]"
+            assert name in eigs and eigs[name] >= r.certificate.margin, name
+    assert eigs["station 0 gain bound [[kappa_L I, L_0], [L_0', I]] > 0 (5.20)"] \
+        >= r.certificate.margin

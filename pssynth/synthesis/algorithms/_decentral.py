@@ -4,11 +4,14 @@ Nothing here is public API: state scaling, structured null spaces, the modal sum
 the coverage notes of Algorithms I-III. Solving goes through the one LMI layer,
 :mod:`pssynth.synthesis.lmi` (solver names, default tolerances, versions, the solve
 itself); :func:`solve` only adds the Clarabel retry without equilibration and the
-dictionary these algorithms log.
+dictionary these algorithms log. Their LMIs are :class:`~pssynth.synthesis.lmi.NamedLMI`;
+:func:`with_named_lmis` lists them in a certificate and :func:`binding_lmi` names the
+most violated one at a failed solver point.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import time
 import warnings
 from typing import Sequence
@@ -25,6 +28,29 @@ __all__: list[str] = []
 
 #: statuses of cvxpy that carry a usable primal point
 OK_STATUSES = ("optimal", "optimal_inaccurate")
+
+
+# ------------------------------------------------------------------------ named LMIs
+
+def with_named_lmis(cert, lmis: Sequence[lmi.NamedLMI]):
+    """``cert`` with each named LMI's signed extreme eigenvalue at the solver's point
+    (:meth:`~pssynth.synthesis.lmi.NamedLMI.check`) added to ``lmi_min_eigs`` by name;
+    the certificate's own verdict is unchanged (it rests on its numpy checks)."""
+    if cert is None or not lmis:
+        return cert
+    vals = {L.name: L.check() for L in lmis}
+    return dataclasses.replace(cert, lmi_min_eigs={**cert.lmi_min_eigs, **vals})
+
+
+def binding_lmi(lmis: Sequence[lmi.NamedLMI]) -> str | None:
+    """Name of the named LMI most violated (least ``check() - margin``) at the solver's
+    point, or None when the solver returned no point or every LMI holds."""
+    worst, name = 0.0, None
+    for L in lmis:
+        v = L.check() - L.margin
+        if np.isfinite(v) and v < worst:
+            worst, name = v, L.name
+    return name
 
 
 # ------------------------------------------------------------------------ linear algebra

@@ -38,7 +38,7 @@ import numpy as np
 from pssynth.errors import InfeasibleError, SynthesisInputError
 from pssynth.synthesis import _blocklmi as bl
 from pssynth.synthesis.algorithms import _decentral as dc
-from pssynth.synthesis.lmi import CERTIFIED_LMI_MARGIN
+from pssynth.synthesis.lmi import CERTIFIED_LMI_MARGIN, negdef, posdef, sym_bmat
 from pssynth.synthesis.plant import InterconnectedPlant, require_continuous
 from pssynth.synthesis.results import (Certificate, DecentralizedController,
                                        StateSpaceController, SynthesisResult,
@@ -650,29 +650,41 @@ class _Built:
     mode: str
     Qi_s: list = None     # per scenario: the Qi list
     gamma_s: list = None  # per scenario: the gamma list
+    named: list = None    # every LMI of the problem, as lmi.NamedLMI
+
+
+def _scenario_label(tag: str) -> str:
+    """" [scenario s]" for a multi-model tag "_s<s>", "" for one plant."""
+    return f" [scenario {tag[2:]}]" if tag else ""
 
 
 def _lyapunov_blocks(d: _Data, mode: str, margin: float, QC: list | None, tag: str):
     """Per-scenario Lyapunov blocks Q_i = Q_O,i + U_i Q_C,i U_i' (eq. 5.15) and their
-    constraints; ``QC`` (shared over scenarios) is created on the first call."""
+    constraints (the definite ones also as named LMIs, appended to the returned list);
+    ``QC`` (shared over scenarios) is created on the first call."""
     import cvxpy as cp
     N = len(d.part)
     nn = [p[0] for p in d.part]
     qq = [p[2] for p in d.part]
-    cons, QO, Qi = [], [], []
+    cons, QO, Qi, named = [], [], [], []
     new_qc = QC is None
     QC = [] if new_qc else QC
+    sl = _scenario_label(tag)
+
+    def add(L):
+        named.append(L)
+        cons.append(L.constraint)
     for i in range(N):
         if mode == "state":
             Qv = cp.Variable((nn[i], nn[i]), symmetric=True, name=f"Q{i}{tag}")
             QO.append(Qv)
             Qi.append(Qv)
-            cons.append(Qv >> margin * np.eye(nn[i]))
+            add(posdef(f"station {i} Lyapunov Q_{i} > 0 (Theorem 5.1){sl}", Qv, margin))
             continue
         Qo = cp.Variable((nn[i], nn[i]), symmetric=True, name=f"QO{i}{tag}")
         if qq[i]:
             cons.append(Qo @ d.C[i].T == d.U[i])
-        cons.append(Qo >> margin * np.eye(nn[i]))
+        add(posdef(f"station {i} Q_O,{i} > 0 (5.15){sl}", Qo, margin))
         if new_qc:
             kind = d.qc_kind[i]
             if kind == "full":
@@ -687,8 +699,9 @@ def _lyapunov_blocks(d: _Data, mode: str, margin: float, QC: list | None, tag: s
         Q = Qo if Qc is None else Qo + d.U[i] @ Qc @ d.U[i].T
         Qi.append(Q)
         if Qc is not None:
-            cons.append(Q >> margin * np.eye(nn[i]))
-    return cons, QO, Qi, QC
+            add(posdef(f"station {i} Lyapunov Q_{i} = Q_O,{i} + U_{i} Q_C,{i} U_{i}' > 0 "
+                       f"(5.15){sl}", Q, margin))
+    return cons, QO, Qi, QC, named
 
 
 def _gain_blocks(d: _Data, mode: str):
@@ -722,14 +735,15 @@ def _gain_blocks(d: _Data, mode: str):
 
 def _robust_lmi(d: _Data, Qi: list, Lblk: dict, alpha: float, tag: str):
     """The LMI (5.19) of one scenario: Psi with the coupling columns Q_D H_k' and the
-    -gamma_k I blocks. Returns (matrix expression, gamma list, dimension)."""
+    -gamma_k I blocks, symmetric by construction from its lower triangle. Returns
+    (matrix expression, gamma list, dimension)."""
     import cvxpy as cp
     N = len(d.part)
     nn = [p[0] for p in d.part]
-    rows = []
+    lower = []
     for i in range(N):
         row = []
-        for j in range(N):
+        for j in range(i + 1):
             terms = []
             if i == j:
                 terms.append(d.A[i] @ Qi[i] + Qi[i] @ d.A[i].T + d.W[i])
@@ -740,30 +754,20 @@ def _robust_lmi(d: _Data, Qi: list, Lblk: dict, alpha: float, tag: str):
             if (j, i) in Lblk:
                 terms.append((d.B[j] @ Lblk[(j, i)]).T)
             row.append(sum(terms[1:], terms[0]) if terms else np.zeros((nn[i], nn[j])))
-        rows.append(row)
-    gam = []
+        lower.append(row)
     hk = [h.shape[0] for h in d.Hc]
-    for k in range(N):
-        gam.append(cp.Variable(name=f"gamma{k}{tag}", nonneg=True) if hk[k] else None)
-    for i in range(N):
-        for k in range(N):
-            if not hk[k]:
-                continue
-            Hik = d.Hc[k][:, d.sx[i]]
-            rows[i].append(Qi[i] @ Hik.T if np.any(Hik) else np.zeros((nn[i], hk[k])))
-    for k in range(N):
-        if not hk[k]:
-            continue
+    gam = [cp.Variable(name=f"gamma{k}{tag}", nonneg=True) if hk[k] else None
+           for k in range(N)]
+    act = [k for k in range(N) if hk[k]]
+    for k in act:
         row = []
         for i in range(N):
             Hik = d.Hc[k][:, d.sx[i]]
             row.append((Qi[i] @ Hik.T).T if np.any(Hik) else np.zeros((hk[k], nn[i])))
-        for l in range(N):
-            if not hk[l]:
-                continue
-            row.append(-gam[k] * np.eye(hk[k]) if l == k else np.zeros((hk[k], hk[l])))
-        rows.append(row)
-    return cp.bmat(rows), gam, sum(nn) + sum(hk)
+        row += [np.zeros((hk[k], hk[l])) for l in act if l < k]
+        row.append(-gam[k] * np.eye(hk[k]))
+        lower.append(row)
+    return sym_bmat(lower), gam, sum(nn) + sum(hk)
 
 
 def _build(d, *, mode: str, alpha: float, xi_min, gain_bounds, margin: float
@@ -786,14 +790,19 @@ def _build(d, *, mode: str, alpha: float, xi_min, gain_bounds, margin: float
     cons = []
     LC, Ld, Lblk = _gain_blocks(d0, mode)
     QC = None
-    Qi_s, gam_s, QO0, lmis = [], [], None, []
+    Qi_s, gam_s, QO0, lmis, named = [], [], None, [], []
     for s, ds_ in enumerate(ds):
         tag = "" if len(ds) == 1 else f"_s{s}"
-        c_, QO, Qi, QC = _lyapunov_blocks(ds_, mode, margin, QC, tag)
+        c_, QO, Qi, QC, nl = _lyapunov_blocks(ds_, mode, margin, QC, tag)
         cons += c_
+        named += nl
         QO0 = QO if QO0 is None else QO0
-        big, gam, dim = _robust_lmi(ds_, Qi, Lblk, alpha, tag)
-        cons.append(big << -margin * np.eye(dim))
+        big, gam, _ = _robust_lmi(ds_, Qi, Lblk, alpha, tag)
+        L = negdef("robust Lyapunov LMI (5.19)" + (" (Theorem 5.1 state feedback)" if
+                                                  mode == "state" else "")
+                   + _scenario_label(tag), big, margin)
+        cons.append(L.constraint)
+        named.append(L)
         lmis.append(big)
         if xi_min is not None:
             for k in range(N):
@@ -809,13 +818,20 @@ def _build(d, *, mode: str, alpha: float, xi_min, gain_bounds, margin: float
             if mm[i] and Lrow:
                 Lfull = cp.hstack(Lrow)
                 cols = Lfull.shape[1]
-                cons.append(cp.bmat([[kL * np.eye(mm[i]), Lfull],
-                                     [Lfull.T, np.eye(cols)]]) >> margin * np.eye(mm[i] + cols))
-            for ds_, Qi in zip(ds, Qi_s):
+                L = posdef(f"station {i} gain bound [[kappa_L I, L_{i}], [L_{i}', I]] > 0 "
+                           "(5.20)", sym_bmat([[kL * np.eye(mm[i])],
+                                               [Lfull.T, np.eye(cols)]]), margin)
+                cons.append(L.constraint)
+                named.append(L)
+            for s, (ds_, Qi) in enumerate(zip(ds, Qi_s)):
                 Ti = np.diag(ds_.t[i])
                 Qorig = Ti @ Qi[i] @ Ti
-                cons.append(cp.bmat([[Qorig, np.eye(nn[i])], [np.eye(nn[i]), kQ * np.eye(nn[i])]])
-                            >> margin * np.eye(2 * nn[i]))
+                L = posdef(f"station {i} Lyapunov bound [[Q_{i}, I], [I, kappa_Q I]] > 0 "
+                           "(5.20)" + _scenario_label("" if len(ds) == 1 else f"_s{s}"),
+                           sym_bmat([[Qorig], [np.eye(nn[i]), kQ * np.eye(nn[i])]]),
+                           margin)
+                cons.append(L.constraint)
+                named.append(L)
     sums = [cp.sum(cp.hstack([g for g in gam if g is not None]))
             for gam in gam_s if any(g is not None for g in gam)]
     if not sums:
@@ -828,7 +844,7 @@ def _build(d, *, mode: str, alpha: float, xi_min, gain_bounds, margin: float
         obj = cp.Minimize(tmax)
     prob = cp.Problem(obj, cons)
     return _Built(prob, Qi_s[0], QO0, QC or [], LC, Ld, gam_s[0], lmis[0], mode,
-                  Qi_s=Qi_s, gamma_s=gam_s)
+                  Qi_s=Qi_s, gamma_s=gam_s, named=named)
 
 
 # ----------------------------------------------------------------------------- extraction
@@ -1127,9 +1143,13 @@ def _finish(run: _Run, xi_v, gb, alpha, margin, raise_on_failure) -> StaticOFRes
         if not cert.certified:
             Qorig, gam, cert = _recertify(run, Qorig, F, gam, cert, alpha=alpha,
                                           xi_min=xi_v, gain_bounds=gb, margin=margin)
+        cert = dc.with_named_lmis(cert, run.b.named)
         if not cert.certified:
+            worst = dc.binding_lmi(run.b.named or ())
             failure = ("solver reported " + info["status"] + " but the numpy certificate "
-                       "failed: " + cert.summary())
+                       "failed: " + cert.summary() + (
+                           f"; most violated LMI at the solver's point: {worst}"
+                           if worst else ""))
             binding = "certificate"
     else:
         binding, failure = _diagnose(run.attempt, info, xi_v, gb, alpha)

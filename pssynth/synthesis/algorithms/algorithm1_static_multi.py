@@ -93,7 +93,7 @@ def _certify_all(plants, ds, b, labels, *, alpha, xi_v, gb, margin, P):
                      "eigenvalues" if all(x["nominal_certified_by"] != "none" for x in per)
                      else "none"),
                  "gamma_certified": certs[worst].details["gamma_certified"]})
-    return F, per, cert, fails, xi_min_over, worst
+    return F, per, dc.with_named_lmis(cert, b.named), fails, xi_min_over, worst
 
 
 def _single(plant, label, kw) -> StaticOFResult:
