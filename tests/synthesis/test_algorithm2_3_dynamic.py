@@ -357,3 +357,27 @@ def test_options_object_and_keywords_give_the_same_design():
     assert c.settings["k_bound"] == 50.0
     with pytest.raises(OptionError, match="kstep"):
         dynamic_output_feedback(p, [1, 0], kstep="max_margin")
+
+
+@pytest.mark.parametrize("k_step", ["least_norm", "max_margin"])
+def test_certificate_lists_the_named_lmis(k_step):
+    """Every LMI handed to the solver is a named LMI, re-evaluated in the certificate
+    (issue 22): the strict ones hold with the certificate's margin, the non-strict
+    coupling (5.47) and gain norms to the solver's tolerance."""
+    from pssynth.synthesis.testing import two_unstable_stations
+    r = dynamic_output_feedback(two_unstable_stations(), orders=[1, 0], k_step=k_step)
+    eigs = r.certificate.lmi_min_eigs
+    strict = ["LMI-B in Y (5.45)", "LMI-C in X (5.40)", "BMI (5.35) in K_D at Q = Y*"]
+    strict += [f"station {i} Lyapunov Y_{i} > 0 (5.45)" for i in range(2)]
+    if k_step == "max_margin":
+        strict.append("BMI (5.35) + s I in K_D at Q = Y* (max-margin stage)")
+    loose = [f"station {i} coupling [[Y_{i}, I], [I, X_{i}]] >= 0 (5.47)" for i in range(2)]
+    loose += [f"station {i} gain norm [[tau I, K_{i}], [K_{i}', I]] >= 0 (Alg. III)"
+              for i in range(2)]
+    for name in strict:
+        assert name in eigs and eigs[name] >= r.certificate.margin, (name, sorted(eigs))
+    for name in loose:
+        assert name in eigs and eigs[name] >= -1e-7, (name, eigs.get(name))
+    # the solver's point of (5.35) is the numpy certificate's (the same K_D and Q)
+    assert eigs["BMI (5.35) in K_D at Q = Y*"] == pytest.approx(
+        eigs["bmi_5_35 (-max eig)"], rel=1e-6, abs=1e-9)

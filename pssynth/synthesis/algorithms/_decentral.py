@@ -34,12 +34,21 @@ OK_STATUSES = ("optimal", "optimal_inaccurate")
 
 def with_named_lmis(cert, lmis: Sequence[lmi.NamedLMI]):
     """``cert`` with each named LMI's signed extreme eigenvalue at the solver's point
-    (:meth:`~pssynth.synthesis.lmi.NamedLMI.check`) added to ``lmi_min_eigs`` by name;
-    the certificate's own verdict is unchanged (it rests on its numpy checks)."""
+    (:meth:`~pssynth.synthesis.lmi.NamedLMI.check`) added to ``lmi_min_eigs`` by name
+    (those the solver left without a value are skipped); the certificate's own verdict is
+    unchanged (it rests on its numpy checks)."""
     if cert is None or not lmis:
         return cert
-    vals = {L.name: L.check() for L in lmis}
+    vals = {L.name: L.check() for L in lmis if L.expr.value is not None}
     return dataclasses.replace(cert, lmi_min_eigs={**cert.lmi_min_eigs, **vals})
+
+
+def sym_bmat(lower):
+    """:func:`pssynth.synthesis.lmi.sym_bmat` without the block rows and columns of size
+    zero (a station whose null-space basis is empty): the same matrix, but one whose
+    value cvxpy can evaluate (it cannot stack zero-height rows)."""
+    keep = [i for i, row in enumerate(lower) if np.shape(row[i])[0] > 0]
+    return lmi.sym_bmat([[lower[i][j] for j in keep if j <= i] for i in keep])
 
 
 def binding_lmi(lmis: Sequence[lmi.NamedLMI]) -> str | None:

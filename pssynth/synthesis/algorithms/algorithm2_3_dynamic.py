@@ -42,7 +42,7 @@ from pssynth.errors import InfeasibleError, SynthesisInputError
 from pssynth.synthesis.algorithms import _decentral as dc
 from pssynth.synthesis.algorithms.algorithm1_static import (
     closed_loop_lmi, nominal_cover_ratio)
-from pssynth.synthesis.lmi import CERTIFIED_LMI_MARGIN
+from pssynth.synthesis.lmi import CERTIFIED_LMI_MARGIN, negdef, posdef, sym_bmat
 from pssynth.synthesis.plant import InterconnectedPlant, require_continuous
 from pssynth.synthesis.results import (Certificate, DecentralizedController,
                                        StateSpaceController, SynthesisResult,
@@ -273,10 +273,71 @@ class _CCL:
     lmiB: Any
     lmiC: Any
     c: Any
+    named: list = field(default_factory=list)   # every LMI, as lmi.NamedLMI
 
 
 def _zeros(r, c):
     return np.zeros((r, c))
+
+
+def _lmi_B(e: _Ext, Y: list, gam: list):
+    """LMI-B (5.45) from its lower triangle:
+    [[N_B'(A Y + Y A' + W) N_B, N_B' Y H'], [H Y N_B, -Gamma]]; None if it is empty."""
+    N, hk = e.N, e.hk
+    act = [k for k in range(N) if hk[k]]
+    rB = [e.NB[i].shape[1] for i in range(N)]
+    lower = []
+    for i in range(N):
+        row = [_zeros(rB[i], rB[j]) for j in range(i)]
+        if rB[i]:
+            NB = e.NB[i]
+            core = e.A[i] @ Y[i] + Y[i] @ e.A[i].T + np.diag(e.w[i])
+            row.append(NB.T @ core @ NB)
+        else:
+            row.append(_zeros(0, 0))
+        lower.append(row)
+    for k in act:
+        row = []
+        for i in range(N):
+            Hik = e.Hblock(k, i)
+            row.append((e.NB[i].T @ Y[i] @ Hik.T).T if np.any(Hik) and rB[i]
+                       else _zeros(hk[k], rB[i]))
+        row += [_zeros(hk[k], hk[l]) for l in act if l < k]
+        row.append(-gam[k] * np.eye(hk[k]))
+        lower.append(row)
+    if not sum(rB) + sum(hk[k] for k in act):
+        return None
+    return dc.sym_bmat(lower)
+
+
+def _lmi_C(e: _Ext, X: list, gam: list):
+    """LMI-C (5.40) from its lower triangle: [[N_C'(X A + A' X) N_C, N_C' H',
+    N_C' X W^1/2], [H N_C, -Gamma, 0], [W^1/2 X N_C, 0, -I]]."""
+    N, hk = e.N, e.hk
+    act = [k for k in range(N) if hk[k]]
+    rC = [e.NC[i].shape[1] for i in range(N)]
+    lower = []
+    for i in range(N):
+        NC = e.NC[i]
+        row = [_zeros(rC[i], rC[j]) for j in range(i)]
+        row.append(NC.T @ (X[i] @ e.A[i] + e.A[i].T @ X[i]) @ NC if rC[i]
+                   else _zeros(0, 0))
+        lower.append(row)
+    for k in act:
+        row = [e.Hblock(k, i) @ e.NC[i] for i in range(N)]
+        row += [_zeros(hk[k], hk[l]) for l in act if l < k]
+        row.append(-gam[k] * np.eye(hk[k]))
+        lower.append(row)
+    for j in range(N):
+        row = []
+        for i in range(N):
+            row.append((e.NC[i].T @ X[i] @ np.diag(np.sqrt(e.w[i]))).T
+                       if i == j and rC[i] else _zeros(e.ne[j], rC[i]))
+        row += [_zeros(e.ne[j], hk[k]) for k in act]
+        row += [_zeros(e.ne[j], e.ne[l]) for l in range(j)]
+        row.append(-np.eye(e.ne[j]))
+        lower.append(row)
+    return dc.sym_bmat(lower)
 
 
 def _build_ccl(e: _Ext, *, gamma_weight: float, xi_min, margin: float) -> _CCL:
@@ -292,79 +353,19 @@ def _build_ccl(e: _Ext, *, gamma_weight: float, xi_min, margin: float) -> _CCL:
                        value=np.eye(e.ne[i])) for i in range(N)]
     gam = [cp.Variable(nonneg=True, name=f"gamma{k}") if hk[k] else None
            for k in range(N)]
-    cons = []
+    named = []
     for i in range(N):
         I = np.eye(e.ne[i])
-        cons.append(cp.bmat([[Y[i], I], [I, X[i]]]) >> 0)
-        cons.append(Y[i] >> margin * I)
+        named.append(posdef(f"station {i} coupling [[Y_{i}, I], [I, X_{i}]] >= 0 (5.47)",
+                            sym_bmat([[Y[i]], [I, X[i]]]), 0.0))
+        named.append(posdef(f"station {i} Lyapunov Y_{i} > 0 (5.45)", Y[i], margin))
     act = [k for k in range(N) if hk[k]]
-    # LMI-B: [[N_B'(A Y + Y A' + W) N_B, N_B' Y H'], [H Y N_B, -Gamma]]
-    rB = [e.NB[i].shape[1] for i in range(N)]
-    rows = []
-    for i in range(N):
-        row = []
-        for j in range(N):
-            if i == j and rB[i]:
-                NB = e.NB[i]
-                core = e.A[i] @ Y[i] + Y[i] @ e.A[i].T + np.diag(e.w[i])
-                row.append(NB.T @ core @ NB)
-            else:
-                row.append(_zeros(rB[i], rB[j]))
-        for k in act:
-            Hik = e.Hblock(k, i)
-            row.append(e.NB[i].T @ Y[i] @ Hik.T if np.any(Hik) and rB[i]
-                       else _zeros(rB[i], hk[k]))
-        rows.append(row)
-    for k in act:
-        row = []
-        for i in range(N):
-            Hik = e.Hblock(k, i)
-            row.append((e.NB[i].T @ Y[i] @ Hik.T).T if np.any(Hik) and rB[i]
-                       else _zeros(hk[k], rB[i]))
-        for l in act:
-            row.append(-gam[k] * np.eye(hk[k]) if l == k else _zeros(hk[k], hk[l]))
-        rows.append(row)
-    dimB = sum(rB) + sum(hk[k] for k in act)
-    lmiB = None
-    if dimB:
-        lmiB = cp.bmat(rows)
-        cons.append(lmiB << -margin * np.eye(dimB))
-    # LMI-C: [[N_C'(X A + A' X) N_C, N_C' H', N_C' X W^1/2], [H N_C, -Gamma, 0],
-    #         [W^1/2 X N_C, 0, -I]]
-    rC = [e.NC[i].shape[1] for i in range(N)]
-    rows = []
-    for i in range(N):
-        NC = e.NC[i]
-        row = []
-        for j in range(N):
-            if i == j and rC[i]:
-                row.append(NC.T @ (X[i] @ e.A[i] + e.A[i].T @ X[i]) @ NC)
-            else:
-                row.append(_zeros(rC[i], rC[j]))
-        for k in act:
-            row.append(NC.T @ e.Hblock(k, i).T)
-        for j in range(N):
-            row.append(NC.T @ X[i] @ np.diag(np.sqrt(e.w[i])) if i == j and rC[i]
-                       else _zeros(rC[i], e.ne[j]))
-        rows.append(row)
-    for k in act:
-        row = [e.Hblock(k, i) @ e.NC[i] for i in range(N)]
-        for l in act:
-            row.append(-gam[k] * np.eye(hk[k]) if l == k else _zeros(hk[k], hk[l]))
-        row += [_zeros(hk[k], e.ne[j]) for j in range(N)]
-        rows.append(row)
-    for j in range(N):
-        row = []
-        for i in range(N):
-            row.append((e.NC[i].T @ X[i] @ np.diag(np.sqrt(e.w[i]))).T
-                       if i == j and rC[i] else _zeros(e.ne[j], rC[i]))
-        row += [_zeros(e.ne[j], hk[k]) for k in act]
-        row += [-np.eye(e.ne[j]) if l == j else _zeros(e.ne[j], e.ne[l])
-                for l in range(N)]
-        rows.append(row)
-    dimC = sum(rC) + sum(hk[k] for k in act) + sum(e.ne)
-    lmiC = cp.bmat(rows)
-    cons.append(lmiC << -margin * np.eye(dimC))
+    lmiB = _lmi_B(e, Y, gam)
+    if lmiB is not None:
+        named.append(negdef("LMI-B in Y (5.45)", lmiB, margin))
+    lmiC = _lmi_C(e, X, gam)
+    named.append(negdef("LMI-C in X (5.40)", lmiC, margin))
+    cons = [L.constraint for L in named]
     if xi_min is not None:
         for k in act:
             cons.append(gam[k] <= (1.0 - 1e-7) / xi_min[k] ** 2)
@@ -373,7 +374,7 @@ def _build_ccl(e: _Ext, *, gamma_weight: float, xi_min, margin: float) -> _CCL:
     if act:
         obj = obj + c * sum(hk[k] * gam[k] for k in act)
     prob = cp.Problem(cp.Minimize(obj), cons)
-    return _CCL(prob, X, Y, gam, Xk, Yk, lmiB, lmiC, c)
+    return _CCL(prob, X, Y, gam, Xk, Yk, lmiB, lmiC, c, named)
 
 
 def _lmiC_numpy(e: _Ext, X: list, gam: list) -> float:
@@ -408,39 +409,43 @@ class _KStep:
     s_m: Any = None
     prob_mm: Any = None
     tau_cap: Any = None
+    named: list = field(default_factory=list)   # the LMIs of prob, as lmi.NamedLMI
+    named_mm: Any = None                        # prob_mm's shifted BMI (5.35)
 
 
 def _kstep_bmi(e: _Ext, Q: list, K: list, gam: list):
     """The matrix of the BMI (5.35) for fixed Q (Parameters or arrays), affine in the
-    block-diagonal K_D and the gamma_k. Returns (matrix expression, dimension)."""
-    import cvxpy as cp
+    block-diagonal K_D and the gamma_k, from its lower triangle. Returns (matrix
+    expression, dimension)."""
     N = e.N
     hk = e.hk
     act = [k for k in range(N) if hk[k]]
-    rows = []
+    lower = []
     CQ = [e.C[i] @ Q[i] for i in range(N)]
     for i in range(N):
-        row = []
-        for j in range(N):
-            if i == j:
-                BKCQ = e.B[i] @ K[i] @ CQ[i]
-                row.append(e.A[i] @ Q[i] + Q[i] @ e.A[i].T + BKCQ + BKCQ.T
-                           + np.diag(e.w[i]))
-            else:
-                row.append(_zeros(e.ne[i], e.ne[j]))
-        for k in act:
-            Hik = e.Hblock(k, i)
-            row.append(Q[i] @ Hik.T if np.any(Hik) else _zeros(e.ne[i], hk[k]))
-        rows.append(row)
+        BKCQ = e.B[i] @ K[i] @ CQ[i]
+        row = [_zeros(e.ne[i], e.ne[j]) for j in range(i)]
+        row.append(e.A[i] @ Q[i] + Q[i] @ e.A[i].T + BKCQ + BKCQ.T + np.diag(e.w[i]))
+        lower.append(row)
     for k in act:
         row = []
         for i in range(N):
             Hik = e.Hblock(k, i)
             row.append((Q[i] @ Hik.T).T if np.any(Hik) else _zeros(hk[k], e.ne[i]))
-        for l in act:
-            row.append(-gam[k] * np.eye(hk[k]) if l == k else _zeros(hk[k], hk[l]))
-        rows.append(row)
-    return cp.bmat(rows), sum(e.ne) + sum(hk[k] for k in act)
+        row += [_zeros(hk[k], hk[l]) for l in act if l < k]
+        row.append(-gam[k] * np.eye(hk[k]))
+        lower.append(row)
+    return dc.sym_bmat(lower), sum(e.ne) + sum(hk[k] for k in act)
+
+
+def _gain_norm_lmi(Ki, tau, i: int):
+    """||K_i||^2 <= tau as the named LMI [[tau I, K_i], [K_i', I]] >= 0 (Algorithm III's
+    least-norm K_D), or None for an empty K_i."""
+    r, c = Ki.shape
+    if not (r and c):
+        return None
+    return posdef(f"station {i} gain norm [[tau I, K_{i}], [K_{i}', I]] >= 0 (Alg. III)",
+                  sym_bmat([[tau * np.eye(r)], [Ki.T, np.eye(c)]]), 0.0)
 
 
 def _build_kstep(e: _Ext, *, margin: float) -> _KStep:
@@ -463,21 +468,24 @@ def _build_kstep(e: _Ext, *, margin: float) -> _KStep:
     # in BMI(K) <= -(margin + s) I, 0 <= s <= 1, with tau <= tau_cap (||K_i||^2 bound)
     s_m = cp.Variable(name="s_margin")
     tau_cap = cp.Parameter(nonneg=True, value=1e4, name="tau_cap")
-    cons = []
     bmi, dim = _kstep_bmi(e, Q, K, gam)
-    cons.append(bmi << -margin * np.eye(dim))
-    cons_mm = [bmi + s_m * np.eye(dim) << -margin * np.eye(dim), s_m >= 0, s_m <= 1,
-               tau <= tau_cap]
+    named = [negdef("BMI (5.35) in K_D at Q = Y*", bmi, margin)]
+    cons = [named[0].constraint]
+    named_mm = negdef("BMI (5.35) + s I in K_D at Q = Y* (max-margin stage)",
+                      bmi + s_m * np.eye(dim), margin)
+    cons_mm = [named_mm.constraint, s_m >= 0, s_m <= 1, tau <= tau_cap]
     for i in range(N):
-        r, c = K[i].shape
-        if r and c:
-            cons.append(cp.bmat([[tau * np.eye(r), K[i]], [K[i].T, np.eye(c)]]) >> 0)
+        L = _gain_norm_lmi(K[i], tau, i)
+        if L is not None:
+            named.append(L)
+            cons.append(L.constraint)
     for k in act:
         cons.append(gam[k] <= cap[k])
     gsum = sum(hk[k] * gam[k] for k in act) if act else 0
     prob = cp.Problem(cp.Minimize(wg * gsum + wt * tau), cons)
     prob_mm = cp.Problem(cp.Maximize(s_m), cons[1:] + cons_mm)
-    return _KStep(prob, K, gam, tau, Q, wg, wt, cap, s_m, prob_mm, tau_cap)
+    return _KStep(prob, K, gam, tau, Q, wg, wt, cap, s_m, prob_mm, tau_cap, named,
+                  named_mm)
 
 
 def _kstep_solve(ks: _KStep, e: _Ext, Qs: list, *, xi_min, name, opts, relax: float,
@@ -501,8 +509,10 @@ def _kstep_solve(ks: _KStep, e: _Ext, Qs: list, *, xi_min, name, opts, relax: fl
     info1 = dc.solve(ks.prob, name, opts)
     infos = [info1]
     if info1["status"] not in dc.OK_STATUSES:
+        worst = dc.binding_lmi(ks.named)
         return False, None, None, infos, (f"Algorithm III: the LMI in K_D at Q = Y* is "
-                                          f"infeasible (status {info1['status']})")
+                                          f"infeasible (status {info1['status']})"
+                                          + (f"; most violated: {worst}" if worst else ""))
     g1 = [None if ks.gam[k] is None else float(ks.gam[k].value) for k in range(N)]
     K1 = [np.asarray(K.value, dtype=float) for K in ks.K]
     # secondary aim: least-norm K_D with Gamma relaxed slightly
@@ -969,6 +979,11 @@ def _run_algorithm_iii(run: _Run, Y_, X_, at: int):
         return None
     cert = _certify(run.plant, e, Y_, Kb, gam, X_, Y_, margin=o.margin, xi_min=run.xi_v,
                     alpha=o.alpha)
+    # the named LMIs at the solvers' last points: LMI-B/C and the coupling (5.40)-(5.47)
+    # at Algorithm II's last subproblem, (5.35) and the gain norms at Algorithm III's
+    named = run.ccl.named + ([] if "stage failed" in msg else run.ks.named + (
+        [run.ks.named_mm] if msg.startswith("max-margin") else []))
+    cert = (dc.with_named_lmis(cert[0], named),) + cert[1:]
     if not cert[0].certified:
         run.last_fail = "Algorithm III K_D failed the numpy certificate: " + \
             cert[0].summary()
