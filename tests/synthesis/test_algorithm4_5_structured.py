@@ -258,3 +258,24 @@ def test_barrier_keeps_bounds_and_equalities_and_stops_at_a_target():
     assert early.x[m] < x0[m] - 0.1
     bad = solve_barrier(c, [blk], np.r_[np.zeros(m), -10.0])
     assert bad.status == "infeasible_start"
+
+
+def test_certificate_lists_algorithm_iv_named_lmis():
+    """Algorithm IV's LMIs are named LMIs, re-evaluated at its returned (P*, Q*, Y*) in
+    the certificate (issue 22): the strict ones hold with half the margin (the
+    certificate's acceptance of an SDP-solved LMI), the coupling to the solver's
+    tolerance."""
+    g, n0 = random_interconnected(3, N=2, n_i=2, stable=True)
+    r = structured_h2hinf(g, FixedStructure.uniform(lead_lag(0.3), 2), n_w0=n0,
+                          max_iter=15)
+    assert r.route == "algorithm V"
+    eigs, margin = r.certificate.lmi_min_eigs, r.certificate.margin
+    pre = "Algorithm IV at (P*, Q*, Y*): "
+    for name in ["Lyapunov P > 0 (5.67)", "Q > 0 (5.67)", "eliminated LMI in P (5.65)",
+                 "eliminated LMI in Q (5.64)", "H2 bound in P, Y (5.74)",
+                 "H2 bound in Q, Y (5.74)"]:
+        assert pre + name in eigs and eigs[pre + name] >= 0.5 * margin, (name, eigs)
+    for name in ["coupling [[P, I], [I, Q]] >= 0 (5.67)",
+                 "P < lyap_bound I (numerical bound)",
+                 "Q < lyap_bound I (numerical bound)"]:
+        assert pre + name in eigs and eigs[pre + name] >= -1e-7, (name, eigs)

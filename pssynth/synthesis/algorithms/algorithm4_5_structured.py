@@ -52,7 +52,7 @@ K~-steps are solved by a dense log-det barrier method in the few gain variables
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Any, Callable, Sequence
 
 import numpy as np
@@ -63,7 +63,8 @@ from pssynth.options import with_overrides
 from pssynth.synthesis._closedloop import (StaticLoop, brl_are, brl_certificate,
                                            lyap_shift_P, require_decentralized_plant)
 from pssynth.synthesis._smalllmi import LMIBlock, min_eig, solve_barrier
-from pssynth.synthesis.lmi import DEFAULT_MARGIN
+from pssynth.synthesis.algorithms._decentral import binding_lmi
+from pssynth.synthesis.lmi import DEFAULT_MARGIN, negdef, posdef, sym, sym_bmat
 from pssynth.synthesis.norms import h2_norm, hinf_norm, spectral_abscissa
 from pssynth.synthesis.plant import GeneralizedPlant, block_diag, require_continuous
 from pssynth.synthesis.results import (Certificate, DecentralizedController,
@@ -378,8 +379,9 @@ def _null(M, rows):
 
 def _alg4_constraints(prob: _Problem, gamma, margin, lyap_bound):
     """The eliminated LMIs (5.64), (5.65), the H2 bound (5.74) and the coupling (5.67)
-    of Algorithm IV in P, Q (and Y), at the level gamma (a variable when None).
-    Returns (constraints, P, Q, Y or None, g)."""
+    of Algorithm IV in P, Q (and Y), at the level gamma (a variable when None), as named
+    LMIs built symmetric from their lower triangles.
+    Returns (named LMIs, P, Q, Y or None, g)."""
     import cvxpy as cp
     L = prob.loop
     n, n0 = prob.n, prob.n0
@@ -397,23 +399,23 @@ def _alg4_constraints(prob: _Problem, gamma, margin, lyap_bound):
     Q = cp.Variable((n, n), symmetric=True)
     g = cp.Variable(nonneg=True) if gamma is None else gamma ** 2
     In = np.eye(n)
-    cons = [P >> margin * In, Q >> margin * In, P << lyap_bound * In,
-            Q << lyap_bound * In, cp.bmat([[P, In], [In, Q]]) >> 0]
+    named = [posdef("Lyapunov P > 0 (5.67)", P, margin),
+             posdef("Q > 0 (5.67)", Q, margin),
+             posdef("P < lyap_bound I (numerical bound)", lyap_bound * In - P, 0.0),
+             posdef("Q < lyap_bound I (numerical bound)", lyap_bound * In - Q, 0.0),
+             posdef("coupling [[P, I], [I, Q]] >= 0 (5.67)", sym_bmat([[P], [In, Q]]),
+                    0.0)]
     # (5.65) in P, null space of [Cy Dy1 0]
     if NV.shape[1]:
-        M11 = cp.bmat([[A.T @ P + P @ A + 2 * a * P, P @ B1],
-                       [B1.T @ P, -g * np.eye(nw1)]])
+        M11 = sym_bmat([[A.T @ P + P @ A + 2 * a * P], [B1.T @ P, -g * np.eye(nw1)]])
         CD = np.hstack([L.Cz, D11])
-        LP = cp.bmat([[NV.T @ M11 @ NV, NV.T @ CD.T], [CD @ NV, -np.eye(nz)]])
-        s = LP.shape[0]
-        cons.append(0.5 * (LP + LP.T) << -margin * np.eye(s))
+        named.append(negdef("eliminated LMI in P (5.65)",
+                            sym_bmat([[NV.T @ M11 @ NV], [CD @ NV, -np.eye(nz)]]), margin))
     # (5.64) in Q, null space of [Bu' 0 Dzu']
     if NU.shape[1]:
-        MQ = cp.bmat([[A @ Q + Q @ A.T + 2 * a * Q, B1, Q @ L.Cz.T],
-                      [B1.T, -g * np.eye(nw1), D11.T],
-                      [L.Cz @ Q, D11, -np.eye(nz)]])
-        LQ = NU.T @ MQ @ NU
-        cons.append(0.5 * (LQ + LQ.T) << -margin * np.eye(LQ.shape[0]))
+        MQ = sym_bmat([[A @ Q + Q @ A.T + 2 * a * Q], [B1.T, -g * np.eye(nw1)],
+                       [L.Cz @ Q, D11, -np.eye(nz)]])
+        named.append(negdef("eliminated LMI in Q (5.64)", sym(NU.T @ MQ @ NU), margin))
     Y = None
     if n0:
         B0 = L.Bw[:, prob.h2]
@@ -422,19 +424,31 @@ def _alg4_constraints(prob: _Problem, gamma, margin, lyap_bound):
         NR = _null(Dy0, n0)
         NS = _null(L.Bu.T, n)
         if NR.shape[1]:
-            R = cp.bmat([[NR.T @ Y @ NR, NR.T @ B0.T @ P], [P @ B0 @ NR, P]])
-            cons.append(0.5 * (R + R.T) >> margin * np.eye(R.shape[0]))
-        S = cp.bmat([[Y, B0.T @ NS], [NS.T @ B0, NS.T @ Q @ NS]])
-        cons.append(0.5 * (S + S.T) >> margin * np.eye(S.shape[0]))
-    return cons, P, Q, Y, g
+            named.append(posdef("H2 bound in P, Y (5.74)",
+                                sym_bmat([[NR.T @ Y @ NR], [P @ B0 @ NR, P]]), margin))
+        named.append(posdef("H2 bound in Q, Y (5.74)",
+                            sym_bmat([[Y], [NS.T @ B0, NS.T @ Q @ NS]]), margin))
+    return named, P, Q, Y, g
+
+
+def _alg4_values(named, P, Q, Y, Pk, Qk, Yk) -> dict:
+    """Each named LMI of Algorithm IV re-evaluated at the returned point (P*, Q*, Y*)
+    (the line search's convex combination of solver points): name -> signed extreme
+    eigenvalue, ``>= margin`` where it holds."""
+    P.value, Q.value = sym(Pk), sym(Qk)
+    if Y is not None:
+        Y.value = sym(Yk)
+    return {L_.name: L_.check() for L_ in named}
 
 
 def _algorithm_iv(prob: _Problem, gamma, h2_weight, *, max_iter, tol, margin, solver,
-                  lyap_bound, log, progress):
-    """Sequential linearisation of tr(PQ) (5.75-5.76); returns (P, Q, Y, gamma_full)."""
+                  lyap_bound, log, progress, lmis_out: dict | None = None):
+    """Sequential linearisation of tr(PQ) (5.75-5.76); returns (P, Q, Y, gamma_full).
+    ``lmis_out`` (at a given gamma) receives the named LMIs at the returned point."""
     import cvxpy as cp
     n = prob.n
-    cons, P, Q, Y, g = _alg4_constraints(prob, gamma, margin, lyap_bound)
+    named, P, Q, Y, g = _alg4_constraints(prob, gamma, margin, lyap_bound)
+    cons = [L_.constraint for L_ in named]
     kw = {"solver": solver or "CLARABEL"}
     gamma_full = None
 
@@ -454,7 +468,9 @@ def _algorithm_iv(prob: _Problem, gamma, h2_weight, *, max_iter, tol, margin, so
         pr = cp.Problem(cp.Minimize(g + 1e-6 * (cp.trace(P) + cp.trace(Q))), cons)
         st = solve(pr)
         if st not in ("optimal", "optimal_inaccurate") or g.value is None:
-            raise InfeasibleError(f"Algorithm IV: least-gamma LMIs are {st}",
+            worst = binding_lmi(named)
+            raise InfeasibleError(f"Algorithm IV: least-gamma LMIs are {st}"
+                                  + (f"; most violated: {worst}" if worst else ""),
                                   status=st, binding="elimination LMIs (5.64-5.65)")
         gamma_full = float(np.sqrt(g.value))
         return None, None, None, gamma_full
@@ -462,10 +478,13 @@ def _algorithm_iv(prob: _Problem, gamma, h2_weight, *, max_iter, tol, margin, so
     pr0 = cp.Problem(cp.Minimize(cp.trace(P) + cp.trace(Q) + h2_weight * trY), cons)
     st0 = solve(pr0)
     if st0 not in ("optimal", "optimal_inaccurate") or P.value is None:
+        worst = binding_lmi(named)
         raise InfeasibleError(
             f"Algorithm IV: the eliminated LMIs (5.64), (5.65), (5.74), (5.67) are "
-            f"{st0} at gamma = {gamma:.4g}; even a full-order controller cannot "
-            "reach it: raise gamma or lower alpha", status=st0,
+            f"{st0} at gamma = {gamma:.4g}"
+            + (f" (most violated: {worst})" if worst else "")
+            + "; even a full-order controller cannot reach it: raise gamma or lower "
+            "alpha", status=st0,
             binding="gamma / alpha (elimination LMIs)")
     Pk, Qk = P.value.copy(), Q.value.copy()
     Yk = Y.value.copy() if Y is not None else np.zeros((0, 0))
@@ -510,6 +529,8 @@ def _algorithm_iv(prob: _Problem, gamma, h2_weight, *, max_iter, tol, margin, so
             stop = "no progress"
             break
         prev = obj
+    if lmis_out is not None:
+        lmis_out.update(_alg4_values(named, P, Q, Y, Pk, Qk, Yk))
     return 0.5 * (Pk + Pk.T), 0.5 * (Qk + Qk.T), Yk, stop
 
 
@@ -1047,6 +1068,7 @@ class _Run:
     t_start: float
     notes: list
     margin: float
+    lmis: dict = field(default_factory=dict)   # Algorithm IV's named LMIs at P*, Q*, Y*
 
 
 def structured_h2hinf(gplant: GeneralizedPlant, structure,
@@ -1190,7 +1212,7 @@ def _run_algorithm_iv(prob, opts: StructuredOptions, run: _Run):
             notes.append(f"note: full-order optimum of the augmented plant "
                          f"{gfull:.4g}; gamma = {opts.gamma_factor} x that")
         P_star, Q_star, Y_star, stop4 = _algorithm_iv(prob, gamma_target, opts.h2_weight,
-                                                      **kw)
+                                                      lmis_out=run.lmis, **kw)
         notes.append(f"note: Algorithm IV stopped: {stop4}")
         return P_star, Q_star, Y_star, gamma_target
     except InfeasibleError as exc:
@@ -1348,7 +1370,9 @@ def _result(prob, run: _Run, theta, gamma, route, stop, *, success):
         reasons.append("gain bounds violated")
         cert_ok = False
     cert = Certificate(certified=cert_ok, reasons=tuple(reasons), spectral_abscissa=sa,
-                       min_damping=zeta, hinf_norm=hinf, h2_norm=h2, lmi_min_eigs=lmi,
+                       min_damping=zeta, hinf_norm=hinf, h2_norm=h2,
+                       lmi_min_eigs={**lmi, **{f"Algorithm IV at (P*, Q*, Y*): {k}": v
+                                               for k, v in run.lmis.items()}},
                        margin=margin,
                        details={"gamma": gamma, "route": route,
                                 "n_augmented": n})
