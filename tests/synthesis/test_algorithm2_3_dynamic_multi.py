@@ -66,3 +66,24 @@ def test_extended_data_is_prepared_once_per_scenario(monkeypatch):
     p = _sub2(0.2, 0.2)
     r = dynamic_output_feedback_multi([p, p], [1, 1])
     assert r.success and len(calls) == 2
+
+
+def test_certificate_lists_the_named_lmis_of_every_scenario():
+    """The certificate lists the named LMIs of the solves that gave the returned K_D and
+    Q_s (issue 22): each scenario's BMI (5.35), strict by the certificate's margin."""
+    plants = [_sub2(0.2, 0.2), _sub2(-0.5, 0.3), _sub2(0.0, 0.15, b=0.5)]
+    r = dynamic_output_feedback_multi(plants, [1, 1])
+    eigs, margin = r.certificate.lmi_min_eigs, r.certificate.margin
+    for s in range(3):
+        bmi = [k for k in eigs if k.startswith("BMI (5.35)") and k.endswith(
+            f"[scenario {s}]") or f"[scenario {s}] (max-margin" in k]
+        assert bmi, sorted(eigs)
+        assert all(eigs[k] >= margin for k in bmi), {k: eigs[k] for k in bmi}
+    if any("P-step" in k for k in eigs):
+        for s in range(3):
+            for i in range(2):
+                k = f"station {i} Lyapunov Q_{i} > 0 (5.35) [scenario {s}]"
+                assert eigs[k] >= margin, (k, eigs.get(k))
+            # the solver's matrix is the one the numpy certificate re-evaluates
+            assert eigs[f"BMI (5.35) in Q at K_D fixed (P-step) [scenario {s}]"] == \
+                pytest.approx(eigs[f"scenario {s}: bmi_5_35 (-max eig)"], abs=1e-9)

@@ -28,8 +28,9 @@ import numpy as np
 from pssynth.errors import InfeasibleError
 from pssynth.synthesis.algorithms import _decentral as dc
 from pssynth.synthesis.algorithms.algorithm2_3_dynamic import (
-    DynamicOFResult, DynamicOptions, _certify, _check_k_step, _design, _kstep_bmi, _orders,
-    _tf_coeffs, _validate, _xi_vector)
+    DynamicOFResult, DynamicOptions, _certify, _check_k_step, _design, _gain_norm_lmi,
+    _kstep_bmi, _orders, _tf_coeffs, _validate, _xi_vector)
+from pssynth.synthesis.lmi import negdef, posdef
 from pssynth.synthesis.plant import (InterconnectedPlant, check_scenario_set,
                                      scenario_labels)
 from pssynth.synthesis.results import Certificate, package_versions
@@ -45,9 +46,11 @@ def _check(plants, labels):
     return scenario_labels(labels, len(plants))
 
 
-def _kstep_multi(es, Qs, *, margin, xi_min, relax, k_step, k_bound, name, opts):
+def _kstep_multi(es, Qs, *, margin, xi_min, relax, k_step, k_bound, name, opts,
+                 named_out: list | None = None):
     """Algorithm III with one K_D for every scenario (Q_s fixed). Returns
-    (ok, K blocks, per-scenario gammas, infos, message)."""
+    (ok, K blocks, per-scenario gammas, infos, message); ``named_out`` receives the
+    named LMIs of the stage whose K_D is returned."""
     import cvxpy as cp
     e0 = es[0]
     N = e0.N
@@ -65,27 +68,31 @@ def _kstep_multi(es, Qs, *, margin, xi_min, relax, k_step, k_bound, name, opts):
         if xi_min is not None:
             cons += [gam[k] <= (1.0 - 1e-7) / xi_min[k] ** 2 for k in act]
         sums.append(sum(e.hk[k] * gam[k] for k in act) if act else cp.Constant(0.0))
-    for i in range(N):
-        r, c = K[i].shape
-        if r and c:
-            cons.append(cp.bmat([[tau * np.eye(r), K[i]], [K[i].T, np.eye(c)]]) >> 0)
+    norms = [L for L in (_gain_norm_lmi(K[i], tau, i) for i in range(N)) if L is not None]
+    cons += [L.constraint for L in norms]
     worst = cp.Variable(name="worst_tr_gamma")
-    strict = [b << -margin * np.eye(d) for b, d in bmis]
+    named = [negdef(f"BMI (5.35) in K_D at Q_s = Y*_s [scenario {s}]", b, margin)
+             for s, (b, _) in enumerate(bmis)]
+    strict = [L.constraint for L in named]
     prob1 = cp.Problem(cp.Minimize(worst + 1e-6 * tau),
                        cons + strict + [sm <= worst for sm in sums])
     info1 = dc.solve(prob1, name, opts)
     infos = [info1]
     if info1["status"] not in dc.OK_STATUSES:
+        bind = dc.binding_lmi(named + norms)
         return False, None, None, infos, (
             f"Algorithm III over {len(es)} scenarios: the LMI in one K_D at Q_s = Y*_s is "
-            f"infeasible (status {info1['status']})")
+            f"infeasible (status {info1['status']})"
+            + (f"; most violated: {bind}" if bind else ""))
     g1 = [[None if g is None else float(g.value) for g in gam] for gam in gams]
     K1 = [np.asarray(k.value, float) for k in K]
     caps = [gam[k] <= g1[s][k] * (1.0 + relax) + 1e-9 for s, gam in enumerate(gams)
             for k in range(N) if gam[k] is not None]
     if k_step == "max_margin":
         s_m = cp.Variable(name="s_margin")
-        mm = [b + s_m * np.eye(d) << -margin * np.eye(d) for b, d in bmis]
+        named_mm = [negdef(f"BMI (5.35) + s I in K_D [scenario {s}] (max-margin stage)",
+                           b + s_m * np.eye(d), margin) for s, (b, d) in enumerate(bmis)]
+        mm = [L.constraint for L in named_mm]
         prob2 = cp.Problem(cp.Maximize(s_m), cons + caps + mm +
                            [s_m >= 0, s_m <= 1, tau <= float(k_bound) ** 2])
         what = f"max-margin K_D (||K_i|| <= {k_bound:g}, Gamma_s relaxed by {relax:.0e})"
@@ -96,20 +103,29 @@ def _kstep_multi(es, Qs, *, margin, xi_min, relax, k_step, k_bound, name, opts):
     infos.append(info2)
     if info2["status"] in dc.OK_STATUSES:
         g = [[None if x is None else float(x.value) for x in gam] for gam in gams]
+        if named_out is not None:
+            named_out[:] = named + norms + (named_mm if k_step == "max_margin" else [])
         return True, [np.asarray(k.value, float) for k in K], g, infos, what
     return True, K1, g1, infos, f"least worst-case Gamma K_D ({k_step} stage failed)"
 
 
-def _pstep(e, K, *, margin, xi_min, name, opts):
+def _pstep(e, K, *, margin, xi_min, name, opts, tag: str = "",
+           named_out: list | None = None):
     """The BMI (5.35) of one scenario for a fixed K_D: an LMI in Q = bd(Q_i) > 0 and the
-    gamma_k (least tr(Gamma)). Returns (ok, Q blocks, gammas, info)."""
+    gamma_k (least tr(Gamma)). Returns (ok, Q blocks, gammas, info); ``named_out``
+    receives its named LMIs (their names end in ``tag``)."""
     import cvxpy as cp
     N = e.N
     Q = [cp.Variable((e.ne[i], e.ne[i]), symmetric=True, name=f"Q{i}") for i in range(N)]
     gam = [cp.Variable(nonneg=True, name=f"g{k}") if e.hk[k] else None for k in range(N)]
-    bmi, dim = _kstep_bmi(e, Q, K, gam)
+    bmi, _ = _kstep_bmi(e, Q, K, gam)
     act = [k for k in range(N) if e.hk[k]]
-    cons = [bmi << -margin * np.eye(dim)] + [q >> margin * np.eye(q.shape[0]) for q in Q]
+    named = [negdef(f"BMI (5.35) in Q at K_D fixed (P-step){tag}", bmi, margin)] + [
+        posdef(f"station {i} Lyapunov Q_{i} > 0 (5.35){tag}", q, margin)
+        for i, q in enumerate(Q)]
+    if named_out is not None:
+        named_out += named
+    cons = [L.constraint for L in named]
     if xi_min is not None:
         cons += [gam[k] <= (1.0 - 1e-7) / xi_min[k] ** 2 for k in act]
     obj = cp.Minimize(sum(e.hk[k] * gam[k] for k in act)) if act else cp.Minimize(0)
@@ -178,17 +194,20 @@ def _common_start(es, cands, kw: dict, log: list):
     return None, None, None
 
 
-def _pk_rounds(es, Qs, start, gams, o: DynamicOptions, kw: dict, log: list):
+def _pk_rounds(es, Qs, start, gams, o: DynamicOptions, kw: dict, log: list,
+               named: list):
     """Step 3: Algorithm III over all scenarios (one K_D, Q_s fixed) alternating with
     P-steps while the worst tr(Gamma_s) falls by 0.1 % or more (at most 6 rounds).
 
     Returns ``(K blocks, gammas, Qs, message, infos)``; K blocks None (and the message
-    saying why) when the first K-step fails."""
+    saying why) when the first K-step fails. ``named`` receives the named LMIs of the
+    solves that gave the returned (K_D, Q_s): the last P-steps, else the last K-step."""
     Kb, infos, kmsg = None, [], ""
     prev = np.inf if start is None else _worst_tr(es, gams)
     for it in range(1, 7):
+        k_named: list = []
         ok, Kn, gn, infos, msg = _kstep_multi(es, Qs, relax=o.relax, k_step=o.k_step,
-                                              k_bound=o.k_bound, **kw)
+                                              k_bound=o.k_bound, named_out=k_named, **kw)
         log.append({"stage": f"Algorithm III over the scenarios, round {it}",
                     "message": msg, "statuses": [i["status"] for i in infos],
                     "wall_s": sum(i["wall_s"] for i in infos)})
@@ -200,10 +219,14 @@ def _pk_rounds(es, Qs, start, gams, o: DynamicOptions, kw: dict, log: list):
                 return None, None, Qs, why, infos
             break
         Kb, gams, kmsg = Kn, gn, msg + (f" (start: the K_D of {start})" if start else "")
-        steps = [_pstep(e, Kb, **kw) for e in es]
+        named[:] = k_named
+        p_named: list = []
+        steps = [_pstep(e, Kb, tag=f" [scenario {s}]", named_out=p_named, **kw)
+                 for s, e in enumerate(es)]
         if not all(x[0] for x in steps):
             break
         Qs, gams = [x[1] for x in steps], [x[2] for x in steps]
+        named[:] = p_named
         worst = _worst_tr(es, gams)
         log.append({"stage": f"P-step, round {it}", "worst_tr_gamma": float(worst)})
         if not worst < prev * (1 - 1e-3):
@@ -311,11 +334,13 @@ def dynamic_output_feedback_multi(plants: Sequence[InterconnectedPlant], orders,
                      + "; and no scenario's own K_D satisfies the BMI (5.35) of every "
                      "scenario (P-steps infeasible)", "lmi_B_C", o.raise_on_failure, log,
                      t_start, labels, nc)
-    Kb, gams, Qs, kmsg, infos = _pk_rounds(es, Qs or Ys, start, gams, o, kw, log)
+    named: list = []
+    Kb, gams, Qs, kmsg, infos = _pk_rounds(es, Qs or Ys, start, gams, o, kw, log, named)
     if Kb is None:
         return _fail(kmsg, "scenarios", o.raise_on_failure, log, t_start, labels, nc)
     cert, per, certs, ctrl, xi_least, worst, fails = _certify_all(
         plants, es, Qs, gams, labels, Kb, o, xi_v)
+    cert = dc.with_named_lmis(cert, named)
     timings = {"total_s": time.perf_counter() - t_start}
     settings = {"orders": tuple(nc), "gamma_weight": o.gamma_weight, "alpha": o.alpha,
                 "max_iter": int(o.max_iter), "tol": o.tol, "margin": o.margin,
