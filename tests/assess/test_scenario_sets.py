@@ -151,18 +151,31 @@ def test_benchmark_cases_sweep_their_named_envelope():
         parse_scenarios("load=1.1/load=1.2", c)
 
 
-def test_tune_with_an_hinf_bound_meets_it_on_the_generalized_plant(tmp_path):
-    """`--gamma` bounds ‖T_zw‖∞ of the H∞ channel at every scenario; the certificate's
-    norm is taken on a closed loop formed by python-control, not by the tuner."""
+def test_tune_reports_and_bounds_the_hinf_norm_on_the_generalized_plant(tmp_path):
+    """`--gamma` is recorded and checked per scenario on a closed loop formed by
+    python-control (not by the tuner); a loose bound leaves the design as it was."""
     out = tmp_path / "tune_g.json"
-    r = CliRunner().invoke(app, ["design", "two-area", "--method", "tune", "--gamma", "12",
+    r = CliRunner().invoke(app, ["design", "two-area", "--method", "tune", "--gamma", "500",
                                  "--starts", "1", "-o", str(out)])
     assert r.exit_code == 0, r.output
     cert = json.loads(out.read_text())["certificate"]
-    assert cert["hinf_max"] == 12.0
-    assert cert["worst_hinf_norm"] <= 12.0 * (1 + 1e-6)
+    assert cert["hinf_max"] == 500.0 and cert["certified"]
+    assert cert["worst_hinf_norm"] <= 500.0
     assert cert["per_scenario"]["base"]["hinf_norm"] == cert["worst_hinf_norm"]
-    assert cert["worst_min_damping"] > cert["open_loop_worst_min_damping"] + 0.01
     bad = CliRunner().invoke(app, ["design", "two-area", "--method", "tune", "--gamma",
                                    "-1", "-o", str(tmp_path / "x.json")])
     assert bad.exit_code == 2 and "--gamma" in bad.output
+
+
+@pytest.mark.slow
+def test_tune_with_a_binding_hinf_bound_meets_it_and_damps(tmp_path):
+    """A binding bound (the unbounded base design has ‖T‖∞ about 100): met at every
+    scenario on the independent closed loop, and the design still damps (measured
+    12.2 % at ‖T‖∞ 12.0, 80 s)."""
+    out = tmp_path / "tune_g.json"
+    r = CliRunner().invoke(app, ["design", "two-area", "--method", "tune", "--gamma", "12",
+                                 "--starts", "2", "-o", str(out)])
+    assert r.exit_code == 0, r.output
+    cert = json.loads(out.read_text())["certificate"]
+    assert cert["worst_hinf_norm"] <= 12.0 * (1 + 1e-6)
+    assert cert["worst_min_damping"] > cert["open_loop_worst_min_damping"] + 0.03

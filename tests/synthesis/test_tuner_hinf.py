@@ -120,3 +120,31 @@ def test_bad_performance_input():
         tune_decentralized([(A, B, C)], s, performance=[bad])
     with pytest.raises(SynthesisInputError, match="hinf_max"):
         tune_decentralized([(A, B, C)], s, performance=[bad], hinf_max=-1.0)
+
+
+def test_gain_scaling_reaches_the_bound_from_a_point_above_it():
+    """The fallback of a stuck continuation: the PSS gains scaled down (bisection, the
+    open loop meets the bound) and the SQP from there end inside the bound and keep at
+    least the open loop's damping."""
+    from pssynth.synthesis.algorithms.tuner import (TuneOptions, _gain_scaled_start,
+                                                    _Objective, _worst_norm)
+    from pssynth.synthesis.algorithms.tuner_hinf import HinfTerm
+
+    zeta0 = 0.02
+    A, B, C = _oscillator(1.0, zeta0)
+    pf = Performance(B1=np.zeros((2, 1)), C1=np.zeros((1, 2)), D11=np.zeros((1, 1)),
+                     D12=np.ones((1, 1)), D21=np.ones((1, 1)))
+    s = LeadLagStructure(gain_bounds=(-10.0, 10.0))
+    obj = _Objective([(A, B, C)], s, 1, (0.05, 4.0), 0.0, HinfTerm((pf,), 1.5))
+    z = s.to_unit(np.array([-8.0, 0.2, 0.05, 0.2, 0.05]))
+    assert _worst_norm(obj, z) > 1.5                      # the start violates the bound
+    log: list = []
+    z2, _ = _gain_scaled_start(obj, z, TuneOptions(), log, 0.0, 0)
+    assert _worst_norm(obj, z2) <= 1.5
+    P = obj.to_P(z2)
+    K = _assemble(_local_blocks(s, P, 1))
+    lam = np.linalg.eigvals(closed_loop_matrix((A, B, C), assembled=K))
+    osc = lam[lam.imag > 0.1]
+    assert np.max(lam.real) < 0
+    assert np.min(-osc.real / np.abs(osc)) >= zeta0 - 1e-9
+    assert 0.0 <= log[-1]["gain_scale"] < 1.0

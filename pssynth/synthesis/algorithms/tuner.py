@@ -1038,7 +1038,9 @@ def _run_start(obj: _Objective, z, k: int, opts: TuneOptions, log: list, t0: flo
     f_now = -obj.value(z)
     if not opts.polish and hinf is None:
         return z, f_now
-    for level in _hinf_levels(obj, z):
+    levels, retries = _hinf_levels(obj, z), 0
+    while levels:
+        level = levels.pop(0)
         term = None if hinf is None else dataclasses.replace(hinf, gamma=level)
         z, _, res = _polish_epigraph(obj.plants, obj.structure, z, obj.n_st, obj.band,
                                      n_low=opts.n_low, max_iter=opts.polish_iter,
@@ -1047,7 +1049,58 @@ def _run_start(obj: _Objective, z, k: int, opts: TuneOptions, log: list, t0: flo
         f_now = -obj.value(z)            # the merit of every start: the final bound's
         _log_stage(log, opts, t0, k, "epigraph", f_now, res,
                    **({} if hinf is None else {"hinf_level": level}))
+        if hinf is not None and retries < _HINF_RETRIES:
+            h = _worst_norm(obj, z)
+            if np.isfinite(h) and h > level * (1 + 1e-3):
+                # the level was not reached from here: go half-way (geometrically)
+                # first, then try it again
+                levels = [float(np.sqrt(h * level)), level] + levels
+                retries += 1
+    if hinf is not None and not _worst_norm(obj, z) <= float(hinf.gamma):
+        z, f_now = _gain_scaled_start(obj, z, opts, log, t0, k)
     return z, f_now
+
+
+def _gain_scaled_start(obj: _Objective, z, opts: TuneOptions, log: list, t0: float,
+                       k: int):
+    """Where the continuation ends above the bound (an SQP stuck at a nonsmooth peak):
+    scale every station's gain K by the largest t in [0, 1] (bisection) whose loop meets
+    the bound - t = 0 is the open loop, which must meet it - then the epigraph SQP at
+    the bound from there. Structures without a gain K on a linear scale through 0 keep
+    ``z``. Returns (z, merit)."""
+    box = getattr(obj.structure, "_box", None)
+    lo, hi, lg = box()[0] if box is not None else (0.0, 0.0, True)
+    target = float(obj.hinf.gamma) * (1.0 - _HINF_INSIDE)
+    if obj.structure.names[0] != "K" or lg or not lo < 0.0 < hi:
+        return z, -obj.value(z)
+    idx = np.arange(obj.n_st) * obj.npar
+    gains = lo + (hi - lo) * z[idx]
+
+    def scaled(t):
+        zz = z.copy()
+        zz[idx] = (t * gains - lo) / (hi - lo)
+        return zz
+
+    def ok(t):
+        zz = scaled(t)
+        return _worst_norm(obj, zz) <= target and -obj.value(zz) > -1.0
+
+    if not ok(0.0):
+        return z, -obj.value(z)
+    a, b = 0.0, 1.0
+    for _ in range(30):
+        m = 0.5 * (a + b)
+        a, b = (m, b) if ok(m) else (a, m)
+    zs = scaled(a)
+    term = dataclasses.replace(obj.hinf, gamma=target)
+    zs, _, res = _polish_epigraph(obj.plants, obj.structure, zs, obj.n_st, obj.band,
+                                  n_low=opts.n_low, max_iter=opts.polish_iter,
+                                  to_P=obj.to_P, jac_z=obj.jac_z, sigma=obj.sigma,
+                                  hinf=term)
+    f_now = -obj.value(zs)
+    _log_stage(log, opts, t0, k, "epigraph", f_now, res, hinf_level=target,
+               gain_scale=a)
+    return zs, f_now
 
 
 def _log_stage(log: list, opts: TuneOptions, t0: float, k: int, stage, value, res,
@@ -1070,9 +1123,7 @@ def _hinf_levels(obj: _Objective, z) -> list:
     if obj.hinf is None:
         return [None]
     gamma = float(obj.hinf.gamma)
-    P = obj.to_P(z)
-    K = _assemble(_local_blocks(obj.structure, P, P.shape[0]))
-    h = max(v for v, _ in obj.hinf.values(obj.plants, obj.structure, P, K))
+    h = _worst_norm(obj, z)
     # the last level a little inside the bound: SLSQP meets its constraints to about
     # 1e-6 (relative), the certificate checks the bound itself to 1e-6
     target = gamma * (1.0 - _HINF_INSIDE)
@@ -1084,6 +1135,15 @@ def _hinf_levels(obj: _Objective, z) -> list:
 
 #: Relative margin of the last H-infinity level inside ``hinf_max``.
 _HINF_INSIDE = 1e-4
+#: Extra levels a start may insert where an SQP ends above its level.
+_HINF_RETRIES = 8
+
+
+def _worst_norm(obj: _Objective, z) -> float:
+    """The worst-case ||T_zw||_inf over the distinct plants at ``z``."""
+    P = obj.to_P(z)
+    K = _assemble(_local_blocks(obj.structure, P, P.shape[0]))
+    return max(v for v, _ in obj.hinf.values(obj.plants, obj.structure, P, K))
 
 
 def _hinf_report(all_plants, all_perfs, structure, P, opts: TuneOptions, per, reasons):
