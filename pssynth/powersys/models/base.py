@@ -159,6 +159,24 @@ class Kernel:
         return {k: jac[k] for k in keys if k in jac}
 
 
+class LinearKernel(Kernel):
+    """A kernel whose residual is linear in its variables (the governors): its whole
+    Jacobian is the :meth:`linear` part and no equation has a nonlinear remainder."""
+
+    def linear(self, p: Arrays, probe: Arrays) -> dict[tuple[str, str], np.ndarray]:
+        return self.constant_partials(p, probe, self.jacobian(probe, p))
+
+    def nonlinear_equations(self, p: Arrays) -> tuple[str, ...]:
+        return ()
+
+
+def stack_rows(rows) -> dict[str, np.ndarray]:
+    """``{parameter: array over devices}`` from one parameter mapping per device (the
+    keys of the first)."""
+    rows = [dict(r) for r in rows]
+    return {k: np.array([r[k] for r in rows], dtype=float) for k in rows[0]}
+
+
 class JacobianBuilder:
     """Collects ``{(eq, var): value}``, summing repeated keys (for chain rules)."""
 

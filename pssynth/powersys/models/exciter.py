@@ -14,23 +14,14 @@ import numpy as np
 
 from pssynth.errors import CaseDataError
 from pssynth.powersys.models import exciter_static as _static
-from pssynth.powersys.models.base import JacobianBuilder, Kernel, lead_ratio
-
-_PORTS = ("v_re", "v_im", "vref", "vs_pss", "vs_in")   # (stacked rows: v_re, v_im first)
-
-
-def _vt(v):
-    vt = np.sqrt(v["v_re"] ** 2 + v["v_im"] ** 2)
-    return vt, {"v_re": v["v_re"] / vt, "v_im": v["v_im"] / vt}
+from pssynth.powersys.models.base import JacobianBuilder, Kernel, lead_ratio, stack_rows
+from pssynth.powersys.models.exciter_blocks import (PORTS as _PORTS, lead_lag_gain_rows,
+                                                    transducer_rows, vs_signal as _vs)
 
 
 def _vt_only(v):
     vr, vi = v["v_re"], v["v_im"]
     return np.sqrt(vr * vr + vi * vi)
-
-
-def _vs(v, p):
-    return p["has_pss"] * v["vs_pss"] + v["vs_in"]
 
 
 class DC1A(Kernel):
@@ -74,21 +65,14 @@ class DC1A(Kernel):
                 v["vr"] - (p["ke"] + se) * v["efd"], v["efd"] - v["xf"]]
 
     def jacobian(self, v, p):
-        _, dvt = _vt(v)
         one = np.ones_like(p["ka"])
         kf = p["kf"] / p["tf_s"]
         dverr = {"vref": one, "vm": -one, "vs_pss": p["has_pss"], "vs_in": one,
                  "efd": -kf, "xf": kf}
-        r = p["ratio"]
         se = p["aex"] * np.exp(p["bex"] * v["efd"])
         jb = JacobianBuilder()
-        jb.add_row("vm", dvt)
-        jb.add("vm", "vm", -one)
-        jb.add_row("xll", dverr)
-        jb.add("xll", "xll", -one)
-        jb.add_row("vr", dverr, p["ka"] * r)
-        jb.add("vr", "xll", p["ka"] * (1.0 - r))
-        jb.add("vr", "vr", -one)
+        transducer_rows(jb, v, one)
+        lead_lag_gain_rows(jb, dverr, p, "vr", one)
         jb.add("efd", "vr", one)
         jb.add("efd", "efd", -(p["ke"] + se) - p["bex"] * se * v["efd"])
         jb.add("xf", "efd", one)
@@ -167,18 +151,11 @@ class ST1A(Kernel):
         return [vt - v["vm"], verr - v["xll"], p["ka"] * yll - v["efd"]]
 
     def jacobian(self, v, p):
-        _, dvt = _vt(v)
         one = np.ones_like(p["ka"])
         dverr = {"vref": one, "vm": -one, "vs_pss": p["has_pss"], "vs_in": one}
-        r = p["ratio"]
         jb = JacobianBuilder()
-        jb.add_row("vm", dvt)
-        jb.add("vm", "vm", -one)
-        jb.add_row("xll", dverr)
-        jb.add("xll", "xll", -one)
-        jb.add_row("efd", dverr, p["ka"] * r)
-        jb.add("efd", "xll", p["ka"] * (1.0 - r))
-        jb.add("efd", "efd", -one)
+        transducer_rows(jb, v, one)
+        lead_lag_gain_rows(jb, dverr, p, "efd", one)
         return jb.entries
 
     def verr(self, v, p):
@@ -235,7 +212,7 @@ def exciter_params(model: str, gens: Sequence) -> dict[str, np.ndarray]:
                                 field=f"{where}.efd_max_pu", value=v["efd_max_pu"])
         v["has_pss"] = 0.0
         rows.append(v)
-    out = {k: np.array([r[k] for r in rows], dtype=float) for k in rows[0]}
+    out = stack_rows(rows)
     out["ratio"] = lead_ratio(out["tc_s"], out["tb_s"])
     return out
 

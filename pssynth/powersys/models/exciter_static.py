@@ -14,22 +14,12 @@ from typing import Sequence
 import numpy as np
 
 from pssynth.errors import CaseDataError
-from pssynth.powersys.models.base import JacobianBuilder, Kernel, lead_ratio
+from pssynth.powersys.models.base import JacobianBuilder, Kernel, lead_ratio, stack_rows
+from pssynth.powersys.models.exciter_blocks import (PORTS as _PORTS, lead_lag_gain_rows,
+                                                    transducer_rows, vs_signal as _vs)
 
-_PORTS = ("v_re", "v_im", "vref", "vs_pss", "vs_in")
 #: machine variables ESST3A reads (GENROU names; the assembly wires them to the machine)
 MACHINE_PORTS = ("delta", "id", "iq", "eq_p", "psi_kd", "ed_p", "psi_kq")
-
-
-def _vs(v, p):
-    return p["has_pss"] * v["vs_pss"] + v["vs_in"]
-
-
-def _vt_jac(jb: JacobianBuilder, v) -> None:
-    vt = np.hypot(v["v_re"], v["v_im"])
-    jb.add("vm", "v_re", v["v_re"] / vt)
-    jb.add("vm", "v_im", v["v_im"] / vt)
-    jb.add("vm", "vm", -np.ones_like(vt))
 
 
 class EXST1(Kernel):
@@ -78,14 +68,9 @@ class EXST1(Kernel):
         k = p["kf_tf"]
         dvil = {"vref": inside, "vm": -inside, "vs_pss": p["has_pss"] * inside,
                 "vs_in": inside, "efd": -k * inside, "xf": k * inside}
-        r = p["ratio"]
         jb = JacobianBuilder()
-        _vt_jac(jb, v)
-        jb.add_row("xll", dvil)
-        jb.add("xll", "xll", -one)
-        jb.add_row("efd", dvil, p["ka"] * r)
-        jb.add("efd", "xll", p["ka"] * (1.0 - r))
-        jb.add("efd", "efd", -one)
+        transducer_rows(jb, v, one)
+        lead_lag_gain_rows(jb, dvil, p, "efd", one)
         jb.add("xf", "efd", one)
         jb.add("xf", "xf", -one)
         return jb.entries
@@ -218,14 +203,9 @@ class ESST3A(Kernel):
         inside = ((vi > p["vi_min_pu"]) & (vi < p["vi_max_pu"])).astype(float)
         dvi = {"vref": inside, "vm": -inside, "vs_pss": p["has_pss"] * inside,
                "vs_in": inside}
-        r = p["ratio"]
         jb = JacobianBuilder()
-        _vt_jac(jb, v)
-        jb.add_row("xll", dvi)
-        jb.add("xll", "xll", -one)
-        jb.add_row("vr", dvi, p["ka"] * r)
-        jb.add("vr", "xll", p["ka"] * (1.0 - r))
-        jb.add("vr", "vr", -one)
+        transducer_rows(jb, v, one)
+        lead_lag_gain_rows(jb, dvi, p, "vr", one)
         g_in = (p["kg"] * v["efd"] < p["vg_max_pu"]).astype(float)
         jb.add("vmx", "vr", p["km"])
         jb.add("vmx", "efd", -p["km"] * p["kg"] * g_in)
@@ -276,7 +256,7 @@ def exciter_params(model: str, gens: Sequence) -> dict[str, np.ndarray]:
                                 field=f"{where}.tf_s", value=v["tf_s"])
         v["has_pss"] = 0.0
         rows.append(v)
-    out = {k: np.array([r[k] for r in rows], dtype=float) for k in rows[0]}
+    out = stack_rows(rows)
     out["ratio"] = lead_ratio(out["tc_s"], out["tb_s"])
     if model == "exst1":
         out["kf_tf"] = np.where(out["tf_s"] > 0.0, out["kf"] / np.where(

@@ -13,10 +13,11 @@ import numpy as np
 
 from pssynth.errors import CaseDataError
 from pssynth.powersys.models import governor_pst as _pst
-from pssynth.powersys.models.base import JacobianBuilder, Kernel, lead_ratio
+from pssynth.powersys.models.base import (JacobianBuilder, Kernel, LinearKernel,
+                                          lead_ratio, stack_rows)
 
 
-class Thermal(Kernel):
+class Thermal(LinearKernel):
     """Thermal governor (dissertation Appendix C; ``docs/models.md``, "Governors").
 
     Notes
@@ -57,14 +58,8 @@ class Thermal(Kernel):
         jb.add("pm", "pm", -one)
         return jb.entries
 
-    def linear(self, p, probe):        # the governor is linear
-        return self.constant_partials(p, probe, self.jacobian(probe, p))
 
-    def nonlinear_equations(self, p):
-        return ()
-
-
-class TGOV1(Kernel):
+class TGOV1(LinearKernel):
     """TGOV1-type steam governor.
 
     Notes
@@ -108,14 +103,8 @@ class TGOV1(Kernel):
         jb.add("tm", "tm", -one)
         return jb.entries
 
-    def linear(self, p, probe):        # the governor is linear
-        return self.constant_partials(p, probe, self.jacobian(probe, p))
 
-    def nonlinear_equations(self, p):
-        return ()
-
-
-class IEEEG1(Kernel):
+class IEEEG1(LinearKernel):
     """IEEEG1 steam governor (PSS/E, ANDES): the high-pressure shaft's power.
 
     Notes
@@ -174,12 +163,6 @@ class IEEEG1(Kernel):
         jb.add("tm", "tm", -one)
         return jb.entries
 
-    def linear(self, p, probe):        # the governor is linear
-        return self.constant_partials(p, probe, self.jacobian(probe, p))
-
-    def nonlinear_equations(self, p):
-        return ()
-
 
 KERNELS: dict[str, Kernel] = {"thermal": Thermal(), "tgov1": TGOV1(), "ieeeg1": IEEEG1()}
 KERNELS.update(_pst.KERNELS)             # pst_tg (models/governor_pst.py)
@@ -189,8 +172,7 @@ def governor_params(model: str, gens: Sequence) -> dict[str, np.ndarray]:
     """Parameter arrays of the governors of ``gens`` (all of one ``model``)."""
     if model in _pst.KERNELS:
         return _pst.governor_params(model, gens)
-    rows = [dict(g.governor.values) for g in gens]
-    out = {k: np.array([r[k] for r in rows], dtype=float) for k in rows[0]}
+    out = stack_rows(g.governor.values for g in gens)
     if model in ("thermal", "ieeeg1"):
         out["ratio"] = lead_ratio(out["t2_s"], out["t1_s"])
     else:

@@ -11,10 +11,11 @@ from typing import Sequence
 import numpy as np
 
 from pssynth.errors import CaseDataError
-from pssynth.powersys.models.base import JacobianBuilder, Kernel, lead_ratio
+from pssynth.powersys.models.base import (JacobianBuilder, Kernel, LinearKernel,
+                                          lead_ratio, stack_rows)
 
 
-class PstTg(Kernel):
+class PstTg(LinearKernel):
     """PST ``tg``: 1/R · 1/(1 + sTs) · (1 + sT3)/(1 + sTc) · (1 + sT4)/(1 + sT5).
 
     Notes
@@ -71,20 +72,13 @@ class PstTg(Kernel):
         jb.add("tm", "tm", -one)
         return jb.entries
 
-    def linear(self, p, probe):        # the governor is linear
-        return self.constant_partials(p, probe, self.jacobian(probe, p))
-
-    def nonlinear_equations(self, p):
-        return ()
-
 
 KERNELS: dict[str, Kernel] = {"pst_tg": PstTg()}
 
 
 def governor_params(model: str, gens: Sequence) -> dict[str, np.ndarray]:
     """Parameter arrays of the PST ``tg`` governors of ``gens``."""
-    rows = [dict(g.governor.values) for g in gens]
-    out = {k: np.array([r[k] for r in rows], dtype=float) for k in rows[0]}
+    out = stack_rows(g.governor.values for g in gens)
     out["r3"] = lead_ratio(out["t3_s"], out["tc_s"])
     out["r4"] = lead_ratio(out["t4_s"], out["t5_s"])
     return out

@@ -25,7 +25,7 @@ from typing import Sequence
 import numpy as np
 
 from pssynth.errors import CaseDataError
-from pssynth.powersys.models.base import Arrays, JacobianBuilder, Kernel
+from pssynth.powersys.models.base import Arrays, JacobianBuilder, Kernel, stack_rows
 from pssynth.powersys.schema import machine_open_circuit_constants
 
 _PORTS = ("v_re", "v_im", "efd", "tm", "dtm")
@@ -631,8 +631,7 @@ def machine_params(model: str, gens: Sequence, base_mva: float, f_hz: float
         v["on"] = 1.0
         v["e_p"] = 0.0
         rows.append(v)
-    keys = rows[0].keys()
-    return {k: np.array([r[k] for r in rows], dtype=float) for k in keys}
+    return stack_rows(rows)
 
 
 # --------------------------------------------------------------------------- initialisation
