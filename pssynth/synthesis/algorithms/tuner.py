@@ -566,9 +566,12 @@ def damping_values(plant: Plant, structure, P, *, band_hz=(0.05, 4.0)
     return spec.values, G, spec.lam
 
 
-def _evaluate(plants, structure, P, band_hz, beta=None, gradient=True, sigma=0.0):
-    """f (the true min, or the soft-min at beta) and its gradient in p (flattened)."""
-    K = _assemble(_local_blocks(structure, P, P.shape[0]))
+def _evaluate(plants, structure, P, band_hz, beta=None, gradient=True, sigma=0.0,
+              K=None, derivs=None):
+    """f (the true min, or the soft-min at beta) and its gradient in p (flattened);
+    ``K`` (the assembled controller) and ``derivs`` (its realization derivatives) when
+    the caller has them already."""
+    K = _assemble(_local_blocks(structure, P, P.shape[0])) if K is None else K
     specs = [_spectrum(pl, structure, P, band_hz, gradient, assembled=K, sigma=sigma)
              for pl in plants]
     v = np.concatenate([sp.values for sp in specs])
@@ -584,7 +587,7 @@ def _evaluate(plants, structure, P, band_hz, beta=None, gradient=True, sigma=0.0
         f = vmin - float(np.log(e.mean())) / beta
     if not gradient:
         return float(f), None, specs
-    derivs = _realization_derivs(structure, P)
+    derivs = _realization_derivs(structure, P) if derivs is None else derivs
     g = np.zeros(P.size)
     cut = vmin + (16.0 / beta if beta else 1e-12)      # soft-min weights below 1e-7 dropped
     tot = 0.0
@@ -845,12 +848,14 @@ class _Objective:
         self.band, self.sigma, self.npar, self.evals = band, sigma, structure.n_params, 0
         self.hinf = hinf if hinf is not None and hinf.gamma is not None else None
 
-    def _penalty(self, P, gradient: bool):
+    def _penalty(self, P, gradient: bool, K=None, derivs=None):
         if self.hinf is None:
             return 0.0, (np.zeros(P.size) if gradient else None)
-        K = _assemble(_local_blocks(self.structure, P, P.shape[0]))
-        derivs = _realization_derivs(self.structure, P) if gradient else None
-        return self.hinf.penalty(self.plants, self.structure, P, K, derivs)
+        K = _assemble(_local_blocks(self.structure, P, P.shape[0])) if K is None else K
+        if gradient and derivs is None:
+            derivs = _realization_derivs(self.structure, P)
+        return self.hinf.penalty(self.plants, self.structure, P, K,
+                                 derivs if gradient else None)
 
     def to_P(self, z):
         k = self.npar
@@ -866,16 +871,19 @@ class _Objective:
         """-f(z) without gradient (eigenvalues only)."""
         self.evals += 1
         P = self.to_P(z)
-        return -_evaluate(self.plants, self.structure, P, self.band,
-                          gradient=False, sigma=self.sigma)[0] + self._penalty(P, False)[0]
+        K = _assemble(_local_blocks(self.structure, P, P.shape[0]))
+        return -_evaluate(self.plants, self.structure, P, self.band, gradient=False,
+                          sigma=self.sigma, K=K)[0] + self._penalty(P, False, K)[0]
 
     def __call__(self, z, beta):
         """-f(z) (soft-min with ``beta``, the true minimum with None) and its gradient."""
         self.evals += 1
         P = self.to_P(z)
-        f, g, _ = _evaluate(self.plants, self.structure, P, self.band,
-                            beta=beta, sigma=self.sigma)
-        pen, gp = self._penalty(P, True)
+        K = _assemble(_local_blocks(self.structure, P, P.shape[0]))
+        derivs = _realization_derivs(self.structure, P)
+        f, g, _ = _evaluate(self.plants, self.structure, P, self.band, beta=beta,
+                            sigma=self.sigma, K=K, derivs=derivs)
+        pen, gp = self._penalty(P, True, K, derivs)
         return -f + pen, -((g - gp) * self.jac_z(z))
 
 
