@@ -96,16 +96,16 @@ def _hinf_timing(case, s, P):
     ch = _hinf_channels(sc, pss_units(case), TuneDesignOptions())
     K = _assemble([s.realize(p) for p in P])
     derivs = _realization_derivs(s, P)
-    loops = [(pl, Performance(*pf), closed_loop_matrix(pl, assembled=K)) for pl, pf in ch]
+    loops = [(pl, Performance(*pf)) for pl, pf in ch]
     th, tn = [], []
     for _ in range(10):
         t0 = time.perf_counter()
-        for pl, pf, Acl in loops:
-            hinf_value_grad(pl, pf, s, Acl, K, derivs)
+        for pl, pf in loops:
+            hinf_value_grad(pl, pf, s, K, derivs)
         th.append(time.perf_counter() - t0)
         t0 = time.perf_counter()
-        for pl, pf, Acl in loops:
-            hinf_norm_slycot(closed_loop_performance(pl, pf, Acl, K))
+        for pl, pf in loops:
+            hinf_norm_slycot(closed_loop_performance(pl, pf, K))
         tn.append(time.perf_counter() - t0)
     return statistics.median(th), statistics.median(tn)
 

@@ -33,8 +33,7 @@ def _stable_plant(seed: int):
 def _norm(pl, pf, s, P):
     P = np.asarray(P, float)
     K = _assemble(_local_blocks(s, P, P.shape[0]))
-    Acl = closed_loop_matrix(pl, assembled=K)
-    return hinf_value_grad(pl, pf, s, Acl, K, _realization_derivs(s, P))
+    return hinf_value_grad(pl, pf, s, K, _realization_derivs(s, P))
 
 
 @pytest.mark.parametrize("seed", [0, 1, 2])

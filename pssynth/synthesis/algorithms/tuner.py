@@ -1160,9 +1160,7 @@ def _hinf_report(all_plants, all_perfs, structure, P, opts: TuneOptions, per, re
     if all_perfs is None:
         return float("nan")
     K = _assemble(_local_blocks(structure, P, P.shape[0]))
-    worst, norms = worst_hinf_verified(all_plants, all_perfs,
-                                       [closed_loop_matrix(pl, assembled=K)
-                                        for pl in all_plants], [K] * len(all_plants))
+    worst, norms = worst_hinf_verified(all_plants, all_perfs, K)
     for p, h in zip(per, norms):
         p["hinf_norm"] = h
     if opts.hinf_max is not None and not worst <= float(opts.hinf_max) * (1 + 1e-6):

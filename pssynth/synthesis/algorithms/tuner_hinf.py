@@ -6,7 +6,8 @@ eqs. 5.53-5.55, restricted to fixed local controllers u_i = K_i(s; p_i) y_i)::
 
     x' = A x + B1 w + B u,     z = C1 x + D11 w + D12 u,     y = C x + D21 w,
 
-closed with the block-diagonal controller (A_K, B_K, C_K, D_K) (``tuner._assemble``)::
+closed with the block-diagonal controller (A_K, B_K, C_K, D_K) (``tuner._assemble``; the loop is
+formed by :func:`pssynth.synthesis.certify.closed_loop`)::
 
     A_cl = [[A + B D_K C, B C_K], [B_K C, A_K]],   B_cl = [[B1 + B D_K D21], [B_K D21]],
     C_cl = [C1 + D12 D_K C, D12 C_K],              D_cl = D11 + D12 D_K D21.
@@ -38,7 +39,10 @@ import numpy as np
 import scipy.linalg as sla
 
 from pssynth.errors import SynthesisInputError
+from pssynth.synthesis.certify import closed_loop
 from pssynth.synthesis.norms import hinf_norm_verified, hinf_peak
+from pssynth.synthesis.plant import GeneralizedPlant
+from pssynth.synthesis.results import StateSpaceController
 
 __all__ = ["Performance", "closed_loop_performance", "hinf_value_grad",
            "worst_hinf_verified"]
@@ -84,18 +88,17 @@ class Performance:
         return cls(B1, C1, D11, D12, D21)
 
 
-def closed_loop_performance(plant, perf: Performance, Acl: np.ndarray, K):
-    """(A_cl, B_cl, C_cl, D_cl) of w -> z with the assembled controller ``K``
-    (module docstring); ``Acl`` is ``tuner.closed_loop_matrix(plant, assembled=K)``."""
-    _, B, C = plant[:3]
-    _, Bk, Ck, Dk = K
-    Bcl = np.vstack([perf.B1 + B @ Dk @ perf.D21, Bk @ perf.D21])
-    Ccl = np.hstack([perf.C1 + perf.D12 @ Dk @ C, perf.D12 @ Ck])
-    Dcl = perf.D11 + perf.D12 @ Dk @ perf.D21
-    return Acl, Bcl, Ccl, Dcl
+def closed_loop_performance(plant, perf: Performance, K):
+    """(A_cl, B_cl, C_cl, D_cl) of w -> z with the assembled controller ``K`` (module
+    docstring), formed by the package's closed-loop builder :func:`certify.closed_loop`
+    on the generalized plant (A, [B1 B], [C1; C], [[D11 D12], [D21 0]])."""
+    A, B, C = plant[:3]
+    g = GeneralizedPlant(A=A, B1=perf.B1, B2=B, C1=perf.C1, C2=C, D11=perf.D11,
+                         D12=perf.D12, D21=perf.D21)
+    return closed_loop(g, StateSpaceController(*K))
 
 
-def hinf_value_grad(plant, perf: Performance, structure, Acl: np.ndarray, K, derivs,
+def hinf_value_grad(plant, perf: Performance, structure, K, derivs,
                     gradient: bool = True):
     """||T_zw||_inf of one scenario and its exact gradient in p (flattened station by
     station; module docstring).
@@ -103,7 +106,7 @@ def hinf_value_grad(plant, perf: Performance, structure, Acl: np.ndarray, K, der
     ``derivs`` is ``tuner._realization_derivs(structure, P)``. Returns (norm, gradient
     or None); the norm is ``inf`` (gradient None) for an unstable closed loop.
     """
-    sysm = closed_loop_performance(plant, perf, Acl, K)
+    sysm = closed_loop_performance(plant, perf, K)
     h, w0 = hinf_peak(sysm)
     if not np.isfinite(h) or not gradient:
         return float(h), None
@@ -149,11 +152,11 @@ def hinf_value_grad(plant, perf: Performance, structure, Acl: np.ndarray, K, der
     return float(h), g
 
 
-def worst_hinf_verified(plants, perfs, Acls, Ks) -> tuple[float, list[float]]:
+def worst_hinf_verified(plants, perfs, K) -> tuple[float, list[float]]:
     """Independent check: the worst-case and per-scenario ||T_zw||_inf as the larger of
     AB13DD's and the Hamiltonian iteration's value (:func:`norms.hinf_norm_verified`)."""
-    per = [float(hinf_norm_verified(closed_loop_performance(pl, pf, Acl, K)))
-           for pl, pf, Acl, K in zip(plants, perfs, Acls, Ks)]
+    per = [float(hinf_norm_verified(closed_loop_performance(pl, pf, K)))
+           for pl, pf in zip(plants, perfs)]
     return (max(per) if per else float("nan")), per
 
 
@@ -174,12 +177,9 @@ class HinfTerm:
 
     def values(self, plants, structure, P, K, derivs=None):
         """Per scenario (norm, gradient or None); ``derivs`` None: norms only."""
-        from pssynth.synthesis.algorithms.tuner import closed_loop_matrix
-
         out = []
         for pl, pf in zip(plants, self.perfs):
-            Acl = closed_loop_matrix(pl, assembled=K)
-            out.append(hinf_value_grad(pl, pf, structure, Acl, K, derivs,
+            out.append(hinf_value_grad(pl, pf, structure, K, derivs,
                                        gradient=derivs is not None))
         return out
 
