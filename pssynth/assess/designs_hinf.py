@@ -181,6 +181,9 @@ def design_homotopy(case: Case, options: HomotopyDesignOptions | None = None,
     the norm-optimal controller of G1 on two-area-weak had its own poles at 2.8 Hz with zeta
     2.5 %, and the closed loop a 2.7 Hz controller mode with zeta 3.2 %, below the open
     loop's 3.3 % (while the inter-area mode went 3.3 % -> 9.5 %). 0 turns the region off.
+    The region covers the 0.05-4 Hz eigenvalues (``damping_band_rad_s``), the band every
+    full-model damping check of the package uses: the design plant's modes outside it
+    are not judged, so the region does not spend the controller on them.
 
     ``scenarios`` (the ``--scenarios`` text or parsed scenarios): with more than the base
     point, the multi-model form
@@ -248,11 +251,13 @@ def _run_homotopy(sc: DesignScenarios, subs, n_gens: int, o: HomotopyDesignOptio
         return homotopy_hinf(subs[0], [o.order] * n_gens, gamma_factor=o.gamma_factor,
                              gamma_max=o.gamma_max, step=o.step, progress=o.progress,
                              zeta_min=o.zeta_min, zeta_shift=float(o.sigma),
+                             damping_band_rad_s=_BAND_RAD_S,
                              polish_iters=int(o.polish_iters), raise_on_failure=True)
     from pssynth.synthesis.algorithms.algorithm6_homotopy_multi import homotopy_hinf_multi
 
     return homotopy_hinf_multi(subs, [o.order] * n_gens, zeta_min=o.zeta_min,
                                zeta_shift=float(o.sigma), labels=sc.labels,
+                               damping_band_rad_s=_BAND_RAD_S,
                                progress=o.progress,
                                raise_on_failure=o.require_certified,
                                gamma_factor=o.gamma_factor, gamma_max=o.gamma_max,

@@ -168,3 +168,43 @@ def test_damping_epigraph_raises_the_least_damping_within_the_norm_bound():
     ctrl = _extract(plants[0], (1, 1), 2, Kof(1.0, th1))
     assert max(_norm(g, ctrl) for g in plants) <= gmax * (1 + 1e-6)
     assert h1 <= gmax
+
+
+def _with_fixed_mode(g: GeneralizedPlant, w: float = 30.0, zeta: float = 0.05):
+    """g with a lightly damped mode (w rad/s, damping zeta) appended to the last
+    station, reachable from no input and seen by no output: no controller moves it."""
+    n = g.A.shape[0]
+    s = -zeta * w
+    wd = w * np.sqrt(1 - zeta ** 2)
+    A = np.zeros((n + 2, n + 2))
+    A[:n, :n] = g.A
+    A[n:, n:] = [[s, wd], [-wd, s]]
+    z = np.zeros
+    part = tuple(g.partition[:-1]) + ((g.partition[-1][0] + 2,) + tuple(
+        g.partition[-1][1:]),)
+    return GeneralizedPlant(A=A, B1=np.vstack([g.B1, z((2, g.nw))]),
+                            B2=np.vstack([g.B2, z((2, g.nu))]),
+                            C1=np.hstack([g.C1, z((g.nz, 2))]),
+                            C2=np.hstack([g.C2, z((g.ny, 2))]), D11=g.D11, D12=g.D12,
+                            D21=g.D21, D22=g.D22, partition=part)
+
+
+def test_damping_region_within_a_band_ignores_modes_outside_it():
+    # a fixed 30 rad/s mode at 5 % damping: no controller meets zeta_min = 0.15 on every
+    # oscillatory mode, but the region over 0-10 rad/s covers only the modes it can move
+    plants = [_with_fixed_mode(g) for g in _osc_plants()]
+    whole = homotopy_hinf_multi(plants, [1, 1], zeta_min=0.15, raise_on_failure=False)
+    assert not whole.certified
+    assert any("damping region" in r for r in whole.certificate.reasons)
+    r = homotopy_hinf_multi(plants, [1, 1], zeta_min=0.15, raise_on_failure=False,
+                            damping_band_rad_s=(0.0, 10.0))
+    assert r.success and r.certified
+    for g in plants:
+        full = r.controller.to_full()
+        lam = np.linalg.eigvals(close_loop(g, (full.A, full.B, full.C, full.D))[0])
+        fixed = lam[np.abs(lam - (-1.5 + 30j * np.sqrt(1 - 0.0025))) < 1e-6]
+        assert fixed.size == 1                       # the fixed mode is still there
+        band = lam[(lam.imag > 1e-9) & (lam.imag <= 10.0)]
+        assert np.min(-band.real / np.abs(band)) >= 0.15 * (1 - 1e-3)   # by eigenvalues
+    with pytest.raises(SynthesisInputError, match="damping_band_rad_s"):
+        homotopy_hinf_multi(plants, [1, 1], zeta_min=0.15, damping_band_rad_s=(5.0, 1.0))

@@ -33,6 +33,7 @@ The bounded real lemma is used in the symmetric form of ``docs/algorithms.md``,
 
 from __future__ import annotations
 
+import functools
 import logging
 import time
 from dataclasses import dataclass, fields
@@ -487,37 +488,48 @@ def _bfgs_corrector(loop, Kof, lam, thp, entries, iters, norm_grad=None):
     return x, h, n + 1
 
 
-def _sector_damping(A, shift: float = 0.0) -> float:
-    """Least damping ratio of the oscillatory eigenvalues of A measured from s = shift
-    (1.0 when there is none)."""
-    mu = np.linalg.eigvals(A) - shift
-    mu = mu[mu.imag > 1e-9]
+def _in_region_band(lam: np.ndarray, band) -> np.ndarray:
+    """Mask of the oscillatory eigenvalues (Im > 0) that the damping region covers:
+    all of them, or those with Im within ``band`` = (lo, hi) in rad/s."""
+    osc = lam.imag > 1e-9
+    if band is not None:
+        osc &= (lam.imag >= band[0]) & (lam.imag <= band[1])
+    return osc
+
+
+def _sector_damping(A, shift: float = 0.0, band=None) -> float:
+    """Least damping ratio of the oscillatory eigenvalues of A (within ``band``, rad/s,
+    if given) measured from s = shift (1.0 when there is none)."""
+    lam = np.linalg.eigvals(A)
+    mu = lam[_in_region_band(lam, band)] - shift
     if mu.size == 0:
         return 1.0
     return float(np.min(-mu.real / np.abs(mu)))
 
 
-def _sector_modes(loop: StaticLoop, K: np.ndarray, entries, shift: float):
+def _sector_modes(loop: StaticLoop, K: np.ndarray, entries, shift: float, band=None):
     """The sector damping zeta = -x / |mu - s| of every oscillatory eigenvalue mu of
-    A_cl (x + jy = mu - s, s = ``shift``) and its gradient in the listed entries
-    (first-order eigenvalue sensitivity, :meth:`StaticLoop.eig_sensitivities`;
+    A_cl (x + jy = mu - s, s = ``shift``; only those with Im mu within ``band``, rad/s,
+    if given) and its gradient in the listed entries (first-order eigenvalue
+    sensitivity, :meth:`StaticLoop.eig_sensitivities`;
     :func:`~pssynth.synthesis.norms.damping_sensitivities` of mu - s). Returns a list of
     (zeta, gradient) in eigenvalue order."""
     lam, a, b = loop.eig_sensitivities(K)
     rows = [r for r, _ in entries]
     cols = [c for _, c in entries]
-    osc = np.flatnonzero(lam.imag > 1e-9)
+    osc = np.flatnonzero(_in_region_band(lam, band))
     dmu = a[osc][:, rows] * b[cols][:, osc].T
     z, dz = damping_sensitivities(lam[osc] - shift, dmu)
     return list(zip(z, dz))
 
 
 def _damping_penalty(loop: StaticLoop, K: np.ndarray, entries, zeta_min: float,
-                     shift: float):
-    """sum max(0, zeta_min - zeta_i)^2 over the oscillatory eigenvalues of A_cl and its
-    gradient in the listed entries (:func:`_sector_modes`)."""
+                     shift: float, band=None):
+    """sum max(0, zeta_min - zeta_i)^2 over the oscillatory eigenvalues of A_cl (within
+    ``band``, rad/s, if given) and its gradient in the listed entries
+    (:func:`_sector_modes`)."""
     p, g = 0.0, np.zeros(len(entries))
-    for z, dz in _sector_modes(loop, K, entries, shift):
+    for z, dz in _sector_modes(loop, K, entries, shift, band):
         if z >= zeta_min:
             continue
         p += (zeta_min - z) ** 2
@@ -842,6 +854,10 @@ class HomotopyOptions:
         of ||T||_inf + rho * sum max(0, zeta_min - zeta_i)^2 (rho x4 per round until the
         sector holds; the norm is kept below gamma_max); the result reports the least
         sector damping reached (``settings["damping_region"]``). 0 (default): no region.
+    damping_band_rad_s : (float, float), optional
+        The region covers only the oscillatory eigenvalues whose imaginary part lies in
+        this band (rad/s), as the damping checks of the power side (0.05-4 Hz) do;
+        None (default): every oscillatory eigenvalue.
     progress : callable, optional
         Called with each iteration's log entry (lambda, step, gamma, hinf, margin,
         P_norm, delta).
@@ -872,6 +888,7 @@ class HomotopyOptions:
     polish_rounds: int = 20
     zeta_min: float = 0.0
     zeta_shift: float = 0.0
+    damping_band_rad_s: tuple[float, float] | None = None
     progress: Callable[[dict], None] | None = None
     raise_on_failure: bool = True
 
@@ -883,6 +900,13 @@ class HomotopyOptions:
                                       f"a finite zeta_shift, got zeta_min = {zm!r}, "
                                       f"zeta_shift = {zs!r}", field="zeta_min",
                                       expected="[0, 1)", got=zm)
+        b = self.damping_band_rad_s
+        if b is not None and not (len(b) == 2 and np.all(np.isfinite(b))
+                                  and 0.0 <= b[0] < b[1]):
+            raise SynthesisInputError(f"damping_band_rad_s: expected (lo, hi) rad/s with "
+                                      f"0 <= lo < hi, got {b!r}",
+                                      field="damping_band_rad_s", expected="0 <= lo < hi",
+                                      got=b)
         for name in ("gamma", "step", "min_step", "gamma_factor", "filler_pole",
                      "gamma_max", "backoff"):
             v = getattr(self, name)
@@ -1342,16 +1366,19 @@ def _damping_phase(path: _Path, start: _Start, opts: HomotopyOptions, log: _Log,
     sector damping before and after recorded in ``settings["damping_region"]``."""
     tp = time.perf_counter()
     loop, Kof = path.loop, path.Kof
-    zeta_min, zeta_shift = opts.zeta_min, opts.zeta_shift
-    z0 = _sector_damping(loop.closed(Kof(1.0, path.thp))[0], zeta_shift)
+    zeta_min, zeta_shift, band = opts.zeta_min, opts.zeta_shift, opts.damping_band_rad_s
+    z0 = _sector_damping(loop.closed(Kof(1.0, path.thp))[0], zeta_shift, band)
     thp, h, ev, rho = _damping_polish(loop, Kof, path.thp, path.entries,
                                       max(opts.polish_iters, 50), zeta_min, zeta_shift,
-                                      start.ceiling(path.h))
+                                      start.ceiling(path.h),
+                                      penalty=functools.partial(_damping_penalty,
+                                                                band=band))
     path.thp, path.h = thp, h
     path.evals += ev
-    z1 = _sector_damping(loop.closed(Kof(1.0, thp))[0], zeta_shift)
+    z1 = _sector_damping(loop.closed(Kof(1.0, thp))[0], zeta_shift, band)
     timings["damping_polish_s"] = time.perf_counter() - tp
     settings["damping_region"] = {"zeta_min": zeta_min, "shift": zeta_shift,
+                                  "band_rad_s": None if band is None else list(band),
                                   "least_zeta_before": z0, "least_zeta": z1,
                                   "met": bool(z1 >= zeta_min * (1 - 1e-3)), "rho": rho}
     log({"k": len(log.entries), "route": "damping region", "lambda": 1.0,

@@ -24,6 +24,7 @@ certificate P~_s > 0 with the required margin (eq. 5.84) for each scenario on it
 
 from __future__ import annotations
 
+import functools
 import time
 from dataclasses import dataclass, replace
 from typing import Sequence
@@ -104,11 +105,12 @@ def _peaks_max(loops, K, entries, rel=0.05):
     return h, np.concatenate(vals), np.vstack(grads)
 
 
-def _penalty_sum(loops, K, entries, zeta_min, shift):
-    """The damping penalty (and gradient) summed over the scenario loops."""
+def _penalty_sum(loops, K, entries, zeta_min, shift, band=None):
+    """The damping penalty (and gradient) summed over the scenario loops (oscillatory
+    eigenvalues within ``band``, rad/s, if given)."""
     p, g = 0.0, np.zeros(len(entries))
     for lp in loops:
-        ps, gs = _damping_penalty(lp, K, entries, zeta_min, shift)
+        ps, gs = _damping_penalty(lp, K, entries, zeta_min, shift, band)
         p += ps
         g = g + gs
     return p, g
@@ -227,7 +229,7 @@ def homotopy_hinf_multi(gplants: Sequence[GeneralizedPlant], orders,
 
     th = _theta_of(nominal.controller, g0, orders, n, entries)
     h_start = _norm_grad_max(loops, Kof(1.0, th), entries)[0]
-    z_start = _least_sector(loops, Kof(1.0, th), opts.zeta_shift)
+    z_start = _least_sector(loops, Kof(1.0, th), opts.zeta_shift, opts.damping_band_rad_s)
     log({"stage": "nominal homotopy", "lambda": nominal.lambda_reached,
          "hinf_nominal": nominal.hinf_norm, "hinf_worst": float(h_start),
          "least_zeta_worst": float(z_start)})
@@ -242,9 +244,10 @@ def homotopy_hinf_multi(gplants: Sequence[GeneralizedPlant], orders,
     return _certify_all(gplants, labels, ctrl, nominal, opts, log.entries, t0, evals)
 
 
-def _least_sector(loops, K, shift: float) -> float:
-    """The least sector damping (from ``-shift``) over the scenario loops closed by K."""
-    return min(_sector_damping(lp.closed(K)[0], shift) for lp in loops)
+def _least_sector(loops, K, shift: float, band=None) -> float:
+    """The least sector damping (from ``-shift``; eigenvalues within ``band``, rad/s, if
+    given) over the scenario loops closed by K."""
+    return min(_sector_damping(lp.closed(K)[0], shift, band) for lp in loops)
 
 
 def _worst_case_descent(loops, Kof, th, entries, h, iters, rounds, log):
@@ -278,14 +281,16 @@ def _worst_case_descent(loops, Kof, th, entries, h, iters, rounds, log):
 def _damping_over_scenarios(loops, Kof, th, entries, iters, opts, gamma_max, log):
     """The damping region at every scenario (the damping polish on the summed
     penalties, the worst-case norm kept below ``gamma_max``)."""
-    z0 = _least_sector(loops, Kof(1.0, th), opts.zeta_shift)
+    band = opts.damping_band_rad_s
+    pen = functools.partial(_penalty_sum, band=band)
+    z0 = _least_sector(loops, Kof(1.0, th), opts.zeta_shift, band)
     # aimed 2 % above zeta_min: the polish stops at the penalty's tolerance, just below
     # the aim
     th, h, ev, rho = _damping_polish(loops, Kof, th, entries, max(iters, 100),
                                      min(1.02 * opts.zeta_min, 0.99), opts.zeta_shift,
                                      gamma_max, norm_grad=_norm_grad_max,
-                                     penalty=_penalty_sum)
-    z1 = _least_sector(loops, Kof(1.0, th), opts.zeta_shift)
+                                     penalty=pen)
+    z1 = _least_sector(loops, Kof(1.0, th), opts.zeta_shift, band)
     log({"stage": "damping region over the scenarios", "hinf_worst": float(h),
          "least_zeta_before": float(z0), "least_zeta": float(z1), "rho": float(rho)})
     aim = min(1.02 * opts.zeta_min, 0.99)
@@ -293,9 +298,9 @@ def _damping_over_scenarios(loops, Kof, th, entries, iters, opts, gamma_max, log
         # the polish stopped short of the region: max-min damping on the
         # epigraph form with every scenario's norm below gamma_max
         th, h, ev2 = _damping_epigraph(loops, Kof, th, entries, aim, opts.zeta_shift,
-                                       gamma_max, max(iters, 100))
+                                       gamma_max, max(iters, 100), band=band)
         ev += ev2
-        z2 = _least_sector(loops, Kof(1.0, th), opts.zeta_shift)
+        z2 = _least_sector(loops, Kof(1.0, th), opts.zeta_shift, band)
         log({"stage": "damping region, epigraph SQP", "hinf_worst": float(h),
              "least_zeta_before": float(z1), "least_zeta": float(z2)})
         if z2 >= opts.zeta_min and h < gamma_max:
@@ -303,9 +308,9 @@ def _damping_over_scenarios(loops, Kof, th, entries, iters, opts, gamma_max, log
             th3, h3, ev3, _ = _damping_polish(loops, Kof, th, entries, max(iters, 100),
                                               aim, opts.zeta_shift, gamma_max,
                                               norm_grad=_norm_grad_max,
-                                              penalty=_penalty_sum)
+                                              penalty=pen)
             ev += ev3
-            if _least_sector(loops, Kof(1.0, th3), opts.zeta_shift) >= opts.zeta_min:
+            if _least_sector(loops, Kof(1.0, th3), opts.zeta_shift, band) >= opts.zeta_min:
                 th, h = th3, h3
     return th, h, ev
 
@@ -346,7 +351,8 @@ def _certify_all(gplants, labels, ctrl, nominal, opts, log, t0,
         norms.append(hn)
         closed.append((A, B, C, D))
         per.append({"label": lab, "spectral_abscissa": sa, "hinf_norm": float(hn),
-                    "least_damping_from_shift": _sector_damping(A, zeta_shift)
+                    "least_damping_from_shift": _sector_damping(
+                        A, zeta_shift, opts.damping_band_rad_s)
                     if sa < 0 else float("nan")})
     worst = float(max(norms))
     finite = [v for v in norms if np.isfinite(v)]
@@ -381,7 +387,8 @@ def _certify_all(gplants, labels, ctrl, nominal, opts, log, t0,
         bounds={"gamma_star_nominal": nominal.gamma_star}, solver=nominal.solver,
         iterations=tuple(nominal.iterations) + tuple(log), timings=timings,
         certificate=cert, settings={**nominal.settings, "scenarios": list(labels),
-                                    "zeta_min": zeta_min, "zeta_shift": zeta_shift},
+                                    "zeta_min": zeta_min, "zeta_shift": zeta_shift,
+                                    "damping_band_rad_s": opts.damping_band_rad_s},
         versions=nominal.versions, success=ok, message=msg,
         lambda_reached=nominal.lambda_reached, gamma_star=nominal.gamma_star,
         gamma_central=nominal.gamma_central, hinf_norm=worst,
@@ -394,13 +401,13 @@ def _certify_all(gplants, labels, ctrl, nominal, opts, log, t0,
     return res
 
 
-def _sector_values(loops, K, entries, shift: float, n_low: int):
+def _sector_values(loops, K, entries, shift: float, n_low: int, band=None):
     """The ``n_low`` least sector dampings (from ``shift``) of every scenario loop's
     oscillatory eigenvalues and their gradients in the free entries
     (:func:`pssynth.synthesis.algorithms.algorithm6_homotopy._sector_modes`)."""
     vals, grads = [], []
     for lp in loops:
-        modes = _sector_modes(lp, K, entries, shift)
+        modes = _sector_modes(lp, K, entries, shift, band)
         for z, dz in sorted(modes, key=lambda t: t[0])[:n_low]:
             vals.append(float(z))
             grads.append(dz)
@@ -408,7 +415,7 @@ def _sector_values(loops, K, entries, shift: float, n_low: int):
 
 
 def _damping_epigraph(loops, Kof, th, entries, aim: float, shift: float,
-                      gamma_max: float, iters: int, n_low: int = 4):
+                      gamma_max: float, iters: int, n_low: int = 4, band=None):
     """Max-min sector damping over the scenarios with every scenario's norm kept below
     ``gamma_max``: SLSQP on the epigraph form (max t s.t. zeta_k^s(theta) >= t for the
     ``n_low`` least-damped modes of every scenario, ||T^s||_inf <= gamma_max, t <= aim),
@@ -427,7 +434,7 @@ def _damping_epigraph(loops, Kof, th, entries, aim: float, shift: float,
     def values(x):
         n_eval[0] += 1
         K = Kof(1.0, x[:m])
-        z, dz = _sector_values(loops, K, entries, shift, n_low)
+        z, dz = _sector_values(loops, K, entries, shift, n_low, band)
         hs, dh = [], []
         for lp in loops:
             h, _, G = lp.hinf_grad(K)
