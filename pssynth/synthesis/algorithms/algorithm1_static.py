@@ -38,6 +38,7 @@ import numpy as np
 from pssynth.errors import InfeasibleError, SynthesisInputError
 from pssynth.synthesis import _blocklmi as bl
 from pssynth.synthesis.algorithms import _decentral as dc
+from pssynth.synthesis.fixed_modes import require_no_unstable_fixed_modes
 from pssynth.synthesis.lmi import CERTIFIED_LMI_MARGIN, negdef, posdef, sym_bmat
 from pssynth.synthesis.plant import InterconnectedPlant, require_continuous
 from pssynth.synthesis.results import (Certificate, DecentralizedController,
@@ -1093,6 +1094,7 @@ def static_output_feedback(plant: InterconnectedPlant, *, U=None, xi_min=None,
     alpha, margin, xi_v, gb, P, name, opts, settings = _inputs(
         plant, U=U, alpha=alpha, margin=margin, xi_min=xi_min, gain_bounds=gain_bounds,
         pattern=pattern, scaling=scaling, solver=solver, solver_options=solver_options)
+    require_no_unstable_fixed_modes(plant, "static_output_feedback", alpha)
     log: list[dict] = []
     settings.update({
         "scaling": scaling if isinstance(scaling, (str, type(None))) else "given",

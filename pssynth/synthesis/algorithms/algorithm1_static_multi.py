@@ -32,6 +32,7 @@ from pssynth.synthesis.algorithms import _decentral as dc
 from pssynth.synthesis.algorithms.algorithm1_static import (
     StaticOFResult, _certify, _diagnose, _extract, _inputs, _loginfo, _prepare, _resolve_U,
     _solve_lmi, _solver_version, controller_from_F, static_output_feedback)
+from pssynth.synthesis.fixed_modes import require_no_unstable_fixed_modes
 from pssynth.synthesis.lmi import CERTIFIED_LMI_MARGIN
 from pssynth.synthesis.plant import (InterconnectedPlant, check_scenario_set,
                                      require_continuous, scenario_labels)
@@ -45,8 +46,9 @@ ALGORITHM = ("Algorithm I over scenarios: decentralized static output feedback, 
 
 def _check_plants(plants: Sequence[InterconnectedPlant]) -> None:
     plants = check_scenario_set(plants, InterconnectedPlant)
-    for p in plants:
+    for s, p in enumerate(plants):
         require_continuous(p, "static_output_feedback_multi")
+        require_no_unstable_fixed_modes(p, f"static_output_feedback_multi: plants[{s}]")
     p0 = plants[0]
     for s, p in enumerate(plants[1:], start=1):
         scale = max(float(np.abs(p0.C).max()), 1e-300)

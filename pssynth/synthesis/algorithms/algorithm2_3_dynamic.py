@@ -42,6 +42,7 @@ from pssynth.errors import InfeasibleError, SynthesisInputError
 from pssynth.synthesis.algorithms import _decentral as dc
 from pssynth.synthesis.algorithms.algorithm1_static import (
     closed_loop_lmi, nominal_cover_ratio)
+from pssynth.synthesis.fixed_modes import require_no_unstable_fixed_modes
 from pssynth.synthesis.lmi import CERTIFIED_LMI_MARGIN, negdef, posdef, sym_bmat
 from pssynth.synthesis.plant import InterconnectedPlant, require_continuous
 from pssynth.synthesis.results import (Certificate, DecentralizedController,
@@ -741,6 +742,7 @@ def _validate(plant, orders, o: DynamicOptions):
     N = plant.N
     nc = _orders(orders, N)
     _check_k_step(o.k_step)
+    require_no_unstable_fixed_modes(plant, "dynamic_output_feedback", max(0.0, o.alpha))
     for name_, lo in (("gamma_weight", 0.0), ("alpha", 0.0), ("tol", 0.0),
                       ("margin", 0.0), ("relax", 0.0), ("k_bound", 0.0)):
         v = getattr(o, name_)
