@@ -62,6 +62,7 @@ class Script:
 
 SCRIPTS: tuple[Script, ...] = (
     Script("make_gain_sign.py", "seconds"),
+    Script("make_dissertation_tables.py", "about five minutes"),
     Script("make_pst_modes.py", "seconds", stdout="pst_two_area_modes.md"),
     Script("make_reduction_table.py", "seconds"),
     Script("make_benchmark_systems.py", "seconds"),
@@ -70,7 +71,7 @@ SCRIPTS: tuple[Script, ...] = (
     Script("make_reduced_design_table.py", "about a minute"),
     Script("make_design_figures.py", "minutes"),
     Script("make_validation.py", "minutes", stdout="validation.md", needs=("andes",)),
-    Script("make_robust_envelope.py", "about ten minutes"),
+    Script("make_robust_envelope.py", "about forty minutes"),
     Script("make_multi_model_designs.py", "about forty minutes"),
     Script("make_tune_hinf.py", "about ten minutes"),
     Script("make_demo_tables.py", "seconds (after a demo run)", stdout="demo_results.md",

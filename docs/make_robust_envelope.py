@@ -5,8 +5,8 @@ model with the PSSs in their slots, beside the open loop and the multi-scenario 
 
     python docs/make_robust_envelope.py [--cases two-area two-area-weak] [--starts 3]
 
-Takes about 10 minutes on one core (each tune over the sweep ~2 min, the LMI designs
-at the base point ~1 min each).
+Takes about 40 minutes on one core (each tune over the sweep ~2 min, the 12-start
+limit of the PSS1A structure ~5 min, the LMI designs over the sweep 1-4 min each).
 """
 
 from __future__ import annotations
@@ -30,7 +30,9 @@ STRUCTURE_LIMITS = (
     ("limit of Algorithm I's structure (gain, lead-lag 0.154/0.033 s, Tw 1.4 s)",
      {"structure": "gain", "tw_s": 1.4}),
     ("limit of Algorithms IV-V's structure (K, T1; T2 = 0.29 s, Tw 1.4 s)",
-     {"structure": "lead-lag", "t2_s": 0.29, "tw_s": 1.4}))
+     {"structure": "lead-lag", "t2_s": 0.29, "tw_s": 1.4}),
+    ("limit of tune's own PSS1A structure (12 starts, lead/lag ratio <= 50, lags <= 3 s)",
+     {"starts": 12, "ratio_bounds": (0.02, 50.0), "lag_bounds_s": (0.01, 3.0)}))
 BASE_DESIGNS = {"two-area": [("static", {}), ("conventional", {})],
                 "two-area-weak": [("h2hinf", {"t2_s": 0.29}), ("homotopy", {"order": 2}),
                                   ("conventional", {})]}
@@ -42,6 +44,27 @@ def _row(name, env, t_s, note=""):
     base = sc.get("base", {}).get("min_damping", float("nan"))
     return (f"| {name} | {100 * env['worst_min_damping']:.2f} | {env['binding_scenario']} | "
             f"{100 * base:.2f} | {len(unstable)} | {t_s:.0f} | {note} |")
+
+
+def _slow_modes(pts) -> str:
+    """The open loop's least-damped 0.05-4 Hz mode that is not electromechanical (the
+    exciter-field modes), over the points: a mode a speed-input PSS sees weakly."""
+    from pssynth.powersys import linearize
+    from pssynth.powersys.modal import modal_analysis
+
+    worst = (np.inf, "", np.nan)
+    for p in pts:
+        lin = linearize(p.case, p.pf, angle_reference=p.case.slack_generator.name)
+        m = modal_analysis(lin, areas={g.name: p.case.bus(g.bus).area
+                                       for g in p.case.generators})
+        for i, lam in enumerate(m.eigenvalues):
+            if lam.imag > 0 and 0.05 <= m.f_hz[i] <= 4.0 and m.kind[i] == "other" \
+                    and m.zeta[i] < worst[0]:
+                worst = (float(m.zeta[i]), p.label, float(m.f_hz[i]))
+    return (f"Open loop, least-damped mode that is not electromechanical (exciter-field, "
+            f"participation in e'_q and the exciter states): {100 * worst[0]:.2f} % at "
+            f"{worst[2]:.3f} Hz ({worst[1]}). Every design must damp these modes too: the "
+            "figures above are the least damping of all 0.05-4 Hz modes.")
 
 
 def _nonlinear_proof(case, designs: dict) -> list[str]:
@@ -156,6 +179,7 @@ def main() -> None:
             env = envelope_check(pts, d.controllers)
             out.append(_row(f"{method} (base point)", env, time.perf_counter() - t0))
             print(name, method, env["worst_min_damping"], flush=True)
+        out += ["", _slow_modes(pts)]
         if a.nonlinear and robust:
             out += _nonlinear_proof(case, robust)
         out += ["", f"Tuned PSS1A parameters over the sweep ({name}; washout "

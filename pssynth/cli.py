@@ -718,7 +718,7 @@ def design_cmd(
     gamma_factor: float = typer.Option(1.5, "--gamma-factor",
                                        help="homotopy: γ = factor × centralized optimum"),
     zeta_min: Optional[float] = typer.Option(
-        None, "--zeta-min", help="homotopy: least damping ratio of every oscillatory "
+        None, "--zeta-min", help="homotopy: least damping ratio of every 0.05-4 Hz "
         "closed-loop mode (damping region; default 0.05, 0 = off); h2hinf: damping region "
         "over the design scenarios (multi-model form); tune: required worst-case damping "
         "(not certified below it)"),
