@@ -84,6 +84,22 @@ def run_sub(args: list[str], core: int) -> dict:
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
+def _hinf(a):
+    """The H-infinity rows (``--hinf``), or one of them in this process (``--hinf-one``)."""
+    sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+    sys.path.insert(0, ROOT)
+    import synthesis_hinf_scale as hs
+
+    if a.hinf_one:
+        print(json.dumps(hs.hinf_one(int(a.hinf_one[0]), int(a.hinf_one[1]), 0),
+                         default=float))
+        return
+    rows = hs.run(SIZES[:3] if a.quick else SIZES, a.core, os.path.abspath(__file__), ROOT)
+    if a.json:
+        with open(a.json, "w") as fh:
+            json.dump(rows, fh, indent=1, default=float)
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser()
     ap.add_argument("--one", nargs=5, default=None, help=argparse.SUPPRESS)
@@ -92,7 +108,13 @@ def main(argv=None):
     ap.add_argument("--repeats", type=int, default=1)
     ap.add_argument("--time-scales", type=float, default=1.0)
     ap.add_argument("--json", default=None)
+    ap.add_argument("--hinf", action="store_true",
+                    help="Algorithms VI and IV-V against gamma* and a nonsmooth optimum "
+                         "(benchmarks/synthesis_hinf_scale.py) instead of Algorithm I")
+    ap.add_argument("--hinf-one", nargs=2, default=None, help=argparse.SUPPRESS)
     a = ap.parse_args(argv)
+    if a.hinf_one or a.hinf:
+        return _hinf(a)
     if a.one:
         N, ni, route, seed, ts = a.one
         print(json.dumps(one(int(N), int(ni), route, int(seed), float(ts))))

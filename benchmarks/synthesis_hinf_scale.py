@@ -141,3 +141,30 @@ def print_row(r: dict) -> None:
               f"  / gamma* {fx(r.get(f'{name}_over_gamma_star'))}  / nonsmooth "
               f"{fx(r.get(f'{name}_over_nonsmooth'), '.4f')}", flush=True)
     print(f"      peak memory {r['peak_rss_mb']:.0f} MB", flush=True)
+
+
+def run(sizes, core: int, script: str, root: str) -> list[dict]:
+    """Each size in a fresh subprocess (``script --hinf-one N n_i``) pinned to ``core``;
+    prints each row and returns them."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    rows = []
+    print(f"Algorithms VI (order 0) and IV-V (static gain) against gamma* (Riccati) and a "
+          f"multi-start nonsmooth optimum; pinned to core {core}, BLAS 1 thread")
+    for N, ni in sizes:
+        out = subprocess.run(["taskset", "-c", str(core), sys.executable, script,
+                              "--hinf-one", str(N), str(ni)], capture_output=True,
+                             text=True, env=dict(os.environ, PYTHONPATH=root), timeout=7200)
+        if out.returncode != 0:
+            print(f"  {N:2d} x {ni:2d}: failed "
+                  f"{(out.stderr.strip().splitlines() or ['?'])[-1]}", flush=True)
+            continue
+        r = json.loads(out.stdout.strip().splitlines()[-1])
+        print_row(r)
+        rows.append(r)
+    print("aims (issue #24): VI and IV-V within 1.1 x gamma* at n = 96; 16 x 10 within "
+          "10 min")
+    return rows

@@ -85,12 +85,12 @@ def table_51() -> list[str]:
         k = _gains(d)
         if method == "tune" and d is not None:
             k = [p["K"] for p in d.parameters.values()]
-        if k and why is None:
-            sizes[label] = max(abs(x) for x in k)
+        if k and why is None and method == "static":
+            sizes[name] = max(abs(x) for x in k)
         cells = " | ".join(f"{x:.4f}" for x in k) if k else "– | – | – | –"
         out.append(f"| {label} | {cells} | {_damping(case, d)} | {t:.0f} | "
                    f"{(why or '').replace('|', '/')} |")
-    biggest = ", ".join(f"{v:.2f} ({k.split(',')[0]})" for k, v in sizes.items())
+    biggest = ", ".join(f"{v:.2f} on `{k}`" for k, v in sizes.items())
     out += ["", "Sign: a speed-input PSS damps a mode with the gain sign that turns the "
             "residue R_i H(λ) to the left half plane (`docs/gain_sign.md`). `two-area`'s "
             "rotating DC1A exciters (T_A = 0.89 s, T_E = 1.15 s) lag VS → electrical "
@@ -102,8 +102,9 @@ def table_51() -> list[str]:
             "decentralized fixed mode hidden from every PSS by its washout.) The "
             "dissertation's positive gains therefore point to a faster excitation system "
             "than the DC1A data `two-area` assumes (its constants are not given).", "",
-            f"Size: the largest |K_i| are {biggest}; Table 5.1's is 4.89. Both sit inside "
-            "the (5.20) bound ‖K_i‖² < κ_L κ_Q² = 100. Algorithm I's criterion (Σγ_i in "
+            f"Size: Algorithm I's largest |K_i| is {biggest}; Table 5.1's is 4.89. Both "
+            "sit inside the (5.20) bound ‖K_i‖² < κ_L κ_Q² = 100 (the tuned rows are "
+            "bounded by ±100 only). Algorithm I's criterion (Σγ_i in "
             "(5.19), the robustness to the interconnection) does not ask for damping: on "
             "`two-area-weak` its optimum is K ≈ 0 (the interconnection that carries the "
             "inter-area mode is bounded, not damped), so the design is refused as not "
