@@ -79,7 +79,9 @@ Containers and checks:
   multi-scenario form), :class:`DynamicOptions` (II + III), :class:`TuneOptions` (the
   tuner), :class:`LMIOptions` (the
   full-order LMI designs)
-- checks: :func:`certify`, :func:`closed_loop`, :func:`achieved_xi`
+- checks: :func:`certify`, :func:`closed_loop`, :func:`achieved_xi`,
+  :func:`decentralized_fixed_modes` (Wang-Davison: the eigenvalues no decentralized
+  controller moves; Algorithms I-III refuse a plant with one in Re >= 0)
 - norms (continuous and discrete): :func:`hinf_norm`, :func:`h2_norm`,
   :func:`spectral_abscissa`, :func:`least_damping`
 """
@@ -92,6 +94,7 @@ from pssynth.synthesis.algorithms.algorithm4_5_structured import (
 from pssynth.synthesis.algorithms.algorithm6_homotopy import HomotopyOptions, homotopy_hinf
 from pssynth.synthesis.algorithms.tuner import TuneOptions, tune_decentralized
 from pssynth.synthesis.certify import achieved_xi, certify, closed_loop
+from pssynth.synthesis.fixed_modes import decentralized_fixed_modes
 from pssynth.synthesis.hinf import (LMIOptions, h2_state_feedback, hinf_optimum_riccati,
                                     hinf_output_feedback, hinf_state_feedback,
                                     hinfsyn_riccati)
@@ -111,5 +114,6 @@ __all__ = ["InterconnectedPlant", "GeneralizedPlant", "SynthesisResult", "Certif
            "hinf_state_feedback", "h2_state_feedback", "hinf_output_feedback",
            "hinfsyn_riccati", "hinf_optimum_riccati", "riccati_optimum",
            "LocalStructure", "FixedStructure", "lead_lag", "lead_lag2", "pid",
-           "static_gain", "certify", "closed_loop", "achieved_xi", "hinf_norm",
+           "static_gain", "certify", "closed_loop", "achieved_xi",
+           "decentralized_fixed_modes", "hinf_norm",
            "h2_norm", "spectral_abscissa", "least_damping"]

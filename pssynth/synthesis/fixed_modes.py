@@ -109,7 +109,7 @@ def require_no_unstable_fixed_modes(plant, who: str, alpha: float = 0.0) -> None
     shown = ", ".join(f"{x.real:.3g}{x.imag:+.3g}j" for x in bad[:4])
     raise SynthesisInputError(
         f"{who}: the plant has {bad.size} decentralized fixed mode(s) with real part >= "
-        f"{-float(alpha):g} ({shown}): an eigenvalue that no decentralized controller, "
+        f"{0.0 - float(alpha):g} ({shown}): an eigenvalue that no decentralized controller, "
         "static or dynamic, moves (it stays an eigenvalue of A + B K_D C for every "
         "block-diagonal K_D), so no decentralized design can make the loop stable. "
         "Remove the mode from the plant (e.g. a zero mode of a power system without "
