@@ -770,8 +770,40 @@ def _robust_lmi(d: _Data, Qi: list, Lblk: dict, alpha: float, tag: str):
     return sym_bmat(lower), gam, sum(nn) + sum(hk)
 
 
-def _build(d, *, mode: str, alpha: float, xi_min, gain_bounds, margin: float
-           ) -> _Built:
+def _gain_max_lmis(d: _Data, LC: dict, QC: list, kap, Z: list) -> list:
+    """The bound ||F_i||_2 <= kappa_i on the output gain F_i = L_C,i R^-1, R = bd(R_j),
+    R_j = I + C_j U_j Q_C,j (eq. 5.18), as the LMI (``docs/algorithms.md``, "A bound on
+    the gain itself")::
+
+        [[kappa_i^2 (R' Z + Z' R - Z' Z), L_C,i'], [L_C,i, I]] >= 0,
+
+    sufficient for L_C,i' L_C,i <= kappa_i^2 R' R because R' R >= R' Z + Z' R - Z' Z
+    for any Z ((R - Z)' (R - Z) >= 0), exact at R = Z (and for Q_C = 0, Z = I).
+    ``Z``: per output block j a fixed (q_j, q_j) matrix. Shared by every scenario."""
+    import cvxpy as cp
+    out = []
+    N = len(d.part)
+    for i in range(N):
+        cols = [j for j in range(N) if (i, j) in LC]
+        if not cols or not d.part[i][1]:
+            continue
+        L = cp.hstack([LC[(i, j)] for j in cols])
+        blocks = []
+        for j in cols:
+            qj = d.part[j][2]
+            R = np.eye(qj) if QC[j] is None else np.eye(qj) + d.C[j] @ d.U[j] @ QC[j]
+            blocks.append(R.T @ Z[j] + Z[j].T @ R - Z[j].T @ Z[j])
+        T = blocks[0] if len(blocks) == 1 else cp.bmat(
+            [[blocks[a] if a == b else np.zeros((d.part[cols[a]][2], d.part[cols[b]][2]))
+              for b in range(len(cols))] for a in range(len(cols))])
+        out.append(posdef(f"station {i} gain bound ||F_{i}|| <= {kap[i]:.4g} "
+                          f"[[kappa^2 (R'Z + Z'R - Z'Z), L_C']], [L_C, I]] >= 0",
+                          sym_bmat([[kap[i] ** 2 * T], [L, np.eye(L.shape[0])]]), 0.0))
+    return out
+
+
+def _build(d, *, mode: str, alpha: float, xi_min, gain_bounds, margin: float,
+           gain_max=None) -> _Built:
     """Build the LMI problem of eqs. (5.19)-(5.20) in scaled coordinates.
 
     ``mode="output"`` is the clustered output-feedback problem (5.15)-(5.18);
@@ -832,6 +864,10 @@ def _build(d, *, mode: str, alpha: float, xi_min, gain_bounds, margin: float
                            margin)
                 cons.append(L.constraint)
                 named.append(L)
+    if gain_max is not None and mode == "output":
+        for L in _gain_max_lmis(d0, LC, QC or [None] * N, *gain_max):
+            cons.append(L.constraint)
+            named.append(L)
     sums = [cp.sum(cp.hstack([g for g in gam if g is not None]))
             for gam in gam_s if any(g is not None for g in gam)]
     if not sums:
@@ -904,8 +940,29 @@ def _loginfo(info, b) -> dict:
 
 # ----------------------------------------------------------------------------- certificate
 
-def _certify(plant, Qorig, F, gam, *, alpha, xi_min, gain_bounds, margin, pattern):
-    """Independent numpy check of a static design (no solver involved)."""
+def _true_loop(plant, F, K, coupled, kap, reasons: list):
+    """(modal summary of the full closed loop, rho_i) of a static design: A + B F C and
+    the cover ratios of M, or, on a :class:`~pssynth.synthesis.coupled.CoupledPlant`,
+    A + (B_D + B_off) F (C_D + C_off) and the cover ratios of the actual coupling
+    M + B_D F C_off + B_off F C by the H_i of the LMI; ||F_i|| <= kappa_i checked."""
+    if kap is not None:
+        for i, (su, sy) in enumerate(zip(plant.input_slices, plant.output_slices)):
+            nf = float(np.linalg.norm(F[su, :], 2)) if F[su, :].size else 0.0
+            if nf > kap[i] * (1 + 1e-6):
+                reasons.append(f"gain_max: ||F_{i}|| = {nf:.6g} exceeds kappa_{i} = "
+                               f"{kap[i]:.6g}")
+    if coupled is None:
+        return dc.modal_summary(plant.A + plant.B @ K), nominal_cover_ratio(plant)
+    Fb = [F[su, sy] for su, sy in zip(plant.input_slices, plant.output_slices)]
+    nc = [0] * plant.N
+    return (dc.modal_summary(coupled.closed_loop(Fb, nc)),
+            coupled.cover_ratios(Fb, nc, plant.H_list()))
+
+
+def _certify(plant, Qorig, F, gam, *, alpha, xi_min, gain_bounds, margin, pattern,
+             coupled=None, kap=None):
+    """Independent numpy check of a static design (no solver involved); ``coupled``,
+    ``kap``: see :func:`_true_loop`."""
     N = plant.N
     reasons: list[str] = []
     Q = dc.block_diag(Qorig)
@@ -940,8 +997,7 @@ def _certify(plant, Qorig, F, gam, *, alpha, xi_min, gain_bounds, margin, patter
         reasons.append(f"LMI (5.19) not satisfied at the returned point: max eig "
                        f"{-val:.3g} >= -{thr:.1g}, or Q_D not positive definite")
     # nominal full plant: eigenvalues, independent of the LMI
-    ms = dc.modal_summary(plant.A + plant.B @ K)
-    rho = nominal_cover_ratio(plant)
+    ms, rho = _true_loop(plant, F, K, coupled, kap, reasons)
     covered = bool(lmi_ok and np.all(xi >= rho * (1 + 1e-9)))
     eig_stable = ms["spectral_abscissa"] < 0
     if covered and eig_stable:
@@ -950,7 +1006,7 @@ def _certify(plant, Qorig, F, gam, *, alpha, xi_min, gain_bounds, margin, patter
         by = "eigenvalues"
     else:
         by = "none"
-        reasons.append(f"full-plant closed loop A_D + M + B_D F_D C_D is unstable "
+        reasons.append(f"full-plant closed loop A + B F_D C is unstable "
                        f"(spectral abscissa {ms['spectral_abscissa']:.4g})")
     if covered and not eig_stable:
         reasons.append("inconsistent: xi_i cover M but the closed loop has an eigenvalue "
@@ -996,12 +1052,12 @@ def _certify(plant, Qorig, F, gam, *, alpha, xi_min, gain_bounds, margin, patter
 
 # ----------------------------------------------------------------------------- main
 
-def static_output_feedback(plant: InterconnectedPlant, *, U=None, xi_min=None,
+def static_output_feedback(plant, *, U=None, xi_min=None,
                            gain_bounds=None, alpha: float = 0.0, pattern=None,
                            margin: float = CERTIFIED_LMI_MARGIN, solver=None,
                            raise_on_failure: bool = True,
                            scaling=None, solver_options: dict | None = None,
-                           ) -> StaticOFResult:
+                           gain_max=None) -> StaticOFResult:
     """Robust decentralized static output feedback (Algorithm I, Section 5.2).
 
     Solves::
@@ -1089,27 +1145,113 @@ def static_output_feedback(plant: InterconnectedPlant, *, U=None, xi_min=None,
     (True, 'lyapunov', True)
     """
     t_start = time.perf_counter()
+    plant, coupled, kap = _coupled_inputs(plant, gain_max, pattern)
     _check_plant(plant)
     alpha, margin, xi_v, gb, P, name, opts, settings = _inputs(
         plant, U=U, alpha=alpha, margin=margin, xi_min=xi_min, gain_bounds=gain_bounds,
         pattern=pattern, scaling=scaling, solver=solver, solver_options=solver_options)
+    name, opts = _gain_max_route(kap, solver, name, opts, solver_options)
     log: list[dict] = []
     settings.update({
         "scaling": scaling if isinstance(scaling, (str, type(None))) else "given",
-        "solver": name, "solver_options": opts})
+        "solver": name, "solver_options": opts,
+        "gain_max": None if kap is None else tuple(float(v) for v in kap)})
     Ub = _resolve_U(plant, U, P, scaling, alpha=alpha, xi_min=xi_v, margin=margin,
                     name=name, opts=opts, log=log)
     d = _prepare(plant, Ub, P, scaling)
 
-    def attempt(xi_, gb_, alpha_, stage):
-        b, info = _solve_lmi(d, mode="output", alpha=alpha_, xi_min=xi_, gain_bounds=gb_,
-                             margin=margin, name=name, opts=opts)
-        log.append({"stage": stage, **_loginfo(info, b)})
-        return b, info
+    def attempt(xi_, gb_, alpha_, stage, kap_=kap):
+        def solve(gm, tag=""):
+            b, info = _solve_lmi(d, mode="output", alpha=alpha_, xi_min=xi_,
+                                 gain_bounds=gb_, margin=margin, name=name, opts=opts,
+                                 gain_max=gm)
+            log.append({"stage": stage + tag, **_loginfo(info, b)})
+            return b, info
+        return solve(None) if kap_ is None else _solve_gain_max(d, kap_, solve)
 
     b, info = attempt(xi_v, gb, alpha, "main")
-    run = _Run(plant, d, b, info, log, attempt, settings, name, opts, t_start, Ub, P)
+    run = _Run(plant, d, b, info, log, attempt, settings, name, opts, t_start, Ub, P,
+               coupled, kap)
     return _finish(run, xi_v, gb, alpha, margin, raise_on_failure)
+
+
+def _coupled_inputs(plant, gain_max, pattern):
+    """(plant the LMI is solved on, CoupledPlant or None, kappa vector or None).
+
+    A :class:`~pssynth.synthesis.plant.GeneralizedPlant` (with a partition) becomes a
+    :class:`~pssynth.synthesis.coupled.CoupledPlant` (its w -> z channels kept for the
+    H-infinity report); a CoupledPlant is solved on its block-diagonal part ``base``,
+    whose H_i bound the gain-dependent couplings with kappa (``gain_max`` given here
+    replaces the plant's)."""
+    from dataclasses import replace
+
+    from pssynth.synthesis.coupled import CoupledPlant, gain_max_vector
+    from pssynth.synthesis.plant import GeneralizedPlant
+    if isinstance(plant, GeneralizedPlant):
+        plant = CoupledPlant.from_generalized(plant, gain_max)
+    if not isinstance(plant, CoupledPlant):
+        return plant, None, (None if gain_max is None or not isinstance(
+            plant, InterconnectedPlant) else gain_max_vector(gain_max, plant.N))
+    if gain_max is not None:
+        plant = replace(plant, gain_max=gain_max)
+    if pattern is not None and plant.has_gain_couplings:
+        raise SynthesisInputError(
+            "pattern: an overlapping pattern is not supported on a plant with off-block "
+            f"couplings ({plant.first_coupling()}): the coupling bound assumes "
+            "block-diagonal local gains F_i; drop pattern", field="pattern",
+            expected=None, got="given")
+    return plant.base, plant, (None if plant.gain_max is None
+                               else np.asarray(plant.gain_max, float))
+
+
+def _gain_max_route(kap, solver, name, opts, solver_options):
+    """The solver for a design with ``gain_max``: the bound is an LMI of the cvxpy route
+    only, so the default barrier route of large LMIs falls back to Clarabel; an
+    explicit ``solver="barrier"`` is refused."""
+    if kap is None or name != "BARRIER":
+        return name, opts
+    if solver is not None:
+        raise SynthesisInputError(
+            "solver: gain_max is imposed on the cvxpy route only (the structured barrier "
+            "has no term for it); use solver=None or 'CLARABEL'", field="solver",
+            expected="a cvxpy solver", got=solver)
+    return dc.resolve_solver(None, solver_options)
+
+
+def _r_values(d: _Data, b: _Built) -> list:
+    """R_j = I + C_j U_j Q_C,j at a solved point (eq. 5.18), per output block."""
+    out = []
+    for j, p in enumerate(d.part):
+        Qc = b.QC[j] if j < len(b.QC) else None
+        out.append(np.eye(p[2]) if Qc is None else
+                   np.eye(p[2]) + d.C[j] @ d.U[j] @ np.asarray(Qc.value, float))
+    return out
+
+
+def _solve_gain_max(d: _Data, kap, solve, max_refine: int = 4):
+    """The LMI (5.19) with ||F_i|| <= kappa_i by the tangent bound of
+    :func:`_gain_max_lmis`: first at Z = I (exact where Q_C = 0), else at the R of the
+    design without the bound; then re-linearised at the solution (Z = R), a
+    convex-concave sequence whose points stay feasible and whose objective cannot rise;
+    stops when sum gamma improves by < 1e-4 relatively. Returns the best (built, info)."""
+    Z = [np.eye(p[2]) for p in d.part]
+    b, info = solve((kap, Z), ": gain_max at Z = I")
+    if info["status"] not in dc.OK_STATUSES:
+        b0, i0 = solve(None, ": gain_max start (no bound)")
+        if i0["status"] not in dc.OK_STATUSES:
+            return b, info
+        b, info = solve((kap, _r_values(d, b0)), ": gain_max at Z = R(no bound)")
+        if info["status"] not in dc.OK_STATUSES:
+            return b, info
+    for k in range(max_refine):
+        b2, i2 = solve((kap, _r_values(d, b)), f": gain_max refine {k + 1}")
+        if i2["status"] not in dc.OK_STATUSES:
+            break
+        old, new = float(b.prob.value), float(b2.prob.value)
+        b, info = b2, i2
+        if old - new <= 1e-4 * max(abs(old), 1e-12):
+            break
+    return b, info
 
 
 @dataclass(frozen=True)
@@ -1127,6 +1269,8 @@ class _Run:
     t_start: float
     Ub: list
     P: np.ndarray
+    coupled: Any = None
+    kap: Any = None
 
 
 def _finish(run: _Run, xi_v, gb, alpha, margin, raise_on_failure) -> StaticOFResult:
@@ -1139,7 +1283,8 @@ def _finish(run: _Run, xi_v, gb, alpha, margin, raise_on_failure) -> StaticOFRes
     if info["status"] in dc.OK_STATUSES:
         Qorig, F, gam = _extract(run.d, run.b, plant.N, plant.m, plant.q)
         cert, xi, by = _certify(plant, Qorig, F, gam, alpha=alpha, xi_min=xi_v,
-                                gain_bounds=gb, margin=margin, pattern=P)
+                                gain_bounds=gb, margin=margin, pattern=P,
+                                coupled=run.coupled, kap=run.kap)
         if not cert.certified:
             Qorig, gam, cert = _recertify(run, Qorig, F, gam, cert, alpha=alpha,
                                           xi_min=xi_v, gain_bounds=gb, margin=margin)
@@ -1152,7 +1297,10 @@ def _finish(run: _Run, xi_v, gb, alpha, margin, raise_on_failure) -> StaticOFRes
                            if worst else ""))
             binding = "certificate"
     else:
-        binding, failure = _diagnose(run.attempt, info, xi_v, gb, alpha)
+        binding, failure = _diagnose_gain_max(run, info, xi_v, gb, alpha) \
+            if run.kap is not None else (None, "")
+        if not failure:
+            binding, failure = _diagnose(run.attempt, info, xi_v, gb, alpha)
     solver_info = {"name": run.name, "version": _solver_version(run.name),
                    "status": info["status"], "tolerances": run.opts,
                    "iterations": info["iterations"]}
@@ -1173,6 +1321,8 @@ def _finish(run: _Run, xi_v, gb, alpha, margin, raise_on_failure) -> StaticOFRes
                               nominal_certified_by="none" if cert is None else
                               cert.details.get("nominal_certified_by", "none"), **common)
     local, controller = controller_from_F(plant, P, F)
+    hinf = {} if run.coupled is None else run.coupled.hinf_report(
+        controller, local, [0] * plant.N, plant.H_list())
     xi = cert.xi
     by = cert.details["nominal_certified_by"]
     msg = (f"certified: xi = [{', '.join(f'{v:.4g}' for v in xi)}], spectral abscissa "
@@ -1180,10 +1330,31 @@ def _finish(run: _Run, xi_v, gb, alpha, margin, raise_on_failure) -> StaticOFRes
            f"{'the Lyapunov LMI (xi_i >= 1)' if by == 'lyapunov' else 'eigenvalues only (some xi_i < 1)'}")
     return StaticOFResult(
         controller=controller, gamma=float(sum(g for g in gam if g is not None)),
-        bounds={"xi": tuple(xi), "gamma_i": tuple(cert.details["gamma_certified"])},
+        bounds={"xi": tuple(xi), "gamma_i": tuple(cert.details["gamma_certified"]),
+                **hinf},
         variables={"Q_i": tuple(Qorig), "U_i": tuple(run.Ub), "scaling_t": tuple(run.d.t)},
         success=True, message=msg, local_gains=tuple(local), xi=tuple(xi),
         nominal_certified_by=by, **common)
+
+
+def _diagnose_gain_max(run: _Run, info: dict, xi_v, gb, alpha) -> tuple:
+    """(binding, message) when the design without ``gain_max`` (the other families
+    kept) is feasible (the bound is then what fails), else (None, "")."""
+    b0, i0 = run.attempt(xi_v, gb, alpha, "diagnose: without gain_max", kap_=None)
+    if i0["status"] not in dc.OK_STATUSES:
+        return None, ""
+    _, F, _ = _extract(run.d, b0, run.plant.N, run.plant.m, run.plant.q)
+    nrm = [float(np.linalg.norm(F[su, :], 2)) if F[su, :].size else 0.0
+           for su in run.plant.input_slices]
+    return "gain_max", (
+        f"the LMI (5.19) with ||F_i|| <= gain_max = {[float(v) for v in run.kap]} is "
+        f"infeasible (solver status {info['status']}) but feasible without the bound "
+        f"(there ||F_i|| = {[float(f'{v:.4g}') for v in nrm]}): the bound is not "
+        "attainable by this method (the tangent bound on R = I + C_i U_i Q_C,i is "
+        "conservative); raise gain_max" + (
+            " - on a plant with off-block couplings a larger gain_max also enlarges the "
+            "coupling bound H_i" if run.coupled is not None and
+            run.coupled.has_gain_couplings else ""))
 
 
 def _recertify(run, Qorig, F, gam, cert, *, alpha, xi_min, gain_bounds, margin):
@@ -1196,7 +1367,8 @@ def _recertify(run, Qorig, F, gam, cert, *, alpha, xi_min, gain_bounds, margin):
     if pt is None:
         return Qorig, gam, cert
     c2, _, _ = _certify(run.plant, pt[0], F, pt[1], alpha=alpha, xi_min=xi_min,
-                        gain_bounds=gain_bounds, margin=margin, pattern=run.P)
+                        gain_bounds=gain_bounds, margin=margin, pattern=run.P,
+                        coupled=run.coupled, kap=run.kap)
     run.log.append({"stage": "re-certify F_D by Lyapunov equations", "status":
                     "certified" if c2.certified else "failed", "inner_iterations": 0,
                     "objective": float(sum(g for g in pt[1] if g is not None)),
@@ -1316,12 +1488,14 @@ def _route(solver, solver_options, size: int) -> tuple[str, dict]:
     return dc.resolve_solver(solver, solver_options)
 
 
-def _solve_lmi(d, *, mode, alpha, xi_min, gain_bounds, margin, name, opts):
+def _solve_lmi(d, *, mode, alpha, xi_min, gain_bounds, margin, name, opts,
+               gain_max=None):
     """Build and solve the LMI (5.19)-(5.20) by the chosen route; returns (built, info)
-    with the same fields for both routes."""
+    with the same fields for both routes. ``gain_max``: (kappa, Z) of
+    :func:`_gain_max_lmis` (cvxpy route only)."""
     if name != "BARRIER":
         b = _build(d, mode=mode, alpha=alpha, xi_min=xi_min, gain_bounds=gain_bounds,
-                   margin=margin)
+                   margin=margin, gain_max=gain_max)
         return b, dc.solve(b.prob, name, opts)
     import time as _t
     t0 = _t.perf_counter()
