@@ -15,10 +15,11 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from pssynth.synthesis.plant import InterconnectedPlant, block_diag
+from pssynth.synthesis.plant import GeneralizedPlant, InterconnectedPlant, block_diag
 from pssynth.synthesis.results import DecentralizedController, StateSpaceController
 
-__all__ = ["KnownStabilised", "random_stabilisable_plant", "two_unstable_stations"]
+__all__ = ["KnownStabilised", "random_stabilisable_plant", "two_unstable_stations",
+           "random_coupled_plant"]
 
 
 def two_unstable_stations(a: float = 1.0, coupling: float = 0.1) -> InterconnectedPlant:
@@ -172,3 +173,42 @@ def random_stabilisable_plant(rng: np.random.Generator, sizes, orders=None, *,
         for i, (Ac, Bc, Cc, D) in enumerate(ctrls)))
     ol = bool(np.max(np.linalg.eigvals(plant.A).real) >= 0)
     return KnownStabilised(plant, ctrl, ol)
+
+
+def random_coupled_plant(rng: np.random.Generator, sizes, orders=None, *,
+                         off_b: float = 0.2, off_c: float = 0.2, coupling: float = 0.3,
+                         unstable: float = 1.0) -> GeneralizedPlant:
+    """A :func:`random_stabilisable_plant` with off-block input and output couplings
+    and performance channels, as a decentralized :class:`GeneralizedPlant`.
+
+    B2 = B_D + B_off and C2 = C_D + C_off with every off-block entry of B_off and C_off
+    standard normal, scaled so that ||B_off|| = off_b ||B_D|| and ||C_off|| =
+    off_c ||C_D|| (an :class:`InterconnectedPlant` refuses such B and C). Channels: w a
+    state disturbance (B1 = I) and a measurement noise (D21 = 0.1 I), z = [x; u]
+    (C1 = [I; 0], D12 = [0; I]); D11 = D22 = 0.
+
+    Examples
+    --------
+    >>> g = random_coupled_plant(np.random.default_rng(0), [(2, 1, 1), (2, 1, 1)])
+    >>> (g.n, g.nw, g.nu, g.nz, g.ny), g.partition
+    ((4, 6, 2, 6, 2), ((2, 1, 1), (2, 1, 1)))
+    """
+    base = random_stabilisable_plant(rng, sizes, orders, coupling=coupling,
+                                     unstable=unstable).plant
+    offB = rng.standard_normal(base.B.shape)
+    offC = rng.standard_normal(base.C.shape)
+    for sx, su, sy in zip(base.state_slices, base.input_slices, base.output_slices):
+        offB[sx, su] = 0.0
+        offC[sy, sx] = 0.0
+    def scaled(off, ref, f):
+        nrm = np.linalg.norm(off, 2)
+        return off if nrm == 0 else off * (f * np.linalg.norm(ref, 2) / nrm)
+    B2 = base.B + scaled(offB, base.B, off_b)
+    C2 = base.C + scaled(offC, base.C, off_c)
+    n, m, q = base.n, base.m, base.q
+    return GeneralizedPlant(
+        A=base.A, B1=np.hstack([np.eye(n), np.zeros((n, q))]), B2=B2,
+        C1=np.vstack([np.eye(n), np.zeros((m, n))]), C2=C2,
+        D12=np.vstack([np.zeros((n, m)), np.eye(m)]),
+        D21=np.hstack([np.zeros((q, n)), 0.1 * np.eye(q)]),
+        partition=tuple(base.partition))

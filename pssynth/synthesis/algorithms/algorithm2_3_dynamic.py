@@ -227,7 +227,11 @@ class _Ext:
         return self.Hc[k][:, self.esl[i]]
 
 
-def _prepare(plant: InterconnectedPlant, nc: list, scaling, alpha: float = 0.0) -> _Ext:
+def _prepare(plant: InterconnectedPlant, nc: list, scaling, alpha: float = 0.0,
+             H_ext: list | None = None) -> _Ext:
+    """The extended, scaled data; ``H_ext``: bounding matrices already on the extended
+    state (a :class:`~pssynth.synthesis.coupled.CoupledPlant`'s, with controller-state
+    columns) instead of plant.H_list() padded."""
     N = plant.N
     part = plant.partition
     blocks = [plant.block(i) for i in range(N)]
@@ -248,12 +252,15 @@ def _prepare(plant: InterconnectedPlant, nc: list, scaling, alpha: float = 0.0) 
         esl.append(slice(k, k + ne[-1]))
         k += ne[-1]
     Hc = []
-    for h in plant.H_list():
+    for h in (plant.H_list() if H_ext is None else ()):
         hc = dc.compress_rows(np.asarray(h))
         He = np.zeros((hc.shape[0], k))
         for i, s in enumerate(plant.state_slices):
             He[:, esl[i].start:esl[i].start + part[i][0]] = hc[:, s] * ts[i][None, :]
         Hc.append(He)
+    if H_ext is not None:
+        tall = np.concatenate(t)
+        Hc = [dc.compress_rows(np.asarray(h)) * tall[None, :] for h in H_ext]
     NB = [dc.structured_null_space(Bt.T) for Bt in B]
     NC = [dc.structured_null_space(Ct) for Ct in C]
     return _Ext(N, list(nc), ne, [p[0] for p in part], [p[1] for p in part],
@@ -448,8 +455,29 @@ def _gain_norm_lmi(Ki, tau, i: int):
                   sym_bmat([[tau * np.eye(r)], [Ki.T, np.eye(c)]]), 0.0)
 
 
-def _build_kstep(e: _Ext, *, margin: float) -> _KStep:
-    """The BMI (5.35) as an LMI in block-diagonal K_D for Q fixed (a Parameter)."""
+def _gain_max_kstep(e: _Ext, K: list, kap, alpha: float) -> list:
+    """||K_i||_2 <= kappa_i on the returned realization K_i - alpha bd(I_nc, 0) (the
+    alpha shift is undone on A_ci) as [[kappa I, K_i], [K_i', kappa I]] >= 0: exact,
+    K_D being Algorithm III's own variable."""
+    out = []
+    for i, Ki in enumerate(K):
+        r, c = Ki.shape
+        if not (r and c) or kap is None:
+            continue
+        shift = np.zeros((r, c))
+        shift[:e.nc[i], :e.nc[i]] = alpha * np.eye(e.nc[i])
+        Kr = Ki - shift if alpha else Ki
+        out.append(posdef(f"station {i} gain bound ||K_{i}|| <= {kap[i]:.4g} "
+                          f"[[kappa I, K_{i}], [K_{i}', kappa I]] >= 0 (gain_max)",
+                          sym_bmat([[kap[i] * np.eye(r)], [Kr.T, kap[i] * np.eye(c)]]),
+                          0.0))
+    return out
+
+
+def _build_kstep(e: _Ext, *, margin: float, gain_max=None, alpha: float = 0.0
+                 ) -> _KStep:
+    """The BMI (5.35) as an LMI in block-diagonal K_D for Q fixed (a Parameter);
+    ``gain_max``: kappa_i of :func:`_gain_max_kstep`."""
     import cvxpy as cp
     N = e.N
     hk = e.hk
@@ -479,6 +507,9 @@ def _build_kstep(e: _Ext, *, margin: float) -> _KStep:
         if L is not None:
             named.append(L)
             cons.append(L.constraint)
+    for L in _gain_max_kstep(e, K, gain_max, alpha):
+        named.append(L)
+        cons.append(L.constraint)
     for k in act:
         cons.append(gam[k] <= cap[k])
     gsum = sum(hk[k] * gam[k] for k in act) if act else 0
@@ -568,8 +599,24 @@ def _tf_coeffs(ctrl: DecentralizedController) -> tuple:
     return tuple(out)
 
 
+def _cover_and_gains(plant, e: _Ext, Kb: list, Hc_orig: list, kap, reasons: list):
+    """rho_i of the certificate: nominal_cover_ratio of M, or on a CoupledPlant the
+    cover ratios of the actual coupling M~_eff(K) by the H~_i of the LMIs; with
+    ``kap`` the bound ||K_i|| <= kappa_i checked on the returned gains."""
+    from pssynth.synthesis.coupled import CoupledPlant
+    if kap is not None:
+        for i, K in enumerate(Kb):
+            nk = float(np.linalg.norm(K, 2)) if K.size else 0.0
+            if nk > kap[i] * (1 + 1e-6):
+                reasons.append(f"gain_max: ||K_{i}|| = {nk:.6g} exceeds kappa_{i} = "
+                               f"{kap[i]:.6g}")
+    if isinstance(plant, CoupledPlant):
+        return plant.cover_ratios(Kb, e.nc, Hc_orig)
+    return nominal_cover_ratio(plant)
+
+
 def _certify(plant, e: _Ext, Qs: list, Kb: list, gam: list, X: list | None,
-             Y: list | None, *, margin, xi_min, alpha=0.0):
+             Y: list | None, *, margin, xi_min, alpha=0.0, kap=None):
     N = e.N
     reasons: list[str] = []
     thr = 0.1 * margin
@@ -607,7 +654,7 @@ def _certify(plant, e: _Ext, Qs: list, Kb: list, gam: list, X: list | None,
     if not lmi_ok:
         reasons.append(f"BMI (5.35) not satisfied at the returned point (max eig {-val:.3g})")
     ms = dc.modal_summary(full_closed_loop(plant, ctrl))
-    rho = nominal_cover_ratio(plant)
+    rho = _cover_and_gains(plant, e, Kb, Hc_orig, kap, reasons)
     covered = bool(lmi_ok and np.all(xi >= rho * (1 + 1e-9)))
     stable = ms["spectral_abscissa"] < 0
     by = "lyapunov" if covered and stable else ("eigenvalues" if stable else "none")
@@ -697,6 +744,11 @@ class DynamicOptions:
         Bound on ||K_i||_2 in the ``"max_margin"`` stage.
     solver_options : dict, optional
         Extra solver options.
+    gain_max : float or sequence of float, optional
+        kappa_i: ||K_i||_2 <= kappa_i on each returned realization K_i = [[A_ci, B_ci],
+        [C_ci, D_ci]], an exact LMI of Algorithm III (both of its stages) checked by the
+        certificate; on a :class:`~pssynth.synthesis.coupled.CoupledPlant` it also
+        sizes the bound of the gain-dependent couplings (replacing the plant's).
     """
 
     gamma_weight: float = 0.1
@@ -714,6 +766,7 @@ class DynamicOptions:
     k_step: str = "least_norm"
     k_bound: float = 100.0
     solver_options: dict | None = None
+    gain_max: Any = None
 
 
 def _check_k_step(k_step) -> None:
@@ -733,8 +786,9 @@ def _xi_vector(xi_min, N: int):
 
 def _validate(plant, orders, o: DynamicOptions):
     """Checked inputs of Algorithms II + III: (controller orders n_ci, xi_min vector)."""
+    from pssynth.synthesis.coupled import CoupledPlant
     require_continuous(plant, "dynamic_output_feedback")
-    if not isinstance(plant, InterconnectedPlant):
+    if not isinstance(plant, (InterconnectedPlant, CoupledPlant)):
         raise SynthesisInputError(
             f"plant: expected an InterconnectedPlant, got {type(plant).__name__}",
             field="plant", expected="InterconnectedPlant", got=type(plant).__name__)
@@ -776,6 +830,7 @@ class _Run:
     t_start: float
     ccl: Any = None
     ks: Any = None
+    kap: Any = None
     log: list = field(default_factory=list)
     timings: dict = field(default_factory=dict)
     kinfo: list = field(default_factory=list)
@@ -808,15 +863,46 @@ def _setup(plant, nc, xi_v, o: DynamicOptions, t_start: float, e: _Ext | None = 
     compile both problems once: LMI-B (5.45), LMI-C (5.40) with the coupling (5.47) of
     Algorithm II, and the LMI in K_D of Algorithm III."""
     name, opts = dc.resolve_solver(o.solver, o.solver_options)
+    kap = _kappa(plant, o)
     if e is None:
-        e = _prepare(plant, nc, o.scaling, o.alpha)
+        e = _prepare(plant, nc, o.scaling, o.alpha, H_ext=_coupled_H(plant, nc))
     run = _Run(plant=plant, o=o, nc=nc, xi_v=xi_v, name=name, opts=opts, e=e,
-               settings=_settings(nc, o, xi_v, name, opts), t_start=t_start)
+               settings=_settings(nc, o, xi_v, name, opts), t_start=t_start, kap=kap)
+    run.settings["gain_max"] = None if kap is None else tuple(float(v) for v in kap)
     t0 = time.perf_counter()
     run.ccl = _build_ccl(e, gamma_weight=o.gamma_weight, xi_min=xi_v, margin=o.margin)
-    run.ks = _build_kstep(e, margin=o.margin)
+    run.ks = _build_kstep(e, margin=o.margin, gain_max=kap, alpha=o.alpha)
     run.timings = {"build_s": time.perf_counter() - t0, "compile_s": 0.0, "solve_s": 0.0}
     return run
+
+
+def _kappa(plant, o: DynamicOptions):
+    """kappa_i: the CoupledPlant's (set from gain_max by :func:`_coupled_plant`) or
+    ``o.gain_max``; None without a bound."""
+    from pssynth.synthesis.coupled import CoupledPlant, gain_max_vector
+    if isinstance(plant, CoupledPlant):
+        return None if plant.gain_max is None else np.asarray(plant.gain_max, float)
+    return gain_max_vector(o.gain_max, plant.N)
+
+
+def _coupled_H(plant, nc):
+    """A CoupledPlant's bounding matrices on the extended state (None otherwise)."""
+    from pssynth.synthesis.coupled import CoupledPlant
+    return plant.extended_H(nc) if isinstance(plant, CoupledPlant) else None
+
+
+def _coupled_plant(plant, o: DynamicOptions):
+    """A GeneralizedPlant as a CoupledPlant (w -> z kept), a CoupledPlant with
+    ``o.gain_max`` applied; other plants unchanged."""
+    from dataclasses import replace
+
+    from pssynth.synthesis.coupled import CoupledPlant
+    from pssynth.synthesis.plant import GeneralizedPlant
+    if isinstance(plant, GeneralizedPlant):
+        return CoupledPlant.from_generalized(plant, o.gain_max)
+    if isinstance(plant, CoupledPlant) and o.gain_max is not None:
+        return replace(plant, gain_max=o.gain_max)
+    return plant
 
 
 def _values(vs) -> list:
@@ -978,7 +1064,7 @@ def _run_algorithm_iii(run: _Run, Y_, X_, at: int):
         run.last_fail = msg
         return None
     cert = _certify(run.plant, e, Y_, Kb, gam, X_, Y_, margin=o.margin, xi_min=run.xi_v,
-                    alpha=o.alpha)
+                    alpha=o.alpha, kap=run.kap)
     # the named LMIs at the solvers' last points: LMI-B/C and the coupling (5.40)-(5.47)
     # at Algorithm II's last subproblem, (5.35) and the gain norms at Algorithm III's
     named = run.ccl.named + ([] if "stage failed" in msg else run.ks.named + (
@@ -1004,6 +1090,8 @@ def _result(run: _Run, best, stop: str, Xk, Yk) -> DynamicOFResult:
     if best is None:
         reason = run.last_fail or "Algorithm III was not reached"
         binding = "certificate" if "certificate" in reason else "coupling"
+        if run.kap is not None and run.last_fail:
+            binding, reason = _gain_max_diagnosis(run, Yk, binding, reason)
         return _fail(run, binding, solver_info["status"],
                      f"no certified decentralized controller of orders {nc}: {reason}; "
                      f"Algorithm II stopped: {stop}. Try more iterations (max_iter), a "
@@ -1011,6 +1099,7 @@ def _result(run: _Run, best, stop: str, Xk, Yk) -> DynamicOFResult:
                      variables={"X_i": tuple(Xk), "Y_i": tuple(Yk)}, stop=stop,
                      solver_info=solver_info)
     (cert, ctrl, Qo, xi, by, unstable), Kb, gam, kmsg, at = best
+    hinf = _hinf_bounds(run, ctrl, Kb)
     msg = (f"certified: orders {tuple(nc)}, xi = [{', '.join(f'{v:.4g}' for v in xi)}], "
            f"spectral abscissa {cert.spectral_abscissa:.4g}; nominal stability by "
            f"{'the BMI (xi_i >= 1)' if by == 'lyapunov' else 'eigenvalues only'}; "
@@ -1019,7 +1108,7 @@ def _result(run: _Run, best, stop: str, Xk, Yk) -> DynamicOFResult:
     return DynamicOFResult(
         algorithm=ALGORITHM, controller=ctrl,
         gamma=float(sum(g for g in gam if g is not None)),
-        bounds={"xi": tuple(xi), "gamma_i": cert.details["gamma_certified"]},
+        bounds={"xi": tuple(xi), "gamma_i": cert.details["gamma_certified"], **hinf},
         solver=solver_info, iterations=tuple(log), timings=run.timings, certificate=cert,
         settings=run.settings, versions=package_versions(),
         variables={"X_i": tuple(Xk), "Y_i": tuple(Yk), "Q_i": tuple(Qo),
@@ -1027,6 +1116,36 @@ def _result(run: _Run, best, stop: str, Xk, Yk) -> DynamicOFResult:
         success=bool(cert.certified), message=msg, orders=tuple(nc), xi=tuple(xi),
         nominal_certified_by=by, stop_reason=stop, unstable_controllers=unstable,
         tf_coefficients=_tf_coeffs(ctrl))
+
+
+def _gain_max_diagnosis(run: _Run, Yk, binding: str, reason: str) -> tuple:
+    """(binding, reason) of a failed run with ``gain_max``: ``"gain_max"`` if Algorithm
+    III at the last Q = Y_k is feasible without the bound (naming the least ||K_i||
+    found there), else the given ones."""
+    ks0 = _build_kstep(run.e, margin=run.o.margin)
+    ok, Kb, _, infos, _ = _kstep_solve(ks0, run.e, Yk, xi_min=run.xi_v, name=run.name,
+                                       opts=run.opts, relax=run.o.relax)
+    for inf in infos:
+        run.add_solve(inf)
+    if not ok:
+        return binding, reason
+    nrm = [float(f"{np.linalg.norm(K, 2):.4g}") if K.size else 0.0 for K in Kb]
+    return "gain_max", (
+        f"{reason}; without gain_max Algorithm III is feasible at the same Q = Y* with "
+        f"least-norm ||K_i|| = {nrm} > gain_max = {[float(v) for v in run.kap]}: the "
+        "bound is not attainable at the Lyapunov matrix Algorithm II found; raise "
+        "gain_max (a larger gain_max also enlarges the coupling bound of a plant with "
+        "off-block couplings)")
+
+
+def _hinf_bounds(run: _Run, ctrl, Kb) -> dict:
+    """A CoupledPlant's H-infinity figures (``hinf_norm`` w -> z, None without
+    channels; ``hinf_interconnection``), {} for an InterconnectedPlant."""
+    from pssynth.synthesis.coupled import CoupledPlant
+    if not isinstance(run.plant, CoupledPlant):
+        return {}
+    tall = np.concatenate(run.e.t)
+    return run.plant.hinf_report(ctrl, Kb, run.nc, [h / tall[None, :] for h in run.e.Hc])
 
 
 def _fail(run: _Run, binding: str, status: str, message: str, variables=None, stop="",
@@ -1129,5 +1248,6 @@ def dynamic_output_feedback(plant: InterconnectedPlant, orders,
 
     t_start = time.perf_counter()
     o = with_overrides(DynamicOptions, options, overrides, "dynamic_output_feedback")
+    plant = _coupled_plant(plant, o)
     nc, xi_v = _validate(plant, orders, o)
     return _design(plant, nc, xi_v, o, t_start)[0]
