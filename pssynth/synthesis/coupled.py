@@ -162,7 +162,8 @@ class CoupledPlant:
                 "block-diagonal part needs)", field="gain_max", expected="> 0", got=None)
         object.__setattr__(self, "_base", InterconnectedPlant(
             A=base.A, B=self._B_D, C=self._C_D, partition=part,
-            H=tuple(self.extended_H([0] * base.N)), state_names=base.state_names,
+            H=tuple(self.extended_H([0] * base.N)) if self.has_gain_couplings else base.H,
+            state_names=base.state_names,
             input_names=base.input_names, output_names=base.output_names,
             subsystem_names=base.subsystem_names))
 
@@ -271,7 +272,8 @@ class CoupledPlant:
     @property
     def base(self) -> InterconnectedPlant:
         """The block-diagonal plant (A, B_D, C_D) with the static coupling bound
-        ``extended_H([0, ...])`` as its H_i: what Algorithm I solves on."""
+        ``extended_H([0, ...])`` as its H_i (the plant's own H_i where no coupling
+        depends on the gains): what Algorithm I solves on."""
         return self._base
 
     @property

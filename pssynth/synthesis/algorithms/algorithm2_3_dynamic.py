@@ -886,9 +886,11 @@ def _kappa(plant, o: DynamicOptions):
 
 
 def _coupled_H(plant, nc):
-    """A CoupledPlant's bounding matrices on the extended state (None otherwise)."""
+    """A CoupledPlant's bounding matrices on the extended state (None otherwise, and
+    where no coupling depends on the gains: then its H_list() bounds M as before)."""
     from pssynth.synthesis.coupled import CoupledPlant
-    return plant.extended_H(nc) if isinstance(plant, CoupledPlant) else None
+    return plant.extended_H(nc) if isinstance(plant, CoupledPlant) and \
+        plant.has_gain_couplings else None
 
 
 def _coupled_plant(plant, o: DynamicOptions):
