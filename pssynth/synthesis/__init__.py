@@ -69,7 +69,8 @@ Containers and checks:
 - plants: :class:`InterconnectedPlant`, :class:`GeneralizedPlant` (optional sampling
   time ``dt``: the norms, :func:`certify`, the Riccati route (SB10DD) and
   :func:`hinf_output_feedback` (discrete projected LMIs) take a discrete plant; the
-  decentralized algorithms refuse it, naming themselves)
+  decentralized algorithms refuse it, naming themselves), :class:`CoupledPlant`
+  (off-block B and C for Algorithms I and II-III, ``CoupledPlant.from_generalized``)
 - results: :class:`SynthesisResult`, :class:`Certificate`, :class:`StateSpaceController`,
   :class:`DecentralizedController`
 - fixed structures for IV + V: :func:`lead_lag`, :func:`lead_lag2`, :func:`pid`,
@@ -96,6 +97,7 @@ from pssynth.synthesis.hinf import (LMIOptions, h2_state_feedback, hinf_optimum_
                                     hinf_output_feedback, hinf_state_feedback,
                                     hinfsyn_riccati)
 from pssynth.synthesis.norms import h2_norm, hinf_norm, least_damping, spectral_abscissa
+from pssynth.synthesis.coupled import CoupledPlant
 from pssynth.synthesis.plant import GeneralizedPlant, InterconnectedPlant
 from pssynth.synthesis.results import (Certificate, DecentralizedController,
                                        StateSpaceController, SynthesisResult)
@@ -103,7 +105,8 @@ from pssynth.synthesis.riccati import riccati_optimum
 from pssynth.synthesis.structure import (FixedStructure, LocalStructure, lead_lag,
                                          lead_lag2, pid, static_gain)
 
-__all__ = ["InterconnectedPlant", "GeneralizedPlant", "SynthesisResult", "Certificate",
+__all__ = ["InterconnectedPlant", "GeneralizedPlant", "CoupledPlant", "SynthesisResult",
+           "Certificate",
            "StateSpaceController", "DecentralizedController",
            "static_output_feedback", "dynamic_output_feedback", "structured_h2hinf",
            "homotopy_hinf", "HomotopyOptions", "StructuredOptions", "tune_decentralized",

@@ -102,8 +102,8 @@ class CoupledPlant:
         The plant's performance channels (set by :meth:`from_generalized`); the designs
         then report the closed loop's w -> z H-infinity norm.
     state_names, input_names, output_names, subsystem_names : sequence of str, optional
-    dt : None
-        Continuous time only (the designs refuse a sampling time).
+    dt : float, optional
+        Kept for the message: Algorithms I and II-III refuse a discrete plant.
 
     Examples
     --------
@@ -165,7 +165,7 @@ class CoupledPlant:
             H=tuple(self.extended_H([0] * base.N)) if self.has_gain_couplings else base.H,
             state_names=base.state_names,
             input_names=base.input_names, output_names=base.output_names,
-            subsystem_names=base.subsystem_names))
+            subsystem_names=base.subsystem_names, dt=self.dt))
 
     # ------------------------------------------------------------------ constructors
     @classmethod

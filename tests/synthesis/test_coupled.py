@@ -83,6 +83,38 @@ def test_refusals_name_the_reason():
         static_output_feedback(two_unstable_stations(), gain_max=5.0, solver="barrier")
     with pytest.raises(SynthesisInputError, match="gain_max"):
         static_output_feedback(two_unstable_stations(), gain_max=-1.0)
+    p0 = two_unstable_stations()
+    disc = CoupledPlant(A=p0.A, B=p0.B, C=p0.C, partition=p0.partition, dt=0.1)
+    with pytest.raises(SynthesisInputError, match="continuous"):
+        static_output_feedback(disc)
+    with pytest.raises(SynthesisInputError, match="continuous"):
+        dynamic_output_feedback(disc, orders=[1, 0])
+
+
+def _oscillators():
+    """Two coupled oscillators, position measured; B2 and C2 with off-block entries."""
+    A = np.array([[0.0, 1.0, 0.0, 0.0], [-2.0, -0.4, 0.5, 0.0],
+                  [0.0, 0.0, 0.0, 1.0], [0.3, 0.0, -3.0, -0.3]])
+    B2 = np.array([[0.0, 0.0], [1.0, 0.2], [0.0, 0.0], [0.0, 1.0]])
+    C2 = np.array([[1.0, 0.0, 0.1, 0.0], [0.0, 0.0, 1.0, 0.0]])
+    return GeneralizedPlant(
+        A=A, B1=np.hstack([B2, np.zeros((4, 2))]), B2=B2,
+        C1=np.vstack([np.eye(4)[[0, 2]], np.zeros((2, 4))]), C2=C2,
+        D12=np.vstack([np.zeros((2, 2)), 0.3 * np.eye(2)]),
+        D21=np.hstack([np.zeros((2, 2)), 0.1 * np.eye(2)]),
+        partition=((2, 1, 1), (2, 1, 1)))
+
+
+def test_default_U_failure_suggests_local_U_which_designs():
+    g = _oscillators()      # open-loop stable, yet U = C_D' excludes it
+    with pytest.raises(InfeasibleError, match="U='local'") as e:
+        static_output_feedback(g, gain_max=2.0)
+    assert e.value.binding == "structure"
+    r = static_output_feedback(g, gain_max=2.0, U="local")
+    F = block_diag(list(r.local_gains))
+    assert np.max(np.linalg.eigvals(g.A + g.B2 @ F @ g.C2).real) < 0
+    assert r.bounds["hinf_norm"] == pytest.approx(_grid_hinf(*_static_loop(g, F)),
+                                                  rel=1e-6)
 
 
 # ----------------------------------------------------------------------------- designs

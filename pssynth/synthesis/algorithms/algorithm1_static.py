@@ -1071,8 +1071,11 @@ def static_output_feedback(plant, *, U=None, xi_min=None,
 
     Parameters
     ----------
-    plant : InterconnectedPlant
-        The plant (A = A_D + M, block-diagonal B_D, C_D, bounding matrices H_i).
+    plant : InterconnectedPlant, CoupledPlant or GeneralizedPlant
+        The plant (A = A_D + M, B_D, C_D, H_i). A CoupledPlant (or a partitioned
+        GeneralizedPlant, via ``CoupledPlant.from_generalized``) may have off-block B,
+        C: the H_i then also bound B_D F C_off + B_off F C (``docs/algorithms.md``,
+        "Off-block input and output couplings").
     U : (n, q) array_like or "state_feedback", optional
         The block-diagonal clustering matrix of eq. (5.15); each C_i U_i must be
         symmetric positive definite. Default U = C_D'. ``"state_feedback"`` first solves
@@ -1112,6 +1115,9 @@ def static_output_feedback(plant, *, U=None, xi_min=None,
         it did not help the solver on the benchmark plants, hence the default.
     solver_options : dict, optional
         Extra solver options.
+    gain_max : float or sequence of float, optional
+        ||F_i||_2 <= kappa_i, imposed (:func:`_solve_gain_max`) and certified; on a
+        CoupledPlant it replaces the plant's kappa.
 
     Returns
     -------
@@ -1119,16 +1125,20 @@ def static_output_feedback(plant, *, U=None, xi_min=None,
         Frozen; ``F``, ``local_gains``, ``xi``, ``nominal_certified_by``, ``controller``
         (:func:`controller_from_F`), ``certificate`` (numpy: full-plant eigenvalues,
         xi_i, LMI eigenvalues), ``solver``, ``timings``, ``iterations``, ``variables``.
+        On a CoupledPlant ``bounds`` has ``hinf_norm`` (w -> z closed loop; None
+        without channels) and ``hinf_interconnection`` (||H (sI - A_cl,D)^-1||_inf
+        <= 1 / min xi_i); on an InterconnectedPlant the xi_i are the measure.
 
     Raises
     ------
     InfeasibleError
         If the LMI is infeasible or the certificate fails; ``binding`` names the family
         whose removal restores feasibility ("gain_bounds", "xi_min", "alpha", a
-        combination, "structure" (infeasible even with all of them dropped),
-        "numerical" (the solver failed, infeasibility not proven) or "certificate").
+        combination, "gain_max" (feasible without it), "structure" (infeasible even
+        with all of them dropped), "numerical" (the solver failed, infeasibility not
+        proven) or "certificate").
     SynthesisInputError
-        On bad arguments.
+        Bad arguments or a plant outside the method (the reason named).
 
     Notes
     -----
@@ -1145,8 +1155,7 @@ def static_output_feedback(plant, *, U=None, xi_min=None,
     (True, 'lyapunov', True)
     """
     t_start = time.perf_counter()
-    plant, coupled, kap = _coupled_inputs(plant, gain_max, pattern)
-    _check_plant(plant)
+    plant, coupled, kap = _coupled_inputs(plant, gain_max, pattern)   # checked
     alpha, margin, xi_v, gb, P, name, opts, settings = _inputs(
         plant, U=U, alpha=alpha, margin=margin, xi_min=xi_min, gain_bounds=gain_bounds,
         pattern=pattern, scaling=scaling, solver=solver, solver_options=solver_options)
@@ -1154,12 +1163,21 @@ def static_output_feedback(plant, *, U=None, xi_min=None,
     log: list[dict] = []
     settings.update({
         "scaling": scaling if isinstance(scaling, (str, type(None))) else "given",
-        "solver": name, "solver_options": opts,
-        "gain_max": None if kap is None else tuple(float(v) for v in kap)})
+        "solver": name, "solver_options": opts, "gain_max": _tuple_or_none(kap)})
     Ub = _resolve_U(plant, U, P, scaling, alpha=alpha, xi_min=xi_v, margin=margin,
                     name=name, opts=opts, log=log)
     d = _prepare(plant, Ub, P, scaling)
+    attempt = _attempt_fn(d, log, margin, name, opts, kap)
+    b, info = attempt(xi_v, gb, alpha, "main")
+    run = _Run(plant, d, b, info, log, attempt, settings, name, opts, t_start, Ub, P,
+               coupled, kap)
+    return _finish(run, xi_v, gb, alpha, margin, raise_on_failure)
 
+
+def _attempt_fn(d: _Data, log: list, margin: float, name: str, opts: dict, kap):
+    """attempt(xi_min, gain_bounds, alpha, stage, kap_=kap) -> (built, info): one
+    logged solve of the LMI (5.19)-(5.20), or with kappa the sequence of
+    :func:`_solve_gain_max` (each solve logged)."""
     def attempt(xi_, gb_, alpha_, stage, kap_=kap):
         def solve(gm, tag=""):
             b, info = _solve_lmi(d, mode="output", alpha=alpha_, xi_min=xi_,
@@ -1168,11 +1186,7 @@ def static_output_feedback(plant, *, U=None, xi_min=None,
             log.append({"stage": stage + tag, **_loginfo(info, b)})
             return b, info
         return solve(None) if kap_ is None else _solve_gain_max(d, kap_, solve)
-
-    b, info = attempt(xi_v, gb, alpha, "main")
-    run = _Run(plant, d, b, info, log, attempt, settings, name, opts, t_start, Ub, P,
-               coupled, kap)
-    return _finish(run, xi_v, gb, alpha, margin, raise_on_failure)
+    return attempt
 
 
 def _coupled_inputs(plant, gain_max, pattern):
@@ -1190,8 +1204,9 @@ def _coupled_inputs(plant, gain_max, pattern):
     if isinstance(plant, GeneralizedPlant):
         plant = CoupledPlant.from_generalized(plant, gain_max)
     if not isinstance(plant, CoupledPlant):
-        return plant, None, (None if gain_max is None or not isinstance(
-            plant, InterconnectedPlant) else gain_max_vector(gain_max, plant.N))
+        _check_plant(plant)
+        return plant, None, (None if gain_max is None else
+                             gain_max_vector(gain_max, plant.N))
     if gain_max is not None:
         plant = replace(plant, gain_max=gain_max)
     if pattern is not None and plant.has_gain_couplings:
@@ -1200,8 +1215,13 @@ def _coupled_inputs(plant, gain_max, pattern):
             f"couplings ({plant.first_coupling()}): the coupling bound assumes "
             "block-diagonal local gains F_i; drop pattern", field="pattern",
             expected=None, got="given")
+    _check_plant(plant.base)
     return plant.base, plant, (None if plant.gain_max is None
                                else np.asarray(plant.gain_max, float))
+
+
+def _tuple_or_none(v):
+    return None if v is None else tuple(float(x) for x in v)
 
 
 def _gain_max_route(kap, solver, name, opts, solver_options):
@@ -1452,8 +1472,10 @@ def _diagnose(attempt: Callable, info: dict, xi_v, gb, alpha) -> tuple[str, str]
                 "rescale the model")
     return ("structure", f"{base}, and it stays infeasible without gain bounds, xi_min "
             "and alpha: the decentralized static output structure (with this U) admits no "
-            "common block-diagonal Lyapunov certificate; try U='state_feedback' or another "
-            "U, an overlapping pattern, or dynamic output feedback (Algorithm II-III)")
+            "common block-diagonal Lyapunov certificate; try U='local' (with U = C_D' a "
+            "station that a local static gain stabilises can still be excluded), "
+            "U='state_feedback' or another U, an overlapping pattern, or dynamic output "
+            "feedback (Algorithm II-III)")
 
 
 # ----------------------------------------------------------------------------- barrier route

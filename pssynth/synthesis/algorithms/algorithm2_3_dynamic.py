@@ -831,6 +831,7 @@ class _Run:
     ccl: Any = None
     ks: Any = None
     kap: Any = None
+    gain_fail_Y: list = field(default_factory=list)
     log: list = field(default_factory=list)
     timings: dict = field(default_factory=dict)
     kinfo: list = field(default_factory=list)
@@ -1064,6 +1065,8 @@ def _run_algorithm_iii(run: _Run, Y_, X_, at: int):
                       "wall_s": sum(i_["wall_s"] for i_ in infos)})
     if not ok:
         run.last_fail = msg
+        if run.kap is not None and len(run.gain_fail_Y) < 3:
+            run.gain_fail_Y.append([np.array(y) for y in Y_])
         return None
     cert = _certify(run.plant, e, Y_, Kb, gam, X_, Y_, margin=o.margin, xi_min=run.xi_v,
                     alpha=o.alpha, kap=run.kap)
@@ -1122,13 +1125,20 @@ def _result(run: _Run, best, stop: str, Xk, Yk) -> DynamicOFResult:
 
 def _gain_max_diagnosis(run: _Run, Yk, binding: str, reason: str) -> tuple:
     """(binding, reason) of a failed run with ``gain_max``: ``"gain_max"`` if Algorithm
-    III at the last Q = Y_k is feasible without the bound (naming the least ||K_i||
-    found there), else the given ones."""
+    III is feasible without the bound, and only with some ||K_i|| > kappa_i, at one of
+    the first Q = Y_k where it failed with it, or at the last one (naming the least
+    ||K_i|| found there), else the given ones."""
     ks0 = _build_kstep(run.e, margin=run.o.margin)
-    ok, Kb, _, infos, _ = _kstep_solve(ks0, run.e, Yk, xi_min=run.xi_v, name=run.name,
-                                       opts=run.opts, relax=run.o.relax)
-    for inf in infos:
-        run.add_solve(inf)
+    for Y in run.gain_fail_Y + [Yk]:
+        ok, Kb, _, infos, _ = _kstep_solve(ks0, run.e, Y, xi_min=run.xi_v,
+                                           name=run.name, opts=run.opts,
+                                           relax=run.o.relax)
+        for inf in infos:
+            run.add_solve(inf)
+        if ok and any(np.linalg.norm(K, 2) > kp * (1 + 1e-6)
+                      for K, kp in zip(Kb, run.kap) if K.size):
+            break
+        ok = False
     if not ok:
         return binding, reason
     nrm = [float(f"{np.linalg.norm(K, 2):.4g}") if K.size else 0.0 for K in Kb]
@@ -1190,15 +1200,17 @@ def dynamic_output_feedback(plant: InterconnectedPlant, orders,
 
     Parameters
     ----------
-    plant : InterconnectedPlant
-        The interconnected plant (eqs. 5.1-5.2).
+    plant : InterconnectedPlant, CoupledPlant or GeneralizedPlant
+        The interconnected plant (eqs. 5.1-5.2); a CoupledPlant (or a partitioned
+        GeneralizedPlant) may have off-block B and C, bounded on the extended state
+        (``docs/algorithms.md``, "Off-block input and output couplings").
     orders : int or sequence of int
         Controller order n_ci per subsystem (0 gives a static gain D_ci).
     options : DynamicOptions, optional
         The options (default ``DynamicOptions()``): ``gamma_weight`` (c of eq. 5.48),
         ``alpha`` (Remark 5.1), ``max_iter``, ``tol``, ``time_limit_s``, ``margin``,
         ``solver``, ``progress``, ``raise_on_failure``, ``xi_min``, ``scaling``,
-        ``relax``, ``k_step``, ``k_bound``, ``solver_options``; see
+        ``relax``, ``k_step``, ``k_bound``, ``solver_options``, ``gain_max``; see
         :class:`DynamicOptions` and ``docs/algorithms.md``, "Algorithms II and III".
     **overrides
         Any field of :class:`DynamicOptions` by name (``xi_min=1.0``,
@@ -1214,7 +1226,9 @@ def dynamic_output_feedback(plant: InterconnectedPlant, orders,
         ``iterations`` (Table 5.3: iteration, inner solver iterations, tr(Y_k X_k),
         objective, time), ``certificate`` (full-plant eigenvalues with the controllers,
         xi_i, BMI eigenvalue at the returned point), ``timings`` (compile_s, solve_s,
-        total_s), ``variables`` (X_i, Y_i, Q_i, K_i).
+        total_s), ``variables`` (X_i, Y_i, Q_i, K_i). On a CoupledPlant ``bounds``
+        has ``hinf_norm`` (w -> z; None without channels) and
+        ``hinf_interconnection``; on an InterconnectedPlant the xi_i are the measure.
 
     Raises
     ------
@@ -1222,8 +1236,8 @@ def dynamic_output_feedback(plant: InterconnectedPlant, orders,
         ``binding="lmi_B_C"`` if LMI-B/LMI-C/coupling are infeasible (no controller
         of any order for this robust condition: lower xi_min or gamma_weight does not
         help), ``"coupling"`` if tr(XY) did not reach n~ closely enough for Algorithm III
-        (more iterations or a different order), ``"certificate"`` if the numpy check
-        failed.
+        (more iterations or a different order), ``"gain_max"`` if Algorithm III is
+        feasible only without the bound, ``"certificate"`` if the numpy check failed.
 
     Notes
     -----
