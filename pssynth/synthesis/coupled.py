@@ -28,7 +28,13 @@ from pssynth.errors import SynthesisInputError
 from pssynth.synthesis.plant import (GeneralizedPlant, InterconnectedPlant, _offsets,
                                      _psd_sqrt_rows, as_matrix, check_dt)
 
-__all__ = ["CoupledPlant", "cover_ratio", "gain_max_vector"]
+__all__ = ["CoupledPlant", "cover_ratio", "gain_max_vector", "hinf_message"]
+
+
+def hinf_message(bounds: dict) -> str:
+    """"; ||T_wz||_inf = ..." for a result's message when ``bounds`` has the norm."""
+    v = bounds.get("hinf_norm")
+    return "" if v is None else f"; closed-loop ||T_wz||_inf = {v:.6g}"
 
 
 def gain_max_vector(gain_max, N: int) -> np.ndarray | None:

@@ -283,3 +283,32 @@ def test_block_diagonal_plant_same_design_as_interconnected(seed):
     d = dynamic_output_feedback(CoupledPlant.from_interconnected(kp.plant), orders=[1, 0])
     np.testing.assert_allclose(c.xi, d.xi, rtol=1e-6)
     assert c.gamma == pytest.approx(d.gamma, rel=1e-6)
+
+
+@settings(max_examples=4, deadline=None)
+@given(seed=st.integers(0, 10 ** 6), kap=st.floats(0.5, 20.0))
+def test_gain_max_holds_or_fails_with_reason_on_random_plants(seed, kap):
+    g = random_coupled_plant(np.random.default_rng(seed), [(2, 1, 1), (2, 1, 1)],
+                             off_b=0.1, off_c=0.1)
+    try:
+        r = static_output_feedback(g, gain_max=kap, U="local")
+    except InfeasibleError as e:
+        assert e.binding in ("gain_max", "structure", "certificate", "numerical")
+        return
+    F = block_diag(list(r.local_gains))
+    assert all(np.linalg.norm(Fi, 2) <= kap * (1 + 1e-6) for Fi in r.local_gains)
+    assert np.max(np.linalg.eigvals(g.A + g.B2 @ F @ g.C2).real) < 0
+    assert "||T_wz||_inf" in r.message
+
+
+@pytest.mark.slow
+def test_twenty_state_coupled_plant_static():
+    """n = 20, four stations (about 30 s on one core: five Clarabel solves)."""
+    g = random_coupled_plant(np.random.default_rng(11), [(5, 1, 1)] * 4, [1] * 4,
+                             off_b=0.1, off_c=0.1, coupling=0.3)
+    r = static_output_feedback(g, gain_max=10.0, U="local")
+    F = block_diag(list(r.local_gains))
+    assert np.max(np.linalg.eigvals(g.A + g.B2 @ F @ g.C2).real) < 0
+    assert all(np.linalg.norm(Fi, 2) <= 10.0 * (1 + 1e-6) for Fi in r.local_gains)
+    assert r.bounds["hinf_norm"] == pytest.approx(_grid_hinf(*_static_loop(g, F)),
+                                                  rel=1e-6)

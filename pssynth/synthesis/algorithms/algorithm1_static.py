@@ -38,6 +38,7 @@ import numpy as np
 from pssynth.errors import InfeasibleError, SynthesisInputError
 from pssynth.synthesis import _blocklmi as bl
 from pssynth.synthesis.algorithms import _decentral as dc
+from pssynth.synthesis.coupled import hinf_message
 from pssynth.synthesis.lmi import CERTIFIED_LMI_MARGIN, negdef, posdef, sym_bmat
 from pssynth.synthesis.plant import InterconnectedPlant, require_continuous
 from pssynth.synthesis.results import (Certificate, DecentralizedController,
@@ -1347,7 +1348,8 @@ def _finish(run: _Run, xi_v, gb, alpha, margin, raise_on_failure) -> StaticOFRes
     by = cert.details["nominal_certified_by"]
     msg = (f"certified: xi = [{', '.join(f'{v:.4g}' for v in xi)}], spectral abscissa "
            f"{cert.spectral_abscissa:.4g}; nominal stability by "
-           f"{'the Lyapunov LMI (xi_i >= 1)' if by == 'lyapunov' else 'eigenvalues only (some xi_i < 1)'}")
+           f"{'the Lyapunov LMI (xi_i >= 1)' if by == 'lyapunov' else 'eigenvalues only (some xi_i < 1)'}"
+           + hinf_message(hinf))
     return StaticOFResult(
         controller=controller, gamma=float(sum(g for g in gam if g is not None)),
         bounds={"xi": tuple(xi), "gamma_i": tuple(cert.details["gamma_certified"]),

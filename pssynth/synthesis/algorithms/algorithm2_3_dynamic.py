@@ -1109,7 +1109,8 @@ def _result(run: _Run, best, stop: str, Xk, Yk) -> DynamicOFResult:
            f"spectral abscissa {cert.spectral_abscissa:.4g}; nominal stability by "
            f"{'the BMI (xi_i >= 1)' if by == 'lyapunov' else 'eigenvalues only'}; "
            f"{len(log) - 1} iterations ({stop}); {kmsg}"
-           + (f"; unstable local controllers {list(unstable)}" if unstable else ""))
+           + (f"; unstable local controllers {list(unstable)}" if unstable else "")
+           + _hinf_msg(hinf))
     return DynamicOFResult(
         algorithm=ALGORITHM, controller=ctrl,
         gamma=float(sum(g for g in gam if g is not None)),
@@ -1148,6 +1149,11 @@ def _gain_max_diagnosis(run: _Run, Yk, binding: str, reason: str) -> tuple:
         "bound is not attainable at the Lyapunov matrix Algorithm II found; raise "
         "gain_max (a larger gain_max also enlarges the coupling bound of a plant with "
         "off-block couplings)")
+
+
+def _hinf_msg(hinf: dict) -> str:
+    from pssynth.synthesis.coupled import hinf_message
+    return hinf_message(hinf)
 
 
 def _hinf_bounds(run: _Run, ctrl, Kb) -> dict:
