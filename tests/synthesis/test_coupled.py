@@ -283,6 +283,13 @@ def test_block_diagonal_plant_same_design_as_interconnected(seed):
     d = dynamic_output_feedback(CoupledPlant.from_interconnected(kp.plant), orders=[1, 0])
     np.testing.assert_allclose(c.xi, d.xi, rtol=1e-6)
     assert c.gamma == pytest.approx(d.gamma, rel=1e-6)
+    # a block-diagonal GeneralizedPlant takes the same route, with its norm reported
+    p = kp.plant
+    g = GeneralizedPlant(A=p.A, B1=np.eye(p.n), B2=p.B, C1=np.eye(p.n), C2=p.C,
+                         partition=p.partition)
+    e = static_output_feedback(g)
+    np.testing.assert_allclose(a.xi, e.xi, rtol=1e-6)
+    assert e.bounds["hinf_norm"] > 0 and "hinf_norm" not in a.bounds
 
 
 @settings(max_examples=4, deadline=None)
