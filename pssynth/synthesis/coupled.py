@@ -28,7 +28,33 @@ from pssynth.errors import SynthesisInputError
 from pssynth.synthesis.plant import (GeneralizedPlant, InterconnectedPlant, _offsets,
                                      _psd_sqrt_rows, as_matrix, check_dt)
 
-__all__ = ["CoupledPlant", "cover_ratio", "gain_max_vector", "hinf_message"]
+__all__ = ["CoupledPlant", "cover_ratio", "gain_max_vector", "hinf_message",
+           "interconnection_hinf"]
+
+
+#: largest closed loop (states) whose interconnection gain the designs compute
+INTERCONNECTION_HINF_MAX_N = 400
+
+
+def interconnection_hinf(Ad: np.ndarray, H: Sequence[np.ndarray]) -> float | None:
+    """||H (sI - A_cl,D)^-1||_inf (``norms.hinf_norm_verified``), H = [H_1; ...; H_N]:
+    the gain from the interconnection inputs h to H x of the decentralized closed loop
+    A_cl,D. By small gain the loop is stable for every interconnection h = Delta(H x)
+    with ||Delta||_inf < 1 / this; the LMI (5.19) / BMI (5.35) prove
+    ||diag(xi_i) H (sI - A_cl,D)^-1||_inf < 1 (bounded-real lemma), so
+    min_i xi_i <= 1 / this. None when H = 0, A_cl,D is not stable, the loop has more
+    than :data:`INTERCONNECTION_HINF_MAX_N` states, or the norm routine fails."""
+    from pssynth.synthesis.norms import hinf_norm_verified
+    rows = [np.asarray(h) for h in H if np.asarray(h).shape[0]]
+    n = Ad.shape[0]
+    if not rows or n > INTERCONNECTION_HINF_MAX_N or not \
+            np.max(np.linalg.eigvals(Ad).real) < 0:
+        return None
+    Hs = np.vstack(rows)
+    try:
+        return float(hinf_norm_verified((Ad, np.eye(n), Hs, np.zeros((Hs.shape[0], n)))))
+    except Exception:  # noqa: BLE001 - a report, never a reason to fail a design
+        return None
 
 
 def hinf_message(bounds: dict) -> str:
@@ -468,11 +494,6 @@ class CoupledPlant:
             from pssynth.synthesis.certify import closed_loop
             out["hinf_norm"] = float(hinf_norm_verified(
                 closed_loop(self.generalized, controller)))
-        Ad = self.decentralized_part(K_blocks, nc)
-        Hs = np.vstack([h for h in H_ext if h.shape[0]]) if any(
-            h.shape[0] for h in H_ext) else np.zeros((0, Ad.shape[0]))
-        if Hs.shape[0] and np.max(np.linalg.eigvals(Ad).real) < 0:
-            n_ = Ad.shape[0]
-            out["hinf_interconnection"] = float(hinf_norm_verified(
-                (Ad, np.eye(n_), Hs, np.zeros((Hs.shape[0], n_)))))
+        out["hinf_interconnection"] = interconnection_hinf(
+            self.decentralized_part(K_blocks, nc), H_ext)
         return out

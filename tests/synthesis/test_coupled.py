@@ -131,9 +131,14 @@ def test_static_design_on_off_block_plant_is_stable_by_eigenvalues():
     assert np.all(rho <= 1 + 1e-9)      # the actual coupling within the bound used
 
 
-def test_dynamic_design_on_off_block_plant_is_stable_by_eigenvalues():
-    g = _plant()
-    r = dynamic_output_feedback(g, orders=[1, 1, 0], gain_max=20.0)
+@pytest.fixture(scope="module")
+def dynamic_design():
+    """One Algorithms II-III design on the coupled 8-state plant (shared by two tests)."""
+    return dynamic_output_feedback(_plant(), orders=[1, 1, 0], gain_max=20.0)
+
+
+def test_dynamic_design_on_off_block_plant_is_stable_by_eigenvalues(dynamic_design):
+    g, r = _plant(), dynamic_design
     assert r.success
     cp = CoupledPlant.from_generalized(g, gain_max=20.0)
     Acl = full_closed_loop(cp, r.controller)     # [x; x_c] with the full B2, C2
@@ -250,10 +255,9 @@ def test_reported_hinf_norm_matches_frequency_grid_static():
     assert r.bounds["hinf_norm"] == pytest.approx(ref, rel=1e-6)
 
 
-def test_reported_hinf_norm_matches_frequency_grid_dynamic():
+def test_reported_hinf_norm_matches_frequency_grid_dynamic(dynamic_design):
     import control
-    g = _plant()
-    r = dynamic_output_feedback(g, orders=[1, 1, 0], gain_max=20.0)
+    g, r = _plant(), dynamic_design
     full = r.controller.to_full()
     K = control.ss(full.A, full.B, full.C, full.D)
     P = control.ss(g.A, np.hstack([g.B1, g.B2]), np.vstack([g.C1, g.C2]), g.D)
@@ -263,11 +267,18 @@ def test_reported_hinf_norm_matches_frequency_grid_dynamic():
 
 
 def test_interconnected_plant_reports_interconnection_gain_consistent_with_xi():
-    p = CoupledPlant.from_interconnected(two_unstable_stations())
+    p = two_unstable_stations()
+    for r in (static_output_feedback(CoupledPlant.from_interconnected(p), gain_max=3.0),
+              static_output_feedback(p, gain_max=3.0),
+              dynamic_output_feedback(p, orders=[1, 0])):
+        assert r.bounds["hinf_norm"] is None
+        # the LMI proves ||diag(xi) H (sI - A_cl,D)^-1|| < 1: min xi <= 1 / this gain
+        assert min(r.xi) <= 1.0 / r.bounds["hinf_interconnection"] * (1 + 1e-6)
     r = static_output_feedback(p, gain_max=3.0)
-    assert r.bounds["hinf_norm"] is None
-    # the LMI proves ||diag(xi) H (sI - A_cl,D)^-1|| < 1, so min xi <= 1 / this gain
-    assert min(r.xi) <= 1.0 / r.bounds["hinf_interconnection"] * (1 + 1e-6)
+    F = block_diag(list(r.local_gains))
+    Ad = p.A_D + p.B @ F @ p.C
+    ref = _grid_hinf(Ad, np.eye(2), np.vstack(p.H_list()), np.zeros((2, 2)))
+    assert r.bounds["hinf_interconnection"] == pytest.approx(ref, rel=1e-6)
 
 
 # ----------------------------------------------------------------------------- regression
@@ -289,7 +300,7 @@ def test_block_diagonal_plant_same_design_as_interconnected(seed):
                          partition=p.partition)
     e = static_output_feedback(g)
     np.testing.assert_allclose(a.xi, e.xi, rtol=1e-6)
-    assert e.bounds["hinf_norm"] > 0 and "hinf_norm" not in a.bounds
+    assert e.bounds["hinf_norm"] > 0 and a.bounds["hinf_norm"] is None
 
 
 @settings(max_examples=4, deadline=None)

@@ -38,7 +38,7 @@ import numpy as np
 from pssynth.errors import InfeasibleError, SynthesisInputError
 from pssynth.synthesis import _blocklmi as bl
 from pssynth.synthesis.algorithms import _decentral as dc
-from pssynth.synthesis.coupled import hinf_message
+from pssynth.synthesis.coupled import hinf_message, interconnection_hinf
 from pssynth.synthesis.lmi import CERTIFIED_LMI_MARGIN, negdef, posdef, sym_bmat
 from pssynth.synthesis.plant import InterconnectedPlant, require_continuous
 from pssynth.synthesis.results import (Certificate, DecentralizedController,
@@ -1126,9 +1126,9 @@ def static_output_feedback(plant, *, U=None, xi_min=None,
         Frozen; ``F``, ``local_gains``, ``xi``, ``nominal_certified_by``, ``controller``
         (:func:`controller_from_F`), ``certificate`` (numpy: full-plant eigenvalues,
         xi_i, LMI eigenvalues), ``solver``, ``timings``, ``iterations``, ``variables``.
-        On a CoupledPlant ``bounds`` has ``hinf_norm`` (w -> z closed loop; None
-        without channels) and ``hinf_interconnection`` (||H (sI - A_cl,D)^-1||_inf
-        <= 1 / min xi_i); on an InterconnectedPlant the xi_i are the measure.
+        ``bounds`` has ``hinf_norm`` (w -> z closed loop of a plant with channels,
+        else None) and ``hinf_interconnection`` (:func:`~pssynth.synthesis.coupled.
+        interconnection_hinf`: 1 / it bounds the interconnection by small gain).
 
     Raises
     ------
@@ -1342,8 +1342,9 @@ def _finish(run: _Run, xi_v, gb, alpha, margin, raise_on_failure) -> StaticOFRes
                               nominal_certified_by="none" if cert is None else
                               cert.details.get("nominal_certified_by", "none"), **common)
     local, controller = controller_from_F(plant, P, F)
-    hinf = {} if run.coupled is None else run.coupled.hinf_report(
-        controller, local, [0] * plant.N, plant.H_list())
+    hinf = {"hinf_norm": None, "hinf_interconnection": interconnection_hinf(
+        plant.A_D + plant.B @ F @ plant.C, plant.H_list())} if run.coupled is None \
+        else run.coupled.hinf_report(controller, local, [0] * plant.N, plant.H_list())
     xi = cert.xi
     by = cert.details["nominal_certified_by"]
     msg = (f"certified: xi = [{', '.join(f'{v:.4g}' for v in xi)}], spectral abscissa "

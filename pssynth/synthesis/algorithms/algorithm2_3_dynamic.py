@@ -1157,13 +1157,17 @@ def _hinf_msg(hinf: dict) -> str:
 
 
 def _hinf_bounds(run: _Run, ctrl, Kb) -> dict:
-    """A CoupledPlant's H-infinity figures (``hinf_norm`` w -> z, None without
-    channels; ``hinf_interconnection``), {} for an InterconnectedPlant."""
-    from pssynth.synthesis.coupled import CoupledPlant
-    if not isinstance(run.plant, CoupledPlant):
-        return {}
+    """The H-infinity figures of a design: ``hinf_norm`` (w -> z of a CoupledPlant
+    with channels, else None) and ``hinf_interconnection``
+    (:func:`~pssynth.synthesis.coupled.interconnection_hinf`)."""
+    from pssynth.synthesis.coupled import CoupledPlant, interconnection_hinf
     tall = np.concatenate(run.e.t)
-    return run.plant.hinf_report(ctrl, Kb, run.nc, [h / tall[None, :] for h in run.e.Hc])
+    H = [h / tall[None, :] for h in run.e.Hc]
+    if isinstance(run.plant, CoupledPlant):
+        return run.plant.hinf_report(ctrl, Kb, run.nc, H)
+    Ad = dc.block_diag([a + b @ K @ c for K, (a, b, c) in zip(Kb, (
+        extended_subsystem(*run.plant.block(i), run.nc[i]) for i in range(run.e.N)))])
+    return {"hinf_norm": None, "hinf_interconnection": interconnection_hinf(Ad, H)}
 
 
 def _fail(run: _Run, binding: str, status: str, message: str, variables=None, stop="",
@@ -1232,9 +1236,9 @@ def dynamic_output_feedback(plant: InterconnectedPlant, orders,
         ``iterations`` (Table 5.3: iteration, inner solver iterations, tr(Y_k X_k),
         objective, time), ``certificate`` (full-plant eigenvalues with the controllers,
         xi_i, BMI eigenvalue at the returned point), ``timings`` (compile_s, solve_s,
-        total_s), ``variables`` (X_i, Y_i, Q_i, K_i). On a CoupledPlant ``bounds``
-        has ``hinf_norm`` (w -> z; None without channels) and
-        ``hinf_interconnection``; on an InterconnectedPlant the xi_i are the measure.
+        total_s), ``variables`` (X_i, Y_i, Q_i, K_i). ``bounds`` has ``hinf_norm``
+        (w -> z of a plant with channels, else None) and ``hinf_interconnection``
+        (:func:`~pssynth.synthesis.coupled.interconnection_hinf`).
 
     Raises
     ------
