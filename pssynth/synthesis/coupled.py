@@ -32,8 +32,9 @@ __all__ = ["CoupledPlant", "cover_ratio", "gain_max_vector", "hinf_message",
            "interconnection_hinf"]
 
 
-#: largest closed loop (states) whose interconnection gain the designs compute
-INTERCONNECTION_HINF_MAX_N = 400
+#: largest closed loop (states) whose interconnection gain the designs compute (its
+#: cost, one core: 3 s at 192 states, 26 s at 400)
+INTERCONNECTION_HINF_MAX_N = 200
 
 
 def interconnection_hinf(Ad: np.ndarray, H: Sequence[np.ndarray]) -> float | None:
