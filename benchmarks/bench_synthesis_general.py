@@ -44,8 +44,10 @@ SIZES = [(2, 12), (4, 12), (8, 12), (16, 10)]
 CLARABEL_MAX_N = 48
 
 
-def one(N: int, ni: int, route: str, seed: int, time_scales: float) -> dict:
-    """One design in this process; returns the figures."""
+def one(N: int, ni: int, route: str, seed: int, time_scales: float,
+        alg: str = "I") -> dict:
+    """One design (``alg`` "I": Algorithm I; "II-III": Algorithms II + III with one
+    controller state per station) in this process; returns the figures."""
     import resource
     import time
 
@@ -53,6 +55,8 @@ def one(N: int, ni: int, route: str, seed: int, time_scales: float) -> dict:
 
     sys.path.insert(0, ROOT)
     from pssynth.synthesis.algorithms.algorithm1_static import static_output_feedback
+    from pssynth.synthesis.algorithms.algorithm2_3_dynamic import (
+        dynamic_output_feedback, full_closed_loop)
     from pssynth.synthesis.testing import random_stabilisable_plant
 
     rng = np.random.default_rng(seed)
@@ -60,12 +64,19 @@ def one(N: int, ni: int, route: str, seed: int, time_scales: float) -> dict:
                                       time_scales=time_scales)
     p = known.plant
     t0 = time.perf_counter()
-    r = static_output_feedback(p, solver=route, raise_on_failure=False)
-    wall = time.perf_counter() - t0
     ab = float("nan")
-    if r.F is not None:
-        ab = float(np.max(np.linalg.eigvals(p.A + p.B @ r.F @ p.C).real))
-    return {"N": N, "n_i": ni, "n": p.n, "route": r.solver.get("name"), "seed": seed,
+    if alg == "I":
+        r = static_output_feedback(p, solver=route, raise_on_failure=False)
+        wall = time.perf_counter() - t0
+        if r.F is not None:
+            ab = float(np.max(np.linalg.eigvals(p.A + p.B @ r.F @ p.C).real))
+    else:
+        r = dynamic_output_feedback(p, 1, solver=route, raise_on_failure=False)
+        wall = time.perf_counter() - t0
+        if r.controller is not None:     # eigenvalues of the full loop, here in numpy
+            ab = float(np.max(np.linalg.eigvals(full_closed_loop(p, r.controller)).real))
+    return {"algorithm": alg, "N": N, "n_i": ni, "n": p.n, "route": r.solver.get("name"),
+            "seed": seed,
             "time_scales": time_scales, "wall_s": wall,
             "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
             "certified": bool(r.success and r.certified), "sum_gamma": r.gamma,
@@ -84,49 +95,63 @@ def run_sub(args: list[str], core: int) -> dict:
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
+def _size(a, alg: str, N: int, ni: int) -> list:
+    """The runs of one algorithm at one size (the barrier route, and Clarabel up to
+    n = CLARABEL_MAX_N); prints them and, for Algorithm I, the ratio of the optima."""
+    import numpy as np
+
+    routes = ["barrier"] + (["CLARABEL"] if N * ni <= CLARABEL_MAX_N else [])
+    res, rows = {}, []
+    for route in routes:
+        reps = [run_sub([str(N), str(ni), route, "0", str(a.time_scales), alg], a.core)
+                for _ in range(a.repeats)]
+        ok = [x for x in reps if "error" not in x]
+        if not ok:
+            print(f"  {N:2d} x {ni:2d} {route:8s}: failed {reps[0]}")
+            continue
+        med = dict(ok[0], wall_s=float(np.median([x["wall_s"] for x in ok])),
+                   peak_rss_mb=float(np.median([x["peak_rss_mb"] for x in ok])))
+        res[route] = med
+        rows.append(med)
+        xi = "-" if med["xi_min"] is None else f"{med['xi_min']:.3g}"
+        print(f"  {N:2d} x {ni:2d} (n = {med['n']:3d}) {med['route']:8s}: "
+              f"{med['wall_s']:7.1f} s  {med['peak_rss_mb']:6.0f} MB  certified="
+              f"{med['certified']}  least xi_i={xi}  abscissa="
+              f"{med['abscissa']:.3g}  sum_gamma={med['sum_gamma']}", flush=True)
+    if alg == "I" and "barrier" in res and "CLARABEL" in res and \
+            res["CLARABEL"]["sum_gamma"]:
+        ratio = res["barrier"]["sum_gamma"] / res["CLARABEL"]["sum_gamma"]
+        speed = res["CLARABEL"]["wall_s"] / res["barrier"]["wall_s"]
+        print(f"      barrier / Clarabel: sum gamma ratio {ratio:.6f}, "
+              f"speed-up {speed:.2f}x, memory ratio "
+              f"{res['barrier']['peak_rss_mb'] / res['CLARABEL']['peak_rss_mb']:.2f}")
+    return rows
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser()
-    ap.add_argument("--one", nargs=5, default=None, help=argparse.SUPPRESS)
+    ap.add_argument("--one", nargs=6, default=None, help=argparse.SUPPRESS)
     ap.add_argument("--quick", action="store_true", help="only n = 24, 48, 96")
     ap.add_argument("--core", type=int, default=1)
     ap.add_argument("--repeats", type=int, default=1)
     ap.add_argument("--time-scales", type=float, default=1.0)
     ap.add_argument("--json", default=None)
+    ap.add_argument("--algorithms", default="I,II-III",
+                    help="comma-separated: I (static), II-III (dynamic, order 1)")
     a = ap.parse_args(argv)
     if a.one:
-        N, ni, route, seed, ts = a.one
-        print(json.dumps(one(int(N), int(ni), route, int(seed), float(ts))))
+        N, ni, route, seed, ts, alg = a.one
+        print(json.dumps(one(int(N), int(ni), route, int(seed), float(ts), alg)))
         return
-    import numpy as np
-
     sizes = SIZES[:3] if a.quick else SIZES
     rows = []
-    print(f"Algorithm I, dense coupling, pinned to core {a.core}, BLAS 1 thread, "
+    print(f"dense coupling, pinned to core {a.core}, BLAS 1 thread, "
           f"time_scales={a.time_scales}, repeats={a.repeats} (median)")
-    for N, ni in sizes:
-        routes = ["barrier"] + (["CLARABEL"] if N * ni <= CLARABEL_MAX_N else [])
-        res = {}
-        for route in routes:
-            reps = [run_sub([str(N), str(ni), route, "0", str(a.time_scales)], a.core)
-                    for _ in range(a.repeats)]
-            ok = [x for x in reps if "error" not in x]
-            if not ok:
-                print(f"  {N:2d} x {ni:2d} {route:8s}: failed {reps[0]}")
-                continue
-            med = dict(ok[0], wall_s=float(np.median([x["wall_s"] for x in ok])),
-                       peak_rss_mb=float(np.median([x["peak_rss_mb"] for x in ok])))
-            res[route] = med
-            rows.append(med)
-            print(f"  {N:2d} x {ni:2d} (n = {med['n']:3d}) {med['route']:8s}: "
-                  f"{med['wall_s']:7.1f} s  {med['peak_rss_mb']:6.0f} MB  certified="
-                  f"{med['certified']}  xi_min={med['xi_min']}  abscissa="
-                  f"{med['abscissa']:.3g}  sum_gamma={med['sum_gamma']}", flush=True)
-        if "barrier" in res and "CLARABEL" in res and res["CLARABEL"]["sum_gamma"]:
-            ratio = res["barrier"]["sum_gamma"] / res["CLARABEL"]["sum_gamma"]
-            speed = res["CLARABEL"]["wall_s"] / res["barrier"]["wall_s"]
-            print(f"      barrier / Clarabel: sum gamma ratio {ratio:.6f}, "
-                  f"speed-up {speed:.2f}x, memory ratio "
-                  f"{res['barrier']['peak_rss_mb'] / res['CLARABEL']['peak_rss_mb']:.2f}")
+    for alg in a.algorithms.split(","):
+        print(f"Algorithm {alg}" + (" (one controller state per station)"
+                                    if alg != "I" else ""))
+        for N, ni in sizes:
+            rows += _size(a, alg, N, ni)
     print("aims (issue #24): n = 96 <= 120 s and <= 2048 MB, certified; 16 x 10 <= 600 s")
     if a.json:
         with open(a.json, "w") as fh:

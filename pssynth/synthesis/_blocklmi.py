@@ -28,8 +28,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.linalg as sla
+import scipy.sparse as sps
 
-from pssynth.synthesis._smalllmi import LMIBlock, _Barrier, _block_derivs
+from pssynth.synthesis._smalllmi import LMIBlock, _Barrier
 
 __all__: list[str] = []
 
@@ -165,12 +166,110 @@ class _Path:
     tau: float
 
 
+class _Pooled:
+    """A frozen :class:`~pssynth.synthesis._smalllmi.LMIBlock` with the distinct
+    vectors of its rank-two terms pooled.
+
+    A block unknown S (p x p) enters as the p^2 terms ``S_ab (P_a R_b' + R_b P_a')``
+    built from only the p columns of P and of R, so the terms' Gram matrices
+    ``U' W V`` (k x k, k ~ p^2 per station) are gathers from the pools' Gram
+    matrices ``Pu' W Pv`` (n_u x n_v): per Newton step O(s^3 + s^2 n_v + s n_u n_v +
+    k^2) instead of O(s^2 k + s k^2), and G(x) = G0 + Pu A Pv' + (...)' with the
+    n_u x n_v matrix A of the term coefficients. The Hessian is accumulated on the
+    block's own unknowns ``loc`` only.
+    """
+
+    def __init__(self, blk: LMIBlock):
+        self.blk, self.size, self.G0 = blk, blk.size, blk.G0
+        k = len(blk.r2_idx)
+        self.Pu, self.iu = self._pool(blk.r2_u, blk.size)
+        self.Pv, self.iv = self._pool(blk.r2_v, blk.size)
+        ridx = np.array(blk.r2_idx, dtype=int)
+        didx = np.array(blk.dn_idx, dtype=int)
+        self.ridx, self.didx = ridx, didx
+        self.loc, inv = np.unique(np.r_[ridx, didx], return_inverse=True)
+        self.jr, self.jd = inv[:k], inv[k:]
+        self.E = sps.csr_matrix((np.ones(k), (self.jr, np.arange(k))),
+                                shape=(self.loc.size, k))
+        # flat gather indices of the k x k term Gram matrices in the pools' ones
+        nu, nv = self.Pu.shape[1], self.Pv.shape[1]
+        self.fuv = (self.iu[:, None] * nv + self.iv[None, :]).ravel()
+        self.fvu = (self.iu[None, :] * nv + self.iv[:, None]).ravel()
+        self.fuu = (self.iu[:, None] * nu + self.iu[None, :]).ravel()
+        self.fvv = (self.iv[:, None] * nv + self.iv[None, :]).ravel()
+
+    @staticmethod
+    def _pool(cols, s):
+        if not cols:
+            return np.zeros((s, 0)), np.zeros(0, dtype=int)
+        seen: dict = {}
+        idx = np.empty(len(cols), dtype=int)
+        pool = []
+        for t, c in enumerate(cols):
+            key = c.tobytes()
+            j = seen.get(key)
+            if j is None:
+                j = seen[key] = len(pool)
+                pool.append(c)
+            idx[t] = j
+        return np.array(pool).T, idx
+
+    def value(self, x: np.ndarray) -> np.ndarray:
+        """G(x) as a dense symmetric matrix."""
+        G = self.G0.copy()
+        if self.ridx.size:
+            A = np.zeros((self.Pu.shape[1], self.Pv.shape[1]))
+            np.add.at(A, (self.iu, self.iv), x[self.ridx])
+            T = self.Pu @ (A @ self.Pv.T)
+            G += T + T.T
+        for i, F in zip(self.didx, self.blk.dn_mat):
+            G += x[i] * F
+        return G
+
+    def derivs(self, G, cf):
+        """Gradient and Hessian of -log det G(x) in the block's unknowns ``loc``."""
+        W = sla.cho_solve(cf, np.eye(G.shape[0]), check_finite=False)
+        W = 0.5 * (W + W.T)
+        ml = self.loc.size
+        g = np.zeros(ml)
+        H = np.zeros((ml, ml))
+        iu, iv = self.iu, self.iv
+        if self.ridx.size:
+            WPu, WPv = W @ self.Pu, W @ self.Pv
+            Cuv = self.Pu.T @ WPv
+            Cuu = self.Pu.T @ WPu
+            Cvv = self.Pv.T @ WPv
+            np.add.at(g, self.jr, -2.0 * Cuv[iu, iv])
+            k = iu.size
+            cuv, cuu, cvv = Cuv.ravel(), Cuu.ravel(), Cvv.ravel()
+            Hp = np.take(cuv, self.fuv) * np.take(cuv, self.fvu)
+            Hp += np.take(cuu, self.fuu) * np.take(cvv, self.fvv)
+            Hp = 2.0 * Hp.reshape(k, k)
+            H += np.asarray((self.E @ (self.E @ Hp).T).T)
+        if self.didx.size:
+            A = [W @ F for F in self.blk.dn_mat]
+            for a, (i, Ai) in enumerate(zip(self.jd, A)):
+                g[i] -= np.trace(Ai)
+                for b in range(a, len(A)):
+                    j = self.jd[b]
+                    h = float(np.sum(Ai * A[b].T))
+                    H[i, j] += h
+                    if b != a:
+                        H[j, i] += h
+                if self.ridx.size:
+                    WDW = Ai @ W
+                    hp = 2.0 * (self.Pu.T @ WDW @ self.Pv)[iu, iv]
+                    np.add.at(H[i], self.jr, hp)
+                    np.add.at(H[:, i], self.jr, hp)
+        return g, H
+
+
 def _barrier(blocks, lo, hi):
-    """The log-det barrier of the frozen blocks and the bounds: the one of
-    :class:`pssynth.synthesis._smalllmi._Barrier` (its ``value(x)`` gives
+    """The log-det barrier of the blocks (pooled, :class:`_Pooled`) and the bounds:
+    the one of :class:`pssynth.synthesis._smalllmi._Barrier` (its ``value(x)`` gives
     ``-sum log det - sum log slacks`` and the factors, ``(None, None)`` outside)."""
     z = np.zeros(len(lo))
-    return _Barrier(c=z, r=z, blocks=blocks, lo=lo, hi=hi, N=None)
+    return _Barrier(c=z, r=z, blocks=[_Pooled(b) for b in blocks], lo=lo, hi=hi, N=None)
 
 
 def _newton_step(blocks, facs, lo, hi, x, g0):
@@ -181,9 +280,9 @@ def _newton_step(blocks, facs, lo, hi, x, g0):
     g = g0.copy()
     H = np.zeros((m, m))
     for b, (G, cf) in zip(blocks, facs):
-        gb, Hb = _block_derivs(b, G, cf, m)
-        g += gb
-        H += Hb
+        gb, Hb = b.derivs(G, cf)
+        g[b.loc] += gb
+        H[np.ix_(b.loc, b.loc)] += Hb
     fl, fh = np.isfinite(lo), np.isfinite(hi)
     dl, dh = x[fl] - lo[fl], hi[fh] - x[fh]
     g[fl] -= 1.0 / dl
@@ -295,8 +394,11 @@ def _phase1(model: BlockModel, c, x0, lo0, hi0, width: float, max_newton: int):
     c1[n] = 1.0
     # a small share of the objective keeps phase 1 from walking the objective's
     # unknowns (gamma_i, a worst-case bound) far up along directions of no cost
-    f0 = abs(float(np.asarray(c, float) @ x0))
-    c1[:n] = 1e-3 * np.asarray(c, float) * tau0 / max(f0, 1e-6)
+    # (relative to |c|' max(|x0|, 1) where c'x0 is near 0: a margin s started at 0
+    # would otherwise get a weight that outweighs tau)
+    c = np.asarray(c, float)
+    f0 = max(abs(float(c @ x0)), float(np.abs(c) @ np.maximum(np.abs(x0), 1.0)), 1e-6)
+    c1[:n] = 1e-3 * c * tau0 / f0
     r1 = _follow(c1, blocks1, np.append(x0, tau0), np.append(lo, -np.inf),
                  np.append(hi, np.inf), tau=1.0, gap_tol=1e-9, max_newton=max_newton,
                  stop=lambda x: x[n] < 0.0)

@@ -40,8 +40,9 @@ import numpy as np
 
 from pssynth.errors import InfeasibleError, SynthesisInputError
 from pssynth.synthesis.algorithms import _decentral as dc
+from pssynth.synthesis.algorithms import _dynamic_barrier as db
 from pssynth.synthesis.algorithms.algorithm1_static import (
-    closed_loop_lmi, nominal_cover_ratio)
+    _route, _solver_version, closed_loop_lmi, nominal_cover_ratio)
 from pssynth.synthesis.lmi import CERTIFIED_LMI_MARGIN, negdef, posdef, sym_bmat
 from pssynth.synthesis.plant import InterconnectedPlant, require_continuous
 from pssynth.synthesis.results import (Certificate, DecentralizedController,
@@ -506,7 +507,7 @@ def _kstep_solve(ks: _KStep, e: _Ext, Qs: list, *, xi_min, name, opts, relax: fl
     for k in act:
         ks.cap[k].value = base_cap[k]
     ks.wg.value, ks.wt.value = 1.0, 1e-6
-    info1 = dc.solve(ks.prob, name, opts)
+    info1 = _solve(ks.prob, name, opts)
     infos = [info1]
     if info1["status"] not in dc.OK_STATUSES:
         worst = dc.binding_lmi(ks.named)
@@ -521,11 +522,11 @@ def _kstep_solve(ks: _KStep, e: _Ext, Qs: list, *, xi_min, name, opts, relax: fl
     if k_step == "max_margin":
         ks.tau_cap.value = float(k_bound) ** 2
         what = "max-margin K_D (||K_i|| <= %g, Gamma relaxed by %.0e)" % (k_bound, relax)
-        info2 = dc.solve(ks.prob_mm, name, opts)
+        info2 = _solve(ks.prob_mm, name, opts)
     else:
         ks.wg.value, ks.wt.value = 0.0, 1.0
         what = "least-norm K_D (Gamma relaxed by %.0e)" % relax
-        info2 = dc.solve(ks.prob, name, opts)
+        info2 = _solve(ks.prob, name, opts)
     infos.append(info2)
     if info2["status"] in dc.OK_STATUSES:
         g = [None if ks.gam[k] is None else float(ks.gam[k].value) for k in range(N)]
@@ -673,7 +674,14 @@ class DynamicOptions:
         Strictness margin ("< 0" as "<= -margin I"); the certificate needs margin / 10
         (default :data:`~pssynth.synthesis.lmi.CERTIFIED_LMI_MARGIN`).
     solver : str or dict, optional
-        cvxpy solver (default Clarabel, tolerances 1e-8).
+        ``"barrier"``: the structured log-det barrier of ``_blocklmi`` for LMI-B
+        (5.45), LMI-C (5.40), the couplings (5.47) and Algorithm III's LMI in K_D
+        (:mod:`pssynth.synthesis.algorithms._dynamic_barrier`; its
+        ``solver_options`` are ``box``, ``gap_rtol``, ``max_newton``); a cvxpy solver
+        name or dict with "name". Default: Clarabel (tolerances 1e-8) while the
+        largest LMI (:func:`lmi_size`) is at most
+        :data:`~pssynth.synthesis.algorithms.algorithm1_static.BARRIER_MIN_SIZE`,
+        the barrier above.
     progress : callable, optional
         Called with each iteration's log entry (a dict, Table 5.3 columns).
     raise_on_failure : bool
@@ -807,16 +815,41 @@ def _setup(plant, nc, xi_v, o: DynamicOptions, t_start: float, e: _Ext | None = 
     """Prepare the extended, scaled data (eqs. 5.26-5.28; unless ``e`` is given) and
     compile both problems once: LMI-B (5.45), LMI-C (5.40) with the coupling (5.47) of
     Algorithm II, and the LMI in K_D of Algorithm III."""
-    name, opts = dc.resolve_solver(o.solver, o.solver_options)
     if e is None:
         e = _prepare(plant, nc, o.scaling, o.alpha)
+    name, opts = _route(o.solver, o.solver_options, lmi_size(e))
+    if name == "BARRIER":
+        opts = db.check_options(opts)
     run = _Run(plant=plant, o=o, nc=nc, xi_v=xi_v, name=name, opts=opts, e=e,
                settings=_settings(nc, o, xi_v, name, opts), t_start=t_start)
     t0 = time.perf_counter()
-    run.ccl = _build_ccl(e, gamma_weight=o.gamma_weight, xi_min=xi_v, margin=o.margin)
-    run.ks = _build_kstep(e, margin=o.margin)
+    if name == "BARRIER":
+        run.ccl = db.BarrierCCL(e, gamma_weight=o.gamma_weight, xi_min=xi_v,
+                                margin=o.margin)
+        run.ks = db.BarrierKStep(e, margin=o.margin)
+    else:
+        run.ccl = _build_ccl(e, gamma_weight=o.gamma_weight, xi_min=xi_v,
+                             margin=o.margin)
+        run.ks = _build_kstep(e, margin=o.margin)
     run.timings = {"build_s": time.perf_counter() - t0, "compile_s": 0.0, "solve_s": 0.0}
     return run
+
+
+def lmi_size(e: _Ext) -> int:
+    """Largest LMI of Algorithms II + III: LMI-C (5.40), of size
+    sum_i (rank N_C,i + n~_i) + sum_k h_k, or the BMI (5.35), sum_i n~_i + sum_k h_k.
+    Above :data:`~pssynth.synthesis.algorithms.algorithm1_static.BARRIER_MIN_SIZE` the
+    default solver is the structured barrier (:mod:`._dynamic_barrier`)."""
+    h = sum(e.hk)
+    return int(max(sum(nc.shape[1] for nc in e.NC) + sum(e.ne) + h, sum(e.ne) + h))
+
+
+def _solve(prob, name: str, opts: dict) -> dict:
+    """``dc.solve`` for a cvxpy problem; the barrier route's problems
+    (:mod:`._dynamic_barrier`) solve themselves (the same info dict)."""
+    if name == "BARRIER":
+        return prob.solve(opts)
+    return dc.solve(prob, name, opts)
 
 
 def _values(vs) -> list:
@@ -838,7 +871,7 @@ def _initial_point(run: _Run):
     (objective tr(X) + tr(Y) + c tr(Gamma)). Returns ``(X_0, Y_0, gamma_0, tr(X_0 Y_0))``
     or a failed result (binding ``"lmi_B_C"``, or ``"numerical"`` on solver_error)."""
     t0 = time.perf_counter()
-    info = dc.solve(run.ccl.prob, run.name, run.opts)
+    info = _solve(run.ccl.prob, run.name, run.opts)
     run.add_solve(info)
     status = info["status"]
     if status not in dc.OK_STATUSES:
@@ -876,7 +909,7 @@ def _ccl_step(run: _Run, k: int, Xk, Yk, gk, trk):
     for i in range(run.e.N):
         ccl.Xk[i].value = Xk[i]
         ccl.Yk[i].value = Yk[i]
-    info = dc.solve(ccl.prob, run.name, run.opts)
+    info = _solve(ccl.prob, run.name, run.opts)
     run.add_solve(info)
     if info["status"] not in dc.OK_STATUSES:
         run.record({"iteration": k, "inner_iterations": info["iterations"],
@@ -998,7 +1031,7 @@ def _result(run: _Run, best, stop: str, Xk, Yk) -> DynamicOFResult:
     failure (binding ``"certificate"`` or ``"coupling"``) when there is none."""
     run.timings["total_s"] = time.perf_counter() - run.t_start
     log, nc = run.log, run.nc
-    solver_info = {"name": run.name, "version": dc.solver_version(run.name),
+    solver_info = {"name": run.name, "version": _solver_version(run.name),
                    "status": log[-1]["status"] if log else "", "tolerances": run.opts,
                    "algorithm_III": tuple(run.kinfo)}
     if best is None:
@@ -1040,7 +1073,7 @@ def _fail(run: _Run, binding: str, status: str, message: str, variables=None, st
                               partial=tuple(run.log))
     return DynamicOFResult(
         algorithm=ALGORITHM, controller=None, solver=solver_info or
-        {"name": run.name, "version": dc.solver_version(run.name), "status": status,
+        {"name": run.name, "version": _solver_version(run.name), "status": status,
          "tolerances": run.opts}, iterations=tuple(run.log), timings=timings,
         certificate=None, settings=run.settings, versions=package_versions(),
         variables=variables or {}, success=False,
