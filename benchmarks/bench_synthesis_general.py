@@ -79,8 +79,12 @@ def one(N: int, ni: int, route: str, seed: int, time_scales: float,
             "seed": seed,
             "time_scales": time_scales, "wall_s": wall,
             "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+            "cpu_s": resource.getrusage(resource.RUSAGE_SELF).ru_utime
+            + resource.getrusage(resource.RUSAGE_SELF).ru_stime,
             "certified": bool(r.success and r.certified), "sum_gamma": r.gamma,
             "xi_min": min(r.xi) if r.xi else None, "abscissa": ab,
+            "step0_objective": r.iterations[0].get("objective")
+            if alg != "I" and r.iterations else None,
             "newton_or_iterations": r.iterations[-1].get("inner_iterations")
             if r.iterations else None, "message": r.message[:160]}
 
@@ -110,14 +114,24 @@ def _size(a, alg: str, N: int, ni: int) -> list:
             print(f"  {N:2d} x {ni:2d} {route:8s}: failed {reps[0]}")
             continue
         med = dict(ok[0], wall_s=float(np.median([x["wall_s"] for x in ok])),
+                   cpu_s=float(np.median([x["cpu_s"] for x in ok])),
                    peak_rss_mb=float(np.median([x["peak_rss_mb"] for x in ok])))
         res[route] = med
         rows.append(med)
         xi = "-" if med["xi_min"] is None else f"{med['xi_min']:.3g}"
         print(f"  {N:2d} x {ni:2d} (n = {med['n']:3d}) {med['route']:8s}: "
-              f"{med['wall_s']:7.1f} s  {med['peak_rss_mb']:6.0f} MB  certified="
+              f"{med['wall_s']:7.1f} s (cpu {med['cpu_s']:.1f} s)  "
+              f"{med['peak_rss_mb']:6.0f} MB  certified="
               f"{med['certified']}  least xi_i={xi}  abscissa="
               f"{med['abscissa']:.3g}  sum_gamma={med['sum_gamma']}", flush=True)
+    if alg != "I" and "barrier" in res and "CLARABEL" in res and \
+            res["CLARABEL"]["step0_objective"]:
+        # Algorithm II's step 0 (eq. 5.48 at X_k = Y_k = I) is one convex problem on
+        # both routes; the later iterates (and so the designs) follow their own paths
+        ratio = res["barrier"]["step0_objective"] / res["CLARABEL"]["step0_objective"]
+        print(f"      barrier / Clarabel: step-0 optimum ratio {ratio:.7f}, speed-up "
+              f"{res['CLARABEL']['wall_s'] / res['barrier']['wall_s']:.2f}x, memory "
+              f"ratio {res['barrier']['peak_rss_mb'] / res['CLARABEL']['peak_rss_mb']:.2f}")
     if alg == "I" and "barrier" in res and "CLARABEL" in res and \
             res["CLARABEL"]["sum_gamma"]:
         ratio = res["barrier"]["sum_gamma"] / res["CLARABEL"]["sum_gamma"]

@@ -25,7 +25,12 @@ with the exact line search (5.49) t_k = argmin_{t in [0,1]} tr((Y_k + t dY)(X_k 
 (a quadratic in t). Algorithm III fixes Q = Y* and solves the BMI, now an LMI in the
 block-diagonal K_D. X, Y, the null-space bases N_B, N_C and K_D are all block diagonal,
 so the problem has sum_i n~_i (n~_i + 1) Lyapunov unknowns, and both problems are
-compiled once (cvxpy Parameters for X_k, Y_k and for Q) and re-solved.
+compiled once (cvxpy Parameters for X_k, Y_k and for Q) and re-solved. Above
+:data:`~pssynth.synthesis.algorithms.algorithm1_static.BARRIER_MIN_SIZE` (the largest
+LMI, :func:`lmi_size`) or with ``solver="barrier"`` the same LMIs are solved by the
+structured log-det barrier of ``_blocklmi`` instead
+(:mod:`pssynth.synthesis.algorithms._dynamic_barrier`); the certificate is the same
+numpy check on either route.
 
 Public entry point: :func:`dynamic_output_feedback`.
 """
