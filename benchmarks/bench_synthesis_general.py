@@ -1,24 +1,45 @@
-"""Benchmark: Algorithm I at scale on the package's random decentralized plants.
+"""Benchmark: Algorithms I and II-III at scale on the package's random decentralized plants.
 
 Plants from ``pssynth.synthesis.testing.random_stabilisable_plant`` (a decentralized
 static stabiliser exists by construction), N stations x n_i states, one input and one
 output per station, dense interconnection (H_i = M_i of full rank, the largest LMI:
-size 2n). Sizes: 2 x 12 (n = 24), 4 x 12 (48), 8 x 12 (96), 16 x 10 (160).
+size 2n for Algorithm I, about 3n for Algorithm II's LMI-C (5.40)). Sizes: 2 x 12
+(n = 24), 4 x 12 (48), 8 x 12 (96), 16 x 10 (160). Algorithms II-III design one
+controller state per station.
 
 Each run is a fresh subprocess (so that its peak RSS is its own), pinned to one core
-(``--core``, default 1) with BLAS single-threaded. Printed per run: wall time, peak
-memory, route (Clarabel on the whole cone or the structured barrier of
+(``--core``, default 1) with BLAS single-threaded. Printed per run: wall time, CPU
+time, peak memory, route (Clarabel on the whole cone or the structured barrier of
 ``pssynth.synthesis._blocklmi``), whether the independent numpy certificate holds
-(eigenvalues of the full closed loop, the LMI (5.19) re-evaluated at F_D C_D), the
-least xi_i, the closed loop's spectral abscissa, and - where both routes run - the
-ratio of the barrier's optimum sum gamma_i to Clarabel's (the same convex problem: 1
-means the same optimum). Clarabel is run only up to n = 48 (measured: 29 s and 0.54 GB
-at n = 48, cost growing as (s (s + 1) / 2)^3 with the LMI size s; at n = 96 it ran out
-10 minutes at 14 GB before this route existed).
+(eigenvalues of the full closed loop, the LMI (5.19) or the BMI (5.35) re-evaluated at
+the returned controller), the least xi_i, the closed loop's spectral abscissa
+(recomputed here in numpy), and - where both routes run - the ratio of the barrier's
+optimum to Clarabel's on the same convex problem (Algorithm I: sum gamma_i of (5.19);
+Algorithms II-III: Algorithm II's step 0 (5.48), after which each route follows its
+own iterates). Clarabel is run only up to n = 48.
 
-Not covered here (see the report of the session that wrote it): Algorithms II-III at
-these sizes, and the comparison with a nonsmooth optimum (sum gamma_i of Algorithm I is
-not an H-infinity norm, so there is no common figure of merit with a multi-start BFGS).
+Measured (``python benchmarks/bench_synthesis_general.py``, one run each, core 1
+shared with other jobs, time_scales=1):
+
+=========  ============  =====================  ======================  ==========
+n          algorithm     barrier                Clarabel                least xi_i
+=========  ============  =====================  ======================  ==========
+24         I             1.0 s / 110 MB         2.0 s / 123 MB          3.51
+48         I             4.6 s / 127 MB         40.5 s / 541 MB         3.81
+96         I             6.1 s / 191 MB         -                       4.37
+160        I             27.0 s / 272 MB        -                       5.29
+24         II-III        4.2 s / 163 MB         6.5 s / 225 MB          2.69
+48         II-III        13.9 s / 179 MB        115.9 s / 1758 MB       3.16
+96         II-III        17.5 s / 364 MB        - (> 600 s, 17.9 GB)    3.59
+160        II-III        44.7 s / 622 MB        -                       4.23
+=========  ============  =====================  ======================  ==========
+
+All certified; the optimum ratios were 0.99999 (I) and 1.0000000 (II step 0). The
+Clarabel figure at n = 96 for II-III is from before the barrier route existed.
+
+Not covered here: the comparison with a nonsmooth optimum (sum gamma_i of Algorithm I
+is not an H-infinity norm, so there is no common figure of merit with a multi-start
+BFGS).
 
 Usage::
 
