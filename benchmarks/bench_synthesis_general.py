@@ -35,7 +35,7 @@ n          algorithm     barrier                Clarabel                least xi
 =========  ============  =====================  ======================  ==========
 
 All certified; the optimum ratios were 0.99999 (I) and 1.0000000 (II step 0). The
-Clarabel figure at n = 96 for II-III is from before the barrier route existed.
+Clarabel figure at n = 96 for II-III is the one reported in issue #24 (not re-run).
 
 Not covered here: the comparison with a nonsmooth optimum (sum gamma_i of Algorithm I
 is not an H-infinity norm, so there is no common figure of merit with a multi-start

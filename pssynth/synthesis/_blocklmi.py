@@ -372,9 +372,11 @@ def _min_eig_all(model: BlockModel, x: np.ndarray, strict_only: bool = True) -> 
     return float(min(vals)) if vals else np.inf
 
 
-def _phase1(model: BlockModel, c, x0, lo0, hi0, width: float, max_newton: int):
-    """Minimise tau with G_b(x) + tau I > 0 (strict blocks) within |x - x0| < width,
-    stopping at the first tau < 0. Returns (path, Newton steps)."""
+def _phase1(model: BlockModel, c, x0, lo0, hi0, width: float, max_newton: int,
+            share: float = 1e-3):
+    """Minimise tau (plus ``share`` of the objective, see below) with
+    G_b(x) + tau I > 0 (strict blocks) within |x - x0| < width, stopping at the first
+    tau < 0. Returns (path, Newton steps)."""
     n = model.n
     lo = np.maximum(lo0, x0 - width)
     hi = np.minimum(hi0, x0 + width)
@@ -398,7 +400,7 @@ def _phase1(model: BlockModel, c, x0, lo0, hi0, width: float, max_newton: int):
     # would otherwise get a weight that outweighs tau)
     c = np.asarray(c, float)
     f0 = max(abs(float(c @ x0)), float(np.abs(c) @ np.maximum(np.abs(x0), 1.0)), 1e-6)
-    c1[:n] = 1e-3 * c * tau0 / f0
+    c1[:n] = share * c * tau0 / f0
     r1 = _follow(c1, blocks1, np.append(x0, tau0), np.append(lo, -np.inf),
                  np.append(hi, np.inf), tau=1.0, gap_tol=1e-9, max_newton=max_newton,
                  stop=lambda x: x[n] < 0.0)
@@ -440,8 +442,11 @@ def solve_model(model: BlockModel, c: np.ndarray, *, box: float = 1e6,
     # a wide one lets the barrier walk unknowns of no cost far out (measured: a
     # Lyapunov matrix at 1e9 from which phase 2 no longer moves); then wider
     steps = 0
-    for width in (1e2 * scale, box * scale):
-        r1, steps1 = _phase1(model, c, x0, lo0, hi0, width, max_newton)
+    # the objective's share can hold phase 1 at tau > 0 where the feasible set is far
+    # out (badly scaled data: Lyapunov matrices 100 times the start), so infeasibility
+    # is only concluded by the pure phase 1 (share 0)
+    for width, share in ((1e2 * scale, 1e-3), (box * scale, 1e-3), (box * scale, 0.0)):
+        r1, steps1 = _phase1(model, c, x0, lo0, hi0, width, max_newton, share)
         steps += steps1
         if r1.x[n] < 0.0:
             break

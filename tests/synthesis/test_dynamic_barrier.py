@@ -33,6 +33,15 @@ def _rel(a, b):
     return abs(a - b) / max(abs(a), abs(b))
 
 
+def test_step0_badly_scaled_is_not_declared_infeasible():
+    # states rescaled by up to 10: the feasible Lyapunov matrices are far from the
+    # start, where a phase 1 weighted by the objective stalls at tau > 0
+    p = _plant(0, N=3, n=6, time_scales=10.0)
+    e, cv, ic, br, ib = _both_ccl(p, [1] * p.N)
+    assert ic["status"] == "optimal" and ib["status"] == "optimal"
+    assert _rel(cv.prob.value, br.prob.value) < 1e-4
+
+
 def _both_ccl(p, nc, xi_min=None):
     e = a23._prepare(p, nc, None)
     xi = a23._xi_vector(xi_min, p.N)
