@@ -328,7 +328,7 @@ def _centre(bar, x, phi, facs, g0, c_tau, stop, budget):
 
 
 def _follow(c, blocks, x, lo, hi, *, tau, gap_tol, max_newton, mu=20.0, stop=None,
-            stall_rtol=0.0) -> _Path:
+            stall_rtol=0.0, positive_stop=False) -> _Path:
     """Barrier path following: centre on tau c'x + barrier (damped Newton), then
     tau *= mu, until nu / tau < gap_tol at a centred point (or ``stop(x)``).
 
@@ -336,7 +336,9 @@ def _follow(c, blocks, x, lo, hi, *, tau, gap_tol, max_newton, mu=20.0, stop=Non
     a centring that converged (Newton decrement < 1e-2); an uncentred point is centred
     further at the same tau. ``stall_rtol``: also stop when two successive centred
     values differ by less than stall_rtol |c'x| (at large tau the Hessian's
-    conditioning, not the path, limits the Newton steps).
+    conditioning, not the path, limits the Newton steps). ``positive_stop``: also stop
+    ("optimal") once a centred point proves the optimum positive, c'x - nu / tau > 0
+    (a pure phase 1: infeasible within the box).
     """
     bar = _barrier([b.freeze() for b in blocks], lo, hi)
     nu = bar.nu
@@ -354,6 +356,8 @@ def _follow(c, blocks, x, lo, hi, *, tau, gap_tol, max_newton, mu=20.0, stop=Non
             return _Path(x, "target", steps, nu / tau, tau)
         f = float(c @ x)
         centred = dec < 1e-2
+        if centred and positive_stop and f - nu / tau > 0.0:
+            return _Path(x, "optimal", steps, nu / tau, tau)
         if centred and (nu / tau < gap_tol or
                         (stall_rtol and abs(f_prev - f) <= stall_rtol * abs(f))):
             return _Path(x, "optimal", steps, nu / tau, tau)
@@ -403,7 +407,7 @@ def _phase1(model: BlockModel, c, x0, lo0, hi0, width: float, max_newton: int,
     c1[:n] = share * c * tau0 / f0
     r1 = _follow(c1, blocks1, np.append(x0, tau0), np.append(lo, -np.inf),
                  np.append(hi, np.inf), tau=1.0, gap_tol=1e-9, max_newton=max_newton,
-                 stop=lambda x: x[n] < 0.0)
+                 stop=lambda x: x[n] < 0.0, positive_stop=share == 0.0)
     return r1, r1.steps
 
 
@@ -444,9 +448,11 @@ def solve_model(model: BlockModel, c: np.ndarray, *, box: float = 1e6,
     steps = 0
     # the objective's share can hold phase 1 at tau > 0 where the feasible set is far
     # out (badly scaled data: Lyapunov matrices 100 times the start), so infeasibility
-    # is only concluded by the pure phase 1 (share 0)
+    # is only concluded by the pure phase 1 (share 0), from where the wide one ended
+    r1 = None
     for width, share in ((1e2 * scale, 1e-3), (box * scale, 1e-3), (box * scale, 0.0)):
-        r1, steps1 = _phase1(model, c, x0, lo0, hi0, width, max_newton, share)
+        xs = x0 if r1 is None or share or r1.status == "infeasible_start" else r1.x[:n]
+        r1, steps1 = _phase1(model, c, xs, lo0, hi0, width, max_newton, share)
         steps += steps1
         if r1.x[n] < 0.0:
             break
