@@ -1,4 +1,4 @@
-"""Benchmark: Algorithms I and II-III at scale on the package's random decentralized plants.
+"""Benchmark: Algorithms I and II-III at scale on random decentralized plants.
 
 Plants from ``pssynth.synthesis.testing.random_stabilisable_plant`` (a decentralized
 static stabiliser exists by construction), N stations x n_i states, one input and one

@@ -8,8 +8,8 @@ matrices of size up to sum_i (rank N_C,i + n~_i) + sum_k h_k (about 3n for a den
 interconnection). Through cvxpy and Clarabel the cone of that size is factored whole:
 at n = 48, 70 s and 1.8 GB, at n = 96 out of 10 minutes and 18 GB. Here each block
 unknown enters its LMI as the rank-two terms ``P S R' + R S' P'`` of
-:class:`pssynth.synthesis._blocklmi.BlockModel`, and :func:`~pssynth.synthesis.
-_blocklmi.solve_model` runs its two barrier phases on them.
+:class:`pssynth.synthesis._blocklmi.BlockModel`, and
+:func:`pssynth.synthesis._blocklmi.solve_model` runs its two barrier phases on them.
 
 The classes expose the attributes that
 :mod:`pssynth.synthesis.algorithms.algorithm2_3_dynamic` reads and writes on the cvxpy
@@ -257,7 +257,20 @@ class BarrierCCL:
     def solve(self, opts: dict) -> dict:
         """Solve (5.48) from the current (X_k, Y_k) (a convex combination of feasible
         points, hence feasible, with gamma_k the larger of its two ends': the LMIs only
-        loosen as gamma_k grows)."""
+        loosen as gamma_k grows).
+
+        Parameters
+        ----------
+        opts : dict
+            ``box``, ``gap_rtol``, ``max_newton`` of
+            :func:`pssynth.synthesis._blocklmi.solve_model`.
+
+        Returns
+        -------
+        dict
+            The info dict of :func:`pssynth.synthesis.algorithms._decentral.solve`;
+            on success ``X``, ``Y``, ``gam`` and ``prob.value`` hold the optimum.
+        """
         t0 = time.perf_counter()
         M = self.M
         if self.X[0].value is not None:
@@ -379,9 +392,24 @@ class BarrierKStep:
             M.start[s] = min(0.5, max(0.5 * lam, 1e-9))
 
     def solve(self, opts: dict, *, max_margin: bool) -> dict:
-        """One stage of Algorithm III (see :func:`~pssynth.synthesis.algorithms.
-        algorithm2_3_dynamic._kstep_solve`); the first stage (``wg`` > 0) at a new Q
-        starts from K_D = 0."""
+        """One stage of Algorithm III (see
+        :func:`pssynth.synthesis.algorithms.algorithm2_3_dynamic._kstep_solve`); the
+        first stage (``wg`` > 0) at a new Q starts from K_D = 0.
+
+        Parameters
+        ----------
+        opts : dict
+            ``box``, ``gap_rtol``, ``max_newton`` of
+            :func:`pssynth.synthesis._blocklmi.solve_model`.
+        max_margin : bool
+            The max-margin stage (``prob_mm``) instead of ``prob``.
+
+        Returns
+        -------
+        dict
+            The info dict of :func:`pssynth.synthesis.algorithms._decentral.solve`;
+            on success ``K``, ``gam``, ``tau`` (and ``s_m``) hold the solution.
+        """
         t0 = time.perf_counter()
         if not max_margin and float(self.wg.value) > 0:
             self._last = None
