@@ -36,6 +36,8 @@ n          algorithm     barrier                Clarabel                least xi
 
 All certified; the optimum ratios were 0.99999 (I) and 1.0000000 (II step 0). The
 Clarabel figure at n = 96 for II-III is the one reported in issue #24 (not re-run).
+With ``--time-scales 10`` (badly scaled states) II-III at n = 96 certifies by
+eigenvalues only (least xi_i 0.0023) in 536 s wall, 358 s CPU, 364 MB.
 
 Not covered here: the comparison with a nonsmooth optimum (sum gamma_i of Algorithm I
 is not an H-infinity norm, so there is no common figure of merit with a multi-start

@@ -844,14 +844,16 @@ def lmi_size(e: _Ext) -> int:
     """Largest LMI of Algorithms II + III: LMI-C (5.40), of size
     sum_i (rank N_C,i + n~_i) + sum_k h_k, or the BMI (5.35), sum_i n~_i + sum_k h_k.
     Above :data:`~pssynth.synthesis.algorithms.algorithm1_static.BARRIER_MIN_SIZE` the
-    default solver is the structured barrier (:mod:`._dynamic_barrier`)."""
+    default solver is the structured barrier
+    (:mod:`pssynth.synthesis.algorithms._dynamic_barrier`)."""
     h = sum(e.hk)
     return int(max(sum(nc.shape[1] for nc in e.NC) + sum(e.ne) + h, sum(e.ne) + h))
 
 
 def _solve(prob, name: str, opts: dict) -> dict:
     """``dc.solve`` for a cvxpy problem; the barrier route's problems
-    (:mod:`._dynamic_barrier`) solve themselves (the same info dict)."""
+    (:mod:`pssynth.synthesis.algorithms._dynamic_barrier`) solve themselves (the same
+    info dict)."""
     if name == "BARRIER":
         return prob.solve(opts)
     return dc.solve(prob, name, opts)
