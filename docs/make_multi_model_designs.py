@@ -32,10 +32,10 @@ RUNS = (
     ("dynamic --order 2 (Algorithms II-III), --scenarios sweep", "dynamic", {"order": 2}),
     ("homotopy --order 2 (Algorithm VI), --scenarios sweep", "homotopy", {"order": 2}),
 )
-#: The damping region of the homotopy per case: just above the open loop's worst case on
-#: two-area (7.04 %; 0.08 ends at 6.9-7.2 % over the region's modes, refused), on
-#: two-area-weak the issue's target (met since the epigraph damping step: 8.16 %)
-HOMOTOPY_ZETA = {"two-area": 0.072, "two-area-weak": 0.08}
+#: The damping region of the homotopy per case: 8 % on both (over the 0.05-4 Hz modes
+#: of the design plants; over every oscillatory mode two-area ended at 6.9-7.2 % and was
+#: refused)
+HOMOTOPY_ZETA = {"two-area": 0.08, "two-area-weak": 0.08}
 
 
 def _note(d) -> str:
