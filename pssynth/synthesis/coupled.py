@@ -402,7 +402,6 @@ class CoupledPlant:
 
     def decentralized_part(self, K_blocks, nc) -> np.ndarray:
         """bd(A~_i + B~_i K_i C~_i) on x~ (eqs. 5.26-5.28): what the LMIs see."""
-        from pssynth.synthesis.algorithms.algorithm2_3_dynamic import extended_subsystem
         from pssynth.synthesis.plant import block_diag
         out = []
         for i, (K, c) in enumerate(zip(K_blocks, nc)):
@@ -449,7 +448,6 @@ class CoupledPlant:
     def _coupling_factors(self, i, nc, esl, px, Ct, ysl, kap):
         """The B-parts [B~_i, [B_ij; 0], ...] (rows of x~_i) and the Phi rows of the
         gain-dependent couplings of station i (see :meth:`extended_H`)."""
-        from pssynth.synthesis.algorithms.algorithm2_3_dynamic import extended_subsystem
         ne_i = self.partition[i][0] + nc[i]
         ne = Ct.shape[1]
         Bp, Phi = [], []
@@ -498,3 +496,35 @@ class CoupledPlant:
         out["hinf_interconnection"] = interconnection_hinf(
             self.decentralized_part(K_blocks, nc), H_ext)
         return out
+
+
+def extended_subsystem(A_i, B_i, C_i, nc: int):
+    """The extended subsystem of eqs. (5.26)-(5.28) for a controller of order ``nc``.
+
+    Returns
+    -------
+    (A~_i, B~_i, C~_i) : tuple of ndarray
+        Shapes (n~, n~), (n~, nc + m), (nc + q, n~) with n~ = n + nc and state order
+        [x_i; x_ci]; then A~ + B~ K C~ with K = [[A_c, B_c], [C_c, D_c]] is the closed
+        loop [[A + B D_c C, B C_c], [B_c C, A_c]].
+
+    Examples
+    --------
+    >>> At, Bt, Ct = extended_subsystem([[1.0]], [[2.0]], [[3.0]], 1)
+    >>> K = np.array([[-1.0, 1.0], [1.0, 0.5]])      # [[A_c, B_c], [C_c, D_c]]
+    >>> At + Bt @ K @ Ct
+    array([[ 4.,  2.],
+           [ 3., -1.]])
+    """
+    A_i, B_i, C_i = (np.atleast_2d(np.asarray(v, dtype=float)) for v in (A_i, B_i, C_i))
+    n, m, q = A_i.shape[0], B_i.shape[1], C_i.shape[0]
+    ne = n + nc
+    At = np.zeros((ne, ne))
+    At[:n, :n] = A_i
+    Bt = np.zeros((ne, nc + m))
+    Bt[:n, nc:] = B_i
+    Bt[n:, :nc] = np.eye(nc)
+    Ct = np.zeros((nc + q, ne))
+    Ct[:nc, n:] = np.eye(nc)
+    Ct[nc:, :n] = C_i
+    return At, Bt, Ct

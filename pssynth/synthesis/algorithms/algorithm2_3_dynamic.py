@@ -48,6 +48,7 @@ from pssynth.synthesis.algorithms import _decentral as dc
 from pssynth.synthesis.algorithms import _dynamic_barrier as db
 from pssynth.synthesis.algorithms.algorithm1_static import (
     _route, _solver_version, closed_loop_lmi, nominal_cover_ratio)
+from pssynth.synthesis.coupled import extended_subsystem
 from pssynth.synthesis.fixed_modes import require_no_unstable_fixed_modes
 from pssynth.synthesis.lmi import CERTIFIED_LMI_MARGIN, negdef, posdef, sym_bmat
 from pssynth.synthesis.plant import InterconnectedPlant, require_continuous
@@ -123,38 +124,6 @@ class DynamicOFResult(SynthesisResult):
 
 
 # ----------------------------------------------------------------------------- helpers
-
-def extended_subsystem(A_i, B_i, C_i, nc: int):
-    """The extended subsystem of eqs. (5.26)-(5.28) for a controller of order ``nc``.
-
-    Returns
-    -------
-    (A~_i, B~_i, C~_i) : tuple of ndarray
-        Shapes (n~, n~), (n~, nc + m), (nc + q, n~) with n~ = n + nc and state order
-        [x_i; x_ci]; then A~ + B~ K C~ with K = [[A_c, B_c], [C_c, D_c]] is the closed
-        loop [[A + B D_c C, B C_c], [B_c C, A_c]].
-
-    Examples
-    --------
-    >>> At, Bt, Ct = extended_subsystem([[1.0]], [[2.0]], [[3.0]], 1)
-    >>> K = np.array([[-1.0, 1.0], [1.0, 0.5]])      # [[A_c, B_c], [C_c, D_c]]
-    >>> At + Bt @ K @ Ct
-    array([[ 4.,  2.],
-           [ 3., -1.]])
-    """
-    A_i, B_i, C_i = (np.atleast_2d(np.asarray(v, dtype=float)) for v in (A_i, B_i, C_i))
-    n, m, q = A_i.shape[0], B_i.shape[1], C_i.shape[0]
-    ne = n + nc
-    At = np.zeros((ne, ne))
-    At[:n, :n] = A_i
-    Bt = np.zeros((ne, nc + m))
-    Bt[:n, nc:] = B_i
-    Bt[n:, :nc] = np.eye(nc)
-    Ct = np.zeros((nc + q, ne))
-    Ct[:nc, n:] = np.eye(nc)
-    Ct[nc:, :n] = C_i
-    return At, Bt, Ct
-
 
 def line_search_trace(Xk, Yk, dX, dY) -> tuple[float, float]:
     """Exact line search of eq. (5.49) on block lists.
