@@ -443,7 +443,12 @@ def design_dynamic(case: Case, options: DynamicDesignOptions | None = None,
 def _run_dynamic(sc, plants, n_gens: int, o: DynamicDesignOptions):
     """Algorithms II + III on the base plant, or their multi-model form over the
     scenario plants."""
-    kw = dict(max_iter=o.max_iter, alpha=o.alpha, solver=o.solver, progress=o.progress,
+    # Clarabel unless asked otherwise: the PSS plants are badly scaled, where the
+    # structured barrier route is slower (measured: two-area 20 s against 13 s,
+    # two-area-weak 71 s against 18 s, and the multi-model design over the sweep ran
+    # past 40 minutes); the barrier is for the large random plants of the library
+    solver = "CLARABEL" if o.solver is None else o.solver
+    kw = dict(max_iter=o.max_iter, alpha=o.alpha, solver=solver, progress=o.progress,
               scaling=o.scaling, margin=o.margin, time_limit_s=o.time_limit_s,
               k_step=o.k_step, k_bound=o.k_bound, raise_on_failure=True)
     if not sc.multi:
