@@ -25,8 +25,9 @@ from typing import Sequence
 import numpy as np
 
 from pssynth.errors import SynthesisInputError
-from pssynth.synthesis.plant import (GeneralizedPlant, InterconnectedPlant, _offsets,
-                                     _psd_sqrt_rows, as_matrix, check_dt)
+from pssynth.synthesis.plant import (GeneralizedPlant, InterconnectedPlant,
+                                     PartitionedSizes, _offsets, _psd_sqrt_rows, as_matrix,
+                                     check_dt)
 
 __all__ = ["CoupledPlant", "cover_ratio", "gain_max_vector", "hinf_message",
            "interconnection_hinf"]
@@ -108,7 +109,7 @@ def _off_mask(shape, rows, cols) -> np.ndarray:
 
 
 @dataclass(frozen=True, eq=False)
-class CoupledPlant:
+class CoupledPlant(PartitionedSizes):
     """A decentralized plant with general (not block-diagonal) B and C.
 
     Parameters
@@ -252,36 +253,6 @@ class CoupledPlant:
                    H=p.H, state_names=p.state_names, input_names=p.input_names,
                    output_names=p.output_names, subsystem_names=p.subsystem_names)
 
-    # ------------------------------------------------------------------ sizes
-    @property
-    def N(self) -> int:
-        """Number of stations."""
-        return len(self.partition)
-
-    @property
-    def n(self) -> int:
-        return self.A.shape[0]
-
-    @property
-    def m(self) -> int:
-        return self.B.shape[1]
-
-    @property
-    def q(self) -> int:
-        return self.C.shape[0]
-
-    @property
-    def state_slices(self):
-        return _offsets([p[0] for p in self.partition])
-
-    @property
-    def input_slices(self):
-        return _offsets([p[1] for p in self.partition])
-
-    @property
-    def output_slices(self):
-        return _offsets([p[2] for p in self.partition])
-
     @property
     def B_D(self) -> np.ndarray:
         """Block-diagonal part of B."""
@@ -308,25 +279,6 @@ class CoupledPlant:
         ``extended_H([0, ...])`` as its H_i (the plant's own H_i where no coupling
         depends on the gains): what Algorithm I solves on."""
         return self._base
-
-    @property
-    def A_D(self) -> np.ndarray:
-        """Block-diagonal part bd(A_i) of A."""
-        out = np.zeros_like(self.A)
-        for s in self.state_slices:
-            out[s, s] = self.A[s, s]
-        return out
-
-    @property
-    def M(self) -> np.ndarray:
-        """Interconnection M = A - A_D."""
-        return self.A - self.A_D
-
-    def block(self, i: int):
-        """(A_i, B_i, C_i): the diagonal blocks of A, B, C."""
-        sx, su, sy = self.state_slices[i], self.input_slices[i], self.output_slices[i]
-        return (np.array(self.A[sx, sx]), np.array(self.B[sx, su]),
-                np.array(self.C[sy, sx]))
 
     @property
     def has_gain_couplings(self) -> bool:

@@ -160,8 +160,68 @@ def _psd_sqrt_rows(G: np.ndarray, rtol: float = 1e-12) -> np.ndarray:
 
 # ------------------------------------------------------------------ interconnected plant
 
+class PartitionedSizes:
+    """Sizes and per-station slices of a plant with ``A``, ``B``, ``C`` and
+    ``partition`` = ((n_i, m_i, p_i), ...): shared by :class:`InterconnectedPlant` and
+    :class:`~pssynth.synthesis.coupled.CoupledPlant`."""
+
+    @property
+    def N(self) -> int:
+        """Number of subsystems."""
+        return len(self.partition)
+
+    @property
+    def n(self) -> int:
+        """Total number of states."""
+        return self.A.shape[0]
+
+    @property
+    def m(self) -> int:
+        """Total number of inputs."""
+        return self.B.shape[1]
+
+    @property
+    def q(self) -> int:
+        """Total number of outputs."""
+        return self.C.shape[0]
+
+    @property
+    def state_slices(self) -> tuple[slice, ...]:
+        """Slice of the state vector belonging to each subsystem."""
+        return _offsets([p[0] for p in self.partition])
+
+    @property
+    def input_slices(self) -> tuple[slice, ...]:
+        """Slice of the input vector belonging to each subsystem."""
+        return _offsets([p[1] for p in self.partition])
+
+    @property
+    def output_slices(self) -> tuple[slice, ...]:
+        """Slice of the output vector belonging to each subsystem."""
+        return _offsets([p[2] for p in self.partition])
+
+    @property
+    def A_D(self) -> np.ndarray:
+        """Block-diagonal part bd(A_i) of A."""
+        out = np.zeros_like(self.A)
+        for s in self.state_slices:
+            out[s, s] = self.A[s, s]
+        return out
+
+    @property
+    def M(self) -> np.ndarray:
+        """Interconnection matrix M = A - A_D (off-diagonal blocks only)."""
+        return self.A - self.A_D
+
+    def block(self, i: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Return the local matrices (A_i, B_i, C_i) of subsystem ``i``."""
+        sx, su, sy = self.state_slices[i], self.input_slices[i], self.output_slices[i]
+        return (np.array(self.A[sx, sx]), np.array(self.B[sx, su]),
+                np.array(self.C[sy, sx]))
+
+
 @dataclass(frozen=True, eq=False)
-class InterconnectedPlant:
+class InterconnectedPlant(PartitionedSizes):
     """A linear plant split into N subsystems with block-diagonal inputs and outputs.
 
     Parameters
@@ -263,56 +323,7 @@ class InterconnectedPlant:
         object.__setattr__(self, "subsystem_names",
                            _names("subsystem_names", self.subsystem_names, len(part), "S"))
 
-    # sizes and slices ---------------------------------------------------------------
-    @property
-    def N(self) -> int:
-        """Number of subsystems."""
-        return len(self.partition)
-
-    @property
-    def n(self) -> int:
-        """Total number of states."""
-        return self.A.shape[0]
-
-    @property
-    def m(self) -> int:
-        """Total number of inputs."""
-        return self.B.shape[1]
-
-    @property
-    def q(self) -> int:
-        """Total number of outputs."""
-        return self.C.shape[0]
-
-    @property
-    def state_slices(self) -> tuple[slice, ...]:
-        """Slice of the state vector belonging to each subsystem."""
-        return _offsets([p[0] for p in self.partition])
-
-    @property
-    def input_slices(self) -> tuple[slice, ...]:
-        """Slice of the input vector belonging to each subsystem."""
-        return _offsets([p[1] for p in self.partition])
-
-    @property
-    def output_slices(self) -> tuple[slice, ...]:
-        """Slice of the output vector belonging to each subsystem."""
-        return _offsets([p[2] for p in self.partition])
-
     # matrices -----------------------------------------------------------------------
-    @property
-    def A_D(self) -> np.ndarray:
-        """Block-diagonal part bd(A_i) of A."""
-        out = np.zeros_like(self.A)
-        for s in self.state_slices:
-            out[s, s] = self.A[s, s]
-        return out
-
-    @property
-    def M(self) -> np.ndarray:
-        """Interconnection matrix M = A - A_D (off-diagonal blocks only)."""
-        return self.A - self.A_D
-
     @property
     def B_D(self) -> np.ndarray:
         """Block-diagonal input matrix bd(B_i) (equal to ``B``)."""
@@ -322,12 +333,6 @@ class InterconnectedPlant:
     def C_D(self) -> np.ndarray:
         """Block-diagonal output matrix bd(C_i) (equal to ``C``)."""
         return np.array(self.C)
-
-    def block(self, i: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Return the local matrices (A_i, B_i, C_i) of subsystem ``i``."""
-        sx, su, sy = self.state_slices[i], self.input_slices[i], self.output_slices[i]
-        return (np.array(self.A[sx, sx]), np.array(self.B[sx, su]),
-                np.array(self.C[sy, sx]))
 
     def H_list(self) -> tuple[np.ndarray, ...]:
         """The bounding matrices H_i of eq. (5.2) (default: block rows of M)."""
