@@ -14,7 +14,7 @@ from pssynth.errors import InfeasibleError, SynthesisInputError
 from pssynth.synthesis.algorithms.algorithm4_5_structured import (
     _Gains, _Problem, augment_with_structure, _validate)
 from pssynth.synthesis.algorithms.algorithm4_5_structured_multi import (
-    _damping_and_grad, _norm_and_grad, structured_h2hinf_multi)
+    _damping_and_grad, _least_damping, _norm_and_grad, structured_h2hinf_multi)
 from pssynth.synthesis.plant import GeneralizedPlant
 from pssynth.synthesis.structure import lead_lag
 
@@ -116,6 +116,42 @@ def test_exact_gradients_equal_central_differences():
         assert fd == pytest.approx(gr[j], rel=1e-4, abs=1e-7)
         zd = (_damping_and_grad(p, theta + e, None, 2)[0]
               - _damping_and_grad(p, theta - e, None, 2)[0]) / (2 * h)
+        assert np.allclose(zd, gz[:, j], rtol=1e-4, atol=1e-7)
+
+
+def test_guard_below_the_band_counts_a_slow_mode_at_the_edge_damping():
+    """A mode under the band's lower edge w_lo counts, with the guard, with the damping
+    of Re(lambda) + j w_lo (checked on the eigenvalues, computed again), and its exact
+    gradient equals central differences; without the guard it is not seen."""
+    g, n0 = random_interconnected(5, N=2, n_i=3, stable=True)
+    st = _validate(g, lead_lag(0.3))
+    p = _Problem(augment_with_structure(g, st), _Gains(st), np.arange(n0),
+                 np.arange(n0, g.nw), 0.0)
+    theta = np.array([-0.4, 0.3, 0.5, -0.2])[:p.gains.m]
+    lam = np.linalg.eigvals(p.closed(theta, p.hi)[0])
+    osc = np.sort(lam[lam.imag > 1e-9].imag)
+    assert osc.size >= 2
+    w_lo = 0.5 * (osc[0] + osc[1])               # the slowest mode is under the band
+    hi = osc[-1] + 1.0
+    slow = lam[(lam.imag > 1e-9) & (lam.imag < w_lo)]
+    inb = lam[(lam.imag >= w_lo) & (lam.imag <= hi)]
+    z_band = float(np.min(-inb.real / np.abs(inb)))
+    z_edge = float(np.min(-slow.real / np.hypot(slow.real, w_lo)))
+    A = p.closed(theta, p.hi)[0]
+    assert _least_damping(A, (w_lo, hi, True)) == pytest.approx(min(z_band, z_edge),
+                                                                rel=1e-9)
+    assert _least_damping(A, (w_lo, hi, False)) == pytest.approx(z_band, rel=1e-9)
+    assert _least_damping(A, (w_lo, hi)) == pytest.approx(z_band, rel=1e-9)
+    band = (w_lo, hi, True)
+    n_low = inb.size + slow.size
+    z0, gz = _damping_and_grad(p, theta, band, n_low)
+    assert z0.min() == pytest.approx(min(z_band, z_edge), rel=1e-9)
+    h = 1e-6
+    for j in range(theta.size):
+        e = np.zeros(theta.size)
+        e[j] = h
+        zd = (_damping_and_grad(p, theta + e, band, n_low)[0]
+              - _damping_and_grad(p, theta - e, band, n_low)[0]) / (2 * h)
         assert np.allclose(zd, gz[:, j], rtol=1e-4, atol=1e-7)
 
 

@@ -94,6 +94,55 @@ def test_gradient_equals_central_differences(seed, beta):
     assert np.allclose(g, fd, rtol=1e-4, atol=1e-6), (g, fd)
 
 
+@pytest.mark.parametrize("seed", [0, 1])
+def test_guard_below_the_band_counts_slow_modes_at_the_edge(seed):
+    """With band_hz = (lo, hi, True) every oscillatory mode under lo counts with the
+    damping of Re(lambda) + j 2 pi lo (eigenvalues computed again); the exact gradient
+    of that value equals central differences."""
+    pl = [_random_plant(seed), _random_plant(seed + 10)]
+    s = LeadLagStructure()
+    P = np.array([[-2.0, 0.3, 0.05, 0.2, 0.04], [1.5, 0.1, 0.2, 0.4, 0.1]])
+    band = (0.6, 4.0, True)            # the stations' 2-3 rad/s oscillators are under it
+    ref = []
+    for A, B, C in pl:
+        lam = np.linalg.eigvals(closed_loop_matrix((A, B, C), [s.realize(p) for p in P]))
+        f = lam.imag / (2 * np.pi)
+        inb = lam[(lam.imag > 0) & (f >= 0.6) & (f <= 4.0)]
+        low = lam[(lam.imag > 1e-3 * 2 * np.pi * 0.6) & (f < 0.6)]
+        assert low.size
+        seen = ((lam.imag > 0) & (f >= 0.6) & (f <= 4.0)) | (
+            (lam.imag > 1e-3 * 2 * np.pi * 0.6) & (f < 0.6))
+        rest = lam[~seen & (lam.real > 0) & (lam.imag >= 0)]     # unstable, counted -Re
+        ref += list(-inb.real / np.abs(inb)) + list(-low.real / np.hypot(low.real,
+                                                                          2 * np.pi * 0.6))
+        ref += list(-rest.real)
+    assert worst_damping(pl, s, P, band_hz=band) == pytest.approx(min(ref), rel=1e-9)
+    f, g = worst_damping_grad(pl, s, P, band_hz=band)
+    fd = np.zeros(P.size)
+    for j in range(P.size):
+        h = 1e-6 * max(1.0, abs(P.flat[j]))
+        Q = P.copy().ravel()
+        Q[j] += h
+        fp = worst_damping_grad(pl, s, Q.reshape(P.shape), band_hz=band)[0]
+        Q[j] -= 2 * h
+        fm = worst_damping_grad(pl, s, Q.reshape(P.shape), band_hz=band)[0]
+        fd[j] = (fp - fm) / (2 * h)
+    assert np.allclose(g, fd, rtol=1e-4, atol=1e-6), (g, fd)
+
+
+def test_tuning_with_the_guard_damps_a_mode_under_the_band():
+    # a 0.03 Hz oscillator under the 0.05 Hz edge: unguarded it is not in the objective
+    # (no band mode: f = 1); guarded, the best gain is at the bound, as for a band mode
+    P = _oscillator(0.03, 0.02)
+    s = FreeLocalStructure(order=0, bound=0.1)
+    r = tune_decentralized([P], s, starts=2, seed=1, guard_below_band=True)
+    assert r.parameters[0]["D"][0][0] == pytest.approx(-0.1, abs=1e-6)
+    w = 2 * np.pi * 0.03
+    sigma = (0.02 + 0.1 / (2 * w)) * w            # the decay at k = -0.1
+    lam = np.linalg.eigvals(P[0] - 0.1 * P[1] @ P[2])
+    assert -lam.real.max() == pytest.approx(sigma, rel=1e-9)
+
+
 def test_values_and_gradients_of_one_scenario_match_eigenvalues():
     pl = _random_plant(3)
     s = LeadLagStructure()

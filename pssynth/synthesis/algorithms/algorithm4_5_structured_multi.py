@@ -64,16 +64,31 @@ class MultiStructuredResult(StructuredResult):
     worst_damping: float = float("nan")
 
 
-def _least_damping(A, band):
-    lam = np.linalg.eigvals(A)
+def _band_modes(lam, band):
+    """Masks of the eigenvalues the damping region covers: ``osc`` the oscillatory ones
+    (upper half-plane) within ``band`` (rad/s; every oscillatory one if None), ``below``
+    those under the band's lower edge when the band's third entry (the guard) is true;
+    ``w_lo`` the lower edge."""
     osc = lam.imag > 1e-9
-    if band is not None:
-        osc &= (lam.imag >= band[0]) & (lam.imag <= band[1])
+    if band is None:
+        return osc, np.zeros(lam.shape, bool), 0.0
+    lo, hi = float(band[0]), float(band[1])
+    below = (lam.imag > 1e-3 * lo) & (lam.imag < lo) if (
+        len(band) > 2 and band[2] and lo > 0) else np.zeros(lam.shape, bool)
+    return osc & (lam.imag >= lo) & (lam.imag <= hi), below, lo
+
+
+def _least_damping(A, band):
+    """The least damping ratio the region covers (:func:`_band_modes`; a guarded mode
+    under the band counts with its damping at the lower edge, zeta of Re(lambda) +
+    j w_lo); minus the spectral abscissa when the loop is unstable."""
+    lam = np.linalg.eigvals(A)
     if lam.real.max() >= 0:
         return min(-float(lam.real.max()), -1e-12)
-    if not np.any(osc):
-        return 1.0
-    return float(np.min(-lam.real[osc] / np.abs(lam[osc])))
+    osc, below, w_lo = _band_modes(lam, band)
+    z = np.concatenate([-lam.real[osc] / np.abs(lam[osc]),
+                        -lam.real[below] / np.hypot(lam.real[below], w_lo)])
+    return float(z.min()) if z.size else 1.0
 
 
 def worst_damping_of(probs, theta, band=None) -> float:
@@ -209,22 +224,22 @@ def _damping_and_grad(p, theta, band, n_low):
     sensitivities; A_cl is affine in theta: dA = Bu[:, r] Cy[c, :])."""
     G, L = p.gains, p.loop
     lam, a, b = L.eig_sensitivities(G.K(theta))
-    osc = lam.imag > 1e-9
-    if band is not None:
-        osc &= (lam.imag >= band[0]) & (lam.imag <= band[1])
+    osc, below, w_lo = _band_modes(lam, band)
     # unstable eigenvalues outside the band count with -Re (an unstable loop is first
-    # stabilised)
-    out = (~osc) & (lam.real > 0) & (lam.imag >= 0)
-    idx = np.concatenate([np.nonzero(osc)[0], np.nonzero(out)[0]])
+    # stabilised); guarded ones under the band with their damping at the lower edge
+    out = (~osc) & (~below) & (lam.real > 0) & (lam.imag >= 0)
+    idx = np.concatenate([np.nonzero(m)[0] for m in (osc, below, out)])
     if idx.size == 0:
         return np.ones(1), np.zeros((1, G.m))
-    z = np.where(osc[idx], -lam.real[idx] / np.abs(lam[idx]), -lam.real[idx])
-    keep = idx[np.argsort(z)[:n_low]]
+    at = np.where(below, lam.real + 1j * (w_lo or 1.0), lam)   # the edge point if guarded
+    z_all = np.where(osc | below, -at.real / np.abs(at), -lam.real)
+    keep = idx[np.argsort(z_all[idx])[:n_low]]
     vals, grads = [], []
     for k in keep:
         dl = a[k, G.rows] * b[G.cols, k]
-        if osc[k]:
-            z, dz = damping_sensitivities(lam[k:k + 1], dl[None, :])
+        if osc[k] or below[k]:
+            dlk = dl if osc[k] else dl.real + 0j         # the edge point moves with Re
+            z, dz = damping_sensitivities(at[k:k + 1], dlk[None, :])
             grads.append(dz[0])
             vals.append(z[0])
         else:
@@ -281,8 +296,10 @@ def _max_min_damping(probs, theta, *, band, max_iter, log, progress, t0):
     initial = [theta[i * per:(i + 1) * per] for i in range(len(locs))]
     band_hz = (0.0, np.inf) if band is None else (band[0] / (2 * np.pi),
                                                  band[1] / (2 * np.pi))
+    guard = band is not None and len(band) > 2 and bool(band[2])
     r = tune_decentralized([(p.loop.A, p.loop.Bu, p.loop.Cy) for p in probs], form,
-                           band_hz=band_hz, starts=1, initial=initial,
+                           band_hz=band_hz, guard_below_band=guard, starts=1,
+                           initial=initial,
                            max_iter=max_iter, polish_iter=max_iter)
     cand = probs[0].feasible_theta(np.concatenate(
         [np.asarray(par["D"], float).ravel() for par in r.parameters]))
@@ -410,6 +427,11 @@ class MultiStructuredOptions:
         every scenario (with imaginary part within ``damping_band_rad_s``).
     damping_band_rad_s : (float, float), optional
         The band of the damping region (rad/s); None: every oscillatory eigenvalue.
+    guard_below_band : bool
+        With a band: an oscillatory eigenvalue under its lower edge w_lo must have the
+        damping the region asks for at the edge, zeta(Re(lambda) + j w_lo) >= zeta_min
+        (a decay of at least zeta_min w_lo / sqrt(1 - zeta_min^2)). Without it a mode can
+        leave the region by sliding under the band, lightly damped, with a large norm.
     penalty : float
         Weight of the exact damping penalty: a shortfall dz costs penalty * dz times the
         starting worst-case norm.
@@ -431,6 +453,7 @@ class MultiStructuredOptions:
     alpha: float = 0.0
     zeta_min: float | None = None
     damping_band_rad_s: tuple[float, float] | None = None
+    guard_below_band: bool = True
     penalty: float = 20.0
     refine_iter: int = 60
     start_gain: np.ndarray | None = None
@@ -440,8 +463,11 @@ class MultiStructuredOptions:
 
     @property
     def band(self):
-        """The damping band as a tuple, or None."""
-        return tuple(self.damping_band_rad_s) if self.damping_band_rad_s else None
+        """The damping band as (lo, hi, guard), or None."""
+        if not self.damping_band_rad_s:
+            return None
+        lo, hi = (float(b) for b in self.damping_band_rad_s)
+        return (lo, hi, bool(self.guard_below_band))
 
 
 def structured_h2hinf_multi(gplants: Sequence[GeneralizedPlant], structure,
@@ -493,7 +519,8 @@ def structured_h2hinf_multi(gplants: Sequence[GeneralizedPlant], structure,
                       float(o.alpha)) for g in gplants]
     settings = {"n_scenarios": len(gplants), "n_w0": int(o.n_w0), "gamma": o.gamma,
                 "alpha": o.alpha, "zeta_min": o.zeta_min,
-                "damping_band_rad_s": list(o.band) if o.band else None,
+                "damping_band_rad_s": list(o.band[:2]) if o.band else None,
+                "guard_below_band": bool(o.guard_below_band),
                 "penalty": o.penalty, "refine_iter": o.refine_iter,
                 "structure": structure.describe()}
     run = _Run(structure=structure, settings=settings, log=[], timings={}, t_start=t0,

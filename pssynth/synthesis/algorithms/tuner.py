@@ -475,10 +475,11 @@ class _Spectrum:
     lam: np.ndarray
     W: np.ndarray | None
     V: np.ndarray | None
-    values: np.ndarray          # zeta of band modes, then -Re of unstable out-of-band
-    idx: np.ndarray             # eigenvalue index of each value
-    is_band: np.ndarray         # value kind
+    values: np.ndarray          # zeta of band modes, edge zeta of guarded modes, then
+    idx: np.ndarray             # -Re of unstable out-of-band ones; eigenvalue index of each
+    kind: np.ndarray            # value kind: 0 band zeta, 1 decay, 2 edge zeta
     band_mask: np.ndarray       # per eigenvalue
+    w_lo: float = 0.0           # the band's lower edge (rad/s)
 
 
 def _realization_derivs(structure, P: np.ndarray) -> list[list[tuple]]:
@@ -509,16 +510,25 @@ def _spectrum(plant: Plant, structure, P: np.ndarray, band_hz, vectors: bool,
     band = (lam.imag > 0) & (f >= band_hz[0]) & (f <= band_hz[1])
     r = np.abs(lam)
     zeta = -lam.real / np.where(r > 0, r, 1.0)
+    # the guard below the band (band_hz[2] true): an oscillatory mode under the lower
+    # edge counts with the damping it would have at the edge, zeta of Re(lambda) +
+    # j w_lo, so that no mode can leave the objective by sliding under the band
+    w_lo = 2 * np.pi * float(band_hz[0])
+    guarded = len(band_hz) > 2 and bool(band_hz[2]) and w_lo > 0
+    below = ((lam.imag > 1e-3 * w_lo) & (f < band_hz[0]) if guarded
+             else np.zeros(lam.shape, bool))
+    zeta_edge = -lam.real / np.hypot(lam.real, w_lo) if guarded else zeta
     # decay: every eigenvalue right of -sigma counts with -Re - sigma (at sigma = 0 only
-    # those outside the band, whose damping ratio does not already say it)
+    # those outside the band and the guard, whose damping ratio does not already say it)
     slow = (lam.real > -sigma) & (lam.imag >= 0)
-    unstable_out = slow & ((~band) | (sigma > 0))
-    ib, iu = np.nonzero(band)[0], np.nonzero(unstable_out)[0]
+    unstable_out = slow & ((~(band | below)) | (sigma > 0))
+    ib, ie, iu = (np.nonzero(m)[0] for m in (band, below, unstable_out))
     return _Spectrum(lam=lam, W=W, V=V,
-                     values=np.concatenate([zeta[ib], -lam.real[iu] - sigma]),
-                     idx=np.concatenate([ib, iu]).astype(int),
-                     is_band=np.concatenate([np.ones(ib.size, bool), np.zeros(iu.size, bool)]),
-                     band_mask=band)
+                     values=np.concatenate([zeta[ib], zeta_edge[ie], -lam.real[iu] - sigma]),
+                     idx=np.concatenate([ib, ie, iu]).astype(int),
+                     kind=np.concatenate([np.zeros(ib.size, int), np.full(ie.size, 2),
+                                          np.ones(iu.size, int)]),
+                     band_mask=band, w_lo=w_lo)
 
 
 def _value_grads(spec: _Spectrum, plant: Plant, structure, derivs, sel) -> np.ndarray:
@@ -535,7 +545,8 @@ def _value_grads(spec: _Spectrum, plant: Plant, structure, derivs, sel) -> np.nd
     Wk = Wk / np.sum(Wk.conj() * Vk, axis=0).conj()
     vx, wx = Vk[:n], Wk[:n]
     lam = spec.lam[kk]
-    band_k = spec.is_band[sel]
+    kind = spec.kind[sel]
+    lam_edge = lam.real + 1j * (spec.w_lo or 1.0)    # used for kind 2 only
     ni, no = structure.n_in, structure.n_out
     for i in range(n_st):
         a = wx.conj().T @ B[:, i * no:(i + 1) * no]       # (k, no)  w_x* B_i
@@ -548,9 +559,10 @@ def _value_grads(spec: _Spectrum, plant: Plant, structure, derivs, sel) -> np.nd
             dl = dl + np.einsum("ko,jom,km->kj", a, dC, vc) \
                 + np.einsum("km,jmi,ki->kj", wc, dB, c) \
                 + np.einsum("km,jml,kl->kj", wc, dA, vc)
-        G[:, i * npar:(i + 1) * npar] = np.where(
-            band_k[:, None],
-            damping_sensitivities(lam, dl)[1], -dl.real)
+        G[:, i * npar:(i + 1) * npar] = np.select(
+            [kind[:, None] == 0, kind[:, None] == 2],
+            [damping_sensitivities(lam, dl)[1],
+             damping_sensitivities(lam_edge, dl.real + 0j)[1]], -dl.real)
     return G
 
 
@@ -749,6 +761,12 @@ class TuneOptions:
         Default: the number of plant inputs / ``structure.n_out``.
     band_hz : (float, float)
         The oscillation band of the objective.
+    guard_below_band : bool
+        Also count every oscillatory mode under the band's lower edge, with the damping
+        ratio it would have at the edge (zeta of Re(lambda) + j 2 pi band_hz[0]): a mode
+        cannot then leave the objective by sliding under the band, where a lightly
+        damped mode is still a slow oscillation (and a large H-infinity norm). Off by
+        default: an uncontrollable slow mode (a governor mode) would cap the objective.
     starts, seed : int
         Number of starts; the random generator's seed (reproducible results). The first
         start is ``initial`` when given.
@@ -790,6 +808,7 @@ class TuneOptions:
 
     n_stations: int | None = None
     band_hz: tuple[float, float] = (0.05, 4.0)
+    guard_below_band: bool = False
     starts: int = 4
     seed: int = 0
     betas: Sequence[float] = (50.0, 300.0)
@@ -936,7 +955,7 @@ def tune_decentralized(plants: Sequence[Plant], structure=None,
     plants = [all_plants[k] for k in keep]
     hinf = (HinfTerm(tuple(all_perfs[k] for k in keep), opts.hinf_max, opts.hinf_weight)
             if all_perfs is not None else None)
-    band = tuple(float(b) for b in opts.band_hz)
+    band = tuple(float(b) for b in opts.band_hz) + (bool(opts.guard_below_band),)
     obj = _Objective(plants, structure, n_st, band, float(opts.sigma), hinf)
     log: list[dict] = []
     z_starts = _start_points(obj, opts, log, t0)
