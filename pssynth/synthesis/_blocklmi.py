@@ -30,7 +30,7 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.sparse as sps
 
-from pssynth.synthesis._smalllmi import LMIBlock, _Barrier
+from pssynth.synthesis._smalllmi import LMIBlock, _Barrier, add_dense_terms
 
 __all__: list[str] = []
 
@@ -248,19 +248,12 @@ class _Pooled:
             H += np.asarray((self.E @ (self.E @ Hp).T).T)
         if self.didx.size:
             A = [W @ F for F in self.blk.dn_mat]
-            for a, (i, Ai) in enumerate(zip(self.jd, A)):
-                g[i] -= np.trace(Ai)
-                for b in range(a, len(A)):
-                    j = self.jd[b]
-                    h = float(np.sum(Ai * A[b].T))
-                    H[i, j] += h
-                    if b != a:
-                        H[j, i] += h
-                if self.ridx.size:
-                    WDW = Ai @ W
-                    hp = 2.0 * (self.Pu.T @ WDW @ self.Pv)[iu, iv]
-                    np.add.at(H[i], self.jr, hp)
-                    np.add.at(H[:, i], self.jr, hp)
+            add_dense_terms(g, H, A, self.jd)
+            for i, Ai in zip(self.jd, A) if self.ridx.size else ():   # dense x rank-two
+                WDW = Ai @ W
+                hp = 2.0 * (self.Pu.T @ WDW @ self.Pv)[iu, iv]
+                np.add.at(H[i], self.jr, hp)
+                np.add.at(H[:, i], self.jr, hp)
         return g, H
 
 

@@ -124,6 +124,20 @@ def _chol(G):
         return None
 
 
+def add_dense_terms(g, H, A, idx) -> None:
+    """Add the dense terms' part of the barrier's gradient and Hessian in place:
+    g[i_a] -= tr(W F_a) and H[i_a, i_b] += tr(W F_a W F_b), with ``A[a] = W F_a`` and
+    ``idx[a]`` the unknown of term a (several terms may share an unknown)."""
+    for a, (i, Ai) in enumerate(zip(idx, A)):
+        g[i] -= np.trace(Ai)
+        for b in range(a, len(A)):
+            j = idx[b]
+            h = float(np.sum(Ai * A[b].T))
+            H[i, j] += h
+            if b != a:
+                H[j, i] += h
+
+
 def _block_derivs(blk: LMIBlock, G: np.ndarray, cf, m: int):
     """Gradient and Hessian of -log det G(x) with respect to x."""
     W = sla.cho_solve(cf, np.eye(G.shape[0]), check_finite=False)
@@ -146,19 +160,12 @@ def _block_derivs(blk: LMIBlock, G: np.ndarray, cf, m: int):
         H += np.asarray((E @ (E @ Hp).T).T)
     if blk._didx.size:
         A = [W @ F for F in blk.dn_mat]
-        for a, (i, Ai) in enumerate(zip(blk._didx, A)):
-            g[i] -= np.trace(Ai)
-            for b in range(a, len(A)):
-                j = blk._didx[b]
-                h = float(np.sum(Ai * A[b].T))
-                H[i, j] += h
-                if b != a:
-                    H[j, i] += h
-            if k:
-                WDW = Ai @ W
-                hp = 2.0 * np.einsum("ij,ji->i", blk._U.T @ WDW, blk._V)
-                np.add.at(H[i], blk._ridx, hp)
-                np.add.at(H[:, i], blk._ridx, hp)
+        add_dense_terms(g, H, A, blk._didx)
+        for i, Ai in zip(blk._didx, A) if k else ():     # dense x rank-two terms
+            WDW = Ai @ W
+            hp = 2.0 * np.einsum("ij,ji->i", blk._U.T @ WDW, blk._V)
+            np.add.at(H[i], blk._ridx, hp)
+            np.add.at(H[:, i], blk._ridx, hp)
     return g, H
 
 
