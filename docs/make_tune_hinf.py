@@ -28,10 +28,11 @@ from pssynth.assess.designs import run_design  # noqa: E402
 from pssynth.assess.designs_tune import envelope_check  # noqa: E402
 from pssynth.assess.scenario_sets import design_points, parse_scenarios  # noqa: E402
 
-#: γ per case: the worst-case ‖T_zw‖∞ of the multi-model LMI design it is set beside
-#: (two-area-weak: Algorithm VI with --zeta-min 0.08, docs/multi_model_designs.md;
-#: two-area: h2hinf with two stages, docs/robust_envelope.md)
-GAMMA = {"two-area": 7.2, "two-area-weak": 10.5}
+#: γ per case: the worst-case ‖T_zw‖∞ of the multi-model LMI design it is set beside,
+#: rounded down (two-area-weak: Algorithm VI with --zeta-min 0.08, 7.71 in
+#: docs/multi_model_designs.md; two-area: h2hinf with two stages, 7.20 in
+#: docs/robust_envelope.md)
+GAMMA = {"two-area": 7.2, "two-area-weak": 7.7}
 COMPARED = {"two-area": "the two-stage h2hinf design (Algorithms IV-V) of "
                         "docs/robust_envelope.md",
             "two-area-weak": "the multi-model Algorithm VI design (--zeta-min 0.08) of "
