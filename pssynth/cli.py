@@ -705,8 +705,8 @@ def design_cmd(
     alpha: float = typer.Option(0.0, "--alpha", help="α-degree of stability"),
     sigma: Optional[float] = typer.Option(
         None, "--sigma", help="decay shift (1/s): every closed-loop eigenvalue left of "
-        "-sigma (tune; h2hinf: the alpha-degree of stability; homotopy: its damping shift, "
-        "default 0.2)"),
+        "-sigma (tune; static, dynamic, h2hinf: the alpha-degree of stability, replacing "
+        "--alpha; homotopy: its damping shift, default 0.2)"),
     solver: Optional[str] = typer.Option(None, "--solver", help="cvxpy SDP solver name"),
     order: int = typer.Option(2, "--order", help="dynamic/homotopy: controller order"),
     t2: float = typer.Option(0.29, "--t2", help="h2hinf: the fixed lag T2 (s)"),
@@ -721,7 +721,8 @@ def design_cmd(
         None, "--zeta-min", help="homotopy: least damping ratio of every 0.05-4 Hz "
         "closed-loop mode (damping region; default 0.05, 0 = off); h2hinf: damping region "
         "over the design scenarios (multi-model form); tune: required worst-case damping "
-        "(not certified below it)"),
+        "(not certified below it); static, dynamic: required worst-case damping on the "
+        "full model, checked, not imposed (their LMIs have no damping region)"),
     load_share: Optional[float] = typer.Option(None, "--load-share"),
     outage: Optional[list[str]] = typer.Option(None, "--outage"),
     allow_uncertified: bool = typer.Option(False, "--allow-uncertified",
@@ -788,19 +789,27 @@ class DesignFlags:
     def options(self, method: str) -> dict:
         """The keyword options of :func:`pssynth.assess.designs.run_design` for
         ``method`` (the flags a method does not read are ignored)."""
+        if method in ("nbo", "conventional") and self.zeta_min is not None:
+            raise OptionError(f"--zeta-min: the {method} method is a fixed baseline with no "
+                              "damping requirement; judge its damping with `pssynth modes "
+                              "CASE --design D.json`, or use --zeta-min with static, "
+                              "dynamic, h2hinf, homotopy or tune", field="zeta_min",
+                              value=self.zeta_min)
         opts = getattr(self, f"_{method}", dict)()
         if method in ("static", "dynamic", "h2hinf", "homotopy", "tune"):
             opts["require_certified"] = not self.allow_uncertified
         return opts
 
     def _static(self) -> dict:
-        return dict(xi_min=self.xi_min, alpha=self.alpha, solver=self.solver,
+        return dict(xi_min=self.xi_min, solver=self.solver, zeta_min=self.zeta_min,
+                    alpha=self.alpha if self.sigma is None else self.sigma,
                     gain_bounds=None if (self.gain_bounds or "").lower() == "none"
                     else _parse_pair(self.gain_bounds, "--gain-bounds"))
 
     def _dynamic(self) -> dict:
-        return dict(order=self.order, alpha=self.alpha, solver=self.solver,
-                    progress=_design_log)
+        return dict(order=self.order, solver=self.solver, progress=_design_log,
+                    zeta_min=self.zeta_min,
+                    alpha=self.alpha if self.sigma is None else self.sigma)
 
     def _h2hinf(self) -> dict:
         opts = dict(t2_s=self.t2, gamma=self.gamma, progress=_design_log,

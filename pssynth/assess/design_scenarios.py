@@ -116,7 +116,8 @@ class DesignScenarios:
         return envelope_extra(self.points, self.skipped, controllers, result)
 
     def finish(self, method: str, controllers, result, parameters: dict, settings: dict,
-               t0: float, extra: dict, require_certified: bool = True) -> Design:
+               t0: float, extra: dict, require_certified: bool = True,
+               zeta_min: float | None = None) -> Design:
         """The :class:`Design`: ``settings["scenarios"]`` set to :attr:`labels`, the
         envelope entries added to ``extra``, then
         :func:`~pssynth.assess.designs.finish_design`."""
@@ -125,4 +126,4 @@ class DesignScenarios:
         settings = {**settings, "scenarios": self.labels}
         extra = {**extra, **self.envelope(controllers, result)}
         return finish_design(method, self.case, controllers, result, parameters, settings,
-                             t0, extra, require_certified)
+                             t0, extra, require_certified, zeta_min=zeta_min)

@@ -94,7 +94,13 @@ USEFUL_MIN_RISE = 1e-4
 
 def finish_design(method: str, case: Case, controllers, result, parameters, settings, t0,
             extra_cert: dict | None = None, require_certified: bool = True,
-            require_useful: bool | None = None) -> Design:
+            require_useful: bool | None = None, zeta_min: float | None = None) -> Design:
+    """The :class:`Design` of a finished synthesis: the full-model check at the base
+    point, the usefulness test (a multi-scenario design by its worst case over its
+    scenarios) and, with ``zeta_min``, the damping requirement checked on the full model
+    (for the methods whose LMIs carry no damping region, Algorithms I-III: checked, not
+    imposed). Raises :class:`CertificateError` / :class:`NotUsefulError` under
+    ``require_certified``."""
     check = closed_loop_check(case, controllers)
     open_loop = closed_loop_check(case, None)
     cert = _cert_dict(result)
@@ -117,6 +123,15 @@ def finish_design(method: str, case: Case, controllers, result, parameters, sett
         cert["reasons"] = list(cert["reasons"]) + [
             "the full-model linearization with the controllers in the PSS slots is not "
             f"stable (spectral abscissa {check['spectral_abscissa']:.4g})"]
+    if zeta_min is not None:
+        cert["zeta_min"] = float(zeta_min)
+        if not after >= zeta_min:
+            certified = False
+            cert["reasons"] = list(cert.get("reasons") or []) + [
+                f"damping requirement: least damping {after:.4f}{where} < zeta_min "
+                f"{zeta_min:.4f} (checked on the full model, not imposed: the {method} "
+                "method's LMIs carry no damping region; homotopy, h2hinf and tune impose "
+                "one)"]
     cert["certified"] = certified
     design = Design(method=method, case=case.name, controllers=controllers,
                     parameters=parameters, certificate=cert, settings=settings,
@@ -141,6 +156,13 @@ def finish_design(method: str, case: Case, controllers, result, parameters, sett
     return design
 
 
+def check_zeta_min(zeta_min) -> None:
+    """Refuse a damping requirement outside [0, 1) before any design work."""
+    if zeta_min is not None and not (0.0 <= float(zeta_min) < 1.0):
+        raise OptionError(f"zeta_min: expected a damping ratio in [0, 1) (0.05 is 5 %), "
+                          f"got {zeta_min!r}", field="zeta_min", value=zeta_min)
+
+
 def to_plain(entry):
     if isinstance(entry, dict):
         return {k: to_plain(v) for k, v in entry.items()}
@@ -156,7 +178,8 @@ def to_plain(entry):
 def design_static(case: Case, *, tw_s: float = 1.4, t1_s: float = 0.154, t2_s: float = 0.033,
                   gain_bounds: tuple[float, float] | None = (4.0, 5.0),
                   xi_min: float | None = None, alpha: float = 0.0, solver=None,
-                  scenarios=None, require_certified: bool = True) -> Design:
+                  scenarios=None, require_certified: bool = True,
+                  zeta_min: float | None = None) -> Design:
     """Algorithm I (Sec. 5.2): static gains K_i of K_i·(1 + sT1)/(1 + sT2) after the washout.
 
     Defaults are the dissertation's: Tw = 1.40 s, T1 = 0.154 s, T2 = 0.033 s and the gain
@@ -167,12 +190,15 @@ def design_static(case: Case, *, tw_s: float = 1.4, t1_s: float = 0.154, t2_s: f
     (:func:`pssynth.synthesis.algorithms.algorithm1_static_multi.static_output_feedback_multi`):
     one set of gains K_i, every scenario's LMI (5.19) with its own Lyapunov matrix, the
     worst scenario's sum of γ_i minimised. The design is then checked on the full model at
-    every scenario.
+    every scenario. ``zeta_min``: the least damping ratio (0.05–4 Hz, worst case over the
+    scenarios) the design must reach on the full model to be certified; Algorithm I's
+    LMIs carry no damping region, so the requirement is checked, not imposed.
     """
     from pssynth.assess.designs_tune import envelope_extra
     from pssynth.assess.scenario_sets import resolve_points
     from pssynth.synthesis.algorithms.algorithm1_static_multi import static_output_feedback_multi
 
+    check_zeta_min(zeta_min)
     t0 = time.perf_counter()
     points, skipped = resolve_points(case, scenarios, base_alone=False)
     if points is None:
@@ -212,7 +238,8 @@ def design_static(case: Case, *, tw_s: float = 1.4, t1_s: float = 0.154, t2_s: f
     params = {g: {"K": k, "T1_s": t1_s, "T2_s": t2_s, "Tw_s": tw_s}
               for g, k in zip(dp.generators, gains)}
     settings = {"tw_s": tw_s, "t1_s": t1_s, "t2_s": t2_s, "gain_bounds": gain_bounds,
-                "xi_min": xi_min, "alpha": alpha, "coordinates": coords,
+                "xi_min": xi_min, "alpha": alpha, "zeta_min": zeta_min,
+                "coordinates": coords,
                 "scenarios": [p.label for p in points] if points else ["base"]}
     extra = {"xi": list(res.xi), "xi_at_least_1": bool(res.xi and min(res.xi) >= 1.0),
              "nominal_certified_by": res.nominal_certified_by}
@@ -225,7 +252,8 @@ def design_static(case: Case, *, tw_s: float = 1.4, t1_s: float = 0.154, t2_s: f
         extra["xi"] = [float(min(v[i] for v in xi_m)) for i in range(len(gains))]
         extra["xi_at_least_1"] = bool(min(extra["xi"]) >= 1.0)
         extra.update(envelope_extra(points, skipped, ctrls, res))
-    return finish_design("static", case, ctrls, res, params, settings, t0, extra, require_certified)
+    return finish_design("static", case, ctrls, res, params, settings, t0, extra,
+                         require_certified, zeta_min=zeta_min)
 
 
 def _static_single(case_name: str, dp, *, gain_bounds, xi_min, alpha, solver):
@@ -370,6 +398,10 @@ class DynamicDesignOptions:
         The design scenarios (the ``--scenarios`` text or parsed scenarios).
     require_certified : bool
         Raise when the design is not certified or not useful.
+    zeta_min : float, optional
+        Least damping ratio (0.05–4 Hz, worst case over the scenarios) the design must
+        reach on the full model to be certified: checked, not imposed (the LMIs of
+        Algorithms II–III carry no damping region).
     """
 
     order: int = 2
@@ -386,6 +418,7 @@ class DynamicDesignOptions:
     k_bound: float = 100.0
     scenarios: Any = None
     require_certified: bool = True
+    zeta_min: float | None = None
 
 
 def design_dynamic(case: Case, options: DynamicDesignOptions | None = None,
@@ -424,6 +457,7 @@ def design_dynamic(case: Case, options: DynamicDesignOptions | None = None,
     from pssynth.options import with_overrides
 
     o = with_overrides(DynamicDesignOptions, options, overrides, "design_dynamic")
+    check_zeta_min(o.zeta_min)
     t0 = time.perf_counter()
     sc = DesignScenarios.resolve(case, o.scenarios, base_alone=False)
     dps = sc.plants(lambda c, pf: pss_design_plant(c, pf, tw_s=o.tw_s))
@@ -435,9 +469,11 @@ def design_dynamic(case: Case, options: DynamicDesignOptions | None = None,
     settings = {"order": o.order, "tw_s": o.tw_s, "max_iter": o.max_iter,
                 "alpha": o.alpha, "unit_h": o.unit_h, "scaling": o.scaling,
                 "margin": o.margin, "time_limit_s": o.time_limit_s, "k_step": o.k_step,
-                "k_bound": o.k_bound, "coordinates": "balanced (diagonal)"}
+                "k_bound": o.k_bound, "zeta_min": o.zeta_min,
+                "coordinates": "balanced (diagonal)"}
     return sc.finish("dynamic", ctrls, res, params, settings, t0,
-                     _dynamic_extra(sc, dp, res, scaled, o.unit_h), o.require_certified)
+                     _dynamic_extra(sc, dp, res, scaled, o.unit_h), o.require_certified,
+                     zeta_min=o.zeta_min)
 
 
 def _run_dynamic(sc, plants, n_gens: int, o: DynamicDesignOptions):

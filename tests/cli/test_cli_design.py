@@ -29,3 +29,51 @@ def test_zeta_min_out_of_range_is_a_clear_input_error(tmp_path, bad):
                                    "--zeta-min", bad, "-o", str(out)])
     assert res.exit_code == 2, res.output
     assert "zeta_min" in res.output and not out.exists()
+
+
+@pytest.mark.parametrize("method", ["static", "dynamic"])
+@pytest.mark.parametrize("bad", ["-0.1", "1.5", "nan"])
+def test_zeta_min_of_the_lmi_methods_is_checked_before_any_design(tmp_path, method, bad):
+    out = tmp_path / "d.json"
+    res = CliRunner().invoke(app, ["design", "two-area", "--method", method,
+                                   "--zeta-min", bad, "-o", str(out)])
+    assert res.exit_code == 2, res.output
+    assert "zeta_min" in res.output and not out.exists()
+
+
+@pytest.mark.parametrize("method", ["nbo", "conventional"])
+def test_zeta_min_is_refused_by_the_baselines(tmp_path, method):
+    out = tmp_path / "d.json"
+    res = CliRunner().invoke(app, ["design", "two-area", "--method", method,
+                                   "--zeta-min", "0.05", "-o", str(out)])
+    assert res.exit_code == 2, res.output
+    assert "--zeta-min" in res.output and not out.exists()
+
+
+def test_static_damping_requirement_is_checked_on_the_full_model(tmp_path):
+    """Algorithm I's LMIs have no damping region: --zeta-min is a requirement the
+    certificate checks on a fresh full-model linearization. Below the damping the design
+    reaches it is certified and recorded; above it the design is refused (exit 1, no
+    file) with the measured figure in the reason."""
+    import json
+
+    from pssynth import cases
+    from pssynth.assess.designs import closed_loop_check
+
+    ok = tmp_path / "ok.json"
+    res = CliRunner().invoke(app, ["design", "two-area", "--method", "static",
+                                   "--zeta-min", "0.01", "-o", str(ok)])
+    assert res.exit_code == 0, res.output
+    d = json.loads(ok.read_text())
+    cert = d["certificate"]
+    assert cert["certified"] and cert["zeta_min"] == 0.01
+    from pssynth.assess.design import Design
+
+    design = Design.load(ok)
+    zeta = closed_loop_check(cases.load("two-area"), design.controllers)["min_damping"]
+    assert zeta == pytest.approx(cert["full_model_check"]["min_damping"], rel=1e-6)
+    bad = tmp_path / "bad.json"
+    res = CliRunner().invoke(app, ["design", "two-area", "--method", "static",
+                                   "--zeta-min", f"{zeta + 0.01:.4f}", "-o", str(bad)])
+    assert res.exit_code == 1, res.output
+    assert "damping requirement" in res.output and not bad.exists()
