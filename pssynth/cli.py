@@ -721,8 +721,9 @@ def design_cmd(
         None, "--zeta-min", help="homotopy: least damping ratio of every 0.05-4 Hz "
         "closed-loop mode (damping region; default 0.05, 0 = off); h2hinf: damping region "
         "over the design scenarios (multi-model form); tune: required worst-case damping "
-        "(not certified below it); static, dynamic: required worst-case damping on the "
-        "full model, checked, not imposed (their LMIs have no damping region)"),
+        "(not certified below it); dynamic: a damping stage after Algorithm III (max-min "
+        "damping, then the P-step of (5.35)); static: required worst-case damping on the "
+        "full model, checked, not imposed (Algorithm I's LMIs have no damping region)"),
     load_share: Optional[float] = typer.Option(None, "--load-share"),
     outage: Optional[list[str]] = typer.Option(None, "--outage"),
     allow_uncertified: bool = typer.Option(False, "--allow-uncertified",

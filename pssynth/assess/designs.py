@@ -86,6 +86,9 @@ def _cert_dict(result) -> dict[str, Any]:
     return d
 
 
+#: The band of every damping judgement on the power side (rad/s): the 0.05-4 Hz modes.
+DAMPING_BAND_RAD_S = (2 * np.pi * 0.05, 2 * np.pi * 4.0)
+
 #: Least rise of the least electromechanical damping ratio (absolute) for a design to
 #: count as useful (0.01 percentage points: above the round-off of the eigenvalues, far
 #: below any damping a PSS is meant to add).
@@ -399,9 +402,13 @@ class DynamicDesignOptions:
     require_certified : bool
         Raise when the design is not certified or not useful.
     zeta_min : float, optional
-        Least damping ratio (0.05–4 Hz, worst case over the scenarios) the design must
-        reach on the full model to be certified: checked, not imposed (the LMIs of
-        Algorithms II–III carry no damping region).
+        Damping requirement (0.05–4 Hz, worst case over the scenarios). The LMIs of
+        Algorithms II–III carry no damping region, so Algorithm III's K_D is followed by
+        the damping stage of
+        :func:`~pssynth.synthesis.algorithms.algorithm2_3_dynamic_multi.dynamic_output_feedback_multi`
+        (max-min damping of the free realizations over the design plants, then the
+        P-step of (5.35) per scenario that the certificate needs); the requirement is
+        checked on the design plants by eigenvalues and again on the full model.
     """
 
     order: int = 2
@@ -486,7 +493,8 @@ def _run_dynamic(sc, plants, n_gens: int, o: DynamicDesignOptions):
     solver = "CLARABEL" if o.solver is None else o.solver
     kw = dict(max_iter=o.max_iter, alpha=o.alpha, solver=solver, progress=o.progress,
               scaling=o.scaling, margin=o.margin, time_limit_s=o.time_limit_s,
-              k_step=o.k_step, k_bound=o.k_bound, raise_on_failure=True)
+              k_step=o.k_step, k_bound=o.k_bound, raise_on_failure=True,
+              zeta_min=o.zeta_min, damping_band_rad_s=DAMPING_BAND_RAD_S)
     if not sc.multi:
         from pssynth.synthesis.algorithms.algorithm2_3_dynamic import (
             dynamic_output_feedback)

@@ -87,3 +87,70 @@ def test_certificate_lists_the_named_lmis_of_every_scenario():
             # the solver's matrix is the one the numpy certificate re-evaluates
             assert eigs[f"BMI (5.35) in Q at K_D fixed (P-step) [scenario {s}]"] == \
                 pytest.approx(eigs[f"scenario {s}: bmi_5_35 (-max eig)"], abs=1e-9)
+
+
+def _oscillators(c, w=2.0, zeta=0.02, fixed=None):
+    """Two stations, each a lightly damped oscillator (w rad/s) driven and measured on
+    its velocity, coupled by c I; ``fixed`` = (w_f, zeta_f) adds to station 0 an
+    oscillator no input reaches and no output sees (a fixed mode)."""
+    Ai = np.array([[0.0, w], [-w, -2 * zeta * w]])
+    blocks = [Ai, Ai + np.diag([0.0, -0.1])]
+    if fixed is not None:
+        wf, zf = fixed
+        blocks[0] = np.block([[blocks[0], np.zeros((2, 2))],
+                              [np.zeros((2, 2)),
+                               np.array([[0.0, wf], [-wf, -2 * zf * wf]])]])
+    n0 = blocks[0].shape[0]
+    A = np.zeros((n0 + 2, n0 + 2))
+    A[:n0, :n0], A[n0:, n0:] = blocks
+    A[:2, n0:n0 + 2] = A[n0:n0 + 2, :2] = c * np.eye(2)
+    B = np.zeros((n0 + 2, 2))
+    B[1, 0], B[n0 + 1, 1] = 1.0, 1.0
+    C = np.zeros((2, n0 + 2))
+    C[0, 1], C[1, n0 + 1] = 1.0, 1.0
+    return InterconnectedPlant(A=A, B=B, C=C, partition=((n0, 1, 1), (2, 1, 1)))
+
+
+def _least_zeta(p, ctrl):
+    lam = np.linalg.eigvals(full_closed_loop(p, ctrl))      # numpy, no LMI
+    osc = lam[lam.imag > 1e-9]
+    return float(np.min(-osc.real / np.abs(osc))) if osc.size else 1.0
+
+
+def test_damping_stage_meets_zeta_min_by_eigenvalues_and_keeps_the_bmi_proof():
+    plants = [_oscillators(0.1), _oscillators(0.2, w=2.5)]
+    plain = dynamic_output_feedback_multi(plants, [1, 1])
+    worst_plain = min(_least_zeta(p, plain.controller) for p in plants)
+    assert worst_plain < 0.2                 # Algorithm III alone does not damp enough
+    r = dynamic_output_feedback_multi(plants, [1, 1], zeta_min=0.2)
+    assert r.success and r.certificate.certified
+    for p, x in zip(plants, r.per_scenario):
+        z = _least_zeta(p, r.controller)
+        assert z >= 0.2 - 1e-9
+        assert x["band_damping"] == pytest.approx(z, abs=1e-9)
+        assert x["certified"] and np.all(np.isfinite(x["xi"]))
+    # the BMI (5.35) proof at the damped K_D (the P-steps' Q_s), checked in numpy
+    assert all(v > 0 for k, v in r.certificate.lmi_min_eigs.items() if "bmi" in k)
+    assert any("damping stage" in str(e.get("stage", "")) for e in r.iterations)
+
+
+def test_unreachable_zeta_min_fails_naming_the_scenario():
+    # a fixed 1 rad/s mode at 3 % damping: no controller can bring it to 10 %
+    plants = [_oscillators(0.1, fixed=(1.0, 0.03)), _oscillators(0.2, fixed=(1.0, 0.03))]
+    r = dynamic_output_feedback_multi(plants, [1, 1], zeta_min=0.1, labels=["a", "b"],
+                                      raise_on_failure=False)
+    assert not r.success
+    assert any("zeta_min" in s and s.startswith(("a:", "b:"))
+               for s in r.certificate.reasons)
+    assert r.certificate.min_damping == pytest.approx(0.03, abs=1e-3)
+    with pytest.raises(InfeasibleError, match="zeta_min"):
+        dynamic_output_feedback_multi(plants, [1, 1], zeta_min=0.1)
+
+
+def test_single_model_with_zeta_min_is_the_multi_model_form_of_one_scenario():
+    p = _oscillators(0.1)
+    one = dynamic_output_feedback(p, [1, 1], zeta_min=0.2)
+    multi = dynamic_output_feedback_multi([p], [1, 1], zeta_min=0.2)
+    assert one.success and multi.success
+    assert _least_zeta(p, one.controller) == pytest.approx(
+        _least_zeta(p, multi.controller), abs=1e-9)

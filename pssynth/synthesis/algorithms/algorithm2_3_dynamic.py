@@ -732,6 +732,21 @@ class DynamicOptions:
         [C_ci, D_ci]], an exact LMI of Algorithm III (both of its stages) checked by the
         certificate; on a :class:`~pssynth.synthesis.coupled.CoupledPlant` it also
         sizes the bound of the gain-dependent couplings (replacing the plant's).
+    zeta_min : float, optional
+        Damping requirement: the least damping ratio of every scenario's closed-loop
+        modes in ``damping_band_rad_s`` (:mod:`pssynth.synthesis.damping_band`, the
+        guard below the band on). The criterion (5.35) bounds the interconnection and
+        does not damp, so a damping stage follows Algorithm III when its K_D falls
+        short: the max-min damping of the multi-scenario tuner on the free entries of
+        K_D (the stations' realizations), from Algorithm III's K_D, then a P-step of
+        (5.35) per scenario at the damped K_D, which the certificate needs. The
+        certificate also checks the requirement by eigenvalues. Given to
+        :func:`dynamic_output_feedback`, the design runs as the multi-model form with
+        one scenario.
+    damping_band_rad_s : (float, float), optional
+        The band of the requirement (rad/s); None: every oscillatory mode.
+    damping_iter : int
+        Iterations of each phase of the damping stage.
     """
 
     gamma_weight: float = 0.1
@@ -750,6 +765,9 @@ class DynamicOptions:
     k_bound: float = 100.0
     solver_options: dict | None = None
     gain_max: Any = None
+    zeta_min: float | None = None
+    damping_band_rad_s: tuple[float, float] | None = None
+    damping_iter: int = 200
 
 
 def _check_k_step(k_step) -> None:
@@ -1294,6 +1312,11 @@ def dynamic_output_feedback(plant: InterconnectedPlant, orders,
 
     t_start = time.perf_counter()
     o = with_overrides(DynamicOptions, options, overrides, "dynamic_output_feedback")
+    if o.zeta_min is not None:           # the damping stage lives in the multi-model form
+        from pssynth.synthesis.algorithms.algorithm2_3_dynamic_multi import (
+            dynamic_output_feedback_multi)
+
+        return dynamic_output_feedback_multi([plant], orders, o)
     plant = _coupled_plant(plant, o)
     nc, xi_v = _validate(plant, orders, o)
     return _design(plant, nc, xi_v, o, t_start)[0]

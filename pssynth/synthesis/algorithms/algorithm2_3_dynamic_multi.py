@@ -29,11 +29,13 @@ from pssynth.errors import InfeasibleError
 from pssynth.synthesis.algorithms import _decentral as dc
 from pssynth.synthesis.algorithms.algorithm2_3_dynamic import (
     DynamicOFResult, DynamicOptions, _certify, _check_k_step, _design, _gain_norm_lmi,
-    _kstep_bmi, _orders, _tf_coeffs, _validate, _xi_vector)
+    _kstep_bmi, _orders, _tf_coeffs, _validate, _xi_vector, full_closed_loop)
+from pssynth.synthesis.damping_band import least_band_damping
 from pssynth.synthesis.lmi import negdef, posdef
 from pssynth.synthesis.plant import (InterconnectedPlant, check_scenario_set,
                                      scenario_labels)
-from pssynth.synthesis.results import Certificate, package_versions
+from pssynth.synthesis.results import (Certificate, DecentralizedController,
+                                       StateSpaceController, package_versions)
 
 __all__ = ["dynamic_output_feedback_multi"]
 
@@ -239,6 +241,89 @@ def _pk_rounds(es, Qs, start, gams, o: DynamicOptions, kw: dict, log: list,
     return Kb, gams, Qs, kmsg, infos
 
 
+def _blocks_to_params(K, nc: int) -> np.ndarray:
+    """A station's realization block [[A_c, B_c], [C_c, D_c]] as the parameters of
+    :class:`~pssynth.synthesis.algorithms.tuner.FreeLocalStructure` (A, B, C, D
+    row-major)."""
+    K = np.asarray(K, float)
+    return np.concatenate([K[:nc, :nc].ravel(), K[:nc, nc:].ravel(), K[nc:, :nc].ravel(),
+                           K[nc:, nc:].ravel()])
+
+
+def _worst_band_damping(plants, Kb, nc, band) -> float:
+    """min over scenarios of the least band damping (guard included) of the full closed
+    loop with the realization blocks Kb."""
+    out = []
+    for p in plants:
+        ctrl = DecentralizedController(tuple(
+            StateSpaceController(A=K[:n, :n], B=K[:n, n:], C=K[n:, :n], D=K[n:, n:])
+            for K, n in zip(Kb, nc)))
+        out.append(least_band_damping(full_closed_loop(p, ctrl), band))
+    return float(min(out))
+
+
+def _damping_stage(plants, es, Kb, Qs, gams, o: DynamicOptions, kw: dict, log: list,
+                   named: list):
+    """The damping stage (``zeta_min``; :class:`DynamicOptions`): when Algorithm III's
+    K_D leaves a scenario's band damping under ``zeta_min``, the multi-scenario tuner's
+    max-min damping (:func:`~pssynth.synthesis.algorithms.tuner.tune_decentralized`, the
+    guard below the band on) on the free entries of every station's realization, from
+    K_D; then a P-step of (5.35) per scenario at the damped K_D. Returns
+    ``(Kb, Qs, gams, message)``: the damped K_D when it is better (its P-steps' Q_s when
+    they are all feasible, else the message says which are not and the certificate
+    fails), else the input."""
+    from pssynth.synthesis.algorithms.tuner import FreeLocalStructure, tune_decentralized
+
+    nc = list(es[0].nc)
+    band = o.damping_band_rad_s
+    guarded = None if band is None else (float(band[0]), float(band[1]), True)
+    z0 = _worst_band_damping(plants, Kb, nc, guarded)
+    if z0 >= o.zeta_min:
+        log.append({"stage": "damping stage", "worst_damping": z0,
+                    "message": "Algorithm III's K_D meets zeta_min"})
+        return Kb, Qs, gams, ""
+    sizes = {(n, K.shape[0] - n, K.shape[1] - n) for K, n in zip(Kb, nc)}
+    if len(sizes) != 1:
+        log.append({"stage": "damping stage", "worst_damping": z0,
+                    "message": "skipped: the stations' controllers differ in size"})
+        return Kb, Qs, gams, "damping stage skipped (stations of different sizes)"
+    n, m, q = sizes.pop()
+    bound = max(100.0, 5.0 * max(float(np.abs(K).max(initial=0.0)) for K in Kb))
+    form = FreeLocalStructure(order=n, bound=bound, n_in=q, n_out=m)
+    band_hz = (0.0, np.inf) if band is None else (band[0] / (2 * np.pi),
+                                                 band[1] / (2 * np.pi))
+    t0 = time.perf_counter()
+    r = tune_decentralized([(p.A, p.B, p.C) for p in plants], form, band_hz=band_hz,
+                           guard_below_band=band is not None, starts=1,
+                           initial=[_blocks_to_params(K, n) for K in Kb],
+                           max_iter=int(o.damping_iter), polish_iter=int(o.damping_iter))
+    Kn = []
+    for par in r.parameters:
+        A, B, C, D = (np.asarray(par[k], float).reshape(sh) for k, sh in
+                      (("A", (n, n)), ("B", (n, q)), ("C", (m, n)), ("D", (m, q))))
+        Kn.append(np.block([[A, B], [C, D]]))
+    z1 = _worst_band_damping(plants, Kn, nc, guarded)
+    entry = {"stage": "damping stage (max-min damping, tuner)", "worst_damping": z1,
+             "from": z0, "accepted": bool(z1 > z0), "wall_s": time.perf_counter() - t0}
+    log.append(entry)
+    if o.progress:
+        o.progress(entry)
+    if not z1 > z0:
+        return Kb, Qs, gams, "damping stage: no better K_D"
+    p_named: list = []
+    steps = [_pstep(e, _shifted(Kn, nc, o.alpha), tag=f" [scenario {s}]",
+                    named_out=p_named, **kw) for s, e in enumerate(es)]
+    bad = [s for s, x in enumerate(steps) if not x[0]]
+    log.append({"stage": "P-step at the damped K_D", "feasible": [x[0] for x in steps]})
+    if bad:
+        return Kn, Qs, gams, (f"damping stage: worst band damping {z0:.4f} -> {z1:.4f}, "
+                              f"but the BMI (5.35) has no Q_s at the damped K_D in "
+                              f"scenarios {bad}")
+    named[:] = p_named
+    return (Kn, [x[1] for x in steps], [x[2] for x in steps],
+            f"damping stage: worst band damping {z0:.4f} -> {z1:.4f}")
+
+
 def _certify_all(plants, es, Qs, gams, labels, Kb, o: DynamicOptions, xi_v):
     """Per-scenario certificates
     (:func:`~pssynth.synthesis.algorithms.algorithm2_3_dynamic._certify`, numpy only) and
@@ -273,6 +358,25 @@ def _certify_all(plants, es, Qs, gams, labels, Kb, o: DynamicOptions, xi_v):
                  "gain_norms_K_i": certs[0].details["gain_norms_K_i"],
                  "unstable_controllers": certs[0].details["unstable_controllers"]})
     return cert, per, certs, ctrl, xi_least, worst, fails
+
+
+def _damping_requirement(cert, per, plants, Kb, nc, o: DynamicOptions, fails):
+    """``zeta_min`` checked by eigenvalues per scenario (the band with its guard); the
+    certificate's ``min_damping`` becomes the worst band damping. Returns (certificate,
+    fails)."""
+    band = o.damping_band_rad_s
+    guarded = None if band is None else (float(band[0]), float(band[1]), True)
+    zs = [_worst_band_damping([p], Kb, nc, guarded) for p in plants]
+    for x, z in zip(per, zs):
+        x["band_damping"] = z
+    short = [f"{x['label']}: least band damping {z:.4f} < zeta_min {o.zeta_min:.4f}"
+             for x, z in zip(per, zs) if not z >= o.zeta_min]
+    fails = list(fails) + short
+    cert = replace(cert, certified=not fails, reasons=tuple(cert.reasons) + tuple(short),
+                   min_damping=float(min(zs)),
+                   details={**cert.details, "zeta_min": float(o.zeta_min),
+                            "damping_band_rad_s": None if band is None else list(band)})
+    return cert, fails
 
 
 def dynamic_output_feedback_multi(plants: Sequence[InterconnectedPlant], orders,
@@ -338,8 +442,13 @@ def dynamic_output_feedback_multi(plants: Sequence[InterconnectedPlant], orders,
     Kb, gams, Qs, kmsg, infos = _pk_rounds(es, Qs or Ys, start, gams, o, kw, log, named)
     if Kb is None:
         return _fail(kmsg, "scenarios", o.raise_on_failure, log, t_start, labels, nc)
+    if o.zeta_min is not None:
+        Kb, Qs, gams, dmsg = _damping_stage(plants, es, Kb, Qs, gams, o, kw, log, named)
+        kmsg = f"{kmsg}; {dmsg}" if dmsg else kmsg
     cert, per, certs, ctrl, xi_least, worst, fails = _certify_all(
         plants, es, Qs, gams, labels, Kb, o, xi_v)
+    if o.zeta_min is not None:
+        cert, fails = _damping_requirement(cert, per, plants, Kb, nc, o, fails)
     cert = dc.with_named_lmis(cert, named)
     timings = {"total_s": time.perf_counter() - t_start}
     settings = {"orders": tuple(nc), "gamma_weight": o.gamma_weight, "alpha": o.alpha,

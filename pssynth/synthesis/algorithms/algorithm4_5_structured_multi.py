@@ -38,6 +38,7 @@ from typing import Callable, Sequence
 import numpy as np
 
 from pssynth.errors import InfeasibleError, SynthesisInputError
+from pssynth.synthesis.damping_band import band_modes, least_band_damping
 from pssynth.options import with_overrides
 from pssynth.synthesis._smalllmi import solve_barrier
 from pssynth.synthesis.algorithms._descent import last_point_cache
@@ -64,31 +65,9 @@ class MultiStructuredResult(StructuredResult):
     worst_damping: float = float("nan")
 
 
-def _band_modes(lam, band):
-    """Masks of the eigenvalues the damping region covers: ``osc`` the oscillatory ones
-    (upper half-plane) within ``band`` (rad/s; every oscillatory one if None), ``below``
-    those under the band's lower edge when the band's third entry (the guard) is true;
-    ``w_lo`` the lower edge."""
-    osc = lam.imag > 1e-9
-    if band is None:
-        return osc, np.zeros(lam.shape, bool), 0.0
-    lo, hi = float(band[0]), float(band[1])
-    below = (lam.imag > 1e-3 * lo) & (lam.imag < lo) if (
-        len(band) > 2 and band[2] and lo > 0) else np.zeros(lam.shape, bool)
-    return osc & (lam.imag >= lo) & (lam.imag <= hi), below, lo
-
-
 def _least_damping(A, band):
-    """The least damping ratio the region covers (:func:`_band_modes`; a guarded mode
-    under the band counts with its damping at the lower edge, zeta of Re(lambda) +
-    j w_lo); minus the spectral abscissa when the loop is unstable."""
-    lam = np.linalg.eigvals(A)
-    if lam.real.max() >= 0:
-        return min(-float(lam.real.max()), -1e-12)
-    osc, below, w_lo = _band_modes(lam, band)
-    z = np.concatenate([-lam.real[osc] / np.abs(lam[osc]),
-                        -lam.real[below] / np.hypot(lam.real[below], w_lo)])
-    return float(z.min()) if z.size else 1.0
+    """:func:`pssynth.synthesis.damping_band.least_band_damping` of A."""
+    return least_band_damping(A, band)
 
 
 def worst_damping_of(probs, theta, band=None) -> float:
@@ -224,7 +203,7 @@ def _damping_and_grad(p, theta, band, n_low):
     sensitivities; A_cl is affine in theta: dA = Bu[:, r] Cy[c, :])."""
     G, L = p.gains, p.loop
     lam, a, b = L.eig_sensitivities(G.K(theta))
-    osc, below, w_lo = _band_modes(lam, band)
+    osc, below, w_lo = band_modes(lam, band)
     # unstable eigenvalues outside the band count with -Re (an unstable loop is first
     # stabilised); guarded ones under the band with their damping at the lower edge
     out = (~osc) & (~below) & (lam.real > 0) & (lam.imag >= 0)
