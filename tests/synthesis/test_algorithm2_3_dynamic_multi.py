@@ -154,3 +154,35 @@ def test_single_model_with_zeta_min_is_the_multi_model_form_of_one_scenario():
     assert one.success and multi.success
     assert _least_zeta(p, one.controller) == pytest.approx(
         _least_zeta(p, multi.controller), abs=1e-9)
+
+
+def test_lyapunov_p_step_is_a_point_of_the_bmi_checked_without_a_solver():
+    """The damping stage's fallback P-step: Q_i from Lyapunov equations and gamma_k
+    from the Schur complement. Checked here in numpy, in the original coordinates:
+    the BMI (5.35) by its Schur complement, and the certificate accepts it."""
+    from pssynth.synthesis.algorithms.algorithm1_static import schur_lmi_value
+    from pssynth.synthesis.algorithms.algorithm2_3_dynamic import (
+        _certify, _prepare, extended_subsystem)
+    from pssynth.synthesis.algorithms.algorithm2_3_dynamic_multi import _lyapunov_pstep
+    from pssynth.synthesis.plant import block_diag
+
+    p = _oscillators(0.2)
+    r = dynamic_output_feedback_multi([p], [1, 1], zeta_min=0.2)
+    K = list(r.variables["K_i"])
+    e = _prepare(p, [1, 1], "balance", 0.0)
+    ok, Q, g = _lyapunov_pstep(e, K)
+    assert ok and all(np.linalg.eigvalsh(q).min() > 0 for q in Q)
+    Qo = block_diag([(q * t[:, None]) * t[None, :] for q, t in zip(Q, e.t)])
+    Acl = block_diag([a + b @ k @ c for (a, b, c), k in
+                      zip((extended_subsystem(*p.block(i), 1) for i in range(2)), K)])
+    tall = np.concatenate(e.t)
+    H = [h / tall[None, :] for h in e.Hc]
+    assert schur_lmi_value(Acl, Qo, H, g) > 0
+    cert = _certify(p, e, Q, K, g, None, None, margin=1e-5, xi_min=None)[0]
+    assert cert.certified, cert.reasons
+    # a K_D whose station loop is unstable has no such point
+    bad = [k.copy() for k in K]
+    bad[0][:1, :] = 0.0
+    bad[0][0, 0] = 5.0                        # a controller pole at +5, not fed back
+    assert np.linalg.eigvals(e.A[0] + e.B[0] @ bad[0] @ e.C[0]).real.max() > 0
+    assert not _lyapunov_pstep(e, bad)[0]

@@ -47,7 +47,7 @@ from pssynth.errors import InfeasibleError, SynthesisInputError
 from pssynth.synthesis.algorithms import _decentral as dc
 from pssynth.synthesis.algorithms import _dynamic_barrier as db
 from pssynth.synthesis.algorithms.algorithm1_static import (
-    _route, _solver_version, closed_loop_lmi, nominal_cover_ratio)
+    _route, _solver_version, closed_loop_lmi, nominal_cover_ratio, schur_lmi_value)
 from pssynth.synthesis.coupled import extended_subsystem
 from pssynth.synthesis.fixed_modes import require_no_unstable_fixed_modes
 from pssynth.synthesis.lmi import CERTIFIED_LMI_MARGIN, negdef, posdef, sym_bmat
@@ -619,6 +619,13 @@ def _certify(plant, e: _Ext, Qs: list, Kb: list, gam: list, X: list | None,
             g = gb
             break
     lmi = {"bmi_5_35 (-max eig)": val, "Q (min eig)": min(dc.min_eig(Q) for Q in Qo)}
+    if val < thr and np.all(g > 0):
+        # the same inequality by its Schur complement: with gamma_k near 1e15 (xi_k near
+        # 1e-8, e.g. Q_s from the damping stage's Lyapunov equations) the full matrix's
+        # eigenvalues are lost to round-off (error ~ eps gamma), Psi's are not
+        sval = schur_lmi_value(Acl_D, Qb, Hc_orig, g, alpha=alpha)
+        lmi["bmi_5_35 Schur complement (-max eig)"] = sval
+        val = max(val, sval)
     if X is not None and Y is not None:
         lmi["coupling [[Y,I],[I,X]] (min eig)"] = min(
             dc.min_eig(np.block([[y, np.eye(len(y))], [np.eye(len(y)), x]]))
@@ -738,8 +745,9 @@ class DynamicOptions:
         guard below the band on). The criterion (5.35) bounds the interconnection and
         does not damp, so a damping stage follows Algorithm III when its K_D falls
         short: the max-min damping of the multi-scenario tuner on the free entries of
-        K_D (the stations' realizations), from Algorithm III's K_D, then a P-step of
-        (5.35) per scenario at the damped K_D, which the certificate needs. The
+        K_D (the stations' realizations) over every scenario's full and decoupled loops,
+        from Algorithm III's K_D (and ``damping_starts`` - 1 random starts), then a
+        P-step of (5.35) per scenario at the damped K_D, which the certificate needs. The
         certificate also checks the requirement by eigenvalues. Given to
         :func:`dynamic_output_feedback`, the design runs as the multi-model form with
         one scenario.
@@ -747,6 +755,9 @@ class DynamicOptions:
         The band of the requirement (rad/s); None: every oscillatory mode.
     damping_iter : int
         Iterations of each phase of the damping stage.
+    damping_starts : int
+        Starts of the damping stage: Algorithm III's K_D, then seeded random ones (the
+        best is kept).
     """
 
     gamma_weight: float = 0.1
@@ -768,6 +779,7 @@ class DynamicOptions:
     zeta_min: float | None = None
     damping_band_rad_s: tuple[float, float] | None = None
     damping_iter: int = 200
+    damping_starts: int = 2
 
 
 def _check_k_step(k_step) -> None:

@@ -138,6 +138,38 @@ def _pstep(e, K, *, margin, xi_min, name, opts, tag: str = "",
             [None if g is None else float(g.value) for g in gam], info)
 
 
+def _lyapunov_pstep(e, K, eps: float = 0.5):
+    """A point of the BMI (5.35) for a fixed K_D without a solver (the P-step's
+    fallback where the LMI solver fails on a badly scaled problem): per station the
+    Lyapunov solution of A_cl,i Q_i + Q_i A_cl,i' = -2 W_i (A_cl,i = A~_i + B~_i K_i
+    C~_i, which must be stable), so that the diagonal of (5.35) is -W; then
+    gamma_k = n_act lambda_max(W^-1/2 Q H_k' H_k Q W^-1/2) / (1 - eps), so that its
+    Schur complement is at most -eps W. Valid, not optimal: the xi_k = gamma_k^-1/2 it
+    gives are small. Returns (ok, Q blocks, gammas)."""
+    import scipy.linalg as sla
+
+    N = e.N
+    Q = []
+    for i in range(N):
+        Acl = e.A[i] + e.B[i] @ K[i] @ e.C[i]
+        if np.linalg.eigvals(Acl).real.max() >= 0:
+            return False, None, None
+        Qi = sla.solve_continuous_lyapunov(Acl, -2.0 * np.diag(e.w[i]))
+        Qi = 0.5 * (Qi + Qi.T)
+        if np.linalg.eigvalsh(Qi).min() <= 0:
+            return False, None, None
+        Q.append(Qi)
+    Qb = dc.block_diag(Q)
+    wis = 1.0 / np.sqrt(np.concatenate([np.asarray(w, float) for w in e.w]))
+    act = [k for k in range(N) if e.hk[k]]
+    gam = [None] * N
+    for k in act:
+        R = (Qb @ e.Hc[k].T) * wis[:, None]
+        gam[k] = len(act) * float(np.linalg.eigvalsh(R @ R.T).max()) / (1.0 - eps)
+        gam[k] = max(gam[k], 1e-12)
+    return True, Q, gam
+
+
 def _shifted(Kb, nc, alpha):
     """K_D in the alpha-shifted extended coordinates (A_ci + alpha I)."""
     out = [np.array(K, float) for K in Kb]
@@ -267,8 +299,10 @@ def _damping_stage(plants, es, Kb, Qs, gams, o: DynamicOptions, kw: dict, log: l
     """The damping stage (``zeta_min``; :class:`DynamicOptions`): when Algorithm III's
     K_D leaves a scenario's band damping under ``zeta_min``, the multi-scenario tuner's
     max-min damping (:func:`~pssynth.synthesis.algorithms.tuner.tune_decentralized`, the
-    guard below the band on) on the free entries of every station's realization, from
-    K_D; then a P-step of (5.35) per scenario at the damped K_D. Returns
+    guard below the band on) on the free entries of every station's realization, over
+    every scenario's full and decoupled loops (the P-step needs the decoupled loops
+    stable), its first start K_D and ``damping_starts`` - 1 seeded random ones; then a
+    P-step of (5.35) per scenario at the damped K_D. Returns
     ``(Kb, Qs, gams, message)``: the damped K_D when it is better (its P-steps' Q_s when
     they are all feasible, else the message says which are not and the certificate
     fails), else the input."""
@@ -293,8 +327,12 @@ def _damping_stage(plants, es, Kb, Qs, gams, o: DynamicOptions, kw: dict, log: l
     band_hz = (0.0, np.inf) if band is None else (band[0] / (2 * np.pi),
                                                  band[1] / (2 * np.pi))
     t0 = time.perf_counter()
-    r = tune_decentralized([(p.A, p.B, p.C) for p in plants], form, band_hz=band_hz,
-                           guard_below_band=band is not None, starts=1,
+    # the decoupled loops (A_D: every interconnection removed) are tuned too: the P-step
+    # of (5.35) has a block-diagonal Q_s only if each station's own loop is stable
+    r = tune_decentralized([(p.A, p.B, p.C) for p in plants]
+                           + [(p.A_D, p.B, p.C) for p in plants], form, band_hz=band_hz,
+                           guard_below_band=band is not None,
+                           starts=max(1, int(o.damping_starts)), seed=0,
                            initial=[_blocks_to_params(K, n) for K in Kb],
                            max_iter=int(o.damping_iter), polish_iter=int(o.damping_iter))
     Kn = []
@@ -311,17 +349,30 @@ def _damping_stage(plants, es, Kb, Qs, gams, o: DynamicOptions, kw: dict, log: l
     if not z1 > z0:
         return Kb, Qs, gams, "damping stage: no better K_D"
     p_named: list = []
-    steps = [_pstep(e, _shifted(Kn, nc, o.alpha), tag=f" [scenario {s}]",
-                    named_out=p_named, **kw) for s, e in enumerate(es)]
+    Ks = _shifted(Kn, nc, o.alpha)
+    steps, how = [], []
+    for s, e in enumerate(es):
+        x = _pstep(e, Ks, tag=f" [scenario {s}]", named_out=p_named, **kw)
+        if not x[0]:                  # the solver failed: Lyapunov equations instead
+            ok, Q, g = _lyapunov_pstep(e, Ks)
+            x = (ok, Q, g, None)
+            how.append("lyapunov" if ok else "none")
+        else:
+            how.append("lmi")
+        steps.append(x)
     bad = [s for s, x in enumerate(steps) if not x[0]]
-    log.append({"stage": "P-step at the damped K_D", "feasible": [x[0] for x in steps]})
+    log.append({"stage": "P-step at the damped K_D", "feasible": [x[0] for x in steps],
+                "route": how})
     if bad:
         return Kn, Qs, gams, (f"damping stage: worst band damping {z0:.4f} -> {z1:.4f}, "
                               f"but the BMI (5.35) has no Q_s at the damped K_D in "
                               f"scenarios {bad}")
     named[:] = p_named
+    n_lyap = how.count("lyapunov")
     return (Kn, [x[1] for x in steps], [x[2] for x in steps],
-            f"damping stage: worst band damping {z0:.4f} -> {z1:.4f}")
+            f"damping stage: worst band damping {z0:.4f} -> {z1:.4f}"
+            + (f"; (5.35)'s Q_s from Lyapunov equations in {n_lyap} of {len(es)} "
+               "scenarios (the LMI solver failed there; valid, small xi)" if n_lyap else ""))
 
 
 def _certify_all(plants, es, Qs, gams, labels, Kb, o: DynamicOptions, xi_v):
