@@ -5,8 +5,8 @@ of the assessment for every design that came out.
 
     python docs/make_multi_model_designs.py [--cases two-area two-area-weak]
 
-Takes about 30 minutes on one core (each homotopy over the sweep about 7 min, each
-dynamic design over the sweep about 5 min).
+Takes about 45 minutes on one core (each homotopy over the sweep about 5 min, each
+dynamic design over the sweep about 5-6 min).
 """
 
 from __future__ import annotations
@@ -30,6 +30,8 @@ from pssynth.errors import PssynthError  # noqa: E402
 RUNS = (
     ("static (Algorithm I), --scenarios sweep", "static", {}),
     ("dynamic --order 2 (Algorithms II-III), --scenarios sweep", "dynamic", {"order": 2}),
+    ("dynamic --order 2 --zeta-min 0.08 (Algorithms II-III + damping stage), --scenarios "
+     "sweep", "dynamic", {"order": 2, "zeta_min": 0.08}),
     ("homotopy --order 2 (Algorithm VI), --scenarios sweep", "homotopy", {"order": 2}),
 )
 #: The damping region of the homotopy per case: 8 % on both (over the 0.05-4 Hz modes
