@@ -352,13 +352,15 @@ def _damping_stage(plants, es, Kb, Qs, gams, o: DynamicOptions, kw: dict, log: l
     Ks = _shifted(Kn, nc, o.alpha)
     steps, how = [], []
     for s, e in enumerate(es):
-        x = _pstep(e, Ks, tag=f" [scenario {s}]", named_out=p_named, **kw)
-        if not x[0]:                  # the solver failed: Lyapunov equations instead
+        s_named: list = []
+        x = _pstep(e, Ks, tag=f" [scenario {s}]", named_out=s_named, **kw)
+        if x[0]:
+            p_named += s_named        # the solved LMIs are listed in the certificate
+            how.append("lmi")
+        else:                         # the solver failed: Lyapunov equations instead
             ok, Q, g = _lyapunov_pstep(e, Ks)
             x = (ok, Q, g, None)
             how.append("lyapunov" if ok else "none")
-        else:
-            how.append("lmi")
         steps.append(x)
     bad = [s for s, x in enumerate(steps) if not x[0]]
     log.append({"stage": "P-step at the damped K_D", "feasible": [x[0] for x in steps],
