@@ -72,6 +72,20 @@ def _random_plant(seed: int, n_st: int = 2, n_i: int = 3):
     return A, B, C
 
 
+def _central_differences(fn, P):
+    """Central differences of the scalar fn(P) in every entry of P (flattened), with a
+    step 1e-6 relative to the entry."""
+    fd = np.zeros(P.size)
+    for j in range(P.size):
+        h = 1e-6 * max(1.0, abs(P.flat[j]))
+        Q = P.copy().ravel()
+        Q[j] += h
+        fp = fn(Q.reshape(P.shape))
+        Q[j] -= 2 * h
+        fd[j] = (fp - fn(Q.reshape(P.shape))) / (2 * h)
+    return fd
+
+
 @pytest.mark.parametrize("beta", [None, 60.0])
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_gradient_equals_central_differences(seed, beta):
@@ -82,15 +96,7 @@ def test_gradient_equals_central_differences(seed, beta):
                          rng.uniform(0.03, 0.4, 2), rng.uniform(0.05, 1, 2),
                          rng.uniform(0.03, 0.4, 2)])
     f, g = worst_damping_grad(pl, s, P, beta=beta)
-    fd = np.zeros(P.size)
-    for j in range(P.size):
-        h = 1e-6 * max(1.0, abs(P.flat[j]))
-        Q = P.copy().ravel()
-        Q[j] += h
-        fp = worst_damping_grad(pl, s, Q.reshape(P.shape), beta=beta)[0]
-        Q[j] -= 2 * h
-        fm = worst_damping_grad(pl, s, Q.reshape(P.shape), beta=beta)[0]
-        fd[j] = (fp - fm) / (2 * h)
+    fd = _central_differences(lambda Q: worst_damping_grad(pl, s, Q, beta=beta)[0], P)
     assert np.allclose(g, fd, rtol=1e-4, atol=1e-6), (g, fd)
 
 
@@ -118,15 +124,7 @@ def test_guard_below_the_band_counts_slow_modes_at_the_edge(seed):
         ref += list(-rest.real)
     assert worst_damping(pl, s, P, band_hz=band) == pytest.approx(min(ref), rel=1e-9)
     f, g = worst_damping_grad(pl, s, P, band_hz=band)
-    fd = np.zeros(P.size)
-    for j in range(P.size):
-        h = 1e-6 * max(1.0, abs(P.flat[j]))
-        Q = P.copy().ravel()
-        Q[j] += h
-        fp = worst_damping_grad(pl, s, Q.reshape(P.shape), band_hz=band)[0]
-        Q[j] -= 2 * h
-        fm = worst_damping_grad(pl, s, Q.reshape(P.shape), band_hz=band)[0]
-        fd[j] = (fp - fm) / (2 * h)
+    fd = _central_differences(lambda Q: worst_damping_grad(pl, s, Q, band_hz=band)[0], P)
     assert np.allclose(g, fd, rtol=1e-4, atol=1e-6), (g, fd)
 
 
