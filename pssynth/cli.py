@@ -707,7 +707,9 @@ def design_cmd(
         None, "--sigma", help="decay shift (1/s): every closed-loop eigenvalue left of "
         "-sigma (tune; static, dynamic, h2hinf: the alpha-degree of stability, replacing "
         "--alpha; homotopy: its damping shift, default 0.2)"),
-    solver: Optional[str] = typer.Option(None, "--solver", help="cvxpy SDP solver name"),
+    solver: Optional[str] = typer.Option(None, "--solver", help="cvxpy SDP solver name, or "
+                                         "barrier (static, dynamic: the structured "
+                                         "log-det barrier route)"),
     order: int = typer.Option(2, "--order", help="dynamic/homotopy: controller order"),
     t2: float = typer.Option(0.29, "--t2", help="h2hinf: the fixed lag T2 (s)"),
     t4: Optional[float] = typer.Option(None, "--t4", help="h2hinf: a second lead-lag stage "
@@ -796,6 +798,12 @@ class DesignFlags:
                               "CASE --design D.json`, or use --zeta-min with static, "
                               "dynamic, h2hinf, homotopy or tune", field="zeta_min",
                               value=self.zeta_min)
+        if (str(self.solver or "").strip().upper() == "BARRIER"
+                and method not in ("static", "dynamic")):
+            raise OptionError(f"--solver barrier: the structured barrier route is for "
+                              f"--method static and dynamic (Algorithms I-III), not "
+                              f"{method}; leave --solver out or name a cvxpy solver",
+                              field="solver", value=self.solver)
         opts = getattr(self, f"_{method}", dict)()
         if method in ("static", "dynamic", "h2hinf", "homotopy", "tune"):
             opts["require_certified"] = not self.allow_uncertified

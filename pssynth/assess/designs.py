@@ -568,8 +568,9 @@ def _base_only(scenarios, case: Case) -> bool:
 
 def check_solver(solver, flag: str = "solver") -> None:
     """Refuse a name that is not an installed SDP solver of the LMI layer
-    (:class:`OptionError`, naming the installed ones); None (the default solver) and a
-    dict with ``name`` are accepted.
+    (:class:`OptionError`, naming the installed ones); None (the default solver), a
+    dict with ``name`` and ``"barrier"`` (the structured barrier route of Algorithms
+    I-III) are accepted.
 
     Examples
     --------
@@ -585,13 +586,16 @@ def check_solver(solver, flag: str = "solver") -> None:
     name = solver.get("name", "CLARABEL") if isinstance(solver, dict) else solver
     if not isinstance(name, str):
         return      # the synthesis layer refuses the type with its own message
+    if name.strip().upper() == "BARRIER":
+        return      # the structured log-det barrier of Algorithms I-III (no cvxpy)
     from pssynth.synthesis import lmi
 
     installed = lmi.installed_sdp_solvers()      # the LMI layer's own list
     if lmi.solver_key(name) not in installed:
         raise OptionError(f"{flag}: expected one of the installed cvxpy solvers "
-                          f"{', '.join(installed)}, got {name!r}; leave {flag} out for "
-                          "the default (CLARABEL)", field="solver", value=name)
+                          f"{', '.join(installed)} (or barrier, for static and dynamic), "
+                          f"got {name!r}; leave {flag} out for the default (CLARABEL)",
+                          field="solver", value=name)
 
 
 def run_design(case: Case, method: str, **options) -> Design:

@@ -77,3 +77,11 @@ def test_static_damping_requirement_is_checked_on_the_full_model(tmp_path):
                                    "--zeta-min", f"{zeta + 0.01:.4f}", "-o", str(bad)])
     assert res.exit_code == 1, res.output
     assert "damping requirement" in res.output and not bad.exists()
+
+
+def test_barrier_solver_is_refused_outside_the_lmi_methods(tmp_path):
+    out = tmp_path / "d.json"
+    res = CliRunner().invoke(app, ["design", "two-area", "--method", "h2hinf",
+                                   "--solver", "barrier", "-o", str(out)])
+    assert res.exit_code == 2, res.output
+    assert "barrier" in res.output and not out.exists()

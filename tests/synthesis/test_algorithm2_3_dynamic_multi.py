@@ -186,3 +186,16 @@ def test_lyapunov_p_step_is_a_point_of_the_bmi_checked_without_a_solver():
     bad[0][0, 0] = 5.0                        # a controller pole at +5, not fed back
     assert np.linalg.eigvals(e.A[0] + e.B[0] @ bad[0] @ e.C[0]).real.max() > 0
     assert not _lyapunov_pstep(e, bad)[0]
+
+
+def test_barrier_solver_serves_the_multi_model_form():
+    """solver='barrier' runs each scenario's Algorithm II on the structured barrier; the
+    shared K- and P-steps take the default SDP solver. Same certificate, checked by
+    eigenvalues."""
+    plants = [_sub2(0.2, 0.2), _sub2(-0.5, 0.3)]
+    r = dynamic_output_feedback_multi(plants, [1, 1], solver="barrier")
+    ref = dynamic_output_feedback_multi(plants, [1, 1])
+    assert r.success and ref.success
+    for p in plants:
+        assert np.linalg.eigvals(full_closed_loop(p, r.controller)).real.max() < 0
+    assert r.gamma == pytest.approx(ref.gamma, rel=1e-2)

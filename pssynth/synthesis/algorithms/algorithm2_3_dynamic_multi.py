@@ -481,7 +481,11 @@ def dynamic_output_feedback_multi(plants: Sequence[InterconnectedPlant], orders,
     nc = _orders(orders, N)
     _check_k_step(o.k_step)
     xi_v = _xi_vector(o.xi_min, N)
-    name, opts = dc.resolve_solver(o.solver, o.solver_options)
+    # the multi-model K- and P-steps are cvxpy problems: with solver="barrier" (used by
+    # each scenario's Algorithm II) they take the default SDP solver
+    barrier = isinstance(o.solver, str) and o.solver.strip().upper() == "BARRIER"
+    name, opts = dc.resolve_solver(None if barrier else o.solver,
+                                   None if barrier else o.solver_options)
     log: list[dict] = []
     Ys, es, cands, no_y = _algorithm_ii_each(plants, labels, nc, xi_v, o, log)
     kw = dict(margin=o.margin, xi_min=xi_v, name=name, opts=opts)
