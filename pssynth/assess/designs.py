@@ -42,12 +42,16 @@ from pssynth.powersys import linearize, solve_power_flow
 from pssynth.powersys.case import Case
 from pssynth.powersys.design_plants import pss_design_plant
 from pssynth.powersys.modal import modal_analysis
+from pssynth.synthesis.damping_band import band_modes
 
 METHODS = ("static", "dynamic", "h2hinf", "homotopy", "nbo", "conventional", "tune")
 
 #: The methods with a multi-model (several design scenarios) form.
 MULTI_SCENARIO = ("tune", "h2hinf", "static", "homotopy", "dynamic")
 
+
+#: The band of every damping judgement on the power side (rad/s): the 0.05-4 Hz modes.
+DAMPING_BAND_RAD_S = (2 * np.pi * 0.05, 2 * np.pi * 4.0)
 
 def closed_loop_check(case: Case, controllers, *, pf=None) -> dict[str, Any]:
     """Independent check of PSS controllers on the full model (no LMI involved).
@@ -58,7 +62,10 @@ def closed_loop_check(case: Case, controllers, *, pf=None) -> dict[str, Any]:
         ``spectral_abscissa`` (largest real part, the rigid-angle zero mode excluded),
         ``min_damping`` (least damping ratio of the 0.05–4 Hz oscillatory modes) and
         ``min_damping_f_hz`` (that mode's frequency),
-        ``interarea_f_hz`` / ``interarea_zeta``, ``stable``.
+        ``interarea_f_hz`` / ``interarea_zeta``, ``stable``; ``below_band_edge_damping``
+        (the least damping an oscillatory mode under 0.05 Hz would have at 0.05 Hz,
+        zeta of Re(lambda) + j 2 pi 0.05: how fast the slow modes the band leaves out
+        decay; None without one) and ``below_band_f_hz`` (that mode's frequency).
     """
     pf = pf or solve_power_flow(case)
     ref = case.slack_generator.name
@@ -70,7 +77,13 @@ def closed_loop_check(case: Case, controllers, *, pf=None) -> dict[str, Any]:
     ia = m.interarea()
     sa = float(np.max(lam.real))
     kmin = min(osc, key=lambda i: m.zeta[i]) if osc else None
-    return {"spectral_abscissa": sa, "stable": bool(sa < 0),
+    w_lo = DAMPING_BAND_RAD_S[0]
+    below = np.nonzero(band_modes(lam, (w_lo, DAMPING_BAND_RAD_S[1], True))[1])[0]
+    edge = -lam.real[below] / np.hypot(lam.real[below], w_lo)
+    kb = below[int(np.argmin(edge))] if below.size else None
+    return {"below_band_edge_damping": float(edge.min()) if below.size else None,
+            "below_band_f_hz": float(m.f_hz[kb]) if kb is not None else None,
+            "spectral_abscissa": sa, "stable": bool(sa < 0),
             "min_damping": float(m.zeta[kmin]) if osc else float("nan"),
             "min_damping_f_hz": float(m.f_hz[kmin]) if osc else float("nan"),
             "interarea_f_hz": float(m.f_hz[ia]) if ia is not None else float("nan"),
@@ -85,9 +98,6 @@ def _cert_dict(result) -> dict[str, Any]:
     d["certified"] = bool(c.certified)
     return d
 
-
-#: The band of every damping judgement on the power side (rad/s): the 0.05-4 Hz modes.
-DAMPING_BAND_RAD_S = (2 * np.pi * 0.05, 2 * np.pi * 4.0)
 
 #: Least rise of the least electromechanical damping ratio (absolute) for a design to
 #: count as useful (0.01 percentage points: above the round-off of the eigenvalues, far
@@ -118,6 +128,9 @@ def finish_design(method: str, case: Case, controllers, result, parameters, sett
         rise = after - before
         stable = not cert.get("envelope_unstable")
         where = f" (worst case over its {len(cert.get('scenarios') or [])} scenarios)"
+    note = _below_band_note(cert, check, after)
+    if note:
+        cert["reasons"] = list(cert.get("reasons") or []) + [note]
     cert["damping_rise"] = float(rise)
     cert["useful"] = bool(stable and rise > USEFUL_MIN_RISE)
     certified = bool(cert.get("certified")) and check["stable"]
@@ -157,6 +170,23 @@ def finish_design(method: str, case: Case, controllers, result, parameters, sett
             + (f"; stop: {cert.get('stop_reason')}" if cert.get("stop_reason") else ""),
             design=design, open_loop=open_loop, closed_loop=check)
     return design
+
+
+def _below_band_note(cert: dict, check: dict, band_worst: float) -> str | None:
+    """A note when an oscillatory mode under the 0.05 Hz band edge decays more slowly
+    than the band's least damped mode would at that edge (the band's figures leave it
+    out), at the base point or at any design scenario; None otherwise."""
+    per = cert.get("per_scenario")
+    per = per if isinstance(per, dict) and per else {"base": check}
+    worst = min(((c["below_band_edge_damping"], c["below_band_f_hz"], k)
+                 for k, c in per.items()
+                 if isinstance(c, dict) and c.get("below_band_edge_damping") is not None),
+                default=None)
+    if worst is None or not worst[0] < band_worst:
+        return None
+    return (f"note: a {worst[1]:.3f} Hz mode under the 0.05-4 Hz band ({worst[2]}) decays "
+            f"only as a {100 * worst[0]:.2f} % mode at 0.05 Hz would, less than the band's "
+            f"least damping {100 * band_worst:.2f} % (the band's figures leave it out)")
 
 
 def check_zeta_min(zeta_min) -> None:

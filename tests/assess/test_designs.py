@@ -82,3 +82,33 @@ def test_dynamic_design_refuses_an_unknown_option():
     with pytest.raises(OptionError, match="options"):
         design_dynamic(cases.load("two-area"), options={"order": 1})
     assert DynamicDesignOptions().max_iter == 30
+
+
+def test_the_check_reports_the_slow_modes_under_the_band():
+    """closed_loop_check leaves the modes under 0.05 Hz out of its least damping and
+    reports how fast they decay: zeta of Re(lambda) + j 2 pi 0.05, here recomputed from
+    the eigenvalues of an independent linearization (two-area-weak's open loop has a
+    0.044 Hz mode)."""
+    c = cases.load("two-area-weak")
+    pf = solve_power_flow(c)
+    chk = closed_loop_check(c, None, pf=pf)
+    lam = np.linalg.eigvals(linearize(c, pf, angle_reference=c.slack_generator.name).A)
+    w_lo = 2 * np.pi * 0.05
+    slow = lam[(lam.imag > 1e-3 * w_lo) & (lam.imag < w_lo)]
+    assert slow.size
+    edge = -slow.real / np.hypot(slow.real, w_lo)
+    k = int(np.argmin(edge))
+    assert chk["below_band_edge_damping"] == pytest.approx(edge[k], rel=1e-6)
+    assert chk["below_band_f_hz"] == pytest.approx(slow[k].imag / (2 * np.pi), rel=1e-6)
+
+
+def test_a_slow_mode_less_damped_than_the_band_is_noted():
+    from pssynth.assess.designs import _below_band_note
+
+    quick = {"below_band_edge_damping": 0.30, "below_band_f_hz": 0.04}
+    slow = {"below_band_edge_damping": 0.01, "below_band_f_hz": 0.047}
+    assert _below_band_note({}, quick, 0.08) is None
+    note = _below_band_note({"per_scenario": {"base": quick, "share=0.25": slow}}, quick,
+                            0.08)
+    assert note.startswith("note:") and "0.047 Hz" in note and "share=0.25" in note
+    assert _below_band_note({}, {"below_band_edge_damping": None}, 0.08) is None
