@@ -13,7 +13,7 @@ from typing import Any, Callable
 import numpy as np
 
 from pssynth.assess.design_scenarios import DesignScenarios
-from pssynth.assess.designs import to_plain
+from pssynth.assess.designs import DAMPING_BAND_RAD_S, to_plain
 from pssynth.powersys.case import Case
 from pssynth.powersys.design_plants import PssWeights, pss_generalized_plant
 from pssynth.powersys.models.pss import PssController
@@ -69,7 +69,7 @@ def design_h2hinf(case: Case, *, t2_s: float = 0.29, tw_s: float = 1.4,
 
         res = structured_h2hinf_multi([x.plant for x in gs], forms, n_w0=g.n_w0,
                                       gamma=gamma, alpha=alpha, zeta_min=zeta_min,
-                                      damping_band_rad_s=_BAND_RAD_S, progress=progress,
+                                      damping_band_rad_s=DAMPING_BAND_RAD_S, progress=progress,
                                       raise_on_failure=require_certified)
     params, ctrls = _lead_lag_controllers(g.design.generators, res, tw_s, t2_s, t4_s)
     extra = {"route": res.route, "hinf_norm": res.hinf_norm, "h2_norm": res.h2_norm,
@@ -94,10 +94,6 @@ def _lead_lag_controllers(gens, res, tw_s: float, t2_s: float, t4_s: float | Non
         ctrls[name] = PssController.lead_lag(tw_s=tw_s, k=k, t1_s=max(t1, 0.0), t2_s=t2_s) \
             if t1 >= 0 else _leadlag_negative_t1(tw_s, k, t1, t2_s)
     return params, ctrls
-
-
-#: The electromechanical band of the damping checks (0.05-4 Hz) in rad/s.
-_BAND_RAD_S = (2 * np.pi * 0.05, 2 * np.pi * 4.0)
 
 
 def _leadlag_negative_t1(tw_s: float, k: float, t1: float, t2: float) -> PssController:
@@ -251,13 +247,13 @@ def _run_homotopy(sc: DesignScenarios, subs, n_gens: int, o: HomotopyDesignOptio
         return homotopy_hinf(subs[0], [o.order] * n_gens, gamma_factor=o.gamma_factor,
                              gamma_max=o.gamma_max, step=o.step, progress=o.progress,
                              zeta_min=o.zeta_min, zeta_shift=float(o.sigma),
-                             damping_band_rad_s=_BAND_RAD_S,
+                             damping_band_rad_s=DAMPING_BAND_RAD_S,
                              polish_iters=int(o.polish_iters), raise_on_failure=True)
     from pssynth.synthesis.algorithms.algorithm6_homotopy_multi import homotopy_hinf_multi
 
     return homotopy_hinf_multi(subs, [o.order] * n_gens, zeta_min=o.zeta_min,
                                zeta_shift=float(o.sigma), labels=sc.labels,
-                               damping_band_rad_s=_BAND_RAD_S,
+                               damping_band_rad_s=DAMPING_BAND_RAD_S,
                                progress=o.progress,
                                raise_on_failure=o.require_certified,
                                gamma_factor=o.gamma_factor, gamma_max=o.gamma_max,

@@ -14,7 +14,8 @@ from pssynth.errors import InfeasibleError, SynthesisInputError
 from pssynth.synthesis.algorithms.algorithm4_5_structured import (
     _Gains, _Problem, augment_with_structure, _validate)
 from pssynth.synthesis.algorithms.algorithm4_5_structured_multi import (
-    _damping_and_grad, _least_damping, _norm_and_grad, structured_h2hinf_multi)
+    _damping_and_grad, _norm_and_grad, structured_h2hinf_multi)
+from pssynth.synthesis.damping_band import least_band_damping
 from pssynth.synthesis.plant import GeneralizedPlant
 from pssynth.synthesis.structure import lead_lag
 
@@ -138,10 +139,10 @@ def test_guard_below_the_band_counts_a_slow_mode_at_the_edge_damping():
     z_band = float(np.min(-inb.real / np.abs(inb)))
     z_edge = float(np.min(-slow.real / np.hypot(slow.real, w_lo)))
     A = p.closed(theta, p.hi)[0]
-    assert _least_damping(A, (w_lo, hi, True)) == pytest.approx(min(z_band, z_edge),
+    assert least_band_damping(A, (w_lo, hi, True)) == pytest.approx(min(z_band, z_edge),
                                                                 rel=1e-9)
-    assert _least_damping(A, (w_lo, hi, False)) == pytest.approx(z_band, rel=1e-9)
-    assert _least_damping(A, (w_lo, hi)) == pytest.approx(z_band, rel=1e-9)
+    assert least_band_damping(A, (w_lo, hi, False)) == pytest.approx(z_band, rel=1e-9)
+    assert least_band_damping(A, (w_lo, hi)) == pytest.approx(z_band, rel=1e-9)
     band = (w_lo, hi, True)
     n_low = inb.size + slow.size
     z0, gz = _damping_and_grad(p, theta, band, n_low)

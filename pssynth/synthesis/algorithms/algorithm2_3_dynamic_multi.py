@@ -309,8 +309,7 @@ def _damping_stage(plants, es, Kb, Qs, gams, o: DynamicOptions, kw: dict, log: l
     from pssynth.synthesis.algorithms.tuner import FreeLocalStructure, tune_decentralized
 
     nc = list(es[0].nc)
-    band = o.damping_band_rad_s
-    guarded = None if band is None else (float(band[0]), float(band[1]), True)
+    band, guarded = o.damping_band_rad_s, _guarded_band(o)
     z0 = _worst_band_damping(plants, Kb, nc, guarded)
     if z0 >= o.zeta_min:
         log.append({"stage": "damping stage", "worst_damping": z0,
@@ -413,13 +412,19 @@ def _certify_all(plants, es, Qs, gams, labels, Kb, o: DynamicOptions, xi_v):
     return cert, per, certs, ctrl, xi_least, worst, fails
 
 
-def _damping_requirement(cert, per, plants, Kb, nc, o: DynamicOptions, fails):
-    """``zeta_min`` checked by eigenvalues per scenario (the band with its guard); the
-    certificate's ``min_damping`` becomes the worst band damping. Returns (certificate,
-    fails)."""
+def _guarded_band(o: DynamicOptions):
+    """The requirement's band with its guard below the lower edge, or None."""
     band = o.damping_band_rad_s
-    guarded = None if band is None else (float(band[0]), float(band[1]), True)
-    zs = [_worst_band_damping([p], Kb, nc, guarded) for p in plants]
+    return None if band is None else (float(band[0]), float(band[1]), True)
+
+
+def _damping_requirement(cert, per, certs, o: DynamicOptions, fails):
+    """``zeta_min`` checked per scenario on the eigenvalues of the full closed loop that
+    its certificate computed (the band with its guard); the certificate's
+    ``min_damping`` becomes the worst band damping. Returns (certificate, fails)."""
+    band = o.damping_band_rad_s
+    zs = [least_band_damping(np.asarray(c.details["eigenvalues"]), _guarded_band(o))
+          for c in certs]
     for x, z in zip(per, zs):
         x["band_damping"] = z
     short = [f"{x['label']}: least band damping {z:.4f} < zeta_min {o.zeta_min:.4f}"
@@ -505,7 +510,7 @@ def dynamic_output_feedback_multi(plants: Sequence[InterconnectedPlant], orders,
     cert, per, certs, ctrl, xi_least, worst, fails = _certify_all(
         plants, es, Qs, gams, labels, Kb, o, xi_v)
     if o.zeta_min is not None:
-        cert, fails = _damping_requirement(cert, per, plants, Kb, nc, o, fails)
+        cert, fails = _damping_requirement(cert, per, certs, o, fails)
     cert = dc.with_named_lmis(cert, named)
     timings = {"total_s": time.perf_counter() - t_start}
     settings = {"orders": tuple(nc), "gamma_weight": o.gamma_weight, "alpha": o.alpha,

@@ -65,16 +65,11 @@ class MultiStructuredResult(StructuredResult):
     worst_damping: float = float("nan")
 
 
-def _least_damping(A, band):
-    """:func:`pssynth.synthesis.damping_band.least_band_damping` of A."""
-    return least_band_damping(A, band)
-
-
 def worst_damping_of(probs, theta, band=None) -> float:
     """min over scenarios of the least damping ratio of the oscillatory closed-loop
     eigenvalues (within ``band`` in rad/s); the negated spectral abscissa when a loop is
     unstable."""
-    return min(_least_damping(p.closed(theta, p.hi)[0], band) for p in probs)
+    return min(least_band_damping(p.closed(theta, p.hi)[0], band) for p in probs)
 
 
 class _Worst:
@@ -580,7 +575,7 @@ def _multi_result(probs, theta, stab, route, stop, o: MultiStructuredOptions,
     for p in probs:
         r = _result(p, replace(run, notes=[]), theta, target, route, stop,
                     success=bool(stab))
-        zeta = _least_damping(p.closed(theta, p.hi)[0], o.band)
+        zeta = least_band_damping(p.closed(theta, p.hi)[0], o.band)
         per.append({"hinf_norm": r.hinf_norm, "h2_norm": r.h2_norm, "least_damping": zeta,
                     "spectral_abscissa": r.certificate.spectral_abscissa,
                     "certified": r.certified,

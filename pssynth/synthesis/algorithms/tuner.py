@@ -49,6 +49,7 @@ from pssynth.errors import SynthesisInputError
 from pssynth.options import with_overrides
 from pssynth.synthesis.algorithms.tuner_hinf import (HinfTerm, Performance,
                                                      worst_hinf_verified)
+from pssynth.synthesis.damping_band import band_modes
 from pssynth.synthesis.norms import damping_sensitivities, eig_left_right
 from pssynth.synthesis.results import (Certificate, DecentralizedController,
                                        StateSpaceController, SynthesisResult,
@@ -515,8 +516,7 @@ def _spectrum(plant: Plant, structure, P: np.ndarray, band_hz, vectors: bool,
     # j w_lo, so that no mode can leave the objective by sliding under the band
     w_lo = 2 * np.pi * float(band_hz[0])
     guarded = len(band_hz) > 2 and bool(band_hz[2]) and w_lo > 0
-    below = ((lam.imag > 1e-3 * w_lo) & (f < band_hz[0]) if guarded
-             else np.zeros(lam.shape, bool))
+    below = band_modes(lam, (w_lo, 2 * np.pi * float(band_hz[1]), guarded))[1]
     zeta_edge = -lam.real / np.hypot(lam.real, w_lo) if guarded else zeta
     # decay: every eigenvalue right of -sigma counts with -Re - sigma (at sigma = 0 only
     # those outside the band and the guard, whose damping ratio does not already say it)
