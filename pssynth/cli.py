@@ -667,7 +667,9 @@ def design_summary_line(cert: dict) -> str:
     chk = cert.get("full_model_check") or {}
     line = f"certified: {cert.get('certified')}"
     if cert.get("xi") is not None:
-        line += f"; xi = {[round(x, 4) for x in cert['xi']]}"
+        # 3 significant digits: xi near 1e-6 (a bound that does not cover the network)
+        # must not print as 0.0
+        line += "; xi = [" + ", ".join(f"{float(x):.3g}" for x in cert["xi"]) + "]"
     for key in ("gamma", "hinf_norm", "gamma_over_gamma_star", "worst_hinf_norm"):
         if isinstance(cert.get(key), (int, float)) and not isinstance(cert.get(key), bool):
             line += f"; {key} = {cert[key]:.4g}"

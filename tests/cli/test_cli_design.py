@@ -18,6 +18,7 @@ def test_summary_line_without_xi_and_with_norms():
     assert "xi" not in line and "gamma = 6.164" in line and "least damping 0.0503" in line
     line = design_summary_line({"certified": True, "xi": [0.0472, 0.04379]})
     assert "xi = [0.0472, 0.0438]" in line
+    assert "xi = [2.2e-06]" in design_summary_line({"certified": True, "xi": [2.2e-6]})
     assert design_summary_line({}) == "certified: None"
     assert "gamma" not in design_summary_line({"gamma": True})    # not a number
 
